@@ -1112,623 +1112,470 @@ pub fn coriolis_matrix(
     let t337 = fma(t60, t304, fma(-t64, t303, p.m7 * t272));
     let t338 = fma(t64, t302, fma(-t56, t304, p.m7 * t273));
     let t339 = fma(t56, t303, fma(-t60, t302, p.m7 * t274));
-    let t340 = t56 * t322;
-    let t341 = t60 * t323;
-    let t342 = t64 * t324;
-    let t343 = t56 * t323;
-    let t344 = t60 * t325;
-    let t345 = t64 * t326;
-    let t346 = t56 * t324;
-    let t347 = t60 * t326;
-    let t348 = t64 * t327;
-    let t349 = t274 * t319;
-    let t350 = t273 * t320;
-    let t351 = t272 * t320;
-    let t352 = t274 * t318;
-    let t353 = t273 * t318;
-    let t354 = t272 * t319;
-    let t355 = t64 * t319;
-    let t356 = t60 * t320;
-    let t357 = t56 * t320;
-    let t358 = t64 * t318;
-    let t359 = t60 * t318;
-    let t360 = t56 * t319;
-    let t361 = t60 * t330;
-    let t362 = t64 * t329;
-    let t363 = t64 * t328;
-    let t364 = t56 * t330;
-    let t365 = t56 * t329;
-    let t366 = t60 * t328;
-    let t367 = t273 * t333;
-    let t368 = t274 * t332;
-    let t369 = t274 * t331;
-    let t370 = t272 * t333;
-    let t371 = t272 * t332;
-    let t372 = t273 * t331;
-    let t373 = t60 * t333;
-    let t374 = t64 * t332;
-    let t375 = t64 * t331;
-    let t376 = t56 * t333;
-    let t377 = t56 * t332;
-    let t378 = t60 * t331;
-    let t9_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
-    let t10_f = fma(0.5, t341, fma(0.5, t340, fma(-t285, t304, t9_f)));
-    let t11_f = fma(-0.5, t350, fma(0.5, t349, fma(0.5, t342, t10_f)));
-    let t12_f = fma(0.5, t367, fma(-0.5, t362, fma(0.5, t361, t11_f)));
-    let t379 = fma(-0.5, t368, t12_f);
+    let t9_f = fma(t274, t319, fma(t64, t324, fma(t60, t323, t56 * t322)));
+    let t340 = fma(-t273, t320, t9_f);
+    let t10_f = fma(t272, t320, fma(t64, t326, fma(t60, t325, t56 * t323)));
+    let t341 = fma(-t274, t318, t10_f);
+    let t11_f = fma(t273, t318, fma(t64, t327, fma(t60, t326, t56 * t324)));
+    let t342 = fma(-t272, t319, t11_f);
+    let t343 = fma(-t64, t319, t60 * t320);
+    let t344 = fma(-t56, t320, t64 * t318);
+    let t345 = fma(-t60, t318, t56 * t319);
+    let t346 = fma(-t274, t332, fma(t273, t333, fma(-t64, t329, t60 * t330)));
+    let t347 = fma(-t272, t333, fma(t274, t331, fma(-t56, t330, t64 * t328)));
+    let t348 = fma(-t273, t331, fma(t272, t332, fma(-t60, t328, t56 * t329)));
+    let t349 = fma(-t64, t332, t60 * t333);
+    let t350 = fma(-t56, t333, t64 * t331);
+    let t351 = fma(-t60, t331, t56 * t332);
+    let t12_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
+    let t352 = fma(0.5, t346, fma(0.5, t340, fma(-t285, t304, t12_f)));
     let t13_f = fma(t284, t304, fma(t283, t310, fma(t282, t309, t281 * t307)));
-    let t14_f = fma(0.5, t344, fma(0.5, t343, fma(-t286, t302, t13_f)));
-    let t15_f = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t345, t14_f)));
-    let t16_f = fma(0.5, t369, fma(-0.5, t364, fma(0.5, t363, t15_f)));
-    let t380 = fma(-0.5, t370, t16_f);
-    let t17_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
-    let t18_f = fma(0.5, t347, fma(0.5, t346, fma(-t284, t303, t17_f)));
-    let t19_f = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t348, t18_f)));
-    let t20_f = fma(0.5, t371, fma(-0.5, t366, fma(0.5, t365, t19_f)));
-    let t381 = fma(-0.5, t372, t20_f);
-    let t21_f = fma(-0.5, t355, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
-    let t382 = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t356, t21_f)));
-    let t22_f = fma(-0.5, t357, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
-    let t383 = fma(-0.5, t376, fma(0.5, t375, fma(0.5, t358, t22_f)));
-    let t23_f = fma(-0.5, t359, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
-    let t384 = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t360, t23_f)));
-    let t24_f = fma(0.5, t349, fma(0.5, t342, fma(0.5, t341, 0.5 * t340)));
-    let t25_f = fma(0.5, t362, fma(-0.5, t361, fma(-0.5, t350, t24_f)));
-    let t385 = fma(0.5, t368, fma(-0.5, t367, t25_f));
-    let t26_f = fma(0.5, t351, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
-    let t27_f = fma(0.5, t364, fma(-0.5, t363, fma(-0.5, t352, t26_f)));
-    let t386 = fma(0.5, t370, fma(-0.5, t369, t27_f));
-    let t28_f = fma(0.5, t353, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
-    let t29_f = fma(0.5, t366, fma(-0.5, t365, fma(-0.5, t354, t28_f)));
-    let t387 = fma(0.5, t372, fma(-0.5, t371, t29_f));
-    let t388 = fma(0.5, t374, fma(-0.5, t373, fma(-0.5, t355, 0.5 * t356)));
-    let t389 = fma(0.5, t376, fma(-0.5, t375, fma(-0.5, t357, 0.5 * t358)));
-    let t390 = fma(0.5, t378, fma(-0.5, t377, fma(-0.5, t359, 0.5 * t360)));
-    let t391 = p.m6 + p.m7;
-    let t392 = t252 + t302;
-    let t393 = t253 + t303;
-    let t394 = t254 + t304;
-    let t395 = t256 + t306;
-    let t396 = t257 + t307;
-    let t397 = t258 + t308;
-    let t398 = t259 + t309;
-    let t399 = t260 + t310;
-    let t400 = t261 + t311;
-    let t401 = t268 + t318;
-    let t402 = t269 + t319;
-    let t403 = t270 + t320;
-    let t404 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
+    let t353 = fma(0.5, t347, fma(0.5, t341, fma(-t286, t302, t13_f)));
+    let t14_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
+    let t354 = fma(0.5, t348, fma(0.5, t342, fma(-t284, t303, t14_f)));
+    let t15_f = fma(0.5, t343, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
+    let t355 = fma(0.5, t349, t15_f);
+    let t16_f = fma(0.5, t344, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
+    let t356 = fma(0.5, t350, t16_f);
+    let t17_f = fma(0.5, t345, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
+    let t357 = fma(0.5, t351, t17_f);
+    let t358 = fma(-0.5, t346, 0.5 * t340);
+    let t359 = fma(-0.5, t347, 0.5 * t341);
+    let t360 = fma(-0.5, t348, 0.5 * t342);
+    let t361 = fma(-0.5, t349, 0.5 * t343);
+    let t362 = fma(-0.5, t350, 0.5 * t344);
+    let t363 = fma(-0.5, t351, 0.5 * t345);
+    let t364 = p.m6 + p.m7;
+    let t365 = t252 + t302;
+    let t366 = t253 + t303;
+    let t367 = t254 + t304;
+    let t368 = t256 + t306;
+    let t369 = t257 + t307;
+    let t370 = t258 + t308;
+    let t371 = t259 + t309;
+    let t372 = t260 + t310;
+    let t373 = t261 + t311;
+    let t374 = t268 + t318;
+    let t375 = t269 + t319;
+    let t376 = t270 + t320;
+    let t377 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
         + t322;
-    let t30_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
-    let t405 = fma(-t237, t269, fma(-t238, t268, t30_f)) + t323;
-    let t31_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
-    let t406 = fma(-t237, t270, fma(-t239, t268, t31_f)) + t324;
-    let t407 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
+    let t18_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
+    let t378 = fma(-t237, t269, fma(-t238, t268, t18_f)) + t323;
+    let t19_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
+    let t379 = fma(-t237, t270, fma(-t239, t268, t19_f)) + t324;
+    let t380 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
         + t325;
-    let t32_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
-    let t408 = fma(-t238, t270, fma(-t239, t269, t32_f)) + t326;
-    let t409 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
+    let t20_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
+    let t381 = fma(-t238, t270, fma(-t239, t269, t20_f)) + t326;
+    let t382 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
         + t327;
-    let t33_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
-    let t410 = fma(-t229, t254, t33_f) + t328;
-    let t34_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
-    let t411 = fma(-t230, t252, t34_f) + t329;
-    let t35_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
-    let t412 = fma(-t228, t253, t35_f) + t330;
-    let t413 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
-    let t414 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
-    let t415 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
-    let t36_f = fma(t224, t393, fma(t53, t397, fma(t50, t396, t47 * t395)));
-    let t416 = fma(-t223, t394, t36_f);
-    let t37_f = fma(t222, t394, fma(t53, t399, fma(t50, t398, t47 * t396)));
-    let t417 = fma(-t224, t392, t37_f);
-    let t38_f = fma(t223, t392, fma(t53, t400, fma(t50, t399, t47 * t397)));
-    let t418 = fma(-t222, t393, t38_f);
-    let t419 = fma(t50, t394, fma(-t53, t393, t222 * t391));
-    let t420 = fma(t53, t392, fma(-t47, t394, t223 * t391));
-    let t421 = fma(t47, t393, fma(-t50, t392, t224 * t391));
-    let t422 = t47 * t404;
-    let t423 = t50 * t405;
-    let t424 = t53 * t406;
-    let t425 = t47 * t405;
-    let t426 = t50 * t407;
-    let t427 = t53 * t408;
-    let t428 = t47 * t406;
-    let t429 = t50 * t408;
-    let t430 = t53 * t409;
-    let t431 = t224 * t402;
-    let t432 = t223 * t403;
-    let t433 = t222 * t403;
-    let t434 = t224 * t401;
-    let t435 = t223 * t401;
-    let t436 = t222 * t402;
-    let t437 = t53 * t402;
-    let t438 = t50 * t403;
-    let t439 = t47 * t403;
-    let t440 = t53 * t401;
-    let t441 = t50 * t401;
-    let t442 = t47 * t402;
-    let t443 = t50 * t412;
-    let t444 = t53 * t411;
-    let t445 = t53 * t410;
-    let t446 = t47 * t412;
-    let t447 = t47 * t411;
-    let t448 = t50 * t410;
-    let t449 = t223 * t415;
-    let t450 = t224 * t414;
-    let t451 = t224 * t413;
-    let t452 = t222 * t415;
-    let t453 = t222 * t414;
-    let t454 = t223 * t413;
-    let t455 = t50 * t415;
-    let t456 = t53 * t414;
-    let t457 = t53 * t413;
-    let t458 = t47 * t415;
-    let t459 = t47 * t414;
-    let t460 = t50 * t413;
-    let t39_f = fma(t236, t393, fma(t233, t397, fma(t232, t396, t231 * t395)));
-    let t40_f = fma(0.5, t423, fma(0.5, t422, fma(-t235, t394, t39_f)));
-    let t41_f = fma(-0.5, t432, fma(0.5, t431, fma(0.5, t424, t40_f)));
-    let t42_f = fma(0.5, t449, fma(-0.5, t444, fma(0.5, t443, t41_f)));
-    let t461 = fma(-0.5, t450, t42_f);
-    let t43_f = fma(t234, t394, fma(t233, t399, fma(t232, t398, t231 * t396)));
-    let t44_f = fma(0.5, t426, fma(0.5, t425, fma(-t236, t392, t43_f)));
-    let t45_f = fma(-0.5, t434, fma(0.5, t433, fma(0.5, t427, t44_f)));
-    let t46_f = fma(0.5, t451, fma(-0.5, t446, fma(0.5, t445, t45_f)));
-    let t462 = fma(-0.5, t452, t46_f);
-    let t47_f = fma(t235, t392, fma(t233, t400, fma(t232, t399, t231 * t397)));
-    let t48_f = fma(0.5, t429, fma(0.5, t428, fma(-t234, t393, t47_f)));
-    let t49_f = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t430, t48_f)));
-    let t50_f = fma(0.5, t453, fma(-0.5, t448, fma(0.5, t447, t49_f)));
-    let t463 = fma(-0.5, t454, t50_f);
-    let t51_f = fma(-0.5, t437, fma(t232, t394, fma(-t233, t393, t234 * t391)));
-    let t464 = fma(-0.5, t456, fma(0.5, t455, fma(0.5, t438, t51_f)));
-    let t52_f = fma(-0.5, t439, fma(t233, t392, fma(-t231, t394, t235 * t391)));
-    let t465 = fma(-0.5, t458, fma(0.5, t457, fma(0.5, t440, t52_f)));
-    let t53_f = fma(-0.5, t441, fma(t231, t393, fma(-t232, t392, t236 * t391)));
-    let t466 = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t442, t53_f)));
-    let t54_f = fma(0.5, t431, fma(0.5, t424, fma(0.5, t423, 0.5 * t422)));
-    let t55_f = fma(0.5, t444, fma(-0.5, t443, fma(-0.5, t432, t54_f)));
-    let t467 = fma(0.5, t450, fma(-0.5, t449, t55_f));
-    let t56_f = fma(0.5, t433, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
-    let t57_f = fma(0.5, t446, fma(-0.5, t445, fma(-0.5, t434, t56_f)));
-    let t468 = fma(0.5, t452, fma(-0.5, t451, t57_f));
-    let t58_f = fma(0.5, t435, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
-    let t59_f = fma(0.5, t448, fma(-0.5, t447, fma(-0.5, t436, t58_f)));
-    let t469 = fma(0.5, t454, fma(-0.5, t453, t59_f));
-    let t470 = fma(0.5, t456, fma(-0.5, t455, fma(-0.5, t437, 0.5 * t438)));
-    let t471 = fma(0.5, t458, fma(-0.5, t457, fma(-0.5, t439, 0.5 * t440)));
-    let t472 = fma(0.5, t460, fma(-0.5, t459, fma(-0.5, t441, 0.5 * t442)));
-    let t473 = p.m5 + t391;
-    let t474 = t202 + t392;
-    let t475 = t203 + t393;
-    let t476 = t204 + t394;
-    let t477 = t206 + t395;
-    let t478 = t207 + t396;
-    let t479 = t208 + t397;
-    let t480 = t209 + t398;
-    let t481 = t210 + t399;
-    let t482 = t211 + t400;
-    let t483 = t218 + t401;
-    let t484 = t219 + t402;
-    let t485 = t220 + t403;
-    let t486 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
-        + t404;
-    let t60_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
-    let t487 = fma(-t187, t219, fma(-t188, t218, t60_f)) + t405;
-    let t61_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
-    let t488 = fma(-t187, t220, fma(-t189, t218, t61_f)) + t406;
-    let t489 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
-        + t407;
-    let t62_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
-    let t490 = fma(-t188, t220, fma(-t189, t219, t62_f)) + t408;
-    let t491 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
-        + t409;
-    let t63_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
-    let t492 = fma(-t179, t204, t63_f) + t410;
-    let t64_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
-    let t493 = fma(-t180, t202, t64_f) + t411;
-    let t65_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
-    let t494 = fma(-t178, t203, t65_f) + t412;
-    let t495 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t413;
-    let t496 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t414;
-    let t497 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t415;
-    let t66_f = fma(t174, t475, fma(t33, t479, fma(t29, t478, t25 * t477)));
-    let t498 = fma(-t173, t476, t66_f);
-    let t67_f = fma(t172, t476, fma(t33, t481, fma(t29, t480, t25 * t478)));
-    let t499 = fma(-t174, t474, t67_f);
-    let t68_f = fma(t173, t474, fma(t33, t482, fma(t29, t481, t25 * t479)));
-    let t500 = fma(-t172, t475, t68_f);
-    let t501 = fma(t29, t476, fma(-t33, t475, t172 * t473));
-    let t502 = fma(t33, t474, fma(-t25, t476, t173 * t473));
-    let t503 = fma(t25, t475, fma(-t29, t474, t174 * t473));
-    let t504 = t25 * t486;
-    let t505 = t29 * t487;
-    let t506 = t33 * t488;
-    let t507 = t25 * t487;
-    let t508 = t29 * t489;
-    let t509 = t33 * t490;
-    let t510 = t25 * t488;
-    let t511 = t29 * t490;
-    let t512 = t33 * t491;
-    let t513 = t174 * t484;
-    let t514 = t173 * t485;
-    let t515 = t172 * t485;
-    let t516 = t174 * t483;
-    let t517 = t173 * t483;
-    let t518 = t172 * t484;
-    let t519 = t33 * t484;
-    let t520 = t29 * t485;
-    let t521 = t25 * t485;
-    let t522 = t33 * t483;
-    let t523 = t29 * t483;
-    let t524 = t25 * t484;
-    let t525 = t29 * t494;
-    let t526 = t33 * t493;
-    let t527 = t33 * t492;
-    let t528 = t25 * t494;
-    let t529 = t25 * t493;
-    let t530 = t29 * t492;
-    let t531 = t173 * t497;
-    let t532 = t174 * t496;
-    let t533 = t174 * t495;
-    let t534 = t172 * t497;
-    let t535 = t172 * t496;
-    let t536 = t173 * t495;
-    let t537 = t29 * t497;
-    let t538 = t33 * t496;
-    let t539 = t33 * t495;
-    let t540 = t25 * t497;
-    let t541 = t25 * t496;
-    let t542 = t29 * t495;
-    let t69_f = fma(t186, t475, fma(t183, t479, fma(t182, t478, t181 * t477)));
-    let t70_f = fma(0.5, t505, fma(0.5, t504, fma(-t185, t476, t69_f)));
-    let t71_f = fma(-0.5, t514, fma(0.5, t513, fma(0.5, t506, t70_f)));
-    let t72_f = fma(0.5, t531, fma(-0.5, t526, fma(0.5, t525, t71_f)));
-    let t543 = fma(-0.5, t532, t72_f);
-    let t73_f = fma(t184, t476, fma(t183, t481, fma(t182, t480, t181 * t478)));
-    let t74_f = fma(0.5, t508, fma(0.5, t507, fma(-t186, t474, t73_f)));
-    let t75_f = fma(-0.5, t516, fma(0.5, t515, fma(0.5, t509, t74_f)));
-    let t76_f = fma(0.5, t533, fma(-0.5, t528, fma(0.5, t527, t75_f)));
-    let t544 = fma(-0.5, t534, t76_f);
-    let t77_f = fma(t185, t474, fma(t183, t482, fma(t182, t481, t181 * t479)));
-    let t78_f = fma(0.5, t511, fma(0.5, t510, fma(-t184, t475, t77_f)));
-    let t79_f = fma(-0.5, t518, fma(0.5, t517, fma(0.5, t512, t78_f)));
-    let t80_f = fma(0.5, t535, fma(-0.5, t530, fma(0.5, t529, t79_f)));
-    let t545 = fma(-0.5, t536, t80_f);
-    let t81_f = fma(-0.5, t521, fma(t183, t474, fma(-t181, t476, t185 * t473)));
-    let t546 = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t522, t81_f)));
-    let t82_f = fma(0.5, t513, fma(0.5, t506, fma(0.5, t505, 0.5 * t504)));
-    let t83_f = fma(0.5, t526, fma(-0.5, t525, fma(-0.5, t514, t82_f)));
-    let t547 = fma(0.5, t532, fma(-0.5, t531, t83_f));
-    let t84_f = fma(0.5, t515, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
-    let t85_f = fma(0.5, t528, fma(-0.5, t527, fma(-0.5, t516, t84_f)));
-    let t548 = fma(0.5, t534, fma(-0.5, t533, t85_f));
-    let t86_f = fma(0.5, t517, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
-    let t87_f = fma(0.5, t530, fma(-0.5, t529, fma(-0.5, t518, t86_f)));
-    let t549 = fma(0.5, t536, fma(-0.5, t535, t87_f));
-    let t550 = fma(0.5, t538, fma(-0.5, t537, fma(-0.5, t519, 0.5 * t520)));
-    let t551 = fma(0.5, t540, fma(-0.5, t539, fma(-0.5, t521, 0.5 * t522)));
-    let t552 = fma(0.5, t542, fma(-0.5, t541, fma(-0.5, t523, 0.5 * t524)));
-    let t553 = p.m4 + t473;
-    let t554 = t152 + t474;
-    let t555 = t153 + t475;
-    let t556 = t154 + t476;
-    let t557 = t156 + t477;
-    let t558 = t157 + t478;
-    let t559 = t158 + t479;
-    let t560 = t159 + t480;
-    let t561 = t160 + t481;
-    let t562 = t161 + t482;
-    let t563 = t168 + t483;
-    let t564 = t169 + t484;
-    let t565 = t170 + t485;
-    let t566 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
-        + t486;
-    let t88_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
-    let t567 = fma(-t137, t169, fma(-t138, t168, t88_f)) + t487;
-    let t89_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
-    let t568 = fma(-t137, t170, fma(-t139, t168, t89_f)) + t488;
-    let t569 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
-        + t489;
-    let t90_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
-    let t570 = fma(-t138, t170, fma(-t139, t169, t90_f)) + t490;
-    let t571 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
-        + t491;
-    let t91_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
-    let t572 = fma(-t129, t154, t91_f) + t492;
-    let t92_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
-    let t573 = fma(-t130, t152, t92_f) + t493;
-    let t93_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
-    let t574 = fma(-t128, t153, t93_f) + t494;
-    let t575 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t495;
-    let t576 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t496;
-    let t577 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t497;
-    let t94_f = fma(t124, t555, fma(t34, t559, fma(t30, t558, t26 * t557)));
-    let t578 = fma(-t123, t556, t94_f);
-    let t95_f = fma(t122, t556, fma(t34, t561, fma(t30, t560, t26 * t558)));
-    let t579 = fma(-t124, t554, t95_f);
-    let t96_f = fma(t123, t554, fma(t34, t562, fma(t30, t561, t26 * t559)));
-    let t580 = fma(-t122, t555, t96_f);
-    let t581 = fma(t30, t556, fma(-t34, t555, t122 * t553));
-    let t582 = fma(t26, t555, fma(-t30, t554, t124 * t553));
-    let t583 = t26 * t566;
-    let t584 = t30 * t567;
-    let t585 = t34 * t568;
-    let t586 = t26 * t567;
-    let t587 = t30 * t569;
-    let t588 = t34 * t570;
-    let t589 = t26 * t568;
-    let t590 = t30 * t570;
-    let t591 = t34 * t571;
-    let t592 = t124 * t564;
-    let t593 = t123 * t565;
-    let t594 = t122 * t565;
-    let t595 = t124 * t563;
-    let t596 = t123 * t563;
-    let t597 = t122 * t564;
-    let t598 = t26 * t565;
-    let t599 = t34 * t563;
-    let t600 = t30 * t574;
-    let t601 = t34 * t573;
-    let t602 = t34 * t572;
-    let t603 = t26 * t574;
-    let t604 = t26 * t573;
-    let t605 = t30 * t572;
-    let t606 = t123 * t577;
-    let t607 = t124 * t576;
-    let t608 = t124 * t575;
-    let t609 = t122 * t577;
-    let t610 = t122 * t576;
-    let t611 = t123 * t575;
-    let t612 = t34 * t575;
-    let t613 = t26 * t577;
-    let t97_f = fma(t135, t554, fma(t133, t562, fma(t132, t561, t131 * t559)));
-    let t98_f = fma(0.5, t590, fma(0.5, t589, fma(-t134, t555, t97_f)));
-    let t99_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t591, t98_f)));
-    let t100_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t99_f)));
-    let t614 = fma(-0.5, t611, t100_f);
-    let t101_f = fma(0.5, t592, fma(0.5, t585, fma(0.5, t584, 0.5 * t583)));
-    let t102_f = fma(0.5, t601, fma(-0.5, t600, fma(-0.5, t593, t101_f)));
-    let t615 = fma(0.5, t607, fma(-0.5, t606, t102_f));
-    let t103_f = fma(0.5, t594, fma(0.5, t588, fma(0.5, t587, 0.5 * t586)));
-    let t104_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t595, t103_f)));
-    let t616 = fma(0.5, t609, fma(-0.5, t608, t104_f));
-    let t105_f = fma(0.5, t596, fma(0.5, t591, fma(0.5, t590, 0.5 * t589)));
-    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
-    let t617 = fma(0.5, t611, fma(-0.5, t610, t106_f));
-    let t618 = fma(0.5, t613, fma(-0.5, t612, fma(-0.5, t598, 0.5 * t599)));
-    let t619 = t102 + t554;
-    let t620 = t103 + t555;
-    let t621 = t104 + t556;
-    let t622 = t107 + t558;
-    let t623 = t108 + t559;
-    let t624 = t110 + t561;
-    let t625 = t111 + t562;
-    let t626 = t118 + t563;
-    let t627 = t120 + t565;
-    let t107_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
-    let t628 = fma(-t88, t120, fma(-t90, t118, t107_f)) + t568;
-    let t108_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
-    let t629 = fma(-t89, t120, fma(-t90, t119, t108_f)) + t570;
-    let t630 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t571;
-    let t631 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t572;
-    let t632 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t573;
-    let t633 = fma(-t81, t103, dq2 * t104) + t575;
-    let t634 = fma(-dq2, t102, t80 * t103) + t577;
-    let t635 = fma(-t79, t621, fma(t22, t623, t16 * (t106 + t557)));
-    let t109_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
-    let t636 = t16 * (fma(-t88, t119, fma(-t89, t118, t109_f)) + t567);
-    let t637 = t22 * t629;
-    let t638 = t16 * t628;
-    let t639 = t22 * t630;
-    let t640 = t79 * t626;
-    let t641 = t22 * t631;
-    let t642 = t16 * (fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t574);
-    let t643 = t16 * t632;
-    let t644 = t79 * t633;
-    let t110_f = fma(-0.5, t643, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
-    let t645 = fma(0.5, t644, t110_f);
-    let t646 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t629;
-    let t647 = fma(dq1, t73, dq2 * t72) + t631;
-    let t111_f = fma(-t86, t620, fma(t85, t625, fma(t84, t624, t83 * t623)));
-    let t112_f = fma(0.5, t640, fma(0.5, t639, fma(0.5, t638, t111_f)));
-    let t113_f = fma(t86, t621, fma(t85, t624, fma(t84, t109 + t560, t83 * t622)));
-    let t114_f = fma(0.5, t637, fma(0.5, t636, fma(-t87, t619, t113_f)));
-    let t115_f = fma(t134, t556, fma(t133, t561, fma(t132, t560, t131 * t558)));
-    let t116_f = fma(0.5, t587, fma(0.5, t586, fma(-t136, t554, t115_f)));
-    let t117_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t588, t116_f)));
-    let t118_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t117_f)));
-    let t119_f = fma(
-        0.5 * t22,
-        t632,
-        fma(
-            -0.5 * t79,
-            t627,
-            fma(
-                0.5 * t22,
-                t628,
-                0.5 * t16
-                    * (fma(-2.0 * t88, t118, fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)))
-                        + t566),
-            ),
-        ),
+    let t21_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
+    let t383 = fma(-t229, t254, t21_f) + t328;
+    let t22_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
+    let t384 = fma(-t230, t252, t22_f) + t329;
+    let t23_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
+    let t385 = fma(-t228, t253, t23_f) + t330;
+    let t386 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
+    let t387 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
+    let t388 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
+    let t24_f = fma(t224, t366, fma(t53, t370, fma(t50, t369, t47 * t368)));
+    let t389 = fma(-t223, t367, t24_f);
+    let t25_f = fma(t222, t367, fma(t53, t372, fma(t50, t371, t47 * t369)));
+    let t390 = fma(-t224, t365, t25_f);
+    let t26_f = fma(t223, t365, fma(t53, t373, fma(t50, t372, t47 * t370)));
+    let t391 = fma(-t222, t366, t26_f);
+    let t392 = fma(t50, t367, fma(-t53, t366, t222 * t364));
+    let t393 = fma(t53, t365, fma(-t47, t367, t223 * t364));
+    let t394 = fma(t47, t366, fma(-t50, t365, t224 * t364));
+    let t27_f = fma(t224, t375, fma(t53, t379, fma(t50, t378, t47 * t377)));
+    let t395 = fma(-t223, t376, t27_f);
+    let t28_f = fma(t222, t376, fma(t53, t381, fma(t50, t380, t47 * t378)));
+    let t396 = fma(-t224, t374, t28_f);
+    let t29_f = fma(t223, t374, fma(t53, t382, fma(t50, t381, t47 * t379)));
+    let t397 = fma(-t222, t375, t29_f);
+    let t398 = fma(-t53, t375, t50 * t376);
+    let t399 = fma(-t47, t376, t53 * t374);
+    let t400 = fma(-t50, t374, t47 * t375);
+    let t401 = fma(-t224, t387, fma(t223, t388, fma(-t53, t384, t50 * t385)));
+    let t402 = fma(-t222, t388, fma(t224, t386, fma(-t47, t385, t53 * t383)));
+    let t403 = fma(-t223, t386, fma(t222, t387, fma(-t50, t383, t47 * t384)));
+    let t404 = fma(-t53, t387, t50 * t388);
+    let t405 = fma(-t47, t388, t53 * t386);
+    let t406 = fma(-t50, t386, t47 * t387);
+    let t30_f = fma(t236, t366, fma(t233, t370, fma(t232, t369, t231 * t368)));
+    let t407 = fma(0.5, t401, fma(0.5, t395, fma(-t235, t367, t30_f)));
+    let t31_f = fma(t234, t367, fma(t233, t372, fma(t232, t371, t231 * t369)));
+    let t408 = fma(0.5, t402, fma(0.5, t396, fma(-t236, t365, t31_f)));
+    let t32_f = fma(t235, t365, fma(t233, t373, fma(t232, t372, t231 * t370)));
+    let t409 = fma(0.5, t403, fma(0.5, t397, fma(-t234, t366, t32_f)));
+    let t33_f = fma(0.5, t398, fma(t232, t367, fma(-t233, t366, t234 * t364)));
+    let t410 = fma(0.5, t404, t33_f);
+    let t34_f = fma(0.5, t399, fma(t233, t365, fma(-t231, t367, t235 * t364)));
+    let t411 = fma(0.5, t405, t34_f);
+    let t35_f = fma(0.5, t400, fma(t231, t366, fma(-t232, t365, t236 * t364)));
+    let t412 = fma(0.5, t406, t35_f);
+    let t413 = fma(-0.5, t401, 0.5 * t395);
+    let t414 = fma(-0.5, t402, 0.5 * t396);
+    let t415 = fma(-0.5, t403, 0.5 * t397);
+    let t416 = fma(-0.5, t404, 0.5 * t398);
+    let t417 = fma(-0.5, t405, 0.5 * t399);
+    let t418 = fma(-0.5, t406, 0.5 * t400);
+    let t419 = p.m5 + t364;
+    let t420 = t202 + t365;
+    let t421 = t203 + t366;
+    let t422 = t204 + t367;
+    let t423 = t206 + t368;
+    let t424 = t207 + t369;
+    let t425 = t208 + t370;
+    let t426 = t209 + t371;
+    let t427 = t210 + t372;
+    let t428 = t211 + t373;
+    let t429 = t218 + t374;
+    let t430 = t219 + t375;
+    let t431 = t220 + t376;
+    let t432 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
+        + t377;
+    let t36_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
+    let t433 = fma(-t187, t219, fma(-t188, t218, t36_f)) + t378;
+    let t37_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
+    let t434 = fma(-t187, t220, fma(-t189, t218, t37_f)) + t379;
+    let t435 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
+        + t380;
+    let t38_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
+    let t436 = fma(-t188, t220, fma(-t189, t219, t38_f)) + t381;
+    let t437 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
+        + t382;
+    let t39_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
+    let t438 = fma(-t179, t204, t39_f) + t383;
+    let t40_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
+    let t439 = fma(-t180, t202, t40_f) + t384;
+    let t41_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
+    let t440 = fma(-t178, t203, t41_f) + t385;
+    let t441 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t386;
+    let t442 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t387;
+    let t443 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t388;
+    let t42_f = fma(t174, t421, fma(t33, t425, fma(t29, t424, t25 * t423)));
+    let t444 = fma(-t173, t422, t42_f);
+    let t43_f = fma(t172, t422, fma(t33, t427, fma(t29, t426, t25 * t424)));
+    let t445 = fma(-t174, t420, t43_f);
+    let t44_f = fma(t173, t420, fma(t33, t428, fma(t29, t427, t25 * t425)));
+    let t446 = fma(-t172, t421, t44_f);
+    let t447 = fma(t29, t422, fma(-t33, t421, t172 * t419));
+    let t448 = fma(t33, t420, fma(-t25, t422, t173 * t419));
+    let t449 = fma(t25, t421, fma(-t29, t420, t174 * t419));
+    let t45_f = fma(t174, t430, fma(t33, t434, fma(t29, t433, t25 * t432)));
+    let t450 = fma(-t173, t431, t45_f);
+    let t46_f = fma(t172, t431, fma(t33, t436, fma(t29, t435, t25 * t433)));
+    let t451 = fma(-t174, t429, t46_f);
+    let t47_f = fma(t173, t429, fma(t33, t437, fma(t29, t436, t25 * t434)));
+    let t452 = fma(-t172, t430, t47_f);
+    let t453 = fma(-t33, t430, t29 * t431);
+    let t454 = fma(-t25, t431, t33 * t429);
+    let t455 = fma(-t29, t429, t25 * t430);
+    let t456 = fma(-t174, t442, fma(t173, t443, fma(-t33, t439, t29 * t440)));
+    let t457 = fma(-t172, t443, fma(t174, t441, fma(-t25, t440, t33 * t438)));
+    let t458 = fma(-t173, t441, fma(t172, t442, fma(-t29, t438, t25 * t439)));
+    let t459 = fma(-t33, t442, t29 * t443);
+    let t460 = fma(-t25, t443, t33 * t441);
+    let t461 = fma(-t29, t441, t25 * t442);
+    let t48_f = fma(t186, t421, fma(t183, t425, fma(t182, t424, t181 * t423)));
+    let t462 = fma(0.5, t456, fma(0.5, t450, fma(-t185, t422, t48_f)));
+    let t49_f = fma(t184, t422, fma(t183, t427, fma(t182, t426, t181 * t424)));
+    let t463 = fma(0.5, t457, fma(0.5, t451, fma(-t186, t420, t49_f)));
+    let t50_f = fma(t185, t420, fma(t183, t428, fma(t182, t427, t181 * t425)));
+    let t464 = fma(0.5, t458, fma(0.5, t452, fma(-t184, t421, t50_f)));
+    let t51_f = fma(0.5, t454, fma(t183, t420, fma(-t181, t422, t185 * t419)));
+    let t465 = fma(0.5, t460, t51_f);
+    let t466 = fma(-0.5, t456, 0.5 * t450);
+    let t467 = fma(-0.5, t457, 0.5 * t451);
+    let t468 = fma(-0.5, t458, 0.5 * t452);
+    let t469 = fma(-0.5, t459, 0.5 * t453);
+    let t470 = fma(-0.5, t460, 0.5 * t454);
+    let t471 = fma(-0.5, t461, 0.5 * t455);
+    let t472 = p.m4 + t419;
+    let t473 = t152 + t420;
+    let t474 = t153 + t421;
+    let t475 = t154 + t422;
+    let t476 = t156 + t423;
+    let t477 = t157 + t424;
+    let t478 = t158 + t425;
+    let t479 = t159 + t426;
+    let t480 = t160 + t427;
+    let t481 = t161 + t428;
+    let t482 = t168 + t429;
+    let t483 = t169 + t430;
+    let t484 = t170 + t431;
+    let t485 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
+        + t432;
+    let t52_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
+    let t486 = fma(-t137, t169, fma(-t138, t168, t52_f)) + t433;
+    let t53_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
+    let t487 = fma(-t137, t170, fma(-t139, t168, t53_f)) + t434;
+    let t488 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
+        + t435;
+    let t54_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
+    let t489 = fma(-t138, t170, fma(-t139, t169, t54_f)) + t436;
+    let t490 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
+        + t437;
+    let t55_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
+    let t491 = fma(-t129, t154, t55_f) + t438;
+    let t56_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
+    let t492 = fma(-t130, t152, t56_f) + t439;
+    let t57_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
+    let t493 = fma(-t128, t153, t57_f) + t440;
+    let t494 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t441;
+    let t495 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t442;
+    let t496 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t443;
+    let t58_f = fma(t124, t474, fma(t34, t478, fma(t30, t477, t26 * t476)));
+    let t497 = fma(-t123, t475, t58_f);
+    let t59_f = fma(t122, t475, fma(t34, t480, fma(t30, t479, t26 * t477)));
+    let t498 = fma(-t124, t473, t59_f);
+    let t60_f = fma(t123, t473, fma(t34, t481, fma(t30, t480, t26 * t478)));
+    let t499 = fma(-t122, t474, t60_f);
+    let t500 = fma(t30, t475, fma(-t34, t474, t122 * t472));
+    let t501 = fma(t26, t474, fma(-t30, t473, t124 * t472));
+    let t61_f = fma(t124, t483, fma(t34, t487, fma(t30, t486, t26 * t485)));
+    let t502 = fma(-t123, t484, t61_f);
+    let t62_f = fma(t122, t484, fma(t34, t489, fma(t30, t488, t26 * t486)));
+    let t503 = fma(-t124, t482, t62_f);
+    let t63_f = fma(t123, t482, fma(t34, t490, fma(t30, t489, t26 * t487)));
+    let t504 = fma(-t122, t483, t63_f);
+    let t505 = fma(-t26, t484, t34 * t482);
+    let t506 = fma(-t124, t495, fma(t123, t496, fma(-t34, t492, t30 * t493)));
+    let t507 = fma(-t122, t496, fma(t124, t494, fma(-t26, t493, t34 * t491)));
+    let t508 = fma(-t123, t494, fma(t122, t495, fma(-t30, t491, t26 * t492)));
+    let t509 = fma(-t26, t496, t34 * t494);
+    let t64_f = fma(t135, t473, fma(t133, t481, fma(t132, t480, t131 * t478)));
+    let t510 = fma(0.5, t508, fma(0.5, t504, fma(-t134, t474, t64_f)));
+    let t511 = fma(-0.5, t506, 0.5 * t502);
+    let t512 = fma(-0.5, t507, 0.5 * t503);
+    let t513 = fma(-0.5, t508, 0.5 * t504);
+    let t514 = fma(-0.5, t509, 0.5 * t505);
+    let t515 = t102 + t473;
+    let t516 = t103 + t474;
+    let t517 = t104 + t475;
+    let t518 = t107 + t477;
+    let t519 = t108 + t478;
+    let t520 = t110 + t480;
+    let t521 = t111 + t481;
+    let t522 = t118 + t482;
+    let t523 = t120 + t484;
+    let t65_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
+    let t524 = fma(-t88, t120, fma(-t90, t118, t65_f)) + t487;
+    let t66_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
+    let t525 = fma(-t89, t120, fma(-t90, t119, t66_f)) + t489;
+    let t526 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t490;
+    let t527 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t491;
+    let t528 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t492;
+    let t529 = fma(-t81, t103, dq2 * t104) + t494;
+    let t530 = fma(-dq2, t102, t80 * t103) + t496;
+    let t531 = fma(-t79, t517, fma(t22, t519, t16 * (t106 + t476)));
+    let t67_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
+    let t532 = fma(t22, t525, t16 * (fma(-t88, t119, fma(-t89, t118, t67_f)) + t486));
+    let t533 = fma(t79, t522, fma(t22, t526, t16 * t524));
+    let t534 = fma(
+        -t16,
+        fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t493,
+        t22 * t527,
     );
-    let t120_f = fma(
+    let t535 = fma(-t79, t529, t16 * t528);
+    let t536 = fma(-0.5, t535, 0.5 * t533);
+    let t537 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t525;
+    let t538 = -(fma(dq1, t73, dq2 * t72) + t527);
+    let t68_f = fma(-t86, t516, fma(t85, t521, fma(t84, t520, t83 * t519)));
+    let t69_f = fma(t86, t517, fma(t85, t520, fma(t84, t109 + t479, t83 * t518)));
+    let t70_f = fma(t134, t475, fma(t133, t480, fma(t132, t479, t131 * t477)));
+    let t71_f = fma(
         t86,
-        -t22 * t620,
+        -t22 * t516,
         fma(
             t85,
-            fma(t79, t619, fma(t22, t625, t16 * t623)),
-            fma(t84, fma(t22, t624, t16 * t622), t83 * t635),
+            fma(t79, t515, fma(t22, t521, t16 * t519)),
+            fma(t84, fma(t22, t520, t16 * t518), t83 * t531),
         ),
     );
-    let t121_f = fma(
+    let t72_f = fma(
         t22,
-        t645,
-        fma(t16, fma(-0.5 * t79, t634, t119_f), fma(t87, t16 * t620, t120_f)),
-    );
-    let t122_f = fma(t136, t555, fma(t133, t559, fma(t132, t558, t131 * t557)));
-    let t123_f = fma(0.5, t584, fma(0.5, t583, fma(-t135, t556, t122_f)));
-    let t124_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t585, t123_f)));
-    let t125_f = fma(0.5, t606, fma(-0.5, t601, fma(0.5, t600, t124_f)));
-    let t126_f = fma(-0.5, t598, fma(t133, t554, fma(-t131, t556, t135 * t553)));
-    let t127_f = fma(t86, t581, fma(t85, t580, fma(t84, t579, t83 * t578)));
-    let t128_f = fma(t22, t617, fma(t16, t615, fma(t87, t582, t127_f)));
-    let t129_f = fma(t134, t581, fma(t133, t580, fma(t132, t579, t131 * t578)));
-    let t130_f = fma(
-        t26,
-        t615,
-        fma(t136, t582, fma(t135, fma(t34, t554, fma(-t26, t556, t123 * t553)), t129_f)),
-    );
-    let t131_f = fma(
-        t122,
+        t536,
         fma(
-            0.5 * t34,
-            t576,
-            fma(-0.5 * t30, t577, fma(-0.5 * t34, t564, 0.5 * t30 * t565)),
+            t16,
+            fma(
+                -0.5,
+                fma(-t22, t528, t79 * t530),
+                0.5
+                    * fma(
+                        -t79,
+                        t523,
+                        fma(
+                            t22,
+                            t524,
+                            t16
+                                * (fma(
+                                    -2.0 * t88,
+                                    t118,
+                                    fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
+                                ) + t485),
+                        ),
+                    ),
+            ),
+            fma(t87, t16 * t516, t71_f),
         ),
-        fma(t34, t617, fma(t30, t616, t130_f)),
     );
-    let t132_f = fma(-0.5, t519, fma(t182, t476, fma(-t183, t475, t184 * t473)));
-    let t133_f = fma(-0.5, t523, fma(t181, t475, fma(-t182, t474, t186 * t473)));
-    let t134_f = fma(
+    let t73_f = fma(t136, t474, fma(t133, t478, fma(t132, t477, t131 * t476)));
+    let t74_f = fma(0.5, t505, fma(t133, t473, fma(-t131, t475, t135 * t472)));
+    let t75_f = fma(t86, t500, fma(t85, t499, fma(t84, t498, t83 * t497)));
+    let t76_f = fma(t22, t513, fma(t16, t511, fma(t87, t501, t75_f)));
+    let t77_f = fma(t134, t500, fma(t133, t499, fma(t132, t498, t131 * t497)));
+    let t78_f = fma(
+        t26,
+        t511,
+        fma(t136, t501, fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), t77_f)),
+    );
+    let t79_f = fma(
         t122,
-        fma(-0.5, t538, fma(0.5, t537, fma(0.5, t520, t132_f))),
-        fma(t34, t545, fma(t30, t544, t26 * t543)),
+        fma(-0.5, fma(-t34, t495, t30 * t496), 0.5 * fma(-t34, t483, t30 * t484)),
+        fma(t34, t513, fma(t30, t512, t78_f)),
     );
-    let t135_f = fma(t122, t464, fma(t34, t463, fma(t30, t462, t26 * t461)));
-    let t136_f = fma(t122, t382, fma(t34, t381, fma(t30, t380, t26 * t379)));
-    let t137_f = fma(t86, t501, fma(t85, t500, fma(t84, t499, t83 * t498)));
-    let t138_f = fma(t22, t549, fma(t16, t547, fma(t87, t503, t137_f)));
-    let t139_f = fma(t134, t501, fma(t133, t500, fma(t132, t499, t131 * t498)));
-    let t140_f = fma(t26, t547, fma(t136, t503, fma(t135, t502, t139_f)));
-    let t141_f = fma(t122, t550, fma(t34, t549, fma(t30, t548, t140_f)));
-    let t142_f = fma(t184, t501, fma(t183, t500, fma(t182, t499, t181 * t498)));
-    let t143_f = fma(t25, t547, fma(t186, t503, fma(t185, t502, t142_f)));
-    let t144_f = fma(t172, t550, fma(t33, t549, fma(t29, t548, t143_f)));
-    let t145_f = fma(t172, t464, fma(t33, t463, fma(t29, t462, t25 * t461)));
-    let t146_f = fma(t172, t382, fma(t33, t381, fma(t29, t380, t25 * t379)));
-    let t147_f = fma(t86, t419, fma(t85, t418, fma(t84, t417, t83 * t416)));
-    let t148_f = fma(t22, t469, fma(t16, t467, fma(t87, t421, t147_f)));
-    let t149_f = fma(t134, t419, fma(t133, t418, fma(t132, t417, t131 * t416)));
-    let t150_f = fma(t26, t467, fma(t136, t421, fma(t135, t420, t149_f)));
-    let t151_f = fma(t122, t470, fma(t34, t469, fma(t30, t468, t150_f)));
-    let t152_f = fma(t184, t419, fma(t183, t418, fma(t182, t417, t181 * t416)));
-    let t153_f = fma(t25, t467, fma(t186, t421, fma(t185, t420, t152_f)));
-    let t154_f = fma(t172, t470, fma(t33, t469, fma(t29, t468, t153_f)));
-    let t155_f = fma(t234, t419, fma(t233, t418, fma(t232, t417, t231 * t416)));
-    let t156_f = fma(t47, t467, fma(t236, t421, fma(t235, t420, t155_f)));
-    let t157_f = fma(t222, t470, fma(t53, t469, fma(t50, t468, t156_f)));
-    let t158_f = fma(t222, t382, fma(t53, t381, fma(t50, t380, t47 * t379)));
-    let t159_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
-    let t160_f = fma(t22, t387, fma(t16, t385, fma(t87, t339, t159_f)));
-    let t161_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
-    let t162_f = fma(t26, t385, fma(t136, t339, fma(t135, t338, t161_f)));
-    let t163_f = fma(t122, t388, fma(t34, t387, fma(t30, t386, t162_f)));
-    let t164_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
-    let t165_f = fma(t25, t385, fma(t186, t339, fma(t185, t338, t164_f)));
-    let t166_f = fma(t172, t388, fma(t33, t387, fma(t29, t386, t165_f)));
-    let t167_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
-    let t168_f = fma(t47, t385, fma(t236, t339, fma(t235, t338, t167_f)));
-    let t169_f = fma(t222, t388, fma(t53, t387, fma(t50, t386, t168_f)));
+    let t80_f = fma(0.5, t453, fma(t182, t422, fma(-t183, t421, t184 * t419)));
+    let t81_f = fma(0.5, t455, fma(t181, t421, fma(-t182, t420, t186 * t419)));
+    let t82_f = fma(
+        t122,
+        fma(0.5, t459, t80_f),
+        fma(t34, t464, fma(t30, t463, t26 * t462)),
+    );
+    let t83_f = fma(t122, t410, fma(t34, t409, fma(t30, t408, t26 * t407)));
+    let t84_f = fma(t122, t355, fma(t34, t354, fma(t30, t353, t26 * t352)));
+    let t85_f = fma(t86, t447, fma(t85, t446, fma(t84, t445, t83 * t444)));
+    let t86_f = fma(t22, t468, fma(t16, t466, fma(t87, t449, t85_f)));
+    let t87_f = fma(t134, t447, fma(t133, t446, fma(t132, t445, t131 * t444)));
+    let t88_f = fma(t26, t466, fma(t136, t449, fma(t135, t448, t87_f)));
+    let t89_f = fma(t122, t469, fma(t34, t468, fma(t30, t467, t88_f)));
+    let t90_f = fma(t184, t447, fma(t183, t446, fma(t182, t445, t181 * t444)));
+    let t91_f = fma(t25, t466, fma(t186, t449, fma(t185, t448, t90_f)));
+    let t92_f = fma(t172, t469, fma(t33, t468, fma(t29, t467, t91_f)));
+    let t93_f = fma(t172, t410, fma(t33, t409, fma(t29, t408, t25 * t407)));
+    let t94_f = fma(t172, t355, fma(t33, t354, fma(t29, t353, t25 * t352)));
+    let t95_f = fma(t86, t392, fma(t85, t391, fma(t84, t390, t83 * t389)));
+    let t96_f = fma(t22, t415, fma(t16, t413, fma(t87, t394, t95_f)));
+    let t97_f = fma(t134, t392, fma(t133, t391, fma(t132, t390, t131 * t389)));
+    let t98_f = fma(t26, t413, fma(t136, t394, fma(t135, t393, t97_f)));
+    let t99_f = fma(t122, t416, fma(t34, t415, fma(t30, t414, t98_f)));
+    let t100_f = fma(t184, t392, fma(t183, t391, fma(t182, t390, t181 * t389)));
+    let t101_f = fma(t25, t413, fma(t186, t394, fma(t185, t393, t100_f)));
+    let t102_f = fma(t172, t416, fma(t33, t415, fma(t29, t414, t101_f)));
+    let t103_f = fma(t234, t392, fma(t233, t391, fma(t232, t390, t231 * t389)));
+    let t104_f = fma(t47, t413, fma(t236, t394, fma(t235, t393, t103_f)));
+    let t105_f = fma(t222, t416, fma(t53, t415, fma(t50, t414, t104_f)));
+    let t106_f = fma(t222, t355, fma(t53, t354, fma(t50, t353, t47 * t352)));
+    let t107_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
+    let t108_f = fma(t22, t360, fma(t16, t358, fma(t87, t339, t107_f)));
+    let t109_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
+    let t110_f = fma(t26, t358, fma(t136, t339, fma(t135, t338, t109_f)));
+    let t111_f = fma(t122, t361, fma(t34, t360, fma(t30, t359, t110_f)));
+    let t112_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
+    let t113_f = fma(t25, t358, fma(t186, t339, fma(t185, t338, t112_f)));
+    let t114_f = fma(t172, t361, fma(t33, t360, fma(t29, t359, t113_f)));
+    let t115_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
+    let t116_f = fma(t47, t358, fma(t236, t339, fma(t235, t338, t115_f)));
+    let t117_f = fma(t222, t361, fma(t53, t360, fma(t50, t359, t116_f)));
     [
         [
             0.5
                 * fma(
                     2.0 * p.m1,
                     fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-                    fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t630,
+                    fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t526,
                 ),
-            fma(t66, t73 + t623, fma(-0.5, t647, 0.5 * t646)),
-            fma(-0.5, t644, fma(0.5, t643, t112_f)),
-            t614,
-            t545,
-            t463,
-            t381,
+            fma(0.5, t538, fma(t66, t73 + t519, 0.5 * t537)),
+            fma(0.5, t535, fma(0.5, t533, t68_f)),
+            t510,
+            t464,
+            t409,
+            t354,
         ],
         [
-            fma(0.5, t647, 0.5 * t646),
+            fma(-0.5, t538, 0.5 * t537),
             fma(
                 0.5,
                 fma(-2.0 * p.c2z, t76, fma(2.0, t78, 2.0 * dq1 * t69))
                     + (fma(-2.0 * t89, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)))
-                        + t569),
-                t66 * (t72 + t622),
+                        + t488),
+                t66 * (t72 + t518),
             ),
-            fma(-0.5, t642, fma(0.5, t641, t114_f)),
-            fma(-0.5, t609, t118_f),
-            t544,
-            t462,
-            t380,
+            fma(0.5, t534, fma(0.5, t532, fma(-t87, t515, t69_f))),
+            fma(0.5, t507, fma(0.5, t503, fma(-t136, t473, t70_f))),
+            t463,
+            t408,
+            t353,
         ],
         [
-            t645,
-            fma(t66, t635, fma(0.5, t642, fma(-0.5, t641, fma(0.5, t637, 0.5 * t636)))),
+            t536,
+            fma(t66, t531, fma(-0.5, t534, 0.5 * t532)),
             fma(
                 t79,
                 fma(
-                    0.5 * t16,
-                    t634,
-                    fma(-0.5 * t22, t633, fma(-0.5 * t16, t627, 0.5 * t22 * t626)),
+                    -0.5,
+                    fma(-t16, t530, t22 * t529),
+                    0.5 * fma(-t16, t523, t22 * t522),
                 ),
-                t121_f,
+                t72_f,
             ),
             fma(
                 t79,
-                fma(-0.5, t613, fma(0.5, t612, fma(0.5, t599, t126_f))),
-                fma(t22, t614, t16 * fma(-0.5, t607, t125_f)),
+                fma(0.5, t509, t74_f),
+                fma(
+                    t22,
+                    t510,
+                    t16 * fma(0.5, t506, fma(0.5, t502, fma(-t135, t475, t73_f))),
+                ),
             ),
-            fma(t79, t546, fma(t22, t545, t16 * t543)),
-            fma(t79, t465, fma(t22, t463, t16 * t461)),
-            fma(t79, t383, fma(t22, t381, t16 * t379)),
+            fma(t79, t465, fma(t22, t464, t16 * t462)),
+            fma(t79, t411, fma(t22, t409, t16 * t407)),
+            fma(t79, t356, fma(t22, t354, t16 * t352)),
         ],
         [
-            t617,
-            fma(t66, t578, t616),
-            fma(t79, t618, t128_f),
+            t513,
+            fma(t66, t497, t512),
+            fma(t79, t514, t76_f),
             fma(
                 t124,
                 fma(
-                    0.5 * t30,
-                    t575,
-                    fma(-0.5 * t26, t576, fma(-0.5 * t30, t563, 0.5 * t26 * t564)),
+                    -0.5,
+                    fma(-t30, t494, t26 * t495),
+                    0.5 * fma(-t30, t482, t26 * t483),
                 ),
-                fma(t123, t618, t131_f),
+                fma(t123, t514, t79_f),
             ),
-            fma(
-                t124,
-                fma(-0.5, t542, fma(0.5, t541, fma(0.5, t524, t133_f))),
-                fma(t123, t546, t134_f),
-            ),
-            fma(t124, t466, fma(t123, t465, t135_f)),
-            fma(t124, t384, fma(t123, t383, t136_f)),
+            fma(t124, fma(0.5, t461, t81_f), fma(t123, t465, t82_f)),
+            fma(t124, t412, fma(t123, t411, t83_f)),
+            fma(t124, t357, fma(t123, t356, t84_f)),
         ],
         [
-            t549,
-            fma(t66, t498, t548),
-            fma(t79, t551, t138_f),
-            fma(t124, t552, fma(t123, t551, t141_f)),
-            fma(t174, t552, fma(t173, t551, t144_f)),
-            fma(t174, t466, fma(t173, t465, t145_f)),
-            fma(t174, t384, fma(t173, t383, t146_f)),
+            t468,
+            fma(t66, t444, t467),
+            fma(t79, t470, t86_f),
+            fma(t124, t471, fma(t123, t470, t89_f)),
+            fma(t174, t471, fma(t173, t470, t92_f)),
+            fma(t174, t412, fma(t173, t411, t93_f)),
+            fma(t174, t357, fma(t173, t356, t94_f)),
         ],
         [
-            t469,
-            fma(t66, t416, t468),
-            fma(t79, t471, t148_f),
-            fma(t124, t472, fma(t123, t471, t151_f)),
-            fma(t174, t472, fma(t173, t471, t154_f)),
-            fma(t224, t472, fma(t223, t471, t157_f)),
-            fma(t224, t384, fma(t223, t383, t158_f)),
+            t415,
+            fma(t66, t389, t414),
+            fma(t79, t417, t96_f),
+            fma(t124, t418, fma(t123, t417, t99_f)),
+            fma(t174, t418, fma(t173, t417, t102_f)),
+            fma(t224, t418, fma(t223, t417, t105_f)),
+            fma(t224, t357, fma(t223, t356, t106_f)),
         ],
         [
-            t387,
-            fma(t66, t334, t386),
-            fma(t79, t389, t160_f),
-            fma(t124, t390, fma(t123, t389, t163_f)),
-            fma(t174, t390, fma(t173, t389, t166_f)),
-            fma(t224, t390, fma(t223, t389, t169_f)),
+            t360,
+            fma(t66, t334, t359),
+            fma(t79, t362, t108_f),
+            fma(t124, t363, fma(t123, t362, t111_f)),
+            fma(t174, t363, fma(t173, t362, t114_f)),
+            fma(t224, t363, fma(t223, t362, t117_f)),
             0.0,
         ],
     ]
@@ -2279,456 +2126,303 @@ pub fn coriolis_times(
     let t337 = fma(t60, t304, fma(-t64, t303, p.m7 * t272));
     let t338 = fma(t64, t302, fma(-t56, t304, p.m7 * t273));
     let t339 = fma(t56, t303, fma(-t60, t302, p.m7 * t274));
-    let t340 = t56 * t322;
-    let t341 = t60 * t323;
-    let t342 = t64 * t324;
-    let t343 = t56 * t323;
-    let t344 = t60 * t325;
-    let t345 = t64 * t326;
-    let t346 = t56 * t324;
-    let t347 = t60 * t326;
-    let t348 = t64 * t327;
-    let t349 = t274 * t319;
-    let t350 = t273 * t320;
-    let t351 = t272 * t320;
-    let t352 = t274 * t318;
-    let t353 = t273 * t318;
-    let t354 = t272 * t319;
-    let t355 = t64 * t319;
-    let t356 = t60 * t320;
-    let t357 = t56 * t320;
-    let t358 = t64 * t318;
-    let t359 = t60 * t318;
-    let t360 = t56 * t319;
-    let t361 = t60 * t330;
-    let t362 = t64 * t329;
-    let t363 = t64 * t328;
-    let t364 = t56 * t330;
-    let t365 = t56 * t329;
-    let t366 = t60 * t328;
-    let t367 = t273 * t333;
-    let t368 = t274 * t332;
-    let t369 = t274 * t331;
-    let t370 = t272 * t333;
-    let t371 = t272 * t332;
-    let t372 = t273 * t331;
-    let t373 = t60 * t333;
-    let t374 = t64 * t332;
-    let t375 = t64 * t331;
-    let t376 = t56 * t333;
-    let t377 = t56 * t332;
-    let t378 = t60 * t331;
-    let t9_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
-    let t10_f = fma(0.5, t341, fma(0.5, t340, fma(-t285, t304, t9_f)));
-    let t11_f = fma(-0.5, t350, fma(0.5, t349, fma(0.5, t342, t10_f)));
-    let t12_f = fma(0.5, t367, fma(-0.5, t362, fma(0.5, t361, t11_f)));
-    let t379 = fma(-0.5, t368, t12_f);
+    let t9_f = fma(t274, t319, fma(t64, t324, fma(t60, t323, t56 * t322)));
+    let t340 = fma(-t273, t320, t9_f);
+    let t10_f = fma(t272, t320, fma(t64, t326, fma(t60, t325, t56 * t323)));
+    let t341 = fma(-t274, t318, t10_f);
+    let t11_f = fma(t273, t318, fma(t64, t327, fma(t60, t326, t56 * t324)));
+    let t342 = fma(-t272, t319, t11_f);
+    let t343 = fma(-t64, t319, t60 * t320);
+    let t344 = fma(-t56, t320, t64 * t318);
+    let t345 = fma(-t60, t318, t56 * t319);
+    let t346 = fma(-t274, t332, fma(t273, t333, fma(-t64, t329, t60 * t330)));
+    let t347 = fma(-t272, t333, fma(t274, t331, fma(-t56, t330, t64 * t328)));
+    let t348 = fma(-t273, t331, fma(t272, t332, fma(-t60, t328, t56 * t329)));
+    let t349 = fma(-t64, t332, t60 * t333);
+    let t350 = fma(-t56, t333, t64 * t331);
+    let t351 = fma(-t60, t331, t56 * t332);
+    let t12_f = fma(t286, t303, fma(t283, t308, fma(t282, t307, t281 * t306)));
+    let t352 = fma(0.5, t346, fma(0.5, t340, fma(-t285, t304, t12_f)));
     let t13_f = fma(t284, t304, fma(t283, t310, fma(t282, t309, t281 * t307)));
-    let t14_f = fma(0.5, t344, fma(0.5, t343, fma(-t286, t302, t13_f)));
-    let t15_f = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t345, t14_f)));
-    let t16_f = fma(0.5, t369, fma(-0.5, t364, fma(0.5, t363, t15_f)));
-    let t380 = fma(-0.5, t370, t16_f);
-    let t17_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
-    let t18_f = fma(0.5, t347, fma(0.5, t346, fma(-t284, t303, t17_f)));
-    let t19_f = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t348, t18_f)));
-    let t20_f = fma(0.5, t371, fma(-0.5, t366, fma(0.5, t365, t19_f)));
-    let t381 = fma(-0.5, t372, t20_f);
-    let t21_f = fma(-0.5, t355, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
-    let t382 = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t356, t21_f)));
-    let t22_f = fma(-0.5, t357, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
-    let t383 = fma(-0.5, t376, fma(0.5, t375, fma(0.5, t358, t22_f)));
-    let t23_f = fma(-0.5, t359, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
-    let t384 = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t360, t23_f)));
-    let t24_f = fma(0.5, t349, fma(0.5, t342, fma(0.5, t341, 0.5 * t340)));
-    let t25_f = fma(0.5, t362, fma(-0.5, t361, fma(-0.5, t350, t24_f)));
-    let t385 = fma(0.5, t368, fma(-0.5, t367, t25_f));
-    let t26_f = fma(0.5, t351, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
-    let t27_f = fma(0.5, t364, fma(-0.5, t363, fma(-0.5, t352, t26_f)));
-    let t386 = fma(0.5, t370, fma(-0.5, t369, t27_f));
-    let t28_f = fma(0.5, t353, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
-    let t29_f = fma(0.5, t366, fma(-0.5, t365, fma(-0.5, t354, t28_f)));
-    let t387 = fma(0.5, t372, fma(-0.5, t371, t29_f));
-    let t388 = fma(0.5, t374, fma(-0.5, t373, fma(-0.5, t355, 0.5 * t356)));
-    let t389 = fma(0.5, t376, fma(-0.5, t375, fma(-0.5, t357, 0.5 * t358)));
-    let t390 = fma(0.5, t378, fma(-0.5, t377, fma(-0.5, t359, 0.5 * t360)));
-    let t391 = p.m6 + p.m7;
-    let t392 = t252 + t302;
-    let t393 = t253 + t303;
-    let t394 = t254 + t304;
-    let t395 = t256 + t306;
-    let t396 = t257 + t307;
-    let t397 = t258 + t308;
-    let t398 = t259 + t309;
-    let t399 = t260 + t310;
-    let t400 = t261 + t311;
-    let t401 = t268 + t318;
-    let t402 = t269 + t319;
-    let t403 = t270 + t320;
-    let t404 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
+    let t353 = fma(0.5, t347, fma(0.5, t341, fma(-t286, t302, t13_f)));
+    let t14_f = fma(t285, t302, fma(t283, t311, fma(t282, t310, t281 * t308)));
+    let t354 = fma(0.5, t348, fma(0.5, t342, fma(-t284, t303, t14_f)));
+    let t15_f = fma(0.5, t343, fma(t282, t304, fma(-t283, t303, p.m7 * t284)));
+    let t355 = fma(0.5, t349, t15_f);
+    let t16_f = fma(0.5, t344, fma(t283, t302, fma(-t281, t304, p.m7 * t285)));
+    let t356 = fma(0.5, t350, t16_f);
+    let t17_f = fma(0.5, t345, fma(t281, t303, fma(-t282, t302, p.m7 * t286)));
+    let t357 = fma(0.5, t351, t17_f);
+    let t358 = fma(-0.5, t346, 0.5 * t340);
+    let t359 = fma(-0.5, t347, 0.5 * t341);
+    let t360 = fma(-0.5, t348, 0.5 * t342);
+    let t361 = fma(-0.5, t349, 0.5 * t343);
+    let t362 = fma(-0.5, t350, 0.5 * t344);
+    let t363 = fma(-0.5, t351, 0.5 * t345);
+    let t364 = p.m6 + p.m7;
+    let t365 = t252 + t302;
+    let t366 = t253 + t303;
+    let t367 = t254 + t304;
+    let t368 = t256 + t306;
+    let t369 = t257 + t307;
+    let t370 = t258 + t308;
+    let t371 = t259 + t309;
+    let t372 = t260 + t310;
+    let t373 = t261 + t311;
+    let t374 = t268 + t318;
+    let t375 = t269 + t319;
+    let t376 = t270 + t320;
+    let t377 = fma(-2.0 * t237, t268, fma(2.0, t271, fma(-2.0, t266, 2.0 * t265)))
         + t322;
-    let t30_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
-    let t405 = fma(-t237, t269, fma(-t238, t268, t30_f)) + t323;
-    let t31_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
-    let t406 = fma(-t237, t270, fma(-t239, t268, t31_f)) + t324;
-    let t407 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
+    let t18_f = fma(-t227, t249, fma(t226, t250, fma(-t225, t248, t227 * t246)));
+    let t378 = fma(-t237, t269, fma(-t238, t268, t18_f)) + t323;
+    let t19_f = fma(-t227, t250, fma(t226, t251, fma(-t226, t246, t225 * t247)));
+    let t379 = fma(-t237, t270, fma(-t239, t268, t19_f)) + t324;
+    let t380 = fma(-2.0 * t238, t269, fma(2.0, t271, fma(-2.0, t267, 2.0 * t266)))
         + t325;
-    let t32_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
-    let t408 = fma(-t238, t270, fma(-t239, t269, t32_f)) + t326;
-    let t409 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
+    let t20_f = fma(-t225, t251, fma(t227, t248, fma(-t226, t247, t225 * t249)));
+    let t381 = fma(-t238, t270, fma(-t239, t269, t20_f)) + t326;
+    let t382 = fma(-2.0 * t239, t270, fma(2.0, t271, fma(-2.0, t265, 2.0 * t267)))
         + t327;
-    let t33_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
-    let t410 = fma(-t229, t254, t33_f) + t328;
-    let t34_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
-    let t411 = fma(-t230, t252, t34_f) + t329;
-    let t35_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
-    let t412 = fma(-t228, t253, t35_f) + t330;
-    let t413 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
-    let t414 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
-    let t415 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
-    let t36_f = fma(t224, t393, fma(t53, t397, fma(t50, t396, t47 * t395)));
-    let t416 = fma(-t223, t394, t36_f);
-    let t37_f = fma(t222, t394, fma(t53, t399, fma(t50, t398, t47 * t396)));
-    let t417 = fma(-t224, t392, t37_f);
-    let t38_f = fma(t223, t392, fma(t53, t400, fma(t50, t399, t47 * t397)));
-    let t418 = fma(-t222, t393, t38_f);
-    let t419 = fma(t50, t394, fma(-t53, t393, t222 * t391));
-    let t420 = fma(t53, t392, fma(-t47, t394, t223 * t391));
-    let t421 = fma(t47, t393, fma(-t50, t392, t224 * t391));
-    let t422 = t47 * t404;
-    let t423 = t50 * t405;
-    let t424 = t53 * t406;
-    let t425 = t47 * t405;
-    let t426 = t50 * t407;
-    let t427 = t53 * t408;
-    let t428 = t47 * t406;
-    let t429 = t50 * t408;
-    let t430 = t53 * t409;
-    let t431 = t224 * t402;
-    let t432 = t223 * t403;
-    let t433 = t222 * t403;
-    let t434 = t224 * t401;
-    let t435 = t223 * t401;
-    let t436 = t222 * t402;
-    let t437 = t53 * t402;
-    let t438 = t50 * t403;
-    let t439 = t47 * t403;
-    let t440 = t53 * t401;
-    let t441 = t50 * t401;
-    let t442 = t47 * t402;
-    let t443 = t50 * t412;
-    let t444 = t53 * t411;
-    let t445 = t53 * t410;
-    let t446 = t47 * t412;
-    let t447 = t47 * t411;
-    let t448 = t50 * t410;
-    let t449 = t223 * t415;
-    let t450 = t224 * t414;
-    let t451 = t224 * t413;
-    let t452 = t222 * t415;
-    let t453 = t222 * t414;
-    let t454 = t223 * t413;
-    let t455 = t50 * t415;
-    let t456 = t53 * t414;
-    let t457 = t53 * t413;
-    let t458 = t47 * t415;
-    let t459 = t47 * t414;
-    let t460 = t50 * t413;
-    let t39_f = fma(t236, t393, fma(t233, t397, fma(t232, t396, t231 * t395)));
-    let t40_f = fma(0.5, t423, fma(0.5, t422, fma(-t235, t394, t39_f)));
-    let t41_f = fma(-0.5, t432, fma(0.5, t431, fma(0.5, t424, t40_f)));
-    let t42_f = fma(0.5, t449, fma(-0.5, t444, fma(0.5, t443, t41_f)));
-    let t461 = fma(-0.5, t450, t42_f);
-    let t43_f = fma(t234, t394, fma(t233, t399, fma(t232, t398, t231 * t396)));
-    let t44_f = fma(0.5, t426, fma(0.5, t425, fma(-t236, t392, t43_f)));
-    let t45_f = fma(-0.5, t434, fma(0.5, t433, fma(0.5, t427, t44_f)));
-    let t46_f = fma(0.5, t451, fma(-0.5, t446, fma(0.5, t445, t45_f)));
-    let t462 = fma(-0.5, t452, t46_f);
-    let t47_f = fma(t235, t392, fma(t233, t400, fma(t232, t399, t231 * t397)));
-    let t48_f = fma(0.5, t429, fma(0.5, t428, fma(-t234, t393, t47_f)));
-    let t49_f = fma(-0.5, t436, fma(0.5, t435, fma(0.5, t430, t48_f)));
-    let t50_f = fma(0.5, t453, fma(-0.5, t448, fma(0.5, t447, t49_f)));
-    let t463 = fma(-0.5, t454, t50_f);
-    let t51_f = fma(-0.5, t437, fma(t232, t394, fma(-t233, t393, t234 * t391)));
-    let t464 = fma(-0.5, t456, fma(0.5, t455, fma(0.5, t438, t51_f)));
-    let t52_f = fma(-0.5, t439, fma(t233, t392, fma(-t231, t394, t235 * t391)));
-    let t465 = fma(-0.5, t458, fma(0.5, t457, fma(0.5, t440, t52_f)));
-    let t53_f = fma(-0.5, t441, fma(t231, t393, fma(-t232, t392, t236 * t391)));
-    let t466 = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t442, t53_f)));
-    let t54_f = fma(0.5, t431, fma(0.5, t424, fma(0.5, t423, 0.5 * t422)));
-    let t55_f = fma(0.5, t444, fma(-0.5, t443, fma(-0.5, t432, t54_f)));
-    let t467 = fma(0.5, t450, fma(-0.5, t449, t55_f));
-    let t56_f = fma(0.5, t433, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
-    let t57_f = fma(0.5, t446, fma(-0.5, t445, fma(-0.5, t434, t56_f)));
-    let t468 = fma(0.5, t452, fma(-0.5, t451, t57_f));
-    let t58_f = fma(0.5, t435, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
-    let t59_f = fma(0.5, t448, fma(-0.5, t447, fma(-0.5, t436, t58_f)));
-    let t469 = fma(0.5, t454, fma(-0.5, t453, t59_f));
-    let t470 = fma(0.5, t456, fma(-0.5, t455, fma(-0.5, t437, 0.5 * t438)));
-    let t471 = fma(0.5, t458, fma(-0.5, t457, fma(-0.5, t439, 0.5 * t440)));
-    let t472 = fma(0.5, t460, fma(-0.5, t459, fma(-0.5, t441, 0.5 * t442)));
-    let t473 = p.m5 + t391;
-    let t474 = t202 + t392;
-    let t475 = t203 + t393;
-    let t476 = t204 + t394;
-    let t477 = t206 + t395;
-    let t478 = t207 + t396;
-    let t479 = t208 + t397;
-    let t480 = t209 + t398;
-    let t481 = t210 + t399;
-    let t482 = t211 + t400;
-    let t483 = t218 + t401;
-    let t484 = t219 + t402;
-    let t485 = t220 + t403;
-    let t486 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
-        + t404;
-    let t60_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
-    let t487 = fma(-t187, t219, fma(-t188, t218, t60_f)) + t405;
-    let t61_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
-    let t488 = fma(-t187, t220, fma(-t189, t218, t61_f)) + t406;
-    let t489 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
-        + t407;
-    let t62_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
-    let t490 = fma(-t188, t220, fma(-t189, t219, t62_f)) + t408;
-    let t491 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
-        + t409;
-    let t63_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
-    let t492 = fma(-t179, t204, t63_f) + t410;
-    let t64_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
-    let t493 = fma(-t180, t202, t64_f) + t411;
-    let t65_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
-    let t494 = fma(-t178, t203, t65_f) + t412;
-    let t495 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t413;
-    let t496 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t414;
-    let t497 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t415;
-    let t66_f = fma(t174, t475, fma(t33, t479, fma(t29, t478, t25 * t477)));
-    let t498 = fma(-t173, t476, t66_f);
-    let t67_f = fma(t172, t476, fma(t33, t481, fma(t29, t480, t25 * t478)));
-    let t499 = fma(-t174, t474, t67_f);
-    let t68_f = fma(t173, t474, fma(t33, t482, fma(t29, t481, t25 * t479)));
-    let t500 = fma(-t172, t475, t68_f);
-    let t501 = fma(t29, t476, fma(-t33, t475, t172 * t473));
-    let t502 = fma(t33, t474, fma(-t25, t476, t173 * t473));
-    let t503 = fma(t25, t475, fma(-t29, t474, t174 * t473));
-    let t504 = t25 * t486;
-    let t505 = t29 * t487;
-    let t506 = t33 * t488;
-    let t507 = t25 * t487;
-    let t508 = t29 * t489;
-    let t509 = t33 * t490;
-    let t510 = t25 * t488;
-    let t511 = t29 * t490;
-    let t512 = t33 * t491;
-    let t513 = t174 * t484;
-    let t514 = t173 * t485;
-    let t515 = t172 * t485;
-    let t516 = t174 * t483;
-    let t517 = t173 * t483;
-    let t518 = t172 * t484;
-    let t519 = t33 * t484;
-    let t520 = t29 * t485;
-    let t521 = t25 * t485;
-    let t522 = t33 * t483;
-    let t523 = t29 * t483;
-    let t524 = t25 * t484;
-    let t525 = t29 * t494;
-    let t526 = t33 * t493;
-    let t527 = t33 * t492;
-    let t528 = t25 * t494;
-    let t529 = t25 * t493;
-    let t530 = t29 * t492;
-    let t531 = t173 * t497;
-    let t532 = t174 * t496;
-    let t533 = t174 * t495;
-    let t534 = t172 * t497;
-    let t535 = t172 * t496;
-    let t536 = t173 * t495;
-    let t537 = t29 * t497;
-    let t538 = t33 * t496;
-    let t539 = t33 * t495;
-    let t540 = t25 * t497;
-    let t541 = t25 * t496;
-    let t542 = t29 * t495;
-    let t69_f = fma(t186, t475, fma(t183, t479, fma(t182, t478, t181 * t477)));
-    let t70_f = fma(0.5, t505, fma(0.5, t504, fma(-t185, t476, t69_f)));
-    let t71_f = fma(-0.5, t514, fma(0.5, t513, fma(0.5, t506, t70_f)));
-    let t72_f = fma(0.5, t531, fma(-0.5, t526, fma(0.5, t525, t71_f)));
-    let t543 = fma(-0.5, t532, t72_f);
-    let t73_f = fma(t184, t476, fma(t183, t481, fma(t182, t480, t181 * t478)));
-    let t74_f = fma(0.5, t508, fma(0.5, t507, fma(-t186, t474, t73_f)));
-    let t75_f = fma(-0.5, t516, fma(0.5, t515, fma(0.5, t509, t74_f)));
-    let t76_f = fma(0.5, t533, fma(-0.5, t528, fma(0.5, t527, t75_f)));
-    let t544 = fma(-0.5, t534, t76_f);
-    let t77_f = fma(t185, t474, fma(t183, t482, fma(t182, t481, t181 * t479)));
-    let t78_f = fma(0.5, t511, fma(0.5, t510, fma(-t184, t475, t77_f)));
-    let t79_f = fma(-0.5, t518, fma(0.5, t517, fma(0.5, t512, t78_f)));
-    let t80_f = fma(0.5, t535, fma(-0.5, t530, fma(0.5, t529, t79_f)));
-    let t545 = fma(-0.5, t536, t80_f);
-    let t81_f = fma(-0.5, t521, fma(t183, t474, fma(-t181, t476, t185 * t473)));
-    let t546 = fma(-0.5, t540, fma(0.5, t539, fma(0.5, t522, t81_f)));
-    let t82_f = fma(0.5, t513, fma(0.5, t506, fma(0.5, t505, 0.5 * t504)));
-    let t83_f = fma(0.5, t526, fma(-0.5, t525, fma(-0.5, t514, t82_f)));
-    let t547 = fma(0.5, t532, fma(-0.5, t531, t83_f));
-    let t84_f = fma(0.5, t515, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
-    let t85_f = fma(0.5, t528, fma(-0.5, t527, fma(-0.5, t516, t84_f)));
-    let t548 = fma(0.5, t534, fma(-0.5, t533, t85_f));
-    let t86_f = fma(0.5, t517, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
-    let t87_f = fma(0.5, t530, fma(-0.5, t529, fma(-0.5, t518, t86_f)));
-    let t549 = fma(0.5, t536, fma(-0.5, t535, t87_f));
-    let t550 = fma(0.5, t538, fma(-0.5, t537, fma(-0.5, t519, 0.5 * t520)));
-    let t551 = fma(0.5, t540, fma(-0.5, t539, fma(-0.5, t521, 0.5 * t522)));
-    let t552 = fma(0.5, t542, fma(-0.5, t541, fma(-0.5, t523, 0.5 * t524)));
-    let t553 = p.m4 + t473;
-    let t554 = t152 + t474;
-    let t555 = t153 + t475;
-    let t556 = t154 + t476;
-    let t557 = t156 + t477;
-    let t558 = t157 + t478;
-    let t559 = t158 + t479;
-    let t560 = t159 + t480;
-    let t561 = t160 + t481;
-    let t562 = t161 + t482;
-    let t563 = t168 + t483;
-    let t564 = t169 + t484;
-    let t565 = t170 + t485;
-    let t566 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
-        + t486;
-    let t88_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
-    let t567 = fma(-t137, t169, fma(-t138, t168, t88_f)) + t487;
-    let t89_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
-    let t568 = fma(-t137, t170, fma(-t139, t168, t89_f)) + t488;
-    let t569 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
-        + t489;
-    let t90_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
-    let t570 = fma(-t138, t170, fma(-t139, t169, t90_f)) + t490;
-    let t571 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
-        + t491;
-    let t91_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
-    let t572 = fma(-t129, t154, t91_f) + t492;
-    let t92_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
-    let t573 = fma(-t130, t152, t92_f) + t493;
-    let t93_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
-    let t574 = fma(-t128, t153, t93_f) + t494;
-    let t575 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t495;
-    let t576 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t496;
-    let t577 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t497;
-    let t94_f = fma(t124, t555, fma(t34, t559, fma(t30, t558, t26 * t557)));
-    let t578 = fma(-t123, t556, t94_f);
-    let t95_f = fma(t122, t556, fma(t34, t561, fma(t30, t560, t26 * t558)));
-    let t579 = fma(-t124, t554, t95_f);
-    let t96_f = fma(t123, t554, fma(t34, t562, fma(t30, t561, t26 * t559)));
-    let t580 = fma(-t122, t555, t96_f);
-    let t581 = fma(t30, t556, fma(-t34, t555, t122 * t553));
-    let t582 = fma(t26, t555, fma(-t30, t554, t124 * t553));
-    let t583 = t26 * t566;
-    let t584 = t30 * t567;
-    let t585 = t34 * t568;
-    let t586 = t26 * t567;
-    let t587 = t30 * t569;
-    let t588 = t34 * t570;
-    let t589 = t26 * t568;
-    let t590 = t30 * t570;
-    let t591 = t34 * t571;
-    let t592 = t124 * t564;
-    let t593 = t123 * t565;
-    let t594 = t122 * t565;
-    let t595 = t124 * t563;
-    let t596 = t123 * t563;
-    let t597 = t122 * t564;
-    let t598 = t26 * t565;
-    let t599 = t34 * t563;
-    let t600 = t30 * t574;
-    let t601 = t34 * t573;
-    let t602 = t34 * t572;
-    let t603 = t26 * t574;
-    let t604 = t26 * t573;
-    let t605 = t30 * t572;
-    let t606 = t123 * t577;
-    let t607 = t124 * t576;
-    let t608 = t124 * t575;
-    let t609 = t122 * t577;
-    let t610 = t122 * t576;
-    let t611 = t123 * t575;
-    let t612 = t34 * t575;
-    let t613 = t26 * t577;
-    let t97_f = fma(t135, t554, fma(t133, t562, fma(t132, t561, t131 * t559)));
-    let t98_f = fma(0.5, t590, fma(0.5, t589, fma(-t134, t555, t97_f)));
-    let t99_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t591, t98_f)));
-    let t100_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t99_f)));
-    let t614 = fma(-0.5, t611, t100_f);
-    let t101_f = fma(0.5, t592, fma(0.5, t585, fma(0.5, t584, 0.5 * t583)));
-    let t102_f = fma(0.5, t601, fma(-0.5, t600, fma(-0.5, t593, t101_f)));
-    let t615 = fma(0.5, t607, fma(-0.5, t606, t102_f));
-    let t103_f = fma(0.5, t594, fma(0.5, t588, fma(0.5, t587, 0.5 * t586)));
-    let t104_f = fma(0.5, t603, fma(-0.5, t602, fma(-0.5, t595, t103_f)));
-    let t616 = fma(0.5, t609, fma(-0.5, t608, t104_f));
-    let t105_f = fma(0.5, t596, fma(0.5, t591, fma(0.5, t590, 0.5 * t589)));
-    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
-    let t617 = fma(0.5, t611, fma(-0.5, t610, t106_f));
-    let t618 = fma(0.5, t613, fma(-0.5, t612, fma(-0.5, t598, 0.5 * t599)));
-    let t619 = t102 + t554;
-    let t620 = t103 + t555;
-    let t621 = t104 + t556;
-    let t622 = t107 + t558;
-    let t623 = t108 + t559;
-    let t624 = t110 + t561;
-    let t625 = t111 + t562;
-    let t626 = t118 + t563;
-    let t627 = t120 + t565;
-    let t107_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
-    let t628 = fma(-t88, t120, fma(-t90, t118, t107_f)) + t568;
-    let t108_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
-    let t629 = fma(-t89, t120, fma(-t90, t119, t108_f)) + t570;
-    let t630 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t571;
-    let t631 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t572;
-    let t632 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t573;
-    let t633 = fma(-t81, t103, dq2 * t104) + t575;
-    let t634 = fma(-dq2, t102, t80 * t103) + t577;
-    let t635 = fma(-t79, t621, fma(t22, t623, t16 * (t106 + t557)));
-    let t109_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
-    let t636 = t16 * (fma(-t88, t119, fma(-t89, t118, t109_f)) + t567);
-    let t637 = t22 * t629;
-    let t638 = t16 * t628;
-    let t639 = t22 * t630;
-    let t640 = t79 * t626;
-    let t641 = t22 * t631;
-    let t642 = t16 * (fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t574);
-    let t643 = t16 * t632;
-    let t644 = t79 * t633;
-    let t110_f = fma(-0.5, t643, fma(0.5, t640, fma(0.5, t639, 0.5 * t638)));
-    let t645 = fma(0.5, t644, t110_f);
-    let t646 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t629;
-    let t647 = fma(dq1, t73, dq2 * t72) + t631;
-    let t111_f = fma(-t86, t620, fma(t85, t625, fma(t84, t624, t83 * t623)));
-    let t112_f = fma(0.5, t640, fma(0.5, t639, fma(0.5, t638, t111_f)));
-    let t113_f = fma(
-        t614,
+    let t21_f = fma(t230, t253, fma(t227, t258, fma(t226, t257, t225 * t256)));
+    let t383 = fma(-t229, t254, t21_f) + t328;
+    let t22_f = fma(t228, t254, fma(t227, t260, fma(t226, t259, t225 * t257)));
+    let t384 = fma(-t230, t252, t22_f) + t329;
+    let t23_f = fma(t229, t252, fma(t227, t261, fma(t226, t260, t225 * t258)));
+    let t385 = fma(-t228, t253, t23_f) + t330;
+    let t386 = fma(t226, t254, fma(-t227, t253, p.m6 * t228)) + t331;
+    let t387 = fma(t227, t252, fma(-t225, t254, p.m6 * t229)) + t332;
+    let t388 = fma(t225, t253, fma(-t226, t252, p.m6 * t230)) + t333;
+    let t24_f = fma(t224, t366, fma(t53, t370, fma(t50, t369, t47 * t368)));
+    let t389 = fma(-t223, t367, t24_f);
+    let t25_f = fma(t222, t367, fma(t53, t372, fma(t50, t371, t47 * t369)));
+    let t390 = fma(-t224, t365, t25_f);
+    let t26_f = fma(t223, t365, fma(t53, t373, fma(t50, t372, t47 * t370)));
+    let t391 = fma(-t222, t366, t26_f);
+    let t392 = fma(t50, t367, fma(-t53, t366, t222 * t364));
+    let t393 = fma(t53, t365, fma(-t47, t367, t223 * t364));
+    let t394 = fma(t47, t366, fma(-t50, t365, t224 * t364));
+    let t27_f = fma(t224, t375, fma(t53, t379, fma(t50, t378, t47 * t377)));
+    let t395 = fma(-t223, t376, t27_f);
+    let t28_f = fma(t222, t376, fma(t53, t381, fma(t50, t380, t47 * t378)));
+    let t396 = fma(-t224, t374, t28_f);
+    let t29_f = fma(t223, t374, fma(t53, t382, fma(t50, t381, t47 * t379)));
+    let t397 = fma(-t222, t375, t29_f);
+    let t398 = fma(-t53, t375, t50 * t376);
+    let t399 = fma(-t47, t376, t53 * t374);
+    let t400 = fma(-t50, t374, t47 * t375);
+    let t401 = fma(-t224, t387, fma(t223, t388, fma(-t53, t384, t50 * t385)));
+    let t402 = fma(-t222, t388, fma(t224, t386, fma(-t47, t385, t53 * t383)));
+    let t403 = fma(-t223, t386, fma(t222, t387, fma(-t50, t383, t47 * t384)));
+    let t404 = fma(-t53, t387, t50 * t388);
+    let t405 = fma(-t47, t388, t53 * t386);
+    let t406 = fma(-t50, t386, t47 * t387);
+    let t30_f = fma(t236, t366, fma(t233, t370, fma(t232, t369, t231 * t368)));
+    let t407 = fma(0.5, t401, fma(0.5, t395, fma(-t235, t367, t30_f)));
+    let t31_f = fma(t234, t367, fma(t233, t372, fma(t232, t371, t231 * t369)));
+    let t408 = fma(0.5, t402, fma(0.5, t396, fma(-t236, t365, t31_f)));
+    let t32_f = fma(t235, t365, fma(t233, t373, fma(t232, t372, t231 * t370)));
+    let t409 = fma(0.5, t403, fma(0.5, t397, fma(-t234, t366, t32_f)));
+    let t33_f = fma(0.5, t398, fma(t232, t367, fma(-t233, t366, t234 * t364)));
+    let t410 = fma(0.5, t404, t33_f);
+    let t34_f = fma(0.5, t399, fma(t233, t365, fma(-t231, t367, t235 * t364)));
+    let t411 = fma(0.5, t405, t34_f);
+    let t35_f = fma(0.5, t400, fma(t231, t366, fma(-t232, t365, t236 * t364)));
+    let t412 = fma(0.5, t406, t35_f);
+    let t413 = fma(-0.5, t401, 0.5 * t395);
+    let t414 = fma(-0.5, t402, 0.5 * t396);
+    let t415 = fma(-0.5, t403, 0.5 * t397);
+    let t416 = fma(-0.5, t404, 0.5 * t398);
+    let t417 = fma(-0.5, t405, 0.5 * t399);
+    let t418 = fma(-0.5, t406, 0.5 * t400);
+    let t419 = p.m5 + t364;
+    let t420 = t202 + t365;
+    let t421 = t203 + t366;
+    let t422 = t204 + t367;
+    let t423 = t206 + t368;
+    let t424 = t207 + t369;
+    let t425 = t208 + t370;
+    let t426 = t209 + t371;
+    let t427 = t210 + t372;
+    let t428 = t211 + t373;
+    let t429 = t218 + t374;
+    let t430 = t219 + t375;
+    let t431 = t220 + t376;
+    let t432 = fma(-2.0 * t187, t218, fma(2.0, t221, fma(-2.0, t216, 2.0 * t215)))
+        + t377;
+    let t36_f = fma(-t177, t199, fma(t176, t200, fma(-t175, t198, t177 * t196)));
+    let t433 = fma(-t187, t219, fma(-t188, t218, t36_f)) + t378;
+    let t37_f = fma(-t177, t200, fma(t176, t201, fma(-t176, t196, t175 * t197)));
+    let t434 = fma(-t187, t220, fma(-t189, t218, t37_f)) + t379;
+    let t435 = fma(-2.0 * t188, t219, fma(2.0, t221, fma(-2.0, t217, 2.0 * t216)))
+        + t380;
+    let t38_f = fma(-t175, t201, fma(t177, t198, fma(-t176, t197, t175 * t199)));
+    let t436 = fma(-t188, t220, fma(-t189, t219, t38_f)) + t381;
+    let t437 = fma(-2.0 * t189, t220, fma(2.0, t221, fma(-2.0, t215, 2.0 * t217)))
+        + t382;
+    let t39_f = fma(t180, t203, fma(t177, t208, fma(t176, t207, t175 * t206)));
+    let t438 = fma(-t179, t204, t39_f) + t383;
+    let t40_f = fma(t178, t204, fma(t177, t210, fma(t176, t209, t175 * t207)));
+    let t439 = fma(-t180, t202, t40_f) + t384;
+    let t41_f = fma(t179, t202, fma(t177, t211, fma(t176, t210, t175 * t208)));
+    let t440 = fma(-t178, t203, t41_f) + t385;
+    let t441 = fma(t176, t204, fma(-t177, t203, p.m5 * t178)) + t386;
+    let t442 = fma(t177, t202, fma(-t175, t204, p.m5 * t179)) + t387;
+    let t443 = fma(t175, t203, fma(-t176, t202, p.m5 * t180)) + t388;
+    let t42_f = fma(t174, t421, fma(t33, t425, fma(t29, t424, t25 * t423)));
+    let t444 = fma(-t173, t422, t42_f);
+    let t43_f = fma(t172, t422, fma(t33, t427, fma(t29, t426, t25 * t424)));
+    let t445 = fma(-t174, t420, t43_f);
+    let t44_f = fma(t173, t420, fma(t33, t428, fma(t29, t427, t25 * t425)));
+    let t446 = fma(-t172, t421, t44_f);
+    let t447 = fma(t29, t422, fma(-t33, t421, t172 * t419));
+    let t448 = fma(t33, t420, fma(-t25, t422, t173 * t419));
+    let t449 = fma(t25, t421, fma(-t29, t420, t174 * t419));
+    let t45_f = fma(t174, t430, fma(t33, t434, fma(t29, t433, t25 * t432)));
+    let t450 = fma(-t173, t431, t45_f);
+    let t46_f = fma(t172, t431, fma(t33, t436, fma(t29, t435, t25 * t433)));
+    let t451 = fma(-t174, t429, t46_f);
+    let t47_f = fma(t173, t429, fma(t33, t437, fma(t29, t436, t25 * t434)));
+    let t452 = fma(-t172, t430, t47_f);
+    let t453 = fma(-t33, t430, t29 * t431);
+    let t454 = fma(-t25, t431, t33 * t429);
+    let t455 = fma(-t29, t429, t25 * t430);
+    let t456 = fma(-t174, t442, fma(t173, t443, fma(-t33, t439, t29 * t440)));
+    let t457 = fma(-t172, t443, fma(t174, t441, fma(-t25, t440, t33 * t438)));
+    let t458 = fma(-t173, t441, fma(t172, t442, fma(-t29, t438, t25 * t439)));
+    let t459 = fma(-t33, t442, t29 * t443);
+    let t460 = fma(-t25, t443, t33 * t441);
+    let t461 = fma(-t29, t441, t25 * t442);
+    let t48_f = fma(t186, t421, fma(t183, t425, fma(t182, t424, t181 * t423)));
+    let t462 = fma(0.5, t456, fma(0.5, t450, fma(-t185, t422, t48_f)));
+    let t49_f = fma(t184, t422, fma(t183, t427, fma(t182, t426, t181 * t424)));
+    let t463 = fma(0.5, t457, fma(0.5, t451, fma(-t186, t420, t49_f)));
+    let t50_f = fma(t185, t420, fma(t183, t428, fma(t182, t427, t181 * t425)));
+    let t464 = fma(0.5, t458, fma(0.5, t452, fma(-t184, t421, t50_f)));
+    let t51_f = fma(0.5, t454, fma(t183, t420, fma(-t181, t422, t185 * t419)));
+    let t465 = fma(0.5, t460, t51_f);
+    let t466 = fma(-0.5, t456, 0.5 * t450);
+    let t467 = fma(-0.5, t457, 0.5 * t451);
+    let t468 = fma(-0.5, t458, 0.5 * t452);
+    let t469 = fma(-0.5, t459, 0.5 * t453);
+    let t470 = fma(-0.5, t460, 0.5 * t454);
+    let t471 = fma(-0.5, t461, 0.5 * t455);
+    let t472 = p.m4 + t419;
+    let t473 = t152 + t420;
+    let t474 = t153 + t421;
+    let t475 = t154 + t422;
+    let t476 = t156 + t423;
+    let t477 = t157 + t424;
+    let t478 = t158 + t425;
+    let t479 = t159 + t426;
+    let t480 = t160 + t427;
+    let t481 = t161 + t428;
+    let t482 = t168 + t429;
+    let t483 = t169 + t430;
+    let t484 = t170 + t431;
+    let t485 = fma(-2.0 * t137, t168, fma(2.0, t171, fma(-2.0, t166, 2.0 * t165)))
+        + t432;
+    let t52_f = fma(-t127, t149, fma(t126, t150, fma(-t125, t148, t127 * t146)));
+    let t486 = fma(-t137, t169, fma(-t138, t168, t52_f)) + t433;
+    let t53_f = fma(-t127, t150, fma(t126, t151, fma(-t126, t146, t125 * t147)));
+    let t487 = fma(-t137, t170, fma(-t139, t168, t53_f)) + t434;
+    let t488 = fma(-2.0 * t138, t169, fma(2.0, t171, fma(-2.0, t167, 2.0 * t166)))
+        + t435;
+    let t54_f = fma(-t125, t151, fma(t127, t148, fma(-t126, t147, t125 * t149)));
+    let t489 = fma(-t138, t170, fma(-t139, t169, t54_f)) + t436;
+    let t490 = fma(-2.0 * t139, t170, fma(2.0, t171, fma(-2.0, t165, 2.0 * t167)))
+        + t437;
+    let t55_f = fma(t130, t153, fma(t127, t158, fma(t126, t157, t125 * t156)));
+    let t491 = fma(-t129, t154, t55_f) + t438;
+    let t56_f = fma(t128, t154, fma(t127, t160, fma(t126, t159, t125 * t157)));
+    let t492 = fma(-t130, t152, t56_f) + t439;
+    let t57_f = fma(t129, t152, fma(t127, t161, fma(t126, t160, t125 * t158)));
+    let t493 = fma(-t128, t153, t57_f) + t440;
+    let t494 = fma(t126, t154, fma(-t127, t153, p.m4 * t128)) + t441;
+    let t495 = fma(t127, t152, fma(-t125, t154, p.m4 * t129)) + t442;
+    let t496 = fma(t125, t153, fma(-t126, t152, p.m4 * t130)) + t443;
+    let t58_f = fma(t124, t474, fma(t34, t478, fma(t30, t477, t26 * t476)));
+    let t497 = fma(-t123, t475, t58_f);
+    let t59_f = fma(t122, t475, fma(t34, t480, fma(t30, t479, t26 * t477)));
+    let t498 = fma(-t124, t473, t59_f);
+    let t60_f = fma(t123, t473, fma(t34, t481, fma(t30, t480, t26 * t478)));
+    let t499 = fma(-t122, t474, t60_f);
+    let t500 = fma(t30, t475, fma(-t34, t474, t122 * t472));
+    let t501 = fma(t26, t474, fma(-t30, t473, t124 * t472));
+    let t61_f = fma(t124, t483, fma(t34, t487, fma(t30, t486, t26 * t485)));
+    let t502 = fma(-t123, t484, t61_f);
+    let t62_f = fma(t122, t484, fma(t34, t489, fma(t30, t488, t26 * t486)));
+    let t503 = fma(-t124, t482, t62_f);
+    let t63_f = fma(t123, t482, fma(t34, t490, fma(t30, t489, t26 * t487)));
+    let t504 = fma(-t122, t483, t63_f);
+    let t505 = fma(-t26, t484, t34 * t482);
+    let t506 = fma(-t124, t495, fma(t123, t496, fma(-t34, t492, t30 * t493)));
+    let t507 = fma(-t122, t496, fma(t124, t494, fma(-t26, t493, t34 * t491)));
+    let t508 = fma(-t123, t494, fma(t122, t495, fma(-t30, t491, t26 * t492)));
+    let t509 = fma(-t26, t496, t34 * t494);
+    let t64_f = fma(t135, t473, fma(t133, t481, fma(t132, t480, t131 * t478)));
+    let t510 = fma(0.5, t508, fma(0.5, t504, fma(-t134, t474, t64_f)));
+    let t511 = fma(-0.5, t506, 0.5 * t502);
+    let t512 = fma(-0.5, t507, 0.5 * t503);
+    let t513 = fma(-0.5, t508, 0.5 * t504);
+    let t514 = fma(-0.5, t509, 0.5 * t505);
+    let t515 = t102 + t473;
+    let t516 = t103 + t474;
+    let t517 = t104 + t475;
+    let t518 = t107 + t477;
+    let t519 = t108 + t478;
+    let t520 = t110 + t480;
+    let t521 = t111 + t481;
+    let t522 = t118 + t482;
+    let t523 = t120 + t484;
+    let t65_f = fma(-t81, t100, fma(dq2, t101, fma(-dq2, t96, t80 * t97)));
+    let t524 = fma(-t88, t120, fma(-t90, t118, t65_f)) + t487;
+    let t66_f = fma(-t80, t101, fma(t81, t98, fma(-dq2, t97, t80 * t99)));
+    let t525 = fma(-t89, t120, fma(-t90, t119, t66_f)) + t489;
+    let t526 = fma(-2.0 * t90, t120, fma(2.0, t121, fma(-2.0, t115, 2.0 * t117))) + t490;
+    let t527 = fma(-t82, t104, fma(t81, t108, fma(dq2, t107, t80 * t106))) + t491;
+    let t528 = fma(t81, t110, fma(dq2, t109, t80 * t107)) + t492;
+    let t529 = fma(-t81, t103, dq2 * t104) + t494;
+    let t530 = fma(-dq2, t102, t80 * t103) + t496;
+    let t531 = fma(-t79, t517, fma(t22, t519, t16 * (t106 + t476)));
+    let t67_f = fma(-t81, t99, fma(dq2, t100, fma(-t80, t98, t81 * t96)));
+    let t532 = fma(t22, t525, t16 * (fma(-t88, t119, fma(-t89, t118, t67_f)) + t486));
+    let t533 = fma(t79, t522, fma(t22, t526, t16 * t524));
+    let t534 = fma(
+        -t16,
+        fma(t82, t102, fma(t81, t111, fma(dq2, t110, t80 * t108))) + t493,
+        t22 * t527,
+    );
+    let t535 = fma(-t79, t529, t16 * t528);
+    let t536 = fma(-0.5, t535, 0.5 * t533);
+    let t537 = fma(-p.c2z, t77, fma(-t68, t76, fma(-dq2, t69, dq1 * t70))) + t525;
+    let t538 = -(fma(dq1, t73, dq2 * t72) + t527);
+    let t68_f = fma(-t86, t516, fma(t85, t521, fma(t84, t520, t83 * t519)));
+    let t69_f = fma(
+        t510,
         v[3],
         fma(
-            fma(-0.5, t644, fma(0.5, t643, t112_f)),
+            fma(0.5, t535, fma(0.5, t533, t68_f)),
             v[2],
             fma(
-                fma(t66, t73 + t623, fma(-0.5, t647, 0.5 * t646)),
+                fma(0.5, t538, fma(t66, t73 + t519, 0.5 * t537)),
                 v[1],
                 (0.5
                     * fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-                        fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t630,
+                        fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t526,
                     )) * v[0],
             ),
         ),
     );
-    let t114_f = fma(t86, t621, fma(t85, t624, fma(t84, t109 + t560, t83 * t622)));
-    let t115_f = fma(0.5, t637, fma(0.5, t636, fma(-t87, t619, t114_f)));
-    let t116_f = fma(t134, t556, fma(t133, t561, fma(t132, t560, t131 * t558)));
-    let t117_f = fma(0.5, t587, fma(0.5, t586, fma(-t136, t554, t116_f)));
-    let t118_f = fma(-0.5, t595, fma(0.5, t594, fma(0.5, t588, t117_f)));
-    let t119_f = fma(0.5, t608, fma(-0.5, t603, fma(0.5, t602, t118_f)));
-    let t120_f = fma(
-        fma(-0.5, t609, t119_f),
+    let t70_f = fma(t86, t517, fma(t85, t520, fma(t84, t109 + t479, t83 * t518)));
+    let t71_f = fma(t134, t475, fma(t133, t480, fma(t132, t479, t131 * t477)));
+    let t72_f = fma(
+        fma(0.5, t507, fma(0.5, t503, fma(-t136, t473, t71_f))),
         v[3],
         fma(
-            fma(-0.5, t642, fma(0.5, t641, t115_f)),
+            fma(0.5, t534, fma(0.5, t532, fma(-t87, t515, t70_f))),
             v[2],
             fma(
                 fma(
@@ -2738,215 +2432,199 @@ pub fn coriolis_times(
                             -2.0 * t89,
                             t119,
                             fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)),
-                        ) + t569),
-                    t66 * (t72 + t622),
+                        ) + t488),
+                    t66 * (t72 + t518),
                 ),
                 v[1],
-                fma(0.5, t647, 0.5 * t646) * v[0],
+                fma(-0.5, t538, 0.5 * t537) * v[0],
             ),
         ),
     );
-    let t121_f = fma(
-        0.5 * t22,
-        t632,
-        fma(
-            -0.5 * t79,
-            t627,
-            fma(
-                0.5 * t22,
-                t628,
-                0.5 * t16
-                    * (fma(-2.0 * t88, t118, fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)))
-                        + t566),
-            ),
-        ),
-    );
-    let t122_f = fma(
+    let t73_f = fma(
         t86,
-        -t22 * t620,
+        -t22 * t516,
         fma(
             t85,
-            fma(t79, t619, fma(t22, t625, t16 * t623)),
-            fma(t84, fma(t22, t624, t16 * t622), t83 * t635),
+            fma(t79, t515, fma(t22, t521, t16 * t519)),
+            fma(t84, fma(t22, t520, t16 * t518), t83 * t531),
         ),
     );
-    let t123_f = fma(
+    let t74_f = fma(
         t22,
-        t645,
-        fma(t16, fma(-0.5 * t79, t634, t121_f), fma(t87, t16 * t620, t122_f)),
+        t536,
+        fma(
+            t16,
+            fma(
+                -0.5,
+                fma(-t22, t528, t79 * t530),
+                0.5
+                    * fma(
+                        -t79,
+                        t523,
+                        fma(
+                            t22,
+                            t524,
+                            t16
+                                * (fma(
+                                    -2.0 * t88,
+                                    t118,
+                                    fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
+                                ) + t485),
+                        ),
+                    ),
+            ),
+            fma(t87, t16 * t516, t73_f),
+        ),
     );
-    let t124_f = fma(t136, t555, fma(t133, t559, fma(t132, t558, t131 * t557)));
-    let t125_f = fma(0.5, t584, fma(0.5, t583, fma(-t135, t556, t124_f)));
-    let t126_f = fma(-0.5, t593, fma(0.5, t592, fma(0.5, t585, t125_f)));
-    let t127_f = fma(0.5, t606, fma(-0.5, t601, fma(0.5, t600, t126_f)));
-    let t128_f = fma(-0.5, t598, fma(t133, t554, fma(-t131, t556, t135 * t553)));
-    let t129_f = fma(
+    let t75_f = fma(t136, t474, fma(t133, t478, fma(t132, t477, t131 * t476)));
+    let t76_f = fma(0.5, t505, fma(t133, t473, fma(-t131, t475, t135 * t472)));
+    let t77_f = fma(
         fma(
             t79,
-            fma(-0.5, t613, fma(0.5, t612, fma(0.5, t599, t128_f))),
-            fma(t22, t614, t16 * fma(-0.5, t607, t127_f)),
+            fma(0.5, t509, t76_f),
+            fma(t22, t510, t16 * fma(0.5, t506, fma(0.5, t502, fma(-t135, t475, t75_f)))),
         ),
         v[3],
         fma(
             fma(
                 t79,
                 fma(
-                    0.5 * t16,
-                    t634,
-                    fma(-0.5 * t22, t633, fma(-0.5 * t16, t627, 0.5 * t22 * t626)),
+                    -0.5,
+                    fma(-t16, t530, t22 * t529),
+                    0.5 * fma(-t16, t523, t22 * t522),
                 ),
-                t123_f,
+                t74_f,
             ),
             v[2],
-            fma(
-                fma(
-                    t66,
-                    t635,
-                    fma(0.5, t642, fma(-0.5, t641, fma(0.5, t637, 0.5 * t636))),
-                ),
-                v[1],
-                t645 * v[0],
-            ),
+            fma(fma(t66, t531, fma(-0.5, t534, 0.5 * t532)), v[1], t536 * v[0]),
         ),
     );
-    let t130_f = fma(t86, t581, fma(t85, t580, fma(t84, t579, t83 * t578)));
-    let t131_f = fma(t22, t617, fma(t16, t615, fma(t87, t582, t130_f)));
-    let t132_f = fma(t134, t581, fma(t133, t580, fma(t132, t579, t131 * t578)));
-    let t133_f = fma(
+    let t78_f = fma(t86, t500, fma(t85, t499, fma(t84, t498, t83 * t497)));
+    let t79_f = fma(t22, t513, fma(t16, t511, fma(t87, t501, t78_f)));
+    let t80_f = fma(t134, t500, fma(t133, t499, fma(t132, t498, t131 * t497)));
+    let t81_f = fma(
         t26,
-        t615,
-        fma(t136, t582, fma(t135, fma(t34, t554, fma(-t26, t556, t123 * t553)), t132_f)),
+        t511,
+        fma(t136, t501, fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), t80_f)),
     );
-    let t134_f = fma(
+    let t82_f = fma(
         t122,
-        fma(
-            0.5 * t34,
-            t576,
-            fma(-0.5 * t30, t577, fma(-0.5 * t34, t564, 0.5 * t30 * t565)),
-        ),
-        fma(t34, t617, fma(t30, t616, t133_f)),
+        fma(-0.5, fma(-t34, t495, t30 * t496), 0.5 * fma(-t34, t483, t30 * t484)),
+        fma(t34, t513, fma(t30, t512, t81_f)),
     );
-    let t135_f = fma(-0.5, t519, fma(t182, t476, fma(-t183, t475, t184 * t473)));
-    let t136_f = fma(-0.5, t523, fma(t181, t475, fma(-t182, t474, t186 * t473)));
-    let t137_f = fma(
+    let t83_f = fma(0.5, t453, fma(t182, t422, fma(-t183, t421, t184 * t419)));
+    let t84_f = fma(0.5, t455, fma(t181, t421, fma(-t182, t420, t186 * t419)));
+    let t85_f = fma(
         t122,
-        fma(-0.5, t538, fma(0.5, t537, fma(0.5, t520, t135_f))),
-        fma(t34, t545, fma(t30, t544, t26 * t543)),
+        fma(0.5, t459, t83_f),
+        fma(t34, t464, fma(t30, t463, t26 * t462)),
     );
-    let t138_f = fma(t122, t464, fma(t34, t463, fma(t30, t462, t26 * t461)));
-    let t139_f = fma(t122, t382, fma(t34, t381, fma(t30, t380, t26 * t379)));
-    let t140_f = fma(
+    let t86_f = fma(t122, t410, fma(t34, t409, fma(t30, t408, t26 * t407)));
+    let t87_f = fma(t122, t355, fma(t34, t354, fma(t30, t353, t26 * t352)));
+    let t88_f = fma(
         fma(
             t124,
-            fma(
-                0.5 * t30,
-                t575,
-                fma(-0.5 * t26, t576, fma(-0.5 * t30, t563, 0.5 * t26 * t564)),
-            ),
-            fma(t123, t618, t134_f),
+            fma(-0.5, fma(-t30, t494, t26 * t495), 0.5 * fma(-t30, t482, t26 * t483)),
+            fma(t123, t514, t82_f),
         ),
         v[3],
-        fma(fma(t79, t618, t131_f), v[2], fma(fma(t66, t578, t616), v[1], t617 * v[0])),
+        fma(fma(t79, t514, t79_f), v[2], fma(fma(t66, t497, t512), v[1], t513 * v[0])),
     );
-    let t141_f = fma(t86, t501, fma(t85, t500, fma(t84, t499, t83 * t498)));
-    let t142_f = fma(t22, t549, fma(t16, t547, fma(t87, t503, t141_f)));
-    let t143_f = fma(t134, t501, fma(t133, t500, fma(t132, t499, t131 * t498)));
-    let t144_f = fma(t26, t547, fma(t136, t503, fma(t135, t502, t143_f)));
-    let t145_f = fma(t122, t550, fma(t34, t549, fma(t30, t548, t144_f)));
-    let t146_f = fma(t184, t501, fma(t183, t500, fma(t182, t499, t181 * t498)));
-    let t147_f = fma(t25, t547, fma(t186, t503, fma(t185, t502, t146_f)));
-    let t148_f = fma(t172, t550, fma(t33, t549, fma(t29, t548, t147_f)));
-    let t149_f = fma(t172, t464, fma(t33, t463, fma(t29, t462, t25 * t461)));
-    let t150_f = fma(t172, t382, fma(t33, t381, fma(t29, t380, t25 * t379)));
-    let t151_f = fma(
-        fma(t124, t552, fma(t123, t551, t145_f)),
+    let t89_f = fma(t86, t447, fma(t85, t446, fma(t84, t445, t83 * t444)));
+    let t90_f = fma(t22, t468, fma(t16, t466, fma(t87, t449, t89_f)));
+    let t91_f = fma(t134, t447, fma(t133, t446, fma(t132, t445, t131 * t444)));
+    let t92_f = fma(t26, t466, fma(t136, t449, fma(t135, t448, t91_f)));
+    let t93_f = fma(t122, t469, fma(t34, t468, fma(t30, t467, t92_f)));
+    let t94_f = fma(t184, t447, fma(t183, t446, fma(t182, t445, t181 * t444)));
+    let t95_f = fma(t25, t466, fma(t186, t449, fma(t185, t448, t94_f)));
+    let t96_f = fma(t172, t469, fma(t33, t468, fma(t29, t467, t95_f)));
+    let t97_f = fma(t172, t410, fma(t33, t409, fma(t29, t408, t25 * t407)));
+    let t98_f = fma(t172, t355, fma(t33, t354, fma(t29, t353, t25 * t352)));
+    let t99_f = fma(
+        fma(t124, t471, fma(t123, t470, t93_f)),
         v[3],
-        fma(fma(t79, t551, t142_f), v[2], fma(fma(t66, t498, t548), v[1], t549 * v[0])),
+        fma(fma(t79, t470, t90_f), v[2], fma(fma(t66, t444, t467), v[1], t468 * v[0])),
     );
-    let t152_f = fma(t86, t419, fma(t85, t418, fma(t84, t417, t83 * t416)));
-    let t153_f = fma(t22, t469, fma(t16, t467, fma(t87, t421, t152_f)));
-    let t154_f = fma(t134, t419, fma(t133, t418, fma(t132, t417, t131 * t416)));
-    let t155_f = fma(t26, t467, fma(t136, t421, fma(t135, t420, t154_f)));
-    let t156_f = fma(t122, t470, fma(t34, t469, fma(t30, t468, t155_f)));
-    let t157_f = fma(t184, t419, fma(t183, t418, fma(t182, t417, t181 * t416)));
-    let t158_f = fma(t25, t467, fma(t186, t421, fma(t185, t420, t157_f)));
-    let t159_f = fma(t172, t470, fma(t33, t469, fma(t29, t468, t158_f)));
-    let t160_f = fma(t234, t419, fma(t233, t418, fma(t232, t417, t231 * t416)));
-    let t161_f = fma(t47, t467, fma(t236, t421, fma(t235, t420, t160_f)));
-    let t162_f = fma(t222, t470, fma(t53, t469, fma(t50, t468, t161_f)));
-    let t163_f = fma(t222, t382, fma(t53, t381, fma(t50, t380, t47 * t379)));
-    let t164_f = fma(
-        fma(t124, t472, fma(t123, t471, t156_f)),
+    let t100_f = fma(t86, t392, fma(t85, t391, fma(t84, t390, t83 * t389)));
+    let t101_f = fma(t22, t415, fma(t16, t413, fma(t87, t394, t100_f)));
+    let t102_f = fma(t134, t392, fma(t133, t391, fma(t132, t390, t131 * t389)));
+    let t103_f = fma(t26, t413, fma(t136, t394, fma(t135, t393, t102_f)));
+    let t104_f = fma(t122, t416, fma(t34, t415, fma(t30, t414, t103_f)));
+    let t105_f = fma(t184, t392, fma(t183, t391, fma(t182, t390, t181 * t389)));
+    let t106_f = fma(t25, t413, fma(t186, t394, fma(t185, t393, t105_f)));
+    let t107_f = fma(t172, t416, fma(t33, t415, fma(t29, t414, t106_f)));
+    let t108_f = fma(t234, t392, fma(t233, t391, fma(t232, t390, t231 * t389)));
+    let t109_f = fma(t47, t413, fma(t236, t394, fma(t235, t393, t108_f)));
+    let t110_f = fma(t222, t416, fma(t53, t415, fma(t50, t414, t109_f)));
+    let t111_f = fma(t222, t355, fma(t53, t354, fma(t50, t353, t47 * t352)));
+    let t112_f = fma(
+        fma(t124, t418, fma(t123, t417, t104_f)),
         v[3],
-        fma(fma(t79, t471, t153_f), v[2], fma(fma(t66, t416, t468), v[1], t469 * v[0])),
+        fma(fma(t79, t417, t101_f), v[2], fma(fma(t66, t389, t414), v[1], t415 * v[0])),
     );
-    let t165_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
-    let t166_f = fma(t22, t387, fma(t16, t385, fma(t87, t339, t165_f)));
-    let t167_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
-    let t168_f = fma(t26, t385, fma(t136, t339, fma(t135, t338, t167_f)));
-    let t169_f = fma(t122, t388, fma(t34, t387, fma(t30, t386, t168_f)));
-    let t170_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
-    let t171_f = fma(t25, t385, fma(t186, t339, fma(t185, t338, t170_f)));
-    let t172_f = fma(t172, t388, fma(t33, t387, fma(t29, t386, t171_f)));
-    let t173_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
-    let t174_f = fma(t47, t385, fma(t236, t339, fma(t235, t338, t173_f)));
-    let t175_f = fma(t222, t388, fma(t53, t387, fma(t50, t386, t174_f)));
-    let t176_f = fma(
-        fma(t124, t390, fma(t123, t389, t169_f)),
+    let t113_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
+    let t114_f = fma(t22, t360, fma(t16, t358, fma(t87, t339, t113_f)));
+    let t115_f = fma(t134, t337, fma(t133, t336, fma(t132, t335, t131 * t334)));
+    let t116_f = fma(t26, t358, fma(t136, t339, fma(t135, t338, t115_f)));
+    let t117_f = fma(t122, t361, fma(t34, t360, fma(t30, t359, t116_f)));
+    let t118_f = fma(t184, t337, fma(t183, t336, fma(t182, t335, t181 * t334)));
+    let t119_f = fma(t25, t358, fma(t186, t339, fma(t185, t338, t118_f)));
+    let t120_f = fma(t172, t361, fma(t33, t360, fma(t29, t359, t119_f)));
+    let t121_f = fma(t234, t337, fma(t233, t336, fma(t232, t335, t231 * t334)));
+    let t122_f = fma(t47, t358, fma(t236, t339, fma(t235, t338, t121_f)));
+    let t123_f = fma(t222, t361, fma(t53, t360, fma(t50, t359, t122_f)));
+    let t124_f = fma(
+        fma(t124, t363, fma(t123, t362, t117_f)),
         v[3],
-        fma(fma(t79, t389, t166_f), v[2], fma(fma(t66, t334, t386), v[1], t387 * v[0])),
+        fma(fma(t79, t362, t114_f), v[2], fma(fma(t66, t334, t359), v[1], t360 * v[0])),
     );
     [
-        fma(t381, v[6], fma(t463, v[5], fma(t545, v[4], t113_f))),
-        fma(t380, v[6], fma(t462, v[5], fma(t544, v[4], t120_f))),
+        fma(t354, v[6], fma(t409, v[5], fma(t464, v[4], t69_f))),
+        fma(t353, v[6], fma(t408, v[5], fma(t463, v[4], t72_f))),
         fma(
-            fma(t79, t383, fma(t22, t381, t16 * t379)),
+            fma(t79, t356, fma(t22, t354, t16 * t352)),
             v[6],
             fma(
-                fma(t79, t465, fma(t22, t463, t16 * t461)),
+                fma(t79, t411, fma(t22, t409, t16 * t407)),
                 v[5],
-                fma(fma(t79, t546, fma(t22, t545, t16 * t543)), v[4], t129_f),
+                fma(fma(t79, t465, fma(t22, t464, t16 * t462)), v[4], t77_f),
             ),
         ),
         fma(
-            fma(t124, t384, fma(t123, t383, t139_f)),
+            fma(t124, t357, fma(t123, t356, t87_f)),
             v[6],
             fma(
-                fma(t124, t466, fma(t123, t465, t138_f)),
+                fma(t124, t412, fma(t123, t411, t86_f)),
                 v[5],
                 fma(
-                    fma(
-                        t124,
-                        fma(-0.5, t542, fma(0.5, t541, fma(0.5, t524, t136_f))),
-                        fma(t123, t546, t137_f),
-                    ),
+                    fma(t124, fma(0.5, t461, t84_f), fma(t123, t465, t85_f)),
                     v[4],
-                    t140_f,
+                    t88_f,
                 ),
             ),
         ),
         fma(
-            fma(t174, t384, fma(t173, t383, t150_f)),
+            fma(t174, t357, fma(t173, t356, t98_f)),
             v[6],
             fma(
-                fma(t174, t466, fma(t173, t465, t149_f)),
+                fma(t174, t412, fma(t173, t411, t97_f)),
                 v[5],
-                fma(fma(t174, t552, fma(t173, t551, t148_f)), v[4], t151_f),
+                fma(fma(t174, t471, fma(t173, t470, t96_f)), v[4], t99_f),
             ),
         ),
         fma(
-            fma(t224, t384, fma(t223, t383, t163_f)),
+            fma(t224, t357, fma(t223, t356, t111_f)),
             v[6],
             fma(
-                fma(t224, t472, fma(t223, t471, t162_f)),
+                fma(t224, t418, fma(t223, t417, t110_f)),
                 v[5],
-                fma(fma(t174, t472, fma(t173, t471, t159_f)), v[4], t164_f),
+                fma(fma(t174, t418, fma(t173, t417, t107_f)), v[4], t112_f),
             ),
         ),
         fma(
-            fma(t224, t390, fma(t223, t389, t175_f)),
+            fma(t224, t363, fma(t223, t362, t123_f)),
             v[5],
-            fma(fma(t174, t390, fma(t173, t389, t172_f)), v[4], t176_f),
+            fma(fma(t174, t363, fma(t173, t362, t120_f)), v[4], t124_f),
         ),
     ]
 }
@@ -3789,434 +3467,285 @@ pub fn state_matrices(
     let t340 = fma(t60, t307, fma(-t64, t306, p.m7 * t275));
     let t341 = fma(t64, t305, fma(-t56, t307, p.m7 * t276));
     let t342 = fma(t56, t306, fma(-t60, t305, p.m7 * t277));
-    let t343 = t56 * t325;
-    let t344 = t60 * t326;
-    let t345 = t64 * t327;
-    let t346 = t56 * t326;
-    let t347 = t60 * t328;
-    let t348 = t64 * t329;
-    let t349 = t56 * t327;
-    let t350 = t60 * t329;
-    let t351 = t64 * t330;
-    let t352 = t277 * t322;
-    let t353 = t276 * t323;
-    let t354 = t275 * t323;
-    let t355 = t277 * t321;
-    let t356 = t276 * t321;
-    let t357 = t275 * t322;
-    let t358 = t64 * t322;
-    let t359 = t60 * t323;
-    let t360 = t56 * t323;
-    let t361 = t64 * t321;
-    let t362 = t60 * t321;
-    let t363 = t56 * t322;
-    let t364 = t60 * t333;
-    let t365 = t64 * t332;
-    let t366 = t64 * t331;
-    let t367 = t56 * t333;
-    let t368 = t56 * t332;
-    let t369 = t60 * t331;
-    let t370 = t276 * t336;
-    let t371 = t277 * t335;
-    let t372 = t277 * t334;
-    let t373 = t275 * t336;
-    let t374 = t275 * t335;
-    let t375 = t276 * t334;
-    let t376 = t60 * t336;
-    let t377 = t64 * t335;
-    let t378 = t64 * t334;
-    let t379 = t56 * t336;
-    let t380 = t56 * t335;
-    let t381 = t60 * t334;
-    let t9_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
-    let t10_f = fma(0.5, t344, fma(0.5, t343, fma(-t288, t307, t9_f)));
-    let t11_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t345, t10_f)));
-    let t12_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t11_f)));
-    let t382 = fma(-0.5, t371, t12_f);
+    let t9_f = fma(t277, t322, fma(t64, t327, fma(t60, t326, t56 * t325)));
+    let t343 = fma(-t276, t323, t9_f);
+    let t10_f = fma(t275, t323, fma(t64, t329, fma(t60, t328, t56 * t326)));
+    let t344 = fma(-t277, t321, t10_f);
+    let t11_f = fma(t276, t321, fma(t64, t330, fma(t60, t329, t56 * t327)));
+    let t345 = fma(-t275, t322, t11_f);
+    let t346 = fma(-t64, t322, t60 * t323);
+    let t347 = fma(-t56, t323, t64 * t321);
+    let t348 = fma(-t60, t321, t56 * t322);
+    let t349 = fma(-t277, t335, fma(t276, t336, fma(-t64, t332, t60 * t333)));
+    let t350 = fma(-t275, t336, fma(t277, t334, fma(-t56, t333, t64 * t331)));
+    let t351 = fma(-t276, t334, fma(t275, t335, fma(-t60, t331, t56 * t332)));
+    let t352 = fma(-t64, t335, t60 * t336);
+    let t353 = fma(-t56, t336, t64 * t334);
+    let t354 = fma(-t60, t334, t56 * t335);
+    let t12_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
+    let t355 = fma(0.5, t349, fma(0.5, t343, fma(-t288, t307, t12_f)));
     let t13_f = fma(t287, t307, fma(t286, t313, fma(t285, t312, t284 * t310)));
-    let t14_f = fma(0.5, t347, fma(0.5, t346, fma(-t289, t305, t13_f)));
-    let t15_f = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t348, t14_f)));
-    let t16_f = fma(0.5, t372, fma(-0.5, t367, fma(0.5, t366, t15_f)));
-    let t383 = fma(-0.5, t373, t16_f);
-    let t17_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
-    let t18_f = fma(0.5, t350, fma(0.5, t349, fma(-t287, t306, t17_f)));
-    let t19_f = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t351, t18_f)));
-    let t20_f = fma(0.5, t374, fma(-0.5, t369, fma(0.5, t368, t19_f)));
-    let t384 = fma(-0.5, t375, t20_f);
-    let t21_f = fma(-0.5, t358, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
-    let t385 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t21_f)));
-    let t22_f = fma(-0.5, t360, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
-    let t386 = fma(-0.5, t379, fma(0.5, t378, fma(0.5, t361, t22_f)));
-    let t23_f = fma(-0.5, t362, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
-    let t387 = fma(-0.5, t381, fma(0.5, t380, fma(0.5, t363, t23_f)));
-    let t24_f = fma(0.5, t352, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
-    let t25_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t24_f)));
-    let t388 = fma(0.5, t371, fma(-0.5, t370, t25_f));
-    let t26_f = fma(0.5, t354, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
-    let t27_f = fma(0.5, t367, fma(-0.5, t366, fma(-0.5, t355, t26_f)));
-    let t389 = fma(0.5, t373, fma(-0.5, t372, t27_f));
-    let t28_f = fma(0.5, t356, fma(0.5, t351, fma(0.5, t350, 0.5 * t349)));
-    let t29_f = fma(0.5, t369, fma(-0.5, t368, fma(-0.5, t357, t28_f)));
-    let t390 = fma(0.5, t375, fma(-0.5, t374, t29_f));
-    let t391 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
-    let t392 = fma(0.5, t379, fma(-0.5, t378, fma(-0.5, t360, 0.5 * t361)));
-    let t393 = fma(0.5, t381, fma(-0.5, t380, fma(-0.5, t362, 0.5 * t363)));
-    let t394 = p.m6 + p.m7;
-    let t395 = t255 + t305;
-    let t396 = t256 + t306;
-    let t397 = t257 + t307;
-    let t398 = t259 + t309;
-    let t399 = t260 + t310;
-    let t400 = t261 + t311;
-    let t401 = t262 + t312;
-    let t402 = t263 + t313;
-    let t403 = t264 + t314;
-    let t404 = t271 + t321;
-    let t405 = t272 + t322;
-    let t406 = t273 + t323;
-    let t407 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+    let t356 = fma(0.5, t350, fma(0.5, t344, fma(-t289, t305, t13_f)));
+    let t14_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
+    let t357 = fma(0.5, t351, fma(0.5, t345, fma(-t287, t306, t14_f)));
+    let t15_f = fma(0.5, t346, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
+    let t358 = fma(0.5, t352, t15_f);
+    let t16_f = fma(0.5, t347, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
+    let t359 = fma(0.5, t353, t16_f);
+    let t17_f = fma(0.5, t348, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
+    let t360 = fma(0.5, t354, t17_f);
+    let t361 = fma(-0.5, t349, 0.5 * t343);
+    let t362 = fma(-0.5, t350, 0.5 * t344);
+    let t363 = fma(-0.5, t351, 0.5 * t345);
+    let t364 = fma(-0.5, t352, 0.5 * t346);
+    let t365 = fma(-0.5, t353, 0.5 * t347);
+    let t366 = fma(-0.5, t354, 0.5 * t348);
+    let t367 = p.m6 + p.m7;
+    let t368 = t255 + t305;
+    let t369 = t256 + t306;
+    let t370 = t257 + t307;
+    let t371 = t259 + t309;
+    let t372 = t260 + t310;
+    let t373 = t261 + t311;
+    let t374 = t262 + t312;
+    let t375 = t263 + t313;
+    let t376 = t264 + t314;
+    let t377 = t271 + t321;
+    let t378 = t272 + t322;
+    let t379 = t273 + t323;
+    let t380 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
         + t325;
-    let t30_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
-    let t408 = fma(-t240, t272, fma(-t241, t271, t30_f)) + t326;
-    let t31_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
-    let t409 = fma(-t240, t273, fma(-t242, t271, t31_f)) + t327;
-    let t410 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+    let t18_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t381 = fma(-t240, t272, fma(-t241, t271, t18_f)) + t326;
+    let t19_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t382 = fma(-t240, t273, fma(-t242, t271, t19_f)) + t327;
+    let t383 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
         + t328;
-    let t32_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
-    let t411 = fma(-t241, t273, fma(-t242, t272, t32_f)) + t329;
-    let t412 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+    let t20_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t384 = fma(-t241, t273, fma(-t242, t272, t20_f)) + t329;
+    let t385 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
         + t330;
-    let t33_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
-    let t413 = fma(-t232, t257, t33_f) + t331;
-    let t34_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
-    let t414 = fma(-t233, t255, t34_f) + t332;
-    let t35_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
-    let t415 = fma(-t231, t256, t35_f) + t333;
-    let t416 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
-    let t417 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
-    let t418 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
-    let t36_f = fma(t227, t396, fma(t53, t400, fma(t50, t399, t47 * t398)));
-    let t419 = fma(-t226, t397, t36_f);
-    let t37_f = fma(t225, t397, fma(t53, t402, fma(t50, t401, t47 * t399)));
-    let t420 = fma(-t227, t395, t37_f);
-    let t38_f = fma(t226, t395, fma(t53, t403, fma(t50, t402, t47 * t400)));
-    let t421 = fma(-t225, t396, t38_f);
-    let t422 = fma(t50, t397, fma(-t53, t396, t225 * t394));
-    let t423 = fma(t53, t395, fma(-t47, t397, t226 * t394));
-    let t424 = fma(t47, t396, fma(-t50, t395, t227 * t394));
-    let t425 = t47 * t407;
-    let t426 = t50 * t408;
-    let t427 = t53 * t409;
-    let t428 = t47 * t408;
-    let t429 = t50 * t410;
-    let t430 = t53 * t411;
-    let t431 = t47 * t409;
-    let t432 = t50 * t411;
-    let t433 = t53 * t412;
-    let t434 = t227 * t405;
-    let t435 = t226 * t406;
-    let t436 = t225 * t406;
-    let t437 = t227 * t404;
-    let t438 = t226 * t404;
-    let t439 = t225 * t405;
-    let t440 = t53 * t405;
-    let t441 = t50 * t406;
-    let t442 = t47 * t406;
-    let t443 = t53 * t404;
-    let t444 = t50 * t404;
-    let t445 = t47 * t405;
-    let t446 = t50 * t415;
-    let t447 = t53 * t414;
-    let t448 = t53 * t413;
-    let t449 = t47 * t415;
-    let t450 = t47 * t414;
-    let t451 = t50 * t413;
-    let t452 = t226 * t418;
-    let t453 = t227 * t417;
-    let t454 = t227 * t416;
-    let t455 = t225 * t418;
-    let t456 = t225 * t417;
-    let t457 = t226 * t416;
-    let t458 = t50 * t418;
-    let t459 = t53 * t417;
-    let t460 = t53 * t416;
-    let t461 = t47 * t418;
-    let t462 = t47 * t417;
-    let t463 = t50 * t416;
-    let t39_f = fma(t239, t396, fma(t236, t400, fma(t235, t399, t234 * t398)));
-    let t40_f = fma(0.5, t426, fma(0.5, t425, fma(-t238, t397, t39_f)));
-    let t41_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t427, t40_f)));
-    let t42_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t41_f)));
-    let t464 = fma(-0.5, t453, t42_f);
-    let t43_f = fma(t237, t397, fma(t236, t402, fma(t235, t401, t234 * t399)));
-    let t44_f = fma(0.5, t429, fma(0.5, t428, fma(-t239, t395, t43_f)));
-    let t45_f = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t430, t44_f)));
-    let t46_f = fma(0.5, t454, fma(-0.5, t449, fma(0.5, t448, t45_f)));
-    let t465 = fma(-0.5, t455, t46_f);
-    let t47_f = fma(t238, t395, fma(t236, t403, fma(t235, t402, t234 * t400)));
-    let t48_f = fma(0.5, t432, fma(0.5, t431, fma(-t237, t396, t47_f)));
-    let t49_f = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t433, t48_f)));
-    let t50_f = fma(0.5, t456, fma(-0.5, t451, fma(0.5, t450, t49_f)));
-    let t466 = fma(-0.5, t457, t50_f);
-    let t51_f = fma(-0.5, t440, fma(t235, t397, fma(-t236, t396, t237 * t394)));
-    let t467 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t51_f)));
-    let t52_f = fma(-0.5, t442, fma(t236, t395, fma(-t234, t397, t238 * t394)));
-    let t468 = fma(-0.5, t461, fma(0.5, t460, fma(0.5, t443, t52_f)));
-    let t53_f = fma(-0.5, t444, fma(t234, t396, fma(-t235, t395, t239 * t394)));
-    let t469 = fma(-0.5, t463, fma(0.5, t462, fma(0.5, t445, t53_f)));
-    let t54_f = fma(0.5, t434, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
-    let t55_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t54_f)));
-    let t470 = fma(0.5, t453, fma(-0.5, t452, t55_f));
-    let t56_f = fma(0.5, t436, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
-    let t57_f = fma(0.5, t449, fma(-0.5, t448, fma(-0.5, t437, t56_f)));
-    let t471 = fma(0.5, t455, fma(-0.5, t454, t57_f));
-    let t58_f = fma(0.5, t438, fma(0.5, t433, fma(0.5, t432, 0.5 * t431)));
-    let t59_f = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t439, t58_f)));
-    let t472 = fma(0.5, t457, fma(-0.5, t456, t59_f));
-    let t473 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
-    let t474 = fma(0.5, t461, fma(-0.5, t460, fma(-0.5, t442, 0.5 * t443)));
-    let t475 = fma(0.5, t463, fma(-0.5, t462, fma(-0.5, t444, 0.5 * t445)));
-    let t476 = p.m5 + t394;
-    let t477 = t205 + t395;
-    let t478 = t206 + t396;
-    let t479 = t207 + t397;
-    let t480 = t209 + t398;
-    let t481 = t210 + t399;
-    let t482 = t211 + t400;
-    let t483 = t212 + t401;
-    let t484 = t213 + t402;
-    let t485 = t214 + t403;
-    let t486 = t221 + t404;
-    let t487 = t222 + t405;
-    let t488 = t223 + t406;
-    let t489 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
-        + t407;
-    let t60_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
-    let t490 = fma(-t190, t222, fma(-t191, t221, t60_f)) + t408;
-    let t61_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
-    let t491 = fma(-t190, t223, fma(-t192, t221, t61_f)) + t409;
-    let t492 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
-        + t410;
-    let t62_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
-    let t493 = fma(-t191, t223, fma(-t192, t222, t62_f)) + t411;
-    let t494 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
-        + t412;
-    let t63_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
-    let t495 = fma(-t182, t207, t63_f) + t413;
-    let t64_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
-    let t496 = fma(-t183, t205, t64_f) + t414;
-    let t65_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
-    let t497 = fma(-t181, t206, t65_f) + t415;
-    let t498 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t416;
-    let t499 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t417;
-    let t500 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t418;
-    let t66_f = fma(t177, t478, fma(t33, t482, fma(t29, t481, t25 * t480)));
-    let t501 = fma(-t176, t479, t66_f);
-    let t67_f = fma(t175, t479, fma(t33, t484, fma(t29, t483, t25 * t481)));
-    let t502 = fma(-t177, t477, t67_f);
-    let t68_f = fma(t176, t477, fma(t33, t485, fma(t29, t484, t25 * t482)));
-    let t503 = fma(-t175, t478, t68_f);
-    let t504 = fma(t29, t479, fma(-t33, t478, t175 * t476));
-    let t505 = fma(t33, t477, fma(-t25, t479, t176 * t476));
-    let t506 = fma(t25, t478, fma(-t29, t477, t177 * t476));
-    let t507 = t25 * t489;
-    let t508 = t29 * t490;
-    let t509 = t33 * t491;
-    let t510 = t25 * t490;
-    let t511 = t29 * t492;
-    let t512 = t33 * t493;
-    let t513 = t25 * t491;
-    let t514 = t29 * t493;
-    let t515 = t33 * t494;
-    let t516 = t177 * t487;
-    let t517 = t176 * t488;
-    let t518 = t175 * t488;
-    let t519 = t177 * t486;
-    let t520 = t176 * t486;
-    let t521 = t175 * t487;
-    let t522 = t33 * t487;
-    let t523 = t29 * t488;
-    let t524 = t25 * t488;
-    let t525 = t33 * t486;
-    let t526 = t29 * t486;
-    let t527 = t25 * t487;
-    let t528 = t29 * t497;
-    let t529 = t33 * t496;
-    let t530 = t33 * t495;
-    let t531 = t25 * t497;
-    let t532 = t25 * t496;
-    let t533 = t29 * t495;
-    let t534 = t176 * t500;
-    let t535 = t177 * t499;
-    let t536 = t177 * t498;
-    let t537 = t175 * t500;
-    let t538 = t175 * t499;
-    let t539 = t176 * t498;
-    let t540 = t29 * t500;
-    let t541 = t33 * t499;
-    let t542 = t33 * t498;
-    let t543 = t25 * t500;
-    let t544 = t25 * t499;
-    let t545 = t29 * t498;
-    let t69_f = fma(t189, t478, fma(t186, t482, fma(t185, t481, t184 * t480)));
-    let t70_f = fma(0.5, t508, fma(0.5, t507, fma(-t188, t479, t69_f)));
-    let t71_f = fma(-0.5, t517, fma(0.5, t516, fma(0.5, t509, t70_f)));
-    let t72_f = fma(0.5, t534, fma(-0.5, t529, fma(0.5, t528, t71_f)));
-    let t546 = fma(-0.5, t535, t72_f);
-    let t73_f = fma(t187, t479, fma(t186, t484, fma(t185, t483, t184 * t481)));
-    let t74_f = fma(0.5, t511, fma(0.5, t510, fma(-t189, t477, t73_f)));
-    let t75_f = fma(-0.5, t519, fma(0.5, t518, fma(0.5, t512, t74_f)));
-    let t76_f = fma(0.5, t536, fma(-0.5, t531, fma(0.5, t530, t75_f)));
-    let t547 = fma(-0.5, t537, t76_f);
-    let t77_f = fma(t188, t477, fma(t186, t485, fma(t185, t484, t184 * t482)));
-    let t78_f = fma(0.5, t514, fma(0.5, t513, fma(-t187, t478, t77_f)));
-    let t79_f = fma(-0.5, t521, fma(0.5, t520, fma(0.5, t515, t78_f)));
-    let t80_f = fma(0.5, t538, fma(-0.5, t533, fma(0.5, t532, t79_f)));
-    let t548 = fma(-0.5, t539, t80_f);
-    let t81_f = fma(-0.5, t524, fma(t186, t477, fma(-t184, t479, t188 * t476)));
-    let t549 = fma(-0.5, t543, fma(0.5, t542, fma(0.5, t525, t81_f)));
-    let t82_f = fma(0.5, t516, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
-    let t83_f = fma(0.5, t529, fma(-0.5, t528, fma(-0.5, t517, t82_f)));
-    let t550 = fma(0.5, t535, fma(-0.5, t534, t83_f));
-    let t84_f = fma(0.5, t518, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
-    let t85_f = fma(0.5, t531, fma(-0.5, t530, fma(-0.5, t519, t84_f)));
-    let t551 = fma(0.5, t537, fma(-0.5, t536, t85_f));
-    let t86_f = fma(0.5, t520, fma(0.5, t515, fma(0.5, t514, 0.5 * t513)));
-    let t87_f = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t521, t86_f)));
-    let t552 = fma(0.5, t539, fma(-0.5, t538, t87_f));
-    let t553 = fma(0.5, t541, fma(-0.5, t540, fma(-0.5, t522, 0.5 * t523)));
-    let t554 = fma(0.5, t543, fma(-0.5, t542, fma(-0.5, t524, 0.5 * t525)));
-    let t555 = fma(0.5, t545, fma(-0.5, t544, fma(-0.5, t526, 0.5 * t527)));
-    let t556 = p.m4 + t476;
-    let t557 = t155 + t477;
-    let t558 = t156 + t478;
-    let t559 = t157 + t479;
-    let t560 = t159 + t480;
-    let t561 = t160 + t481;
-    let t562 = t161 + t482;
-    let t563 = t162 + t483;
-    let t564 = t163 + t484;
-    let t565 = t164 + t485;
-    let t566 = t171 + t486;
-    let t567 = t172 + t487;
-    let t568 = t173 + t488;
-    let t569 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
-        + t489;
-    let t88_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
-    let t570 = fma(-t140, t172, fma(-t141, t171, t88_f)) + t490;
-    let t89_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
-    let t571 = fma(-t140, t173, fma(-t142, t171, t89_f)) + t491;
-    let t572 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
-        + t492;
-    let t90_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
-    let t573 = fma(-t141, t173, fma(-t142, t172, t90_f)) + t493;
-    let t574 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
-        + t494;
-    let t91_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
-    let t575 = fma(-t132, t157, t91_f) + t495;
-    let t92_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
-    let t576 = fma(-t133, t155, t92_f) + t496;
-    let t93_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
-    let t577 = fma(-t131, t156, t93_f) + t497;
-    let t578 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t498;
-    let t579 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t499;
-    let t580 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t500;
-    let t94_f = fma(t127, t558, fma(t34, t562, fma(t30, t561, t26 * t560)));
-    let t581 = fma(-t126, t559, t94_f);
-    let t95_f = fma(t125, t559, fma(t34, t564, fma(t30, t563, t26 * t561)));
-    let t582 = fma(-t127, t557, t95_f);
-    let t96_f = fma(t126, t557, fma(t34, t565, fma(t30, t564, t26 * t562)));
-    let t583 = fma(-t125, t558, t96_f);
-    let t584 = fma(t30, t559, fma(-t34, t558, t125 * t556));
-    let t585 = fma(t34, t557, fma(-t26, t559, t126 * t556));
-    let t586 = fma(t26, t558, fma(-t30, t557, t127 * t556));
-    let t587 = t26 * t569;
-    let t588 = t30 * t570;
-    let t589 = t34 * t571;
-    let t590 = t26 * t570;
-    let t591 = t30 * t572;
-    let t592 = t34 * t573;
-    let t593 = t26 * t571;
-    let t594 = t30 * t573;
-    let t595 = t34 * t574;
-    let t596 = t127 * t567;
-    let t597 = t126 * t568;
-    let t598 = t125 * t568;
-    let t599 = t127 * t566;
-    let t600 = t126 * t566;
-    let t601 = t125 * t567;
-    let t602 = t26 * t568;
-    let t603 = t34 * t566;
-    let t604 = t30 * t577;
-    let t605 = t34 * t576;
-    let t606 = t34 * t575;
-    let t607 = t26 * t577;
-    let t608 = t26 * t576;
-    let t609 = t30 * t575;
-    let t610 = t126 * t580;
-    let t611 = t127 * t579;
-    let t612 = t127 * t578;
-    let t613 = t125 * t580;
-    let t614 = t125 * t579;
-    let t615 = t126 * t578;
-    let t616 = t34 * t578;
-    let t617 = t26 * t580;
-    let t97_f = fma(t138, t557, fma(t136, t565, fma(t135, t564, t134 * t562)));
-    let t98_f = fma(0.5, t594, fma(0.5, t593, fma(-t137, t558, t97_f)));
-    let t99_f = fma(-0.5, t601, fma(0.5, t600, fma(0.5, t595, t98_f)));
-    let t100_f = fma(0.5, t614, fma(-0.5, t609, fma(0.5, t608, t99_f)));
-    let t618 = fma(-0.5, t615, t100_f);
-    let t101_f = fma(0.5, t596, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
-    let t102_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t101_f)));
-    let t619 = fma(0.5, t611, fma(-0.5, t610, t102_f));
-    let t103_f = fma(0.5, t598, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
-    let t104_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t599, t103_f)));
-    let t620 = fma(0.5, t613, fma(-0.5, t612, t104_f));
-    let t105_f = fma(0.5, t600, fma(0.5, t595, fma(0.5, t594, 0.5 * t593)));
-    let t106_f = fma(0.5, t609, fma(-0.5, t608, fma(-0.5, t601, t105_f)));
-    let t621 = fma(0.5, t615, fma(-0.5, t614, t106_f));
-    let t622 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t602, 0.5 * t603)));
-    let t623 = t105 + t557;
-    let t624 = t106 + t558;
-    let t625 = t107 + t559;
-    let t626 = t110 + t561;
-    let t627 = t111 + t562;
-    let t628 = t112 + t563;
-    let t629 = t113 + t564;
-    let t630 = t114 + t565;
-    let t631 = t121 + t566;
-    let t632 = t123 + t568;
-    let t107_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
-    let t633 = fma(-t91, t123, fma(-t93, t121, t107_f)) + t571;
-    let t108_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
-    let t634 = fma(-t92, t123, fma(-t93, t122, t108_f)) + t573;
-    let t635 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t574;
-    let t636 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t575;
-    let t637 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t576;
-    let t638 = fma(-t84, t106, dq2 * t107) + t578;
-    let t639 = fma(-dq2, t105, t83 * t106) + t580;
-    let t640 = fma(-t82, t625, fma(t22, t627, t16 * (t109 + t560)));
-    let t641 = fma(t22, t629, t16 * t626);
-    let t642 = fma(t82, t623, fma(t22, t630, t16 * t627));
-    let t109_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
-    let t643 = t16 * (fma(-t91, t122, fma(-t92, t121, t109_f)) + t570);
-    let t644 = t22 * t634;
-    let t645 = t16 * t633;
-    let t646 = t22 * t635;
-    let t647 = t82 * t631;
-    let t648 = t22 * t636;
-    let t649 = t16 * (fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t577);
-    let t650 = t16 * t637;
-    let t651 = t82 * t638;
-    let t110_f = fma(-t89, t624, fma(t88, t630, fma(t87, t629, t86 * t627)));
-    let t111_f = fma(0.5, t647, fma(0.5, t646, fma(0.5, t645, t110_f)));
-    let t652 = fma(-0.5, t651, fma(0.5, t650, t111_f));
-    let t112_f = fma(-0.5, t650, fma(0.5, t647, fma(0.5, t646, 0.5 * t645)));
-    let t653 = fma(0.5, t651, t112_f);
-    let t654 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t634;
-    let t655 = fma(dq1, t76, dq2 * t75) + t636;
-    let t656 = fma(t66, t76 + t627, fma(-0.5, t655, 0.5 * t654));
-    let t657 = fma(
+    let t21_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t386 = fma(-t232, t257, t21_f) + t331;
+    let t22_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t387 = fma(-t233, t255, t22_f) + t332;
+    let t23_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t388 = fma(-t231, t256, t23_f) + t333;
+    let t389 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
+    let t390 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
+    let t391 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
+    let t24_f = fma(t227, t369, fma(t53, t373, fma(t50, t372, t47 * t371)));
+    let t392 = fma(-t226, t370, t24_f);
+    let t25_f = fma(t225, t370, fma(t53, t375, fma(t50, t374, t47 * t372)));
+    let t393 = fma(-t227, t368, t25_f);
+    let t26_f = fma(t226, t368, fma(t53, t376, fma(t50, t375, t47 * t373)));
+    let t394 = fma(-t225, t369, t26_f);
+    let t395 = fma(t50, t370, fma(-t53, t369, t225 * t367));
+    let t396 = fma(t53, t368, fma(-t47, t370, t226 * t367));
+    let t397 = fma(t47, t369, fma(-t50, t368, t227 * t367));
+    let t27_f = fma(t227, t378, fma(t53, t382, fma(t50, t381, t47 * t380)));
+    let t398 = fma(-t226, t379, t27_f);
+    let t28_f = fma(t225, t379, fma(t53, t384, fma(t50, t383, t47 * t381)));
+    let t399 = fma(-t227, t377, t28_f);
+    let t29_f = fma(t226, t377, fma(t53, t385, fma(t50, t384, t47 * t382)));
+    let t400 = fma(-t225, t378, t29_f);
+    let t401 = fma(-t53, t378, t50 * t379);
+    let t402 = fma(-t47, t379, t53 * t377);
+    let t403 = fma(-t50, t377, t47 * t378);
+    let t404 = fma(-t227, t390, fma(t226, t391, fma(-t53, t387, t50 * t388)));
+    let t405 = fma(-t225, t391, fma(t227, t389, fma(-t47, t388, t53 * t386)));
+    let t406 = fma(-t226, t389, fma(t225, t390, fma(-t50, t386, t47 * t387)));
+    let t407 = fma(-t53, t390, t50 * t391);
+    let t408 = fma(-t47, t391, t53 * t389);
+    let t409 = fma(-t50, t389, t47 * t390);
+    let t30_f = fma(t239, t369, fma(t236, t373, fma(t235, t372, t234 * t371)));
+    let t410 = fma(0.5, t404, fma(0.5, t398, fma(-t238, t370, t30_f)));
+    let t31_f = fma(t237, t370, fma(t236, t375, fma(t235, t374, t234 * t372)));
+    let t411 = fma(0.5, t405, fma(0.5, t399, fma(-t239, t368, t31_f)));
+    let t32_f = fma(t238, t368, fma(t236, t376, fma(t235, t375, t234 * t373)));
+    let t412 = fma(0.5, t406, fma(0.5, t400, fma(-t237, t369, t32_f)));
+    let t33_f = fma(0.5, t401, fma(t235, t370, fma(-t236, t369, t237 * t367)));
+    let t413 = fma(0.5, t407, t33_f);
+    let t34_f = fma(0.5, t402, fma(t236, t368, fma(-t234, t370, t238 * t367)));
+    let t414 = fma(0.5, t408, t34_f);
+    let t35_f = fma(0.5, t403, fma(t234, t369, fma(-t235, t368, t239 * t367)));
+    let t415 = fma(0.5, t409, t35_f);
+    let t416 = fma(-0.5, t404, 0.5 * t398);
+    let t417 = fma(-0.5, t405, 0.5 * t399);
+    let t418 = fma(-0.5, t406, 0.5 * t400);
+    let t419 = fma(-0.5, t407, 0.5 * t401);
+    let t420 = fma(-0.5, t408, 0.5 * t402);
+    let t421 = fma(-0.5, t409, 0.5 * t403);
+    let t422 = p.m5 + t367;
+    let t423 = t205 + t368;
+    let t424 = t206 + t369;
+    let t425 = t207 + t370;
+    let t426 = t209 + t371;
+    let t427 = t210 + t372;
+    let t428 = t211 + t373;
+    let t429 = t212 + t374;
+    let t430 = t213 + t375;
+    let t431 = t214 + t376;
+    let t432 = t221 + t377;
+    let t433 = t222 + t378;
+    let t434 = t223 + t379;
+    let t435 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t380;
+    let t36_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t436 = fma(-t190, t222, fma(-t191, t221, t36_f)) + t381;
+    let t37_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t437 = fma(-t190, t223, fma(-t192, t221, t37_f)) + t382;
+    let t438 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t383;
+    let t38_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t439 = fma(-t191, t223, fma(-t192, t222, t38_f)) + t384;
+    let t440 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t385;
+    let t39_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t441 = fma(-t182, t207, t39_f) + t386;
+    let t40_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t442 = fma(-t183, t205, t40_f) + t387;
+    let t41_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t443 = fma(-t181, t206, t41_f) + t388;
+    let t444 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t389;
+    let t445 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t390;
+    let t446 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t391;
+    let t42_f = fma(t177, t424, fma(t33, t428, fma(t29, t427, t25 * t426)));
+    let t447 = fma(-t176, t425, t42_f);
+    let t43_f = fma(t175, t425, fma(t33, t430, fma(t29, t429, t25 * t427)));
+    let t448 = fma(-t177, t423, t43_f);
+    let t44_f = fma(t176, t423, fma(t33, t431, fma(t29, t430, t25 * t428)));
+    let t449 = fma(-t175, t424, t44_f);
+    let t450 = fma(t29, t425, fma(-t33, t424, t175 * t422));
+    let t451 = fma(t33, t423, fma(-t25, t425, t176 * t422));
+    let t452 = fma(t25, t424, fma(-t29, t423, t177 * t422));
+    let t45_f = fma(t177, t433, fma(t33, t437, fma(t29, t436, t25 * t435)));
+    let t453 = fma(-t176, t434, t45_f);
+    let t46_f = fma(t175, t434, fma(t33, t439, fma(t29, t438, t25 * t436)));
+    let t454 = fma(-t177, t432, t46_f);
+    let t47_f = fma(t176, t432, fma(t33, t440, fma(t29, t439, t25 * t437)));
+    let t455 = fma(-t175, t433, t47_f);
+    let t456 = fma(-t33, t433, t29 * t434);
+    let t457 = fma(-t25, t434, t33 * t432);
+    let t458 = fma(-t29, t432, t25 * t433);
+    let t459 = fma(-t177, t445, fma(t176, t446, fma(-t33, t442, t29 * t443)));
+    let t460 = fma(-t175, t446, fma(t177, t444, fma(-t25, t443, t33 * t441)));
+    let t461 = fma(-t176, t444, fma(t175, t445, fma(-t29, t441, t25 * t442)));
+    let t462 = fma(-t33, t445, t29 * t446);
+    let t463 = fma(-t25, t446, t33 * t444);
+    let t464 = fma(-t29, t444, t25 * t445);
+    let t48_f = fma(t189, t424, fma(t186, t428, fma(t185, t427, t184 * t426)));
+    let t465 = fma(0.5, t459, fma(0.5, t453, fma(-t188, t425, t48_f)));
+    let t49_f = fma(t187, t425, fma(t186, t430, fma(t185, t429, t184 * t427)));
+    let t466 = fma(0.5, t460, fma(0.5, t454, fma(-t189, t423, t49_f)));
+    let t50_f = fma(t188, t423, fma(t186, t431, fma(t185, t430, t184 * t428)));
+    let t467 = fma(0.5, t461, fma(0.5, t455, fma(-t187, t424, t50_f)));
+    let t51_f = fma(0.5, t457, fma(t186, t423, fma(-t184, t425, t188 * t422)));
+    let t468 = fma(0.5, t463, t51_f);
+    let t469 = fma(-0.5, t459, 0.5 * t453);
+    let t470 = fma(-0.5, t460, 0.5 * t454);
+    let t471 = fma(-0.5, t461, 0.5 * t455);
+    let t472 = fma(-0.5, t462, 0.5 * t456);
+    let t473 = fma(-0.5, t463, 0.5 * t457);
+    let t474 = fma(-0.5, t464, 0.5 * t458);
+    let t475 = p.m4 + t422;
+    let t476 = t155 + t423;
+    let t477 = t156 + t424;
+    let t478 = t157 + t425;
+    let t479 = t159 + t426;
+    let t480 = t160 + t427;
+    let t481 = t161 + t428;
+    let t482 = t162 + t429;
+    let t483 = t163 + t430;
+    let t484 = t164 + t431;
+    let t485 = t171 + t432;
+    let t486 = t172 + t433;
+    let t487 = t173 + t434;
+    let t488 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t435;
+    let t52_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t489 = fma(-t140, t172, fma(-t141, t171, t52_f)) + t436;
+    let t53_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t490 = fma(-t140, t173, fma(-t142, t171, t53_f)) + t437;
+    let t491 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t438;
+    let t54_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t492 = fma(-t141, t173, fma(-t142, t172, t54_f)) + t439;
+    let t493 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t440;
+    let t55_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t494 = fma(-t132, t157, t55_f) + t441;
+    let t56_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t495 = fma(-t133, t155, t56_f) + t442;
+    let t57_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t496 = fma(-t131, t156, t57_f) + t443;
+    let t497 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t444;
+    let t498 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t445;
+    let t499 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t446;
+    let t58_f = fma(t127, t477, fma(t34, t481, fma(t30, t480, t26 * t479)));
+    let t500 = fma(-t126, t478, t58_f);
+    let t59_f = fma(t125, t478, fma(t34, t483, fma(t30, t482, t26 * t480)));
+    let t501 = fma(-t127, t476, t59_f);
+    let t60_f = fma(t126, t476, fma(t34, t484, fma(t30, t483, t26 * t481)));
+    let t502 = fma(-t125, t477, t60_f);
+    let t503 = fma(t30, t478, fma(-t34, t477, t125 * t475));
+    let t504 = fma(t34, t476, fma(-t26, t478, t126 * t475));
+    let t505 = fma(t26, t477, fma(-t30, t476, t127 * t475));
+    let t61_f = fma(t127, t486, fma(t34, t490, fma(t30, t489, t26 * t488)));
+    let t506 = fma(-t126, t487, t61_f);
+    let t62_f = fma(t125, t487, fma(t34, t492, fma(t30, t491, t26 * t489)));
+    let t507 = fma(-t127, t485, t62_f);
+    let t63_f = fma(t126, t485, fma(t34, t493, fma(t30, t492, t26 * t490)));
+    let t508 = fma(-t125, t486, t63_f);
+    let t509 = fma(-t26, t487, t34 * t485);
+    let t510 = fma(-t127, t498, fma(t126, t499, fma(-t34, t495, t30 * t496)));
+    let t511 = fma(-t125, t499, fma(t127, t497, fma(-t26, t496, t34 * t494)));
+    let t512 = fma(-t126, t497, fma(t125, t498, fma(-t30, t494, t26 * t495)));
+    let t513 = fma(-t26, t499, t34 * t497);
+    let t64_f = fma(t138, t476, fma(t136, t484, fma(t135, t483, t134 * t481)));
+    let t514 = fma(0.5, t512, fma(0.5, t508, fma(-t137, t477, t64_f)));
+    let t515 = fma(-0.5, t510, 0.5 * t506);
+    let t516 = fma(-0.5, t511, 0.5 * t507);
+    let t517 = fma(-0.5, t512, 0.5 * t508);
+    let t518 = fma(-0.5, t513, 0.5 * t509);
+    let t519 = t105 + t476;
+    let t520 = t106 + t477;
+    let t521 = t107 + t478;
+    let t522 = t110 + t480;
+    let t523 = t111 + t481;
+    let t524 = t112 + t482;
+    let t525 = t113 + t483;
+    let t526 = t114 + t484;
+    let t527 = t121 + t485;
+    let t528 = t123 + t487;
+    let t65_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
+    let t529 = fma(-t91, t123, fma(-t93, t121, t65_f)) + t490;
+    let t66_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
+    let t530 = fma(-t92, t123, fma(-t93, t122, t66_f)) + t492;
+    let t531 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t493;
+    let t532 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t494;
+    let t533 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t495;
+    let t534 = fma(-t84, t106, dq2 * t107) + t497;
+    let t535 = fma(-dq2, t105, t83 * t106) + t499;
+    let t536 = fma(-t82, t521, fma(t22, t523, t16 * (t109 + t479)));
+    let t537 = fma(t22, t525, t16 * t522);
+    let t538 = fma(t82, t519, fma(t22, t526, t16 * t523));
+    let t67_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
+    let t539 = fma(t22, t530, t16 * (fma(-t91, t122, fma(-t92, t121, t67_f)) + t489));
+    let t540 = fma(t82, t527, fma(t22, t531, t16 * t529));
+    let t541 = fma(
+        -t16,
+        fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t496,
+        t22 * t532,
+    );
+    let t542 = fma(-t82, t534, t16 * t533);
+    let t68_f = fma(-t89, t520, fma(t88, t526, fma(t87, t525, t86 * t523)));
+    let t543 = fma(0.5, t542, fma(0.5, t540, t68_f));
+    let t544 = fma(-0.5, t542, 0.5 * t540);
+    let t545 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t530;
+    let t546 = -(fma(dq1, t76, dq2 * t75) + t532);
+    let t547 = fma(0.5, t546, fma(t66, t76 + t523, 0.5 * t545));
+    let t548 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -4225,98 +3754,98 @@ pub fn state_matrices(
             -t68,
             p.m2 * t68,
             fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
-        ) + t630);
-    let t658 = 0.5
+        ) + t526);
+    let t549 = 0.5
         * fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t635,
+            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t531,
         );
-    let t659 = 1.0 / t657;
-    let t660 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t629) * t659;
-    let t661 = t642 * t659;
-    let t662 = t583 * t659;
-    let t663 = t503 * t659;
-    let t664 = t421 * t659;
-    let t665 = t339 * t659;
-    let t666 = fma(-t657 * t660, t660, fma(-p.c2z, t73, p.i2zz + t74) + t628);
-    let t667 = 1.0 / t666;
-    let t668 = t667 * fma(-t657 * t660, t661, t641);
-    let t669 = t667 * fma(-t657 * t660, t662, t582);
-    let t670 = t667 * fma(-t657 * t660, t663, t502);
-    let t671 = t667 * fma(-t657 * t660, t664, t420);
-    let t672 = t667 * fma(-t657 * t660, t665, t338);
-    let t113_f = fma(
-        -t657 * t661,
-        t661,
+    let t550 = 1.0 / t548;
+    let t551 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t525) * t550;
+    let t552 = t538 * t550;
+    let t553 = t502 * t550;
+    let t554 = t449 * t550;
+    let t555 = t394 * t550;
+    let t556 = t339 * t550;
+    let t557 = fma(-t548 * t551, t551, fma(-p.c2z, t73, p.i2zz + t74) + t524);
+    let t558 = 1.0 / t557;
+    let t559 = t558 * fma(-t548 * t551, t552, t537);
+    let t560 = t558 * fma(-t548 * t551, t553, t501);
+    let t561 = t558 * fma(-t548 * t551, t554, t448);
+    let t562 = t558 * fma(-t548 * t551, t555, t393);
+    let t563 = t558 * fma(-t548 * t551, t556, t338);
+    let t69_f = fma(
+        -t548 * t552,
+        t552,
         fma(
             t82,
-            fma(t22, t623, fma(-t16, t625, t82 * (p.m3 + t556))),
-            fma(t22, t642, t16 * t640),
+            fma(t22, t519, fma(-t16, t521, t82 * (p.m3 + t475))),
+            fma(t22, t538, t16 * t536),
         ),
     );
-    let t673 = fma(-t666 * t668, t668, t113_f);
-    let t674 = 1.0 / t673;
-    let t114_f = fma(-t657 * t661, t662, fma(t82, t585, fma(t22, t583, t16 * t581)));
-    let t675 = t674 * fma(-t666 * t668, t669, t114_f);
-    let t115_f = fma(-t657 * t661, t663, fma(t82, t505, fma(t22, t503, t16 * t501)));
-    let t676 = t674 * fma(-t666 * t668, t670, t115_f);
-    let t116_f = fma(-t657 * t661, t664, fma(t82, t423, fma(t22, t421, t16 * t419)));
-    let t677 = t674 * fma(-t666 * t668, t671, t116_f);
-    let t117_f = fma(-t657 * t661, t665, fma(t82, t341, fma(t22, t339, t16 * t337)));
-    let t678 = t674 * fma(-t666 * t668, t672, t117_f);
-    let t118_f = fma(t125, t584, fma(t34, t583, fma(t30, t582, t26 * t581)));
-    let t119_f = fma(-t657 * t662, t662, fma(t127, t586, fma(t126, t585, t118_f)));
-    let t679 = fma(-t673 * t675, t675, fma(-t666 * t669, t669, t119_f));
-    let t680 = 1.0 / t679;
-    let t120_f = fma(t125, t504, fma(t34, t503, fma(t30, t502, t26 * t501)));
-    let t121_f = fma(-t657 * t662, t663, fma(t127, t506, fma(t126, t505, t120_f)));
-    let t681 = t680 * fma(-t673 * t675, t676, fma(-t666 * t669, t670, t121_f));
-    let t122_f = fma(t125, t422, fma(t34, t421, fma(t30, t420, t26 * t419)));
-    let t123_f = fma(-t657 * t662, t664, fma(t127, t424, fma(t126, t423, t122_f)));
-    let t682 = t680 * fma(-t673 * t675, t677, fma(-t666 * t669, t671, t123_f));
-    let t124_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
-    let t125_f = fma(-t657 * t662, t665, fma(t127, t342, fma(t126, t341, t124_f)));
-    let t683 = t680 * fma(-t673 * t675, t678, fma(-t666 * t669, t672, t125_f));
-    let t126_f = fma(t175, t504, fma(t33, t503, fma(t29, t502, t25 * t501)));
-    let t127_f = fma(-t657 * t663, t663, fma(t177, t506, fma(t176, t505, t126_f)));
-    let t684 = fma(
-        -t679 * t681,
-        t681,
-        fma(-t673 * t676, t676, fma(-t666 * t670, t670, t127_f)),
+    let t564 = fma(-t557 * t559, t559, t69_f);
+    let t565 = 1.0 / t564;
+    let t70_f = fma(-t548 * t552, t553, fma(t82, t504, fma(t22, t502, t16 * t500)));
+    let t566 = t565 * fma(-t557 * t559, t560, t70_f);
+    let t71_f = fma(-t548 * t552, t554, fma(t82, t451, fma(t22, t449, t16 * t447)));
+    let t567 = t565 * fma(-t557 * t559, t561, t71_f);
+    let t72_f = fma(-t548 * t552, t555, fma(t82, t396, fma(t22, t394, t16 * t392)));
+    let t568 = t565 * fma(-t557 * t559, t562, t72_f);
+    let t73_f = fma(-t548 * t552, t556, fma(t82, t341, fma(t22, t339, t16 * t337)));
+    let t569 = t565 * fma(-t557 * t559, t563, t73_f);
+    let t74_f = fma(t125, t503, fma(t34, t502, fma(t30, t501, t26 * t500)));
+    let t75_f = fma(-t548 * t553, t553, fma(t127, t505, fma(t126, t504, t74_f)));
+    let t570 = fma(-t564 * t566, t566, fma(-t557 * t560, t560, t75_f));
+    let t571 = 1.0 / t570;
+    let t76_f = fma(t125, t450, fma(t34, t449, fma(t30, t448, t26 * t447)));
+    let t77_f = fma(-t548 * t553, t554, fma(t127, t452, fma(t126, t451, t76_f)));
+    let t572 = t571 * fma(-t564 * t566, t567, fma(-t557 * t560, t561, t77_f));
+    let t78_f = fma(t125, t395, fma(t34, t394, fma(t30, t393, t26 * t392)));
+    let t79_f = fma(-t548 * t553, t555, fma(t127, t397, fma(t126, t396, t78_f)));
+    let t573 = t571 * fma(-t564 * t566, t568, fma(-t557 * t560, t562, t79_f));
+    let t80_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
+    let t81_f = fma(-t548 * t553, t556, fma(t127, t342, fma(t126, t341, t80_f)));
+    let t574 = t571 * fma(-t564 * t566, t569, fma(-t557 * t560, t563, t81_f));
+    let t82_f = fma(t175, t450, fma(t33, t449, fma(t29, t448, t25 * t447)));
+    let t83_f = fma(-t548 * t554, t554, fma(t177, t452, fma(t176, t451, t82_f)));
+    let t575 = fma(
+        -t570 * t572,
+        t572,
+        fma(-t564 * t567, t567, fma(-t557 * t561, t561, t83_f)),
     );
-    let t685 = 1.0 / t684;
-    let t128_f = fma(t175, t422, fma(t33, t421, fma(t29, t420, t25 * t419)));
-    let t129_f = fma(-t657 * t663, t664, fma(t177, t424, fma(t176, t423, t128_f)));
-    let t686 = t685
+    let t576 = 1.0 / t575;
+    let t84_f = fma(t175, t395, fma(t33, t394, fma(t29, t393, t25 * t392)));
+    let t85_f = fma(-t548 * t554, t555, fma(t177, t397, fma(t176, t396, t84_f)));
+    let t577 = t576
         * fma(
-            -t679 * t681,
-            t682,
-            fma(-t673 * t676, t677, fma(-t666 * t670, t671, t129_f)),
+            -t570 * t572,
+            t573,
+            fma(-t564 * t567, t568, fma(-t557 * t561, t562, t85_f)),
         );
-    let t130_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
-    let t131_f = fma(-t657 * t663, t665, fma(t177, t342, fma(t176, t341, t130_f)));
-    let t687 = t685
+    let t86_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
+    let t87_f = fma(-t548 * t554, t556, fma(t177, t342, fma(t176, t341, t86_f)));
+    let t578 = t576
         * fma(
-            -t679 * t681,
-            t683,
-            fma(-t673 * t676, t678, fma(-t666 * t670, t672, t131_f)),
+            -t570 * t572,
+            t574,
+            fma(-t564 * t567, t569, fma(-t557 * t561, t563, t87_f)),
         );
-    let t132_f = fma(t225, t422, fma(t53, t421, fma(t50, t420, t47 * t419)));
-    let t133_f = fma(-t657 * t664, t664, fma(t227, t424, fma(t226, t423, t132_f)));
-    let t134_f = fma(
-        -t679 * t682,
-        t682,
-        fma(-t673 * t677, t677, fma(-t666 * t671, t671, t133_f)),
+    let t88_f = fma(t225, t395, fma(t53, t394, fma(t50, t393, t47 * t392)));
+    let t89_f = fma(-t548 * t555, t555, fma(t227, t397, fma(t226, t396, t88_f)));
+    let t90_f = fma(
+        -t570 * t573,
+        t573,
+        fma(-t564 * t568, t568, fma(-t557 * t562, t562, t89_f)),
     );
-    let t688 = fma(-t684 * t686, t686, t134_f);
-    let t689 = 1.0 / t688;
-    let t135_f = fma(
-        -t666 * t671,
-        t672,
+    let t579 = fma(-t575 * t577, t577, t90_f);
+    let t580 = 1.0 / t579;
+    let t91_f = fma(
+        -t557 * t562,
+        t563,
         fma(
-            -t657 * t664,
-            t665,
+            -t548 * t555,
+            t556,
             fma(
                 t10,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
@@ -4324,396 +3853,388 @@ pub fn state_matrices(
             ),
         ),
     );
-    let t690 = t689
+    let t581 = t580
         * fma(
-            -t684 * t686,
-            t687,
-            fma(-t679 * t682, t683, fma(-t673 * t677, t678, t135_f)),
+            -t575 * t577,
+            t578,
+            fma(-t570 * t573, t574, fma(-t564 * t568, t569, t91_f)),
         );
-    let t136_f = fma(
-        -t666 * t672,
-        t672,
-        fma(-t657 * t665, t665, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t92_f = fma(
+        -t557 * t563,
+        t563,
+        fma(-t548 * t556, t556, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t137_f = fma(
-        -t684 * t687,
-        t687,
-        fma(-t679 * t683, t683, fma(-t673 * t678, t678, t136_f)),
+    let t93_f = fma(
+        -t575 * t578,
+        t578,
+        fma(-t570 * t574, t574, fma(-t564 * t569, t569, t92_f)),
     );
-    let t691 = 1.0 / fma(-t688 * t690, t690, t137_f);
-    let t692 = -t660;
-    let t693 = fma(-t668, t692, -t661);
-    let t694 = -t668;
-    let t695 = fma(-t675, t693, fma(-t669, t692, -t662));
-    let t696 = fma(-t675, t694, -t669);
-    let t697 = -t675;
-    let t698 = fma(-t681, t695, fma(-t676, t693, fma(-t670, t692, -t663)));
-    let t699 = fma(-t681, t696, fma(-t676, t694, -t670));
-    let t700 = fma(-t681, t697, -t676);
-    let t701 = -t681;
-    let t138_f = fma(-t682, t695, fma(-t677, t693, fma(-t671, t692, -t664)));
-    let t702 = fma(-t686, t698, t138_f);
-    let t703 = fma(-t686, t699, fma(-t682, t696, fma(-t677, t694, -t671)));
-    let t704 = fma(-t686, t700, fma(-t682, t697, -t677));
-    let t705 = fma(-t686, t701, -t682);
-    let t706 = -t686;
-    let t139_f = fma(-t683, t695, fma(-t678, t693, fma(-t672, t692, -t665)));
-    let t707 = fma(-t690, t702, fma(-t687, t698, t139_f));
-    let t140_f = fma(-t687, t699, fma(-t683, t696, fma(-t678, t694, -t672)));
-    let t708 = fma(-t690, t703, t140_f);
-    let t709 = fma(-t690, t704, fma(-t687, t700, fma(-t683, t697, -t678)));
-    let t710 = fma(-t690, t705, fma(-t687, t701, -t683));
-    let t711 = fma(-t690, t706, -t687);
-    let t712 = -t690;
-    let t141_f = fma(
-        t685 * t698,
-        t699,
-        fma(t680 * t695, t696, fma(t674 * t693, t694, t667 * t692)),
+    let t582 = 1.0 / fma(-t579 * t581, t581, t93_f);
+    let t583 = -t551;
+    let t584 = fma(-t559, t583, -t552);
+    let t585 = -t559;
+    let t586 = fma(-t566, t584, fma(-t560, t583, -t553));
+    let t587 = fma(-t566, t585, -t560);
+    let t588 = -t566;
+    let t589 = fma(-t572, t586, fma(-t567, t584, fma(-t561, t583, -t554)));
+    let t590 = fma(-t572, t587, fma(-t567, t585, -t561));
+    let t591 = fma(-t572, t588, -t567);
+    let t592 = -t572;
+    let t94_f = fma(-t573, t586, fma(-t568, t584, fma(-t562, t583, -t555)));
+    let t593 = fma(-t577, t589, t94_f);
+    let t594 = fma(-t577, t590, fma(-t573, t587, fma(-t568, t585, -t562)));
+    let t595 = fma(-t577, t591, fma(-t573, t588, -t568));
+    let t596 = fma(-t577, t592, -t573);
+    let t597 = -t577;
+    let t95_f = fma(-t574, t586, fma(-t569, t584, fma(-t563, t583, -t556)));
+    let t598 = fma(-t581, t593, fma(-t578, t589, t95_f));
+    let t96_f = fma(-t578, t590, fma(-t574, t587, fma(-t569, t585, -t563)));
+    let t599 = fma(-t581, t594, t96_f);
+    let t600 = fma(-t581, t595, fma(-t578, t591, fma(-t574, t588, -t569)));
+    let t601 = fma(-t581, t596, fma(-t578, t592, -t574));
+    let t602 = fma(-t581, t597, -t578);
+    let t603 = -t581;
+    let t97_f = fma(
+        t576 * t589,
+        t590,
+        fma(t571 * t586, t587, fma(t565 * t584, t585, t558 * t583)),
     );
-    let t713 = fma(t691 * t707, t708, fma(t689 * t702, t703, t141_f));
-    let t142_f = fma(
-        t689 * t702,
-        t704,
-        fma(t685 * t698, t700, fma(t680 * t695, t697, t674 * t693)),
+    let t604 = fma(t582 * t598, t599, fma(t580 * t593, t594, t97_f));
+    let t98_f = fma(
+        t580 * t593,
+        t595,
+        fma(t576 * t589, t591, fma(t571 * t586, t588, t565 * t584)),
     );
-    let t714 = fma(t691 * t707, t709, t142_f);
-    let t715 = fma(
-        t691 * t707,
-        t710,
-        fma(t689 * t702, t705, fma(t685 * t698, t701, t680 * t695)),
+    let t605 = fma(t582 * t598, t600, t98_f);
+    let t606 = fma(
+        t582 * t598,
+        t601,
+        fma(t580 * t593, t596, fma(t576 * t589, t592, t571 * t586)),
     );
-    let t716 = fma(t691 * t707, t711, fma(t689 * t702, t706, t685 * t698));
-    let t717 = fma(t691 * t707, t712, t689 * t702);
-    let t718 = t691 * t707;
-    let t143_f = fma(
-        t689 * t703,
-        t704,
-        fma(t685 * t699, t700, fma(t680 * t696, t697, t674 * t694)),
+    let t607 = fma(t582 * t598, t602, fma(t580 * t593, t597, t576 * t589));
+    let t608 = fma(t582 * t598, t603, t580 * t593);
+    let t609 = t582 * t598;
+    let t99_f = fma(
+        t580 * t594,
+        t595,
+        fma(t576 * t590, t591, fma(t571 * t587, t588, t565 * t585)),
     );
-    let t719 = fma(t691 * t708, t709, t143_f);
-    let t720 = fma(
-        t691 * t708,
-        t710,
-        fma(t689 * t703, t705, fma(t685 * t699, t701, t680 * t696)),
+    let t610 = fma(t582 * t599, t600, t99_f);
+    let t611 = fma(
+        t582 * t599,
+        t601,
+        fma(t580 * t594, t596, fma(t576 * t590, t592, t571 * t587)),
     );
-    let t721 = fma(t691 * t708, t711, fma(t689 * t703, t706, t685 * t699));
-    let t722 = fma(t691 * t708, t712, t689 * t703);
-    let t723 = t691 * t708;
-    let t724 = fma(
-        t691 * t709,
-        t710,
-        fma(t689 * t704, t705, fma(t685 * t700, t701, t680 * t697)),
+    let t612 = fma(t582 * t599, t602, fma(t580 * t594, t597, t576 * t590));
+    let t613 = fma(t582 * t599, t603, t580 * t594);
+    let t614 = t582 * t599;
+    let t615 = fma(
+        t582 * t600,
+        t601,
+        fma(t580 * t595, t596, fma(t576 * t591, t592, t571 * t588)),
     );
-    let t725 = fma(t691 * t709, t711, fma(t689 * t704, t706, t685 * t700));
-    let t726 = fma(t691 * t709, t712, t689 * t704);
-    let t727 = t691 * t709;
-    let t728 = fma(t691 * t710, t711, fma(t689 * t705, t706, t685 * t701));
-    let t729 = fma(t691 * t710, t712, t689 * t705);
-    let t730 = t691 * t710;
-    let t731 = fma(t691 * t711, t712, t689 * t706);
-    let t732 = t691 * t711;
-    let t733 = t691 * t712;
-    let t734 = fma(-t658, t660, fma(0.5, t655, 0.5 * t654));
-    let t735 = fma(-t668, t734, fma(-t658, t661, t653));
-    let t736 = fma(-t675, t735, fma(-t669, t734, fma(-t658, t662, t621)));
-    let t144_f = fma(-t676, t735, fma(-t670, t734, fma(-t658, t663, t552)));
-    let t737 = fma(-t681, t736, t144_f);
-    let t145_f = fma(-t677, t735, fma(-t671, t734, fma(-t658, t664, t472)));
-    let t738 = fma(-t686, t737, fma(-t682, t736, t145_f));
-    let t146_f = fma(-t678, t735, fma(-t672, t734, fma(-t658, t665, t390)));
-    let t739 = t691 * fma(-t690, t738, fma(-t687, t737, fma(-t683, t736, t146_f)));
-    let t740 = fma(-t690, t739, t689 * t738);
-    let t741 = fma(-t687, t739, fma(-t686, t740, t685 * t737));
-    let t742 = fma(-t683, t739, fma(-t682, t740, fma(-t681, t741, t680 * t736)));
-    let t147_f = fma(-t677, t740, fma(-t676, t741, fma(-t675, t742, t674 * t735)));
-    let t743 = fma(-t678, t739, t147_f);
-    let t148_f = fma(-t670, t741, fma(-t669, t742, fma(-t668, t743, t667 * t734)));
-    let t744 = fma(-t672, t739, fma(-t671, t740, t148_f));
-    let t745 = fma(
-        -t656,
-        t660,
+    let t616 = fma(t582 * t600, t602, fma(t580 * t595, t597, t576 * t591));
+    let t617 = fma(t582 * t600, t603, t580 * t595);
+    let t618 = t582 * t600;
+    let t619 = fma(t582 * t601, t602, fma(t580 * t596, t597, t576 * t592));
+    let t620 = fma(t582 * t601, t603, t580 * t596);
+    let t621 = t582 * t601;
+    let t622 = fma(t582 * t602, t603, t580 * t597);
+    let t623 = t582 * t602;
+    let t624 = t582 * t603;
+    let t625 = fma(-t549, t551, fma(-0.5, t546, 0.5 * t545));
+    let t626 = fma(-t559, t625, fma(-t549, t552, t544));
+    let t627 = fma(-t566, t626, fma(-t560, t625, fma(-t549, t553, t517)));
+    let t100_f = fma(-t567, t626, fma(-t561, t625, fma(-t549, t554, t471)));
+    let t628 = fma(-t572, t627, t100_f);
+    let t101_f = fma(-t568, t626, fma(-t562, t625, fma(-t549, t555, t418)));
+    let t629 = fma(-t577, t628, fma(-t573, t627, t101_f));
+    let t102_f = fma(-t569, t626, fma(-t563, t625, fma(-t549, t556, t363)));
+    let t630 = t582 * fma(-t581, t629, fma(-t578, t628, fma(-t574, t627, t102_f)));
+    let t631 = fma(-t581, t630, t580 * t629);
+    let t632 = fma(-t578, t630, fma(-t577, t631, t576 * t628));
+    let t633 = fma(-t574, t630, fma(-t573, t631, fma(-t572, t632, t571 * t627)));
+    let t103_f = fma(-t568, t631, fma(-t567, t632, fma(-t566, t633, t565 * t626)));
+    let t634 = fma(-t569, t630, t103_f);
+    let t104_f = fma(-t561, t632, fma(-t560, t633, fma(-t559, t634, t558 * t625)));
+    let t635 = fma(-t563, t630, fma(-t562, t631, t104_f));
+    let t636 = fma(
+        -t547,
+        t551,
         fma(
             0.5,
             fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
                 + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
-                    + t572),
-            t66 * (t75 + t626),
+                    + t491),
+            t66 * (t75 + t522),
         ),
     );
-    let t746 = fma(
-        -t668,
-        t745,
-        fma(
-            -t656,
-            t661,
-            fma(t66, t640, fma(0.5, t649, fma(-0.5, t648, fma(0.5, t644, 0.5 * t643)))),
-        ),
+    let t637 = fma(
+        -t559,
+        t636,
+        fma(-t547, t552, fma(t66, t536, fma(-0.5, t541, 0.5 * t539))),
     );
-    let t149_f = fma(-t669, t745, fma(-t656, t662, fma(t66, t581, t620)));
-    let t747 = fma(-t675, t746, t149_f);
-    let t150_f = fma(-t670, t745, fma(-t656, t663, fma(t66, t501, t551)));
-    let t748 = fma(-t681, t747, fma(-t676, t746, t150_f));
-    let t151_f = fma(-t671, t745, fma(-t656, t664, fma(t66, t419, t471)));
-    let t749 = fma(-t686, t748, fma(-t682, t747, fma(-t677, t746, t151_f)));
-    let t152_f = fma(-t672, t745, fma(-t656, t665, fma(t66, t337, t389)));
-    let t153_f = fma(-t687, t748, fma(-t683, t747, fma(-t678, t746, t152_f)));
-    let t750 = t691 * fma(-t690, t749, t153_f);
-    let t751 = fma(-t690, t750, t689 * t749);
-    let t752 = fma(-t687, t750, fma(-t686, t751, t685 * t748));
-    let t753 = fma(-t683, t750, fma(-t682, t751, fma(-t681, t752, t680 * t747)));
-    let t154_f = fma(-t677, t751, fma(-t676, t752, fma(-t675, t753, t674 * t746)));
-    let t754 = fma(-t678, t750, t154_f);
-    let t155_f = fma(-t670, t752, fma(-t669, t753, fma(-t668, t754, t667 * t745)));
-    let t755 = fma(-t672, t750, fma(-t671, t751, t155_f));
-    let t156_f = fma(t89, t625, fma(t88, t629, fma(t87, t628, t86 * t626)));
-    let t157_f = fma(0.5, t644, fma(0.5, t643, fma(-t90, t623, t156_f)));
-    let t756 = fma(-t652, t660, fma(-0.5, t649, fma(0.5, t648, t157_f)));
-    let t158_f = fma(
-        0.5 * t22,
-        t637,
-        fma(
-            -0.5 * t82,
-            t632,
-            fma(
-                0.5 * t22,
-                t633,
-                0.5 * t16
-                    * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
-                        + t569),
-            ),
-        ),
-    );
-    let t159_f = fma(t89, -t22 * t624, fma(t88, t642, fma(t87, t641, t86 * t640)));
-    let t160_f = fma(
+    let t105_f = fma(-t560, t636, fma(-t547, t553, fma(t66, t500, t516)));
+    let t638 = fma(-t566, t637, t105_f);
+    let t106_f = fma(-t561, t636, fma(-t547, t554, fma(t66, t447, t470)));
+    let t639 = fma(-t572, t638, fma(-t567, t637, t106_f));
+    let t107_f = fma(-t562, t636, fma(-t547, t555, fma(t66, t392, t417)));
+    let t640 = fma(-t577, t639, fma(-t573, t638, fma(-t568, t637, t107_f)));
+    let t108_f = fma(-t563, t636, fma(-t547, t556, fma(t66, t337, t362)));
+    let t109_f = fma(-t578, t639, fma(-t574, t638, fma(-t569, t637, t108_f)));
+    let t641 = t582 * fma(-t581, t640, t109_f);
+    let t642 = fma(-t581, t641, t580 * t640);
+    let t643 = fma(-t578, t641, fma(-t577, t642, t576 * t639));
+    let t644 = fma(-t574, t641, fma(-t573, t642, fma(-t572, t643, t571 * t638)));
+    let t110_f = fma(-t568, t642, fma(-t567, t643, fma(-t566, t644, t565 * t637)));
+    let t645 = fma(-t569, t641, t110_f);
+    let t111_f = fma(-t561, t643, fma(-t560, t644, fma(-t559, t645, t558 * t636)));
+    let t646 = fma(-t563, t641, fma(-t562, t642, t111_f));
+    let t112_f = fma(t89, t521, fma(t88, t525, fma(t87, t524, t86 * t522)));
+    let t647 = fma(-t543, t551, fma(0.5, t541, fma(0.5, t539, fma(-t90, t519, t112_f))));
+    let t113_f = fma(t89, -t22 * t520, fma(t88, t538, fma(t87, t537, t86 * t536)));
+    let t114_f = fma(
         t22,
-        t653,
-        fma(t16, fma(-0.5 * t82, t639, t158_f), fma(t90, t16 * t624, t159_f)),
-    );
-    let t757 = fma(
-        -t668,
-        t756,
+        t544,
         fma(
-            -t652,
-            t661,
+            t16,
+            fma(
+                -0.5,
+                fma(-t22, t533, t82 * t535),
+                0.5
+                    * fma(
+                        -t82,
+                        t528,
+                        fma(
+                            t22,
+                            t529,
+                            t16
+                                * (fma(
+                                    -2.0 * t91,
+                                    t121,
+                                    fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
+                                ) + t488),
+                        ),
+                    ),
+            ),
+            fma(t90, t16 * t520, t113_f),
+        ),
+    );
+    let t648 = fma(
+        -t559,
+        t647,
+        fma(
+            -t543,
+            t552,
             fma(
                 t82,
                 fma(
-                    0.5 * t16,
-                    t639,
-                    fma(-0.5 * t22, t638, fma(-0.5 * t16, t632, 0.5 * t22 * t631)),
+                    -0.5,
+                    fma(-t16, t535, t22 * t534),
+                    0.5 * fma(-t16, t528, t22 * t527),
                 ),
-                t160_f,
+                t114_f,
             ),
         ),
     );
-    let t161_f = fma(t89, t584, fma(t88, t583, fma(t87, t582, t86 * t581)));
-    let t162_f = fma(t22, t621, fma(t16, t619, fma(t90, t586, t161_f)));
-    let t163_f = fma(-t669, t756, fma(-t652, t662, fma(t82, t622, t162_f)));
-    let t758 = fma(-t675, t757, t163_f);
-    let t164_f = fma(t89, t504, fma(t88, t503, fma(t87, t502, t86 * t501)));
-    let t165_f = fma(t22, t552, fma(t16, t550, fma(t90, t506, t164_f)));
-    let t166_f = fma(-t670, t756, fma(-t652, t663, fma(t82, t554, t165_f)));
-    let t759 = fma(-t681, t758, fma(-t676, t757, t166_f));
-    let t167_f = fma(t89, t422, fma(t88, t421, fma(t87, t420, t86 * t419)));
-    let t168_f = fma(t22, t472, fma(t16, t470, fma(t90, t424, t167_f)));
-    let t169_f = fma(-t671, t756, fma(-t652, t664, fma(t82, t474, t168_f)));
-    let t760 = fma(-t686, t759, fma(-t682, t758, fma(-t677, t757, t169_f)));
-    let t170_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
-    let t171_f = fma(t22, t390, fma(t16, t388, fma(t90, t342, t170_f)));
-    let t172_f = fma(-t672, t756, fma(-t652, t665, fma(t82, t392, t171_f)));
-    let t173_f = fma(-t687, t759, fma(-t683, t758, fma(-t678, t757, t172_f)));
-    let t761 = t691 * fma(-t690, t760, t173_f);
-    let t762 = fma(-t690, t761, t689 * t760);
-    let t763 = fma(-t687, t761, fma(-t686, t762, t685 * t759));
-    let t764 = fma(-t683, t761, fma(-t682, t762, fma(-t681, t763, t680 * t758)));
-    let t174_f = fma(-t677, t762, fma(-t676, t763, fma(-t675, t764, t674 * t757)));
-    let t765 = fma(-t678, t761, t174_f);
-    let t175_f = fma(-t670, t763, fma(-t669, t764, fma(-t668, t765, t667 * t756)));
-    let t766 = fma(-t672, t761, fma(-t671, t762, t175_f));
-    let t176_f = fma(t137, t559, fma(t136, t564, fma(t135, t563, t134 * t561)));
-    let t177_f = fma(0.5, t591, fma(0.5, t590, fma(-t139, t557, t176_f)));
-    let t178_f = fma(-0.5, t599, fma(0.5, t598, fma(0.5, t592, t177_f)));
-    let t179_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t178_f)));
-    let t767 = fma(-t618, t660, fma(-0.5, t613, t179_f));
-    let t180_f = fma(t139, t558, fma(t136, t562, fma(t135, t561, t134 * t560)));
-    let t181_f = fma(0.5, t588, fma(0.5, t587, fma(-t138, t559, t180_f)));
-    let t182_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t589, t181_f)));
-    let t183_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t182_f)));
-    let t184_f = fma(-0.5, t602, fma(t136, t557, fma(-t134, t559, t138 * t556)));
-    let t185_f = fma(
-        -t618,
-        t661,
+    let t115_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
+    let t116_f = fma(t22, t517, fma(t16, t515, fma(t90, t505, t115_f)));
+    let t117_f = fma(-t560, t647, fma(-t543, t553, fma(t82, t518, t116_f)));
+    let t649 = fma(-t566, t648, t117_f);
+    let t118_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
+    let t119_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t118_f)));
+    let t120_f = fma(-t561, t647, fma(-t543, t554, fma(t82, t473, t119_f)));
+    let t650 = fma(-t572, t649, fma(-t567, t648, t120_f));
+    let t121_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
+    let t122_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t121_f)));
+    let t123_f = fma(-t562, t647, fma(-t543, t555, fma(t82, t420, t122_f)));
+    let t651 = fma(-t577, t650, fma(-t573, t649, fma(-t568, t648, t123_f)));
+    let t124_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t125_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t124_f)));
+    let t126_f = fma(-t563, t647, fma(-t543, t556, fma(t82, t365, t125_f)));
+    let t127_f = fma(-t578, t650, fma(-t574, t649, fma(-t569, t648, t126_f)));
+    let t652 = t582 * fma(-t581, t651, t127_f);
+    let t653 = fma(-t581, t652, t580 * t651);
+    let t654 = fma(-t578, t652, fma(-t577, t653, t576 * t650));
+    let t655 = fma(-t574, t652, fma(-t573, t653, fma(-t572, t654, t571 * t649)));
+    let t128_f = fma(-t568, t653, fma(-t567, t654, fma(-t566, t655, t565 * t648)));
+    let t656 = fma(-t569, t652, t128_f);
+    let t129_f = fma(-t561, t654, fma(-t560, t655, fma(-t559, t656, t558 * t647)));
+    let t657 = fma(-t563, t652, fma(-t562, t653, t129_f));
+    let t130_f = fma(t137, t478, fma(t136, t483, fma(t135, t482, t134 * t480)));
+    let t658 = fma(
+        -t514,
+        t551,
+        fma(0.5, t511, fma(0.5, t507, fma(-t139, t476, t130_f))),
+    );
+    let t131_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
+    let t132_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
+    let t133_f = fma(
+        -t514,
+        t552,
         fma(
             t82,
-            fma(-0.5, t617, fma(0.5, t616, fma(0.5, t603, t184_f))),
-            fma(t22, t618, t16 * fma(-0.5, t611, t183_f)),
-        ),
-    );
-    let t768 = fma(-t668, t767, t185_f);
-    let t186_f = fma(t137, t584, fma(t136, t583, fma(t135, t582, t134 * t581)));
-    let t187_f = fma(t26, t619, fma(t139, t586, fma(t138, t585, t186_f)));
-    let t188_f = fma(
-        t125,
-        fma(
-            0.5 * t34,
-            t579,
-            fma(-0.5 * t30, t580, fma(-0.5 * t34, t567, 0.5 * t30 * t568)),
-        ),
-        fma(t34, t621, fma(t30, t620, t187_f)),
-    );
-    let t189_f = fma(
-        -t618,
-        t662,
-        fma(
-            t127,
+            fma(0.5, t513, t132_f),
             fma(
-                0.5 * t30,
-                t578,
-                fma(-0.5 * t26, t579, fma(-0.5 * t30, t566, 0.5 * t26 * t567)),
+                t22,
+                t514,
+                t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t131_f))),
             ),
-            fma(t126, t622, t188_f),
         ),
     );
-    let t769 = fma(-t675, t768, fma(-t669, t767, t189_f));
-    let t190_f = fma(t137, t504, fma(t136, t503, fma(t135, t502, t134 * t501)));
-    let t191_f = fma(t26, t550, fma(t139, t506, fma(t138, t505, t190_f)));
-    let t192_f = fma(t125, t553, fma(t34, t552, fma(t30, t551, t191_f)));
-    let t193_f = fma(-t618, t663, fma(t127, t555, fma(t126, t554, t192_f)));
-    let t770 = fma(-t681, t769, fma(-t676, t768, fma(-t670, t767, t193_f)));
-    let t194_f = fma(t137, t422, fma(t136, t421, fma(t135, t420, t134 * t419)));
-    let t195_f = fma(t26, t470, fma(t139, t424, fma(t138, t423, t194_f)));
-    let t196_f = fma(t125, t473, fma(t34, t472, fma(t30, t471, t195_f)));
-    let t197_f = fma(-t618, t664, fma(t127, t475, fma(t126, t474, t196_f)));
-    let t198_f = fma(-t682, t769, fma(-t677, t768, fma(-t671, t767, t197_f)));
-    let t771 = fma(-t686, t770, t198_f);
-    let t199_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
-    let t200_f = fma(t26, t388, fma(t139, t342, fma(t138, t341, t199_f)));
-    let t201_f = fma(t125, t391, fma(t34, t390, fma(t30, t389, t200_f)));
-    let t202_f = fma(-t618, t665, fma(t127, t393, fma(t126, t392, t201_f)));
-    let t203_f = fma(-t683, t769, fma(-t678, t768, fma(-t672, t767, t202_f)));
-    let t772 = t691 * fma(-t690, t771, fma(-t687, t770, t203_f));
-    let t773 = fma(-t690, t772, t689 * t771);
-    let t774 = fma(-t687, t772, fma(-t686, t773, t685 * t770));
-    let t775 = fma(-t683, t772, fma(-t682, t773, fma(-t681, t774, t680 * t769)));
-    let t204_f = fma(-t677, t773, fma(-t676, t774, fma(-t675, t775, t674 * t768)));
-    let t776 = fma(-t678, t772, t204_f);
-    let t205_f = fma(-t670, t774, fma(-t669, t775, fma(-t668, t776, t667 * t767)));
-    let t777 = fma(-t672, t772, fma(-t671, t773, t205_f));
-    let t778 = fma(-t548, t660, t547);
-    let t206_f = fma(-t548, t661, fma(t82, t549, fma(t22, t548, t16 * t546)));
-    let t779 = fma(-t668, t778, t206_f);
-    let t207_f = fma(-0.5, t522, fma(t185, t479, fma(-t186, t478, t187 * t476)));
-    let t208_f = fma(-0.5, t526, fma(t184, t478, fma(-t185, t477, t189 * t476)));
-    let t209_f = fma(
+    let t659 = fma(-t559, t658, t133_f);
+    let t134_f = fma(t137, t503, fma(t136, t502, fma(t135, t501, t134 * t500)));
+    let t135_f = fma(t26, t515, fma(t139, t505, fma(t138, t504, t134_f)));
+    let t136_f = fma(
         t125,
-        fma(-0.5, t541, fma(0.5, t540, fma(0.5, t523, t207_f))),
-        fma(t34, t548, fma(t30, t547, t26 * t546)),
+        fma(-0.5, fma(-t34, t498, t30 * t499), 0.5 * fma(-t34, t486, t30 * t487)),
+        fma(t34, t517, fma(t30, t516, t135_f)),
     );
-    let t210_f = fma(
-        -t548,
-        t662,
+    let t137_f = fma(
+        -t514,
+        t553,
         fma(
             t127,
-            fma(-0.5, t545, fma(0.5, t544, fma(0.5, t527, t208_f))),
-            fma(t126, t549, t209_f),
+            fma(-0.5, fma(-t30, t497, t26 * t498), 0.5 * fma(-t30, t485, t26 * t486)),
+            fma(t126, t518, t136_f),
         ),
     );
-    let t780 = fma(-t675, t779, fma(-t669, t778, t210_f));
-    let t211_f = fma(t187, t504, fma(t186, t503, fma(t185, t502, t184 * t501)));
-    let t212_f = fma(t25, t550, fma(t189, t506, fma(t188, t505, t211_f)));
-    let t213_f = fma(t175, t553, fma(t33, t552, fma(t29, t551, t212_f)));
-    let t214_f = fma(-t548, t663, fma(t177, t555, fma(t176, t554, t213_f)));
-    let t781 = fma(-t681, t780, fma(-t676, t779, fma(-t670, t778, t214_f)));
-    let t215_f = fma(t187, t422, fma(t186, t421, fma(t185, t420, t184 * t419)));
-    let t216_f = fma(t25, t470, fma(t189, t424, fma(t188, t423, t215_f)));
-    let t217_f = fma(t175, t473, fma(t33, t472, fma(t29, t471, t216_f)));
-    let t218_f = fma(-t548, t664, fma(t177, t475, fma(t176, t474, t217_f)));
-    let t219_f = fma(-t682, t780, fma(-t677, t779, fma(-t671, t778, t218_f)));
-    let t782 = fma(-t686, t781, t219_f);
-    let t220_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
-    let t221_f = fma(t25, t388, fma(t189, t342, fma(t188, t341, t220_f)));
-    let t222_f = fma(t175, t391, fma(t33, t390, fma(t29, t389, t221_f)));
-    let t223_f = fma(-t548, t665, fma(t177, t393, fma(t176, t392, t222_f)));
-    let t224_f = fma(-t683, t780, fma(-t678, t779, fma(-t672, t778, t223_f)));
-    let t783 = t691 * fma(-t690, t782, fma(-t687, t781, t224_f));
-    let t784 = fma(-t690, t783, t689 * t782);
-    let t785 = fma(-t687, t783, fma(-t686, t784, t685 * t781));
-    let t786 = fma(-t683, t783, fma(-t682, t784, fma(-t681, t785, t680 * t780)));
-    let t225_f = fma(-t677, t784, fma(-t676, t785, fma(-t675, t786, t674 * t779)));
-    let t787 = fma(-t678, t783, t225_f);
-    let t226_f = fma(-t670, t785, fma(-t669, t786, fma(-t668, t787, t667 * t778)));
-    let t788 = fma(-t672, t783, fma(-t671, t784, t226_f));
-    let t789 = fma(-t466, t660, t465);
-    let t227_f = fma(-t466, t661, fma(t82, t468, fma(t22, t466, t16 * t464)));
-    let t790 = fma(-t668, t789, t227_f);
-    let t228_f = fma(t125, t467, fma(t34, t466, fma(t30, t465, t26 * t464)));
-    let t229_f = fma(-t466, t662, fma(t127, t469, fma(t126, t468, t228_f)));
-    let t791 = fma(-t675, t790, fma(-t669, t789, t229_f));
-    let t230_f = fma(t175, t467, fma(t33, t466, fma(t29, t465, t25 * t464)));
-    let t231_f = fma(-t466, t663, fma(t177, t469, fma(t176, t468, t230_f)));
-    let t792 = fma(-t681, t791, fma(-t676, t790, fma(-t670, t789, t231_f)));
-    let t232_f = fma(t237, t422, fma(t236, t421, fma(t235, t420, t234 * t419)));
-    let t233_f = fma(t47, t470, fma(t239, t424, fma(t238, t423, t232_f)));
-    let t234_f = fma(t225, t473, fma(t53, t472, fma(t50, t471, t233_f)));
-    let t235_f = fma(-t466, t664, fma(t227, t475, fma(t226, t474, t234_f)));
-    let t236_f = fma(-t682, t791, fma(-t677, t790, fma(-t671, t789, t235_f)));
-    let t793 = fma(-t686, t792, t236_f);
-    let t237_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
-    let t238_f = fma(t47, t388, fma(t239, t342, fma(t238, t341, t237_f)));
-    let t239_f = fma(t225, t391, fma(t53, t390, fma(t50, t389, t238_f)));
-    let t240_f = fma(-t466, t665, fma(t227, t393, fma(t226, t392, t239_f)));
-    let t241_f = fma(-t683, t791, fma(-t678, t790, fma(-t672, t789, t240_f)));
-    let t794 = t691 * fma(-t690, t793, fma(-t687, t792, t241_f));
-    let t795 = fma(-t690, t794, t689 * t793);
-    let t796 = fma(-t687, t794, fma(-t686, t795, t685 * t792));
-    let t797 = fma(-t683, t794, fma(-t682, t795, fma(-t681, t796, t680 * t791)));
-    let t242_f = fma(-t677, t795, fma(-t676, t796, fma(-t675, t797, t674 * t790)));
-    let t798 = fma(-t678, t794, t242_f);
-    let t243_f = fma(-t670, t796, fma(-t669, t797, fma(-t668, t798, t667 * t789)));
-    let t799 = fma(-t672, t794, fma(-t671, t795, t243_f));
-    let t800 = fma(-t384, t660, t383);
-    let t244_f = fma(-t384, t661, fma(t82, t386, fma(t22, t384, t16 * t382)));
-    let t801 = fma(-t668, t800, t244_f);
-    let t245_f = fma(t125, t385, fma(t34, t384, fma(t30, t383, t26 * t382)));
-    let t246_f = fma(-t384, t662, fma(t127, t387, fma(t126, t386, t245_f)));
-    let t802 = fma(-t675, t801, fma(-t669, t800, t246_f));
-    let t247_f = fma(t175, t385, fma(t33, t384, fma(t29, t383, t25 * t382)));
-    let t248_f = fma(-t384, t663, fma(t177, t387, fma(t176, t386, t247_f)));
-    let t803 = fma(-t681, t802, fma(-t676, t801, fma(-t670, t800, t248_f)));
-    let t249_f = fma(t225, t385, fma(t53, t384, fma(t50, t383, t47 * t382)));
-    let t250_f = fma(-t384, t664, fma(t227, t387, fma(t226, t386, t249_f)));
-    let t251_f = fma(-t682, t802, fma(-t677, t801, fma(-t671, t800, t250_f)));
-    let t804 = fma(-t686, t803, t251_f);
-    let t252_f = fma(-t683, t802, fma(-t678, t801, fma(-t672, t800, -t384 * t665)));
-    let t805 = t691 * fma(-t690, t804, fma(-t687, t803, t252_f));
-    let t806 = fma(-t690, t805, t689 * t804);
-    let t807 = fma(-t687, t805, fma(-t686, t806, t685 * t803));
-    let t808 = fma(-t683, t805, fma(-t682, t806, fma(-t681, t807, t680 * t802)));
-    let t253_f = fma(-t677, t806, fma(-t676, t807, fma(-t675, t808, t674 * t801)));
-    let t809 = fma(-t678, t805, t253_f);
-    let t254_f = fma(-t670, t807, fma(-t669, t808, fma(-t668, t809, t667 * t800)));
-    let t810 = fma(-t672, t805, fma(-t671, t806, t254_f));
-    let t255_f = fma(-t662, t742, fma(-t661, t743, fma(-t660, t744, t658 * t659)));
-    let t256_f = fma(-t662, t753, fma(-t661, t754, fma(-t660, t755, t656 * t659)));
-    let t257_f = fma(-t662, t764, fma(-t661, t765, fma(-t660, t766, t652 * t659)));
-    let t258_f = fma(-t662, t775, fma(-t661, t776, fma(-t660, t777, t618 * t659)));
-    let t259_f = fma(-t662, t786, fma(-t661, t787, fma(-t660, t788, t548 * t659)));
-    let t260_f = fma(-t662, t797, fma(-t661, t798, fma(-t660, t799, t466 * t659)));
-    let t261_f = fma(-t662, t808, fma(-t661, t809, fma(-t660, t810, t384 * t659)));
-    let t262_f = fma(
-        t680 * t695,
-        t695,
-        fma(t674 * t693, t693, fma(t667 * t692, t692, t659)),
+    let t660 = fma(-t566, t659, fma(-t560, t658, t137_f));
+    let t138_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
+    let t139_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t138_f)));
+    let t140_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t139_f)));
+    let t141_f = fma(-t514, t554, fma(t127, t474, fma(t126, t473, t140_f)));
+    let t661 = fma(-t572, t660, fma(-t567, t659, fma(-t561, t658, t141_f)));
+    let t142_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
+    let t143_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t142_f)));
+    let t144_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t143_f)));
+    let t145_f = fma(-t514, t555, fma(t127, t421, fma(t126, t420, t144_f)));
+    let t146_f = fma(-t573, t660, fma(-t568, t659, fma(-t562, t658, t145_f)));
+    let t662 = fma(-t577, t661, t146_f);
+    let t147_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t148_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t147_f)));
+    let t149_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t148_f)));
+    let t150_f = fma(-t514, t556, fma(t127, t366, fma(t126, t365, t149_f)));
+    let t151_f = fma(-t574, t660, fma(-t569, t659, fma(-t563, t658, t150_f)));
+    let t663 = t582 * fma(-t581, t662, fma(-t578, t661, t151_f));
+    let t664 = fma(-t581, t663, t580 * t662);
+    let t665 = fma(-t578, t663, fma(-t577, t664, t576 * t661));
+    let t666 = fma(-t574, t663, fma(-t573, t664, fma(-t572, t665, t571 * t660)));
+    let t152_f = fma(-t568, t664, fma(-t567, t665, fma(-t566, t666, t565 * t659)));
+    let t667 = fma(-t569, t663, t152_f);
+    let t153_f = fma(-t561, t665, fma(-t560, t666, fma(-t559, t667, t558 * t658)));
+    let t668 = fma(-t563, t663, fma(-t562, t664, t153_f));
+    let t669 = fma(-t467, t551, t466);
+    let t154_f = fma(-t467, t552, fma(t82, t468, fma(t22, t467, t16 * t465)));
+    let t670 = fma(-t559, t669, t154_f);
+    let t155_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
+    let t156_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
+    let t157_f = fma(
+        t125,
+        fma(0.5, t462, t155_f),
+        fma(t34, t467, fma(t30, t466, t26 * t465)),
     );
-    let t263_f = fma(
-        t685 * t699,
-        t699,
-        fma(t680 * t696, t696, fma(t674 * t694, t694, t667)),
+    let t158_f = fma(
+        -t467,
+        t553,
+        fma(t127, fma(0.5, t464, t156_f), fma(t126, t468, t157_f)),
     );
-    let t264_f = fma(
-        t689 * t704,
-        t704,
-        fma(t685 * t700, t700, fma(t680 * t697, t697, t674)),
+    let t671 = fma(-t566, t670, fma(-t560, t669, t158_f));
+    let t159_f = fma(t187, t450, fma(t186, t449, fma(t185, t448, t184 * t447)));
+    let t160_f = fma(t25, t469, fma(t189, t452, fma(t188, t451, t159_f)));
+    let t161_f = fma(t175, t472, fma(t33, t471, fma(t29, t470, t160_f)));
+    let t162_f = fma(-t467, t554, fma(t177, t474, fma(t176, t473, t161_f)));
+    let t672 = fma(-t572, t671, fma(-t567, t670, fma(-t561, t669, t162_f)));
+    let t163_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
+    let t164_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t163_f)));
+    let t165_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t164_f)));
+    let t166_f = fma(-t467, t555, fma(t177, t421, fma(t176, t420, t165_f)));
+    let t167_f = fma(-t573, t671, fma(-t568, t670, fma(-t562, t669, t166_f)));
+    let t673 = fma(-t577, t672, t167_f);
+    let t168_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t169_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t168_f)));
+    let t170_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t169_f)));
+    let t171_f = fma(-t467, t556, fma(t177, t366, fma(t176, t365, t170_f)));
+    let t172_f = fma(-t574, t671, fma(-t569, t670, fma(-t563, t669, t171_f)));
+    let t674 = t582 * fma(-t581, t673, fma(-t578, t672, t172_f));
+    let t675 = fma(-t581, t674, t580 * t673);
+    let t676 = fma(-t578, t674, fma(-t577, t675, t576 * t672));
+    let t677 = fma(-t574, t674, fma(-t573, t675, fma(-t572, t676, t571 * t671)));
+    let t173_f = fma(-t568, t675, fma(-t567, t676, fma(-t566, t677, t565 * t670)));
+    let t678 = fma(-t569, t674, t173_f);
+    let t174_f = fma(-t561, t676, fma(-t560, t677, fma(-t559, t678, t558 * t669)));
+    let t679 = fma(-t563, t674, fma(-t562, t675, t174_f));
+    let t680 = fma(-t412, t551, t411);
+    let t175_f = fma(-t412, t552, fma(t82, t414, fma(t22, t412, t16 * t410)));
+    let t681 = fma(-t559, t680, t175_f);
+    let t176_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
+    let t177_f = fma(-t412, t553, fma(t127, t415, fma(t126, t414, t176_f)));
+    let t682 = fma(-t566, t681, fma(-t560, t680, t177_f));
+    let t178_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
+    let t179_f = fma(-t412, t554, fma(t177, t415, fma(t176, t414, t178_f)));
+    let t683 = fma(-t572, t682, fma(-t567, t681, fma(-t561, t680, t179_f)));
+    let t180_f = fma(t237, t395, fma(t236, t394, fma(t235, t393, t234 * t392)));
+    let t181_f = fma(t47, t416, fma(t239, t397, fma(t238, t396, t180_f)));
+    let t182_f = fma(t225, t419, fma(t53, t418, fma(t50, t417, t181_f)));
+    let t183_f = fma(-t412, t555, fma(t227, t421, fma(t226, t420, t182_f)));
+    let t184_f = fma(-t573, t682, fma(-t568, t681, fma(-t562, t680, t183_f)));
+    let t684 = fma(-t577, t683, t184_f);
+    let t185_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t186_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t185_f)));
+    let t187_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t186_f)));
+    let t188_f = fma(-t412, t556, fma(t227, t366, fma(t226, t365, t187_f)));
+    let t189_f = fma(-t574, t682, fma(-t569, t681, fma(-t563, t680, t188_f)));
+    let t685 = t582 * fma(-t581, t684, fma(-t578, t683, t189_f));
+    let t686 = fma(-t581, t685, t580 * t684);
+    let t687 = fma(-t578, t685, fma(-t577, t686, t576 * t683));
+    let t688 = fma(-t574, t685, fma(-t573, t686, fma(-t572, t687, t571 * t682)));
+    let t190_f = fma(-t568, t686, fma(-t567, t687, fma(-t566, t688, t565 * t681)));
+    let t689 = fma(-t569, t685, t190_f);
+    let t191_f = fma(-t561, t687, fma(-t560, t688, fma(-t559, t689, t558 * t680)));
+    let t690 = fma(-t563, t685, fma(-t562, t686, t191_f));
+    let t691 = fma(-t357, t551, t356);
+    let t192_f = fma(-t357, t552, fma(t82, t359, fma(t22, t357, t16 * t355)));
+    let t692 = fma(-t559, t691, t192_f);
+    let t193_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
+    let t194_f = fma(-t357, t553, fma(t127, t360, fma(t126, t359, t193_f)));
+    let t693 = fma(-t566, t692, fma(-t560, t691, t194_f));
+    let t195_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
+    let t196_f = fma(-t357, t554, fma(t177, t360, fma(t176, t359, t195_f)));
+    let t694 = fma(-t572, t693, fma(-t567, t692, fma(-t561, t691, t196_f)));
+    let t197_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
+    let t198_f = fma(-t357, t555, fma(t227, t360, fma(t226, t359, t197_f)));
+    let t199_f = fma(-t573, t693, fma(-t568, t692, fma(-t562, t691, t198_f)));
+    let t695 = fma(-t577, t694, t199_f);
+    let t200_f = fma(-t574, t693, fma(-t569, t692, fma(-t563, t691, -t357 * t556)));
+    let t696 = t582 * fma(-t581, t695, fma(-t578, t694, t200_f));
+    let t697 = fma(-t581, t696, t580 * t695);
+    let t698 = fma(-t578, t696, fma(-t577, t697, t576 * t694));
+    let t699 = fma(-t574, t696, fma(-t573, t697, fma(-t572, t698, t571 * t693)));
+    let t201_f = fma(-t568, t697, fma(-t567, t698, fma(-t566, t699, t565 * t692)));
+    let t700 = fma(-t569, t696, t201_f);
+    let t202_f = fma(-t561, t698, fma(-t560, t699, fma(-t559, t700, t558 * t691)));
+    let t701 = fma(-t563, t696, fma(-t562, t697, t202_f));
+    let t203_f = fma(-t553, t633, fma(-t552, t634, fma(-t551, t635, t549 * t550)));
+    let t204_f = fma(-t553, t644, fma(-t552, t645, fma(-t551, t646, t547 * t550)));
+    let t205_f = fma(-t553, t655, fma(-t552, t656, fma(-t551, t657, t543 * t550)));
+    let t206_f = fma(-t553, t666, fma(-t552, t667, fma(-t551, t668, t514 * t550)));
+    let t207_f = fma(-t553, t677, fma(-t552, t678, fma(-t551, t679, t467 * t550)));
+    let t208_f = fma(-t553, t688, fma(-t552, t689, fma(-t551, t690, t412 * t550)));
+    let t209_f = fma(-t553, t699, fma(-t552, t700, fma(-t551, t701, t357 * t550)));
+    let t210_f = fma(
+        t571 * t586,
+        t586,
+        fma(t565 * t584, t584, fma(t558 * t583, t583, t550)),
+    );
+    let t211_f = fma(
+        t576 * t590,
+        t590,
+        fma(t571 * t587, t587, fma(t565 * t585, t585, t558)),
+    );
+    let t212_f = fma(
+        t580 * t595,
+        t595,
+        fma(t576 * t591, t591, fma(t571 * t588, t588, t565)),
     );
     (
         [
@@ -4732,13 +4253,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t665, t739, fma(-t664, t740, fma(-t663, t741, t255_f))),
-                -fma(-t665, t750, fma(-t664, t751, fma(-t663, t752, t256_f))),
-                -fma(-t665, t761, fma(-t664, t762, fma(-t663, t763, t257_f))),
-                -fma(-t665, t772, fma(-t664, t773, fma(-t663, t774, t258_f))),
-                -fma(-t665, t783, fma(-t664, t784, fma(-t663, t785, t259_f))),
-                -fma(-t665, t794, fma(-t664, t795, fma(-t663, t796, t260_f))),
-                -fma(-t665, t805, fma(-t664, t806, fma(-t663, t807, t261_f))),
+                -fma(-t556, t630, fma(-t555, t631, fma(-t554, t632, t203_f))),
+                -fma(-t556, t641, fma(-t555, t642, fma(-t554, t643, t204_f))),
+                -fma(-t556, t652, fma(-t555, t653, fma(-t554, t654, t205_f))),
+                -fma(-t556, t663, fma(-t555, t664, fma(-t554, t665, t206_f))),
+                -fma(-t556, t674, fma(-t555, t675, fma(-t554, t676, t207_f))),
+                -fma(-t556, t685, fma(-t555, t686, fma(-t554, t687, t208_f))),
+                -fma(-t556, t696, fma(-t555, t697, fma(-t554, t698, t209_f))),
             ],
             [
                 0.0,
@@ -4748,13 +4269,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t744,
-                -t755,
-                -t766,
-                -t777,
-                -t788,
-                -t799,
-                -t810,
+                -t635,
+                -t646,
+                -t657,
+                -t668,
+                -t679,
+                -t690,
+                -t701,
             ],
             [
                 0.0,
@@ -4764,13 +4285,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t743,
-                -t754,
-                -t765,
-                -t776,
-                -t787,
-                -t798,
-                -t809,
+                -t634,
+                -t645,
+                -t656,
+                -t667,
+                -t678,
+                -t689,
+                -t700,
             ],
             [
                 0.0,
@@ -4780,13 +4301,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t742,
-                -t753,
-                -t764,
-                -t775,
-                -t786,
-                -t797,
-                -t808,
+                -t633,
+                -t644,
+                -t655,
+                -t666,
+                -t677,
+                -t688,
+                -t699,
             ],
             [
                 0.0,
@@ -4796,13 +4317,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t741,
-                -t752,
-                -t763,
-                -t774,
-                -t785,
-                -t796,
-                -t807,
+                -t632,
+                -t643,
+                -t654,
+                -t665,
+                -t676,
+                -t687,
+                -t698,
             ],
             [
                 0.0,
@@ -4812,13 +4333,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t740,
-                -t751,
-                -t762,
-                -t773,
-                -t784,
-                -t795,
-                -t806,
+                -t631,
+                -t642,
+                -t653,
+                -t664,
+                -t675,
+                -t686,
+                -t697,
             ],
             [
                 0.0,
@@ -4828,13 +4349,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -t739,
-                -t750,
-                -t761,
-                -t772,
-                -t783,
-                -t794,
-                -t805,
+                -t630,
+                -t641,
+                -t652,
+                -t663,
+                -t674,
+                -t685,
+                -t696,
             ],
         ],
         [
@@ -4847,51 +4368,51 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
                 fma(
-                    t691 * t707,
-                    t707,
-                    fma(t689 * t702, t702, fma(t685 * t698, t698, t262_f)),
+                    t582 * t598,
+                    t598,
+                    fma(t580 * t593, t593, fma(t576 * t589, t589, t210_f)),
                 ),
-                t713,
-                t714,
-                t715,
-                t716,
-                t717,
-                t718,
+                t604,
+                t605,
+                t606,
+                t607,
+                t608,
+                t609,
             ],
             [
-                t713,
-                fma(t691 * t708, t708, fma(t689 * t703, t703, t263_f)),
-                t719,
-                t720,
-                t721,
-                t722,
-                t723,
+                t604,
+                fma(t582 * t599, t599, fma(t580 * t594, t594, t211_f)),
+                t610,
+                t611,
+                t612,
+                t613,
+                t614,
             ],
-            [t714, t719, fma(t691 * t709, t709, t264_f), t724, t725, t726, t727],
+            [t605, t610, fma(t582 * t600, t600, t212_f), t615, t616, t617, t618],
             [
-                t715,
-                t720,
-                t724,
+                t606,
+                t611,
+                t615,
                 fma(
-                    t691 * t710,
-                    t710,
-                    fma(t689 * t705, t705, fma(t685 * t701, t701, t680)),
+                    t582 * t601,
+                    t601,
+                    fma(t580 * t596, t596, fma(t576 * t592, t592, t571)),
                 ),
-                t728,
-                t729,
-                t730,
+                t619,
+                t620,
+                t621,
             ],
             [
-                t716,
-                t721,
-                t725,
-                t728,
-                fma(t691 * t711, t711, fma(t689 * t706, t706, t685)),
-                t731,
-                t732,
+                t607,
+                t612,
+                t616,
+                t619,
+                fma(t582 * t602, t602, fma(t580 * t597, t597, t576)),
+                t622,
+                t623,
             ],
-            [t717, t722, t726, t729, t731, fma(t691 * t712, t712, t689), t733],
-            [t718, t723, t727, t730, t732, t733, t691],
+            [t608, t613, t617, t620, t622, fma(t582 * t603, t603, t580), t624],
+            [t609, t614, t618, t621, t623, t624, t582],
         ],
     )
 }
@@ -5328,432 +4849,283 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t365 = fma(t63, t332, fma(-t67, t331, p.m7 * t300));
     let t366 = fma(t67, t330, fma(-t59, t332, p.m7 * t301));
     let t367 = fma(t59, t331, fma(-t63, t330, p.m7 * t302));
-    let t368 = t59 * t350;
-    let t369 = t63 * t351;
-    let t370 = t67 * t352;
-    let t371 = t59 * t351;
-    let t372 = t63 * t353;
-    let t373 = t67 * t354;
-    let t374 = t59 * t352;
-    let t375 = t63 * t354;
-    let t376 = t67 * t355;
-    let t377 = t302 * t347;
-    let t378 = t301 * t348;
-    let t379 = t300 * t348;
-    let t380 = t302 * t346;
-    let t381 = t301 * t346;
-    let t382 = t300 * t347;
-    let t383 = t67 * t347;
-    let t384 = t63 * t348;
-    let t385 = t59 * t348;
-    let t386 = t67 * t346;
-    let t387 = t63 * t346;
-    let t388 = t59 * t347;
-    let t389 = t63 * t358;
-    let t390 = t67 * t357;
-    let t391 = t67 * t356;
-    let t392 = t59 * t358;
-    let t393 = t59 * t357;
-    let t394 = t63 * t356;
-    let t395 = t301 * t361;
-    let t396 = t302 * t360;
-    let t397 = t302 * t359;
-    let t398 = t300 * t361;
-    let t399 = t300 * t360;
-    let t400 = t301 * t359;
-    let t401 = t63 * t361;
-    let t402 = t67 * t360;
-    let t403 = t67 * t359;
-    let t404 = t59 * t361;
-    let t405 = t59 * t360;
-    let t406 = t63 * t359;
-    let t9_f = fma(t314, t331, fma(t311, t336, fma(t310, t335, t309 * t334)));
-    let t10_f = fma(0.5, t369, fma(0.5, t368, fma(-t313, t332, t9_f)));
-    let t11_f = fma(-0.5, t378, fma(0.5, t377, fma(0.5, t370, t10_f)));
-    let t12_f = fma(0.5, t395, fma(-0.5, t390, fma(0.5, t389, t11_f)));
-    let t407 = fma(-0.5, t396, t12_f);
+    let t9_f = fma(t302, t347, fma(t67, t352, fma(t63, t351, t59 * t350)));
+    let t368 = fma(-t301, t348, t9_f);
+    let t10_f = fma(t300, t348, fma(t67, t354, fma(t63, t353, t59 * t351)));
+    let t369 = fma(-t302, t346, t10_f);
+    let t11_f = fma(t301, t346, fma(t67, t355, fma(t63, t354, t59 * t352)));
+    let t370 = fma(-t300, t347, t11_f);
+    let t371 = fma(-t67, t347, t63 * t348);
+    let t372 = fma(-t59, t348, t67 * t346);
+    let t373 = fma(-t63, t346, t59 * t347);
+    let t374 = fma(-t302, t360, fma(t301, t361, fma(-t67, t357, t63 * t358)));
+    let t375 = fma(-t300, t361, fma(t302, t359, fma(-t59, t358, t67 * t356)));
+    let t376 = fma(-t301, t359, fma(t300, t360, fma(-t63, t356, t59 * t357)));
+    let t377 = fma(-t67, t360, t63 * t361);
+    let t378 = fma(-t59, t361, t67 * t359);
+    let t379 = fma(-t63, t359, t59 * t360);
+    let t12_f = fma(t314, t331, fma(t311, t336, fma(t310, t335, t309 * t334)));
+    let t380 = fma(0.5, t374, fma(0.5, t368, fma(-t313, t332, t12_f)));
     let t13_f = fma(t312, t332, fma(t311, t338, fma(t310, t337, t309 * t335)));
-    let t14_f = fma(0.5, t372, fma(0.5, t371, fma(-t314, t330, t13_f)));
-    let t15_f = fma(-0.5, t380, fma(0.5, t379, fma(0.5, t373, t14_f)));
-    let t16_f = fma(0.5, t397, fma(-0.5, t392, fma(0.5, t391, t15_f)));
-    let t408 = fma(-0.5, t398, t16_f);
-    let t17_f = fma(t313, t330, fma(t311, t339, fma(t310, t338, t309 * t336)));
-    let t18_f = fma(0.5, t375, fma(0.5, t374, fma(-t312, t331, t17_f)));
-    let t19_f = fma(-0.5, t382, fma(0.5, t381, fma(0.5, t376, t18_f)));
-    let t20_f = fma(0.5, t399, fma(-0.5, t394, fma(0.5, t393, t19_f)));
-    let t409 = fma(-0.5, t400, t20_f);
-    let t21_f = fma(-0.5, t383, fma(t310, t332, fma(-t311, t331, p.m7 * t312)));
-    let t410 = fma(-0.5, t402, fma(0.5, t401, fma(0.5, t384, t21_f)));
-    let t22_f = fma(-0.5, t385, fma(t311, t330, fma(-t309, t332, p.m7 * t313)));
-    let t411 = fma(-0.5, t404, fma(0.5, t403, fma(0.5, t386, t22_f)));
-    let t23_f = fma(-0.5, t387, fma(t309, t331, fma(-t310, t330, p.m7 * t314)));
-    let t412 = fma(-0.5, t406, fma(0.5, t405, fma(0.5, t388, t23_f)));
-    let t24_f = fma(0.5, t377, fma(0.5, t370, fma(0.5, t369, 0.5 * t368)));
-    let t25_f = fma(0.5, t390, fma(-0.5, t389, fma(-0.5, t378, t24_f)));
-    let t413 = fma(0.5, t396, fma(-0.5, t395, t25_f));
-    let t26_f = fma(0.5, t379, fma(0.5, t373, fma(0.5, t372, 0.5 * t371)));
-    let t27_f = fma(0.5, t392, fma(-0.5, t391, fma(-0.5, t380, t26_f)));
-    let t414 = fma(0.5, t398, fma(-0.5, t397, t27_f));
-    let t28_f = fma(0.5, t381, fma(0.5, t376, fma(0.5, t375, 0.5 * t374)));
-    let t29_f = fma(0.5, t394, fma(-0.5, t393, fma(-0.5, t382, t28_f)));
-    let t415 = fma(0.5, t400, fma(-0.5, t399, t29_f));
-    let t416 = fma(0.5, t402, fma(-0.5, t401, fma(-0.5, t383, 0.5 * t384)));
-    let t417 = fma(0.5, t404, fma(-0.5, t403, fma(-0.5, t385, 0.5 * t386)));
-    let t418 = fma(0.5, t406, fma(-0.5, t405, fma(-0.5, t387, 0.5 * t388)));
-    let t419 = p.m6 + p.m7;
-    let t420 = t280 + t330;
-    let t421 = t281 + t331;
-    let t422 = t282 + t332;
-    let t423 = t284 + t334;
-    let t424 = t285 + t335;
-    let t425 = t286 + t336;
-    let t426 = t287 + t337;
-    let t427 = t288 + t338;
-    let t428 = t289 + t339;
-    let t429 = t296 + t346;
-    let t430 = t297 + t347;
-    let t431 = t298 + t348;
-    let t432 = fma(-2.0 * t265, t296, fma(2.0, t299, fma(-2.0, t294, 2.0 * t293)))
+    let t381 = fma(0.5, t375, fma(0.5, t369, fma(-t314, t330, t13_f)));
+    let t14_f = fma(t313, t330, fma(t311, t339, fma(t310, t338, t309 * t336)));
+    let t382 = fma(0.5, t376, fma(0.5, t370, fma(-t312, t331, t14_f)));
+    let t15_f = fma(0.5, t371, fma(t310, t332, fma(-t311, t331, p.m7 * t312)));
+    let t383 = fma(0.5, t377, t15_f);
+    let t16_f = fma(0.5, t372, fma(t311, t330, fma(-t309, t332, p.m7 * t313)));
+    let t384 = fma(0.5, t378, t16_f);
+    let t17_f = fma(0.5, t373, fma(t309, t331, fma(-t310, t330, p.m7 * t314)));
+    let t385 = fma(0.5, t379, t17_f);
+    let t386 = fma(-0.5, t374, 0.5 * t368);
+    let t387 = fma(-0.5, t375, 0.5 * t369);
+    let t388 = fma(-0.5, t376, 0.5 * t370);
+    let t389 = fma(-0.5, t377, 0.5 * t371);
+    let t390 = fma(-0.5, t378, 0.5 * t372);
+    let t391 = fma(-0.5, t379, 0.5 * t373);
+    let t392 = p.m6 + p.m7;
+    let t393 = t280 + t330;
+    let t394 = t281 + t331;
+    let t395 = t282 + t332;
+    let t396 = t284 + t334;
+    let t397 = t285 + t335;
+    let t398 = t286 + t336;
+    let t399 = t287 + t337;
+    let t400 = t288 + t338;
+    let t401 = t289 + t339;
+    let t402 = t296 + t346;
+    let t403 = t297 + t347;
+    let t404 = t298 + t348;
+    let t405 = fma(-2.0 * t265, t296, fma(2.0, t299, fma(-2.0, t294, 2.0 * t293)))
         + t350;
-    let t30_f = fma(-t255, t277, fma(t254, t278, fma(-t253, t276, t255 * t274)));
-    let t433 = fma(-t265, t297, fma(-t266, t296, t30_f)) + t351;
-    let t31_f = fma(-t255, t278, fma(t254, t279, fma(-t254, t274, t253 * t275)));
-    let t434 = fma(-t265, t298, fma(-t267, t296, t31_f)) + t352;
-    let t435 = fma(-2.0 * t266, t297, fma(2.0, t299, fma(-2.0, t295, 2.0 * t294)))
+    let t18_f = fma(-t255, t277, fma(t254, t278, fma(-t253, t276, t255 * t274)));
+    let t406 = fma(-t265, t297, fma(-t266, t296, t18_f)) + t351;
+    let t19_f = fma(-t255, t278, fma(t254, t279, fma(-t254, t274, t253 * t275)));
+    let t407 = fma(-t265, t298, fma(-t267, t296, t19_f)) + t352;
+    let t408 = fma(-2.0 * t266, t297, fma(2.0, t299, fma(-2.0, t295, 2.0 * t294)))
         + t353;
-    let t32_f = fma(-t253, t279, fma(t255, t276, fma(-t254, t275, t253 * t277)));
-    let t436 = fma(-t266, t298, fma(-t267, t297, t32_f)) + t354;
-    let t437 = fma(-2.0 * t267, t298, fma(2.0, t299, fma(-2.0, t293, 2.0 * t295)))
+    let t20_f = fma(-t253, t279, fma(t255, t276, fma(-t254, t275, t253 * t277)));
+    let t409 = fma(-t266, t298, fma(-t267, t297, t20_f)) + t354;
+    let t410 = fma(-2.0 * t267, t298, fma(2.0, t299, fma(-2.0, t293, 2.0 * t295)))
         + t355;
-    let t33_f = fma(t258, t281, fma(t255, t286, fma(t254, t285, t253 * t284)));
-    let t438 = fma(-t257, t282, t33_f) + t356;
-    let t34_f = fma(t256, t282, fma(t255, t288, fma(t254, t287, t253 * t285)));
-    let t439 = fma(-t258, t280, t34_f) + t357;
-    let t35_f = fma(t257, t280, fma(t255, t289, fma(t254, t288, t253 * t286)));
-    let t440 = fma(-t256, t281, t35_f) + t358;
-    let t441 = fma(t254, t282, fma(-t255, t281, p.m6 * t256)) + t359;
-    let t442 = fma(t255, t280, fma(-t253, t282, p.m6 * t257)) + t360;
-    let t443 = fma(t253, t281, fma(-t254, t280, p.m6 * t258)) + t361;
-    let t36_f = fma(t252, t421, fma(t56, t425, fma(t53, t424, t50 * t423)));
-    let t444 = fma(-t251, t422, t36_f);
-    let t37_f = fma(t250, t422, fma(t56, t427, fma(t53, t426, t50 * t424)));
-    let t445 = fma(-t252, t420, t37_f);
-    let t38_f = fma(t251, t420, fma(t56, t428, fma(t53, t427, t50 * t425)));
-    let t446 = fma(-t250, t421, t38_f);
-    let t447 = fma(t53, t422, fma(-t56, t421, t250 * t419));
-    let t448 = fma(t56, t420, fma(-t50, t422, t251 * t419));
-    let t449 = fma(t50, t421, fma(-t53, t420, t252 * t419));
-    let t450 = t50 * t432;
-    let t451 = t53 * t433;
-    let t452 = t56 * t434;
-    let t453 = t50 * t433;
-    let t454 = t53 * t435;
-    let t455 = t56 * t436;
-    let t456 = t50 * t434;
-    let t457 = t53 * t436;
-    let t458 = t56 * t437;
-    let t459 = t252 * t430;
-    let t460 = t251 * t431;
-    let t461 = t250 * t431;
-    let t462 = t252 * t429;
-    let t463 = t251 * t429;
-    let t464 = t250 * t430;
-    let t465 = t56 * t430;
-    let t466 = t53 * t431;
-    let t467 = t50 * t431;
-    let t468 = t56 * t429;
-    let t469 = t53 * t429;
-    let t470 = t50 * t430;
-    let t471 = t53 * t440;
-    let t472 = t56 * t439;
-    let t473 = t56 * t438;
-    let t474 = t50 * t440;
-    let t475 = t50 * t439;
-    let t476 = t53 * t438;
-    let t477 = t251 * t443;
-    let t478 = t252 * t442;
-    let t479 = t252 * t441;
-    let t480 = t250 * t443;
-    let t481 = t250 * t442;
-    let t482 = t251 * t441;
-    let t483 = t53 * t443;
-    let t484 = t56 * t442;
-    let t485 = t56 * t441;
-    let t486 = t50 * t443;
-    let t487 = t50 * t442;
-    let t488 = t53 * t441;
-    let t39_f = fma(t264, t421, fma(t261, t425, fma(t260, t424, t259 * t423)));
-    let t40_f = fma(0.5, t451, fma(0.5, t450, fma(-t263, t422, t39_f)));
-    let t41_f = fma(-0.5, t460, fma(0.5, t459, fma(0.5, t452, t40_f)));
-    let t42_f = fma(0.5, t477, fma(-0.5, t472, fma(0.5, t471, t41_f)));
-    let t489 = fma(-0.5, t478, t42_f);
-    let t43_f = fma(t262, t422, fma(t261, t427, fma(t260, t426, t259 * t424)));
-    let t44_f = fma(0.5, t454, fma(0.5, t453, fma(-t264, t420, t43_f)));
-    let t45_f = fma(-0.5, t462, fma(0.5, t461, fma(0.5, t455, t44_f)));
-    let t46_f = fma(0.5, t479, fma(-0.5, t474, fma(0.5, t473, t45_f)));
-    let t490 = fma(-0.5, t480, t46_f);
-    let t47_f = fma(t263, t420, fma(t261, t428, fma(t260, t427, t259 * t425)));
-    let t48_f = fma(0.5, t457, fma(0.5, t456, fma(-t262, t421, t47_f)));
-    let t49_f = fma(-0.5, t464, fma(0.5, t463, fma(0.5, t458, t48_f)));
-    let t50_f = fma(0.5, t481, fma(-0.5, t476, fma(0.5, t475, t49_f)));
-    let t491 = fma(-0.5, t482, t50_f);
-    let t51_f = fma(-0.5, t465, fma(t260, t422, fma(-t261, t421, t262 * t419)));
-    let t492 = fma(-0.5, t484, fma(0.5, t483, fma(0.5, t466, t51_f)));
-    let t52_f = fma(-0.5, t467, fma(t261, t420, fma(-t259, t422, t263 * t419)));
-    let t493 = fma(-0.5, t486, fma(0.5, t485, fma(0.5, t468, t52_f)));
-    let t53_f = fma(-0.5, t469, fma(t259, t421, fma(-t260, t420, t264 * t419)));
-    let t494 = fma(-0.5, t488, fma(0.5, t487, fma(0.5, t470, t53_f)));
-    let t54_f = fma(0.5, t459, fma(0.5, t452, fma(0.5, t451, 0.5 * t450)));
-    let t55_f = fma(0.5, t472, fma(-0.5, t471, fma(-0.5, t460, t54_f)));
-    let t495 = fma(0.5, t478, fma(-0.5, t477, t55_f));
-    let t56_f = fma(0.5, t461, fma(0.5, t455, fma(0.5, t454, 0.5 * t453)));
-    let t57_f = fma(0.5, t474, fma(-0.5, t473, fma(-0.5, t462, t56_f)));
-    let t496 = fma(0.5, t480, fma(-0.5, t479, t57_f));
-    let t58_f = fma(0.5, t463, fma(0.5, t458, fma(0.5, t457, 0.5 * t456)));
-    let t59_f = fma(0.5, t476, fma(-0.5, t475, fma(-0.5, t464, t58_f)));
-    let t497 = fma(0.5, t482, fma(-0.5, t481, t59_f));
-    let t498 = fma(0.5, t484, fma(-0.5, t483, fma(-0.5, t465, 0.5 * t466)));
-    let t499 = fma(0.5, t486, fma(-0.5, t485, fma(-0.5, t467, 0.5 * t468)));
-    let t500 = fma(0.5, t488, fma(-0.5, t487, fma(-0.5, t469, 0.5 * t470)));
-    let t501 = p.m5 + t419;
-    let t502 = t230 + t420;
-    let t503 = t231 + t421;
-    let t504 = t232 + t422;
-    let t505 = t234 + t423;
-    let t506 = t235 + t424;
-    let t507 = t236 + t425;
-    let t508 = t237 + t426;
-    let t509 = t238 + t427;
-    let t510 = t239 + t428;
-    let t511 = t246 + t429;
-    let t512 = t247 + t430;
-    let t513 = t248 + t431;
-    let t514 = fma(-2.0 * t215, t246, fma(2.0, t249, fma(-2.0, t244, 2.0 * t243)))
-        + t432;
-    let t60_f = fma(-t205, t227, fma(t204, t228, fma(-t203, t226, t205 * t224)));
-    let t515 = fma(-t215, t247, fma(-t216, t246, t60_f)) + t433;
-    let t61_f = fma(-t205, t228, fma(t204, t229, fma(-t204, t224, t203 * t225)));
-    let t516 = fma(-t215, t248, fma(-t217, t246, t61_f)) + t434;
-    let t517 = fma(-2.0 * t216, t247, fma(2.0, t249, fma(-2.0, t245, 2.0 * t244)))
-        + t435;
-    let t62_f = fma(-t203, t229, fma(t205, t226, fma(-t204, t225, t203 * t227)));
-    let t518 = fma(-t216, t248, fma(-t217, t247, t62_f)) + t436;
-    let t519 = fma(-2.0 * t217, t248, fma(2.0, t249, fma(-2.0, t243, 2.0 * t245)))
-        + t437;
-    let t63_f = fma(t208, t231, fma(t205, t236, fma(t204, t235, t203 * t234)));
-    let t520 = fma(-t207, t232, t63_f) + t438;
-    let t64_f = fma(t206, t232, fma(t205, t238, fma(t204, t237, t203 * t235)));
-    let t521 = fma(-t208, t230, t64_f) + t439;
-    let t65_f = fma(t207, t230, fma(t205, t239, fma(t204, t238, t203 * t236)));
-    let t522 = fma(-t206, t231, t65_f) + t440;
-    let t523 = fma(t204, t232, fma(-t205, t231, p.m5 * t206)) + t441;
-    let t524 = fma(t205, t230, fma(-t203, t232, p.m5 * t207)) + t442;
-    let t525 = fma(t203, t231, fma(-t204, t230, p.m5 * t208)) + t443;
-    let t66_f = fma(t202, t503, fma(t36, t507, fma(t32, t506, t28 * t505)));
-    let t526 = fma(-t201, t504, t66_f);
-    let t67_f = fma(t200, t504, fma(t36, t509, fma(t32, t508, t28 * t506)));
-    let t527 = fma(-t202, t502, t67_f);
-    let t68_f = fma(t201, t502, fma(t36, t510, fma(t32, t509, t28 * t507)));
-    let t528 = fma(-t200, t503, t68_f);
-    let t529 = fma(t32, t504, fma(-t36, t503, t200 * t501));
-    let t530 = fma(t36, t502, fma(-t28, t504, t201 * t501));
-    let t531 = fma(t28, t503, fma(-t32, t502, t202 * t501));
-    let t532 = t28 * t514;
-    let t533 = t32 * t515;
-    let t534 = t36 * t516;
-    let t535 = t28 * t515;
-    let t536 = t32 * t517;
-    let t537 = t36 * t518;
-    let t538 = t28 * t516;
-    let t539 = t32 * t518;
-    let t540 = t36 * t519;
-    let t541 = t202 * t512;
-    let t542 = t201 * t513;
-    let t543 = t200 * t513;
-    let t544 = t202 * t511;
-    let t545 = t201 * t511;
-    let t546 = t200 * t512;
-    let t547 = t36 * t512;
-    let t548 = t32 * t513;
-    let t549 = t28 * t513;
-    let t550 = t36 * t511;
-    let t551 = t32 * t511;
-    let t552 = t28 * t512;
-    let t553 = t32 * t522;
-    let t554 = t36 * t521;
-    let t555 = t36 * t520;
-    let t556 = t28 * t522;
-    let t557 = t28 * t521;
-    let t558 = t32 * t520;
-    let t559 = t201 * t525;
-    let t560 = t202 * t524;
-    let t561 = t202 * t523;
-    let t562 = t200 * t525;
-    let t563 = t200 * t524;
-    let t564 = t201 * t523;
-    let t565 = t32 * t525;
-    let t566 = t36 * t524;
-    let t567 = t36 * t523;
-    let t568 = t28 * t525;
-    let t569 = t28 * t524;
-    let t570 = t32 * t523;
-    let t69_f = fma(t214, t503, fma(t211, t507, fma(t210, t506, t209 * t505)));
-    let t70_f = fma(0.5, t533, fma(0.5, t532, fma(-t213, t504, t69_f)));
-    let t71_f = fma(-0.5, t542, fma(0.5, t541, fma(0.5, t534, t70_f)));
-    let t72_f = fma(0.5, t559, fma(-0.5, t554, fma(0.5, t553, t71_f)));
-    let t571 = fma(-0.5, t560, t72_f);
-    let t73_f = fma(t212, t504, fma(t211, t509, fma(t210, t508, t209 * t506)));
-    let t74_f = fma(0.5, t536, fma(0.5, t535, fma(-t214, t502, t73_f)));
-    let t75_f = fma(-0.5, t544, fma(0.5, t543, fma(0.5, t537, t74_f)));
-    let t76_f = fma(0.5, t561, fma(-0.5, t556, fma(0.5, t555, t75_f)));
-    let t572 = fma(-0.5, t562, t76_f);
-    let t77_f = fma(t213, t502, fma(t211, t510, fma(t210, t509, t209 * t507)));
-    let t78_f = fma(0.5, t539, fma(0.5, t538, fma(-t212, t503, t77_f)));
-    let t79_f = fma(-0.5, t546, fma(0.5, t545, fma(0.5, t540, t78_f)));
-    let t80_f = fma(0.5, t563, fma(-0.5, t558, fma(0.5, t557, t79_f)));
-    let t573 = fma(-0.5, t564, t80_f);
-    let t81_f = fma(-0.5, t549, fma(t211, t502, fma(-t209, t504, t213 * t501)));
-    let t574 = fma(-0.5, t568, fma(0.5, t567, fma(0.5, t550, t81_f)));
-    let t82_f = fma(0.5, t541, fma(0.5, t534, fma(0.5, t533, 0.5 * t532)));
-    let t83_f = fma(0.5, t554, fma(-0.5, t553, fma(-0.5, t542, t82_f)));
-    let t575 = fma(0.5, t560, fma(-0.5, t559, t83_f));
-    let t84_f = fma(0.5, t543, fma(0.5, t537, fma(0.5, t536, 0.5 * t535)));
-    let t85_f = fma(0.5, t556, fma(-0.5, t555, fma(-0.5, t544, t84_f)));
-    let t576 = fma(0.5, t562, fma(-0.5, t561, t85_f));
-    let t86_f = fma(0.5, t545, fma(0.5, t540, fma(0.5, t539, 0.5 * t538)));
-    let t87_f = fma(0.5, t558, fma(-0.5, t557, fma(-0.5, t546, t86_f)));
-    let t577 = fma(0.5, t564, fma(-0.5, t563, t87_f));
-    let t578 = fma(0.5, t566, fma(-0.5, t565, fma(-0.5, t547, 0.5 * t548)));
-    let t579 = fma(0.5, t568, fma(-0.5, t567, fma(-0.5, t549, 0.5 * t550)));
-    let t580 = fma(0.5, t570, fma(-0.5, t569, fma(-0.5, t551, 0.5 * t552)));
-    let t581 = p.m4 + t501;
-    let t582 = t180 + t502;
-    let t583 = t181 + t503;
-    let t584 = t182 + t504;
-    let t585 = t184 + t505;
-    let t586 = t185 + t506;
-    let t587 = t186 + t507;
-    let t588 = t187 + t508;
-    let t589 = t188 + t509;
-    let t590 = t189 + t510;
-    let t591 = t196 + t511;
-    let t592 = t197 + t512;
-    let t593 = t198 + t513;
-    let t594 = fma(-2.0 * t165, t196, fma(2.0, t199, fma(-2.0, t194, 2.0 * t193)))
-        + t514;
-    let t88_f = fma(-t155, t177, fma(t154, t178, fma(-t153, t176, t155 * t174)));
-    let t595 = fma(-t165, t197, fma(-t166, t196, t88_f)) + t515;
-    let t89_f = fma(-t155, t178, fma(t154, t179, fma(-t154, t174, t153 * t175)));
-    let t596 = fma(-t165, t198, fma(-t167, t196, t89_f)) + t516;
-    let t597 = fma(-2.0 * t166, t197, fma(2.0, t199, fma(-2.0, t195, 2.0 * t194)))
-        + t517;
-    let t90_f = fma(-t153, t179, fma(t155, t176, fma(-t154, t175, t153 * t177)));
-    let t598 = fma(-t166, t198, fma(-t167, t197, t90_f)) + t518;
-    let t599 = fma(-2.0 * t167, t198, fma(2.0, t199, fma(-2.0, t193, 2.0 * t195)))
-        + t519;
-    let t91_f = fma(t158, t181, fma(t155, t186, fma(t154, t185, t153 * t184)));
-    let t600 = fma(-t157, t182, t91_f) + t520;
-    let t92_f = fma(t156, t182, fma(t155, t188, fma(t154, t187, t153 * t185)));
-    let t601 = fma(-t158, t180, t92_f) + t521;
-    let t93_f = fma(t157, t180, fma(t155, t189, fma(t154, t188, t153 * t186)));
-    let t602 = fma(-t156, t181, t93_f) + t522;
-    let t603 = fma(t154, t182, fma(-t155, t181, p.m4 * t156)) + t523;
-    let t604 = fma(t155, t180, fma(-t153, t182, p.m4 * t157)) + t524;
-    let t605 = fma(t153, t181, fma(-t154, t180, p.m4 * t158)) + t525;
-    let t94_f = fma(t152, t583, fma(t37, t587, fma(t33, t586, t29 * t585)));
-    let t606 = fma(-t151, t584, t94_f);
-    let t95_f = fma(t150, t584, fma(t37, t589, fma(t33, t588, t29 * t586)));
-    let t607 = fma(-t152, t582, t95_f);
-    let t96_f = fma(t151, t582, fma(t37, t590, fma(t33, t589, t29 * t587)));
-    let t608 = fma(-t150, t583, t96_f);
-    let t609 = fma(t33, t584, fma(-t37, t583, t150 * t581));
-    let t610 = fma(t37, t582, fma(-t29, t584, t151 * t581));
-    let t611 = fma(t29, t583, fma(-t33, t582, t152 * t581));
-    let t612 = t29 * t594;
-    let t613 = t33 * t595;
-    let t614 = t37 * t596;
-    let t615 = t29 * t595;
-    let t616 = t33 * t597;
-    let t617 = t37 * t598;
-    let t618 = t29 * t596;
-    let t619 = t33 * t598;
-    let t620 = t37 * t599;
-    let t621 = t152 * t592;
-    let t622 = t151 * t593;
-    let t623 = t150 * t593;
-    let t624 = t152 * t591;
-    let t625 = t151 * t591;
-    let t626 = t150 * t592;
-    let t627 = t29 * t593;
-    let t628 = t37 * t591;
-    let t629 = t33 * t602;
-    let t630 = t37 * t601;
-    let t631 = t37 * t600;
-    let t632 = t29 * t602;
-    let t633 = t29 * t601;
-    let t634 = t33 * t600;
-    let t635 = t151 * t605;
-    let t636 = t152 * t604;
-    let t637 = t152 * t603;
-    let t638 = t150 * t605;
-    let t639 = t150 * t604;
-    let t640 = t151 * t603;
-    let t641 = t37 * t603;
-    let t642 = t29 * t605;
-    let t97_f = fma(t163, t582, fma(t161, t590, fma(t160, t589, t159 * t587)));
-    let t98_f = fma(0.5, t619, fma(0.5, t618, fma(-t162, t583, t97_f)));
-    let t99_f = fma(-0.5, t626, fma(0.5, t625, fma(0.5, t620, t98_f)));
-    let t100_f = fma(0.5, t639, fma(-0.5, t634, fma(0.5, t633, t99_f)));
-    let t643 = fma(-0.5, t640, t100_f);
-    let t101_f = fma(0.5, t621, fma(0.5, t614, fma(0.5, t613, 0.5 * t612)));
-    let t102_f = fma(0.5, t630, fma(-0.5, t629, fma(-0.5, t622, t101_f)));
-    let t644 = fma(0.5, t636, fma(-0.5, t635, t102_f));
-    let t103_f = fma(0.5, t623, fma(0.5, t617, fma(0.5, t616, 0.5 * t615)));
-    let t104_f = fma(0.5, t632, fma(-0.5, t631, fma(-0.5, t624, t103_f)));
-    let t645 = fma(0.5, t638, fma(-0.5, t637, t104_f));
-    let t105_f = fma(0.5, t625, fma(0.5, t620, fma(0.5, t619, 0.5 * t618)));
-    let t106_f = fma(0.5, t634, fma(-0.5, t633, fma(-0.5, t626, t105_f)));
-    let t646 = fma(0.5, t640, fma(-0.5, t639, t106_f));
-    let t647 = fma(0.5, t642, fma(-0.5, t641, fma(-0.5, t627, 0.5 * t628)));
-    let t648 = t130 + t582;
-    let t649 = t131 + t583;
-    let t650 = t132 + t584;
-    let t651 = t135 + t586;
-    let t652 = t136 + t587;
-    let t653 = t137 + t588;
-    let t654 = t138 + t589;
-    let t655 = t139 + t590;
-    let t656 = t146 + t591;
-    let t657 = t148 + t593;
-    let t107_f = fma(-t109, t128, fma(dq2, t129, fma(-dq2, t124, t108 * t125)));
-    let t658 = fma(-t116, t148, fma(-t118, t146, t107_f)) + t596;
-    let t108_f = fma(-t108, t129, fma(t109, t126, fma(-dq2, t125, t108 * t127)));
-    let t659 = fma(-t117, t148, fma(-t118, t147, t108_f)) + t598;
-    let t660 = fma(-2.0 * t118, t148, fma(2.0, t149, fma(-2.0, t143, 2.0 * t145)))
-        + t599;
-    let t661 = fma(-t110, t132, fma(t109, t136, fma(dq2, t135, t108 * t134))) + t600;
-    let t662 = fma(t109, t138, fma(dq2, t137, t108 * t135)) + t601;
-    let t663 = fma(-t109, t131, dq2 * t132) + t603;
-    let t664 = fma(-dq2, t130, t108 * t131) + t605;
-    let t665 = fma(-t107, t650, fma(t25, t652, t19 * (t134 + t585)));
-    let t666 = fma(t25, t654, t19 * t651);
-    let t667 = fma(t107, t648, fma(t25, t655, t19 * t652));
-    let t109_f = fma(-t109, t127, fma(dq2, t128, fma(-t108, t126, t109 * t124)));
-    let t668 = t19 * (fma(-t116, t147, fma(-t117, t146, t109_f)) + t595);
-    let t669 = t25 * t659;
-    let t670 = t19 * t658;
-    let t671 = t25 * t660;
-    let t672 = t107 * t656;
-    let t673 = t25 * t661;
-    let t674 = t19
-        * (fma(t110, t130, fma(t109, t139, fma(dq2, t138, t108 * t136))) + t602);
-    let t675 = t19 * t662;
-    let t676 = t107 * t663;
-    let t110_f = fma(-0.5, t675, fma(0.5, t672, fma(0.5, t671, 0.5 * t670)));
-    let t677 = fma(0.5, t676, t110_f);
-    let t678 = fma(-p.c2z, t105, fma(-t93, t104, fma(-dq2, t95, dq1 * t96))) + t659;
-    let t679 = fma(dq1, t101, dq2 * t100) + t661;
-    let t680 = fma(
+    let t21_f = fma(t258, t281, fma(t255, t286, fma(t254, t285, t253 * t284)));
+    let t411 = fma(-t257, t282, t21_f) + t356;
+    let t22_f = fma(t256, t282, fma(t255, t288, fma(t254, t287, t253 * t285)));
+    let t412 = fma(-t258, t280, t22_f) + t357;
+    let t23_f = fma(t257, t280, fma(t255, t289, fma(t254, t288, t253 * t286)));
+    let t413 = fma(-t256, t281, t23_f) + t358;
+    let t414 = fma(t254, t282, fma(-t255, t281, p.m6 * t256)) + t359;
+    let t415 = fma(t255, t280, fma(-t253, t282, p.m6 * t257)) + t360;
+    let t416 = fma(t253, t281, fma(-t254, t280, p.m6 * t258)) + t361;
+    let t24_f = fma(t252, t394, fma(t56, t398, fma(t53, t397, t50 * t396)));
+    let t417 = fma(-t251, t395, t24_f);
+    let t25_f = fma(t250, t395, fma(t56, t400, fma(t53, t399, t50 * t397)));
+    let t418 = fma(-t252, t393, t25_f);
+    let t26_f = fma(t251, t393, fma(t56, t401, fma(t53, t400, t50 * t398)));
+    let t419 = fma(-t250, t394, t26_f);
+    let t420 = fma(t53, t395, fma(-t56, t394, t250 * t392));
+    let t421 = fma(t56, t393, fma(-t50, t395, t251 * t392));
+    let t422 = fma(t50, t394, fma(-t53, t393, t252 * t392));
+    let t27_f = fma(t252, t403, fma(t56, t407, fma(t53, t406, t50 * t405)));
+    let t423 = fma(-t251, t404, t27_f);
+    let t28_f = fma(t250, t404, fma(t56, t409, fma(t53, t408, t50 * t406)));
+    let t424 = fma(-t252, t402, t28_f);
+    let t29_f = fma(t251, t402, fma(t56, t410, fma(t53, t409, t50 * t407)));
+    let t425 = fma(-t250, t403, t29_f);
+    let t426 = fma(-t56, t403, t53 * t404);
+    let t427 = fma(-t50, t404, t56 * t402);
+    let t428 = fma(-t53, t402, t50 * t403);
+    let t429 = fma(-t252, t415, fma(t251, t416, fma(-t56, t412, t53 * t413)));
+    let t430 = fma(-t250, t416, fma(t252, t414, fma(-t50, t413, t56 * t411)));
+    let t431 = fma(-t251, t414, fma(t250, t415, fma(-t53, t411, t50 * t412)));
+    let t432 = fma(-t56, t415, t53 * t416);
+    let t433 = fma(-t50, t416, t56 * t414);
+    let t434 = fma(-t53, t414, t50 * t415);
+    let t30_f = fma(t264, t394, fma(t261, t398, fma(t260, t397, t259 * t396)));
+    let t435 = fma(0.5, t429, fma(0.5, t423, fma(-t263, t395, t30_f)));
+    let t31_f = fma(t262, t395, fma(t261, t400, fma(t260, t399, t259 * t397)));
+    let t436 = fma(0.5, t430, fma(0.5, t424, fma(-t264, t393, t31_f)));
+    let t32_f = fma(t263, t393, fma(t261, t401, fma(t260, t400, t259 * t398)));
+    let t437 = fma(0.5, t431, fma(0.5, t425, fma(-t262, t394, t32_f)));
+    let t33_f = fma(0.5, t426, fma(t260, t395, fma(-t261, t394, t262 * t392)));
+    let t438 = fma(0.5, t432, t33_f);
+    let t34_f = fma(0.5, t427, fma(t261, t393, fma(-t259, t395, t263 * t392)));
+    let t439 = fma(0.5, t433, t34_f);
+    let t35_f = fma(0.5, t428, fma(t259, t394, fma(-t260, t393, t264 * t392)));
+    let t440 = fma(0.5, t434, t35_f);
+    let t441 = fma(-0.5, t429, 0.5 * t423);
+    let t442 = fma(-0.5, t430, 0.5 * t424);
+    let t443 = fma(-0.5, t431, 0.5 * t425);
+    let t444 = fma(-0.5, t432, 0.5 * t426);
+    let t445 = fma(-0.5, t433, 0.5 * t427);
+    let t446 = fma(-0.5, t434, 0.5 * t428);
+    let t447 = p.m5 + t392;
+    let t448 = t230 + t393;
+    let t449 = t231 + t394;
+    let t450 = t232 + t395;
+    let t451 = t234 + t396;
+    let t452 = t235 + t397;
+    let t453 = t236 + t398;
+    let t454 = t237 + t399;
+    let t455 = t238 + t400;
+    let t456 = t239 + t401;
+    let t457 = t246 + t402;
+    let t458 = t247 + t403;
+    let t459 = t248 + t404;
+    let t460 = fma(-2.0 * t215, t246, fma(2.0, t249, fma(-2.0, t244, 2.0 * t243)))
+        + t405;
+    let t36_f = fma(-t205, t227, fma(t204, t228, fma(-t203, t226, t205 * t224)));
+    let t461 = fma(-t215, t247, fma(-t216, t246, t36_f)) + t406;
+    let t37_f = fma(-t205, t228, fma(t204, t229, fma(-t204, t224, t203 * t225)));
+    let t462 = fma(-t215, t248, fma(-t217, t246, t37_f)) + t407;
+    let t463 = fma(-2.0 * t216, t247, fma(2.0, t249, fma(-2.0, t245, 2.0 * t244)))
+        + t408;
+    let t38_f = fma(-t203, t229, fma(t205, t226, fma(-t204, t225, t203 * t227)));
+    let t464 = fma(-t216, t248, fma(-t217, t247, t38_f)) + t409;
+    let t465 = fma(-2.0 * t217, t248, fma(2.0, t249, fma(-2.0, t243, 2.0 * t245)))
+        + t410;
+    let t39_f = fma(t208, t231, fma(t205, t236, fma(t204, t235, t203 * t234)));
+    let t466 = fma(-t207, t232, t39_f) + t411;
+    let t40_f = fma(t206, t232, fma(t205, t238, fma(t204, t237, t203 * t235)));
+    let t467 = fma(-t208, t230, t40_f) + t412;
+    let t41_f = fma(t207, t230, fma(t205, t239, fma(t204, t238, t203 * t236)));
+    let t468 = fma(-t206, t231, t41_f) + t413;
+    let t469 = fma(t204, t232, fma(-t205, t231, p.m5 * t206)) + t414;
+    let t470 = fma(t205, t230, fma(-t203, t232, p.m5 * t207)) + t415;
+    let t471 = fma(t203, t231, fma(-t204, t230, p.m5 * t208)) + t416;
+    let t42_f = fma(t202, t449, fma(t36, t453, fma(t32, t452, t28 * t451)));
+    let t472 = fma(-t201, t450, t42_f);
+    let t43_f = fma(t200, t450, fma(t36, t455, fma(t32, t454, t28 * t452)));
+    let t473 = fma(-t202, t448, t43_f);
+    let t44_f = fma(t201, t448, fma(t36, t456, fma(t32, t455, t28 * t453)));
+    let t474 = fma(-t200, t449, t44_f);
+    let t475 = fma(t32, t450, fma(-t36, t449, t200 * t447));
+    let t476 = fma(t36, t448, fma(-t28, t450, t201 * t447));
+    let t477 = fma(t28, t449, fma(-t32, t448, t202 * t447));
+    let t45_f = fma(t202, t458, fma(t36, t462, fma(t32, t461, t28 * t460)));
+    let t478 = fma(-t201, t459, t45_f);
+    let t46_f = fma(t200, t459, fma(t36, t464, fma(t32, t463, t28 * t461)));
+    let t479 = fma(-t202, t457, t46_f);
+    let t47_f = fma(t201, t457, fma(t36, t465, fma(t32, t464, t28 * t462)));
+    let t480 = fma(-t200, t458, t47_f);
+    let t481 = fma(-t36, t458, t32 * t459);
+    let t482 = fma(-t28, t459, t36 * t457);
+    let t483 = fma(-t32, t457, t28 * t458);
+    let t484 = fma(-t202, t470, fma(t201, t471, fma(-t36, t467, t32 * t468)));
+    let t485 = fma(-t200, t471, fma(t202, t469, fma(-t28, t468, t36 * t466)));
+    let t486 = fma(-t201, t469, fma(t200, t470, fma(-t32, t466, t28 * t467)));
+    let t487 = fma(-t36, t470, t32 * t471);
+    let t488 = fma(-t28, t471, t36 * t469);
+    let t489 = fma(-t32, t469, t28 * t470);
+    let t48_f = fma(t214, t449, fma(t211, t453, fma(t210, t452, t209 * t451)));
+    let t490 = fma(0.5, t484, fma(0.5, t478, fma(-t213, t450, t48_f)));
+    let t49_f = fma(t212, t450, fma(t211, t455, fma(t210, t454, t209 * t452)));
+    let t491 = fma(0.5, t485, fma(0.5, t479, fma(-t214, t448, t49_f)));
+    let t50_f = fma(t213, t448, fma(t211, t456, fma(t210, t455, t209 * t453)));
+    let t492 = fma(0.5, t486, fma(0.5, t480, fma(-t212, t449, t50_f)));
+    let t51_f = fma(0.5, t482, fma(t211, t448, fma(-t209, t450, t213 * t447)));
+    let t493 = fma(0.5, t488, t51_f);
+    let t494 = fma(-0.5, t484, 0.5 * t478);
+    let t495 = fma(-0.5, t485, 0.5 * t479);
+    let t496 = fma(-0.5, t486, 0.5 * t480);
+    let t497 = fma(-0.5, t487, 0.5 * t481);
+    let t498 = fma(-0.5, t488, 0.5 * t482);
+    let t499 = fma(-0.5, t489, 0.5 * t483);
+    let t500 = p.m4 + t447;
+    let t501 = t180 + t448;
+    let t502 = t181 + t449;
+    let t503 = t182 + t450;
+    let t504 = t184 + t451;
+    let t505 = t185 + t452;
+    let t506 = t186 + t453;
+    let t507 = t187 + t454;
+    let t508 = t188 + t455;
+    let t509 = t189 + t456;
+    let t510 = t196 + t457;
+    let t511 = t197 + t458;
+    let t512 = t198 + t459;
+    let t513 = fma(-2.0 * t165, t196, fma(2.0, t199, fma(-2.0, t194, 2.0 * t193)))
+        + t460;
+    let t52_f = fma(-t155, t177, fma(t154, t178, fma(-t153, t176, t155 * t174)));
+    let t514 = fma(-t165, t197, fma(-t166, t196, t52_f)) + t461;
+    let t53_f = fma(-t155, t178, fma(t154, t179, fma(-t154, t174, t153 * t175)));
+    let t515 = fma(-t165, t198, fma(-t167, t196, t53_f)) + t462;
+    let t516 = fma(-2.0 * t166, t197, fma(2.0, t199, fma(-2.0, t195, 2.0 * t194)))
+        + t463;
+    let t54_f = fma(-t153, t179, fma(t155, t176, fma(-t154, t175, t153 * t177)));
+    let t517 = fma(-t166, t198, fma(-t167, t197, t54_f)) + t464;
+    let t518 = fma(-2.0 * t167, t198, fma(2.0, t199, fma(-2.0, t193, 2.0 * t195)))
+        + t465;
+    let t55_f = fma(t158, t181, fma(t155, t186, fma(t154, t185, t153 * t184)));
+    let t519 = fma(-t157, t182, t55_f) + t466;
+    let t56_f = fma(t156, t182, fma(t155, t188, fma(t154, t187, t153 * t185)));
+    let t520 = fma(-t158, t180, t56_f) + t467;
+    let t57_f = fma(t157, t180, fma(t155, t189, fma(t154, t188, t153 * t186)));
+    let t521 = fma(-t156, t181, t57_f) + t468;
+    let t522 = fma(t154, t182, fma(-t155, t181, p.m4 * t156)) + t469;
+    let t523 = fma(t155, t180, fma(-t153, t182, p.m4 * t157)) + t470;
+    let t524 = fma(t153, t181, fma(-t154, t180, p.m4 * t158)) + t471;
+    let t58_f = fma(t152, t502, fma(t37, t506, fma(t33, t505, t29 * t504)));
+    let t525 = fma(-t151, t503, t58_f);
+    let t59_f = fma(t150, t503, fma(t37, t508, fma(t33, t507, t29 * t505)));
+    let t526 = fma(-t152, t501, t59_f);
+    let t60_f = fma(t151, t501, fma(t37, t509, fma(t33, t508, t29 * t506)));
+    let t527 = fma(-t150, t502, t60_f);
+    let t528 = fma(t33, t503, fma(-t37, t502, t150 * t500));
+    let t529 = fma(t37, t501, fma(-t29, t503, t151 * t500));
+    let t530 = fma(t29, t502, fma(-t33, t501, t152 * t500));
+    let t61_f = fma(t152, t511, fma(t37, t515, fma(t33, t514, t29 * t513)));
+    let t531 = fma(-t151, t512, t61_f);
+    let t62_f = fma(t150, t512, fma(t37, t517, fma(t33, t516, t29 * t514)));
+    let t532 = fma(-t152, t510, t62_f);
+    let t63_f = fma(t151, t510, fma(t37, t518, fma(t33, t517, t29 * t515)));
+    let t533 = fma(-t150, t511, t63_f);
+    let t534 = fma(-t29, t512, t37 * t510);
+    let t535 = fma(-t152, t523, fma(t151, t524, fma(-t37, t520, t33 * t521)));
+    let t536 = fma(-t150, t524, fma(t152, t522, fma(-t29, t521, t37 * t519)));
+    let t537 = fma(-t151, t522, fma(t150, t523, fma(-t33, t519, t29 * t520)));
+    let t538 = fma(-t29, t524, t37 * t522);
+    let t64_f = fma(t163, t501, fma(t161, t509, fma(t160, t508, t159 * t506)));
+    let t539 = fma(0.5, t537, fma(0.5, t533, fma(-t162, t502, t64_f)));
+    let t540 = fma(-0.5, t535, 0.5 * t531);
+    let t541 = fma(-0.5, t536, 0.5 * t532);
+    let t542 = fma(-0.5, t537, 0.5 * t533);
+    let t543 = fma(-0.5, t538, 0.5 * t534);
+    let t544 = t130 + t501;
+    let t545 = t131 + t502;
+    let t546 = t132 + t503;
+    let t547 = t135 + t505;
+    let t548 = t136 + t506;
+    let t549 = t137 + t507;
+    let t550 = t138 + t508;
+    let t551 = t139 + t509;
+    let t552 = t146 + t510;
+    let t553 = t148 + t512;
+    let t65_f = fma(-t109, t128, fma(dq2, t129, fma(-dq2, t124, t108 * t125)));
+    let t554 = fma(-t116, t148, fma(-t118, t146, t65_f)) + t515;
+    let t66_f = fma(-t108, t129, fma(t109, t126, fma(-dq2, t125, t108 * t127)));
+    let t555 = fma(-t117, t148, fma(-t118, t147, t66_f)) + t517;
+    let t556 = fma(-2.0 * t118, t148, fma(2.0, t149, fma(-2.0, t143, 2.0 * t145)))
+        + t518;
+    let t557 = fma(-t110, t132, fma(t109, t136, fma(dq2, t135, t108 * t134))) + t519;
+    let t558 = fma(t109, t138, fma(dq2, t137, t108 * t135)) + t520;
+    let t559 = fma(-t109, t131, dq2 * t132) + t522;
+    let t560 = fma(-dq2, t130, t108 * t131) + t524;
+    let t561 = fma(-t107, t546, fma(t25, t548, t19 * (t134 + t504)));
+    let t562 = fma(t25, t550, t19 * t547);
+    let t563 = fma(t107, t544, fma(t25, t551, t19 * t548));
+    let t67_f = fma(-t109, t127, fma(dq2, t128, fma(-t108, t126, t109 * t124)));
+    let t564 = fma(t25, t555, t19 * (fma(-t116, t147, fma(-t117, t146, t67_f)) + t514));
+    let t565 = fma(t107, t552, fma(t25, t556, t19 * t554));
+    let t566 = fma(
+        -t19,
+        fma(t110, t130, fma(t109, t139, fma(dq2, t138, t108 * t136))) + t521,
+        t25 * t557,
+    );
+    let t567 = fma(-t107, t559, t19 * t558);
+    let t568 = fma(-0.5, t567, 0.5 * t565);
+    let t569 = fma(-p.c2z, t105, fma(-t93, t104, fma(-dq2, t95, dq1 * t96))) + t555;
+    let t570 = -(fma(dq1, t101, dq2 * t100) + t557);
+    let t571 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -5762,114 +5134,114 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             -t93,
             p.m2 * t93,
             fma(t16, fma(p.i2yy, t16, t94), t15 * fma(p.i2xy, t16, p.i2xx * t15)) + t99,
-        ) + t655);
-    let t681 = p.g * p.m5 * p.c5x;
-    let t682 = fma(p.g * t9, t77, p.g * t8 * t79) - t681;
-    let t683 = fma(p.g, fma(p.o5x, t81, -t86), fma(p.g * t7, t74, t6 * t682));
-    let t684 = p.g * t9 * t87;
-    let t685 = p.g * t8 * t77;
-    let t686 = fma(p.g, fma(p.o5y, t88, t83 + t84), t684 + t685);
-    let t687 = p.g * t8 * t87;
-    let t688 = p.g * t9 * t82;
-    let t689 = t681 + t687 + t688;
-    let t690 = t7 * t689;
-    let t691 = p.g * t6 * t74;
-    let t692 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t690 + t691);
-    let t693 = p.g * t9 * t79;
-    let t694 = p.g * t8 * t82;
-    let t695 = fma(p.g, fma(p.o5y, t81, -t83) - t84, t693 + t694);
-    let t696 = t6 * t689;
-    let t697 = p.g * t7 * t85;
-    let t698 = fma(p.g, fma(p.o5x, t88, t86), t696 + t697);
-    let t699 = t4 * t698;
-    let t700 = t5 * t695;
-    let t701 = t687 + t688;
-    let t702 = t693 + t694;
-    let t703 = 1.0 / t680;
-    let t704 = (fma(-t93, t98, fma(p.i2yz, t16, p.i2xz * t15)) + t654) * t703;
-    let t705 = t667 * t703;
-    let t706 = t608 * t703;
-    let t707 = t528 * t703;
-    let t708 = t446 * t703;
-    let t709 = t364 * t703;
-    let t710 = fma(-t680 * t704, t704, fma(-p.c2z, t98, p.i2zz + t99) + t653);
-    let t711 = 1.0 / t710;
-    let t712 = t711 * fma(-t680 * t704, t705, t666);
-    let t713 = t711 * fma(-t680 * t704, t706, t607);
-    let t714 = t711 * fma(-t680 * t704, t707, t527);
-    let t715 = t711 * fma(-t680 * t704, t708, t445);
-    let t716 = t711 * fma(-t680 * t704, t709, t363);
-    let t111_f = fma(
-        -t680 * t705,
-        t705,
+        ) + t551);
+    let t572 = p.g * p.m5 * p.c5x;
+    let t573 = fma(p.g * t9, t77, p.g * t8 * t79) - t572;
+    let t574 = fma(p.g, fma(p.o5x, t81, -t86), fma(p.g * t7, t74, t6 * t573));
+    let t575 = p.g * t9 * t87;
+    let t576 = p.g * t8 * t77;
+    let t577 = fma(p.g, fma(p.o5y, t88, t83 + t84), t575 + t576);
+    let t578 = p.g * t8 * t87;
+    let t579 = p.g * t9 * t82;
+    let t580 = t572 + t578 + t579;
+    let t581 = t7 * t580;
+    let t582 = p.g * t6 * t74;
+    let t583 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t581 + t582);
+    let t584 = p.g * t9 * t79;
+    let t585 = p.g * t8 * t82;
+    let t586 = fma(p.g, fma(p.o5y, t81, -t83) - t84, t584 + t585);
+    let t587 = t6 * t580;
+    let t588 = p.g * t7 * t85;
+    let t589 = fma(p.g, fma(p.o5x, t88, t86), t587 + t588);
+    let t590 = t4 * t589;
+    let t591 = t5 * t586;
+    let t592 = t578 + t579;
+    let t593 = t584 + t585;
+    let t594 = 1.0 / t571;
+    let t595 = (fma(-t93, t98, fma(p.i2yz, t16, p.i2xz * t15)) + t550) * t594;
+    let t596 = t563 * t594;
+    let t597 = t527 * t594;
+    let t598 = t474 * t594;
+    let t599 = t419 * t594;
+    let t600 = t364 * t594;
+    let t601 = fma(-t571 * t595, t595, fma(-p.c2z, t98, p.i2zz + t99) + t549);
+    let t602 = 1.0 / t601;
+    let t603 = t602 * fma(-t571 * t595, t596, t562);
+    let t604 = t602 * fma(-t571 * t595, t597, t526);
+    let t605 = t602 * fma(-t571 * t595, t598, t473);
+    let t606 = t602 * fma(-t571 * t595, t599, t418);
+    let t607 = t602 * fma(-t571 * t595, t600, t363);
+    let t68_f = fma(
+        -t571 * t596,
+        t596,
         fma(
             t107,
-            fma(t25, t648, fma(-t19, t650, t107 * (p.m3 + t581))),
-            fma(t25, t667, t19 * t665),
+            fma(t25, t544, fma(-t19, t546, t107 * (p.m3 + t500))),
+            fma(t25, t563, t19 * t561),
         ),
     );
-    let t717 = fma(-t710 * t712, t712, t111_f);
-    let t718 = 1.0 / t717;
-    let t112_f = fma(-t680 * t705, t706, fma(t107, t610, fma(t25, t608, t19 * t606)));
-    let t719 = t718 * fma(-t710 * t712, t713, t112_f);
-    let t113_f = fma(-t680 * t705, t707, fma(t107, t530, fma(t25, t528, t19 * t526)));
-    let t720 = t718 * fma(-t710 * t712, t714, t113_f);
-    let t114_f = fma(-t680 * t705, t708, fma(t107, t448, fma(t25, t446, t19 * t444)));
-    let t721 = t718 * fma(-t710 * t712, t715, t114_f);
-    let t115_f = fma(-t680 * t705, t709, fma(t107, t366, fma(t25, t364, t19 * t362)));
-    let t722 = t718 * fma(-t710 * t712, t716, t115_f);
-    let t116_f = fma(t150, t609, fma(t37, t608, fma(t33, t607, t29 * t606)));
-    let t117_f = fma(-t680 * t706, t706, fma(t152, t611, fma(t151, t610, t116_f)));
-    let t723 = fma(-t717 * t719, t719, fma(-t710 * t713, t713, t117_f));
-    let t724 = 1.0 / t723;
-    let t118_f = fma(t150, t529, fma(t37, t528, fma(t33, t527, t29 * t526)));
-    let t119_f = fma(-t680 * t706, t707, fma(t152, t531, fma(t151, t530, t118_f)));
-    let t725 = t724 * fma(-t717 * t719, t720, fma(-t710 * t713, t714, t119_f));
-    let t120_f = fma(t150, t447, fma(t37, t446, fma(t33, t445, t29 * t444)));
-    let t121_f = fma(-t680 * t706, t708, fma(t152, t449, fma(t151, t448, t120_f)));
-    let t726 = t724 * fma(-t717 * t719, t721, fma(-t710 * t713, t715, t121_f));
-    let t122_f = fma(t150, t365, fma(t37, t364, fma(t33, t363, t29 * t362)));
-    let t123_f = fma(-t680 * t706, t709, fma(t152, t367, fma(t151, t366, t122_f)));
-    let t727 = t724 * fma(-t717 * t719, t722, fma(-t710 * t713, t716, t123_f));
-    let t124_f = fma(t200, t529, fma(t36, t528, fma(t32, t527, t28 * t526)));
-    let t125_f = fma(-t680 * t707, t707, fma(t202, t531, fma(t201, t530, t124_f)));
-    let t728 = fma(
-        -t723 * t725,
-        t725,
-        fma(-t717 * t720, t720, fma(-t710 * t714, t714, t125_f)),
+    let t608 = fma(-t601 * t603, t603, t68_f);
+    let t609 = 1.0 / t608;
+    let t69_f = fma(-t571 * t596, t597, fma(t107, t529, fma(t25, t527, t19 * t525)));
+    let t610 = t609 * fma(-t601 * t603, t604, t69_f);
+    let t70_f = fma(-t571 * t596, t598, fma(t107, t476, fma(t25, t474, t19 * t472)));
+    let t611 = t609 * fma(-t601 * t603, t605, t70_f);
+    let t71_f = fma(-t571 * t596, t599, fma(t107, t421, fma(t25, t419, t19 * t417)));
+    let t612 = t609 * fma(-t601 * t603, t606, t71_f);
+    let t72_f = fma(-t571 * t596, t600, fma(t107, t366, fma(t25, t364, t19 * t362)));
+    let t613 = t609 * fma(-t601 * t603, t607, t72_f);
+    let t73_f = fma(t150, t528, fma(t37, t527, fma(t33, t526, t29 * t525)));
+    let t74_f = fma(-t571 * t597, t597, fma(t152, t530, fma(t151, t529, t73_f)));
+    let t614 = fma(-t608 * t610, t610, fma(-t601 * t604, t604, t74_f));
+    let t615 = 1.0 / t614;
+    let t75_f = fma(t150, t475, fma(t37, t474, fma(t33, t473, t29 * t472)));
+    let t76_f = fma(-t571 * t597, t598, fma(t152, t477, fma(t151, t476, t75_f)));
+    let t616 = t615 * fma(-t608 * t610, t611, fma(-t601 * t604, t605, t76_f));
+    let t77_f = fma(t150, t420, fma(t37, t419, fma(t33, t418, t29 * t417)));
+    let t78_f = fma(-t571 * t597, t599, fma(t152, t422, fma(t151, t421, t77_f)));
+    let t617 = t615 * fma(-t608 * t610, t612, fma(-t601 * t604, t606, t78_f));
+    let t79_f = fma(t150, t365, fma(t37, t364, fma(t33, t363, t29 * t362)));
+    let t80_f = fma(-t571 * t597, t600, fma(t152, t367, fma(t151, t366, t79_f)));
+    let t618 = t615 * fma(-t608 * t610, t613, fma(-t601 * t604, t607, t80_f));
+    let t81_f = fma(t200, t475, fma(t36, t474, fma(t32, t473, t28 * t472)));
+    let t82_f = fma(-t571 * t598, t598, fma(t202, t477, fma(t201, t476, t81_f)));
+    let t619 = fma(
+        -t614 * t616,
+        t616,
+        fma(-t608 * t611, t611, fma(-t601 * t605, t605, t82_f)),
     );
-    let t729 = 1.0 / t728;
-    let t126_f = fma(t200, t447, fma(t36, t446, fma(t32, t445, t28 * t444)));
-    let t127_f = fma(-t680 * t707, t708, fma(t202, t449, fma(t201, t448, t126_f)));
-    let t730 = t729
+    let t620 = 1.0 / t619;
+    let t83_f = fma(t200, t420, fma(t36, t419, fma(t32, t418, t28 * t417)));
+    let t84_f = fma(-t571 * t598, t599, fma(t202, t422, fma(t201, t421, t83_f)));
+    let t621 = t620
         * fma(
-            -t723 * t725,
-            t726,
-            fma(-t717 * t720, t721, fma(-t710 * t714, t715, t127_f)),
+            -t614 * t616,
+            t617,
+            fma(-t608 * t611, t612, fma(-t601 * t605, t606, t84_f)),
         );
-    let t128_f = fma(t200, t365, fma(t36, t364, fma(t32, t363, t28 * t362)));
-    let t129_f = fma(-t680 * t707, t709, fma(t202, t367, fma(t201, t366, t128_f)));
-    let t731 = t729
+    let t85_f = fma(t200, t365, fma(t36, t364, fma(t32, t363, t28 * t362)));
+    let t86_f = fma(-t571 * t598, t600, fma(t202, t367, fma(t201, t366, t85_f)));
+    let t622 = t620
         * fma(
-            -t723 * t725,
-            t727,
-            fma(-t717 * t720, t722, fma(-t710 * t714, t716, t129_f)),
+            -t614 * t616,
+            t618,
+            fma(-t608 * t611, t613, fma(-t601 * t605, t607, t86_f)),
         );
-    let t130_f = fma(t250, t447, fma(t56, t446, fma(t53, t445, t50 * t444)));
-    let t131_f = fma(-t680 * t708, t708, fma(t252, t449, fma(t251, t448, t130_f)));
-    let t132_f = fma(
-        -t723 * t726,
-        t726,
-        fma(-t717 * t721, t721, fma(-t710 * t715, t715, t131_f)),
+    let t87_f = fma(t250, t420, fma(t56, t419, fma(t53, t418, t50 * t417)));
+    let t88_f = fma(-t571 * t599, t599, fma(t252, t422, fma(t251, t421, t87_f)));
+    let t89_f = fma(
+        -t614 * t617,
+        t617,
+        fma(-t608 * t612, t612, fma(-t601 * t606, t606, t88_f)),
     );
-    let t732 = fma(-t728 * t730, t730, t132_f);
-    let t733 = 1.0 / t732;
-    let t133_f = fma(
-        -t710 * t715,
-        t716,
+    let t623 = fma(-t619 * t621, t621, t89_f);
+    let t624 = 1.0 / t623;
+    let t90_f = fma(
+        -t601 * t606,
+        t607,
         fma(
-            -t680 * t708,
-            t709,
+            -t571 * t599,
+            t600,
             fma(
                 t11,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
@@ -5877,43 +5249,38 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t734 = t733
+    let t625 = t624
         * fma(
-            -t728 * t730,
-            t731,
-            fma(-t723 * t726, t727, fma(-t717 * t721, t722, t133_f)),
+            -t619 * t621,
+            t622,
+            fma(-t614 * t617, t618, fma(-t608 * t612, t613, t90_f)),
         );
-    let t134_f = fma(-t114, t649, fma(t113, t655, fma(t112, t654, t111 * t652)));
-    let t135_f = fma(0.5, t672, fma(0.5, t671, fma(0.5, t670, t134_f)));
-    let t136_f = fma(
+    let t91_f = fma(-t114, t545, fma(t113, t551, fma(t112, t550, t111 * t548)));
+    let t92_f = fma(
         -dq3,
-        fma(-0.5, t676, fma(0.5, t675, t135_f)),
+        fma(0.5, t567, fma(0.5, t565, t91_f)),
         fma(
             -dq2,
-            fma(t91, t101 + t652, fma(-0.5, t679, 0.5 * t678)),
+            fma(0.5, t570, fma(t91, t101 + t548, 0.5 * t569)),
             fma(
                 -dq1,
                 0.5
                     * fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-                        fma(-2.0 * t93, t105, fma(-2.0 * dq2, t96, 2.0 * t106)) + t660,
+                        fma(-2.0 * t93, t105, fma(-2.0 * dq2, t96, 2.0 * t106)) + t556,
                     ),
                 u[0],
             ),
         ),
     );
-    let t137_f = fma(-dq6, t491, fma(-dq5, t573, fma(-dq4, t643, t136_f)));
-    let t735 = fma(-dq7, t409, t137_f);
-    let t138_f = fma(t114, t650, fma(t113, t654, fma(t112, t653, t111 * t651)));
-    let t139_f = fma(0.5, t669, fma(0.5, t668, fma(-t115, t648, t138_f)));
-    let t140_f = fma(t162, t584, fma(t161, t589, fma(t160, t588, t159 * t586)));
-    let t141_f = fma(0.5, t616, fma(0.5, t615, fma(-t164, t582, t140_f)));
-    let t142_f = fma(-0.5, t624, fma(0.5, t623, fma(0.5, t617, t141_f)));
-    let t143_f = fma(0.5, t637, fma(-0.5, t632, fma(0.5, t631, t142_f)));
-    let t144_f = fma(
+    let t93_f = fma(-dq6, t437, fma(-dq5, t492, fma(-dq4, t539, t92_f)));
+    let t626 = fma(-dq7, t382, t93_f);
+    let t94_f = fma(t114, t546, fma(t113, t550, fma(t112, t549, t111 * t547)));
+    let t95_f = fma(t162, t503, fma(t161, t508, fma(t160, t507, t159 * t505)));
+    let t96_f = fma(
         -dq1,
-        fma(0.5, t679, 0.5 * t678),
+        fma(-0.5, t570, 0.5 * t569),
         fma(
             -t1,
             fma(
@@ -5923,7 +5290,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     p.c3z,
                     fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
                 ),
-                fma(t4, t695, t5 * t683),
+                fma(t4, t586, t5 * t574),
             ),
             fma(
                 -t0,
@@ -5932,12 +5299,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     p.c2x,
                     fma(
                         t3,
-                        t692,
+                        t583,
                         t2
                             * fma(
                                 p.g,
                                 fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t90),
-                                fma(t5, t686, t4 * t683),
+                                fma(t5, t577, t4 * t574),
                             ),
                     ),
                 ),
@@ -5945,12 +5312,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t145_f = fma(
+    let t97_f = fma(
         -dq4,
-        fma(-0.5, t638, t143_f),
+        fma(0.5, t536, fma(0.5, t532, fma(-t164, t501, t95_f))),
         fma(
             -dq3,
-            fma(-0.5, t674, fma(0.5, t673, t139_f)),
+            fma(0.5, t566, fma(0.5, t564, fma(-t115, t544, t94_f))),
             fma(
                 -dq2,
                 fma(
@@ -5960,259 +5327,248 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                             -2.0 * t117,
                             t147,
                             fma(2.0, t149, fma(-2.0, t145, 2.0 * t144)),
-                        ) + t597),
-                    t91 * (t100 + t651),
+                        ) + t516),
+                    t91 * (t100 + t547),
                 ),
-                t144_f,
+                t96_f,
             ),
         ),
     );
-    let t146_f = fma(-dq7, t408, fma(-dq6, t490, fma(-dq5, t572, t145_f)));
-    let t736 = fma(-t704, t735, t146_f);
-    let t147_f = fma(
-        0.5 * t25,
-        t662,
-        fma(
-            -0.5 * t107,
-            t657,
-            fma(
-                0.5 * t25,
-                t658,
-                0.5 * t19
-                    * (fma(
-                        -2.0 * t116,
-                        t146,
-                        fma(2.0, t149, fma(-2.0, t144, 2.0 * t143)),
-                    ) + t594),
-            ),
-        ),
-    );
-    let t148_f = fma(t114, -t25 * t649, fma(t113, t667, fma(t112, t666, t111 * t665)));
-    let t149_f = fma(
+    let t98_f = fma(-dq7, t381, fma(-dq6, t436, fma(-dq5, t491, t97_f)));
+    let t627 = fma(-t595, t626, t98_f);
+    let t99_f = fma(t114, -t25 * t545, fma(t113, t563, fma(t112, t562, t111 * t561)));
+    let t100_f = fma(
         t25,
-        t677,
-        fma(t19, fma(-0.5 * t107, t664, t147_f), fma(t115, t19 * t649, t148_f)),
+        t568,
+        fma(
+            t19,
+            fma(
+                -0.5,
+                fma(-t25, t558, t107 * t560),
+                0.5
+                    * fma(
+                        -t107,
+                        t553,
+                        fma(
+                            t25,
+                            t554,
+                            t19
+                                * (fma(
+                                    -2.0 * t116,
+                                    t146,
+                                    fma(2.0, t149, fma(-2.0, t144, 2.0 * t143)),
+                                ) + t513),
+                        ),
+                    ),
+            ),
+            fma(t115, t19 * t545, t99_f),
+        ),
     );
-    let t150_f = fma(t164, t583, fma(t161, t587, fma(t160, t586, t159 * t585)));
-    let t151_f = fma(0.5, t613, fma(0.5, t612, fma(-t163, t584, t150_f)));
-    let t152_f = fma(-0.5, t622, fma(0.5, t621, fma(0.5, t614, t151_f)));
-    let t153_f = fma(0.5, t635, fma(-0.5, t630, fma(0.5, t629, t152_f)));
-    let t154_f = fma(-0.5, t627, fma(t161, t582, fma(-t159, t584, t163 * t581)));
-    let t155_f = fma(
+    let t101_f = fma(t164, t502, fma(t161, t506, fma(t160, t505, t159 * t504)));
+    let t102_f = fma(0.5, t534, fma(t161, t501, fma(-t159, t503, t163 * t500)));
+    let t103_f = fma(
         -dq2,
-        fma(t91, t665, fma(0.5, t674, fma(-0.5, t673, fma(0.5, t669, 0.5 * t668)))),
+        fma(t91, t561, fma(-0.5, t566, 0.5 * t564)),
         fma(
             -dq1,
-            t677,
+            t568,
             fma(
                 -t1,
                 fma(
                     t2,
-                    t692,
+                    t583,
                     t3
                         * fma(
                             p.g,
                             fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t90),
-                            t699 + t700,
+                            t590 + t591,
                         ),
                 ),
                 u[2],
             ),
         ),
     );
-    let t156_f = fma(
+    let t104_f = fma(
         -dq5,
-        fma(t107, t574, fma(t25, t573, t19 * t571)),
+        fma(t107, t493, fma(t25, t492, t19 * t490)),
         fma(
             -dq4,
             fma(
                 t107,
-                fma(-0.5, t642, fma(0.5, t641, fma(0.5, t628, t154_f))),
-                fma(t25, t643, t19 * fma(-0.5, t636, t153_f)),
+                fma(0.5, t538, t102_f),
+                fma(
+                    t25,
+                    t539,
+                    t19 * fma(0.5, t535, fma(0.5, t531, fma(-t163, t503, t101_f))),
+                ),
             ),
             fma(
                 -dq3,
                 fma(
                     t107,
                     fma(
-                        0.5 * t19,
-                        t664,
-                        fma(-0.5 * t25, t663, fma(-0.5 * t19, t657, 0.5 * t25 * t656)),
+                        -0.5,
+                        fma(-t19, t560, t25 * t559),
+                        0.5 * fma(-t19, t553, t25 * t552),
                     ),
-                    t149_f,
+                    t100_f,
                 ),
-                t155_f,
+                t103_f,
             ),
         ),
     );
-    let t157_f = fma(
-        -t705,
-        t735,
+    let t105_f = fma(
+        -t596,
+        t626,
         fma(
             -dq7,
-            fma(t107, t411, fma(t25, t409, t19 * t407)),
-            fma(-dq6, fma(t107, t493, fma(t25, t491, t19 * t489)), t156_f),
+            fma(t107, t384, fma(t25, t382, t19 * t380)),
+            fma(-dq6, fma(t107, t439, fma(t25, t437, t19 * t435)), t104_f),
         ),
     );
-    let t737 = fma(-t712, t736, t157_f);
-    let t158_f = fma(t114, t609, fma(t113, t608, fma(t112, t607, t111 * t606)));
-    let t159_f = fma(t25, t646, fma(t19, t644, fma(t115, t611, t158_f)));
-    let t160_f = fma(t162, t609, fma(t161, t608, fma(t160, t607, t159 * t606)));
-    let t161_f = fma(t29, t644, fma(t164, t611, fma(t163, t610, t160_f)));
-    let t162_f = fma(
+    let t628 = fma(-t603, t627, t105_f);
+    let t106_f = fma(t114, t528, fma(t113, t527, fma(t112, t526, t111 * t525)));
+    let t107_f = fma(t25, t542, fma(t19, t540, fma(t115, t530, t106_f)));
+    let t108_f = fma(t162, t528, fma(t161, t527, fma(t160, t526, t159 * t525)));
+    let t109_f = fma(t29, t540, fma(t164, t530, fma(t163, t529, t108_f)));
+    let t110_f = fma(
         t150,
-        fma(
-            0.5 * t37,
-            t604,
-            fma(-0.5 * t33, t605, fma(-0.5 * t37, t592, 0.5 * t33 * t593)),
-        ),
-        fma(t37, t646, fma(t33, t645, t161_f)),
+        fma(-0.5, fma(-t37, t523, t33 * t524), 0.5 * fma(-t37, t511, t33 * t512)),
+        fma(t37, t542, fma(t33, t541, t109_f)),
     );
-    let t163_f = fma(-0.5, t547, fma(t210, t504, fma(-t211, t503, t212 * t501)));
-    let t164_f = fma(-0.5, t551, fma(t209, t503, fma(-t210, t502, t214 * t501)));
-    let t165_f = fma(
+    let t111_f = fma(0.5, t481, fma(t210, t450, fma(-t211, t449, t212 * t447)));
+    let t112_f = fma(0.5, t483, fma(t209, t449, fma(-t210, t448, t214 * t447)));
+    let t113_f = fma(
         t150,
-        fma(-0.5, t566, fma(0.5, t565, fma(0.5, t548, t163_f))),
-        fma(t37, t573, fma(t33, t572, t29 * t571)),
+        fma(0.5, t487, t111_f),
+        fma(t37, t492, fma(t33, t491, t29 * t490)),
     );
-    let t166_f = fma(t150, t492, fma(t37, t491, fma(t33, t490, t29 * t489)));
-    let t167_f = fma(t150, t410, fma(t37, t409, fma(t33, t408, t29 * t407)));
-    let t168_f = fma(
+    let t114_f = fma(t150, t438, fma(t37, t437, fma(t33, t436, t29 * t435)));
+    let t115_f = fma(t150, t383, fma(t37, t382, fma(t33, t381, t29 * t380)));
+    let t116_f = fma(
         -dq1,
-        t646,
-        fma(-t1 * t2, fma(t4, t686, t5 * t698), fma(-t0, t699 + t700, u[3])),
+        t542,
+        fma(-t1 * t2, fma(t4, t577, t5 * t589), fma(-t0, t590 + t591, u[3])),
     );
-    let t169_f = fma(
+    let t117_f = fma(
         -dq4,
         fma(
             t152,
-            fma(
-                0.5 * t33,
-                t603,
-                fma(-0.5 * t29, t604, fma(-0.5 * t33, t591, 0.5 * t29 * t592)),
-            ),
-            fma(t151, t647, t162_f),
+            fma(-0.5, fma(-t33, t522, t29 * t523), 0.5 * fma(-t33, t510, t29 * t511)),
+            fma(t151, t543, t110_f),
         ),
-        fma(-dq3, fma(t107, t647, t159_f), fma(-dq2, fma(t91, t606, t645), t168_f)),
+        fma(-dq3, fma(t107, t543, t107_f), fma(-dq2, fma(t91, t525, t541), t116_f)),
     );
-    let t170_f = fma(
+    let t118_f = fma(
         -dq7,
-        fma(t152, t412, fma(t151, t411, t167_f)),
+        fma(t152, t385, fma(t151, t384, t115_f)),
         fma(
             -dq6,
-            fma(t152, t494, fma(t151, t493, t166_f)),
-            fma(
-                -dq5,
-                fma(
-                    t152,
-                    fma(-0.5, t570, fma(0.5, t569, fma(0.5, t552, t164_f))),
-                    fma(t151, t574, t165_f),
-                ),
-                t169_f,
-            ),
+            fma(t152, t440, fma(t151, t439, t114_f)),
+            fma(-dq5, fma(t152, fma(0.5, t489, t112_f), fma(t151, t493, t113_f)), t117_f),
         ),
     );
-    let t738 = fma(-t719, t737, fma(-t713, t736, fma(-t706, t735, t170_f)));
-    let t171_f = fma(t114, t529, fma(t113, t528, fma(t112, t527, t111 * t526)));
-    let t172_f = fma(t25, t577, fma(t19, t575, fma(t115, t531, t171_f)));
-    let t173_f = fma(t162, t529, fma(t161, t528, fma(t160, t527, t159 * t526)));
-    let t174_f = fma(t29, t575, fma(t164, t531, fma(t163, t530, t173_f)));
-    let t175_f = fma(t150, t578, fma(t37, t577, fma(t33, t576, t174_f)));
-    let t176_f = fma(t212, t529, fma(t211, t528, fma(t210, t527, t209 * t526)));
-    let t177_f = fma(t28, t575, fma(t214, t531, fma(t213, t530, t176_f)));
-    let t178_f = fma(t200, t578, fma(t36, t577, fma(t32, t576, t177_f)));
-    let t179_f = fma(t200, t492, fma(t36, t491, fma(t32, t490, t28 * t489)));
-    let t180_f = fma(t200, t410, fma(t36, t409, fma(t32, t408, t28 * t407)));
-    let t181_f = fma(
+    let t629 = fma(-t610, t628, fma(-t604, t627, fma(-t597, t626, t118_f)));
+    let t119_f = fma(t114, t475, fma(t113, t474, fma(t112, t473, t111 * t472)));
+    let t120_f = fma(t25, t496, fma(t19, t494, fma(t115, t477, t119_f)));
+    let t121_f = fma(t162, t475, fma(t161, t474, fma(t160, t473, t159 * t472)));
+    let t122_f = fma(t29, t494, fma(t164, t477, fma(t163, t476, t121_f)));
+    let t123_f = fma(t150, t497, fma(t37, t496, fma(t33, t495, t122_f)));
+    let t124_f = fma(t212, t475, fma(t211, t474, fma(t210, t473, t209 * t472)));
+    let t125_f = fma(t28, t494, fma(t214, t477, fma(t213, t476, t124_f)));
+    let t126_f = fma(t200, t497, fma(t36, t496, fma(t32, t495, t125_f)));
+    let t127_f = fma(t200, t438, fma(t36, t437, fma(t32, t436, t28 * t435)));
+    let t128_f = fma(t200, t383, fma(t36, t382, fma(t32, t381, t28 * t380)));
+    let t129_f = fma(
         -dq1,
-        t577,
+        t496,
         fma(
             -t0 * t5,
-            fma(p.g * t6, t85, t7 * t682),
-            fma(-t1, fma(t3, t696 + t697, t2 * t4 * (t690 + t691)), u[4]),
+            fma(p.g * t6, t85, t7 * t573),
+            fma(-t1, fma(t3, t587 + t588, t2 * t4 * (t581 + t582)), u[4]),
         ),
     );
-    let t182_f = fma(
+    let t130_f = fma(
         -dq4,
-        fma(t152, t580, fma(t151, t579, t175_f)),
-        fma(-dq3, fma(t107, t579, t172_f), fma(-dq2, fma(t91, t526, t576), t181_f)),
+        fma(t152, t499, fma(t151, t498, t123_f)),
+        fma(-dq3, fma(t107, t498, t120_f), fma(-dq2, fma(t91, t472, t495), t129_f)),
     );
-    let t183_f = fma(
+    let t131_f = fma(
         -dq7,
-        fma(t202, t412, fma(t201, t411, t180_f)),
+        fma(t202, t385, fma(t201, t384, t128_f)),
         fma(
             -dq6,
-            fma(t202, t494, fma(t201, t493, t179_f)),
-            fma(-dq5, fma(t202, t580, fma(t201, t579, t178_f)), t182_f),
+            fma(t202, t440, fma(t201, t439, t127_f)),
+            fma(-dq5, fma(t202, t499, fma(t201, t498, t126_f)), t130_f),
         ),
     );
-    let t184_f = fma(-t720, t737, fma(-t714, t736, fma(-t707, t735, t183_f)));
-    let t739 = fma(-t725, t738, t184_f);
-    let t185_f = fma(t114, t447, fma(t113, t446, fma(t112, t445, t111 * t444)));
-    let t186_f = fma(t25, t497, fma(t19, t495, fma(t115, t449, t185_f)));
-    let t187_f = fma(t162, t447, fma(t161, t446, fma(t160, t445, t159 * t444)));
-    let t188_f = fma(t29, t495, fma(t164, t449, fma(t163, t448, t187_f)));
-    let t189_f = fma(t150, t498, fma(t37, t497, fma(t33, t496, t188_f)));
-    let t190_f = fma(t212, t447, fma(t211, t446, fma(t210, t445, t209 * t444)));
-    let t191_f = fma(t28, t495, fma(t214, t449, fma(t213, t448, t190_f)));
-    let t192_f = fma(t200, t498, fma(t36, t497, fma(t32, t496, t191_f)));
-    let t193_f = fma(t262, t447, fma(t261, t446, fma(t260, t445, t259 * t444)));
-    let t194_f = fma(t50, t495, fma(t264, t449, fma(t263, t448, t193_f)));
-    let t195_f = fma(t250, t498, fma(t56, t497, fma(t53, t496, t194_f)));
-    let t196_f = fma(t250, t410, fma(t56, t409, fma(t53, t408, t50 * t407)));
-    let t197_f = fma(
+    let t132_f = fma(-t611, t628, fma(-t605, t627, fma(-t598, t626, t131_f)));
+    let t630 = fma(-t616, t629, t132_f);
+    let t133_f = fma(t114, t420, fma(t113, t419, fma(t112, t418, t111 * t417)));
+    let t134_f = fma(t25, t443, fma(t19, t441, fma(t115, t422, t133_f)));
+    let t135_f = fma(t162, t420, fma(t161, t419, fma(t160, t418, t159 * t417)));
+    let t136_f = fma(t29, t441, fma(t164, t422, fma(t163, t421, t135_f)));
+    let t137_f = fma(t150, t444, fma(t37, t443, fma(t33, t442, t136_f)));
+    let t138_f = fma(t212, t420, fma(t211, t419, fma(t210, t418, t209 * t417)));
+    let t139_f = fma(t28, t441, fma(t214, t422, fma(t213, t421, t138_f)));
+    let t140_f = fma(t200, t444, fma(t36, t443, fma(t32, t442, t139_f)));
+    let t141_f = fma(t262, t420, fma(t261, t419, fma(t260, t418, t259 * t417)));
+    let t142_f = fma(t50, t441, fma(t264, t422, fma(t263, t421, t141_f)));
+    let t143_f = fma(t250, t444, fma(t56, t443, fma(t53, t442, t142_f)));
+    let t144_f = fma(t250, t383, fma(t56, t382, fma(t53, t381, t50 * t380)));
+    let t145_f = fma(
         -dq1,
-        t497,
+        t443,
         fma(
             -t0,
-            fma(t5 * t6, t702, t4 * t701),
+            fma(t5 * t6, t593, t4 * t592),
             fma(
                 -t1,
-                fma(t3 * t7, t702, t2 * fma(t5, t701, t4 * t6 * (t684 + t685))),
+                fma(t3 * t7, t593, t2 * fma(t5, t592, t4 * t6 * (t575 + t576))),
                 u[5],
             ),
         ),
     );
-    let t198_f = fma(
+    let t146_f = fma(
         -dq4,
-        fma(t152, t500, fma(t151, t499, t189_f)),
-        fma(-dq3, fma(t107, t499, t186_f), fma(-dq2, fma(t91, t444, t496), t197_f)),
+        fma(t152, t446, fma(t151, t445, t137_f)),
+        fma(-dq3, fma(t107, t445, t134_f), fma(-dq2, fma(t91, t417, t442), t145_f)),
     );
-    let t199_f = fma(
+    let t147_f = fma(
         -dq7,
-        fma(t252, t412, fma(t251, t411, t196_f)),
+        fma(t252, t385, fma(t251, t384, t144_f)),
         fma(
             -dq6,
-            fma(t252, t500, fma(t251, t499, t195_f)),
-            fma(-dq5, fma(t202, t500, fma(t201, t499, t192_f)), t198_f),
+            fma(t252, t446, fma(t251, t445, t143_f)),
+            fma(-dq5, fma(t202, t446, fma(t201, t445, t140_f)), t146_f),
         ),
     );
-    let t200_f = fma(-t721, t737, fma(-t715, t736, fma(-t708, t735, t199_f)));
-    let t740 = fma(-t730, t739, fma(-t726, t738, t200_f));
-    let t201_f = fma(
-        -t710 * t716,
-        t716,
-        fma(-t680 * t709, t709, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t148_f = fma(-t612, t628, fma(-t606, t627, fma(-t599, t626, t147_f)));
+    let t631 = fma(-t621, t630, fma(-t617, t629, t148_f));
+    let t149_f = fma(
+        -t601 * t607,
+        t607,
+        fma(-t571 * t600, t600, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t202_f = fma(
-        -t728 * t731,
-        t731,
-        fma(-t723 * t727, t727, fma(-t717 * t722, t722, t201_f)),
+    let t150_f = fma(
+        -t619 * t622,
+        t622,
+        fma(-t614 * t618, t618, fma(-t608 * t613, t613, t149_f)),
     );
-    let t203_f = fma(t114, t365, fma(t113, t364, fma(t112, t363, t111 * t362)));
-    let t204_f = fma(t25, t415, fma(t19, t413, fma(t115, t367, t203_f)));
-    let t205_f = fma(t162, t365, fma(t161, t364, fma(t160, t363, t159 * t362)));
-    let t206_f = fma(t29, t413, fma(t164, t367, fma(t163, t366, t205_f)));
-    let t207_f = fma(t150, t416, fma(t37, t415, fma(t33, t414, t206_f)));
-    let t208_f = fma(t212, t365, fma(t211, t364, fma(t210, t363, t209 * t362)));
-    let t209_f = fma(t28, t413, fma(t214, t367, fma(t213, t366, t208_f)));
-    let t210_f = fma(t200, t416, fma(t36, t415, fma(t32, t414, t209_f)));
-    let t211_f = fma(t262, t365, fma(t261, t364, fma(t260, t363, t259 * t362)));
-    let t212_f = fma(t50, t413, fma(t264, t367, fma(t263, t366, t211_f)));
-    let t213_f = fma(t250, t416, fma(t56, t415, fma(t53, t414, t212_f)));
-    let t214_f = fma(
+    let t151_f = fma(t114, t365, fma(t113, t364, fma(t112, t363, t111 * t362)));
+    let t152_f = fma(t25, t388, fma(t19, t386, fma(t115, t367, t151_f)));
+    let t153_f = fma(t162, t365, fma(t161, t364, fma(t160, t363, t159 * t362)));
+    let t154_f = fma(t29, t386, fma(t164, t367, fma(t163, t366, t153_f)));
+    let t155_f = fma(t150, t389, fma(t37, t388, fma(t33, t387, t154_f)));
+    let t156_f = fma(t212, t365, fma(t211, t364, fma(t210, t363, t209 * t362)));
+    let t157_f = fma(t28, t386, fma(t214, t367, fma(t213, t366, t156_f)));
+    let t158_f = fma(t200, t389, fma(t36, t388, fma(t32, t387, t157_f)));
+    let t159_f = fma(t262, t365, fma(t261, t364, fma(t260, t363, t259 * t362)));
+    let t160_f = fma(t50, t386, fma(t264, t367, fma(t263, t366, t159_f)));
+    let t161_f = fma(t250, t389, fma(t56, t388, fma(t53, t387, t160_f)));
+    let t162_f = fma(
         -dq1,
-        t415,
+        t388,
         fma(
             -t0,
             fma(
@@ -6236,31 +5592,31 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t215_f = fma(
+    let t163_f = fma(
         -dq4,
-        fma(t152, t418, fma(t151, t417, t207_f)),
-        fma(-dq3, fma(t107, t417, t204_f), fma(-dq2, fma(t91, t362, t414), t214_f)),
+        fma(t152, t391, fma(t151, t390, t155_f)),
+        fma(-dq3, fma(t107, t390, t152_f), fma(-dq2, fma(t91, t362, t387), t162_f)),
     );
-    let t216_f = fma(
-        -t709,
-        t735,
+    let t164_f = fma(
+        -t600,
+        t626,
         fma(
             -dq6,
-            fma(t252, t418, fma(t251, t417, t213_f)),
-            fma(-dq5, fma(t202, t418, fma(t201, t417, t210_f)), t215_f),
+            fma(t252, t391, fma(t251, t390, t161_f)),
+            fma(-dq5, fma(t202, t391, fma(t201, t390, t158_f)), t163_f),
         ),
     );
-    let t217_f = fma(-t727, t738, fma(-t722, t737, fma(-t716, t736, t216_f)));
-    let t741 = (1.0 / fma(-t732 * t734, t734, t202_f))
-        * fma(-t734, t740, fma(-t731, t739, t217_f));
-    let t742 = fma(-t734, t741, t733 * t740);
-    let t743 = fma(-t731, t741, fma(-t730, t742, t729 * t739));
-    let t744 = fma(-t727, t741, fma(-t726, t742, fma(-t725, t743, t724 * t738)));
-    let t218_f = fma(-t721, t742, fma(-t720, t743, fma(-t719, t744, t718 * t737)));
-    let t745 = fma(-t722, t741, t218_f);
-    let t219_f = fma(-t714, t743, fma(-t713, t744, fma(-t712, t745, t711 * t736)));
-    let t746 = fma(-t716, t741, fma(-t715, t742, t219_f));
-    let t220_f = fma(-t706, t744, fma(-t705, t745, fma(-t704, t746, t703 * t735)));
+    let t165_f = fma(-t618, t629, fma(-t613, t628, fma(-t607, t627, t164_f)));
+    let t632 = (1.0 / fma(-t623 * t625, t625, t150_f))
+        * fma(-t625, t631, fma(-t622, t630, t165_f));
+    let t633 = fma(-t625, t632, t624 * t631);
+    let t634 = fma(-t622, t632, fma(-t621, t633, t620 * t630));
+    let t635 = fma(-t618, t632, fma(-t617, t633, fma(-t616, t634, t615 * t629)));
+    let t166_f = fma(-t612, t633, fma(-t611, t634, fma(-t610, t635, t609 * t628)));
+    let t636 = fma(-t613, t632, t166_f);
+    let t167_f = fma(-t605, t634, fma(-t604, t635, fma(-t603, t636, t602 * t627)));
+    let t637 = fma(-t607, t632, fma(-t606, t633, t167_f));
+    let t168_f = fma(-t597, t635, fma(-t596, t636, fma(-t595, t637, t594 * t626)));
     [
         dq1,
         dq2,
@@ -6269,13 +5625,13 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq5,
         dq6,
         dq7,
-        fma(-t709, t741, fma(-t708, t742, fma(-t707, t743, t220_f))),
-        t746,
-        t745,
-        t744,
-        t743,
-        t742,
-        t741,
+        fma(-t600, t632, fma(-t599, t633, fma(-t598, t634, t168_f))),
+        t637,
+        t636,
+        t635,
+        t634,
+        t633,
+        t632,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -6792,443 +6148,290 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t340 = fma(t60, t307, fma(-t64, t306, p.m7 * t275));
     let t341 = fma(t64, t305, fma(-t56, t307, p.m7 * t276));
     let t342 = fma(t56, t306, fma(-t60, t305, p.m7 * t277));
-    let t343 = t56 * t325;
-    let t344 = t60 * t326;
-    let t345 = t64 * t327;
-    let t346 = t56 * t326;
-    let t347 = t60 * t328;
-    let t348 = t64 * t329;
-    let t349 = t56 * t327;
-    let t350 = t60 * t329;
-    let t351 = t64 * t330;
-    let t352 = t277 * t322;
-    let t353 = t276 * t323;
-    let t354 = t275 * t323;
-    let t355 = t277 * t321;
-    let t356 = t276 * t321;
-    let t357 = t275 * t322;
-    let t358 = t64 * t322;
-    let t359 = t60 * t323;
-    let t360 = t56 * t323;
-    let t361 = t64 * t321;
-    let t362 = t60 * t321;
-    let t363 = t56 * t322;
-    let t364 = t60 * t333;
-    let t365 = t64 * t332;
-    let t366 = t64 * t331;
-    let t367 = t56 * t333;
-    let t368 = t56 * t332;
-    let t369 = t60 * t331;
-    let t370 = t276 * t336;
-    let t371 = t277 * t335;
-    let t372 = t277 * t334;
-    let t373 = t275 * t336;
-    let t374 = t275 * t335;
-    let t375 = t276 * t334;
-    let t376 = t60 * t336;
-    let t377 = t64 * t335;
-    let t378 = t64 * t334;
-    let t379 = t56 * t336;
-    let t380 = t56 * t335;
-    let t381 = t60 * t334;
-    let t9_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
-    let t10_f = fma(0.5, t344, fma(0.5, t343, fma(-t288, t307, t9_f)));
-    let t11_f = fma(-0.5, t353, fma(0.5, t352, fma(0.5, t345, t10_f)));
-    let t12_f = fma(0.5, t370, fma(-0.5, t365, fma(0.5, t364, t11_f)));
-    let t382 = fma(-0.5, t371, t12_f);
+    let t9_f = fma(t277, t322, fma(t64, t327, fma(t60, t326, t56 * t325)));
+    let t343 = fma(-t276, t323, t9_f);
+    let t10_f = fma(t275, t323, fma(t64, t329, fma(t60, t328, t56 * t326)));
+    let t344 = fma(-t277, t321, t10_f);
+    let t11_f = fma(t276, t321, fma(t64, t330, fma(t60, t329, t56 * t327)));
+    let t345 = fma(-t275, t322, t11_f);
+    let t346 = fma(-t64, t322, t60 * t323);
+    let t347 = fma(-t56, t323, t64 * t321);
+    let t348 = fma(-t60, t321, t56 * t322);
+    let t349 = fma(-t277, t335, fma(t276, t336, fma(-t64, t332, t60 * t333)));
+    let t350 = fma(-t275, t336, fma(t277, t334, fma(-t56, t333, t64 * t331)));
+    let t351 = fma(-t276, t334, fma(t275, t335, fma(-t60, t331, t56 * t332)));
+    let t352 = fma(-t64, t335, t60 * t336);
+    let t353 = fma(-t56, t336, t64 * t334);
+    let t354 = fma(-t60, t334, t56 * t335);
+    let t12_f = fma(t289, t306, fma(t286, t311, fma(t285, t310, t284 * t309)));
+    let t355 = fma(0.5, t349, fma(0.5, t343, fma(-t288, t307, t12_f)));
     let t13_f = fma(t287, t307, fma(t286, t313, fma(t285, t312, t284 * t310)));
-    let t14_f = fma(0.5, t347, fma(0.5, t346, fma(-t289, t305, t13_f)));
-    let t15_f = fma(-0.5, t355, fma(0.5, t354, fma(0.5, t348, t14_f)));
-    let t16_f = fma(0.5, t372, fma(-0.5, t367, fma(0.5, t366, t15_f)));
-    let t383 = fma(-0.5, t373, t16_f);
-    let t17_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
-    let t18_f = fma(0.5, t350, fma(0.5, t349, fma(-t287, t306, t17_f)));
-    let t19_f = fma(-0.5, t357, fma(0.5, t356, fma(0.5, t351, t18_f)));
-    let t20_f = fma(0.5, t374, fma(-0.5, t369, fma(0.5, t368, t19_f)));
-    let t384 = fma(-0.5, t375, t20_f);
-    let t21_f = fma(-0.5, t358, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
-    let t385 = fma(-0.5, t377, fma(0.5, t376, fma(0.5, t359, t21_f)));
-    let t22_f = fma(-0.5, t360, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
-    let t386 = fma(-0.5, t379, fma(0.5, t378, fma(0.5, t361, t22_f)));
-    let t23_f = fma(-0.5, t362, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
-    let t387 = fma(-0.5, t381, fma(0.5, t380, fma(0.5, t363, t23_f)));
-    let t24_f = fma(0.5, t352, fma(0.5, t345, fma(0.5, t344, 0.5 * t343)));
-    let t25_f = fma(0.5, t365, fma(-0.5, t364, fma(-0.5, t353, t24_f)));
-    let t388 = fma(0.5, t371, fma(-0.5, t370, t25_f));
-    let t26_f = fma(0.5, t354, fma(0.5, t348, fma(0.5, t347, 0.5 * t346)));
-    let t27_f = fma(0.5, t367, fma(-0.5, t366, fma(-0.5, t355, t26_f)));
-    let t389 = fma(0.5, t373, fma(-0.5, t372, t27_f));
-    let t28_f = fma(0.5, t356, fma(0.5, t351, fma(0.5, t350, 0.5 * t349)));
-    let t29_f = fma(0.5, t369, fma(-0.5, t368, fma(-0.5, t357, t28_f)));
-    let t390 = fma(0.5, t375, fma(-0.5, t374, t29_f));
-    let t391 = fma(0.5, t377, fma(-0.5, t376, fma(-0.5, t358, 0.5 * t359)));
-    let t392 = fma(0.5, t379, fma(-0.5, t378, fma(-0.5, t360, 0.5 * t361)));
-    let t393 = fma(0.5, t381, fma(-0.5, t380, fma(-0.5, t362, 0.5 * t363)));
-    let t394 = p.m6 + p.m7;
-    let t395 = t255 + t305;
-    let t396 = t256 + t306;
-    let t397 = t257 + t307;
-    let t398 = t259 + t309;
-    let t399 = t260 + t310;
-    let t400 = t261 + t311;
-    let t401 = t262 + t312;
-    let t402 = t263 + t313;
-    let t403 = t264 + t314;
-    let t404 = t271 + t321;
-    let t405 = t272 + t322;
-    let t406 = t273 + t323;
-    let t407 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
+    let t356 = fma(0.5, t350, fma(0.5, t344, fma(-t289, t305, t13_f)));
+    let t14_f = fma(t288, t305, fma(t286, t314, fma(t285, t313, t284 * t311)));
+    let t357 = fma(0.5, t351, fma(0.5, t345, fma(-t287, t306, t14_f)));
+    let t15_f = fma(0.5, t346, fma(t285, t307, fma(-t286, t306, p.m7 * t287)));
+    let t358 = fma(0.5, t352, t15_f);
+    let t16_f = fma(0.5, t347, fma(t286, t305, fma(-t284, t307, p.m7 * t288)));
+    let t359 = fma(0.5, t353, t16_f);
+    let t17_f = fma(0.5, t348, fma(t284, t306, fma(-t285, t305, p.m7 * t289)));
+    let t360 = fma(0.5, t354, t17_f);
+    let t361 = fma(-0.5, t349, 0.5 * t343);
+    let t362 = fma(-0.5, t350, 0.5 * t344);
+    let t363 = fma(-0.5, t351, 0.5 * t345);
+    let t364 = fma(-0.5, t352, 0.5 * t346);
+    let t365 = fma(-0.5, t353, 0.5 * t347);
+    let t366 = fma(-0.5, t354, 0.5 * t348);
+    let t367 = p.m6 + p.m7;
+    let t368 = t255 + t305;
+    let t369 = t256 + t306;
+    let t370 = t257 + t307;
+    let t371 = t259 + t309;
+    let t372 = t260 + t310;
+    let t373 = t261 + t311;
+    let t374 = t262 + t312;
+    let t375 = t263 + t313;
+    let t376 = t264 + t314;
+    let t377 = t271 + t321;
+    let t378 = t272 + t322;
+    let t379 = t273 + t323;
+    let t380 = fma(-2.0 * t240, t271, fma(2.0, t274, fma(-2.0, t269, 2.0 * t268)))
         + t325;
-    let t30_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
-    let t408 = fma(-t240, t272, fma(-t241, t271, t30_f)) + t326;
-    let t31_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
-    let t409 = fma(-t240, t273, fma(-t242, t271, t31_f)) + t327;
-    let t410 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
+    let t18_f = fma(-t230, t252, fma(t229, t253, fma(-t228, t251, t230 * t249)));
+    let t381 = fma(-t240, t272, fma(-t241, t271, t18_f)) + t326;
+    let t19_f = fma(-t230, t253, fma(t229, t254, fma(-t229, t249, t228 * t250)));
+    let t382 = fma(-t240, t273, fma(-t242, t271, t19_f)) + t327;
+    let t383 = fma(-2.0 * t241, t272, fma(2.0, t274, fma(-2.0, t270, 2.0 * t269)))
         + t328;
-    let t32_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
-    let t411 = fma(-t241, t273, fma(-t242, t272, t32_f)) + t329;
-    let t412 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
+    let t20_f = fma(-t228, t254, fma(t230, t251, fma(-t229, t250, t228 * t252)));
+    let t384 = fma(-t241, t273, fma(-t242, t272, t20_f)) + t329;
+    let t385 = fma(-2.0 * t242, t273, fma(2.0, t274, fma(-2.0, t268, 2.0 * t270)))
         + t330;
-    let t33_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
-    let t413 = fma(-t232, t257, t33_f) + t331;
-    let t34_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
-    let t414 = fma(-t233, t255, t34_f) + t332;
-    let t35_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
-    let t415 = fma(-t231, t256, t35_f) + t333;
-    let t416 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
-    let t417 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
-    let t418 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
-    let t36_f = fma(t227, t396, fma(t53, t400, fma(t50, t399, t47 * t398)));
-    let t419 = fma(-t226, t397, t36_f);
-    let t37_f = fma(t225, t397, fma(t53, t402, fma(t50, t401, t47 * t399)));
-    let t420 = fma(-t227, t395, t37_f);
-    let t38_f = fma(t226, t395, fma(t53, t403, fma(t50, t402, t47 * t400)));
-    let t421 = fma(-t225, t396, t38_f);
-    let t422 = fma(t50, t397, fma(-t53, t396, t225 * t394));
-    let t423 = fma(t53, t395, fma(-t47, t397, t226 * t394));
-    let t424 = fma(t47, t396, fma(-t50, t395, t227 * t394));
-    let t425 = t47 * t407;
-    let t426 = t50 * t408;
-    let t427 = t53 * t409;
-    let t428 = t47 * t408;
-    let t429 = t50 * t410;
-    let t430 = t53 * t411;
-    let t431 = t47 * t409;
-    let t432 = t50 * t411;
-    let t433 = t53 * t412;
-    let t434 = t227 * t405;
-    let t435 = t226 * t406;
-    let t436 = t225 * t406;
-    let t437 = t227 * t404;
-    let t438 = t226 * t404;
-    let t439 = t225 * t405;
-    let t440 = t53 * t405;
-    let t441 = t50 * t406;
-    let t442 = t47 * t406;
-    let t443 = t53 * t404;
-    let t444 = t50 * t404;
-    let t445 = t47 * t405;
-    let t446 = t50 * t415;
-    let t447 = t53 * t414;
-    let t448 = t53 * t413;
-    let t449 = t47 * t415;
-    let t450 = t47 * t414;
-    let t451 = t50 * t413;
-    let t452 = t226 * t418;
-    let t453 = t227 * t417;
-    let t454 = t227 * t416;
-    let t455 = t225 * t418;
-    let t456 = t225 * t417;
-    let t457 = t226 * t416;
-    let t458 = t50 * t418;
-    let t459 = t53 * t417;
-    let t460 = t53 * t416;
-    let t461 = t47 * t418;
-    let t462 = t47 * t417;
-    let t463 = t50 * t416;
-    let t39_f = fma(t239, t396, fma(t236, t400, fma(t235, t399, t234 * t398)));
-    let t40_f = fma(0.5, t426, fma(0.5, t425, fma(-t238, t397, t39_f)));
-    let t41_f = fma(-0.5, t435, fma(0.5, t434, fma(0.5, t427, t40_f)));
-    let t42_f = fma(0.5, t452, fma(-0.5, t447, fma(0.5, t446, t41_f)));
-    let t464 = fma(-0.5, t453, t42_f);
-    let t43_f = fma(t237, t397, fma(t236, t402, fma(t235, t401, t234 * t399)));
-    let t44_f = fma(0.5, t429, fma(0.5, t428, fma(-t239, t395, t43_f)));
-    let t45_f = fma(-0.5, t437, fma(0.5, t436, fma(0.5, t430, t44_f)));
-    let t46_f = fma(0.5, t454, fma(-0.5, t449, fma(0.5, t448, t45_f)));
-    let t465 = fma(-0.5, t455, t46_f);
-    let t47_f = fma(t238, t395, fma(t236, t403, fma(t235, t402, t234 * t400)));
-    let t48_f = fma(0.5, t432, fma(0.5, t431, fma(-t237, t396, t47_f)));
-    let t49_f = fma(-0.5, t439, fma(0.5, t438, fma(0.5, t433, t48_f)));
-    let t50_f = fma(0.5, t456, fma(-0.5, t451, fma(0.5, t450, t49_f)));
-    let t466 = fma(-0.5, t457, t50_f);
-    let t51_f = fma(-0.5, t440, fma(t235, t397, fma(-t236, t396, t237 * t394)));
-    let t467 = fma(-0.5, t459, fma(0.5, t458, fma(0.5, t441, t51_f)));
-    let t52_f = fma(-0.5, t442, fma(t236, t395, fma(-t234, t397, t238 * t394)));
-    let t468 = fma(-0.5, t461, fma(0.5, t460, fma(0.5, t443, t52_f)));
-    let t53_f = fma(-0.5, t444, fma(t234, t396, fma(-t235, t395, t239 * t394)));
-    let t469 = fma(-0.5, t463, fma(0.5, t462, fma(0.5, t445, t53_f)));
-    let t54_f = fma(0.5, t434, fma(0.5, t427, fma(0.5, t426, 0.5 * t425)));
-    let t55_f = fma(0.5, t447, fma(-0.5, t446, fma(-0.5, t435, t54_f)));
-    let t470 = fma(0.5, t453, fma(-0.5, t452, t55_f));
-    let t56_f = fma(0.5, t436, fma(0.5, t430, fma(0.5, t429, 0.5 * t428)));
-    let t57_f = fma(0.5, t449, fma(-0.5, t448, fma(-0.5, t437, t56_f)));
-    let t471 = fma(0.5, t455, fma(-0.5, t454, t57_f));
-    let t58_f = fma(0.5, t438, fma(0.5, t433, fma(0.5, t432, 0.5 * t431)));
-    let t59_f = fma(0.5, t451, fma(-0.5, t450, fma(-0.5, t439, t58_f)));
-    let t472 = fma(0.5, t457, fma(-0.5, t456, t59_f));
-    let t473 = fma(0.5, t459, fma(-0.5, t458, fma(-0.5, t440, 0.5 * t441)));
-    let t474 = fma(0.5, t461, fma(-0.5, t460, fma(-0.5, t442, 0.5 * t443)));
-    let t475 = fma(0.5, t463, fma(-0.5, t462, fma(-0.5, t444, 0.5 * t445)));
-    let t476 = p.m5 + t394;
-    let t477 = t205 + t395;
-    let t478 = t206 + t396;
-    let t479 = t207 + t397;
-    let t480 = t209 + t398;
-    let t481 = t210 + t399;
-    let t482 = t211 + t400;
-    let t483 = t212 + t401;
-    let t484 = t213 + t402;
-    let t485 = t214 + t403;
-    let t486 = t221 + t404;
-    let t487 = t222 + t405;
-    let t488 = t223 + t406;
-    let t489 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
-        + t407;
-    let t60_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
-    let t490 = fma(-t190, t222, fma(-t191, t221, t60_f)) + t408;
-    let t61_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
-    let t491 = fma(-t190, t223, fma(-t192, t221, t61_f)) + t409;
-    let t492 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
-        + t410;
-    let t62_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
-    let t493 = fma(-t191, t223, fma(-t192, t222, t62_f)) + t411;
-    let t494 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
-        + t412;
-    let t63_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
-    let t495 = fma(-t182, t207, t63_f) + t413;
-    let t64_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
-    let t496 = fma(-t183, t205, t64_f) + t414;
-    let t65_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
-    let t497 = fma(-t181, t206, t65_f) + t415;
-    let t498 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t416;
-    let t499 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t417;
-    let t500 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t418;
-    let t66_f = fma(t177, t478, fma(t33, t482, fma(t29, t481, t25 * t480)));
-    let t501 = fma(-t176, t479, t66_f);
-    let t67_f = fma(t175, t479, fma(t33, t484, fma(t29, t483, t25 * t481)));
-    let t502 = fma(-t177, t477, t67_f);
-    let t68_f = fma(t176, t477, fma(t33, t485, fma(t29, t484, t25 * t482)));
-    let t503 = fma(-t175, t478, t68_f);
-    let t504 = fma(t29, t479, fma(-t33, t478, t175 * t476));
-    let t505 = fma(t33, t477, fma(-t25, t479, t176 * t476));
-    let t506 = fma(t25, t478, fma(-t29, t477, t177 * t476));
-    let t507 = t25 * t489;
-    let t508 = t29 * t490;
-    let t509 = t33 * t491;
-    let t510 = t25 * t490;
-    let t511 = t29 * t492;
-    let t512 = t33 * t493;
-    let t513 = t25 * t491;
-    let t514 = t29 * t493;
-    let t515 = t33 * t494;
-    let t516 = t177 * t487;
-    let t517 = t176 * t488;
-    let t518 = t175 * t488;
-    let t519 = t177 * t486;
-    let t520 = t176 * t486;
-    let t521 = t175 * t487;
-    let t522 = t33 * t487;
-    let t523 = t29 * t488;
-    let t524 = t25 * t488;
-    let t525 = t33 * t486;
-    let t526 = t29 * t486;
-    let t527 = t25 * t487;
-    let t528 = t29 * t497;
-    let t529 = t33 * t496;
-    let t530 = t33 * t495;
-    let t531 = t25 * t497;
-    let t532 = t25 * t496;
-    let t533 = t29 * t495;
-    let t534 = t176 * t500;
-    let t535 = t177 * t499;
-    let t536 = t177 * t498;
-    let t537 = t175 * t500;
-    let t538 = t175 * t499;
-    let t539 = t176 * t498;
-    let t540 = t29 * t500;
-    let t541 = t33 * t499;
-    let t542 = t33 * t498;
-    let t543 = t25 * t500;
-    let t544 = t25 * t499;
-    let t545 = t29 * t498;
-    let t69_f = fma(t189, t478, fma(t186, t482, fma(t185, t481, t184 * t480)));
-    let t70_f = fma(0.5, t508, fma(0.5, t507, fma(-t188, t479, t69_f)));
-    let t71_f = fma(-0.5, t517, fma(0.5, t516, fma(0.5, t509, t70_f)));
-    let t72_f = fma(0.5, t534, fma(-0.5, t529, fma(0.5, t528, t71_f)));
-    let t546 = fma(-0.5, t535, t72_f);
-    let t73_f = fma(t187, t479, fma(t186, t484, fma(t185, t483, t184 * t481)));
-    let t74_f = fma(0.5, t511, fma(0.5, t510, fma(-t189, t477, t73_f)));
-    let t75_f = fma(-0.5, t519, fma(0.5, t518, fma(0.5, t512, t74_f)));
-    let t76_f = fma(0.5, t536, fma(-0.5, t531, fma(0.5, t530, t75_f)));
-    let t547 = fma(-0.5, t537, t76_f);
-    let t77_f = fma(t188, t477, fma(t186, t485, fma(t185, t484, t184 * t482)));
-    let t78_f = fma(0.5, t514, fma(0.5, t513, fma(-t187, t478, t77_f)));
-    let t79_f = fma(-0.5, t521, fma(0.5, t520, fma(0.5, t515, t78_f)));
-    let t80_f = fma(0.5, t538, fma(-0.5, t533, fma(0.5, t532, t79_f)));
-    let t548 = fma(-0.5, t539, t80_f);
-    let t81_f = fma(-0.5, t524, fma(t186, t477, fma(-t184, t479, t188 * t476)));
-    let t549 = fma(-0.5, t543, fma(0.5, t542, fma(0.5, t525, t81_f)));
-    let t82_f = fma(0.5, t516, fma(0.5, t509, fma(0.5, t508, 0.5 * t507)));
-    let t83_f = fma(0.5, t529, fma(-0.5, t528, fma(-0.5, t517, t82_f)));
-    let t550 = fma(0.5, t535, fma(-0.5, t534, t83_f));
-    let t84_f = fma(0.5, t518, fma(0.5, t512, fma(0.5, t511, 0.5 * t510)));
-    let t85_f = fma(0.5, t531, fma(-0.5, t530, fma(-0.5, t519, t84_f)));
-    let t551 = fma(0.5, t537, fma(-0.5, t536, t85_f));
-    let t86_f = fma(0.5, t520, fma(0.5, t515, fma(0.5, t514, 0.5 * t513)));
-    let t87_f = fma(0.5, t533, fma(-0.5, t532, fma(-0.5, t521, t86_f)));
-    let t552 = fma(0.5, t539, fma(-0.5, t538, t87_f));
-    let t553 = fma(0.5, t541, fma(-0.5, t540, fma(-0.5, t522, 0.5 * t523)));
-    let t554 = fma(0.5, t543, fma(-0.5, t542, fma(-0.5, t524, 0.5 * t525)));
-    let t555 = fma(0.5, t545, fma(-0.5, t544, fma(-0.5, t526, 0.5 * t527)));
-    let t556 = p.m4 + t476;
-    let t557 = t155 + t477;
-    let t558 = t156 + t478;
-    let t559 = t157 + t479;
-    let t560 = t159 + t480;
-    let t561 = t160 + t481;
-    let t562 = t161 + t482;
-    let t563 = t162 + t483;
-    let t564 = t163 + t484;
-    let t565 = t164 + t485;
-    let t566 = t171 + t486;
-    let t567 = t172 + t487;
-    let t568 = t173 + t488;
-    let t569 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
-        + t489;
-    let t88_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
-    let t570 = fma(-t140, t172, fma(-t141, t171, t88_f)) + t490;
-    let t89_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
-    let t571 = fma(-t140, t173, fma(-t142, t171, t89_f)) + t491;
-    let t572 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
-        + t492;
-    let t90_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
-    let t573 = fma(-t141, t173, fma(-t142, t172, t90_f)) + t493;
-    let t574 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
-        + t494;
-    let t91_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
-    let t575 = fma(-t132, t157, t91_f) + t495;
-    let t92_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
-    let t576 = fma(-t133, t155, t92_f) + t496;
-    let t93_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
-    let t577 = fma(-t131, t156, t93_f) + t497;
-    let t578 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t498;
-    let t579 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t499;
-    let t580 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t500;
-    let t94_f = fma(t127, t558, fma(t34, t562, fma(t30, t561, t26 * t560)));
-    let t581 = fma(-t126, t559, t94_f);
-    let t95_f = fma(t125, t559, fma(t34, t564, fma(t30, t563, t26 * t561)));
-    let t582 = fma(-t127, t557, t95_f);
-    let t96_f = fma(t126, t557, fma(t34, t565, fma(t30, t564, t26 * t562)));
-    let t583 = fma(-t125, t558, t96_f);
-    let t584 = fma(t30, t559, fma(-t34, t558, t125 * t556));
-    let t585 = fma(t34, t557, fma(-t26, t559, t126 * t556));
-    let t586 = fma(t26, t558, fma(-t30, t557, t127 * t556));
-    let t587 = t26 * t569;
-    let t588 = t30 * t570;
-    let t589 = t34 * t571;
-    let t590 = t26 * t570;
-    let t591 = t30 * t572;
-    let t592 = t34 * t573;
-    let t593 = t26 * t571;
-    let t594 = t30 * t573;
-    let t595 = t34 * t574;
-    let t596 = t127 * t567;
-    let t597 = t126 * t568;
-    let t598 = t125 * t568;
-    let t599 = t127 * t566;
-    let t600 = t126 * t566;
-    let t601 = t125 * t567;
-    let t602 = t26 * t568;
-    let t603 = t34 * t566;
-    let t604 = t30 * t577;
-    let t605 = t34 * t576;
-    let t606 = t34 * t575;
-    let t607 = t26 * t577;
-    let t608 = t26 * t576;
-    let t609 = t30 * t575;
-    let t610 = t126 * t580;
-    let t611 = t127 * t579;
-    let t612 = t127 * t578;
-    let t613 = t125 * t580;
-    let t614 = t125 * t579;
-    let t615 = t126 * t578;
-    let t616 = t34 * t578;
-    let t617 = t26 * t580;
-    let t97_f = fma(t137, t559, fma(t136, t564, fma(t135, t563, t134 * t561)));
-    let t98_f = fma(0.5, t591, fma(0.5, t590, fma(-t139, t557, t97_f)));
-    let t99_f = fma(-0.5, t599, fma(0.5, t598, fma(0.5, t592, t98_f)));
-    let t100_f = fma(0.5, t612, fma(-0.5, t607, fma(0.5, t606, t99_f)));
-    let t618 = fma(-0.5, t613, t100_f);
-    let t101_f = fma(t138, t557, fma(t136, t565, fma(t135, t564, t134 * t562)));
-    let t102_f = fma(0.5, t594, fma(0.5, t593, fma(-t137, t558, t101_f)));
-    let t103_f = fma(-0.5, t601, fma(0.5, t600, fma(0.5, t595, t102_f)));
-    let t104_f = fma(0.5, t614, fma(-0.5, t609, fma(0.5, t608, t103_f)));
-    let t619 = fma(-0.5, t615, t104_f);
-    let t105_f = fma(0.5, t596, fma(0.5, t589, fma(0.5, t588, 0.5 * t587)));
-    let t106_f = fma(0.5, t605, fma(-0.5, t604, fma(-0.5, t597, t105_f)));
-    let t620 = fma(0.5, t611, fma(-0.5, t610, t106_f));
-    let t107_f = fma(0.5, t598, fma(0.5, t592, fma(0.5, t591, 0.5 * t590)));
-    let t108_f = fma(0.5, t607, fma(-0.5, t606, fma(-0.5, t599, t107_f)));
-    let t621 = fma(0.5, t613, fma(-0.5, t612, t108_f));
-    let t109_f = fma(0.5, t600, fma(0.5, t595, fma(0.5, t594, 0.5 * t593)));
-    let t110_f = fma(0.5, t609, fma(-0.5, t608, fma(-0.5, t601, t109_f)));
-    let t622 = fma(0.5, t615, fma(-0.5, t614, t110_f));
-    let t623 = fma(0.5, t617, fma(-0.5, t616, fma(-0.5, t602, 0.5 * t603)));
-    let t624 = t105 + t557;
-    let t625 = t106 + t558;
-    let t626 = t107 + t559;
-    let t627 = t110 + t561;
-    let t628 = t111 + t562;
-    let t629 = t112 + t563;
-    let t630 = t113 + t564;
-    let t631 = t114 + t565;
-    let t632 = t121 + t566;
-    let t633 = t123 + t568;
-    let t111_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
-    let t634 = fma(-t91, t123, fma(-t93, t121, t111_f)) + t571;
-    let t112_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
-    let t635 = fma(-t92, t123, fma(-t93, t122, t112_f)) + t573;
-    let t636 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t574;
-    let t637 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t575;
-    let t638 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t576;
-    let t639 = fma(-t84, t106, dq2 * t107) + t578;
-    let t640 = fma(-dq2, t105, t83 * t106) + t580;
-    let t641 = fma(-t82, t626, fma(t22, t628, t16 * (t109 + t560)));
-    let t642 = fma(t22, t630, t16 * t627);
-    let t643 = fma(t82, t624, fma(t22, t631, t16 * t628));
-    let t113_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
-    let t644 = t16 * (fma(-t91, t122, fma(-t92, t121, t113_f)) + t570);
-    let t645 = t22 * t635;
-    let t646 = t16 * t634;
-    let t647 = t22 * t636;
-    let t648 = t82 * t632;
-    let t649 = t22 * t637;
-    let t650 = t16 * (fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t577);
-    let t651 = t16 * t638;
-    let t652 = t82 * t639;
-    let t114_f = fma(t89, t626, fma(t88, t630, fma(t87, t629, t86 * t627)));
-    let t115_f = fma(0.5, t645, fma(0.5, t644, fma(-t90, t624, t114_f)));
-    let t653 = fma(-0.5, t650, fma(0.5, t649, t115_f));
-    let t116_f = fma(-t89, t625, fma(t88, t631, fma(t87, t630, t86 * t628)));
-    let t117_f = fma(0.5, t648, fma(0.5, t647, fma(0.5, t646, t116_f)));
-    let t654 = fma(-0.5, t652, fma(0.5, t651, t117_f));
-    let t118_f = fma(-0.5, t651, fma(0.5, t648, fma(0.5, t647, 0.5 * t646)));
-    let t655 = fma(0.5, t652, t118_f);
-    let t656 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t635;
-    let t657 = fma(dq1, t76, dq2 * t75) + t637;
-    let t658 = fma(t66, t76 + t628, fma(-0.5, t657, 0.5 * t656));
-    let t659 = fma(0.5, t657, 0.5 * t656);
-    let t660 = fma(
+    let t21_f = fma(t233, t256, fma(t230, t261, fma(t229, t260, t228 * t259)));
+    let t386 = fma(-t232, t257, t21_f) + t331;
+    let t22_f = fma(t231, t257, fma(t230, t263, fma(t229, t262, t228 * t260)));
+    let t387 = fma(-t233, t255, t22_f) + t332;
+    let t23_f = fma(t232, t255, fma(t230, t264, fma(t229, t263, t228 * t261)));
+    let t388 = fma(-t231, t256, t23_f) + t333;
+    let t389 = fma(t229, t257, fma(-t230, t256, p.m6 * t231)) + t334;
+    let t390 = fma(t230, t255, fma(-t228, t257, p.m6 * t232)) + t335;
+    let t391 = fma(t228, t256, fma(-t229, t255, p.m6 * t233)) + t336;
+    let t24_f = fma(t227, t369, fma(t53, t373, fma(t50, t372, t47 * t371)));
+    let t392 = fma(-t226, t370, t24_f);
+    let t25_f = fma(t225, t370, fma(t53, t375, fma(t50, t374, t47 * t372)));
+    let t393 = fma(-t227, t368, t25_f);
+    let t26_f = fma(t226, t368, fma(t53, t376, fma(t50, t375, t47 * t373)));
+    let t394 = fma(-t225, t369, t26_f);
+    let t395 = fma(t50, t370, fma(-t53, t369, t225 * t367));
+    let t396 = fma(t53, t368, fma(-t47, t370, t226 * t367));
+    let t397 = fma(t47, t369, fma(-t50, t368, t227 * t367));
+    let t27_f = fma(t227, t378, fma(t53, t382, fma(t50, t381, t47 * t380)));
+    let t398 = fma(-t226, t379, t27_f);
+    let t28_f = fma(t225, t379, fma(t53, t384, fma(t50, t383, t47 * t381)));
+    let t399 = fma(-t227, t377, t28_f);
+    let t29_f = fma(t226, t377, fma(t53, t385, fma(t50, t384, t47 * t382)));
+    let t400 = fma(-t225, t378, t29_f);
+    let t401 = fma(-t53, t378, t50 * t379);
+    let t402 = fma(-t47, t379, t53 * t377);
+    let t403 = fma(-t50, t377, t47 * t378);
+    let t404 = fma(-t227, t390, fma(t226, t391, fma(-t53, t387, t50 * t388)));
+    let t405 = fma(-t225, t391, fma(t227, t389, fma(-t47, t388, t53 * t386)));
+    let t406 = fma(-t226, t389, fma(t225, t390, fma(-t50, t386, t47 * t387)));
+    let t407 = fma(-t53, t390, t50 * t391);
+    let t408 = fma(-t47, t391, t53 * t389);
+    let t409 = fma(-t50, t389, t47 * t390);
+    let t30_f = fma(t239, t369, fma(t236, t373, fma(t235, t372, t234 * t371)));
+    let t410 = fma(0.5, t404, fma(0.5, t398, fma(-t238, t370, t30_f)));
+    let t31_f = fma(t237, t370, fma(t236, t375, fma(t235, t374, t234 * t372)));
+    let t411 = fma(0.5, t405, fma(0.5, t399, fma(-t239, t368, t31_f)));
+    let t32_f = fma(t238, t368, fma(t236, t376, fma(t235, t375, t234 * t373)));
+    let t412 = fma(0.5, t406, fma(0.5, t400, fma(-t237, t369, t32_f)));
+    let t33_f = fma(0.5, t401, fma(t235, t370, fma(-t236, t369, t237 * t367)));
+    let t413 = fma(0.5, t407, t33_f);
+    let t34_f = fma(0.5, t402, fma(t236, t368, fma(-t234, t370, t238 * t367)));
+    let t414 = fma(0.5, t408, t34_f);
+    let t35_f = fma(0.5, t403, fma(t234, t369, fma(-t235, t368, t239 * t367)));
+    let t415 = fma(0.5, t409, t35_f);
+    let t416 = fma(-0.5, t404, 0.5 * t398);
+    let t417 = fma(-0.5, t405, 0.5 * t399);
+    let t418 = fma(-0.5, t406, 0.5 * t400);
+    let t419 = fma(-0.5, t407, 0.5 * t401);
+    let t420 = fma(-0.5, t408, 0.5 * t402);
+    let t421 = fma(-0.5, t409, 0.5 * t403);
+    let t422 = p.m5 + t367;
+    let t423 = t205 + t368;
+    let t424 = t206 + t369;
+    let t425 = t207 + t370;
+    let t426 = t209 + t371;
+    let t427 = t210 + t372;
+    let t428 = t211 + t373;
+    let t429 = t212 + t374;
+    let t430 = t213 + t375;
+    let t431 = t214 + t376;
+    let t432 = t221 + t377;
+    let t433 = t222 + t378;
+    let t434 = t223 + t379;
+    let t435 = fma(-2.0 * t190, t221, fma(2.0, t224, fma(-2.0, t219, 2.0 * t218)))
+        + t380;
+    let t36_f = fma(-t180, t202, fma(t179, t203, fma(-t178, t201, t180 * t199)));
+    let t436 = fma(-t190, t222, fma(-t191, t221, t36_f)) + t381;
+    let t37_f = fma(-t180, t203, fma(t179, t204, fma(-t179, t199, t178 * t200)));
+    let t437 = fma(-t190, t223, fma(-t192, t221, t37_f)) + t382;
+    let t438 = fma(-2.0 * t191, t222, fma(2.0, t224, fma(-2.0, t220, 2.0 * t219)))
+        + t383;
+    let t38_f = fma(-t178, t204, fma(t180, t201, fma(-t179, t200, t178 * t202)));
+    let t439 = fma(-t191, t223, fma(-t192, t222, t38_f)) + t384;
+    let t440 = fma(-2.0 * t192, t223, fma(2.0, t224, fma(-2.0, t218, 2.0 * t220)))
+        + t385;
+    let t39_f = fma(t183, t206, fma(t180, t211, fma(t179, t210, t178 * t209)));
+    let t441 = fma(-t182, t207, t39_f) + t386;
+    let t40_f = fma(t181, t207, fma(t180, t213, fma(t179, t212, t178 * t210)));
+    let t442 = fma(-t183, t205, t40_f) + t387;
+    let t41_f = fma(t182, t205, fma(t180, t214, fma(t179, t213, t178 * t211)));
+    let t443 = fma(-t181, t206, t41_f) + t388;
+    let t444 = fma(t179, t207, fma(-t180, t206, p.m5 * t181)) + t389;
+    let t445 = fma(t180, t205, fma(-t178, t207, p.m5 * t182)) + t390;
+    let t446 = fma(t178, t206, fma(-t179, t205, p.m5 * t183)) + t391;
+    let t42_f = fma(t177, t424, fma(t33, t428, fma(t29, t427, t25 * t426)));
+    let t447 = fma(-t176, t425, t42_f);
+    let t43_f = fma(t175, t425, fma(t33, t430, fma(t29, t429, t25 * t427)));
+    let t448 = fma(-t177, t423, t43_f);
+    let t44_f = fma(t176, t423, fma(t33, t431, fma(t29, t430, t25 * t428)));
+    let t449 = fma(-t175, t424, t44_f);
+    let t450 = fma(t29, t425, fma(-t33, t424, t175 * t422));
+    let t451 = fma(t33, t423, fma(-t25, t425, t176 * t422));
+    let t452 = fma(t25, t424, fma(-t29, t423, t177 * t422));
+    let t45_f = fma(t177, t433, fma(t33, t437, fma(t29, t436, t25 * t435)));
+    let t453 = fma(-t176, t434, t45_f);
+    let t46_f = fma(t175, t434, fma(t33, t439, fma(t29, t438, t25 * t436)));
+    let t454 = fma(-t177, t432, t46_f);
+    let t47_f = fma(t176, t432, fma(t33, t440, fma(t29, t439, t25 * t437)));
+    let t455 = fma(-t175, t433, t47_f);
+    let t456 = fma(-t33, t433, t29 * t434);
+    let t457 = fma(-t25, t434, t33 * t432);
+    let t458 = fma(-t29, t432, t25 * t433);
+    let t459 = fma(-t177, t445, fma(t176, t446, fma(-t33, t442, t29 * t443)));
+    let t460 = fma(-t175, t446, fma(t177, t444, fma(-t25, t443, t33 * t441)));
+    let t461 = fma(-t176, t444, fma(t175, t445, fma(-t29, t441, t25 * t442)));
+    let t462 = fma(-t33, t445, t29 * t446);
+    let t463 = fma(-t25, t446, t33 * t444);
+    let t464 = fma(-t29, t444, t25 * t445);
+    let t48_f = fma(t189, t424, fma(t186, t428, fma(t185, t427, t184 * t426)));
+    let t465 = fma(0.5, t459, fma(0.5, t453, fma(-t188, t425, t48_f)));
+    let t49_f = fma(t187, t425, fma(t186, t430, fma(t185, t429, t184 * t427)));
+    let t466 = fma(0.5, t460, fma(0.5, t454, fma(-t189, t423, t49_f)));
+    let t50_f = fma(t188, t423, fma(t186, t431, fma(t185, t430, t184 * t428)));
+    let t467 = fma(0.5, t461, fma(0.5, t455, fma(-t187, t424, t50_f)));
+    let t51_f = fma(0.5, t457, fma(t186, t423, fma(-t184, t425, t188 * t422)));
+    let t468 = fma(0.5, t463, t51_f);
+    let t469 = fma(-0.5, t459, 0.5 * t453);
+    let t470 = fma(-0.5, t460, 0.5 * t454);
+    let t471 = fma(-0.5, t461, 0.5 * t455);
+    let t472 = fma(-0.5, t462, 0.5 * t456);
+    let t473 = fma(-0.5, t463, 0.5 * t457);
+    let t474 = fma(-0.5, t464, 0.5 * t458);
+    let t475 = p.m4 + t422;
+    let t476 = t155 + t423;
+    let t477 = t156 + t424;
+    let t478 = t157 + t425;
+    let t479 = t159 + t426;
+    let t480 = t160 + t427;
+    let t481 = t161 + t428;
+    let t482 = t162 + t429;
+    let t483 = t163 + t430;
+    let t484 = t164 + t431;
+    let t485 = t171 + t432;
+    let t486 = t172 + t433;
+    let t487 = t173 + t434;
+    let t488 = fma(-2.0 * t140, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+        + t435;
+    let t52_f = fma(-t130, t152, fma(t129, t153, fma(-t128, t151, t130 * t149)));
+    let t489 = fma(-t140, t172, fma(-t141, t171, t52_f)) + t436;
+    let t53_f = fma(-t130, t153, fma(t129, t154, fma(-t129, t149, t128 * t150)));
+    let t490 = fma(-t140, t173, fma(-t142, t171, t53_f)) + t437;
+    let t491 = fma(-2.0 * t141, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169)))
+        + t438;
+    let t54_f = fma(-t128, t154, fma(t130, t151, fma(-t129, t150, t128 * t152)));
+    let t492 = fma(-t141, t173, fma(-t142, t172, t54_f)) + t439;
+    let t493 = fma(-2.0 * t142, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+        + t440;
+    let t55_f = fma(t133, t156, fma(t130, t161, fma(t129, t160, t128 * t159)));
+    let t494 = fma(-t132, t157, t55_f) + t441;
+    let t56_f = fma(t131, t157, fma(t130, t163, fma(t129, t162, t128 * t160)));
+    let t495 = fma(-t133, t155, t56_f) + t442;
+    let t57_f = fma(t132, t155, fma(t130, t164, fma(t129, t163, t128 * t161)));
+    let t496 = fma(-t131, t156, t57_f) + t443;
+    let t497 = fma(t129, t157, fma(-t130, t156, p.m4 * t131)) + t444;
+    let t498 = fma(t130, t155, fma(-t128, t157, p.m4 * t132)) + t445;
+    let t499 = fma(t128, t156, fma(-t129, t155, p.m4 * t133)) + t446;
+    let t58_f = fma(t127, t477, fma(t34, t481, fma(t30, t480, t26 * t479)));
+    let t500 = fma(-t126, t478, t58_f);
+    let t59_f = fma(t125, t478, fma(t34, t483, fma(t30, t482, t26 * t480)));
+    let t501 = fma(-t127, t476, t59_f);
+    let t60_f = fma(t126, t476, fma(t34, t484, fma(t30, t483, t26 * t481)));
+    let t502 = fma(-t125, t477, t60_f);
+    let t503 = fma(t30, t478, fma(-t34, t477, t125 * t475));
+    let t504 = fma(t34, t476, fma(-t26, t478, t126 * t475));
+    let t505 = fma(t26, t477, fma(-t30, t476, t127 * t475));
+    let t61_f = fma(t127, t486, fma(t34, t490, fma(t30, t489, t26 * t488)));
+    let t506 = fma(-t126, t487, t61_f);
+    let t62_f = fma(t125, t487, fma(t34, t492, fma(t30, t491, t26 * t489)));
+    let t507 = fma(-t127, t485, t62_f);
+    let t63_f = fma(t126, t485, fma(t34, t493, fma(t30, t492, t26 * t490)));
+    let t508 = fma(-t125, t486, t63_f);
+    let t509 = fma(-t26, t487, t34 * t485);
+    let t510 = fma(-t127, t498, fma(t126, t499, fma(-t34, t495, t30 * t496)));
+    let t511 = fma(-t125, t499, fma(t127, t497, fma(-t26, t496, t34 * t494)));
+    let t512 = fma(-t126, t497, fma(t125, t498, fma(-t30, t494, t26 * t495)));
+    let t513 = fma(-t26, t499, t34 * t497);
+    let t64_f = fma(t137, t478, fma(t136, t483, fma(t135, t482, t134 * t480)));
+    let t514 = fma(0.5, t511, fma(0.5, t507, fma(-t139, t476, t64_f)));
+    let t65_f = fma(t138, t476, fma(t136, t484, fma(t135, t483, t134 * t481)));
+    let t515 = fma(0.5, t512, fma(0.5, t508, fma(-t137, t477, t65_f)));
+    let t516 = fma(-0.5, t510, 0.5 * t506);
+    let t517 = fma(-0.5, t511, 0.5 * t507);
+    let t518 = fma(-0.5, t512, 0.5 * t508);
+    let t519 = fma(-0.5, t513, 0.5 * t509);
+    let t520 = t105 + t476;
+    let t521 = t106 + t477;
+    let t522 = t107 + t478;
+    let t523 = t110 + t480;
+    let t524 = t111 + t481;
+    let t525 = t112 + t482;
+    let t526 = t113 + t483;
+    let t527 = t114 + t484;
+    let t528 = t121 + t485;
+    let t529 = t123 + t487;
+    let t66_f = fma(-t84, t103, fma(dq2, t104, fma(-dq2, t99, t83 * t100)));
+    let t530 = fma(-t91, t123, fma(-t93, t121, t66_f)) + t490;
+    let t67_f = fma(-t83, t104, fma(t84, t101, fma(-dq2, t100, t83 * t102)));
+    let t531 = fma(-t92, t123, fma(-t93, t122, t67_f)) + t492;
+    let t532 = fma(-2.0 * t93, t123, fma(2.0, t124, fma(-2.0, t118, 2.0 * t120))) + t493;
+    let t533 = fma(-t85, t107, fma(t84, t111, fma(dq2, t110, t83 * t109))) + t494;
+    let t534 = fma(t84, t113, fma(dq2, t112, t83 * t110)) + t495;
+    let t535 = fma(-t84, t106, dq2 * t107) + t497;
+    let t536 = fma(-dq2, t105, t83 * t106) + t499;
+    let t537 = fma(-t82, t522, fma(t22, t524, t16 * (t109 + t479)));
+    let t538 = fma(t22, t526, t16 * t523);
+    let t539 = fma(t82, t520, fma(t22, t527, t16 * t524));
+    let t68_f = fma(-t84, t102, fma(dq2, t103, fma(-t83, t101, t84 * t99)));
+    let t540 = fma(t22, t531, t16 * (fma(-t91, t122, fma(-t92, t121, t68_f)) + t489));
+    let t541 = fma(t82, t528, fma(t22, t532, t16 * t530));
+    let t542 = fma(
+        -t16,
+        fma(t85, t105, fma(t84, t114, fma(dq2, t113, t83 * t111))) + t496,
+        t22 * t533,
+    );
+    let t543 = fma(-t82, t535, t16 * t534);
+    let t69_f = fma(t89, t522, fma(t88, t526, fma(t87, t525, t86 * t523)));
+    let t544 = fma(0.5, t542, fma(0.5, t540, fma(-t90, t520, t69_f)));
+    let t70_f = fma(-t89, t521, fma(t88, t527, fma(t87, t526, t86 * t524)));
+    let t545 = fma(0.5, t543, fma(0.5, t541, t70_f));
+    let t546 = fma(-0.5, t543, 0.5 * t541);
+    let t547 = fma(-p.c2z, t80, fma(-t68, t79, fma(-dq2, t70, dq1 * t71))) + t531;
+    let t548 = -(fma(dq1, t76, dq2 * t75) + t533);
+    let t549 = fma(0.5, t548, fma(t66, t76 + t524, 0.5 * t547));
+    let t550 = fma(-0.5, t548, 0.5 * t547);
+    let t551 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -7237,243 +6440,227 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             -t68,
             p.m2 * t68,
             fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
-        ) + t631);
-    let t661 = 0.5
+        ) + t527);
+    let t552 = 0.5
         * fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t636,
+            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t532,
         );
-    let t662 = fma(
+    let t553 = fma(
         0.5,
         fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
             + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
-                + t572),
-        t66 * (t75 + t627),
+                + t491),
+        t66 * (t75 + t523),
     );
-    let t663 = fma(
-        t66,
-        t641,
-        fma(0.5, t650, fma(-0.5, t649, fma(0.5, t645, 0.5 * t644))),
-    );
-    let t119_f = fma(
-        0.5 * t22,
-        t638,
-        fma(
-            -0.5 * t82,
-            t633,
-            fma(
-                0.5 * t22,
-                t634,
-                0.5 * t16
-                    * (fma(-2.0 * t91, t121, fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)))
-                        + t569),
-            ),
-        ),
-    );
-    let t120_f = fma(t89, -t22 * t625, fma(t88, t643, fma(t87, t642, t86 * t641)));
-    let t121_f = fma(
+    let t554 = fma(t66, t537, fma(-0.5, t542, 0.5 * t540));
+    let t71_f = fma(t89, -t22 * t521, fma(t88, t539, fma(t87, t538, t86 * t537)));
+    let t72_f = fma(
         t22,
-        t655,
-        fma(t16, fma(-0.5 * t82, t640, t119_f), fma(t90, t16 * t625, t120_f)),
+        t546,
+        fma(
+            t16,
+            fma(
+                -0.5,
+                fma(-t22, t534, t82 * t536),
+                0.5
+                    * fma(
+                        -t82,
+                        t529,
+                        fma(
+                            t22,
+                            t530,
+                            t16
+                                * (fma(
+                                    -2.0 * t91,
+                                    t121,
+                                    fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
+                                ) + t488),
+                        ),
+                    ),
+            ),
+            fma(t90, t16 * t521, t71_f),
+        ),
     );
-    let t664 = fma(
+    let t555 = fma(
         t82,
-        fma(
-            0.5 * t16,
-            t640,
-            fma(-0.5 * t22, t639, fma(-0.5 * t16, t633, 0.5 * t22 * t632)),
-        ),
-        t121_f,
+        fma(-0.5, fma(-t16, t536, t22 * t535), 0.5 * fma(-t16, t529, t22 * t528)),
+        t72_f,
     );
-    let t122_f = fma(t139, t558, fma(t136, t562, fma(t135, t561, t134 * t560)));
-    let t123_f = fma(0.5, t588, fma(0.5, t587, fma(-t138, t559, t122_f)));
-    let t124_f = fma(-0.5, t597, fma(0.5, t596, fma(0.5, t589, t123_f)));
-    let t125_f = fma(0.5, t610, fma(-0.5, t605, fma(0.5, t604, t124_f)));
-    let t126_f = fma(-0.5, t602, fma(t136, t557, fma(-t134, t559, t138 * t556)));
-    let t665 = fma(
+    let t73_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
+    let t74_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
+    let t556 = fma(
         t82,
-        fma(-0.5, t617, fma(0.5, t616, fma(0.5, t603, t126_f))),
-        fma(t22, t619, t16 * fma(-0.5, t611, t125_f)),
+        fma(0.5, t513, t74_f),
+        fma(t22, t515, t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t73_f)))),
     );
-    let t666 = fma(t82, t549, fma(t22, t548, t16 * t546));
-    let t667 = fma(t82, t468, fma(t22, t466, t16 * t464));
-    let t668 = fma(t82, t386, fma(t22, t384, t16 * t382));
-    let t669 = fma(t66, t581, t621);
-    let t127_f = fma(t89, t584, fma(t88, t583, fma(t87, t582, t86 * t581)));
-    let t128_f = fma(t22, t622, fma(t16, t620, fma(t90, t586, t127_f)));
-    let t670 = fma(t82, t623, t128_f);
-    let t129_f = fma(t137, t584, fma(t136, t583, fma(t135, t582, t134 * t581)));
-    let t130_f = fma(t26, t620, fma(t139, t586, fma(t138, t585, t129_f)));
-    let t131_f = fma(
+    let t557 = fma(t82, t468, fma(t22, t467, t16 * t465));
+    let t558 = fma(t82, t414, fma(t22, t412, t16 * t410));
+    let t559 = fma(t82, t359, fma(t22, t357, t16 * t355));
+    let t560 = fma(t66, t500, t517);
+    let t75_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
+    let t76_f = fma(t22, t518, fma(t16, t516, fma(t90, t505, t75_f)));
+    let t561 = fma(t82, t519, t76_f);
+    let t77_f = fma(t137, t503, fma(t136, t502, fma(t135, t501, t134 * t500)));
+    let t78_f = fma(t26, t516, fma(t139, t505, fma(t138, t504, t77_f)));
+    let t79_f = fma(
         t125,
-        fma(
-            0.5 * t34,
-            t579,
-            fma(-0.5 * t30, t580, fma(-0.5 * t34, t567, 0.5 * t30 * t568)),
-        ),
-        fma(t34, t622, fma(t30, t621, t130_f)),
+        fma(-0.5, fma(-t34, t498, t30 * t499), 0.5 * fma(-t34, t486, t30 * t487)),
+        fma(t34, t518, fma(t30, t517, t78_f)),
     );
-    let t671 = fma(
+    let t562 = fma(
         t127,
-        fma(
-            0.5 * t30,
-            t578,
-            fma(-0.5 * t26, t579, fma(-0.5 * t30, t566, 0.5 * t26 * t567)),
-        ),
-        fma(t126, t623, t131_f),
+        fma(-0.5, fma(-t30, t497, t26 * t498), 0.5 * fma(-t30, t485, t26 * t486)),
+        fma(t126, t519, t79_f),
     );
-    let t132_f = fma(-0.5, t522, fma(t185, t479, fma(-t186, t478, t187 * t476)));
-    let t133_f = fma(-0.5, t526, fma(t184, t478, fma(-t185, t477, t189 * t476)));
-    let t134_f = fma(
+    let t80_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
+    let t81_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
+    let t82_f = fma(
         t125,
-        fma(-0.5, t541, fma(0.5, t540, fma(0.5, t523, t132_f))),
-        fma(t34, t548, fma(t30, t547, t26 * t546)),
+        fma(0.5, t462, t80_f),
+        fma(t34, t467, fma(t30, t466, t26 * t465)),
     );
-    let t672 = fma(
-        t127,
-        fma(-0.5, t545, fma(0.5, t544, fma(0.5, t527, t133_f))),
-        fma(t126, t549, t134_f),
-    );
-    let t135_f = fma(t125, t467, fma(t34, t466, fma(t30, t465, t26 * t464)));
-    let t673 = fma(t127, t469, fma(t126, t468, t135_f));
-    let t136_f = fma(t125, t385, fma(t34, t384, fma(t30, t383, t26 * t382)));
-    let t674 = fma(t127, t387, fma(t126, t386, t136_f));
-    let t675 = fma(t66, t501, t551);
-    let t137_f = fma(t89, t504, fma(t88, t503, fma(t87, t502, t86 * t501)));
-    let t138_f = fma(t22, t552, fma(t16, t550, fma(t90, t506, t137_f)));
-    let t676 = fma(t82, t554, t138_f);
-    let t139_f = fma(t137, t504, fma(t136, t503, fma(t135, t502, t134 * t501)));
-    let t140_f = fma(t26, t550, fma(t139, t506, fma(t138, t505, t139_f)));
-    let t141_f = fma(t125, t553, fma(t34, t552, fma(t30, t551, t140_f)));
-    let t677 = fma(t127, t555, fma(t126, t554, t141_f));
-    let t142_f = fma(t187, t504, fma(t186, t503, fma(t185, t502, t184 * t501)));
-    let t143_f = fma(t25, t550, fma(t189, t506, fma(t188, t505, t142_f)));
-    let t144_f = fma(t175, t553, fma(t33, t552, fma(t29, t551, t143_f)));
-    let t678 = fma(t177, t555, fma(t176, t554, t144_f));
-    let t145_f = fma(t175, t467, fma(t33, t466, fma(t29, t465, t25 * t464)));
-    let t679 = fma(t177, t469, fma(t176, t468, t145_f));
-    let t146_f = fma(t175, t385, fma(t33, t384, fma(t29, t383, t25 * t382)));
-    let t680 = fma(t177, t387, fma(t176, t386, t146_f));
-    let t681 = fma(t66, t419, t471);
-    let t147_f = fma(t89, t422, fma(t88, t421, fma(t87, t420, t86 * t419)));
-    let t148_f = fma(t22, t472, fma(t16, t470, fma(t90, t424, t147_f)));
-    let t682 = fma(t82, t474, t148_f);
-    let t149_f = fma(t137, t422, fma(t136, t421, fma(t135, t420, t134 * t419)));
-    let t150_f = fma(t26, t470, fma(t139, t424, fma(t138, t423, t149_f)));
-    let t151_f = fma(t125, t473, fma(t34, t472, fma(t30, t471, t150_f)));
-    let t683 = fma(t127, t475, fma(t126, t474, t151_f));
-    let t152_f = fma(t187, t422, fma(t186, t421, fma(t185, t420, t184 * t419)));
-    let t153_f = fma(t25, t470, fma(t189, t424, fma(t188, t423, t152_f)));
-    let t154_f = fma(t175, t473, fma(t33, t472, fma(t29, t471, t153_f)));
-    let t684 = fma(t177, t475, fma(t176, t474, t154_f));
-    let t155_f = fma(t237, t422, fma(t236, t421, fma(t235, t420, t234 * t419)));
-    let t156_f = fma(t47, t470, fma(t239, t424, fma(t238, t423, t155_f)));
-    let t157_f = fma(t225, t473, fma(t53, t472, fma(t50, t471, t156_f)));
-    let t685 = fma(t227, t475, fma(t226, t474, t157_f));
-    let t158_f = fma(t225, t385, fma(t53, t384, fma(t50, t383, t47 * t382)));
-    let t686 = fma(t227, t387, fma(t226, t386, t158_f));
-    let t687 = fma(t66, t337, t389);
-    let t159_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
-    let t160_f = fma(t22, t390, fma(t16, t388, fma(t90, t342, t159_f)));
-    let t688 = fma(t82, t392, t160_f);
-    let t161_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
-    let t162_f = fma(t26, t388, fma(t139, t342, fma(t138, t341, t161_f)));
-    let t163_f = fma(t125, t391, fma(t34, t390, fma(t30, t389, t162_f)));
-    let t689 = fma(t127, t393, fma(t126, t392, t163_f));
-    let t164_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
-    let t165_f = fma(t25, t388, fma(t189, t342, fma(t188, t341, t164_f)));
-    let t166_f = fma(t175, t391, fma(t33, t390, fma(t29, t389, t165_f)));
-    let t690 = fma(t177, t393, fma(t176, t392, t166_f));
-    let t167_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
-    let t168_f = fma(t47, t388, fma(t239, t342, fma(t238, t341, t167_f)));
-    let t169_f = fma(t225, t391, fma(t53, t390, fma(t50, t389, t168_f)));
-    let t691 = fma(t227, t393, fma(t226, t392, t169_f));
-    let t692 = 1.0 / t660;
-    let t693 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t630) * t692;
-    let t694 = t643 * t692;
-    let t695 = t583 * t692;
-    let t696 = t503 * t692;
-    let t697 = t421 * t692;
-    let t698 = t339 * t692;
-    let t699 = fma(-t660 * t693, t693, fma(-p.c2z, t73, p.i2zz + t74) + t629);
-    let t700 = 1.0 / t699;
-    let t701 = t700 * fma(-t660 * t693, t694, t642);
-    let t702 = t700 * fma(-t660 * t693, t695, t582);
-    let t703 = t700 * fma(-t660 * t693, t696, t502);
-    let t704 = t700 * fma(-t660 * t693, t697, t420);
-    let t705 = t700 * fma(-t660 * t693, t698, t338);
-    let t170_f = fma(
-        -t660 * t694,
-        t694,
+    let t563 = fma(t127, fma(0.5, t464, t81_f), fma(t126, t468, t82_f));
+    let t83_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
+    let t564 = fma(t127, t415, fma(t126, t414, t83_f));
+    let t84_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
+    let t565 = fma(t127, t360, fma(t126, t359, t84_f));
+    let t566 = fma(t66, t447, t470);
+    let t85_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
+    let t86_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t85_f)));
+    let t567 = fma(t82, t473, t86_f);
+    let t87_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
+    let t88_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t87_f)));
+    let t89_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t88_f)));
+    let t568 = fma(t127, t474, fma(t126, t473, t89_f));
+    let t90_f = fma(t187, t450, fma(t186, t449, fma(t185, t448, t184 * t447)));
+    let t91_f = fma(t25, t469, fma(t189, t452, fma(t188, t451, t90_f)));
+    let t92_f = fma(t175, t472, fma(t33, t471, fma(t29, t470, t91_f)));
+    let t569 = fma(t177, t474, fma(t176, t473, t92_f));
+    let t93_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
+    let t570 = fma(t177, t415, fma(t176, t414, t93_f));
+    let t94_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
+    let t571 = fma(t177, t360, fma(t176, t359, t94_f));
+    let t572 = fma(t66, t392, t417);
+    let t95_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
+    let t96_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t95_f)));
+    let t573 = fma(t82, t420, t96_f);
+    let t97_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
+    let t98_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t97_f)));
+    let t99_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t98_f)));
+    let t574 = fma(t127, t421, fma(t126, t420, t99_f));
+    let t100_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
+    let t101_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t100_f)));
+    let t102_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t101_f)));
+    let t575 = fma(t177, t421, fma(t176, t420, t102_f));
+    let t103_f = fma(t237, t395, fma(t236, t394, fma(t235, t393, t234 * t392)));
+    let t104_f = fma(t47, t416, fma(t239, t397, fma(t238, t396, t103_f)));
+    let t105_f = fma(t225, t419, fma(t53, t418, fma(t50, t417, t104_f)));
+    let t576 = fma(t227, t421, fma(t226, t420, t105_f));
+    let t106_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
+    let t577 = fma(t227, t360, fma(t226, t359, t106_f));
+    let t578 = fma(t66, t337, t362);
+    let t107_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t108_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t107_f)));
+    let t579 = fma(t82, t365, t108_f);
+    let t109_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t110_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t109_f)));
+    let t111_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t110_f)));
+    let t580 = fma(t127, t366, fma(t126, t365, t111_f));
+    let t112_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t113_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t112_f)));
+    let t114_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t113_f)));
+    let t581 = fma(t177, t366, fma(t176, t365, t114_f));
+    let t115_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t116_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t115_f)));
+    let t117_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t116_f)));
+    let t582 = fma(t227, t366, fma(t226, t365, t117_f));
+    let t583 = 1.0 / t551;
+    let t584 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t526) * t583;
+    let t585 = t539 * t583;
+    let t586 = t502 * t583;
+    let t587 = t449 * t583;
+    let t588 = t394 * t583;
+    let t589 = t339 * t583;
+    let t590 = fma(-t551 * t584, t584, fma(-p.c2z, t73, p.i2zz + t74) + t525);
+    let t591 = 1.0 / t590;
+    let t592 = t591 * fma(-t551 * t584, t585, t538);
+    let t593 = t591 * fma(-t551 * t584, t586, t501);
+    let t594 = t591 * fma(-t551 * t584, t587, t448);
+    let t595 = t591 * fma(-t551 * t584, t588, t393);
+    let t596 = t591 * fma(-t551 * t584, t589, t338);
+    let t118_f = fma(
+        -t551 * t585,
+        t585,
         fma(
             t82,
-            fma(t22, t624, fma(-t16, t626, t82 * (p.m3 + t556))),
-            fma(t22, t643, t16 * t641),
+            fma(t22, t520, fma(-t16, t522, t82 * (p.m3 + t475))),
+            fma(t22, t539, t16 * t537),
         ),
     );
-    let t706 = fma(-t699 * t701, t701, t170_f);
-    let t707 = 1.0 / t706;
-    let t171_f = fma(-t660 * t694, t695, fma(t82, t585, fma(t22, t583, t16 * t581)));
-    let t708 = t707 * fma(-t699 * t701, t702, t171_f);
-    let t172_f = fma(-t660 * t694, t696, fma(t82, t505, fma(t22, t503, t16 * t501)));
-    let t709 = t707 * fma(-t699 * t701, t703, t172_f);
-    let t173_f = fma(-t660 * t694, t697, fma(t82, t423, fma(t22, t421, t16 * t419)));
-    let t710 = t707 * fma(-t699 * t701, t704, t173_f);
-    let t174_f = fma(-t660 * t694, t698, fma(t82, t341, fma(t22, t339, t16 * t337)));
-    let t711 = t707 * fma(-t699 * t701, t705, t174_f);
-    let t175_f = fma(t125, t584, fma(t34, t583, fma(t30, t582, t26 * t581)));
-    let t176_f = fma(-t660 * t695, t695, fma(t127, t586, fma(t126, t585, t175_f)));
-    let t712 = fma(-t706 * t708, t708, fma(-t699 * t702, t702, t176_f));
-    let t713 = 1.0 / t712;
-    let t177_f = fma(t125, t504, fma(t34, t503, fma(t30, t502, t26 * t501)));
-    let t178_f = fma(-t660 * t695, t696, fma(t127, t506, fma(t126, t505, t177_f)));
-    let t714 = t713 * fma(-t706 * t708, t709, fma(-t699 * t702, t703, t178_f));
-    let t179_f = fma(t125, t422, fma(t34, t421, fma(t30, t420, t26 * t419)));
-    let t180_f = fma(-t660 * t695, t697, fma(t127, t424, fma(t126, t423, t179_f)));
-    let t715 = t713 * fma(-t706 * t708, t710, fma(-t699 * t702, t704, t180_f));
-    let t181_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
-    let t182_f = fma(-t660 * t695, t698, fma(t127, t342, fma(t126, t341, t181_f)));
-    let t716 = t713 * fma(-t706 * t708, t711, fma(-t699 * t702, t705, t182_f));
-    let t183_f = fma(t175, t504, fma(t33, t503, fma(t29, t502, t25 * t501)));
-    let t184_f = fma(-t660 * t696, t696, fma(t177, t506, fma(t176, t505, t183_f)));
-    let t717 = fma(
-        -t712 * t714,
-        t714,
-        fma(-t706 * t709, t709, fma(-t699 * t703, t703, t184_f)),
+    let t597 = fma(-t590 * t592, t592, t118_f);
+    let t598 = 1.0 / t597;
+    let t119_f = fma(-t551 * t585, t586, fma(t82, t504, fma(t22, t502, t16 * t500)));
+    let t599 = t598 * fma(-t590 * t592, t593, t119_f);
+    let t120_f = fma(-t551 * t585, t587, fma(t82, t451, fma(t22, t449, t16 * t447)));
+    let t600 = t598 * fma(-t590 * t592, t594, t120_f);
+    let t121_f = fma(-t551 * t585, t588, fma(t82, t396, fma(t22, t394, t16 * t392)));
+    let t601 = t598 * fma(-t590 * t592, t595, t121_f);
+    let t122_f = fma(-t551 * t585, t589, fma(t82, t341, fma(t22, t339, t16 * t337)));
+    let t602 = t598 * fma(-t590 * t592, t596, t122_f);
+    let t123_f = fma(t125, t503, fma(t34, t502, fma(t30, t501, t26 * t500)));
+    let t124_f = fma(-t551 * t586, t586, fma(t127, t505, fma(t126, t504, t123_f)));
+    let t603 = fma(-t597 * t599, t599, fma(-t590 * t593, t593, t124_f));
+    let t604 = 1.0 / t603;
+    let t125_f = fma(t125, t450, fma(t34, t449, fma(t30, t448, t26 * t447)));
+    let t126_f = fma(-t551 * t586, t587, fma(t127, t452, fma(t126, t451, t125_f)));
+    let t605 = t604 * fma(-t597 * t599, t600, fma(-t590 * t593, t594, t126_f));
+    let t127_f = fma(t125, t395, fma(t34, t394, fma(t30, t393, t26 * t392)));
+    let t128_f = fma(-t551 * t586, t588, fma(t127, t397, fma(t126, t396, t127_f)));
+    let t606 = t604 * fma(-t597 * t599, t601, fma(-t590 * t593, t595, t128_f));
+    let t129_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
+    let t130_f = fma(-t551 * t586, t589, fma(t127, t342, fma(t126, t341, t129_f)));
+    let t607 = t604 * fma(-t597 * t599, t602, fma(-t590 * t593, t596, t130_f));
+    let t131_f = fma(t175, t450, fma(t33, t449, fma(t29, t448, t25 * t447)));
+    let t132_f = fma(-t551 * t587, t587, fma(t177, t452, fma(t176, t451, t131_f)));
+    let t608 = fma(
+        -t603 * t605,
+        t605,
+        fma(-t597 * t600, t600, fma(-t590 * t594, t594, t132_f)),
     );
-    let t718 = 1.0 / t717;
-    let t185_f = fma(t175, t422, fma(t33, t421, fma(t29, t420, t25 * t419)));
-    let t186_f = fma(-t660 * t696, t697, fma(t177, t424, fma(t176, t423, t185_f)));
-    let t719 = t718
+    let t609 = 1.0 / t608;
+    let t133_f = fma(t175, t395, fma(t33, t394, fma(t29, t393, t25 * t392)));
+    let t134_f = fma(-t551 * t587, t588, fma(t177, t397, fma(t176, t396, t133_f)));
+    let t610 = t609
         * fma(
-            -t712 * t714,
-            t715,
-            fma(-t706 * t709, t710, fma(-t699 * t703, t704, t186_f)),
+            -t603 * t605,
+            t606,
+            fma(-t597 * t600, t601, fma(-t590 * t594, t595, t134_f)),
         );
-    let t187_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
-    let t188_f = fma(-t660 * t696, t698, fma(t177, t342, fma(t176, t341, t187_f)));
-    let t720 = t718
+    let t135_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
+    let t136_f = fma(-t551 * t587, t589, fma(t177, t342, fma(t176, t341, t135_f)));
+    let t611 = t609
         * fma(
-            -t712 * t714,
-            t716,
-            fma(-t706 * t709, t711, fma(-t699 * t703, t705, t188_f)),
+            -t603 * t605,
+            t607,
+            fma(-t597 * t600, t602, fma(-t590 * t594, t596, t136_f)),
         );
-    let t189_f = fma(t225, t422, fma(t53, t421, fma(t50, t420, t47 * t419)));
-    let t190_f = fma(-t660 * t697, t697, fma(t227, t424, fma(t226, t423, t189_f)));
-    let t191_f = fma(
-        -t712 * t715,
-        t715,
-        fma(-t706 * t710, t710, fma(-t699 * t704, t704, t190_f)),
+    let t137_f = fma(t225, t395, fma(t53, t394, fma(t50, t393, t47 * t392)));
+    let t138_f = fma(-t551 * t588, t588, fma(t227, t397, fma(t226, t396, t137_f)));
+    let t139_f = fma(
+        -t603 * t606,
+        t606,
+        fma(-t597 * t601, t601, fma(-t590 * t595, t595, t138_f)),
     );
-    let t721 = fma(-t717 * t719, t719, t191_f);
-    let t722 = 1.0 / t721;
-    let t192_f = fma(
-        -t699 * t704,
-        t705,
+    let t612 = fma(-t608 * t610, t610, t139_f);
+    let t613 = 1.0 / t612;
+    let t140_f = fma(
+        -t590 * t595,
+        t596,
         fma(
-            -t660 * t697,
-            t698,
+            -t551 * t588,
+            t589,
             fma(
                 t10,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
@@ -7481,1333 +6668,1333 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             ),
         ),
     );
-    let t723 = t722
+    let t614 = t613
         * fma(
-            -t717 * t719,
-            t720,
-            fma(-t712 * t715, t716, fma(-t706 * t710, t711, t192_f)),
+            -t608 * t610,
+            t611,
+            fma(-t603 * t606, t607, fma(-t597 * t601, t602, t140_f)),
         );
-    let t193_f = fma(
-        -t699 * t705,
-        t705,
-        fma(-t660 * t698, t698, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+    let t141_f = fma(
+        -t590 * t596,
+        t596,
+        fma(-t551 * t589, t589, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
-    let t194_f = fma(
-        -t717 * t720,
-        t720,
-        fma(-t712 * t716, t716, fma(-t706 * t711, t711, t193_f)),
+    let t142_f = fma(
+        -t608 * t611,
+        t611,
+        fma(-t603 * t607, t607, fma(-t597 * t602, t602, t141_f)),
     );
-    let t724 = 1.0 / fma(-t721 * t723, t723, t194_f);
-    let t725 = 1.0 / p.r_weight[0];
-    let t726 = 1.0 / p.r_weight[1];
-    let t727 = 1.0 / p.r_weight[2];
-    let t728 = 1.0 / p.r_weight[3];
-    let t729 = 1.0 / p.r_weight[4];
-    let t730 = 1.0 / p.r_weight[5];
-    let t731 = 1.0 / p.r_weight[6];
-    let t732 = fma(-s1_8, t693, s1_9);
-    let t733 = fma(-t701, t732, fma(-s1_8, t694, s1_10));
-    let t734 = fma(-t708, t733, fma(-t702, t732, fma(-s1_8, t695, s1_11)));
-    let t195_f = fma(-t709, t733, fma(-t703, t732, fma(-s1_8, t696, s1_12)));
-    let t735 = fma(-t714, t734, t195_f);
-    let t196_f = fma(-t710, t733, fma(-t704, t732, fma(-s1_8, t697, s1_13)));
-    let t736 = fma(-t719, t735, fma(-t715, t734, t196_f));
-    let t197_f = fma(-t711, t733, fma(-t705, t732, fma(-s1_8, t698, s1_14)));
-    let t737 = t724 * fma(-t723, t736, fma(-t720, t735, fma(-t716, t734, t197_f)));
-    let t738 = fma(-t723, t737, t722 * t736);
-    let t739 = fma(-t720, t737, fma(-t719, t738, t718 * t735));
-    let t740 = fma(-t716, t737, fma(-t715, t738, fma(-t714, t739, t713 * t734)));
-    let t198_f = fma(-t710, t738, fma(-t709, t739, fma(-t708, t740, t707 * t733)));
-    let t741 = fma(-t711, t737, t198_f);
-    let t199_f = fma(-t703, t739, fma(-t702, t740, fma(-t701, t741, t700 * t732)));
-    let t742 = fma(-t705, t737, fma(-t704, t738, t199_f));
-    let t200_f = fma(-t695, t740, fma(-t694, t741, fma(-t693, t742, s1_8 * t692)));
-    let t743 = fma(-t698, t737, fma(-t697, t738, fma(-t696, t739, t200_f)));
-    let t744 = fma(-s2_8, t693, s2_9);
-    let t745 = fma(-t701, t744, fma(-s2_8, t694, s2_10));
-    let t746 = fma(-t708, t745, fma(-t702, t744, fma(-s2_8, t695, s2_11)));
-    let t201_f = fma(-t709, t745, fma(-t703, t744, fma(-s2_8, t696, s2_12)));
-    let t747 = fma(-t714, t746, t201_f);
-    let t202_f = fma(-t710, t745, fma(-t704, t744, fma(-s2_8, t697, s2_13)));
-    let t748 = fma(-t719, t747, fma(-t715, t746, t202_f));
-    let t203_f = fma(-t711, t745, fma(-t705, t744, fma(-s2_8, t698, s2_14)));
-    let t749 = t724 * fma(-t723, t748, fma(-t720, t747, fma(-t716, t746, t203_f)));
-    let t750 = fma(-t723, t749, t722 * t748);
-    let t751 = fma(-t720, t749, fma(-t719, t750, t718 * t747));
-    let t752 = fma(-t716, t749, fma(-t715, t750, fma(-t714, t751, t713 * t746)));
-    let t204_f = fma(-t710, t750, fma(-t709, t751, fma(-t708, t752, t707 * t745)));
-    let t753 = fma(-t711, t749, t204_f);
-    let t205_f = fma(-t703, t751, fma(-t702, t752, fma(-t701, t753, t700 * t744)));
-    let t754 = fma(-t705, t749, fma(-t704, t750, t205_f));
-    let t206_f = fma(-t695, t752, fma(-t694, t753, fma(-t693, t754, s2_8 * t692)));
-    let t755 = fma(-t698, t749, fma(-t697, t750, fma(-t696, t751, t206_f)));
-    let t756 = fma(-s3_8, t693, s3_9);
-    let t757 = fma(-t701, t756, fma(-s3_8, t694, s3_10));
-    let t758 = fma(-t708, t757, fma(-t702, t756, fma(-s3_8, t695, s3_11)));
-    let t207_f = fma(-t709, t757, fma(-t703, t756, fma(-s3_8, t696, s3_12)));
-    let t759 = fma(-t714, t758, t207_f);
-    let t208_f = fma(-t710, t757, fma(-t704, t756, fma(-s3_8, t697, s3_13)));
-    let t760 = fma(-t719, t759, fma(-t715, t758, t208_f));
-    let t209_f = fma(-t711, t757, fma(-t705, t756, fma(-s3_8, t698, s3_14)));
-    let t761 = t724 * fma(-t723, t760, fma(-t720, t759, fma(-t716, t758, t209_f)));
-    let t762 = fma(-t723, t761, t722 * t760);
-    let t763 = fma(-t720, t761, fma(-t719, t762, t718 * t759));
-    let t764 = fma(-t716, t761, fma(-t715, t762, fma(-t714, t763, t713 * t758)));
-    let t210_f = fma(-t710, t762, fma(-t709, t763, fma(-t708, t764, t707 * t757)));
-    let t765 = fma(-t711, t761, t210_f);
-    let t211_f = fma(-t703, t763, fma(-t702, t764, fma(-t701, t765, t700 * t756)));
-    let t766 = fma(-t705, t761, fma(-t704, t762, t211_f));
-    let t212_f = fma(-t695, t764, fma(-t694, t765, fma(-t693, t766, s3_8 * t692)));
-    let t767 = fma(-t698, t761, fma(-t697, t762, fma(-t696, t763, t212_f)));
-    let t768 = fma(-s4_8, t693, s4_9);
-    let t769 = fma(-t701, t768, fma(-s4_8, t694, s4_10));
-    let t770 = fma(-t708, t769, fma(-t702, t768, fma(-s4_8, t695, s4_11)));
-    let t213_f = fma(-t709, t769, fma(-t703, t768, fma(-s4_8, t696, s4_12)));
-    let t771 = fma(-t714, t770, t213_f);
-    let t214_f = fma(-t710, t769, fma(-t704, t768, fma(-s4_8, t697, s4_13)));
-    let t772 = fma(-t719, t771, fma(-t715, t770, t214_f));
-    let t215_f = fma(-t711, t769, fma(-t705, t768, fma(-s4_8, t698, s4_14)));
-    let t773 = t724 * fma(-t723, t772, fma(-t720, t771, fma(-t716, t770, t215_f)));
-    let t774 = fma(-t723, t773, t722 * t772);
-    let t775 = fma(-t720, t773, fma(-t719, t774, t718 * t771));
-    let t776 = fma(-t716, t773, fma(-t715, t774, fma(-t714, t775, t713 * t770)));
-    let t216_f = fma(-t710, t774, fma(-t709, t775, fma(-t708, t776, t707 * t769)));
-    let t777 = fma(-t711, t773, t216_f);
-    let t217_f = fma(-t703, t775, fma(-t702, t776, fma(-t701, t777, t700 * t768)));
-    let t778 = fma(-t705, t773, fma(-t704, t774, t217_f));
-    let t218_f = fma(-t695, t776, fma(-t694, t777, fma(-t693, t778, s4_8 * t692)));
-    let t779 = fma(-t698, t773, fma(-t697, t774, fma(-t696, t775, t218_f)));
-    let t780 = fma(-s5_8, t693, s5_9);
-    let t781 = fma(-t701, t780, fma(-s5_8, t694, s5_10));
-    let t782 = fma(-t708, t781, fma(-t702, t780, fma(-s5_8, t695, s5_11)));
-    let t219_f = fma(-t709, t781, fma(-t703, t780, fma(-s5_8, t696, s5_12)));
-    let t783 = fma(-t714, t782, t219_f);
-    let t220_f = fma(-t710, t781, fma(-t704, t780, fma(-s5_8, t697, s5_13)));
-    let t784 = fma(-t719, t783, fma(-t715, t782, t220_f));
-    let t221_f = fma(-t711, t781, fma(-t705, t780, fma(-s5_8, t698, s5_14)));
-    let t785 = t724 * fma(-t723, t784, fma(-t720, t783, fma(-t716, t782, t221_f)));
-    let t786 = fma(-t723, t785, t722 * t784);
-    let t787 = fma(-t720, t785, fma(-t719, t786, t718 * t783));
-    let t788 = fma(-t716, t785, fma(-t715, t786, fma(-t714, t787, t713 * t782)));
-    let t222_f = fma(-t710, t786, fma(-t709, t787, fma(-t708, t788, t707 * t781)));
-    let t789 = fma(-t711, t785, t222_f);
-    let t223_f = fma(-t703, t787, fma(-t702, t788, fma(-t701, t789, t700 * t780)));
-    let t790 = fma(-t705, t785, fma(-t704, t786, t223_f));
-    let t224_f = fma(-t695, t788, fma(-t694, t789, fma(-t693, t790, s5_8 * t692)));
-    let t791 = fma(-t698, t785, fma(-t697, t786, fma(-t696, t787, t224_f)));
-    let t792 = fma(-s6_8, t693, s6_9);
-    let t793 = fma(-t701, t792, fma(-s6_8, t694, s6_10));
-    let t794 = fma(-t708, t793, fma(-t702, t792, fma(-s6_8, t695, s6_11)));
-    let t225_f = fma(-t709, t793, fma(-t703, t792, fma(-s6_8, t696, s6_12)));
-    let t795 = fma(-t714, t794, t225_f);
-    let t226_f = fma(-t710, t793, fma(-t704, t792, fma(-s6_8, t697, s6_13)));
-    let t796 = fma(-t719, t795, fma(-t715, t794, t226_f));
-    let t227_f = fma(-t711, t793, fma(-t705, t792, fma(-s6_8, t698, s6_14)));
-    let t797 = t724 * fma(-t723, t796, fma(-t720, t795, fma(-t716, t794, t227_f)));
-    let t798 = fma(-t723, t797, t722 * t796);
-    let t799 = fma(-t720, t797, fma(-t719, t798, t718 * t795));
-    let t800 = fma(-t716, t797, fma(-t715, t798, fma(-t714, t799, t713 * t794)));
-    let t228_f = fma(-t710, t798, fma(-t709, t799, fma(-t708, t800, t707 * t793)));
-    let t801 = fma(-t711, t797, t228_f);
-    let t229_f = fma(-t703, t799, fma(-t702, t800, fma(-t701, t801, t700 * t792)));
-    let t802 = fma(-t705, t797, fma(-t704, t798, t229_f));
-    let t230_f = fma(-t695, t800, fma(-t694, t801, fma(-t693, t802, s6_8 * t692)));
-    let t803 = fma(-t698, t797, fma(-t697, t798, fma(-t696, t799, t230_f)));
-    let t804 = fma(-s7_8, t693, s7_9);
-    let t805 = fma(-t701, t804, fma(-s7_8, t694, s7_10));
-    let t806 = fma(-t708, t805, fma(-t702, t804, fma(-s7_8, t695, s7_11)));
-    let t231_f = fma(-t709, t805, fma(-t703, t804, fma(-s7_8, t696, s7_12)));
-    let t807 = fma(-t714, t806, t231_f);
-    let t232_f = fma(-t710, t805, fma(-t704, t804, fma(-s7_8, t697, s7_13)));
-    let t808 = fma(-t719, t807, fma(-t715, t806, t232_f));
-    let t233_f = fma(-t711, t805, fma(-t705, t804, fma(-s7_8, t698, s7_14)));
-    let t809 = t724 * fma(-t723, t808, fma(-t720, t807, fma(-t716, t806, t233_f)));
-    let t810 = fma(-t723, t809, t722 * t808);
-    let t811 = fma(-t720, t809, fma(-t719, t810, t718 * t807));
-    let t812 = fma(-t716, t809, fma(-t715, t810, fma(-t714, t811, t713 * t806)));
-    let t234_f = fma(-t710, t810, fma(-t709, t811, fma(-t708, t812, t707 * t805)));
-    let t813 = fma(-t711, t809, t234_f);
-    let t235_f = fma(-t703, t811, fma(-t702, t812, fma(-t701, t813, t700 * t804)));
-    let t814 = fma(-t705, t809, fma(-t704, t810, t235_f));
-    let t236_f = fma(-t695, t812, fma(-t694, t813, fma(-t693, t814, s7_8 * t692)));
-    let t815 = fma(-t698, t809, fma(-t697, t810, fma(-t696, t811, t236_f)));
-    let t816 = fma(-s8_8, t693, s8_9);
-    let t817 = fma(-t701, t816, fma(-s8_8, t694, s8_10));
-    let t818 = fma(-t708, t817, fma(-t702, t816, fma(-s8_8, t695, s8_11)));
-    let t237_f = fma(-t709, t817, fma(-t703, t816, fma(-s8_8, t696, s8_12)));
-    let t819 = fma(-t714, t818, t237_f);
-    let t238_f = fma(-t710, t817, fma(-t704, t816, fma(-s8_8, t697, s8_13)));
-    let t820 = fma(-t719, t819, fma(-t715, t818, t238_f));
-    let t239_f = fma(-t711, t817, fma(-t705, t816, fma(-s8_8, t698, s8_14)));
-    let t821 = t724 * fma(-t723, t820, fma(-t720, t819, fma(-t716, t818, t239_f)));
-    let t822 = fma(-t723, t821, t722 * t820);
-    let t823 = fma(-t720, t821, fma(-t719, t822, t718 * t819));
-    let t824 = fma(-t716, t821, fma(-t715, t822, fma(-t714, t823, t713 * t818)));
-    let t240_f = fma(-t710, t822, fma(-t709, t823, fma(-t708, t824, t707 * t817)));
-    let t825 = fma(-t711, t821, t240_f);
-    let t241_f = fma(-t703, t823, fma(-t702, t824, fma(-t701, t825, t700 * t816)));
-    let t826 = fma(-t705, t821, fma(-t704, t822, t241_f));
-    let t242_f = fma(-t695, t824, fma(-t694, t825, fma(-t693, t826, s8_8 * t692)));
-    let t827 = fma(-t698, t821, fma(-t697, t822, fma(-t696, t823, t242_f)));
-    let t828 = fma(-s8_9, t693, s9_9);
-    let t829 = fma(-t701, t828, fma(-s8_9, t694, s9_10));
-    let t830 = fma(-t708, t829, fma(-t702, t828, fma(-s8_9, t695, s9_11)));
-    let t243_f = fma(-t709, t829, fma(-t703, t828, fma(-s8_9, t696, s9_12)));
-    let t831 = fma(-t714, t830, t243_f);
-    let t244_f = fma(-t710, t829, fma(-t704, t828, fma(-s8_9, t697, s9_13)));
-    let t832 = fma(-t719, t831, fma(-t715, t830, t244_f));
-    let t245_f = fma(-t711, t829, fma(-t705, t828, fma(-s8_9, t698, s9_14)));
-    let t833 = t724 * fma(-t723, t832, fma(-t720, t831, fma(-t716, t830, t245_f)));
-    let t834 = fma(-t723, t833, t722 * t832);
-    let t835 = fma(-t720, t833, fma(-t719, t834, t718 * t831));
-    let t836 = fma(-t716, t833, fma(-t715, t834, fma(-t714, t835, t713 * t830)));
-    let t246_f = fma(-t710, t834, fma(-t709, t835, fma(-t708, t836, t707 * t829)));
-    let t837 = fma(-t711, t833, t246_f);
-    let t247_f = fma(-t703, t835, fma(-t702, t836, fma(-t701, t837, t700 * t828)));
-    let t838 = fma(-t705, t833, fma(-t704, t834, t247_f));
-    let t248_f = fma(-t695, t836, fma(-t694, t837, fma(-t693, t838, s8_9 * t692)));
-    let t839 = fma(-t698, t833, fma(-t697, t834, fma(-t696, t835, t248_f)));
-    let t840 = fma(-s8_10, t693, s9_10);
-    let t841 = fma(-t701, t840, fma(-s8_10, t694, s10_10));
-    let t842 = fma(-t708, t841, fma(-t702, t840, fma(-s8_10, t695, s10_11)));
-    let t249_f = fma(-t709, t841, fma(-t703, t840, fma(-s8_10, t696, s10_12)));
-    let t843 = fma(-t714, t842, t249_f);
-    let t250_f = fma(-t710, t841, fma(-t704, t840, fma(-s8_10, t697, s10_13)));
-    let t844 = fma(-t719, t843, fma(-t715, t842, t250_f));
-    let t251_f = fma(-t711, t841, fma(-t705, t840, fma(-s8_10, t698, s10_14)));
-    let t845 = t724 * fma(-t723, t844, fma(-t720, t843, fma(-t716, t842, t251_f)));
-    let t846 = fma(-t723, t845, t722 * t844);
-    let t847 = fma(-t720, t845, fma(-t719, t846, t718 * t843));
-    let t848 = fma(-t716, t845, fma(-t715, t846, fma(-t714, t847, t713 * t842)));
-    let t252_f = fma(-t710, t846, fma(-t709, t847, fma(-t708, t848, t707 * t841)));
-    let t849 = fma(-t711, t845, t252_f);
-    let t253_f = fma(-t703, t847, fma(-t702, t848, fma(-t701, t849, t700 * t840)));
-    let t850 = fma(-t705, t845, fma(-t704, t846, t253_f));
-    let t254_f = fma(-t695, t848, fma(-t694, t849, fma(-t693, t850, s8_10 * t692)));
-    let t851 = fma(-t698, t845, fma(-t697, t846, fma(-t696, t847, t254_f)));
-    let t852 = fma(-s8_11, t693, s9_11);
-    let t853 = fma(-t701, t852, fma(-s8_11, t694, s10_11));
-    let t854 = fma(-t708, t853, fma(-t702, t852, fma(-s8_11, t695, s11_11)));
-    let t255_f = fma(-t709, t853, fma(-t703, t852, fma(-s8_11, t696, s11_12)));
-    let t855 = fma(-t714, t854, t255_f);
-    let t256_f = fma(-t710, t853, fma(-t704, t852, fma(-s8_11, t697, s11_13)));
-    let t856 = fma(-t719, t855, fma(-t715, t854, t256_f));
-    let t257_f = fma(-t711, t853, fma(-t705, t852, fma(-s8_11, t698, s11_14)));
-    let t857 = t724 * fma(-t723, t856, fma(-t720, t855, fma(-t716, t854, t257_f)));
-    let t858 = fma(-t723, t857, t722 * t856);
-    let t859 = fma(-t720, t857, fma(-t719, t858, t718 * t855));
-    let t860 = fma(-t716, t857, fma(-t715, t858, fma(-t714, t859, t713 * t854)));
-    let t258_f = fma(-t710, t858, fma(-t709, t859, fma(-t708, t860, t707 * t853)));
-    let t861 = fma(-t711, t857, t258_f);
-    let t259_f = fma(-t703, t859, fma(-t702, t860, fma(-t701, t861, t700 * t852)));
-    let t862 = fma(-t705, t857, fma(-t704, t858, t259_f));
-    let t260_f = fma(-t695, t860, fma(-t694, t861, fma(-t693, t862, s8_11 * t692)));
-    let t863 = fma(-t698, t857, fma(-t697, t858, fma(-t696, t859, t260_f)));
-    let t864 = fma(-s8_12, t693, s9_12);
-    let t865 = fma(-t701, t864, fma(-s8_12, t694, s10_12));
-    let t866 = fma(-t708, t865, fma(-t702, t864, fma(-s8_12, t695, s11_12)));
-    let t261_f = fma(-t709, t865, fma(-t703, t864, fma(-s8_12, t696, s12_12)));
-    let t867 = fma(-t714, t866, t261_f);
-    let t262_f = fma(-t710, t865, fma(-t704, t864, fma(-s8_12, t697, s12_13)));
-    let t868 = fma(-t719, t867, fma(-t715, t866, t262_f));
-    let t263_f = fma(-t711, t865, fma(-t705, t864, fma(-s8_12, t698, s12_14)));
-    let t869 = t724 * fma(-t723, t868, fma(-t720, t867, fma(-t716, t866, t263_f)));
-    let t870 = fma(-t723, t869, t722 * t868);
-    let t871 = fma(-t720, t869, fma(-t719, t870, t718 * t867));
-    let t872 = fma(-t716, t869, fma(-t715, t870, fma(-t714, t871, t713 * t866)));
-    let t264_f = fma(-t710, t870, fma(-t709, t871, fma(-t708, t872, t707 * t865)));
-    let t873 = fma(-t711, t869, t264_f);
-    let t265_f = fma(-t703, t871, fma(-t702, t872, fma(-t701, t873, t700 * t864)));
-    let t874 = fma(-t705, t869, fma(-t704, t870, t265_f));
-    let t266_f = fma(-t695, t872, fma(-t694, t873, fma(-t693, t874, s8_12 * t692)));
-    let t875 = fma(-t698, t869, fma(-t697, t870, fma(-t696, t871, t266_f)));
-    let t876 = fma(-s8_13, t693, s9_13);
-    let t877 = fma(-t701, t876, fma(-s8_13, t694, s10_13));
-    let t878 = fma(-t708, t877, fma(-t702, t876, fma(-s8_13, t695, s11_13)));
-    let t267_f = fma(-t709, t877, fma(-t703, t876, fma(-s8_13, t696, s12_13)));
-    let t879 = fma(-t714, t878, t267_f);
-    let t268_f = fma(-t710, t877, fma(-t704, t876, fma(-s8_13, t697, s13_13)));
-    let t880 = fma(-t719, t879, fma(-t715, t878, t268_f));
-    let t269_f = fma(-t711, t877, fma(-t705, t876, fma(-s8_13, t698, s13_14)));
-    let t881 = t724 * fma(-t723, t880, fma(-t720, t879, fma(-t716, t878, t269_f)));
-    let t882 = fma(-t723, t881, t722 * t880);
-    let t883 = fma(-t720, t881, fma(-t719, t882, t718 * t879));
-    let t884 = fma(-t716, t881, fma(-t715, t882, fma(-t714, t883, t713 * t878)));
-    let t270_f = fma(-t710, t882, fma(-t709, t883, fma(-t708, t884, t707 * t877)));
-    let t885 = fma(-t711, t881, t270_f);
-    let t271_f = fma(-t703, t883, fma(-t702, t884, fma(-t701, t885, t700 * t876)));
-    let t886 = fma(-t705, t881, fma(-t704, t882, t271_f));
-    let t272_f = fma(-t695, t884, fma(-t694, t885, fma(-t693, t886, s8_13 * t692)));
-    let t887 = fma(-t698, t881, fma(-t697, t882, fma(-t696, t883, t272_f)));
-    let t888 = fma(-s8_14, t693, s9_14);
-    let t889 = fma(-t701, t888, fma(-s8_14, t694, s10_14));
-    let t890 = fma(-t708, t889, fma(-t702, t888, fma(-s8_14, t695, s11_14)));
-    let t273_f = fma(-t709, t889, fma(-t703, t888, fma(-s8_14, t696, s12_14)));
-    let t891 = fma(-t714, t890, t273_f);
-    let t274_f = fma(-t710, t889, fma(-t704, t888, fma(-s8_14, t697, s13_14)));
-    let t892 = fma(-t719, t891, fma(-t715, t890, t274_f));
-    let t275_f = fma(-t711, t889, fma(-t705, t888, fma(-s8_14, t698, s14_14)));
-    let t893 = t724 * fma(-t723, t892, fma(-t720, t891, fma(-t716, t890, t275_f)));
-    let t894 = fma(-t723, t893, t722 * t892);
-    let t895 = fma(-t720, t893, fma(-t719, t894, t718 * t891));
-    let t896 = fma(-t716, t893, fma(-t715, t894, fma(-t714, t895, t713 * t890)));
-    let t276_f = fma(-t710, t894, fma(-t709, t895, fma(-t708, t896, t707 * t889)));
-    let t897 = fma(-t711, t893, t276_f);
-    let t277_f = fma(-t703, t895, fma(-t702, t896, fma(-t701, t897, t700 * t888)));
-    let t898 = fma(-t705, t893, fma(-t704, t894, t277_f));
-    let t278_f = fma(-t695, t896, fma(-t694, t897, fma(-t693, t898, s8_14 * t692)));
-    let t899 = fma(-t698, t893, fma(-t697, t894, fma(-t696, t895, t278_f)));
-    let t279_f = fma(
-        t727 * t741,
-        t741,
-        fma(t726 * t742, t742, fma(t725 * t743, t743, -p.q_weight[0])),
+    let t615 = 1.0 / fma(-t612 * t614, t614, t142_f);
+    let t616 = 1.0 / p.r_weight[0];
+    let t617 = 1.0 / p.r_weight[1];
+    let t618 = 1.0 / p.r_weight[2];
+    let t619 = 1.0 / p.r_weight[3];
+    let t620 = 1.0 / p.r_weight[4];
+    let t621 = 1.0 / p.r_weight[5];
+    let t622 = 1.0 / p.r_weight[6];
+    let t623 = fma(-s1_8, t584, s1_9);
+    let t624 = fma(-t592, t623, fma(-s1_8, t585, s1_10));
+    let t625 = fma(-t599, t624, fma(-t593, t623, fma(-s1_8, t586, s1_11)));
+    let t143_f = fma(-t600, t624, fma(-t594, t623, fma(-s1_8, t587, s1_12)));
+    let t626 = fma(-t605, t625, t143_f);
+    let t144_f = fma(-t601, t624, fma(-t595, t623, fma(-s1_8, t588, s1_13)));
+    let t627 = fma(-t610, t626, fma(-t606, t625, t144_f));
+    let t145_f = fma(-t602, t624, fma(-t596, t623, fma(-s1_8, t589, s1_14)));
+    let t628 = t615 * fma(-t614, t627, fma(-t611, t626, fma(-t607, t625, t145_f)));
+    let t629 = fma(-t614, t628, t613 * t627);
+    let t630 = fma(-t611, t628, fma(-t610, t629, t609 * t626));
+    let t631 = fma(-t607, t628, fma(-t606, t629, fma(-t605, t630, t604 * t625)));
+    let t146_f = fma(-t601, t629, fma(-t600, t630, fma(-t599, t631, t598 * t624)));
+    let t632 = fma(-t602, t628, t146_f);
+    let t147_f = fma(-t594, t630, fma(-t593, t631, fma(-t592, t632, t591 * t623)));
+    let t633 = fma(-t596, t628, fma(-t595, t629, t147_f));
+    let t148_f = fma(-t586, t631, fma(-t585, t632, fma(-t584, t633, s1_8 * t583)));
+    let t634 = fma(-t589, t628, fma(-t588, t629, fma(-t587, t630, t148_f)));
+    let t635 = fma(-s2_8, t584, s2_9);
+    let t636 = fma(-t592, t635, fma(-s2_8, t585, s2_10));
+    let t637 = fma(-t599, t636, fma(-t593, t635, fma(-s2_8, t586, s2_11)));
+    let t149_f = fma(-t600, t636, fma(-t594, t635, fma(-s2_8, t587, s2_12)));
+    let t638 = fma(-t605, t637, t149_f);
+    let t150_f = fma(-t601, t636, fma(-t595, t635, fma(-s2_8, t588, s2_13)));
+    let t639 = fma(-t610, t638, fma(-t606, t637, t150_f));
+    let t151_f = fma(-t602, t636, fma(-t596, t635, fma(-s2_8, t589, s2_14)));
+    let t640 = t615 * fma(-t614, t639, fma(-t611, t638, fma(-t607, t637, t151_f)));
+    let t641 = fma(-t614, t640, t613 * t639);
+    let t642 = fma(-t611, t640, fma(-t610, t641, t609 * t638));
+    let t643 = fma(-t607, t640, fma(-t606, t641, fma(-t605, t642, t604 * t637)));
+    let t152_f = fma(-t601, t641, fma(-t600, t642, fma(-t599, t643, t598 * t636)));
+    let t644 = fma(-t602, t640, t152_f);
+    let t153_f = fma(-t594, t642, fma(-t593, t643, fma(-t592, t644, t591 * t635)));
+    let t645 = fma(-t596, t640, fma(-t595, t641, t153_f));
+    let t154_f = fma(-t586, t643, fma(-t585, t644, fma(-t584, t645, s2_8 * t583)));
+    let t646 = fma(-t589, t640, fma(-t588, t641, fma(-t587, t642, t154_f)));
+    let t647 = fma(-s3_8, t584, s3_9);
+    let t648 = fma(-t592, t647, fma(-s3_8, t585, s3_10));
+    let t649 = fma(-t599, t648, fma(-t593, t647, fma(-s3_8, t586, s3_11)));
+    let t155_f = fma(-t600, t648, fma(-t594, t647, fma(-s3_8, t587, s3_12)));
+    let t650 = fma(-t605, t649, t155_f);
+    let t156_f = fma(-t601, t648, fma(-t595, t647, fma(-s3_8, t588, s3_13)));
+    let t651 = fma(-t610, t650, fma(-t606, t649, t156_f));
+    let t157_f = fma(-t602, t648, fma(-t596, t647, fma(-s3_8, t589, s3_14)));
+    let t652 = t615 * fma(-t614, t651, fma(-t611, t650, fma(-t607, t649, t157_f)));
+    let t653 = fma(-t614, t652, t613 * t651);
+    let t654 = fma(-t611, t652, fma(-t610, t653, t609 * t650));
+    let t655 = fma(-t607, t652, fma(-t606, t653, fma(-t605, t654, t604 * t649)));
+    let t158_f = fma(-t601, t653, fma(-t600, t654, fma(-t599, t655, t598 * t648)));
+    let t656 = fma(-t602, t652, t158_f);
+    let t159_f = fma(-t594, t654, fma(-t593, t655, fma(-t592, t656, t591 * t647)));
+    let t657 = fma(-t596, t652, fma(-t595, t653, t159_f));
+    let t160_f = fma(-t586, t655, fma(-t585, t656, fma(-t584, t657, s3_8 * t583)));
+    let t658 = fma(-t589, t652, fma(-t588, t653, fma(-t587, t654, t160_f)));
+    let t659 = fma(-s4_8, t584, s4_9);
+    let t660 = fma(-t592, t659, fma(-s4_8, t585, s4_10));
+    let t661 = fma(-t599, t660, fma(-t593, t659, fma(-s4_8, t586, s4_11)));
+    let t161_f = fma(-t600, t660, fma(-t594, t659, fma(-s4_8, t587, s4_12)));
+    let t662 = fma(-t605, t661, t161_f);
+    let t162_f = fma(-t601, t660, fma(-t595, t659, fma(-s4_8, t588, s4_13)));
+    let t663 = fma(-t610, t662, fma(-t606, t661, t162_f));
+    let t163_f = fma(-t602, t660, fma(-t596, t659, fma(-s4_8, t589, s4_14)));
+    let t664 = t615 * fma(-t614, t663, fma(-t611, t662, fma(-t607, t661, t163_f)));
+    let t665 = fma(-t614, t664, t613 * t663);
+    let t666 = fma(-t611, t664, fma(-t610, t665, t609 * t662));
+    let t667 = fma(-t607, t664, fma(-t606, t665, fma(-t605, t666, t604 * t661)));
+    let t164_f = fma(-t601, t665, fma(-t600, t666, fma(-t599, t667, t598 * t660)));
+    let t668 = fma(-t602, t664, t164_f);
+    let t165_f = fma(-t594, t666, fma(-t593, t667, fma(-t592, t668, t591 * t659)));
+    let t669 = fma(-t596, t664, fma(-t595, t665, t165_f));
+    let t166_f = fma(-t586, t667, fma(-t585, t668, fma(-t584, t669, s4_8 * t583)));
+    let t670 = fma(-t589, t664, fma(-t588, t665, fma(-t587, t666, t166_f)));
+    let t671 = fma(-s5_8, t584, s5_9);
+    let t672 = fma(-t592, t671, fma(-s5_8, t585, s5_10));
+    let t673 = fma(-t599, t672, fma(-t593, t671, fma(-s5_8, t586, s5_11)));
+    let t167_f = fma(-t600, t672, fma(-t594, t671, fma(-s5_8, t587, s5_12)));
+    let t674 = fma(-t605, t673, t167_f);
+    let t168_f = fma(-t601, t672, fma(-t595, t671, fma(-s5_8, t588, s5_13)));
+    let t675 = fma(-t610, t674, fma(-t606, t673, t168_f));
+    let t169_f = fma(-t602, t672, fma(-t596, t671, fma(-s5_8, t589, s5_14)));
+    let t676 = t615 * fma(-t614, t675, fma(-t611, t674, fma(-t607, t673, t169_f)));
+    let t677 = fma(-t614, t676, t613 * t675);
+    let t678 = fma(-t611, t676, fma(-t610, t677, t609 * t674));
+    let t679 = fma(-t607, t676, fma(-t606, t677, fma(-t605, t678, t604 * t673)));
+    let t170_f = fma(-t601, t677, fma(-t600, t678, fma(-t599, t679, t598 * t672)));
+    let t680 = fma(-t602, t676, t170_f);
+    let t171_f = fma(-t594, t678, fma(-t593, t679, fma(-t592, t680, t591 * t671)));
+    let t681 = fma(-t596, t676, fma(-t595, t677, t171_f));
+    let t172_f = fma(-t586, t679, fma(-t585, t680, fma(-t584, t681, s5_8 * t583)));
+    let t682 = fma(-t589, t676, fma(-t588, t677, fma(-t587, t678, t172_f)));
+    let t683 = fma(-s6_8, t584, s6_9);
+    let t684 = fma(-t592, t683, fma(-s6_8, t585, s6_10));
+    let t685 = fma(-t599, t684, fma(-t593, t683, fma(-s6_8, t586, s6_11)));
+    let t173_f = fma(-t600, t684, fma(-t594, t683, fma(-s6_8, t587, s6_12)));
+    let t686 = fma(-t605, t685, t173_f);
+    let t174_f = fma(-t601, t684, fma(-t595, t683, fma(-s6_8, t588, s6_13)));
+    let t687 = fma(-t610, t686, fma(-t606, t685, t174_f));
+    let t175_f = fma(-t602, t684, fma(-t596, t683, fma(-s6_8, t589, s6_14)));
+    let t688 = t615 * fma(-t614, t687, fma(-t611, t686, fma(-t607, t685, t175_f)));
+    let t689 = fma(-t614, t688, t613 * t687);
+    let t690 = fma(-t611, t688, fma(-t610, t689, t609 * t686));
+    let t691 = fma(-t607, t688, fma(-t606, t689, fma(-t605, t690, t604 * t685)));
+    let t176_f = fma(-t601, t689, fma(-t600, t690, fma(-t599, t691, t598 * t684)));
+    let t692 = fma(-t602, t688, t176_f);
+    let t177_f = fma(-t594, t690, fma(-t593, t691, fma(-t592, t692, t591 * t683)));
+    let t693 = fma(-t596, t688, fma(-t595, t689, t177_f));
+    let t178_f = fma(-t586, t691, fma(-t585, t692, fma(-t584, t693, s6_8 * t583)));
+    let t694 = fma(-t589, t688, fma(-t588, t689, fma(-t587, t690, t178_f)));
+    let t695 = fma(-s7_8, t584, s7_9);
+    let t696 = fma(-t592, t695, fma(-s7_8, t585, s7_10));
+    let t697 = fma(-t599, t696, fma(-t593, t695, fma(-s7_8, t586, s7_11)));
+    let t179_f = fma(-t600, t696, fma(-t594, t695, fma(-s7_8, t587, s7_12)));
+    let t698 = fma(-t605, t697, t179_f);
+    let t180_f = fma(-t601, t696, fma(-t595, t695, fma(-s7_8, t588, s7_13)));
+    let t699 = fma(-t610, t698, fma(-t606, t697, t180_f));
+    let t181_f = fma(-t602, t696, fma(-t596, t695, fma(-s7_8, t589, s7_14)));
+    let t700 = t615 * fma(-t614, t699, fma(-t611, t698, fma(-t607, t697, t181_f)));
+    let t701 = fma(-t614, t700, t613 * t699);
+    let t702 = fma(-t611, t700, fma(-t610, t701, t609 * t698));
+    let t703 = fma(-t607, t700, fma(-t606, t701, fma(-t605, t702, t604 * t697)));
+    let t182_f = fma(-t601, t701, fma(-t600, t702, fma(-t599, t703, t598 * t696)));
+    let t704 = fma(-t602, t700, t182_f);
+    let t183_f = fma(-t594, t702, fma(-t593, t703, fma(-t592, t704, t591 * t695)));
+    let t705 = fma(-t596, t700, fma(-t595, t701, t183_f));
+    let t184_f = fma(-t586, t703, fma(-t585, t704, fma(-t584, t705, s7_8 * t583)));
+    let t706 = fma(-t589, t700, fma(-t588, t701, fma(-t587, t702, t184_f)));
+    let t707 = fma(-s8_8, t584, s8_9);
+    let t708 = fma(-t592, t707, fma(-s8_8, t585, s8_10));
+    let t709 = fma(-t599, t708, fma(-t593, t707, fma(-s8_8, t586, s8_11)));
+    let t185_f = fma(-t600, t708, fma(-t594, t707, fma(-s8_8, t587, s8_12)));
+    let t710 = fma(-t605, t709, t185_f);
+    let t186_f = fma(-t601, t708, fma(-t595, t707, fma(-s8_8, t588, s8_13)));
+    let t711 = fma(-t610, t710, fma(-t606, t709, t186_f));
+    let t187_f = fma(-t602, t708, fma(-t596, t707, fma(-s8_8, t589, s8_14)));
+    let t712 = t615 * fma(-t614, t711, fma(-t611, t710, fma(-t607, t709, t187_f)));
+    let t713 = fma(-t614, t712, t613 * t711);
+    let t714 = fma(-t611, t712, fma(-t610, t713, t609 * t710));
+    let t715 = fma(-t607, t712, fma(-t606, t713, fma(-t605, t714, t604 * t709)));
+    let t188_f = fma(-t601, t713, fma(-t600, t714, fma(-t599, t715, t598 * t708)));
+    let t716 = fma(-t602, t712, t188_f);
+    let t189_f = fma(-t594, t714, fma(-t593, t715, fma(-t592, t716, t591 * t707)));
+    let t717 = fma(-t596, t712, fma(-t595, t713, t189_f));
+    let t190_f = fma(-t586, t715, fma(-t585, t716, fma(-t584, t717, s8_8 * t583)));
+    let t718 = fma(-t589, t712, fma(-t588, t713, fma(-t587, t714, t190_f)));
+    let t719 = fma(-s8_9, t584, s9_9);
+    let t720 = fma(-t592, t719, fma(-s8_9, t585, s9_10));
+    let t721 = fma(-t599, t720, fma(-t593, t719, fma(-s8_9, t586, s9_11)));
+    let t191_f = fma(-t600, t720, fma(-t594, t719, fma(-s8_9, t587, s9_12)));
+    let t722 = fma(-t605, t721, t191_f);
+    let t192_f = fma(-t601, t720, fma(-t595, t719, fma(-s8_9, t588, s9_13)));
+    let t723 = fma(-t610, t722, fma(-t606, t721, t192_f));
+    let t193_f = fma(-t602, t720, fma(-t596, t719, fma(-s8_9, t589, s9_14)));
+    let t724 = t615 * fma(-t614, t723, fma(-t611, t722, fma(-t607, t721, t193_f)));
+    let t725 = fma(-t614, t724, t613 * t723);
+    let t726 = fma(-t611, t724, fma(-t610, t725, t609 * t722));
+    let t727 = fma(-t607, t724, fma(-t606, t725, fma(-t605, t726, t604 * t721)));
+    let t194_f = fma(-t601, t725, fma(-t600, t726, fma(-t599, t727, t598 * t720)));
+    let t728 = fma(-t602, t724, t194_f);
+    let t195_f = fma(-t594, t726, fma(-t593, t727, fma(-t592, t728, t591 * t719)));
+    let t729 = fma(-t596, t724, fma(-t595, t725, t195_f));
+    let t196_f = fma(-t586, t727, fma(-t585, t728, fma(-t584, t729, s8_9 * t583)));
+    let t730 = fma(-t589, t724, fma(-t588, t725, fma(-t587, t726, t196_f)));
+    let t731 = fma(-s8_10, t584, s9_10);
+    let t732 = fma(-t592, t731, fma(-s8_10, t585, s10_10));
+    let t733 = fma(-t599, t732, fma(-t593, t731, fma(-s8_10, t586, s10_11)));
+    let t197_f = fma(-t600, t732, fma(-t594, t731, fma(-s8_10, t587, s10_12)));
+    let t734 = fma(-t605, t733, t197_f);
+    let t198_f = fma(-t601, t732, fma(-t595, t731, fma(-s8_10, t588, s10_13)));
+    let t735 = fma(-t610, t734, fma(-t606, t733, t198_f));
+    let t199_f = fma(-t602, t732, fma(-t596, t731, fma(-s8_10, t589, s10_14)));
+    let t736 = t615 * fma(-t614, t735, fma(-t611, t734, fma(-t607, t733, t199_f)));
+    let t737 = fma(-t614, t736, t613 * t735);
+    let t738 = fma(-t611, t736, fma(-t610, t737, t609 * t734));
+    let t739 = fma(-t607, t736, fma(-t606, t737, fma(-t605, t738, t604 * t733)));
+    let t200_f = fma(-t601, t737, fma(-t600, t738, fma(-t599, t739, t598 * t732)));
+    let t740 = fma(-t602, t736, t200_f);
+    let t201_f = fma(-t594, t738, fma(-t593, t739, fma(-t592, t740, t591 * t731)));
+    let t741 = fma(-t596, t736, fma(-t595, t737, t201_f));
+    let t202_f = fma(-t586, t739, fma(-t585, t740, fma(-t584, t741, s8_10 * t583)));
+    let t742 = fma(-t589, t736, fma(-t588, t737, fma(-t587, t738, t202_f)));
+    let t743 = fma(-s8_11, t584, s9_11);
+    let t744 = fma(-t592, t743, fma(-s8_11, t585, s10_11));
+    let t745 = fma(-t599, t744, fma(-t593, t743, fma(-s8_11, t586, s11_11)));
+    let t203_f = fma(-t600, t744, fma(-t594, t743, fma(-s8_11, t587, s11_12)));
+    let t746 = fma(-t605, t745, t203_f);
+    let t204_f = fma(-t601, t744, fma(-t595, t743, fma(-s8_11, t588, s11_13)));
+    let t747 = fma(-t610, t746, fma(-t606, t745, t204_f));
+    let t205_f = fma(-t602, t744, fma(-t596, t743, fma(-s8_11, t589, s11_14)));
+    let t748 = t615 * fma(-t614, t747, fma(-t611, t746, fma(-t607, t745, t205_f)));
+    let t749 = fma(-t614, t748, t613 * t747);
+    let t750 = fma(-t611, t748, fma(-t610, t749, t609 * t746));
+    let t751 = fma(-t607, t748, fma(-t606, t749, fma(-t605, t750, t604 * t745)));
+    let t206_f = fma(-t601, t749, fma(-t600, t750, fma(-t599, t751, t598 * t744)));
+    let t752 = fma(-t602, t748, t206_f);
+    let t207_f = fma(-t594, t750, fma(-t593, t751, fma(-t592, t752, t591 * t743)));
+    let t753 = fma(-t596, t748, fma(-t595, t749, t207_f));
+    let t208_f = fma(-t586, t751, fma(-t585, t752, fma(-t584, t753, s8_11 * t583)));
+    let t754 = fma(-t589, t748, fma(-t588, t749, fma(-t587, t750, t208_f)));
+    let t755 = fma(-s8_12, t584, s9_12);
+    let t756 = fma(-t592, t755, fma(-s8_12, t585, s10_12));
+    let t757 = fma(-t599, t756, fma(-t593, t755, fma(-s8_12, t586, s11_12)));
+    let t209_f = fma(-t600, t756, fma(-t594, t755, fma(-s8_12, t587, s12_12)));
+    let t758 = fma(-t605, t757, t209_f);
+    let t210_f = fma(-t601, t756, fma(-t595, t755, fma(-s8_12, t588, s12_13)));
+    let t759 = fma(-t610, t758, fma(-t606, t757, t210_f));
+    let t211_f = fma(-t602, t756, fma(-t596, t755, fma(-s8_12, t589, s12_14)));
+    let t760 = t615 * fma(-t614, t759, fma(-t611, t758, fma(-t607, t757, t211_f)));
+    let t761 = fma(-t614, t760, t613 * t759);
+    let t762 = fma(-t611, t760, fma(-t610, t761, t609 * t758));
+    let t763 = fma(-t607, t760, fma(-t606, t761, fma(-t605, t762, t604 * t757)));
+    let t212_f = fma(-t601, t761, fma(-t600, t762, fma(-t599, t763, t598 * t756)));
+    let t764 = fma(-t602, t760, t212_f);
+    let t213_f = fma(-t594, t762, fma(-t593, t763, fma(-t592, t764, t591 * t755)));
+    let t765 = fma(-t596, t760, fma(-t595, t761, t213_f));
+    let t214_f = fma(-t586, t763, fma(-t585, t764, fma(-t584, t765, s8_12 * t583)));
+    let t766 = fma(-t589, t760, fma(-t588, t761, fma(-t587, t762, t214_f)));
+    let t767 = fma(-s8_13, t584, s9_13);
+    let t768 = fma(-t592, t767, fma(-s8_13, t585, s10_13));
+    let t769 = fma(-t599, t768, fma(-t593, t767, fma(-s8_13, t586, s11_13)));
+    let t215_f = fma(-t600, t768, fma(-t594, t767, fma(-s8_13, t587, s12_13)));
+    let t770 = fma(-t605, t769, t215_f);
+    let t216_f = fma(-t601, t768, fma(-t595, t767, fma(-s8_13, t588, s13_13)));
+    let t771 = fma(-t610, t770, fma(-t606, t769, t216_f));
+    let t217_f = fma(-t602, t768, fma(-t596, t767, fma(-s8_13, t589, s13_14)));
+    let t772 = t615 * fma(-t614, t771, fma(-t611, t770, fma(-t607, t769, t217_f)));
+    let t773 = fma(-t614, t772, t613 * t771);
+    let t774 = fma(-t611, t772, fma(-t610, t773, t609 * t770));
+    let t775 = fma(-t607, t772, fma(-t606, t773, fma(-t605, t774, t604 * t769)));
+    let t218_f = fma(-t601, t773, fma(-t600, t774, fma(-t599, t775, t598 * t768)));
+    let t776 = fma(-t602, t772, t218_f);
+    let t219_f = fma(-t594, t774, fma(-t593, t775, fma(-t592, t776, t591 * t767)));
+    let t777 = fma(-t596, t772, fma(-t595, t773, t219_f));
+    let t220_f = fma(-t586, t775, fma(-t585, t776, fma(-t584, t777, s8_13 * t583)));
+    let t778 = fma(-t589, t772, fma(-t588, t773, fma(-t587, t774, t220_f)));
+    let t779 = fma(-s8_14, t584, s9_14);
+    let t780 = fma(-t592, t779, fma(-s8_14, t585, s10_14));
+    let t781 = fma(-t599, t780, fma(-t593, t779, fma(-s8_14, t586, s11_14)));
+    let t221_f = fma(-t600, t780, fma(-t594, t779, fma(-s8_14, t587, s12_14)));
+    let t782 = fma(-t605, t781, t221_f);
+    let t222_f = fma(-t601, t780, fma(-t595, t779, fma(-s8_14, t588, s13_14)));
+    let t783 = fma(-t610, t782, fma(-t606, t781, t222_f));
+    let t223_f = fma(-t602, t780, fma(-t596, t779, fma(-s8_14, t589, s14_14)));
+    let t784 = t615 * fma(-t614, t783, fma(-t611, t782, fma(-t607, t781, t223_f)));
+    let t785 = fma(-t614, t784, t613 * t783);
+    let t786 = fma(-t611, t784, fma(-t610, t785, t609 * t782));
+    let t787 = fma(-t607, t784, fma(-t606, t785, fma(-t605, t786, t604 * t781)));
+    let t224_f = fma(-t601, t785, fma(-t600, t786, fma(-t599, t787, t598 * t780)));
+    let t788 = fma(-t602, t784, t224_f);
+    let t225_f = fma(-t594, t786, fma(-t593, t787, fma(-t592, t788, t591 * t779)));
+    let t789 = fma(-t596, t784, fma(-t595, t785, t225_f));
+    let t226_f = fma(-t586, t787, fma(-t585, t788, fma(-t584, t789, s8_14 * t583)));
+    let t790 = fma(-t589, t784, fma(-t588, t785, fma(-t587, t786, t226_f)));
+    let t227_f = fma(
+        t618 * t632,
+        t632,
+        fma(t617 * t633, t633, fma(t616 * t634, t634, -p.q_weight[0])),
     );
-    let t280_f = fma(
-        t730 * t738,
+    let t228_f = fma(
+        t621 * t629,
+        t629,
+        fma(t620 * t630, t630, fma(t619 * t631, t631, t227_f)),
+    );
+    let t229_f = fma(
+        t619 * t631,
+        t643,
+        fma(t618 * t632, t644, fma(t617 * t633, t645, t616 * t634 * t646)),
+    );
+    let t230_f = fma(
+        t619 * t631,
+        t655,
+        fma(t618 * t632, t656, fma(t617 * t633, t657, t616 * t634 * t658)),
+    );
+    let t231_f = fma(
+        t619 * t631,
+        t667,
+        fma(t618 * t632, t668, fma(t617 * t633, t669, t616 * t634 * t670)),
+    );
+    let t232_f = fma(
+        t619 * t631,
+        t679,
+        fma(t618 * t632, t680, fma(t617 * t633, t681, t616 * t634 * t682)),
+    );
+    let t233_f = fma(
+        t619 * t631,
+        t691,
+        fma(t618 * t632, t692, fma(t617 * t633, t693, t616 * t634 * t694)),
+    );
+    let t234_f = fma(
+        t619 * t631,
+        t703,
+        fma(t618 * t632, t704, fma(t617 * t633, t705, t616 * t634 * t706)),
+    );
+    let t235_f = fma(t546, t632, fma(t550, t633, fma(t552, t634, -s1_1)));
+    let t236_f = fma(t418, t629, fma(t471, t630, fma(t518, t631, t235_f)));
+    let t237_f = fma(t617 * t633, t717, fma(t616 * t634, t718, fma(t363, t628, t236_f)));
+    let t238_f = fma(
+        t620 * t630,
+        t714,
+        fma(t619 * t631, t715, fma(t618 * t632, t716, t237_f)),
+    );
+    let t239_f = fma(t554, t632, fma(t553, t633, fma(t549, t634, -s1_2)));
+    let t240_f = fma(t572, t629, fma(t566, t630, fma(t560, t631, t239_f)));
+    let t241_f = fma(t617 * t633, t729, fma(t616 * t634, t730, fma(t578, t628, t240_f)));
+    let t242_f = fma(
+        t620 * t630,
+        t726,
+        fma(t619 * t631, t727, fma(t618 * t632, t728, t241_f)),
+    );
+    let t243_f = fma(t555, t632, fma(t544, t633, fma(t545, t634, -s1_3)));
+    let t244_f = fma(t573, t629, fma(t567, t630, fma(t561, t631, t243_f)));
+    let t245_f = fma(t617 * t633, t741, fma(t616 * t634, t742, fma(t579, t628, t244_f)));
+    let t246_f = fma(
+        t620 * t630,
         t738,
-        fma(t729 * t739, t739, fma(t728 * t740, t740, t279_f)),
+        fma(t619 * t631, t739, fma(t618 * t632, t740, t245_f)),
     );
-    let t281_f = fma(
-        t728 * t740,
-        t752,
-        fma(t727 * t741, t753, fma(t726 * t742, t754, t725 * t743 * t755)),
-    );
-    let t282_f = fma(
-        t728 * t740,
-        t764,
-        fma(t727 * t741, t765, fma(t726 * t742, t766, t725 * t743 * t767)),
-    );
-    let t283_f = fma(
-        t728 * t740,
-        t776,
-        fma(t727 * t741, t777, fma(t726 * t742, t778, t725 * t743 * t779)),
-    );
-    let t284_f = fma(
-        t728 * t740,
-        t788,
-        fma(t727 * t741, t789, fma(t726 * t742, t790, t725 * t743 * t791)),
-    );
-    let t285_f = fma(
-        t728 * t740,
-        t800,
-        fma(t727 * t741, t801, fma(t726 * t742, t802, t725 * t743 * t803)),
-    );
-    let t286_f = fma(
-        t728 * t740,
-        t812,
-        fma(t727 * t741, t813, fma(t726 * t742, t814, t725 * t743 * t815)),
-    );
-    let t287_f = fma(t655, t741, fma(t659, t742, fma(t661, t743, -s1_1)));
-    let t288_f = fma(t472, t738, fma(t552, t739, fma(t622, t740, t287_f)));
-    let t289_f = fma(t726 * t742, t826, fma(t725 * t743, t827, fma(t390, t737, t288_f)));
-    let t290_f = fma(
-        t729 * t739,
-        t823,
-        fma(t728 * t740, t824, fma(t727 * t741, t825, t289_f)),
-    );
-    let t291_f = fma(t663, t741, fma(t662, t742, fma(t658, t743, -s1_2)));
-    let t292_f = fma(t681, t738, fma(t675, t739, fma(t669, t740, t291_f)));
-    let t293_f = fma(t726 * t742, t838, fma(t725 * t743, t839, fma(t687, t737, t292_f)));
-    let t294_f = fma(
-        t729 * t739,
-        t835,
-        fma(t728 * t740, t836, fma(t727 * t741, t837, t293_f)),
-    );
-    let t295_f = fma(t664, t741, fma(t653, t742, fma(t654, t743, -s1_3)));
-    let t296_f = fma(t682, t738, fma(t676, t739, fma(t670, t740, t295_f)));
-    let t297_f = fma(t726 * t742, t850, fma(t725 * t743, t851, fma(t688, t737, t296_f)));
-    let t298_f = fma(
-        t729 * t739,
-        t847,
-        fma(t728 * t740, t848, fma(t727 * t741, t849, t297_f)),
-    );
-    let t299_f = fma(t665, t741, fma(t618, t742, fma(t619, t743, -s1_4)));
-    let t300_f = fma(t683, t738, fma(t677, t739, fma(t671, t740, t299_f)));
-    let t301_f = fma(t726 * t742, t862, fma(t725 * t743, t863, fma(t689, t737, t300_f)));
-    let t302_f = fma(
-        t729 * t739,
-        t859,
-        fma(t728 * t740, t860, fma(t727 * t741, t861, t301_f)),
-    );
-    let t303_f = fma(t666, t741, fma(t547, t742, fma(t548, t743, -s1_5)));
-    let t304_f = fma(t684, t738, fma(t678, t739, fma(t672, t740, t303_f)));
-    let t305_f = fma(t726 * t742, t874, fma(t725 * t743, t875, fma(t690, t737, t304_f)));
-    let t306_f = fma(
-        t729 * t739,
-        t871,
-        fma(t728 * t740, t872, fma(t727 * t741, t873, t305_f)),
-    );
-    let t307_f = fma(t667, t741, fma(t465, t742, fma(t466, t743, -s1_6)));
-    let t308_f = fma(t685, t738, fma(t679, t739, fma(t673, t740, t307_f)));
-    let t309_f = fma(t726 * t742, t886, fma(t725 * t743, t887, fma(t691, t737, t308_f)));
-    let t310_f = fma(
-        t729 * t739,
-        t883,
-        fma(t728 * t740, t884, fma(t727 * t741, t885, t309_f)),
-    );
-    let t311_f = fma(t668, t741, fma(t383, t742, fma(t384, t743, -s1_7)));
-    let t312_f = fma(t686, t738, fma(t680, t739, fma(t674, t740, t311_f)));
-    let t313_f = fma(
-        t727 * t741,
-        t897,
-        fma(t726 * t742, t898, fma(t725 * t743, t899, t312_f)),
-    );
-    let t314_f = fma(
-        t730 * t738,
-        t894,
-        fma(t729 * t739, t895, fma(t728 * t740, t896, t313_f)),
-    );
-    let t315_f = fma(
-        t727 * t753,
-        t753,
-        fma(t726 * t754, t754, fma(t725 * t755, t755, -p.q_weight[1])),
-    );
-    let t316_f = fma(
-        t730 * t750,
+    let t247_f = fma(t556, t632, fma(t514, t633, fma(t515, t634, -s1_4)));
+    let t248_f = fma(t574, t629, fma(t568, t630, fma(t562, t631, t247_f)));
+    let t249_f = fma(t617 * t633, t753, fma(t616 * t634, t754, fma(t580, t628, t248_f)));
+    let t250_f = fma(
+        t620 * t630,
         t750,
-        fma(t729 * t751, t751, fma(t728 * t752, t752, t315_f)),
+        fma(t619 * t631, t751, fma(t618 * t632, t752, t249_f)),
     );
-    let t317_f = fma(
-        t728 * t752,
-        t764,
-        fma(t727 * t753, t765, fma(t726 * t754, t766, t725 * t755 * t767)),
-    );
-    let t318_f = fma(
-        t728 * t752,
-        t776,
-        fma(t727 * t753, t777, fma(t726 * t754, t778, t725 * t755 * t779)),
-    );
-    let t319_f = fma(
-        t728 * t752,
-        t788,
-        fma(t727 * t753, t789, fma(t726 * t754, t790, t725 * t755 * t791)),
-    );
-    let t320_f = fma(
-        t728 * t752,
-        t800,
-        fma(t727 * t753, t801, fma(t726 * t754, t802, t725 * t755 * t803)),
-    );
-    let t321_f = fma(
-        t728 * t752,
-        t812,
-        fma(t727 * t753, t813, fma(t726 * t754, t814, t725 * t755 * t815)),
-    );
-    let t322_f = fma(t655, t753, fma(t659, t754, fma(t661, t755, -s1_2)));
-    let t323_f = fma(t472, t750, fma(t552, t751, fma(t622, t752, t322_f)));
-    let t324_f = fma(t726 * t754, t826, fma(t725 * t755, t827, fma(t390, t749, t323_f)));
-    let t325_f = fma(
-        t729 * t751,
-        t823,
-        fma(t728 * t752, t824, fma(t727 * t753, t825, t324_f)),
-    );
-    let t326_f = fma(t663, t753, fma(t662, t754, fma(t658, t755, -s2_2)));
-    let t327_f = fma(t681, t750, fma(t675, t751, fma(t669, t752, t326_f)));
-    let t328_f = fma(t726 * t754, t838, fma(t725 * t755, t839, fma(t687, t749, t327_f)));
-    let t329_f = fma(
-        t729 * t751,
-        t835,
-        fma(t728 * t752, t836, fma(t727 * t753, t837, t328_f)),
-    );
-    let t330_f = fma(t664, t753, fma(t653, t754, fma(t654, t755, -s2_3)));
-    let t331_f = fma(t682, t750, fma(t676, t751, fma(t670, t752, t330_f)));
-    let t332_f = fma(t726 * t754, t850, fma(t725 * t755, t851, fma(t688, t749, t331_f)));
-    let t333_f = fma(
-        t729 * t751,
-        t847,
-        fma(t728 * t752, t848, fma(t727 * t753, t849, t332_f)),
-    );
-    let t334_f = fma(t665, t753, fma(t618, t754, fma(t619, t755, -s2_4)));
-    let t335_f = fma(t683, t750, fma(t677, t751, fma(t671, t752, t334_f)));
-    let t336_f = fma(t726 * t754, t862, fma(t725 * t755, t863, fma(t689, t749, t335_f)));
-    let t337_f = fma(
-        t729 * t751,
-        t859,
-        fma(t728 * t752, t860, fma(t727 * t753, t861, t336_f)),
-    );
-    let t338_f = fma(t666, t753, fma(t547, t754, fma(t548, t755, -s2_5)));
-    let t339_f = fma(t684, t750, fma(t678, t751, fma(t672, t752, t338_f)));
-    let t340_f = fma(t726 * t754, t874, fma(t725 * t755, t875, fma(t690, t749, t339_f)));
-    let t341_f = fma(
-        t729 * t751,
-        t871,
-        fma(t728 * t752, t872, fma(t727 * t753, t873, t340_f)),
-    );
-    let t342_f = fma(t667, t753, fma(t465, t754, fma(t466, t755, -s2_6)));
-    let t343_f = fma(t685, t750, fma(t679, t751, fma(t673, t752, t342_f)));
-    let t344_f = fma(t726 * t754, t886, fma(t725 * t755, t887, fma(t691, t749, t343_f)));
-    let t345_f = fma(
-        t729 * t751,
-        t883,
-        fma(t728 * t752, t884, fma(t727 * t753, t885, t344_f)),
-    );
-    let t346_f = fma(t668, t753, fma(t383, t754, fma(t384, t755, -s2_7)));
-    let t347_f = fma(t686, t750, fma(t680, t751, fma(t674, t752, t346_f)));
-    let t348_f = fma(
-        t727 * t753,
-        t897,
-        fma(t726 * t754, t898, fma(t725 * t755, t899, t347_f)),
-    );
-    let t349_f = fma(
-        t730 * t750,
-        t894,
-        fma(t729 * t751, t895, fma(t728 * t752, t896, t348_f)),
-    );
-    let t350_f = fma(
-        t727 * t765,
-        t765,
-        fma(t726 * t766, t766, fma(t725 * t767, t767, -p.q_weight[2])),
-    );
-    let t351_f = fma(
-        t730 * t762,
+    let t251_f = fma(t557, t632, fma(t466, t633, fma(t467, t634, -s1_5)));
+    let t252_f = fma(t575, t629, fma(t569, t630, fma(t563, t631, t251_f)));
+    let t253_f = fma(t617 * t633, t765, fma(t616 * t634, t766, fma(t581, t628, t252_f)));
+    let t254_f = fma(
+        t620 * t630,
         t762,
-        fma(t729 * t763, t763, fma(t728 * t764, t764, t350_f)),
+        fma(t619 * t631, t763, fma(t618 * t632, t764, t253_f)),
     );
-    let t352_f = fma(
-        t728 * t764,
-        t776,
-        fma(t727 * t765, t777, fma(t726 * t766, t778, t725 * t767 * t779)),
-    );
-    let t353_f = fma(
-        t728 * t764,
-        t788,
-        fma(t727 * t765, t789, fma(t726 * t766, t790, t725 * t767 * t791)),
-    );
-    let t354_f = fma(
-        t728 * t764,
-        t800,
-        fma(t727 * t765, t801, fma(t726 * t766, t802, t725 * t767 * t803)),
-    );
-    let t355_f = fma(
-        t728 * t764,
-        t812,
-        fma(t727 * t765, t813, fma(t726 * t766, t814, t725 * t767 * t815)),
-    );
-    let t356_f = fma(t655, t765, fma(t659, t766, fma(t661, t767, -s1_3)));
-    let t357_f = fma(t472, t762, fma(t552, t763, fma(t622, t764, t356_f)));
-    let t358_f = fma(t726 * t766, t826, fma(t725 * t767, t827, fma(t390, t761, t357_f)));
-    let t359_f = fma(
-        t729 * t763,
-        t823,
-        fma(t728 * t764, t824, fma(t727 * t765, t825, t358_f)),
-    );
-    let t360_f = fma(t663, t765, fma(t662, t766, fma(t658, t767, -s2_3)));
-    let t361_f = fma(t681, t762, fma(t675, t763, fma(t669, t764, t360_f)));
-    let t362_f = fma(t726 * t766, t838, fma(t725 * t767, t839, fma(t687, t761, t361_f)));
-    let t363_f = fma(
-        t729 * t763,
-        t835,
-        fma(t728 * t764, t836, fma(t727 * t765, t837, t362_f)),
-    );
-    let t364_f = fma(t664, t765, fma(t653, t766, fma(t654, t767, -s3_3)));
-    let t365_f = fma(t682, t762, fma(t676, t763, fma(t670, t764, t364_f)));
-    let t366_f = fma(t726 * t766, t850, fma(t725 * t767, t851, fma(t688, t761, t365_f)));
-    let t367_f = fma(
-        t729 * t763,
-        t847,
-        fma(t728 * t764, t848, fma(t727 * t765, t849, t366_f)),
-    );
-    let t368_f = fma(t665, t765, fma(t618, t766, fma(t619, t767, -s3_4)));
-    let t369_f = fma(t683, t762, fma(t677, t763, fma(t671, t764, t368_f)));
-    let t370_f = fma(t726 * t766, t862, fma(t725 * t767, t863, fma(t689, t761, t369_f)));
-    let t371_f = fma(
-        t729 * t763,
-        t859,
-        fma(t728 * t764, t860, fma(t727 * t765, t861, t370_f)),
-    );
-    let t372_f = fma(t666, t765, fma(t547, t766, fma(t548, t767, -s3_5)));
-    let t373_f = fma(t684, t762, fma(t678, t763, fma(t672, t764, t372_f)));
-    let t374_f = fma(t726 * t766, t874, fma(t725 * t767, t875, fma(t690, t761, t373_f)));
-    let t375_f = fma(
-        t729 * t763,
-        t871,
-        fma(t728 * t764, t872, fma(t727 * t765, t873, t374_f)),
-    );
-    let t376_f = fma(t667, t765, fma(t465, t766, fma(t466, t767, -s3_6)));
-    let t377_f = fma(t685, t762, fma(t679, t763, fma(t673, t764, t376_f)));
-    let t378_f = fma(t726 * t766, t886, fma(t725 * t767, t887, fma(t691, t761, t377_f)));
-    let t379_f = fma(
-        t729 * t763,
-        t883,
-        fma(t728 * t764, t884, fma(t727 * t765, t885, t378_f)),
-    );
-    let t380_f = fma(t668, t765, fma(t383, t766, fma(t384, t767, -s3_7)));
-    let t381_f = fma(t686, t762, fma(t680, t763, fma(t674, t764, t380_f)));
-    let t382_f = fma(
-        t727 * t765,
-        t897,
-        fma(t726 * t766, t898, fma(t725 * t767, t899, t381_f)),
-    );
-    let t383_f = fma(
-        t730 * t762,
-        t894,
-        fma(t729 * t763, t895, fma(t728 * t764, t896, t382_f)),
-    );
-    let t384_f = fma(
-        t727 * t777,
-        t777,
-        fma(t726 * t778, t778, fma(t725 * t779, t779, -p.q_weight[3])),
-    );
-    let t385_f = fma(
-        t730 * t774,
+    let t255_f = fma(t558, t632, fma(t411, t633, fma(t412, t634, -s1_6)));
+    let t256_f = fma(t576, t629, fma(t570, t630, fma(t564, t631, t255_f)));
+    let t257_f = fma(t617 * t633, t777, fma(t616 * t634, t778, fma(t582, t628, t256_f)));
+    let t258_f = fma(
+        t620 * t630,
         t774,
-        fma(t729 * t775, t775, fma(t728 * t776, t776, t384_f)),
+        fma(t619 * t631, t775, fma(t618 * t632, t776, t257_f)),
     );
-    let t386_f = fma(
-        t728 * t776,
+    let t259_f = fma(t559, t632, fma(t356, t633, fma(t357, t634, -s1_7)));
+    let t260_f = fma(t577, t629, fma(t571, t630, fma(t565, t631, t259_f)));
+    let t261_f = fma(
+        t618 * t632,
         t788,
-        fma(t727 * t777, t789, fma(t726 * t778, t790, t725 * t779 * t791)),
+        fma(t617 * t633, t789, fma(t616 * t634, t790, t260_f)),
     );
-    let t387_f = fma(
-        t728 * t776,
-        t800,
-        fma(t727 * t777, t801, fma(t726 * t778, t802, t725 * t779 * t803)),
+    let t262_f = fma(
+        t621 * t629,
+        t785,
+        fma(t620 * t630, t786, fma(t619 * t631, t787, t261_f)),
     );
+    let t263_f = fma(
+        t618 * t644,
+        t644,
+        fma(t617 * t645, t645, fma(t616 * t646, t646, -p.q_weight[1])),
+    );
+    let t264_f = fma(
+        t621 * t641,
+        t641,
+        fma(t620 * t642, t642, fma(t619 * t643, t643, t263_f)),
+    );
+    let t265_f = fma(
+        t619 * t643,
+        t655,
+        fma(t618 * t644, t656, fma(t617 * t645, t657, t616 * t646 * t658)),
+    );
+    let t266_f = fma(
+        t619 * t643,
+        t667,
+        fma(t618 * t644, t668, fma(t617 * t645, t669, t616 * t646 * t670)),
+    );
+    let t267_f = fma(
+        t619 * t643,
+        t679,
+        fma(t618 * t644, t680, fma(t617 * t645, t681, t616 * t646 * t682)),
+    );
+    let t268_f = fma(
+        t619 * t643,
+        t691,
+        fma(t618 * t644, t692, fma(t617 * t645, t693, t616 * t646 * t694)),
+    );
+    let t269_f = fma(
+        t619 * t643,
+        t703,
+        fma(t618 * t644, t704, fma(t617 * t645, t705, t616 * t646 * t706)),
+    );
+    let t270_f = fma(t546, t644, fma(t550, t645, fma(t552, t646, -s1_2)));
+    let t271_f = fma(t418, t641, fma(t471, t642, fma(t518, t643, t270_f)));
+    let t272_f = fma(t617 * t645, t717, fma(t616 * t646, t718, fma(t363, t640, t271_f)));
+    let t273_f = fma(
+        t620 * t642,
+        t714,
+        fma(t619 * t643, t715, fma(t618 * t644, t716, t272_f)),
+    );
+    let t274_f = fma(t554, t644, fma(t553, t645, fma(t549, t646, -s2_2)));
+    let t275_f = fma(t572, t641, fma(t566, t642, fma(t560, t643, t274_f)));
+    let t276_f = fma(t617 * t645, t729, fma(t616 * t646, t730, fma(t578, t640, t275_f)));
+    let t277_f = fma(
+        t620 * t642,
+        t726,
+        fma(t619 * t643, t727, fma(t618 * t644, t728, t276_f)),
+    );
+    let t278_f = fma(t555, t644, fma(t544, t645, fma(t545, t646, -s2_3)));
+    let t279_f = fma(t573, t641, fma(t567, t642, fma(t561, t643, t278_f)));
+    let t280_f = fma(t617 * t645, t741, fma(t616 * t646, t742, fma(t579, t640, t279_f)));
+    let t281_f = fma(
+        t620 * t642,
+        t738,
+        fma(t619 * t643, t739, fma(t618 * t644, t740, t280_f)),
+    );
+    let t282_f = fma(t556, t644, fma(t514, t645, fma(t515, t646, -s2_4)));
+    let t283_f = fma(t574, t641, fma(t568, t642, fma(t562, t643, t282_f)));
+    let t284_f = fma(t617 * t645, t753, fma(t616 * t646, t754, fma(t580, t640, t283_f)));
+    let t285_f = fma(
+        t620 * t642,
+        t750,
+        fma(t619 * t643, t751, fma(t618 * t644, t752, t284_f)),
+    );
+    let t286_f = fma(t557, t644, fma(t466, t645, fma(t467, t646, -s2_5)));
+    let t287_f = fma(t575, t641, fma(t569, t642, fma(t563, t643, t286_f)));
+    let t288_f = fma(t617 * t645, t765, fma(t616 * t646, t766, fma(t581, t640, t287_f)));
+    let t289_f = fma(
+        t620 * t642,
+        t762,
+        fma(t619 * t643, t763, fma(t618 * t644, t764, t288_f)),
+    );
+    let t290_f = fma(t558, t644, fma(t411, t645, fma(t412, t646, -s2_6)));
+    let t291_f = fma(t576, t641, fma(t570, t642, fma(t564, t643, t290_f)));
+    let t292_f = fma(t617 * t645, t777, fma(t616 * t646, t778, fma(t582, t640, t291_f)));
+    let t293_f = fma(
+        t620 * t642,
+        t774,
+        fma(t619 * t643, t775, fma(t618 * t644, t776, t292_f)),
+    );
+    let t294_f = fma(t559, t644, fma(t356, t645, fma(t357, t646, -s2_7)));
+    let t295_f = fma(t577, t641, fma(t571, t642, fma(t565, t643, t294_f)));
+    let t296_f = fma(
+        t618 * t644,
+        t788,
+        fma(t617 * t645, t789, fma(t616 * t646, t790, t295_f)),
+    );
+    let t297_f = fma(
+        t621 * t641,
+        t785,
+        fma(t620 * t642, t786, fma(t619 * t643, t787, t296_f)),
+    );
+    let t298_f = fma(
+        t618 * t656,
+        t656,
+        fma(t617 * t657, t657, fma(t616 * t658, t658, -p.q_weight[2])),
+    );
+    let t299_f = fma(
+        t621 * t653,
+        t653,
+        fma(t620 * t654, t654, fma(t619 * t655, t655, t298_f)),
+    );
+    let t300_f = fma(
+        t619 * t655,
+        t667,
+        fma(t618 * t656, t668, fma(t617 * t657, t669, t616 * t658 * t670)),
+    );
+    let t301_f = fma(
+        t619 * t655,
+        t679,
+        fma(t618 * t656, t680, fma(t617 * t657, t681, t616 * t658 * t682)),
+    );
+    let t302_f = fma(
+        t619 * t655,
+        t691,
+        fma(t618 * t656, t692, fma(t617 * t657, t693, t616 * t658 * t694)),
+    );
+    let t303_f = fma(
+        t619 * t655,
+        t703,
+        fma(t618 * t656, t704, fma(t617 * t657, t705, t616 * t658 * t706)),
+    );
+    let t304_f = fma(t546, t656, fma(t550, t657, fma(t552, t658, -s1_3)));
+    let t305_f = fma(t418, t653, fma(t471, t654, fma(t518, t655, t304_f)));
+    let t306_f = fma(t617 * t657, t717, fma(t616 * t658, t718, fma(t363, t652, t305_f)));
+    let t307_f = fma(
+        t620 * t654,
+        t714,
+        fma(t619 * t655, t715, fma(t618 * t656, t716, t306_f)),
+    );
+    let t308_f = fma(t554, t656, fma(t553, t657, fma(t549, t658, -s2_3)));
+    let t309_f = fma(t572, t653, fma(t566, t654, fma(t560, t655, t308_f)));
+    let t310_f = fma(t617 * t657, t729, fma(t616 * t658, t730, fma(t578, t652, t309_f)));
+    let t311_f = fma(
+        t620 * t654,
+        t726,
+        fma(t619 * t655, t727, fma(t618 * t656, t728, t310_f)),
+    );
+    let t312_f = fma(t555, t656, fma(t544, t657, fma(t545, t658, -s3_3)));
+    let t313_f = fma(t573, t653, fma(t567, t654, fma(t561, t655, t312_f)));
+    let t314_f = fma(t617 * t657, t741, fma(t616 * t658, t742, fma(t579, t652, t313_f)));
+    let t315_f = fma(
+        t620 * t654,
+        t738,
+        fma(t619 * t655, t739, fma(t618 * t656, t740, t314_f)),
+    );
+    let t316_f = fma(t556, t656, fma(t514, t657, fma(t515, t658, -s3_4)));
+    let t317_f = fma(t574, t653, fma(t568, t654, fma(t562, t655, t316_f)));
+    let t318_f = fma(t617 * t657, t753, fma(t616 * t658, t754, fma(t580, t652, t317_f)));
+    let t319_f = fma(
+        t620 * t654,
+        t750,
+        fma(t619 * t655, t751, fma(t618 * t656, t752, t318_f)),
+    );
+    let t320_f = fma(t557, t656, fma(t466, t657, fma(t467, t658, -s3_5)));
+    let t321_f = fma(t575, t653, fma(t569, t654, fma(t563, t655, t320_f)));
+    let t322_f = fma(t617 * t657, t765, fma(t616 * t658, t766, fma(t581, t652, t321_f)));
+    let t323_f = fma(
+        t620 * t654,
+        t762,
+        fma(t619 * t655, t763, fma(t618 * t656, t764, t322_f)),
+    );
+    let t324_f = fma(t558, t656, fma(t411, t657, fma(t412, t658, -s3_6)));
+    let t325_f = fma(t576, t653, fma(t570, t654, fma(t564, t655, t324_f)));
+    let t326_f = fma(t617 * t657, t777, fma(t616 * t658, t778, fma(t582, t652, t325_f)));
+    let t327_f = fma(
+        t620 * t654,
+        t774,
+        fma(t619 * t655, t775, fma(t618 * t656, t776, t326_f)),
+    );
+    let t328_f = fma(t559, t656, fma(t356, t657, fma(t357, t658, -s3_7)));
+    let t329_f = fma(t577, t653, fma(t571, t654, fma(t565, t655, t328_f)));
+    let t330_f = fma(
+        t618 * t656,
+        t788,
+        fma(t617 * t657, t789, fma(t616 * t658, t790, t329_f)),
+    );
+    let t331_f = fma(
+        t621 * t653,
+        t785,
+        fma(t620 * t654, t786, fma(t619 * t655, t787, t330_f)),
+    );
+    let t332_f = fma(
+        t618 * t668,
+        t668,
+        fma(t617 * t669, t669, fma(t616 * t670, t670, -p.q_weight[3])),
+    );
+    let t333_f = fma(
+        t621 * t665,
+        t665,
+        fma(t620 * t666, t666, fma(t619 * t667, t667, t332_f)),
+    );
+    let t334_f = fma(
+        t619 * t667,
+        t679,
+        fma(t618 * t668, t680, fma(t617 * t669, t681, t616 * t670 * t682)),
+    );
+    let t335_f = fma(
+        t619 * t667,
+        t691,
+        fma(t618 * t668, t692, fma(t617 * t669, t693, t616 * t670 * t694)),
+    );
+    let t336_f = fma(
+        t619 * t667,
+        t703,
+        fma(t618 * t668, t704, fma(t617 * t669, t705, t616 * t670 * t706)),
+    );
+    let t337_f = fma(t546, t668, fma(t550, t669, fma(t552, t670, -s1_4)));
+    let t338_f = fma(t418, t665, fma(t471, t666, fma(t518, t667, t337_f)));
+    let t339_f = fma(t617 * t669, t717, fma(t616 * t670, t718, fma(t363, t664, t338_f)));
+    let t340_f = fma(
+        t620 * t666,
+        t714,
+        fma(t619 * t667, t715, fma(t618 * t668, t716, t339_f)),
+    );
+    let t341_f = fma(t554, t668, fma(t553, t669, fma(t549, t670, -s2_4)));
+    let t342_f = fma(t572, t665, fma(t566, t666, fma(t560, t667, t341_f)));
+    let t343_f = fma(t617 * t669, t729, fma(t616 * t670, t730, fma(t578, t664, t342_f)));
+    let t344_f = fma(
+        t620 * t666,
+        t726,
+        fma(t619 * t667, t727, fma(t618 * t668, t728, t343_f)),
+    );
+    let t345_f = fma(t555, t668, fma(t544, t669, fma(t545, t670, -s3_4)));
+    let t346_f = fma(t573, t665, fma(t567, t666, fma(t561, t667, t345_f)));
+    let t347_f = fma(t617 * t669, t741, fma(t616 * t670, t742, fma(t579, t664, t346_f)));
+    let t348_f = fma(
+        t620 * t666,
+        t738,
+        fma(t619 * t667, t739, fma(t618 * t668, t740, t347_f)),
+    );
+    let t349_f = fma(t556, t668, fma(t514, t669, fma(t515, t670, -s4_4)));
+    let t350_f = fma(t574, t665, fma(t568, t666, fma(t562, t667, t349_f)));
+    let t351_f = fma(t617 * t669, t753, fma(t616 * t670, t754, fma(t580, t664, t350_f)));
+    let t352_f = fma(
+        t620 * t666,
+        t750,
+        fma(t619 * t667, t751, fma(t618 * t668, t752, t351_f)),
+    );
+    let t353_f = fma(t557, t668, fma(t466, t669, fma(t467, t670, -s4_5)));
+    let t354_f = fma(t575, t665, fma(t569, t666, fma(t563, t667, t353_f)));
+    let t355_f = fma(t617 * t669, t765, fma(t616 * t670, t766, fma(t581, t664, t354_f)));
+    let t356_f = fma(
+        t620 * t666,
+        t762,
+        fma(t619 * t667, t763, fma(t618 * t668, t764, t355_f)),
+    );
+    let t357_f = fma(t558, t668, fma(t411, t669, fma(t412, t670, -s4_6)));
+    let t358_f = fma(t576, t665, fma(t570, t666, fma(t564, t667, t357_f)));
+    let t359_f = fma(t617 * t669, t777, fma(t616 * t670, t778, fma(t582, t664, t358_f)));
+    let t360_f = fma(
+        t620 * t666,
+        t774,
+        fma(t619 * t667, t775, fma(t618 * t668, t776, t359_f)),
+    );
+    let t361_f = fma(t559, t668, fma(t356, t669, fma(t357, t670, -s4_7)));
+    let t362_f = fma(t577, t665, fma(t571, t666, fma(t565, t667, t361_f)));
+    let t363_f = fma(
+        t618 * t668,
+        t788,
+        fma(t617 * t669, t789, fma(t616 * t670, t790, t362_f)),
+    );
+    let t364_f = fma(
+        t621 * t665,
+        t785,
+        fma(t620 * t666, t786, fma(t619 * t667, t787, t363_f)),
+    );
+    let t365_f = fma(
+        t618 * t680,
+        t680,
+        fma(t617 * t681, t681, fma(t616 * t682, t682, -p.q_weight[4])),
+    );
+    let t366_f = fma(
+        t621 * t677,
+        t677,
+        fma(t620 * t678, t678, fma(t619 * t679, t679, t365_f)),
+    );
+    let t367_f = fma(
+        t619 * t679,
+        t691,
+        fma(t618 * t680, t692, fma(t617 * t681, t693, t616 * t682 * t694)),
+    );
+    let t368_f = fma(
+        t619 * t679,
+        t703,
+        fma(t618 * t680, t704, fma(t617 * t681, t705, t616 * t682 * t706)),
+    );
+    let t369_f = fma(t546, t680, fma(t550, t681, fma(t552, t682, -s1_5)));
+    let t370_f = fma(t418, t677, fma(t471, t678, fma(t518, t679, t369_f)));
+    let t371_f = fma(t617 * t681, t717, fma(t616 * t682, t718, fma(t363, t676, t370_f)));
+    let t372_f = fma(
+        t620 * t678,
+        t714,
+        fma(t619 * t679, t715, fma(t618 * t680, t716, t371_f)),
+    );
+    let t373_f = fma(t554, t680, fma(t553, t681, fma(t549, t682, -s2_5)));
+    let t374_f = fma(t572, t677, fma(t566, t678, fma(t560, t679, t373_f)));
+    let t375_f = fma(t617 * t681, t729, fma(t616 * t682, t730, fma(t578, t676, t374_f)));
+    let t376_f = fma(
+        t620 * t678,
+        t726,
+        fma(t619 * t679, t727, fma(t618 * t680, t728, t375_f)),
+    );
+    let t377_f = fma(t555, t680, fma(t544, t681, fma(t545, t682, -s3_5)));
+    let t378_f = fma(t573, t677, fma(t567, t678, fma(t561, t679, t377_f)));
+    let t379_f = fma(t617 * t681, t741, fma(t616 * t682, t742, fma(t579, t676, t378_f)));
+    let t380_f = fma(
+        t620 * t678,
+        t738,
+        fma(t619 * t679, t739, fma(t618 * t680, t740, t379_f)),
+    );
+    let t381_f = fma(t556, t680, fma(t514, t681, fma(t515, t682, -s4_5)));
+    let t382_f = fma(t574, t677, fma(t568, t678, fma(t562, t679, t381_f)));
+    let t383_f = fma(t617 * t681, t753, fma(t616 * t682, t754, fma(t580, t676, t382_f)));
+    let t384_f = fma(
+        t620 * t678,
+        t750,
+        fma(t619 * t679, t751, fma(t618 * t680, t752, t383_f)),
+    );
+    let t385_f = fma(t557, t680, fma(t466, t681, fma(t467, t682, -s5_5)));
+    let t386_f = fma(t575, t677, fma(t569, t678, fma(t563, t679, t385_f)));
+    let t387_f = fma(t617 * t681, t765, fma(t616 * t682, t766, fma(t581, t676, t386_f)));
     let t388_f = fma(
-        t728 * t776,
-        t812,
-        fma(t727 * t777, t813, fma(t726 * t778, t814, t725 * t779 * t815)),
+        t620 * t678,
+        t762,
+        fma(t619 * t679, t763, fma(t618 * t680, t764, t387_f)),
     );
-    let t389_f = fma(t655, t777, fma(t659, t778, fma(t661, t779, -s1_4)));
-    let t390_f = fma(t472, t774, fma(t552, t775, fma(t622, t776, t389_f)));
-    let t391_f = fma(t726 * t778, t826, fma(t725 * t779, t827, fma(t390, t773, t390_f)));
+    let t389_f = fma(t558, t680, fma(t411, t681, fma(t412, t682, -s5_6)));
+    let t390_f = fma(t576, t677, fma(t570, t678, fma(t564, t679, t389_f)));
+    let t391_f = fma(t617 * t681, t777, fma(t616 * t682, t778, fma(t582, t676, t390_f)));
     let t392_f = fma(
-        t729 * t775,
-        t823,
-        fma(t728 * t776, t824, fma(t727 * t777, t825, t391_f)),
+        t620 * t678,
+        t774,
+        fma(t619 * t679, t775, fma(t618 * t680, t776, t391_f)),
     );
-    let t393_f = fma(t663, t777, fma(t662, t778, fma(t658, t779, -s2_4)));
-    let t394_f = fma(t681, t774, fma(t675, t775, fma(t669, t776, t393_f)));
-    let t395_f = fma(t726 * t778, t838, fma(t725 * t779, t839, fma(t687, t773, t394_f)));
+    let t393_f = fma(t559, t680, fma(t356, t681, fma(t357, t682, -s5_7)));
+    let t394_f = fma(t577, t677, fma(t571, t678, fma(t565, t679, t393_f)));
+    let t395_f = fma(
+        t618 * t680,
+        t788,
+        fma(t617 * t681, t789, fma(t616 * t682, t790, t394_f)),
+    );
     let t396_f = fma(
-        t729 * t775,
-        t835,
-        fma(t728 * t776, t836, fma(t727 * t777, t837, t395_f)),
+        t621 * t677,
+        t785,
+        fma(t620 * t678, t786, fma(t619 * t679, t787, t395_f)),
     );
-    let t397_f = fma(t664, t777, fma(t653, t778, fma(t654, t779, -s3_4)));
-    let t398_f = fma(t682, t774, fma(t676, t775, fma(t670, t776, t397_f)));
-    let t399_f = fma(t726 * t778, t850, fma(t725 * t779, t851, fma(t688, t773, t398_f)));
-    let t400_f = fma(
-        t729 * t775,
-        t847,
-        fma(t728 * t776, t848, fma(t727 * t777, t849, t399_f)),
+    let t397_f = fma(
+        t618 * t692,
+        t692,
+        fma(t617 * t693, t693, fma(t616 * t694, t694, -p.q_weight[5])),
     );
-    let t401_f = fma(t665, t777, fma(t618, t778, fma(t619, t779, -s4_4)));
-    let t402_f = fma(t683, t774, fma(t677, t775, fma(t671, t776, t401_f)));
-    let t403_f = fma(t726 * t778, t862, fma(t725 * t779, t863, fma(t689, t773, t402_f)));
-    let t404_f = fma(
-        t729 * t775,
-        t859,
-        fma(t728 * t776, t860, fma(t727 * t777, t861, t403_f)),
+    let t398_f = fma(
+        t621 * t689,
+        t689,
+        fma(t620 * t690, t690, fma(t619 * t691, t691, t397_f)),
     );
-    let t405_f = fma(t666, t777, fma(t547, t778, fma(t548, t779, -s4_5)));
-    let t406_f = fma(t684, t774, fma(t678, t775, fma(t672, t776, t405_f)));
-    let t407_f = fma(t726 * t778, t874, fma(t725 * t779, t875, fma(t690, t773, t406_f)));
-    let t408_f = fma(
-        t729 * t775,
-        t871,
-        fma(t728 * t776, t872, fma(t727 * t777, t873, t407_f)),
+    let t399_f = fma(
+        t619 * t691,
+        t703,
+        fma(t618 * t692, t704, fma(t617 * t693, t705, t616 * t694 * t706)),
     );
-    let t409_f = fma(t667, t777, fma(t465, t778, fma(t466, t779, -s4_6)));
-    let t410_f = fma(t685, t774, fma(t679, t775, fma(t673, t776, t409_f)));
-    let t411_f = fma(t726 * t778, t886, fma(t725 * t779, t887, fma(t691, t773, t410_f)));
-    let t412_f = fma(
-        t729 * t775,
-        t883,
-        fma(t728 * t776, t884, fma(t727 * t777, t885, t411_f)),
+    let t400_f = fma(t546, t692, fma(t550, t693, fma(t552, t694, -s1_6)));
+    let t401_f = fma(t418, t689, fma(t471, t690, fma(t518, t691, t400_f)));
+    let t402_f = fma(t617 * t693, t717, fma(t616 * t694, t718, fma(t363, t688, t401_f)));
+    let t403_f = fma(
+        t620 * t690,
+        t714,
+        fma(t619 * t691, t715, fma(t618 * t692, t716, t402_f)),
     );
-    let t413_f = fma(t668, t777, fma(t383, t778, fma(t384, t779, -s4_7)));
-    let t414_f = fma(t686, t774, fma(t680, t775, fma(t674, t776, t413_f)));
+    let t404_f = fma(t554, t692, fma(t553, t693, fma(t549, t694, -s2_6)));
+    let t405_f = fma(t572, t689, fma(t566, t690, fma(t560, t691, t404_f)));
+    let t406_f = fma(t617 * t693, t729, fma(t616 * t694, t730, fma(t578, t688, t405_f)));
+    let t407_f = fma(
+        t620 * t690,
+        t726,
+        fma(t619 * t691, t727, fma(t618 * t692, t728, t406_f)),
+    );
+    let t408_f = fma(t555, t692, fma(t544, t693, fma(t545, t694, -s3_6)));
+    let t409_f = fma(t573, t689, fma(t567, t690, fma(t561, t691, t408_f)));
+    let t410_f = fma(t617 * t693, t741, fma(t616 * t694, t742, fma(t579, t688, t409_f)));
+    let t411_f = fma(
+        t620 * t690,
+        t738,
+        fma(t619 * t691, t739, fma(t618 * t692, t740, t410_f)),
+    );
+    let t412_f = fma(t556, t692, fma(t514, t693, fma(t515, t694, -s4_6)));
+    let t413_f = fma(t574, t689, fma(t568, t690, fma(t562, t691, t412_f)));
+    let t414_f = fma(t617 * t693, t753, fma(t616 * t694, t754, fma(t580, t688, t413_f)));
     let t415_f = fma(
-        t727 * t777,
-        t897,
-        fma(t726 * t778, t898, fma(t725 * t779, t899, t414_f)),
+        t620 * t690,
+        t750,
+        fma(t619 * t691, t751, fma(t618 * t692, t752, t414_f)),
     );
-    let t416_f = fma(
-        t730 * t774,
-        t894,
-        fma(t729 * t775, t895, fma(t728 * t776, t896, t415_f)),
-    );
-    let t417_f = fma(
-        t727 * t789,
-        t789,
-        fma(t726 * t790, t790, fma(t725 * t791, t791, -p.q_weight[4])),
-    );
-    let t418_f = fma(
-        t730 * t786,
-        t786,
-        fma(t729 * t787, t787, fma(t728 * t788, t788, t417_f)),
-    );
+    let t416_f = fma(t557, t692, fma(t466, t693, fma(t467, t694, -s5_6)));
+    let t417_f = fma(t575, t689, fma(t569, t690, fma(t563, t691, t416_f)));
+    let t418_f = fma(t617 * t693, t765, fma(t616 * t694, t766, fma(t581, t688, t417_f)));
     let t419_f = fma(
-        t728 * t788,
-        t800,
-        fma(t727 * t789, t801, fma(t726 * t790, t802, t725 * t791 * t803)),
+        t620 * t690,
+        t762,
+        fma(t619 * t691, t763, fma(t618 * t692, t764, t418_f)),
     );
-    let t420_f = fma(
-        t728 * t788,
-        t812,
-        fma(t727 * t789, t813, fma(t726 * t790, t814, t725 * t791 * t815)),
+    let t420_f = fma(t558, t692, fma(t411, t693, fma(t412, t694, -s6_6)));
+    let t421_f = fma(t576, t689, fma(t570, t690, fma(t564, t691, t420_f)));
+    let t422_f = fma(t617 * t693, t777, fma(t616 * t694, t778, fma(t582, t688, t421_f)));
+    let t423_f = fma(
+        t620 * t690,
+        t774,
+        fma(t619 * t691, t775, fma(t618 * t692, t776, t422_f)),
     );
-    let t421_f = fma(t655, t789, fma(t659, t790, fma(t661, t791, -s1_5)));
-    let t422_f = fma(t472, t786, fma(t552, t787, fma(t622, t788, t421_f)));
-    let t423_f = fma(t726 * t790, t826, fma(t725 * t791, t827, fma(t390, t785, t422_f)));
-    let t424_f = fma(
-        t729 * t787,
-        t823,
-        fma(t728 * t788, t824, fma(t727 * t789, t825, t423_f)),
+    let t424_f = fma(t559, t692, fma(t356, t693, fma(t357, t694, -s6_7)));
+    let t425_f = fma(t577, t689, fma(t571, t690, fma(t565, t691, t424_f)));
+    let t426_f = fma(
+        t618 * t692,
+        t788,
+        fma(t617 * t693, t789, fma(t616 * t694, t790, t425_f)),
     );
-    let t425_f = fma(t663, t789, fma(t662, t790, fma(t658, t791, -s2_5)));
-    let t426_f = fma(t681, t786, fma(t675, t787, fma(t669, t788, t425_f)));
-    let t427_f = fma(t726 * t790, t838, fma(t725 * t791, t839, fma(t687, t785, t426_f)));
+    let t427_f = fma(
+        t621 * t689,
+        t785,
+        fma(t620 * t690, t786, fma(t619 * t691, t787, t426_f)),
+    );
     let t428_f = fma(
-        t729 * t787,
-        t835,
-        fma(t728 * t788, t836, fma(t727 * t789, t837, t427_f)),
+        t618 * t704,
+        t704,
+        fma(t617 * t705, t705, fma(t616 * t706, t706, -p.q_weight[6])),
     );
-    let t429_f = fma(t664, t789, fma(t653, t790, fma(t654, t791, -s3_5)));
-    let t430_f = fma(t682, t786, fma(t676, t787, fma(t670, t788, t429_f)));
-    let t431_f = fma(t726 * t790, t850, fma(t725 * t791, t851, fma(t688, t785, t430_f)));
-    let t432_f = fma(
-        t729 * t787,
-        t847,
-        fma(t728 * t788, t848, fma(t727 * t789, t849, t431_f)),
+    let t429_f = fma(
+        t621 * t701,
+        t701,
+        fma(t620 * t702, t702, fma(t619 * t703, t703, t428_f)),
     );
-    let t433_f = fma(t665, t789, fma(t618, t790, fma(t619, t791, -s4_5)));
-    let t434_f = fma(t683, t786, fma(t677, t787, fma(t671, t788, t433_f)));
-    let t435_f = fma(t726 * t790, t862, fma(t725 * t791, t863, fma(t689, t785, t434_f)));
-    let t436_f = fma(
-        t729 * t787,
-        t859,
-        fma(t728 * t788, t860, fma(t727 * t789, t861, t435_f)),
+    let t430_f = fma(t546, t704, fma(t550, t705, fma(t552, t706, -s1_7)));
+    let t431_f = fma(t418, t701, fma(t471, t702, fma(t518, t703, t430_f)));
+    let t432_f = fma(t617 * t705, t717, fma(t616 * t706, t718, fma(t363, t700, t431_f)));
+    let t433_f = fma(
+        t620 * t702,
+        t714,
+        fma(t619 * t703, t715, fma(t618 * t704, t716, t432_f)),
     );
-    let t437_f = fma(t666, t789, fma(t547, t790, fma(t548, t791, -s5_5)));
-    let t438_f = fma(t684, t786, fma(t678, t787, fma(t672, t788, t437_f)));
-    let t439_f = fma(t726 * t790, t874, fma(t725 * t791, t875, fma(t690, t785, t438_f)));
-    let t440_f = fma(
-        t729 * t787,
-        t871,
-        fma(t728 * t788, t872, fma(t727 * t789, t873, t439_f)),
+    let t434_f = fma(t554, t704, fma(t553, t705, fma(t549, t706, -s2_7)));
+    let t435_f = fma(t572, t701, fma(t566, t702, fma(t560, t703, t434_f)));
+    let t436_f = fma(t617 * t705, t729, fma(t616 * t706, t730, fma(t578, t700, t435_f)));
+    let t437_f = fma(
+        t620 * t702,
+        t726,
+        fma(t619 * t703, t727, fma(t618 * t704, t728, t436_f)),
     );
-    let t441_f = fma(t667, t789, fma(t465, t790, fma(t466, t791, -s5_6)));
-    let t442_f = fma(t685, t786, fma(t679, t787, fma(t673, t788, t441_f)));
-    let t443_f = fma(t726 * t790, t886, fma(t725 * t791, t887, fma(t691, t785, t442_f)));
-    let t444_f = fma(
-        t729 * t787,
-        t883,
-        fma(t728 * t788, t884, fma(t727 * t789, t885, t443_f)),
+    let t438_f = fma(t555, t704, fma(t544, t705, fma(t545, t706, -s3_7)));
+    let t439_f = fma(t573, t701, fma(t567, t702, fma(t561, t703, t438_f)));
+    let t440_f = fma(t617 * t705, t741, fma(t616 * t706, t742, fma(t579, t700, t439_f)));
+    let t441_f = fma(
+        t620 * t702,
+        t738,
+        fma(t619 * t703, t739, fma(t618 * t704, t740, t440_f)),
     );
-    let t445_f = fma(t668, t789, fma(t383, t790, fma(t384, t791, -s5_7)));
-    let t446_f = fma(t686, t786, fma(t680, t787, fma(t674, t788, t445_f)));
-    let t447_f = fma(
-        t727 * t789,
-        t897,
-        fma(t726 * t790, t898, fma(t725 * t791, t899, t446_f)),
+    let t442_f = fma(t556, t704, fma(t514, t705, fma(t515, t706, -s4_7)));
+    let t443_f = fma(t574, t701, fma(t568, t702, fma(t562, t703, t442_f)));
+    let t444_f = fma(t617 * t705, t753, fma(t616 * t706, t754, fma(t580, t700, t443_f)));
+    let t445_f = fma(
+        t620 * t702,
+        t750,
+        fma(t619 * t703, t751, fma(t618 * t704, t752, t444_f)),
     );
-    let t448_f = fma(
-        t730 * t786,
-        t894,
-        fma(t729 * t787, t895, fma(t728 * t788, t896, t447_f)),
-    );
+    let t446_f = fma(t557, t704, fma(t466, t705, fma(t467, t706, -s5_7)));
+    let t447_f = fma(t575, t701, fma(t569, t702, fma(t563, t703, t446_f)));
+    let t448_f = fma(t617 * t705, t765, fma(t616 * t706, t766, fma(t581, t700, t447_f)));
     let t449_f = fma(
-        t727 * t801,
-        t801,
-        fma(t726 * t802, t802, fma(t725 * t803, t803, -p.q_weight[5])),
+        t620 * t702,
+        t762,
+        fma(t619 * t703, t763, fma(t618 * t704, t764, t448_f)),
     );
-    let t450_f = fma(
-        t730 * t798,
-        t798,
-        fma(t729 * t799, t799, fma(t728 * t800, t800, t449_f)),
+    let t450_f = fma(t558, t704, fma(t411, t705, fma(t412, t706, -s6_7)));
+    let t451_f = fma(t576, t701, fma(t570, t702, fma(t564, t703, t450_f)));
+    let t452_f = fma(t617 * t705, t777, fma(t616 * t706, t778, fma(t582, t700, t451_f)));
+    let t453_f = fma(
+        t620 * t702,
+        t774,
+        fma(t619 * t703, t775, fma(t618 * t704, t776, t452_f)),
     );
-    let t451_f = fma(
-        t728 * t800,
-        t812,
-        fma(t727 * t801, t813, fma(t726 * t802, t814, t725 * t803 * t815)),
+    let t454_f = fma(t559, t704, fma(t356, t705, fma(t357, t706, -s7_7)));
+    let t455_f = fma(t577, t701, fma(t571, t702, fma(t565, t703, t454_f)));
+    let t456_f = fma(
+        t618 * t704,
+        t788,
+        fma(t617 * t705, t789, fma(t616 * t706, t790, t455_f)),
     );
-    let t452_f = fma(t655, t801, fma(t659, t802, fma(t661, t803, -s1_6)));
-    let t453_f = fma(t472, t798, fma(t552, t799, fma(t622, t800, t452_f)));
-    let t454_f = fma(t726 * t802, t826, fma(t725 * t803, t827, fma(t390, t797, t453_f)));
-    let t455_f = fma(
-        t729 * t799,
-        t823,
-        fma(t728 * t800, t824, fma(t727 * t801, t825, t454_f)),
+    let t457_f = fma(
+        t621 * t701,
+        t785,
+        fma(t620 * t702, t786, fma(t619 * t703, t787, t456_f)),
     );
-    let t456_f = fma(t663, t801, fma(t662, t802, fma(t658, t803, -s2_6)));
-    let t457_f = fma(t681, t798, fma(t675, t799, fma(t669, t800, t456_f)));
-    let t458_f = fma(t726 * t802, t838, fma(t725 * t803, t839, fma(t687, t797, t457_f)));
+    let t458_f = fma(
+        2.0 * t546,
+        t716,
+        fma(2.0 * t550, t717, fma(-2.0, s1_8, 2.0 * t552 * t718) - p.q_weight[7]),
+    );
     let t459_f = fma(
-        t729 * t799,
-        t835,
-        fma(t728 * t800, t836, fma(t727 * t801, t837, t458_f)),
+        2.0 * t418,
+        t713,
+        fma(2.0 * t471, t714, fma(2.0 * t518, t715, t458_f)),
     );
-    let t460_f = fma(t664, t801, fma(t653, t802, fma(t654, t803, -s3_6)));
-    let t461_f = fma(t682, t798, fma(t676, t799, fma(t670, t800, t460_f)));
-    let t462_f = fma(t726 * t802, t850, fma(t725 * t803, t851, fma(t688, t797, t461_f)));
-    let t463_f = fma(
-        t729 * t799,
-        t847,
-        fma(t728 * t800, t848, fma(t727 * t801, t849, t462_f)),
+    let t460_f = fma(
+        t617 * t717,
+        t717,
+        fma(t616 * t718, t718, fma(2.0 * t363, t712, t459_f)),
     );
-    let t464_f = fma(t665, t801, fma(t618, t802, fma(t619, t803, -s4_6)));
-    let t465_f = fma(t683, t798, fma(t677, t799, fma(t671, t800, t464_f)));
-    let t466_f = fma(t726 * t802, t862, fma(t725 * t803, t863, fma(t689, t797, t465_f)));
+    let t461_f = fma(
+        t620 * t714,
+        t714,
+        fma(t619 * t715, t715, fma(t618 * t716, t716, t460_f)),
+    );
+    let t462_f = fma(t554, t716, fma(t553, t717, fma(t549, t718, -s1_9) - s2_8));
+    let t463_f = fma(t572, t713, fma(t566, t714, fma(t560, t715, t462_f)));
+    let t464_f = fma(t550, t729, fma(t552, t730, fma(t578, t712, t463_f)));
+    let t465_f = fma(t471, t726, fma(t518, t727, fma(t546, t728, t464_f)));
+    let t466_f = fma(t616 * t718, t730, fma(t363, t724, fma(t418, t725, t465_f)));
     let t467_f = fma(
-        t729 * t799,
-        t859,
-        fma(t728 * t800, t860, fma(t727 * t801, t861, t466_f)),
+        t619 * t715,
+        t727,
+        fma(t618 * t716, t728, fma(t617 * t717, t729, t466_f)),
     );
-    let t468_f = fma(t666, t801, fma(t547, t802, fma(t548, t803, -s5_6)));
-    let t469_f = fma(t684, t798, fma(t678, t799, fma(t672, t800, t468_f)));
-    let t470_f = fma(t726 * t802, t874, fma(t725 * t803, t875, fma(t690, t797, t469_f)));
-    let t471_f = fma(
-        t729 * t799,
-        t871,
-        fma(t728 * t800, t872, fma(t727 * t801, t873, t470_f)),
+    let t468_f = fma(t555, t716, fma(t544, t717, fma(t545, t718, -s1_10) - s3_8));
+    let t469_f = fma(t573, t713, fma(t567, t714, fma(t561, t715, t468_f)));
+    let t470_f = fma(t550, t741, fma(t552, t742, fma(t579, t712, t469_f)));
+    let t471_f = fma(t471, t738, fma(t518, t739, fma(t546, t740, t470_f)));
+    let t472_f = fma(t616 * t718, t742, fma(t363, t736, fma(t418, t737, t471_f)));
+    let t473_f = fma(
+        t619 * t715,
+        t739,
+        fma(t618 * t716, t740, fma(t617 * t717, t741, t472_f)),
     );
-    let t472_f = fma(t667, t801, fma(t465, t802, fma(t466, t803, -s6_6)));
-    let t473_f = fma(t685, t798, fma(t679, t799, fma(t673, t800, t472_f)));
-    let t474_f = fma(t726 * t802, t886, fma(t725 * t803, t887, fma(t691, t797, t473_f)));
-    let t475_f = fma(
-        t729 * t799,
-        t883,
-        fma(t728 * t800, t884, fma(t727 * t801, t885, t474_f)),
-    );
-    let t476_f = fma(t668, t801, fma(t383, t802, fma(t384, t803, -s6_7)));
-    let t477_f = fma(t686, t798, fma(t680, t799, fma(t674, t800, t476_f)));
-    let t478_f = fma(
-        t727 * t801,
-        t897,
-        fma(t726 * t802, t898, fma(t725 * t803, t899, t477_f)),
-    );
+    let t474_f = fma(t556, t716, fma(t514, t717, fma(t515, t718, -s1_11) - s4_8));
+    let t475_f = fma(t574, t713, fma(t568, t714, fma(t562, t715, t474_f)));
+    let t476_f = fma(t550, t753, fma(t552, t754, fma(t580, t712, t475_f)));
+    let t477_f = fma(t471, t750, fma(t518, t751, fma(t546, t752, t476_f)));
+    let t478_f = fma(t616 * t718, t754, fma(t363, t748, fma(t418, t749, t477_f)));
     let t479_f = fma(
-        t730 * t798,
-        t894,
-        fma(t729 * t799, t895, fma(t728 * t800, t896, t478_f)),
+        t619 * t715,
+        t751,
+        fma(t618 * t716, t752, fma(t617 * t717, t753, t478_f)),
     );
-    let t480_f = fma(
-        t727 * t813,
-        t813,
-        fma(t726 * t814, t814, fma(t725 * t815, t815, -p.q_weight[6])),
-    );
-    let t481_f = fma(
-        t730 * t810,
-        t810,
-        fma(t729 * t811, t811, fma(t728 * t812, t812, t480_f)),
-    );
-    let t482_f = fma(t655, t813, fma(t659, t814, fma(t661, t815, -s1_7)));
-    let t483_f = fma(t472, t810, fma(t552, t811, fma(t622, t812, t482_f)));
-    let t484_f = fma(t726 * t814, t826, fma(t725 * t815, t827, fma(t390, t809, t483_f)));
+    let t480_f = fma(t557, t716, fma(t466, t717, fma(t467, t718, -s1_12) - s5_8));
+    let t481_f = fma(t575, t713, fma(t569, t714, fma(t563, t715, t480_f)));
+    let t482_f = fma(t550, t765, fma(t552, t766, fma(t581, t712, t481_f)));
+    let t483_f = fma(t471, t762, fma(t518, t763, fma(t546, t764, t482_f)));
+    let t484_f = fma(t616 * t718, t766, fma(t363, t760, fma(t418, t761, t483_f)));
     let t485_f = fma(
-        t729 * t811,
-        t823,
-        fma(t728 * t812, t824, fma(t727 * t813, t825, t484_f)),
+        t619 * t715,
+        t763,
+        fma(t618 * t716, t764, fma(t617 * t717, t765, t484_f)),
     );
-    let t486_f = fma(t663, t813, fma(t662, t814, fma(t658, t815, -s2_7)));
-    let t487_f = fma(t681, t810, fma(t675, t811, fma(t669, t812, t486_f)));
-    let t488_f = fma(t726 * t814, t838, fma(t725 * t815, t839, fma(t687, t809, t487_f)));
-    let t489_f = fma(
-        t729 * t811,
-        t835,
-        fma(t728 * t812, t836, fma(t727 * t813, t837, t488_f)),
+    let t486_f = fma(t558, t716, fma(t411, t717, fma(t412, t718, -s1_13) - s6_8));
+    let t487_f = fma(t576, t713, fma(t570, t714, fma(t564, t715, t486_f)));
+    let t488_f = fma(t550, t777, fma(t552, t778, fma(t582, t712, t487_f)));
+    let t489_f = fma(t471, t774, fma(t518, t775, fma(t546, t776, t488_f)));
+    let t490_f = fma(t616 * t718, t778, fma(t363, t772, fma(t418, t773, t489_f)));
+    let t491_f = fma(
+        t619 * t715,
+        t775,
+        fma(t618 * t716, t776, fma(t617 * t717, t777, t490_f)),
     );
-    let t490_f = fma(t664, t813, fma(t653, t814, fma(t654, t815, -s3_7)));
-    let t491_f = fma(t682, t810, fma(t676, t811, fma(t670, t812, t490_f)));
-    let t492_f = fma(t726 * t814, t850, fma(t725 * t815, t851, fma(t688, t809, t491_f)));
-    let t493_f = fma(
-        t729 * t811,
-        t847,
-        fma(t728 * t812, t848, fma(t727 * t813, t849, t492_f)),
-    );
-    let t494_f = fma(t665, t813, fma(t618, t814, fma(t619, t815, -s4_7)));
-    let t495_f = fma(t683, t810, fma(t677, t811, fma(t671, t812, t494_f)));
-    let t496_f = fma(t726 * t814, t862, fma(t725 * t815, t863, fma(t689, t809, t495_f)));
+    let t492_f = fma(t559, t716, fma(t356, t717, fma(t357, t718, -s1_14) - s7_8));
+    let t493_f = fma(t577, t713, fma(t571, t714, fma(t565, t715, t492_f)));
+    let t494_f = fma(t546, t788, fma(t550, t789, fma(t552, t790, t493_f)));
+    let t495_f = fma(t418, t785, fma(t471, t786, fma(t518, t787, t494_f)));
+    let t496_f = fma(t617 * t717, t789, fma(t616 * t718, t790, fma(t363, t784, t495_f)));
     let t497_f = fma(
-        t729 * t811,
-        t859,
-        fma(t728 * t812, t860, fma(t727 * t813, t861, t496_f)),
+        t620 * t714,
+        t786,
+        fma(t619 * t715, t787, fma(t618 * t716, t788, t496_f)),
     );
-    let t498_f = fma(t666, t813, fma(t547, t814, fma(t548, t815, -s5_7)));
-    let t499_f = fma(t684, t810, fma(t678, t811, fma(t672, t812, t498_f)));
-    let t500_f = fma(t726 * t814, t874, fma(t725 * t815, t875, fma(t690, t809, t499_f)));
+    let t498_f = fma(
+        2.0 * t554,
+        t728,
+        fma(2.0 * t553, t729, fma(-2.0, s2_9, 2.0 * t549 * t730) - p.q_weight[8]),
+    );
+    let t499_f = fma(
+        2.0 * t572,
+        t725,
+        fma(2.0 * t566, t726, fma(2.0 * t560, t727, t498_f)),
+    );
+    let t500_f = fma(
+        t617 * t729,
+        t729,
+        fma(t616 * t730, t730, fma(2.0 * t578, t724, t499_f)),
+    );
     let t501_f = fma(
-        t729 * t811,
-        t871,
-        fma(t728 * t812, t872, fma(t727 * t813, t873, t500_f)),
+        t620 * t726,
+        t726,
+        fma(t619 * t727, t727, fma(t618 * t728, t728, t500_f)),
     );
-    let t502_f = fma(t667, t813, fma(t465, t814, fma(t466, t815, -s6_7)));
-    let t503_f = fma(t685, t810, fma(t679, t811, fma(t673, t812, t502_f)));
-    let t504_f = fma(t726 * t814, t886, fma(t725 * t815, t887, fma(t691, t809, t503_f)));
-    let t505_f = fma(
-        t729 * t811,
-        t883,
-        fma(t728 * t812, t884, fma(t727 * t813, t885, t504_f)),
+    let t502_f = fma(t555, t728, fma(t544, t729, fma(t545, t730, -s2_10) - s3_9));
+    let t503_f = fma(t573, t725, fma(t567, t726, fma(t561, t727, t502_f)));
+    let t504_f = fma(t553, t741, fma(t549, t742, fma(t579, t724, t503_f)));
+    let t505_f = fma(t566, t738, fma(t560, t739, fma(t554, t740, t504_f)));
+    let t506_f = fma(t616 * t730, t742, fma(t578, t736, fma(t572, t737, t505_f)));
+    let t507_f = fma(
+        t619 * t727,
+        t739,
+        fma(t618 * t728, t740, fma(t617 * t729, t741, t506_f)),
     );
-    let t506_f = fma(t668, t813, fma(t383, t814, fma(t384, t815, -s7_7)));
-    let t507_f = fma(t686, t810, fma(t680, t811, fma(t674, t812, t506_f)));
-    let t508_f = fma(
-        t727 * t813,
-        t897,
-        fma(t726 * t814, t898, fma(t725 * t815, t899, t507_f)),
-    );
-    let t509_f = fma(
-        t730 * t810,
-        t894,
-        fma(t729 * t811, t895, fma(t728 * t812, t896, t508_f)),
-    );
-    let t510_f = fma(
-        2.0 * t655,
-        t825,
-        fma(2.0 * t659, t826, fma(-2.0, s1_8, 2.0 * t661 * t827) - p.q_weight[7]),
-    );
-    let t511_f = fma(
-        2.0 * t472,
-        t822,
-        fma(2.0 * t552, t823, fma(2.0 * t622, t824, t510_f)),
-    );
-    let t512_f = fma(
-        t726 * t826,
-        t826,
-        fma(t725 * t827, t827, fma(2.0 * t390, t821, t511_f)),
-    );
+    let t508_f = fma(t556, t728, fma(t514, t729, fma(t515, t730, -s2_11) - s4_9));
+    let t509_f = fma(t574, t725, fma(t568, t726, fma(t562, t727, t508_f)));
+    let t510_f = fma(t553, t753, fma(t549, t754, fma(t580, t724, t509_f)));
+    let t511_f = fma(t566, t750, fma(t560, t751, fma(t554, t752, t510_f)));
+    let t512_f = fma(t616 * t730, t754, fma(t578, t748, fma(t572, t749, t511_f)));
     let t513_f = fma(
-        t729 * t823,
-        t823,
-        fma(t728 * t824, t824, fma(t727 * t825, t825, t512_f)),
+        t619 * t727,
+        t751,
+        fma(t618 * t728, t752, fma(t617 * t729, t753, t512_f)),
     );
-    let t514_f = fma(t663, t825, fma(t662, t826, fma(t658, t827, -s1_9) - s2_8));
-    let t515_f = fma(t681, t822, fma(t675, t823, fma(t669, t824, t514_f)));
-    let t516_f = fma(t659, t838, fma(t661, t839, fma(t687, t821, t515_f)));
-    let t517_f = fma(t552, t835, fma(t622, t836, fma(t655, t837, t516_f)));
-    let t518_f = fma(t725 * t827, t839, fma(t390, t833, fma(t472, t834, t517_f)));
+    let t514_f = fma(t557, t728, fma(t466, t729, fma(t467, t730, -s2_12) - s5_9));
+    let t515_f = fma(t575, t725, fma(t569, t726, fma(t563, t727, t514_f)));
+    let t516_f = fma(t553, t765, fma(t549, t766, fma(t581, t724, t515_f)));
+    let t517_f = fma(t566, t762, fma(t560, t763, fma(t554, t764, t516_f)));
+    let t518_f = fma(t616 * t730, t766, fma(t578, t760, fma(t572, t761, t517_f)));
     let t519_f = fma(
-        t728 * t824,
-        t836,
-        fma(t727 * t825, t837, fma(t726 * t826, t838, t518_f)),
+        t619 * t727,
+        t763,
+        fma(t618 * t728, t764, fma(t617 * t729, t765, t518_f)),
     );
-    let t520_f = fma(t664, t825, fma(t653, t826, fma(t654, t827, -s1_10) - s3_8));
-    let t521_f = fma(t682, t822, fma(t676, t823, fma(t670, t824, t520_f)));
-    let t522_f = fma(t659, t850, fma(t661, t851, fma(t688, t821, t521_f)));
-    let t523_f = fma(t552, t847, fma(t622, t848, fma(t655, t849, t522_f)));
-    let t524_f = fma(t725 * t827, t851, fma(t390, t845, fma(t472, t846, t523_f)));
+    let t520_f = fma(t558, t728, fma(t411, t729, fma(t412, t730, -s2_13) - s6_9));
+    let t521_f = fma(t576, t725, fma(t570, t726, fma(t564, t727, t520_f)));
+    let t522_f = fma(t553, t777, fma(t549, t778, fma(t582, t724, t521_f)));
+    let t523_f = fma(t566, t774, fma(t560, t775, fma(t554, t776, t522_f)));
+    let t524_f = fma(t616 * t730, t778, fma(t578, t772, fma(t572, t773, t523_f)));
     let t525_f = fma(
-        t728 * t824,
-        t848,
-        fma(t727 * t825, t849, fma(t726 * t826, t850, t524_f)),
+        t619 * t727,
+        t775,
+        fma(t618 * t728, t776, fma(t617 * t729, t777, t524_f)),
     );
-    let t526_f = fma(t665, t825, fma(t618, t826, fma(t619, t827, -s1_11) - s4_8));
-    let t527_f = fma(t683, t822, fma(t677, t823, fma(t671, t824, t526_f)));
-    let t528_f = fma(t659, t862, fma(t661, t863, fma(t689, t821, t527_f)));
-    let t529_f = fma(t552, t859, fma(t622, t860, fma(t655, t861, t528_f)));
-    let t530_f = fma(t725 * t827, t863, fma(t390, t857, fma(t472, t858, t529_f)));
+    let t526_f = fma(t559, t728, fma(t356, t729, fma(t357, t730, -s2_14) - s7_9));
+    let t527_f = fma(t577, t725, fma(t571, t726, fma(t565, t727, t526_f)));
+    let t528_f = fma(t554, t788, fma(t553, t789, fma(t549, t790, t527_f)));
+    let t529_f = fma(t572, t785, fma(t566, t786, fma(t560, t787, t528_f)));
+    let t530_f = fma(t617 * t729, t789, fma(t616 * t730, t790, fma(t578, t784, t529_f)));
     let t531_f = fma(
-        t728 * t824,
-        t860,
-        fma(t727 * t825, t861, fma(t726 * t826, t862, t530_f)),
+        t620 * t726,
+        t786,
+        fma(t619 * t727, t787, fma(t618 * t728, t788, t530_f)),
     );
-    let t532_f = fma(t666, t825, fma(t547, t826, fma(t548, t827, -s1_12) - s5_8));
-    let t533_f = fma(t684, t822, fma(t678, t823, fma(t672, t824, t532_f)));
-    let t534_f = fma(t659, t874, fma(t661, t875, fma(t690, t821, t533_f)));
-    let t535_f = fma(t552, t871, fma(t622, t872, fma(t655, t873, t534_f)));
-    let t536_f = fma(t725 * t827, t875, fma(t390, t869, fma(t472, t870, t535_f)));
-    let t537_f = fma(
-        t728 * t824,
-        t872,
-        fma(t727 * t825, t873, fma(t726 * t826, t874, t536_f)),
+    let t532_f = fma(
+        2.0 * t555,
+        t740,
+        fma(2.0 * t544, t741, fma(-2.0, s3_10, 2.0 * t545 * t742) - p.q_weight[9]),
     );
-    let t538_f = fma(t667, t825, fma(t465, t826, fma(t466, t827, -s1_13) - s6_8));
-    let t539_f = fma(t685, t822, fma(t679, t823, fma(t673, t824, t538_f)));
-    let t540_f = fma(t659, t886, fma(t661, t887, fma(t691, t821, t539_f)));
-    let t541_f = fma(t552, t883, fma(t622, t884, fma(t655, t885, t540_f)));
-    let t542_f = fma(t725 * t827, t887, fma(t390, t881, fma(t472, t882, t541_f)));
-    let t543_f = fma(
-        t728 * t824,
-        t884,
-        fma(t727 * t825, t885, fma(t726 * t826, t886, t542_f)),
+    let t533_f = fma(
+        2.0 * t573,
+        t737,
+        fma(2.0 * t567, t738, fma(2.0 * t561, t739, t532_f)),
     );
-    let t544_f = fma(t668, t825, fma(t383, t826, fma(t384, t827, -s1_14) - s7_8));
-    let t545_f = fma(t686, t822, fma(t680, t823, fma(t674, t824, t544_f)));
-    let t546_f = fma(t655, t897, fma(t659, t898, fma(t661, t899, t545_f)));
-    let t547_f = fma(t472, t894, fma(t552, t895, fma(t622, t896, t546_f)));
-    let t548_f = fma(t726 * t826, t898, fma(t725 * t827, t899, fma(t390, t893, t547_f)));
-    let t549_f = fma(
-        t729 * t823,
-        t895,
-        fma(t728 * t824, t896, fma(t727 * t825, t897, t548_f)),
+    let t534_f = fma(
+        t617 * t741,
+        t741,
+        fma(t616 * t742, t742, fma(2.0 * t579, t736, t533_f)),
     );
-    let t550_f = fma(
-        2.0 * t663,
-        t837,
-        fma(2.0 * t662, t838, fma(-2.0, s2_9, 2.0 * t658 * t839) - p.q_weight[8]),
+    let t535_f = fma(
+        t620 * t738,
+        t738,
+        fma(t619 * t739, t739, fma(t618 * t740, t740, t534_f)),
     );
-    let t551_f = fma(
-        2.0 * t681,
-        t834,
-        fma(2.0 * t675, t835, fma(2.0 * t669, t836, t550_f)),
+    let t536_f = fma(t556, t740, fma(t514, t741, fma(t515, t742, -s3_11) - s4_10));
+    let t537_f = fma(t574, t737, fma(t568, t738, fma(t562, t739, t536_f)));
+    let t538_f = fma(t544, t753, fma(t545, t754, fma(t580, t736, t537_f)));
+    let t539_f = fma(t567, t750, fma(t561, t751, fma(t555, t752, t538_f)));
+    let t540_f = fma(t616 * t742, t754, fma(t579, t748, fma(t573, t749, t539_f)));
+    let t541_f = fma(
+        t619 * t739,
+        t751,
+        fma(t618 * t740, t752, fma(t617 * t741, t753, t540_f)),
     );
-    let t552_f = fma(
-        t726 * t838,
-        t838,
-        fma(t725 * t839, t839, fma(2.0 * t687, t833, t551_f)),
+    let t542_f = fma(t557, t740, fma(t466, t741, fma(t467, t742, -s3_12) - s5_10));
+    let t543_f = fma(t575, t737, fma(t569, t738, fma(t563, t739, t542_f)));
+    let t544_f = fma(t544, t765, fma(t545, t766, fma(t581, t736, t543_f)));
+    let t545_f = fma(t567, t762, fma(t561, t763, fma(t555, t764, t544_f)));
+    let t546_f = fma(t616 * t742, t766, fma(t579, t760, fma(t573, t761, t545_f)));
+    let t547_f = fma(
+        t619 * t739,
+        t763,
+        fma(t618 * t740, t764, fma(t617 * t741, t765, t546_f)),
     );
+    let t548_f = fma(t558, t740, fma(t411, t741, fma(t412, t742, -s3_13) - s6_10));
+    let t549_f = fma(t576, t737, fma(t570, t738, fma(t564, t739, t548_f)));
+    let t550_f = fma(t544, t777, fma(t545, t778, fma(t582, t736, t549_f)));
+    let t551_f = fma(t567, t774, fma(t561, t775, fma(t555, t776, t550_f)));
+    let t552_f = fma(t616 * t742, t778, fma(t579, t772, fma(t573, t773, t551_f)));
     let t553_f = fma(
-        t729 * t835,
-        t835,
-        fma(t728 * t836, t836, fma(t727 * t837, t837, t552_f)),
+        t619 * t739,
+        t775,
+        fma(t618 * t740, t776, fma(t617 * t741, t777, t552_f)),
     );
-    let t554_f = fma(t664, t837, fma(t653, t838, fma(t654, t839, -s2_10) - s3_9));
-    let t555_f = fma(t682, t834, fma(t676, t835, fma(t670, t836, t554_f)));
-    let t556_f = fma(t662, t850, fma(t658, t851, fma(t688, t833, t555_f)));
-    let t557_f = fma(t675, t847, fma(t669, t848, fma(t663, t849, t556_f)));
-    let t558_f = fma(t725 * t839, t851, fma(t687, t845, fma(t681, t846, t557_f)));
+    let t554_f = fma(t559, t740, fma(t356, t741, fma(t357, t742, -s3_14) - s7_10));
+    let t555_f = fma(t577, t737, fma(t571, t738, fma(t565, t739, t554_f)));
+    let t556_f = fma(t555, t788, fma(t544, t789, fma(t545, t790, t555_f)));
+    let t557_f = fma(t573, t785, fma(t567, t786, fma(t561, t787, t556_f)));
+    let t558_f = fma(t617 * t741, t789, fma(t616 * t742, t790, fma(t579, t784, t557_f)));
     let t559_f = fma(
-        t728 * t836,
-        t848,
-        fma(t727 * t837, t849, fma(t726 * t838, t850, t558_f)),
+        t620 * t738,
+        t786,
+        fma(t619 * t739, t787, fma(t618 * t740, t788, t558_f)),
     );
-    let t560_f = fma(t665, t837, fma(t618, t838, fma(t619, t839, -s2_11) - s4_9));
-    let t561_f = fma(t683, t834, fma(t677, t835, fma(t671, t836, t560_f)));
-    let t562_f = fma(t662, t862, fma(t658, t863, fma(t689, t833, t561_f)));
-    let t563_f = fma(t675, t859, fma(t669, t860, fma(t663, t861, t562_f)));
-    let t564_f = fma(t725 * t839, t863, fma(t687, t857, fma(t681, t858, t563_f)));
-    let t565_f = fma(
-        t728 * t836,
-        t860,
-        fma(t727 * t837, t861, fma(t726 * t838, t862, t564_f)),
+    let t560_f = fma(
+        2.0 * t556,
+        t752,
+        fma(2.0 * t514, t753, fma(-2.0, s4_11, 2.0 * t515 * t754) - p.q_weight[10]),
     );
-    let t566_f = fma(t666, t837, fma(t547, t838, fma(t548, t839, -s2_12) - s5_9));
-    let t567_f = fma(t684, t834, fma(t678, t835, fma(t672, t836, t566_f)));
-    let t568_f = fma(t662, t874, fma(t658, t875, fma(t690, t833, t567_f)));
-    let t569_f = fma(t675, t871, fma(t669, t872, fma(t663, t873, t568_f)));
-    let t570_f = fma(t725 * t839, t875, fma(t687, t869, fma(t681, t870, t569_f)));
-    let t571_f = fma(
-        t728 * t836,
-        t872,
-        fma(t727 * t837, t873, fma(t726 * t838, t874, t570_f)),
+    let t561_f = fma(
+        2.0 * t574,
+        t749,
+        fma(2.0 * t568, t750, fma(2.0 * t562, t751, t560_f)),
     );
-    let t572_f = fma(t667, t837, fma(t465, t838, fma(t466, t839, -s2_13) - s6_9));
-    let t573_f = fma(t685, t834, fma(t679, t835, fma(t673, t836, t572_f)));
-    let t574_f = fma(t662, t886, fma(t658, t887, fma(t691, t833, t573_f)));
-    let t575_f = fma(t675, t883, fma(t669, t884, fma(t663, t885, t574_f)));
-    let t576_f = fma(t725 * t839, t887, fma(t687, t881, fma(t681, t882, t575_f)));
-    let t577_f = fma(
-        t728 * t836,
-        t884,
-        fma(t727 * t837, t885, fma(t726 * t838, t886, t576_f)),
+    let t562_f = fma(
+        t617 * t753,
+        t753,
+        fma(t616 * t754, t754, fma(2.0 * t580, t748, t561_f)),
     );
-    let t578_f = fma(t668, t837, fma(t383, t838, fma(t384, t839, -s2_14) - s7_9));
-    let t579_f = fma(t686, t834, fma(t680, t835, fma(t674, t836, t578_f)));
-    let t580_f = fma(t663, t897, fma(t662, t898, fma(t658, t899, t579_f)));
-    let t581_f = fma(t681, t894, fma(t675, t895, fma(t669, t896, t580_f)));
-    let t582_f = fma(t726 * t838, t898, fma(t725 * t839, t899, fma(t687, t893, t581_f)));
+    let t563_f = fma(
+        t620 * t750,
+        t750,
+        fma(t619 * t751, t751, fma(t618 * t752, t752, t562_f)),
+    );
+    let t564_f = fma(t557, t752, fma(t466, t753, fma(t467, t754, -s4_12) - s5_11));
+    let t565_f = fma(t575, t749, fma(t569, t750, fma(t563, t751, t564_f)));
+    let t566_f = fma(t514, t765, fma(t515, t766, fma(t581, t748, t565_f)));
+    let t567_f = fma(t568, t762, fma(t562, t763, fma(t556, t764, t566_f)));
+    let t568_f = fma(t616 * t754, t766, fma(t580, t760, fma(t574, t761, t567_f)));
+    let t569_f = fma(
+        t619 * t751,
+        t763,
+        fma(t618 * t752, t764, fma(t617 * t753, t765, t568_f)),
+    );
+    let t570_f = fma(t558, t752, fma(t411, t753, fma(t412, t754, -s4_13) - s6_11));
+    let t571_f = fma(t576, t749, fma(t570, t750, fma(t564, t751, t570_f)));
+    let t572_f = fma(t514, t777, fma(t515, t778, fma(t582, t748, t571_f)));
+    let t573_f = fma(t568, t774, fma(t562, t775, fma(t556, t776, t572_f)));
+    let t574_f = fma(t616 * t754, t778, fma(t580, t772, fma(t574, t773, t573_f)));
+    let t575_f = fma(
+        t619 * t751,
+        t775,
+        fma(t618 * t752, t776, fma(t617 * t753, t777, t574_f)),
+    );
+    let t576_f = fma(t559, t752, fma(t356, t753, fma(t357, t754, -s4_14) - s7_11));
+    let t577_f = fma(t577, t749, fma(t571, t750, fma(t565, t751, t576_f)));
+    let t578_f = fma(t556, t788, fma(t514, t789, fma(t515, t790, t577_f)));
+    let t579_f = fma(t574, t785, fma(t568, t786, fma(t562, t787, t578_f)));
+    let t580_f = fma(t617 * t753, t789, fma(t616 * t754, t790, fma(t580, t784, t579_f)));
+    let t581_f = fma(
+        t620 * t750,
+        t786,
+        fma(t619 * t751, t787, fma(t618 * t752, t788, t580_f)),
+    );
+    let t582_f = fma(
+        2.0 * t557,
+        t764,
+        fma(2.0 * t466, t765, fma(-2.0, s5_12, 2.0 * t467 * t766) - p.q_weight[11]),
+    );
     let t583_f = fma(
-        t729 * t835,
-        t895,
-        fma(t728 * t836, t896, fma(t727 * t837, t897, t582_f)),
+        2.0 * t575,
+        t761,
+        fma(2.0 * t569, t762, fma(2.0 * t563, t763, t582_f)),
     );
     let t584_f = fma(
-        2.0 * t664,
-        t849,
-        fma(2.0 * t653, t850, fma(-2.0, s3_10, 2.0 * t654 * t851) - p.q_weight[9]),
+        t617 * t765,
+        t765,
+        fma(t616 * t766, t766, fma(2.0 * t581, t760, t583_f)),
     );
     let t585_f = fma(
-        2.0 * t682,
-        t846,
-        fma(2.0 * t676, t847, fma(2.0 * t670, t848, t584_f)),
+        t620 * t762,
+        t762,
+        fma(t619 * t763, t763, fma(t618 * t764, t764, t584_f)),
     );
-    let t586_f = fma(
-        t726 * t850,
-        t850,
-        fma(t725 * t851, t851, fma(2.0 * t688, t845, t585_f)),
+    let t586_f = fma(t558, t764, fma(t411, t765, fma(t412, t766, -s5_13) - s6_12));
+    let t587_f = fma(t576, t761, fma(t570, t762, fma(t564, t763, t586_f)));
+    let t588_f = fma(t466, t777, fma(t467, t778, fma(t582, t760, t587_f)));
+    let t589_f = fma(t569, t774, fma(t563, t775, fma(t557, t776, t588_f)));
+    let t590_f = fma(t616 * t766, t778, fma(t581, t772, fma(t575, t773, t589_f)));
+    let t591_f = fma(
+        t619 * t763,
+        t775,
+        fma(t618 * t764, t776, fma(t617 * t765, t777, t590_f)),
     );
-    let t587_f = fma(
-        t729 * t847,
-        t847,
-        fma(t728 * t848, t848, fma(t727 * t849, t849, t586_f)),
+    let t592_f = fma(t559, t764, fma(t356, t765, fma(t357, t766, -s5_14) - s7_12));
+    let t593_f = fma(t577, t761, fma(t571, t762, fma(t565, t763, t592_f)));
+    let t594_f = fma(t557, t788, fma(t466, t789, fma(t467, t790, t593_f)));
+    let t595_f = fma(t575, t785, fma(t569, t786, fma(t563, t787, t594_f)));
+    let t596_f = fma(t617 * t765, t789, fma(t616 * t766, t790, fma(t581, t784, t595_f)));
+    let t597_f = fma(
+        t620 * t762,
+        t786,
+        fma(t619 * t763, t787, fma(t618 * t764, t788, t596_f)),
     );
-    let t588_f = fma(t665, t849, fma(t618, t850, fma(t619, t851, -s3_11) - s4_10));
-    let t589_f = fma(t683, t846, fma(t677, t847, fma(t671, t848, t588_f)));
-    let t590_f = fma(t653, t862, fma(t654, t863, fma(t689, t845, t589_f)));
-    let t591_f = fma(t676, t859, fma(t670, t860, fma(t664, t861, t590_f)));
-    let t592_f = fma(t725 * t851, t863, fma(t688, t857, fma(t682, t858, t591_f)));
-    let t593_f = fma(
-        t728 * t848,
-        t860,
-        fma(t727 * t849, t861, fma(t726 * t850, t862, t592_f)),
+    let t598_f = fma(
+        2.0 * t558,
+        t776,
+        fma(2.0 * t411, t777, fma(-2.0, s6_13, 2.0 * t412 * t778) - p.q_weight[12]),
     );
-    let t594_f = fma(t666, t849, fma(t547, t850, fma(t548, t851, -s3_12) - s5_10));
-    let t595_f = fma(t684, t846, fma(t678, t847, fma(t672, t848, t594_f)));
-    let t596_f = fma(t653, t874, fma(t654, t875, fma(t690, t845, t595_f)));
-    let t597_f = fma(t676, t871, fma(t670, t872, fma(t664, t873, t596_f)));
-    let t598_f = fma(t725 * t851, t875, fma(t688, t869, fma(t682, t870, t597_f)));
     let t599_f = fma(
-        t728 * t848,
-        t872,
-        fma(t727 * t849, t873, fma(t726 * t850, t874, t598_f)),
+        2.0 * t576,
+        t773,
+        fma(2.0 * t570, t774, fma(2.0 * t564, t775, t598_f)),
     );
-    let t600_f = fma(t667, t849, fma(t465, t850, fma(t466, t851, -s3_13) - s6_10));
-    let t601_f = fma(t685, t846, fma(t679, t847, fma(t673, t848, t600_f)));
-    let t602_f = fma(t653, t886, fma(t654, t887, fma(t691, t845, t601_f)));
-    let t603_f = fma(t676, t883, fma(t670, t884, fma(t664, t885, t602_f)));
-    let t604_f = fma(t725 * t851, t887, fma(t688, t881, fma(t682, t882, t603_f)));
-    let t605_f = fma(
-        t728 * t848,
-        t884,
-        fma(t727 * t849, t885, fma(t726 * t850, t886, t604_f)),
+    let t600_f = fma(
+        t617 * t777,
+        t777,
+        fma(t616 * t778, t778, fma(2.0 * t582, t772, t599_f)),
     );
-    let t606_f = fma(t668, t849, fma(t383, t850, fma(t384, t851, -s3_14) - s7_10));
-    let t607_f = fma(t686, t846, fma(t680, t847, fma(t674, t848, t606_f)));
-    let t608_f = fma(t664, t897, fma(t653, t898, fma(t654, t899, t607_f)));
-    let t609_f = fma(t682, t894, fma(t676, t895, fma(t670, t896, t608_f)));
-    let t610_f = fma(t726 * t850, t898, fma(t725 * t851, t899, fma(t688, t893, t609_f)));
+    let t601_f = fma(
+        t620 * t774,
+        t774,
+        fma(t619 * t775, t775, fma(t618 * t776, t776, t600_f)),
+    );
+    let t602_f = fma(t559, t776, fma(t356, t777, fma(t357, t778, -s6_14) - s7_13));
+    let t603_f = fma(t577, t773, fma(t571, t774, fma(t565, t775, t602_f)));
+    let t604_f = fma(t558, t788, fma(t411, t789, fma(t412, t790, t603_f)));
+    let t605_f = fma(t576, t785, fma(t570, t786, fma(t564, t787, t604_f)));
+    let t606_f = fma(t617 * t777, t789, fma(t616 * t778, t790, fma(t582, t784, t605_f)));
+    let t607_f = fma(
+        t620 * t774,
+        t786,
+        fma(t619 * t775, t787, fma(t618 * t776, t788, t606_f)),
+    );
+    let t608_f = fma(
+        2.0 * t559,
+        t788,
+        fma(2.0 * t356, t789, fma(-2.0, s7_14, 2.0 * t357 * t790) - p.q_weight[13]),
+    );
+    let t609_f = fma(
+        2.0 * t577,
+        t785,
+        fma(2.0 * t571, t786, fma(2.0 * t565, t787, t608_f)),
+    );
+    let t610_f = fma(
+        t618 * t788,
+        t788,
+        fma(t617 * t789, t789, fma(t616 * t790, t790, t609_f)),
+    );
     let t611_f = fma(
-        t729 * t847,
-        t895,
-        fma(t728 * t848, t896, fma(t727 * t849, t897, t610_f)),
-    );
-    let t612_f = fma(
-        2.0 * t665,
-        t861,
-        fma(2.0 * t618, t862, fma(-2.0, s4_11, 2.0 * t619 * t863) - p.q_weight[10]),
-    );
-    let t613_f = fma(
-        2.0 * t683,
-        t858,
-        fma(2.0 * t677, t859, fma(2.0 * t671, t860, t612_f)),
-    );
-    let t614_f = fma(
-        t726 * t862,
-        t862,
-        fma(t725 * t863, t863, fma(2.0 * t689, t857, t613_f)),
-    );
-    let t615_f = fma(
-        t729 * t859,
-        t859,
-        fma(t728 * t860, t860, fma(t727 * t861, t861, t614_f)),
-    );
-    let t616_f = fma(t666, t861, fma(t547, t862, fma(t548, t863, -s4_12) - s5_11));
-    let t617_f = fma(t684, t858, fma(t678, t859, fma(t672, t860, t616_f)));
-    let t618_f = fma(t618, t874, fma(t619, t875, fma(t690, t857, t617_f)));
-    let t619_f = fma(t677, t871, fma(t671, t872, fma(t665, t873, t618_f)));
-    let t620_f = fma(t725 * t863, t875, fma(t689, t869, fma(t683, t870, t619_f)));
-    let t621_f = fma(
-        t728 * t860,
-        t872,
-        fma(t727 * t861, t873, fma(t726 * t862, t874, t620_f)),
-    );
-    let t622_f = fma(t667, t861, fma(t465, t862, fma(t466, t863, -s4_13) - s6_11));
-    let t623_f = fma(t685, t858, fma(t679, t859, fma(t673, t860, t622_f)));
-    let t624_f = fma(t618, t886, fma(t619, t887, fma(t691, t857, t623_f)));
-    let t625_f = fma(t677, t883, fma(t671, t884, fma(t665, t885, t624_f)));
-    let t626_f = fma(t725 * t863, t887, fma(t689, t881, fma(t683, t882, t625_f)));
-    let t627_f = fma(
-        t728 * t860,
-        t884,
-        fma(t727 * t861, t885, fma(t726 * t862, t886, t626_f)),
-    );
-    let t628_f = fma(t668, t861, fma(t383, t862, fma(t384, t863, -s4_14) - s7_11));
-    let t629_f = fma(t686, t858, fma(t680, t859, fma(t674, t860, t628_f)));
-    let t630_f = fma(t665, t897, fma(t618, t898, fma(t619, t899, t629_f)));
-    let t631_f = fma(t683, t894, fma(t677, t895, fma(t671, t896, t630_f)));
-    let t632_f = fma(t726 * t862, t898, fma(t725 * t863, t899, fma(t689, t893, t631_f)));
-    let t633_f = fma(
-        t729 * t859,
-        t895,
-        fma(t728 * t860, t896, fma(t727 * t861, t897, t632_f)),
-    );
-    let t634_f = fma(
-        2.0 * t666,
-        t873,
-        fma(2.0 * t547, t874, fma(-2.0, s5_12, 2.0 * t548 * t875) - p.q_weight[11]),
-    );
-    let t635_f = fma(
-        2.0 * t684,
-        t870,
-        fma(2.0 * t678, t871, fma(2.0 * t672, t872, t634_f)),
-    );
-    let t636_f = fma(
-        t726 * t874,
-        t874,
-        fma(t725 * t875, t875, fma(2.0 * t690, t869, t635_f)),
-    );
-    let t637_f = fma(
-        t729 * t871,
-        t871,
-        fma(t728 * t872, t872, fma(t727 * t873, t873, t636_f)),
-    );
-    let t638_f = fma(t667, t873, fma(t465, t874, fma(t466, t875, -s5_13) - s6_12));
-    let t639_f = fma(t685, t870, fma(t679, t871, fma(t673, t872, t638_f)));
-    let t640_f = fma(t547, t886, fma(t548, t887, fma(t691, t869, t639_f)));
-    let t641_f = fma(t678, t883, fma(t672, t884, fma(t666, t885, t640_f)));
-    let t642_f = fma(t725 * t875, t887, fma(t690, t881, fma(t684, t882, t641_f)));
-    let t643_f = fma(
-        t728 * t872,
-        t884,
-        fma(t727 * t873, t885, fma(t726 * t874, t886, t642_f)),
-    );
-    let t644_f = fma(t668, t873, fma(t383, t874, fma(t384, t875, -s5_14) - s7_12));
-    let t645_f = fma(t686, t870, fma(t680, t871, fma(t674, t872, t644_f)));
-    let t646_f = fma(t666, t897, fma(t547, t898, fma(t548, t899, t645_f)));
-    let t647_f = fma(t684, t894, fma(t678, t895, fma(t672, t896, t646_f)));
-    let t648_f = fma(t726 * t874, t898, fma(t725 * t875, t899, fma(t690, t893, t647_f)));
-    let t649_f = fma(
-        t729 * t871,
-        t895,
-        fma(t728 * t872, t896, fma(t727 * t873, t897, t648_f)),
-    );
-    let t650_f = fma(
-        2.0 * t667,
-        t885,
-        fma(2.0 * t465, t886, fma(-2.0, s6_13, 2.0 * t466 * t887) - p.q_weight[12]),
-    );
-    let t651_f = fma(
-        2.0 * t685,
-        t882,
-        fma(2.0 * t679, t883, fma(2.0 * t673, t884, t650_f)),
-    );
-    let t652_f = fma(
-        t726 * t886,
-        t886,
-        fma(t725 * t887, t887, fma(2.0 * t691, t881, t651_f)),
-    );
-    let t653_f = fma(
-        t729 * t883,
-        t883,
-        fma(t728 * t884, t884, fma(t727 * t885, t885, t652_f)),
-    );
-    let t654_f = fma(t668, t885, fma(t383, t886, fma(t384, t887, -s6_14) - s7_13));
-    let t655_f = fma(t686, t882, fma(t680, t883, fma(t674, t884, t654_f)));
-    let t656_f = fma(t667, t897, fma(t465, t898, fma(t466, t899, t655_f)));
-    let t657_f = fma(t685, t894, fma(t679, t895, fma(t673, t896, t656_f)));
-    let t658_f = fma(t726 * t886, t898, fma(t725 * t887, t899, fma(t691, t893, t657_f)));
-    let t659_f = fma(
-        t729 * t883,
-        t895,
-        fma(t728 * t884, t896, fma(t727 * t885, t897, t658_f)),
-    );
-    let t660_f = fma(
-        2.0 * t668,
-        t897,
-        fma(2.0 * t383, t898, fma(-2.0, s7_14, 2.0 * t384 * t899) - p.q_weight[13]),
-    );
-    let t661_f = fma(
-        2.0 * t686,
-        t894,
-        fma(2.0 * t680, t895, fma(2.0 * t674, t896, t660_f)),
-    );
-    let t662_f = fma(
-        t727 * t897,
-        t897,
-        fma(t726 * t898, t898, fma(t725 * t899, t899, t661_f)),
-    );
-    let t663_f = fma(
-        t730 * t894,
-        t894,
-        fma(t729 * t895, t895, fma(t728 * t896, t896, t662_f)),
+        t621 * t785,
+        t785,
+        fma(t620 * t786, t786, fma(t619 * t787, t787, t610_f)),
     );
     [
-        fma(t731 * t737, t737, t280_f),
-        fma(t731 * t737, t749, fma(t730 * t738, t750, fma(t729 * t739, t751, t281_f))),
-        fma(t731 * t737, t761, fma(t730 * t738, t762, fma(t729 * t739, t763, t282_f))),
-        fma(t731 * t737, t773, fma(t730 * t738, t774, fma(t729 * t739, t775, t283_f))),
-        fma(t731 * t737, t785, fma(t730 * t738, t786, fma(t729 * t739, t787, t284_f))),
-        fma(t731 * t737, t797, fma(t730 * t738, t798, fma(t729 * t739, t799, t285_f))),
-        fma(t731 * t737, t809, fma(t730 * t738, t810, fma(t729 * t739, t811, t286_f))),
-        fma(t731 * t737, t821, fma(t730 * t738, t822, t290_f)),
-        fma(t731 * t737, t833, fma(t730 * t738, t834, t294_f)),
-        fma(t731 * t737, t845, fma(t730 * t738, t846, t298_f)),
-        fma(t731 * t737, t857, fma(t730 * t738, t858, t302_f)),
-        fma(t731 * t737, t869, fma(t730 * t738, t870, t306_f)),
-        fma(t731 * t737, t881, fma(t730 * t738, t882, t310_f)),
-        fma(t731 * t737, t893, t314_f),
-        fma(t731 * t749, t749, t316_f),
-        fma(t731 * t749, t761, fma(t730 * t750, t762, fma(t729 * t751, t763, t317_f))),
-        fma(t731 * t749, t773, fma(t730 * t750, t774, fma(t729 * t751, t775, t318_f))),
-        fma(t731 * t749, t785, fma(t730 * t750, t786, fma(t729 * t751, t787, t319_f))),
-        fma(t731 * t749, t797, fma(t730 * t750, t798, fma(t729 * t751, t799, t320_f))),
-        fma(t731 * t749, t809, fma(t730 * t750, t810, fma(t729 * t751, t811, t321_f))),
-        fma(t731 * t749, t821, fma(t730 * t750, t822, t325_f)),
-        fma(t731 * t749, t833, fma(t730 * t750, t834, t329_f)),
-        fma(t731 * t749, t845, fma(t730 * t750, t846, t333_f)),
-        fma(t731 * t749, t857, fma(t730 * t750, t858, t337_f)),
-        fma(t731 * t749, t869, fma(t730 * t750, t870, t341_f)),
-        fma(t731 * t749, t881, fma(t730 * t750, t882, t345_f)),
-        fma(t731 * t749, t893, t349_f),
-        fma(t731 * t761, t761, t351_f),
-        fma(t731 * t761, t773, fma(t730 * t762, t774, fma(t729 * t763, t775, t352_f))),
-        fma(t731 * t761, t785, fma(t730 * t762, t786, fma(t729 * t763, t787, t353_f))),
-        fma(t731 * t761, t797, fma(t730 * t762, t798, fma(t729 * t763, t799, t354_f))),
-        fma(t731 * t761, t809, fma(t730 * t762, t810, fma(t729 * t763, t811, t355_f))),
-        fma(t731 * t761, t821, fma(t730 * t762, t822, t359_f)),
-        fma(t731 * t761, t833, fma(t730 * t762, t834, t363_f)),
-        fma(t731 * t761, t845, fma(t730 * t762, t846, t367_f)),
-        fma(t731 * t761, t857, fma(t730 * t762, t858, t371_f)),
-        fma(t731 * t761, t869, fma(t730 * t762, t870, t375_f)),
-        fma(t731 * t761, t881, fma(t730 * t762, t882, t379_f)),
-        fma(t731 * t761, t893, t383_f),
-        fma(t731 * t773, t773, t385_f),
-        fma(t731 * t773, t785, fma(t730 * t774, t786, fma(t729 * t775, t787, t386_f))),
-        fma(t731 * t773, t797, fma(t730 * t774, t798, fma(t729 * t775, t799, t387_f))),
-        fma(t731 * t773, t809, fma(t730 * t774, t810, fma(t729 * t775, t811, t388_f))),
-        fma(t731 * t773, t821, fma(t730 * t774, t822, t392_f)),
-        fma(t731 * t773, t833, fma(t730 * t774, t834, t396_f)),
-        fma(t731 * t773, t845, fma(t730 * t774, t846, t400_f)),
-        fma(t731 * t773, t857, fma(t730 * t774, t858, t404_f)),
-        fma(t731 * t773, t869, fma(t730 * t774, t870, t408_f)),
-        fma(t731 * t773, t881, fma(t730 * t774, t882, t412_f)),
-        fma(t731 * t773, t893, t416_f),
-        fma(t731 * t785, t785, t418_f),
-        fma(t731 * t785, t797, fma(t730 * t786, t798, fma(t729 * t787, t799, t419_f))),
-        fma(t731 * t785, t809, fma(t730 * t786, t810, fma(t729 * t787, t811, t420_f))),
-        fma(t731 * t785, t821, fma(t730 * t786, t822, t424_f)),
-        fma(t731 * t785, t833, fma(t730 * t786, t834, t428_f)),
-        fma(t731 * t785, t845, fma(t730 * t786, t846, t432_f)),
-        fma(t731 * t785, t857, fma(t730 * t786, t858, t436_f)),
-        fma(t731 * t785, t869, fma(t730 * t786, t870, t440_f)),
-        fma(t731 * t785, t881, fma(t730 * t786, t882, t444_f)),
-        fma(t731 * t785, t893, t448_f),
-        fma(t731 * t797, t797, t450_f),
-        fma(t731 * t797, t809, fma(t730 * t798, t810, fma(t729 * t799, t811, t451_f))),
-        fma(t731 * t797, t821, fma(t730 * t798, t822, t455_f)),
-        fma(t731 * t797, t833, fma(t730 * t798, t834, t459_f)),
-        fma(t731 * t797, t845, fma(t730 * t798, t846, t463_f)),
-        fma(t731 * t797, t857, fma(t730 * t798, t858, t467_f)),
-        fma(t731 * t797, t869, fma(t730 * t798, t870, t471_f)),
-        fma(t731 * t797, t881, fma(t730 * t798, t882, t475_f)),
-        fma(t731 * t797, t893, t479_f),
-        fma(t731 * t809, t809, t481_f),
-        fma(t731 * t809, t821, fma(t730 * t810, t822, t485_f)),
-        fma(t731 * t809, t833, fma(t730 * t810, t834, t489_f)),
-        fma(t731 * t809, t845, fma(t730 * t810, t846, t493_f)),
-        fma(t731 * t809, t857, fma(t730 * t810, t858, t497_f)),
-        fma(t731 * t809, t869, fma(t730 * t810, t870, t501_f)),
-        fma(t731 * t809, t881, fma(t730 * t810, t882, t505_f)),
-        fma(t731 * t809, t893, t509_f),
-        fma(t731 * t821, t821, fma(t730 * t822, t822, t513_f)),
-        fma(t731 * t821, t833, fma(t730 * t822, t834, fma(t729 * t823, t835, t519_f))),
-        fma(t731 * t821, t845, fma(t730 * t822, t846, fma(t729 * t823, t847, t525_f))),
-        fma(t731 * t821, t857, fma(t730 * t822, t858, fma(t729 * t823, t859, t531_f))),
-        fma(t731 * t821, t869, fma(t730 * t822, t870, fma(t729 * t823, t871, t537_f))),
-        fma(t731 * t821, t881, fma(t730 * t822, t882, fma(t729 * t823, t883, t543_f))),
-        fma(t731 * t821, t893, fma(t730 * t822, t894, t549_f)),
-        fma(t731 * t833, t833, fma(t730 * t834, t834, t553_f)),
-        fma(t731 * t833, t845, fma(t730 * t834, t846, fma(t729 * t835, t847, t559_f))),
-        fma(t731 * t833, t857, fma(t730 * t834, t858, fma(t729 * t835, t859, t565_f))),
-        fma(t731 * t833, t869, fma(t730 * t834, t870, fma(t729 * t835, t871, t571_f))),
-        fma(t731 * t833, t881, fma(t730 * t834, t882, fma(t729 * t835, t883, t577_f))),
-        fma(t731 * t833, t893, fma(t730 * t834, t894, t583_f)),
-        fma(t731 * t845, t845, fma(t730 * t846, t846, t587_f)),
-        fma(t731 * t845, t857, fma(t730 * t846, t858, fma(t729 * t847, t859, t593_f))),
-        fma(t731 * t845, t869, fma(t730 * t846, t870, fma(t729 * t847, t871, t599_f))),
-        fma(t731 * t845, t881, fma(t730 * t846, t882, fma(t729 * t847, t883, t605_f))),
-        fma(t731 * t845, t893, fma(t730 * t846, t894, t611_f)),
-        fma(t731 * t857, t857, fma(t730 * t858, t858, t615_f)),
-        fma(t731 * t857, t869, fma(t730 * t858, t870, fma(t729 * t859, t871, t621_f))),
-        fma(t731 * t857, t881, fma(t730 * t858, t882, fma(t729 * t859, t883, t627_f))),
-        fma(t731 * t857, t893, fma(t730 * t858, t894, t633_f)),
-        fma(t731 * t869, t869, fma(t730 * t870, t870, t637_f)),
-        fma(t731 * t869, t881, fma(t730 * t870, t882, fma(t729 * t871, t883, t643_f))),
-        fma(t731 * t869, t893, fma(t730 * t870, t894, t649_f)),
-        fma(t731 * t881, t881, fma(t730 * t882, t882, t653_f)),
-        fma(t731 * t881, t893, fma(t730 * t882, t894, t659_f)),
-        fma(t731 * t893, t893, t663_f),
+        fma(t622 * t628, t628, t228_f),
+        fma(t622 * t628, t640, fma(t621 * t629, t641, fma(t620 * t630, t642, t229_f))),
+        fma(t622 * t628, t652, fma(t621 * t629, t653, fma(t620 * t630, t654, t230_f))),
+        fma(t622 * t628, t664, fma(t621 * t629, t665, fma(t620 * t630, t666, t231_f))),
+        fma(t622 * t628, t676, fma(t621 * t629, t677, fma(t620 * t630, t678, t232_f))),
+        fma(t622 * t628, t688, fma(t621 * t629, t689, fma(t620 * t630, t690, t233_f))),
+        fma(t622 * t628, t700, fma(t621 * t629, t701, fma(t620 * t630, t702, t234_f))),
+        fma(t622 * t628, t712, fma(t621 * t629, t713, t238_f)),
+        fma(t622 * t628, t724, fma(t621 * t629, t725, t242_f)),
+        fma(t622 * t628, t736, fma(t621 * t629, t737, t246_f)),
+        fma(t622 * t628, t748, fma(t621 * t629, t749, t250_f)),
+        fma(t622 * t628, t760, fma(t621 * t629, t761, t254_f)),
+        fma(t622 * t628, t772, fma(t621 * t629, t773, t258_f)),
+        fma(t622 * t628, t784, t262_f),
+        fma(t622 * t640, t640, t264_f),
+        fma(t622 * t640, t652, fma(t621 * t641, t653, fma(t620 * t642, t654, t265_f))),
+        fma(t622 * t640, t664, fma(t621 * t641, t665, fma(t620 * t642, t666, t266_f))),
+        fma(t622 * t640, t676, fma(t621 * t641, t677, fma(t620 * t642, t678, t267_f))),
+        fma(t622 * t640, t688, fma(t621 * t641, t689, fma(t620 * t642, t690, t268_f))),
+        fma(t622 * t640, t700, fma(t621 * t641, t701, fma(t620 * t642, t702, t269_f))),
+        fma(t622 * t640, t712, fma(t621 * t641, t713, t273_f)),
+        fma(t622 * t640, t724, fma(t621 * t641, t725, t277_f)),
+        fma(t622 * t640, t736, fma(t621 * t641, t737, t281_f)),
+        fma(t622 * t640, t748, fma(t621 * t641, t749, t285_f)),
+        fma(t622 * t640, t760, fma(t621 * t641, t761, t289_f)),
+        fma(t622 * t640, t772, fma(t621 * t641, t773, t293_f)),
+        fma(t622 * t640, t784, t297_f),
+        fma(t622 * t652, t652, t299_f),
+        fma(t622 * t652, t664, fma(t621 * t653, t665, fma(t620 * t654, t666, t300_f))),
+        fma(t622 * t652, t676, fma(t621 * t653, t677, fma(t620 * t654, t678, t301_f))),
+        fma(t622 * t652, t688, fma(t621 * t653, t689, fma(t620 * t654, t690, t302_f))),
+        fma(t622 * t652, t700, fma(t621 * t653, t701, fma(t620 * t654, t702, t303_f))),
+        fma(t622 * t652, t712, fma(t621 * t653, t713, t307_f)),
+        fma(t622 * t652, t724, fma(t621 * t653, t725, t311_f)),
+        fma(t622 * t652, t736, fma(t621 * t653, t737, t315_f)),
+        fma(t622 * t652, t748, fma(t621 * t653, t749, t319_f)),
+        fma(t622 * t652, t760, fma(t621 * t653, t761, t323_f)),
+        fma(t622 * t652, t772, fma(t621 * t653, t773, t327_f)),
+        fma(t622 * t652, t784, t331_f),
+        fma(t622 * t664, t664, t333_f),
+        fma(t622 * t664, t676, fma(t621 * t665, t677, fma(t620 * t666, t678, t334_f))),
+        fma(t622 * t664, t688, fma(t621 * t665, t689, fma(t620 * t666, t690, t335_f))),
+        fma(t622 * t664, t700, fma(t621 * t665, t701, fma(t620 * t666, t702, t336_f))),
+        fma(t622 * t664, t712, fma(t621 * t665, t713, t340_f)),
+        fma(t622 * t664, t724, fma(t621 * t665, t725, t344_f)),
+        fma(t622 * t664, t736, fma(t621 * t665, t737, t348_f)),
+        fma(t622 * t664, t748, fma(t621 * t665, t749, t352_f)),
+        fma(t622 * t664, t760, fma(t621 * t665, t761, t356_f)),
+        fma(t622 * t664, t772, fma(t621 * t665, t773, t360_f)),
+        fma(t622 * t664, t784, t364_f),
+        fma(t622 * t676, t676, t366_f),
+        fma(t622 * t676, t688, fma(t621 * t677, t689, fma(t620 * t678, t690, t367_f))),
+        fma(t622 * t676, t700, fma(t621 * t677, t701, fma(t620 * t678, t702, t368_f))),
+        fma(t622 * t676, t712, fma(t621 * t677, t713, t372_f)),
+        fma(t622 * t676, t724, fma(t621 * t677, t725, t376_f)),
+        fma(t622 * t676, t736, fma(t621 * t677, t737, t380_f)),
+        fma(t622 * t676, t748, fma(t621 * t677, t749, t384_f)),
+        fma(t622 * t676, t760, fma(t621 * t677, t761, t388_f)),
+        fma(t622 * t676, t772, fma(t621 * t677, t773, t392_f)),
+        fma(t622 * t676, t784, t396_f),
+        fma(t622 * t688, t688, t398_f),
+        fma(t622 * t688, t700, fma(t621 * t689, t701, fma(t620 * t690, t702, t399_f))),
+        fma(t622 * t688, t712, fma(t621 * t689, t713, t403_f)),
+        fma(t622 * t688, t724, fma(t621 * t689, t725, t407_f)),
+        fma(t622 * t688, t736, fma(t621 * t689, t737, t411_f)),
+        fma(t622 * t688, t748, fma(t621 * t689, t749, t415_f)),
+        fma(t622 * t688, t760, fma(t621 * t689, t761, t419_f)),
+        fma(t622 * t688, t772, fma(t621 * t689, t773, t423_f)),
+        fma(t622 * t688, t784, t427_f),
+        fma(t622 * t700, t700, t429_f),
+        fma(t622 * t700, t712, fma(t621 * t701, t713, t433_f)),
+        fma(t622 * t700, t724, fma(t621 * t701, t725, t437_f)),
+        fma(t622 * t700, t736, fma(t621 * t701, t737, t441_f)),
+        fma(t622 * t700, t748, fma(t621 * t701, t749, t445_f)),
+        fma(t622 * t700, t760, fma(t621 * t701, t761, t449_f)),
+        fma(t622 * t700, t772, fma(t621 * t701, t773, t453_f)),
+        fma(t622 * t700, t784, t457_f),
+        fma(t622 * t712, t712, fma(t621 * t713, t713, t461_f)),
+        fma(t622 * t712, t724, fma(t621 * t713, t725, fma(t620 * t714, t726, t467_f))),
+        fma(t622 * t712, t736, fma(t621 * t713, t737, fma(t620 * t714, t738, t473_f))),
+        fma(t622 * t712, t748, fma(t621 * t713, t749, fma(t620 * t714, t750, t479_f))),
+        fma(t622 * t712, t760, fma(t621 * t713, t761, fma(t620 * t714, t762, t485_f))),
+        fma(t622 * t712, t772, fma(t621 * t713, t773, fma(t620 * t714, t774, t491_f))),
+        fma(t622 * t712, t784, fma(t621 * t713, t785, t497_f)),
+        fma(t622 * t724, t724, fma(t621 * t725, t725, t501_f)),
+        fma(t622 * t724, t736, fma(t621 * t725, t737, fma(t620 * t726, t738, t507_f))),
+        fma(t622 * t724, t748, fma(t621 * t725, t749, fma(t620 * t726, t750, t513_f))),
+        fma(t622 * t724, t760, fma(t621 * t725, t761, fma(t620 * t726, t762, t519_f))),
+        fma(t622 * t724, t772, fma(t621 * t725, t773, fma(t620 * t726, t774, t525_f))),
+        fma(t622 * t724, t784, fma(t621 * t725, t785, t531_f)),
+        fma(t622 * t736, t736, fma(t621 * t737, t737, t535_f)),
+        fma(t622 * t736, t748, fma(t621 * t737, t749, fma(t620 * t738, t750, t541_f))),
+        fma(t622 * t736, t760, fma(t621 * t737, t761, fma(t620 * t738, t762, t547_f))),
+        fma(t622 * t736, t772, fma(t621 * t737, t773, fma(t620 * t738, t774, t553_f))),
+        fma(t622 * t736, t784, fma(t621 * t737, t785, t559_f)),
+        fma(t622 * t748, t748, fma(t621 * t749, t749, t563_f)),
+        fma(t622 * t748, t760, fma(t621 * t749, t761, fma(t620 * t750, t762, t569_f))),
+        fma(t622 * t748, t772, fma(t621 * t749, t773, fma(t620 * t750, t774, t575_f))),
+        fma(t622 * t748, t784, fma(t621 * t749, t785, t581_f)),
+        fma(t622 * t760, t760, fma(t621 * t761, t761, t585_f)),
+        fma(t622 * t760, t772, fma(t621 * t761, t773, fma(t620 * t762, t774, t591_f))),
+        fma(t622 * t760, t784, fma(t621 * t761, t785, t597_f)),
+        fma(t622 * t772, t772, fma(t621 * t773, t773, t601_f)),
+        fma(t622 * t772, t784, fma(t621 * t773, t785, t607_f)),
+        fma(t622 * t784, t784, t611_f),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

@@ -701,347 +701,284 @@ pub fn coriolis_matrix(
     let t222 = fma(t36, t189, fma(-t39, t188, p.m6 * t163));
     let t223 = fma(t39, t187, fma(-t33, t189, p.m6 * t164));
     let t224 = fma(t33, t188, fma(-t36, t187, p.m6 * t165));
-    let t225 = t33 * t207;
-    let t226 = t36 * t208;
-    let t227 = t39 * t209;
-    let t228 = t33 * t208;
-    let t229 = t36 * t210;
-    let t230 = t39 * t211;
-    let t231 = t33 * t209;
-    let t232 = t36 * t211;
-    let t233 = t39 * t212;
-    let t234 = t165 * t204;
-    let t235 = t164 * t205;
-    let t236 = t163 * t205;
-    let t237 = t165 * t203;
-    let t238 = t164 * t203;
-    let t239 = t163 * t204;
-    let t240 = t39 * t204;
-    let t241 = t36 * t205;
-    let t242 = t33 * t205;
-    let t243 = t39 * t203;
-    let t244 = t36 * t203;
-    let t245 = t33 * t204;
-    let t246 = t36 * t215;
-    let t247 = t39 * t214;
-    let t248 = t39 * t213;
-    let t249 = t33 * t215;
-    let t250 = t33 * t214;
-    let t251 = t36 * t213;
-    let t252 = t164 * t218;
-    let t253 = t165 * t217;
-    let t254 = t165 * t216;
-    let t255 = t163 * t218;
-    let t256 = t163 * t217;
-    let t257 = t164 * t216;
-    let t258 = t36 * t218;
-    let t259 = t39 * t217;
-    let t260 = t39 * t216;
-    let t261 = t33 * t218;
-    let t262 = t33 * t217;
-    let t263 = t36 * t216;
-    let t9_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
-    let t10_f = fma(0.5, t226, fma(0.5, t225, fma(-t176, t189, t9_f)));
-    let t11_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t10_f)));
-    let t12_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t11_f)));
-    let t264 = fma(-0.5, t253, t12_f);
+    let t9_f = fma(t165, t204, fma(t39, t209, fma(t36, t208, t33 * t207)));
+    let t225 = fma(-t164, t205, t9_f);
+    let t10_f = fma(t163, t205, fma(t39, t211, fma(t36, t210, t33 * t208)));
+    let t226 = fma(-t165, t203, t10_f);
+    let t11_f = fma(t164, t203, fma(t39, t212, fma(t36, t211, t33 * t209)));
+    let t227 = fma(-t163, t204, t11_f);
+    let t228 = fma(-t39, t204, t36 * t205);
+    let t229 = fma(-t33, t205, t39 * t203);
+    let t230 = fma(-t36, t203, t33 * t204);
+    let t231 = fma(-t165, t217, fma(t164, t218, fma(-t39, t214, t36 * t215)));
+    let t232 = fma(-t163, t218, fma(t165, t216, fma(-t33, t215, t39 * t213)));
+    let t233 = fma(-t164, t216, fma(t163, t217, fma(-t36, t213, t33 * t214)));
+    let t234 = fma(-t39, t217, t36 * t218);
+    let t235 = fma(-t33, t218, t39 * t216);
+    let t236 = fma(-t36, t216, t33 * t217);
+    let t12_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
+    let t237 = fma(0.5, t231, fma(0.5, t225, fma(-t176, t189, t12_f)));
     let t13_f = fma(t175, t189, fma(t174, t195, fma(t173, t194, t172 * t192)));
-    let t14_f = fma(0.5, t229, fma(0.5, t228, fma(-t177, t187, t13_f)));
-    let t15_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t14_f)));
-    let t16_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t15_f)));
-    let t265 = fma(-0.5, t255, t16_f);
-    let t17_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
-    let t18_f = fma(0.5, t232, fma(0.5, t231, fma(-t175, t188, t17_f)));
-    let t19_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t18_f)));
-    let t20_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t19_f)));
-    let t266 = fma(-0.5, t257, t20_f);
-    let t21_f = fma(-0.5, t240, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
-    let t267 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t21_f)));
-    let t22_f = fma(-0.5, t242, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
-    let t268 = fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t22_f)));
-    let t23_f = fma(-0.5, t244, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
-    let t269 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t23_f)));
-    let t24_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
-    let t25_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t24_f)));
-    let t270 = fma(0.5, t253, fma(-0.5, t252, t25_f));
-    let t26_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
-    let t27_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t26_f)));
-    let t271 = fma(0.5, t255, fma(-0.5, t254, t27_f));
-    let t28_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
-    let t29_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t28_f)));
-    let t272 = fma(0.5, t257, fma(-0.5, t256, t29_f));
-    let t273 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
-    let t274 = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243)));
-    let t275 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
-    let t276 = p.m5 + p.m6;
-    let t277 = t143 + t187;
-    let t278 = t144 + t188;
-    let t279 = t145 + t189;
-    let t280 = t147 + t191;
-    let t281 = t148 + t192;
-    let t282 = t149 + t193;
-    let t283 = t150 + t194;
-    let t284 = t151 + t195;
-    let t285 = t152 + t196;
-    let t286 = t159 + t203;
-    let t287 = t160 + t204;
-    let t288 = t161 + t205;
-    let t30_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
-    let t289 = fma(-t25, t160, fma(-t28, t159, t30_f)) + t208;
-    let t31_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
-    let t290 = fma(-t25, t161, fma(-p.d3, t159, t31_f)) + t209;
-    let t291 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
-    let t32_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
-    let t292 = fma(-t28, t161, fma(-p.d3, t160, t32_f)) + t211;
-    let t293 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
+    let t238 = fma(0.5, t232, fma(0.5, t226, fma(-t177, t187, t13_f)));
+    let t14_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
+    let t239 = fma(0.5, t233, fma(0.5, t227, fma(-t175, t188, t14_f)));
+    let t15_f = fma(0.5, t228, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
+    let t240 = fma(0.5, t234, t15_f);
+    let t16_f = fma(0.5, t229, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
+    let t241 = fma(0.5, t235, t16_f);
+    let t17_f = fma(0.5, t230, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
+    let t242 = fma(0.5, t236, t17_f);
+    let t243 = fma(-0.5, t231, 0.5 * t225);
+    let t244 = fma(-0.5, t232, 0.5 * t226);
+    let t245 = fma(-0.5, t233, 0.5 * t227);
+    let t246 = fma(-0.5, t234, 0.5 * t228);
+    let t247 = fma(-0.5, t235, 0.5 * t229);
+    let t248 = fma(-0.5, t236, 0.5 * t230);
+    let t249 = p.m5 + p.m6;
+    let t250 = t143 + t187;
+    let t251 = t144 + t188;
+    let t252 = t145 + t189;
+    let t253 = t147 + t191;
+    let t254 = t148 + t192;
+    let t255 = t149 + t193;
+    let t256 = t150 + t194;
+    let t257 = t151 + t195;
+    let t258 = t152 + t196;
+    let t259 = t159 + t203;
+    let t260 = t160 + t204;
+    let t261 = t161 + t205;
+    let t18_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
+    let t262 = fma(-t25, t160, fma(-t28, t159, t18_f)) + t208;
+    let t19_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
+    let t263 = fma(-t25, t161, fma(-p.d3, t159, t19_f)) + t209;
+    let t264 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
+    let t20_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
+    let t265 = fma(-t28, t161, fma(-p.d3, t160, t20_f)) + t211;
+    let t266 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
         + t212;
-    let t33_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
-    let t294 = fma(-t129, t145, t33_f) + t213;
-    let t34_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
-    let t295 = fma(-t130, t143, t34_f) + t214;
-    let t35_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
-    let t296 = fma(-t128, t144, t35_f) + t215;
-    let t297 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
-    let t298 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
-    let t299 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
-    let t36_f = fma(t124, t278, fma(t30, t282, fma(t27, t281, t24 * t280)));
-    let t300 = fma(-t123, t279, t36_f);
-    let t301 = fma(t27, t279, fma(-t30, t278, t122 * t276));
-    let t302 = fma(t30, t277, fma(-t24, t279, t123 * t276));
-    let t303 = fma(t24, t278, fma(-t27, t277, t124 * t276));
-    let t304 = t24
-        * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156))) + t207);
-    let t305 = t27 * t289;
-    let t306 = t30 * t290;
-    let t307 = t24 * t289;
-    let t308 = t27 * t291;
-    let t309 = t30 * t292;
-    let t310 = t24 * t290;
-    let t311 = t27 * t292;
-    let t312 = t30 * t293;
-    let t313 = t124 * t287;
-    let t314 = t123 * t288;
-    let t315 = t122 * t288;
-    let t316 = t124 * t286;
-    let t317 = t123 * t286;
-    let t318 = t122 * t287;
-    let t319 = t30 * t287;
-    let t320 = t27 * t288;
-    let t321 = t24 * t288;
-    let t322 = t30 * t286;
-    let t323 = t27 * t286;
-    let t324 = t24 * t287;
-    let t325 = t27 * t296;
-    let t326 = t30 * t295;
-    let t327 = t30 * t294;
-    let t328 = t24 * t296;
-    let t329 = t24 * t295;
-    let t330 = t27 * t294;
-    let t331 = t123 * t299;
-    let t332 = t124 * t298;
-    let t333 = t124 * t297;
-    let t334 = t122 * t299;
-    let t335 = t122 * t298;
-    let t336 = t123 * t297;
-    let t337 = t27 * t299;
-    let t338 = t30 * t298;
-    let t339 = t30 * t297;
-    let t340 = t24 * t299;
-    let t341 = t24 * t298;
-    let t342 = t27 * t297;
-    let t37_f = fma(t134, t279, fma(t133, t284, fma(t132, t283, t131 * t281)));
-    let t38_f = fma(0.5, t308, fma(0.5, t307, fma(-t136, t277, t37_f)));
-    let t39_f = fma(-0.5, t316, fma(0.5, t315, fma(0.5, t309, t38_f)));
-    let t40_f = fma(0.5, t333, fma(-0.5, t328, fma(0.5, t327, t39_f)));
-    let t343 = fma(-0.5, t334, t40_f);
-    let t41_f = fma(t135, t277, fma(t133, t285, fma(t132, t284, t131 * t282)));
-    let t42_f = fma(0.5, t311, fma(0.5, t310, fma(-t134, t278, t41_f)));
-    let t43_f = fma(-0.5, t318, fma(0.5, t317, fma(0.5, t312, t42_f)));
-    let t44_f = fma(0.5, t335, fma(-0.5, t330, fma(0.5, t329, t43_f)));
-    let t344 = fma(-0.5, t336, t44_f);
-    let t45_f = fma(-0.5, t319, fma(t132, t279, fma(-t133, t278, t134 * t276)));
-    let t345 = fma(-0.5, t338, fma(0.5, t337, fma(0.5, t320, t45_f)));
-    let t46_f = fma(-0.5, t321, fma(t133, t277, fma(-t131, t279, t135 * t276)));
-    let t346 = fma(-0.5, t340, fma(0.5, t339, fma(0.5, t322, t46_f)));
-    let t47_f = fma(0.5, t315, fma(0.5, t309, fma(0.5, t308, 0.5 * t307)));
-    let t48_f = fma(0.5, t328, fma(-0.5, t327, fma(-0.5, t316, t47_f)));
-    let t347 = fma(0.5, t334, fma(-0.5, t333, t48_f));
-    let t49_f = fma(0.5, t317, fma(0.5, t312, fma(0.5, t311, 0.5 * t310)));
-    let t50_f = fma(0.5, t330, fma(-0.5, t329, fma(-0.5, t318, t49_f)));
-    let t348 = fma(0.5, t336, fma(-0.5, t335, t50_f));
-    let t349 = fma(0.5, t338, fma(-0.5, t337, fma(-0.5, t319, 0.5 * t320)));
-    let t350 = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t321, 0.5 * t322)));
-    let t351 = p.m4 + t276;
-    let t352 = t103 + t277;
-    let t353 = t104 + t278;
-    let t354 = t105 + t279;
-    let t355 = t109 + t281;
-    let t356 = t110 + t282;
-    let t357 = t112 + t284;
-    let t358 = t118 + t286;
-    let t359 = t119 + t287;
-    let t360 = t120 + t288;
-    let t361 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
-        + t291;
-    let t51_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
-    let t362 = fma(-t96, t120, fma(-p.d3, t119, t51_f)) + t292;
-    let t52_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
-    let t363 = fma(-t87, t105, t52_f) + t294;
-    let t364 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t297;
-    let t365 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t298;
-    let t366 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t299;
-    let t53_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
-    let t367 = t18 * (fma(-t95, t119, fma(-t96, t118, t53_f)) + t289);
-    let t368 = t21 * t361;
-    let t54_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
-    let t369 = t18 * (fma(-t95, t120, fma(-p.d3, t118, t54_f)) + t290);
-    let t370 = t21 * t362;
-    let t371 = t81 * t360;
-    let t372 = t83 * t358;
-    let t373 = t82 * t358;
-    let t374 = t81 * t359;
-    let t375 = t21 * t360;
-    let t376 = t18 * t360;
-    let t55_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
-    let t377 = t18 * (fma(-t86, t104, t55_f) + t296);
-    let t56_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
-    let t378 = t18 * (fma(-t88, t103, t56_f) + t295);
-    let t379 = t21 * t363;
-    let t380 = t83 * t364;
-    let t381 = t81 * t366;
-    let t382 = t81 * t365;
-    let t383 = t82 * t364;
-    let t384 = t21 * t366;
-    let t385 = t18 * t366;
-    let t57_f = fma(t93, t352, fma(t91, t113 + t285, fma(t90, t357, t89 * t356)));
-    let t58_f = fma(0.5, t370, fma(0.5, t369, fma(-t92, t353, t57_f)));
-    let t59_f = fma(0.5, t378, fma(-0.5, t374, fma(0.5, t373, t58_f)));
-    let t386 = fma(-0.5, t383, fma(0.5, t382, fma(-0.5, t379, t59_f)));
-    let t60_f = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t370, 0.5 * t369)));
-    let t61_f = fma(-0.5, t382, fma(0.5, t379, fma(-0.5, t378, t60_f)));
-    let t387 = fma(0.5, t383, t61_f);
-    let t388 = p.m3 + t351;
-    let t389 = t70 + t352;
-    let t390 = t71 + t353;
-    let t391 = t72 + t354;
-    let t392 = t73 + t355;
-    let t393 = t74 + t356;
-    let t394 = fma(p.m3, t75, t358);
-    let t395 = t78 + t359;
-    let t396 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t362;
-    let t397 = fma(-2.0 * t68, t79, 2.0 * t80)
-        + (fma(-2.0 * p.d3, t120, fma(2.0, t121, fma(-2.0 * t85, t99, 2.0 * t117)))
-            + t293);
-    let t398 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t363;
-    let t399 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t364;
-    let t400 = fma(t60, t70, p.m3 * t62) + t365;
-    let t401 = t14 * (t79 + t360);
-    let t402 = t59 * t394;
-    let t403 = t14 * t395;
-    let t404 = t14 * (-dq1 * t70 + t366);
-    let t405 = t14 * t400;
-    let t406 = t59 * t399;
-    let t62_f = fma(-0.5, t405, fma(-0.5, t403, fma(0.5, t402, 0.5 * t397)));
-    let t407 = fma(0.5, t406, t62_f);
-    let t408 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t396;
-    let t409 = fma(dq2, t53, dq1 * t52) + t398;
-    let t410 = dq1 * fma(-t59, t391, t393);
-    let t411 = dq1
-        * fma(-t82, t354, fma(t83, t353, fma(t21, t355, t18 * (t108 + t280))));
-    let t412 = dq1 * t300;
-    let t413 = dq1 * t219;
-    let t63_f = fma(t63, t391, fma(dq1, t392, fma(0.5, t398, 0.5 * t396)));
-    let t64_f = fma(t92, t354, fma(t91, t357, fma(t90, t111 + t283, t89 * t355)));
-    let t65_f = fma(0.5, t368, fma(0.5, t367, fma(-t94, t352, t64_f)));
-    let t66_f = fma(-0.5, t377, fma(-0.5, t372, fma(0.5, t371, t65_f)));
-    let t67_f = fma(-t63, t390, fma(t64, t389, fma(dq1, t393, 0.5 * t397)));
-    let t68_f = fma(0.5, t405, fma(-0.5, t403, fma(0.5, t402, t67_f)));
-    let t69_f = fma(
-        t14,
-        fma(-0.5, t395, 0.5 * t400),
-        fma(t64, fma(t59, t388, t389), fma(t63, fma(t14, t388, -t390), t407 + t410)),
-    );
-    let t70_f = fma(0.5, t375, fma(t90, t354, fma(-t91, t353, t92 * t351)));
-    let t71_f = fma(-0.5, t376, fma(t91, t352, fma(-t89, t354, t93 * t351)));
-    let t72_f = fma(-0.5, t372, fma(0.5, t371, fma(0.5, t368, 0.5 * t367)));
-    let t73_f = fma(
-        t65,
-        fma(t18, t353, fma(-t21, t352, t83 * t351)),
+    let t21_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
+    let t267 = fma(-t129, t145, t21_f) + t213;
+    let t22_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
+    let t268 = fma(-t130, t143, t22_f) + t214;
+    let t23_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
+    let t269 = fma(-t128, t144, t23_f) + t215;
+    let t270 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
+    let t271 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
+    let t272 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
+    let t24_f = fma(t124, t251, fma(t30, t255, fma(t27, t254, t24 * t253)));
+    let t273 = fma(-t123, t252, t24_f);
+    let t274 = fma(t27, t252, fma(-t30, t251, t122 * t249));
+    let t275 = fma(t30, t250, fma(-t24, t252, t123 * t249));
+    let t276 = fma(t24, t251, fma(-t27, t250, t124 * t249));
+    let t25_f = fma(
+        t124,
+        t260,
         fma(
-            t64,
-            fma(-t18, t354, t82 * t351),
-            fma(t63, fma(t21, t354, t81 * t351), t387 + t411),
+            t30,
+            t263,
+            fma(
+                t27,
+                t262,
+                t24
+                    * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156)))
+                        + t207),
+            ),
         ),
     );
-    let t74_f = fma(t136, t278, fma(t133, t282, fma(t132, t281, t131 * t280)));
-    let t75_f = fma(0.5, t305, fma(0.5, t304, fma(-t135, t279, t74_f)));
-    let t76_f = fma(-0.5, t314, fma(0.5, t313, fma(0.5, t306, t75_f)));
-    let t77_f = fma(0.5, t331, fma(-0.5, t326, fma(0.5, t325, t76_f)));
-    let t78_f = fma(-0.5, t323, fma(t131, t278, fma(-t132, t277, t136 * t276)));
-    let t79_f = fma(
+    let t277 = fma(-t123, t261, t25_f);
+    let t26_f = fma(t122, t261, fma(t30, t265, fma(t27, t264, t24 * t262)));
+    let t278 = fma(-t124, t259, t26_f);
+    let t27_f = fma(t123, t259, fma(t30, t266, fma(t27, t265, t24 * t263)));
+    let t279 = fma(-t122, t260, t27_f);
+    let t280 = fma(-t30, t260, t27 * t261);
+    let t281 = fma(-t24, t261, t30 * t259);
+    let t282 = fma(-t27, t259, t24 * t260);
+    let t283 = fma(-t124, t271, fma(t123, t272, fma(-t30, t268, t27 * t269)));
+    let t284 = fma(-t122, t272, fma(t124, t270, fma(-t24, t269, t30 * t267)));
+    let t285 = fma(-t123, t270, fma(t122, t271, fma(-t27, t267, t24 * t268)));
+    let t286 = fma(-t30, t271, t27 * t272);
+    let t287 = fma(-t24, t272, t30 * t270);
+    let t288 = fma(-t27, t270, t24 * t271);
+    let t28_f = fma(t134, t252, fma(t133, t257, fma(t132, t256, t131 * t254)));
+    let t289 = fma(0.5, t284, fma(0.5, t278, fma(-t136, t250, t28_f)));
+    let t29_f = fma(t135, t250, fma(t133, t258, fma(t132, t257, t131 * t255)));
+    let t290 = fma(0.5, t285, fma(0.5, t279, fma(-t134, t251, t29_f)));
+    let t30_f = fma(0.5, t280, fma(t132, t252, fma(-t133, t251, t134 * t249)));
+    let t291 = fma(0.5, t286, t30_f);
+    let t31_f = fma(0.5, t281, fma(t133, t250, fma(-t131, t252, t135 * t249)));
+    let t292 = fma(0.5, t287, t31_f);
+    let t293 = fma(-0.5, t284, 0.5 * t278);
+    let t294 = fma(-0.5, t285, 0.5 * t279);
+    let t295 = fma(-0.5, t286, 0.5 * t280);
+    let t296 = fma(-0.5, t287, 0.5 * t281);
+    let t297 = p.m4 + t249;
+    let t298 = t103 + t250;
+    let t299 = t104 + t251;
+    let t300 = t105 + t252;
+    let t301 = t109 + t254;
+    let t302 = t110 + t255;
+    let t303 = t112 + t257;
+    let t304 = t118 + t259;
+    let t305 = t119 + t260;
+    let t306 = t120 + t261;
+    let t307 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
+        + t264;
+    let t32_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
+    let t308 = fma(-t96, t120, fma(-p.d3, t119, t32_f)) + t265;
+    let t33_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
+    let t309 = fma(-t87, t105, t33_f) + t267;
+    let t310 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t270;
+    let t311 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t271;
+    let t312 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t272;
+    let t34_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
+    let t313 = fma(
+        -t83,
+        t304,
+        fma(
+            t81,
+            t306,
+            fma(t21, t307, t18 * (fma(-t95, t119, fma(-t96, t118, t34_f)) + t262)),
+        ),
+    );
+    let t35_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
+    let t314 = fma(
+        -t81,
+        t305,
+        fma(
+            t82,
+            t304,
+            fma(t21, t308, t18 * (fma(-t95, t120, fma(-p.d3, t118, t35_f)) + t263)),
+        ),
+    );
+    let t315 = t21 * t306;
+    let t316 = -t18 * t306;
+    let t36_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
+    let t317 = fma(-t81, t312, fma(-t18, fma(-t86, t104, t36_f) + t269, t83 * t310));
+    let t37_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
+    let t318 = fma(
+        -t82,
+        t310,
+        fma(t81, t311, fma(-t21, t309, t18 * (fma(-t88, t103, t37_f) + t268))),
+    );
+    let t319 = t21 * t312;
+    let t320 = -t18 * t312;
+    let t38_f = fma(t93, t298, fma(t91, t113 + t258, fma(t90, t303, t89 * t302)));
+    let t321 = fma(0.5, t318, fma(0.5, t314, fma(-t92, t299, t38_f)));
+    let t322 = fma(-0.5, t318, 0.5 * t314);
+    let t323 = p.m3 + t297;
+    let t324 = t70 + t298;
+    let t325 = t71 + t299;
+    let t326 = t72 + t300;
+    let t327 = t73 + t301;
+    let t328 = t74 + t302;
+    let t329 = fma(p.m3, t75, t304);
+    let t330 = t78 + t305;
+    let t331 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t308;
+    let t332 = fma(-2.0 * t68, t79, 2.0 * t80)
+        + (fma(-2.0 * p.d3, t120, fma(2.0, t121, fma(-2.0 * t85, t99, 2.0 * t117)))
+            + t266);
+    let t333 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t309;
+    let t334 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t310;
+    let t335 = fma(t60, t70, p.m3 * t62) + t311;
+    let t336 = fma(t14, t79 + t306, t331);
+    let t337 = fma(-t14, t330, fma(t59, t329, t332));
+    let t338 = fma(-t14, -dq1 * t70 + t312, t333);
+    let t339 = fma(-t59, t334, t14 * t335);
+    let t340 = fma(-0.5, t339, 0.5 * t337);
+    let t341 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t331;
+    let t342 = fma(dq2, t53, dq1 * t52) + t333;
+    let t343 = dq1 * fma(-t59, t326, t328);
+    let t344 = dq1
+        * fma(-t82, t300, fma(t83, t299, fma(t21, t301, t18 * (t108 + t253))));
+    let t345 = dq1 * t273;
+    let t346 = dq1 * t219;
+    let t39_f = fma(0.5, t336, fma(-t65, t324, fma(t63, t326, dq1 * t327)));
+    let t40_f = fma(t92, t300, fma(t91, t303, fma(t90, t111 + t256, t89 * t301)));
+    let t41_f = fma(0.5, t337, fma(-t63, t325, fma(t64, t324, dq1 * t328)));
+    let t42_f = fma(
+        t14,
+        fma(-0.5, -t335, 0.5 * (-t330)),
+        fma(t64, fma(t59, t323, t324), fma(t63, fma(t14, t323, -t325), t340 + t343)),
+    );
+    let t43_f = fma(0.5, t315, fma(t90, t300, fma(-t91, t299, t92 * t297)));
+    let t44_f = fma(0.5, t316, fma(t91, t298, fma(-t89, t300, t93 * t297)));
+    let t45_f = fma(
+        t65,
+        fma(t18, t299, fma(-t21, t298, t83 * t297)),
+        fma(
+            t64,
+            fma(-t18, t300, t82 * t297),
+            fma(t63, fma(t21, t300, t81 * t297), t322 + t344),
+        ),
+    );
+    let t46_f = fma(t136, t251, fma(t133, t255, fma(t132, t254, t131 * t253)));
+    let t47_f = fma(0.5, t282, fma(t131, t251, fma(-t132, t250, t136 * t249)));
+    let t48_f = fma(
         t82,
-        t346,
-        fma(t81, t345, fma(t21, t343, t18 * fma(-0.5, t332, t77_f))),
+        t292,
+        fma(
+            t81,
+            t291,
+            fma(t21, t289, t18 * fma(0.5, t283, fma(0.5, t277, fma(-t135, t252, t46_f)))),
+        ),
     );
-    let t80_f = fma(t82, t268, fma(t81, t267, fma(t21, t265, t18 * t264)));
-    let t81_f = fma(t65, t303, fma(t64, t302, fma(t63, t301, t348 + t412)));
-    let t82_f = fma(t122, t279, fma(t30, t284, fma(t27, t283, t24 * t281)));
-    let t83_f = fma(t123, t277, fma(t30, t285, fma(t27, t284, t24 * t282)));
-    let t84_f = fma(0.5, t313, fma(0.5, t306, fma(0.5, t305, 0.5 * t304)));
-    let t85_f = fma(0.5, t326, fma(-0.5, t325, fma(-0.5, t314, t84_f)));
-    let t86_f = fma(
+    let t49_f = fma(t82, t241, fma(t81, t240, fma(t21, t238, t18 * t237)));
+    let t50_f = fma(t65, t276, fma(t64, t275, fma(t63, t274, t294 + t345)));
+    let t51_f = fma(t122, t252, fma(t30, t257, fma(t27, t256, t24 * t254)));
+    let t52_f = fma(t123, t250, fma(t30, t258, fma(t27, t257, t24 * t255)));
+    let t53_f = fma(
         t92,
-        t301,
-        fma(t91, fma(-t122, t278, t83_f), fma(t90, fma(-t124, t277, t82_f), t89 * t300)),
+        t274,
+        fma(t91, fma(-t122, t251, t52_f), fma(t90, fma(-t124, t250, t51_f), t89 * t273)),
     );
-    let t87_f = fma(
+    let t54_f = fma(
         t18,
-        fma(0.5, t332, fma(-0.5, t331, t85_f)),
-        fma(t94, t303, fma(t93, t302, t86_f)),
+        fma(-0.5, t283, 0.5 * t277),
+        fma(t94, t276, fma(t93, t275, t53_f)),
     );
-    let t88_f = fma(t82, t350, fma(t81, t349, fma(t21, t347, t87_f)));
-    let t89_f = fma(t122, t267, fma(t30, t266, fma(t27, t265, t24 * t264)));
-    let t90_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t272 + t413)));
-    let t91_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
-    let t92_f = fma(t18, t270, fma(t94, t224, fma(t93, t223, t91_f)));
-    let t93_f = fma(t82, t274, fma(t81, t273, fma(t21, t271, t92_f)));
-    let t94_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
-    let t95_f = fma(t24, t270, fma(t136, t224, fma(t135, t223, t94_f)));
-    let t96_f = fma(t122, t273, fma(t30, t272, fma(t27, t271, t95_f)));
+    let t55_f = fma(t82, t296, fma(t81, t295, fma(t21, t293, t54_f)));
+    let t56_f = fma(t122, t240, fma(t30, t239, fma(t27, t238, t24 * t237)));
+    let t57_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t245 + t346)));
+    let t58_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
+    let t59_f = fma(t18, t243, fma(t94, t224, fma(t93, t223, t58_f)));
+    let t60_f = fma(t82, t247, fma(t81, t246, fma(t21, t244, t59_f)));
+    let t61_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
+    let t62_f = fma(t24, t243, fma(t136, t224, fma(t135, t223, t61_f)));
+    let t63_f = fma(t122, t246, fma(t30, t245, fma(t27, t244, t62_f)));
     [
         [
             0.5
                 * (fma(-2.0 * t49, t56, fma(2.0, t58, 2.0 * dq2 * t50))
-                    + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t361)),
-            fma(dq1, t52 + t392, fma(0.5, t409, 0.5 * t408)),
-            fma(-0.5, t404, fma(0.5, t401, fma(-t65, t389, t63_f))),
-            fma(-0.5, t381, fma(0.5, t380, t66_f)),
-            t343,
-            t265,
+                    + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t307)),
+            fma(dq1, t52 + t327, fma(0.5, t342, 0.5 * t341)),
+            fma(0.5, t338, t39_f),
+            fma(0.5, t317, fma(0.5, t313, fma(-t94, t298, t40_f))),
+            t289,
+            t238,
         ],
         [
-            fma(-0.5, t409, 0.5 * t408),
-            fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t397, dq1 * (t53 + t393)),
-            fma(-0.5, t406, t68_f),
-            t386,
-            t344,
-            t266,
+            fma(-0.5, t342, 0.5 * t341),
+            fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t332, dq1 * (t53 + t328)),
+            fma(0.5, t339, t41_f),
+            t321,
+            t290,
+            t239,
         ],
         [
-            fma(0.5, t404, fma(0.5, t401, fma(-0.5, t398, 0.5 * t396))),
-            t407 + t410,
-            fma(t59, fma(-0.5, t399, 0.5 * t394), t69_f),
-            fma(t59, fma(-0.5, t385, t71_f), fma(t14, fma(0.5, t384, t70_f), t386)),
-            fma(t59, t346, fma(t14, t345, t344)),
-            fma(t59, t268, fma(t14, t267, t266)),
+            fma(-0.5, t338, 0.5 * t336),
+            t340 + t343,
+            fma(t59, fma(-0.5, t334, 0.5 * t329), t42_f),
+            fma(t59, fma(0.5, t320, t44_f), fma(t14, fma(0.5, t319, t43_f), t321)),
+            fma(t59, t292, fma(t14, t291, t290)),
+            fma(t59, t241, fma(t14, t240, t239)),
         ],
         [
-            fma(0.5, t381, fma(-0.5, t380, fma(0.5, t377, t72_f))),
-            t387 + t411,
+            fma(-0.5, t317, 0.5 * t313),
+            t322 + t344,
             fma(
                 t59,
-                fma(-0.5, t376, 0.5 * t385),
-                fma(t14, fma(-0.5, t384, 0.5 * t375), t73_f),
+                fma(-0.5, t320, 0.5 * t316),
+                fma(t14, fma(-0.5, t319, 0.5 * t315), t45_f),
             ),
             fma(
                 0.5 * dq6 * t7 * t7,
@@ -1057,27 +994,23 @@ pub fn coriolis_matrix(
                         ),
                     ),
             ),
-            fma(t83, fma(-0.5, t342, fma(0.5, t341, fma(0.5, t324, t78_f))), t79_f),
-            fma(t83, t269, t80_f),
+            fma(t83, fma(0.5, t288, t47_f), t48_f),
+            fma(t83, t242, t49_f),
         ],
         [
-            t347,
-            t348 + t412,
-            fma(t59, t350, fma(t14, t349, t81_f)),
-            fma(
-                t83,
-                fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t323, 0.5 * t324))),
-                t88_f,
-            ),
+            t293,
+            t294 + t345,
+            fma(t59, t296, fma(t14, t295, t50_f)),
+            fma(t83, fma(-0.5, t288, 0.5 * t282), t55_f),
             dq6 * (t47 - t46),
-            fma(t124, t269, fma(t123, t268, t89_f)),
+            fma(t124, t242, fma(t123, t241, t56_f)),
         ],
         [
-            t271,
-            t272 + t413,
-            fma(t59, t274, fma(t14, t273, t90_f)),
-            fma(t83, t275, t93_f),
-            fma(t124, t275, fma(t123, t274, t96_f)),
+            t244,
+            t245 + t346,
+            fma(t59, t247, fma(t14, t246, t57_f)),
+            fma(t83, t248, t60_f),
+            fma(t124, t248, fma(t123, t247, t63_f)),
             0.0,
         ],
     ]
@@ -1375,332 +1308,267 @@ pub fn coriolis_times(
     let t222 = fma(t36, t189, fma(-t39, t188, p.m6 * t163));
     let t223 = fma(t39, t187, fma(-t33, t189, p.m6 * t164));
     let t224 = fma(t33, t188, fma(-t36, t187, p.m6 * t165));
-    let t225 = t33 * t207;
-    let t226 = t36 * t208;
-    let t227 = t39 * t209;
-    let t228 = t33 * t208;
-    let t229 = t36 * t210;
-    let t230 = t39 * t211;
-    let t231 = t33 * t209;
-    let t232 = t36 * t211;
-    let t233 = t39 * t212;
-    let t234 = t165 * t204;
-    let t235 = t164 * t205;
-    let t236 = t163 * t205;
-    let t237 = t165 * t203;
-    let t238 = t164 * t203;
-    let t239 = t163 * t204;
-    let t240 = t39 * t204;
-    let t241 = t36 * t205;
-    let t242 = t33 * t205;
-    let t243 = t39 * t203;
-    let t244 = t36 * t203;
-    let t245 = t33 * t204;
-    let t246 = t36 * t215;
-    let t247 = t39 * t214;
-    let t248 = t39 * t213;
-    let t249 = t33 * t215;
-    let t250 = t33 * t214;
-    let t251 = t36 * t213;
-    let t252 = t164 * t218;
-    let t253 = t165 * t217;
-    let t254 = t165 * t216;
-    let t255 = t163 * t218;
-    let t256 = t163 * t217;
-    let t257 = t164 * t216;
-    let t258 = t36 * t218;
-    let t259 = t39 * t217;
-    let t260 = t39 * t216;
-    let t261 = t33 * t218;
-    let t262 = t33 * t217;
-    let t263 = t36 * t216;
-    let t9_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
-    let t10_f = fma(0.5, t226, fma(0.5, t225, fma(-t176, t189, t9_f)));
-    let t11_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t10_f)));
-    let t12_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t11_f)));
-    let t264 = fma(-0.5, t253, t12_f);
+    let t9_f = fma(t165, t204, fma(t39, t209, fma(t36, t208, t33 * t207)));
+    let t225 = fma(-t164, t205, t9_f);
+    let t10_f = fma(t163, t205, fma(t39, t211, fma(t36, t210, t33 * t208)));
+    let t226 = fma(-t165, t203, t10_f);
+    let t11_f = fma(t164, t203, fma(t39, t212, fma(t36, t211, t33 * t209)));
+    let t227 = fma(-t163, t204, t11_f);
+    let t228 = fma(-t39, t204, t36 * t205);
+    let t229 = fma(-t33, t205, t39 * t203);
+    let t230 = fma(-t36, t203, t33 * t204);
+    let t231 = fma(-t165, t217, fma(t164, t218, fma(-t39, t214, t36 * t215)));
+    let t232 = fma(-t163, t218, fma(t165, t216, fma(-t33, t215, t39 * t213)));
+    let t233 = fma(-t164, t216, fma(t163, t217, fma(-t36, t213, t33 * t214)));
+    let t234 = fma(-t39, t217, t36 * t218);
+    let t235 = fma(-t33, t218, t39 * t216);
+    let t236 = fma(-t36, t216, t33 * t217);
+    let t12_f = fma(t177, t188, fma(t174, t193, fma(t173, t192, t172 * t191)));
+    let t237 = fma(0.5, t231, fma(0.5, t225, fma(-t176, t189, t12_f)));
     let t13_f = fma(t175, t189, fma(t174, t195, fma(t173, t194, t172 * t192)));
-    let t14_f = fma(0.5, t229, fma(0.5, t228, fma(-t177, t187, t13_f)));
-    let t15_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t14_f)));
-    let t16_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t15_f)));
-    let t265 = fma(-0.5, t255, t16_f);
-    let t17_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
-    let t18_f = fma(0.5, t232, fma(0.5, t231, fma(-t175, t188, t17_f)));
-    let t19_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t18_f)));
-    let t20_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t19_f)));
-    let t266 = fma(-0.5, t257, t20_f);
-    let t21_f = fma(-0.5, t240, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
-    let t267 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t21_f)));
-    let t22_f = fma(-0.5, t242, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
-    let t268 = fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t22_f)));
-    let t23_f = fma(-0.5, t244, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
-    let t269 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t23_f)));
-    let t24_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
-    let t25_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t24_f)));
-    let t270 = fma(0.5, t253, fma(-0.5, t252, t25_f));
-    let t26_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
-    let t27_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t26_f)));
-    let t271 = fma(0.5, t255, fma(-0.5, t254, t27_f));
-    let t28_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
-    let t29_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t28_f)));
-    let t272 = fma(0.5, t257, fma(-0.5, t256, t29_f));
-    let t273 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
-    let t274 = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243)));
-    let t275 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
-    let t276 = p.m5 + p.m6;
-    let t277 = t143 + t187;
-    let t278 = t144 + t188;
-    let t279 = t145 + t189;
-    let t280 = t147 + t191;
-    let t281 = t148 + t192;
-    let t282 = t149 + t193;
-    let t283 = t150 + t194;
-    let t284 = t151 + t195;
-    let t285 = t152 + t196;
-    let t286 = t159 + t203;
-    let t287 = t160 + t204;
-    let t288 = t161 + t205;
-    let t30_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
-    let t289 = fma(-t25, t160, fma(-t28, t159, t30_f)) + t208;
-    let t31_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
-    let t290 = fma(-t25, t161, fma(-p.d3, t159, t31_f)) + t209;
-    let t291 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
-    let t32_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
-    let t292 = fma(-t28, t161, fma(-p.d3, t160, t32_f)) + t211;
-    let t293 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
+    let t238 = fma(0.5, t232, fma(0.5, t226, fma(-t177, t187, t13_f)));
+    let t14_f = fma(t176, t187, fma(t174, t196, fma(t173, t195, t172 * t193)));
+    let t239 = fma(0.5, t233, fma(0.5, t227, fma(-t175, t188, t14_f)));
+    let t15_f = fma(0.5, t228, fma(t173, t189, fma(-t174, t188, p.m6 * t175)));
+    let t240 = fma(0.5, t234, t15_f);
+    let t16_f = fma(0.5, t229, fma(t174, t187, fma(-t172, t189, p.m6 * t176)));
+    let t241 = fma(0.5, t235, t16_f);
+    let t17_f = fma(0.5, t230, fma(t172, t188, fma(-t173, t187, p.m6 * t177)));
+    let t242 = fma(0.5, t236, t17_f);
+    let t243 = fma(-0.5, t231, 0.5 * t225);
+    let t244 = fma(-0.5, t232, 0.5 * t226);
+    let t245 = fma(-0.5, t233, 0.5 * t227);
+    let t246 = fma(-0.5, t234, 0.5 * t228);
+    let t247 = fma(-0.5, t235, 0.5 * t229);
+    let t248 = fma(-0.5, t236, 0.5 * t230);
+    let t249 = p.m5 + p.m6;
+    let t250 = t143 + t187;
+    let t251 = t144 + t188;
+    let t252 = t145 + t189;
+    let t253 = t147 + t191;
+    let t254 = t148 + t192;
+    let t255 = t149 + t193;
+    let t256 = t150 + t194;
+    let t257 = t151 + t195;
+    let t258 = t152 + t196;
+    let t259 = t159 + t203;
+    let t260 = t160 + t204;
+    let t261 = t161 + t205;
+    let t18_f = fma(-t127, t140, fma(t126, t141, fma(-t125, t139, t127 * t137)));
+    let t262 = fma(-t25, t160, fma(-t28, t159, t18_f)) + t208;
+    let t19_f = fma(-t127, t141, fma(t126, t142, fma(-t126, t137, t125 * t138)));
+    let t263 = fma(-t25, t161, fma(-p.d3, t159, t19_f)) + t209;
+    let t264 = fma(-2.0 * t28, t160, fma(2.0, t162, fma(-2.0, t158, 2.0 * t157))) + t210;
+    let t20_f = fma(-t125, t142, fma(t127, t139, fma(-t126, t138, t125 * t140)));
+    let t265 = fma(-t28, t161, fma(-p.d3, t160, t20_f)) + t211;
+    let t266 = fma(-2.0 * p.d3, t161, fma(2.0, t162, fma(-2.0, t156, 2.0 * t158)))
         + t212;
-    let t33_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
-    let t294 = fma(-t129, t145, t33_f) + t213;
-    let t34_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
-    let t295 = fma(-t130, t143, t34_f) + t214;
-    let t35_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
-    let t296 = fma(-t128, t144, t35_f) + t215;
-    let t297 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
-    let t298 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
-    let t299 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
-    let t36_f = fma(t124, t278, fma(t30, t282, fma(t27, t281, t24 * t280)));
-    let t300 = fma(-t123, t279, t36_f);
-    let t301 = fma(t27, t279, fma(-t30, t278, t122 * t276));
-    let t302 = fma(t30, t277, fma(-t24, t279, t123 * t276));
-    let t303 = fma(t24, t278, fma(-t27, t277, t124 * t276));
-    let t304 = t24
-        * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156))) + t207);
-    let t305 = t27 * t289;
-    let t306 = t30 * t290;
-    let t307 = t24 * t289;
-    let t308 = t27 * t291;
-    let t309 = t30 * t292;
-    let t310 = t24 * t290;
-    let t311 = t27 * t292;
-    let t312 = t30 * t293;
-    let t313 = t124 * t287;
-    let t314 = t123 * t288;
-    let t315 = t122 * t288;
-    let t316 = t124 * t286;
-    let t317 = t123 * t286;
-    let t318 = t122 * t287;
-    let t319 = t30 * t287;
-    let t320 = t27 * t288;
-    let t321 = t24 * t288;
-    let t322 = t30 * t286;
-    let t323 = t27 * t286;
-    let t324 = t24 * t287;
-    let t325 = t27 * t296;
-    let t326 = t30 * t295;
-    let t327 = t30 * t294;
-    let t328 = t24 * t296;
-    let t329 = t24 * t295;
-    let t330 = t27 * t294;
-    let t331 = t123 * t299;
-    let t332 = t124 * t298;
-    let t333 = t124 * t297;
-    let t334 = t122 * t299;
-    let t335 = t122 * t298;
-    let t336 = t123 * t297;
-    let t337 = t27 * t299;
-    let t338 = t30 * t298;
-    let t339 = t30 * t297;
-    let t340 = t24 * t299;
-    let t341 = t24 * t298;
-    let t342 = t27 * t297;
-    let t37_f = fma(t134, t279, fma(t133, t284, fma(t132, t283, t131 * t281)));
-    let t38_f = fma(0.5, t308, fma(0.5, t307, fma(-t136, t277, t37_f)));
-    let t39_f = fma(-0.5, t316, fma(0.5, t315, fma(0.5, t309, t38_f)));
-    let t40_f = fma(0.5, t333, fma(-0.5, t328, fma(0.5, t327, t39_f)));
-    let t343 = fma(-0.5, t334, t40_f);
-    let t41_f = fma(t135, t277, fma(t133, t285, fma(t132, t284, t131 * t282)));
-    let t42_f = fma(0.5, t311, fma(0.5, t310, fma(-t134, t278, t41_f)));
-    let t43_f = fma(-0.5, t318, fma(0.5, t317, fma(0.5, t312, t42_f)));
-    let t44_f = fma(0.5, t335, fma(-0.5, t330, fma(0.5, t329, t43_f)));
-    let t344 = fma(-0.5, t336, t44_f);
-    let t45_f = fma(-0.5, t319, fma(t132, t279, fma(-t133, t278, t134 * t276)));
-    let t345 = fma(-0.5, t338, fma(0.5, t337, fma(0.5, t320, t45_f)));
-    let t46_f = fma(-0.5, t321, fma(t133, t277, fma(-t131, t279, t135 * t276)));
-    let t346 = fma(-0.5, t340, fma(0.5, t339, fma(0.5, t322, t46_f)));
-    let t47_f = fma(0.5, t315, fma(0.5, t309, fma(0.5, t308, 0.5 * t307)));
-    let t48_f = fma(0.5, t328, fma(-0.5, t327, fma(-0.5, t316, t47_f)));
-    let t347 = fma(0.5, t334, fma(-0.5, t333, t48_f));
-    let t49_f = fma(0.5, t317, fma(0.5, t312, fma(0.5, t311, 0.5 * t310)));
-    let t50_f = fma(0.5, t330, fma(-0.5, t329, fma(-0.5, t318, t49_f)));
-    let t348 = fma(0.5, t336, fma(-0.5, t335, t50_f));
-    let t349 = fma(0.5, t338, fma(-0.5, t337, fma(-0.5, t319, 0.5 * t320)));
-    let t350 = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t321, 0.5 * t322)));
-    let t351 = p.m4 + t276;
-    let t352 = t103 + t277;
-    let t353 = t104 + t278;
-    let t354 = t105 + t279;
-    let t355 = t109 + t281;
-    let t356 = t110 + t282;
-    let t357 = t112 + t284;
-    let t358 = t118 + t286;
-    let t359 = t119 + t287;
-    let t360 = t120 + t288;
-    let t361 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
-        + t291;
-    let t51_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
-    let t362 = fma(-t96, t120, fma(-p.d3, t119, t51_f)) + t292;
-    let t52_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
-    let t363 = fma(-t87, t105, t52_f) + t294;
-    let t364 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t297;
-    let t365 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t298;
-    let t366 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t299;
-    let t53_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
-    let t367 = t18 * (fma(-t95, t119, fma(-t96, t118, t53_f)) + t289);
-    let t368 = t21 * t361;
-    let t54_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
-    let t369 = t18 * (fma(-t95, t120, fma(-p.d3, t118, t54_f)) + t290);
-    let t370 = t21 * t362;
-    let t371 = t81 * t360;
-    let t372 = t83 * t358;
-    let t373 = t82 * t358;
-    let t374 = t81 * t359;
-    let t375 = t21 * t360;
-    let t376 = t18 * t360;
-    let t55_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
-    let t377 = t18 * (fma(-t86, t104, t55_f) + t296);
-    let t56_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
-    let t378 = t18 * (fma(-t88, t103, t56_f) + t295);
-    let t379 = t21 * t363;
-    let t380 = t83 * t364;
-    let t381 = t81 * t366;
-    let t382 = t81 * t365;
-    let t383 = t82 * t364;
-    let t384 = t21 * t366;
-    let t385 = t18 * t366;
-    let t57_f = fma(t93, t352, fma(t91, t113 + t285, fma(t90, t357, t89 * t356)));
-    let t58_f = fma(0.5, t370, fma(0.5, t369, fma(-t92, t353, t57_f)));
-    let t59_f = fma(0.5, t378, fma(-0.5, t374, fma(0.5, t373, t58_f)));
-    let t386 = fma(-0.5, t383, fma(0.5, t382, fma(-0.5, t379, t59_f)));
-    let t60_f = fma(-0.5, t374, fma(0.5, t373, fma(0.5, t370, 0.5 * t369)));
-    let t61_f = fma(-0.5, t382, fma(0.5, t379, fma(-0.5, t378, t60_f)));
-    let t387 = fma(0.5, t383, t61_f);
-    let t388 = p.m3 + t351;
-    let t389 = t70 + t352;
-    let t390 = t71 + t353;
-    let t391 = t72 + t354;
-    let t392 = t73 + t355;
-    let t393 = t74 + t356;
-    let t394 = fma(p.m3, t75, t358);
-    let t395 = t78 + t359;
-    let t396 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t362;
-    let t397 = fma(-2.0 * t68, t79, 2.0 * t80)
+    let t21_f = fma(t130, t144, fma(t127, t149, fma(t126, t148, t125 * t147)));
+    let t267 = fma(-t129, t145, t21_f) + t213;
+    let t22_f = fma(t128, t145, fma(t127, t151, fma(t126, t150, t125 * t148)));
+    let t268 = fma(-t130, t143, t22_f) + t214;
+    let t23_f = fma(t129, t143, fma(t127, t152, fma(t126, t151, t125 * t149)));
+    let t269 = fma(-t128, t144, t23_f) + t215;
+    let t270 = fma(t126, t145, fma(-t127, t144, p.m5 * t128)) + t216;
+    let t271 = fma(t127, t143, fma(-t125, t145, p.m5 * t129)) + t217;
+    let t272 = fma(t125, t144, fma(-t126, t143, p.m5 * t130)) + t218;
+    let t24_f = fma(t124, t251, fma(t30, t255, fma(t27, t254, t24 * t253)));
+    let t273 = fma(-t123, t252, t24_f);
+    let t274 = fma(t27, t252, fma(-t30, t251, t122 * t249));
+    let t275 = fma(t30, t250, fma(-t24, t252, t123 * t249));
+    let t276 = fma(t24, t251, fma(-t27, t250, t124 * t249));
+    let t25_f = fma(
+        t124,
+        t260,
+        fma(
+            t30,
+            t263,
+            fma(
+                t27,
+                t262,
+                t24
+                    * (fma(-2.0 * t25, t159, fma(2.0, t162, fma(-2.0, t157, 2.0 * t156)))
+                        + t207),
+            ),
+        ),
+    );
+    let t277 = fma(-t123, t261, t25_f);
+    let t26_f = fma(t122, t261, fma(t30, t265, fma(t27, t264, t24 * t262)));
+    let t278 = fma(-t124, t259, t26_f);
+    let t27_f = fma(t123, t259, fma(t30, t266, fma(t27, t265, t24 * t263)));
+    let t279 = fma(-t122, t260, t27_f);
+    let t280 = fma(-t30, t260, t27 * t261);
+    let t281 = fma(-t24, t261, t30 * t259);
+    let t282 = fma(-t27, t259, t24 * t260);
+    let t283 = fma(-t124, t271, fma(t123, t272, fma(-t30, t268, t27 * t269)));
+    let t284 = fma(-t122, t272, fma(t124, t270, fma(-t24, t269, t30 * t267)));
+    let t285 = fma(-t123, t270, fma(t122, t271, fma(-t27, t267, t24 * t268)));
+    let t286 = fma(-t30, t271, t27 * t272);
+    let t287 = fma(-t24, t272, t30 * t270);
+    let t288 = fma(-t27, t270, t24 * t271);
+    let t28_f = fma(t134, t252, fma(t133, t257, fma(t132, t256, t131 * t254)));
+    let t289 = fma(0.5, t284, fma(0.5, t278, fma(-t136, t250, t28_f)));
+    let t29_f = fma(t135, t250, fma(t133, t258, fma(t132, t257, t131 * t255)));
+    let t290 = fma(0.5, t285, fma(0.5, t279, fma(-t134, t251, t29_f)));
+    let t30_f = fma(0.5, t280, fma(t132, t252, fma(-t133, t251, t134 * t249)));
+    let t291 = fma(0.5, t286, t30_f);
+    let t31_f = fma(0.5, t281, fma(t133, t250, fma(-t131, t252, t135 * t249)));
+    let t292 = fma(0.5, t287, t31_f);
+    let t293 = fma(-0.5, t284, 0.5 * t278);
+    let t294 = fma(-0.5, t285, 0.5 * t279);
+    let t295 = fma(-0.5, t286, 0.5 * t280);
+    let t296 = fma(-0.5, t287, 0.5 * t281);
+    let t297 = p.m4 + t249;
+    let t298 = t103 + t250;
+    let t299 = t104 + t251;
+    let t300 = t105 + t252;
+    let t301 = t109 + t254;
+    let t302 = t110 + t255;
+    let t303 = t112 + t257;
+    let t304 = t118 + t259;
+    let t305 = t119 + t260;
+    let t306 = t120 + t261;
+    let t307 = fma(-2.0 * t96, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t60 * t98)))
+        + t264;
+    let t32_f = fma(-t84, t102, fma(t60, t99, fma(-t85, t98, t84 * t100)));
+    let t308 = fma(-t96, t120, fma(-p.d3, t119, t32_f)) + t265;
+    let t33_f = fma(t88, t104, fma(t60, t110, fma(t85, t109, t84 * t108)));
+    let t309 = fma(-t87, t105, t33_f) + t267;
+    let t310 = fma(t85, t105, fma(-t60, t104, p.m4 * t86)) + t270;
+    let t311 = fma(t60, t103, fma(-t84, t105, p.m4 * t87)) + t271;
+    let t312 = fma(t84, t104, fma(-t85, t103, p.m4 * t88)) + t272;
+    let t34_f = fma(-t60, t100, fma(t85, t101, fma(-t84, t99, t60 * t97)));
+    let t313 = fma(
+        -t83,
+        t304,
+        fma(
+            t81,
+            t306,
+            fma(t21, t307, t18 * (fma(-t95, t119, fma(-t96, t118, t34_f)) + t262)),
+        ),
+    );
+    let t35_f = fma(-t60, t101, fma(t85, t102, fma(-t85, t97, t84 * t98)));
+    let t314 = fma(
+        -t81,
+        t305,
+        fma(
+            t82,
+            t304,
+            fma(t21, t308, t18 * (fma(-t95, t120, fma(-p.d3, t118, t35_f)) + t263)),
+        ),
+    );
+    let t315 = t21 * t306;
+    let t316 = -t18 * t306;
+    let t36_f = fma(t87, t103, fma(t60, t113, fma(t85, t112, t84 * t110)));
+    let t317 = fma(-t81, t312, fma(-t18, fma(-t86, t104, t36_f) + t269, t83 * t310));
+    let t37_f = fma(t86, t105, fma(t60, t112, fma(t85, t111, t84 * t109)));
+    let t318 = fma(
+        -t82,
+        t310,
+        fma(t81, t311, fma(-t21, t309, t18 * (fma(-t88, t103, t37_f) + t268))),
+    );
+    let t319 = t21 * t312;
+    let t320 = -t18 * t312;
+    let t38_f = fma(t93, t298, fma(t91, t113 + t258, fma(t90, t303, t89 * t302)));
+    let t321 = fma(0.5, t318, fma(0.5, t314, fma(-t92, t299, t38_f)));
+    let t322 = fma(-0.5, t318, 0.5 * t314);
+    let t323 = p.m3 + t297;
+    let t324 = t70 + t298;
+    let t325 = t71 + t299;
+    let t326 = t72 + t300;
+    let t327 = t73 + t301;
+    let t328 = t74 + t302;
+    let t329 = fma(p.m3, t75, t304);
+    let t330 = t78 + t305;
+    let t331 = fma(-t67, t79, fma(-t68, t78, -dq1 * t69)) + t308;
+    let t332 = fma(-2.0 * t68, t79, 2.0 * t80)
         + (fma(-2.0 * p.d3, t120, fma(2.0, t121, fma(-2.0 * t85, t99, 2.0 * t117)))
-            + t293);
-    let t398 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t363;
-    let t399 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t364;
-    let t400 = fma(t60, t70, p.m3 * t62) + t365;
-    let t401 = t14 * (t79 + t360);
-    let t402 = t59 * t394;
-    let t403 = t14 * t395;
-    let t404 = t14 * (-dq1 * t70 + t366);
-    let t405 = t14 * t400;
-    let t406 = t59 * t399;
-    let t62_f = fma(-0.5, t405, fma(-0.5, t403, fma(0.5, t402, 0.5 * t397)));
-    let t407 = fma(0.5, t406, t62_f);
-    let t408 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t396;
-    let t409 = fma(dq2, t53, dq1 * t52) + t398;
-    let t410 = dq1 * fma(-t59, t391, t393);
-    let t411 = dq1
-        * fma(-t82, t354, fma(t83, t353, fma(t21, t355, t18 * (t108 + t280))));
-    let t412 = dq1 * t300;
-    let t413 = dq1 * t219;
-    let t63_f = fma(t63, t391, fma(dq1, t392, fma(0.5, t398, 0.5 * t396)));
-    let t64_f = fma(t92, t354, fma(t91, t357, fma(t90, t111 + t283, t89 * t355)));
-    let t65_f = fma(0.5, t368, fma(0.5, t367, fma(-t94, t352, t64_f)));
-    let t66_f = fma(-0.5, t377, fma(-0.5, t372, fma(0.5, t371, t65_f)));
-    let t67_f = fma(
-        fma(-0.5, t381, fma(0.5, t380, t66_f)),
+            + t266);
+    let t333 = fma(-t62, t72, fma(t60, t74, dq1 * t73)) + t309;
+    let t334 = fma(dq1, t72, fma(-t60, t71, p.m3 * t61)) + t310;
+    let t335 = fma(t60, t70, p.m3 * t62) + t311;
+    let t336 = fma(t14, t79 + t306, t331);
+    let t337 = fma(-t14, t330, fma(t59, t329, t332));
+    let t338 = fma(-t14, -dq1 * t70 + t312, t333);
+    let t339 = fma(-t59, t334, t14 * t335);
+    let t340 = fma(-0.5, t339, 0.5 * t337);
+    let t341 = fma(-t49, t57, fma(-p.r2z, t56, -dq1 * t50)) + t331;
+    let t342 = fma(dq2, t53, dq1 * t52) + t333;
+    let t343 = dq1 * fma(-t59, t326, t328);
+    let t344 = dq1
+        * fma(-t82, t300, fma(t83, t299, fma(t21, t301, t18 * (t108 + t253))));
+    let t345 = dq1 * t273;
+    let t346 = dq1 * t219;
+    let t39_f = fma(0.5, t336, fma(-t65, t324, fma(t63, t326, dq1 * t327)));
+    let t40_f = fma(t92, t300, fma(t91, t303, fma(t90, t111 + t256, t89 * t301)));
+    let t41_f = fma(
+        fma(0.5, t317, fma(0.5, t313, fma(-t94, t298, t40_f))),
         v[3],
         fma(
-            fma(-0.5, t404, fma(0.5, t401, fma(-t65, t389, t63_f))),
+            fma(0.5, t338, t39_f),
             v[2],
             fma(
-                fma(dq1, t52 + t392, fma(0.5, t409, 0.5 * t408)),
+                fma(dq1, t52 + t327, fma(0.5, t342, 0.5 * t341)),
                 v[1],
                 (0.5
                     * (fma(-2.0 * t49, t56, fma(2.0, t58, 2.0 * dq2 * t50))
-                        + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t361)))
+                        + (fma(-2.0 * t67, t78, fma(2.0, t80, 2.0 * t60 * t69)) + t307)))
                     * v[0],
             ),
         ),
     );
-    let t68_f = fma(-t63, t390, fma(t64, t389, fma(dq1, t393, 0.5 * t397)));
-    let t69_f = fma(0.5, t405, fma(-0.5, t403, fma(0.5, t402, t68_f)));
-    let t70_f = fma(
-        t386,
+    let t42_f = fma(0.5, t337, fma(-t63, t325, fma(t64, t324, dq1 * t328)));
+    let t43_f = fma(
+        t321,
         v[3],
         fma(
-            fma(-0.5, t406, t69_f),
+            fma(0.5, t339, t42_f),
             v[2],
             fma(
-                fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t397, dq1 * (t53 + t393)),
+                fma(0.5, fma(-2.0 * p.r2z, t57, 2.0 * t58) + t332, dq1 * (t53 + t328)),
                 v[1],
-                fma(-0.5, t409, 0.5 * t408) * v[0],
+                fma(-0.5, t342, 0.5 * t341) * v[0],
             ),
         ),
     );
-    let t71_f = fma(
+    let t44_f = fma(
         t14,
-        fma(-0.5, t395, 0.5 * t400),
-        fma(t64, fma(t59, t388, t389), fma(t63, fma(t14, t388, -t390), t407 + t410)),
+        fma(-0.5, -t335, 0.5 * (-t330)),
+        fma(t64, fma(t59, t323, t324), fma(t63, fma(t14, t323, -t325), t340 + t343)),
     );
-    let t72_f = fma(0.5, t375, fma(t90, t354, fma(-t91, t353, t92 * t351)));
-    let t73_f = fma(-0.5, t376, fma(t91, t352, fma(-t89, t354, t93 * t351)));
-    let t74_f = fma(
-        fma(t59, fma(-0.5, t385, t73_f), fma(t14, fma(0.5, t384, t72_f), t386)),
+    let t45_f = fma(0.5, t315, fma(t90, t300, fma(-t91, t299, t92 * t297)));
+    let t46_f = fma(0.5, t316, fma(t91, t298, fma(-t89, t300, t93 * t297)));
+    let t47_f = fma(
+        fma(t59, fma(0.5, t320, t46_f), fma(t14, fma(0.5, t319, t45_f), t321)),
         v[3],
         fma(
-            fma(t59, fma(-0.5, t399, 0.5 * t394), t71_f),
+            fma(t59, fma(-0.5, t334, 0.5 * t329), t44_f),
             v[2],
-            fma(
-                t407 + t410,
-                v[1],
-                fma(0.5, t404, fma(0.5, t401, fma(-0.5, t398, 0.5 * t396))) * v[0],
-            ),
+            fma(t340 + t343, v[1], fma(-0.5, t338, 0.5 * t336) * v[0]),
         ),
     );
-    let t75_f = fma(-0.5, t372, fma(0.5, t371, fma(0.5, t368, 0.5 * t367)));
-    let t76_f = fma(
+    let t48_f = fma(
         t65,
-        fma(t18, t353, fma(-t21, t352, t83 * t351)),
+        fma(t18, t299, fma(-t21, t298, t83 * t297)),
         fma(
             t64,
-            fma(-t18, t354, t82 * t351),
-            fma(t63, fma(t21, t354, t81 * t351), t387 + t411),
+            fma(-t18, t300, t82 * t297),
+            fma(t63, fma(t21, t300, t81 * t297), t322 + t344),
         ),
     );
-    let t77_f = fma(t136, t278, fma(t133, t282, fma(t132, t281, t131 * t280)));
-    let t78_f = fma(0.5, t305, fma(0.5, t304, fma(-t135, t279, t77_f)));
-    let t79_f = fma(-0.5, t314, fma(0.5, t313, fma(0.5, t306, t78_f)));
-    let t80_f = fma(0.5, t331, fma(-0.5, t326, fma(0.5, t325, t79_f)));
-    let t81_f = fma(-0.5, t323, fma(t131, t278, fma(-t132, t277, t136 * t276)));
-    let t82_f = fma(
+    let t49_f = fma(t136, t251, fma(t133, t255, fma(t132, t254, t131 * t253)));
+    let t50_f = fma(0.5, t282, fma(t131, t251, fma(-t132, t250, t136 * t249)));
+    let t51_f = fma(
         t82,
-        t346,
-        fma(t81, t345, fma(t21, t343, t18 * fma(-0.5, t332, t80_f))),
+        t292,
+        fma(
+            t81,
+            t291,
+            fma(t21, t289, t18 * fma(0.5, t283, fma(0.5, t277, fma(-t135, t252, t49_f)))),
+        ),
     );
-    let t83_f = fma(t82, t268, fma(t81, t267, fma(t21, t265, t18 * t264)));
-    let t84_f = fma(
+    let t52_f = fma(t82, t241, fma(t81, t240, fma(t21, t238, t18 * t237)));
+    let t53_f = fma(
         fma(
             0.5 * dq6 * t7 * t7,
             fma(-2.0, t47, 2.0 * t46),
@@ -1719,82 +1587,72 @@ pub fn coriolis_times(
         fma(
             fma(
                 t59,
-                fma(-0.5, t376, 0.5 * t385),
-                fma(t14, fma(-0.5, t384, 0.5 * t375), t76_f),
+                fma(-0.5, t320, 0.5 * t316),
+                fma(t14, fma(-0.5, t319, 0.5 * t315), t48_f),
             ),
             v[2],
-            fma(
-                t387 + t411,
-                v[1],
-                fma(0.5, t381, fma(-0.5, t380, fma(0.5, t377, t75_f))) * v[0],
-            ),
+            fma(t322 + t344, v[1], fma(-0.5, t317, 0.5 * t313) * v[0]),
         ),
     );
-    let t85_f = fma(t65, t303, fma(t64, t302, fma(t63, t301, t348 + t412)));
-    let t86_f = fma(t122, t279, fma(t30, t284, fma(t27, t283, t24 * t281)));
-    let t87_f = fma(t123, t277, fma(t30, t285, fma(t27, t284, t24 * t282)));
-    let t88_f = fma(0.5, t313, fma(0.5, t306, fma(0.5, t305, 0.5 * t304)));
-    let t89_f = fma(0.5, t326, fma(-0.5, t325, fma(-0.5, t314, t88_f)));
-    let t90_f = fma(
+    let t54_f = fma(t65, t276, fma(t64, t275, fma(t63, t274, t294 + t345)));
+    let t55_f = fma(t122, t252, fma(t30, t257, fma(t27, t256, t24 * t254)));
+    let t56_f = fma(t123, t250, fma(t30, t258, fma(t27, t257, t24 * t255)));
+    let t57_f = fma(
         t92,
-        t301,
-        fma(t91, fma(-t122, t278, t87_f), fma(t90, fma(-t124, t277, t86_f), t89 * t300)),
+        t274,
+        fma(t91, fma(-t122, t251, t56_f), fma(t90, fma(-t124, t250, t55_f), t89 * t273)),
     );
-    let t91_f = fma(
+    let t58_f = fma(
         t18,
-        fma(0.5, t332, fma(-0.5, t331, t89_f)),
-        fma(t94, t303, fma(t93, t302, t90_f)),
+        fma(-0.5, t283, 0.5 * t277),
+        fma(t94, t276, fma(t93, t275, t57_f)),
     );
-    let t92_f = fma(t82, t350, fma(t81, t349, fma(t21, t347, t91_f)));
-    let t93_f = fma(t122, t267, fma(t30, t266, fma(t27, t265, t24 * t264)));
-    let t94_f = fma(
-        fma(t83, fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t323, 0.5 * t324))), t92_f),
+    let t59_f = fma(t82, t296, fma(t81, t295, fma(t21, t293, t58_f)));
+    let t60_f = fma(t122, t240, fma(t30, t239, fma(t27, t238, t24 * t237)));
+    let t61_f = fma(
+        fma(t83, fma(-0.5, t288, 0.5 * t282), t59_f),
         v[3],
         fma(
-            fma(t59, t350, fma(t14, t349, t85_f)),
+            fma(t59, t296, fma(t14, t295, t54_f)),
             v[2],
-            fma(t348 + t412, v[1], t347 * v[0]),
+            fma(t294 + t345, v[1], t293 * v[0]),
         ),
     );
-    let t95_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t272 + t413)));
-    let t96_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
-    let t97_f = fma(t18, t270, fma(t94, t224, fma(t93, t223, t96_f)));
-    let t98_f = fma(t82, t274, fma(t81, t273, fma(t21, t271, t97_f)));
-    let t99_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
-    let t100_f = fma(t24, t270, fma(t136, t224, fma(t135, t223, t99_f)));
-    let t101_f = fma(t122, t273, fma(t30, t272, fma(t27, t271, t100_f)));
-    let t102_f = fma(
-        fma(t83, t275, t98_f),
+    let t62_f = fma(t65, t224, fma(t64, t223, fma(t63, t222, t245 + t346)));
+    let t63_f = fma(t92, t222, fma(t91, t221, fma(t90, t220, t89 * t219)));
+    let t64_f = fma(t18, t243, fma(t94, t224, fma(t93, t223, t63_f)));
+    let t65_f = fma(t82, t247, fma(t81, t246, fma(t21, t244, t64_f)));
+    let t66_f = fma(t134, t222, fma(t133, t221, fma(t132, t220, t131 * t219)));
+    let t67_f = fma(t24, t243, fma(t136, t224, fma(t135, t223, t66_f)));
+    let t68_f = fma(t122, t246, fma(t30, t245, fma(t27, t244, t67_f)));
+    let t69_f = fma(
+        fma(t83, t248, t65_f),
         v[3],
         fma(
-            fma(t59, t274, fma(t14, t273, t95_f)),
+            fma(t59, t247, fma(t14, t246, t62_f)),
             v[2],
-            fma(t272 + t413, v[1], t271 * v[0]),
+            fma(t245 + t346, v[1], t244 * v[0]),
         ),
     );
     [
-        fma(t265, v[5], fma(t343, v[4], t67_f)),
-        fma(t266, v[5], fma(t344, v[4], t70_f)),
+        fma(t238, v[5], fma(t289, v[4], t41_f)),
+        fma(t239, v[5], fma(t290, v[4], t43_f)),
         fma(
-            fma(t59, t268, fma(t14, t267, t266)),
+            fma(t59, t241, fma(t14, t240, t239)),
             v[5],
-            fma(fma(t59, t346, fma(t14, t345, t344)), v[4], t74_f),
+            fma(fma(t59, t292, fma(t14, t291, t290)), v[4], t47_f),
         ),
         fma(
-            fma(t83, t269, t83_f),
+            fma(t83, t242, t52_f),
             v[5],
-            fma(
-                fma(t83, fma(-0.5, t342, fma(0.5, t341, fma(0.5, t324, t81_f))), t82_f),
-                v[4],
-                t84_f,
-            ),
+            fma(fma(t83, fma(0.5, t288, t50_f), t51_f), v[4], t53_f),
         ),
         fma(
-            fma(t124, t269, fma(t123, t268, t93_f)),
+            fma(t124, t242, fma(t123, t241, t60_f)),
             v[5],
-            fma(dq6 * (t47 - t46), v[4], t94_f),
+            fma(dq6 * (t47 - t46), v[4], t61_f),
         ),
-        fma(fma(t124, t275, fma(t123, t274, t101_f)), v[4], t102_f),
+        fma(fma(t124, t248, fma(t123, t247, t68_f)), v[4], t69_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2375,483 +2233,413 @@ pub fn state_matrices(
     let t227 = fma(t37, t194, fma(-t40, t193, p.m6 * t168));
     let t228 = fma(t40, t192, fma(-t34, t194, p.m6 * t169));
     let t229 = fma(t34, t193, fma(-t37, t192, p.m6 * t170));
-    let t230 = t34 * t212;
-    let t231 = t37 * t213;
-    let t232 = t40 * t214;
-    let t233 = t34 * t213;
-    let t234 = t37 * t215;
-    let t235 = t40 * t216;
-    let t236 = t34 * t214;
-    let t237 = t37 * t216;
-    let t238 = t40 * t217;
-    let t239 = t170 * t209;
-    let t240 = t169 * t210;
-    let t241 = t168 * t210;
-    let t242 = t170 * t208;
-    let t243 = t169 * t208;
-    let t244 = t168 * t209;
-    let t245 = t40 * t209;
-    let t246 = t37 * t210;
-    let t247 = t34 * t210;
-    let t248 = t40 * t208;
-    let t249 = t37 * t208;
-    let t250 = t34 * t209;
-    let t251 = t37 * t220;
-    let t252 = t40 * t219;
-    let t253 = t40 * t218;
-    let t254 = t34 * t220;
-    let t255 = t34 * t219;
-    let t256 = t37 * t218;
-    let t257 = t169 * t223;
-    let t258 = t170 * t222;
-    let t259 = t170 * t221;
-    let t260 = t168 * t223;
-    let t261 = t168 * t222;
-    let t262 = t169 * t221;
-    let t263 = t37 * t223;
-    let t264 = t40 * t222;
-    let t265 = t40 * t221;
-    let t266 = t34 * t223;
-    let t267 = t34 * t222;
-    let t268 = t37 * t221;
-    let t9_f = fma(t182, t193, fma(t179, t198, fma(t178, t197, t177 * t196)));
-    let t10_f = fma(0.5, t231, fma(0.5, t230, fma(-t181, t194, t9_f)));
-    let t11_f = fma(-0.5, t240, fma(0.5, t239, fma(0.5, t232, t10_f)));
-    let t12_f = fma(0.5, t257, fma(-0.5, t252, fma(0.5, t251, t11_f)));
-    let t269 = fma(-0.5, t258, t12_f);
+    let t9_f = fma(t170, t209, fma(t40, t214, fma(t37, t213, t34 * t212)));
+    let t230 = fma(-t169, t210, t9_f);
+    let t10_f = fma(t168, t210, fma(t40, t216, fma(t37, t215, t34 * t213)));
+    let t231 = fma(-t170, t208, t10_f);
+    let t11_f = fma(t169, t208, fma(t40, t217, fma(t37, t216, t34 * t214)));
+    let t232 = fma(-t168, t209, t11_f);
+    let t233 = fma(-t40, t209, t37 * t210);
+    let t234 = fma(-t34, t210, t40 * t208);
+    let t235 = fma(-t37, t208, t34 * t209);
+    let t236 = fma(-t170, t222, fma(t169, t223, fma(-t40, t219, t37 * t220)));
+    let t237 = fma(-t168, t223, fma(t170, t221, fma(-t34, t220, t40 * t218)));
+    let t238 = fma(-t169, t221, fma(t168, t222, fma(-t37, t218, t34 * t219)));
+    let t239 = fma(-t40, t222, t37 * t223);
+    let t240 = fma(-t34, t223, t40 * t221);
+    let t241 = fma(-t37, t221, t34 * t222);
+    let t12_f = fma(t182, t193, fma(t179, t198, fma(t178, t197, t177 * t196)));
+    let t242 = fma(0.5, t236, fma(0.5, t230, fma(-t181, t194, t12_f)));
     let t13_f = fma(t180, t194, fma(t179, t200, fma(t178, t199, t177 * t197)));
-    let t14_f = fma(0.5, t234, fma(0.5, t233, fma(-t182, t192, t13_f)));
-    let t15_f = fma(-0.5, t242, fma(0.5, t241, fma(0.5, t235, t14_f)));
-    let t16_f = fma(0.5, t259, fma(-0.5, t254, fma(0.5, t253, t15_f)));
-    let t270 = fma(-0.5, t260, t16_f);
-    let t17_f = fma(t181, t192, fma(t179, t201, fma(t178, t200, t177 * t198)));
-    let t18_f = fma(0.5, t237, fma(0.5, t236, fma(-t180, t193, t17_f)));
-    let t19_f = fma(-0.5, t244, fma(0.5, t243, fma(0.5, t238, t18_f)));
-    let t20_f = fma(0.5, t261, fma(-0.5, t256, fma(0.5, t255, t19_f)));
-    let t271 = fma(-0.5, t262, t20_f);
-    let t21_f = fma(-0.5, t245, fma(t178, t194, fma(-t179, t193, p.m6 * t180)));
-    let t272 = fma(-0.5, t264, fma(0.5, t263, fma(0.5, t246, t21_f)));
-    let t22_f = fma(-0.5, t247, fma(t179, t192, fma(-t177, t194, p.m6 * t181)));
-    let t273 = fma(-0.5, t266, fma(0.5, t265, fma(0.5, t248, t22_f)));
-    let t23_f = fma(-0.5, t249, fma(t177, t193, fma(-t178, t192, p.m6 * t182)));
-    let t274 = fma(-0.5, t268, fma(0.5, t267, fma(0.5, t250, t23_f)));
-    let t24_f = fma(0.5, t239, fma(0.5, t232, fma(0.5, t231, 0.5 * t230)));
-    let t25_f = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t240, t24_f)));
-    let t275 = fma(0.5, t258, fma(-0.5, t257, t25_f));
-    let t26_f = fma(0.5, t241, fma(0.5, t235, fma(0.5, t234, 0.5 * t233)));
-    let t27_f = fma(0.5, t254, fma(-0.5, t253, fma(-0.5, t242, t26_f)));
-    let t276 = fma(0.5, t260, fma(-0.5, t259, t27_f));
-    let t28_f = fma(0.5, t243, fma(0.5, t238, fma(0.5, t237, 0.5 * t236)));
-    let t29_f = fma(0.5, t256, fma(-0.5, t255, fma(-0.5, t244, t28_f)));
-    let t277 = fma(0.5, t262, fma(-0.5, t261, t29_f));
-    let t278 = fma(0.5, t264, fma(-0.5, t263, fma(-0.5, t245, 0.5 * t246)));
-    let t279 = fma(0.5, t266, fma(-0.5, t265, fma(-0.5, t247, 0.5 * t248)));
-    let t280 = fma(0.5, t268, fma(-0.5, t267, fma(-0.5, t249, 0.5 * t250)));
-    let t281 = p.m5 + p.m6;
-    let t282 = t148 + t192;
-    let t283 = t149 + t193;
-    let t284 = t150 + t194;
-    let t285 = t152 + t196;
-    let t286 = t153 + t197;
-    let t287 = t154 + t198;
-    let t288 = t155 + t199;
-    let t289 = t156 + t200;
-    let t290 = t157 + t201;
-    let t291 = t164 + t208;
-    let t292 = t165 + t209;
-    let t293 = t166 + t210;
-    let t30_f = fma(-t132, t145, fma(t131, t146, fma(-t130, t144, t132 * t142)));
-    let t294 = fma(-t26, t165, fma(-t29, t164, t30_f)) + t213;
-    let t31_f = fma(-t132, t146, fma(t131, t147, fma(-t131, t142, t130 * t143)));
-    let t295 = fma(-t26, t166, fma(-p.d3, t164, t31_f)) + t214;
-    let t296 = fma(-2.0 * t29, t165, fma(2.0, t167, fma(-2.0, t163, 2.0 * t162))) + t215;
-    let t32_f = fma(-t130, t147, fma(t132, t144, fma(-t131, t143, t130 * t145)));
-    let t297 = fma(-t29, t166, fma(-p.d3, t165, t32_f)) + t216;
-    let t298 = fma(-2.0 * p.d3, t166, fma(2.0, t167, fma(-2.0, t161, 2.0 * t163)))
+    let t243 = fma(0.5, t237, fma(0.5, t231, fma(-t182, t192, t13_f)));
+    let t14_f = fma(t181, t192, fma(t179, t201, fma(t178, t200, t177 * t198)));
+    let t244 = fma(0.5, t238, fma(0.5, t232, fma(-t180, t193, t14_f)));
+    let t15_f = fma(0.5, t233, fma(t178, t194, fma(-t179, t193, p.m6 * t180)));
+    let t245 = fma(0.5, t239, t15_f);
+    let t16_f = fma(0.5, t234, fma(t179, t192, fma(-t177, t194, p.m6 * t181)));
+    let t246 = fma(0.5, t240, t16_f);
+    let t17_f = fma(0.5, t235, fma(t177, t193, fma(-t178, t192, p.m6 * t182)));
+    let t247 = fma(0.5, t241, t17_f);
+    let t248 = fma(-0.5, t236, 0.5 * t230);
+    let t249 = fma(-0.5, t237, 0.5 * t231);
+    let t250 = fma(-0.5, t238, 0.5 * t232);
+    let t251 = fma(-0.5, t239, 0.5 * t233);
+    let t252 = fma(-0.5, t240, 0.5 * t234);
+    let t253 = fma(-0.5, t241, 0.5 * t235);
+    let t254 = p.m5 + p.m6;
+    let t255 = t148 + t192;
+    let t256 = t149 + t193;
+    let t257 = t150 + t194;
+    let t258 = t152 + t196;
+    let t259 = t153 + t197;
+    let t260 = t154 + t198;
+    let t261 = t155 + t199;
+    let t262 = t156 + t200;
+    let t263 = t157 + t201;
+    let t264 = t164 + t208;
+    let t265 = t165 + t209;
+    let t266 = t166 + t210;
+    let t18_f = fma(-t132, t145, fma(t131, t146, fma(-t130, t144, t132 * t142)));
+    let t267 = fma(-t26, t165, fma(-t29, t164, t18_f)) + t213;
+    let t19_f = fma(-t132, t146, fma(t131, t147, fma(-t131, t142, t130 * t143)));
+    let t268 = fma(-t26, t166, fma(-p.d3, t164, t19_f)) + t214;
+    let t269 = fma(-2.0 * t29, t165, fma(2.0, t167, fma(-2.0, t163, 2.0 * t162))) + t215;
+    let t20_f = fma(-t130, t147, fma(t132, t144, fma(-t131, t143, t130 * t145)));
+    let t270 = fma(-t29, t166, fma(-p.d3, t165, t20_f)) + t216;
+    let t271 = fma(-2.0 * p.d3, t166, fma(2.0, t167, fma(-2.0, t161, 2.0 * t163)))
         + t217;
-    let t33_f = fma(t135, t149, fma(t132, t154, fma(t131, t153, t130 * t152)));
-    let t299 = fma(-t134, t150, t33_f) + t218;
-    let t34_f = fma(t133, t150, fma(t132, t156, fma(t131, t155, t130 * t153)));
-    let t300 = fma(-t135, t148, t34_f) + t219;
-    let t35_f = fma(t134, t148, fma(t132, t157, fma(t131, t156, t130 * t154)));
-    let t301 = fma(-t133, t149, t35_f) + t220;
-    let t302 = fma(t131, t150, fma(-t132, t149, p.m5 * t133)) + t221;
-    let t303 = fma(t132, t148, fma(-t130, t150, p.m5 * t134)) + t222;
-    let t304 = fma(t130, t149, fma(-t131, t148, p.m5 * t135)) + t223;
-    let t36_f = fma(t129, t283, fma(t31, t287, fma(t28, t286, t25 * t285)));
-    let t305 = fma(-t128, t284, t36_f);
-    let t37_f = fma(t127, t284, fma(t31, t289, fma(t28, t288, t25 * t286)));
-    let t306 = fma(-t129, t282, t37_f);
-    let t38_f = fma(t128, t282, fma(t31, t290, fma(t28, t289, t25 * t287)));
-    let t307 = fma(-t127, t283, t38_f);
-    let t308 = fma(t28, t284, fma(-t31, t283, t127 * t281));
-    let t309 = fma(t31, t282, fma(-t25, t284, t128 * t281));
-    let t310 = fma(t25, t283, fma(-t28, t282, t129 * t281));
-    let t311 = t25
-        * (fma(-2.0 * t26, t164, fma(2.0, t167, fma(-2.0, t162, 2.0 * t161))) + t212);
-    let t312 = t28 * t294;
-    let t313 = t31 * t295;
-    let t314 = t25 * t294;
-    let t315 = t28 * t296;
-    let t316 = t31 * t297;
-    let t317 = t25 * t295;
-    let t318 = t28 * t297;
-    let t319 = t31 * t298;
-    let t320 = t129 * t292;
-    let t321 = t128 * t293;
-    let t322 = t127 * t293;
-    let t323 = t129 * t291;
-    let t324 = t128 * t291;
-    let t325 = t127 * t292;
-    let t326 = t31 * t292;
-    let t327 = t28 * t293;
-    let t328 = t25 * t293;
-    let t329 = t31 * t291;
-    let t330 = t28 * t291;
-    let t331 = t25 * t292;
-    let t332 = t28 * t301;
-    let t333 = t31 * t300;
-    let t334 = t31 * t299;
-    let t335 = t25 * t301;
-    let t336 = t25 * t300;
-    let t337 = t28 * t299;
-    let t338 = t128 * t304;
-    let t339 = t129 * t303;
-    let t340 = t129 * t302;
-    let t341 = t127 * t304;
-    let t342 = t127 * t303;
-    let t343 = t128 * t302;
-    let t344 = t28 * t304;
-    let t345 = t31 * t303;
-    let t346 = t31 * t302;
-    let t347 = t25 * t304;
-    let t348 = t25 * t303;
-    let t349 = t28 * t302;
-    let t39_f = fma(t139, t284, fma(t138, t289, fma(t137, t288, t136 * t286)));
-    let t40_f = fma(0.5, t315, fma(0.5, t314, fma(-t141, t282, t39_f)));
-    let t41_f = fma(-0.5, t323, fma(0.5, t322, fma(0.5, t316, t40_f)));
-    let t42_f = fma(0.5, t340, fma(-0.5, t335, fma(0.5, t334, t41_f)));
-    let t350 = fma(-0.5, t341, t42_f);
-    let t43_f = fma(t140, t282, fma(t138, t290, fma(t137, t289, t136 * t287)));
-    let t44_f = fma(0.5, t318, fma(0.5, t317, fma(-t139, t283, t43_f)));
-    let t45_f = fma(-0.5, t325, fma(0.5, t324, fma(0.5, t319, t44_f)));
-    let t46_f = fma(0.5, t342, fma(-0.5, t337, fma(0.5, t336, t45_f)));
-    let t351 = fma(-0.5, t343, t46_f);
-    let t47_f = fma(-0.5, t326, fma(t137, t284, fma(-t138, t283, t139 * t281)));
-    let t352 = fma(-0.5, t345, fma(0.5, t344, fma(0.5, t327, t47_f)));
-    let t48_f = fma(-0.5, t328, fma(t138, t282, fma(-t136, t284, t140 * t281)));
-    let t353 = fma(-0.5, t347, fma(0.5, t346, fma(0.5, t329, t48_f)));
-    let t49_f = fma(0.5, t322, fma(0.5, t316, fma(0.5, t315, 0.5 * t314)));
-    let t50_f = fma(0.5, t335, fma(-0.5, t334, fma(-0.5, t323, t49_f)));
-    let t354 = fma(0.5, t341, fma(-0.5, t340, t50_f));
-    let t51_f = fma(0.5, t324, fma(0.5, t319, fma(0.5, t318, 0.5 * t317)));
-    let t52_f = fma(0.5, t337, fma(-0.5, t336, fma(-0.5, t325, t51_f)));
-    let t355 = fma(0.5, t343, fma(-0.5, t342, t52_f));
-    let t356 = fma(0.5, t345, fma(-0.5, t344, fma(-0.5, t326, 0.5 * t327)));
-    let t357 = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t328, 0.5 * t329)));
-    let t358 = p.m4 + t281;
-    let t359 = t108 + t282;
-    let t360 = t109 + t283;
-    let t361 = t110 + t284;
-    let t362 = t114 + t286;
-    let t363 = t115 + t287;
-    let t364 = t116 + t288;
-    let t365 = t117 + t289;
-    let t366 = t118 + t290;
-    let t367 = t123 + t291;
-    let t368 = t124 + t292;
-    let t369 = t125 + t293;
-    let t370 = fma(-2.0 * t101, t124, fma(2.0, t126, fma(-2.0, t122, 2.0 * t64 * t103)))
-        + t296;
-    let t53_f = fma(-t89, t107, fma(t64, t104, fma(-t90, t103, t89 * t105)));
-    let t371 = fma(-t101, t125, fma(-p.d3, t124, t53_f)) + t297;
-    let t54_f = fma(t93, t109, fma(t64, t115, fma(t90, t114, t89 * t113)));
-    let t372 = fma(-t92, t110, t54_f) + t299;
-    let t373 = fma(t90, t110, fma(-t64, t109, p.m4 * t91)) + t302;
-    let t374 = fma(t64, t108, fma(-t89, t110, p.m4 * t92)) + t303;
-    let t375 = fma(t89, t109, fma(-t90, t108, p.m4 * t93)) + t304;
-    let t376 = fma(-t87, t361, fma(t88, t360, fma(t22, t362, t19 * (t113 + t285))));
-    let t377 = fma(-t88, t359, fma(t86, t361, fma(t22, t364, t19 * t362)));
-    let t378 = fma(-t86, t360, fma(t87, t359, fma(t22, t365, t19 * t363)));
-    let t379 = fma(t22, t361, t86 * t358);
-    let t380 = fma(-t19, t361, t87 * t358);
-    let t381 = fma(t19, t360, fma(-t22, t359, t88 * t358));
-    let t55_f = fma(-t64, t105, fma(t90, t106, fma(-t89, t104, t64 * t102)));
-    let t382 = t19 * (fma(-t100, t124, fma(-t101, t123, t55_f)) + t294);
-    let t383 = t22 * t370;
-    let t56_f = fma(-t64, t106, fma(t90, t107, fma(-t90, t102, t89 * t103)));
-    let t384 = t19 * (fma(-t100, t125, fma(-p.d3, t123, t56_f)) + t295);
-    let t385 = t22 * t371;
-    let t386 = t86 * t369;
-    let t387 = t88 * t367;
-    let t388 = t87 * t367;
-    let t389 = t86 * t368;
-    let t390 = t22 * t369;
-    let t391 = t19 * t369;
-    let t57_f = fma(t92, t108, fma(t64, t118, fma(t90, t117, t89 * t115)));
-    let t392 = t19 * (fma(-t91, t109, t57_f) + t301);
-    let t58_f = fma(t91, t110, fma(t64, t117, fma(t90, t116, t89 * t114)));
-    let t393 = t19 * (fma(-t93, t108, t58_f) + t300);
-    let t394 = t22 * t372;
-    let t395 = t88 * t373;
-    let t396 = t86 * t375;
-    let t397 = t86 * t374;
-    let t398 = t87 * t373;
-    let t399 = t22 * t375;
-    let t400 = t19 * t375;
-    let t59_f = fma(t97, t361, fma(t96, t365, fma(t95, t364, t94 * t362)));
-    let t60_f = fma(0.5, t383, fma(0.5, t382, fma(-t99, t359, t59_f)));
-    let t61_f = fma(-0.5, t392, fma(-0.5, t387, fma(0.5, t386, t60_f)));
-    let t401 = fma(-0.5, t396, fma(0.5, t395, t61_f));
-    let t62_f = fma(t98, t359, fma(t96, t366, fma(t95, t365, t94 * t363)));
-    let t63_f = fma(0.5, t385, fma(0.5, t384, fma(-t97, t360, t62_f)));
-    let t64_f = fma(0.5, t393, fma(-0.5, t389, fma(0.5, t388, t63_f)));
-    let t402 = fma(-0.5, t398, fma(0.5, t397, fma(-0.5, t394, t64_f)));
-    let t65_f = fma(-0.5, t389, fma(0.5, t388, fma(0.5, t385, 0.5 * t384)));
-    let t66_f = fma(-0.5, t397, fma(0.5, t394, fma(-0.5, t393, t65_f)));
-    let t403 = fma(0.5, t398, t66_f);
-    let t404 = p.m3 + t358;
-    let t405 = t74 + t359;
-    let t406 = t75 + t360;
-    let t407 = t76 + t361;
-    let t408 = t78 + t362;
-    let t409 = t79 + t363;
-    let t410 = -t72 * t75 + t365;
-    let t411 = fma(-t72, t76, p.i3yy + t77) + t366;
-    let t412 = fma(p.m3, t80, t367);
-    let t413 = t83 + t368;
-    let t414 = fma(-t71, t84, fma(-t72, t83, -dq1 * t73)) + t371;
-    let t415 = fma(-2.0 * t72, t84, 2.0 * t85)
-        + (fma(-2.0 * p.d3, t125, fma(2.0, t126, fma(-2.0 * t90, t104, 2.0 * t122)))
-            + t298);
-    let t416 = fma(-t66, t76, fma(t64, t79, dq1 * t78)) + t372;
-    let t417 = fma(dq1, t76, fma(-t64, t75, p.m3 * t65)) + t373;
-    let t418 = fma(t64, t74, p.m3 * t66) + t374;
-    let t419 = fma(-t15, t406, fma(t63, t405, t411));
-    let t420 = fma(t15, t404, -t406);
-    let t421 = fma(t63, t404, t405);
-    let t422 = t15 * (t84 + t369);
-    let t423 = t63 * t412;
-    let t424 = t15 * t413;
-    let t425 = t15 * (-dq1 * t74 + t375);
-    let t426 = t15 * t418;
-    let t427 = t63 * t417;
-    let t67_f = fma(t67, t407, fma(dq1, t408, fma(0.5, t416, 0.5 * t414)));
-    let t428 = fma(-0.5, t425, fma(0.5, t422, fma(-t69, t405, t67_f)));
-    let t68_f = fma(-0.5, t426, fma(-0.5, t424, fma(0.5, t423, 0.5 * t415)));
-    let t429 = fma(0.5, t427, t68_f);
-    let t430 = fma(-t51, t61, fma(-p.r2z, t60, -dq1 * t52)) + t414;
-    let t431 = fma(dq2, t57, dq1 * t56) + t416;
-    let t432 = fma(dq1, t56 + t408, fma(0.5, t431, 0.5 * t430));
-    let t433 = p.i1yy
-        + (fma(-t51, t54, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t55)
-            + (fma(-t71, t75, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t77) + t364));
-    let t434 = 0.5
-        * (fma(-2.0 * t51, t60, fma(2.0, t62, 2.0 * dq2 * t52))
-            + (fma(-2.0 * t71, t83, fma(2.0, t85, 2.0 * t64 * t73)) + t370));
-    let t435 = dq1 * fma(-t63, t407, t409);
-    let t436 = dq1 * t376;
-    let t437 = dq1 * t305;
-    let t438 = dq1 * t224;
-    let t439 = 1.0 / t433;
-    let t440 = (-p.r2z * t54 + t410) * t439;
-    let t441 = fma(t15, t407, t410) * t439;
-    let t442 = t377 * t439;
-    let t443 = t306 * t439;
-    let t444 = t225 * t439;
-    let t445 = fma(-t433 * t440, t440, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t55) + t411);
-    let t446 = 1.0 / t445;
-    let t447 = t446 * fma(-t433 * t440, t441, t419);
-    let t448 = t446 * fma(-t433 * t440, t442, t378);
-    let t449 = t446 * fma(-t433 * t440, t443, t307);
-    let t450 = t446 * fma(-t433 * t440, t444, t226);
-    let t69_f = fma(-t433 * t441, t441, fma(t63, t421, fma(t15, t420, t419)));
-    let t451 = fma(-t445 * t447, t447, t69_f);
-    let t452 = 1.0 / t451;
-    let t70_f = fma(-t433 * t441, t442, fma(t63, t380, fma(t15, t379, t378)));
-    let t453 = t452 * fma(-t445 * t447, t448, t70_f);
-    let t71_f = fma(-t433 * t441, t443, fma(t63, t309, fma(t15, t308, t307)));
-    let t454 = t452 * fma(-t445 * t447, t449, t71_f);
-    let t455 = t452 * fma(-t445 * t447, t450, fma(-t433 * t441, t444, p.i6zz * t5 * t7));
-    let t72_f = fma(t87, t380, fma(t86, t379, fma(t22, t377, t19 * t376)));
-    let t73_f = fma(-t445 * t448, t448, fma(-t433 * t442, t442, fma(t88, t381, t72_f)));
-    let t456 = fma(-t451 * t453, t453, t73_f);
-    let t457 = 1.0 / t456;
-    let t458 = t457
-        * fma(
-            -t451 * t453,
-            t454,
+    let t21_f = fma(t135, t149, fma(t132, t154, fma(t131, t153, t130 * t152)));
+    let t272 = fma(-t134, t150, t21_f) + t218;
+    let t22_f = fma(t133, t150, fma(t132, t156, fma(t131, t155, t130 * t153)));
+    let t273 = fma(-t135, t148, t22_f) + t219;
+    let t23_f = fma(t134, t148, fma(t132, t157, fma(t131, t156, t130 * t154)));
+    let t274 = fma(-t133, t149, t23_f) + t220;
+    let t275 = fma(t131, t150, fma(-t132, t149, p.m5 * t133)) + t221;
+    let t276 = fma(t132, t148, fma(-t130, t150, p.m5 * t134)) + t222;
+    let t277 = fma(t130, t149, fma(-t131, t148, p.m5 * t135)) + t223;
+    let t24_f = fma(t129, t256, fma(t31, t260, fma(t28, t259, t25 * t258)));
+    let t278 = fma(-t128, t257, t24_f);
+    let t25_f = fma(t127, t257, fma(t31, t262, fma(t28, t261, t25 * t259)));
+    let t279 = fma(-t129, t255, t25_f);
+    let t26_f = fma(t128, t255, fma(t31, t263, fma(t28, t262, t25 * t260)));
+    let t280 = fma(-t127, t256, t26_f);
+    let t281 = fma(t28, t257, fma(-t31, t256, t127 * t254));
+    let t282 = fma(t31, t255, fma(-t25, t257, t128 * t254));
+    let t283 = fma(t25, t256, fma(-t28, t255, t129 * t254));
+    let t27_f = fma(
+        t129,
+        t265,
+        fma(
+            t31,
+            t268,
             fma(
-                -t445 * t448,
-                t449,
-                fma(-t433 * t442, t443, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
+                t28,
+                t267,
+                t25
+                    * (fma(-2.0 * t26, t164, fma(2.0, t167, fma(-2.0, t162, 2.0 * t161)))
+                        + t212),
+            ),
+        ),
+    );
+    let t284 = fma(-t128, t266, t27_f);
+    let t28_f = fma(t127, t266, fma(t31, t270, fma(t28, t269, t25 * t267)));
+    let t285 = fma(-t129, t264, t28_f);
+    let t29_f = fma(t128, t264, fma(t31, t271, fma(t28, t270, t25 * t268)));
+    let t286 = fma(-t127, t265, t29_f);
+    let t287 = fma(-t31, t265, t28 * t266);
+    let t288 = fma(-t25, t266, t31 * t264);
+    let t289 = fma(-t28, t264, t25 * t265);
+    let t290 = fma(-t129, t276, fma(t128, t277, fma(-t31, t273, t28 * t274)));
+    let t291 = fma(-t127, t277, fma(t129, t275, fma(-t25, t274, t31 * t272)));
+    let t292 = fma(-t128, t275, fma(t127, t276, fma(-t28, t272, t25 * t273)));
+    let t293 = fma(-t31, t276, t28 * t277);
+    let t294 = fma(-t25, t277, t31 * t275);
+    let t295 = fma(-t28, t275, t25 * t276);
+    let t30_f = fma(t139, t257, fma(t138, t262, fma(t137, t261, t136 * t259)));
+    let t296 = fma(0.5, t291, fma(0.5, t285, fma(-t141, t255, t30_f)));
+    let t31_f = fma(t140, t255, fma(t138, t263, fma(t137, t262, t136 * t260)));
+    let t297 = fma(0.5, t292, fma(0.5, t286, fma(-t139, t256, t31_f)));
+    let t32_f = fma(0.5, t287, fma(t137, t257, fma(-t138, t256, t139 * t254)));
+    let t298 = fma(0.5, t293, t32_f);
+    let t33_f = fma(0.5, t288, fma(t138, t255, fma(-t136, t257, t140 * t254)));
+    let t299 = fma(0.5, t294, t33_f);
+    let t300 = fma(-0.5, t291, 0.5 * t285);
+    let t301 = fma(-0.5, t292, 0.5 * t286);
+    let t302 = fma(-0.5, t293, 0.5 * t287);
+    let t303 = fma(-0.5, t294, 0.5 * t288);
+    let t304 = p.m4 + t254;
+    let t305 = t108 + t255;
+    let t306 = t109 + t256;
+    let t307 = t110 + t257;
+    let t308 = t114 + t259;
+    let t309 = t115 + t260;
+    let t310 = t116 + t261;
+    let t311 = t117 + t262;
+    let t312 = t118 + t263;
+    let t313 = t123 + t264;
+    let t314 = t124 + t265;
+    let t315 = t125 + t266;
+    let t316 = fma(-2.0 * t101, t124, fma(2.0, t126, fma(-2.0, t122, 2.0 * t64 * t103)))
+        + t269;
+    let t34_f = fma(-t89, t107, fma(t64, t104, fma(-t90, t103, t89 * t105)));
+    let t317 = fma(-t101, t125, fma(-p.d3, t124, t34_f)) + t270;
+    let t35_f = fma(t93, t109, fma(t64, t115, fma(t90, t114, t89 * t113)));
+    let t318 = fma(-t92, t110, t35_f) + t272;
+    let t319 = fma(t90, t110, fma(-t64, t109, p.m4 * t91)) + t275;
+    let t320 = fma(t64, t108, fma(-t89, t110, p.m4 * t92)) + t276;
+    let t321 = fma(t89, t109, fma(-t90, t108, p.m4 * t93)) + t277;
+    let t322 = fma(-t87, t307, fma(t88, t306, fma(t22, t308, t19 * (t113 + t258))));
+    let t323 = fma(-t88, t305, fma(t86, t307, fma(t22, t310, t19 * t308)));
+    let t324 = fma(-t86, t306, fma(t87, t305, fma(t22, t311, t19 * t309)));
+    let t325 = fma(t22, t307, t86 * t304);
+    let t326 = fma(-t19, t307, t87 * t304);
+    let t327 = fma(t19, t306, fma(-t22, t305, t88 * t304));
+    let t36_f = fma(-t64, t105, fma(t90, t106, fma(-t89, t104, t64 * t102)));
+    let t328 = fma(
+        -t88,
+        t313,
+        fma(
+            t86,
+            t315,
+            fma(t22, t316, t19 * (fma(-t100, t124, fma(-t101, t123, t36_f)) + t267)),
+        ),
+    );
+    let t37_f = fma(-t64, t106, fma(t90, t107, fma(-t90, t102, t89 * t103)));
+    let t329 = fma(
+        -t86,
+        t314,
+        fma(
+            t87,
+            t313,
+            fma(t22, t317, t19 * (fma(-t100, t125, fma(-p.d3, t123, t37_f)) + t268)),
+        ),
+    );
+    let t330 = t22 * t315;
+    let t331 = -t19 * t315;
+    let t38_f = fma(t92, t108, fma(t64, t118, fma(t90, t117, t89 * t115)));
+    let t332 = fma(-t86, t321, fma(-t19, fma(-t91, t109, t38_f) + t274, t88 * t319));
+    let t39_f = fma(t91, t110, fma(t64, t117, fma(t90, t116, t89 * t114)));
+    let t333 = fma(
+        -t87,
+        t319,
+        fma(t86, t320, fma(-t22, t318, t19 * (fma(-t93, t108, t39_f) + t273))),
+    );
+    let t334 = t22 * t321;
+    let t335 = -t19 * t321;
+    let t40_f = fma(t97, t307, fma(t96, t311, fma(t95, t310, t94 * t308)));
+    let t336 = fma(0.5, t332, fma(0.5, t328, fma(-t99, t305, t40_f)));
+    let t41_f = fma(t98, t305, fma(t96, t312, fma(t95, t311, t94 * t309)));
+    let t337 = fma(0.5, t333, fma(0.5, t329, fma(-t97, t306, t41_f)));
+    let t338 = fma(-0.5, t333, 0.5 * t329);
+    let t339 = p.m3 + t304;
+    let t340 = t74 + t305;
+    let t341 = t75 + t306;
+    let t342 = t76 + t307;
+    let t343 = t78 + t308;
+    let t344 = t79 + t309;
+    let t345 = -t72 * t75 + t311;
+    let t346 = fma(-t72, t76, p.i3yy + t77) + t312;
+    let t347 = fma(p.m3, t80, t313);
+    let t348 = t83 + t314;
+    let t349 = fma(-t71, t84, fma(-t72, t83, -dq1 * t73)) + t317;
+    let t350 = fma(-2.0 * t72, t84, 2.0 * t85)
+        + (fma(-2.0 * p.d3, t125, fma(2.0, t126, fma(-2.0 * t90, t104, 2.0 * t122)))
+            + t271);
+    let t351 = fma(-t66, t76, fma(t64, t79, dq1 * t78)) + t318;
+    let t352 = fma(dq1, t76, fma(-t64, t75, p.m3 * t65)) + t319;
+    let t353 = fma(t64, t74, p.m3 * t66) + t320;
+    let t354 = fma(-t15, t341, fma(t63, t340, t346));
+    let t355 = fma(t15, t339, -t341);
+    let t356 = fma(t63, t339, t340);
+    let t357 = fma(t15, t84 + t315, t349);
+    let t358 = fma(-t15, t348, fma(t63, t347, t350));
+    let t359 = fma(-t15, -dq1 * t74 + t321, t351);
+    let t360 = fma(-t63, t352, t15 * t353);
+    let t42_f = fma(0.5, t357, fma(-t69, t340, fma(t67, t342, dq1 * t343)));
+    let t361 = fma(0.5, t359, t42_f);
+    let t362 = fma(-0.5, t360, 0.5 * t358);
+    let t363 = fma(-t51, t61, fma(-p.r2z, t60, -dq1 * t52)) + t349;
+    let t364 = fma(dq2, t57, dq1 * t56) + t351;
+    let t365 = fma(dq1, t56 + t343, fma(0.5, t364, 0.5 * t363));
+    let t366 = p.i1yy
+        + (fma(-t51, t54, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t55)
+            + (fma(-t71, t75, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t77) + t310));
+    let t367 = 0.5
+        * (fma(-2.0 * t51, t60, fma(2.0, t62, 2.0 * dq2 * t52))
+            + (fma(-2.0 * t71, t83, fma(2.0, t85, 2.0 * t64 * t73)) + t316));
+    let t368 = dq1 * fma(-t63, t342, t344);
+    let t369 = dq1 * t322;
+    let t370 = dq1 * t278;
+    let t371 = dq1 * t224;
+    let t372 = 1.0 / t366;
+    let t373 = (-p.r2z * t54 + t345) * t372;
+    let t374 = fma(t15, t342, t345) * t372;
+    let t375 = t323 * t372;
+    let t376 = t279 * t372;
+    let t377 = t225 * t372;
+    let t378 = fma(-t366 * t373, t373, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t55) + t346);
+    let t379 = 1.0 / t378;
+    let t380 = t379 * fma(-t366 * t373, t374, t354);
+    let t381 = t379 * fma(-t366 * t373, t375, t324);
+    let t382 = t379 * fma(-t366 * t373, t376, t280);
+    let t383 = t379 * fma(-t366 * t373, t377, t226);
+    let t43_f = fma(-t366 * t374, t374, fma(t63, t356, fma(t15, t355, t354)));
+    let t384 = fma(-t378 * t380, t380, t43_f);
+    let t385 = 1.0 / t384;
+    let t44_f = fma(-t366 * t374, t375, fma(t63, t326, fma(t15, t325, t324)));
+    let t386 = t385 * fma(-t378 * t380, t381, t44_f);
+    let t45_f = fma(-t366 * t374, t376, fma(t63, t282, fma(t15, t281, t280)));
+    let t387 = t385 * fma(-t378 * t380, t382, t45_f);
+    let t388 = t385 * fma(-t378 * t380, t383, fma(-t366 * t374, t377, p.i6zz * t5 * t7));
+    let t46_f = fma(t87, t326, fma(t86, t325, fma(t22, t323, t19 * t322)));
+    let t47_f = fma(-t378 * t381, t381, fma(-t366 * t375, t375, fma(t88, t327, t46_f)));
+    let t389 = fma(-t384 * t386, t386, t47_f);
+    let t390 = 1.0 / t389;
+    let t391 = t390
+        * fma(
+            -t384 * t386,
+            t387,
+            fma(
+                -t378 * t381,
+                t382,
+                fma(-t366 * t375, t376, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t459 = t457
+    let t392 = t390
         * fma(
-            -t451 * t453,
-            t455,
-            fma(-t445 * t448, t450, fma(-t433 * t442, t444, p.i6zz * t6)),
+            -t384 * t386,
+            t388,
+            fma(-t378 * t381, t383, fma(-t366 * t375, t377, p.i6zz * t6)),
         );
-    let t74_f = fma(
-        -t433 * t443,
-        t443,
+    let t48_f = fma(
+        -t366 * t376,
+        t376,
         fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
     );
-    let t460 = fma(
-        -t456 * t458,
-        t458,
-        fma(-t451 * t454, t454, fma(-t445 * t449, t449, t74_f)),
+    let t393 = fma(
+        -t389 * t391,
+        t391,
+        fma(-t384 * t387, t387, fma(-t378 * t382, t382, t48_f)),
     );
-    let t461 = 1.0 / t460;
-    let t462 = t461
+    let t394 = 1.0 / t393;
+    let t395 = t394
         * fma(
-            -t456 * t458,
-            t459,
-            fma(-t451 * t454, t455, fma(-t445 * t449, t450, -t433 * t443 * t444)),
+            -t389 * t391,
+            t392,
+            fma(-t384 * t387, t388, fma(-t378 * t382, t383, -t366 * t376 * t377)),
         );
-    let t75_f = fma(
-        -t451 * t455,
-        t455,
-        fma(-t445 * t450, t450, fma(-t433 * t444, t444, p.i6zz)),
+    let t49_f = fma(
+        -t384 * t388,
+        t388,
+        fma(-t378 * t383, t383, fma(-t366 * t377, t377, p.i6zz)),
     );
-    let t463 = 1.0 / fma(-t460 * t462, t462, fma(-t456 * t459, t459, t75_f));
-    let t464 = -t440;
-    let t465 = fma(-t447, t464, -t441);
-    let t466 = -t447;
-    let t467 = fma(-t453, t465, fma(-t448, t464, -t442));
-    let t468 = fma(-t453, t466, -t448);
-    let t469 = -t453;
-    let t470 = fma(-t458, t467, fma(-t454, t465, fma(-t449, t464, -t443)));
-    let t471 = fma(-t458, t468, fma(-t454, t466, -t449));
-    let t472 = fma(-t458, t469, -t454);
-    let t473 = -t458;
-    let t76_f = fma(-t459, t467, fma(-t455, t465, fma(-t450, t464, -t444)));
-    let t474 = fma(-t462, t470, t76_f);
-    let t475 = fma(-t462, t471, fma(-t459, t468, fma(-t455, t466, -t450)));
-    let t476 = fma(-t462, t472, fma(-t459, t469, -t455));
-    let t477 = fma(-t462, t473, -t459);
-    let t478 = -t462;
-    let t77_f = fma(
-        t461 * t470,
-        t471,
-        fma(t457 * t467, t468, fma(t452 * t465, t466, t446 * t464)),
+    let t396 = 1.0 / fma(-t393 * t395, t395, fma(-t389 * t392, t392, t49_f));
+    let t397 = -t373;
+    let t398 = fma(-t380, t397, -t374);
+    let t399 = -t380;
+    let t400 = fma(-t386, t398, fma(-t381, t397, -t375));
+    let t401 = fma(-t386, t399, -t381);
+    let t402 = -t386;
+    let t403 = fma(-t391, t400, fma(-t387, t398, fma(-t382, t397, -t376)));
+    let t404 = fma(-t391, t401, fma(-t387, t399, -t382));
+    let t405 = fma(-t391, t402, -t387);
+    let t406 = -t391;
+    let t50_f = fma(-t392, t400, fma(-t388, t398, fma(-t383, t397, -t377)));
+    let t407 = fma(-t395, t403, t50_f);
+    let t408 = fma(-t395, t404, fma(-t392, t401, fma(-t388, t399, -t383)));
+    let t409 = fma(-t395, t405, fma(-t392, t402, -t388));
+    let t410 = fma(-t395, t406, -t392);
+    let t411 = -t395;
+    let t51_f = fma(
+        t394 * t403,
+        t404,
+        fma(t390 * t400, t401, fma(t385 * t398, t399, t379 * t397)),
     );
-    let t479 = fma(t463 * t474, t475, t77_f);
-    let t480 = fma(
-        t463 * t474,
-        t476,
-        fma(t461 * t470, t472, fma(t457 * t467, t469, t452 * t465)),
+    let t412 = fma(t396 * t407, t408, t51_f);
+    let t413 = fma(
+        t396 * t407,
+        t409,
+        fma(t394 * t403, t405, fma(t390 * t400, t402, t385 * t398)),
     );
-    let t481 = fma(t463 * t474, t477, fma(t461 * t470, t473, t457 * t467));
-    let t482 = fma(t463 * t474, t478, t461 * t470);
-    let t483 = t463 * t474;
-    let t484 = fma(
-        t463 * t475,
-        t476,
-        fma(t461 * t471, t472, fma(t457 * t468, t469, t452 * t466)),
+    let t414 = fma(t396 * t407, t410, fma(t394 * t403, t406, t390 * t400));
+    let t415 = fma(t396 * t407, t411, t394 * t403);
+    let t416 = t396 * t407;
+    let t417 = fma(
+        t396 * t408,
+        t409,
+        fma(t394 * t404, t405, fma(t390 * t401, t402, t385 * t399)),
     );
-    let t485 = fma(t463 * t475, t477, fma(t461 * t471, t473, t457 * t468));
-    let t486 = fma(t463 * t475, t478, t461 * t471);
-    let t487 = t463 * t475;
-    let t488 = fma(t463 * t476, t477, fma(t461 * t472, t473, t457 * t469));
-    let t489 = fma(t463 * t476, t478, t461 * t472);
-    let t490 = t463 * t476;
-    let t491 = fma(t463 * t477, t478, t461 * t473);
-    let t492 = t463 * t477;
-    let t493 = t463 * t478;
-    let t494 = fma(-t434, t440, fma(-0.5, t431, 0.5 * t430));
-    let t495 = fma(
-        -t447,
-        t494,
-        fma(-t434, t441, fma(0.5, t425, fma(0.5, t422, fma(-0.5, t416, 0.5 * t414)))),
+    let t418 = fma(t396 * t408, t410, fma(t394 * t404, t406, t390 * t401));
+    let t419 = fma(t396 * t408, t411, t394 * t404);
+    let t420 = t396 * t408;
+    let t421 = fma(t396 * t409, t410, fma(t394 * t405, t406, t390 * t402));
+    let t422 = fma(t396 * t409, t411, t394 * t405);
+    let t423 = t396 * t409;
+    let t424 = fma(t396 * t410, t411, t394 * t406);
+    let t425 = t396 * t410;
+    let t426 = t396 * t411;
+    let t427 = fma(-t367, t373, fma(-0.5, t364, 0.5 * t363));
+    let t428 = fma(-t380, t427, fma(-t367, t374, fma(-0.5, t359, 0.5 * t357)));
+    let t429 = fma(
+        -t386,
+        t428,
+        fma(-t381, t427, fma(-t367, t375, fma(-0.5, t332, 0.5 * t328))),
     );
-    let t78_f = fma(-0.5, t387, fma(0.5, t386, fma(0.5, t383, 0.5 * t382)));
-    let t496 = fma(
-        -t453,
-        t495,
-        fma(
-            -t448,
-            t494,
-            fma(-t434, t442, fma(0.5, t396, fma(-0.5, t395, fma(0.5, t392, t78_f)))),
-        ),
+    let t52_f = fma(-t387, t428, fma(-t382, t427, fma(-t367, t376, t300)));
+    let t430 = fma(-t391, t429, t52_f);
+    let t53_f = fma(-t388, t428, fma(-t383, t427, fma(-t367, t377, t249)));
+    let t431 = t396 * fma(-t395, t430, fma(-t392, t429, t53_f));
+    let t432 = fma(-t395, t431, t394 * t430);
+    let t433 = fma(-t392, t431, fma(-t391, t432, t390 * t429));
+    let t434 = fma(-t388, t431, fma(-t387, t432, fma(-t386, t433, t385 * t428)));
+    let t54_f = fma(-t382, t432, fma(-t381, t433, fma(-t380, t434, t379 * t427)));
+    let t435 = fma(-t383, t431, t54_f);
+    let t436 = fma(
+        -t365,
+        t373,
+        fma(0.5, fma(-2.0 * p.r2z, t61, 2.0 * t62) + t350, dq1 * (t57 + t344)),
     );
-    let t79_f = fma(-t454, t495, fma(-t449, t494, fma(-t434, t443, t354)));
-    let t497 = fma(-t458, t496, t79_f);
-    let t80_f = fma(-t455, t495, fma(-t450, t494, fma(-t434, t444, t276)));
-    let t498 = t463 * fma(-t462, t497, fma(-t459, t496, t80_f));
-    let t499 = fma(-t462, t498, t461 * t497);
-    let t500 = fma(-t459, t498, fma(-t458, t499, t457 * t496));
-    let t501 = fma(-t455, t498, fma(-t454, t499, fma(-t453, t500, t452 * t495)));
-    let t81_f = fma(-t449, t499, fma(-t448, t500, fma(-t447, t501, t446 * t494)));
-    let t502 = fma(-t450, t498, t81_f);
-    let t503 = fma(
-        -t432,
-        t440,
-        fma(0.5, fma(-2.0 * p.r2z, t61, 2.0 * t62) + t415, dq1 * (t57 + t409)),
-    );
-    let t504 = fma(-t447, t503, fma(-t432, t441, t429 + t435));
-    let t505 = fma(-t453, t504, fma(-t448, t503, fma(-t432, t442, t403 + t436)));
-    let t82_f = fma(-t454, t504, fma(-t449, t503, fma(-t432, t443, t355 + t437)));
-    let t506 = fma(-t458, t505, t82_f);
-    let t83_f = fma(-t455, t504, fma(-t450, t503, fma(-t432, t444, t277 + t438)));
-    let t507 = t463 * fma(-t462, t506, fma(-t459, t505, t83_f));
-    let t508 = fma(-t462, t507, t461 * t506);
-    let t509 = fma(-t459, t507, fma(-t458, t508, t457 * t505));
-    let t510 = fma(-t455, t507, fma(-t454, t508, fma(-t453, t509, t452 * t504)));
-    let t84_f = fma(-t449, t508, fma(-t448, t509, fma(-t447, t510, t446 * t503)));
-    let t511 = fma(-t450, t507, t84_f);
-    let t85_f = fma(-t67, t406, fma(t68, t405, fma(dq1, t409, 0.5 * t415)));
-    let t86_f = fma(0.5, t426, fma(-0.5, t424, fma(0.5, t423, t85_f)));
-    let t512 = fma(-t428, t440, fma(-0.5, t427, t86_f));
-    let t87_f = fma(
+    let t437 = fma(-t380, t436, fma(-t365, t374, t362 + t368));
+    let t438 = fma(-t386, t437, fma(-t381, t436, fma(-t365, t375, t338 + t369)));
+    let t55_f = fma(-t387, t437, fma(-t382, t436, fma(-t365, t376, t301 + t370)));
+    let t439 = fma(-t391, t438, t55_f);
+    let t56_f = fma(-t388, t437, fma(-t383, t436, fma(-t365, t377, t250 + t371)));
+    let t440 = t396 * fma(-t395, t439, fma(-t392, t438, t56_f));
+    let t441 = fma(-t395, t440, t394 * t439);
+    let t442 = fma(-t392, t440, fma(-t391, t441, t390 * t438));
+    let t443 = fma(-t388, t440, fma(-t387, t441, fma(-t386, t442, t385 * t437)));
+    let t57_f = fma(-t382, t441, fma(-t381, t442, fma(-t380, t443, t379 * t436)));
+    let t444 = fma(-t383, t440, t57_f);
+    let t58_f = fma(0.5, t358, fma(-t67, t341, fma(t68, t340, dq1 * t344)));
+    let t445 = fma(-t361, t373, fma(0.5, t360, t58_f));
+    let t59_f = fma(
         t15,
-        fma(-0.5, t413, 0.5 * t418),
-        fma(t68, t421, fma(t67, t420, t429 + t435)),
+        fma(-0.5, -t353, 0.5 * (-t348)),
+        fma(t68, t356, fma(t67, t355, t362 + t368)),
     );
-    let t513 = fma(
-        -t447,
-        t512,
-        fma(-t428, t441, fma(t63, fma(-0.5, t417, 0.5 * t412), t87_f)),
+    let t446 = fma(
+        -t380,
+        t445,
+        fma(-t361, t374, fma(t63, fma(-0.5, t352, 0.5 * t347), t59_f)),
     );
-    let t88_f = fma(t69, t381, fma(t68, t380, fma(t67, t379, t403 + t436)));
-    let t89_f = fma(
-        -t428,
-        t442,
+    let t60_f = fma(t69, t327, fma(t68, t326, fma(t67, t325, t338 + t369)));
+    let t61_f = fma(
+        -t361,
+        t375,
         fma(
             t63,
-            fma(-0.5, t391, 0.5 * t400),
-            fma(t15, fma(-0.5, t399, 0.5 * t390), t88_f),
+            fma(-0.5, t335, 0.5 * t331),
+            fma(t15, fma(-0.5, t334, 0.5 * t330), t60_f),
         ),
     );
-    let t514 = fma(-t453, t513, fma(-t448, t512, t89_f));
-    let t90_f = fma(t69, t310, fma(t68, t309, fma(t67, t308, t355 + t437)));
-    let t91_f = fma(-t428, t443, fma(t63, t357, fma(t15, t356, t90_f)));
-    let t515 = fma(-t458, t514, fma(-t454, t513, fma(-t449, t512, t91_f)));
-    let t92_f = fma(t69, t229, fma(t68, t228, fma(t67, t227, t277 + t438)));
-    let t93_f = fma(-t428, t444, fma(t63, t279, fma(t15, t278, t92_f)));
-    let t94_f = fma(-t459, t514, fma(-t455, t513, fma(-t450, t512, t93_f)));
-    let t516 = t463 * fma(-t462, t515, t94_f);
-    let t517 = fma(-t462, t516, t461 * t515);
-    let t518 = fma(-t459, t516, fma(-t458, t517, t457 * t514));
-    let t519 = fma(-t455, t516, fma(-t454, t517, fma(-t453, t518, t452 * t513)));
-    let t95_f = fma(-t449, t517, fma(-t448, t518, fma(-t447, t519, t446 * t512)));
-    let t520 = fma(-t450, t516, t95_f);
-    let t521 = fma(-t401, t440, t402);
-    let t96_f = fma(0.5, t390, fma(t95, t361, fma(-t96, t360, t97 * t358)));
-    let t97_f = fma(-0.5, t391, fma(t96, t359, fma(-t94, t361, t98 * t358)));
-    let t98_f = fma(
-        -t401,
-        t441,
-        fma(t63, fma(-0.5, t400, t97_f), fma(t15, fma(0.5, t399, t96_f), t402)),
+    let t447 = fma(-t386, t446, fma(-t381, t445, t61_f));
+    let t62_f = fma(t69, t283, fma(t68, t282, fma(t67, t281, t301 + t370)));
+    let t63_f = fma(-t361, t376, fma(t63, t303, fma(t15, t302, t62_f)));
+    let t448 = fma(-t391, t447, fma(-t387, t446, fma(-t382, t445, t63_f)));
+    let t64_f = fma(t69, t229, fma(t68, t228, fma(t67, t227, t250 + t371)));
+    let t65_f = fma(-t361, t377, fma(t63, t252, fma(t15, t251, t64_f)));
+    let t66_f = fma(-t392, t447, fma(-t388, t446, fma(-t383, t445, t65_f)));
+    let t449 = t396 * fma(-t395, t448, t66_f);
+    let t450 = fma(-t395, t449, t394 * t448);
+    let t451 = fma(-t392, t449, fma(-t391, t450, t390 * t447));
+    let t452 = fma(-t388, t449, fma(-t387, t450, fma(-t386, t451, t385 * t446)));
+    let t67_f = fma(-t382, t450, fma(-t381, t451, fma(-t380, t452, t379 * t445)));
+    let t453 = fma(-t383, t449, t67_f);
+    let t454 = fma(-t336, t373, t337);
+    let t68_f = fma(0.5, t330, fma(t95, t307, fma(-t96, t306, t97 * t304)));
+    let t69_f = fma(0.5, t331, fma(t96, t305, fma(-t94, t307, t98 * t304)));
+    let t70_f = fma(
+        -t336,
+        t374,
+        fma(t63, fma(0.5, t335, t69_f), fma(t15, fma(0.5, t334, t68_f), t337)),
     );
-    let t522 = fma(-t447, t521, t98_f);
-    let t99_f = fma(
-        -t448,
-        t521,
+    let t455 = fma(-t380, t454, t70_f);
+    let t71_f = fma(
+        -t381,
+        t454,
         fma(
-            -t401,
-            t442,
+            -t336,
+            t375,
             fma(
                 0.5 * dq6 * t7 * t7,
                 fma(-2.0, t49, 2.0 * t48),
@@ -2864,107 +2652,94 @@ pub fn state_matrices(
             ),
         ),
     );
-    let t523 = fma(-t453, t522, t99_f);
-    let t100_f = fma(0.5, t320, fma(0.5, t313, fma(0.5, t312, 0.5 * t311)));
-    let t101_f = fma(0.5, t333, fma(-0.5, t332, fma(-0.5, t321, t100_f)));
-    let t102_f = fma(t97, t308, fma(t96, t307, fma(t95, t306, t94 * t305)));
-    let t103_f = fma(
+    let t456 = fma(-t386, t455, t71_f);
+    let t72_f = fma(t97, t281, fma(t96, t280, fma(t95, t279, t94 * t278)));
+    let t73_f = fma(
         t19,
-        fma(0.5, t339, fma(-0.5, t338, t101_f)),
-        fma(t99, t310, fma(t98, t309, t102_f)),
+        fma(-0.5, t290, 0.5 * t284),
+        fma(t99, t283, fma(t98, t282, t72_f)),
     );
-    let t104_f = fma(t87, t357, fma(t86, t356, fma(t22, t354, t103_f)));
-    let t105_f = fma(
-        -t449,
-        t521,
-        fma(
-            -t401,
-            t443,
-            fma(
-                t88,
-                fma(0.5, t349, fma(-0.5, t348, fma(-0.5, t330, 0.5 * t331))),
-                t104_f,
-            ),
-        ),
+    let t74_f = fma(t87, t303, fma(t86, t302, fma(t22, t300, t73_f)));
+    let t75_f = fma(
+        -t382,
+        t454,
+        fma(-t336, t376, fma(t88, fma(-0.5, t295, 0.5 * t289), t74_f)),
     );
-    let t524 = fma(-t458, t523, fma(-t454, t522, t105_f));
-    let t106_f = fma(t97, t227, fma(t96, t226, fma(t95, t225, t94 * t224)));
-    let t107_f = fma(t19, t275, fma(t99, t229, fma(t98, t228, t106_f)));
-    let t108_f = fma(t87, t279, fma(t86, t278, fma(t22, t276, t107_f)));
-    let t109_f = fma(-t450, t521, fma(-t401, t444, fma(t88, t280, t108_f)));
-    let t525 = t463 * fma(-t462, t524, fma(-t459, t523, fma(-t455, t522, t109_f)));
-    let t526 = fma(-t462, t525, t461 * t524);
-    let t527 = fma(-t459, t525, fma(-t458, t526, t457 * t523));
-    let t528 = fma(-t455, t525, fma(-t454, t526, fma(-t453, t527, t452 * t522)));
-    let t110_f = fma(-t449, t526, fma(-t448, t527, fma(-t447, t528, t446 * t521)));
-    let t529 = fma(-t450, t525, t110_f);
-    let t530 = fma(-t350, t440, t351);
-    let t111_f = fma(-t350, t441, fma(t63, t353, fma(t15, t352, t351)));
-    let t531 = fma(-t447, t530, t111_f);
-    let t112_f = fma(t141, t283, fma(t138, t287, fma(t137, t286, t136 * t285)));
-    let t113_f = fma(0.5, t312, fma(0.5, t311, fma(-t140, t284, t112_f)));
-    let t114_f = fma(-0.5, t321, fma(0.5, t320, fma(0.5, t313, t113_f)));
-    let t115_f = fma(0.5, t338, fma(-0.5, t333, fma(0.5, t332, t114_f)));
-    let t116_f = fma(-0.5, t330, fma(t136, t283, fma(-t137, t282, t141 * t281)));
-    let t117_f = fma(
+    let t457 = fma(-t391, t456, fma(-t387, t455, t75_f));
+    let t76_f = fma(t97, t227, fma(t96, t226, fma(t95, t225, t94 * t224)));
+    let t77_f = fma(t19, t248, fma(t99, t229, fma(t98, t228, t76_f)));
+    let t78_f = fma(t87, t252, fma(t86, t251, fma(t22, t249, t77_f)));
+    let t79_f = fma(-t383, t454, fma(-t336, t377, fma(t88, t253, t78_f)));
+    let t458 = t396 * fma(-t395, t457, fma(-t392, t456, fma(-t388, t455, t79_f)));
+    let t459 = fma(-t395, t458, t394 * t457);
+    let t460 = fma(-t392, t458, fma(-t391, t459, t390 * t456));
+    let t461 = fma(-t388, t458, fma(-t387, t459, fma(-t386, t460, t385 * t455)));
+    let t80_f = fma(-t382, t459, fma(-t381, t460, fma(-t380, t461, t379 * t454)));
+    let t462 = fma(-t383, t458, t80_f);
+    let t463 = fma(-t296, t373, t297);
+    let t81_f = fma(-t296, t374, fma(t63, t299, fma(t15, t298, t297)));
+    let t464 = fma(-t380, t463, t81_f);
+    let t82_f = fma(t141, t256, fma(t138, t260, fma(t137, t259, t136 * t258)));
+    let t83_f = fma(0.5, t289, fma(t136, t256, fma(-t137, t255, t141 * t254)));
+    let t84_f = fma(
         t87,
-        t353,
-        fma(t86, t352, fma(t22, t350, t19 * fma(-0.5, t339, t115_f))),
-    );
-    let t118_f = fma(
-        -t448,
-        t530,
+        t299,
         fma(
-            -t350,
-            t442,
-            fma(t88, fma(-0.5, t349, fma(0.5, t348, fma(0.5, t331, t116_f))), t117_f),
+            t86,
+            t298,
+            fma(t22, t296, t19 * fma(0.5, t290, fma(0.5, t284, fma(-t140, t257, t82_f)))),
         ),
     );
-    let t532 = fma(-t453, t531, t118_f);
-    let t119_f = fma(-t454, t531, fma(-t449, t530, fma(-t350, t443, dq6 * (t49 - t48))));
-    let t533 = fma(-t458, t532, t119_f);
-    let t120_f = fma(t139, t227, fma(t138, t226, fma(t137, t225, t136 * t224)));
-    let t121_f = fma(t25, t275, fma(t141, t229, fma(t140, t228, t120_f)));
-    let t122_f = fma(t127, t278, fma(t31, t277, fma(t28, t276, t121_f)));
-    let t123_f = fma(-t350, t444, fma(t129, t280, fma(t128, t279, t122_f)));
-    let t124_f = fma(-t459, t532, fma(-t455, t531, fma(-t450, t530, t123_f)));
-    let t534 = t463 * fma(-t462, t533, t124_f);
-    let t535 = fma(-t462, t534, t461 * t533);
-    let t536 = fma(-t459, t534, fma(-t458, t535, t457 * t532));
-    let t537 = fma(-t455, t534, fma(-t454, t535, fma(-t453, t536, t452 * t531)));
-    let t125_f = fma(-t449, t535, fma(-t448, t536, fma(-t447, t537, t446 * t530)));
-    let t538 = fma(-t450, t534, t125_f);
-    let t539 = fma(-t270, t440, t271);
-    let t126_f = fma(-t270, t441, fma(t63, t273, fma(t15, t272, t271)));
-    let t540 = fma(-t447, t539, t126_f);
-    let t127_f = fma(t87, t273, fma(t86, t272, fma(t22, t270, t19 * t269)));
-    let t128_f = fma(-t448, t539, fma(-t270, t442, fma(t88, t274, t127_f)));
-    let t541 = fma(-t453, t540, t128_f);
-    let t129_f = fma(t127, t272, fma(t31, t271, fma(t28, t270, t25 * t269)));
-    let t130_f = fma(-t270, t443, fma(t129, t274, fma(t128, t273, t129_f)));
-    let t542 = fma(-t458, t541, fma(-t454, t540, fma(-t449, t539, t130_f)));
-    let t131_f = fma(-t459, t541, fma(-t455, t540, fma(-t450, t539, -t270 * t444)));
-    let t543 = t463 * fma(-t462, t542, t131_f);
-    let t544 = fma(-t462, t543, t461 * t542);
-    let t545 = fma(-t459, t543, fma(-t458, t544, t457 * t541));
-    let t546 = fma(-t455, t543, fma(-t454, t544, fma(-t453, t545, t452 * t540)));
-    let t132_f = fma(-t449, t544, fma(-t448, t545, fma(-t447, t546, t446 * t539)));
-    let t547 = fma(-t450, t543, t132_f);
-    let t133_f = fma(-t442, t500, fma(-t441, t501, fma(-t440, t502, t434 * t439)));
-    let t134_f = fma(-t442, t509, fma(-t441, t510, fma(-t440, t511, t432 * t439)));
-    let t135_f = fma(-t442, t518, fma(-t441, t519, fma(-t440, t520, t428 * t439)));
-    let t136_f = fma(-t442, t527, fma(-t441, t528, fma(-t440, t529, t401 * t439)));
-    let t137_f = fma(-t442, t536, fma(-t441, t537, fma(-t440, t538, t350 * t439)));
-    let t138_f = fma(-t442, t545, fma(-t441, t546, fma(-t440, t547, t270 * t439)));
-    let t139_f = fma(
-        t457 * t467,
-        t467,
-        fma(t452 * t465, t465, fma(t446 * t464, t464, t439)),
+    let t85_f = fma(
+        -t381,
+        t463,
+        fma(-t296, t375, fma(t88, fma(0.5, t295, t83_f), t84_f)),
     );
-    let t140_f = fma(
-        t461 * t471,
-        t471,
-        fma(t457 * t468, t468, fma(t452 * t466, t466, t446)),
+    let t465 = fma(-t386, t464, t85_f);
+    let t86_f = fma(-t387, t464, fma(-t382, t463, fma(-t296, t376, dq6 * (t49 - t48))));
+    let t466 = fma(-t391, t465, t86_f);
+    let t87_f = fma(t139, t227, fma(t138, t226, fma(t137, t225, t136 * t224)));
+    let t88_f = fma(t25, t248, fma(t141, t229, fma(t140, t228, t87_f)));
+    let t89_f = fma(t127, t251, fma(t31, t250, fma(t28, t249, t88_f)));
+    let t90_f = fma(-t296, t377, fma(t129, t253, fma(t128, t252, t89_f)));
+    let t91_f = fma(-t392, t465, fma(-t388, t464, fma(-t383, t463, t90_f)));
+    let t467 = t396 * fma(-t395, t466, t91_f);
+    let t468 = fma(-t395, t467, t394 * t466);
+    let t469 = fma(-t392, t467, fma(-t391, t468, t390 * t465));
+    let t470 = fma(-t388, t467, fma(-t387, t468, fma(-t386, t469, t385 * t464)));
+    let t92_f = fma(-t382, t468, fma(-t381, t469, fma(-t380, t470, t379 * t463)));
+    let t471 = fma(-t383, t467, t92_f);
+    let t472 = fma(-t243, t373, t244);
+    let t93_f = fma(-t243, t374, fma(t63, t246, fma(t15, t245, t244)));
+    let t473 = fma(-t380, t472, t93_f);
+    let t94_f = fma(t87, t246, fma(t86, t245, fma(t22, t243, t19 * t242)));
+    let t95_f = fma(-t381, t472, fma(-t243, t375, fma(t88, t247, t94_f)));
+    let t474 = fma(-t386, t473, t95_f);
+    let t96_f = fma(t127, t245, fma(t31, t244, fma(t28, t243, t25 * t242)));
+    let t97_f = fma(-t243, t376, fma(t129, t247, fma(t128, t246, t96_f)));
+    let t475 = fma(-t391, t474, fma(-t387, t473, fma(-t382, t472, t97_f)));
+    let t98_f = fma(-t392, t474, fma(-t388, t473, fma(-t383, t472, -t243 * t377)));
+    let t476 = t396 * fma(-t395, t475, t98_f);
+    let t477 = fma(-t395, t476, t394 * t475);
+    let t478 = fma(-t392, t476, fma(-t391, t477, t390 * t474));
+    let t479 = fma(-t388, t476, fma(-t387, t477, fma(-t386, t478, t385 * t473)));
+    let t99_f = fma(-t382, t477, fma(-t381, t478, fma(-t380, t479, t379 * t472)));
+    let t480 = fma(-t383, t476, t99_f);
+    let t100_f = fma(-t375, t433, fma(-t374, t434, fma(-t373, t435, t367 * t372)));
+    let t101_f = fma(-t375, t442, fma(-t374, t443, fma(-t373, t444, t365 * t372)));
+    let t102_f = fma(-t375, t451, fma(-t374, t452, fma(-t373, t453, t361 * t372)));
+    let t103_f = fma(-t375, t460, fma(-t374, t461, fma(-t373, t462, t336 * t372)));
+    let t104_f = fma(-t375, t469, fma(-t374, t470, fma(-t373, t471, t296 * t372)));
+    let t105_f = fma(-t375, t478, fma(-t374, t479, fma(-t373, t480, t243 * t372)));
+    let t106_f = fma(
+        t390 * t400,
+        t400,
+        fma(t385 * t398, t398, fma(t379 * t397, t397, t372)),
+    );
+    let t107_f = fma(
+        t394 * t404,
+        t404,
+        fma(t390 * t401, t401, fma(t385 * t399, t399, t379)),
     );
     (
         [
@@ -2981,18 +2756,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t444, t498, fma(-t443, t499, t133_f)),
-                -fma(-t444, t507, fma(-t443, t508, t134_f)),
-                -fma(-t444, t516, fma(-t443, t517, t135_f)),
-                -fma(-t444, t525, fma(-t443, t526, t136_f)),
-                -fma(-t444, t534, fma(-t443, t535, t137_f)),
-                -fma(-t444, t543, fma(-t443, t544, t138_f)),
+                -fma(-t377, t431, fma(-t376, t432, t100_f)),
+                -fma(-t377, t440, fma(-t376, t441, t101_f)),
+                -fma(-t377, t449, fma(-t376, t450, t102_f)),
+                -fma(-t377, t458, fma(-t376, t459, t103_f)),
+                -fma(-t377, t467, fma(-t376, t468, t104_f)),
+                -fma(-t377, t476, fma(-t376, t477, t105_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t502, -t511, -t520, -t529, -t538, -t547],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t501, -t510, -t519, -t528, -t537, -t546],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t500, -t509, -t518, -t527, -t536, -t545],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t499, -t508, -t517, -t526, -t535, -t544],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t498, -t507, -t516, -t525, -t534, -t543],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t435, -t444, -t453, -t462, -t471, -t480],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t434, -t443, -t452, -t461, -t470, -t479],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t433, -t442, -t451, -t460, -t469, -t478],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t432, -t441, -t450, -t459, -t468, -t477],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t431, -t440, -t449, -t458, -t467, -t476],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3002,36 +2777,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t463 * t474, t474, fma(t461 * t470, t470, t139_f)),
-                t479,
-                t480,
-                t481,
-                t482,
-                t483,
+                fma(t396 * t407, t407, fma(t394 * t403, t403, t106_f)),
+                t412,
+                t413,
+                t414,
+                t415,
+                t416,
             ],
-            [t479, fma(t463 * t475, t475, t140_f), t484, t485, t486, t487],
+            [t412, fma(t396 * t408, t408, t107_f), t417, t418, t419, t420],
             [
-                t480,
-                t484,
+                t413,
+                t417,
                 fma(
-                    t463 * t476,
-                    t476,
-                    fma(t461 * t472, t472, fma(t457 * t469, t469, t452)),
+                    t396 * t409,
+                    t409,
+                    fma(t394 * t405, t405, fma(t390 * t402, t402, t385)),
                 ),
-                t488,
-                t489,
-                t490,
+                t421,
+                t422,
+                t423,
             ],
             [
-                t481,
-                t485,
-                t488,
-                fma(t463 * t477, t477, fma(t461 * t473, t473, t457)),
-                t491,
-                t492,
+                t414,
+                t418,
+                t421,
+                fma(t396 * t410, t410, fma(t394 * t406, t406, t390)),
+                t424,
+                t425,
             ],
-            [t482, t486, t489, t491, fma(t463 * t478, t478, t461), t493],
-            [t483, t487, t490, t492, t493, t463],
+            [t415, t419, t422, t424, fma(t396 * t411, t411, t394), t426],
+            [t416, t420, t423, t425, t426, t396],
         ],
     )
 }
@@ -3298,363 +3073,306 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t234 = fma(t37, t201, fma(-t40, t200, p.m6 * t175));
     let t235 = fma(t40, t199, fma(-t34, t201, p.m6 * t176));
     let t236 = fma(t34, t200, fma(-t37, t199, p.m6 * t177));
-    let t237 = t34 * t219;
-    let t238 = t37 * t220;
-    let t239 = t40 * t221;
-    let t240 = t34 * t220;
-    let t241 = t37 * t222;
-    let t242 = t40 * t223;
-    let t243 = t34 * t221;
-    let t244 = t37 * t223;
-    let t245 = t40 * t224;
-    let t246 = t177 * t216;
-    let t247 = t176 * t217;
-    let t248 = t175 * t217;
-    let t249 = t177 * t215;
-    let t250 = t176 * t215;
-    let t251 = t175 * t216;
-    let t252 = t40 * t216;
-    let t253 = t37 * t217;
-    let t254 = t34 * t217;
-    let t255 = t40 * t215;
-    let t256 = t37 * t215;
-    let t257 = t34 * t216;
-    let t258 = t37 * t227;
-    let t259 = t40 * t226;
-    let t260 = t40 * t225;
-    let t261 = t34 * t227;
-    let t262 = t34 * t226;
-    let t263 = t37 * t225;
-    let t264 = t176 * t230;
-    let t265 = t177 * t229;
-    let t266 = t177 * t228;
-    let t267 = t175 * t230;
-    let t268 = t175 * t229;
-    let t269 = t176 * t228;
-    let t270 = t37 * t230;
-    let t271 = t40 * t229;
-    let t272 = t40 * t228;
-    let t273 = t34 * t230;
-    let t274 = t34 * t229;
-    let t275 = t37 * t228;
-    let t9_f = fma(t189, t200, fma(t186, t205, fma(t185, t204, t184 * t203)));
-    let t10_f = fma(0.5, t238, fma(0.5, t237, fma(-t188, t201, t9_f)));
-    let t11_f = fma(-0.5, t247, fma(0.5, t246, fma(0.5, t239, t10_f)));
-    let t12_f = fma(0.5, t264, fma(-0.5, t259, fma(0.5, t258, t11_f)));
-    let t276 = fma(-0.5, t265, t12_f);
+    let t9_f = fma(t177, t216, fma(t40, t221, fma(t37, t220, t34 * t219)));
+    let t237 = fma(-t176, t217, t9_f);
+    let t10_f = fma(t175, t217, fma(t40, t223, fma(t37, t222, t34 * t220)));
+    let t238 = fma(-t177, t215, t10_f);
+    let t11_f = fma(t176, t215, fma(t40, t224, fma(t37, t223, t34 * t221)));
+    let t239 = fma(-t175, t216, t11_f);
+    let t240 = fma(-t40, t216, t37 * t217);
+    let t241 = fma(-t34, t217, t40 * t215);
+    let t242 = fma(-t37, t215, t34 * t216);
+    let t243 = fma(-t177, t229, fma(t176, t230, fma(-t40, t226, t37 * t227)));
+    let t244 = fma(-t175, t230, fma(t177, t228, fma(-t34, t227, t40 * t225)));
+    let t245 = fma(-t176, t228, fma(t175, t229, fma(-t37, t225, t34 * t226)));
+    let t246 = fma(-t40, t229, t37 * t230);
+    let t247 = fma(-t34, t230, t40 * t228);
+    let t248 = fma(-t37, t228, t34 * t229);
+    let t12_f = fma(t189, t200, fma(t186, t205, fma(t185, t204, t184 * t203)));
+    let t249 = fma(0.5, t243, fma(0.5, t237, fma(-t188, t201, t12_f)));
     let t13_f = fma(t187, t201, fma(t186, t207, fma(t185, t206, t184 * t204)));
-    let t14_f = fma(0.5, t241, fma(0.5, t240, fma(-t189, t199, t13_f)));
-    let t15_f = fma(-0.5, t249, fma(0.5, t248, fma(0.5, t242, t14_f)));
-    let t16_f = fma(0.5, t266, fma(-0.5, t261, fma(0.5, t260, t15_f)));
-    let t277 = fma(-0.5, t267, t16_f);
-    let t17_f = fma(t188, t199, fma(t186, t208, fma(t185, t207, t184 * t205)));
-    let t18_f = fma(0.5, t244, fma(0.5, t243, fma(-t187, t200, t17_f)));
-    let t19_f = fma(-0.5, t251, fma(0.5, t250, fma(0.5, t245, t18_f)));
-    let t20_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t19_f)));
-    let t278 = fma(-0.5, t269, t20_f);
-    let t21_f = fma(-0.5, t252, fma(t185, t201, fma(-t186, t200, p.m6 * t187)));
-    let t279 = fma(-0.5, t271, fma(0.5, t270, fma(0.5, t253, t21_f)));
-    let t22_f = fma(-0.5, t254, fma(t186, t199, fma(-t184, t201, p.m6 * t188)));
-    let t280 = fma(-0.5, t273, fma(0.5, t272, fma(0.5, t255, t22_f)));
-    let t23_f = fma(-0.5, t256, fma(t184, t200, fma(-t185, t199, p.m6 * t189)));
-    let t281 = fma(-0.5, t275, fma(0.5, t274, fma(0.5, t257, t23_f)));
-    let t24_f = fma(0.5, t246, fma(0.5, t239, fma(0.5, t238, 0.5 * t237)));
-    let t25_f = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t247, t24_f)));
-    let t282 = fma(0.5, t265, fma(-0.5, t264, t25_f));
-    let t26_f = fma(0.5, t248, fma(0.5, t242, fma(0.5, t241, 0.5 * t240)));
-    let t27_f = fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t249, t26_f)));
-    let t283 = fma(0.5, t267, fma(-0.5, t266, t27_f));
-    let t28_f = fma(0.5, t250, fma(0.5, t245, fma(0.5, t244, 0.5 * t243)));
-    let t29_f = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t251, t28_f)));
-    let t284 = fma(0.5, t269, fma(-0.5, t268, t29_f));
-    let t285 = fma(0.5, t271, fma(-0.5, t270, fma(-0.5, t252, 0.5 * t253)));
-    let t286 = fma(0.5, t273, fma(-0.5, t272, fma(-0.5, t254, 0.5 * t255)));
-    let t287 = fma(0.5, t275, fma(-0.5, t274, fma(-0.5, t256, 0.5 * t257)));
-    let t288 = p.m5 + p.m6;
-    let t289 = t155 + t199;
-    let t290 = t156 + t200;
-    let t291 = t157 + t201;
-    let t292 = t159 + t203;
-    let t293 = t160 + t204;
-    let t294 = t161 + t205;
-    let t295 = t162 + t206;
-    let t296 = t163 + t207;
-    let t297 = t164 + t208;
-    let t298 = t171 + t215;
-    let t299 = t172 + t216;
-    let t300 = t173 + t217;
-    let t30_f = fma(-t139, t152, fma(t138, t153, fma(-t137, t151, t139 * t149)));
-    let t301 = fma(-t26, t172, fma(-t29, t171, t30_f)) + t220;
-    let t31_f = fma(-t139, t153, fma(t138, t154, fma(-t138, t149, t137 * t150)));
-    let t302 = fma(-t26, t173, fma(-p.d3, t171, t31_f)) + t221;
-    let t303 = fma(-2.0 * t29, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169))) + t222;
-    let t32_f = fma(-t137, t154, fma(t139, t151, fma(-t138, t150, t137 * t152)));
-    let t304 = fma(-t29, t173, fma(-p.d3, t172, t32_f)) + t223;
-    let t305 = fma(-2.0 * p.d3, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
+    let t250 = fma(0.5, t244, fma(0.5, t238, fma(-t189, t199, t13_f)));
+    let t14_f = fma(t188, t199, fma(t186, t208, fma(t185, t207, t184 * t205)));
+    let t251 = fma(0.5, t245, fma(0.5, t239, fma(-t187, t200, t14_f)));
+    let t15_f = fma(0.5, t240, fma(t185, t201, fma(-t186, t200, p.m6 * t187)));
+    let t252 = fma(0.5, t246, t15_f);
+    let t16_f = fma(0.5, t241, fma(t186, t199, fma(-t184, t201, p.m6 * t188)));
+    let t253 = fma(0.5, t247, t16_f);
+    let t17_f = fma(0.5, t242, fma(t184, t200, fma(-t185, t199, p.m6 * t189)));
+    let t254 = fma(0.5, t248, t17_f);
+    let t255 = fma(-0.5, t243, 0.5 * t237);
+    let t256 = fma(-0.5, t244, 0.5 * t238);
+    let t257 = fma(-0.5, t245, 0.5 * t239);
+    let t258 = fma(-0.5, t246, 0.5 * t240);
+    let t259 = fma(-0.5, t247, 0.5 * t241);
+    let t260 = fma(-0.5, t248, 0.5 * t242);
+    let t261 = p.m5 + p.m6;
+    let t262 = t155 + t199;
+    let t263 = t156 + t200;
+    let t264 = t157 + t201;
+    let t265 = t159 + t203;
+    let t266 = t160 + t204;
+    let t267 = t161 + t205;
+    let t268 = t162 + t206;
+    let t269 = t163 + t207;
+    let t270 = t164 + t208;
+    let t271 = t171 + t215;
+    let t272 = t172 + t216;
+    let t273 = t173 + t217;
+    let t18_f = fma(-t139, t152, fma(t138, t153, fma(-t137, t151, t139 * t149)));
+    let t274 = fma(-t26, t172, fma(-t29, t171, t18_f)) + t220;
+    let t19_f = fma(-t139, t153, fma(t138, t154, fma(-t138, t149, t137 * t150)));
+    let t275 = fma(-t26, t173, fma(-p.d3, t171, t19_f)) + t221;
+    let t276 = fma(-2.0 * t29, t172, fma(2.0, t174, fma(-2.0, t170, 2.0 * t169))) + t222;
+    let t20_f = fma(-t137, t154, fma(t139, t151, fma(-t138, t150, t137 * t152)));
+    let t277 = fma(-t29, t173, fma(-p.d3, t172, t20_f)) + t223;
+    let t278 = fma(-2.0 * p.d3, t173, fma(2.0, t174, fma(-2.0, t168, 2.0 * t170)))
         + t224;
-    let t33_f = fma(t142, t156, fma(t139, t161, fma(t138, t160, t137 * t159)));
-    let t306 = fma(-t141, t157, t33_f) + t225;
-    let t34_f = fma(t140, t157, fma(t139, t163, fma(t138, t162, t137 * t160)));
-    let t307 = fma(-t142, t155, t34_f) + t226;
-    let t35_f = fma(t141, t155, fma(t139, t164, fma(t138, t163, t137 * t161)));
-    let t308 = fma(-t140, t156, t35_f) + t227;
-    let t309 = fma(t138, t157, fma(-t139, t156, p.m5 * t140)) + t228;
-    let t310 = fma(t139, t155, fma(-t137, t157, p.m5 * t141)) + t229;
-    let t311 = fma(t137, t156, fma(-t138, t155, p.m5 * t142)) + t230;
-    let t36_f = fma(t136, t290, fma(t31, t294, fma(t28, t293, t25 * t292)));
-    let t312 = fma(-t135, t291, t36_f);
-    let t37_f = fma(t134, t291, fma(t31, t296, fma(t28, t295, t25 * t293)));
-    let t313 = fma(-t136, t289, t37_f);
-    let t38_f = fma(t135, t289, fma(t31, t297, fma(t28, t296, t25 * t294)));
-    let t314 = fma(-t134, t290, t38_f);
-    let t315 = fma(t28, t291, fma(-t31, t290, t134 * t288));
-    let t316 = fma(t31, t289, fma(-t25, t291, t135 * t288));
-    let t317 = fma(t25, t290, fma(-t28, t289, t136 * t288));
-    let t318 = t25
-        * (fma(-2.0 * t26, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168))) + t219);
-    let t319 = t28 * t301;
-    let t320 = t31 * t302;
-    let t321 = t25 * t301;
-    let t322 = t28 * t303;
-    let t323 = t31 * t304;
-    let t324 = t25 * t302;
-    let t325 = t28 * t304;
-    let t326 = t31 * t305;
-    let t327 = t136 * t299;
-    let t328 = t135 * t300;
-    let t329 = t134 * t300;
-    let t330 = t136 * t298;
-    let t331 = t135 * t298;
-    let t332 = t134 * t299;
-    let t333 = t31 * t299;
-    let t334 = t28 * t300;
-    let t335 = t25 * t300;
-    let t336 = t31 * t298;
-    let t337 = t28 * t298;
-    let t338 = t25 * t299;
-    let t339 = t28 * t308;
-    let t340 = t31 * t307;
-    let t341 = t31 * t306;
-    let t342 = t25 * t308;
-    let t343 = t25 * t307;
-    let t344 = t28 * t306;
-    let t345 = t135 * t311;
-    let t346 = t136 * t310;
-    let t347 = t136 * t309;
-    let t348 = t134 * t311;
-    let t349 = t134 * t310;
-    let t350 = t135 * t309;
-    let t351 = t28 * t311;
-    let t352 = t31 * t310;
-    let t353 = t31 * t309;
-    let t354 = t25 * t311;
-    let t355 = t25 * t310;
-    let t356 = t28 * t309;
-    let t39_f = fma(t146, t291, fma(t145, t296, fma(t144, t295, t143 * t293)));
-    let t40_f = fma(0.5, t322, fma(0.5, t321, fma(-t148, t289, t39_f)));
-    let t41_f = fma(-0.5, t330, fma(0.5, t329, fma(0.5, t323, t40_f)));
-    let t42_f = fma(0.5, t347, fma(-0.5, t342, fma(0.5, t341, t41_f)));
-    let t357 = fma(-0.5, t348, t42_f);
-    let t43_f = fma(t147, t289, fma(t145, t297, fma(t144, t296, t143 * t294)));
-    let t44_f = fma(0.5, t325, fma(0.5, t324, fma(-t146, t290, t43_f)));
-    let t45_f = fma(-0.5, t332, fma(0.5, t331, fma(0.5, t326, t44_f)));
-    let t46_f = fma(0.5, t349, fma(-0.5, t344, fma(0.5, t343, t45_f)));
-    let t358 = fma(-0.5, t350, t46_f);
-    let t47_f = fma(-0.5, t333, fma(t144, t291, fma(-t145, t290, t146 * t288)));
-    let t359 = fma(-0.5, t352, fma(0.5, t351, fma(0.5, t334, t47_f)));
-    let t48_f = fma(-0.5, t335, fma(t145, t289, fma(-t143, t291, t147 * t288)));
-    let t360 = fma(-0.5, t354, fma(0.5, t353, fma(0.5, t336, t48_f)));
-    let t49_f = fma(0.5, t329, fma(0.5, t323, fma(0.5, t322, 0.5 * t321)));
-    let t50_f = fma(0.5, t342, fma(-0.5, t341, fma(-0.5, t330, t49_f)));
-    let t361 = fma(0.5, t348, fma(-0.5, t347, t50_f));
-    let t51_f = fma(0.5, t331, fma(0.5, t326, fma(0.5, t325, 0.5 * t324)));
-    let t52_f = fma(0.5, t344, fma(-0.5, t343, fma(-0.5, t332, t51_f)));
-    let t362 = fma(0.5, t350, fma(-0.5, t349, t52_f));
-    let t363 = fma(0.5, t352, fma(-0.5, t351, fma(-0.5, t333, 0.5 * t334)));
-    let t364 = fma(0.5, t354, fma(-0.5, t353, fma(-0.5, t335, 0.5 * t336)));
-    let t365 = p.m4 + t288;
-    let t366 = t115 + t289;
-    let t367 = t116 + t290;
-    let t368 = t117 + t291;
-    let t369 = t121 + t293;
-    let t370 = t122 + t294;
-    let t371 = t123 + t295;
-    let t372 = t124 + t296;
-    let t373 = t125 + t297;
-    let t374 = t130 + t298;
-    let t375 = t131 + t299;
-    let t376 = t132 + t300;
-    let t377 = fma(-2.0 * t108, t131, fma(2.0, t133, fma(-2.0, t129, 2.0 * t71 * t110)))
-        + t303;
-    let t53_f = fma(-t96, t114, fma(t71, t111, fma(-t97, t110, t96 * t112)));
-    let t378 = fma(-t108, t132, fma(-p.d3, t131, t53_f)) + t304;
-    let t54_f = fma(t100, t116, fma(t71, t122, fma(t97, t121, t96 * t120)));
-    let t379 = fma(-t99, t117, t54_f) + t306;
-    let t380 = fma(t97, t117, fma(-t71, t116, p.m4 * t98)) + t309;
-    let t381 = fma(t71, t115, fma(-t96, t117, p.m4 * t99)) + t310;
-    let t382 = fma(t96, t116, fma(-t97, t115, p.m4 * t100)) + t311;
-    let t383 = fma(-t94, t368, fma(t95, t367, fma(t22, t369, t19 * (t120 + t292))));
-    let t384 = fma(-t95, t366, fma(t93, t368, fma(t22, t371, t19 * t369)));
-    let t385 = fma(-t93, t367, fma(t94, t366, fma(t22, t372, t19 * t370)));
-    let t386 = fma(t22, t368, t93 * t365);
-    let t387 = fma(-t19, t368, t94 * t365);
-    let t388 = fma(t19, t367, fma(-t22, t366, t95 * t365));
-    let t55_f = fma(-t71, t112, fma(t97, t113, fma(-t96, t111, t71 * t109)));
-    let t389 = t19 * (fma(-t107, t131, fma(-t108, t130, t55_f)) + t301);
-    let t390 = t22 * t377;
-    let t56_f = fma(-t71, t113, fma(t97, t114, fma(-t97, t109, t96 * t110)));
-    let t391 = t19 * (fma(-t107, t132, fma(-p.d3, t130, t56_f)) + t302);
-    let t392 = t22 * t378;
-    let t393 = t93 * t376;
-    let t394 = t95 * t374;
-    let t395 = t94 * t374;
-    let t396 = t93 * t375;
-    let t397 = t22 * t376;
-    let t398 = t19 * t376;
-    let t57_f = fma(t99, t115, fma(t71, t125, fma(t97, t124, t96 * t122)));
-    let t399 = t19 * (fma(-t98, t116, t57_f) + t308);
-    let t58_f = fma(t98, t117, fma(t71, t124, fma(t97, t123, t96 * t121)));
-    let t400 = t19 * (fma(-t100, t115, t58_f) + t307);
-    let t401 = t22 * t379;
-    let t402 = t95 * t380;
-    let t403 = t93 * t382;
-    let t404 = t93 * t381;
-    let t405 = t94 * t380;
-    let t406 = t22 * t382;
-    let t407 = t19 * t382;
-    let t59_f = fma(t105, t366, fma(t103, t373, fma(t102, t372, t101 * t370)));
-    let t60_f = fma(0.5, t392, fma(0.5, t391, fma(-t104, t367, t59_f)));
-    let t61_f = fma(0.5, t400, fma(-0.5, t396, fma(0.5, t395, t60_f)));
-    let t408 = fma(-0.5, t405, fma(0.5, t404, fma(-0.5, t401, t61_f)));
-    let t62_f = fma(-0.5, t396, fma(0.5, t395, fma(0.5, t392, 0.5 * t391)));
-    let t63_f = fma(-0.5, t404, fma(0.5, t401, fma(-0.5, t400, t62_f)));
-    let t409 = fma(0.5, t405, t63_f);
-    let t410 = p.m3 + t365;
-    let t411 = t81 + t366;
-    let t412 = t82 + t367;
-    let t413 = t83 + t368;
-    let t414 = t85 + t369;
-    let t415 = t86 + t370;
-    let t416 = -t79 * t82 + t372;
-    let t417 = fma(-t79, t83, p.i3yy + t84) + t373;
-    let t418 = fma(p.m3, t87, t374);
-    let t419 = t90 + t375;
-    let t420 = fma(-t78, t91, fma(-t79, t90, -dq1 * t80)) + t378;
-    let t421 = fma(-2.0 * t79, t91, 2.0 * t92)
-        + (fma(-2.0 * p.d3, t132, fma(2.0, t133, fma(-2.0 * t97, t111, 2.0 * t129)))
-            + t305);
-    let t422 = fma(-t73, t83, fma(t71, t86, dq1 * t85)) + t379;
-    let t423 = fma(dq1, t83, fma(-t71, t82, p.m3 * t72)) + t380;
-    let t424 = fma(t71, t81, p.m3 * t73) + t381;
-    let t425 = fma(-t15, t412, fma(t70, t411, t417));
-    let t426 = fma(t15, t410, -t412);
-    let t427 = fma(t70, t410, t411);
-    let t428 = t15 * (t91 + t376);
-    let t429 = t70 * t418;
-    let t430 = t15 * t419;
-    let t431 = t15 * (-dq1 * t81 + t382);
-    let t432 = t15 * t424;
-    let t433 = t70 * t423;
-    let t64_f = fma(-0.5, t432, fma(-0.5, t430, fma(0.5, t429, 0.5 * t421)));
-    let t434 = fma(0.5, t433, t64_f);
-    let t435 = fma(-t58, t68, fma(-p.r2z, t67, -dq1 * t59)) + t420;
-    let t436 = fma(dq2, t64, dq1 * t63) + t422;
-    let t437 = p.i1yy
-        + (fma(-t58, t61, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t62)
-            + (fma(-t78, t82, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t84) + t371));
-    let t438 = dq1 * fma(-t70, t413, t415);
-    let t439 = dq1 * t383;
-    let t440 = dq1 * t312;
-    let t441 = dq1 * t231;
-    let t442 = 1.0 / t437;
-    let t443 = (-p.r2z * t61 + t416) * t442;
-    let t444 = fma(t15, t413, t416) * t442;
-    let t445 = t384 * t442;
-    let t446 = t313 * t442;
-    let t447 = t232 * t442;
-    let t448 = fma(-t437 * t443, t443, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t62) + t417);
-    let t449 = 1.0 / t448;
-    let t450 = t449 * fma(-t437 * t443, t444, t425);
-    let t451 = t449 * fma(-t437 * t443, t445, t385);
-    let t452 = t449 * fma(-t437 * t443, t446, t314);
-    let t453 = t449 * fma(-t437 * t443, t447, t233);
-    let t65_f = fma(-t437 * t444, t444, fma(t70, t427, fma(t15, t426, t425)));
-    let t454 = fma(-t448 * t450, t450, t65_f);
-    let t455 = 1.0 / t454;
-    let t66_f = fma(-t437 * t444, t445, fma(t70, t387, fma(t15, t386, t385)));
-    let t456 = t455 * fma(-t448 * t450, t451, t66_f);
-    let t67_f = fma(-t437 * t444, t446, fma(t70, t316, fma(t15, t315, t314)));
-    let t457 = t455 * fma(-t448 * t450, t452, t67_f);
-    let t458 = t455 * fma(-t448 * t450, t453, fma(-t437 * t444, t447, p.i6zz * t5 * t7));
-    let t68_f = fma(t94, t387, fma(t93, t386, fma(t22, t384, t19 * t383)));
-    let t69_f = fma(-t448 * t451, t451, fma(-t437 * t445, t445, fma(t95, t388, t68_f)));
-    let t459 = fma(-t454 * t456, t456, t69_f);
-    let t460 = 1.0 / t459;
-    let t461 = t460
-        * fma(
-            -t454 * t456,
-            t457,
+    let t21_f = fma(t142, t156, fma(t139, t161, fma(t138, t160, t137 * t159)));
+    let t279 = fma(-t141, t157, t21_f) + t225;
+    let t22_f = fma(t140, t157, fma(t139, t163, fma(t138, t162, t137 * t160)));
+    let t280 = fma(-t142, t155, t22_f) + t226;
+    let t23_f = fma(t141, t155, fma(t139, t164, fma(t138, t163, t137 * t161)));
+    let t281 = fma(-t140, t156, t23_f) + t227;
+    let t282 = fma(t138, t157, fma(-t139, t156, p.m5 * t140)) + t228;
+    let t283 = fma(t139, t155, fma(-t137, t157, p.m5 * t141)) + t229;
+    let t284 = fma(t137, t156, fma(-t138, t155, p.m5 * t142)) + t230;
+    let t24_f = fma(t136, t263, fma(t31, t267, fma(t28, t266, t25 * t265)));
+    let t285 = fma(-t135, t264, t24_f);
+    let t25_f = fma(t134, t264, fma(t31, t269, fma(t28, t268, t25 * t266)));
+    let t286 = fma(-t136, t262, t25_f);
+    let t26_f = fma(t135, t262, fma(t31, t270, fma(t28, t269, t25 * t267)));
+    let t287 = fma(-t134, t263, t26_f);
+    let t288 = fma(t28, t264, fma(-t31, t263, t134 * t261));
+    let t289 = fma(t31, t262, fma(-t25, t264, t135 * t261));
+    let t290 = fma(t25, t263, fma(-t28, t262, t136 * t261));
+    let t27_f = fma(
+        t136,
+        t272,
+        fma(
+            t31,
+            t275,
             fma(
-                -t448 * t451,
-                t452,
-                fma(-t437 * t445, t446, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
+                t28,
+                t274,
+                t25
+                    * (fma(-2.0 * t26, t171, fma(2.0, t174, fma(-2.0, t169, 2.0 * t168)))
+                        + t219),
+            ),
+        ),
+    );
+    let t291 = fma(-t135, t273, t27_f);
+    let t28_f = fma(t134, t273, fma(t31, t277, fma(t28, t276, t25 * t274)));
+    let t292 = fma(-t136, t271, t28_f);
+    let t29_f = fma(t135, t271, fma(t31, t278, fma(t28, t277, t25 * t275)));
+    let t293 = fma(-t134, t272, t29_f);
+    let t294 = fma(-t31, t272, t28 * t273);
+    let t295 = fma(-t25, t273, t31 * t271);
+    let t296 = fma(-t28, t271, t25 * t272);
+    let t297 = fma(-t136, t283, fma(t135, t284, fma(-t31, t280, t28 * t281)));
+    let t298 = fma(-t134, t284, fma(t136, t282, fma(-t25, t281, t31 * t279)));
+    let t299 = fma(-t135, t282, fma(t134, t283, fma(-t28, t279, t25 * t280)));
+    let t300 = fma(-t31, t283, t28 * t284);
+    let t301 = fma(-t25, t284, t31 * t282);
+    let t302 = fma(-t28, t282, t25 * t283);
+    let t30_f = fma(t146, t264, fma(t145, t269, fma(t144, t268, t143 * t266)));
+    let t303 = fma(0.5, t298, fma(0.5, t292, fma(-t148, t262, t30_f)));
+    let t31_f = fma(t147, t262, fma(t145, t270, fma(t144, t269, t143 * t267)));
+    let t304 = fma(0.5, t299, fma(0.5, t293, fma(-t146, t263, t31_f)));
+    let t32_f = fma(0.5, t294, fma(t144, t264, fma(-t145, t263, t146 * t261)));
+    let t305 = fma(0.5, t300, t32_f);
+    let t33_f = fma(0.5, t295, fma(t145, t262, fma(-t143, t264, t147 * t261)));
+    let t306 = fma(0.5, t301, t33_f);
+    let t307 = fma(-0.5, t298, 0.5 * t292);
+    let t308 = fma(-0.5, t299, 0.5 * t293);
+    let t309 = fma(-0.5, t300, 0.5 * t294);
+    let t310 = fma(-0.5, t301, 0.5 * t295);
+    let t311 = p.m4 + t261;
+    let t312 = t115 + t262;
+    let t313 = t116 + t263;
+    let t314 = t117 + t264;
+    let t315 = t121 + t266;
+    let t316 = t122 + t267;
+    let t317 = t123 + t268;
+    let t318 = t124 + t269;
+    let t319 = t125 + t270;
+    let t320 = t130 + t271;
+    let t321 = t131 + t272;
+    let t322 = t132 + t273;
+    let t323 = fma(-2.0 * t108, t131, fma(2.0, t133, fma(-2.0, t129, 2.0 * t71 * t110)))
+        + t276;
+    let t34_f = fma(-t96, t114, fma(t71, t111, fma(-t97, t110, t96 * t112)));
+    let t324 = fma(-t108, t132, fma(-p.d3, t131, t34_f)) + t277;
+    let t35_f = fma(t100, t116, fma(t71, t122, fma(t97, t121, t96 * t120)));
+    let t325 = fma(-t99, t117, t35_f) + t279;
+    let t326 = fma(t97, t117, fma(-t71, t116, p.m4 * t98)) + t282;
+    let t327 = fma(t71, t115, fma(-t96, t117, p.m4 * t99)) + t283;
+    let t328 = fma(t96, t116, fma(-t97, t115, p.m4 * t100)) + t284;
+    let t329 = fma(-t94, t314, fma(t95, t313, fma(t22, t315, t19 * (t120 + t265))));
+    let t330 = fma(-t95, t312, fma(t93, t314, fma(t22, t317, t19 * t315)));
+    let t331 = fma(-t93, t313, fma(t94, t312, fma(t22, t318, t19 * t316)));
+    let t332 = fma(t22, t314, t93 * t311);
+    let t333 = fma(-t19, t314, t94 * t311);
+    let t334 = fma(t19, t313, fma(-t22, t312, t95 * t311));
+    let t36_f = fma(-t71, t112, fma(t97, t113, fma(-t96, t111, t71 * t109)));
+    let t335 = fma(
+        -t95,
+        t320,
+        fma(
+            t93,
+            t322,
+            fma(t22, t323, t19 * (fma(-t107, t131, fma(-t108, t130, t36_f)) + t274)),
+        ),
+    );
+    let t37_f = fma(-t71, t113, fma(t97, t114, fma(-t97, t109, t96 * t110)));
+    let t336 = fma(
+        -t93,
+        t321,
+        fma(
+            t94,
+            t320,
+            fma(t22, t324, t19 * (fma(-t107, t132, fma(-p.d3, t130, t37_f)) + t275)),
+        ),
+    );
+    let t337 = t22 * t322;
+    let t338 = -t19 * t322;
+    let t38_f = fma(t99, t115, fma(t71, t125, fma(t97, t124, t96 * t122)));
+    let t339 = fma(-t93, t328, fma(-t19, fma(-t98, t116, t38_f) + t281, t95 * t326));
+    let t39_f = fma(t98, t117, fma(t71, t124, fma(t97, t123, t96 * t121)));
+    let t340 = fma(
+        -t94,
+        t326,
+        fma(t93, t327, fma(-t22, t325, t19 * (fma(-t100, t115, t39_f) + t280))),
+    );
+    let t341 = t22 * t328;
+    let t342 = -t19 * t328;
+    let t40_f = fma(t105, t312, fma(t103, t319, fma(t102, t318, t101 * t316)));
+    let t343 = fma(0.5, t340, fma(0.5, t336, fma(-t104, t313, t40_f)));
+    let t344 = fma(-0.5, t340, 0.5 * t336);
+    let t345 = p.m3 + t311;
+    let t346 = t81 + t312;
+    let t347 = t82 + t313;
+    let t348 = t83 + t314;
+    let t349 = t85 + t315;
+    let t350 = t86 + t316;
+    let t351 = -t79 * t82 + t318;
+    let t352 = fma(-t79, t83, p.i3yy + t84) + t319;
+    let t353 = fma(p.m3, t87, t320);
+    let t354 = t90 + t321;
+    let t355 = fma(-t78, t91, fma(-t79, t90, -dq1 * t80)) + t324;
+    let t356 = fma(-2.0 * t79, t91, 2.0 * t92)
+        + (fma(-2.0 * p.d3, t132, fma(2.0, t133, fma(-2.0 * t97, t111, 2.0 * t129)))
+            + t278);
+    let t357 = fma(-t73, t83, fma(t71, t86, dq1 * t85)) + t325;
+    let t358 = fma(dq1, t83, fma(-t71, t82, p.m3 * t72)) + t326;
+    let t359 = fma(t71, t81, p.m3 * t73) + t327;
+    let t360 = fma(-t15, t347, fma(t70, t346, t352));
+    let t361 = fma(t15, t345, -t347);
+    let t362 = fma(t70, t345, t346);
+    let t363 = fma(t15, t91 + t322, t355);
+    let t364 = fma(-t15, t354, fma(t70, t353, t356));
+    let t365 = fma(-t15, -dq1 * t81 + t328, t357);
+    let t366 = fma(-t70, t358, t15 * t359);
+    let t367 = fma(-0.5, t366, 0.5 * t364);
+    let t368 = fma(-t58, t68, fma(-p.r2z, t67, -dq1 * t59)) + t355;
+    let t369 = fma(dq2, t64, dq1 * t63) + t357;
+    let t370 = p.i1yy
+        + (fma(-t58, t61, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t62)
+            + (fma(-t78, t82, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t84) + t317));
+    let t371 = dq1 * fma(-t70, t348, t350);
+    let t372 = dq1 * t329;
+    let t373 = dq1 * t285;
+    let t374 = dq1 * t231;
+    let t375 = 1.0 / t370;
+    let t376 = (-p.r2z * t61 + t351) * t375;
+    let t377 = fma(t15, t348, t351) * t375;
+    let t378 = t330 * t375;
+    let t379 = t286 * t375;
+    let t380 = t232 * t375;
+    let t381 = fma(-t370 * t376, t376, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t62) + t352);
+    let t382 = 1.0 / t381;
+    let t383 = t382 * fma(-t370 * t376, t377, t360);
+    let t384 = t382 * fma(-t370 * t376, t378, t331);
+    let t385 = t382 * fma(-t370 * t376, t379, t287);
+    let t386 = t382 * fma(-t370 * t376, t380, t233);
+    let t41_f = fma(-t370 * t377, t377, fma(t70, t362, fma(t15, t361, t360)));
+    let t387 = fma(-t381 * t383, t383, t41_f);
+    let t388 = 1.0 / t387;
+    let t42_f = fma(-t370 * t377, t378, fma(t70, t333, fma(t15, t332, t331)));
+    let t389 = t388 * fma(-t381 * t383, t384, t42_f);
+    let t43_f = fma(-t370 * t377, t379, fma(t70, t289, fma(t15, t288, t287)));
+    let t390 = t388 * fma(-t381 * t383, t385, t43_f);
+    let t391 = t388 * fma(-t381 * t383, t386, fma(-t370 * t377, t380, p.i6zz * t5 * t7));
+    let t44_f = fma(t94, t333, fma(t93, t332, fma(t22, t330, t19 * t329)));
+    let t45_f = fma(-t381 * t384, t384, fma(-t370 * t378, t378, fma(t95, t334, t44_f)));
+    let t392 = fma(-t387 * t389, t389, t45_f);
+    let t393 = 1.0 / t392;
+    let t394 = t393
+        * fma(
+            -t387 * t389,
+            t390,
+            fma(
+                -t381 * t384,
+                t385,
+                fma(-t370 * t378, t379, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t462 = t460
+    let t395 = t393
         * fma(
-            -t454 * t456,
-            t458,
-            fma(-t448 * t451, t453, fma(-t437 * t445, t447, p.i6zz * t6)),
+            -t387 * t389,
+            t391,
+            fma(-t381 * t384, t386, fma(-t370 * t378, t380, p.i6zz * t6)),
         );
-    let t70_f = fma(
-        -t437 * t446,
-        t446,
+    let t46_f = fma(
+        -t370 * t379,
+        t379,
         fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
     );
-    let t463 = fma(
-        -t459 * t461,
-        t461,
-        fma(-t454 * t457, t457, fma(-t448 * t452, t452, t70_f)),
+    let t396 = fma(
+        -t392 * t394,
+        t394,
+        fma(-t387 * t390, t390, fma(-t381 * t385, t385, t46_f)),
     );
-    let t464 = 1.0 / t463;
-    let t465 = t464
+    let t397 = 1.0 / t396;
+    let t398 = t397
         * fma(
-            -t459 * t461,
-            t462,
-            fma(-t454 * t457, t458, fma(-t448 * t452, t453, -t437 * t446 * t447)),
+            -t392 * t394,
+            t395,
+            fma(-t387 * t390, t391, fma(-t381 * t385, t386, -t370 * t379 * t380)),
         );
-    let t71_f = fma(t74, t413, fma(dq1, t414, fma(0.5, t422, 0.5 * t420)));
-    let t72_f = fma(t104, t368, fma(t103, t372, fma(t102, t371, t101 * t369)));
-    let t73_f = fma(0.5, t390, fma(0.5, t389, fma(-t106, t366, t72_f)));
-    let t74_f = fma(-0.5, t399, fma(-0.5, t394, fma(0.5, t393, t73_f)));
-    let t75_f = fma(
+    let t47_f = fma(0.5, t363, fma(-t76, t346, fma(t74, t348, dq1 * t349)));
+    let t48_f = fma(t104, t314, fma(t103, t318, fma(t102, t317, t101 * t315)));
+    let t49_f = fma(
         -dq3,
-        fma(-0.5, t431, fma(0.5, t428, fma(-t76, t411, t71_f))),
+        fma(0.5, t365, t47_f),
         fma(
             -dq2,
-            fma(dq1, t63 + t414, fma(0.5, t436, 0.5 * t435)),
+            fma(dq1, t63 + t349, fma(0.5, t369, 0.5 * t368)),
             fma(
                 -dq1,
                 0.5
                     * (fma(-2.0 * t58, t67, fma(2.0, t69, 2.0 * dq2 * t59))
-                        + (fma(-2.0 * t78, t90, fma(2.0, t92, 2.0 * t71 * t80)) + t377)),
+                        + (fma(-2.0 * t78, t90, fma(2.0, t92, 2.0 * t71 * t80)) + t323)),
                 u[0],
             ),
         ),
     );
-    let t466 = fma(
+    let t399 = fma(
         -dq6,
-        t277,
-        fma(-dq5, t357, fma(-dq4, fma(-0.5, t403, fma(0.5, t402, t74_f)), t75_f)),
+        t250,
+        fma(
+            -dq5,
+            t303,
+            fma(-dq4, fma(0.5, t339, fma(0.5, t335, fma(-t106, t312, t48_f))), t49_f),
+        ),
     );
-    let t76_f = fma(-t74, t412, fma(t75, t411, fma(dq1, t415, 0.5 * t421)));
-    let t77_f = fma(0.5, t432, fma(-0.5, t430, fma(0.5, t429, t76_f)));
-    let t78_f = fma(
+    let t50_f = fma(0.5, t364, fma(-t74, t347, fma(t75, t346, dq1 * t350)));
+    let t51_f = fma(
         -dq2,
-        fma(0.5, fma(-2.0 * p.r2z, t68, 2.0 * t69) + t421, dq1 * (t64 + t415)),
+        fma(0.5, fma(-2.0 * p.r2z, t68, 2.0 * t69) + t356, dq1 * (t64 + t350)),
         fma(
             -dq1,
-            fma(-0.5, t436, 0.5 * t435),
+            fma(-0.5, t369, 0.5 * t368),
             fma(
                 -p.g,
                 fma(
@@ -3671,67 +3389,67 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t79_f = fma(
+    let t52_f = fma(
         -dq5,
-        t358,
-        fma(-dq4, t408, fma(-dq3, fma(-0.5, t433, t77_f), t78_f)),
+        t304,
+        fma(-dq4, t343, fma(-dq3, fma(0.5, t366, t50_f), t51_f)),
     );
-    let t467 = fma(-t443, t466, fma(-dq6, t278, t79_f));
-    let t80_f = fma(
+    let t400 = fma(-t376, t399, fma(-dq6, t251, t52_f));
+    let t53_f = fma(
         t15,
-        fma(-0.5, t419, 0.5 * t424),
-        fma(t75, t427, fma(t74, t426, t434 + t438)),
+        fma(-0.5, -t359, 0.5 * (-t354)),
+        fma(t75, t362, fma(t74, t361, t367 + t371)),
     );
-    let t81_f = fma(0.5, t397, fma(t102, t368, fma(-t103, t367, t104 * t365)));
-    let t82_f = fma(-0.5, t398, fma(t103, t366, fma(-t101, t368, t105 * t365)));
-    let t83_f = fma(
+    let t54_f = fma(0.5, t337, fma(t102, t314, fma(-t103, t313, t104 * t311)));
+    let t55_f = fma(0.5, t338, fma(t103, t312, fma(-t101, t314, t105 * t311)));
+    let t56_f = fma(
         -dq2,
-        t434 + t438,
+        t367 + t371,
         fma(
             -dq1,
-            fma(0.5, t431, fma(0.5, t428, fma(-0.5, t422, 0.5 * t420))),
+            fma(-0.5, t365, 0.5 * t363),
             fma(-p.g, fma(t0, t52 + t54, t1 * (t51 + t53)), u[2]),
         ),
     );
-    let t84_f = fma(
+    let t57_f = fma(
         -dq5,
-        fma(t70, t360, fma(t15, t359, t358)),
+        fma(t70, t306, fma(t15, t305, t304)),
         fma(
             -dq4,
-            fma(t70, fma(-0.5, t407, t82_f), fma(t15, fma(0.5, t406, t81_f), t408)),
-            fma(-dq3, fma(t70, fma(-0.5, t423, 0.5 * t418), t80_f), t83_f),
+            fma(t70, fma(0.5, t342, t55_f), fma(t15, fma(0.5, t341, t54_f), t343)),
+            fma(-dq3, fma(t70, fma(-0.5, t358, 0.5 * t353), t53_f), t56_f),
         ),
     );
-    let t468 = fma(
-        -t450,
-        t467,
-        fma(-t444, t466, fma(-dq6, fma(t70, t280, fma(t15, t279, t278)), t84_f)),
+    let t401 = fma(
+        -t383,
+        t400,
+        fma(-t377, t399, fma(-dq6, fma(t70, t253, fma(t15, t252, t251)), t57_f)),
     );
-    let t85_f = fma(-0.5, t394, fma(0.5, t393, fma(0.5, t390, 0.5 * t389)));
-    let t86_f = fma(t76, t388, fma(t75, t387, fma(t74, t386, t409 + t439)));
-    let t87_f = fma(t148, t290, fma(t145, t294, fma(t144, t293, t143 * t292)));
-    let t88_f = fma(0.5, t319, fma(0.5, t318, fma(-t147, t291, t87_f)));
-    let t89_f = fma(-0.5, t328, fma(0.5, t327, fma(0.5, t320, t88_f)));
-    let t90_f = fma(0.5, t345, fma(-0.5, t340, fma(0.5, t339, t89_f)));
-    let t91_f = fma(-0.5, t337, fma(t143, t290, fma(-t144, t289, t148 * t288)));
-    let t92_f = fma(
+    let t58_f = fma(t76, t334, fma(t75, t333, fma(t74, t332, t344 + t372)));
+    let t59_f = fma(t148, t263, fma(t145, t267, fma(t144, t266, t143 * t265)));
+    let t60_f = fma(0.5, t296, fma(t143, t263, fma(-t144, t262, t148 * t261)));
+    let t61_f = fma(
         t94,
-        t360,
-        fma(t93, t359, fma(t22, t357, t19 * fma(-0.5, t346, t90_f))),
+        t306,
+        fma(
+            t93,
+            t305,
+            fma(t22, t303, t19 * fma(0.5, t297, fma(0.5, t291, fma(-t147, t264, t59_f)))),
+        ),
     );
-    let t93_f = fma(t94, t280, fma(t93, t279, fma(t22, t277, t19 * t276)));
-    let t94_f = fma(
+    let t62_f = fma(t94, t253, fma(t93, t252, fma(t22, t250, t19 * t249)));
+    let t63_f = fma(
         -dq2,
-        t409 + t439,
+        t344 + t372,
         fma(
             -dq1,
-            fma(0.5, t403, fma(-0.5, t402, fma(0.5, t399, t85_f))),
+            fma(-0.5, t339, 0.5 * t335),
             fma(-p.g * p.m6 * p.r6z * t5 * t7, fma(t1, t2, t0 * t3), u[3]),
         ),
     );
-    let t95_f = fma(
+    let t64_f = fma(
         -dq5,
-        fma(t95, fma(-0.5, t356, fma(0.5, t355, fma(0.5, t338, t91_f))), t92_f),
+        fma(t95, fma(0.5, t302, t60_f), t61_f),
         fma(
             -dq4,
             fma(
@@ -3748,36 +3466,34 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                 -dq3,
                 fma(
                     t70,
-                    fma(-0.5, t398, 0.5 * t407),
-                    fma(t15, fma(-0.5, t406, 0.5 * t397), t86_f),
+                    fma(-0.5, t342, 0.5 * t338),
+                    fma(t15, fma(-0.5, t341, 0.5 * t337), t58_f),
                 ),
-                t94_f,
+                t63_f,
             ),
         ),
     );
-    let t96_f = fma(
-        -t451,
-        t467,
-        fma(-t445, t466, fma(-dq6, fma(t95, t281, t93_f), t95_f)),
+    let t65_f = fma(
+        -t384,
+        t400,
+        fma(-t378, t399, fma(-dq6, fma(t95, t254, t62_f), t64_f)),
     );
-    let t469 = fma(-t456, t468, t96_f);
-    let t97_f = fma(t76, t317, fma(t75, t316, fma(t74, t315, t362 + t440)));
-    let t98_f = fma(0.5, t327, fma(0.5, t320, fma(0.5, t319, 0.5 * t318)));
-    let t99_f = fma(0.5, t340, fma(-0.5, t339, fma(-0.5, t328, t98_f)));
-    let t100_f = fma(t104, t315, fma(t103, t314, fma(t102, t313, t101 * t312)));
-    let t101_f = fma(
+    let t402 = fma(-t389, t401, t65_f);
+    let t66_f = fma(t76, t290, fma(t75, t289, fma(t74, t288, t308 + t373)));
+    let t67_f = fma(t104, t288, fma(t103, t287, fma(t102, t286, t101 * t285)));
+    let t68_f = fma(
         t19,
-        fma(0.5, t346, fma(-0.5, t345, t99_f)),
-        fma(t106, t317, fma(t105, t316, t100_f)),
+        fma(-0.5, t297, 0.5 * t291),
+        fma(t106, t290, fma(t105, t289, t67_f)),
     );
-    let t102_f = fma(t94, t364, fma(t93, t363, fma(t22, t361, t101_f)));
-    let t103_f = fma(t134, t279, fma(t31, t278, fma(t28, t277, t25 * t276)));
-    let t104_f = fma(
+    let t69_f = fma(t94, t310, fma(t93, t309, fma(t22, t307, t68_f)));
+    let t70_f = fma(t134, t252, fma(t31, t251, fma(t28, t250, t25 * t249)));
+    let t71_f = fma(
         -dq2,
-        t362 + t440,
+        t308 + t373,
         fma(
             -dq1,
-            t361,
+            t307,
             fma(
                 -p.g * p.m6 * p.r6z,
                 fma(t1, fma(-t2 * t4, t6, t3 * t7), t0 * fma(-t2, t7, -t3 * t4 * t6)),
@@ -3785,60 +3501,56 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t105_f = fma(
+    let t72_f = fma(
         -dq5 * dq6,
         t56 - t55,
         fma(
             -dq4,
-            fma(
-                t95,
-                fma(0.5, t356, fma(-0.5, t355, fma(-0.5, t337, 0.5 * t338))),
-                t102_f,
-            ),
-            fma(-dq3, fma(t70, t364, fma(t15, t363, t97_f)), t104_f),
+            fma(t95, fma(-0.5, t302, 0.5 * t296), t69_f),
+            fma(-dq3, fma(t70, t310, fma(t15, t309, t66_f)), t71_f),
         ),
     );
-    let t106_f = fma(
-        -t452,
-        t467,
-        fma(-t446, t466, fma(-dq6, fma(t136, t281, fma(t135, t280, t103_f)), t105_f)),
+    let t73_f = fma(
+        -t385,
+        t400,
+        fma(-t379, t399, fma(-dq6, fma(t136, t254, fma(t135, t253, t70_f)), t72_f)),
     );
-    let t470 = fma(-t461, t469, fma(-t457, t468, t106_f));
-    let t107_f = fma(
-        -t454 * t458,
-        t458,
-        fma(-t448 * t453, t453, fma(-t437 * t447, t447, p.i6zz)),
+    let t403 = fma(-t394, t402, fma(-t390, t401, t73_f));
+    let t74_f = fma(
+        -t387 * t391,
+        t391,
+        fma(-t381 * t386, t386, fma(-t370 * t380, t380, p.i6zz)),
     );
-    let t108_f = fma(t76, t236, fma(t75, t235, fma(t74, t234, t284 + t441)));
-    let t109_f = fma(t104, t234, fma(t103, t233, fma(t102, t232, t101 * t231)));
-    let t110_f = fma(t19, t282, fma(t106, t236, fma(t105, t235, t109_f)));
-    let t111_f = fma(t94, t286, fma(t93, t285, fma(t22, t283, t110_f)));
-    let t112_f = fma(t146, t234, fma(t145, t233, fma(t144, t232, t143 * t231)));
-    let t113_f = fma(t25, t282, fma(t148, t236, fma(t147, t235, t112_f)));
-    let t114_f = fma(t134, t285, fma(t31, t284, fma(t28, t283, t113_f)));
-    let t115_f = fma(
+    let t75_f = fma(t76, t236, fma(t75, t235, fma(t74, t234, t257 + t374)));
+    let t76_f = fma(t104, t234, fma(t103, t233, fma(t102, t232, t101 * t231)));
+    let t77_f = fma(t19, t255, fma(t106, t236, fma(t105, t235, t76_f)));
+    let t78_f = fma(t94, t259, fma(t93, t258, fma(t22, t256, t77_f)));
+    let t79_f = fma(t146, t234, fma(t145, t233, fma(t144, t232, t143 * t231)));
+    let t80_f = fma(t25, t255, fma(t148, t236, fma(t147, t235, t79_f)));
+    let t81_f = fma(t134, t258, fma(t31, t257, fma(t28, t256, t80_f)));
+    let t82_f = fma(
         -dq3,
-        fma(t70, t286, fma(t15, t285, t108_f)),
-        fma(-dq2, t284 + t441, fma(-dq1, t283, u[5])),
+        fma(t70, t259, fma(t15, t258, t75_f)),
+        fma(-dq2, t257 + t374, fma(-dq1, t256, u[5])),
     );
-    let t116_f = fma(
-        -t447,
-        t466,
+    let t83_f = fma(
+        -t380,
+        t399,
         fma(
             -dq5,
-            fma(t136, t287, fma(t135, t286, t114_f)),
-            fma(-dq4, fma(t95, t287, t111_f), t115_f),
+            fma(t136, t260, fma(t135, t259, t81_f)),
+            fma(-dq4, fma(t95, t260, t78_f), t82_f),
         ),
     );
-    let t117_f = fma(-t462, t469, fma(-t458, t468, fma(-t453, t467, t116_f)));
-    let t471 = (1.0 / fma(-t463 * t465, t465, fma(-t459 * t462, t462, t107_f)))
-        * fma(-t465, t470, t117_f);
-    let t472 = fma(-t465, t471, t464 * t470);
-    let t473 = fma(-t462, t471, fma(-t461, t472, t460 * t469));
-    let t474 = fma(-t458, t471, fma(-t457, t472, fma(-t456, t473, t455 * t468)));
-    let t118_f = fma(-t452, t472, fma(-t451, t473, fma(-t450, t474, t449 * t467)));
-    let t475 = fma(-t453, t471, t118_f);
-    let t119_f = fma(-t445, t473, fma(-t444, t474, fma(-t443, t475, t442 * t466)));
+    let t84_f = fma(-t395, t402, fma(-t391, t401, fma(-t386, t400, t83_f)));
+    let t404 = (1.0 / fma(-t396 * t398, t398, fma(-t392 * t395, t395, t74_f)))
+        * fma(-t398, t403, t84_f);
+    let t405 = fma(-t398, t404, t397 * t403);
+    let t406 = fma(-t395, t404, fma(-t394, t405, t393 * t402));
+    let t407 = fma(-t391, t404, fma(-t390, t405, fma(-t389, t406, t388 * t401)));
+    let t85_f = fma(-t385, t405, fma(-t384, t406, fma(-t383, t407, t382 * t400)));
+    let t408 = fma(-t386, t404, t85_f);
+    let t86_f = fma(-t378, t406, fma(-t377, t407, fma(-t376, t408, t375 * t399)));
     [
         dq1,
         dq2,
@@ -3846,12 +3558,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t447, t471, fma(-t446, t472, t119_f)),
-        t475,
-        t474,
-        t473,
-        t472,
-        t471,
+        fma(-t380, t404, fma(-t379, t405, t86_f)),
+        t408,
+        t407,
+        t406,
+        t405,
+        t404,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -4193,1256 +3905,1185 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t229 = fma(t37, t196, fma(-t40, t195, p.m6 * t170));
     let t230 = fma(t40, t194, fma(-t34, t196, p.m6 * t171));
     let t231 = fma(t34, t195, fma(-t37, t194, p.m6 * t172));
-    let t232 = t34 * t214;
-    let t233 = t37 * t215;
-    let t234 = t40 * t216;
-    let t235 = t34 * t215;
-    let t236 = t37 * t217;
-    let t237 = t40 * t218;
-    let t238 = t34 * t216;
-    let t239 = t37 * t218;
-    let t240 = t40 * t219;
-    let t241 = t172 * t211;
-    let t242 = t171 * t212;
-    let t243 = t170 * t212;
-    let t244 = t172 * t210;
-    let t245 = t171 * t210;
-    let t246 = t170 * t211;
-    let t247 = t40 * t211;
-    let t248 = t37 * t212;
-    let t249 = t34 * t212;
-    let t250 = t40 * t210;
-    let t251 = t37 * t210;
-    let t252 = t34 * t211;
-    let t253 = t37 * t222;
-    let t254 = t40 * t221;
-    let t255 = t40 * t220;
-    let t256 = t34 * t222;
-    let t257 = t34 * t221;
-    let t258 = t37 * t220;
-    let t259 = t171 * t225;
-    let t260 = t172 * t224;
-    let t261 = t172 * t223;
-    let t262 = t170 * t225;
-    let t263 = t170 * t224;
-    let t264 = t171 * t223;
-    let t265 = t37 * t225;
-    let t266 = t40 * t224;
-    let t267 = t40 * t223;
-    let t268 = t34 * t225;
-    let t269 = t34 * t224;
-    let t270 = t37 * t223;
-    let t9_f = fma(t184, t195, fma(t181, t200, fma(t180, t199, t179 * t198)));
-    let t10_f = fma(0.5, t233, fma(0.5, t232, fma(-t183, t196, t9_f)));
-    let t11_f = fma(-0.5, t242, fma(0.5, t241, fma(0.5, t234, t10_f)));
-    let t12_f = fma(0.5, t259, fma(-0.5, t254, fma(0.5, t253, t11_f)));
-    let t271 = fma(-0.5, t260, t12_f);
+    let t9_f = fma(t172, t211, fma(t40, t216, fma(t37, t215, t34 * t214)));
+    let t232 = fma(-t171, t212, t9_f);
+    let t10_f = fma(t170, t212, fma(t40, t218, fma(t37, t217, t34 * t215)));
+    let t233 = fma(-t172, t210, t10_f);
+    let t11_f = fma(t171, t210, fma(t40, t219, fma(t37, t218, t34 * t216)));
+    let t234 = fma(-t170, t211, t11_f);
+    let t235 = fma(-t40, t211, t37 * t212);
+    let t236 = fma(-t34, t212, t40 * t210);
+    let t237 = fma(-t37, t210, t34 * t211);
+    let t238 = fma(-t172, t224, fma(t171, t225, fma(-t40, t221, t37 * t222)));
+    let t239 = fma(-t170, t225, fma(t172, t223, fma(-t34, t222, t40 * t220)));
+    let t240 = fma(-t171, t223, fma(t170, t224, fma(-t37, t220, t34 * t221)));
+    let t241 = fma(-t40, t224, t37 * t225);
+    let t242 = fma(-t34, t225, t40 * t223);
+    let t243 = fma(-t37, t223, t34 * t224);
+    let t12_f = fma(t184, t195, fma(t181, t200, fma(t180, t199, t179 * t198)));
+    let t244 = fma(0.5, t238, fma(0.5, t232, fma(-t183, t196, t12_f)));
     let t13_f = fma(t182, t196, fma(t181, t202, fma(t180, t201, t179 * t199)));
-    let t14_f = fma(0.5, t236, fma(0.5, t235, fma(-t184, t194, t13_f)));
-    let t15_f = fma(-0.5, t244, fma(0.5, t243, fma(0.5, t237, t14_f)));
-    let t16_f = fma(0.5, t261, fma(-0.5, t256, fma(0.5, t255, t15_f)));
-    let t272 = fma(-0.5, t262, t16_f);
-    let t17_f = fma(t183, t194, fma(t181, t203, fma(t180, t202, t179 * t200)));
-    let t18_f = fma(0.5, t239, fma(0.5, t238, fma(-t182, t195, t17_f)));
-    let t19_f = fma(-0.5, t246, fma(0.5, t245, fma(0.5, t240, t18_f)));
-    let t20_f = fma(0.5, t263, fma(-0.5, t258, fma(0.5, t257, t19_f)));
-    let t273 = fma(-0.5, t264, t20_f);
-    let t21_f = fma(-0.5, t247, fma(t180, t196, fma(-t181, t195, p.m6 * t182)));
-    let t274 = fma(-0.5, t266, fma(0.5, t265, fma(0.5, t248, t21_f)));
-    let t22_f = fma(-0.5, t249, fma(t181, t194, fma(-t179, t196, p.m6 * t183)));
-    let t275 = fma(-0.5, t268, fma(0.5, t267, fma(0.5, t250, t22_f)));
-    let t23_f = fma(-0.5, t251, fma(t179, t195, fma(-t180, t194, p.m6 * t184)));
-    let t276 = fma(-0.5, t270, fma(0.5, t269, fma(0.5, t252, t23_f)));
-    let t24_f = fma(0.5, t241, fma(0.5, t234, fma(0.5, t233, 0.5 * t232)));
-    let t25_f = fma(0.5, t254, fma(-0.5, t253, fma(-0.5, t242, t24_f)));
-    let t277 = fma(0.5, t260, fma(-0.5, t259, t25_f));
-    let t26_f = fma(0.5, t243, fma(0.5, t237, fma(0.5, t236, 0.5 * t235)));
-    let t27_f = fma(0.5, t256, fma(-0.5, t255, fma(-0.5, t244, t26_f)));
-    let t278 = fma(0.5, t262, fma(-0.5, t261, t27_f));
-    let t28_f = fma(0.5, t245, fma(0.5, t240, fma(0.5, t239, 0.5 * t238)));
-    let t29_f = fma(0.5, t258, fma(-0.5, t257, fma(-0.5, t246, t28_f)));
-    let t279 = fma(0.5, t264, fma(-0.5, t263, t29_f));
-    let t280 = fma(0.5, t266, fma(-0.5, t265, fma(-0.5, t247, 0.5 * t248)));
-    let t281 = fma(0.5, t268, fma(-0.5, t267, fma(-0.5, t249, 0.5 * t250)));
-    let t282 = fma(0.5, t270, fma(-0.5, t269, fma(-0.5, t251, 0.5 * t252)));
-    let t283 = p.m5 + p.m6;
-    let t284 = t150 + t194;
-    let t285 = t151 + t195;
-    let t286 = t152 + t196;
-    let t287 = t154 + t198;
-    let t288 = t155 + t199;
-    let t289 = t156 + t200;
-    let t290 = t157 + t201;
-    let t291 = t158 + t202;
-    let t292 = t159 + t203;
-    let t293 = t166 + t210;
-    let t294 = t167 + t211;
-    let t295 = t168 + t212;
-    let t30_f = fma(-t134, t147, fma(t133, t148, fma(-t132, t146, t134 * t144)));
-    let t296 = fma(-t26, t167, fma(-t29, t166, t30_f)) + t215;
-    let t31_f = fma(-t134, t148, fma(t133, t149, fma(-t133, t144, t132 * t145)));
-    let t297 = fma(-t26, t168, fma(-p.d3, t166, t31_f)) + t216;
-    let t298 = fma(-2.0 * t29, t167, fma(2.0, t169, fma(-2.0, t165, 2.0 * t164))) + t217;
-    let t32_f = fma(-t132, t149, fma(t134, t146, fma(-t133, t145, t132 * t147)));
-    let t299 = fma(-t29, t168, fma(-p.d3, t167, t32_f)) + t218;
-    let t300 = fma(-2.0 * p.d3, t168, fma(2.0, t169, fma(-2.0, t163, 2.0 * t165)))
+    let t245 = fma(0.5, t239, fma(0.5, t233, fma(-t184, t194, t13_f)));
+    let t14_f = fma(t183, t194, fma(t181, t203, fma(t180, t202, t179 * t200)));
+    let t246 = fma(0.5, t240, fma(0.5, t234, fma(-t182, t195, t14_f)));
+    let t15_f = fma(0.5, t235, fma(t180, t196, fma(-t181, t195, p.m6 * t182)));
+    let t247 = fma(0.5, t241, t15_f);
+    let t16_f = fma(0.5, t236, fma(t181, t194, fma(-t179, t196, p.m6 * t183)));
+    let t248 = fma(0.5, t242, t16_f);
+    let t17_f = fma(0.5, t237, fma(t179, t195, fma(-t180, t194, p.m6 * t184)));
+    let t249 = fma(0.5, t243, t17_f);
+    let t250 = fma(-0.5, t238, 0.5 * t232);
+    let t251 = fma(-0.5, t239, 0.5 * t233);
+    let t252 = fma(-0.5, t240, 0.5 * t234);
+    let t253 = fma(-0.5, t241, 0.5 * t235);
+    let t254 = fma(-0.5, t242, 0.5 * t236);
+    let t255 = fma(-0.5, t243, 0.5 * t237);
+    let t256 = p.m5 + p.m6;
+    let t257 = t150 + t194;
+    let t258 = t151 + t195;
+    let t259 = t152 + t196;
+    let t260 = t154 + t198;
+    let t261 = t155 + t199;
+    let t262 = t156 + t200;
+    let t263 = t157 + t201;
+    let t264 = t158 + t202;
+    let t265 = t159 + t203;
+    let t266 = t166 + t210;
+    let t267 = t167 + t211;
+    let t268 = t168 + t212;
+    let t18_f = fma(-t134, t147, fma(t133, t148, fma(-t132, t146, t134 * t144)));
+    let t269 = fma(-t26, t167, fma(-t29, t166, t18_f)) + t215;
+    let t19_f = fma(-t134, t148, fma(t133, t149, fma(-t133, t144, t132 * t145)));
+    let t270 = fma(-t26, t168, fma(-p.d3, t166, t19_f)) + t216;
+    let t271 = fma(-2.0 * t29, t167, fma(2.0, t169, fma(-2.0, t165, 2.0 * t164))) + t217;
+    let t20_f = fma(-t132, t149, fma(t134, t146, fma(-t133, t145, t132 * t147)));
+    let t272 = fma(-t29, t168, fma(-p.d3, t167, t20_f)) + t218;
+    let t273 = fma(-2.0 * p.d3, t168, fma(2.0, t169, fma(-2.0, t163, 2.0 * t165)))
         + t219;
-    let t33_f = fma(t137, t151, fma(t134, t156, fma(t133, t155, t132 * t154)));
-    let t301 = fma(-t136, t152, t33_f) + t220;
-    let t34_f = fma(t135, t152, fma(t134, t158, fma(t133, t157, t132 * t155)));
-    let t302 = fma(-t137, t150, t34_f) + t221;
-    let t35_f = fma(t136, t150, fma(t134, t159, fma(t133, t158, t132 * t156)));
-    let t303 = fma(-t135, t151, t35_f) + t222;
-    let t304 = fma(t133, t152, fma(-t134, t151, p.m5 * t135)) + t223;
-    let t305 = fma(t134, t150, fma(-t132, t152, p.m5 * t136)) + t224;
-    let t306 = fma(t132, t151, fma(-t133, t150, p.m5 * t137)) + t225;
-    let t36_f = fma(t131, t285, fma(t31, t289, fma(t28, t288, t25 * t287)));
-    let t307 = fma(-t130, t286, t36_f);
-    let t37_f = fma(t129, t286, fma(t31, t291, fma(t28, t290, t25 * t288)));
-    let t308 = fma(-t131, t284, t37_f);
-    let t38_f = fma(t130, t284, fma(t31, t292, fma(t28, t291, t25 * t289)));
-    let t309 = fma(-t129, t285, t38_f);
-    let t310 = fma(t28, t286, fma(-t31, t285, t129 * t283));
-    let t311 = fma(t31, t284, fma(-t25, t286, t130 * t283));
-    let t312 = fma(t25, t285, fma(-t28, t284, t131 * t283));
-    let t313 = t25
-        * (fma(-2.0 * t26, t166, fma(2.0, t169, fma(-2.0, t164, 2.0 * t163))) + t214);
-    let t314 = t28 * t296;
-    let t315 = t31 * t297;
-    let t316 = t25 * t296;
-    let t317 = t28 * t298;
-    let t318 = t31 * t299;
-    let t319 = t25 * t297;
-    let t320 = t28 * t299;
-    let t321 = t31 * t300;
-    let t322 = t131 * t294;
-    let t323 = t130 * t295;
-    let t324 = t129 * t295;
-    let t325 = t131 * t293;
-    let t326 = t130 * t293;
-    let t327 = t129 * t294;
-    let t328 = t31 * t294;
-    let t329 = t28 * t295;
-    let t330 = t25 * t295;
-    let t331 = t31 * t293;
-    let t332 = t28 * t293;
-    let t333 = t25 * t294;
-    let t334 = t28 * t303;
-    let t335 = t31 * t302;
-    let t336 = t31 * t301;
-    let t337 = t25 * t303;
-    let t338 = t25 * t302;
-    let t339 = t28 * t301;
-    let t340 = t130 * t306;
-    let t341 = t131 * t305;
-    let t342 = t131 * t304;
-    let t343 = t129 * t306;
-    let t344 = t129 * t305;
-    let t345 = t130 * t304;
-    let t346 = t28 * t306;
-    let t347 = t31 * t305;
-    let t348 = t31 * t304;
-    let t349 = t25 * t306;
-    let t350 = t25 * t305;
-    let t351 = t28 * t304;
-    let t39_f = fma(t141, t286, fma(t140, t291, fma(t139, t290, t138 * t288)));
-    let t40_f = fma(0.5, t317, fma(0.5, t316, fma(-t143, t284, t39_f)));
-    let t41_f = fma(-0.5, t325, fma(0.5, t324, fma(0.5, t318, t40_f)));
-    let t42_f = fma(0.5, t342, fma(-0.5, t337, fma(0.5, t336, t41_f)));
-    let t352 = fma(-0.5, t343, t42_f);
-    let t43_f = fma(t142, t284, fma(t140, t292, fma(t139, t291, t138 * t289)));
-    let t44_f = fma(0.5, t320, fma(0.5, t319, fma(-t141, t285, t43_f)));
-    let t45_f = fma(-0.5, t327, fma(0.5, t326, fma(0.5, t321, t44_f)));
-    let t46_f = fma(0.5, t344, fma(-0.5, t339, fma(0.5, t338, t45_f)));
-    let t353 = fma(-0.5, t345, t46_f);
-    let t47_f = fma(-0.5, t328, fma(t139, t286, fma(-t140, t285, t141 * t283)));
-    let t354 = fma(-0.5, t347, fma(0.5, t346, fma(0.5, t329, t47_f)));
-    let t48_f = fma(-0.5, t330, fma(t140, t284, fma(-t138, t286, t142 * t283)));
-    let t355 = fma(-0.5, t349, fma(0.5, t348, fma(0.5, t331, t48_f)));
-    let t49_f = fma(0.5, t324, fma(0.5, t318, fma(0.5, t317, 0.5 * t316)));
-    let t50_f = fma(0.5, t337, fma(-0.5, t336, fma(-0.5, t325, t49_f)));
-    let t356 = fma(0.5, t343, fma(-0.5, t342, t50_f));
-    let t51_f = fma(0.5, t326, fma(0.5, t321, fma(0.5, t320, 0.5 * t319)));
-    let t52_f = fma(0.5, t339, fma(-0.5, t338, fma(-0.5, t327, t51_f)));
-    let t357 = fma(0.5, t345, fma(-0.5, t344, t52_f));
-    let t358 = fma(0.5, t347, fma(-0.5, t346, fma(-0.5, t328, 0.5 * t329)));
-    let t359 = fma(0.5, t349, fma(-0.5, t348, fma(-0.5, t330, 0.5 * t331)));
-    let t360 = p.m4 + t283;
-    let t361 = t110 + t284;
-    let t362 = t111 + t285;
-    let t363 = t112 + t286;
-    let t364 = t116 + t288;
-    let t365 = t117 + t289;
-    let t366 = t118 + t290;
-    let t367 = t119 + t291;
-    let t368 = t120 + t292;
-    let t369 = t125 + t293;
-    let t370 = t126 + t294;
-    let t371 = t127 + t295;
-    let t372 = fma(-2.0 * t103, t126, fma(2.0, t128, fma(-2.0, t124, 2.0 * t66 * t105)))
-        + t298;
-    let t53_f = fma(-t91, t109, fma(t66, t106, fma(-t92, t105, t91 * t107)));
-    let t373 = fma(-t103, t127, fma(-p.d3, t126, t53_f)) + t299;
-    let t54_f = fma(t95, t111, fma(t66, t117, fma(t92, t116, t91 * t115)));
-    let t374 = fma(-t94, t112, t54_f) + t301;
-    let t375 = fma(t92, t112, fma(-t66, t111, p.m4 * t93)) + t304;
-    let t376 = fma(t66, t110, fma(-t91, t112, p.m4 * t94)) + t305;
-    let t377 = fma(t91, t111, fma(-t92, t110, p.m4 * t95)) + t306;
-    let t378 = fma(-t89, t363, fma(t90, t362, fma(t22, t364, t19 * (t115 + t287))));
-    let t379 = fma(-t90, t361, fma(t88, t363, fma(t22, t366, t19 * t364)));
-    let t380 = fma(-t88, t362, fma(t89, t361, fma(t22, t367, t19 * t365)));
-    let t381 = fma(t22, t363, t88 * t360);
-    let t382 = fma(-t19, t363, t89 * t360);
-    let t383 = fma(t19, t362, fma(-t22, t361, t90 * t360));
-    let t55_f = fma(-t66, t107, fma(t92, t108, fma(-t91, t106, t66 * t104)));
-    let t384 = t19 * (fma(-t102, t126, fma(-t103, t125, t55_f)) + t296);
-    let t385 = t22 * t372;
-    let t56_f = fma(-t66, t108, fma(t92, t109, fma(-t92, t104, t91 * t105)));
-    let t386 = t19 * (fma(-t102, t127, fma(-p.d3, t125, t56_f)) + t297);
-    let t387 = t22 * t373;
-    let t388 = t88 * t371;
-    let t389 = t90 * t369;
-    let t390 = t89 * t369;
-    let t391 = t88 * t370;
-    let t392 = t22 * t371;
-    let t393 = t19 * t371;
-    let t57_f = fma(t94, t110, fma(t66, t120, fma(t92, t119, t91 * t117)));
-    let t394 = t19 * (fma(-t93, t111, t57_f) + t303);
-    let t58_f = fma(t93, t112, fma(t66, t119, fma(t92, t118, t91 * t116)));
-    let t395 = t19 * (fma(-t95, t110, t58_f) + t302);
-    let t396 = t22 * t374;
-    let t397 = t90 * t375;
-    let t398 = t88 * t377;
-    let t399 = t88 * t376;
-    let t400 = t89 * t375;
-    let t401 = t22 * t377;
-    let t402 = t19 * t377;
-    let t59_f = fma(t99, t363, fma(t98, t367, fma(t97, t366, t96 * t364)));
-    let t60_f = fma(0.5, t385, fma(0.5, t384, fma(-t101, t361, t59_f)));
-    let t61_f = fma(-0.5, t394, fma(-0.5, t389, fma(0.5, t388, t60_f)));
-    let t403 = fma(-0.5, t398, fma(0.5, t397, t61_f));
-    let t62_f = fma(t100, t361, fma(t98, t368, fma(t97, t367, t96 * t365)));
-    let t63_f = fma(0.5, t387, fma(0.5, t386, fma(-t99, t362, t62_f)));
-    let t64_f = fma(0.5, t395, fma(-0.5, t391, fma(0.5, t390, t63_f)));
-    let t404 = fma(-0.5, t400, fma(0.5, t399, fma(-0.5, t396, t64_f)));
-    let t65_f = fma(-0.5, t389, fma(0.5, t388, fma(0.5, t385, 0.5 * t384)));
-    let t405 = fma(0.5, t398, fma(-0.5, t397, fma(0.5, t394, t65_f)));
-    let t66_f = fma(-0.5, t391, fma(0.5, t390, fma(0.5, t387, 0.5 * t386)));
-    let t67_f = fma(-0.5, t399, fma(0.5, t396, fma(-0.5, t395, t66_f)));
-    let t406 = fma(0.5, t400, t67_f);
-    let t407 = p.m3 + t360;
-    let t408 = t76 + t361;
-    let t409 = t77 + t362;
-    let t410 = t78 + t363;
-    let t411 = t80 + t364;
-    let t412 = t81 + t365;
-    let t413 = -t74 * t77 + t367;
-    let t414 = fma(-t74, t78, p.i3yy + t79) + t368;
-    let t415 = fma(p.m3, t82, t369);
-    let t416 = t85 + t370;
-    let t417 = fma(-t73, t86, fma(-t74, t85, -dq1 * t75)) + t373;
-    let t418 = fma(-2.0 * t74, t86, 2.0 * t87)
-        + (fma(-2.0 * p.d3, t127, fma(2.0, t128, fma(-2.0 * t92, t106, 2.0 * t124)))
-            + t300);
-    let t419 = fma(-t68, t78, fma(t66, t81, dq1 * t80)) + t374;
-    let t420 = fma(dq1, t78, fma(-t66, t77, p.m3 * t67)) + t375;
-    let t421 = fma(t66, t76, p.m3 * t68) + t376;
-    let t422 = fma(-t15, t409, fma(t65, t408, t414));
-    let t423 = fma(t15, t407, -t409);
-    let t424 = fma(t65, t407, t408);
-    let t425 = t15 * (t86 + t371);
-    let t426 = t65 * t415;
-    let t427 = t15 * t416;
-    let t428 = t15 * (-dq1 * t76 + t377);
-    let t429 = t15 * t421;
-    let t430 = t65 * t420;
-    let t68_f = fma(t69, t410, fma(dq1, t411, fma(0.5, t419, 0.5 * t417)));
-    let t431 = fma(-0.5, t428, fma(0.5, t425, fma(-t71, t408, t68_f)));
-    let t69_f = fma(-t69, t409, fma(t70, t408, fma(dq1, t412, 0.5 * t418)));
-    let t70_f = fma(0.5, t429, fma(-0.5, t427, fma(0.5, t426, t69_f)));
-    let t432 = fma(-0.5, t430, t70_f);
-    let t433 = fma(0.5, t428, fma(0.5, t425, fma(-0.5, t419, 0.5 * t417)));
-    let t71_f = fma(-0.5, t429, fma(-0.5, t427, fma(0.5, t426, 0.5 * t418)));
-    let t434 = fma(0.5, t430, t71_f);
-    let t435 = fma(-t53, t63, fma(-p.r2z, t62, -dq1 * t54)) + t417;
-    let t436 = fma(dq2, t59, dq1 * t58) + t419;
-    let t437 = fma(dq1, t58 + t411, fma(0.5, t436, 0.5 * t435));
-    let t438 = fma(-0.5, t436, 0.5 * t435);
-    let t439 = p.i1yy
-        + (fma(-t53, t56, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t57)
-            + (fma(-t73, t77, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t79) + t366));
-    let t440 = 0.5
-        * (fma(-2.0 * t53, t62, fma(2.0, t64, 2.0 * dq2 * t54))
-            + (fma(-2.0 * t73, t85, fma(2.0, t87, 2.0 * t66 * t75)) + t372));
-    let t441 = fma(0.5, fma(-2.0 * p.r2z, t63, 2.0 * t64) + t418, dq1 * (t59 + t412));
-    let t442 = dq1 * fma(-t65, t410, t412);
-    let t443 = t434 + t442;
-    let t72_f = fma(
-        t15,
-        fma(-0.5, t416, 0.5 * t421),
-        fma(t70, t424, fma(t69, t423, t434 + t442)),
-    );
-    let t444 = fma(t65, fma(-0.5, t420, 0.5 * t415), t72_f);
-    let t73_f = fma(0.5, t392, fma(t97, t363, fma(-t98, t362, t99 * t360)));
-    let t74_f = fma(-0.5, t393, fma(t98, t361, fma(-t96, t363, t100 * t360)));
-    let t445 = fma(t65, fma(-0.5, t402, t74_f), fma(t15, fma(0.5, t401, t73_f), t404));
-    let t446 = fma(t65, t355, fma(t15, t354, t353));
-    let t447 = fma(t65, t275, fma(t15, t274, t273));
-    let t448 = dq1 * t378;
-    let t449 = t406 + t448;
-    let t75_f = fma(t71, t383, fma(t70, t382, fma(t69, t381, t406 + t448)));
-    let t450 = fma(
-        t65,
-        fma(-0.5, t393, 0.5 * t402),
-        fma(t15, fma(-0.5, t401, 0.5 * t392), t75_f),
-    );
-    let t76_f = fma(t143, t285, fma(t140, t289, fma(t139, t288, t138 * t287)));
-    let t77_f = fma(0.5, t314, fma(0.5, t313, fma(-t142, t286, t76_f)));
-    let t78_f = fma(-0.5, t323, fma(0.5, t322, fma(0.5, t315, t77_f)));
-    let t79_f = fma(0.5, t340, fma(-0.5, t335, fma(0.5, t334, t78_f)));
-    let t80_f = fma(-0.5, t332, fma(t138, t285, fma(-t139, t284, t143 * t283)));
-    let t81_f = fma(
-        t89,
-        t355,
-        fma(t88, t354, fma(t22, t352, t19 * fma(-0.5, t341, t79_f))),
-    );
-    let t451 = fma(t90, fma(-0.5, t351, fma(0.5, t350, fma(0.5, t333, t80_f))), t81_f);
-    let t82_f = fma(t89, t275, fma(t88, t274, fma(t22, t272, t19 * t271)));
-    let t452 = fma(t90, t276, t82_f);
-    let t453 = dq1 * t307;
-    let t454 = t357 + t453;
-    let t83_f = fma(t71, t312, fma(t70, t311, fma(t69, t310, t357 + t453)));
-    let t455 = fma(t65, t359, fma(t15, t358, t83_f));
-    let t84_f = fma(0.5, t322, fma(0.5, t315, fma(0.5, t314, 0.5 * t313)));
-    let t85_f = fma(0.5, t335, fma(-0.5, t334, fma(-0.5, t323, t84_f)));
-    let t86_f = fma(t99, t310, fma(t98, t309, fma(t97, t308, t96 * t307)));
-    let t87_f = fma(
-        t19,
-        fma(0.5, t341, fma(-0.5, t340, t85_f)),
-        fma(t101, t312, fma(t100, t311, t86_f)),
-    );
-    let t88_f = fma(t89, t359, fma(t88, t358, fma(t22, t356, t87_f)));
-    let t456 = fma(
-        t90,
-        fma(0.5, t351, fma(-0.5, t350, fma(-0.5, t332, 0.5 * t333))),
-        t88_f,
-    );
-    let t89_f = fma(t129, t274, fma(t31, t273, fma(t28, t272, t25 * t271)));
-    let t457 = fma(t131, t276, fma(t130, t275, t89_f));
-    let t458 = dq1 * t226;
-    let t459 = t279 + t458;
-    let t90_f = fma(t71, t231, fma(t70, t230, fma(t69, t229, t279 + t458)));
-    let t460 = fma(t65, t281, fma(t15, t280, t90_f));
-    let t91_f = fma(t99, t229, fma(t98, t228, fma(t97, t227, t96 * t226)));
-    let t92_f = fma(t19, t277, fma(t101, t231, fma(t100, t230, t91_f)));
-    let t93_f = fma(t89, t281, fma(t88, t280, fma(t22, t278, t92_f)));
-    let t461 = fma(t90, t282, t93_f);
-    let t94_f = fma(t141, t229, fma(t140, t228, fma(t139, t227, t138 * t226)));
-    let t95_f = fma(t25, t277, fma(t143, t231, fma(t142, t230, t94_f)));
-    let t96_f = fma(t129, t280, fma(t31, t279, fma(t28, t278, t95_f)));
-    let t462 = fma(t131, t282, fma(t130, t281, t96_f));
-    let t463 = 1.0 / t439;
-    let t464 = (-p.r2z * t56 + t413) * t463;
-    let t465 = fma(t15, t410, t413) * t463;
-    let t466 = t379 * t463;
-    let t467 = t308 * t463;
-    let t468 = t227 * t463;
-    let t469 = fma(-t439 * t464, t464, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t57) + t414);
-    let t470 = 1.0 / t469;
-    let t471 = t470 * fma(-t439 * t464, t465, t422);
-    let t472 = t470 * fma(-t439 * t464, t466, t380);
-    let t473 = t470 * fma(-t439 * t464, t467, t309);
-    let t474 = t470 * fma(-t439 * t464, t468, t228);
-    let t97_f = fma(-t439 * t465, t465, fma(t65, t424, fma(t15, t423, t422)));
-    let t475 = fma(-t469 * t471, t471, t97_f);
-    let t476 = 1.0 / t475;
-    let t98_f = fma(-t439 * t465, t466, fma(t65, t382, fma(t15, t381, t380)));
-    let t477 = t476 * fma(-t469 * t471, t472, t98_f);
-    let t99_f = fma(-t439 * t465, t467, fma(t65, t311, fma(t15, t310, t309)));
-    let t478 = t476 * fma(-t469 * t471, t473, t99_f);
-    let t479 = t476 * fma(-t469 * t471, t474, fma(-t439 * t465, t468, p.i6zz * t5 * t7));
-    let t100_f = fma(t89, t382, fma(t88, t381, fma(t22, t379, t19 * t378)));
-    let t101_f = fma(
-        -t469 * t472,
-        t472,
-        fma(-t439 * t466, t466, fma(t90, t383, t100_f)),
-    );
-    let t480 = fma(-t475 * t477, t477, t101_f);
-    let t481 = 1.0 / t480;
-    let t482 = t481
-        * fma(
-            -t475 * t477,
-            t478,
+    let t21_f = fma(t137, t151, fma(t134, t156, fma(t133, t155, t132 * t154)));
+    let t274 = fma(-t136, t152, t21_f) + t220;
+    let t22_f = fma(t135, t152, fma(t134, t158, fma(t133, t157, t132 * t155)));
+    let t275 = fma(-t137, t150, t22_f) + t221;
+    let t23_f = fma(t136, t150, fma(t134, t159, fma(t133, t158, t132 * t156)));
+    let t276 = fma(-t135, t151, t23_f) + t222;
+    let t277 = fma(t133, t152, fma(-t134, t151, p.m5 * t135)) + t223;
+    let t278 = fma(t134, t150, fma(-t132, t152, p.m5 * t136)) + t224;
+    let t279 = fma(t132, t151, fma(-t133, t150, p.m5 * t137)) + t225;
+    let t24_f = fma(t131, t258, fma(t31, t262, fma(t28, t261, t25 * t260)));
+    let t280 = fma(-t130, t259, t24_f);
+    let t25_f = fma(t129, t259, fma(t31, t264, fma(t28, t263, t25 * t261)));
+    let t281 = fma(-t131, t257, t25_f);
+    let t26_f = fma(t130, t257, fma(t31, t265, fma(t28, t264, t25 * t262)));
+    let t282 = fma(-t129, t258, t26_f);
+    let t283 = fma(t28, t259, fma(-t31, t258, t129 * t256));
+    let t284 = fma(t31, t257, fma(-t25, t259, t130 * t256));
+    let t285 = fma(t25, t258, fma(-t28, t257, t131 * t256));
+    let t27_f = fma(
+        t131,
+        t267,
+        fma(
+            t31,
+            t270,
             fma(
-                -t469 * t472,
-                t473,
-                fma(-t439 * t466, t467, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
+                t28,
+                t269,
+                t25
+                    * (fma(-2.0 * t26, t166, fma(2.0, t169, fma(-2.0, t164, 2.0 * t163)))
+                        + t214),
+            ),
+        ),
+    );
+    let t286 = fma(-t130, t268, t27_f);
+    let t28_f = fma(t129, t268, fma(t31, t272, fma(t28, t271, t25 * t269)));
+    let t287 = fma(-t131, t266, t28_f);
+    let t29_f = fma(t130, t266, fma(t31, t273, fma(t28, t272, t25 * t270)));
+    let t288 = fma(-t129, t267, t29_f);
+    let t289 = fma(-t31, t267, t28 * t268);
+    let t290 = fma(-t25, t268, t31 * t266);
+    let t291 = fma(-t28, t266, t25 * t267);
+    let t292 = fma(-t131, t278, fma(t130, t279, fma(-t31, t275, t28 * t276)));
+    let t293 = fma(-t129, t279, fma(t131, t277, fma(-t25, t276, t31 * t274)));
+    let t294 = fma(-t130, t277, fma(t129, t278, fma(-t28, t274, t25 * t275)));
+    let t295 = fma(-t31, t278, t28 * t279);
+    let t296 = fma(-t25, t279, t31 * t277);
+    let t297 = fma(-t28, t277, t25 * t278);
+    let t30_f = fma(t141, t259, fma(t140, t264, fma(t139, t263, t138 * t261)));
+    let t298 = fma(0.5, t293, fma(0.5, t287, fma(-t143, t257, t30_f)));
+    let t31_f = fma(t142, t257, fma(t140, t265, fma(t139, t264, t138 * t262)));
+    let t299 = fma(0.5, t294, fma(0.5, t288, fma(-t141, t258, t31_f)));
+    let t32_f = fma(0.5, t289, fma(t139, t259, fma(-t140, t258, t141 * t256)));
+    let t300 = fma(0.5, t295, t32_f);
+    let t33_f = fma(0.5, t290, fma(t140, t257, fma(-t138, t259, t142 * t256)));
+    let t301 = fma(0.5, t296, t33_f);
+    let t302 = fma(-0.5, t293, 0.5 * t287);
+    let t303 = fma(-0.5, t294, 0.5 * t288);
+    let t304 = fma(-0.5, t295, 0.5 * t289);
+    let t305 = fma(-0.5, t296, 0.5 * t290);
+    let t306 = p.m4 + t256;
+    let t307 = t110 + t257;
+    let t308 = t111 + t258;
+    let t309 = t112 + t259;
+    let t310 = t116 + t261;
+    let t311 = t117 + t262;
+    let t312 = t118 + t263;
+    let t313 = t119 + t264;
+    let t314 = t120 + t265;
+    let t315 = t125 + t266;
+    let t316 = t126 + t267;
+    let t317 = t127 + t268;
+    let t318 = fma(-2.0 * t103, t126, fma(2.0, t128, fma(-2.0, t124, 2.0 * t66 * t105)))
+        + t271;
+    let t34_f = fma(-t91, t109, fma(t66, t106, fma(-t92, t105, t91 * t107)));
+    let t319 = fma(-t103, t127, fma(-p.d3, t126, t34_f)) + t272;
+    let t35_f = fma(t95, t111, fma(t66, t117, fma(t92, t116, t91 * t115)));
+    let t320 = fma(-t94, t112, t35_f) + t274;
+    let t321 = fma(t92, t112, fma(-t66, t111, p.m4 * t93)) + t277;
+    let t322 = fma(t66, t110, fma(-t91, t112, p.m4 * t94)) + t278;
+    let t323 = fma(t91, t111, fma(-t92, t110, p.m4 * t95)) + t279;
+    let t324 = fma(-t89, t309, fma(t90, t308, fma(t22, t310, t19 * (t115 + t260))));
+    let t325 = fma(-t90, t307, fma(t88, t309, fma(t22, t312, t19 * t310)));
+    let t326 = fma(-t88, t308, fma(t89, t307, fma(t22, t313, t19 * t311)));
+    let t327 = fma(t22, t309, t88 * t306);
+    let t328 = fma(-t19, t309, t89 * t306);
+    let t329 = fma(t19, t308, fma(-t22, t307, t90 * t306));
+    let t36_f = fma(-t66, t107, fma(t92, t108, fma(-t91, t106, t66 * t104)));
+    let t330 = fma(
+        -t90,
+        t315,
+        fma(
+            t88,
+            t317,
+            fma(t22, t318, t19 * (fma(-t102, t126, fma(-t103, t125, t36_f)) + t269)),
+        ),
+    );
+    let t37_f = fma(-t66, t108, fma(t92, t109, fma(-t92, t104, t91 * t105)));
+    let t331 = fma(
+        -t88,
+        t316,
+        fma(
+            t89,
+            t315,
+            fma(t22, t319, t19 * (fma(-t102, t127, fma(-p.d3, t125, t37_f)) + t270)),
+        ),
+    );
+    let t332 = t22 * t317;
+    let t333 = -t19 * t317;
+    let t38_f = fma(t94, t110, fma(t66, t120, fma(t92, t119, t91 * t117)));
+    let t334 = fma(-t88, t323, fma(-t19, fma(-t93, t111, t38_f) + t276, t90 * t321));
+    let t39_f = fma(t93, t112, fma(t66, t119, fma(t92, t118, t91 * t116)));
+    let t335 = fma(
+        -t89,
+        t321,
+        fma(t88, t322, fma(-t22, t320, t19 * (fma(-t95, t110, t39_f) + t275))),
+    );
+    let t336 = t22 * t323;
+    let t337 = -t19 * t323;
+    let t40_f = fma(t99, t309, fma(t98, t313, fma(t97, t312, t96 * t310)));
+    let t338 = fma(0.5, t334, fma(0.5, t330, fma(-t101, t307, t40_f)));
+    let t41_f = fma(t100, t307, fma(t98, t314, fma(t97, t313, t96 * t311)));
+    let t339 = fma(0.5, t335, fma(0.5, t331, fma(-t99, t308, t41_f)));
+    let t340 = fma(-0.5, t334, 0.5 * t330);
+    let t341 = fma(-0.5, t335, 0.5 * t331);
+    let t342 = p.m3 + t306;
+    let t343 = t76 + t307;
+    let t344 = t77 + t308;
+    let t345 = t78 + t309;
+    let t346 = t80 + t310;
+    let t347 = t81 + t311;
+    let t348 = -t74 * t77 + t313;
+    let t349 = fma(-t74, t78, p.i3yy + t79) + t314;
+    let t350 = fma(p.m3, t82, t315);
+    let t351 = t85 + t316;
+    let t352 = fma(-t73, t86, fma(-t74, t85, -dq1 * t75)) + t319;
+    let t353 = fma(-2.0 * t74, t86, 2.0 * t87)
+        + (fma(-2.0 * p.d3, t127, fma(2.0, t128, fma(-2.0 * t92, t106, 2.0 * t124)))
+            + t273);
+    let t354 = fma(-t68, t78, fma(t66, t81, dq1 * t80)) + t320;
+    let t355 = fma(dq1, t78, fma(-t66, t77, p.m3 * t67)) + t321;
+    let t356 = fma(t66, t76, p.m3 * t68) + t322;
+    let t357 = fma(-t15, t344, fma(t65, t343, t349));
+    let t358 = fma(t15, t342, -t344);
+    let t359 = fma(t65, t342, t343);
+    let t360 = fma(t15, t86 + t317, t352);
+    let t361 = fma(-t15, t351, fma(t65, t350, t353));
+    let t362 = fma(-t15, -dq1 * t76 + t323, t354);
+    let t363 = fma(-t65, t355, t15 * t356);
+    let t42_f = fma(0.5, t360, fma(-t71, t343, fma(t69, t345, dq1 * t346)));
+    let t364 = fma(0.5, t362, t42_f);
+    let t43_f = fma(0.5, t361, fma(-t69, t344, fma(t70, t343, dq1 * t347)));
+    let t365 = fma(0.5, t363, t43_f);
+    let t366 = fma(-0.5, t362, 0.5 * t360);
+    let t367 = fma(-0.5, t363, 0.5 * t361);
+    let t368 = fma(-t53, t63, fma(-p.r2z, t62, -dq1 * t54)) + t352;
+    let t369 = fma(dq2, t59, dq1 * t58) + t354;
+    let t370 = fma(dq1, t58 + t346, fma(0.5, t369, 0.5 * t368));
+    let t371 = fma(-0.5, t369, 0.5 * t368);
+    let t372 = p.i1yy
+        + (fma(-t53, t56, fma(p.i2yy * t11, t11, p.i2xx * t14 * t14) + t57)
+            + (fma(-t73, t77, fma(p.i3zz * t22, t22, p.i3xx * t21 * t21) + t79) + t312));
+    let t373 = 0.5
+        * (fma(-2.0 * t53, t62, fma(2.0, t64, 2.0 * dq2 * t54))
+            + (fma(-2.0 * t73, t85, fma(2.0, t87, 2.0 * t66 * t75)) + t318));
+    let t374 = fma(0.5, fma(-2.0 * p.r2z, t63, 2.0 * t64) + t353, dq1 * (t59 + t347));
+    let t375 = dq1 * fma(-t65, t345, t347);
+    let t376 = t367 + t375;
+    let t44_f = fma(
+        t15,
+        fma(-0.5, -t356, 0.5 * (-t351)),
+        fma(t70, t359, fma(t69, t358, t367 + t375)),
+    );
+    let t377 = fma(t65, fma(-0.5, t355, 0.5 * t350), t44_f);
+    let t45_f = fma(0.5, t332, fma(t97, t309, fma(-t98, t308, t99 * t306)));
+    let t46_f = fma(0.5, t333, fma(t98, t307, fma(-t96, t309, t100 * t306)));
+    let t378 = fma(t65, fma(0.5, t337, t46_f), fma(t15, fma(0.5, t336, t45_f), t339));
+    let t379 = fma(t65, t301, fma(t15, t300, t299));
+    let t380 = fma(t65, t248, fma(t15, t247, t246));
+    let t381 = dq1 * t324;
+    let t382 = t341 + t381;
+    let t47_f = fma(t71, t329, fma(t70, t328, fma(t69, t327, t341 + t381)));
+    let t383 = fma(
+        t65,
+        fma(-0.5, t337, 0.5 * t333),
+        fma(t15, fma(-0.5, t336, 0.5 * t332), t47_f),
+    );
+    let t48_f = fma(t143, t258, fma(t140, t262, fma(t139, t261, t138 * t260)));
+    let t49_f = fma(0.5, t291, fma(t138, t258, fma(-t139, t257, t143 * t256)));
+    let t50_f = fma(
+        t89,
+        t301,
+        fma(
+            t88,
+            t300,
+            fma(t22, t298, t19 * fma(0.5, t292, fma(0.5, t286, fma(-t142, t259, t48_f)))),
+        ),
+    );
+    let t384 = fma(t90, fma(0.5, t297, t49_f), t50_f);
+    let t51_f = fma(t89, t248, fma(t88, t247, fma(t22, t245, t19 * t244)));
+    let t385 = fma(t90, t249, t51_f);
+    let t386 = dq1 * t280;
+    let t387 = t303 + t386;
+    let t52_f = fma(t71, t285, fma(t70, t284, fma(t69, t283, t303 + t386)));
+    let t388 = fma(t65, t305, fma(t15, t304, t52_f));
+    let t53_f = fma(t99, t283, fma(t98, t282, fma(t97, t281, t96 * t280)));
+    let t54_f = fma(
+        t19,
+        fma(-0.5, t292, 0.5 * t286),
+        fma(t101, t285, fma(t100, t284, t53_f)),
+    );
+    let t55_f = fma(t89, t305, fma(t88, t304, fma(t22, t302, t54_f)));
+    let t389 = fma(t90, fma(-0.5, t297, 0.5 * t291), t55_f);
+    let t56_f = fma(t129, t247, fma(t31, t246, fma(t28, t245, t25 * t244)));
+    let t390 = fma(t131, t249, fma(t130, t248, t56_f));
+    let t391 = dq1 * t226;
+    let t392 = t252 + t391;
+    let t57_f = fma(t71, t231, fma(t70, t230, fma(t69, t229, t252 + t391)));
+    let t393 = fma(t65, t254, fma(t15, t253, t57_f));
+    let t58_f = fma(t99, t229, fma(t98, t228, fma(t97, t227, t96 * t226)));
+    let t59_f = fma(t19, t250, fma(t101, t231, fma(t100, t230, t58_f)));
+    let t60_f = fma(t89, t254, fma(t88, t253, fma(t22, t251, t59_f)));
+    let t394 = fma(t90, t255, t60_f);
+    let t61_f = fma(t141, t229, fma(t140, t228, fma(t139, t227, t138 * t226)));
+    let t62_f = fma(t25, t250, fma(t143, t231, fma(t142, t230, t61_f)));
+    let t63_f = fma(t129, t253, fma(t31, t252, fma(t28, t251, t62_f)));
+    let t395 = fma(t131, t255, fma(t130, t254, t63_f));
+    let t396 = 1.0 / t372;
+    let t397 = (-p.r2z * t56 + t348) * t396;
+    let t398 = fma(t15, t345, t348) * t396;
+    let t399 = t325 * t396;
+    let t400 = t281 * t396;
+    let t401 = t227 * t396;
+    let t402 = fma(-t372 * t397, t397, fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t57) + t349);
+    let t403 = 1.0 / t402;
+    let t404 = t403 * fma(-t372 * t397, t398, t357);
+    let t405 = t403 * fma(-t372 * t397, t399, t326);
+    let t406 = t403 * fma(-t372 * t397, t400, t282);
+    let t407 = t403 * fma(-t372 * t397, t401, t228);
+    let t64_f = fma(-t372 * t398, t398, fma(t65, t359, fma(t15, t358, t357)));
+    let t408 = fma(-t402 * t404, t404, t64_f);
+    let t409 = 1.0 / t408;
+    let t65_f = fma(-t372 * t398, t399, fma(t65, t328, fma(t15, t327, t326)));
+    let t410 = t409 * fma(-t402 * t404, t405, t65_f);
+    let t66_f = fma(-t372 * t398, t400, fma(t65, t284, fma(t15, t283, t282)));
+    let t411 = t409 * fma(-t402 * t404, t406, t66_f);
+    let t412 = t409 * fma(-t402 * t404, t407, fma(-t372 * t398, t401, p.i6zz * t5 * t7));
+    let t67_f = fma(t89, t328, fma(t88, t327, fma(t22, t325, t19 * t324)));
+    let t68_f = fma(-t402 * t405, t405, fma(-t372 * t399, t399, fma(t90, t329, t67_f)));
+    let t413 = fma(-t408 * t410, t410, t68_f);
+    let t414 = 1.0 / t413;
+    let t415 = t414
+        * fma(
+            -t408 * t410,
+            t411,
+            fma(
+                -t402 * t405,
+                t406,
+                fma(-t372 * t399, t400, t7 * t8 * t9 * (p.i6yy - p.i6xx)),
             ),
         );
-    let t483 = t481
+    let t416 = t414
         * fma(
-            -t475 * t477,
-            t479,
-            fma(-t469 * t472, t474, fma(-t439 * t466, t468, p.i6zz * t6)),
+            -t408 * t410,
+            t412,
+            fma(-t402 * t405, t407, fma(-t372 * t399, t401, p.i6zz * t6)),
         );
-    let t102_f = fma(
-        -t439 * t467,
-        t467,
+    let t69_f = fma(
+        -t372 * t400,
+        t400,
         fma(p.i6yy, t47, fma(p.i6xx * t9, t9, p.i5yy) + t10),
     );
-    let t484 = fma(
-        -t480 * t482,
-        t482,
-        fma(-t475 * t478, t478, fma(-t469 * t473, t473, t102_f)),
+    let t417 = fma(
+        -t413 * t415,
+        t415,
+        fma(-t408 * t411, t411, fma(-t402 * t406, t406, t69_f)),
     );
-    let t485 = 1.0 / t484;
-    let t486 = t485
+    let t418 = 1.0 / t417;
+    let t419 = t418
         * fma(
-            -t480 * t482,
-            t483,
-            fma(-t475 * t478, t479, fma(-t469 * t473, t474, -t439 * t467 * t468)),
+            -t413 * t415,
+            t416,
+            fma(-t408 * t411, t412, fma(-t402 * t406, t407, -t372 * t400 * t401)),
         );
-    let t103_f = fma(
-        -t475 * t479,
-        t479,
-        fma(-t469 * t474, t474, fma(-t439 * t468, t468, p.i6zz)),
+    let t70_f = fma(
+        -t408 * t412,
+        t412,
+        fma(-t402 * t407, t407, fma(-t372 * t401, t401, p.i6zz)),
     );
-    let t487 = 1.0 / fma(-t484 * t486, t486, fma(-t480 * t483, t483, t103_f));
-    let t488 = 1.0 / p.r_weight[0];
-    let t489 = 1.0 / p.r_weight[1];
-    let t490 = 1.0 / p.r_weight[2];
-    let t491 = 1.0 / p.r_weight[3];
-    let t492 = 1.0 / p.r_weight[4];
-    let t493 = 1.0 / p.r_weight[5];
-    let t494 = fma(-s1_7, t464, s1_8);
-    let t495 = fma(-t471, t494, fma(-s1_7, t465, s1_9));
-    let t496 = fma(-t477, t495, fma(-t472, t494, fma(-s1_7, t466, s1_10)));
-    let t104_f = fma(-t478, t495, fma(-t473, t494, fma(-s1_7, t467, s1_11)));
-    let t497 = fma(-t482, t496, t104_f);
-    let t105_f = fma(-t479, t495, fma(-t474, t494, fma(-s1_7, t468, s1_12)));
-    let t498 = t487 * fma(-t486, t497, fma(-t483, t496, t105_f));
-    let t499 = fma(-t486, t498, t485 * t497);
-    let t500 = fma(-t483, t498, fma(-t482, t499, t481 * t496));
-    let t501 = fma(-t479, t498, fma(-t478, t499, fma(-t477, t500, t476 * t495)));
-    let t106_f = fma(-t473, t499, fma(-t472, t500, fma(-t471, t501, t470 * t494)));
-    let t502 = fma(-t474, t498, t106_f);
-    let t107_f = fma(-t466, t500, fma(-t465, t501, fma(-t464, t502, s1_7 * t463)));
-    let t503 = fma(-t468, t498, fma(-t467, t499, t107_f));
-    let t504 = fma(-s2_7, t464, s2_8);
-    let t505 = fma(-t471, t504, fma(-s2_7, t465, s2_9));
-    let t506 = fma(-t477, t505, fma(-t472, t504, fma(-s2_7, t466, s2_10)));
-    let t108_f = fma(-t478, t505, fma(-t473, t504, fma(-s2_7, t467, s2_11)));
-    let t507 = fma(-t482, t506, t108_f);
-    let t109_f = fma(-t479, t505, fma(-t474, t504, fma(-s2_7, t468, s2_12)));
-    let t508 = t487 * fma(-t486, t507, fma(-t483, t506, t109_f));
-    let t509 = fma(-t486, t508, t485 * t507);
-    let t510 = fma(-t483, t508, fma(-t482, t509, t481 * t506));
-    let t511 = fma(-t479, t508, fma(-t478, t509, fma(-t477, t510, t476 * t505)));
-    let t110_f = fma(-t473, t509, fma(-t472, t510, fma(-t471, t511, t470 * t504)));
-    let t512 = fma(-t474, t508, t110_f);
-    let t111_f = fma(-t466, t510, fma(-t465, t511, fma(-t464, t512, s2_7 * t463)));
-    let t513 = fma(-t468, t508, fma(-t467, t509, t111_f));
-    let t514 = fma(-s3_7, t464, s3_8);
-    let t515 = fma(-t471, t514, fma(-s3_7, t465, s3_9));
-    let t516 = fma(-t477, t515, fma(-t472, t514, fma(-s3_7, t466, s3_10)));
-    let t112_f = fma(-t478, t515, fma(-t473, t514, fma(-s3_7, t467, s3_11)));
-    let t517 = fma(-t482, t516, t112_f);
-    let t113_f = fma(-t479, t515, fma(-t474, t514, fma(-s3_7, t468, s3_12)));
-    let t518 = t487 * fma(-t486, t517, fma(-t483, t516, t113_f));
-    let t519 = fma(-t486, t518, t485 * t517);
-    let t520 = fma(-t483, t518, fma(-t482, t519, t481 * t516));
-    let t521 = fma(-t479, t518, fma(-t478, t519, fma(-t477, t520, t476 * t515)));
-    let t114_f = fma(-t473, t519, fma(-t472, t520, fma(-t471, t521, t470 * t514)));
-    let t522 = fma(-t474, t518, t114_f);
-    let t115_f = fma(-t466, t520, fma(-t465, t521, fma(-t464, t522, s3_7 * t463)));
-    let t523 = fma(-t468, t518, fma(-t467, t519, t115_f));
-    let t524 = fma(-s4_7, t464, s4_8);
-    let t525 = fma(-t471, t524, fma(-s4_7, t465, s4_9));
-    let t526 = fma(-t477, t525, fma(-t472, t524, fma(-s4_7, t466, s4_10)));
-    let t116_f = fma(-t478, t525, fma(-t473, t524, fma(-s4_7, t467, s4_11)));
-    let t527 = fma(-t482, t526, t116_f);
-    let t117_f = fma(-t479, t525, fma(-t474, t524, fma(-s4_7, t468, s4_12)));
-    let t528 = t487 * fma(-t486, t527, fma(-t483, t526, t117_f));
-    let t529 = fma(-t486, t528, t485 * t527);
-    let t530 = fma(-t483, t528, fma(-t482, t529, t481 * t526));
-    let t531 = fma(-t479, t528, fma(-t478, t529, fma(-t477, t530, t476 * t525)));
-    let t118_f = fma(-t473, t529, fma(-t472, t530, fma(-t471, t531, t470 * t524)));
-    let t532 = fma(-t474, t528, t118_f);
-    let t119_f = fma(-t466, t530, fma(-t465, t531, fma(-t464, t532, s4_7 * t463)));
-    let t533 = fma(-t468, t528, fma(-t467, t529, t119_f));
-    let t534 = fma(-s5_7, t464, s5_8);
-    let t535 = fma(-t471, t534, fma(-s5_7, t465, s5_9));
-    let t536 = fma(-t477, t535, fma(-t472, t534, fma(-s5_7, t466, s5_10)));
-    let t120_f = fma(-t478, t535, fma(-t473, t534, fma(-s5_7, t467, s5_11)));
-    let t537 = fma(-t482, t536, t120_f);
-    let t121_f = fma(-t479, t535, fma(-t474, t534, fma(-s5_7, t468, s5_12)));
-    let t538 = t487 * fma(-t486, t537, fma(-t483, t536, t121_f));
-    let t539 = fma(-t486, t538, t485 * t537);
-    let t540 = fma(-t483, t538, fma(-t482, t539, t481 * t536));
-    let t541 = fma(-t479, t538, fma(-t478, t539, fma(-t477, t540, t476 * t535)));
-    let t122_f = fma(-t473, t539, fma(-t472, t540, fma(-t471, t541, t470 * t534)));
-    let t542 = fma(-t474, t538, t122_f);
-    let t123_f = fma(-t466, t540, fma(-t465, t541, fma(-t464, t542, s5_7 * t463)));
-    let t543 = fma(-t468, t538, fma(-t467, t539, t123_f));
-    let t544 = fma(-s6_7, t464, s6_8);
-    let t545 = fma(-t471, t544, fma(-s6_7, t465, s6_9));
-    let t546 = fma(-t477, t545, fma(-t472, t544, fma(-s6_7, t466, s6_10)));
-    let t124_f = fma(-t478, t545, fma(-t473, t544, fma(-s6_7, t467, s6_11)));
-    let t547 = fma(-t482, t546, t124_f);
-    let t125_f = fma(-t479, t545, fma(-t474, t544, fma(-s6_7, t468, s6_12)));
-    let t548 = t487 * fma(-t486, t547, fma(-t483, t546, t125_f));
-    let t549 = fma(-t486, t548, t485 * t547);
-    let t550 = fma(-t483, t548, fma(-t482, t549, t481 * t546));
-    let t551 = fma(-t479, t548, fma(-t478, t549, fma(-t477, t550, t476 * t545)));
-    let t126_f = fma(-t473, t549, fma(-t472, t550, fma(-t471, t551, t470 * t544)));
-    let t552 = fma(-t474, t548, t126_f);
-    let t127_f = fma(-t466, t550, fma(-t465, t551, fma(-t464, t552, s6_7 * t463)));
-    let t553 = fma(-t468, t548, fma(-t467, t549, t127_f));
-    let t554 = fma(-s7_7, t464, s7_8);
-    let t555 = fma(-t471, t554, fma(-s7_7, t465, s7_9));
-    let t556 = fma(-t477, t555, fma(-t472, t554, fma(-s7_7, t466, s7_10)));
-    let t128_f = fma(-t478, t555, fma(-t473, t554, fma(-s7_7, t467, s7_11)));
-    let t557 = fma(-t482, t556, t128_f);
-    let t129_f = fma(-t479, t555, fma(-t474, t554, fma(-s7_7, t468, s7_12)));
-    let t558 = t487 * fma(-t486, t557, fma(-t483, t556, t129_f));
-    let t559 = fma(-t486, t558, t485 * t557);
-    let t560 = fma(-t483, t558, fma(-t482, t559, t481 * t556));
-    let t561 = fma(-t479, t558, fma(-t478, t559, fma(-t477, t560, t476 * t555)));
-    let t130_f = fma(-t473, t559, fma(-t472, t560, fma(-t471, t561, t470 * t554)));
-    let t562 = fma(-t474, t558, t130_f);
-    let t131_f = fma(-t466, t560, fma(-t465, t561, fma(-t464, t562, s7_7 * t463)));
-    let t563 = fma(-t468, t558, fma(-t467, t559, t131_f));
-    let t564 = fma(-s7_8, t464, s8_8);
-    let t565 = fma(-t471, t564, fma(-s7_8, t465, s8_9));
-    let t566 = fma(-t477, t565, fma(-t472, t564, fma(-s7_8, t466, s8_10)));
-    let t132_f = fma(-t478, t565, fma(-t473, t564, fma(-s7_8, t467, s8_11)));
-    let t567 = fma(-t482, t566, t132_f);
-    let t133_f = fma(-t479, t565, fma(-t474, t564, fma(-s7_8, t468, s8_12)));
-    let t568 = t487 * fma(-t486, t567, fma(-t483, t566, t133_f));
-    let t569 = fma(-t486, t568, t485 * t567);
-    let t570 = fma(-t483, t568, fma(-t482, t569, t481 * t566));
-    let t571 = fma(-t479, t568, fma(-t478, t569, fma(-t477, t570, t476 * t565)));
-    let t134_f = fma(-t473, t569, fma(-t472, t570, fma(-t471, t571, t470 * t564)));
-    let t572 = fma(-t474, t568, t134_f);
-    let t135_f = fma(-t466, t570, fma(-t465, t571, fma(-t464, t572, s7_8 * t463)));
-    let t573 = fma(-t468, t568, fma(-t467, t569, t135_f));
-    let t574 = fma(-s7_9, t464, s8_9);
-    let t575 = fma(-t471, t574, fma(-s7_9, t465, s9_9));
-    let t576 = fma(-t477, t575, fma(-t472, t574, fma(-s7_9, t466, s9_10)));
-    let t136_f = fma(-t478, t575, fma(-t473, t574, fma(-s7_9, t467, s9_11)));
-    let t577 = fma(-t482, t576, t136_f);
-    let t137_f = fma(-t479, t575, fma(-t474, t574, fma(-s7_9, t468, s9_12)));
-    let t578 = t487 * fma(-t486, t577, fma(-t483, t576, t137_f));
-    let t579 = fma(-t486, t578, t485 * t577);
-    let t580 = fma(-t483, t578, fma(-t482, t579, t481 * t576));
-    let t581 = fma(-t479, t578, fma(-t478, t579, fma(-t477, t580, t476 * t575)));
-    let t138_f = fma(-t473, t579, fma(-t472, t580, fma(-t471, t581, t470 * t574)));
-    let t582 = fma(-t474, t578, t138_f);
-    let t139_f = fma(-t466, t580, fma(-t465, t581, fma(-t464, t582, s7_9 * t463)));
-    let t583 = fma(-t468, t578, fma(-t467, t579, t139_f));
-    let t584 = fma(-s7_10, t464, s8_10);
-    let t585 = fma(-t471, t584, fma(-s7_10, t465, s9_10));
-    let t586 = fma(-t477, t585, fma(-t472, t584, fma(-s7_10, t466, s10_10)));
-    let t140_f = fma(-t478, t585, fma(-t473, t584, fma(-s7_10, t467, s10_11)));
-    let t587 = fma(-t482, t586, t140_f);
-    let t141_f = fma(-t479, t585, fma(-t474, t584, fma(-s7_10, t468, s10_12)));
-    let t588 = t487 * fma(-t486, t587, fma(-t483, t586, t141_f));
-    let t589 = fma(-t486, t588, t485 * t587);
-    let t590 = fma(-t483, t588, fma(-t482, t589, t481 * t586));
-    let t591 = fma(-t479, t588, fma(-t478, t589, fma(-t477, t590, t476 * t585)));
-    let t142_f = fma(-t473, t589, fma(-t472, t590, fma(-t471, t591, t470 * t584)));
-    let t592 = fma(-t474, t588, t142_f);
-    let t143_f = fma(-t466, t590, fma(-t465, t591, fma(-t464, t592, s7_10 * t463)));
-    let t593 = fma(-t468, t588, fma(-t467, t589, t143_f));
-    let t594 = fma(-s7_11, t464, s8_11);
-    let t595 = fma(-t471, t594, fma(-s7_11, t465, s9_11));
-    let t596 = fma(-t477, t595, fma(-t472, t594, fma(-s7_11, t466, s10_11)));
-    let t144_f = fma(-t478, t595, fma(-t473, t594, fma(-s7_11, t467, s11_11)));
-    let t597 = fma(-t482, t596, t144_f);
-    let t145_f = fma(-t479, t595, fma(-t474, t594, fma(-s7_11, t468, s11_12)));
-    let t598 = t487 * fma(-t486, t597, fma(-t483, t596, t145_f));
-    let t599 = fma(-t486, t598, t485 * t597);
-    let t600 = fma(-t483, t598, fma(-t482, t599, t481 * t596));
-    let t601 = fma(-t479, t598, fma(-t478, t599, fma(-t477, t600, t476 * t595)));
-    let t146_f = fma(-t473, t599, fma(-t472, t600, fma(-t471, t601, t470 * t594)));
-    let t602 = fma(-t474, t598, t146_f);
-    let t147_f = fma(-t466, t600, fma(-t465, t601, fma(-t464, t602, s7_11 * t463)));
-    let t603 = fma(-t468, t598, fma(-t467, t599, t147_f));
-    let t604 = fma(-s7_12, t464, s8_12);
-    let t605 = fma(-t471, t604, fma(-s7_12, t465, s9_12));
-    let t606 = fma(-t477, t605, fma(-t472, t604, fma(-s7_12, t466, s10_12)));
-    let t148_f = fma(-t478, t605, fma(-t473, t604, fma(-s7_12, t467, s11_12)));
-    let t607 = fma(-t482, t606, t148_f);
-    let t149_f = fma(-t479, t605, fma(-t474, t604, fma(-s7_12, t468, s12_12)));
-    let t608 = t487 * fma(-t486, t607, fma(-t483, t606, t149_f));
-    let t609 = fma(-t486, t608, t485 * t607);
-    let t610 = fma(-t483, t608, fma(-t482, t609, t481 * t606));
-    let t611 = fma(-t479, t608, fma(-t478, t609, fma(-t477, t610, t476 * t605)));
-    let t150_f = fma(-t473, t609, fma(-t472, t610, fma(-t471, t611, t470 * t604)));
-    let t612 = fma(-t474, t608, t150_f);
-    let t151_f = fma(-t466, t610, fma(-t465, t611, fma(-t464, t612, s7_12 * t463)));
-    let t613 = fma(-t468, t608, fma(-t467, t609, t151_f));
-    let t152_f = fma(
-        t490 * t501,
-        t501,
-        fma(t489 * t502, t502, fma(t488 * t503, t503, -p.q_weight[0])),
+    let t420 = 1.0 / fma(-t417 * t419, t419, fma(-t413 * t416, t416, t70_f));
+    let t421 = 1.0 / p.r_weight[0];
+    let t422 = 1.0 / p.r_weight[1];
+    let t423 = 1.0 / p.r_weight[2];
+    let t424 = 1.0 / p.r_weight[3];
+    let t425 = 1.0 / p.r_weight[4];
+    let t426 = 1.0 / p.r_weight[5];
+    let t427 = fma(-s1_7, t397, s1_8);
+    let t428 = fma(-t404, t427, fma(-s1_7, t398, s1_9));
+    let t429 = fma(-t410, t428, fma(-t405, t427, fma(-s1_7, t399, s1_10)));
+    let t71_f = fma(-t411, t428, fma(-t406, t427, fma(-s1_7, t400, s1_11)));
+    let t430 = fma(-t415, t429, t71_f);
+    let t72_f = fma(-t412, t428, fma(-t407, t427, fma(-s1_7, t401, s1_12)));
+    let t431 = t420 * fma(-t419, t430, fma(-t416, t429, t72_f));
+    let t432 = fma(-t419, t431, t418 * t430);
+    let t433 = fma(-t416, t431, fma(-t415, t432, t414 * t429));
+    let t434 = fma(-t412, t431, fma(-t411, t432, fma(-t410, t433, t409 * t428)));
+    let t73_f = fma(-t406, t432, fma(-t405, t433, fma(-t404, t434, t403 * t427)));
+    let t435 = fma(-t407, t431, t73_f);
+    let t74_f = fma(-t399, t433, fma(-t398, t434, fma(-t397, t435, s1_7 * t396)));
+    let t436 = fma(-t401, t431, fma(-t400, t432, t74_f));
+    let t437 = fma(-s2_7, t397, s2_8);
+    let t438 = fma(-t404, t437, fma(-s2_7, t398, s2_9));
+    let t439 = fma(-t410, t438, fma(-t405, t437, fma(-s2_7, t399, s2_10)));
+    let t75_f = fma(-t411, t438, fma(-t406, t437, fma(-s2_7, t400, s2_11)));
+    let t440 = fma(-t415, t439, t75_f);
+    let t76_f = fma(-t412, t438, fma(-t407, t437, fma(-s2_7, t401, s2_12)));
+    let t441 = t420 * fma(-t419, t440, fma(-t416, t439, t76_f));
+    let t442 = fma(-t419, t441, t418 * t440);
+    let t443 = fma(-t416, t441, fma(-t415, t442, t414 * t439));
+    let t444 = fma(-t412, t441, fma(-t411, t442, fma(-t410, t443, t409 * t438)));
+    let t77_f = fma(-t406, t442, fma(-t405, t443, fma(-t404, t444, t403 * t437)));
+    let t445 = fma(-t407, t441, t77_f);
+    let t78_f = fma(-t399, t443, fma(-t398, t444, fma(-t397, t445, s2_7 * t396)));
+    let t446 = fma(-t401, t441, fma(-t400, t442, t78_f));
+    let t447 = fma(-s3_7, t397, s3_8);
+    let t448 = fma(-t404, t447, fma(-s3_7, t398, s3_9));
+    let t449 = fma(-t410, t448, fma(-t405, t447, fma(-s3_7, t399, s3_10)));
+    let t79_f = fma(-t411, t448, fma(-t406, t447, fma(-s3_7, t400, s3_11)));
+    let t450 = fma(-t415, t449, t79_f);
+    let t80_f = fma(-t412, t448, fma(-t407, t447, fma(-s3_7, t401, s3_12)));
+    let t451 = t420 * fma(-t419, t450, fma(-t416, t449, t80_f));
+    let t452 = fma(-t419, t451, t418 * t450);
+    let t453 = fma(-t416, t451, fma(-t415, t452, t414 * t449));
+    let t454 = fma(-t412, t451, fma(-t411, t452, fma(-t410, t453, t409 * t448)));
+    let t81_f = fma(-t406, t452, fma(-t405, t453, fma(-t404, t454, t403 * t447)));
+    let t455 = fma(-t407, t451, t81_f);
+    let t82_f = fma(-t399, t453, fma(-t398, t454, fma(-t397, t455, s3_7 * t396)));
+    let t456 = fma(-t401, t451, fma(-t400, t452, t82_f));
+    let t457 = fma(-s4_7, t397, s4_8);
+    let t458 = fma(-t404, t457, fma(-s4_7, t398, s4_9));
+    let t459 = fma(-t410, t458, fma(-t405, t457, fma(-s4_7, t399, s4_10)));
+    let t83_f = fma(-t411, t458, fma(-t406, t457, fma(-s4_7, t400, s4_11)));
+    let t460 = fma(-t415, t459, t83_f);
+    let t84_f = fma(-t412, t458, fma(-t407, t457, fma(-s4_7, t401, s4_12)));
+    let t461 = t420 * fma(-t419, t460, fma(-t416, t459, t84_f));
+    let t462 = fma(-t419, t461, t418 * t460);
+    let t463 = fma(-t416, t461, fma(-t415, t462, t414 * t459));
+    let t464 = fma(-t412, t461, fma(-t411, t462, fma(-t410, t463, t409 * t458)));
+    let t85_f = fma(-t406, t462, fma(-t405, t463, fma(-t404, t464, t403 * t457)));
+    let t465 = fma(-t407, t461, t85_f);
+    let t86_f = fma(-t399, t463, fma(-t398, t464, fma(-t397, t465, s4_7 * t396)));
+    let t466 = fma(-t401, t461, fma(-t400, t462, t86_f));
+    let t467 = fma(-s5_7, t397, s5_8);
+    let t468 = fma(-t404, t467, fma(-s5_7, t398, s5_9));
+    let t469 = fma(-t410, t468, fma(-t405, t467, fma(-s5_7, t399, s5_10)));
+    let t87_f = fma(-t411, t468, fma(-t406, t467, fma(-s5_7, t400, s5_11)));
+    let t470 = fma(-t415, t469, t87_f);
+    let t88_f = fma(-t412, t468, fma(-t407, t467, fma(-s5_7, t401, s5_12)));
+    let t471 = t420 * fma(-t419, t470, fma(-t416, t469, t88_f));
+    let t472 = fma(-t419, t471, t418 * t470);
+    let t473 = fma(-t416, t471, fma(-t415, t472, t414 * t469));
+    let t474 = fma(-t412, t471, fma(-t411, t472, fma(-t410, t473, t409 * t468)));
+    let t89_f = fma(-t406, t472, fma(-t405, t473, fma(-t404, t474, t403 * t467)));
+    let t475 = fma(-t407, t471, t89_f);
+    let t90_f = fma(-t399, t473, fma(-t398, t474, fma(-t397, t475, s5_7 * t396)));
+    let t476 = fma(-t401, t471, fma(-t400, t472, t90_f));
+    let t477 = fma(-s6_7, t397, s6_8);
+    let t478 = fma(-t404, t477, fma(-s6_7, t398, s6_9));
+    let t479 = fma(-t410, t478, fma(-t405, t477, fma(-s6_7, t399, s6_10)));
+    let t91_f = fma(-t411, t478, fma(-t406, t477, fma(-s6_7, t400, s6_11)));
+    let t480 = fma(-t415, t479, t91_f);
+    let t92_f = fma(-t412, t478, fma(-t407, t477, fma(-s6_7, t401, s6_12)));
+    let t481 = t420 * fma(-t419, t480, fma(-t416, t479, t92_f));
+    let t482 = fma(-t419, t481, t418 * t480);
+    let t483 = fma(-t416, t481, fma(-t415, t482, t414 * t479));
+    let t484 = fma(-t412, t481, fma(-t411, t482, fma(-t410, t483, t409 * t478)));
+    let t93_f = fma(-t406, t482, fma(-t405, t483, fma(-t404, t484, t403 * t477)));
+    let t485 = fma(-t407, t481, t93_f);
+    let t94_f = fma(-t399, t483, fma(-t398, t484, fma(-t397, t485, s6_7 * t396)));
+    let t486 = fma(-t401, t481, fma(-t400, t482, t94_f));
+    let t487 = fma(-s7_7, t397, s7_8);
+    let t488 = fma(-t404, t487, fma(-s7_7, t398, s7_9));
+    let t489 = fma(-t410, t488, fma(-t405, t487, fma(-s7_7, t399, s7_10)));
+    let t95_f = fma(-t411, t488, fma(-t406, t487, fma(-s7_7, t400, s7_11)));
+    let t490 = fma(-t415, t489, t95_f);
+    let t96_f = fma(-t412, t488, fma(-t407, t487, fma(-s7_7, t401, s7_12)));
+    let t491 = t420 * fma(-t419, t490, fma(-t416, t489, t96_f));
+    let t492 = fma(-t419, t491, t418 * t490);
+    let t493 = fma(-t416, t491, fma(-t415, t492, t414 * t489));
+    let t494 = fma(-t412, t491, fma(-t411, t492, fma(-t410, t493, t409 * t488)));
+    let t97_f = fma(-t406, t492, fma(-t405, t493, fma(-t404, t494, t403 * t487)));
+    let t495 = fma(-t407, t491, t97_f);
+    let t98_f = fma(-t399, t493, fma(-t398, t494, fma(-t397, t495, s7_7 * t396)));
+    let t496 = fma(-t401, t491, fma(-t400, t492, t98_f));
+    let t497 = fma(-s7_8, t397, s8_8);
+    let t498 = fma(-t404, t497, fma(-s7_8, t398, s8_9));
+    let t499 = fma(-t410, t498, fma(-t405, t497, fma(-s7_8, t399, s8_10)));
+    let t99_f = fma(-t411, t498, fma(-t406, t497, fma(-s7_8, t400, s8_11)));
+    let t500 = fma(-t415, t499, t99_f);
+    let t100_f = fma(-t412, t498, fma(-t407, t497, fma(-s7_8, t401, s8_12)));
+    let t501 = t420 * fma(-t419, t500, fma(-t416, t499, t100_f));
+    let t502 = fma(-t419, t501, t418 * t500);
+    let t503 = fma(-t416, t501, fma(-t415, t502, t414 * t499));
+    let t504 = fma(-t412, t501, fma(-t411, t502, fma(-t410, t503, t409 * t498)));
+    let t101_f = fma(-t406, t502, fma(-t405, t503, fma(-t404, t504, t403 * t497)));
+    let t505 = fma(-t407, t501, t101_f);
+    let t102_f = fma(-t399, t503, fma(-t398, t504, fma(-t397, t505, s7_8 * t396)));
+    let t506 = fma(-t401, t501, fma(-t400, t502, t102_f));
+    let t507 = fma(-s7_9, t397, s8_9);
+    let t508 = fma(-t404, t507, fma(-s7_9, t398, s9_9));
+    let t509 = fma(-t410, t508, fma(-t405, t507, fma(-s7_9, t399, s9_10)));
+    let t103_f = fma(-t411, t508, fma(-t406, t507, fma(-s7_9, t400, s9_11)));
+    let t510 = fma(-t415, t509, t103_f);
+    let t104_f = fma(-t412, t508, fma(-t407, t507, fma(-s7_9, t401, s9_12)));
+    let t511 = t420 * fma(-t419, t510, fma(-t416, t509, t104_f));
+    let t512 = fma(-t419, t511, t418 * t510);
+    let t513 = fma(-t416, t511, fma(-t415, t512, t414 * t509));
+    let t514 = fma(-t412, t511, fma(-t411, t512, fma(-t410, t513, t409 * t508)));
+    let t105_f = fma(-t406, t512, fma(-t405, t513, fma(-t404, t514, t403 * t507)));
+    let t515 = fma(-t407, t511, t105_f);
+    let t106_f = fma(-t399, t513, fma(-t398, t514, fma(-t397, t515, s7_9 * t396)));
+    let t516 = fma(-t401, t511, fma(-t400, t512, t106_f));
+    let t517 = fma(-s7_10, t397, s8_10);
+    let t518 = fma(-t404, t517, fma(-s7_10, t398, s9_10));
+    let t519 = fma(-t410, t518, fma(-t405, t517, fma(-s7_10, t399, s10_10)));
+    let t107_f = fma(-t411, t518, fma(-t406, t517, fma(-s7_10, t400, s10_11)));
+    let t520 = fma(-t415, t519, t107_f);
+    let t108_f = fma(-t412, t518, fma(-t407, t517, fma(-s7_10, t401, s10_12)));
+    let t521 = t420 * fma(-t419, t520, fma(-t416, t519, t108_f));
+    let t522 = fma(-t419, t521, t418 * t520);
+    let t523 = fma(-t416, t521, fma(-t415, t522, t414 * t519));
+    let t524 = fma(-t412, t521, fma(-t411, t522, fma(-t410, t523, t409 * t518)));
+    let t109_f = fma(-t406, t522, fma(-t405, t523, fma(-t404, t524, t403 * t517)));
+    let t525 = fma(-t407, t521, t109_f);
+    let t110_f = fma(-t399, t523, fma(-t398, t524, fma(-t397, t525, s7_10 * t396)));
+    let t526 = fma(-t401, t521, fma(-t400, t522, t110_f));
+    let t527 = fma(-s7_11, t397, s8_11);
+    let t528 = fma(-t404, t527, fma(-s7_11, t398, s9_11));
+    let t529 = fma(-t410, t528, fma(-t405, t527, fma(-s7_11, t399, s10_11)));
+    let t111_f = fma(-t411, t528, fma(-t406, t527, fma(-s7_11, t400, s11_11)));
+    let t530 = fma(-t415, t529, t111_f);
+    let t112_f = fma(-t412, t528, fma(-t407, t527, fma(-s7_11, t401, s11_12)));
+    let t531 = t420 * fma(-t419, t530, fma(-t416, t529, t112_f));
+    let t532 = fma(-t419, t531, t418 * t530);
+    let t533 = fma(-t416, t531, fma(-t415, t532, t414 * t529));
+    let t534 = fma(-t412, t531, fma(-t411, t532, fma(-t410, t533, t409 * t528)));
+    let t113_f = fma(-t406, t532, fma(-t405, t533, fma(-t404, t534, t403 * t527)));
+    let t535 = fma(-t407, t531, t113_f);
+    let t114_f = fma(-t399, t533, fma(-t398, t534, fma(-t397, t535, s7_11 * t396)));
+    let t536 = fma(-t401, t531, fma(-t400, t532, t114_f));
+    let t537 = fma(-s7_12, t397, s8_12);
+    let t538 = fma(-t404, t537, fma(-s7_12, t398, s9_12));
+    let t539 = fma(-t410, t538, fma(-t405, t537, fma(-s7_12, t399, s10_12)));
+    let t115_f = fma(-t411, t538, fma(-t406, t537, fma(-s7_12, t400, s11_12)));
+    let t540 = fma(-t415, t539, t115_f);
+    let t116_f = fma(-t412, t538, fma(-t407, t537, fma(-s7_12, t401, s12_12)));
+    let t541 = t420 * fma(-t419, t540, fma(-t416, t539, t116_f));
+    let t542 = fma(-t419, t541, t418 * t540);
+    let t543 = fma(-t416, t541, fma(-t415, t542, t414 * t539));
+    let t544 = fma(-t412, t541, fma(-t411, t542, fma(-t410, t543, t409 * t538)));
+    let t117_f = fma(-t406, t542, fma(-t405, t543, fma(-t404, t544, t403 * t537)));
+    let t545 = fma(-t407, t541, t117_f);
+    let t118_f = fma(-t399, t543, fma(-t398, t544, fma(-t397, t545, s7_12 * t396)));
+    let t546 = fma(-t401, t541, fma(-t400, t542, t118_f));
+    let t119_f = fma(
+        t423 * t434,
+        t434,
+        fma(t422 * t435, t435, fma(t421 * t436, t436, -p.q_weight[0])),
     );
+    let t120_f = fma(
+        t424 * t433,
+        t443,
+        fma(t423 * t434, t444, fma(t422 * t435, t445, t421 * t436 * t446)),
+    );
+    let t121_f = fma(
+        t424 * t433,
+        t453,
+        fma(t423 * t434, t454, fma(t422 * t435, t455, t421 * t436 * t456)),
+    );
+    let t122_f = fma(
+        t424 * t433,
+        t463,
+        fma(t423 * t434, t464, fma(t422 * t435, t465, t421 * t436 * t466)),
+    );
+    let t123_f = fma(
+        t424 * t433,
+        t473,
+        fma(t423 * t434, t474, fma(t422 * t435, t475, t421 * t436 * t476)),
+    );
+    let t124_f = fma(
+        t424 * t433,
+        t483,
+        fma(t423 * t434, t484, fma(t422 * t435, t485, t421 * t436 * t486)),
+    );
+    let t125_f = fma(t366, t434, fma(t371, t435, fma(t373, t436, -s1_1)));
+    let t126_f = fma(t251, t431, fma(t302, t432, fma(t340, t433, t125_f)));
+    let t127_f = fma(
+        t423 * t434,
+        t494,
+        fma(t422 * t435, t495, fma(t421 * t436, t496, t126_f)),
+    );
+    let t128_f = fma(t376, t434, fma(t374, t435, fma(t370, t436, -s1_2)));
+    let t129_f = fma(t392, t431, fma(t387, t432, fma(t382, t433, t128_f)));
+    let t130_f = fma(
+        t423 * t434,
+        t504,
+        fma(t422 * t435, t505, fma(t421 * t436, t506, t129_f)),
+    );
+    let t131_f = fma(t377, t434, fma(t365, t435, fma(t364, t436, -s1_3)));
+    let t132_f = fma(t393, t431, fma(t388, t432, fma(t383, t433, t131_f)));
+    let t133_f = fma(
+        t423 * t434,
+        t514,
+        fma(t422 * t435, t515, fma(t421 * t436, t516, t132_f)),
+    );
+    let t134_f = fma(t378, t434, fma(t339, t435, fma(t338, t436, -s1_4)));
+    let t135_f = fma(t394, t431, fma(t389, t432, fma(t50, t433, t134_f)));
+    let t136_f = fma(
+        t423 * t434,
+        t524,
+        fma(t422 * t435, t525, fma(t421 * t436, t526, t135_f)),
+    );
+    let t137_f = fma(t379, t434, fma(t299, t435, fma(t298, t436, -s1_5)));
+    let t138_f = fma(t395, t431, fma(dq6 * t51, t432, fma(t384, t433, t137_f)));
+    let t139_f = fma(
+        t423 * t434,
+        t534,
+        fma(t422 * t435, t535, fma(t421 * t436, t536, t138_f)),
+    );
+    let t140_f = fma(t380, t434, fma(t246, t435, fma(t245, t436, -s1_6)));
+    let t141_f = fma(t421 * t436, t546, fma(t390, t432, fma(t385, t433, t140_f)));
+    let t142_f = fma(
+        t424 * t433,
+        t543,
+        fma(t423 * t434, t544, fma(t422 * t435, t545, t141_f)),
+    );
+    let t143_f = fma(
+        t423 * t444,
+        t444,
+        fma(t422 * t445, t445, fma(t421 * t446, t446, -p.q_weight[1])),
+    );
+    let t144_f = fma(
+        t424 * t443,
+        t453,
+        fma(t423 * t444, t454, fma(t422 * t445, t455, t421 * t446 * t456)),
+    );
+    let t145_f = fma(
+        t424 * t443,
+        t463,
+        fma(t423 * t444, t464, fma(t422 * t445, t465, t421 * t446 * t466)),
+    );
+    let t146_f = fma(
+        t424 * t443,
+        t473,
+        fma(t423 * t444, t474, fma(t422 * t445, t475, t421 * t446 * t476)),
+    );
+    let t147_f = fma(
+        t424 * t443,
+        t483,
+        fma(t423 * t444, t484, fma(t422 * t445, t485, t421 * t446 * t486)),
+    );
+    let t148_f = fma(t366, t444, fma(t371, t445, fma(t373, t446, -s1_2)));
+    let t149_f = fma(t251, t441, fma(t302, t442, fma(t340, t443, t148_f)));
+    let t150_f = fma(
+        t423 * t444,
+        t494,
+        fma(t422 * t445, t495, fma(t421 * t446, t496, t149_f)),
+    );
+    let t151_f = fma(t376, t444, fma(t374, t445, fma(t370, t446, -s2_2)));
+    let t152_f = fma(t392, t441, fma(t387, t442, fma(t382, t443, t151_f)));
     let t153_f = fma(
-        t491 * t500,
-        t510,
-        fma(t490 * t501, t511, fma(t489 * t502, t512, t488 * t503 * t513)),
+        t423 * t444,
+        t504,
+        fma(t422 * t445, t505, fma(t421 * t446, t506, t152_f)),
     );
-    let t154_f = fma(
-        t491 * t500,
-        t520,
-        fma(t490 * t501, t521, fma(t489 * t502, t522, t488 * t503 * t523)),
-    );
-    let t155_f = fma(
-        t491 * t500,
-        t530,
-        fma(t490 * t501, t531, fma(t489 * t502, t532, t488 * t503 * t533)),
-    );
+    let t154_f = fma(t377, t444, fma(t365, t445, fma(t364, t446, -s2_3)));
+    let t155_f = fma(t393, t441, fma(t388, t442, fma(t383, t443, t154_f)));
     let t156_f = fma(
-        t491 * t500,
-        t540,
-        fma(t490 * t501, t541, fma(t489 * t502, t542, t488 * t503 * t543)),
+        t423 * t444,
+        t514,
+        fma(t422 * t445, t515, fma(t421 * t446, t516, t155_f)),
     );
-    let t157_f = fma(
-        t491 * t500,
-        t550,
-        fma(t490 * t501, t551, fma(t489 * t502, t552, t488 * t503 * t553)),
+    let t157_f = fma(t378, t444, fma(t339, t445, fma(t338, t446, -s2_4)));
+    let t158_f = fma(t394, t441, fma(t389, t442, fma(t50, t443, t157_f)));
+    let t159_f = fma(
+        t423 * t444,
+        t524,
+        fma(t422 * t445, t525, fma(t421 * t446, t526, t158_f)),
     );
-    let t158_f = fma(t433, t501, fma(t438, t502, fma(t440, t503, -s1_1)));
-    let t159_f = fma(t278, t498, fma(t356, t499, fma(t405, t500, t158_f)));
-    let t160_f = fma(
-        t490 * t501,
-        t561,
-        fma(t489 * t502, t562, fma(t488 * t503, t563, t159_f)),
+    let t160_f = fma(t379, t444, fma(t299, t445, fma(t298, t446, -s2_5)));
+    let t161_f = fma(t395, t441, fma(dq6 * t51, t442, fma(t384, t443, t160_f)));
+    let t162_f = fma(
+        t423 * t444,
+        t534,
+        fma(t422 * t445, t535, fma(t421 * t446, t536, t161_f)),
     );
-    let t161_f = fma(t443, t501, fma(t441, t502, fma(t437, t503, -s1_2)));
-    let t162_f = fma(t459, t498, fma(t454, t499, fma(t449, t500, t161_f)));
-    let t163_f = fma(
-        t490 * t501,
-        t571,
-        fma(t489 * t502, t572, fma(t488 * t503, t573, t162_f)),
+    let t163_f = fma(t380, t444, fma(t246, t445, fma(t245, t446, -s2_6)));
+    let t164_f = fma(t421 * t446, t546, fma(t390, t442, fma(t385, t443, t163_f)));
+    let t165_f = fma(
+        t424 * t443,
+        t543,
+        fma(t423 * t444, t544, fma(t422 * t445, t545, t164_f)),
     );
-    let t164_f = fma(t444, t501, fma(t432, t502, fma(t431, t503, -s1_3)));
-    let t165_f = fma(t460, t498, fma(t455, t499, fma(t450, t500, t164_f)));
     let t166_f = fma(
-        t490 * t501,
-        t581,
-        fma(t489 * t502, t582, fma(t488 * t503, t583, t165_f)),
+        t423 * t454,
+        t454,
+        fma(t422 * t455, t455, fma(t421 * t456, t456, -p.q_weight[2])),
     );
-    let t167_f = fma(t445, t501, fma(t404, t502, fma(t403, t503, -s1_4)));
-    let t168_f = fma(t461, t498, fma(t456, t499, fma(t50, t500, t167_f)));
+    let t167_f = fma(
+        t424 * t453,
+        t463,
+        fma(t423 * t454, t464, fma(t422 * t455, t465, t421 * t456 * t466)),
+    );
+    let t168_f = fma(
+        t424 * t453,
+        t473,
+        fma(t423 * t454, t474, fma(t422 * t455, t475, t421 * t456 * t476)),
+    );
     let t169_f = fma(
-        t490 * t501,
-        t591,
-        fma(t489 * t502, t592, fma(t488 * t503, t593, t168_f)),
+        t424 * t453,
+        t483,
+        fma(t423 * t454, t484, fma(t422 * t455, t485, t421 * t456 * t486)),
     );
-    let t170_f = fma(t446, t501, fma(t353, t502, fma(t352, t503, -s1_5)));
-    let t171_f = fma(t462, t498, fma(dq6 * t51, t499, fma(t451, t500, t170_f)));
+    let t170_f = fma(t366, t454, fma(t371, t455, fma(t373, t456, -s1_3)));
+    let t171_f = fma(t251, t451, fma(t302, t452, fma(t340, t453, t170_f)));
     let t172_f = fma(
-        t490 * t501,
-        t601,
-        fma(t489 * t502, t602, fma(t488 * t503, t603, t171_f)),
+        t423 * t454,
+        t494,
+        fma(t422 * t455, t495, fma(t421 * t456, t496, t171_f)),
     );
-    let t173_f = fma(t447, t501, fma(t273, t502, fma(t272, t503, -s1_6)));
-    let t174_f = fma(t488 * t503, t613, fma(t457, t499, fma(t452, t500, t173_f)));
+    let t173_f = fma(t376, t454, fma(t374, t455, fma(t370, t456, -s2_3)));
+    let t174_f = fma(t392, t451, fma(t387, t452, fma(t382, t453, t173_f)));
     let t175_f = fma(
-        t491 * t500,
-        t610,
-        fma(t490 * t501, t611, fma(t489 * t502, t612, t174_f)),
+        t423 * t454,
+        t504,
+        fma(t422 * t455, t505, fma(t421 * t456, t506, t174_f)),
     );
-    let t176_f = fma(
-        t490 * t511,
-        t511,
-        fma(t489 * t512, t512, fma(t488 * t513, t513, -p.q_weight[1])),
-    );
-    let t177_f = fma(
-        t491 * t510,
-        t520,
-        fma(t490 * t511, t521, fma(t489 * t512, t522, t488 * t513 * t523)),
-    );
+    let t176_f = fma(t377, t454, fma(t365, t455, fma(t364, t456, -s3_3)));
+    let t177_f = fma(t393, t451, fma(t388, t452, fma(t383, t453, t176_f)));
     let t178_f = fma(
-        t491 * t510,
-        t530,
-        fma(t490 * t511, t531, fma(t489 * t512, t532, t488 * t513 * t533)),
+        t423 * t454,
+        t514,
+        fma(t422 * t455, t515, fma(t421 * t456, t516, t177_f)),
     );
-    let t179_f = fma(
-        t491 * t510,
-        t540,
-        fma(t490 * t511, t541, fma(t489 * t512, t542, t488 * t513 * t543)),
+    let t179_f = fma(t378, t454, fma(t339, t455, fma(t338, t456, -s3_4)));
+    let t180_f = fma(t394, t451, fma(t389, t452, fma(t50, t453, t179_f)));
+    let t181_f = fma(
+        t423 * t454,
+        t524,
+        fma(t422 * t455, t525, fma(t421 * t456, t526, t180_f)),
     );
-    let t180_f = fma(
-        t491 * t510,
-        t550,
-        fma(t490 * t511, t551, fma(t489 * t512, t552, t488 * t513 * t553)),
+    let t182_f = fma(t379, t454, fma(t299, t455, fma(t298, t456, -s3_5)));
+    let t183_f = fma(t395, t451, fma(dq6 * t51, t452, fma(t384, t453, t182_f)));
+    let t184_f = fma(
+        t423 * t454,
+        t534,
+        fma(t422 * t455, t535, fma(t421 * t456, t536, t183_f)),
     );
-    let t181_f = fma(t433, t511, fma(t438, t512, fma(t440, t513, -s1_2)));
-    let t182_f = fma(t278, t508, fma(t356, t509, fma(t405, t510, t181_f)));
-    let t183_f = fma(
-        t490 * t511,
-        t561,
-        fma(t489 * t512, t562, fma(t488 * t513, t563, t182_f)),
+    let t185_f = fma(t380, t454, fma(t246, t455, fma(t245, t456, -s3_6)));
+    let t186_f = fma(t421 * t456, t546, fma(t390, t452, fma(t385, t453, t185_f)));
+    let t187_f = fma(
+        t424 * t453,
+        t543,
+        fma(t423 * t454, t544, fma(t422 * t455, t545, t186_f)),
     );
-    let t184_f = fma(t443, t511, fma(t441, t512, fma(t437, t513, -s2_2)));
-    let t185_f = fma(t459, t508, fma(t454, t509, fma(t449, t510, t184_f)));
-    let t186_f = fma(
-        t490 * t511,
-        t571,
-        fma(t489 * t512, t572, fma(t488 * t513, t573, t185_f)),
+    let t188_f = fma(
+        t423 * t464,
+        t464,
+        fma(t422 * t465, t465, fma(t421 * t466, t466, -p.q_weight[3])),
     );
-    let t187_f = fma(t444, t511, fma(t432, t512, fma(t431, t513, -s2_3)));
-    let t188_f = fma(t460, t508, fma(t455, t509, fma(t450, t510, t187_f)));
     let t189_f = fma(
-        t490 * t511,
-        t581,
-        fma(t489 * t512, t582, fma(t488 * t513, t583, t188_f)),
+        t424 * t463,
+        t473,
+        fma(t423 * t464, t474, fma(t422 * t465, t475, t421 * t466 * t476)),
     );
-    let t190_f = fma(t445, t511, fma(t404, t512, fma(t403, t513, -s2_4)));
-    let t191_f = fma(t461, t508, fma(t456, t509, fma(t50, t510, t190_f)));
-    let t192_f = fma(
-        t490 * t511,
-        t591,
-        fma(t489 * t512, t592, fma(t488 * t513, t593, t191_f)),
+    let t190_f = fma(
+        t424 * t463,
+        t483,
+        fma(t423 * t464, t484, fma(t422 * t465, t485, t421 * t466 * t486)),
     );
-    let t193_f = fma(t446, t511, fma(t353, t512, fma(t352, t513, -s2_5)));
-    let t194_f = fma(t462, t508, fma(dq6 * t51, t509, fma(t451, t510, t193_f)));
-    let t195_f = fma(
-        t490 * t511,
-        t601,
-        fma(t489 * t512, t602, fma(t488 * t513, t603, t194_f)),
+    let t191_f = fma(t366, t464, fma(t371, t465, fma(t373, t466, -s1_4)));
+    let t192_f = fma(t251, t461, fma(t302, t462, fma(t340, t463, t191_f)));
+    let t193_f = fma(
+        t423 * t464,
+        t494,
+        fma(t422 * t465, t495, fma(t421 * t466, t496, t192_f)),
     );
-    let t196_f = fma(t447, t511, fma(t273, t512, fma(t272, t513, -s2_6)));
-    let t197_f = fma(t488 * t513, t613, fma(t457, t509, fma(t452, t510, t196_f)));
-    let t198_f = fma(
-        t491 * t510,
-        t610,
-        fma(t490 * t511, t611, fma(t489 * t512, t612, t197_f)),
+    let t194_f = fma(t376, t464, fma(t374, t465, fma(t370, t466, -s2_4)));
+    let t195_f = fma(t392, t461, fma(t387, t462, fma(t382, t463, t194_f)));
+    let t196_f = fma(
+        t423 * t464,
+        t504,
+        fma(t422 * t465, t505, fma(t421 * t466, t506, t195_f)),
     );
+    let t197_f = fma(t377, t464, fma(t365, t465, fma(t364, t466, -s3_4)));
+    let t198_f = fma(t393, t461, fma(t388, t462, fma(t383, t463, t197_f)));
     let t199_f = fma(
-        t490 * t521,
-        t521,
-        fma(t489 * t522, t522, fma(t488 * t523, t523, -p.q_weight[2])),
+        t423 * t464,
+        t514,
+        fma(t422 * t465, t515, fma(t421 * t466, t516, t198_f)),
     );
-    let t200_f = fma(
-        t491 * t520,
-        t530,
-        fma(t490 * t521, t531, fma(t489 * t522, t532, t488 * t523 * t533)),
-    );
-    let t201_f = fma(
-        t491 * t520,
-        t540,
-        fma(t490 * t521, t541, fma(t489 * t522, t542, t488 * t523 * t543)),
-    );
+    let t200_f = fma(t378, t464, fma(t339, t465, fma(t338, t466, -s4_4)));
+    let t201_f = fma(t394, t461, fma(t389, t462, fma(t50, t463, t200_f)));
     let t202_f = fma(
-        t491 * t520,
-        t550,
-        fma(t490 * t521, t551, fma(t489 * t522, t552, t488 * t523 * t553)),
+        t423 * t464,
+        t524,
+        fma(t422 * t465, t525, fma(t421 * t466, t526, t201_f)),
     );
-    let t203_f = fma(t433, t521, fma(t438, t522, fma(t440, t523, -s1_3)));
-    let t204_f = fma(t278, t518, fma(t356, t519, fma(t405, t520, t203_f)));
+    let t203_f = fma(t379, t464, fma(t299, t465, fma(t298, t466, -s4_5)));
+    let t204_f = fma(t395, t461, fma(dq6 * t51, t462, fma(t384, t463, t203_f)));
     let t205_f = fma(
-        t490 * t521,
-        t561,
-        fma(t489 * t522, t562, fma(t488 * t523, t563, t204_f)),
+        t423 * t464,
+        t534,
+        fma(t422 * t465, t535, fma(t421 * t466, t536, t204_f)),
     );
-    let t206_f = fma(t443, t521, fma(t441, t522, fma(t437, t523, -s2_3)));
-    let t207_f = fma(t459, t518, fma(t454, t519, fma(t449, t520, t206_f)));
+    let t206_f = fma(t380, t464, fma(t246, t465, fma(t245, t466, -s4_6)));
+    let t207_f = fma(t421 * t466, t546, fma(t390, t462, fma(t385, t463, t206_f)));
     let t208_f = fma(
-        t490 * t521,
-        t571,
-        fma(t489 * t522, t572, fma(t488 * t523, t573, t207_f)),
+        t424 * t463,
+        t543,
+        fma(t423 * t464, t544, fma(t422 * t465, t545, t207_f)),
     );
-    let t209_f = fma(t444, t521, fma(t432, t522, fma(t431, t523, -s3_3)));
-    let t210_f = fma(t460, t518, fma(t455, t519, fma(t450, t520, t209_f)));
-    let t211_f = fma(
-        t490 * t521,
-        t581,
-        fma(t489 * t522, t582, fma(t488 * t523, t583, t210_f)),
+    let t209_f = fma(
+        t423 * t474,
+        t474,
+        fma(t422 * t475, t475, fma(t421 * t476, t476, -p.q_weight[4])),
     );
-    let t212_f = fma(t445, t521, fma(t404, t522, fma(t403, t523, -s3_4)));
-    let t213_f = fma(t461, t518, fma(t456, t519, fma(t50, t520, t212_f)));
-    let t214_f = fma(
-        t490 * t521,
-        t591,
-        fma(t489 * t522, t592, fma(t488 * t523, t593, t213_f)),
+    let t210_f = fma(
+        t424 * t473,
+        t483,
+        fma(t423 * t474, t484, fma(t422 * t475, t485, t421 * t476 * t486)),
     );
-    let t215_f = fma(t446, t521, fma(t353, t522, fma(t352, t523, -s3_5)));
-    let t216_f = fma(t462, t518, fma(dq6 * t51, t519, fma(t451, t520, t215_f)));
-    let t217_f = fma(
-        t490 * t521,
-        t601,
-        fma(t489 * t522, t602, fma(t488 * t523, t603, t216_f)),
+    let t211_f = fma(t366, t474, fma(t371, t475, fma(t373, t476, -s1_5)));
+    let t212_f = fma(t251, t471, fma(t302, t472, fma(t340, t473, t211_f)));
+    let t213_f = fma(
+        t423 * t474,
+        t494,
+        fma(t422 * t475, t495, fma(t421 * t476, t496, t212_f)),
     );
-    let t218_f = fma(t447, t521, fma(t273, t522, fma(t272, t523, -s3_6)));
-    let t219_f = fma(t488 * t523, t613, fma(t457, t519, fma(t452, t520, t218_f)));
-    let t220_f = fma(
-        t491 * t520,
-        t610,
-        fma(t490 * t521, t611, fma(t489 * t522, t612, t219_f)),
+    let t214_f = fma(t376, t474, fma(t374, t475, fma(t370, t476, -s2_5)));
+    let t215_f = fma(t392, t471, fma(t387, t472, fma(t382, t473, t214_f)));
+    let t216_f = fma(
+        t423 * t474,
+        t504,
+        fma(t422 * t475, t505, fma(t421 * t476, t506, t215_f)),
     );
-    let t221_f = fma(
-        t490 * t531,
-        t531,
-        fma(t489 * t532, t532, fma(t488 * t533, t533, -p.q_weight[3])),
+    let t217_f = fma(t377, t474, fma(t365, t475, fma(t364, t476, -s3_5)));
+    let t218_f = fma(t393, t471, fma(t388, t472, fma(t383, t473, t217_f)));
+    let t219_f = fma(
+        t423 * t474,
+        t514,
+        fma(t422 * t475, t515, fma(t421 * t476, t516, t218_f)),
     );
+    let t220_f = fma(t378, t474, fma(t339, t475, fma(t338, t476, -s4_5)));
+    let t221_f = fma(t394, t471, fma(t389, t472, fma(t50, t473, t220_f)));
     let t222_f = fma(
-        t491 * t530,
-        t540,
-        fma(t490 * t531, t541, fma(t489 * t532, t542, t488 * t533 * t543)),
+        t423 * t474,
+        t524,
+        fma(t422 * t475, t525, fma(t421 * t476, t526, t221_f)),
     );
-    let t223_f = fma(
-        t491 * t530,
-        t550,
-        fma(t490 * t531, t551, fma(t489 * t532, t552, t488 * t533 * t553)),
+    let t223_f = fma(t379, t474, fma(t299, t475, fma(t298, t476, -s5_5)));
+    let t224_f = fma(t395, t471, fma(dq6 * t51, t472, fma(t384, t473, t223_f)));
+    let t225_f = fma(
+        t423 * t474,
+        t534,
+        fma(t422 * t475, t535, fma(t421 * t476, t536, t224_f)),
     );
-    let t224_f = fma(t433, t531, fma(t438, t532, fma(t440, t533, -s1_4)));
-    let t225_f = fma(t278, t528, fma(t356, t529, fma(t405, t530, t224_f)));
-    let t226_f = fma(
-        t490 * t531,
-        t561,
-        fma(t489 * t532, t562, fma(t488 * t533, t563, t225_f)),
+    let t226_f = fma(t380, t474, fma(t246, t475, fma(t245, t476, -s5_6)));
+    let t227_f = fma(t421 * t476, t546, fma(t390, t472, fma(t385, t473, t226_f)));
+    let t228_f = fma(
+        t424 * t473,
+        t543,
+        fma(t423 * t474, t544, fma(t422 * t475, t545, t227_f)),
     );
-    let t227_f = fma(t443, t531, fma(t441, t532, fma(t437, t533, -s2_4)));
-    let t228_f = fma(t459, t528, fma(t454, t529, fma(t449, t530, t227_f)));
     let t229_f = fma(
-        t490 * t531,
-        t571,
-        fma(t489 * t532, t572, fma(t488 * t533, t573, t228_f)),
+        t423 * t484,
+        t484,
+        fma(t422 * t485, t485, fma(t421 * t486, t486, -p.q_weight[5])),
     );
-    let t230_f = fma(t444, t531, fma(t432, t532, fma(t431, t533, -s3_4)));
-    let t231_f = fma(t460, t528, fma(t455, t529, fma(t450, t530, t230_f)));
+    let t230_f = fma(t366, t484, fma(t371, t485, fma(t373, t486, -s1_6)));
+    let t231_f = fma(t251, t481, fma(t302, t482, fma(t340, t483, t230_f)));
     let t232_f = fma(
-        t490 * t531,
-        t581,
-        fma(t489 * t532, t582, fma(t488 * t533, t583, t231_f)),
+        t423 * t484,
+        t494,
+        fma(t422 * t485, t495, fma(t421 * t486, t496, t231_f)),
     );
-    let t233_f = fma(t445, t531, fma(t404, t532, fma(t403, t533, -s4_4)));
-    let t234_f = fma(t461, t528, fma(t456, t529, fma(t50, t530, t233_f)));
+    let t233_f = fma(t376, t484, fma(t374, t485, fma(t370, t486, -s2_6)));
+    let t234_f = fma(t392, t481, fma(t387, t482, fma(t382, t483, t233_f)));
     let t235_f = fma(
-        t490 * t531,
-        t591,
-        fma(t489 * t532, t592, fma(t488 * t533, t593, t234_f)),
+        t423 * t484,
+        t504,
+        fma(t422 * t485, t505, fma(t421 * t486, t506, t234_f)),
     );
-    let t236_f = fma(t446, t531, fma(t353, t532, fma(t352, t533, -s4_5)));
-    let t237_f = fma(t462, t528, fma(dq6 * t51, t529, fma(t451, t530, t236_f)));
+    let t236_f = fma(t377, t484, fma(t365, t485, fma(t364, t486, -s3_6)));
+    let t237_f = fma(t393, t481, fma(t388, t482, fma(t383, t483, t236_f)));
     let t238_f = fma(
-        t490 * t531,
-        t601,
-        fma(t489 * t532, t602, fma(t488 * t533, t603, t237_f)),
+        t423 * t484,
+        t514,
+        fma(t422 * t485, t515, fma(t421 * t486, t516, t237_f)),
     );
-    let t239_f = fma(t447, t531, fma(t273, t532, fma(t272, t533, -s4_6)));
-    let t240_f = fma(t488 * t533, t613, fma(t457, t529, fma(t452, t530, t239_f)));
+    let t239_f = fma(t378, t484, fma(t339, t485, fma(t338, t486, -s4_6)));
+    let t240_f = fma(t394, t481, fma(t389, t482, fma(t50, t483, t239_f)));
     let t241_f = fma(
-        t491 * t530,
-        t610,
-        fma(t490 * t531, t611, fma(t489 * t532, t612, t240_f)),
+        t423 * t484,
+        t524,
+        fma(t422 * t485, t525, fma(t421 * t486, t526, t240_f)),
     );
-    let t242_f = fma(
-        t490 * t541,
-        t541,
-        fma(t489 * t542, t542, fma(t488 * t543, t543, -p.q_weight[4])),
+    let t242_f = fma(t379, t484, fma(t299, t485, fma(t298, t486, -s5_6)));
+    let t243_f = fma(t395, t481, fma(dq6 * t51, t482, fma(t384, t483, t242_f)));
+    let t244_f = fma(
+        t423 * t484,
+        t534,
+        fma(t422 * t485, t535, fma(t421 * t486, t536, t243_f)),
     );
-    let t243_f = fma(
-        t491 * t540,
-        t550,
-        fma(t490 * t541, t551, fma(t489 * t542, t552, t488 * t543 * t553)),
+    let t245_f = fma(t380, t484, fma(t246, t485, fma(t245, t486, -s6_6)));
+    let t246_f = fma(t421 * t486, t546, fma(t390, t482, fma(t385, t483, t245_f)));
+    let t247_f = fma(
+        t424 * t483,
+        t543,
+        fma(t423 * t484, t544, fma(t422 * t485, t545, t246_f)),
     );
-    let t244_f = fma(t433, t541, fma(t438, t542, fma(t440, t543, -s1_5)));
-    let t245_f = fma(t278, t538, fma(t356, t539, fma(t405, t540, t244_f)));
-    let t246_f = fma(
-        t490 * t541,
-        t561,
-        fma(t489 * t542, t562, fma(t488 * t543, t563, t245_f)),
+    let t248_f = fma(
+        2.0 * t366,
+        t494,
+        fma(2.0 * t371, t495, fma(-2.0, s1_7, 2.0 * t373 * t496) - p.q_weight[6]),
     );
-    let t247_f = fma(t443, t541, fma(t441, t542, fma(t437, t543, -s2_5)));
-    let t248_f = fma(t459, t538, fma(t454, t539, fma(t449, t540, t247_f)));
     let t249_f = fma(
-        t490 * t541,
-        t571,
-        fma(t489 * t542, t572, fma(t488 * t543, t573, t248_f)),
+        2.0 * t251,
+        t491,
+        fma(2.0 * t302, t492, fma(2.0 * t340, t493, t248_f)),
     );
-    let t250_f = fma(t444, t541, fma(t432, t542, fma(t431, t543, -s3_5)));
-    let t251_f = fma(t460, t538, fma(t455, t539, fma(t450, t540, t250_f)));
-    let t252_f = fma(
-        t490 * t541,
-        t581,
-        fma(t489 * t542, t582, fma(t488 * t543, t583, t251_f)),
+    let t250_f = fma(
+        t423 * t494,
+        t494,
+        fma(t422 * t495, t495, fma(t421 * t496, t496, t249_f)),
     );
-    let t253_f = fma(t445, t541, fma(t404, t542, fma(t403, t543, -s4_5)));
-    let t254_f = fma(t461, t538, fma(t456, t539, fma(t50, t540, t253_f)));
+    let t251_f = fma(t376, t494, fma(t374, t495, fma(t370, t496, -s1_8) - s2_7));
+    let t252_f = fma(t392, t491, fma(t387, t492, fma(t382, t493, t251_f)));
+    let t253_f = fma(t366, t504, fma(t371, t505, fma(t373, t506, t252_f)));
+    let t254_f = fma(t251, t501, fma(t302, t502, fma(t340, t503, t253_f)));
     let t255_f = fma(
-        t490 * t541,
-        t591,
-        fma(t489 * t542, t592, fma(t488 * t543, t593, t254_f)),
+        t423 * t494,
+        t504,
+        fma(t422 * t495, t505, fma(t421 * t496, t506, t254_f)),
     );
-    let t256_f = fma(t446, t541, fma(t353, t542, fma(t352, t543, -s5_5)));
-    let t257_f = fma(t462, t538, fma(dq6 * t51, t539, fma(t451, t540, t256_f)));
-    let t258_f = fma(
-        t490 * t541,
-        t601,
-        fma(t489 * t542, t602, fma(t488 * t543, t603, t257_f)),
+    let t256_f = fma(t377, t494, fma(t365, t495, fma(t364, t496, -s1_9) - s3_7));
+    let t257_f = fma(t393, t491, fma(t388, t492, fma(t383, t493, t256_f)));
+    let t258_f = fma(t366, t514, fma(t371, t515, fma(t373, t516, t257_f)));
+    let t259_f = fma(t251, t511, fma(t302, t512, fma(t340, t513, t258_f)));
+    let t260_f = fma(
+        t423 * t494,
+        t514,
+        fma(t422 * t495, t515, fma(t421 * t496, t516, t259_f)),
     );
-    let t259_f = fma(t447, t541, fma(t273, t542, fma(t272, t543, -s5_6)));
-    let t260_f = fma(t488 * t543, t613, fma(t457, t539, fma(t452, t540, t259_f)));
-    let t261_f = fma(
-        t491 * t540,
-        t610,
-        fma(t490 * t541, t611, fma(t489 * t542, t612, t260_f)),
-    );
-    let t262_f = fma(
-        t490 * t551,
-        t551,
-        fma(t489 * t552, t552, fma(t488 * t553, t553, -p.q_weight[5])),
-    );
-    let t263_f = fma(t433, t551, fma(t438, t552, fma(t440, t553, -s1_6)));
-    let t264_f = fma(t278, t548, fma(t356, t549, fma(t405, t550, t263_f)));
+    let t261_f = fma(t378, t494, fma(t339, t495, fma(t338, t496, -s1_10) - s4_7));
+    let t262_f = fma(t394, t491, fma(t389, t492, fma(t50, t493, t261_f)));
+    let t263_f = fma(t366, t524, fma(t371, t525, fma(t373, t526, t262_f)));
+    let t264_f = fma(t251, t521, fma(t302, t522, fma(t340, t523, t263_f)));
     let t265_f = fma(
-        t490 * t551,
-        t561,
-        fma(t489 * t552, t562, fma(t488 * t553, t563, t264_f)),
+        t423 * t494,
+        t524,
+        fma(t422 * t495, t525, fma(t421 * t496, t526, t264_f)),
     );
-    let t266_f = fma(t443, t551, fma(t441, t552, fma(t437, t553, -s2_6)));
-    let t267_f = fma(t459, t548, fma(t454, t549, fma(t449, t550, t266_f)));
-    let t268_f = fma(
-        t490 * t551,
-        t571,
-        fma(t489 * t552, t572, fma(t488 * t553, t573, t267_f)),
+    let t266_f = fma(t379, t494, fma(t299, t495, fma(t298, t496, -s1_11) - s5_7));
+    let t267_f = fma(t395, t491, fma(dq6 * t51, t492, fma(t384, t493, t266_f)));
+    let t268_f = fma(t366, t534, fma(t371, t535, fma(t373, t536, t267_f)));
+    let t269_f = fma(t251, t531, fma(t302, t532, fma(t340, t533, t268_f)));
+    let t270_f = fma(
+        t423 * t494,
+        t534,
+        fma(t422 * t495, t535, fma(t421 * t496, t536, t269_f)),
     );
-    let t269_f = fma(t444, t551, fma(t432, t552, fma(t431, t553, -s3_6)));
-    let t270_f = fma(t460, t548, fma(t455, t549, fma(t450, t550, t269_f)));
-    let t271_f = fma(
-        t490 * t551,
-        t581,
-        fma(t489 * t552, t582, fma(t488 * t553, t583, t270_f)),
+    let t271_f = fma(t380, t494, fma(t246, t495, fma(t245, t496, -s1_12) - s6_7));
+    let t272_f = fma(t373, t546, fma(t390, t492, fma(t385, t493, t271_f)));
+    let t273_f = fma(t340, t543, fma(t366, t544, fma(t371, t545, t272_f)));
+    let t274_f = fma(t421 * t496, t546, fma(t251, t541, fma(t302, t542, t273_f)));
+    let t275_f = fma(
+        t424 * t493,
+        t543,
+        fma(t423 * t494, t544, fma(t422 * t495, t545, t274_f)),
     );
-    let t272_f = fma(t445, t551, fma(t404, t552, fma(t403, t553, -s4_6)));
-    let t273_f = fma(t461, t548, fma(t456, t549, fma(t50, t550, t272_f)));
-    let t274_f = fma(
-        t490 * t551,
-        t591,
-        fma(t489 * t552, t592, fma(t488 * t553, t593, t273_f)),
+    let t276_f = fma(
+        2.0 * t376,
+        t504,
+        fma(2.0 * t374, t505, fma(-2.0, s2_8, 2.0 * t370 * t506) - p.q_weight[7]),
     );
-    let t275_f = fma(t446, t551, fma(t353, t552, fma(t352, t553, -s5_6)));
-    let t276_f = fma(t462, t548, fma(dq6 * t51, t549, fma(t451, t550, t275_f)));
     let t277_f = fma(
-        t490 * t551,
-        t601,
-        fma(t489 * t552, t602, fma(t488 * t553, t603, t276_f)),
+        2.0 * t392,
+        t501,
+        fma(2.0 * t387, t502, fma(2.0 * t382, t503, t276_f)),
     );
-    let t278_f = fma(t447, t551, fma(t273, t552, fma(t272, t553, -s6_6)));
-    let t279_f = fma(t488 * t553, t613, fma(t457, t549, fma(t452, t550, t278_f)));
-    let t280_f = fma(
-        t491 * t550,
-        t610,
-        fma(t490 * t551, t611, fma(t489 * t552, t612, t279_f)),
+    let t278_f = fma(
+        t423 * t504,
+        t504,
+        fma(t422 * t505, t505, fma(t421 * t506, t506, t277_f)),
     );
-    let t281_f = fma(
-        2.0 * t433,
-        t561,
-        fma(2.0 * t438, t562, fma(-2.0, s1_7, 2.0 * t440 * t563) - p.q_weight[6]),
-    );
-    let t282_f = fma(
-        2.0 * t278,
-        t558,
-        fma(2.0 * t356, t559, fma(2.0 * t405, t560, t281_f)),
-    );
+    let t279_f = fma(t377, t504, fma(t365, t505, fma(t364, t506, -s2_9) - s3_8));
+    let t280_f = fma(t393, t501, fma(t388, t502, fma(t383, t503, t279_f)));
+    let t281_f = fma(t376, t514, fma(t374, t515, fma(t370, t516, t280_f)));
+    let t282_f = fma(t392, t511, fma(t387, t512, fma(t382, t513, t281_f)));
     let t283_f = fma(
-        t490 * t561,
-        t561,
-        fma(t489 * t562, t562, fma(t488 * t563, t563, t282_f)),
+        t423 * t504,
+        t514,
+        fma(t422 * t505, t515, fma(t421 * t506, t516, t282_f)),
     );
-    let t284_f = fma(t443, t561, fma(t441, t562, fma(t437, t563, -s1_8) - s2_7));
-    let t285_f = fma(t459, t558, fma(t454, t559, fma(t449, t560, t284_f)));
-    let t286_f = fma(t433, t571, fma(t438, t572, fma(t440, t573, t285_f)));
-    let t287_f = fma(t278, t568, fma(t356, t569, fma(t405, t570, t286_f)));
+    let t284_f = fma(t378, t504, fma(t339, t505, fma(t338, t506, -s2_10) - s4_8));
+    let t285_f = fma(t394, t501, fma(t389, t502, fma(t50, t503, t284_f)));
+    let t286_f = fma(t376, t524, fma(t374, t525, fma(t370, t526, t285_f)));
+    let t287_f = fma(t392, t521, fma(t387, t522, fma(t382, t523, t286_f)));
     let t288_f = fma(
-        t490 * t561,
-        t571,
-        fma(t489 * t562, t572, fma(t488 * t563, t573, t287_f)),
+        t423 * t504,
+        t524,
+        fma(t422 * t505, t525, fma(t421 * t506, t526, t287_f)),
     );
-    let t289_f = fma(t444, t561, fma(t432, t562, fma(t431, t563, -s1_9) - s3_7));
-    let t290_f = fma(t460, t558, fma(t455, t559, fma(t450, t560, t289_f)));
-    let t291_f = fma(t433, t581, fma(t438, t582, fma(t440, t583, t290_f)));
-    let t292_f = fma(t278, t578, fma(t356, t579, fma(t405, t580, t291_f)));
+    let t289_f = fma(t379, t504, fma(t299, t505, fma(t298, t506, -s2_11) - s5_8));
+    let t290_f = fma(t395, t501, fma(dq6 * t51, t502, fma(t384, t503, t289_f)));
+    let t291_f = fma(t376, t534, fma(t374, t535, fma(t370, t536, t290_f)));
+    let t292_f = fma(t392, t531, fma(t387, t532, fma(t382, t533, t291_f)));
     let t293_f = fma(
-        t490 * t561,
-        t581,
-        fma(t489 * t562, t582, fma(t488 * t563, t583, t292_f)),
+        t423 * t504,
+        t534,
+        fma(t422 * t505, t535, fma(t421 * t506, t536, t292_f)),
     );
-    let t294_f = fma(t445, t561, fma(t404, t562, fma(t403, t563, -s1_10) - s4_7));
-    let t295_f = fma(t461, t558, fma(t456, t559, fma(t50, t560, t294_f)));
-    let t296_f = fma(t433, t591, fma(t438, t592, fma(t440, t593, t295_f)));
-    let t297_f = fma(t278, t588, fma(t356, t589, fma(t405, t590, t296_f)));
+    let t294_f = fma(t380, t504, fma(t246, t505, fma(t245, t506, -s2_12) - s6_8));
+    let t295_f = fma(t370, t546, fma(t390, t502, fma(t385, t503, t294_f)));
+    let t296_f = fma(t382, t543, fma(t376, t544, fma(t374, t545, t295_f)));
+    let t297_f = fma(t421 * t506, t546, fma(t392, t541, fma(t387, t542, t296_f)));
     let t298_f = fma(
-        t490 * t561,
-        t591,
-        fma(t489 * t562, t592, fma(t488 * t563, t593, t297_f)),
+        t424 * t503,
+        t543,
+        fma(t423 * t504, t544, fma(t422 * t505, t545, t297_f)),
     );
-    let t299_f = fma(t446, t561, fma(t353, t562, fma(t352, t563, -s1_11) - s5_7));
-    let t300_f = fma(t462, t558, fma(dq6 * t51, t559, fma(t451, t560, t299_f)));
-    let t301_f = fma(t433, t601, fma(t438, t602, fma(t440, t603, t300_f)));
-    let t302_f = fma(t278, t598, fma(t356, t599, fma(t405, t600, t301_f)));
-    let t303_f = fma(
-        t490 * t561,
-        t601,
-        fma(t489 * t562, t602, fma(t488 * t563, t603, t302_f)),
+    let t299_f = fma(
+        2.0 * t377,
+        t514,
+        fma(2.0 * t365, t515, fma(-2.0, s3_9, 2.0 * t364 * t516) - p.q_weight[8]),
     );
-    let t304_f = fma(t447, t561, fma(t273, t562, fma(t272, t563, -s1_12) - s6_7));
-    let t305_f = fma(t440, t613, fma(t457, t559, fma(t452, t560, t304_f)));
-    let t306_f = fma(t405, t610, fma(t433, t611, fma(t438, t612, t305_f)));
-    let t307_f = fma(t488 * t563, t613, fma(t278, t608, fma(t356, t609, t306_f)));
-    let t308_f = fma(
-        t491 * t560,
-        t610,
-        fma(t490 * t561, t611, fma(t489 * t562, t612, t307_f)),
+    let t300_f = fma(
+        2.0 * t393,
+        t511,
+        fma(2.0 * t388, t512, fma(2.0 * t383, t513, t299_f)),
     );
-    let t309_f = fma(
-        2.0 * t443,
-        t571,
-        fma(2.0 * t441, t572, fma(-2.0, s2_8, 2.0 * t437 * t573) - p.q_weight[7]),
+    let t301_f = fma(
+        t423 * t514,
+        t514,
+        fma(t422 * t515, t515, fma(t421 * t516, t516, t300_f)),
     );
-    let t310_f = fma(
-        2.0 * t459,
-        t568,
-        fma(2.0 * t454, t569, fma(2.0 * t449, t570, t309_f)),
+    let t302_f = fma(t378, t514, fma(t339, t515, fma(t338, t516, -s3_10) - s4_9));
+    let t303_f = fma(t394, t511, fma(t389, t512, fma(t50, t513, t302_f)));
+    let t304_f = fma(t377, t524, fma(t365, t525, fma(t364, t526, t303_f)));
+    let t305_f = fma(t393, t521, fma(t388, t522, fma(t383, t523, t304_f)));
+    let t306_f = fma(
+        t423 * t514,
+        t524,
+        fma(t422 * t515, t525, fma(t421 * t516, t526, t305_f)),
     );
+    let t307_f = fma(t379, t514, fma(t299, t515, fma(t298, t516, -s3_11) - s5_9));
+    let t308_f = fma(t395, t511, fma(dq6 * t51, t512, fma(t384, t513, t307_f)));
+    let t309_f = fma(t377, t534, fma(t365, t535, fma(t364, t536, t308_f)));
+    let t310_f = fma(t393, t531, fma(t388, t532, fma(t383, t533, t309_f)));
     let t311_f = fma(
-        t490 * t571,
-        t571,
-        fma(t489 * t572, t572, fma(t488 * t573, t573, t310_f)),
+        t423 * t514,
+        t534,
+        fma(t422 * t515, t535, fma(t421 * t516, t536, t310_f)),
     );
-    let t312_f = fma(t444, t571, fma(t432, t572, fma(t431, t573, -s2_9) - s3_8));
-    let t313_f = fma(t460, t568, fma(t455, t569, fma(t450, t570, t312_f)));
-    let t314_f = fma(t443, t581, fma(t441, t582, fma(t437, t583, t313_f)));
-    let t315_f = fma(t459, t578, fma(t454, t579, fma(t449, t580, t314_f)));
+    let t312_f = fma(t380, t514, fma(t246, t515, fma(t245, t516, -s3_12) - s6_9));
+    let t313_f = fma(t364, t546, fma(t390, t512, fma(t385, t513, t312_f)));
+    let t314_f = fma(t383, t543, fma(t377, t544, fma(t365, t545, t313_f)));
+    let t315_f = fma(t421 * t516, t546, fma(t393, t541, fma(t388, t542, t314_f)));
     let t316_f = fma(
-        t490 * t571,
-        t581,
-        fma(t489 * t572, t582, fma(t488 * t573, t583, t315_f)),
+        t424 * t513,
+        t543,
+        fma(t423 * t514, t544, fma(t422 * t515, t545, t315_f)),
     );
-    let t317_f = fma(t445, t571, fma(t404, t572, fma(t403, t573, -s2_10) - s4_8));
-    let t318_f = fma(t461, t568, fma(t456, t569, fma(t50, t570, t317_f)));
-    let t319_f = fma(t443, t591, fma(t441, t592, fma(t437, t593, t318_f)));
-    let t320_f = fma(t459, t588, fma(t454, t589, fma(t449, t590, t319_f)));
-    let t321_f = fma(
-        t490 * t571,
-        t591,
-        fma(t489 * t572, t592, fma(t488 * t573, t593, t320_f)),
+    let t317_f = fma(
+        2.0 * t378,
+        t524,
+        fma(2.0 * t339, t525, fma(-2.0, s4_10, 2.0 * t338 * t526) - p.q_weight[9]),
     );
-    let t322_f = fma(t446, t571, fma(t353, t572, fma(t352, t573, -s2_11) - s5_8));
-    let t323_f = fma(t462, t568, fma(dq6 * t51, t569, fma(t451, t570, t322_f)));
-    let t324_f = fma(t443, t601, fma(t441, t602, fma(t437, t603, t323_f)));
-    let t325_f = fma(t459, t598, fma(t454, t599, fma(t449, t600, t324_f)));
-    let t326_f = fma(
-        t490 * t571,
-        t601,
-        fma(t489 * t572, t602, fma(t488 * t573, t603, t325_f)),
+    let t318_f = fma(
+        2.0 * t394,
+        t521,
+        fma(2.0 * t389, t522, fma(2.0 * t50, t523, t317_f)),
     );
-    let t327_f = fma(t447, t571, fma(t273, t572, fma(t272, t573, -s2_12) - s6_8));
-    let t328_f = fma(t437, t613, fma(t457, t569, fma(t452, t570, t327_f)));
-    let t329_f = fma(t449, t610, fma(t443, t611, fma(t441, t612, t328_f)));
-    let t330_f = fma(t488 * t573, t613, fma(t459, t608, fma(t454, t609, t329_f)));
+    let t319_f = fma(
+        t423 * t524,
+        t524,
+        fma(t422 * t525, t525, fma(t421 * t526, t526, t318_f)),
+    );
+    let t320_f = fma(t379, t524, fma(t299, t525, fma(t298, t526, -s4_11) - s5_10));
+    let t321_f = fma(t395, t521, fma(dq6 * t51, t522, fma(t384, t523, t320_f)));
+    let t322_f = fma(t378, t534, fma(t339, t535, fma(t338, t536, t321_f)));
+    let t323_f = fma(t394, t531, fma(t389, t532, fma(t50, t533, t322_f)));
+    let t324_f = fma(
+        t423 * t524,
+        t534,
+        fma(t422 * t525, t535, fma(t421 * t526, t536, t323_f)),
+    );
+    let t325_f = fma(t380, t524, fma(t246, t525, fma(t245, t526, -s4_12) - s6_10));
+    let t326_f = fma(t338, t546, fma(t390, t522, fma(t385, t523, t325_f)));
+    let t327_f = fma(t50, t543, fma(t378, t544, fma(t339, t545, t326_f)));
+    let t328_f = fma(t421 * t526, t546, fma(t394, t541, fma(t389, t542, t327_f)));
+    let t329_f = fma(
+        t424 * t523,
+        t543,
+        fma(t423 * t524, t544, fma(t422 * t525, t545, t328_f)),
+    );
+    let t330_f = fma(
+        2.0 * t379,
+        t534,
+        fma(2.0 * t299, t535, fma(-2.0, s5_11, 2.0 * t298 * t536) - p.q_weight[10]),
+    );
     let t331_f = fma(
-        t491 * t570,
-        t610,
-        fma(t490 * t571, t611, fma(t489 * t572, t612, t330_f)),
+        2.0 * t395,
+        t531,
+        fma(2.0 * dq6 * t51, t532, fma(2.0 * t384, t533, t330_f)),
     );
     let t332_f = fma(
-        2.0 * t444,
-        t581,
-        fma(2.0 * t432, t582, fma(-2.0, s3_9, 2.0 * t431 * t583) - p.q_weight[8]),
+        t423 * t534,
+        t534,
+        fma(t422 * t535, t535, fma(t421 * t536, t536, t331_f)),
     );
-    let t333_f = fma(
-        2.0 * t460,
-        t578,
-        fma(2.0 * t455, t579, fma(2.0 * t450, t580, t332_f)),
+    let t333_f = fma(t380, t534, fma(t246, t535, fma(t245, t536, -s5_12) - s6_11));
+    let t334_f = fma(t298, t546, fma(t390, t532, fma(t385, t533, t333_f)));
+    let t335_f = fma(t384, t543, fma(t379, t544, fma(t299, t545, t334_f)));
+    let t336_f = fma(t421 * t536, t546, fma(t395, t541, fma(dq6 * t51, t542, t335_f)));
+    let t337_f = fma(
+        t424 * t533,
+        t543,
+        fma(t423 * t534, t544, fma(t422 * t535, t545, t336_f)),
     );
-    let t334_f = fma(
-        t490 * t581,
-        t581,
-        fma(t489 * t582, t582, fma(t488 * t583, t583, t333_f)),
+    let t338_f = fma(
+        2.0 * t380,
+        t544,
+        fma(2.0 * t246, t545, fma(-2.0, s6_12, 2.0 * t245 * t546) - p.q_weight[11]),
     );
-    let t335_f = fma(t445, t581, fma(t404, t582, fma(t403, t583, -s3_10) - s4_9));
-    let t336_f = fma(t461, t578, fma(t456, t579, fma(t50, t580, t335_f)));
-    let t337_f = fma(t444, t591, fma(t432, t592, fma(t431, t593, t336_f)));
-    let t338_f = fma(t460, t588, fma(t455, t589, fma(t450, t590, t337_f)));
     let t339_f = fma(
-        t490 * t581,
-        t591,
-        fma(t489 * t582, t592, fma(t488 * t583, t593, t338_f)),
+        t421 * t546,
+        t546,
+        fma(2.0 * t390, t542, fma(2.0 * t385, t543, t338_f)),
     );
-    let t340_f = fma(t446, t581, fma(t353, t582, fma(t352, t583, -s3_11) - s5_9));
-    let t341_f = fma(t462, t578, fma(dq6 * t51, t579, fma(t451, t580, t340_f)));
-    let t342_f = fma(t444, t601, fma(t432, t602, fma(t431, t603, t341_f)));
-    let t343_f = fma(t460, t598, fma(t455, t599, fma(t450, t600, t342_f)));
-    let t344_f = fma(
-        t490 * t581,
-        t601,
-        fma(t489 * t582, t602, fma(t488 * t583, t603, t343_f)),
-    );
-    let t345_f = fma(t447, t581, fma(t273, t582, fma(t272, t583, -s3_12) - s6_9));
-    let t346_f = fma(t431, t613, fma(t457, t579, fma(t452, t580, t345_f)));
-    let t347_f = fma(t450, t610, fma(t444, t611, fma(t432, t612, t346_f)));
-    let t348_f = fma(t488 * t583, t613, fma(t460, t608, fma(t455, t609, t347_f)));
-    let t349_f = fma(
-        t491 * t580,
-        t610,
-        fma(t490 * t581, t611, fma(t489 * t582, t612, t348_f)),
-    );
-    let t350_f = fma(
-        2.0 * t445,
-        t591,
-        fma(2.0 * t404, t592, fma(-2.0, s4_10, 2.0 * t403 * t593) - p.q_weight[9]),
-    );
-    let t351_f = fma(
-        2.0 * t461,
-        t588,
-        fma(2.0 * t456, t589, fma(2.0 * t50, t590, t350_f)),
-    );
-    let t352_f = fma(
-        t490 * t591,
-        t591,
-        fma(t489 * t592, t592, fma(t488 * t593, t593, t351_f)),
-    );
-    let t353_f = fma(t446, t591, fma(t353, t592, fma(t352, t593, -s4_11) - s5_10));
-    let t354_f = fma(t462, t588, fma(dq6 * t51, t589, fma(t451, t590, t353_f)));
-    let t355_f = fma(t445, t601, fma(t404, t602, fma(t403, t603, t354_f)));
-    let t356_f = fma(t461, t598, fma(t456, t599, fma(t50, t600, t355_f)));
-    let t357_f = fma(
-        t490 * t591,
-        t601,
-        fma(t489 * t592, t602, fma(t488 * t593, t603, t356_f)),
-    );
-    let t358_f = fma(t447, t591, fma(t273, t592, fma(t272, t593, -s4_12) - s6_10));
-    let t359_f = fma(t403, t613, fma(t457, t589, fma(t452, t590, t358_f)));
-    let t360_f = fma(t50, t610, fma(t445, t611, fma(t404, t612, t359_f)));
-    let t361_f = fma(t488 * t593, t613, fma(t461, t608, fma(t456, t609, t360_f)));
-    let t362_f = fma(
-        t491 * t590,
-        t610,
-        fma(t490 * t591, t611, fma(t489 * t592, t612, t361_f)),
-    );
-    let t363_f = fma(
-        2.0 * t446,
-        t601,
-        fma(2.0 * t353, t602, fma(-2.0, s5_11, 2.0 * t352 * t603) - p.q_weight[10]),
-    );
-    let t364_f = fma(
-        2.0 * t462,
-        t598,
-        fma(2.0 * dq6 * t51, t599, fma(2.0 * t451, t600, t363_f)),
-    );
-    let t365_f = fma(
-        t490 * t601,
-        t601,
-        fma(t489 * t602, t602, fma(t488 * t603, t603, t364_f)),
-    );
-    let t366_f = fma(t447, t601, fma(t273, t602, fma(t272, t603, -s5_12) - s6_11));
-    let t367_f = fma(t352, t613, fma(t457, t599, fma(t452, t600, t366_f)));
-    let t368_f = fma(t451, t610, fma(t446, t611, fma(t353, t612, t367_f)));
-    let t369_f = fma(t488 * t603, t613, fma(t462, t608, fma(dq6 * t51, t609, t368_f)));
-    let t370_f = fma(
-        t491 * t600,
-        t610,
-        fma(t490 * t601, t611, fma(t489 * t602, t612, t369_f)),
-    );
-    let t371_f = fma(
-        2.0 * t447,
-        t611,
-        fma(2.0 * t273, t612, fma(-2.0, s6_12, 2.0 * t272 * t613) - p.q_weight[11]),
-    );
-    let t372_f = fma(
-        t488 * t613,
-        t613,
-        fma(2.0 * t457, t609, fma(2.0 * t452, t610, t371_f)),
-    );
-    let t373_f = fma(
-        t491 * t610,
-        t610,
-        fma(t490 * t611, t611, fma(t489 * t612, t612, t372_f)),
+    let t340_f = fma(
+        t424 * t543,
+        t543,
+        fma(t423 * t544, t544, fma(t422 * t545, t545, t339_f)),
     );
     [
-        fma(t493 * t498, t498, fma(t492 * t499, t499, fma(t491 * t500, t500, t152_f))),
-        fma(t493 * t498, t508, fma(t492 * t499, t509, t153_f)),
-        fma(t493 * t498, t518, fma(t492 * t499, t519, t154_f)),
-        fma(t493 * t498, t528, fma(t492 * t499, t529, t155_f)),
-        fma(t493 * t498, t538, fma(t492 * t499, t539, t156_f)),
-        fma(t493 * t498, t548, fma(t492 * t499, t549, t157_f)),
-        fma(t493 * t498, t558, fma(t492 * t499, t559, fma(t491 * t500, t560, t160_f))),
-        fma(t493 * t498, t568, fma(t492 * t499, t569, fma(t491 * t500, t570, t163_f))),
-        fma(t493 * t498, t578, fma(t492 * t499, t579, fma(t491 * t500, t580, t166_f))),
-        fma(t493 * t498, t588, fma(t492 * t499, t589, fma(t491 * t500, t590, t169_f))),
-        fma(t493 * t498, t598, fma(t492 * t499, t599, fma(t491 * t500, t600, t172_f))),
-        fma(t493 * t498, t608, fma(t492 * t499, t609, t175_f)),
-        fma(t493 * t508, t508, fma(t492 * t509, t509, fma(t491 * t510, t510, t176_f))),
-        fma(t493 * t508, t518, fma(t492 * t509, t519, t177_f)),
-        fma(t493 * t508, t528, fma(t492 * t509, t529, t178_f)),
-        fma(t493 * t508, t538, fma(t492 * t509, t539, t179_f)),
-        fma(t493 * t508, t548, fma(t492 * t509, t549, t180_f)),
-        fma(t493 * t508, t558, fma(t492 * t509, t559, fma(t491 * t510, t560, t183_f))),
-        fma(t493 * t508, t568, fma(t492 * t509, t569, fma(t491 * t510, t570, t186_f))),
-        fma(t493 * t508, t578, fma(t492 * t509, t579, fma(t491 * t510, t580, t189_f))),
-        fma(t493 * t508, t588, fma(t492 * t509, t589, fma(t491 * t510, t590, t192_f))),
-        fma(t493 * t508, t598, fma(t492 * t509, t599, fma(t491 * t510, t600, t195_f))),
-        fma(t493 * t508, t608, fma(t492 * t509, t609, t198_f)),
-        fma(t493 * t518, t518, fma(t492 * t519, t519, fma(t491 * t520, t520, t199_f))),
-        fma(t493 * t518, t528, fma(t492 * t519, t529, t200_f)),
-        fma(t493 * t518, t538, fma(t492 * t519, t539, t201_f)),
-        fma(t493 * t518, t548, fma(t492 * t519, t549, t202_f)),
-        fma(t493 * t518, t558, fma(t492 * t519, t559, fma(t491 * t520, t560, t205_f))),
-        fma(t493 * t518, t568, fma(t492 * t519, t569, fma(t491 * t520, t570, t208_f))),
-        fma(t493 * t518, t578, fma(t492 * t519, t579, fma(t491 * t520, t580, t211_f))),
-        fma(t493 * t518, t588, fma(t492 * t519, t589, fma(t491 * t520, t590, t214_f))),
-        fma(t493 * t518, t598, fma(t492 * t519, t599, fma(t491 * t520, t600, t217_f))),
-        fma(t493 * t518, t608, fma(t492 * t519, t609, t220_f)),
-        fma(t493 * t528, t528, fma(t492 * t529, t529, fma(t491 * t530, t530, t221_f))),
-        fma(t493 * t528, t538, fma(t492 * t529, t539, t222_f)),
-        fma(t493 * t528, t548, fma(t492 * t529, t549, t223_f)),
-        fma(t493 * t528, t558, fma(t492 * t529, t559, fma(t491 * t530, t560, t226_f))),
-        fma(t493 * t528, t568, fma(t492 * t529, t569, fma(t491 * t530, t570, t229_f))),
-        fma(t493 * t528, t578, fma(t492 * t529, t579, fma(t491 * t530, t580, t232_f))),
-        fma(t493 * t528, t588, fma(t492 * t529, t589, fma(t491 * t530, t590, t235_f))),
-        fma(t493 * t528, t598, fma(t492 * t529, t599, fma(t491 * t530, t600, t238_f))),
-        fma(t493 * t528, t608, fma(t492 * t529, t609, t241_f)),
-        fma(t493 * t538, t538, fma(t492 * t539, t539, fma(t491 * t540, t540, t242_f))),
-        fma(t493 * t538, t548, fma(t492 * t539, t549, t243_f)),
-        fma(t493 * t538, t558, fma(t492 * t539, t559, fma(t491 * t540, t560, t246_f))),
-        fma(t493 * t538, t568, fma(t492 * t539, t569, fma(t491 * t540, t570, t249_f))),
-        fma(t493 * t538, t578, fma(t492 * t539, t579, fma(t491 * t540, t580, t252_f))),
-        fma(t493 * t538, t588, fma(t492 * t539, t589, fma(t491 * t540, t590, t255_f))),
-        fma(t493 * t538, t598, fma(t492 * t539, t599, fma(t491 * t540, t600, t258_f))),
-        fma(t493 * t538, t608, fma(t492 * t539, t609, t261_f)),
-        fma(t493 * t548, t548, fma(t492 * t549, t549, fma(t491 * t550, t550, t262_f))),
-        fma(t493 * t548, t558, fma(t492 * t549, t559, fma(t491 * t550, t560, t265_f))),
-        fma(t493 * t548, t568, fma(t492 * t549, t569, fma(t491 * t550, t570, t268_f))),
-        fma(t493 * t548, t578, fma(t492 * t549, t579, fma(t491 * t550, t580, t271_f))),
-        fma(t493 * t548, t588, fma(t492 * t549, t589, fma(t491 * t550, t590, t274_f))),
-        fma(t493 * t548, t598, fma(t492 * t549, t599, fma(t491 * t550, t600, t277_f))),
-        fma(t493 * t548, t608, fma(t492 * t549, t609, t280_f)),
-        fma(t493 * t558, t558, fma(t492 * t559, t559, fma(t491 * t560, t560, t283_f))),
-        fma(t493 * t558, t568, fma(t492 * t559, t569, fma(t491 * t560, t570, t288_f))),
-        fma(t493 * t558, t578, fma(t492 * t559, t579, fma(t491 * t560, t580, t293_f))),
-        fma(t493 * t558, t588, fma(t492 * t559, t589, fma(t491 * t560, t590, t298_f))),
-        fma(t493 * t558, t598, fma(t492 * t559, t599, fma(t491 * t560, t600, t303_f))),
-        fma(t493 * t558, t608, fma(t492 * t559, t609, t308_f)),
-        fma(t493 * t568, t568, fma(t492 * t569, t569, fma(t491 * t570, t570, t311_f))),
-        fma(t493 * t568, t578, fma(t492 * t569, t579, fma(t491 * t570, t580, t316_f))),
-        fma(t493 * t568, t588, fma(t492 * t569, t589, fma(t491 * t570, t590, t321_f))),
-        fma(t493 * t568, t598, fma(t492 * t569, t599, fma(t491 * t570, t600, t326_f))),
-        fma(t493 * t568, t608, fma(t492 * t569, t609, t331_f)),
-        fma(t493 * t578, t578, fma(t492 * t579, t579, fma(t491 * t580, t580, t334_f))),
-        fma(t493 * t578, t588, fma(t492 * t579, t589, fma(t491 * t580, t590, t339_f))),
-        fma(t493 * t578, t598, fma(t492 * t579, t599, fma(t491 * t580, t600, t344_f))),
-        fma(t493 * t578, t608, fma(t492 * t579, t609, t349_f)),
-        fma(t493 * t588, t588, fma(t492 * t589, t589, fma(t491 * t590, t590, t352_f))),
-        fma(t493 * t588, t598, fma(t492 * t589, t599, fma(t491 * t590, t600, t357_f))),
-        fma(t493 * t588, t608, fma(t492 * t589, t609, t362_f)),
-        fma(t493 * t598, t598, fma(t492 * t599, t599, fma(t491 * t600, t600, t365_f))),
-        fma(t493 * t598, t608, fma(t492 * t599, t609, t370_f)),
-        fma(t493 * t608, t608, fma(t492 * t609, t609, t373_f)),
+        fma(t426 * t431, t431, fma(t425 * t432, t432, fma(t424 * t433, t433, t119_f))),
+        fma(t426 * t431, t441, fma(t425 * t432, t442, t120_f)),
+        fma(t426 * t431, t451, fma(t425 * t432, t452, t121_f)),
+        fma(t426 * t431, t461, fma(t425 * t432, t462, t122_f)),
+        fma(t426 * t431, t471, fma(t425 * t432, t472, t123_f)),
+        fma(t426 * t431, t481, fma(t425 * t432, t482, t124_f)),
+        fma(t426 * t431, t491, fma(t425 * t432, t492, fma(t424 * t433, t493, t127_f))),
+        fma(t426 * t431, t501, fma(t425 * t432, t502, fma(t424 * t433, t503, t130_f))),
+        fma(t426 * t431, t511, fma(t425 * t432, t512, fma(t424 * t433, t513, t133_f))),
+        fma(t426 * t431, t521, fma(t425 * t432, t522, fma(t424 * t433, t523, t136_f))),
+        fma(t426 * t431, t531, fma(t425 * t432, t532, fma(t424 * t433, t533, t139_f))),
+        fma(t426 * t431, t541, fma(t425 * t432, t542, t142_f)),
+        fma(t426 * t441, t441, fma(t425 * t442, t442, fma(t424 * t443, t443, t143_f))),
+        fma(t426 * t441, t451, fma(t425 * t442, t452, t144_f)),
+        fma(t426 * t441, t461, fma(t425 * t442, t462, t145_f)),
+        fma(t426 * t441, t471, fma(t425 * t442, t472, t146_f)),
+        fma(t426 * t441, t481, fma(t425 * t442, t482, t147_f)),
+        fma(t426 * t441, t491, fma(t425 * t442, t492, fma(t424 * t443, t493, t150_f))),
+        fma(t426 * t441, t501, fma(t425 * t442, t502, fma(t424 * t443, t503, t153_f))),
+        fma(t426 * t441, t511, fma(t425 * t442, t512, fma(t424 * t443, t513, t156_f))),
+        fma(t426 * t441, t521, fma(t425 * t442, t522, fma(t424 * t443, t523, t159_f))),
+        fma(t426 * t441, t531, fma(t425 * t442, t532, fma(t424 * t443, t533, t162_f))),
+        fma(t426 * t441, t541, fma(t425 * t442, t542, t165_f)),
+        fma(t426 * t451, t451, fma(t425 * t452, t452, fma(t424 * t453, t453, t166_f))),
+        fma(t426 * t451, t461, fma(t425 * t452, t462, t167_f)),
+        fma(t426 * t451, t471, fma(t425 * t452, t472, t168_f)),
+        fma(t426 * t451, t481, fma(t425 * t452, t482, t169_f)),
+        fma(t426 * t451, t491, fma(t425 * t452, t492, fma(t424 * t453, t493, t172_f))),
+        fma(t426 * t451, t501, fma(t425 * t452, t502, fma(t424 * t453, t503, t175_f))),
+        fma(t426 * t451, t511, fma(t425 * t452, t512, fma(t424 * t453, t513, t178_f))),
+        fma(t426 * t451, t521, fma(t425 * t452, t522, fma(t424 * t453, t523, t181_f))),
+        fma(t426 * t451, t531, fma(t425 * t452, t532, fma(t424 * t453, t533, t184_f))),
+        fma(t426 * t451, t541, fma(t425 * t452, t542, t187_f)),
+        fma(t426 * t461, t461, fma(t425 * t462, t462, fma(t424 * t463, t463, t188_f))),
+        fma(t426 * t461, t471, fma(t425 * t462, t472, t189_f)),
+        fma(t426 * t461, t481, fma(t425 * t462, t482, t190_f)),
+        fma(t426 * t461, t491, fma(t425 * t462, t492, fma(t424 * t463, t493, t193_f))),
+        fma(t426 * t461, t501, fma(t425 * t462, t502, fma(t424 * t463, t503, t196_f))),
+        fma(t426 * t461, t511, fma(t425 * t462, t512, fma(t424 * t463, t513, t199_f))),
+        fma(t426 * t461, t521, fma(t425 * t462, t522, fma(t424 * t463, t523, t202_f))),
+        fma(t426 * t461, t531, fma(t425 * t462, t532, fma(t424 * t463, t533, t205_f))),
+        fma(t426 * t461, t541, fma(t425 * t462, t542, t208_f)),
+        fma(t426 * t471, t471, fma(t425 * t472, t472, fma(t424 * t473, t473, t209_f))),
+        fma(t426 * t471, t481, fma(t425 * t472, t482, t210_f)),
+        fma(t426 * t471, t491, fma(t425 * t472, t492, fma(t424 * t473, t493, t213_f))),
+        fma(t426 * t471, t501, fma(t425 * t472, t502, fma(t424 * t473, t503, t216_f))),
+        fma(t426 * t471, t511, fma(t425 * t472, t512, fma(t424 * t473, t513, t219_f))),
+        fma(t426 * t471, t521, fma(t425 * t472, t522, fma(t424 * t473, t523, t222_f))),
+        fma(t426 * t471, t531, fma(t425 * t472, t532, fma(t424 * t473, t533, t225_f))),
+        fma(t426 * t471, t541, fma(t425 * t472, t542, t228_f)),
+        fma(t426 * t481, t481, fma(t425 * t482, t482, fma(t424 * t483, t483, t229_f))),
+        fma(t426 * t481, t491, fma(t425 * t482, t492, fma(t424 * t483, t493, t232_f))),
+        fma(t426 * t481, t501, fma(t425 * t482, t502, fma(t424 * t483, t503, t235_f))),
+        fma(t426 * t481, t511, fma(t425 * t482, t512, fma(t424 * t483, t513, t238_f))),
+        fma(t426 * t481, t521, fma(t425 * t482, t522, fma(t424 * t483, t523, t241_f))),
+        fma(t426 * t481, t531, fma(t425 * t482, t532, fma(t424 * t483, t533, t244_f))),
+        fma(t426 * t481, t541, fma(t425 * t482, t542, t247_f)),
+        fma(t426 * t491, t491, fma(t425 * t492, t492, fma(t424 * t493, t493, t250_f))),
+        fma(t426 * t491, t501, fma(t425 * t492, t502, fma(t424 * t493, t503, t255_f))),
+        fma(t426 * t491, t511, fma(t425 * t492, t512, fma(t424 * t493, t513, t260_f))),
+        fma(t426 * t491, t521, fma(t425 * t492, t522, fma(t424 * t493, t523, t265_f))),
+        fma(t426 * t491, t531, fma(t425 * t492, t532, fma(t424 * t493, t533, t270_f))),
+        fma(t426 * t491, t541, fma(t425 * t492, t542, t275_f)),
+        fma(t426 * t501, t501, fma(t425 * t502, t502, fma(t424 * t503, t503, t278_f))),
+        fma(t426 * t501, t511, fma(t425 * t502, t512, fma(t424 * t503, t513, t283_f))),
+        fma(t426 * t501, t521, fma(t425 * t502, t522, fma(t424 * t503, t523, t288_f))),
+        fma(t426 * t501, t531, fma(t425 * t502, t532, fma(t424 * t503, t533, t293_f))),
+        fma(t426 * t501, t541, fma(t425 * t502, t542, t298_f)),
+        fma(t426 * t511, t511, fma(t425 * t512, t512, fma(t424 * t513, t513, t301_f))),
+        fma(t426 * t511, t521, fma(t425 * t512, t522, fma(t424 * t513, t523, t306_f))),
+        fma(t426 * t511, t531, fma(t425 * t512, t532, fma(t424 * t513, t533, t311_f))),
+        fma(t426 * t511, t541, fma(t425 * t512, t542, t316_f)),
+        fma(t426 * t521, t521, fma(t425 * t522, t522, fma(t424 * t523, t523, t319_f))),
+        fma(t426 * t521, t531, fma(t425 * t522, t532, fma(t424 * t523, t533, t324_f))),
+        fma(t426 * t521, t541, fma(t425 * t522, t542, t329_f)),
+        fma(t426 * t531, t531, fma(t425 * t532, t532, fma(t424 * t533, t533, t332_f))),
+        fma(t426 * t531, t541, fma(t425 * t532, t542, t337_f)),
+        fma(t426 * t541, t541, fma(t425 * t542, t542, t340_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

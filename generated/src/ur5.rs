@@ -596,236 +596,209 @@ pub fn coriolis_matrix(
     let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
     let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
     let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
-    let t192 = t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170)));
-    let t193 = t30 * t177;
-    let t194 = t33 * t178;
-    let t195 = t28 * t177;
-    let t196 = t30 * t179;
-    let t197 = t33 * t180;
-    let t198 = t28 * t178;
-    let t199 = t30 * t180;
-    let t200 = t33 * t181;
-    let t201 = t138 * t174;
-    let t202 = t137 * t175;
-    let t203 = t136 * t175;
-    let t204 = t138 * t173;
-    let t205 = t137 * t173;
-    let t206 = t136 * t174;
-    let t207 = t33 * t174;
-    let t208 = t30 * t175;
-    let t209 = t28 * t175;
-    let t210 = t33 * t173;
-    let t211 = t30 * t173;
-    let t212 = t28 * t174;
-    let t213 = t30 * t184;
-    let t214 = t33 * t183;
-    let t215 = t33 * t182;
-    let t216 = t28 * t184;
-    let t217 = t28 * t183;
-    let t218 = t30 * t182;
-    let t219 = t137 * t187;
-    let t220 = t138 * t186;
-    let t221 = t138 * t185;
-    let t222 = t136 * t187;
-    let t223 = t136 * t186;
-    let t224 = t137 * t185;
-    let t225 = t30 * t187;
-    let t226 = t33 * t186;
-    let t227 = t33 * t185;
-    let t228 = t28 * t187;
-    let t229 = t28 * t186;
-    let t230 = t30 * t185;
-    let t7_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
-    let t8_f = fma(0.5, t196, fma(0.5, t195, fma(-t150, t157, t7_f)));
-    let t9_f = fma(-0.5, t204, fma(0.5, t203, fma(0.5, t197, t8_f)));
-    let t10_f = fma(0.5, t221, fma(-0.5, t216, fma(0.5, t215, t9_f)));
-    let t231 = fma(-0.5, t222, t10_f);
+    let t7_f = fma(
+        t138,
+        t174,
+        fma(
+            t33,
+            t178,
+            fma(
+                t30,
+                t177,
+                t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170))),
+            ),
+        ),
+    );
+    let t192 = fma(-t137, t175, t7_f);
+    let t8_f = fma(t136, t175, fma(t33, t180, fma(t30, t179, t28 * t177)));
+    let t193 = fma(-t138, t173, t8_f);
+    let t9_f = fma(t137, t173, fma(t33, t181, fma(t30, t180, t28 * t178)));
+    let t194 = fma(-t136, t174, t9_f);
+    let t195 = fma(-t33, t174, t30 * t175);
+    let t196 = fma(-t28, t175, t33 * t173);
+    let t197 = fma(-t30, t173, t28 * t174);
+    let t198 = fma(-t138, t186, fma(t137, t187, fma(-t33, t183, t30 * t184)));
+    let t199 = fma(-t136, t187, fma(t138, t185, fma(-t28, t184, t33 * t182)));
+    let t200 = fma(-t137, t185, fma(t136, t186, fma(-t30, t182, t28 * t183)));
+    let t201 = fma(-t33, t186, t30 * t187);
+    let t202 = fma(-t28, t187, t33 * t185);
+    let t203 = fma(-t30, t185, t28 * t186);
+    let t10_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
+    let t204 = fma(0.5, t199, fma(0.5, t193, fma(-t150, t157, t10_f)));
     let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
-    let t12_f = fma(0.5, t199, fma(0.5, t198, fma(-t148, t158, t11_f)));
-    let t13_f = fma(-0.5, t206, fma(0.5, t205, fma(0.5, t200, t12_f)));
-    let t14_f = fma(0.5, t223, fma(-0.5, t218, fma(0.5, t217, t13_f)));
-    let t232 = fma(-0.5, t224, t14_f);
-    let t15_f = fma(-0.5, t207, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
-    let t233 = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t208, t15_f)));
-    let t16_f = fma(-0.5, t211, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
-    let t234 = fma(-0.5, t230, fma(0.5, t229, fma(0.5, t212, t16_f)));
-    let t17_f = fma(0.5, t203, fma(0.5, t197, fma(0.5, t196, 0.5 * t195)));
-    let t18_f = fma(0.5, t216, fma(-0.5, t215, fma(-0.5, t204, t17_f)));
-    let t235 = fma(0.5, t222, fma(-0.5, t221, t18_f));
-    let t19_f = fma(0.5, t205, fma(0.5, t200, fma(0.5, t199, 0.5 * t198)));
-    let t20_f = fma(0.5, t218, fma(-0.5, t217, fma(-0.5, t206, t19_f)));
-    let t236 = fma(0.5, t224, fma(-0.5, t223, t20_f));
-    let t237 = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t207, 0.5 * t208)));
-    let t238 = fma(0.5, t230, fma(-0.5, t229, fma(-0.5, t211, 0.5 * t212)));
-    let t239 = p.m5 + p.m6;
-    let t240 = t117 + t157;
-    let t241 = t118 + t158;
-    let t242 = t119 + t159;
-    let t243 = t123 + t162;
-    let t244 = t124 + t163;
-    let t245 = t126 + t165;
-    let t246 = t132 + t173;
-    let t247 = t133 + t174;
-    let t248 = t134 + t175;
-    let t21_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
-    let t249 = fma(-t31, t134, fma(-t26, t133, t21_f)) + t180;
-    let t250 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
+    let t205 = fma(0.5, t200, fma(0.5, t194, fma(-t148, t158, t11_f)));
+    let t12_f = fma(0.5, t195, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
+    let t206 = fma(0.5, t201, t12_f);
+    let t13_f = fma(0.5, t197, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
+    let t207 = fma(0.5, t203, t13_f);
+    let t208 = fma(-0.5, t199, 0.5 * t193);
+    let t209 = fma(-0.5, t200, 0.5 * t194);
+    let t210 = fma(-0.5, t201, 0.5 * t195);
+    let t211 = fma(-0.5, t203, 0.5 * t197);
+    let t212 = p.m5 + p.m6;
+    let t213 = t117 + t157;
+    let t214 = t118 + t158;
+    let t215 = t119 + t159;
+    let t216 = t123 + t162;
+    let t217 = t124 + t163;
+    let t218 = t126 + t165;
+    let t219 = t132 + t173;
+    let t220 = t133 + t174;
+    let t221 = t134 + t175;
+    let t14_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
+    let t222 = fma(-t31, t134, fma(-t26, t133, t14_f)) + t180;
+    let t223 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
         + t181;
-    let t22_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
-    let t251 = fma(-t103, t119, t22_f) + t182;
-    let t252 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
-    let t253 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
-    let t254 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
-    let t255 = fma(-t25, t241, t97 * t239);
-    let t256 = fma(t25, t240, fma(-t22, t242, t98 * t239));
-    let t257 = fma(t22, t241, t99 * t239);
-    let t23_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
-    let t258 = t22 * (fma(-t23, t133, fma(-t31, t132, t23_f)) + t177);
-    let t259 = t25 * t249;
-    let t24_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
-    let t260 = t22 * (fma(-t23, t134, fma(-t26, t132, t24_f)) + t178);
-    let t261 = t25 * t250;
-    let t262 = t97 * t248;
-    let t263 = t99 * t246;
-    let t264 = t98 * t246;
-    let t265 = t97 * t247;
-    let t266 = t25 * t247;
-    let t267 = t22 * t247;
-    let t268 = t25 * t251;
-    let t25_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
-    let t269 = t22 * (fma(-t102, t118, t25_f) + t184);
-    let t26_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
-    let t270 = t22 * (fma(-t104, t117, t26_f) + t183);
-    let t271 = t99 * t252;
-    let t272 = t97 * t254;
-    let t273 = t97 * t253;
-    let t274 = t98 * t252;
-    let t275 = t25 * t253;
-    let t276 = t22 * t253;
-    let t27_f = fma(t108, t242, fma(t107, t245, fma(t106, t125 + t164, t105 * t243)));
-    let t28_f = fma(0.5, t259, fma(0.5, t258, fma(-t110, t240, t27_f)));
-    let t29_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t28_f)));
-    let t277 = fma(-0.5, t272, fma(0.5, t271, fma(-0.5, t269, t29_f)));
-    let t30_f = fma(-0.5, t266, fma(t106, t242, fma(-t107, t241, t108 * t239)));
-    let t278 = fma(-0.5, t275, t30_f);
-    let t31_f = fma(0.5, t267, fma(t105, t241, fma(-t106, t240, t110 * t239)));
-    let t279 = fma(0.5, t276, t31_f);
-    let t32_f = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t259, 0.5 * t258)));
-    let t33_f = fma(-0.5, t271, fma(0.5, t269, fma(-0.5, t268, t32_f)));
-    let t280 = fma(0.5, t272, t33_f);
-    let t281 = fma(-0.5, t266, 0.5 * t275);
-    let t282 = fma(-0.5, t276, 0.5 * t267);
-    let t283 = p.m4 + t239;
-    let t284 = t85 + t240;
-    let t285 = t86 + t241;
-    let t286 = t87 + t242;
-    let t287 = t88 + t243;
-    let t288 = t89 + t244;
-    let t289 = fma(p.m4, t91, t246);
-    let t290 = t94 + t247;
-    let t291 = t95 + t248;
-    let t292 = fma(-2.0 * t17, t94, 2.0 * t96)
+    let t15_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
+    let t224 = fma(-t103, t119, t15_f) + t182;
+    let t225 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
+    let t226 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
+    let t227 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
+    let t228 = fma(-t25, t214, t97 * t212);
+    let t229 = fma(t25, t213, fma(-t22, t215, t98 * t212));
+    let t230 = fma(t22, t214, t99 * t212);
+    let t16_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
+    let t231 = fma(
+        -t99,
+        t219,
+        fma(
+            t97,
+            t221,
+            fma(t25, t222, t22 * (fma(-t23, t133, fma(-t31, t132, t16_f)) + t177)),
+        ),
+    );
+    let t17_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
+    let t232 = fma(
+        -t97,
+        t220,
+        fma(
+            t98,
+            t219,
+            fma(t25, t223, t22 * (fma(-t23, t134, fma(-t26, t132, t17_f)) + t178)),
+        ),
+    );
+    let t233 = -t25 * t220;
+    let t234 = t22 * t220;
+    let t18_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
+    let t235 = fma(
+        -t97,
+        t227,
+        fma(t99, t225, fma(-t22, fma(-t102, t118, t18_f) + t184, t25 * t224)),
+    );
+    let t19_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
+    let t236 = fma(-t98, t225, fma(t97, t226, t22 * (fma(-t104, t117, t19_f) + t183)));
+    let t237 = -t25 * t226;
+    let t238 = t22 * t226;
+    let t20_f = fma(t108, t215, fma(t107, t218, fma(t106, t125 + t164, t105 * t216)));
+    let t239 = fma(0.5, t235, fma(0.5, t231, fma(-t110, t213, t20_f)));
+    let t21_f = fma(0.5, t233, fma(t106, t215, fma(-t107, t214, t108 * t212)));
+    let t240 = fma(0.5, t237, t21_f);
+    let t22_f = fma(0.5, t234, fma(t105, t214, fma(-t106, t213, t110 * t212)));
+    let t241 = fma(0.5, t238, t22_f);
+    let t242 = fma(-0.5, t235, 0.5 * t231);
+    let t243 = fma(-0.5, t237, 0.5 * t233);
+    let t244 = fma(-0.5, t238, 0.5 * t234);
+    let t245 = p.m4 + t212;
+    let t246 = t85 + t213;
+    let t247 = t86 + t214;
+    let t248 = t87 + t215;
+    let t249 = t88 + t216;
+    let t250 = t89 + t217;
+    let t251 = fma(p.m4, t91, t219);
+    let t252 = t94 + t220;
+    let t253 = t95 + t221;
+    let t254 = fma(-2.0 * t17, t94, 2.0 * t96)
         + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
             + t179);
-    let t293 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t249;
-    let t294 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t251;
-    let t295 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t252;
-    let t296 = fma(dq1, t85, t253);
-    let t297 = fma(-t77, t85, p.m4 * t79) + t254;
-    let t298 = fma(t76, t283, t286);
-    let t299 = fma(t23, t283, -t284);
-    let t300 = t76 * t291;
-    let t301 = t23 * t289;
-    let t302 = t76 * t290;
-    let t303 = t23 * t295;
-    let t304 = t76 * t297;
-    let t305 = t76 * t296;
-    let t34_f = fma(-t83, t284, fma(t81, t286, fma(t42, t287, 0.5 * t292)));
-    let t35_f = fma(0.5, t303, fma(-0.5, t301, fma(0.5, t300, t34_f)));
-    let t306 = fma(-0.5, t304, t35_f);
-    let t36_f = fma(-0.5, t303, fma(-0.5, t301, fma(0.5, t300, 0.5 * t292)));
-    let t307 = fma(0.5, t304, t36_f);
-    let t308 = fma(-0.5, t297, 0.5 * t291);
-    let t309 = fma(-0.5, t289, 0.5 * t295);
-    let t310 = p.m3 + t283;
-    let t311 = t64 + t284;
-    let t312 = t65 + t285;
-    let t313 = t66 + t286;
-    let t314 = t67 + t287;
-    let t315 = t68 + t288;
-    let t316 = fma(p.m3, t70, t289);
-    let t317 = t74 + t291;
-    let t318 = fma(-2.0 * t17, t73, 2.0 * t75) + t292;
-    let t319 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t293;
-    let t320 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t294;
-    let t321 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t295;
-    let t322 = fma(-t55, t64, p.m3 * t57) + t297;
-    let t323 = t54 * t317;
-    let t324 = t16 * t316;
-    let t325 = t54 * (t73 + t290);
-    let t326 = t16 * t321;
-    let t327 = t54 * t322;
-    let t328 = t54 * fma(dq1, t64, t296);
-    let t37_f = fma(-0.5, t326, fma(-0.5, t324, fma(0.5, t323, 0.5 * t318)));
-    let t329 = fma(0.5, t327, t37_f);
-    let t330 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t319;
-    let t331 = fma(dq1, t48, dq2 * t47) + t320;
-    let t332 = t42 * fma(t16, t312, t314);
-    let t333 = t42 * fma(t23, t285, t287);
-    let t334 = t42
-        * fma(-t98, t242, fma(t99, t241, fma(t25, t244, t22 * (t122 + t161))));
-    let t335 = t42 * t188;
-    let t38_f = fma(t59, t311, fma(t42, t315, fma(-0.5, t320, 0.5 * t319)));
-    let t39_f = fma(t82, t284, fma(t42, t288, fma(-0.5, t294, 0.5 * t293)));
-    let t40_f = fma(t109, t240, fma(t107, t127 + t166, fma(t106, t245, t105 * t244)));
-    let t41_f = fma(0.5, t261, fma(0.5, t260, fma(-t108, t241, t40_f)));
-    let t42_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t41_f)));
-    let t43_f = fma(-t60, t311, fma(t58, t313, fma(t42, t314, 0.5 * t318)));
-    let t44_f = fma(0.5, t326, fma(-0.5, t324, fma(0.5, t323, t43_f)));
-    let t45_f = fma(
+    let t255 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t222;
+    let t256 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t224;
+    let t257 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t225;
+    let t258 = fma(dq1, t85, t226);
+    let t259 = fma(-t77, t85, p.m4 * t79) + t227;
+    let t260 = fma(t76, t245, t248);
+    let t261 = fma(t23, t245, -t246);
+    let t262 = fma(-t23, t251, fma(t76, t253, t254));
+    let t263 = fma(-t76, t252, t255);
+    let t264 = -t251;
+    let t265 = fma(-t76, t259, t23 * t257);
+    let t266 = fma(t76, t258, -t256);
+    let t267 = -t257;
+    let t23_f = fma(0.5, t262, fma(-t83, t246, fma(t81, t248, t42 * t249)));
+    let t268 = fma(0.5, t265, t23_f);
+    let t269 = fma(-0.5, t265, 0.5 * t262);
+    let t270 = fma(-0.5, t259, 0.5 * t253);
+    let t271 = fma(-0.5, t267, 0.5 * t264);
+    let t272 = p.m3 + t245;
+    let t273 = t64 + t246;
+    let t274 = t65 + t247;
+    let t275 = t66 + t248;
+    let t276 = t67 + t249;
+    let t277 = t68 + t250;
+    let t278 = fma(p.m3, t70, t251);
+    let t279 = t74 + t253;
+    let t280 = fma(-2.0 * t17, t73, 2.0 * t75) + t254;
+    let t281 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t255;
+    let t282 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t256;
+    let t283 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t257;
+    let t284 = fma(-t55, t64, p.m3 * t57) + t259;
+    let t285 = fma(-t16, t278, fma(t54, t279, t280));
+    let t286 = fma(-t54, t73 + t252, t281);
+    let t287 = fma(-t54, t284, t16 * t283);
+    let t288 = fma(t54, fma(dq1, t64, t258), -t282);
+    let t289 = fma(-0.5, t287, 0.5 * t285);
+    let t290 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t281;
+    let t291 = -(fma(dq1, t48, dq2 * t47) + t282);
+    let t292 = t42 * fma(t16, t274, t276);
+    let t293 = t42 * fma(t23, t247, t249);
+    let t294 = t42
+        * fma(-t98, t215, fma(t99, t214, fma(t25, t217, t22 * (t122 + t161))));
+    let t295 = t42 * t188;
+    let t24_f = fma(0.5, t286, fma(-t58, t274, fma(t59, t273, t42 * t277)));
+    let t25_f = fma(0.5, t263, fma(-t81, t247, fma(t82, t246, t42 * t250)));
+    let t26_f = fma(t109, t213, fma(t107, t127 + t166, fma(t106, t218, t105 * t217)));
+    let t27_f = fma(0.5, t285, fma(-t60, t273, fma(t58, t275, t42 * t276)));
+    let t28_f = fma(
         t54,
-        fma(-0.5, t322, 0.5 * t317),
-        fma(t60, fma(t16, t310, -t311), fma(t58, fma(t54, t310, t313), t329 + t332)),
+        fma(-0.5, t284, 0.5 * t279),
+        fma(t60, fma(t16, t272, -t273), fma(t58, fma(t54, t272, t275), t289 + t292)),
     );
-    let t46_f = fma(t54, t308, fma(t60, t299, fma(t58, t298, t307 + t333)));
-    let t47_f = fma(t76, t308, fma(t83, t299, fma(t81, t298, t307 + t333)));
-    let t48_f = fma(-0.5, t265, fma(0.5, t264, fma(0.5, t261, 0.5 * t260)));
-    let t49_f = fma(t60, t257, fma(t59, t256, fma(t58, t255, t280 + t334)));
-    let t50_f = fma(t83, t257, fma(t82, t256, fma(t81, t255, t280 + t334)));
-    let t51_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
-    let t52_f = fma(0.5, t193, fma(0.5, t192, fma(-t149, t159, t51_f)));
-    let t53_f = fma(-0.5, t202, fma(0.5, t201, fma(0.5, t194, t52_f)));
-    let t54_f = fma(0.5, t219, fma(-0.5, t214, fma(0.5, t213, t53_f)));
-    let t55_f = fma(-0.5, t209, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
-    let t56_f = fma(
+    let t29_f = fma(t54, t270, fma(t60, t261, fma(t58, t260, t269 + t293)));
+    let t30_f = fma(t76, t270, fma(t83, t261, fma(t81, t260, t269 + t293)));
+    let t31_f = fma(t60, t230, fma(t59, t229, fma(t58, t228, t242 + t294)));
+    let t32_f = fma(t83, t230, fma(t82, t229, fma(t81, t228, t242 + t294)));
+    let t33_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
+    let t34_f = fma(0.5, t196, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t35_f = fma(
         t98,
-        fma(-0.5, t228, fma(0.5, t227, fma(0.5, t210, t55_f))),
-        fma(t97, t233, fma(t25, t232, t22 * fma(-0.5, t220, t54_f))),
+        fma(0.5, t202, t34_f),
+        fma(
+            t97,
+            t206,
+            fma(t25, t205, t22 * fma(0.5, t198, fma(0.5, t192, fma(-t149, t159, t33_f)))),
+        ),
     );
-    let t57_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t235 + t335)));
-    let t58_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t235 + t335)));
-    let t59_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
-    let t60_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
-    let t61_f = fma(0.5, t201, fma(0.5, t194, fma(0.5, t193, 0.5 * t192)));
-    let t62_f = fma(0.5, t214, fma(-0.5, t213, fma(-0.5, t202, t61_f)));
-    let t63_f = fma(
+    let t36_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t208 + t295)));
+    let t37_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t208 + t295)));
+    let t38_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
+    let t39_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t40_f = fma(
         t108,
         t189,
         fma(
             t107,
-            fma(-t136, t158, t60_f),
-            fma(t106, fma(-t138, t157, t59_f), t105 * t188),
+            fma(-t136, t158, t39_f),
+            fma(t106, fma(-t138, t157, t38_f), t105 * t188),
         ),
     );
-    let t64_f = fma(
+    let t41_f = fma(
         t22,
-        fma(0.5, t220, fma(-0.5, t219, t62_f)),
-        fma(t110, t191, fma(t109, t190, t63_f)),
+        fma(-0.5, t198, 0.5 * t192),
+        fma(t110, t191, fma(t109, t190, t40_f)),
     );
-    let t65_f = fma(
+    let t42_f = fma(
         t98,
-        fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t209, 0.5 * t210))),
-        fma(t97, t237, fma(t25, t236, t64_f)),
+        fma(-0.5, t202, 0.5 * t196),
+        fma(t97, t210, fma(t25, t209, t41_f)),
     );
     [
         [
@@ -833,55 +806,55 @@ pub fn coriolis_matrix(
                 * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
                     + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
                         + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
-                            + t250))),
-            fma(t42, t48 + t315, fma(-0.5, t331, 0.5 * t330)),
-            fma(0.5, t328, fma(-0.5, t325, fma(-t58, t312, t38_f))),
-            fma(0.5, t305, fma(-0.5, t302, fma(-t81, t285, t39_f))),
-            fma(-0.5, t274, fma(0.5, t273, t42_f)),
-            t232,
+                            + t223))),
+            fma(0.5, t291, fma(t42, t48 + t277, 0.5 * t290)),
+            fma(0.5, t288, t24_f),
+            fma(0.5, t266, t25_f),
+            fma(0.5, t236, fma(0.5, t232, fma(-t108, t214, t26_f))),
+            t205,
         ],
         [
-            fma(0.5, t331, 0.5 * t330),
-            fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t318, t42 * (t47 + t314)),
-            fma(-0.5, t327, t44_f),
-            t306,
-            t277,
-            t231,
+            fma(-0.5, t291, 0.5 * t290),
+            fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t280, t42 * (t47 + t276)),
+            fma(0.5, t287, t27_f),
+            t268,
+            t239,
+            t204,
         ],
         [
-            fma(-0.5, t328, fma(-0.5, t325, fma(0.5, t320, 0.5 * t319))),
-            t329 + t332,
-            fma(t16, fma(-0.5, t316, 0.5 * t321), t45_f),
+            fma(-0.5, t288, 0.5 * t286),
+            t289 + t292,
+            fma(t16, fma(-0.5, -t283, 0.5 * (-t278)), t28_f),
             fma(
                 t16,
-                fma(t42, t285, fma(-0.5, t295, fma(-0.5, t289, t83 * t283))),
-                fma(t54, fma(t81, t283, fma(0.5, t297, 0.5 * t291)), t306),
+                fma(0.5, t267, fma(0.5, t264, fma(t42, t247, t83 * t245))),
+                fma(t54, fma(t81, t245, fma(0.5, t259, 0.5 * t253)), t268),
             ),
-            fma(t16, t279, fma(t54, t278, t277)),
-            fma(t16, t234, fma(t54, t233, t231)),
+            fma(t16, t241, fma(t54, t240, t239)),
+            fma(t16, t207, fma(t54, t206, t204)),
         ],
         [
-            fma(-0.5, t305, fma(-0.5, t302, fma(0.5, t294, 0.5 * t293))),
-            t307 + t333,
-            fma(t16, t309, t46_f),
-            fma(t23, t309, t47_f),
-            fma(t23, t279, fma(t76, t278, t277)),
-            fma(t23, t234, fma(t76, t233, t231)),
+            fma(-0.5, t266, 0.5 * t263),
+            t269 + t293,
+            fma(t16, t271, t29_f),
+            fma(t23, t271, t30_f),
+            fma(t23, t241, fma(t76, t240, t239)),
+            fma(t23, t207, fma(t76, t206, t204)),
         ],
         [
-            fma(0.5, t274, fma(-0.5, t273, fma(-0.5, t270, t48_f))),
-            t280 + t334,
-            fma(t16, t282, fma(t54, t281, t49_f)),
-            fma(t23, t282, fma(t76, t281, t50_f)),
+            fma(-0.5, t236, 0.5 * t232),
+            t242 + t294,
+            fma(t16, t244, fma(t54, t243, t31_f)),
+            fma(t23, t244, fma(t76, t243, t32_f)),
             dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8),
-            fma(t99, t234, t56_f),
+            fma(t99, t207, t35_f),
         ],
         [
-            t236,
-            t235 + t335,
-            fma(t16, t238, fma(t54, t237, t57_f)),
-            fma(t23, t238, fma(t76, t237, t58_f)),
-            fma(t99, t238, t65_f),
+            t209,
+            t208 + t295,
+            fma(t16, t211, fma(t54, t210, t36_f)),
+            fma(t23, t211, fma(t76, t210, t37_f)),
+            fma(t99, t211, t42_f),
             0.0,
         ],
     ]
@@ -1144,338 +1117,303 @@ pub fn coriolis_times(
     let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
     let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
     let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
-    let t192 = t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170)));
-    let t193 = t30 * t177;
-    let t194 = t33 * t178;
-    let t195 = t28 * t177;
-    let t196 = t30 * t179;
-    let t197 = t33 * t180;
-    let t198 = t28 * t178;
-    let t199 = t30 * t180;
-    let t200 = t33 * t181;
-    let t201 = t138 * t174;
-    let t202 = t137 * t175;
-    let t203 = t136 * t175;
-    let t204 = t138 * t173;
-    let t205 = t137 * t173;
-    let t206 = t136 * t174;
-    let t207 = t33 * t174;
-    let t208 = t30 * t175;
-    let t209 = t28 * t175;
-    let t210 = t33 * t173;
-    let t211 = t30 * t173;
-    let t212 = t28 * t174;
-    let t213 = t30 * t184;
-    let t214 = t33 * t183;
-    let t215 = t33 * t182;
-    let t216 = t28 * t184;
-    let t217 = t28 * t183;
-    let t218 = t30 * t182;
-    let t219 = t137 * t187;
-    let t220 = t138 * t186;
-    let t221 = t138 * t185;
-    let t222 = t136 * t187;
-    let t223 = t136 * t186;
-    let t224 = t137 * t185;
-    let t225 = t30 * t187;
-    let t226 = t33 * t186;
-    let t227 = t33 * t185;
-    let t228 = t28 * t187;
-    let t229 = t28 * t186;
-    let t230 = t30 * t185;
-    let t7_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
-    let t8_f = fma(0.5, t196, fma(0.5, t195, fma(-t150, t157, t7_f)));
-    let t9_f = fma(-0.5, t204, fma(0.5, t203, fma(0.5, t197, t8_f)));
-    let t10_f = fma(0.5, t221, fma(-0.5, t216, fma(0.5, t215, t9_f)));
-    let t231 = fma(-0.5, t222, t10_f);
+    let t7_f = fma(
+        t138,
+        t174,
+        fma(
+            t33,
+            t178,
+            fma(
+                t30,
+                t177,
+                t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170))),
+            ),
+        ),
+    );
+    let t192 = fma(-t137, t175, t7_f);
+    let t8_f = fma(t136, t175, fma(t33, t180, fma(t30, t179, t28 * t177)));
+    let t193 = fma(-t138, t173, t8_f);
+    let t9_f = fma(t137, t173, fma(t33, t181, fma(t30, t180, t28 * t178)));
+    let t194 = fma(-t136, t174, t9_f);
+    let t195 = fma(-t33, t174, t30 * t175);
+    let t196 = fma(-t28, t175, t33 * t173);
+    let t197 = fma(-t30, t173, t28 * t174);
+    let t198 = fma(-t138, t186, fma(t137, t187, fma(-t33, t183, t30 * t184)));
+    let t199 = fma(-t136, t187, fma(t138, t185, fma(-t28, t184, t33 * t182)));
+    let t200 = fma(-t137, t185, fma(t136, t186, fma(-t30, t182, t28 * t183)));
+    let t201 = fma(-t33, t186, t30 * t187);
+    let t202 = fma(-t28, t187, t33 * t185);
+    let t203 = fma(-t30, t185, t28 * t186);
+    let t10_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
+    let t204 = fma(0.5, t199, fma(0.5, t193, fma(-t150, t157, t10_f)));
     let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
-    let t12_f = fma(0.5, t199, fma(0.5, t198, fma(-t148, t158, t11_f)));
-    let t13_f = fma(-0.5, t206, fma(0.5, t205, fma(0.5, t200, t12_f)));
-    let t14_f = fma(0.5, t223, fma(-0.5, t218, fma(0.5, t217, t13_f)));
-    let t232 = fma(-0.5, t224, t14_f);
-    let t15_f = fma(-0.5, t207, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
-    let t233 = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t208, t15_f)));
-    let t16_f = fma(-0.5, t211, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
-    let t234 = fma(-0.5, t230, fma(0.5, t229, fma(0.5, t212, t16_f)));
-    let t17_f = fma(0.5, t203, fma(0.5, t197, fma(0.5, t196, 0.5 * t195)));
-    let t18_f = fma(0.5, t216, fma(-0.5, t215, fma(-0.5, t204, t17_f)));
-    let t235 = fma(0.5, t222, fma(-0.5, t221, t18_f));
-    let t19_f = fma(0.5, t205, fma(0.5, t200, fma(0.5, t199, 0.5 * t198)));
-    let t20_f = fma(0.5, t218, fma(-0.5, t217, fma(-0.5, t206, t19_f)));
-    let t236 = fma(0.5, t224, fma(-0.5, t223, t20_f));
-    let t237 = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t207, 0.5 * t208)));
-    let t238 = fma(0.5, t230, fma(-0.5, t229, fma(-0.5, t211, 0.5 * t212)));
-    let t239 = p.m5 + p.m6;
-    let t240 = t117 + t157;
-    let t241 = t118 + t158;
-    let t242 = t119 + t159;
-    let t243 = t123 + t162;
-    let t244 = t124 + t163;
-    let t245 = t126 + t165;
-    let t246 = t132 + t173;
-    let t247 = t133 + t174;
-    let t248 = t134 + t175;
-    let t21_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
-    let t249 = fma(-t31, t134, fma(-t26, t133, t21_f)) + t180;
-    let t250 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
+    let t205 = fma(0.5, t200, fma(0.5, t194, fma(-t148, t158, t11_f)));
+    let t12_f = fma(0.5, t195, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
+    let t206 = fma(0.5, t201, t12_f);
+    let t13_f = fma(0.5, t197, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
+    let t207 = fma(0.5, t203, t13_f);
+    let t208 = fma(-0.5, t199, 0.5 * t193);
+    let t209 = fma(-0.5, t200, 0.5 * t194);
+    let t210 = fma(-0.5, t201, 0.5 * t195);
+    let t211 = fma(-0.5, t203, 0.5 * t197);
+    let t212 = p.m5 + p.m6;
+    let t213 = t117 + t157;
+    let t214 = t118 + t158;
+    let t215 = t119 + t159;
+    let t216 = t123 + t162;
+    let t217 = t124 + t163;
+    let t218 = t126 + t165;
+    let t219 = t132 + t173;
+    let t220 = t133 + t174;
+    let t221 = t134 + t175;
+    let t14_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
+    let t222 = fma(-t31, t134, fma(-t26, t133, t14_f)) + t180;
+    let t223 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
         + t181;
-    let t22_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
-    let t251 = fma(-t103, t119, t22_f) + t182;
-    let t252 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
-    let t253 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
-    let t254 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
-    let t255 = fma(-t25, t241, t97 * t239);
-    let t256 = fma(t25, t240, fma(-t22, t242, t98 * t239));
-    let t257 = fma(t22, t241, t99 * t239);
-    let t23_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
-    let t258 = t22 * (fma(-t23, t133, fma(-t31, t132, t23_f)) + t177);
-    let t259 = t25 * t249;
-    let t24_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
-    let t260 = t22 * (fma(-t23, t134, fma(-t26, t132, t24_f)) + t178);
-    let t261 = t25 * t250;
-    let t262 = t97 * t248;
-    let t263 = t99 * t246;
-    let t264 = t98 * t246;
-    let t265 = t97 * t247;
-    let t266 = t25 * t247;
-    let t267 = t22 * t247;
-    let t268 = t25 * t251;
-    let t25_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
-    let t269 = t22 * (fma(-t102, t118, t25_f) + t184);
-    let t26_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
-    let t270 = t22 * (fma(-t104, t117, t26_f) + t183);
-    let t271 = t99 * t252;
-    let t272 = t97 * t254;
-    let t273 = t97 * t253;
-    let t274 = t98 * t252;
-    let t275 = t25 * t253;
-    let t276 = t22 * t253;
-    let t27_f = fma(t108, t242, fma(t107, t245, fma(t106, t125 + t164, t105 * t243)));
-    let t28_f = fma(0.5, t259, fma(0.5, t258, fma(-t110, t240, t27_f)));
-    let t29_f = fma(0.5, t268, fma(-0.5, t263, fma(0.5, t262, t28_f)));
-    let t277 = fma(-0.5, t272, fma(0.5, t271, fma(-0.5, t269, t29_f)));
-    let t30_f = fma(-0.5, t266, fma(t106, t242, fma(-t107, t241, t108 * t239)));
-    let t278 = fma(-0.5, t275, t30_f);
-    let t31_f = fma(0.5, t267, fma(t105, t241, fma(-t106, t240, t110 * t239)));
-    let t279 = fma(0.5, t276, t31_f);
-    let t32_f = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t259, 0.5 * t258)));
-    let t33_f = fma(-0.5, t271, fma(0.5, t269, fma(-0.5, t268, t32_f)));
-    let t280 = fma(0.5, t272, t33_f);
-    let t281 = fma(-0.5, t266, 0.5 * t275);
-    let t282 = fma(-0.5, t276, 0.5 * t267);
-    let t283 = p.m4 + t239;
-    let t284 = t85 + t240;
-    let t285 = t86 + t241;
-    let t286 = t87 + t242;
-    let t287 = t88 + t243;
-    let t288 = t89 + t244;
-    let t289 = fma(p.m4, t91, t246);
-    let t290 = t94 + t247;
-    let t291 = t95 + t248;
-    let t292 = fma(-2.0 * t17, t94, 2.0 * t96)
+    let t15_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
+    let t224 = fma(-t103, t119, t15_f) + t182;
+    let t225 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
+    let t226 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
+    let t227 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
+    let t228 = fma(-t25, t214, t97 * t212);
+    let t229 = fma(t25, t213, fma(-t22, t215, t98 * t212));
+    let t230 = fma(t22, t214, t99 * t212);
+    let t16_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
+    let t231 = fma(
+        -t99,
+        t219,
+        fma(
+            t97,
+            t221,
+            fma(t25, t222, t22 * (fma(-t23, t133, fma(-t31, t132, t16_f)) + t177)),
+        ),
+    );
+    let t17_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
+    let t232 = fma(
+        -t97,
+        t220,
+        fma(
+            t98,
+            t219,
+            fma(t25, t223, t22 * (fma(-t23, t134, fma(-t26, t132, t17_f)) + t178)),
+        ),
+    );
+    let t233 = -t25 * t220;
+    let t234 = t22 * t220;
+    let t18_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
+    let t235 = fma(
+        -t97,
+        t227,
+        fma(t99, t225, fma(-t22, fma(-t102, t118, t18_f) + t184, t25 * t224)),
+    );
+    let t19_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
+    let t236 = fma(-t98, t225, fma(t97, t226, t22 * (fma(-t104, t117, t19_f) + t183)));
+    let t237 = -t25 * t226;
+    let t238 = t22 * t226;
+    let t20_f = fma(t108, t215, fma(t107, t218, fma(t106, t125 + t164, t105 * t216)));
+    let t239 = fma(0.5, t235, fma(0.5, t231, fma(-t110, t213, t20_f)));
+    let t21_f = fma(0.5, t233, fma(t106, t215, fma(-t107, t214, t108 * t212)));
+    let t240 = fma(0.5, t237, t21_f);
+    let t22_f = fma(0.5, t234, fma(t105, t214, fma(-t106, t213, t110 * t212)));
+    let t241 = fma(0.5, t238, t22_f);
+    let t242 = fma(-0.5, t235, 0.5 * t231);
+    let t243 = fma(-0.5, t237, 0.5 * t233);
+    let t244 = fma(-0.5, t238, 0.5 * t234);
+    let t245 = p.m4 + t212;
+    let t246 = t85 + t213;
+    let t247 = t86 + t214;
+    let t248 = t87 + t215;
+    let t249 = t88 + t216;
+    let t250 = t89 + t217;
+    let t251 = fma(p.m4, t91, t219);
+    let t252 = t94 + t220;
+    let t253 = t95 + t221;
+    let t254 = fma(-2.0 * t17, t94, 2.0 * t96)
         + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
             + t179);
-    let t293 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t249;
-    let t294 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t251;
-    let t295 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t252;
-    let t296 = fma(dq1, t85, t253);
-    let t297 = fma(-t77, t85, p.m4 * t79) + t254;
-    let t298 = fma(t76, t283, t286);
-    let t299 = fma(t23, t283, -t284);
-    let t300 = t76 * t291;
-    let t301 = t23 * t289;
-    let t302 = t76 * t290;
-    let t303 = t23 * t295;
-    let t304 = t76 * t297;
-    let t305 = t76 * t296;
-    let t34_f = fma(-t83, t284, fma(t81, t286, fma(t42, t287, 0.5 * t292)));
-    let t35_f = fma(0.5, t303, fma(-0.5, t301, fma(0.5, t300, t34_f)));
-    let t306 = fma(-0.5, t304, t35_f);
-    let t36_f = fma(-0.5, t303, fma(-0.5, t301, fma(0.5, t300, 0.5 * t292)));
-    let t307 = fma(0.5, t304, t36_f);
-    let t308 = fma(-0.5, t297, 0.5 * t291);
-    let t309 = fma(-0.5, t289, 0.5 * t295);
-    let t310 = p.m3 + t283;
-    let t311 = t64 + t284;
-    let t312 = t65 + t285;
-    let t313 = t66 + t286;
-    let t314 = t67 + t287;
-    let t315 = t68 + t288;
-    let t316 = fma(p.m3, t70, t289);
-    let t317 = t74 + t291;
-    let t318 = fma(-2.0 * t17, t73, 2.0 * t75) + t292;
-    let t319 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t293;
-    let t320 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t294;
-    let t321 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t295;
-    let t322 = fma(-t55, t64, p.m3 * t57) + t297;
-    let t323 = t54 * t317;
-    let t324 = t16 * t316;
-    let t325 = t54 * (t73 + t290);
-    let t326 = t16 * t321;
-    let t327 = t54 * t322;
-    let t328 = t54 * fma(dq1, t64, t296);
-    let t37_f = fma(-0.5, t326, fma(-0.5, t324, fma(0.5, t323, 0.5 * t318)));
-    let t329 = fma(0.5, t327, t37_f);
-    let t330 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t319;
-    let t331 = fma(dq1, t48, dq2 * t47) + t320;
-    let t332 = t42 * fma(t16, t312, t314);
-    let t333 = t42 * fma(t23, t285, t287);
-    let t334 = t42
-        * fma(-t98, t242, fma(t99, t241, fma(t25, t244, t22 * (t122 + t161))));
-    let t335 = t42 * t188;
-    let t38_f = fma(t59, t311, fma(t42, t315, fma(-0.5, t320, 0.5 * t319)));
-    let t39_f = fma(t82, t284, fma(t42, t288, fma(-0.5, t294, 0.5 * t293)));
-    let t40_f = fma(t109, t240, fma(t107, t127 + t166, fma(t106, t245, t105 * t244)));
-    let t41_f = fma(0.5, t261, fma(0.5, t260, fma(-t108, t241, t40_f)));
-    let t42_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t41_f)));
-    let t43_f = fma(
-        fma(0.5, t305, fma(-0.5, t302, fma(-t81, t285, t39_f))),
+    let t255 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t222;
+    let t256 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t224;
+    let t257 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t225;
+    let t258 = fma(dq1, t85, t226);
+    let t259 = fma(-t77, t85, p.m4 * t79) + t227;
+    let t260 = fma(t76, t245, t248);
+    let t261 = fma(t23, t245, -t246);
+    let t262 = fma(-t23, t251, fma(t76, t253, t254));
+    let t263 = fma(-t76, t252, t255);
+    let t264 = -t251;
+    let t265 = fma(-t76, t259, t23 * t257);
+    let t266 = fma(t76, t258, -t256);
+    let t267 = -t257;
+    let t23_f = fma(0.5, t262, fma(-t83, t246, fma(t81, t248, t42 * t249)));
+    let t268 = fma(0.5, t265, t23_f);
+    let t269 = fma(-0.5, t265, 0.5 * t262);
+    let t270 = fma(-0.5, t259, 0.5 * t253);
+    let t271 = fma(-0.5, t267, 0.5 * t264);
+    let t272 = p.m3 + t245;
+    let t273 = t64 + t246;
+    let t274 = t65 + t247;
+    let t275 = t66 + t248;
+    let t276 = t67 + t249;
+    let t277 = t68 + t250;
+    let t278 = fma(p.m3, t70, t251);
+    let t279 = t74 + t253;
+    let t280 = fma(-2.0 * t17, t73, 2.0 * t75) + t254;
+    let t281 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t255;
+    let t282 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t256;
+    let t283 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t257;
+    let t284 = fma(-t55, t64, p.m3 * t57) + t259;
+    let t285 = fma(-t16, t278, fma(t54, t279, t280));
+    let t286 = fma(-t54, t73 + t252, t281);
+    let t287 = fma(-t54, t284, t16 * t283);
+    let t288 = fma(t54, fma(dq1, t64, t258), -t282);
+    let t289 = fma(-0.5, t287, 0.5 * t285);
+    let t290 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t281;
+    let t291 = -(fma(dq1, t48, dq2 * t47) + t282);
+    let t292 = t42 * fma(t16, t274, t276);
+    let t293 = t42 * fma(t23, t247, t249);
+    let t294 = t42
+        * fma(-t98, t215, fma(t99, t214, fma(t25, t217, t22 * (t122 + t161))));
+    let t295 = t42 * t188;
+    let t24_f = fma(0.5, t286, fma(-t58, t274, fma(t59, t273, t42 * t277)));
+    let t25_f = fma(0.5, t263, fma(-t81, t247, fma(t82, t246, t42 * t250)));
+    let t26_f = fma(t109, t213, fma(t107, t127 + t166, fma(t106, t218, t105 * t217)));
+    let t27_f = fma(
+        fma(0.5, t266, t25_f),
         v[3],
         fma(
-            fma(0.5, t328, fma(-0.5, t325, fma(-t58, t312, t38_f))),
+            fma(0.5, t288, t24_f),
             v[2],
             fma(
-                fma(t42, t48 + t315, fma(-0.5, t331, 0.5 * t330)),
+                fma(0.5, t291, fma(t42, t48 + t277, 0.5 * t290)),
                 v[1],
                 (0.5
                     * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
                         + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
                             + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
-                                + t250)))) * v[0],
+                                + t223)))) * v[0],
             ),
         ),
     );
-    let t44_f = fma(-t60, t311, fma(t58, t313, fma(t42, t314, 0.5 * t318)));
-    let t45_f = fma(0.5, t326, fma(-0.5, t324, fma(0.5, t323, t44_f)));
-    let t46_f = fma(
-        t306,
+    let t28_f = fma(0.5, t285, fma(-t60, t273, fma(t58, t275, t42 * t276)));
+    let t29_f = fma(
+        t268,
         v[3],
         fma(
-            fma(-0.5, t327, t45_f),
+            fma(0.5, t287, t28_f),
             v[2],
             fma(
-                fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t318, t42 * (t47 + t314)),
+                fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t280, t42 * (t47 + t276)),
                 v[1],
-                fma(0.5, t331, 0.5 * t330) * v[0],
+                fma(-0.5, t291, 0.5 * t290) * v[0],
             ),
         ),
     );
-    let t47_f = fma(
+    let t30_f = fma(
         t54,
-        fma(-0.5, t322, 0.5 * t317),
-        fma(t60, fma(t16, t310, -t311), fma(t58, fma(t54, t310, t313), t329 + t332)),
+        fma(-0.5, t284, 0.5 * t279),
+        fma(t60, fma(t16, t272, -t273), fma(t58, fma(t54, t272, t275), t289 + t292)),
     );
-    let t48_f = fma(
+    let t31_f = fma(
         fma(
             t16,
-            fma(t42, t285, fma(-0.5, t295, fma(-0.5, t289, t83 * t283))),
-            fma(t54, fma(t81, t283, fma(0.5, t297, 0.5 * t291)), t306),
+            fma(0.5, t267, fma(0.5, t264, fma(t42, t247, t83 * t245))),
+            fma(t54, fma(t81, t245, fma(0.5, t259, 0.5 * t253)), t268),
         ),
         v[3],
         fma(
-            fma(t16, fma(-0.5, t316, 0.5 * t321), t47_f),
+            fma(t16, fma(-0.5, -t283, 0.5 * (-t278)), t30_f),
             v[2],
-            fma(
-                t329 + t332,
-                v[1],
-                fma(-0.5, t328, fma(-0.5, t325, fma(0.5, t320, 0.5 * t319))) * v[0],
-            ),
+            fma(t289 + t292, v[1], fma(-0.5, t288, 0.5 * t286) * v[0]),
         ),
     );
-    let t49_f = fma(t54, t308, fma(t60, t299, fma(t58, t298, t307 + t333)));
-    let t50_f = fma(t76, t308, fma(t83, t299, fma(t81, t298, t307 + t333)));
-    let t51_f = fma(
-        fma(t23, t309, t50_f),
+    let t32_f = fma(t54, t270, fma(t60, t261, fma(t58, t260, t269 + t293)));
+    let t33_f = fma(t76, t270, fma(t83, t261, fma(t81, t260, t269 + t293)));
+    let t34_f = fma(
+        fma(t23, t271, t33_f),
         v[3],
         fma(
-            fma(t16, t309, t49_f),
+            fma(t16, t271, t32_f),
             v[2],
-            fma(
-                t307 + t333,
-                v[1],
-                fma(-0.5, t305, fma(-0.5, t302, fma(0.5, t294, 0.5 * t293))) * v[0],
-            ),
+            fma(t269 + t293, v[1], fma(-0.5, t266, 0.5 * t263) * v[0]),
         ),
     );
-    let t52_f = fma(-0.5, t265, fma(0.5, t264, fma(0.5, t261, 0.5 * t260)));
-    let t53_f = fma(t60, t257, fma(t59, t256, fma(t58, t255, t280 + t334)));
-    let t54_f = fma(t83, t257, fma(t82, t256, fma(t81, t255, t280 + t334)));
-    let t55_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
-    let t56_f = fma(0.5, t193, fma(0.5, t192, fma(-t149, t159, t55_f)));
-    let t57_f = fma(-0.5, t202, fma(0.5, t201, fma(0.5, t194, t56_f)));
-    let t58_f = fma(0.5, t219, fma(-0.5, t214, fma(0.5, t213, t57_f)));
-    let t59_f = fma(-0.5, t209, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
-    let t60_f = fma(
+    let t35_f = fma(t60, t230, fma(t59, t229, fma(t58, t228, t242 + t294)));
+    let t36_f = fma(t83, t230, fma(t82, t229, fma(t81, t228, t242 + t294)));
+    let t37_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
+    let t38_f = fma(0.5, t196, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t39_f = fma(
         t98,
-        fma(-0.5, t228, fma(0.5, t227, fma(0.5, t210, t59_f))),
-        fma(t97, t233, fma(t25, t232, t22 * fma(-0.5, t220, t58_f))),
-    );
-    let t61_f = fma(
-        fma(t23, t282, fma(t76, t281, t54_f)),
-        v[3],
+        fma(0.5, t202, t38_f),
         fma(
-            fma(t16, t282, fma(t54, t281, t53_f)),
-            v[2],
-            fma(
-                t280 + t334,
-                v[1],
-                fma(0.5, t274, fma(-0.5, t273, fma(-0.5, t270, t52_f))) * v[0],
-            ),
+            t97,
+            t206,
+            fma(t25, t205, t22 * fma(0.5, t198, fma(0.5, t192, fma(-t149, t159, t37_f)))),
         ),
     );
-    let t62_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t235 + t335)));
-    let t63_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t235 + t335)));
-    let t64_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
-    let t65_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
-    let t66_f = fma(0.5, t201, fma(0.5, t194, fma(0.5, t193, 0.5 * t192)));
-    let t67_f = fma(0.5, t214, fma(-0.5, t213, fma(-0.5, t202, t66_f)));
-    let t68_f = fma(
+    let t40_f = fma(
+        fma(t23, t244, fma(t76, t243, t36_f)),
+        v[3],
+        fma(
+            fma(t16, t244, fma(t54, t243, t35_f)),
+            v[2],
+            fma(t242 + t294, v[1], fma(-0.5, t236, 0.5 * t232) * v[0]),
+        ),
+    );
+    let t41_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t208 + t295)));
+    let t42_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t208 + t295)));
+    let t43_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
+    let t44_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t45_f = fma(
         t108,
         t189,
         fma(
             t107,
-            fma(-t136, t158, t65_f),
-            fma(t106, fma(-t138, t157, t64_f), t105 * t188),
+            fma(-t136, t158, t44_f),
+            fma(t106, fma(-t138, t157, t43_f), t105 * t188),
         ),
     );
-    let t69_f = fma(
+    let t46_f = fma(
         t22,
-        fma(0.5, t220, fma(-0.5, t219, t67_f)),
-        fma(t110, t191, fma(t109, t190, t68_f)),
+        fma(-0.5, t198, 0.5 * t192),
+        fma(t110, t191, fma(t109, t190, t45_f)),
     );
-    let t70_f = fma(
+    let t47_f = fma(
         t98,
-        fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t209, 0.5 * t210))),
-        fma(t97, t237, fma(t25, t236, t69_f)),
+        fma(-0.5, t202, 0.5 * t196),
+        fma(t97, t210, fma(t25, t209, t46_f)),
     );
-    let t71_f = fma(
-        fma(t23, t238, fma(t76, t237, t63_f)),
+    let t48_f = fma(
+        fma(t23, t211, fma(t76, t210, t42_f)),
         v[3],
         fma(
-            fma(t16, t238, fma(t54, t237, t62_f)),
+            fma(t16, t211, fma(t54, t210, t41_f)),
             v[2],
-            fma(t235 + t335, v[1], t236 * v[0]),
+            fma(t208 + t295, v[1], t209 * v[0]),
         ),
     );
     [
-        fma(t232, v[5], fma(fma(-0.5, t274, fma(0.5, t273, t42_f)), v[4], t43_f)),
-        fma(t231, v[5], fma(t277, v[4], t46_f)),
         fma(
-            fma(t16, t234, fma(t54, t233, t231)),
+            t205,
             v[5],
-            fma(fma(t16, t279, fma(t54, t278, t277)), v[4], t48_f),
+            fma(fma(0.5, t236, fma(0.5, t232, fma(-t108, t214, t26_f))), v[4], t27_f),
+        ),
+        fma(t204, v[5], fma(t239, v[4], t29_f)),
+        fma(
+            fma(t16, t207, fma(t54, t206, t204)),
+            v[5],
+            fma(fma(t16, t241, fma(t54, t240, t239)), v[4], t31_f),
         ),
         fma(
-            fma(t23, t234, fma(t76, t233, t231)),
+            fma(t23, t207, fma(t76, t206, t204)),
             v[5],
-            fma(fma(t23, t279, fma(t76, t278, t277)), v[4], t51_f),
+            fma(fma(t23, t241, fma(t76, t240, t239)), v[4], t34_f),
         ),
         fma(
-            fma(t99, t234, t60_f),
+            fma(t99, t207, t39_f),
             v[5],
-            fma(dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8), v[4], t61_f),
+            fma(dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8), v[4], t40_f),
         ),
-        fma(fma(t99, t238, t70_f), v[4], t71_f),
+        fma(fma(t99, t211, t47_f), v[4], t48_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -1944,485 +1882,442 @@ pub fn state_matrices(
     let t199 = fma(t31, t167, fma(-t34, t166, p.m6 * t144));
     let t200 = fma(t34, t165, fma(-t29, t167, p.m6 * t145));
     let t201 = fma(t29, t166, fma(-t31, t165, p.m6 * t146));
-    let t202 = t29 * fma(-2.0 * t37, t181, fma(2.0, t184, fma(-2.0, t179, 2.0 * t178)));
-    let t203 = t31 * t185;
-    let t204 = t34 * t186;
-    let t205 = t29 * t185;
-    let t206 = t31 * t187;
-    let t207 = t34 * t188;
-    let t208 = t29 * t186;
-    let t209 = t31 * t188;
-    let t210 = t34 * t189;
-    let t211 = t146 * t182;
-    let t212 = t145 * t183;
-    let t213 = t144 * t183;
-    let t214 = t146 * t181;
-    let t215 = t145 * t181;
-    let t216 = t144 * t182;
-    let t217 = t34 * t182;
-    let t218 = t31 * t183;
-    let t219 = t29 * t183;
-    let t220 = t34 * t181;
-    let t221 = t31 * t181;
-    let t222 = t29 * t182;
-    let t223 = t31 * t192;
-    let t224 = t34 * t191;
-    let t225 = t34 * t190;
-    let t226 = t29 * t192;
-    let t227 = t29 * t191;
-    let t228 = t31 * t190;
-    let t229 = t145 * t195;
-    let t230 = t146 * t194;
-    let t231 = t146 * t193;
-    let t232 = t144 * t195;
-    let t233 = t144 * t194;
-    let t234 = t145 * t193;
-    let t235 = t31 * t195;
-    let t236 = t34 * t194;
-    let t237 = t34 * t193;
-    let t238 = t29 * t195;
-    let t239 = t29 * t194;
-    let t240 = t31 * t193;
-    let t9_f = fma(t156, t167, fma(t155, t173, fma(t154, t172, t153 * t170)));
-    let t10_f = fma(0.5, t206, fma(0.5, t205, fma(-t158, t165, t9_f)));
-    let t11_f = fma(-0.5, t214, fma(0.5, t213, fma(0.5, t207, t10_f)));
-    let t12_f = fma(0.5, t231, fma(-0.5, t226, fma(0.5, t225, t11_f)));
-    let t241 = fma(-0.5, t232, t12_f);
-    let t13_f = fma(t157, t165, fma(t155, t174, fma(t154, t173, t153 * t171)));
-    let t14_f = fma(0.5, t209, fma(0.5, t208, fma(-t156, t166, t13_f)));
-    let t15_f = fma(-0.5, t216, fma(0.5, t215, fma(0.5, t210, t14_f)));
-    let t16_f = fma(0.5, t233, fma(-0.5, t228, fma(0.5, t227, t15_f)));
-    let t242 = fma(-0.5, t234, t16_f);
-    let t17_f = fma(-0.5, t217, fma(t154, t167, fma(-t155, t166, p.m6 * t156)));
-    let t243 = fma(-0.5, t236, fma(0.5, t235, fma(0.5, t218, t17_f)));
-    let t18_f = fma(-0.5, t221, fma(t153, t166, fma(-t154, t165, p.m6 * t158)));
-    let t244 = fma(-0.5, t240, fma(0.5, t239, fma(0.5, t222, t18_f)));
-    let t19_f = fma(0.5, t213, fma(0.5, t207, fma(0.5, t206, 0.5 * t205)));
-    let t20_f = fma(0.5, t226, fma(-0.5, t225, fma(-0.5, t214, t19_f)));
-    let t245 = fma(0.5, t232, fma(-0.5, t231, t20_f));
-    let t21_f = fma(0.5, t215, fma(0.5, t210, fma(0.5, t209, 0.5 * t208)));
-    let t22_f = fma(0.5, t228, fma(-0.5, t227, fma(-0.5, t216, t21_f)));
-    let t246 = fma(0.5, t234, fma(-0.5, t233, t22_f));
-    let t247 = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t217, 0.5 * t218)));
-    let t248 = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t221, 0.5 * t222)));
-    let t249 = p.m5 + p.m6;
-    let t250 = t125 + t165;
-    let t251 = t126 + t166;
-    let t252 = t127 + t167;
-    let t253 = t131 + t170;
-    let t254 = t132 + t171;
-    let t255 = t133 + t172;
-    let t256 = t134 + t173;
-    let t257 = t135 + t174;
-    let t258 = t140 + t181;
-    let t259 = t141 + t182;
-    let t260 = t142 + t183;
-    let t23_f = fma(-t108, t124, fma(t109, t121, fma(-t82, t120, t108 * t122)));
-    let t261 = fma(-t32, t142, fma(-t27, t141, t23_f)) + t188;
-    let t262 = fma(-2.0 * t27, t142, fma(2.0, t143, fma(-2.0 * t82, t121, 2.0 * t139)))
-        + t189;
-    let t24_f = fma(t112, t126, fma(t109, t132, fma(t82, t131, t108 * t130)));
-    let t263 = fma(-t111, t127, t24_f) + t190;
-    let t264 = fma(t82, t127, fma(-t109, t126, p.m5 * t110)) + t193;
-    let t265 = fma(t109, t125, fma(-t108, t127, p.m5 * t111)) + t194;
-    let t266 = fma(t108, t126, fma(-t82, t125, p.m5 * t112)) + t195;
-    let t267 = fma(-t107, t250, fma(t105, t252, fma(t26, t256, t23 * t253)));
-    let t268 = fma(-t26, t251, t105 * t249);
-    let t269 = fma(t26, t250, fma(-t23, t252, t106 * t249));
-    let t270 = fma(t23, t251, t107 * t249);
-    let t25_f = fma(-t109, t122, fma(t82, t123, fma(-t108, t121, t109 * t119)));
-    let t271 = t23 * (fma(-t24, t141, fma(-t32, t140, t25_f)) + t185);
-    let t272 = t26 * t261;
-    let t26_f = fma(-t109, t123, fma(t82, t124, fma(-t82, t119, t108 * t120)));
-    let t273 = t23 * (fma(-t24, t142, fma(-t27, t140, t26_f)) + t186);
-    let t274 = t26 * t262;
-    let t275 = t105 * t260;
-    let t276 = t107 * t258;
-    let t277 = t106 * t258;
-    let t278 = t105 * t259;
-    let t279 = t26 * t259;
-    let t280 = t23 * t259;
-    let t281 = t26 * t263;
-    let t27_f = fma(t111, t125, fma(t109, t135, fma(t82, t134, t108 * t132)));
-    let t282 = t23 * (fma(-t110, t126, t27_f) + t192);
-    let t28_f = fma(t110, t127, fma(t109, t134, fma(t82, t133, t108 * t131)));
-    let t283 = t23 * (fma(-t112, t125, t28_f) + t191);
-    let t284 = t107 * t264;
-    let t285 = t105 * t266;
-    let t286 = t105 * t265;
-    let t287 = t106 * t264;
-    let t288 = t26 * t265;
-    let t289 = t23 * t265;
-    let t29_f = fma(t116, t252, fma(t115, t256, fma(t114, t255, t113 * t253)));
-    let t30_f = fma(0.5, t272, fma(0.5, t271, fma(-t118, t250, t29_f)));
-    let t31_f = fma(0.5, t281, fma(-0.5, t276, fma(0.5, t275, t30_f)));
-    let t290 = fma(-0.5, t285, fma(0.5, t284, fma(-0.5, t282, t31_f)));
-    let t32_f = fma(t117, t250, fma(t115, t257, fma(t114, t256, t113 * t254)));
-    let t33_f = fma(0.5, t274, fma(0.5, t273, fma(-t116, t251, t32_f)));
-    let t34_f = fma(0.5, t283, fma(-0.5, t278, fma(0.5, t277, t33_f)));
-    let t291 = fma(-0.5, t287, fma(0.5, t286, t34_f));
-    let t35_f = fma(-0.5, t279, fma(t114, t252, fma(-t115, t251, t116 * t249)));
-    let t292 = fma(-0.5, t288, t35_f);
-    let t36_f = fma(0.5, t280, fma(t113, t251, fma(-t114, t250, t118 * t249)));
-    let t293 = fma(0.5, t289, t36_f);
-    let t37_f = fma(-0.5, t276, fma(0.5, t275, fma(0.5, t272, 0.5 * t271)));
-    let t38_f = fma(-0.5, t284, fma(0.5, t282, fma(-0.5, t281, t37_f)));
-    let t294 = fma(0.5, t285, t38_f);
-    let t295 = fma(-0.5, t279, 0.5 * t288);
-    let t296 = fma(-0.5, t289, 0.5 * t280);
-    let t297 = p.m4 + t249;
-    let t298 = t90 + t250;
-    let t299 = t91 + t251;
-    let t300 = t92 + t252;
-    let t301 = t96 + t253;
-    let t302 = t97 + t254;
-    let t303 = fma(-t18, t91, p.i4yy + t95) + t255;
-    let t304 = -t27 * t91 + t256;
-    let t305 = fma(p.m4, t99, t258);
-    let t306 = t102 + t259;
-    let t307 = t103 + t260;
-    let t308 = fma(-2.0 * t18, t102, 2.0 * t104)
-        + (fma(-2.0 * t32, t141, fma(2.0, t143, fma(-2.0, t139, 2.0 * t109 * t120)))
-            + t187);
-    let t309 = fma(-t18, t103, fma(-t27, t102, dq1 * t89)) + t261;
-    let t310 = fma(t84, t91, fma(dq1, t97, t82 * t96)) + t263;
-    let t311 = fma(t82, t92, fma(-dq1, t91, p.m4 * t83)) + t264;
-    let t312 = fma(dq1, t90, t265);
-    let t313 = fma(-t82, t90, p.m4 * t84) + t266;
-    let t314 = fma(-t24, t298, fma(t81, t300, t303));
-    let t315 = fma(t81, t297, t300);
-    let t316 = fma(t24, t297, -t298);
-    let t317 = t81 * t307;
-    let t318 = t24 * t305;
-    let t319 = t81 * t306;
-    let t320 = t24 * t311;
-    let t321 = t81 * t313;
-    let t322 = t81 * t312;
-    let t39_f = fma(-t88, t298, fma(t86, t300, fma(t43, t301, 0.5 * t308)));
-    let t40_f = fma(0.5, t320, fma(-0.5, t318, fma(0.5, t317, t39_f)));
-    let t323 = fma(-0.5, t321, t40_f);
-    let t41_f = fma(t87, t298, fma(t43, t302, fma(-0.5, t310, 0.5 * t309)));
-    let t324 = fma(0.5, t322, fma(-0.5, t319, fma(-t86, t299, t41_f)));
-    let t42_f = fma(-0.5, t320, fma(-0.5, t318, fma(0.5, t317, 0.5 * t308)));
-    let t325 = fma(0.5, t321, t42_f);
-    let t326 = fma(-0.5, t313, 0.5 * t307);
-    let t327 = fma(-0.5, t305, 0.5 * t311);
-    let t328 = p.m3 + t297;
-    let t329 = t67 + t298;
-    let t330 = t68 + t299;
-    let t331 = t69 + t300;
-    let t332 = t72 + t301;
-    let t333 = t73 + t302;
-    let t334 = fma(-t18, t68, p.i3yy + t71) + t303;
-    let t335 = -t65 * t68 + t304;
-    let t336 = fma(p.m3, t75, t305);
-    let t337 = t79 + t307;
-    let t338 = fma(-2.0 * t18, t78, 2.0 * t80) + t308;
-    let t339 = fma(-t18, t79, fma(-t65, t78, dq1 * t66)) + t309;
-    let t340 = fma(t60, t68, fma(dq1, t73, t58 * t72)) + t310;
-    let t341 = fma(t58, t69, fma(-dq1, t68, p.m3 * t59)) + t311;
-    let t342 = fma(-t58, t67, p.m3 * t60) + t313;
-    let t343 = fma(-t17, t329, fma(t57, t331, t334));
-    let t344 = fma(t57, t328, t331);
-    let t345 = fma(t17, t328, -t329);
-    let t346 = t57 * t337;
-    let t347 = t17 * t336;
-    let t348 = t57 * (t78 + t306);
-    let t349 = t17 * t341;
-    let t350 = t57 * t342;
-    let t351 = t57 * fma(dq1, t67, t312);
-    let t43_f = fma(t62, t329, fma(t43, t333, fma(-0.5, t340, 0.5 * t339)));
-    let t352 = fma(0.5, t351, fma(-0.5, t348, fma(-t61, t330, t43_f)));
-    let t44_f = fma(-0.5, t349, fma(-0.5, t347, fma(0.5, t346, 0.5 * t338)));
-    let t353 = fma(0.5, t350, t44_f);
-    let t354 = fma(-p.o2y, t55, fma(-t45, t54, dq1 * t46)) + t339;
-    let t355 = fma(dq1, t51, dq2 * t50) + t340;
-    let t356 = fma(t43, t51 + t333, fma(-0.5, t355, 0.5 * t354));
-    let t357 = p.i1zz
-        + (fma(-t45, p.m2 * t45, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t49)
-            + (fma(-t65, t69, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t71)
-                + (fma(-t27, t92, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t95)
-                    + t257)));
-    let t358 = 0.5
-        * (fma(-2.0 * t45, t55, fma(-2.0 * dq2, t46, 2.0 * t56))
-            + (fma(-2.0 * t65, t79, fma(-2.0 * t58, t66, 2.0 * t80))
-                + (fma(-2.0 * t27, t103, fma(-2.0 * t82, t89, 2.0 * t104)) + t262)));
-    let t359 = t43 * fma(t17, t330, t332);
-    let t360 = t43 * fma(t24, t299, t301);
-    let t361 = t43
-        * fma(-t106, t252, fma(t107, t251, fma(t26, t254, t23 * (t130 + t169))));
-    let t362 = t43 * t196;
-    let t363 = 1.0 / t357;
-    let t364 = (-t45 * t48 + t335) * t363;
-    let t365 = fma(-t57, t330, t335) * t363;
-    let t366 = fma(-t81, t299, t304) * t363;
-    let t367 = fma(-t105, t251, fma(t106, t250, fma(t26, t257, t23 * t254))) * t363;
-    let t368 = t198 * t363;
-    let t369 = fma(-t357 * t364, t364, fma(-p.o2y, t48, p.i2yy + t49) + t334);
-    let t370 = 1.0 / t369;
-    let t371 = t370 * fma(-t357 * t364, t365, t343);
-    let t372 = t370 * fma(-t357 * t364, t366, t314);
-    let t373 = t370 * fma(-t357 * t364, t367, t267);
-    let t374 = t370 * fma(-t357 * t364, t368, t197);
-    let t45_f = fma(-t357 * t365, t365, fma(t17, t345, fma(t57, t344, t343)));
-    let t375 = fma(-t369 * t371, t371, t45_f);
-    let t376 = 1.0 / t375;
-    let t46_f = fma(-t357 * t365, t366, fma(t17, t316, fma(t57, t315, t314)));
-    let t377 = t376 * fma(-t369 * t371, t372, t46_f);
-    let t47_f = fma(-t357 * t365, t367, fma(t17, t270, fma(t57, t268, t267)));
-    let t378 = t376 * fma(-t369 * t371, t373, t47_f);
-    let t379 = t376 * fma(-t369 * t371, t374, fma(-t357 * t365, t368, t9));
-    let t48_f = fma(-t357 * t366, t366, fma(t24, t316, fma(t81, t315, t314)));
-    let t380 = fma(-t375 * t377, t377, fma(-t369 * t372, t372, t48_f));
-    let t381 = 1.0 / t380;
-    let t49_f = fma(-t357 * t366, t367, fma(t24, t270, fma(t81, t268, t267)));
-    let t382 = t381 * fma(-t375 * t377, t378, fma(-t369 * t372, t373, t49_f));
-    let t383 = t381
-        * fma(-t375 * t377, t379, fma(-t369 * t372, t374, fma(-t357 * t366, t368, t9)));
-    let t50_f = fma(
-        -t357 * t367,
-        t367,
-        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
-    );
-    let t384 = fma(
-        -t380 * t382,
-        t382,
-        fma(-t375 * t378, t378, fma(-t369 * t373, t373, t50_f)),
-    );
-    let t385 = 1.0 / t384;
-    let t386 = t385
-        * fma(
-            -t380 * t382,
-            t383,
-            fma(-t375 * t378, t379, fma(-t369 * t373, t374, -t357 * t367 * t368)),
-        );
-    let t51_f = fma(
-        -t375 * t379,
-        t379,
-        fma(-t369 * t374, t374, fma(-t357 * t368, t368, p.i6yy)),
-    );
-    let t387 = 1.0 / fma(-t384 * t386, t386, fma(-t380 * t383, t383, t51_f));
-    let t388 = -t364;
-    let t389 = fma(-t371, t388, -t365);
-    let t390 = -t371;
-    let t391 = fma(-t377, t389, fma(-t372, t388, -t366));
-    let t392 = fma(-t377, t390, -t372);
-    let t393 = -t377;
-    let t394 = fma(-t382, t391, fma(-t378, t389, fma(-t373, t388, -t367)));
-    let t395 = fma(-t382, t392, fma(-t378, t390, -t373));
-    let t396 = fma(-t382, t393, -t378);
-    let t397 = -t382;
-    let t52_f = fma(-t383, t391, fma(-t379, t389, fma(-t374, t388, -t368)));
-    let t398 = fma(-t386, t394, t52_f);
-    let t399 = fma(-t386, t395, fma(-t383, t392, fma(-t379, t390, -t374)));
-    let t400 = fma(-t386, t396, fma(-t383, t393, -t379));
-    let t401 = fma(-t386, t397, -t383);
-    let t402 = -t386;
-    let t53_f = fma(
-        t385 * t394,
-        t395,
-        fma(t381 * t391, t392, fma(t376 * t389, t390, t370 * t388)),
-    );
-    let t403 = fma(t387 * t398, t399, t53_f);
-    let t404 = fma(
-        t387 * t398,
-        t400,
-        fma(t385 * t394, t396, fma(t381 * t391, t393, t376 * t389)),
-    );
-    let t405 = fma(t387 * t398, t401, fma(t385 * t394, t397, t381 * t391));
-    let t406 = fma(t387 * t398, t402, t385 * t394);
-    let t407 = t387 * t398;
-    let t408 = fma(
-        t387 * t399,
-        t400,
-        fma(t385 * t395, t396, fma(t381 * t392, t393, t376 * t390)),
-    );
-    let t409 = fma(t387 * t399, t401, fma(t385 * t395, t397, t381 * t392));
-    let t410 = fma(t387 * t399, t402, t385 * t395);
-    let t411 = t387 * t399;
-    let t412 = fma(t387 * t400, t401, fma(t385 * t396, t397, t381 * t393));
-    let t413 = fma(t387 * t400, t402, t385 * t396);
-    let t414 = t387 * t400;
-    let t415 = fma(t387 * t401, t402, t385 * t397);
-    let t416 = t387 * t401;
-    let t417 = t387 * t402;
-    let t418 = fma(-t358, t364, fma(0.5, t355, 0.5 * t354));
-    let t419 = fma(
-        -t371,
-        t418,
-        fma(-t358, t365, fma(-0.5, t351, fma(-0.5, t348, fma(0.5, t340, 0.5 * t339)))),
-    );
-    let t420 = fma(
-        -t377,
-        t419,
+    let t9_f = fma(
+        t146,
+        t182,
         fma(
-            -t372,
-            t418,
+            t34,
+            t186,
             fma(
-                -t358,
-                t366,
-                fma(-0.5, t322, fma(-0.5, t319, fma(0.5, t310, 0.5 * t309))),
+                t31,
+                t185,
+                t29 * fma(-2.0 * t37, t181, fma(2.0, t184, fma(-2.0, t179, 2.0 * t178))),
             ),
         ),
     );
-    let t54_f = fma(-0.5, t278, fma(0.5, t277, fma(0.5, t274, 0.5 * t273)));
-    let t55_f = fma(
-        -t378,
-        t419,
+    let t202 = fma(-t145, t183, t9_f);
+    let t10_f = fma(t144, t183, fma(t34, t188, fma(t31, t187, t29 * t185)));
+    let t203 = fma(-t146, t181, t10_f);
+    let t11_f = fma(t145, t181, fma(t34, t189, fma(t31, t188, t29 * t186)));
+    let t204 = fma(-t144, t182, t11_f);
+    let t205 = fma(-t34, t182, t31 * t183);
+    let t206 = fma(-t29, t183, t34 * t181);
+    let t207 = fma(-t31, t181, t29 * t182);
+    let t208 = fma(-t146, t194, fma(t145, t195, fma(-t34, t191, t31 * t192)));
+    let t209 = fma(-t144, t195, fma(t146, t193, fma(-t29, t192, t34 * t190)));
+    let t210 = fma(-t145, t193, fma(t144, t194, fma(-t31, t190, t29 * t191)));
+    let t211 = fma(-t34, t194, t31 * t195);
+    let t212 = fma(-t29, t195, t34 * t193);
+    let t213 = fma(-t31, t193, t29 * t194);
+    let t12_f = fma(t156, t167, fma(t155, t173, fma(t154, t172, t153 * t170)));
+    let t214 = fma(0.5, t209, fma(0.5, t203, fma(-t158, t165, t12_f)));
+    let t13_f = fma(t157, t165, fma(t155, t174, fma(t154, t173, t153 * t171)));
+    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t156, t166, t13_f)));
+    let t14_f = fma(0.5, t205, fma(t154, t167, fma(-t155, t166, p.m6 * t156)));
+    let t216 = fma(0.5, t211, t14_f);
+    let t15_f = fma(0.5, t207, fma(t153, t166, fma(-t154, t165, p.m6 * t158)));
+    let t217 = fma(0.5, t213, t15_f);
+    let t218 = fma(-0.5, t209, 0.5 * t203);
+    let t219 = fma(-0.5, t210, 0.5 * t204);
+    let t220 = fma(-0.5, t211, 0.5 * t205);
+    let t221 = fma(-0.5, t213, 0.5 * t207);
+    let t222 = p.m5 + p.m6;
+    let t223 = t125 + t165;
+    let t224 = t126 + t166;
+    let t225 = t127 + t167;
+    let t226 = t131 + t170;
+    let t227 = t132 + t171;
+    let t228 = t133 + t172;
+    let t229 = t134 + t173;
+    let t230 = t135 + t174;
+    let t231 = t140 + t181;
+    let t232 = t141 + t182;
+    let t233 = t142 + t183;
+    let t16_f = fma(-t108, t124, fma(t109, t121, fma(-t82, t120, t108 * t122)));
+    let t234 = fma(-t32, t142, fma(-t27, t141, t16_f)) + t188;
+    let t235 = fma(-2.0 * t27, t142, fma(2.0, t143, fma(-2.0 * t82, t121, 2.0 * t139)))
+        + t189;
+    let t17_f = fma(t112, t126, fma(t109, t132, fma(t82, t131, t108 * t130)));
+    let t236 = fma(-t111, t127, t17_f) + t190;
+    let t237 = fma(t82, t127, fma(-t109, t126, p.m5 * t110)) + t193;
+    let t238 = fma(t109, t125, fma(-t108, t127, p.m5 * t111)) + t194;
+    let t239 = fma(t108, t126, fma(-t82, t125, p.m5 * t112)) + t195;
+    let t240 = fma(-t107, t223, fma(t105, t225, fma(t26, t229, t23 * t226)));
+    let t241 = fma(-t26, t224, t105 * t222);
+    let t242 = fma(t26, t223, fma(-t23, t225, t106 * t222));
+    let t243 = fma(t23, t224, t107 * t222);
+    let t18_f = fma(-t109, t122, fma(t82, t123, fma(-t108, t121, t109 * t119)));
+    let t244 = fma(
+        -t107,
+        t231,
         fma(
-            -t373,
-            t418,
-            fma(-t358, t367, fma(0.5, t287, fma(-0.5, t286, fma(-0.5, t283, t54_f)))),
+            t105,
+            t233,
+            fma(t26, t234, t23 * (fma(-t24, t141, fma(-t32, t140, t18_f)) + t185)),
         ),
     );
-    let t421 = fma(-t382, t420, t55_f);
-    let t56_f = fma(-t379, t419, fma(-t374, t418, fma(-t358, t368, t246)));
-    let t422 = t387 * fma(-t386, t421, fma(-t383, t420, t56_f));
-    let t423 = fma(-t386, t422, t385 * t421);
-    let t424 = fma(-t383, t422, fma(-t382, t423, t381 * t420));
-    let t425 = fma(-t379, t422, fma(-t378, t423, fma(-t377, t424, t376 * t419)));
-    let t57_f = fma(-t373, t423, fma(-t372, t424, fma(-t371, t425, t370 * t418)));
-    let t426 = fma(-t374, t422, t57_f);
-    let t427 = fma(
-        -t356,
-        t364,
-        fma(0.5, fma(-2.0 * p.o2y, t54, 2.0 * t56) + t338, t43 * (t50 + t332)),
+    let t19_f = fma(-t109, t123, fma(t82, t124, fma(-t82, t119, t108 * t120)));
+    let t245 = fma(
+        -t105,
+        t232,
+        fma(
+            t106,
+            t231,
+            fma(t26, t235, t23 * (fma(-t24, t142, fma(-t27, t140, t19_f)) + t186)),
+        ),
     );
-    let t428 = fma(-t371, t427, fma(-t356, t365, t353 + t359));
-    let t429 = fma(-t377, t428, fma(-t372, t427, fma(-t356, t366, t325 + t360)));
-    let t58_f = fma(-t378, t428, fma(-t373, t427, fma(-t356, t367, t294 + t361)));
-    let t430 = fma(-t382, t429, t58_f);
-    let t59_f = fma(-t379, t428, fma(-t374, t427, fma(-t356, t368, t245 + t362)));
-    let t431 = t387 * fma(-t386, t430, fma(-t383, t429, t59_f));
-    let t432 = fma(-t386, t431, t385 * t430);
-    let t433 = fma(-t383, t431, fma(-t382, t432, t381 * t429));
-    let t434 = fma(-t379, t431, fma(-t378, t432, fma(-t377, t433, t376 * t428)));
-    let t60_f = fma(-t373, t432, fma(-t372, t433, fma(-t371, t434, t370 * t427)));
-    let t435 = fma(-t374, t431, t60_f);
-    let t61_f = fma(-t63, t329, fma(t61, t331, fma(t43, t332, 0.5 * t338)));
-    let t62_f = fma(0.5, t349, fma(-0.5, t347, fma(0.5, t346, t61_f)));
-    let t436 = fma(-t352, t364, fma(-0.5, t350, t62_f));
-    let t63_f = fma(
+    let t246 = -t26 * t232;
+    let t247 = t23 * t232;
+    let t20_f = fma(t111, t125, fma(t109, t135, fma(t82, t134, t108 * t132)));
+    let t248 = fma(
+        -t105,
+        t239,
+        fma(t107, t237, fma(-t23, fma(-t110, t126, t20_f) + t192, t26 * t236)),
+    );
+    let t21_f = fma(t110, t127, fma(t109, t134, fma(t82, t133, t108 * t131)));
+    let t249 = fma(-t106, t237, fma(t105, t238, t23 * (fma(-t112, t125, t21_f) + t191)));
+    let t250 = -t26 * t238;
+    let t251 = t23 * t238;
+    let t22_f = fma(t116, t225, fma(t115, t229, fma(t114, t228, t113 * t226)));
+    let t252 = fma(0.5, t248, fma(0.5, t244, fma(-t118, t223, t22_f)));
+    let t23_f = fma(t117, t223, fma(t115, t230, fma(t114, t229, t113 * t227)));
+    let t253 = fma(0.5, t249, fma(0.5, t245, fma(-t116, t224, t23_f)));
+    let t24_f = fma(0.5, t246, fma(t114, t225, fma(-t115, t224, t116 * t222)));
+    let t254 = fma(0.5, t250, t24_f);
+    let t25_f = fma(0.5, t247, fma(t113, t224, fma(-t114, t223, t118 * t222)));
+    let t255 = fma(0.5, t251, t25_f);
+    let t256 = fma(-0.5, t248, 0.5 * t244);
+    let t257 = fma(-0.5, t250, 0.5 * t246);
+    let t258 = fma(-0.5, t251, 0.5 * t247);
+    let t259 = p.m4 + t222;
+    let t260 = t90 + t223;
+    let t261 = t91 + t224;
+    let t262 = t92 + t225;
+    let t263 = t96 + t226;
+    let t264 = t97 + t227;
+    let t265 = fma(-t18, t91, p.i4yy + t95) + t228;
+    let t266 = -t27 * t91 + t229;
+    let t267 = fma(p.m4, t99, t231);
+    let t268 = t102 + t232;
+    let t269 = t103 + t233;
+    let t270 = fma(-2.0 * t18, t102, 2.0 * t104)
+        + (fma(-2.0 * t32, t141, fma(2.0, t143, fma(-2.0, t139, 2.0 * t109 * t120)))
+            + t187);
+    let t271 = fma(-t18, t103, fma(-t27, t102, dq1 * t89)) + t234;
+    let t272 = fma(t84, t91, fma(dq1, t97, t82 * t96)) + t236;
+    let t273 = fma(t82, t92, fma(-dq1, t91, p.m4 * t83)) + t237;
+    let t274 = fma(dq1, t90, t238);
+    let t275 = fma(-t82, t90, p.m4 * t84) + t239;
+    let t276 = fma(-t24, t260, fma(t81, t262, t265));
+    let t277 = fma(t81, t259, t262);
+    let t278 = fma(t24, t259, -t260);
+    let t279 = fma(-t24, t267, fma(t81, t269, t270));
+    let t280 = fma(-t81, t268, t271);
+    let t281 = -t267;
+    let t282 = fma(-t81, t275, t24 * t273);
+    let t283 = fma(t81, t274, -t272);
+    let t284 = -t273;
+    let t26_f = fma(0.5, t279, fma(-t88, t260, fma(t86, t262, t43 * t263)));
+    let t285 = fma(0.5, t282, t26_f);
+    let t27_f = fma(0.5, t280, fma(-t86, t261, fma(t87, t260, t43 * t264)));
+    let t286 = fma(0.5, t283, t27_f);
+    let t287 = fma(-0.5, t282, 0.5 * t279);
+    let t288 = fma(-0.5, t275, 0.5 * t269);
+    let t289 = fma(-0.5, t284, 0.5 * t281);
+    let t290 = p.m3 + t259;
+    let t291 = t67 + t260;
+    let t292 = t68 + t261;
+    let t293 = t69 + t262;
+    let t294 = t72 + t263;
+    let t295 = t73 + t264;
+    let t296 = fma(-t18, t68, p.i3yy + t71) + t265;
+    let t297 = -t65 * t68 + t266;
+    let t298 = fma(p.m3, t75, t267);
+    let t299 = t79 + t269;
+    let t300 = fma(-2.0 * t18, t78, 2.0 * t80) + t270;
+    let t301 = fma(-t18, t79, fma(-t65, t78, dq1 * t66)) + t271;
+    let t302 = fma(t60, t68, fma(dq1, t73, t58 * t72)) + t272;
+    let t303 = fma(t58, t69, fma(-dq1, t68, p.m3 * t59)) + t273;
+    let t304 = fma(-t58, t67, p.m3 * t60) + t275;
+    let t305 = fma(-t17, t291, fma(t57, t293, t296));
+    let t306 = fma(t57, t290, t293);
+    let t307 = fma(t17, t290, -t291);
+    let t308 = fma(-t17, t298, fma(t57, t299, t300));
+    let t309 = fma(-t57, t78 + t268, t301);
+    let t310 = fma(-t57, t304, t17 * t303);
+    let t311 = fma(t57, fma(dq1, t67, t274), -t302);
+    let t28_f = fma(0.5, t309, fma(-t61, t292, fma(t62, t291, t43 * t295)));
+    let t312 = fma(0.5, t311, t28_f);
+    let t313 = fma(-0.5, t310, 0.5 * t308);
+    let t314 = fma(-p.o2y, t55, fma(-t45, t54, dq1 * t46)) + t301;
+    let t315 = -(fma(dq1, t51, dq2 * t50) + t302);
+    let t316 = fma(0.5, t315, fma(t43, t51 + t295, 0.5 * t314));
+    let t317 = p.i1zz
+        + (fma(-t45, p.m2 * t45, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t49)
+            + (fma(-t65, t69, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t71)
+                + (fma(-t27, t92, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t95)
+                    + t230)));
+    let t318 = 0.5
+        * (fma(-2.0 * t45, t55, fma(-2.0 * dq2, t46, 2.0 * t56))
+            + (fma(-2.0 * t65, t79, fma(-2.0 * t58, t66, 2.0 * t80))
+                + (fma(-2.0 * t27, t103, fma(-2.0 * t82, t89, 2.0 * t104)) + t235)));
+    let t319 = t43 * fma(t17, t292, t294);
+    let t320 = t43 * fma(t24, t261, t263);
+    let t321 = t43
+        * fma(-t106, t225, fma(t107, t224, fma(t26, t227, t23 * (t130 + t169))));
+    let t322 = t43 * t196;
+    let t323 = 1.0 / t317;
+    let t324 = (-t45 * t48 + t297) * t323;
+    let t325 = fma(-t57, t292, t297) * t323;
+    let t326 = fma(-t81, t261, t266) * t323;
+    let t327 = fma(-t105, t224, fma(t106, t223, fma(t26, t230, t23 * t227))) * t323;
+    let t328 = t198 * t323;
+    let t329 = fma(-t317 * t324, t324, fma(-p.o2y, t48, p.i2yy + t49) + t296);
+    let t330 = 1.0 / t329;
+    let t331 = t330 * fma(-t317 * t324, t325, t305);
+    let t332 = t330 * fma(-t317 * t324, t326, t276);
+    let t333 = t330 * fma(-t317 * t324, t327, t240);
+    let t334 = t330 * fma(-t317 * t324, t328, t197);
+    let t29_f = fma(-t317 * t325, t325, fma(t17, t307, fma(t57, t306, t305)));
+    let t335 = fma(-t329 * t331, t331, t29_f);
+    let t336 = 1.0 / t335;
+    let t30_f = fma(-t317 * t325, t326, fma(t17, t278, fma(t57, t277, t276)));
+    let t337 = t336 * fma(-t329 * t331, t332, t30_f);
+    let t31_f = fma(-t317 * t325, t327, fma(t17, t243, fma(t57, t241, t240)));
+    let t338 = t336 * fma(-t329 * t331, t333, t31_f);
+    let t339 = t336 * fma(-t329 * t331, t334, fma(-t317 * t325, t328, t9));
+    let t32_f = fma(-t317 * t326, t326, fma(t24, t278, fma(t81, t277, t276)));
+    let t340 = fma(-t335 * t337, t337, fma(-t329 * t332, t332, t32_f));
+    let t341 = 1.0 / t340;
+    let t33_f = fma(-t317 * t326, t327, fma(t24, t243, fma(t81, t241, t240)));
+    let t342 = t341 * fma(-t335 * t337, t338, fma(-t329 * t332, t333, t33_f));
+    let t343 = t341
+        * fma(-t335 * t337, t339, fma(-t329 * t332, t334, fma(-t317 * t326, t328, t9)));
+    let t34_f = fma(
+        -t317 * t327,
+        t327,
+        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
+    );
+    let t344 = fma(
+        -t340 * t342,
+        t342,
+        fma(-t335 * t338, t338, fma(-t329 * t333, t333, t34_f)),
+    );
+    let t345 = 1.0 / t344;
+    let t346 = t345
+        * fma(
+            -t340 * t342,
+            t343,
+            fma(-t335 * t338, t339, fma(-t329 * t333, t334, -t317 * t327 * t328)),
+        );
+    let t35_f = fma(
+        -t335 * t339,
+        t339,
+        fma(-t329 * t334, t334, fma(-t317 * t328, t328, p.i6yy)),
+    );
+    let t347 = 1.0 / fma(-t344 * t346, t346, fma(-t340 * t343, t343, t35_f));
+    let t348 = -t324;
+    let t349 = fma(-t331, t348, -t325);
+    let t350 = -t331;
+    let t351 = fma(-t337, t349, fma(-t332, t348, -t326));
+    let t352 = fma(-t337, t350, -t332);
+    let t353 = -t337;
+    let t354 = fma(-t342, t351, fma(-t338, t349, fma(-t333, t348, -t327)));
+    let t355 = fma(-t342, t352, fma(-t338, t350, -t333));
+    let t356 = fma(-t342, t353, -t338);
+    let t357 = -t342;
+    let t36_f = fma(-t343, t351, fma(-t339, t349, fma(-t334, t348, -t328)));
+    let t358 = fma(-t346, t354, t36_f);
+    let t359 = fma(-t346, t355, fma(-t343, t352, fma(-t339, t350, -t334)));
+    let t360 = fma(-t346, t356, fma(-t343, t353, -t339));
+    let t361 = fma(-t346, t357, -t343);
+    let t362 = -t346;
+    let t37_f = fma(
+        t345 * t354,
+        t355,
+        fma(t341 * t351, t352, fma(t336 * t349, t350, t330 * t348)),
+    );
+    let t363 = fma(t347 * t358, t359, t37_f);
+    let t364 = fma(
+        t347 * t358,
+        t360,
+        fma(t345 * t354, t356, fma(t341 * t351, t353, t336 * t349)),
+    );
+    let t365 = fma(t347 * t358, t361, fma(t345 * t354, t357, t341 * t351));
+    let t366 = fma(t347 * t358, t362, t345 * t354);
+    let t367 = t347 * t358;
+    let t368 = fma(
+        t347 * t359,
+        t360,
+        fma(t345 * t355, t356, fma(t341 * t352, t353, t336 * t350)),
+    );
+    let t369 = fma(t347 * t359, t361, fma(t345 * t355, t357, t341 * t352));
+    let t370 = fma(t347 * t359, t362, t345 * t355);
+    let t371 = t347 * t359;
+    let t372 = fma(t347 * t360, t361, fma(t345 * t356, t357, t341 * t353));
+    let t373 = fma(t347 * t360, t362, t345 * t356);
+    let t374 = t347 * t360;
+    let t375 = fma(t347 * t361, t362, t345 * t357);
+    let t376 = t347 * t361;
+    let t377 = t347 * t362;
+    let t378 = fma(-t318, t324, fma(-0.5, t315, 0.5 * t314));
+    let t379 = fma(-t331, t378, fma(-t318, t325, fma(-0.5, t311, 0.5 * t309)));
+    let t380 = fma(
+        -t337,
+        t379,
+        fma(-t332, t378, fma(-t318, t326, fma(-0.5, t283, 0.5 * t280))),
+    );
+    let t38_f = fma(
+        -t338,
+        t379,
+        fma(-t333, t378, fma(-t318, t327, fma(-0.5, t249, 0.5 * t245))),
+    );
+    let t381 = fma(-t342, t380, t38_f);
+    let t39_f = fma(-t339, t379, fma(-t334, t378, fma(-t318, t328, t219)));
+    let t382 = t347 * fma(-t346, t381, fma(-t343, t380, t39_f));
+    let t383 = fma(-t346, t382, t345 * t381);
+    let t384 = fma(-t343, t382, fma(-t342, t383, t341 * t380));
+    let t385 = fma(-t339, t382, fma(-t338, t383, fma(-t337, t384, t336 * t379)));
+    let t40_f = fma(-t333, t383, fma(-t332, t384, fma(-t331, t385, t330 * t378)));
+    let t386 = fma(-t334, t382, t40_f);
+    let t387 = fma(
+        -t316,
+        t324,
+        fma(0.5, fma(-2.0 * p.o2y, t54, 2.0 * t56) + t300, t43 * (t50 + t294)),
+    );
+    let t388 = fma(-t331, t387, fma(-t316, t325, t313 + t319));
+    let t389 = fma(-t337, t388, fma(-t332, t387, fma(-t316, t326, t287 + t320)));
+    let t41_f = fma(-t338, t388, fma(-t333, t387, fma(-t316, t327, t256 + t321)));
+    let t390 = fma(-t342, t389, t41_f);
+    let t42_f = fma(-t339, t388, fma(-t334, t387, fma(-t316, t328, t218 + t322)));
+    let t391 = t347 * fma(-t346, t390, fma(-t343, t389, t42_f));
+    let t392 = fma(-t346, t391, t345 * t390);
+    let t393 = fma(-t343, t391, fma(-t342, t392, t341 * t389));
+    let t394 = fma(-t339, t391, fma(-t338, t392, fma(-t337, t393, t336 * t388)));
+    let t43_f = fma(-t333, t392, fma(-t332, t393, fma(-t331, t394, t330 * t387)));
+    let t395 = fma(-t334, t391, t43_f);
+    let t44_f = fma(0.5, t308, fma(-t63, t291, fma(t61, t293, t43 * t294)));
+    let t396 = fma(-t312, t324, fma(0.5, t310, t44_f));
+    let t45_f = fma(
         t57,
-        fma(-0.5, t342, 0.5 * t337),
-        fma(t63, t345, fma(t61, t344, t353 + t359)),
+        fma(-0.5, t304, 0.5 * t299),
+        fma(t63, t307, fma(t61, t306, t313 + t319)),
     );
-    let t437 = fma(
-        -t371,
-        t436,
-        fma(-t352, t365, fma(t17, fma(-0.5, t336, 0.5 * t341), t63_f)),
+    let t397 = fma(
+        -t331,
+        t396,
+        fma(-t312, t325, fma(t17, fma(-0.5, -t303, 0.5 * (-t298)), t45_f)),
     );
-    let t64_f = fma(t57, t326, fma(t63, t316, fma(t61, t315, t325 + t360)));
-    let t65_f = fma(-t372, t436, fma(-t352, t366, fma(t17, t327, t64_f)));
-    let t438 = fma(-t377, t437, t65_f);
-    let t66_f = fma(t63, t270, fma(t62, t269, fma(t61, t268, t294 + t361)));
-    let t67_f = fma(-t352, t367, fma(t17, t296, fma(t57, t295, t66_f)));
-    let t439 = fma(-t382, t438, fma(-t378, t437, fma(-t373, t436, t67_f)));
-    let t68_f = fma(t63, t201, fma(t62, t200, fma(t61, t199, t245 + t362)));
-    let t69_f = fma(-t352, t368, fma(t17, t248, fma(t57, t247, t68_f)));
-    let t70_f = fma(-t383, t438, fma(-t379, t437, fma(-t374, t436, t69_f)));
-    let t440 = t387 * fma(-t386, t439, t70_f);
-    let t441 = fma(-t386, t440, t385 * t439);
-    let t442 = fma(-t383, t440, fma(-t382, t441, t381 * t438));
-    let t443 = fma(-t379, t440, fma(-t378, t441, fma(-t377, t442, t376 * t437)));
-    let t71_f = fma(-t373, t441, fma(-t372, t442, fma(-t371, t443, t370 * t436)));
-    let t444 = fma(-t374, t440, t71_f);
-    let t445 = fma(-t324, t364, t323);
-    let t72_f = fma(
-        -t324,
-        t365,
+    let t46_f = fma(t57, t288, fma(t63, t278, fma(t61, t277, t287 + t320)));
+    let t47_f = fma(-t332, t396, fma(-t312, t326, fma(t17, t289, t46_f)));
+    let t398 = fma(-t337, t397, t47_f);
+    let t48_f = fma(t63, t243, fma(t62, t242, fma(t61, t241, t256 + t321)));
+    let t49_f = fma(-t312, t327, fma(t17, t258, fma(t57, t257, t48_f)));
+    let t399 = fma(-t342, t398, fma(-t338, t397, fma(-t333, t396, t49_f)));
+    let t50_f = fma(t63, t201, fma(t62, t200, fma(t61, t199, t218 + t322)));
+    let t51_f = fma(-t312, t328, fma(t17, t221, fma(t57, t220, t50_f)));
+    let t52_f = fma(-t343, t398, fma(-t339, t397, fma(-t334, t396, t51_f)));
+    let t400 = t347 * fma(-t346, t399, t52_f);
+    let t401 = fma(-t346, t400, t345 * t399);
+    let t402 = fma(-t343, t400, fma(-t342, t401, t341 * t398));
+    let t403 = fma(-t339, t400, fma(-t338, t401, fma(-t337, t402, t336 * t397)));
+    let t53_f = fma(-t333, t401, fma(-t332, t402, fma(-t331, t403, t330 * t396)));
+    let t404 = fma(-t334, t400, t53_f);
+    let t405 = fma(-t286, t324, t285);
+    let t54_f = fma(
+        -t286,
+        t325,
         fma(
             t17,
-            fma(t43, t299, fma(-0.5, t311, fma(-0.5, t305, t88 * t297))),
-            fma(t57, fma(t86, t297, fma(0.5, t313, 0.5 * t307)), t323),
+            fma(0.5, t284, fma(0.5, t281, fma(t43, t261, t88 * t259))),
+            fma(t57, fma(t86, t259, fma(0.5, t275, 0.5 * t269)), t285),
         ),
     );
-    let t446 = fma(-t371, t445, t72_f);
-    let t73_f = fma(t81, t326, fma(t88, t316, fma(t86, t315, t325 + t360)));
-    let t74_f = fma(-t372, t445, fma(-t324, t366, fma(t24, t327, t73_f)));
-    let t447 = fma(-t377, t446, t74_f);
-    let t75_f = fma(t88, t270, fma(t87, t269, fma(t86, t268, t294 + t361)));
-    let t76_f = fma(-t324, t367, fma(t24, t296, fma(t81, t295, t75_f)));
-    let t448 = fma(-t382, t447, fma(-t378, t446, fma(-t373, t445, t76_f)));
-    let t77_f = fma(t88, t201, fma(t87, t200, fma(t86, t199, t245 + t362)));
-    let t78_f = fma(-t324, t368, fma(t24, t248, fma(t81, t247, t77_f)));
-    let t79_f = fma(-t383, t447, fma(-t379, t446, fma(-t374, t445, t78_f)));
-    let t449 = t387 * fma(-t386, t448, t79_f);
-    let t450 = fma(-t386, t449, t385 * t448);
-    let t451 = fma(-t383, t449, fma(-t382, t450, t381 * t447));
-    let t452 = fma(-t379, t449, fma(-t378, t450, fma(-t377, t451, t376 * t446)));
-    let t80_f = fma(-t373, t450, fma(-t372, t451, fma(-t371, t452, t370 * t445)));
-    let t453 = fma(-t374, t449, t80_f);
-    let t454 = fma(-t291, t364, t290);
-    let t81_f = fma(-t291, t365, fma(t17, t293, fma(t57, t292, t290)));
-    let t455 = fma(-t371, t454, t81_f);
-    let t82_f = fma(-t291, t366, fma(t24, t293, fma(t81, t292, t290)));
-    let t456 = fma(-t377, t455, fma(-t372, t454, t82_f));
-    let t83_f = fma(
-        -t378,
-        t455,
-        fma(-t373, t454, fma(-t291, t367, dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8))),
+    let t406 = fma(-t331, t405, t54_f);
+    let t55_f = fma(t81, t288, fma(t88, t278, fma(t86, t277, t287 + t320)));
+    let t56_f = fma(-t332, t405, fma(-t286, t326, fma(t24, t289, t55_f)));
+    let t407 = fma(-t337, t406, t56_f);
+    let t57_f = fma(t88, t243, fma(t87, t242, fma(t86, t241, t256 + t321)));
+    let t58_f = fma(-t286, t327, fma(t24, t258, fma(t81, t257, t57_f)));
+    let t408 = fma(-t342, t407, fma(-t338, t406, fma(-t333, t405, t58_f)));
+    let t59_f = fma(t88, t201, fma(t87, t200, fma(t86, t199, t218 + t322)));
+    let t60_f = fma(-t286, t328, fma(t24, t221, fma(t81, t220, t59_f)));
+    let t61_f = fma(-t343, t407, fma(-t339, t406, fma(-t334, t405, t60_f)));
+    let t409 = t347 * fma(-t346, t408, t61_f);
+    let t410 = fma(-t346, t409, t345 * t408);
+    let t411 = fma(-t343, t409, fma(-t342, t410, t341 * t407));
+    let t412 = fma(-t339, t409, fma(-t338, t410, fma(-t337, t411, t336 * t406)));
+    let t62_f = fma(-t333, t410, fma(-t332, t411, fma(-t331, t412, t330 * t405)));
+    let t413 = fma(-t334, t409, t62_f);
+    let t414 = fma(-t253, t324, t252);
+    let t63_f = fma(-t253, t325, fma(t17, t255, fma(t57, t254, t252)));
+    let t415 = fma(-t331, t414, t63_f);
+    let t64_f = fma(-t253, t326, fma(t24, t255, fma(t81, t254, t252)));
+    let t416 = fma(-t337, t415, fma(-t332, t414, t64_f));
+    let t65_f = fma(
+        -t338,
+        t415,
+        fma(-t333, t414, fma(-t253, t327, dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8))),
     );
-    let t457 = fma(-t382, t456, t83_f);
-    let t84_f = fma(0.5, t211, fma(0.5, t204, fma(0.5, t203, 0.5 * t202)));
-    let t85_f = fma(0.5, t224, fma(-0.5, t223, fma(-0.5, t212, t84_f)));
-    let t86_f = fma(t116, t199, fma(t115, t198, fma(t114, t197, t113 * t196)));
-    let t87_f = fma(
+    let t417 = fma(-t342, t416, t65_f);
+    let t66_f = fma(t116, t199, fma(t115, t198, fma(t114, t197, t113 * t196)));
+    let t67_f = fma(
         t23,
-        fma(0.5, t230, fma(-0.5, t229, t85_f)),
-        fma(t118, t201, fma(t117, t200, t86_f)),
+        fma(-0.5, t208, 0.5 * t202),
+        fma(t118, t201, fma(t117, t200, t66_f)),
     );
-    let t88_f = fma(
+    let t68_f = fma(
         t106,
-        fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t219, 0.5 * t220))),
-        fma(t105, t247, fma(t26, t246, t87_f)),
+        fma(-0.5, t212, 0.5 * t206),
+        fma(t105, t220, fma(t26, t219, t67_f)),
     );
-    let t89_f = fma(-t374, t454, fma(-t291, t368, fma(t107, t248, t88_f)));
-    let t458 = t387 * fma(-t386, t457, fma(-t383, t456, fma(-t379, t455, t89_f)));
-    let t459 = fma(-t386, t458, t385 * t457);
-    let t460 = fma(-t383, t458, fma(-t382, t459, t381 * t456));
-    let t461 = fma(-t379, t458, fma(-t378, t459, fma(-t377, t460, t376 * t455)));
-    let t90_f = fma(-t373, t459, fma(-t372, t460, fma(-t371, t461, t370 * t454)));
-    let t462 = fma(-t374, t458, t90_f);
-    let t463 = fma(-t242, t364, t241);
-    let t91_f = fma(-t242, t365, fma(t17, t244, fma(t57, t243, t241)));
-    let t464 = fma(-t371, t463, t91_f);
-    let t92_f = fma(-t242, t366, fma(t24, t244, fma(t81, t243, t241)));
-    let t465 = fma(-t377, t464, fma(-t372, t463, t92_f));
-    let t93_f = fma(t158, t166, fma(t155, t171, fma(t154, t170, t153 * t169)));
-    let t94_f = fma(0.5, t203, fma(0.5, t202, fma(-t157, t167, t93_f)));
-    let t95_f = fma(-0.5, t212, fma(0.5, t211, fma(0.5, t204, t94_f)));
-    let t96_f = fma(0.5, t229, fma(-0.5, t224, fma(0.5, t223, t95_f)));
-    let t97_f = fma(-0.5, t219, fma(t155, t165, fma(-t153, t167, p.m6 * t157)));
-    let t98_f = fma(
+    let t69_f = fma(-t334, t414, fma(-t253, t328, fma(t107, t221, t68_f)));
+    let t418 = t347 * fma(-t346, t417, fma(-t343, t416, fma(-t339, t415, t69_f)));
+    let t419 = fma(-t346, t418, t345 * t417);
+    let t420 = fma(-t343, t418, fma(-t342, t419, t341 * t416));
+    let t421 = fma(-t339, t418, fma(-t338, t419, fma(-t337, t420, t336 * t415)));
+    let t70_f = fma(-t333, t419, fma(-t332, t420, fma(-t331, t421, t330 * t414)));
+    let t422 = fma(-t334, t418, t70_f);
+    let t423 = fma(-t215, t324, t214);
+    let t71_f = fma(-t215, t325, fma(t17, t217, fma(t57, t216, t214)));
+    let t424 = fma(-t331, t423, t71_f);
+    let t72_f = fma(-t215, t326, fma(t24, t217, fma(t81, t216, t214)));
+    let t425 = fma(-t337, t424, fma(-t332, t423, t72_f));
+    let t73_f = fma(t158, t166, fma(t155, t171, fma(t154, t170, t153 * t169)));
+    let t74_f = fma(0.5, t206, fma(t155, t165, fma(-t153, t167, p.m6 * t157)));
+    let t75_f = fma(
         t106,
-        fma(-0.5, t238, fma(0.5, t237, fma(0.5, t220, t97_f))),
-        fma(t105, t243, fma(t26, t242, t23 * fma(-0.5, t230, t96_f))),
+        fma(0.5, t212, t74_f),
+        fma(
+            t105,
+            t216,
+            fma(t26, t215, t23 * fma(0.5, t208, fma(0.5, t202, fma(-t157, t167, t73_f)))),
+        ),
     );
-    let t99_f = fma(-t373, t463, fma(-t242, t367, fma(t107, t244, t98_f)));
-    let t466 = fma(-t382, t465, fma(-t378, t464, t99_f));
-    let t100_f = fma(-t383, t465, fma(-t379, t464, fma(-t374, t463, -t242 * t368)));
-    let t467 = t387 * fma(-t386, t466, t100_f);
-    let t468 = fma(-t386, t467, t385 * t466);
-    let t469 = fma(-t383, t467, fma(-t382, t468, t381 * t465));
-    let t470 = fma(-t379, t467, fma(-t378, t468, fma(-t377, t469, t376 * t464)));
-    let t101_f = fma(-t373, t468, fma(-t372, t469, fma(-t371, t470, t370 * t463)));
-    let t471 = fma(-t374, t467, t101_f);
-    let t102_f = fma(-t366, t424, fma(-t365, t425, fma(-t364, t426, t358 * t363)));
-    let t103_f = fma(-t366, t433, fma(-t365, t434, fma(-t364, t435, t356 * t363)));
-    let t104_f = fma(-t366, t442, fma(-t365, t443, fma(-t364, t444, t352 * t363)));
-    let t105_f = fma(-t366, t451, fma(-t365, t452, fma(-t364, t453, t324 * t363)));
-    let t106_f = fma(-t366, t460, fma(-t365, t461, fma(-t364, t462, t291 * t363)));
-    let t107_f = fma(-t366, t469, fma(-t365, t470, fma(-t364, t471, t242 * t363)));
-    let t108_f = fma(
-        t381 * t391,
-        t391,
-        fma(t376 * t389, t389, fma(t370 * t388, t388, t363)),
+    let t76_f = fma(-t333, t423, fma(-t215, t327, fma(t107, t217, t75_f)));
+    let t426 = fma(-t342, t425, fma(-t338, t424, t76_f));
+    let t77_f = fma(-t343, t425, fma(-t339, t424, fma(-t334, t423, -t215 * t328)));
+    let t427 = t347 * fma(-t346, t426, t77_f);
+    let t428 = fma(-t346, t427, t345 * t426);
+    let t429 = fma(-t343, t427, fma(-t342, t428, t341 * t425));
+    let t430 = fma(-t339, t427, fma(-t338, t428, fma(-t337, t429, t336 * t424)));
+    let t78_f = fma(-t333, t428, fma(-t332, t429, fma(-t331, t430, t330 * t423)));
+    let t431 = fma(-t334, t427, t78_f);
+    let t79_f = fma(-t326, t384, fma(-t325, t385, fma(-t324, t386, t318 * t323)));
+    let t80_f = fma(-t326, t393, fma(-t325, t394, fma(-t324, t395, t316 * t323)));
+    let t81_f = fma(-t326, t402, fma(-t325, t403, fma(-t324, t404, t312 * t323)));
+    let t82_f = fma(-t326, t411, fma(-t325, t412, fma(-t324, t413, t286 * t323)));
+    let t83_f = fma(-t326, t420, fma(-t325, t421, fma(-t324, t422, t253 * t323)));
+    let t84_f = fma(-t326, t429, fma(-t325, t430, fma(-t324, t431, t215 * t323)));
+    let t85_f = fma(
+        t341 * t351,
+        t351,
+        fma(t336 * t349, t349, fma(t330 * t348, t348, t323)),
     );
-    let t109_f = fma(
-        t385 * t395,
-        t395,
-        fma(t381 * t392, t392, fma(t376 * t390, t390, t370)),
+    let t86_f = fma(
+        t345 * t355,
+        t355,
+        fma(t341 * t352, t352, fma(t336 * t350, t350, t330)),
     );
     (
         [
@@ -2439,18 +2334,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t368, t422, fma(-t367, t423, t102_f)),
-                -fma(-t368, t431, fma(-t367, t432, t103_f)),
-                -fma(-t368, t440, fma(-t367, t441, t104_f)),
-                -fma(-t368, t449, fma(-t367, t450, t105_f)),
-                -fma(-t368, t458, fma(-t367, t459, t106_f)),
-                -fma(-t368, t467, fma(-t367, t468, t107_f)),
+                -fma(-t328, t382, fma(-t327, t383, t79_f)),
+                -fma(-t328, t391, fma(-t327, t392, t80_f)),
+                -fma(-t328, t400, fma(-t327, t401, t81_f)),
+                -fma(-t328, t409, fma(-t327, t410, t82_f)),
+                -fma(-t328, t418, fma(-t327, t419, t83_f)),
+                -fma(-t328, t427, fma(-t327, t428, t84_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t426, -t435, -t444, -t453, -t462, -t471],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t425, -t434, -t443, -t452, -t461, -t470],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t424, -t433, -t442, -t451, -t460, -t469],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t423, -t432, -t441, -t450, -t459, -t468],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t422, -t431, -t440, -t449, -t458, -t467],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t386, -t395, -t404, -t413, -t422, -t431],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t385, -t394, -t403, -t412, -t421, -t430],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t384, -t393, -t402, -t411, -t420, -t429],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t383, -t392, -t401, -t410, -t419, -t428],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t382, -t391, -t400, -t409, -t418, -t427],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -2460,36 +2355,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t387 * t398, t398, fma(t385 * t394, t394, t108_f)),
-                t403,
-                t404,
-                t405,
-                t406,
-                t407,
+                fma(t347 * t358, t358, fma(t345 * t354, t354, t85_f)),
+                t363,
+                t364,
+                t365,
+                t366,
+                t367,
             ],
-            [t403, fma(t387 * t399, t399, t109_f), t408, t409, t410, t411],
+            [t363, fma(t347 * t359, t359, t86_f), t368, t369, t370, t371],
             [
-                t404,
-                t408,
+                t364,
+                t368,
                 fma(
-                    t387 * t400,
-                    t400,
-                    fma(t385 * t396, t396, fma(t381 * t393, t393, t376)),
+                    t347 * t360,
+                    t360,
+                    fma(t345 * t356, t356, fma(t341 * t353, t353, t336)),
                 ),
-                t412,
-                t413,
-                t414,
+                t372,
+                t373,
+                t374,
             ],
             [
-                t405,
-                t409,
-                t412,
-                fma(t387 * t401, t401, fma(t385 * t397, t397, t381)),
-                t415,
-                t416,
+                t365,
+                t369,
+                t372,
+                fma(t347 * t361, t361, fma(t345 * t357, t357, t341)),
+                t375,
+                t376,
             ],
-            [t406, t410, t413, t415, fma(t387 * t402, t402, t385), t417],
-            [t407, t411, t414, t416, t417, t387],
+            [t366, t370, t373, t375, fma(t347 * t362, t362, t345), t377],
+            [t367, t371, t374, t376, t377, t347],
         ],
     )
 }
@@ -2720,291 +2615,266 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t202 = fma(t32, t170, fma(-t35, t169, p.m6 * t147));
     let t203 = fma(t35, t168, fma(-t30, t170, p.m6 * t148));
     let t204 = fma(t30, t169, fma(-t32, t168, p.m6 * t149));
-    let t205 = t30 * fma(-2.0 * t38, t184, fma(2.0, t187, fma(-2.0, t182, 2.0 * t181)));
-    let t206 = t32 * t188;
-    let t207 = t35 * t189;
-    let t208 = t30 * t188;
-    let t209 = t32 * t190;
-    let t210 = t35 * t191;
-    let t211 = t30 * t189;
-    let t212 = t32 * t191;
-    let t213 = t35 * t192;
-    let t214 = t149 * t185;
-    let t215 = t148 * t186;
-    let t216 = t147 * t186;
-    let t217 = t149 * t184;
-    let t218 = t148 * t184;
-    let t219 = t147 * t185;
-    let t220 = t35 * t185;
-    let t221 = t32 * t186;
-    let t222 = t30 * t186;
-    let t223 = t35 * t184;
-    let t224 = t32 * t184;
-    let t225 = t30 * t185;
-    let t226 = t32 * t195;
-    let t227 = t35 * t194;
-    let t228 = t35 * t193;
-    let t229 = t30 * t195;
-    let t230 = t30 * t194;
-    let t231 = t32 * t193;
-    let t232 = t148 * t198;
-    let t233 = t149 * t197;
-    let t234 = t149 * t196;
-    let t235 = t147 * t198;
-    let t236 = t147 * t197;
-    let t237 = t148 * t196;
-    let t238 = t32 * t198;
-    let t239 = t35 * t197;
-    let t240 = t35 * t196;
-    let t241 = t30 * t198;
-    let t242 = t30 * t197;
-    let t243 = t32 * t196;
-    let t9_f = fma(t159, t170, fma(t158, t176, fma(t157, t175, t156 * t173)));
-    let t10_f = fma(0.5, t209, fma(0.5, t208, fma(-t161, t168, t9_f)));
-    let t11_f = fma(-0.5, t217, fma(0.5, t216, fma(0.5, t210, t10_f)));
-    let t12_f = fma(0.5, t234, fma(-0.5, t229, fma(0.5, t228, t11_f)));
-    let t244 = fma(-0.5, t235, t12_f);
+    let t9_f = fma(
+        t149,
+        t185,
+        fma(
+            t35,
+            t189,
+            fma(
+                t32,
+                t188,
+                t30 * fma(-2.0 * t38, t184, fma(2.0, t187, fma(-2.0, t182, 2.0 * t181))),
+            ),
+        ),
+    );
+    let t205 = fma(-t148, t186, t9_f);
+    let t10_f = fma(t147, t186, fma(t35, t191, fma(t32, t190, t30 * t188)));
+    let t206 = fma(-t149, t184, t10_f);
+    let t11_f = fma(t148, t184, fma(t35, t192, fma(t32, t191, t30 * t189)));
+    let t207 = fma(-t147, t185, t11_f);
+    let t208 = fma(-t35, t185, t32 * t186);
+    let t209 = fma(-t30, t186, t35 * t184);
+    let t210 = fma(-t32, t184, t30 * t185);
+    let t211 = fma(-t149, t197, fma(t148, t198, fma(-t35, t194, t32 * t195)));
+    let t212 = fma(-t147, t198, fma(t149, t196, fma(-t30, t195, t35 * t193)));
+    let t213 = fma(-t148, t196, fma(t147, t197, fma(-t32, t193, t30 * t194)));
+    let t214 = fma(-t35, t197, t32 * t198);
+    let t215 = fma(-t30, t198, t35 * t196);
+    let t216 = fma(-t32, t196, t30 * t197);
+    let t12_f = fma(t159, t170, fma(t158, t176, fma(t157, t175, t156 * t173)));
+    let t217 = fma(0.5, t212, fma(0.5, t206, fma(-t161, t168, t12_f)));
     let t13_f = fma(t160, t168, fma(t158, t177, fma(t157, t176, t156 * t174)));
-    let t14_f = fma(0.5, t212, fma(0.5, t211, fma(-t159, t169, t13_f)));
-    let t15_f = fma(-0.5, t219, fma(0.5, t218, fma(0.5, t213, t14_f)));
-    let t16_f = fma(0.5, t236, fma(-0.5, t231, fma(0.5, t230, t15_f)));
-    let t245 = fma(-0.5, t237, t16_f);
-    let t17_f = fma(-0.5, t220, fma(t157, t170, fma(-t158, t169, p.m6 * t159)));
-    let t246 = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t221, t17_f)));
-    let t18_f = fma(-0.5, t224, fma(t156, t169, fma(-t157, t168, p.m6 * t161)));
-    let t247 = fma(-0.5, t243, fma(0.5, t242, fma(0.5, t225, t18_f)));
-    let t19_f = fma(0.5, t216, fma(0.5, t210, fma(0.5, t209, 0.5 * t208)));
-    let t20_f = fma(0.5, t229, fma(-0.5, t228, fma(-0.5, t217, t19_f)));
-    let t248 = fma(0.5, t235, fma(-0.5, t234, t20_f));
-    let t21_f = fma(0.5, t218, fma(0.5, t213, fma(0.5, t212, 0.5 * t211)));
-    let t22_f = fma(0.5, t231, fma(-0.5, t230, fma(-0.5, t219, t21_f)));
-    let t249 = fma(0.5, t237, fma(-0.5, t236, t22_f));
-    let t250 = fma(0.5, t239, fma(-0.5, t238, fma(-0.5, t220, 0.5 * t221)));
-    let t251 = fma(0.5, t243, fma(-0.5, t242, fma(-0.5, t224, 0.5 * t225)));
-    let t252 = p.m5 + p.m6;
-    let t253 = t128 + t168;
-    let t254 = t129 + t169;
-    let t255 = t130 + t170;
-    let t256 = t134 + t173;
-    let t257 = t135 + t174;
-    let t258 = t136 + t175;
-    let t259 = t137 + t176;
-    let t260 = t138 + t177;
-    let t261 = t143 + t184;
-    let t262 = t144 + t185;
-    let t263 = t145 + t186;
-    let t23_f = fma(-t111, t127, fma(t112, t124, fma(-t85, t123, t111 * t125)));
-    let t264 = fma(-t33, t145, fma(-t28, t144, t23_f)) + t191;
-    let t265 = fma(-2.0 * t28, t145, fma(2.0, t146, fma(-2.0 * t85, t124, 2.0 * t142)))
+    let t218 = fma(0.5, t213, fma(0.5, t207, fma(-t159, t169, t13_f)));
+    let t14_f = fma(0.5, t208, fma(t157, t170, fma(-t158, t169, p.m6 * t159)));
+    let t219 = fma(0.5, t214, t14_f);
+    let t15_f = fma(0.5, t210, fma(t156, t169, fma(-t157, t168, p.m6 * t161)));
+    let t220 = fma(0.5, t216, t15_f);
+    let t221 = fma(-0.5, t212, 0.5 * t206);
+    let t222 = fma(-0.5, t213, 0.5 * t207);
+    let t223 = fma(-0.5, t214, 0.5 * t208);
+    let t224 = fma(-0.5, t216, 0.5 * t210);
+    let t225 = p.m5 + p.m6;
+    let t226 = t128 + t168;
+    let t227 = t129 + t169;
+    let t228 = t130 + t170;
+    let t229 = t134 + t173;
+    let t230 = t135 + t174;
+    let t231 = t136 + t175;
+    let t232 = t137 + t176;
+    let t233 = t138 + t177;
+    let t234 = t143 + t184;
+    let t235 = t144 + t185;
+    let t236 = t145 + t186;
+    let t16_f = fma(-t111, t127, fma(t112, t124, fma(-t85, t123, t111 * t125)));
+    let t237 = fma(-t33, t145, fma(-t28, t144, t16_f)) + t191;
+    let t238 = fma(-2.0 * t28, t145, fma(2.0, t146, fma(-2.0 * t85, t124, 2.0 * t142)))
         + t192;
-    let t24_f = fma(t115, t129, fma(t112, t135, fma(t85, t134, t111 * t133)));
-    let t266 = fma(-t114, t130, t24_f) + t193;
-    let t267 = fma(t85, t130, fma(-t112, t129, p.m5 * t113)) + t196;
-    let t268 = fma(t112, t128, fma(-t111, t130, p.m5 * t114)) + t197;
-    let t269 = fma(t111, t129, fma(-t85, t128, p.m5 * t115)) + t198;
-    let t270 = fma(-t110, t253, fma(t108, t255, fma(t27, t259, t24 * t256)));
-    let t271 = fma(-t27, t254, t108 * t252);
-    let t272 = fma(t27, t253, fma(-t24, t255, t109 * t252));
-    let t273 = fma(t24, t254, t110 * t252);
-    let t25_f = fma(-t112, t125, fma(t85, t126, fma(-t111, t124, t112 * t122)));
-    let t274 = t24 * (fma(-t25, t144, fma(-t33, t143, t25_f)) + t188);
-    let t275 = t27 * t264;
-    let t26_f = fma(-t112, t126, fma(t85, t127, fma(-t85, t122, t111 * t123)));
-    let t276 = t24 * (fma(-t25, t145, fma(-t28, t143, t26_f)) + t189);
-    let t277 = t27 * t265;
-    let t278 = t108 * t263;
-    let t279 = t110 * t261;
-    let t280 = t109 * t261;
-    let t281 = t108 * t262;
-    let t282 = t27 * t262;
-    let t283 = t24 * t262;
-    let t284 = t27 * t266;
-    let t27_f = fma(t114, t128, fma(t112, t138, fma(t85, t137, t111 * t135)));
-    let t285 = t24 * (fma(-t113, t129, t27_f) + t195);
-    let t28_f = fma(t113, t130, fma(t112, t137, fma(t85, t136, t111 * t134)));
-    let t286 = t24 * (fma(-t115, t128, t28_f) + t194);
-    let t287 = t110 * t267;
-    let t288 = t108 * t269;
-    let t289 = t108 * t268;
-    let t290 = t109 * t267;
-    let t291 = t27 * t268;
-    let t292 = t24 * t268;
-    let t29_f = fma(t119, t255, fma(t118, t259, fma(t117, t258, t116 * t256)));
-    let t30_f = fma(0.5, t275, fma(0.5, t274, fma(-t121, t253, t29_f)));
-    let t31_f = fma(0.5, t284, fma(-0.5, t279, fma(0.5, t278, t30_f)));
-    let t293 = fma(-0.5, t288, fma(0.5, t287, fma(-0.5, t285, t31_f)));
-    let t32_f = fma(-0.5, t282, fma(t117, t255, fma(-t118, t254, t119 * t252)));
-    let t294 = fma(-0.5, t291, t32_f);
-    let t33_f = fma(0.5, t283, fma(t116, t254, fma(-t117, t253, t121 * t252)));
-    let t295 = fma(0.5, t292, t33_f);
-    let t34_f = fma(-0.5, t279, fma(0.5, t278, fma(0.5, t275, 0.5 * t274)));
-    let t35_f = fma(-0.5, t287, fma(0.5, t285, fma(-0.5, t284, t34_f)));
-    let t296 = fma(0.5, t288, t35_f);
-    let t297 = fma(-0.5, t282, 0.5 * t291);
-    let t298 = fma(-0.5, t292, 0.5 * t283);
-    let t299 = p.m4 + t252;
-    let t300 = t93 + t253;
-    let t301 = t94 + t254;
-    let t302 = t95 + t255;
-    let t303 = t99 + t256;
-    let t304 = t100 + t257;
-    let t305 = fma(-t19, t94, p.i4yy + t98) + t258;
-    let t306 = -t28 * t94 + t259;
-    let t307 = fma(p.m4, t102, t261);
-    let t308 = t105 + t262;
-    let t309 = t106 + t263;
-    let t310 = fma(-2.0 * t19, t105, 2.0 * t107)
+    let t17_f = fma(t115, t129, fma(t112, t135, fma(t85, t134, t111 * t133)));
+    let t239 = fma(-t114, t130, t17_f) + t193;
+    let t240 = fma(t85, t130, fma(-t112, t129, p.m5 * t113)) + t196;
+    let t241 = fma(t112, t128, fma(-t111, t130, p.m5 * t114)) + t197;
+    let t242 = fma(t111, t129, fma(-t85, t128, p.m5 * t115)) + t198;
+    let t243 = fma(-t110, t226, fma(t108, t228, fma(t27, t232, t24 * t229)));
+    let t244 = fma(-t27, t227, t108 * t225);
+    let t245 = fma(t27, t226, fma(-t24, t228, t109 * t225));
+    let t246 = fma(t24, t227, t110 * t225);
+    let t18_f = fma(-t112, t125, fma(t85, t126, fma(-t111, t124, t112 * t122)));
+    let t247 = fma(
+        -t110,
+        t234,
+        fma(
+            t108,
+            t236,
+            fma(t27, t237, t24 * (fma(-t25, t144, fma(-t33, t143, t18_f)) + t188)),
+        ),
+    );
+    let t19_f = fma(-t112, t126, fma(t85, t127, fma(-t85, t122, t111 * t123)));
+    let t248 = fma(
+        -t108,
+        t235,
+        fma(
+            t109,
+            t234,
+            fma(t27, t238, t24 * (fma(-t25, t145, fma(-t28, t143, t19_f)) + t189)),
+        ),
+    );
+    let t249 = -t27 * t235;
+    let t250 = t24 * t235;
+    let t20_f = fma(t114, t128, fma(t112, t138, fma(t85, t137, t111 * t135)));
+    let t251 = fma(
+        -t108,
+        t242,
+        fma(t110, t240, fma(-t24, fma(-t113, t129, t20_f) + t195, t27 * t239)),
+    );
+    let t21_f = fma(t113, t130, fma(t112, t137, fma(t85, t136, t111 * t134)));
+    let t252 = fma(-t109, t240, fma(t108, t241, t24 * (fma(-t115, t128, t21_f) + t194)));
+    let t253 = -t27 * t241;
+    let t254 = t24 * t241;
+    let t22_f = fma(t119, t228, fma(t118, t232, fma(t117, t231, t116 * t229)));
+    let t255 = fma(0.5, t251, fma(0.5, t247, fma(-t121, t226, t22_f)));
+    let t23_f = fma(0.5, t249, fma(t117, t228, fma(-t118, t227, t119 * t225)));
+    let t256 = fma(0.5, t253, t23_f);
+    let t24_f = fma(0.5, t250, fma(t116, t227, fma(-t117, t226, t121 * t225)));
+    let t257 = fma(0.5, t254, t24_f);
+    let t258 = fma(-0.5, t251, 0.5 * t247);
+    let t259 = fma(-0.5, t253, 0.5 * t249);
+    let t260 = fma(-0.5, t254, 0.5 * t250);
+    let t261 = p.m4 + t225;
+    let t262 = t93 + t226;
+    let t263 = t94 + t227;
+    let t264 = t95 + t228;
+    let t265 = t99 + t229;
+    let t266 = t100 + t230;
+    let t267 = fma(-t19, t94, p.i4yy + t98) + t231;
+    let t268 = -t28 * t94 + t232;
+    let t269 = fma(p.m4, t102, t234);
+    let t270 = t105 + t235;
+    let t271 = t106 + t236;
+    let t272 = fma(-2.0 * t19, t105, 2.0 * t107)
         + (fma(-2.0 * t33, t144, fma(2.0, t146, fma(-2.0, t142, 2.0 * t112 * t123)))
             + t190);
-    let t311 = fma(-t19, t106, fma(-t28, t105, dq1 * t92)) + t264;
-    let t312 = fma(t87, t94, fma(dq1, t100, t85 * t99)) + t266;
-    let t313 = fma(t85, t95, fma(-dq1, t94, p.m4 * t86)) + t267;
-    let t314 = fma(dq1, t93, t268);
-    let t315 = fma(-t85, t93, p.m4 * t87) + t269;
-    let t316 = fma(-t25, t300, fma(t84, t302, t305));
-    let t317 = fma(t84, t299, t302);
-    let t318 = fma(t25, t299, -t300);
-    let t319 = t84 * t309;
-    let t320 = t25 * t307;
-    let t321 = t84 * t308;
-    let t322 = t25 * t313;
-    let t323 = t84 * t315;
-    let t324 = t84 * t314;
-    let t36_f = fma(-t91, t300, fma(t89, t302, fma(t46, t303, 0.5 * t310)));
-    let t37_f = fma(0.5, t322, fma(-0.5, t320, fma(0.5, t319, t36_f)));
-    let t325 = fma(-0.5, t323, t37_f);
-    let t38_f = fma(-0.5, t322, fma(-0.5, t320, fma(0.5, t319, 0.5 * t310)));
-    let t326 = fma(0.5, t323, t38_f);
-    let t327 = fma(-0.5, t315, 0.5 * t309);
-    let t328 = fma(-0.5, t307, 0.5 * t313);
-    let t329 = p.m3 + t299;
-    let t330 = t70 + t300;
-    let t331 = t71 + t301;
-    let t332 = t72 + t302;
-    let t333 = t75 + t303;
-    let t334 = t76 + t304;
-    let t335 = fma(-t19, t71, p.i3yy + t74) + t305;
-    let t336 = -t68 * t71 + t306;
-    let t337 = fma(p.m3, t78, t307);
-    let t338 = t82 + t309;
-    let t339 = fma(-2.0 * t19, t81, 2.0 * t83) + t310;
-    let t340 = fma(-t19, t82, fma(-t68, t81, dq1 * t69)) + t311;
-    let t341 = fma(t63, t71, fma(dq1, t76, t61 * t75)) + t312;
-    let t342 = fma(t61, t72, fma(-dq1, t71, p.m3 * t62)) + t313;
-    let t343 = fma(-t61, t70, p.m3 * t63) + t315;
-    let t344 = fma(-t18, t330, fma(t60, t332, t335));
-    let t345 = fma(t60, t329, t332);
-    let t346 = fma(t18, t329, -t330);
-    let t347 = t60 * t338;
-    let t348 = t18 * t337;
-    let t349 = t60 * (t81 + t308);
-    let t350 = t18 * t342;
-    let t351 = t60 * t343;
-    let t352 = t60 * fma(dq1, t70, t314);
-    let t39_f = fma(-0.5, t350, fma(-0.5, t348, fma(0.5, t347, 0.5 * t339)));
-    let t353 = fma(0.5, t351, t39_f);
-    let t354 = fma(-p.o2y, t58, fma(-t48, t57, dq1 * t49)) + t340;
-    let t355 = fma(dq1, t54, dq2 * t53) + t341;
-    let t356 = p.i1zz
+    let t273 = fma(-t19, t106, fma(-t28, t105, dq1 * t92)) + t237;
+    let t274 = fma(t87, t94, fma(dq1, t100, t85 * t99)) + t239;
+    let t275 = fma(t85, t95, fma(-dq1, t94, p.m4 * t86)) + t240;
+    let t276 = fma(dq1, t93, t241);
+    let t277 = fma(-t85, t93, p.m4 * t87) + t242;
+    let t278 = fma(-t25, t262, fma(t84, t264, t267));
+    let t279 = fma(t84, t261, t264);
+    let t280 = fma(t25, t261, -t262);
+    let t281 = fma(-t25, t269, fma(t84, t271, t272));
+    let t282 = fma(-t84, t270, t273);
+    let t283 = -t269;
+    let t284 = fma(-t84, t277, t25 * t275);
+    let t285 = fma(t84, t276, -t274);
+    let t286 = -t275;
+    let t25_f = fma(0.5, t281, fma(-t91, t262, fma(t89, t264, t46 * t265)));
+    let t287 = fma(0.5, t284, t25_f);
+    let t288 = fma(-0.5, t284, 0.5 * t281);
+    let t289 = fma(-0.5, t277, 0.5 * t271);
+    let t290 = fma(-0.5, t286, 0.5 * t283);
+    let t291 = p.m3 + t261;
+    let t292 = t70 + t262;
+    let t293 = t71 + t263;
+    let t294 = t72 + t264;
+    let t295 = t75 + t265;
+    let t296 = t76 + t266;
+    let t297 = fma(-t19, t71, p.i3yy + t74) + t267;
+    let t298 = -t68 * t71 + t268;
+    let t299 = fma(p.m3, t78, t269);
+    let t300 = t82 + t271;
+    let t301 = fma(-2.0 * t19, t81, 2.0 * t83) + t272;
+    let t302 = fma(-t19, t82, fma(-t68, t81, dq1 * t69)) + t273;
+    let t303 = fma(t63, t71, fma(dq1, t76, t61 * t75)) + t274;
+    let t304 = fma(t61, t72, fma(-dq1, t71, p.m3 * t62)) + t275;
+    let t305 = fma(-t61, t70, p.m3 * t63) + t277;
+    let t306 = fma(-t18, t292, fma(t60, t294, t297));
+    let t307 = fma(t60, t291, t294);
+    let t308 = fma(t18, t291, -t292);
+    let t309 = fma(-t18, t299, fma(t60, t300, t301));
+    let t310 = fma(-t60, t81 + t270, t302);
+    let t311 = fma(-t60, t305, t18 * t304);
+    let t312 = fma(t60, fma(dq1, t70, t276), -t303);
+    let t313 = fma(-0.5, t311, 0.5 * t309);
+    let t314 = fma(-p.o2y, t58, fma(-t48, t57, dq1 * t49)) + t302;
+    let t315 = -(fma(dq1, t54, dq2 * t53) + t303);
+    let t316 = p.i1zz
         + (fma(-t48, p.m2 * t48, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t52)
             + (fma(-t68, t72, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t74)
                 + (fma(-t28, t95, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t98)
-                    + t260)));
-    let t357 = t46 * fma(t18, t331, t333);
-    let t358 = t46 * fma(t25, t301, t303);
-    let t359 = t46
-        * fma(-t109, t255, fma(t110, t254, fma(t27, t257, t24 * (t133 + t172))));
-    let t360 = t46 * t199;
-    let t361 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
-    let t362 = t1
+                    + t233)));
+    let t317 = t46 * fma(t18, t293, t295);
+    let t318 = t46 * fma(t25, t263, t265);
+    let t319 = t46
+        * fma(-t109, t228, fma(t110, t227, fma(t27, t230, t24 * (t133 + t172))));
+    let t320 = t46 * t199;
+    let t321 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
+    let t322 = t1
         * fma(
             p.g * p.o6z * p.m6 * t2,
             t4,
             p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t44) - t45),
         );
-    let t363 = 1.0 / t356;
-    let t364 = (-t48 * t51 + t336) * t363;
-    let t365 = fma(-t60, t331, t336) * t363;
-    let t366 = fma(-t84, t301, t306) * t363;
-    let t367 = fma(-t108, t254, fma(t109, t253, fma(t27, t260, t24 * t257))) * t363;
-    let t368 = t201 * t363;
-    let t369 = fma(-t356 * t364, t364, fma(-p.o2y, t51, p.i2yy + t52) + t335);
-    let t370 = 1.0 / t369;
-    let t371 = t370 * fma(-t356 * t364, t365, t344);
-    let t372 = t370 * fma(-t356 * t364, t366, t316);
-    let t373 = t370 * fma(-t356 * t364, t367, t270);
-    let t374 = t370 * fma(-t356 * t364, t368, t200);
-    let t40_f = fma(-t356 * t365, t365, fma(t18, t346, fma(t60, t345, t344)));
-    let t375 = fma(-t369 * t371, t371, t40_f);
-    let t376 = 1.0 / t375;
-    let t41_f = fma(-t356 * t365, t366, fma(t18, t318, fma(t60, t317, t316)));
-    let t377 = t376 * fma(-t369 * t371, t372, t41_f);
-    let t42_f = fma(-t356 * t365, t367, fma(t18, t273, fma(t60, t271, t270)));
-    let t378 = t376 * fma(-t369 * t371, t373, t42_f);
-    let t379 = t376 * fma(-t369 * t371, t374, fma(-t356 * t365, t368, t10));
-    let t43_f = fma(-t356 * t366, t366, fma(t25, t318, fma(t84, t317, t316)));
-    let t380 = fma(-t375 * t377, t377, fma(-t369 * t372, t372, t43_f));
-    let t381 = 1.0 / t380;
-    let t44_f = fma(-t356 * t366, t367, fma(t25, t273, fma(t84, t271, t270)));
-    let t382 = t381 * fma(-t375 * t377, t378, fma(-t369 * t372, t373, t44_f));
-    let t383 = t381
-        * fma(-t375 * t377, t379, fma(-t369 * t372, t374, fma(-t356 * t366, t368, t10)));
-    let t45_f = fma(
-        -t356 * t367,
-        t367,
+    let t323 = 1.0 / t316;
+    let t324 = (-t48 * t51 + t298) * t323;
+    let t325 = fma(-t60, t293, t298) * t323;
+    let t326 = fma(-t84, t263, t268) * t323;
+    let t327 = fma(-t108, t227, fma(t109, t226, fma(t27, t233, t24 * t230))) * t323;
+    let t328 = t201 * t323;
+    let t329 = fma(-t316 * t324, t324, fma(-p.o2y, t51, p.i2yy + t52) + t297);
+    let t330 = 1.0 / t329;
+    let t331 = t330 * fma(-t316 * t324, t325, t306);
+    let t332 = t330 * fma(-t316 * t324, t326, t278);
+    let t333 = t330 * fma(-t316 * t324, t327, t243);
+    let t334 = t330 * fma(-t316 * t324, t328, t200);
+    let t26_f = fma(-t316 * t325, t325, fma(t18, t308, fma(t60, t307, t306)));
+    let t335 = fma(-t329 * t331, t331, t26_f);
+    let t336 = 1.0 / t335;
+    let t27_f = fma(-t316 * t325, t326, fma(t18, t280, fma(t60, t279, t278)));
+    let t337 = t336 * fma(-t329 * t331, t332, t27_f);
+    let t28_f = fma(-t316 * t325, t327, fma(t18, t246, fma(t60, t244, t243)));
+    let t338 = t336 * fma(-t329 * t331, t333, t28_f);
+    let t339 = t336 * fma(-t329 * t331, t334, fma(-t316 * t325, t328, t10));
+    let t29_f = fma(-t316 * t326, t326, fma(t25, t280, fma(t84, t279, t278)));
+    let t340 = fma(-t335 * t337, t337, fma(-t329 * t332, t332, t29_f));
+    let t341 = 1.0 / t340;
+    let t30_f = fma(-t316 * t326, t327, fma(t25, t246, fma(t84, t244, t243)));
+    let t342 = t341 * fma(-t335 * t337, t338, fma(-t329 * t332, t333, t30_f));
+    let t343 = t341
+        * fma(-t335 * t337, t339, fma(-t329 * t332, t334, fma(-t316 * t326, t328, t10)));
+    let t31_f = fma(
+        -t316 * t327,
+        t327,
         fma(p.i6zz, fma(-t9, t9, 1.0), fma(p.i6xx * t9, t9, p.i5zz)),
     );
-    let t384 = fma(
-        -t380 * t382,
-        t382,
-        fma(-t375 * t378, t378, fma(-t369 * t373, t373, t45_f)),
+    let t344 = fma(
+        -t340 * t342,
+        t342,
+        fma(-t335 * t338, t338, fma(-t329 * t333, t333, t31_f)),
     );
-    let t385 = 1.0 / t384;
-    let t386 = t385
+    let t345 = 1.0 / t344;
+    let t346 = t345
         * fma(
-            -t380 * t382,
-            t383,
-            fma(-t375 * t378, t379, fma(-t369 * t373, t374, -t356 * t367 * t368)),
+            -t340 * t342,
+            t343,
+            fma(-t335 * t338, t339, fma(-t329 * t333, t334, -t316 * t327 * t328)),
         );
-    let t46_f = fma(t65, t330, fma(t46, t334, fma(-0.5, t341, 0.5 * t340)));
-    let t47_f = fma(t90, t300, fma(t46, t304, fma(-0.5, t312, 0.5 * t311)));
-    let t48_f = fma(t120, t253, fma(t118, t260, fma(t117, t259, t116 * t257)));
-    let t49_f = fma(0.5, t277, fma(0.5, t276, fma(-t119, t254, t48_f)));
-    let t50_f = fma(0.5, t286, fma(-0.5, t281, fma(0.5, t280, t49_f)));
-    let t51_f = fma(
+    let t32_f = fma(0.5, t310, fma(-t64, t293, fma(t65, t292, t46 * t296)));
+    let t33_f = fma(0.5, t282, fma(-t89, t263, fma(t90, t262, t46 * t266)));
+    let t34_f = fma(t120, t226, fma(t118, t233, fma(t117, t232, t116 * t230)));
+    let t35_f = fma(
         -dq3,
-        fma(0.5, t352, fma(-0.5, t349, fma(-t64, t331, t46_f))),
+        fma(0.5, t312, t32_f),
         fma(
             -dq2,
-            fma(t46, t54 + t334, fma(-0.5, t355, 0.5 * t354)),
+            fma(0.5, t315, fma(t46, t54 + t296, 0.5 * t314)),
             fma(
                 -dq1,
                 0.5
                     * (fma(-2.0 * t48, t58, fma(-2.0 * dq2, t49, 2.0 * t59))
                         + (fma(-2.0 * t68, t82, fma(-2.0 * t61, t69, 2.0 * t83))
                             + (fma(-2.0 * t28, t106, fma(-2.0 * t85, t92, 2.0 * t107))
-                                + t265))),
+                                + t238))),
                 u[0],
             ),
         ),
     );
-    let t387 = fma(
+    let t347 = fma(
         -dq6,
-        t245,
+        t218,
         fma(
             -dq5,
-            fma(-0.5, t290, fma(0.5, t289, t50_f)),
-            fma(-dq4, fma(0.5, t324, fma(-0.5, t321, fma(-t89, t301, t47_f))), t51_f),
+            fma(0.5, t252, fma(0.5, t248, fma(-t119, t227, t34_f))),
+            fma(-dq4, fma(0.5, t285, t33_f), t35_f),
         ),
     );
-    let t52_f = fma(-t66, t330, fma(t64, t332, fma(t46, t333, 0.5 * t339)));
-    let t53_f = fma(0.5, t350, fma(-0.5, t348, fma(0.5, t347, t52_f)));
-    let t54_f = fma(
+    let t36_f = fma(0.5, t309, fma(-t66, t292, fma(t64, t294, t46 * t295)));
+    let t37_f = fma(
         -dq2,
-        fma(0.5, fma(-2.0 * p.o2y, t57, 2.0 * t59) + t339, t46 * (t53 + t333)),
+        fma(0.5, fma(-2.0 * p.o2y, t57, 2.0 * t59) + t301, t46 * (t53 + t295)),
         fma(
             -dq1,
-            fma(0.5, t355, 0.5 * t354),
+            fma(-0.5, t315, 0.5 * t314),
             fma(
                 -t0,
                 fma(
@@ -3014,58 +2884,58 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                         p.c2z,
                         fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
                     ),
-                    t361,
+                    t321,
                 ),
                 u[1],
-            ) - t362,
+            ) - t322,
         ),
     );
-    let t55_f = fma(
+    let t38_f = fma(
         -dq5,
-        t293,
-        fma(-dq4, t325, fma(-dq3, fma(-0.5, t351, t53_f), t54_f)),
+        t255,
+        fma(-dq4, t287, fma(-dq3, fma(0.5, t311, t36_f), t37_f)),
     );
-    let t388 = fma(-t364, t387, fma(-dq6, t244, t55_f));
-    let t56_f = fma(
+    let t348 = fma(-t324, t347, fma(-dq6, t217, t38_f));
+    let t39_f = fma(
         t60,
-        fma(-0.5, t343, 0.5 * t338),
-        fma(t66, t346, fma(t64, t345, t353 + t357)),
+        fma(-0.5, t305, 0.5 * t300),
+        fma(t66, t308, fma(t64, t307, t313 + t317)),
     );
-    let t57_f = fma(
+    let t40_f = fma(
         -dq2,
-        t353 + t357,
+        t313 + t317,
         fma(
             -dq1,
-            fma(-0.5, t352, fma(-0.5, t349, fma(0.5, t341, 0.5 * t340))),
-            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t361), u[2] - t362),
+            fma(-0.5, t312, 0.5 * t310),
+            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t321), u[2] - t322),
         ),
     );
-    let t58_f = fma(
+    let t41_f = fma(
         -dq5,
-        fma(t18, t295, fma(t60, t294, t293)),
+        fma(t18, t257, fma(t60, t256, t255)),
         fma(
             -dq4,
             fma(
                 t18,
-                fma(t46, t301, fma(-0.5, t313, fma(-0.5, t307, t91 * t299))),
-                fma(t60, fma(t89, t299, fma(0.5, t315, 0.5 * t309)), t325),
+                fma(0.5, t286, fma(0.5, t283, fma(t46, t263, t91 * t261))),
+                fma(t60, fma(t89, t261, fma(0.5, t277, 0.5 * t271)), t287),
             ),
-            fma(-dq3, fma(t18, fma(-0.5, t337, 0.5 * t342), t56_f), t57_f),
+            fma(-dq3, fma(t18, fma(-0.5, -t304, 0.5 * (-t299)), t39_f), t40_f),
         ),
     );
-    let t389 = fma(
-        -t371,
-        t388,
-        fma(-t365, t387, fma(-dq6, fma(t18, t247, fma(t60, t246, t244)), t58_f)),
+    let t349 = fma(
+        -t331,
+        t348,
+        fma(-t325, t347, fma(-dq6, fma(t18, t220, fma(t60, t219, t217)), t41_f)),
     );
-    let t59_f = fma(t60, t327, fma(t66, t318, fma(t64, t317, t326 + t358)));
-    let t60_f = fma(t84, t327, fma(t91, t318, fma(t89, t317, t326 + t358)));
-    let t61_f = fma(
+    let t42_f = fma(t60, t289, fma(t66, t280, fma(t64, t279, t288 + t318)));
+    let t43_f = fma(t84, t289, fma(t91, t280, fma(t89, t279, t288 + t318)));
+    let t44_f = fma(
         -dq2,
-        t326 + t358,
+        t288 + t318,
         fma(
             -dq1,
-            fma(-0.5, t324, fma(-0.5, t321, fma(0.5, t312, 0.5 * t311))),
+            fma(-0.5, t285, 0.5 * t282),
             fma(
                 -p.g * p.o6z * p.m6,
                 fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
@@ -3073,93 +2943,87 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t62_f = fma(
+    let t45_f = fma(
         -dq5,
-        fma(t25, t295, fma(t84, t294, t293)),
-        fma(-dq4, fma(t25, t328, t60_f), fma(-dq3, fma(t18, t328, t59_f), t61_f)),
+        fma(t25, t257, fma(t84, t256, t255)),
+        fma(-dq4, fma(t25, t290, t43_f), fma(-dq3, fma(t18, t290, t42_f), t44_f)),
     );
-    let t63_f = fma(
-        -t372,
-        t388,
-        fma(-t366, t387, fma(-dq6, fma(t25, t247, fma(t84, t246, t244)), t62_f)),
+    let t46_f = fma(
+        -t332,
+        t348,
+        fma(-t326, t347, fma(-dq6, fma(t25, t220, fma(t84, t219, t217)), t45_f)),
     );
-    let t390 = fma(-t377, t389, t63_f);
-    let t64_f = fma(-0.5, t281, fma(0.5, t280, fma(0.5, t277, 0.5 * t276)));
-    let t65_f = fma(t66, t273, fma(t65, t272, fma(t64, t271, t296 + t359)));
-    let t66_f = fma(t91, t273, fma(t90, t272, fma(t89, t271, t296 + t359)));
-    let t67_f = fma(t161, t169, fma(t158, t174, fma(t157, t173, t156 * t172)));
-    let t68_f = fma(0.5, t206, fma(0.5, t205, fma(-t160, t170, t67_f)));
-    let t69_f = fma(-0.5, t215, fma(0.5, t214, fma(0.5, t207, t68_f)));
-    let t70_f = fma(0.5, t232, fma(-0.5, t227, fma(0.5, t226, t69_f)));
-    let t71_f = fma(-0.5, t222, fma(t158, t168, fma(-t156, t170, p.m6 * t160)));
-    let t72_f = fma(
+    let t350 = fma(-t337, t349, t46_f);
+    let t47_f = fma(t66, t246, fma(t65, t245, fma(t64, t244, t258 + t319)));
+    let t48_f = fma(t91, t246, fma(t90, t245, fma(t89, t244, t258 + t319)));
+    let t49_f = fma(t161, t169, fma(t158, t174, fma(t157, t173, t156 * t172)));
+    let t50_f = fma(0.5, t209, fma(t158, t168, fma(-t156, t170, p.m6 * t160)));
+    let t51_f = fma(
         t109,
-        fma(-0.5, t241, fma(0.5, t240, fma(0.5, t223, t71_f))),
-        fma(t108, t246, fma(t27, t245, t24 * fma(-0.5, t233, t70_f))),
-    );
-    let t73_f = fma(
-        -dq3,
-        fma(t18, t298, fma(t60, t297, t65_f)),
+        fma(0.5, t215, t50_f),
         fma(
-            -dq2,
-            t296 + t359,
-            fma(-dq1, fma(0.5, t290, fma(-0.5, t289, fma(-0.5, t286, t64_f))), u[4]),
+            t108,
+            t219,
+            fma(t27, t218, t24 * fma(0.5, t211, fma(0.5, t205, fma(-t160, t170, t49_f)))),
         ),
     );
-    let t74_f = fma(
+    let t52_f = fma(
+        -dq3,
+        fma(t18, t260, fma(t60, t259, t47_f)),
+        fma(-dq2, t258 + t319, fma(-dq1, fma(-0.5, t252, 0.5 * t248), u[4])),
+    );
+    let t53_f = fma(
         -dq6,
-        fma(t110, t247, t72_f),
+        fma(t110, t220, t51_f),
         fma(
             -dq5 * dq6,
             fma(-p.i6zz * t8, t9, p.i6xx * t8 * t9),
-            fma(-dq4, fma(t25, t298, fma(t84, t297, t66_f)), t73_f),
+            fma(-dq4, fma(t25, t260, fma(t84, t259, t48_f)), t52_f),
         ),
     );
-    let t75_f = fma(-t378, t389, fma(-t373, t388, fma(-t367, t387, t74_f)));
-    let t391 = fma(-t382, t390, t75_f);
-    let t76_f = fma(
-        -t375 * t379,
-        t379,
-        fma(-t369 * t374, t374, fma(-t356 * t368, t368, p.i6yy)),
+    let t54_f = fma(-t338, t349, fma(-t333, t348, fma(-t327, t347, t53_f)));
+    let t351 = fma(-t342, t350, t54_f);
+    let t55_f = fma(
+        -t335 * t339,
+        t339,
+        fma(-t329 * t334, t334, fma(-t316 * t328, t328, p.i6yy)),
     );
-    let t77_f = fma(t66, t204, fma(t65, t203, fma(t64, t202, t248 + t360)));
-    let t78_f = fma(t91, t204, fma(t90, t203, fma(t89, t202, t248 + t360)));
-    let t79_f = fma(0.5, t214, fma(0.5, t207, fma(0.5, t206, 0.5 * t205)));
-    let t80_f = fma(0.5, t227, fma(-0.5, t226, fma(-0.5, t215, t79_f)));
-    let t81_f = fma(t119, t202, fma(t118, t201, fma(t117, t200, t116 * t199)));
-    let t82_f = fma(
+    let t56_f = fma(t66, t204, fma(t65, t203, fma(t64, t202, t221 + t320)));
+    let t57_f = fma(t91, t204, fma(t90, t203, fma(t89, t202, t221 + t320)));
+    let t58_f = fma(t119, t202, fma(t118, t201, fma(t117, t200, t116 * t199)));
+    let t59_f = fma(
         t24,
-        fma(0.5, t233, fma(-0.5, t232, t80_f)),
-        fma(t121, t204, fma(t120, t203, t81_f)),
+        fma(-0.5, t211, 0.5 * t205),
+        fma(t121, t204, fma(t120, t203, t58_f)),
     );
-    let t83_f = fma(
+    let t60_f = fma(
         t109,
-        fma(0.5, t241, fma(-0.5, t240, fma(-0.5, t222, 0.5 * t223))),
-        fma(t108, t250, fma(t27, t249, t82_f)),
+        fma(-0.5, t215, 0.5 * t209),
+        fma(t108, t223, fma(t27, t222, t59_f)),
     );
-    let t84_f = fma(
+    let t61_f = fma(
         -dq3,
-        fma(t18, t251, fma(t60, t250, t77_f)),
-        fma(-dq2, t248 + t360, fma(-dq1, t249, u[5])),
+        fma(t18, t224, fma(t60, t223, t56_f)),
+        fma(-dq2, t221 + t320, fma(-dq1, t222, u[5])),
     );
-    let t85_f = fma(
-        -t368,
-        t387,
+    let t62_f = fma(
+        -t328,
+        t347,
         fma(
             -dq5,
-            fma(t110, t251, t83_f),
-            fma(-dq4, fma(t25, t251, fma(t84, t250, t78_f)), t84_f),
+            fma(t110, t224, t60_f),
+            fma(-dq4, fma(t25, t224, fma(t84, t223, t57_f)), t61_f),
         ),
     );
-    let t86_f = fma(-t383, t390, fma(-t379, t389, fma(-t374, t388, t85_f)));
-    let t392 = (1.0 / fma(-t384 * t386, t386, fma(-t380 * t383, t383, t76_f)))
-        * fma(-t386, t391, t86_f);
-    let t393 = fma(-t386, t392, t385 * t391);
-    let t394 = fma(-t383, t392, fma(-t382, t393, t381 * t390));
-    let t395 = fma(-t379, t392, fma(-t378, t393, fma(-t377, t394, t376 * t389)));
-    let t87_f = fma(-t373, t393, fma(-t372, t394, fma(-t371, t395, t370 * t388)));
-    let t396 = fma(-t374, t392, t87_f);
-    let t88_f = fma(-t366, t394, fma(-t365, t395, fma(-t364, t396, t363 * t387)));
+    let t63_f = fma(-t343, t350, fma(-t339, t349, fma(-t334, t348, t62_f)));
+    let t352 = (1.0 / fma(-t344 * t346, t346, fma(-t340 * t343, t343, t55_f)))
+        * fma(-t346, t351, t63_f);
+    let t353 = fma(-t346, t352, t345 * t351);
+    let t354 = fma(-t343, t352, fma(-t342, t353, t341 * t350));
+    let t355 = fma(-t339, t352, fma(-t338, t353, fma(-t337, t354, t336 * t349)));
+    let t64_f = fma(-t333, t353, fma(-t332, t354, fma(-t331, t355, t330 * t348)));
+    let t356 = fma(-t334, t352, t64_f);
+    let t65_f = fma(-t326, t354, fma(-t325, t355, fma(-t324, t356, t323 * t347)));
     [
         dq1,
         dq2,
@@ -3167,12 +3031,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t368, t392, fma(-t367, t393, t88_f)),
-        t396,
-        t395,
-        t394,
-        t393,
-        t392,
+        fma(-t328, t352, fma(-t327, t353, t65_f)),
+        t356,
+        t355,
+        t354,
+        t353,
+        t352,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -3480,1164 +3344,1137 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t200 = fma(t31, t168, fma(-t34, t167, p.m6 * t145));
     let t201 = fma(t34, t166, fma(-t29, t168, p.m6 * t146));
     let t202 = fma(t29, t167, fma(-t31, t166, p.m6 * t147));
-    let t203 = t29 * fma(-2.0 * t37, t182, fma(2.0, t185, fma(-2.0, t180, 2.0 * t179)));
-    let t204 = t31 * t186;
-    let t205 = t34 * t187;
-    let t206 = t29 * t186;
-    let t207 = t31 * t188;
-    let t208 = t34 * t189;
-    let t209 = t29 * t187;
-    let t210 = t31 * t189;
-    let t211 = t34 * t190;
-    let t212 = t147 * t183;
-    let t213 = t146 * t184;
-    let t214 = t145 * t184;
-    let t215 = t147 * t182;
-    let t216 = t146 * t182;
-    let t217 = t145 * t183;
-    let t218 = t34 * t183;
-    let t219 = t31 * t184;
-    let t220 = t29 * t184;
-    let t221 = t34 * t182;
-    let t222 = t31 * t182;
-    let t223 = t29 * t183;
-    let t224 = t31 * t193;
-    let t225 = t34 * t192;
-    let t226 = t34 * t191;
-    let t227 = t29 * t193;
-    let t228 = t29 * t192;
-    let t229 = t31 * t191;
-    let t230 = t146 * t196;
-    let t231 = t147 * t195;
-    let t232 = t147 * t194;
-    let t233 = t145 * t196;
-    let t234 = t145 * t195;
-    let t235 = t146 * t194;
-    let t236 = t31 * t196;
-    let t237 = t34 * t195;
-    let t238 = t34 * t194;
-    let t239 = t29 * t196;
-    let t240 = t29 * t195;
-    let t241 = t31 * t194;
-    let t9_f = fma(t157, t168, fma(t156, t174, fma(t155, t173, t154 * t171)));
-    let t10_f = fma(0.5, t207, fma(0.5, t206, fma(-t159, t166, t9_f)));
-    let t11_f = fma(-0.5, t215, fma(0.5, t214, fma(0.5, t208, t10_f)));
-    let t12_f = fma(0.5, t232, fma(-0.5, t227, fma(0.5, t226, t11_f)));
-    let t242 = fma(-0.5, t233, t12_f);
+    let t9_f = fma(
+        t147,
+        t183,
+        fma(
+            t34,
+            t187,
+            fma(
+                t31,
+                t186,
+                t29 * fma(-2.0 * t37, t182, fma(2.0, t185, fma(-2.0, t180, 2.0 * t179))),
+            ),
+        ),
+    );
+    let t203 = fma(-t146, t184, t9_f);
+    let t10_f = fma(t145, t184, fma(t34, t189, fma(t31, t188, t29 * t186)));
+    let t204 = fma(-t147, t182, t10_f);
+    let t11_f = fma(t146, t182, fma(t34, t190, fma(t31, t189, t29 * t187)));
+    let t205 = fma(-t145, t183, t11_f);
+    let t206 = fma(-t34, t183, t31 * t184);
+    let t207 = fma(-t29, t184, t34 * t182);
+    let t208 = fma(-t31, t182, t29 * t183);
+    let t209 = fma(-t147, t195, fma(t146, t196, fma(-t34, t192, t31 * t193)));
+    let t210 = fma(-t145, t196, fma(t147, t194, fma(-t29, t193, t34 * t191)));
+    let t211 = fma(-t146, t194, fma(t145, t195, fma(-t31, t191, t29 * t192)));
+    let t212 = fma(-t34, t195, t31 * t196);
+    let t213 = fma(-t29, t196, t34 * t194);
+    let t214 = fma(-t31, t194, t29 * t195);
+    let t12_f = fma(t157, t168, fma(t156, t174, fma(t155, t173, t154 * t171)));
+    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t159, t166, t12_f)));
     let t13_f = fma(t158, t166, fma(t156, t175, fma(t155, t174, t154 * t172)));
-    let t14_f = fma(0.5, t210, fma(0.5, t209, fma(-t157, t167, t13_f)));
-    let t15_f = fma(-0.5, t217, fma(0.5, t216, fma(0.5, t211, t14_f)));
-    let t16_f = fma(0.5, t234, fma(-0.5, t229, fma(0.5, t228, t15_f)));
-    let t243 = fma(-0.5, t235, t16_f);
-    let t17_f = fma(-0.5, t218, fma(t155, t168, fma(-t156, t167, p.m6 * t157)));
-    let t244 = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t219, t17_f)));
-    let t18_f = fma(-0.5, t222, fma(t154, t167, fma(-t155, t166, p.m6 * t159)));
-    let t245 = fma(-0.5, t241, fma(0.5, t240, fma(0.5, t223, t18_f)));
-    let t19_f = fma(0.5, t214, fma(0.5, t208, fma(0.5, t207, 0.5 * t206)));
-    let t20_f = fma(0.5, t227, fma(-0.5, t226, fma(-0.5, t215, t19_f)));
-    let t246 = fma(0.5, t233, fma(-0.5, t232, t20_f));
-    let t21_f = fma(0.5, t216, fma(0.5, t211, fma(0.5, t210, 0.5 * t209)));
-    let t22_f = fma(0.5, t229, fma(-0.5, t228, fma(-0.5, t217, t21_f)));
-    let t247 = fma(0.5, t235, fma(-0.5, t234, t22_f));
-    let t248 = fma(0.5, t237, fma(-0.5, t236, fma(-0.5, t218, 0.5 * t219)));
-    let t249 = fma(0.5, t241, fma(-0.5, t240, fma(-0.5, t222, 0.5 * t223)));
-    let t250 = p.m5 + p.m6;
-    let t251 = t126 + t166;
-    let t252 = t127 + t167;
-    let t253 = t128 + t168;
-    let t254 = t132 + t171;
-    let t255 = t133 + t172;
-    let t256 = t134 + t173;
-    let t257 = t135 + t174;
-    let t258 = t136 + t175;
-    let t259 = t141 + t182;
-    let t260 = t142 + t183;
-    let t261 = t143 + t184;
-    let t23_f = fma(-t109, t125, fma(t110, t122, fma(-t83, t121, t109 * t123)));
-    let t262 = fma(-t32, t143, fma(-t27, t142, t23_f)) + t189;
-    let t263 = fma(-2.0 * t27, t143, fma(2.0, t144, fma(-2.0 * t83, t122, 2.0 * t140)))
+    let t216 = fma(0.5, t211, fma(0.5, t205, fma(-t157, t167, t13_f)));
+    let t14_f = fma(0.5, t206, fma(t155, t168, fma(-t156, t167, p.m6 * t157)));
+    let t217 = fma(0.5, t212, t14_f);
+    let t15_f = fma(0.5, t208, fma(t154, t167, fma(-t155, t166, p.m6 * t159)));
+    let t218 = fma(0.5, t214, t15_f);
+    let t219 = fma(-0.5, t210, 0.5 * t204);
+    let t220 = fma(-0.5, t211, 0.5 * t205);
+    let t221 = fma(-0.5, t212, 0.5 * t206);
+    let t222 = fma(-0.5, t214, 0.5 * t208);
+    let t223 = p.m5 + p.m6;
+    let t224 = t126 + t166;
+    let t225 = t127 + t167;
+    let t226 = t128 + t168;
+    let t227 = t132 + t171;
+    let t228 = t133 + t172;
+    let t229 = t134 + t173;
+    let t230 = t135 + t174;
+    let t231 = t136 + t175;
+    let t232 = t141 + t182;
+    let t233 = t142 + t183;
+    let t234 = t143 + t184;
+    let t16_f = fma(-t109, t125, fma(t110, t122, fma(-t83, t121, t109 * t123)));
+    let t235 = fma(-t32, t143, fma(-t27, t142, t16_f)) + t189;
+    let t236 = fma(-2.0 * t27, t143, fma(2.0, t144, fma(-2.0 * t83, t122, 2.0 * t140)))
         + t190;
-    let t24_f = fma(t113, t127, fma(t110, t133, fma(t83, t132, t109 * t131)));
-    let t264 = fma(-t112, t128, t24_f) + t191;
-    let t265 = fma(t83, t128, fma(-t110, t127, p.m5 * t111)) + t194;
-    let t266 = fma(t110, t126, fma(-t109, t128, p.m5 * t112)) + t195;
-    let t267 = fma(t109, t127, fma(-t83, t126, p.m5 * t113)) + t196;
-    let t268 = fma(-t108, t251, fma(t106, t253, fma(t26, t257, t23 * t254)));
-    let t269 = fma(-t26, t252, t106 * t250);
-    let t270 = fma(t26, t251, fma(-t23, t253, t107 * t250));
-    let t271 = fma(t23, t252, t108 * t250);
-    let t25_f = fma(-t110, t123, fma(t83, t124, fma(-t109, t122, t110 * t120)));
-    let t272 = t23 * (fma(-t24, t142, fma(-t32, t141, t25_f)) + t186);
-    let t273 = t26 * t262;
-    let t26_f = fma(-t110, t124, fma(t83, t125, fma(-t83, t120, t109 * t121)));
-    let t274 = t23 * (fma(-t24, t143, fma(-t27, t141, t26_f)) + t187);
-    let t275 = t26 * t263;
-    let t276 = t106 * t261;
-    let t277 = t108 * t259;
-    let t278 = t107 * t259;
-    let t279 = t106 * t260;
-    let t280 = t26 * t260;
-    let t281 = t23 * t260;
-    let t282 = t26 * t264;
-    let t27_f = fma(t112, t126, fma(t110, t136, fma(t83, t135, t109 * t133)));
-    let t283 = t23 * (fma(-t111, t127, t27_f) + t193);
-    let t28_f = fma(t111, t128, fma(t110, t135, fma(t83, t134, t109 * t132)));
-    let t284 = t23 * (fma(-t113, t126, t28_f) + t192);
-    let t285 = t108 * t265;
-    let t286 = t106 * t267;
-    let t287 = t106 * t266;
-    let t288 = t107 * t265;
-    let t289 = t26 * t266;
-    let t290 = t23 * t266;
-    let t29_f = fma(t117, t253, fma(t116, t257, fma(t115, t256, t114 * t254)));
-    let t30_f = fma(0.5, t273, fma(0.5, t272, fma(-t119, t251, t29_f)));
-    let t31_f = fma(0.5, t282, fma(-0.5, t277, fma(0.5, t276, t30_f)));
-    let t291 = fma(-0.5, t286, fma(0.5, t285, fma(-0.5, t283, t31_f)));
-    let t32_f = fma(t118, t251, fma(t116, t258, fma(t115, t257, t114 * t255)));
-    let t33_f = fma(0.5, t275, fma(0.5, t274, fma(-t117, t252, t32_f)));
-    let t34_f = fma(0.5, t284, fma(-0.5, t279, fma(0.5, t278, t33_f)));
-    let t292 = fma(-0.5, t288, fma(0.5, t287, t34_f));
-    let t35_f = fma(-0.5, t280, fma(t115, t253, fma(-t116, t252, t117 * t250)));
-    let t293 = fma(-0.5, t289, t35_f);
-    let t36_f = fma(0.5, t281, fma(t114, t252, fma(-t115, t251, t119 * t250)));
-    let t294 = fma(0.5, t290, t36_f);
-    let t37_f = fma(-0.5, t277, fma(0.5, t276, fma(0.5, t273, 0.5 * t272)));
-    let t38_f = fma(-0.5, t285, fma(0.5, t283, fma(-0.5, t282, t37_f)));
-    let t295 = fma(0.5, t286, t38_f);
-    let t39_f = fma(-0.5, t279, fma(0.5, t278, fma(0.5, t275, 0.5 * t274)));
-    let t296 = fma(0.5, t288, fma(-0.5, t287, fma(-0.5, t284, t39_f)));
-    let t297 = fma(-0.5, t280, 0.5 * t289);
-    let t298 = fma(-0.5, t290, 0.5 * t281);
-    let t299 = p.m4 + t250;
-    let t300 = t91 + t251;
-    let t301 = t92 + t252;
-    let t302 = t93 + t253;
-    let t303 = t97 + t254;
-    let t304 = t98 + t255;
-    let t305 = fma(-t18, t92, p.i4yy + t96) + t256;
-    let t306 = -t27 * t92 + t257;
-    let t307 = fma(p.m4, t100, t259);
-    let t308 = t103 + t260;
-    let t309 = t104 + t261;
-    let t310 = fma(-2.0 * t18, t103, 2.0 * t105)
+    let t17_f = fma(t113, t127, fma(t110, t133, fma(t83, t132, t109 * t131)));
+    let t237 = fma(-t112, t128, t17_f) + t191;
+    let t238 = fma(t83, t128, fma(-t110, t127, p.m5 * t111)) + t194;
+    let t239 = fma(t110, t126, fma(-t109, t128, p.m5 * t112)) + t195;
+    let t240 = fma(t109, t127, fma(-t83, t126, p.m5 * t113)) + t196;
+    let t241 = fma(-t108, t224, fma(t106, t226, fma(t26, t230, t23 * t227)));
+    let t242 = fma(-t26, t225, t106 * t223);
+    let t243 = fma(t26, t224, fma(-t23, t226, t107 * t223));
+    let t244 = fma(t23, t225, t108 * t223);
+    let t18_f = fma(-t110, t123, fma(t83, t124, fma(-t109, t122, t110 * t120)));
+    let t245 = fma(
+        -t108,
+        t232,
+        fma(
+            t106,
+            t234,
+            fma(t26, t235, t23 * (fma(-t24, t142, fma(-t32, t141, t18_f)) + t186)),
+        ),
+    );
+    let t19_f = fma(-t110, t124, fma(t83, t125, fma(-t83, t120, t109 * t121)));
+    let t246 = fma(
+        -t106,
+        t233,
+        fma(
+            t107,
+            t232,
+            fma(t26, t236, t23 * (fma(-t24, t143, fma(-t27, t141, t19_f)) + t187)),
+        ),
+    );
+    let t247 = -t26 * t233;
+    let t248 = t23 * t233;
+    let t20_f = fma(t112, t126, fma(t110, t136, fma(t83, t135, t109 * t133)));
+    let t249 = fma(
+        -t106,
+        t240,
+        fma(t108, t238, fma(-t23, fma(-t111, t127, t20_f) + t193, t26 * t237)),
+    );
+    let t21_f = fma(t111, t128, fma(t110, t135, fma(t83, t134, t109 * t132)));
+    let t250 = fma(-t107, t238, fma(t106, t239, t23 * (fma(-t113, t126, t21_f) + t192)));
+    let t251 = -t26 * t239;
+    let t252 = t23 * t239;
+    let t22_f = fma(t117, t226, fma(t116, t230, fma(t115, t229, t114 * t227)));
+    let t253 = fma(0.5, t249, fma(0.5, t245, fma(-t119, t224, t22_f)));
+    let t23_f = fma(t118, t224, fma(t116, t231, fma(t115, t230, t114 * t228)));
+    let t254 = fma(0.5, t250, fma(0.5, t246, fma(-t117, t225, t23_f)));
+    let t24_f = fma(0.5, t247, fma(t115, t226, fma(-t116, t225, t117 * t223)));
+    let t255 = fma(0.5, t251, t24_f);
+    let t25_f = fma(0.5, t248, fma(t114, t225, fma(-t115, t224, t119 * t223)));
+    let t256 = fma(0.5, t252, t25_f);
+    let t257 = fma(-0.5, t249, 0.5 * t245);
+    let t258 = fma(-0.5, t250, 0.5 * t246);
+    let t259 = fma(-0.5, t251, 0.5 * t247);
+    let t260 = fma(-0.5, t252, 0.5 * t248);
+    let t261 = p.m4 + t223;
+    let t262 = t91 + t224;
+    let t263 = t92 + t225;
+    let t264 = t93 + t226;
+    let t265 = t97 + t227;
+    let t266 = t98 + t228;
+    let t267 = fma(-t18, t92, p.i4yy + t96) + t229;
+    let t268 = -t27 * t92 + t230;
+    let t269 = fma(p.m4, t100, t232);
+    let t270 = t103 + t233;
+    let t271 = t104 + t234;
+    let t272 = fma(-2.0 * t18, t103, 2.0 * t105)
         + (fma(-2.0 * t32, t142, fma(2.0, t144, fma(-2.0, t140, 2.0 * t110 * t121)))
             + t188);
-    let t311 = fma(-t18, t104, fma(-t27, t103, dq1 * t90)) + t262;
-    let t312 = fma(t85, t92, fma(dq1, t98, t83 * t97)) + t264;
-    let t313 = fma(t83, t93, fma(-dq1, t92, p.m4 * t84)) + t265;
-    let t314 = fma(dq1, t91, t266);
-    let t315 = fma(-t83, t91, p.m4 * t85) + t267;
-    let t316 = fma(-t24, t300, fma(t82, t302, t305));
-    let t317 = fma(t82, t299, t302);
-    let t318 = fma(t24, t299, -t300);
-    let t319 = t82 * t309;
-    let t320 = t24 * t307;
-    let t321 = t82 * t308;
-    let t322 = t24 * t313;
-    let t323 = t82 * t315;
-    let t324 = t82 * t314;
-    let t40_f = fma(-t89, t300, fma(t87, t302, fma(t44, t303, 0.5 * t310)));
-    let t41_f = fma(0.5, t322, fma(-0.5, t320, fma(0.5, t319, t40_f)));
-    let t325 = fma(-0.5, t323, t41_f);
-    let t42_f = fma(t88, t300, fma(t44, t304, fma(-0.5, t312, 0.5 * t311)));
-    let t326 = fma(0.5, t324, fma(-0.5, t321, fma(-t87, t301, t42_f)));
-    let t43_f = fma(-0.5, t322, fma(-0.5, t320, fma(0.5, t319, 0.5 * t310)));
-    let t327 = fma(0.5, t323, t43_f);
-    let t328 = fma(-0.5, t324, fma(-0.5, t321, fma(0.5, t312, 0.5 * t311)));
-    let t329 = fma(-0.5, t315, 0.5 * t309);
-    let t330 = fma(-0.5, t307, 0.5 * t313);
-    let t331 = p.m3 + t299;
-    let t332 = t68 + t300;
-    let t333 = t69 + t301;
-    let t334 = t70 + t302;
-    let t335 = t73 + t303;
-    let t336 = t74 + t304;
-    let t337 = fma(-t18, t69, p.i3yy + t72) + t305;
-    let t338 = -t66 * t69 + t306;
-    let t339 = fma(p.m3, t76, t307);
-    let t340 = t80 + t309;
-    let t341 = fma(-2.0 * t18, t79, 2.0 * t81) + t310;
-    let t342 = fma(-t18, t80, fma(-t66, t79, dq1 * t67)) + t311;
-    let t343 = fma(t61, t69, fma(dq1, t74, t59 * t73)) + t312;
-    let t344 = fma(t59, t70, fma(-dq1, t69, p.m3 * t60)) + t313;
-    let t345 = fma(-t59, t68, p.m3 * t61) + t315;
-    let t346 = fma(-t17, t332, fma(t58, t334, t337));
-    let t347 = fma(t58, t331, t334);
-    let t348 = fma(t17, t331, -t332);
-    let t349 = t58 * t340;
-    let t350 = t17 * t339;
-    let t351 = t58 * (t79 + t308);
-    let t352 = t17 * t344;
-    let t353 = t58 * t345;
-    let t354 = t58 * fma(dq1, t68, t314);
-    let t44_f = fma(-t64, t332, fma(t62, t334, fma(t44, t335, 0.5 * t341)));
-    let t45_f = fma(0.5, t352, fma(-0.5, t350, fma(0.5, t349, t44_f)));
-    let t355 = fma(-0.5, t353, t45_f);
-    let t46_f = fma(t63, t332, fma(t44, t336, fma(-0.5, t343, 0.5 * t342)));
-    let t356 = fma(0.5, t354, fma(-0.5, t351, fma(-t62, t333, t46_f)));
-    let t47_f = fma(-0.5, t352, fma(-0.5, t350, fma(0.5, t349, 0.5 * t341)));
-    let t357 = fma(0.5, t353, t47_f);
-    let t358 = fma(-0.5, t354, fma(-0.5, t351, fma(0.5, t343, 0.5 * t342)));
-    let t359 = fma(-p.o2y, t56, fma(-t46, t55, dq1 * t47)) + t342;
-    let t360 = fma(dq1, t52, dq2 * t51) + t343;
-    let t361 = fma(t44, t52 + t336, fma(-0.5, t360, 0.5 * t359));
-    let t362 = fma(0.5, t360, 0.5 * t359);
-    let t363 = p.i1zz
+    let t273 = fma(-t18, t104, fma(-t27, t103, dq1 * t90)) + t235;
+    let t274 = fma(t85, t92, fma(dq1, t98, t83 * t97)) + t237;
+    let t275 = fma(t83, t93, fma(-dq1, t92, p.m4 * t84)) + t238;
+    let t276 = fma(dq1, t91, t239);
+    let t277 = fma(-t83, t91, p.m4 * t85) + t240;
+    let t278 = fma(-t24, t262, fma(t82, t264, t267));
+    let t279 = fma(t82, t261, t264);
+    let t280 = fma(t24, t261, -t262);
+    let t281 = fma(-t24, t269, fma(t82, t271, t272));
+    let t282 = fma(-t82, t270, t273);
+    let t283 = -t269;
+    let t284 = fma(-t82, t277, t24 * t275);
+    let t285 = fma(t82, t276, -t274);
+    let t286 = -t275;
+    let t26_f = fma(0.5, t281, fma(-t89, t262, fma(t87, t264, t44 * t265)));
+    let t287 = fma(0.5, t284, t26_f);
+    let t27_f = fma(0.5, t282, fma(-t87, t263, fma(t88, t262, t44 * t266)));
+    let t288 = fma(0.5, t285, t27_f);
+    let t289 = fma(-0.5, t284, 0.5 * t281);
+    let t290 = fma(-0.5, t285, 0.5 * t282);
+    let t291 = fma(-0.5, t277, 0.5 * t271);
+    let t292 = fma(-0.5, t286, 0.5 * t283);
+    let t293 = p.m3 + t261;
+    let t294 = t68 + t262;
+    let t295 = t69 + t263;
+    let t296 = t70 + t264;
+    let t297 = t73 + t265;
+    let t298 = t74 + t266;
+    let t299 = fma(-t18, t69, p.i3yy + t72) + t267;
+    let t300 = -t66 * t69 + t268;
+    let t301 = fma(p.m3, t76, t269);
+    let t302 = t80 + t271;
+    let t303 = fma(-2.0 * t18, t79, 2.0 * t81) + t272;
+    let t304 = fma(-t18, t80, fma(-t66, t79, dq1 * t67)) + t273;
+    let t305 = fma(t61, t69, fma(dq1, t74, t59 * t73)) + t274;
+    let t306 = fma(t59, t70, fma(-dq1, t69, p.m3 * t60)) + t275;
+    let t307 = fma(-t59, t68, p.m3 * t61) + t277;
+    let t308 = fma(-t17, t294, fma(t58, t296, t299));
+    let t309 = fma(t58, t293, t296);
+    let t310 = fma(t17, t293, -t294);
+    let t311 = fma(-t17, t301, fma(t58, t302, t303));
+    let t312 = fma(-t58, t79 + t270, t304);
+    let t313 = fma(-t58, t307, t17 * t306);
+    let t314 = fma(t58, fma(dq1, t68, t276), -t305);
+    let t28_f = fma(0.5, t311, fma(-t64, t294, fma(t62, t296, t44 * t297)));
+    let t315 = fma(0.5, t313, t28_f);
+    let t29_f = fma(0.5, t312, fma(-t62, t295, fma(t63, t294, t44 * t298)));
+    let t316 = fma(0.5, t314, t29_f);
+    let t317 = fma(-0.5, t313, 0.5 * t311);
+    let t318 = fma(-0.5, t314, 0.5 * t312);
+    let t319 = fma(-p.o2y, t56, fma(-t46, t55, dq1 * t47)) + t304;
+    let t320 = -(fma(dq1, t52, dq2 * t51) + t305);
+    let t321 = fma(0.5, t320, fma(t44, t52 + t298, 0.5 * t319));
+    let t322 = fma(-0.5, t320, 0.5 * t319);
+    let t323 = p.i1zz
         + (fma(-t46, p.m2 * t46, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t50)
             + (fma(-t66, t70, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t72)
                 + (fma(-t27, t93, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t96)
-                    + t258)));
-    let t364 = 0.5
+                    + t231)));
+    let t324 = 0.5
         * (fma(-2.0 * t46, t56, fma(-2.0 * dq2, t47, 2.0 * t57))
             + (fma(-2.0 * t66, t80, fma(-2.0 * t59, t67, 2.0 * t81))
-                + (fma(-2.0 * t27, t104, fma(-2.0 * t83, t90, 2.0 * t105)) + t263)));
-    let t365 = fma(0.5, fma(-2.0 * p.o2y, t55, 2.0 * t57) + t341, t44 * (t51 + t335));
-    let t366 = t44 * fma(t17, t333, t335);
-    let t367 = t357 + t366;
-    let t48_f = fma(
+                + (fma(-2.0 * t27, t104, fma(-2.0 * t83, t90, 2.0 * t105)) + t236)));
+    let t325 = fma(0.5, fma(-2.0 * p.o2y, t55, 2.0 * t57) + t303, t44 * (t51 + t297));
+    let t326 = t44 * fma(t17, t295, t297);
+    let t327 = t317 + t326;
+    let t30_f = fma(
         t58,
-        fma(-0.5, t345, 0.5 * t340),
-        fma(t64, t348, fma(t62, t347, t357 + t366)),
+        fma(-0.5, t307, 0.5 * t302),
+        fma(t64, t310, fma(t62, t309, t317 + t326)),
     );
-    let t368 = fma(t17, fma(-0.5, t339, 0.5 * t344), t48_f);
-    let t369 = fma(
+    let t328 = fma(t17, fma(-0.5, -t306, 0.5 * (-t301)), t30_f);
+    let t329 = fma(
         t17,
-        fma(t44, t301, fma(-0.5, t313, fma(-0.5, t307, t89 * t299))),
-        fma(t58, fma(t87, t299, fma(0.5, t315, 0.5 * t309)), t325),
+        fma(0.5, t286, fma(0.5, t283, fma(t44, t263, t89 * t261))),
+        fma(t58, fma(t87, t261, fma(0.5, t277, 0.5 * t271)), t287),
     );
-    let t370 = fma(t17, t294, fma(t58, t293, t291));
-    let t371 = fma(t17, t245, fma(t58, t244, t242));
-    let t372 = t44 * fma(t24, t301, t303);
-    let t373 = t327 + t372;
-    let t49_f = fma(t58, t329, fma(t64, t318, fma(t62, t317, t327 + t372)));
-    let t374 = fma(t17, t330, t49_f);
-    let t50_f = fma(t82, t329, fma(t89, t318, fma(t87, t317, t327 + t372)));
-    let t375 = fma(t24, t330, t50_f);
-    let t376 = fma(t24, t294, fma(t82, t293, t291));
-    let t377 = fma(t24, t245, fma(t82, t244, t242));
-    let t378 = t44
-        * fma(-t107, t253, fma(t108, t252, fma(t26, t255, t23 * (t131 + t170))));
-    let t379 = t295 + t378;
-    let t51_f = fma(t64, t271, fma(t63, t270, fma(t62, t269, t295 + t378)));
-    let t380 = fma(t17, t298, fma(t58, t297, t51_f));
-    let t52_f = fma(t89, t271, fma(t88, t270, fma(t87, t269, t295 + t378)));
-    let t381 = fma(t24, t298, fma(t82, t297, t52_f));
-    let t53_f = fma(t159, t167, fma(t156, t172, fma(t155, t171, t154 * t170)));
-    let t54_f = fma(0.5, t204, fma(0.5, t203, fma(-t158, t168, t53_f)));
-    let t55_f = fma(-0.5, t213, fma(0.5, t212, fma(0.5, t205, t54_f)));
-    let t56_f = fma(0.5, t230, fma(-0.5, t225, fma(0.5, t224, t55_f)));
-    let t57_f = fma(-0.5, t220, fma(t156, t166, fma(-t154, t168, p.m6 * t158)));
-    let t58_f = fma(
+    let t330 = fma(t17, t256, fma(t58, t255, t253));
+    let t331 = fma(t17, t218, fma(t58, t217, t215));
+    let t332 = t44 * fma(t24, t263, t265);
+    let t333 = t289 + t332;
+    let t31_f = fma(t58, t291, fma(t64, t280, fma(t62, t279, t289 + t332)));
+    let t334 = fma(t17, t292, t31_f);
+    let t32_f = fma(t82, t291, fma(t89, t280, fma(t87, t279, t289 + t332)));
+    let t335 = fma(t24, t292, t32_f);
+    let t336 = fma(t24, t256, fma(t82, t255, t253));
+    let t337 = fma(t24, t218, fma(t82, t217, t215));
+    let t338 = t44
+        * fma(-t107, t226, fma(t108, t225, fma(t26, t228, t23 * (t131 + t170))));
+    let t339 = t257 + t338;
+    let t33_f = fma(t64, t244, fma(t63, t243, fma(t62, t242, t257 + t338)));
+    let t340 = fma(t17, t260, fma(t58, t259, t33_f));
+    let t34_f = fma(t89, t244, fma(t88, t243, fma(t87, t242, t257 + t338)));
+    let t341 = fma(t24, t260, fma(t82, t259, t34_f));
+    let t35_f = fma(t159, t167, fma(t156, t172, fma(t155, t171, t154 * t170)));
+    let t36_f = fma(0.5, t207, fma(t156, t166, fma(-t154, t168, p.m6 * t158)));
+    let t37_f = fma(
         t107,
-        fma(-0.5, t239, fma(0.5, t238, fma(0.5, t221, t57_f))),
-        fma(t106, t244, fma(t26, t243, t23 * fma(-0.5, t231, t56_f))),
+        fma(0.5, t213, t36_f),
+        fma(
+            t106,
+            t217,
+            fma(t26, t216, t23 * fma(0.5, t209, fma(0.5, t203, fma(-t158, t168, t35_f)))),
+        ),
     );
-    let t382 = fma(t108, t245, t58_f);
-    let t383 = t44 * t197;
-    let t384 = t246 + t383;
-    let t59_f = fma(t64, t202, fma(t63, t201, fma(t62, t200, t246 + t383)));
-    let t385 = fma(t17, t249, fma(t58, t248, t59_f));
-    let t60_f = fma(t89, t202, fma(t88, t201, fma(t87, t200, t246 + t383)));
-    let t386 = fma(t24, t249, fma(t82, t248, t60_f));
-    let t61_f = fma(0.5, t212, fma(0.5, t205, fma(0.5, t204, 0.5 * t203)));
-    let t62_f = fma(0.5, t225, fma(-0.5, t224, fma(-0.5, t213, t61_f)));
-    let t63_f = fma(t117, t200, fma(t116, t199, fma(t115, t198, t114 * t197)));
-    let t64_f = fma(
+    let t342 = fma(t108, t218, t37_f);
+    let t343 = t44 * t197;
+    let t344 = t219 + t343;
+    let t38_f = fma(t64, t202, fma(t63, t201, fma(t62, t200, t219 + t343)));
+    let t345 = fma(t17, t222, fma(t58, t221, t38_f));
+    let t39_f = fma(t89, t202, fma(t88, t201, fma(t87, t200, t219 + t343)));
+    let t346 = fma(t24, t222, fma(t82, t221, t39_f));
+    let t40_f = fma(t117, t200, fma(t116, t199, fma(t115, t198, t114 * t197)));
+    let t41_f = fma(
         t23,
-        fma(0.5, t231, fma(-0.5, t230, t62_f)),
-        fma(t119, t202, fma(t118, t201, t63_f)),
+        fma(-0.5, t209, 0.5 * t203),
+        fma(t119, t202, fma(t118, t201, t40_f)),
     );
-    let t65_f = fma(
+    let t42_f = fma(
         t107,
-        fma(0.5, t239, fma(-0.5, t238, fma(-0.5, t220, 0.5 * t221))),
-        fma(t106, t248, fma(t26, t247, t64_f)),
+        fma(-0.5, t213, 0.5 * t207),
+        fma(t106, t221, fma(t26, t220, t41_f)),
     );
-    let t387 = fma(t108, t249, t65_f);
-    let t388 = 1.0 / t363;
-    let t389 = (-t46 * t49 + t338) * t388;
-    let t390 = fma(-t58, t333, t338) * t388;
-    let t391 = fma(-t82, t301, t306) * t388;
-    let t392 = fma(-t106, t252, fma(t107, t251, fma(t26, t258, t23 * t255))) * t388;
-    let t393 = t199 * t388;
-    let t394 = fma(-t363 * t389, t389, fma(-p.o2y, t49, p.i2yy + t50) + t337);
-    let t395 = 1.0 / t394;
-    let t396 = t395 * fma(-t363 * t389, t390, t346);
-    let t397 = t395 * fma(-t363 * t389, t391, t316);
-    let t398 = t395 * fma(-t363 * t389, t392, t268);
-    let t399 = t395 * fma(-t363 * t389, t393, t198);
-    let t66_f = fma(-t363 * t390, t390, fma(t17, t348, fma(t58, t347, t346)));
-    let t400 = fma(-t394 * t396, t396, t66_f);
-    let t401 = 1.0 / t400;
-    let t67_f = fma(-t363 * t390, t391, fma(t17, t318, fma(t58, t317, t316)));
-    let t402 = t401 * fma(-t394 * t396, t397, t67_f);
-    let t68_f = fma(-t363 * t390, t392, fma(t17, t271, fma(t58, t269, t268)));
-    let t403 = t401 * fma(-t394 * t396, t398, t68_f);
-    let t404 = t401 * fma(-t394 * t396, t399, fma(-t363 * t390, t393, t9));
-    let t69_f = fma(-t363 * t391, t391, fma(t24, t318, fma(t82, t317, t316)));
-    let t405 = fma(-t400 * t402, t402, fma(-t394 * t397, t397, t69_f));
-    let t406 = 1.0 / t405;
-    let t70_f = fma(-t363 * t391, t392, fma(t24, t271, fma(t82, t269, t268)));
-    let t407 = t406 * fma(-t400 * t402, t403, fma(-t394 * t397, t398, t70_f));
-    let t408 = t406
-        * fma(-t400 * t402, t404, fma(-t394 * t397, t399, fma(-t363 * t391, t393, t9)));
-    let t71_f = fma(
-        -t363 * t392,
-        t392,
+    let t347 = fma(t108, t222, t42_f);
+    let t348 = 1.0 / t323;
+    let t349 = (-t46 * t49 + t300) * t348;
+    let t350 = fma(-t58, t295, t300) * t348;
+    let t351 = fma(-t82, t263, t268) * t348;
+    let t352 = fma(-t106, t225, fma(t107, t224, fma(t26, t231, t23 * t228))) * t348;
+    let t353 = t199 * t348;
+    let t354 = fma(-t323 * t349, t349, fma(-p.o2y, t49, p.i2yy + t50) + t299);
+    let t355 = 1.0 / t354;
+    let t356 = t355 * fma(-t323 * t349, t350, t308);
+    let t357 = t355 * fma(-t323 * t349, t351, t278);
+    let t358 = t355 * fma(-t323 * t349, t352, t241);
+    let t359 = t355 * fma(-t323 * t349, t353, t198);
+    let t43_f = fma(-t323 * t350, t350, fma(t17, t310, fma(t58, t309, t308)));
+    let t360 = fma(-t354 * t356, t356, t43_f);
+    let t361 = 1.0 / t360;
+    let t44_f = fma(-t323 * t350, t351, fma(t17, t280, fma(t58, t279, t278)));
+    let t362 = t361 * fma(-t354 * t356, t357, t44_f);
+    let t45_f = fma(-t323 * t350, t352, fma(t17, t244, fma(t58, t242, t241)));
+    let t363 = t361 * fma(-t354 * t356, t358, t45_f);
+    let t364 = t361 * fma(-t354 * t356, t359, fma(-t323 * t350, t353, t9));
+    let t46_f = fma(-t323 * t351, t351, fma(t24, t280, fma(t82, t279, t278)));
+    let t365 = fma(-t360 * t362, t362, fma(-t354 * t357, t357, t46_f));
+    let t366 = 1.0 / t365;
+    let t47_f = fma(-t323 * t351, t352, fma(t24, t244, fma(t82, t242, t241)));
+    let t367 = t366 * fma(-t360 * t362, t363, fma(-t354 * t357, t358, t47_f));
+    let t368 = t366
+        * fma(-t360 * t362, t364, fma(-t354 * t357, t359, fma(-t323 * t351, t353, t9)));
+    let t48_f = fma(
+        -t323 * t352,
+        t352,
         fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
     );
-    let t409 = fma(
-        -t405 * t407,
-        t407,
-        fma(-t400 * t403, t403, fma(-t394 * t398, t398, t71_f)),
+    let t369 = fma(
+        -t365 * t367,
+        t367,
+        fma(-t360 * t363, t363, fma(-t354 * t358, t358, t48_f)),
     );
-    let t410 = 1.0 / t409;
-    let t411 = t410
+    let t370 = 1.0 / t369;
+    let t371 = t370
         * fma(
-            -t405 * t407,
-            t408,
-            fma(-t400 * t403, t404, fma(-t394 * t398, t399, -t363 * t392 * t393)),
+            -t365 * t367,
+            t368,
+            fma(-t360 * t363, t364, fma(-t354 * t358, t359, -t323 * t352 * t353)),
         );
-    let t72_f = fma(
-        -t400 * t404,
-        t404,
-        fma(-t394 * t399, t399, fma(-t363 * t393, t393, p.i6yy)),
+    let t49_f = fma(
+        -t360 * t364,
+        t364,
+        fma(-t354 * t359, t359, fma(-t323 * t353, t353, p.i6yy)),
     );
-    let t412 = 1.0 / fma(-t409 * t411, t411, fma(-t405 * t408, t408, t72_f));
-    let t413 = 1.0 / p.r_weight[0];
-    let t414 = 1.0 / p.r_weight[1];
-    let t415 = 1.0 / p.r_weight[2];
-    let t416 = 1.0 / p.r_weight[3];
-    let t417 = 1.0 / p.r_weight[4];
-    let t418 = 1.0 / p.r_weight[5];
-    let t419 = fma(-s1_7, t389, s1_8);
-    let t420 = fma(-t396, t419, fma(-s1_7, t390, s1_9));
-    let t421 = fma(-t402, t420, fma(-t397, t419, fma(-s1_7, t391, s1_10)));
-    let t73_f = fma(-t403, t420, fma(-t398, t419, fma(-s1_7, t392, s1_11)));
-    let t422 = fma(-t407, t421, t73_f);
-    let t74_f = fma(-t404, t420, fma(-t399, t419, fma(-s1_7, t393, s1_12)));
-    let t423 = t412 * fma(-t411, t422, fma(-t408, t421, t74_f));
-    let t424 = fma(-t411, t423, t410 * t422);
-    let t425 = fma(-t408, t423, fma(-t407, t424, t406 * t421));
-    let t426 = fma(-t404, t423, fma(-t403, t424, fma(-t402, t425, t401 * t420)));
-    let t75_f = fma(-t398, t424, fma(-t397, t425, fma(-t396, t426, t395 * t419)));
-    let t427 = fma(-t399, t423, t75_f);
-    let t76_f = fma(-t391, t425, fma(-t390, t426, fma(-t389, t427, s1_7 * t388)));
-    let t428 = fma(-t393, t423, fma(-t392, t424, t76_f));
-    let t429 = fma(-s2_7, t389, s2_8);
-    let t430 = fma(-t396, t429, fma(-s2_7, t390, s2_9));
-    let t431 = fma(-t402, t430, fma(-t397, t429, fma(-s2_7, t391, s2_10)));
-    let t77_f = fma(-t403, t430, fma(-t398, t429, fma(-s2_7, t392, s2_11)));
-    let t432 = fma(-t407, t431, t77_f);
-    let t78_f = fma(-t404, t430, fma(-t399, t429, fma(-s2_7, t393, s2_12)));
-    let t433 = t412 * fma(-t411, t432, fma(-t408, t431, t78_f));
-    let t434 = fma(-t411, t433, t410 * t432);
-    let t435 = fma(-t408, t433, fma(-t407, t434, t406 * t431));
-    let t436 = fma(-t404, t433, fma(-t403, t434, fma(-t402, t435, t401 * t430)));
-    let t79_f = fma(-t398, t434, fma(-t397, t435, fma(-t396, t436, t395 * t429)));
-    let t437 = fma(-t399, t433, t79_f);
-    let t80_f = fma(-t391, t435, fma(-t390, t436, fma(-t389, t437, s2_7 * t388)));
-    let t438 = fma(-t393, t433, fma(-t392, t434, t80_f));
-    let t439 = fma(-s3_7, t389, s3_8);
-    let t440 = fma(-t396, t439, fma(-s3_7, t390, s3_9));
-    let t441 = fma(-t402, t440, fma(-t397, t439, fma(-s3_7, t391, s3_10)));
-    let t81_f = fma(-t403, t440, fma(-t398, t439, fma(-s3_7, t392, s3_11)));
-    let t442 = fma(-t407, t441, t81_f);
-    let t82_f = fma(-t404, t440, fma(-t399, t439, fma(-s3_7, t393, s3_12)));
-    let t443 = t412 * fma(-t411, t442, fma(-t408, t441, t82_f));
-    let t444 = fma(-t411, t443, t410 * t442);
-    let t445 = fma(-t408, t443, fma(-t407, t444, t406 * t441));
-    let t446 = fma(-t404, t443, fma(-t403, t444, fma(-t402, t445, t401 * t440)));
-    let t83_f = fma(-t398, t444, fma(-t397, t445, fma(-t396, t446, t395 * t439)));
-    let t447 = fma(-t399, t443, t83_f);
-    let t84_f = fma(-t391, t445, fma(-t390, t446, fma(-t389, t447, s3_7 * t388)));
-    let t448 = fma(-t393, t443, fma(-t392, t444, t84_f));
-    let t449 = fma(-s4_7, t389, s4_8);
-    let t450 = fma(-t396, t449, fma(-s4_7, t390, s4_9));
-    let t451 = fma(-t402, t450, fma(-t397, t449, fma(-s4_7, t391, s4_10)));
-    let t85_f = fma(-t403, t450, fma(-t398, t449, fma(-s4_7, t392, s4_11)));
-    let t452 = fma(-t407, t451, t85_f);
-    let t86_f = fma(-t404, t450, fma(-t399, t449, fma(-s4_7, t393, s4_12)));
-    let t453 = t412 * fma(-t411, t452, fma(-t408, t451, t86_f));
-    let t454 = fma(-t411, t453, t410 * t452);
-    let t455 = fma(-t408, t453, fma(-t407, t454, t406 * t451));
-    let t456 = fma(-t404, t453, fma(-t403, t454, fma(-t402, t455, t401 * t450)));
-    let t87_f = fma(-t398, t454, fma(-t397, t455, fma(-t396, t456, t395 * t449)));
-    let t457 = fma(-t399, t453, t87_f);
-    let t88_f = fma(-t391, t455, fma(-t390, t456, fma(-t389, t457, s4_7 * t388)));
-    let t458 = fma(-t393, t453, fma(-t392, t454, t88_f));
-    let t459 = fma(-s5_7, t389, s5_8);
-    let t460 = fma(-t396, t459, fma(-s5_7, t390, s5_9));
-    let t461 = fma(-t402, t460, fma(-t397, t459, fma(-s5_7, t391, s5_10)));
-    let t89_f = fma(-t403, t460, fma(-t398, t459, fma(-s5_7, t392, s5_11)));
-    let t462 = fma(-t407, t461, t89_f);
-    let t90_f = fma(-t404, t460, fma(-t399, t459, fma(-s5_7, t393, s5_12)));
-    let t463 = t412 * fma(-t411, t462, fma(-t408, t461, t90_f));
-    let t464 = fma(-t411, t463, t410 * t462);
-    let t465 = fma(-t408, t463, fma(-t407, t464, t406 * t461));
-    let t466 = fma(-t404, t463, fma(-t403, t464, fma(-t402, t465, t401 * t460)));
-    let t91_f = fma(-t398, t464, fma(-t397, t465, fma(-t396, t466, t395 * t459)));
-    let t467 = fma(-t399, t463, t91_f);
-    let t92_f = fma(-t391, t465, fma(-t390, t466, fma(-t389, t467, s5_7 * t388)));
-    let t468 = fma(-t393, t463, fma(-t392, t464, t92_f));
-    let t469 = fma(-s6_7, t389, s6_8);
-    let t470 = fma(-t396, t469, fma(-s6_7, t390, s6_9));
-    let t471 = fma(-t402, t470, fma(-t397, t469, fma(-s6_7, t391, s6_10)));
-    let t93_f = fma(-t403, t470, fma(-t398, t469, fma(-s6_7, t392, s6_11)));
-    let t472 = fma(-t407, t471, t93_f);
-    let t94_f = fma(-t404, t470, fma(-t399, t469, fma(-s6_7, t393, s6_12)));
-    let t473 = t412 * fma(-t411, t472, fma(-t408, t471, t94_f));
-    let t474 = fma(-t411, t473, t410 * t472);
-    let t475 = fma(-t408, t473, fma(-t407, t474, t406 * t471));
-    let t476 = fma(-t404, t473, fma(-t403, t474, fma(-t402, t475, t401 * t470)));
-    let t95_f = fma(-t398, t474, fma(-t397, t475, fma(-t396, t476, t395 * t469)));
-    let t477 = fma(-t399, t473, t95_f);
-    let t96_f = fma(-t391, t475, fma(-t390, t476, fma(-t389, t477, s6_7 * t388)));
-    let t478 = fma(-t393, t473, fma(-t392, t474, t96_f));
-    let t479 = fma(-s7_7, t389, s7_8);
-    let t480 = fma(-t396, t479, fma(-s7_7, t390, s7_9));
-    let t481 = fma(-t402, t480, fma(-t397, t479, fma(-s7_7, t391, s7_10)));
-    let t97_f = fma(-t403, t480, fma(-t398, t479, fma(-s7_7, t392, s7_11)));
-    let t482 = fma(-t407, t481, t97_f);
-    let t98_f = fma(-t404, t480, fma(-t399, t479, fma(-s7_7, t393, s7_12)));
-    let t483 = t412 * fma(-t411, t482, fma(-t408, t481, t98_f));
-    let t484 = fma(-t411, t483, t410 * t482);
-    let t485 = fma(-t408, t483, fma(-t407, t484, t406 * t481));
-    let t486 = fma(-t404, t483, fma(-t403, t484, fma(-t402, t485, t401 * t480)));
-    let t99_f = fma(-t398, t484, fma(-t397, t485, fma(-t396, t486, t395 * t479)));
-    let t487 = fma(-t399, t483, t99_f);
-    let t100_f = fma(-t391, t485, fma(-t390, t486, fma(-t389, t487, s7_7 * t388)));
-    let t488 = fma(-t393, t483, fma(-t392, t484, t100_f));
-    let t489 = fma(-s7_8, t389, s8_8);
-    let t490 = fma(-t396, t489, fma(-s7_8, t390, s8_9));
-    let t491 = fma(-t402, t490, fma(-t397, t489, fma(-s7_8, t391, s8_10)));
-    let t101_f = fma(-t403, t490, fma(-t398, t489, fma(-s7_8, t392, s8_11)));
-    let t492 = fma(-t407, t491, t101_f);
-    let t102_f = fma(-t404, t490, fma(-t399, t489, fma(-s7_8, t393, s8_12)));
-    let t493 = t412 * fma(-t411, t492, fma(-t408, t491, t102_f));
-    let t494 = fma(-t411, t493, t410 * t492);
-    let t495 = fma(-t408, t493, fma(-t407, t494, t406 * t491));
-    let t496 = fma(-t404, t493, fma(-t403, t494, fma(-t402, t495, t401 * t490)));
-    let t103_f = fma(-t398, t494, fma(-t397, t495, fma(-t396, t496, t395 * t489)));
-    let t497 = fma(-t399, t493, t103_f);
-    let t104_f = fma(-t391, t495, fma(-t390, t496, fma(-t389, t497, s7_8 * t388)));
-    let t498 = fma(-t393, t493, fma(-t392, t494, t104_f));
-    let t499 = fma(-s7_9, t389, s8_9);
-    let t500 = fma(-t396, t499, fma(-s7_9, t390, s9_9));
-    let t501 = fma(-t402, t500, fma(-t397, t499, fma(-s7_9, t391, s9_10)));
-    let t105_f = fma(-t403, t500, fma(-t398, t499, fma(-s7_9, t392, s9_11)));
-    let t502 = fma(-t407, t501, t105_f);
-    let t106_f = fma(-t404, t500, fma(-t399, t499, fma(-s7_9, t393, s9_12)));
-    let t503 = t412 * fma(-t411, t502, fma(-t408, t501, t106_f));
-    let t504 = fma(-t411, t503, t410 * t502);
-    let t505 = fma(-t408, t503, fma(-t407, t504, t406 * t501));
-    let t506 = fma(-t404, t503, fma(-t403, t504, fma(-t402, t505, t401 * t500)));
-    let t107_f = fma(-t398, t504, fma(-t397, t505, fma(-t396, t506, t395 * t499)));
-    let t507 = fma(-t399, t503, t107_f);
-    let t108_f = fma(-t391, t505, fma(-t390, t506, fma(-t389, t507, s7_9 * t388)));
-    let t508 = fma(-t393, t503, fma(-t392, t504, t108_f));
-    let t509 = fma(-s7_10, t389, s8_10);
-    let t510 = fma(-t396, t509, fma(-s7_10, t390, s9_10));
-    let t511 = fma(-t402, t510, fma(-t397, t509, fma(-s7_10, t391, s10_10)));
-    let t109_f = fma(-t403, t510, fma(-t398, t509, fma(-s7_10, t392, s10_11)));
-    let t512 = fma(-t407, t511, t109_f);
-    let t110_f = fma(-t404, t510, fma(-t399, t509, fma(-s7_10, t393, s10_12)));
-    let t513 = t412 * fma(-t411, t512, fma(-t408, t511, t110_f));
-    let t514 = fma(-t411, t513, t410 * t512);
-    let t515 = fma(-t408, t513, fma(-t407, t514, t406 * t511));
-    let t516 = fma(-t404, t513, fma(-t403, t514, fma(-t402, t515, t401 * t510)));
-    let t111_f = fma(-t398, t514, fma(-t397, t515, fma(-t396, t516, t395 * t509)));
-    let t517 = fma(-t399, t513, t111_f);
-    let t112_f = fma(-t391, t515, fma(-t390, t516, fma(-t389, t517, s7_10 * t388)));
-    let t518 = fma(-t393, t513, fma(-t392, t514, t112_f));
-    let t519 = fma(-s7_11, t389, s8_11);
-    let t520 = fma(-t396, t519, fma(-s7_11, t390, s9_11));
-    let t521 = fma(-t402, t520, fma(-t397, t519, fma(-s7_11, t391, s10_11)));
-    let t113_f = fma(-t403, t520, fma(-t398, t519, fma(-s7_11, t392, s11_11)));
-    let t522 = fma(-t407, t521, t113_f);
-    let t114_f = fma(-t404, t520, fma(-t399, t519, fma(-s7_11, t393, s11_12)));
-    let t523 = t412 * fma(-t411, t522, fma(-t408, t521, t114_f));
-    let t524 = fma(-t411, t523, t410 * t522);
-    let t525 = fma(-t408, t523, fma(-t407, t524, t406 * t521));
-    let t526 = fma(-t404, t523, fma(-t403, t524, fma(-t402, t525, t401 * t520)));
-    let t115_f = fma(-t398, t524, fma(-t397, t525, fma(-t396, t526, t395 * t519)));
-    let t527 = fma(-t399, t523, t115_f);
-    let t116_f = fma(-t391, t525, fma(-t390, t526, fma(-t389, t527, s7_11 * t388)));
-    let t528 = fma(-t393, t523, fma(-t392, t524, t116_f));
-    let t529 = fma(-s7_12, t389, s8_12);
-    let t530 = fma(-t396, t529, fma(-s7_12, t390, s9_12));
-    let t531 = fma(-t402, t530, fma(-t397, t529, fma(-s7_12, t391, s10_12)));
-    let t117_f = fma(-t403, t530, fma(-t398, t529, fma(-s7_12, t392, s11_12)));
-    let t532 = fma(-t407, t531, t117_f);
-    let t118_f = fma(-t404, t530, fma(-t399, t529, fma(-s7_12, t393, s12_12)));
-    let t533 = t412 * fma(-t411, t532, fma(-t408, t531, t118_f));
-    let t534 = fma(-t411, t533, t410 * t532);
-    let t535 = fma(-t408, t533, fma(-t407, t534, t406 * t531));
-    let t536 = fma(-t404, t533, fma(-t403, t534, fma(-t402, t535, t401 * t530)));
-    let t119_f = fma(-t398, t534, fma(-t397, t535, fma(-t396, t536, t395 * t529)));
-    let t537 = fma(-t399, t533, t119_f);
-    let t120_f = fma(-t391, t535, fma(-t390, t536, fma(-t389, t537, s7_12 * t388)));
-    let t538 = fma(-t393, t533, fma(-t392, t534, t120_f));
+    let t372 = 1.0 / fma(-t369 * t371, t371, fma(-t365 * t368, t368, t49_f));
+    let t373 = 1.0 / p.r_weight[0];
+    let t374 = 1.0 / p.r_weight[1];
+    let t375 = 1.0 / p.r_weight[2];
+    let t376 = 1.0 / p.r_weight[3];
+    let t377 = 1.0 / p.r_weight[4];
+    let t378 = 1.0 / p.r_weight[5];
+    let t379 = fma(-s1_7, t349, s1_8);
+    let t380 = fma(-t356, t379, fma(-s1_7, t350, s1_9));
+    let t381 = fma(-t362, t380, fma(-t357, t379, fma(-s1_7, t351, s1_10)));
+    let t50_f = fma(-t363, t380, fma(-t358, t379, fma(-s1_7, t352, s1_11)));
+    let t382 = fma(-t367, t381, t50_f);
+    let t51_f = fma(-t364, t380, fma(-t359, t379, fma(-s1_7, t353, s1_12)));
+    let t383 = t372 * fma(-t371, t382, fma(-t368, t381, t51_f));
+    let t384 = fma(-t371, t383, t370 * t382);
+    let t385 = fma(-t368, t383, fma(-t367, t384, t366 * t381));
+    let t386 = fma(-t364, t383, fma(-t363, t384, fma(-t362, t385, t361 * t380)));
+    let t52_f = fma(-t358, t384, fma(-t357, t385, fma(-t356, t386, t355 * t379)));
+    let t387 = fma(-t359, t383, t52_f);
+    let t53_f = fma(-t351, t385, fma(-t350, t386, fma(-t349, t387, s1_7 * t348)));
+    let t388 = fma(-t353, t383, fma(-t352, t384, t53_f));
+    let t389 = fma(-s2_7, t349, s2_8);
+    let t390 = fma(-t356, t389, fma(-s2_7, t350, s2_9));
+    let t391 = fma(-t362, t390, fma(-t357, t389, fma(-s2_7, t351, s2_10)));
+    let t54_f = fma(-t363, t390, fma(-t358, t389, fma(-s2_7, t352, s2_11)));
+    let t392 = fma(-t367, t391, t54_f);
+    let t55_f = fma(-t364, t390, fma(-t359, t389, fma(-s2_7, t353, s2_12)));
+    let t393 = t372 * fma(-t371, t392, fma(-t368, t391, t55_f));
+    let t394 = fma(-t371, t393, t370 * t392);
+    let t395 = fma(-t368, t393, fma(-t367, t394, t366 * t391));
+    let t396 = fma(-t364, t393, fma(-t363, t394, fma(-t362, t395, t361 * t390)));
+    let t56_f = fma(-t358, t394, fma(-t357, t395, fma(-t356, t396, t355 * t389)));
+    let t397 = fma(-t359, t393, t56_f);
+    let t57_f = fma(-t351, t395, fma(-t350, t396, fma(-t349, t397, s2_7 * t348)));
+    let t398 = fma(-t353, t393, fma(-t352, t394, t57_f));
+    let t399 = fma(-s3_7, t349, s3_8);
+    let t400 = fma(-t356, t399, fma(-s3_7, t350, s3_9));
+    let t401 = fma(-t362, t400, fma(-t357, t399, fma(-s3_7, t351, s3_10)));
+    let t58_f = fma(-t363, t400, fma(-t358, t399, fma(-s3_7, t352, s3_11)));
+    let t402 = fma(-t367, t401, t58_f);
+    let t59_f = fma(-t364, t400, fma(-t359, t399, fma(-s3_7, t353, s3_12)));
+    let t403 = t372 * fma(-t371, t402, fma(-t368, t401, t59_f));
+    let t404 = fma(-t371, t403, t370 * t402);
+    let t405 = fma(-t368, t403, fma(-t367, t404, t366 * t401));
+    let t406 = fma(-t364, t403, fma(-t363, t404, fma(-t362, t405, t361 * t400)));
+    let t60_f = fma(-t358, t404, fma(-t357, t405, fma(-t356, t406, t355 * t399)));
+    let t407 = fma(-t359, t403, t60_f);
+    let t61_f = fma(-t351, t405, fma(-t350, t406, fma(-t349, t407, s3_7 * t348)));
+    let t408 = fma(-t353, t403, fma(-t352, t404, t61_f));
+    let t409 = fma(-s4_7, t349, s4_8);
+    let t410 = fma(-t356, t409, fma(-s4_7, t350, s4_9));
+    let t411 = fma(-t362, t410, fma(-t357, t409, fma(-s4_7, t351, s4_10)));
+    let t62_f = fma(-t363, t410, fma(-t358, t409, fma(-s4_7, t352, s4_11)));
+    let t412 = fma(-t367, t411, t62_f);
+    let t63_f = fma(-t364, t410, fma(-t359, t409, fma(-s4_7, t353, s4_12)));
+    let t413 = t372 * fma(-t371, t412, fma(-t368, t411, t63_f));
+    let t414 = fma(-t371, t413, t370 * t412);
+    let t415 = fma(-t368, t413, fma(-t367, t414, t366 * t411));
+    let t416 = fma(-t364, t413, fma(-t363, t414, fma(-t362, t415, t361 * t410)));
+    let t64_f = fma(-t358, t414, fma(-t357, t415, fma(-t356, t416, t355 * t409)));
+    let t417 = fma(-t359, t413, t64_f);
+    let t65_f = fma(-t351, t415, fma(-t350, t416, fma(-t349, t417, s4_7 * t348)));
+    let t418 = fma(-t353, t413, fma(-t352, t414, t65_f));
+    let t419 = fma(-s5_7, t349, s5_8);
+    let t420 = fma(-t356, t419, fma(-s5_7, t350, s5_9));
+    let t421 = fma(-t362, t420, fma(-t357, t419, fma(-s5_7, t351, s5_10)));
+    let t66_f = fma(-t363, t420, fma(-t358, t419, fma(-s5_7, t352, s5_11)));
+    let t422 = fma(-t367, t421, t66_f);
+    let t67_f = fma(-t364, t420, fma(-t359, t419, fma(-s5_7, t353, s5_12)));
+    let t423 = t372 * fma(-t371, t422, fma(-t368, t421, t67_f));
+    let t424 = fma(-t371, t423, t370 * t422);
+    let t425 = fma(-t368, t423, fma(-t367, t424, t366 * t421));
+    let t426 = fma(-t364, t423, fma(-t363, t424, fma(-t362, t425, t361 * t420)));
+    let t68_f = fma(-t358, t424, fma(-t357, t425, fma(-t356, t426, t355 * t419)));
+    let t427 = fma(-t359, t423, t68_f);
+    let t69_f = fma(-t351, t425, fma(-t350, t426, fma(-t349, t427, s5_7 * t348)));
+    let t428 = fma(-t353, t423, fma(-t352, t424, t69_f));
+    let t429 = fma(-s6_7, t349, s6_8);
+    let t430 = fma(-t356, t429, fma(-s6_7, t350, s6_9));
+    let t431 = fma(-t362, t430, fma(-t357, t429, fma(-s6_7, t351, s6_10)));
+    let t70_f = fma(-t363, t430, fma(-t358, t429, fma(-s6_7, t352, s6_11)));
+    let t432 = fma(-t367, t431, t70_f);
+    let t71_f = fma(-t364, t430, fma(-t359, t429, fma(-s6_7, t353, s6_12)));
+    let t433 = t372 * fma(-t371, t432, fma(-t368, t431, t71_f));
+    let t434 = fma(-t371, t433, t370 * t432);
+    let t435 = fma(-t368, t433, fma(-t367, t434, t366 * t431));
+    let t436 = fma(-t364, t433, fma(-t363, t434, fma(-t362, t435, t361 * t430)));
+    let t72_f = fma(-t358, t434, fma(-t357, t435, fma(-t356, t436, t355 * t429)));
+    let t437 = fma(-t359, t433, t72_f);
+    let t73_f = fma(-t351, t435, fma(-t350, t436, fma(-t349, t437, s6_7 * t348)));
+    let t438 = fma(-t353, t433, fma(-t352, t434, t73_f));
+    let t439 = fma(-s7_7, t349, s7_8);
+    let t440 = fma(-t356, t439, fma(-s7_7, t350, s7_9));
+    let t441 = fma(-t362, t440, fma(-t357, t439, fma(-s7_7, t351, s7_10)));
+    let t74_f = fma(-t363, t440, fma(-t358, t439, fma(-s7_7, t352, s7_11)));
+    let t442 = fma(-t367, t441, t74_f);
+    let t75_f = fma(-t364, t440, fma(-t359, t439, fma(-s7_7, t353, s7_12)));
+    let t443 = t372 * fma(-t371, t442, fma(-t368, t441, t75_f));
+    let t444 = fma(-t371, t443, t370 * t442);
+    let t445 = fma(-t368, t443, fma(-t367, t444, t366 * t441));
+    let t446 = fma(-t364, t443, fma(-t363, t444, fma(-t362, t445, t361 * t440)));
+    let t76_f = fma(-t358, t444, fma(-t357, t445, fma(-t356, t446, t355 * t439)));
+    let t447 = fma(-t359, t443, t76_f);
+    let t77_f = fma(-t351, t445, fma(-t350, t446, fma(-t349, t447, s7_7 * t348)));
+    let t448 = fma(-t353, t443, fma(-t352, t444, t77_f));
+    let t449 = fma(-s7_8, t349, s8_8);
+    let t450 = fma(-t356, t449, fma(-s7_8, t350, s8_9));
+    let t451 = fma(-t362, t450, fma(-t357, t449, fma(-s7_8, t351, s8_10)));
+    let t78_f = fma(-t363, t450, fma(-t358, t449, fma(-s7_8, t352, s8_11)));
+    let t452 = fma(-t367, t451, t78_f);
+    let t79_f = fma(-t364, t450, fma(-t359, t449, fma(-s7_8, t353, s8_12)));
+    let t453 = t372 * fma(-t371, t452, fma(-t368, t451, t79_f));
+    let t454 = fma(-t371, t453, t370 * t452);
+    let t455 = fma(-t368, t453, fma(-t367, t454, t366 * t451));
+    let t456 = fma(-t364, t453, fma(-t363, t454, fma(-t362, t455, t361 * t450)));
+    let t80_f = fma(-t358, t454, fma(-t357, t455, fma(-t356, t456, t355 * t449)));
+    let t457 = fma(-t359, t453, t80_f);
+    let t81_f = fma(-t351, t455, fma(-t350, t456, fma(-t349, t457, s7_8 * t348)));
+    let t458 = fma(-t353, t453, fma(-t352, t454, t81_f));
+    let t459 = fma(-s7_9, t349, s8_9);
+    let t460 = fma(-t356, t459, fma(-s7_9, t350, s9_9));
+    let t461 = fma(-t362, t460, fma(-t357, t459, fma(-s7_9, t351, s9_10)));
+    let t82_f = fma(-t363, t460, fma(-t358, t459, fma(-s7_9, t352, s9_11)));
+    let t462 = fma(-t367, t461, t82_f);
+    let t83_f = fma(-t364, t460, fma(-t359, t459, fma(-s7_9, t353, s9_12)));
+    let t463 = t372 * fma(-t371, t462, fma(-t368, t461, t83_f));
+    let t464 = fma(-t371, t463, t370 * t462);
+    let t465 = fma(-t368, t463, fma(-t367, t464, t366 * t461));
+    let t466 = fma(-t364, t463, fma(-t363, t464, fma(-t362, t465, t361 * t460)));
+    let t84_f = fma(-t358, t464, fma(-t357, t465, fma(-t356, t466, t355 * t459)));
+    let t467 = fma(-t359, t463, t84_f);
+    let t85_f = fma(-t351, t465, fma(-t350, t466, fma(-t349, t467, s7_9 * t348)));
+    let t468 = fma(-t353, t463, fma(-t352, t464, t85_f));
+    let t469 = fma(-s7_10, t349, s8_10);
+    let t470 = fma(-t356, t469, fma(-s7_10, t350, s9_10));
+    let t471 = fma(-t362, t470, fma(-t357, t469, fma(-s7_10, t351, s10_10)));
+    let t86_f = fma(-t363, t470, fma(-t358, t469, fma(-s7_10, t352, s10_11)));
+    let t472 = fma(-t367, t471, t86_f);
+    let t87_f = fma(-t364, t470, fma(-t359, t469, fma(-s7_10, t353, s10_12)));
+    let t473 = t372 * fma(-t371, t472, fma(-t368, t471, t87_f));
+    let t474 = fma(-t371, t473, t370 * t472);
+    let t475 = fma(-t368, t473, fma(-t367, t474, t366 * t471));
+    let t476 = fma(-t364, t473, fma(-t363, t474, fma(-t362, t475, t361 * t470)));
+    let t88_f = fma(-t358, t474, fma(-t357, t475, fma(-t356, t476, t355 * t469)));
+    let t477 = fma(-t359, t473, t88_f);
+    let t89_f = fma(-t351, t475, fma(-t350, t476, fma(-t349, t477, s7_10 * t348)));
+    let t478 = fma(-t353, t473, fma(-t352, t474, t89_f));
+    let t479 = fma(-s7_11, t349, s8_11);
+    let t480 = fma(-t356, t479, fma(-s7_11, t350, s9_11));
+    let t481 = fma(-t362, t480, fma(-t357, t479, fma(-s7_11, t351, s10_11)));
+    let t90_f = fma(-t363, t480, fma(-t358, t479, fma(-s7_11, t352, s11_11)));
+    let t482 = fma(-t367, t481, t90_f);
+    let t91_f = fma(-t364, t480, fma(-t359, t479, fma(-s7_11, t353, s11_12)));
+    let t483 = t372 * fma(-t371, t482, fma(-t368, t481, t91_f));
+    let t484 = fma(-t371, t483, t370 * t482);
+    let t485 = fma(-t368, t483, fma(-t367, t484, t366 * t481));
+    let t486 = fma(-t364, t483, fma(-t363, t484, fma(-t362, t485, t361 * t480)));
+    let t92_f = fma(-t358, t484, fma(-t357, t485, fma(-t356, t486, t355 * t479)));
+    let t487 = fma(-t359, t483, t92_f);
+    let t93_f = fma(-t351, t485, fma(-t350, t486, fma(-t349, t487, s7_11 * t348)));
+    let t488 = fma(-t353, t483, fma(-t352, t484, t93_f));
+    let t489 = fma(-s7_12, t349, s8_12);
+    let t490 = fma(-t356, t489, fma(-s7_12, t350, s9_12));
+    let t491 = fma(-t362, t490, fma(-t357, t489, fma(-s7_12, t351, s10_12)));
+    let t94_f = fma(-t363, t490, fma(-t358, t489, fma(-s7_12, t352, s11_12)));
+    let t492 = fma(-t367, t491, t94_f);
+    let t95_f = fma(-t364, t490, fma(-t359, t489, fma(-s7_12, t353, s12_12)));
+    let t493 = t372 * fma(-t371, t492, fma(-t368, t491, t95_f));
+    let t494 = fma(-t371, t493, t370 * t492);
+    let t495 = fma(-t368, t493, fma(-t367, t494, t366 * t491));
+    let t496 = fma(-t364, t493, fma(-t363, t494, fma(-t362, t495, t361 * t490)));
+    let t96_f = fma(-t358, t494, fma(-t357, t495, fma(-t356, t496, t355 * t489)));
+    let t497 = fma(-t359, t493, t96_f);
+    let t97_f = fma(-t351, t495, fma(-t350, t496, fma(-t349, t497, s7_12 * t348)));
+    let t498 = fma(-t353, t493, fma(-t352, t494, t97_f));
+    let t98_f = fma(
+        t375 * t386,
+        t386,
+        fma(t374 * t387, t387, fma(t373 * t388, t388, -p.q_weight[0])),
+    );
+    let t99_f = fma(
+        t376 * t385,
+        t395,
+        fma(t375 * t386, t396, fma(t374 * t387, t397, t373 * t388 * t398)),
+    );
+    let t100_f = fma(
+        t376 * t385,
+        t405,
+        fma(t375 * t386, t406, fma(t374 * t387, t407, t373 * t388 * t408)),
+    );
+    let t101_f = fma(
+        t376 * t385,
+        t415,
+        fma(t375 * t386, t416, fma(t374 * t387, t417, t373 * t388 * t418)),
+    );
+    let t102_f = fma(
+        t376 * t385,
+        t425,
+        fma(t375 * t386, t426, fma(t374 * t387, t427, t373 * t388 * t428)),
+    );
+    let t103_f = fma(
+        t376 * t385,
+        t435,
+        fma(t375 * t386, t436, fma(t374 * t387, t437, t373 * t388 * t438)),
+    );
+    let t104_f = fma(t318, t386, fma(t322, t387, fma(t324, t388, -s1_1)));
+    let t105_f = fma(t220, t383, fma(t258, t384, fma(t290, t385, t104_f)));
+    let t106_f = fma(
+        t375 * t386,
+        t446,
+        fma(t374 * t387, t447, fma(t373 * t388, t448, t105_f)),
+    );
+    let t107_f = fma(t327, t386, fma(t325, t387, fma(t321, t388, -s1_2)));
+    let t108_f = fma(t344, t383, fma(t339, t384, fma(t333, t385, t107_f)));
+    let t109_f = fma(
+        t375 * t386,
+        t456,
+        fma(t374 * t387, t457, fma(t373 * t388, t458, t108_f)),
+    );
+    let t110_f = fma(t328, t386, fma(t315, t387, fma(t316, t388, -s1_3)));
+    let t111_f = fma(t345, t383, fma(t340, t384, fma(t334, t385, t110_f)));
+    let t112_f = fma(
+        t375 * t386,
+        t466,
+        fma(t374 * t387, t467, fma(t373 * t388, t468, t111_f)),
+    );
+    let t113_f = fma(t329, t386, fma(t287, t387, fma(t288, t388, -s1_4)));
+    let t114_f = fma(t346, t383, fma(t341, t384, fma(t335, t385, t113_f)));
+    let t115_f = fma(
+        t375 * t386,
+        t476,
+        fma(t374 * t387, t477, fma(t373 * t388, t478, t114_f)),
+    );
+    let t116_f = fma(t330, t386, fma(t253, t387, fma(t254, t388, -s1_5)));
+    let t117_f = fma(t347, t383, fma(dq6 * t43, t384, fma(t336, t385, t116_f)));
+    let t118_f = fma(
+        t375 * t386,
+        t486,
+        fma(t374 * t387, t487, fma(t373 * t388, t488, t117_f)),
+    );
+    let t119_f = fma(t331, t386, fma(t215, t387, fma(t216, t388, -s1_6)));
+    let t120_f = fma(t373 * t388, t498, fma(t342, t384, fma(t337, t385, t119_f)));
     let t121_f = fma(
-        t415 * t426,
-        t426,
-        fma(t414 * t427, t427, fma(t413 * t428, t428, -p.q_weight[0])),
+        t376 * t385,
+        t495,
+        fma(t375 * t386, t496, fma(t374 * t387, t497, t120_f)),
     );
     let t122_f = fma(
-        t416 * t425,
-        t435,
-        fma(t415 * t426, t436, fma(t414 * t427, t437, t413 * t428 * t438)),
+        t375 * t396,
+        t396,
+        fma(t374 * t397, t397, fma(t373 * t398, t398, -p.q_weight[1])),
     );
     let t123_f = fma(
-        t416 * t425,
-        t445,
-        fma(t415 * t426, t446, fma(t414 * t427, t447, t413 * t428 * t448)),
+        t376 * t395,
+        t405,
+        fma(t375 * t396, t406, fma(t374 * t397, t407, t373 * t398 * t408)),
     );
     let t124_f = fma(
-        t416 * t425,
-        t455,
-        fma(t415 * t426, t456, fma(t414 * t427, t457, t413 * t428 * t458)),
+        t376 * t395,
+        t415,
+        fma(t375 * t396, t416, fma(t374 * t397, t417, t373 * t398 * t418)),
     );
     let t125_f = fma(
-        t416 * t425,
-        t465,
-        fma(t415 * t426, t466, fma(t414 * t427, t467, t413 * t428 * t468)),
+        t376 * t395,
+        t425,
+        fma(t375 * t396, t426, fma(t374 * t397, t427, t373 * t398 * t428)),
     );
     let t126_f = fma(
-        t416 * t425,
-        t475,
-        fma(t415 * t426, t476, fma(t414 * t427, t477, t413 * t428 * t478)),
+        t376 * t395,
+        t435,
+        fma(t375 * t396, t436, fma(t374 * t397, t437, t373 * t398 * t438)),
     );
-    let t127_f = fma(t358, t426, fma(t362, t427, fma(t364, t428, -s1_1)));
-    let t128_f = fma(t247, t423, fma(t296, t424, fma(t328, t425, t127_f)));
+    let t127_f = fma(t318, t396, fma(t322, t397, fma(t324, t398, -s1_2)));
+    let t128_f = fma(t220, t393, fma(t258, t394, fma(t290, t395, t127_f)));
     let t129_f = fma(
-        t415 * t426,
-        t486,
-        fma(t414 * t427, t487, fma(t413 * t428, t488, t128_f)),
+        t375 * t396,
+        t446,
+        fma(t374 * t397, t447, fma(t373 * t398, t448, t128_f)),
     );
-    let t130_f = fma(t367, t426, fma(t365, t427, fma(t361, t428, -s1_2)));
-    let t131_f = fma(t384, t423, fma(t379, t424, fma(t373, t425, t130_f)));
+    let t130_f = fma(t327, t396, fma(t325, t397, fma(t321, t398, -s2_2)));
+    let t131_f = fma(t344, t393, fma(t339, t394, fma(t333, t395, t130_f)));
     let t132_f = fma(
-        t415 * t426,
-        t496,
-        fma(t414 * t427, t497, fma(t413 * t428, t498, t131_f)),
+        t375 * t396,
+        t456,
+        fma(t374 * t397, t457, fma(t373 * t398, t458, t131_f)),
     );
-    let t133_f = fma(t368, t426, fma(t355, t427, fma(t356, t428, -s1_3)));
-    let t134_f = fma(t385, t423, fma(t380, t424, fma(t374, t425, t133_f)));
+    let t133_f = fma(t328, t396, fma(t315, t397, fma(t316, t398, -s2_3)));
+    let t134_f = fma(t345, t393, fma(t340, t394, fma(t334, t395, t133_f)));
     let t135_f = fma(
-        t415 * t426,
-        t506,
-        fma(t414 * t427, t507, fma(t413 * t428, t508, t134_f)),
+        t375 * t396,
+        t466,
+        fma(t374 * t397, t467, fma(t373 * t398, t468, t134_f)),
     );
-    let t136_f = fma(t369, t426, fma(t325, t427, fma(t326, t428, -s1_4)));
-    let t137_f = fma(t386, t423, fma(t381, t424, fma(t375, t425, t136_f)));
+    let t136_f = fma(t329, t396, fma(t287, t397, fma(t288, t398, -s2_4)));
+    let t137_f = fma(t346, t393, fma(t341, t394, fma(t335, t395, t136_f)));
     let t138_f = fma(
-        t415 * t426,
-        t516,
-        fma(t414 * t427, t517, fma(t413 * t428, t518, t137_f)),
+        t375 * t396,
+        t476,
+        fma(t374 * t397, t477, fma(t373 * t398, t478, t137_f)),
     );
-    let t139_f = fma(t370, t426, fma(t291, t427, fma(t292, t428, -s1_5)));
-    let t140_f = fma(t387, t423, fma(dq6 * t43, t424, fma(t376, t425, t139_f)));
+    let t139_f = fma(t330, t396, fma(t253, t397, fma(t254, t398, -s2_5)));
+    let t140_f = fma(t347, t393, fma(dq6 * t43, t394, fma(t336, t395, t139_f)));
     let t141_f = fma(
-        t415 * t426,
-        t526,
-        fma(t414 * t427, t527, fma(t413 * t428, t528, t140_f)),
+        t375 * t396,
+        t486,
+        fma(t374 * t397, t487, fma(t373 * t398, t488, t140_f)),
     );
-    let t142_f = fma(t371, t426, fma(t242, t427, fma(t243, t428, -s1_6)));
-    let t143_f = fma(t413 * t428, t538, fma(t382, t424, fma(t377, t425, t142_f)));
+    let t142_f = fma(t331, t396, fma(t215, t397, fma(t216, t398, -s2_6)));
+    let t143_f = fma(t373 * t398, t498, fma(t342, t394, fma(t337, t395, t142_f)));
     let t144_f = fma(
-        t416 * t425,
-        t535,
-        fma(t415 * t426, t536, fma(t414 * t427, t537, t143_f)),
+        t376 * t395,
+        t495,
+        fma(t375 * t396, t496, fma(t374 * t397, t497, t143_f)),
     );
     let t145_f = fma(
-        t415 * t436,
-        t436,
-        fma(t414 * t437, t437, fma(t413 * t438, t438, -p.q_weight[1])),
+        t375 * t406,
+        t406,
+        fma(t374 * t407, t407, fma(t373 * t408, t408, -p.q_weight[2])),
     );
     let t146_f = fma(
-        t416 * t435,
-        t445,
-        fma(t415 * t436, t446, fma(t414 * t437, t447, t413 * t438 * t448)),
+        t376 * t405,
+        t415,
+        fma(t375 * t406, t416, fma(t374 * t407, t417, t373 * t408 * t418)),
     );
     let t147_f = fma(
-        t416 * t435,
-        t455,
-        fma(t415 * t436, t456, fma(t414 * t437, t457, t413 * t438 * t458)),
+        t376 * t405,
+        t425,
+        fma(t375 * t406, t426, fma(t374 * t407, t427, t373 * t408 * t428)),
     );
     let t148_f = fma(
-        t416 * t435,
-        t465,
-        fma(t415 * t436, t466, fma(t414 * t437, t467, t413 * t438 * t468)),
+        t376 * t405,
+        t435,
+        fma(t375 * t406, t436, fma(t374 * t407, t437, t373 * t408 * t438)),
     );
-    let t149_f = fma(
-        t416 * t435,
-        t475,
-        fma(t415 * t436, t476, fma(t414 * t437, t477, t413 * t438 * t478)),
+    let t149_f = fma(t318, t406, fma(t322, t407, fma(t324, t408, -s1_3)));
+    let t150_f = fma(t220, t403, fma(t258, t404, fma(t290, t405, t149_f)));
+    let t151_f = fma(
+        t375 * t406,
+        t446,
+        fma(t374 * t407, t447, fma(t373 * t408, t448, t150_f)),
     );
-    let t150_f = fma(t358, t436, fma(t362, t437, fma(t364, t438, -s1_2)));
-    let t151_f = fma(t247, t433, fma(t296, t434, fma(t328, t435, t150_f)));
-    let t152_f = fma(
-        t415 * t436,
+    let t152_f = fma(t327, t406, fma(t325, t407, fma(t321, t408, -s2_3)));
+    let t153_f = fma(t344, t403, fma(t339, t404, fma(t333, t405, t152_f)));
+    let t154_f = fma(
+        t375 * t406,
+        t456,
+        fma(t374 * t407, t457, fma(t373 * t408, t458, t153_f)),
+    );
+    let t155_f = fma(t328, t406, fma(t315, t407, fma(t316, t408, -s3_3)));
+    let t156_f = fma(t345, t403, fma(t340, t404, fma(t334, t405, t155_f)));
+    let t157_f = fma(
+        t375 * t406,
+        t466,
+        fma(t374 * t407, t467, fma(t373 * t408, t468, t156_f)),
+    );
+    let t158_f = fma(t329, t406, fma(t287, t407, fma(t288, t408, -s3_4)));
+    let t159_f = fma(t346, t403, fma(t341, t404, fma(t335, t405, t158_f)));
+    let t160_f = fma(
+        t375 * t406,
+        t476,
+        fma(t374 * t407, t477, fma(t373 * t408, t478, t159_f)),
+    );
+    let t161_f = fma(t330, t406, fma(t253, t407, fma(t254, t408, -s3_5)));
+    let t162_f = fma(t347, t403, fma(dq6 * t43, t404, fma(t336, t405, t161_f)));
+    let t163_f = fma(
+        t375 * t406,
         t486,
-        fma(t414 * t437, t487, fma(t413 * t438, t488, t151_f)),
+        fma(t374 * t407, t487, fma(t373 * t408, t488, t162_f)),
     );
-    let t153_f = fma(t367, t436, fma(t365, t437, fma(t361, t438, -s2_2)));
-    let t154_f = fma(t384, t433, fma(t379, t434, fma(t373, t435, t153_f)));
-    let t155_f = fma(
-        t415 * t436,
-        t496,
-        fma(t414 * t437, t497, fma(t413 * t438, t498, t154_f)),
+    let t164_f = fma(t331, t406, fma(t215, t407, fma(t216, t408, -s3_6)));
+    let t165_f = fma(t373 * t408, t498, fma(t342, t404, fma(t337, t405, t164_f)));
+    let t166_f = fma(
+        t376 * t405,
+        t495,
+        fma(t375 * t406, t496, fma(t374 * t407, t497, t165_f)),
     );
-    let t156_f = fma(t368, t436, fma(t355, t437, fma(t356, t438, -s2_3)));
-    let t157_f = fma(t385, t433, fma(t380, t434, fma(t374, t435, t156_f)));
-    let t158_f = fma(
-        t415 * t436,
-        t506,
-        fma(t414 * t437, t507, fma(t413 * t438, t508, t157_f)),
-    );
-    let t159_f = fma(t369, t436, fma(t325, t437, fma(t326, t438, -s2_4)));
-    let t160_f = fma(t386, t433, fma(t381, t434, fma(t375, t435, t159_f)));
-    let t161_f = fma(
-        t415 * t436,
-        t516,
-        fma(t414 * t437, t517, fma(t413 * t438, t518, t160_f)),
-    );
-    let t162_f = fma(t370, t436, fma(t291, t437, fma(t292, t438, -s2_5)));
-    let t163_f = fma(t387, t433, fma(dq6 * t43, t434, fma(t376, t435, t162_f)));
-    let t164_f = fma(
-        t415 * t436,
-        t526,
-        fma(t414 * t437, t527, fma(t413 * t438, t528, t163_f)),
-    );
-    let t165_f = fma(t371, t436, fma(t242, t437, fma(t243, t438, -s2_6)));
-    let t166_f = fma(t413 * t438, t538, fma(t382, t434, fma(t377, t435, t165_f)));
     let t167_f = fma(
-        t416 * t435,
-        t535,
-        fma(t415 * t436, t536, fma(t414 * t437, t537, t166_f)),
+        t375 * t416,
+        t416,
+        fma(t374 * t417, t417, fma(t373 * t418, t418, -p.q_weight[3])),
     );
     let t168_f = fma(
-        t415 * t446,
-        t446,
-        fma(t414 * t447, t447, fma(t413 * t448, t448, -p.q_weight[2])),
+        t376 * t415,
+        t425,
+        fma(t375 * t416, t426, fma(t374 * t417, t427, t373 * t418 * t428)),
     );
     let t169_f = fma(
-        t416 * t445,
-        t455,
-        fma(t415 * t446, t456, fma(t414 * t447, t457, t413 * t448 * t458)),
+        t376 * t415,
+        t435,
+        fma(t375 * t416, t436, fma(t374 * t417, t437, t373 * t418 * t438)),
     );
-    let t170_f = fma(
-        t416 * t445,
-        t465,
-        fma(t415 * t446, t466, fma(t414 * t447, t467, t413 * t448 * t468)),
+    let t170_f = fma(t318, t416, fma(t322, t417, fma(t324, t418, -s1_4)));
+    let t171_f = fma(t220, t413, fma(t258, t414, fma(t290, t415, t170_f)));
+    let t172_f = fma(
+        t375 * t416,
+        t446,
+        fma(t374 * t417, t447, fma(t373 * t418, t448, t171_f)),
     );
-    let t171_f = fma(
-        t416 * t445,
-        t475,
-        fma(t415 * t446, t476, fma(t414 * t447, t477, t413 * t448 * t478)),
-    );
-    let t172_f = fma(t358, t446, fma(t362, t447, fma(t364, t448, -s1_3)));
-    let t173_f = fma(t247, t443, fma(t296, t444, fma(t328, t445, t172_f)));
-    let t174_f = fma(
-        t415 * t446,
-        t486,
-        fma(t414 * t447, t487, fma(t413 * t448, t488, t173_f)),
-    );
-    let t175_f = fma(t367, t446, fma(t365, t447, fma(t361, t448, -s2_3)));
-    let t176_f = fma(t384, t443, fma(t379, t444, fma(t373, t445, t175_f)));
-    let t177_f = fma(
-        t415 * t446,
-        t496,
-        fma(t414 * t447, t497, fma(t413 * t448, t498, t176_f)),
-    );
-    let t178_f = fma(t368, t446, fma(t355, t447, fma(t356, t448, -s3_3)));
-    let t179_f = fma(t385, t443, fma(t380, t444, fma(t374, t445, t178_f)));
-    let t180_f = fma(
-        t415 * t446,
-        t506,
-        fma(t414 * t447, t507, fma(t413 * t448, t508, t179_f)),
-    );
-    let t181_f = fma(t369, t446, fma(t325, t447, fma(t326, t448, -s3_4)));
-    let t182_f = fma(t386, t443, fma(t381, t444, fma(t375, t445, t181_f)));
-    let t183_f = fma(
-        t415 * t446,
-        t516,
-        fma(t414 * t447, t517, fma(t413 * t448, t518, t182_f)),
-    );
-    let t184_f = fma(t370, t446, fma(t291, t447, fma(t292, t448, -s3_5)));
-    let t185_f = fma(t387, t443, fma(dq6 * t43, t444, fma(t376, t445, t184_f)));
-    let t186_f = fma(
-        t415 * t446,
-        t526,
-        fma(t414 * t447, t527, fma(t413 * t448, t528, t185_f)),
-    );
-    let t187_f = fma(t371, t446, fma(t242, t447, fma(t243, t448, -s3_6)));
-    let t188_f = fma(t413 * t448, t538, fma(t382, t444, fma(t377, t445, t187_f)));
-    let t189_f = fma(
-        t416 * t445,
-        t535,
-        fma(t415 * t446, t536, fma(t414 * t447, t537, t188_f)),
-    );
-    let t190_f = fma(
-        t415 * t456,
+    let t173_f = fma(t327, t416, fma(t325, t417, fma(t321, t418, -s2_4)));
+    let t174_f = fma(t344, t413, fma(t339, t414, fma(t333, t415, t173_f)));
+    let t175_f = fma(
+        t375 * t416,
         t456,
-        fma(t414 * t457, t457, fma(t413 * t458, t458, -p.q_weight[3])),
+        fma(t374 * t417, t457, fma(t373 * t418, t458, t174_f)),
     );
-    let t191_f = fma(
-        t416 * t455,
-        t465,
-        fma(t415 * t456, t466, fma(t414 * t457, t467, t413 * t458 * t468)),
-    );
-    let t192_f = fma(
-        t416 * t455,
-        t475,
-        fma(t415 * t456, t476, fma(t414 * t457, t477, t413 * t458 * t478)),
-    );
-    let t193_f = fma(t358, t456, fma(t362, t457, fma(t364, t458, -s1_4)));
-    let t194_f = fma(t247, t453, fma(t296, t454, fma(t328, t455, t193_f)));
-    let t195_f = fma(
-        t415 * t456,
-        t486,
-        fma(t414 * t457, t487, fma(t413 * t458, t488, t194_f)),
-    );
-    let t196_f = fma(t367, t456, fma(t365, t457, fma(t361, t458, -s2_4)));
-    let t197_f = fma(t384, t453, fma(t379, t454, fma(t373, t455, t196_f)));
-    let t198_f = fma(
-        t415 * t456,
-        t496,
-        fma(t414 * t457, t497, fma(t413 * t458, t498, t197_f)),
-    );
-    let t199_f = fma(t368, t456, fma(t355, t457, fma(t356, t458, -s3_4)));
-    let t200_f = fma(t385, t453, fma(t380, t454, fma(t374, t455, t199_f)));
-    let t201_f = fma(
-        t415 * t456,
-        t506,
-        fma(t414 * t457, t507, fma(t413 * t458, t508, t200_f)),
-    );
-    let t202_f = fma(t369, t456, fma(t325, t457, fma(t326, t458, -s4_4)));
-    let t203_f = fma(t386, t453, fma(t381, t454, fma(t375, t455, t202_f)));
-    let t204_f = fma(
-        t415 * t456,
-        t516,
-        fma(t414 * t457, t517, fma(t413 * t458, t518, t203_f)),
-    );
-    let t205_f = fma(t370, t456, fma(t291, t457, fma(t292, t458, -s4_5)));
-    let t206_f = fma(t387, t453, fma(dq6 * t43, t454, fma(t376, t455, t205_f)));
-    let t207_f = fma(
-        t415 * t456,
-        t526,
-        fma(t414 * t457, t527, fma(t413 * t458, t528, t206_f)),
-    );
-    let t208_f = fma(t371, t456, fma(t242, t457, fma(t243, t458, -s4_6)));
-    let t209_f = fma(t413 * t458, t538, fma(t382, t454, fma(t377, t455, t208_f)));
-    let t210_f = fma(
-        t416 * t455,
-        t535,
-        fma(t415 * t456, t536, fma(t414 * t457, t537, t209_f)),
-    );
-    let t211_f = fma(
-        t415 * t466,
+    let t176_f = fma(t328, t416, fma(t315, t417, fma(t316, t418, -s3_4)));
+    let t177_f = fma(t345, t413, fma(t340, t414, fma(t334, t415, t176_f)));
+    let t178_f = fma(
+        t375 * t416,
         t466,
-        fma(t414 * t467, t467, fma(t413 * t468, t468, -p.q_weight[4])),
+        fma(t374 * t417, t467, fma(t373 * t418, t468, t177_f)),
     );
-    let t212_f = fma(
-        t416 * t465,
-        t475,
-        fma(t415 * t466, t476, fma(t414 * t467, t477, t413 * t468 * t478)),
-    );
-    let t213_f = fma(t358, t466, fma(t362, t467, fma(t364, t468, -s1_5)));
-    let t214_f = fma(t247, t463, fma(t296, t464, fma(t328, t465, t213_f)));
-    let t215_f = fma(
-        t415 * t466,
-        t486,
-        fma(t414 * t467, t487, fma(t413 * t468, t488, t214_f)),
-    );
-    let t216_f = fma(t367, t466, fma(t365, t467, fma(t361, t468, -s2_5)));
-    let t217_f = fma(t384, t463, fma(t379, t464, fma(t373, t465, t216_f)));
-    let t218_f = fma(
-        t415 * t466,
-        t496,
-        fma(t414 * t467, t497, fma(t413 * t468, t498, t217_f)),
-    );
-    let t219_f = fma(t368, t466, fma(t355, t467, fma(t356, t468, -s3_5)));
-    let t220_f = fma(t385, t463, fma(t380, t464, fma(t374, t465, t219_f)));
-    let t221_f = fma(
-        t415 * t466,
-        t506,
-        fma(t414 * t467, t507, fma(t413 * t468, t508, t220_f)),
-    );
-    let t222_f = fma(t369, t466, fma(t325, t467, fma(t326, t468, -s4_5)));
-    let t223_f = fma(t386, t463, fma(t381, t464, fma(t375, t465, t222_f)));
-    let t224_f = fma(
-        t415 * t466,
-        t516,
-        fma(t414 * t467, t517, fma(t413 * t468, t518, t223_f)),
-    );
-    let t225_f = fma(t370, t466, fma(t291, t467, fma(t292, t468, -s5_5)));
-    let t226_f = fma(t387, t463, fma(dq6 * t43, t464, fma(t376, t465, t225_f)));
-    let t227_f = fma(
-        t415 * t466,
-        t526,
-        fma(t414 * t467, t527, fma(t413 * t468, t528, t226_f)),
-    );
-    let t228_f = fma(t371, t466, fma(t242, t467, fma(t243, t468, -s5_6)));
-    let t229_f = fma(t413 * t468, t538, fma(t382, t464, fma(t377, t465, t228_f)));
-    let t230_f = fma(
-        t416 * t465,
-        t535,
-        fma(t415 * t466, t536, fma(t414 * t467, t537, t229_f)),
-    );
-    let t231_f = fma(
-        t415 * t476,
+    let t179_f = fma(t329, t416, fma(t287, t417, fma(t288, t418, -s4_4)));
+    let t180_f = fma(t346, t413, fma(t341, t414, fma(t335, t415, t179_f)));
+    let t181_f = fma(
+        t375 * t416,
         t476,
-        fma(t414 * t477, t477, fma(t413 * t478, t478, -p.q_weight[5])),
+        fma(t374 * t417, t477, fma(t373 * t418, t478, t180_f)),
     );
-    let t232_f = fma(t358, t476, fma(t362, t477, fma(t364, t478, -s1_6)));
-    let t233_f = fma(t247, t473, fma(t296, t474, fma(t328, t475, t232_f)));
+    let t182_f = fma(t330, t416, fma(t253, t417, fma(t254, t418, -s4_5)));
+    let t183_f = fma(t347, t413, fma(dq6 * t43, t414, fma(t336, t415, t182_f)));
+    let t184_f = fma(
+        t375 * t416,
+        t486,
+        fma(t374 * t417, t487, fma(t373 * t418, t488, t183_f)),
+    );
+    let t185_f = fma(t331, t416, fma(t215, t417, fma(t216, t418, -s4_6)));
+    let t186_f = fma(t373 * t418, t498, fma(t342, t414, fma(t337, t415, t185_f)));
+    let t187_f = fma(
+        t376 * t415,
+        t495,
+        fma(t375 * t416, t496, fma(t374 * t417, t497, t186_f)),
+    );
+    let t188_f = fma(
+        t375 * t426,
+        t426,
+        fma(t374 * t427, t427, fma(t373 * t428, t428, -p.q_weight[4])),
+    );
+    let t189_f = fma(
+        t376 * t425,
+        t435,
+        fma(t375 * t426, t436, fma(t374 * t427, t437, t373 * t428 * t438)),
+    );
+    let t190_f = fma(t318, t426, fma(t322, t427, fma(t324, t428, -s1_5)));
+    let t191_f = fma(t220, t423, fma(t258, t424, fma(t290, t425, t190_f)));
+    let t192_f = fma(
+        t375 * t426,
+        t446,
+        fma(t374 * t427, t447, fma(t373 * t428, t448, t191_f)),
+    );
+    let t193_f = fma(t327, t426, fma(t325, t427, fma(t321, t428, -s2_5)));
+    let t194_f = fma(t344, t423, fma(t339, t424, fma(t333, t425, t193_f)));
+    let t195_f = fma(
+        t375 * t426,
+        t456,
+        fma(t374 * t427, t457, fma(t373 * t428, t458, t194_f)),
+    );
+    let t196_f = fma(t328, t426, fma(t315, t427, fma(t316, t428, -s3_5)));
+    let t197_f = fma(t345, t423, fma(t340, t424, fma(t334, t425, t196_f)));
+    let t198_f = fma(
+        t375 * t426,
+        t466,
+        fma(t374 * t427, t467, fma(t373 * t428, t468, t197_f)),
+    );
+    let t199_f = fma(t329, t426, fma(t287, t427, fma(t288, t428, -s4_5)));
+    let t200_f = fma(t346, t423, fma(t341, t424, fma(t335, t425, t199_f)));
+    let t201_f = fma(
+        t375 * t426,
+        t476,
+        fma(t374 * t427, t477, fma(t373 * t428, t478, t200_f)),
+    );
+    let t202_f = fma(t330, t426, fma(t253, t427, fma(t254, t428, -s5_5)));
+    let t203_f = fma(t347, t423, fma(dq6 * t43, t424, fma(t336, t425, t202_f)));
+    let t204_f = fma(
+        t375 * t426,
+        t486,
+        fma(t374 * t427, t487, fma(t373 * t428, t488, t203_f)),
+    );
+    let t205_f = fma(t331, t426, fma(t215, t427, fma(t216, t428, -s5_6)));
+    let t206_f = fma(t373 * t428, t498, fma(t342, t424, fma(t337, t425, t205_f)));
+    let t207_f = fma(
+        t376 * t425,
+        t495,
+        fma(t375 * t426, t496, fma(t374 * t427, t497, t206_f)),
+    );
+    let t208_f = fma(
+        t375 * t436,
+        t436,
+        fma(t374 * t437, t437, fma(t373 * t438, t438, -p.q_weight[5])),
+    );
+    let t209_f = fma(t318, t436, fma(t322, t437, fma(t324, t438, -s1_6)));
+    let t210_f = fma(t220, t433, fma(t258, t434, fma(t290, t435, t209_f)));
+    let t211_f = fma(
+        t375 * t436,
+        t446,
+        fma(t374 * t437, t447, fma(t373 * t438, t448, t210_f)),
+    );
+    let t212_f = fma(t327, t436, fma(t325, t437, fma(t321, t438, -s2_6)));
+    let t213_f = fma(t344, t433, fma(t339, t434, fma(t333, t435, t212_f)));
+    let t214_f = fma(
+        t375 * t436,
+        t456,
+        fma(t374 * t437, t457, fma(t373 * t438, t458, t213_f)),
+    );
+    let t215_f = fma(t328, t436, fma(t315, t437, fma(t316, t438, -s3_6)));
+    let t216_f = fma(t345, t433, fma(t340, t434, fma(t334, t435, t215_f)));
+    let t217_f = fma(
+        t375 * t436,
+        t466,
+        fma(t374 * t437, t467, fma(t373 * t438, t468, t216_f)),
+    );
+    let t218_f = fma(t329, t436, fma(t287, t437, fma(t288, t438, -s4_6)));
+    let t219_f = fma(t346, t433, fma(t341, t434, fma(t335, t435, t218_f)));
+    let t220_f = fma(
+        t375 * t436,
+        t476,
+        fma(t374 * t437, t477, fma(t373 * t438, t478, t219_f)),
+    );
+    let t221_f = fma(t330, t436, fma(t253, t437, fma(t254, t438, -s5_6)));
+    let t222_f = fma(t347, t433, fma(dq6 * t43, t434, fma(t336, t435, t221_f)));
+    let t223_f = fma(
+        t375 * t436,
+        t486,
+        fma(t374 * t437, t487, fma(t373 * t438, t488, t222_f)),
+    );
+    let t224_f = fma(t331, t436, fma(t215, t437, fma(t216, t438, -s6_6)));
+    let t225_f = fma(t373 * t438, t498, fma(t342, t434, fma(t337, t435, t224_f)));
+    let t226_f = fma(
+        t376 * t435,
+        t495,
+        fma(t375 * t436, t496, fma(t374 * t437, t497, t225_f)),
+    );
+    let t227_f = fma(
+        2.0 * t318,
+        t446,
+        fma(2.0 * t322, t447, fma(-2.0, s1_7, 2.0 * t324 * t448) - p.q_weight[6]),
+    );
+    let t228_f = fma(
+        2.0 * t220,
+        t443,
+        fma(2.0 * t258, t444, fma(2.0 * t290, t445, t227_f)),
+    );
+    let t229_f = fma(
+        t375 * t446,
+        t446,
+        fma(t374 * t447, t447, fma(t373 * t448, t448, t228_f)),
+    );
+    let t230_f = fma(t327, t446, fma(t325, t447, fma(t321, t448, -s1_8) - s2_7));
+    let t231_f = fma(t344, t443, fma(t339, t444, fma(t333, t445, t230_f)));
+    let t232_f = fma(t318, t456, fma(t322, t457, fma(t324, t458, t231_f)));
+    let t233_f = fma(t220, t453, fma(t258, t454, fma(t290, t455, t232_f)));
     let t234_f = fma(
-        t415 * t476,
-        t486,
-        fma(t414 * t477, t487, fma(t413 * t478, t488, t233_f)),
+        t375 * t446,
+        t456,
+        fma(t374 * t447, t457, fma(t373 * t448, t458, t233_f)),
     );
-    let t235_f = fma(t367, t476, fma(t365, t477, fma(t361, t478, -s2_6)));
-    let t236_f = fma(t384, t473, fma(t379, t474, fma(t373, t475, t235_f)));
-    let t237_f = fma(
-        t415 * t476,
-        t496,
-        fma(t414 * t477, t497, fma(t413 * t478, t498, t236_f)),
+    let t235_f = fma(t328, t446, fma(t315, t447, fma(t316, t448, -s1_9) - s3_7));
+    let t236_f = fma(t345, t443, fma(t340, t444, fma(t334, t445, t235_f)));
+    let t237_f = fma(t318, t466, fma(t322, t467, fma(t324, t468, t236_f)));
+    let t238_f = fma(t220, t463, fma(t258, t464, fma(t290, t465, t237_f)));
+    let t239_f = fma(
+        t375 * t446,
+        t466,
+        fma(t374 * t447, t467, fma(t373 * t448, t468, t238_f)),
     );
-    let t238_f = fma(t368, t476, fma(t355, t477, fma(t356, t478, -s3_6)));
-    let t239_f = fma(t385, t473, fma(t380, t474, fma(t374, t475, t238_f)));
-    let t240_f = fma(
-        t415 * t476,
-        t506,
-        fma(t414 * t477, t507, fma(t413 * t478, t508, t239_f)),
+    let t240_f = fma(t329, t446, fma(t287, t447, fma(t288, t448, -s1_10) - s4_7));
+    let t241_f = fma(t346, t443, fma(t341, t444, fma(t335, t445, t240_f)));
+    let t242_f = fma(t318, t476, fma(t322, t477, fma(t324, t478, t241_f)));
+    let t243_f = fma(t220, t473, fma(t258, t474, fma(t290, t475, t242_f)));
+    let t244_f = fma(
+        t375 * t446,
+        t476,
+        fma(t374 * t447, t477, fma(t373 * t448, t478, t243_f)),
     );
-    let t241_f = fma(t369, t476, fma(t325, t477, fma(t326, t478, -s4_6)));
-    let t242_f = fma(t386, t473, fma(t381, t474, fma(t375, t475, t241_f)));
-    let t243_f = fma(
-        t415 * t476,
-        t516,
-        fma(t414 * t477, t517, fma(t413 * t478, t518, t242_f)),
-    );
-    let t244_f = fma(t370, t476, fma(t291, t477, fma(t292, t478, -s5_6)));
-    let t245_f = fma(t387, t473, fma(dq6 * t43, t474, fma(t376, t475, t244_f)));
-    let t246_f = fma(
-        t415 * t476,
-        t526,
-        fma(t414 * t477, t527, fma(t413 * t478, t528, t245_f)),
-    );
-    let t247_f = fma(t371, t476, fma(t242, t477, fma(t243, t478, -s6_6)));
-    let t248_f = fma(t413 * t478, t538, fma(t382, t474, fma(t377, t475, t247_f)));
+    let t245_f = fma(t330, t446, fma(t253, t447, fma(t254, t448, -s1_11) - s5_7));
+    let t246_f = fma(t347, t443, fma(dq6 * t43, t444, fma(t336, t445, t245_f)));
+    let t247_f = fma(t318, t486, fma(t322, t487, fma(t324, t488, t246_f)));
+    let t248_f = fma(t220, t483, fma(t258, t484, fma(t290, t485, t247_f)));
     let t249_f = fma(
-        t416 * t475,
-        t535,
-        fma(t415 * t476, t536, fma(t414 * t477, t537, t248_f)),
-    );
-    let t250_f = fma(
-        2.0 * t358,
+        t375 * t446,
         t486,
-        fma(2.0 * t362, t487, fma(-2.0, s1_7, 2.0 * t364 * t488) - p.q_weight[6]),
+        fma(t374 * t447, t487, fma(t373 * t448, t488, t248_f)),
     );
-    let t251_f = fma(
-        2.0 * t247,
-        t483,
-        fma(2.0 * t296, t484, fma(2.0 * t328, t485, t250_f)),
+    let t250_f = fma(t331, t446, fma(t215, t447, fma(t216, t448, -s1_12) - s6_7));
+    let t251_f = fma(t324, t498, fma(t342, t444, fma(t337, t445, t250_f)));
+    let t252_f = fma(t290, t495, fma(t318, t496, fma(t322, t497, t251_f)));
+    let t253_f = fma(t373 * t448, t498, fma(t220, t493, fma(t258, t494, t252_f)));
+    let t254_f = fma(
+        t376 * t445,
+        t495,
+        fma(t375 * t446, t496, fma(t374 * t447, t497, t253_f)),
     );
-    let t252_f = fma(
-        t415 * t486,
-        t486,
-        fma(t414 * t487, t487, fma(t413 * t488, t488, t251_f)),
+    let t255_f = fma(
+        2.0 * t327,
+        t456,
+        fma(2.0 * t325, t457, fma(-2.0, s2_8, 2.0 * t321 * t458) - p.q_weight[7]),
     );
-    let t253_f = fma(t367, t486, fma(t365, t487, fma(t361, t488, -s1_8) - s2_7));
-    let t254_f = fma(t384, t483, fma(t379, t484, fma(t373, t485, t253_f)));
-    let t255_f = fma(t358, t496, fma(t362, t497, fma(t364, t498, t254_f)));
-    let t256_f = fma(t247, t493, fma(t296, t494, fma(t328, t495, t255_f)));
+    let t256_f = fma(
+        2.0 * t344,
+        t453,
+        fma(2.0 * t339, t454, fma(2.0 * t333, t455, t255_f)),
+    );
     let t257_f = fma(
-        t415 * t486,
-        t496,
-        fma(t414 * t487, t497, fma(t413 * t488, t498, t256_f)),
+        t375 * t456,
+        t456,
+        fma(t374 * t457, t457, fma(t373 * t458, t458, t256_f)),
     );
-    let t258_f = fma(t368, t486, fma(t355, t487, fma(t356, t488, -s1_9) - s3_7));
-    let t259_f = fma(t385, t483, fma(t380, t484, fma(t374, t485, t258_f)));
-    let t260_f = fma(t358, t506, fma(t362, t507, fma(t364, t508, t259_f)));
-    let t261_f = fma(t247, t503, fma(t296, t504, fma(t328, t505, t260_f)));
+    let t258_f = fma(t328, t456, fma(t315, t457, fma(t316, t458, -s2_9) - s3_8));
+    let t259_f = fma(t345, t453, fma(t340, t454, fma(t334, t455, t258_f)));
+    let t260_f = fma(t327, t466, fma(t325, t467, fma(t321, t468, t259_f)));
+    let t261_f = fma(t344, t463, fma(t339, t464, fma(t333, t465, t260_f)));
     let t262_f = fma(
-        t415 * t486,
-        t506,
-        fma(t414 * t487, t507, fma(t413 * t488, t508, t261_f)),
+        t375 * t456,
+        t466,
+        fma(t374 * t457, t467, fma(t373 * t458, t468, t261_f)),
     );
-    let t263_f = fma(t369, t486, fma(t325, t487, fma(t326, t488, -s1_10) - s4_7));
-    let t264_f = fma(t386, t483, fma(t381, t484, fma(t375, t485, t263_f)));
-    let t265_f = fma(t358, t516, fma(t362, t517, fma(t364, t518, t264_f)));
-    let t266_f = fma(t247, t513, fma(t296, t514, fma(t328, t515, t265_f)));
+    let t263_f = fma(t329, t456, fma(t287, t457, fma(t288, t458, -s2_10) - s4_8));
+    let t264_f = fma(t346, t453, fma(t341, t454, fma(t335, t455, t263_f)));
+    let t265_f = fma(t327, t476, fma(t325, t477, fma(t321, t478, t264_f)));
+    let t266_f = fma(t344, t473, fma(t339, t474, fma(t333, t475, t265_f)));
     let t267_f = fma(
-        t415 * t486,
-        t516,
-        fma(t414 * t487, t517, fma(t413 * t488, t518, t266_f)),
+        t375 * t456,
+        t476,
+        fma(t374 * t457, t477, fma(t373 * t458, t478, t266_f)),
     );
-    let t268_f = fma(t370, t486, fma(t291, t487, fma(t292, t488, -s1_11) - s5_7));
-    let t269_f = fma(t387, t483, fma(dq6 * t43, t484, fma(t376, t485, t268_f)));
-    let t270_f = fma(t358, t526, fma(t362, t527, fma(t364, t528, t269_f)));
-    let t271_f = fma(t247, t523, fma(t296, t524, fma(t328, t525, t270_f)));
+    let t268_f = fma(t330, t456, fma(t253, t457, fma(t254, t458, -s2_11) - s5_8));
+    let t269_f = fma(t347, t453, fma(dq6 * t43, t454, fma(t336, t455, t268_f)));
+    let t270_f = fma(t327, t486, fma(t325, t487, fma(t321, t488, t269_f)));
+    let t271_f = fma(t344, t483, fma(t339, t484, fma(t333, t485, t270_f)));
     let t272_f = fma(
-        t415 * t486,
-        t526,
-        fma(t414 * t487, t527, fma(t413 * t488, t528, t271_f)),
+        t375 * t456,
+        t486,
+        fma(t374 * t457, t487, fma(t373 * t458, t488, t271_f)),
     );
-    let t273_f = fma(t371, t486, fma(t242, t487, fma(t243, t488, -s1_12) - s6_7));
-    let t274_f = fma(t364, t538, fma(t382, t484, fma(t377, t485, t273_f)));
-    let t275_f = fma(t328, t535, fma(t358, t536, fma(t362, t537, t274_f)));
-    let t276_f = fma(t413 * t488, t538, fma(t247, t533, fma(t296, t534, t275_f)));
+    let t273_f = fma(t331, t456, fma(t215, t457, fma(t216, t458, -s2_12) - s6_8));
+    let t274_f = fma(t321, t498, fma(t342, t454, fma(t337, t455, t273_f)));
+    let t275_f = fma(t333, t495, fma(t327, t496, fma(t325, t497, t274_f)));
+    let t276_f = fma(t373 * t458, t498, fma(t344, t493, fma(t339, t494, t275_f)));
     let t277_f = fma(
-        t416 * t485,
-        t535,
-        fma(t415 * t486, t536, fma(t414 * t487, t537, t276_f)),
+        t376 * t455,
+        t495,
+        fma(t375 * t456, t496, fma(t374 * t457, t497, t276_f)),
     );
     let t278_f = fma(
-        2.0 * t367,
-        t496,
-        fma(2.0 * t365, t497, fma(-2.0, s2_8, 2.0 * t361 * t498) - p.q_weight[7]),
+        2.0 * t328,
+        t466,
+        fma(2.0 * t315, t467, fma(-2.0, s3_9, 2.0 * t316 * t468) - p.q_weight[8]),
     );
     let t279_f = fma(
-        2.0 * t384,
-        t493,
-        fma(2.0 * t379, t494, fma(2.0 * t373, t495, t278_f)),
+        2.0 * t345,
+        t463,
+        fma(2.0 * t340, t464, fma(2.0 * t334, t465, t278_f)),
     );
     let t280_f = fma(
-        t415 * t496,
-        t496,
-        fma(t414 * t497, t497, fma(t413 * t498, t498, t279_f)),
+        t375 * t466,
+        t466,
+        fma(t374 * t467, t467, fma(t373 * t468, t468, t279_f)),
     );
-    let t281_f = fma(t368, t496, fma(t355, t497, fma(t356, t498, -s2_9) - s3_8));
-    let t282_f = fma(t385, t493, fma(t380, t494, fma(t374, t495, t281_f)));
-    let t283_f = fma(t367, t506, fma(t365, t507, fma(t361, t508, t282_f)));
-    let t284_f = fma(t384, t503, fma(t379, t504, fma(t373, t505, t283_f)));
+    let t281_f = fma(t329, t466, fma(t287, t467, fma(t288, t468, -s3_10) - s4_9));
+    let t282_f = fma(t346, t463, fma(t341, t464, fma(t335, t465, t281_f)));
+    let t283_f = fma(t328, t476, fma(t315, t477, fma(t316, t478, t282_f)));
+    let t284_f = fma(t345, t473, fma(t340, t474, fma(t334, t475, t283_f)));
     let t285_f = fma(
-        t415 * t496,
-        t506,
-        fma(t414 * t497, t507, fma(t413 * t498, t508, t284_f)),
+        t375 * t466,
+        t476,
+        fma(t374 * t467, t477, fma(t373 * t468, t478, t284_f)),
     );
-    let t286_f = fma(t369, t496, fma(t325, t497, fma(t326, t498, -s2_10) - s4_8));
-    let t287_f = fma(t386, t493, fma(t381, t494, fma(t375, t495, t286_f)));
-    let t288_f = fma(t367, t516, fma(t365, t517, fma(t361, t518, t287_f)));
-    let t289_f = fma(t384, t513, fma(t379, t514, fma(t373, t515, t288_f)));
+    let t286_f = fma(t330, t466, fma(t253, t467, fma(t254, t468, -s3_11) - s5_9));
+    let t287_f = fma(t347, t463, fma(dq6 * t43, t464, fma(t336, t465, t286_f)));
+    let t288_f = fma(t328, t486, fma(t315, t487, fma(t316, t488, t287_f)));
+    let t289_f = fma(t345, t483, fma(t340, t484, fma(t334, t485, t288_f)));
     let t290_f = fma(
-        t415 * t496,
-        t516,
-        fma(t414 * t497, t517, fma(t413 * t498, t518, t289_f)),
+        t375 * t466,
+        t486,
+        fma(t374 * t467, t487, fma(t373 * t468, t488, t289_f)),
     );
-    let t291_f = fma(t370, t496, fma(t291, t497, fma(t292, t498, -s2_11) - s5_8));
-    let t292_f = fma(t387, t493, fma(dq6 * t43, t494, fma(t376, t495, t291_f)));
-    let t293_f = fma(t367, t526, fma(t365, t527, fma(t361, t528, t292_f)));
-    let t294_f = fma(t384, t523, fma(t379, t524, fma(t373, t525, t293_f)));
+    let t291_f = fma(t331, t466, fma(t215, t467, fma(t216, t468, -s3_12) - s6_9));
+    let t292_f = fma(t316, t498, fma(t342, t464, fma(t337, t465, t291_f)));
+    let t293_f = fma(t334, t495, fma(t328, t496, fma(t315, t497, t292_f)));
+    let t294_f = fma(t373 * t468, t498, fma(t345, t493, fma(t340, t494, t293_f)));
     let t295_f = fma(
-        t415 * t496,
-        t526,
-        fma(t414 * t497, t527, fma(t413 * t498, t528, t294_f)),
+        t376 * t465,
+        t495,
+        fma(t375 * t466, t496, fma(t374 * t467, t497, t294_f)),
     );
-    let t296_f = fma(t371, t496, fma(t242, t497, fma(t243, t498, -s2_12) - s6_8));
-    let t297_f = fma(t361, t538, fma(t382, t494, fma(t377, t495, t296_f)));
-    let t298_f = fma(t373, t535, fma(t367, t536, fma(t365, t537, t297_f)));
-    let t299_f = fma(t413 * t498, t538, fma(t384, t533, fma(t379, t534, t298_f)));
-    let t300_f = fma(
-        t416 * t495,
-        t535,
-        fma(t415 * t496, t536, fma(t414 * t497, t537, t299_f)),
+    let t296_f = fma(
+        2.0 * t329,
+        t476,
+        fma(2.0 * t287, t477, fma(-2.0, s4_10, 2.0 * t288 * t478) - p.q_weight[9]),
     );
-    let t301_f = fma(
-        2.0 * t368,
-        t506,
-        fma(2.0 * t355, t507, fma(-2.0, s3_9, 2.0 * t356 * t508) - p.q_weight[8]),
+    let t297_f = fma(
+        2.0 * t346,
+        t473,
+        fma(2.0 * t341, t474, fma(2.0 * t335, t475, t296_f)),
     );
-    let t302_f = fma(
-        2.0 * t385,
-        t503,
-        fma(2.0 * t380, t504, fma(2.0 * t374, t505, t301_f)),
+    let t298_f = fma(
+        t375 * t476,
+        t476,
+        fma(t374 * t477, t477, fma(t373 * t478, t478, t297_f)),
     );
+    let t299_f = fma(t330, t476, fma(t253, t477, fma(t254, t478, -s4_11) - s5_10));
+    let t300_f = fma(t347, t473, fma(dq6 * t43, t474, fma(t336, t475, t299_f)));
+    let t301_f = fma(t329, t486, fma(t287, t487, fma(t288, t488, t300_f)));
+    let t302_f = fma(t346, t483, fma(t341, t484, fma(t335, t485, t301_f)));
     let t303_f = fma(
-        t415 * t506,
-        t506,
-        fma(t414 * t507, t507, fma(t413 * t508, t508, t302_f)),
+        t375 * t476,
+        t486,
+        fma(t374 * t477, t487, fma(t373 * t478, t488, t302_f)),
     );
-    let t304_f = fma(t369, t506, fma(t325, t507, fma(t326, t508, -s3_10) - s4_9));
-    let t305_f = fma(t386, t503, fma(t381, t504, fma(t375, t505, t304_f)));
-    let t306_f = fma(t368, t516, fma(t355, t517, fma(t356, t518, t305_f)));
-    let t307_f = fma(t385, t513, fma(t380, t514, fma(t374, t515, t306_f)));
+    let t304_f = fma(t331, t476, fma(t215, t477, fma(t216, t478, -s4_12) - s6_10));
+    let t305_f = fma(t288, t498, fma(t342, t474, fma(t337, t475, t304_f)));
+    let t306_f = fma(t335, t495, fma(t329, t496, fma(t287, t497, t305_f)));
+    let t307_f = fma(t373 * t478, t498, fma(t346, t493, fma(t341, t494, t306_f)));
     let t308_f = fma(
-        t415 * t506,
-        t516,
-        fma(t414 * t507, t517, fma(t413 * t508, t518, t307_f)),
+        t376 * t475,
+        t495,
+        fma(t375 * t476, t496, fma(t374 * t477, t497, t307_f)),
     );
-    let t309_f = fma(t370, t506, fma(t291, t507, fma(t292, t508, -s3_11) - s5_9));
-    let t310_f = fma(t387, t503, fma(dq6 * t43, t504, fma(t376, t505, t309_f)));
-    let t311_f = fma(t368, t526, fma(t355, t527, fma(t356, t528, t310_f)));
-    let t312_f = fma(t385, t523, fma(t380, t524, fma(t374, t525, t311_f)));
-    let t313_f = fma(
-        t415 * t506,
-        t526,
-        fma(t414 * t507, t527, fma(t413 * t508, t528, t312_f)),
+    let t309_f = fma(
+        2.0 * t330,
+        t486,
+        fma(2.0 * t253, t487, fma(-2.0, s5_11, 2.0 * t254 * t488) - p.q_weight[10]),
     );
-    let t314_f = fma(t371, t506, fma(t242, t507, fma(t243, t508, -s3_12) - s6_9));
-    let t315_f = fma(t356, t538, fma(t382, t504, fma(t377, t505, t314_f)));
-    let t316_f = fma(t374, t535, fma(t368, t536, fma(t355, t537, t315_f)));
-    let t317_f = fma(t413 * t508, t538, fma(t385, t533, fma(t380, t534, t316_f)));
+    let t310_f = fma(
+        2.0 * t347,
+        t483,
+        fma(2.0 * dq6 * t43, t484, fma(2.0 * t336, t485, t309_f)),
+    );
+    let t311_f = fma(
+        t375 * t486,
+        t486,
+        fma(t374 * t487, t487, fma(t373 * t488, t488, t310_f)),
+    );
+    let t312_f = fma(t331, t486, fma(t215, t487, fma(t216, t488, -s5_12) - s6_11));
+    let t313_f = fma(t254, t498, fma(t342, t484, fma(t337, t485, t312_f)));
+    let t314_f = fma(t336, t495, fma(t330, t496, fma(t253, t497, t313_f)));
+    let t315_f = fma(t373 * t488, t498, fma(t347, t493, fma(dq6 * t43, t494, t314_f)));
+    let t316_f = fma(
+        t376 * t485,
+        t495,
+        fma(t375 * t486, t496, fma(t374 * t487, t497, t315_f)),
+    );
+    let t317_f = fma(
+        2.0 * t331,
+        t496,
+        fma(2.0 * t215, t497, fma(-2.0, s6_12, 2.0 * t216 * t498) - p.q_weight[11]),
+    );
     let t318_f = fma(
-        t416 * t505,
-        t535,
-        fma(t415 * t506, t536, fma(t414 * t507, t537, t317_f)),
+        t373 * t498,
+        t498,
+        fma(2.0 * t342, t494, fma(2.0 * t337, t495, t317_f)),
     );
     let t319_f = fma(
-        2.0 * t369,
-        t516,
-        fma(2.0 * t325, t517, fma(-2.0, s4_10, 2.0 * t326 * t518) - p.q_weight[9]),
-    );
-    let t320_f = fma(
-        2.0 * t386,
-        t513,
-        fma(2.0 * t381, t514, fma(2.0 * t375, t515, t319_f)),
-    );
-    let t321_f = fma(
-        t415 * t516,
-        t516,
-        fma(t414 * t517, t517, fma(t413 * t518, t518, t320_f)),
-    );
-    let t322_f = fma(t370, t516, fma(t291, t517, fma(t292, t518, -s4_11) - s5_10));
-    let t323_f = fma(t387, t513, fma(dq6 * t43, t514, fma(t376, t515, t322_f)));
-    let t324_f = fma(t369, t526, fma(t325, t527, fma(t326, t528, t323_f)));
-    let t325_f = fma(t386, t523, fma(t381, t524, fma(t375, t525, t324_f)));
-    let t326_f = fma(
-        t415 * t516,
-        t526,
-        fma(t414 * t517, t527, fma(t413 * t518, t528, t325_f)),
-    );
-    let t327_f = fma(t371, t516, fma(t242, t517, fma(t243, t518, -s4_12) - s6_10));
-    let t328_f = fma(t326, t538, fma(t382, t514, fma(t377, t515, t327_f)));
-    let t329_f = fma(t375, t535, fma(t369, t536, fma(t325, t537, t328_f)));
-    let t330_f = fma(t413 * t518, t538, fma(t386, t533, fma(t381, t534, t329_f)));
-    let t331_f = fma(
-        t416 * t515,
-        t535,
-        fma(t415 * t516, t536, fma(t414 * t517, t537, t330_f)),
-    );
-    let t332_f = fma(
-        2.0 * t370,
-        t526,
-        fma(2.0 * t291, t527, fma(-2.0, s5_11, 2.0 * t292 * t528) - p.q_weight[10]),
-    );
-    let t333_f = fma(
-        2.0 * t387,
-        t523,
-        fma(2.0 * dq6 * t43, t524, fma(2.0 * t376, t525, t332_f)),
-    );
-    let t334_f = fma(
-        t415 * t526,
-        t526,
-        fma(t414 * t527, t527, fma(t413 * t528, t528, t333_f)),
-    );
-    let t335_f = fma(t371, t526, fma(t242, t527, fma(t243, t528, -s5_12) - s6_11));
-    let t336_f = fma(t292, t538, fma(t382, t524, fma(t377, t525, t335_f)));
-    let t337_f = fma(t376, t535, fma(t370, t536, fma(t291, t537, t336_f)));
-    let t338_f = fma(t413 * t528, t538, fma(t387, t533, fma(dq6 * t43, t534, t337_f)));
-    let t339_f = fma(
-        t416 * t525,
-        t535,
-        fma(t415 * t526, t536, fma(t414 * t527, t537, t338_f)),
-    );
-    let t340_f = fma(
-        2.0 * t371,
-        t536,
-        fma(2.0 * t242, t537, fma(-2.0, s6_12, 2.0 * t243 * t538) - p.q_weight[11]),
-    );
-    let t341_f = fma(
-        t413 * t538,
-        t538,
-        fma(2.0 * t382, t534, fma(2.0 * t377, t535, t340_f)),
-    );
-    let t342_f = fma(
-        t416 * t535,
-        t535,
-        fma(t415 * t536, t536, fma(t414 * t537, t537, t341_f)),
+        t376 * t495,
+        t495,
+        fma(t375 * t496, t496, fma(t374 * t497, t497, t318_f)),
     );
     [
-        fma(t418 * t423, t423, fma(t417 * t424, t424, fma(t416 * t425, t425, t121_f))),
-        fma(t418 * t423, t433, fma(t417 * t424, t434, t122_f)),
-        fma(t418 * t423, t443, fma(t417 * t424, t444, t123_f)),
-        fma(t418 * t423, t453, fma(t417 * t424, t454, t124_f)),
-        fma(t418 * t423, t463, fma(t417 * t424, t464, t125_f)),
-        fma(t418 * t423, t473, fma(t417 * t424, t474, t126_f)),
-        fma(t418 * t423, t483, fma(t417 * t424, t484, fma(t416 * t425, t485, t129_f))),
-        fma(t418 * t423, t493, fma(t417 * t424, t494, fma(t416 * t425, t495, t132_f))),
-        fma(t418 * t423, t503, fma(t417 * t424, t504, fma(t416 * t425, t505, t135_f))),
-        fma(t418 * t423, t513, fma(t417 * t424, t514, fma(t416 * t425, t515, t138_f))),
-        fma(t418 * t423, t523, fma(t417 * t424, t524, fma(t416 * t425, t525, t141_f))),
-        fma(t418 * t423, t533, fma(t417 * t424, t534, t144_f)),
-        fma(t418 * t433, t433, fma(t417 * t434, t434, fma(t416 * t435, t435, t145_f))),
-        fma(t418 * t433, t443, fma(t417 * t434, t444, t146_f)),
-        fma(t418 * t433, t453, fma(t417 * t434, t454, t147_f)),
-        fma(t418 * t433, t463, fma(t417 * t434, t464, t148_f)),
-        fma(t418 * t433, t473, fma(t417 * t434, t474, t149_f)),
-        fma(t418 * t433, t483, fma(t417 * t434, t484, fma(t416 * t435, t485, t152_f))),
-        fma(t418 * t433, t493, fma(t417 * t434, t494, fma(t416 * t435, t495, t155_f))),
-        fma(t418 * t433, t503, fma(t417 * t434, t504, fma(t416 * t435, t505, t158_f))),
-        fma(t418 * t433, t513, fma(t417 * t434, t514, fma(t416 * t435, t515, t161_f))),
-        fma(t418 * t433, t523, fma(t417 * t434, t524, fma(t416 * t435, t525, t164_f))),
-        fma(t418 * t433, t533, fma(t417 * t434, t534, t167_f)),
-        fma(t418 * t443, t443, fma(t417 * t444, t444, fma(t416 * t445, t445, t168_f))),
-        fma(t418 * t443, t453, fma(t417 * t444, t454, t169_f)),
-        fma(t418 * t443, t463, fma(t417 * t444, t464, t170_f)),
-        fma(t418 * t443, t473, fma(t417 * t444, t474, t171_f)),
-        fma(t418 * t443, t483, fma(t417 * t444, t484, fma(t416 * t445, t485, t174_f))),
-        fma(t418 * t443, t493, fma(t417 * t444, t494, fma(t416 * t445, t495, t177_f))),
-        fma(t418 * t443, t503, fma(t417 * t444, t504, fma(t416 * t445, t505, t180_f))),
-        fma(t418 * t443, t513, fma(t417 * t444, t514, fma(t416 * t445, t515, t183_f))),
-        fma(t418 * t443, t523, fma(t417 * t444, t524, fma(t416 * t445, t525, t186_f))),
-        fma(t418 * t443, t533, fma(t417 * t444, t534, t189_f)),
-        fma(t418 * t453, t453, fma(t417 * t454, t454, fma(t416 * t455, t455, t190_f))),
-        fma(t418 * t453, t463, fma(t417 * t454, t464, t191_f)),
-        fma(t418 * t453, t473, fma(t417 * t454, t474, t192_f)),
-        fma(t418 * t453, t483, fma(t417 * t454, t484, fma(t416 * t455, t485, t195_f))),
-        fma(t418 * t453, t493, fma(t417 * t454, t494, fma(t416 * t455, t495, t198_f))),
-        fma(t418 * t453, t503, fma(t417 * t454, t504, fma(t416 * t455, t505, t201_f))),
-        fma(t418 * t453, t513, fma(t417 * t454, t514, fma(t416 * t455, t515, t204_f))),
-        fma(t418 * t453, t523, fma(t417 * t454, t524, fma(t416 * t455, t525, t207_f))),
-        fma(t418 * t453, t533, fma(t417 * t454, t534, t210_f)),
-        fma(t418 * t463, t463, fma(t417 * t464, t464, fma(t416 * t465, t465, t211_f))),
-        fma(t418 * t463, t473, fma(t417 * t464, t474, t212_f)),
-        fma(t418 * t463, t483, fma(t417 * t464, t484, fma(t416 * t465, t485, t215_f))),
-        fma(t418 * t463, t493, fma(t417 * t464, t494, fma(t416 * t465, t495, t218_f))),
-        fma(t418 * t463, t503, fma(t417 * t464, t504, fma(t416 * t465, t505, t221_f))),
-        fma(t418 * t463, t513, fma(t417 * t464, t514, fma(t416 * t465, t515, t224_f))),
-        fma(t418 * t463, t523, fma(t417 * t464, t524, fma(t416 * t465, t525, t227_f))),
-        fma(t418 * t463, t533, fma(t417 * t464, t534, t230_f)),
-        fma(t418 * t473, t473, fma(t417 * t474, t474, fma(t416 * t475, t475, t231_f))),
-        fma(t418 * t473, t483, fma(t417 * t474, t484, fma(t416 * t475, t485, t234_f))),
-        fma(t418 * t473, t493, fma(t417 * t474, t494, fma(t416 * t475, t495, t237_f))),
-        fma(t418 * t473, t503, fma(t417 * t474, t504, fma(t416 * t475, t505, t240_f))),
-        fma(t418 * t473, t513, fma(t417 * t474, t514, fma(t416 * t475, t515, t243_f))),
-        fma(t418 * t473, t523, fma(t417 * t474, t524, fma(t416 * t475, t525, t246_f))),
-        fma(t418 * t473, t533, fma(t417 * t474, t534, t249_f)),
-        fma(t418 * t483, t483, fma(t417 * t484, t484, fma(t416 * t485, t485, t252_f))),
-        fma(t418 * t483, t493, fma(t417 * t484, t494, fma(t416 * t485, t495, t257_f))),
-        fma(t418 * t483, t503, fma(t417 * t484, t504, fma(t416 * t485, t505, t262_f))),
-        fma(t418 * t483, t513, fma(t417 * t484, t514, fma(t416 * t485, t515, t267_f))),
-        fma(t418 * t483, t523, fma(t417 * t484, t524, fma(t416 * t485, t525, t272_f))),
-        fma(t418 * t483, t533, fma(t417 * t484, t534, t277_f)),
-        fma(t418 * t493, t493, fma(t417 * t494, t494, fma(t416 * t495, t495, t280_f))),
-        fma(t418 * t493, t503, fma(t417 * t494, t504, fma(t416 * t495, t505, t285_f))),
-        fma(t418 * t493, t513, fma(t417 * t494, t514, fma(t416 * t495, t515, t290_f))),
-        fma(t418 * t493, t523, fma(t417 * t494, t524, fma(t416 * t495, t525, t295_f))),
-        fma(t418 * t493, t533, fma(t417 * t494, t534, t300_f)),
-        fma(t418 * t503, t503, fma(t417 * t504, t504, fma(t416 * t505, t505, t303_f))),
-        fma(t418 * t503, t513, fma(t417 * t504, t514, fma(t416 * t505, t515, t308_f))),
-        fma(t418 * t503, t523, fma(t417 * t504, t524, fma(t416 * t505, t525, t313_f))),
-        fma(t418 * t503, t533, fma(t417 * t504, t534, t318_f)),
-        fma(t418 * t513, t513, fma(t417 * t514, t514, fma(t416 * t515, t515, t321_f))),
-        fma(t418 * t513, t523, fma(t417 * t514, t524, fma(t416 * t515, t525, t326_f))),
-        fma(t418 * t513, t533, fma(t417 * t514, t534, t331_f)),
-        fma(t418 * t523, t523, fma(t417 * t524, t524, fma(t416 * t525, t525, t334_f))),
-        fma(t418 * t523, t533, fma(t417 * t524, t534, t339_f)),
-        fma(t418 * t533, t533, fma(t417 * t534, t534, t342_f)),
+        fma(t378 * t383, t383, fma(t377 * t384, t384, fma(t376 * t385, t385, t98_f))),
+        fma(t378 * t383, t393, fma(t377 * t384, t394, t99_f)),
+        fma(t378 * t383, t403, fma(t377 * t384, t404, t100_f)),
+        fma(t378 * t383, t413, fma(t377 * t384, t414, t101_f)),
+        fma(t378 * t383, t423, fma(t377 * t384, t424, t102_f)),
+        fma(t378 * t383, t433, fma(t377 * t384, t434, t103_f)),
+        fma(t378 * t383, t443, fma(t377 * t384, t444, fma(t376 * t385, t445, t106_f))),
+        fma(t378 * t383, t453, fma(t377 * t384, t454, fma(t376 * t385, t455, t109_f))),
+        fma(t378 * t383, t463, fma(t377 * t384, t464, fma(t376 * t385, t465, t112_f))),
+        fma(t378 * t383, t473, fma(t377 * t384, t474, fma(t376 * t385, t475, t115_f))),
+        fma(t378 * t383, t483, fma(t377 * t384, t484, fma(t376 * t385, t485, t118_f))),
+        fma(t378 * t383, t493, fma(t377 * t384, t494, t121_f)),
+        fma(t378 * t393, t393, fma(t377 * t394, t394, fma(t376 * t395, t395, t122_f))),
+        fma(t378 * t393, t403, fma(t377 * t394, t404, t123_f)),
+        fma(t378 * t393, t413, fma(t377 * t394, t414, t124_f)),
+        fma(t378 * t393, t423, fma(t377 * t394, t424, t125_f)),
+        fma(t378 * t393, t433, fma(t377 * t394, t434, t126_f)),
+        fma(t378 * t393, t443, fma(t377 * t394, t444, fma(t376 * t395, t445, t129_f))),
+        fma(t378 * t393, t453, fma(t377 * t394, t454, fma(t376 * t395, t455, t132_f))),
+        fma(t378 * t393, t463, fma(t377 * t394, t464, fma(t376 * t395, t465, t135_f))),
+        fma(t378 * t393, t473, fma(t377 * t394, t474, fma(t376 * t395, t475, t138_f))),
+        fma(t378 * t393, t483, fma(t377 * t394, t484, fma(t376 * t395, t485, t141_f))),
+        fma(t378 * t393, t493, fma(t377 * t394, t494, t144_f)),
+        fma(t378 * t403, t403, fma(t377 * t404, t404, fma(t376 * t405, t405, t145_f))),
+        fma(t378 * t403, t413, fma(t377 * t404, t414, t146_f)),
+        fma(t378 * t403, t423, fma(t377 * t404, t424, t147_f)),
+        fma(t378 * t403, t433, fma(t377 * t404, t434, t148_f)),
+        fma(t378 * t403, t443, fma(t377 * t404, t444, fma(t376 * t405, t445, t151_f))),
+        fma(t378 * t403, t453, fma(t377 * t404, t454, fma(t376 * t405, t455, t154_f))),
+        fma(t378 * t403, t463, fma(t377 * t404, t464, fma(t376 * t405, t465, t157_f))),
+        fma(t378 * t403, t473, fma(t377 * t404, t474, fma(t376 * t405, t475, t160_f))),
+        fma(t378 * t403, t483, fma(t377 * t404, t484, fma(t376 * t405, t485, t163_f))),
+        fma(t378 * t403, t493, fma(t377 * t404, t494, t166_f)),
+        fma(t378 * t413, t413, fma(t377 * t414, t414, fma(t376 * t415, t415, t167_f))),
+        fma(t378 * t413, t423, fma(t377 * t414, t424, t168_f)),
+        fma(t378 * t413, t433, fma(t377 * t414, t434, t169_f)),
+        fma(t378 * t413, t443, fma(t377 * t414, t444, fma(t376 * t415, t445, t172_f))),
+        fma(t378 * t413, t453, fma(t377 * t414, t454, fma(t376 * t415, t455, t175_f))),
+        fma(t378 * t413, t463, fma(t377 * t414, t464, fma(t376 * t415, t465, t178_f))),
+        fma(t378 * t413, t473, fma(t377 * t414, t474, fma(t376 * t415, t475, t181_f))),
+        fma(t378 * t413, t483, fma(t377 * t414, t484, fma(t376 * t415, t485, t184_f))),
+        fma(t378 * t413, t493, fma(t377 * t414, t494, t187_f)),
+        fma(t378 * t423, t423, fma(t377 * t424, t424, fma(t376 * t425, t425, t188_f))),
+        fma(t378 * t423, t433, fma(t377 * t424, t434, t189_f)),
+        fma(t378 * t423, t443, fma(t377 * t424, t444, fma(t376 * t425, t445, t192_f))),
+        fma(t378 * t423, t453, fma(t377 * t424, t454, fma(t376 * t425, t455, t195_f))),
+        fma(t378 * t423, t463, fma(t377 * t424, t464, fma(t376 * t425, t465, t198_f))),
+        fma(t378 * t423, t473, fma(t377 * t424, t474, fma(t376 * t425, t475, t201_f))),
+        fma(t378 * t423, t483, fma(t377 * t424, t484, fma(t376 * t425, t485, t204_f))),
+        fma(t378 * t423, t493, fma(t377 * t424, t494, t207_f)),
+        fma(t378 * t433, t433, fma(t377 * t434, t434, fma(t376 * t435, t435, t208_f))),
+        fma(t378 * t433, t443, fma(t377 * t434, t444, fma(t376 * t435, t445, t211_f))),
+        fma(t378 * t433, t453, fma(t377 * t434, t454, fma(t376 * t435, t455, t214_f))),
+        fma(t378 * t433, t463, fma(t377 * t434, t464, fma(t376 * t435, t465, t217_f))),
+        fma(t378 * t433, t473, fma(t377 * t434, t474, fma(t376 * t435, t475, t220_f))),
+        fma(t378 * t433, t483, fma(t377 * t434, t484, fma(t376 * t435, t485, t223_f))),
+        fma(t378 * t433, t493, fma(t377 * t434, t494, t226_f)),
+        fma(t378 * t443, t443, fma(t377 * t444, t444, fma(t376 * t445, t445, t229_f))),
+        fma(t378 * t443, t453, fma(t377 * t444, t454, fma(t376 * t445, t455, t234_f))),
+        fma(t378 * t443, t463, fma(t377 * t444, t464, fma(t376 * t445, t465, t239_f))),
+        fma(t378 * t443, t473, fma(t377 * t444, t474, fma(t376 * t445, t475, t244_f))),
+        fma(t378 * t443, t483, fma(t377 * t444, t484, fma(t376 * t445, t485, t249_f))),
+        fma(t378 * t443, t493, fma(t377 * t444, t494, t254_f)),
+        fma(t378 * t453, t453, fma(t377 * t454, t454, fma(t376 * t455, t455, t257_f))),
+        fma(t378 * t453, t463, fma(t377 * t454, t464, fma(t376 * t455, t465, t262_f))),
+        fma(t378 * t453, t473, fma(t377 * t454, t474, fma(t376 * t455, t475, t267_f))),
+        fma(t378 * t453, t483, fma(t377 * t454, t484, fma(t376 * t455, t485, t272_f))),
+        fma(t378 * t453, t493, fma(t377 * t454, t494, t277_f)),
+        fma(t378 * t463, t463, fma(t377 * t464, t464, fma(t376 * t465, t465, t280_f))),
+        fma(t378 * t463, t473, fma(t377 * t464, t474, fma(t376 * t465, t475, t285_f))),
+        fma(t378 * t463, t483, fma(t377 * t464, t484, fma(t376 * t465, t485, t290_f))),
+        fma(t378 * t463, t493, fma(t377 * t464, t494, t295_f)),
+        fma(t378 * t473, t473, fma(t377 * t474, t474, fma(t376 * t475, t475, t298_f))),
+        fma(t378 * t473, t483, fma(t377 * t474, t484, fma(t376 * t475, t485, t303_f))),
+        fma(t378 * t473, t493, fma(t377 * t474, t494, t308_f)),
+        fma(t378 * t483, t483, fma(t377 * t484, t484, fma(t376 * t485, t485, t311_f))),
+        fma(t378 * t483, t493, fma(t377 * t484, t494, t316_f)),
+        fma(t378 * t493, t493, fma(t377 * t494, t494, t319_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

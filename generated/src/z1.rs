@@ -811,225 +811,189 @@ pub fn coriolis_matrix(
     let t211 = fma(t29, t181, fma(-t31, t180, p.m6 * t149));
     let t212 = fma(t31, t179, fma(-t26, t181, p.m6 * t150));
     let t213 = fma(t26, t180, fma(-t29, t179, p.m6 * t151));
-    let t214 = t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)));
-    let t215 = t29 * t199;
-    let t216 = t31 * t200;
-    let t217 = t26 * t199;
-    let t218 = t29 * t201;
-    let t219 = t31 * t202;
-    let t220 = t26 * t200;
-    let t221 = t29 * t202;
-    let t222 = t31 * t203;
-    let t223 = t151 * t196;
-    let t224 = t150 * t197;
-    let t225 = t149 * t197;
-    let t226 = t151 * t195;
-    let t227 = t150 * t195;
-    let t228 = t149 * t196;
-    let t229 = t31 * t196;
-    let t230 = t29 * t197;
-    let t231 = t26 * t197;
-    let t232 = t31 * t195;
-    let t233 = t29 * t195;
-    let t234 = t26 * t196;
-    let t235 = t29 * t206;
-    let t236 = t31 * t205;
-    let t237 = t31 * t204;
-    let t238 = t26 * t206;
-    let t239 = t26 * t205;
-    let t240 = t29 * t204;
-    let t241 = t150 * t209;
-    let t242 = t151 * t208;
-    let t243 = t151 * t207;
-    let t244 = t149 * t209;
-    let t245 = t149 * t208;
-    let t246 = t150 * t207;
-    let t247 = t29 * t209;
-    let t248 = t31 * t208;
-    let t249 = t31 * t207;
-    let t250 = t26 * t209;
-    let t251 = t26 * t208;
-    let t252 = t29 * t207;
-    let t7_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
-    let t8_f = fma(0.5, t218, fma(0.5, t217, fma(-t163, t179, t7_f)));
-    let t9_f = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t219, t8_f)));
-    let t10_f = fma(0.5, t243, fma(-0.5, t238, fma(0.5, t237, t9_f)));
-    let t253 = fma(-0.5, t244, t10_f);
+    let t7_f = fma(
+        t151,
+        t196,
+        fma(
+            t31,
+            t200,
+            fma(
+                t29,
+                t199,
+                t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192))),
+            ),
+        ),
+    );
+    let t214 = fma(-t150, t197, t7_f);
+    let t8_f = fma(t149, t197, fma(t31, t202, fma(t29, t201, t26 * t199)));
+    let t215 = fma(-t151, t195, t8_f);
+    let t9_f = fma(t150, t195, fma(t31, t203, fma(t29, t202, t26 * t200)));
+    let t216 = fma(-t149, t196, t9_f);
+    let t217 = fma(-t31, t196, t29 * t197);
+    let t218 = fma(-t26, t197, t31 * t195);
+    let t219 = fma(-t29, t195, t26 * t196);
+    let t220 = fma(-t151, t208, fma(t150, t209, fma(-t31, t205, t29 * t206)));
+    let t221 = fma(-t149, t209, fma(t151, t207, fma(-t26, t206, t31 * t204)));
+    let t222 = fma(-t150, t207, fma(t149, t208, fma(-t29, t204, t26 * t205)));
+    let t223 = fma(-t31, t208, t29 * t209);
+    let t224 = fma(-t26, t209, t31 * t207);
+    let t225 = fma(-t29, t207, t26 * t208);
+    let t10_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
+    let t226 = fma(0.5, t221, fma(0.5, t215, fma(-t163, t179, t10_f)));
     let t11_f = fma(t162, t179, fma(t160, t188, fma(t159, t187, t158 * t185)));
-    let t12_f = fma(0.5, t221, fma(0.5, t220, fma(-t161, t180, t11_f)));
-    let t13_f = fma(-0.5, t228, fma(0.5, t227, fma(0.5, t222, t12_f)));
-    let t14_f = fma(0.5, t245, fma(-0.5, t240, fma(0.5, t239, t13_f)));
-    let t254 = fma(-0.5, t246, t14_f);
-    let t15_f = fma(-0.5, t229, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
-    let t255 = fma(-0.5, t248, fma(0.5, t247, fma(0.5, t230, t15_f)));
-    let t16_f = fma(-0.5, t233, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
-    let t256 = fma(-0.5, t252, fma(0.5, t251, fma(0.5, t234, t16_f)));
-    let t17_f = fma(0.5, t225, fma(0.5, t219, fma(0.5, t218, 0.5 * t217)));
-    let t18_f = fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t226, t17_f)));
-    let t257 = fma(0.5, t244, fma(-0.5, t243, t18_f));
-    let t19_f = fma(0.5, t227, fma(0.5, t222, fma(0.5, t221, 0.5 * t220)));
-    let t20_f = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t228, t19_f)));
-    let t258 = fma(0.5, t246, fma(-0.5, t245, t20_f));
-    let t259 = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t229, 0.5 * t230)));
-    let t260 = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t233, 0.5 * t234)));
-    let t261 = p.m5 + p.m6;
-    let t262 = t131 + t179;
-    let t263 = t132 + t180;
-    let t264 = t133 + t181;
-    let t265 = t136 + t184;
-    let t266 = t137 + t185;
-    let t267 = t139 + t187;
-    let t268 = t145 + t195;
-    let t269 = t146 + t196;
-    let t21_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
-    let t270 = fma(-t118, t147, fma(-t119, t146, t21_f)) + t202;
-    let t271 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
+    let t227 = fma(0.5, t222, fma(0.5, t216, fma(-t161, t180, t11_f)));
+    let t12_f = fma(0.5, t217, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
+    let t228 = fma(0.5, t223, t12_f);
+    let t13_f = fma(0.5, t219, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
+    let t229 = fma(0.5, t225, t13_f);
+    let t230 = fma(-0.5, t221, 0.5 * t215);
+    let t231 = fma(-0.5, t222, 0.5 * t216);
+    let t232 = fma(-0.5, t223, 0.5 * t217);
+    let t233 = fma(-0.5, t225, 0.5 * t219);
+    let t234 = p.m5 + p.m6;
+    let t235 = t131 + t179;
+    let t236 = t132 + t180;
+    let t237 = t133 + t181;
+    let t238 = t136 + t184;
+    let t239 = t137 + t185;
+    let t240 = t139 + t187;
+    let t241 = t145 + t195;
+    let t242 = t146 + t196;
+    let t14_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
+    let t243 = fma(-t118, t147, fma(-t119, t146, t14_f)) + t202;
+    let t244 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
         + t203;
-    let t22_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
-    let t272 = fma(-t110, t133, t22_f) + t204;
-    let t273 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
-    let t274 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
-    let t275 = -t24 * t263;
-    let t276 = fma(t24, t262, fma(-t21, t264, t107 * t261));
-    let t277 = t21 * t263;
-    let t23_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
-    let t278 = t21 * (fma(-t117, t146, fma(-t118, t145, t23_f)) + t199);
-    let t279 = t24 * t270;
-    let t24_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
-    let t280 = t21 * (fma(-t117, t147, fma(-t119, t145, t24_f)) + t200);
-    let t281 = t24 * t271;
-    let t282 = t107 * t268;
-    let t283 = t24 * t269;
-    let t284 = t21 * t269;
-    let t285 = t24 * t272;
-    let t25_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
-    let t286 = t21 * (fma(-t87, t132, t25_f) + t206);
-    let t26_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
-    let t287 = t21 * (fma(-t88, t131, t26_f) + t205);
-    let t288 = t107 * t273;
-    let t289 = t24 * t274;
-    let t290 = t21 * t274;
-    let t27_f = fma(t114, t264, fma(t113, t267, fma(t112, t138 + t186, t111 * t265)));
-    let t28_f = fma(0.5, t279, fma(0.5, t278, fma(-t116, t262, t27_f)));
-    let t291 = fma(-0.5, t286, fma(0.5, t285, t28_f));
-    let t29_f = fma(-0.5, t283, fma(t112, t264, fma(-t113, t263, t114 * t261)));
-    let t292 = fma(-0.5, t289, t29_f);
-    let t30_f = fma(0.5, t284, fma(t111, t263, fma(-t112, t262, t116 * t261)));
-    let t293 = fma(0.5, t290, t30_f);
-    let t294 = fma(0.5, t286, fma(-0.5, t285, fma(0.5, t279, 0.5 * t278)));
-    let t295 = fma(-0.5, t283, 0.5 * t289);
-    let t296 = fma(-0.5, t290, 0.5 * t284);
-    let t297 = p.m4 + t261;
-    let t298 = t96 + t262;
-    let t299 = t97 + t263;
-    let t300 = t98 + t264;
-    let t301 = t99 + t265;
-    let t302 = t100 + t266;
-    let t303 = fma(p.m4, t101, t268);
-    let t304 = t104 + t269;
-    let t305 = t105 + (t147 + t197);
-    let t306 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
+    let t15_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
+    let t245 = fma(-t110, t133, t15_f) + t204;
+    let t246 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
+    let t247 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
+    let t248 = -t24 * t236;
+    let t249 = fma(t24, t235, fma(-t21, t237, t107 * t234));
+    let t250 = t21 * t236;
+    let t16_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
+    let t251 = fma(t24, t243, t21 * (fma(-t117, t146, fma(-t118, t145, t16_f)) + t199));
+    let t17_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
+    let t252 = fma(
+        t107,
+        t241,
+        fma(t24, t244, t21 * (fma(-t117, t147, fma(-t119, t145, t17_f)) + t200)),
+    );
+    let t253 = -t24 * t242;
+    let t254 = t21 * t242;
+    let t18_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
+    let t255 = fma(-t21, fma(-t87, t132, t18_f) + t206, t24 * t245);
+    let t19_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
+    let t256 = fma(-t107, t246, t21 * (fma(-t88, t131, t19_f) + t205));
+    let t257 = -t24 * t247;
+    let t258 = t21 * t247;
+    let t20_f = fma(t114, t237, fma(t113, t240, fma(t112, t138 + t186, t111 * t238)));
+    let t259 = fma(0.5, t255, fma(0.5, t251, fma(-t116, t235, t20_f)));
+    let t21_f = fma(0.5, t253, fma(t112, t237, fma(-t113, t236, t114 * t234)));
+    let t260 = fma(0.5, t257, t21_f);
+    let t22_f = fma(0.5, t254, fma(t111, t236, fma(-t112, t235, t116 * t234)));
+    let t261 = fma(0.5, t258, t22_f);
+    let t262 = fma(-0.5, t255, 0.5 * t251);
+    let t263 = fma(-0.5, t257, 0.5 * t253);
+    let t264 = fma(-0.5, t258, 0.5 * t254);
+    let t265 = p.m4 + t234;
+    let t266 = t96 + t235;
+    let t267 = t97 + t236;
+    let t268 = t98 + t237;
+    let t269 = t99 + t238;
+    let t270 = t100 + t239;
+    let t271 = fma(p.m4, t101, t241);
+    let t272 = t104 + t242;
+    let t273 = t105 + (t147 + t197);
+    let t274 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
         + (fma(-2.0 * t118, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t109 * t126)))
             + t201);
-    let t307 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t270;
-    let t308 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t272;
-    let t309 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t273;
-    let t310 = fma(dq1, t96, t274);
-    let t311 = fma(-t86, t96, p.m4 * t88)
+    let t275 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t243;
+    let t276 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t245;
+    let t277 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t246;
+    let t278 = fma(dq1, t96, t247);
+    let t279 = fma(-t86, t96, p.m4 * t88)
         + (fma(t108, t132, fma(-t86, t131, p.m5 * t88)) + t209);
-    let t312 = fma(t85, t297, t300);
-    let t313 = fma(t22, t297, -t298);
-    let t314 = t85 * t305;
-    let t315 = t22 * t303;
-    let t316 = t85 * t304;
-    let t317 = t22 * t309;
-    let t318 = t85 * t311;
-    let t319 = t85 * t310;
-    let t31_f = fma(-t91, t298, fma(t89, t300, fma(t48, t301, 0.5 * t306)));
-    let t32_f = fma(0.5, t317, fma(-0.5, t315, fma(0.5, t314, t31_f)));
-    let t320 = fma(-0.5, t318, t32_f);
-    let t321 = fma(t89, t297, fma(0.5, t311, 0.5 * t305));
-    let t33_f = fma(-0.5, t317, fma(-0.5, t315, fma(0.5, t314, 0.5 * t306)));
-    let t322 = fma(0.5, t318, t33_f);
-    let t323 = fma(-0.5, t311, 0.5 * t305);
-    let t324 = fma(-0.5, t303, 0.5 * t309);
-    let t325 = p.m3 + t297;
-    let t326 = t74 + t298;
-    let t327 = t75 + t299;
-    let t328 = t76 + t300;
-    let t329 = t77 + t301;
-    let t330 = t78 + t302;
-    let t331 = fma(p.m3, t79, t303);
-    let t332 = t82 + t304;
-    let t333 = t83 + t305;
-    let t334 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t306;
-    let t335 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t307;
-    let t336 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t308;
-    let t337 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t309;
-    let t338 = fma(dq1, t74, t310);
-    let t339 = fma(-t64, t74, p.m3 * t66) + t311;
-    let t340 = fma(t16, t325, -t326);
-    let t341 = t63 * t333;
-    let t342 = t16 * t331;
-    let t343 = t63 * t332;
-    let t344 = t16 * t337;
-    let t345 = t63 * t339;
-    let t346 = t63 * t338;
-    let t34_f = fma(-0.5, t344, fma(-0.5, t342, fma(0.5, t341, 0.5 * t334)));
-    let t347 = fma(0.5, t345, t34_f);
-    let t348 = fma(-0.5, t339, 0.5 * t333);
-    let t349 = t55 + t326;
-    let t350 = t61 + t333;
-    let t351 = fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t335;
-    let t352 = fma(dq1, t57, dq2 * t56) + t336;
-    let t353 = -dq2 * t55 + t339;
-    let t354 = t45 * (t60 + t332);
-    let t355 = t45 * fma(dq1, t55, t338);
-    let t356 = t48 * fma(t16, t327, t329);
-    let t357 = t48 * fma(t22, t299, t301);
-    let t358 = t48 * fma(-t107, t264, fma(t24, t266, t21 * (t135 + t183)));
-    let t359 = t48 * t210;
-    let t35_f = fma(t49, t349, fma(t48, t57 + t330, fma(-0.5, t352, 0.5 * t351)));
-    let t36_f = fma(t68, t326, fma(t48, t330, fma(-0.5, t336, 0.5 * t335)));
-    let t37_f = fma(t90, t298, fma(t48, t302, fma(-0.5, t308, 0.5 * t307)));
-    let t38_f = fma(t115, t262, fma(t113, t140 + t188, fma(t112, t267, t111 * t266)));
-    let t39_f = fma(0.5, t281, fma(0.5, t280, fma(-t114, t263, t38_f)));
-    let t40_f = fma(-t69, t326, fma(t67, t328, fma(t48, t329, 0.5 * t334)));
-    let t41_f = fma(0.5, t344, fma(-0.5, t342, fma(0.5, t341, t40_f)));
-    let t42_f = fma(
-        t63,
-        t348,
-        fma(t69, t340, fma(t67, fma(t63, t325, t328), t347 + t356)),
+    let t280 = fma(t85, t265, t268);
+    let t281 = fma(t22, t265, -t266);
+    let t282 = fma(-t22, t271, fma(t85, t273, t274));
+    let t283 = fma(-t85, t272, t275);
+    let t284 = -t271;
+    let t285 = fma(-t85, t279, t22 * t277);
+    let t286 = fma(t85, t278, -t276);
+    let t287 = -t277;
+    let t23_f = fma(0.5, t282, fma(-t91, t266, fma(t89, t268, t48 * t269)));
+    let t288 = fma(0.5, t285, t23_f);
+    let t289 = fma(t89, t265, fma(0.5, t279, 0.5 * t273));
+    let t290 = fma(-0.5, t285, 0.5 * t282);
+    let t291 = fma(-0.5, t279, 0.5 * t273);
+    let t292 = fma(-0.5, t287, 0.5 * t284);
+    let t293 = p.m3 + t265;
+    let t294 = t74 + t266;
+    let t295 = t75 + t267;
+    let t296 = t76 + t268;
+    let t297 = t77 + t269;
+    let t298 = t78 + t270;
+    let t299 = fma(p.m3, t79, t271);
+    let t300 = t82 + t272;
+    let t301 = t83 + t273;
+    let t302 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t274;
+    let t303 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t275;
+    let t304 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t276;
+    let t305 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t277;
+    let t306 = fma(dq1, t74, t278);
+    let t307 = fma(-t64, t74, p.m3 * t66) + t279;
+    let t308 = fma(t16, t293, -t294);
+    let t309 = fma(-t16, t299, fma(t63, t301, t302));
+    let t310 = fma(-t63, t300, t303);
+    let t311 = fma(-t63, t307, t16 * t305);
+    let t312 = fma(t63, t306, -t304);
+    let t313 = fma(-0.5, t311, 0.5 * t309);
+    let t314 = fma(-0.5, t307, 0.5 * t301);
+    let t315 = t55 + t294;
+    let t316 = t61 + t301;
+    let t317 = -dq2 * t55 + t307;
+    let t318 = fma(
+        -t45,
+        t60 + t300,
+        fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t303,
     );
-    let t43_f = fma(t63, t323, fma(t69, t313, fma(t67, t312, t322 + t357)));
-    let t44_f = fma(t85, t323, fma(t91, t313, fma(t89, t312, t322 + t357)));
-    let t45_f = fma(-0.5, t287, fma(0.5, t282, fma(0.5, t281, 0.5 * t280)));
-    let t46_f = fma(t69, t277, fma(t68, t276, fma(t67, t275, t294 + t358)));
-    let t47_f = fma(t91, t277, fma(t90, t276, fma(t89, t275, t294 + t358)));
-    let t48_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
-    let t49_f = fma(0.5, t215, fma(0.5, t214, fma(-t162, t181, t48_f)));
-    let t50_f = fma(-0.5, t224, fma(0.5, t223, fma(0.5, t216, t49_f)));
-    let t51_f = fma(0.5, t241, fma(-0.5, t236, fma(0.5, t235, t50_f)));
-    let t52_f = fma(-0.5, t231, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
-    let t53_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t257 + t359)));
-    let t54_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t257 + t359)));
-    let t55_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
-    let t56_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
-    let t57_f = fma(0.5, t223, fma(0.5, t216, fma(0.5, t215, 0.5 * t214)));
-    let t58_f = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t224, t57_f)));
-    let t59_f = fma(
+    let t319 = fma(t45, fma(dq1, t55, t306), -(fma(dq1, t57, dq2 * t56) + t304));
+    let t320 = t48 * fma(t16, t295, t297);
+    let t321 = t48 * fma(t22, t267, t269);
+    let t322 = t48 * fma(-t107, t237, fma(t24, t239, t21 * (t135 + t183)));
+    let t323 = t48 * t210;
+    let t24_f = fma(0.5, t310, fma(-t67, t295, fma(t68, t294, t48 * t298)));
+    let t25_f = fma(0.5, t283, fma(-t89, t267, fma(t90, t266, t48 * t270)));
+    let t26_f = fma(t115, t235, fma(t113, t140 + t188, fma(t112, t240, t111 * t239)));
+    let t27_f = fma(0.5, t309, fma(-t69, t294, fma(t67, t296, t48 * t297)));
+    let t28_f = fma(
+        t63,
+        t314,
+        fma(t69, t308, fma(t67, fma(t63, t293, t296), t313 + t320)),
+    );
+    let t29_f = fma(t63, t291, fma(t69, t281, fma(t67, t280, t290 + t321)));
+    let t30_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, t290 + t321)));
+    let t31_f = fma(t69, t250, fma(t68, t249, fma(t67, t248, t262 + t322)));
+    let t32_f = fma(t91, t250, fma(t90, t249, fma(t89, t248, t262 + t322)));
+    let t33_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
+    let t34_f = fma(0.5, t218, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
+    let t35_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t230 + t323)));
+    let t36_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t230 + t323)));
+    let t37_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
+    let t38_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
+    let t39_f = fma(
         t114,
         t211,
         fma(
             t113,
-            fma(-t149, t180, t56_f),
-            fma(t112, fma(-t151, t179, t55_f), t111 * t210),
+            fma(-t149, t180, t38_f),
+            fma(t112, fma(-t151, t179, t37_f), t111 * t210),
         ),
     );
-    let t60_f = fma(
+    let t40_f = fma(
         t21,
-        fma(0.5, t242, fma(-0.5, t241, t58_f)),
-        fma(t116, t213, fma(t115, t212, t59_f)),
+        fma(-0.5, t220, 0.5 * t214),
+        fma(t116, t213, fma(t115, t212, t39_f)),
     );
     [
         [
@@ -1040,69 +1004,69 @@ pub fn coriolis_matrix(
                     fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
                         + (fma(-2.0 * t71, t83, fma(-2.0 * t64, t73, 2.0 * t84))
                             + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
-                                + t271)),
+                                + t244)),
                 ),
-            fma(0.5, t355, fma(-0.5, t354, t35_f)),
-            fma(0.5, t346, fma(-0.5, t343, fma(-t67, t327, t36_f))),
-            fma(0.5, t319, fma(-0.5, t316, fma(-t89, t299, t37_f))),
-            fma(-0.5, t288, fma(0.5, t287, fma(0.5, t282, t39_f))),
-            t254,
+            fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
+            fma(0.5, t312, t24_f),
+            fma(0.5, t286, t25_f),
+            fma(0.5, t256, fma(0.5, t252, fma(-t114, t236, t26_f))),
+            t227,
         ],
         [
-            fma(-0.5, t355, fma(-0.5, t354, fma(0.5, t352, 0.5 * t351))),
+            fma(-0.5, t319, 0.5 * t318),
             fma(
                 t45,
-                fma(-0.5, t353, 0.5 * t350),
+                fma(-0.5, t317, 0.5 * t316),
                 fma(
                     t50,
-                    -t349,
+                    -t315,
                     fma(
                         t48,
-                        t56 + t329,
+                        t56 + t297,
                         fma(
-                            0.5 * t45,
-                            t353,
-                            fma(
-                                0.5 * t45,
-                                t350,
-                                0.5
-                                    * (fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
-                                        + t334),
-                            ),
+                            -0.5,
+                            -t45 * t317,
+                            0.5
+                                * fma(
+                                    t45,
+                                    t316,
+                                    fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
+                                        + t302,
+                                ),
                         ),
                     ),
                 ),
             ),
-            fma(t45, fma(t67, t325, fma(0.5, t339, 0.5 * t333)), fma(-0.5, t345, t41_f)),
-            fma(t45, t321, t320),
-            fma(t45, t292, t291),
-            fma(t45, t255, t253),
+            fma(t45, fma(t67, t293, fma(0.5, t307, 0.5 * t301)), fma(0.5, t311, t27_f)),
+            fma(t45, t289, t288),
+            fma(t45, t260, t259),
+            fma(t45, t228, t226),
         ],
         [
-            fma(-0.5, t346, fma(-0.5, t343, fma(0.5, t336, 0.5 * t335))),
-            fma(t45, t348, fma(t50, t340, t347 + t356)),
-            fma(t16, fma(-0.5, t331, 0.5 * t337), t42_f),
+            fma(-0.5, t312, 0.5 * t310),
+            fma(t45, t314, fma(t50, t308, t313 + t320)),
+            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t28_f),
             fma(
                 t16,
-                fma(t48, t299, fma(-0.5, t309, fma(-0.5, t303, t91 * t297))),
-                fma(t63, t321, t320),
+                fma(0.5, t287, fma(0.5, t284, fma(t48, t267, t91 * t265))),
+                fma(t63, t289, t288),
             ),
-            fma(t16, t293, fma(t63, t292, t291)),
-            fma(t16, t256, fma(t63, t255, t253)),
+            fma(t16, t261, fma(t63, t260, t259)),
+            fma(t16, t229, fma(t63, t228, t226)),
         ],
         [
-            fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307))),
-            fma(t45, t323, fma(t50, t313, t322 + t357)),
-            fma(t16, t324, t43_f),
-            fma(t22, t324, t44_f),
-            fma(t22, t293, fma(t85, t292, t291)),
-            fma(t22, t256, fma(t85, t255, t253)),
+            fma(-0.5, t286, 0.5 * t283),
+            fma(t45, t291, fma(t50, t281, t290 + t321)),
+            fma(t16, t292, t29_f),
+            fma(t22, t292, t30_f),
+            fma(t22, t261, fma(t85, t260, t259)),
+            fma(t22, t229, fma(t85, t228, t226)),
         ],
         [
-            fma(0.5, t288, t45_f),
-            fma(t45, t295, fma(t50, t277, fma(t49, t276, t294 + t358))),
-            fma(t16, t296, fma(t63, t295, t46_f)),
-            fma(t22, t296, fma(t85, t295, t47_f)),
+            fma(-0.5, t256, 0.5 * t252),
+            fma(t45, t263, fma(t50, t250, fma(t49, t249, t262 + t322))),
+            fma(t16, t264, fma(t63, t263, t31_f)),
+            fma(t22, t264, fma(t85, t263, t32_f)),
             dq6
                 * fma(
                     0.5 * t8,
@@ -1111,20 +1075,20 @@ pub fn coriolis_matrix(
                 ),
             fma(
                 t107,
-                fma(-0.5, t250, fma(0.5, t249, fma(0.5, t232, t52_f))),
-                fma(t24, t254, t21 * fma(-0.5, t242, t51_f)),
+                fma(0.5, t224, t34_f),
+                fma(
+                    t24,
+                    t227,
+                    t21 * fma(0.5, t220, fma(0.5, t214, fma(-t162, t181, t33_f))),
+                ),
             ),
         ],
         [
-            t258,
-            fma(t45, t259, fma(t50, t213, fma(t49, t212, t257 + t359))),
-            fma(t16, t260, fma(t63, t259, t53_f)),
-            fma(t22, t260, fma(t85, t259, t54_f)),
-            fma(
-                t107,
-                fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t231, 0.5 * t232))),
-                fma(t24, t258, t60_f),
-            ),
+            t231,
+            fma(t45, t232, fma(t50, t213, fma(t49, t212, t230 + t323))),
+            fma(t16, t233, fma(t63, t232, t35_f)),
+            fma(t22, t233, fma(t85, t232, t36_f)),
+            fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t40_f)),
             0.0,
         ],
     ]
@@ -1487,197 +1451,168 @@ pub fn coriolis_times(
     let t211 = fma(t29, t181, fma(-t31, t180, p.m6 * t149));
     let t212 = fma(t31, t179, fma(-t26, t181, p.m6 * t150));
     let t213 = fma(t26, t180, fma(-t29, t179, p.m6 * t151));
-    let t214 = t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192)));
-    let t215 = t29 * t199;
-    let t216 = t31 * t200;
-    let t217 = t26 * t199;
-    let t218 = t29 * t201;
-    let t219 = t31 * t202;
-    let t220 = t26 * t200;
-    let t221 = t29 * t202;
-    let t222 = t31 * t203;
-    let t223 = t151 * t196;
-    let t224 = t150 * t197;
-    let t225 = t149 * t197;
-    let t226 = t151 * t195;
-    let t227 = t150 * t195;
-    let t228 = t149 * t196;
-    let t229 = t31 * t196;
-    let t230 = t29 * t197;
-    let t231 = t26 * t197;
-    let t232 = t31 * t195;
-    let t233 = t29 * t195;
-    let t234 = t26 * t196;
-    let t235 = t29 * t206;
-    let t236 = t31 * t205;
-    let t237 = t31 * t204;
-    let t238 = t26 * t206;
-    let t239 = t26 * t205;
-    let t240 = t29 * t204;
-    let t241 = t150 * t209;
-    let t242 = t151 * t208;
-    let t243 = t151 * t207;
-    let t244 = t149 * t209;
-    let t245 = t149 * t208;
-    let t246 = t150 * t207;
-    let t247 = t29 * t209;
-    let t248 = t31 * t208;
-    let t249 = t31 * t207;
-    let t250 = t26 * t209;
-    let t251 = t26 * t208;
-    let t252 = t29 * t207;
-    let t7_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
-    let t8_f = fma(0.5, t218, fma(0.5, t217, fma(-t163, t179, t7_f)));
-    let t9_f = fma(-0.5, t226, fma(0.5, t225, fma(0.5, t219, t8_f)));
-    let t10_f = fma(0.5, t243, fma(-0.5, t238, fma(0.5, t237, t9_f)));
-    let t253 = fma(-0.5, t244, t10_f);
+    let t7_f = fma(
+        t151,
+        t196,
+        fma(
+            t31,
+            t200,
+            fma(
+                t29,
+                t199,
+                t26 * fma(-2.0 * t164, t195, fma(2.0, t198, fma(-2.0, t193, 2.0 * t192))),
+            ),
+        ),
+    );
+    let t214 = fma(-t150, t197, t7_f);
+    let t8_f = fma(t149, t197, fma(t31, t202, fma(t29, t201, t26 * t199)));
+    let t215 = fma(-t151, t195, t8_f);
+    let t9_f = fma(t150, t195, fma(t31, t203, fma(t29, t202, t26 * t200)));
+    let t216 = fma(-t149, t196, t9_f);
+    let t217 = fma(-t31, t196, t29 * t197);
+    let t218 = fma(-t26, t197, t31 * t195);
+    let t219 = fma(-t29, t195, t26 * t196);
+    let t220 = fma(-t151, t208, fma(t150, t209, fma(-t31, t205, t29 * t206)));
+    let t221 = fma(-t149, t209, fma(t151, t207, fma(-t26, t206, t31 * t204)));
+    let t222 = fma(-t150, t207, fma(t149, t208, fma(-t29, t204, t26 * t205)));
+    let t223 = fma(-t31, t208, t29 * t209);
+    let t224 = fma(-t26, t209, t31 * t207);
+    let t225 = fma(-t29, t207, t26 * t208);
+    let t10_f = fma(t161, t181, fma(t160, t187, fma(t159, t186, t158 * t184)));
+    let t226 = fma(0.5, t221, fma(0.5, t215, fma(-t163, t179, t10_f)));
     let t11_f = fma(t162, t179, fma(t160, t188, fma(t159, t187, t158 * t185)));
-    let t12_f = fma(0.5, t221, fma(0.5, t220, fma(-t161, t180, t11_f)));
-    let t13_f = fma(-0.5, t228, fma(0.5, t227, fma(0.5, t222, t12_f)));
-    let t14_f = fma(0.5, t245, fma(-0.5, t240, fma(0.5, t239, t13_f)));
-    let t254 = fma(-0.5, t246, t14_f);
-    let t15_f = fma(-0.5, t229, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
-    let t255 = fma(-0.5, t248, fma(0.5, t247, fma(0.5, t230, t15_f)));
-    let t16_f = fma(-0.5, t233, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
-    let t256 = fma(-0.5, t252, fma(0.5, t251, fma(0.5, t234, t16_f)));
-    let t17_f = fma(0.5, t225, fma(0.5, t219, fma(0.5, t218, 0.5 * t217)));
-    let t18_f = fma(0.5, t238, fma(-0.5, t237, fma(-0.5, t226, t17_f)));
-    let t257 = fma(0.5, t244, fma(-0.5, t243, t18_f));
-    let t19_f = fma(0.5, t227, fma(0.5, t222, fma(0.5, t221, 0.5 * t220)));
-    let t20_f = fma(0.5, t240, fma(-0.5, t239, fma(-0.5, t228, t19_f)));
-    let t258 = fma(0.5, t246, fma(-0.5, t245, t20_f));
-    let t259 = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t229, 0.5 * t230)));
-    let t260 = fma(0.5, t252, fma(-0.5, t251, fma(-0.5, t233, 0.5 * t234)));
-    let t261 = p.m5 + p.m6;
-    let t262 = t131 + t179;
-    let t263 = t132 + t180;
-    let t264 = t133 + t181;
-    let t265 = t136 + t184;
-    let t266 = t137 + t185;
-    let t267 = t139 + t187;
-    let t268 = t145 + t195;
-    let t269 = t146 + t196;
-    let t21_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
-    let t270 = fma(-t118, t147, fma(-t119, t146, t21_f)) + t202;
-    let t271 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
+    let t227 = fma(0.5, t222, fma(0.5, t216, fma(-t161, t180, t11_f)));
+    let t12_f = fma(0.5, t217, fma(t159, t181, fma(-t160, t180, p.m6 * t161)));
+    let t228 = fma(0.5, t223, t12_f);
+    let t13_f = fma(0.5, t219, fma(t158, t180, fma(-t159, t179, p.m6 * t163)));
+    let t229 = fma(0.5, t225, t13_f);
+    let t230 = fma(-0.5, t221, 0.5 * t215);
+    let t231 = fma(-0.5, t222, 0.5 * t216);
+    let t232 = fma(-0.5, t223, 0.5 * t217);
+    let t233 = fma(-0.5, t225, 0.5 * t219);
+    let t234 = p.m5 + p.m6;
+    let t235 = t131 + t179;
+    let t236 = t132 + t180;
+    let t237 = t133 + t181;
+    let t238 = t136 + t184;
+    let t239 = t137 + t185;
+    let t240 = t139 + t187;
+    let t241 = t145 + t195;
+    let t242 = t146 + t196;
+    let t14_f = fma(-t108, t130, fma(t109, t127, fma(-t86, t126, t108 * t128)));
+    let t243 = fma(-t118, t147, fma(-t119, t146, t14_f)) + t202;
+    let t244 = fma(-2.0 * t119, t147, fma(2.0, t148, fma(-2.0 * t86, t127, 2.0 * t144)))
         + t203;
-    let t22_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
-    let t272 = fma(-t110, t133, t22_f) + t204;
-    let t273 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
-    let t274 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
-    let t275 = -t24 * t263;
-    let t276 = fma(t24, t262, fma(-t21, t264, t107 * t261));
-    let t277 = t21 * t263;
-    let t23_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
-    let t278 = t21 * (fma(-t117, t146, fma(-t118, t145, t23_f)) + t199);
-    let t279 = t24 * t270;
-    let t24_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
-    let t280 = t21 * (fma(-t117, t147, fma(-t119, t145, t24_f)) + t200);
-    let t281 = t24 * t271;
-    let t282 = t107 * t268;
-    let t283 = t24 * t269;
-    let t284 = t21 * t269;
-    let t285 = t24 * t272;
-    let t25_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
-    let t286 = t21 * (fma(-t87, t132, t25_f) + t206);
-    let t26_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
-    let t287 = t21 * (fma(-t88, t131, t26_f) + t205);
-    let t288 = t107 * t273;
-    let t289 = t24 * t274;
-    let t290 = t21 * t274;
-    let t27_f = fma(t114, t264, fma(t113, t267, fma(t112, t138 + t186, t111 * t265)));
-    let t28_f = fma(0.5, t279, fma(0.5, t278, fma(-t116, t262, t27_f)));
-    let t291 = fma(-0.5, t286, fma(0.5, t285, t28_f));
-    let t29_f = fma(-0.5, t283, fma(t112, t264, fma(-t113, t263, t114 * t261)));
-    let t292 = fma(-0.5, t289, t29_f);
-    let t30_f = fma(0.5, t284, fma(t111, t263, fma(-t112, t262, t116 * t261)));
-    let t293 = fma(0.5, t290, t30_f);
-    let t294 = fma(0.5, t286, fma(-0.5, t285, fma(0.5, t279, 0.5 * t278)));
-    let t295 = fma(-0.5, t283, 0.5 * t289);
-    let t296 = fma(-0.5, t290, 0.5 * t284);
-    let t297 = p.m4 + t261;
-    let t298 = t96 + t262;
-    let t299 = t97 + t263;
-    let t300 = t98 + t264;
-    let t301 = t99 + t265;
-    let t302 = t100 + t266;
-    let t303 = fma(p.m4, t101, t268);
-    let t304 = t104 + t269;
-    let t305 = t105 + (t147 + t197);
-    let t306 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
+    let t15_f = fma(t88, t132, fma(t109, t137, fma(t86, t136, t108 * t135)));
+    let t245 = fma(-t110, t133, t15_f) + t204;
+    let t246 = fma(t86, t133, fma(-t109, t132, p.m5 * t87)) + t207;
+    let t247 = fma(t109, t131, fma(-t108, t133, p.m5 * t110)) + t208;
+    let t248 = -t24 * t236;
+    let t249 = fma(t24, t235, fma(-t21, t237, t107 * t234));
+    let t250 = t21 * t236;
+    let t16_f = fma(-t109, t128, fma(t86, t129, fma(-t108, t127, t109 * t125)));
+    let t251 = fma(t24, t243, t21 * (fma(-t117, t146, fma(-t118, t145, t16_f)) + t199));
+    let t17_f = fma(-t109, t129, fma(t86, t130, fma(-t86, t125, t108 * t126)));
+    let t252 = fma(
+        t107,
+        t241,
+        fma(t24, t244, t21 * (fma(-t117, t147, fma(-t119, t145, t17_f)) + t200)),
+    );
+    let t253 = -t24 * t242;
+    let t254 = t21 * t242;
+    let t18_f = fma(t110, t131, fma(t109, t140, fma(t86, t139, t108 * t137)));
+    let t255 = fma(-t21, fma(-t87, t132, t18_f) + t206, t24 * t245);
+    let t19_f = fma(t87, t133, fma(t109, t139, fma(t86, t138, t108 * t136)));
+    let t256 = fma(-t107, t246, t21 * (fma(-t88, t131, t19_f) + t205));
+    let t257 = -t24 * t247;
+    let t258 = t21 * t247;
+    let t20_f = fma(t114, t237, fma(t113, t240, fma(t112, t138 + t186, t111 * t238)));
+    let t259 = fma(0.5, t255, fma(0.5, t251, fma(-t116, t235, t20_f)));
+    let t21_f = fma(0.5, t253, fma(t112, t237, fma(-t113, t236, t114 * t234)));
+    let t260 = fma(0.5, t257, t21_f);
+    let t22_f = fma(0.5, t254, fma(t111, t236, fma(-t112, t235, t116 * t234)));
+    let t261 = fma(0.5, t258, t22_f);
+    let t262 = fma(-0.5, t255, 0.5 * t251);
+    let t263 = fma(-0.5, t257, 0.5 * t253);
+    let t264 = fma(-0.5, t258, 0.5 * t254);
+    let t265 = p.m4 + t234;
+    let t266 = t96 + t235;
+    let t267 = t97 + t236;
+    let t268 = t98 + t237;
+    let t269 = t99 + t238;
+    let t270 = t100 + t239;
+    let t271 = fma(p.m4, t101, t241);
+    let t272 = t104 + t242;
+    let t273 = t105 + (t147 + t197);
+    let t274 = fma(-2.0 * p.c4y, t104, fma(2.0, t106, 2.0 * dq1 * t94))
         + (fma(-2.0 * t118, t146, fma(2.0, t148, fma(-2.0, t144, 2.0 * t109 * t126)))
             + t201);
-    let t307 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t270;
-    let t308 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t272;
-    let t309 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t273;
-    let t310 = fma(dq1, t96, t274);
-    let t311 = fma(-t86, t96, p.m4 * t88)
+    let t275 = fma(-p.c4y, t105, fma(-t93, t104, fma(-t86, t94, dq1 * t95))) + t243;
+    let t276 = fma(t88, t97, fma(dq1, t100, t86 * t99)) + t245;
+    let t277 = fma(t86, t98, fma(-dq1, t97, p.m4 * t87)) + t246;
+    let t278 = fma(dq1, t96, t247);
+    let t279 = fma(-t86, t96, p.m4 * t88)
         + (fma(t108, t132, fma(-t86, t131, p.m5 * t88)) + t209);
-    let t312 = fma(t85, t297, t300);
-    let t313 = fma(t22, t297, -t298);
-    let t314 = t85 * t305;
-    let t315 = t22 * t303;
-    let t316 = t85 * t304;
-    let t317 = t22 * t309;
-    let t318 = t85 * t311;
-    let t319 = t85 * t310;
-    let t31_f = fma(-t91, t298, fma(t89, t300, fma(t48, t301, 0.5 * t306)));
-    let t32_f = fma(0.5, t317, fma(-0.5, t315, fma(0.5, t314, t31_f)));
-    let t320 = fma(-0.5, t318, t32_f);
-    let t321 = fma(t89, t297, fma(0.5, t311, 0.5 * t305));
-    let t33_f = fma(-0.5, t317, fma(-0.5, t315, fma(0.5, t314, 0.5 * t306)));
-    let t322 = fma(0.5, t318, t33_f);
-    let t323 = fma(-0.5, t311, 0.5 * t305);
-    let t324 = fma(-0.5, t303, 0.5 * t309);
-    let t325 = p.m3 + t297;
-    let t326 = t74 + t298;
-    let t327 = t75 + t299;
-    let t328 = t76 + t300;
-    let t329 = t77 + t301;
-    let t330 = t78 + t302;
-    let t331 = fma(p.m3, t79, t303);
-    let t332 = t82 + t304;
-    let t333 = t83 + t305;
-    let t334 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t306;
-    let t335 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t307;
-    let t336 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t308;
-    let t337 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t309;
-    let t338 = fma(dq1, t74, t310);
-    let t339 = fma(-t64, t74, p.m3 * t66) + t311;
-    let t340 = fma(t16, t325, -t326);
-    let t341 = t63 * t333;
-    let t342 = t16 * t331;
-    let t343 = t63 * t332;
-    let t344 = t16 * t337;
-    let t345 = t63 * t339;
-    let t346 = t63 * t338;
-    let t34_f = fma(-0.5, t344, fma(-0.5, t342, fma(0.5, t341, 0.5 * t334)));
-    let t347 = fma(0.5, t345, t34_f);
-    let t348 = fma(-0.5, t339, 0.5 * t333);
-    let t349 = t55 + t326;
-    let t350 = t61 + t333;
-    let t351 = fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t335;
-    let t352 = fma(dq1, t57, dq2 * t56) + t336;
-    let t353 = -dq2 * t55 + t339;
-    let t354 = t45 * (t60 + t332);
-    let t355 = t45 * fma(dq1, t55, t338);
-    let t356 = t48 * fma(t16, t327, t329);
-    let t357 = t48 * fma(t22, t299, t301);
-    let t358 = t48 * fma(-t107, t264, fma(t24, t266, t21 * (t135 + t183)));
-    let t359 = t48 * t210;
-    let t35_f = fma(t49, t349, fma(t48, t57 + t330, fma(-0.5, t352, 0.5 * t351)));
-    let t36_f = fma(t68, t326, fma(t48, t330, fma(-0.5, t336, 0.5 * t335)));
-    let t37_f = fma(t90, t298, fma(t48, t302, fma(-0.5, t308, 0.5 * t307)));
-    let t38_f = fma(t115, t262, fma(t113, t140 + t188, fma(t112, t267, t111 * t266)));
-    let t39_f = fma(0.5, t281, fma(0.5, t280, fma(-t114, t263, t38_f)));
-    let t40_f = fma(
-        fma(0.5, t319, fma(-0.5, t316, fma(-t89, t299, t37_f))),
+    let t280 = fma(t85, t265, t268);
+    let t281 = fma(t22, t265, -t266);
+    let t282 = fma(-t22, t271, fma(t85, t273, t274));
+    let t283 = fma(-t85, t272, t275);
+    let t284 = -t271;
+    let t285 = fma(-t85, t279, t22 * t277);
+    let t286 = fma(t85, t278, -t276);
+    let t287 = -t277;
+    let t23_f = fma(0.5, t282, fma(-t91, t266, fma(t89, t268, t48 * t269)));
+    let t288 = fma(0.5, t285, t23_f);
+    let t289 = fma(t89, t265, fma(0.5, t279, 0.5 * t273));
+    let t290 = fma(-0.5, t285, 0.5 * t282);
+    let t291 = fma(-0.5, t279, 0.5 * t273);
+    let t292 = fma(-0.5, t287, 0.5 * t284);
+    let t293 = p.m3 + t265;
+    let t294 = t74 + t266;
+    let t295 = t75 + t267;
+    let t296 = t76 + t268;
+    let t297 = t77 + t269;
+    let t298 = t78 + t270;
+    let t299 = fma(p.m3, t79, t271);
+    let t300 = t82 + t272;
+    let t301 = t83 + t273;
+    let t302 = fma(-2.0 * p.c3y, t82, fma(2.0, t84, 2.0 * dq1 * t72)) + t274;
+    let t303 = fma(-p.c3y, t83, fma(-t71, t82, fma(-t64, t72, dq1 * t73))) + t275;
+    let t304 = fma(t66, t75, fma(dq1, t78, t64 * t77)) + t276;
+    let t305 = fma(t64, t76, fma(-dq1, t75, p.m3 * t65)) + t277;
+    let t306 = fma(dq1, t74, t278);
+    let t307 = fma(-t64, t74, p.m3 * t66) + t279;
+    let t308 = fma(t16, t293, -t294);
+    let t309 = fma(-t16, t299, fma(t63, t301, t302));
+    let t310 = fma(-t63, t300, t303);
+    let t311 = fma(-t63, t307, t16 * t305);
+    let t312 = fma(t63, t306, -t304);
+    let t313 = fma(-0.5, t311, 0.5 * t309);
+    let t314 = fma(-0.5, t307, 0.5 * t301);
+    let t315 = t55 + t294;
+    let t316 = t61 + t301;
+    let t317 = -dq2 * t55 + t307;
+    let t318 = fma(
+        -t45,
+        t60 + t300,
+        fma(-p.c2y, t61, fma(-t52, t60, fma(-dq2, t53, dq1 * t54))) + t303,
+    );
+    let t319 = fma(t45, fma(dq1, t55, t306), -(fma(dq1, t57, dq2 * t56) + t304));
+    let t320 = t48 * fma(t16, t295, t297);
+    let t321 = t48 * fma(t22, t267, t269);
+    let t322 = t48 * fma(-t107, t237, fma(t24, t239, t21 * (t135 + t183)));
+    let t323 = t48 * t210;
+    let t24_f = fma(0.5, t310, fma(-t67, t295, fma(t68, t294, t48 * t298)));
+    let t25_f = fma(0.5, t283, fma(-t89, t267, fma(t90, t266, t48 * t270)));
+    let t26_f = fma(t115, t235, fma(t113, t140 + t188, fma(t112, t240, t111 * t239)));
+    let t27_f = fma(
+        fma(0.5, t286, t25_f),
         v[3],
         fma(
-            fma(0.5, t346, fma(-0.5, t343, fma(-t67, t327, t36_f))),
+            fma(0.5, t312, t24_f),
             v[2],
             fma(
-                fma(0.5, t355, fma(-0.5, t354, t35_f)),
+                fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
                 v[1],
                 (0.5
                     * fma(
@@ -1686,161 +1621,158 @@ pub fn coriolis_times(
                         fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
                             + (fma(-2.0 * t71, t83, fma(-2.0 * t64, t73, 2.0 * t84))
                                 + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
-                                    + t271)),
+                                    + t244)),
                     )) * v[0],
             ),
         ),
     );
-    let t41_f = fma(-t69, t326, fma(t67, t328, fma(t48, t329, 0.5 * t334)));
-    let t42_f = fma(0.5, t344, fma(-0.5, t342, fma(0.5, t341, t41_f)));
-    let t43_f = fma(
-        fma(t45, t321, t320),
+    let t28_f = fma(0.5, t309, fma(-t69, t294, fma(t67, t296, t48 * t297)));
+    let t29_f = fma(
+        fma(t45, t289, t288),
         v[3],
         fma(
-            fma(t45, fma(t67, t325, fma(0.5, t339, 0.5 * t333)), fma(-0.5, t345, t42_f)),
+            fma(t45, fma(t67, t293, fma(0.5, t307, 0.5 * t301)), fma(0.5, t311, t28_f)),
             v[2],
             fma(
                 fma(
                     t45,
-                    fma(-0.5, t353, 0.5 * t350),
+                    fma(-0.5, t317, 0.5 * t316),
                     fma(
                         t50,
-                        -t349,
+                        -t315,
                         fma(
                             t48,
-                            t56 + t329,
+                            t56 + t297,
                             fma(
-                                0.5 * t45,
-                                t353,
-                                fma(
-                                    0.5 * t45,
-                                    t350,
-                                    0.5
-                                        * (fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
-                                            + t334),
-                                ),
+                                -0.5,
+                                -t45 * t317,
+                                0.5
+                                    * fma(
+                                        t45,
+                                        t316,
+                                        fma(-2.0 * p.c2y, t60, fma(2.0, t62, 2.0 * dq1 * t53))
+                                            + t302,
+                                    ),
                             ),
                         ),
                     ),
                 ),
                 v[1],
-                fma(-0.5, t355, fma(-0.5, t354, fma(0.5, t352, 0.5 * t351))) * v[0],
+                fma(-0.5, t319, 0.5 * t318) * v[0],
             ),
         ),
     );
-    let t44_f = fma(
+    let t30_f = fma(
         t63,
-        t348,
-        fma(t69, t340, fma(t67, fma(t63, t325, t328), t347 + t356)),
+        t314,
+        fma(t69, t308, fma(t67, fma(t63, t293, t296), t313 + t320)),
     );
-    let t45_f = fma(
+    let t31_f = fma(
         fma(
             t16,
-            fma(t48, t299, fma(-0.5, t309, fma(-0.5, t303, t91 * t297))),
-            fma(t63, t321, t320),
+            fma(0.5, t287, fma(0.5, t284, fma(t48, t267, t91 * t265))),
+            fma(t63, t289, t288),
         ),
         v[3],
         fma(
-            fma(t16, fma(-0.5, t331, 0.5 * t337), t44_f),
+            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t30_f),
             v[2],
             fma(
-                fma(t45, t348, fma(t50, t340, t347 + t356)),
+                fma(t45, t314, fma(t50, t308, t313 + t320)),
                 v[1],
-                fma(-0.5, t346, fma(-0.5, t343, fma(0.5, t336, 0.5 * t335))) * v[0],
+                fma(-0.5, t312, 0.5 * t310) * v[0],
             ),
         ),
     );
-    let t46_f = fma(t63, t323, fma(t69, t313, fma(t67, t312, t322 + t357)));
-    let t47_f = fma(t85, t323, fma(t91, t313, fma(t89, t312, t322 + t357)));
-    let t48_f = fma(
-        fma(t22, t324, t47_f),
+    let t32_f = fma(t63, t291, fma(t69, t281, fma(t67, t280, t290 + t321)));
+    let t33_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, t290 + t321)));
+    let t34_f = fma(
+        fma(t22, t292, t33_f),
         v[3],
         fma(
-            fma(t16, t324, t46_f),
+            fma(t16, t292, t32_f),
             v[2],
             fma(
-                fma(t45, t323, fma(t50, t313, t322 + t357)),
+                fma(t45, t291, fma(t50, t281, t290 + t321)),
                 v[1],
-                fma(-0.5, t319, fma(-0.5, t316, fma(0.5, t308, 0.5 * t307))) * v[0],
+                fma(-0.5, t286, 0.5 * t283) * v[0],
             ),
         ),
     );
-    let t49_f = fma(-0.5, t287, fma(0.5, t282, fma(0.5, t281, 0.5 * t280)));
-    let t50_f = fma(t69, t277, fma(t68, t276, fma(t67, t275, t294 + t358)));
-    let t51_f = fma(t91, t277, fma(t90, t276, fma(t89, t275, t294 + t358)));
-    let t52_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
-    let t53_f = fma(0.5, t215, fma(0.5, t214, fma(-t162, t181, t52_f)));
-    let t54_f = fma(-0.5, t224, fma(0.5, t223, fma(0.5, t216, t53_f)));
-    let t55_f = fma(0.5, t241, fma(-0.5, t236, fma(0.5, t235, t54_f)));
-    let t56_f = fma(-0.5, t231, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
-    let t57_f = fma(
-        fma(t22, t296, fma(t85, t295, t51_f)),
+    let t35_f = fma(t69, t250, fma(t68, t249, fma(t67, t248, t262 + t322)));
+    let t36_f = fma(t91, t250, fma(t90, t249, fma(t89, t248, t262 + t322)));
+    let t37_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
+    let t38_f = fma(0.5, t218, fma(t160, t179, fma(-t158, t181, p.m6 * t162)));
+    let t39_f = fma(
+        fma(t22, t264, fma(t85, t263, t36_f)),
         v[3],
         fma(
-            fma(t16, t296, fma(t63, t295, t50_f)),
+            fma(t16, t264, fma(t63, t263, t35_f)),
             v[2],
             fma(
-                fma(t45, t295, fma(t50, t277, fma(t49, t276, t294 + t358))),
+                fma(t45, t263, fma(t50, t250, fma(t49, t249, t262 + t322))),
                 v[1],
-                fma(0.5, t288, t49_f) * v[0],
+                fma(-0.5, t256, 0.5 * t252) * v[0],
             ),
         ),
     );
-    let t58_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t257 + t359)));
-    let t59_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t257 + t359)));
-    let t60_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
-    let t61_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
-    let t62_f = fma(0.5, t223, fma(0.5, t216, fma(0.5, t215, 0.5 * t214)));
-    let t63_f = fma(0.5, t236, fma(-0.5, t235, fma(-0.5, t224, t62_f)));
-    let t64_f = fma(
+    let t40_f = fma(t69, t213, fma(t68, t212, fma(t67, t211, t230 + t323)));
+    let t41_f = fma(t91, t213, fma(t90, t212, fma(t89, t211, t230 + t323)));
+    let t42_f = fma(t149, t181, fma(t31, t187, fma(t29, t186, t26 * t184)));
+    let t43_f = fma(t150, t179, fma(t31, t188, fma(t29, t187, t26 * t185)));
+    let t44_f = fma(
         t114,
         t211,
         fma(
             t113,
-            fma(-t149, t180, t61_f),
-            fma(t112, fma(-t151, t179, t60_f), t111 * t210),
+            fma(-t149, t180, t43_f),
+            fma(t112, fma(-t151, t179, t42_f), t111 * t210),
         ),
     );
-    let t65_f = fma(
+    let t45_f = fma(
         t21,
-        fma(0.5, t242, fma(-0.5, t241, t63_f)),
-        fma(t116, t213, fma(t115, t212, t64_f)),
+        fma(-0.5, t220, 0.5 * t214),
+        fma(t116, t213, fma(t115, t212, t44_f)),
     );
-    let t66_f = fma(
-        fma(t22, t260, fma(t85, t259, t59_f)),
+    let t46_f = fma(
+        fma(t22, t233, fma(t85, t232, t41_f)),
         v[3],
         fma(
-            fma(t16, t260, fma(t63, t259, t58_f)),
+            fma(t16, t233, fma(t63, t232, t40_f)),
             v[2],
             fma(
-                fma(t45, t259, fma(t50, t213, fma(t49, t212, t257 + t359))),
+                fma(t45, t232, fma(t50, t213, fma(t49, t212, t230 + t323))),
                 v[1],
-                t258 * v[0],
+                t231 * v[0],
             ),
         ),
     );
     [
         fma(
-            t254,
+            t227,
             v[5],
-            fma(fma(-0.5, t288, fma(0.5, t287, fma(0.5, t282, t39_f))), v[4], t40_f),
+            fma(fma(0.5, t256, fma(0.5, t252, fma(-t114, t236, t26_f))), v[4], t27_f),
         ),
-        fma(fma(t45, t255, t253), v[5], fma(fma(t45, t292, t291), v[4], t43_f)),
+        fma(fma(t45, t228, t226), v[5], fma(fma(t45, t260, t259), v[4], t29_f)),
         fma(
-            fma(t16, t256, fma(t63, t255, t253)),
+            fma(t16, t229, fma(t63, t228, t226)),
             v[5],
-            fma(fma(t16, t293, fma(t63, t292, t291)), v[4], t45_f),
+            fma(fma(t16, t261, fma(t63, t260, t259)), v[4], t31_f),
         ),
         fma(
-            fma(t22, t256, fma(t85, t255, t253)),
+            fma(t22, t229, fma(t85, t228, t226)),
             v[5],
-            fma(fma(t22, t293, fma(t85, t292, t291)), v[4], t48_f),
+            fma(fma(t22, t261, fma(t85, t260, t259)), v[4], t34_f),
         ),
         fma(
             fma(
                 t107,
-                fma(-0.5, t250, fma(0.5, t249, fma(0.5, t232, t56_f))),
-                fma(t24, t254, t21 * fma(-0.5, t242, t55_f)),
+                fma(0.5, t224, t38_f),
+                fma(
+                    t24,
+                    t227,
+                    t21 * fma(0.5, t220, fma(0.5, t214, fma(-t162, t181, t37_f))),
+                ),
             ),
             v[5],
             fma(
@@ -1851,18 +1783,10 @@ pub fn coriolis_times(
                         0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                     ),
                 v[4],
-                t57_f,
+                t39_f,
             ),
         ),
-        fma(
-            fma(
-                t107,
-                fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t231, 0.5 * t232))),
-                fma(t24, t258, t65_f),
-            ),
-            v[4],
-            t66_f,
-        ),
+        fma(fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t45_f)), v[4], t46_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2449,203 +2373,174 @@ pub fn state_matrices(
     let t221 = fma(t31, t189, fma(-t33, t188, p.m6 * t157));
     let t222 = fma(t33, t187, fma(-t28, t189, p.m6 * t158));
     let t223 = fma(t28, t188, fma(-t31, t187, p.m6 * t159));
-    let t224 = t28 * fma(-2.0 * t172, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200)));
-    let t225 = t31 * t207;
-    let t226 = t33 * t208;
-    let t227 = t28 * t207;
-    let t228 = t31 * t209;
-    let t229 = t33 * t210;
-    let t230 = t28 * t208;
-    let t231 = t31 * t210;
-    let t232 = t33 * t211;
-    let t233 = t159 * t204;
-    let t234 = t158 * t205;
-    let t235 = t157 * t205;
-    let t236 = t159 * t203;
-    let t237 = t158 * t203;
-    let t238 = t157 * t204;
-    let t239 = t33 * t204;
-    let t240 = t31 * t205;
-    let t241 = t28 * t205;
-    let t242 = t33 * t203;
-    let t243 = t31 * t203;
-    let t244 = t28 * t204;
-    let t245 = t31 * t214;
-    let t246 = t33 * t213;
-    let t247 = t33 * t212;
-    let t248 = t28 * t214;
-    let t249 = t28 * t213;
-    let t250 = t31 * t212;
-    let t251 = t158 * t217;
-    let t252 = t159 * t216;
-    let t253 = t159 * t215;
-    let t254 = t157 * t217;
-    let t255 = t157 * t216;
-    let t256 = t158 * t215;
-    let t257 = t31 * t217;
-    let t258 = t33 * t216;
-    let t259 = t33 * t215;
-    let t260 = t28 * t217;
-    let t261 = t28 * t216;
-    let t262 = t31 * t215;
-    let t9_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
-    let t10_f = fma(0.5, t228, fma(0.5, t227, fma(-t171, t187, t9_f)));
-    let t11_f = fma(-0.5, t236, fma(0.5, t235, fma(0.5, t229, t10_f)));
-    let t12_f = fma(0.5, t253, fma(-0.5, t248, fma(0.5, t247, t11_f)));
-    let t263 = fma(-0.5, t254, t12_f);
+    let t9_f = fma(
+        t159,
+        t204,
+        fma(
+            t33,
+            t208,
+            fma(
+                t31,
+                t207,
+                t28 * fma(-2.0 * t172, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200))),
+            ),
+        ),
+    );
+    let t224 = fma(-t158, t205, t9_f);
+    let t10_f = fma(t157, t205, fma(t33, t210, fma(t31, t209, t28 * t207)));
+    let t225 = fma(-t159, t203, t10_f);
+    let t11_f = fma(t158, t203, fma(t33, t211, fma(t31, t210, t28 * t208)));
+    let t226 = fma(-t157, t204, t11_f);
+    let t227 = fma(-t33, t204, t31 * t205);
+    let t228 = fma(-t28, t205, t33 * t203);
+    let t229 = fma(-t31, t203, t28 * t204);
+    let t230 = fma(-t159, t216, fma(t158, t217, fma(-t33, t213, t31 * t214)));
+    let t231 = fma(-t157, t217, fma(t159, t215, fma(-t28, t214, t33 * t212)));
+    let t232 = fma(-t158, t215, fma(t157, t216, fma(-t31, t212, t28 * t213)));
+    let t233 = fma(-t33, t216, t31 * t217);
+    let t234 = fma(-t28, t217, t33 * t215);
+    let t235 = fma(-t31, t215, t28 * t216);
+    let t12_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
+    let t236 = fma(0.5, t231, fma(0.5, t225, fma(-t171, t187, t12_f)));
     let t13_f = fma(t170, t187, fma(t168, t196, fma(t167, t195, t166 * t193)));
-    let t14_f = fma(0.5, t231, fma(0.5, t230, fma(-t169, t188, t13_f)));
-    let t15_f = fma(-0.5, t238, fma(0.5, t237, fma(0.5, t232, t14_f)));
-    let t16_f = fma(0.5, t255, fma(-0.5, t250, fma(0.5, t249, t15_f)));
-    let t264 = fma(-0.5, t256, t16_f);
-    let t17_f = fma(-0.5, t239, fma(t167, t189, fma(-t168, t188, p.m6 * t169)));
-    let t265 = fma(-0.5, t258, fma(0.5, t257, fma(0.5, t240, t17_f)));
-    let t18_f = fma(-0.5, t243, fma(t166, t188, fma(-t167, t187, p.m6 * t171)));
-    let t266 = fma(-0.5, t262, fma(0.5, t261, fma(0.5, t244, t18_f)));
-    let t19_f = fma(0.5, t235, fma(0.5, t229, fma(0.5, t228, 0.5 * t227)));
-    let t20_f = fma(0.5, t248, fma(-0.5, t247, fma(-0.5, t236, t19_f)));
-    let t267 = fma(0.5, t254, fma(-0.5, t253, t20_f));
-    let t21_f = fma(0.5, t237, fma(0.5, t232, fma(0.5, t231, 0.5 * t230)));
-    let t22_f = fma(0.5, t250, fma(-0.5, t249, fma(-0.5, t238, t21_f)));
-    let t268 = fma(0.5, t256, fma(-0.5, t255, t22_f));
-    let t269 = fma(0.5, t258, fma(-0.5, t257, fma(-0.5, t239, 0.5 * t240)));
-    let t270 = fma(0.5, t262, fma(-0.5, t261, fma(-0.5, t243, 0.5 * t244)));
-    let t271 = p.m5 + p.m6;
-    let t272 = t139 + t187;
-    let t273 = t140 + t188;
-    let t274 = t141 + t189;
-    let t275 = t144 + t192;
-    let t276 = t145 + t193;
-    let t277 = t146 + t194;
-    let t278 = t147 + t195;
-    let t279 = t148 + t196;
-    let t280 = t153 + t203;
-    let t281 = t154 + t204;
-    let t23_f = fma(-t116, t138, fma(t117, t135, fma(-t93, t134, t116 * t136)));
-    let t282 = fma(-t126, t155, fma(-t127, t154, t23_f)) + t210;
-    let t283 = fma(-2.0 * t127, t155, fma(2.0, t156, fma(-2.0 * t93, t135, 2.0 * t152)))
+    let t237 = fma(0.5, t232, fma(0.5, t226, fma(-t169, t188, t13_f)));
+    let t14_f = fma(0.5, t227, fma(t167, t189, fma(-t168, t188, p.m6 * t169)));
+    let t238 = fma(0.5, t233, t14_f);
+    let t15_f = fma(0.5, t229, fma(t166, t188, fma(-t167, t187, p.m6 * t171)));
+    let t239 = fma(0.5, t235, t15_f);
+    let t240 = fma(-0.5, t231, 0.5 * t225);
+    let t241 = fma(-0.5, t232, 0.5 * t226);
+    let t242 = fma(-0.5, t233, 0.5 * t227);
+    let t243 = fma(-0.5, t235, 0.5 * t229);
+    let t244 = p.m5 + p.m6;
+    let t245 = t139 + t187;
+    let t246 = t140 + t188;
+    let t247 = t141 + t189;
+    let t248 = t144 + t192;
+    let t249 = t145 + t193;
+    let t250 = t146 + t194;
+    let t251 = t147 + t195;
+    let t252 = t148 + t196;
+    let t253 = t153 + t203;
+    let t254 = t154 + t204;
+    let t16_f = fma(-t116, t138, fma(t117, t135, fma(-t93, t134, t116 * t136)));
+    let t255 = fma(-t126, t155, fma(-t127, t154, t16_f)) + t210;
+    let t256 = fma(-2.0 * t127, t155, fma(2.0, t156, fma(-2.0 * t93, t135, 2.0 * t152)))
         + t211;
-    let t24_f = fma(t95, t140, fma(t117, t145, fma(t93, t144, t116 * t143)));
-    let t284 = fma(-t118, t141, t24_f) + t212;
-    let t285 = fma(t93, t141, fma(-t117, t140, p.m5 * t94)) + t215;
-    let t286 = fma(t117, t139, fma(-t116, t141, p.m5 * t118)) + t216;
-    let t287 = fma(-t115, t274, fma(t26, t276, t23 * (t143 + t191)));
-    let t288 = fma(t26, t278, t23 * t275);
-    let t289 = fma(t115, t272, fma(t26, t279, t23 * t276));
-    let t290 = -t26 * t273;
-    let t291 = fma(t26, t272, fma(-t23, t274, t115 * t271));
-    let t292 = t23 * t273;
-    let t25_f = fma(-t117, t136, fma(t93, t137, fma(-t116, t135, t117 * t133)));
-    let t293 = t23 * (fma(-t125, t154, fma(-t126, t153, t25_f)) + t207);
-    let t294 = t26 * t282;
-    let t26_f = fma(-t117, t137, fma(t93, t138, fma(-t93, t133, t116 * t134)));
-    let t295 = t23 * (fma(-t125, t155, fma(-t127, t153, t26_f)) + t208);
-    let t296 = t26 * t283;
-    let t297 = t115 * t280;
-    let t298 = t26 * t281;
-    let t299 = t23 * t281;
-    let t300 = t26 * t284;
-    let t27_f = fma(t118, t139, fma(t117, t148, fma(t93, t147, t116 * t145)));
-    let t301 = t23 * (fma(-t94, t140, t27_f) + t214);
-    let t28_f = fma(t94, t141, fma(t117, t147, fma(t93, t146, t116 * t144)));
-    let t302 = t23 * (fma(-t95, t139, t28_f) + t213);
-    let t303 = t115 * t285;
-    let t304 = t26 * t286;
-    let t305 = t23 * t286;
-    let t29_f = fma(t122, t274, fma(t121, t278, fma(t120, t277, t119 * t275)));
-    let t30_f = fma(0.5, t294, fma(0.5, t293, fma(-t124, t272, t29_f)));
-    let t306 = fma(-0.5, t301, fma(0.5, t300, t30_f));
-    let t31_f = fma(t123, t272, fma(t121, t279, fma(t120, t278, t119 * t276)));
-    let t32_f = fma(0.5, t296, fma(0.5, t295, fma(-t122, t273, t31_f)));
-    let t307 = fma(-0.5, t303, fma(0.5, t302, fma(0.5, t297, t32_f)));
-    let t33_f = fma(-0.5, t298, fma(t120, t274, fma(-t121, t273, t122 * t271)));
-    let t308 = fma(-0.5, t304, t33_f);
-    let t34_f = fma(0.5, t299, fma(t119, t273, fma(-t120, t272, t124 * t271)));
-    let t309 = fma(0.5, t305, t34_f);
-    let t310 = fma(0.5, t301, fma(-0.5, t300, fma(0.5, t294, 0.5 * t293)));
-    let t311 = fma(-0.5, t298, 0.5 * t304);
-    let t312 = fma(-0.5, t305, 0.5 * t299);
-    let t313 = p.m4 + t271;
-    let t314 = t103 + t272;
-    let t315 = t104 + t273;
-    let t316 = t105 + t274;
-    let t317 = t107 + t275;
-    let t318 = t108 + t276;
-    let t319 = fma(-p.c4y, t104, p.i4yy + t106) + t277;
-    let t320 = fma(-t100, t104, fma(p.i4yz, t26, p.i4xy * t25)) + t278;
-    let t321 = fma(p.m4, t109, t280);
-    let t322 = t112 + t281;
-    let t323 = t113 + (t155 + t205);
-    let t324 = fma(-2.0 * p.c4y, t112, fma(2.0, t114, 2.0 * dq1 * t101))
+    let t17_f = fma(t95, t140, fma(t117, t145, fma(t93, t144, t116 * t143)));
+    let t257 = fma(-t118, t141, t17_f) + t212;
+    let t258 = fma(t93, t141, fma(-t117, t140, p.m5 * t94)) + t215;
+    let t259 = fma(t117, t139, fma(-t116, t141, p.m5 * t118)) + t216;
+    let t260 = fma(-t115, t247, fma(t26, t249, t23 * (t143 + t191)));
+    let t261 = fma(t26, t251, t23 * t248);
+    let t262 = fma(t115, t245, fma(t26, t252, t23 * t249));
+    let t263 = -t26 * t246;
+    let t264 = fma(t26, t245, fma(-t23, t247, t115 * t244));
+    let t265 = t23 * t246;
+    let t18_f = fma(-t117, t136, fma(t93, t137, fma(-t116, t135, t117 * t133)));
+    let t266 = fma(t26, t255, t23 * (fma(-t125, t154, fma(-t126, t153, t18_f)) + t207));
+    let t19_f = fma(-t117, t137, fma(t93, t138, fma(-t93, t133, t116 * t134)));
+    let t267 = fma(
+        t115,
+        t253,
+        fma(t26, t256, t23 * (fma(-t125, t155, fma(-t127, t153, t19_f)) + t208)),
+    );
+    let t268 = -t26 * t254;
+    let t269 = t23 * t254;
+    let t20_f = fma(t118, t139, fma(t117, t148, fma(t93, t147, t116 * t145)));
+    let t270 = fma(-t23, fma(-t94, t140, t20_f) + t214, t26 * t257);
+    let t21_f = fma(t94, t141, fma(t117, t147, fma(t93, t146, t116 * t144)));
+    let t271 = fma(-t115, t258, t23 * (fma(-t95, t139, t21_f) + t213));
+    let t272 = -t26 * t259;
+    let t273 = t23 * t259;
+    let t22_f = fma(t122, t247, fma(t121, t251, fma(t120, t250, t119 * t248)));
+    let t274 = fma(0.5, t270, fma(0.5, t266, fma(-t124, t245, t22_f)));
+    let t23_f = fma(t123, t245, fma(t121, t252, fma(t120, t251, t119 * t249)));
+    let t275 = fma(0.5, t271, fma(0.5, t267, fma(-t122, t246, t23_f)));
+    let t24_f = fma(0.5, t268, fma(t120, t247, fma(-t121, t246, t122 * t244)));
+    let t276 = fma(0.5, t272, t24_f);
+    let t25_f = fma(0.5, t269, fma(t119, t246, fma(-t120, t245, t124 * t244)));
+    let t277 = fma(0.5, t273, t25_f);
+    let t278 = fma(-0.5, t270, 0.5 * t266);
+    let t279 = fma(-0.5, t272, 0.5 * t268);
+    let t280 = fma(-0.5, t273, 0.5 * t269);
+    let t281 = p.m4 + t244;
+    let t282 = t103 + t245;
+    let t283 = t104 + t246;
+    let t284 = t105 + t247;
+    let t285 = t107 + t248;
+    let t286 = t108 + t249;
+    let t287 = fma(-p.c4y, t104, p.i4yy + t106) + t250;
+    let t288 = fma(-t100, t104, fma(p.i4yz, t26, p.i4xy * t25)) + t251;
+    let t289 = fma(p.m4, t109, t253);
+    let t290 = t112 + t254;
+    let t291 = t113 + (t155 + t205);
+    let t292 = fma(-2.0 * p.c4y, t112, fma(2.0, t114, 2.0 * dq1 * t101))
         + (fma(-2.0 * t126, t154, fma(2.0, t156, fma(-2.0, t152, 2.0 * t117 * t134)))
             + t209);
-    let t325 = fma(-p.c4y, t113, fma(-t100, t112, fma(-t93, t101, dq1 * t102))) + t282;
-    let t326 = fma(t95, t104, fma(dq1, t108, t93 * t107)) + t284;
-    let t327 = fma(t93, t105, fma(-dq1, t104, p.m4 * t94)) + t285;
-    let t328 = fma(dq1, t103, t286);
-    let t329 = fma(-t93, t103, p.m4 * t95)
+    let t293 = fma(-p.c4y, t113, fma(-t100, t112, fma(-t93, t101, dq1 * t102))) + t255;
+    let t294 = fma(t95, t104, fma(dq1, t108, t93 * t107)) + t257;
+    let t295 = fma(t93, t105, fma(-dq1, t104, p.m4 * t94)) + t258;
+    let t296 = fma(dq1, t103, t259);
+    let t297 = fma(-t93, t103, p.m4 * t95)
         + (fma(t116, t140, fma(-t93, t139, p.m5 * t95)) + t217);
-    let t330 = fma(-t24, t314, fma(t92, t316, t319));
-    let t331 = fma(t92, t313, t316);
-    let t332 = fma(t24, t313, -t314);
-    let t333 = t92 * t323;
-    let t334 = t24 * t321;
-    let t335 = t92 * t322;
-    let t336 = t24 * t327;
-    let t337 = t92 * t329;
-    let t338 = t92 * t328;
-    let t35_f = fma(-t98, t314, fma(t96, t316, fma(t50, t317, 0.5 * t324)));
-    let t36_f = fma(0.5, t336, fma(-0.5, t334, fma(0.5, t333, t35_f)));
-    let t339 = fma(-0.5, t337, t36_f);
-    let t37_f = fma(t97, t314, fma(t50, t318, fma(-0.5, t326, 0.5 * t325)));
-    let t340 = fma(0.5, t338, fma(-0.5, t335, fma(-t96, t315, t37_f)));
-    let t341 = fma(t96, t313, fma(0.5, t329, 0.5 * t323));
-    let t38_f = fma(-0.5, t336, fma(-0.5, t334, fma(0.5, t333, 0.5 * t324)));
-    let t342 = fma(0.5, t337, t38_f);
-    let t343 = fma(-0.5, t329, 0.5 * t323);
-    let t344 = fma(-0.5, t321, 0.5 * t327);
-    let t345 = p.m3 + t313;
-    let t346 = t80 + t314;
-    let t347 = t81 + t315;
-    let t348 = t82 + t316;
-    let t349 = t84 + t317;
-    let t350 = t85 + t318;
-    let t351 = fma(-p.c3y, t81, p.i3yy + t83) + t319;
-    let t352 = fma(-t77, t81, fma(p.i3yz, t20, p.i3xy * t19)) + t320;
-    let t353 = fma(p.m3, t86, t321);
-    let t354 = t89 + t322;
-    let t355 = t90 + t323;
-    let t356 = fma(-2.0 * p.c3y, t89, fma(2.0, t91, 2.0 * dq1 * t78)) + t324;
-    let t357 = fma(-p.c3y, t90, fma(-t77, t89, fma(-t70, t78, dq1 * t79))) + t325;
-    let t358 = fma(t72, t81, fma(dq1, t85, t70 * t84)) + t326;
-    let t359 = fma(t70, t82, fma(-dq1, t81, p.m3 * t71)) + t327;
-    let t360 = fma(dq1, t80, t328);
-    let t361 = fma(-t70, t80, p.m3 * t72) + t329;
-    let t362 = fma(-t18, t346, fma(t69, t348, t351));
-    let t363 = fma(t69, t345, t348);
-    let t364 = fma(t18, t345, -t346);
-    let t365 = t69 * t355;
-    let t366 = t18 * t353;
-    let t367 = t69 * t354;
-    let t368 = t18 * t359;
-    let t369 = t69 * t361;
-    let t370 = t69 * t360;
-    let t39_f = fma(t74, t346, fma(t50, t350, fma(-0.5, t358, 0.5 * t357)));
-    let t371 = fma(0.5, t370, fma(-0.5, t367, fma(-t73, t347, t39_f)));
-    let t40_f = fma(-0.5, t368, fma(-0.5, t366, fma(0.5, t365, 0.5 * t356)));
-    let t372 = fma(0.5, t369, t40_f);
-    let t373 = fma(-0.5, t361, 0.5 * t355);
-    let t374 = t58 + t346;
-    let t375 = t60 + t348;
-    let t376 = t67 + t355;
-    let t377 = fma(-p.c2y, t67, fma(-t54, t66, fma(-dq2, t56, dq1 * t57))) + t357;
-    let t378 = fma(dq1, t63, dq2 * t62) + t358;
-    let t379 = -dq2 * t58 + t361;
-    let t380 = t47 * (t66 + t354);
-    let t381 = t47 * fma(dq1, t58, t360);
-    let t41_f = fma(t51, t374, fma(t50, t63 + t350, fma(-0.5, t378, 0.5 * t377)));
-    let t382 = fma(0.5, t381, fma(-0.5, t380, t41_f));
-    let t383 = fma(
+    let t298 = fma(-t24, t282, fma(t92, t284, t287));
+    let t299 = fma(t92, t281, t284);
+    let t300 = fma(t24, t281, -t282);
+    let t301 = fma(-t24, t289, fma(t92, t291, t292));
+    let t302 = fma(-t92, t290, t293);
+    let t303 = -t289;
+    let t304 = fma(-t92, t297, t24 * t295);
+    let t305 = fma(t92, t296, -t294);
+    let t306 = -t295;
+    let t26_f = fma(0.5, t301, fma(-t98, t282, fma(t96, t284, t50 * t285)));
+    let t307 = fma(0.5, t304, t26_f);
+    let t27_f = fma(0.5, t302, fma(-t96, t283, fma(t97, t282, t50 * t286)));
+    let t308 = fma(0.5, t305, t27_f);
+    let t309 = fma(t96, t281, fma(0.5, t297, 0.5 * t291));
+    let t310 = fma(-0.5, t304, 0.5 * t301);
+    let t311 = fma(-0.5, t297, 0.5 * t291);
+    let t312 = fma(-0.5, t306, 0.5 * t303);
+    let t313 = p.m3 + t281;
+    let t314 = t80 + t282;
+    let t315 = t81 + t283;
+    let t316 = t82 + t284;
+    let t317 = t84 + t285;
+    let t318 = t85 + t286;
+    let t319 = fma(-p.c3y, t81, p.i3yy + t83) + t287;
+    let t320 = fma(-t77, t81, fma(p.i3yz, t20, p.i3xy * t19)) + t288;
+    let t321 = fma(p.m3, t86, t289);
+    let t322 = t89 + t290;
+    let t323 = t90 + t291;
+    let t324 = fma(-2.0 * p.c3y, t89, fma(2.0, t91, 2.0 * dq1 * t78)) + t292;
+    let t325 = fma(-p.c3y, t90, fma(-t77, t89, fma(-t70, t78, dq1 * t79))) + t293;
+    let t326 = fma(t72, t81, fma(dq1, t85, t70 * t84)) + t294;
+    let t327 = fma(t70, t82, fma(-dq1, t81, p.m3 * t71)) + t295;
+    let t328 = fma(dq1, t80, t296);
+    let t329 = fma(-t70, t80, p.m3 * t72) + t297;
+    let t330 = fma(-t18, t314, fma(t69, t316, t319));
+    let t331 = fma(t69, t313, t316);
+    let t332 = fma(t18, t313, -t314);
+    let t333 = fma(-t18, t321, fma(t69, t323, t324));
+    let t334 = fma(-t69, t322, t325);
+    let t335 = fma(-t69, t329, t18 * t327);
+    let t336 = fma(t69, t328, -t326);
+    let t28_f = fma(0.5, t334, fma(-t73, t315, fma(t74, t314, t50 * t318)));
+    let t337 = fma(0.5, t336, t28_f);
+    let t338 = fma(-0.5, t335, 0.5 * t333);
+    let t339 = fma(-0.5, t329, 0.5 * t323);
+    let t340 = t58 + t314;
+    let t341 = t60 + t316;
+    let t342 = t67 + t323;
+    let t343 = -dq2 * t58 + t329;
+    let t344 = fma(
+        -t47,
+        t66 + t322,
+        fma(-p.c2y, t67, fma(-t54, t66, fma(-dq2, t56, dq1 * t57))) + t325,
+    );
+    let t345 = fma(t47, fma(dq1, t58, t328), -(fma(dq1, t63, dq2 * t62) + t326));
+    let t346 = fma(0.5, t345, fma(0.5, t344, fma(t51, t340, t50 * (t63 + t318))));
+    let t347 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -2672,272 +2567,253 @@ pub fn state_matrices(
                         fma(p.i4zz, t26, p.i4xz * t25),
                         t25 * fma(p.i4xz, t26, p.i4xx * t25),
                     ) + t106,
-                ) + t279)));
-    let t384 = 0.5
+                ) + t252)));
+    let t348 = 0.5
         * fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
             fma(-2.0 * t54, t67, fma(-2.0 * dq2, t57, 2.0 * t68))
                 + (fma(-2.0 * t77, t90, fma(-2.0 * t70, t79, 2.0 * t91))
-                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t283)),
+                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
         );
-    let t385 = t50 * fma(t18, t347, t349);
-    let t386 = t50 * fma(t24, t315, t317);
-    let t387 = t50 * t287;
-    let t388 = t50 * t218;
-    let t389 = 1.0 / t383;
-    let t390 = fma(
+    let t349 = t50 * fma(t18, t315, t317);
+    let t350 = t50 * fma(t24, t283, t285);
+    let t351 = t50 * t260;
+    let t352 = t50 * t218;
+    let t353 = 1.0 / t347;
+    let t354 = fma(
         -t47,
-        t59 + t347,
-        fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t352,
-    ) * t389;
-    let t391 = fma(-t69, t347, t352) * t389;
-    let t392 = fma(-t92, t315, t320) * t389;
-    let t393 = t289 * t389;
-    let t394 = t220 * t389;
-    let t395 = fma(
-        -t383 * t390,
-        t390,
+        t59 + t315,
+        fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t320,
+    ) * t353;
+    let t355 = fma(-t69, t315, t320) * t353;
+    let t356 = fma(-t92, t283, t288) * t353;
+    let t357 = t262 * t353;
+    let t358 = t220 * t353;
+    let t359 = fma(
+        -t347 * t354,
+        t354,
         fma(
             t47,
-            fma(t47, p.m2 + t345, t375),
-            fma(t47, t375, fma(-p.c2y, t59, p.i2yy + t61) + t351),
+            fma(t47, p.m2 + t313, t341),
+            fma(t47, t341, fma(-p.c2y, t59, p.i2yy + t61) + t319),
         ),
     );
-    let t396 = 1.0 / t395;
-    let t397 = t396 * fma(-t383 * t390, t391, fma(t47, t363, t362));
-    let t398 = t396 * fma(-t383 * t390, t392, fma(t47, t331, t330));
-    let t399 = t396 * fma(-t383 * t390, t393, fma(t47, t290, t288));
-    let t400 = t396 * fma(-t383 * t390, t394, fma(t47, t221, t219));
-    let t42_f = fma(-t383 * t391, t391, fma(t18, t364, fma(t69, t363, t362)));
-    let t401 = fma(-t395 * t397, t397, t42_f);
-    let t402 = 1.0 / t401;
-    let t43_f = fma(-t383 * t391, t392, fma(t18, t332, fma(t69, t331, t330)));
-    let t403 = t402 * fma(-t395 * t397, t398, t43_f);
-    let t44_f = fma(-t383 * t391, t393, fma(t18, t292, fma(t69, t290, t288)));
-    let t404 = t402 * fma(-t395 * t397, t399, t44_f);
-    let t45_f = fma(-t383 * t391, t394, fma(t18, t223, fma(t69, t221, t219)));
-    let t405 = t402 * fma(-t395 * t397, t400, t45_f);
-    let t46_f = fma(-t383 * t392, t392, fma(t24, t332, fma(t92, t331, t330)));
-    let t406 = fma(-t401 * t403, t403, fma(-t395 * t398, t398, t46_f));
-    let t407 = 1.0 / t406;
-    let t47_f = fma(-t383 * t392, t393, fma(t24, t292, fma(t92, t290, t288)));
-    let t408 = t407 * fma(-t401 * t403, t404, fma(-t395 * t398, t399, t47_f));
-    let t48_f = fma(-t383 * t392, t394, fma(t24, t223, fma(t92, t221, t219)));
-    let t409 = t407 * fma(-t401 * t403, t405, fma(-t395 * t398, t400, t48_f));
-    let t49_f = fma(-t383 * t393, t393, fma(t115, t291, fma(t26, t289, t23 * t287)));
-    let t410 = fma(
-        -t406 * t408,
-        t408,
-        fma(-t401 * t404, t404, fma(-t395 * t399, t399, t49_f)),
+    let t360 = 1.0 / t359;
+    let t361 = t360 * fma(-t347 * t354, t355, fma(t47, t331, t330));
+    let t362 = t360 * fma(-t347 * t354, t356, fma(t47, t299, t298));
+    let t363 = t360 * fma(-t347 * t354, t357, fma(t47, t263, t261));
+    let t364 = t360 * fma(-t347 * t354, t358, fma(t47, t221, t219));
+    let t29_f = fma(-t347 * t355, t355, fma(t18, t332, fma(t69, t331, t330)));
+    let t365 = fma(-t359 * t361, t361, t29_f);
+    let t366 = 1.0 / t365;
+    let t30_f = fma(-t347 * t355, t356, fma(t18, t300, fma(t69, t299, t298)));
+    let t367 = t366 * fma(-t359 * t361, t362, t30_f);
+    let t31_f = fma(-t347 * t355, t357, fma(t18, t265, fma(t69, t263, t261)));
+    let t368 = t366 * fma(-t359 * t361, t363, t31_f);
+    let t32_f = fma(-t347 * t355, t358, fma(t18, t223, fma(t69, t221, t219)));
+    let t369 = t366 * fma(-t359 * t361, t364, t32_f);
+    let t33_f = fma(-t347 * t356, t356, fma(t24, t300, fma(t92, t299, t298)));
+    let t370 = fma(-t365 * t367, t367, fma(-t359 * t362, t362, t33_f));
+    let t371 = 1.0 / t370;
+    let t34_f = fma(-t347 * t356, t357, fma(t24, t265, fma(t92, t263, t261)));
+    let t372 = t371 * fma(-t365 * t367, t368, fma(-t359 * t362, t363, t34_f));
+    let t35_f = fma(-t347 * t356, t358, fma(t24, t223, fma(t92, t221, t219)));
+    let t373 = t371 * fma(-t365 * t367, t369, fma(-t359 * t362, t364, t35_f));
+    let t36_f = fma(-t347 * t357, t357, fma(t115, t264, fma(t26, t262, t23 * t260)));
+    let t374 = fma(
+        -t370 * t372,
+        t372,
+        fma(-t365 * t368, t368, fma(-t359 * t363, t363, t36_f)),
     );
-    let t411 = 1.0 / t410;
-    let t50_f = fma(-t383 * t393, t394, fma(t115, t222, fma(t26, t220, t23 * t218)));
-    let t412 = t411
+    let t375 = 1.0 / t374;
+    let t37_f = fma(-t347 * t357, t358, fma(t115, t222, fma(t26, t220, t23 * t218)));
+    let t376 = t375
         * fma(
-            -t406 * t408,
-            t409,
-            fma(-t401 * t404, t405, fma(-t395 * t399, t400, t50_f)),
+            -t370 * t372,
+            t373,
+            fma(-t365 * t368, t369, fma(-t359 * t363, t364, t37_f)),
         );
-    let t51_f = fma(
-        -t395 * t400,
-        t400,
-        fma(-t383 * t394, t394, fma(p.m6, t9 + t10, p.i6xx)),
+    let t38_f = fma(
+        -t359 * t364,
+        t364,
+        fma(-t347 * t358, t358, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t413 = 1.0
+    let t377 = 1.0
         / fma(
-            -t410 * t412,
-            t412,
-            fma(-t406 * t409, t409, fma(-t401 * t405, t405, t51_f)),
+            -t374 * t376,
+            t376,
+            fma(-t370 * t373, t373, fma(-t365 * t369, t369, t38_f)),
         );
-    let t414 = -t390;
-    let t415 = fma(-t397, t414, -t391);
-    let t416 = -t397;
-    let t417 = fma(-t403, t415, fma(-t398, t414, -t392));
-    let t418 = fma(-t403, t416, -t398);
-    let t419 = -t403;
-    let t420 = fma(-t408, t417, fma(-t404, t415, fma(-t399, t414, -t393)));
-    let t421 = fma(-t408, t418, fma(-t404, t416, -t399));
-    let t422 = fma(-t408, t419, -t404);
-    let t423 = -t408;
-    let t52_f = fma(-t409, t417, fma(-t405, t415, fma(-t400, t414, -t394)));
-    let t424 = fma(-t412, t420, t52_f);
-    let t425 = fma(-t412, t421, fma(-t409, t418, fma(-t405, t416, -t400)));
-    let t426 = fma(-t412, t422, fma(-t409, t419, -t405));
-    let t427 = fma(-t412, t423, -t409);
-    let t428 = -t412;
-    let t53_f = fma(
-        t411 * t420,
-        t421,
-        fma(t407 * t417, t418, fma(t402 * t415, t416, t396 * t414)),
+    let t378 = -t354;
+    let t379 = fma(-t361, t378, -t355);
+    let t380 = -t361;
+    let t381 = fma(-t367, t379, fma(-t362, t378, -t356));
+    let t382 = fma(-t367, t380, -t362);
+    let t383 = -t367;
+    let t384 = fma(-t372, t381, fma(-t368, t379, fma(-t363, t378, -t357)));
+    let t385 = fma(-t372, t382, fma(-t368, t380, -t363));
+    let t386 = fma(-t372, t383, -t368);
+    let t387 = -t372;
+    let t39_f = fma(-t373, t381, fma(-t369, t379, fma(-t364, t378, -t358)));
+    let t388 = fma(-t376, t384, t39_f);
+    let t389 = fma(-t376, t385, fma(-t373, t382, fma(-t369, t380, -t364)));
+    let t390 = fma(-t376, t386, fma(-t373, t383, -t369));
+    let t391 = fma(-t376, t387, -t373);
+    let t392 = -t376;
+    let t40_f = fma(
+        t375 * t384,
+        t385,
+        fma(t371 * t381, t382, fma(t366 * t379, t380, t360 * t378)),
     );
-    let t429 = fma(t413 * t424, t425, t53_f);
-    let t430 = fma(
-        t413 * t424,
-        t426,
-        fma(t411 * t420, t422, fma(t407 * t417, t419, t402 * t415)),
-    );
-    let t431 = fma(t413 * t424, t427, fma(t411 * t420, t423, t407 * t417));
-    let t432 = fma(t413 * t424, t428, t411 * t420);
-    let t433 = t413 * t424;
-    let t434 = fma(
-        t413 * t425,
-        t426,
-        fma(t411 * t421, t422, fma(t407 * t418, t419, t402 * t416)),
-    );
-    let t435 = fma(t413 * t425, t427, fma(t411 * t421, t423, t407 * t418));
-    let t436 = fma(t413 * t425, t428, t411 * t421);
-    let t437 = t413 * t425;
-    let t438 = fma(t413 * t426, t427, fma(t411 * t422, t423, t407 * t419));
-    let t439 = fma(t413 * t426, t428, t411 * t422);
-    let t440 = t413 * t426;
-    let t441 = fma(t413 * t427, t428, t411 * t423);
-    let t442 = t413 * t427;
-    let t443 = t413 * t428;
-    let t444 = fma(
-        -t384,
+    let t393 = fma(t377 * t388, t389, t40_f);
+    let t394 = fma(
+        t377 * t388,
         t390,
-        fma(-0.5, t381, fma(-0.5, t380, fma(0.5, t378, 0.5 * t377))),
+        fma(t375 * t384, t386, fma(t371 * t381, t383, t366 * t379)),
     );
-    let t445 = fma(
-        -t397,
-        t444,
-        fma(-t384, t391, fma(-0.5, t370, fma(-0.5, t367, fma(0.5, t358, 0.5 * t357)))),
+    let t395 = fma(t377 * t388, t391, fma(t375 * t384, t387, t371 * t381));
+    let t396 = fma(t377 * t388, t392, t375 * t384);
+    let t397 = t377 * t388;
+    let t398 = fma(
+        t377 * t389,
+        t390,
+        fma(t375 * t385, t386, fma(t371 * t382, t383, t366 * t380)),
     );
-    let t446 = fma(
-        -t403,
-        t445,
-        fma(
-            -t398,
-            t444,
-            fma(
-                -t384,
-                t392,
-                fma(-0.5, t338, fma(-0.5, t335, fma(0.5, t326, 0.5 * t325))),
-            ),
-        ),
+    let t399 = fma(t377 * t389, t391, fma(t375 * t385, t387, t371 * t382));
+    let t400 = fma(t377 * t389, t392, t375 * t385);
+    let t401 = t377 * t389;
+    let t402 = fma(t377 * t390, t391, fma(t375 * t386, t387, t371 * t383));
+    let t403 = fma(t377 * t390, t392, t375 * t386);
+    let t404 = t377 * t390;
+    let t405 = fma(t377 * t391, t392, t375 * t387);
+    let t406 = t377 * t391;
+    let t407 = t377 * t392;
+    let t408 = fma(-t348, t354, fma(-0.5, t345, 0.5 * t344));
+    let t409 = fma(-t361, t408, fma(-t348, t355, fma(-0.5, t336, 0.5 * t334)));
+    let t410 = fma(
+        -t367,
+        t409,
+        fma(-t362, t408, fma(-t348, t356, fma(-0.5, t305, 0.5 * t302))),
     );
-    let t54_f = fma(-0.5, t302, fma(0.5, t297, fma(0.5, t296, 0.5 * t295)));
-    let t55_f = fma(
-        -t404,
-        t445,
-        fma(-t399, t444, fma(-t384, t393, fma(0.5, t303, t54_f))),
+    let t41_f = fma(
+        -t368,
+        t409,
+        fma(-t363, t408, fma(-t348, t357, fma(-0.5, t271, 0.5 * t267))),
     );
-    let t447 = fma(-t408, t446, t55_f);
-    let t56_f = fma(-t405, t445, fma(-t400, t444, fma(-t384, t394, t268)));
-    let t448 = t413 * fma(-t412, t447, fma(-t409, t446, t56_f));
-    let t449 = fma(-t412, t448, t411 * t447);
-    let t450 = fma(-t409, t448, fma(-t408, t449, t407 * t446));
-    let t451 = fma(-t405, t448, fma(-t404, t449, fma(-t403, t450, t402 * t445)));
-    let t57_f = fma(-t399, t449, fma(-t398, t450, fma(-t397, t451, t396 * t444)));
-    let t452 = fma(-t400, t448, t57_f);
-    let t58_f = fma(
+    let t411 = fma(-t372, t410, t41_f);
+    let t42_f = fma(-t369, t409, fma(-t364, t408, fma(-t348, t358, t241)));
+    let t412 = t377 * fma(-t376, t411, fma(-t373, t410, t42_f));
+    let t413 = fma(-t376, t412, t375 * t411);
+    let t414 = fma(-t373, t412, fma(-t372, t413, t371 * t410));
+    let t415 = fma(-t369, t412, fma(-t368, t413, fma(-t367, t414, t366 * t409)));
+    let t43_f = fma(-t363, t413, fma(-t362, t414, fma(-t361, t415, t360 * t408)));
+    let t416 = fma(-t364, t412, t43_f);
+    let t44_f = fma(
         t47,
-        fma(-0.5, t379, 0.5 * t376),
+        fma(-0.5, t343, 0.5 * t342),
         fma(
             t52,
-            -t374,
+            -t340,
             fma(
                 t50,
-                t62 + t349,
+                t62 + t317,
                 fma(
-                    0.5 * t47,
-                    t379,
-                    fma(
-                        0.5 * t47,
-                        t376,
-                        0.5
-                            * (fma(-2.0 * p.c2y, t66, fma(2.0, t68, 2.0 * dq1 * t56))
-                                + t356),
-                    ),
+                    -0.5,
+                    -t47 * t343,
+                    0.5
+                        * fma(
+                            t47,
+                            t342,
+                            fma(-2.0 * p.c2y, t66, fma(2.0, t68, 2.0 * dq1 * t56)) + t324,
+                        ),
                 ),
             ),
         ),
     );
-    let t453 = fma(-t382, t390, t58_f);
-    let t59_f = fma(-t382, t391, fma(t47, t373, fma(t52, t364, t372 + t385)));
-    let t454 = fma(-t397, t453, t59_f);
-    let t60_f = fma(-t382, t392, fma(t47, t343, fma(t52, t332, t342 + t386)));
-    let t455 = fma(-t403, t454, fma(-t398, t453, t60_f));
-    let t61_f = fma(t47, t311, fma(t52, t292, fma(t51, t291, t310 + t387)));
-    let t62_f = fma(-t404, t454, fma(-t399, t453, fma(-t382, t393, t61_f)));
-    let t456 = fma(-t408, t455, t62_f);
-    let t63_f = fma(t47, t269, fma(t52, t223, fma(t51, t222, t267 + t388)));
-    let t64_f = fma(-t405, t454, fma(-t400, t453, fma(-t382, t394, t63_f)));
-    let t457 = t413 * fma(-t412, t456, fma(-t409, t455, t64_f));
-    let t458 = fma(-t412, t457, t411 * t456);
-    let t459 = fma(-t409, t457, fma(-t408, t458, t407 * t455));
-    let t460 = fma(-t405, t457, fma(-t404, t458, fma(-t403, t459, t402 * t454)));
-    let t65_f = fma(-t399, t458, fma(-t398, t459, fma(-t397, t460, t396 * t453)));
-    let t461 = fma(-t400, t457, t65_f);
-    let t66_f = fma(-t75, t346, fma(t73, t348, fma(t50, t349, 0.5 * t356)));
-    let t67_f = fma(0.5, t368, fma(-0.5, t366, fma(0.5, t365, t66_f)));
-    let t462 = fma(
-        -t371,
-        t390,
-        fma(t47, fma(t73, t345, fma(0.5, t361, 0.5 * t355)), fma(-0.5, t369, t67_f)),
+    let t417 = fma(-t346, t354, t44_f);
+    let t45_f = fma(-t346, t355, fma(t47, t339, fma(t52, t332, t338 + t349)));
+    let t418 = fma(-t361, t417, t45_f);
+    let t46_f = fma(-t346, t356, fma(t47, t311, fma(t52, t300, t310 + t350)));
+    let t419 = fma(-t367, t418, fma(-t362, t417, t46_f));
+    let t47_f = fma(t47, t279, fma(t52, t265, fma(t51, t264, t278 + t351)));
+    let t48_f = fma(-t368, t418, fma(-t363, t417, fma(-t346, t357, t47_f)));
+    let t420 = fma(-t372, t419, t48_f);
+    let t49_f = fma(t47, t242, fma(t52, t223, fma(t51, t222, t240 + t352)));
+    let t50_f = fma(-t369, t418, fma(-t364, t417, fma(-t346, t358, t49_f)));
+    let t421 = t377 * fma(-t376, t420, fma(-t373, t419, t50_f));
+    let t422 = fma(-t376, t421, t375 * t420);
+    let t423 = fma(-t373, t421, fma(-t372, t422, t371 * t419));
+    let t424 = fma(-t369, t421, fma(-t368, t422, fma(-t367, t423, t366 * t418)));
+    let t51_f = fma(-t363, t422, fma(-t362, t423, fma(-t361, t424, t360 * t417)));
+    let t425 = fma(-t364, t421, t51_f);
+    let t52_f = fma(0.5, t333, fma(-t75, t314, fma(t73, t316, t50 * t317)));
+    let t426 = fma(
+        -t337,
+        t354,
+        fma(t47, fma(t73, t313, fma(0.5, t329, 0.5 * t323)), fma(0.5, t335, t52_f)),
     );
-    let t68_f = fma(t69, t373, fma(t75, t364, fma(t73, t363, t372 + t385)));
-    let t463 = fma(
-        -t397,
-        t462,
-        fma(-t371, t391, fma(t18, fma(-0.5, t353, 0.5 * t359), t68_f)),
+    let t53_f = fma(t69, t339, fma(t75, t332, fma(t73, t331, t338 + t349)));
+    let t427 = fma(
+        -t361,
+        t426,
+        fma(-t337, t355, fma(t18, fma(-0.5, -t327, 0.5 * (-t321)), t53_f)),
     );
-    let t69_f = fma(t69, t343, fma(t75, t332, fma(t73, t331, t342 + t386)));
-    let t70_f = fma(-t398, t462, fma(-t371, t392, fma(t18, t344, t69_f)));
-    let t464 = fma(-t403, t463, t70_f);
-    let t71_f = fma(t75, t292, fma(t74, t291, fma(t73, t290, t310 + t387)));
-    let t72_f = fma(-t371, t393, fma(t18, t312, fma(t69, t311, t71_f)));
-    let t465 = fma(-t408, t464, fma(-t404, t463, fma(-t399, t462, t72_f)));
-    let t73_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t267 + t388)));
-    let t74_f = fma(-t371, t394, fma(t18, t270, fma(t69, t269, t73_f)));
-    let t75_f = fma(-t409, t464, fma(-t405, t463, fma(-t400, t462, t74_f)));
-    let t466 = t413 * fma(-t412, t465, t75_f);
-    let t467 = fma(-t412, t466, t411 * t465);
-    let t468 = fma(-t409, t466, fma(-t408, t467, t407 * t464));
-    let t469 = fma(-t405, t466, fma(-t404, t467, fma(-t403, t468, t402 * t463)));
-    let t76_f = fma(-t399, t467, fma(-t398, t468, fma(-t397, t469, t396 * t462)));
-    let t470 = fma(-t400, t466, t76_f);
-    let t471 = fma(-t340, t390, fma(t47, t341, t339));
-    let t77_f = fma(
-        -t340,
-        t391,
+    let t54_f = fma(t69, t311, fma(t75, t300, fma(t73, t299, t310 + t350)));
+    let t55_f = fma(-t362, t426, fma(-t337, t356, fma(t18, t312, t54_f)));
+    let t428 = fma(-t367, t427, t55_f);
+    let t56_f = fma(t75, t265, fma(t74, t264, fma(t73, t263, t278 + t351)));
+    let t57_f = fma(-t337, t357, fma(t18, t280, fma(t69, t279, t56_f)));
+    let t429 = fma(-t372, t428, fma(-t368, t427, fma(-t363, t426, t57_f)));
+    let t58_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t240 + t352)));
+    let t59_f = fma(-t337, t358, fma(t18, t243, fma(t69, t242, t58_f)));
+    let t60_f = fma(-t373, t428, fma(-t369, t427, fma(-t364, t426, t59_f)));
+    let t430 = t377 * fma(-t376, t429, t60_f);
+    let t431 = fma(-t376, t430, t375 * t429);
+    let t432 = fma(-t373, t430, fma(-t372, t431, t371 * t428));
+    let t433 = fma(-t369, t430, fma(-t368, t431, fma(-t367, t432, t366 * t427)));
+    let t61_f = fma(-t363, t431, fma(-t362, t432, fma(-t361, t433, t360 * t426)));
+    let t434 = fma(-t364, t430, t61_f);
+    let t435 = fma(-t308, t354, fma(t47, t309, t307));
+    let t62_f = fma(
+        -t308,
+        t355,
         fma(
             t18,
-            fma(t50, t315, fma(-0.5, t327, fma(-0.5, t321, t98 * t313))),
-            fma(t69, t341, t339),
+            fma(0.5, t306, fma(0.5, t303, fma(t50, t283, t98 * t281))),
+            fma(t69, t309, t307),
         ),
     );
-    let t472 = fma(-t397, t471, t77_f);
-    let t78_f = fma(t92, t343, fma(t98, t332, fma(t96, t331, t342 + t386)));
-    let t79_f = fma(-t398, t471, fma(-t340, t392, fma(t24, t344, t78_f)));
-    let t473 = fma(-t403, t472, t79_f);
-    let t80_f = fma(t98, t292, fma(t97, t291, fma(t96, t290, t310 + t387)));
-    let t81_f = fma(-t340, t393, fma(t24, t312, fma(t92, t311, t80_f)));
-    let t474 = fma(-t408, t473, fma(-t404, t472, fma(-t399, t471, t81_f)));
-    let t82_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t267 + t388)));
-    let t83_f = fma(-t340, t394, fma(t24, t270, fma(t92, t269, t82_f)));
-    let t84_f = fma(-t409, t473, fma(-t405, t472, fma(-t400, t471, t83_f)));
-    let t475 = t413 * fma(-t412, t474, t84_f);
-    let t476 = fma(-t412, t475, t411 * t474);
-    let t477 = fma(-t409, t475, fma(-t408, t476, t407 * t473));
-    let t478 = fma(-t405, t475, fma(-t404, t476, fma(-t403, t477, t402 * t472)));
-    let t85_f = fma(-t399, t476, fma(-t398, t477, fma(-t397, t478, t396 * t471)));
-    let t479 = fma(-t400, t475, t85_f);
-    let t480 = fma(-t307, t390, fma(t47, t308, t306));
-    let t86_f = fma(-t307, t391, fma(t18, t309, fma(t69, t308, t306)));
-    let t481 = fma(-t397, t480, t86_f);
-    let t87_f = fma(-t307, t392, fma(t24, t309, fma(t92, t308, t306)));
-    let t482 = fma(-t403, t481, fma(-t398, t480, t87_f));
-    let t88_f = fma(
-        -t404,
-        t481,
+    let t436 = fma(-t361, t435, t62_f);
+    let t63_f = fma(t92, t311, fma(t98, t300, fma(t96, t299, t310 + t350)));
+    let t64_f = fma(-t362, t435, fma(-t308, t356, fma(t24, t312, t63_f)));
+    let t437 = fma(-t367, t436, t64_f);
+    let t65_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t351)));
+    let t66_f = fma(-t308, t357, fma(t24, t280, fma(t92, t279, t65_f)));
+    let t438 = fma(-t372, t437, fma(-t368, t436, fma(-t363, t435, t66_f)));
+    let t67_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t352)));
+    let t68_f = fma(-t308, t358, fma(t24, t243, fma(t92, t242, t67_f)));
+    let t69_f = fma(-t373, t437, fma(-t369, t436, fma(-t364, t435, t68_f)));
+    let t439 = t377 * fma(-t376, t438, t69_f);
+    let t440 = fma(-t376, t439, t375 * t438);
+    let t441 = fma(-t373, t439, fma(-t372, t440, t371 * t437));
+    let t442 = fma(-t369, t439, fma(-t368, t440, fma(-t367, t441, t366 * t436)));
+    let t70_f = fma(-t363, t440, fma(-t362, t441, fma(-t361, t442, t360 * t435)));
+    let t443 = fma(-t364, t439, t70_f);
+    let t444 = fma(-t275, t354, fma(t47, t276, t274));
+    let t71_f = fma(-t275, t355, fma(t18, t277, fma(t69, t276, t274)));
+    let t445 = fma(-t361, t444, t71_f);
+    let t72_f = fma(-t275, t356, fma(t24, t277, fma(t92, t276, t274)));
+    let t446 = fma(-t367, t445, fma(-t362, t444, t72_f));
+    let t73_f = fma(
+        -t368,
+        t445,
         fma(
-            -t399,
-            t480,
+            -t363,
+            t444,
             fma(
-                -t307,
-                t393,
+                -t275,
+                t357,
                 dq6
                     * fma(
                         0.5 * t8,
@@ -2947,73 +2823,64 @@ pub fn state_matrices(
             ),
         ),
     );
-    let t483 = fma(-t408, t482, t88_f);
-    let t89_f = fma(0.5, t233, fma(0.5, t226, fma(0.5, t225, 0.5 * t224)));
-    let t90_f = fma(0.5, t246, fma(-0.5, t245, fma(-0.5, t234, t89_f)));
-    let t91_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
-    let t92_f = fma(
+    let t447 = fma(-t372, t446, t73_f);
+    let t74_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
+    let t75_f = fma(
         t23,
-        fma(0.5, t252, fma(-0.5, t251, t90_f)),
-        fma(t124, t223, fma(t123, t222, t91_f)),
+        fma(-0.5, t230, 0.5 * t224),
+        fma(t124, t223, fma(t123, t222, t74_f)),
+    );
+    let t76_f = fma(
+        -t275,
+        t358,
+        fma(t115, fma(-0.5, t234, 0.5 * t228), fma(t26, t241, t75_f)),
+    );
+    let t77_f = fma(-t373, t446, fma(-t369, t445, fma(-t364, t444, t76_f)));
+    let t448 = t377 * fma(-t376, t447, t77_f);
+    let t449 = fma(-t376, t448, t375 * t447);
+    let t450 = fma(-t373, t448, fma(-t372, t449, t371 * t446));
+    let t451 = fma(-t369, t448, fma(-t368, t449, fma(-t367, t450, t366 * t445)));
+    let t78_f = fma(-t363, t449, fma(-t362, t450, fma(-t361, t451, t360 * t444)));
+    let t452 = fma(-t364, t448, t78_f);
+    let t453 = fma(-t237, t354, fma(t47, t238, t236));
+    let t79_f = fma(-t237, t355, fma(t18, t239, fma(t69, t238, t236)));
+    let t454 = fma(-t361, t453, t79_f);
+    let t80_f = fma(-t237, t356, fma(t24, t239, fma(t92, t238, t236)));
+    let t455 = fma(-t367, t454, fma(-t362, t453, t80_f));
+    let t81_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
+    let t82_f = fma(0.5, t228, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
+    let t83_f = fma(
+        -t237,
+        t357,
+        fma(
+            t115,
+            fma(0.5, t234, t82_f),
+            fma(t26, t237, t23 * fma(0.5, t230, fma(0.5, t224, fma(-t170, t189, t81_f)))),
+        ),
+    );
+    let t456 = fma(-t372, t455, fma(-t368, t454, fma(-t363, t453, t83_f)));
+    let t84_f = fma(-t373, t455, fma(-t369, t454, fma(-t364, t453, -t237 * t358)));
+    let t457 = t377 * fma(-t376, t456, t84_f);
+    let t458 = fma(-t376, t457, t375 * t456);
+    let t459 = fma(-t373, t457, fma(-t372, t458, t371 * t455));
+    let t460 = fma(-t369, t457, fma(-t368, t458, fma(-t367, t459, t366 * t454)));
+    let t85_f = fma(-t363, t458, fma(-t362, t459, fma(-t361, t460, t360 * t453)));
+    let t461 = fma(-t364, t457, t85_f);
+    let t86_f = fma(-t356, t414, fma(-t355, t415, fma(-t354, t416, t348 * t353)));
+    let t87_f = fma(-t356, t423, fma(-t355, t424, fma(-t354, t425, t346 * t353)));
+    let t88_f = fma(-t356, t432, fma(-t355, t433, fma(-t354, t434, t337 * t353)));
+    let t89_f = fma(-t356, t441, fma(-t355, t442, fma(-t354, t443, t308 * t353)));
+    let t90_f = fma(-t356, t450, fma(-t355, t451, fma(-t354, t452, t275 * t353)));
+    let t91_f = fma(-t356, t459, fma(-t355, t460, fma(-t354, t461, t237 * t353)));
+    let t92_f = fma(
+        t371 * t381,
+        t381,
+        fma(t366 * t379, t379, fma(t360 * t378, t378, t353)),
     );
     let t93_f = fma(
-        -t307,
-        t394,
-        fma(
-            t115,
-            fma(0.5, t260, fma(-0.5, t259, fma(-0.5, t241, 0.5 * t242))),
-            fma(t26, t268, t92_f),
-        ),
-    );
-    let t94_f = fma(-t409, t482, fma(-t405, t481, fma(-t400, t480, t93_f)));
-    let t484 = t413 * fma(-t412, t483, t94_f);
-    let t485 = fma(-t412, t484, t411 * t483);
-    let t486 = fma(-t409, t484, fma(-t408, t485, t407 * t482));
-    let t487 = fma(-t405, t484, fma(-t404, t485, fma(-t403, t486, t402 * t481)));
-    let t95_f = fma(-t399, t485, fma(-t398, t486, fma(-t397, t487, t396 * t480)));
-    let t488 = fma(-t400, t484, t95_f);
-    let t489 = fma(-t264, t390, fma(t47, t265, t263));
-    let t96_f = fma(-t264, t391, fma(t18, t266, fma(t69, t265, t263)));
-    let t490 = fma(-t397, t489, t96_f);
-    let t97_f = fma(-t264, t392, fma(t24, t266, fma(t92, t265, t263)));
-    let t491 = fma(-t403, t490, fma(-t398, t489, t97_f));
-    let t98_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
-    let t99_f = fma(0.5, t225, fma(0.5, t224, fma(-t170, t189, t98_f)));
-    let t100_f = fma(-0.5, t234, fma(0.5, t233, fma(0.5, t226, t99_f)));
-    let t101_f = fma(0.5, t251, fma(-0.5, t246, fma(0.5, t245, t100_f)));
-    let t102_f = fma(-0.5, t241, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
-    let t103_f = fma(
-        -t264,
-        t393,
-        fma(
-            t115,
-            fma(-0.5, t260, fma(0.5, t259, fma(0.5, t242, t102_f))),
-            fma(t26, t264, t23 * fma(-0.5, t252, t101_f)),
-        ),
-    );
-    let t492 = fma(-t408, t491, fma(-t404, t490, fma(-t399, t489, t103_f)));
-    let t104_f = fma(-t409, t491, fma(-t405, t490, fma(-t400, t489, -t264 * t394)));
-    let t493 = t413 * fma(-t412, t492, t104_f);
-    let t494 = fma(-t412, t493, t411 * t492);
-    let t495 = fma(-t409, t493, fma(-t408, t494, t407 * t491));
-    let t496 = fma(-t405, t493, fma(-t404, t494, fma(-t403, t495, t402 * t490)));
-    let t105_f = fma(-t399, t494, fma(-t398, t495, fma(-t397, t496, t396 * t489)));
-    let t497 = fma(-t400, t493, t105_f);
-    let t106_f = fma(-t392, t450, fma(-t391, t451, fma(-t390, t452, t384 * t389)));
-    let t107_f = fma(-t392, t459, fma(-t391, t460, fma(-t390, t461, t382 * t389)));
-    let t108_f = fma(-t392, t468, fma(-t391, t469, fma(-t390, t470, t371 * t389)));
-    let t109_f = fma(-t392, t477, fma(-t391, t478, fma(-t390, t479, t340 * t389)));
-    let t110_f = fma(-t392, t486, fma(-t391, t487, fma(-t390, t488, t307 * t389)));
-    let t111_f = fma(-t392, t495, fma(-t391, t496, fma(-t390, t497, t264 * t389)));
-    let t112_f = fma(
-        t407 * t417,
-        t417,
-        fma(t402 * t415, t415, fma(t396 * t414, t414, t389)),
-    );
-    let t113_f = fma(
-        t411 * t421,
-        t421,
-        fma(t407 * t418, t418, fma(t402 * t416, t416, t396)),
+        t375 * t385,
+        t385,
+        fma(t371 * t382, t382, fma(t366 * t380, t380, t360)),
     );
     (
         [
@@ -3030,18 +2897,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t394, t448, fma(-t393, t449, t106_f)),
-                -fma(-t394, t457, fma(-t393, t458, t107_f)),
-                -fma(-t394, t466, fma(-t393, t467, t108_f)),
-                -fma(-t394, t475, fma(-t393, t476, t109_f)),
-                -fma(-t394, t484, fma(-t393, t485, t110_f)),
-                -fma(-t394, t493, fma(-t393, t494, t111_f)),
+                -fma(-t358, t412, fma(-t357, t413, t86_f)),
+                -fma(-t358, t421, fma(-t357, t422, t87_f)),
+                -fma(-t358, t430, fma(-t357, t431, t88_f)),
+                -fma(-t358, t439, fma(-t357, t440, t89_f)),
+                -fma(-t358, t448, fma(-t357, t449, t90_f)),
+                -fma(-t358, t457, fma(-t357, t458, t91_f)),
             ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t452, -t461, -t470, -t479, -t488, -t497],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t451, -t460, -t469, -t478, -t487, -t496],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t450, -t459, -t468, -t477, -t486, -t495],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t449, -t458, -t467, -t476, -t485, -t494],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t448, -t457, -t466, -t475, -t484, -t493],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t416, -t425, -t434, -t443, -t452, -t461],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t415, -t424, -t433, -t442, -t451, -t460],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t414, -t423, -t432, -t441, -t450, -t459],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t413, -t422, -t431, -t440, -t449, -t458],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t412, -t421, -t430, -t439, -t448, -t457],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -3051,36 +2918,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t413 * t424, t424, fma(t411 * t420, t420, t112_f)),
-                t429,
-                t430,
-                t431,
-                t432,
-                t433,
+                fma(t377 * t388, t388, fma(t375 * t384, t384, t92_f)),
+                t393,
+                t394,
+                t395,
+                t396,
+                t397,
             ],
-            [t429, fma(t413 * t425, t425, t113_f), t434, t435, t436, t437],
+            [t393, fma(t377 * t389, t389, t93_f), t398, t399, t400, t401],
             [
-                t430,
-                t434,
+                t394,
+                t398,
                 fma(
-                    t413 * t426,
-                    t426,
-                    fma(t411 * t422, t422, fma(t407 * t419, t419, t402)),
+                    t377 * t390,
+                    t390,
+                    fma(t375 * t386, t386, fma(t371 * t383, t383, t366)),
                 ),
-                t438,
-                t439,
-                t440,
+                t402,
+                t403,
+                t404,
             ],
             [
-                t431,
-                t435,
-                t438,
-                fma(t413 * t427, t427, fma(t411 * t423, t423, t407)),
-                t441,
-                t442,
+                t395,
+                t399,
+                t402,
+                fma(t377 * t391, t391, fma(t375 * t387, t387, t371)),
+                t405,
+                t406,
             ],
-            [t432, t436, t439, t441, fma(t413 * t428, t428, t411), t443],
-            [t433, t437, t440, t442, t443, t413],
+            [t396, t400, t403, t405, fma(t377 * t392, t392, t375), t407],
+            [t397, t401, t404, t406, t407, t377],
         ],
     )
 }
@@ -3374,194 +3241,167 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t240 = fma(t36, t208, fma(-t38, t207, p.m6 * t176));
     let t241 = fma(t38, t206, fma(-t33, t208, p.m6 * t177));
     let t242 = fma(t33, t207, fma(-t36, t206, p.m6 * t178));
-    let t243 = t33 * fma(-2.0 * t191, t222, fma(2.0, t225, fma(-2.0, t220, 2.0 * t219)));
-    let t244 = t36 * t226;
-    let t245 = t38 * t227;
-    let t246 = t33 * t226;
-    let t247 = t36 * t228;
-    let t248 = t38 * t229;
-    let t249 = t33 * t227;
-    let t250 = t36 * t229;
-    let t251 = t38 * t230;
-    let t252 = t178 * t223;
-    let t253 = t177 * t224;
-    let t254 = t176 * t224;
-    let t255 = t178 * t222;
-    let t256 = t177 * t222;
-    let t257 = t176 * t223;
-    let t258 = t38 * t223;
-    let t259 = t36 * t224;
-    let t260 = t33 * t224;
-    let t261 = t38 * t222;
-    let t262 = t36 * t222;
-    let t263 = t33 * t223;
-    let t264 = t36 * t233;
-    let t265 = t38 * t232;
-    let t266 = t38 * t231;
-    let t267 = t33 * t233;
-    let t268 = t33 * t232;
-    let t269 = t36 * t231;
-    let t270 = t177 * t236;
-    let t271 = t178 * t235;
-    let t272 = t178 * t234;
-    let t273 = t176 * t236;
-    let t274 = t176 * t235;
-    let t275 = t177 * t234;
-    let t276 = t36 * t236;
-    let t277 = t38 * t235;
-    let t278 = t38 * t234;
-    let t279 = t33 * t236;
-    let t280 = t33 * t235;
-    let t281 = t36 * t234;
-    let t9_f = fma(t188, t208, fma(t187, t214, fma(t186, t213, t185 * t211)));
-    let t10_f = fma(0.5, t247, fma(0.5, t246, fma(-t190, t206, t9_f)));
-    let t11_f = fma(-0.5, t255, fma(0.5, t254, fma(0.5, t248, t10_f)));
-    let t12_f = fma(0.5, t272, fma(-0.5, t267, fma(0.5, t266, t11_f)));
-    let t282 = fma(-0.5, t273, t12_f);
+    let t9_f = fma(
+        t178,
+        t223,
+        fma(
+            t38,
+            t227,
+            fma(
+                t36,
+                t226,
+                t33 * fma(-2.0 * t191, t222, fma(2.0, t225, fma(-2.0, t220, 2.0 * t219))),
+            ),
+        ),
+    );
+    let t243 = fma(-t177, t224, t9_f);
+    let t10_f = fma(t176, t224, fma(t38, t229, fma(t36, t228, t33 * t226)));
+    let t244 = fma(-t178, t222, t10_f);
+    let t11_f = fma(t177, t222, fma(t38, t230, fma(t36, t229, t33 * t227)));
+    let t245 = fma(-t176, t223, t11_f);
+    let t246 = fma(-t38, t223, t36 * t224);
+    let t247 = fma(-t33, t224, t38 * t222);
+    let t248 = fma(-t36, t222, t33 * t223);
+    let t249 = fma(-t178, t235, fma(t177, t236, fma(-t38, t232, t36 * t233)));
+    let t250 = fma(-t176, t236, fma(t178, t234, fma(-t33, t233, t38 * t231)));
+    let t251 = fma(-t177, t234, fma(t176, t235, fma(-t36, t231, t33 * t232)));
+    let t252 = fma(-t38, t235, t36 * t236);
+    let t253 = fma(-t33, t236, t38 * t234);
+    let t254 = fma(-t36, t234, t33 * t235);
+    let t12_f = fma(t188, t208, fma(t187, t214, fma(t186, t213, t185 * t211)));
+    let t255 = fma(0.5, t250, fma(0.5, t244, fma(-t190, t206, t12_f)));
     let t13_f = fma(t189, t206, fma(t187, t215, fma(t186, t214, t185 * t212)));
-    let t14_f = fma(0.5, t250, fma(0.5, t249, fma(-t188, t207, t13_f)));
-    let t15_f = fma(-0.5, t257, fma(0.5, t256, fma(0.5, t251, t14_f)));
-    let t16_f = fma(0.5, t274, fma(-0.5, t269, fma(0.5, t268, t15_f)));
-    let t283 = fma(-0.5, t275, t16_f);
-    let t17_f = fma(-0.5, t258, fma(t186, t208, fma(-t187, t207, p.m6 * t188)));
-    let t284 = fma(-0.5, t277, fma(0.5, t276, fma(0.5, t259, t17_f)));
-    let t18_f = fma(-0.5, t262, fma(t185, t207, fma(-t186, t206, p.m6 * t190)));
-    let t285 = fma(-0.5, t281, fma(0.5, t280, fma(0.5, t263, t18_f)));
-    let t19_f = fma(0.5, t254, fma(0.5, t248, fma(0.5, t247, 0.5 * t246)));
-    let t20_f = fma(0.5, t267, fma(-0.5, t266, fma(-0.5, t255, t19_f)));
-    let t286 = fma(0.5, t273, fma(-0.5, t272, t20_f));
-    let t21_f = fma(0.5, t256, fma(0.5, t251, fma(0.5, t250, 0.5 * t249)));
-    let t22_f = fma(0.5, t269, fma(-0.5, t268, fma(-0.5, t257, t21_f)));
-    let t287 = fma(0.5, t275, fma(-0.5, t274, t22_f));
-    let t288 = fma(0.5, t277, fma(-0.5, t276, fma(-0.5, t258, 0.5 * t259)));
-    let t289 = fma(0.5, t281, fma(-0.5, t280, fma(-0.5, t262, 0.5 * t263)));
-    let t290 = t65;
-    let t291 = t158 + t206;
-    let t292 = t159 + t207;
-    let t293 = t160 + t208;
-    let t294 = t163 + t211;
-    let t295 = t164 + t212;
-    let t296 = t165 + t213;
-    let t297 = t166 + t214;
-    let t298 = t167 + t215;
-    let t299 = t172 + t222;
-    let t300 = t173 + t223;
-    let t23_f = fma(-t135, t157, fma(t136, t154, fma(-t112, t153, t135 * t155)));
-    let t301 = fma(-t145, t174, fma(-t146, t173, t23_f)) + t229;
-    let t302 = fma(-2.0 * t146, t174, fma(2.0, t175, fma(-2.0 * t112, t154, 2.0 * t171)))
+    let t256 = fma(0.5, t251, fma(0.5, t245, fma(-t188, t207, t13_f)));
+    let t14_f = fma(0.5, t246, fma(t186, t208, fma(-t187, t207, p.m6 * t188)));
+    let t257 = fma(0.5, t252, t14_f);
+    let t15_f = fma(0.5, t248, fma(t185, t207, fma(-t186, t206, p.m6 * t190)));
+    let t258 = fma(0.5, t254, t15_f);
+    let t259 = fma(-0.5, t250, 0.5 * t244);
+    let t260 = fma(-0.5, t251, 0.5 * t245);
+    let t261 = fma(-0.5, t252, 0.5 * t246);
+    let t262 = fma(-0.5, t254, 0.5 * t248);
+    let t263 = t65;
+    let t264 = t158 + t206;
+    let t265 = t159 + t207;
+    let t266 = t160 + t208;
+    let t267 = t163 + t211;
+    let t268 = t164 + t212;
+    let t269 = t165 + t213;
+    let t270 = t166 + t214;
+    let t271 = t167 + t215;
+    let t272 = t172 + t222;
+    let t273 = t173 + t223;
+    let t16_f = fma(-t135, t157, fma(t136, t154, fma(-t112, t153, t135 * t155)));
+    let t274 = fma(-t145, t174, fma(-t146, t173, t16_f)) + t229;
+    let t275 = fma(-2.0 * t146, t174, fma(2.0, t175, fma(-2.0 * t112, t154, 2.0 * t171)))
         + t230;
-    let t24_f = fma(t114, t159, fma(t136, t164, fma(t112, t163, t135 * t162)));
-    let t303 = fma(-t137, t160, t24_f) + t231;
-    let t304 = fma(t112, t160, fma(-t136, t159, p.m5 * t113)) + t234;
-    let t305 = fma(t136, t158, fma(-t135, t160, p.m5 * t137)) + t235;
-    let t306 = fma(-t134, t293, fma(t31, t295, t28 * (t162 + t210)));
-    let t307 = fma(t31, t297, t28 * t294);
-    let t308 = fma(t134, t291, fma(t31, t298, t28 * t295));
-    let t309 = -t31 * t292;
-    let t310 = fma(t31, t291, fma(-t28, t293, t134 * t290));
-    let t311 = t28 * t292;
-    let t25_f = fma(-t136, t155, fma(t112, t156, fma(-t135, t154, t136 * t152)));
-    let t312 = t28 * (fma(-t144, t173, fma(-t145, t172, t25_f)) + t226);
-    let t313 = t31 * t301;
-    let t26_f = fma(-t136, t156, fma(t112, t157, fma(-t112, t152, t135 * t153)));
-    let t314 = t28 * (fma(-t144, t174, fma(-t146, t172, t26_f)) + t227);
-    let t315 = t31 * t302;
-    let t316 = t134 * t299;
-    let t317 = t31 * t300;
-    let t318 = t28 * t300;
-    let t319 = t31 * t303;
-    let t27_f = fma(t137, t158, fma(t136, t167, fma(t112, t166, t135 * t164)));
-    let t320 = t28 * (fma(-t113, t159, t27_f) + t233);
-    let t28_f = fma(t113, t160, fma(t136, t166, fma(t112, t165, t135 * t163)));
-    let t321 = t28 * (fma(-t114, t158, t28_f) + t232);
-    let t322 = t134 * t304;
-    let t323 = t31 * t305;
-    let t324 = t28 * t305;
-    let t29_f = fma(t141, t293, fma(t140, t297, fma(t139, t296, t138 * t294)));
-    let t30_f = fma(0.5, t313, fma(0.5, t312, fma(-t143, t291, t29_f)));
-    let t325 = fma(-0.5, t320, fma(0.5, t319, t30_f));
-    let t31_f = fma(-0.5, t317, fma(t139, t293, fma(-t140, t292, t141 * t290)));
-    let t326 = fma(-0.5, t323, t31_f);
-    let t32_f = fma(0.5, t318, fma(t138, t292, fma(-t139, t291, t143 * t290)));
-    let t327 = fma(0.5, t324, t32_f);
-    let t328 = fma(0.5, t320, fma(-0.5, t319, fma(0.5, t313, 0.5 * t312)));
-    let t329 = fma(-0.5, t317, 0.5 * t323);
-    let t330 = fma(-0.5, t324, 0.5 * t318);
-    let t331 = p.m4 + t290;
-    let t332 = t122 + t291;
-    let t333 = t123 + t292;
-    let t334 = t124 + t293;
-    let t335 = t126 + t294;
-    let t336 = t127 + t295;
-    let t337 = fma(-p.c4y, t123, p.i4yy + t125) + t296;
-    let t338 = fma(-t119, t123, fma(p.i4yz, t31, p.i4xy * t30)) + t297;
-    let t339 = fma(p.m4, t128, t299);
-    let t340 = t131 + t300;
-    let t341 = t132 + (t174 + t224);
-    let t342 = fma(-2.0 * p.c4y, t131, fma(2.0, t133, 2.0 * dq1 * t120))
+    let t17_f = fma(t114, t159, fma(t136, t164, fma(t112, t163, t135 * t162)));
+    let t276 = fma(-t137, t160, t17_f) + t231;
+    let t277 = fma(t112, t160, fma(-t136, t159, p.m5 * t113)) + t234;
+    let t278 = fma(t136, t158, fma(-t135, t160, p.m5 * t137)) + t235;
+    let t279 = fma(-t134, t266, fma(t31, t268, t28 * (t162 + t210)));
+    let t280 = fma(t31, t270, t28 * t267);
+    let t281 = fma(t134, t264, fma(t31, t271, t28 * t268));
+    let t282 = -t31 * t265;
+    let t283 = fma(t31, t264, fma(-t28, t266, t134 * t263));
+    let t284 = t28 * t265;
+    let t18_f = fma(-t136, t155, fma(t112, t156, fma(-t135, t154, t136 * t152)));
+    let t285 = fma(t31, t274, t28 * (fma(-t144, t173, fma(-t145, t172, t18_f)) + t226));
+    let t19_f = fma(-t136, t156, fma(t112, t157, fma(-t112, t152, t135 * t153)));
+    let t286 = fma(
+        t134,
+        t272,
+        fma(t31, t275, t28 * (fma(-t144, t174, fma(-t146, t172, t19_f)) + t227)),
+    );
+    let t287 = -t31 * t273;
+    let t288 = t28 * t273;
+    let t20_f = fma(t137, t158, fma(t136, t167, fma(t112, t166, t135 * t164)));
+    let t289 = fma(-t28, fma(-t113, t159, t20_f) + t233, t31 * t276);
+    let t21_f = fma(t113, t160, fma(t136, t166, fma(t112, t165, t135 * t163)));
+    let t290 = fma(-t134, t277, t28 * (fma(-t114, t158, t21_f) + t232));
+    let t291 = -t31 * t278;
+    let t292 = t28 * t278;
+    let t22_f = fma(t141, t266, fma(t140, t270, fma(t139, t269, t138 * t267)));
+    let t293 = fma(0.5, t289, fma(0.5, t285, fma(-t143, t264, t22_f)));
+    let t23_f = fma(0.5, t287, fma(t139, t266, fma(-t140, t265, t141 * t263)));
+    let t294 = fma(0.5, t291, t23_f);
+    let t24_f = fma(0.5, t288, fma(t138, t265, fma(-t139, t264, t143 * t263)));
+    let t295 = fma(0.5, t292, t24_f);
+    let t296 = fma(-0.5, t289, 0.5 * t285);
+    let t297 = fma(-0.5, t291, 0.5 * t287);
+    let t298 = fma(-0.5, t292, 0.5 * t288);
+    let t299 = p.m4 + t263;
+    let t300 = t122 + t264;
+    let t301 = t123 + t265;
+    let t302 = t124 + t266;
+    let t303 = t126 + t267;
+    let t304 = t127 + t268;
+    let t305 = fma(-p.c4y, t123, p.i4yy + t125) + t269;
+    let t306 = fma(-t119, t123, fma(p.i4yz, t31, p.i4xy * t30)) + t270;
+    let t307 = fma(p.m4, t128, t272);
+    let t308 = t131 + t273;
+    let t309 = t132 + (t174 + t224);
+    let t310 = fma(-2.0 * p.c4y, t131, fma(2.0, t133, 2.0 * dq1 * t120))
         + (fma(-2.0 * t145, t173, fma(2.0, t175, fma(-2.0, t171, 2.0 * t136 * t153)))
             + t228);
-    let t343 = fma(-p.c4y, t132, fma(-t119, t131, fma(-t112, t120, dq1 * t121))) + t301;
-    let t344 = fma(t114, t123, fma(dq1, t127, t112 * t126)) + t303;
-    let t345 = fma(t112, t124, fma(-dq1, t123, p.m4 * t113)) + t304;
-    let t346 = fma(dq1, t122, t305);
-    let t347 = fma(-t112, t122, p.m4 * t114)
+    let t311 = fma(-p.c4y, t132, fma(-t119, t131, fma(-t112, t120, dq1 * t121))) + t274;
+    let t312 = fma(t114, t123, fma(dq1, t127, t112 * t126)) + t276;
+    let t313 = fma(t112, t124, fma(-dq1, t123, p.m4 * t113)) + t277;
+    let t314 = fma(dq1, t122, t278);
+    let t315 = fma(-t112, t122, p.m4 * t114)
         + (fma(t135, t159, fma(-t112, t158, p.m5 * t114)) + t236);
-    let t348 = fma(-t29, t332, fma(t111, t334, t337));
-    let t349 = fma(t111, t331, t334);
-    let t350 = fma(t29, t331, -t332);
-    let t351 = t111 * t341;
-    let t352 = t29 * t339;
-    let t353 = t111 * t340;
-    let t354 = t29 * t345;
-    let t355 = t111 * t347;
-    let t356 = t111 * t346;
-    let t33_f = fma(-t117, t332, fma(t115, t334, fma(t69, t335, 0.5 * t342)));
-    let t34_f = fma(0.5, t354, fma(-0.5, t352, fma(0.5, t351, t33_f)));
-    let t357 = fma(-0.5, t355, t34_f);
-    let t358 = fma(t115, t331, fma(0.5, t347, 0.5 * t341));
-    let t35_f = fma(-0.5, t354, fma(-0.5, t352, fma(0.5, t351, 0.5 * t342)));
-    let t359 = fma(0.5, t355, t35_f);
-    let t360 = fma(-0.5, t347, 0.5 * t341);
-    let t361 = fma(-0.5, t339, 0.5 * t345);
-    let t362 = p.m3 + t331;
-    let t363 = t99 + t332;
-    let t364 = t100 + t333;
-    let t365 = t101 + t334;
-    let t366 = t103 + t335;
-    let t367 = t104 + t336;
-    let t368 = fma(-p.c3y, t100, p.i3yy + t102) + t337;
-    let t369 = fma(-t96, t100, fma(p.i3yz, t25, p.i3xy * t24)) + t338;
-    let t370 = fma(p.m3, t105, t339);
-    let t371 = t108 + t340;
-    let t372 = t109 + t341;
-    let t373 = fma(-2.0 * p.c3y, t108, fma(2.0, t110, 2.0 * dq1 * t97)) + t342;
-    let t374 = fma(-p.c3y, t109, fma(-t96, t108, fma(-t89, t97, dq1 * t98))) + t343;
-    let t375 = fma(t91, t100, fma(dq1, t104, t89 * t103)) + t344;
-    let t376 = fma(t89, t101, fma(-dq1, t100, p.m3 * t90)) + t345;
-    let t377 = fma(dq1, t99, t346);
-    let t378 = fma(-t89, t99, p.m3 * t91) + t347;
-    let t379 = fma(-t23, t363, fma(t88, t365, t368));
-    let t380 = fma(t88, t362, t365);
-    let t381 = fma(t23, t362, -t363);
-    let t382 = t88 * t372;
-    let t383 = t23 * t370;
-    let t384 = t88 * t371;
-    let t385 = t23 * t376;
-    let t386 = t88 * t378;
-    let t387 = t88 * t377;
-    let t36_f = fma(-0.5, t385, fma(-0.5, t383, fma(0.5, t382, 0.5 * t373)));
-    let t388 = fma(0.5, t386, t36_f);
-    let t389 = fma(-0.5, t378, 0.5 * t372);
-    let t390 = t77 + t363;
-    let t391 = t79 + t365;
-    let t392 = t86 + t372;
-    let t393 = fma(-p.c2y, t86, fma(-t73, t85, fma(-dq2, t75, dq1 * t76))) + t374;
-    let t394 = fma(dq1, t82, dq2 * t81) + t375;
-    let t395 = -dq2 * t77 + t378;
-    let t396 = t66 * (t85 + t371);
-    let t397 = t66 * fma(dq1, t77, t377);
-    let t398 = fma(
+    let t316 = fma(-t29, t300, fma(t111, t302, t305));
+    let t317 = fma(t111, t299, t302);
+    let t318 = fma(t29, t299, -t300);
+    let t319 = fma(-t29, t307, fma(t111, t309, t310));
+    let t320 = fma(-t111, t308, t311);
+    let t321 = -t307;
+    let t322 = fma(-t111, t315, t29 * t313);
+    let t323 = fma(t111, t314, -t312);
+    let t324 = -t313;
+    let t25_f = fma(0.5, t319, fma(-t117, t300, fma(t115, t302, t69 * t303)));
+    let t325 = fma(0.5, t322, t25_f);
+    let t326 = fma(t115, t299, fma(0.5, t315, 0.5 * t309));
+    let t327 = fma(-0.5, t322, 0.5 * t319);
+    let t328 = fma(-0.5, t315, 0.5 * t309);
+    let t329 = fma(-0.5, t324, 0.5 * t321);
+    let t330 = p.m3 + t299;
+    let t331 = t99 + t300;
+    let t332 = t100 + t301;
+    let t333 = t101 + t302;
+    let t334 = t103 + t303;
+    let t335 = t104 + t304;
+    let t336 = fma(-p.c3y, t100, p.i3yy + t102) + t305;
+    let t337 = fma(-t96, t100, fma(p.i3yz, t25, p.i3xy * t24)) + t306;
+    let t338 = fma(p.m3, t105, t307);
+    let t339 = t108 + t308;
+    let t340 = t109 + t309;
+    let t341 = fma(-2.0 * p.c3y, t108, fma(2.0, t110, 2.0 * dq1 * t97)) + t310;
+    let t342 = fma(-p.c3y, t109, fma(-t96, t108, fma(-t89, t97, dq1 * t98))) + t311;
+    let t343 = fma(t91, t100, fma(dq1, t104, t89 * t103)) + t312;
+    let t344 = fma(t89, t101, fma(-dq1, t100, p.m3 * t90)) + t313;
+    let t345 = fma(dq1, t99, t314);
+    let t346 = fma(-t89, t99, p.m3 * t91) + t315;
+    let t347 = fma(-t23, t331, fma(t88, t333, t336));
+    let t348 = fma(t88, t330, t333);
+    let t349 = fma(t23, t330, -t331);
+    let t350 = fma(-t23, t338, fma(t88, t340, t341));
+    let t351 = fma(-t88, t339, t342);
+    let t352 = fma(-t88, t346, t23 * t344);
+    let t353 = fma(t88, t345, -t343);
+    let t354 = fma(-0.5, t352, 0.5 * t350);
+    let t355 = fma(-0.5, t346, 0.5 * t340);
+    let t356 = t77 + t331;
+    let t357 = t79 + t333;
+    let t358 = t86 + t340;
+    let t359 = -dq2 * t77 + t346;
+    let t360 = fma(
+        -t66,
+        t85 + t339,
+        fma(-p.c2y, t86, fma(-t73, t85, fma(-dq2, t75, dq1 * t76))) + t342,
+    );
+    let t361 = fma(t66, fma(dq1, t77, t345), -(fma(dq1, t82, dq2 * t81) + t343));
+    let t362 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -3588,100 +3428,98 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                         fma(p.i4zz, t31, p.i4xz * t30),
                         t30 * fma(p.i4xz, t31, p.i4xx * t30),
                     ) + t125,
-                ) + t298)));
-    let t399 = t69 * fma(t23, t364, t366);
-    let t400 = t69 * fma(t29, t333, t335);
-    let t401 = t69 * t306;
-    let t402 = t69 * t237;
-    let t403 = fma(t7, t10, t6 * t53);
-    let t404 = t4
+                ) + t271)));
+    let t363 = t69 * fma(t23, t332, t334);
+    let t364 = t69 * fma(t29, t301, t303);
+    let t365 = t69 * t279;
+    let t366 = t69 * t237;
+    let t367 = fma(t7, t10, t6 * t53);
+    let t368 = t4
         * fma(
             p.g,
             fma(p.o5x, -p.m5 - p.m6, -t56),
             fma(p.g * p.m6 * t7, t53, p.g * t6 * fma(p.m6, t54, -t64)),
         );
-    let t405 = p.g * t5 * t59;
-    let t406 = t2 * fma(p.g, fma(p.o4x, t60, -t61), t404 + t405);
-    let t407 = fma(
+    let t369 = p.g * t5 * t59;
+    let t370 = t2 * fma(p.g, fma(p.o4x, t60, -t61), t368 + t369);
+    let t371 = fma(
         p.g,
         fma(p.o5x, t65, t56),
         fma(p.g * p.m6 * t7, t13, p.g * t6 * fma(p.m6, t10, t64)),
     );
-    let t408 = t5 * t407;
-    let t409 = p.g * t4 * t59;
-    let t410 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t60), t408 + t409);
-    let t411 = t3 * t410;
-    let t412 = t2 * t410;
-    let t413 = t4 * t407;
-    let t414 = p.g * t5 * fma(p.m6, t55, t57 + t58);
-    let t415 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t61), t413 + t414);
-    let t416 = t408 + t409;
-    let t417 = fma(p.g * p.m6 * t4 * t7, t52, p.g * p.m6 * t5 * t13);
-    let t418 = 1.0 / t398;
-    let t419 = fma(
+    let t372 = t5 * t371;
+    let t373 = p.g * t4 * t59;
+    let t374 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t60), t372 + t373);
+    let t375 = t3 * t374;
+    let t376 = t2 * t374;
+    let t377 = t4 * t371;
+    let t378 = p.g * t5 * fma(p.m6, t55, t57 + t58);
+    let t379 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t61), t377 + t378);
+    let t380 = t372 + t373;
+    let t381 = fma(p.g * p.m6 * t4 * t7, t52, p.g * p.m6 * t5 * t13);
+    let t382 = 1.0 / t362;
+    let t383 = fma(
         -t66,
-        t78 + t364,
-        fma(-t73, t78, fma(p.i2yz, t16, p.i2xy * t18)) + t369,
-    ) * t418;
-    let t420 = fma(-t88, t364, t369) * t418;
-    let t421 = fma(-t111, t333, t338) * t418;
-    let t422 = t308 * t418;
-    let t423 = t239 * t418;
-    let t424 = fma(
-        -t398 * t419,
-        t419,
+        t78 + t332,
+        fma(-t73, t78, fma(p.i2yz, t16, p.i2xy * t18)) + t337,
+    ) * t382;
+    let t384 = fma(-t88, t332, t337) * t382;
+    let t385 = fma(-t111, t301, t306) * t382;
+    let t386 = t281 * t382;
+    let t387 = t239 * t382;
+    let t388 = fma(
+        -t362 * t383,
+        t383,
         fma(
             t66,
-            fma(t66, p.m2 + t362, t391),
-            fma(t66, t391, fma(-p.c2y, t78, p.i2yy + t80) + t368),
+            fma(t66, p.m2 + t330, t357),
+            fma(t66, t357, fma(-p.c2y, t78, p.i2yy + t80) + t336),
         ),
     );
-    let t425 = 1.0 / t424;
-    let t426 = t425 * fma(-t398 * t419, t420, fma(t66, t380, t379));
-    let t427 = t425 * fma(-t398 * t419, t421, fma(t66, t349, t348));
-    let t428 = t425 * fma(-t398 * t419, t422, fma(t66, t309, t307));
-    let t429 = t425 * fma(-t398 * t419, t423, fma(t66, t240, t238));
-    let t37_f = fma(-t398 * t420, t420, fma(t23, t381, fma(t88, t380, t379)));
-    let t430 = fma(-t424 * t426, t426, t37_f);
-    let t431 = 1.0 / t430;
-    let t38_f = fma(-t398 * t420, t421, fma(t23, t350, fma(t88, t349, t348)));
-    let t432 = t431 * fma(-t424 * t426, t427, t38_f);
-    let t39_f = fma(-t398 * t420, t422, fma(t23, t311, fma(t88, t309, t307)));
-    let t433 = t431 * fma(-t424 * t426, t428, t39_f);
-    let t40_f = fma(-t398 * t420, t423, fma(t23, t242, fma(t88, t240, t238)));
-    let t434 = t431 * fma(-t424 * t426, t429, t40_f);
-    let t41_f = fma(-t398 * t421, t421, fma(t29, t350, fma(t111, t349, t348)));
-    let t435 = fma(-t430 * t432, t432, fma(-t424 * t427, t427, t41_f));
-    let t436 = 1.0 / t435;
-    let t42_f = fma(-t398 * t421, t422, fma(t29, t311, fma(t111, t309, t307)));
-    let t437 = t436 * fma(-t430 * t432, t433, fma(-t424 * t427, t428, t42_f));
-    let t43_f = fma(-t398 * t421, t423, fma(t29, t242, fma(t111, t240, t238)));
-    let t438 = t436 * fma(-t430 * t432, t434, fma(-t424 * t427, t429, t43_f));
-    let t44_f = fma(-t398 * t422, t422, fma(t134, t310, fma(t31, t308, t28 * t306)));
-    let t439 = fma(
-        -t435 * t437,
-        t437,
-        fma(-t430 * t433, t433, fma(-t424 * t428, t428, t44_f)),
+    let t389 = 1.0 / t388;
+    let t390 = t389 * fma(-t362 * t383, t384, fma(t66, t348, t347));
+    let t391 = t389 * fma(-t362 * t383, t385, fma(t66, t317, t316));
+    let t392 = t389 * fma(-t362 * t383, t386, fma(t66, t282, t280));
+    let t393 = t389 * fma(-t362 * t383, t387, fma(t66, t240, t238));
+    let t26_f = fma(-t362 * t384, t384, fma(t23, t349, fma(t88, t348, t347)));
+    let t394 = fma(-t388 * t390, t390, t26_f);
+    let t395 = 1.0 / t394;
+    let t27_f = fma(-t362 * t384, t385, fma(t23, t318, fma(t88, t317, t316)));
+    let t396 = t395 * fma(-t388 * t390, t391, t27_f);
+    let t28_f = fma(-t362 * t384, t386, fma(t23, t284, fma(t88, t282, t280)));
+    let t397 = t395 * fma(-t388 * t390, t392, t28_f);
+    let t29_f = fma(-t362 * t384, t387, fma(t23, t242, fma(t88, t240, t238)));
+    let t398 = t395 * fma(-t388 * t390, t393, t29_f);
+    let t30_f = fma(-t362 * t385, t385, fma(t29, t318, fma(t111, t317, t316)));
+    let t399 = fma(-t394 * t396, t396, fma(-t388 * t391, t391, t30_f));
+    let t400 = 1.0 / t399;
+    let t31_f = fma(-t362 * t385, t386, fma(t29, t284, fma(t111, t282, t280)));
+    let t401 = t400 * fma(-t394 * t396, t397, fma(-t388 * t391, t392, t31_f));
+    let t32_f = fma(-t362 * t385, t387, fma(t29, t242, fma(t111, t240, t238)));
+    let t402 = t400 * fma(-t394 * t396, t398, fma(-t388 * t391, t393, t32_f));
+    let t33_f = fma(-t362 * t386, t386, fma(t134, t283, fma(t31, t281, t28 * t279)));
+    let t403 = fma(
+        -t399 * t401,
+        t401,
+        fma(-t394 * t397, t397, fma(-t388 * t392, t392, t33_f)),
     );
-    let t440 = 1.0 / t439;
-    let t45_f = fma(-t398 * t422, t423, fma(t134, t241, fma(t31, t239, t28 * t237)));
-    let t441 = t440
+    let t404 = 1.0 / t403;
+    let t34_f = fma(-t362 * t386, t387, fma(t134, t241, fma(t31, t239, t28 * t237)));
+    let t405 = t404
         * fma(
-            -t435 * t437,
-            t438,
-            fma(-t430 * t433, t434, fma(-t424 * t428, t429, t45_f)),
+            -t399 * t401,
+            t402,
+            fma(-t394 * t397, t398, fma(-t388 * t392, t393, t34_f)),
         );
-    let t46_f = fma(t70, t390, fma(t69, t82 + t367, fma(-0.5, t394, 0.5 * t393)));
-    let t47_f = fma(t93, t363, fma(t69, t367, fma(-0.5, t375, 0.5 * t374)));
-    let t48_f = fma(t116, t332, fma(t69, t336, fma(-0.5, t344, 0.5 * t343)));
-    let t49_f = fma(t142, t291, fma(t140, t298, fma(t139, t297, t138 * t295)));
-    let t50_f = fma(0.5, t315, fma(0.5, t314, fma(-t141, t292, t49_f)));
-    let t51_f = fma(
+    let t35_f = fma(0.5, t351, fma(-t92, t332, fma(t93, t331, t69 * t335)));
+    let t36_f = fma(0.5, t320, fma(-t115, t301, fma(t116, t300, t69 * t304)));
+    let t37_f = fma(t142, t264, fma(t140, t271, fma(t139, t270, t138 * t268)));
+    let t38_f = fma(
         -dq3,
-        fma(0.5, t387, fma(-0.5, t384, fma(-t92, t364, t47_f))),
+        fma(0.5, t353, t35_f),
         fma(
             -dq2,
-            fma(0.5, t397, fma(-0.5, t396, t46_f)),
+            fma(0.5, t361, fma(0.5, t360, fma(t70, t356, t69 * (t82 + t335)))),
             fma(
                 -dq1,
                 0.5
@@ -3694,153 +3532,148 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                                     -2.0 * t119,
                                     t132,
                                     fma(-2.0 * t112, t121, 2.0 * t133),
-                                ) + t302)),
+                                ) + t275)),
                     ),
                 u[0],
             ),
         ),
     );
-    let t442 = fma(
+    let t406 = fma(
         -dq6,
-        t283,
+        t256,
         fma(
             -dq5,
-            fma(-0.5, t322, fma(0.5, t321, fma(0.5, t316, t50_f))),
-            fma(-dq4, fma(0.5, t356, fma(-0.5, t353, fma(-t115, t333, t48_f))), t51_f),
+            fma(0.5, t290, fma(0.5, t286, fma(-t141, t265, t37_f))),
+            fma(-dq4, fma(0.5, t323, t36_f), t38_f),
         ),
     );
-    let t52_f = fma(-t94, t363, fma(t92, t365, fma(t69, t366, 0.5 * t373)));
-    let t53_f = fma(0.5, t385, fma(-0.5, t383, fma(0.5, t382, t52_f)));
-    let t54_f = fma(
+    let t39_f = fma(0.5, t350, fma(-t94, t331, fma(t92, t333, t69 * t334)));
+    let t40_f = fma(
         -dq1,
-        fma(-0.5, t397, fma(-0.5, t396, fma(0.5, t394, 0.5 * t393))),
+        fma(-0.5, t361, 0.5 * t360),
         fma(
             -t1,
-            fma(-p.g * p.m2, p.c2z, t412 + t415),
+            fma(-p.g * p.m2, p.c2z, t376 + t379),
             fma(
                 -t0,
                 fma(
                     p.g,
                     fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
-                    t406 + t411,
+                    t370 + t375,
                 ),
                 u[1],
             ),
         ),
     );
-    let t55_f = fma(
+    let t41_f = fma(
         -dq4,
-        fma(t66, t358, t357),
+        fma(t66, t326, t325),
         fma(
             -dq3,
-            fma(t66, fma(t92, t362, fma(0.5, t378, 0.5 * t372)), fma(-0.5, t386, t53_f)),
+            fma(t66, fma(t92, t330, fma(0.5, t346, 0.5 * t340)), fma(0.5, t352, t39_f)),
             fma(
                 -dq2,
                 fma(
                     t66,
-                    fma(-0.5, t395, 0.5 * t392),
+                    fma(-0.5, t359, 0.5 * t358),
                     fma(
                         t71,
-                        -t390,
+                        -t356,
                         fma(
                             t69,
-                            t81 + t366,
+                            t81 + t334,
                             fma(
-                                0.5 * t66,
-                                t395,
-                                fma(
-                                    0.5 * t66,
-                                    t392,
-                                    0.5
-                                        * (fma(-2.0 * p.c2y, t85, fma(2.0, t87, 2.0 * dq1 * t75))
-                                            + t373),
-                                ),
+                                -0.5,
+                                -t66 * t359,
+                                0.5
+                                    * fma(
+                                        t66,
+                                        t358,
+                                        fma(-2.0 * p.c2y, t85, fma(2.0, t87, 2.0 * dq1 * t75))
+                                            + t341,
+                                    ),
                             ),
                         ),
                     ),
                 ),
-                t54_f,
+                t40_f,
             ),
         ),
     );
-    let t443 = fma(
-        -t419,
-        t442,
-        fma(-dq6, fma(t66, t284, t282), fma(-dq5, fma(t66, t326, t325), t55_f)),
+    let t407 = fma(
+        -t383,
+        t406,
+        fma(-dq6, fma(t66, t257, t255), fma(-dq5, fma(t66, t294, t293), t41_f)),
     );
-    let t56_f = fma(t88, t389, fma(t94, t381, fma(t92, t380, t388 + t399)));
-    let t57_f = fma(
+    let t42_f = fma(t88, t355, fma(t94, t349, fma(t92, t348, t354 + t363)));
+    let t43_f = fma(
         -dq1,
-        fma(-0.5, t387, fma(-0.5, t384, fma(0.5, t375, 0.5 * t374))),
-        fma(-t1, t412 + t415, fma(-t0, t406 + t411, u[2])),
+        fma(-0.5, t353, 0.5 * t351),
+        fma(-t1, t376 + t379, fma(-t0, t370 + t375, u[2])),
     );
-    let t58_f = fma(
+    let t44_f = fma(
         -dq4,
         fma(
             t23,
-            fma(t69, t333, fma(-0.5, t345, fma(-0.5, t339, t117 * t331))),
-            fma(t88, t358, t357),
+            fma(0.5, t324, fma(0.5, t321, fma(t69, t301, t117 * t299))),
+            fma(t88, t326, t325),
         ),
         fma(
             -dq3,
-            fma(t23, fma(-0.5, t370, 0.5 * t376), t56_f),
-            fma(-dq2, fma(t66, t389, fma(t71, t381, t388 + t399)), t57_f),
+            fma(t23, fma(-0.5, -t344, 0.5 * (-t338)), t42_f),
+            fma(-dq2, fma(t66, t355, fma(t71, t349, t354 + t363)), t43_f),
         ),
     );
-    let t59_f = fma(
-        -t420,
-        t442,
+    let t45_f = fma(
+        -t384,
+        t406,
         fma(
             -dq6,
-            fma(t23, t285, fma(t88, t284, t282)),
-            fma(-dq5, fma(t23, t327, fma(t88, t326, t325)), t58_f),
+            fma(t23, t258, fma(t88, t257, t255)),
+            fma(-dq5, fma(t23, t295, fma(t88, t294, t293)), t44_f),
         ),
     );
-    let t444 = fma(-t426, t443, t59_f);
-    let t60_f = fma(t88, t360, fma(t94, t350, fma(t92, t349, t359 + t400)));
-    let t61_f = fma(t111, t360, fma(t117, t350, fma(t115, t349, t359 + t400)));
-    let t62_f = fma(
+    let t408 = fma(-t390, t407, t45_f);
+    let t46_f = fma(t88, t328, fma(t94, t318, fma(t92, t317, t327 + t364)));
+    let t47_f = fma(t111, t328, fma(t117, t318, fma(t115, t317, t327 + t364)));
+    let t48_f = fma(
         -dq1,
-        fma(-0.5, t356, fma(-0.5, t353, fma(0.5, t344, 0.5 * t343))),
+        fma(-0.5, t323, 0.5 * t320),
         fma(
             -t1,
-            fma(t3, t413 + t414, t2 * t416),
-            fma(-t0, fma(t3, t416, t2 * (t404 + t405)), u[3]),
+            fma(t3, t377 + t378, t2 * t380),
+            fma(-t0, fma(t3, t380, t2 * (t368 + t369)), u[3]),
         ),
     );
-    let t63_f = fma(
+    let t49_f = fma(
         -dq4,
-        fma(t29, t361, t61_f),
+        fma(t29, t329, t47_f),
         fma(
             -dq3,
-            fma(t23, t361, t60_f),
-            fma(-dq2, fma(t66, t360, fma(t71, t350, t359 + t400)), t62_f),
+            fma(t23, t329, t46_f),
+            fma(-dq2, fma(t66, t328, fma(t71, t318, t327 + t364)), t48_f),
         ),
     );
-    let t64_f = fma(
-        -t421,
-        t442,
+    let t50_f = fma(
+        -t385,
+        t406,
         fma(
             -dq6,
-            fma(t29, t285, fma(t111, t284, t282)),
-            fma(-dq5, fma(t29, t327, fma(t111, t326, t325)), t63_f),
+            fma(t29, t258, fma(t111, t257, t255)),
+            fma(-dq5, fma(t29, t295, fma(t111, t294, t293)), t49_f),
         ),
     );
-    let t445 = fma(-t432, t444, fma(-t427, t443, t64_f));
-    let t65_f = fma(-0.5, t321, fma(0.5, t316, fma(0.5, t315, 0.5 * t314)));
-    let t66_f = fma(t94, t311, fma(t93, t310, fma(t92, t309, t328 + t401)));
-    let t67_f = fma(t117, t311, fma(t116, t310, fma(t115, t309, t328 + t401)));
-    let t68_f = fma(t190, t207, fma(t187, t212, fma(t186, t211, t185 * t210)));
-    let t69_f = fma(0.5, t244, fma(0.5, t243, fma(-t189, t208, t68_f)));
-    let t70_f = fma(-0.5, t253, fma(0.5, t252, fma(0.5, t245, t69_f)));
-    let t71_f = fma(0.5, t270, fma(-0.5, t265, fma(0.5, t264, t70_f)));
-    let t72_f = fma(-0.5, t260, fma(t187, t206, fma(-t185, t208, p.m6 * t189)));
-    let t73_f = fma(
+    let t409 = fma(-t396, t408, fma(-t391, t407, t50_f));
+    let t51_f = fma(t94, t284, fma(t93, t283, fma(t92, t282, t296 + t365)));
+    let t52_f = fma(t117, t284, fma(t116, t283, fma(t115, t282, t296 + t365)));
+    let t53_f = fma(t190, t207, fma(t187, t212, fma(t186, t211, t185 * t210)));
+    let t54_f = fma(0.5, t247, fma(t187, t206, fma(-t185, t208, p.m6 * t189)));
+    let t55_f = fma(
         -dq2,
-        fma(t66, t329, fma(t71, t311, fma(t70, t310, t328 + t401))),
+        fma(t66, t297, fma(t71, t284, fma(t70, t283, t296 + t365))),
         fma(
             -dq1,
-            fma(0.5, t322, t65_f),
+            fma(-0.5, t290, 0.5 * t286),
             fma(
                 -p.g,
                 fma(
@@ -3849,15 +3682,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     p.m6
                         * fma(
                             t1,
-                            fma(t3 * t5, fma(t7, t54, t6 * t13), t2 * t4 * t403),
-                            t0 * fma(t3 * t4, t403, t2 * t5 * t403),
+                            fma(t3 * t5, fma(t7, t54, t6 * t13), t2 * t4 * t367),
+                            t0 * fma(t3 * t4, t367, t2 * t5 * t367),
                         ),
                 ),
                 u[4],
             ),
         ),
     );
-    let t74_f = fma(
+    let t56_f = fma(
         -dq5 * dq6,
         fma(
             0.5 * t9,
@@ -3866,98 +3699,96 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
         fma(
             -dq4,
-            fma(t29, t330, fma(t111, t329, t67_f)),
-            fma(-dq3, fma(t23, t330, fma(t88, t329, t66_f)), t73_f),
+            fma(t29, t298, fma(t111, t297, t52_f)),
+            fma(-dq3, fma(t23, t298, fma(t88, t297, t51_f)), t55_f),
         ),
     );
-    let t75_f = fma(
-        -t428,
-        t443,
+    let t57_f = fma(
+        -t392,
+        t407,
         fma(
-            -t422,
-            t442,
+            -t386,
+            t406,
             fma(
                 -dq6,
                 fma(
                     t134,
-                    fma(-0.5, t279, fma(0.5, t278, fma(0.5, t261, t72_f))),
-                    fma(t31, t283, t28 * fma(-0.5, t271, t71_f)),
+                    fma(0.5, t253, t54_f),
+                    fma(
+                        t31,
+                        t256,
+                        t28 * fma(0.5, t249, fma(0.5, t243, fma(-t189, t208, t53_f))),
+                    ),
                 ),
-                t74_f,
+                t56_f,
             ),
         ),
     );
-    let t446 = fma(-t437, t445, fma(-t433, t444, t75_f));
-    let t76_f = fma(
-        -t424 * t429,
-        t429,
-        fma(-t398 * t423, t423, fma(p.m6, t14 + t15, p.i6xx)),
+    let t410 = fma(-t401, t409, fma(-t397, t408, t57_f));
+    let t58_f = fma(
+        -t388 * t393,
+        t393,
+        fma(-t362 * t387, t387, fma(p.m6, t14 + t15, p.i6xx)),
     );
-    let t77_f = fma(t94, t242, fma(t93, t241, fma(t92, t240, t286 + t402)));
-    let t78_f = fma(t117, t242, fma(t116, t241, fma(t115, t240, t286 + t402)));
-    let t79_f = fma(0.5, t252, fma(0.5, t245, fma(0.5, t244, 0.5 * t243)));
-    let t80_f = fma(0.5, t265, fma(-0.5, t264, fma(-0.5, t253, t79_f)));
-    let t81_f = fma(t141, t240, fma(t140, t239, fma(t139, t238, t138 * t237)));
-    let t82_f = fma(
+    let t59_f = fma(t94, t242, fma(t93, t241, fma(t92, t240, t259 + t366)));
+    let t60_f = fma(t117, t242, fma(t116, t241, fma(t115, t240, t259 + t366)));
+    let t61_f = fma(t141, t240, fma(t140, t239, fma(t139, t238, t138 * t237)));
+    let t62_f = fma(
         t28,
-        fma(0.5, t271, fma(-0.5, t270, t80_f)),
-        fma(t143, t242, fma(t142, t241, t81_f)),
+        fma(-0.5, t249, 0.5 * t243),
+        fma(t143, t242, fma(t142, t241, t61_f)),
     );
-    let t83_f = fma(
+    let t63_f = fma(
         -dq1,
-        t287,
+        t260,
         fma(
             -t1,
-            fma(t3, fma(p.g * p.m6 * t5 * t7, t55, p.g * p.m6 * t4 * t13), t2 * t417),
+            fma(t3, fma(p.g * p.m6 * t5 * t7, t55, p.g * p.m6 * t4 * t13), t2 * t381),
             fma(
                 -t0,
                 fma(
                     t3,
-                    t417,
+                    t381,
                     t2 * fma(p.g * p.m6 * t5 * t7, t52, p.g * p.m6 * t4 * t53),
                 ),
                 u[5],
             ),
         ),
     );
-    let t84_f = fma(
+    let t64_f = fma(
         -dq4,
-        fma(t29, t289, fma(t111, t288, t78_f)),
+        fma(t29, t262, fma(t111, t261, t60_f)),
         fma(
             -dq3,
-            fma(t23, t289, fma(t88, t288, t77_f)),
-            fma(-dq2, fma(t66, t288, fma(t71, t242, fma(t70, t241, t286 + t402))), t83_f),
+            fma(t23, t262, fma(t88, t261, t59_f)),
+            fma(-dq2, fma(t66, t261, fma(t71, t242, fma(t70, t241, t259 + t366))), t63_f),
         ),
     );
-    let t85_f = fma(
-        -t429,
-        t443,
+    let t65_f = fma(
+        -t393,
+        t407,
         fma(
-            -t423,
-            t442,
+            -t387,
+            t406,
             fma(
                 -dq5,
-                fma(
-                    t134,
-                    fma(0.5, t279, fma(-0.5, t278, fma(-0.5, t260, 0.5 * t261))),
-                    fma(t31, t287, t82_f),
-                ),
-                t84_f,
+                fma(t134, fma(-0.5, t253, 0.5 * t247), fma(t31, t260, t62_f)),
+                t64_f,
             ),
         ),
     );
-    let t447 = (1.0
+    let t411 = (1.0
         / fma(
-            -t439 * t441,
-            t441,
-            fma(-t435 * t438, t438, fma(-t430 * t434, t434, t76_f)),
-        )) * fma(-t441, t446, fma(-t438, t445, fma(-t434, t444, t85_f)));
-    let t448 = fma(-t441, t447, t440 * t446);
-    let t449 = fma(-t438, t447, fma(-t437, t448, t436 * t445));
-    let t450 = fma(-t434, t447, fma(-t433, t448, fma(-t432, t449, t431 * t444)));
-    let t86_f = fma(-t428, t448, fma(-t427, t449, fma(-t426, t450, t425 * t443)));
-    let t451 = fma(-t429, t447, t86_f);
-    let t87_f = fma(-t421, t449, fma(-t420, t450, fma(-t419, t451, t418 * t442)));
+            -t403 * t405,
+            t405,
+            fma(-t399 * t402, t402, fma(-t394 * t398, t398, t58_f)),
+        )) * fma(-t405, t410, fma(-t402, t409, fma(-t398, t408, t65_f)));
+    let t412 = fma(-t405, t411, t404 * t410);
+    let t413 = fma(-t402, t411, fma(-t401, t412, t400 * t409));
+    let t414 = fma(-t398, t411, fma(-t397, t412, fma(-t396, t413, t395 * t408)));
+    let t66_f = fma(-t392, t412, fma(-t391, t413, fma(-t390, t414, t389 * t407)));
+    let t415 = fma(-t393, t411, t66_f);
+    let t67_f = fma(-t385, t413, fma(-t384, t414, fma(-t383, t415, t382 * t406)));
     [
         dq1,
         dq2,
@@ -3965,12 +3796,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t423, t447, fma(-t422, t448, t87_f)),
-        t451,
-        t450,
-        t449,
-        t448,
-        t447,
+        fma(-t387, t411, fma(-t386, t412, t67_f)),
+        t415,
+        t414,
+        t413,
+        t412,
+        t411,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -4329,208 +4160,178 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t222 = fma(t31, t190, fma(-t33, t189, p.m6 * t158));
     let t223 = fma(t33, t188, fma(-t28, t190, p.m6 * t159));
     let t224 = fma(t28, t189, fma(-t31, t188, p.m6 * t160));
-    let t225 = t28 * fma(-2.0 * t173, t204, fma(2.0, t207, fma(-2.0, t202, 2.0 * t201)));
-    let t226 = t31 * t208;
-    let t227 = t33 * t209;
-    let t228 = t28 * t208;
-    let t229 = t31 * t210;
-    let t230 = t33 * t211;
-    let t231 = t28 * t209;
-    let t232 = t31 * t211;
-    let t233 = t33 * t212;
-    let t234 = t160 * t205;
-    let t235 = t159 * t206;
-    let t236 = t158 * t206;
-    let t237 = t160 * t204;
-    let t238 = t159 * t204;
-    let t239 = t158 * t205;
-    let t240 = t33 * t205;
-    let t241 = t31 * t206;
-    let t242 = t28 * t206;
-    let t243 = t33 * t204;
-    let t244 = t31 * t204;
-    let t245 = t28 * t205;
-    let t246 = t31 * t215;
-    let t247 = t33 * t214;
-    let t248 = t33 * t213;
-    let t249 = t28 * t215;
-    let t250 = t28 * t214;
-    let t251 = t31 * t213;
-    let t252 = t159 * t218;
-    let t253 = t160 * t217;
-    let t254 = t160 * t216;
-    let t255 = t158 * t218;
-    let t256 = t158 * t217;
-    let t257 = t159 * t216;
-    let t258 = t31 * t218;
-    let t259 = t33 * t217;
-    let t260 = t33 * t216;
-    let t261 = t28 * t218;
-    let t262 = t28 * t217;
-    let t263 = t31 * t216;
-    let t9_f = fma(t170, t190, fma(t169, t196, fma(t168, t195, t167 * t193)));
-    let t10_f = fma(0.5, t229, fma(0.5, t228, fma(-t172, t188, t9_f)));
-    let t11_f = fma(-0.5, t237, fma(0.5, t236, fma(0.5, t230, t10_f)));
-    let t12_f = fma(0.5, t254, fma(-0.5, t249, fma(0.5, t248, t11_f)));
-    let t264 = fma(-0.5, t255, t12_f);
+    let t9_f = fma(
+        t160,
+        t205,
+        fma(
+            t33,
+            t209,
+            fma(
+                t31,
+                t208,
+                t28 * fma(-2.0 * t173, t204, fma(2.0, t207, fma(-2.0, t202, 2.0 * t201))),
+            ),
+        ),
+    );
+    let t225 = fma(-t159, t206, t9_f);
+    let t10_f = fma(t158, t206, fma(t33, t211, fma(t31, t210, t28 * t208)));
+    let t226 = fma(-t160, t204, t10_f);
+    let t11_f = fma(t159, t204, fma(t33, t212, fma(t31, t211, t28 * t209)));
+    let t227 = fma(-t158, t205, t11_f);
+    let t228 = fma(-t33, t205, t31 * t206);
+    let t229 = fma(-t28, t206, t33 * t204);
+    let t230 = fma(-t31, t204, t28 * t205);
+    let t231 = fma(-t160, t217, fma(t159, t218, fma(-t33, t214, t31 * t215)));
+    let t232 = fma(-t158, t218, fma(t160, t216, fma(-t28, t215, t33 * t213)));
+    let t233 = fma(-t159, t216, fma(t158, t217, fma(-t31, t213, t28 * t214)));
+    let t234 = fma(-t33, t217, t31 * t218);
+    let t235 = fma(-t28, t218, t33 * t216);
+    let t236 = fma(-t31, t216, t28 * t217);
+    let t12_f = fma(t170, t190, fma(t169, t196, fma(t168, t195, t167 * t193)));
+    let t237 = fma(0.5, t232, fma(0.5, t226, fma(-t172, t188, t12_f)));
     let t13_f = fma(t171, t188, fma(t169, t197, fma(t168, t196, t167 * t194)));
-    let t14_f = fma(0.5, t232, fma(0.5, t231, fma(-t170, t189, t13_f)));
-    let t15_f = fma(-0.5, t239, fma(0.5, t238, fma(0.5, t233, t14_f)));
-    let t16_f = fma(0.5, t256, fma(-0.5, t251, fma(0.5, t250, t15_f)));
-    let t265 = fma(-0.5, t257, t16_f);
-    let t17_f = fma(-0.5, t240, fma(t168, t190, fma(-t169, t189, p.m6 * t170)));
-    let t266 = fma(-0.5, t259, fma(0.5, t258, fma(0.5, t241, t17_f)));
-    let t18_f = fma(-0.5, t244, fma(t167, t189, fma(-t168, t188, p.m6 * t172)));
-    let t267 = fma(-0.5, t263, fma(0.5, t262, fma(0.5, t245, t18_f)));
-    let t19_f = fma(0.5, t236, fma(0.5, t230, fma(0.5, t229, 0.5 * t228)));
-    let t20_f = fma(0.5, t249, fma(-0.5, t248, fma(-0.5, t237, t19_f)));
-    let t268 = fma(0.5, t255, fma(-0.5, t254, t20_f));
-    let t21_f = fma(0.5, t238, fma(0.5, t233, fma(0.5, t232, 0.5 * t231)));
-    let t22_f = fma(0.5, t251, fma(-0.5, t250, fma(-0.5, t239, t21_f)));
-    let t269 = fma(0.5, t257, fma(-0.5, t256, t22_f));
-    let t270 = fma(0.5, t259, fma(-0.5, t258, fma(-0.5, t240, 0.5 * t241)));
-    let t271 = fma(0.5, t263, fma(-0.5, t262, fma(-0.5, t244, 0.5 * t245)));
-    let t272 = p.m5 + p.m6;
-    let t273 = t140 + t188;
-    let t274 = t141 + t189;
-    let t275 = t142 + t190;
-    let t276 = t145 + t193;
-    let t277 = t146 + t194;
-    let t278 = t147 + t195;
-    let t279 = t148 + t196;
-    let t280 = t149 + t197;
-    let t281 = t154 + t204;
-    let t282 = t155 + t205;
-    let t23_f = fma(-t117, t139, fma(t118, t136, fma(-t94, t135, t117 * t137)));
-    let t283 = fma(-t127, t156, fma(-t128, t155, t23_f)) + t211;
-    let t284 = fma(-2.0 * t128, t156, fma(2.0, t157, fma(-2.0 * t94, t136, 2.0 * t153)))
+    let t238 = fma(0.5, t233, fma(0.5, t227, fma(-t170, t189, t13_f)));
+    let t14_f = fma(0.5, t228, fma(t168, t190, fma(-t169, t189, p.m6 * t170)));
+    let t239 = fma(0.5, t234, t14_f);
+    let t15_f = fma(0.5, t230, fma(t167, t189, fma(-t168, t188, p.m6 * t172)));
+    let t240 = fma(0.5, t236, t15_f);
+    let t241 = fma(-0.5, t232, 0.5 * t226);
+    let t242 = fma(-0.5, t233, 0.5 * t227);
+    let t243 = fma(-0.5, t234, 0.5 * t228);
+    let t244 = fma(-0.5, t236, 0.5 * t230);
+    let t245 = p.m5 + p.m6;
+    let t246 = t140 + t188;
+    let t247 = t141 + t189;
+    let t248 = t142 + t190;
+    let t249 = t145 + t193;
+    let t250 = t146 + t194;
+    let t251 = t147 + t195;
+    let t252 = t148 + t196;
+    let t253 = t149 + t197;
+    let t254 = t154 + t204;
+    let t255 = t155 + t205;
+    let t16_f = fma(-t117, t139, fma(t118, t136, fma(-t94, t135, t117 * t137)));
+    let t256 = fma(-t127, t156, fma(-t128, t155, t16_f)) + t211;
+    let t257 = fma(-2.0 * t128, t156, fma(2.0, t157, fma(-2.0 * t94, t136, 2.0 * t153)))
         + t212;
-    let t24_f = fma(t96, t141, fma(t118, t146, fma(t94, t145, t117 * t144)));
-    let t285 = fma(-t119, t142, t24_f) + t213;
-    let t286 = fma(t94, t142, fma(-t118, t141, p.m5 * t95)) + t216;
-    let t287 = fma(t118, t140, fma(-t117, t142, p.m5 * t119)) + t217;
-    let t288 = fma(-t116, t275, fma(t26, t277, t23 * (t144 + t192)));
-    let t289 = fma(t26, t279, t23 * t276);
-    let t290 = fma(t116, t273, fma(t26, t280, t23 * t277));
-    let t291 = -t26 * t274;
-    let t292 = fma(t26, t273, fma(-t23, t275, t116 * t272));
-    let t293 = t23 * t274;
-    let t25_f = fma(-t118, t137, fma(t94, t138, fma(-t117, t136, t118 * t134)));
-    let t294 = t23 * (fma(-t126, t155, fma(-t127, t154, t25_f)) + t208);
-    let t295 = t26 * t283;
-    let t26_f = fma(-t118, t138, fma(t94, t139, fma(-t94, t134, t117 * t135)));
-    let t296 = t23 * (fma(-t126, t156, fma(-t128, t154, t26_f)) + t209);
-    let t297 = t26 * t284;
-    let t298 = t116 * t281;
-    let t299 = t26 * t282;
-    let t300 = t23 * t282;
-    let t301 = t26 * t285;
-    let t27_f = fma(t119, t140, fma(t118, t149, fma(t94, t148, t117 * t146)));
-    let t302 = t23 * (fma(-t95, t141, t27_f) + t215);
-    let t28_f = fma(t95, t142, fma(t118, t148, fma(t94, t147, t117 * t145)));
-    let t303 = t23 * (fma(-t96, t140, t28_f) + t214);
-    let t304 = t116 * t286;
-    let t305 = t26 * t287;
-    let t306 = t23 * t287;
-    let t29_f = fma(t123, t275, fma(t122, t279, fma(t121, t278, t120 * t276)));
-    let t30_f = fma(0.5, t295, fma(0.5, t294, fma(-t125, t273, t29_f)));
-    let t307 = fma(-0.5, t302, fma(0.5, t301, t30_f));
-    let t31_f = fma(t124, t273, fma(t122, t280, fma(t121, t279, t120 * t277)));
-    let t32_f = fma(0.5, t297, fma(0.5, t296, fma(-t123, t274, t31_f)));
-    let t308 = fma(-0.5, t304, fma(0.5, t303, fma(0.5, t298, t32_f)));
-    let t33_f = fma(-0.5, t299, fma(t121, t275, fma(-t122, t274, t123 * t272)));
-    let t309 = fma(-0.5, t305, t33_f);
-    let t34_f = fma(0.5, t300, fma(t120, t274, fma(-t121, t273, t125 * t272)));
-    let t310 = fma(0.5, t306, t34_f);
-    let t311 = fma(0.5, t302, fma(-0.5, t301, fma(0.5, t295, 0.5 * t294)));
-    let t35_f = fma(-0.5, t303, fma(0.5, t298, fma(0.5, t297, 0.5 * t296)));
-    let t312 = fma(0.5, t304, t35_f);
-    let t313 = fma(-0.5, t299, 0.5 * t305);
-    let t314 = fma(-0.5, t306, 0.5 * t300);
-    let t315 = p.m4 + t272;
-    let t316 = t104 + t273;
-    let t317 = t105 + t274;
-    let t318 = t106 + t275;
-    let t319 = t108 + t276;
-    let t320 = t109 + t277;
-    let t321 = fma(-p.c4y, t105, p.i4yy + t107) + t278;
-    let t322 = fma(-t101, t105, fma(p.i4yz, t26, p.i4xy * t25)) + t279;
-    let t323 = fma(p.m4, t110, t281);
-    let t324 = t113 + t282;
-    let t325 = t114 + (t156 + t206);
-    let t326 = fma(-2.0 * p.c4y, t113, fma(2.0, t115, 2.0 * dq1 * t102))
+    let t17_f = fma(t96, t141, fma(t118, t146, fma(t94, t145, t117 * t144)));
+    let t258 = fma(-t119, t142, t17_f) + t213;
+    let t259 = fma(t94, t142, fma(-t118, t141, p.m5 * t95)) + t216;
+    let t260 = fma(t118, t140, fma(-t117, t142, p.m5 * t119)) + t217;
+    let t261 = fma(-t116, t248, fma(t26, t250, t23 * (t144 + t192)));
+    let t262 = fma(t26, t252, t23 * t249);
+    let t263 = fma(t116, t246, fma(t26, t253, t23 * t250));
+    let t264 = -t26 * t247;
+    let t265 = fma(t26, t246, fma(-t23, t248, t116 * t245));
+    let t266 = t23 * t247;
+    let t18_f = fma(-t118, t137, fma(t94, t138, fma(-t117, t136, t118 * t134)));
+    let t267 = fma(t26, t256, t23 * (fma(-t126, t155, fma(-t127, t154, t18_f)) + t208));
+    let t19_f = fma(-t118, t138, fma(t94, t139, fma(-t94, t134, t117 * t135)));
+    let t268 = fma(
+        t116,
+        t254,
+        fma(t26, t257, t23 * (fma(-t126, t156, fma(-t128, t154, t19_f)) + t209)),
+    );
+    let t269 = -t26 * t255;
+    let t270 = t23 * t255;
+    let t20_f = fma(t119, t140, fma(t118, t149, fma(t94, t148, t117 * t146)));
+    let t271 = fma(-t23, fma(-t95, t141, t20_f) + t215, t26 * t258);
+    let t21_f = fma(t95, t142, fma(t118, t148, fma(t94, t147, t117 * t145)));
+    let t272 = fma(-t116, t259, t23 * (fma(-t96, t140, t21_f) + t214));
+    let t273 = -t26 * t260;
+    let t274 = t23 * t260;
+    let t22_f = fma(t123, t248, fma(t122, t252, fma(t121, t251, t120 * t249)));
+    let t275 = fma(0.5, t271, fma(0.5, t267, fma(-t125, t246, t22_f)));
+    let t23_f = fma(t124, t246, fma(t122, t253, fma(t121, t252, t120 * t250)));
+    let t276 = fma(0.5, t272, fma(0.5, t268, fma(-t123, t247, t23_f)));
+    let t24_f = fma(0.5, t269, fma(t121, t248, fma(-t122, t247, t123 * t245)));
+    let t277 = fma(0.5, t273, t24_f);
+    let t25_f = fma(0.5, t270, fma(t120, t247, fma(-t121, t246, t125 * t245)));
+    let t278 = fma(0.5, t274, t25_f);
+    let t279 = fma(-0.5, t271, 0.5 * t267);
+    let t280 = fma(-0.5, t272, 0.5 * t268);
+    let t281 = fma(-0.5, t273, 0.5 * t269);
+    let t282 = fma(-0.5, t274, 0.5 * t270);
+    let t283 = p.m4 + t245;
+    let t284 = t104 + t246;
+    let t285 = t105 + t247;
+    let t286 = t106 + t248;
+    let t287 = t108 + t249;
+    let t288 = t109 + t250;
+    let t289 = fma(-p.c4y, t105, p.i4yy + t107) + t251;
+    let t290 = fma(-t101, t105, fma(p.i4yz, t26, p.i4xy * t25)) + t252;
+    let t291 = fma(p.m4, t110, t254);
+    let t292 = t113 + t255;
+    let t293 = t114 + (t156 + t206);
+    let t294 = fma(-2.0 * p.c4y, t113, fma(2.0, t115, 2.0 * dq1 * t102))
         + (fma(-2.0 * t127, t155, fma(2.0, t157, fma(-2.0, t153, 2.0 * t118 * t135)))
             + t210);
-    let t327 = fma(-p.c4y, t114, fma(-t101, t113, fma(-t94, t102, dq1 * t103))) + t283;
-    let t328 = fma(t96, t105, fma(dq1, t109, t94 * t108)) + t285;
-    let t329 = fma(t94, t106, fma(-dq1, t105, p.m4 * t95)) + t286;
-    let t330 = fma(dq1, t104, t287);
-    let t331 = fma(-t94, t104, p.m4 * t96)
+    let t295 = fma(-p.c4y, t114, fma(-t101, t113, fma(-t94, t102, dq1 * t103))) + t256;
+    let t296 = fma(t96, t105, fma(dq1, t109, t94 * t108)) + t258;
+    let t297 = fma(t94, t106, fma(-dq1, t105, p.m4 * t95)) + t259;
+    let t298 = fma(dq1, t104, t260);
+    let t299 = fma(-t94, t104, p.m4 * t96)
         + (fma(t117, t141, fma(-t94, t140, p.m5 * t96)) + t218);
-    let t332 = fma(-t24, t316, fma(t93, t318, t321));
-    let t333 = fma(t93, t315, t318);
-    let t334 = fma(t24, t315, -t316);
-    let t335 = t93 * t325;
-    let t336 = t24 * t323;
-    let t337 = t93 * t324;
-    let t338 = t24 * t329;
-    let t339 = t93 * t331;
-    let t340 = t93 * t330;
-    let t36_f = fma(-t99, t316, fma(t97, t318, fma(t51, t319, 0.5 * t326)));
-    let t37_f = fma(0.5, t338, fma(-0.5, t336, fma(0.5, t335, t36_f)));
-    let t341 = fma(-0.5, t339, t37_f);
-    let t38_f = fma(t98, t316, fma(t51, t320, fma(-0.5, t328, 0.5 * t327)));
-    let t342 = fma(0.5, t340, fma(-0.5, t337, fma(-t97, t317, t38_f)));
-    let t343 = fma(t97, t315, fma(0.5, t331, 0.5 * t325));
-    let t39_f = fma(-0.5, t338, fma(-0.5, t336, fma(0.5, t335, 0.5 * t326)));
-    let t344 = fma(0.5, t339, t39_f);
-    let t345 = fma(-0.5, t340, fma(-0.5, t337, fma(0.5, t328, 0.5 * t327)));
-    let t346 = fma(-0.5, t331, 0.5 * t325);
-    let t347 = fma(-0.5, t323, 0.5 * t329);
-    let t348 = p.m3 + t315;
-    let t349 = t81 + t316;
-    let t350 = t82 + t317;
-    let t351 = t83 + t318;
-    let t352 = t85 + t319;
-    let t353 = t86 + t320;
-    let t354 = fma(-p.c3y, t82, p.i3yy + t84) + t321;
-    let t355 = fma(-t78, t82, fma(p.i3yz, t20, p.i3xy * t19)) + t322;
-    let t356 = fma(p.m3, t87, t323);
-    let t357 = t90 + t324;
-    let t358 = t91 + t325;
-    let t359 = fma(-2.0 * p.c3y, t90, fma(2.0, t92, 2.0 * dq1 * t79)) + t326;
-    let t360 = fma(-p.c3y, t91, fma(-t78, t90, fma(-t71, t79, dq1 * t80))) + t327;
-    let t361 = fma(t73, t82, fma(dq1, t86, t71 * t85)) + t328;
-    let t362 = fma(t71, t83, fma(-dq1, t82, p.m3 * t72)) + t329;
-    let t363 = fma(dq1, t81, t330);
-    let t364 = fma(-t71, t81, p.m3 * t73) + t331;
-    let t365 = fma(-t18, t349, fma(t70, t351, t354));
-    let t366 = fma(t70, t348, t351);
-    let t367 = fma(t18, t348, -t349);
-    let t368 = t70 * t358;
-    let t369 = t18 * t356;
-    let t370 = t70 * t357;
-    let t371 = t18 * t362;
-    let t372 = t70 * t364;
-    let t373 = t70 * t363;
-    let t40_f = fma(t75, t349, fma(t51, t353, fma(-0.5, t361, 0.5 * t360)));
-    let t374 = fma(0.5, t373, fma(-0.5, t370, fma(-t74, t350, t40_f)));
-    let t41_f = fma(-0.5, t371, fma(-0.5, t369, fma(0.5, t368, 0.5 * t359)));
-    let t375 = fma(0.5, t372, t41_f);
-    let t376 = fma(-0.5, t373, fma(-0.5, t370, fma(0.5, t361, 0.5 * t360)));
-    let t377 = fma(-0.5, t364, 0.5 * t358);
-    let t378 = t59 + t349;
-    let t379 = t61 + t351;
-    let t380 = t68 + t358;
-    let t381 = fma(-p.c2y, t68, fma(-t55, t67, fma(-dq2, t57, dq1 * t58))) + t360;
-    let t382 = fma(dq1, t64, dq2 * t63) + t361;
-    let t383 = -dq2 * t59 + t364;
-    let t384 = t48 * (t67 + t357);
-    let t385 = t48 * fma(dq1, t59, t363);
-    let t42_f = fma(t52, t378, fma(t51, t64 + t353, fma(-0.5, t382, 0.5 * t381)));
-    let t386 = fma(0.5, t385, fma(-0.5, t384, t42_f));
-    let t387 = fma(-0.5, t385, fma(-0.5, t384, fma(0.5, t382, 0.5 * t381)));
-    let t388 = fma(
+    let t300 = fma(-t24, t284, fma(t93, t286, t289));
+    let t301 = fma(t93, t283, t286);
+    let t302 = fma(t24, t283, -t284);
+    let t303 = fma(-t24, t291, fma(t93, t293, t294));
+    let t304 = fma(-t93, t292, t295);
+    let t305 = -t291;
+    let t306 = fma(-t93, t299, t24 * t297);
+    let t307 = fma(t93, t298, -t296);
+    let t308 = -t297;
+    let t26_f = fma(0.5, t303, fma(-t99, t284, fma(t97, t286, t51 * t287)));
+    let t309 = fma(0.5, t306, t26_f);
+    let t27_f = fma(0.5, t304, fma(-t97, t285, fma(t98, t284, t51 * t288)));
+    let t310 = fma(0.5, t307, t27_f);
+    let t311 = fma(t97, t283, fma(0.5, t299, 0.5 * t293));
+    let t312 = fma(-0.5, t306, 0.5 * t303);
+    let t313 = fma(-0.5, t307, 0.5 * t304);
+    let t314 = fma(-0.5, t299, 0.5 * t293);
+    let t315 = fma(-0.5, t308, 0.5 * t305);
+    let t316 = p.m3 + t283;
+    let t317 = t81 + t284;
+    let t318 = t82 + t285;
+    let t319 = t83 + t286;
+    let t320 = t85 + t287;
+    let t321 = t86 + t288;
+    let t322 = fma(-p.c3y, t82, p.i3yy + t84) + t289;
+    let t323 = fma(-t78, t82, fma(p.i3yz, t20, p.i3xy * t19)) + t290;
+    let t324 = fma(p.m3, t87, t291);
+    let t325 = t90 + t292;
+    let t326 = t91 + t293;
+    let t327 = fma(-2.0 * p.c3y, t90, fma(2.0, t92, 2.0 * dq1 * t79)) + t294;
+    let t328 = fma(-p.c3y, t91, fma(-t78, t90, fma(-t71, t79, dq1 * t80))) + t295;
+    let t329 = fma(t73, t82, fma(dq1, t86, t71 * t85)) + t296;
+    let t330 = fma(t71, t83, fma(-dq1, t82, p.m3 * t72)) + t297;
+    let t331 = fma(dq1, t81, t298);
+    let t332 = fma(-t71, t81, p.m3 * t73) + t299;
+    let t333 = fma(-t18, t317, fma(t70, t319, t322));
+    let t334 = fma(t70, t316, t319);
+    let t335 = fma(t18, t316, -t317);
+    let t336 = fma(-t18, t324, fma(t70, t326, t327));
+    let t337 = fma(-t70, t325, t328);
+    let t338 = fma(-t70, t332, t18 * t330);
+    let t339 = fma(t70, t331, -t329);
+    let t28_f = fma(0.5, t337, fma(-t74, t318, fma(t75, t317, t51 * t321)));
+    let t340 = fma(0.5, t339, t28_f);
+    let t341 = fma(-0.5, t338, 0.5 * t336);
+    let t342 = fma(-0.5, t339, 0.5 * t337);
+    let t343 = fma(-0.5, t332, 0.5 * t326);
+    let t344 = t59 + t317;
+    let t345 = t61 + t319;
+    let t346 = t68 + t326;
+    let t347 = -dq2 * t59 + t332;
+    let t348 = fma(
+        -t48,
+        t67 + t325,
+        fma(-p.c2y, t68, fma(-t55, t67, fma(-dq2, t57, dq1 * t58))) + t328,
+    );
+    let t349 = fma(t48, fma(dq1, t59, t331), -(fma(dq1, t64, dq2 * t63) + t329));
+    let t350 = fma(0.5, t349, fma(0.5, t348, fma(t52, t344, t51 * (t64 + t321))));
+    let t351 = fma(-0.5, t349, 0.5 * t348);
+    let t352 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
@@ -4557,1002 +4358,991 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                         fma(p.i4zz, t26, p.i4xz * t25),
                         t25 * fma(p.i4xz, t26, p.i4xx * t25),
                     ) + t107,
-                ) + t280)));
-    let t389 = 0.5
+                ) + t253)));
+    let t353 = 0.5
         * fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
             fma(-2.0 * t55, t68, fma(-2.0 * dq2, t58, 2.0 * t69))
                 + (fma(-2.0 * t78, t91, fma(-2.0 * t71, t80, 2.0 * t92))
-                    + (fma(-2.0 * t101, t114, fma(-2.0 * t94, t103, 2.0 * t115)) + t284)),
+                    + (fma(-2.0 * t101, t114, fma(-2.0 * t94, t103, 2.0 * t115)) + t257)),
         );
-    let t390 = fma(
+    let t354 = fma(
         t48,
-        fma(-0.5, t383, 0.5 * t380),
+        fma(-0.5, t347, 0.5 * t346),
         fma(
             t53,
-            -t378,
+            -t344,
             fma(
                 t51,
-                t63 + t352,
+                t63 + t320,
                 fma(
-                    0.5 * t48,
-                    t383,
-                    fma(
-                        0.5 * t48,
-                        t380,
-                        0.5
-                            * (fma(-2.0 * p.c2y, t67, fma(2.0, t69, 2.0 * dq1 * t57))
-                                + t359),
-                    ),
+                    -0.5,
+                    -t48 * t347,
+                    0.5
+                        * fma(
+                            t48,
+                            t346,
+                            fma(-2.0 * p.c2y, t67, fma(2.0, t69, 2.0 * dq1 * t57)) + t327,
+                        ),
                 ),
             ),
         ),
     );
-    let t43_f = fma(-t76, t349, fma(t74, t351, fma(t51, t352, 0.5 * t359)));
-    let t44_f = fma(0.5, t371, fma(-0.5, t369, fma(0.5, t368, t43_f)));
-    let t391 = fma(
+    let t29_f = fma(0.5, t336, fma(-t76, t317, fma(t74, t319, t51 * t320)));
+    let t355 = fma(
         t48,
-        fma(t74, t348, fma(0.5, t364, 0.5 * t358)),
-        fma(-0.5, t372, t44_f),
+        fma(t74, t316, fma(0.5, t332, 0.5 * t326)),
+        fma(0.5, t338, t29_f),
     );
-    let t392 = fma(t48, t343, t341);
-    let t393 = fma(t48, t309, t307);
-    let t394 = fma(t48, t266, t264);
-    let t395 = t51 * fma(t18, t350, t352);
-    let t396 = fma(t48, t377, fma(t53, t367, t375 + t395));
-    let t45_f = fma(t70, t377, fma(t76, t367, fma(t74, t366, t375 + t395)));
-    let t397 = fma(t18, fma(-0.5, t356, 0.5 * t362), t45_f);
-    let t398 = fma(
+    let t356 = fma(t48, t311, t309);
+    let t357 = fma(t48, t277, t275);
+    let t358 = fma(t48, t239, t237);
+    let t359 = t51 * fma(t18, t318, t320);
+    let t360 = fma(t48, t343, fma(t53, t335, t341 + t359));
+    let t30_f = fma(t70, t343, fma(t76, t335, fma(t74, t334, t341 + t359)));
+    let t361 = fma(t18, fma(-0.5, -t330, 0.5 * (-t324)), t30_f);
+    let t362 = fma(
         t18,
-        fma(t51, t317, fma(-0.5, t329, fma(-0.5, t323, t99 * t315))),
-        fma(t70, t343, t341),
+        fma(0.5, t308, fma(0.5, t305, fma(t51, t285, t99 * t283))),
+        fma(t70, t311, t309),
     );
-    let t399 = fma(t18, t310, fma(t70, t309, t307));
-    let t400 = fma(t18, t267, fma(t70, t266, t264));
-    let t401 = t51 * fma(t24, t317, t319);
-    let t402 = fma(t48, t346, fma(t53, t334, t344 + t401));
-    let t46_f = fma(t70, t346, fma(t76, t334, fma(t74, t333, t344 + t401)));
-    let t403 = fma(t18, t347, t46_f);
-    let t47_f = fma(t93, t346, fma(t99, t334, fma(t97, t333, t344 + t401)));
-    let t404 = fma(t24, t347, t47_f);
-    let t405 = fma(t24, t310, fma(t93, t309, t307));
-    let t406 = fma(t24, t267, fma(t93, t266, t264));
-    let t407 = t51 * t288;
-    let t408 = fma(t48, t313, fma(t53, t293, fma(t52, t292, t311 + t407)));
-    let t48_f = fma(t76, t293, fma(t75, t292, fma(t74, t291, t311 + t407)));
-    let t409 = fma(t18, t314, fma(t70, t313, t48_f));
-    let t49_f = fma(t99, t293, fma(t98, t292, fma(t97, t291, t311 + t407)));
-    let t410 = fma(t24, t314, fma(t93, t313, t49_f));
-    let t50_f = fma(t172, t189, fma(t169, t194, fma(t168, t193, t167 * t192)));
-    let t51_f = fma(0.5, t226, fma(0.5, t225, fma(-t171, t190, t50_f)));
-    let t52_f = fma(-0.5, t235, fma(0.5, t234, fma(0.5, t227, t51_f)));
-    let t53_f = fma(0.5, t252, fma(-0.5, t247, fma(0.5, t246, t52_f)));
-    let t54_f = fma(-0.5, t242, fma(t169, t188, fma(-t167, t190, p.m6 * t171)));
-    let t411 = fma(
+    let t363 = fma(t18, t278, fma(t70, t277, t275));
+    let t364 = fma(t18, t240, fma(t70, t239, t237));
+    let t365 = t51 * fma(t24, t285, t287);
+    let t366 = fma(t48, t314, fma(t53, t302, t312 + t365));
+    let t31_f = fma(t70, t314, fma(t76, t302, fma(t74, t301, t312 + t365)));
+    let t367 = fma(t18, t315, t31_f);
+    let t32_f = fma(t93, t314, fma(t99, t302, fma(t97, t301, t312 + t365)));
+    let t368 = fma(t24, t315, t32_f);
+    let t369 = fma(t24, t278, fma(t93, t277, t275));
+    let t370 = fma(t24, t240, fma(t93, t239, t237));
+    let t371 = t51 * t261;
+    let t372 = fma(t48, t281, fma(t53, t266, fma(t52, t265, t279 + t371)));
+    let t33_f = fma(t76, t266, fma(t75, t265, fma(t74, t264, t279 + t371)));
+    let t373 = fma(t18, t282, fma(t70, t281, t33_f));
+    let t34_f = fma(t99, t266, fma(t98, t265, fma(t97, t264, t279 + t371)));
+    let t374 = fma(t24, t282, fma(t93, t281, t34_f));
+    let t35_f = fma(t172, t189, fma(t169, t194, fma(t168, t193, t167 * t192)));
+    let t36_f = fma(0.5, t229, fma(t169, t188, fma(-t167, t190, p.m6 * t171)));
+    let t375 = fma(
         t116,
-        fma(-0.5, t261, fma(0.5, t260, fma(0.5, t243, t54_f))),
-        fma(t26, t265, t23 * fma(-0.5, t253, t53_f)),
+        fma(0.5, t235, t36_f),
+        fma(t26, t238, t23 * fma(0.5, t231, fma(0.5, t225, fma(-t171, t190, t35_f)))),
     );
-    let t412 = t51 * t219;
-    let t413 = fma(t48, t270, fma(t53, t224, fma(t52, t223, t268 + t412)));
-    let t55_f = fma(t76, t224, fma(t75, t223, fma(t74, t222, t268 + t412)));
-    let t414 = fma(t18, t271, fma(t70, t270, t55_f));
-    let t56_f = fma(t99, t224, fma(t98, t223, fma(t97, t222, t268 + t412)));
-    let t415 = fma(t24, t271, fma(t93, t270, t56_f));
-    let t57_f = fma(0.5, t234, fma(0.5, t227, fma(0.5, t226, 0.5 * t225)));
-    let t58_f = fma(0.5, t247, fma(-0.5, t246, fma(-0.5, t235, t57_f)));
-    let t59_f = fma(t123, t222, fma(t122, t221, fma(t121, t220, t120 * t219)));
-    let t60_f = fma(
+    let t376 = t51 * t219;
+    let t377 = fma(t48, t243, fma(t53, t224, fma(t52, t223, t241 + t376)));
+    let t37_f = fma(t76, t224, fma(t75, t223, fma(t74, t222, t241 + t376)));
+    let t378 = fma(t18, t244, fma(t70, t243, t37_f));
+    let t38_f = fma(t99, t224, fma(t98, t223, fma(t97, t222, t241 + t376)));
+    let t379 = fma(t24, t244, fma(t93, t243, t38_f));
+    let t39_f = fma(t123, t222, fma(t122, t221, fma(t121, t220, t120 * t219)));
+    let t40_f = fma(
         t23,
-        fma(0.5, t253, fma(-0.5, t252, t58_f)),
-        fma(t125, t224, fma(t124, t223, t59_f)),
+        fma(-0.5, t231, 0.5 * t225),
+        fma(t125, t224, fma(t124, t223, t39_f)),
     );
-    let t416 = fma(
-        t116,
-        fma(0.5, t261, fma(-0.5, t260, fma(-0.5, t242, 0.5 * t243))),
-        fma(t26, t269, t60_f),
-    );
-    let t417 = 1.0 / t388;
-    let t418 = fma(
+    let t380 = fma(t116, fma(-0.5, t235, 0.5 * t229), fma(t26, t242, t40_f));
+    let t381 = 1.0 / t352;
+    let t382 = fma(
         -t48,
-        t60 + t350,
-        fma(-t55, t60, fma(p.i2yz, t11, p.i2xy * t13)) + t355,
-    ) * t417;
-    let t419 = fma(-t70, t350, t355) * t417;
-    let t420 = fma(-t93, t317, t322) * t417;
-    let t421 = t290 * t417;
-    let t422 = t221 * t417;
-    let t423 = fma(
-        -t388 * t418,
-        t418,
+        t60 + t318,
+        fma(-t55, t60, fma(p.i2yz, t11, p.i2xy * t13)) + t323,
+    ) * t381;
+    let t383 = fma(-t70, t318, t323) * t381;
+    let t384 = fma(-t93, t285, t290) * t381;
+    let t385 = t263 * t381;
+    let t386 = t221 * t381;
+    let t387 = fma(
+        -t352 * t382,
+        t382,
         fma(
             t48,
-            fma(t48, p.m2 + t348, t379),
-            fma(t48, t379, fma(-p.c2y, t60, p.i2yy + t62) + t354),
+            fma(t48, p.m2 + t316, t345),
+            fma(t48, t345, fma(-p.c2y, t60, p.i2yy + t62) + t322),
         ),
     );
-    let t424 = 1.0 / t423;
-    let t425 = t424 * fma(-t388 * t418, t419, fma(t48, t366, t365));
-    let t426 = t424 * fma(-t388 * t418, t420, fma(t48, t333, t332));
-    let t427 = t424 * fma(-t388 * t418, t421, fma(t48, t291, t289));
-    let t428 = t424 * fma(-t388 * t418, t422, fma(t48, t222, t220));
-    let t61_f = fma(-t388 * t419, t419, fma(t18, t367, fma(t70, t366, t365)));
-    let t429 = fma(-t423 * t425, t425, t61_f);
-    let t430 = 1.0 / t429;
-    let t62_f = fma(-t388 * t419, t420, fma(t18, t334, fma(t70, t333, t332)));
-    let t431 = t430 * fma(-t423 * t425, t426, t62_f);
-    let t63_f = fma(-t388 * t419, t421, fma(t18, t293, fma(t70, t291, t289)));
-    let t432 = t430 * fma(-t423 * t425, t427, t63_f);
-    let t64_f = fma(-t388 * t419, t422, fma(t18, t224, fma(t70, t222, t220)));
-    let t433 = t430 * fma(-t423 * t425, t428, t64_f);
-    let t65_f = fma(-t388 * t420, t420, fma(t24, t334, fma(t93, t333, t332)));
-    let t434 = fma(-t429 * t431, t431, fma(-t423 * t426, t426, t65_f));
-    let t435 = 1.0 / t434;
-    let t66_f = fma(-t388 * t420, t421, fma(t24, t293, fma(t93, t291, t289)));
-    let t436 = t435 * fma(-t429 * t431, t432, fma(-t423 * t426, t427, t66_f));
-    let t67_f = fma(-t388 * t420, t422, fma(t24, t224, fma(t93, t222, t220)));
-    let t437 = t435 * fma(-t429 * t431, t433, fma(-t423 * t426, t428, t67_f));
-    let t68_f = fma(-t388 * t421, t421, fma(t116, t292, fma(t26, t290, t23 * t288)));
-    let t438 = fma(
-        -t434 * t436,
-        t436,
-        fma(-t429 * t432, t432, fma(-t423 * t427, t427, t68_f)),
+    let t388 = 1.0 / t387;
+    let t389 = t388 * fma(-t352 * t382, t383, fma(t48, t334, t333));
+    let t390 = t388 * fma(-t352 * t382, t384, fma(t48, t301, t300));
+    let t391 = t388 * fma(-t352 * t382, t385, fma(t48, t264, t262));
+    let t392 = t388 * fma(-t352 * t382, t386, fma(t48, t222, t220));
+    let t41_f = fma(-t352 * t383, t383, fma(t18, t335, fma(t70, t334, t333)));
+    let t393 = fma(-t387 * t389, t389, t41_f);
+    let t394 = 1.0 / t393;
+    let t42_f = fma(-t352 * t383, t384, fma(t18, t302, fma(t70, t301, t300)));
+    let t395 = t394 * fma(-t387 * t389, t390, t42_f);
+    let t43_f = fma(-t352 * t383, t385, fma(t18, t266, fma(t70, t264, t262)));
+    let t396 = t394 * fma(-t387 * t389, t391, t43_f);
+    let t44_f = fma(-t352 * t383, t386, fma(t18, t224, fma(t70, t222, t220)));
+    let t397 = t394 * fma(-t387 * t389, t392, t44_f);
+    let t45_f = fma(-t352 * t384, t384, fma(t24, t302, fma(t93, t301, t300)));
+    let t398 = fma(-t393 * t395, t395, fma(-t387 * t390, t390, t45_f));
+    let t399 = 1.0 / t398;
+    let t46_f = fma(-t352 * t384, t385, fma(t24, t266, fma(t93, t264, t262)));
+    let t400 = t399 * fma(-t393 * t395, t396, fma(-t387 * t390, t391, t46_f));
+    let t47_f = fma(-t352 * t384, t386, fma(t24, t224, fma(t93, t222, t220)));
+    let t401 = t399 * fma(-t393 * t395, t397, fma(-t387 * t390, t392, t47_f));
+    let t48_f = fma(-t352 * t385, t385, fma(t116, t265, fma(t26, t263, t23 * t261)));
+    let t402 = fma(
+        -t398 * t400,
+        t400,
+        fma(-t393 * t396, t396, fma(-t387 * t391, t391, t48_f)),
     );
-    let t439 = 1.0 / t438;
-    let t69_f = fma(-t388 * t421, t422, fma(t116, t223, fma(t26, t221, t23 * t219)));
-    let t440 = t439
+    let t403 = 1.0 / t402;
+    let t49_f = fma(-t352 * t385, t386, fma(t116, t223, fma(t26, t221, t23 * t219)));
+    let t404 = t403
         * fma(
-            -t434 * t436,
-            t437,
-            fma(-t429 * t432, t433, fma(-t423 * t427, t428, t69_f)),
+            -t398 * t400,
+            t401,
+            fma(-t393 * t396, t397, fma(-t387 * t391, t392, t49_f)),
         );
-    let t70_f = fma(
-        -t423 * t428,
-        t428,
-        fma(-t388 * t422, t422, fma(p.m6, t9 + t10, p.i6xx)),
+    let t50_f = fma(
+        -t387 * t392,
+        t392,
+        fma(-t352 * t386, t386, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t441 = 1.0
+    let t405 = 1.0
         / fma(
-            -t438 * t440,
-            t440,
-            fma(-t434 * t437, t437, fma(-t429 * t433, t433, t70_f)),
+            -t402 * t404,
+            t404,
+            fma(-t398 * t401, t401, fma(-t393 * t397, t397, t50_f)),
         );
-    let t442 = 1.0 / p.r_weight[0];
-    let t443 = 1.0 / p.r_weight[1];
-    let t444 = 1.0 / p.r_weight[2];
-    let t445 = 1.0 / p.r_weight[3];
-    let t446 = 1.0 / p.r_weight[4];
-    let t447 = 1.0 / p.r_weight[5];
-    let t448 = fma(-s1_7, t418, s1_8);
-    let t449 = fma(-t425, t448, fma(-s1_7, t419, s1_9));
-    let t450 = fma(-t431, t449, fma(-t426, t448, fma(-s1_7, t420, s1_10)));
-    let t71_f = fma(-t432, t449, fma(-t427, t448, fma(-s1_7, t421, s1_11)));
-    let t451 = fma(-t436, t450, t71_f);
-    let t72_f = fma(-t433, t449, fma(-t428, t448, fma(-s1_7, t422, s1_12)));
-    let t452 = t441 * fma(-t440, t451, fma(-t437, t450, t72_f));
-    let t453 = fma(-t440, t452, t439 * t451);
-    let t454 = fma(-t437, t452, fma(-t436, t453, t435 * t450));
-    let t455 = fma(-t433, t452, fma(-t432, t453, fma(-t431, t454, t430 * t449)));
-    let t73_f = fma(-t427, t453, fma(-t426, t454, fma(-t425, t455, t424 * t448)));
-    let t456 = fma(-t428, t452, t73_f);
-    let t74_f = fma(-t420, t454, fma(-t419, t455, fma(-t418, t456, s1_7 * t417)));
-    let t457 = fma(-t422, t452, fma(-t421, t453, t74_f));
-    let t458 = fma(-s2_7, t418, s2_8);
-    let t459 = fma(-t425, t458, fma(-s2_7, t419, s2_9));
-    let t460 = fma(-t431, t459, fma(-t426, t458, fma(-s2_7, t420, s2_10)));
-    let t75_f = fma(-t432, t459, fma(-t427, t458, fma(-s2_7, t421, s2_11)));
-    let t461 = fma(-t436, t460, t75_f);
-    let t76_f = fma(-t433, t459, fma(-t428, t458, fma(-s2_7, t422, s2_12)));
-    let t462 = t441 * fma(-t440, t461, fma(-t437, t460, t76_f));
-    let t463 = fma(-t440, t462, t439 * t461);
-    let t464 = fma(-t437, t462, fma(-t436, t463, t435 * t460));
-    let t465 = fma(-t433, t462, fma(-t432, t463, fma(-t431, t464, t430 * t459)));
-    let t77_f = fma(-t427, t463, fma(-t426, t464, fma(-t425, t465, t424 * t458)));
-    let t466 = fma(-t428, t462, t77_f);
-    let t78_f = fma(-t420, t464, fma(-t419, t465, fma(-t418, t466, s2_7 * t417)));
-    let t467 = fma(-t422, t462, fma(-t421, t463, t78_f));
-    let t468 = fma(-s3_7, t418, s3_8);
-    let t469 = fma(-t425, t468, fma(-s3_7, t419, s3_9));
-    let t470 = fma(-t431, t469, fma(-t426, t468, fma(-s3_7, t420, s3_10)));
-    let t79_f = fma(-t432, t469, fma(-t427, t468, fma(-s3_7, t421, s3_11)));
-    let t471 = fma(-t436, t470, t79_f);
-    let t80_f = fma(-t433, t469, fma(-t428, t468, fma(-s3_7, t422, s3_12)));
-    let t472 = t441 * fma(-t440, t471, fma(-t437, t470, t80_f));
-    let t473 = fma(-t440, t472, t439 * t471);
-    let t474 = fma(-t437, t472, fma(-t436, t473, t435 * t470));
-    let t475 = fma(-t433, t472, fma(-t432, t473, fma(-t431, t474, t430 * t469)));
-    let t81_f = fma(-t427, t473, fma(-t426, t474, fma(-t425, t475, t424 * t468)));
-    let t476 = fma(-t428, t472, t81_f);
-    let t82_f = fma(-t420, t474, fma(-t419, t475, fma(-t418, t476, s3_7 * t417)));
-    let t477 = fma(-t422, t472, fma(-t421, t473, t82_f));
-    let t478 = fma(-s4_7, t418, s4_8);
-    let t479 = fma(-t425, t478, fma(-s4_7, t419, s4_9));
-    let t480 = fma(-t431, t479, fma(-t426, t478, fma(-s4_7, t420, s4_10)));
-    let t83_f = fma(-t432, t479, fma(-t427, t478, fma(-s4_7, t421, s4_11)));
-    let t481 = fma(-t436, t480, t83_f);
-    let t84_f = fma(-t433, t479, fma(-t428, t478, fma(-s4_7, t422, s4_12)));
-    let t482 = t441 * fma(-t440, t481, fma(-t437, t480, t84_f));
-    let t483 = fma(-t440, t482, t439 * t481);
-    let t484 = fma(-t437, t482, fma(-t436, t483, t435 * t480));
-    let t485 = fma(-t433, t482, fma(-t432, t483, fma(-t431, t484, t430 * t479)));
-    let t85_f = fma(-t427, t483, fma(-t426, t484, fma(-t425, t485, t424 * t478)));
-    let t486 = fma(-t428, t482, t85_f);
-    let t86_f = fma(-t420, t484, fma(-t419, t485, fma(-t418, t486, s4_7 * t417)));
-    let t487 = fma(-t422, t482, fma(-t421, t483, t86_f));
-    let t488 = fma(-s5_7, t418, s5_8);
-    let t489 = fma(-t425, t488, fma(-s5_7, t419, s5_9));
-    let t490 = fma(-t431, t489, fma(-t426, t488, fma(-s5_7, t420, s5_10)));
-    let t87_f = fma(-t432, t489, fma(-t427, t488, fma(-s5_7, t421, s5_11)));
-    let t491 = fma(-t436, t490, t87_f);
-    let t88_f = fma(-t433, t489, fma(-t428, t488, fma(-s5_7, t422, s5_12)));
-    let t492 = t441 * fma(-t440, t491, fma(-t437, t490, t88_f));
-    let t493 = fma(-t440, t492, t439 * t491);
-    let t494 = fma(-t437, t492, fma(-t436, t493, t435 * t490));
-    let t495 = fma(-t433, t492, fma(-t432, t493, fma(-t431, t494, t430 * t489)));
-    let t89_f = fma(-t427, t493, fma(-t426, t494, fma(-t425, t495, t424 * t488)));
-    let t496 = fma(-t428, t492, t89_f);
-    let t90_f = fma(-t420, t494, fma(-t419, t495, fma(-t418, t496, s5_7 * t417)));
-    let t497 = fma(-t422, t492, fma(-t421, t493, t90_f));
-    let t498 = fma(-s6_7, t418, s6_8);
-    let t499 = fma(-t425, t498, fma(-s6_7, t419, s6_9));
-    let t500 = fma(-t431, t499, fma(-t426, t498, fma(-s6_7, t420, s6_10)));
-    let t91_f = fma(-t432, t499, fma(-t427, t498, fma(-s6_7, t421, s6_11)));
-    let t501 = fma(-t436, t500, t91_f);
-    let t92_f = fma(-t433, t499, fma(-t428, t498, fma(-s6_7, t422, s6_12)));
-    let t502 = t441 * fma(-t440, t501, fma(-t437, t500, t92_f));
-    let t503 = fma(-t440, t502, t439 * t501);
-    let t504 = fma(-t437, t502, fma(-t436, t503, t435 * t500));
-    let t505 = fma(-t433, t502, fma(-t432, t503, fma(-t431, t504, t430 * t499)));
-    let t93_f = fma(-t427, t503, fma(-t426, t504, fma(-t425, t505, t424 * t498)));
-    let t506 = fma(-t428, t502, t93_f);
-    let t94_f = fma(-t420, t504, fma(-t419, t505, fma(-t418, t506, s6_7 * t417)));
-    let t507 = fma(-t422, t502, fma(-t421, t503, t94_f));
-    let t508 = fma(-s7_7, t418, s7_8);
-    let t509 = fma(-t425, t508, fma(-s7_7, t419, s7_9));
-    let t510 = fma(-t431, t509, fma(-t426, t508, fma(-s7_7, t420, s7_10)));
-    let t95_f = fma(-t432, t509, fma(-t427, t508, fma(-s7_7, t421, s7_11)));
-    let t511 = fma(-t436, t510, t95_f);
-    let t96_f = fma(-t433, t509, fma(-t428, t508, fma(-s7_7, t422, s7_12)));
-    let t512 = t441 * fma(-t440, t511, fma(-t437, t510, t96_f));
-    let t513 = fma(-t440, t512, t439 * t511);
-    let t514 = fma(-t437, t512, fma(-t436, t513, t435 * t510));
-    let t515 = fma(-t433, t512, fma(-t432, t513, fma(-t431, t514, t430 * t509)));
-    let t97_f = fma(-t427, t513, fma(-t426, t514, fma(-t425, t515, t424 * t508)));
-    let t516 = fma(-t428, t512, t97_f);
-    let t98_f = fma(-t420, t514, fma(-t419, t515, fma(-t418, t516, s7_7 * t417)));
-    let t517 = fma(-t422, t512, fma(-t421, t513, t98_f));
-    let t518 = fma(-s7_8, t418, s8_8);
-    let t519 = fma(-t425, t518, fma(-s7_8, t419, s8_9));
-    let t520 = fma(-t431, t519, fma(-t426, t518, fma(-s7_8, t420, s8_10)));
-    let t99_f = fma(-t432, t519, fma(-t427, t518, fma(-s7_8, t421, s8_11)));
-    let t521 = fma(-t436, t520, t99_f);
-    let t100_f = fma(-t433, t519, fma(-t428, t518, fma(-s7_8, t422, s8_12)));
-    let t522 = t441 * fma(-t440, t521, fma(-t437, t520, t100_f));
-    let t523 = fma(-t440, t522, t439 * t521);
-    let t524 = fma(-t437, t522, fma(-t436, t523, t435 * t520));
-    let t525 = fma(-t433, t522, fma(-t432, t523, fma(-t431, t524, t430 * t519)));
-    let t101_f = fma(-t427, t523, fma(-t426, t524, fma(-t425, t525, t424 * t518)));
-    let t526 = fma(-t428, t522, t101_f);
-    let t102_f = fma(-t420, t524, fma(-t419, t525, fma(-t418, t526, s7_8 * t417)));
-    let t527 = fma(-t422, t522, fma(-t421, t523, t102_f));
-    let t528 = fma(-s7_9, t418, s8_9);
-    let t529 = fma(-t425, t528, fma(-s7_9, t419, s9_9));
-    let t530 = fma(-t431, t529, fma(-t426, t528, fma(-s7_9, t420, s9_10)));
-    let t103_f = fma(-t432, t529, fma(-t427, t528, fma(-s7_9, t421, s9_11)));
-    let t531 = fma(-t436, t530, t103_f);
-    let t104_f = fma(-t433, t529, fma(-t428, t528, fma(-s7_9, t422, s9_12)));
-    let t532 = t441 * fma(-t440, t531, fma(-t437, t530, t104_f));
-    let t533 = fma(-t440, t532, t439 * t531);
-    let t534 = fma(-t437, t532, fma(-t436, t533, t435 * t530));
-    let t535 = fma(-t433, t532, fma(-t432, t533, fma(-t431, t534, t430 * t529)));
-    let t105_f = fma(-t427, t533, fma(-t426, t534, fma(-t425, t535, t424 * t528)));
-    let t536 = fma(-t428, t532, t105_f);
-    let t106_f = fma(-t420, t534, fma(-t419, t535, fma(-t418, t536, s7_9 * t417)));
-    let t537 = fma(-t422, t532, fma(-t421, t533, t106_f));
-    let t538 = fma(-s7_10, t418, s8_10);
-    let t539 = fma(-t425, t538, fma(-s7_10, t419, s9_10));
-    let t540 = fma(-t431, t539, fma(-t426, t538, fma(-s7_10, t420, s10_10)));
-    let t107_f = fma(-t432, t539, fma(-t427, t538, fma(-s7_10, t421, s10_11)));
-    let t541 = fma(-t436, t540, t107_f);
-    let t108_f = fma(-t433, t539, fma(-t428, t538, fma(-s7_10, t422, s10_12)));
-    let t542 = t441 * fma(-t440, t541, fma(-t437, t540, t108_f));
-    let t543 = fma(-t440, t542, t439 * t541);
-    let t544 = fma(-t437, t542, fma(-t436, t543, t435 * t540));
-    let t545 = fma(-t433, t542, fma(-t432, t543, fma(-t431, t544, t430 * t539)));
-    let t109_f = fma(-t427, t543, fma(-t426, t544, fma(-t425, t545, t424 * t538)));
-    let t546 = fma(-t428, t542, t109_f);
-    let t110_f = fma(-t420, t544, fma(-t419, t545, fma(-t418, t546, s7_10 * t417)));
-    let t547 = fma(-t422, t542, fma(-t421, t543, t110_f));
-    let t548 = fma(-s7_11, t418, s8_11);
-    let t549 = fma(-t425, t548, fma(-s7_11, t419, s9_11));
-    let t550 = fma(-t431, t549, fma(-t426, t548, fma(-s7_11, t420, s10_11)));
-    let t111_f = fma(-t432, t549, fma(-t427, t548, fma(-s7_11, t421, s11_11)));
-    let t551 = fma(-t436, t550, t111_f);
-    let t112_f = fma(-t433, t549, fma(-t428, t548, fma(-s7_11, t422, s11_12)));
-    let t552 = t441 * fma(-t440, t551, fma(-t437, t550, t112_f));
-    let t553 = fma(-t440, t552, t439 * t551);
-    let t554 = fma(-t437, t552, fma(-t436, t553, t435 * t550));
-    let t555 = fma(-t433, t552, fma(-t432, t553, fma(-t431, t554, t430 * t549)));
-    let t113_f = fma(-t427, t553, fma(-t426, t554, fma(-t425, t555, t424 * t548)));
-    let t556 = fma(-t428, t552, t113_f);
-    let t114_f = fma(-t420, t554, fma(-t419, t555, fma(-t418, t556, s7_11 * t417)));
-    let t557 = fma(-t422, t552, fma(-t421, t553, t114_f));
-    let t558 = fma(-s7_12, t418, s8_12);
-    let t559 = fma(-t425, t558, fma(-s7_12, t419, s9_12));
-    let t560 = fma(-t431, t559, fma(-t426, t558, fma(-s7_12, t420, s10_12)));
-    let t115_f = fma(-t432, t559, fma(-t427, t558, fma(-s7_12, t421, s11_12)));
-    let t561 = fma(-t436, t560, t115_f);
-    let t116_f = fma(-t433, t559, fma(-t428, t558, fma(-s7_12, t422, s12_12)));
-    let t562 = t441 * fma(-t440, t561, fma(-t437, t560, t116_f));
-    let t563 = fma(-t440, t562, t439 * t561);
-    let t564 = fma(-t437, t562, fma(-t436, t563, t435 * t560));
-    let t565 = fma(-t433, t562, fma(-t432, t563, fma(-t431, t564, t430 * t559)));
-    let t117_f = fma(-t427, t563, fma(-t426, t564, fma(-t425, t565, t424 * t558)));
-    let t566 = fma(-t428, t562, t117_f);
-    let t118_f = fma(-t420, t564, fma(-t419, t565, fma(-t418, t566, s7_12 * t417)));
-    let t567 = fma(-t422, t562, fma(-t421, t563, t118_f));
+    let t406 = 1.0 / p.r_weight[0];
+    let t407 = 1.0 / p.r_weight[1];
+    let t408 = 1.0 / p.r_weight[2];
+    let t409 = 1.0 / p.r_weight[3];
+    let t410 = 1.0 / p.r_weight[4];
+    let t411 = 1.0 / p.r_weight[5];
+    let t412 = fma(-s1_7, t382, s1_8);
+    let t413 = fma(-t389, t412, fma(-s1_7, t383, s1_9));
+    let t414 = fma(-t395, t413, fma(-t390, t412, fma(-s1_7, t384, s1_10)));
+    let t51_f = fma(-t396, t413, fma(-t391, t412, fma(-s1_7, t385, s1_11)));
+    let t415 = fma(-t400, t414, t51_f);
+    let t52_f = fma(-t397, t413, fma(-t392, t412, fma(-s1_7, t386, s1_12)));
+    let t416 = t405 * fma(-t404, t415, fma(-t401, t414, t52_f));
+    let t417 = fma(-t404, t416, t403 * t415);
+    let t418 = fma(-t401, t416, fma(-t400, t417, t399 * t414));
+    let t419 = fma(-t397, t416, fma(-t396, t417, fma(-t395, t418, t394 * t413)));
+    let t53_f = fma(-t391, t417, fma(-t390, t418, fma(-t389, t419, t388 * t412)));
+    let t420 = fma(-t392, t416, t53_f);
+    let t54_f = fma(-t384, t418, fma(-t383, t419, fma(-t382, t420, s1_7 * t381)));
+    let t421 = fma(-t386, t416, fma(-t385, t417, t54_f));
+    let t422 = fma(-s2_7, t382, s2_8);
+    let t423 = fma(-t389, t422, fma(-s2_7, t383, s2_9));
+    let t424 = fma(-t395, t423, fma(-t390, t422, fma(-s2_7, t384, s2_10)));
+    let t55_f = fma(-t396, t423, fma(-t391, t422, fma(-s2_7, t385, s2_11)));
+    let t425 = fma(-t400, t424, t55_f);
+    let t56_f = fma(-t397, t423, fma(-t392, t422, fma(-s2_7, t386, s2_12)));
+    let t426 = t405 * fma(-t404, t425, fma(-t401, t424, t56_f));
+    let t427 = fma(-t404, t426, t403 * t425);
+    let t428 = fma(-t401, t426, fma(-t400, t427, t399 * t424));
+    let t429 = fma(-t397, t426, fma(-t396, t427, fma(-t395, t428, t394 * t423)));
+    let t57_f = fma(-t391, t427, fma(-t390, t428, fma(-t389, t429, t388 * t422)));
+    let t430 = fma(-t392, t426, t57_f);
+    let t58_f = fma(-t384, t428, fma(-t383, t429, fma(-t382, t430, s2_7 * t381)));
+    let t431 = fma(-t386, t426, fma(-t385, t427, t58_f));
+    let t432 = fma(-s3_7, t382, s3_8);
+    let t433 = fma(-t389, t432, fma(-s3_7, t383, s3_9));
+    let t434 = fma(-t395, t433, fma(-t390, t432, fma(-s3_7, t384, s3_10)));
+    let t59_f = fma(-t396, t433, fma(-t391, t432, fma(-s3_7, t385, s3_11)));
+    let t435 = fma(-t400, t434, t59_f);
+    let t60_f = fma(-t397, t433, fma(-t392, t432, fma(-s3_7, t386, s3_12)));
+    let t436 = t405 * fma(-t404, t435, fma(-t401, t434, t60_f));
+    let t437 = fma(-t404, t436, t403 * t435);
+    let t438 = fma(-t401, t436, fma(-t400, t437, t399 * t434));
+    let t439 = fma(-t397, t436, fma(-t396, t437, fma(-t395, t438, t394 * t433)));
+    let t61_f = fma(-t391, t437, fma(-t390, t438, fma(-t389, t439, t388 * t432)));
+    let t440 = fma(-t392, t436, t61_f);
+    let t62_f = fma(-t384, t438, fma(-t383, t439, fma(-t382, t440, s3_7 * t381)));
+    let t441 = fma(-t386, t436, fma(-t385, t437, t62_f));
+    let t442 = fma(-s4_7, t382, s4_8);
+    let t443 = fma(-t389, t442, fma(-s4_7, t383, s4_9));
+    let t444 = fma(-t395, t443, fma(-t390, t442, fma(-s4_7, t384, s4_10)));
+    let t63_f = fma(-t396, t443, fma(-t391, t442, fma(-s4_7, t385, s4_11)));
+    let t445 = fma(-t400, t444, t63_f);
+    let t64_f = fma(-t397, t443, fma(-t392, t442, fma(-s4_7, t386, s4_12)));
+    let t446 = t405 * fma(-t404, t445, fma(-t401, t444, t64_f));
+    let t447 = fma(-t404, t446, t403 * t445);
+    let t448 = fma(-t401, t446, fma(-t400, t447, t399 * t444));
+    let t449 = fma(-t397, t446, fma(-t396, t447, fma(-t395, t448, t394 * t443)));
+    let t65_f = fma(-t391, t447, fma(-t390, t448, fma(-t389, t449, t388 * t442)));
+    let t450 = fma(-t392, t446, t65_f);
+    let t66_f = fma(-t384, t448, fma(-t383, t449, fma(-t382, t450, s4_7 * t381)));
+    let t451 = fma(-t386, t446, fma(-t385, t447, t66_f));
+    let t452 = fma(-s5_7, t382, s5_8);
+    let t453 = fma(-t389, t452, fma(-s5_7, t383, s5_9));
+    let t454 = fma(-t395, t453, fma(-t390, t452, fma(-s5_7, t384, s5_10)));
+    let t67_f = fma(-t396, t453, fma(-t391, t452, fma(-s5_7, t385, s5_11)));
+    let t455 = fma(-t400, t454, t67_f);
+    let t68_f = fma(-t397, t453, fma(-t392, t452, fma(-s5_7, t386, s5_12)));
+    let t456 = t405 * fma(-t404, t455, fma(-t401, t454, t68_f));
+    let t457 = fma(-t404, t456, t403 * t455);
+    let t458 = fma(-t401, t456, fma(-t400, t457, t399 * t454));
+    let t459 = fma(-t397, t456, fma(-t396, t457, fma(-t395, t458, t394 * t453)));
+    let t69_f = fma(-t391, t457, fma(-t390, t458, fma(-t389, t459, t388 * t452)));
+    let t460 = fma(-t392, t456, t69_f);
+    let t70_f = fma(-t384, t458, fma(-t383, t459, fma(-t382, t460, s5_7 * t381)));
+    let t461 = fma(-t386, t456, fma(-t385, t457, t70_f));
+    let t462 = fma(-s6_7, t382, s6_8);
+    let t463 = fma(-t389, t462, fma(-s6_7, t383, s6_9));
+    let t464 = fma(-t395, t463, fma(-t390, t462, fma(-s6_7, t384, s6_10)));
+    let t71_f = fma(-t396, t463, fma(-t391, t462, fma(-s6_7, t385, s6_11)));
+    let t465 = fma(-t400, t464, t71_f);
+    let t72_f = fma(-t397, t463, fma(-t392, t462, fma(-s6_7, t386, s6_12)));
+    let t466 = t405 * fma(-t404, t465, fma(-t401, t464, t72_f));
+    let t467 = fma(-t404, t466, t403 * t465);
+    let t468 = fma(-t401, t466, fma(-t400, t467, t399 * t464));
+    let t469 = fma(-t397, t466, fma(-t396, t467, fma(-t395, t468, t394 * t463)));
+    let t73_f = fma(-t391, t467, fma(-t390, t468, fma(-t389, t469, t388 * t462)));
+    let t470 = fma(-t392, t466, t73_f);
+    let t74_f = fma(-t384, t468, fma(-t383, t469, fma(-t382, t470, s6_7 * t381)));
+    let t471 = fma(-t386, t466, fma(-t385, t467, t74_f));
+    let t472 = fma(-s7_7, t382, s7_8);
+    let t473 = fma(-t389, t472, fma(-s7_7, t383, s7_9));
+    let t474 = fma(-t395, t473, fma(-t390, t472, fma(-s7_7, t384, s7_10)));
+    let t75_f = fma(-t396, t473, fma(-t391, t472, fma(-s7_7, t385, s7_11)));
+    let t475 = fma(-t400, t474, t75_f);
+    let t76_f = fma(-t397, t473, fma(-t392, t472, fma(-s7_7, t386, s7_12)));
+    let t476 = t405 * fma(-t404, t475, fma(-t401, t474, t76_f));
+    let t477 = fma(-t404, t476, t403 * t475);
+    let t478 = fma(-t401, t476, fma(-t400, t477, t399 * t474));
+    let t479 = fma(-t397, t476, fma(-t396, t477, fma(-t395, t478, t394 * t473)));
+    let t77_f = fma(-t391, t477, fma(-t390, t478, fma(-t389, t479, t388 * t472)));
+    let t480 = fma(-t392, t476, t77_f);
+    let t78_f = fma(-t384, t478, fma(-t383, t479, fma(-t382, t480, s7_7 * t381)));
+    let t481 = fma(-t386, t476, fma(-t385, t477, t78_f));
+    let t482 = fma(-s7_8, t382, s8_8);
+    let t483 = fma(-t389, t482, fma(-s7_8, t383, s8_9));
+    let t484 = fma(-t395, t483, fma(-t390, t482, fma(-s7_8, t384, s8_10)));
+    let t79_f = fma(-t396, t483, fma(-t391, t482, fma(-s7_8, t385, s8_11)));
+    let t485 = fma(-t400, t484, t79_f);
+    let t80_f = fma(-t397, t483, fma(-t392, t482, fma(-s7_8, t386, s8_12)));
+    let t486 = t405 * fma(-t404, t485, fma(-t401, t484, t80_f));
+    let t487 = fma(-t404, t486, t403 * t485);
+    let t488 = fma(-t401, t486, fma(-t400, t487, t399 * t484));
+    let t489 = fma(-t397, t486, fma(-t396, t487, fma(-t395, t488, t394 * t483)));
+    let t81_f = fma(-t391, t487, fma(-t390, t488, fma(-t389, t489, t388 * t482)));
+    let t490 = fma(-t392, t486, t81_f);
+    let t82_f = fma(-t384, t488, fma(-t383, t489, fma(-t382, t490, s7_8 * t381)));
+    let t491 = fma(-t386, t486, fma(-t385, t487, t82_f));
+    let t492 = fma(-s7_9, t382, s8_9);
+    let t493 = fma(-t389, t492, fma(-s7_9, t383, s9_9));
+    let t494 = fma(-t395, t493, fma(-t390, t492, fma(-s7_9, t384, s9_10)));
+    let t83_f = fma(-t396, t493, fma(-t391, t492, fma(-s7_9, t385, s9_11)));
+    let t495 = fma(-t400, t494, t83_f);
+    let t84_f = fma(-t397, t493, fma(-t392, t492, fma(-s7_9, t386, s9_12)));
+    let t496 = t405 * fma(-t404, t495, fma(-t401, t494, t84_f));
+    let t497 = fma(-t404, t496, t403 * t495);
+    let t498 = fma(-t401, t496, fma(-t400, t497, t399 * t494));
+    let t499 = fma(-t397, t496, fma(-t396, t497, fma(-t395, t498, t394 * t493)));
+    let t85_f = fma(-t391, t497, fma(-t390, t498, fma(-t389, t499, t388 * t492)));
+    let t500 = fma(-t392, t496, t85_f);
+    let t86_f = fma(-t384, t498, fma(-t383, t499, fma(-t382, t500, s7_9 * t381)));
+    let t501 = fma(-t386, t496, fma(-t385, t497, t86_f));
+    let t502 = fma(-s7_10, t382, s8_10);
+    let t503 = fma(-t389, t502, fma(-s7_10, t383, s9_10));
+    let t504 = fma(-t395, t503, fma(-t390, t502, fma(-s7_10, t384, s10_10)));
+    let t87_f = fma(-t396, t503, fma(-t391, t502, fma(-s7_10, t385, s10_11)));
+    let t505 = fma(-t400, t504, t87_f);
+    let t88_f = fma(-t397, t503, fma(-t392, t502, fma(-s7_10, t386, s10_12)));
+    let t506 = t405 * fma(-t404, t505, fma(-t401, t504, t88_f));
+    let t507 = fma(-t404, t506, t403 * t505);
+    let t508 = fma(-t401, t506, fma(-t400, t507, t399 * t504));
+    let t509 = fma(-t397, t506, fma(-t396, t507, fma(-t395, t508, t394 * t503)));
+    let t89_f = fma(-t391, t507, fma(-t390, t508, fma(-t389, t509, t388 * t502)));
+    let t510 = fma(-t392, t506, t89_f);
+    let t90_f = fma(-t384, t508, fma(-t383, t509, fma(-t382, t510, s7_10 * t381)));
+    let t511 = fma(-t386, t506, fma(-t385, t507, t90_f));
+    let t512 = fma(-s7_11, t382, s8_11);
+    let t513 = fma(-t389, t512, fma(-s7_11, t383, s9_11));
+    let t514 = fma(-t395, t513, fma(-t390, t512, fma(-s7_11, t384, s10_11)));
+    let t91_f = fma(-t396, t513, fma(-t391, t512, fma(-s7_11, t385, s11_11)));
+    let t515 = fma(-t400, t514, t91_f);
+    let t92_f = fma(-t397, t513, fma(-t392, t512, fma(-s7_11, t386, s11_12)));
+    let t516 = t405 * fma(-t404, t515, fma(-t401, t514, t92_f));
+    let t517 = fma(-t404, t516, t403 * t515);
+    let t518 = fma(-t401, t516, fma(-t400, t517, t399 * t514));
+    let t519 = fma(-t397, t516, fma(-t396, t517, fma(-t395, t518, t394 * t513)));
+    let t93_f = fma(-t391, t517, fma(-t390, t518, fma(-t389, t519, t388 * t512)));
+    let t520 = fma(-t392, t516, t93_f);
+    let t94_f = fma(-t384, t518, fma(-t383, t519, fma(-t382, t520, s7_11 * t381)));
+    let t521 = fma(-t386, t516, fma(-t385, t517, t94_f));
+    let t522 = fma(-s7_12, t382, s8_12);
+    let t523 = fma(-t389, t522, fma(-s7_12, t383, s9_12));
+    let t524 = fma(-t395, t523, fma(-t390, t522, fma(-s7_12, t384, s10_12)));
+    let t95_f = fma(-t396, t523, fma(-t391, t522, fma(-s7_12, t385, s11_12)));
+    let t525 = fma(-t400, t524, t95_f);
+    let t96_f = fma(-t397, t523, fma(-t392, t522, fma(-s7_12, t386, s12_12)));
+    let t526 = t405 * fma(-t404, t525, fma(-t401, t524, t96_f));
+    let t527 = fma(-t404, t526, t403 * t525);
+    let t528 = fma(-t401, t526, fma(-t400, t527, t399 * t524));
+    let t529 = fma(-t397, t526, fma(-t396, t527, fma(-t395, t528, t394 * t523)));
+    let t97_f = fma(-t391, t527, fma(-t390, t528, fma(-t389, t529, t388 * t522)));
+    let t530 = fma(-t392, t526, t97_f);
+    let t98_f = fma(-t384, t528, fma(-t383, t529, fma(-t382, t530, s7_12 * t381)));
+    let t531 = fma(-t386, t526, fma(-t385, t527, t98_f));
+    let t99_f = fma(
+        t408 * t419,
+        t419,
+        fma(t407 * t420, t420, fma(t406 * t421, t421, -p.q_weight[0])),
+    );
+    let t100_f = fma(
+        t409 * t418,
+        t428,
+        fma(t408 * t419, t429, fma(t407 * t420, t430, t406 * t421 * t431)),
+    );
+    let t101_f = fma(
+        t409 * t418,
+        t438,
+        fma(t408 * t419, t439, fma(t407 * t420, t440, t406 * t421 * t441)),
+    );
+    let t102_f = fma(
+        t409 * t418,
+        t448,
+        fma(t408 * t419, t449, fma(t407 * t420, t450, t406 * t421 * t451)),
+    );
+    let t103_f = fma(
+        t409 * t418,
+        t458,
+        fma(t408 * t419, t459, fma(t407 * t420, t460, t406 * t421 * t461)),
+    );
+    let t104_f = fma(
+        t409 * t418,
+        t468,
+        fma(t408 * t419, t469, fma(t407 * t420, t470, t406 * t421 * t471)),
+    );
+    let t105_f = fma(t342, t419, fma(t351, t420, fma(t353, t421, -s1_1)));
+    let t106_f = fma(t242, t416, fma(t280, t417, fma(t313, t418, t105_f)));
+    let t107_f = fma(
+        t408 * t419,
+        t479,
+        fma(t407 * t420, t480, fma(t406 * t421, t481, t106_f)),
+    );
+    let t108_f = fma(t360, t419, fma(t354, t420, fma(t350, t421, -s1_2)));
+    let t109_f = fma(t377, t416, fma(t372, t417, fma(t366, t418, t108_f)));
+    let t110_f = fma(
+        t408 * t419,
+        t489,
+        fma(t407 * t420, t490, fma(t406 * t421, t491, t109_f)),
+    );
+    let t111_f = fma(t361, t419, fma(t355, t420, fma(t340, t421, -s1_3)));
+    let t112_f = fma(t378, t416, fma(t373, t417, fma(t367, t418, t111_f)));
+    let t113_f = fma(
+        t408 * t419,
+        t499,
+        fma(t407 * t420, t500, fma(t406 * t421, t501, t112_f)),
+    );
+    let t114_f = fma(t362, t419, fma(t356, t420, fma(t310, t421, -s1_4)));
+    let t115_f = fma(t379, t416, fma(t374, t417, fma(t368, t418, t114_f)));
+    let t116_f = fma(
+        t408 * t419,
+        t509,
+        fma(t407 * t420, t510, fma(t406 * t421, t511, t115_f)),
+    );
+    let t117_f = fma(t363, t419, fma(t357, t420, fma(t276, t421, -s1_5)));
+    let t118_f = fma(t380, t416, fma(dq6 * t47, t417, fma(t369, t418, t117_f)));
     let t119_f = fma(
-        t444 * t455,
-        t455,
-        fma(t443 * t456, t456, fma(t442 * t457, t457, -p.q_weight[0])),
+        t408 * t419,
+        t519,
+        fma(t407 * t420, t520, fma(t406 * t421, t521, t118_f)),
     );
-    let t120_f = fma(
-        t445 * t454,
-        t464,
-        fma(t444 * t455, t465, fma(t443 * t456, t466, t442 * t457 * t467)),
-    );
-    let t121_f = fma(
-        t445 * t454,
-        t474,
-        fma(t444 * t455, t475, fma(t443 * t456, t476, t442 * t457 * t477)),
-    );
+    let t120_f = fma(t364, t419, fma(t358, t420, fma(t238, t421, -s1_6)));
+    let t121_f = fma(t406 * t421, t531, fma(t375, t417, fma(t370, t418, t120_f)));
     let t122_f = fma(
-        t445 * t454,
-        t484,
-        fma(t444 * t455, t485, fma(t443 * t456, t486, t442 * t457 * t487)),
+        t409 * t418,
+        t528,
+        fma(t408 * t419, t529, fma(t407 * t420, t530, t121_f)),
     );
     let t123_f = fma(
-        t445 * t454,
-        t494,
-        fma(t444 * t455, t495, fma(t443 * t456, t496, t442 * t457 * t497)),
+        t408 * t429,
+        t429,
+        fma(t407 * t430, t430, fma(t406 * t431, t431, -p.q_weight[1])),
     );
     let t124_f = fma(
-        t445 * t454,
-        t504,
-        fma(t444 * t455, t505, fma(t443 * t456, t506, t442 * t457 * t507)),
+        t409 * t428,
+        t438,
+        fma(t408 * t429, t439, fma(t407 * t430, t440, t406 * t431 * t441)),
     );
-    let t125_f = fma(t376, t455, fma(t387, t456, fma(t389, t457, -s1_1)));
-    let t126_f = fma(t269, t452, fma(t312, t453, fma(t345, t454, t125_f)));
+    let t125_f = fma(
+        t409 * t428,
+        t448,
+        fma(t408 * t429, t449, fma(t407 * t430, t450, t406 * t431 * t451)),
+    );
+    let t126_f = fma(
+        t409 * t428,
+        t458,
+        fma(t408 * t429, t459, fma(t407 * t430, t460, t406 * t431 * t461)),
+    );
     let t127_f = fma(
-        t444 * t455,
-        t515,
-        fma(t443 * t456, t516, fma(t442 * t457, t517, t126_f)),
+        t409 * t428,
+        t468,
+        fma(t408 * t429, t469, fma(t407 * t430, t470, t406 * t431 * t471)),
     );
-    let t128_f = fma(t396, t455, fma(t390, t456, fma(t386, t457, -s1_2)));
-    let t129_f = fma(t413, t452, fma(t408, t453, fma(t402, t454, t128_f)));
+    let t128_f = fma(t342, t429, fma(t351, t430, fma(t353, t431, -s1_2)));
+    let t129_f = fma(t242, t426, fma(t280, t427, fma(t313, t428, t128_f)));
     let t130_f = fma(
-        t444 * t455,
-        t525,
-        fma(t443 * t456, t526, fma(t442 * t457, t527, t129_f)),
+        t408 * t429,
+        t479,
+        fma(t407 * t430, t480, fma(t406 * t431, t481, t129_f)),
     );
-    let t131_f = fma(t397, t455, fma(t391, t456, fma(t374, t457, -s1_3)));
-    let t132_f = fma(t414, t452, fma(t409, t453, fma(t403, t454, t131_f)));
+    let t131_f = fma(t360, t429, fma(t354, t430, fma(t350, t431, -s2_2)));
+    let t132_f = fma(t377, t426, fma(t372, t427, fma(t366, t428, t131_f)));
     let t133_f = fma(
-        t444 * t455,
-        t535,
-        fma(t443 * t456, t536, fma(t442 * t457, t537, t132_f)),
+        t408 * t429,
+        t489,
+        fma(t407 * t430, t490, fma(t406 * t431, t491, t132_f)),
     );
-    let t134_f = fma(t398, t455, fma(t392, t456, fma(t342, t457, -s1_4)));
-    let t135_f = fma(t415, t452, fma(t410, t453, fma(t404, t454, t134_f)));
+    let t134_f = fma(t361, t429, fma(t355, t430, fma(t340, t431, -s2_3)));
+    let t135_f = fma(t378, t426, fma(t373, t427, fma(t367, t428, t134_f)));
     let t136_f = fma(
-        t444 * t455,
-        t545,
-        fma(t443 * t456, t546, fma(t442 * t457, t547, t135_f)),
+        t408 * t429,
+        t499,
+        fma(t407 * t430, t500, fma(t406 * t431, t501, t135_f)),
     );
-    let t137_f = fma(t399, t455, fma(t393, t456, fma(t308, t457, -s1_5)));
-    let t138_f = fma(t416, t452, fma(dq6 * t47, t453, fma(t405, t454, t137_f)));
+    let t137_f = fma(t362, t429, fma(t356, t430, fma(t310, t431, -s2_4)));
+    let t138_f = fma(t379, t426, fma(t374, t427, fma(t368, t428, t137_f)));
     let t139_f = fma(
-        t444 * t455,
-        t555,
-        fma(t443 * t456, t556, fma(t442 * t457, t557, t138_f)),
+        t408 * t429,
+        t509,
+        fma(t407 * t430, t510, fma(t406 * t431, t511, t138_f)),
     );
-    let t140_f = fma(t400, t455, fma(t394, t456, fma(t265, t457, -s1_6)));
-    let t141_f = fma(t442 * t457, t567, fma(t411, t453, fma(t406, t454, t140_f)));
+    let t140_f = fma(t363, t429, fma(t357, t430, fma(t276, t431, -s2_5)));
+    let t141_f = fma(t380, t426, fma(dq6 * t47, t427, fma(t369, t428, t140_f)));
     let t142_f = fma(
-        t445 * t454,
-        t564,
-        fma(t444 * t455, t565, fma(t443 * t456, t566, t141_f)),
+        t408 * t429,
+        t519,
+        fma(t407 * t430, t520, fma(t406 * t431, t521, t141_f)),
     );
-    let t143_f = fma(
-        t444 * t465,
-        t465,
-        fma(t443 * t466, t466, fma(t442 * t467, t467, -p.q_weight[1])),
-    );
-    let t144_f = fma(
-        t445 * t464,
-        t474,
-        fma(t444 * t465, t475, fma(t443 * t466, t476, t442 * t467 * t477)),
-    );
+    let t143_f = fma(t364, t429, fma(t358, t430, fma(t238, t431, -s2_6)));
+    let t144_f = fma(t406 * t431, t531, fma(t375, t427, fma(t370, t428, t143_f)));
     let t145_f = fma(
-        t445 * t464,
-        t484,
-        fma(t444 * t465, t485, fma(t443 * t466, t486, t442 * t467 * t487)),
+        t409 * t428,
+        t528,
+        fma(t408 * t429, t529, fma(t407 * t430, t530, t144_f)),
     );
     let t146_f = fma(
-        t445 * t464,
-        t494,
-        fma(t444 * t465, t495, fma(t443 * t466, t496, t442 * t467 * t497)),
+        t408 * t439,
+        t439,
+        fma(t407 * t440, t440, fma(t406 * t441, t441, -p.q_weight[2])),
     );
     let t147_f = fma(
-        t445 * t464,
-        t504,
-        fma(t444 * t465, t505, fma(t443 * t466, t506, t442 * t467 * t507)),
+        t409 * t438,
+        t448,
+        fma(t408 * t439, t449, fma(t407 * t440, t450, t406 * t441 * t451)),
     );
-    let t148_f = fma(t376, t465, fma(t387, t466, fma(t389, t467, -s1_2)));
-    let t149_f = fma(t269, t462, fma(t312, t463, fma(t345, t464, t148_f)));
-    let t150_f = fma(
-        t444 * t465,
-        t515,
-        fma(t443 * t466, t516, fma(t442 * t467, t517, t149_f)),
+    let t148_f = fma(
+        t409 * t438,
+        t458,
+        fma(t408 * t439, t459, fma(t407 * t440, t460, t406 * t441 * t461)),
     );
-    let t151_f = fma(t396, t465, fma(t390, t466, fma(t386, t467, -s2_2)));
-    let t152_f = fma(t413, t462, fma(t408, t463, fma(t402, t464, t151_f)));
-    let t153_f = fma(
-        t444 * t465,
-        t525,
-        fma(t443 * t466, t526, fma(t442 * t467, t527, t152_f)),
+    let t149_f = fma(
+        t409 * t438,
+        t468,
+        fma(t408 * t439, t469, fma(t407 * t440, t470, t406 * t441 * t471)),
     );
-    let t154_f = fma(t397, t465, fma(t391, t466, fma(t374, t467, -s2_3)));
-    let t155_f = fma(t414, t462, fma(t409, t463, fma(t403, t464, t154_f)));
-    let t156_f = fma(
-        t444 * t465,
-        t535,
-        fma(t443 * t466, t536, fma(t442 * t467, t537, t155_f)),
+    let t150_f = fma(t342, t439, fma(t351, t440, fma(t353, t441, -s1_3)));
+    let t151_f = fma(t242, t436, fma(t280, t437, fma(t313, t438, t150_f)));
+    let t152_f = fma(
+        t408 * t439,
+        t479,
+        fma(t407 * t440, t480, fma(t406 * t441, t481, t151_f)),
     );
-    let t157_f = fma(t398, t465, fma(t392, t466, fma(t342, t467, -s2_4)));
-    let t158_f = fma(t415, t462, fma(t410, t463, fma(t404, t464, t157_f)));
-    let t159_f = fma(
-        t444 * t465,
-        t545,
-        fma(t443 * t466, t546, fma(t442 * t467, t547, t158_f)),
+    let t153_f = fma(t360, t439, fma(t354, t440, fma(t350, t441, -s2_3)));
+    let t154_f = fma(t377, t436, fma(t372, t437, fma(t366, t438, t153_f)));
+    let t155_f = fma(
+        t408 * t439,
+        t489,
+        fma(t407 * t440, t490, fma(t406 * t441, t491, t154_f)),
     );
-    let t160_f = fma(t399, t465, fma(t393, t466, fma(t308, t467, -s2_5)));
-    let t161_f = fma(t416, t462, fma(dq6 * t47, t463, fma(t405, t464, t160_f)));
-    let t162_f = fma(
-        t444 * t465,
-        t555,
-        fma(t443 * t466, t556, fma(t442 * t467, t557, t161_f)),
+    let t156_f = fma(t361, t439, fma(t355, t440, fma(t340, t441, -s3_3)));
+    let t157_f = fma(t378, t436, fma(t373, t437, fma(t367, t438, t156_f)));
+    let t158_f = fma(
+        t408 * t439,
+        t499,
+        fma(t407 * t440, t500, fma(t406 * t441, t501, t157_f)),
     );
-    let t163_f = fma(t400, t465, fma(t394, t466, fma(t265, t467, -s2_6)));
-    let t164_f = fma(t442 * t467, t567, fma(t411, t463, fma(t406, t464, t163_f)));
-    let t165_f = fma(
-        t445 * t464,
-        t564,
-        fma(t444 * t465, t565, fma(t443 * t466, t566, t164_f)),
+    let t159_f = fma(t362, t439, fma(t356, t440, fma(t310, t441, -s3_4)));
+    let t160_f = fma(t379, t436, fma(t374, t437, fma(t368, t438, t159_f)));
+    let t161_f = fma(
+        t408 * t439,
+        t509,
+        fma(t407 * t440, t510, fma(t406 * t441, t511, t160_f)),
     );
-    let t166_f = fma(
-        t444 * t475,
-        t475,
-        fma(t443 * t476, t476, fma(t442 * t477, t477, -p.q_weight[2])),
+    let t162_f = fma(t363, t439, fma(t357, t440, fma(t276, t441, -s3_5)));
+    let t163_f = fma(t380, t436, fma(dq6 * t47, t437, fma(t369, t438, t162_f)));
+    let t164_f = fma(
+        t408 * t439,
+        t519,
+        fma(t407 * t440, t520, fma(t406 * t441, t521, t163_f)),
     );
+    let t165_f = fma(t364, t439, fma(t358, t440, fma(t238, t441, -s3_6)));
+    let t166_f = fma(t406 * t441, t531, fma(t375, t437, fma(t370, t438, t165_f)));
     let t167_f = fma(
-        t445 * t474,
-        t484,
-        fma(t444 * t475, t485, fma(t443 * t476, t486, t442 * t477 * t487)),
+        t409 * t438,
+        t528,
+        fma(t408 * t439, t529, fma(t407 * t440, t530, t166_f)),
     );
     let t168_f = fma(
-        t445 * t474,
-        t494,
-        fma(t444 * t475, t495, fma(t443 * t476, t496, t442 * t477 * t497)),
+        t408 * t449,
+        t449,
+        fma(t407 * t450, t450, fma(t406 * t451, t451, -p.q_weight[3])),
     );
     let t169_f = fma(
-        t445 * t474,
-        t504,
-        fma(t444 * t475, t505, fma(t443 * t476, t506, t442 * t477 * t507)),
+        t409 * t448,
+        t458,
+        fma(t408 * t449, t459, fma(t407 * t450, t460, t406 * t451 * t461)),
     );
-    let t170_f = fma(t376, t475, fma(t387, t476, fma(t389, t477, -s1_3)));
-    let t171_f = fma(t269, t472, fma(t312, t473, fma(t345, t474, t170_f)));
-    let t172_f = fma(
-        t444 * t475,
-        t515,
-        fma(t443 * t476, t516, fma(t442 * t477, t517, t171_f)),
+    let t170_f = fma(
+        t409 * t448,
+        t468,
+        fma(t408 * t449, t469, fma(t407 * t450, t470, t406 * t451 * t471)),
     );
-    let t173_f = fma(t396, t475, fma(t390, t476, fma(t386, t477, -s2_3)));
-    let t174_f = fma(t413, t472, fma(t408, t473, fma(t402, t474, t173_f)));
-    let t175_f = fma(
-        t444 * t475,
-        t525,
-        fma(t443 * t476, t526, fma(t442 * t477, t527, t174_f)),
+    let t171_f = fma(t342, t449, fma(t351, t450, fma(t353, t451, -s1_4)));
+    let t172_f = fma(t242, t446, fma(t280, t447, fma(t313, t448, t171_f)));
+    let t173_f = fma(
+        t408 * t449,
+        t479,
+        fma(t407 * t450, t480, fma(t406 * t451, t481, t172_f)),
     );
-    let t176_f = fma(t397, t475, fma(t391, t476, fma(t374, t477, -s3_3)));
-    let t177_f = fma(t414, t472, fma(t409, t473, fma(t403, t474, t176_f)));
-    let t178_f = fma(
-        t444 * t475,
-        t535,
-        fma(t443 * t476, t536, fma(t442 * t477, t537, t177_f)),
+    let t174_f = fma(t360, t449, fma(t354, t450, fma(t350, t451, -s2_4)));
+    let t175_f = fma(t377, t446, fma(t372, t447, fma(t366, t448, t174_f)));
+    let t176_f = fma(
+        t408 * t449,
+        t489,
+        fma(t407 * t450, t490, fma(t406 * t451, t491, t175_f)),
     );
-    let t179_f = fma(t398, t475, fma(t392, t476, fma(t342, t477, -s3_4)));
-    let t180_f = fma(t415, t472, fma(t410, t473, fma(t404, t474, t179_f)));
-    let t181_f = fma(
-        t444 * t475,
-        t545,
-        fma(t443 * t476, t546, fma(t442 * t477, t547, t180_f)),
+    let t177_f = fma(t361, t449, fma(t355, t450, fma(t340, t451, -s3_4)));
+    let t178_f = fma(t378, t446, fma(t373, t447, fma(t367, t448, t177_f)));
+    let t179_f = fma(
+        t408 * t449,
+        t499,
+        fma(t407 * t450, t500, fma(t406 * t451, t501, t178_f)),
     );
-    let t182_f = fma(t399, t475, fma(t393, t476, fma(t308, t477, -s3_5)));
-    let t183_f = fma(t416, t472, fma(dq6 * t47, t473, fma(t405, t474, t182_f)));
-    let t184_f = fma(
-        t444 * t475,
-        t555,
-        fma(t443 * t476, t556, fma(t442 * t477, t557, t183_f)),
+    let t180_f = fma(t362, t449, fma(t356, t450, fma(t310, t451, -s4_4)));
+    let t181_f = fma(t379, t446, fma(t374, t447, fma(t368, t448, t180_f)));
+    let t182_f = fma(
+        t408 * t449,
+        t509,
+        fma(t407 * t450, t510, fma(t406 * t451, t511, t181_f)),
     );
-    let t185_f = fma(t400, t475, fma(t394, t476, fma(t265, t477, -s3_6)));
-    let t186_f = fma(t442 * t477, t567, fma(t411, t473, fma(t406, t474, t185_f)));
-    let t187_f = fma(
-        t445 * t474,
-        t564,
-        fma(t444 * t475, t565, fma(t443 * t476, t566, t186_f)),
+    let t183_f = fma(t363, t449, fma(t357, t450, fma(t276, t451, -s4_5)));
+    let t184_f = fma(t380, t446, fma(dq6 * t47, t447, fma(t369, t448, t183_f)));
+    let t185_f = fma(
+        t408 * t449,
+        t519,
+        fma(t407 * t450, t520, fma(t406 * t451, t521, t184_f)),
     );
+    let t186_f = fma(t364, t449, fma(t358, t450, fma(t238, t451, -s4_6)));
+    let t187_f = fma(t406 * t451, t531, fma(t375, t447, fma(t370, t448, t186_f)));
     let t188_f = fma(
-        t444 * t485,
-        t485,
-        fma(t443 * t486, t486, fma(t442 * t487, t487, -p.q_weight[3])),
+        t409 * t448,
+        t528,
+        fma(t408 * t449, t529, fma(t407 * t450, t530, t187_f)),
     );
     let t189_f = fma(
-        t445 * t484,
-        t494,
-        fma(t444 * t485, t495, fma(t443 * t486, t496, t442 * t487 * t497)),
+        t408 * t459,
+        t459,
+        fma(t407 * t460, t460, fma(t406 * t461, t461, -p.q_weight[4])),
     );
     let t190_f = fma(
-        t445 * t484,
-        t504,
-        fma(t444 * t485, t505, fma(t443 * t486, t506, t442 * t487 * t507)),
+        t409 * t458,
+        t468,
+        fma(t408 * t459, t469, fma(t407 * t460, t470, t406 * t461 * t471)),
     );
-    let t191_f = fma(t376, t485, fma(t387, t486, fma(t389, t487, -s1_4)));
-    let t192_f = fma(t269, t482, fma(t312, t483, fma(t345, t484, t191_f)));
+    let t191_f = fma(t342, t459, fma(t351, t460, fma(t353, t461, -s1_5)));
+    let t192_f = fma(t242, t456, fma(t280, t457, fma(t313, t458, t191_f)));
     let t193_f = fma(
-        t444 * t485,
-        t515,
-        fma(t443 * t486, t516, fma(t442 * t487, t517, t192_f)),
+        t408 * t459,
+        t479,
+        fma(t407 * t460, t480, fma(t406 * t461, t481, t192_f)),
     );
-    let t194_f = fma(t396, t485, fma(t390, t486, fma(t386, t487, -s2_4)));
-    let t195_f = fma(t413, t482, fma(t408, t483, fma(t402, t484, t194_f)));
+    let t194_f = fma(t360, t459, fma(t354, t460, fma(t350, t461, -s2_5)));
+    let t195_f = fma(t377, t456, fma(t372, t457, fma(t366, t458, t194_f)));
     let t196_f = fma(
-        t444 * t485,
-        t525,
-        fma(t443 * t486, t526, fma(t442 * t487, t527, t195_f)),
+        t408 * t459,
+        t489,
+        fma(t407 * t460, t490, fma(t406 * t461, t491, t195_f)),
     );
-    let t197_f = fma(t397, t485, fma(t391, t486, fma(t374, t487, -s3_4)));
-    let t198_f = fma(t414, t482, fma(t409, t483, fma(t403, t484, t197_f)));
+    let t197_f = fma(t361, t459, fma(t355, t460, fma(t340, t461, -s3_5)));
+    let t198_f = fma(t378, t456, fma(t373, t457, fma(t367, t458, t197_f)));
     let t199_f = fma(
-        t444 * t485,
-        t535,
-        fma(t443 * t486, t536, fma(t442 * t487, t537, t198_f)),
+        t408 * t459,
+        t499,
+        fma(t407 * t460, t500, fma(t406 * t461, t501, t198_f)),
     );
-    let t200_f = fma(t398, t485, fma(t392, t486, fma(t342, t487, -s4_4)));
-    let t201_f = fma(t415, t482, fma(t410, t483, fma(t404, t484, t200_f)));
+    let t200_f = fma(t362, t459, fma(t356, t460, fma(t310, t461, -s4_5)));
+    let t201_f = fma(t379, t456, fma(t374, t457, fma(t368, t458, t200_f)));
     let t202_f = fma(
-        t444 * t485,
-        t545,
-        fma(t443 * t486, t546, fma(t442 * t487, t547, t201_f)),
+        t408 * t459,
+        t509,
+        fma(t407 * t460, t510, fma(t406 * t461, t511, t201_f)),
     );
-    let t203_f = fma(t399, t485, fma(t393, t486, fma(t308, t487, -s4_5)));
-    let t204_f = fma(t416, t482, fma(dq6 * t47, t483, fma(t405, t484, t203_f)));
+    let t203_f = fma(t363, t459, fma(t357, t460, fma(t276, t461, -s5_5)));
+    let t204_f = fma(t380, t456, fma(dq6 * t47, t457, fma(t369, t458, t203_f)));
     let t205_f = fma(
-        t444 * t485,
-        t555,
-        fma(t443 * t486, t556, fma(t442 * t487, t557, t204_f)),
+        t408 * t459,
+        t519,
+        fma(t407 * t460, t520, fma(t406 * t461, t521, t204_f)),
     );
-    let t206_f = fma(t400, t485, fma(t394, t486, fma(t265, t487, -s4_6)));
-    let t207_f = fma(t442 * t487, t567, fma(t411, t483, fma(t406, t484, t206_f)));
+    let t206_f = fma(t364, t459, fma(t358, t460, fma(t238, t461, -s5_6)));
+    let t207_f = fma(t406 * t461, t531, fma(t375, t457, fma(t370, t458, t206_f)));
     let t208_f = fma(
-        t445 * t484,
-        t564,
-        fma(t444 * t485, t565, fma(t443 * t486, t566, t207_f)),
+        t409 * t458,
+        t528,
+        fma(t408 * t459, t529, fma(t407 * t460, t530, t207_f)),
     );
     let t209_f = fma(
-        t444 * t495,
-        t495,
-        fma(t443 * t496, t496, fma(t442 * t497, t497, -p.q_weight[4])),
+        t408 * t469,
+        t469,
+        fma(t407 * t470, t470, fma(t406 * t471, t471, -p.q_weight[5])),
     );
-    let t210_f = fma(
-        t445 * t494,
-        t504,
-        fma(t444 * t495, t505, fma(t443 * t496, t506, t442 * t497 * t507)),
+    let t210_f = fma(t342, t469, fma(t351, t470, fma(t353, t471, -s1_6)));
+    let t211_f = fma(t242, t466, fma(t280, t467, fma(t313, t468, t210_f)));
+    let t212_f = fma(
+        t408 * t469,
+        t479,
+        fma(t407 * t470, t480, fma(t406 * t471, t481, t211_f)),
     );
-    let t211_f = fma(t376, t495, fma(t387, t496, fma(t389, t497, -s1_5)));
-    let t212_f = fma(t269, t492, fma(t312, t493, fma(t345, t494, t211_f)));
-    let t213_f = fma(
-        t444 * t495,
-        t515,
-        fma(t443 * t496, t516, fma(t442 * t497, t517, t212_f)),
+    let t213_f = fma(t360, t469, fma(t354, t470, fma(t350, t471, -s2_6)));
+    let t214_f = fma(t377, t466, fma(t372, t467, fma(t366, t468, t213_f)));
+    let t215_f = fma(
+        t408 * t469,
+        t489,
+        fma(t407 * t470, t490, fma(t406 * t471, t491, t214_f)),
     );
-    let t214_f = fma(t396, t495, fma(t390, t496, fma(t386, t497, -s2_5)));
-    let t215_f = fma(t413, t492, fma(t408, t493, fma(t402, t494, t214_f)));
-    let t216_f = fma(
-        t444 * t495,
-        t525,
-        fma(t443 * t496, t526, fma(t442 * t497, t527, t215_f)),
+    let t216_f = fma(t361, t469, fma(t355, t470, fma(t340, t471, -s3_6)));
+    let t217_f = fma(t378, t466, fma(t373, t467, fma(t367, t468, t216_f)));
+    let t218_f = fma(
+        t408 * t469,
+        t499,
+        fma(t407 * t470, t500, fma(t406 * t471, t501, t217_f)),
     );
-    let t217_f = fma(t397, t495, fma(t391, t496, fma(t374, t497, -s3_5)));
-    let t218_f = fma(t414, t492, fma(t409, t493, fma(t403, t494, t217_f)));
-    let t219_f = fma(
-        t444 * t495,
-        t535,
-        fma(t443 * t496, t536, fma(t442 * t497, t537, t218_f)),
+    let t219_f = fma(t362, t469, fma(t356, t470, fma(t310, t471, -s4_6)));
+    let t220_f = fma(t379, t466, fma(t374, t467, fma(t368, t468, t219_f)));
+    let t221_f = fma(
+        t408 * t469,
+        t509,
+        fma(t407 * t470, t510, fma(t406 * t471, t511, t220_f)),
     );
-    let t220_f = fma(t398, t495, fma(t392, t496, fma(t342, t497, -s4_5)));
-    let t221_f = fma(t415, t492, fma(t410, t493, fma(t404, t494, t220_f)));
-    let t222_f = fma(
-        t444 * t495,
-        t545,
-        fma(t443 * t496, t546, fma(t442 * t497, t547, t221_f)),
+    let t222_f = fma(t363, t469, fma(t357, t470, fma(t276, t471, -s5_6)));
+    let t223_f = fma(t380, t466, fma(dq6 * t47, t467, fma(t369, t468, t222_f)));
+    let t224_f = fma(
+        t408 * t469,
+        t519,
+        fma(t407 * t470, t520, fma(t406 * t471, t521, t223_f)),
     );
-    let t223_f = fma(t399, t495, fma(t393, t496, fma(t308, t497, -s5_5)));
-    let t224_f = fma(t416, t492, fma(dq6 * t47, t493, fma(t405, t494, t223_f)));
-    let t225_f = fma(
-        t444 * t495,
-        t555,
-        fma(t443 * t496, t556, fma(t442 * t497, t557, t224_f)),
+    let t225_f = fma(t364, t469, fma(t358, t470, fma(t238, t471, -s6_6)));
+    let t226_f = fma(t406 * t471, t531, fma(t375, t467, fma(t370, t468, t225_f)));
+    let t227_f = fma(
+        t409 * t468,
+        t528,
+        fma(t408 * t469, t529, fma(t407 * t470, t530, t226_f)),
     );
-    let t226_f = fma(t400, t495, fma(t394, t496, fma(t265, t497, -s5_6)));
-    let t227_f = fma(t442 * t497, t567, fma(t411, t493, fma(t406, t494, t226_f)));
     let t228_f = fma(
-        t445 * t494,
-        t564,
-        fma(t444 * t495, t565, fma(t443 * t496, t566, t227_f)),
+        2.0 * t342,
+        t479,
+        fma(2.0 * t351, t480, fma(-2.0, s1_7, 2.0 * t353 * t481) - p.q_weight[6]),
     );
     let t229_f = fma(
-        t444 * t505,
-        t505,
-        fma(t443 * t506, t506, fma(t442 * t507, t507, -p.q_weight[5])),
+        2.0 * t242,
+        t476,
+        fma(2.0 * t280, t477, fma(2.0 * t313, t478, t228_f)),
     );
-    let t230_f = fma(t376, t505, fma(t387, t506, fma(t389, t507, -s1_6)));
-    let t231_f = fma(t269, t502, fma(t312, t503, fma(t345, t504, t230_f)));
-    let t232_f = fma(
-        t444 * t505,
-        t515,
-        fma(t443 * t506, t516, fma(t442 * t507, t517, t231_f)),
+    let t230_f = fma(
+        t408 * t479,
+        t479,
+        fma(t407 * t480, t480, fma(t406 * t481, t481, t229_f)),
     );
-    let t233_f = fma(t396, t505, fma(t390, t506, fma(t386, t507, -s2_6)));
-    let t234_f = fma(t413, t502, fma(t408, t503, fma(t402, t504, t233_f)));
+    let t231_f = fma(t360, t479, fma(t354, t480, fma(t350, t481, -s1_8) - s2_7));
+    let t232_f = fma(t377, t476, fma(t372, t477, fma(t366, t478, t231_f)));
+    let t233_f = fma(t342, t489, fma(t351, t490, fma(t353, t491, t232_f)));
+    let t234_f = fma(t242, t486, fma(t280, t487, fma(t313, t488, t233_f)));
     let t235_f = fma(
-        t444 * t505,
-        t525,
-        fma(t443 * t506, t526, fma(t442 * t507, t527, t234_f)),
+        t408 * t479,
+        t489,
+        fma(t407 * t480, t490, fma(t406 * t481, t491, t234_f)),
     );
-    let t236_f = fma(t397, t505, fma(t391, t506, fma(t374, t507, -s3_6)));
-    let t237_f = fma(t414, t502, fma(t409, t503, fma(t403, t504, t236_f)));
-    let t238_f = fma(
-        t444 * t505,
-        t535,
-        fma(t443 * t506, t536, fma(t442 * t507, t537, t237_f)),
+    let t236_f = fma(t361, t479, fma(t355, t480, fma(t340, t481, -s1_9) - s3_7));
+    let t237_f = fma(t378, t476, fma(t373, t477, fma(t367, t478, t236_f)));
+    let t238_f = fma(t342, t499, fma(t351, t500, fma(t353, t501, t237_f)));
+    let t239_f = fma(t242, t496, fma(t280, t497, fma(t313, t498, t238_f)));
+    let t240_f = fma(
+        t408 * t479,
+        t499,
+        fma(t407 * t480, t500, fma(t406 * t481, t501, t239_f)),
     );
-    let t239_f = fma(t398, t505, fma(t392, t506, fma(t342, t507, -s4_6)));
-    let t240_f = fma(t415, t502, fma(t410, t503, fma(t404, t504, t239_f)));
-    let t241_f = fma(
-        t444 * t505,
-        t545,
-        fma(t443 * t506, t546, fma(t442 * t507, t547, t240_f)),
+    let t241_f = fma(t362, t479, fma(t356, t480, fma(t310, t481, -s1_10) - s4_7));
+    let t242_f = fma(t379, t476, fma(t374, t477, fma(t368, t478, t241_f)));
+    let t243_f = fma(t342, t509, fma(t351, t510, fma(t353, t511, t242_f)));
+    let t244_f = fma(t242, t506, fma(t280, t507, fma(t313, t508, t243_f)));
+    let t245_f = fma(
+        t408 * t479,
+        t509,
+        fma(t407 * t480, t510, fma(t406 * t481, t511, t244_f)),
     );
-    let t242_f = fma(t399, t505, fma(t393, t506, fma(t308, t507, -s5_6)));
-    let t243_f = fma(t416, t502, fma(dq6 * t47, t503, fma(t405, t504, t242_f)));
-    let t244_f = fma(
-        t444 * t505,
-        t555,
-        fma(t443 * t506, t556, fma(t442 * t507, t557, t243_f)),
-    );
-    let t245_f = fma(t400, t505, fma(t394, t506, fma(t265, t507, -s6_6)));
-    let t246_f = fma(t442 * t507, t567, fma(t411, t503, fma(t406, t504, t245_f)));
-    let t247_f = fma(
-        t445 * t504,
-        t564,
-        fma(t444 * t505, t565, fma(t443 * t506, t566, t246_f)),
-    );
-    let t248_f = fma(
-        2.0 * t376,
-        t515,
-        fma(2.0 * t387, t516, fma(-2.0, s1_7, 2.0 * t389 * t517) - p.q_weight[6]),
-    );
-    let t249_f = fma(
-        2.0 * t269,
-        t512,
-        fma(2.0 * t312, t513, fma(2.0 * t345, t514, t248_f)),
-    );
+    let t246_f = fma(t363, t479, fma(t357, t480, fma(t276, t481, -s1_11) - s5_7));
+    let t247_f = fma(t380, t476, fma(dq6 * t47, t477, fma(t369, t478, t246_f)));
+    let t248_f = fma(t342, t519, fma(t351, t520, fma(t353, t521, t247_f)));
+    let t249_f = fma(t242, t516, fma(t280, t517, fma(t313, t518, t248_f)));
     let t250_f = fma(
-        t444 * t515,
-        t515,
-        fma(t443 * t516, t516, fma(t442 * t517, t517, t249_f)),
+        t408 * t479,
+        t519,
+        fma(t407 * t480, t520, fma(t406 * t481, t521, t249_f)),
     );
-    let t251_f = fma(t396, t515, fma(t390, t516, fma(t386, t517, -s1_8) - s2_7));
-    let t252_f = fma(t413, t512, fma(t408, t513, fma(t402, t514, t251_f)));
-    let t253_f = fma(t376, t525, fma(t387, t526, fma(t389, t527, t252_f)));
-    let t254_f = fma(t269, t522, fma(t312, t523, fma(t345, t524, t253_f)));
+    let t251_f = fma(t364, t479, fma(t358, t480, fma(t238, t481, -s1_12) - s6_7));
+    let t252_f = fma(t353, t531, fma(t375, t477, fma(t370, t478, t251_f)));
+    let t253_f = fma(t313, t528, fma(t342, t529, fma(t351, t530, t252_f)));
+    let t254_f = fma(t406 * t481, t531, fma(t242, t526, fma(t280, t527, t253_f)));
     let t255_f = fma(
-        t444 * t515,
-        t525,
-        fma(t443 * t516, t526, fma(t442 * t517, t527, t254_f)),
+        t409 * t478,
+        t528,
+        fma(t408 * t479, t529, fma(t407 * t480, t530, t254_f)),
     );
-    let t256_f = fma(t397, t515, fma(t391, t516, fma(t374, t517, -s1_9) - s3_7));
-    let t257_f = fma(t414, t512, fma(t409, t513, fma(t403, t514, t256_f)));
-    let t258_f = fma(t376, t535, fma(t387, t536, fma(t389, t537, t257_f)));
-    let t259_f = fma(t269, t532, fma(t312, t533, fma(t345, t534, t258_f)));
-    let t260_f = fma(
-        t444 * t515,
-        t535,
-        fma(t443 * t516, t536, fma(t442 * t517, t537, t259_f)),
+    let t256_f = fma(
+        2.0 * t360,
+        t489,
+        fma(2.0 * t354, t490, fma(-2.0, s2_8, 2.0 * t350 * t491) - p.q_weight[7]),
     );
-    let t261_f = fma(t398, t515, fma(t392, t516, fma(t342, t517, -s1_10) - s4_7));
-    let t262_f = fma(t415, t512, fma(t410, t513, fma(t404, t514, t261_f)));
-    let t263_f = fma(t376, t545, fma(t387, t546, fma(t389, t547, t262_f)));
-    let t264_f = fma(t269, t542, fma(t312, t543, fma(t345, t544, t263_f)));
-    let t265_f = fma(
-        t444 * t515,
-        t545,
-        fma(t443 * t516, t546, fma(t442 * t517, t547, t264_f)),
+    let t257_f = fma(
+        2.0 * t377,
+        t486,
+        fma(2.0 * t372, t487, fma(2.0 * t366, t488, t256_f)),
     );
-    let t266_f = fma(t399, t515, fma(t393, t516, fma(t308, t517, -s1_11) - s5_7));
-    let t267_f = fma(t416, t512, fma(dq6 * t47, t513, fma(t405, t514, t266_f)));
-    let t268_f = fma(t376, t555, fma(t387, t556, fma(t389, t557, t267_f)));
-    let t269_f = fma(t269, t552, fma(t312, t553, fma(t345, t554, t268_f)));
-    let t270_f = fma(
-        t444 * t515,
-        t555,
-        fma(t443 * t516, t556, fma(t442 * t517, t557, t269_f)),
+    let t258_f = fma(
+        t408 * t489,
+        t489,
+        fma(t407 * t490, t490, fma(t406 * t491, t491, t257_f)),
     );
-    let t271_f = fma(t400, t515, fma(t394, t516, fma(t265, t517, -s1_12) - s6_7));
-    let t272_f = fma(t389, t567, fma(t411, t513, fma(t406, t514, t271_f)));
-    let t273_f = fma(t345, t564, fma(t376, t565, fma(t387, t566, t272_f)));
-    let t274_f = fma(t442 * t517, t567, fma(t269, t562, fma(t312, t563, t273_f)));
-    let t275_f = fma(
-        t445 * t514,
-        t564,
-        fma(t444 * t515, t565, fma(t443 * t516, t566, t274_f)),
+    let t259_f = fma(t361, t489, fma(t355, t490, fma(t340, t491, -s2_9) - s3_8));
+    let t260_f = fma(t378, t486, fma(t373, t487, fma(t367, t488, t259_f)));
+    let t261_f = fma(t360, t499, fma(t354, t500, fma(t350, t501, t260_f)));
+    let t262_f = fma(t377, t496, fma(t372, t497, fma(t366, t498, t261_f)));
+    let t263_f = fma(
+        t408 * t489,
+        t499,
+        fma(t407 * t490, t500, fma(t406 * t491, t501, t262_f)),
     );
-    let t276_f = fma(
-        2.0 * t396,
-        t525,
-        fma(2.0 * t390, t526, fma(-2.0, s2_8, 2.0 * t386 * t527) - p.q_weight[7]),
+    let t264_f = fma(t362, t489, fma(t356, t490, fma(t310, t491, -s2_10) - s4_8));
+    let t265_f = fma(t379, t486, fma(t374, t487, fma(t368, t488, t264_f)));
+    let t266_f = fma(t360, t509, fma(t354, t510, fma(t350, t511, t265_f)));
+    let t267_f = fma(t377, t506, fma(t372, t507, fma(t366, t508, t266_f)));
+    let t268_f = fma(
+        t408 * t489,
+        t509,
+        fma(t407 * t490, t510, fma(t406 * t491, t511, t267_f)),
     );
-    let t277_f = fma(
-        2.0 * t413,
-        t522,
-        fma(2.0 * t408, t523, fma(2.0 * t402, t524, t276_f)),
+    let t269_f = fma(t363, t489, fma(t357, t490, fma(t276, t491, -s2_11) - s5_8));
+    let t270_f = fma(t380, t486, fma(dq6 * t47, t487, fma(t369, t488, t269_f)));
+    let t271_f = fma(t360, t519, fma(t354, t520, fma(t350, t521, t270_f)));
+    let t272_f = fma(t377, t516, fma(t372, t517, fma(t366, t518, t271_f)));
+    let t273_f = fma(
+        t408 * t489,
+        t519,
+        fma(t407 * t490, t520, fma(t406 * t491, t521, t272_f)),
     );
+    let t274_f = fma(t364, t489, fma(t358, t490, fma(t238, t491, -s2_12) - s6_8));
+    let t275_f = fma(t350, t531, fma(t375, t487, fma(t370, t488, t274_f)));
+    let t276_f = fma(t366, t528, fma(t360, t529, fma(t354, t530, t275_f)));
+    let t277_f = fma(t406 * t491, t531, fma(t377, t526, fma(t372, t527, t276_f)));
     let t278_f = fma(
-        t444 * t525,
-        t525,
-        fma(t443 * t526, t526, fma(t442 * t527, t527, t277_f)),
+        t409 * t488,
+        t528,
+        fma(t408 * t489, t529, fma(t407 * t490, t530, t277_f)),
     );
-    let t279_f = fma(t397, t525, fma(t391, t526, fma(t374, t527, -s2_9) - s3_8));
-    let t280_f = fma(t414, t522, fma(t409, t523, fma(t403, t524, t279_f)));
-    let t281_f = fma(t396, t535, fma(t390, t536, fma(t386, t537, t280_f)));
-    let t282_f = fma(t413, t532, fma(t408, t533, fma(t402, t534, t281_f)));
-    let t283_f = fma(
-        t444 * t525,
-        t535,
-        fma(t443 * t526, t536, fma(t442 * t527, t537, t282_f)),
+    let t279_f = fma(
+        2.0 * t361,
+        t499,
+        fma(2.0 * t355, t500, fma(-2.0, s3_9, 2.0 * t340 * t501) - p.q_weight[8]),
     );
-    let t284_f = fma(t398, t525, fma(t392, t526, fma(t342, t527, -s2_10) - s4_8));
-    let t285_f = fma(t415, t522, fma(t410, t523, fma(t404, t524, t284_f)));
-    let t286_f = fma(t396, t545, fma(t390, t546, fma(t386, t547, t285_f)));
-    let t287_f = fma(t413, t542, fma(t408, t543, fma(t402, t544, t286_f)));
-    let t288_f = fma(
-        t444 * t525,
-        t545,
-        fma(t443 * t526, t546, fma(t442 * t527, t547, t287_f)),
+    let t280_f = fma(
+        2.0 * t378,
+        t496,
+        fma(2.0 * t373, t497, fma(2.0 * t367, t498, t279_f)),
     );
-    let t289_f = fma(t399, t525, fma(t393, t526, fma(t308, t527, -s2_11) - s5_8));
-    let t290_f = fma(t416, t522, fma(dq6 * t47, t523, fma(t405, t524, t289_f)));
-    let t291_f = fma(t396, t555, fma(t390, t556, fma(t386, t557, t290_f)));
-    let t292_f = fma(t413, t552, fma(t408, t553, fma(t402, t554, t291_f)));
-    let t293_f = fma(
-        t444 * t525,
-        t555,
-        fma(t443 * t526, t556, fma(t442 * t527, t557, t292_f)),
+    let t281_f = fma(
+        t408 * t499,
+        t499,
+        fma(t407 * t500, t500, fma(t406 * t501, t501, t280_f)),
     );
-    let t294_f = fma(t400, t525, fma(t394, t526, fma(t265, t527, -s2_12) - s6_8));
-    let t295_f = fma(t386, t567, fma(t411, t523, fma(t406, t524, t294_f)));
-    let t296_f = fma(t402, t564, fma(t396, t565, fma(t390, t566, t295_f)));
-    let t297_f = fma(t442 * t527, t567, fma(t413, t562, fma(t408, t563, t296_f)));
+    let t282_f = fma(t362, t499, fma(t356, t500, fma(t310, t501, -s3_10) - s4_9));
+    let t283_f = fma(t379, t496, fma(t374, t497, fma(t368, t498, t282_f)));
+    let t284_f = fma(t361, t509, fma(t355, t510, fma(t340, t511, t283_f)));
+    let t285_f = fma(t378, t506, fma(t373, t507, fma(t367, t508, t284_f)));
+    let t286_f = fma(
+        t408 * t499,
+        t509,
+        fma(t407 * t500, t510, fma(t406 * t501, t511, t285_f)),
+    );
+    let t287_f = fma(t363, t499, fma(t357, t500, fma(t276, t501, -s3_11) - s5_9));
+    let t288_f = fma(t380, t496, fma(dq6 * t47, t497, fma(t369, t498, t287_f)));
+    let t289_f = fma(t361, t519, fma(t355, t520, fma(t340, t521, t288_f)));
+    let t290_f = fma(t378, t516, fma(t373, t517, fma(t367, t518, t289_f)));
+    let t291_f = fma(
+        t408 * t499,
+        t519,
+        fma(t407 * t500, t520, fma(t406 * t501, t521, t290_f)),
+    );
+    let t292_f = fma(t364, t499, fma(t358, t500, fma(t238, t501, -s3_12) - s6_9));
+    let t293_f = fma(t340, t531, fma(t375, t497, fma(t370, t498, t292_f)));
+    let t294_f = fma(t367, t528, fma(t361, t529, fma(t355, t530, t293_f)));
+    let t295_f = fma(t406 * t501, t531, fma(t378, t526, fma(t373, t527, t294_f)));
+    let t296_f = fma(
+        t409 * t498,
+        t528,
+        fma(t408 * t499, t529, fma(t407 * t500, t530, t295_f)),
+    );
+    let t297_f = fma(
+        2.0 * t362,
+        t509,
+        fma(2.0 * t356, t510, fma(-2.0, s4_10, 2.0 * t310 * t511) - p.q_weight[9]),
+    );
     let t298_f = fma(
-        t445 * t524,
-        t564,
-        fma(t444 * t525, t565, fma(t443 * t526, t566, t297_f)),
+        2.0 * t379,
+        t506,
+        fma(2.0 * t374, t507, fma(2.0 * t368, t508, t297_f)),
     );
     let t299_f = fma(
-        2.0 * t397,
-        t535,
-        fma(2.0 * t391, t536, fma(-2.0, s3_9, 2.0 * t374 * t537) - p.q_weight[8]),
+        t408 * t509,
+        t509,
+        fma(t407 * t510, t510, fma(t406 * t511, t511, t298_f)),
     );
-    let t300_f = fma(
-        2.0 * t414,
-        t532,
-        fma(2.0 * t409, t533, fma(2.0 * t403, t534, t299_f)),
+    let t300_f = fma(t363, t509, fma(t357, t510, fma(t276, t511, -s4_11) - s5_10));
+    let t301_f = fma(t380, t506, fma(dq6 * t47, t507, fma(t369, t508, t300_f)));
+    let t302_f = fma(t362, t519, fma(t356, t520, fma(t310, t521, t301_f)));
+    let t303_f = fma(t379, t516, fma(t374, t517, fma(t368, t518, t302_f)));
+    let t304_f = fma(
+        t408 * t509,
+        t519,
+        fma(t407 * t510, t520, fma(t406 * t511, t521, t303_f)),
     );
-    let t301_f = fma(
-        t444 * t535,
-        t535,
-        fma(t443 * t536, t536, fma(t442 * t537, t537, t300_f)),
+    let t305_f = fma(t364, t509, fma(t358, t510, fma(t238, t511, -s4_12) - s6_10));
+    let t306_f = fma(t310, t531, fma(t375, t507, fma(t370, t508, t305_f)));
+    let t307_f = fma(t368, t528, fma(t362, t529, fma(t356, t530, t306_f)));
+    let t308_f = fma(t406 * t511, t531, fma(t379, t526, fma(t374, t527, t307_f)));
+    let t309_f = fma(
+        t409 * t508,
+        t528,
+        fma(t408 * t509, t529, fma(t407 * t510, t530, t308_f)),
     );
-    let t302_f = fma(t398, t535, fma(t392, t536, fma(t342, t537, -s3_10) - s4_9));
-    let t303_f = fma(t415, t532, fma(t410, t533, fma(t404, t534, t302_f)));
-    let t304_f = fma(t397, t545, fma(t391, t546, fma(t374, t547, t303_f)));
-    let t305_f = fma(t414, t542, fma(t409, t543, fma(t403, t544, t304_f)));
-    let t306_f = fma(
-        t444 * t535,
-        t545,
-        fma(t443 * t536, t546, fma(t442 * t537, t547, t305_f)),
+    let t310_f = fma(
+        2.0 * t363,
+        t519,
+        fma(2.0 * t357, t520, fma(-2.0, s5_11, 2.0 * t276 * t521) - p.q_weight[10]),
     );
-    let t307_f = fma(t399, t535, fma(t393, t536, fma(t308, t537, -s3_11) - s5_9));
-    let t308_f = fma(t416, t532, fma(dq6 * t47, t533, fma(t405, t534, t307_f)));
-    let t309_f = fma(t397, t555, fma(t391, t556, fma(t374, t557, t308_f)));
-    let t310_f = fma(t414, t552, fma(t409, t553, fma(t403, t554, t309_f)));
     let t311_f = fma(
-        t444 * t535,
-        t555,
-        fma(t443 * t536, t556, fma(t442 * t537, t557, t310_f)),
+        2.0 * t380,
+        t516,
+        fma(2.0 * dq6 * t47, t517, fma(2.0 * t369, t518, t310_f)),
     );
-    let t312_f = fma(t400, t535, fma(t394, t536, fma(t265, t537, -s3_12) - s6_9));
-    let t313_f = fma(t374, t567, fma(t411, t533, fma(t406, t534, t312_f)));
-    let t314_f = fma(t403, t564, fma(t397, t565, fma(t391, t566, t313_f)));
-    let t315_f = fma(t442 * t537, t567, fma(t414, t562, fma(t409, t563, t314_f)));
-    let t316_f = fma(
-        t445 * t534,
-        t564,
-        fma(t444 * t535, t565, fma(t443 * t536, t566, t315_f)),
+    let t312_f = fma(
+        t408 * t519,
+        t519,
+        fma(t407 * t520, t520, fma(t406 * t521, t521, t311_f)),
     );
+    let t313_f = fma(t364, t519, fma(t358, t520, fma(t238, t521, -s5_12) - s6_11));
+    let t314_f = fma(t276, t531, fma(t375, t517, fma(t370, t518, t313_f)));
+    let t315_f = fma(t369, t528, fma(t363, t529, fma(t357, t530, t314_f)));
+    let t316_f = fma(t406 * t521, t531, fma(t380, t526, fma(dq6 * t47, t527, t315_f)));
     let t317_f = fma(
-        2.0 * t398,
-        t545,
-        fma(2.0 * t392, t546, fma(-2.0, s4_10, 2.0 * t342 * t547) - p.q_weight[9]),
+        t409 * t518,
+        t528,
+        fma(t408 * t519, t529, fma(t407 * t520, t530, t316_f)),
     );
     let t318_f = fma(
-        2.0 * t415,
-        t542,
-        fma(2.0 * t410, t543, fma(2.0 * t404, t544, t317_f)),
+        2.0 * t364,
+        t529,
+        fma(2.0 * t358, t530, fma(-2.0, s6_12, 2.0 * t238 * t531) - p.q_weight[11]),
     );
     let t319_f = fma(
-        t444 * t545,
-        t545,
-        fma(t443 * t546, t546, fma(t442 * t547, t547, t318_f)),
+        t406 * t531,
+        t531,
+        fma(2.0 * t375, t527, fma(2.0 * t370, t528, t318_f)),
     );
-    let t320_f = fma(t399, t545, fma(t393, t546, fma(t308, t547, -s4_11) - s5_10));
-    let t321_f = fma(t416, t542, fma(dq6 * t47, t543, fma(t405, t544, t320_f)));
-    let t322_f = fma(t398, t555, fma(t392, t556, fma(t342, t557, t321_f)));
-    let t323_f = fma(t415, t552, fma(t410, t553, fma(t404, t554, t322_f)));
-    let t324_f = fma(
-        t444 * t545,
-        t555,
-        fma(t443 * t546, t556, fma(t442 * t547, t557, t323_f)),
-    );
-    let t325_f = fma(t400, t545, fma(t394, t546, fma(t265, t547, -s4_12) - s6_10));
-    let t326_f = fma(t342, t567, fma(t411, t543, fma(t406, t544, t325_f)));
-    let t327_f = fma(t404, t564, fma(t398, t565, fma(t392, t566, t326_f)));
-    let t328_f = fma(t442 * t547, t567, fma(t415, t562, fma(t410, t563, t327_f)));
-    let t329_f = fma(
-        t445 * t544,
-        t564,
-        fma(t444 * t545, t565, fma(t443 * t546, t566, t328_f)),
-    );
-    let t330_f = fma(
-        2.0 * t399,
-        t555,
-        fma(2.0 * t393, t556, fma(-2.0, s5_11, 2.0 * t308 * t557) - p.q_weight[10]),
-    );
-    let t331_f = fma(
-        2.0 * t416,
-        t552,
-        fma(2.0 * dq6 * t47, t553, fma(2.0 * t405, t554, t330_f)),
-    );
-    let t332_f = fma(
-        t444 * t555,
-        t555,
-        fma(t443 * t556, t556, fma(t442 * t557, t557, t331_f)),
-    );
-    let t333_f = fma(t400, t555, fma(t394, t556, fma(t265, t557, -s5_12) - s6_11));
-    let t334_f = fma(t308, t567, fma(t411, t553, fma(t406, t554, t333_f)));
-    let t335_f = fma(t405, t564, fma(t399, t565, fma(t393, t566, t334_f)));
-    let t336_f = fma(t442 * t557, t567, fma(t416, t562, fma(dq6 * t47, t563, t335_f)));
-    let t337_f = fma(
-        t445 * t554,
-        t564,
-        fma(t444 * t555, t565, fma(t443 * t556, t566, t336_f)),
-    );
-    let t338_f = fma(
-        2.0 * t400,
-        t565,
-        fma(2.0 * t394, t566, fma(-2.0, s6_12, 2.0 * t265 * t567) - p.q_weight[11]),
-    );
-    let t339_f = fma(
-        t442 * t567,
-        t567,
-        fma(2.0 * t411, t563, fma(2.0 * t406, t564, t338_f)),
-    );
-    let t340_f = fma(
-        t445 * t564,
-        t564,
-        fma(t444 * t565, t565, fma(t443 * t566, t566, t339_f)),
+    let t320_f = fma(
+        t409 * t528,
+        t528,
+        fma(t408 * t529, t529, fma(t407 * t530, t530, t319_f)),
     );
     [
-        fma(t447 * t452, t452, fma(t446 * t453, t453, fma(t445 * t454, t454, t119_f))),
-        fma(t447 * t452, t462, fma(t446 * t453, t463, t120_f)),
-        fma(t447 * t452, t472, fma(t446 * t453, t473, t121_f)),
-        fma(t447 * t452, t482, fma(t446 * t453, t483, t122_f)),
-        fma(t447 * t452, t492, fma(t446 * t453, t493, t123_f)),
-        fma(t447 * t452, t502, fma(t446 * t453, t503, t124_f)),
-        fma(t447 * t452, t512, fma(t446 * t453, t513, fma(t445 * t454, t514, t127_f))),
-        fma(t447 * t452, t522, fma(t446 * t453, t523, fma(t445 * t454, t524, t130_f))),
-        fma(t447 * t452, t532, fma(t446 * t453, t533, fma(t445 * t454, t534, t133_f))),
-        fma(t447 * t452, t542, fma(t446 * t453, t543, fma(t445 * t454, t544, t136_f))),
-        fma(t447 * t452, t552, fma(t446 * t453, t553, fma(t445 * t454, t554, t139_f))),
-        fma(t447 * t452, t562, fma(t446 * t453, t563, t142_f)),
-        fma(t447 * t462, t462, fma(t446 * t463, t463, fma(t445 * t464, t464, t143_f))),
-        fma(t447 * t462, t472, fma(t446 * t463, t473, t144_f)),
-        fma(t447 * t462, t482, fma(t446 * t463, t483, t145_f)),
-        fma(t447 * t462, t492, fma(t446 * t463, t493, t146_f)),
-        fma(t447 * t462, t502, fma(t446 * t463, t503, t147_f)),
-        fma(t447 * t462, t512, fma(t446 * t463, t513, fma(t445 * t464, t514, t150_f))),
-        fma(t447 * t462, t522, fma(t446 * t463, t523, fma(t445 * t464, t524, t153_f))),
-        fma(t447 * t462, t532, fma(t446 * t463, t533, fma(t445 * t464, t534, t156_f))),
-        fma(t447 * t462, t542, fma(t446 * t463, t543, fma(t445 * t464, t544, t159_f))),
-        fma(t447 * t462, t552, fma(t446 * t463, t553, fma(t445 * t464, t554, t162_f))),
-        fma(t447 * t462, t562, fma(t446 * t463, t563, t165_f)),
-        fma(t447 * t472, t472, fma(t446 * t473, t473, fma(t445 * t474, t474, t166_f))),
-        fma(t447 * t472, t482, fma(t446 * t473, t483, t167_f)),
-        fma(t447 * t472, t492, fma(t446 * t473, t493, t168_f)),
-        fma(t447 * t472, t502, fma(t446 * t473, t503, t169_f)),
-        fma(t447 * t472, t512, fma(t446 * t473, t513, fma(t445 * t474, t514, t172_f))),
-        fma(t447 * t472, t522, fma(t446 * t473, t523, fma(t445 * t474, t524, t175_f))),
-        fma(t447 * t472, t532, fma(t446 * t473, t533, fma(t445 * t474, t534, t178_f))),
-        fma(t447 * t472, t542, fma(t446 * t473, t543, fma(t445 * t474, t544, t181_f))),
-        fma(t447 * t472, t552, fma(t446 * t473, t553, fma(t445 * t474, t554, t184_f))),
-        fma(t447 * t472, t562, fma(t446 * t473, t563, t187_f)),
-        fma(t447 * t482, t482, fma(t446 * t483, t483, fma(t445 * t484, t484, t188_f))),
-        fma(t447 * t482, t492, fma(t446 * t483, t493, t189_f)),
-        fma(t447 * t482, t502, fma(t446 * t483, t503, t190_f)),
-        fma(t447 * t482, t512, fma(t446 * t483, t513, fma(t445 * t484, t514, t193_f))),
-        fma(t447 * t482, t522, fma(t446 * t483, t523, fma(t445 * t484, t524, t196_f))),
-        fma(t447 * t482, t532, fma(t446 * t483, t533, fma(t445 * t484, t534, t199_f))),
-        fma(t447 * t482, t542, fma(t446 * t483, t543, fma(t445 * t484, t544, t202_f))),
-        fma(t447 * t482, t552, fma(t446 * t483, t553, fma(t445 * t484, t554, t205_f))),
-        fma(t447 * t482, t562, fma(t446 * t483, t563, t208_f)),
-        fma(t447 * t492, t492, fma(t446 * t493, t493, fma(t445 * t494, t494, t209_f))),
-        fma(t447 * t492, t502, fma(t446 * t493, t503, t210_f)),
-        fma(t447 * t492, t512, fma(t446 * t493, t513, fma(t445 * t494, t514, t213_f))),
-        fma(t447 * t492, t522, fma(t446 * t493, t523, fma(t445 * t494, t524, t216_f))),
-        fma(t447 * t492, t532, fma(t446 * t493, t533, fma(t445 * t494, t534, t219_f))),
-        fma(t447 * t492, t542, fma(t446 * t493, t543, fma(t445 * t494, t544, t222_f))),
-        fma(t447 * t492, t552, fma(t446 * t493, t553, fma(t445 * t494, t554, t225_f))),
-        fma(t447 * t492, t562, fma(t446 * t493, t563, t228_f)),
-        fma(t447 * t502, t502, fma(t446 * t503, t503, fma(t445 * t504, t504, t229_f))),
-        fma(t447 * t502, t512, fma(t446 * t503, t513, fma(t445 * t504, t514, t232_f))),
-        fma(t447 * t502, t522, fma(t446 * t503, t523, fma(t445 * t504, t524, t235_f))),
-        fma(t447 * t502, t532, fma(t446 * t503, t533, fma(t445 * t504, t534, t238_f))),
-        fma(t447 * t502, t542, fma(t446 * t503, t543, fma(t445 * t504, t544, t241_f))),
-        fma(t447 * t502, t552, fma(t446 * t503, t553, fma(t445 * t504, t554, t244_f))),
-        fma(t447 * t502, t562, fma(t446 * t503, t563, t247_f)),
-        fma(t447 * t512, t512, fma(t446 * t513, t513, fma(t445 * t514, t514, t250_f))),
-        fma(t447 * t512, t522, fma(t446 * t513, t523, fma(t445 * t514, t524, t255_f))),
-        fma(t447 * t512, t532, fma(t446 * t513, t533, fma(t445 * t514, t534, t260_f))),
-        fma(t447 * t512, t542, fma(t446 * t513, t543, fma(t445 * t514, t544, t265_f))),
-        fma(t447 * t512, t552, fma(t446 * t513, t553, fma(t445 * t514, t554, t270_f))),
-        fma(t447 * t512, t562, fma(t446 * t513, t563, t275_f)),
-        fma(t447 * t522, t522, fma(t446 * t523, t523, fma(t445 * t524, t524, t278_f))),
-        fma(t447 * t522, t532, fma(t446 * t523, t533, fma(t445 * t524, t534, t283_f))),
-        fma(t447 * t522, t542, fma(t446 * t523, t543, fma(t445 * t524, t544, t288_f))),
-        fma(t447 * t522, t552, fma(t446 * t523, t553, fma(t445 * t524, t554, t293_f))),
-        fma(t447 * t522, t562, fma(t446 * t523, t563, t298_f)),
-        fma(t447 * t532, t532, fma(t446 * t533, t533, fma(t445 * t534, t534, t301_f))),
-        fma(t447 * t532, t542, fma(t446 * t533, t543, fma(t445 * t534, t544, t306_f))),
-        fma(t447 * t532, t552, fma(t446 * t533, t553, fma(t445 * t534, t554, t311_f))),
-        fma(t447 * t532, t562, fma(t446 * t533, t563, t316_f)),
-        fma(t447 * t542, t542, fma(t446 * t543, t543, fma(t445 * t544, t544, t319_f))),
-        fma(t447 * t542, t552, fma(t446 * t543, t553, fma(t445 * t544, t554, t324_f))),
-        fma(t447 * t542, t562, fma(t446 * t543, t563, t329_f)),
-        fma(t447 * t552, t552, fma(t446 * t553, t553, fma(t445 * t554, t554, t332_f))),
-        fma(t447 * t552, t562, fma(t446 * t553, t563, t337_f)),
-        fma(t447 * t562, t562, fma(t446 * t563, t563, t340_f)),
+        fma(t411 * t416, t416, fma(t410 * t417, t417, fma(t409 * t418, t418, t99_f))),
+        fma(t411 * t416, t426, fma(t410 * t417, t427, t100_f)),
+        fma(t411 * t416, t436, fma(t410 * t417, t437, t101_f)),
+        fma(t411 * t416, t446, fma(t410 * t417, t447, t102_f)),
+        fma(t411 * t416, t456, fma(t410 * t417, t457, t103_f)),
+        fma(t411 * t416, t466, fma(t410 * t417, t467, t104_f)),
+        fma(t411 * t416, t476, fma(t410 * t417, t477, fma(t409 * t418, t478, t107_f))),
+        fma(t411 * t416, t486, fma(t410 * t417, t487, fma(t409 * t418, t488, t110_f))),
+        fma(t411 * t416, t496, fma(t410 * t417, t497, fma(t409 * t418, t498, t113_f))),
+        fma(t411 * t416, t506, fma(t410 * t417, t507, fma(t409 * t418, t508, t116_f))),
+        fma(t411 * t416, t516, fma(t410 * t417, t517, fma(t409 * t418, t518, t119_f))),
+        fma(t411 * t416, t526, fma(t410 * t417, t527, t122_f)),
+        fma(t411 * t426, t426, fma(t410 * t427, t427, fma(t409 * t428, t428, t123_f))),
+        fma(t411 * t426, t436, fma(t410 * t427, t437, t124_f)),
+        fma(t411 * t426, t446, fma(t410 * t427, t447, t125_f)),
+        fma(t411 * t426, t456, fma(t410 * t427, t457, t126_f)),
+        fma(t411 * t426, t466, fma(t410 * t427, t467, t127_f)),
+        fma(t411 * t426, t476, fma(t410 * t427, t477, fma(t409 * t428, t478, t130_f))),
+        fma(t411 * t426, t486, fma(t410 * t427, t487, fma(t409 * t428, t488, t133_f))),
+        fma(t411 * t426, t496, fma(t410 * t427, t497, fma(t409 * t428, t498, t136_f))),
+        fma(t411 * t426, t506, fma(t410 * t427, t507, fma(t409 * t428, t508, t139_f))),
+        fma(t411 * t426, t516, fma(t410 * t427, t517, fma(t409 * t428, t518, t142_f))),
+        fma(t411 * t426, t526, fma(t410 * t427, t527, t145_f)),
+        fma(t411 * t436, t436, fma(t410 * t437, t437, fma(t409 * t438, t438, t146_f))),
+        fma(t411 * t436, t446, fma(t410 * t437, t447, t147_f)),
+        fma(t411 * t436, t456, fma(t410 * t437, t457, t148_f)),
+        fma(t411 * t436, t466, fma(t410 * t437, t467, t149_f)),
+        fma(t411 * t436, t476, fma(t410 * t437, t477, fma(t409 * t438, t478, t152_f))),
+        fma(t411 * t436, t486, fma(t410 * t437, t487, fma(t409 * t438, t488, t155_f))),
+        fma(t411 * t436, t496, fma(t410 * t437, t497, fma(t409 * t438, t498, t158_f))),
+        fma(t411 * t436, t506, fma(t410 * t437, t507, fma(t409 * t438, t508, t161_f))),
+        fma(t411 * t436, t516, fma(t410 * t437, t517, fma(t409 * t438, t518, t164_f))),
+        fma(t411 * t436, t526, fma(t410 * t437, t527, t167_f)),
+        fma(t411 * t446, t446, fma(t410 * t447, t447, fma(t409 * t448, t448, t168_f))),
+        fma(t411 * t446, t456, fma(t410 * t447, t457, t169_f)),
+        fma(t411 * t446, t466, fma(t410 * t447, t467, t170_f)),
+        fma(t411 * t446, t476, fma(t410 * t447, t477, fma(t409 * t448, t478, t173_f))),
+        fma(t411 * t446, t486, fma(t410 * t447, t487, fma(t409 * t448, t488, t176_f))),
+        fma(t411 * t446, t496, fma(t410 * t447, t497, fma(t409 * t448, t498, t179_f))),
+        fma(t411 * t446, t506, fma(t410 * t447, t507, fma(t409 * t448, t508, t182_f))),
+        fma(t411 * t446, t516, fma(t410 * t447, t517, fma(t409 * t448, t518, t185_f))),
+        fma(t411 * t446, t526, fma(t410 * t447, t527, t188_f)),
+        fma(t411 * t456, t456, fma(t410 * t457, t457, fma(t409 * t458, t458, t189_f))),
+        fma(t411 * t456, t466, fma(t410 * t457, t467, t190_f)),
+        fma(t411 * t456, t476, fma(t410 * t457, t477, fma(t409 * t458, t478, t193_f))),
+        fma(t411 * t456, t486, fma(t410 * t457, t487, fma(t409 * t458, t488, t196_f))),
+        fma(t411 * t456, t496, fma(t410 * t457, t497, fma(t409 * t458, t498, t199_f))),
+        fma(t411 * t456, t506, fma(t410 * t457, t507, fma(t409 * t458, t508, t202_f))),
+        fma(t411 * t456, t516, fma(t410 * t457, t517, fma(t409 * t458, t518, t205_f))),
+        fma(t411 * t456, t526, fma(t410 * t457, t527, t208_f)),
+        fma(t411 * t466, t466, fma(t410 * t467, t467, fma(t409 * t468, t468, t209_f))),
+        fma(t411 * t466, t476, fma(t410 * t467, t477, fma(t409 * t468, t478, t212_f))),
+        fma(t411 * t466, t486, fma(t410 * t467, t487, fma(t409 * t468, t488, t215_f))),
+        fma(t411 * t466, t496, fma(t410 * t467, t497, fma(t409 * t468, t498, t218_f))),
+        fma(t411 * t466, t506, fma(t410 * t467, t507, fma(t409 * t468, t508, t221_f))),
+        fma(t411 * t466, t516, fma(t410 * t467, t517, fma(t409 * t468, t518, t224_f))),
+        fma(t411 * t466, t526, fma(t410 * t467, t527, t227_f)),
+        fma(t411 * t476, t476, fma(t410 * t477, t477, fma(t409 * t478, t478, t230_f))),
+        fma(t411 * t476, t486, fma(t410 * t477, t487, fma(t409 * t478, t488, t235_f))),
+        fma(t411 * t476, t496, fma(t410 * t477, t497, fma(t409 * t478, t498, t240_f))),
+        fma(t411 * t476, t506, fma(t410 * t477, t507, fma(t409 * t478, t508, t245_f))),
+        fma(t411 * t476, t516, fma(t410 * t477, t517, fma(t409 * t478, t518, t250_f))),
+        fma(t411 * t476, t526, fma(t410 * t477, t527, t255_f)),
+        fma(t411 * t486, t486, fma(t410 * t487, t487, fma(t409 * t488, t488, t258_f))),
+        fma(t411 * t486, t496, fma(t410 * t487, t497, fma(t409 * t488, t498, t263_f))),
+        fma(t411 * t486, t506, fma(t410 * t487, t507, fma(t409 * t488, t508, t268_f))),
+        fma(t411 * t486, t516, fma(t410 * t487, t517, fma(t409 * t488, t518, t273_f))),
+        fma(t411 * t486, t526, fma(t410 * t487, t527, t278_f)),
+        fma(t411 * t496, t496, fma(t410 * t497, t497, fma(t409 * t498, t498, t281_f))),
+        fma(t411 * t496, t506, fma(t410 * t497, t507, fma(t409 * t498, t508, t286_f))),
+        fma(t411 * t496, t516, fma(t410 * t497, t517, fma(t409 * t498, t518, t291_f))),
+        fma(t411 * t496, t526, fma(t410 * t497, t527, t296_f)),
+        fma(t411 * t506, t506, fma(t410 * t507, t507, fma(t409 * t508, t508, t299_f))),
+        fma(t411 * t506, t516, fma(t410 * t507, t517, fma(t409 * t508, t518, t304_f))),
+        fma(t411 * t506, t526, fma(t410 * t507, t527, t309_f)),
+        fma(t411 * t516, t516, fma(t410 * t517, t517, fma(t409 * t518, t518, t312_f))),
+        fma(t411 * t516, t526, fma(t410 * t517, t527, t317_f)),
+        fma(t411 * t526, t526, fma(t410 * t527, t527, t320_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

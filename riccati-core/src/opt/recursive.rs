@@ -337,8 +337,11 @@ pub fn mass_and_coriolis(
         let gk = alg.apply(&ic, &s[k]);
         g[k] = Some(alg.share_force(gk));
         let a = alg.apply(&ic, &sdot[k]);
+        // İᶜ S and S ×* hᶜ once each: F and H both read them.
         let b = alg.apply(&dic, &s[k]);
+        let b = alg.share_force(b);
         let x = alg.cross_force(&s[k], &hc);
+        let x = alg.share_force(x);
         let bx_n = alg.add3(&b.n, &x.n);
         let bx_f = alg.add3(&b.f, &x.f);
         let bx_n = alg.half3(&bx_n);
