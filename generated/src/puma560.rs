@@ -151,6 +151,7 @@ impl Default for Params {
     }
 }
 /// M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame.
+/// Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, M_ij = Sᵢ · Iᶜ_j S_j (joint motions Sᵢ, composite inertias Iᶜ_j), which gives the same M.
 pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let q2 = q[1];
     let q3 = q[2];
@@ -451,6 +452,7 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
+/// Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, C = Σₖ Jₖᵀ(Iₖ J̇ₖ + Bₖ Jₖ) (Echeandía and Wensing), which gives the same C.
 pub fn coriolis_matrix(
     p: &Params,
     q: &[f64; DOF],

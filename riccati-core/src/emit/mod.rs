@@ -251,19 +251,29 @@ impl Equations<'_> {
         let doc = |lines: &[&str]| docs(lines);
         Some(match name {
             "mass_matrix" => (
-                doc(&[if kin {
-                    "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
-                } else {
-                    "M(q) of eq. 1 (symmetric positive definite, Property 1)."
-                }]),
+                doc(&with_recursion(
+                    if kin {
+                        "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
+                    } else {
+                        "M(q) of eq. 1 (symmetric positive definite, Property 1)."
+                    },
+                    dy.recursion.mass.then_some(
+                        "Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, M_ij = Sᵢ · Iᶜ_j S_j (joint motions Sᵢ, composite inertias Iᶜ_j), which gives the same M.",
+                    ),
+                )),
                 Shape::Matrix(dy.mass.clone()),
             ),
             "coriolis_matrix" => (
-                doc(&[if dy.coriolis_derived {
-                    "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
-                } else {
-                    "C(q, q̇) of eq. 1, as written in the model."
-                }]),
+                doc(&with_recursion(
+                    if dy.coriolis_derived {
+                        "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
+                    } else {
+                        "C(q, q̇) of eq. 1, as written in the model."
+                    },
+                    dy.recursion.coriolis.then_some(
+                        "Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, C = Σₖ Jₖᵀ(Iₖ J̇ₖ + Bₖ Jₖ) (Echeandía and Wensing), which gives the same C.",
+                    ),
+                )),
                 Shape::Matrix(dy.coriolis.clone()),
             ),
             "gravity" => (
@@ -397,6 +407,12 @@ fn spec_for<'v>(
         },
         map,
     ))
+}
+
+/// A function's doc line, and the line saying the recursion computes some
+/// of its entries when it does.
+fn with_recursion<'a>(line: &'a str, recursion: Option<&'a str>) -> Vec<&'a str> {
+    std::iter::once(line).chain(recursion).collect()
 }
 
 fn docs(lines: &[&str]) -> Vec<String> {

@@ -37,6 +37,8 @@ pub struct Dynamics {
     pub gravity: Vec<Id>,
     /// Whether C was derived by Christoffel symbols (not written).
     pub coriolis_derived: bool,
+    /// Which entries are computed by [`recursive`] instead of the closed forms.
+    pub recursion: Recursion,
 }
 
 /// The cheapest form of `model`'s dynamics; an error when exact arithmetic
@@ -63,6 +65,7 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
             c
         }
     };
+    let mut recursion = Recursion::default();
     if let Some(bodies) = &model.bodies {
         let (rm, rc) = recursive::mass_and_coriolis(ctx, bodies, &model.dq);
         let rc = if coriolis_derived {
@@ -70,7 +73,7 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
         } else {
             coriolis.clone()
         };
-        mix_mass_coriolis(ctx, &mut mass, &mut coriolis, (rm, rc));
+        recursion = mix_mass_coriolis(ctx, &mut mass, &mut coriolis, (rm, rc));
     }
     let mut gravity = match (&model.gravity, model.potential) {
         (Some(g), _) => g.clone(),
@@ -94,6 +97,7 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
         coriolis,
         gravity,
         coriolis_derived,
+        recursion,
     })
 }
 
@@ -105,7 +109,7 @@ fn mix_mass_coriolis(
     mass: &mut [Vec<Id>],
     coriolis: &mut [Vec<Id>],
     rec: (Vec<Vec<Id>>, Vec<Vec<Id>>),
-) {
+) -> Recursion {
     let n = mass.len();
     // M's upper triangle (M is symmetric), then C.
     let flat = |m: &[Vec<Id>], c: &[Vec<Id>]| -> Vec<Id> {
@@ -116,7 +120,14 @@ fn mix_mass_coriolis(
             .collect()
     };
     let forms = vec![flat(mass, coriolis), flat(&rec.0, &rec.1)];
-    let mut best = cheapest_mix(ctx, &forms).into_iter();
+    let best = cheapest_mix(ctx, &forms);
+    let from_rec = |k: usize| best[k] == forms[1][k] && best[k] != forms[0][k];
+    let m_len = n * (n + 1) / 2;
+    let used = Recursion {
+        mass: (0..m_len).any(from_rec),
+        coriolis: (m_len..best.len()).any(from_rec),
+    };
+    let mut best = best.into_iter();
     for i in 0..n {
         for j in i..n {
             mass[i][j] = best.next().expect("one entry each");
@@ -126,6 +137,16 @@ fn mix_mass_coriolis(
     for e in coriolis.iter_mut().flatten() {
         *e = best.next().expect("one entry each");
     }
+    used
+}
+
+/// Which of M and C take entries from the recursive forms.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Recursion {
+    /// Some entry of M is the composite-rigid-body recursion's.
+    pub mass: bool,
+    /// Some entry of C is the recursion's (Echeandía–Wensing).
+    pub coriolis: bool,
 }
 
 /// Equivalent `forms` of one set of entries mixed into the cheapest set
