@@ -32,6 +32,7 @@ pub mod expand;
 pub mod expr;
 pub mod rational;
 pub mod rng;
+pub mod vec3;
 
 // The passes, in pipeline order.
 pub mod emit;

@@ -32,6 +32,7 @@ use crate::expr::{Ctx, Func, Id, Sym};
 use crate::rational::Rational;
 pub use crate::syntax::{Convention, JointType, KinDef, LinkDef};
 use crate::syntax::{Expr, Value};
+use crate::vec3;
 
 /// Term budget per expanded entry: beyond it the entry stays unexpanded.
 /// Measured on the 6- and 7-DOF arms (operation count of `riccati_rhs`):
@@ -63,10 +64,7 @@ pub struct Derived {
     pub bodies: Vec<Body>,
 }
 
-/// A 3 × 3 matrix of expressions.
-pub type Mat3 = [[Id; 3]; 3];
-/// A 3-vector of expressions.
-pub type Vec3 = [Id; 3];
+pub use crate::vec3::{Mat3, Vec3};
 
 /// One link in the frame of link 1 (the reference frame of
 /// `crate::opt::recursive`; M and C do not depend on its choice, and in it
@@ -364,20 +362,11 @@ impl<L: Lower> Deriver<'_, L> {
     }
 
     fn cross(&mut self, a: &Vec3, b: &Vec3) -> Vec3 {
-        let mut out = *a;
-        for i in 0..3 {
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            let x = self.ctx().mul2(a[j], b[k]);
-            let y = self.ctx().mul2(a[k], b[j]);
-            let e = self.ctx().sub(x, y);
-            out[i] = self.simp(e);
-        }
-        out
+        vec3::cross_with(self.ctx(), a, b, |ctx, e| simplify(ctx, e, TERM_BUDGET))
     }
 
     fn dot(&mut self, a: &Vec3, b: &Vec3) -> Id {
-        let terms: Vec<Id> = (0..3).map(|k| self.ctx().mul2(a[k], b[k])).collect();
-        self.ctx().add(&terms)
+        vec3::dot(self.ctx(), a, b)
     }
 }
 

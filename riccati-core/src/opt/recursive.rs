@@ -29,8 +29,9 @@
 //! sums stay one node each instead of flattening into ever longer sums.
 
 use crate::expr::{Ctx, Id};
-use crate::model::kinematics::{Body, Mat3, Vec3};
+use crate::model::kinematics::Body;
 use crate::rational::Rational;
+use crate::vec3::{self, Mat3, Vec3};
 
 /// A spatial motion vector (ω, v_O).
 #[derive(Clone, Copy)]
@@ -69,19 +70,11 @@ impl Alg<'_> {
     }
 
     fn dot(&mut self, a: &Vec3, b: &Vec3) -> Id {
-        let t: Vec<Id> = (0..3).map(|k| self.ctx.mul2(a[k], b[k])).collect();
-        self.ctx.add(&t)
+        vec3::dot(self.ctx, a, b)
     }
 
     fn cross(&mut self, a: &Vec3, b: &Vec3) -> Vec3 {
-        let mut out = *a;
-        for (i, o) in out.iter_mut().enumerate() {
-            let (j, k) = ((i + 1) % 3, (i + 2) % 3);
-            let x = self.ctx.mul2(a[j], b[k]);
-            let y = self.ctx.mul2(a[k], b[j]);
-            *o = self.ctx.sub(x, y);
-        }
-        out
+        vec3::cross(self.ctx, a, b)
     }
 
     fn add3(&mut self, a: &Vec3, b: &Vec3) -> Vec3 {
@@ -102,10 +95,7 @@ impl Alg<'_> {
     }
 
     fn mat_vec(&mut self, m: &Mat3, a: &Vec3) -> Vec3 {
-        [0, 1, 2].map(|r| {
-            let t: Vec<Id> = (0..3).map(|k| self.ctx.mul2(m[r][k], a[k])).collect();
-            self.ctx.add(&t)
-        })
+        vec3::mat_vec(self.ctx, m, a)
     }
 
     /// a · f for a motion a and a force f.
