@@ -43,6 +43,7 @@
 // Index loops over small matrices read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+mod certify;
 mod linalg;
 mod riccati;
 mod tracker;
@@ -50,7 +51,10 @@ mod tracker;
 #[cfg(feature = "flops")]
 pub use linalg::flops;
 pub use linalg::packed_index;
-pub use tracker::{Mode, Options, Reference, Step, Tracker, TrackerError};
+pub use tracker::{
+    Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH, MAX_DOUBLINGS,
+    MAX_NEWTON,
+};
 
 /// The tracker's view of a generated module (`DOF = N`, `STATE = NS`,
 /// `RICCATI = NR`): implement it with [`arm!`].

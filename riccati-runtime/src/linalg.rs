@@ -294,6 +294,104 @@ pub(crate) fn is_positive<const K: usize>(a: &Mat<K, K>, strict: bool) -> bool {
     true
 }
 
+/// Whether the symmetric `a` − `floor`·I is positive definite, by a
+/// Cholesky factorization (every pivot > 0): then every eigenvalue of `a`
+/// exceeds `floor` (up to the factorization's own rounding, which `floor`
+/// is chosen to dominate).
+pub(crate) fn exceeds<const K: usize>(a: &Mat<K, K>, floor: f64) -> bool {
+    if !all_finite(a) || floor.is_nan() {
+        return false;
+    }
+    count(K * K * K / 3 + K * K);
+    let mut l = zeros::<K, K>();
+    for j in 0..K {
+        let mut d = 0.5 * (a[j][j] + a[j][j]) - floor;
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return false;
+        }
+        let d = sqrt(d);
+        l[j][j] = d;
+        for i in j + 1..K {
+            let mut s = 0.5 * (a[i][j] + a[j][i]);
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / d;
+        }
+    }
+    true
+}
+
+/// Largest entry of a diagonal scaling that [`balance`] may choose, and the
+/// reciprocal of its smallest (2^±64: far beyond any arm's units, and far
+/// inside f64's range, so weights scaled by two of them stay finite).
+const BALANCE_LIMIT: f64 = 18_446_744_073_709_551_616.0;
+
+/// Most sweeps of [`balance`].
+pub(crate) const BALANCE_SWEEPS: usize = 16;
+
+/// A diagonal similarity D (powers of two, so applying it is exact) that
+/// balances the off-diagonal row and column 1-norms of D⁻¹AD, by the
+/// Parlett–Reinsch iteration (LAPACK's `gebal` without permutations), at
+/// most [`BALANCE_SWEEPS`] sweeps. Returns the diagonal of D.
+pub(crate) fn balance<const K: usize>(a: &Mat<K, K>) -> [f64; K] {
+    let mut d = [1.0; K];
+    if !all_finite(a) {
+        return d;
+    }
+    let mut m = *a;
+    for _ in 0..BALANCE_SWEEPS {
+        let mut changed = false;
+        for i in 0..K {
+            let (mut c, mut r) = (0.0f64, 0.0f64);
+            for j in 0..K {
+                if j != i {
+                    c += m[j][i].abs();
+                    r += m[i][j].abs();
+                }
+            }
+            count(4 * K);
+            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+                continue;
+            }
+            let total = c + r;
+            let mut f = 1.0f64;
+            // at most 128 halvings or doublings each way (BALANCE_LIMIT)
+            for _ in 0..128 {
+                if c >= r * 0.5 || d[i] * f >= BALANCE_LIMIT {
+                    break;
+                }
+                c *= 2.0;
+                r *= 0.5;
+                f *= 2.0;
+            }
+            for _ in 0..128 {
+                if c < r * 2.0 || d[i] * f <= 1.0 / BALANCE_LIMIT {
+                    break;
+                }
+                c *= 0.5;
+                r *= 2.0;
+                f *= 0.5;
+            }
+            if f != 1.0 && c + r < 0.95 * total {
+                changed = true;
+                d[i] *= f;
+                for j in 0..K {
+                    m[i][j] /= f;
+                    m[j][i] *= f;
+                }
+            }
+        }
+        if !changed {
+            break;
+        }
+    }
+    d
+}
+
 /// √x by Newton's iteration from a power-of-two estimate (`core` has no
 /// `sqrt`); exact to rounding for positive normal x, NaN otherwise.
 pub(crate) fn sqrt(x: f64) -> f64 {

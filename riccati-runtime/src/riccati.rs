@@ -298,6 +298,10 @@ pub(crate) fn flow_step<const K: usize, const P: usize>(
     }
 }
 
+/// Most halvings of the step in [`zoh`] (‖A‖₁h up to 2⁶³; beyond, the hold
+/// is refused as not finite).
+pub(crate) const ZOH_MAX_HALVINGS: u32 = 64;
+
 /// Zero-order hold over h: (e^{Ah}, ∫₀ʰ e^{As} ds), by a Taylor polynomial
 /// on τ = h/2^k with θ = ‖A‖₁ τ ≤ 1/2, of the lowest degree p whose
 /// truncation bound θ^(p+1)/(p+1)! is below 1e-17, then k doublings
@@ -314,7 +318,7 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
         nt *= 0.5;
         tau *= 0.5;
         k += 1;
-        if k > 1100 {
+        if k > ZOH_MAX_HALVINGS {
             return None;
         }
     }

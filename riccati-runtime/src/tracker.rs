@@ -3,9 +3,10 @@
 use core::fmt;
 use core::marker::PhantomData;
 
+use crate::certify;
 use crate::linalg::{
-    all_finite, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose, unpack,
-    zeros, Lu, Mat,
+    all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
+    unpack, zeros, Lu, Mat,
 };
 use crate::riccati::{self, SolveError};
 use crate::Arm;
@@ -32,6 +33,16 @@ pub enum Mode {
     Discrete,
 }
 
+/// Largest [`Options::max_doublings`] a tracker uses: larger values are
+/// treated as this, so no tick runs unbounded whatever is passed.
+pub const MAX_DOUBLINGS: usize = 64;
+
+/// Largest [`Options::max_newton`] a tracker uses (larger values count as this).
+pub const MAX_NEWTON: usize = 16;
+
+/// The default [`Options::observer`] bandwidth, rad/s.
+pub const DEFAULT_OBSERVER_BANDWIDTH: f64 = 100.0;
+
 /// Tracker settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Options<const N: usize> {
@@ -41,12 +52,24 @@ pub struct Options<const N: usize> {
     pub feedforward: bool,
     /// Symmetric torque limits |uᵢ| ≤ limitᵢ (each > 0), or none.
     pub torque_limit: Option<[f64; N]>,
-    /// Most doubling steps per Riccati solve (default 64). Each squares the
-    /// convergence factor; this bounds the work of one tick.
+    /// Most doubling steps per Riccati solve (default and cap
+    /// [`MAX_DOUBLINGS`] = 64). Each squares the convergence factor; this
+    /// bounds the work of one tick ([`Tracker::flop_bound`]).
     pub max_doublings: usize,
-    /// Most Newton–Kleinman steps per tick in [`Mode::Sdre`] before the
-    /// doubling algorithm is used instead (default 6).
+    /// Most Newton steps per tick (Newton–Kleinman in [`Mode::Sdre`],
+    /// Hewer in [`Mode::Discrete`]) before the doubling algorithm is used
+    /// instead (default 6, cap [`MAX_NEWTON`] = 16; 0 in `Discrete` means
+    /// doubling only).
     pub max_newton: usize,
+    /// The disturbance observer's bandwidth in rad/s, or none (default
+    /// `Some(`[`DEFAULT_OBSERVER_BANDWIDTH`]`)`). The observer estimates the
+    /// torque the model misses (an unknown payload, friction, a contact;
+    /// [`Step::disturbance`]) from the motion and the torque applied over
+    /// the previous tick, and u subtracts it. See [`Tracker::step`].
+    pub observer: Option<f64>,
+    /// Most consecutive degraded ticks (default 20; see [`Step::degraded`]):
+    /// the next one is an error instead.
+    pub max_degraded: u32,
 }
 
 impl<const N: usize> Default for Options<N> {
@@ -55,9 +78,22 @@ impl<const N: usize> Default for Options<N> {
             mode: Mode::Discrete,
             feedforward: true,
             torque_limit: None,
-            max_doublings: 64,
+            max_doublings: MAX_DOUBLINGS,
             max_newton: 6,
+            observer: Some(DEFAULT_OBSERVER_BANDWIDTH),
+            max_degraded: 20,
         }
+    }
+}
+
+impl<const N: usize> Options<N> {
+    /// The doubling bound in use: `max_doublings` capped at [`MAX_DOUBLINGS`].
+    pub fn doublings(&self) -> usize {
+        self.max_doublings.min(MAX_DOUBLINGS)
+    }
+    /// The Newton bound in use: `max_newton` capped at [`MAX_NEWTON`].
+    pub fn newton(&self) -> usize {
+        self.max_newton.min(MAX_NEWTON)
     }
 }
 
@@ -79,6 +115,17 @@ pub struct Step<const N: usize> {
     pub saturated: bool,
     /// Which joints were saturated.
     pub saturated_joints: [bool; N],
+    /// `Some(why)` when this tick's Riccati solve failed (or its gain could
+    /// not be proven stabilizing) and u was computed with the last good
+    /// gain, at the current state, instead. After
+    /// [`Options::max_degraded`] consecutive degraded ticks the next such
+    /// tick returns `why` as the error.
+    pub degraded: Option<TrackerError>,
+    /// The observer's estimate of the torque the model misses, τ̂ = M q̈ +
+    /// C q̇ + G − τ over the last tick (zeros without [`Options::observer`]
+    /// and on the first tick). u includes −τ̂. A norm far above its usual
+    /// level is the standard collision signal of the momentum observer.
+    pub disturbance: [f64; N],
 }
 
 /// Why the tracker refused an input or could not compute a torque. A
@@ -108,9 +155,11 @@ pub enum TrackerError {
     /// The model's A(x), B(x), M, C or G is not finite at this state and
     /// these parameters.
     NonFiniteModel,
-    /// The Riccati equation has no stabilizing solution here: (A(x), B(x))
-    /// is not stabilizable (or (A, Q) not detectable), or a matrix met in
-    /// the solve is singular.
+    /// No gain that provably stabilizes A(x), B(x) was found: (A(x), B(x))
+    /// is not stabilizable, (A, Q) is not detectable (an unstable or
+    /// marginal mode without weight in Q), a matrix met in the solve is
+    /// singular, or the solution failed its checks (positive
+    /// semi-definite, residual, closed-loop stability certificate).
     NotStabilizable,
     /// The Riccati solve did not settle within the iteration bounds of
     /// [`Options`] (or, with generous bounds, eigenvalues of the closed
@@ -118,6 +167,8 @@ pub enum TrackerError {
     NoConvergence,
     /// The computed torque is not finite.
     NonFiniteTorque,
+    /// The observer bandwidth is not a finite positive number.
+    BadObserver,
 }
 
 impl fmt::Display for TrackerError {
@@ -138,9 +189,10 @@ impl fmt::Display for TrackerError {
             ),
             TrackerError::NoConvergence => write!(
                 f,
-                "the Riccati solve did not settle within the iteration bounds (Options::max_doublings)"
+                "the Riccati solve did not settle within the iteration bounds (Options::max_doublings, max_newton)"
             ),
             TrackerError::NonFiniteTorque => write!(f, "the computed torque is not finite"),
+            TrackerError::BadObserver => write!(f, "the observer bandwidth is not a finite positive number"),
         }
     }
 }
@@ -175,6 +227,14 @@ where
     r_inv: Mat<N, N>,
     /// the current Riccati matrix (for `Discrete`, the last tick's DARE solution)
     s: Mat<NS, NS>,
+    /// the last gain proven stabilizing (u = G − K x̃ + feedforward)
+    k: Mat<N, NS>,
+    /// consecutive degraded ticks up to now
+    degraded_run: u32,
+    /// the observer's last state and applied (saturated) torque
+    observed: Option<([f64; NS], [f64; N])>,
+    /// the observer's disturbance estimate
+    disturbance: [f64; N],
     ticks: u64,
     arm: PhantomData<A>,
 }
@@ -186,12 +246,128 @@ fn check_state<const NS: usize>(x: &[f64; NS]) -> Result<(), TrackerError> {
     }
 }
 
+/// The weights Q, R (validated) and R⁻¹ of `params`.
+type Weights<const N: usize, const NS: usize> = (Mat<NS, NS>, Mat<N, N>, Mat<N, N>);
+
+fn weights<A, const N: usize, const NS: usize, const NR: usize>(
+    params: &A::Params,
+) -> Result<Weights<N, NS>, TrackerError>
+where
+    A: Arm<N, NS, NR>,
+{
+    let (q, r) = A::weight_matrices(params);
+    if !is_positive(&q, false) {
+        return Err(TrackerError::BadWeight("Q"));
+    }
+    if !is_positive(&r, true)
+        || r.iter()
+            .flatten()
+            .any(|v| v.abs() < f64::MIN_POSITIVE && *v != 0.0)
+    {
+        return Err(TrackerError::BadWeight("R"));
+    }
+    let r_inv = Lu::new(r)
+        .ok_or(TrackerError::BadWeight("R"))?
+        .solve(&identity::<N>());
+    if !all_finite(&r_inv) {
+        return Err(TrackerError::BadWeight("R"));
+    }
+    Ok((q, r, r_inv))
+}
+
+/// A(x), B(x), Q in the coordinates x_b = D⁻¹x of the balancing similarity
+/// D of A ([`balance`]): A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD,
+/// G_b = B_b R⁻¹ B_bᵀ. A Riccati matrix maps as S_b = DSD, a gain as
+/// K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
+struct Balanced<const N: usize, const NS: usize> {
+    d: [f64; NS],
+    a: Mat<NS, NS>,
+    b: Mat<NS, N>,
+    g: Mat<NS, NS>,
+    q: Mat<NS, NS>,
+}
+
+impl<const N: usize, const NS: usize> Balanced<N, NS> {
+    fn new(a: &Mat<NS, NS>, b: &Mat<NS, N>, q: &Mat<NS, NS>, r_inv: &Mat<N, N>) -> Self {
+        let d = balance(a);
+        let mut ab = *a;
+        let mut qb = *q;
+        let mut bb = *b;
+        for i in 0..NS {
+            for j in 0..NS {
+                ab[i][j] *= d[j] / d[i];
+                qb[i][j] *= d[i] * d[j];
+            }
+            for v in bb[i].iter_mut() {
+                *v /= d[i];
+            }
+        }
+        let mut g = mul(&mul(&bb, r_inv), &transpose(&bb));
+        symmetrize(&mut g);
+        Balanced {
+            d,
+            a: ab,
+            b: bb,
+            g,
+            q: qb,
+        }
+    }
+
+    /// S_b = D S D.
+    fn to_balanced(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
+        let mut out = *s;
+        for i in 0..NS {
+            for j in 0..NS {
+                out[i][j] *= self.d[i] * self.d[j];
+            }
+        }
+        out
+    }
+
+    /// S = D⁻¹ S_b D⁻¹.
+    fn from_balanced(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
+        let mut out = *s;
+        for i in 0..NS {
+            for j in 0..NS {
+                out[i][j] /= self.d[i] * self.d[j];
+            }
+        }
+        out
+    }
+
+    /// The continuous solution S_b: certified (A_b − G_b S_b Hurwitz) and
+    /// mapped back, with its gain K = R⁻¹BᵀS.
+    fn continuous(
+        &self,
+        sb: Mat<NS, NS>,
+        b: &Mat<NS, N>,
+        r_inv: &Mat<N, N>,
+    ) -> Result<(Mat<NS, NS>, Mat<N, NS>), TrackerError> {
+        let gs = mul(&self.g, &sb);
+        let mut ac = self.a;
+        for (r, gr) in ac.iter_mut().zip(&gs) {
+            for (x, y) in r.iter_mut().zip(gr) {
+                *x -= y;
+            }
+        }
+        if !certify::hurwitz(&ac, &sb) {
+            return Err(TrackerError::NotStabilizable);
+        }
+        let s = self.from_balanced(&sb);
+        let k = mul(r_inv, &tmul(b, &s));
+        Ok((s, k))
+    }
+}
+
 impl<A, const N: usize, const NS: usize, const NR: usize> Tracker<A, N, NS, NR>
 where
     A: Arm<N, NS, NR>,
 {
     /// A tracker starting at `x0`, with S(0) the stabilizing solution of the
-    /// continuous algebraic Riccati equation of A(x0), B(x0).
+    /// continuous algebraic Riccati equation of A(x0), B(x0), proven
+    /// stabilizing (see [`Tracker::step`]); its gain is the first "last good
+    /// gain". Fails, with nothing to fall back on, when no such solution is
+    /// found.
     pub fn new(
         _arm: A,
         params: A::Params,
@@ -207,24 +383,13 @@ where
                 return Err(TrackerError::BadTorqueLimit { joint });
             }
         }
+        if let Some(bw) = options.observer {
+            if !(bw.is_finite() && bw > 0.0) {
+                return Err(TrackerError::BadObserver);
+            }
+        }
         check_state(x0)?;
-        let (q, r) = A::weight_matrices(&params);
-        if !is_positive(&q, false) {
-            return Err(TrackerError::BadWeight("Q"));
-        }
-        if !is_positive(&r, true)
-            || r.iter()
-                .flatten()
-                .any(|v| v.abs() < f64::MIN_POSITIVE && *v != 0.0)
-        {
-            return Err(TrackerError::BadWeight("R"));
-        }
-        let r_inv = Lu::new(r)
-            .ok_or(TrackerError::BadWeight("R"))?
-            .solve(&identity::<N>());
-        if !all_finite(&r_inv) {
-            return Err(TrackerError::BadWeight("R"));
-        }
+        let (q, r, r_inv) = weights::<A, N, NS, NR>(&params)?;
         let mut t = Tracker {
             params,
             options,
@@ -232,18 +397,50 @@ where
             r,
             r_inv,
             s: zeros(),
+            k: zeros(),
+            degraded_run: 0,
+            observed: None,
+            disturbance: [0.0; N],
             ticks: 0,
             arm: PhantomData,
         };
         let (a, b) = t.model(x0)?;
-        let g = t.input_weight(&b);
-        t.s = riccati::care_bounded(&a, &g, &q, options.max_doublings)?;
+        let bal = Balanced::new(&a, &b, &q, &r_inv);
+        let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
+        let (s, k) = bal.continuous(sb, &b, &r_inv)?;
+        t.s = s;
+        t.k = k;
         Ok(t)
     }
 
     /// One control tick at state `x` and reference `reference`, `dt` seconds
     /// after the previous tick (the hold time of the returned torque, for
     /// [`Mode::Discrete`] and [`Mode::Flow`]). On error nothing changes.
+    ///
+    /// **No unproven gain.** Every gain is checked before use against the
+    /// model it was designed for: A − BK Hurwitz (`Flow`, `Sdre`) or
+    /// ρ(Ad − Bd K) < 1 (`Discrete`), by a Lyapunov certificate formed from
+    /// the Riccati solution and the gain itself, else by repeated squaring
+    /// (the module docs of `certify` in the source give the proofs). The
+    /// solves run in the coordinates of a diagonal balancing of A(x), so
+    /// badly scaled states get the accuracy of well-scaled ones.
+    ///
+    /// **Degraded ticks.** When the solve fails or is not certified, u is
+    /// computed with the last good gain at the current state and
+    /// [`Step::degraded`] says why; S keeps its last good value as the next
+    /// warm start. [`Options::max_degraded`] consecutive such ticks, and
+    /// then the error is returned.
+    ///
+    /// **Observer.** With [`Options::observer`] (bandwidth ω_o), the
+    /// generalized-momentum observer of De Luca and Mattone in its sampled
+    /// form: over the tick from (q₀, q̇₀) to (q₁, q̇₁) under the held torque
+    /// τ, the model's missing torque is d = M(q̄)(q̇₁ − q̇₀)/dt + C(q̄, v̄)v̄ +
+    /// G(q̄) − τ at the midpoint q̄, v̄ (exact to O(dt²); this needs only
+    /// M·v, C·v and G, so every module works), filtered as τ̂ ← τ̂ + α(d − τ̂),
+    /// α = ω_o dt/(1 + ω_o dt), and u = … − τ̂. It assumes the torque of
+    /// the previous `Step` (after saturation) was applied. A constant
+    /// disturbance is then rejected without steady error, which the
+    /// Riccati gain alone cannot do.
     pub fn step(
         &mut self,
         x: &[f64; NS],
@@ -263,84 +460,24 @@ where
             return Err(TrackerError::NonFiniteReference { index });
         }
         let (a, b) = self.model(x)?;
-        let g = self.input_weight(&b);
         let p = &self.params;
-        let (s_next, mut u) = match self.options.mode {
-            Mode::Flow => {
-                let sd = A::riccati_rhs(p, x, &pack::<NS, NR>(&self.s));
-                // riccati_rhs is eq. 21, Ṡ = −F(S); the flow is Ṡ = +F(S)
-                let f = scale(&unpack::<NS, NR>(&sd), -1.0);
-                if !all_finite(&f) {
-                    return Err(TrackerError::NonFiniteModel);
-                }
-                let s = riccati::flow_step::<NS, NR>(&a, &g, &self.s, &f, dt)?;
-                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
-                (s, u)
-            }
-            Mode::Sdre => {
-                let warm = riccati::newton_kleinman::<NS, NR>(
-                    &a,
-                    &g,
-                    &self.q,
-                    self.s,
-                    self.options.max_newton,
-                );
-                let s = match warm {
-                    Ok(s) => s,
-                    Err(_) => riccati::care_bounded(&a, &g, &self.q, self.options.max_doublings)?,
-                };
-                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
-                (s, u)
-            }
-            Mode::Discrete => {
-                let (ad, gamma) = riccati::zoh(&a, dt).ok_or(TrackerError::NonFiniteModel)?;
-                let bd = mul(&gamma, &b);
-                let rd_inv = scale(&self.r_inv, 1.0 / dt);
-                let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
-                symmetrize(&mut gd);
-                let qd = scale(&self.q, dt);
-                let rd = scale(&self.r, dt);
-                let xd = if self.options.max_newton > 0 {
-                    // warm start from the last tick's X (or the CARE solution at x0)
-                    match riccati::dare_newton::<NS, NR, N>(
-                        &ad,
-                        &bd,
-                        &qd,
-                        &rd,
-                        &gd,
-                        self.s,
-                        self.options.max_newton,
-                    ) {
-                        Ok(x) => x,
-                        Err(_) => riccati::dare_bounded(&ad, &gd, &qd, self.options.max_doublings)?,
-                    }
-                } else {
-                    riccati::dare_bounded(&ad, &gd, &qd, self.options.max_doublings)?
-                };
-                // K = (R dt + BdᵀXBd)⁻¹ BdᵀXAd
-                let btx = tmul(&bd, &xd);
-                let mut lhs = rd;
-                let btxb = mul(&btx, &bd);
-                for i in 0..N {
-                    for j in 0..N {
-                        lhs[i][j] += btxb[i][j];
-                    }
-                }
-                let k = Lu::new(lhs)
-                    .ok_or(TrackerError::NotStabilizable)?
-                    .solve(&mul(&btx, &ad));
-                let gq = A::gravity(p, &split::<N, NS>(x).0);
-                let mut u = gq;
+        let (q, dq) = split::<N, NS>(x);
+        let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt) {
+            Ok((s, k, u)) => (s, k, u, None),
+            Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
+                if self.degraded_run < self.options.max_degraded =>
+            {
+                let mut u = A::gravity(p, &q);
                 for i in 0..N {
                     for j in 0..NS {
-                        u[i] -= k[i][j] * (x[j] - reference.x[j]);
+                        u[i] -= self.k[i][j] * (x[j] - reference.x[j]);
                     }
                 }
-                (xd, u)
+                (self.s, self.k, u, Some(e))
             }
+            Err(e) => return Err(e),
         };
         if self.options.feedforward {
-            let (q, dq) = split::<N, NS>(x);
             let (_, dq_d) = split::<N, NS>(&reference.x);
             let m_a = A::mass_times(p, &q, &reference.qdd);
             let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
@@ -348,7 +485,37 @@ where
                 u[i] += m_a[i] + c_v[i];
             }
         }
-        if u.iter().any(|v| !v.is_finite()) || !all_finite(&s_next) {
+        let disturbance = match (self.options.observer, &self.observed) {
+            (Some(bw), Some((x0, tau))) => {
+                let (q0, dq0) = split::<N, NS>(x0);
+                let mut qm = [0.0; N];
+                let mut vm = [0.0; N];
+                let mut acc = [0.0; N];
+                for i in 0..N {
+                    qm[i] = 0.5 * (q0[i] + q[i]);
+                    vm[i] = 0.5 * (dq0[i] + dq[i]);
+                    acc[i] = (dq[i] - dq0[i]) / dt;
+                }
+                let m_a = A::mass_times(p, &qm, &acc);
+                let c_v = A::coriolis_times(p, &qm, &vm, &vm);
+                let g = A::gravity(p, &qm);
+                let alpha = bw * dt / (1.0 + bw * dt);
+                let mut est = self.disturbance;
+                for i in 0..N {
+                    let d = m_a[i] + c_v[i] + g[i] - tau[i];
+                    est[i] += alpha * (d - est[i]);
+                }
+                est
+            }
+            _ => [0.0; N],
+        };
+        for i in 0..N {
+            u[i] -= disturbance[i];
+        }
+        if u.iter().any(|v| !v.is_finite())
+            || !all_finite(&s_next)
+            || disturbance.iter().any(|v| !v.is_finite())
+        {
             return Err(TrackerError::NonFiniteTorque);
         }
         let mut saturated_joints = [false; N];
@@ -361,12 +528,157 @@ where
             }
         }
         self.s = s_next;
+        self.k = k;
+        self.degraded_run = if degraded.is_some() {
+            self.degraded_run + 1
+        } else {
+            0
+        };
+        if self.options.observer.is_some() {
+            self.observed = Some((*x, u));
+            self.disturbance = disturbance;
+        }
         self.ticks += 1;
         Ok(Step {
             u,
             saturated: saturated_joints.iter().any(|&s| s),
             saturated_joints,
+            degraded,
+            disturbance,
         })
+    }
+
+    /// This tick's certified S, K and u without feedforward and observer.
+    #[allow(clippy::type_complexity)]
+    fn solve(
+        &self,
+        a: &Mat<NS, NS>,
+        b: &Mat<NS, N>,
+        x: &[f64; NS],
+        reference: &Reference<N, NS>,
+        dt: f64,
+    ) -> Result<(Mat<NS, NS>, Mat<N, NS>, [f64; N]), TrackerError> {
+        let p = &self.params;
+        let bal = Balanced::new(a, b, &self.q, &self.r_inv);
+        let warm = bal.to_balanced(&self.s);
+        match self.options.mode {
+            Mode::Flow => {
+                let sd = A::riccati_rhs(p, x, &pack::<NS, NR>(&self.s));
+                // riccati_rhs is eq. 21, Ṡ = −F(S); the flow is Ṡ = +F(S)
+                let f = bal.to_balanced(&scale(&unpack::<NS, NR>(&sd), -1.0));
+                if !all_finite(&f) {
+                    return Err(TrackerError::NonFiniteModel);
+                }
+                let sb = riccati::flow_step::<NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
+                let (s, k) = bal.continuous(sb, b, &self.r_inv)?;
+                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
+                Ok((s, k, u))
+            }
+            Mode::Sdre => {
+                let newton = riccati::newton_kleinman::<NS, NR>(
+                    &bal.a,
+                    &bal.g,
+                    &bal.q,
+                    warm,
+                    self.options.newton(),
+                );
+                let certified = newton.map_err(TrackerError::from).and_then(|sb| {
+                    bal.continuous(sb, b, &self.r_inv)
+                });
+                let (s, k) = match certified {
+                    Ok(sk) => sk,
+                    Err(_) => {
+                        let sb = riccati::care_bounded(
+                            &bal.a,
+                            &bal.g,
+                            &bal.q,
+                            self.options.doublings(),
+                        )?;
+                        bal.continuous(sb, b, &self.r_inv)?
+                    }
+                };
+                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
+                Ok((s, k, u))
+            }
+            Mode::Discrete => {
+                let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
+                let bd = mul(&gamma, &bal.b);
+                let rd_inv = scale(&self.r_inv, 1.0 / dt);
+                let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
+                symmetrize(&mut gd);
+                let qd = scale(&bal.q, dt);
+                let rd = scale(&self.r, dt);
+                let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
+                let xb = if self.options.newton() > 0 {
+                    // warm start from the last tick's X (or the CARE solution at x0)
+                    riccati::dare_newton::<NS, NR, N>(
+                        &ad,
+                        &bd,
+                        &qd,
+                        &rd,
+                        &gd,
+                        warm,
+                        self.options.newton(),
+                    )
+                    .or_else(|_| doubling())?
+                } else {
+                    doubling()?
+                };
+                // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
+                let btx = tmul(&bd, &xb);
+                let mut lhs = rd;
+                let btxb = mul(&btx, &bd);
+                for i in 0..N {
+                    for j in 0..N {
+                        lhs[i][j] += btxb[i][j];
+                    }
+                }
+                let kb = Lu::new(lhs)
+                    .ok_or(TrackerError::NotStabilizable)?
+                    .solve(&mul(&btx, &ad));
+                let mut closed = ad;
+                let bk = mul(&bd, &kb);
+                for (r, br) in closed.iter_mut().zip(&bk) {
+                    for (v, w) in r.iter_mut().zip(br) {
+                        *v -= w;
+                    }
+                }
+                if !certify::schur_stable(&closed, &xb) {
+                    return Err(TrackerError::NotStabilizable);
+                }
+                let mut k = kb;
+                for row in k.iter_mut() {
+                    for (v, d) in row.iter_mut().zip(&bal.d) {
+                        *v /= d;
+                    }
+                }
+                let mut u = A::gravity(p, &split::<N, NS>(x).0);
+                for i in 0..N {
+                    for j in 0..NS {
+                        u[i] -= k[i][j] * (x[j] - reference.x[j]);
+                    }
+                }
+                Ok((bal.from_balanced(&xb), k, u))
+            }
+        }
+    }
+
+    /// Changes the model's parameters (a payload picked up or put down, a
+    /// re-identified link) on a running tracker. Q and R are re-read from
+    /// the new parameters and checked as in [`Tracker::new`]; the Riccati
+    /// matrix and the last good gain are kept as the next tick's warm start
+    /// and fallback, and the observer keeps its estimate (which then
+    /// settles to what the new model still misses). The next [`step`] solves
+    /// for the new model. On error nothing changes.
+    ///
+    /// [`step`]: Tracker::step
+    pub fn set_params(&mut self, params: A::Params) -> Result<(), TrackerError> {
+        let (q, r, r_inv) = weights::<A, N, NS, NR>(&params)?;
+        self.params = params;
+        self.q = q;
+        self.r = r;
+        self.r_inv = r_inv;
+        Ok(())
     }
 
     /// The current Riccati matrix, packed as the generated code packs it
@@ -379,6 +691,13 @@ where
     /// The current Riccati matrix, full.
     pub fn riccati_matrix(&self) -> [[f64; NS]; NS] {
         self.s
+    }
+
+    /// The last gain proven stabilizing: u = G − K(x − x_d) (+ feedforward
+    /// − observer). For [`Mode::Flow`] and [`Mode::Sdre`] K = R⁻¹BᵀS, for
+    /// [`Mode::Discrete`] the discrete LQR gain.
+    pub fn gain(&self) -> [[f64; NS]; N] {
+        self.k
     }
 
     /// The parameters in use.
@@ -403,13 +722,6 @@ where
         } else {
             Err(TrackerError::NonFiniteModel)
         }
-    }
-
-    /// B R⁻¹ Bᵀ.
-    fn input_weight(&self, b: &Mat<NS, N>) -> Mat<NS, NS> {
-        let mut g = mul(&mul(b, &self.r_inv), &transpose(b));
-        symmetrize(&mut g);
-        g
     }
 }
 

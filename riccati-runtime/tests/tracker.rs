@@ -364,8 +364,46 @@ fn unstabilizable_and_unconverged_solves_are_errors() {
     let x = [0.1, 0.0, 0.0, 0.0];
     assert!(t1.step(&x, &r, 1e-2).is_ok());
     // the discrete equation converges in fewer doublings at dt = 10 ms than
-    // at dt = 1 µs (factor e^{λ dt} nearer 1), where 12 are not enough
+    // at dt = 1 µs (factor e^{λ dt} nearer 1), where 12 are not enough: the
+    // tick degrades to the last good gain, and says so
+    let good = t1.gain();
+    let s_before = t1.riccati_matrix();
+    let degraded = t1.step(&x, &r, 1e-6).unwrap();
+    assert_eq!(degraded.degraded, Some(TrackerError::NoConvergence));
+    assert_eq!(t1.gain(), good);
+    assert_eq!(t1.riccati_matrix(), s_before);
+    // u = −K x̃ (G = 0, no feedforward reference, the observer's first
+    // estimate from a state at rest under the held torque)
+    let want: Vec<f64> = (0..2)
+        .map(|i| -(0..4).map(|j| good[i][j] * x[j]).sum::<f64>() - degraded.disturbance[i])
+        .collect();
+    for i in 0..2 {
+        assert!((degraded.u[i] - want[i]).abs() <= 1e-12 * want[i].abs().max(1.0));
+    }
+    // with no degraded ticks allowed it is the error
+    let mut t0 = Tracker::new(
+        Matrices,
+        p2,
+        &[0.0; 4],
+        Options {
+            mode: Mode::Discrete,
+            max_doublings: 12,
+            max_newton: 0,
+            max_degraded: 0,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    assert!(t0.step(&x, &r, 1e-2).is_ok());
+    assert_eq!(t0.step(&x, &r, 1e-6), Err(TrackerError::NoConvergence));
+    // and after max_degraded consecutive degraded ticks, too
+    for k in 1..20 {
+        assert!(t1.step(&x, &r, 1e-6).unwrap().degraded.is_some(), "tick {k}");
+    }
     assert_eq!(t1.step(&x, &r, 1e-6), Err(TrackerError::NoConvergence));
+    // a good tick resets the count
+    assert!(t1.step(&x, &r, 1e-2).unwrap().degraded.is_none());
+    assert!(t1.step(&x, &r, 1e-6).unwrap().degraded.is_some());
 }
 
 #[test]

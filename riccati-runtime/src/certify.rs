@@ -1,0 +1,134 @@
+//! Stability certificates: no gain leaves the tracker unless the closed
+//! loop it was designed for is proven stable.
+//!
+//! Two proofs, the cheap one first:
+//! - **Lyapunov.** For a discrete closed loop L = Ad − Bd K and the DARE
+//!   solution X: if X ≻ 0 and W = X − LᵀXL ≻ 0, then V(x) = xᵀXx decreases
+//!   along every trajectory, so ρ(L) < 1. For a continuous one Ac = A − BK
+//!   and the CARE (or flow) matrix S: if S ≻ 0 and W = −(AcᵀS + SAc) ≻ 0,
+//!   every eigenvalue of Ac has negative real part. W is formed from the
+//!   gain actually returned, not taken from the equation, so the proof holds
+//!   for the computed gain whatever the solver's error. Each "≻ 0" is a
+//!   Cholesky factorization of the matrix minus a floor that dominates the
+//!   rounding of forming it (`LYAPUNOV_MARGIN` · K · ε · the scale of the
+//!   products). One or two K × K products and two factorizations.
+//! - **Squaring**, when the first does not apply (X is only semi-definite
+//!   when a stable mode has no weight; W is when Q is singular): for any
+//!   induced norm, ρ(L)^m ≤ ‖Lᵐ‖, so ‖L^(2^k)‖₁ < ½ for some
+//!   k ≤ [`MAX_SQUARINGS`] proves ρ(L) < 1. A continuous Ac is first mapped
+//!   to L = (γI − Ac)⁻¹(γI + Ac), γ = ‖Ac‖₁, which has ρ(L) < 1 exactly
+//!   when Ac is Hurwitz. Squaring can never certify an unstable or marginal
+//!   loop (then ‖Lᵐ‖ ≥ ρ(L)ᵐ ≥ 1); it certifies ρ(L)^(2^40) < ½, i.e.
+//!   ρ(L) < 1 − 6.3·10⁻¹³, which rounding of an exactly marginal
+//!   eigenvalue (≈ 10⁻¹⁶ relative) cannot reach.
+
+use crate::linalg::{exceeds, identity, mul, norm1, tmul, Lu, Mat};
+
+/// Most squarings of the second certificate (2^40 ≈ 1.1·10¹²).
+pub(crate) const MAX_SQUARINGS: usize = 40;
+
+/// Multiple of K · ε · scale that a Lyapunov certificate's matrices must
+/// exceed in their smallest eigenvalue.
+const LYAPUNOV_MARGIN: f64 = 64.0;
+
+/// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain.
+pub(crate) fn schur_stable<const K: usize>(l: &Mat<K, K>, x: &Mat<K, K>) -> bool {
+    let eps = f64::EPSILON * K as f64 * LYAPUNOV_MARGIN;
+    let xs = norm1(x);
+    if xs.is_finite() && exceeds(x, eps * xs) {
+        let ltxl = mul(&tmul(l, x), l);
+        let mut w = *x;
+        for (wr, pr) in w.iter_mut().zip(&ltxl) {
+            for (a, b) in wr.iter_mut().zip(pr) {
+                *a -= b;
+            }
+        }
+        let ln = norm1(l);
+        if exceeds(&w, eps * xs * (1.0 + ln) * (1.0 + ln)) {
+            return true;
+        }
+    }
+    squares_to_zero(*l)
+}
+
+/// Whether every eigenvalue of `ac` is proven to have negative real part,
+/// given the Riccati matrix `s` behind the gain.
+pub(crate) fn hurwitz<const K: usize>(ac: &Mat<K, K>, s: &Mat<K, K>) -> bool {
+    let eps = f64::EPSILON * K as f64 * LYAPUNOV_MARGIN;
+    let ss = norm1(s);
+    let an = norm1(ac);
+    if !(an.is_finite() && ss.is_finite()) {
+        return false;
+    }
+    if exceeds(s, eps * ss) {
+        let sa = mul(s, ac);
+        let mut w = sa;
+        for i in 0..K {
+            for j in 0..K {
+                w[i][j] = -(sa[i][j] + sa[j][i]);
+            }
+        }
+        if exceeds(&w, 2.0 * eps * ss * an) {
+            return true;
+        }
+    }
+    if an == 0.0 {
+        return false; // Ac = 0: every eigenvalue on the axis
+    }
+    let gamma = an;
+    let mut minus = identity::<K>();
+    let mut plus = identity::<K>();
+    for i in 0..K {
+        for j in 0..K {
+            minus[i][j] = minus[i][j] * gamma - ac[i][j];
+            plus[i][j] = plus[i][j] * gamma + ac[i][j];
+        }
+    }
+    match Lu::new(minus) {
+        Some(lu) => squares_to_zero(lu.solve(&plus)),
+        // γ is an eigenvalue of Ac: unstable
+        None => false,
+    }
+}
+
+/// Whether ‖L^(2^k)‖₁ < ½ for some k ≤ [`MAX_SQUARINGS`].
+fn squares_to_zero<const K: usize>(mut p: Mat<K, K>) -> bool {
+    for k in 0..=MAX_SQUARINGS {
+        let n = norm1(&p);
+        if !n.is_finite() || n > 1e150 {
+            return false;
+        }
+        if n < 0.5 {
+            return true;
+        }
+        if k < MAX_SQUARINGS {
+            p = mul(&p, &p);
+        }
+    }
+    false
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stable_unstable_and_marginal_loops() {
+        // continuous: stable, unstable, marginal (a zero eigenvalue), a
+        // lightly damped pair, and a Jordan block at 0
+        let s = identity::<2>();
+        assert!(hurwitz(&[[-1.0, 0.0], [0.0, -2.0]], &s));
+        assert!(hurwitz(&[[0.0, 1.0], [-4.0, -0.01]], &[[0.0; 2]; 2]));
+        assert!(!hurwitz(&[[0.0, 1.0], [4.0, -0.2]], &s));
+        assert!(!hurwitz(&[[0.0, 1.0], [0.0, -1.0]], &[[0.0, 0.0], [0.0, 1.0]]));
+        assert!(!hurwitz(&[[0.0, 1.0], [-4.0, 0.0]], &s));
+        assert!(!hurwitz(&[[0.0, 1.0], [0.0, 0.0]], &s));
+        // discrete
+        let x = identity::<2>();
+        assert!(schur_stable(&[[0.5, 0.3], [0.0, 0.9]], &x));
+        assert!(schur_stable(&[[0.999_999, 1.0], [0.0, 0.999]], &[[0.0; 2]; 2]));
+        assert!(!schur_stable(&[[1.0, 1e-3], [0.0, 0.999]], &x));
+        assert!(!schur_stable(&[[1.0 + 1e-9, 0.0], [0.0, 0.5]], &x));
+        assert!(!schur_stable(&[[0.0, 1.0], [-1.0, 0.0]], &x));
+    }
+}
