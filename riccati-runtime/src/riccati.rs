@@ -347,8 +347,12 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
 
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
 /// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
-/// until the relative change is below 1e-5 (the error is then about its
-/// square, 1e-10) or `steps` steps; checked like [`dare_bounded`].
+/// until the relative change is below `tol` or `steps` steps; checked like
+/// [`dare_bounded`]. From a warm start near X (the last tick's solution)
+/// the iteration is in its quadratic phase and `tol` = 1e-5 leaves an error
+/// of about its square; from a far one (the CARE solution, on the first
+/// tick) the first steps are not yet quadratic and the tracker uses 1e-9
+/// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7).
 pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
     ad: &Mat<K, K>,
     bd: &Mat<K, M>,
@@ -357,6 +361,7 @@ pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
     gd: &Mat<K, K>,
     mut x: Mat<K, K>,
     steps: usize,
+    tol: f64,
 ) -> Result<Mat<K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {
@@ -383,7 +388,7 @@ pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
         if !change.is_finite() {
             return Err(SolveError::Singular);
         }
-        if change < 1e-5 {
+        if change < tol {
             converged = true;
             break;
         }

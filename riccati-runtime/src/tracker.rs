@@ -231,6 +231,9 @@ where
     k: Mat<N, NS>,
     /// consecutive degraded ticks up to now
     degraded_run: u32,
+    /// whether S is not the last tick's solution for these parameters (at
+    /// `new`, after `set_params` or a degraded tick): the warm start is far
+    fresh: bool,
     /// the observer's last state and applied (saturated) torque
     observed: Option<([f64; NS], [f64; N])>,
     /// the observer's disturbance estimate
@@ -399,6 +402,7 @@ where
             s: zeros(),
             k: zeros(),
             degraded_run: 0,
+            fresh: true,
             observed: None,
             disturbance: [0.0; N],
             ticks: 0,
@@ -529,6 +533,7 @@ where
         }
         self.s = s_next;
         self.k = k;
+        self.fresh = degraded.is_some();
         self.degraded_run = if degraded.is_some() {
             self.degraded_run + 1
         } else {
@@ -619,6 +624,7 @@ where
                         &gd,
                         warm,
                         self.options.newton(),
+                        if self.fresh { 1e-9 } else { 1e-5 },
                     )
                     .or_else(|_| doubling())?
                 } else {
@@ -678,6 +684,7 @@ where
         self.q = q;
         self.r = r;
         self.r_inv = r_inv;
+        self.fresh = true;
         Ok(())
     }
 

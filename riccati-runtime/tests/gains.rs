@@ -1,0 +1,484 @@
+//! Every gain the tracker returns as `Ok`, against an independent dense
+//! reference written here with nalgebra: the stabilizing solution of the
+//! CARE (and of the DARE of the zero-order hold, by nalgebra's matrix
+//! exponential) from the matrix sign function of the Hamiltonian (for the
+//! DARE, of the Cayley transform of the symplectic matrix), and the closed
+//! loop's eigenvalues by nalgebra's Schur decomposition. None of this is the
+//! tracker's own algorithm (doubling, Newton, Lyapunov certificates).
+//!
+//! Linear mechanical systems M q̈ + D q̇ + K q = u with N = 1..7 are drawn
+//! at random: well posed ones (which must give `Ok` and the reference gain),
+//! badly scaled ones (a diag(10⁻⁴, 10⁴, …) similarity of a well-posed one,
+//! compared in the original coordinates), undetectable ones (an unstable
+//! joint without weight in Q) and marginal ones (a free joint weighted only
+//! in velocity, which has no stabilizing solution). An `Ok` gain must
+//! always stabilize; the marginal ones must be errors.
+
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::DMatrix;
+use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, TrackerError};
+
+/// A linear system as an `Arm` (M = I in mass_times is not used: the
+/// feedforward and the observer are off).
+#[derive(Clone, Copy, Debug, Default)]
+struct Lin<const N: usize, const NS: usize, const NR: usize>;
+
+#[derive(Clone, Copy, Debug)]
+struct LinParams<const N: usize, const NS: usize> {
+    a: [[f64; NS]; NS],
+    b: [[f64; N]; NS],
+    q: [[f64; NS]; NS],
+    r: [[f64; N]; N],
+}
+
+fn dm<const R: usize, const C: usize>(m: &[[f64; C]; R]) -> DMatrix<f64> {
+    DMatrix::from_fn(R, C, |i, j| m[i][j])
+}
+
+fn unpack<const NS: usize, const NR: usize>(s: &[f64; NR]) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(NS, NS);
+    let mut k = 0;
+    for i in 0..NS {
+        for j in i..NS {
+            m[(i, j)] = s[k];
+            m[(j, i)] = s[k];
+            k += 1;
+        }
+    }
+    m
+}
+
+impl<const N: usize, const NS: usize, const NR: usize> Arm<N, NS, NR> for Lin<N, NS, NR> {
+    type Params = LinParams<N, NS>;
+    const NAME: &'static str = "linear";
+    fn mass_times(_: &Self::Params, _: &[f64; N], v: &[f64; N]) -> [f64; N] {
+        *v
+    }
+    fn coriolis_times(_: &Self::Params, _: &[f64; N], _: &[f64; N], _: &[f64; N]) -> [f64; N] {
+        [0.0; N]
+    }
+    fn gravity(_: &Self::Params, _: &[f64; N]) -> [f64; N] {
+        [0.0; N]
+    }
+    fn state_matrices(p: &Self::Params, _: &[f64; NS]) -> ([[f64; NS]; NS], [[f64; N]; NS]) {
+        (p.a, p.b)
+    }
+    fn riccati_rhs(p: &Self::Params, _: &[f64; NS], s: &[f64; NR]) -> [f64; NR] {
+        // eq. 21: Ṡ = −(Q − S G S + S A + Aᵀ S)
+        let s = unpack::<NS, NR>(s);
+        let (a, b, q, r) = (dm(&p.a), dm(&p.b), dm(&p.q), dm(&p.r));
+        let g = &b * r.try_inverse().unwrap() * b.transpose();
+        let f = q - &s * g * &s + &s * &a + a.transpose() * &s;
+        let mut out = [0.0; NR];
+        let mut k = 0;
+        for i in 0..NS {
+            for j in i..NS {
+                out[k] = -f[(i, j)];
+                k += 1;
+            }
+        }
+        out
+    }
+    fn control(p: &Self::Params, x: &[f64; NS], x_ref: &[f64; NS], s: &[f64; NR]) -> [f64; N] {
+        let s = unpack::<NS, NR>(s);
+        let k = dm(&p.r).try_inverse().unwrap() * dm(&p.b).transpose() * s;
+        let mut u = [0.0; N];
+        for i in 0..N {
+            for j in 0..NS {
+                u[i] -= k[(i, j)] * (x[j] - x_ref[j]);
+            }
+        }
+        u
+    }
+    fn weight_matrices(p: &Self::Params) -> ([[f64; NS]; NS], [[f64; N]; N]) {
+        (p.q, p.r)
+    }
+}
+
+/// The matrix sign function by Newton's iteration with determinant scaling
+/// (Byers); `None` when it does not settle (eigenvalues on or near the
+/// imaginary axis).
+fn sign(mut z: DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = z.nrows() as f64;
+    for _ in 0..100 {
+        let inv = z.clone().try_inverse()?;
+        let det = z.determinant().abs();
+        let c = if det.is_finite() && det > 0.0 {
+            det.powf(1.0 / n)
+        } else {
+            1.0
+        };
+        let next = (&z / c + inv * c) * 0.5;
+        let change = (&next - &z).norm() / next.norm();
+        z = next;
+        if !change.is_finite() {
+            return None;
+        }
+        if change < 1e-14 {
+            return Some(z);
+        }
+    }
+    None
+}
+
+/// X with [I; X] spanning the stable invariant subspace of H (from its sign
+/// W: (W + I)[I; X] = 0), by least squares; `None` when that subspace is
+/// not a graph (σ_min/σ_max of its basis below 1e-10).
+fn stable_graph(h: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let k = h.nrows() / 2;
+    let mut w = sign(h.clone())?;
+    for i in 0..2 * k {
+        w[(i, i)] += 1.0;
+    }
+    // [W12; W22 + I] X = −[W11 + I; W21]
+    let lhs = w.columns(k, k).into_owned();
+    let rhs = -w.columns(0, k).into_owned();
+    let svd = lhs.clone().svd(true, true);
+    let sv = &svd.singular_values;
+    if sv.min() < 1e-10 * sv.max() {
+        return None;
+    }
+    let x = svd.solve(&rhs, 0.0).ok()?;
+    Some((&x + x.transpose()) * 0.5)
+}
+
+fn care_reference(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let k = a.nrows();
+    let mut h = DMatrix::zeros(2 * k, 2 * k);
+    h.view_mut((0, 0), (k, k)).copy_from(a);
+    h.view_mut((0, k), (k, k)).copy_from(&(-g));
+    h.view_mut((k, 0), (k, k)).copy_from(&(-q));
+    h.view_mut((k, k), (k, k)).copy_from(&(-a.transpose()));
+    stable_graph(&h)
+}
+
+/// (Ad, Bd) of the zero-order hold, from exp([[A, B], [0, 0]] dt).
+fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+    let (k, m) = (a.nrows(), b.ncols());
+    let mut z = DMatrix::zeros(k + m, k + m);
+    z.view_mut((0, 0), (k, k)).copy_from(&(a * dt));
+    z.view_mut((0, k), (k, m)).copy_from(&(b * dt));
+    let e = z.exp();
+    (
+        e.view((0, 0), (k, k)).into_owned(),
+        e.view((0, k), (k, m)).into_owned(),
+    )
+}
+
+/// The DARE's stabilizing X from the symplectic matrix
+/// Z = [[A + G A⁻ᵀ Q, −G A⁻ᵀ], [−A⁻ᵀ Q, A⁻ᵀ]] and its Cayley transform
+/// (Z − I)(Z + I)⁻¹, whose left half-plane is Z's unit disc.
+fn dare_reference(
+    ad: &DMatrix<f64>,
+    gd: &DMatrix<f64>,
+    qd: &DMatrix<f64>,
+) -> Option<DMatrix<f64>> {
+    let k = ad.nrows();
+    let ait = ad.transpose().try_inverse()?;
+    let mut z = DMatrix::zeros(2 * k, 2 * k);
+    z.view_mut((0, 0), (k, k))
+        .copy_from(&(ad + gd * &ait * qd));
+    z.view_mut((0, k), (k, k)).copy_from(&(-(gd * &ait)));
+    z.view_mut((k, 0), (k, k)).copy_from(&(-(&ait * qd)));
+    z.view_mut((k, k), (k, k)).copy_from(&ait);
+    let eye = DMatrix::identity(2 * k, 2 * k);
+    let h = (&z - &eye) * (&z + &eye).try_inverse()?;
+    stable_graph(&h)
+}
+
+/// Largest real part (continuous) or modulus (discrete) of the spectrum.
+fn abscissa(m: &DMatrix<f64>, discrete: bool) -> f64 {
+    m.complex_eigenvalues()
+        .iter()
+        .map(|l| if discrete { l.norm() } else { l.re })
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kind {
+    WellPosed,
+    Scaled,
+    Undetectable,
+    Marginal,
+}
+
+/// The deterministic xorshift of the workspace's tests.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+    fn log(&mut self, lo: f64, hi: f64) -> f64 {
+        (self.range(lo.ln(), hi.ln())).exp()
+    }
+}
+
+fn spd(rng: &mut Rng, n: usize, lo: f64, hi: f64) -> DMatrix<f64> {
+    let f = DMatrix::from_fn(n, n, |_, _| rng.range(-1.0, 1.0));
+    let mut m = &f * f.transpose() * 0.3;
+    for i in 0..n {
+        m[(i, i)] += rng.log(lo, hi);
+    }
+    m
+}
+
+/// One system of `kind`: (A, B, Q, R) and the similarity T (x' = T x).
+#[allow(clippy::type_complexity)]
+fn draw(
+    rng: &mut Rng,
+    n: usize,
+    kind: Kind,
+) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+    let decoupled = matches!(kind, Kind::Undetectable | Kind::Marginal);
+    let (m, mut ks, mut d) = if decoupled {
+        (
+            DMatrix::from_fn(n, n, |i, j| if i == j { rng.log(0.1, 10.0) } else { 0.0 }),
+            DMatrix::from_fn(n, n, |i, j| if i == j { rng.range(-20.0, 50.0) } else { 0.0 }),
+            DMatrix::from_fn(n, n, |i, j| if i == j { rng.range(0.0, 2.0) } else { 0.0 }),
+        )
+    } else {
+        let mut ks = spd(rng, n, 1.0, 50.0);
+        // an indefinite stiffness (gravity above a joint) half of the time
+        if rng.next() < 0.5 {
+            ks[(0, 0)] -= 60.0;
+        }
+        (spd(rng, n, 0.1, 10.0), ks, spd(rng, n, 1e-3, 2.0))
+    };
+    let mut qd: Vec<f64> = (0..2 * n).map(|_| rng.log(1e-2, 1e2)).collect();
+    match kind {
+        Kind::Undetectable => {
+            ks[(0, 0)] = -rng.range(1.0, 20.0); // unstable joint 0
+            let tiny = [0.0, 5e-324, 1e-20][(rng.next() * 3.0) as usize % 3];
+            qd[0] = tiny;
+            qd[n] = tiny;
+        }
+        Kind::Marginal => {
+            ks[(0, 0)] = 0.0;
+            d[(0, 0)] = 0.0; // a free, undamped joint: a double integrator
+            qd[0] = 0.0; // weighted in velocity only
+        }
+        _ => {}
+    }
+    let mi = m.clone().try_inverse().unwrap();
+    let mut a = DMatrix::zeros(2 * n, 2 * n);
+    let mut b = DMatrix::zeros(2 * n, n);
+    for i in 0..n {
+        a[(i, n + i)] = 1.0;
+    }
+    a.view_mut((n, 0), (n, n)).copy_from(&(-(&mi * &ks)));
+    a.view_mut((n, n), (n, n)).copy_from(&(-(&mi * &d)));
+    b.view_mut((n, 0), (n, n)).copy_from(&mi);
+    let q = DMatrix::from_fn(2 * n, 2 * n, |i, j| if i == j { qd[i] } else { 0.0 });
+    let r = spd(rng, n, 0.01, 1.0);
+    let t: Vec<f64> = (0..2 * n)
+        .map(|i| {
+            if kind == Kind::Scaled {
+                if i % 2 == 0 {
+                    1e-4
+                } else {
+                    1e4
+                }
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    (a, b, q, r, t)
+}
+
+fn fixed<const R: usize, const C: usize>(m: &DMatrix<f64>) -> [[f64; C]; R] {
+    let mut out = [[0.0; C]; R];
+    for i in 0..R {
+        for j in 0..C {
+            out[i][j] = m[(i, j)];
+        }
+    }
+    out
+}
+
+#[derive(Default, Debug)]
+struct Tally {
+    ok: usize,
+    err: usize,
+    worst: [f64; 3],
+}
+
+/// Runs one drawn system through every mode; panics on a wrong `Ok`.
+fn case<const N: usize, const NS: usize, const NR: usize>(
+    rng: &mut Rng,
+    kind: Kind,
+    tally: &mut Tally,
+) {
+    let (a, b, q, r, t) = draw(rng, N, kind);
+    let dt = rng.log(1e-4, 0.1);
+    let ti = DMatrix::from_fn(NS, NS, |i, j| if i == j { 1.0 / t[i] } else { 0.0 });
+    let tm = DMatrix::from_fn(NS, NS, |i, j| if i == j { t[i] } else { 0.0 });
+    // the tracker sees x' = T x: A' = T A T⁻¹, B' = T B, Q' = T⁻¹ Q T⁻¹
+    let p = LinParams::<N, NS> {
+        a: fixed(&(&tm * &a * &ti)),
+        b: fixed(&(&tm * &b)),
+        q: fixed(&(&ti * &q * &ti)),
+        r: fixed(&r),
+    };
+    let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
+    for (mi, mode) in [Mode::Flow, Mode::Sdre, Mode::Discrete].into_iter().enumerate() {
+        let discrete = mode == Mode::Discrete;
+        let (ad, bd) = zoh(&a, &b, dt);
+        let reference = if discrete {
+            let gd = &bd * (&r * dt).try_inverse().unwrap() * bd.transpose();
+            dare_reference(&ad, &gd, &(&q * dt)).map(|x| {
+                let lhs = &r * dt + bd.transpose() * &x * &bd;
+                lhs.try_inverse().unwrap() * bd.transpose() * &x * &ad
+            })
+        } else {
+            care_reference(&a, &g, &q)
+                .map(|s| r.clone().try_inverse().unwrap() * b.transpose() * s)
+        };
+        let options = Options {
+            mode,
+            feedforward: false,
+            observer: None,
+            ..Options::default()
+        };
+        let x0 = [0.0; NS];
+        let got = Tracker::new(Lin::<N, NS, NR>, p, &x0, options).and_then(|mut tr| {
+            let rf = Reference {
+                x: [0.0; NS],
+                qdd: [0.0; N],
+            };
+            let st = tr.step(&x0, &rf, dt)?;
+            match st.degraded {
+                Some(e) => Err(e),
+                None => Ok(tr.gain()),
+            }
+        });
+        let what = format!("N = {N}, {kind:?}, {mode:?}, dt = {dt:e}");
+        match got {
+            Ok(k) => {
+                tally.ok += 1;
+                // back to the original coordinates: u = −K' T x
+                let k = dm(&k) * &tm;
+                let closed = if discrete { &ad - &bd * &k } else { &a - &b * &k };
+                let ab = abscissa(&closed, discrete);
+                assert!(
+                    if discrete { ab < 1.0 } else { ab < 0.0 },
+                    "{what}: Ok gain does not stabilize (abscissa {ab:e})"
+                );
+                assert!(kind != Kind::Marginal, "{what}: Ok without a stabilizing solution");
+                if let Some(kr) = &reference {
+                    let e = (&k - kr).norm() / kr.norm().max(f64::MIN_POSITIVE);
+                    tally.worst[mi] = tally.worst[mi].max(e);
+                    let tol = if discrete { 1e-8 } else { 1e-9 };
+                    assert!(e <= tol, "{what}: gain off the reference by {e:e}");
+                }
+            }
+            Err(e) => {
+                tally.err += 1;
+                assert!(
+                    matches!(kind, Kind::Undetectable | Kind::Marginal),
+                    "{what}: a well-posed system refused: {e}"
+                );
+                assert!(
+                    matches!(e, TrackerError::NotStabilizable | TrackerError::NoConvergence),
+                    "{what}: {e}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn every_ok_gain_is_the_stabilizing_one() {
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let mut tally = Tally::default();
+    let kinds = [Kind::WellPosed, Kind::Scaled, Kind::Undetectable, Kind::Marginal];
+    for round in 0..6 {
+        for kind in kinds {
+            let _ = round;
+            case::<1, 2, 3>(&mut rng, kind, &mut tally);
+            case::<2, 4, 10>(&mut rng, kind, &mut tally);
+            case::<3, 6, 21>(&mut rng, kind, &mut tally);
+            case::<4, 8, 36>(&mut rng, kind, &mut tally);
+            case::<5, 10, 55>(&mut rng, kind, &mut tally);
+            case::<6, 12, 78>(&mut rng, kind, &mut tally);
+            case::<7, 14, 105>(&mut rng, kind, &mut tally);
+        }
+    }
+    eprintln!("{tally:?}");
+    // 6 rounds × 4 kinds × 7 sizes × 3 modes
+    assert_eq!(tally.ok + tally.err, 504);
+    // the well-posed and scaled half is always Ok (asserted per case)
+    assert!(tally.ok >= 252, "{tally:?}");
+}
+
+fn one_dof(q: [[f64; 2]; 2], a: [[f64; 2]; 2]) -> LinParams<1, 2> {
+    LinParams {
+        a,
+        b: [[0.0], [1.0]],
+        q,
+        r: [[1.0]],
+    }
+}
+
+/// The gain of `mode` after one tick, or the error.
+fn first_gain(p: LinParams<1, 2>, mode: Mode, dt: f64) -> Result<[[f64; 2]; 1], TrackerError> {
+    let options = Options {
+        mode,
+        feedforward: false,
+        observer: None,
+        ..Options::default()
+    };
+    let mut t = Tracker::new(Lin::<1, 2, 3>, p, &[0.0; 2], options)?;
+    let r = Reference {
+        x: [0.0; 2],
+        qdd: [0.0],
+    };
+    let s = t.step(&[0.0; 2], &r, dt)?;
+    match s.degraded {
+        Some(e) => Err(e),
+        None => Ok(t.gain()),
+    }
+}
+
+#[test]
+fn an_unweighted_unstable_mode_is_never_an_ok_zero_gain() {
+    // A = [[0, 1], [4, −0.2]]: a gravity-unstable joint; Q = 0 or 5e-324·I
+    let a = [[0.0, 1.0], [4.0, -0.2]];
+    for w in [0.0, 5e-324, 1e-200, 1e-16] {
+        let q = [[w, 0.0], [0.0, w]];
+        for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
+            for dt in [1e-4, 1e-3, 1e-2, 0.1] {
+                match first_gain(one_dof(q, a), mode, dt) {
+                    Ok(k) => {
+                        // then it must stabilize: s² + (0.2 + k₂)s + (k₁ − 4)
+                        assert!(k[0][0] > 4.0 && k[0][1] > -0.2, "{w:e} {mode:?} {dt}: {k:?}");
+                    }
+                    Err(e) => assert_eq!(e, TrackerError::NotStabilizable, "{w:e} {mode:?}"),
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn a_double_integrator_weighted_in_velocity_only_has_no_ok_gain() {
+    // Q = diag(0, 1): no stabilizing solution; K = [0, 1] keeps a pole at 0
+    let p = one_dof([[0.0, 0.0], [0.0, 1.0]], [[0.0, 1.0], [0.0, 0.0]]);
+    for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
+        for dt in [1e-4, 1e-3, 1e-2, 0.1] {
+            let e = first_gain(p, mode, dt).unwrap_err();
+            assert!(
+                matches!(e, TrackerError::NotStabilizable | TrackerError::NoConvergence),
+                "{mode:?} {dt}: {e}"
+            );
+        }
+    }
+}
