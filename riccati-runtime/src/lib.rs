@@ -52,8 +52,8 @@ mod tracker;
 pub use linalg::flops;
 pub use linalg::packed_index;
 pub use tracker::{
-    Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH, MAX_DOUBLINGS,
-    MAX_NEWTON,
+    Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH,
+    MAX_DOUBLINGS, MAX_NEWTON,
 };
 
 /// The tracker's view of a generated module (`DOF = N`, `STATE = NS`,

@@ -587,9 +587,9 @@ where
                     warm,
                     self.options.newton(),
                 );
-                let certified = newton.map_err(TrackerError::from).and_then(|sb| {
-                    bal.continuous(sb, b, &self.r_inv)
-                });
+                let certified = newton
+                    .map_err(TrackerError::from)
+                    .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
                 let (s, k) = match certified {
                     Ok(sk) => sk,
                     Err(_) => {

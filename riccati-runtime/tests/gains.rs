@@ -170,16 +170,11 @@ fn zoh(a: &DMatrix<f64>, b: &DMatrix<f64>, dt: f64) -> (DMatrix<f64>, DMatrix<f6
 /// The DARE's stabilizing X from the symplectic matrix
 /// Z = [[A + G A⁻ᵀ Q, −G A⁻ᵀ], [−A⁻ᵀ Q, A⁻ᵀ]] and its Cayley transform
 /// (Z − I)(Z + I)⁻¹, whose left half-plane is Z's unit disc.
-fn dare_reference(
-    ad: &DMatrix<f64>,
-    gd: &DMatrix<f64>,
-    qd: &DMatrix<f64>,
-) -> Option<DMatrix<f64>> {
+fn dare_reference(ad: &DMatrix<f64>, gd: &DMatrix<f64>, qd: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let k = ad.nrows();
     let ait = ad.transpose().try_inverse()?;
     let mut z = DMatrix::zeros(2 * k, 2 * k);
-    z.view_mut((0, 0), (k, k))
-        .copy_from(&(ad + gd * &ait * qd));
+    z.view_mut((0, 0), (k, k)).copy_from(&(ad + gd * &ait * qd));
     z.view_mut((0, k), (k, k)).copy_from(&(-(gd * &ait)));
     z.view_mut((k, 0), (k, k)).copy_from(&(-(&ait * qd)));
     z.view_mut((k, k), (k, k)).copy_from(&ait);
@@ -236,12 +231,22 @@ fn draw(
     rng: &mut Rng,
     n: usize,
     kind: Kind,
-) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, Vec<f64>) {
+) -> (
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    DMatrix<f64>,
+    Vec<f64>,
+) {
     let decoupled = matches!(kind, Kind::Undetectable | Kind::Marginal);
     let (m, mut ks, mut d) = if decoupled {
         (
             DMatrix::from_fn(n, n, |i, j| if i == j { rng.log(0.1, 10.0) } else { 0.0 }),
-            DMatrix::from_fn(n, n, |i, j| if i == j { rng.range(-20.0, 50.0) } else { 0.0 }),
+            DMatrix::from_fn(
+                n,
+                n,
+                |i, j| if i == j { rng.range(-20.0, 50.0) } else { 0.0 },
+            ),
             DMatrix::from_fn(n, n, |i, j| if i == j { rng.range(0.0, 2.0) } else { 0.0 }),
         )
     } else {
@@ -329,7 +334,10 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
         r: fixed(&r),
     };
     let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
-    for (mi, mode) in [Mode::Flow, Mode::Sdre, Mode::Discrete].into_iter().enumerate() {
+    for (mi, mode) in [Mode::Flow, Mode::Sdre, Mode::Discrete]
+        .into_iter()
+        .enumerate()
+    {
         let discrete = mode == Mode::Discrete;
         let (ad, bd) = zoh(&a, &b, dt);
         let reference = if discrete {
@@ -339,8 +347,7 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
                 lhs.try_inverse().unwrap() * bd.transpose() * &x * &ad
             })
         } else {
-            care_reference(&a, &g, &q)
-                .map(|s| r.clone().try_inverse().unwrap() * b.transpose() * s)
+            care_reference(&a, &g, &q).map(|s| r.clone().try_inverse().unwrap() * b.transpose() * s)
         };
         let options = Options {
             mode,
@@ -366,13 +373,20 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
                 tally.ok += 1;
                 // back to the original coordinates: u = −K' T x
                 let k = dm(&k) * &tm;
-                let closed = if discrete { &ad - &bd * &k } else { &a - &b * &k };
+                let closed = if discrete {
+                    &ad - &bd * &k
+                } else {
+                    &a - &b * &k
+                };
                 let ab = abscissa(&closed, discrete);
                 assert!(
                     if discrete { ab < 1.0 } else { ab < 0.0 },
                     "{what}: Ok gain does not stabilize (abscissa {ab:e})"
                 );
-                assert!(kind != Kind::Marginal, "{what}: Ok without a stabilizing solution");
+                assert!(
+                    kind != Kind::Marginal,
+                    "{what}: Ok without a stabilizing solution"
+                );
                 if let Some(kr) = &reference {
                     let e = (&k - kr).norm() / kr.norm().max(f64::MIN_POSITIVE);
                     tally.worst[mi] = tally.worst[mi].max(e);
@@ -387,7 +401,10 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
                     "{what}: a well-posed system refused: {e}"
                 );
                 assert!(
-                    matches!(e, TrackerError::NotStabilizable | TrackerError::NoConvergence),
+                    matches!(
+                        e,
+                        TrackerError::NotStabilizable | TrackerError::NoConvergence
+                    ),
                     "{what}: {e}"
                 );
             }
@@ -399,7 +416,12 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
 fn every_ok_gain_is_the_stabilizing_one() {
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
     let mut tally = Tally::default();
-    let kinds = [Kind::WellPosed, Kind::Scaled, Kind::Undetectable, Kind::Marginal];
+    let kinds = [
+        Kind::WellPosed,
+        Kind::Scaled,
+        Kind::Undetectable,
+        Kind::Marginal,
+    ];
     for round in 0..6 {
         for kind in kinds {
             let _ = round;
@@ -459,7 +481,10 @@ fn an_unweighted_unstable_mode_is_never_an_ok_zero_gain() {
                 match first_gain(one_dof(q, a), mode, dt) {
                     Ok(k) => {
                         // then it must stabilize: s² + (0.2 + k₂)s + (k₁ − 4)
-                        assert!(k[0][0] > 4.0 && k[0][1] > -0.2, "{w:e} {mode:?} {dt}: {k:?}");
+                        assert!(
+                            k[0][0] > 4.0 && k[0][1] > -0.2,
+                            "{w:e} {mode:?} {dt}: {k:?}"
+                        );
                     }
                     Err(e) => assert_eq!(e, TrackerError::NotStabilizable, "{w:e} {mode:?}"),
                 }
@@ -476,7 +501,10 @@ fn a_double_integrator_weighted_in_velocity_only_has_no_ok_gain() {
         for dt in [1e-4, 1e-3, 1e-2, 0.1] {
             let e = first_gain(p, mode, dt).unwrap_err();
             assert!(
-                matches!(e, TrackerError::NotStabilizable | TrackerError::NoConvergence),
+                matches!(
+                    e,
+                    TrackerError::NotStabilizable | TrackerError::NoConvergence
+                ),
                 "{mode:?} {dt}: {e}"
             );
         }

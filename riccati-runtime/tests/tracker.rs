@@ -398,7 +398,10 @@ fn unstabilizable_and_unconverged_solves_are_errors() {
     assert_eq!(t0.step(&x, &r, 1e-6), Err(TrackerError::NoConvergence));
     // and after max_degraded consecutive degraded ticks, too
     for k in 1..20 {
-        assert!(t1.step(&x, &r, 1e-6).unwrap().degraded.is_some(), "tick {k}");
+        assert!(
+            t1.step(&x, &r, 1e-6).unwrap().degraded.is_some(),
+            "tick {k}"
+        );
     }
     assert_eq!(t1.step(&x, &r, 1e-6), Err(TrackerError::NoConvergence));
     // a good tick resets the count

@@ -324,6 +324,9 @@ pub struct TrackerSettings {
     pub feedforward: Option<bool>,
     /// symmetric torque limits
     pub torque_limit: Option<Vec<f64>>,
+    /// the disturbance observer: `None` the runtime's default, `Some(None)`
+    /// off, `Some(Some(ω))` at bandwidth ω rad/s
+    pub observer: Option<Option<f64>>,
 }
 
 macro_rules! trackers {
@@ -349,6 +352,7 @@ macro_rules! trackers {
                     let mut options = Options::<N>::default();
                     if let Some(m) = settings.mode { options.mode = m; }
                     if let Some(f) = settings.feedforward { options.feedforward = f; }
+                    if let Some(o) = settings.observer { options.observer = o; }
                     if let Some(l) = &settings.torque_limit {
                         options.torque_limit = Some(l.as_slice().try_into()
                             .map_err(|_| format!("torque limits need {N} entries, one per joint"))?);

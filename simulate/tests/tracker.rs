@@ -22,6 +22,7 @@ fn run(model: &str, mode: &str, ff: bool, rate: f64, t_end: f64) -> simulate::Tr
         mode: mode_by_name(mode),
         feedforward: Some(ff),
         torque_limit: None,
+        observer: None,
     };
     let mut c = tracker_by_name(model, &x0, &settings).unwrap();
     let s = SampledSettings {
@@ -142,6 +143,9 @@ fn converged_sdre_torque_equals_simulates_sdre() {
         mode: mode_by_name("sdre"),
         feedforward: Some(false),
         torque_limit: None,
+        // the same state ticked again without the plant moving is, to an
+        // observer, a disturbance: off here
+        observer: Some(None),
     };
     let mut c = tracker_by_name("cylindrical", &PAPER_X0, &settings).unwrap();
     let mut reference = Sdre::default();

@@ -130,6 +130,7 @@ fn real_main() -> Result<(), String> {
             mode: mode_by_name(mode),
             feedforward: Some(ff),
             torque_limit: None,
+            observer: None,
         };
         let mut c = tracker_by_name("cylindrical", &PAPER_X0, &ts)?;
         let ss = SampledSettings {
