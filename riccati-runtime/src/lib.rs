@@ -43,6 +43,7 @@
 // Index loops over small matrices read like the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
+mod bound;
 mod certify;
 mod linalg;
 mod riccati;

@@ -225,7 +225,7 @@ fn solve_lyapunov<const K: usize, const P: usize>(
     smith_from: usize,
 ) -> Result<Mat<K, K>, SolveError> {
     if K >= smith_from {
-        if let Some(x) = crate::linalg::lyapunov_smith(l, w, 40) {
+        if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS) {
             return Ok(x);
         }
     }
@@ -253,7 +253,7 @@ fn solve_stein<const K: usize, const P: usize>(
             }
             let a_hat = mul(&lm, &v);
             let w_c = scale(&tmul(&v, &mul(w, &v)), 2.0);
-            if let Some(x) = crate::linalg::lyapunov_smith(&a_hat, &w_c, 40) {
+            if let Some(x) = crate::linalg::lyapunov_smith(&a_hat, &w_c, SMITH_STEPS) {
                 return Ok(x);
             }
         }
@@ -264,7 +264,14 @@ fn solve_stein<const K: usize, const P: usize>(
 /// State size from which the Newton steps solve their Lyapunov and Stein
 /// equations by doubling first (chosen by the flop counts of
 /// `examples/tick_bench.rs`: at 3 joints the dense packed solve is cheaper).
-const SMITH_FROM: usize = 8;
+pub(crate) const SMITH_FROM: usize = 8;
+
+/// Most Smith doubling steps of one Lyapunov or Stein solve (each squares
+/// the contraction) before the dense packed solve is used instead.
+pub(crate) const SMITH_STEPS: usize = 40;
+
+/// Highest degree of the Taylor polynomial in [`zoh`].
+pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 
 /// One linearly implicit (Rosenbrock–Euler) step of length h of
 /// Ṡ = F(S) = Q − S G S + S A + Aᵀ S: (I − h F'(S)) ΔS = h F(S), with
@@ -324,7 +331,7 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
     }
     let mut degree = 1usize;
     let mut bound = nt * nt / 2.0;
-    while bound > 1e-17 && degree < 20 {
+    while bound > 1e-17 && degree < ZOH_MAX_DEGREE {
         degree += 1;
         bound *= nt / (degree + 1) as f64;
     }

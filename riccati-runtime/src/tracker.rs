@@ -688,6 +688,27 @@ where
         Ok(())
     }
 
+    /// The most floating-point operations one [`step`](Tracker::step) of
+    /// this tracker can take in its own numerics (what the `flops` feature
+    /// counts), from the iteration bounds of its [`Options`] (capped) and its
+    /// mode: every loop is bounded, and this is the sum of the dense cost of
+    /// each kernel along the longest path. The generated functions a tick
+    /// calls add their fixed operation counts. For the bound of
+    /// [`Tracker::new`] see [`Tracker::new_flop_bound`].
+    pub fn flop_bound(&self) -> u64 {
+        Self::tick_flop_bound(&self.options)
+    }
+
+    /// [`Tracker::flop_bound`] of a tracker with `options`.
+    pub fn tick_flop_bound(options: &Options<N>) -> u64 {
+        crate::bound::tick(N, options.mode, options.doublings(), options.newton())
+    }
+
+    /// The most floating-point operations of [`Tracker::new`] with `options`.
+    pub fn new_flop_bound(options: &Options<N>) -> u64 {
+        crate::bound::new(N, options.doublings())
+    }
+
     /// The current Riccati matrix, packed as the generated code packs it
     /// (for [`Mode::Discrete`]: the last tick's DARE solution X, which with
     /// the weights Q·dt, R·dt tends to the continuous S as dt → 0).

@@ -7,8 +7,10 @@
 
 #[path = "../examples/common/mod.rs"]
 mod common;
+mod linear;
 
-use riccati_runtime::{flops, Arm, Mode, Options, Reference, Tracker};
+use linear::{Lin, LinParams};
+use riccati_runtime::{flops, Arm, Mode, Options, Reference, Tracker, MAX_DOUBLINGS, MAX_NEWTON};
 
 riccati_runtime::arm!(Cylindrical = generated::cylindrical);
 riccati_runtime::arm!(Panda = generated::panda);
@@ -62,4 +64,92 @@ fn panda_ticks_cost_less_than_one_dense_lyapunov_solve() {
     assert!(cyl.iter().all(|&c| c < 20_000), "cylindrical {cyl:?}");
     // deterministic
     assert_eq!(per_tick(Panda, Default::default(), Mode::Flow), flow);
+}
+
+/// Ticks of `t` at the states `x_at(k)`; panics if one counts more than the
+/// tracker's stated bound. Returns the largest count.
+fn worst_tick<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize>(
+    t: &mut Tracker<A, N, NS, NR>,
+    x_at: impl Fn(usize) -> [f64; NS],
+    ticks: usize,
+    dt: f64,
+) -> u64 {
+    let r = Reference {
+        x: [0.0; NS],
+        qdd: [0.0; N],
+    };
+    let bound = t.flop_bound();
+    let mut worst = 0;
+    for k in 0..ticks {
+        let before = flops();
+        let _ = t.step(&x_at(k), &r, dt);
+        let n = flops() - before;
+        assert!(n <= bound, "{:?}: tick {k} took {n} > {bound} flops", t.options().mode);
+        worst = worst.max(n);
+    }
+    worst
+}
+
+/// An unstable joint that no input reaches (a tick's solve runs to its
+/// bounds and fails), for N = 2.
+fn unreachable() -> LinParams<2, 4> {
+    let mut a = [[0.0; 4]; 4];
+    a[0][2] = 1.0;
+    a[1][3] = 1.0;
+    a[3][1] = 4.0;
+    let mut q = [[0.0; 4]; 4];
+    for i in 0..4 {
+        q[i][i] = 1.0;
+    }
+    LinParams {
+        a,
+        b: [[0.0, 0.0], [0.0, 0.0], [1.0, 0.0], [0.0, 0.0]],
+        q,
+        r: [[1.0, 0.0], [0.0, 1.0]],
+    }
+}
+
+#[test]
+fn no_tick_exceeds_its_stated_bound() {
+    // the caps: any larger bound counts as the cap
+    let huge = Options::<7> {
+        max_doublings: usize::MAX,
+        max_newton: usize::MAX,
+        ..Options::default()
+    };
+    assert_eq!(huge.doublings(), MAX_DOUBLINGS);
+    assert_eq!(huge.newton(), MAX_NEWTON);
+    for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
+        let o = Options { mode, ..huge };
+        // on the arms, along a moving path, with the largest bounds
+        let mut t = Tracker::new(Panda, Default::default(), &common::state_at::<7, 14>(0), o)
+            .unwrap();
+        let panda = worst_tick(&mut t, common::state_at::<7, 14>, 30, 1e-3);
+        let mut t = Tracker::new(
+            Cylindrical,
+            Default::default(),
+            &common::state_at::<3, 6>(0),
+            Options { mode, max_doublings: usize::MAX, max_newton: usize::MAX, ..Options::default() },
+        )
+        .unwrap();
+        let cyl = worst_tick(&mut t, common::state_at::<3, 6>, 30, 1e-3);
+        // down the failing paths: a tracker whose model becomes
+        // unstabilizable (every solve runs to its bounds, then the tick
+        // degrades), at several rates
+        let mut good = unreachable();
+        good.b[3][1] = 1.0;
+        let lo = Options::<2> { mode, max_doublings: usize::MAX, max_newton: usize::MAX, ..Options::default() };
+        let mut t = Tracker::new(Lin::<2, 4, 10>, good, &[0.0; 4], lo).unwrap();
+        t.set_params(unreachable()).unwrap();
+        let failing: u64 = [1e-6, 1e-3, 0.1]
+            .iter()
+            .map(|&dt| worst_tick(&mut t, |k| [0.1 * k as f64, 0.0, 0.0, 0.0], 5, dt))
+            .max()
+            .unwrap();
+        let bound = Tracker::<Lin<2, 4, 10>, 2, 4, 10>::tick_flop_bound(&lo);
+        eprintln!(
+            "{mode:?}: Panda worst {panda} of {}, cylindrical {cyl}, failing 2-DOF {failing} of {bound}",
+            Tracker::<Panda, 7, 14, 105>::tick_flop_bound(&o)
+        );
+    }
 }

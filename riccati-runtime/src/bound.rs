@@ -1,0 +1,205 @@
+//! The most floating-point work one tick (or `Tracker::new`) can do, from
+//! the iteration bounds: every loop of the solvers is capped
+//! ([`crate::MAX_DOUBLINGS`], [`crate::MAX_NEWTON`], 40 Smith steps, 64
+//! hold halvings, 20 Taylor terms, [`crate::linalg::BALANCE_SWEEPS`] balancing
+//! sweeps, 40 certificate squarings, 3 Cayley shifts), so the sum below of
+//! each kernel's dense cost along the longest path through the code is an
+//! upper bound. It counts what the `flops` feature counts: the K × K
+//! kernels (products, factorizations, solves, sums), which are all of the
+//! tracker's arithmetic but O(K²) bookkeeping; the generated functions it
+//! calls add their fixed operation counts (the op-count snapshot).
+//!
+//! Each function mirrors one function of `riccati.rs`, `linalg.rs`,
+//! `certify.rs` or `tracker.rs`; `tests/flops.rs` holds the bound against
+//! the counter on ticks driven down their longest paths.
+
+use crate::certify::MAX_SQUARINGS;
+use crate::linalg::BALANCE_SWEEPS;
+use crate::riccati::{SMITH_FROM, SMITH_STEPS, ZOH_MAX_HALVINGS, ZOH_MAX_DEGREE};
+use crate::Mode;
+
+const fn mul(r: usize, k: usize, c: usize) -> u64 {
+    2 * (r * k * c) as u64
+}
+
+const fn sq(k: usize) -> u64 {
+    mul(k, k, k)
+}
+
+const fn add(r: usize, c: usize) -> u64 {
+    (r * c) as u64
+}
+
+const fn lu(k: usize) -> u64 {
+    let mut n = 0u64;
+    let mut c = 0;
+    while c < k {
+        let m = (k - c - 1) as u64;
+        n += 1 + m * (1 + 2 * m);
+        c += 1;
+    }
+    n
+}
+
+const fn solve(k: usize, c: usize) -> u64 {
+    2 * (k * k * c) as u64
+}
+
+const fn cholesky(k: usize) -> u64 {
+    (k * k * k / 3 + k * k) as u64
+}
+
+const fn packed(k: usize) -> usize {
+    k * (k + 1) / 2
+}
+
+const fn balance(k: usize) -> u64 {
+    (BALANCE_SWEEPS * k * 4 * k) as u64
+}
+
+/// `linalg::stein_smith`, `steps` steps.
+const fn stein_smith(k: usize, steps: usize) -> u64 {
+    steps as u64 * (3 * sq(k) + add(k, k))
+}
+
+/// `linalg::lyapunov_smith`.
+const fn lyapunov_smith(k: usize, steps: usize) -> u64 {
+    2 * (lu(k) + solve(k, k)) + 3 * sq(k) + add(k, k) + stein_smith(k, steps)
+}
+
+/// `linalg::lyapunov`, the dense packed solve.
+const fn lyapunov_dense(k: usize) -> u64 {
+    let p = packed(k);
+    (p * 2 * k) as u64 + lu(p) + 2 * (p * p) as u64
+}
+
+/// `linalg::stein`, the dense packed solve.
+const fn stein_dense(k: usize) -> u64 {
+    let p = packed(k);
+    (p * 3 * k * k) as u64 + lu(p) + 2 * (p * p) as u64
+}
+
+/// `riccati::solve_lyapunov` with doubling from state size `from`.
+const fn solve_lyapunov(k: usize, from: usize) -> u64 {
+    let smith = if k >= from {
+        lyapunov_smith(k, SMITH_STEPS)
+    } else {
+        0
+    };
+    smith + lyapunov_dense(k)
+}
+
+/// `riccati::solve_stein`.
+const fn solve_stein(k: usize) -> u64 {
+    let smith = if k >= SMITH_FROM {
+        add(k, k) + lu(k) + solve(k, k) + 3 * sq(k) + add(k, k) + lyapunov_smith(k, SMITH_STEPS)
+    } else {
+        0
+    };
+    smith + stein_dense(k)
+}
+
+/// `riccati::sda`, `steps` doublings.
+const fn sda(k: usize, steps: usize) -> u64 {
+    steps as u64 * (6 * sq(k) + 3 * add(k, k) + lu(k) + 2 * solve(k, k))
+}
+
+/// `riccati::accept` (CARE check).
+const fn accept(k: usize) -> u64 {
+    cholesky(k) + 5 * sq(k)
+}
+
+/// `riccati::care_bounded`: three shifts, each set up, doubled and checked.
+const fn care(k: usize, doublings: usize) -> u64 {
+    let setup = 2 * (lu(k) + solve(k, k)) + 9 * sq(k) + add(k, k) + 2 * add(k, k);
+    3 * (setup + sda(k, doublings) + accept(k))
+}
+
+/// `riccati::newton_kleinman`.
+const fn newton_kleinman(k: usize, steps: usize) -> u64 {
+    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k, SMITH_FROM)) + accept(k)
+}
+
+/// `riccati::check_dare`.
+const fn check_dare(k: usize) -> u64 {
+    cholesky(k) + lu(k) + 3 * sq(k) + solve(k, k) + 3 * add(k, k)
+}
+
+/// `riccati::dare_newton`.
+const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
+    let step = mul(m, k, k)
+        + mul(m, k, m)
+        + add(m, m)
+        + lu(m)
+        + mul(m, k, k)
+        + solve(m, k)
+        + mul(k, m, k)
+        + mul(m, m, k)
+        + mul(m, k, k)
+        + add(k, k)
+        + solve_stein(k);
+    steps as u64 * step + check_dare(k)
+}
+
+/// `riccati::zoh`.
+const fn zoh(k: usize) -> u64 {
+    add(k, k)
+        + ZOH_MAX_DEGREE as u64 * 2 * (sq(k) + 2 * add(k, k))
+        + add(k, k)
+        + ZOH_MAX_HALVINGS as u64 * (2 * sq(k) + add(k, k))
+}
+
+/// `certify::hurwitz` (both certificates).
+const fn hurwitz(k: usize) -> u64 {
+    2 * cholesky(k) + sq(k) + lu(k) + solve(k, k) + MAX_SQUARINGS as u64 * sq(k)
+}
+
+/// `certify::schur_stable` (both certificates).
+const fn schur_stable(k: usize) -> u64 {
+    2 * cholesky(k) + 2 * sq(k) + MAX_SQUARINGS as u64 * sq(k)
+}
+
+/// `tracker::Balanced::new`.
+const fn balanced(k: usize, m: usize) -> u64 {
+    balance(k) + mul(k, m, m) + mul(k, m, k)
+}
+
+/// `tracker::Balanced::continuous`.
+const fn continuous(k: usize, m: usize) -> u64 {
+    sq(k) + hurwitz(k) + mul(m, k, k) + mul(m, m, k)
+}
+
+/// The most flops of `Tracker::new` for N joints (K = 2N states).
+pub(crate) const fn new(n: usize, doublings: usize) -> u64 {
+    let k = 2 * n;
+    cholesky(k) + cholesky(n) + lu(n) + solve(n, n) + balanced(k, n) + care(k, doublings) + continuous(k, n)
+}
+
+/// The most flops of one `Tracker::step` for N joints in `mode`.
+pub(crate) const fn tick(n: usize, mode: Mode, doublings: usize, newton: usize) -> u64 {
+    let k = 2 * n;
+    let m = n;
+    let common = balanced(k, m);
+    let solve = match mode {
+        Mode::Flow => add(k, k) + sq(k) + solve_lyapunov(k, 6) + add(k, k) + continuous(k, m),
+        Mode::Sdre => {
+            newton_kleinman(k, newton) + continuous(k, m) + care(k, doublings) + continuous(k, m)
+        }
+        Mode::Discrete => {
+            let discretize = zoh(k) + mul(k, k, m) + add(m, m) + mul(k, m, m) + mul(k, m, k)
+                + add(k, k)
+                + add(m, m);
+            let newton = if newton > 0 {
+                dare_newton(k, m, newton)
+            } else {
+                0
+            };
+            let doubling = sda(k, doublings) + check_dare(k);
+            let gain = mul(m, k, k) + mul(m, k, m) + lu(m) + mul(m, k, k) + solve(m, k)
+                + mul(k, m, k)
+                + schur_stable(k);
+            discretize + newton + doubling + gain
+        }
+    };
+    common + solve
+}
