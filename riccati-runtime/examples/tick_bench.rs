@@ -1,15 +1,16 @@
-//! Cost per tick: `Tracker::step` of every committed arm in every mode, in
-//! ns per call, beside the arm's generated `riccati_rhs`, measured in one
-//! run (run by `cargo xtask bench`; `cargo run --release -p riccati-runtime
-//! --example tick_bench`). Each tick is at a state moving along a smooth
-//! path, so warm starts see realistic changes. Prints a markdown table with,
-//! for scale, the flops of one dense solve of the n(2n+1) packed Lyapunov
-//! unknowns ((2n² + n)³/3). Built with `--features flops`, it prints
-//! instead the floating-point operations per tick of the tracker's own
-//! numerics (deterministic; the generated functions it calls add the
-//! operations of `state_matrices`, `gravity`, `mass_matrix`,
-//! `coriolis_matrix` and, for `flow`/`sdre`, `riccati_rhs`/`control`,
-//! which the op-count snapshot lists).
+//! Cost per tick: `Tracker::step` of every committed arm in every mode
+//! with the default options, each of 10 000 ticks timed on its own along a
+//! moving path (so warm starts see realistic changes): median, p99 and max
+//! in µs, beside the tick's stated worst case (`Tracker::flop_bound`, in
+//! kflop), the number of degraded ticks, and the arm's generated
+//! `riccati_rhs` (best of 5 batches, ns). Run by `cargo xtask bench`, or
+//! `cargo run --release -p riccati-runtime --example tick_bench`. Built with
+//! `--features flops`, it prints instead the floating-point operations per
+//! tick of the tracker's own numerics, mean and max over 200 ticks, beside
+//! the bound (deterministic; the generated functions it calls add the
+//! operations of `state_matrices`, `gravity`, `mass_times`,
+//! `coriolis_times` and, for `flow`/`sdre`, `riccati_rhs`/`control`, which
+//! the op-count snapshot lists).
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -31,6 +32,30 @@ fn time_ns(mut f: impl FnMut(usize), calls: usize) -> f64 {
         best = best.min(start.elapsed().as_secs_f64() * 1e9 / calls as f64);
     }
     best
+}
+
+/// Ticks timed one by one along the path.
+const TICKS: usize = 10_000;
+
+/// (median, p99, max) of each tick's time in µs over [`TICKS`] ticks after
+/// 500 warm-up ticks, the state moving along the path throughout.
+fn tick_percentiles(mut f: impl FnMut(usize)) -> (f64, f64, f64) {
+    for k in 0..500 {
+        f(k);
+    }
+    let mut times: Vec<f64> = (500..500 + TICKS)
+        .map(|k| {
+            let start = Instant::now();
+            f(k);
+            start.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    times.sort_by(f64::total_cmp);
+    (
+        times[TICKS / 2],
+        times[TICKS * 99 / 100],
+        times[TICKS - 1],
+    )
 }
 
 fn bench<A, const N: usize, const NS: usize, const NR: usize>(
@@ -55,46 +80,55 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
         },
         calls * 20,
     );
-    let n = N as f64;
-    let dense = (2.0 * n * n + n).powi(3) / 3.0;
-    let mut cells = Vec::new();
     for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
-        let mut t = Tracker::new(
-            arm,
-            params,
-            &x_at(0),
-            Options {
-                mode,
-                ..Options::default()
-            },
-        )
-        .expect("tracker");
-        #[cfg(not(feature = "flops"))]
-        let ns = time_ns(
-            |k| {
-                black_box(t.step(&x_at(k % 1000), &r, 1e-3).expect("step"));
-            },
-            calls,
-        );
-        #[cfg(feature = "flops")]
-        let ns = {
-            let _ = calls;
-            let ticks = 200;
-            let before = riccati_runtime::flops();
-            for k in 1..=ticks {
-                t.step(&x_at(k), &r, 1e-3).expect("step");
-            }
-            (riccati_runtime::flops() - before) as f64 / ticks as f64
+        let options = Options {
+            mode,
+            ..Options::default()
         };
-        cells.push(format!("{:.0}", ns));
+        let mut t = Tracker::new(arm, params, &x_at(0), options).expect("tracker");
+        let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(&options) as f64 / 1e3;
+        #[cfg(not(feature = "flops"))]
+        {
+            let _ = calls;
+            let mut degraded = 0usize;
+            let (median, p99, max) = tick_percentiles(|k| {
+                let step = t.step(&x_at(k), &r, 1e-3).expect("step");
+                degraded += step.degraded.is_some() as usize;
+                black_box(step);
+            });
+            println!(
+                "| {name} | {N} | {} | {median:.1} | {p99:.1} | {max:.1} | {bound:.0} | {degraded} | {rhs:.0} |",
+                mode_name(mode)
+            );
+        }
+        #[cfg(feature = "flops")]
+        {
+            let _ = calls;
+            let mut worst = 0u64;
+            let mut total = 0u64;
+            let ticks = 200;
+            for k in 1..=ticks {
+                let before = riccati_runtime::flops();
+                t.step(&x_at(k), &r, 1e-3).expect("step");
+                let n = riccati_runtime::flops() - before;
+                worst = worst.max(n);
+                total += n;
+            }
+            println!(
+                "| {name} | {N} | {} | {:.0} | {worst} | {bound:.0} |",
+                mode_name(mode),
+                total as f64 / ticks as f64
+            );
+        }
     }
-    println!(
-        "| {name} | {N} | {} | {} | {} | {rhs:.0} | {:.1} |",
-        cells[0],
-        cells[1],
-        cells[2],
-        dense / 1e3
-    );
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Discrete => "discrete",
+        Mode::Flow => "flow",
+        Mode::Sdre => "sdre",
+    }
 }
 
 riccati_runtime::arm!(Cylindrical = generated::cylindrical);
@@ -108,10 +142,15 @@ riccati_runtime::arm!(Panda = generated::panda);
 
 fn main() {
     #[cfg(feature = "flops")]
-    println!("| arm | DOF | flops/tick, discrete | flops/tick, flow | flops/tick, sdre | riccati_rhs (ns) | dense Lyapunov solve (kflop) |");
+    {
+        println!("| arm | DOF | mode | flops/tick, mean | flops/tick, max | bound (kflop) |");
+        println!("|---|---|---|---|---|---|");
+    }
     #[cfg(not(feature = "flops"))]
-    println!("| arm | DOF | step, discrete (ns) | step, flow (ns) | step, sdre (ns) | riccati_rhs (ns) | dense Lyapunov solve (kflop) |");
-    println!("|---|---|---|---|---|---|---|");
+    {
+        println!("| arm | DOF | mode | median (µs) | p99 (µs) | max (µs) | bound (kflop) | degraded ticks | riccati_rhs (ns) |");
+        println!("|---|---|---|---|---|---|---|---|---|");
+    }
     bench(Cylindrical, "cylindrical", Default::default(), 2000);
     bench(Planar2, "planar2", Default::default(), 2000);
     bench(Scara, "scara", Default::default(), 2000);

@@ -828,9 +828,13 @@ fn tick_table(md: &mut String) -> Result<(), TaskError> {
     let _ = writeln!(
         *md,
         "\n## Cost per control tick (`riccati_runtime::Tracker::step`)\n\n\
-         Best of 5 batches, ns per call, each tick at a state moving along a smooth path (dt = 1 ms), \
-         beside the arm's `riccati_rhs`; the last column is the flops of one dense solve of the \
-         n(2n+1) packed Lyapunov unknowns, for scale.\n"
+         Default options. Each of 10 000 ticks timed on its own, the state moving along a smooth \
+         path (dt = 1 ms), after 500 warm-up ticks: median, p99 and max in µs (the max includes \
+         whatever the operating system did meanwhile; this run is not at real-time priority). \
+         `bound` is the tick's stated worst case, `Tracker::flop_bound` (the tracker's own \
+         arithmetic from its capped iteration bounds, in kflop; the generated functions add their \
+         operation counts), `degraded` the ticks that fell back to the last good gain, and \
+         `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
     Ok(())
