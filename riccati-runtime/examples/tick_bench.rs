@@ -51,11 +51,7 @@ fn tick_percentiles(mut f: impl FnMut(usize)) -> (f64, f64, f64) {
         })
         .collect();
     times.sort_by(f64::total_cmp);
-    (
-        times[TICKS / 2],
-        times[TICKS * 99 / 100],
-        times[TICKS - 1],
-    )
+    (times[TICKS / 2], times[TICKS * 99 / 100], times[TICKS - 1])
 }
 
 fn bench<A, const N: usize, const NS: usize, const NR: usize>(

@@ -15,7 +15,7 @@
 
 use crate::certify::MAX_SQUARINGS;
 use crate::linalg::BALANCE_SWEEPS;
-use crate::riccati::{SMITH_FROM, SMITH_STEPS, ZOH_MAX_HALVINGS, ZOH_MAX_DEGREE};
+use crate::riccati::{SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS};
 use crate::Mode;
 
 const fn mul(r: usize, k: usize, c: usize) -> u64 {
@@ -172,7 +172,13 @@ const fn continuous(k: usize, m: usize) -> u64 {
 /// The most flops of `Tracker::new` for N joints (K = 2N states).
 pub(crate) const fn new(n: usize, doublings: usize) -> u64 {
     let k = 2 * n;
-    cholesky(k) + cholesky(n) + lu(n) + solve(n, n) + balanced(k, n) + care(k, doublings) + continuous(k, n)
+    cholesky(k)
+        + cholesky(n)
+        + lu(n)
+        + solve(n, n)
+        + balanced(k, n)
+        + care(k, doublings)
+        + continuous(k, n)
 }
 
 /// The most flops of one `Tracker::step` for N joints in `mode`.
@@ -186,7 +192,11 @@ pub(crate) const fn tick(n: usize, mode: Mode, doublings: usize, newton: usize) 
             newton_kleinman(k, newton) + continuous(k, m) + care(k, doublings) + continuous(k, m)
         }
         Mode::Discrete => {
-            let discretize = zoh(k) + mul(k, k, m) + add(m, m) + mul(k, m, m) + mul(k, m, k)
+            let discretize = zoh(k)
+                + mul(k, k, m)
+                + add(m, m)
+                + mul(k, m, m)
+                + mul(k, m, k)
                 + add(k, k)
                 + add(m, m);
             let newton = if newton > 0 {
@@ -195,7 +205,11 @@ pub(crate) const fn tick(n: usize, mode: Mode, doublings: usize, newton: usize) 
                 0
             };
             let doubling = sda(k, doublings) + check_dare(k);
-            let gain = mul(m, k, k) + mul(m, k, m) + lu(m) + mul(m, k, k) + solve(m, k)
+            let gain = mul(m, k, k)
+                + mul(m, k, m)
+                + lu(m)
+                + mul(m, k, k)
+                + solve(m, k)
                 + mul(k, m, k)
                 + schur_stable(k);
             discretize + newton + doubling + gain

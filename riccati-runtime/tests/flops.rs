@@ -84,7 +84,11 @@ fn worst_tick<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usiz
         let before = flops();
         let _ = t.step(&x_at(k), &r, dt);
         let n = flops() - before;
-        assert!(n <= bound, "{:?}: tick {k} took {n} > {bound} flops", t.options().mode);
+        assert!(
+            n <= bound,
+            "{:?}: tick {k} took {n} > {bound} flops",
+            t.options().mode
+        );
         worst = worst.max(n);
     }
     worst
@@ -122,14 +126,19 @@ fn no_tick_exceeds_its_stated_bound() {
     for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
         let o = Options { mode, ..huge };
         // on the arms, along a moving path, with the largest bounds
-        let mut t = Tracker::new(Panda, Default::default(), &common::state_at::<7, 14>(0), o)
-            .unwrap();
+        let mut t =
+            Tracker::new(Panda, Default::default(), &common::state_at::<7, 14>(0), o).unwrap();
         let panda = worst_tick(&mut t, common::state_at::<7, 14>, 30, 1e-3);
         let mut t = Tracker::new(
             Cylindrical,
             Default::default(),
             &common::state_at::<3, 6>(0),
-            Options { mode, max_doublings: usize::MAX, max_newton: usize::MAX, ..Options::default() },
+            Options {
+                mode,
+                max_doublings: usize::MAX,
+                max_newton: usize::MAX,
+                ..Options::default()
+            },
         )
         .unwrap();
         let cyl = worst_tick(&mut t, common::state_at::<3, 6>, 30, 1e-3);
@@ -138,7 +147,12 @@ fn no_tick_exceeds_its_stated_bound() {
         // degrades), at several rates
         let mut good = unreachable();
         good.b[3][1] = 1.0;
-        let lo = Options::<2> { mode, max_doublings: usize::MAX, max_newton: usize::MAX, ..Options::default() };
+        let lo = Options::<2> {
+            mode,
+            max_doublings: usize::MAX,
+            max_newton: usize::MAX,
+            ..Options::default()
+        };
         let mut t = Tracker::new(Lin::<2, 4, 10>, good, &[0.0; 4], lo).unwrap();
         t.set_params(unreachable()).unwrap();
         let failing: u64 = [1e-6, 1e-3, 0.1]

@@ -22,6 +22,7 @@
 pub mod care;
 pub mod controllers;
 pub mod report;
+pub mod robust;
 pub mod sampled;
 
 use std::cell::RefCell;

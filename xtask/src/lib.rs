@@ -623,6 +623,11 @@ pub fn reproduce() -> Result<(), TaskError> {
     cargo_run("reproduce", &["--out".into(), out.display().to_string()])
 }
 
+/// `cargo xtask sweep ARGS`: the robustness sweep (simulate's `sweep`).
+pub fn sweep(args: &[String]) -> Result<(), TaskError> {
+    cargo_run("sweep", args)
+}
+
 /// `cargo xtask simulate ARGS`: one run of any model and controller.
 pub fn simulate(args: &[String]) -> Result<(), TaskError> {
     cargo_run("simulate", args)

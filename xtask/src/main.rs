@@ -94,6 +94,23 @@ enum Task {
     /// The paper's Section 5 experiment -> target/reproduce/report.md.
     #[command(after_help = "Example:\n  cargo xtask reproduce")]
     Reproduce,
+    /// The cylindrical arm's closed loop over random model errors and initial
+    /// states (in parallel) -> target/sweep/report.md and sweep.svg/.png.
+    #[command(after_help = "Example:\n  cargo xtask sweep --cases 500 --seed 7")]
+    Sweep {
+        /// Number of random cases.
+        #[arg(long, value_name = "N")]
+        cases: Option<String>,
+        /// Seed of the draw.
+        #[arg(long)]
+        seed: Option<String>,
+        /// Duration of each run in seconds.
+        #[arg(long, value_name = "T")]
+        t_end: Option<String>,
+        /// Output directory.
+        #[arg(long, value_name = "DIR")]
+        out: Option<String>,
+    },
     /// One closed-loop run of any model (the fixed-rate tracker with --rate).
     #[command(
         after_help = "Examples:\n  cargo xtask simulate --model cylindrical --controller sdre --t-end 5\n  cargo xtask simulate --model panda --rate 1000 --mode discrete --torque-limit 87,87,87,87,12,12,12"
@@ -186,6 +203,25 @@ fn run(task: Task) -> Result<(), TaskError> {
             xtask::urdf::run(&args)
         }
         Task::Reproduce => xtask::reproduce(),
+        Task::Sweep {
+            cases,
+            seed,
+            t_end,
+            out,
+        } => {
+            let mut args = Vec::new();
+            for (flag, v) in [
+                ("--cases", cases),
+                ("--seed", seed),
+                ("--t-end", t_end),
+                ("--out", out),
+            ] {
+                if let Some(v) = v {
+                    args.extend([flag.to_string(), v]);
+                }
+            }
+            xtask::sweep(&args)
+        }
         Task::Bench => xtask::bench::bench(),
         Task::BenchPrepare => xtask::bench::prepare(),
         Task::Simulate {

@@ -83,4 +83,3 @@ impl<const N: usize, const NS: usize, const NR: usize> Arm<N, NS, NR> for Lin<N,
         (p.q, p.r)
     }
 }
-

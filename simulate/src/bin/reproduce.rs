@@ -431,6 +431,8 @@ fn real_main() -> Result<(), String> {
             at100.join("; ")
         );
     }
+    s.push_str(&simulate::robust::report_section()?);
+    s.push('\n');
     let root = out
         .parent()
         .and_then(|p| p.parent())
