@@ -35,10 +35,12 @@ fn time_ns(mut f: impl FnMut(usize), calls: usize) -> f64 {
 }
 
 /// Ticks timed one by one along the path.
+#[cfg(not(feature = "flops"))]
 const TICKS: usize = 10_000;
 
 /// (median, p99, max) of each tick's time in µs over [`TICKS`] ticks after
 /// 500 warm-up ticks, the state moving along the path throughout.
+#[cfg(not(feature = "flops"))]
 fn tick_percentiles(mut f: impl FnMut(usize)) -> (f64, f64, f64) {
     for k in 0..500 {
         f(k);
@@ -99,7 +101,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
         }
         #[cfg(feature = "flops")]
         {
-            let _ = calls;
+            let _ = (calls, rhs);
             let mut worst = 0u64;
             let mut total = 0u64;
             let ticks = 200;

@@ -354,7 +354,8 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
 
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
 /// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
-/// until the relative change is below `tol` or `steps` steps; checked like
+/// until the relative change is below `tol` or `steps` steps (the last
+/// argument); checked like
 /// [`dare_bounded`]. From a warm start near X (the last tick's solution)
 /// the iteration is in its quadratic phase and `tol` = 1e-5 leaves an error
 /// of about its square; from a far one (the CARE solution, on the first
@@ -367,8 +368,7 @@ pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
     rd: &Mat<M, M>,
     gd: &Mat<K, K>,
     mut x: Mat<K, K>,
-    steps: usize,
-    tol: f64,
+    (steps, tol): (usize, f64),
 ) -> Result<Mat<K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {

@@ -328,7 +328,7 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
     }
 
     /// S = D⁻¹ S_b D⁻¹.
-    fn from_balanced(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
+    fn to_original(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
         let mut out = *s;
         for i in 0..NS {
             for j in 0..NS {
@@ -356,7 +356,7 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
         if !certify::hurwitz(&ac, &sb) {
             return Err(TrackerError::NotStabilizable);
         }
-        let s = self.from_balanced(&sb);
+        let s = self.to_original(&sb);
         let k = mul(r_inv, &tmul(b, &s));
         Ok((s, k))
     }
@@ -623,8 +623,7 @@ where
                         &rd,
                         &gd,
                         warm,
-                        self.options.newton(),
-                        if self.fresh { 1e-9 } else { 1e-5 },
+                        (self.options.newton(), if self.fresh { 1e-9 } else { 1e-5 }),
                     )
                     .or_else(|_| doubling())?
                 } else {
@@ -664,7 +663,7 @@ where
                         u[i] -= k[i][j] * (x[j] - reference.x[j]);
                     }
                 }
-                Ok((bal.from_balanced(&xb), k, u))
+                Ok((bal.to_original(&xb), k, u))
             }
         }
     }

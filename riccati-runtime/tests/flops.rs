@@ -4,6 +4,8 @@
 //! solve of the n(2n+1) packed Lyapunov unknowns, (2n² + n)³/3 flops, the
 //! reference an unstructured implementation pays per Newton step.
 #![cfg(feature = "flops")]
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
 
 #[path = "../examples/common/mod.rs"]
 mod common;

@@ -7,6 +7,9 @@
 //! nominal case (no model error) must not get worse. Then `set_params`:
 //! telling a running tracker about the payload.
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use generated::panda;
 use riccati_runtime::{Mode, Options, Reference, Tracker};
 

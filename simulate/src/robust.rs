@@ -17,6 +17,9 @@
 //! The plant is integrated by RK4 on the generated `dynamics` (10 substeps
 //! a tick) under a zero-order hold of u. Every run is deterministic.
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use generated::cylindrical;
 use nalgebra::DMatrix;
 use riccati_runtime::{Mode, Options, Reference, Tracker};
@@ -119,9 +122,12 @@ fn reference(t: f64) -> Reference<3, 6> {
     }
 }
 
+/// A 3 × 3 gain matrix.
+pub type Gain3 = [[f64; 3]; 3];
+
 /// The computed-torque gains (Kp, Kd) of `law` at `x0` (see the module
 /// docs); zeros for the other laws.
-pub fn ct_gains(law: Law, x0: &[f64; 6]) -> Result<([[f64; 3]; 3], [[f64; 3]; 3]), String> {
+pub fn ct_gains(law: Law, x0: &[f64; 6]) -> Result<(Gain3, Gain3), String> {
     let p = cylindrical::Params::default();
     let o = Options::<3> {
         mode: Mode::Sdre,
@@ -177,7 +183,7 @@ pub fn slowest_pole(x0: &[f64; 6], k: &[[f64; 6]; 3]) -> Result<f64, String> {
 
 enum Running {
     Pid([f64; 3]),
-    Ct([[f64; 3]; 3], [[f64; 3]; 3]),
+    Ct(Gain3, Gain3),
     Tracker(Box<Tracker<Cyl, 3, 6, 21>>),
 }
 

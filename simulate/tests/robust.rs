@@ -1,6 +1,9 @@
 //! Model error on the cylindrical arm (`simulate::robust`): the measured
 //! facts the reproduction report's verdict rests on, and the sweep binary.
 
+// Index loops over small matrices read like the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
 use std::process::Command;
 
 use simulate::robust::*;
