@@ -31,12 +31,42 @@
 //! # Ok::<(), riccati_runtime::TrackerError>(())
 //! ```
 //!
-//! The control law is u = G(q) + M(q) q̈_d + C(q, q̇) q̇_d − K(x)(x − x_d)
+//! The control law is u = G(q) + M(q) q̈_d + C(q, q̇) q̇_d − K(x)(x − x_d) − τ̂
 //! (the three middle terms are the reference feedforward, [`Options::feedforward`];
-//! without them u is the paper's eq. 33), with K from the Riccati matrix of
-//! the chosen [`Mode`]. With the feedforward, the tracking error x̃ = x − x_d
+//! τ̂ is the disturbance observer's estimate, [`Options::observer`]; without
+//! both u is the paper's eq. 33), with K from the Riccati matrix of the
+//! chosen [`Mode`]. With the feedforward, the tracking error x̃ = x − x_d
 //! obeys exactly x̃̇ = (A(x) − B(x) K) x̃, so it can decay to zero for any
 //! reference, not only one with ẋ_d = A x_d (the paper's eq. 11).
+//!
+//! Every gain is proven to stabilize the model it was designed for before
+//! it is used; a tick whose solve fails falls back to the last good gain
+//! and says so ([`Step::degraded`]); the most work a tick can do is stated
+//! ([`Tracker::flop_bound`]). See [`Tracker::step`].
+//!
+//! A payload the model does not know is what the disturbance observer
+//! ([`Options::observer`], on by default) absorbs; one the application does
+//! know is told to the running tracker with [`Tracker::set_params`], which
+//! keeps the Riccati matrix as the warm start instead of starting over:
+//!
+//! ```
+//! use generated::cylindrical;
+//! use riccati_runtime::{Options, Reference, Tracker};
+//!
+//! riccati_runtime::arm!(Cylindrical = generated::cylindrical);
+//!
+//! let model = cylindrical::Params::default();
+//! let x = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
+//! let mut tracker = Tracker::new(Cylindrical, model, &x, Options::default())?;
+//! let reference = Reference { x: [0.0, 2.0, 1.0, 0.0, 0.0, 0.0], qdd: [0.0; 3] };
+//! tracker.step(&x, &reference, 1e-3)?;
+//! // the gripper closes on 0.2 kg at the tip of link 3
+//! let loaded = cylindrical::Params { m23: model.m23 + 0.2, m3: model.m3 + 0.2, ..model };
+//! tracker.set_params(loaded)?;
+//! let step = tracker.step(&x, &reference, 1e-3)?; // solved for the loaded arm
+//! assert!(step.degraded.is_none());
+//! # Ok::<(), riccati_runtime::TrackerError>(())
+//! ```
 
 #![no_std]
 #![forbid(unsafe_code)]
