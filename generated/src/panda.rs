@@ -58,9 +58,9 @@ pub struct Params {
     pub m2: f64,
     /// `c2x` (model default -0.003141).
     pub c2x: f64,
-    /// `c2y` (model default -0.028719999999999996).
+    /// `c2y` (model default -0.02872).
     pub c2y: f64,
-    /// `c2z` (model default 0.0034949999999999994).
+    /// `c2z` (model default 0.003495).
     pub c2z: f64,
     /// `i2xx` (model default 0.007962).
     pub i2xx: f64,
@@ -80,7 +80,7 @@ pub struct Params {
     pub m3: f64,
     /// `c3x` (model default 0.027518).
     pub c3x: f64,
-    /// `c3y` (model default 0.03925200000000001).
+    /// `c3y` (model default 0.039252).
     pub c3y: f64,
     /// `c3z` (model default -0.066502).
     pub c3z: f64,
@@ -148,7 +148,7 @@ pub struct Params {
     pub c6x: f64,
     /// `c6y` (model default -0.014117).
     pub c6y: f64,
-    /// `c6z` (model default -0.010517000000000002).
+    /// `c6z` (model default -0.010517).
     pub c6z: f64,
     /// `i6xx` (model default 0.001964).
     pub i6xx: f64,
@@ -164,17 +164,17 @@ pub struct Params {
     pub i6zz: f64,
     /// `o7x` (model default 0.088).
     pub o7x: f64,
-    /// `m7` (model default 1.4955219999999998).
+    /// `m7` (model default 1.495522).
     pub m7: f64,
     /// `c7x` (model default 0.0017208742976286557).
     pub c7x: f64,
-    /// `c7y` (model default 0.0013603544171612299).
+    /// `c7y` (model default 0.00136035441716123).
     pub c7y: f64,
     /// `c7z` (model default 0.1004852811486558).
     pub c7z: f64,
     /// `i7xx` (model default 0.016529853712634632).
     pub i7xx: f64,
-    /// `i7xy` (model default 0.0003948922971191779).
+    /// `i7xy` (model default 0.000394892297119178).
     pub i7xy: f64,
     /// `i7xz` (model default -0.0007066957106145016).
     pub i7xz: f64,
@@ -207,8 +207,8 @@ impl Default for Params {
             i1zz: 0.009117,
             m2: 0.646926,
             c2x: -0.003141,
-            c2y: -0.028719999999999996,
-            c2z: 0.0034949999999999994,
+            c2y: -0.02872,
+            c2z: 0.003495,
             i2xx: 0.007962,
             i2xy: -0.003925,
             i2xz: 0.010254,
@@ -218,7 +218,7 @@ impl Default for Params {
             o3y: -0.316,
             m3: 3.228604,
             c3x: 0.027518,
-            c3y: 0.03925200000000001,
+            c3y: 0.039252,
             c3z: -0.066502,
             i3xx: 0.037242,
             i3xy: -0.004761,
@@ -252,7 +252,7 @@ impl Default for Params {
             m6: 1.666555,
             c6x: 0.060149,
             c6y: -0.014117,
-            c6z: -0.010517000000000002,
+            c6z: -0.010517,
             i6xx: 0.001964,
             i6xy: 0.000109,
             i6xz: -0.001158,
@@ -260,12 +260,12 @@ impl Default for Params {
             i6yz: 0.000341,
             i6zz: 0.005433,
             o7x: 0.088,
-            m7: 1.4955219999999998,
+            m7: 1.495522,
             c7x: 0.0017208742976286557,
-            c7y: 0.0013603544171612299,
+            c7y: 0.00136035441716123,
             c7z: 0.1004852811486558,
             i7xx: 0.016529853712634632,
-            i7xy: 0.0003948922971191779,
+            i7xy: 0.000394892297119178,
             i7xz: -0.0007066957106145016,
             i7yy: 0.01410724864216184,
             i7yz: -0.0010511053270467077,

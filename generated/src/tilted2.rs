@@ -29,11 +29,11 @@ pub struct Params {
     pub m1: f64,
     /// `c1x` (model default 0.0125).
     pub c1x: f64,
-    /// `c1z` (model default 0.17500000000000002).
+    /// `c1z` (model default 0.175).
     pub c1z: f64,
-    /// `i1xx` (model default 0.044750000000000005).
+    /// `i1xx` (model default 0.04475).
     pub i1xx: f64,
-    /// `i1xz` (model default -0.005625000000000002).
+    /// `i1xz` (model default -0.005625).
     pub i1xz: f64,
     /// `i1yy` (model default 0.04760016780745484).
     pub i1yy: f64,
@@ -53,12 +53,22 @@ pub struct Params {
     pub a2z: f64,
     /// `m2` (model default 1.7).
     pub m2: f64,
+    /// `c2x` (model default 0.0).
+    pub c2x: f64,
+    /// `c2y` (model default 0.0).
+    pub c2y: f64,
     /// `c2z` (model default 0.11764705882352942).
     pub c2z: f64,
     /// `i2xx` (model default 0.014070588235294116).
     pub i2xx: f64,
+    /// `i2xy` (model default 0.0).
+    pub i2xy: f64,
+    /// `i2xz` (model default 0.0).
+    pub i2xz: f64,
     /// `i2yy` (model default 0.014070588235294116).
     pub i2yy: f64,
+    /// `i2yz` (model default 0.0).
+    pub i2yz: f64,
     /// `i2zz` (model default 0.0021).
     pub i2zz: f64,
     /// diag(Q), the state weight of eq. 13.
@@ -74,9 +84,9 @@ impl Default for Params {
             o1z: 0.3,
             m1: 2.0,
             c1x: 0.0125,
-            c1z: 0.17500000000000002,
-            i1xx: 0.044750000000000005,
-            i1xz: -0.005625000000000002,
+            c1z: 0.175,
+            i1xx: 0.04475,
+            i1xz: -0.005625,
             i1yy: 0.04760016780745484,
             i1yz: 0.0002823212366975176,
             i1zz: 0.00502483219254516,
@@ -86,9 +96,14 @@ impl Default for Params {
             a2y: 0.6,
             a2z: 0.8,
             m2: 1.7,
+            c2x: 0.0,
+            c2y: 0.0,
             c2z: 0.11764705882352942,
             i2xx: 0.014070588235294116,
+            i2xy: 0.0,
+            i2xz: 0.0,
             i2yy: 0.014070588235294116,
+            i2yz: 0.0,
             i2zz: 0.0021,
             q_weight: [100.0, 100.0, 1.0, 1.0],
             r_weight: [0.14, 2.8],
@@ -105,27 +120,28 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
     let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t6 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t1_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
-    );
-    let t6 = fma(
+    let t7 = fma(
         -t5,
-        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
+        t6,
         t4
             * fma(
                 -p.o2z * p.a2y * p.a2z,
                 t2,
-                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
             ),
     );
     let t2_f = fma(
@@ -146,50 +162,61 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
+    let t8 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t9 = fma(
+        -t4,
+        fma(p.o2x * t0, t2, fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x))),
+        p.a2z * t3 * t6,
+    );
+    let t10 = fma(
+        t5,
+        fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
         fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
+            t4,
+            fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+                p.a2z * t3,
+                fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
+                p.m2
+                    * fma(
+                        -p.a2y * p.c2x,
+                        t9,
+                        fma(p.a2z * p.c2x, t8, t7 * fma(-p.a2z, p.c2y, p.a2y * p.c2z)),
+                    ),
             ),
         ),
     );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-        t3,
-        fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
-        ),
-    );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t9 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6));
-    let t7_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    let t11 = p.c2x * p.c2x;
+    let t4_f = fma(
+        p.a2z * t3,
+        fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
+        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
     );
     [
-        [fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f)), t9],
         [
-            t9,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+            fma(
+                t5,
+                fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3)),
+                fma(t4, fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)), t4_f),
+            ),
+            t10,
+        ],
+        [
+            t10,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t11), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t11), p.i2yy),
+                    ),
+            ),
         ],
     ]
 }
@@ -208,41 +235,47 @@ pub fn coriolis_matrix(
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(p.a2y * p.a2y, t3, -t3);
-    let t9 = fma(
-        -t5,
+    let t9 = fma(p.a2y * p.a2y, t3, -t3);
+    let t10 = fma(
+        -p.o2z,
+        t3,
         fma(
-            -p.o2z,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
+    );
+    let t11 = fma(
+        -t5,
+        t10,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -254,29 +287,11 @@ pub fn coriolis_matrix(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t8,
+                t8 * t9,
             ),
         ),
     );
     let t2_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
-        ),
-    );
-    let t3_f = fma(
-        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
-        ),
-    );
-    let t4_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
         fma(
@@ -289,115 +304,114 @@ pub fn coriolis_matrix(
             ),
         ),
     );
-    let t5_f = fma(
+    let t3_f = fma(
         -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
         t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t2_f)),
+    );
+    let t4_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t3_f),
+        ),
+    );
+    let t12 = fma(-p.a2z * p.c2z, t2, t4_f);
+    let t13 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t9, fma(p.a2z * t3, t10, p.a2z * t2 * t7)),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
     );
     let t6_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
-    );
-    let t7_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
             t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t6_f),
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t5_f),
         ),
     );
-    let t8_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t7_f),
-        ),
-    );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
-        t3,
-        fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
-            t2,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
-            ),
-        ),
-    );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
-    );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
-        ),
-    );
-    let t10 = p.m2
+    let t14 = p.m2
         * fma(
-            2.0 * fma(p.o2x * t0 * t3, t3, t8_f),
+            2.0 * fma(-t4, t6, p.a2z * t3 * t7),
+            t13,
             fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
-            ),
-            fma(
-                2.0 * fma(-p.a2z * p.c2z, t3, t3_f),
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+                2.0
+                    * fma(
+                        -p.a2z * p.c2z,
+                        t3,
+                        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t6_f)),
                     ),
-                ),
-                2.0 * fma(-t5, t6, t4 * t7) * t9,
+                t12,
+                2.0 * fma(-t5, t7, t4 * t8) * t11,
             ),
         );
-    let t11 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t12 = p.i2yy * t4 * t8;
-    let t13 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t14 = fma(0.5, t10, t11) + t12 + t13;
+    let t15 = p.a2z * t2 * fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t16 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t9, p.a2z * p.i2xx * t2));
+    let t17 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)) * t9;
+    let t18 = t4 * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t9, p.a2z * p.i2xy * t2));
+    let t19 = p.a2y * p.a2z * t3 * fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t20 = t5 * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t9, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t17, fma(0.5, t16, fma(0.5, t15, 0.5 * t14)));
+    let t21 = fma(0.5, t20, fma(0.5, t19, fma(0.5, t18, t7_f)));
+    let t8_f = fma(-0.5, t17, fma(-0.5, t16, fma(-0.5, t15, -0.5 * t14)));
     [
         [
-            dq2 * t14,
+            dq2 * t21,
             fma(
                 dq2,
                 fma(
-                    p.a2y * p.a2z * p.a2z * p.i2zz,
-                    t3,
-                    fma(p.a2y * p.i2yy, t8, p.a2y * p.m2 * p.c2z * t9),
+                    p.a2y * p.a2z * t3,
+                    fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
+                    fma(
+                        fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
+                        t9,
+                        fma(
+                            p.a2z * t2,
+                            fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
+                            p.m2
+                                * fma(
+                                    -p.a2y * p.c2x,
+                                    t13,
+                                    fma(
+                                        p.a2z * p.c2x,
+                                        t12,
+                                        fma(-p.a2z, p.c2y, p.a2y * p.c2z) * t11,
+                                    ),
+                                ),
+                        ),
+                    ),
                 ),
-                dq1 * t14,
+                dq1 * t21,
             ),
         ],
-        [dq1 * (-0.5 * t10 - t11 - t12 - t13), 0.0],
+        [dq1 * fma(-0.5, t20, fma(-0.5, t19, fma(-0.5, t18, t8_f))), 0.0],
     ]
 }
 /// G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass).
 pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
-    [0.0, p.g * p.a2y * p.a2z * p.m2 * p.c2z * q2.sin()]
+    [
+        0.0,
+        p.g * p.m2
+            * fma(
+                p.a2z * p.c2x,
+                q2.cos(),
+                q2.sin() * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
+            ),
+    ]
 }
 /// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
 pub fn coriolis_times(
@@ -415,41 +429,47 @@ pub fn coriolis_times(
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(p.a2y * p.a2y, t3, -t3);
-    let t9 = fma(
-        -t5,
+    let t9 = fma(p.a2y * p.a2y, t3, -t3);
+    let t10 = fma(
+        -p.o2z,
+        t3,
         fma(
-            -p.o2z,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
+    );
+    let t11 = fma(
+        -t5,
+        t10,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -461,9 +481,153 @@ pub fn coriolis_times(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t8,
+                t8 * t9,
             ),
         ),
+    );
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t2_f)),
+    );
+    let t4_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t3_f),
+        ),
+    );
+    let t12 = fma(-p.a2z * p.c2z, t2, t4_f);
+    let t13 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t9, fma(p.a2z * t3, t10, p.a2z * t2 * t7)),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t6_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t5_f),
+        ),
+    );
+    let t14 = p.m2
+        * fma(
+            2.0 * fma(-t4, t6, p.a2z * t3 * t7),
+            t13,
+            fma(
+                2.0
+                    * fma(
+                        -p.a2z * p.c2z,
+                        t3,
+                        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t6_f)),
+                    ),
+                t12,
+                2.0 * fma(-t5, t7, t4 * t8) * t11,
+            ),
+        );
+    let t15 = p.a2z * t2 * fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t16 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t9, p.a2z * p.i2xx * t2));
+    let t17 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)) * t9;
+    let t18 = t4 * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t9, p.a2z * p.i2xy * t2));
+    let t19 = p.a2y * p.a2z * t3 * fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t20 = t5 * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t9, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t17, fma(0.5, t16, fma(0.5, t15, 0.5 * t14)));
+    let t21 = fma(0.5, t20, fma(0.5, t19, fma(0.5, t18, t7_f)));
+    let t8_f = fma(-0.5, t17, fma(-0.5, t16, fma(-0.5, t15, -0.5 * t14)));
+    [
+        fma(
+            fma(
+                dq2,
+                fma(
+                    p.a2y * p.a2z * t3,
+                    fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
+                    fma(
+                        fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
+                        t9,
+                        fma(
+                            p.a2z * t2,
+                            fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
+                            p.m2
+                                * fma(
+                                    -p.a2y * p.c2x,
+                                    t13,
+                                    fma(
+                                        p.a2z * p.c2x,
+                                        t12,
+                                        fma(-p.a2z, p.c2y, p.a2y * p.c2z) * t11,
+                                    ),
+                                ),
+                        ),
+                    ),
+                ),
+                dq1 * t21,
+            ),
+            v[1],
+            dq2 * t21 * v[0],
+        ),
+        dq1 * fma(-0.5, t20, fma(-0.5, t19, fma(-0.5, t18, t8_f))) * v[0],
+    ]
+}
+/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
+pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
+    let q2 = q[1];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t6 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t7 = fma(
+        -t5,
+        t6,
+        t4
+            * fma(
+                -p.o2z * p.a2y * p.a2z,
+                t2,
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+            ),
     );
     let t2_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
@@ -481,6 +645,169 @@ pub fn coriolis_times(
             p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
             t3,
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t8 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t9 = fma(
+        -t4,
+        fma(p.o2x * t0, t2, fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x))),
+        p.a2z * t3 * t6,
+    );
+    let t10 = fma(
+        t5,
+        fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
+        fma(
+            t4,
+            fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
+            fma(
+                p.a2z * t3,
+                fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
+                p.m2
+                    * fma(
+                        -p.a2y * p.c2x,
+                        t9,
+                        fma(p.a2z * p.c2x, t8, t7 * fma(-p.a2z, p.c2y, p.a2y * p.c2z)),
+                    ),
+            ),
+        ),
+    );
+    let t11 = p.c2x * p.c2x;
+    let t4_f = fma(
+        p.a2z * t3,
+        fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
+        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    [
+        fma(
+            t10,
+            v[1],
+            fma(
+                t5,
+                fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3)),
+                fma(t4, fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)), t4_f),
+            ) * v[0],
+        ),
+        fma(
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t11), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t11), p.i2yy),
+                    ),
+            ),
+            v[1],
+            t10 * v[0],
+        ),
+    ]
+}
+/// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
+pub fn state_matrices(
+    p: &Params,
+    x: &[f64; STATE],
+) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
+    );
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t8 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t9 = fma(-t5, t7, t4 * t8);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = p.c2x * p.c2x;
+    let t20 = fma(p.a2y * p.a2y, t3, -t3);
+    let t21 = fma(
+        -p.o2z,
+        t3,
+        fma(
+            p.o2z * p.a2y * p.a2y,
+            t3,
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+        ),
+    );
+    let t22 = fma(
+        -t5,
+        t21,
+        fma(
+            -p.a2y * p.a2z * t3,
+            t7,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t8 * t20,
+            ),
         ),
     );
     let t4_f = fma(
@@ -502,429 +829,103 @@ pub fn coriolis_times(
         fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
     );
     let t6_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
-    );
-    let t7_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+        p.a2y * p.a2z * p.c2x,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t6_f),
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
+    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t24 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+    );
+    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
+    let t26 = p.a2z * t2 * t13;
+    let t27 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
+    let t28 = t14 * t20;
+    let t29 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
+    let t30 = p.a2y * p.a2z * t3 * t15;
+    let t31 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
+    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
     let t8_f = fma(
-        -p.o2x,
-        t0,
+        p.a2z * t3,
+        t13,
         fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t7_f),
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
         ),
     );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
-        t3,
+    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t34 = 1.0 / t33;
+    let t35 = fma(
+        t5,
+        t18,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
-            t2,
+            t4,
+            t17,
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
             ),
         ),
-    );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
-    );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
-        ),
-    );
-    let t10 = p.m2
-        * fma(
-            2.0 * fma(p.o2x * t0 * t3, t3, t8_f),
-            fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
-            ),
-            fma(
-                2.0 * fma(-p.a2z * p.c2z, t3, t3_f),
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
-                    ),
-                ),
-                2.0 * fma(-t5, t6, t4 * t7) * t9,
-            ),
-        );
-    let t11 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t12 = p.i2yy * t4 * t8;
-    let t13 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t14 = fma(0.5, t10, t11) + t12 + t13;
-    [
-        fma(
-            fma(
-                dq2,
-                fma(
-                    p.a2y * p.a2z * p.a2z * p.i2zz,
-                    t3,
-                    fma(p.a2y * p.i2yy, t8, p.a2y * p.m2 * p.c2z * t9),
-                ),
-                dq1 * t14,
-            ),
-            v[1],
-            dq2 * t14 * v[0],
-        ),
-        dq1 * (-0.5 * t10 - t11 - t12 - t13) * v[0],
-    ]
-}
-/// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
-pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
-    let q2 = q[1];
-    let t0 = p.yaw2.cos();
-    let t1 = p.yaw2.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
-    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        -p.o2x * p.a2z * p.a2z * t1,
-        t2,
-        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
-    );
-    let t1_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
-    );
-    let t6 = fma(
-        -t5,
-        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
-        t4
-            * fma(
-                -p.o2z * p.a2y * p.a2z,
-                t2,
-                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
-            ),
-    );
-    let t2_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
-        ),
-    );
-    let t3_f = fma(
-        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
-        ),
-    );
-    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
-    );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-        t3,
-        fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
-        ),
-    );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t9 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6));
-    let t7_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    [
-        fma(t9, v[1], fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f)) * v[0]),
-        fma(
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
-            v[1],
-            t9 * v[0],
-        ),
-    ]
-}
-/// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
-pub fn state_matrices(
-    p: &Params,
-    x: &[f64; STATE],
-) -> ([[f64; STATE]; STATE], [[f64; DOF]; STATE]) {
-    let q2 = x[1];
-    let dq1 = x[2];
-    let dq2 = x[3];
-    let t0 = p.yaw2.cos();
-    let t1 = p.yaw2.sin();
-    let t2 = q2.cos();
-    let t3 = q2.sin();
-    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
-    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
-    );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
-    let t1_f = fma(
-        -p.o2x * p.a2z * p.a2z * t1,
-        t2,
-        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
-    );
-    let t7 = fma(
-        -p.o2z * p.a2y * p.a2z,
-        t2,
-        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
-    );
-    let t8 = fma(-t5, t6, t4 * t7);
-    let t2_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
-        ),
-    );
-    let t3_f = fma(
-        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-        t3,
-        fma(
-            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
-            t3,
-            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
-        ),
-    );
-    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
-    );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-        t3,
-        fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
-        ),
-    );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t11 = fma(p.a2y * p.a2y, t3, -t3);
-    let t12 = fma(
-        -t5,
-        fma(
-            -p.o2z,
-            t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
-        ),
-        fma(
-            -p.a2y * p.a2z * t3,
-            t6,
-            fma(
-                t4,
-                fma(
-                    p.o2z * p.a2y * p.a2z,
-                    t3,
-                    fma(
-                        -p.o2x * t1,
-                        t3,
-                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
-                    ),
-                ),
-                t7 * t11,
-            ),
-        ),
-    );
-    let t7_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * t0,
-                t3,
-                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
-            ),
-        ),
-    );
-    let t8_f = fma(
-        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
-        t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
-    );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
-        t3,
-        fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
-            t2,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
-            ),
-        ),
-    );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
-    );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
-        ),
-    );
-    let t13 = p.m2
-        * fma(
-            2.0 * t10,
-            fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
-            ),
-            fma(
-                2.0 * t9,
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
-                    ),
-                ),
-                2.0 * t8 * t12,
-            ),
-        );
-    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t15 = p.i2yy * t4 * t11;
-    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = fma(0.5, t13, t14) + t15 + t16;
-    let t12_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
-    let t19 = 1.0 / t18;
-    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
-        * t19;
-    let t21 = 1.0
+    ) * t34;
+    let t36 = 1.0
         / fma(
-            -t18 * t20,
-            t20,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+            -t33 * t35,
+            t35,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
+                    ),
+            ),
         );
-    let t22 = -t20;
-    let t23 = t21 * t22;
-    let t24 = dq2 * t17;
-    let t25 = t21 * fma(-t20, t24, dq1 * (-0.5 * t13 - t14 - t15 - t16));
-    let t26 = fma(
+    let t37 = -t35;
+    let t38 = t36 * t37;
+    let t39 = dq2 * t32;
+    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
+    let t40 = t36
+        * fma(-t35, t39, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
+    let t41 = fma(
         dq2,
         fma(
-            p.a2y * p.a2z * p.a2z * p.i2zz,
-            t3,
-            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t20,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                ),
+            ),
         ),
-        dq1 * t17,
+        dq1 * t32,
     );
-    let t27 = t21 * (-t20 * t26);
+    let t42 = t36 * (-t35 * t41);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -fma(-t20, t25, t19 * t24), -fma(-t20, t27, t19 * t26)],
-            [0.0, 0.0, -t25, -t27],
+            [0.0, 0.0, -fma(-t35, t40, t34 * t39), -fma(-t35, t42, t34 * t41)],
+            [0.0, 0.0, -t40, -t42],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(t21 * t22, t22, t19), t23], [t23, t21]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(t36 * t37, t37, t34), t38], [t38, t36]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -938,27 +939,32 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(-t5, t6, t4 * t7);
+    let t9 = fma(-t5, t7, t4 * t8);
     let t2_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t3,
@@ -977,54 +983,36 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
     );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = p.c2x * p.c2x;
+    let t20 = fma(p.a2y * p.a2y, t3, -t3);
+    let t21 = fma(
+        -p.o2z,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t11 = fma(p.a2y * p.a2y, t3, -t3);
-    let t12 = fma(
+    let t22 = fma(
         -t5,
-        fma(
-            -p.o2z,
-            t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
-        ),
+        t21,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -1036,11 +1024,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t11,
+                t8 * t20,
             ),
         ),
     );
-    let t7_f = fma(
+    let t4_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
         fma(
@@ -1053,102 +1041,122 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t8_f = fma(
+    let t5_f = fma(
         -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
         t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
     );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
         t3,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
-            ),
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t24 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
     );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
+    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
+    let t26 = p.a2z * t2 * t13;
+    let t27 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
+    let t28 = t14 * t20;
+    let t29 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
+    let t30 = p.a2y * p.a2z * t3 * t15;
+    let t31 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
+    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t8_f = fma(
+        p.a2z * t3,
+        t13,
         fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
         ),
     );
-    let t13 = p.m2
-        * fma(
-            2.0 * t10,
+    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t34 = 1.0 / t33;
+    let t35 = fma(
+        t5,
+        t18,
+        fma(
+            t4,
+            t17,
             fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
             ),
-            fma(
-                2.0 * t9,
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
-                    ),
-                ),
-                2.0 * t8 * t12,
-            ),
-        );
-    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t15 = p.i2yy * t4 * t11;
-    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = fma(0.5, t13, t14) + t15 + t16;
-    let t12_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
-    let t19 = 1.0 / t18;
-    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
-        * t19;
-    let t21 = fma(
+        ),
+    ) * t34;
+    let t36 = fma(
         -dq2,
         fma(
             dq2,
             fma(
-                p.a2y * p.a2z * p.a2z * p.i2zz,
-                t3,
-                fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+                p.a2y * p.a2z * t3,
+                t18,
+                fma(
+                    t17,
+                    t20,
+                    fma(
+                        p.a2z * t2,
+                        t16,
+                        p.m2
+                            * fma(
+                                -p.a2y * p.c2x,
+                                t24,
+                                fma(p.a2z * p.c2x, t23, t12 * t22),
+                            ),
+                    ),
+                ),
             ),
-            dq1 * t17,
+            dq1 * t32,
         ),
-        fma(-dq1 * dq2, t17, u[0]),
+        fma(-dq1 * dq2, t32, u[0]),
     );
-    let t22 = (1.0
+    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
+    let t37 = (1.0
         / fma(
-            -t18 * t20,
-            t20,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+            -t33 * t35,
+            t35,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
+                    ),
+            ),
         ))
         * fma(
-            -t20,
-            t21,
+            -t35,
+            t36,
             fma(
                 -dq1 * dq1,
-                -0.5 * t13 - t14 - t15 - t16,
-                fma(-p.g * p.a2y * p.a2z * p.m2 * p.c2z, t3, u[1]),
+                fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))),
+                fma(
+                    -p.g * p.m2,
+                    fma(
+                        p.a2z * p.c2x,
+                        t2,
+                        t3 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
+                    ),
+                    u[1],
+                ),
             ),
         );
-    [dq1, dq2, fma(-t20, t22, t19 * t21), t22]
+    [dq1, dq2, fma(-t35, t37, t34 * t36), t37]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -1173,27 +1181,32 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(-t5, t6, t4 * t7);
+    let t9 = fma(-t5, t7, t4 * t8);
     let t2_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t3,
@@ -1212,54 +1225,36 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
     );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = p.c2x * p.c2x;
+    let t20 = fma(p.a2y * p.a2y, t3, -t3);
+    let t21 = fma(
+        -p.o2z,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t11 = fma(p.a2y * p.a2y, t3, -t3);
-    let t12 = fma(
+    let t22 = fma(
         -t5,
-        fma(
-            -p.o2z,
-            t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
-        ),
+        t21,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -1271,11 +1266,11 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t11,
+                t8 * t20,
             ),
         ),
     );
-    let t7_f = fma(
+    let t4_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
         fma(
@@ -1288,121 +1283,128 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             ),
         ),
     );
-    let t8_f = fma(
+    let t5_f = fma(
         -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
         t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
     );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
         t3,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
-            ),
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t24 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
     );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
-        ),
-    );
-    let t13 = p.m2
-        * fma(
-            2.0 * t10,
-            fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
-            ),
-            fma(
-                2.0 * t9,
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
-                    ),
-                ),
-                2.0 * t8 * t12,
-            ),
-        );
-    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t15 = p.i2yy * t4 * t11;
-    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = fma(0.5, t13, t14) + t15 + t16;
-    let t18 = fma(
+    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
+    let t26 = p.a2z * t2 * t13;
+    let t27 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
+    let t28 = t14 * t20;
+    let t29 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
+    let t30 = p.a2y * p.a2z * t3 * t15;
+    let t31 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
+    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t33 = fma(
         dq2,
         fma(
-            p.a2y * p.a2z * p.a2z * p.i2zz,
-            t3,
-            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t20,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                ),
+            ),
         ),
-        dq1 * t17,
+        dq1 * t32,
     );
-    let t19 = -0.5 * t13 - t14 - t15 - t16;
-    let t12_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t20 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
-    let t21 = 1.0 / t20;
-    let t22 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
-        * t21;
-    let t23 = 1.0
-        / fma(
-            -t20 * t22,
-            t22,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
-        );
-    let t24 = 1.0 / p.r_weight[0];
-    let t25 = 1.0 / p.r_weight[1];
-    let t26 = t23 * fma(-s13, t22, s14);
-    let t27 = fma(-t22, t26, s13 * t21);
-    let t28 = t23 * fma(-s23, t22, s24);
-    let t29 = fma(-t22, t28, s23 * t21);
-    let t30 = t23 * fma(-s33, t22, s34);
-    let t31 = fma(-t22, t30, s33 * t21);
-    let t32 = t23 * fma(-s34, t22, s44);
-    let t33 = fma(-t22, t32, s34 * t21);
-    let t13_f = fma(t24 * t27, t31, fma(dq1 * t19, t26, fma(dq2 * t17, t27, -s11)));
-    let t14_f = fma(t24 * t29, t31, fma(dq1 * t19, t28, fma(dq2 * t17, t29, -s12)));
-    let t15_f = fma(
-        t24 * t31,
-        t31,
-        fma(2.0 * dq1 * t19, t30, fma(-2.0, s13, 2.0 * dq2 * t17 * t31) - p.q_weight[2]),
-    );
-    let t16_f = fma(dq1 * t19, t32, fma(dq2 * t17, t33, fma(t18, t31, -s14) - s23));
-    [
-        fma(t25 * t26, t26, fma(t24 * t27, t27, -p.q_weight[0])),
-        fma(t25 * t26, t28, t24 * t27 * t29),
-        fma(t25 * t26, t30, t13_f),
-        fma(t25 * t26, t32, fma(t24 * t27, t33, fma(t18, t27, -s12))),
-        fma(t25 * t28, t28, fma(t24 * t29, t29, -p.q_weight[1])),
-        fma(t25 * t28, t30, t14_f),
-        fma(t25 * t28, t32, fma(t24 * t29, t33, fma(t18, t29, -s22))),
-        fma(t25 * t30, t30, t15_f),
-        fma(t25 * t30, t32, fma(t24 * t31, t33, t16_f)),
+    let t8_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
+    let t34 = fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t8_f)));
+    let t9_f = fma(
+        p.a2z * t3,
+        t13,
         fma(
-            t25 * t32,
-            t32,
-            fma(t24 * t33, t33, fma(-2.0, s24, 2.0 * t18 * t33) - p.q_weight[3]),
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+        ),
+    );
+    let t35 = fma(t5, t15, fma(t4, t14, t9_f));
+    let t36 = 1.0 / t35;
+    let t37 = fma(
+        t5,
+        t18,
+        fma(
+            t4,
+            t17,
+            fma(
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+            ),
+        ),
+    ) * t36;
+    let t38 = 1.0
+        / fma(
+            -t35 * t37,
+            t37,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
+                    ),
+            ),
+        );
+    let t39 = 1.0 / p.r_weight[0];
+    let t40 = 1.0 / p.r_weight[1];
+    let t41 = t38 * fma(-s13, t37, s14);
+    let t42 = fma(-t37, t41, s13 * t36);
+    let t43 = t38 * fma(-s23, t37, s24);
+    let t44 = fma(-t37, t43, s23 * t36);
+    let t45 = t38 * fma(-s33, t37, s34);
+    let t46 = fma(-t37, t45, s33 * t36);
+    let t47 = t38 * fma(-s34, t37, s44);
+    let t48 = fma(-t37, t47, s34 * t36);
+    let t10_f = fma(t39 * t42, t46, fma(dq1 * t34, t41, fma(dq2 * t32, t42, -s11)));
+    let t11_f = fma(t39 * t44, t46, fma(dq1 * t34, t43, fma(dq2 * t32, t44, -s12)));
+    let t12_f = fma(
+        t39 * t46,
+        t46,
+        fma(2.0 * dq1 * t34, t45, fma(-2.0, s13, 2.0 * dq2 * t32 * t46) - p.q_weight[2]),
+    );
+    let t13_f = fma(dq1 * t34, t47, fma(dq2 * t32, t48, fma(t33, t46, -s14) - s23));
+    [
+        fma(t40 * t41, t41, fma(t39 * t42, t42, -p.q_weight[0])),
+        fma(t40 * t41, t43, t39 * t42 * t44),
+        fma(t40 * t41, t45, t10_f),
+        fma(t40 * t41, t47, fma(t39 * t42, t48, fma(t33, t42, -s12))),
+        fma(t40 * t43, t43, fma(t39 * t44, t44, -p.q_weight[1])),
+        fma(t40 * t43, t45, t11_f),
+        fma(t40 * t43, t47, fma(t39 * t44, t48, fma(t33, t44, -s22))),
+        fma(t40 * t45, t45, t12_f),
+        fma(t40 * t45, t47, fma(t39 * t46, t48, t13_f)),
+        fma(
+            t40 * t47,
+            t47,
+            fma(t39 * t48, t48, fma(-2.0, s24, 2.0 * t33 * t48) - p.q_weight[3]),
         ),
     ]
 }
@@ -1431,27 +1433,28 @@ pub fn control(
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
     let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t6 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t1_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
-    );
-    let t6 = fma(
+    let t7 = fma(
         -t5,
-        fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t1_f)),
+        t6,
         t4
             * fma(
                 -p.o2z * p.a2y * p.a2z,
                 t2,
-                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t0_f)),
+                fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
             ),
     );
     let t2_f = fma(
@@ -1472,63 +1475,79 @@ pub fn control(
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t7 = fma(-p.a2z * p.c2z, t3, t3_f);
+    let t8 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t9 = fma(
+        -t4,
+        fma(p.o2x * t0, t2, fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x))),
+        p.a2z * t3 * t6,
+    );
+    let t10 = p.c2x * p.c2x;
     let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
+        p.a2z * t3,
+        fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
+        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+    );
+    let t11 = fma(
+        t5,
+        fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3)),
+        fma(t4, fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)), t4_f),
+    );
+    let t12 = 1.0 / t11;
+    let t13 = fma(
+        t5,
+        fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
         fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
+            t4,
+            fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+                p.a2z * t3,
+                fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
+                p.m2
+                    * fma(
+                        -p.a2y * p.c2x,
+                        t9,
+                        fma(p.a2z * p.c2x, t8, t7 * fma(-p.a2z, p.c2y, p.a2y * p.c2z)),
+                    ),
             ),
         ),
-    );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-        t3,
-        fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
-        ),
-    );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t8 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t7_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t8, t8, fma(t7, t7, t6 * t6)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t9 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f));
-    let t10 = 1.0 / t9;
-    let t11 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t6))
-        * t10;
-    let t12 = q1 - x_ref[0];
-    let t13 = q2 - x_ref[1];
-    let t14 = dq1 - x_ref[2];
-    let t15 = dq2 - x_ref[3];
-    let t16 = fma(s34, t15, fma(s33, t14, fma(s23, t13, s13 * t12)));
-    let t8_f = fma(s44, t15, fma(s34, t14, fma(s24, t13, s14 * t12)));
-    let t17 = (1.0
+    ) * t12;
+    let t14 = q1 - x_ref[0];
+    let t15 = q2 - x_ref[1];
+    let t16 = dq1 - x_ref[2];
+    let t17 = dq2 - x_ref[3];
+    let t18 = fma(s34, t17, fma(s33, t16, fma(s23, t15, s13 * t14)));
+    let t5_f = fma(s44, t17, fma(s34, t16, fma(s24, t15, s14 * t14)));
+    let t19 = (1.0
         / fma(
-            -t9 * t11,
-            t11,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
-        )) * fma(-t11, t16, t8_f);
+            -t11 * t13,
+            t13,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t10), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t10), p.i2yy),
+                    ),
+            ),
+        )) * fma(-t13, t18, t5_f);
     [
-        -(1.0 / p.r_weight[0]) * fma(-t11, t17, t10 * t16),
-        fma(-1.0 / p.r_weight[1], t17, p.g * p.a2y * p.a2z * p.m2 * p.c2z * t3),
+        -(1.0 / p.r_weight[0]) * fma(-t13, t19, t12 * t18),
+        fma(
+            -1.0 / p.r_weight[1],
+            t19,
+            p.g * p.m2
+                * fma(
+                    p.a2z * p.c2x,
+                    t2,
+                    t3 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
+                ),
+        ),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -1557,27 +1576,32 @@ pub fn riccati_jacobian_s(
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(-t5, t6, t4 * t7);
+    let t9 = fma(-t5, t7, t4 * t8);
     let t2_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t3,
@@ -1596,54 +1620,36 @@ pub fn riccati_jacobian_s(
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
-        fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
-            ),
-        ),
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
     );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = p.c2x * p.c2x;
+    let t20 = fma(p.a2y * p.a2y, t3, -t3);
+    let t21 = fma(
+        -p.o2z,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t11 = fma(p.a2y * p.a2y, t3, -t3);
-    let t12 = fma(
+    let t22 = fma(
         -t5,
-        fma(
-            -p.o2z,
-            t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
-        ),
+        t21,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -1655,11 +1661,11 @@ pub fn riccati_jacobian_s(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t11,
+                t8 * t20,
             ),
         ),
     );
-    let t7_f = fma(
+    let t4_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
         fma(
@@ -1672,132 +1678,140 @@ pub fn riccati_jacobian_s(
             ),
         ),
     );
-    let t8_f = fma(
+    let t5_f = fma(
         -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
         t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t7_f)),
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
     );
-    let t9_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
         t3,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
-            fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
-            ),
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t10_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t9_f)),
+    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t24 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
     );
-    let t11_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
+    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
+    let t26 = p.a2z * t2 * t13;
+    let t27 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
+    let t28 = t14 * t20;
+    let t29 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
+    let t30 = p.a2y * p.a2z * t3 * t15;
+    let t31 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
+    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t8_f = fma(
+        p.a2z * t3,
+        t13,
         fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t10_f),
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
         ),
     );
-    let t13 = p.m2
-        * fma(
-            2.0 * t10,
+    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t34 = 1.0 / t33;
+    let t35 = fma(
+        t5,
+        t18,
+        fma(
+            t4,
+            t17,
             fma(
-                2.0 * p.o2x * t0 * t2,
-                t3,
-                fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t11_f),
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
             ),
-            fma(
-                2.0 * t9,
-                fma(
-                    -p.a2z * p.c2z,
-                    t2,
-                    fma(
-                        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                        t2,
-                        fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t8_f),
-                    ),
-                ),
-                2.0 * t8 * t12,
-            ),
-        );
-    let t14 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t15 = p.i2yy * t4 * t11;
-    let t16 = p.a2y * p.a2z * p.i2zz * t3 * t5;
-    let t17 = fma(0.5, t13, t14) + t15 + t16;
-    let t12_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t18 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t12_f));
-    let t19 = 1.0 / t18;
-    let t20 = fma(p.a2z * p.i2zz, t5, fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8))
-        * t19;
-    let t21 = 1.0
+        ),
+    ) * t34;
+    let t36 = 1.0
         / fma(
-            -t18 * t20,
-            t20,
-            fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+            -t33 * t35,
+            t35,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
+                p.a2y
+                    * fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
+                    ),
+            ),
         );
-    let t22 = -t20;
-    let t23 = fma(t21 * t22, t22, t19);
-    let t24 = t21 * t22;
-    let t25 = 1.0 / p.r_weight[0];
-    let t26 = 1.0 / p.r_weight[1];
-    let t27 = dq2 * t17;
-    let t28 = t21 * fma(-t20, t27, dq1 * (-0.5 * t13 - t14 - t15 - t16));
-    let t29 = fma(
+    let t37 = -t35;
+    let t38 = fma(t36 * t37, t37, t34);
+    let t39 = t36 * t37;
+    let t40 = 1.0 / p.r_weight[0];
+    let t41 = 1.0 / p.r_weight[1];
+    let t42 = dq2 * t32;
+    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
+    let t43 = t36
+        * fma(-t35, t42, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
+    let t44 = fma(
         dq2,
         fma(
-            p.a2y * p.a2z * p.a2z * p.i2zz,
-            t3,
-            fma(p.a2y * p.i2yy, t11, p.a2y * p.m2 * p.c2z * t12),
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t20,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                ),
+            ),
         ),
-        dq1 * t17,
+        dq1 * t32,
     );
-    let t30 = t21 * (-t20 * t29);
-    let t31 = -fma(-t20, t28, t19 * t27);
-    let t32 = -fma(-t20, t30, t19 * t29);
-    let t33 = -t28;
-    let t34 = -t30;
-    let t35 = fma(t24 * t24, t26, t23 * t23 * t25);
-    let t36 = fma(t21 * t24, t26, t23 * t24 * t25);
-    let t37 = fma(t21 * t21, t26, t24 * t24 * t25);
-    let t38 = s13 * t35;
-    let t39 = s14 * t36;
-    let t40 = t38 + t39;
-    let t41 = s13 * t36;
-    let t42 = s14 * t37;
-    let t43 = t41 + t42;
-    let t44 = s23 * t35;
-    let t45 = s24 * t36;
-    let t46 = t44 + t45;
-    let t47 = s23 * t36;
-    let t48 = s24 * t37;
-    let t49 = t47 + t48;
-    let t50 = s33 * t35;
-    let t51 = s34 * t36;
-    let t52 = s33 * t36;
-    let t53 = s34 * t37;
-    let t54 = s34 * t35;
-    let t55 = s44 * t36;
-    let t56 = s44 * t37;
-    let t57 = t50 - t31 + t51;
-    let t58 = t52 - t33 + t53;
-    let t59 = t54 - t32 + t55;
-    let t60 = t51 - t34 + t56;
+    let t45 = t36 * (-t35 * t44);
+    let t46 = -fma(-t35, t43, t34 * t42);
+    let t47 = -fma(-t35, t45, t34 * t44);
+    let t48 = -t43;
+    let t49 = -t45;
+    let t50 = fma(t39 * t39, t41, t38 * t38 * t40);
+    let t51 = fma(t36 * t39, t41, t38 * t39 * t40);
+    let t52 = fma(t36 * t36, t41, t39 * t39 * t40);
+    let t53 = s13 * t50;
+    let t54 = s14 * t51;
+    let t55 = t53 + t54;
+    let t56 = s13 * t51;
+    let t57 = s14 * t52;
+    let t58 = t56 + t57;
+    let t59 = s23 * t50;
+    let t60 = s24 * t51;
+    let t61 = t59 + t60;
+    let t62 = s23 * t51;
+    let t63 = s24 * t52;
+    let t64 = t62 + t63;
+    let t65 = s33 * t50;
+    let t66 = s34 * t51;
+    let t67 = s33 * t51;
+    let t68 = s34 * t52;
+    let t69 = s34 * t50;
+    let t70 = s44 * t51;
+    let t71 = s44 * t52;
+    let t72 = t65 - t46 + t66;
+    let t73 = t67 - t48 + t68;
+    let t74 = t69 - t47 + t70;
+    let t75 = t66 - t49 + t71;
     [
         [
             0.0,
             0.0,
-            fma(2.0, t39, 2.0 * t38),
-            fma(2.0, t42, 2.0 * t41),
+            fma(2.0, t54, 2.0 * t53),
+            fma(2.0, t57, 2.0 * t56),
             0.0,
             0.0,
             0.0,
@@ -1805,23 +1819,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t46, t49, 0.0, t40, t43, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t57, t58, 0.0, 0.0, 0.0, t40, t43, 0.0],
-        [0.0, -1.0, t59, t60, 0.0, 0.0, 0.0, 0.0, t40, t43],
+        [0.0, 0.0, t61, t64, 0.0, t55, t58, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t72, t73, 0.0, 0.0, 0.0, t55, t58, 0.0],
+        [0.0, -1.0, t74, t75, 0.0, 0.0, 0.0, 0.0, t55, t58],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            fma(2.0, t45, 2.0 * t44),
-            fma(2.0, t48, 2.0 * t47),
+            fma(2.0, t60, 2.0 * t59),
+            fma(2.0, t63, 2.0 * t62),
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t57, t58, t46, t49, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t59, t60, 0.0, t46, t49],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t72, t73, t61, t64, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t74, t75, 0.0, t61, t64],
         [
             0.0,
             0.0,
@@ -1830,8 +1844,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            fma(2.0, t51, fma(-2.0, t31, 2.0 * t50)),
-            fma(2.0, t53, fma(-2.0, t33, 2.0 * t52)),
+            fma(2.0, t66, fma(-2.0, t46, 2.0 * t65)),
+            fma(2.0, t68, fma(-2.0, t48, 2.0 * t67)),
             0.0,
         ],
         [
@@ -1842,9 +1856,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t59,
-            fma(2.0, t51, t50 - t31 - t34) + t56,
-            t58,
+            t74,
+            fma(2.0, t66, t65 - t46 - t49) + t71,
+            t73,
         ],
         [
             0.0,
@@ -1855,8 +1869,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            fma(2.0, t55, fma(-2.0, t32, 2.0 * t54)),
-            fma(2.0, t56, fma(-2.0, t34, 2.0 * t51)),
+            fma(2.0, t70, fma(-2.0, t47, 2.0 * t69)),
+            fma(2.0, t71, fma(-2.0, t49, 2.0 * t66)),
         ],
     ]
 }
@@ -1883,52 +1897,68 @@ pub fn riccati_jacobian_x(
     let t4 = p.a2y * p.a2y * t2;
     let t5 = fma(p.a2y, p.a2y, t2) - t4;
     let t6 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t7 = p.o2x * p.a2y * p.a2z * t1 * t2;
-    let t8 = p.o2x * p.a2z * t0 * t3;
-    let t9 = p.o2z * p.a2y * p.a2y * t2;
-    let t10 = p.o2z * t2;
-    let t11 = fma(p.o2z * p.a2y, p.a2y, fma(p.o2x * p.a2y * p.a2z, t1, -t7) - t8) - t9
-        + t10;
-    let t12 = p.o2x * p.a2y * t0 * t3;
-    let t13 = p.o2x * p.a2z * p.a2z * t1 * t2;
-    let t14 = p.o2x * t1 * t2;
-    let t15 = p.o2z * p.a2y * p.a2z * t2;
-    let t16 = fma(
+    let t7 = p.o2z * p.a2z * t3;
+    let t8 = p.o2x * p.a2y * t1 * t3;
+    let t9 = p.o2x * t0 * t2;
+    let t10 = p.o2x * p.a2y * p.a2z * t1 * t2;
+    let t11 = p.o2x * p.a2z * t0 * t3;
+    let t12 = p.o2z * p.a2y * p.a2y * t2;
+    let t13 = p.o2z * t2;
+    let t14 = p.o2x * p.a2y * t0 * t3;
+    let t15 = p.o2x * p.a2z * p.a2z * t1 * t2;
+    let t16 = p.o2x * t1 * t2;
+    let t17 = p.o2z * p.a2y * p.a2z * t2;
+    let t18 = p.c2x + t7 - t8 + t9;
+    let t19 = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(p.o2x * p.a2y * p.a2z, t1, p.c2y) - t10 - t11,
+    ) - t12 + t13;
+    let t20 = fma(
         p.o2z * p.a2y,
         p.a2z,
-        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t12) - t13 + t14,
-    ) - t15;
-    let t17 = fma(-t6, t11, t5 * t16);
-    let t18 = p.o2x * p.a2y * p.a2z * t0 * t2;
-    let t19 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
-    let t20 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
-    let t21 = p.o2x * p.a2z * t1 * t2 * t3;
-    let t22 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
-    let t23 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
-    let t24 = p.a2z * p.c2z * t3;
-    let t25 = fma(-p.o2x * p.a2y * p.a2z, t0, t18) + t19 - t20 - t21 + t22 - t23 - t24;
-    let t26 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3;
-    let t27 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3;
-    let t28 = p.o2x * p.a2y * t1 * t2 * t3;
-    let t29 = p.o2x * p.a2y * p.a2y * t0 * t2;
-    let t30 = p.o2x * p.a2y * p.a2y * t0 * t3 * t3;
-    let t31 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3;
-    let t32 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3;
-    let t33 = p.o2x * p.a2z * p.a2z * t0 * t3 * t3;
-    let t34 = p.o2x * t0 * t3 * t3;
-    let t35 = fma(
-        -p.o2x,
-        t0,
-        fma(p.o2x * p.a2y * p.a2y, t0, t27 - t26 + t28) - t29 - t30 - t31 + t32 - t33,
-    ) + t34;
-    let t36 = p.a2z * p.a2z * p.i2xx * t3 * t3;
-    let t37 = fma(
-        p.a2z * p.i2zz,
+        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t14) - t15 + t16,
+    ) - t17;
+    let t21 = fma(-t6, t19, t5 * t20);
+    let t22 = p.o2x * p.a2y * p.a2z * t0 * t2;
+    let t23 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
+    let t24 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
+    let t25 = p.o2x * p.a2z * t1 * t2 * t3;
+    let t26 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
+    let t27 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
+    let t28 = p.a2y * p.a2z * p.c2x * t2;
+    let t29 = p.a2z * p.c2z * t3;
+    let t30 = fma(
+        p.a2y * p.a2z,
+        p.c2x,
+        fma(-p.o2x * p.a2y * p.a2z, t0, t22) + t23 - t24 - t25 + t26 - t27,
+    ) - t28 - t29;
+    let t31 = p.a2z * t3 * t19;
+    let t32 = fma(-t5, t18, t31);
+    let t33 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t34 = p.a2z * p.i2xx * t3;
+    let t35 = fma(p.i2xz, t6, fma(p.i2xy, t5, t34));
+    let t36 = p.a2z * p.i2xy * t3;
+    let t37 = fma(p.i2yz, t6, fma(p.i2yy, t5, t36));
+    let t38 = p.a2z * p.i2xz * t3;
+    let t39 = fma(p.i2zz, t6, fma(p.i2yz, t5, t38));
+    let t40 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t41 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t42 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t43 = p.a2z * t3 * t35;
+    let t44 = p.a2z * t3 * t40;
+    let t45 = fma(
         t6,
-        fma(p.a2y * p.i2yy, t5, p.a2y * p.m2 * p.c2z * t17),
+        t42,
+        fma(
+            t5,
+            t41,
+            fma(p.m2, fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33)), t44),
+        ),
     );
-    let t38 = fma(p.a2y * p.a2y, t3, -t3);
-    let t39 = fma(
+    let t46 = p.c2x * p.c2x;
+    let t47 = fma(p.a2y * p.a2y, t3, -t3);
+    let t48 = fma(
         p.o2z * p.a2y * p.a2z,
         t3,
         fma(
@@ -1937,7 +1967,7 @@ pub fn riccati_jacobian_x(
             fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
         ),
     );
-    let t40 = fma(
+    let t49 = fma(
         -p.o2z,
         t3,
         fma(
@@ -1946,7 +1976,7 @@ pub fn riccati_jacobian_x(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t41 = fma(-t6, t40, fma(-p.a2y * p.a2z * t3, t11, fma(t5, t39, t16 * t38)));
+    let t50 = fma(-t6, t49, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t48, t20 * t47)));
     let t0_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
@@ -1965,210 +1995,216 @@ pub fn riccati_jacobian_x(
         t3,
         fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t0_f)),
     );
-    let t42 = fma(
-        -p.a2z * p.c2z,
-        t2,
+    let t2_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
         fma(
             -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
         ),
     );
-    let t2_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
-        t3,
+    let t51 = fma(-p.a2z * p.c2z, t2, t2_f);
+    let t52 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
+    let t53 = fma(-t5, t52, fma(-t18, t47, fma(p.a2z * t3, t49, p.a2z * t2 * t19)));
+    let t54 = p.m2 * fma(2.0 * t32, t53, fma(2.0 * t30, t51, 2.0 * t21 * t50));
+    let t55 = p.a2z * t2 * t35;
+    let t56 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t47, p.a2z * p.i2xx * t2));
+    let t57 = p.a2z * t3 * t56;
+    let t58 = t37 * t47;
+    let t59 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t47, p.a2z * p.i2xy * t2));
+    let t60 = t5 * t59;
+    let t61 = p.a2y * p.a2z * t3 * t39;
+    let t62 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t47, p.a2z * p.i2xz * t2));
+    let t63 = t6 * t62;
+    let t64 = fma(
+        p.a2y * p.a2z * t3,
+        t42,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
-            t2,
+            t41,
+            t47,
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+                p.a2z * t2,
+                t40,
+                p.m2 * fma(-p.a2y * p.c2x, t53, fma(p.a2z * p.c2x, t51, t33 * t50)),
             ),
         ),
     );
-    let t3_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t2_f)),
-    );
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t3_f),
-        ),
-    );
-    let t43 = fma(
-        2.0 * p.o2x * t0 * t2,
-        t3,
-        fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t4_f),
-    );
-    let t44 = p.m2 * fma(2.0 * t35, t43, fma(2.0 * t25, t42, 2.0 * t17 * t41));
-    let t45 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t46 = p.i2yy * t5 * t38;
-    let t47 = p.a2y * p.a2z * p.i2zz * t3 * t6;
-    let t48 = fma(
-        p.a2y * p.a2z * p.a2z * p.i2zz,
-        t3,
-        fma(p.a2y * p.i2yy, t38, p.a2y * p.m2 * p.c2z * t41),
-    );
-    let t49 = fma(0.5, t44, t45) + t46 + t47;
-    let t50 = fma(dq2, t48, dq1 * t49);
-    let t51 = -0.5 * t44 - t45 - t46 - t47;
+    let t3_f = fma(0.5, t58, fma(0.5, t57, fma(0.5, t55, 0.5 * t54)));
+    let t65 = fma(0.5, t63, fma(0.5, t61, fma(0.5, t60, t3_f)));
+    let t66 = fma(dq2, t64, dq1 * t65);
+    let t4_f = fma(-0.5, t58, fma(-0.5, t57, fma(-0.5, t55, -0.5 * t54)));
+    let t67 = fma(-0.5, t63, fma(-0.5, t61, fma(-0.5, t60, t4_f)));
     let t5_f = fma(
-        p.i2yy * t5,
         t5,
+        t37,
         fma(
             p.m2,
-            fma(t35, t35, fma(t25, t25, t17 * t17)),
+            fma(t32, t32, fma(t30, t30, t21 * t21)),
             fma(p.m1 * p.c1x, p.c1x, p.i1zz),
-        ) + t36,
+        ) + t43,
     );
-    let t52 = fma(p.i2zz * t6, t6, t5_f);
-    let t53 = 1.0 / t52;
-    let t54 = t37 * t53;
-    let t55 = fma(
-        -t52 * t54,
-        t54,
-        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+    let t68 = fma(t6, t39, t5_f);
+    let t69 = 1.0 / t68;
+    let t70 = t45 * t69;
+    let t71 = fma(
+        -t68 * t70,
+        t70,
+        fma(
+            p.a2z * p.a2z,
+            fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
+            p.a2y
+                * fma(
+                    2.0 * p.a2z,
+                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
+                ),
+        ),
     );
-    let t56 = 1.0 / t55;
-    let t57 = 1.0 / p.r_weight[0];
-    let t58 = 1.0 / p.r_weight[1];
-    let t59 = fma(-s13, t54, s14);
-    let t60 = t56 * t59;
-    let t61 = fma(-t54, t60, s13 * t53);
-    let t62 = fma(-s23, t54, s24);
-    let t63 = t56 * t62;
-    let t64 = fma(-t54, t63, s23 * t53);
-    let t65 = fma(-s33, t54, s34);
-    let t66 = t56 * t65;
-    let t67 = fma(-t54, t66, s33 * t53);
-    let t68 = fma(-s34, t54, s44);
-    let t69 = t56 * t68;
-    let t70 = fma(-t54, t69, s34 * t53);
-    let t71 = fma(2.0, t47, fma(2.0, t46, fma(2.0, t45, t44)));
-    let t72 = -t71 / (t52 * t52);
-    let t73 = fma(t37, t72, t48 * t53);
-    let t74 = -fma(-2.0 * t52 * t54, t73, -t54 * t54 * t71) / (t55 * t55);
-    let t75 = fma(t56, -s13 * t73, t59 * t74);
-    let t76 = fma(-t54, t75, fma(-t60, t73, s13 * t72));
-    let t77 = fma(t56, -s23 * t73, t62 * t74);
-    let t78 = fma(-t54, t77, fma(-t63, t73, s23 * t72));
-    let t79 = t4 - t2;
+    let t72 = 1.0 / t71;
+    let t73 = 1.0 / p.r_weight[0];
+    let t74 = 1.0 / p.r_weight[1];
+    let t75 = fma(-s13, t70, s14);
+    let t76 = t72 * t75;
+    let t77 = fma(-t70, t76, s13 * t69);
+    let t78 = fma(-s23, t70, s24);
+    let t79 = t72 * t78;
+    let t80 = fma(-t70, t79, s23 * t69);
+    let t81 = fma(-s33, t70, s34);
+    let t82 = t72 * t81;
+    let t83 = fma(-t70, t82, s33 * t69);
+    let t84 = fma(-s34, t70, s44);
+    let t85 = t72 * t84;
+    let t86 = fma(-t70, t85, s34 * t69);
+    let t87 = t54 + t55 + t57 + t58 + t60 + t61 + t63;
+    let t88 = -t87 / (t68 * t68);
+    let t89 = fma(t45, t88, t64 * t69);
+    let t90 = -fma(-2.0 * t68 * t70, t89, -t70 * t70 * t87) / (t71 * t71);
+    let t91 = fma(t72, -s13 * t89, t75 * t90);
+    let t92 = fma(-t70, t91, fma(-t76, t89, s13 * t88));
+    let t93 = fma(t72, -s23 * t89, t78 * t90);
+    let t94 = fma(-t70, t93, fma(-t79, t89, s23 * t88));
+    let t95 = t4 - t2;
+    let t96 = t10 + t11 + t12 - t13;
     let t6_f = fma(
         -p.a2y * p.a2z * t2,
-        t11,
-        fma(t5, t13 - t12 - t14 + t15, fma(t16, t79, 2.0 * t38 * t39)),
+        t19,
+        fma(t5, t15 - t14 - t16 + t17, fma(t20, t95, 2.0 * t47 * t48)),
     );
-    let t80 = fma(-t6, t7 + t8 + t9 - t10, fma(-2.0 * p.a2y * p.a2z * t3, t40, t6_f));
-    let t7_f = fma(2.0, t30, fma(-4.0, t28, fma(4.0, t26, -t27)) + t29);
-    let t8_f = fma(-2.0, t34, fma(2.0, t33, fma(4.0, t31, t7_f) - t32));
-    let t9_f = fma(
-        2.0 * t25,
-        fma(-4.0, t22, fma(4.0, t21, fma(-4.0, t19, t20 - t18))) + t23 + t24,
-        fma(2.0 * t42, t42, fma(2.0 * t17, t80, 2.0 * t41 * t41)),
+    let t97 = fma(-t6, t96, fma(-2.0 * p.a2y * p.a2z * t3, t49, t6_f));
+    let t98 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
+    let t7_f = fma(
+        -2.0 * t47,
+        t52,
+        fma(p.a2z * t3, t96, fma(2.0 * p.a2z * t2, t49, -t31)),
     );
-    let t81 = p.m2
-        * fma(
-            2.0 * t35,
-            fma(
-                2.0 * p.o2x * t0 * t2,
-                t2,
-                fma(
-                    -2.0 * p.o2x * p.a2z * p.a2z * t0 * t2,
-                    t2,
-                    fma(-2.0 * p.o2x * p.a2y * p.a2y * t0 * t2, t2, t8_f),
-                ),
-            ),
-            fma(2.0 * t43, t43, t9_f),
-        );
-    let t82 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t83 = p.i2yy * t38 * t38;
-    let t84 = p.i2yy * t5 * t79;
-    let t85 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t86 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t87 = fma(0.5, t81, -t36) + t82 + t83 + t84 + t85 + t86;
-    let t88 = fma(-0.5, t81, t36) - t82 - t83 - t84 - t85 - t86;
-    let t89 = fma(t56, -s33 * t73, t65 * t74);
-    let t90 = fma(-t54, t89, fma(-t66, t73, s33 * t72));
-    let t91 = t49 * t61;
-    let t92 = fma(
+    let t99 = fma(-t5, t8 - t7 - t9, fma(-t18, t95, t7_f));
+    let t8_f = fma(
+        2.0 * t30,
+        t98,
+        fma(2.0 * t51, t51, fma(2.0 * t21, t97, 2.0 * t50 * t50)),
+    );
+    let t100 = p.m2 * fma(2.0 * t32, t99, fma(2.0 * t53, t53, t8_f));
+    let t101 = p.a2z * t2 * t56;
+    let t102 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t95, -t34));
+    let t103 = t47 * t59;
+    let t104 = t37 * t95;
+    let t105 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t95, -t36));
+    let t106 = p.a2y * p.a2z * t2 * t39;
+    let t107 = p.a2y * p.a2z * t3 * t62;
+    let t108 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t95, -t38));
+    let t9_f = fma(0.5, t104, fma(0.5, t102, fma(-0.5, t43, 0.5 * t100) + t101) + t103);
+    let t109 = fma(0.5, t108, fma(0.5, t106, fma(0.5, t105, t9_f)) + t107);
+    let t10_f = fma(
+        -0.5,
+        t104,
+        fma(-0.5, t102, fma(-0.5, t100, 0.5 * t43) - t101) - t103,
+    );
+    let t110 = fma(-0.5, t108, fma(-0.5, t106, fma(-0.5, t105, t10_f)) - t107);
+    let t111 = fma(t72, -s33 * t89, t81 * t90);
+    let t112 = fma(-t70, t111, fma(-t82, t89, s33 * t88));
+    let t113 = t65 * t77;
+    let t114 = fma(
         dq2,
         fma(
-            p.a2y * p.a2z * p.a2z * p.i2zz,
-            t2,
-            fma(p.a2y * p.i2yy, t79, p.a2y * p.m2 * p.c2z * t80),
+            p.a2y * p.a2z * t2,
+            t42,
+            fma(
+                t41,
+                t95,
+                fma(
+                    p.m2,
+                    fma(-p.a2y * p.c2x, t99, fma(p.a2z * p.c2x, t98, t33 * t97)),
+                    -t44,
+                ),
+            ),
         ),
-        dq1 * t87,
+        dq1 * t109,
     );
-    let t93 = fma(t56, -s34 * t73, t68 * t74);
-    let t94 = fma(-t54, t93, fma(-t69, t73, s34 * t72));
-    let t95 = t49 * t64;
-    let t96 = t49 * t67;
-    let t97 = t49 * t70;
-    let t10_f = fma(
-        dq1 * t51,
-        t75,
-        fma(dq1 * t60, t88, fma(dq2 * t49, t76, dq2 * t61 * t87)),
+    let t115 = fma(t72, -s34 * t89, t84 * t90);
+    let t116 = fma(-t70, t115, fma(-t85, t89, s34 * t88));
+    let t117 = t65 * t80;
+    let t118 = t65 * t83;
+    let t119 = t65 * t86;
+    let t11_f = fma(
+        dq1 * t67,
+        t91,
+        fma(dq1 * t76, t110, fma(dq2 * t65, t92, dq2 * t77 * t109)),
     );
-    let t11_f = fma(t58 * t66, t75, fma(t57 * t61, t90, fma(t57 * t67, t76, t10_f)));
-    let t12_f = fma(t57 * t61, t94, fma(t57 * t70, t76, fma(t50, t76, t61 * t92)));
-    let t13_f = fma(
-        dq1 * t51,
-        t77,
-        fma(dq1 * t63, t88, fma(dq2 * t49, t78, dq2 * t64 * t87)),
+    let t12_f = fma(t74 * t82, t91, fma(t73 * t77, t112, fma(t73 * t83, t92, t11_f)));
+    let t13_f = fma(t73 * t77, t116, fma(t73 * t86, t92, fma(t66, t92, t77 * t114)));
+    let t14_f = fma(
+        dq1 * t67,
+        t93,
+        fma(dq1 * t79, t110, fma(dq2 * t65, t94, dq2 * t80 * t109)),
     );
-    let t14_f = fma(t58 * t66, t77, fma(t57 * t64, t90, fma(t57 * t67, t78, t13_f)));
-    let t15_f = fma(t57 * t64, t94, fma(t57 * t70, t78, fma(t50, t78, t64 * t92)));
-    let t16_f = fma(
-        2.0 * dq1 * t51,
-        t89,
-        fma(2.0 * dq1 * t66, t88, fma(2.0 * dq2 * t49, t90, 2.0 * dq2 * t67 * t87)),
+    let t15_f = fma(t74 * t82, t93, fma(t73 * t80, t112, fma(t73 * t83, t94, t14_f)));
+    let t16_f = fma(t73 * t80, t116, fma(t73 * t86, t94, fma(t66, t94, t80 * t114)));
+    let t17_f = fma(
+        2.0 * dq1 * t67,
+        t111,
+        fma(2.0 * dq1 * t82, t110, fma(2.0 * dq2 * t65, t112, 2.0 * dq2 * t83 * t109)),
     );
-    let t17_f = fma(dq2 * t49, t94, fma(dq2 * t70, t87, fma(t50, t90, t67 * t92)));
-    let t18_f = fma(t57 * t70, t90, fma(dq1 * t51, t93, fma(dq1 * t69, t88, t17_f)));
+    let t18_f = fma(dq2 * t65, t116, fma(dq2 * t86, t109, fma(t66, t112, t83 * t114)));
+    let t19_f = fma(t73 * t86, t112, fma(dq1 * t67, t115, fma(dq1 * t85, t110, t18_f)));
     [
-        [0.0, fma(2.0 * t58 * t60, t75, 2.0 * t57 * t61 * t76), 0.0, 0.0],
+        [0.0, fma(2.0 * t74 * t76, t91, 2.0 * t73 * t77 * t92), 0.0, 0.0],
         [
             0.0,
             fma(
-                t58 * t60,
-                t77,
-                fma(t58 * t63, t75, fma(t57 * t61, t78, t57 * t64 * t76)),
-            ),
-            0.0,
-            0.0,
-        ],
-        [0.0, fma(t58 * t60, t89, t11_f), t51 * t60, t91],
-        [0.0, fma(t58 * t60, t93, fma(t58 * t69, t75, t12_f)), t91, t48 * t61],
-        [0.0, fma(2.0 * t58 * t63, t77, 2.0 * t57 * t64 * t78), 0.0, 0.0],
-        [0.0, fma(t58 * t63, t89, t14_f), t51 * t63, t95],
-        [0.0, fma(t58 * t63, t93, fma(t58 * t69, t77, t15_f)), t95, t48 * t64],
-        [
-            0.0,
-            fma(2.0 * t58 * t66, t89, fma(2.0 * t57 * t67, t90, t16_f)),
-            2.0 * t51 * t66,
-            2.0 * t96,
-        ],
-        [
-            0.0,
-            fma(t58 * t66, t93, fma(t58 * t69, t89, fma(t57 * t67, t94, t18_f))),
-            fma(t51, t69, t96),
-            fma(t48, t67, t97),
-        ],
-        [
-            0.0,
-            fma(
-                2.0 * t58 * t69,
+                t74 * t76,
                 t93,
-                fma(2.0 * t57 * t70, t94, fma(2.0 * t50, t94, 2.0 * t70 * t92)),
+                fma(t74 * t79, t91, fma(t73 * t77, t94, t73 * t80 * t92)),
             ),
-            2.0 * t97,
-            2.0 * t48 * t70,
+            0.0,
+            0.0,
+        ],
+        [0.0, fma(t74 * t76, t111, t12_f), t67 * t76, t113],
+        [0.0, fma(t74 * t76, t115, fma(t74 * t85, t91, t13_f)), t113, t64 * t77],
+        [0.0, fma(2.0 * t74 * t79, t93, 2.0 * t73 * t80 * t94), 0.0, 0.0],
+        [0.0, fma(t74 * t79, t111, t15_f), t67 * t79, t117],
+        [0.0, fma(t74 * t79, t115, fma(t74 * t85, t93, t16_f)), t117, t64 * t80],
+        [
+            0.0,
+            fma(2.0 * t74 * t82, t111, fma(2.0 * t73 * t83, t112, t17_f)),
+            2.0 * t67 * t82,
+            2.0 * t118,
+        ],
+        [
+            0.0,
+            fma(t74 * t82, t115, fma(t74 * t85, t111, fma(t73 * t83, t116, t19_f))),
+            fma(t67, t85, t118),
+            fma(t64, t83, t119),
+        ],
+        [
+            0.0,
+            fma(
+                2.0 * t74 * t85,
+                t115,
+                fma(2.0 * t73 * t86, t116, fma(2.0 * t66, t116, 2.0 * t86 * t114)),
+            ),
+            2.0 * t119,
+            2.0 * t64 * t86,
         ],
     ]
 }
@@ -2188,52 +2224,68 @@ pub fn dynamics_jacobian(
     let t4 = p.a2y * p.a2y * t2;
     let t5 = fma(p.a2y, p.a2y, t2) - t4;
     let t6 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t7 = p.o2x * p.a2y * p.a2z * t1 * t2;
-    let t8 = p.o2x * p.a2z * t0 * t3;
-    let t9 = p.o2z * p.a2y * p.a2y * t2;
-    let t10 = p.o2z * t2;
-    let t11 = fma(p.o2z * p.a2y, p.a2y, fma(p.o2x * p.a2y * p.a2z, t1, -t7) - t8) - t9
-        + t10;
-    let t12 = p.o2x * p.a2y * t0 * t3;
-    let t13 = p.o2x * p.a2z * p.a2z * t1 * t2;
-    let t14 = p.o2x * t1 * t2;
-    let t15 = p.o2z * p.a2y * p.a2z * t2;
-    let t16 = fma(
+    let t7 = p.o2z * p.a2z * t3;
+    let t8 = p.o2x * p.a2y * t1 * t3;
+    let t9 = p.o2x * t0 * t2;
+    let t10 = p.o2x * p.a2y * p.a2z * t1 * t2;
+    let t11 = p.o2x * p.a2z * t0 * t3;
+    let t12 = p.o2z * p.a2y * p.a2y * t2;
+    let t13 = p.o2z * t2;
+    let t14 = p.o2x * p.a2y * t0 * t3;
+    let t15 = p.o2x * p.a2z * p.a2z * t1 * t2;
+    let t16 = p.o2x * t1 * t2;
+    let t17 = p.o2z * p.a2y * p.a2z * t2;
+    let t18 = p.c2x + t7 - t8 + t9;
+    let t19 = fma(
+        p.o2z * p.a2y,
+        p.a2y,
+        fma(p.o2x * p.a2y * p.a2z, t1, p.c2y) - t10 - t11,
+    ) - t12 + t13;
+    let t20 = fma(
         p.o2z * p.a2y,
         p.a2z,
-        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t12) - t13 + t14,
-    ) - t15;
-    let t17 = fma(-t6, t11, t5 * t16);
-    let t18 = p.o2x * p.a2y * p.a2z * t0 * t2;
-    let t19 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
-    let t20 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
-    let t21 = p.o2x * p.a2z * t1 * t2 * t3;
-    let t22 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
-    let t23 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
-    let t24 = p.a2z * p.c2z * t3;
-    let t25 = fma(-p.o2x * p.a2y * p.a2z, t0, t18) + t19 - t20 - t21 + t22 - t23 - t24;
-    let t26 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2 * t3;
-    let t27 = p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3;
-    let t28 = p.o2x * p.a2y * t1 * t2 * t3;
-    let t29 = p.o2x * p.a2y * p.a2y * t0 * t2;
-    let t30 = p.o2x * p.a2y * p.a2y * t0 * t3 * t3;
-    let t31 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2 * t3;
-    let t32 = p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3;
-    let t33 = p.o2x * p.a2z * p.a2z * t0 * t3 * t3;
-    let t34 = p.o2x * t0 * t3 * t3;
-    let t35 = fma(
-        -p.o2x,
-        t0,
-        fma(p.o2x * p.a2y * p.a2y, t0, t27 - t26 + t28) - t29 - t30 - t31 + t32 - t33,
-    ) + t34;
-    let t36 = p.a2z * p.a2z * p.i2xx * t3 * t3;
-    let t37 = fma(
-        p.a2z * p.i2zz,
+        fma(p.o2x * p.a2z * p.a2z, t1, p.c2z + t14) - t15 + t16,
+    ) - t17;
+    let t21 = fma(-t6, t19, t5 * t20);
+    let t22 = p.o2x * p.a2y * p.a2z * t0 * t2;
+    let t23 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t3;
+    let t24 = p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3;
+    let t25 = p.o2x * p.a2z * t1 * t2 * t3;
+    let t26 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2 * t3;
+    let t27 = p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3;
+    let t28 = p.a2y * p.a2z * p.c2x * t2;
+    let t29 = p.a2z * p.c2z * t3;
+    let t30 = fma(
+        p.a2y * p.a2z,
+        p.c2x,
+        fma(-p.o2x * p.a2y * p.a2z, t0, t22) + t23 - t24 - t25 + t26 - t27,
+    ) - t28 - t29;
+    let t31 = p.a2z * t3 * t19;
+    let t32 = fma(-t5, t18, t31);
+    let t33 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t34 = p.a2z * p.i2xx * t3;
+    let t35 = fma(p.i2xz, t6, fma(p.i2xy, t5, t34));
+    let t36 = p.a2z * p.i2xy * t3;
+    let t37 = fma(p.i2yz, t6, fma(p.i2yy, t5, t36));
+    let t38 = p.a2z * p.i2xz * t3;
+    let t39 = fma(p.i2zz, t6, fma(p.i2yz, t5, t38));
+    let t40 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t41 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t42 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t43 = p.a2z * t3 * t35;
+    let t44 = p.a2z * t3 * t40;
+    let t45 = fma(
         t6,
-        fma(p.a2y * p.i2yy, t5, p.a2y * p.m2 * p.c2z * t17),
+        t42,
+        fma(
+            t5,
+            t41,
+            fma(p.m2, fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33)), t44),
+        ),
     );
-    let t38 = fma(p.a2y * p.a2y, t3, -t3);
-    let t39 = fma(
+    let t46 = p.c2x * p.c2x;
+    let t47 = fma(p.a2y * p.a2y, t3, -t3);
+    let t48 = fma(
         p.o2z * p.a2y * p.a2z,
         t3,
         fma(
@@ -2242,7 +2294,7 @@ pub fn dynamics_jacobian(
             fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
         ),
     );
-    let t40 = fma(
+    let t49 = fma(
         -p.o2z,
         t3,
         fma(
@@ -2251,7 +2303,7 @@ pub fn dynamics_jacobian(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t41 = fma(-t6, t40, fma(-p.a2y * p.a2z * t3, t11, fma(t5, t39, t16 * t38)));
+    let t50 = fma(-t6, t49, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t48, t20 * t47)));
     let t0_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
@@ -2270,169 +2322,172 @@ pub fn dynamics_jacobian(
         t3,
         fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t0_f)),
     );
-    let t42 = fma(
-        -p.a2z * p.c2z,
-        t2,
+    let t2_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
         fma(
             -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
         ),
     );
-    let t2_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
-        t3,
+    let t51 = fma(-p.a2z * p.c2z, t2, t2_f);
+    let t52 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
+    let t53 = fma(-t5, t52, fma(-t18, t47, fma(p.a2z * t3, t49, p.a2z * t2 * t19)));
+    let t54 = p.m2 * fma(2.0 * t32, t53, fma(2.0 * t30, t51, 2.0 * t21 * t50));
+    let t55 = p.a2z * t2 * t35;
+    let t56 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t47, p.a2z * p.i2xx * t2));
+    let t57 = p.a2z * t3 * t56;
+    let t58 = t37 * t47;
+    let t59 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t47, p.a2z * p.i2xy * t2));
+    let t60 = t5 * t59;
+    let t61 = p.a2y * p.a2z * t3 * t39;
+    let t62 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t47, p.a2z * p.i2xz * t2));
+    let t63 = t6 * t62;
+    let t64 = fma(
+        p.a2y * p.a2z * t3,
+        t42,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
-            t2,
+            t41,
+            t47,
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+                p.a2z * t2,
+                t40,
+                p.m2 * fma(-p.a2y * p.c2x, t53, fma(p.a2z * p.c2x, t51, t33 * t50)),
             ),
         ),
     );
-    let t3_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t2_f)),
-    );
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t3_f),
-        ),
-    );
-    let t43 = fma(
-        2.0 * p.o2x * t0 * t2,
-        t3,
-        fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t4_f),
-    );
-    let t44 = p.m2 * fma(2.0 * t35, t43, fma(2.0 * t25, t42, 2.0 * t17 * t41));
-    let t45 = p.a2z * p.a2z * p.i2xx * t2 * t3;
-    let t46 = p.i2yy * t5 * t38;
-    let t47 = p.a2y * p.a2z * p.i2zz * t3 * t6;
-    let t48 = fma(
-        p.a2y * p.a2z * p.a2z * p.i2zz,
-        t3,
-        fma(p.a2y * p.i2yy, t38, p.a2y * p.m2 * p.c2z * t41),
-    );
-    let t49 = fma(0.5, t44, t45) + t46 + t47;
-    let t50 = dq1 * t49;
-    let t51 = dq2 * t48;
-    let t52 = -0.5 * t44 - t45 - t46 - t47;
+    let t3_f = fma(0.5, t58, fma(0.5, t57, fma(0.5, t55, 0.5 * t54)));
+    let t65 = fma(0.5, t63, fma(0.5, t61, fma(0.5, t60, t3_f)));
+    let t66 = dq1 * t65;
+    let t67 = dq2 * t64;
+    let t4_f = fma(-0.5, t58, fma(-0.5, t57, fma(-0.5, t55, -0.5 * t54)));
+    let t68 = fma(-0.5, t63, fma(-0.5, t61, fma(-0.5, t60, t4_f)));
+    let t69 = fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y);
     let t5_f = fma(
-        p.i2yy * t5,
         t5,
+        t37,
         fma(
             p.m2,
-            fma(t35, t35, fma(t25, t25, t17 * t17)),
+            fma(t32, t32, fma(t30, t30, t21 * t21)),
             fma(p.m1 * p.c1x, p.c1x, p.i1zz),
-        ) + t36,
+        ) + t43,
     );
-    let t53 = fma(p.i2zz * t6, t6, t5_f);
-    let t54 = 1.0 / t53;
-    let t55 = t37 * t54;
-    let t56 = fma(
-        -t53 * t55,
-        t55,
-        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
+    let t70 = fma(t6, t39, t5_f);
+    let t71 = 1.0 / t70;
+    let t72 = t45 * t71;
+    let t73 = fma(
+        -t70 * t72,
+        t72,
+        fma(
+            p.a2z * p.a2z,
+            fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
+            p.a2y
+                * fma(
+                    2.0 * p.a2z,
+                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
+                ),
+        ),
     );
-    let t57 = 1.0 / t56;
-    let t58 = t57 * (-t55);
-    let t59 = fma(-dq2, t50 + t51, fma(-dq1 * dq2, t49, u[0]));
-    let t60 = fma(
-        -t55,
-        t59,
-        fma(-dq1 * dq1, t52, fma(-p.g * p.a2y * p.a2z * p.m2 * p.c2z, t3, u[1])),
+    let t74 = 1.0 / t73;
+    let t75 = t74 * (-t72);
+    let t76 = fma(-dq2, t66 + t67, fma(-dq1 * dq2, t65, u[0]));
+    let t77 = fma(
+        -t72,
+        t76,
+        fma(-dq1 * dq1, t68, fma(-p.g * p.m2, fma(p.a2z * p.c2x, t2, t3 * t69), u[1])),
     );
-    let t61 = fma(2.0, t47, fma(2.0, t46, fma(2.0, t45, t44)));
-    let t62 = -t61 / (t53 * t53);
-    let t63 = fma(t37, t62, t48 * t54);
-    let t64 = t4 - t2;
+    let t78 = t54 + t55 + t57 + t58 + t60 + t61 + t63;
+    let t79 = -t78 / (t70 * t70);
+    let t80 = fma(t45, t79, t64 * t71);
+    let t81 = t4 - t2;
+    let t82 = t10 + t11 + t12 - t13;
     let t6_f = fma(
         -p.a2y * p.a2z * t2,
-        t11,
-        fma(t5, t13 - t12 - t14 + t15, fma(t16, t64, 2.0 * t38 * t39)),
+        t19,
+        fma(t5, t15 - t14 - t16 + t17, fma(t20, t81, 2.0 * t47 * t48)),
     );
-    let t65 = fma(-t6, t7 + t8 + t9 - t10, fma(-2.0 * p.a2y * p.a2z * t3, t40, t6_f));
-    let t7_f = fma(2.0, t30, fma(-4.0, t28, fma(4.0, t26, -t27)) + t29);
-    let t8_f = fma(-2.0, t34, fma(2.0, t33, fma(4.0, t31, t7_f) - t32));
-    let t9_f = fma(
-        2.0 * t25,
-        fma(-4.0, t22, fma(4.0, t21, fma(-4.0, t19, t20 - t18))) + t23 + t24,
-        fma(2.0 * t42, t42, fma(2.0 * t17, t65, 2.0 * t41 * t41)),
+    let t83 = fma(-t6, t82, fma(-2.0 * p.a2y * p.a2z * t3, t49, t6_f));
+    let t84 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
+    let t7_f = fma(
+        -2.0 * t47,
+        t52,
+        fma(p.a2z * t3, t82, fma(2.0 * p.a2z * t2, t49, -t31)),
     );
-    let t66 = p.m2
-        * fma(
-            2.0 * t35,
-            fma(
-                2.0 * p.o2x * t0 * t2,
-                t2,
-                fma(
-                    -2.0 * p.o2x * p.a2z * p.a2z * t0 * t2,
-                    t2,
-                    fma(-2.0 * p.o2x * p.a2y * p.a2y * t0 * t2, t2, t8_f),
-                ),
-            ),
-            fma(2.0 * t43, t43, t9_f),
-        );
-    let t67 = p.a2z * p.a2z * p.i2xx * t2 * t2;
-    let t68 = p.i2yy * t38 * t38;
-    let t69 = p.i2yy * t5 * t64;
-    let t70 = p.a2y * p.a2z * p.i2zz * t2 * t6;
-    let t71 = p.a2y * p.a2y * p.a2z * p.a2z * p.i2zz * t3 * t3;
-    let t72 = fma(0.5, t66, -t36) + t67 + t68 + t69 + t70 + t71;
-    let t73 = fma(
+    let t85 = fma(-t5, t8 - t7 - t9, fma(-t18, t81, t7_f));
+    let t8_f = fma(
+        2.0 * t30,
+        t84,
+        fma(2.0 * t51, t51, fma(2.0 * t21, t83, 2.0 * t50 * t50)),
+    );
+    let t86 = p.m2 * fma(2.0 * t32, t85, fma(2.0 * t53, t53, t8_f));
+    let t87 = p.a2z * t2 * t56;
+    let t88 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t81, -t34));
+    let t89 = t47 * t59;
+    let t90 = t37 * t81;
+    let t91 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t81, -t36));
+    let t92 = p.a2y * p.a2z * t2 * t39;
+    let t93 = p.a2y * p.a2z * t3 * t62;
+    let t94 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t81, -t38));
+    let t9_f = fma(0.5, t90, fma(0.5, t88, fma(-0.5, t43, 0.5 * t86) + t87) + t89);
+    let t95 = fma(0.5, t94, fma(0.5, t92, fma(0.5, t91, t9_f)) + t93);
+    let t96 = fma(
         -dq2,
         fma(
             dq2,
             fma(
-                p.a2y * p.a2z * p.a2z * p.i2zz,
-                t2,
-                fma(p.a2y * p.i2yy, t64, p.a2y * p.m2 * p.c2z * t65),
+                p.a2y * p.a2z * t2,
+                t42,
+                fma(
+                    t41,
+                    t81,
+                    fma(
+                        p.m2,
+                        fma(-p.a2y * p.c2x, t85, fma(p.a2z * p.c2x, t84, t33 * t83)),
+                        -t44,
+                    ),
+                ),
             ),
-            dq1 * t72,
+            dq1 * t95,
         ),
-        -dq1 * dq2 * t72,
+        -dq1 * dq2 * t95,
     );
-    let t74 = fma(
-        t57,
+    let t10_f = fma(-0.5, t90, fma(-0.5, t88, fma(-0.5, t86, 0.5 * t43) - t87) - t89);
+    let t97 = fma(
+        t74,
         fma(
-            -t55,
-            t73,
+            -t72,
+            t96,
             fma(
-                -t59,
-                t63,
+                -t76,
+                t80,
                 fma(
                     -dq1 * dq1,
-                    fma(-0.5, t66, t36) - t67 - t68 - t69 - t70 - t71,
-                    -p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2,
+                    fma(-0.5, t94, fma(-0.5, t92, fma(-0.5, t91, t10_f)) - t93),
+                    -p.g * p.m2 * fma(-p.a2z * p.c2x, t3, t2 * t69),
                 ),
             ),
         ),
-        t60 * (-fma(-2.0 * t53 * t55, t63, -t55 * t55 * t61) / (t56 * t56)),
+        t77 * (-fma(-2.0 * t70 * t72, t80, -t72 * t72 * t78) / (t73 * t73)),
     );
-    let t75 = -2.0 * dq2 * t49;
-    let t76 = t57 * fma(-t55, t75, -2.0 * dq1 * t52);
-    let t77 = fma(-2.0, t51, -2.0 * t50);
-    let t78 = t57 * (-t55 * t77);
+    let t98 = -2.0 * dq2 * t65;
+    let t99 = t74 * fma(-t72, t98, -2.0 * dq1 * t68);
+    let t100 = fma(-2.0, t67, -2.0 * t66);
+    let t101 = t74 * (-t72 * t100);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                fma(-t55, t74, fma(-t57 * t60, t63, fma(t54, t73, t59 * t62))),
-                fma(-t55, t76, t54 * t75),
-                fma(-t55, t78, t54 * t77),
+                fma(-t72, t97, fma(-t74 * t77, t80, fma(t71, t96, t76 * t79))),
+                fma(-t72, t99, t71 * t98),
+                fma(-t72, t101, t71 * t100),
             ],
-            [0.0, t74, t76, t78],
+            [0.0, t97, t99, t101],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(-t55, t58, t54), -t55 * t57], [t58, t57]],
+        [[0.0, 0.0], [0.0, 0.0], [fma(-t72, t75, t71), -t72 * t74], [t75, t74]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -2459,27 +2514,32 @@ pub fn control_jacobian(
     let t3 = q2.sin();
     let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
     let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
-    let t0_f = fma(
-        p.o2z * p.a2y,
-        p.a2y,
-        fma(
-            -p.o2x * p.a2z * t0,
-            t3,
-            fma(-p.o2x * p.a2y * p.a2z * t1, t2, p.o2x * p.a2y * p.a2z * t1),
-        ),
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
     );
-    let t6 = fma(p.o2z, t2, fma(-p.o2z * p.a2y * p.a2y, t2, t0_f));
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
     let t1_f = fma(
         -p.o2x * p.a2z * p.a2z * t1,
         t2,
         fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
     );
-    let t7 = fma(
+    let t8 = fma(
         -p.o2z * p.a2y * p.a2z,
         t2,
         fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
     );
-    let t8 = fma(-t5, t6, t4 * t7);
+    let t9 = fma(-t5, t7, t4 * t8);
     let t2_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t3,
@@ -2498,59 +2558,49 @@ pub fn control_jacobian(
             fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
         ),
     );
-    let t9 = fma(-p.a2z * p.c2z, t3, t3_f);
-    let t4_f = fma(
-        p.o2x * p.a2y * p.a2y,
-        t0,
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = fma(
+        t5,
+        t18,
         fma(
-            p.o2x * p.a2y * t1 * t2,
-            t3,
+            t4,
+            t17,
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t3,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3,
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
             ),
         ),
     );
-    let t5_f = fma(
-        -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
+    let t20 = p.c2x * p.c2x;
+    let t21 = fma(p.a2y * p.a2y, t3, -t3);
+    let t22 = fma(
+        -p.o2z,
         t3,
         fma(
-            -p.o2x * p.a2y * p.a2y * t0 * t3,
+            p.o2z * p.a2y * p.a2y,
             t3,
-            fma(-p.o2x * p.a2y * p.a2y * t0, t2, t4_f),
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t6_f = fma(
-        -p.o2x,
-        t0,
-        fma(
-            -p.o2x * p.a2z * p.a2z * t0 * t3,
-            t3,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1, t3, t5_f),
-        ),
-    );
-    let t10 = fma(p.o2x * t0 * t3, t3, t6_f);
-    let t11 = fma(
-        p.a2z * p.i2zz,
-        t5,
-        fma(p.a2y * p.i2yy, t4, p.a2y * p.m2 * p.c2z * t8),
-    );
-    let t12 = fma(p.a2y * p.a2y, t3, -t3);
-    let t13 = fma(
+    let t23 = fma(
         -t5,
-        fma(
-            -p.o2z,
-            t3,
-            fma(
-                p.o2z * p.a2y * p.a2y,
-                t3,
-                fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
-            ),
-        ),
+        t22,
         fma(
             -p.a2y * p.a2z * t3,
-            t6,
+            t7,
             fma(
                 t4,
                 fma(
@@ -2562,37 +2612,11 @@ pub fn control_jacobian(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t7 * t12,
+                t8 * t21,
             ),
         ),
     );
-    let t7_f = fma(
-        p.a2z * p.a2z * p.i2xx * t3,
-        t3,
-        fma(p.m2, fma(t10, t10, fma(t9, t9, t8 * t8)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
-    );
-    let t14 = fma(p.i2zz * t5, t5, fma(p.i2yy * t4, t4, t7_f));
-    let t15 = 1.0 / t14;
-    let t16 = t11 * t15;
-    let t17 = fma(
-        -t14 * t16,
-        t16,
-        fma(p.a2y * p.a2y, fma(p.m2 * p.c2z, p.c2z, p.i2yy), p.a2z * p.a2z * p.i2zz),
-    );
-    let t18 = 1.0 / t17;
-    let t19 = 1.0 / p.r_weight[0];
-    let t20 = 1.0 / p.r_weight[1];
-    let t21 = t18 * fma(-s13, t16, s14);
-    let t22 = t18 * fma(-s33, t16, s34);
-    let t23 = t18 * fma(-s34, t16, s44);
-    let t24 = q1 - x_ref[0];
-    let t25 = q2 - x_ref[1];
-    let t26 = dq1 - x_ref[2];
-    let t27 = dq2 - x_ref[3];
-    let t28 = fma(s34, t27, fma(s33, t26, fma(s23, t25, s13 * t24)));
-    let t8_f = fma(s44, t27, fma(s34, t26, fma(s24, t25, s14 * t24)));
-    let t29 = fma(-t16, t28, t8_f);
-    let t9_f = fma(
+    let t4_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
         fma(
@@ -2605,99 +2629,135 @@ pub fn control_jacobian(
             ),
         ),
     );
-    let t10_f = fma(
+    let t5_f = fma(
         -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
         t3,
-        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t9_f)),
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
     );
-    let t11_f = fma(
-        -p.o2x * p.a2y * t1 * t3,
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
         t3,
         fma(
-            p.o2x * p.a2y * p.a2z * p.a2z * t1,
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
             t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+        ),
+    );
+    let t24 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t25 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t21, fma(p.a2z * t3, t22, p.a2z * t2 * t7)),
+    );
+    let t7_f = fma(
+        p.a2z * t3,
+        t13,
+        fma(
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+        ),
+    );
+    let t26 = fma(t5, t15, fma(t4, t14, t7_f));
+    let t27 = 1.0 / t26;
+    let t28 = t19 * t27;
+    let t29 = fma(
+        -t26 * t28,
+        t28,
+        fma(
+            p.a2z * p.a2z,
+            fma(p.m2, fma(p.c2y, p.c2y, t20), p.i2zz),
+            p.a2y
+                * fma(
+                    2.0 * p.a2z,
+                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t20), p.i2yy),
+                ),
+        ),
+    );
+    let t30 = 1.0 / t29;
+    let t31 = 1.0 / p.r_weight[0];
+    let t32 = 1.0 / p.r_weight[1];
+    let t33 = t30 * fma(-s13, t28, s14);
+    let t34 = t30 * fma(-s33, t28, s34);
+    let t35 = t30 * fma(-s34, t28, s44);
+    let t36 = q1 - x_ref[0];
+    let t37 = q2 - x_ref[1];
+    let t38 = dq1 - x_ref[2];
+    let t39 = dq2 - x_ref[3];
+    let t40 = fma(s34, t39, fma(s33, t38, fma(s23, t37, s13 * t36)));
+    let t8_f = fma(s44, t39, fma(s34, t38, fma(s24, t37, s14 * t36)));
+    let t41 = fma(-t28, t40, t8_f);
+    let t9_f = fma(
+        t14,
+        t21,
+        fma(
+            p.a2z * t3,
+            fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t21, p.a2z * p.i2xx * t2)),
             fma(
-                -p.o2x * p.a2y * p.a2z * p.a2z * t1 * t2,
-                t2,
-                p.o2x * p.a2y * p.a2z * p.a2z * t1 * t3 * t3,
+                p.a2z * t2,
+                t13,
+                p.m2 * fma(2.0 * t11, t25, fma(2.0 * t10, t24, 2.0 * t9 * t23)),
             ),
         ),
     );
-    let t12_f = fma(
-        -2.0 * p.o2x * p.a2y * p.a2y * t0 * t2,
-        t3,
-        fma(p.o2x * p.a2y * p.a2y * t0, t3, fma(p.o2x * p.a2y * t1 * t2, t2, t11_f)),
-    );
-    let t13_f = fma(
-        p.o2x * p.a2y * p.a2y * p.a2y * t1,
-        t2,
-        fma(
-            -p.o2x * p.a2y * p.a2y * p.a2y * t1 * t2,
-            t2,
-            fma(p.o2x * p.a2y * p.a2y * p.a2y * t1 * t3, t3, t12_f),
-        ),
-    );
-    let t30 = fma(
-        2.0 * p.a2y * p.a2z * p.i2zz * t3,
+    let t42 = fma(
         t5,
+        fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t21, p.a2z * p.i2xz * t2)),
         fma(
-            2.0 * p.i2yy * t4,
-            t12,
+            p.a2y * p.a2z * t3,
+            t15,
             fma(
-                2.0 * p.a2z * p.a2z * p.i2xx * t2,
-                t3,
-                p.m2
-                    * fma(
-                        2.0 * t10,
-                        fma(
-                            2.0 * p.o2x * t0 * t2,
-                            t3,
-                            fma(-2.0 * p.o2x * p.a2z * p.a2z * t0 * t2, t3, t13_f),
-                        ),
-                        fma(
-                            2.0 * t9,
-                            fma(
-                                -p.a2z * p.c2z,
-                                t2,
-                                fma(
-                                    -p.o2x * p.a2z * p.a2z * p.a2z * t1,
-                                    t2,
-                                    fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t10_f),
-                                ),
-                            ),
-                            2.0 * t8 * t13,
-                        ),
-                    ),
+                t4,
+                fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t21, p.a2z * p.i2xy * t2)),
+                t9_f,
             ),
         ),
     );
-    let t31 = -t30 / (t14 * t14);
-    let t32 = fma(
-        t11,
-        t31,
+    let t43 = -t42 / (t26 * t26);
+    let t44 = fma(
+        t19,
+        t43,
         fma(
-            p.a2y * p.a2z * p.a2z * p.i2zz,
-            t3,
-            fma(p.a2y * p.i2yy, t12, p.a2y * p.m2 * p.c2z * t13),
-        ) * t15,
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t21,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t25, fma(p.a2z * p.c2x, t24, t12 * t23)),
+                ),
+            ),
+        ) * t27,
     );
-    let t33 = fma(
-        t18,
-        fma(-t28, t32, fma(-s23, t16, s24)),
-        t29 * (-fma(-2.0 * t14 * t16, t32, -t16 * t16 * t30) / (t17 * t17)),
+    let t45 = fma(
+        t30,
+        fma(-t40, t44, fma(-s23, t28, s24)),
+        t41 * (-fma(-2.0 * t26 * t28, t44, -t28 * t28 * t42) / (t29 * t29)),
     );
     [
         [
-            -t19 * fma(-t16, t21, s13 * t15),
-            -t19 * fma(-t16, t33, fma(-t18 * t29, t32, fma(t28, t31, s23 * t15))),
-            -t19 * fma(-t16, t22, s33 * t15),
-            -t19 * fma(-t16, t23, s34 * t15),
+            -t31 * fma(-t28, t33, s13 * t27),
+            -t31 * fma(-t28, t45, fma(-t30 * t41, t44, fma(t40, t43, s23 * t27))),
+            -t31 * fma(-t28, t34, s33 * t27),
+            -t31 * fma(-t28, t35, s34 * t27),
         ],
         [
-            -t20 * t21,
-            fma(-t20, t33, p.g * p.a2y * p.a2z * p.m2 * p.c2z * t2),
-            -t20 * t22,
-            -t20 * t23,
+            -t32 * t33,
+            fma(
+                -t32,
+                t45,
+                p.g * p.m2
+                    * fma(
+                        -p.a2z * p.c2x,
+                        t3,
+                        t2 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
+                    ),
+            ),
+            -t32 * t34,
+            -t32 * t35,
         ],
     ]
 }

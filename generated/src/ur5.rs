@@ -91,10 +91,22 @@ pub struct Params {
     pub o6z: f64,
     /// `m6` (model default 0.1879).
     pub m6: f64,
+    /// `c6x` (model default 0.0).
+    pub c6x: f64,
+    /// `c6y` (model default 0.0).
+    pub c6y: f64,
+    /// `c6z` (model default 0.0).
+    pub c6z: f64,
     /// `i6xx` (model default 0.0171364731454).
     pub i6xx: f64,
+    /// `i6xy` (model default 0.0).
+    pub i6xy: f64,
+    /// `i6xz` (model default 0.0).
+    pub i6xz: f64,
     /// `i6yy` (model default 0.0171364731454).
     pub i6yy: f64,
+    /// `i6yz` (model default 0.0).
+    pub i6yz: f64,
     /// `i6zz` (model default 0.033822).
     pub i6zz: f64,
     /// diag(Q), the state weight of eq. 13.
@@ -137,8 +149,14 @@ impl Default for Params {
             i5zz: 0.21942,
             o6z: 0.09465,
             m6: 0.1879,
+            c6x: 0.0,
+            c6y: 0.0,
+            c6z: 0.0,
             i6xx: 0.0171364731454,
+            i6xy: 0.0,
+            i6xz: 0.0,
             i6yy: 0.0171364731454,
+            i6yz: 0.0,
             i6zz: 0.033822,
             q_weight: [
                 100.0,
@@ -175,210 +193,228 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t6 = q5.sin();
     let t7 = q6.cos();
     let t8 = q6.sin();
-    let t9 = p.i6yy * t5;
-    let t10 = -q2.sin();
-    let t11 = t0;
-    let t12 = -t0;
-    let t13 = t1 * t10;
-    let t14 = t2 * t10;
-    let t15 = fma(-t2, t11, t13);
-    let t16 = fma(t1, t11, t14);
-    let t17 = p.o3z * t11;
-    let t18 = p.o2y + p.o3y;
-    let t19 = fma(t1, t12, -t14);
-    let t20 = fma(t2, t12, t13);
-    let t21 = p.o3z * t10;
-    let t22 = fma(-t3, t16, -t4 * t15);
-    let t23 = fma(-t4, t16, t3 * t15);
-    let t24 = fma(p.o4z, t16, t17);
-    let t25 = fma(-t3, t20, -t4 * t19);
-    let t26 = fma(-t4, t20, t3 * t19);
-    let t27 = fma(p.o4z, t20, t21);
-    let t28 = t5 * t22;
-    let t29 = -t6 * t22;
-    let t30 = t6;
-    let t31 = t5;
-    let t32 = p.o5y + t18;
-    let t33 = t5 * t25;
-    let t34 = -t6 * t25;
-    let t35 = fma(-t8, t23, t7 * t28);
-    let t36 = fma(t7, t23, t8 * t28);
-    let t37 = fma(p.o6z, t23, t24);
-    let t38 = t7 * t30;
-    let t39 = t8 * t30;
-    let t40 = fma(-t8, t26, t7 * t33);
-    let t41 = fma(t7, t26, t8 * t33);
-    let t42 = fma(p.o6z, t26, t27);
-    let t43 = p.c2z * t11;
-    let t44 = p.c2z * t10;
-    let t45 = p.o2y * p.m2;
-    let t46 = p.m2 * fma(t44, t44, fma(p.o2y, p.o2y, t43 * t43));
-    let t47 = -t21;
-    let t48 = fma(p.c3z, t16, t17);
-    let t49 = fma(p.c3z, t20, t21);
-    let t50 = p.m3 * t18;
-    let t51 = p.m3 * t49;
-    let t52 = t18 * t18;
-    let t53 = p.m3 * fma(t49, t49, fma(t48, t48, t52));
-    let t54 = -t27;
-    let t55 = p.m4 * t18;
-    let t56 = p.m4 * t27;
-    let t57 = t24 * t24;
-    let t58 = t27 * t27;
-    let t59 = p.m4 * (t52 + t57 + t58);
-    let t60 = t26 * t32;
-    let t61 = -t23 * t32;
-    let t62 = p.m5 * t24;
-    let t63 = p.m5 * t32;
-    let t64 = p.m5 * t27;
-    let t65 = t32 * t32;
-    let t66 = p.m5 * (t57 + t58 + t65);
-    let t67 = fma(-t31, t42, t32 * t34);
-    let t68 = p.m6 * t37;
-    let t69 = p.m6 * t32;
-    let t70 = p.m6 * t42;
-    let t71 = p.m6 * fma(t42, t42, fma(t37, t37, t65));
-    let t72 = fma(
-        -t32,
-        t68,
-        fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38)),
-    );
-    let t73 = fma(
-        -t42,
-        t68,
-        fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40)),
-    );
-    let t74 = fma(
-        -t32,
-        t69,
-        fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38)) + t71,
-    );
-    let t75 = fma(
-        -t42,
-        t69,
-        fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40)),
-    );
-    let t76 = fma(
-        -t42,
-        t70,
-        fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40)) + t71,
-    );
-    let t0_f = fma(t67, t70, fma(t34, t75, fma(t31, t74, t29 * t72)));
-    let t77 = fma(-fma(-t29, t32, t31 * t37), t68, t0_f);
-    let t1_f = fma(
-        fma(-t34, t37, t29 * t42),
-        t68,
-        fma(t34, t76, fma(t31, t75, t29 * t73)),
-    );
-    let t78 = fma(-t67, t69, t1_f);
-    let t79 = p.m5 + p.m6;
-    let t80 = t62 + t68;
-    let t81 = t63 + t69;
-    let t82 = t64 + t70;
-    let t83 = fma(-t27, t63, fma(p.i5yy * t31, t34, p.i5xx * t30 * t33)) + t75;
-    let t84 = fma(
-        -t27,
-        t64,
-        fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33)) + t66,
-    ) + t76;
-    let t85 = fma(
-        -t61,
+    let t9 = -q2.sin();
+    let t10 = t0;
+    let t11 = -t0;
+    let t12 = t1 * t9;
+    let t13 = t2 * t9;
+    let t14 = fma(-t2, t10, t12);
+    let t15 = fma(t1, t10, t13);
+    let t16 = p.o3z * t10;
+    let t17 = p.o2y + p.o3y;
+    let t18 = fma(t1, t11, -t13);
+    let t19 = fma(t2, t11, t12);
+    let t20 = p.o3z * t9;
+    let t21 = fma(-t3, t15, -t4 * t14);
+    let t22 = fma(-t4, t15, t3 * t14);
+    let t23 = fma(p.o4z, t15, t16);
+    let t24 = fma(-t3, t19, -t4 * t18);
+    let t25 = fma(-t4, t19, t3 * t18);
+    let t26 = fma(p.o4z, t19, t20);
+    let t27 = t5 * t21;
+    let t28 = -t6 * t21;
+    let t29 = t6;
+    let t30 = t5;
+    let t31 = p.o5y + t17;
+    let t32 = t5 * t24;
+    let t33 = -t6 * t24;
+    let t34 = fma(-t8, t22, t7 * t27);
+    let t35 = fma(t7, t22, t8 * t27);
+    let t36 = fma(p.o6z, t22, t23);
+    let t37 = t7 * t29;
+    let t38 = t8 * t29;
+    let t39 = fma(-t8, t25, t7 * t32);
+    let t40 = fma(t7, t25, t8 * t32);
+    let t41 = fma(p.o6z, t25, t26);
+    let t42 = p.c2z * t10;
+    let t43 = p.c2z * t9;
+    let t44 = p.o2y * p.m2;
+    let t45 = p.m2 * fma(t43, t43, fma(t42, t42, p.o2y * p.o2y));
+    let t46 = -t20;
+    let t47 = fma(p.c3z, t15, t16);
+    let t48 = fma(p.c3z, t19, t20);
+    let t49 = p.m3 * t17;
+    let t50 = p.m3 * t48;
+    let t51 = t17 * t17;
+    let t52 = p.m3 * fma(t48, t48, fma(t47, t47, t51));
+    let t53 = -t26;
+    let t54 = p.m4 * t17;
+    let t55 = p.m4 * t26;
+    let t56 = t23 * t23;
+    let t57 = t26 * t26;
+    let t58 = p.m4 * (t51 + t56 + t57);
+    let t59 = t25 * t31;
+    let t60 = fma(-t23, t25, t22 * t26);
+    let t61 = -t22 * t31;
+    let t62 = p.m5 * t23;
+    let t63 = p.m5 * t31;
+    let t64 = p.m5 * t26;
+    let t65 = p.m5 * fma(t31, t31, t56 + t57);
+    let t66 = fma(-t30, t41, t31 * t33);
+    let t67 = fma(-t33, t36, t28 * t41);
+    let t68 = fma(-t28, t31, t30 * t36);
+    let t69 = fma(p.c6z, t35, fma(p.c6y, t28, fma(p.c6x, t34, t36)));
+    let t70 = fma(p.c6z, t38, fma(p.c6y, t30, fma(p.c6x, t37, t31)));
+    let t71 = fma(p.c6z, t40, fma(p.c6y, t33, fma(p.c6x, t39, t41)));
+    let t72 = fma(p.i6xz, t35, fma(p.i6xy, t28, p.i6xx * t34));
+    let t73 = fma(p.i6yz, t35, fma(p.i6yy, t28, p.i6xy * t34));
+    let t74 = fma(p.i6zz, t35, fma(p.i6yz, t28, p.i6xz * t34));
+    let t75 = fma(p.i6xz, t38, fma(p.i6xy, t30, p.i6xx * t37));
+    let t76 = fma(p.i6yz, t38, fma(p.i6yy, t30, p.i6xy * t37));
+    let t77 = fma(p.i6zz, t38, fma(p.i6yz, t30, p.i6xz * t37));
+    let t78 = p.m6 * t69;
+    let t79 = p.m6 * t70;
+    let t80 = p.m6 * t71;
+    let t81 = p.m6 * fma(t71, t71, fma(t70, t70, t69 * t69));
+    let t82 = fma(-t69, t78, fma(t35, t74, fma(t28, t73, t34 * t72))) + t81;
+    let t83 = fma(-t70, t78, fma(t38, t74, fma(t30, t73, t37 * t72)));
+    let t84 = fma(-t71, t78, fma(t40, t74, fma(t33, t73, t39 * t72)));
+    let t85 = fma(-t70, t79, fma(t38, t77, fma(t30, t76, t37 * t75)) + t81);
+    let t86 = fma(-t71, t79, fma(t40, t77, fma(t33, t76, t39 * t75)));
+    let t87 = fma(
+        -t71,
         t80,
         fma(
-            t60,
-            t82,
+            t40,
+            fma(p.i6zz, t40, fma(p.i6yz, t33, p.i6xz * t39)),
             fma(
-                t26,
-                t83,
-                t23 * (fma(-t32, t62, fma(p.i5yy * t29, t31, p.i5xx * t28 * t30)) + t72),
+                t33,
+                fma(p.i6yz, t40, fma(p.i6yy, t33, p.i6xy * t39)),
+                t39 * fma(p.i6xz, t40, fma(p.i6xy, t33, p.i6xx * t39)),
             ),
-        ),
+        ) + t81,
     );
-    let t86 = fma(
-        -t60,
-        t81,
+    let t0_f = fma(t66, t80, fma(t33, t86, fma(t30, t85, t28 * t83)));
+    let t88 = fma(-t68, t78, t0_f);
+    let t1_f = fma(t67, t78, fma(t33, t87, fma(t30, t86, t28 * t84)));
+    let t89 = fma(-t66, t79, t1_f);
+    let t90 = fma(t30, t80, fma(-t33, t79, p.m6 * t66));
+    let t91 = fma(t28, t79, fma(-t30, t78, p.m6 * t68));
+    let t92 = p.m5 + p.m6;
+    let t93 = t62 + t78;
+    let t94 = t63 + t79;
+    let t95 = t64 + t80;
+    let t96 = fma(
+        -t26,
+        t62,
+        fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32)),
+    ) + t84;
+    let t97 = fma(-t26, t63, fma(p.i5yy * t30, t33, p.i5xx * t29 * t32)) + t86;
+    let t98 = fma(
+        -t26,
+        t64,
+        fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32)) + t65,
+    ) + t87;
+    let t99 = fma(
+        -t61,
+        t93,
         fma(
-            fma(-t24, t26, t23 * t27),
-            t80,
+            t59,
+            t95,
             fma(
-                t26,
-                t84,
-                t23
-                    * (fma(
-                        -t27,
-                        t62,
-                        fma(
-                            p.i5zz * t23,
-                            t26,
-                            fma(p.i5yy * t29, t34, p.i5xx * t28 * t33),
-                        ),
-                    ) + t73),
+                t25,
+                t97,
+                t22 * (fma(-t31, t62, fma(p.i5yy * t28, t30, p.i5xx * t27 * t29)) + t83),
             ),
         ),
     );
-    let t87 = fma(-t26, t81, t60 * t79);
-    let t88 = fma(t23, t81, t61 * t79);
-    let t89 = p.m4 + t79;
-    let t90 = fma(p.m4, t24, t80);
-    let t91 = t55 + t81;
-    let t92 = t56 + t82;
-    let t93 = fma(-t18, t55, p.i4yy + t59)
-        + (fma(-t32, t63, fma(p.i5yy * t31, t31, p.i5xx * t30 * t30) + t66) + t74);
-    let t94 = -t27 * t55 + t83;
-    let t95 = fma(-t24, t90, fma(t54, t92, t93));
-    let t96 = fma(-t54, t91, t94);
-    let t97 = fma(t54, t89, t92);
-    let t98 = fma(t24, t89, -t90);
-    let t99 = p.m3 + t89;
-    let t100 = fma(p.m3, t48, t90);
-    let t101 = t51 + t92;
-    let t102 = fma(-t18, t50, p.i3yy + t53) + t93;
-    let t103 = -t49 * t50 + t94;
-    let t104 = fma(-t17, t100, fma(t47, t101, t102));
-    let t105 = fma(-t47, t50 + t91, t103);
-    let t106 = -t44 * t45 + t103;
-    let t107 = fma(t17, t98, fma(t47, t97, t95));
-    let t108 = fma(t17, t88, fma(t47, t87, t85));
-    let t109 = fma(t24, t88, fma(t54, t87, t85));
+    let t100 = fma(-t59, t94, fma(t60, t93, fma(t25, t98, t22 * t96)));
+    let t101 = fma(-t25, t94, t59 * t92);
+    let t102 = fma(t22, t94, t61 * t92);
+    let t103 = p.m4 + t92;
+    let t104 = fma(p.m4, t23, t93);
+    let t105 = t54 + t94;
+    let t106 = t55 + t95;
+    let t107 = fma(-t17, t54, p.i4yy + t58)
+        + (fma(-t31, t63, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29) + t65) + t85);
+    let t108 = -t26 * t54 + t97;
+    let t109 = fma(-t23, t104, fma(t53, t106, t107));
+    let t110 = fma(-t53, t105, t108);
+    let t111 = fma(t53, t103, t106);
+    let t112 = fma(t23, t103, -t104);
+    let t113 = p.m3 + t103;
+    let t114 = fma(p.m3, t47, t104);
+    let t115 = t50 + t106;
+    let t116 = fma(-t17, t49, p.i3yy + t52) + t107;
+    let t117 = -t48 * t49 + t108;
+    let t118 = fma(-t16, t114, fma(t46, t115, t116));
+    let t119 = fma(-t46, t49 + t105, t117);
+    let t120 = -t43 * t44 + t117;
+    let t121 = fma(t16, t112, fma(t46, t111, t109));
+    let t122 = fma(t16, t102, fma(t46, t101, t99));
+    let t123 = fma(t16, t91, fma(t46, t90, t88));
+    let t124 = fma(t23, t102, fma(t53, t101, t99));
+    let t125 = fma(t23, t91, fma(t53, t90, t88));
+    let t2_f = fma(t68, t79, fma(t33, t84, fma(t30, t83, t28 * t82)));
+    let t3_f = fma(
+        t60,
+        fma(t33, t78, fma(-t28, t80, p.m6 * t67)),
+        fma(t59, t90, fma(t25, t89, t22 * fma(-t67, t80, t2_f))),
+    );
+    let t126 = fma(t61, t91, t3_f);
+    let t4_f = fma(
+        t60,
+        fma(t25, t93, fma(-t22, t95, t60 * t92)),
+        fma(
+            t59,
+            t101,
+            fma(
+                t25,
+                t100,
+                t22
+                    * fma(
+                        -t60,
+                        t95,
+                        fma(
+                            t61,
+                            t94,
+                            fma(
+                                t25,
+                                t96,
+                                t22
+                                    * (fma(
+                                        -t23,
+                                        t62,
+                                        fma(
+                                            p.i5zz * t22,
+                                            t22,
+                                            fma(p.i5yy * t28, t28, p.i5xx * t27 * t27),
+                                        ),
+                                    ) + t65 + t82),
+                            ),
+                        ),
+                    ),
+            ),
+        ),
+    );
     [
         [
             p.i1zz
-                + (fma(
-                    -t44,
-                    p.m2 * t44,
-                    fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t46,
-                )
-                    + (fma(-t49, t51, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t53)
+                + (fma(-t43, p.m2 * t43, fma(p.i2zz * t9, t9, p.i2xx * t11 * t11) + t45)
+                    + (fma(-t48, t50, fma(p.i3zz * t19, t19, p.i3xx * t18 * t18) + t52)
                         + (fma(
-                            -t27,
-                            t56,
-                            fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t59,
-                        ) + t84))),
-            t106,
-            t105,
-            t96,
-            t86,
-            t78,
+                            -t26,
+                            t55,
+                            fma(p.i4zz * t25, t25, p.i4xx * t24 * t24) + t58,
+                        ) + t98))),
+            t120,
+            t119,
+            t110,
+            t100,
+            t89,
         ],
-        [t106, fma(-p.o2y, t45, p.i2yy + t46) + t102, t104, t95, t85, t77],
+        [t120, fma(-p.o2y, t44, p.i2yy + t45) + t116, t118, t109, t99, t88],
         [
-            t105,
-            t104,
-            fma(t17, fma(t17, t99, -t100), fma(t47, fma(t47, t99, t101), t104)),
-            t107,
-            t108,
-            t9,
+            t119,
+            t118,
+            fma(t16, fma(t16, t113, -t114), fma(t46, fma(t46, t113, t115), t118)),
+            t121,
+            t122,
+            t123,
         ],
-        [t96, t95, t107, fma(t24, t98, fma(t54, t97, t95)), t109, t9],
-        [
-            t86,
-            t85,
-            t108,
-            t109,
-            fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
-            0.0,
-        ],
-        [t78, t77, t9, t9, 0.0, p.i6yy],
+        [t110, t109, t121, fma(t23, t112, fma(t53, t111, t109)), t124, t125],
+        [t100, t99, t122, t124, fma(t61, t102, t4_f), t126],
+        [t89, t88, t123, t125, t126, fma(p.m6, fma(p.c6x, p.c6x, p.c6z * p.c6z), p.i6yy)],
     ]
 }
 /// C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2).
@@ -441,422 +477,445 @@ pub fn coriolis_matrix(
     let t39 = fma(-t8, t25, t7 * t32);
     let t40 = fma(t7, t25, t8 * t32);
     let t41 = fma(p.o6z, t25, t26);
-    let t42 = -dq1;
-    let t43 = p.c2z * t10;
-    let t44 = p.c2z * t9;
-    let t45 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
-    let t46 = p.m2 * t43;
-    let t47 = -p.o2y * t46;
-    let t48 = fma(-t44, t46, t45);
-    let t49 = dq1 * t43;
-    let t50 = -dq2 * t43;
-    let t51 = p.m2 * t49;
-    let t52 = p.m2 * t50;
-    let t53 = p.m2 * fma(t44, t50, fma(p.o2y, t49, t43 * fma(-dq1, p.o2y, dq2 * t44)));
-    let t54 = -t20;
-    let t55 = dq2 + dq3;
-    let t56 = dq3 * t54;
-    let t57 = dq3 * t16;
-    let t58 = fma(t16, t55, -t57);
-    let t59 = dq1 * t54;
-    let t60 = fma(-t54, t55, t56);
-    let t61 = fma(p.c3z, t15, t16);
-    let t62 = fma(p.c3z, t19, t20);
-    let t63 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
-    let t64 = p.m3 * t61;
-    let t65 = p.m3 * t17;
-    let t66 = p.m3 * t62;
-    let t67 = -t17 * t64;
-    let t68 = fma(-t62, t64, t63);
-    let t69 = dq1 * t17;
-    let t70 = fma(t55, t62, t56) - t69;
-    let t71 = dq1 * t61;
-    let t72 = fma(-t55, t61, t57);
-    let t73 = p.m3 * t71;
-    let t74 = p.m3 * t72;
-    let t75 = p.m3 * fma(t62, t72, fma(t17, t71, t61 * t70));
-    let t76 = -t26;
-    let t77 = dq4 + t55;
-    let t78 = fma(dq4, t76, t56);
-    let t79 = fma(dq4, t23, t57);
-    let t80 = t23 * t77;
-    let t81 = t80 - t79;
-    let t82 = dq1 * t76;
-    let t83 = fma(-t76, t77, t78);
-    let t84 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
-    let t85 = p.m4 * t23;
-    let t86 = p.m4 * t17;
-    let t87 = p.m4 * t26;
-    let t88 = -t17 * t85;
-    let t89 = fma(-t26, t85, t84);
-    let t90 = t26 * t77;
-    let t91 = t78 - t69 + t90;
-    let t92 = dq1 * t23;
-    let t93 = t79 - t80;
-    let t94 = p.m4 * t92;
-    let t95 = p.m4 * t93;
-    let t96 = p.m4 * fma(t26, t93, fma(t17, t92, t23 * t91));
-    let t97 = t25 * t31;
-    let t98 = fma(-t23, t25, t22 * t26);
-    let t99 = -t22 * t31;
-    let t100 = dq5 * t22;
-    let t101 = fma(dq5, t25, dq1);
-    let t102 = fma(dq5, t97, t78);
-    let t103 = dq5 * t98;
-    let t104 = fma(dq5, t99, t79);
-    let t105 = t25 * t77;
-    let t106 = fma(-t25, t100, t22 * t101);
-    let t107 = -t22 * t77;
-    let t108 = fma(t25, t103, fma(-t98, t101, t77 * t99));
-    let t109 = fma(-t25, t102, fma(t22, t104, fma(-t99, t100, t97 * t101)));
-    let t110 = fma(-t22, t103, fma(-t77, t97, t98 * t100));
-    let t111 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
-    let t112 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
-    let t113 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
-    let t114 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
-    let t115 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
-    let t116 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
-    let t117 = p.m5 * t23;
-    let t118 = p.m5 * t31;
-    let t119 = p.m5 * t26;
-    let t120 = t31 * t31;
-    let t121 = p.m5 * (fma(t26, t26, t23 * t23) + t120);
-    let t122 = fma(-t23, t117, t111) + t121;
-    let t123 = fma(-t31, t117, t112);
-    let t124 = fma(-t26, t117, t113);
-    let t125 = fma(-t31, t118, t114 + t121);
-    let t126 = fma(-t26, t118, t115);
-    let t127 = fma(-t26, t119, t116 + t121);
-    let t128 = fma(-t31, t101, t90 + t102);
-    let t129 = fma(-t26, t100, fma(t23, t101, t103));
-    let t130 = fma(t31, t100, t104 - t80);
-    let t131 = t100 * t115;
-    let t132 = p.m5 * t128;
+    let t42 = fma(p.m6, fma(-p.c6x, p.c6x, p.c6z * p.c6z), p.i6xx - p.i6zz);
+    let t43 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
+    let t44 = -dq1;
+    let t45 = p.c2z * t10;
+    let t46 = p.c2z * t9;
+    let t47 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
+    let t48 = p.m2 * t45;
+    let t49 = -p.o2y * t48;
+    let t50 = fma(-t46, t48, t47);
+    let t51 = dq1 * t45;
+    let t52 = -dq2 * t45;
+    let t53 = p.m2 * t51;
+    let t54 = p.m2 * t52;
+    let t55 = p.m2 * fma(t46, t52, fma(p.o2y, t51, t45 * fma(-dq1, p.o2y, dq2 * t46)));
+    let t56 = -t20;
+    let t57 = dq2 + dq3;
+    let t58 = dq3 * t56;
+    let t59 = dq3 * t16;
+    let t60 = fma(t16, t57, -t59);
+    let t61 = dq1 * t56;
+    let t62 = fma(-t56, t57, t58);
+    let t63 = fma(p.c3z, t15, t16);
+    let t64 = fma(p.c3z, t19, t20);
+    let t65 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
+    let t66 = p.m3 * t63;
+    let t67 = p.m3 * t17;
+    let t68 = p.m3 * t64;
+    let t69 = -t17 * t66;
+    let t70 = fma(-t64, t66, t65);
+    let t71 = dq1 * t17;
+    let t72 = fma(t57, t64, t58) - t71;
+    let t73 = dq1 * t63;
+    let t74 = fma(-t57, t63, t59);
+    let t75 = p.m3 * t73;
+    let t76 = p.m3 * t74;
+    let t77 = p.m3 * fma(t64, t74, fma(t17, t73, t63 * t72));
+    let t78 = -t26;
+    let t79 = dq4 + t57;
+    let t80 = fma(dq4, t78, t58);
+    let t81 = fma(dq4, t23, t59);
+    let t82 = t23 * t79;
+    let t83 = t82 - t81;
+    let t84 = dq1 * t78;
+    let t85 = fma(-t78, t79, t80);
+    let t86 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
+    let t87 = p.m4 * t23;
+    let t88 = p.m4 * t17;
+    let t89 = p.m4 * t26;
+    let t90 = -t17 * t87;
+    let t91 = fma(-t26, t87, t86);
+    let t92 = t26 * t79;
+    let t93 = t80 - t71 + t92;
+    let t94 = dq1 * t23;
+    let t95 = t81 - t82;
+    let t96 = p.m4 * t94;
+    let t97 = p.m4 * t95;
+    let t98 = p.m4 * fma(t26, t95, fma(t17, t94, t23 * t93));
+    let t99 = t25 * t31;
+    let t100 = fma(-t23, t25, t22 * t26);
+    let t101 = -t22 * t31;
+    let t102 = dq5 * t22;
+    let t103 = fma(dq5, t25, dq1);
+    let t104 = fma(dq5, t99, t80);
+    let t105 = dq5 * t100;
+    let t106 = fma(dq5, t101, t81);
+    let t107 = t25 * t79;
+    let t108 = fma(-t25, t102, t22 * t103);
+    let t109 = -t22 * t79;
+    let t110 = fma(t25, t105, fma(-t100, t103, t79 * t101));
+    let t111 = fma(-t25, t104, fma(t22, t106, fma(-t101, t102, t99 * t103)));
+    let t112 = fma(-t22, t105, fma(-t79, t99, t100 * t102));
+    let t113 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
+    let t114 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
+    let t115 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
+    let t116 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
+    let t117 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
+    let t118 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t119 = p.m5 * t23;
+    let t120 = p.m5 * t31;
+    let t121 = p.m5 * t26;
+    let t122 = p.m5 * fma(t31, t31, fma(t26, t26, t23 * t23));
+    let t123 = fma(-t23, t119, t113) + t122;
+    let t124 = fma(-t31, t119, t114);
+    let t125 = fma(-t26, t119, t115);
+    let t126 = fma(-t31, t120, t116 + t122);
+    let t127 = fma(-t26, t120, t117);
+    let t128 = fma(-t26, t121, t118 + t122);
+    let t129 = fma(-t31, t103, t92 + t104);
+    let t130 = fma(-t26, t102, fma(t23, t103, t105));
+    let t131 = fma(t31, t102, t106 - t82);
+    let t132 = t102 * t117;
     let t133 = p.m5 * t129;
     let t134 = p.m5 * t130;
-    let t135 = p.m5 * fma(t26, t130, fma(t31, t129, t23 * t128));
-    let t136 = fma(-t30, t41, t31 * t33);
-    let t137 = fma(-t33, t36, t28 * t41);
-    let t138 = fma(-t28, t31, t30 * t36);
-    let t139 = fma(dq6, t28, t100);
-    let t140 = fma(dq6, t30, t77);
-    let t141 = fma(dq6, t33, t101);
-    let t142 = fma(dq6, t136, t102);
-    let t143 = fma(dq6, t137, t103);
-    let t144 = fma(dq6, t138, t104);
-    let t145 = fma(-t30, t141, t33 * t140);
-    let t146 = fma(-t33, t139, t28 * t141);
-    let t147 = fma(-t28, t140, t30 * t139);
-    let t148 = fma(-t30, t144, fma(t33, t143, fma(-t137, t141, t138 * t140)));
-    let t149 = fma(-t33, t142, fma(t28, t144, fma(-t138, t139, t136 * t141)));
-    let t150 = fma(-t28, t143, fma(t30, t142, fma(-t136, t140, t137 * t139)));
-    let t151 = fma(p.i6zz * t35, t35, fma(p.i6yy * t28, t28, p.i6xx * t34 * t34));
-    let t152 = fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37));
-    let t153 = fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39));
-    let t154 = fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37));
-    let t155 = fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39));
-    let t156 = fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39));
-    let t157 = p.m6 * t36;
-    let t158 = p.m6 * t31;
-    let t159 = p.m6 * t41;
-    let t160 = p.m6 * fma(t41, t41, fma(t36, t36, t120));
-    let t161 = fma(-t36, t157, t151) + t160;
-    let t162 = fma(-t31, t157, t152);
-    let t163 = fma(-t41, t157, t153);
-    let t164 = fma(-t31, t158, t154 + t160);
-    let t165 = fma(-t41, t158, t155);
-    let t166 = fma(-t41, t159, t156 + t160);
-    let t167 = fma(-t31, t141, fma(t41, t140, t142));
-    let t168 = fma(-t41, t139, fma(t36, t141, t143));
-    let t169 = fma(-t36, t140, fma(t31, t139, t144));
-    let t170 = t140 * t153;
-    let t171 = t141 * t152;
-    let t172 = t139 * t155;
-    let t173 = p.m6 * t167;
-    let t174 = p.m6 * t168;
-    let t175 = p.m6 * t169;
-    let t176 = p.m6 * fma(t41, t169, fma(t31, t168, t36 * t167));
-    let t0_f = fma(-t141, t154, fma(t140, t155, fma(-t139, t153, t141 * t151)));
-    let t177 = fma(-t36, t174, fma(-t31, t173, t0_f));
-    let t1_f = fma(-t141, t155, fma(t140, t156, fma(-t140, t151, t139 * t152)));
-    let t178 = fma(-t36, t175, fma(-t41, t173, t1_f));
-    let t179 = fma(-2.0 * t31, t174, fma(2.0, t176, fma(-2.0, t172, 2.0 * t171)));
-    let t2_f = fma(-t139, t156, fma(t141, t153, fma(-t140, t152, t139 * t154)));
-    let t180 = fma(-t31, t175, fma(-t41, t174, t2_f));
-    let t181 = fma(-2.0 * t41, t175, fma(2.0, t176, fma(-2.0, t170, 2.0 * t172)));
-    let t3_f = fma(t144, t158, fma(t141, t163, fma(t140, t162, t139 * t161)));
-    let t182 = fma(-t143, t159, t3_f);
-    let t4_f = fma(t142, t159, fma(t141, t165, fma(t140, t164, t139 * t162)));
-    let t183 = fma(-t144, t157, t4_f);
-    let t5_f = fma(t143, t157, fma(t141, t166, fma(t140, t165, t139 * t163)));
-    let t184 = fma(-t142, t158, t5_f);
-    let t185 = fma(t140, t159, fma(-t141, t158, p.m6 * t142));
-    let t186 = fma(t141, t157, fma(-t139, t159, p.m6 * t143));
-    let t187 = fma(t139, t158, fma(-t140, t157, p.m6 * t144));
-    let t6_f = fma(t138, t158, fma(t33, t163, fma(t30, t162, t28 * t161)));
-    let t188 = fma(-t137, t159, t6_f);
-    let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
-    let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
-    let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
-    let t7_f = fma(
-        t138,
-        t174,
+    let t135 = p.m5 * t131;
+    let t136 = p.m5 * fma(t26, t131, fma(t31, t130, t23 * t129));
+    let t137 = fma(-t30, t41, t31 * t33);
+    let t138 = fma(-t33, t36, t28 * t41);
+    let t139 = fma(-t28, t31, t30 * t36);
+    let t140 = fma(dq6, t28, t102);
+    let t141 = fma(dq6, t30, t79);
+    let t142 = fma(dq6, t33, t103);
+    let t143 = fma(dq6, t137, t104);
+    let t144 = fma(dq6, t138, t105);
+    let t145 = fma(dq6, t139, t106);
+    let t146 = fma(-t30, t142, t33 * t141);
+    let t147 = fma(-t33, t140, t28 * t142);
+    let t148 = fma(-t28, t141, t30 * t140);
+    let t149 = fma(-t30, t145, fma(t33, t144, fma(-t138, t142, t139 * t141)));
+    let t150 = fma(-t33, t143, fma(t28, t145, fma(-t139, t140, t137 * t142)));
+    let t151 = fma(-t28, t144, fma(t30, t143, fma(-t137, t141, t138 * t140)));
+    let t152 = fma(p.c6z, t35, fma(p.c6y, t28, fma(p.c6x, t34, t36)));
+    let t153 = fma(p.c6z, t38, fma(p.c6y, t30, fma(p.c6x, t37, t31)));
+    let t154 = fma(p.c6z, t40, fma(p.c6y, t33, fma(p.c6x, t39, t41)));
+    let t155 = fma(p.i6xz, t35, fma(p.i6xy, t28, p.i6xx * t34));
+    let t156 = fma(p.i6yz, t35, fma(p.i6yy, t28, p.i6xy * t34));
+    let t157 = fma(p.i6zz, t35, fma(p.i6yz, t28, p.i6xz * t34));
+    let t158 = fma(p.i6xz, t38, fma(p.i6xy, t30, p.i6xx * t37));
+    let t159 = fma(p.i6yz, t38, fma(p.i6yy, t30, p.i6xy * t37));
+    let t160 = fma(p.i6zz, t38, fma(p.i6yz, t30, p.i6xz * t37));
+    let t161 = fma(t35, t157, fma(t28, t156, t34 * t155));
+    let t162 = fma(t38, t157, fma(t30, t156, t37 * t155));
+    let t163 = fma(t40, t157, fma(t33, t156, t39 * t155));
+    let t164 = fma(t38, t160, fma(t30, t159, t37 * t158));
+    let t165 = fma(t40, t160, fma(t33, t159, t39 * t158));
+    let t166 = fma(
+        t40,
+        fma(p.i6zz, t40, fma(p.i6yz, t33, p.i6xz * t39)),
         fma(
             t33,
-            t178,
+            fma(p.i6yz, t40, fma(p.i6yy, t33, p.i6xy * t39)),
+            t39 * fma(p.i6xz, t40, fma(p.i6xy, t33, p.i6xx * t39)),
+        ),
+    );
+    let t167 = p.m6 * t152;
+    let t168 = p.m6 * t153;
+    let t169 = p.m6 * t154;
+    let t170 = p.m6 * fma(t154, t154, fma(t153, t153, t152 * t152));
+    let t171 = fma(-t152, t167, t161) + t170;
+    let t172 = fma(-t153, t167, t162);
+    let t173 = fma(-t154, t167, t163);
+    let t174 = fma(-t153, t168, t164 + t170);
+    let t175 = fma(-t154, t168, t165);
+    let t176 = fma(-t154, t169, t166 + t170);
+    let t177 = fma(-t142, t153, fma(t141, t154, t143));
+    let t178 = fma(-t140, t154, fma(t142, t152, t144));
+    let t179 = fma(-t141, t152, fma(t140, t153, t145));
+    let t180 = t141 * t163;
+    let t181 = t142 * t162;
+    let t182 = t140 * t165;
+    let t183 = p.m6 * t177;
+    let t184 = p.m6 * t178;
+    let t185 = p.m6 * t179;
+    let t186 = p.m6 * fma(t154, t179, fma(t153, t178, t152 * t177));
+    let t0_f = fma(-t142, t164, fma(t141, t165, fma(-t140, t163, t142 * t161)));
+    let t187 = fma(-t152, t184, fma(-t153, t183, t0_f));
+    let t1_f = fma(-t142, t165, fma(t141, t166, fma(-t141, t161, t140 * t162)));
+    let t188 = fma(-t152, t185, fma(-t154, t183, t1_f));
+    let t189 = fma(-2.0 * t153, t184, fma(2.0, t186, fma(-2.0, t182, 2.0 * t181)));
+    let t2_f = fma(-t140, t166, fma(t142, t163, fma(-t141, t162, t140 * t164)));
+    let t190 = fma(-t153, t185, fma(-t154, t184, t2_f));
+    let t191 = fma(-2.0 * t154, t185, fma(2.0, t186, fma(-2.0, t180, 2.0 * t182)));
+    let t3_f = fma(t145, t168, fma(t142, t173, fma(t141, t172, t140 * t171)));
+    let t192 = fma(-t144, t169, t3_f);
+    let t4_f = fma(t143, t169, fma(t142, t175, fma(t141, t174, t140 * t172)));
+    let t193 = fma(-t145, t167, t4_f);
+    let t5_f = fma(t144, t167, fma(t142, t176, fma(t141, t175, t140 * t173)));
+    let t194 = fma(-t143, t168, t5_f);
+    let t195 = fma(t141, t169, fma(-t142, t168, p.m6 * t143));
+    let t196 = fma(t142, t167, fma(-t140, t169, p.m6 * t144));
+    let t197 = fma(t140, t168, fma(-t141, t167, p.m6 * t145));
+    let t6_f = fma(t139, t168, fma(t33, t173, fma(t30, t172, t28 * t171)));
+    let t198 = fma(-t138, t169, t6_f);
+    let t199 = fma(t30, t169, fma(-t33, t168, p.m6 * t137));
+    let t200 = fma(t33, t167, fma(-t28, t169, p.m6 * t138));
+    let t201 = fma(t28, t168, fma(-t30, t167, p.m6 * t139));
+    let t7_f = fma(
+        t139,
+        t184,
+        fma(
+            t33,
+            t188,
             fma(
                 t30,
-                t177,
-                t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170))),
+                t187,
+                t28 * fma(-2.0 * t152, t183, fma(2.0, t186, fma(-2.0, t181, 2.0 * t180))),
             ),
         ),
     );
-    let t192 = fma(-t137, t175, t7_f);
-    let t8_f = fma(t136, t175, fma(t33, t180, fma(t30, t179, t28 * t177)));
-    let t193 = fma(-t138, t173, t8_f);
-    let t9_f = fma(t137, t173, fma(t33, t181, fma(t30, t180, t28 * t178)));
-    let t194 = fma(-t136, t174, t9_f);
-    let t195 = fma(-t33, t174, t30 * t175);
-    let t196 = fma(-t28, t175, t33 * t173);
-    let t197 = fma(-t30, t173, t28 * t174);
-    let t198 = fma(-t138, t186, fma(t137, t187, fma(-t33, t183, t30 * t184)));
-    let t199 = fma(-t136, t187, fma(t138, t185, fma(-t28, t184, t33 * t182)));
-    let t200 = fma(-t137, t185, fma(t136, t186, fma(-t30, t182, t28 * t183)));
-    let t201 = fma(-t33, t186, t30 * t187);
-    let t202 = fma(-t28, t187, t33 * t185);
-    let t203 = fma(-t30, t185, t28 * t186);
-    let t10_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
-    let t204 = fma(0.5, t199, fma(0.5, t193, fma(-t150, t157, t10_f)));
-    let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
-    let t205 = fma(0.5, t200, fma(0.5, t194, fma(-t148, t158, t11_f)));
-    let t12_f = fma(0.5, t195, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
-    let t206 = fma(0.5, t201, t12_f);
-    let t13_f = fma(0.5, t197, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
-    let t207 = fma(0.5, t203, t13_f);
-    let t208 = fma(-0.5, t199, 0.5 * t193);
-    let t209 = fma(-0.5, t200, 0.5 * t194);
-    let t210 = fma(-0.5, t201, 0.5 * t195);
-    let t211 = fma(-0.5, t203, 0.5 * t197);
-    let t212 = p.m5 + p.m6;
-    let t213 = t117 + t157;
-    let t214 = t118 + t158;
-    let t215 = t119 + t159;
-    let t216 = t123 + t162;
-    let t217 = t124 + t163;
-    let t218 = t126 + t165;
-    let t219 = t132 + t173;
-    let t220 = t133 + t174;
-    let t221 = t134 + t175;
-    let t14_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
-    let t222 = fma(-t31, t134, fma(-t26, t133, t14_f)) + t180;
-    let t223 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
-        + t181;
-    let t15_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
-    let t224 = fma(-t103, t119, t15_f) + t182;
-    let t225 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
-    let t226 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
-    let t227 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
-    let t228 = fma(-t25, t214, t97 * t212);
-    let t229 = fma(t25, t213, fma(-t22, t215, t98 * t212));
-    let t230 = fma(t22, t214, t99 * t212);
-    let t16_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
-    let t231 = fma(
+    let t202 = fma(-t138, t185, t7_f);
+    let t8_f = fma(t137, t185, fma(t33, t190, fma(t30, t189, t28 * t187)));
+    let t203 = fma(-t139, t183, t8_f);
+    let t9_f = fma(t138, t183, fma(t33, t191, fma(t30, t190, t28 * t188)));
+    let t204 = fma(-t137, t184, t9_f);
+    let t205 = fma(-t33, t184, t30 * t185);
+    let t206 = fma(-t28, t185, t33 * t183);
+    let t207 = fma(-t30, t183, t28 * t184);
+    let t208 = fma(-t139, t196, fma(t138, t197, fma(-t33, t193, t30 * t194)));
+    let t209 = fma(-t137, t197, fma(t139, t195, fma(-t28, t194, t33 * t192)));
+    let t210 = fma(-t138, t195, fma(t137, t196, fma(-t30, t192, t28 * t193)));
+    let t211 = fma(-t33, t196, t30 * t197);
+    let t212 = fma(-t28, t197, t33 * t195);
+    let t213 = fma(-t30, t195, t28 * t196);
+    let t10_f = fma(t149, t169, fma(t148, t175, fma(t147, t174, t146 * t172)));
+    let t214 = fma(0.5, t209, fma(0.5, t203, fma(-t151, t167, t10_f)));
+    let t11_f = fma(t150, t167, fma(t148, t176, fma(t147, t175, t146 * t173)));
+    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t149, t168, t11_f)));
+    let t12_f = fma(0.5, t205, fma(t147, t169, fma(-t148, t168, p.m6 * t149)));
+    let t216 = fma(0.5, t211, t12_f);
+    let t13_f = fma(0.5, t207, fma(t146, t168, fma(-t147, t167, p.m6 * t151)));
+    let t217 = fma(0.5, t213, t13_f);
+    let t218 = fma(-0.5, t209, 0.5 * t203);
+    let t219 = fma(-0.5, t210, 0.5 * t204);
+    let t220 = fma(-0.5, t211, 0.5 * t205);
+    let t221 = fma(-0.5, t213, 0.5 * t207);
+    let t222 = p.m5 + p.m6;
+    let t223 = t119 + t167;
+    let t224 = t120 + t168;
+    let t225 = t121 + t169;
+    let t226 = t124 + t172;
+    let t227 = t125 + t173;
+    let t228 = t127 + t175;
+    let t229 = t133 + t183;
+    let t230 = t134 + t184;
+    let t231 = t135 + t185;
+    let t14_f = fma(-t102, t118, fma(t103, t115, fma(-t79, t114, t102 * t116)));
+    let t232 = fma(-t31, t135, fma(-t26, t134, t14_f)) + t190;
+    let t233 = fma(-2.0 * t26, t135, fma(2.0, t136, fma(-2.0 * t79, t115, 2.0 * t132)))
+        + t191;
+    let t15_f = fma(t106, t120, fma(t103, t125, fma(t79, t124, t102 * t123)));
+    let t234 = fma(-t105, t121, t15_f) + t192;
+    let t235 = fma(t79, t121, fma(-t103, t120, p.m5 * t104)) + t195;
+    let t236 = fma(t103, t119, fma(-t102, t121, p.m5 * t105)) + t196;
+    let t237 = fma(t102, t120, fma(-t79, t119, p.m5 * t106)) + t197;
+    let t238 = fma(-t25, t224, t99 * t222);
+    let t239 = fma(t25, t223, fma(-t22, t225, t100 * t222));
+    let t240 = fma(t22, t224, t101 * t222);
+    let t16_f = fma(-t103, t116, fma(t79, t117, fma(-t102, t115, t103 * t113)));
+    let t241 = fma(
+        -t101,
+        t229,
+        fma(
+            t99,
+            t231,
+            fma(t25, t232, t22 * (fma(-t23, t134, fma(-t31, t133, t16_f)) + t187)),
+        ),
+    );
+    let t17_f = fma(-t103, t117, fma(t79, t118, fma(-t79, t113, t102 * t114)));
+    let t242 = fma(
         -t99,
-        t219,
+        t230,
         fma(
-            t97,
-            t221,
-            fma(t25, t222, t22 * (fma(-t23, t133, fma(-t31, t132, t16_f)) + t177)),
+            t100,
+            t229,
+            fma(t25, t233, t22 * (fma(-t23, t135, fma(-t26, t133, t17_f)) + t188)),
         ),
     );
-    let t17_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
-    let t232 = fma(
-        -t97,
-        t220,
-        fma(
-            t98,
-            t219,
-            fma(t25, t223, t22 * (fma(-t23, t134, fma(-t26, t132, t17_f)) + t178)),
-        ),
+    let t243 = -t25 * t230;
+    let t244 = t22 * t230;
+    let t18_f = fma(t105, t119, fma(t103, t128, fma(t79, t127, t102 * t125)));
+    let t245 = fma(
+        -t99,
+        t237,
+        fma(t101, t235, fma(-t22, fma(-t104, t120, t18_f) + t194, t25 * t234)),
     );
-    let t233 = -t25 * t220;
-    let t234 = t22 * t220;
-    let t18_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
-    let t235 = fma(
-        -t97,
-        t227,
-        fma(t99, t225, fma(-t22, fma(-t102, t118, t18_f) + t184, t25 * t224)),
-    );
-    let t19_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
-    let t236 = fma(-t98, t225, fma(t97, t226, t22 * (fma(-t104, t117, t19_f) + t183)));
-    let t237 = -t25 * t226;
-    let t238 = t22 * t226;
-    let t20_f = fma(t108, t215, fma(t107, t218, fma(t106, t125 + t164, t105 * t216)));
-    let t239 = fma(0.5, t235, fma(0.5, t231, fma(-t110, t213, t20_f)));
-    let t21_f = fma(0.5, t233, fma(t106, t215, fma(-t107, t214, t108 * t212)));
-    let t240 = fma(0.5, t237, t21_f);
-    let t22_f = fma(0.5, t234, fma(t105, t214, fma(-t106, t213, t110 * t212)));
-    let t241 = fma(0.5, t238, t22_f);
-    let t242 = fma(-0.5, t235, 0.5 * t231);
-    let t243 = fma(-0.5, t237, 0.5 * t233);
-    let t244 = fma(-0.5, t238, 0.5 * t234);
-    let t245 = p.m4 + t212;
-    let t246 = t85 + t213;
-    let t247 = t86 + t214;
-    let t248 = t87 + t215;
-    let t249 = t88 + t216;
-    let t250 = t89 + t217;
-    let t251 = fma(p.m4, t91, t219);
-    let t252 = t94 + t220;
-    let t253 = t95 + t221;
-    let t254 = fma(-2.0 * t17, t94, 2.0 * t96)
-        + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
-            + t179);
-    let t255 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t222;
-    let t256 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t224;
-    let t257 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t225;
-    let t258 = fma(dq1, t85, t226);
-    let t259 = fma(-t77, t85, p.m4 * t79) + t227;
-    let t260 = fma(t76, t245, t248);
-    let t261 = fma(t23, t245, -t246);
-    let t262 = fma(-t23, t251, fma(t76, t253, t254));
-    let t263 = fma(-t76, t252, t255);
-    let t264 = -t251;
-    let t265 = fma(-t76, t259, t23 * t257);
-    let t266 = fma(t76, t258, -t256);
-    let t267 = -t257;
-    let t23_f = fma(0.5, t262, fma(-t83, t246, fma(t81, t248, t42 * t249)));
-    let t268 = fma(0.5, t265, t23_f);
-    let t269 = fma(-0.5, t265, 0.5 * t262);
-    let t270 = fma(-0.5, t259, 0.5 * t253);
-    let t271 = fma(-0.5, t267, 0.5 * t264);
-    let t272 = p.m3 + t245;
-    let t273 = t64 + t246;
-    let t274 = t65 + t247;
-    let t275 = t66 + t248;
-    let t276 = t67 + t249;
-    let t277 = t68 + t250;
-    let t278 = fma(p.m3, t70, t251);
-    let t279 = t74 + t253;
-    let t280 = fma(-2.0 * t17, t73, 2.0 * t75) + t254;
-    let t281 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t255;
-    let t282 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t256;
-    let t283 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t257;
-    let t284 = fma(-t55, t64, p.m3 * t57) + t259;
-    let t285 = fma(-t16, t278, fma(t54, t279, t280));
-    let t286 = fma(-t54, t73 + t252, t281);
-    let t287 = fma(-t54, t284, t16 * t283);
-    let t288 = fma(t54, fma(dq1, t64, t258), -t282);
-    let t289 = fma(-0.5, t287, 0.5 * t285);
-    let t290 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t281;
-    let t291 = -(fma(dq1, t48, dq2 * t47) + t282);
-    let t292 = t42 * fma(t16, t274, t276);
-    let t293 = t42 * fma(t23, t247, t249);
-    let t294 = t42
-        * fma(-t98, t215, fma(t99, t214, fma(t25, t217, t22 * (t122 + t161))));
-    let t295 = t42 * t188;
-    let t24_f = fma(0.5, t286, fma(-t58, t274, fma(t59, t273, t42 * t277)));
-    let t25_f = fma(0.5, t263, fma(-t81, t247, fma(t82, t246, t42 * t250)));
-    let t26_f = fma(t109, t213, fma(t107, t127 + t166, fma(t106, t218, t105 * t217)));
-    let t27_f = fma(0.5, t285, fma(-t60, t273, fma(t58, t275, t42 * t276)));
+    let t19_f = fma(t104, t121, fma(t103, t127, fma(t79, t126, t102 * t124)));
+    let t246 = fma(-t100, t235, fma(t99, t236, t22 * (fma(-t106, t119, t19_f) + t193)));
+    let t247 = -t25 * t236;
+    let t248 = t22 * t236;
+    let t20_f = fma(t110, t225, fma(t109, t228, fma(t108, t126 + t174, t107 * t226)));
+    let t249 = fma(0.5, t245, fma(0.5, t241, fma(-t112, t223, t20_f)));
+    let t21_f = fma(0.5, t243, fma(t108, t225, fma(-t109, t224, t110 * t222)));
+    let t250 = fma(0.5, t247, t21_f);
+    let t22_f = fma(0.5, t244, fma(t107, t224, fma(-t108, t223, t112 * t222)));
+    let t251 = fma(0.5, t248, t22_f);
+    let t252 = fma(-0.5, t245, 0.5 * t241);
+    let t253 = fma(-0.5, t247, 0.5 * t243);
+    let t254 = fma(-0.5, t248, 0.5 * t244);
+    let t255 = p.m4 + t222;
+    let t256 = t87 + t223;
+    let t257 = t88 + t224;
+    let t258 = t89 + t225;
+    let t259 = t90 + t226;
+    let t260 = t91 + t227;
+    let t261 = fma(p.m4, t93, t229);
+    let t262 = t96 + t230;
+    let t263 = t97 + t231;
+    let t264 = fma(-2.0 * t17, t96, 2.0 * t98)
+        + (fma(-2.0 * t31, t134, fma(2.0, t136, fma(-2.0, t132, 2.0 * t103 * t114)))
+            + t189);
+    let t265 = fma(-t17, t97, fma(-t26, t96, dq1 * t86)) + t232;
+    let t266 = fma(t81, t88, fma(dq1, t91, t79 * t90)) + t234;
+    let t267 = fma(t79, t89, fma(-dq1, t88, p.m4 * t80)) + t235;
+    let t268 = fma(dq1, t87, t236);
+    let t269 = fma(-t79, t87, p.m4 * t81) + t237;
+    let t270 = fma(t78, t255, t258);
+    let t271 = fma(t23, t255, -t256);
+    let t272 = fma(-t23, t261, fma(t78, t263, t264));
+    let t273 = fma(-t78, t262, t265);
+    let t274 = -t261;
+    let t275 = fma(-t78, t269, t23 * t267);
+    let t276 = fma(t78, t268, -t266);
+    let t277 = -t267;
+    let t23_f = fma(0.5, t272, fma(-t85, t256, fma(t83, t258, t44 * t259)));
+    let t278 = fma(0.5, t275, t23_f);
+    let t279 = fma(-0.5, t275, 0.5 * t272);
+    let t280 = fma(-0.5, t269, 0.5 * t263);
+    let t281 = fma(-0.5, t277, 0.5 * t274);
+    let t282 = p.m3 + t255;
+    let t283 = t66 + t256;
+    let t284 = t67 + t257;
+    let t285 = t68 + t258;
+    let t286 = t69 + t259;
+    let t287 = t70 + t260;
+    let t288 = fma(p.m3, t72, t261);
+    let t289 = t76 + t263;
+    let t290 = fma(-2.0 * t17, t75, 2.0 * t77) + t264;
+    let t291 = fma(-t17, t76, fma(-t64, t75, dq1 * t65)) + t265;
+    let t292 = fma(t59, t67, fma(dq1, t70, t57 * t69)) + t266;
+    let t293 = fma(t57, t68, fma(-dq1, t67, p.m3 * t58)) + t267;
+    let t294 = fma(-t57, t66, p.m3 * t59) + t269;
+    let t295 = fma(-t16, t288, fma(t56, t289, t290));
+    let t296 = fma(-t56, t75 + t262, t291);
+    let t297 = fma(-t56, t294, t16 * t293);
+    let t298 = fma(t56, fma(dq1, t66, t268), -t292);
+    let t299 = fma(-0.5, t297, 0.5 * t295);
+    let t300 = fma(-p.o2y, t54, fma(-t46, t53, dq1 * t47)) + t291;
+    let t301 = -(fma(dq1, t50, dq2 * t49) + t292);
+    let t302 = t44 * fma(t16, t284, t286);
+    let t303 = t44 * fma(t23, t257, t259);
+    let t304 = t44
+        * fma(-t100, t225, fma(t101, t224, fma(t25, t227, t22 * (t123 + t171))));
+    let t305 = t44 * t198;
+    let t24_f = fma(0.5, t296, fma(-t60, t284, fma(t61, t283, t44 * t287)));
+    let t25_f = fma(0.5, t273, fma(-t83, t257, fma(t84, t256, t44 * t260)));
+    let t26_f = fma(t111, t223, fma(t109, t128 + t176, fma(t108, t228, t107 * t227)));
+    let t27_f = fma(0.5, t295, fma(-t62, t283, fma(t60, t285, t44 * t286)));
     let t28_f = fma(
-        t54,
-        fma(-0.5, t284, 0.5 * t279),
-        fma(t60, fma(t16, t272, -t273), fma(t58, fma(t54, t272, t275), t289 + t292)),
+        t56,
+        fma(-0.5, t294, 0.5 * t289),
+        fma(t62, fma(t16, t282, -t283), fma(t60, fma(t56, t282, t285), t299 + t302)),
     );
-    let t29_f = fma(t54, t270, fma(t60, t261, fma(t58, t260, t269 + t293)));
-    let t30_f = fma(t76, t270, fma(t83, t261, fma(t81, t260, t269 + t293)));
-    let t31_f = fma(t60, t230, fma(t59, t229, fma(t58, t228, t242 + t294)));
-    let t32_f = fma(t83, t230, fma(t82, t229, fma(t81, t228, t242 + t294)));
-    let t33_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
-    let t34_f = fma(0.5, t196, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t29_f = fma(t56, t280, fma(t62, t271, fma(t60, t270, t279 + t303)));
+    let t30_f = fma(t78, t280, fma(t85, t271, fma(t83, t270, t279 + t303)));
+    let t31_f = fma(t62, t240, fma(t61, t239, fma(t60, t238, t252 + t304)));
+    let t32_f = fma(t85, t240, fma(t84, t239, fma(t83, t238, t252 + t304)));
+    let t33_f = fma(t151, t168, fma(t148, t173, fma(t147, t172, t146 * t171)));
+    let t34_f = fma(0.5, t206, fma(t148, t167, fma(-t146, t169, p.m6 * t150)));
     let t35_f = fma(
-        t98,
-        fma(0.5, t202, t34_f),
+        t100,
+        fma(0.5, t212, t34_f),
         fma(
-            t97,
-            t206,
-            fma(t25, t205, t22 * fma(0.5, t198, fma(0.5, t192, fma(-t149, t159, t33_f)))),
+            t99,
+            t216,
+            fma(t25, t215, t22 * fma(0.5, t208, fma(0.5, t202, fma(-t150, t169, t33_f)))),
         ),
     );
-    let t36_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t208 + t295)));
-    let t37_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t208 + t295)));
-    let t38_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
-    let t39_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t36_f = fma(t62, t201, fma(t61, t200, fma(t60, t199, t218 + t305)));
+    let t37_f = fma(t85, t201, fma(t84, t200, fma(t83, t199, t218 + t305)));
+    let t38_f = fma(t137, t169, fma(t33, t175, fma(t30, t174, t28 * t172)));
+    let t39_f = fma(t138, t167, fma(t33, t176, fma(t30, t175, t28 * t173)));
     let t40_f = fma(
-        t108,
-        t189,
+        t110,
+        t199,
         fma(
-            t107,
-            fma(-t136, t158, t39_f),
-            fma(t106, fma(-t138, t157, t38_f), t105 * t188),
+            t109,
+            fma(-t137, t168, t39_f),
+            fma(t108, fma(-t139, t167, t38_f), t107 * t198),
         ),
     );
     let t41_f = fma(
         t22,
-        fma(-0.5, t198, 0.5 * t192),
-        fma(t110, t191, fma(t109, t190, t40_f)),
+        fma(-0.5, t208, 0.5 * t202),
+        fma(t112, t201, fma(t111, t200, t40_f)),
     );
     let t42_f = fma(
-        t98,
-        fma(-0.5, t202, 0.5 * t196),
-        fma(t97, t210, fma(t25, t209, t41_f)),
+        t100,
+        fma(-0.5, t212, 0.5 * t206),
+        fma(t99, t220, fma(t25, t219, t41_f)),
     );
     [
         [
             0.5
-                * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
-                    + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
-                        + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
-                            + t223))),
-            fma(0.5, t291, fma(t42, t48 + t277, 0.5 * t290)),
-            fma(0.5, t288, t24_f),
-            fma(0.5, t266, t25_f),
-            fma(0.5, t236, fma(0.5, t232, fma(-t108, t214, t26_f))),
-            t205,
+                * (fma(-2.0 * t46, t54, fma(-2.0 * dq2, t47, 2.0 * t55))
+                    + (fma(-2.0 * t64, t76, fma(-2.0 * t57, t65, 2.0 * t77))
+                        + (fma(-2.0 * t26, t97, fma(-2.0 * t79, t86, 2.0 * t98))
+                            + t233))),
+            fma(0.5, t301, fma(t44, t50 + t287, 0.5 * t300)),
+            fma(0.5, t298, t24_f),
+            fma(0.5, t276, t25_f),
+            fma(0.5, t246, fma(0.5, t242, fma(-t110, t224, t26_f))),
+            t215,
         ],
         [
-            fma(-0.5, t291, 0.5 * t290),
-            fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t280, t42 * (t47 + t276)),
-            fma(0.5, t287, t27_f),
-            t268,
-            t239,
-            t204,
+            fma(-0.5, t301, 0.5 * t300),
+            fma(0.5, fma(-2.0 * p.o2y, t53, 2.0 * t55) + t290, t44 * (t49 + t286)),
+            fma(0.5, t297, t27_f),
+            t278,
+            t249,
+            t214,
         ],
         [
-            fma(-0.5, t288, 0.5 * t286),
-            t289 + t292,
-            fma(t16, fma(-0.5, -t283, 0.5 * (-t278)), t28_f),
+            fma(-0.5, t298, 0.5 * t296),
+            t299 + t302,
+            fma(t16, fma(-0.5, -t293, 0.5 * (-t288)), t28_f),
             fma(
                 t16,
-                fma(0.5, t267, fma(0.5, t264, fma(t42, t247, t83 * t245))),
-                fma(t54, fma(t81, t245, fma(0.5, t259, 0.5 * t253)), t268),
+                fma(0.5, t277, fma(0.5, t274, fma(t44, t257, t85 * t255))),
+                fma(t56, fma(t83, t255, fma(0.5, t269, 0.5 * t263)), t278),
             ),
-            fma(t16, t241, fma(t54, t240, t239)),
-            fma(t16, t207, fma(t54, t206, t204)),
+            fma(t16, t251, fma(t56, t250, t249)),
+            fma(t16, t217, fma(t56, t216, t214)),
         ],
         [
-            fma(-0.5, t266, 0.5 * t263),
-            t269 + t293,
-            fma(t16, t271, t29_f),
-            fma(t23, t271, t30_f),
-            fma(t23, t241, fma(t76, t240, t239)),
-            fma(t23, t207, fma(t76, t206, t204)),
+            fma(-0.5, t276, 0.5 * t273),
+            t279 + t303,
+            fma(t16, t281, t29_f),
+            fma(t23, t281, t30_f),
+            fma(t23, t251, fma(t78, t250, t249)),
+            fma(t23, t217, fma(t78, t216, t214)),
         ],
         [
-            fma(-0.5, t236, 0.5 * t232),
-            t242 + t294,
-            fma(t16, t244, fma(t54, t243, t31_f)),
-            fma(t23, t244, fma(t76, t243, t32_f)),
-            dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8),
-            fma(t99, t207, t35_f),
+            fma(-0.5, t246, 0.5 * t242),
+            t252 + t304,
+            fma(t16, t254, fma(t56, t253, t31_f)),
+            fma(t23, t254, fma(t78, t253, t32_f)),
+            dq6
+                * fma(
+                    0.5 * t8,
+                    fma(-2.0 * t8, t43, t7 * t42),
+                    0.5 * t7 * fma(2.0 * t7, t43, t8 * t42),
+                ),
+            fma(t101, t217, t35_f),
         ],
         [
-            t209,
-            t208 + t295,
-            fma(t16, t211, fma(t54, t210, t36_f)),
-            fma(t23, t211, fma(t76, t210, t37_f)),
-            fma(t99, t211, t42_f),
+            t219,
+            t218 + t305,
+            fma(t16, t221, fma(t56, t220, t36_f)),
+            fma(t23, t221, fma(t78, t220, t37_f)),
+            fma(t101, t221, t42_f),
             0.0,
         ],
     ]
@@ -866,40 +925,78 @@ pub fn gravity(p: &Params, q: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
     let q3 = q[2];
     let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
     let t0 = q2.cos();
     let t1 = q2.sin();
     let t2 = q3.cos();
     let t3 = q3.sin();
     let t4 = q4.cos();
     let t5 = q4.sin();
-    let t6 = p.m3 * p.c3z;
-    let t7 = p.o6z * p.m6 * t5;
-    let t8 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t6) + t7);
-    let t9 = t1
-        * fma(
-            p.g * p.o6z * p.m6 * t2,
-            t4,
-            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t6) - t7),
-        );
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = fma(-t0, t2, t1 * t3);
+    let t11 = p.c6x * t8;
+    let t12 = p.c6z * t9;
+    let t13 = t11 + t12;
+    let t14 = p.c6y * t7;
+    let t15 = p.c6z * t8;
+    let t16 = fma(t1, fma(-t2, t4, t3 * t5), t0 * fma(-t3, t4, -t2 * t5));
+    let t17 = p.c6x * t9;
+    let t18 = t4 * fma(t6, t13, -t14);
+    let t19 = p.o6z + t15 - t17;
+    let t20 = p.m3 * p.c3z;
+    let t21 = t5 * t19;
+    let t22 = -t11 - t12;
+    let t23 = fma(t6, t22, t14);
+    let t24 = t4 * t23;
+    let t25 = t5 * (t17 - p.o6z - t15);
+    let t26 = t15 - t17;
+    let t27 = t2 * (t18 - p.o4z + t21);
+    let t28 = fma(t5, t23, t4 * t19);
+    let t29 = t3 * t28;
+    let t30 = t2 * t28;
+    let t31 = t1 * fma(t3, p.o4z + t24 + t25, t30);
+    let t32 = fma(p.g * p.m6 * t4 * t6, t26, p.g * p.m6 * t5 * t22);
     [
         0.0,
-        fma(
-            t0,
-            fma(
-                p.g,
+        p.g
+            * fma(
+                t1 * t3,
+                fma(p.o4z, p.m4 + p.m5, t20),
                 fma(
-                    -p.m2,
-                    p.c2z,
-                    fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                    t0,
+                    fma(
+                        -p.m2,
+                        p.c2z,
+                        fma(
+                            t2,
+                            fma(p.o4z, -p.m4 - p.m5, -t20),
+                            p.o3z * (-p.m3 - p.m4 - p.m5),
+                        ),
+                    ),
+                    p.m6 * fma(t0, t27 - p.o3z + t29, t31),
                 ),
-                t8,
             ),
-            t9,
+        p.g
+            * fma(
+                p.m3 * p.c3z,
+                t10,
+                fma(p.o4z, fma(p.m5, t10, p.m4 * t10), p.m6 * fma(t0, t27 + t29, t31)),
+            ),
+        p.g * p.m6 * fma(t1, fma(t3, t24 + t25, t30), t0 * fma(t2, t18 + t21, t29)),
+        p.g * p.m6 * fma(p.c6y * t6, t16, t7 * fma(p.c6z * t9, t16, p.c6x * t8 * t16)),
+        fma(
+            t1,
+            fma(
+                t3,
+                fma(p.g * p.m6 * t5 * t6, t17 - t15, p.g * p.m6 * t4 * t22),
+                t2 * t32,
+            ),
+            t0 * fma(t3, t32, t2 * fma(p.g * p.m6 * t5 * t6, t26, p.g * p.m6 * t4 * t13)),
         ),
-        fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t8), t9),
-        p.g * p.o6z * p.m6 * fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
-        0.0,
-        0.0,
     ]
 }
 /// C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C.
@@ -962,460 +1059,487 @@ pub fn coriolis_times(
     let t39 = fma(-t8, t25, t7 * t32);
     let t40 = fma(t7, t25, t8 * t32);
     let t41 = fma(p.o6z, t25, t26);
-    let t42 = -dq1;
-    let t43 = p.c2z * t10;
-    let t44 = p.c2z * t9;
-    let t45 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
-    let t46 = p.m2 * t43;
-    let t47 = -p.o2y * t46;
-    let t48 = fma(-t44, t46, t45);
-    let t49 = dq1 * t43;
-    let t50 = -dq2 * t43;
-    let t51 = p.m2 * t49;
-    let t52 = p.m2 * t50;
-    let t53 = p.m2 * fma(t44, t50, fma(p.o2y, t49, t43 * fma(-dq1, p.o2y, dq2 * t44)));
-    let t54 = -t20;
-    let t55 = dq2 + dq3;
-    let t56 = dq3 * t54;
-    let t57 = dq3 * t16;
-    let t58 = fma(t16, t55, -t57);
-    let t59 = dq1 * t54;
-    let t60 = fma(-t54, t55, t56);
-    let t61 = fma(p.c3z, t15, t16);
-    let t62 = fma(p.c3z, t19, t20);
-    let t63 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
-    let t64 = p.m3 * t61;
-    let t65 = p.m3 * t17;
-    let t66 = p.m3 * t62;
-    let t67 = -t17 * t64;
-    let t68 = fma(-t62, t64, t63);
-    let t69 = dq1 * t17;
-    let t70 = fma(t55, t62, t56) - t69;
-    let t71 = dq1 * t61;
-    let t72 = fma(-t55, t61, t57);
-    let t73 = p.m3 * t71;
-    let t74 = p.m3 * t72;
-    let t75 = p.m3 * fma(t62, t72, fma(t17, t71, t61 * t70));
-    let t76 = -t26;
-    let t77 = dq4 + t55;
-    let t78 = fma(dq4, t76, t56);
-    let t79 = fma(dq4, t23, t57);
-    let t80 = t23 * t77;
-    let t81 = t80 - t79;
-    let t82 = dq1 * t76;
-    let t83 = fma(-t76, t77, t78);
-    let t84 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
-    let t85 = p.m4 * t23;
-    let t86 = p.m4 * t17;
-    let t87 = p.m4 * t26;
-    let t88 = -t17 * t85;
-    let t89 = fma(-t26, t85, t84);
-    let t90 = t26 * t77;
-    let t91 = t78 - t69 + t90;
-    let t92 = dq1 * t23;
-    let t93 = t79 - t80;
-    let t94 = p.m4 * t92;
-    let t95 = p.m4 * t93;
-    let t96 = p.m4 * fma(t26, t93, fma(t17, t92, t23 * t91));
-    let t97 = t25 * t31;
-    let t98 = fma(-t23, t25, t22 * t26);
-    let t99 = -t22 * t31;
-    let t100 = dq5 * t22;
-    let t101 = fma(dq5, t25, dq1);
-    let t102 = fma(dq5, t97, t78);
-    let t103 = dq5 * t98;
-    let t104 = fma(dq5, t99, t79);
-    let t105 = t25 * t77;
-    let t106 = fma(-t25, t100, t22 * t101);
-    let t107 = -t22 * t77;
-    let t108 = fma(t25, t103, fma(-t98, t101, t77 * t99));
-    let t109 = fma(-t25, t102, fma(t22, t104, fma(-t99, t100, t97 * t101)));
-    let t110 = fma(-t22, t103, fma(-t77, t97, t98 * t100));
-    let t111 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
-    let t112 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
-    let t113 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
-    let t114 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
-    let t115 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
-    let t116 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
-    let t117 = p.m5 * t23;
-    let t118 = p.m5 * t31;
-    let t119 = p.m5 * t26;
-    let t120 = t31 * t31;
-    let t121 = p.m5 * (fma(t26, t26, t23 * t23) + t120);
-    let t122 = fma(-t23, t117, t111) + t121;
-    let t123 = fma(-t31, t117, t112);
-    let t124 = fma(-t26, t117, t113);
-    let t125 = fma(-t31, t118, t114 + t121);
-    let t126 = fma(-t26, t118, t115);
-    let t127 = fma(-t26, t119, t116 + t121);
-    let t128 = fma(-t31, t101, t90 + t102);
-    let t129 = fma(-t26, t100, fma(t23, t101, t103));
-    let t130 = fma(t31, t100, t104 - t80);
-    let t131 = t100 * t115;
-    let t132 = p.m5 * t128;
+    let t42 = fma(p.m6, fma(-p.c6x, p.c6x, p.c6z * p.c6z), p.i6xx - p.i6zz);
+    let t43 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
+    let t44 = -dq1;
+    let t45 = p.c2z * t10;
+    let t46 = p.c2z * t9;
+    let t47 = fma(p.i2zz * t9, t10, p.i2xx * t9 * t11);
+    let t48 = p.m2 * t45;
+    let t49 = -p.o2y * t48;
+    let t50 = fma(-t46, t48, t47);
+    let t51 = dq1 * t45;
+    let t52 = -dq2 * t45;
+    let t53 = p.m2 * t51;
+    let t54 = p.m2 * t52;
+    let t55 = p.m2 * fma(t46, t52, fma(p.o2y, t51, t45 * fma(-dq1, p.o2y, dq2 * t46)));
+    let t56 = -t20;
+    let t57 = dq2 + dq3;
+    let t58 = dq3 * t56;
+    let t59 = dq3 * t16;
+    let t60 = fma(t16, t57, -t59);
+    let t61 = dq1 * t56;
+    let t62 = fma(-t56, t57, t58);
+    let t63 = fma(p.c3z, t15, t16);
+    let t64 = fma(p.c3z, t19, t20);
+    let t65 = fma(p.i3zz * t15, t19, p.i3xx * t14 * t18);
+    let t66 = p.m3 * t63;
+    let t67 = p.m3 * t17;
+    let t68 = p.m3 * t64;
+    let t69 = -t17 * t66;
+    let t70 = fma(-t64, t66, t65);
+    let t71 = dq1 * t17;
+    let t72 = fma(t57, t64, t58) - t71;
+    let t73 = dq1 * t63;
+    let t74 = fma(-t57, t63, t59);
+    let t75 = p.m3 * t73;
+    let t76 = p.m3 * t74;
+    let t77 = p.m3 * fma(t64, t74, fma(t17, t73, t63 * t72));
+    let t78 = -t26;
+    let t79 = dq4 + t57;
+    let t80 = fma(dq4, t78, t58);
+    let t81 = fma(dq4, t23, t59);
+    let t82 = t23 * t79;
+    let t83 = t82 - t81;
+    let t84 = dq1 * t78;
+    let t85 = fma(-t78, t79, t80);
+    let t86 = fma(p.i4zz * t22, t25, p.i4xx * t21 * t24);
+    let t87 = p.m4 * t23;
+    let t88 = p.m4 * t17;
+    let t89 = p.m4 * t26;
+    let t90 = -t17 * t87;
+    let t91 = fma(-t26, t87, t86);
+    let t92 = t26 * t79;
+    let t93 = t80 - t71 + t92;
+    let t94 = dq1 * t23;
+    let t95 = t81 - t82;
+    let t96 = p.m4 * t94;
+    let t97 = p.m4 * t95;
+    let t98 = p.m4 * fma(t26, t95, fma(t17, t94, t23 * t93));
+    let t99 = t25 * t31;
+    let t100 = fma(-t23, t25, t22 * t26);
+    let t101 = -t22 * t31;
+    let t102 = dq5 * t22;
+    let t103 = fma(dq5, t25, dq1);
+    let t104 = fma(dq5, t99, t80);
+    let t105 = dq5 * t100;
+    let t106 = fma(dq5, t101, t81);
+    let t107 = t25 * t79;
+    let t108 = fma(-t25, t102, t22 * t103);
+    let t109 = -t22 * t79;
+    let t110 = fma(t25, t105, fma(-t100, t103, t79 * t101));
+    let t111 = fma(-t25, t104, fma(t22, t106, fma(-t101, t102, t99 * t103)));
+    let t112 = fma(-t22, t105, fma(-t79, t99, t100 * t102));
+    let t113 = fma(p.i5zz * t22, t22, fma(p.i5yy * t28, t28, p.i5xx * t27 * t27));
+    let t114 = fma(p.i5yy * t28, t30, p.i5xx * t27 * t29);
+    let t115 = fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32));
+    let t116 = fma(p.i5yy * t30, t30, p.i5xx * t29 * t29);
+    let t117 = fma(p.i5yy * t30, t33, p.i5xx * t29 * t32);
+    let t118 = fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32));
+    let t119 = p.m5 * t23;
+    let t120 = p.m5 * t31;
+    let t121 = p.m5 * t26;
+    let t122 = p.m5 * fma(t31, t31, fma(t26, t26, t23 * t23));
+    let t123 = fma(-t23, t119, t113) + t122;
+    let t124 = fma(-t31, t119, t114);
+    let t125 = fma(-t26, t119, t115);
+    let t126 = fma(-t31, t120, t116 + t122);
+    let t127 = fma(-t26, t120, t117);
+    let t128 = fma(-t26, t121, t118 + t122);
+    let t129 = fma(-t31, t103, t92 + t104);
+    let t130 = fma(-t26, t102, fma(t23, t103, t105));
+    let t131 = fma(t31, t102, t106 - t82);
+    let t132 = t102 * t117;
     let t133 = p.m5 * t129;
     let t134 = p.m5 * t130;
-    let t135 = p.m5 * fma(t26, t130, fma(t31, t129, t23 * t128));
-    let t136 = fma(-t30, t41, t31 * t33);
-    let t137 = fma(-t33, t36, t28 * t41);
-    let t138 = fma(-t28, t31, t30 * t36);
-    let t139 = fma(dq6, t28, t100);
-    let t140 = fma(dq6, t30, t77);
-    let t141 = fma(dq6, t33, t101);
-    let t142 = fma(dq6, t136, t102);
-    let t143 = fma(dq6, t137, t103);
-    let t144 = fma(dq6, t138, t104);
-    let t145 = fma(-t30, t141, t33 * t140);
-    let t146 = fma(-t33, t139, t28 * t141);
-    let t147 = fma(-t28, t140, t30 * t139);
-    let t148 = fma(-t30, t144, fma(t33, t143, fma(-t137, t141, t138 * t140)));
-    let t149 = fma(-t33, t142, fma(t28, t144, fma(-t138, t139, t136 * t141)));
-    let t150 = fma(-t28, t143, fma(t30, t142, fma(-t136, t140, t137 * t139)));
-    let t151 = fma(p.i6zz * t35, t35, fma(p.i6yy * t28, t28, p.i6xx * t34 * t34));
-    let t152 = fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37));
-    let t153 = fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39));
-    let t154 = fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37));
-    let t155 = fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39));
-    let t156 = fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39));
-    let t157 = p.m6 * t36;
-    let t158 = p.m6 * t31;
-    let t159 = p.m6 * t41;
-    let t160 = p.m6 * fma(t41, t41, fma(t36, t36, t120));
-    let t161 = fma(-t36, t157, t151) + t160;
-    let t162 = fma(-t31, t157, t152);
-    let t163 = fma(-t41, t157, t153);
-    let t164 = fma(-t31, t158, t154 + t160);
-    let t165 = fma(-t41, t158, t155);
-    let t166 = fma(-t41, t159, t156 + t160);
-    let t167 = fma(-t31, t141, fma(t41, t140, t142));
-    let t168 = fma(-t41, t139, fma(t36, t141, t143));
-    let t169 = fma(-t36, t140, fma(t31, t139, t144));
-    let t170 = t140 * t153;
-    let t171 = t141 * t152;
-    let t172 = t139 * t155;
-    let t173 = p.m6 * t167;
-    let t174 = p.m6 * t168;
-    let t175 = p.m6 * t169;
-    let t176 = p.m6 * fma(t41, t169, fma(t31, t168, t36 * t167));
-    let t0_f = fma(-t141, t154, fma(t140, t155, fma(-t139, t153, t141 * t151)));
-    let t177 = fma(-t36, t174, fma(-t31, t173, t0_f));
-    let t1_f = fma(-t141, t155, fma(t140, t156, fma(-t140, t151, t139 * t152)));
-    let t178 = fma(-t36, t175, fma(-t41, t173, t1_f));
-    let t179 = fma(-2.0 * t31, t174, fma(2.0, t176, fma(-2.0, t172, 2.0 * t171)));
-    let t2_f = fma(-t139, t156, fma(t141, t153, fma(-t140, t152, t139 * t154)));
-    let t180 = fma(-t31, t175, fma(-t41, t174, t2_f));
-    let t181 = fma(-2.0 * t41, t175, fma(2.0, t176, fma(-2.0, t170, 2.0 * t172)));
-    let t3_f = fma(t144, t158, fma(t141, t163, fma(t140, t162, t139 * t161)));
-    let t182 = fma(-t143, t159, t3_f);
-    let t4_f = fma(t142, t159, fma(t141, t165, fma(t140, t164, t139 * t162)));
-    let t183 = fma(-t144, t157, t4_f);
-    let t5_f = fma(t143, t157, fma(t141, t166, fma(t140, t165, t139 * t163)));
-    let t184 = fma(-t142, t158, t5_f);
-    let t185 = fma(t140, t159, fma(-t141, t158, p.m6 * t142));
-    let t186 = fma(t141, t157, fma(-t139, t159, p.m6 * t143));
-    let t187 = fma(t139, t158, fma(-t140, t157, p.m6 * t144));
-    let t6_f = fma(t138, t158, fma(t33, t163, fma(t30, t162, t28 * t161)));
-    let t188 = fma(-t137, t159, t6_f);
-    let t189 = fma(t30, t159, fma(-t33, t158, p.m6 * t136));
-    let t190 = fma(t33, t157, fma(-t28, t159, p.m6 * t137));
-    let t191 = fma(t28, t158, fma(-t30, t157, p.m6 * t138));
-    let t7_f = fma(
-        t138,
-        t174,
+    let t135 = p.m5 * t131;
+    let t136 = p.m5 * fma(t26, t131, fma(t31, t130, t23 * t129));
+    let t137 = fma(-t30, t41, t31 * t33);
+    let t138 = fma(-t33, t36, t28 * t41);
+    let t139 = fma(-t28, t31, t30 * t36);
+    let t140 = fma(dq6, t28, t102);
+    let t141 = fma(dq6, t30, t79);
+    let t142 = fma(dq6, t33, t103);
+    let t143 = fma(dq6, t137, t104);
+    let t144 = fma(dq6, t138, t105);
+    let t145 = fma(dq6, t139, t106);
+    let t146 = fma(-t30, t142, t33 * t141);
+    let t147 = fma(-t33, t140, t28 * t142);
+    let t148 = fma(-t28, t141, t30 * t140);
+    let t149 = fma(-t30, t145, fma(t33, t144, fma(-t138, t142, t139 * t141)));
+    let t150 = fma(-t33, t143, fma(t28, t145, fma(-t139, t140, t137 * t142)));
+    let t151 = fma(-t28, t144, fma(t30, t143, fma(-t137, t141, t138 * t140)));
+    let t152 = fma(p.c6z, t35, fma(p.c6y, t28, fma(p.c6x, t34, t36)));
+    let t153 = fma(p.c6z, t38, fma(p.c6y, t30, fma(p.c6x, t37, t31)));
+    let t154 = fma(p.c6z, t40, fma(p.c6y, t33, fma(p.c6x, t39, t41)));
+    let t155 = fma(p.i6xz, t35, fma(p.i6xy, t28, p.i6xx * t34));
+    let t156 = fma(p.i6yz, t35, fma(p.i6yy, t28, p.i6xy * t34));
+    let t157 = fma(p.i6zz, t35, fma(p.i6yz, t28, p.i6xz * t34));
+    let t158 = fma(p.i6xz, t38, fma(p.i6xy, t30, p.i6xx * t37));
+    let t159 = fma(p.i6yz, t38, fma(p.i6yy, t30, p.i6xy * t37));
+    let t160 = fma(p.i6zz, t38, fma(p.i6yz, t30, p.i6xz * t37));
+    let t161 = fma(t35, t157, fma(t28, t156, t34 * t155));
+    let t162 = fma(t38, t157, fma(t30, t156, t37 * t155));
+    let t163 = fma(t40, t157, fma(t33, t156, t39 * t155));
+    let t164 = fma(t38, t160, fma(t30, t159, t37 * t158));
+    let t165 = fma(t40, t160, fma(t33, t159, t39 * t158));
+    let t166 = fma(
+        t40,
+        fma(p.i6zz, t40, fma(p.i6yz, t33, p.i6xz * t39)),
         fma(
             t33,
-            t178,
+            fma(p.i6yz, t40, fma(p.i6yy, t33, p.i6xy * t39)),
+            t39 * fma(p.i6xz, t40, fma(p.i6xy, t33, p.i6xx * t39)),
+        ),
+    );
+    let t167 = p.m6 * t152;
+    let t168 = p.m6 * t153;
+    let t169 = p.m6 * t154;
+    let t170 = p.m6 * fma(t154, t154, fma(t153, t153, t152 * t152));
+    let t171 = fma(-t152, t167, t161) + t170;
+    let t172 = fma(-t153, t167, t162);
+    let t173 = fma(-t154, t167, t163);
+    let t174 = fma(-t153, t168, t164 + t170);
+    let t175 = fma(-t154, t168, t165);
+    let t176 = fma(-t154, t169, t166 + t170);
+    let t177 = fma(-t142, t153, fma(t141, t154, t143));
+    let t178 = fma(-t140, t154, fma(t142, t152, t144));
+    let t179 = fma(-t141, t152, fma(t140, t153, t145));
+    let t180 = t141 * t163;
+    let t181 = t142 * t162;
+    let t182 = t140 * t165;
+    let t183 = p.m6 * t177;
+    let t184 = p.m6 * t178;
+    let t185 = p.m6 * t179;
+    let t186 = p.m6 * fma(t154, t179, fma(t153, t178, t152 * t177));
+    let t0_f = fma(-t142, t164, fma(t141, t165, fma(-t140, t163, t142 * t161)));
+    let t187 = fma(-t152, t184, fma(-t153, t183, t0_f));
+    let t1_f = fma(-t142, t165, fma(t141, t166, fma(-t141, t161, t140 * t162)));
+    let t188 = fma(-t152, t185, fma(-t154, t183, t1_f));
+    let t189 = fma(-2.0 * t153, t184, fma(2.0, t186, fma(-2.0, t182, 2.0 * t181)));
+    let t2_f = fma(-t140, t166, fma(t142, t163, fma(-t141, t162, t140 * t164)));
+    let t190 = fma(-t153, t185, fma(-t154, t184, t2_f));
+    let t191 = fma(-2.0 * t154, t185, fma(2.0, t186, fma(-2.0, t180, 2.0 * t182)));
+    let t3_f = fma(t145, t168, fma(t142, t173, fma(t141, t172, t140 * t171)));
+    let t192 = fma(-t144, t169, t3_f);
+    let t4_f = fma(t143, t169, fma(t142, t175, fma(t141, t174, t140 * t172)));
+    let t193 = fma(-t145, t167, t4_f);
+    let t5_f = fma(t144, t167, fma(t142, t176, fma(t141, t175, t140 * t173)));
+    let t194 = fma(-t143, t168, t5_f);
+    let t195 = fma(t141, t169, fma(-t142, t168, p.m6 * t143));
+    let t196 = fma(t142, t167, fma(-t140, t169, p.m6 * t144));
+    let t197 = fma(t140, t168, fma(-t141, t167, p.m6 * t145));
+    let t6_f = fma(t139, t168, fma(t33, t173, fma(t30, t172, t28 * t171)));
+    let t198 = fma(-t138, t169, t6_f);
+    let t199 = fma(t30, t169, fma(-t33, t168, p.m6 * t137));
+    let t200 = fma(t33, t167, fma(-t28, t169, p.m6 * t138));
+    let t201 = fma(t28, t168, fma(-t30, t167, p.m6 * t139));
+    let t7_f = fma(
+        t139,
+        t184,
+        fma(
+            t33,
+            t188,
             fma(
                 t30,
-                t177,
-                t28 * fma(-2.0 * t36, t173, fma(2.0, t176, fma(-2.0, t171, 2.0 * t170))),
+                t187,
+                t28 * fma(-2.0 * t152, t183, fma(2.0, t186, fma(-2.0, t181, 2.0 * t180))),
             ),
         ),
     );
-    let t192 = fma(-t137, t175, t7_f);
-    let t8_f = fma(t136, t175, fma(t33, t180, fma(t30, t179, t28 * t177)));
-    let t193 = fma(-t138, t173, t8_f);
-    let t9_f = fma(t137, t173, fma(t33, t181, fma(t30, t180, t28 * t178)));
-    let t194 = fma(-t136, t174, t9_f);
-    let t195 = fma(-t33, t174, t30 * t175);
-    let t196 = fma(-t28, t175, t33 * t173);
-    let t197 = fma(-t30, t173, t28 * t174);
-    let t198 = fma(-t138, t186, fma(t137, t187, fma(-t33, t183, t30 * t184)));
-    let t199 = fma(-t136, t187, fma(t138, t185, fma(-t28, t184, t33 * t182)));
-    let t200 = fma(-t137, t185, fma(t136, t186, fma(-t30, t182, t28 * t183)));
-    let t201 = fma(-t33, t186, t30 * t187);
-    let t202 = fma(-t28, t187, t33 * t185);
-    let t203 = fma(-t30, t185, t28 * t186);
-    let t10_f = fma(t148, t159, fma(t147, t165, fma(t146, t164, t145 * t162)));
-    let t204 = fma(0.5, t199, fma(0.5, t193, fma(-t150, t157, t10_f)));
-    let t11_f = fma(t149, t157, fma(t147, t166, fma(t146, t165, t145 * t163)));
-    let t205 = fma(0.5, t200, fma(0.5, t194, fma(-t148, t158, t11_f)));
-    let t12_f = fma(0.5, t195, fma(t146, t159, fma(-t147, t158, p.m6 * t148)));
-    let t206 = fma(0.5, t201, t12_f);
-    let t13_f = fma(0.5, t197, fma(t145, t158, fma(-t146, t157, p.m6 * t150)));
-    let t207 = fma(0.5, t203, t13_f);
-    let t208 = fma(-0.5, t199, 0.5 * t193);
-    let t209 = fma(-0.5, t200, 0.5 * t194);
-    let t210 = fma(-0.5, t201, 0.5 * t195);
-    let t211 = fma(-0.5, t203, 0.5 * t197);
-    let t212 = p.m5 + p.m6;
-    let t213 = t117 + t157;
-    let t214 = t118 + t158;
-    let t215 = t119 + t159;
-    let t216 = t123 + t162;
-    let t217 = t124 + t163;
-    let t218 = t126 + t165;
-    let t219 = t132 + t173;
-    let t220 = t133 + t174;
-    let t221 = t134 + t175;
-    let t14_f = fma(-t100, t116, fma(t101, t113, fma(-t77, t112, t100 * t114)));
-    let t222 = fma(-t31, t134, fma(-t26, t133, t14_f)) + t180;
-    let t223 = fma(-2.0 * t26, t134, fma(2.0, t135, fma(-2.0 * t77, t113, 2.0 * t131)))
-        + t181;
-    let t15_f = fma(t104, t118, fma(t101, t124, fma(t77, t123, t100 * t122)));
-    let t224 = fma(-t103, t119, t15_f) + t182;
-    let t225 = fma(t77, t119, fma(-t101, t118, p.m5 * t102)) + t185;
-    let t226 = fma(t101, t117, fma(-t100, t119, p.m5 * t103)) + t186;
-    let t227 = fma(t100, t118, fma(-t77, t117, p.m5 * t104)) + t187;
-    let t228 = fma(-t25, t214, t97 * t212);
-    let t229 = fma(t25, t213, fma(-t22, t215, t98 * t212));
-    let t230 = fma(t22, t214, t99 * t212);
-    let t16_f = fma(-t101, t114, fma(t77, t115, fma(-t100, t113, t101 * t111)));
-    let t231 = fma(
+    let t202 = fma(-t138, t185, t7_f);
+    let t8_f = fma(t137, t185, fma(t33, t190, fma(t30, t189, t28 * t187)));
+    let t203 = fma(-t139, t183, t8_f);
+    let t9_f = fma(t138, t183, fma(t33, t191, fma(t30, t190, t28 * t188)));
+    let t204 = fma(-t137, t184, t9_f);
+    let t205 = fma(-t33, t184, t30 * t185);
+    let t206 = fma(-t28, t185, t33 * t183);
+    let t207 = fma(-t30, t183, t28 * t184);
+    let t208 = fma(-t139, t196, fma(t138, t197, fma(-t33, t193, t30 * t194)));
+    let t209 = fma(-t137, t197, fma(t139, t195, fma(-t28, t194, t33 * t192)));
+    let t210 = fma(-t138, t195, fma(t137, t196, fma(-t30, t192, t28 * t193)));
+    let t211 = fma(-t33, t196, t30 * t197);
+    let t212 = fma(-t28, t197, t33 * t195);
+    let t213 = fma(-t30, t195, t28 * t196);
+    let t10_f = fma(t149, t169, fma(t148, t175, fma(t147, t174, t146 * t172)));
+    let t214 = fma(0.5, t209, fma(0.5, t203, fma(-t151, t167, t10_f)));
+    let t11_f = fma(t150, t167, fma(t148, t176, fma(t147, t175, t146 * t173)));
+    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t149, t168, t11_f)));
+    let t12_f = fma(0.5, t205, fma(t147, t169, fma(-t148, t168, p.m6 * t149)));
+    let t216 = fma(0.5, t211, t12_f);
+    let t13_f = fma(0.5, t207, fma(t146, t168, fma(-t147, t167, p.m6 * t151)));
+    let t217 = fma(0.5, t213, t13_f);
+    let t218 = fma(-0.5, t209, 0.5 * t203);
+    let t219 = fma(-0.5, t210, 0.5 * t204);
+    let t220 = fma(-0.5, t211, 0.5 * t205);
+    let t221 = fma(-0.5, t213, 0.5 * t207);
+    let t222 = p.m5 + p.m6;
+    let t223 = t119 + t167;
+    let t224 = t120 + t168;
+    let t225 = t121 + t169;
+    let t226 = t124 + t172;
+    let t227 = t125 + t173;
+    let t228 = t127 + t175;
+    let t229 = t133 + t183;
+    let t230 = t134 + t184;
+    let t231 = t135 + t185;
+    let t14_f = fma(-t102, t118, fma(t103, t115, fma(-t79, t114, t102 * t116)));
+    let t232 = fma(-t31, t135, fma(-t26, t134, t14_f)) + t190;
+    let t233 = fma(-2.0 * t26, t135, fma(2.0, t136, fma(-2.0 * t79, t115, 2.0 * t132)))
+        + t191;
+    let t15_f = fma(t106, t120, fma(t103, t125, fma(t79, t124, t102 * t123)));
+    let t234 = fma(-t105, t121, t15_f) + t192;
+    let t235 = fma(t79, t121, fma(-t103, t120, p.m5 * t104)) + t195;
+    let t236 = fma(t103, t119, fma(-t102, t121, p.m5 * t105)) + t196;
+    let t237 = fma(t102, t120, fma(-t79, t119, p.m5 * t106)) + t197;
+    let t238 = fma(-t25, t224, t99 * t222);
+    let t239 = fma(t25, t223, fma(-t22, t225, t100 * t222));
+    let t240 = fma(t22, t224, t101 * t222);
+    let t16_f = fma(-t103, t116, fma(t79, t117, fma(-t102, t115, t103 * t113)));
+    let t241 = fma(
+        -t101,
+        t229,
+        fma(
+            t99,
+            t231,
+            fma(t25, t232, t22 * (fma(-t23, t134, fma(-t31, t133, t16_f)) + t187)),
+        ),
+    );
+    let t17_f = fma(-t103, t117, fma(t79, t118, fma(-t79, t113, t102 * t114)));
+    let t242 = fma(
         -t99,
-        t219,
+        t230,
         fma(
-            t97,
-            t221,
-            fma(t25, t222, t22 * (fma(-t23, t133, fma(-t31, t132, t16_f)) + t177)),
+            t100,
+            t229,
+            fma(t25, t233, t22 * (fma(-t23, t135, fma(-t26, t133, t17_f)) + t188)),
         ),
     );
-    let t17_f = fma(-t101, t115, fma(t77, t116, fma(-t77, t111, t100 * t112)));
-    let t232 = fma(
-        -t97,
-        t220,
-        fma(
-            t98,
-            t219,
-            fma(t25, t223, t22 * (fma(-t23, t134, fma(-t26, t132, t17_f)) + t178)),
-        ),
+    let t243 = -t25 * t230;
+    let t244 = t22 * t230;
+    let t18_f = fma(t105, t119, fma(t103, t128, fma(t79, t127, t102 * t125)));
+    let t245 = fma(
+        -t99,
+        t237,
+        fma(t101, t235, fma(-t22, fma(-t104, t120, t18_f) + t194, t25 * t234)),
     );
-    let t233 = -t25 * t220;
-    let t234 = t22 * t220;
-    let t18_f = fma(t103, t117, fma(t101, t127, fma(t77, t126, t100 * t124)));
-    let t235 = fma(
-        -t97,
-        t227,
-        fma(t99, t225, fma(-t22, fma(-t102, t118, t18_f) + t184, t25 * t224)),
-    );
-    let t19_f = fma(t102, t119, fma(t101, t126, fma(t77, t125, t100 * t123)));
-    let t236 = fma(-t98, t225, fma(t97, t226, t22 * (fma(-t104, t117, t19_f) + t183)));
-    let t237 = -t25 * t226;
-    let t238 = t22 * t226;
-    let t20_f = fma(t108, t215, fma(t107, t218, fma(t106, t125 + t164, t105 * t216)));
-    let t239 = fma(0.5, t235, fma(0.5, t231, fma(-t110, t213, t20_f)));
-    let t21_f = fma(0.5, t233, fma(t106, t215, fma(-t107, t214, t108 * t212)));
-    let t240 = fma(0.5, t237, t21_f);
-    let t22_f = fma(0.5, t234, fma(t105, t214, fma(-t106, t213, t110 * t212)));
-    let t241 = fma(0.5, t238, t22_f);
-    let t242 = fma(-0.5, t235, 0.5 * t231);
-    let t243 = fma(-0.5, t237, 0.5 * t233);
-    let t244 = fma(-0.5, t238, 0.5 * t234);
-    let t245 = p.m4 + t212;
-    let t246 = t85 + t213;
-    let t247 = t86 + t214;
-    let t248 = t87 + t215;
-    let t249 = t88 + t216;
-    let t250 = t89 + t217;
-    let t251 = fma(p.m4, t91, t219);
-    let t252 = t94 + t220;
-    let t253 = t95 + t221;
-    let t254 = fma(-2.0 * t17, t94, 2.0 * t96)
-        + (fma(-2.0 * t31, t133, fma(2.0, t135, fma(-2.0, t131, 2.0 * t101 * t112)))
-            + t179);
-    let t255 = fma(-t17, t95, fma(-t26, t94, dq1 * t84)) + t222;
-    let t256 = fma(t79, t86, fma(dq1, t89, t77 * t88)) + t224;
-    let t257 = fma(t77, t87, fma(-dq1, t86, p.m4 * t78)) + t225;
-    let t258 = fma(dq1, t85, t226);
-    let t259 = fma(-t77, t85, p.m4 * t79) + t227;
-    let t260 = fma(t76, t245, t248);
-    let t261 = fma(t23, t245, -t246);
-    let t262 = fma(-t23, t251, fma(t76, t253, t254));
-    let t263 = fma(-t76, t252, t255);
-    let t264 = -t251;
-    let t265 = fma(-t76, t259, t23 * t257);
-    let t266 = fma(t76, t258, -t256);
-    let t267 = -t257;
-    let t23_f = fma(0.5, t262, fma(-t83, t246, fma(t81, t248, t42 * t249)));
-    let t268 = fma(0.5, t265, t23_f);
-    let t269 = fma(-0.5, t265, 0.5 * t262);
-    let t270 = fma(-0.5, t259, 0.5 * t253);
-    let t271 = fma(-0.5, t267, 0.5 * t264);
-    let t272 = p.m3 + t245;
-    let t273 = t64 + t246;
-    let t274 = t65 + t247;
-    let t275 = t66 + t248;
-    let t276 = t67 + t249;
-    let t277 = t68 + t250;
-    let t278 = fma(p.m3, t70, t251);
-    let t279 = t74 + t253;
-    let t280 = fma(-2.0 * t17, t73, 2.0 * t75) + t254;
-    let t281 = fma(-t17, t74, fma(-t62, t73, dq1 * t63)) + t255;
-    let t282 = fma(t57, t65, fma(dq1, t68, t55 * t67)) + t256;
-    let t283 = fma(t55, t66, fma(-dq1, t65, p.m3 * t56)) + t257;
-    let t284 = fma(-t55, t64, p.m3 * t57) + t259;
-    let t285 = fma(-t16, t278, fma(t54, t279, t280));
-    let t286 = fma(-t54, t73 + t252, t281);
-    let t287 = fma(-t54, t284, t16 * t283);
-    let t288 = fma(t54, fma(dq1, t64, t258), -t282);
-    let t289 = fma(-0.5, t287, 0.5 * t285);
-    let t290 = fma(-p.o2y, t52, fma(-t44, t51, dq1 * t45)) + t281;
-    let t291 = -(fma(dq1, t48, dq2 * t47) + t282);
-    let t292 = t42 * fma(t16, t274, t276);
-    let t293 = t42 * fma(t23, t247, t249);
-    let t294 = t42
-        * fma(-t98, t215, fma(t99, t214, fma(t25, t217, t22 * (t122 + t161))));
-    let t295 = t42 * t188;
-    let t24_f = fma(0.5, t286, fma(-t58, t274, fma(t59, t273, t42 * t277)));
-    let t25_f = fma(0.5, t263, fma(-t81, t247, fma(t82, t246, t42 * t250)));
-    let t26_f = fma(t109, t213, fma(t107, t127 + t166, fma(t106, t218, t105 * t217)));
+    let t19_f = fma(t104, t121, fma(t103, t127, fma(t79, t126, t102 * t124)));
+    let t246 = fma(-t100, t235, fma(t99, t236, t22 * (fma(-t106, t119, t19_f) + t193)));
+    let t247 = -t25 * t236;
+    let t248 = t22 * t236;
+    let t20_f = fma(t110, t225, fma(t109, t228, fma(t108, t126 + t174, t107 * t226)));
+    let t249 = fma(0.5, t245, fma(0.5, t241, fma(-t112, t223, t20_f)));
+    let t21_f = fma(0.5, t243, fma(t108, t225, fma(-t109, t224, t110 * t222)));
+    let t250 = fma(0.5, t247, t21_f);
+    let t22_f = fma(0.5, t244, fma(t107, t224, fma(-t108, t223, t112 * t222)));
+    let t251 = fma(0.5, t248, t22_f);
+    let t252 = fma(-0.5, t245, 0.5 * t241);
+    let t253 = fma(-0.5, t247, 0.5 * t243);
+    let t254 = fma(-0.5, t248, 0.5 * t244);
+    let t255 = p.m4 + t222;
+    let t256 = t87 + t223;
+    let t257 = t88 + t224;
+    let t258 = t89 + t225;
+    let t259 = t90 + t226;
+    let t260 = t91 + t227;
+    let t261 = fma(p.m4, t93, t229);
+    let t262 = t96 + t230;
+    let t263 = t97 + t231;
+    let t264 = fma(-2.0 * t17, t96, 2.0 * t98)
+        + (fma(-2.0 * t31, t134, fma(2.0, t136, fma(-2.0, t132, 2.0 * t103 * t114)))
+            + t189);
+    let t265 = fma(-t17, t97, fma(-t26, t96, dq1 * t86)) + t232;
+    let t266 = fma(t81, t88, fma(dq1, t91, t79 * t90)) + t234;
+    let t267 = fma(t79, t89, fma(-dq1, t88, p.m4 * t80)) + t235;
+    let t268 = fma(dq1, t87, t236);
+    let t269 = fma(-t79, t87, p.m4 * t81) + t237;
+    let t270 = fma(t78, t255, t258);
+    let t271 = fma(t23, t255, -t256);
+    let t272 = fma(-t23, t261, fma(t78, t263, t264));
+    let t273 = fma(-t78, t262, t265);
+    let t274 = -t261;
+    let t275 = fma(-t78, t269, t23 * t267);
+    let t276 = fma(t78, t268, -t266);
+    let t277 = -t267;
+    let t23_f = fma(0.5, t272, fma(-t85, t256, fma(t83, t258, t44 * t259)));
+    let t278 = fma(0.5, t275, t23_f);
+    let t279 = fma(-0.5, t275, 0.5 * t272);
+    let t280 = fma(-0.5, t269, 0.5 * t263);
+    let t281 = fma(-0.5, t277, 0.5 * t274);
+    let t282 = p.m3 + t255;
+    let t283 = t66 + t256;
+    let t284 = t67 + t257;
+    let t285 = t68 + t258;
+    let t286 = t69 + t259;
+    let t287 = t70 + t260;
+    let t288 = fma(p.m3, t72, t261);
+    let t289 = t76 + t263;
+    let t290 = fma(-2.0 * t17, t75, 2.0 * t77) + t264;
+    let t291 = fma(-t17, t76, fma(-t64, t75, dq1 * t65)) + t265;
+    let t292 = fma(t59, t67, fma(dq1, t70, t57 * t69)) + t266;
+    let t293 = fma(t57, t68, fma(-dq1, t67, p.m3 * t58)) + t267;
+    let t294 = fma(-t57, t66, p.m3 * t59) + t269;
+    let t295 = fma(-t16, t288, fma(t56, t289, t290));
+    let t296 = fma(-t56, t75 + t262, t291);
+    let t297 = fma(-t56, t294, t16 * t293);
+    let t298 = fma(t56, fma(dq1, t66, t268), -t292);
+    let t299 = fma(-0.5, t297, 0.5 * t295);
+    let t300 = fma(-p.o2y, t54, fma(-t46, t53, dq1 * t47)) + t291;
+    let t301 = -(fma(dq1, t50, dq2 * t49) + t292);
+    let t302 = t44 * fma(t16, t284, t286);
+    let t303 = t44 * fma(t23, t257, t259);
+    let t304 = t44
+        * fma(-t100, t225, fma(t101, t224, fma(t25, t227, t22 * (t123 + t171))));
+    let t305 = t44 * t198;
+    let t24_f = fma(0.5, t296, fma(-t60, t284, fma(t61, t283, t44 * t287)));
+    let t25_f = fma(0.5, t273, fma(-t83, t257, fma(t84, t256, t44 * t260)));
+    let t26_f = fma(t111, t223, fma(t109, t128 + t176, fma(t108, t228, t107 * t227)));
     let t27_f = fma(
-        fma(0.5, t266, t25_f),
+        fma(0.5, t276, t25_f),
         v[3],
         fma(
-            fma(0.5, t288, t24_f),
+            fma(0.5, t298, t24_f),
             v[2],
             fma(
-                fma(0.5, t291, fma(t42, t48 + t277, 0.5 * t290)),
+                fma(0.5, t301, fma(t44, t50 + t287, 0.5 * t300)),
                 v[1],
                 (0.5
-                    * (fma(-2.0 * t44, t52, fma(-2.0 * dq2, t45, 2.0 * t53))
-                        + (fma(-2.0 * t62, t74, fma(-2.0 * t55, t63, 2.0 * t75))
-                            + (fma(-2.0 * t26, t95, fma(-2.0 * t77, t84, 2.0 * t96))
-                                + t223)))) * v[0],
+                    * (fma(-2.0 * t46, t54, fma(-2.0 * dq2, t47, 2.0 * t55))
+                        + (fma(-2.0 * t64, t76, fma(-2.0 * t57, t65, 2.0 * t77))
+                            + (fma(-2.0 * t26, t97, fma(-2.0 * t79, t86, 2.0 * t98))
+                                + t233)))) * v[0],
             ),
         ),
     );
-    let t28_f = fma(0.5, t285, fma(-t60, t273, fma(t58, t275, t42 * t276)));
+    let t28_f = fma(0.5, t295, fma(-t62, t283, fma(t60, t285, t44 * t286)));
     let t29_f = fma(
-        t268,
+        t278,
         v[3],
         fma(
-            fma(0.5, t287, t28_f),
+            fma(0.5, t297, t28_f),
             v[2],
             fma(
-                fma(0.5, fma(-2.0 * p.o2y, t51, 2.0 * t53) + t280, t42 * (t47 + t276)),
+                fma(0.5, fma(-2.0 * p.o2y, t53, 2.0 * t55) + t290, t44 * (t49 + t286)),
                 v[1],
-                fma(-0.5, t291, 0.5 * t290) * v[0],
+                fma(-0.5, t301, 0.5 * t300) * v[0],
             ),
         ),
     );
     let t30_f = fma(
-        t54,
-        fma(-0.5, t284, 0.5 * t279),
-        fma(t60, fma(t16, t272, -t273), fma(t58, fma(t54, t272, t275), t289 + t292)),
+        t56,
+        fma(-0.5, t294, 0.5 * t289),
+        fma(t62, fma(t16, t282, -t283), fma(t60, fma(t56, t282, t285), t299 + t302)),
     );
     let t31_f = fma(
         fma(
             t16,
-            fma(0.5, t267, fma(0.5, t264, fma(t42, t247, t83 * t245))),
-            fma(t54, fma(t81, t245, fma(0.5, t259, 0.5 * t253)), t268),
+            fma(0.5, t277, fma(0.5, t274, fma(t44, t257, t85 * t255))),
+            fma(t56, fma(t83, t255, fma(0.5, t269, 0.5 * t263)), t278),
         ),
         v[3],
         fma(
-            fma(t16, fma(-0.5, -t283, 0.5 * (-t278)), t30_f),
+            fma(t16, fma(-0.5, -t293, 0.5 * (-t288)), t30_f),
             v[2],
-            fma(t289 + t292, v[1], fma(-0.5, t288, 0.5 * t286) * v[0]),
+            fma(t299 + t302, v[1], fma(-0.5, t298, 0.5 * t296) * v[0]),
         ),
     );
-    let t32_f = fma(t54, t270, fma(t60, t261, fma(t58, t260, t269 + t293)));
-    let t33_f = fma(t76, t270, fma(t83, t261, fma(t81, t260, t269 + t293)));
+    let t32_f = fma(t56, t280, fma(t62, t271, fma(t60, t270, t279 + t303)));
+    let t33_f = fma(t78, t280, fma(t85, t271, fma(t83, t270, t279 + t303)));
     let t34_f = fma(
-        fma(t23, t271, t33_f),
+        fma(t23, t281, t33_f),
         v[3],
         fma(
-            fma(t16, t271, t32_f),
+            fma(t16, t281, t32_f),
             v[2],
-            fma(t269 + t293, v[1], fma(-0.5, t266, 0.5 * t263) * v[0]),
+            fma(t279 + t303, v[1], fma(-0.5, t276, 0.5 * t273) * v[0]),
         ),
     );
-    let t35_f = fma(t60, t230, fma(t59, t229, fma(t58, t228, t242 + t294)));
-    let t36_f = fma(t83, t230, fma(t82, t229, fma(t81, t228, t242 + t294)));
-    let t37_f = fma(t150, t158, fma(t147, t163, fma(t146, t162, t145 * t161)));
-    let t38_f = fma(0.5, t196, fma(t147, t157, fma(-t145, t159, p.m6 * t149)));
+    let t35_f = fma(t62, t240, fma(t61, t239, fma(t60, t238, t252 + t304)));
+    let t36_f = fma(t85, t240, fma(t84, t239, fma(t83, t238, t252 + t304)));
+    let t37_f = fma(t151, t168, fma(t148, t173, fma(t147, t172, t146 * t171)));
+    let t38_f = fma(0.5, t206, fma(t148, t167, fma(-t146, t169, p.m6 * t150)));
     let t39_f = fma(
-        t98,
-        fma(0.5, t202, t38_f),
+        t100,
+        fma(0.5, t212, t38_f),
         fma(
-            t97,
-            t206,
-            fma(t25, t205, t22 * fma(0.5, t198, fma(0.5, t192, fma(-t149, t159, t37_f)))),
+            t99,
+            t216,
+            fma(t25, t215, t22 * fma(0.5, t208, fma(0.5, t202, fma(-t150, t169, t37_f)))),
         ),
     );
     let t40_f = fma(
-        fma(t23, t244, fma(t76, t243, t36_f)),
+        fma(t23, t254, fma(t78, t253, t36_f)),
         v[3],
         fma(
-            fma(t16, t244, fma(t54, t243, t35_f)),
+            fma(t16, t254, fma(t56, t253, t35_f)),
             v[2],
-            fma(t242 + t294, v[1], fma(-0.5, t236, 0.5 * t232) * v[0]),
+            fma(t252 + t304, v[1], fma(-0.5, t246, 0.5 * t242) * v[0]),
         ),
     );
-    let t41_f = fma(t60, t191, fma(t59, t190, fma(t58, t189, t208 + t295)));
-    let t42_f = fma(t83, t191, fma(t82, t190, fma(t81, t189, t208 + t295)));
-    let t43_f = fma(t136, t159, fma(t33, t165, fma(t30, t164, t28 * t162)));
-    let t44_f = fma(t137, t157, fma(t33, t166, fma(t30, t165, t28 * t163)));
+    let t41_f = fma(t62, t201, fma(t61, t200, fma(t60, t199, t218 + t305)));
+    let t42_f = fma(t85, t201, fma(t84, t200, fma(t83, t199, t218 + t305)));
+    let t43_f = fma(t137, t169, fma(t33, t175, fma(t30, t174, t28 * t172)));
+    let t44_f = fma(t138, t167, fma(t33, t176, fma(t30, t175, t28 * t173)));
     let t45_f = fma(
-        t108,
-        t189,
+        t110,
+        t199,
         fma(
-            t107,
-            fma(-t136, t158, t44_f),
-            fma(t106, fma(-t138, t157, t43_f), t105 * t188),
+            t109,
+            fma(-t137, t168, t44_f),
+            fma(t108, fma(-t139, t167, t43_f), t107 * t198),
         ),
     );
     let t46_f = fma(
         t22,
-        fma(-0.5, t198, 0.5 * t192),
-        fma(t110, t191, fma(t109, t190, t45_f)),
+        fma(-0.5, t208, 0.5 * t202),
+        fma(t112, t201, fma(t111, t200, t45_f)),
     );
     let t47_f = fma(
-        t98,
-        fma(-0.5, t202, 0.5 * t196),
-        fma(t97, t210, fma(t25, t209, t46_f)),
+        t100,
+        fma(-0.5, t212, 0.5 * t206),
+        fma(t99, t220, fma(t25, t219, t46_f)),
     );
     let t48_f = fma(
-        fma(t23, t211, fma(t76, t210, t42_f)),
+        fma(t23, t221, fma(t78, t220, t42_f)),
         v[3],
         fma(
-            fma(t16, t211, fma(t54, t210, t41_f)),
+            fma(t16, t221, fma(t56, t220, t41_f)),
             v[2],
-            fma(t208 + t295, v[1], t209 * v[0]),
+            fma(t218 + t305, v[1], t219 * v[0]),
         ),
     );
     [
         fma(
-            t205,
+            t215,
             v[5],
-            fma(fma(0.5, t236, fma(0.5, t232, fma(-t108, t214, t26_f))), v[4], t27_f),
+            fma(fma(0.5, t246, fma(0.5, t242, fma(-t110, t224, t26_f))), v[4], t27_f),
         ),
-        fma(t204, v[5], fma(t239, v[4], t29_f)),
+        fma(t214, v[5], fma(t249, v[4], t29_f)),
         fma(
-            fma(t16, t207, fma(t54, t206, t204)),
+            fma(t16, t217, fma(t56, t216, t214)),
             v[5],
-            fma(fma(t16, t241, fma(t54, t240, t239)), v[4], t31_f),
-        ),
-        fma(
-            fma(t23, t207, fma(t76, t206, t204)),
-            v[5],
-            fma(fma(t23, t241, fma(t76, t240, t239)), v[4], t34_f),
+            fma(fma(t16, t251, fma(t56, t250, t249)), v[4], t31_f),
         ),
         fma(
-            fma(t99, t207, t39_f),
+            fma(t23, t217, fma(t78, t216, t214)),
             v[5],
-            fma(dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8), v[4], t40_f),
+            fma(fma(t23, t251, fma(t78, t250, t249)), v[4], t34_f),
         ),
-        fma(fma(t99, t211, t47_f), v[4], t48_f),
+        fma(
+            fma(t101, t217, t39_f),
+            v[5],
+            fma(
+                dq6
+                    * fma(
+                        0.5 * t8,
+                        fma(-2.0 * t8, t43, t7 * t42),
+                        0.5 * t7 * fma(2.0 * t7, t43, t8 * t42),
+                    ),
+                v[4],
+                t40_f,
+            ),
+        ),
+        fma(fma(t101, t221, t47_f), v[4], t48_f),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -1470,7 +1594,7 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t42 = p.c2z * t10;
     let t43 = p.c2z * t9;
     let t44 = p.o2y * p.m2;
-    let t45 = p.m2 * fma(t43, t43, fma(p.o2y, p.o2y, t42 * t42));
+    let t45 = p.m2 * fma(t43, t43, fma(t42, t42, p.o2y * p.o2y));
     let t46 = -t20;
     let t47 = fma(p.c3z, t15, t16);
     let t48 = fma(p.c3z, t19, t20);
@@ -1485,128 +1609,122 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t57 = t26 * t26;
     let t58 = p.m4 * (t51 + t56 + t57);
     let t59 = t25 * t31;
-    let t60 = -t22 * t31;
-    let t61 = p.m5 * t23;
-    let t62 = p.m5 * t31;
-    let t63 = p.m5 * t26;
-    let t64 = t31 * t31;
-    let t65 = p.m5 * (t56 + t57 + t64);
+    let t60 = fma(-t23, t25, t22 * t26);
+    let t61 = -t22 * t31;
+    let t62 = p.m5 * t23;
+    let t63 = p.m5 * t31;
+    let t64 = p.m5 * t26;
+    let t65 = p.m5 * fma(t31, t31, t56 + t57);
     let t66 = fma(-t30, t41, t31 * t33);
-    let t67 = p.m6 * t36;
-    let t68 = p.m6 * t31;
-    let t69 = p.m6 * t41;
-    let t70 = p.m6 * fma(t41, t41, fma(t36, t36, t64));
-    let t71 = fma(
-        -t31,
-        t67,
-        fma(p.i6zz * t35, t38, fma(p.i6yy * t28, t30, p.i6xx * t34 * t37)),
-    );
-    let t72 = fma(
-        -t41,
-        t67,
-        fma(p.i6zz * t35, t40, fma(p.i6yy * t28, t33, p.i6xx * t34 * t39)),
-    );
-    let t73 = fma(
-        -t31,
-        t68,
-        fma(p.i6zz * t38, t38, fma(p.i6yy * t30, t30, p.i6xx * t37 * t37)) + t70,
-    );
-    let t74 = fma(
-        -t41,
-        t68,
-        fma(p.i6zz * t38, t40, fma(p.i6yy * t30, t33, p.i6xx * t37 * t39)),
-    );
-    let t75 = fma(
-        -t41,
-        t69,
-        fma(p.i6zz * t40, t40, fma(p.i6yy * t33, t33, p.i6xx * t39 * t39)) + t70,
-    );
-    let t0_f = fma(t66, t69, fma(t33, t74, fma(t30, t73, t28 * t71)));
-    let t76 = fma(-fma(-t28, t31, t30 * t36), t67, t0_f);
-    let t1_f = fma(
-        fma(-t33, t36, t28 * t41),
-        t67,
-        fma(t33, t75, fma(t30, t74, t28 * t72)),
-    );
-    let t77 = fma(-t66, t68, t1_f);
-    let t78 = p.m5 + p.m6;
-    let t79 = t61 + t67;
-    let t80 = t62 + t68;
-    let t81 = t63 + t69;
-    let t82 = fma(-t26, t62, fma(p.i5yy * t30, t33, p.i5xx * t29 * t32)) + t74;
-    let t83 = fma(
-        -t26,
-        t63,
-        fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32)) + t65,
-    ) + t75;
-    let t84 = fma(
-        -t60,
-        t79,
-        fma(
-            t59,
-            t81,
-            fma(
-                t25,
-                t82,
-                t22 * (fma(-t31, t61, fma(p.i5yy * t28, t30, p.i5xx * t27 * t29)) + t71),
-            ),
-        ),
-    );
-    let t85 = fma(
-        -t59,
+    let t67 = fma(-t33, t36, t28 * t41);
+    let t68 = fma(-t28, t31, t30 * t36);
+    let t69 = fma(p.c6z, t35, fma(p.c6y, t28, fma(p.c6x, t34, t36)));
+    let t70 = fma(p.c6z, t38, fma(p.c6y, t30, fma(p.c6x, t37, t31)));
+    let t71 = fma(p.c6z, t40, fma(p.c6y, t33, fma(p.c6x, t39, t41)));
+    let t72 = fma(p.i6xz, t35, fma(p.i6xy, t28, p.i6xx * t34));
+    let t73 = fma(p.i6yz, t35, fma(p.i6yy, t28, p.i6xy * t34));
+    let t74 = fma(p.i6zz, t35, fma(p.i6yz, t28, p.i6xz * t34));
+    let t75 = fma(p.i6xz, t38, fma(p.i6xy, t30, p.i6xx * t37));
+    let t76 = fma(p.i6yz, t38, fma(p.i6yy, t30, p.i6xy * t37));
+    let t77 = fma(p.i6zz, t38, fma(p.i6yz, t30, p.i6xz * t37));
+    let t78 = p.m6 * t69;
+    let t79 = p.m6 * t70;
+    let t80 = p.m6 * t71;
+    let t81 = p.m6 * fma(t71, t71, fma(t70, t70, t69 * t69));
+    let t82 = fma(-t69, t78, fma(t35, t74, fma(t28, t73, t34 * t72))) + t81;
+    let t83 = fma(-t70, t78, fma(t38, t74, fma(t30, t73, t37 * t72)));
+    let t84 = fma(-t71, t78, fma(t40, t74, fma(t33, t73, t39 * t72)));
+    let t85 = fma(-t70, t79, fma(t38, t77, fma(t30, t76, t37 * t75)) + t81);
+    let t86 = fma(-t71, t79, fma(t40, t77, fma(t33, t76, t39 * t75)));
+    let t87 = fma(
+        -t71,
         t80,
         fma(
-            fma(-t23, t25, t22 * t26),
-            t79,
+            t40,
+            fma(p.i6zz, t40, fma(p.i6yz, t33, p.i6xz * t39)),
+            fma(
+                t33,
+                fma(p.i6yz, t40, fma(p.i6yy, t33, p.i6xy * t39)),
+                t39 * fma(p.i6xz, t40, fma(p.i6xy, t33, p.i6xx * t39)),
+            ),
+        ) + t81,
+    );
+    let t0_f = fma(t66, t80, fma(t33, t86, fma(t30, t85, t28 * t83)));
+    let t88 = fma(-t68, t78, t0_f);
+    let t1_f = fma(t67, t78, fma(t33, t87, fma(t30, t86, t28 * t84)));
+    let t89 = fma(-t66, t79, t1_f);
+    let t90 = fma(t30, t80, fma(-t33, t79, p.m6 * t66));
+    let t91 = fma(t28, t79, fma(-t30, t78, p.m6 * t68));
+    let t92 = p.m5 + p.m6;
+    let t93 = t62 + t78;
+    let t94 = t63 + t79;
+    let t95 = t64 + t80;
+    let t96 = fma(
+        -t26,
+        t62,
+        fma(p.i5zz * t22, t25, fma(p.i5yy * t28, t33, p.i5xx * t27 * t32)),
+    ) + t84;
+    let t97 = fma(-t26, t63, fma(p.i5yy * t30, t33, p.i5xx * t29 * t32)) + t86;
+    let t98 = fma(
+        -t26,
+        t64,
+        fma(p.i5zz * t25, t25, fma(p.i5yy * t33, t33, p.i5xx * t32 * t32)) + t65,
+    ) + t87;
+    let t99 = fma(
+        -t61,
+        t93,
+        fma(
+            t59,
+            t95,
             fma(
                 t25,
-                t83,
-                t22
-                    * (fma(
-                        -t26,
-                        t61,
-                        fma(
-                            p.i5zz * t22,
-                            t25,
-                            fma(p.i5yy * t28, t33, p.i5xx * t27 * t32),
-                        ),
-                    ) + t72),
+                t97,
+                t22 * (fma(-t31, t62, fma(p.i5yy * t28, t30, p.i5xx * t27 * t29)) + t83),
             ),
         ),
     );
-    let t86 = fma(-t25, t80, t59 * t78);
-    let t87 = fma(t22, t80, t60 * t78);
-    let t88 = p.m4 + t78;
-    let t89 = fma(p.m4, t23, t79);
-    let t90 = t54 + t80;
-    let t91 = t55 + t81;
-    let t92 = fma(-t17, t54, p.i4yy + t58)
-        + (fma(-t31, t62, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29) + t65) + t73);
-    let t93 = -t26 * t54 + t82;
-    let t94 = fma(-t23, t89, fma(t53, t91, t92));
-    let t95 = fma(-t53, t90, t93);
-    let t96 = fma(t53, t88, t91);
-    let t97 = fma(t23, t88, -t89);
-    let t98 = p.m3 + t88;
-    let t99 = fma(p.m3, t47, t89);
-    let t100 = t50 + t91;
-    let t101 = fma(-t17, t49, p.i3yy + t52) + t92;
-    let t102 = -t48 * t49 + t93;
-    let t103 = fma(-t16, t99, fma(t46, t100, t101));
-    let t104 = fma(-t46, t49 + t90, t102);
-    let t105 = -t43 * t44 + t102;
-    let t106 = fma(t16, t97, fma(t46, t96, t94));
-    let t107 = fma(t16, t87, fma(t46, t86, t84));
-    let t108 = fma(t23, t87, fma(t53, t86, t84));
-    let t109 = p.i6yy * t5 * v[5];
-    let t2_f = fma(
-        t95,
+    let t100 = fma(-t59, t94, fma(t60, t93, fma(t25, t98, t22 * t96)));
+    let t101 = fma(-t25, t94, t59 * t92);
+    let t102 = fma(t22, t94, t61 * t92);
+    let t103 = p.m4 + t92;
+    let t104 = fma(p.m4, t23, t93);
+    let t105 = t54 + t94;
+    let t106 = t55 + t95;
+    let t107 = fma(-t17, t54, p.i4yy + t58)
+        + (fma(-t31, t63, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29) + t65) + t85);
+    let t108 = -t26 * t54 + t97;
+    let t109 = fma(-t23, t104, fma(t53, t106, t107));
+    let t110 = fma(-t53, t105, t108);
+    let t111 = fma(t53, t103, t106);
+    let t112 = fma(t23, t103, -t104);
+    let t113 = p.m3 + t103;
+    let t114 = fma(p.m3, t47, t104);
+    let t115 = t50 + t106;
+    let t116 = fma(-t17, t49, p.i3yy + t52) + t107;
+    let t117 = -t48 * t49 + t108;
+    let t118 = fma(-t16, t114, fma(t46, t115, t116));
+    let t119 = fma(-t46, t49 + t105, t117);
+    let t120 = -t43 * t44 + t117;
+    let t121 = fma(t16, t112, fma(t46, t111, t109));
+    let t122 = fma(t16, t102, fma(t46, t101, t99));
+    let t123 = fma(t16, t91, fma(t46, t90, t88));
+    let t124 = fma(t23, t102, fma(t53, t101, t99));
+    let t125 = fma(t23, t91, fma(t53, t90, t88));
+    let t2_f = fma(t68, t79, fma(t33, t84, fma(t30, t83, t28 * t82)));
+    let t3_f = fma(
+        t60,
+        fma(t33, t78, fma(-t28, t80, p.m6 * t67)),
+        fma(t59, t90, fma(t25, t89, t22 * fma(-t67, t80, t2_f))),
+    );
+    let t126 = fma(t61, t91, t3_f);
+    let t4_f = fma(
+        t110,
         v[3],
         fma(
-            t104,
+            t119,
             v[2],
             fma(
-                t105,
+                t120,
                 v[1],
                 (p.i1zz
                     + (fma(
@@ -1623,38 +1741,77 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
                                 -t26,
                                 t55,
                                 fma(p.i4zz * t25, t25, p.i4xx * t24 * t24) + t58,
-                            ) + t83)))) * v[0],
+                            ) + t98)))) * v[0],
             ),
         ),
     );
-    let t3_f = fma(
-        t94,
+    let t5_f = fma(
+        t109,
         v[3],
-        fma(t103, v[2], fma(fma(-p.o2y, t44, p.i2yy + t45) + t101, v[1], t105 * v[0])),
+        fma(t118, v[2], fma(fma(-p.o2y, t44, p.i2yy + t45) + t116, v[1], t120 * v[0])),
     );
-    let t4_f = fma(
-        t106,
+    let t6_f = fma(
+        t121,
         v[3],
         fma(
-            fma(t16, fma(t16, t98, -t99), fma(t46, fma(t46, t98, t100), t103)),
+            fma(t16, fma(t16, t113, -t114), fma(t46, fma(t46, t113, t115), t118)),
             v[2],
-            fma(t103, v[1], t104 * v[0]),
+            fma(t118, v[1], t119 * v[0]),
         ),
     );
-    let t5_f = fma(t106, v[2], fma(t94, v[1], fma(t95, v[0], t109)));
-    let t6_f = fma(t108, v[3], fma(t107, v[2], fma(t84, v[1], t85 * v[0])));
     let t7_f = fma(
-        p.i6yy * t5,
+        fma(t23, t112, fma(t53, t111, t109)),
         v[3],
-        fma(p.i6yy * t5, v[2], fma(t76, v[1], t77 * v[0])),
+        fma(t121, v[2], fma(t109, v[1], t110 * v[0])),
     );
+    let t8_f = fma(
+        t60,
+        fma(t25, t93, fma(-t22, t95, t60 * t92)),
+        fma(
+            t59,
+            t101,
+            fma(
+                t25,
+                t100,
+                t22
+                    * fma(
+                        -t60,
+                        t95,
+                        fma(
+                            t61,
+                            t94,
+                            fma(
+                                t25,
+                                t96,
+                                t22
+                                    * (fma(
+                                        -t23,
+                                        t62,
+                                        fma(
+                                            p.i5zz * t22,
+                                            t22,
+                                            fma(p.i5yy * t28, t28, p.i5xx * t27 * t27),
+                                        ),
+                                    ) + t65 + t82),
+                            ),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t9_f = fma(t124, v[3], fma(t122, v[2], fma(t99, v[1], t100 * v[0])));
+    let t10_f = fma(t125, v[3], fma(t123, v[2], fma(t88, v[1], t89 * v[0])));
     [
-        fma(t77, v[5], fma(t85, v[4], t2_f)),
-        fma(t76, v[5], fma(t84, v[4], t3_f)),
-        fma(t107, v[4], t4_f) + t109,
-        fma(t108, v[4], fma(fma(t23, t97, fma(t53, t96, t94)), v[3], t5_f)),
-        fma(fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)), v[4], t6_f),
-        fma(p.i6yy, v[5], t7_f),
+        fma(t89, v[5], fma(t100, v[4], t4_f)),
+        fma(t88, v[5], fma(t99, v[4], t5_f)),
+        fma(t123, v[5], fma(t122, v[4], t6_f)),
+        fma(t125, v[5], fma(t124, v[4], t7_f)),
+        fma(t126, v[5], fma(fma(t61, t102, t8_f), v[4], t9_f)),
+        fma(
+            fma(p.m6, fma(p.c6x, p.c6x, p.c6z * p.c6z), p.i6yy),
+            v[5],
+            fma(t126, v[4], t10_f),
+        ),
     ]
 }
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
@@ -1682,780 +1839,50 @@ pub fn state_matrices(
     let t6 = q5.sin();
     let t7 = q6.cos();
     let t8 = q6.sin();
-    let t9 = p.i6yy * t5;
-    let t10 = -q2.sin();
-    let t11 = t0;
-    let t12 = -t0;
-    let t13 = t1 * t10;
-    let t14 = t2 * t10;
-    let t15 = fma(-t2, t11, t13);
-    let t16 = fma(t1, t11, t14);
-    let t17 = p.o3z * t11;
-    let t18 = p.o2y + p.o3y;
-    let t19 = fma(t1, t12, -t14);
-    let t20 = fma(t2, t12, t13);
-    let t21 = p.o3z * t10;
-    let t22 = fma(-t3, t16, -t4 * t15);
-    let t23 = fma(-t4, t16, t3 * t15);
-    let t24 = fma(p.o4z, t16, t17);
-    let t25 = fma(-t3, t20, -t4 * t19);
-    let t26 = fma(-t4, t20, t3 * t19);
-    let t27 = fma(p.o4z, t20, t21);
-    let t28 = t5 * t22;
-    let t29 = -t6 * t22;
-    let t30 = t6;
-    let t31 = t5;
-    let t32 = p.o5y + t18;
-    let t33 = t5 * t25;
-    let t34 = -t6 * t25;
-    let t35 = fma(-t8, t23, t7 * t28);
-    let t36 = fma(t7, t23, t8 * t28);
-    let t37 = fma(p.o6z, t23, t24);
-    let t38 = t7 * t30;
-    let t39 = t8 * t30;
-    let t40 = fma(-t8, t26, t7 * t33);
-    let t41 = fma(t7, t26, t8 * t33);
-    let t42 = fma(p.o6z, t26, t27);
-    let t43 = -dq1;
-    let t44 = p.c2z * t11;
-    let t45 = p.c2z * t10;
-    let t46 = fma(p.i2zz * t10, t11, p.i2xx * t10 * t12);
-    let t47 = p.m2 * t44;
-    let t48 = p.o2y * p.m2;
-    let t49 = p.m2 * fma(t45, t45, fma(p.o2y, p.o2y, t44 * t44));
-    let t50 = -p.o2y * t47;
-    let t51 = fma(-t45, t47, t46);
-    let t52 = dq1 * t44;
-    let t53 = -dq2 * t44;
-    let t54 = p.m2 * t52;
-    let t55 = p.m2 * t53;
-    let t56 = p.m2 * fma(t45, t53, fma(p.o2y, t52, t44 * fma(-dq1, p.o2y, dq2 * t45)));
-    let t57 = -t21;
-    let t58 = dq2 + dq3;
-    let t59 = dq3 * t57;
-    let t60 = dq3 * t17;
-    let t61 = fma(t17, t58, -t60);
-    let t62 = dq1 * t57;
-    let t63 = fma(-t57, t58, t59);
-    let t64 = fma(p.c3z, t16, t17);
-    let t65 = fma(p.c3z, t20, t21);
-    let t66 = fma(p.i3zz * t16, t20, p.i3xx * t15 * t19);
-    let t67 = p.m3 * t64;
-    let t68 = p.m3 * t18;
-    let t69 = p.m3 * t65;
-    let t70 = t18 * t18;
-    let t71 = p.m3 * fma(t65, t65, fma(t64, t64, t70));
-    let t72 = -t18 * t67;
-    let t73 = fma(-t65, t67, t66);
-    let t74 = dq1 * t18;
-    let t75 = fma(t58, t65, t59) - t74;
-    let t76 = dq1 * t64;
-    let t77 = fma(-t58, t64, t60);
-    let t78 = p.m3 * t76;
-    let t79 = p.m3 * t77;
-    let t80 = p.m3 * fma(t65, t77, fma(t18, t76, t64 * t75));
-    let t81 = -t27;
-    let t82 = dq4 + t58;
-    let t83 = fma(dq4, t81, t59);
-    let t84 = fma(dq4, t24, t60);
-    let t85 = t24 * t82;
-    let t86 = t85 - t84;
-    let t87 = dq1 * t81;
-    let t88 = fma(-t81, t82, t83);
-    let t89 = fma(p.i4zz * t23, t26, p.i4xx * t22 * t25);
-    let t90 = p.m4 * t24;
-    let t91 = p.m4 * t18;
-    let t92 = p.m4 * t27;
-    let t93 = t24 * t24;
-    let t94 = t27 * t27;
-    let t95 = p.m4 * (t70 + t93 + t94);
-    let t96 = -t18 * t90;
-    let t97 = fma(-t27, t90, t89);
-    let t98 = t27 * t82;
-    let t99 = t83 - t74 + t98;
-    let t100 = dq1 * t24;
-    let t101 = t84 - t85;
-    let t102 = p.m4 * t100;
-    let t103 = p.m4 * t101;
-    let t104 = p.m4 * fma(t27, t101, fma(t18, t100, t24 * t99));
-    let t105 = t26 * t32;
-    let t106 = fma(-t24, t26, t23 * t27);
-    let t107 = -t23 * t32;
-    let t108 = dq5 * t23;
-    let t109 = fma(dq5, t26, dq1);
-    let t110 = fma(dq5, t105, t83);
-    let t111 = dq5 * t106;
-    let t112 = fma(dq5, t107, t84);
-    let t113 = t26 * t82;
-    let t114 = fma(-t26, t108, t23 * t109);
-    let t115 = -t23 * t82;
-    let t116 = fma(t26, t111, fma(-t106, t109, t82 * t107));
-    let t117 = fma(-t26, t110, fma(t23, t112, fma(-t107, t108, t105 * t109)));
-    let t118 = fma(-t23, t111, fma(-t82, t105, t106 * t108));
-    let t119 = fma(p.i5zz * t23, t23, fma(p.i5yy * t29, t29, p.i5xx * t28 * t28));
-    let t120 = fma(p.i5yy * t29, t31, p.i5xx * t28 * t30);
-    let t121 = fma(p.i5zz * t23, t26, fma(p.i5yy * t29, t34, p.i5xx * t28 * t33));
-    let t122 = fma(p.i5yy * t31, t31, p.i5xx * t30 * t30);
-    let t123 = fma(p.i5yy * t31, t34, p.i5xx * t30 * t33);
-    let t124 = fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33));
-    let t125 = p.m5 * t24;
-    let t126 = p.m5 * t32;
-    let t127 = p.m5 * t27;
-    let t128 = t32 * t32;
-    let t129 = p.m5 * (t93 + t94 + t128);
-    let t130 = fma(-t24, t125, t119) + t129;
-    let t131 = fma(-t32, t125, t120);
-    let t132 = fma(-t27, t125, t121);
-    let t133 = fma(-t32, t126, t122 + t129);
-    let t134 = fma(-t27, t126, t123);
-    let t135 = fma(-t27, t127, t124 + t129);
-    let t136 = fma(-t32, t109, t98 + t110);
-    let t137 = fma(-t27, t108, fma(t24, t109, t111));
-    let t138 = fma(t32, t108, t112 - t85);
-    let t139 = t108 * t123;
-    let t140 = p.m5 * t136;
-    let t141 = p.m5 * t137;
-    let t142 = p.m5 * t138;
-    let t143 = p.m5 * fma(t27, t138, fma(t32, t137, t24 * t136));
-    let t144 = fma(-t31, t42, t32 * t34);
-    let t145 = fma(-t34, t37, t29 * t42);
-    let t146 = fma(-t29, t32, t31 * t37);
-    let t147 = fma(dq6, t29, t108);
-    let t148 = fma(dq6, t31, t82);
-    let t149 = fma(dq6, t34, t109);
-    let t150 = fma(dq6, t144, t110);
-    let t151 = fma(dq6, t145, t111);
-    let t152 = fma(dq6, t146, t112);
-    let t153 = fma(-t31, t149, t34 * t148);
-    let t154 = fma(-t34, t147, t29 * t149);
-    let t155 = fma(-t29, t148, t31 * t147);
-    let t156 = fma(-t31, t152, fma(t34, t151, fma(-t145, t149, t146 * t148)));
-    let t157 = fma(-t34, t150, fma(t29, t152, fma(-t146, t147, t144 * t149)));
-    let t158 = fma(-t29, t151, fma(t31, t150, fma(-t144, t148, t145 * t147)));
-    let t159 = fma(p.i6zz * t36, t36, fma(p.i6yy * t29, t29, p.i6xx * t35 * t35));
-    let t160 = fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38));
-    let t161 = fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40));
-    let t162 = fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38));
-    let t163 = fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40));
-    let t164 = fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40));
-    let t165 = p.m6 * t37;
-    let t166 = p.m6 * t32;
-    let t167 = p.m6 * t42;
-    let t168 = p.m6 * fma(t42, t42, fma(t37, t37, t128));
-    let t169 = fma(-t37, t165, t159) + t168;
-    let t170 = fma(-t32, t165, t160);
-    let t171 = fma(-t42, t165, t161);
-    let t172 = fma(-t32, t166, t162 + t168);
-    let t173 = fma(-t42, t166, t163);
-    let t174 = fma(-t42, t167, t164 + t168);
-    let t175 = fma(-t32, t149, fma(t42, t148, t150));
-    let t176 = fma(-t42, t147, fma(t37, t149, t151));
-    let t177 = fma(-t37, t148, fma(t32, t147, t152));
-    let t178 = t148 * t161;
-    let t179 = t149 * t160;
-    let t180 = t147 * t163;
-    let t181 = p.m6 * t175;
-    let t182 = p.m6 * t176;
-    let t183 = p.m6 * t177;
-    let t184 = p.m6 * fma(t42, t177, fma(t32, t176, t37 * t175));
-    let t0_f = fma(-t149, t162, fma(t148, t163, fma(-t147, t161, t149 * t159)));
-    let t185 = fma(-t37, t182, fma(-t32, t181, t0_f));
-    let t1_f = fma(-t149, t163, fma(t148, t164, fma(-t148, t159, t147 * t160)));
-    let t186 = fma(-t37, t183, fma(-t42, t181, t1_f));
-    let t187 = fma(-2.0 * t32, t182, fma(2.0, t184, fma(-2.0, t180, 2.0 * t179)));
-    let t2_f = fma(-t147, t164, fma(t149, t161, fma(-t148, t160, t147 * t162)));
-    let t188 = fma(-t32, t183, fma(-t42, t182, t2_f));
-    let t189 = fma(-2.0 * t42, t183, fma(2.0, t184, fma(-2.0, t178, 2.0 * t180)));
-    let t3_f = fma(t152, t166, fma(t149, t171, fma(t148, t170, t147 * t169)));
-    let t190 = fma(-t151, t167, t3_f);
-    let t4_f = fma(t150, t167, fma(t149, t173, fma(t148, t172, t147 * t170)));
-    let t191 = fma(-t152, t165, t4_f);
-    let t5_f = fma(t151, t165, fma(t149, t174, fma(t148, t173, t147 * t171)));
-    let t192 = fma(-t150, t166, t5_f);
-    let t193 = fma(t148, t167, fma(-t149, t166, p.m6 * t150));
-    let t194 = fma(t149, t165, fma(-t147, t167, p.m6 * t151));
-    let t195 = fma(t147, t166, fma(-t148, t165, p.m6 * t152));
-    let t6_f = fma(t146, t166, fma(t34, t171, fma(t31, t170, t29 * t169)));
-    let t196 = fma(-t145, t167, t6_f);
-    let t7_f = fma(t144, t167, fma(t34, t173, fma(t31, t172, t29 * t170)));
-    let t197 = fma(-t146, t165, t7_f);
-    let t8_f = fma(t145, t165, fma(t34, t174, fma(t31, t173, t29 * t171)));
-    let t198 = fma(-t144, t166, t8_f);
-    let t199 = fma(t31, t167, fma(-t34, t166, p.m6 * t144));
-    let t200 = fma(t34, t165, fma(-t29, t167, p.m6 * t145));
-    let t201 = fma(t29, t166, fma(-t31, t165, p.m6 * t146));
-    let t9_f = fma(
-        t146,
-        t182,
-        fma(
-            t34,
-            t186,
-            fma(
-                t31,
-                t185,
-                t29 * fma(-2.0 * t37, t181, fma(2.0, t184, fma(-2.0, t179, 2.0 * t178))),
-            ),
-        ),
-    );
-    let t202 = fma(-t145, t183, t9_f);
-    let t10_f = fma(t144, t183, fma(t34, t188, fma(t31, t187, t29 * t185)));
-    let t203 = fma(-t146, t181, t10_f);
-    let t11_f = fma(t145, t181, fma(t34, t189, fma(t31, t188, t29 * t186)));
-    let t204 = fma(-t144, t182, t11_f);
-    let t205 = fma(-t34, t182, t31 * t183);
-    let t206 = fma(-t29, t183, t34 * t181);
-    let t207 = fma(-t31, t181, t29 * t182);
-    let t208 = fma(-t146, t194, fma(t145, t195, fma(-t34, t191, t31 * t192)));
-    let t209 = fma(-t144, t195, fma(t146, t193, fma(-t29, t192, t34 * t190)));
-    let t210 = fma(-t145, t193, fma(t144, t194, fma(-t31, t190, t29 * t191)));
-    let t211 = fma(-t34, t194, t31 * t195);
-    let t212 = fma(-t29, t195, t34 * t193);
-    let t213 = fma(-t31, t193, t29 * t194);
-    let t12_f = fma(t156, t167, fma(t155, t173, fma(t154, t172, t153 * t170)));
-    let t214 = fma(0.5, t209, fma(0.5, t203, fma(-t158, t165, t12_f)));
-    let t13_f = fma(t157, t165, fma(t155, t174, fma(t154, t173, t153 * t171)));
-    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t156, t166, t13_f)));
-    let t14_f = fma(0.5, t205, fma(t154, t167, fma(-t155, t166, p.m6 * t156)));
-    let t216 = fma(0.5, t211, t14_f);
-    let t15_f = fma(0.5, t207, fma(t153, t166, fma(-t154, t165, p.m6 * t158)));
-    let t217 = fma(0.5, t213, t15_f);
-    let t218 = fma(-0.5, t209, 0.5 * t203);
-    let t219 = fma(-0.5, t210, 0.5 * t204);
-    let t220 = fma(-0.5, t211, 0.5 * t205);
-    let t221 = fma(-0.5, t213, 0.5 * t207);
-    let t222 = p.m5 + p.m6;
-    let t223 = t125 + t165;
-    let t224 = t126 + t166;
-    let t225 = t127 + t167;
-    let t226 = t131 + t170;
-    let t227 = t132 + t171;
-    let t228 = t133 + t172;
-    let t229 = t134 + t173;
-    let t230 = t135 + t174;
-    let t231 = t140 + t181;
-    let t232 = t141 + t182;
-    let t233 = t142 + t183;
-    let t16_f = fma(-t108, t124, fma(t109, t121, fma(-t82, t120, t108 * t122)));
-    let t234 = fma(-t32, t142, fma(-t27, t141, t16_f)) + t188;
-    let t235 = fma(-2.0 * t27, t142, fma(2.0, t143, fma(-2.0 * t82, t121, 2.0 * t139)))
-        + t189;
-    let t17_f = fma(t112, t126, fma(t109, t132, fma(t82, t131, t108 * t130)));
-    let t236 = fma(-t111, t127, t17_f) + t190;
-    let t237 = fma(t82, t127, fma(-t109, t126, p.m5 * t110)) + t193;
-    let t238 = fma(t109, t125, fma(-t108, t127, p.m5 * t111)) + t194;
-    let t239 = fma(t108, t126, fma(-t82, t125, p.m5 * t112)) + t195;
-    let t240 = fma(-t107, t223, fma(t105, t225, fma(t26, t229, t23 * t226)));
-    let t241 = fma(-t26, t224, t105 * t222);
-    let t242 = fma(t26, t223, fma(-t23, t225, t106 * t222));
-    let t243 = fma(t23, t224, t107 * t222);
-    let t18_f = fma(-t109, t122, fma(t82, t123, fma(-t108, t121, t109 * t119)));
-    let t244 = fma(
-        -t107,
-        t231,
-        fma(
-            t105,
-            t233,
-            fma(t26, t234, t23 * (fma(-t24, t141, fma(-t32, t140, t18_f)) + t185)),
-        ),
-    );
-    let t19_f = fma(-t109, t123, fma(t82, t124, fma(-t82, t119, t108 * t120)));
-    let t245 = fma(
-        -t105,
-        t232,
-        fma(
-            t106,
-            t231,
-            fma(t26, t235, t23 * (fma(-t24, t142, fma(-t27, t140, t19_f)) + t186)),
-        ),
-    );
-    let t246 = -t26 * t232;
-    let t247 = t23 * t232;
-    let t20_f = fma(t111, t125, fma(t109, t135, fma(t82, t134, t108 * t132)));
-    let t248 = fma(
-        -t105,
-        t239,
-        fma(t107, t237, fma(-t23, fma(-t110, t126, t20_f) + t192, t26 * t236)),
-    );
-    let t21_f = fma(t110, t127, fma(t109, t134, fma(t82, t133, t108 * t131)));
-    let t249 = fma(-t106, t237, fma(t105, t238, t23 * (fma(-t112, t125, t21_f) + t191)));
-    let t250 = -t26 * t238;
-    let t251 = t23 * t238;
-    let t22_f = fma(t116, t225, fma(t115, t229, fma(t114, t228, t113 * t226)));
-    let t252 = fma(0.5, t248, fma(0.5, t244, fma(-t118, t223, t22_f)));
-    let t23_f = fma(t117, t223, fma(t115, t230, fma(t114, t229, t113 * t227)));
-    let t253 = fma(0.5, t249, fma(0.5, t245, fma(-t116, t224, t23_f)));
-    let t24_f = fma(0.5, t246, fma(t114, t225, fma(-t115, t224, t116 * t222)));
-    let t254 = fma(0.5, t250, t24_f);
-    let t25_f = fma(0.5, t247, fma(t113, t224, fma(-t114, t223, t118 * t222)));
-    let t255 = fma(0.5, t251, t25_f);
-    let t256 = fma(-0.5, t248, 0.5 * t244);
-    let t257 = fma(-0.5, t250, 0.5 * t246);
-    let t258 = fma(-0.5, t251, 0.5 * t247);
-    let t259 = p.m4 + t222;
-    let t260 = t90 + t223;
-    let t261 = t91 + t224;
-    let t262 = t92 + t225;
-    let t263 = t96 + t226;
-    let t264 = t97 + t227;
-    let t265 = fma(-t18, t91, p.i4yy + t95) + t228;
-    let t266 = -t27 * t91 + t229;
-    let t267 = fma(p.m4, t99, t231);
-    let t268 = t102 + t232;
-    let t269 = t103 + t233;
-    let t270 = fma(-2.0 * t18, t102, 2.0 * t104)
-        + (fma(-2.0 * t32, t141, fma(2.0, t143, fma(-2.0, t139, 2.0 * t109 * t120)))
-            + t187);
-    let t271 = fma(-t18, t103, fma(-t27, t102, dq1 * t89)) + t234;
-    let t272 = fma(t84, t91, fma(dq1, t97, t82 * t96)) + t236;
-    let t273 = fma(t82, t92, fma(-dq1, t91, p.m4 * t83)) + t237;
-    let t274 = fma(dq1, t90, t238);
-    let t275 = fma(-t82, t90, p.m4 * t84) + t239;
-    let t276 = fma(-t24, t260, fma(t81, t262, t265));
-    let t277 = fma(t81, t259, t262);
-    let t278 = fma(t24, t259, -t260);
-    let t279 = fma(-t24, t267, fma(t81, t269, t270));
-    let t280 = fma(-t81, t268, t271);
-    let t281 = -t267;
-    let t282 = fma(-t81, t275, t24 * t273);
-    let t283 = fma(t81, t274, -t272);
-    let t284 = -t273;
-    let t26_f = fma(0.5, t279, fma(-t88, t260, fma(t86, t262, t43 * t263)));
-    let t285 = fma(0.5, t282, t26_f);
-    let t27_f = fma(0.5, t280, fma(-t86, t261, fma(t87, t260, t43 * t264)));
-    let t286 = fma(0.5, t283, t27_f);
-    let t287 = fma(-0.5, t282, 0.5 * t279);
-    let t288 = fma(-0.5, t275, 0.5 * t269);
-    let t289 = fma(-0.5, t284, 0.5 * t281);
-    let t290 = p.m3 + t259;
-    let t291 = t67 + t260;
-    let t292 = t68 + t261;
-    let t293 = t69 + t262;
-    let t294 = t72 + t263;
-    let t295 = t73 + t264;
-    let t296 = fma(-t18, t68, p.i3yy + t71) + t265;
-    let t297 = -t65 * t68 + t266;
-    let t298 = fma(p.m3, t75, t267);
-    let t299 = t79 + t269;
-    let t300 = fma(-2.0 * t18, t78, 2.0 * t80) + t270;
-    let t301 = fma(-t18, t79, fma(-t65, t78, dq1 * t66)) + t271;
-    let t302 = fma(t60, t68, fma(dq1, t73, t58 * t72)) + t272;
-    let t303 = fma(t58, t69, fma(-dq1, t68, p.m3 * t59)) + t273;
-    let t304 = fma(-t58, t67, p.m3 * t60) + t275;
-    let t305 = fma(-t17, t291, fma(t57, t293, t296));
-    let t306 = fma(t57, t290, t293);
-    let t307 = fma(t17, t290, -t291);
-    let t308 = fma(-t17, t298, fma(t57, t299, t300));
-    let t309 = fma(-t57, t78 + t268, t301);
-    let t310 = fma(-t57, t304, t17 * t303);
-    let t311 = fma(t57, fma(dq1, t67, t274), -t302);
-    let t28_f = fma(0.5, t309, fma(-t61, t292, fma(t62, t291, t43 * t295)));
-    let t312 = fma(0.5, t311, t28_f);
-    let t313 = fma(-0.5, t310, 0.5 * t308);
-    let t314 = fma(-p.o2y, t55, fma(-t45, t54, dq1 * t46)) + t301;
-    let t315 = -(fma(dq1, t51, dq2 * t50) + t302);
-    let t316 = fma(0.5, t315, fma(t43, t51 + t295, 0.5 * t314));
-    let t317 = p.i1zz
-        + (fma(-t45, p.m2 * t45, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t49)
-            + (fma(-t65, t69, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t71)
-                + (fma(-t27, t92, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t95)
-                    + t230)));
-    let t318 = 0.5
-        * (fma(-2.0 * t45, t55, fma(-2.0 * dq2, t46, 2.0 * t56))
-            + (fma(-2.0 * t65, t79, fma(-2.0 * t58, t66, 2.0 * t80))
-                + (fma(-2.0 * t27, t103, fma(-2.0 * t82, t89, 2.0 * t104)) + t235)));
-    let t319 = t43 * fma(t17, t292, t294);
-    let t320 = t43 * fma(t24, t261, t263);
-    let t321 = t43
-        * fma(-t106, t225, fma(t107, t224, fma(t26, t227, t23 * (t130 + t169))));
-    let t322 = t43 * t196;
-    let t323 = 1.0 / t317;
-    let t324 = (-t45 * t48 + t297) * t323;
-    let t325 = fma(-t57, t292, t297) * t323;
-    let t326 = fma(-t81, t261, t266) * t323;
-    let t327 = fma(-t105, t224, fma(t106, t223, fma(t26, t230, t23 * t227))) * t323;
-    let t328 = t198 * t323;
-    let t329 = fma(-t317 * t324, t324, fma(-p.o2y, t48, p.i2yy + t49) + t296);
-    let t330 = 1.0 / t329;
-    let t331 = t330 * fma(-t317 * t324, t325, t305);
-    let t332 = t330 * fma(-t317 * t324, t326, t276);
-    let t333 = t330 * fma(-t317 * t324, t327, t240);
-    let t334 = t330 * fma(-t317 * t324, t328, t197);
-    let t29_f = fma(-t317 * t325, t325, fma(t17, t307, fma(t57, t306, t305)));
-    let t335 = fma(-t329 * t331, t331, t29_f);
-    let t336 = 1.0 / t335;
-    let t30_f = fma(-t317 * t325, t326, fma(t17, t278, fma(t57, t277, t276)));
-    let t337 = t336 * fma(-t329 * t331, t332, t30_f);
-    let t31_f = fma(-t317 * t325, t327, fma(t17, t243, fma(t57, t241, t240)));
-    let t338 = t336 * fma(-t329 * t331, t333, t31_f);
-    let t339 = t336 * fma(-t329 * t331, t334, fma(-t317 * t325, t328, t9));
-    let t32_f = fma(-t317 * t326, t326, fma(t24, t278, fma(t81, t277, t276)));
-    let t340 = fma(-t335 * t337, t337, fma(-t329 * t332, t332, t32_f));
-    let t341 = 1.0 / t340;
-    let t33_f = fma(-t317 * t326, t327, fma(t24, t243, fma(t81, t241, t240)));
-    let t342 = t341 * fma(-t335 * t337, t338, fma(-t329 * t332, t333, t33_f));
-    let t343 = t341
-        * fma(-t335 * t337, t339, fma(-t329 * t332, t334, fma(-t317 * t326, t328, t9)));
-    let t34_f = fma(
-        -t317 * t327,
-        t327,
-        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
-    );
-    let t344 = fma(
-        -t340 * t342,
-        t342,
-        fma(-t335 * t338, t338, fma(-t329 * t333, t333, t34_f)),
-    );
-    let t345 = 1.0 / t344;
-    let t346 = t345
-        * fma(
-            -t340 * t342,
-            t343,
-            fma(-t335 * t338, t339, fma(-t329 * t333, t334, -t317 * t327 * t328)),
-        );
-    let t35_f = fma(
-        -t335 * t339,
-        t339,
-        fma(-t329 * t334, t334, fma(-t317 * t328, t328, p.i6yy)),
-    );
-    let t347 = 1.0 / fma(-t344 * t346, t346, fma(-t340 * t343, t343, t35_f));
-    let t348 = -t324;
-    let t349 = fma(-t331, t348, -t325);
-    let t350 = -t331;
-    let t351 = fma(-t337, t349, fma(-t332, t348, -t326));
-    let t352 = fma(-t337, t350, -t332);
-    let t353 = -t337;
-    let t354 = fma(-t342, t351, fma(-t338, t349, fma(-t333, t348, -t327)));
-    let t355 = fma(-t342, t352, fma(-t338, t350, -t333));
-    let t356 = fma(-t342, t353, -t338);
-    let t357 = -t342;
-    let t36_f = fma(-t343, t351, fma(-t339, t349, fma(-t334, t348, -t328)));
-    let t358 = fma(-t346, t354, t36_f);
-    let t359 = fma(-t346, t355, fma(-t343, t352, fma(-t339, t350, -t334)));
-    let t360 = fma(-t346, t356, fma(-t343, t353, -t339));
-    let t361 = fma(-t346, t357, -t343);
-    let t362 = -t346;
-    let t37_f = fma(
-        t345 * t354,
-        t355,
-        fma(t341 * t351, t352, fma(t336 * t349, t350, t330 * t348)),
-    );
-    let t363 = fma(t347 * t358, t359, t37_f);
-    let t364 = fma(
-        t347 * t358,
-        t360,
-        fma(t345 * t354, t356, fma(t341 * t351, t353, t336 * t349)),
-    );
-    let t365 = fma(t347 * t358, t361, fma(t345 * t354, t357, t341 * t351));
-    let t366 = fma(t347 * t358, t362, t345 * t354);
-    let t367 = t347 * t358;
-    let t368 = fma(
-        t347 * t359,
-        t360,
-        fma(t345 * t355, t356, fma(t341 * t352, t353, t336 * t350)),
-    );
-    let t369 = fma(t347 * t359, t361, fma(t345 * t355, t357, t341 * t352));
-    let t370 = fma(t347 * t359, t362, t345 * t355);
-    let t371 = t347 * t359;
-    let t372 = fma(t347 * t360, t361, fma(t345 * t356, t357, t341 * t353));
-    let t373 = fma(t347 * t360, t362, t345 * t356);
-    let t374 = t347 * t360;
-    let t375 = fma(t347 * t361, t362, t345 * t357);
-    let t376 = t347 * t361;
-    let t377 = t347 * t362;
-    let t378 = fma(-t318, t324, fma(-0.5, t315, 0.5 * t314));
-    let t379 = fma(-t331, t378, fma(-t318, t325, fma(-0.5, t311, 0.5 * t309)));
-    let t380 = fma(
-        -t337,
-        t379,
-        fma(-t332, t378, fma(-t318, t326, fma(-0.5, t283, 0.5 * t280))),
-    );
-    let t38_f = fma(
-        -t338,
-        t379,
-        fma(-t333, t378, fma(-t318, t327, fma(-0.5, t249, 0.5 * t245))),
-    );
-    let t381 = fma(-t342, t380, t38_f);
-    let t39_f = fma(-t339, t379, fma(-t334, t378, fma(-t318, t328, t219)));
-    let t382 = t347 * fma(-t346, t381, fma(-t343, t380, t39_f));
-    let t383 = fma(-t346, t382, t345 * t381);
-    let t384 = fma(-t343, t382, fma(-t342, t383, t341 * t380));
-    let t385 = fma(-t339, t382, fma(-t338, t383, fma(-t337, t384, t336 * t379)));
-    let t40_f = fma(-t333, t383, fma(-t332, t384, fma(-t331, t385, t330 * t378)));
-    let t386 = fma(-t334, t382, t40_f);
-    let t387 = fma(
-        -t316,
-        t324,
-        fma(0.5, fma(-2.0 * p.o2y, t54, 2.0 * t56) + t300, t43 * (t50 + t294)),
-    );
-    let t388 = fma(-t331, t387, fma(-t316, t325, t313 + t319));
-    let t389 = fma(-t337, t388, fma(-t332, t387, fma(-t316, t326, t287 + t320)));
-    let t41_f = fma(-t338, t388, fma(-t333, t387, fma(-t316, t327, t256 + t321)));
-    let t390 = fma(-t342, t389, t41_f);
-    let t42_f = fma(-t339, t388, fma(-t334, t387, fma(-t316, t328, t218 + t322)));
-    let t391 = t347 * fma(-t346, t390, fma(-t343, t389, t42_f));
-    let t392 = fma(-t346, t391, t345 * t390);
-    let t393 = fma(-t343, t391, fma(-t342, t392, t341 * t389));
-    let t394 = fma(-t339, t391, fma(-t338, t392, fma(-t337, t393, t336 * t388)));
-    let t43_f = fma(-t333, t392, fma(-t332, t393, fma(-t331, t394, t330 * t387)));
-    let t395 = fma(-t334, t391, t43_f);
-    let t44_f = fma(0.5, t308, fma(-t63, t291, fma(t61, t293, t43 * t294)));
-    let t396 = fma(-t312, t324, fma(0.5, t310, t44_f));
-    let t45_f = fma(
-        t57,
-        fma(-0.5, t304, 0.5 * t299),
-        fma(t63, t307, fma(t61, t306, t313 + t319)),
-    );
-    let t397 = fma(
-        -t331,
-        t396,
-        fma(-t312, t325, fma(t17, fma(-0.5, -t303, 0.5 * (-t298)), t45_f)),
-    );
-    let t46_f = fma(t57, t288, fma(t63, t278, fma(t61, t277, t287 + t320)));
-    let t47_f = fma(-t332, t396, fma(-t312, t326, fma(t17, t289, t46_f)));
-    let t398 = fma(-t337, t397, t47_f);
-    let t48_f = fma(t63, t243, fma(t62, t242, fma(t61, t241, t256 + t321)));
-    let t49_f = fma(-t312, t327, fma(t17, t258, fma(t57, t257, t48_f)));
-    let t399 = fma(-t342, t398, fma(-t338, t397, fma(-t333, t396, t49_f)));
-    let t50_f = fma(t63, t201, fma(t62, t200, fma(t61, t199, t218 + t322)));
-    let t51_f = fma(-t312, t328, fma(t17, t221, fma(t57, t220, t50_f)));
-    let t52_f = fma(-t343, t398, fma(-t339, t397, fma(-t334, t396, t51_f)));
-    let t400 = t347 * fma(-t346, t399, t52_f);
-    let t401 = fma(-t346, t400, t345 * t399);
-    let t402 = fma(-t343, t400, fma(-t342, t401, t341 * t398));
-    let t403 = fma(-t339, t400, fma(-t338, t401, fma(-t337, t402, t336 * t397)));
-    let t53_f = fma(-t333, t401, fma(-t332, t402, fma(-t331, t403, t330 * t396)));
-    let t404 = fma(-t334, t400, t53_f);
-    let t405 = fma(-t286, t324, t285);
-    let t54_f = fma(
-        -t286,
-        t325,
-        fma(
-            t17,
-            fma(0.5, t284, fma(0.5, t281, fma(t43, t261, t88 * t259))),
-            fma(t57, fma(t86, t259, fma(0.5, t275, 0.5 * t269)), t285),
-        ),
-    );
-    let t406 = fma(-t331, t405, t54_f);
-    let t55_f = fma(t81, t288, fma(t88, t278, fma(t86, t277, t287 + t320)));
-    let t56_f = fma(-t332, t405, fma(-t286, t326, fma(t24, t289, t55_f)));
-    let t407 = fma(-t337, t406, t56_f);
-    let t57_f = fma(t88, t243, fma(t87, t242, fma(t86, t241, t256 + t321)));
-    let t58_f = fma(-t286, t327, fma(t24, t258, fma(t81, t257, t57_f)));
-    let t408 = fma(-t342, t407, fma(-t338, t406, fma(-t333, t405, t58_f)));
-    let t59_f = fma(t88, t201, fma(t87, t200, fma(t86, t199, t218 + t322)));
-    let t60_f = fma(-t286, t328, fma(t24, t221, fma(t81, t220, t59_f)));
-    let t61_f = fma(-t343, t407, fma(-t339, t406, fma(-t334, t405, t60_f)));
-    let t409 = t347 * fma(-t346, t408, t61_f);
-    let t410 = fma(-t346, t409, t345 * t408);
-    let t411 = fma(-t343, t409, fma(-t342, t410, t341 * t407));
-    let t412 = fma(-t339, t409, fma(-t338, t410, fma(-t337, t411, t336 * t406)));
-    let t62_f = fma(-t333, t410, fma(-t332, t411, fma(-t331, t412, t330 * t405)));
-    let t413 = fma(-t334, t409, t62_f);
-    let t414 = fma(-t253, t324, t252);
-    let t63_f = fma(-t253, t325, fma(t17, t255, fma(t57, t254, t252)));
-    let t415 = fma(-t331, t414, t63_f);
-    let t64_f = fma(-t253, t326, fma(t24, t255, fma(t81, t254, t252)));
-    let t416 = fma(-t337, t415, fma(-t332, t414, t64_f));
-    let t65_f = fma(
-        -t338,
-        t415,
-        fma(-t333, t414, fma(-t253, t327, dq6 * fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8))),
-    );
-    let t417 = fma(-t342, t416, t65_f);
-    let t66_f = fma(t116, t199, fma(t115, t198, fma(t114, t197, t113 * t196)));
-    let t67_f = fma(
-        t23,
-        fma(-0.5, t208, 0.5 * t202),
-        fma(t118, t201, fma(t117, t200, t66_f)),
-    );
-    let t68_f = fma(
-        t106,
-        fma(-0.5, t212, 0.5 * t206),
-        fma(t105, t220, fma(t26, t219, t67_f)),
-    );
-    let t69_f = fma(-t334, t414, fma(-t253, t328, fma(t107, t221, t68_f)));
-    let t418 = t347 * fma(-t346, t417, fma(-t343, t416, fma(-t339, t415, t69_f)));
-    let t419 = fma(-t346, t418, t345 * t417);
-    let t420 = fma(-t343, t418, fma(-t342, t419, t341 * t416));
-    let t421 = fma(-t339, t418, fma(-t338, t419, fma(-t337, t420, t336 * t415)));
-    let t70_f = fma(-t333, t419, fma(-t332, t420, fma(-t331, t421, t330 * t414)));
-    let t422 = fma(-t334, t418, t70_f);
-    let t423 = fma(-t215, t324, t214);
-    let t71_f = fma(-t215, t325, fma(t17, t217, fma(t57, t216, t214)));
-    let t424 = fma(-t331, t423, t71_f);
-    let t72_f = fma(-t215, t326, fma(t24, t217, fma(t81, t216, t214)));
-    let t425 = fma(-t337, t424, fma(-t332, t423, t72_f));
-    let t73_f = fma(t158, t166, fma(t155, t171, fma(t154, t170, t153 * t169)));
-    let t74_f = fma(0.5, t206, fma(t155, t165, fma(-t153, t167, p.m6 * t157)));
-    let t75_f = fma(
-        t106,
-        fma(0.5, t212, t74_f),
-        fma(
-            t105,
-            t216,
-            fma(t26, t215, t23 * fma(0.5, t208, fma(0.5, t202, fma(-t157, t167, t73_f)))),
-        ),
-    );
-    let t76_f = fma(-t333, t423, fma(-t215, t327, fma(t107, t217, t75_f)));
-    let t426 = fma(-t342, t425, fma(-t338, t424, t76_f));
-    let t77_f = fma(-t343, t425, fma(-t339, t424, fma(-t334, t423, -t215 * t328)));
-    let t427 = t347 * fma(-t346, t426, t77_f);
-    let t428 = fma(-t346, t427, t345 * t426);
-    let t429 = fma(-t343, t427, fma(-t342, t428, t341 * t425));
-    let t430 = fma(-t339, t427, fma(-t338, t428, fma(-t337, t429, t336 * t424)));
-    let t78_f = fma(-t333, t428, fma(-t332, t429, fma(-t331, t430, t330 * t423)));
-    let t431 = fma(-t334, t427, t78_f);
-    let t79_f = fma(-t326, t384, fma(-t325, t385, fma(-t324, t386, t318 * t323)));
-    let t80_f = fma(-t326, t393, fma(-t325, t394, fma(-t324, t395, t316 * t323)));
-    let t81_f = fma(-t326, t402, fma(-t325, t403, fma(-t324, t404, t312 * t323)));
-    let t82_f = fma(-t326, t411, fma(-t325, t412, fma(-t324, t413, t286 * t323)));
-    let t83_f = fma(-t326, t420, fma(-t325, t421, fma(-t324, t422, t253 * t323)));
-    let t84_f = fma(-t326, t429, fma(-t325, t430, fma(-t324, t431, t215 * t323)));
-    let t85_f = fma(
-        t341 * t351,
-        t351,
-        fma(t336 * t349, t349, fma(t330 * t348, t348, t323)),
-    );
-    let t86_f = fma(
-        t345 * t355,
-        t355,
-        fma(t341 * t352, t352, fma(t336 * t350, t350, t330)),
-    );
-    (
-        [
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
-            [
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                0.0,
-                -fma(-t328, t382, fma(-t327, t383, t79_f)),
-                -fma(-t328, t391, fma(-t327, t392, t80_f)),
-                -fma(-t328, t400, fma(-t327, t401, t81_f)),
-                -fma(-t328, t409, fma(-t327, t410, t82_f)),
-                -fma(-t328, t418, fma(-t327, t419, t83_f)),
-                -fma(-t328, t427, fma(-t327, t428, t84_f)),
-            ],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t386, -t395, -t404, -t413, -t422, -t431],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t385, -t394, -t403, -t412, -t421, -t430],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t384, -t393, -t402, -t411, -t420, -t429],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t383, -t392, -t401, -t410, -t419, -t428],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t382, -t391, -t400, -t409, -t418, -t427],
-        ],
-        [
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            [
-                fma(t347 * t358, t358, fma(t345 * t354, t354, t85_f)),
-                t363,
-                t364,
-                t365,
-                t366,
-                t367,
-            ],
-            [t363, fma(t347 * t359, t359, t86_f), t368, t369, t370, t371],
-            [
-                t364,
-                t368,
-                fma(
-                    t347 * t360,
-                    t360,
-                    fma(t345 * t356, t356, fma(t341 * t353, t353, t336)),
-                ),
-                t372,
-                t373,
-                t374,
-            ],
-            [
-                t365,
-                t369,
-                t372,
-                fma(t347 * t361, t361, fma(t345 * t357, t357, t341)),
-                t375,
-                t376,
-            ],
-            [t366, t370, t373, t375, fma(t347 * t362, t362, t345), t377],
-            [t367, t371, t374, t376, t377, t347],
-        ],
-    )
-}
-/// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
-pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
-    let q2 = x[1];
-    let q3 = x[2];
-    let q4 = x[3];
-    let q5 = x[4];
-    let q6 = x[5];
-    let dq1 = x[6];
-    let dq2 = x[7];
-    let dq3 = x[8];
-    let dq4 = x[9];
-    let dq5 = x[10];
-    let dq6 = x[11];
-    let t0 = q2.cos();
-    let t1 = q2.sin();
-    let t2 = q3.cos();
-    let t3 = q3.sin();
-    let t4 = q4.cos();
-    let t5 = q4.sin();
-    let t6 = q5.cos();
-    let t7 = q5.sin();
-    let t8 = q6.cos();
-    let t9 = q6.sin();
-    let t10 = p.i6yy * t6;
-    let t11 = -t1;
+    let t9 = p.c6z * p.c6z;
+    let t10 = p.c6x * p.c6x;
+    let t11 = -q2.sin();
     let t12 = t0;
     let t13 = -t0;
-    let t14 = t2 * t11;
-    let t15 = t3 * t11;
-    let t16 = fma(-t3, t12, t14);
-    let t17 = fma(t2, t12, t15);
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = fma(-t2, t12, t14);
+    let t17 = fma(t1, t12, t15);
     let t18 = p.o3z * t12;
     let t19 = p.o2y + p.o3y;
-    let t20 = fma(t2, t13, -t15);
-    let t21 = fma(t3, t13, t14);
+    let t20 = fma(t1, t13, -t15);
+    let t21 = fma(t2, t13, t14);
     let t22 = p.o3z * t11;
-    let t23 = fma(-t4, t17, -t5 * t16);
-    let t24 = fma(-t5, t17, t4 * t16);
+    let t23 = fma(-t3, t17, -t4 * t16);
+    let t24 = fma(-t4, t17, t3 * t16);
     let t25 = fma(p.o4z, t17, t18);
-    let t26 = fma(-t4, t21, -t5 * t20);
-    let t27 = fma(-t5, t21, t4 * t20);
+    let t26 = fma(-t3, t21, -t4 * t20);
+    let t27 = fma(-t4, t21, t3 * t20);
     let t28 = fma(p.o4z, t21, t22);
-    let t29 = t6 * t23;
-    let t30 = -t7 * t23;
-    let t31 = t7;
-    let t32 = t6;
+    let t29 = t5 * t23;
+    let t30 = -t6 * t23;
+    let t31 = t6;
+    let t32 = t5;
     let t33 = p.o5y + t19;
-    let t34 = t6 * t26;
-    let t35 = -t7 * t26;
-    let t36 = fma(-t9, t24, t8 * t29);
-    let t37 = fma(t8, t24, t9 * t29);
+    let t34 = t5 * t26;
+    let t35 = -t6 * t26;
+    let t36 = fma(-t8, t24, t7 * t29);
+    let t37 = fma(t7, t24, t8 * t29);
     let t38 = fma(p.o6z, t24, t25);
-    let t39 = t8 * t31;
-    let t40 = t9 * t31;
-    let t41 = fma(-t9, t27, t8 * t34);
-    let t42 = fma(t8, t27, t9 * t34);
+    let t39 = t7 * t31;
+    let t40 = t8 * t31;
+    let t41 = fma(-t8, t27, t7 * t34);
+    let t42 = fma(t7, t27, t8 * t34);
     let t43 = fma(p.o6z, t27, t28);
-    let t44 = p.m3 * p.c3z;
-    let t45 = p.o6z * p.m6 * t5;
+    let t44 = fma(p.m6, t9 - t10, p.i6xx - p.i6zz);
+    let t45 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
     let t46 = -dq1;
     let t47 = p.c2z * t12;
     let t48 = p.c2z * t11;
     let t49 = fma(p.i2zz * t11, t12, p.i2xx * t11 * t13);
     let t50 = p.m2 * t47;
     let t51 = p.o2y * p.m2;
-    let t52 = p.m2 * fma(t48, t48, fma(p.o2y, p.o2y, t47 * t47));
+    let t52 = p.m2 * fma(t48, t48, fma(t47, t47, p.o2y * p.o2y));
     let t53 = -p.o2y * t50;
     let t54 = fma(-t48, t50, t49);
     let t55 = dq1 * t47;
@@ -2534,498 +1961,1338 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t128 = p.m5 * t25;
     let t129 = p.m5 * t33;
     let t130 = p.m5 * t28;
-    let t131 = t33 * t33;
-    let t132 = p.m5 * (t96 + t97 + t131);
-    let t133 = fma(-t25, t128, t122) + t132;
-    let t134 = fma(-t33, t128, t123);
-    let t135 = fma(-t28, t128, t124);
-    let t136 = fma(-t33, t129, t125 + t132);
-    let t137 = fma(-t28, t129, t126);
-    let t138 = fma(-t28, t130, t127 + t132);
-    let t139 = fma(-t33, t112, t101 + t113);
-    let t140 = fma(-t28, t111, fma(t25, t112, t114));
-    let t141 = fma(t33, t111, t115 - t88);
-    let t142 = t111 * t126;
+    let t131 = p.m5 * fma(t33, t33, t96 + t97);
+    let t132 = fma(-t25, t128, t122) + t131;
+    let t133 = fma(-t33, t128, t123);
+    let t134 = fma(-t28, t128, t124);
+    let t135 = fma(-t33, t129, t125 + t131);
+    let t136 = fma(-t28, t129, t126);
+    let t137 = fma(-t28, t130, t127 + t131);
+    let t138 = fma(-t33, t112, t101 + t113);
+    let t139 = fma(-t28, t111, fma(t25, t112, t114));
+    let t140 = fma(t33, t111, t115 - t88);
+    let t141 = t111 * t126;
+    let t142 = p.m5 * t138;
     let t143 = p.m5 * t139;
     let t144 = p.m5 * t140;
-    let t145 = p.m5 * t141;
-    let t146 = p.m5 * fma(t28, t141, fma(t33, t140, t25 * t139));
-    let t147 = fma(-t32, t43, t33 * t35);
-    let t148 = fma(-t35, t38, t30 * t43);
-    let t149 = fma(-t30, t33, t32 * t38);
-    let t150 = fma(dq6, t30, t111);
-    let t151 = fma(dq6, t32, t85);
-    let t152 = fma(dq6, t35, t112);
-    let t153 = fma(dq6, t147, t113);
-    let t154 = fma(dq6, t148, t114);
-    let t155 = fma(dq6, t149, t115);
-    let t156 = fma(-t32, t152, t35 * t151);
-    let t157 = fma(-t35, t150, t30 * t152);
-    let t158 = fma(-t30, t151, t32 * t150);
-    let t159 = fma(-t32, t155, fma(t35, t154, fma(-t148, t152, t149 * t151)));
-    let t160 = fma(-t35, t153, fma(t30, t155, fma(-t149, t150, t147 * t152)));
-    let t161 = fma(-t30, t154, fma(t32, t153, fma(-t147, t151, t148 * t150)));
-    let t162 = fma(p.i6zz * t37, t37, fma(p.i6yy * t30, t30, p.i6xx * t36 * t36));
-    let t163 = fma(p.i6zz * t37, t40, fma(p.i6yy * t30, t32, p.i6xx * t36 * t39));
-    let t164 = fma(p.i6zz * t37, t42, fma(p.i6yy * t30, t35, p.i6xx * t36 * t41));
-    let t165 = fma(p.i6zz * t40, t40, fma(p.i6yy * t32, t32, p.i6xx * t39 * t39));
-    let t166 = fma(p.i6zz * t40, t42, fma(p.i6yy * t32, t35, p.i6xx * t39 * t41));
-    let t167 = fma(p.i6zz * t42, t42, fma(p.i6yy * t35, t35, p.i6xx * t41 * t41));
-    let t168 = p.m6 * t38;
-    let t169 = p.m6 * t33;
-    let t170 = p.m6 * t43;
-    let t171 = p.m6 * fma(t43, t43, fma(t38, t38, t131));
-    let t172 = fma(-t38, t168, t162) + t171;
-    let t173 = fma(-t33, t168, t163);
-    let t174 = fma(-t43, t168, t164);
-    let t175 = fma(-t33, t169, t165 + t171);
-    let t176 = fma(-t43, t169, t166);
-    let t177 = fma(-t43, t170, t167 + t171);
-    let t178 = fma(-t33, t152, fma(t43, t151, t153));
-    let t179 = fma(-t43, t150, fma(t38, t152, t154));
-    let t180 = fma(-t38, t151, fma(t33, t150, t155));
-    let t181 = t151 * t164;
-    let t182 = t152 * t163;
-    let t183 = t150 * t166;
-    let t184 = p.m6 * t178;
-    let t185 = p.m6 * t179;
-    let t186 = p.m6 * t180;
-    let t187 = p.m6 * fma(t43, t180, fma(t33, t179, t38 * t178));
-    let t0_f = fma(-t152, t165, fma(t151, t166, fma(-t150, t164, t152 * t162)));
-    let t188 = fma(-t38, t185, fma(-t33, t184, t0_f));
-    let t1_f = fma(-t152, t166, fma(t151, t167, fma(-t151, t162, t150 * t163)));
-    let t189 = fma(-t38, t186, fma(-t43, t184, t1_f));
-    let t190 = fma(-2.0 * t33, t185, fma(2.0, t187, fma(-2.0, t183, 2.0 * t182)));
-    let t2_f = fma(-t150, t167, fma(t152, t164, fma(-t151, t163, t150 * t165)));
-    let t191 = fma(-t33, t186, fma(-t43, t185, t2_f));
-    let t192 = fma(-2.0 * t43, t186, fma(2.0, t187, fma(-2.0, t181, 2.0 * t183)));
-    let t3_f = fma(t155, t169, fma(t152, t174, fma(t151, t173, t150 * t172)));
-    let t193 = fma(-t154, t170, t3_f);
-    let t4_f = fma(t153, t170, fma(t152, t176, fma(t151, t175, t150 * t173)));
-    let t194 = fma(-t155, t168, t4_f);
-    let t5_f = fma(t154, t168, fma(t152, t177, fma(t151, t176, t150 * t174)));
-    let t195 = fma(-t153, t169, t5_f);
-    let t196 = fma(t151, t170, fma(-t152, t169, p.m6 * t153));
-    let t197 = fma(t152, t168, fma(-t150, t170, p.m6 * t154));
-    let t198 = fma(t150, t169, fma(-t151, t168, p.m6 * t155));
-    let t6_f = fma(t149, t169, fma(t35, t174, fma(t32, t173, t30 * t172)));
-    let t199 = fma(-t148, t170, t6_f);
-    let t7_f = fma(t147, t170, fma(t35, t176, fma(t32, t175, t30 * t173)));
-    let t200 = fma(-t149, t168, t7_f);
-    let t8_f = fma(t148, t168, fma(t35, t177, fma(t32, t176, t30 * t174)));
-    let t201 = fma(-t147, t169, t8_f);
-    let t202 = fma(t32, t170, fma(-t35, t169, p.m6 * t147));
-    let t203 = fma(t35, t168, fma(-t30, t170, p.m6 * t148));
-    let t204 = fma(t30, t169, fma(-t32, t168, p.m6 * t149));
-    let t9_f = fma(
-        t149,
-        t185,
+    let t145 = p.m5 * fma(t28, t140, fma(t33, t139, t25 * t138));
+    let t146 = fma(-t32, t43, t33 * t35);
+    let t147 = fma(-t35, t38, t30 * t43);
+    let t148 = fma(-t30, t33, t32 * t38);
+    let t149 = fma(dq6, t30, t111);
+    let t150 = fma(dq6, t32, t85);
+    let t151 = fma(dq6, t35, t112);
+    let t152 = fma(dq6, t146, t113);
+    let t153 = fma(dq6, t147, t114);
+    let t154 = fma(dq6, t148, t115);
+    let t155 = fma(-t32, t151, t35 * t150);
+    let t156 = fma(-t35, t149, t30 * t151);
+    let t157 = fma(-t30, t150, t32 * t149);
+    let t158 = fma(-t32, t154, fma(t35, t153, fma(-t147, t151, t148 * t150)));
+    let t159 = fma(-t35, t152, fma(t30, t154, fma(-t148, t149, t146 * t151)));
+    let t160 = fma(-t30, t153, fma(t32, t152, fma(-t146, t150, t147 * t149)));
+    let t161 = fma(p.c6z, t37, fma(p.c6y, t30, fma(p.c6x, t36, t38)));
+    let t162 = fma(p.c6z, t40, fma(p.c6y, t32, fma(p.c6x, t39, t33)));
+    let t163 = fma(p.c6z, t42, fma(p.c6y, t35, fma(p.c6x, t41, t43)));
+    let t164 = fma(p.i6xz, t37, fma(p.i6xy, t30, p.i6xx * t36));
+    let t165 = fma(p.i6yz, t37, fma(p.i6yy, t30, p.i6xy * t36));
+    let t166 = fma(p.i6zz, t37, fma(p.i6yz, t30, p.i6xz * t36));
+    let t167 = fma(p.i6xz, t40, fma(p.i6xy, t32, p.i6xx * t39));
+    let t168 = fma(p.i6yz, t40, fma(p.i6yy, t32, p.i6xy * t39));
+    let t169 = fma(p.i6zz, t40, fma(p.i6yz, t32, p.i6xz * t39));
+    let t170 = fma(t37, t166, fma(t30, t165, t36 * t164));
+    let t171 = fma(t40, t166, fma(t32, t165, t39 * t164));
+    let t172 = fma(t42, t166, fma(t35, t165, t41 * t164));
+    let t173 = fma(t40, t169, fma(t32, t168, t39 * t167));
+    let t174 = fma(t42, t169, fma(t35, t168, t41 * t167));
+    let t175 = fma(
+        t42,
+        fma(p.i6zz, t42, fma(p.i6yz, t35, p.i6xz * t41)),
         fma(
             t35,
-            t189,
+            fma(p.i6yz, t42, fma(p.i6yy, t35, p.i6xy * t41)),
+            t41 * fma(p.i6xz, t42, fma(p.i6xy, t35, p.i6xx * t41)),
+        ),
+    );
+    let t176 = p.m6 * t161;
+    let t177 = p.m6 * t162;
+    let t178 = p.m6 * t163;
+    let t179 = p.m6 * fma(t163, t163, fma(t162, t162, t161 * t161));
+    let t180 = fma(-t161, t176, t170) + t179;
+    let t181 = fma(-t162, t176, t171);
+    let t182 = fma(-t163, t176, t172);
+    let t183 = fma(-t162, t177, t173 + t179);
+    let t184 = fma(-t163, t177, t174);
+    let t185 = fma(-t163, t178, t175 + t179);
+    let t186 = fma(-t151, t162, fma(t150, t163, t152));
+    let t187 = fma(-t149, t163, fma(t151, t161, t153));
+    let t188 = fma(-t150, t161, fma(t149, t162, t154));
+    let t189 = t150 * t172;
+    let t190 = t151 * t171;
+    let t191 = t149 * t174;
+    let t192 = p.m6 * t186;
+    let t193 = p.m6 * t187;
+    let t194 = p.m6 * t188;
+    let t195 = p.m6 * fma(t163, t188, fma(t162, t187, t161 * t186));
+    let t0_f = fma(-t151, t173, fma(t150, t174, fma(-t149, t172, t151 * t170)));
+    let t196 = fma(-t161, t193, fma(-t162, t192, t0_f));
+    let t1_f = fma(-t151, t174, fma(t150, t175, fma(-t150, t170, t149 * t171)));
+    let t197 = fma(-t161, t194, fma(-t163, t192, t1_f));
+    let t198 = fma(-2.0 * t162, t193, fma(2.0, t195, fma(-2.0, t191, 2.0 * t190)));
+    let t2_f = fma(-t149, t175, fma(t151, t172, fma(-t150, t171, t149 * t173)));
+    let t199 = fma(-t162, t194, fma(-t163, t193, t2_f));
+    let t200 = fma(-2.0 * t163, t194, fma(2.0, t195, fma(-2.0, t189, 2.0 * t191)));
+    let t3_f = fma(t154, t177, fma(t151, t182, fma(t150, t181, t149 * t180)));
+    let t201 = fma(-t153, t178, t3_f);
+    let t4_f = fma(t152, t178, fma(t151, t184, fma(t150, t183, t149 * t181)));
+    let t202 = fma(-t154, t176, t4_f);
+    let t5_f = fma(t153, t176, fma(t151, t185, fma(t150, t184, t149 * t182)));
+    let t203 = fma(-t152, t177, t5_f);
+    let t204 = fma(t150, t178, fma(-t151, t177, p.m6 * t152));
+    let t205 = fma(t151, t176, fma(-t149, t178, p.m6 * t153));
+    let t206 = fma(t149, t177, fma(-t150, t176, p.m6 * t154));
+    let t6_f = fma(t148, t177, fma(t35, t182, fma(t32, t181, t30 * t180)));
+    let t207 = fma(-t147, t178, t6_f);
+    let t7_f = fma(t146, t178, fma(t35, t184, fma(t32, t183, t30 * t181)));
+    let t208 = fma(-t148, t176, t7_f);
+    let t8_f = fma(t147, t176, fma(t35, t185, fma(t32, t184, t30 * t182)));
+    let t209 = fma(-t146, t177, t8_f);
+    let t210 = fma(t32, t178, fma(-t35, t177, p.m6 * t146));
+    let t211 = fma(t35, t176, fma(-t30, t178, p.m6 * t147));
+    let t212 = fma(t30, t177, fma(-t32, t176, p.m6 * t148));
+    let t9_f = fma(
+        t148,
+        t193,
+        fma(
+            t35,
+            t197,
             fma(
                 t32,
-                t188,
-                t30 * fma(-2.0 * t38, t184, fma(2.0, t187, fma(-2.0, t182, 2.0 * t181))),
+                t196,
+                t30 * fma(-2.0 * t161, t192, fma(2.0, t195, fma(-2.0, t190, 2.0 * t189))),
             ),
         ),
     );
-    let t205 = fma(-t148, t186, t9_f);
-    let t10_f = fma(t147, t186, fma(t35, t191, fma(t32, t190, t30 * t188)));
-    let t206 = fma(-t149, t184, t10_f);
-    let t11_f = fma(t148, t184, fma(t35, t192, fma(t32, t191, t30 * t189)));
-    let t207 = fma(-t147, t185, t11_f);
-    let t208 = fma(-t35, t185, t32 * t186);
-    let t209 = fma(-t30, t186, t35 * t184);
-    let t210 = fma(-t32, t184, t30 * t185);
-    let t211 = fma(-t149, t197, fma(t148, t198, fma(-t35, t194, t32 * t195)));
-    let t212 = fma(-t147, t198, fma(t149, t196, fma(-t30, t195, t35 * t193)));
-    let t213 = fma(-t148, t196, fma(t147, t197, fma(-t32, t193, t30 * t194)));
-    let t214 = fma(-t35, t197, t32 * t198);
-    let t215 = fma(-t30, t198, t35 * t196);
-    let t216 = fma(-t32, t196, t30 * t197);
-    let t12_f = fma(t159, t170, fma(t158, t176, fma(t157, t175, t156 * t173)));
-    let t217 = fma(0.5, t212, fma(0.5, t206, fma(-t161, t168, t12_f)));
-    let t13_f = fma(t160, t168, fma(t158, t177, fma(t157, t176, t156 * t174)));
-    let t218 = fma(0.5, t213, fma(0.5, t207, fma(-t159, t169, t13_f)));
-    let t14_f = fma(0.5, t208, fma(t157, t170, fma(-t158, t169, p.m6 * t159)));
-    let t219 = fma(0.5, t214, t14_f);
-    let t15_f = fma(0.5, t210, fma(t156, t169, fma(-t157, t168, p.m6 * t161)));
-    let t220 = fma(0.5, t216, t15_f);
-    let t221 = fma(-0.5, t212, 0.5 * t206);
-    let t222 = fma(-0.5, t213, 0.5 * t207);
-    let t223 = fma(-0.5, t214, 0.5 * t208);
-    let t224 = fma(-0.5, t216, 0.5 * t210);
-    let t225 = p.m5 + p.m6;
-    let t226 = t128 + t168;
-    let t227 = t129 + t169;
-    let t228 = t130 + t170;
-    let t229 = t134 + t173;
-    let t230 = t135 + t174;
-    let t231 = t136 + t175;
-    let t232 = t137 + t176;
-    let t233 = t138 + t177;
-    let t234 = t143 + t184;
-    let t235 = t144 + t185;
-    let t236 = t145 + t186;
+    let t213 = fma(-t147, t194, t9_f);
+    let t10_f = fma(t146, t194, fma(t35, t199, fma(t32, t198, t30 * t196)));
+    let t214 = fma(-t148, t192, t10_f);
+    let t11_f = fma(t147, t192, fma(t35, t200, fma(t32, t199, t30 * t197)));
+    let t215 = fma(-t146, t193, t11_f);
+    let t216 = fma(-t35, t193, t32 * t194);
+    let t217 = fma(-t30, t194, t35 * t192);
+    let t218 = fma(-t32, t192, t30 * t193);
+    let t219 = fma(-t148, t205, fma(t147, t206, fma(-t35, t202, t32 * t203)));
+    let t220 = fma(-t146, t206, fma(t148, t204, fma(-t30, t203, t35 * t201)));
+    let t221 = fma(-t147, t204, fma(t146, t205, fma(-t32, t201, t30 * t202)));
+    let t222 = fma(-t35, t205, t32 * t206);
+    let t223 = fma(-t30, t206, t35 * t204);
+    let t224 = fma(-t32, t204, t30 * t205);
+    let t12_f = fma(t158, t178, fma(t157, t184, fma(t156, t183, t155 * t181)));
+    let t225 = fma(0.5, t220, fma(0.5, t214, fma(-t160, t176, t12_f)));
+    let t13_f = fma(t159, t176, fma(t157, t185, fma(t156, t184, t155 * t182)));
+    let t226 = fma(0.5, t221, fma(0.5, t215, fma(-t158, t177, t13_f)));
+    let t14_f = fma(0.5, t216, fma(t156, t178, fma(-t157, t177, p.m6 * t158)));
+    let t227 = fma(0.5, t222, t14_f);
+    let t15_f = fma(0.5, t218, fma(t155, t177, fma(-t156, t176, p.m6 * t160)));
+    let t228 = fma(0.5, t224, t15_f);
+    let t229 = fma(-0.5, t220, 0.5 * t214);
+    let t230 = fma(-0.5, t221, 0.5 * t215);
+    let t231 = fma(-0.5, t222, 0.5 * t216);
+    let t232 = fma(-0.5, t224, 0.5 * t218);
+    let t233 = p.m5 + p.m6;
+    let t234 = t128 + t176;
+    let t235 = t129 + t177;
+    let t236 = t130 + t178;
+    let t237 = t133 + t181;
+    let t238 = t134 + t182;
+    let t239 = t135 + t183;
+    let t240 = t136 + t184;
+    let t241 = t137 + t185;
+    let t242 = t142 + t192;
+    let t243 = t143 + t193;
+    let t244 = t144 + t194;
     let t16_f = fma(-t111, t127, fma(t112, t124, fma(-t85, t123, t111 * t125)));
-    let t237 = fma(-t33, t145, fma(-t28, t144, t16_f)) + t191;
-    let t238 = fma(-2.0 * t28, t145, fma(2.0, t146, fma(-2.0 * t85, t124, 2.0 * t142)))
-        + t192;
-    let t17_f = fma(t115, t129, fma(t112, t135, fma(t85, t134, t111 * t133)));
-    let t239 = fma(-t114, t130, t17_f) + t193;
-    let t240 = fma(t85, t130, fma(-t112, t129, p.m5 * t113)) + t196;
-    let t241 = fma(t112, t128, fma(-t111, t130, p.m5 * t114)) + t197;
-    let t242 = fma(t111, t129, fma(-t85, t128, p.m5 * t115)) + t198;
-    let t243 = fma(-t110, t226, fma(t108, t228, fma(t27, t232, t24 * t229)));
-    let t244 = fma(-t27, t227, t108 * t225);
-    let t245 = fma(t27, t226, fma(-t24, t228, t109 * t225));
-    let t246 = fma(t24, t227, t110 * t225);
+    let t245 = fma(-t33, t144, fma(-t28, t143, t16_f)) + t199;
+    let t246 = fma(-2.0 * t28, t144, fma(2.0, t145, fma(-2.0 * t85, t124, 2.0 * t141)))
+        + t200;
+    let t17_f = fma(t115, t129, fma(t112, t134, fma(t85, t133, t111 * t132)));
+    let t247 = fma(-t114, t130, t17_f) + t201;
+    let t248 = fma(t85, t130, fma(-t112, t129, p.m5 * t113)) + t204;
+    let t249 = fma(t112, t128, fma(-t111, t130, p.m5 * t114)) + t205;
+    let t250 = fma(t111, t129, fma(-t85, t128, p.m5 * t115)) + t206;
+    let t251 = fma(-t109, t236, fma(t110, t235, fma(t27, t238, t24 * (t132 + t180))));
+    let t252 = fma(-t110, t234, fma(t108, t236, fma(t27, t240, t24 * t237)));
+    let t253 = fma(-t108, t235, fma(t109, t234, fma(t27, t241, t24 * t238)));
+    let t254 = fma(-t27, t235, t108 * t233);
+    let t255 = fma(t27, t234, fma(-t24, t236, t109 * t233));
+    let t256 = fma(t24, t235, t110 * t233);
     let t18_f = fma(-t112, t125, fma(t85, t126, fma(-t111, t124, t112 * t122)));
-    let t247 = fma(
+    let t257 = fma(
         -t110,
-        t234,
+        t242,
         fma(
             t108,
-            t236,
-            fma(t27, t237, t24 * (fma(-t25, t144, fma(-t33, t143, t18_f)) + t188)),
+            t244,
+            fma(t27, t245, t24 * (fma(-t25, t143, fma(-t33, t142, t18_f)) + t196)),
         ),
     );
     let t19_f = fma(-t112, t126, fma(t85, t127, fma(-t85, t122, t111 * t123)));
-    let t248 = fma(
+    let t258 = fma(
         -t108,
-        t235,
+        t243,
         fma(
             t109,
-            t234,
-            fma(t27, t238, t24 * (fma(-t25, t145, fma(-t28, t143, t19_f)) + t189)),
+            t242,
+            fma(t27, t246, t24 * (fma(-t25, t144, fma(-t28, t142, t19_f)) + t197)),
         ),
     );
-    let t249 = -t27 * t235;
-    let t250 = t24 * t235;
-    let t20_f = fma(t114, t128, fma(t112, t138, fma(t85, t137, t111 * t135)));
-    let t251 = fma(
+    let t259 = -t27 * t243;
+    let t260 = t24 * t243;
+    let t20_f = fma(t114, t128, fma(t112, t137, fma(t85, t136, t111 * t134)));
+    let t261 = fma(
         -t108,
-        t242,
-        fma(t110, t240, fma(-t24, fma(-t113, t129, t20_f) + t195, t27 * t239)),
+        t250,
+        fma(t110, t248, fma(-t24, fma(-t113, t129, t20_f) + t203, t27 * t247)),
     );
-    let t21_f = fma(t113, t130, fma(t112, t137, fma(t85, t136, t111 * t134)));
-    let t252 = fma(-t109, t240, fma(t108, t241, t24 * (fma(-t115, t128, t21_f) + t194)));
-    let t253 = -t27 * t241;
-    let t254 = t24 * t241;
-    let t22_f = fma(t119, t228, fma(t118, t232, fma(t117, t231, t116 * t229)));
-    let t255 = fma(0.5, t251, fma(0.5, t247, fma(-t121, t226, t22_f)));
-    let t23_f = fma(0.5, t249, fma(t117, t228, fma(-t118, t227, t119 * t225)));
-    let t256 = fma(0.5, t253, t23_f);
-    let t24_f = fma(0.5, t250, fma(t116, t227, fma(-t117, t226, t121 * t225)));
-    let t257 = fma(0.5, t254, t24_f);
-    let t258 = fma(-0.5, t251, 0.5 * t247);
-    let t259 = fma(-0.5, t253, 0.5 * t249);
-    let t260 = fma(-0.5, t254, 0.5 * t250);
-    let t261 = p.m4 + t225;
-    let t262 = t93 + t226;
-    let t263 = t94 + t227;
-    let t264 = t95 + t228;
-    let t265 = t99 + t229;
-    let t266 = t100 + t230;
-    let t267 = fma(-t19, t94, p.i4yy + t98) + t231;
-    let t268 = -t28 * t94 + t232;
-    let t269 = fma(p.m4, t102, t234);
-    let t270 = t105 + t235;
-    let t271 = t106 + t236;
-    let t272 = fma(-2.0 * t19, t105, 2.0 * t107)
-        + (fma(-2.0 * t33, t144, fma(2.0, t146, fma(-2.0, t142, 2.0 * t112 * t123)))
-            + t190);
-    let t273 = fma(-t19, t106, fma(-t28, t105, dq1 * t92)) + t237;
-    let t274 = fma(t87, t94, fma(dq1, t100, t85 * t99)) + t239;
-    let t275 = fma(t85, t95, fma(-dq1, t94, p.m4 * t86)) + t240;
-    let t276 = fma(dq1, t93, t241);
-    let t277 = fma(-t85, t93, p.m4 * t87) + t242;
-    let t278 = fma(-t25, t262, fma(t84, t264, t267));
-    let t279 = fma(t84, t261, t264);
-    let t280 = fma(t25, t261, -t262);
-    let t281 = fma(-t25, t269, fma(t84, t271, t272));
-    let t282 = fma(-t84, t270, t273);
-    let t283 = -t269;
-    let t284 = fma(-t84, t277, t25 * t275);
-    let t285 = fma(t84, t276, -t274);
-    let t286 = -t275;
-    let t25_f = fma(0.5, t281, fma(-t91, t262, fma(t89, t264, t46 * t265)));
-    let t287 = fma(0.5, t284, t25_f);
-    let t288 = fma(-0.5, t284, 0.5 * t281);
-    let t289 = fma(-0.5, t277, 0.5 * t271);
-    let t290 = fma(-0.5, t286, 0.5 * t283);
-    let t291 = p.m3 + t261;
-    let t292 = t70 + t262;
-    let t293 = t71 + t263;
-    let t294 = t72 + t264;
-    let t295 = t75 + t265;
-    let t296 = t76 + t266;
-    let t297 = fma(-t19, t71, p.i3yy + t74) + t267;
-    let t298 = -t68 * t71 + t268;
-    let t299 = fma(p.m3, t78, t269);
-    let t300 = t82 + t271;
-    let t301 = fma(-2.0 * t19, t81, 2.0 * t83) + t272;
-    let t302 = fma(-t19, t82, fma(-t68, t81, dq1 * t69)) + t273;
-    let t303 = fma(t63, t71, fma(dq1, t76, t61 * t75)) + t274;
-    let t304 = fma(t61, t72, fma(-dq1, t71, p.m3 * t62)) + t275;
-    let t305 = fma(-t61, t70, p.m3 * t63) + t277;
-    let t306 = fma(-t18, t292, fma(t60, t294, t297));
-    let t307 = fma(t60, t291, t294);
-    let t308 = fma(t18, t291, -t292);
-    let t309 = fma(-t18, t299, fma(t60, t300, t301));
-    let t310 = fma(-t60, t81 + t270, t302);
-    let t311 = fma(-t60, t305, t18 * t304);
-    let t312 = fma(t60, fma(dq1, t70, t276), -t303);
-    let t313 = fma(-0.5, t311, 0.5 * t309);
-    let t314 = fma(-p.o2y, t58, fma(-t48, t57, dq1 * t49)) + t302;
-    let t315 = -(fma(dq1, t54, dq2 * t53) + t303);
-    let t316 = p.i1zz
+    let t21_f = fma(t113, t130, fma(t112, t136, fma(t85, t135, t111 * t133)));
+    let t262 = fma(-t109, t248, fma(t108, t249, t24 * (fma(-t115, t128, t21_f) + t202)));
+    let t263 = -t27 * t249;
+    let t264 = t24 * t249;
+    let t22_f = fma(t119, t236, fma(t118, t240, fma(t117, t239, t116 * t237)));
+    let t265 = fma(0.5, t261, fma(0.5, t257, fma(-t121, t234, t22_f)));
+    let t23_f = fma(t120, t234, fma(t118, t241, fma(t117, t240, t116 * t238)));
+    let t266 = fma(0.5, t262, fma(0.5, t258, fma(-t119, t235, t23_f)));
+    let t24_f = fma(0.5, t259, fma(t117, t236, fma(-t118, t235, t119 * t233)));
+    let t267 = fma(0.5, t263, t24_f);
+    let t25_f = fma(0.5, t260, fma(t116, t235, fma(-t117, t234, t121 * t233)));
+    let t268 = fma(0.5, t264, t25_f);
+    let t269 = fma(-0.5, t261, 0.5 * t257);
+    let t270 = fma(-0.5, t263, 0.5 * t259);
+    let t271 = fma(-0.5, t264, 0.5 * t260);
+    let t272 = p.m4 + t233;
+    let t273 = t93 + t234;
+    let t274 = t94 + t235;
+    let t275 = t95 + t236;
+    let t276 = t99 + t237;
+    let t277 = t100 + t238;
+    let t278 = fma(-t19, t94, p.i4yy + t98) + t239;
+    let t279 = -t28 * t94 + t240;
+    let t280 = fma(p.m4, t102, t242);
+    let t281 = t105 + t243;
+    let t282 = t106 + t244;
+    let t283 = fma(-2.0 * t19, t105, 2.0 * t107)
+        + (fma(-2.0 * t33, t143, fma(2.0, t145, fma(-2.0, t141, 2.0 * t112 * t123)))
+            + t198);
+    let t284 = fma(-t19, t106, fma(-t28, t105, dq1 * t92)) + t245;
+    let t285 = fma(t87, t94, fma(dq1, t100, t85 * t99)) + t247;
+    let t286 = fma(t85, t95, fma(-dq1, t94, p.m4 * t86)) + t248;
+    let t287 = fma(dq1, t93, t249);
+    let t288 = fma(-t85, t93, p.m4 * t87) + t250;
+    let t289 = fma(-t25, t273, fma(t84, t275, t278));
+    let t290 = fma(t84, t272, t275);
+    let t291 = fma(t25, t272, -t273);
+    let t292 = fma(-t25, t280, fma(t84, t282, t283));
+    let t293 = fma(-t84, t281, t284);
+    let t294 = -t280;
+    let t295 = fma(-t84, t288, t25 * t286);
+    let t296 = fma(t84, t287, -t285);
+    let t297 = -t286;
+    let t26_f = fma(0.5, t292, fma(-t91, t273, fma(t89, t275, t46 * t276)));
+    let t298 = fma(0.5, t295, t26_f);
+    let t27_f = fma(0.5, t293, fma(-t89, t274, fma(t90, t273, t46 * t277)));
+    let t299 = fma(0.5, t296, t27_f);
+    let t300 = fma(-0.5, t295, 0.5 * t292);
+    let t301 = fma(-0.5, t288, 0.5 * t282);
+    let t302 = fma(-0.5, t297, 0.5 * t294);
+    let t303 = p.m3 + t272;
+    let t304 = t70 + t273;
+    let t305 = t71 + t274;
+    let t306 = t72 + t275;
+    let t307 = t75 + t276;
+    let t308 = t76 + t277;
+    let t309 = fma(-t19, t71, p.i3yy + t74) + t278;
+    let t310 = -t68 * t71 + t279;
+    let t311 = fma(p.m3, t78, t280);
+    let t312 = t82 + t282;
+    let t313 = fma(-2.0 * t19, t81, 2.0 * t83) + t283;
+    let t314 = fma(-t19, t82, fma(-t68, t81, dq1 * t69)) + t284;
+    let t315 = fma(t63, t71, fma(dq1, t76, t61 * t75)) + t285;
+    let t316 = fma(t61, t72, fma(-dq1, t71, p.m3 * t62)) + t286;
+    let t317 = fma(-t61, t70, p.m3 * t63) + t288;
+    let t318 = fma(-t18, t304, fma(t60, t306, t309));
+    let t319 = fma(t60, t303, t306);
+    let t320 = fma(t18, t303, -t304);
+    let t321 = fma(-t18, t311, fma(t60, t312, t313));
+    let t322 = fma(-t60, t81 + t281, t314);
+    let t323 = fma(-t60, t317, t18 * t316);
+    let t324 = fma(t60, fma(dq1, t70, t287), -t315);
+    let t28_f = fma(0.5, t322, fma(-t64, t305, fma(t65, t304, t46 * t308)));
+    let t325 = fma(0.5, t324, t28_f);
+    let t326 = fma(-0.5, t323, 0.5 * t321);
+    let t327 = fma(-p.o2y, t58, fma(-t48, t57, dq1 * t49)) + t314;
+    let t328 = -(fma(dq1, t54, dq2 * t53) + t315);
+    let t329 = fma(0.5, t328, fma(t46, t54 + t308, 0.5 * t327));
+    let t330 = p.i1zz
         + (fma(-t48, p.m2 * t48, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t52)
             + (fma(-t68, t72, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t74)
                 + (fma(-t28, t95, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t98)
-                    + t233)));
-    let t317 = t46 * fma(t18, t293, t295);
-    let t318 = t46 * fma(t25, t263, t265);
-    let t319 = t46
-        * fma(-t109, t228, fma(t110, t227, fma(t27, t230, t24 * (t133 + t172))));
-    let t320 = t46 * t199;
-    let t321 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
-    let t322 = t1
-        * fma(
-            p.g * p.o6z * p.m6 * t2,
-            t4,
-            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t44) - t45),
-        );
-    let t323 = 1.0 / t316;
-    let t324 = (-t48 * t51 + t298) * t323;
-    let t325 = fma(-t60, t293, t298) * t323;
-    let t326 = fma(-t84, t263, t268) * t323;
-    let t327 = fma(-t108, t227, fma(t109, t226, fma(t27, t233, t24 * t230))) * t323;
-    let t328 = t201 * t323;
-    let t329 = fma(-t316 * t324, t324, fma(-p.o2y, t51, p.i2yy + t52) + t297);
-    let t330 = 1.0 / t329;
-    let t331 = t330 * fma(-t316 * t324, t325, t306);
-    let t332 = t330 * fma(-t316 * t324, t326, t278);
-    let t333 = t330 * fma(-t316 * t324, t327, t243);
-    let t334 = t330 * fma(-t316 * t324, t328, t200);
-    let t26_f = fma(-t316 * t325, t325, fma(t18, t308, fma(t60, t307, t306)));
-    let t335 = fma(-t329 * t331, t331, t26_f);
-    let t336 = 1.0 / t335;
-    let t27_f = fma(-t316 * t325, t326, fma(t18, t280, fma(t60, t279, t278)));
-    let t337 = t336 * fma(-t329 * t331, t332, t27_f);
-    let t28_f = fma(-t316 * t325, t327, fma(t18, t246, fma(t60, t244, t243)));
-    let t338 = t336 * fma(-t329 * t331, t333, t28_f);
-    let t339 = t336 * fma(-t329 * t331, t334, fma(-t316 * t325, t328, t10));
-    let t29_f = fma(-t316 * t326, t326, fma(t25, t280, fma(t84, t279, t278)));
-    let t340 = fma(-t335 * t337, t337, fma(-t329 * t332, t332, t29_f));
-    let t341 = 1.0 / t340;
-    let t30_f = fma(-t316 * t326, t327, fma(t25, t246, fma(t84, t244, t243)));
-    let t342 = t341 * fma(-t335 * t337, t338, fma(-t329 * t332, t333, t30_f));
-    let t343 = t341
-        * fma(-t335 * t337, t339, fma(-t329 * t332, t334, fma(-t316 * t326, t328, t10)));
-    let t31_f = fma(
-        -t316 * t327,
-        t327,
-        fma(p.i6zz, fma(-t9, t9, 1.0), fma(p.i6xx * t9, t9, p.i5zz)),
+                    + t241)));
+    let t331 = 0.5
+        * (fma(-2.0 * t48, t58, fma(-2.0 * dq2, t49, 2.0 * t59))
+            + (fma(-2.0 * t68, t82, fma(-2.0 * t61, t69, 2.0 * t83))
+                + (fma(-2.0 * t28, t106, fma(-2.0 * t85, t92, 2.0 * t107)) + t246)));
+    let t332 = t46 * fma(t18, t305, t307);
+    let t333 = t46 * fma(t25, t274, t276);
+    let t334 = t46 * t251;
+    let t335 = t46 * t207;
+    let t336 = 1.0 / t330;
+    let t337 = (-t48 * t51 + t310) * t336;
+    let t338 = fma(-t60, t305, t310) * t336;
+    let t339 = fma(-t84, t274, t279) * t336;
+    let t340 = t253 * t336;
+    let t341 = t209 * t336;
+    let t342 = fma(-t330 * t337, t337, fma(-p.o2y, t51, p.i2yy + t52) + t309);
+    let t343 = 1.0 / t342;
+    let t344 = t343 * fma(-t330 * t337, t338, t318);
+    let t345 = t343 * fma(-t330 * t337, t339, t289);
+    let t346 = t343 * fma(-t330 * t337, t340, t252);
+    let t347 = t343 * fma(-t330 * t337, t341, t208);
+    let t29_f = fma(-t330 * t338, t338, fma(t18, t320, fma(t60, t319, t318)));
+    let t348 = fma(-t342 * t344, t344, t29_f);
+    let t349 = 1.0 / t348;
+    let t30_f = fma(-t330 * t338, t339, fma(t18, t291, fma(t60, t290, t289)));
+    let t350 = t349 * fma(-t342 * t344, t345, t30_f);
+    let t31_f = fma(-t330 * t338, t340, fma(t18, t256, fma(t60, t254, t252)));
+    let t351 = t349 * fma(-t342 * t344, t346, t31_f);
+    let t32_f = fma(-t330 * t338, t341, fma(t18, t212, fma(t60, t210, t208)));
+    let t352 = t349 * fma(-t342 * t344, t347, t32_f);
+    let t33_f = fma(-t330 * t339, t339, fma(t25, t291, fma(t84, t290, t289)));
+    let t353 = fma(-t348 * t350, t350, fma(-t342 * t345, t345, t33_f));
+    let t354 = 1.0 / t353;
+    let t34_f = fma(-t330 * t339, t340, fma(t25, t256, fma(t84, t254, t252)));
+    let t355 = t354 * fma(-t348 * t350, t351, fma(-t342 * t345, t346, t34_f));
+    let t35_f = fma(-t330 * t339, t341, fma(t25, t212, fma(t84, t210, t208)));
+    let t356 = t354 * fma(-t348 * t350, t352, fma(-t342 * t345, t347, t35_f));
+    let t36_f = fma(t109, t255, fma(t108, t254, fma(t27, t253, t24 * t251)));
+    let t37_f = fma(-t342 * t346, t346, fma(-t330 * t340, t340, fma(t110, t256, t36_f)));
+    let t357 = fma(-t353 * t355, t355, fma(-t348 * t351, t351, t37_f));
+    let t358 = 1.0 / t357;
+    let t38_f = fma(t109, t211, fma(t108, t210, fma(t27, t209, t24 * t207)));
+    let t39_f = fma(-t342 * t346, t347, fma(-t330 * t340, t341, fma(t110, t212, t38_f)));
+    let t359 = t358 * fma(-t353 * t355, t356, fma(-t348 * t351, t352, t39_f));
+    let t40_f = fma(
+        -t342 * t347,
+        t347,
+        fma(-t330 * t341, t341, fma(p.m6, t9 + t10, p.i6yy)),
     );
-    let t344 = fma(
-        -t340 * t342,
-        t342,
-        fma(-t335 * t338, t338, fma(-t329 * t333, t333, t31_f)),
-    );
-    let t345 = 1.0 / t344;
-    let t346 = t345
-        * fma(
-            -t340 * t342,
-            t343,
-            fma(-t335 * t338, t339, fma(-t329 * t333, t334, -t316 * t327 * t328)),
+    let t360 = 1.0
+        / fma(
+            -t357 * t359,
+            t359,
+            fma(-t353 * t356, t356, fma(-t348 * t352, t352, t40_f)),
         );
-    let t32_f = fma(0.5, t310, fma(-t64, t293, fma(t65, t292, t46 * t296)));
-    let t33_f = fma(0.5, t282, fma(-t89, t263, fma(t90, t262, t46 * t266)));
-    let t34_f = fma(t120, t226, fma(t118, t233, fma(t117, t232, t116 * t230)));
-    let t35_f = fma(
+    let t361 = -t337;
+    let t362 = fma(-t344, t361, -t338);
+    let t363 = -t344;
+    let t364 = fma(-t350, t362, fma(-t345, t361, -t339));
+    let t365 = fma(-t350, t363, -t345);
+    let t366 = -t350;
+    let t367 = fma(-t355, t364, fma(-t351, t362, fma(-t346, t361, -t340)));
+    let t368 = fma(-t355, t365, fma(-t351, t363, -t346));
+    let t369 = fma(-t355, t366, -t351);
+    let t370 = -t355;
+    let t41_f = fma(-t356, t364, fma(-t352, t362, fma(-t347, t361, -t341)));
+    let t371 = fma(-t359, t367, t41_f);
+    let t372 = fma(-t359, t368, fma(-t356, t365, fma(-t352, t363, -t347)));
+    let t373 = fma(-t359, t369, fma(-t356, t366, -t352));
+    let t374 = fma(-t359, t370, -t356);
+    let t375 = -t359;
+    let t42_f = fma(
+        t358 * t367,
+        t368,
+        fma(t354 * t364, t365, fma(t349 * t362, t363, t343 * t361)),
+    );
+    let t376 = fma(t360 * t371, t372, t42_f);
+    let t377 = fma(
+        t360 * t371,
+        t373,
+        fma(t358 * t367, t369, fma(t354 * t364, t366, t349 * t362)),
+    );
+    let t378 = fma(t360 * t371, t374, fma(t358 * t367, t370, t354 * t364));
+    let t379 = fma(t360 * t371, t375, t358 * t367);
+    let t380 = t360 * t371;
+    let t381 = fma(
+        t360 * t372,
+        t373,
+        fma(t358 * t368, t369, fma(t354 * t365, t366, t349 * t363)),
+    );
+    let t382 = fma(t360 * t372, t374, fma(t358 * t368, t370, t354 * t365));
+    let t383 = fma(t360 * t372, t375, t358 * t368);
+    let t384 = t360 * t372;
+    let t385 = fma(t360 * t373, t374, fma(t358 * t369, t370, t354 * t366));
+    let t386 = fma(t360 * t373, t375, t358 * t369);
+    let t387 = t360 * t373;
+    let t388 = fma(t360 * t374, t375, t358 * t370);
+    let t389 = t360 * t374;
+    let t390 = t360 * t375;
+    let t391 = fma(-t331, t337, fma(-0.5, t328, 0.5 * t327));
+    let t392 = fma(-t344, t391, fma(-t331, t338, fma(-0.5, t324, 0.5 * t322)));
+    let t393 = fma(
+        -t350,
+        t392,
+        fma(-t345, t391, fma(-t331, t339, fma(-0.5, t296, 0.5 * t293))),
+    );
+    let t43_f = fma(
+        -t351,
+        t392,
+        fma(-t346, t391, fma(-t331, t340, fma(-0.5, t262, 0.5 * t258))),
+    );
+    let t394 = fma(-t355, t393, t43_f);
+    let t44_f = fma(-t352, t392, fma(-t347, t391, fma(-t331, t341, t230)));
+    let t395 = t360 * fma(-t359, t394, fma(-t356, t393, t44_f));
+    let t396 = fma(-t359, t395, t358 * t394);
+    let t397 = fma(-t356, t395, fma(-t355, t396, t354 * t393));
+    let t398 = fma(-t352, t395, fma(-t351, t396, fma(-t350, t397, t349 * t392)));
+    let t45_f = fma(-t346, t396, fma(-t345, t397, fma(-t344, t398, t343 * t391)));
+    let t399 = fma(-t347, t395, t45_f);
+    let t400 = fma(
+        -t329,
+        t337,
+        fma(0.5, fma(-2.0 * p.o2y, t57, 2.0 * t59) + t313, t46 * (t53 + t307)),
+    );
+    let t401 = fma(-t344, t400, fma(-t329, t338, t326 + t332));
+    let t402 = fma(-t350, t401, fma(-t345, t400, fma(-t329, t339, t300 + t333)));
+    let t46_f = fma(-t351, t401, fma(-t346, t400, fma(-t329, t340, t269 + t334)));
+    let t403 = fma(-t355, t402, t46_f);
+    let t47_f = fma(-t352, t401, fma(-t347, t400, fma(-t329, t341, t229 + t335)));
+    let t404 = t360 * fma(-t359, t403, fma(-t356, t402, t47_f));
+    let t405 = fma(-t359, t404, t358 * t403);
+    let t406 = fma(-t356, t404, fma(-t355, t405, t354 * t402));
+    let t407 = fma(-t352, t404, fma(-t351, t405, fma(-t350, t406, t349 * t401)));
+    let t48_f = fma(-t346, t405, fma(-t345, t406, fma(-t344, t407, t343 * t400)));
+    let t408 = fma(-t347, t404, t48_f);
+    let t49_f = fma(0.5, t321, fma(-t66, t304, fma(t64, t306, t46 * t307)));
+    let t409 = fma(-t325, t337, fma(0.5, t323, t49_f));
+    let t50_f = fma(
+        t60,
+        fma(-0.5, t317, 0.5 * t312),
+        fma(t66, t320, fma(t64, t319, t326 + t332)),
+    );
+    let t410 = fma(
+        -t344,
+        t409,
+        fma(-t325, t338, fma(t18, fma(-0.5, -t316, 0.5 * (-t311)), t50_f)),
+    );
+    let t51_f = fma(t60, t301, fma(t66, t291, fma(t64, t290, t300 + t333)));
+    let t52_f = fma(-t345, t409, fma(-t325, t339, fma(t18, t302, t51_f)));
+    let t411 = fma(-t350, t410, t52_f);
+    let t53_f = fma(t66, t256, fma(t65, t255, fma(t64, t254, t269 + t334)));
+    let t54_f = fma(-t325, t340, fma(t18, t271, fma(t60, t270, t53_f)));
+    let t412 = fma(-t355, t411, fma(-t351, t410, fma(-t346, t409, t54_f)));
+    let t55_f = fma(t66, t212, fma(t65, t211, fma(t64, t210, t229 + t335)));
+    let t56_f = fma(-t325, t341, fma(t18, t232, fma(t60, t231, t55_f)));
+    let t57_f = fma(-t356, t411, fma(-t352, t410, fma(-t347, t409, t56_f)));
+    let t413 = t360 * fma(-t359, t412, t57_f);
+    let t414 = fma(-t359, t413, t358 * t412);
+    let t415 = fma(-t356, t413, fma(-t355, t414, t354 * t411));
+    let t416 = fma(-t352, t413, fma(-t351, t414, fma(-t350, t415, t349 * t410)));
+    let t58_f = fma(-t346, t414, fma(-t345, t415, fma(-t344, t416, t343 * t409)));
+    let t417 = fma(-t347, t413, t58_f);
+    let t418 = fma(-t299, t337, t298);
+    let t59_f = fma(
+        -t299,
+        t338,
+        fma(
+            t18,
+            fma(0.5, t297, fma(0.5, t294, fma(t46, t274, t91 * t272))),
+            fma(t60, fma(t89, t272, fma(0.5, t288, 0.5 * t282)), t298),
+        ),
+    );
+    let t419 = fma(-t344, t418, t59_f);
+    let t60_f = fma(t84, t301, fma(t91, t291, fma(t89, t290, t300 + t333)));
+    let t61_f = fma(-t345, t418, fma(-t299, t339, fma(t25, t302, t60_f)));
+    let t420 = fma(-t350, t419, t61_f);
+    let t62_f = fma(t91, t256, fma(t90, t255, fma(t89, t254, t269 + t334)));
+    let t63_f = fma(-t299, t340, fma(t25, t271, fma(t84, t270, t62_f)));
+    let t421 = fma(-t355, t420, fma(-t351, t419, fma(-t346, t418, t63_f)));
+    let t64_f = fma(t91, t212, fma(t90, t211, fma(t89, t210, t229 + t335)));
+    let t65_f = fma(-t299, t341, fma(t25, t232, fma(t84, t231, t64_f)));
+    let t66_f = fma(-t356, t420, fma(-t352, t419, fma(-t347, t418, t65_f)));
+    let t422 = t360 * fma(-t359, t421, t66_f);
+    let t423 = fma(-t359, t422, t358 * t421);
+    let t424 = fma(-t356, t422, fma(-t355, t423, t354 * t420));
+    let t425 = fma(-t352, t422, fma(-t351, t423, fma(-t350, t424, t349 * t419)));
+    let t67_f = fma(-t346, t423, fma(-t345, t424, fma(-t344, t425, t343 * t418)));
+    let t426 = fma(-t347, t422, t67_f);
+    let t427 = fma(-t266, t337, t265);
+    let t68_f = fma(-t266, t338, fma(t18, t268, fma(t60, t267, t265)));
+    let t428 = fma(-t344, t427, t68_f);
+    let t69_f = fma(-t266, t339, fma(t25, t268, fma(t84, t267, t265)));
+    let t429 = fma(-t350, t428, fma(-t345, t427, t69_f));
+    let t70_f = fma(
+        -t351,
+        t428,
+        fma(
+            -t346,
+            t427,
+            fma(
+                -t266,
+                t340,
+                dq6
+                    * fma(
+                        0.5 * t8,
+                        fma(-2.0 * t8, t45, t7 * t44),
+                        0.5 * t7 * fma(2.0 * t7, t45, t8 * t44),
+                    ),
+            ),
+        ),
+    );
+    let t430 = fma(-t355, t429, t70_f);
+    let t71_f = fma(t119, t210, fma(t118, t209, fma(t117, t208, t116 * t207)));
+    let t72_f = fma(
+        t24,
+        fma(-0.5, t219, 0.5 * t213),
+        fma(t121, t212, fma(t120, t211, t71_f)),
+    );
+    let t73_f = fma(
+        t109,
+        fma(-0.5, t223, 0.5 * t217),
+        fma(t108, t231, fma(t27, t230, t72_f)),
+    );
+    let t74_f = fma(-t347, t427, fma(-t266, t341, fma(t110, t232, t73_f)));
+    let t431 = t360 * fma(-t359, t430, fma(-t356, t429, fma(-t352, t428, t74_f)));
+    let t432 = fma(-t359, t431, t358 * t430);
+    let t433 = fma(-t356, t431, fma(-t355, t432, t354 * t429));
+    let t434 = fma(-t352, t431, fma(-t351, t432, fma(-t350, t433, t349 * t428)));
+    let t75_f = fma(-t346, t432, fma(-t345, t433, fma(-t344, t434, t343 * t427)));
+    let t435 = fma(-t347, t431, t75_f);
+    let t436 = fma(-t226, t337, t225);
+    let t76_f = fma(-t226, t338, fma(t18, t228, fma(t60, t227, t225)));
+    let t437 = fma(-t344, t436, t76_f);
+    let t77_f = fma(-t226, t339, fma(t25, t228, fma(t84, t227, t225)));
+    let t438 = fma(-t350, t437, fma(-t345, t436, t77_f));
+    let t78_f = fma(t160, t177, fma(t157, t182, fma(t156, t181, t155 * t180)));
+    let t79_f = fma(0.5, t217, fma(t157, t176, fma(-t155, t178, p.m6 * t159)));
+    let t80_f = fma(
+        t109,
+        fma(0.5, t223, t79_f),
+        fma(
+            t108,
+            t227,
+            fma(t27, t226, t24 * fma(0.5, t219, fma(0.5, t213, fma(-t159, t178, t78_f)))),
+        ),
+    );
+    let t81_f = fma(-t346, t436, fma(-t226, t340, fma(t110, t228, t80_f)));
+    let t439 = fma(-t355, t438, fma(-t351, t437, t81_f));
+    let t82_f = fma(-t356, t438, fma(-t352, t437, fma(-t347, t436, -t226 * t341)));
+    let t440 = t360 * fma(-t359, t439, t82_f);
+    let t441 = fma(-t359, t440, t358 * t439);
+    let t442 = fma(-t356, t440, fma(-t355, t441, t354 * t438));
+    let t443 = fma(-t352, t440, fma(-t351, t441, fma(-t350, t442, t349 * t437)));
+    let t83_f = fma(-t346, t441, fma(-t345, t442, fma(-t344, t443, t343 * t436)));
+    let t444 = fma(-t347, t440, t83_f);
+    let t84_f = fma(-t339, t397, fma(-t338, t398, fma(-t337, t399, t331 * t336)));
+    let t85_f = fma(-t339, t406, fma(-t338, t407, fma(-t337, t408, t329 * t336)));
+    let t86_f = fma(-t339, t415, fma(-t338, t416, fma(-t337, t417, t325 * t336)));
+    let t87_f = fma(-t339, t424, fma(-t338, t425, fma(-t337, t426, t299 * t336)));
+    let t88_f = fma(-t339, t433, fma(-t338, t434, fma(-t337, t435, t266 * t336)));
+    let t89_f = fma(-t339, t442, fma(-t338, t443, fma(-t337, t444, t226 * t336)));
+    let t90_f = fma(
+        t354 * t364,
+        t364,
+        fma(t349 * t362, t362, fma(t343 * t361, t361, t336)),
+    );
+    let t91_f = fma(
+        t358 * t368,
+        t368,
+        fma(t354 * t365, t365, fma(t349 * t363, t363, t343)),
+    );
+    (
+        [
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            [
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                -fma(-t341, t395, fma(-t340, t396, t84_f)),
+                -fma(-t341, t404, fma(-t340, t405, t85_f)),
+                -fma(-t341, t413, fma(-t340, t414, t86_f)),
+                -fma(-t341, t422, fma(-t340, t423, t87_f)),
+                -fma(-t341, t431, fma(-t340, t432, t88_f)),
+                -fma(-t341, t440, fma(-t340, t441, t89_f)),
+            ],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t399, -t408, -t417, -t426, -t435, -t444],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t398, -t407, -t416, -t425, -t434, -t443],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t397, -t406, -t415, -t424, -t433, -t442],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t396, -t405, -t414, -t423, -t432, -t441],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t395, -t404, -t413, -t422, -t431, -t440],
+        ],
+        [
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [
+                fma(t360 * t371, t371, fma(t358 * t367, t367, t90_f)),
+                t376,
+                t377,
+                t378,
+                t379,
+                t380,
+            ],
+            [t376, fma(t360 * t372, t372, t91_f), t381, t382, t383, t384],
+            [
+                t377,
+                t381,
+                fma(
+                    t360 * t373,
+                    t373,
+                    fma(t358 * t369, t369, fma(t354 * t366, t366, t349)),
+                ),
+                t385,
+                t386,
+                t387,
+            ],
+            [
+                t378,
+                t382,
+                t385,
+                fma(t360 * t374, t374, fma(t358 * t370, t370, t354)),
+                t388,
+                t389,
+            ],
+            [t379, t383, t386, t388, fma(t360 * t375, t375, t358), t390],
+            [t380, t384, t387, t389, t390, t360],
+        ],
+    )
+}
+/// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
+pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
+    let q2 = x[1];
+    let q3 = x[2];
+    let q4 = x[3];
+    let q5 = x[4];
+    let q6 = x[5];
+    let dq1 = x[6];
+    let dq2 = x[7];
+    let dq3 = x[8];
+    let dq4 = x[9];
+    let dq5 = x[10];
+    let dq6 = x[11];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = fma(-t0, t2, t1 * t3);
+    let t11 = p.c6x * t8;
+    let t12 = p.c6z * t9;
+    let t13 = t11 + t12;
+    let t14 = p.c6z * p.c6z;
+    let t15 = p.c6x * p.c6x;
+    let t16 = -t1;
+    let t17 = t0;
+    let t18 = -t0;
+    let t19 = t2 * t16;
+    let t20 = t3 * t16;
+    let t21 = fma(-t3, t17, t19);
+    let t22 = fma(t2, t17, t20);
+    let t23 = p.o3z * t17;
+    let t24 = p.o2y + p.o3y;
+    let t25 = fma(t2, t18, -t20);
+    let t26 = fma(t3, t18, t19);
+    let t27 = p.o3z * t16;
+    let t28 = fma(-t4, t22, -t5 * t21);
+    let t29 = fma(-t5, t22, t4 * t21);
+    let t30 = fma(p.o4z, t22, t23);
+    let t31 = fma(-t4, t26, -t5 * t25);
+    let t32 = fma(-t5, t26, t4 * t25);
+    let t33 = fma(p.o4z, t26, t27);
+    let t34 = t6 * t28;
+    let t35 = -t7 * t28;
+    let t36 = t7;
+    let t37 = t6;
+    let t38 = p.o5y + t24;
+    let t39 = t6 * t31;
+    let t40 = -t7 * t31;
+    let t41 = fma(-t9, t29, t8 * t34);
+    let t42 = fma(t8, t29, t9 * t34);
+    let t43 = fma(p.o6z, t29, t30);
+    let t44 = t8 * t36;
+    let t45 = t9 * t36;
+    let t46 = fma(-t9, t32, t8 * t39);
+    let t47 = fma(t8, t32, t9 * t39);
+    let t48 = fma(p.o6z, t32, t33);
+    let t49 = p.c6y * t7;
+    let t50 = p.c6z * t8;
+    let t51 = fma(t1, fma(-t2, t4, t3 * t5), t0 * fma(-t3, t4, -t2 * t5));
+    let t52 = p.c6x * t9;
+    let t53 = t4 * fma(t6, t13, -t49);
+    let t54 = p.o6z + t50 - t52;
+    let t55 = p.m3 * p.c3z;
+    let t56 = fma(p.m6, t14 - t15, p.i6xx - p.i6zz);
+    let t57 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
+    let t58 = t5 * t54;
+    let t59 = -t11 - t12;
+    let t60 = fma(t6, t59, t49);
+    let t61 = t4 * t60;
+    let t62 = t5 * (t52 - p.o6z - t50);
+    let t63 = t50 - t52;
+    let t64 = -dq1;
+    let t65 = p.c2z * t17;
+    let t66 = p.c2z * t16;
+    let t67 = fma(p.i2zz * t16, t17, p.i2xx * t16 * t18);
+    let t68 = p.m2 * t65;
+    let t69 = p.o2y * p.m2;
+    let t70 = p.m2 * fma(t66, t66, fma(t65, t65, p.o2y * p.o2y));
+    let t71 = -p.o2y * t68;
+    let t72 = fma(-t66, t68, t67);
+    let t73 = dq1 * t65;
+    let t74 = -dq2 * t65;
+    let t75 = p.m2 * t73;
+    let t76 = p.m2 * t74;
+    let t77 = p.m2 * fma(t66, t74, fma(p.o2y, t73, t65 * fma(-dq1, p.o2y, dq2 * t66)));
+    let t78 = -t27;
+    let t79 = dq2 + dq3;
+    let t80 = dq3 * t78;
+    let t81 = dq3 * t23;
+    let t82 = fma(t23, t79, -t81);
+    let t83 = dq1 * t78;
+    let t84 = fma(-t78, t79, t80);
+    let t85 = fma(p.c3z, t22, t23);
+    let t86 = fma(p.c3z, t26, t27);
+    let t87 = fma(p.i3zz * t22, t26, p.i3xx * t21 * t25);
+    let t88 = p.m3 * t85;
+    let t89 = p.m3 * t24;
+    let t90 = p.m3 * t86;
+    let t91 = t24 * t24;
+    let t92 = p.m3 * fma(t86, t86, fma(t85, t85, t91));
+    let t93 = -t24 * t88;
+    let t94 = fma(-t86, t88, t87);
+    let t95 = dq1 * t24;
+    let t96 = fma(t79, t86, t80) - t95;
+    let t97 = dq1 * t85;
+    let t98 = fma(-t79, t85, t81);
+    let t99 = p.m3 * t97;
+    let t100 = p.m3 * t98;
+    let t101 = p.m3 * fma(t86, t98, fma(t24, t97, t85 * t96));
+    let t102 = -t33;
+    let t103 = dq4 + t79;
+    let t104 = fma(dq4, t102, t80);
+    let t105 = fma(dq4, t30, t81);
+    let t106 = t30 * t103;
+    let t107 = t106 - t105;
+    let t108 = dq1 * t102;
+    let t109 = fma(-t102, t103, t104);
+    let t110 = fma(p.i4zz * t29, t32, p.i4xx * t28 * t31);
+    let t111 = p.m4 * t30;
+    let t112 = p.m4 * t24;
+    let t113 = p.m4 * t33;
+    let t114 = t30 * t30;
+    let t115 = t33 * t33;
+    let t116 = p.m4 * (t91 + t114 + t115);
+    let t117 = -t24 * t111;
+    let t118 = fma(-t33, t111, t110);
+    let t119 = t33 * t103;
+    let t120 = t104 - t95 + t119;
+    let t121 = dq1 * t30;
+    let t122 = t105 - t106;
+    let t123 = p.m4 * t121;
+    let t124 = p.m4 * t122;
+    let t125 = p.m4 * fma(t33, t122, fma(t24, t121, t30 * t120));
+    let t126 = t32 * t38;
+    let t127 = fma(-t30, t32, t29 * t33);
+    let t128 = -t29 * t38;
+    let t129 = dq5 * t29;
+    let t130 = fma(dq5, t32, dq1);
+    let t131 = fma(dq5, t126, t104);
+    let t132 = dq5 * t127;
+    let t133 = fma(dq5, t128, t105);
+    let t134 = t32 * t103;
+    let t135 = fma(-t32, t129, t29 * t130);
+    let t136 = -t29 * t103;
+    let t137 = fma(t32, t132, fma(-t127, t130, t103 * t128));
+    let t138 = fma(-t32, t131, fma(t29, t133, fma(-t128, t129, t126 * t130)));
+    let t139 = fma(-t29, t132, fma(-t103, t126, t127 * t129));
+    let t140 = fma(p.i5zz * t29, t29, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34));
+    let t141 = fma(p.i5yy * t35, t37, p.i5xx * t34 * t36);
+    let t142 = fma(p.i5zz * t29, t32, fma(p.i5yy * t35, t40, p.i5xx * t34 * t39));
+    let t143 = fma(p.i5yy * t37, t37, p.i5xx * t36 * t36);
+    let t144 = fma(p.i5yy * t37, t40, p.i5xx * t36 * t39);
+    let t145 = fma(p.i5zz * t32, t32, fma(p.i5yy * t40, t40, p.i5xx * t39 * t39));
+    let t146 = p.m5 * t30;
+    let t147 = p.m5 * t38;
+    let t148 = p.m5 * t33;
+    let t149 = p.m5 * fma(t38, t38, t114 + t115);
+    let t150 = fma(-t30, t146, t140) + t149;
+    let t151 = fma(-t38, t146, t141);
+    let t152 = fma(-t33, t146, t142);
+    let t153 = fma(-t38, t147, t143 + t149);
+    let t154 = fma(-t33, t147, t144);
+    let t155 = fma(-t33, t148, t145 + t149);
+    let t156 = fma(-t38, t130, t119 + t131);
+    let t157 = fma(-t33, t129, fma(t30, t130, t132));
+    let t158 = fma(t38, t129, t133 - t106);
+    let t159 = t129 * t144;
+    let t160 = p.m5 * t156;
+    let t161 = p.m5 * t157;
+    let t162 = p.m5 * t158;
+    let t163 = p.m5 * fma(t33, t158, fma(t38, t157, t30 * t156));
+    let t164 = fma(-t37, t48, t38 * t40);
+    let t165 = fma(-t40, t43, t35 * t48);
+    let t166 = fma(-t35, t38, t37 * t43);
+    let t167 = fma(dq6, t35, t129);
+    let t168 = fma(dq6, t37, t103);
+    let t169 = fma(dq6, t40, t130);
+    let t170 = fma(dq6, t164, t131);
+    let t171 = fma(dq6, t165, t132);
+    let t172 = fma(dq6, t166, t133);
+    let t173 = fma(-t37, t169, t40 * t168);
+    let t174 = fma(-t40, t167, t35 * t169);
+    let t175 = fma(-t35, t168, t37 * t167);
+    let t176 = fma(-t37, t172, fma(t40, t171, fma(-t165, t169, t166 * t168)));
+    let t177 = fma(-t40, t170, fma(t35, t172, fma(-t166, t167, t164 * t169)));
+    let t178 = fma(-t35, t171, fma(t37, t170, fma(-t164, t168, t165 * t167)));
+    let t179 = fma(p.c6z, t42, fma(p.c6y, t35, fma(p.c6x, t41, t43)));
+    let t180 = fma(p.c6z, t45, fma(p.c6y, t37, fma(p.c6x, t44, t38)));
+    let t181 = fma(p.c6z, t47, fma(p.c6y, t40, fma(p.c6x, t46, t48)));
+    let t182 = fma(p.i6xz, t42, fma(p.i6xy, t35, p.i6xx * t41));
+    let t183 = fma(p.i6yz, t42, fma(p.i6yy, t35, p.i6xy * t41));
+    let t184 = fma(p.i6zz, t42, fma(p.i6yz, t35, p.i6xz * t41));
+    let t185 = fma(p.i6xz, t45, fma(p.i6xy, t37, p.i6xx * t44));
+    let t186 = fma(p.i6yz, t45, fma(p.i6yy, t37, p.i6xy * t44));
+    let t187 = fma(p.i6zz, t45, fma(p.i6yz, t37, p.i6xz * t44));
+    let t188 = fma(t42, t184, fma(t35, t183, t41 * t182));
+    let t189 = fma(t45, t184, fma(t37, t183, t44 * t182));
+    let t190 = fma(t47, t184, fma(t40, t183, t46 * t182));
+    let t191 = fma(t45, t187, fma(t37, t186, t44 * t185));
+    let t192 = fma(t47, t187, fma(t40, t186, t46 * t185));
+    let t193 = fma(
+        t47,
+        fma(p.i6zz, t47, fma(p.i6yz, t40, p.i6xz * t46)),
+        fma(
+            t40,
+            fma(p.i6yz, t47, fma(p.i6yy, t40, p.i6xy * t46)),
+            t46 * fma(p.i6xz, t47, fma(p.i6xy, t40, p.i6xx * t46)),
+        ),
+    );
+    let t194 = p.m6 * t179;
+    let t195 = p.m6 * t180;
+    let t196 = p.m6 * t181;
+    let t197 = p.m6 * fma(t181, t181, fma(t180, t180, t179 * t179));
+    let t198 = fma(-t179, t194, t188) + t197;
+    let t199 = fma(-t180, t194, t189);
+    let t200 = fma(-t181, t194, t190);
+    let t201 = fma(-t180, t195, t191 + t197);
+    let t202 = fma(-t181, t195, t192);
+    let t203 = fma(-t181, t196, t193 + t197);
+    let t204 = fma(-t169, t180, fma(t168, t181, t170));
+    let t205 = fma(-t167, t181, fma(t169, t179, t171));
+    let t206 = fma(-t168, t179, fma(t167, t180, t172));
+    let t207 = t168 * t190;
+    let t208 = t169 * t189;
+    let t209 = t167 * t192;
+    let t210 = p.m6 * t204;
+    let t211 = p.m6 * t205;
+    let t212 = p.m6 * t206;
+    let t213 = p.m6 * fma(t181, t206, fma(t180, t205, t179 * t204));
+    let t0_f = fma(-t169, t191, fma(t168, t192, fma(-t167, t190, t169 * t188)));
+    let t214 = fma(-t179, t211, fma(-t180, t210, t0_f));
+    let t1_f = fma(-t169, t192, fma(t168, t193, fma(-t168, t188, t167 * t189)));
+    let t215 = fma(-t179, t212, fma(-t181, t210, t1_f));
+    let t216 = fma(-2.0 * t180, t211, fma(2.0, t213, fma(-2.0, t209, 2.0 * t208)));
+    let t2_f = fma(-t167, t193, fma(t169, t190, fma(-t168, t189, t167 * t191)));
+    let t217 = fma(-t180, t212, fma(-t181, t211, t2_f));
+    let t218 = fma(-2.0 * t181, t212, fma(2.0, t213, fma(-2.0, t207, 2.0 * t209)));
+    let t3_f = fma(t172, t195, fma(t169, t200, fma(t168, t199, t167 * t198)));
+    let t219 = fma(-t171, t196, t3_f);
+    let t4_f = fma(t170, t196, fma(t169, t202, fma(t168, t201, t167 * t199)));
+    let t220 = fma(-t172, t194, t4_f);
+    let t5_f = fma(t171, t194, fma(t169, t203, fma(t168, t202, t167 * t200)));
+    let t221 = fma(-t170, t195, t5_f);
+    let t222 = fma(t168, t196, fma(-t169, t195, p.m6 * t170));
+    let t223 = fma(t169, t194, fma(-t167, t196, p.m6 * t171));
+    let t224 = fma(t167, t195, fma(-t168, t194, p.m6 * t172));
+    let t6_f = fma(t166, t195, fma(t40, t200, fma(t37, t199, t35 * t198)));
+    let t225 = fma(-t165, t196, t6_f);
+    let t7_f = fma(t164, t196, fma(t40, t202, fma(t37, t201, t35 * t199)));
+    let t226 = fma(-t166, t194, t7_f);
+    let t8_f = fma(t165, t194, fma(t40, t203, fma(t37, t202, t35 * t200)));
+    let t227 = fma(-t164, t195, t8_f);
+    let t228 = fma(t37, t196, fma(-t40, t195, p.m6 * t164));
+    let t229 = fma(t40, t194, fma(-t35, t196, p.m6 * t165));
+    let t230 = fma(t35, t195, fma(-t37, t194, p.m6 * t166));
+    let t9_f = fma(
+        t166,
+        t211,
+        fma(
+            t40,
+            t215,
+            fma(
+                t37,
+                t214,
+                t35 * fma(-2.0 * t179, t210, fma(2.0, t213, fma(-2.0, t208, 2.0 * t207))),
+            ),
+        ),
+    );
+    let t231 = fma(-t165, t212, t9_f);
+    let t10_f = fma(t164, t212, fma(t40, t217, fma(t37, t216, t35 * t214)));
+    let t232 = fma(-t166, t210, t10_f);
+    let t11_f = fma(t165, t210, fma(t40, t218, fma(t37, t217, t35 * t215)));
+    let t233 = fma(-t164, t211, t11_f);
+    let t234 = fma(-t40, t211, t37 * t212);
+    let t235 = fma(-t35, t212, t40 * t210);
+    let t236 = fma(-t37, t210, t35 * t211);
+    let t237 = fma(-t166, t223, fma(t165, t224, fma(-t40, t220, t37 * t221)));
+    let t238 = fma(-t164, t224, fma(t166, t222, fma(-t35, t221, t40 * t219)));
+    let t239 = fma(-t165, t222, fma(t164, t223, fma(-t37, t219, t35 * t220)));
+    let t240 = fma(-t40, t223, t37 * t224);
+    let t241 = fma(-t35, t224, t40 * t222);
+    let t242 = fma(-t37, t222, t35 * t223);
+    let t12_f = fma(t176, t196, fma(t175, t202, fma(t174, t201, t173 * t199)));
+    let t243 = fma(0.5, t238, fma(0.5, t232, fma(-t178, t194, t12_f)));
+    let t13_f = fma(t177, t194, fma(t175, t203, fma(t174, t202, t173 * t200)));
+    let t244 = fma(0.5, t239, fma(0.5, t233, fma(-t176, t195, t13_f)));
+    let t14_f = fma(0.5, t234, fma(t174, t196, fma(-t175, t195, p.m6 * t176)));
+    let t245 = fma(0.5, t240, t14_f);
+    let t15_f = fma(0.5, t236, fma(t173, t195, fma(-t174, t194, p.m6 * t178)));
+    let t246 = fma(0.5, t242, t15_f);
+    let t247 = fma(-0.5, t238, 0.5 * t232);
+    let t248 = fma(-0.5, t239, 0.5 * t233);
+    let t249 = fma(-0.5, t240, 0.5 * t234);
+    let t250 = fma(-0.5, t242, 0.5 * t236);
+    let t251 = p.m5 + p.m6;
+    let t252 = t146 + t194;
+    let t253 = t147 + t195;
+    let t254 = t148 + t196;
+    let t255 = t151 + t199;
+    let t256 = t152 + t200;
+    let t257 = t153 + t201;
+    let t258 = t154 + t202;
+    let t259 = t155 + t203;
+    let t260 = t160 + t210;
+    let t261 = t161 + t211;
+    let t262 = t162 + t212;
+    let t16_f = fma(-t129, t145, fma(t130, t142, fma(-t103, t141, t129 * t143)));
+    let t263 = fma(-t38, t162, fma(-t33, t161, t16_f)) + t217;
+    let t264 = fma(-2.0 * t33, t162, fma(2.0, t163, fma(-2.0 * t103, t142, 2.0 * t159)))
+        + t218;
+    let t17_f = fma(t133, t147, fma(t130, t152, fma(t103, t151, t129 * t150)));
+    let t265 = fma(-t132, t148, t17_f) + t219;
+    let t266 = fma(t103, t148, fma(-t130, t147, p.m5 * t131)) + t222;
+    let t267 = fma(t130, t146, fma(-t129, t148, p.m5 * t132)) + t223;
+    let t268 = fma(t129, t147, fma(-t103, t146, p.m5 * t133)) + t224;
+    let t269 = fma(-t127, t254, fma(t128, t253, fma(t32, t256, t29 * (t150 + t198))));
+    let t270 = fma(-t128, t252, fma(t126, t254, fma(t32, t258, t29 * t255)));
+    let t271 = fma(-t126, t253, fma(t127, t252, fma(t32, t259, t29 * t256)));
+    let t272 = fma(-t32, t253, t126 * t251);
+    let t273 = fma(t32, t252, fma(-t29, t254, t127 * t251));
+    let t274 = fma(t29, t253, t128 * t251);
+    let t18_f = fma(-t130, t143, fma(t103, t144, fma(-t129, t142, t130 * t140)));
+    let t275 = fma(
+        -t128,
+        t260,
+        fma(
+            t126,
+            t262,
+            fma(t32, t263, t29 * (fma(-t30, t161, fma(-t38, t160, t18_f)) + t214)),
+        ),
+    );
+    let t19_f = fma(-t130, t144, fma(t103, t145, fma(-t103, t140, t129 * t141)));
+    let t276 = fma(
+        -t126,
+        t261,
+        fma(
+            t127,
+            t260,
+            fma(t32, t264, t29 * (fma(-t30, t162, fma(-t33, t160, t19_f)) + t215)),
+        ),
+    );
+    let t277 = -t32 * t261;
+    let t278 = t29 * t261;
+    let t20_f = fma(t132, t146, fma(t130, t155, fma(t103, t154, t129 * t152)));
+    let t279 = fma(
+        -t126,
+        t268,
+        fma(t128, t266, fma(-t29, fma(-t131, t147, t20_f) + t221, t32 * t265)),
+    );
+    let t21_f = fma(t131, t148, fma(t130, t154, fma(t103, t153, t129 * t151)));
+    let t280 = fma(-t127, t266, fma(t126, t267, t29 * (fma(-t133, t146, t21_f) + t220)));
+    let t281 = -t32 * t267;
+    let t282 = t29 * t267;
+    let t22_f = fma(t137, t254, fma(t136, t258, fma(t135, t257, t134 * t255)));
+    let t283 = fma(0.5, t279, fma(0.5, t275, fma(-t139, t252, t22_f)));
+    let t23_f = fma(0.5, t277, fma(t135, t254, fma(-t136, t253, t137 * t251)));
+    let t284 = fma(0.5, t281, t23_f);
+    let t24_f = fma(0.5, t278, fma(t134, t253, fma(-t135, t252, t139 * t251)));
+    let t285 = fma(0.5, t282, t24_f);
+    let t286 = fma(-0.5, t279, 0.5 * t275);
+    let t287 = fma(-0.5, t281, 0.5 * t277);
+    let t288 = fma(-0.5, t282, 0.5 * t278);
+    let t289 = p.m4 + t251;
+    let t290 = t111 + t252;
+    let t291 = t112 + t253;
+    let t292 = t113 + t254;
+    let t293 = t117 + t255;
+    let t294 = t118 + t256;
+    let t295 = fma(-t24, t112, p.i4yy + t116) + t257;
+    let t296 = -t33 * t112 + t258;
+    let t297 = fma(p.m4, t120, t260);
+    let t298 = t123 + t261;
+    let t299 = t124 + t262;
+    let t300 = fma(-2.0 * t24, t123, 2.0 * t125)
+        + (fma(-2.0 * t38, t161, fma(2.0, t163, fma(-2.0, t159, 2.0 * t130 * t141)))
+            + t216);
+    let t301 = fma(-t24, t124, fma(-t33, t123, dq1 * t110)) + t263;
+    let t302 = fma(t105, t112, fma(dq1, t118, t103 * t117)) + t265;
+    let t303 = fma(t103, t113, fma(-dq1, t112, p.m4 * t104)) + t266;
+    let t304 = fma(dq1, t111, t267);
+    let t305 = fma(-t103, t111, p.m4 * t105) + t268;
+    let t306 = fma(-t30, t290, fma(t102, t292, t295));
+    let t307 = fma(t102, t289, t292);
+    let t308 = fma(t30, t289, -t290);
+    let t309 = fma(-t30, t297, fma(t102, t299, t300));
+    let t310 = fma(-t102, t298, t301);
+    let t311 = -t297;
+    let t312 = fma(-t102, t305, t30 * t303);
+    let t313 = fma(t102, t304, -t302);
+    let t314 = -t303;
+    let t25_f = fma(0.5, t309, fma(-t109, t290, fma(t107, t292, t64 * t293)));
+    let t315 = fma(0.5, t312, t25_f);
+    let t316 = fma(-0.5, t312, 0.5 * t309);
+    let t317 = fma(-0.5, t305, 0.5 * t299);
+    let t318 = fma(-0.5, t314, 0.5 * t311);
+    let t319 = p.m3 + t289;
+    let t320 = t88 + t290;
+    let t321 = t89 + t291;
+    let t322 = t90 + t292;
+    let t323 = t93 + t293;
+    let t324 = t94 + t294;
+    let t325 = fma(-t24, t89, p.i3yy + t92) + t295;
+    let t326 = -t86 * t89 + t296;
+    let t327 = fma(p.m3, t96, t297);
+    let t328 = t100 + t299;
+    let t329 = fma(-2.0 * t24, t99, 2.0 * t101) + t300;
+    let t330 = fma(-t24, t100, fma(-t86, t99, dq1 * t87)) + t301;
+    let t331 = fma(t81, t89, fma(dq1, t94, t79 * t93)) + t302;
+    let t332 = fma(t79, t90, fma(-dq1, t89, p.m3 * t80)) + t303;
+    let t333 = fma(-t79, t88, p.m3 * t81) + t305;
+    let t334 = fma(-t23, t320, fma(t78, t322, t325));
+    let t335 = fma(t78, t319, t322);
+    let t336 = fma(t23, t319, -t320);
+    let t337 = fma(-t23, t327, fma(t78, t328, t329));
+    let t338 = fma(-t78, t99 + t298, t330);
+    let t339 = fma(-t78, t333, t23 * t332);
+    let t340 = fma(t78, fma(dq1, t88, t304), -t331);
+    let t341 = fma(-0.5, t339, 0.5 * t337);
+    let t342 = fma(-p.o2y, t76, fma(-t66, t75, dq1 * t67)) + t330;
+    let t343 = -(fma(dq1, t72, dq2 * t71) + t331);
+    let t344 = p.i1zz
+        + (fma(-t66, p.m2 * t66, fma(p.i2zz * t16, t16, p.i2xx * t18 * t18) + t70)
+            + (fma(-t86, t90, fma(p.i3zz * t26, t26, p.i3xx * t25 * t25) + t92)
+                + (fma(-t33, t113, fma(p.i4zz * t32, t32, p.i4xx * t31 * t31) + t116)
+                    + t259)));
+    let t345 = t64 * fma(t23, t321, t323);
+    let t346 = t64 * fma(t30, t291, t293);
+    let t347 = t64 * t269;
+    let t348 = t64 * t225;
+    let t349 = t2 * (t53 - p.o4z + t58);
+    let t350 = fma(t5, t60, t4 * t54);
+    let t351 = t3 * t350;
+    let t352 = t2 * t350;
+    let t353 = t1 * fma(t3, p.o4z + t61 + t62, t352);
+    let t354 = fma(p.g * p.m6 * t4 * t6, t63, p.g * p.m6 * t5 * t59);
+    let t355 = 1.0 / t344;
+    let t356 = (-t66 * t69 + t326) * t355;
+    let t357 = fma(-t78, t321, t326) * t355;
+    let t358 = fma(-t102, t291, t296) * t355;
+    let t359 = t271 * t355;
+    let t360 = t227 * t355;
+    let t361 = fma(-t344 * t356, t356, fma(-p.o2y, t69, p.i2yy + t70) + t325);
+    let t362 = 1.0 / t361;
+    let t363 = t362 * fma(-t344 * t356, t357, t334);
+    let t364 = t362 * fma(-t344 * t356, t358, t306);
+    let t365 = t362 * fma(-t344 * t356, t359, t270);
+    let t366 = t362 * fma(-t344 * t356, t360, t226);
+    let t26_f = fma(-t344 * t357, t357, fma(t23, t336, fma(t78, t335, t334)));
+    let t367 = fma(-t361 * t363, t363, t26_f);
+    let t368 = 1.0 / t367;
+    let t27_f = fma(-t344 * t357, t358, fma(t23, t308, fma(t78, t307, t306)));
+    let t369 = t368 * fma(-t361 * t363, t364, t27_f);
+    let t28_f = fma(-t344 * t357, t359, fma(t23, t274, fma(t78, t272, t270)));
+    let t370 = t368 * fma(-t361 * t363, t365, t28_f);
+    let t29_f = fma(-t344 * t357, t360, fma(t23, t230, fma(t78, t228, t226)));
+    let t371 = t368 * fma(-t361 * t363, t366, t29_f);
+    let t30_f = fma(-t344 * t358, t358, fma(t30, t308, fma(t102, t307, t306)));
+    let t372 = fma(-t367 * t369, t369, fma(-t361 * t364, t364, t30_f));
+    let t373 = 1.0 / t372;
+    let t31_f = fma(-t344 * t358, t359, fma(t30, t274, fma(t102, t272, t270)));
+    let t374 = t373 * fma(-t367 * t369, t370, fma(-t361 * t364, t365, t31_f));
+    let t32_f = fma(-t344 * t358, t360, fma(t30, t230, fma(t102, t228, t226)));
+    let t375 = t373 * fma(-t367 * t369, t371, fma(-t361 * t364, t366, t32_f));
+    let t33_f = fma(t127, t273, fma(t126, t272, fma(t32, t271, t29 * t269)));
+    let t34_f = fma(-t361 * t365, t365, fma(-t344 * t359, t359, fma(t128, t274, t33_f)));
+    let t376 = fma(-t372 * t374, t374, fma(-t367 * t370, t370, t34_f));
+    let t377 = 1.0 / t376;
+    let t35_f = fma(t127, t229, fma(t126, t228, fma(t32, t227, t29 * t225)));
+    let t36_f = fma(-t361 * t365, t366, fma(-t344 * t359, t360, fma(t128, t230, t35_f)));
+    let t378 = t377 * fma(-t372 * t374, t375, fma(-t367 * t370, t371, t36_f));
+    let t37_f = fma(0.5, t338, fma(-t82, t321, fma(t83, t320, t64 * t324)));
+    let t38_f = fma(0.5, t310, fma(-t107, t291, fma(t108, t290, t64 * t294)));
+    let t39_f = fma(t138, t252, fma(t136, t259, fma(t135, t258, t134 * t256)));
+    let t40_f = fma(
         -dq3,
-        fma(0.5, t312, t32_f),
+        fma(0.5, t340, t37_f),
         fma(
             -dq2,
-            fma(0.5, t315, fma(t46, t54 + t296, 0.5 * t314)),
+            fma(0.5, t343, fma(t64, t72 + t324, 0.5 * t342)),
             fma(
                 -dq1,
                 0.5
-                    * (fma(-2.0 * t48, t58, fma(-2.0 * dq2, t49, 2.0 * t59))
-                        + (fma(-2.0 * t68, t82, fma(-2.0 * t61, t69, 2.0 * t83))
-                            + (fma(-2.0 * t28, t106, fma(-2.0 * t85, t92, 2.0 * t107))
-                                + t238))),
+                    * (fma(-2.0 * t66, t76, fma(-2.0 * dq2, t67, 2.0 * t77))
+                        + (fma(-2.0 * t86, t100, fma(-2.0 * t79, t87, 2.0 * t101))
+                            + (fma(-2.0 * t33, t124, fma(-2.0 * t103, t110, 2.0 * t125))
+                                + t264))),
                 u[0],
             ),
         ),
     );
-    let t347 = fma(
+    let t379 = fma(
         -dq6,
-        t218,
+        t244,
         fma(
             -dq5,
-            fma(0.5, t252, fma(0.5, t248, fma(-t119, t227, t34_f))),
-            fma(-dq4, fma(0.5, t285, t33_f), t35_f),
+            fma(0.5, t280, fma(0.5, t276, fma(-t137, t253, t39_f))),
+            fma(-dq4, fma(0.5, t313, t38_f), t40_f),
         ),
     );
-    let t36_f = fma(0.5, t309, fma(-t66, t292, fma(t64, t294, t46 * t295)));
-    let t37_f = fma(
+    let t41_f = fma(0.5, t337, fma(-t84, t320, fma(t82, t322, t64 * t323)));
+    let t42_f = fma(
         -dq2,
-        fma(0.5, fma(-2.0 * p.o2y, t57, 2.0 * t59) + t301, t46 * (t53 + t295)),
+        fma(0.5, fma(-2.0 * p.o2y, t75, 2.0 * t77) + t329, t64 * (t71 + t323)),
         fma(
             -dq1,
-            fma(-0.5, t315, 0.5 * t314),
+            fma(-0.5, t343, 0.5 * t342),
             fma(
-                -t0,
+                -p.g,
                 fma(
-                    p.g,
+                    t1 * t3,
+                    fma(p.o4z, p.m4 + p.m5, t55),
                     fma(
-                        -p.m2,
-                        p.c2z,
-                        fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                        t0,
+                        fma(
+                            -p.m2,
+                            p.c2z,
+                            fma(
+                                t2,
+                                fma(p.o4z, -p.m4 - p.m5, -t55),
+                                p.o3z * (-p.m3 - p.m4 - p.m5),
+                            ),
+                        ),
+                        p.m6 * fma(t0, t349 - p.o3z + t351, t353),
                     ),
-                    t321,
                 ),
                 u[1],
-            ) - t322,
+            ),
         ),
     );
-    let t38_f = fma(
+    let t43_f = fma(
         -dq5,
-        t255,
-        fma(-dq4, t287, fma(-dq3, fma(0.5, t311, t36_f), t37_f)),
+        t283,
+        fma(-dq4, t315, fma(-dq3, fma(0.5, t339, t41_f), t42_f)),
     );
-    let t348 = fma(-t324, t347, fma(-dq6, t217, t38_f));
-    let t39_f = fma(
-        t60,
-        fma(-0.5, t305, 0.5 * t300),
-        fma(t66, t308, fma(t64, t307, t313 + t317)),
+    let t380 = fma(-t356, t379, fma(-dq6, t243, t43_f));
+    let t44_f = fma(
+        t78,
+        fma(-0.5, t333, 0.5 * t328),
+        fma(t84, t336, fma(t82, t335, t341 + t345)),
     );
-    let t40_f = fma(
+    let t45_f = fma(
         -dq2,
-        t313 + t317,
+        t341 + t345,
         fma(
             -dq1,
-            fma(-0.5, t312, 0.5 * t310),
-            fma(-t0, fma(p.g * p.o6z * p.m6 * t3, t4, t321), u[2] - t322),
+            fma(-0.5, t340, 0.5 * t338),
+            fma(
+                -p.g,
+                fma(
+                    p.m3 * p.c3z,
+                    t10,
+                    fma(
+                        p.o4z,
+                        fma(p.m5, t10, p.m4 * t10),
+                        p.m6 * fma(t0, t349 + t351, t353),
+                    ),
+                ),
+                u[2],
+            ),
         ),
     );
-    let t41_f = fma(
+    let t46_f = fma(
         -dq5,
-        fma(t18, t257, fma(t60, t256, t255)),
+        fma(t23, t285, fma(t78, t284, t283)),
         fma(
             -dq4,
             fma(
-                t18,
-                fma(0.5, t286, fma(0.5, t283, fma(t46, t263, t91 * t261))),
-                fma(t60, fma(t89, t261, fma(0.5, t277, 0.5 * t271)), t287),
+                t23,
+                fma(0.5, t314, fma(0.5, t311, fma(t64, t291, t109 * t289))),
+                fma(t78, fma(t107, t289, fma(0.5, t305, 0.5 * t299)), t315),
             ),
-            fma(-dq3, fma(t18, fma(-0.5, -t304, 0.5 * (-t299)), t39_f), t40_f),
+            fma(-dq3, fma(t23, fma(-0.5, -t332, 0.5 * (-t327)), t44_f), t45_f),
         ),
     );
-    let t349 = fma(
-        -t331,
-        t348,
-        fma(-t325, t347, fma(-dq6, fma(t18, t220, fma(t60, t219, t217)), t41_f)),
+    let t381 = fma(
+        -t363,
+        t380,
+        fma(-t357, t379, fma(-dq6, fma(t23, t246, fma(t78, t245, t243)), t46_f)),
     );
-    let t42_f = fma(t60, t289, fma(t66, t280, fma(t64, t279, t288 + t318)));
-    let t43_f = fma(t84, t289, fma(t91, t280, fma(t89, t279, t288 + t318)));
-    let t44_f = fma(
+    let t47_f = fma(t78, t317, fma(t84, t308, fma(t82, t307, t316 + t346)));
+    let t48_f = fma(t102, t317, fma(t109, t308, fma(t107, t307, t316 + t346)));
+    let t49_f = fma(
         -dq2,
-        t288 + t318,
+        t316 + t346,
         fma(
             -dq1,
-            fma(-0.5, t285, 0.5 * t282),
+            fma(-0.5, t313, 0.5 * t310),
             fma(
-                -p.g * p.o6z * p.m6,
-                fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
+                -p.g * p.m6,
+                fma(t1, fma(t3, t61 + t62, t352), t0 * fma(t2, t53 + t58, t351)),
                 u[3],
             ),
         ),
     );
-    let t45_f = fma(
+    let t50_f = fma(
         -dq5,
-        fma(t25, t257, fma(t84, t256, t255)),
-        fma(-dq4, fma(t25, t290, t43_f), fma(-dq3, fma(t18, t290, t42_f), t44_f)),
+        fma(t30, t285, fma(t102, t284, t283)),
+        fma(-dq4, fma(t30, t318, t48_f), fma(-dq3, fma(t23, t318, t47_f), t49_f)),
     );
-    let t46_f = fma(
-        -t332,
-        t348,
-        fma(-t326, t347, fma(-dq6, fma(t25, t220, fma(t84, t219, t217)), t45_f)),
-    );
-    let t350 = fma(-t337, t349, t46_f);
-    let t47_f = fma(t66, t246, fma(t65, t245, fma(t64, t244, t258 + t319)));
-    let t48_f = fma(t91, t246, fma(t90, t245, fma(t89, t244, t258 + t319)));
-    let t49_f = fma(t161, t169, fma(t158, t174, fma(t157, t173, t156 * t172)));
-    let t50_f = fma(0.5, t209, fma(t158, t168, fma(-t156, t170, p.m6 * t160)));
     let t51_f = fma(
-        t109,
-        fma(0.5, t215, t50_f),
+        -t364,
+        t380,
+        fma(-t358, t379, fma(-dq6, fma(t30, t246, fma(t102, t245, t243)), t50_f)),
+    );
+    let t382 = fma(-t369, t381, t51_f);
+    let t52_f = fma(t84, t274, fma(t83, t273, fma(t82, t272, t286 + t347)));
+    let t53_f = fma(t109, t274, fma(t108, t273, fma(t107, t272, t286 + t347)));
+    let t54_f = fma(t178, t195, fma(t175, t200, fma(t174, t199, t173 * t198)));
+    let t55_f = fma(0.5, t235, fma(t175, t194, fma(-t173, t196, p.m6 * t177)));
+    let t56_f = fma(
+        t127,
+        fma(0.5, t241, t55_f),
         fma(
-            t108,
-            t219,
-            fma(t27, t218, t24 * fma(0.5, t211, fma(0.5, t205, fma(-t160, t170, t49_f)))),
+            t126,
+            t245,
+            fma(t32, t244, t29 * fma(0.5, t237, fma(0.5, t231, fma(-t177, t196, t54_f)))),
         ),
     );
-    let t52_f = fma(
-        -dq3,
-        fma(t18, t260, fma(t60, t259, t47_f)),
-        fma(-dq2, t258 + t319, fma(-dq1, fma(-0.5, t252, 0.5 * t248), u[4])),
-    );
-    let t53_f = fma(
-        -dq6,
-        fma(t110, t220, t51_f),
+    let t57_f = fma(
+        -dq2,
+        t286 + t347,
         fma(
-            -dq5 * dq6,
-            fma(-p.i6zz * t8, t9, p.i6xx * t8 * t9),
-            fma(-dq4, fma(t25, t260, fma(t84, t259, t48_f)), t52_f),
+            -dq1,
+            fma(-0.5, t280, 0.5 * t276),
+            fma(
+                -p.g * p.m6,
+                fma(p.c6y * t6, t51, t7 * fma(p.c6z * t9, t51, p.c6x * t8 * t51)),
+                u[4],
+            ),
         ),
     );
-    let t54_f = fma(-t338, t349, fma(-t333, t348, fma(-t327, t347, t53_f)));
-    let t351 = fma(-t342, t350, t54_f);
-    let t55_f = fma(
-        -t335 * t339,
-        t339,
-        fma(-t329 * t334, t334, fma(-t316 * t328, t328, p.i6yy)),
+    let t58_f = fma(
+        -dq5 * dq6,
+        fma(
+            0.5 * t9,
+            fma(-2.0 * t9, t57, t8 * t56),
+            0.5 * t8 * fma(2.0 * t8, t57, t9 * t56),
+        ),
+        fma(
+            -dq4,
+            fma(t30, t288, fma(t102, t287, t53_f)),
+            fma(-dq3, fma(t23, t288, fma(t78, t287, t52_f)), t57_f),
+        ),
     );
-    let t56_f = fma(t66, t204, fma(t65, t203, fma(t64, t202, t221 + t320)));
-    let t57_f = fma(t91, t204, fma(t90, t203, fma(t89, t202, t221 + t320)));
-    let t58_f = fma(t119, t202, fma(t118, t201, fma(t117, t200, t116 * t199)));
     let t59_f = fma(
-        t24,
-        fma(-0.5, t211, 0.5 * t205),
-        fma(t121, t204, fma(t120, t203, t58_f)),
+        -t365,
+        t380,
+        fma(-t359, t379, fma(-dq6, fma(t128, t246, t56_f), t58_f)),
     );
+    let t383 = fma(-t374, t382, fma(-t370, t381, t59_f));
     let t60_f = fma(
-        t109,
-        fma(-0.5, t215, 0.5 * t209),
-        fma(t108, t223, fma(t27, t222, t59_f)),
+        -t361 * t366,
+        t366,
+        fma(-t344 * t360, t360, fma(p.m6, t14 + t15, p.i6yy)),
     );
-    let t61_f = fma(
-        -dq3,
-        fma(t18, t224, fma(t60, t223, t56_f)),
-        fma(-dq2, t221 + t320, fma(-dq1, t222, u[5])),
+    let t61_f = fma(t84, t230, fma(t83, t229, fma(t82, t228, t247 + t348)));
+    let t62_f = fma(t109, t230, fma(t108, t229, fma(t107, t228, t247 + t348)));
+    let t63_f = fma(t137, t228, fma(t136, t227, fma(t135, t226, t134 * t225)));
+    let t64_f = fma(
+        t29,
+        fma(-0.5, t237, 0.5 * t231),
+        fma(t139, t230, fma(t138, t229, t63_f)),
     );
-    let t62_f = fma(
-        -t328,
-        t347,
+    let t65_f = fma(
+        t127,
+        fma(-0.5, t241, 0.5 * t235),
+        fma(t126, t249, fma(t32, t248, t64_f)),
+    );
+    let t66_f = fma(
+        -dq1,
+        t248,
         fma(
-            -dq5,
-            fma(t110, t224, t60_f),
-            fma(-dq4, fma(t25, t224, fma(t84, t223, t57_f)), t61_f),
+            -t1,
+            fma(
+                t3,
+                fma(p.g * p.m6 * t5 * t6, t52 - t50, p.g * p.m6 * t4 * t59),
+                t2 * t354,
+            ),
+            fma(
+                -t0,
+                fma(
+                    t3,
+                    t354,
+                    t2 * fma(p.g * p.m6 * t5 * t6, t63, p.g * p.m6 * t4 * t13),
+                ),
+                u[5],
+            ),
         ),
     );
-    let t63_f = fma(-t343, t350, fma(-t339, t349, fma(-t334, t348, t62_f)));
-    let t352 = (1.0 / fma(-t344 * t346, t346, fma(-t340 * t343, t343, t55_f)))
-        * fma(-t346, t351, t63_f);
-    let t353 = fma(-t346, t352, t345 * t351);
-    let t354 = fma(-t343, t352, fma(-t342, t353, t341 * t350));
-    let t355 = fma(-t339, t352, fma(-t338, t353, fma(-t337, t354, t336 * t349)));
-    let t64_f = fma(-t333, t353, fma(-t332, t354, fma(-t331, t355, t330 * t348)));
-    let t356 = fma(-t334, t352, t64_f);
-    let t65_f = fma(-t326, t354, fma(-t325, t355, fma(-t324, t356, t323 * t347)));
+    let t67_f = fma(
+        -dq4,
+        fma(t30, t250, fma(t102, t249, t62_f)),
+        fma(-dq3, fma(t23, t250, fma(t78, t249, t61_f)), fma(-dq2, t247 + t348, t66_f)),
+    );
+    let t68_f = fma(
+        -t366,
+        t380,
+        fma(-t360, t379, fma(-dq5, fma(t128, t250, t65_f), t67_f)),
+    );
+    let t384 = (1.0
+        / fma(
+            -t376 * t378,
+            t378,
+            fma(-t372 * t375, t375, fma(-t367 * t371, t371, t60_f)),
+        )) * fma(-t378, t383, fma(-t375, t382, fma(-t371, t381, t68_f)));
+    let t385 = fma(-t378, t384, t377 * t383);
+    let t386 = fma(-t375, t384, fma(-t374, t385, t373 * t382));
+    let t387 = fma(-t371, t384, fma(-t370, t385, fma(-t369, t386, t368 * t381)));
+    let t69_f = fma(-t365, t385, fma(-t364, t386, fma(-t363, t387, t362 * t380)));
+    let t388 = fma(-t366, t384, t69_f);
+    let t70_f = fma(-t358, t386, fma(-t357, t387, fma(-t356, t388, t355 * t379)));
     [
         dq1,
         dq2,
@@ -3033,12 +3300,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t328, t352, fma(-t327, t353, t65_f)),
-        t356,
-        t355,
-        t354,
-        t353,
-        t352,
+        fma(-t360, t384, fma(-t359, t385, t70_f)),
+        t388,
+        t387,
+        t386,
+        t385,
+        t384,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -3143,1340 +3410,1360 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t6 = q5.sin();
     let t7 = q6.cos();
     let t8 = q6.sin();
-    let t9 = p.i6yy * t5;
-    let t10 = -q2.sin();
-    let t11 = t0;
-    let t12 = -t0;
-    let t13 = t1 * t10;
-    let t14 = t2 * t10;
-    let t15 = fma(-t2, t11, t13);
-    let t16 = fma(t1, t11, t14);
-    let t17 = p.o3z * t11;
-    let t18 = p.o2y + p.o3y;
-    let t19 = fma(t1, t12, -t14);
-    let t20 = fma(t2, t12, t13);
-    let t21 = p.o3z * t10;
-    let t22 = fma(-t3, t16, -t4 * t15);
-    let t23 = fma(-t4, t16, t3 * t15);
-    let t24 = fma(p.o4z, t16, t17);
-    let t25 = fma(-t3, t20, -t4 * t19);
-    let t26 = fma(-t4, t20, t3 * t19);
-    let t27 = fma(p.o4z, t20, t21);
-    let t28 = t5 * t22;
-    let t29 = -t6 * t22;
-    let t30 = t6;
-    let t31 = t5;
-    let t32 = p.o5y + t18;
-    let t33 = t5 * t25;
-    let t34 = -t6 * t25;
-    let t35 = fma(-t8, t23, t7 * t28);
-    let t36 = fma(t7, t23, t8 * t28);
-    let t37 = fma(p.o6z, t23, t24);
-    let t38 = t7 * t30;
-    let t39 = t8 * t30;
-    let t40 = fma(-t8, t26, t7 * t33);
-    let t41 = fma(t7, t26, t8 * t33);
-    let t42 = fma(p.o6z, t26, t27);
-    let t43 = fma(-p.i6zz * t7, t8, p.i6xx * t7 * t8);
-    let t44 = -dq1;
-    let t45 = p.c2z * t11;
-    let t46 = p.c2z * t10;
-    let t47 = fma(p.i2zz * t10, t11, p.i2xx * t10 * t12);
-    let t48 = p.m2 * t45;
-    let t49 = p.o2y * p.m2;
-    let t50 = p.m2 * fma(t46, t46, fma(p.o2y, p.o2y, t45 * t45));
-    let t51 = -p.o2y * t48;
-    let t52 = fma(-t46, t48, t47);
-    let t53 = dq1 * t45;
-    let t54 = -dq2 * t45;
-    let t55 = p.m2 * t53;
-    let t56 = p.m2 * t54;
-    let t57 = p.m2 * fma(t46, t54, fma(p.o2y, t53, t45 * fma(-dq1, p.o2y, dq2 * t46)));
-    let t58 = -t21;
-    let t59 = dq2 + dq3;
-    let t60 = dq3 * t58;
-    let t61 = dq3 * t17;
-    let t62 = fma(t17, t59, -t61);
-    let t63 = dq1 * t58;
-    let t64 = fma(-t58, t59, t60);
-    let t65 = fma(p.c3z, t16, t17);
-    let t66 = fma(p.c3z, t20, t21);
-    let t67 = fma(p.i3zz * t16, t20, p.i3xx * t15 * t19);
-    let t68 = p.m3 * t65;
-    let t69 = p.m3 * t18;
-    let t70 = p.m3 * t66;
-    let t71 = t18 * t18;
-    let t72 = p.m3 * fma(t66, t66, fma(t65, t65, t71));
-    let t73 = -t18 * t68;
-    let t74 = fma(-t66, t68, t67);
-    let t75 = dq1 * t18;
-    let t76 = fma(t59, t66, t60) - t75;
-    let t77 = dq1 * t65;
-    let t78 = fma(-t59, t65, t61);
-    let t79 = p.m3 * t77;
-    let t80 = p.m3 * t78;
-    let t81 = p.m3 * fma(t66, t78, fma(t18, t77, t65 * t76));
-    let t82 = -t27;
-    let t83 = dq4 + t59;
-    let t84 = fma(dq4, t82, t60);
-    let t85 = fma(dq4, t24, t61);
-    let t86 = t24 * t83;
-    let t87 = t86 - t85;
-    let t88 = dq1 * t82;
-    let t89 = fma(-t82, t83, t84);
-    let t90 = fma(p.i4zz * t23, t26, p.i4xx * t22 * t25);
-    let t91 = p.m4 * t24;
-    let t92 = p.m4 * t18;
-    let t93 = p.m4 * t27;
-    let t94 = t24 * t24;
-    let t95 = t27 * t27;
-    let t96 = p.m4 * (t71 + t94 + t95);
-    let t97 = -t18 * t91;
-    let t98 = fma(-t27, t91, t90);
-    let t99 = t27 * t83;
-    let t100 = t84 - t75 + t99;
-    let t101 = dq1 * t24;
-    let t102 = t85 - t86;
-    let t103 = p.m4 * t101;
-    let t104 = p.m4 * t102;
-    let t105 = p.m4 * fma(t27, t102, fma(t18, t101, t24 * t100));
-    let t106 = t26 * t32;
-    let t107 = fma(-t24, t26, t23 * t27);
-    let t108 = -t23 * t32;
-    let t109 = dq5 * t23;
-    let t110 = fma(dq5, t26, dq1);
-    let t111 = fma(dq5, t106, t84);
-    let t112 = dq5 * t107;
-    let t113 = fma(dq5, t108, t85);
-    let t114 = t26 * t83;
-    let t115 = fma(-t26, t109, t23 * t110);
-    let t116 = -t23 * t83;
-    let t117 = fma(t26, t112, fma(-t107, t110, t83 * t108));
-    let t118 = fma(-t26, t111, fma(t23, t113, fma(-t108, t109, t106 * t110)));
-    let t119 = fma(-t23, t112, fma(-t83, t106, t107 * t109));
-    let t120 = fma(p.i5zz * t23, t23, fma(p.i5yy * t29, t29, p.i5xx * t28 * t28));
-    let t121 = fma(p.i5yy * t29, t31, p.i5xx * t28 * t30);
-    let t122 = fma(p.i5zz * t23, t26, fma(p.i5yy * t29, t34, p.i5xx * t28 * t33));
-    let t123 = fma(p.i5yy * t31, t31, p.i5xx * t30 * t30);
-    let t124 = fma(p.i5yy * t31, t34, p.i5xx * t30 * t33);
-    let t125 = fma(p.i5zz * t26, t26, fma(p.i5yy * t34, t34, p.i5xx * t33 * t33));
-    let t126 = p.m5 * t24;
-    let t127 = p.m5 * t32;
-    let t128 = p.m5 * t27;
-    let t129 = t32 * t32;
-    let t130 = p.m5 * (t94 + t95 + t129);
-    let t131 = fma(-t24, t126, t120) + t130;
-    let t132 = fma(-t32, t126, t121);
-    let t133 = fma(-t27, t126, t122);
-    let t134 = fma(-t32, t127, t123 + t130);
-    let t135 = fma(-t27, t127, t124);
-    let t136 = fma(-t27, t128, t125 + t130);
-    let t137 = fma(-t32, t110, t99 + t111);
-    let t138 = fma(-t27, t109, fma(t24, t110, t112));
-    let t139 = fma(t32, t109, t113 - t86);
-    let t140 = t109 * t124;
-    let t141 = p.m5 * t137;
-    let t142 = p.m5 * t138;
+    let t9 = p.c6z * p.c6z;
+    let t10 = p.c6x * p.c6x;
+    let t11 = -q2.sin();
+    let t12 = t0;
+    let t13 = -t0;
+    let t14 = t1 * t11;
+    let t15 = t2 * t11;
+    let t16 = fma(-t2, t12, t14);
+    let t17 = fma(t1, t12, t15);
+    let t18 = p.o3z * t12;
+    let t19 = p.o2y + p.o3y;
+    let t20 = fma(t1, t13, -t15);
+    let t21 = fma(t2, t13, t14);
+    let t22 = p.o3z * t11;
+    let t23 = fma(-t3, t17, -t4 * t16);
+    let t24 = fma(-t4, t17, t3 * t16);
+    let t25 = fma(p.o4z, t17, t18);
+    let t26 = fma(-t3, t21, -t4 * t20);
+    let t27 = fma(-t4, t21, t3 * t20);
+    let t28 = fma(p.o4z, t21, t22);
+    let t29 = t5 * t23;
+    let t30 = -t6 * t23;
+    let t31 = t6;
+    let t32 = t5;
+    let t33 = p.o5y + t19;
+    let t34 = t5 * t26;
+    let t35 = -t6 * t26;
+    let t36 = fma(-t8, t24, t7 * t29);
+    let t37 = fma(t7, t24, t8 * t29);
+    let t38 = fma(p.o6z, t24, t25);
+    let t39 = t7 * t31;
+    let t40 = t8 * t31;
+    let t41 = fma(-t8, t27, t7 * t34);
+    let t42 = fma(t7, t27, t8 * t34);
+    let t43 = fma(p.o6z, t27, t28);
+    let t44 = fma(p.m6, t9 - t10, p.i6xx - p.i6zz);
+    let t45 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
+    let t46 = fma(
+        0.5 * t8,
+        fma(-2.0 * t8, t45, t7 * t44),
+        0.5 * t7 * fma(2.0 * t7, t45, t8 * t44),
+    );
+    let t47 = -dq1;
+    let t48 = p.c2z * t12;
+    let t49 = p.c2z * t11;
+    let t50 = fma(p.i2zz * t11, t12, p.i2xx * t11 * t13);
+    let t51 = p.m2 * t48;
+    let t52 = p.o2y * p.m2;
+    let t53 = p.m2 * fma(t49, t49, fma(t48, t48, p.o2y * p.o2y));
+    let t54 = -p.o2y * t51;
+    let t55 = fma(-t49, t51, t50);
+    let t56 = dq1 * t48;
+    let t57 = -dq2 * t48;
+    let t58 = p.m2 * t56;
+    let t59 = p.m2 * t57;
+    let t60 = p.m2 * fma(t49, t57, fma(p.o2y, t56, t48 * fma(-dq1, p.o2y, dq2 * t49)));
+    let t61 = -t22;
+    let t62 = dq2 + dq3;
+    let t63 = dq3 * t61;
+    let t64 = dq3 * t18;
+    let t65 = fma(t18, t62, -t64);
+    let t66 = dq1 * t61;
+    let t67 = fma(-t61, t62, t63);
+    let t68 = fma(p.c3z, t17, t18);
+    let t69 = fma(p.c3z, t21, t22);
+    let t70 = fma(p.i3zz * t17, t21, p.i3xx * t16 * t20);
+    let t71 = p.m3 * t68;
+    let t72 = p.m3 * t19;
+    let t73 = p.m3 * t69;
+    let t74 = t19 * t19;
+    let t75 = p.m3 * fma(t69, t69, fma(t68, t68, t74));
+    let t76 = -t19 * t71;
+    let t77 = fma(-t69, t71, t70);
+    let t78 = dq1 * t19;
+    let t79 = fma(t62, t69, t63) - t78;
+    let t80 = dq1 * t68;
+    let t81 = fma(-t62, t68, t64);
+    let t82 = p.m3 * t80;
+    let t83 = p.m3 * t81;
+    let t84 = p.m3 * fma(t69, t81, fma(t19, t80, t68 * t79));
+    let t85 = -t28;
+    let t86 = dq4 + t62;
+    let t87 = fma(dq4, t85, t63);
+    let t88 = fma(dq4, t25, t64);
+    let t89 = t25 * t86;
+    let t90 = t89 - t88;
+    let t91 = dq1 * t85;
+    let t92 = fma(-t85, t86, t87);
+    let t93 = fma(p.i4zz * t24, t27, p.i4xx * t23 * t26);
+    let t94 = p.m4 * t25;
+    let t95 = p.m4 * t19;
+    let t96 = p.m4 * t28;
+    let t97 = t25 * t25;
+    let t98 = t28 * t28;
+    let t99 = p.m4 * (t74 + t97 + t98);
+    let t100 = -t19 * t94;
+    let t101 = fma(-t28, t94, t93);
+    let t102 = t28 * t86;
+    let t103 = t87 - t78 + t102;
+    let t104 = dq1 * t25;
+    let t105 = t88 - t89;
+    let t106 = p.m4 * t104;
+    let t107 = p.m4 * t105;
+    let t108 = p.m4 * fma(t28, t105, fma(t19, t104, t25 * t103));
+    let t109 = t27 * t33;
+    let t110 = fma(-t25, t27, t24 * t28);
+    let t111 = -t24 * t33;
+    let t112 = dq5 * t24;
+    let t113 = fma(dq5, t27, dq1);
+    let t114 = fma(dq5, t109, t87);
+    let t115 = dq5 * t110;
+    let t116 = fma(dq5, t111, t88);
+    let t117 = t27 * t86;
+    let t118 = fma(-t27, t112, t24 * t113);
+    let t119 = -t24 * t86;
+    let t120 = fma(t27, t115, fma(-t110, t113, t86 * t111));
+    let t121 = fma(-t27, t114, fma(t24, t116, fma(-t111, t112, t109 * t113)));
+    let t122 = fma(-t24, t115, fma(-t86, t109, t110 * t112));
+    let t123 = fma(p.i5zz * t24, t24, fma(p.i5yy * t30, t30, p.i5xx * t29 * t29));
+    let t124 = fma(p.i5yy * t30, t32, p.i5xx * t29 * t31);
+    let t125 = fma(p.i5zz * t24, t27, fma(p.i5yy * t30, t35, p.i5xx * t29 * t34));
+    let t126 = fma(p.i5yy * t32, t32, p.i5xx * t31 * t31);
+    let t127 = fma(p.i5yy * t32, t35, p.i5xx * t31 * t34);
+    let t128 = fma(p.i5zz * t27, t27, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34));
+    let t129 = p.m5 * t25;
+    let t130 = p.m5 * t33;
+    let t131 = p.m5 * t28;
+    let t132 = p.m5 * fma(t33, t33, t97 + t98);
+    let t133 = fma(-t25, t129, t123) + t132;
+    let t134 = fma(-t33, t129, t124);
+    let t135 = fma(-t28, t129, t125);
+    let t136 = fma(-t33, t130, t126 + t132);
+    let t137 = fma(-t28, t130, t127);
+    let t138 = fma(-t28, t131, t128 + t132);
+    let t139 = fma(-t33, t113, t102 + t114);
+    let t140 = fma(-t28, t112, fma(t25, t113, t115));
+    let t141 = fma(t33, t112, t116 - t89);
+    let t142 = t112 * t127;
     let t143 = p.m5 * t139;
-    let t144 = p.m5 * fma(t27, t139, fma(t32, t138, t24 * t137));
-    let t145 = fma(-t31, t42, t32 * t34);
-    let t146 = fma(-t34, t37, t29 * t42);
-    let t147 = fma(-t29, t32, t31 * t37);
-    let t148 = fma(dq6, t29, t109);
-    let t149 = fma(dq6, t31, t83);
-    let t150 = fma(dq6, t34, t110);
-    let t151 = fma(dq6, t145, t111);
-    let t152 = fma(dq6, t146, t112);
-    let t153 = fma(dq6, t147, t113);
-    let t154 = fma(-t31, t150, t34 * t149);
-    let t155 = fma(-t34, t148, t29 * t150);
-    let t156 = fma(-t29, t149, t31 * t148);
-    let t157 = fma(-t31, t153, fma(t34, t152, fma(-t146, t150, t147 * t149)));
-    let t158 = fma(-t34, t151, fma(t29, t153, fma(-t147, t148, t145 * t150)));
-    let t159 = fma(-t29, t152, fma(t31, t151, fma(-t145, t149, t146 * t148)));
-    let t160 = fma(p.i6zz * t36, t36, fma(p.i6yy * t29, t29, p.i6xx * t35 * t35));
-    let t161 = fma(p.i6zz * t36, t39, fma(p.i6yy * t29, t31, p.i6xx * t35 * t38));
-    let t162 = fma(p.i6zz * t36, t41, fma(p.i6yy * t29, t34, p.i6xx * t35 * t40));
-    let t163 = fma(p.i6zz * t39, t39, fma(p.i6yy * t31, t31, p.i6xx * t38 * t38));
-    let t164 = fma(p.i6zz * t39, t41, fma(p.i6yy * t31, t34, p.i6xx * t38 * t40));
-    let t165 = fma(p.i6zz * t41, t41, fma(p.i6yy * t34, t34, p.i6xx * t40 * t40));
-    let t166 = p.m6 * t37;
-    let t167 = p.m6 * t32;
-    let t168 = p.m6 * t42;
-    let t169 = p.m6 * fma(t42, t42, fma(t37, t37, t129));
-    let t170 = fma(-t37, t166, t160) + t169;
-    let t171 = fma(-t32, t166, t161);
-    let t172 = fma(-t42, t166, t162);
-    let t173 = fma(-t32, t167, t163 + t169);
-    let t174 = fma(-t42, t167, t164);
-    let t175 = fma(-t42, t168, t165 + t169);
-    let t176 = fma(-t32, t150, fma(t42, t149, t151));
-    let t177 = fma(-t42, t148, fma(t37, t150, t152));
-    let t178 = fma(-t37, t149, fma(t32, t148, t153));
-    let t179 = t149 * t162;
-    let t180 = t150 * t161;
-    let t181 = t148 * t164;
-    let t182 = p.m6 * t176;
-    let t183 = p.m6 * t177;
-    let t184 = p.m6 * t178;
-    let t185 = p.m6 * fma(t42, t178, fma(t32, t177, t37 * t176));
-    let t0_f = fma(-t150, t163, fma(t149, t164, fma(-t148, t162, t150 * t160)));
-    let t186 = fma(-t37, t183, fma(-t32, t182, t0_f));
-    let t1_f = fma(-t150, t164, fma(t149, t165, fma(-t149, t160, t148 * t161)));
-    let t187 = fma(-t37, t184, fma(-t42, t182, t1_f));
-    let t188 = fma(-2.0 * t32, t183, fma(2.0, t185, fma(-2.0, t181, 2.0 * t180)));
-    let t2_f = fma(-t148, t165, fma(t150, t162, fma(-t149, t161, t148 * t163)));
-    let t189 = fma(-t32, t184, fma(-t42, t183, t2_f));
-    let t190 = fma(-2.0 * t42, t184, fma(2.0, t185, fma(-2.0, t179, 2.0 * t181)));
-    let t3_f = fma(t153, t167, fma(t150, t172, fma(t149, t171, t148 * t170)));
-    let t191 = fma(-t152, t168, t3_f);
-    let t4_f = fma(t151, t168, fma(t150, t174, fma(t149, t173, t148 * t171)));
-    let t192 = fma(-t153, t166, t4_f);
-    let t5_f = fma(t152, t166, fma(t150, t175, fma(t149, t174, t148 * t172)));
-    let t193 = fma(-t151, t167, t5_f);
-    let t194 = fma(t149, t168, fma(-t150, t167, p.m6 * t151));
-    let t195 = fma(t150, t166, fma(-t148, t168, p.m6 * t152));
-    let t196 = fma(t148, t167, fma(-t149, t166, p.m6 * t153));
-    let t6_f = fma(t147, t167, fma(t34, t172, fma(t31, t171, t29 * t170)));
-    let t197 = fma(-t146, t168, t6_f);
-    let t7_f = fma(t145, t168, fma(t34, t174, fma(t31, t173, t29 * t171)));
-    let t198 = fma(-t147, t166, t7_f);
-    let t8_f = fma(t146, t166, fma(t34, t175, fma(t31, t174, t29 * t172)));
-    let t199 = fma(-t145, t167, t8_f);
-    let t200 = fma(t31, t168, fma(-t34, t167, p.m6 * t145));
-    let t201 = fma(t34, t166, fma(-t29, t168, p.m6 * t146));
-    let t202 = fma(t29, t167, fma(-t31, t166, p.m6 * t147));
-    let t9_f = fma(
-        t147,
-        t183,
+    let t144 = p.m5 * t140;
+    let t145 = p.m5 * t141;
+    let t146 = p.m5 * fma(t28, t141, fma(t33, t140, t25 * t139));
+    let t147 = fma(-t32, t43, t33 * t35);
+    let t148 = fma(-t35, t38, t30 * t43);
+    let t149 = fma(-t30, t33, t32 * t38);
+    let t150 = fma(dq6, t30, t112);
+    let t151 = fma(dq6, t32, t86);
+    let t152 = fma(dq6, t35, t113);
+    let t153 = fma(dq6, t147, t114);
+    let t154 = fma(dq6, t148, t115);
+    let t155 = fma(dq6, t149, t116);
+    let t156 = fma(-t32, t152, t35 * t151);
+    let t157 = fma(-t35, t150, t30 * t152);
+    let t158 = fma(-t30, t151, t32 * t150);
+    let t159 = fma(-t32, t155, fma(t35, t154, fma(-t148, t152, t149 * t151)));
+    let t160 = fma(-t35, t153, fma(t30, t155, fma(-t149, t150, t147 * t152)));
+    let t161 = fma(-t30, t154, fma(t32, t153, fma(-t147, t151, t148 * t150)));
+    let t162 = fma(p.c6z, t37, fma(p.c6y, t30, fma(p.c6x, t36, t38)));
+    let t163 = fma(p.c6z, t40, fma(p.c6y, t32, fma(p.c6x, t39, t33)));
+    let t164 = fma(p.c6z, t42, fma(p.c6y, t35, fma(p.c6x, t41, t43)));
+    let t165 = fma(p.i6xz, t37, fma(p.i6xy, t30, p.i6xx * t36));
+    let t166 = fma(p.i6yz, t37, fma(p.i6yy, t30, p.i6xy * t36));
+    let t167 = fma(p.i6zz, t37, fma(p.i6yz, t30, p.i6xz * t36));
+    let t168 = fma(p.i6xz, t40, fma(p.i6xy, t32, p.i6xx * t39));
+    let t169 = fma(p.i6yz, t40, fma(p.i6yy, t32, p.i6xy * t39));
+    let t170 = fma(p.i6zz, t40, fma(p.i6yz, t32, p.i6xz * t39));
+    let t171 = fma(t37, t167, fma(t30, t166, t36 * t165));
+    let t172 = fma(t40, t167, fma(t32, t166, t39 * t165));
+    let t173 = fma(t42, t167, fma(t35, t166, t41 * t165));
+    let t174 = fma(t40, t170, fma(t32, t169, t39 * t168));
+    let t175 = fma(t42, t170, fma(t35, t169, t41 * t168));
+    let t176 = fma(
+        t42,
+        fma(p.i6zz, t42, fma(p.i6yz, t35, p.i6xz * t41)),
         fma(
-            t34,
-            t187,
+            t35,
+            fma(p.i6yz, t42, fma(p.i6yy, t35, p.i6xy * t41)),
+            t41 * fma(p.i6xz, t42, fma(p.i6xy, t35, p.i6xx * t41)),
+        ),
+    );
+    let t177 = p.m6 * t162;
+    let t178 = p.m6 * t163;
+    let t179 = p.m6 * t164;
+    let t180 = p.m6 * fma(t164, t164, fma(t163, t163, t162 * t162));
+    let t181 = fma(-t162, t177, t171) + t180;
+    let t182 = fma(-t163, t177, t172);
+    let t183 = fma(-t164, t177, t173);
+    let t184 = fma(-t163, t178, t174 + t180);
+    let t185 = fma(-t164, t178, t175);
+    let t186 = fma(-t164, t179, t176 + t180);
+    let t187 = fma(-t152, t163, fma(t151, t164, t153));
+    let t188 = fma(-t150, t164, fma(t152, t162, t154));
+    let t189 = fma(-t151, t162, fma(t150, t163, t155));
+    let t190 = t151 * t173;
+    let t191 = t152 * t172;
+    let t192 = t150 * t175;
+    let t193 = p.m6 * t187;
+    let t194 = p.m6 * t188;
+    let t195 = p.m6 * t189;
+    let t196 = p.m6 * fma(t164, t189, fma(t163, t188, t162 * t187));
+    let t0_f = fma(-t152, t174, fma(t151, t175, fma(-t150, t173, t152 * t171)));
+    let t197 = fma(-t162, t194, fma(-t163, t193, t0_f));
+    let t1_f = fma(-t152, t175, fma(t151, t176, fma(-t151, t171, t150 * t172)));
+    let t198 = fma(-t162, t195, fma(-t164, t193, t1_f));
+    let t199 = fma(-2.0 * t163, t194, fma(2.0, t196, fma(-2.0, t192, 2.0 * t191)));
+    let t2_f = fma(-t150, t176, fma(t152, t173, fma(-t151, t172, t150 * t174)));
+    let t200 = fma(-t163, t195, fma(-t164, t194, t2_f));
+    let t201 = fma(-2.0 * t164, t195, fma(2.0, t196, fma(-2.0, t190, 2.0 * t192)));
+    let t3_f = fma(t155, t178, fma(t152, t183, fma(t151, t182, t150 * t181)));
+    let t202 = fma(-t154, t179, t3_f);
+    let t4_f = fma(t153, t179, fma(t152, t185, fma(t151, t184, t150 * t182)));
+    let t203 = fma(-t155, t177, t4_f);
+    let t5_f = fma(t154, t177, fma(t152, t186, fma(t151, t185, t150 * t183)));
+    let t204 = fma(-t153, t178, t5_f);
+    let t205 = fma(t151, t179, fma(-t152, t178, p.m6 * t153));
+    let t206 = fma(t152, t177, fma(-t150, t179, p.m6 * t154));
+    let t207 = fma(t150, t178, fma(-t151, t177, p.m6 * t155));
+    let t6_f = fma(t149, t178, fma(t35, t183, fma(t32, t182, t30 * t181)));
+    let t208 = fma(-t148, t179, t6_f);
+    let t7_f = fma(t147, t179, fma(t35, t185, fma(t32, t184, t30 * t182)));
+    let t209 = fma(-t149, t177, t7_f);
+    let t8_f = fma(t148, t177, fma(t35, t186, fma(t32, t185, t30 * t183)));
+    let t210 = fma(-t147, t178, t8_f);
+    let t211 = fma(t32, t179, fma(-t35, t178, p.m6 * t147));
+    let t212 = fma(t35, t177, fma(-t30, t179, p.m6 * t148));
+    let t213 = fma(t30, t178, fma(-t32, t177, p.m6 * t149));
+    let t9_f = fma(
+        t149,
+        t194,
+        fma(
+            t35,
+            t198,
             fma(
-                t31,
-                t186,
-                t29 * fma(-2.0 * t37, t182, fma(2.0, t185, fma(-2.0, t180, 2.0 * t179))),
+                t32,
+                t197,
+                t30 * fma(-2.0 * t162, t193, fma(2.0, t196, fma(-2.0, t191, 2.0 * t190))),
             ),
         ),
     );
-    let t203 = fma(-t146, t184, t9_f);
-    let t10_f = fma(t145, t184, fma(t34, t189, fma(t31, t188, t29 * t186)));
-    let t204 = fma(-t147, t182, t10_f);
-    let t11_f = fma(t146, t182, fma(t34, t190, fma(t31, t189, t29 * t187)));
-    let t205 = fma(-t145, t183, t11_f);
-    let t206 = fma(-t34, t183, t31 * t184);
-    let t207 = fma(-t29, t184, t34 * t182);
-    let t208 = fma(-t31, t182, t29 * t183);
-    let t209 = fma(-t147, t195, fma(t146, t196, fma(-t34, t192, t31 * t193)));
-    let t210 = fma(-t145, t196, fma(t147, t194, fma(-t29, t193, t34 * t191)));
-    let t211 = fma(-t146, t194, fma(t145, t195, fma(-t31, t191, t29 * t192)));
-    let t212 = fma(-t34, t195, t31 * t196);
-    let t213 = fma(-t29, t196, t34 * t194);
-    let t214 = fma(-t31, t194, t29 * t195);
-    let t12_f = fma(t157, t168, fma(t156, t174, fma(t155, t173, t154 * t171)));
-    let t215 = fma(0.5, t210, fma(0.5, t204, fma(-t159, t166, t12_f)));
-    let t13_f = fma(t158, t166, fma(t156, t175, fma(t155, t174, t154 * t172)));
-    let t216 = fma(0.5, t211, fma(0.5, t205, fma(-t157, t167, t13_f)));
-    let t14_f = fma(0.5, t206, fma(t155, t168, fma(-t156, t167, p.m6 * t157)));
-    let t217 = fma(0.5, t212, t14_f);
-    let t15_f = fma(0.5, t208, fma(t154, t167, fma(-t155, t166, p.m6 * t159)));
-    let t218 = fma(0.5, t214, t15_f);
-    let t219 = fma(-0.5, t210, 0.5 * t204);
-    let t220 = fma(-0.5, t211, 0.5 * t205);
-    let t221 = fma(-0.5, t212, 0.5 * t206);
-    let t222 = fma(-0.5, t214, 0.5 * t208);
-    let t223 = p.m5 + p.m6;
-    let t224 = t126 + t166;
-    let t225 = t127 + t167;
-    let t226 = t128 + t168;
-    let t227 = t132 + t171;
-    let t228 = t133 + t172;
-    let t229 = t134 + t173;
-    let t230 = t135 + t174;
-    let t231 = t136 + t175;
-    let t232 = t141 + t182;
-    let t233 = t142 + t183;
-    let t234 = t143 + t184;
-    let t16_f = fma(-t109, t125, fma(t110, t122, fma(-t83, t121, t109 * t123)));
-    let t235 = fma(-t32, t143, fma(-t27, t142, t16_f)) + t189;
-    let t236 = fma(-2.0 * t27, t143, fma(2.0, t144, fma(-2.0 * t83, t122, 2.0 * t140)))
-        + t190;
-    let t17_f = fma(t113, t127, fma(t110, t133, fma(t83, t132, t109 * t131)));
-    let t237 = fma(-t112, t128, t17_f) + t191;
-    let t238 = fma(t83, t128, fma(-t110, t127, p.m5 * t111)) + t194;
-    let t239 = fma(t110, t126, fma(-t109, t128, p.m5 * t112)) + t195;
-    let t240 = fma(t109, t127, fma(-t83, t126, p.m5 * t113)) + t196;
-    let t241 = fma(-t108, t224, fma(t106, t226, fma(t26, t230, t23 * t227)));
-    let t242 = fma(-t26, t225, t106 * t223);
-    let t243 = fma(t26, t224, fma(-t23, t226, t107 * t223));
-    let t244 = fma(t23, t225, t108 * t223);
-    let t18_f = fma(-t110, t123, fma(t83, t124, fma(-t109, t122, t110 * t120)));
-    let t245 = fma(
-        -t108,
-        t232,
+    let t214 = fma(-t148, t195, t9_f);
+    let t10_f = fma(t147, t195, fma(t35, t200, fma(t32, t199, t30 * t197)));
+    let t215 = fma(-t149, t193, t10_f);
+    let t11_f = fma(t148, t193, fma(t35, t201, fma(t32, t200, t30 * t198)));
+    let t216 = fma(-t147, t194, t11_f);
+    let t217 = fma(-t35, t194, t32 * t195);
+    let t218 = fma(-t30, t195, t35 * t193);
+    let t219 = fma(-t32, t193, t30 * t194);
+    let t220 = fma(-t149, t206, fma(t148, t207, fma(-t35, t203, t32 * t204)));
+    let t221 = fma(-t147, t207, fma(t149, t205, fma(-t30, t204, t35 * t202)));
+    let t222 = fma(-t148, t205, fma(t147, t206, fma(-t32, t202, t30 * t203)));
+    let t223 = fma(-t35, t206, t32 * t207);
+    let t224 = fma(-t30, t207, t35 * t205);
+    let t225 = fma(-t32, t205, t30 * t206);
+    let t12_f = fma(t159, t179, fma(t158, t185, fma(t157, t184, t156 * t182)));
+    let t226 = fma(0.5, t221, fma(0.5, t215, fma(-t161, t177, t12_f)));
+    let t13_f = fma(t160, t177, fma(t158, t186, fma(t157, t185, t156 * t183)));
+    let t227 = fma(0.5, t222, fma(0.5, t216, fma(-t159, t178, t13_f)));
+    let t14_f = fma(0.5, t217, fma(t157, t179, fma(-t158, t178, p.m6 * t159)));
+    let t228 = fma(0.5, t223, t14_f);
+    let t15_f = fma(0.5, t219, fma(t156, t178, fma(-t157, t177, p.m6 * t161)));
+    let t229 = fma(0.5, t225, t15_f);
+    let t230 = fma(-0.5, t221, 0.5 * t215);
+    let t231 = fma(-0.5, t222, 0.5 * t216);
+    let t232 = fma(-0.5, t223, 0.5 * t217);
+    let t233 = fma(-0.5, t225, 0.5 * t219);
+    let t234 = p.m5 + p.m6;
+    let t235 = t129 + t177;
+    let t236 = t130 + t178;
+    let t237 = t131 + t179;
+    let t238 = t134 + t182;
+    let t239 = t135 + t183;
+    let t240 = t136 + t184;
+    let t241 = t137 + t185;
+    let t242 = t138 + t186;
+    let t243 = t143 + t193;
+    let t244 = t144 + t194;
+    let t245 = t145 + t195;
+    let t16_f = fma(-t112, t128, fma(t113, t125, fma(-t86, t124, t112 * t126)));
+    let t246 = fma(-t33, t145, fma(-t28, t144, t16_f)) + t200;
+    let t247 = fma(-2.0 * t28, t145, fma(2.0, t146, fma(-2.0 * t86, t125, 2.0 * t142)))
+        + t201;
+    let t17_f = fma(t116, t130, fma(t113, t135, fma(t86, t134, t112 * t133)));
+    let t248 = fma(-t115, t131, t17_f) + t202;
+    let t249 = fma(t86, t131, fma(-t113, t130, p.m5 * t114)) + t205;
+    let t250 = fma(t113, t129, fma(-t112, t131, p.m5 * t115)) + t206;
+    let t251 = fma(t112, t130, fma(-t86, t129, p.m5 * t116)) + t207;
+    let t252 = fma(-t110, t237, fma(t111, t236, fma(t27, t239, t24 * (t133 + t181))));
+    let t253 = fma(-t111, t235, fma(t109, t237, fma(t27, t241, t24 * t238)));
+    let t254 = fma(-t109, t236, fma(t110, t235, fma(t27, t242, t24 * t239)));
+    let t255 = fma(-t27, t236, t109 * t234);
+    let t256 = fma(t27, t235, fma(-t24, t237, t110 * t234));
+    let t257 = fma(t24, t236, t111 * t234);
+    let t18_f = fma(-t113, t126, fma(t86, t127, fma(-t112, t125, t113 * t123)));
+    let t258 = fma(
+        -t111,
+        t243,
         fma(
-            t106,
-            t234,
-            fma(t26, t235, t23 * (fma(-t24, t142, fma(-t32, t141, t18_f)) + t186)),
+            t109,
+            t245,
+            fma(t27, t246, t24 * (fma(-t25, t144, fma(-t33, t143, t18_f)) + t197)),
         ),
     );
-    let t19_f = fma(-t110, t124, fma(t83, t125, fma(-t83, t120, t109 * t121)));
-    let t246 = fma(
-        -t106,
-        t233,
+    let t19_f = fma(-t113, t127, fma(t86, t128, fma(-t86, t123, t112 * t124)));
+    let t259 = fma(
+        -t109,
+        t244,
         fma(
-            t107,
-            t232,
-            fma(t26, t236, t23 * (fma(-t24, t143, fma(-t27, t141, t19_f)) + t187)),
+            t110,
+            t243,
+            fma(t27, t247, t24 * (fma(-t25, t145, fma(-t28, t143, t19_f)) + t198)),
         ),
     );
-    let t247 = -t26 * t233;
-    let t248 = t23 * t233;
-    let t20_f = fma(t112, t126, fma(t110, t136, fma(t83, t135, t109 * t133)));
-    let t249 = fma(
-        -t106,
-        t240,
-        fma(t108, t238, fma(-t23, fma(-t111, t127, t20_f) + t193, t26 * t237)),
+    let t260 = -t27 * t244;
+    let t261 = t24 * t244;
+    let t20_f = fma(t115, t129, fma(t113, t138, fma(t86, t137, t112 * t135)));
+    let t262 = fma(
+        -t109,
+        t251,
+        fma(t111, t249, fma(-t24, fma(-t114, t130, t20_f) + t204, t27 * t248)),
     );
-    let t21_f = fma(t111, t128, fma(t110, t135, fma(t83, t134, t109 * t132)));
-    let t250 = fma(-t107, t238, fma(t106, t239, t23 * (fma(-t113, t126, t21_f) + t192)));
-    let t251 = -t26 * t239;
-    let t252 = t23 * t239;
-    let t22_f = fma(t117, t226, fma(t116, t230, fma(t115, t229, t114 * t227)));
-    let t253 = fma(0.5, t249, fma(0.5, t245, fma(-t119, t224, t22_f)));
-    let t23_f = fma(t118, t224, fma(t116, t231, fma(t115, t230, t114 * t228)));
-    let t254 = fma(0.5, t250, fma(0.5, t246, fma(-t117, t225, t23_f)));
-    let t24_f = fma(0.5, t247, fma(t115, t226, fma(-t116, t225, t117 * t223)));
-    let t255 = fma(0.5, t251, t24_f);
-    let t25_f = fma(0.5, t248, fma(t114, t225, fma(-t115, t224, t119 * t223)));
-    let t256 = fma(0.5, t252, t25_f);
-    let t257 = fma(-0.5, t249, 0.5 * t245);
-    let t258 = fma(-0.5, t250, 0.5 * t246);
-    let t259 = fma(-0.5, t251, 0.5 * t247);
-    let t260 = fma(-0.5, t252, 0.5 * t248);
-    let t261 = p.m4 + t223;
-    let t262 = t91 + t224;
-    let t263 = t92 + t225;
-    let t264 = t93 + t226;
-    let t265 = t97 + t227;
-    let t266 = t98 + t228;
-    let t267 = fma(-t18, t92, p.i4yy + t96) + t229;
-    let t268 = -t27 * t92 + t230;
-    let t269 = fma(p.m4, t100, t232);
-    let t270 = t103 + t233;
-    let t271 = t104 + t234;
-    let t272 = fma(-2.0 * t18, t103, 2.0 * t105)
-        + (fma(-2.0 * t32, t142, fma(2.0, t144, fma(-2.0, t140, 2.0 * t110 * t121)))
-            + t188);
-    let t273 = fma(-t18, t104, fma(-t27, t103, dq1 * t90)) + t235;
-    let t274 = fma(t85, t92, fma(dq1, t98, t83 * t97)) + t237;
-    let t275 = fma(t83, t93, fma(-dq1, t92, p.m4 * t84)) + t238;
-    let t276 = fma(dq1, t91, t239);
-    let t277 = fma(-t83, t91, p.m4 * t85) + t240;
-    let t278 = fma(-t24, t262, fma(t82, t264, t267));
-    let t279 = fma(t82, t261, t264);
-    let t280 = fma(t24, t261, -t262);
-    let t281 = fma(-t24, t269, fma(t82, t271, t272));
-    let t282 = fma(-t82, t270, t273);
-    let t283 = -t269;
-    let t284 = fma(-t82, t277, t24 * t275);
-    let t285 = fma(t82, t276, -t274);
-    let t286 = -t275;
-    let t26_f = fma(0.5, t281, fma(-t89, t262, fma(t87, t264, t44 * t265)));
-    let t287 = fma(0.5, t284, t26_f);
-    let t27_f = fma(0.5, t282, fma(-t87, t263, fma(t88, t262, t44 * t266)));
-    let t288 = fma(0.5, t285, t27_f);
-    let t289 = fma(-0.5, t284, 0.5 * t281);
-    let t290 = fma(-0.5, t285, 0.5 * t282);
-    let t291 = fma(-0.5, t277, 0.5 * t271);
-    let t292 = fma(-0.5, t286, 0.5 * t283);
-    let t293 = p.m3 + t261;
-    let t294 = t68 + t262;
-    let t295 = t69 + t263;
-    let t296 = t70 + t264;
-    let t297 = t73 + t265;
-    let t298 = t74 + t266;
-    let t299 = fma(-t18, t69, p.i3yy + t72) + t267;
-    let t300 = -t66 * t69 + t268;
-    let t301 = fma(p.m3, t76, t269);
-    let t302 = t80 + t271;
-    let t303 = fma(-2.0 * t18, t79, 2.0 * t81) + t272;
-    let t304 = fma(-t18, t80, fma(-t66, t79, dq1 * t67)) + t273;
-    let t305 = fma(t61, t69, fma(dq1, t74, t59 * t73)) + t274;
-    let t306 = fma(t59, t70, fma(-dq1, t69, p.m3 * t60)) + t275;
-    let t307 = fma(-t59, t68, p.m3 * t61) + t277;
-    let t308 = fma(-t17, t294, fma(t58, t296, t299));
-    let t309 = fma(t58, t293, t296);
-    let t310 = fma(t17, t293, -t294);
-    let t311 = fma(-t17, t301, fma(t58, t302, t303));
-    let t312 = fma(-t58, t79 + t270, t304);
-    let t313 = fma(-t58, t307, t17 * t306);
-    let t314 = fma(t58, fma(dq1, t68, t276), -t305);
-    let t28_f = fma(0.5, t311, fma(-t64, t294, fma(t62, t296, t44 * t297)));
-    let t315 = fma(0.5, t313, t28_f);
-    let t29_f = fma(0.5, t312, fma(-t62, t295, fma(t63, t294, t44 * t298)));
-    let t316 = fma(0.5, t314, t29_f);
-    let t317 = fma(-0.5, t313, 0.5 * t311);
-    let t318 = fma(-0.5, t314, 0.5 * t312);
-    let t319 = fma(-p.o2y, t56, fma(-t46, t55, dq1 * t47)) + t304;
-    let t320 = -(fma(dq1, t52, dq2 * t51) + t305);
-    let t321 = fma(0.5, t320, fma(t44, t52 + t298, 0.5 * t319));
-    let t322 = fma(-0.5, t320, 0.5 * t319);
-    let t323 = p.i1zz
-        + (fma(-t46, p.m2 * t46, fma(p.i2zz * t10, t10, p.i2xx * t12 * t12) + t50)
-            + (fma(-t66, t70, fma(p.i3zz * t20, t20, p.i3xx * t19 * t19) + t72)
-                + (fma(-t27, t93, fma(p.i4zz * t26, t26, p.i4xx * t25 * t25) + t96)
-                    + t231)));
-    let t324 = 0.5
-        * (fma(-2.0 * t46, t56, fma(-2.0 * dq2, t47, 2.0 * t57))
-            + (fma(-2.0 * t66, t80, fma(-2.0 * t59, t67, 2.0 * t81))
-                + (fma(-2.0 * t27, t104, fma(-2.0 * t83, t90, 2.0 * t105)) + t236)));
-    let t325 = fma(0.5, fma(-2.0 * p.o2y, t55, 2.0 * t57) + t303, t44 * (t51 + t297));
-    let t326 = t44 * fma(t17, t295, t297);
-    let t327 = t317 + t326;
+    let t21_f = fma(t114, t131, fma(t113, t137, fma(t86, t136, t112 * t134)));
+    let t263 = fma(-t110, t249, fma(t109, t250, t24 * (fma(-t116, t129, t21_f) + t203)));
+    let t264 = -t27 * t250;
+    let t265 = t24 * t250;
+    let t22_f = fma(t120, t237, fma(t119, t241, fma(t118, t240, t117 * t238)));
+    let t266 = fma(0.5, t262, fma(0.5, t258, fma(-t122, t235, t22_f)));
+    let t23_f = fma(t121, t235, fma(t119, t242, fma(t118, t241, t117 * t239)));
+    let t267 = fma(0.5, t263, fma(0.5, t259, fma(-t120, t236, t23_f)));
+    let t24_f = fma(0.5, t260, fma(t118, t237, fma(-t119, t236, t120 * t234)));
+    let t268 = fma(0.5, t264, t24_f);
+    let t25_f = fma(0.5, t261, fma(t117, t236, fma(-t118, t235, t122 * t234)));
+    let t269 = fma(0.5, t265, t25_f);
+    let t270 = fma(-0.5, t262, 0.5 * t258);
+    let t271 = fma(-0.5, t263, 0.5 * t259);
+    let t272 = fma(-0.5, t264, 0.5 * t260);
+    let t273 = fma(-0.5, t265, 0.5 * t261);
+    let t274 = p.m4 + t234;
+    let t275 = t94 + t235;
+    let t276 = t95 + t236;
+    let t277 = t96 + t237;
+    let t278 = t100 + t238;
+    let t279 = t101 + t239;
+    let t280 = fma(-t19, t95, p.i4yy + t99) + t240;
+    let t281 = -t28 * t95 + t241;
+    let t282 = fma(p.m4, t103, t243);
+    let t283 = t106 + t244;
+    let t284 = t107 + t245;
+    let t285 = fma(-2.0 * t19, t106, 2.0 * t108)
+        + (fma(-2.0 * t33, t144, fma(2.0, t146, fma(-2.0, t142, 2.0 * t113 * t124)))
+            + t199);
+    let t286 = fma(-t19, t107, fma(-t28, t106, dq1 * t93)) + t246;
+    let t287 = fma(t88, t95, fma(dq1, t101, t86 * t100)) + t248;
+    let t288 = fma(t86, t96, fma(-dq1, t95, p.m4 * t87)) + t249;
+    let t289 = fma(dq1, t94, t250);
+    let t290 = fma(-t86, t94, p.m4 * t88) + t251;
+    let t291 = fma(-t25, t275, fma(t85, t277, t280));
+    let t292 = fma(t85, t274, t277);
+    let t293 = fma(t25, t274, -t275);
+    let t294 = fma(-t25, t282, fma(t85, t284, t285));
+    let t295 = fma(-t85, t283, t286);
+    let t296 = -t282;
+    let t297 = fma(-t85, t290, t25 * t288);
+    let t298 = fma(t85, t289, -t287);
+    let t299 = -t288;
+    let t26_f = fma(0.5, t294, fma(-t92, t275, fma(t90, t277, t47 * t278)));
+    let t300 = fma(0.5, t297, t26_f);
+    let t27_f = fma(0.5, t295, fma(-t90, t276, fma(t91, t275, t47 * t279)));
+    let t301 = fma(0.5, t298, t27_f);
+    let t302 = fma(-0.5, t297, 0.5 * t294);
+    let t303 = fma(-0.5, t298, 0.5 * t295);
+    let t304 = fma(-0.5, t290, 0.5 * t284);
+    let t305 = fma(-0.5, t299, 0.5 * t296);
+    let t306 = p.m3 + t274;
+    let t307 = t71 + t275;
+    let t308 = t72 + t276;
+    let t309 = t73 + t277;
+    let t310 = t76 + t278;
+    let t311 = t77 + t279;
+    let t312 = fma(-t19, t72, p.i3yy + t75) + t280;
+    let t313 = -t69 * t72 + t281;
+    let t314 = fma(p.m3, t79, t282);
+    let t315 = t83 + t284;
+    let t316 = fma(-2.0 * t19, t82, 2.0 * t84) + t285;
+    let t317 = fma(-t19, t83, fma(-t69, t82, dq1 * t70)) + t286;
+    let t318 = fma(t64, t72, fma(dq1, t77, t62 * t76)) + t287;
+    let t319 = fma(t62, t73, fma(-dq1, t72, p.m3 * t63)) + t288;
+    let t320 = fma(-t62, t71, p.m3 * t64) + t290;
+    let t321 = fma(-t18, t307, fma(t61, t309, t312));
+    let t322 = fma(t61, t306, t309);
+    let t323 = fma(t18, t306, -t307);
+    let t324 = fma(-t18, t314, fma(t61, t315, t316));
+    let t325 = fma(-t61, t82 + t283, t317);
+    let t326 = fma(-t61, t320, t18 * t319);
+    let t327 = fma(t61, fma(dq1, t71, t289), -t318);
+    let t28_f = fma(0.5, t324, fma(-t67, t307, fma(t65, t309, t47 * t310)));
+    let t328 = fma(0.5, t326, t28_f);
+    let t29_f = fma(0.5, t325, fma(-t65, t308, fma(t66, t307, t47 * t311)));
+    let t329 = fma(0.5, t327, t29_f);
+    let t330 = fma(-0.5, t326, 0.5 * t324);
+    let t331 = fma(-0.5, t327, 0.5 * t325);
+    let t332 = fma(-p.o2y, t59, fma(-t49, t58, dq1 * t50)) + t317;
+    let t333 = -(fma(dq1, t55, dq2 * t54) + t318);
+    let t334 = fma(0.5, t333, fma(t47, t55 + t311, 0.5 * t332));
+    let t335 = fma(-0.5, t333, 0.5 * t332);
+    let t336 = p.i1zz
+        + (fma(-t49, p.m2 * t49, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t53)
+            + (fma(-t69, t73, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t75)
+                + (fma(-t28, t96, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t99)
+                    + t242)));
+    let t337 = 0.5
+        * (fma(-2.0 * t49, t59, fma(-2.0 * dq2, t50, 2.0 * t60))
+            + (fma(-2.0 * t69, t83, fma(-2.0 * t62, t70, 2.0 * t84))
+                + (fma(-2.0 * t28, t107, fma(-2.0 * t86, t93, 2.0 * t108)) + t247)));
+    let t338 = fma(0.5, fma(-2.0 * p.o2y, t58, 2.0 * t60) + t316, t47 * (t54 + t310));
+    let t339 = t47 * fma(t18, t308, t310);
+    let t340 = t330 + t339;
     let t30_f = fma(
-        t58,
-        fma(-0.5, t307, 0.5 * t302),
-        fma(t64, t310, fma(t62, t309, t317 + t326)),
+        t61,
+        fma(-0.5, t320, 0.5 * t315),
+        fma(t67, t323, fma(t65, t322, t330 + t339)),
     );
-    let t328 = fma(t17, fma(-0.5, -t306, 0.5 * (-t301)), t30_f);
-    let t329 = fma(
-        t17,
-        fma(0.5, t286, fma(0.5, t283, fma(t44, t263, t89 * t261))),
-        fma(t58, fma(t87, t261, fma(0.5, t277, 0.5 * t271)), t287),
+    let t341 = fma(t18, fma(-0.5, -t319, 0.5 * (-t314)), t30_f);
+    let t342 = fma(
+        t18,
+        fma(0.5, t299, fma(0.5, t296, fma(t47, t276, t92 * t274))),
+        fma(t61, fma(t90, t274, fma(0.5, t290, 0.5 * t284)), t300),
     );
-    let t330 = fma(t17, t256, fma(t58, t255, t253));
-    let t331 = fma(t17, t218, fma(t58, t217, t215));
-    let t332 = t44 * fma(t24, t263, t265);
-    let t333 = t289 + t332;
-    let t31_f = fma(t58, t291, fma(t64, t280, fma(t62, t279, t289 + t332)));
-    let t334 = fma(t17, t292, t31_f);
-    let t32_f = fma(t82, t291, fma(t89, t280, fma(t87, t279, t289 + t332)));
-    let t335 = fma(t24, t292, t32_f);
-    let t336 = fma(t24, t256, fma(t82, t255, t253));
-    let t337 = fma(t24, t218, fma(t82, t217, t215));
-    let t338 = t44
-        * fma(-t107, t226, fma(t108, t225, fma(t26, t228, t23 * (t131 + t170))));
-    let t339 = t257 + t338;
-    let t33_f = fma(t64, t244, fma(t63, t243, fma(t62, t242, t257 + t338)));
-    let t340 = fma(t17, t260, fma(t58, t259, t33_f));
-    let t34_f = fma(t89, t244, fma(t88, t243, fma(t87, t242, t257 + t338)));
-    let t341 = fma(t24, t260, fma(t82, t259, t34_f));
-    let t35_f = fma(t159, t167, fma(t156, t172, fma(t155, t171, t154 * t170)));
-    let t36_f = fma(0.5, t207, fma(t156, t166, fma(-t154, t168, p.m6 * t158)));
+    let t343 = fma(t18, t269, fma(t61, t268, t266));
+    let t344 = fma(t18, t229, fma(t61, t228, t226));
+    let t345 = t47 * fma(t25, t276, t278);
+    let t346 = t302 + t345;
+    let t31_f = fma(t61, t304, fma(t67, t293, fma(t65, t292, t302 + t345)));
+    let t347 = fma(t18, t305, t31_f);
+    let t32_f = fma(t85, t304, fma(t92, t293, fma(t90, t292, t302 + t345)));
+    let t348 = fma(t25, t305, t32_f);
+    let t349 = fma(t25, t269, fma(t85, t268, t266));
+    let t350 = fma(t25, t229, fma(t85, t228, t226));
+    let t351 = t47 * t252;
+    let t352 = t270 + t351;
+    let t33_f = fma(t67, t257, fma(t66, t256, fma(t65, t255, t270 + t351)));
+    let t353 = fma(t18, t273, fma(t61, t272, t33_f));
+    let t34_f = fma(t92, t257, fma(t91, t256, fma(t90, t255, t270 + t351)));
+    let t354 = fma(t25, t273, fma(t85, t272, t34_f));
+    let t35_f = fma(t161, t178, fma(t158, t183, fma(t157, t182, t156 * t181)));
+    let t36_f = fma(0.5, t218, fma(t158, t177, fma(-t156, t179, p.m6 * t160)));
     let t37_f = fma(
-        t107,
-        fma(0.5, t213, t36_f),
+        t110,
+        fma(0.5, t224, t36_f),
         fma(
-            t106,
-            t217,
-            fma(t26, t216, t23 * fma(0.5, t209, fma(0.5, t203, fma(-t158, t168, t35_f)))),
+            t109,
+            t228,
+            fma(t27, t227, t24 * fma(0.5, t220, fma(0.5, t214, fma(-t160, t179, t35_f)))),
         ),
     );
-    let t342 = fma(t108, t218, t37_f);
-    let t343 = t44 * t197;
-    let t344 = t219 + t343;
-    let t38_f = fma(t64, t202, fma(t63, t201, fma(t62, t200, t219 + t343)));
-    let t345 = fma(t17, t222, fma(t58, t221, t38_f));
-    let t39_f = fma(t89, t202, fma(t88, t201, fma(t87, t200, t219 + t343)));
-    let t346 = fma(t24, t222, fma(t82, t221, t39_f));
-    let t40_f = fma(t117, t200, fma(t116, t199, fma(t115, t198, t114 * t197)));
+    let t355 = fma(t111, t229, t37_f);
+    let t356 = t47 * t208;
+    let t357 = t230 + t356;
+    let t38_f = fma(t67, t213, fma(t66, t212, fma(t65, t211, t230 + t356)));
+    let t358 = fma(t18, t233, fma(t61, t232, t38_f));
+    let t39_f = fma(t92, t213, fma(t91, t212, fma(t90, t211, t230 + t356)));
+    let t359 = fma(t25, t233, fma(t85, t232, t39_f));
+    let t40_f = fma(t120, t211, fma(t119, t210, fma(t118, t209, t117 * t208)));
     let t41_f = fma(
-        t23,
-        fma(-0.5, t209, 0.5 * t203),
-        fma(t119, t202, fma(t118, t201, t40_f)),
+        t24,
+        fma(-0.5, t220, 0.5 * t214),
+        fma(t122, t213, fma(t121, t212, t40_f)),
     );
     let t42_f = fma(
-        t107,
-        fma(-0.5, t213, 0.5 * t207),
-        fma(t106, t221, fma(t26, t220, t41_f)),
+        t110,
+        fma(-0.5, t224, 0.5 * t218),
+        fma(t109, t232, fma(t27, t231, t41_f)),
     );
-    let t347 = fma(t108, t222, t42_f);
-    let t348 = 1.0 / t323;
-    let t349 = (-t46 * t49 + t300) * t348;
-    let t350 = fma(-t58, t295, t300) * t348;
-    let t351 = fma(-t82, t263, t268) * t348;
-    let t352 = fma(-t106, t225, fma(t107, t224, fma(t26, t231, t23 * t228))) * t348;
-    let t353 = t199 * t348;
-    let t354 = fma(-t323 * t349, t349, fma(-p.o2y, t49, p.i2yy + t50) + t299);
-    let t355 = 1.0 / t354;
-    let t356 = t355 * fma(-t323 * t349, t350, t308);
-    let t357 = t355 * fma(-t323 * t349, t351, t278);
-    let t358 = t355 * fma(-t323 * t349, t352, t241);
-    let t359 = t355 * fma(-t323 * t349, t353, t198);
-    let t43_f = fma(-t323 * t350, t350, fma(t17, t310, fma(t58, t309, t308)));
-    let t360 = fma(-t354 * t356, t356, t43_f);
-    let t361 = 1.0 / t360;
-    let t44_f = fma(-t323 * t350, t351, fma(t17, t280, fma(t58, t279, t278)));
-    let t362 = t361 * fma(-t354 * t356, t357, t44_f);
-    let t45_f = fma(-t323 * t350, t352, fma(t17, t244, fma(t58, t242, t241)));
-    let t363 = t361 * fma(-t354 * t356, t358, t45_f);
-    let t364 = t361 * fma(-t354 * t356, t359, fma(-t323 * t350, t353, t9));
-    let t46_f = fma(-t323 * t351, t351, fma(t24, t280, fma(t82, t279, t278)));
-    let t365 = fma(-t360 * t362, t362, fma(-t354 * t357, t357, t46_f));
-    let t366 = 1.0 / t365;
-    let t47_f = fma(-t323 * t351, t352, fma(t24, t244, fma(t82, t242, t241)));
-    let t367 = t366 * fma(-t360 * t362, t363, fma(-t354 * t357, t358, t47_f));
-    let t368 = t366
-        * fma(-t360 * t362, t364, fma(-t354 * t357, t359, fma(-t323 * t351, t353, t9)));
-    let t48_f = fma(
-        -t323 * t352,
-        t352,
-        fma(p.i6zz, fma(-t8, t8, 1.0), fma(p.i6xx * t8, t8, p.i5zz)),
+    let t360 = fma(t111, t233, t42_f);
+    let t361 = 1.0 / t336;
+    let t362 = (-t49 * t52 + t313) * t361;
+    let t363 = fma(-t61, t308, t313) * t361;
+    let t364 = fma(-t85, t276, t281) * t361;
+    let t365 = t254 * t361;
+    let t366 = t210 * t361;
+    let t367 = fma(-t336 * t362, t362, fma(-p.o2y, t52, p.i2yy + t53) + t312);
+    let t368 = 1.0 / t367;
+    let t369 = t368 * fma(-t336 * t362, t363, t321);
+    let t370 = t368 * fma(-t336 * t362, t364, t291);
+    let t371 = t368 * fma(-t336 * t362, t365, t253);
+    let t372 = t368 * fma(-t336 * t362, t366, t209);
+    let t43_f = fma(-t336 * t363, t363, fma(t18, t323, fma(t61, t322, t321)));
+    let t373 = fma(-t367 * t369, t369, t43_f);
+    let t374 = 1.0 / t373;
+    let t44_f = fma(-t336 * t363, t364, fma(t18, t293, fma(t61, t292, t291)));
+    let t375 = t374 * fma(-t367 * t369, t370, t44_f);
+    let t45_f = fma(-t336 * t363, t365, fma(t18, t257, fma(t61, t255, t253)));
+    let t376 = t374 * fma(-t367 * t369, t371, t45_f);
+    let t46_f = fma(-t336 * t363, t366, fma(t18, t213, fma(t61, t211, t209)));
+    let t377 = t374 * fma(-t367 * t369, t372, t46_f);
+    let t47_f = fma(-t336 * t364, t364, fma(t25, t293, fma(t85, t292, t291)));
+    let t378 = fma(-t373 * t375, t375, fma(-t367 * t370, t370, t47_f));
+    let t379 = 1.0 / t378;
+    let t48_f = fma(-t336 * t364, t365, fma(t25, t257, fma(t85, t255, t253)));
+    let t380 = t379 * fma(-t373 * t375, t376, fma(-t367 * t370, t371, t48_f));
+    let t49_f = fma(-t336 * t364, t366, fma(t25, t213, fma(t85, t211, t209)));
+    let t381 = t379 * fma(-t373 * t375, t377, fma(-t367 * t370, t372, t49_f));
+    let t50_f = fma(t110, t256, fma(t109, t255, fma(t27, t254, t24 * t252)));
+    let t51_f = fma(-t367 * t371, t371, fma(-t336 * t365, t365, fma(t111, t257, t50_f)));
+    let t382 = fma(-t378 * t380, t380, fma(-t373 * t376, t376, t51_f));
+    let t383 = 1.0 / t382;
+    let t52_f = fma(t110, t212, fma(t109, t211, fma(t27, t210, t24 * t208)));
+    let t53_f = fma(-t367 * t371, t372, fma(-t336 * t365, t366, fma(t111, t213, t52_f)));
+    let t384 = t383 * fma(-t378 * t380, t381, fma(-t373 * t376, t377, t53_f));
+    let t54_f = fma(
+        -t367 * t372,
+        t372,
+        fma(-t336 * t366, t366, fma(p.m6, t9 + t10, p.i6yy)),
     );
-    let t369 = fma(
-        -t365 * t367,
-        t367,
-        fma(-t360 * t363, t363, fma(-t354 * t358, t358, t48_f)),
-    );
-    let t370 = 1.0 / t369;
-    let t371 = t370
-        * fma(
-            -t365 * t367,
-            t368,
-            fma(-t360 * t363, t364, fma(-t354 * t358, t359, -t323 * t352 * t353)),
+    let t385 = 1.0
+        / fma(
+            -t382 * t384,
+            t384,
+            fma(-t378 * t381, t381, fma(-t373 * t377, t377, t54_f)),
         );
-    let t49_f = fma(
-        -t360 * t364,
-        t364,
-        fma(-t354 * t359, t359, fma(-t323 * t353, t353, p.i6yy)),
-    );
-    let t372 = 1.0 / fma(-t369 * t371, t371, fma(-t365 * t368, t368, t49_f));
-    let t373 = 1.0 / p.r_weight[0];
-    let t374 = 1.0 / p.r_weight[1];
-    let t375 = 1.0 / p.r_weight[2];
-    let t376 = 1.0 / p.r_weight[3];
-    let t377 = 1.0 / p.r_weight[4];
-    let t378 = 1.0 / p.r_weight[5];
-    let t379 = fma(-s1_7, t349, s1_8);
-    let t380 = fma(-t356, t379, fma(-s1_7, t350, s1_9));
-    let t381 = fma(-t362, t380, fma(-t357, t379, fma(-s1_7, t351, s1_10)));
-    let t50_f = fma(-t363, t380, fma(-t358, t379, fma(-s1_7, t352, s1_11)));
-    let t382 = fma(-t367, t381, t50_f);
-    let t51_f = fma(-t364, t380, fma(-t359, t379, fma(-s1_7, t353, s1_12)));
-    let t383 = t372 * fma(-t371, t382, fma(-t368, t381, t51_f));
-    let t384 = fma(-t371, t383, t370 * t382);
-    let t385 = fma(-t368, t383, fma(-t367, t384, t366 * t381));
-    let t386 = fma(-t364, t383, fma(-t363, t384, fma(-t362, t385, t361 * t380)));
-    let t52_f = fma(-t358, t384, fma(-t357, t385, fma(-t356, t386, t355 * t379)));
-    let t387 = fma(-t359, t383, t52_f);
-    let t53_f = fma(-t351, t385, fma(-t350, t386, fma(-t349, t387, s1_7 * t348)));
-    let t388 = fma(-t353, t383, fma(-t352, t384, t53_f));
-    let t389 = fma(-s2_7, t349, s2_8);
-    let t390 = fma(-t356, t389, fma(-s2_7, t350, s2_9));
-    let t391 = fma(-t362, t390, fma(-t357, t389, fma(-s2_7, t351, s2_10)));
-    let t54_f = fma(-t363, t390, fma(-t358, t389, fma(-s2_7, t352, s2_11)));
-    let t392 = fma(-t367, t391, t54_f);
-    let t55_f = fma(-t364, t390, fma(-t359, t389, fma(-s2_7, t353, s2_12)));
-    let t393 = t372 * fma(-t371, t392, fma(-t368, t391, t55_f));
-    let t394 = fma(-t371, t393, t370 * t392);
-    let t395 = fma(-t368, t393, fma(-t367, t394, t366 * t391));
-    let t396 = fma(-t364, t393, fma(-t363, t394, fma(-t362, t395, t361 * t390)));
-    let t56_f = fma(-t358, t394, fma(-t357, t395, fma(-t356, t396, t355 * t389)));
-    let t397 = fma(-t359, t393, t56_f);
-    let t57_f = fma(-t351, t395, fma(-t350, t396, fma(-t349, t397, s2_7 * t348)));
-    let t398 = fma(-t353, t393, fma(-t352, t394, t57_f));
-    let t399 = fma(-s3_7, t349, s3_8);
-    let t400 = fma(-t356, t399, fma(-s3_7, t350, s3_9));
-    let t401 = fma(-t362, t400, fma(-t357, t399, fma(-s3_7, t351, s3_10)));
-    let t58_f = fma(-t363, t400, fma(-t358, t399, fma(-s3_7, t352, s3_11)));
-    let t402 = fma(-t367, t401, t58_f);
-    let t59_f = fma(-t364, t400, fma(-t359, t399, fma(-s3_7, t353, s3_12)));
-    let t403 = t372 * fma(-t371, t402, fma(-t368, t401, t59_f));
-    let t404 = fma(-t371, t403, t370 * t402);
-    let t405 = fma(-t368, t403, fma(-t367, t404, t366 * t401));
-    let t406 = fma(-t364, t403, fma(-t363, t404, fma(-t362, t405, t361 * t400)));
-    let t60_f = fma(-t358, t404, fma(-t357, t405, fma(-t356, t406, t355 * t399)));
-    let t407 = fma(-t359, t403, t60_f);
-    let t61_f = fma(-t351, t405, fma(-t350, t406, fma(-t349, t407, s3_7 * t348)));
-    let t408 = fma(-t353, t403, fma(-t352, t404, t61_f));
-    let t409 = fma(-s4_7, t349, s4_8);
-    let t410 = fma(-t356, t409, fma(-s4_7, t350, s4_9));
-    let t411 = fma(-t362, t410, fma(-t357, t409, fma(-s4_7, t351, s4_10)));
-    let t62_f = fma(-t363, t410, fma(-t358, t409, fma(-s4_7, t352, s4_11)));
-    let t412 = fma(-t367, t411, t62_f);
-    let t63_f = fma(-t364, t410, fma(-t359, t409, fma(-s4_7, t353, s4_12)));
-    let t413 = t372 * fma(-t371, t412, fma(-t368, t411, t63_f));
-    let t414 = fma(-t371, t413, t370 * t412);
-    let t415 = fma(-t368, t413, fma(-t367, t414, t366 * t411));
-    let t416 = fma(-t364, t413, fma(-t363, t414, fma(-t362, t415, t361 * t410)));
-    let t64_f = fma(-t358, t414, fma(-t357, t415, fma(-t356, t416, t355 * t409)));
-    let t417 = fma(-t359, t413, t64_f);
-    let t65_f = fma(-t351, t415, fma(-t350, t416, fma(-t349, t417, s4_7 * t348)));
-    let t418 = fma(-t353, t413, fma(-t352, t414, t65_f));
-    let t419 = fma(-s5_7, t349, s5_8);
-    let t420 = fma(-t356, t419, fma(-s5_7, t350, s5_9));
-    let t421 = fma(-t362, t420, fma(-t357, t419, fma(-s5_7, t351, s5_10)));
-    let t66_f = fma(-t363, t420, fma(-t358, t419, fma(-s5_7, t352, s5_11)));
-    let t422 = fma(-t367, t421, t66_f);
-    let t67_f = fma(-t364, t420, fma(-t359, t419, fma(-s5_7, t353, s5_12)));
-    let t423 = t372 * fma(-t371, t422, fma(-t368, t421, t67_f));
-    let t424 = fma(-t371, t423, t370 * t422);
-    let t425 = fma(-t368, t423, fma(-t367, t424, t366 * t421));
-    let t426 = fma(-t364, t423, fma(-t363, t424, fma(-t362, t425, t361 * t420)));
-    let t68_f = fma(-t358, t424, fma(-t357, t425, fma(-t356, t426, t355 * t419)));
-    let t427 = fma(-t359, t423, t68_f);
-    let t69_f = fma(-t351, t425, fma(-t350, t426, fma(-t349, t427, s5_7 * t348)));
-    let t428 = fma(-t353, t423, fma(-t352, t424, t69_f));
-    let t429 = fma(-s6_7, t349, s6_8);
-    let t430 = fma(-t356, t429, fma(-s6_7, t350, s6_9));
-    let t431 = fma(-t362, t430, fma(-t357, t429, fma(-s6_7, t351, s6_10)));
-    let t70_f = fma(-t363, t430, fma(-t358, t429, fma(-s6_7, t352, s6_11)));
-    let t432 = fma(-t367, t431, t70_f);
-    let t71_f = fma(-t364, t430, fma(-t359, t429, fma(-s6_7, t353, s6_12)));
-    let t433 = t372 * fma(-t371, t432, fma(-t368, t431, t71_f));
-    let t434 = fma(-t371, t433, t370 * t432);
-    let t435 = fma(-t368, t433, fma(-t367, t434, t366 * t431));
-    let t436 = fma(-t364, t433, fma(-t363, t434, fma(-t362, t435, t361 * t430)));
-    let t72_f = fma(-t358, t434, fma(-t357, t435, fma(-t356, t436, t355 * t429)));
-    let t437 = fma(-t359, t433, t72_f);
-    let t73_f = fma(-t351, t435, fma(-t350, t436, fma(-t349, t437, s6_7 * t348)));
-    let t438 = fma(-t353, t433, fma(-t352, t434, t73_f));
-    let t439 = fma(-s7_7, t349, s7_8);
-    let t440 = fma(-t356, t439, fma(-s7_7, t350, s7_9));
-    let t441 = fma(-t362, t440, fma(-t357, t439, fma(-s7_7, t351, s7_10)));
-    let t74_f = fma(-t363, t440, fma(-t358, t439, fma(-s7_7, t352, s7_11)));
-    let t442 = fma(-t367, t441, t74_f);
-    let t75_f = fma(-t364, t440, fma(-t359, t439, fma(-s7_7, t353, s7_12)));
-    let t443 = t372 * fma(-t371, t442, fma(-t368, t441, t75_f));
-    let t444 = fma(-t371, t443, t370 * t442);
-    let t445 = fma(-t368, t443, fma(-t367, t444, t366 * t441));
-    let t446 = fma(-t364, t443, fma(-t363, t444, fma(-t362, t445, t361 * t440)));
-    let t76_f = fma(-t358, t444, fma(-t357, t445, fma(-t356, t446, t355 * t439)));
-    let t447 = fma(-t359, t443, t76_f);
-    let t77_f = fma(-t351, t445, fma(-t350, t446, fma(-t349, t447, s7_7 * t348)));
-    let t448 = fma(-t353, t443, fma(-t352, t444, t77_f));
-    let t449 = fma(-s7_8, t349, s8_8);
-    let t450 = fma(-t356, t449, fma(-s7_8, t350, s8_9));
-    let t451 = fma(-t362, t450, fma(-t357, t449, fma(-s7_8, t351, s8_10)));
-    let t78_f = fma(-t363, t450, fma(-t358, t449, fma(-s7_8, t352, s8_11)));
-    let t452 = fma(-t367, t451, t78_f);
-    let t79_f = fma(-t364, t450, fma(-t359, t449, fma(-s7_8, t353, s8_12)));
-    let t453 = t372 * fma(-t371, t452, fma(-t368, t451, t79_f));
-    let t454 = fma(-t371, t453, t370 * t452);
-    let t455 = fma(-t368, t453, fma(-t367, t454, t366 * t451));
-    let t456 = fma(-t364, t453, fma(-t363, t454, fma(-t362, t455, t361 * t450)));
-    let t80_f = fma(-t358, t454, fma(-t357, t455, fma(-t356, t456, t355 * t449)));
-    let t457 = fma(-t359, t453, t80_f);
-    let t81_f = fma(-t351, t455, fma(-t350, t456, fma(-t349, t457, s7_8 * t348)));
-    let t458 = fma(-t353, t453, fma(-t352, t454, t81_f));
-    let t459 = fma(-s7_9, t349, s8_9);
-    let t460 = fma(-t356, t459, fma(-s7_9, t350, s9_9));
-    let t461 = fma(-t362, t460, fma(-t357, t459, fma(-s7_9, t351, s9_10)));
-    let t82_f = fma(-t363, t460, fma(-t358, t459, fma(-s7_9, t352, s9_11)));
-    let t462 = fma(-t367, t461, t82_f);
-    let t83_f = fma(-t364, t460, fma(-t359, t459, fma(-s7_9, t353, s9_12)));
-    let t463 = t372 * fma(-t371, t462, fma(-t368, t461, t83_f));
-    let t464 = fma(-t371, t463, t370 * t462);
-    let t465 = fma(-t368, t463, fma(-t367, t464, t366 * t461));
-    let t466 = fma(-t364, t463, fma(-t363, t464, fma(-t362, t465, t361 * t460)));
-    let t84_f = fma(-t358, t464, fma(-t357, t465, fma(-t356, t466, t355 * t459)));
-    let t467 = fma(-t359, t463, t84_f);
-    let t85_f = fma(-t351, t465, fma(-t350, t466, fma(-t349, t467, s7_9 * t348)));
-    let t468 = fma(-t353, t463, fma(-t352, t464, t85_f));
-    let t469 = fma(-s7_10, t349, s8_10);
-    let t470 = fma(-t356, t469, fma(-s7_10, t350, s9_10));
-    let t471 = fma(-t362, t470, fma(-t357, t469, fma(-s7_10, t351, s10_10)));
-    let t86_f = fma(-t363, t470, fma(-t358, t469, fma(-s7_10, t352, s10_11)));
-    let t472 = fma(-t367, t471, t86_f);
-    let t87_f = fma(-t364, t470, fma(-t359, t469, fma(-s7_10, t353, s10_12)));
-    let t473 = t372 * fma(-t371, t472, fma(-t368, t471, t87_f));
-    let t474 = fma(-t371, t473, t370 * t472);
-    let t475 = fma(-t368, t473, fma(-t367, t474, t366 * t471));
-    let t476 = fma(-t364, t473, fma(-t363, t474, fma(-t362, t475, t361 * t470)));
-    let t88_f = fma(-t358, t474, fma(-t357, t475, fma(-t356, t476, t355 * t469)));
-    let t477 = fma(-t359, t473, t88_f);
-    let t89_f = fma(-t351, t475, fma(-t350, t476, fma(-t349, t477, s7_10 * t348)));
-    let t478 = fma(-t353, t473, fma(-t352, t474, t89_f));
-    let t479 = fma(-s7_11, t349, s8_11);
-    let t480 = fma(-t356, t479, fma(-s7_11, t350, s9_11));
-    let t481 = fma(-t362, t480, fma(-t357, t479, fma(-s7_11, t351, s10_11)));
-    let t90_f = fma(-t363, t480, fma(-t358, t479, fma(-s7_11, t352, s11_11)));
-    let t482 = fma(-t367, t481, t90_f);
-    let t91_f = fma(-t364, t480, fma(-t359, t479, fma(-s7_11, t353, s11_12)));
-    let t483 = t372 * fma(-t371, t482, fma(-t368, t481, t91_f));
-    let t484 = fma(-t371, t483, t370 * t482);
-    let t485 = fma(-t368, t483, fma(-t367, t484, t366 * t481));
-    let t486 = fma(-t364, t483, fma(-t363, t484, fma(-t362, t485, t361 * t480)));
-    let t92_f = fma(-t358, t484, fma(-t357, t485, fma(-t356, t486, t355 * t479)));
-    let t487 = fma(-t359, t483, t92_f);
-    let t93_f = fma(-t351, t485, fma(-t350, t486, fma(-t349, t487, s7_11 * t348)));
-    let t488 = fma(-t353, t483, fma(-t352, t484, t93_f));
-    let t489 = fma(-s7_12, t349, s8_12);
-    let t490 = fma(-t356, t489, fma(-s7_12, t350, s9_12));
-    let t491 = fma(-t362, t490, fma(-t357, t489, fma(-s7_12, t351, s10_12)));
-    let t94_f = fma(-t363, t490, fma(-t358, t489, fma(-s7_12, t352, s11_12)));
-    let t492 = fma(-t367, t491, t94_f);
-    let t95_f = fma(-t364, t490, fma(-t359, t489, fma(-s7_12, t353, s12_12)));
-    let t493 = t372 * fma(-t371, t492, fma(-t368, t491, t95_f));
-    let t494 = fma(-t371, t493, t370 * t492);
-    let t495 = fma(-t368, t493, fma(-t367, t494, t366 * t491));
-    let t496 = fma(-t364, t493, fma(-t363, t494, fma(-t362, t495, t361 * t490)));
-    let t96_f = fma(-t358, t494, fma(-t357, t495, fma(-t356, t496, t355 * t489)));
-    let t497 = fma(-t359, t493, t96_f);
-    let t97_f = fma(-t351, t495, fma(-t350, t496, fma(-t349, t497, s7_12 * t348)));
-    let t498 = fma(-t353, t493, fma(-t352, t494, t97_f));
-    let t98_f = fma(
-        t375 * t386,
-        t386,
-        fma(t374 * t387, t387, fma(t373 * t388, t388, -p.q_weight[0])),
-    );
-    let t99_f = fma(
-        t376 * t385,
-        t395,
-        fma(t375 * t386, t396, fma(t374 * t387, t397, t373 * t388 * t398)),
-    );
-    let t100_f = fma(
-        t376 * t385,
-        t405,
-        fma(t375 * t386, t406, fma(t374 * t387, t407, t373 * t388 * t408)),
-    );
-    let t101_f = fma(
-        t376 * t385,
-        t415,
-        fma(t375 * t386, t416, fma(t374 * t387, t417, t373 * t388 * t418)),
-    );
-    let t102_f = fma(
-        t376 * t385,
-        t425,
-        fma(t375 * t386, t426, fma(t374 * t387, t427, t373 * t388 * t428)),
-    );
+    let t386 = 1.0 / p.r_weight[0];
+    let t387 = 1.0 / p.r_weight[1];
+    let t388 = 1.0 / p.r_weight[2];
+    let t389 = 1.0 / p.r_weight[3];
+    let t390 = 1.0 / p.r_weight[4];
+    let t391 = 1.0 / p.r_weight[5];
+    let t392 = fma(-s1_7, t362, s1_8);
+    let t393 = fma(-t369, t392, fma(-s1_7, t363, s1_9));
+    let t394 = fma(-t375, t393, fma(-t370, t392, fma(-s1_7, t364, s1_10)));
+    let t55_f = fma(-t376, t393, fma(-t371, t392, fma(-s1_7, t365, s1_11)));
+    let t395 = fma(-t380, t394, t55_f);
+    let t56_f = fma(-t377, t393, fma(-t372, t392, fma(-s1_7, t366, s1_12)));
+    let t396 = t385 * fma(-t384, t395, fma(-t381, t394, t56_f));
+    let t397 = fma(-t384, t396, t383 * t395);
+    let t398 = fma(-t381, t396, fma(-t380, t397, t379 * t394));
+    let t399 = fma(-t377, t396, fma(-t376, t397, fma(-t375, t398, t374 * t393)));
+    let t57_f = fma(-t371, t397, fma(-t370, t398, fma(-t369, t399, t368 * t392)));
+    let t400 = fma(-t372, t396, t57_f);
+    let t58_f = fma(-t364, t398, fma(-t363, t399, fma(-t362, t400, s1_7 * t361)));
+    let t401 = fma(-t366, t396, fma(-t365, t397, t58_f));
+    let t402 = fma(-s2_7, t362, s2_8);
+    let t403 = fma(-t369, t402, fma(-s2_7, t363, s2_9));
+    let t404 = fma(-t375, t403, fma(-t370, t402, fma(-s2_7, t364, s2_10)));
+    let t59_f = fma(-t376, t403, fma(-t371, t402, fma(-s2_7, t365, s2_11)));
+    let t405 = fma(-t380, t404, t59_f);
+    let t60_f = fma(-t377, t403, fma(-t372, t402, fma(-s2_7, t366, s2_12)));
+    let t406 = t385 * fma(-t384, t405, fma(-t381, t404, t60_f));
+    let t407 = fma(-t384, t406, t383 * t405);
+    let t408 = fma(-t381, t406, fma(-t380, t407, t379 * t404));
+    let t409 = fma(-t377, t406, fma(-t376, t407, fma(-t375, t408, t374 * t403)));
+    let t61_f = fma(-t371, t407, fma(-t370, t408, fma(-t369, t409, t368 * t402)));
+    let t410 = fma(-t372, t406, t61_f);
+    let t62_f = fma(-t364, t408, fma(-t363, t409, fma(-t362, t410, s2_7 * t361)));
+    let t411 = fma(-t366, t406, fma(-t365, t407, t62_f));
+    let t412 = fma(-s3_7, t362, s3_8);
+    let t413 = fma(-t369, t412, fma(-s3_7, t363, s3_9));
+    let t414 = fma(-t375, t413, fma(-t370, t412, fma(-s3_7, t364, s3_10)));
+    let t63_f = fma(-t376, t413, fma(-t371, t412, fma(-s3_7, t365, s3_11)));
+    let t415 = fma(-t380, t414, t63_f);
+    let t64_f = fma(-t377, t413, fma(-t372, t412, fma(-s3_7, t366, s3_12)));
+    let t416 = t385 * fma(-t384, t415, fma(-t381, t414, t64_f));
+    let t417 = fma(-t384, t416, t383 * t415);
+    let t418 = fma(-t381, t416, fma(-t380, t417, t379 * t414));
+    let t419 = fma(-t377, t416, fma(-t376, t417, fma(-t375, t418, t374 * t413)));
+    let t65_f = fma(-t371, t417, fma(-t370, t418, fma(-t369, t419, t368 * t412)));
+    let t420 = fma(-t372, t416, t65_f);
+    let t66_f = fma(-t364, t418, fma(-t363, t419, fma(-t362, t420, s3_7 * t361)));
+    let t421 = fma(-t366, t416, fma(-t365, t417, t66_f));
+    let t422 = fma(-s4_7, t362, s4_8);
+    let t423 = fma(-t369, t422, fma(-s4_7, t363, s4_9));
+    let t424 = fma(-t375, t423, fma(-t370, t422, fma(-s4_7, t364, s4_10)));
+    let t67_f = fma(-t376, t423, fma(-t371, t422, fma(-s4_7, t365, s4_11)));
+    let t425 = fma(-t380, t424, t67_f);
+    let t68_f = fma(-t377, t423, fma(-t372, t422, fma(-s4_7, t366, s4_12)));
+    let t426 = t385 * fma(-t384, t425, fma(-t381, t424, t68_f));
+    let t427 = fma(-t384, t426, t383 * t425);
+    let t428 = fma(-t381, t426, fma(-t380, t427, t379 * t424));
+    let t429 = fma(-t377, t426, fma(-t376, t427, fma(-t375, t428, t374 * t423)));
+    let t69_f = fma(-t371, t427, fma(-t370, t428, fma(-t369, t429, t368 * t422)));
+    let t430 = fma(-t372, t426, t69_f);
+    let t70_f = fma(-t364, t428, fma(-t363, t429, fma(-t362, t430, s4_7 * t361)));
+    let t431 = fma(-t366, t426, fma(-t365, t427, t70_f));
+    let t432 = fma(-s5_7, t362, s5_8);
+    let t433 = fma(-t369, t432, fma(-s5_7, t363, s5_9));
+    let t434 = fma(-t375, t433, fma(-t370, t432, fma(-s5_7, t364, s5_10)));
+    let t71_f = fma(-t376, t433, fma(-t371, t432, fma(-s5_7, t365, s5_11)));
+    let t435 = fma(-t380, t434, t71_f);
+    let t72_f = fma(-t377, t433, fma(-t372, t432, fma(-s5_7, t366, s5_12)));
+    let t436 = t385 * fma(-t384, t435, fma(-t381, t434, t72_f));
+    let t437 = fma(-t384, t436, t383 * t435);
+    let t438 = fma(-t381, t436, fma(-t380, t437, t379 * t434));
+    let t439 = fma(-t377, t436, fma(-t376, t437, fma(-t375, t438, t374 * t433)));
+    let t73_f = fma(-t371, t437, fma(-t370, t438, fma(-t369, t439, t368 * t432)));
+    let t440 = fma(-t372, t436, t73_f);
+    let t74_f = fma(-t364, t438, fma(-t363, t439, fma(-t362, t440, s5_7 * t361)));
+    let t441 = fma(-t366, t436, fma(-t365, t437, t74_f));
+    let t442 = fma(-s6_7, t362, s6_8);
+    let t443 = fma(-t369, t442, fma(-s6_7, t363, s6_9));
+    let t444 = fma(-t375, t443, fma(-t370, t442, fma(-s6_7, t364, s6_10)));
+    let t75_f = fma(-t376, t443, fma(-t371, t442, fma(-s6_7, t365, s6_11)));
+    let t445 = fma(-t380, t444, t75_f);
+    let t76_f = fma(-t377, t443, fma(-t372, t442, fma(-s6_7, t366, s6_12)));
+    let t446 = t385 * fma(-t384, t445, fma(-t381, t444, t76_f));
+    let t447 = fma(-t384, t446, t383 * t445);
+    let t448 = fma(-t381, t446, fma(-t380, t447, t379 * t444));
+    let t449 = fma(-t377, t446, fma(-t376, t447, fma(-t375, t448, t374 * t443)));
+    let t77_f = fma(-t371, t447, fma(-t370, t448, fma(-t369, t449, t368 * t442)));
+    let t450 = fma(-t372, t446, t77_f);
+    let t78_f = fma(-t364, t448, fma(-t363, t449, fma(-t362, t450, s6_7 * t361)));
+    let t451 = fma(-t366, t446, fma(-t365, t447, t78_f));
+    let t452 = fma(-s7_7, t362, s7_8);
+    let t453 = fma(-t369, t452, fma(-s7_7, t363, s7_9));
+    let t454 = fma(-t375, t453, fma(-t370, t452, fma(-s7_7, t364, s7_10)));
+    let t79_f = fma(-t376, t453, fma(-t371, t452, fma(-s7_7, t365, s7_11)));
+    let t455 = fma(-t380, t454, t79_f);
+    let t80_f = fma(-t377, t453, fma(-t372, t452, fma(-s7_7, t366, s7_12)));
+    let t456 = t385 * fma(-t384, t455, fma(-t381, t454, t80_f));
+    let t457 = fma(-t384, t456, t383 * t455);
+    let t458 = fma(-t381, t456, fma(-t380, t457, t379 * t454));
+    let t459 = fma(-t377, t456, fma(-t376, t457, fma(-t375, t458, t374 * t453)));
+    let t81_f = fma(-t371, t457, fma(-t370, t458, fma(-t369, t459, t368 * t452)));
+    let t460 = fma(-t372, t456, t81_f);
+    let t82_f = fma(-t364, t458, fma(-t363, t459, fma(-t362, t460, s7_7 * t361)));
+    let t461 = fma(-t366, t456, fma(-t365, t457, t82_f));
+    let t462 = fma(-s7_8, t362, s8_8);
+    let t463 = fma(-t369, t462, fma(-s7_8, t363, s8_9));
+    let t464 = fma(-t375, t463, fma(-t370, t462, fma(-s7_8, t364, s8_10)));
+    let t83_f = fma(-t376, t463, fma(-t371, t462, fma(-s7_8, t365, s8_11)));
+    let t465 = fma(-t380, t464, t83_f);
+    let t84_f = fma(-t377, t463, fma(-t372, t462, fma(-s7_8, t366, s8_12)));
+    let t466 = t385 * fma(-t384, t465, fma(-t381, t464, t84_f));
+    let t467 = fma(-t384, t466, t383 * t465);
+    let t468 = fma(-t381, t466, fma(-t380, t467, t379 * t464));
+    let t469 = fma(-t377, t466, fma(-t376, t467, fma(-t375, t468, t374 * t463)));
+    let t85_f = fma(-t371, t467, fma(-t370, t468, fma(-t369, t469, t368 * t462)));
+    let t470 = fma(-t372, t466, t85_f);
+    let t86_f = fma(-t364, t468, fma(-t363, t469, fma(-t362, t470, s7_8 * t361)));
+    let t471 = fma(-t366, t466, fma(-t365, t467, t86_f));
+    let t472 = fma(-s7_9, t362, s8_9);
+    let t473 = fma(-t369, t472, fma(-s7_9, t363, s9_9));
+    let t474 = fma(-t375, t473, fma(-t370, t472, fma(-s7_9, t364, s9_10)));
+    let t87_f = fma(-t376, t473, fma(-t371, t472, fma(-s7_9, t365, s9_11)));
+    let t475 = fma(-t380, t474, t87_f);
+    let t88_f = fma(-t377, t473, fma(-t372, t472, fma(-s7_9, t366, s9_12)));
+    let t476 = t385 * fma(-t384, t475, fma(-t381, t474, t88_f));
+    let t477 = fma(-t384, t476, t383 * t475);
+    let t478 = fma(-t381, t476, fma(-t380, t477, t379 * t474));
+    let t479 = fma(-t377, t476, fma(-t376, t477, fma(-t375, t478, t374 * t473)));
+    let t89_f = fma(-t371, t477, fma(-t370, t478, fma(-t369, t479, t368 * t472)));
+    let t480 = fma(-t372, t476, t89_f);
+    let t90_f = fma(-t364, t478, fma(-t363, t479, fma(-t362, t480, s7_9 * t361)));
+    let t481 = fma(-t366, t476, fma(-t365, t477, t90_f));
+    let t482 = fma(-s7_10, t362, s8_10);
+    let t483 = fma(-t369, t482, fma(-s7_10, t363, s9_10));
+    let t484 = fma(-t375, t483, fma(-t370, t482, fma(-s7_10, t364, s10_10)));
+    let t91_f = fma(-t376, t483, fma(-t371, t482, fma(-s7_10, t365, s10_11)));
+    let t485 = fma(-t380, t484, t91_f);
+    let t92_f = fma(-t377, t483, fma(-t372, t482, fma(-s7_10, t366, s10_12)));
+    let t486 = t385 * fma(-t384, t485, fma(-t381, t484, t92_f));
+    let t487 = fma(-t384, t486, t383 * t485);
+    let t488 = fma(-t381, t486, fma(-t380, t487, t379 * t484));
+    let t489 = fma(-t377, t486, fma(-t376, t487, fma(-t375, t488, t374 * t483)));
+    let t93_f = fma(-t371, t487, fma(-t370, t488, fma(-t369, t489, t368 * t482)));
+    let t490 = fma(-t372, t486, t93_f);
+    let t94_f = fma(-t364, t488, fma(-t363, t489, fma(-t362, t490, s7_10 * t361)));
+    let t491 = fma(-t366, t486, fma(-t365, t487, t94_f));
+    let t492 = fma(-s7_11, t362, s8_11);
+    let t493 = fma(-t369, t492, fma(-s7_11, t363, s9_11));
+    let t494 = fma(-t375, t493, fma(-t370, t492, fma(-s7_11, t364, s10_11)));
+    let t95_f = fma(-t376, t493, fma(-t371, t492, fma(-s7_11, t365, s11_11)));
+    let t495 = fma(-t380, t494, t95_f);
+    let t96_f = fma(-t377, t493, fma(-t372, t492, fma(-s7_11, t366, s11_12)));
+    let t496 = t385 * fma(-t384, t495, fma(-t381, t494, t96_f));
+    let t497 = fma(-t384, t496, t383 * t495);
+    let t498 = fma(-t381, t496, fma(-t380, t497, t379 * t494));
+    let t499 = fma(-t377, t496, fma(-t376, t497, fma(-t375, t498, t374 * t493)));
+    let t97_f = fma(-t371, t497, fma(-t370, t498, fma(-t369, t499, t368 * t492)));
+    let t500 = fma(-t372, t496, t97_f);
+    let t98_f = fma(-t364, t498, fma(-t363, t499, fma(-t362, t500, s7_11 * t361)));
+    let t501 = fma(-t366, t496, fma(-t365, t497, t98_f));
+    let t502 = fma(-s7_12, t362, s8_12);
+    let t503 = fma(-t369, t502, fma(-s7_12, t363, s9_12));
+    let t504 = fma(-t375, t503, fma(-t370, t502, fma(-s7_12, t364, s10_12)));
+    let t99_f = fma(-t376, t503, fma(-t371, t502, fma(-s7_12, t365, s11_12)));
+    let t505 = fma(-t380, t504, t99_f);
+    let t100_f = fma(-t377, t503, fma(-t372, t502, fma(-s7_12, t366, s12_12)));
+    let t506 = t385 * fma(-t384, t505, fma(-t381, t504, t100_f));
+    let t507 = fma(-t384, t506, t383 * t505);
+    let t508 = fma(-t381, t506, fma(-t380, t507, t379 * t504));
+    let t509 = fma(-t377, t506, fma(-t376, t507, fma(-t375, t508, t374 * t503)));
+    let t101_f = fma(-t371, t507, fma(-t370, t508, fma(-t369, t509, t368 * t502)));
+    let t510 = fma(-t372, t506, t101_f);
+    let t102_f = fma(-t364, t508, fma(-t363, t509, fma(-t362, t510, s7_12 * t361)));
+    let t511 = fma(-t366, t506, fma(-t365, t507, t102_f));
     let t103_f = fma(
-        t376 * t385,
-        t435,
-        fma(t375 * t386, t436, fma(t374 * t387, t437, t373 * t388 * t438)),
+        t388 * t399,
+        t399,
+        fma(t387 * t400, t400, fma(t386 * t401, t401, -p.q_weight[0])),
     );
-    let t104_f = fma(t318, t386, fma(t322, t387, fma(t324, t388, -s1_1)));
-    let t105_f = fma(t220, t383, fma(t258, t384, fma(t290, t385, t104_f)));
+    let t104_f = fma(
+        t389 * t398,
+        t408,
+        fma(t388 * t399, t409, fma(t387 * t400, t410, t386 * t401 * t411)),
+    );
+    let t105_f = fma(
+        t389 * t398,
+        t418,
+        fma(t388 * t399, t419, fma(t387 * t400, t420, t386 * t401 * t421)),
+    );
     let t106_f = fma(
-        t375 * t386,
-        t446,
-        fma(t374 * t387, t447, fma(t373 * t388, t448, t105_f)),
+        t389 * t398,
+        t428,
+        fma(t388 * t399, t429, fma(t387 * t400, t430, t386 * t401 * t431)),
     );
-    let t107_f = fma(t327, t386, fma(t325, t387, fma(t321, t388, -s1_2)));
-    let t108_f = fma(t344, t383, fma(t339, t384, fma(t333, t385, t107_f)));
-    let t109_f = fma(
-        t375 * t386,
-        t456,
-        fma(t374 * t387, t457, fma(t373 * t388, t458, t108_f)),
+    let t107_f = fma(
+        t389 * t398,
+        t438,
+        fma(t388 * t399, t439, fma(t387 * t400, t440, t386 * t401 * t441)),
     );
-    let t110_f = fma(t328, t386, fma(t315, t387, fma(t316, t388, -s1_3)));
-    let t111_f = fma(t345, t383, fma(t340, t384, fma(t334, t385, t110_f)));
-    let t112_f = fma(
-        t375 * t386,
-        t466,
-        fma(t374 * t387, t467, fma(t373 * t388, t468, t111_f)),
+    let t108_f = fma(
+        t389 * t398,
+        t448,
+        fma(t388 * t399, t449, fma(t387 * t400, t450, t386 * t401 * t451)),
     );
-    let t113_f = fma(t329, t386, fma(t287, t387, fma(t288, t388, -s1_4)));
-    let t114_f = fma(t346, t383, fma(t341, t384, fma(t335, t385, t113_f)));
-    let t115_f = fma(
-        t375 * t386,
-        t476,
-        fma(t374 * t387, t477, fma(t373 * t388, t478, t114_f)),
+    let t109_f = fma(t331, t399, fma(t335, t400, fma(t337, t401, -s1_1)));
+    let t110_f = fma(t231, t396, fma(t271, t397, fma(t303, t398, t109_f)));
+    let t111_f = fma(
+        t388 * t399,
+        t459,
+        fma(t387 * t400, t460, fma(t386 * t401, t461, t110_f)),
     );
-    let t116_f = fma(t330, t386, fma(t253, t387, fma(t254, t388, -s1_5)));
-    let t117_f = fma(t347, t383, fma(dq6 * t43, t384, fma(t336, t385, t116_f)));
-    let t118_f = fma(
-        t375 * t386,
-        t486,
-        fma(t374 * t387, t487, fma(t373 * t388, t488, t117_f)),
+    let t112_f = fma(t340, t399, fma(t338, t400, fma(t334, t401, -s1_2)));
+    let t113_f = fma(t357, t396, fma(t352, t397, fma(t346, t398, t112_f)));
+    let t114_f = fma(
+        t388 * t399,
+        t469,
+        fma(t387 * t400, t470, fma(t386 * t401, t471, t113_f)),
     );
-    let t119_f = fma(t331, t386, fma(t215, t387, fma(t216, t388, -s1_6)));
-    let t120_f = fma(t373 * t388, t498, fma(t342, t384, fma(t337, t385, t119_f)));
-    let t121_f = fma(
-        t376 * t385,
-        t495,
-        fma(t375 * t386, t496, fma(t374 * t387, t497, t120_f)),
+    let t115_f = fma(t341, t399, fma(t328, t400, fma(t329, t401, -s1_3)));
+    let t116_f = fma(t358, t396, fma(t353, t397, fma(t347, t398, t115_f)));
+    let t117_f = fma(
+        t388 * t399,
+        t479,
+        fma(t387 * t400, t480, fma(t386 * t401, t481, t116_f)),
     );
-    let t122_f = fma(
-        t375 * t396,
-        t396,
-        fma(t374 * t397, t397, fma(t373 * t398, t398, -p.q_weight[1])),
+    let t118_f = fma(t342, t399, fma(t300, t400, fma(t301, t401, -s1_4)));
+    let t119_f = fma(t359, t396, fma(t354, t397, fma(t348, t398, t118_f)));
+    let t120_f = fma(
+        t388 * t399,
+        t489,
+        fma(t387 * t400, t490, fma(t386 * t401, t491, t119_f)),
     );
+    let t121_f = fma(t343, t399, fma(t266, t400, fma(t267, t401, -s1_5)));
+    let t122_f = fma(t360, t396, fma(dq6 * t46, t397, fma(t349, t398, t121_f)));
     let t123_f = fma(
-        t376 * t395,
-        t405,
-        fma(t375 * t396, t406, fma(t374 * t397, t407, t373 * t398 * t408)),
+        t388 * t399,
+        t499,
+        fma(t387 * t400, t500, fma(t386 * t401, t501, t122_f)),
     );
-    let t124_f = fma(
-        t376 * t395,
-        t415,
-        fma(t375 * t396, t416, fma(t374 * t397, t417, t373 * t398 * t418)),
-    );
-    let t125_f = fma(
-        t376 * t395,
-        t425,
-        fma(t375 * t396, t426, fma(t374 * t397, t427, t373 * t398 * t428)),
-    );
+    let t124_f = fma(t344, t399, fma(t226, t400, fma(t227, t401, -s1_6)));
+    let t125_f = fma(t386 * t401, t511, fma(t355, t397, fma(t350, t398, t124_f)));
     let t126_f = fma(
-        t376 * t395,
-        t435,
-        fma(t375 * t396, t436, fma(t374 * t397, t437, t373 * t398 * t438)),
+        t389 * t398,
+        t508,
+        fma(t388 * t399, t509, fma(t387 * t400, t510, t125_f)),
     );
-    let t127_f = fma(t318, t396, fma(t322, t397, fma(t324, t398, -s1_2)));
-    let t128_f = fma(t220, t393, fma(t258, t394, fma(t290, t395, t127_f)));
+    let t127_f = fma(
+        t388 * t409,
+        t409,
+        fma(t387 * t410, t410, fma(t386 * t411, t411, -p.q_weight[1])),
+    );
+    let t128_f = fma(
+        t389 * t408,
+        t418,
+        fma(t388 * t409, t419, fma(t387 * t410, t420, t386 * t411 * t421)),
+    );
     let t129_f = fma(
-        t375 * t396,
-        t446,
-        fma(t374 * t397, t447, fma(t373 * t398, t448, t128_f)),
+        t389 * t408,
+        t428,
+        fma(t388 * t409, t429, fma(t387 * t410, t430, t386 * t411 * t431)),
     );
-    let t130_f = fma(t327, t396, fma(t325, t397, fma(t321, t398, -s2_2)));
-    let t131_f = fma(t344, t393, fma(t339, t394, fma(t333, t395, t130_f)));
-    let t132_f = fma(
-        t375 * t396,
-        t456,
-        fma(t374 * t397, t457, fma(t373 * t398, t458, t131_f)),
+    let t130_f = fma(
+        t389 * t408,
+        t438,
+        fma(t388 * t409, t439, fma(t387 * t410, t440, t386 * t411 * t441)),
     );
-    let t133_f = fma(t328, t396, fma(t315, t397, fma(t316, t398, -s2_3)));
-    let t134_f = fma(t345, t393, fma(t340, t394, fma(t334, t395, t133_f)));
-    let t135_f = fma(
-        t375 * t396,
-        t466,
-        fma(t374 * t397, t467, fma(t373 * t398, t468, t134_f)),
+    let t131_f = fma(
+        t389 * t408,
+        t448,
+        fma(t388 * t409, t449, fma(t387 * t410, t450, t386 * t411 * t451)),
     );
-    let t136_f = fma(t329, t396, fma(t287, t397, fma(t288, t398, -s2_4)));
-    let t137_f = fma(t346, t393, fma(t341, t394, fma(t335, t395, t136_f)));
-    let t138_f = fma(
-        t375 * t396,
-        t476,
-        fma(t374 * t397, t477, fma(t373 * t398, t478, t137_f)),
+    let t132_f = fma(t331, t409, fma(t335, t410, fma(t337, t411, -s1_2)));
+    let t133_f = fma(t231, t406, fma(t271, t407, fma(t303, t408, t132_f)));
+    let t134_f = fma(
+        t388 * t409,
+        t459,
+        fma(t387 * t410, t460, fma(t386 * t411, t461, t133_f)),
     );
-    let t139_f = fma(t330, t396, fma(t253, t397, fma(t254, t398, -s2_5)));
-    let t140_f = fma(t347, t393, fma(dq6 * t43, t394, fma(t336, t395, t139_f)));
-    let t141_f = fma(
-        t375 * t396,
-        t486,
-        fma(t374 * t397, t487, fma(t373 * t398, t488, t140_f)),
+    let t135_f = fma(t340, t409, fma(t338, t410, fma(t334, t411, -s2_2)));
+    let t136_f = fma(t357, t406, fma(t352, t407, fma(t346, t408, t135_f)));
+    let t137_f = fma(
+        t388 * t409,
+        t469,
+        fma(t387 * t410, t470, fma(t386 * t411, t471, t136_f)),
     );
-    let t142_f = fma(t331, t396, fma(t215, t397, fma(t216, t398, -s2_6)));
-    let t143_f = fma(t373 * t398, t498, fma(t342, t394, fma(t337, t395, t142_f)));
-    let t144_f = fma(
-        t376 * t395,
-        t495,
-        fma(t375 * t396, t496, fma(t374 * t397, t497, t143_f)),
+    let t138_f = fma(t341, t409, fma(t328, t410, fma(t329, t411, -s2_3)));
+    let t139_f = fma(t358, t406, fma(t353, t407, fma(t347, t408, t138_f)));
+    let t140_f = fma(
+        t388 * t409,
+        t479,
+        fma(t387 * t410, t480, fma(t386 * t411, t481, t139_f)),
     );
-    let t145_f = fma(
-        t375 * t406,
-        t406,
-        fma(t374 * t407, t407, fma(t373 * t408, t408, -p.q_weight[2])),
+    let t141_f = fma(t342, t409, fma(t300, t410, fma(t301, t411, -s2_4)));
+    let t142_f = fma(t359, t406, fma(t354, t407, fma(t348, t408, t141_f)));
+    let t143_f = fma(
+        t388 * t409,
+        t489,
+        fma(t387 * t410, t490, fma(t386 * t411, t491, t142_f)),
     );
+    let t144_f = fma(t343, t409, fma(t266, t410, fma(t267, t411, -s2_5)));
+    let t145_f = fma(t360, t406, fma(dq6 * t46, t407, fma(t349, t408, t144_f)));
     let t146_f = fma(
-        t376 * t405,
-        t415,
-        fma(t375 * t406, t416, fma(t374 * t407, t417, t373 * t408 * t418)),
+        t388 * t409,
+        t499,
+        fma(t387 * t410, t500, fma(t386 * t411, t501, t145_f)),
     );
-    let t147_f = fma(
-        t376 * t405,
-        t425,
-        fma(t375 * t406, t426, fma(t374 * t407, t427, t373 * t408 * t428)),
+    let t147_f = fma(t344, t409, fma(t226, t410, fma(t227, t411, -s2_6)));
+    let t148_f = fma(t386 * t411, t511, fma(t355, t407, fma(t350, t408, t147_f)));
+    let t149_f = fma(
+        t389 * t408,
+        t508,
+        fma(t388 * t409, t509, fma(t387 * t410, t510, t148_f)),
     );
-    let t148_f = fma(
-        t376 * t405,
-        t435,
-        fma(t375 * t406, t436, fma(t374 * t407, t437, t373 * t408 * t438)),
+    let t150_f = fma(
+        t388 * t419,
+        t419,
+        fma(t387 * t420, t420, fma(t386 * t421, t421, -p.q_weight[2])),
     );
-    let t149_f = fma(t318, t406, fma(t322, t407, fma(t324, t408, -s1_3)));
-    let t150_f = fma(t220, t403, fma(t258, t404, fma(t290, t405, t149_f)));
     let t151_f = fma(
-        t375 * t406,
-        t446,
-        fma(t374 * t407, t447, fma(t373 * t408, t448, t150_f)),
+        t389 * t418,
+        t428,
+        fma(t388 * t419, t429, fma(t387 * t420, t430, t386 * t421 * t431)),
     );
-    let t152_f = fma(t327, t406, fma(t325, t407, fma(t321, t408, -s2_3)));
-    let t153_f = fma(t344, t403, fma(t339, t404, fma(t333, t405, t152_f)));
-    let t154_f = fma(
-        t375 * t406,
-        t456,
-        fma(t374 * t407, t457, fma(t373 * t408, t458, t153_f)),
+    let t152_f = fma(
+        t389 * t418,
+        t438,
+        fma(t388 * t419, t439, fma(t387 * t420, t440, t386 * t421 * t441)),
     );
-    let t155_f = fma(t328, t406, fma(t315, t407, fma(t316, t408, -s3_3)));
-    let t156_f = fma(t345, t403, fma(t340, t404, fma(t334, t405, t155_f)));
-    let t157_f = fma(
-        t375 * t406,
-        t466,
-        fma(t374 * t407, t467, fma(t373 * t408, t468, t156_f)),
+    let t153_f = fma(
+        t389 * t418,
+        t448,
+        fma(t388 * t419, t449, fma(t387 * t420, t450, t386 * t421 * t451)),
     );
-    let t158_f = fma(t329, t406, fma(t287, t407, fma(t288, t408, -s3_4)));
-    let t159_f = fma(t346, t403, fma(t341, t404, fma(t335, t405, t158_f)));
-    let t160_f = fma(
-        t375 * t406,
-        t476,
-        fma(t374 * t407, t477, fma(t373 * t408, t478, t159_f)),
+    let t154_f = fma(t331, t419, fma(t335, t420, fma(t337, t421, -s1_3)));
+    let t155_f = fma(t231, t416, fma(t271, t417, fma(t303, t418, t154_f)));
+    let t156_f = fma(
+        t388 * t419,
+        t459,
+        fma(t387 * t420, t460, fma(t386 * t421, t461, t155_f)),
     );
-    let t161_f = fma(t330, t406, fma(t253, t407, fma(t254, t408, -s3_5)));
-    let t162_f = fma(t347, t403, fma(dq6 * t43, t404, fma(t336, t405, t161_f)));
-    let t163_f = fma(
-        t375 * t406,
-        t486,
-        fma(t374 * t407, t487, fma(t373 * t408, t488, t162_f)),
+    let t157_f = fma(t340, t419, fma(t338, t420, fma(t334, t421, -s2_3)));
+    let t158_f = fma(t357, t416, fma(t352, t417, fma(t346, t418, t157_f)));
+    let t159_f = fma(
+        t388 * t419,
+        t469,
+        fma(t387 * t420, t470, fma(t386 * t421, t471, t158_f)),
     );
-    let t164_f = fma(t331, t406, fma(t215, t407, fma(t216, t408, -s3_6)));
-    let t165_f = fma(t373 * t408, t498, fma(t342, t404, fma(t337, t405, t164_f)));
-    let t166_f = fma(
-        t376 * t405,
-        t495,
-        fma(t375 * t406, t496, fma(t374 * t407, t497, t165_f)),
+    let t160_f = fma(t341, t419, fma(t328, t420, fma(t329, t421, -s3_3)));
+    let t161_f = fma(t358, t416, fma(t353, t417, fma(t347, t418, t160_f)));
+    let t162_f = fma(
+        t388 * t419,
+        t479,
+        fma(t387 * t420, t480, fma(t386 * t421, t481, t161_f)),
     );
-    let t167_f = fma(
-        t375 * t416,
-        t416,
-        fma(t374 * t417, t417, fma(t373 * t418, t418, -p.q_weight[3])),
+    let t163_f = fma(t342, t419, fma(t300, t420, fma(t301, t421, -s3_4)));
+    let t164_f = fma(t359, t416, fma(t354, t417, fma(t348, t418, t163_f)));
+    let t165_f = fma(
+        t388 * t419,
+        t489,
+        fma(t387 * t420, t490, fma(t386 * t421, t491, t164_f)),
     );
+    let t166_f = fma(t343, t419, fma(t266, t420, fma(t267, t421, -s3_5)));
+    let t167_f = fma(t360, t416, fma(dq6 * t46, t417, fma(t349, t418, t166_f)));
     let t168_f = fma(
-        t376 * t415,
-        t425,
-        fma(t375 * t416, t426, fma(t374 * t417, t427, t373 * t418 * t428)),
+        t388 * t419,
+        t499,
+        fma(t387 * t420, t500, fma(t386 * t421, t501, t167_f)),
     );
-    let t169_f = fma(
-        t376 * t415,
-        t435,
-        fma(t375 * t416, t436, fma(t374 * t417, t437, t373 * t418 * t438)),
+    let t169_f = fma(t344, t419, fma(t226, t420, fma(t227, t421, -s3_6)));
+    let t170_f = fma(t386 * t421, t511, fma(t355, t417, fma(t350, t418, t169_f)));
+    let t171_f = fma(
+        t389 * t418,
+        t508,
+        fma(t388 * t419, t509, fma(t387 * t420, t510, t170_f)),
     );
-    let t170_f = fma(t318, t416, fma(t322, t417, fma(t324, t418, -s1_4)));
-    let t171_f = fma(t220, t413, fma(t258, t414, fma(t290, t415, t170_f)));
     let t172_f = fma(
-        t375 * t416,
-        t446,
-        fma(t374 * t417, t447, fma(t373 * t418, t448, t171_f)),
+        t388 * t429,
+        t429,
+        fma(t387 * t430, t430, fma(t386 * t431, t431, -p.q_weight[3])),
     );
-    let t173_f = fma(t327, t416, fma(t325, t417, fma(t321, t418, -s2_4)));
-    let t174_f = fma(t344, t413, fma(t339, t414, fma(t333, t415, t173_f)));
-    let t175_f = fma(
-        t375 * t416,
-        t456,
-        fma(t374 * t417, t457, fma(t373 * t418, t458, t174_f)),
+    let t173_f = fma(
+        t389 * t428,
+        t438,
+        fma(t388 * t429, t439, fma(t387 * t430, t440, t386 * t431 * t441)),
     );
-    let t176_f = fma(t328, t416, fma(t315, t417, fma(t316, t418, -s3_4)));
-    let t177_f = fma(t345, t413, fma(t340, t414, fma(t334, t415, t176_f)));
-    let t178_f = fma(
-        t375 * t416,
-        t466,
-        fma(t374 * t417, t467, fma(t373 * t418, t468, t177_f)),
+    let t174_f = fma(
+        t389 * t428,
+        t448,
+        fma(t388 * t429, t449, fma(t387 * t430, t450, t386 * t431 * t451)),
     );
-    let t179_f = fma(t329, t416, fma(t287, t417, fma(t288, t418, -s4_4)));
-    let t180_f = fma(t346, t413, fma(t341, t414, fma(t335, t415, t179_f)));
-    let t181_f = fma(
-        t375 * t416,
-        t476,
-        fma(t374 * t417, t477, fma(t373 * t418, t478, t180_f)),
+    let t175_f = fma(t331, t429, fma(t335, t430, fma(t337, t431, -s1_4)));
+    let t176_f = fma(t231, t426, fma(t271, t427, fma(t303, t428, t175_f)));
+    let t177_f = fma(
+        t388 * t429,
+        t459,
+        fma(t387 * t430, t460, fma(t386 * t431, t461, t176_f)),
     );
-    let t182_f = fma(t330, t416, fma(t253, t417, fma(t254, t418, -s4_5)));
-    let t183_f = fma(t347, t413, fma(dq6 * t43, t414, fma(t336, t415, t182_f)));
-    let t184_f = fma(
-        t375 * t416,
-        t486,
-        fma(t374 * t417, t487, fma(t373 * t418, t488, t183_f)),
+    let t178_f = fma(t340, t429, fma(t338, t430, fma(t334, t431, -s2_4)));
+    let t179_f = fma(t357, t426, fma(t352, t427, fma(t346, t428, t178_f)));
+    let t180_f = fma(
+        t388 * t429,
+        t469,
+        fma(t387 * t430, t470, fma(t386 * t431, t471, t179_f)),
     );
-    let t185_f = fma(t331, t416, fma(t215, t417, fma(t216, t418, -s4_6)));
-    let t186_f = fma(t373 * t418, t498, fma(t342, t414, fma(t337, t415, t185_f)));
-    let t187_f = fma(
-        t376 * t415,
-        t495,
-        fma(t375 * t416, t496, fma(t374 * t417, t497, t186_f)),
+    let t181_f = fma(t341, t429, fma(t328, t430, fma(t329, t431, -s3_4)));
+    let t182_f = fma(t358, t426, fma(t353, t427, fma(t347, t428, t181_f)));
+    let t183_f = fma(
+        t388 * t429,
+        t479,
+        fma(t387 * t430, t480, fma(t386 * t431, t481, t182_f)),
     );
-    let t188_f = fma(
-        t375 * t426,
-        t426,
-        fma(t374 * t427, t427, fma(t373 * t428, t428, -p.q_weight[4])),
+    let t184_f = fma(t342, t429, fma(t300, t430, fma(t301, t431, -s4_4)));
+    let t185_f = fma(t359, t426, fma(t354, t427, fma(t348, t428, t184_f)));
+    let t186_f = fma(
+        t388 * t429,
+        t489,
+        fma(t387 * t430, t490, fma(t386 * t431, t491, t185_f)),
     );
+    let t187_f = fma(t343, t429, fma(t266, t430, fma(t267, t431, -s4_5)));
+    let t188_f = fma(t360, t426, fma(dq6 * t46, t427, fma(t349, t428, t187_f)));
     let t189_f = fma(
-        t376 * t425,
-        t435,
-        fma(t375 * t426, t436, fma(t374 * t427, t437, t373 * t428 * t438)),
+        t388 * t429,
+        t499,
+        fma(t387 * t430, t500, fma(t386 * t431, t501, t188_f)),
     );
-    let t190_f = fma(t318, t426, fma(t322, t427, fma(t324, t428, -s1_5)));
-    let t191_f = fma(t220, t423, fma(t258, t424, fma(t290, t425, t190_f)));
+    let t190_f = fma(t344, t429, fma(t226, t430, fma(t227, t431, -s4_6)));
+    let t191_f = fma(t386 * t431, t511, fma(t355, t427, fma(t350, t428, t190_f)));
     let t192_f = fma(
-        t375 * t426,
-        t446,
-        fma(t374 * t427, t447, fma(t373 * t428, t448, t191_f)),
+        t389 * t428,
+        t508,
+        fma(t388 * t429, t509, fma(t387 * t430, t510, t191_f)),
     );
-    let t193_f = fma(t327, t426, fma(t325, t427, fma(t321, t428, -s2_5)));
-    let t194_f = fma(t344, t423, fma(t339, t424, fma(t333, t425, t193_f)));
-    let t195_f = fma(
-        t375 * t426,
-        t456,
-        fma(t374 * t427, t457, fma(t373 * t428, t458, t194_f)),
+    let t193_f = fma(
+        t388 * t439,
+        t439,
+        fma(t387 * t440, t440, fma(t386 * t441, t441, -p.q_weight[4])),
     );
-    let t196_f = fma(t328, t426, fma(t315, t427, fma(t316, t428, -s3_5)));
-    let t197_f = fma(t345, t423, fma(t340, t424, fma(t334, t425, t196_f)));
-    let t198_f = fma(
-        t375 * t426,
-        t466,
-        fma(t374 * t427, t467, fma(t373 * t428, t468, t197_f)),
+    let t194_f = fma(
+        t389 * t438,
+        t448,
+        fma(t388 * t439, t449, fma(t387 * t440, t450, t386 * t441 * t451)),
     );
-    let t199_f = fma(t329, t426, fma(t287, t427, fma(t288, t428, -s4_5)));
-    let t200_f = fma(t346, t423, fma(t341, t424, fma(t335, t425, t199_f)));
-    let t201_f = fma(
-        t375 * t426,
-        t476,
-        fma(t374 * t427, t477, fma(t373 * t428, t478, t200_f)),
+    let t195_f = fma(t331, t439, fma(t335, t440, fma(t337, t441, -s1_5)));
+    let t196_f = fma(t231, t436, fma(t271, t437, fma(t303, t438, t195_f)));
+    let t197_f = fma(
+        t388 * t439,
+        t459,
+        fma(t387 * t440, t460, fma(t386 * t441, t461, t196_f)),
     );
-    let t202_f = fma(t330, t426, fma(t253, t427, fma(t254, t428, -s5_5)));
-    let t203_f = fma(t347, t423, fma(dq6 * t43, t424, fma(t336, t425, t202_f)));
-    let t204_f = fma(
-        t375 * t426,
-        t486,
-        fma(t374 * t427, t487, fma(t373 * t428, t488, t203_f)),
+    let t198_f = fma(t340, t439, fma(t338, t440, fma(t334, t441, -s2_5)));
+    let t199_f = fma(t357, t436, fma(t352, t437, fma(t346, t438, t198_f)));
+    let t200_f = fma(
+        t388 * t439,
+        t469,
+        fma(t387 * t440, t470, fma(t386 * t441, t471, t199_f)),
     );
-    let t205_f = fma(t331, t426, fma(t215, t427, fma(t216, t428, -s5_6)));
-    let t206_f = fma(t373 * t428, t498, fma(t342, t424, fma(t337, t425, t205_f)));
-    let t207_f = fma(
-        t376 * t425,
-        t495,
-        fma(t375 * t426, t496, fma(t374 * t427, t497, t206_f)),
+    let t201_f = fma(t341, t439, fma(t328, t440, fma(t329, t441, -s3_5)));
+    let t202_f = fma(t358, t436, fma(t353, t437, fma(t347, t438, t201_f)));
+    let t203_f = fma(
+        t388 * t439,
+        t479,
+        fma(t387 * t440, t480, fma(t386 * t441, t481, t202_f)),
     );
-    let t208_f = fma(
-        t375 * t436,
-        t436,
-        fma(t374 * t437, t437, fma(t373 * t438, t438, -p.q_weight[5])),
+    let t204_f = fma(t342, t439, fma(t300, t440, fma(t301, t441, -s4_5)));
+    let t205_f = fma(t359, t436, fma(t354, t437, fma(t348, t438, t204_f)));
+    let t206_f = fma(
+        t388 * t439,
+        t489,
+        fma(t387 * t440, t490, fma(t386 * t441, t491, t205_f)),
     );
-    let t209_f = fma(t318, t436, fma(t322, t437, fma(t324, t438, -s1_6)));
-    let t210_f = fma(t220, t433, fma(t258, t434, fma(t290, t435, t209_f)));
-    let t211_f = fma(
-        t375 * t436,
-        t446,
-        fma(t374 * t437, t447, fma(t373 * t438, t448, t210_f)),
+    let t207_f = fma(t343, t439, fma(t266, t440, fma(t267, t441, -s5_5)));
+    let t208_f = fma(t360, t436, fma(dq6 * t46, t437, fma(t349, t438, t207_f)));
+    let t209_f = fma(
+        t388 * t439,
+        t499,
+        fma(t387 * t440, t500, fma(t386 * t441, t501, t208_f)),
     );
-    let t212_f = fma(t327, t436, fma(t325, t437, fma(t321, t438, -s2_6)));
-    let t213_f = fma(t344, t433, fma(t339, t434, fma(t333, t435, t212_f)));
-    let t214_f = fma(
-        t375 * t436,
-        t456,
-        fma(t374 * t437, t457, fma(t373 * t438, t458, t213_f)),
+    let t210_f = fma(t344, t439, fma(t226, t440, fma(t227, t441, -s5_6)));
+    let t211_f = fma(t386 * t441, t511, fma(t355, t437, fma(t350, t438, t210_f)));
+    let t212_f = fma(
+        t389 * t438,
+        t508,
+        fma(t388 * t439, t509, fma(t387 * t440, t510, t211_f)),
     );
-    let t215_f = fma(t328, t436, fma(t315, t437, fma(t316, t438, -s3_6)));
-    let t216_f = fma(t345, t433, fma(t340, t434, fma(t334, t435, t215_f)));
-    let t217_f = fma(
-        t375 * t436,
-        t466,
-        fma(t374 * t437, t467, fma(t373 * t438, t468, t216_f)),
+    let t213_f = fma(
+        t388 * t449,
+        t449,
+        fma(t387 * t450, t450, fma(t386 * t451, t451, -p.q_weight[5])),
     );
-    let t218_f = fma(t329, t436, fma(t287, t437, fma(t288, t438, -s4_6)));
-    let t219_f = fma(t346, t433, fma(t341, t434, fma(t335, t435, t218_f)));
-    let t220_f = fma(
-        t375 * t436,
-        t476,
-        fma(t374 * t437, t477, fma(t373 * t438, t478, t219_f)),
+    let t214_f = fma(t331, t449, fma(t335, t450, fma(t337, t451, -s1_6)));
+    let t215_f = fma(t231, t446, fma(t271, t447, fma(t303, t448, t214_f)));
+    let t216_f = fma(
+        t388 * t449,
+        t459,
+        fma(t387 * t450, t460, fma(t386 * t451, t461, t215_f)),
     );
-    let t221_f = fma(t330, t436, fma(t253, t437, fma(t254, t438, -s5_6)));
-    let t222_f = fma(t347, t433, fma(dq6 * t43, t434, fma(t336, t435, t221_f)));
-    let t223_f = fma(
-        t375 * t436,
-        t486,
-        fma(t374 * t437, t487, fma(t373 * t438, t488, t222_f)),
+    let t217_f = fma(t340, t449, fma(t338, t450, fma(t334, t451, -s2_6)));
+    let t218_f = fma(t357, t446, fma(t352, t447, fma(t346, t448, t217_f)));
+    let t219_f = fma(
+        t388 * t449,
+        t469,
+        fma(t387 * t450, t470, fma(t386 * t451, t471, t218_f)),
     );
-    let t224_f = fma(t331, t436, fma(t215, t437, fma(t216, t438, -s6_6)));
-    let t225_f = fma(t373 * t438, t498, fma(t342, t434, fma(t337, t435, t224_f)));
-    let t226_f = fma(
-        t376 * t435,
-        t495,
-        fma(t375 * t436, t496, fma(t374 * t437, t497, t225_f)),
+    let t220_f = fma(t341, t449, fma(t328, t450, fma(t329, t451, -s3_6)));
+    let t221_f = fma(t358, t446, fma(t353, t447, fma(t347, t448, t220_f)));
+    let t222_f = fma(
+        t388 * t449,
+        t479,
+        fma(t387 * t450, t480, fma(t386 * t451, t481, t221_f)),
     );
-    let t227_f = fma(
-        2.0 * t318,
-        t446,
-        fma(2.0 * t322, t447, fma(-2.0, s1_7, 2.0 * t324 * t448) - p.q_weight[6]),
+    let t223_f = fma(t342, t449, fma(t300, t450, fma(t301, t451, -s4_6)));
+    let t224_f = fma(t359, t446, fma(t354, t447, fma(t348, t448, t223_f)));
+    let t225_f = fma(
+        t388 * t449,
+        t489,
+        fma(t387 * t450, t490, fma(t386 * t451, t491, t224_f)),
     );
+    let t226_f = fma(t343, t449, fma(t266, t450, fma(t267, t451, -s5_6)));
+    let t227_f = fma(t360, t446, fma(dq6 * t46, t447, fma(t349, t448, t226_f)));
     let t228_f = fma(
-        2.0 * t220,
-        t443,
-        fma(2.0 * t258, t444, fma(2.0 * t290, t445, t227_f)),
+        t388 * t449,
+        t499,
+        fma(t387 * t450, t500, fma(t386 * t451, t501, t227_f)),
     );
-    let t229_f = fma(
-        t375 * t446,
-        t446,
-        fma(t374 * t447, t447, fma(t373 * t448, t448, t228_f)),
+    let t229_f = fma(t344, t449, fma(t226, t450, fma(t227, t451, -s6_6)));
+    let t230_f = fma(t386 * t451, t511, fma(t355, t447, fma(t350, t448, t229_f)));
+    let t231_f = fma(
+        t389 * t448,
+        t508,
+        fma(t388 * t449, t509, fma(t387 * t450, t510, t230_f)),
     );
-    let t230_f = fma(t327, t446, fma(t325, t447, fma(t321, t448, -s1_8) - s2_7));
-    let t231_f = fma(t344, t443, fma(t339, t444, fma(t333, t445, t230_f)));
-    let t232_f = fma(t318, t456, fma(t322, t457, fma(t324, t458, t231_f)));
-    let t233_f = fma(t220, t453, fma(t258, t454, fma(t290, t455, t232_f)));
-    let t234_f = fma(
-        t375 * t446,
-        t456,
-        fma(t374 * t447, t457, fma(t373 * t448, t458, t233_f)),
-    );
-    let t235_f = fma(t328, t446, fma(t315, t447, fma(t316, t448, -s1_9) - s3_7));
-    let t236_f = fma(t345, t443, fma(t340, t444, fma(t334, t445, t235_f)));
-    let t237_f = fma(t318, t466, fma(t322, t467, fma(t324, t468, t236_f)));
-    let t238_f = fma(t220, t463, fma(t258, t464, fma(t290, t465, t237_f)));
-    let t239_f = fma(
-        t375 * t446,
-        t466,
-        fma(t374 * t447, t467, fma(t373 * t448, t468, t238_f)),
-    );
-    let t240_f = fma(t329, t446, fma(t287, t447, fma(t288, t448, -s1_10) - s4_7));
-    let t241_f = fma(t346, t443, fma(t341, t444, fma(t335, t445, t240_f)));
-    let t242_f = fma(t318, t476, fma(t322, t477, fma(t324, t478, t241_f)));
-    let t243_f = fma(t220, t473, fma(t258, t474, fma(t290, t475, t242_f)));
-    let t244_f = fma(
-        t375 * t446,
-        t476,
-        fma(t374 * t447, t477, fma(t373 * t448, t478, t243_f)),
-    );
-    let t245_f = fma(t330, t446, fma(t253, t447, fma(t254, t448, -s1_11) - s5_7));
-    let t246_f = fma(t347, t443, fma(dq6 * t43, t444, fma(t336, t445, t245_f)));
-    let t247_f = fma(t318, t486, fma(t322, t487, fma(t324, t488, t246_f)));
-    let t248_f = fma(t220, t483, fma(t258, t484, fma(t290, t485, t247_f)));
-    let t249_f = fma(
-        t375 * t446,
-        t486,
-        fma(t374 * t447, t487, fma(t373 * t448, t488, t248_f)),
-    );
-    let t250_f = fma(t331, t446, fma(t215, t447, fma(t216, t448, -s1_12) - s6_7));
-    let t251_f = fma(t324, t498, fma(t342, t444, fma(t337, t445, t250_f)));
-    let t252_f = fma(t290, t495, fma(t318, t496, fma(t322, t497, t251_f)));
-    let t253_f = fma(t373 * t448, t498, fma(t220, t493, fma(t258, t494, t252_f)));
-    let t254_f = fma(
-        t376 * t445,
-        t495,
-        fma(t375 * t446, t496, fma(t374 * t447, t497, t253_f)),
-    );
-    let t255_f = fma(
-        2.0 * t327,
-        t456,
-        fma(2.0 * t325, t457, fma(-2.0, s2_8, 2.0 * t321 * t458) - p.q_weight[7]),
-    );
-    let t256_f = fma(
-        2.0 * t344,
-        t453,
-        fma(2.0 * t339, t454, fma(2.0 * t333, t455, t255_f)),
-    );
-    let t257_f = fma(
-        t375 * t456,
-        t456,
-        fma(t374 * t457, t457, fma(t373 * t458, t458, t256_f)),
-    );
-    let t258_f = fma(t328, t456, fma(t315, t457, fma(t316, t458, -s2_9) - s3_8));
-    let t259_f = fma(t345, t453, fma(t340, t454, fma(t334, t455, t258_f)));
-    let t260_f = fma(t327, t466, fma(t325, t467, fma(t321, t468, t259_f)));
-    let t261_f = fma(t344, t463, fma(t339, t464, fma(t333, t465, t260_f)));
-    let t262_f = fma(
-        t375 * t456,
-        t466,
-        fma(t374 * t457, t467, fma(t373 * t458, t468, t261_f)),
-    );
-    let t263_f = fma(t329, t456, fma(t287, t457, fma(t288, t458, -s2_10) - s4_8));
-    let t264_f = fma(t346, t453, fma(t341, t454, fma(t335, t455, t263_f)));
-    let t265_f = fma(t327, t476, fma(t325, t477, fma(t321, t478, t264_f)));
-    let t266_f = fma(t344, t473, fma(t339, t474, fma(t333, t475, t265_f)));
-    let t267_f = fma(
-        t375 * t456,
-        t476,
-        fma(t374 * t457, t477, fma(t373 * t458, t478, t266_f)),
-    );
-    let t268_f = fma(t330, t456, fma(t253, t457, fma(t254, t458, -s2_11) - s5_8));
-    let t269_f = fma(t347, t453, fma(dq6 * t43, t454, fma(t336, t455, t268_f)));
-    let t270_f = fma(t327, t486, fma(t325, t487, fma(t321, t488, t269_f)));
-    let t271_f = fma(t344, t483, fma(t339, t484, fma(t333, t485, t270_f)));
-    let t272_f = fma(
-        t375 * t456,
-        t486,
-        fma(t374 * t457, t487, fma(t373 * t458, t488, t271_f)),
-    );
-    let t273_f = fma(t331, t456, fma(t215, t457, fma(t216, t458, -s2_12) - s6_8));
-    let t274_f = fma(t321, t498, fma(t342, t454, fma(t337, t455, t273_f)));
-    let t275_f = fma(t333, t495, fma(t327, t496, fma(t325, t497, t274_f)));
-    let t276_f = fma(t373 * t458, t498, fma(t344, t493, fma(t339, t494, t275_f)));
-    let t277_f = fma(
-        t376 * t455,
-        t495,
-        fma(t375 * t456, t496, fma(t374 * t457, t497, t276_f)),
-    );
-    let t278_f = fma(
-        2.0 * t328,
-        t466,
-        fma(2.0 * t315, t467, fma(-2.0, s3_9, 2.0 * t316 * t468) - p.q_weight[8]),
-    );
-    let t279_f = fma(
-        2.0 * t345,
-        t463,
-        fma(2.0 * t340, t464, fma(2.0 * t334, t465, t278_f)),
-    );
-    let t280_f = fma(
-        t375 * t466,
-        t466,
-        fma(t374 * t467, t467, fma(t373 * t468, t468, t279_f)),
-    );
-    let t281_f = fma(t329, t466, fma(t287, t467, fma(t288, t468, -s3_10) - s4_9));
-    let t282_f = fma(t346, t463, fma(t341, t464, fma(t335, t465, t281_f)));
-    let t283_f = fma(t328, t476, fma(t315, t477, fma(t316, t478, t282_f)));
-    let t284_f = fma(t345, t473, fma(t340, t474, fma(t334, t475, t283_f)));
-    let t285_f = fma(
-        t375 * t466,
-        t476,
-        fma(t374 * t467, t477, fma(t373 * t468, t478, t284_f)),
-    );
-    let t286_f = fma(t330, t466, fma(t253, t467, fma(t254, t468, -s3_11) - s5_9));
-    let t287_f = fma(t347, t463, fma(dq6 * t43, t464, fma(t336, t465, t286_f)));
-    let t288_f = fma(t328, t486, fma(t315, t487, fma(t316, t488, t287_f)));
-    let t289_f = fma(t345, t483, fma(t340, t484, fma(t334, t485, t288_f)));
-    let t290_f = fma(
-        t375 * t466,
-        t486,
-        fma(t374 * t467, t487, fma(t373 * t468, t488, t289_f)),
-    );
-    let t291_f = fma(t331, t466, fma(t215, t467, fma(t216, t468, -s3_12) - s6_9));
-    let t292_f = fma(t316, t498, fma(t342, t464, fma(t337, t465, t291_f)));
-    let t293_f = fma(t334, t495, fma(t328, t496, fma(t315, t497, t292_f)));
-    let t294_f = fma(t373 * t468, t498, fma(t345, t493, fma(t340, t494, t293_f)));
-    let t295_f = fma(
-        t376 * t465,
-        t495,
-        fma(t375 * t466, t496, fma(t374 * t467, t497, t294_f)),
-    );
-    let t296_f = fma(
-        2.0 * t329,
-        t476,
-        fma(2.0 * t287, t477, fma(-2.0, s4_10, 2.0 * t288 * t478) - p.q_weight[9]),
-    );
-    let t297_f = fma(
-        2.0 * t346,
-        t473,
-        fma(2.0 * t341, t474, fma(2.0 * t335, t475, t296_f)),
-    );
-    let t298_f = fma(
-        t375 * t476,
-        t476,
-        fma(t374 * t477, t477, fma(t373 * t478, t478, t297_f)),
-    );
-    let t299_f = fma(t330, t476, fma(t253, t477, fma(t254, t478, -s4_11) - s5_10));
-    let t300_f = fma(t347, t473, fma(dq6 * t43, t474, fma(t336, t475, t299_f)));
-    let t301_f = fma(t329, t486, fma(t287, t487, fma(t288, t488, t300_f)));
-    let t302_f = fma(t346, t483, fma(t341, t484, fma(t335, t485, t301_f)));
-    let t303_f = fma(
-        t375 * t476,
-        t486,
-        fma(t374 * t477, t487, fma(t373 * t478, t488, t302_f)),
-    );
-    let t304_f = fma(t331, t476, fma(t215, t477, fma(t216, t478, -s4_12) - s6_10));
-    let t305_f = fma(t288, t498, fma(t342, t474, fma(t337, t475, t304_f)));
-    let t306_f = fma(t335, t495, fma(t329, t496, fma(t287, t497, t305_f)));
-    let t307_f = fma(t373 * t478, t498, fma(t346, t493, fma(t341, t494, t306_f)));
-    let t308_f = fma(
-        t376 * t475,
-        t495,
-        fma(t375 * t476, t496, fma(t374 * t477, t497, t307_f)),
-    );
-    let t309_f = fma(
-        2.0 * t330,
-        t486,
-        fma(2.0 * t253, t487, fma(-2.0, s5_11, 2.0 * t254 * t488) - p.q_weight[10]),
-    );
-    let t310_f = fma(
-        2.0 * t347,
-        t483,
-        fma(2.0 * dq6 * t43, t484, fma(2.0 * t336, t485, t309_f)),
-    );
-    let t311_f = fma(
-        t375 * t486,
-        t486,
-        fma(t374 * t487, t487, fma(t373 * t488, t488, t310_f)),
-    );
-    let t312_f = fma(t331, t486, fma(t215, t487, fma(t216, t488, -s5_12) - s6_11));
-    let t313_f = fma(t254, t498, fma(t342, t484, fma(t337, t485, t312_f)));
-    let t314_f = fma(t336, t495, fma(t330, t496, fma(t253, t497, t313_f)));
-    let t315_f = fma(t373 * t488, t498, fma(t347, t493, fma(dq6 * t43, t494, t314_f)));
-    let t316_f = fma(
-        t376 * t485,
-        t495,
-        fma(t375 * t486, t496, fma(t374 * t487, t497, t315_f)),
-    );
-    let t317_f = fma(
+    let t232_f = fma(
         2.0 * t331,
+        t459,
+        fma(2.0 * t335, t460, fma(-2.0, s1_7, 2.0 * t337 * t461) - p.q_weight[6]),
+    );
+    let t233_f = fma(
+        2.0 * t231,
+        t456,
+        fma(2.0 * t271, t457, fma(2.0 * t303, t458, t232_f)),
+    );
+    let t234_f = fma(
+        t388 * t459,
+        t459,
+        fma(t387 * t460, t460, fma(t386 * t461, t461, t233_f)),
+    );
+    let t235_f = fma(t340, t459, fma(t338, t460, fma(t334, t461, -s1_8) - s2_7));
+    let t236_f = fma(t357, t456, fma(t352, t457, fma(t346, t458, t235_f)));
+    let t237_f = fma(t331, t469, fma(t335, t470, fma(t337, t471, t236_f)));
+    let t238_f = fma(t231, t466, fma(t271, t467, fma(t303, t468, t237_f)));
+    let t239_f = fma(
+        t388 * t459,
+        t469,
+        fma(t387 * t460, t470, fma(t386 * t461, t471, t238_f)),
+    );
+    let t240_f = fma(t341, t459, fma(t328, t460, fma(t329, t461, -s1_9) - s3_7));
+    let t241_f = fma(t358, t456, fma(t353, t457, fma(t347, t458, t240_f)));
+    let t242_f = fma(t331, t479, fma(t335, t480, fma(t337, t481, t241_f)));
+    let t243_f = fma(t231, t476, fma(t271, t477, fma(t303, t478, t242_f)));
+    let t244_f = fma(
+        t388 * t459,
+        t479,
+        fma(t387 * t460, t480, fma(t386 * t461, t481, t243_f)),
+    );
+    let t245_f = fma(t342, t459, fma(t300, t460, fma(t301, t461, -s1_10) - s4_7));
+    let t246_f = fma(t359, t456, fma(t354, t457, fma(t348, t458, t245_f)));
+    let t247_f = fma(t331, t489, fma(t335, t490, fma(t337, t491, t246_f)));
+    let t248_f = fma(t231, t486, fma(t271, t487, fma(t303, t488, t247_f)));
+    let t249_f = fma(
+        t388 * t459,
+        t489,
+        fma(t387 * t460, t490, fma(t386 * t461, t491, t248_f)),
+    );
+    let t250_f = fma(t343, t459, fma(t266, t460, fma(t267, t461, -s1_11) - s5_7));
+    let t251_f = fma(t360, t456, fma(dq6 * t46, t457, fma(t349, t458, t250_f)));
+    let t252_f = fma(t331, t499, fma(t335, t500, fma(t337, t501, t251_f)));
+    let t253_f = fma(t231, t496, fma(t271, t497, fma(t303, t498, t252_f)));
+    let t254_f = fma(
+        t388 * t459,
+        t499,
+        fma(t387 * t460, t500, fma(t386 * t461, t501, t253_f)),
+    );
+    let t255_f = fma(t344, t459, fma(t226, t460, fma(t227, t461, -s1_12) - s6_7));
+    let t256_f = fma(t337, t511, fma(t355, t457, fma(t350, t458, t255_f)));
+    let t257_f = fma(t303, t508, fma(t331, t509, fma(t335, t510, t256_f)));
+    let t258_f = fma(t386 * t461, t511, fma(t231, t506, fma(t271, t507, t257_f)));
+    let t259_f = fma(
+        t389 * t458,
+        t508,
+        fma(t388 * t459, t509, fma(t387 * t460, t510, t258_f)),
+    );
+    let t260_f = fma(
+        2.0 * t340,
+        t469,
+        fma(2.0 * t338, t470, fma(-2.0, s2_8, 2.0 * t334 * t471) - p.q_weight[7]),
+    );
+    let t261_f = fma(
+        2.0 * t357,
+        t466,
+        fma(2.0 * t352, t467, fma(2.0 * t346, t468, t260_f)),
+    );
+    let t262_f = fma(
+        t388 * t469,
+        t469,
+        fma(t387 * t470, t470, fma(t386 * t471, t471, t261_f)),
+    );
+    let t263_f = fma(t341, t469, fma(t328, t470, fma(t329, t471, -s2_9) - s3_8));
+    let t264_f = fma(t358, t466, fma(t353, t467, fma(t347, t468, t263_f)));
+    let t265_f = fma(t340, t479, fma(t338, t480, fma(t334, t481, t264_f)));
+    let t266_f = fma(t357, t476, fma(t352, t477, fma(t346, t478, t265_f)));
+    let t267_f = fma(
+        t388 * t469,
+        t479,
+        fma(t387 * t470, t480, fma(t386 * t471, t481, t266_f)),
+    );
+    let t268_f = fma(t342, t469, fma(t300, t470, fma(t301, t471, -s2_10) - s4_8));
+    let t269_f = fma(t359, t466, fma(t354, t467, fma(t348, t468, t268_f)));
+    let t270_f = fma(t340, t489, fma(t338, t490, fma(t334, t491, t269_f)));
+    let t271_f = fma(t357, t486, fma(t352, t487, fma(t346, t488, t270_f)));
+    let t272_f = fma(
+        t388 * t469,
+        t489,
+        fma(t387 * t470, t490, fma(t386 * t471, t491, t271_f)),
+    );
+    let t273_f = fma(t343, t469, fma(t266, t470, fma(t267, t471, -s2_11) - s5_8));
+    let t274_f = fma(t360, t466, fma(dq6 * t46, t467, fma(t349, t468, t273_f)));
+    let t275_f = fma(t340, t499, fma(t338, t500, fma(t334, t501, t274_f)));
+    let t276_f = fma(t357, t496, fma(t352, t497, fma(t346, t498, t275_f)));
+    let t277_f = fma(
+        t388 * t469,
+        t499,
+        fma(t387 * t470, t500, fma(t386 * t471, t501, t276_f)),
+    );
+    let t278_f = fma(t344, t469, fma(t226, t470, fma(t227, t471, -s2_12) - s6_8));
+    let t279_f = fma(t334, t511, fma(t355, t467, fma(t350, t468, t278_f)));
+    let t280_f = fma(t346, t508, fma(t340, t509, fma(t338, t510, t279_f)));
+    let t281_f = fma(t386 * t471, t511, fma(t357, t506, fma(t352, t507, t280_f)));
+    let t282_f = fma(
+        t389 * t468,
+        t508,
+        fma(t388 * t469, t509, fma(t387 * t470, t510, t281_f)),
+    );
+    let t283_f = fma(
+        2.0 * t341,
+        t479,
+        fma(2.0 * t328, t480, fma(-2.0, s3_9, 2.0 * t329 * t481) - p.q_weight[8]),
+    );
+    let t284_f = fma(
+        2.0 * t358,
+        t476,
+        fma(2.0 * t353, t477, fma(2.0 * t347, t478, t283_f)),
+    );
+    let t285_f = fma(
+        t388 * t479,
+        t479,
+        fma(t387 * t480, t480, fma(t386 * t481, t481, t284_f)),
+    );
+    let t286_f = fma(t342, t479, fma(t300, t480, fma(t301, t481, -s3_10) - s4_9));
+    let t287_f = fma(t359, t476, fma(t354, t477, fma(t348, t478, t286_f)));
+    let t288_f = fma(t341, t489, fma(t328, t490, fma(t329, t491, t287_f)));
+    let t289_f = fma(t358, t486, fma(t353, t487, fma(t347, t488, t288_f)));
+    let t290_f = fma(
+        t388 * t479,
+        t489,
+        fma(t387 * t480, t490, fma(t386 * t481, t491, t289_f)),
+    );
+    let t291_f = fma(t343, t479, fma(t266, t480, fma(t267, t481, -s3_11) - s5_9));
+    let t292_f = fma(t360, t476, fma(dq6 * t46, t477, fma(t349, t478, t291_f)));
+    let t293_f = fma(t341, t499, fma(t328, t500, fma(t329, t501, t292_f)));
+    let t294_f = fma(t358, t496, fma(t353, t497, fma(t347, t498, t293_f)));
+    let t295_f = fma(
+        t388 * t479,
+        t499,
+        fma(t387 * t480, t500, fma(t386 * t481, t501, t294_f)),
+    );
+    let t296_f = fma(t344, t479, fma(t226, t480, fma(t227, t481, -s3_12) - s6_9));
+    let t297_f = fma(t329, t511, fma(t355, t477, fma(t350, t478, t296_f)));
+    let t298_f = fma(t347, t508, fma(t341, t509, fma(t328, t510, t297_f)));
+    let t299_f = fma(t386 * t481, t511, fma(t358, t506, fma(t353, t507, t298_f)));
+    let t300_f = fma(
+        t389 * t478,
+        t508,
+        fma(t388 * t479, t509, fma(t387 * t480, t510, t299_f)),
+    );
+    let t301_f = fma(
+        2.0 * t342,
+        t489,
+        fma(2.0 * t300, t490, fma(-2.0, s4_10, 2.0 * t301 * t491) - p.q_weight[9]),
+    );
+    let t302_f = fma(
+        2.0 * t359,
+        t486,
+        fma(2.0 * t354, t487, fma(2.0 * t348, t488, t301_f)),
+    );
+    let t303_f = fma(
+        t388 * t489,
+        t489,
+        fma(t387 * t490, t490, fma(t386 * t491, t491, t302_f)),
+    );
+    let t304_f = fma(t343, t489, fma(t266, t490, fma(t267, t491, -s4_11) - s5_10));
+    let t305_f = fma(t360, t486, fma(dq6 * t46, t487, fma(t349, t488, t304_f)));
+    let t306_f = fma(t342, t499, fma(t300, t500, fma(t301, t501, t305_f)));
+    let t307_f = fma(t359, t496, fma(t354, t497, fma(t348, t498, t306_f)));
+    let t308_f = fma(
+        t388 * t489,
+        t499,
+        fma(t387 * t490, t500, fma(t386 * t491, t501, t307_f)),
+    );
+    let t309_f = fma(t344, t489, fma(t226, t490, fma(t227, t491, -s4_12) - s6_10));
+    let t310_f = fma(t301, t511, fma(t355, t487, fma(t350, t488, t309_f)));
+    let t311_f = fma(t348, t508, fma(t342, t509, fma(t300, t510, t310_f)));
+    let t312_f = fma(t386 * t491, t511, fma(t359, t506, fma(t354, t507, t311_f)));
+    let t313_f = fma(
+        t389 * t488,
+        t508,
+        fma(t388 * t489, t509, fma(t387 * t490, t510, t312_f)),
+    );
+    let t314_f = fma(
+        2.0 * t343,
+        t499,
+        fma(2.0 * t266, t500, fma(-2.0, s5_11, 2.0 * t267 * t501) - p.q_weight[10]),
+    );
+    let t315_f = fma(
+        2.0 * t360,
         t496,
-        fma(2.0 * t215, t497, fma(-2.0, s6_12, 2.0 * t216 * t498) - p.q_weight[11]),
+        fma(2.0 * dq6 * t46, t497, fma(2.0 * t349, t498, t314_f)),
     );
-    let t318_f = fma(
-        t373 * t498,
-        t498,
-        fma(2.0 * t342, t494, fma(2.0 * t337, t495, t317_f)),
+    let t316_f = fma(
+        t388 * t499,
+        t499,
+        fma(t387 * t500, t500, fma(t386 * t501, t501, t315_f)),
     );
-    let t319_f = fma(
-        t376 * t495,
-        t495,
-        fma(t375 * t496, t496, fma(t374 * t497, t497, t318_f)),
+    let t317_f = fma(t344, t499, fma(t226, t500, fma(t227, t501, -s5_12) - s6_11));
+    let t318_f = fma(t267, t511, fma(t355, t497, fma(t350, t498, t317_f)));
+    let t319_f = fma(t349, t508, fma(t343, t509, fma(t266, t510, t318_f)));
+    let t320_f = fma(t386 * t501, t511, fma(t360, t506, fma(dq6 * t46, t507, t319_f)));
+    let t321_f = fma(
+        t389 * t498,
+        t508,
+        fma(t388 * t499, t509, fma(t387 * t500, t510, t320_f)),
+    );
+    let t322_f = fma(
+        2.0 * t344,
+        t509,
+        fma(2.0 * t226, t510, fma(-2.0, s6_12, 2.0 * t227 * t511) - p.q_weight[11]),
+    );
+    let t323_f = fma(
+        t386 * t511,
+        t511,
+        fma(2.0 * t355, t507, fma(2.0 * t350, t508, t322_f)),
+    );
+    let t324_f = fma(
+        t389 * t508,
+        t508,
+        fma(t388 * t509, t509, fma(t387 * t510, t510, t323_f)),
     );
     [
-        fma(t378 * t383, t383, fma(t377 * t384, t384, fma(t376 * t385, t385, t98_f))),
-        fma(t378 * t383, t393, fma(t377 * t384, t394, t99_f)),
-        fma(t378 * t383, t403, fma(t377 * t384, t404, t100_f)),
-        fma(t378 * t383, t413, fma(t377 * t384, t414, t101_f)),
-        fma(t378 * t383, t423, fma(t377 * t384, t424, t102_f)),
-        fma(t378 * t383, t433, fma(t377 * t384, t434, t103_f)),
-        fma(t378 * t383, t443, fma(t377 * t384, t444, fma(t376 * t385, t445, t106_f))),
-        fma(t378 * t383, t453, fma(t377 * t384, t454, fma(t376 * t385, t455, t109_f))),
-        fma(t378 * t383, t463, fma(t377 * t384, t464, fma(t376 * t385, t465, t112_f))),
-        fma(t378 * t383, t473, fma(t377 * t384, t474, fma(t376 * t385, t475, t115_f))),
-        fma(t378 * t383, t483, fma(t377 * t384, t484, fma(t376 * t385, t485, t118_f))),
-        fma(t378 * t383, t493, fma(t377 * t384, t494, t121_f)),
-        fma(t378 * t393, t393, fma(t377 * t394, t394, fma(t376 * t395, t395, t122_f))),
-        fma(t378 * t393, t403, fma(t377 * t394, t404, t123_f)),
-        fma(t378 * t393, t413, fma(t377 * t394, t414, t124_f)),
-        fma(t378 * t393, t423, fma(t377 * t394, t424, t125_f)),
-        fma(t378 * t393, t433, fma(t377 * t394, t434, t126_f)),
-        fma(t378 * t393, t443, fma(t377 * t394, t444, fma(t376 * t395, t445, t129_f))),
-        fma(t378 * t393, t453, fma(t377 * t394, t454, fma(t376 * t395, t455, t132_f))),
-        fma(t378 * t393, t463, fma(t377 * t394, t464, fma(t376 * t395, t465, t135_f))),
-        fma(t378 * t393, t473, fma(t377 * t394, t474, fma(t376 * t395, t475, t138_f))),
-        fma(t378 * t393, t483, fma(t377 * t394, t484, fma(t376 * t395, t485, t141_f))),
-        fma(t378 * t393, t493, fma(t377 * t394, t494, t144_f)),
-        fma(t378 * t403, t403, fma(t377 * t404, t404, fma(t376 * t405, t405, t145_f))),
-        fma(t378 * t403, t413, fma(t377 * t404, t414, t146_f)),
-        fma(t378 * t403, t423, fma(t377 * t404, t424, t147_f)),
-        fma(t378 * t403, t433, fma(t377 * t404, t434, t148_f)),
-        fma(t378 * t403, t443, fma(t377 * t404, t444, fma(t376 * t405, t445, t151_f))),
-        fma(t378 * t403, t453, fma(t377 * t404, t454, fma(t376 * t405, t455, t154_f))),
-        fma(t378 * t403, t463, fma(t377 * t404, t464, fma(t376 * t405, t465, t157_f))),
-        fma(t378 * t403, t473, fma(t377 * t404, t474, fma(t376 * t405, t475, t160_f))),
-        fma(t378 * t403, t483, fma(t377 * t404, t484, fma(t376 * t405, t485, t163_f))),
-        fma(t378 * t403, t493, fma(t377 * t404, t494, t166_f)),
-        fma(t378 * t413, t413, fma(t377 * t414, t414, fma(t376 * t415, t415, t167_f))),
-        fma(t378 * t413, t423, fma(t377 * t414, t424, t168_f)),
-        fma(t378 * t413, t433, fma(t377 * t414, t434, t169_f)),
-        fma(t378 * t413, t443, fma(t377 * t414, t444, fma(t376 * t415, t445, t172_f))),
-        fma(t378 * t413, t453, fma(t377 * t414, t454, fma(t376 * t415, t455, t175_f))),
-        fma(t378 * t413, t463, fma(t377 * t414, t464, fma(t376 * t415, t465, t178_f))),
-        fma(t378 * t413, t473, fma(t377 * t414, t474, fma(t376 * t415, t475, t181_f))),
-        fma(t378 * t413, t483, fma(t377 * t414, t484, fma(t376 * t415, t485, t184_f))),
-        fma(t378 * t413, t493, fma(t377 * t414, t494, t187_f)),
-        fma(t378 * t423, t423, fma(t377 * t424, t424, fma(t376 * t425, t425, t188_f))),
-        fma(t378 * t423, t433, fma(t377 * t424, t434, t189_f)),
-        fma(t378 * t423, t443, fma(t377 * t424, t444, fma(t376 * t425, t445, t192_f))),
-        fma(t378 * t423, t453, fma(t377 * t424, t454, fma(t376 * t425, t455, t195_f))),
-        fma(t378 * t423, t463, fma(t377 * t424, t464, fma(t376 * t425, t465, t198_f))),
-        fma(t378 * t423, t473, fma(t377 * t424, t474, fma(t376 * t425, t475, t201_f))),
-        fma(t378 * t423, t483, fma(t377 * t424, t484, fma(t376 * t425, t485, t204_f))),
-        fma(t378 * t423, t493, fma(t377 * t424, t494, t207_f)),
-        fma(t378 * t433, t433, fma(t377 * t434, t434, fma(t376 * t435, t435, t208_f))),
-        fma(t378 * t433, t443, fma(t377 * t434, t444, fma(t376 * t435, t445, t211_f))),
-        fma(t378 * t433, t453, fma(t377 * t434, t454, fma(t376 * t435, t455, t214_f))),
-        fma(t378 * t433, t463, fma(t377 * t434, t464, fma(t376 * t435, t465, t217_f))),
-        fma(t378 * t433, t473, fma(t377 * t434, t474, fma(t376 * t435, t475, t220_f))),
-        fma(t378 * t433, t483, fma(t377 * t434, t484, fma(t376 * t435, t485, t223_f))),
-        fma(t378 * t433, t493, fma(t377 * t434, t494, t226_f)),
-        fma(t378 * t443, t443, fma(t377 * t444, t444, fma(t376 * t445, t445, t229_f))),
-        fma(t378 * t443, t453, fma(t377 * t444, t454, fma(t376 * t445, t455, t234_f))),
-        fma(t378 * t443, t463, fma(t377 * t444, t464, fma(t376 * t445, t465, t239_f))),
-        fma(t378 * t443, t473, fma(t377 * t444, t474, fma(t376 * t445, t475, t244_f))),
-        fma(t378 * t443, t483, fma(t377 * t444, t484, fma(t376 * t445, t485, t249_f))),
-        fma(t378 * t443, t493, fma(t377 * t444, t494, t254_f)),
-        fma(t378 * t453, t453, fma(t377 * t454, t454, fma(t376 * t455, t455, t257_f))),
-        fma(t378 * t453, t463, fma(t377 * t454, t464, fma(t376 * t455, t465, t262_f))),
-        fma(t378 * t453, t473, fma(t377 * t454, t474, fma(t376 * t455, t475, t267_f))),
-        fma(t378 * t453, t483, fma(t377 * t454, t484, fma(t376 * t455, t485, t272_f))),
-        fma(t378 * t453, t493, fma(t377 * t454, t494, t277_f)),
-        fma(t378 * t463, t463, fma(t377 * t464, t464, fma(t376 * t465, t465, t280_f))),
-        fma(t378 * t463, t473, fma(t377 * t464, t474, fma(t376 * t465, t475, t285_f))),
-        fma(t378 * t463, t483, fma(t377 * t464, t484, fma(t376 * t465, t485, t290_f))),
-        fma(t378 * t463, t493, fma(t377 * t464, t494, t295_f)),
-        fma(t378 * t473, t473, fma(t377 * t474, t474, fma(t376 * t475, t475, t298_f))),
-        fma(t378 * t473, t483, fma(t377 * t474, t484, fma(t376 * t475, t485, t303_f))),
-        fma(t378 * t473, t493, fma(t377 * t474, t494, t308_f)),
-        fma(t378 * t483, t483, fma(t377 * t484, t484, fma(t376 * t485, t485, t311_f))),
-        fma(t378 * t483, t493, fma(t377 * t484, t494, t316_f)),
-        fma(t378 * t493, t493, fma(t377 * t494, t494, t319_f)),
+        fma(t391 * t396, t396, fma(t390 * t397, t397, fma(t389 * t398, t398, t103_f))),
+        fma(t391 * t396, t406, fma(t390 * t397, t407, t104_f)),
+        fma(t391 * t396, t416, fma(t390 * t397, t417, t105_f)),
+        fma(t391 * t396, t426, fma(t390 * t397, t427, t106_f)),
+        fma(t391 * t396, t436, fma(t390 * t397, t437, t107_f)),
+        fma(t391 * t396, t446, fma(t390 * t397, t447, t108_f)),
+        fma(t391 * t396, t456, fma(t390 * t397, t457, fma(t389 * t398, t458, t111_f))),
+        fma(t391 * t396, t466, fma(t390 * t397, t467, fma(t389 * t398, t468, t114_f))),
+        fma(t391 * t396, t476, fma(t390 * t397, t477, fma(t389 * t398, t478, t117_f))),
+        fma(t391 * t396, t486, fma(t390 * t397, t487, fma(t389 * t398, t488, t120_f))),
+        fma(t391 * t396, t496, fma(t390 * t397, t497, fma(t389 * t398, t498, t123_f))),
+        fma(t391 * t396, t506, fma(t390 * t397, t507, t126_f)),
+        fma(t391 * t406, t406, fma(t390 * t407, t407, fma(t389 * t408, t408, t127_f))),
+        fma(t391 * t406, t416, fma(t390 * t407, t417, t128_f)),
+        fma(t391 * t406, t426, fma(t390 * t407, t427, t129_f)),
+        fma(t391 * t406, t436, fma(t390 * t407, t437, t130_f)),
+        fma(t391 * t406, t446, fma(t390 * t407, t447, t131_f)),
+        fma(t391 * t406, t456, fma(t390 * t407, t457, fma(t389 * t408, t458, t134_f))),
+        fma(t391 * t406, t466, fma(t390 * t407, t467, fma(t389 * t408, t468, t137_f))),
+        fma(t391 * t406, t476, fma(t390 * t407, t477, fma(t389 * t408, t478, t140_f))),
+        fma(t391 * t406, t486, fma(t390 * t407, t487, fma(t389 * t408, t488, t143_f))),
+        fma(t391 * t406, t496, fma(t390 * t407, t497, fma(t389 * t408, t498, t146_f))),
+        fma(t391 * t406, t506, fma(t390 * t407, t507, t149_f)),
+        fma(t391 * t416, t416, fma(t390 * t417, t417, fma(t389 * t418, t418, t150_f))),
+        fma(t391 * t416, t426, fma(t390 * t417, t427, t151_f)),
+        fma(t391 * t416, t436, fma(t390 * t417, t437, t152_f)),
+        fma(t391 * t416, t446, fma(t390 * t417, t447, t153_f)),
+        fma(t391 * t416, t456, fma(t390 * t417, t457, fma(t389 * t418, t458, t156_f))),
+        fma(t391 * t416, t466, fma(t390 * t417, t467, fma(t389 * t418, t468, t159_f))),
+        fma(t391 * t416, t476, fma(t390 * t417, t477, fma(t389 * t418, t478, t162_f))),
+        fma(t391 * t416, t486, fma(t390 * t417, t487, fma(t389 * t418, t488, t165_f))),
+        fma(t391 * t416, t496, fma(t390 * t417, t497, fma(t389 * t418, t498, t168_f))),
+        fma(t391 * t416, t506, fma(t390 * t417, t507, t171_f)),
+        fma(t391 * t426, t426, fma(t390 * t427, t427, fma(t389 * t428, t428, t172_f))),
+        fma(t391 * t426, t436, fma(t390 * t427, t437, t173_f)),
+        fma(t391 * t426, t446, fma(t390 * t427, t447, t174_f)),
+        fma(t391 * t426, t456, fma(t390 * t427, t457, fma(t389 * t428, t458, t177_f))),
+        fma(t391 * t426, t466, fma(t390 * t427, t467, fma(t389 * t428, t468, t180_f))),
+        fma(t391 * t426, t476, fma(t390 * t427, t477, fma(t389 * t428, t478, t183_f))),
+        fma(t391 * t426, t486, fma(t390 * t427, t487, fma(t389 * t428, t488, t186_f))),
+        fma(t391 * t426, t496, fma(t390 * t427, t497, fma(t389 * t428, t498, t189_f))),
+        fma(t391 * t426, t506, fma(t390 * t427, t507, t192_f)),
+        fma(t391 * t436, t436, fma(t390 * t437, t437, fma(t389 * t438, t438, t193_f))),
+        fma(t391 * t436, t446, fma(t390 * t437, t447, t194_f)),
+        fma(t391 * t436, t456, fma(t390 * t437, t457, fma(t389 * t438, t458, t197_f))),
+        fma(t391 * t436, t466, fma(t390 * t437, t467, fma(t389 * t438, t468, t200_f))),
+        fma(t391 * t436, t476, fma(t390 * t437, t477, fma(t389 * t438, t478, t203_f))),
+        fma(t391 * t436, t486, fma(t390 * t437, t487, fma(t389 * t438, t488, t206_f))),
+        fma(t391 * t436, t496, fma(t390 * t437, t497, fma(t389 * t438, t498, t209_f))),
+        fma(t391 * t436, t506, fma(t390 * t437, t507, t212_f)),
+        fma(t391 * t446, t446, fma(t390 * t447, t447, fma(t389 * t448, t448, t213_f))),
+        fma(t391 * t446, t456, fma(t390 * t447, t457, fma(t389 * t448, t458, t216_f))),
+        fma(t391 * t446, t466, fma(t390 * t447, t467, fma(t389 * t448, t468, t219_f))),
+        fma(t391 * t446, t476, fma(t390 * t447, t477, fma(t389 * t448, t478, t222_f))),
+        fma(t391 * t446, t486, fma(t390 * t447, t487, fma(t389 * t448, t488, t225_f))),
+        fma(t391 * t446, t496, fma(t390 * t447, t497, fma(t389 * t448, t498, t228_f))),
+        fma(t391 * t446, t506, fma(t390 * t447, t507, t231_f)),
+        fma(t391 * t456, t456, fma(t390 * t457, t457, fma(t389 * t458, t458, t234_f))),
+        fma(t391 * t456, t466, fma(t390 * t457, t467, fma(t389 * t458, t468, t239_f))),
+        fma(t391 * t456, t476, fma(t390 * t457, t477, fma(t389 * t458, t478, t244_f))),
+        fma(t391 * t456, t486, fma(t390 * t457, t487, fma(t389 * t458, t488, t249_f))),
+        fma(t391 * t456, t496, fma(t390 * t457, t497, fma(t389 * t458, t498, t254_f))),
+        fma(t391 * t456, t506, fma(t390 * t457, t507, t259_f)),
+        fma(t391 * t466, t466, fma(t390 * t467, t467, fma(t389 * t468, t468, t262_f))),
+        fma(t391 * t466, t476, fma(t390 * t467, t477, fma(t389 * t468, t478, t267_f))),
+        fma(t391 * t466, t486, fma(t390 * t467, t487, fma(t389 * t468, t488, t272_f))),
+        fma(t391 * t466, t496, fma(t390 * t467, t497, fma(t389 * t468, t498, t277_f))),
+        fma(t391 * t466, t506, fma(t390 * t467, t507, t282_f)),
+        fma(t391 * t476, t476, fma(t390 * t477, t477, fma(t389 * t478, t478, t285_f))),
+        fma(t391 * t476, t486, fma(t390 * t477, t487, fma(t389 * t478, t488, t290_f))),
+        fma(t391 * t476, t496, fma(t390 * t477, t497, fma(t389 * t478, t498, t295_f))),
+        fma(t391 * t476, t506, fma(t390 * t477, t507, t300_f)),
+        fma(t391 * t486, t486, fma(t390 * t487, t487, fma(t389 * t488, t488, t303_f))),
+        fma(t391 * t486, t496, fma(t390 * t487, t497, fma(t389 * t488, t498, t308_f))),
+        fma(t391 * t486, t506, fma(t390 * t487, t507, t313_f)),
+        fma(t391 * t496, t496, fma(t390 * t497, t497, fma(t389 * t498, t498, t316_f))),
+        fma(t391 * t496, t506, fma(t390 * t497, t507, t321_f)),
+        fma(t391 * t506, t506, fma(t390 * t507, t507, t324_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -4565,310 +4852,380 @@ pub fn control(
     let t7 = q5.sin();
     let t8 = q6.cos();
     let t9 = q6.sin();
-    let t10 = p.i6yy * t6;
-    let t11 = -t1;
-    let t12 = t0;
-    let t13 = -t0;
-    let t14 = t2 * t11;
-    let t15 = t3 * t11;
-    let t16 = fma(-t3, t12, t14);
-    let t17 = fma(t2, t12, t15);
-    let t18 = p.o3z * t12;
-    let t19 = p.o2y + p.o3y;
-    let t20 = fma(t2, t13, -t15);
-    let t21 = fma(t3, t13, t14);
-    let t22 = p.o3z * t11;
-    let t23 = fma(-t4, t17, -t5 * t16);
-    let t24 = fma(-t5, t17, t4 * t16);
-    let t25 = fma(p.o4z, t17, t18);
-    let t26 = fma(-t4, t21, -t5 * t20);
-    let t27 = fma(-t5, t21, t4 * t20);
-    let t28 = fma(p.o4z, t21, t22);
-    let t29 = t6 * t23;
-    let t30 = -t7 * t23;
-    let t31 = t7;
-    let t32 = t6;
-    let t33 = p.o5y + t19;
-    let t34 = t6 * t26;
-    let t35 = -t7 * t26;
-    let t36 = fma(-t9, t24, t8 * t29);
-    let t37 = fma(t8, t24, t9 * t29);
-    let t38 = fma(p.o6z, t24, t25);
-    let t39 = t8 * t31;
-    let t40 = t9 * t31;
-    let t41 = fma(-t9, t27, t8 * t34);
-    let t42 = fma(t8, t27, t9 * t34);
-    let t43 = fma(p.o6z, t27, t28);
-    let t44 = p.m3 * p.c3z;
-    let t45 = p.o6z * p.m6 * t5;
-    let t46 = p.c2z * t12;
-    let t47 = p.c2z * t11;
-    let t48 = p.o2y * p.m2;
-    let t49 = p.m2 * fma(t47, t47, fma(p.o2y, p.o2y, t46 * t46));
-    let t50 = -t22;
-    let t51 = fma(p.c3z, t17, t18);
-    let t52 = fma(p.c3z, t21, t22);
-    let t53 = p.m3 * t19;
-    let t54 = p.m3 * t52;
-    let t55 = t19 * t19;
-    let t56 = p.m3 * fma(t52, t52, fma(t51, t51, t55));
-    let t57 = -t28;
-    let t58 = p.m4 * t19;
-    let t59 = p.m4 * t28;
-    let t60 = t25 * t25;
-    let t61 = t28 * t28;
-    let t62 = p.m4 * (t55 + t60 + t61);
-    let t63 = t27 * t33;
-    let t64 = -t24 * t33;
-    let t65 = p.m5 * t25;
-    let t66 = p.m5 * t33;
-    let t67 = p.m5 * t28;
-    let t68 = t33 * t33;
-    let t69 = p.m5 * (t60 + t61 + t68);
-    let t70 = fma(-t32, t43, t33 * t35);
-    let t71 = p.m6 * t38;
-    let t72 = p.m6 * t33;
-    let t73 = p.m6 * t43;
-    let t74 = p.m6 * fma(t43, t43, fma(t38, t38, t68));
-    let t75 = fma(
-        -t33,
-        t71,
-        fma(p.i6zz * t37, t40, fma(p.i6yy * t30, t32, p.i6xx * t36 * t39)),
-    );
-    let t76 = fma(
-        -t43,
-        t71,
-        fma(p.i6zz * t37, t42, fma(p.i6yy * t30, t35, p.i6xx * t36 * t41)),
-    );
-    let t77 = fma(
-        -t33,
-        t72,
-        fma(p.i6zz * t40, t40, fma(p.i6yy * t32, t32, p.i6xx * t39 * t39)) + t74,
-    );
-    let t78 = fma(
-        -t43,
-        t72,
-        fma(p.i6zz * t40, t42, fma(p.i6yy * t32, t35, p.i6xx * t39 * t41)),
-    );
-    let t79 = fma(
-        -t43,
-        t73,
-        fma(p.i6zz * t42, t42, fma(p.i6yy * t35, t35, p.i6xx * t41 * t41)) + t74,
-    );
-    let t80 = p.m5 + p.m6;
-    let t81 = t65 + t71;
-    let t82 = t66 + t72;
-    let t83 = t67 + t73;
-    let t84 = fma(-t28, t66, fma(p.i5yy * t32, t35, p.i5xx * t31 * t34)) + t78;
-    let t85 = fma(
-        -t28,
-        t67,
-        fma(p.i5zz * t27, t27, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34)) + t69,
-    ) + t79;
-    let t86 = fma(
-        -t64,
-        t81,
+    let t10 = fma(-t0, t2, t1 * t3);
+    let t11 = p.c6x * t8;
+    let t12 = p.c6z * t9;
+    let t13 = t11 + t12;
+    let t14 = -t1;
+    let t15 = t0;
+    let t16 = -t0;
+    let t17 = t2 * t14;
+    let t18 = t3 * t14;
+    let t19 = fma(-t3, t15, t17);
+    let t20 = fma(t2, t15, t18);
+    let t21 = p.o3z * t15;
+    let t22 = p.o2y + p.o3y;
+    let t23 = fma(t2, t16, -t18);
+    let t24 = fma(t3, t16, t17);
+    let t25 = p.o3z * t14;
+    let t26 = fma(-t4, t20, -t5 * t19);
+    let t27 = fma(-t5, t20, t4 * t19);
+    let t28 = fma(p.o4z, t20, t21);
+    let t29 = fma(-t4, t24, -t5 * t23);
+    let t30 = fma(-t5, t24, t4 * t23);
+    let t31 = fma(p.o4z, t24, t25);
+    let t32 = t6 * t26;
+    let t33 = -t7 * t26;
+    let t34 = t7;
+    let t35 = t6;
+    let t36 = p.o5y + t22;
+    let t37 = t6 * t29;
+    let t38 = -t7 * t29;
+    let t39 = fma(-t9, t27, t8 * t32);
+    let t40 = fma(t8, t27, t9 * t32);
+    let t41 = fma(p.o6z, t27, t28);
+    let t42 = t8 * t34;
+    let t43 = t9 * t34;
+    let t44 = fma(-t9, t30, t8 * t37);
+    let t45 = fma(t8, t30, t9 * t37);
+    let t46 = fma(p.o6z, t30, t31);
+    let t47 = p.c6y * t7;
+    let t48 = p.c6z * t8;
+    let t49 = fma(t1, fma(-t2, t4, t3 * t5), t0 * fma(-t3, t4, -t2 * t5));
+    let t50 = p.c6x * t9;
+    let t51 = t4 * fma(t6, t13, -t47);
+    let t52 = p.o6z + t48 - t50;
+    let t53 = p.m3 * p.c3z;
+    let t54 = t5 * t52;
+    let t55 = -t11 - t12;
+    let t56 = fma(t6, t55, t47);
+    let t57 = t4 * t56;
+    let t58 = t5 * (t50 - p.o6z - t48);
+    let t59 = t48 - t50;
+    let t60 = p.c2z * t15;
+    let t61 = p.c2z * t14;
+    let t62 = p.o2y * p.m2;
+    let t63 = p.m2 * fma(t61, t61, fma(t60, t60, p.o2y * p.o2y));
+    let t64 = -t25;
+    let t65 = fma(p.c3z, t20, t21);
+    let t66 = fma(p.c3z, t24, t25);
+    let t67 = p.m3 * t22;
+    let t68 = p.m3 * t66;
+    let t69 = t22 * t22;
+    let t70 = p.m3 * fma(t66, t66, fma(t65, t65, t69));
+    let t71 = -t31;
+    let t72 = p.m4 * t22;
+    let t73 = p.m4 * t31;
+    let t74 = t28 * t28;
+    let t75 = t31 * t31;
+    let t76 = p.m4 * (t69 + t74 + t75);
+    let t77 = t30 * t36;
+    let t78 = fma(-t28, t30, t27 * t31);
+    let t79 = -t27 * t36;
+    let t80 = p.m5 * t28;
+    let t81 = p.m5 * t36;
+    let t82 = p.m5 * t31;
+    let t83 = p.m5 * fma(t36, t36, t74 + t75);
+    let t84 = fma(-t35, t46, t36 * t38);
+    let t85 = fma(-t38, t41, t33 * t46);
+    let t86 = fma(-t33, t36, t35 * t41);
+    let t87 = fma(p.c6z, t40, fma(p.c6y, t33, fma(p.c6x, t39, t41)));
+    let t88 = fma(p.c6z, t43, fma(p.c6y, t35, fma(p.c6x, t42, t36)));
+    let t89 = fma(p.c6z, t45, fma(p.c6y, t38, fma(p.c6x, t44, t46)));
+    let t90 = fma(p.i6xz, t40, fma(p.i6xy, t33, p.i6xx * t39));
+    let t91 = fma(p.i6yz, t40, fma(p.i6yy, t33, p.i6xy * t39));
+    let t92 = fma(p.i6zz, t40, fma(p.i6yz, t33, p.i6xz * t39));
+    let t93 = fma(p.i6xz, t43, fma(p.i6xy, t35, p.i6xx * t42));
+    let t94 = fma(p.i6yz, t43, fma(p.i6yy, t35, p.i6xy * t42));
+    let t95 = fma(p.i6zz, t43, fma(p.i6yz, t35, p.i6xz * t42));
+    let t96 = p.m6 * t87;
+    let t97 = p.m6 * t88;
+    let t98 = p.m6 * t89;
+    let t99 = p.m6 * fma(t89, t89, fma(t88, t88, t87 * t87));
+    let t100 = fma(-t87, t96, fma(t40, t92, fma(t33, t91, t39 * t90))) + t99;
+    let t101 = fma(-t88, t96, fma(t43, t92, fma(t35, t91, t42 * t90)));
+    let t102 = fma(-t89, t96, fma(t45, t92, fma(t38, t91, t44 * t90)));
+    let t103 = fma(-t88, t97, fma(t43, t95, fma(t35, t94, t42 * t93)) + t99);
+    let t104 = fma(-t89, t97, fma(t45, t95, fma(t38, t94, t44 * t93)));
+    let t105 = fma(
+        -t89,
+        t98,
         fma(
-            t63,
-            t83,
+            t45,
+            fma(p.i6zz, t45, fma(p.i6yz, t38, p.i6xz * t44)),
             fma(
-                t27,
-                t84,
-                t24 * (fma(-t33, t65, fma(p.i5yy * t30, t32, p.i5xx * t29 * t31)) + t75),
+                t38,
+                fma(p.i6yz, t45, fma(p.i6yy, t38, p.i6xy * t44)),
+                t44 * fma(p.i6xz, t45, fma(p.i6xy, t38, p.i6xx * t44)),
             ),
-        ),
+        ) + t99,
     );
-    let t87 = fma(-t27, t82, t63 * t80);
-    let t88 = fma(t24, t82, t64 * t80);
-    let t89 = p.m4 + t80;
-    let t90 = fma(p.m4, t25, t81);
-    let t91 = t58 + t82;
-    let t92 = t59 + t83;
-    let t93 = fma(-t19, t58, p.i4yy + t62)
-        + (fma(-t33, t66, fma(p.i5yy * t32, t32, p.i5xx * t31 * t31) + t69) + t77);
-    let t94 = -t28 * t58 + t84;
-    let t95 = fma(-t25, t90, fma(t57, t92, t93));
-    let t96 = fma(t57, t89, t92);
-    let t97 = fma(t25, t89, -t90);
-    let t98 = p.m3 + t89;
-    let t99 = fma(p.m3, t51, t90);
-    let t100 = t54 + t92;
-    let t101 = fma(-t19, t53, p.i3yy + t56) + t93;
-    let t102 = -t52 * t53 + t94;
-    let t103 = fma(-t18, t99, fma(t50, t100, t101));
-    let t104 = p.i1zz
-        + (fma(-t47, p.m2 * t47, fma(p.i2zz * t11, t11, p.i2xx * t13 * t13) + t49)
-            + (fma(-t52, t54, fma(p.i3zz * t21, t21, p.i3xx * t20 * t20) + t56)
-                + (fma(-t28, t59, fma(p.i4zz * t27, t27, p.i4xx * t26 * t26) + t62)
-                    + t85)));
-    let t105 = p.g * t2 * (fma(p.o4z, -p.m4 - p.m5 - p.m6, -t44) + t45);
-    let t106 = t1
-        * fma(
-            p.g * p.o6z * p.m6 * t2,
-            t4,
-            p.g * t3 * (fma(p.o4z, p.m4 + p.m5 + p.m6, t44) - t45),
-        );
-    let t107 = 1.0 / t104;
-    let t108 = (-t47 * t48 + t102) * t107;
-    let t109 = fma(-t50, t53 + t91, t102) * t107;
-    let t110 = fma(-t57, t91, t94) * t107;
-    let t111 = fma(
-        -t63,
+    let t0_f = fma(t84, t98, fma(t38, t104, fma(t35, t103, t33 * t101)));
+    let t106 = fma(-t86, t96, t0_f);
+    let t1_f = fma(t85, t96, fma(t38, t105, fma(t35, t104, t33 * t102)));
+    let t107 = fma(-t84, t97, t1_f);
+    let t108 = fma(t35, t98, fma(-t38, t97, p.m6 * t84));
+    let t109 = fma(t33, t97, fma(-t35, t96, p.m6 * t86));
+    let t110 = p.m5 + p.m6;
+    let t111 = t80 + t96;
+    let t112 = t81 + t97;
+    let t113 = t82 + t98;
+    let t114 = fma(
+        -t31,
+        t80,
+        fma(p.i5zz * t27, t30, fma(p.i5yy * t33, t38, p.i5xx * t32 * t37)),
+    ) + t102;
+    let t115 = fma(-t31, t81, fma(p.i5yy * t35, t38, p.i5xx * t34 * t37)) + t104;
+    let t116 = fma(
+        -t31,
         t82,
+        fma(p.i5zz * t30, t30, fma(p.i5yy * t38, t38, p.i5xx * t37 * t37)) + t83,
+    ) + t105;
+    let t117 = fma(
+        -t79,
+        t111,
         fma(
-            fma(-t25, t27, t24 * t28),
-            t81,
+            t77,
+            t113,
             fma(
-                t27,
-                t85,
-                t24
-                    * (fma(
-                        -t28,
-                        t65,
-                        fma(
-                            p.i5zz * t24,
-                            t27,
-                            fma(p.i5yy * t30, t35, p.i5xx * t29 * t34),
-                        ),
-                    ) + t76),
+                t30,
+                t115,
+                t27 * (fma(-t36, t80, fma(p.i5yy * t33, t35, p.i5xx * t32 * t34)) + t101),
             ),
         ),
-    ) * t107;
-    let t0_f = fma(
-        fma(-t35, t38, t30 * t43),
-        t71,
-        fma(t35, t79, fma(t32, t78, t30 * t76)),
     );
-    let t112 = fma(-t70, t72, t0_f) * t107;
-    let t113 = fma(-t104 * t108, t108, fma(-p.o2y, t48, p.i2yy + t49) + t101);
-    let t114 = 1.0 / t113;
-    let t115 = t114 * fma(-t104 * t108, t109, t103);
-    let t116 = t114 * fma(-t104 * t108, t110, t95);
-    let t117 = t114 * fma(-t104 * t108, t111, t86);
-    let t1_f = fma(t70, t73, fma(t35, t78, fma(t32, t77, t30 * t75)));
-    let t118 = t114
-        * fma(-t104 * t108, t112, fma(-fma(-t30, t33, t32 * t38), t71, t1_f));
+    let t118 = fma(-t77, t112, fma(t78, t111, fma(t30, t116, t27 * t114)));
+    let t119 = fma(-t30, t112, t77 * t110);
+    let t120 = fma(t27, t112, t79 * t110);
+    let t121 = p.m4 + t110;
+    let t122 = fma(p.m4, t28, t111);
+    let t123 = t72 + t112;
+    let t124 = t73 + t113;
+    let t125 = fma(-t22, t72, p.i4yy + t76)
+        + (fma(-t36, t81, fma(p.i5yy * t35, t35, p.i5xx * t34 * t34) + t83) + t103);
+    let t126 = -t31 * t72 + t115;
+    let t127 = fma(-t28, t122, fma(t71, t124, t125));
+    let t128 = fma(t71, t121, t124);
+    let t129 = fma(t28, t121, -t122);
+    let t130 = p.m3 + t121;
+    let t131 = fma(p.m3, t65, t122);
+    let t132 = t68 + t124;
+    let t133 = fma(-t22, t67, p.i3yy + t70) + t125;
+    let t134 = -t66 * t67 + t126;
+    let t135 = fma(-t21, t131, fma(t64, t132, t133));
+    let t136 = p.i1zz
+        + (fma(-t61, p.m2 * t61, fma(p.i2zz * t14, t14, p.i2xx * t16 * t16) + t63)
+            + (fma(-t66, t68, fma(p.i3zz * t24, t24, p.i3xx * t23 * t23) + t70)
+                + (fma(-t31, t73, fma(p.i4zz * t30, t30, p.i4xx * t29 * t29) + t76)
+                    + t116)));
+    let t137 = t2 * (t51 - p.o4z + t54);
+    let t138 = fma(t5, t56, t4 * t52);
+    let t139 = t3 * t138;
+    let t140 = t2 * t138;
+    let t141 = t1 * fma(t3, p.o4z + t57 + t58, t140);
+    let t142 = fma(p.g * p.m6 * t4 * t6, t59, p.g * p.m6 * t5 * t55);
+    let t143 = 1.0 / t136;
+    let t144 = (-t61 * t62 + t134) * t143;
+    let t145 = fma(-t64, t67 + t123, t134) * t143;
+    let t146 = fma(-t71, t123, t126) * t143;
+    let t147 = t118 * t143;
+    let t148 = t107 * t143;
+    let t149 = fma(-t136 * t144, t144, fma(-p.o2y, t62, p.i2yy + t63) + t133);
+    let t150 = 1.0 / t149;
+    let t151 = t150 * fma(-t136 * t144, t145, t135);
+    let t152 = t150 * fma(-t136 * t144, t146, t127);
+    let t153 = t150 * fma(-t136 * t144, t147, t117);
+    let t154 = t150 * fma(-t136 * t144, t148, t106);
     let t2_f = fma(
-        -t104 * t109,
-        t109,
-        fma(t18, fma(t18, t98, -t99), fma(t50, fma(t50, t98, t100), t103)),
+        -t136 * t145,
+        t145,
+        fma(t21, fma(t21, t130, -t131), fma(t64, fma(t64, t130, t132), t135)),
     );
-    let t119 = fma(-t113 * t115, t115, t2_f);
-    let t120 = 1.0 / t119;
-    let t3_f = fma(-t104 * t109, t110, fma(t18, t97, fma(t50, t96, t95)));
-    let t121 = t120 * fma(-t113 * t115, t116, t3_f);
-    let t4_f = fma(-t104 * t109, t111, fma(t18, t88, fma(t50, t87, t86)));
-    let t122 = t120 * fma(-t113 * t115, t117, t4_f);
-    let t123 = t120 * fma(-t113 * t115, t118, fma(-t104 * t109, t112, t10));
-    let t5_f = fma(-t104 * t110, t110, fma(t25, t97, fma(t57, t96, t95)));
-    let t124 = fma(-t119 * t121, t121, fma(-t113 * t116, t116, t5_f));
-    let t125 = 1.0 / t124;
-    let t6_f = fma(-t104 * t110, t111, fma(t25, t88, fma(t57, t87, t86)));
-    let t126 = t125 * fma(-t119 * t121, t122, fma(-t113 * t116, t117, t6_f));
-    let t127 = t125
-        * fma(-t119 * t121, t123, fma(-t113 * t116, t118, fma(-t104 * t110, t112, t10)));
-    let t7_f = fma(
-        -t104 * t111,
-        t111,
-        fma(p.i6zz, fma(-t9, t9, 1.0), fma(p.i6xx * t9, t9, p.i5zz)),
+    let t155 = fma(-t149 * t151, t151, t2_f);
+    let t156 = 1.0 / t155;
+    let t3_f = fma(-t136 * t145, t146, fma(t21, t129, fma(t64, t128, t127)));
+    let t157 = t156 * fma(-t149 * t151, t152, t3_f);
+    let t4_f = fma(-t136 * t145, t147, fma(t21, t120, fma(t64, t119, t117)));
+    let t158 = t156 * fma(-t149 * t151, t153, t4_f);
+    let t5_f = fma(-t136 * t145, t148, fma(t21, t109, fma(t64, t108, t106)));
+    let t159 = t156 * fma(-t149 * t151, t154, t5_f);
+    let t6_f = fma(-t136 * t146, t146, fma(t28, t129, fma(t71, t128, t127)));
+    let t160 = fma(-t155 * t157, t157, fma(-t149 * t152, t152, t6_f));
+    let t161 = 1.0 / t160;
+    let t7_f = fma(-t136 * t146, t147, fma(t28, t120, fma(t71, t119, t117)));
+    let t162 = t161 * fma(-t155 * t157, t158, fma(-t149 * t152, t153, t7_f));
+    let t8_f = fma(-t136 * t146, t148, fma(t28, t109, fma(t71, t108, t106)));
+    let t163 = t161 * fma(-t155 * t157, t159, fma(-t149 * t152, t154, t8_f));
+    let t9_f = fma(
+        t78,
+        fma(t30, t111, fma(-t27, t113, t78 * t110)),
+        fma(
+            t77,
+            t119,
+            fma(
+                t30,
+                t118,
+                t27
+                    * fma(
+                        -t78,
+                        t113,
+                        fma(
+                            t79,
+                            t112,
+                            fma(
+                                t30,
+                                t114,
+                                t27
+                                    * (fma(
+                                        -t28,
+                                        t80,
+                                        fma(
+                                            p.i5zz * t27,
+                                            t27,
+                                            fma(p.i5yy * t33, t33, p.i5xx * t32 * t32),
+                                        ),
+                                    ) + t83 + t100),
+                            ),
+                        ),
+                    ),
+            ),
+        ),
     );
-    let t128 = fma(
-        -t124 * t126,
-        t126,
-        fma(-t119 * t122, t122, fma(-t113 * t117, t117, t7_f)),
+    let t10_f = fma(-t149 * t153, t153, fma(-t136 * t147, t147, fma(t79, t120, t9_f)));
+    let t164 = fma(-t160 * t162, t162, fma(-t155 * t158, t158, t10_f));
+    let t165 = 1.0 / t164;
+    let t11_f = fma(t86, t97, fma(t38, t102, fma(t35, t101, t33 * t100)));
+    let t12_f = fma(
+        t78,
+        fma(t38, t96, fma(-t33, t98, p.m6 * t85)),
+        fma(t77, t108, fma(t30, t107, t27 * fma(-t85, t98, t11_f))),
     );
-    let t129 = 1.0 / t128;
-    let t130 = t129
-        * fma(
-            -t124 * t126,
-            t127,
-            fma(-t119 * t122, t123, fma(-t113 * t117, t118, -t104 * t111 * t112)),
-        );
-    let t131 = q1 - x_ref[0];
-    let t132 = q2 - x_ref[1];
-    let t133 = q3 - x_ref[2];
-    let t134 = q4 - x_ref[3];
-    let t135 = q5 - x_ref[4];
-    let t136 = q6 - x_ref[5];
-    let t137 = dq1 - x_ref[6];
-    let t138 = dq2 - x_ref[7];
-    let t139 = dq3 - x_ref[8];
-    let t140 = dq4 - x_ref[9];
-    let t141 = dq5 - x_ref[10];
-    let t142 = dq6 - x_ref[11];
-    let t8_f = fma(s4_7, t134, fma(s3_7, t133, fma(s2_7, t132, s1_7 * t131)));
-    let t9_f = fma(s7_7, t137, fma(s6_7, t136, fma(s5_7, t135, t8_f)));
-    let t10_f = fma(s7_10, t140, fma(s7_9, t139, fma(s7_8, t138, t9_f)));
-    let t143 = fma(s7_12, t142, fma(s7_11, t141, t10_f));
-    let t11_f = fma(s4_8, t134, fma(s3_8, t133, fma(s2_8, t132, s1_8 * t131)));
-    let t12_f = fma(s7_8, t137, fma(s6_8, t136, fma(s5_8, t135, t11_f)));
-    let t13_f = fma(s8_10, t140, fma(s8_9, t139, fma(s8_8, t138, t12_f)));
-    let t144 = fma(-t108, t143, fma(s8_12, t142, fma(s8_11, t141, t13_f)));
-    let t14_f = fma(s4_9, t134, fma(s3_9, t133, fma(s2_9, t132, s1_9 * t131)));
-    let t15_f = fma(s7_9, t137, fma(s6_9, t136, fma(s5_9, t135, t14_f)));
-    let t16_f = fma(s9_10, t140, fma(s9_9, t139, fma(s8_9, t138, t15_f)));
-    let t17_f = fma(-t109, t143, fma(s9_12, t142, fma(s9_11, t141, t16_f)));
-    let t145 = fma(-t115, t144, t17_f);
-    let t18_f = fma(s4_10, t134, fma(s3_10, t133, fma(s2_10, t132, s1_10 * t131)));
-    let t19_f = fma(s7_10, t137, fma(s6_10, t136, fma(s5_10, t135, t18_f)));
-    let t20_f = fma(s10_10, t140, fma(s9_10, t139, fma(s8_10, t138, t19_f)));
-    let t21_f = fma(-t110, t143, fma(s10_12, t142, fma(s10_11, t141, t20_f)));
-    let t146 = fma(-t121, t145, fma(-t116, t144, t21_f));
-    let t22_f = fma(s4_11, t134, fma(s3_11, t133, fma(s2_11, t132, s1_11 * t131)));
-    let t23_f = fma(s7_11, t137, fma(s6_11, t136, fma(s5_11, t135, t22_f)));
-    let t24_f = fma(s10_11, t140, fma(s9_11, t139, fma(s8_11, t138, t23_f)));
-    let t25_f = fma(-t111, t143, fma(s11_12, t142, fma(s11_11, t141, t24_f)));
-    let t147 = fma(-t126, t146, fma(-t122, t145, fma(-t117, t144, t25_f)));
-    let t26_f = fma(
-        -t119 * t123,
-        t123,
-        fma(-t113 * t118, t118, fma(-t104 * t112, t112, p.i6yy)),
+    let t13_f = fma(-t149 * t153, t154, fma(-t136 * t147, t148, fma(t79, t109, t12_f)));
+    let t166 = t165 * fma(-t160 * t162, t163, fma(-t155 * t158, t159, t13_f));
+    let t167 = q1 - x_ref[0];
+    let t168 = q2 - x_ref[1];
+    let t169 = q3 - x_ref[2];
+    let t170 = q4 - x_ref[3];
+    let t171 = q5 - x_ref[4];
+    let t172 = q6 - x_ref[5];
+    let t173 = dq1 - x_ref[6];
+    let t174 = dq2 - x_ref[7];
+    let t175 = dq3 - x_ref[8];
+    let t176 = dq4 - x_ref[9];
+    let t177 = dq5 - x_ref[10];
+    let t178 = dq6 - x_ref[11];
+    let t14_f = fma(s4_7, t170, fma(s3_7, t169, fma(s2_7, t168, s1_7 * t167)));
+    let t15_f = fma(s7_7, t173, fma(s6_7, t172, fma(s5_7, t171, t14_f)));
+    let t16_f = fma(s7_10, t176, fma(s7_9, t175, fma(s7_8, t174, t15_f)));
+    let t179 = fma(s7_12, t178, fma(s7_11, t177, t16_f));
+    let t17_f = fma(s4_8, t170, fma(s3_8, t169, fma(s2_8, t168, s1_8 * t167)));
+    let t18_f = fma(s7_8, t173, fma(s6_8, t172, fma(s5_8, t171, t17_f)));
+    let t19_f = fma(s8_10, t176, fma(s8_9, t175, fma(s8_8, t174, t18_f)));
+    let t180 = fma(-t144, t179, fma(s8_12, t178, fma(s8_11, t177, t19_f)));
+    let t20_f = fma(s4_9, t170, fma(s3_9, t169, fma(s2_9, t168, s1_9 * t167)));
+    let t21_f = fma(s7_9, t173, fma(s6_9, t172, fma(s5_9, t171, t20_f)));
+    let t22_f = fma(s9_10, t176, fma(s9_9, t175, fma(s8_9, t174, t21_f)));
+    let t23_f = fma(-t145, t179, fma(s9_12, t178, fma(s9_11, t177, t22_f)));
+    let t181 = fma(-t151, t180, t23_f);
+    let t24_f = fma(s4_10, t170, fma(s3_10, t169, fma(s2_10, t168, s1_10 * t167)));
+    let t25_f = fma(s7_10, t173, fma(s6_10, t172, fma(s5_10, t171, t24_f)));
+    let t26_f = fma(s10_10, t176, fma(s9_10, t175, fma(s8_10, t174, t25_f)));
+    let t27_f = fma(-t146, t179, fma(s10_12, t178, fma(s10_11, t177, t26_f)));
+    let t182 = fma(-t157, t181, fma(-t152, t180, t27_f));
+    let t28_f = fma(s4_11, t170, fma(s3_11, t169, fma(s2_11, t168, s1_11 * t167)));
+    let t29_f = fma(s7_11, t173, fma(s6_11, t172, fma(s5_11, t171, t28_f)));
+    let t30_f = fma(s10_11, t176, fma(s9_11, t175, fma(s8_11, t174, t29_f)));
+    let t31_f = fma(-t147, t179, fma(s11_12, t178, fma(s11_11, t177, t30_f)));
+    let t183 = fma(-t162, t182, fma(-t158, t181, fma(-t153, t180, t31_f)));
+    let t32_f = fma(
+        -t149 * t154,
+        t154,
+        fma(-t136 * t148, t148, fma(p.m6, fma(p.c6x, p.c6x, p.c6z * p.c6z), p.i6yy)),
     );
-    let t27_f = fma(s4_12, t134, fma(s3_12, t133, fma(s2_12, t132, s1_12 * t131)));
-    let t28_f = fma(s7_12, t137, fma(s6_12, t136, fma(s5_12, t135, t27_f)));
-    let t29_f = fma(s10_12, t140, fma(s9_12, t139, fma(s8_12, t138, t28_f)));
-    let t30_f = fma(-t112, t143, fma(s12_12, t142, fma(s11_12, t141, t29_f)));
-    let t31_f = fma(-t127, t146, fma(-t123, t145, fma(-t118, t144, t30_f)));
-    let t148 = (1.0 / fma(-t128 * t130, t130, fma(-t124 * t127, t127, t26_f)))
-        * fma(-t130, t147, t31_f);
-    let t149 = fma(-t130, t148, t129 * t147);
-    let t150 = fma(-t127, t148, fma(-t126, t149, t125 * t146));
-    let t151 = fma(-t123, t148, fma(-t122, t149, fma(-t121, t150, t120 * t145)));
-    let t32_f = fma(-t117, t149, fma(-t116, t150, fma(-t115, t151, t114 * t144)));
-    let t152 = fma(-t118, t148, t32_f);
-    let t33_f = fma(-t110, t150, fma(-t109, t151, fma(-t108, t152, t107 * t143)));
+    let t33_f = fma(s4_12, t170, fma(s3_12, t169, fma(s2_12, t168, s1_12 * t167)));
+    let t34_f = fma(s7_12, t173, fma(s6_12, t172, fma(s5_12, t171, t33_f)));
+    let t35_f = fma(s10_12, t176, fma(s9_12, t175, fma(s8_12, t174, t34_f)));
+    let t36_f = fma(-t148, t179, fma(s12_12, t178, fma(s11_12, t177, t35_f)));
+    let t37_f = fma(-t163, t182, fma(-t159, t181, fma(-t154, t180, t36_f)));
+    let t184 = (1.0
+        / fma(
+            -t164 * t166,
+            t166,
+            fma(-t160 * t163, t163, fma(-t155 * t159, t159, t32_f)),
+        )) * fma(-t166, t183, t37_f);
+    let t185 = fma(-t166, t184, t165 * t183);
+    let t186 = fma(-t163, t184, fma(-t162, t185, t161 * t182));
+    let t187 = fma(-t159, t184, fma(-t158, t185, fma(-t157, t186, t156 * t181)));
+    let t38_f = fma(-t153, t185, fma(-t152, t186, fma(-t151, t187, t150 * t180)));
+    let t188 = fma(-t154, t184, t38_f);
+    let t39_f = fma(-t146, t186, fma(-t145, t187, fma(-t144, t188, t143 * t179)));
     [
-        -(1.0 / p.r_weight[0]) * fma(-t112, t148, fma(-t111, t149, t33_f)),
+        -(1.0 / p.r_weight[0]) * fma(-t148, t184, fma(-t147, t185, t39_f)),
         fma(
             -1.0 / p.r_weight[1],
-            t152,
-            fma(
-                t0,
-                fma(
-                    p.g,
+            t188,
+            p.g
+                * fma(
+                    t1 * t3,
+                    fma(p.o4z, p.m4 + p.m5, t53),
                     fma(
-                        -p.m2,
-                        p.c2z,
-                        fma(p.o6z * p.m6 * t3, t4, p.o3z * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                        t0,
+                        fma(
+                            -p.m2,
+                            p.c2z,
+                            fma(
+                                t2,
+                                fma(p.o4z, -p.m4 - p.m5, -t53),
+                                p.o3z * (-p.m3 - p.m4 - p.m5),
+                            ),
+                        ),
+                        p.m6 * fma(t0, t137 - p.o3z + t139, t141),
                     ),
-                    t105,
                 ),
-                t106,
-            ),
         ),
         fma(
             -1.0 / p.r_weight[2],
-            t151,
-            fma(t0, fma(p.g * p.o6z * p.m6 * t3, t4, t105), t106),
+            t187,
+            p.g
+                * fma(
+                    p.m3 * p.c3z,
+                    t10,
+                    fma(
+                        p.o4z,
+                        fma(p.m5, t10, p.m4 * t10),
+                        p.m6 * fma(t0, t137 + t139, t141),
+                    ),
+                ),
         ),
         fma(
             -1.0 / p.r_weight[3],
-            t150,
-            p.g * p.o6z * p.m6
-                * fma(t0, fma(t3, t4, t2 * t5), t1 * fma(-t3, t5, t2 * t4)),
+            t186,
+            p.g * p.m6 * fma(t1, fma(t3, t57 + t58, t140), t0 * fma(t2, t51 + t54, t139)),
         ),
-        -(1.0 / p.r_weight[4]) * t149,
-        -(1.0 / p.r_weight[5]) * t148,
+        fma(
+            -1.0 / p.r_weight[4],
+            t185,
+            p.g * p.m6
+                * fma(p.c6y * t6, t49, t7 * fma(p.c6z * t9, t49, p.c6x * t8 * t49)),
+        ),
+        fma(
+            -1.0 / p.r_weight[5],
+            t184,
+            fma(
+                t1,
+                fma(
+                    t3,
+                    fma(p.g * p.m6 * t5 * t6, t50 - t48, p.g * p.m6 * t4 * t55),
+                    t2 * t142,
+                ),
+                t0
+                    * fma(
+                        t3,
+                        t142,
+                        t2 * fma(p.g * p.m6 * t5 * t6, t59, p.g * p.m6 * t4 * t13),
+                    ),
+            ),
+        ),
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

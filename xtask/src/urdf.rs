@@ -189,6 +189,84 @@ fn xml_tags(text: &str, from: usize) -> impl Iterator<Item = (usize, &str)> + '_
     })
 }
 
+/// Elements URDF itself defines as children of `<robot>`; everything else
+/// there (`<ros2_control>`, `<gazebo>`, `<transmission>`, a vendor's own)
+/// is an extension, skipped with its whole content as urdfdom skips it.
+const URDF_ELEMENTS: &[&str] = &["link", "joint", "material"];
+
+/// The tags of [`xml_tags`], each with whether it lies inside an extension
+/// element of `<robot>` (the extension's own start and end tags included).
+fn urdf_tags(text: &str) -> impl Iterator<Item = (usize, &str, bool)> + '_ {
+    let mut depth = 0usize;
+    // depth at which the current extension element was opened
+    let mut extension: Option<usize> = None;
+    xml_tags(text, 0).map(move |(at, tag)| {
+        let closing = tag.starts_with("</");
+        let decl = tag.starts_with("<?") || tag.starts_with("<!");
+        let self_closing = tag.ends_with("/>");
+        let name: String = tag
+            .trim_start_matches(['<', '/'])
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
+            .collect();
+        if decl {
+            return (at, tag, extension.is_some());
+        }
+        if closing {
+            depth = depth.saturating_sub(1);
+            let inside = extension.is_some();
+            if extension == Some(depth) {
+                extension = None;
+            }
+            return (at, tag, inside);
+        }
+        // a start tag at depth 1 is a child of <robot>
+        if extension.is_none() && depth == 1 && !URDF_ELEMENTS.contains(&name.as_str()) {
+            extension = Some(depth);
+        }
+        let inside = extension.is_some();
+        if self_closing {
+            if extension == Some(depth) {
+                extension = None;
+            }
+        } else {
+            depth += 1;
+        }
+        (at, tag, inside)
+    })
+}
+
+/// The extension elements of the file (children of `<robot>` that URDF
+/// does not define), by name, with the number of each.
+pub fn extension_elements(text: &str) -> Vec<(String, usize)> {
+    let mut found: Vec<(String, usize)> = Vec::new();
+    let mut depth = 0usize;
+    for (_, tag) in xml_tags(text, 0) {
+        if tag.starts_with("<?") || tag.starts_with("<!") {
+            continue;
+        }
+        if tag.starts_with("</") {
+            depth = depth.saturating_sub(1);
+            continue;
+        }
+        let name: String = tag
+            .trim_start_matches('<')
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
+            .collect();
+        if depth == 1 && !URDF_ELEMENTS.contains(&name.as_str()) {
+            match found.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, k)) => *k += 1,
+                None => found.push((name, 1)),
+            }
+        }
+        if !tag.ends_with("/>") {
+            depth += 1;
+        }
+    }
+    found
+}
+
 /// Bad input at the first place `needle` stands in the text.
 fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
     bad_at(file, locate(text, needle), msg)
@@ -302,8 +380,10 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         ("inertia", &["ixx", "ixy", "ixz", "iyy", "iyz", "izz"]),
     ];
     let pos = |at: usize| line_col(text, at);
-    let mut in_transmission = false;
-    for (at, full) in xml_tags(text, 0) {
+    for (at, full, extension) in urdf_tags(text) {
+        if extension {
+            continue;
+        }
         // the tag without its `<` and `>`
         let tag = full.strip_prefix('<').unwrap_or(full);
         let tag = tag.strip_suffix('>').unwrap_or(tag);
@@ -311,11 +391,6 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
             .chars()
             .take_while(|c| c.is_alphanumeric() || *c == '_')
             .collect();
-        if tag.starts_with("/transmission") {
-            in_transmission = false;
-        } else if name == "transmission" {
-            in_transmission = true;
-        }
         // numeric attributes: urdf-rs reports a bad number without a location
         for key in [
             "xyz", "rpy", "value", "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "lower", "upper",
@@ -358,7 +433,7 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         }
         let children: &[&str] = match name.as_str() {
             "inertial" => &["mass", "inertia"],
-            "joint" if !in_transmission => &["parent", "child"],
+            "joint" => &["parent", "child"],
             _ => &[],
         };
         if !children.is_empty() && !tag.ends_with('/') {
@@ -372,16 +447,14 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
                 }
             }
         }
-        if !in_transmission {
-            if let Some((_, attrs)) = REQUIRED.iter().find(|(t, _)| *t == name) {
-                for a in attrs.iter() {
-                    let present = tag
-                        .split(|c: char| c.is_whitespace())
-                        .any(|w| w.starts_with(&format!("{a}=")));
-                    if !present {
-                        let (l, c) = pos(at);
-                        return Some((l, c, format!("<{name}> lacks the attribute `{a}`")));
-                    }
+        if let Some((_, attrs)) = REQUIRED.iter().find(|(t, _)| *t == name) {
+            for a in attrs.iter() {
+                let present = tag
+                    .split(|c: char| c.is_whitespace())
+                    .any(|w| w.starts_with(&format!("{a}=")));
+                if !present {
+                    let (l, c) = pos(at);
+                    return Some((l, c, format!("<{name}> lacks the attribute `{a}`")));
                 }
             }
         }
@@ -410,18 +483,18 @@ fn safe_name(n: &str) -> bool {
 /// the start tags named `tag` (`<joint` …), or 1:1.
 fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usize, usize) {
     let mut seen = 0;
-    let mut from = 0;
-    while let Some(off) = text[from..].find(tag) {
-        let at = from + off;
-        let rest = &text[at + tag.len()..];
-        let end = rest.find('>').unwrap_or(rest.len());
-        if rest.starts_with(|c: char| c.is_whitespace()) && pred(&rest[..end]) {
+    for (at, full, extension) in urdf_tags(text) {
+        if extension || !full.starts_with(tag) {
+            continue;
+        }
+        let rest = &full[tag.len()..];
+        let rest = rest.strip_suffix('>').unwrap_or(rest);
+        if rest.starts_with(|c: char| c.is_whitespace()) && pred(rest) {
             if seen == k {
                 return line_col(text, at);
             }
             seen += 1;
         }
-        from = at + tag.len();
     }
     (1, 1)
 }
@@ -475,7 +548,6 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
         robot.joints.iter().map(|j| j.name.as_str()).collect(),
         &joint_tag,
     )?;
-    check_inertials(robot, file, text)?;
     let parent_of = check_joint_tree(robot, file, text)?;
     // every link reaches the root in at most as many steps as there are joints
     for l in &robot.links {
@@ -505,41 +577,47 @@ fn joint_tag(text: &str, k: usize) -> (usize, usize) {
     nth_tag(text, "<joint", k, |t| t.contains("type="))
 }
 
-/// Every link's `<inertial>`: finite, a non-negative mass, a rigid body's inertia.
-fn check_inertials(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(), TaskError> {
+/// Link `k`'s `<inertial>`: finite, a non-negative mass, a rigid body's
+/// inertia. Checked for the links that move with the chain (merged into a
+/// moving body); links fixed to the base never enter the dynamics.
+fn check_inertial(
+    robot: &urdf_rs::Robot,
+    k: usize,
+    file: &str,
+    text: &str,
+) -> Result<(), TaskError> {
     let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
-    for (k, l) in robot.links.iter().enumerate() {
-        let i = &l.inertial;
-        let nums = [
-            i.mass.value,
-            i.inertia.ixx,
-            i.inertia.ixy,
-            i.inertia.ixz,
-            i.inertia.iyy,
-            i.inertia.iyz,
-            i.inertia.izz,
-        ]
-        .into_iter()
-        .chain(i.origin.xyz.0)
-        .chain(i.origin.rpy.0);
-        if nums.into_iter().any(|v| !v.is_finite()) {
-            return Err(at(link_tag(k), format!("link `{}`: its <inertial> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", l.name)));
-        }
-        if i.mass.value < 0.0 {
-            return Err(at(
-                link_tag(k),
-                format!("link `{}`: its mass is negative ({})", l.name, i.mass.value),
-            ));
-        }
-        let t = [
-            [i.inertia.ixx, i.inertia.ixy, i.inertia.ixz],
-            [i.inertia.ixy, i.inertia.iyy, i.inertia.iyz],
-            [i.inertia.ixz, i.inertia.iyz, i.inertia.izz],
-        ];
-        if let Some(why) = riccati_core::model::inertia_problem(t) {
-            return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
-        }
+    let l = &robot.links[k];
+    let i = &l.inertial;
+    let nums = [
+        i.mass.value,
+        i.inertia.ixx,
+        i.inertia.ixy,
+        i.inertia.ixz,
+        i.inertia.iyy,
+        i.inertia.iyz,
+        i.inertia.izz,
+    ]
+    .into_iter()
+    .chain(i.origin.xyz.0)
+    .chain(i.origin.rpy.0);
+    if nums.into_iter().any(|v| !v.is_finite()) {
+        return Err(at(link_tag(k), format!("link `{}`: its <inertial> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", l.name)));
+    }
+    if i.mass.value < 0.0 {
+        return Err(at(
+            link_tag(k),
+            format!("link `{}`: its mass is negative ({})", l.name, i.mass.value),
+        ));
+    }
+    let t = [
+        [i.inertia.ixx, i.inertia.ixy, i.inertia.ixz],
+        [i.inertia.ixy, i.inertia.iyy, i.inertia.iyz],
+        [i.inertia.ixz, i.inertia.iyz, i.inertia.izz],
+    ];
+    if let Some(why) = riccati_core::model::inertia_problem(t) {
+        return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
     }
     Ok(())
 }
@@ -655,12 +733,19 @@ struct Params {
 }
 
 impl Params {
-    /// `0` for an exact zero, else a new parameter holding `v`.
+    /// A new parameter holding `v` ([`tidy`]), even when it is zero: for the
+    /// payload body, whose mass, centre of mass and inertia change at run time.
+    fn kept(&mut self, name: String, v: f64) -> String {
+        self.list.push((name.clone(), tidy(v)));
+        name
+    }
+
+    /// `0` for an exact zero, else a new parameter holding `v` ([`tidy`]).
     fn value(&mut self, name: String, v: f64) -> String {
         if v == 0.0 {
             "0".into()
         } else {
-            self.list.push((name.clone(), v));
+            self.list.push((name.clone(), tidy(v)));
             name
         }
     }
@@ -676,6 +761,10 @@ pub struct Imported {
     pub joints: Vec<String>,
     /// Moving joints off the chain, locked at zero.
     pub locked: Vec<String>,
+    /// Links that do not move with the chain (fixed to the base), ignored.
+    pub ignored: Vec<String>,
+    /// Extension elements skipped, by name, with their number.
+    pub extensions: Vec<(String, usize)>,
 }
 
 /// Builds the arm file for `file`'s chain (nothing is written).
@@ -696,6 +785,14 @@ pub fn import_with(
     check_joints(&robot, &file, &text)?;
     let chain = Chain::find(&robot, tip, &file, &text)?;
     let (bodies, merged_names, locked) = chain.bodies(&robot, &file, &text)?;
+    let moved: BTreeSet<&str> = merged_names.iter().flatten().map(String::as_str).collect();
+    let ignored: Vec<String> = robot
+        .links
+        .iter()
+        .map(|l| l.name.as_str())
+        .filter(|l| !moved.contains(l))
+        .map(str::to_string)
+        .collect();
     let origins = chain.origins();
     let mut params = Params { list: Vec::new() };
     let links_text = chain.links_text(
@@ -712,12 +809,23 @@ pub fn import_with(
     let source = urdf_path
         .file_name()
         .map_or(file.clone(), |f| f.to_string_lossy().to_string());
-    let out = arm_text(&robot, &chain, name, &source, &params, &links_text, &locked);
+    let out = arm_text(
+        &robot,
+        &chain,
+        name,
+        &source,
+        tip.is_some(),
+        &params,
+        &links_text,
+        &locked,
+    );
     let out = with_bandwidth_r(out, &chain, &file, &text)?;
     Ok(Imported {
         text: out,
         joints: urdf_names,
         locked,
+        ignored,
+        extensions: extension_elements(&text),
         snapping,
     })
 }
@@ -881,8 +989,26 @@ impl<'r> Chain<'r> {
         let tip: String = match tip {
             Some(t) => {
                 if !link_names.contains(t) {
+                    // the ends of the moving chains: links moved by a joint
+                    // with no moving joint below them
+                    let mut ends: Vec<&str> = robot
+                        .joints
+                        .iter()
+                        .filter(|j| is_moving(&j.joint_type))
+                        .map(|j| j.child.link.as_str())
+                        .filter(|l| !moving_below(l, &children))
+                        .collect();
+                    ends.sort_unstable();
+                    let shown = ends.len().min(12);
                     return Err(TaskError::BadInput(format!(
-                        "import-urdf: --tip `{t}` is not a link of {file}"
+                        "import-urdf: --tip `{}` is not a link of {file}; the ends of its moving chains are {}{}",
+                        t.escape_debug(),
+                        ends[..shown].iter().map(|e| format!("`{e}`")).collect::<Vec<_>>().join(", "),
+                        if ends.len() > shown {
+                            format!(" and {} more", ends.len() - shown)
+                        } else {
+                            String::new()
+                        }
                     )));
                 }
                 t.to_string()
@@ -962,6 +1088,12 @@ impl<'r> Chain<'r> {
     ) -> Result<(Vec<Body>, Vec<Vec<String>>, Vec<String>), TaskError> {
         let links_by_name: HashMap<&str, &urdf_rs::Link> =
             robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
+        let index_of: HashMap<&str, usize> = robot
+            .links
+            .iter()
+            .enumerate()
+            .map(|(k, l)| (l.name.as_str(), k))
+            .collect();
         let on_path: BTreeSet<&str> = self.path.iter().map(|j| j.name.as_str()).collect();
         let mut locked = Vec::new();
         let mut merged_names: Vec<Vec<String>> = Vec::new();
@@ -972,6 +1104,7 @@ impl<'r> Chain<'r> {
             let mut names = Vec::new();
             let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
             while let Some((l, t)) = stack.pop() {
+                check_inertial(robot, index_of[l], file, text)?;
                 // a link without <inertial> (a tool or flange frame) adds no mass;
                 // only a moving body whose total mass is zero is refused below
                 body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
@@ -1083,11 +1216,21 @@ impl<'r> Chain<'r> {
                 })
                 .collect();
             let b = &bodies[k];
-            let mass = params.value(format!("m{i}"), b.m);
+            // the last body carries the payload: all of its inertial data
+            // stay parameters, zeros included
+            let payload = k + 1 == self.moving.len();
+            let value = |params: &mut Params, name: String, v: f64| {
+                if payload {
+                    params.kept(name, v)
+                } else {
+                    params.value(name, v)
+                }
+            };
+            let mass = value(params, format!("m{i}"), b.m);
             let com: Vec<String> = ["x", "y", "z"]
                 .iter()
                 .enumerate()
-                .map(|(a, n)| params.value(format!("c{i}{n}"), clean(b.c[a])))
+                .map(|(a, n)| value(params, format!("c{i}{n}"), clean(b.c[a])))
                 .collect();
             let inertia: Vec<String> = [
                 ("xx", 0, 0),
@@ -1098,7 +1241,7 @@ impl<'r> Chain<'r> {
                 ("zz", 2, 2),
             ]
             .iter()
-            .map(|(n, r, s)| params.value(format!("i{i}{n}"), clean(b.i[*r][*s])))
+            .map(|(n, r, s)| value(params, format!("i{i}{n}"), clean(b.i[*r][*s])))
             .collect();
             let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
                 "prismatic"
@@ -1126,12 +1269,15 @@ impl<'r> Chain<'r> {
     }
 }
 
-/// The arm file, with placeholder R weights.
+/// The arm file, with placeholder R weights. `tip_given`: whether the tip
+/// came from `--tip` (the header records only the options used).
+#[allow(clippy::too_many_arguments)]
 fn arm_text(
     robot: &urdf_rs::Robot,
     chain: &Chain<'_>,
     name: &str,
     source: &str,
+    tip_given: bool,
     params: &Params,
     links_text: &str,
     locked: &[String],
@@ -1146,10 +1292,14 @@ fn arm_text(
     let r_placeholder: Vec<&str> = (0..n).map(|_| "1").collect();
     let urdf_names: Vec<String> = chain.moving.iter().map(|j| j.name.clone()).collect();
     let mut out = format!(
-        "// Imported by `cargo xtask import-urdf {source} --tip {}` (do not edit by hand; re-run\n\
+        "// Imported by `cargo xtask import-urdf {source}{}` (do not edit by hand; re-run\n\
          // the import instead). URDF robot `{}`, chain `{}` → `{}`.\n\
          // Joints q1..q{n} are the URDF joints {}.\n",
-        chain.tip,
+        if tip_given {
+            format!(" --tip {}", chain.tip)
+        } else {
+            String::new()
+        },
         robot.name,
         chain.root,
         chain.tip,
@@ -1258,6 +1408,23 @@ fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
         .collect())
 }
 
+/// `v` with the rounding noise of the importer's arithmetic removed: the
+/// shortest decimal of at most 15 significant digits within 2 ulp of `v`
+/// (0.029049999999999996, a merged centre of mass, becomes the URDF's
+/// 0.02905), else `v` itself. The value changes by at most 2 ulp.
+fn tidy(v: f64) -> f64 {
+    for digits in 1..=15 {
+        let r: f64 = match format!("{:.*e}", digits - 1, v).parse() {
+            Ok(r) => r,
+            Err(_) => return v,
+        };
+        if (r - v).abs() <= 2.0 * f64::EPSILON * v.abs() {
+            return r;
+        }
+    }
+    v
+}
+
 /// Rounds merged values that are zero up to rounding (|v| < 1e-15) to zero.
 fn clean(v: f64) -> f64 {
     if v.abs() < 1e-15 {
@@ -1326,6 +1493,29 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
         )));
     }
     let imp = import_with(Path::new(&file), tip.as_deref(), &name, snap_tol)?;
+    if !imp.extensions.is_empty() {
+        eprintln!(
+            "import-urdf: skipped elements that are not URDF's own (as urdfdom does): {}",
+            imp.extensions
+                .iter()
+                .map(|(n, k)| format!("<{n}> ×{k}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    if !imp.ignored.is_empty() {
+        let shown = imp.ignored.len().min(8);
+        eprintln!(
+            "import-urdf: {} link(s) do not move with the chain and are ignored (not checked, not modelled): {}{}",
+            imp.ignored.len(),
+            imp.ignored[..shown].join(", "),
+            if imp.ignored.len() > shown {
+                format!(", and {} more", imp.ignored.len() - shown)
+            } else {
+                String::new()
+            }
+        );
+    }
     let sn = imp.snapping;
     if sn.snapped > 0 {
         eprintln!(

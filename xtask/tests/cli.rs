@@ -642,3 +642,87 @@ fn compare_takes_a_model_file_from_anywhere() {
     assert_eq!(verdicts(&text), verdicts(&shipped));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A URDF as robots ship it: the UR5 with a `<ros2_control>` block (whose
+/// `<joint>` elements have no parent or child), `<gazebo>` and
+/// `<transmission>` extensions, and an antenna fixed to the base whose
+/// inertia is not physical. The import skips the extensions, ignores the
+/// antenna (it never moves with the chain) saying so, and writes exactly
+/// the arm file of the plain UR5; a wrong `--tip` lists the chain ends.
+#[test]
+fn urdfs_as_they_ship_import_like_the_plain_file() {
+    let root = xtask::workspace_root();
+    let plain = std::fs::read_to_string(root.join("arm-models/urdf/ur5_robot.urdf")).unwrap();
+    let extras = r#"
+  <ros2_control name="ur5_hw" type="system">
+    <hardware><plugin>mock_components/GenericSystem</plugin></hardware>
+    <joint name="shoulder_pan_joint">
+      <command_interface name="position"><param name="min">-6.28</param></command_interface>
+      <state_interface name="position"/>
+    </joint>
+    <joint name="elbow_joint"><state_interface name="velocity"/></joint>
+  </ros2_control>
+  <gazebo reference="base_link"><material>Gazebo/Grey</material><link name="fake"/></gazebo>
+  <transmission name="t1"><joint name="wrist_1_joint"><hardwareInterface>x</hardwareInterface></joint></transmission>
+  <vendor:extension xmlns:vendor="urn:x"><joint>no attributes at all</joint></vendor:extension>
+  <link name="antenna_link">
+    <inertial><mass value="0.01"/><origin xyz="0 0 0.1"/>
+      <inertia ixx="-3.5e-8" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/></inertial>
+  </link>
+  <joint name="antenna_joint" type="fixed">
+    <parent link="base_link"/><child link="antenna_link"/><origin xyz="0 0 0.2"/>
+  </joint>
+</robot>"#;
+    let shipped = plain.replacen("</robot>", extras, 1);
+    let run = |text: &str, dir: &str, tip: Option<&str>| {
+        let d = scratch(dir);
+        std::fs::create_dir_all(&d).unwrap();
+        let urdf = d.join("ur5_robot.urdf");
+        std::fs::write(&urdf, text).unwrap();
+        let out = d.join("arm.rs");
+        let mut cmd = xtask();
+        cmd.args(["import-urdf"]).arg(&urdf).arg("--out").arg(&out);
+        if let Some(t) = tip {
+            cmd.args(["--tip", t]);
+        }
+        let res = cmd.output().unwrap();
+        (
+            res.status.code(),
+            String::from_utf8_lossy(&res.stderr).into_owned(),
+            std::fs::read_to_string(&out).ok(),
+        )
+    };
+    let (code, _, want) = run(&plain, "plain-ur5", None);
+    assert_eq!(code, Some(0));
+    let (code, stderr, got) = run(&shipped, "shipped-ur5", None);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(got, want, "the extensions or the antenna changed the arm");
+    // (the stock UR5 file has its own <gazebo> and <transmission> elements)
+    assert!(
+        stderr.contains("<ros2_control> ×1")
+            && stderr.contains("<gazebo> ×")
+            && stderr.contains("<transmission> ×")
+            && stderr.contains("<vendor:extension> ×1"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("antenna_link"), "{stderr}");
+    // no --tip given: the header does not claim one
+    assert!(!want.unwrap().lines().next().unwrap().contains("--tip"));
+    // a wrong tip names the ends of the moving chains
+    let (code, stderr, got) = run(&shipped, "wrong-tip", Some("wrist_3"));
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("`wrist_3_link`"), "{stderr}");
+    assert!(got.is_none());
+    // an unphysical inertia on a link that does move is still refused, at it
+    let bad = plain.replacen(
+        "</robot>",
+        &extras.replace("<parent link=\"base_link\"/>", "<parent link=\"wrist_3_link\"/>"),
+        1,
+    );
+    let (code, stderr, _) = run(&bad, "moving-antenna", None);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("link `antenna_link`") && stderr.contains("positive semi-definite"),
+        "{stderr}"
+    );
+}
