@@ -260,3 +260,46 @@ fn a_10_joint_chain_stays_within_its_size_and_operation_bounds() {
     // every function above 2 × split_above is emitted in parts
     assert!(file.contains("fn riccati_rhs_part0("));
 }
+
+/// Every `rust` code block of the docs that is an arm file generates: a
+/// user copies these first.
+#[test]
+fn every_arm_file_in_the_docs_generates() {
+    let root = xtask::workspace_root();
+    let mut checked = 0;
+    for entry in std::fs::read_dir(root.join("docs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "md") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines = text.lines().enumerate();
+        while let Some((at, line)) = lines.next() {
+            let indent = line.len() - line.trim_start().len();
+            if line.trim_start() != "```rust" {
+                continue;
+            }
+            let mut block = String::new();
+            for (_, l) in lines.by_ref() {
+                if l.trim_start() == "```" {
+                    break;
+                }
+                block.push_str(l.get(indent..).unwrap_or(l.trim_start()));
+                block.push('\n');
+            }
+            if !block.contains("derive_riccati::arm!") {
+                continue;
+            }
+            if let Err(e) = riccati_core::generate_from_file(&block) {
+                panic!(
+                    "{}:{}: the arm file in this block does not generate:\n{}",
+                    path.display(),
+                    at + 1,
+                    e.render("block")
+                );
+            }
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "only {checked} arm files found in docs/");
+}
