@@ -1,4 +1,4 @@
-// Imported by `cargo xtask import-urdf tilted2.urdf --tip l2` (do not edit by hand; re-run
+// Imported by `cargo xtask import-urdf tilted2.urdf --tip l2 --armature 0.01,0.02` (do not edit by hand; re-run
 // the import instead). URDF robot `tilted2`, chain `base` → `l2`.
 // Joints q1..q2 are the URDF joints j1, j2.
 // Gravity is -g along the root frame's z. Lengths, masses, centres of mass and
@@ -19,6 +19,7 @@ derive_riccati::arm! {
         i1yy: 0.04760016780745484,
         i1yz: 0.0002823212366975176,
         i1zz: 0.00502483219254516,
+        armature1: 0.01,
         o2x: 0.1,
         o2z: 0.4,
         yaw2: 0.2,
@@ -34,6 +35,7 @@ derive_riccati::arm! {
         i2yy: 0.014070588235294116,
         i2yz: 0.0,
         i2zz: 0.0021,
+        armature2: 0.02,
     },
     kinematics: {
         gravity: [0, 0, -g],
@@ -42,11 +44,13 @@ derive_riccati::arm! {
             // 1: joint `j1` moves link `l1` (merged: mid)
             { joint: revolute, xyz: [0, 0, o1z], rpy: [0, 0, 0], axis: [0, 0, 1],
               mass: m1, com: [c1x, 0, c1z],
-              inertia: [i1xx, 0, i1xz, i1yy, i1yz, i1zz] },
+              inertia: [i1xx, 0, i1xz, i1yy, i1yz, i1zz],
+              armature: armature1 },
             // 2: joint `j2` moves link `l2` (merged: tool)
             { joint: revolute, xyz: [o2x, 0, o2z], rpy: [pi/2, 0, yaw2], axis: [0, a2y, a2z],
               mass: m2, com: [c2x, c2y, c2z],
-              inertia: [i2xx, i2xy, i2xz, i2yy, i2yz, i2zz] },
+              inertia: [i2xx, i2xy, i2xz, i2yy, i2yz, i2zz],
+              armature: armature2 },
         ],
     },
     q_weight: [100, 100, 1, 1],

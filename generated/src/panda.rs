@@ -54,6 +54,8 @@ pub struct Params {
     pub i1yz: f64,
     /// `i1zz` (model default 0.009117).
     pub i1zz: f64,
+    /// `damping1` (model default 0.003).
+    pub damping1: f64,
     /// `m2` (model default 0.646926).
     pub m2: f64,
     /// `c2x` (model default -0.003141).
@@ -74,6 +76,8 @@ pub struct Params {
     pub i2yz: f64,
     /// `i2zz` (model default 0.025995).
     pub i2zz: f64,
+    /// `damping2` (model default 0.003).
+    pub damping2: f64,
     /// `o3y` (model default -0.316).
     pub o3y: f64,
     /// `m3` (model default 3.228604).
@@ -96,6 +100,8 @@ pub struct Params {
     pub i3yz: f64,
     /// `i3zz` (model default 0.01083).
     pub i3zz: f64,
+    /// `damping3` (model default 0.003).
+    pub damping3: f64,
     /// `o4x` (model default 0.0825).
     pub o4x: f64,
     /// `m4` (model default 3.587895).
@@ -118,6 +124,8 @@ pub struct Params {
     pub i4yz: f64,
     /// `i4zz` (model default 0.028323).
     pub i4zz: f64,
+    /// `damping4` (model default 0.003).
+    pub damping4: f64,
     /// `o5x` (model default -0.0825).
     pub o5x: f64,
     /// `o5y` (model default 0.384).
@@ -142,6 +150,8 @@ pub struct Params {
     pub i5yz: f64,
     /// `i5zz` (model default 0.008627).
     pub i5zz: f64,
+    /// `damping5` (model default 0.003).
+    pub damping5: f64,
     /// `m6` (model default 1.666555).
     pub m6: f64,
     /// `c6x` (model default 0.060149).
@@ -162,6 +172,8 @@ pub struct Params {
     pub i6yz: f64,
     /// `i6zz` (model default 0.005433).
     pub i6zz: f64,
+    /// `damping6` (model default 0.003).
+    pub damping6: f64,
     /// `o7x` (model default 0.088).
     pub o7x: f64,
     /// `m7` (model default 1.495522).
@@ -184,6 +196,8 @@ pub struct Params {
     pub i7yz: f64,
     /// `i7zz` (model default 0.006676955556640955).
     pub i7zz: f64,
+    /// `damping7` (model default 0.003).
+    pub damping7: f64,
     /// diag(Q), the state weight of eq. 13.
     pub q_weight: [f64; STATE],
     /// diag(R), the input weight of eq. 13 (entries > 0).
@@ -205,6 +219,7 @@ impl Default for Params {
             i1yy: 0.70661,
             i1yz: 0.019169,
             i1zz: 0.009117,
+            damping1: 0.003,
             m2: 0.646926,
             c2x: -0.003141,
             c2y: -0.02872,
@@ -215,6 +230,7 @@ impl Default for Params {
             i2yy: 0.02811,
             i2yz: 0.000704,
             i2zz: 0.025995,
+            damping2: 0.003,
             o3y: -0.316,
             m3: 3.228604,
             c3x: 0.027518,
@@ -226,6 +242,7 @@ impl Default for Params {
             i3yy: 0.036155,
             i3yz: -0.012805,
             i3zz: 0.01083,
+            damping3: 0.003,
             o4x: 0.0825,
             m4: 3.587895,
             c4x: -0.05317,
@@ -237,6 +254,7 @@ impl Default for Params {
             i4yy: 0.019552,
             i4yz: 0.008641,
             i4zz: 0.028323,
+            damping4: 0.003,
             o5x: -0.0825,
             o5y: 0.384,
             m5: 1.225946,
@@ -249,6 +267,7 @@ impl Default for Params {
             i5yy: 0.029474,
             i5yz: 0.000229,
             i5zz: 0.008627,
+            damping5: 0.003,
             m6: 1.666555,
             c6x: 0.060149,
             c6y: -0.014117,
@@ -259,6 +278,7 @@ impl Default for Params {
             i6yy: 0.004354,
             i6yz: 0.000341,
             i6zz: 0.005433,
+            damping6: 0.003,
             o7x: 0.088,
             m7: 1.495522,
             c7x: 0.0017208742976286557,
@@ -270,6 +290,7 @@ impl Default for Params {
             i7yy: 0.01410724864216184,
             i7yz: -0.0010511053270467077,
             i7zz: 0.006676955556640955,
+            damping7: 0.003,
             q_weight: [
                 100.0,
                 100.0,
@@ -1389,56 +1410,44 @@ pub fn coriolis_matrix(
     let t69_f = fma(t86, t517, fma(t85, t520, fma(t84, t109 + t479, t83 * t518)));
     let t70_f = fma(t134, t475, fma(t133, t480, fma(t132, t479, t131 * t477)));
     let t71_f = fma(
-        t86,
-        -t22 * t516,
-        fma(
-            t85,
-            fma(t79, t515, fma(t22, t521, t16 * t519)),
-            fma(t84, fma(t22, t520, t16 * t518), t83 * t531),
-        ),
+        t85,
+        fma(t79, t515, fma(t22, t521, t16 * t519)),
+        fma(t84, fma(t22, t520, t16 * t518), fma(t83, t531, p.damping3)),
     );
     let t72_f = fma(
-        t22,
-        t536,
+        t16,
         fma(
-            t16,
-            fma(
-                -0.5,
-                fma(-t22, t528, t79 * t530),
-                0.5
-                    * fma(
-                        -t79,
-                        t523,
-                        fma(
-                            t22,
-                            t524,
-                            t16
-                                * (fma(
-                                    -2.0 * t88,
-                                    t118,
-                                    fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
-                                ) + t485),
-                        ),
+            -0.5,
+            fma(-t22, t528, t79 * t530),
+            0.5
+                * fma(
+                    -t79,
+                    t523,
+                    fma(
+                        t22,
+                        t524,
+                        t16
+                            * (fma(
+                                -2.0 * t88,
+                                t118,
+                                fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
+                            ) + t485),
                     ),
-            ),
-            fma(t87, t16 * t516, t71_f),
+                ),
         ),
+        fma(t87, t16 * t516, fma(t86, -t22 * t516, t71_f)),
     );
     let t73_f = fma(t136, t474, fma(t133, t478, fma(t132, t477, t131 * t476)));
     let t74_f = fma(0.5, t505, fma(t133, t473, fma(-t131, t475, t135 * t472)));
     let t75_f = fma(t86, t500, fma(t85, t499, fma(t84, t498, t83 * t497)));
     let t76_f = fma(t22, t513, fma(t16, t511, fma(t87, t501, t75_f)));
-    let t77_f = fma(t134, t500, fma(t133, t499, fma(t132, t498, t131 * t497)));
+    let t77_f = fma(t133, t499, fma(t132, t498, fma(t131, t497, p.damping4)));
     let t78_f = fma(
-        t26,
-        t511,
-        fma(t136, t501, fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), t77_f)),
+        t136,
+        t501,
+        fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), fma(t134, t500, t77_f)),
     );
-    let t79_f = fma(
-        t122,
-        fma(-0.5, fma(-t34, t495, t30 * t496), 0.5 * fma(-t34, t483, t30 * t484)),
-        fma(t34, t513, fma(t30, t512, t78_f)),
-    );
+    let t79_f = fma(t34, t513, fma(t30, t512, fma(t26, t511, t78_f)));
     let t80_f = fma(0.5, t453, fma(t182, t422, fma(-t183, t421, t184 * t419)));
     let t81_f = fma(0.5, t455, fma(t181, t421, fma(-t182, t420, t186 * t419)));
     let t82_f = fma(
@@ -1453,9 +1462,9 @@ pub fn coriolis_matrix(
     let t87_f = fma(t134, t447, fma(t133, t446, fma(t132, t445, t131 * t444)));
     let t88_f = fma(t26, t466, fma(t136, t449, fma(t135, t448, t87_f)));
     let t89_f = fma(t122, t469, fma(t34, t468, fma(t30, t467, t88_f)));
-    let t90_f = fma(t184, t447, fma(t183, t446, fma(t182, t445, t181 * t444)));
-    let t91_f = fma(t25, t466, fma(t186, t449, fma(t185, t448, t90_f)));
-    let t92_f = fma(t172, t469, fma(t33, t468, fma(t29, t467, t91_f)));
+    let t90_f = fma(t183, t446, fma(t182, t445, fma(t181, t444, p.damping5)));
+    let t91_f = fma(t186, t449, fma(t185, t448, fma(t184, t447, t90_f)));
+    let t92_f = fma(t33, t468, fma(t29, t467, fma(t25, t466, t91_f)));
     let t93_f = fma(t172, t410, fma(t33, t409, fma(t29, t408, t25 * t407)));
     let t94_f = fma(t172, t355, fma(t33, t354, fma(t29, t353, t25 * t352)));
     let t95_f = fma(t86, t392, fma(t85, t391, fma(t84, t390, t83 * t389)));
@@ -1466,9 +1475,9 @@ pub fn coriolis_matrix(
     let t100_f = fma(t184, t392, fma(t183, t391, fma(t182, t390, t181 * t389)));
     let t101_f = fma(t25, t413, fma(t186, t394, fma(t185, t393, t100_f)));
     let t102_f = fma(t172, t416, fma(t33, t415, fma(t29, t414, t101_f)));
-    let t103_f = fma(t234, t392, fma(t233, t391, fma(t232, t390, t231 * t389)));
-    let t104_f = fma(t47, t413, fma(t236, t394, fma(t235, t393, t103_f)));
-    let t105_f = fma(t222, t416, fma(t53, t415, fma(t50, t414, t104_f)));
+    let t103_f = fma(t233, t391, fma(t232, t390, fma(t231, t389, p.damping6)));
+    let t104_f = fma(t236, t394, fma(t235, t393, fma(t234, t392, t103_f)));
+    let t105_f = fma(t53, t415, fma(t50, t414, fma(t47, t413, t104_f)));
     let t106_f = fma(t222, t355, fma(t53, t354, fma(t50, t353, t47 * t352)));
     let t107_f = fma(t86, t337, fma(t85, t336, fma(t84, t335, t83 * t334)));
     let t108_f = fma(t22, t360, fma(t16, t358, fma(t87, t339, t107_f)));
@@ -1483,12 +1492,15 @@ pub fn coriolis_matrix(
     let t117_f = fma(t222, t361, fma(t53, t360, fma(t50, t359, t116_f)));
     [
         [
-            0.5
-                * fma(
+            fma(
+                0.5,
+                fma(
                     2.0 * p.m1,
                     fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                     fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t526,
                 ),
+                p.damping1,
+            ),
             fma(0.5, t538, fma(t66, t73 + t519, 0.5 * t537)),
             fma(0.5, t535, fma(0.5, t533, t68_f)),
             t510,
@@ -1503,7 +1515,7 @@ pub fn coriolis_matrix(
                 fma(-2.0 * p.c2z, t76, fma(2.0, t78, 2.0 * dq1 * t69))
                     + (fma(-2.0 * t89, t119, fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)))
                         + t488),
-                t66 * (t72 + t518),
+                fma(t66, t72 + t518, p.damping2),
             ),
             fma(0.5, t534, fma(0.5, t532, fma(-t87, t515, t69_f))),
             fma(0.5, t507, fma(0.5, t503, fma(-t136, t473, t70_f))),
@@ -1521,7 +1533,7 @@ pub fn coriolis_matrix(
                     fma(-t16, t530, t22 * t529),
                     0.5 * fma(-t16, t523, t22 * t522),
                 ),
-                t72_f,
+                fma(t22, t536, t72_f),
             ),
             fma(
                 t79,
@@ -1547,7 +1559,19 @@ pub fn coriolis_matrix(
                     fma(-t30, t494, t26 * t495),
                     0.5 * fma(-t30, t482, t26 * t483),
                 ),
-                fma(t123, t514, t79_f),
+                fma(
+                    t123,
+                    t514,
+                    fma(
+                        t122,
+                        fma(
+                            -0.5,
+                            fma(-t34, t495, t30 * t496),
+                            0.5 * fma(-t34, t483, t30 * t484),
+                        ),
+                        t79_f,
+                    ),
+                ),
             ),
             fma(t124, fma(0.5, t461, t81_f), fma(t123, t465, t82_f)),
             fma(t124, t412, fma(t123, t411, t83_f)),
@@ -1558,7 +1582,7 @@ pub fn coriolis_matrix(
             fma(t66, t444, t467),
             fma(t79, t470, t86_f),
             fma(t124, t471, fma(t123, t470, t89_f)),
-            fma(t174, t471, fma(t173, t470, t92_f)),
+            fma(t174, t471, fma(t173, t470, fma(t172, t469, t92_f))),
             fma(t174, t412, fma(t173, t411, t93_f)),
             fma(t174, t357, fma(t173, t356, t94_f)),
         ],
@@ -1568,7 +1592,7 @@ pub fn coriolis_matrix(
             fma(t79, t417, t96_f),
             fma(t124, t418, fma(t123, t417, t99_f)),
             fma(t174, t418, fma(t173, t417, t102_f)),
-            fma(t224, t418, fma(t223, t417, t105_f)),
+            fma(t224, t418, fma(t223, t417, fma(t222, t416, t105_f))),
             fma(t224, t357, fma(t223, t356, t106_f)),
         ],
         [
@@ -1578,7 +1602,7 @@ pub fn coriolis_matrix(
             fma(t124, t363, fma(t123, t362, t111_f)),
             fma(t174, t363, fma(t173, t362, t114_f)),
             fma(t224, t363, fma(t223, t362, t117_f)),
-            0.0,
+            p.damping7,
         ],
     ]
 }
@@ -2409,12 +2433,15 @@ pub fn coriolis_times(
             fma(
                 fma(0.5, t538, fma(t66, t73 + t519, 0.5 * t537)),
                 v[1],
-                (0.5
-                    * fma(
+                fma(
+                    0.5,
+                    fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                         fma(-2.0 * t68, t77, fma(-2.0 * dq2, t70, 2.0 * t78)) + t526,
-                    )) * v[0],
+                    ),
+                    p.damping1,
+                ) * v[0],
             ),
         ),
     );
@@ -2435,7 +2462,7 @@ pub fn coriolis_times(
                             t119,
                             fma(2.0, t121, fma(-2.0, t117, 2.0 * t116)),
                         ) + t488),
-                    t66 * (t72 + t518),
+                    fma(t66, t72 + t518, p.damping2),
                 ),
                 v[1],
                 fma(-0.5, t538, 0.5 * t537) * v[0],
@@ -2443,40 +2470,32 @@ pub fn coriolis_times(
         ),
     );
     let t73_f = fma(
-        t86,
-        -t22 * t516,
-        fma(
-            t85,
-            fma(t79, t515, fma(t22, t521, t16 * t519)),
-            fma(t84, fma(t22, t520, t16 * t518), t83 * t531),
-        ),
+        t85,
+        fma(t79, t515, fma(t22, t521, t16 * t519)),
+        fma(t84, fma(t22, t520, t16 * t518), fma(t83, t531, p.damping3)),
     );
     let t74_f = fma(
-        t22,
-        t536,
+        t16,
         fma(
-            t16,
-            fma(
-                -0.5,
-                fma(-t22, t528, t79 * t530),
-                0.5
-                    * fma(
-                        -t79,
-                        t523,
-                        fma(
-                            t22,
-                            t524,
-                            t16
-                                * (fma(
-                                    -2.0 * t88,
-                                    t118,
-                                    fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
-                                ) + t485),
-                        ),
+            -0.5,
+            fma(-t22, t528, t79 * t530),
+            0.5
+                * fma(
+                    -t79,
+                    t523,
+                    fma(
+                        t22,
+                        t524,
+                        t16
+                            * (fma(
+                                -2.0 * t88,
+                                t118,
+                                fma(2.0, t121, fma(-2.0, t116, 2.0 * t115)),
+                            ) + t485),
                     ),
-            ),
-            fma(t87, t16 * t516, t73_f),
+                ),
         ),
+        fma(t87, t16 * t516, fma(t86, -t22 * t516, t73_f)),
     );
     let t75_f = fma(t136, t474, fma(t133, t478, fma(t132, t477, t131 * t476)));
     let t76_f = fma(0.5, t505, fma(t133, t473, fma(-t131, t475, t135 * t472)));
@@ -2495,7 +2514,7 @@ pub fn coriolis_times(
                     fma(-t16, t530, t22 * t529),
                     0.5 * fma(-t16, t523, t22 * t522),
                 ),
-                t74_f,
+                fma(t22, t536, t74_f),
             ),
             v[2],
             fma(fma(t66, t531, fma(-0.5, t534, 0.5 * t532)), v[1], t536 * v[0]),
@@ -2503,17 +2522,13 @@ pub fn coriolis_times(
     );
     let t78_f = fma(t86, t500, fma(t85, t499, fma(t84, t498, t83 * t497)));
     let t79_f = fma(t22, t513, fma(t16, t511, fma(t87, t501, t78_f)));
-    let t80_f = fma(t134, t500, fma(t133, t499, fma(t132, t498, t131 * t497)));
+    let t80_f = fma(t133, t499, fma(t132, t498, fma(t131, t497, p.damping4)));
     let t81_f = fma(
-        t26,
-        t511,
-        fma(t136, t501, fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), t80_f)),
+        t136,
+        t501,
+        fma(t135, fma(t34, t473, fma(-t26, t475, t123 * t472)), fma(t134, t500, t80_f)),
     );
-    let t82_f = fma(
-        t122,
-        fma(-0.5, fma(-t34, t495, t30 * t496), 0.5 * fma(-t34, t483, t30 * t484)),
-        fma(t34, t513, fma(t30, t512, t81_f)),
-    );
+    let t82_f = fma(t34, t513, fma(t30, t512, fma(t26, t511, t81_f)));
     let t83_f = fma(0.5, t453, fma(t182, t422, fma(-t183, t421, t184 * t419)));
     let t84_f = fma(0.5, t455, fma(t181, t421, fma(-t182, t420, t186 * t419)));
     let t85_f = fma(
@@ -2527,7 +2542,19 @@ pub fn coriolis_times(
         fma(
             t124,
             fma(-0.5, fma(-t30, t494, t26 * t495), 0.5 * fma(-t30, t482, t26 * t483)),
-            fma(t123, t514, t82_f),
+            fma(
+                t123,
+                t514,
+                fma(
+                    t122,
+                    fma(
+                        -0.5,
+                        fma(-t34, t495, t30 * t496),
+                        0.5 * fma(-t34, t483, t30 * t484),
+                    ),
+                    t82_f,
+                ),
+            ),
         ),
         v[3],
         fma(fma(t79, t514, t79_f), v[2], fma(fma(t66, t497, t512), v[1], t513 * v[0])),
@@ -2537,9 +2564,9 @@ pub fn coriolis_times(
     let t91_f = fma(t134, t447, fma(t133, t446, fma(t132, t445, t131 * t444)));
     let t92_f = fma(t26, t466, fma(t136, t449, fma(t135, t448, t91_f)));
     let t93_f = fma(t122, t469, fma(t34, t468, fma(t30, t467, t92_f)));
-    let t94_f = fma(t184, t447, fma(t183, t446, fma(t182, t445, t181 * t444)));
-    let t95_f = fma(t25, t466, fma(t186, t449, fma(t185, t448, t94_f)));
-    let t96_f = fma(t172, t469, fma(t33, t468, fma(t29, t467, t95_f)));
+    let t94_f = fma(t183, t446, fma(t182, t445, fma(t181, t444, p.damping5)));
+    let t95_f = fma(t186, t449, fma(t185, t448, fma(t184, t447, t94_f)));
+    let t96_f = fma(t33, t468, fma(t29, t467, fma(t25, t466, t95_f)));
     let t97_f = fma(t172, t410, fma(t33, t409, fma(t29, t408, t25 * t407)));
     let t98_f = fma(t172, t355, fma(t33, t354, fma(t29, t353, t25 * t352)));
     let t99_f = fma(
@@ -2555,9 +2582,9 @@ pub fn coriolis_times(
     let t105_f = fma(t184, t392, fma(t183, t391, fma(t182, t390, t181 * t389)));
     let t106_f = fma(t25, t413, fma(t186, t394, fma(t185, t393, t105_f)));
     let t107_f = fma(t172, t416, fma(t33, t415, fma(t29, t414, t106_f)));
-    let t108_f = fma(t234, t392, fma(t233, t391, fma(t232, t390, t231 * t389)));
-    let t109_f = fma(t47, t413, fma(t236, t394, fma(t235, t393, t108_f)));
-    let t110_f = fma(t222, t416, fma(t53, t415, fma(t50, t414, t109_f)));
+    let t108_f = fma(t233, t391, fma(t232, t390, fma(t231, t389, p.damping6)));
+    let t109_f = fma(t236, t394, fma(t235, t393, fma(t234, t392, t108_f)));
+    let t110_f = fma(t53, t415, fma(t50, t414, fma(t47, t413, t109_f)));
     let t111_f = fma(t222, t355, fma(t53, t354, fma(t50, t353, t47 * t352)));
     let t112_f = fma(
         fma(t124, t418, fma(t123, t417, t104_f)),
@@ -2611,22 +2638,30 @@ pub fn coriolis_times(
             fma(
                 fma(t174, t412, fma(t173, t411, t97_f)),
                 v[5],
-                fma(fma(t174, t471, fma(t173, t470, t96_f)), v[4], t99_f),
+                fma(
+                    fma(t174, t471, fma(t173, t470, fma(t172, t469, t96_f))),
+                    v[4],
+                    t99_f,
+                ),
             ),
         ),
         fma(
             fma(t224, t357, fma(t223, t356, t111_f)),
             v[6],
             fma(
-                fma(t224, t418, fma(t223, t417, t110_f)),
+                fma(t224, t418, fma(t223, t417, fma(t222, t416, t110_f))),
                 v[5],
                 fma(fma(t174, t418, fma(t173, t417, t107_f)), v[4], t112_f),
             ),
         ),
         fma(
-            fma(t224, t363, fma(t223, t362, t123_f)),
-            v[5],
-            fma(fma(t174, t363, fma(t173, t362, t120_f)), v[4], t124_f),
+            p.damping7,
+            v[6],
+            fma(
+                fma(t224, t363, fma(t223, t362, t123_f)),
+                v[5],
+                fma(fma(t174, t363, fma(t173, t362, t120_f)), v[4], t124_f),
+            ),
         ),
     ]
 }
@@ -3757,97 +3792,91 @@ pub fn state_matrices(
             p.m2 * t68,
             fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
         ) + t526);
-    let t549 = 0.5
-        * fma(
-            2.0 * p.m1,
-            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t531,
-        );
-    let t550 = 1.0 / t548;
-    let t551 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t525) * t550;
-    let t552 = t538 * t550;
-    let t553 = t502 * t550;
-    let t554 = t449 * t550;
-    let t555 = t394 * t550;
-    let t556 = t339 * t550;
-    let t557 = fma(-t548 * t551, t551, fma(-p.c2z, t73, p.i2zz + t74) + t524);
-    let t558 = 1.0 / t557;
-    let t559 = t558 * fma(-t548 * t551, t552, t537);
-    let t560 = t558 * fma(-t548 * t551, t553, t501);
-    let t561 = t558 * fma(-t548 * t551, t554, t448);
-    let t562 = t558 * fma(-t548 * t551, t555, t393);
-    let t563 = t558 * fma(-t548 * t551, t556, t338);
+    let t549 = 1.0 / t548;
+    let t550 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t525) * t549;
+    let t551 = t538 * t549;
+    let t552 = t502 * t549;
+    let t553 = t449 * t549;
+    let t554 = t394 * t549;
+    let t555 = t339 * t549;
+    let t556 = fma(-t548 * t550, t550, fma(-p.c2z, t73, p.i2zz + t74) + t524);
+    let t557 = 1.0 / t556;
+    let t558 = t557 * fma(-t548 * t550, t551, t537);
+    let t559 = t557 * fma(-t548 * t550, t552, t501);
+    let t560 = t557 * fma(-t548 * t550, t553, t448);
+    let t561 = t557 * fma(-t548 * t550, t554, t393);
+    let t562 = t557 * fma(-t548 * t550, t555, t338);
     let t69_f = fma(
-        -t548 * t552,
-        t552,
+        -t548 * t551,
+        t551,
         fma(
             t82,
             fma(t22, t519, fma(-t16, t521, t82 * (p.m3 + t475))),
             fma(t22, t538, t16 * t536),
         ),
     );
-    let t564 = fma(-t557 * t559, t559, t69_f);
-    let t565 = 1.0 / t564;
-    let t70_f = fma(-t548 * t552, t553, fma(t82, t504, fma(t22, t502, t16 * t500)));
-    let t566 = t565 * fma(-t557 * t559, t560, t70_f);
-    let t71_f = fma(-t548 * t552, t554, fma(t82, t451, fma(t22, t449, t16 * t447)));
-    let t567 = t565 * fma(-t557 * t559, t561, t71_f);
-    let t72_f = fma(-t548 * t552, t555, fma(t82, t396, fma(t22, t394, t16 * t392)));
-    let t568 = t565 * fma(-t557 * t559, t562, t72_f);
-    let t73_f = fma(-t548 * t552, t556, fma(t82, t341, fma(t22, t339, t16 * t337)));
-    let t569 = t565 * fma(-t557 * t559, t563, t73_f);
+    let t563 = fma(-t556 * t558, t558, t69_f);
+    let t564 = 1.0 / t563;
+    let t70_f = fma(-t548 * t551, t552, fma(t82, t504, fma(t22, t502, t16 * t500)));
+    let t565 = t564 * fma(-t556 * t558, t559, t70_f);
+    let t71_f = fma(-t548 * t551, t553, fma(t82, t451, fma(t22, t449, t16 * t447)));
+    let t566 = t564 * fma(-t556 * t558, t560, t71_f);
+    let t72_f = fma(-t548 * t551, t554, fma(t82, t396, fma(t22, t394, t16 * t392)));
+    let t567 = t564 * fma(-t556 * t558, t561, t72_f);
+    let t73_f = fma(-t548 * t551, t555, fma(t82, t341, fma(t22, t339, t16 * t337)));
+    let t568 = t564 * fma(-t556 * t558, t562, t73_f);
     let t74_f = fma(t125, t503, fma(t34, t502, fma(t30, t501, t26 * t500)));
-    let t75_f = fma(-t548 * t553, t553, fma(t127, t505, fma(t126, t504, t74_f)));
-    let t570 = fma(-t564 * t566, t566, fma(-t557 * t560, t560, t75_f));
-    let t571 = 1.0 / t570;
+    let t75_f = fma(-t548 * t552, t552, fma(t127, t505, fma(t126, t504, t74_f)));
+    let t569 = fma(-t563 * t565, t565, fma(-t556 * t559, t559, t75_f));
+    let t570 = 1.0 / t569;
     let t76_f = fma(t125, t450, fma(t34, t449, fma(t30, t448, t26 * t447)));
-    let t77_f = fma(-t548 * t553, t554, fma(t127, t452, fma(t126, t451, t76_f)));
-    let t572 = t571 * fma(-t564 * t566, t567, fma(-t557 * t560, t561, t77_f));
+    let t77_f = fma(-t548 * t552, t553, fma(t127, t452, fma(t126, t451, t76_f)));
+    let t571 = t570 * fma(-t563 * t565, t566, fma(-t556 * t559, t560, t77_f));
     let t78_f = fma(t125, t395, fma(t34, t394, fma(t30, t393, t26 * t392)));
-    let t79_f = fma(-t548 * t553, t555, fma(t127, t397, fma(t126, t396, t78_f)));
-    let t573 = t571 * fma(-t564 * t566, t568, fma(-t557 * t560, t562, t79_f));
+    let t79_f = fma(-t548 * t552, t554, fma(t127, t397, fma(t126, t396, t78_f)));
+    let t572 = t570 * fma(-t563 * t565, t567, fma(-t556 * t559, t561, t79_f));
     let t80_f = fma(t125, t340, fma(t34, t339, fma(t30, t338, t26 * t337)));
-    let t81_f = fma(-t548 * t553, t556, fma(t127, t342, fma(t126, t341, t80_f)));
-    let t574 = t571 * fma(-t564 * t566, t569, fma(-t557 * t560, t563, t81_f));
+    let t81_f = fma(-t548 * t552, t555, fma(t127, t342, fma(t126, t341, t80_f)));
+    let t573 = t570 * fma(-t563 * t565, t568, fma(-t556 * t559, t562, t81_f));
     let t82_f = fma(t175, t450, fma(t33, t449, fma(t29, t448, t25 * t447)));
-    let t83_f = fma(-t548 * t554, t554, fma(t177, t452, fma(t176, t451, t82_f)));
-    let t575 = fma(
-        -t570 * t572,
-        t572,
-        fma(-t564 * t567, t567, fma(-t557 * t561, t561, t83_f)),
+    let t83_f = fma(-t548 * t553, t553, fma(t177, t452, fma(t176, t451, t82_f)));
+    let t574 = fma(
+        -t569 * t571,
+        t571,
+        fma(-t563 * t566, t566, fma(-t556 * t560, t560, t83_f)),
     );
-    let t576 = 1.0 / t575;
+    let t575 = 1.0 / t574;
     let t84_f = fma(t175, t395, fma(t33, t394, fma(t29, t393, t25 * t392)));
-    let t85_f = fma(-t548 * t554, t555, fma(t177, t397, fma(t176, t396, t84_f)));
-    let t577 = t576
+    let t85_f = fma(-t548 * t553, t554, fma(t177, t397, fma(t176, t396, t84_f)));
+    let t576 = t575
         * fma(
-            -t570 * t572,
-            t573,
-            fma(-t564 * t567, t568, fma(-t557 * t561, t562, t85_f)),
+            -t569 * t571,
+            t572,
+            fma(-t563 * t566, t567, fma(-t556 * t560, t561, t85_f)),
         );
     let t86_f = fma(t175, t340, fma(t33, t339, fma(t29, t338, t25 * t337)));
-    let t87_f = fma(-t548 * t554, t556, fma(t177, t342, fma(t176, t341, t86_f)));
-    let t578 = t576
+    let t87_f = fma(-t548 * t553, t555, fma(t177, t342, fma(t176, t341, t86_f)));
+    let t577 = t575
         * fma(
-            -t570 * t572,
-            t574,
-            fma(-t564 * t567, t569, fma(-t557 * t561, t563, t87_f)),
+            -t569 * t571,
+            t573,
+            fma(-t563 * t566, t568, fma(-t556 * t560, t562, t87_f)),
         );
     let t88_f = fma(t225, t395, fma(t53, t394, fma(t50, t393, t47 * t392)));
-    let t89_f = fma(-t548 * t555, t555, fma(t227, t397, fma(t226, t396, t88_f)));
+    let t89_f = fma(-t548 * t554, t554, fma(t227, t397, fma(t226, t396, t88_f)));
     let t90_f = fma(
-        -t570 * t573,
-        t573,
-        fma(-t564 * t568, t568, fma(-t557 * t562, t562, t89_f)),
+        -t569 * t572,
+        t572,
+        fma(-t563 * t567, t567, fma(-t556 * t561, t561, t89_f)),
     );
-    let t579 = fma(-t575 * t577, t577, t90_f);
-    let t580 = 1.0 / t579;
+    let t578 = fma(-t574 * t576, t576, t90_f);
+    let t579 = 1.0 / t578;
     let t91_f = fma(
-        -t557 * t562,
-        t563,
+        -t556 * t561,
+        t562,
         fma(
-            -t548 * t555,
-            t556,
+            -t548 * t554,
+            t555,
             fma(
                 t10,
                 fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
@@ -3855,388 +3884,391 @@ pub fn state_matrices(
             ),
         ),
     );
-    let t581 = t580
+    let t580 = t579
         * fma(
-            -t575 * t577,
-            t578,
-            fma(-t570 * t573, t574, fma(-t564 * t568, t569, t91_f)),
+            -t574 * t576,
+            t577,
+            fma(-t569 * t572, t573, fma(-t563 * t567, t568, t91_f)),
         );
     let t92_f = fma(
-        -t557 * t563,
-        t563,
-        fma(-t548 * t556, t556, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
+        -t556 * t562,
+        t562,
+        fma(-t548 * t555, t555, fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz)),
     );
     let t93_f = fma(
-        -t575 * t578,
-        t578,
-        fma(-t570 * t574, t574, fma(-t564 * t569, t569, t92_f)),
+        -t574 * t577,
+        t577,
+        fma(-t569 * t573, t573, fma(-t563 * t568, t568, t92_f)),
     );
-    let t582 = 1.0 / fma(-t579 * t581, t581, t93_f);
-    let t583 = -t551;
-    let t584 = fma(-t559, t583, -t552);
-    let t585 = -t559;
-    let t586 = fma(-t566, t584, fma(-t560, t583, -t553));
-    let t587 = fma(-t566, t585, -t560);
-    let t588 = -t566;
-    let t589 = fma(-t572, t586, fma(-t567, t584, fma(-t561, t583, -t554)));
-    let t590 = fma(-t572, t587, fma(-t567, t585, -t561));
-    let t591 = fma(-t572, t588, -t567);
-    let t592 = -t572;
-    let t94_f = fma(-t573, t586, fma(-t568, t584, fma(-t562, t583, -t555)));
-    let t593 = fma(-t577, t589, t94_f);
-    let t594 = fma(-t577, t590, fma(-t573, t587, fma(-t568, t585, -t562)));
-    let t595 = fma(-t577, t591, fma(-t573, t588, -t568));
-    let t596 = fma(-t577, t592, -t573);
-    let t597 = -t577;
-    let t95_f = fma(-t574, t586, fma(-t569, t584, fma(-t563, t583, -t556)));
-    let t598 = fma(-t581, t593, fma(-t578, t589, t95_f));
-    let t96_f = fma(-t578, t590, fma(-t574, t587, fma(-t569, t585, -t563)));
-    let t599 = fma(-t581, t594, t96_f);
-    let t600 = fma(-t581, t595, fma(-t578, t591, fma(-t574, t588, -t569)));
-    let t601 = fma(-t581, t596, fma(-t578, t592, -t574));
-    let t602 = fma(-t581, t597, -t578);
-    let t603 = -t581;
+    let t581 = 1.0 / fma(-t578 * t580, t580, t93_f);
+    let t582 = -t550;
+    let t583 = fma(-t558, t582, -t551);
+    let t584 = -t558;
+    let t585 = fma(-t565, t583, fma(-t559, t582, -t552));
+    let t586 = fma(-t565, t584, -t559);
+    let t587 = -t565;
+    let t588 = fma(-t571, t585, fma(-t566, t583, fma(-t560, t582, -t553)));
+    let t589 = fma(-t571, t586, fma(-t566, t584, -t560));
+    let t590 = fma(-t571, t587, -t566);
+    let t591 = -t571;
+    let t94_f = fma(-t572, t585, fma(-t567, t583, fma(-t561, t582, -t554)));
+    let t592 = fma(-t576, t588, t94_f);
+    let t593 = fma(-t576, t589, fma(-t572, t586, fma(-t567, t584, -t561)));
+    let t594 = fma(-t576, t590, fma(-t572, t587, -t567));
+    let t595 = fma(-t576, t591, -t572);
+    let t596 = -t576;
+    let t95_f = fma(-t573, t585, fma(-t568, t583, fma(-t562, t582, -t555)));
+    let t597 = fma(-t580, t592, fma(-t577, t588, t95_f));
+    let t96_f = fma(-t577, t589, fma(-t573, t586, fma(-t568, t584, -t562)));
+    let t598 = fma(-t580, t593, t96_f);
+    let t599 = fma(-t580, t594, fma(-t577, t590, fma(-t573, t587, -t568)));
+    let t600 = fma(-t580, t595, fma(-t577, t591, -t573));
+    let t601 = fma(-t580, t596, -t577);
+    let t602 = -t580;
     let t97_f = fma(
-        t576 * t589,
-        t590,
-        fma(t571 * t586, t587, fma(t565 * t584, t585, t558 * t583)),
+        t575 * t588,
+        t589,
+        fma(t570 * t585, t586, fma(t564 * t583, t584, t557 * t582)),
     );
-    let t604 = fma(t582 * t598, t599, fma(t580 * t593, t594, t97_f));
+    let t603 = fma(t581 * t597, t598, fma(t579 * t592, t593, t97_f));
     let t98_f = fma(
-        t580 * t593,
-        t595,
-        fma(t576 * t589, t591, fma(t571 * t586, t588, t565 * t584)),
+        t579 * t592,
+        t594,
+        fma(t575 * t588, t590, fma(t570 * t585, t587, t564 * t583)),
     );
-    let t605 = fma(t582 * t598, t600, t98_f);
-    let t606 = fma(
-        t582 * t598,
-        t601,
-        fma(t580 * t593, t596, fma(t576 * t589, t592, t571 * t586)),
+    let t604 = fma(t581 * t597, t599, t98_f);
+    let t605 = fma(
+        t581 * t597,
+        t600,
+        fma(t579 * t592, t595, fma(t575 * t588, t591, t570 * t585)),
     );
-    let t607 = fma(t582 * t598, t602, fma(t580 * t593, t597, t576 * t589));
-    let t608 = fma(t582 * t598, t603, t580 * t593);
-    let t609 = t582 * t598;
+    let t606 = fma(t581 * t597, t601, fma(t579 * t592, t596, t575 * t588));
+    let t607 = fma(t581 * t597, t602, t579 * t592);
+    let t608 = t581 * t597;
     let t99_f = fma(
-        t580 * t594,
-        t595,
-        fma(t576 * t590, t591, fma(t571 * t587, t588, t565 * t585)),
+        t579 * t593,
+        t594,
+        fma(t575 * t589, t590, fma(t570 * t586, t587, t564 * t584)),
     );
-    let t610 = fma(t582 * t599, t600, t99_f);
-    let t611 = fma(
-        t582 * t599,
-        t601,
-        fma(t580 * t594, t596, fma(t576 * t590, t592, t571 * t587)),
+    let t609 = fma(t581 * t598, t599, t99_f);
+    let t610 = fma(
+        t581 * t598,
+        t600,
+        fma(t579 * t593, t595, fma(t575 * t589, t591, t570 * t586)),
     );
-    let t612 = fma(t582 * t599, t602, fma(t580 * t594, t597, t576 * t590));
-    let t613 = fma(t582 * t599, t603, t580 * t594);
-    let t614 = t582 * t599;
-    let t615 = fma(
-        t582 * t600,
-        t601,
-        fma(t580 * t595, t596, fma(t576 * t591, t592, t571 * t588)),
+    let t611 = fma(t581 * t598, t601, fma(t579 * t593, t596, t575 * t589));
+    let t612 = fma(t581 * t598, t602, t579 * t593);
+    let t613 = t581 * t598;
+    let t614 = fma(
+        t581 * t599,
+        t600,
+        fma(t579 * t594, t595, fma(t575 * t590, t591, t570 * t587)),
     );
-    let t616 = fma(t582 * t600, t602, fma(t580 * t595, t597, t576 * t591));
-    let t617 = fma(t582 * t600, t603, t580 * t595);
-    let t618 = t582 * t600;
-    let t619 = fma(t582 * t601, t602, fma(t580 * t596, t597, t576 * t592));
-    let t620 = fma(t582 * t601, t603, t580 * t596);
-    let t621 = t582 * t601;
-    let t622 = fma(t582 * t602, t603, t580 * t597);
-    let t623 = t582 * t602;
-    let t624 = t582 * t603;
-    let t625 = fma(-t549, t551, fma(-0.5, t546, 0.5 * t545));
-    let t626 = fma(-t559, t625, fma(-t549, t552, t544));
-    let t627 = fma(-t566, t626, fma(-t560, t625, fma(-t549, t553, t517)));
-    let t100_f = fma(-t567, t626, fma(-t561, t625, fma(-t549, t554, t471)));
-    let t628 = fma(-t572, t627, t100_f);
-    let t101_f = fma(-t568, t626, fma(-t562, t625, fma(-t549, t555, t418)));
-    let t629 = fma(-t577, t628, fma(-t573, t627, t101_f));
-    let t102_f = fma(-t569, t626, fma(-t563, t625, fma(-t549, t556, t363)));
-    let t630 = t582 * fma(-t581, t629, fma(-t578, t628, fma(-t574, t627, t102_f)));
-    let t631 = fma(-t581, t630, t580 * t629);
-    let t632 = fma(-t578, t630, fma(-t577, t631, t576 * t628));
-    let t633 = fma(-t574, t630, fma(-t573, t631, fma(-t572, t632, t571 * t627)));
-    let t103_f = fma(-t568, t631, fma(-t567, t632, fma(-t566, t633, t565 * t626)));
-    let t634 = fma(-t569, t630, t103_f);
-    let t104_f = fma(-t561, t632, fma(-t560, t633, fma(-t559, t634, t558 * t625)));
-    let t635 = fma(-t563, t630, fma(-t562, t631, t104_f));
+    let t615 = fma(t581 * t599, t601, fma(t579 * t594, t596, t575 * t590));
+    let t616 = fma(t581 * t599, t602, t579 * t594);
+    let t617 = t581 * t599;
+    let t618 = fma(t581 * t600, t601, fma(t579 * t595, t596, t575 * t591));
+    let t619 = fma(t581 * t600, t602, t579 * t595);
+    let t620 = t581 * t600;
+    let t621 = fma(t581 * t601, t602, t579 * t596);
+    let t622 = t581 * t601;
+    let t623 = t581 * t602;
+    let t624 = fma(
+        0.5,
+        fma(
+            2.0 * p.m1,
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t531,
+        ),
+        p.damping1,
+    );
+    let t625 = fma(-t550, t624, fma(-0.5, t546, 0.5 * t545));
+    let t626 = fma(-t558, t625, fma(-t551, t624, t544));
+    let t627 = fma(-t565, t626, fma(-t559, t625, fma(-t552, t624, t517)));
+    let t100_f = fma(-t566, t626, fma(-t560, t625, fma(-t553, t624, t471)));
+    let t628 = fma(-t571, t627, t100_f);
+    let t101_f = fma(-t567, t626, fma(-t561, t625, fma(-t554, t624, t418)));
+    let t629 = fma(-t576, t628, fma(-t572, t627, t101_f));
+    let t102_f = fma(-t568, t626, fma(-t562, t625, fma(-t555, t624, t363)));
+    let t630 = t581 * fma(-t580, t629, fma(-t577, t628, fma(-t573, t627, t102_f)));
+    let t631 = fma(-t580, t630, t579 * t629);
+    let t632 = fma(-t577, t630, fma(-t576, t631, t575 * t628));
+    let t633 = fma(-t573, t630, fma(-t572, t631, fma(-t571, t632, t570 * t627)));
+    let t103_f = fma(-t567, t631, fma(-t566, t632, fma(-t565, t633, t564 * t626)));
+    let t634 = fma(-t568, t630, t103_f);
+    let t104_f = fma(-t560, t632, fma(-t559, t633, fma(-t558, t634, t557 * t625)));
+    let t635 = fma(-t562, t630, fma(-t561, t631, t104_f));
     let t636 = fma(
         -t547,
-        t551,
+        t550,
         fma(
             0.5,
             fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
                 + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
                     + t491),
-            t66 * (t75 + t522),
+            fma(t66, t75 + t522, p.damping2),
         ),
     );
     let t637 = fma(
-        -t559,
+        -t558,
         t636,
-        fma(-t547, t552, fma(t66, t536, fma(-0.5, t541, 0.5 * t539))),
+        fma(-t547, t551, fma(t66, t536, fma(-0.5, t541, 0.5 * t539))),
     );
-    let t105_f = fma(-t560, t636, fma(-t547, t553, fma(t66, t500, t516)));
-    let t638 = fma(-t566, t637, t105_f);
-    let t106_f = fma(-t561, t636, fma(-t547, t554, fma(t66, t447, t470)));
-    let t639 = fma(-t572, t638, fma(-t567, t637, t106_f));
-    let t107_f = fma(-t562, t636, fma(-t547, t555, fma(t66, t392, t417)));
-    let t640 = fma(-t577, t639, fma(-t573, t638, fma(-t568, t637, t107_f)));
-    let t108_f = fma(-t563, t636, fma(-t547, t556, fma(t66, t337, t362)));
-    let t109_f = fma(-t578, t639, fma(-t574, t638, fma(-t569, t637, t108_f)));
-    let t641 = t582 * fma(-t581, t640, t109_f);
-    let t642 = fma(-t581, t641, t580 * t640);
-    let t643 = fma(-t578, t641, fma(-t577, t642, t576 * t639));
-    let t644 = fma(-t574, t641, fma(-t573, t642, fma(-t572, t643, t571 * t638)));
-    let t110_f = fma(-t568, t642, fma(-t567, t643, fma(-t566, t644, t565 * t637)));
-    let t645 = fma(-t569, t641, t110_f);
-    let t111_f = fma(-t561, t643, fma(-t560, t644, fma(-t559, t645, t558 * t636)));
-    let t646 = fma(-t563, t641, fma(-t562, t642, t111_f));
+    let t105_f = fma(-t559, t636, fma(-t547, t552, fma(t66, t500, t516)));
+    let t638 = fma(-t565, t637, t105_f);
+    let t106_f = fma(-t560, t636, fma(-t547, t553, fma(t66, t447, t470)));
+    let t639 = fma(-t571, t638, fma(-t566, t637, t106_f));
+    let t107_f = fma(-t561, t636, fma(-t547, t554, fma(t66, t392, t417)));
+    let t640 = fma(-t576, t639, fma(-t572, t638, fma(-t567, t637, t107_f)));
+    let t108_f = fma(-t562, t636, fma(-t547, t555, fma(t66, t337, t362)));
+    let t109_f = fma(-t577, t639, fma(-t573, t638, fma(-t568, t637, t108_f)));
+    let t641 = t581 * fma(-t580, t640, t109_f);
+    let t642 = fma(-t580, t641, t579 * t640);
+    let t643 = fma(-t577, t641, fma(-t576, t642, t575 * t639));
+    let t644 = fma(-t573, t641, fma(-t572, t642, fma(-t571, t643, t570 * t638)));
+    let t110_f = fma(-t567, t642, fma(-t566, t643, fma(-t565, t644, t564 * t637)));
+    let t645 = fma(-t568, t641, t110_f);
+    let t111_f = fma(-t560, t643, fma(-t559, t644, fma(-t558, t645, t557 * t636)));
+    let t646 = fma(-t562, t641, fma(-t561, t642, t111_f));
     let t112_f = fma(t89, t521, fma(t88, t525, fma(t87, t524, t86 * t522)));
-    let t647 = fma(-t543, t551, fma(0.5, t541, fma(0.5, t539, fma(-t90, t519, t112_f))));
-    let t113_f = fma(t89, -t22 * t520, fma(t88, t538, fma(t87, t537, t86 * t536)));
+    let t647 = fma(-t543, t550, fma(0.5, t541, fma(0.5, t539, fma(-t90, t519, t112_f))));
+    let t113_f = fma(t88, t538, fma(t87, t537, fma(t86, t536, p.damping3)));
     let t114_f = fma(
-        t22,
-        t544,
+        t16,
         fma(
-            t16,
-            fma(
-                -0.5,
-                fma(-t22, t533, t82 * t535),
-                0.5
-                    * fma(
-                        -t82,
-                        t528,
-                        fma(
-                            t22,
-                            t529,
-                            t16
-                                * (fma(
-                                    -2.0 * t91,
-                                    t121,
-                                    fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
-                                ) + t488),
-                        ),
+            -0.5,
+            fma(-t22, t533, t82 * t535),
+            0.5
+                * fma(
+                    -t82,
+                    t528,
+                    fma(
+                        t22,
+                        t529,
+                        t16
+                            * (fma(
+                                -2.0 * t91,
+                                t121,
+                                fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
+                            ) + t488),
                     ),
-            ),
-            fma(t90, t16 * t520, t113_f),
-        ),
-    );
-    let t648 = fma(
-        -t559,
-        t647,
-        fma(
-            -t543,
-            t552,
-            fma(
-                t82,
-                fma(
-                    -0.5,
-                    fma(-t16, t535, t22 * t534),
-                    0.5 * fma(-t16, t528, t22 * t527),
                 ),
-                t114_f,
-            ),
         ),
+        fma(t90, t16 * t520, fma(t89, -t22 * t520, t113_f)),
     );
-    let t115_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
-    let t116_f = fma(t22, t517, fma(t16, t515, fma(t90, t505, t115_f)));
-    let t117_f = fma(-t560, t647, fma(-t543, t553, fma(t82, t518, t116_f)));
-    let t649 = fma(-t566, t648, t117_f);
-    let t118_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
-    let t119_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t118_f)));
-    let t120_f = fma(-t561, t647, fma(-t543, t554, fma(t82, t473, t119_f)));
-    let t650 = fma(-t572, t649, fma(-t567, t648, t120_f));
-    let t121_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
-    let t122_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t121_f)));
-    let t123_f = fma(-t562, t647, fma(-t543, t555, fma(t82, t420, t122_f)));
-    let t651 = fma(-t577, t650, fma(-t573, t649, fma(-t568, t648, t123_f)));
-    let t124_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
-    let t125_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t124_f)));
-    let t126_f = fma(-t563, t647, fma(-t543, t556, fma(t82, t365, t125_f)));
-    let t127_f = fma(-t578, t650, fma(-t574, t649, fma(-t569, t648, t126_f)));
-    let t652 = t582 * fma(-t581, t651, t127_f);
-    let t653 = fma(-t581, t652, t580 * t651);
-    let t654 = fma(-t578, t652, fma(-t577, t653, t576 * t650));
-    let t655 = fma(-t574, t652, fma(-t573, t653, fma(-t572, t654, t571 * t649)));
-    let t128_f = fma(-t568, t653, fma(-t567, t654, fma(-t566, t655, t565 * t648)));
-    let t656 = fma(-t569, t652, t128_f);
-    let t129_f = fma(-t561, t654, fma(-t560, t655, fma(-t559, t656, t558 * t647)));
-    let t657 = fma(-t563, t652, fma(-t562, t653, t129_f));
-    let t130_f = fma(t137, t478, fma(t136, t483, fma(t135, t482, t134 * t480)));
-    let t658 = fma(
-        -t514,
+    let t115_f = fma(
+        -t543,
         t551,
-        fma(0.5, t511, fma(0.5, t507, fma(-t139, t476, t130_f))),
-    );
-    let t131_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
-    let t132_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
-    let t133_f = fma(
-        -t514,
-        t552,
         fma(
             t82,
-            fma(0.5, t513, t132_f),
+            fma(-0.5, fma(-t16, t535, t22 * t534), 0.5 * fma(-t16, t528, t22 * t527)),
+            fma(t22, t544, t114_f),
+        ),
+    );
+    let t648 = fma(-t558, t647, t115_f);
+    let t116_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
+    let t117_f = fma(t22, t517, fma(t16, t515, fma(t90, t505, t116_f)));
+    let t118_f = fma(-t559, t647, fma(-t543, t552, fma(t82, t518, t117_f)));
+    let t649 = fma(-t565, t648, t118_f);
+    let t119_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
+    let t120_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t119_f)));
+    let t121_f = fma(-t560, t647, fma(-t543, t553, fma(t82, t473, t120_f)));
+    let t650 = fma(-t571, t649, fma(-t566, t648, t121_f));
+    let t122_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
+    let t123_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t122_f)));
+    let t124_f = fma(-t561, t647, fma(-t543, t554, fma(t82, t420, t123_f)));
+    let t651 = fma(-t576, t650, fma(-t572, t649, fma(-t567, t648, t124_f)));
+    let t125_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t126_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t125_f)));
+    let t127_f = fma(-t562, t647, fma(-t543, t555, fma(t82, t365, t126_f)));
+    let t128_f = fma(-t577, t650, fma(-t573, t649, fma(-t568, t648, t127_f)));
+    let t652 = t581 * fma(-t580, t651, t128_f);
+    let t653 = fma(-t580, t652, t579 * t651);
+    let t654 = fma(-t577, t652, fma(-t576, t653, t575 * t650));
+    let t655 = fma(-t573, t652, fma(-t572, t653, fma(-t571, t654, t570 * t649)));
+    let t129_f = fma(-t567, t653, fma(-t566, t654, fma(-t565, t655, t564 * t648)));
+    let t656 = fma(-t568, t652, t129_f);
+    let t130_f = fma(-t560, t654, fma(-t559, t655, fma(-t558, t656, t557 * t647)));
+    let t657 = fma(-t562, t652, fma(-t561, t653, t130_f));
+    let t131_f = fma(t137, t478, fma(t136, t483, fma(t135, t482, t134 * t480)));
+    let t658 = fma(
+        -t514,
+        t550,
+        fma(0.5, t511, fma(0.5, t507, fma(-t139, t476, t131_f))),
+    );
+    let t132_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
+    let t133_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
+    let t134_f = fma(
+        -t514,
+        t551,
+        fma(
+            t82,
+            fma(0.5, t513, t133_f),
             fma(
                 t22,
                 t514,
-                t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t131_f))),
+                t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t132_f))),
             ),
         ),
     );
-    let t659 = fma(-t559, t658, t133_f);
-    let t134_f = fma(t137, t503, fma(t136, t502, fma(t135, t501, t134 * t500)));
-    let t135_f = fma(t26, t515, fma(t139, t505, fma(t138, t504, t134_f)));
-    let t136_f = fma(
-        t125,
-        fma(-0.5, fma(-t34, t498, t30 * t499), 0.5 * fma(-t34, t486, t30 * t487)),
-        fma(t34, t517, fma(t30, t516, t135_f)),
-    );
-    let t137_f = fma(
-        -t514,
-        t553,
+    let t659 = fma(-t558, t658, t134_f);
+    let t135_f = fma(t136, t502, fma(t135, t501, fma(t134, t500, p.damping4)));
+    let t136_f = fma(t139, t505, fma(t138, t504, fma(t137, t503, t135_f)));
+    let t137_f = fma(t34, t517, fma(t30, t516, fma(t26, t515, t136_f)));
+    let t138_f = fma(
+        t127,
+        fma(-0.5, fma(-t30, t497, t26 * t498), 0.5 * fma(-t30, t485, t26 * t486)),
         fma(
-            t127,
-            fma(-0.5, fma(-t30, t497, t26 * t498), 0.5 * fma(-t30, t485, t26 * t486)),
-            fma(t126, t518, t136_f),
+            t126,
+            t518,
+            fma(
+                t125,
+                fma(
+                    -0.5,
+                    fma(-t34, t498, t30 * t499),
+                    0.5 * fma(-t34, t486, t30 * t487),
+                ),
+                t137_f,
+            ),
         ),
     );
-    let t660 = fma(-t566, t659, fma(-t560, t658, t137_f));
-    let t138_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
-    let t139_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t138_f)));
-    let t140_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t139_f)));
-    let t141_f = fma(-t514, t554, fma(t127, t474, fma(t126, t473, t140_f)));
-    let t661 = fma(-t572, t660, fma(-t567, t659, fma(-t561, t658, t141_f)));
-    let t142_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
-    let t143_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t142_f)));
-    let t144_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t143_f)));
-    let t145_f = fma(-t514, t555, fma(t127, t421, fma(t126, t420, t144_f)));
-    let t146_f = fma(-t573, t660, fma(-t568, t659, fma(-t562, t658, t145_f)));
-    let t662 = fma(-t577, t661, t146_f);
-    let t147_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
-    let t148_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t147_f)));
-    let t149_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t148_f)));
-    let t150_f = fma(-t514, t556, fma(t127, t366, fma(t126, t365, t149_f)));
-    let t151_f = fma(-t574, t660, fma(-t569, t659, fma(-t563, t658, t150_f)));
-    let t663 = t582 * fma(-t581, t662, fma(-t578, t661, t151_f));
-    let t664 = fma(-t581, t663, t580 * t662);
-    let t665 = fma(-t578, t663, fma(-t577, t664, t576 * t661));
-    let t666 = fma(-t574, t663, fma(-t573, t664, fma(-t572, t665, t571 * t660)));
-    let t152_f = fma(-t568, t664, fma(-t567, t665, fma(-t566, t666, t565 * t659)));
-    let t667 = fma(-t569, t663, t152_f);
-    let t153_f = fma(-t561, t665, fma(-t560, t666, fma(-t559, t667, t558 * t658)));
-    let t668 = fma(-t563, t663, fma(-t562, t664, t153_f));
-    let t669 = fma(-t467, t551, t466);
-    let t154_f = fma(-t467, t552, fma(t82, t468, fma(t22, t467, t16 * t465)));
-    let t670 = fma(-t559, t669, t154_f);
-    let t155_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
-    let t156_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
-    let t157_f = fma(
+    let t660 = fma(-t565, t659, fma(-t559, t658, fma(-t514, t552, t138_f)));
+    let t139_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
+    let t140_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t139_f)));
+    let t141_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t140_f)));
+    let t142_f = fma(-t514, t553, fma(t127, t474, fma(t126, t473, t141_f)));
+    let t661 = fma(-t571, t660, fma(-t566, t659, fma(-t560, t658, t142_f)));
+    let t143_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
+    let t144_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t143_f)));
+    let t145_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t144_f)));
+    let t146_f = fma(-t514, t554, fma(t127, t421, fma(t126, t420, t145_f)));
+    let t147_f = fma(-t572, t660, fma(-t567, t659, fma(-t561, t658, t146_f)));
+    let t662 = fma(-t576, t661, t147_f);
+    let t148_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t149_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t148_f)));
+    let t150_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t149_f)));
+    let t151_f = fma(-t514, t555, fma(t127, t366, fma(t126, t365, t150_f)));
+    let t152_f = fma(-t573, t660, fma(-t568, t659, fma(-t562, t658, t151_f)));
+    let t663 = t581 * fma(-t580, t662, fma(-t577, t661, t152_f));
+    let t664 = fma(-t580, t663, t579 * t662);
+    let t665 = fma(-t577, t663, fma(-t576, t664, t575 * t661));
+    let t666 = fma(-t573, t663, fma(-t572, t664, fma(-t571, t665, t570 * t660)));
+    let t153_f = fma(-t567, t664, fma(-t566, t665, fma(-t565, t666, t564 * t659)));
+    let t667 = fma(-t568, t663, t153_f);
+    let t154_f = fma(-t560, t665, fma(-t559, t666, fma(-t558, t667, t557 * t658)));
+    let t668 = fma(-t562, t663, fma(-t561, t664, t154_f));
+    let t669 = fma(-t467, t550, t466);
+    let t155_f = fma(-t467, t551, fma(t82, t468, fma(t22, t467, t16 * t465)));
+    let t670 = fma(-t558, t669, t155_f);
+    let t156_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
+    let t157_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
+    let t158_f = fma(
         t125,
-        fma(0.5, t462, t155_f),
+        fma(0.5, t462, t156_f),
         fma(t34, t467, fma(t30, t466, t26 * t465)),
     );
-    let t158_f = fma(
+    let t159_f = fma(
         -t467,
-        t553,
-        fma(t127, fma(0.5, t464, t156_f), fma(t126, t468, t157_f)),
+        t552,
+        fma(t127, fma(0.5, t464, t157_f), fma(t126, t468, t158_f)),
     );
-    let t671 = fma(-t566, t670, fma(-t560, t669, t158_f));
-    let t159_f = fma(t187, t450, fma(t186, t449, fma(t185, t448, t184 * t447)));
-    let t160_f = fma(t25, t469, fma(t189, t452, fma(t188, t451, t159_f)));
-    let t161_f = fma(t175, t472, fma(t33, t471, fma(t29, t470, t160_f)));
-    let t162_f = fma(-t467, t554, fma(t177, t474, fma(t176, t473, t161_f)));
-    let t672 = fma(-t572, t671, fma(-t567, t670, fma(-t561, t669, t162_f)));
-    let t163_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
-    let t164_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t163_f)));
-    let t165_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t164_f)));
-    let t166_f = fma(-t467, t555, fma(t177, t421, fma(t176, t420, t165_f)));
-    let t167_f = fma(-t573, t671, fma(-t568, t670, fma(-t562, t669, t166_f)));
-    let t673 = fma(-t577, t672, t167_f);
-    let t168_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
-    let t169_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t168_f)));
-    let t170_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t169_f)));
-    let t171_f = fma(-t467, t556, fma(t177, t366, fma(t176, t365, t170_f)));
-    let t172_f = fma(-t574, t671, fma(-t569, t670, fma(-t563, t669, t171_f)));
-    let t674 = t582 * fma(-t581, t673, fma(-t578, t672, t172_f));
-    let t675 = fma(-t581, t674, t580 * t673);
-    let t676 = fma(-t578, t674, fma(-t577, t675, t576 * t672));
-    let t677 = fma(-t574, t674, fma(-t573, t675, fma(-t572, t676, t571 * t671)));
-    let t173_f = fma(-t568, t675, fma(-t567, t676, fma(-t566, t677, t565 * t670)));
-    let t678 = fma(-t569, t674, t173_f);
-    let t174_f = fma(-t561, t676, fma(-t560, t677, fma(-t559, t678, t558 * t669)));
-    let t679 = fma(-t563, t674, fma(-t562, t675, t174_f));
-    let t680 = fma(-t412, t551, t411);
-    let t175_f = fma(-t412, t552, fma(t82, t414, fma(t22, t412, t16 * t410)));
-    let t681 = fma(-t559, t680, t175_f);
-    let t176_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
-    let t177_f = fma(-t412, t553, fma(t127, t415, fma(t126, t414, t176_f)));
-    let t682 = fma(-t566, t681, fma(-t560, t680, t177_f));
-    let t178_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
-    let t179_f = fma(-t412, t554, fma(t177, t415, fma(t176, t414, t178_f)));
-    let t683 = fma(-t572, t682, fma(-t567, t681, fma(-t561, t680, t179_f)));
-    let t180_f = fma(t237, t395, fma(t236, t394, fma(t235, t393, t234 * t392)));
-    let t181_f = fma(t47, t416, fma(t239, t397, fma(t238, t396, t180_f)));
-    let t182_f = fma(t225, t419, fma(t53, t418, fma(t50, t417, t181_f)));
-    let t183_f = fma(-t412, t555, fma(t227, t421, fma(t226, t420, t182_f)));
-    let t184_f = fma(-t573, t682, fma(-t568, t681, fma(-t562, t680, t183_f)));
-    let t684 = fma(-t577, t683, t184_f);
-    let t185_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
-    let t186_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t185_f)));
-    let t187_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t186_f)));
-    let t188_f = fma(-t412, t556, fma(t227, t366, fma(t226, t365, t187_f)));
-    let t189_f = fma(-t574, t682, fma(-t569, t681, fma(-t563, t680, t188_f)));
-    let t685 = t582 * fma(-t581, t684, fma(-t578, t683, t189_f));
-    let t686 = fma(-t581, t685, t580 * t684);
-    let t687 = fma(-t578, t685, fma(-t577, t686, t576 * t683));
-    let t688 = fma(-t574, t685, fma(-t573, t686, fma(-t572, t687, t571 * t682)));
-    let t190_f = fma(-t568, t686, fma(-t567, t687, fma(-t566, t688, t565 * t681)));
-    let t689 = fma(-t569, t685, t190_f);
-    let t191_f = fma(-t561, t687, fma(-t560, t688, fma(-t559, t689, t558 * t680)));
-    let t690 = fma(-t563, t685, fma(-t562, t686, t191_f));
-    let t691 = fma(-t357, t551, t356);
-    let t192_f = fma(-t357, t552, fma(t82, t359, fma(t22, t357, t16 * t355)));
-    let t692 = fma(-t559, t691, t192_f);
-    let t193_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
-    let t194_f = fma(-t357, t553, fma(t127, t360, fma(t126, t359, t193_f)));
-    let t693 = fma(-t566, t692, fma(-t560, t691, t194_f));
-    let t195_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
-    let t196_f = fma(-t357, t554, fma(t177, t360, fma(t176, t359, t195_f)));
-    let t694 = fma(-t572, t693, fma(-t567, t692, fma(-t561, t691, t196_f)));
-    let t197_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
-    let t198_f = fma(-t357, t555, fma(t227, t360, fma(t226, t359, t197_f)));
-    let t199_f = fma(-t573, t693, fma(-t568, t692, fma(-t562, t691, t198_f)));
-    let t695 = fma(-t577, t694, t199_f);
-    let t200_f = fma(-t574, t693, fma(-t569, t692, fma(-t563, t691, -t357 * t556)));
-    let t696 = t582 * fma(-t581, t695, fma(-t578, t694, t200_f));
-    let t697 = fma(-t581, t696, t580 * t695);
-    let t698 = fma(-t578, t696, fma(-t577, t697, t576 * t694));
-    let t699 = fma(-t574, t696, fma(-t573, t697, fma(-t572, t698, t571 * t693)));
-    let t201_f = fma(-t568, t697, fma(-t567, t698, fma(-t566, t699, t565 * t692)));
-    let t700 = fma(-t569, t696, t201_f);
-    let t202_f = fma(-t561, t698, fma(-t560, t699, fma(-t559, t700, t558 * t691)));
-    let t701 = fma(-t563, t696, fma(-t562, t697, t202_f));
-    let t203_f = fma(-t553, t633, fma(-t552, t634, fma(-t551, t635, t549 * t550)));
-    let t204_f = fma(-t553, t644, fma(-t552, t645, fma(-t551, t646, t547 * t550)));
-    let t205_f = fma(-t553, t655, fma(-t552, t656, fma(-t551, t657, t543 * t550)));
-    let t206_f = fma(-t553, t666, fma(-t552, t667, fma(-t551, t668, t514 * t550)));
-    let t207_f = fma(-t553, t677, fma(-t552, t678, fma(-t551, t679, t467 * t550)));
-    let t208_f = fma(-t553, t688, fma(-t552, t689, fma(-t551, t690, t412 * t550)));
-    let t209_f = fma(-t553, t699, fma(-t552, t700, fma(-t551, t701, t357 * t550)));
-    let t210_f = fma(
-        t571 * t586,
-        t586,
-        fma(t565 * t584, t584, fma(t558 * t583, t583, t550)),
-    );
-    let t211_f = fma(
-        t576 * t590,
-        t590,
-        fma(t571 * t587, t587, fma(t565 * t585, t585, t558)),
-    );
+    let t671 = fma(-t565, t670, fma(-t559, t669, t159_f));
+    let t160_f = fma(t186, t449, fma(t185, t448, fma(t184, t447, p.damping5)));
+    let t161_f = fma(t189, t452, fma(t188, t451, fma(t187, t450, t160_f)));
+    let t162_f = fma(t33, t471, fma(t29, t470, fma(t25, t469, t161_f)));
+    let t163_f = fma(t177, t474, fma(t176, t473, fma(t175, t472, t162_f)));
+    let t164_f = fma(-t566, t670, fma(-t560, t669, fma(-t467, t553, t163_f)));
+    let t672 = fma(-t571, t671, t164_f);
+    let t165_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
+    let t166_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t165_f)));
+    let t167_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t166_f)));
+    let t168_f = fma(-t467, t554, fma(t177, t421, fma(t176, t420, t167_f)));
+    let t169_f = fma(-t572, t671, fma(-t567, t670, fma(-t561, t669, t168_f)));
+    let t673 = fma(-t576, t672, t169_f);
+    let t170_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t171_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t170_f)));
+    let t172_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t171_f)));
+    let t173_f = fma(-t467, t555, fma(t177, t366, fma(t176, t365, t172_f)));
+    let t174_f = fma(-t573, t671, fma(-t568, t670, fma(-t562, t669, t173_f)));
+    let t674 = t581 * fma(-t580, t673, fma(-t577, t672, t174_f));
+    let t675 = fma(-t580, t674, t579 * t673);
+    let t676 = fma(-t577, t674, fma(-t576, t675, t575 * t672));
+    let t677 = fma(-t573, t674, fma(-t572, t675, fma(-t571, t676, t570 * t671)));
+    let t175_f = fma(-t567, t675, fma(-t566, t676, fma(-t565, t677, t564 * t670)));
+    let t678 = fma(-t568, t674, t175_f);
+    let t176_f = fma(-t560, t676, fma(-t559, t677, fma(-t558, t678, t557 * t669)));
+    let t679 = fma(-t562, t674, fma(-t561, t675, t176_f));
+    let t680 = fma(-t412, t550, t411);
+    let t177_f = fma(-t412, t551, fma(t82, t414, fma(t22, t412, t16 * t410)));
+    let t681 = fma(-t558, t680, t177_f);
+    let t178_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
+    let t179_f = fma(-t412, t552, fma(t127, t415, fma(t126, t414, t178_f)));
+    let t682 = fma(-t565, t681, fma(-t559, t680, t179_f));
+    let t180_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
+    let t181_f = fma(-t412, t553, fma(t177, t415, fma(t176, t414, t180_f)));
+    let t683 = fma(-t571, t682, fma(-t566, t681, fma(-t560, t680, t181_f)));
+    let t182_f = fma(t236, t394, fma(t235, t393, fma(t234, t392, p.damping6)));
+    let t183_f = fma(t239, t397, fma(t238, t396, fma(t237, t395, t182_f)));
+    let t184_f = fma(t53, t418, fma(t50, t417, fma(t47, t416, t183_f)));
+    let t185_f = fma(t227, t421, fma(t226, t420, fma(t225, t419, t184_f)));
+    let t186_f = fma(-t567, t681, fma(-t561, t680, fma(-t412, t554, t185_f)));
+    let t684 = fma(-t576, t683, fma(-t572, t682, t186_f));
+    let t187_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t188_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t187_f)));
+    let t189_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t188_f)));
+    let t190_f = fma(-t412, t555, fma(t227, t366, fma(t226, t365, t189_f)));
+    let t191_f = fma(-t573, t682, fma(-t568, t681, fma(-t562, t680, t190_f)));
+    let t685 = t581 * fma(-t580, t684, fma(-t577, t683, t191_f));
+    let t686 = fma(-t580, t685, t579 * t684);
+    let t687 = fma(-t577, t685, fma(-t576, t686, t575 * t683));
+    let t688 = fma(-t573, t685, fma(-t572, t686, fma(-t571, t687, t570 * t682)));
+    let t192_f = fma(-t567, t686, fma(-t566, t687, fma(-t565, t688, t564 * t681)));
+    let t689 = fma(-t568, t685, t192_f);
+    let t193_f = fma(-t560, t687, fma(-t559, t688, fma(-t558, t689, t557 * t680)));
+    let t690 = fma(-t562, t685, fma(-t561, t686, t193_f));
+    let t691 = fma(-t357, t550, t356);
+    let t194_f = fma(-t357, t551, fma(t82, t359, fma(t22, t357, t16 * t355)));
+    let t692 = fma(-t558, t691, t194_f);
+    let t195_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
+    let t196_f = fma(-t357, t552, fma(t127, t360, fma(t126, t359, t195_f)));
+    let t693 = fma(-t565, t692, fma(-t559, t691, t196_f));
+    let t197_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
+    let t198_f = fma(-t357, t553, fma(t177, t360, fma(t176, t359, t197_f)));
+    let t694 = fma(-t571, t693, fma(-t566, t692, fma(-t560, t691, t198_f)));
+    let t199_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
+    let t200_f = fma(-t357, t554, fma(t227, t360, fma(t226, t359, t199_f)));
+    let t201_f = fma(-t572, t693, fma(-t567, t692, fma(-t561, t691, t200_f)));
+    let t695 = fma(-t576, t694, t201_f);
+    let t202_f = fma(-t568, t692, fma(-t562, t691, fma(-t357, t555, p.damping7)));
+    let t696 = t581 * fma(-t580, t695, fma(-t577, t694, fma(-t573, t693, t202_f)));
+    let t697 = fma(-t580, t696, t579 * t695);
+    let t698 = fma(-t577, t696, fma(-t576, t697, t575 * t694));
+    let t699 = fma(-t573, t696, fma(-t572, t697, fma(-t571, t698, t570 * t693)));
+    let t203_f = fma(-t567, t697, fma(-t566, t698, fma(-t565, t699, t564 * t692)));
+    let t700 = fma(-t568, t696, t203_f);
+    let t204_f = fma(-t560, t698, fma(-t559, t699, fma(-t558, t700, t557 * t691)));
+    let t701 = fma(-t562, t696, fma(-t561, t697, t204_f));
+    let t205_f = fma(-t552, t633, fma(-t551, t634, fma(-t550, t635, t549 * t624)));
+    let t206_f = fma(-t552, t644, fma(-t551, t645, fma(-t550, t646, t547 * t549)));
+    let t207_f = fma(-t552, t655, fma(-t551, t656, fma(-t550, t657, t543 * t549)));
+    let t208_f = fma(-t552, t666, fma(-t551, t667, fma(-t550, t668, t514 * t549)));
+    let t209_f = fma(-t552, t677, fma(-t551, t678, fma(-t550, t679, t467 * t549)));
+    let t210_f = fma(-t552, t688, fma(-t551, t689, fma(-t550, t690, t412 * t549)));
+    let t211_f = fma(-t552, t699, fma(-t551, t700, fma(-t550, t701, t357 * t549)));
     let t212_f = fma(
-        t580 * t595,
-        t595,
-        fma(t576 * t591, t591, fma(t571 * t588, t588, t565)),
+        t570 * t585,
+        t585,
+        fma(t564 * t583, t583, fma(t557 * t582, t582, t549)),
+    );
+    let t213_f = fma(
+        t575 * t589,
+        t589,
+        fma(t570 * t586, t586, fma(t564 * t584, t584, t557)),
+    );
+    let t214_f = fma(
+        t579 * t594,
+        t594,
+        fma(t575 * t590, t590, fma(t570 * t587, t587, t564)),
     );
     (
         [
@@ -4255,13 +4287,13 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t556, t630, fma(-t555, t631, fma(-t554, t632, t203_f))),
-                -fma(-t556, t641, fma(-t555, t642, fma(-t554, t643, t204_f))),
-                -fma(-t556, t652, fma(-t555, t653, fma(-t554, t654, t205_f))),
-                -fma(-t556, t663, fma(-t555, t664, fma(-t554, t665, t206_f))),
-                -fma(-t556, t674, fma(-t555, t675, fma(-t554, t676, t207_f))),
-                -fma(-t556, t685, fma(-t555, t686, fma(-t554, t687, t208_f))),
-                -fma(-t556, t696, fma(-t555, t697, fma(-t554, t698, t209_f))),
+                -fma(-t555, t630, fma(-t554, t631, fma(-t553, t632, t205_f))),
+                -fma(-t555, t641, fma(-t554, t642, fma(-t553, t643, t206_f))),
+                -fma(-t555, t652, fma(-t554, t653, fma(-t553, t654, t207_f))),
+                -fma(-t555, t663, fma(-t554, t664, fma(-t553, t665, t208_f))),
+                -fma(-t555, t674, fma(-t554, t675, fma(-t553, t676, t209_f))),
+                -fma(-t555, t685, fma(-t554, t686, fma(-t553, t687, t210_f))),
+                -fma(-t555, t696, fma(-t554, t697, fma(-t553, t698, t211_f))),
             ],
             [
                 0.0,
@@ -4370,51 +4402,51 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
                 fma(
-                    t582 * t598,
-                    t598,
-                    fma(t580 * t593, t593, fma(t576 * t589, t589, t210_f)),
+                    t581 * t597,
+                    t597,
+                    fma(t579 * t592, t592, fma(t575 * t588, t588, t212_f)),
                 ),
+                t603,
                 t604,
                 t605,
                 t606,
                 t607,
                 t608,
-                t609,
             ],
             [
-                t604,
-                fma(t582 * t599, t599, fma(t580 * t594, t594, t211_f)),
+                t603,
+                fma(t581 * t598, t598, fma(t579 * t593, t593, t213_f)),
+                t609,
                 t610,
                 t611,
                 t612,
                 t613,
-                t614,
             ],
-            [t605, t610, fma(t582 * t600, t600, t212_f), t615, t616, t617, t618],
+            [t604, t609, fma(t581 * t599, t599, t214_f), t614, t615, t616, t617],
+            [
+                t605,
+                t610,
+                t614,
+                fma(
+                    t581 * t600,
+                    t600,
+                    fma(t579 * t595, t595, fma(t575 * t591, t591, t570)),
+                ),
+                t618,
+                t619,
+                t620,
+            ],
             [
                 t606,
                 t611,
                 t615,
-                fma(
-                    t582 * t601,
-                    t601,
-                    fma(t580 * t596, t596, fma(t576 * t592, t592, t571)),
-                ),
-                t619,
-                t620,
+                t618,
+                fma(t581 * t601, t601, fma(t579 * t596, t596, t575)),
                 t621,
-            ],
-            [
-                t607,
-                t612,
-                t616,
-                t619,
-                fma(t582 * t602, t602, fma(t580 * t597, t597, t576)),
                 t622,
-                t623,
             ],
-            [t608, t613, t617, t620, t622, fma(t582 * t603, t603, t580), t624],
-            [t609, t614, t618, t621, t623, t624, t582],
+            [t607, t612, t616, t619, t621, fma(t581 * t602, t602, t579), t623],
+            [t608, t613, t617, t620, t622, t623, t581],
         ],
     )
 }
@@ -5266,12 +5298,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(0.5, t570, fma(t91, t101 + t548, 0.5 * t569)),
             fma(
                 -dq1,
-                0.5
-                    * fma(
+                fma(
+                    0.5,
+                    fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                         fma(-2.0 * t93, t105, fma(-2.0 * dq2, t96, 2.0 * t106)) + t556,
                     ),
+                    p.damping1,
+                ),
                 u[0],
             ),
         ),
@@ -5330,7 +5365,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                             t147,
                             fma(2.0, t149, fma(-2.0, t145, 2.0 * t144)),
                         ) + t516),
-                    t91 * (t100 + t547),
+                    fma(t91, t100 + t547, p.damping2),
                 ),
                 t96_f,
             ),
@@ -5338,33 +5373,29 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     );
     let t98_f = fma(-dq7, t381, fma(-dq6, t436, fma(-dq5, t491, t97_f)));
     let t627 = fma(-t595, t626, t98_f);
-    let t99_f = fma(t114, -t25 * t545, fma(t113, t563, fma(t112, t562, t111 * t561)));
+    let t99_f = fma(t113, t563, fma(t112, t562, fma(t111, t561, p.damping3)));
     let t100_f = fma(
-        t25,
-        t568,
+        t19,
         fma(
-            t19,
-            fma(
-                -0.5,
-                fma(-t25, t558, t107 * t560),
-                0.5
-                    * fma(
-                        -t107,
-                        t553,
-                        fma(
-                            t25,
-                            t554,
-                            t19
-                                * (fma(
-                                    -2.0 * t116,
-                                    t146,
-                                    fma(2.0, t149, fma(-2.0, t144, 2.0 * t143)),
-                                ) + t513),
-                        ),
+            -0.5,
+            fma(-t25, t558, t107 * t560),
+            0.5
+                * fma(
+                    -t107,
+                    t553,
+                    fma(
+                        t25,
+                        t554,
+                        t19
+                            * (fma(
+                                -2.0 * t116,
+                                t146,
+                                fma(2.0, t149, fma(-2.0, t144, 2.0 * t143)),
+                            ) + t513),
                     ),
-            ),
-            fma(t115, t19 * t545, t99_f),
+                ),
         ),
+        fma(t115, t19 * t545, fma(t114, -t25 * t545, t99_f)),
     );
     let t101_f = fma(t164, t502, fma(t161, t506, fma(t160, t505, t159 * t504)));
     let t102_f = fma(0.5, t534, fma(t161, t501, fma(-t159, t503, t163 * t500)));
@@ -5413,7 +5444,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                         fma(-t19, t560, t25 * t559),
                         0.5 * fma(-t19, t553, t25 * t552),
                     ),
-                    t100_f,
+                    fma(t25, t568, t100_f),
                 ),
                 t103_f,
             ),
@@ -5431,13 +5462,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t628 = fma(-t603, t627, t105_f);
     let t106_f = fma(t114, t528, fma(t113, t527, fma(t112, t526, t111 * t525)));
     let t107_f = fma(t25, t542, fma(t19, t540, fma(t115, t530, t106_f)));
-    let t108_f = fma(t162, t528, fma(t161, t527, fma(t160, t526, t159 * t525)));
-    let t109_f = fma(t29, t540, fma(t164, t530, fma(t163, t529, t108_f)));
-    let t110_f = fma(
-        t150,
-        fma(-0.5, fma(-t37, t523, t33 * t524), 0.5 * fma(-t37, t511, t33 * t512)),
-        fma(t37, t542, fma(t33, t541, t109_f)),
-    );
+    let t108_f = fma(t161, t527, fma(t160, t526, fma(t159, t525, p.damping4)));
+    let t109_f = fma(t164, t530, fma(t163, t529, fma(t162, t528, t108_f)));
+    let t110_f = fma(t37, t542, fma(t33, t541, fma(t29, t540, t109_f)));
     let t111_f = fma(0.5, t481, fma(t210, t450, fma(-t211, t449, t212 * t447)));
     let t112_f = fma(0.5, t483, fma(t209, t449, fma(-t210, t448, t214 * t447)));
     let t113_f = fma(
@@ -5457,7 +5484,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         fma(
             t152,
             fma(-0.5, fma(-t33, t522, t29 * t523), 0.5 * fma(-t33, t510, t29 * t511)),
-            fma(t151, t543, t110_f),
+            fma(
+                t151,
+                t543,
+                fma(
+                    t150,
+                    fma(
+                        -0.5,
+                        fma(-t37, t523, t33 * t524),
+                        0.5 * fma(-t37, t511, t33 * t512),
+                    ),
+                    t110_f,
+                ),
+            ),
         ),
         fma(-dq3, fma(t107, t543, t107_f), fma(-dq2, fma(t91, t525, t541), t116_f)),
     );
@@ -5476,9 +5515,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t121_f = fma(t162, t475, fma(t161, t474, fma(t160, t473, t159 * t472)));
     let t122_f = fma(t29, t494, fma(t164, t477, fma(t163, t476, t121_f)));
     let t123_f = fma(t150, t497, fma(t37, t496, fma(t33, t495, t122_f)));
-    let t124_f = fma(t212, t475, fma(t211, t474, fma(t210, t473, t209 * t472)));
-    let t125_f = fma(t28, t494, fma(t214, t477, fma(t213, t476, t124_f)));
-    let t126_f = fma(t200, t497, fma(t36, t496, fma(t32, t495, t125_f)));
+    let t124_f = fma(t211, t474, fma(t210, t473, fma(t209, t472, p.damping5)));
+    let t125_f = fma(t214, t477, fma(t213, t476, fma(t212, t475, t124_f)));
+    let t126_f = fma(t36, t496, fma(t32, t495, fma(t28, t494, t125_f)));
     let t127_f = fma(t200, t438, fma(t36, t437, fma(t32, t436, t28 * t435)));
     let t128_f = fma(t200, t383, fma(t36, t382, fma(t32, t381, t28 * t380)));
     let t129_f = fma(
@@ -5501,7 +5540,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         fma(
             -dq6,
             fma(t202, t440, fma(t201, t439, t127_f)),
-            fma(-dq5, fma(t202, t499, fma(t201, t498, t126_f)), t130_f),
+            fma(-dq5, fma(t202, t499, fma(t201, t498, fma(t200, t497, t126_f))), t130_f),
         ),
     );
     let t132_f = fma(-t611, t628, fma(-t605, t627, fma(-t598, t626, t131_f)));
@@ -5514,9 +5553,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t138_f = fma(t212, t420, fma(t211, t419, fma(t210, t418, t209 * t417)));
     let t139_f = fma(t28, t441, fma(t214, t422, fma(t213, t421, t138_f)));
     let t140_f = fma(t200, t444, fma(t36, t443, fma(t32, t442, t139_f)));
-    let t141_f = fma(t262, t420, fma(t261, t419, fma(t260, t418, t259 * t417)));
-    let t142_f = fma(t50, t441, fma(t264, t422, fma(t263, t421, t141_f)));
-    let t143_f = fma(t250, t444, fma(t56, t443, fma(t53, t442, t142_f)));
+    let t141_f = fma(t261, t419, fma(t260, t418, fma(t259, t417, p.damping6)));
+    let t142_f = fma(t264, t422, fma(t263, t421, fma(t262, t420, t141_f)));
+    let t143_f = fma(t56, t443, fma(t53, t442, fma(t50, t441, t142_f)));
     let t144_f = fma(t250, t383, fma(t56, t382, fma(t53, t381, t50 * t380)));
     let t145_f = fma(
         -dq1,
@@ -5541,7 +5580,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         fma(t252, t385, fma(t251, t384, t144_f)),
         fma(
             -dq6,
-            fma(t252, t446, fma(t251, t445, t143_f)),
+            fma(t252, t446, fma(t251, t445, fma(t250, t444, t143_f))),
             fma(-dq5, fma(t202, t446, fma(t201, t445, t140_f)), t146_f),
         ),
     );
@@ -5600,17 +5639,17 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         fma(-dq3, fma(t107, t390, t152_f), fma(-dq2, fma(t91, t362, t387), t162_f)),
     );
     let t164_f = fma(
-        -t600,
-        t626,
+        -dq7,
+        p.damping7,
         fma(
             -dq6,
             fma(t252, t391, fma(t251, t390, t161_f)),
             fma(-dq5, fma(t202, t391, fma(t201, t390, t158_f)), t163_f),
         ),
     );
-    let t165_f = fma(-t618, t629, fma(-t613, t628, fma(-t607, t627, t164_f)));
+    let t165_f = fma(-t613, t628, fma(-t607, t627, fma(-t600, t626, t164_f)));
     let t632 = (1.0 / fma(-t623 * t625, t625, t150_f))
-        * fma(-t625, t631, fma(-t622, t630, t165_f));
+        * fma(-t625, t631, fma(-t622, t630, fma(-t618, t629, t165_f)));
     let t633 = fma(-t625, t632, t624 * t631);
     let t634 = fma(-t622, t632, fma(-t621, t633, t620 * t630));
     let t635 = fma(-t618, t632, fma(-t617, t633, fma(-t616, t634, t615 * t629)));
@@ -6443,141 +6482,148 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             p.m2 * t68,
             fma(t13, fma(p.i2yy, t13, t69), t12 * fma(p.i2xy, t13, p.i2xx * t12)) + t74,
         ) + t527);
-    let t552 = 0.5
-        * fma(
+    let t552 = fma(t66, t537, fma(-0.5, t542, 0.5 * t540));
+    let t71_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
+    let t72_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
+    let t553 = fma(
+        t82,
+        fma(0.5, t513, t72_f),
+        fma(t22, t515, t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t71_f)))),
+    );
+    let t554 = fma(t82, t468, fma(t22, t467, t16 * t465));
+    let t555 = fma(t82, t414, fma(t22, t412, t16 * t410));
+    let t556 = fma(t82, t359, fma(t22, t357, t16 * t355));
+    let t557 = fma(t66, t500, t517);
+    let t73_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
+    let t74_f = fma(t22, t518, fma(t16, t516, fma(t90, t505, t73_f)));
+    let t558 = fma(t82, t519, t74_f);
+    let t75_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
+    let t76_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
+    let t77_f = fma(
+        t125,
+        fma(0.5, t462, t75_f),
+        fma(t34, t467, fma(t30, t466, t26 * t465)),
+    );
+    let t559 = fma(t127, fma(0.5, t464, t76_f), fma(t126, t468, t77_f));
+    let t78_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
+    let t560 = fma(t127, t415, fma(t126, t414, t78_f));
+    let t79_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
+    let t561 = fma(t127, t360, fma(t126, t359, t79_f));
+    let t562 = fma(t66, t447, t470);
+    let t80_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
+    let t81_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t80_f)));
+    let t563 = fma(t82, t473, t81_f);
+    let t82_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
+    let t83_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t82_f)));
+    let t84_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t83_f)));
+    let t564 = fma(t127, t474, fma(t126, t473, t84_f));
+    let t85_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
+    let t565 = fma(t177, t415, fma(t176, t414, t85_f));
+    let t86_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
+    let t566 = fma(t177, t360, fma(t176, t359, t86_f));
+    let t567 = fma(t66, t392, t417);
+    let t87_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
+    let t88_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t87_f)));
+    let t568 = fma(t82, t420, t88_f);
+    let t89_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
+    let t90_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t89_f)));
+    let t91_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t90_f)));
+    let t569 = fma(t127, t421, fma(t126, t420, t91_f));
+    let t92_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
+    let t93_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t92_f)));
+    let t94_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t93_f)));
+    let t570 = fma(t177, t421, fma(t176, t420, t94_f));
+    let t95_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
+    let t571 = fma(t227, t360, fma(t226, t359, t95_f));
+    let t572 = fma(t66, t337, t362);
+    let t96_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
+    let t97_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t96_f)));
+    let t573 = fma(t82, t365, t97_f);
+    let t98_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
+    let t99_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t98_f)));
+    let t100_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t99_f)));
+    let t574 = fma(t127, t366, fma(t126, t365, t100_f));
+    let t101_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
+    let t102_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t101_f)));
+    let t103_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t102_f)));
+    let t575 = fma(t177, t366, fma(t176, t365, t103_f));
+    let t104_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
+    let t105_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t104_f)));
+    let t106_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t105_f)));
+    let t576 = fma(t227, t366, fma(t226, t365, t106_f));
+    let t577 = fma(
+        0.5,
+        fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
             fma(-2.0 * t68, t80, fma(-2.0 * dq2, t71, 2.0 * t81)) + t532,
-        );
-    let t553 = fma(
+        ),
+        p.damping1,
+    );
+    let t578 = fma(
         0.5,
         fma(-2.0 * p.c2z, t79, fma(2.0, t81, 2.0 * dq1 * t70))
             + (fma(-2.0 * t92, t122, fma(2.0, t124, fma(-2.0, t120, 2.0 * t119)))
                 + t491),
-        t66 * (t75 + t523),
+        fma(t66, t75 + t523, p.damping2),
     );
-    let t554 = fma(t66, t537, fma(-0.5, t542, 0.5 * t540));
-    let t71_f = fma(t89, -t22 * t521, fma(t88, t539, fma(t87, t538, t86 * t537)));
-    let t72_f = fma(
-        t22,
-        t546,
+    let t107_f = fma(t88, t539, fma(t87, t538, fma(t86, t537, p.damping3)));
+    let t108_f = fma(
+        t16,
         fma(
-            t16,
-            fma(
-                -0.5,
-                fma(-t22, t534, t82 * t536),
-                0.5
-                    * fma(
-                        -t82,
-                        t529,
-                        fma(
-                            t22,
-                            t530,
-                            t16
-                                * (fma(
-                                    -2.0 * t91,
-                                    t121,
-                                    fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
-                                ) + t488),
-                        ),
+            -0.5,
+            fma(-t22, t534, t82 * t536),
+            0.5
+                * fma(
+                    -t82,
+                    t529,
+                    fma(
+                        t22,
+                        t530,
+                        t16
+                            * (fma(
+                                -2.0 * t91,
+                                t121,
+                                fma(2.0, t124, fma(-2.0, t119, 2.0 * t118)),
+                            ) + t488),
                     ),
-            ),
-            fma(t90, t16 * t521, t71_f),
+                ),
         ),
+        fma(t90, t16 * t521, fma(t89, -t22 * t521, t107_f)),
     );
-    let t555 = fma(
+    let t579 = fma(
         t82,
         fma(-0.5, fma(-t16, t536, t22 * t535), 0.5 * fma(-t16, t529, t22 * t528)),
-        t72_f,
+        fma(t22, t546, t108_f),
     );
-    let t73_f = fma(t139, t477, fma(t136, t481, fma(t135, t480, t134 * t479)));
-    let t74_f = fma(0.5, t509, fma(t136, t476, fma(-t134, t478, t138 * t475)));
-    let t556 = fma(
-        t82,
-        fma(0.5, t513, t74_f),
-        fma(t22, t515, t16 * fma(0.5, t510, fma(0.5, t506, fma(-t138, t478, t73_f)))),
-    );
-    let t557 = fma(t82, t468, fma(t22, t467, t16 * t465));
-    let t558 = fma(t82, t414, fma(t22, t412, t16 * t410));
-    let t559 = fma(t82, t359, fma(t22, t357, t16 * t355));
-    let t560 = fma(t66, t500, t517);
-    let t75_f = fma(t89, t503, fma(t88, t502, fma(t87, t501, t86 * t500)));
-    let t76_f = fma(t22, t518, fma(t16, t516, fma(t90, t505, t75_f)));
-    let t561 = fma(t82, t519, t76_f);
-    let t77_f = fma(t137, t503, fma(t136, t502, fma(t135, t501, t134 * t500)));
-    let t78_f = fma(t26, t516, fma(t139, t505, fma(t138, t504, t77_f)));
-    let t79_f = fma(
-        t125,
-        fma(-0.5, fma(-t34, t498, t30 * t499), 0.5 * fma(-t34, t486, t30 * t487)),
-        fma(t34, t518, fma(t30, t517, t78_f)),
-    );
-    let t562 = fma(
+    let t109_f = fma(t136, t502, fma(t135, t501, fma(t134, t500, p.damping4)));
+    let t110_f = fma(t139, t505, fma(t138, t504, fma(t137, t503, t109_f)));
+    let t111_f = fma(t34, t518, fma(t30, t517, fma(t26, t516, t110_f)));
+    let t580 = fma(
         t127,
         fma(-0.5, fma(-t30, t497, t26 * t498), 0.5 * fma(-t30, t485, t26 * t486)),
-        fma(t126, t519, t79_f),
+        fma(
+            t126,
+            t519,
+            fma(
+                t125,
+                fma(
+                    -0.5,
+                    fma(-t34, t498, t30 * t499),
+                    0.5 * fma(-t34, t486, t30 * t487),
+                ),
+                t111_f,
+            ),
+        ),
     );
-    let t80_f = fma(0.5, t456, fma(t185, t425, fma(-t186, t424, t187 * t422)));
-    let t81_f = fma(0.5, t458, fma(t184, t424, fma(-t185, t423, t189 * t422)));
-    let t82_f = fma(
-        t125,
-        fma(0.5, t462, t80_f),
-        fma(t34, t467, fma(t30, t466, t26 * t465)),
-    );
-    let t563 = fma(t127, fma(0.5, t464, t81_f), fma(t126, t468, t82_f));
-    let t83_f = fma(t125, t413, fma(t34, t412, fma(t30, t411, t26 * t410)));
-    let t564 = fma(t127, t415, fma(t126, t414, t83_f));
-    let t84_f = fma(t125, t358, fma(t34, t357, fma(t30, t356, t26 * t355)));
-    let t565 = fma(t127, t360, fma(t126, t359, t84_f));
-    let t566 = fma(t66, t447, t470);
-    let t85_f = fma(t89, t450, fma(t88, t449, fma(t87, t448, t86 * t447)));
-    let t86_f = fma(t22, t471, fma(t16, t469, fma(t90, t452, t85_f)));
-    let t567 = fma(t82, t473, t86_f);
-    let t87_f = fma(t137, t450, fma(t136, t449, fma(t135, t448, t134 * t447)));
-    let t88_f = fma(t26, t469, fma(t139, t452, fma(t138, t451, t87_f)));
-    let t89_f = fma(t125, t472, fma(t34, t471, fma(t30, t470, t88_f)));
-    let t568 = fma(t127, t474, fma(t126, t473, t89_f));
-    let t90_f = fma(t187, t450, fma(t186, t449, fma(t185, t448, t184 * t447)));
-    let t91_f = fma(t25, t469, fma(t189, t452, fma(t188, t451, t90_f)));
-    let t92_f = fma(t175, t472, fma(t33, t471, fma(t29, t470, t91_f)));
-    let t569 = fma(t177, t474, fma(t176, t473, t92_f));
-    let t93_f = fma(t175, t413, fma(t33, t412, fma(t29, t411, t25 * t410)));
-    let t570 = fma(t177, t415, fma(t176, t414, t93_f));
-    let t94_f = fma(t175, t358, fma(t33, t357, fma(t29, t356, t25 * t355)));
-    let t571 = fma(t177, t360, fma(t176, t359, t94_f));
-    let t572 = fma(t66, t392, t417);
-    let t95_f = fma(t89, t395, fma(t88, t394, fma(t87, t393, t86 * t392)));
-    let t96_f = fma(t22, t418, fma(t16, t416, fma(t90, t397, t95_f)));
-    let t573 = fma(t82, t420, t96_f);
-    let t97_f = fma(t137, t395, fma(t136, t394, fma(t135, t393, t134 * t392)));
-    let t98_f = fma(t26, t416, fma(t139, t397, fma(t138, t396, t97_f)));
-    let t99_f = fma(t125, t419, fma(t34, t418, fma(t30, t417, t98_f)));
-    let t574 = fma(t127, t421, fma(t126, t420, t99_f));
-    let t100_f = fma(t187, t395, fma(t186, t394, fma(t185, t393, t184 * t392)));
-    let t101_f = fma(t25, t416, fma(t189, t397, fma(t188, t396, t100_f)));
-    let t102_f = fma(t175, t419, fma(t33, t418, fma(t29, t417, t101_f)));
-    let t575 = fma(t177, t421, fma(t176, t420, t102_f));
-    let t103_f = fma(t237, t395, fma(t236, t394, fma(t235, t393, t234 * t392)));
-    let t104_f = fma(t47, t416, fma(t239, t397, fma(t238, t396, t103_f)));
-    let t105_f = fma(t225, t419, fma(t53, t418, fma(t50, t417, t104_f)));
-    let t576 = fma(t227, t421, fma(t226, t420, t105_f));
-    let t106_f = fma(t225, t358, fma(t53, t357, fma(t50, t356, t47 * t355)));
-    let t577 = fma(t227, t360, fma(t226, t359, t106_f));
-    let t578 = fma(t66, t337, t362);
-    let t107_f = fma(t89, t340, fma(t88, t339, fma(t87, t338, t86 * t337)));
-    let t108_f = fma(t22, t363, fma(t16, t361, fma(t90, t342, t107_f)));
-    let t579 = fma(t82, t365, t108_f);
-    let t109_f = fma(t137, t340, fma(t136, t339, fma(t135, t338, t134 * t337)));
-    let t110_f = fma(t26, t361, fma(t139, t342, fma(t138, t341, t109_f)));
-    let t111_f = fma(t125, t364, fma(t34, t363, fma(t30, t362, t110_f)));
-    let t580 = fma(t127, t366, fma(t126, t365, t111_f));
-    let t112_f = fma(t187, t340, fma(t186, t339, fma(t185, t338, t184 * t337)));
-    let t113_f = fma(t25, t361, fma(t189, t342, fma(t188, t341, t112_f)));
-    let t114_f = fma(t175, t364, fma(t33, t363, fma(t29, t362, t113_f)));
-    let t581 = fma(t177, t366, fma(t176, t365, t114_f));
-    let t115_f = fma(t237, t340, fma(t236, t339, fma(t235, t338, t234 * t337)));
-    let t116_f = fma(t47, t361, fma(t239, t342, fma(t238, t341, t115_f)));
-    let t117_f = fma(t225, t364, fma(t53, t363, fma(t50, t362, t116_f)));
-    let t582 = fma(t227, t366, fma(t226, t365, t117_f));
+    let t112_f = fma(t186, t449, fma(t185, t448, fma(t184, t447, p.damping5)));
+    let t113_f = fma(t189, t452, fma(t188, t451, fma(t187, t450, t112_f)));
+    let t114_f = fma(t33, t471, fma(t29, t470, fma(t25, t469, t113_f)));
+    let t581 = fma(t177, t474, fma(t176, t473, fma(t175, t472, t114_f)));
+    let t115_f = fma(t236, t394, fma(t235, t393, fma(t234, t392, p.damping6)));
+    let t116_f = fma(t239, t397, fma(t238, t396, fma(t237, t395, t115_f)));
+    let t117_f = fma(t53, t418, fma(t50, t417, fma(t47, t416, t116_f)));
+    let t582 = fma(t227, t421, fma(t226, t420, fma(t225, t419, t117_f)));
     let t583 = 1.0 / t551;
     let t584 = (fma(-t68, t73, fma(p.i2yz, t13, p.i2xz * t12)) + t526) * t583;
     let t585 = t539 * t583;
@@ -6986,7 +7032,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t632, t704, fma(t617 * t633, t705, t616 * t634 * t706)),
     );
-    let t235_f = fma(t546, t632, fma(t550, t633, fma(t552, t634, -s1_1)));
+    let t235_f = fma(t546, t632, fma(t550, t633, fma(t577, t634, -s1_1)));
     let t236_f = fma(t418, t629, fma(t471, t630, fma(t518, t631, t235_f)));
     let t237_f = fma(t617 * t633, t717, fma(t616 * t634, t718, fma(t363, t628, t236_f)));
     let t238_f = fma(
@@ -6994,57 +7040,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t631, t715, fma(t618 * t632, t716, t237_f)),
     );
-    let t239_f = fma(t554, t632, fma(t553, t633, fma(t549, t634, -s1_2)));
-    let t240_f = fma(t572, t629, fma(t566, t630, fma(t560, t631, t239_f)));
-    let t241_f = fma(t617 * t633, t729, fma(t616 * t634, t730, fma(t578, t628, t240_f)));
+    let t239_f = fma(t552, t632, fma(t578, t633, fma(t549, t634, -s1_2)));
+    let t240_f = fma(t567, t629, fma(t562, t630, fma(t557, t631, t239_f)));
+    let t241_f = fma(t617 * t633, t729, fma(t616 * t634, t730, fma(t572, t628, t240_f)));
     let t242_f = fma(
         t620 * t630,
         t726,
         fma(t619 * t631, t727, fma(t618 * t632, t728, t241_f)),
     );
-    let t243_f = fma(t555, t632, fma(t544, t633, fma(t545, t634, -s1_3)));
-    let t244_f = fma(t573, t629, fma(t567, t630, fma(t561, t631, t243_f)));
-    let t245_f = fma(t617 * t633, t741, fma(t616 * t634, t742, fma(t579, t628, t244_f)));
+    let t243_f = fma(t579, t632, fma(t544, t633, fma(t545, t634, -s1_3)));
+    let t244_f = fma(t568, t629, fma(t563, t630, fma(t558, t631, t243_f)));
+    let t245_f = fma(t617 * t633, t741, fma(t616 * t634, t742, fma(t573, t628, t244_f)));
     let t246_f = fma(
         t620 * t630,
         t738,
         fma(t619 * t631, t739, fma(t618 * t632, t740, t245_f)),
     );
-    let t247_f = fma(t556, t632, fma(t514, t633, fma(t515, t634, -s1_4)));
-    let t248_f = fma(t574, t629, fma(t568, t630, fma(t562, t631, t247_f)));
-    let t249_f = fma(t617 * t633, t753, fma(t616 * t634, t754, fma(t580, t628, t248_f)));
+    let t247_f = fma(t553, t632, fma(t514, t633, fma(t515, t634, -s1_4)));
+    let t248_f = fma(t569, t629, fma(t564, t630, fma(t580, t631, t247_f)));
+    let t249_f = fma(t617 * t633, t753, fma(t616 * t634, t754, fma(t574, t628, t248_f)));
     let t250_f = fma(
         t620 * t630,
         t750,
         fma(t619 * t631, t751, fma(t618 * t632, t752, t249_f)),
     );
-    let t251_f = fma(t557, t632, fma(t466, t633, fma(t467, t634, -s1_5)));
-    let t252_f = fma(t575, t629, fma(t569, t630, fma(t563, t631, t251_f)));
-    let t253_f = fma(t617 * t633, t765, fma(t616 * t634, t766, fma(t581, t628, t252_f)));
+    let t251_f = fma(t554, t632, fma(t466, t633, fma(t467, t634, -s1_5)));
+    let t252_f = fma(t570, t629, fma(t581, t630, fma(t559, t631, t251_f)));
+    let t253_f = fma(t617 * t633, t765, fma(t616 * t634, t766, fma(t575, t628, t252_f)));
     let t254_f = fma(
         t620 * t630,
         t762,
         fma(t619 * t631, t763, fma(t618 * t632, t764, t253_f)),
     );
-    let t255_f = fma(t558, t632, fma(t411, t633, fma(t412, t634, -s1_6)));
-    let t256_f = fma(t576, t629, fma(t570, t630, fma(t564, t631, t255_f)));
-    let t257_f = fma(t617 * t633, t777, fma(t616 * t634, t778, fma(t582, t628, t256_f)));
+    let t255_f = fma(t555, t632, fma(t411, t633, fma(t412, t634, -s1_6)));
+    let t256_f = fma(t582, t629, fma(t565, t630, fma(t560, t631, t255_f)));
+    let t257_f = fma(t617 * t633, t777, fma(t616 * t634, t778, fma(t576, t628, t256_f)));
     let t258_f = fma(
         t620 * t630,
         t774,
         fma(t619 * t631, t775, fma(t618 * t632, t776, t257_f)),
     );
-    let t259_f = fma(t559, t632, fma(t356, t633, fma(t357, t634, -s1_7)));
-    let t260_f = fma(t577, t629, fma(t571, t630, fma(t565, t631, t259_f)));
+    let t259_f = fma(t556, t632, fma(t356, t633, fma(t357, t634, -s1_7)));
+    let t260_f = fma(t571, t629, fma(t566, t630, fma(t561, t631, t259_f)));
     let t261_f = fma(
-        t618 * t632,
-        t788,
-        fma(t617 * t633, t789, fma(t616 * t634, t790, t260_f)),
+        t617 * t633,
+        t789,
+        fma(t616 * t634, t790, fma(p.damping7, t628, t260_f)),
     );
     let t262_f = fma(
-        t621 * t629,
-        t785,
-        fma(t620 * t630, t786, fma(t619 * t631, t787, t261_f)),
+        t620 * t630,
+        t786,
+        fma(t619 * t631, t787, fma(t618 * t632, t788, t261_f)),
     );
     let t263_f = fma(
         t618 * t644,
@@ -7081,7 +7127,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t644, t704, fma(t617 * t645, t705, t616 * t646 * t706)),
     );
-    let t270_f = fma(t546, t644, fma(t550, t645, fma(t552, t646, -s1_2)));
+    let t270_f = fma(t546, t644, fma(t550, t645, fma(t577, t646, -s1_2)));
     let t271_f = fma(t418, t641, fma(t471, t642, fma(t518, t643, t270_f)));
     let t272_f = fma(t617 * t645, t717, fma(t616 * t646, t718, fma(t363, t640, t271_f)));
     let t273_f = fma(
@@ -7089,57 +7135,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t643, t715, fma(t618 * t644, t716, t272_f)),
     );
-    let t274_f = fma(t554, t644, fma(t553, t645, fma(t549, t646, -s2_2)));
-    let t275_f = fma(t572, t641, fma(t566, t642, fma(t560, t643, t274_f)));
-    let t276_f = fma(t617 * t645, t729, fma(t616 * t646, t730, fma(t578, t640, t275_f)));
+    let t274_f = fma(t552, t644, fma(t578, t645, fma(t549, t646, -s2_2)));
+    let t275_f = fma(t567, t641, fma(t562, t642, fma(t557, t643, t274_f)));
+    let t276_f = fma(t617 * t645, t729, fma(t616 * t646, t730, fma(t572, t640, t275_f)));
     let t277_f = fma(
         t620 * t642,
         t726,
         fma(t619 * t643, t727, fma(t618 * t644, t728, t276_f)),
     );
-    let t278_f = fma(t555, t644, fma(t544, t645, fma(t545, t646, -s2_3)));
-    let t279_f = fma(t573, t641, fma(t567, t642, fma(t561, t643, t278_f)));
-    let t280_f = fma(t617 * t645, t741, fma(t616 * t646, t742, fma(t579, t640, t279_f)));
+    let t278_f = fma(t579, t644, fma(t544, t645, fma(t545, t646, -s2_3)));
+    let t279_f = fma(t568, t641, fma(t563, t642, fma(t558, t643, t278_f)));
+    let t280_f = fma(t617 * t645, t741, fma(t616 * t646, t742, fma(t573, t640, t279_f)));
     let t281_f = fma(
         t620 * t642,
         t738,
         fma(t619 * t643, t739, fma(t618 * t644, t740, t280_f)),
     );
-    let t282_f = fma(t556, t644, fma(t514, t645, fma(t515, t646, -s2_4)));
-    let t283_f = fma(t574, t641, fma(t568, t642, fma(t562, t643, t282_f)));
-    let t284_f = fma(t617 * t645, t753, fma(t616 * t646, t754, fma(t580, t640, t283_f)));
+    let t282_f = fma(t553, t644, fma(t514, t645, fma(t515, t646, -s2_4)));
+    let t283_f = fma(t569, t641, fma(t564, t642, fma(t580, t643, t282_f)));
+    let t284_f = fma(t617 * t645, t753, fma(t616 * t646, t754, fma(t574, t640, t283_f)));
     let t285_f = fma(
         t620 * t642,
         t750,
         fma(t619 * t643, t751, fma(t618 * t644, t752, t284_f)),
     );
-    let t286_f = fma(t557, t644, fma(t466, t645, fma(t467, t646, -s2_5)));
-    let t287_f = fma(t575, t641, fma(t569, t642, fma(t563, t643, t286_f)));
-    let t288_f = fma(t617 * t645, t765, fma(t616 * t646, t766, fma(t581, t640, t287_f)));
+    let t286_f = fma(t554, t644, fma(t466, t645, fma(t467, t646, -s2_5)));
+    let t287_f = fma(t570, t641, fma(t581, t642, fma(t559, t643, t286_f)));
+    let t288_f = fma(t617 * t645, t765, fma(t616 * t646, t766, fma(t575, t640, t287_f)));
     let t289_f = fma(
         t620 * t642,
         t762,
         fma(t619 * t643, t763, fma(t618 * t644, t764, t288_f)),
     );
-    let t290_f = fma(t558, t644, fma(t411, t645, fma(t412, t646, -s2_6)));
-    let t291_f = fma(t576, t641, fma(t570, t642, fma(t564, t643, t290_f)));
-    let t292_f = fma(t617 * t645, t777, fma(t616 * t646, t778, fma(t582, t640, t291_f)));
+    let t290_f = fma(t555, t644, fma(t411, t645, fma(t412, t646, -s2_6)));
+    let t291_f = fma(t582, t641, fma(t565, t642, fma(t560, t643, t290_f)));
+    let t292_f = fma(t617 * t645, t777, fma(t616 * t646, t778, fma(t576, t640, t291_f)));
     let t293_f = fma(
         t620 * t642,
         t774,
         fma(t619 * t643, t775, fma(t618 * t644, t776, t292_f)),
     );
-    let t294_f = fma(t559, t644, fma(t356, t645, fma(t357, t646, -s2_7)));
-    let t295_f = fma(t577, t641, fma(t571, t642, fma(t565, t643, t294_f)));
+    let t294_f = fma(t556, t644, fma(t356, t645, fma(t357, t646, -s2_7)));
+    let t295_f = fma(t571, t641, fma(t566, t642, fma(t561, t643, t294_f)));
     let t296_f = fma(
-        t618 * t644,
-        t788,
-        fma(t617 * t645, t789, fma(t616 * t646, t790, t295_f)),
+        t617 * t645,
+        t789,
+        fma(t616 * t646, t790, fma(p.damping7, t640, t295_f)),
     );
     let t297_f = fma(
-        t621 * t641,
-        t785,
-        fma(t620 * t642, t786, fma(t619 * t643, t787, t296_f)),
+        t620 * t642,
+        t786,
+        fma(t619 * t643, t787, fma(t618 * t644, t788, t296_f)),
     );
     let t298_f = fma(
         t618 * t656,
@@ -7171,7 +7217,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t656, t704, fma(t617 * t657, t705, t616 * t658 * t706)),
     );
-    let t304_f = fma(t546, t656, fma(t550, t657, fma(t552, t658, -s1_3)));
+    let t304_f = fma(t546, t656, fma(t550, t657, fma(t577, t658, -s1_3)));
     let t305_f = fma(t418, t653, fma(t471, t654, fma(t518, t655, t304_f)));
     let t306_f = fma(t617 * t657, t717, fma(t616 * t658, t718, fma(t363, t652, t305_f)));
     let t307_f = fma(
@@ -7179,57 +7225,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t655, t715, fma(t618 * t656, t716, t306_f)),
     );
-    let t308_f = fma(t554, t656, fma(t553, t657, fma(t549, t658, -s2_3)));
-    let t309_f = fma(t572, t653, fma(t566, t654, fma(t560, t655, t308_f)));
-    let t310_f = fma(t617 * t657, t729, fma(t616 * t658, t730, fma(t578, t652, t309_f)));
+    let t308_f = fma(t552, t656, fma(t578, t657, fma(t549, t658, -s2_3)));
+    let t309_f = fma(t567, t653, fma(t562, t654, fma(t557, t655, t308_f)));
+    let t310_f = fma(t617 * t657, t729, fma(t616 * t658, t730, fma(t572, t652, t309_f)));
     let t311_f = fma(
         t620 * t654,
         t726,
         fma(t619 * t655, t727, fma(t618 * t656, t728, t310_f)),
     );
-    let t312_f = fma(t555, t656, fma(t544, t657, fma(t545, t658, -s3_3)));
-    let t313_f = fma(t573, t653, fma(t567, t654, fma(t561, t655, t312_f)));
-    let t314_f = fma(t617 * t657, t741, fma(t616 * t658, t742, fma(t579, t652, t313_f)));
+    let t312_f = fma(t579, t656, fma(t544, t657, fma(t545, t658, -s3_3)));
+    let t313_f = fma(t568, t653, fma(t563, t654, fma(t558, t655, t312_f)));
+    let t314_f = fma(t617 * t657, t741, fma(t616 * t658, t742, fma(t573, t652, t313_f)));
     let t315_f = fma(
         t620 * t654,
         t738,
         fma(t619 * t655, t739, fma(t618 * t656, t740, t314_f)),
     );
-    let t316_f = fma(t556, t656, fma(t514, t657, fma(t515, t658, -s3_4)));
-    let t317_f = fma(t574, t653, fma(t568, t654, fma(t562, t655, t316_f)));
-    let t318_f = fma(t617 * t657, t753, fma(t616 * t658, t754, fma(t580, t652, t317_f)));
+    let t316_f = fma(t553, t656, fma(t514, t657, fma(t515, t658, -s3_4)));
+    let t317_f = fma(t569, t653, fma(t564, t654, fma(t580, t655, t316_f)));
+    let t318_f = fma(t617 * t657, t753, fma(t616 * t658, t754, fma(t574, t652, t317_f)));
     let t319_f = fma(
         t620 * t654,
         t750,
         fma(t619 * t655, t751, fma(t618 * t656, t752, t318_f)),
     );
-    let t320_f = fma(t557, t656, fma(t466, t657, fma(t467, t658, -s3_5)));
-    let t321_f = fma(t575, t653, fma(t569, t654, fma(t563, t655, t320_f)));
-    let t322_f = fma(t617 * t657, t765, fma(t616 * t658, t766, fma(t581, t652, t321_f)));
+    let t320_f = fma(t554, t656, fma(t466, t657, fma(t467, t658, -s3_5)));
+    let t321_f = fma(t570, t653, fma(t581, t654, fma(t559, t655, t320_f)));
+    let t322_f = fma(t617 * t657, t765, fma(t616 * t658, t766, fma(t575, t652, t321_f)));
     let t323_f = fma(
         t620 * t654,
         t762,
         fma(t619 * t655, t763, fma(t618 * t656, t764, t322_f)),
     );
-    let t324_f = fma(t558, t656, fma(t411, t657, fma(t412, t658, -s3_6)));
-    let t325_f = fma(t576, t653, fma(t570, t654, fma(t564, t655, t324_f)));
-    let t326_f = fma(t617 * t657, t777, fma(t616 * t658, t778, fma(t582, t652, t325_f)));
+    let t324_f = fma(t555, t656, fma(t411, t657, fma(t412, t658, -s3_6)));
+    let t325_f = fma(t582, t653, fma(t565, t654, fma(t560, t655, t324_f)));
+    let t326_f = fma(t617 * t657, t777, fma(t616 * t658, t778, fma(t576, t652, t325_f)));
     let t327_f = fma(
         t620 * t654,
         t774,
         fma(t619 * t655, t775, fma(t618 * t656, t776, t326_f)),
     );
-    let t328_f = fma(t559, t656, fma(t356, t657, fma(t357, t658, -s3_7)));
-    let t329_f = fma(t577, t653, fma(t571, t654, fma(t565, t655, t328_f)));
+    let t328_f = fma(t556, t656, fma(t356, t657, fma(t357, t658, -s3_7)));
+    let t329_f = fma(t571, t653, fma(t566, t654, fma(t561, t655, t328_f)));
     let t330_f = fma(
-        t618 * t656,
-        t788,
-        fma(t617 * t657, t789, fma(t616 * t658, t790, t329_f)),
+        t617 * t657,
+        t789,
+        fma(t616 * t658, t790, fma(p.damping7, t652, t329_f)),
     );
     let t331_f = fma(
-        t621 * t653,
-        t785,
-        fma(t620 * t654, t786, fma(t619 * t655, t787, t330_f)),
+        t620 * t654,
+        t786,
+        fma(t619 * t655, t787, fma(t618 * t656, t788, t330_f)),
     );
     let t332_f = fma(
         t618 * t668,
@@ -7256,7 +7302,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t668, t704, fma(t617 * t669, t705, t616 * t670 * t706)),
     );
-    let t337_f = fma(t546, t668, fma(t550, t669, fma(t552, t670, -s1_4)));
+    let t337_f = fma(t546, t668, fma(t550, t669, fma(t577, t670, -s1_4)));
     let t338_f = fma(t418, t665, fma(t471, t666, fma(t518, t667, t337_f)));
     let t339_f = fma(t617 * t669, t717, fma(t616 * t670, t718, fma(t363, t664, t338_f)));
     let t340_f = fma(
@@ -7264,57 +7310,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t667, t715, fma(t618 * t668, t716, t339_f)),
     );
-    let t341_f = fma(t554, t668, fma(t553, t669, fma(t549, t670, -s2_4)));
-    let t342_f = fma(t572, t665, fma(t566, t666, fma(t560, t667, t341_f)));
-    let t343_f = fma(t617 * t669, t729, fma(t616 * t670, t730, fma(t578, t664, t342_f)));
+    let t341_f = fma(t552, t668, fma(t578, t669, fma(t549, t670, -s2_4)));
+    let t342_f = fma(t567, t665, fma(t562, t666, fma(t557, t667, t341_f)));
+    let t343_f = fma(t617 * t669, t729, fma(t616 * t670, t730, fma(t572, t664, t342_f)));
     let t344_f = fma(
         t620 * t666,
         t726,
         fma(t619 * t667, t727, fma(t618 * t668, t728, t343_f)),
     );
-    let t345_f = fma(t555, t668, fma(t544, t669, fma(t545, t670, -s3_4)));
-    let t346_f = fma(t573, t665, fma(t567, t666, fma(t561, t667, t345_f)));
-    let t347_f = fma(t617 * t669, t741, fma(t616 * t670, t742, fma(t579, t664, t346_f)));
+    let t345_f = fma(t579, t668, fma(t544, t669, fma(t545, t670, -s3_4)));
+    let t346_f = fma(t568, t665, fma(t563, t666, fma(t558, t667, t345_f)));
+    let t347_f = fma(t617 * t669, t741, fma(t616 * t670, t742, fma(t573, t664, t346_f)));
     let t348_f = fma(
         t620 * t666,
         t738,
         fma(t619 * t667, t739, fma(t618 * t668, t740, t347_f)),
     );
-    let t349_f = fma(t556, t668, fma(t514, t669, fma(t515, t670, -s4_4)));
-    let t350_f = fma(t574, t665, fma(t568, t666, fma(t562, t667, t349_f)));
-    let t351_f = fma(t617 * t669, t753, fma(t616 * t670, t754, fma(t580, t664, t350_f)));
+    let t349_f = fma(t553, t668, fma(t514, t669, fma(t515, t670, -s4_4)));
+    let t350_f = fma(t569, t665, fma(t564, t666, fma(t580, t667, t349_f)));
+    let t351_f = fma(t617 * t669, t753, fma(t616 * t670, t754, fma(t574, t664, t350_f)));
     let t352_f = fma(
         t620 * t666,
         t750,
         fma(t619 * t667, t751, fma(t618 * t668, t752, t351_f)),
     );
-    let t353_f = fma(t557, t668, fma(t466, t669, fma(t467, t670, -s4_5)));
-    let t354_f = fma(t575, t665, fma(t569, t666, fma(t563, t667, t353_f)));
-    let t355_f = fma(t617 * t669, t765, fma(t616 * t670, t766, fma(t581, t664, t354_f)));
+    let t353_f = fma(t554, t668, fma(t466, t669, fma(t467, t670, -s4_5)));
+    let t354_f = fma(t570, t665, fma(t581, t666, fma(t559, t667, t353_f)));
+    let t355_f = fma(t617 * t669, t765, fma(t616 * t670, t766, fma(t575, t664, t354_f)));
     let t356_f = fma(
         t620 * t666,
         t762,
         fma(t619 * t667, t763, fma(t618 * t668, t764, t355_f)),
     );
-    let t357_f = fma(t558, t668, fma(t411, t669, fma(t412, t670, -s4_6)));
-    let t358_f = fma(t576, t665, fma(t570, t666, fma(t564, t667, t357_f)));
-    let t359_f = fma(t617 * t669, t777, fma(t616 * t670, t778, fma(t582, t664, t358_f)));
+    let t357_f = fma(t555, t668, fma(t411, t669, fma(t412, t670, -s4_6)));
+    let t358_f = fma(t582, t665, fma(t565, t666, fma(t560, t667, t357_f)));
+    let t359_f = fma(t617 * t669, t777, fma(t616 * t670, t778, fma(t576, t664, t358_f)));
     let t360_f = fma(
         t620 * t666,
         t774,
         fma(t619 * t667, t775, fma(t618 * t668, t776, t359_f)),
     );
-    let t361_f = fma(t559, t668, fma(t356, t669, fma(t357, t670, -s4_7)));
-    let t362_f = fma(t577, t665, fma(t571, t666, fma(t565, t667, t361_f)));
+    let t361_f = fma(t556, t668, fma(t356, t669, fma(t357, t670, -s4_7)));
+    let t362_f = fma(t571, t665, fma(t566, t666, fma(t561, t667, t361_f)));
     let t363_f = fma(
-        t618 * t668,
-        t788,
-        fma(t617 * t669, t789, fma(t616 * t670, t790, t362_f)),
+        t617 * t669,
+        t789,
+        fma(t616 * t670, t790, fma(p.damping7, t664, t362_f)),
     );
     let t364_f = fma(
-        t621 * t665,
-        t785,
-        fma(t620 * t666, t786, fma(t619 * t667, t787, t363_f)),
+        t620 * t666,
+        t786,
+        fma(t619 * t667, t787, fma(t618 * t668, t788, t363_f)),
     );
     let t365_f = fma(
         t618 * t680,
@@ -7336,7 +7382,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t680, t704, fma(t617 * t681, t705, t616 * t682 * t706)),
     );
-    let t369_f = fma(t546, t680, fma(t550, t681, fma(t552, t682, -s1_5)));
+    let t369_f = fma(t546, t680, fma(t550, t681, fma(t577, t682, -s1_5)));
     let t370_f = fma(t418, t677, fma(t471, t678, fma(t518, t679, t369_f)));
     let t371_f = fma(t617 * t681, t717, fma(t616 * t682, t718, fma(t363, t676, t370_f)));
     let t372_f = fma(
@@ -7344,57 +7390,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t679, t715, fma(t618 * t680, t716, t371_f)),
     );
-    let t373_f = fma(t554, t680, fma(t553, t681, fma(t549, t682, -s2_5)));
-    let t374_f = fma(t572, t677, fma(t566, t678, fma(t560, t679, t373_f)));
-    let t375_f = fma(t617 * t681, t729, fma(t616 * t682, t730, fma(t578, t676, t374_f)));
+    let t373_f = fma(t552, t680, fma(t578, t681, fma(t549, t682, -s2_5)));
+    let t374_f = fma(t567, t677, fma(t562, t678, fma(t557, t679, t373_f)));
+    let t375_f = fma(t617 * t681, t729, fma(t616 * t682, t730, fma(t572, t676, t374_f)));
     let t376_f = fma(
         t620 * t678,
         t726,
         fma(t619 * t679, t727, fma(t618 * t680, t728, t375_f)),
     );
-    let t377_f = fma(t555, t680, fma(t544, t681, fma(t545, t682, -s3_5)));
-    let t378_f = fma(t573, t677, fma(t567, t678, fma(t561, t679, t377_f)));
-    let t379_f = fma(t617 * t681, t741, fma(t616 * t682, t742, fma(t579, t676, t378_f)));
+    let t377_f = fma(t579, t680, fma(t544, t681, fma(t545, t682, -s3_5)));
+    let t378_f = fma(t568, t677, fma(t563, t678, fma(t558, t679, t377_f)));
+    let t379_f = fma(t617 * t681, t741, fma(t616 * t682, t742, fma(t573, t676, t378_f)));
     let t380_f = fma(
         t620 * t678,
         t738,
         fma(t619 * t679, t739, fma(t618 * t680, t740, t379_f)),
     );
-    let t381_f = fma(t556, t680, fma(t514, t681, fma(t515, t682, -s4_5)));
-    let t382_f = fma(t574, t677, fma(t568, t678, fma(t562, t679, t381_f)));
-    let t383_f = fma(t617 * t681, t753, fma(t616 * t682, t754, fma(t580, t676, t382_f)));
+    let t381_f = fma(t553, t680, fma(t514, t681, fma(t515, t682, -s4_5)));
+    let t382_f = fma(t569, t677, fma(t564, t678, fma(t580, t679, t381_f)));
+    let t383_f = fma(t617 * t681, t753, fma(t616 * t682, t754, fma(t574, t676, t382_f)));
     let t384_f = fma(
         t620 * t678,
         t750,
         fma(t619 * t679, t751, fma(t618 * t680, t752, t383_f)),
     );
-    let t385_f = fma(t557, t680, fma(t466, t681, fma(t467, t682, -s5_5)));
-    let t386_f = fma(t575, t677, fma(t569, t678, fma(t563, t679, t385_f)));
-    let t387_f = fma(t617 * t681, t765, fma(t616 * t682, t766, fma(t581, t676, t386_f)));
+    let t385_f = fma(t554, t680, fma(t466, t681, fma(t467, t682, -s5_5)));
+    let t386_f = fma(t570, t677, fma(t581, t678, fma(t559, t679, t385_f)));
+    let t387_f = fma(t617 * t681, t765, fma(t616 * t682, t766, fma(t575, t676, t386_f)));
     let t388_f = fma(
         t620 * t678,
         t762,
         fma(t619 * t679, t763, fma(t618 * t680, t764, t387_f)),
     );
-    let t389_f = fma(t558, t680, fma(t411, t681, fma(t412, t682, -s5_6)));
-    let t390_f = fma(t576, t677, fma(t570, t678, fma(t564, t679, t389_f)));
-    let t391_f = fma(t617 * t681, t777, fma(t616 * t682, t778, fma(t582, t676, t390_f)));
+    let t389_f = fma(t555, t680, fma(t411, t681, fma(t412, t682, -s5_6)));
+    let t390_f = fma(t582, t677, fma(t565, t678, fma(t560, t679, t389_f)));
+    let t391_f = fma(t617 * t681, t777, fma(t616 * t682, t778, fma(t576, t676, t390_f)));
     let t392_f = fma(
         t620 * t678,
         t774,
         fma(t619 * t679, t775, fma(t618 * t680, t776, t391_f)),
     );
-    let t393_f = fma(t559, t680, fma(t356, t681, fma(t357, t682, -s5_7)));
-    let t394_f = fma(t577, t677, fma(t571, t678, fma(t565, t679, t393_f)));
+    let t393_f = fma(t556, t680, fma(t356, t681, fma(t357, t682, -s5_7)));
+    let t394_f = fma(t571, t677, fma(t566, t678, fma(t561, t679, t393_f)));
     let t395_f = fma(
-        t618 * t680,
-        t788,
-        fma(t617 * t681, t789, fma(t616 * t682, t790, t394_f)),
+        t617 * t681,
+        t789,
+        fma(t616 * t682, t790, fma(p.damping7, t676, t394_f)),
     );
     let t396_f = fma(
-        t621 * t677,
-        t785,
-        fma(t620 * t678, t786, fma(t619 * t679, t787, t395_f)),
+        t620 * t678,
+        t786,
+        fma(t619 * t679, t787, fma(t618 * t680, t788, t395_f)),
     );
     let t397_f = fma(
         t618 * t692,
@@ -7411,7 +7457,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t703,
         fma(t618 * t692, t704, fma(t617 * t693, t705, t616 * t694 * t706)),
     );
-    let t400_f = fma(t546, t692, fma(t550, t693, fma(t552, t694, -s1_6)));
+    let t400_f = fma(t546, t692, fma(t550, t693, fma(t577, t694, -s1_6)));
     let t401_f = fma(t418, t689, fma(t471, t690, fma(t518, t691, t400_f)));
     let t402_f = fma(t617 * t693, t717, fma(t616 * t694, t718, fma(t363, t688, t401_f)));
     let t403_f = fma(
@@ -7419,57 +7465,57 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t691, t715, fma(t618 * t692, t716, t402_f)),
     );
-    let t404_f = fma(t554, t692, fma(t553, t693, fma(t549, t694, -s2_6)));
-    let t405_f = fma(t572, t689, fma(t566, t690, fma(t560, t691, t404_f)));
-    let t406_f = fma(t617 * t693, t729, fma(t616 * t694, t730, fma(t578, t688, t405_f)));
+    let t404_f = fma(t552, t692, fma(t578, t693, fma(t549, t694, -s2_6)));
+    let t405_f = fma(t567, t689, fma(t562, t690, fma(t557, t691, t404_f)));
+    let t406_f = fma(t617 * t693, t729, fma(t616 * t694, t730, fma(t572, t688, t405_f)));
     let t407_f = fma(
         t620 * t690,
         t726,
         fma(t619 * t691, t727, fma(t618 * t692, t728, t406_f)),
     );
-    let t408_f = fma(t555, t692, fma(t544, t693, fma(t545, t694, -s3_6)));
-    let t409_f = fma(t573, t689, fma(t567, t690, fma(t561, t691, t408_f)));
-    let t410_f = fma(t617 * t693, t741, fma(t616 * t694, t742, fma(t579, t688, t409_f)));
+    let t408_f = fma(t579, t692, fma(t544, t693, fma(t545, t694, -s3_6)));
+    let t409_f = fma(t568, t689, fma(t563, t690, fma(t558, t691, t408_f)));
+    let t410_f = fma(t617 * t693, t741, fma(t616 * t694, t742, fma(t573, t688, t409_f)));
     let t411_f = fma(
         t620 * t690,
         t738,
         fma(t619 * t691, t739, fma(t618 * t692, t740, t410_f)),
     );
-    let t412_f = fma(t556, t692, fma(t514, t693, fma(t515, t694, -s4_6)));
-    let t413_f = fma(t574, t689, fma(t568, t690, fma(t562, t691, t412_f)));
-    let t414_f = fma(t617 * t693, t753, fma(t616 * t694, t754, fma(t580, t688, t413_f)));
+    let t412_f = fma(t553, t692, fma(t514, t693, fma(t515, t694, -s4_6)));
+    let t413_f = fma(t569, t689, fma(t564, t690, fma(t580, t691, t412_f)));
+    let t414_f = fma(t617 * t693, t753, fma(t616 * t694, t754, fma(t574, t688, t413_f)));
     let t415_f = fma(
         t620 * t690,
         t750,
         fma(t619 * t691, t751, fma(t618 * t692, t752, t414_f)),
     );
-    let t416_f = fma(t557, t692, fma(t466, t693, fma(t467, t694, -s5_6)));
-    let t417_f = fma(t575, t689, fma(t569, t690, fma(t563, t691, t416_f)));
-    let t418_f = fma(t617 * t693, t765, fma(t616 * t694, t766, fma(t581, t688, t417_f)));
+    let t416_f = fma(t554, t692, fma(t466, t693, fma(t467, t694, -s5_6)));
+    let t417_f = fma(t570, t689, fma(t581, t690, fma(t559, t691, t416_f)));
+    let t418_f = fma(t617 * t693, t765, fma(t616 * t694, t766, fma(t575, t688, t417_f)));
     let t419_f = fma(
         t620 * t690,
         t762,
         fma(t619 * t691, t763, fma(t618 * t692, t764, t418_f)),
     );
-    let t420_f = fma(t558, t692, fma(t411, t693, fma(t412, t694, -s6_6)));
-    let t421_f = fma(t576, t689, fma(t570, t690, fma(t564, t691, t420_f)));
-    let t422_f = fma(t617 * t693, t777, fma(t616 * t694, t778, fma(t582, t688, t421_f)));
+    let t420_f = fma(t555, t692, fma(t411, t693, fma(t412, t694, -s6_6)));
+    let t421_f = fma(t582, t689, fma(t565, t690, fma(t560, t691, t420_f)));
+    let t422_f = fma(t617 * t693, t777, fma(t616 * t694, t778, fma(t576, t688, t421_f)));
     let t423_f = fma(
         t620 * t690,
         t774,
         fma(t619 * t691, t775, fma(t618 * t692, t776, t422_f)),
     );
-    let t424_f = fma(t559, t692, fma(t356, t693, fma(t357, t694, -s6_7)));
-    let t425_f = fma(t577, t689, fma(t571, t690, fma(t565, t691, t424_f)));
+    let t424_f = fma(t556, t692, fma(t356, t693, fma(t357, t694, -s6_7)));
+    let t425_f = fma(t571, t689, fma(t566, t690, fma(t561, t691, t424_f)));
     let t426_f = fma(
-        t618 * t692,
-        t788,
-        fma(t617 * t693, t789, fma(t616 * t694, t790, t425_f)),
+        t617 * t693,
+        t789,
+        fma(t616 * t694, t790, fma(p.damping7, t688, t425_f)),
     );
     let t427_f = fma(
-        t621 * t689,
-        t785,
-        fma(t620 * t690, t786, fma(t619 * t691, t787, t426_f)),
+        t620 * t690,
+        t786,
+        fma(t619 * t691, t787, fma(t618 * t692, t788, t426_f)),
     );
     let t428_f = fma(
         t618 * t704,
@@ -7481,7 +7527,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t701,
         fma(t620 * t702, t702, fma(t619 * t703, t703, t428_f)),
     );
-    let t430_f = fma(t546, t704, fma(t550, t705, fma(t552, t706, -s1_7)));
+    let t430_f = fma(t546, t704, fma(t550, t705, fma(t577, t706, -s1_7)));
     let t431_f = fma(t418, t701, fma(t471, t702, fma(t518, t703, t430_f)));
     let t432_f = fma(t617 * t705, t717, fma(t616 * t706, t718, fma(t363, t700, t431_f)));
     let t433_f = fma(
@@ -7489,62 +7535,62 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t703, t715, fma(t618 * t704, t716, t432_f)),
     );
-    let t434_f = fma(t554, t704, fma(t553, t705, fma(t549, t706, -s2_7)));
-    let t435_f = fma(t572, t701, fma(t566, t702, fma(t560, t703, t434_f)));
-    let t436_f = fma(t617 * t705, t729, fma(t616 * t706, t730, fma(t578, t700, t435_f)));
+    let t434_f = fma(t552, t704, fma(t578, t705, fma(t549, t706, -s2_7)));
+    let t435_f = fma(t567, t701, fma(t562, t702, fma(t557, t703, t434_f)));
+    let t436_f = fma(t617 * t705, t729, fma(t616 * t706, t730, fma(t572, t700, t435_f)));
     let t437_f = fma(
         t620 * t702,
         t726,
         fma(t619 * t703, t727, fma(t618 * t704, t728, t436_f)),
     );
-    let t438_f = fma(t555, t704, fma(t544, t705, fma(t545, t706, -s3_7)));
-    let t439_f = fma(t573, t701, fma(t567, t702, fma(t561, t703, t438_f)));
-    let t440_f = fma(t617 * t705, t741, fma(t616 * t706, t742, fma(t579, t700, t439_f)));
+    let t438_f = fma(t579, t704, fma(t544, t705, fma(t545, t706, -s3_7)));
+    let t439_f = fma(t568, t701, fma(t563, t702, fma(t558, t703, t438_f)));
+    let t440_f = fma(t617 * t705, t741, fma(t616 * t706, t742, fma(t573, t700, t439_f)));
     let t441_f = fma(
         t620 * t702,
         t738,
         fma(t619 * t703, t739, fma(t618 * t704, t740, t440_f)),
     );
-    let t442_f = fma(t556, t704, fma(t514, t705, fma(t515, t706, -s4_7)));
-    let t443_f = fma(t574, t701, fma(t568, t702, fma(t562, t703, t442_f)));
-    let t444_f = fma(t617 * t705, t753, fma(t616 * t706, t754, fma(t580, t700, t443_f)));
+    let t442_f = fma(t553, t704, fma(t514, t705, fma(t515, t706, -s4_7)));
+    let t443_f = fma(t569, t701, fma(t564, t702, fma(t580, t703, t442_f)));
+    let t444_f = fma(t617 * t705, t753, fma(t616 * t706, t754, fma(t574, t700, t443_f)));
     let t445_f = fma(
         t620 * t702,
         t750,
         fma(t619 * t703, t751, fma(t618 * t704, t752, t444_f)),
     );
-    let t446_f = fma(t557, t704, fma(t466, t705, fma(t467, t706, -s5_7)));
-    let t447_f = fma(t575, t701, fma(t569, t702, fma(t563, t703, t446_f)));
-    let t448_f = fma(t617 * t705, t765, fma(t616 * t706, t766, fma(t581, t700, t447_f)));
+    let t446_f = fma(t554, t704, fma(t466, t705, fma(t467, t706, -s5_7)));
+    let t447_f = fma(t570, t701, fma(t581, t702, fma(t559, t703, t446_f)));
+    let t448_f = fma(t617 * t705, t765, fma(t616 * t706, t766, fma(t575, t700, t447_f)));
     let t449_f = fma(
         t620 * t702,
         t762,
         fma(t619 * t703, t763, fma(t618 * t704, t764, t448_f)),
     );
-    let t450_f = fma(t558, t704, fma(t411, t705, fma(t412, t706, -s6_7)));
-    let t451_f = fma(t576, t701, fma(t570, t702, fma(t564, t703, t450_f)));
-    let t452_f = fma(t617 * t705, t777, fma(t616 * t706, t778, fma(t582, t700, t451_f)));
+    let t450_f = fma(t555, t704, fma(t411, t705, fma(t412, t706, -s6_7)));
+    let t451_f = fma(t582, t701, fma(t565, t702, fma(t560, t703, t450_f)));
+    let t452_f = fma(t617 * t705, t777, fma(t616 * t706, t778, fma(t576, t700, t451_f)));
     let t453_f = fma(
         t620 * t702,
         t774,
         fma(t619 * t703, t775, fma(t618 * t704, t776, t452_f)),
     );
-    let t454_f = fma(t559, t704, fma(t356, t705, fma(t357, t706, -s7_7)));
-    let t455_f = fma(t577, t701, fma(t571, t702, fma(t565, t703, t454_f)));
+    let t454_f = fma(t556, t704, fma(t356, t705, fma(t357, t706, -s7_7)));
+    let t455_f = fma(t571, t701, fma(t566, t702, fma(t561, t703, t454_f)));
     let t456_f = fma(
-        t618 * t704,
-        t788,
-        fma(t617 * t705, t789, fma(t616 * t706, t790, t455_f)),
+        t617 * t705,
+        t789,
+        fma(t616 * t706, t790, fma(p.damping7, t700, t455_f)),
     );
     let t457_f = fma(
-        t621 * t701,
-        t785,
-        fma(t620 * t702, t786, fma(t619 * t703, t787, t456_f)),
+        t620 * t702,
+        t786,
+        fma(t619 * t703, t787, fma(t618 * t704, t788, t456_f)),
     );
     let t458_f = fma(
         2.0 * t546,
         t716,
-        fma(2.0 * t550, t717, fma(-2.0, s1_8, 2.0 * t552 * t718) - p.q_weight[7]),
+        fma(2.0 * t550, t717, fma(-2.0, s1_8, 2.0 * t577 * t718) - p.q_weight[7]),
     );
     let t459_f = fma(
         2.0 * t418,
@@ -7561,9 +7607,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t714,
         fma(t619 * t715, t715, fma(t618 * t716, t716, t460_f)),
     );
-    let t462_f = fma(t554, t716, fma(t553, t717, fma(t549, t718, -s1_9) - s2_8));
-    let t463_f = fma(t572, t713, fma(t566, t714, fma(t560, t715, t462_f)));
-    let t464_f = fma(t550, t729, fma(t552, t730, fma(t578, t712, t463_f)));
+    let t462_f = fma(t552, t716, fma(t578, t717, fma(t549, t718, -s1_9) - s2_8));
+    let t463_f = fma(t567, t713, fma(t562, t714, fma(t557, t715, t462_f)));
+    let t464_f = fma(t550, t729, fma(t577, t730, fma(t572, t712, t463_f)));
     let t465_f = fma(t471, t726, fma(t518, t727, fma(t546, t728, t464_f)));
     let t466_f = fma(t616 * t718, t730, fma(t363, t724, fma(t418, t725, t465_f)));
     let t467_f = fma(
@@ -7571,9 +7617,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t727,
         fma(t618 * t716, t728, fma(t617 * t717, t729, t466_f)),
     );
-    let t468_f = fma(t555, t716, fma(t544, t717, fma(t545, t718, -s1_10) - s3_8));
-    let t469_f = fma(t573, t713, fma(t567, t714, fma(t561, t715, t468_f)));
-    let t470_f = fma(t550, t741, fma(t552, t742, fma(t579, t712, t469_f)));
+    let t468_f = fma(t579, t716, fma(t544, t717, fma(t545, t718, -s1_10) - s3_8));
+    let t469_f = fma(t568, t713, fma(t563, t714, fma(t558, t715, t468_f)));
+    let t470_f = fma(t550, t741, fma(t577, t742, fma(t573, t712, t469_f)));
     let t471_f = fma(t471, t738, fma(t518, t739, fma(t546, t740, t470_f)));
     let t472_f = fma(t616 * t718, t742, fma(t363, t736, fma(t418, t737, t471_f)));
     let t473_f = fma(
@@ -7581,9 +7627,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t739,
         fma(t618 * t716, t740, fma(t617 * t717, t741, t472_f)),
     );
-    let t474_f = fma(t556, t716, fma(t514, t717, fma(t515, t718, -s1_11) - s4_8));
-    let t475_f = fma(t574, t713, fma(t568, t714, fma(t562, t715, t474_f)));
-    let t476_f = fma(t550, t753, fma(t552, t754, fma(t580, t712, t475_f)));
+    let t474_f = fma(t553, t716, fma(t514, t717, fma(t515, t718, -s1_11) - s4_8));
+    let t475_f = fma(t569, t713, fma(t564, t714, fma(t580, t715, t474_f)));
+    let t476_f = fma(t550, t753, fma(t577, t754, fma(t574, t712, t475_f)));
     let t477_f = fma(t471, t750, fma(t518, t751, fma(t546, t752, t476_f)));
     let t478_f = fma(t616 * t718, t754, fma(t363, t748, fma(t418, t749, t477_f)));
     let t479_f = fma(
@@ -7591,9 +7637,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t751,
         fma(t618 * t716, t752, fma(t617 * t717, t753, t478_f)),
     );
-    let t480_f = fma(t557, t716, fma(t466, t717, fma(t467, t718, -s1_12) - s5_8));
-    let t481_f = fma(t575, t713, fma(t569, t714, fma(t563, t715, t480_f)));
-    let t482_f = fma(t550, t765, fma(t552, t766, fma(t581, t712, t481_f)));
+    let t480_f = fma(t554, t716, fma(t466, t717, fma(t467, t718, -s1_12) - s5_8));
+    let t481_f = fma(t570, t713, fma(t581, t714, fma(t559, t715, t480_f)));
+    let t482_f = fma(t550, t765, fma(t577, t766, fma(t575, t712, t481_f)));
     let t483_f = fma(t471, t762, fma(t518, t763, fma(t546, t764, t482_f)));
     let t484_f = fma(t616 * t718, t766, fma(t363, t760, fma(t418, t761, t483_f)));
     let t485_f = fma(
@@ -7601,9 +7647,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t763,
         fma(t618 * t716, t764, fma(t617 * t717, t765, t484_f)),
     );
-    let t486_f = fma(t558, t716, fma(t411, t717, fma(t412, t718, -s1_13) - s6_8));
-    let t487_f = fma(t576, t713, fma(t570, t714, fma(t564, t715, t486_f)));
-    let t488_f = fma(t550, t777, fma(t552, t778, fma(t582, t712, t487_f)));
+    let t486_f = fma(t555, t716, fma(t411, t717, fma(t412, t718, -s1_13) - s6_8));
+    let t487_f = fma(t582, t713, fma(t565, t714, fma(t560, t715, t486_f)));
+    let t488_f = fma(t550, t777, fma(t577, t778, fma(t576, t712, t487_f)));
     let t489_f = fma(t471, t774, fma(t518, t775, fma(t546, t776, t488_f)));
     let t490_f = fma(t616 * t718, t778, fma(t363, t772, fma(t418, t773, t489_f)));
     let t491_f = fma(
@@ -7611,285 +7657,285 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t775,
         fma(t618 * t716, t776, fma(t617 * t717, t777, t490_f)),
     );
-    let t492_f = fma(t559, t716, fma(t356, t717, fma(t357, t718, -s1_14) - s7_8));
-    let t493_f = fma(t577, t713, fma(t571, t714, fma(t565, t715, t492_f)));
-    let t494_f = fma(t546, t788, fma(t550, t789, fma(t552, t790, t493_f)));
-    let t495_f = fma(t418, t785, fma(t471, t786, fma(t518, t787, t494_f)));
-    let t496_f = fma(t617 * t717, t789, fma(t616 * t718, t790, fma(t363, t784, t495_f)));
+    let t492_f = fma(t556, t716, fma(t356, t717, fma(t357, t718, -s1_14) - s7_8));
+    let t493_f = fma(t571, t713, fma(t566, t714, fma(t561, t715, t492_f)));
+    let t494_f = fma(t550, t789, fma(t577, t790, fma(p.damping7, t712, t493_f)));
+    let t495_f = fma(t471, t786, fma(t518, t787, fma(t546, t788, t494_f)));
+    let t496_f = fma(t616 * t718, t790, fma(t363, t784, fma(t418, t785, t495_f)));
     let t497_f = fma(
-        t620 * t714,
-        t786,
-        fma(t619 * t715, t787, fma(t618 * t716, t788, t496_f)),
+        t619 * t715,
+        t787,
+        fma(t618 * t716, t788, fma(t617 * t717, t789, t496_f)),
     );
     let t498_f = fma(
-        2.0 * t554,
+        2.0 * t552,
         t728,
-        fma(2.0 * t553, t729, fma(-2.0, s2_9, 2.0 * t549 * t730) - p.q_weight[8]),
+        fma(2.0 * t578, t729, fma(-2.0, s2_9, 2.0 * t549 * t730) - p.q_weight[8]),
     );
     let t499_f = fma(
-        2.0 * t572,
+        2.0 * t567,
         t725,
-        fma(2.0 * t566, t726, fma(2.0 * t560, t727, t498_f)),
+        fma(2.0 * t562, t726, fma(2.0 * t557, t727, t498_f)),
     );
     let t500_f = fma(
         t617 * t729,
         t729,
-        fma(t616 * t730, t730, fma(2.0 * t578, t724, t499_f)),
+        fma(t616 * t730, t730, fma(2.0 * t572, t724, t499_f)),
     );
     let t501_f = fma(
         t620 * t726,
         t726,
         fma(t619 * t727, t727, fma(t618 * t728, t728, t500_f)),
     );
-    let t502_f = fma(t555, t728, fma(t544, t729, fma(t545, t730, -s2_10) - s3_9));
-    let t503_f = fma(t573, t725, fma(t567, t726, fma(t561, t727, t502_f)));
-    let t504_f = fma(t553, t741, fma(t549, t742, fma(t579, t724, t503_f)));
-    let t505_f = fma(t566, t738, fma(t560, t739, fma(t554, t740, t504_f)));
-    let t506_f = fma(t616 * t730, t742, fma(t578, t736, fma(t572, t737, t505_f)));
+    let t502_f = fma(t579, t728, fma(t544, t729, fma(t545, t730, -s2_10) - s3_9));
+    let t503_f = fma(t568, t725, fma(t563, t726, fma(t558, t727, t502_f)));
+    let t504_f = fma(t578, t741, fma(t549, t742, fma(t573, t724, t503_f)));
+    let t505_f = fma(t562, t738, fma(t557, t739, fma(t552, t740, t504_f)));
+    let t506_f = fma(t616 * t730, t742, fma(t572, t736, fma(t567, t737, t505_f)));
     let t507_f = fma(
         t619 * t727,
         t739,
         fma(t618 * t728, t740, fma(t617 * t729, t741, t506_f)),
     );
-    let t508_f = fma(t556, t728, fma(t514, t729, fma(t515, t730, -s2_11) - s4_9));
-    let t509_f = fma(t574, t725, fma(t568, t726, fma(t562, t727, t508_f)));
-    let t510_f = fma(t553, t753, fma(t549, t754, fma(t580, t724, t509_f)));
-    let t511_f = fma(t566, t750, fma(t560, t751, fma(t554, t752, t510_f)));
-    let t512_f = fma(t616 * t730, t754, fma(t578, t748, fma(t572, t749, t511_f)));
+    let t508_f = fma(t553, t728, fma(t514, t729, fma(t515, t730, -s2_11) - s4_9));
+    let t509_f = fma(t569, t725, fma(t564, t726, fma(t580, t727, t508_f)));
+    let t510_f = fma(t578, t753, fma(t549, t754, fma(t574, t724, t509_f)));
+    let t511_f = fma(t562, t750, fma(t557, t751, fma(t552, t752, t510_f)));
+    let t512_f = fma(t616 * t730, t754, fma(t572, t748, fma(t567, t749, t511_f)));
     let t513_f = fma(
         t619 * t727,
         t751,
         fma(t618 * t728, t752, fma(t617 * t729, t753, t512_f)),
     );
-    let t514_f = fma(t557, t728, fma(t466, t729, fma(t467, t730, -s2_12) - s5_9));
-    let t515_f = fma(t575, t725, fma(t569, t726, fma(t563, t727, t514_f)));
-    let t516_f = fma(t553, t765, fma(t549, t766, fma(t581, t724, t515_f)));
-    let t517_f = fma(t566, t762, fma(t560, t763, fma(t554, t764, t516_f)));
-    let t518_f = fma(t616 * t730, t766, fma(t578, t760, fma(t572, t761, t517_f)));
+    let t514_f = fma(t554, t728, fma(t466, t729, fma(t467, t730, -s2_12) - s5_9));
+    let t515_f = fma(t570, t725, fma(t581, t726, fma(t559, t727, t514_f)));
+    let t516_f = fma(t578, t765, fma(t549, t766, fma(t575, t724, t515_f)));
+    let t517_f = fma(t562, t762, fma(t557, t763, fma(t552, t764, t516_f)));
+    let t518_f = fma(t616 * t730, t766, fma(t572, t760, fma(t567, t761, t517_f)));
     let t519_f = fma(
         t619 * t727,
         t763,
         fma(t618 * t728, t764, fma(t617 * t729, t765, t518_f)),
     );
-    let t520_f = fma(t558, t728, fma(t411, t729, fma(t412, t730, -s2_13) - s6_9));
-    let t521_f = fma(t576, t725, fma(t570, t726, fma(t564, t727, t520_f)));
-    let t522_f = fma(t553, t777, fma(t549, t778, fma(t582, t724, t521_f)));
-    let t523_f = fma(t566, t774, fma(t560, t775, fma(t554, t776, t522_f)));
-    let t524_f = fma(t616 * t730, t778, fma(t578, t772, fma(t572, t773, t523_f)));
+    let t520_f = fma(t555, t728, fma(t411, t729, fma(t412, t730, -s2_13) - s6_9));
+    let t521_f = fma(t582, t725, fma(t565, t726, fma(t560, t727, t520_f)));
+    let t522_f = fma(t578, t777, fma(t549, t778, fma(t576, t724, t521_f)));
+    let t523_f = fma(t562, t774, fma(t557, t775, fma(t552, t776, t522_f)));
+    let t524_f = fma(t616 * t730, t778, fma(t572, t772, fma(t567, t773, t523_f)));
     let t525_f = fma(
         t619 * t727,
         t775,
         fma(t618 * t728, t776, fma(t617 * t729, t777, t524_f)),
     );
-    let t526_f = fma(t559, t728, fma(t356, t729, fma(t357, t730, -s2_14) - s7_9));
-    let t527_f = fma(t577, t725, fma(t571, t726, fma(t565, t727, t526_f)));
-    let t528_f = fma(t554, t788, fma(t553, t789, fma(t549, t790, t527_f)));
-    let t529_f = fma(t572, t785, fma(t566, t786, fma(t560, t787, t528_f)));
-    let t530_f = fma(t617 * t729, t789, fma(t616 * t730, t790, fma(t578, t784, t529_f)));
+    let t526_f = fma(t556, t728, fma(t356, t729, fma(t357, t730, -s2_14) - s7_9));
+    let t527_f = fma(t571, t725, fma(t566, t726, fma(t561, t727, t526_f)));
+    let t528_f = fma(t578, t789, fma(t549, t790, fma(p.damping7, t724, t527_f)));
+    let t529_f = fma(t562, t786, fma(t557, t787, fma(t552, t788, t528_f)));
+    let t530_f = fma(t616 * t730, t790, fma(t572, t784, fma(t567, t785, t529_f)));
     let t531_f = fma(
-        t620 * t726,
-        t786,
-        fma(t619 * t727, t787, fma(t618 * t728, t788, t530_f)),
+        t619 * t727,
+        t787,
+        fma(t618 * t728, t788, fma(t617 * t729, t789, t530_f)),
     );
     let t532_f = fma(
-        2.0 * t555,
+        2.0 * t579,
         t740,
         fma(2.0 * t544, t741, fma(-2.0, s3_10, 2.0 * t545 * t742) - p.q_weight[9]),
     );
     let t533_f = fma(
-        2.0 * t573,
+        2.0 * t568,
         t737,
-        fma(2.0 * t567, t738, fma(2.0 * t561, t739, t532_f)),
+        fma(2.0 * t563, t738, fma(2.0 * t558, t739, t532_f)),
     );
     let t534_f = fma(
         t617 * t741,
         t741,
-        fma(t616 * t742, t742, fma(2.0 * t579, t736, t533_f)),
+        fma(t616 * t742, t742, fma(2.0 * t573, t736, t533_f)),
     );
     let t535_f = fma(
         t620 * t738,
         t738,
         fma(t619 * t739, t739, fma(t618 * t740, t740, t534_f)),
     );
-    let t536_f = fma(t556, t740, fma(t514, t741, fma(t515, t742, -s3_11) - s4_10));
-    let t537_f = fma(t574, t737, fma(t568, t738, fma(t562, t739, t536_f)));
-    let t538_f = fma(t544, t753, fma(t545, t754, fma(t580, t736, t537_f)));
-    let t539_f = fma(t567, t750, fma(t561, t751, fma(t555, t752, t538_f)));
-    let t540_f = fma(t616 * t742, t754, fma(t579, t748, fma(t573, t749, t539_f)));
+    let t536_f = fma(t553, t740, fma(t514, t741, fma(t515, t742, -s3_11) - s4_10));
+    let t537_f = fma(t569, t737, fma(t564, t738, fma(t580, t739, t536_f)));
+    let t538_f = fma(t544, t753, fma(t545, t754, fma(t574, t736, t537_f)));
+    let t539_f = fma(t563, t750, fma(t558, t751, fma(t579, t752, t538_f)));
+    let t540_f = fma(t616 * t742, t754, fma(t573, t748, fma(t568, t749, t539_f)));
     let t541_f = fma(
         t619 * t739,
         t751,
         fma(t618 * t740, t752, fma(t617 * t741, t753, t540_f)),
     );
-    let t542_f = fma(t557, t740, fma(t466, t741, fma(t467, t742, -s3_12) - s5_10));
-    let t543_f = fma(t575, t737, fma(t569, t738, fma(t563, t739, t542_f)));
-    let t544_f = fma(t544, t765, fma(t545, t766, fma(t581, t736, t543_f)));
-    let t545_f = fma(t567, t762, fma(t561, t763, fma(t555, t764, t544_f)));
-    let t546_f = fma(t616 * t742, t766, fma(t579, t760, fma(t573, t761, t545_f)));
+    let t542_f = fma(t554, t740, fma(t466, t741, fma(t467, t742, -s3_12) - s5_10));
+    let t543_f = fma(t570, t737, fma(t581, t738, fma(t559, t739, t542_f)));
+    let t544_f = fma(t544, t765, fma(t545, t766, fma(t575, t736, t543_f)));
+    let t545_f = fma(t563, t762, fma(t558, t763, fma(t579, t764, t544_f)));
+    let t546_f = fma(t616 * t742, t766, fma(t573, t760, fma(t568, t761, t545_f)));
     let t547_f = fma(
         t619 * t739,
         t763,
         fma(t618 * t740, t764, fma(t617 * t741, t765, t546_f)),
     );
-    let t548_f = fma(t558, t740, fma(t411, t741, fma(t412, t742, -s3_13) - s6_10));
-    let t549_f = fma(t576, t737, fma(t570, t738, fma(t564, t739, t548_f)));
-    let t550_f = fma(t544, t777, fma(t545, t778, fma(t582, t736, t549_f)));
-    let t551_f = fma(t567, t774, fma(t561, t775, fma(t555, t776, t550_f)));
-    let t552_f = fma(t616 * t742, t778, fma(t579, t772, fma(t573, t773, t551_f)));
+    let t548_f = fma(t555, t740, fma(t411, t741, fma(t412, t742, -s3_13) - s6_10));
+    let t549_f = fma(t582, t737, fma(t565, t738, fma(t560, t739, t548_f)));
+    let t550_f = fma(t544, t777, fma(t545, t778, fma(t576, t736, t549_f)));
+    let t551_f = fma(t563, t774, fma(t558, t775, fma(t579, t776, t550_f)));
+    let t552_f = fma(t616 * t742, t778, fma(t573, t772, fma(t568, t773, t551_f)));
     let t553_f = fma(
         t619 * t739,
         t775,
         fma(t618 * t740, t776, fma(t617 * t741, t777, t552_f)),
     );
-    let t554_f = fma(t559, t740, fma(t356, t741, fma(t357, t742, -s3_14) - s7_10));
-    let t555_f = fma(t577, t737, fma(t571, t738, fma(t565, t739, t554_f)));
-    let t556_f = fma(t555, t788, fma(t544, t789, fma(t545, t790, t555_f)));
-    let t557_f = fma(t573, t785, fma(t567, t786, fma(t561, t787, t556_f)));
-    let t558_f = fma(t617 * t741, t789, fma(t616 * t742, t790, fma(t579, t784, t557_f)));
+    let t554_f = fma(t556, t740, fma(t356, t741, fma(t357, t742, -s3_14) - s7_10));
+    let t555_f = fma(t571, t737, fma(t566, t738, fma(t561, t739, t554_f)));
+    let t556_f = fma(t544, t789, fma(t545, t790, fma(p.damping7, t736, t555_f)));
+    let t557_f = fma(t563, t786, fma(t558, t787, fma(t579, t788, t556_f)));
+    let t558_f = fma(t616 * t742, t790, fma(t573, t784, fma(t568, t785, t557_f)));
     let t559_f = fma(
-        t620 * t738,
-        t786,
-        fma(t619 * t739, t787, fma(t618 * t740, t788, t558_f)),
+        t619 * t739,
+        t787,
+        fma(t618 * t740, t788, fma(t617 * t741, t789, t558_f)),
     );
     let t560_f = fma(
-        2.0 * t556,
+        2.0 * t553,
         t752,
         fma(2.0 * t514, t753, fma(-2.0, s4_11, 2.0 * t515 * t754) - p.q_weight[10]),
     );
     let t561_f = fma(
-        2.0 * t574,
+        2.0 * t569,
         t749,
-        fma(2.0 * t568, t750, fma(2.0 * t562, t751, t560_f)),
+        fma(2.0 * t564, t750, fma(2.0 * t580, t751, t560_f)),
     );
     let t562_f = fma(
         t617 * t753,
         t753,
-        fma(t616 * t754, t754, fma(2.0 * t580, t748, t561_f)),
+        fma(t616 * t754, t754, fma(2.0 * t574, t748, t561_f)),
     );
     let t563_f = fma(
         t620 * t750,
         t750,
         fma(t619 * t751, t751, fma(t618 * t752, t752, t562_f)),
     );
-    let t564_f = fma(t557, t752, fma(t466, t753, fma(t467, t754, -s4_12) - s5_11));
-    let t565_f = fma(t575, t749, fma(t569, t750, fma(t563, t751, t564_f)));
-    let t566_f = fma(t514, t765, fma(t515, t766, fma(t581, t748, t565_f)));
-    let t567_f = fma(t568, t762, fma(t562, t763, fma(t556, t764, t566_f)));
-    let t568_f = fma(t616 * t754, t766, fma(t580, t760, fma(t574, t761, t567_f)));
+    let t564_f = fma(t554, t752, fma(t466, t753, fma(t467, t754, -s4_12) - s5_11));
+    let t565_f = fma(t570, t749, fma(t581, t750, fma(t559, t751, t564_f)));
+    let t566_f = fma(t514, t765, fma(t515, t766, fma(t575, t748, t565_f)));
+    let t567_f = fma(t564, t762, fma(t580, t763, fma(t553, t764, t566_f)));
+    let t568_f = fma(t616 * t754, t766, fma(t574, t760, fma(t569, t761, t567_f)));
     let t569_f = fma(
         t619 * t751,
         t763,
         fma(t618 * t752, t764, fma(t617 * t753, t765, t568_f)),
     );
-    let t570_f = fma(t558, t752, fma(t411, t753, fma(t412, t754, -s4_13) - s6_11));
-    let t571_f = fma(t576, t749, fma(t570, t750, fma(t564, t751, t570_f)));
-    let t572_f = fma(t514, t777, fma(t515, t778, fma(t582, t748, t571_f)));
-    let t573_f = fma(t568, t774, fma(t562, t775, fma(t556, t776, t572_f)));
-    let t574_f = fma(t616 * t754, t778, fma(t580, t772, fma(t574, t773, t573_f)));
+    let t570_f = fma(t555, t752, fma(t411, t753, fma(t412, t754, -s4_13) - s6_11));
+    let t571_f = fma(t582, t749, fma(t565, t750, fma(t560, t751, t570_f)));
+    let t572_f = fma(t514, t777, fma(t515, t778, fma(t576, t748, t571_f)));
+    let t573_f = fma(t564, t774, fma(t580, t775, fma(t553, t776, t572_f)));
+    let t574_f = fma(t616 * t754, t778, fma(t574, t772, fma(t569, t773, t573_f)));
     let t575_f = fma(
         t619 * t751,
         t775,
         fma(t618 * t752, t776, fma(t617 * t753, t777, t574_f)),
     );
-    let t576_f = fma(t559, t752, fma(t356, t753, fma(t357, t754, -s4_14) - s7_11));
-    let t577_f = fma(t577, t749, fma(t571, t750, fma(t565, t751, t576_f)));
-    let t578_f = fma(t556, t788, fma(t514, t789, fma(t515, t790, t577_f)));
-    let t579_f = fma(t574, t785, fma(t568, t786, fma(t562, t787, t578_f)));
-    let t580_f = fma(t617 * t753, t789, fma(t616 * t754, t790, fma(t580, t784, t579_f)));
+    let t576_f = fma(t556, t752, fma(t356, t753, fma(t357, t754, -s4_14) - s7_11));
+    let t577_f = fma(t571, t749, fma(t566, t750, fma(t561, t751, t576_f)));
+    let t578_f = fma(t514, t789, fma(t515, t790, fma(p.damping7, t748, t577_f)));
+    let t579_f = fma(t564, t786, fma(t580, t787, fma(t553, t788, t578_f)));
+    let t580_f = fma(t616 * t754, t790, fma(t574, t784, fma(t569, t785, t579_f)));
     let t581_f = fma(
-        t620 * t750,
-        t786,
-        fma(t619 * t751, t787, fma(t618 * t752, t788, t580_f)),
+        t619 * t751,
+        t787,
+        fma(t618 * t752, t788, fma(t617 * t753, t789, t580_f)),
     );
     let t582_f = fma(
-        2.0 * t557,
+        2.0 * t554,
         t764,
         fma(2.0 * t466, t765, fma(-2.0, s5_12, 2.0 * t467 * t766) - p.q_weight[11]),
     );
     let t583_f = fma(
-        2.0 * t575,
+        2.0 * t570,
         t761,
-        fma(2.0 * t569, t762, fma(2.0 * t563, t763, t582_f)),
+        fma(2.0 * t581, t762, fma(2.0 * t559, t763, t582_f)),
     );
     let t584_f = fma(
         t617 * t765,
         t765,
-        fma(t616 * t766, t766, fma(2.0 * t581, t760, t583_f)),
+        fma(t616 * t766, t766, fma(2.0 * t575, t760, t583_f)),
     );
     let t585_f = fma(
         t620 * t762,
         t762,
         fma(t619 * t763, t763, fma(t618 * t764, t764, t584_f)),
     );
-    let t586_f = fma(t558, t764, fma(t411, t765, fma(t412, t766, -s5_13) - s6_12));
-    let t587_f = fma(t576, t761, fma(t570, t762, fma(t564, t763, t586_f)));
-    let t588_f = fma(t466, t777, fma(t467, t778, fma(t582, t760, t587_f)));
-    let t589_f = fma(t569, t774, fma(t563, t775, fma(t557, t776, t588_f)));
-    let t590_f = fma(t616 * t766, t778, fma(t581, t772, fma(t575, t773, t589_f)));
+    let t586_f = fma(t555, t764, fma(t411, t765, fma(t412, t766, -s5_13) - s6_12));
+    let t587_f = fma(t582, t761, fma(t565, t762, fma(t560, t763, t586_f)));
+    let t588_f = fma(t466, t777, fma(t467, t778, fma(t576, t760, t587_f)));
+    let t589_f = fma(t581, t774, fma(t559, t775, fma(t554, t776, t588_f)));
+    let t590_f = fma(t616 * t766, t778, fma(t575, t772, fma(t570, t773, t589_f)));
     let t591_f = fma(
         t619 * t763,
         t775,
         fma(t618 * t764, t776, fma(t617 * t765, t777, t590_f)),
     );
-    let t592_f = fma(t559, t764, fma(t356, t765, fma(t357, t766, -s5_14) - s7_12));
-    let t593_f = fma(t577, t761, fma(t571, t762, fma(t565, t763, t592_f)));
-    let t594_f = fma(t557, t788, fma(t466, t789, fma(t467, t790, t593_f)));
-    let t595_f = fma(t575, t785, fma(t569, t786, fma(t563, t787, t594_f)));
-    let t596_f = fma(t617 * t765, t789, fma(t616 * t766, t790, fma(t581, t784, t595_f)));
+    let t592_f = fma(t556, t764, fma(t356, t765, fma(t357, t766, -s5_14) - s7_12));
+    let t593_f = fma(t571, t761, fma(t566, t762, fma(t561, t763, t592_f)));
+    let t594_f = fma(t466, t789, fma(t467, t790, fma(p.damping7, t760, t593_f)));
+    let t595_f = fma(t581, t786, fma(t559, t787, fma(t554, t788, t594_f)));
+    let t596_f = fma(t616 * t766, t790, fma(t575, t784, fma(t570, t785, t595_f)));
     let t597_f = fma(
-        t620 * t762,
-        t786,
-        fma(t619 * t763, t787, fma(t618 * t764, t788, t596_f)),
+        t619 * t763,
+        t787,
+        fma(t618 * t764, t788, fma(t617 * t765, t789, t596_f)),
     );
     let t598_f = fma(
-        2.0 * t558,
+        2.0 * t555,
         t776,
         fma(2.0 * t411, t777, fma(-2.0, s6_13, 2.0 * t412 * t778) - p.q_weight[12]),
     );
     let t599_f = fma(
-        2.0 * t576,
+        2.0 * t582,
         t773,
-        fma(2.0 * t570, t774, fma(2.0 * t564, t775, t598_f)),
+        fma(2.0 * t565, t774, fma(2.0 * t560, t775, t598_f)),
     );
     let t600_f = fma(
         t617 * t777,
         t777,
-        fma(t616 * t778, t778, fma(2.0 * t582, t772, t599_f)),
+        fma(t616 * t778, t778, fma(2.0 * t576, t772, t599_f)),
     );
     let t601_f = fma(
         t620 * t774,
         t774,
         fma(t619 * t775, t775, fma(t618 * t776, t776, t600_f)),
     );
-    let t602_f = fma(t559, t776, fma(t356, t777, fma(t357, t778, -s6_14) - s7_13));
-    let t603_f = fma(t577, t773, fma(t571, t774, fma(t565, t775, t602_f)));
-    let t604_f = fma(t558, t788, fma(t411, t789, fma(t412, t790, t603_f)));
-    let t605_f = fma(t576, t785, fma(t570, t786, fma(t564, t787, t604_f)));
-    let t606_f = fma(t617 * t777, t789, fma(t616 * t778, t790, fma(t582, t784, t605_f)));
+    let t602_f = fma(t556, t776, fma(t356, t777, fma(t357, t778, -s6_14) - s7_13));
+    let t603_f = fma(t571, t773, fma(t566, t774, fma(t561, t775, t602_f)));
+    let t604_f = fma(t411, t789, fma(t412, t790, fma(p.damping7, t772, t603_f)));
+    let t605_f = fma(t565, t786, fma(t560, t787, fma(t555, t788, t604_f)));
+    let t606_f = fma(t616 * t778, t790, fma(t576, t784, fma(t582, t785, t605_f)));
     let t607_f = fma(
-        t620 * t774,
-        t786,
-        fma(t619 * t775, t787, fma(t618 * t776, t788, t606_f)),
+        t619 * t775,
+        t787,
+        fma(t618 * t776, t788, fma(t617 * t777, t789, t606_f)),
     );
     let t608_f = fma(
-        2.0 * t559,
+        2.0 * t556,
         t788,
         fma(2.0 * t356, t789, fma(-2.0, s7_14, 2.0 * t357 * t790) - p.q_weight[13]),
     );
     let t609_f = fma(
-        2.0 * t577,
+        2.0 * t571,
         t785,
-        fma(2.0 * t571, t786, fma(2.0 * t565, t787, t608_f)),
+        fma(2.0 * t566, t786, fma(2.0 * t561, t787, t608_f)),
     );
     let t610_f = fma(
-        t618 * t788,
-        t788,
-        fma(t617 * t789, t789, fma(t616 * t790, t790, t609_f)),
+        t617 * t789,
+        t789,
+        fma(t616 * t790, t790, fma(2.0 * p.damping7, t784, t609_f)),
     );
     let t611_f = fma(
-        t621 * t785,
-        t785,
-        fma(t620 * t786, t786, fma(t619 * t787, t787, t610_f)),
+        t620 * t786,
+        t786,
+        fma(t619 * t787, t787, fma(t618 * t788, t788, t610_f)),
     );
     [
         fma(t622 * t628, t628, t228_f),
@@ -7905,7 +7951,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t628, t748, fma(t621 * t629, t749, t250_f)),
         fma(t622 * t628, t760, fma(t621 * t629, t761, t254_f)),
         fma(t622 * t628, t772, fma(t621 * t629, t773, t258_f)),
-        fma(t622 * t628, t784, t262_f),
+        fma(t622 * t628, t784, fma(t621 * t629, t785, t262_f)),
         fma(t622 * t640, t640, t264_f),
         fma(t622 * t640, t652, fma(t621 * t641, t653, fma(t620 * t642, t654, t265_f))),
         fma(t622 * t640, t664, fma(t621 * t641, t665, fma(t620 * t642, t666, t266_f))),
@@ -7918,7 +7964,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t640, t748, fma(t621 * t641, t749, t285_f)),
         fma(t622 * t640, t760, fma(t621 * t641, t761, t289_f)),
         fma(t622 * t640, t772, fma(t621 * t641, t773, t293_f)),
-        fma(t622 * t640, t784, t297_f),
+        fma(t622 * t640, t784, fma(t621 * t641, t785, t297_f)),
         fma(t622 * t652, t652, t299_f),
         fma(t622 * t652, t664, fma(t621 * t653, t665, fma(t620 * t654, t666, t300_f))),
         fma(t622 * t652, t676, fma(t621 * t653, t677, fma(t620 * t654, t678, t301_f))),
@@ -7930,7 +7976,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t652, t748, fma(t621 * t653, t749, t319_f)),
         fma(t622 * t652, t760, fma(t621 * t653, t761, t323_f)),
         fma(t622 * t652, t772, fma(t621 * t653, t773, t327_f)),
-        fma(t622 * t652, t784, t331_f),
+        fma(t622 * t652, t784, fma(t621 * t653, t785, t331_f)),
         fma(t622 * t664, t664, t333_f),
         fma(t622 * t664, t676, fma(t621 * t665, t677, fma(t620 * t666, t678, t334_f))),
         fma(t622 * t664, t688, fma(t621 * t665, t689, fma(t620 * t666, t690, t335_f))),
@@ -7941,7 +7987,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t664, t748, fma(t621 * t665, t749, t352_f)),
         fma(t622 * t664, t760, fma(t621 * t665, t761, t356_f)),
         fma(t622 * t664, t772, fma(t621 * t665, t773, t360_f)),
-        fma(t622 * t664, t784, t364_f),
+        fma(t622 * t664, t784, fma(t621 * t665, t785, t364_f)),
         fma(t622 * t676, t676, t366_f),
         fma(t622 * t676, t688, fma(t621 * t677, t689, fma(t620 * t678, t690, t367_f))),
         fma(t622 * t676, t700, fma(t621 * t677, t701, fma(t620 * t678, t702, t368_f))),
@@ -7951,7 +7997,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t676, t748, fma(t621 * t677, t749, t384_f)),
         fma(t622 * t676, t760, fma(t621 * t677, t761, t388_f)),
         fma(t622 * t676, t772, fma(t621 * t677, t773, t392_f)),
-        fma(t622 * t676, t784, t396_f),
+        fma(t622 * t676, t784, fma(t621 * t677, t785, t396_f)),
         fma(t622 * t688, t688, t398_f),
         fma(t622 * t688, t700, fma(t621 * t689, t701, fma(t620 * t690, t702, t399_f))),
         fma(t622 * t688, t712, fma(t621 * t689, t713, t403_f)),
@@ -7960,7 +8006,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t688, t748, fma(t621 * t689, t749, t415_f)),
         fma(t622 * t688, t760, fma(t621 * t689, t761, t419_f)),
         fma(t622 * t688, t772, fma(t621 * t689, t773, t423_f)),
-        fma(t622 * t688, t784, t427_f),
+        fma(t622 * t688, t784, fma(t621 * t689, t785, t427_f)),
         fma(t622 * t700, t700, t429_f),
         fma(t622 * t700, t712, fma(t621 * t701, t713, t433_f)),
         fma(t622 * t700, t724, fma(t621 * t701, t725, t437_f)),
@@ -7968,35 +8014,35 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t622 * t700, t748, fma(t621 * t701, t749, t445_f)),
         fma(t622 * t700, t760, fma(t621 * t701, t761, t449_f)),
         fma(t622 * t700, t772, fma(t621 * t701, t773, t453_f)),
-        fma(t622 * t700, t784, t457_f),
+        fma(t622 * t700, t784, fma(t621 * t701, t785, t457_f)),
         fma(t622 * t712, t712, fma(t621 * t713, t713, t461_f)),
         fma(t622 * t712, t724, fma(t621 * t713, t725, fma(t620 * t714, t726, t467_f))),
         fma(t622 * t712, t736, fma(t621 * t713, t737, fma(t620 * t714, t738, t473_f))),
         fma(t622 * t712, t748, fma(t621 * t713, t749, fma(t620 * t714, t750, t479_f))),
         fma(t622 * t712, t760, fma(t621 * t713, t761, fma(t620 * t714, t762, t485_f))),
         fma(t622 * t712, t772, fma(t621 * t713, t773, fma(t620 * t714, t774, t491_f))),
-        fma(t622 * t712, t784, fma(t621 * t713, t785, t497_f)),
+        fma(t622 * t712, t784, fma(t621 * t713, t785, fma(t620 * t714, t786, t497_f))),
         fma(t622 * t724, t724, fma(t621 * t725, t725, t501_f)),
         fma(t622 * t724, t736, fma(t621 * t725, t737, fma(t620 * t726, t738, t507_f))),
         fma(t622 * t724, t748, fma(t621 * t725, t749, fma(t620 * t726, t750, t513_f))),
         fma(t622 * t724, t760, fma(t621 * t725, t761, fma(t620 * t726, t762, t519_f))),
         fma(t622 * t724, t772, fma(t621 * t725, t773, fma(t620 * t726, t774, t525_f))),
-        fma(t622 * t724, t784, fma(t621 * t725, t785, t531_f)),
+        fma(t622 * t724, t784, fma(t621 * t725, t785, fma(t620 * t726, t786, t531_f))),
         fma(t622 * t736, t736, fma(t621 * t737, t737, t535_f)),
         fma(t622 * t736, t748, fma(t621 * t737, t749, fma(t620 * t738, t750, t541_f))),
         fma(t622 * t736, t760, fma(t621 * t737, t761, fma(t620 * t738, t762, t547_f))),
         fma(t622 * t736, t772, fma(t621 * t737, t773, fma(t620 * t738, t774, t553_f))),
-        fma(t622 * t736, t784, fma(t621 * t737, t785, t559_f)),
+        fma(t622 * t736, t784, fma(t621 * t737, t785, fma(t620 * t738, t786, t559_f))),
         fma(t622 * t748, t748, fma(t621 * t749, t749, t563_f)),
         fma(t622 * t748, t760, fma(t621 * t749, t761, fma(t620 * t750, t762, t569_f))),
         fma(t622 * t748, t772, fma(t621 * t749, t773, fma(t620 * t750, t774, t575_f))),
-        fma(t622 * t748, t784, fma(t621 * t749, t785, t581_f)),
+        fma(t622 * t748, t784, fma(t621 * t749, t785, fma(t620 * t750, t786, t581_f))),
         fma(t622 * t760, t760, fma(t621 * t761, t761, t585_f)),
         fma(t622 * t760, t772, fma(t621 * t761, t773, fma(t620 * t762, t774, t591_f))),
-        fma(t622 * t760, t784, fma(t621 * t761, t785, t597_f)),
+        fma(t622 * t760, t784, fma(t621 * t761, t785, fma(t620 * t762, t786, t597_f))),
         fma(t622 * t772, t772, fma(t621 * t773, t773, t601_f)),
-        fma(t622 * t772, t784, fma(t621 * t773, t785, t607_f)),
-        fma(t622 * t784, t784, t611_f),
+        fma(t622 * t772, t784, fma(t621 * t773, t785, fma(t620 * t774, t786, t607_f))),
+        fma(t622 * t784, t784, fma(t621 * t785, t785, t611_f)),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

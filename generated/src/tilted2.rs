@@ -41,6 +41,8 @@ pub struct Params {
     pub i1yz: f64,
     /// `i1zz` (model default 0.00502483219254516).
     pub i1zz: f64,
+    /// `armature1` (model default 0.01).
+    pub armature1: f64,
     /// `o2x` (model default 0.1).
     pub o2x: f64,
     /// `o2z` (model default 0.4).
@@ -71,6 +73,8 @@ pub struct Params {
     pub i2yz: f64,
     /// `i2zz` (model default 0.0021).
     pub i2zz: f64,
+    /// `armature2` (model default 0.02).
+    pub armature2: f64,
     /// diag(Q), the state weight of eq. 13.
     pub q_weight: [f64; STATE],
     /// diag(R), the input weight of eq. 13 (entries > 0).
@@ -90,6 +94,7 @@ impl Default for Params {
             i1yy: 0.04760016780745484,
             i1yz: 0.0002823212366975176,
             i1zz: 0.00502483219254516,
+            armature1: 0.01,
             o2x: 0.1,
             o2z: 0.4,
             yaw2: 0.2,
@@ -105,6 +110,7 @@ impl Default for Params {
             i2yy: 0.014070588235294116,
             i2yz: 0.0,
             i2zz: 0.0021,
+            armature2: 0.02,
             q_weight: [100.0, 100.0, 1.0, 1.0],
             r_weight: [0.14, 2.8],
         }
@@ -194,7 +200,11 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
     let t4_f = fma(
         p.a2z * t3,
         fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
-        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+        fma(
+            p.m2,
+            fma(t9, t9, fma(t8, t8, t7 * t7)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
+        ),
     );
     [
         [
@@ -210,12 +220,15 @@ pub fn mass_matrix(p: &Params, q: &[f64; DOF]) -> [[f64; DOF]; DOF] {
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t11), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t11), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         ],
     ]
@@ -679,7 +692,11 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let t4_f = fma(
         p.a2z * t3,
         fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
-        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+        fma(
+            p.m2,
+            fma(t9, t9, fma(t8, t8, t7 * t7)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
+        ),
     );
     [
         fma(
@@ -695,12 +712,15 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t11), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t11), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
             v[1],
             t10 * v[0],
@@ -861,7 +881,7 @@ pub fn state_matrices(
         fma(
             p.m2,
             fma(t11, t11, fma(t10, t10, t9 * t9)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
     let t33 = fma(t5, t15, fma(t4, t14, t8_f));
@@ -886,12 +906,15 @@ pub fn state_matrices(
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         );
     let t37 = -t35;
@@ -1079,7 +1102,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         fma(
             p.m2,
             fma(t11, t11, fma(t10, t10, t9 * t9)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
     let t33 = fma(t5, t15, fma(t4, t14, t8_f));
@@ -1131,12 +1154,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         ))
         * fma(
@@ -1340,7 +1366,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(
             p.m2,
             fma(t11, t11, fma(t10, t10, t9 * t9)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
     let t35 = fma(t5, t15, fma(t4, t14, t9_f));
@@ -1365,12 +1391,15 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         );
     let t39 = 1.0 / p.r_weight[0];
@@ -1489,7 +1518,11 @@ pub fn control(
     let t4_f = fma(
         p.a2z * t3,
         fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
-        fma(p.m2, fma(t9, t9, fma(t8, t8, t7 * t7)), fma(p.m1 * p.c1x, p.c1x, p.i1zz)),
+        fma(
+            p.m2,
+            fma(t9, t9, fma(t8, t8, t7 * t7)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
+        ),
     );
     let t11 = fma(
         t5,
@@ -1528,12 +1561,15 @@ pub fn control(
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t10), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t10), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         )) * fma(-t13, t18, t5_f);
     [
@@ -1716,7 +1752,7 @@ pub fn riccati_jacobian_s(
         fma(
             p.m2,
             fma(t11, t11, fma(t10, t10, t9 * t9)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
     let t33 = fma(t5, t15, fma(t4, t14, t8_f));
@@ -1741,12 +1777,15 @@ pub fn riccati_jacobian_s(
             fma(
                 p.a2z * p.a2z,
                 fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                p.a2y
-                    * fma(
+                fma(
+                    p.a2y,
+                    fma(
                         2.0 * p.a2z,
                         fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                         p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
                     ),
+                    p.armature2,
+                ),
             ),
         );
     let t37 = -t35;
@@ -2041,7 +2080,7 @@ pub fn riccati_jacobian_x(
         fma(
             p.m2,
             fma(t32, t32, fma(t30, t30, t21 * t21)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ) + t43,
     );
     let t68 = fma(t6, t39, t5_f);
@@ -2053,12 +2092,15 @@ pub fn riccati_jacobian_x(
         fma(
             p.a2z * p.a2z,
             fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
-            p.a2y
-                * fma(
+            fma(
+                p.a2y,
+                fma(
                     2.0 * p.a2z,
                     fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                     p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
                 ),
+                p.armature2,
+            ),
         ),
     );
     let t72 = 1.0 / t71;
@@ -2370,7 +2412,7 @@ pub fn dynamics_jacobian(
         fma(
             p.m2,
             fma(t32, t32, fma(t30, t30, t21 * t21)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ) + t43,
     );
     let t70 = fma(t6, t39, t5_f);
@@ -2382,12 +2424,15 @@ pub fn dynamics_jacobian(
         fma(
             p.a2z * p.a2z,
             fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
-            p.a2y
-                * fma(
+            fma(
+                p.a2y,
+                fma(
                     2.0 * p.a2z,
                     fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                     p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
                 ),
+                p.armature2,
+            ),
         ),
     );
     let t74 = 1.0 / t73;
@@ -2655,7 +2700,7 @@ pub fn control_jacobian(
         fma(
             p.m2,
             fma(t11, t11, fma(t10, t10, t9 * t9)),
-            fma(p.m1 * p.c1x, p.c1x, p.i1zz),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
     let t26 = fma(t5, t15, fma(t4, t14, t7_f));
@@ -2667,12 +2712,15 @@ pub fn control_jacobian(
         fma(
             p.a2z * p.a2z,
             fma(p.m2, fma(p.c2y, p.c2y, t20), p.i2zz),
-            p.a2y
-                * fma(
+            fma(
+                p.a2y,
+                fma(
                     2.0 * p.a2z,
                     fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
                     p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t20), p.i2yy),
                 ),
+                p.armature2,
+            ),
         ),
     );
     let t30 = 1.0 / t29;

@@ -53,6 +53,8 @@ pub struct Params {
     pub i1yz: f64,
     /// `i1zz` (model default 0.00083936).
     pub i1zz: f64,
+    /// `damping1` (model default 1.0).
+    pub damping1: f64,
     /// `o2z` (model default 0.045).
     pub o2z: f64,
     /// `m2` (model default 1.19132258).
@@ -75,6 +77,8 @@ pub struct Params {
     pub i2yz: f64,
     /// `i2zz` (model default 0.02466114).
     pub i2zz: f64,
+    /// `damping2` (model default 2.0).
+    pub damping2: f64,
     /// `o3x` (model default -0.35).
     pub o3x: f64,
     /// `m3` (model default 0.83940874).
@@ -97,6 +101,8 @@ pub struct Params {
     pub i3yz: f64,
     /// `i3zz` (model default 0.00886621).
     pub i3zz: f64,
+    /// `damping3` (model default 1.0).
+    pub damping3: f64,
     /// `o4x` (model default 0.218).
     pub o4x: f64,
     /// `o4z` (model default 0.057).
@@ -121,6 +127,8 @@ pub struct Params {
     pub i4yz: f64,
     /// `i4zz` (model default 0.00097912).
     pub i4zz: f64,
+    /// `damping4` (model default 1.0).
+    pub damping4: f64,
     /// `o5x` (model default 0.07).
     pub o5x: f64,
     /// `m5` (model default 0.38938492).
@@ -141,6 +149,8 @@ pub struct Params {
     pub i5yz: f64,
     /// `i5zz` (model default 0.0005386).
     pub i5zz: f64,
+    /// `damping5` (model default 1.0).
+    pub damping5: f64,
     /// `o6x` (model default 0.0492).
     pub o6x: f64,
     /// `m6` (model default 1.09100764).
@@ -163,6 +173,8 @@ pub struct Params {
     pub i6yz: f64,
     /// `i6zz` (model default 0.002552731641151962).
     pub i6zz: f64,
+    /// `damping6` (model default 1.0).
+    pub damping6: f64,
     /// diag(Q), the state weight of eq. 13.
     pub q_weight: [f64; STATE],
     /// diag(R), the input weight of eq. 13 (entries > 0).
@@ -184,6 +196,7 @@ impl Default for Params {
             i1yy: 0.00071931,
             i1yz: 0.0000005,
             i1zz: 0.00083936,
+            damping1: 1.0,
             o2z: 0.045,
             m2: 1.19132258,
             c2x: -0.11012601,
@@ -195,6 +208,7 @@ impl Default for Params {
             i2yy: 0.02429457,
             i2yz: -0.0000021,
             i2zz: 0.02466114,
+            damping2: 2.0,
             o3x: -0.35,
             m3: 0.83940874,
             c3x: 0.10609208,
@@ -206,6 +220,7 @@ impl Default for Params {
             i3yy: 0.00954238,
             i3yz: -0.00001332,
             i3zz: 0.00886621,
+            damping3: 1.0,
             o4x: 0.218,
             o4z: 0.057,
             m4: 0.56404563,
@@ -218,6 +233,7 @@ impl Default for Params {
             i4yy: 0.00092996,
             i4yz: -0.00000596,
             i4zz: 0.00097912,
+            damping4: 1.0,
             o5x: 0.07,
             m5: 0.38938492,
             c5x: 0.03121533,
@@ -228,6 +244,7 @@ impl Default for Params {
             i5yy: 0.00055896,
             i5yz: -0.00000013,
             i5zz: 0.0005386,
+            damping5: 1.0,
             o6x: 0.0492,
             m6: 1.09100764,
             c6x: 0.0826163358321378,
@@ -239,6 +256,7 @@ impl Default for Params {
             i6yy: 0.0024893895430437235,
             i6yz: -0.0000014293035634933877,
             i6zz: 0.002552731641151962,
+            damping6: 1.0,
             q_weight: [
                 100.0,
                 100.0,
@@ -971,10 +989,10 @@ pub fn coriolis_matrix(
     let t28_f = fma(
         t63,
         t314,
-        fma(t69, t308, fma(t67, fma(t63, t293, t296), t313 + t320)),
+        fma(t69, t308, fma(t67, fma(t63, t293, t296), p.damping3 + t313 + t320)),
     );
     let t29_f = fma(t63, t291, fma(t69, t281, fma(t67, t280, t290 + t321)));
-    let t30_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, t290 + t321)));
+    let t30_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, p.damping4 + t290 + t321)));
     let t31_f = fma(t69, t250, fma(t68, t249, fma(t67, t248, t262 + t322)));
     let t32_f = fma(t91, t250, fma(t90, t249, fma(t89, t248, t262 + t322)));
     let t33_f = fma(t163, t180, fma(t160, t185, fma(t159, t184, t158 * t183)));
@@ -999,8 +1017,9 @@ pub fn coriolis_matrix(
     );
     [
         [
-            0.5
-                * fma(
+            fma(
+                0.5,
+                fma(
                     2.0 * p.m1,
                     fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                     fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
@@ -1008,6 +1027,8 @@ pub fn coriolis_matrix(
                             + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
                                 + t244)),
                 ),
+                p.damping1,
+            ),
             fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
             fma(0.5, t312, t24_f),
             fma(0.5, t286, t25_f),
@@ -1022,10 +1043,8 @@ pub fn coriolis_matrix(
                 fma(
                     t50,
                     -t315,
-                    fma(
-                        t48,
-                        t56 + t297,
-                        fma(
+                    fma(t48, t56 + t297, p.damping2)
+                        + fma(
                             -0.5,
                             -t45 * t317,
                             0.5
@@ -1036,7 +1055,6 @@ pub fn coriolis_matrix(
                                         + t302,
                                 ),
                         ),
-                    ),
                 ),
             ),
             fma(t45, fma(t67, t293, fma(0.5, t307, 0.5 * t301)), fma(0.5, t311, t27_f)),
@@ -1069,12 +1087,15 @@ pub fn coriolis_matrix(
             fma(t45, t263, fma(t50, t250, fma(t49, t249, t262 + t322))),
             fma(t16, t264, fma(t63, t263, t31_f)),
             fma(t22, t264, fma(t85, t263, t32_f)),
-            dq6
-                * fma(
+            fma(
+                dq6,
+                fma(
                     0.5 * t8,
                     fma(-2.0 * t8, t44, t7 * t43),
                     0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                 ),
+                p.damping5,
+            ),
             fma(
                 t107,
                 fma(0.5, t224, t34_f),
@@ -1091,7 +1112,7 @@ pub fn coriolis_matrix(
             fma(t16, t233, fma(t63, t232, t35_f)),
             fma(t22, t233, fma(t85, t232, t36_f)),
             fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t40_f)),
-            0.0,
+            p.damping6,
         ],
     ]
 }
@@ -1616,15 +1637,18 @@ pub fn coriolis_times(
             fma(
                 fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
                 v[1],
-                (0.5
-                    * fma(
+                fma(
+                    0.5,
+                    fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                         fma(-2.0 * t52, t61, fma(-2.0 * dq2, t54, 2.0 * t62))
                             + (fma(-2.0 * t71, t83, fma(-2.0 * t64, t73, 2.0 * t84))
                                 + (fma(-2.0 * t93, t105, fma(-2.0 * t86, t95, 2.0 * t106))
                                     + t244)),
-                    )) * v[0],
+                    ),
+                    p.damping1,
+                ) * v[0],
             ),
         ),
     );
@@ -1642,10 +1666,8 @@ pub fn coriolis_times(
                     fma(
                         t50,
                         -t315,
-                        fma(
-                            t48,
-                            t56 + t297,
-                            fma(
+                        fma(t48, t56 + t297, p.damping2)
+                            + fma(
                                 -0.5,
                                 -t45 * t317,
                                 0.5
@@ -1656,7 +1678,6 @@ pub fn coriolis_times(
                                             + t302,
                                     ),
                             ),
-                        ),
                     ),
                 ),
                 v[1],
@@ -1667,7 +1688,7 @@ pub fn coriolis_times(
     let t30_f = fma(
         t63,
         t314,
-        fma(t69, t308, fma(t67, fma(t63, t293, t296), t313 + t320)),
+        fma(t69, t308, fma(t67, fma(t63, t293, t296), p.damping3 + t313 + t320)),
     );
     let t31_f = fma(
         fma(
@@ -1687,7 +1708,7 @@ pub fn coriolis_times(
         ),
     );
     let t32_f = fma(t63, t291, fma(t69, t281, fma(t67, t280, t290 + t321)));
-    let t33_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, t290 + t321)));
+    let t33_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, p.damping4 + t290 + t321)));
     let t34_f = fma(
         fma(t22, t292, t33_f),
         v[3],
@@ -1778,17 +1799,28 @@ pub fn coriolis_times(
             ),
             v[5],
             fma(
-                dq6
-                    * fma(
+                fma(
+                    dq6,
+                    fma(
                         0.5 * t8,
                         fma(-2.0 * t8, t44, t7 * t43),
                         0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                     ),
+                    p.damping5,
+                ),
                 v[4],
                 t39_f,
             ),
         ),
-        fma(fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t45_f)), v[4], t46_f),
+        fma(
+            p.damping6,
+            v[5],
+            fma(
+                fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t45_f)),
+                v[4],
+                t46_f,
+            ),
+        ),
     ]
 }
 /// M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M.
@@ -2570,157 +2602,158 @@ pub fn state_matrices(
                         t25 * fma(p.i4xz, t26, p.i4xx * t25),
                     ) + t106,
                 ) + t252)));
-    let t348 = 0.5
-        * fma(
-            2.0 * p.m1,
-            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-            fma(-2.0 * t54, t67, fma(-2.0 * dq2, t57, 2.0 * t68))
-                + (fma(-2.0 * t77, t90, fma(-2.0 * t70, t79, 2.0 * t91))
-                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
-        );
-    let t349 = t50 * fma(t18, t315, t317);
-    let t350 = t50 * fma(t24, t283, t285);
-    let t351 = t50 * t260;
-    let t352 = t50 * t218;
-    let t353 = 1.0 / t347;
-    let t354 = fma(
+    let t348 = t50 * fma(t18, t315, t317);
+    let t349 = t50 * fma(t24, t283, t285);
+    let t350 = t50 * t260;
+    let t351 = t50 * t218;
+    let t352 = 1.0 / t347;
+    let t353 = fma(
         -t47,
         t59 + t315,
         fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t320,
-    ) * t353;
-    let t355 = fma(-t69, t315, t320) * t353;
-    let t356 = fma(-t92, t283, t288) * t353;
-    let t357 = t262 * t353;
-    let t358 = t220 * t353;
-    let t359 = fma(
-        -t347 * t354,
-        t354,
+    ) * t352;
+    let t354 = fma(-t69, t315, t320) * t352;
+    let t355 = fma(-t92, t283, t288) * t352;
+    let t356 = t262 * t352;
+    let t357 = t220 * t352;
+    let t358 = fma(
+        -t347 * t353,
+        t353,
         fma(
             t47,
             fma(t47, p.m2 + t313, t341),
             fma(t47, t341, fma(-p.c2y, t59, p.i2yy + t61) + t319),
         ),
     );
-    let t360 = 1.0 / t359;
-    let t361 = t360 * fma(-t347 * t354, t355, fma(t47, t331, t330));
-    let t362 = t360 * fma(-t347 * t354, t356, fma(t47, t299, t298));
-    let t363 = t360 * fma(-t347 * t354, t357, fma(t47, t263, t261));
-    let t364 = t360 * fma(-t347 * t354, t358, fma(t47, t221, t219));
-    let t29_f = fma(-t347 * t355, t355, fma(t18, t332, fma(t69, t331, t330)));
-    let t365 = fma(-t359 * t361, t361, t29_f);
-    let t366 = 1.0 / t365;
-    let t30_f = fma(-t347 * t355, t356, fma(t18, t300, fma(t69, t299, t298)));
-    let t367 = t366 * fma(-t359 * t361, t362, t30_f);
-    let t31_f = fma(-t347 * t355, t357, fma(t18, t265, fma(t69, t263, t261)));
-    let t368 = t366 * fma(-t359 * t361, t363, t31_f);
-    let t32_f = fma(-t347 * t355, t358, fma(t18, t223, fma(t69, t221, t219)));
-    let t369 = t366 * fma(-t359 * t361, t364, t32_f);
-    let t33_f = fma(-t347 * t356, t356, fma(t24, t300, fma(t92, t299, t298)));
-    let t370 = fma(-t365 * t367, t367, fma(-t359 * t362, t362, t33_f));
-    let t371 = 1.0 / t370;
-    let t34_f = fma(-t347 * t356, t357, fma(t24, t265, fma(t92, t263, t261)));
-    let t372 = t371 * fma(-t365 * t367, t368, fma(-t359 * t362, t363, t34_f));
-    let t35_f = fma(-t347 * t356, t358, fma(t24, t223, fma(t92, t221, t219)));
-    let t373 = t371 * fma(-t365 * t367, t369, fma(-t359 * t362, t364, t35_f));
-    let t36_f = fma(-t347 * t357, t357, fma(t115, t264, fma(t26, t262, t23 * t260)));
-    let t374 = fma(
-        -t370 * t372,
-        t372,
-        fma(-t365 * t368, t368, fma(-t359 * t363, t363, t36_f)),
+    let t359 = 1.0 / t358;
+    let t360 = t359 * fma(-t347 * t353, t354, fma(t47, t331, t330));
+    let t361 = t359 * fma(-t347 * t353, t355, fma(t47, t299, t298));
+    let t362 = t359 * fma(-t347 * t353, t356, fma(t47, t263, t261));
+    let t363 = t359 * fma(-t347 * t353, t357, fma(t47, t221, t219));
+    let t29_f = fma(-t347 * t354, t354, fma(t18, t332, fma(t69, t331, t330)));
+    let t364 = fma(-t358 * t360, t360, t29_f);
+    let t365 = 1.0 / t364;
+    let t30_f = fma(-t347 * t354, t355, fma(t18, t300, fma(t69, t299, t298)));
+    let t366 = t365 * fma(-t358 * t360, t361, t30_f);
+    let t31_f = fma(-t347 * t354, t356, fma(t18, t265, fma(t69, t263, t261)));
+    let t367 = t365 * fma(-t358 * t360, t362, t31_f);
+    let t32_f = fma(-t347 * t354, t357, fma(t18, t223, fma(t69, t221, t219)));
+    let t368 = t365 * fma(-t358 * t360, t363, t32_f);
+    let t33_f = fma(-t347 * t355, t355, fma(t24, t300, fma(t92, t299, t298)));
+    let t369 = fma(-t364 * t366, t366, fma(-t358 * t361, t361, t33_f));
+    let t370 = 1.0 / t369;
+    let t34_f = fma(-t347 * t355, t356, fma(t24, t265, fma(t92, t263, t261)));
+    let t371 = t370 * fma(-t364 * t366, t367, fma(-t358 * t361, t362, t34_f));
+    let t35_f = fma(-t347 * t355, t357, fma(t24, t223, fma(t92, t221, t219)));
+    let t372 = t370 * fma(-t364 * t366, t368, fma(-t358 * t361, t363, t35_f));
+    let t36_f = fma(-t347 * t356, t356, fma(t115, t264, fma(t26, t262, t23 * t260)));
+    let t373 = fma(
+        -t369 * t371,
+        t371,
+        fma(-t364 * t367, t367, fma(-t358 * t362, t362, t36_f)),
     );
-    let t375 = 1.0 / t374;
-    let t37_f = fma(-t347 * t357, t358, fma(t115, t222, fma(t26, t220, t23 * t218)));
-    let t376 = t375
+    let t374 = 1.0 / t373;
+    let t37_f = fma(-t347 * t356, t357, fma(t115, t222, fma(t26, t220, t23 * t218)));
+    let t375 = t374
         * fma(
-            -t370 * t372,
-            t373,
-            fma(-t365 * t368, t369, fma(-t359 * t363, t364, t37_f)),
+            -t369 * t371,
+            t372,
+            fma(-t364 * t367, t368, fma(-t358 * t362, t363, t37_f)),
         );
     let t38_f = fma(
-        -t359 * t364,
-        t364,
-        fma(-t347 * t358, t358, fma(p.m6, t9 + t10, p.i6xx)),
+        -t358 * t363,
+        t363,
+        fma(-t347 * t357, t357, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t377 = 1.0
+    let t376 = 1.0
         / fma(
-            -t374 * t376,
-            t376,
-            fma(-t370 * t373, t373, fma(-t365 * t369, t369, t38_f)),
+            -t373 * t375,
+            t375,
+            fma(-t369 * t372, t372, fma(-t364 * t368, t368, t38_f)),
         );
-    let t378 = -t354;
-    let t379 = fma(-t361, t378, -t355);
-    let t380 = -t361;
-    let t381 = fma(-t367, t379, fma(-t362, t378, -t356));
-    let t382 = fma(-t367, t380, -t362);
-    let t383 = -t367;
-    let t384 = fma(-t372, t381, fma(-t368, t379, fma(-t363, t378, -t357)));
-    let t385 = fma(-t372, t382, fma(-t368, t380, -t363));
-    let t386 = fma(-t372, t383, -t368);
-    let t387 = -t372;
-    let t39_f = fma(-t373, t381, fma(-t369, t379, fma(-t364, t378, -t358)));
-    let t388 = fma(-t376, t384, t39_f);
-    let t389 = fma(-t376, t385, fma(-t373, t382, fma(-t369, t380, -t364)));
-    let t390 = fma(-t376, t386, fma(-t373, t383, -t369));
-    let t391 = fma(-t376, t387, -t373);
-    let t392 = -t376;
+    let t377 = -t353;
+    let t378 = fma(-t360, t377, -t354);
+    let t379 = -t360;
+    let t380 = fma(-t366, t378, fma(-t361, t377, -t355));
+    let t381 = fma(-t366, t379, -t361);
+    let t382 = -t366;
+    let t383 = fma(-t371, t380, fma(-t367, t378, fma(-t362, t377, -t356)));
+    let t384 = fma(-t371, t381, fma(-t367, t379, -t362));
+    let t385 = fma(-t371, t382, -t367);
+    let t386 = -t371;
+    let t39_f = fma(-t372, t380, fma(-t368, t378, fma(-t363, t377, -t357)));
+    let t387 = fma(-t375, t383, t39_f);
+    let t388 = fma(-t375, t384, fma(-t372, t381, fma(-t368, t379, -t363)));
+    let t389 = fma(-t375, t385, fma(-t372, t382, -t368));
+    let t390 = fma(-t375, t386, -t372);
+    let t391 = -t375;
     let t40_f = fma(
-        t375 * t384,
-        t385,
-        fma(t371 * t381, t382, fma(t366 * t379, t380, t360 * t378)),
+        t374 * t383,
+        t384,
+        fma(t370 * t380, t381, fma(t365 * t378, t379, t359 * t377)),
     );
-    let t393 = fma(t377 * t388, t389, t40_f);
-    let t394 = fma(
-        t377 * t388,
-        t390,
-        fma(t375 * t384, t386, fma(t371 * t381, t383, t366 * t379)),
+    let t392 = fma(t376 * t387, t388, t40_f);
+    let t393 = fma(
+        t376 * t387,
+        t389,
+        fma(t374 * t383, t385, fma(t370 * t380, t382, t365 * t378)),
     );
-    let t395 = fma(t377 * t388, t391, fma(t375 * t384, t387, t371 * t381));
-    let t396 = fma(t377 * t388, t392, t375 * t384);
-    let t397 = t377 * t388;
-    let t398 = fma(
-        t377 * t389,
-        t390,
-        fma(t375 * t385, t386, fma(t371 * t382, t383, t366 * t380)),
+    let t394 = fma(t376 * t387, t390, fma(t374 * t383, t386, t370 * t380));
+    let t395 = fma(t376 * t387, t391, t374 * t383);
+    let t396 = t376 * t387;
+    let t397 = fma(
+        t376 * t388,
+        t389,
+        fma(t374 * t384, t385, fma(t370 * t381, t382, t365 * t379)),
     );
-    let t399 = fma(t377 * t389, t391, fma(t375 * t385, t387, t371 * t382));
-    let t400 = fma(t377 * t389, t392, t375 * t385);
-    let t401 = t377 * t389;
-    let t402 = fma(t377 * t390, t391, fma(t375 * t386, t387, t371 * t383));
-    let t403 = fma(t377 * t390, t392, t375 * t386);
-    let t404 = t377 * t390;
-    let t405 = fma(t377 * t391, t392, t375 * t387);
-    let t406 = t377 * t391;
-    let t407 = t377 * t392;
-    let t408 = fma(-t348, t354, fma(-0.5, t345, 0.5 * t344));
-    let t409 = fma(-t361, t408, fma(-t348, t355, fma(-0.5, t336, 0.5 * t334)));
+    let t398 = fma(t376 * t388, t390, fma(t374 * t384, t386, t370 * t381));
+    let t399 = fma(t376 * t388, t391, t374 * t384);
+    let t400 = t376 * t388;
+    let t401 = fma(t376 * t389, t390, fma(t374 * t385, t386, t370 * t382));
+    let t402 = fma(t376 * t389, t391, t374 * t385);
+    let t403 = t376 * t389;
+    let t404 = fma(t376 * t390, t391, t374 * t386);
+    let t405 = t376 * t390;
+    let t406 = t376 * t391;
+    let t407 = fma(
+        0.5,
+        fma(
+            2.0 * p.m1,
+            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+            fma(-2.0 * t54, t67, fma(-2.0 * dq2, t57, 2.0 * t68))
+                + (fma(-2.0 * t77, t90, fma(-2.0 * t70, t79, 2.0 * t91))
+                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
+        ),
+        p.damping1,
+    );
+    let t408 = fma(-t353, t407, fma(-0.5, t345, 0.5 * t344));
+    let t409 = fma(-t360, t408, fma(-t354, t407, fma(-0.5, t336, 0.5 * t334)));
     let t410 = fma(
-        -t367,
+        -t366,
         t409,
-        fma(-t362, t408, fma(-t348, t356, fma(-0.5, t305, 0.5 * t302))),
+        fma(-t361, t408, fma(-t355, t407, fma(-0.5, t305, 0.5 * t302))),
     );
     let t41_f = fma(
-        -t368,
+        -t367,
         t409,
-        fma(-t363, t408, fma(-t348, t357, fma(-0.5, t271, 0.5 * t267))),
+        fma(-t362, t408, fma(-t356, t407, fma(-0.5, t271, 0.5 * t267))),
     );
-    let t411 = fma(-t372, t410, t41_f);
-    let t42_f = fma(-t369, t409, fma(-t364, t408, fma(-t348, t358, t241)));
-    let t412 = t377 * fma(-t376, t411, fma(-t373, t410, t42_f));
-    let t413 = fma(-t376, t412, t375 * t411);
-    let t414 = fma(-t373, t412, fma(-t372, t413, t371 * t410));
-    let t415 = fma(-t369, t412, fma(-t368, t413, fma(-t367, t414, t366 * t409)));
-    let t43_f = fma(-t363, t413, fma(-t362, t414, fma(-t361, t415, t360 * t408)));
-    let t416 = fma(-t364, t412, t43_f);
+    let t411 = fma(-t371, t410, t41_f);
+    let t42_f = fma(-t368, t409, fma(-t363, t408, fma(-t357, t407, t241)));
+    let t412 = t376 * fma(-t375, t411, fma(-t372, t410, t42_f));
+    let t413 = fma(-t375, t412, t374 * t411);
+    let t414 = fma(-t372, t412, fma(-t371, t413, t370 * t410));
+    let t415 = fma(-t368, t412, fma(-t367, t413, fma(-t366, t414, t365 * t409)));
+    let t43_f = fma(-t362, t413, fma(-t361, t414, fma(-t360, t415, t359 * t408)));
+    let t416 = fma(-t363, t412, t43_f);
     let t44_f = fma(
         t47,
         fma(-0.5, t343, 0.5 * t342),
         fma(
             t52,
             -t340,
-            fma(
-                t50,
-                t62 + t317,
-                fma(
+            fma(t50, t62 + t317, p.damping2)
+                + fma(
                     -0.5,
                     -t47 * t343,
                     0.5
@@ -2730,102 +2763,100 @@ pub fn state_matrices(
                             fma(-2.0 * p.c2y, t66, fma(2.0, t68, 2.0 * dq1 * t56)) + t324,
                         ),
                 ),
-            ),
         ),
     );
-    let t417 = fma(-t346, t354, t44_f);
-    let t45_f = fma(-t346, t355, fma(t47, t339, fma(t52, t332, t338 + t349)));
-    let t418 = fma(-t361, t417, t45_f);
-    let t46_f = fma(-t346, t356, fma(t47, t311, fma(t52, t300, t310 + t350)));
-    let t419 = fma(-t367, t418, fma(-t362, t417, t46_f));
-    let t47_f = fma(t47, t279, fma(t52, t265, fma(t51, t264, t278 + t351)));
-    let t48_f = fma(-t368, t418, fma(-t363, t417, fma(-t346, t357, t47_f)));
-    let t420 = fma(-t372, t419, t48_f);
-    let t49_f = fma(t47, t242, fma(t52, t223, fma(t51, t222, t240 + t352)));
-    let t50_f = fma(-t369, t418, fma(-t364, t417, fma(-t346, t358, t49_f)));
-    let t421 = t377 * fma(-t376, t420, fma(-t373, t419, t50_f));
-    let t422 = fma(-t376, t421, t375 * t420);
-    let t423 = fma(-t373, t421, fma(-t372, t422, t371 * t419));
-    let t424 = fma(-t369, t421, fma(-t368, t422, fma(-t367, t423, t366 * t418)));
-    let t51_f = fma(-t363, t422, fma(-t362, t423, fma(-t361, t424, t360 * t417)));
-    let t425 = fma(-t364, t421, t51_f);
+    let t417 = fma(-t346, t353, t44_f);
+    let t45_f = fma(-t346, t354, fma(t47, t339, fma(t52, t332, t338 + t348)));
+    let t418 = fma(-t360, t417, t45_f);
+    let t46_f = fma(-t346, t355, fma(t47, t311, fma(t52, t300, t310 + t349)));
+    let t419 = fma(-t366, t418, fma(-t361, t417, t46_f));
+    let t47_f = fma(t47, t279, fma(t52, t265, fma(t51, t264, t278 + t350)));
+    let t48_f = fma(-t367, t418, fma(-t362, t417, fma(-t346, t356, t47_f)));
+    let t420 = fma(-t371, t419, t48_f);
+    let t49_f = fma(t47, t242, fma(t52, t223, fma(t51, t222, t240 + t351)));
+    let t50_f = fma(-t368, t418, fma(-t363, t417, fma(-t346, t357, t49_f)));
+    let t421 = t376 * fma(-t375, t420, fma(-t372, t419, t50_f));
+    let t422 = fma(-t375, t421, t374 * t420);
+    let t423 = fma(-t372, t421, fma(-t371, t422, t370 * t419));
+    let t424 = fma(-t368, t421, fma(-t367, t422, fma(-t366, t423, t365 * t418)));
+    let t51_f = fma(-t362, t422, fma(-t361, t423, fma(-t360, t424, t359 * t417)));
+    let t425 = fma(-t363, t421, t51_f);
     let t52_f = fma(0.5, t333, fma(-t75, t314, fma(t73, t316, t50 * t317)));
     let t426 = fma(
         -t337,
-        t354,
+        t353,
         fma(t47, fma(t73, t313, fma(0.5, t329, 0.5 * t323)), fma(0.5, t335, t52_f)),
     );
-    let t53_f = fma(t69, t339, fma(t75, t332, fma(t73, t331, t338 + t349)));
+    let t53_f = fma(t69, t339, fma(t75, t332, fma(t73, t331, p.damping3 + t338 + t348)));
     let t427 = fma(
-        -t361,
+        -t360,
         t426,
-        fma(-t337, t355, fma(t18, fma(-0.5, -t327, 0.5 * (-t321)), t53_f)),
+        fma(-t337, t354, fma(t18, fma(-0.5, -t327, 0.5 * (-t321)), t53_f)),
     );
-    let t54_f = fma(t69, t311, fma(t75, t300, fma(t73, t299, t310 + t350)));
-    let t55_f = fma(-t362, t426, fma(-t337, t356, fma(t18, t312, t54_f)));
-    let t428 = fma(-t367, t427, t55_f);
-    let t56_f = fma(t75, t265, fma(t74, t264, fma(t73, t263, t278 + t351)));
-    let t57_f = fma(-t337, t357, fma(t18, t280, fma(t69, t279, t56_f)));
-    let t429 = fma(-t372, t428, fma(-t368, t427, fma(-t363, t426, t57_f)));
-    let t58_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t240 + t352)));
-    let t59_f = fma(-t337, t358, fma(t18, t243, fma(t69, t242, t58_f)));
-    let t60_f = fma(-t373, t428, fma(-t369, t427, fma(-t364, t426, t59_f)));
-    let t430 = t377 * fma(-t376, t429, t60_f);
-    let t431 = fma(-t376, t430, t375 * t429);
-    let t432 = fma(-t373, t430, fma(-t372, t431, t371 * t428));
-    let t433 = fma(-t369, t430, fma(-t368, t431, fma(-t367, t432, t366 * t427)));
-    let t61_f = fma(-t363, t431, fma(-t362, t432, fma(-t361, t433, t360 * t426)));
-    let t434 = fma(-t364, t430, t61_f);
-    let t435 = fma(-t308, t354, fma(t47, t309, t307));
+    let t54_f = fma(t69, t311, fma(t75, t300, fma(t73, t299, t310 + t349)));
+    let t55_f = fma(-t361, t426, fma(-t337, t355, fma(t18, t312, t54_f)));
+    let t428 = fma(-t366, t427, t55_f);
+    let t56_f = fma(t75, t265, fma(t74, t264, fma(t73, t263, t278 + t350)));
+    let t57_f = fma(-t337, t356, fma(t18, t280, fma(t69, t279, t56_f)));
+    let t429 = fma(-t371, t428, fma(-t367, t427, fma(-t362, t426, t57_f)));
+    let t58_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t240 + t351)));
+    let t59_f = fma(-t337, t357, fma(t18, t243, fma(t69, t242, t58_f)));
+    let t60_f = fma(-t372, t428, fma(-t368, t427, fma(-t363, t426, t59_f)));
+    let t430 = t376 * fma(-t375, t429, t60_f);
+    let t431 = fma(-t375, t430, t374 * t429);
+    let t432 = fma(-t372, t430, fma(-t371, t431, t370 * t428));
+    let t433 = fma(-t368, t430, fma(-t367, t431, fma(-t366, t432, t365 * t427)));
+    let t61_f = fma(-t362, t431, fma(-t361, t432, fma(-t360, t433, t359 * t426)));
+    let t434 = fma(-t363, t430, t61_f);
+    let t435 = fma(-t308, t353, fma(t47, t309, t307));
     let t62_f = fma(
         -t308,
-        t355,
+        t354,
         fma(
             t18,
             fma(0.5, t306, fma(0.5, t303, fma(t50, t283, t98 * t281))),
             fma(t69, t309, t307),
         ),
     );
-    let t436 = fma(-t361, t435, t62_f);
-    let t63_f = fma(t92, t311, fma(t98, t300, fma(t96, t299, t310 + t350)));
-    let t64_f = fma(-t362, t435, fma(-t308, t356, fma(t24, t312, t63_f)));
-    let t437 = fma(-t367, t436, t64_f);
-    let t65_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t351)));
-    let t66_f = fma(-t308, t357, fma(t24, t280, fma(t92, t279, t65_f)));
-    let t438 = fma(-t372, t437, fma(-t368, t436, fma(-t363, t435, t66_f)));
-    let t67_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t352)));
-    let t68_f = fma(-t308, t358, fma(t24, t243, fma(t92, t242, t67_f)));
-    let t69_f = fma(-t373, t437, fma(-t369, t436, fma(-t364, t435, t68_f)));
-    let t439 = t377 * fma(-t376, t438, t69_f);
-    let t440 = fma(-t376, t439, t375 * t438);
-    let t441 = fma(-t373, t439, fma(-t372, t440, t371 * t437));
-    let t442 = fma(-t369, t439, fma(-t368, t440, fma(-t367, t441, t366 * t436)));
-    let t70_f = fma(-t363, t440, fma(-t362, t441, fma(-t361, t442, t360 * t435)));
-    let t443 = fma(-t364, t439, t70_f);
-    let t444 = fma(-t275, t354, fma(t47, t276, t274));
-    let t71_f = fma(-t275, t355, fma(t18, t277, fma(t69, t276, t274)));
-    let t445 = fma(-t361, t444, t71_f);
-    let t72_f = fma(-t275, t356, fma(t24, t277, fma(t92, t276, t274)));
-    let t446 = fma(-t367, t445, fma(-t362, t444, t72_f));
+    let t436 = fma(-t360, t435, t62_f);
+    let t63_f = fma(t92, t311, fma(t98, t300, fma(t96, t299, p.damping4 + t310 + t349)));
+    let t64_f = fma(-t361, t435, fma(-t308, t355, fma(t24, t312, t63_f)));
+    let t437 = fma(-t366, t436, t64_f);
+    let t65_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t350)));
+    let t66_f = fma(-t308, t356, fma(t24, t280, fma(t92, t279, t65_f)));
+    let t438 = fma(-t371, t437, fma(-t367, t436, fma(-t362, t435, t66_f)));
+    let t67_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t351)));
+    let t68_f = fma(-t308, t357, fma(t24, t243, fma(t92, t242, t67_f)));
+    let t69_f = fma(-t372, t437, fma(-t368, t436, fma(-t363, t435, t68_f)));
+    let t439 = t376 * fma(-t375, t438, t69_f);
+    let t440 = fma(-t375, t439, t374 * t438);
+    let t441 = fma(-t372, t439, fma(-t371, t440, t370 * t437));
+    let t442 = fma(-t368, t439, fma(-t367, t440, fma(-t366, t441, t365 * t436)));
+    let t70_f = fma(-t362, t440, fma(-t361, t441, fma(-t360, t442, t359 * t435)));
+    let t443 = fma(-t363, t439, t70_f);
+    let t444 = fma(-t275, t353, fma(t47, t276, t274));
+    let t71_f = fma(-t275, t354, fma(t18, t277, fma(t69, t276, t274)));
+    let t445 = fma(-t360, t444, t71_f);
+    let t72_f = fma(-t275, t355, fma(t24, t277, fma(t92, t276, t274)));
+    let t446 = fma(-t366, t445, fma(-t361, t444, t72_f));
     let t73_f = fma(
-        -t368,
-        t445,
+        -t362,
+        t444,
         fma(
-            -t363,
-            t444,
+            -t275,
+            t356,
             fma(
-                -t275,
-                t357,
-                dq6
-                    * fma(
-                        0.5 * t8,
-                        fma(-2.0 * t8, t46, t7 * t45),
-                        0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
-                    ),
+                dq6,
+                fma(
+                    0.5 * t8,
+                    fma(-2.0 * t8, t46, t7 * t45),
+                    0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
+                ),
+                p.damping5,
             ),
         ),
     );
-    let t447 = fma(-t372, t446, t73_f);
+    let t447 = fma(-t371, t446, fma(-t367, t445, t73_f));
     let t74_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
     let t75_f = fma(
         t23,
@@ -2834,55 +2865,55 @@ pub fn state_matrices(
     );
     let t76_f = fma(
         -t275,
-        t358,
+        t357,
         fma(t115, fma(-0.5, t234, 0.5 * t228), fma(t26, t241, t75_f)),
     );
-    let t77_f = fma(-t373, t446, fma(-t369, t445, fma(-t364, t444, t76_f)));
-    let t448 = t377 * fma(-t376, t447, t77_f);
-    let t449 = fma(-t376, t448, t375 * t447);
-    let t450 = fma(-t373, t448, fma(-t372, t449, t371 * t446));
-    let t451 = fma(-t369, t448, fma(-t368, t449, fma(-t367, t450, t366 * t445)));
-    let t78_f = fma(-t363, t449, fma(-t362, t450, fma(-t361, t451, t360 * t444)));
-    let t452 = fma(-t364, t448, t78_f);
-    let t453 = fma(-t237, t354, fma(t47, t238, t236));
-    let t79_f = fma(-t237, t355, fma(t18, t239, fma(t69, t238, t236)));
-    let t454 = fma(-t361, t453, t79_f);
-    let t80_f = fma(-t237, t356, fma(t24, t239, fma(t92, t238, t236)));
-    let t455 = fma(-t367, t454, fma(-t362, t453, t80_f));
+    let t77_f = fma(-t372, t446, fma(-t368, t445, fma(-t363, t444, t76_f)));
+    let t448 = t376 * fma(-t375, t447, t77_f);
+    let t449 = fma(-t375, t448, t374 * t447);
+    let t450 = fma(-t372, t448, fma(-t371, t449, t370 * t446));
+    let t451 = fma(-t368, t448, fma(-t367, t449, fma(-t366, t450, t365 * t445)));
+    let t78_f = fma(-t362, t449, fma(-t361, t450, fma(-t360, t451, t359 * t444)));
+    let t452 = fma(-t363, t448, t78_f);
+    let t453 = fma(-t237, t353, fma(t47, t238, t236));
+    let t79_f = fma(-t237, t354, fma(t18, t239, fma(t69, t238, t236)));
+    let t454 = fma(-t360, t453, t79_f);
+    let t80_f = fma(-t237, t355, fma(t24, t239, fma(t92, t238, t236)));
+    let t455 = fma(-t366, t454, fma(-t361, t453, t80_f));
     let t81_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
     let t82_f = fma(0.5, t228, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
     let t83_f = fma(
         -t237,
-        t357,
+        t356,
         fma(
             t115,
             fma(0.5, t234, t82_f),
             fma(t26, t237, t23 * fma(0.5, t230, fma(0.5, t224, fma(-t170, t189, t81_f)))),
         ),
     );
-    let t456 = fma(-t372, t455, fma(-t368, t454, fma(-t363, t453, t83_f)));
-    let t84_f = fma(-t373, t455, fma(-t369, t454, fma(-t364, t453, -t237 * t358)));
-    let t457 = t377 * fma(-t376, t456, t84_f);
-    let t458 = fma(-t376, t457, t375 * t456);
-    let t459 = fma(-t373, t457, fma(-t372, t458, t371 * t455));
-    let t460 = fma(-t369, t457, fma(-t368, t458, fma(-t367, t459, t366 * t454)));
-    let t85_f = fma(-t363, t458, fma(-t362, t459, fma(-t361, t460, t360 * t453)));
-    let t461 = fma(-t364, t457, t85_f);
-    let t86_f = fma(-t356, t414, fma(-t355, t415, fma(-t354, t416, t348 * t353)));
-    let t87_f = fma(-t356, t423, fma(-t355, t424, fma(-t354, t425, t346 * t353)));
-    let t88_f = fma(-t356, t432, fma(-t355, t433, fma(-t354, t434, t337 * t353)));
-    let t89_f = fma(-t356, t441, fma(-t355, t442, fma(-t354, t443, t308 * t353)));
-    let t90_f = fma(-t356, t450, fma(-t355, t451, fma(-t354, t452, t275 * t353)));
-    let t91_f = fma(-t356, t459, fma(-t355, t460, fma(-t354, t461, t237 * t353)));
+    let t456 = fma(-t371, t455, fma(-t367, t454, fma(-t362, t453, t83_f)));
+    let t84_f = fma(-t368, t454, fma(-t363, t453, fma(-t237, t357, p.damping6)));
+    let t457 = t376 * fma(-t375, t456, fma(-t372, t455, t84_f));
+    let t458 = fma(-t375, t457, t374 * t456);
+    let t459 = fma(-t372, t457, fma(-t371, t458, t370 * t455));
+    let t460 = fma(-t368, t457, fma(-t367, t458, fma(-t366, t459, t365 * t454)));
+    let t85_f = fma(-t362, t458, fma(-t361, t459, fma(-t360, t460, t359 * t453)));
+    let t461 = fma(-t363, t457, t85_f);
+    let t86_f = fma(-t355, t414, fma(-t354, t415, fma(-t353, t416, t352 * t407)));
+    let t87_f = fma(-t355, t423, fma(-t354, t424, fma(-t353, t425, t346 * t352)));
+    let t88_f = fma(-t355, t432, fma(-t354, t433, fma(-t353, t434, t337 * t352)));
+    let t89_f = fma(-t355, t441, fma(-t354, t442, fma(-t353, t443, t308 * t352)));
+    let t90_f = fma(-t355, t450, fma(-t354, t451, fma(-t353, t452, t275 * t352)));
+    let t91_f = fma(-t355, t459, fma(-t354, t460, fma(-t353, t461, t237 * t352)));
     let t92_f = fma(
-        t371 * t381,
-        t381,
-        fma(t366 * t379, t379, fma(t360 * t378, t378, t353)),
+        t370 * t380,
+        t380,
+        fma(t365 * t378, t378, fma(t359 * t377, t377, t352)),
     );
     let t93_f = fma(
-        t375 * t385,
-        t385,
-        fma(t371 * t382, t382, fma(t366 * t380, t380, t360)),
+        t374 * t384,
+        t384,
+        fma(t370 * t381, t381, fma(t365 * t379, t379, t359)),
     );
     (
         [
@@ -2899,12 +2930,12 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t358, t412, fma(-t357, t413, t86_f)),
-                -fma(-t358, t421, fma(-t357, t422, t87_f)),
-                -fma(-t358, t430, fma(-t357, t431, t88_f)),
-                -fma(-t358, t439, fma(-t357, t440, t89_f)),
-                -fma(-t358, t448, fma(-t357, t449, t90_f)),
-                -fma(-t358, t457, fma(-t357, t458, t91_f)),
+                -fma(-t357, t412, fma(-t356, t413, t86_f)),
+                -fma(-t357, t421, fma(-t356, t422, t87_f)),
+                -fma(-t357, t430, fma(-t356, t431, t88_f)),
+                -fma(-t357, t439, fma(-t356, t440, t89_f)),
+                -fma(-t357, t448, fma(-t356, t449, t90_f)),
+                -fma(-t357, t457, fma(-t356, t458, t91_f)),
             ],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t416, -t425, -t434, -t443, -t452, -t461],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t415, -t424, -t433, -t442, -t451, -t460],
@@ -2920,36 +2951,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t377 * t388, t388, fma(t375 * t384, t384, t92_f)),
+                fma(t376 * t387, t387, fma(t374 * t383, t383, t92_f)),
+                t392,
                 t393,
                 t394,
                 t395,
                 t396,
-                t397,
             ],
-            [t393, fma(t377 * t389, t389, t93_f), t398, t399, t400, t401],
+            [t392, fma(t376 * t388, t388, t93_f), t397, t398, t399, t400],
+            [
+                t393,
+                t397,
+                fma(
+                    t376 * t389,
+                    t389,
+                    fma(t374 * t385, t385, fma(t370 * t382, t382, t365)),
+                ),
+                t401,
+                t402,
+                t403,
+            ],
             [
                 t394,
                 t398,
-                fma(
-                    t377 * t390,
-                    t390,
-                    fma(t375 * t386, t386, fma(t371 * t383, t383, t366)),
-                ),
-                t402,
-                t403,
+                t401,
+                fma(t376 * t390, t390, fma(t374 * t386, t386, t370)),
                 t404,
-            ],
-            [
-                t395,
-                t399,
-                t402,
-                fma(t377 * t391, t391, fma(t375 * t387, t387, t371)),
                 t405,
-                t406,
             ],
-            [t396, t400, t403, t405, fma(t377 * t392, t392, t375), t407],
-            [t397, t401, t404, t406, t407, t377],
+            [t395, t399, t402, t404, fma(t376 * t391, t391, t374), t406],
+            [t396, t400, t403, t405, t406, t376],
         ],
     )
 }
@@ -3524,8 +3555,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(0.5, t361, fma(0.5, t360, fma(t70, t356, t69 * (t82 + t335)))),
             fma(
                 -dq1,
-                0.5
-                    * fma(
+                fma(
+                    0.5,
+                    fma(
                         2.0 * p.m1,
                         fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
                         fma(-2.0 * t73, t86, fma(-2.0 * dq2, t76, 2.0 * t87))
@@ -3536,6 +3568,8 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                                     fma(-2.0 * t112, t121, 2.0 * t133),
                                 ) + t275)),
                     ),
+                    p.damping1,
+                ),
                 u[0],
             ),
         ),
@@ -3581,10 +3615,8 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                     fma(
                         t71,
                         -t356,
-                        fma(
-                            t69,
-                            t81 + t334,
-                            fma(
+                        fma(t69, t81 + t334, p.damping2)
+                            + fma(
                                 -0.5,
                                 -t66 * t359,
                                 0.5
@@ -3595,7 +3627,6 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                                             + t341,
                                     ),
                             ),
-                        ),
                     ),
                 ),
                 t40_f,
@@ -3607,7 +3638,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         t406,
         fma(-dq6, fma(t66, t257, t255), fma(-dq5, fma(t66, t294, t293), t41_f)),
     );
-    let t42_f = fma(t88, t355, fma(t94, t349, fma(t92, t348, t354 + t363)));
+    let t42_f = fma(t88, t355, fma(t94, t349, fma(t92, t348, p.damping3 + t354 + t363)));
     let t43_f = fma(
         -dq1,
         fma(-0.5, t353, 0.5 * t351),
@@ -3637,7 +3668,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     );
     let t408 = fma(-t390, t407, t45_f);
     let t46_f = fma(t88, t328, fma(t94, t318, fma(t92, t317, t327 + t364)));
-    let t47_f = fma(t111, t328, fma(t117, t318, fma(t115, t317, t327 + t364)));
+    let t47_f = fma(
+        t111,
+        t328,
+        fma(t117, t318, fma(t115, t317, p.damping4 + t327 + t364)),
+    );
     let t48_f = fma(
         -dq1,
         fma(-0.5, t323, 0.5 * t320),
@@ -3693,11 +3728,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
     );
     let t56_f = fma(
-        -dq5 * dq6,
+        -dq5,
         fma(
-            0.5 * t9,
-            fma(-2.0 * t9, t63, t8 * t62),
-            0.5 * t8 * fma(2.0 * t8, t63, t9 * t62),
+            dq6,
+            fma(
+                0.5 * t9,
+                fma(-2.0 * t9, t63, t8 * t62),
+                0.5 * t8 * fma(2.0 * t8, t63, t9 * t62),
+            ),
+            p.damping5,
         ),
         fma(
             -dq4,
@@ -3767,11 +3806,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
     );
     let t65_f = fma(
-        -t393,
-        t407,
+        -t387,
+        t406,
         fma(
-            -t387,
-            t406,
+            -dq6,
+            p.damping6,
             fma(
                 -dq5,
                 fma(t134, fma(-0.5, t253, 0.5 * t247), fma(t31, t260, t62_f)),
@@ -3779,18 +3818,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
+    let t66_f = fma(-t402, t409, fma(-t398, t408, fma(-t393, t407, t65_f)));
     let t411 = (1.0
         / fma(
             -t403 * t405,
             t405,
             fma(-t399 * t402, t402, fma(-t394 * t398, t398, t58_f)),
-        )) * fma(-t405, t410, fma(-t402, t409, fma(-t398, t408, t65_f)));
+        )) * fma(-t405, t410, t66_f);
     let t412 = fma(-t405, t411, t404 * t410);
     let t413 = fma(-t402, t411, fma(-t401, t412, t400 * t409));
     let t414 = fma(-t398, t411, fma(-t397, t412, fma(-t396, t413, t395 * t408)));
-    let t66_f = fma(-t392, t412, fma(-t391, t413, fma(-t390, t414, t389 * t407)));
-    let t415 = fma(-t393, t411, t66_f);
-    let t67_f = fma(-t385, t413, fma(-t384, t414, fma(-t383, t415, t382 * t406)));
+    let t67_f = fma(-t392, t412, fma(-t391, t413, fma(-t390, t414, t389 * t407)));
+    let t415 = fma(-t393, t411, t67_f);
+    let t68_f = fma(-t385, t413, fma(-t384, t414, fma(-t383, t415, t382 * t406)));
     [
         dq1,
         dq2,
@@ -3798,7 +3838,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t387, t411, fma(-t386, t412, t67_f)),
+        fma(-t387, t411, fma(-t386, t412, t68_f)),
         t415,
         t414,
         t413,
@@ -3946,112 +3986,107 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t44 = fma(p.o6x, t33, t35);
     let t45 = fma(p.m6, t9 - t10, p.i6yy - p.i6zz);
     let t46 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
-    let t47 = fma(
-        0.5 * t8,
-        fma(-2.0 * t8, t46, t7 * t45),
-        0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
-    );
-    let t48 = -p.o2z;
-    let t49 = dq2 * t48;
-    let t50 = t49;
-    let t51 = -dq1;
-    let t52 = dq1 * t48;
-    let t53 = t50 - t49;
-    let t54 = fma(p.c2z, t12, p.c2x * t11);
-    let t55 = fma(p.c2z, t11, fma(p.c2x, t13, p.o2z));
-    let t56 = p.i2xz * t11;
-    let t57 = fma(p.i2yz, t12, p.i2xy * t11);
-    let t58 = fma(t11, fma(p.i2zz, t12, t56), t13 * fma(p.i2xz, t12, p.i2xx * t11));
-    let t59 = p.m2 * t54;
-    let t60 = p.m2 * p.c2y;
-    let t61 = p.m2 * t55;
-    let t62 = p.m2 * fma(t55, t55, fma(t54, t54, p.c2y * p.c2y));
-    let t63 = fma(-p.c2y, t59, t57);
-    let t64 = fma(-t55, t59, t58);
-    let t65 = dq1 * t54;
-    let t66 = -dq2 * t54;
+    let t47 = -p.o2z;
+    let t48 = dq2 * t47;
+    let t49 = t48;
+    let t50 = -dq1;
+    let t51 = dq1 * t47;
+    let t52 = t49 - t48;
+    let t53 = fma(p.c2z, t12, p.c2x * t11);
+    let t54 = fma(p.c2z, t11, fma(p.c2x, t13, p.o2z));
+    let t55 = p.i2xz * t11;
+    let t56 = fma(p.i2yz, t12, p.i2xy * t11);
+    let t57 = fma(t11, fma(p.i2zz, t12, t55), t13 * fma(p.i2xz, t12, p.i2xx * t11));
+    let t58 = p.m2 * t53;
+    let t59 = p.m2 * p.c2y;
+    let t60 = p.m2 * t54;
+    let t61 = p.m2 * fma(t54, t54, fma(t53, t53, p.c2y * p.c2y));
+    let t62 = fma(-p.c2y, t58, t56);
+    let t63 = fma(-t54, t58, t57);
+    let t64 = dq1 * t53;
+    let t65 = -dq2 * t53;
+    let t66 = p.m2 * t64;
     let t67 = p.m2 * t65;
-    let t68 = p.m2 * t66;
-    let t69 = p.m2
-        * fma(t55, t66, fma(p.c2y, t65, t54 * fma(-dq1, p.c2y, fma(dq2, t55, t50))));
-    let t70 = -t21;
-    let t71 = dq2 + dq3;
-    let t72 = fma(dq3, t70, t50);
-    let t73 = dq3 * t18;
-    let t74 = fma(t18, t71, -t73);
-    let t75 = dq1 * t70;
-    let t76 = fma(-t70, t71, t72);
-    let t77 = fma(p.c3z, t17, fma(p.c3x, t16, t18));
-    let t78 = fma(p.c3z, t20, fma(p.c3x, t19, t21));
-    let t79 = fma(p.i3yz, t17, p.i3xy * t16);
-    let t80 = fma(
+    let t68 = p.m2
+        * fma(t54, t65, fma(p.c2y, t64, t53 * fma(-dq1, p.c2y, fma(dq2, t54, t49))));
+    let t69 = -t21;
+    let t70 = dq2 + dq3;
+    let t71 = fma(dq3, t69, t49);
+    let t72 = dq3 * t18;
+    let t73 = fma(t18, t70, -t72);
+    let t74 = dq1 * t69;
+    let t75 = fma(-t69, t70, t71);
+    let t76 = fma(p.c3z, t17, fma(p.c3x, t16, t18));
+    let t77 = fma(p.c3z, t20, fma(p.c3x, t19, t21));
+    let t78 = fma(p.i3yz, t17, p.i3xy * t16);
+    let t79 = fma(
         t20,
         fma(p.i3zz, t17, p.i3xz * t16),
         t19 * fma(p.i3xz, t17, p.i3xx * t16),
     );
-    let t81 = p.m3 * t77;
-    let t82 = p.m3 * p.c3y;
-    let t83 = p.m3 * t78;
-    let t84 = p.m3 * fma(t78, t78, fma(t77, t77, p.c3y * p.c3y));
-    let t85 = fma(-p.c3y, t81, t79);
-    let t86 = fma(-t78, t81, t80);
-    let t87 = fma(-dq1, p.c3y, fma(t71, t78, t72));
-    let t88 = dq1 * t77;
-    let t89 = fma(-t71, t77, t73);
+    let t80 = p.m3 * t76;
+    let t81 = p.m3 * p.c3y;
+    let t82 = p.m3 * t77;
+    let t83 = p.m3 * fma(t77, t77, fma(t76, t76, p.c3y * p.c3y));
+    let t84 = fma(-p.c3y, t80, t78);
+    let t85 = fma(-t77, t80, t79);
+    let t86 = fma(-dq1, p.c3y, fma(t70, t77, t71));
+    let t87 = dq1 * t76;
+    let t88 = fma(-t70, t76, t72);
+    let t89 = p.m3 * t87;
     let t90 = p.m3 * t88;
-    let t91 = p.m3 * t89;
-    let t92 = p.m3 * fma(t78, t89, fma(p.c3y, t88, t77 * t87));
-    let t93 = -t27;
-    let t94 = dq4 + t71;
-    let t95 = fma(dq4, t93, t72);
-    let t96 = fma(dq4, t24, t73);
-    let t97 = fma(t24, t94, -t96);
-    let t98 = dq1 * t93;
-    let t99 = fma(-t93, t94, t95);
-    let t100 = fma(p.c4z, t23, fma(p.c4x, t22, t24));
-    let t101 = fma(p.c4z, t26, fma(p.c4x, t25, t27));
-    let t102 = fma(p.i4yz, t23, p.i4xy * t22);
-    let t103 = fma(
+    let t91 = p.m3 * fma(t77, t88, fma(p.c3y, t87, t76 * t86));
+    let t92 = -t27;
+    let t93 = dq4 + t70;
+    let t94 = fma(dq4, t92, t71);
+    let t95 = fma(dq4, t24, t72);
+    let t96 = fma(t24, t93, -t95);
+    let t97 = dq1 * t92;
+    let t98 = fma(-t92, t93, t94);
+    let t99 = fma(p.c4z, t23, fma(p.c4x, t22, t24));
+    let t100 = fma(p.c4z, t26, fma(p.c4x, t25, t27));
+    let t101 = fma(p.i4yz, t23, p.i4xy * t22);
+    let t102 = fma(
         t26,
         fma(p.i4zz, t23, p.i4xz * t22),
         t25 * fma(p.i4xz, t23, p.i4xx * t22),
     );
-    let t104 = p.m4 * t100;
-    let t105 = p.m4 * p.c4y;
-    let t106 = p.m4 * t101;
-    let t107 = p.m4 * fma(t101, t101, fma(t100, t100, p.c4y * p.c4y));
-    let t108 = fma(-p.c4y, t104, t102);
-    let t109 = fma(-t101, t104, t103);
-    let t110 = fma(-dq1, p.c4y, fma(t94, t101, t95));
-    let t111 = dq1 * t100;
-    let t112 = fma(-t94, t100, t96);
+    let t103 = p.m4 * t99;
+    let t104 = p.m4 * p.c4y;
+    let t105 = p.m4 * t100;
+    let t106 = p.m4 * fma(t100, t100, fma(t99, t99, p.c4y * p.c4y));
+    let t107 = fma(-p.c4y, t103, t101);
+    let t108 = fma(-t100, t103, t102);
+    let t109 = fma(-dq1, p.c4y, fma(t93, t100, t94));
+    let t110 = dq1 * t99;
+    let t111 = fma(-t93, t99, t95);
+    let t112 = p.m4 * t110;
     let t113 = p.m4 * t111;
-    let t114 = p.m4 * t112;
-    let t115 = p.m4 * fma(t101, t112, fma(p.c4y, t111, t100 * t110));
-    let t116 = fma(-t26, t30, t23 * t35);
-    let t117 = dq5 * t23;
-    let t118 = fma(dq5, t26, dq1);
-    let t119 = dq5 * t116;
-    let t120 = t26 * t94;
-    let t121 = fma(-t26, t117, t23 * t118);
-    let t122 = -t23 * t94;
-    let t123 = fma(-t116, t118, t26 * t119);
-    let t124 = fma(-t26, t95, t23 * t96);
-    let t125 = fma(-t23, t119, t116 * t117);
-    let t126 = fma(p.c5z, t23, fma(p.c5x, t28, t30));
-    let t127 = p.c5x * t31;
-    let t128 = fma(p.c5z, t26, fma(p.c5x, t33, t35));
-    let t129 = fma(p.i5xz, t23, fma(p.i5xy, t29, p.i5xx * t28));
-    let t130 = fma(p.i5yz, t23, fma(p.i5yy, t29, p.i5xy * t28));
-    let t131 = fma(p.i5zz, t23, fma(p.i5yz, t29, p.i5xz * t28));
-    let t132 = fma(p.i5xy, t32, p.i5xx * t31);
-    let t133 = fma(p.i5yy, t32, p.i5xy * t31);
-    let t134 = fma(t23, t131, fma(t29, t130, t28 * t129));
-    let t135 = fma(t32, t130, t31 * t129);
-    let t136 = fma(t26, t131, fma(t34, t130, t33 * t129));
-    let t137 = fma(t32, t133, t31 * t132);
-    let t138 = fma(t26, fma(p.i5yz, t32, p.i5xz * t31), fma(t34, t133, t33 * t132));
-    let t139 = fma(
+    let t114 = p.m4 * fma(t100, t111, fma(p.c4y, t110, t99 * t109));
+    let t115 = fma(-t26, t30, t23 * t35);
+    let t116 = dq5 * t23;
+    let t117 = fma(dq5, t26, dq1);
+    let t118 = dq5 * t115;
+    let t119 = t26 * t93;
+    let t120 = fma(-t26, t116, t23 * t117);
+    let t121 = -t23 * t93;
+    let t122 = fma(-t115, t117, t26 * t118);
+    let t123 = fma(-t26, t94, t23 * t95);
+    let t124 = fma(-t23, t118, t115 * t116);
+    let t125 = fma(p.c5z, t23, fma(p.c5x, t28, t30));
+    let t126 = p.c5x * t31;
+    let t127 = fma(p.c5z, t26, fma(p.c5x, t33, t35));
+    let t128 = fma(p.i5xz, t23, fma(p.i5xy, t29, p.i5xx * t28));
+    let t129 = fma(p.i5yz, t23, fma(p.i5yy, t29, p.i5xy * t28));
+    let t130 = fma(p.i5zz, t23, fma(p.i5yz, t29, p.i5xz * t28));
+    let t131 = fma(p.i5xy, t32, p.i5xx * t31);
+    let t132 = fma(p.i5yy, t32, p.i5xy * t31);
+    let t133 = fma(t23, t130, fma(t29, t129, t28 * t128));
+    let t134 = fma(t32, t129, t31 * t128);
+    let t135 = fma(t26, t130, fma(t34, t129, t33 * t128));
+    let t136 = fma(t32, t132, t31 * t131);
+    let t137 = fma(t26, fma(p.i5yz, t32, p.i5xz * t31), fma(t34, t132, t33 * t131));
+    let t138 = fma(
         t26,
         fma(p.i5zz, t26, fma(p.i5yz, t34, p.i5xz * t33)),
         fma(
@@ -4060,54 +4095,54 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             t33 * fma(p.i5xz, t26, fma(p.i5xy, t34, p.i5xx * t33)),
         ),
     );
+    let t139 = p.m5 * t125;
     let t140 = p.m5 * t126;
     let t141 = p.m5 * t127;
-    let t142 = p.m5 * t128;
-    let t143 = p.m5 * fma(t128, t128, fma(t127, t127, t126 * t126));
-    let t144 = fma(-t126, t140, t134) + t143;
-    let t145 = fma(-t127, t140, t135);
-    let t146 = fma(-t128, t140, t136);
-    let t147 = fma(-t127, t141, t137 + t143);
-    let t148 = fma(-t128, t141, t138);
-    let t149 = fma(-t128, t142, t139 + t143);
-    let t150 = fma(-t118, t127, fma(t94, t128, t95));
-    let t151 = fma(-t117, t128, fma(t118, t126, t119));
-    let t152 = fma(-t94, t126, fma(t117, t127, t96));
-    let t153 = t117 * t138;
+    let t142 = p.m5 * fma(t127, t127, fma(t126, t126, t125 * t125));
+    let t143 = fma(-t125, t139, t133) + t142;
+    let t144 = fma(-t126, t139, t134);
+    let t145 = fma(-t127, t139, t135);
+    let t146 = fma(-t126, t140, t136 + t142);
+    let t147 = fma(-t127, t140, t137);
+    let t148 = fma(-t127, t141, t138 + t142);
+    let t149 = fma(-t117, t126, fma(t93, t127, t94));
+    let t150 = fma(-t116, t127, fma(t117, t125, t118));
+    let t151 = fma(-t93, t125, fma(t116, t126, t95));
+    let t152 = t116 * t137;
+    let t153 = p.m5 * t149;
     let t154 = p.m5 * t150;
     let t155 = p.m5 * t151;
-    let t156 = p.m5 * t152;
-    let t157 = p.m5 * fma(t128, t152, fma(t127, t151, t126 * t150));
-    let t158 = fma(-t31, t44, t33 * t41);
-    let t159 = fma(-t33, t38, t28 * t44);
-    let t160 = fma(-t28, t41, t31 * t38);
-    let t161 = fma(dq6, t28, t117);
-    let t162 = fma(dq6, t31, t94);
-    let t163 = fma(dq6, t33, t118);
-    let t164 = fma(dq6, t158, t95);
-    let t165 = fma(dq6, t159, t119);
-    let t166 = fma(dq6, t160, t96);
-    let t167 = fma(-t31, t163, t33 * t162);
-    let t168 = fma(-t33, t161, t28 * t163);
-    let t169 = fma(-t28, t162, t31 * t161);
-    let t170 = fma(-t31, t166, fma(t33, t165, fma(-t159, t163, t160 * t162)));
-    let t171 = fma(-t33, t164, fma(t28, t166, fma(-t160, t161, t158 * t163)));
-    let t172 = fma(-t28, t165, fma(t31, t164, fma(-t158, t162, t159 * t161)));
-    let t173 = fma(p.c6z, t37, fma(p.c6y, t36, fma(p.c6x, t28, t38)));
-    let t174 = fma(p.c6z, t40, fma(p.c6y, t39, fma(p.c6x, t31, t41)));
-    let t175 = fma(p.c6z, t43, fma(p.c6y, t42, fma(p.c6x, t33, t44)));
-    let t176 = fma(p.i6xz, t37, fma(p.i6xy, t36, p.i6xx * t28));
-    let t177 = fma(p.i6yz, t37, fma(p.i6yy, t36, p.i6xy * t28));
-    let t178 = fma(p.i6zz, t37, fma(p.i6yz, t36, p.i6xz * t28));
-    let t179 = fma(p.i6xz, t40, fma(p.i6xy, t39, p.i6xx * t31));
-    let t180 = fma(p.i6yz, t40, fma(p.i6yy, t39, p.i6xy * t31));
-    let t181 = fma(p.i6zz, t40, fma(p.i6yz, t39, p.i6xz * t31));
-    let t182 = fma(t37, t178, fma(t36, t177, t28 * t176));
-    let t183 = fma(t40, t178, fma(t39, t177, t31 * t176));
-    let t184 = fma(t43, t178, fma(t42, t177, t33 * t176));
-    let t185 = fma(t40, t181, fma(t39, t180, t31 * t179));
-    let t186 = fma(t43, t181, fma(t42, t180, t33 * t179));
-    let t187 = fma(
+    let t156 = p.m5 * fma(t127, t151, fma(t126, t150, t125 * t149));
+    let t157 = fma(-t31, t44, t33 * t41);
+    let t158 = fma(-t33, t38, t28 * t44);
+    let t159 = fma(-t28, t41, t31 * t38);
+    let t160 = fma(dq6, t28, t116);
+    let t161 = fma(dq6, t31, t93);
+    let t162 = fma(dq6, t33, t117);
+    let t163 = fma(dq6, t157, t94);
+    let t164 = fma(dq6, t158, t118);
+    let t165 = fma(dq6, t159, t95);
+    let t166 = fma(-t31, t162, t33 * t161);
+    let t167 = fma(-t33, t160, t28 * t162);
+    let t168 = fma(-t28, t161, t31 * t160);
+    let t169 = fma(-t31, t165, fma(t33, t164, fma(-t158, t162, t159 * t161)));
+    let t170 = fma(-t33, t163, fma(t28, t165, fma(-t159, t160, t157 * t162)));
+    let t171 = fma(-t28, t164, fma(t31, t163, fma(-t157, t161, t158 * t160)));
+    let t172 = fma(p.c6z, t37, fma(p.c6y, t36, fma(p.c6x, t28, t38)));
+    let t173 = fma(p.c6z, t40, fma(p.c6y, t39, fma(p.c6x, t31, t41)));
+    let t174 = fma(p.c6z, t43, fma(p.c6y, t42, fma(p.c6x, t33, t44)));
+    let t175 = fma(p.i6xz, t37, fma(p.i6xy, t36, p.i6xx * t28));
+    let t176 = fma(p.i6yz, t37, fma(p.i6yy, t36, p.i6xy * t28));
+    let t177 = fma(p.i6zz, t37, fma(p.i6yz, t36, p.i6xz * t28));
+    let t178 = fma(p.i6xz, t40, fma(p.i6xy, t39, p.i6xx * t31));
+    let t179 = fma(p.i6yz, t40, fma(p.i6yy, t39, p.i6xy * t31));
+    let t180 = fma(p.i6zz, t40, fma(p.i6yz, t39, p.i6xz * t31));
+    let t181 = fma(t37, t177, fma(t36, t176, t28 * t175));
+    let t182 = fma(t40, t177, fma(t39, t176, t31 * t175));
+    let t183 = fma(t43, t177, fma(t42, t176, t33 * t175));
+    let t184 = fma(t40, t180, fma(t39, t179, t31 * t178));
+    let t185 = fma(t43, t180, fma(t42, t179, t33 * t178));
+    let t186 = fma(
         t43,
         fma(p.i6zz, t43, fma(p.i6yz, t42, p.i6xz * t33)),
         fma(
@@ -4116,383 +4151,392 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             t33 * fma(p.i6xz, t43, fma(p.i6xy, t42, p.i6xx * t33)),
         ),
     );
+    let t187 = p.m6 * t172;
     let t188 = p.m6 * t173;
     let t189 = p.m6 * t174;
-    let t190 = p.m6 * t175;
-    let t191 = p.m6 * fma(t175, t175, fma(t174, t174, t173 * t173));
-    let t192 = fma(-t173, t188, t182) + t191;
-    let t193 = fma(-t174, t188, t183);
-    let t194 = fma(-t175, t188, t184);
-    let t195 = fma(-t174, t189, t185 + t191);
-    let t196 = fma(-t175, t189, t186);
-    let t197 = fma(-t175, t190, t187 + t191);
-    let t198 = fma(-t163, t174, fma(t162, t175, t164));
-    let t199 = fma(-t161, t175, fma(t163, t173, t165));
-    let t200 = fma(-t162, t173, fma(t161, t174, t166));
-    let t201 = t162 * t184;
-    let t202 = t163 * t183;
-    let t203 = t161 * t186;
+    let t190 = p.m6 * fma(t174, t174, fma(t173, t173, t172 * t172));
+    let t191 = fma(-t172, t187, t181) + t190;
+    let t192 = fma(-t173, t187, t182);
+    let t193 = fma(-t174, t187, t183);
+    let t194 = fma(-t173, t188, t184 + t190);
+    let t195 = fma(-t174, t188, t185);
+    let t196 = fma(-t174, t189, t186 + t190);
+    let t197 = fma(-t162, t173, fma(t161, t174, t163));
+    let t198 = fma(-t160, t174, fma(t162, t172, t164));
+    let t199 = fma(-t161, t172, fma(t160, t173, t165));
+    let t200 = t161 * t183;
+    let t201 = t162 * t182;
+    let t202 = t160 * t185;
+    let t203 = p.m6 * t197;
     let t204 = p.m6 * t198;
     let t205 = p.m6 * t199;
-    let t206 = p.m6 * t200;
-    let t207 = p.m6 * fma(t175, t200, fma(t174, t199, t173 * t198));
-    let t0_f = fma(-t163, t185, fma(t162, t186, fma(-t161, t184, t163 * t182)));
-    let t208 = fma(-t173, t205, fma(-t174, t204, t0_f));
-    let t1_f = fma(-t163, t186, fma(t162, t187, fma(-t162, t182, t161 * t183)));
-    let t209 = fma(-t173, t206, fma(-t175, t204, t1_f));
-    let t210 = fma(-2.0 * t174, t205, fma(2.0, t207, fma(-2.0, t203, 2.0 * t202)));
-    let t2_f = fma(-t161, t187, fma(t163, t184, fma(-t162, t183, t161 * t185)));
-    let t211 = fma(-t174, t206, fma(-t175, t205, t2_f));
-    let t212 = fma(-2.0 * t175, t206, fma(2.0, t207, fma(-2.0, t201, 2.0 * t203)));
-    let t3_f = fma(t166, t189, fma(t163, t194, fma(t162, t193, t161 * t192)));
-    let t213 = fma(-t165, t190, t3_f);
-    let t4_f = fma(t164, t190, fma(t163, t196, fma(t162, t195, t161 * t193)));
-    let t214 = fma(-t166, t188, t4_f);
-    let t5_f = fma(t165, t188, fma(t163, t197, fma(t162, t196, t161 * t194)));
-    let t215 = fma(-t164, t189, t5_f);
-    let t216 = fma(t162, t190, fma(-t163, t189, p.m6 * t164));
-    let t217 = fma(t163, t188, fma(-t161, t190, p.m6 * t165));
-    let t218 = fma(t161, t189, fma(-t162, t188, p.m6 * t166));
-    let t6_f = fma(t160, t189, fma(t33, t194, fma(t31, t193, t28 * t192)));
-    let t219 = fma(-t159, t190, t6_f);
-    let t7_f = fma(t158, t190, fma(t33, t196, fma(t31, t195, t28 * t193)));
-    let t220 = fma(-t160, t188, t7_f);
-    let t8_f = fma(t159, t188, fma(t33, t197, fma(t31, t196, t28 * t194)));
-    let t221 = fma(-t158, t189, t8_f);
-    let t222 = fma(t31, t190, fma(-t33, t189, p.m6 * t158));
-    let t223 = fma(t33, t188, fma(-t28, t190, p.m6 * t159));
-    let t224 = fma(t28, t189, fma(-t31, t188, p.m6 * t160));
+    let t206 = p.m6 * fma(t174, t199, fma(t173, t198, t172 * t197));
+    let t0_f = fma(-t162, t184, fma(t161, t185, fma(-t160, t183, t162 * t181)));
+    let t207 = fma(-t172, t204, fma(-t173, t203, t0_f));
+    let t1_f = fma(-t162, t185, fma(t161, t186, fma(-t161, t181, t160 * t182)));
+    let t208 = fma(-t172, t205, fma(-t174, t203, t1_f));
+    let t209 = fma(-2.0 * t173, t204, fma(2.0, t206, fma(-2.0, t202, 2.0 * t201)));
+    let t2_f = fma(-t160, t186, fma(t162, t183, fma(-t161, t182, t160 * t184)));
+    let t210 = fma(-t173, t205, fma(-t174, t204, t2_f));
+    let t211 = fma(-2.0 * t174, t205, fma(2.0, t206, fma(-2.0, t200, 2.0 * t202)));
+    let t3_f = fma(t165, t188, fma(t162, t193, fma(t161, t192, t160 * t191)));
+    let t212 = fma(-t164, t189, t3_f);
+    let t4_f = fma(t163, t189, fma(t162, t195, fma(t161, t194, t160 * t192)));
+    let t213 = fma(-t165, t187, t4_f);
+    let t5_f = fma(t164, t187, fma(t162, t196, fma(t161, t195, t160 * t193)));
+    let t214 = fma(-t163, t188, t5_f);
+    let t215 = fma(t161, t189, fma(-t162, t188, p.m6 * t163));
+    let t216 = fma(t162, t187, fma(-t160, t189, p.m6 * t164));
+    let t217 = fma(t160, t188, fma(-t161, t187, p.m6 * t165));
+    let t6_f = fma(t159, t188, fma(t33, t193, fma(t31, t192, t28 * t191)));
+    let t218 = fma(-t158, t189, t6_f);
+    let t7_f = fma(t157, t189, fma(t33, t195, fma(t31, t194, t28 * t192)));
+    let t219 = fma(-t159, t187, t7_f);
+    let t8_f = fma(t158, t187, fma(t33, t196, fma(t31, t195, t28 * t193)));
+    let t220 = fma(-t157, t188, t8_f);
+    let t221 = fma(t31, t189, fma(-t33, t188, p.m6 * t157));
+    let t222 = fma(t33, t187, fma(-t28, t189, p.m6 * t158));
+    let t223 = fma(t28, t188, fma(-t31, t187, p.m6 * t159));
     let t9_f = fma(
-        t160,
-        t205,
+        t159,
+        t204,
         fma(
             t33,
-            t209,
+            t208,
             fma(
                 t31,
-                t208,
-                t28 * fma(-2.0 * t173, t204, fma(2.0, t207, fma(-2.0, t202, 2.0 * t201))),
+                t207,
+                t28 * fma(-2.0 * t172, t203, fma(2.0, t206, fma(-2.0, t201, 2.0 * t200))),
             ),
         ),
     );
-    let t225 = fma(-t159, t206, t9_f);
-    let t10_f = fma(t158, t206, fma(t33, t211, fma(t31, t210, t28 * t208)));
-    let t226 = fma(-t160, t204, t10_f);
-    let t11_f = fma(t159, t204, fma(t33, t212, fma(t31, t211, t28 * t209)));
-    let t227 = fma(-t158, t205, t11_f);
-    let t228 = fma(-t33, t205, t31 * t206);
-    let t229 = fma(-t28, t206, t33 * t204);
-    let t230 = fma(-t31, t204, t28 * t205);
-    let t231 = fma(-t160, t217, fma(t159, t218, fma(-t33, t214, t31 * t215)));
-    let t232 = fma(-t158, t218, fma(t160, t216, fma(-t28, t215, t33 * t213)));
-    let t233 = fma(-t159, t216, fma(t158, t217, fma(-t31, t213, t28 * t214)));
-    let t234 = fma(-t33, t217, t31 * t218);
-    let t235 = fma(-t28, t218, t33 * t216);
-    let t236 = fma(-t31, t216, t28 * t217);
-    let t12_f = fma(t170, t190, fma(t169, t196, fma(t168, t195, t167 * t193)));
-    let t237 = fma(0.5, t232, fma(0.5, t226, fma(-t172, t188, t12_f)));
-    let t13_f = fma(t171, t188, fma(t169, t197, fma(t168, t196, t167 * t194)));
-    let t238 = fma(0.5, t233, fma(0.5, t227, fma(-t170, t189, t13_f)));
-    let t14_f = fma(0.5, t228, fma(t168, t190, fma(-t169, t189, p.m6 * t170)));
-    let t239 = fma(0.5, t234, t14_f);
-    let t15_f = fma(0.5, t230, fma(t167, t189, fma(-t168, t188, p.m6 * t172)));
-    let t240 = fma(0.5, t236, t15_f);
+    let t224 = fma(-t158, t205, t9_f);
+    let t10_f = fma(t157, t205, fma(t33, t210, fma(t31, t209, t28 * t207)));
+    let t225 = fma(-t159, t203, t10_f);
+    let t11_f = fma(t158, t203, fma(t33, t211, fma(t31, t210, t28 * t208)));
+    let t226 = fma(-t157, t204, t11_f);
+    let t227 = fma(-t33, t204, t31 * t205);
+    let t228 = fma(-t28, t205, t33 * t203);
+    let t229 = fma(-t31, t203, t28 * t204);
+    let t230 = fma(-t159, t216, fma(t158, t217, fma(-t33, t213, t31 * t214)));
+    let t231 = fma(-t157, t217, fma(t159, t215, fma(-t28, t214, t33 * t212)));
+    let t232 = fma(-t158, t215, fma(t157, t216, fma(-t31, t212, t28 * t213)));
+    let t233 = fma(-t33, t216, t31 * t217);
+    let t234 = fma(-t28, t217, t33 * t215);
+    let t235 = fma(-t31, t215, t28 * t216);
+    let t12_f = fma(t169, t189, fma(t168, t195, fma(t167, t194, t166 * t192)));
+    let t236 = fma(0.5, t231, fma(0.5, t225, fma(-t171, t187, t12_f)));
+    let t13_f = fma(t170, t187, fma(t168, t196, fma(t167, t195, t166 * t193)));
+    let t237 = fma(0.5, t232, fma(0.5, t226, fma(-t169, t188, t13_f)));
+    let t14_f = fma(0.5, t227, fma(t167, t189, fma(-t168, t188, p.m6 * t169)));
+    let t238 = fma(0.5, t233, t14_f);
+    let t15_f = fma(0.5, t229, fma(t166, t188, fma(-t167, t187, p.m6 * t171)));
+    let t239 = fma(0.5, t235, t15_f);
+    let t240 = fma(-0.5, t231, 0.5 * t225);
     let t241 = fma(-0.5, t232, 0.5 * t226);
     let t242 = fma(-0.5, t233, 0.5 * t227);
-    let t243 = fma(-0.5, t234, 0.5 * t228);
-    let t244 = fma(-0.5, t236, 0.5 * t230);
-    let t245 = p.m5 + p.m6;
+    let t243 = fma(-0.5, t235, 0.5 * t229);
+    let t244 = p.m5 + p.m6;
+    let t245 = t139 + t187;
     let t246 = t140 + t188;
     let t247 = t141 + t189;
-    let t248 = t142 + t190;
+    let t248 = t144 + t192;
     let t249 = t145 + t193;
     let t250 = t146 + t194;
     let t251 = t147 + t195;
     let t252 = t148 + t196;
-    let t253 = t149 + t197;
+    let t253 = t153 + t203;
     let t254 = t154 + t204;
-    let t255 = t155 + t205;
-    let t16_f = fma(-t117, t139, fma(t118, t136, fma(-t94, t135, t117 * t137)));
-    let t256 = fma(-t127, t156, fma(-t128, t155, t16_f)) + t211;
-    let t257 = fma(-2.0 * t128, t156, fma(2.0, t157, fma(-2.0 * t94, t136, 2.0 * t153)))
-        + t212;
-    let t17_f = fma(t96, t141, fma(t118, t146, fma(t94, t145, t117 * t144)));
-    let t258 = fma(-t119, t142, t17_f) + t213;
-    let t259 = fma(t94, t142, fma(-t118, t141, p.m5 * t95)) + t216;
-    let t260 = fma(t118, t140, fma(-t117, t142, p.m5 * t119)) + t217;
-    let t261 = fma(-t116, t248, fma(t26, t250, t23 * (t144 + t192)));
-    let t262 = fma(t26, t252, t23 * t249);
-    let t263 = fma(t116, t246, fma(t26, t253, t23 * t250));
-    let t264 = -t26 * t247;
-    let t265 = fma(t26, t246, fma(-t23, t248, t116 * t245));
-    let t266 = t23 * t247;
-    let t18_f = fma(-t118, t137, fma(t94, t138, fma(-t117, t136, t118 * t134)));
-    let t267 = fma(t26, t256, t23 * (fma(-t126, t155, fma(-t127, t154, t18_f)) + t208));
-    let t19_f = fma(-t118, t138, fma(t94, t139, fma(-t94, t134, t117 * t135)));
-    let t268 = fma(
-        t116,
-        t254,
-        fma(t26, t257, t23 * (fma(-t126, t156, fma(-t128, t154, t19_f)) + t209)),
+    let t16_f = fma(-t116, t138, fma(t117, t135, fma(-t93, t134, t116 * t136)));
+    let t255 = fma(-t126, t155, fma(-t127, t154, t16_f)) + t210;
+    let t256 = fma(-2.0 * t127, t155, fma(2.0, t156, fma(-2.0 * t93, t135, 2.0 * t152)))
+        + t211;
+    let t17_f = fma(t95, t140, fma(t117, t145, fma(t93, t144, t116 * t143)));
+    let t257 = fma(-t118, t141, t17_f) + t212;
+    let t258 = fma(t93, t141, fma(-t117, t140, p.m5 * t94)) + t215;
+    let t259 = fma(t117, t139, fma(-t116, t141, p.m5 * t118)) + t216;
+    let t260 = fma(-t115, t247, fma(t26, t249, t23 * (t143 + t191)));
+    let t261 = fma(t26, t251, t23 * t248);
+    let t262 = fma(t115, t245, fma(t26, t252, t23 * t249));
+    let t263 = -t26 * t246;
+    let t264 = fma(t26, t245, fma(-t23, t247, t115 * t244));
+    let t265 = t23 * t246;
+    let t18_f = fma(-t117, t136, fma(t93, t137, fma(-t116, t135, t117 * t133)));
+    let t266 = fma(t26, t255, t23 * (fma(-t125, t154, fma(-t126, t153, t18_f)) + t207));
+    let t19_f = fma(-t117, t137, fma(t93, t138, fma(-t93, t133, t116 * t134)));
+    let t267 = fma(
+        t115,
+        t253,
+        fma(t26, t256, t23 * (fma(-t125, t155, fma(-t127, t153, t19_f)) + t208)),
     );
-    let t269 = -t26 * t255;
-    let t270 = t23 * t255;
-    let t20_f = fma(t119, t140, fma(t118, t149, fma(t94, t148, t117 * t146)));
-    let t271 = fma(-t23, fma(-t95, t141, t20_f) + t215, t26 * t258);
-    let t21_f = fma(t95, t142, fma(t118, t148, fma(t94, t147, t117 * t145)));
-    let t272 = fma(-t116, t259, t23 * (fma(-t96, t140, t21_f) + t214));
-    let t273 = -t26 * t260;
-    let t274 = t23 * t260;
-    let t22_f = fma(t123, t248, fma(t122, t252, fma(t121, t251, t120 * t249)));
-    let t275 = fma(0.5, t271, fma(0.5, t267, fma(-t125, t246, t22_f)));
-    let t23_f = fma(t124, t246, fma(t122, t253, fma(t121, t252, t120 * t250)));
-    let t276 = fma(0.5, t272, fma(0.5, t268, fma(-t123, t247, t23_f)));
-    let t24_f = fma(0.5, t269, fma(t121, t248, fma(-t122, t247, t123 * t245)));
-    let t277 = fma(0.5, t273, t24_f);
-    let t25_f = fma(0.5, t270, fma(t120, t247, fma(-t121, t246, t125 * t245)));
-    let t278 = fma(0.5, t274, t25_f);
+    let t268 = -t26 * t254;
+    let t269 = t23 * t254;
+    let t20_f = fma(t118, t139, fma(t117, t148, fma(t93, t147, t116 * t145)));
+    let t270 = fma(-t23, fma(-t94, t140, t20_f) + t214, t26 * t257);
+    let t21_f = fma(t94, t141, fma(t117, t147, fma(t93, t146, t116 * t144)));
+    let t271 = fma(-t115, t258, t23 * (fma(-t95, t139, t21_f) + t213));
+    let t272 = -t26 * t259;
+    let t273 = t23 * t259;
+    let t22_f = fma(t122, t247, fma(t121, t251, fma(t120, t250, t119 * t248)));
+    let t274 = fma(0.5, t270, fma(0.5, t266, fma(-t124, t245, t22_f)));
+    let t23_f = fma(t123, t245, fma(t121, t252, fma(t120, t251, t119 * t249)));
+    let t275 = fma(0.5, t271, fma(0.5, t267, fma(-t122, t246, t23_f)));
+    let t24_f = fma(0.5, t268, fma(t120, t247, fma(-t121, t246, t122 * t244)));
+    let t276 = fma(0.5, t272, t24_f);
+    let t25_f = fma(0.5, t269, fma(t119, t246, fma(-t120, t245, t124 * t244)));
+    let t277 = fma(0.5, t273, t25_f);
+    let t278 = fma(-0.5, t270, 0.5 * t266);
     let t279 = fma(-0.5, t271, 0.5 * t267);
     let t280 = fma(-0.5, t272, 0.5 * t268);
     let t281 = fma(-0.5, t273, 0.5 * t269);
-    let t282 = fma(-0.5, t274, 0.5 * t270);
-    let t283 = p.m4 + t245;
+    let t282 = p.m4 + t244;
+    let t283 = t103 + t245;
     let t284 = t104 + t246;
     let t285 = t105 + t247;
-    let t286 = t106 + t248;
+    let t286 = t107 + t248;
     let t287 = t108 + t249;
-    let t288 = t109 + t250;
-    let t289 = fma(-p.c4y, t105, p.i4yy + t107) + t251;
-    let t290 = fma(-t101, t105, fma(p.i4yz, t26, p.i4xy * t25)) + t252;
-    let t291 = fma(p.m4, t110, t254);
-    let t292 = t113 + t255;
-    let t293 = t114 + (t156 + t206);
-    let t294 = fma(-2.0 * p.c4y, t113, fma(2.0, t115, 2.0 * dq1 * t102))
-        + (fma(-2.0 * t127, t155, fma(2.0, t157, fma(-2.0, t153, 2.0 * t118 * t135)))
-            + t210);
-    let t295 = fma(-p.c4y, t114, fma(-t101, t113, fma(-t94, t102, dq1 * t103))) + t256;
-    let t296 = fma(t96, t105, fma(dq1, t109, t94 * t108)) + t258;
-    let t297 = fma(t94, t106, fma(-dq1, t105, p.m4 * t95)) + t259;
-    let t298 = fma(dq1, t104, t260);
-    let t299 = fma(-t94, t104, p.m4 * t96)
-        + (fma(t117, t141, fma(-t94, t140, p.m5 * t96)) + t218);
-    let t300 = fma(-t24, t284, fma(t93, t286, t289));
-    let t301 = fma(t93, t283, t286);
-    let t302 = fma(t24, t283, -t284);
-    let t303 = fma(-t24, t291, fma(t93, t293, t294));
-    let t304 = fma(-t93, t292, t295);
-    let t305 = -t291;
-    let t306 = fma(-t93, t299, t24 * t297);
-    let t307 = fma(t93, t298, -t296);
-    let t308 = -t297;
-    let t26_f = fma(0.5, t303, fma(-t99, t284, fma(t97, t286, t51 * t287)));
-    let t309 = fma(0.5, t306, t26_f);
-    let t27_f = fma(0.5, t304, fma(-t97, t285, fma(t98, t284, t51 * t288)));
-    let t310 = fma(0.5, t307, t27_f);
-    let t311 = fma(t97, t283, fma(0.5, t299, 0.5 * t293));
+    let t288 = fma(-p.c4y, t104, p.i4yy + t106) + t250;
+    let t289 = fma(-t100, t104, fma(p.i4yz, t26, p.i4xy * t25)) + t251;
+    let t290 = fma(p.m4, t109, t253);
+    let t291 = t112 + t254;
+    let t292 = t113 + (t155 + t205);
+    let t293 = fma(-2.0 * p.c4y, t112, fma(2.0, t114, 2.0 * dq1 * t101))
+        + (fma(-2.0 * t126, t154, fma(2.0, t156, fma(-2.0, t152, 2.0 * t117 * t134)))
+            + t209);
+    let t294 = fma(-p.c4y, t113, fma(-t100, t112, fma(-t93, t101, dq1 * t102))) + t255;
+    let t295 = fma(t95, t104, fma(dq1, t108, t93 * t107)) + t257;
+    let t296 = fma(t93, t105, fma(-dq1, t104, p.m4 * t94)) + t258;
+    let t297 = fma(dq1, t103, t259);
+    let t298 = fma(-t93, t103, p.m4 * t95)
+        + (fma(t116, t140, fma(-t93, t139, p.m5 * t95)) + t217);
+    let t299 = fma(-t24, t283, fma(t92, t285, t288));
+    let t300 = fma(t92, t282, t285);
+    let t301 = fma(t24, t282, -t283);
+    let t302 = fma(-t24, t290, fma(t92, t292, t293));
+    let t303 = fma(-t92, t291, t294);
+    let t304 = -t290;
+    let t305 = fma(-t92, t298, t24 * t296);
+    let t306 = fma(t92, t297, -t295);
+    let t307 = -t296;
+    let t26_f = fma(0.5, t302, fma(-t98, t283, fma(t96, t285, t50 * t286)));
+    let t308 = fma(0.5, t305, t26_f);
+    let t27_f = fma(0.5, t303, fma(-t96, t284, fma(t97, t283, t50 * t287)));
+    let t309 = fma(0.5, t306, t27_f);
+    let t310 = fma(t96, t282, fma(0.5, t298, 0.5 * t292));
+    let t311 = fma(-0.5, t305, 0.5 * t302);
     let t312 = fma(-0.5, t306, 0.5 * t303);
-    let t313 = fma(-0.5, t307, 0.5 * t304);
-    let t314 = fma(-0.5, t299, 0.5 * t293);
-    let t315 = fma(-0.5, t308, 0.5 * t305);
-    let t316 = p.m3 + t283;
+    let t313 = fma(-0.5, t298, 0.5 * t292);
+    let t314 = fma(-0.5, t307, 0.5 * t304);
+    let t315 = p.m3 + t282;
+    let t316 = t80 + t283;
     let t317 = t81 + t284;
     let t318 = t82 + t285;
-    let t319 = t83 + t286;
+    let t319 = t84 + t286;
     let t320 = t85 + t287;
-    let t321 = t86 + t288;
-    let t322 = fma(-p.c3y, t82, p.i3yy + t84) + t289;
-    let t323 = fma(-t78, t82, fma(p.i3yz, t20, p.i3xy * t19)) + t290;
-    let t324 = fma(p.m3, t87, t291);
+    let t321 = fma(-p.c3y, t81, p.i3yy + t83) + t288;
+    let t322 = fma(-t77, t81, fma(p.i3yz, t20, p.i3xy * t19)) + t289;
+    let t323 = fma(p.m3, t86, t290);
+    let t324 = t89 + t291;
     let t325 = t90 + t292;
-    let t326 = t91 + t293;
-    let t327 = fma(-2.0 * p.c3y, t90, fma(2.0, t92, 2.0 * dq1 * t79)) + t294;
-    let t328 = fma(-p.c3y, t91, fma(-t78, t90, fma(-t71, t79, dq1 * t80))) + t295;
-    let t329 = fma(t73, t82, fma(dq1, t86, t71 * t85)) + t296;
-    let t330 = fma(t71, t83, fma(-dq1, t82, p.m3 * t72)) + t297;
-    let t331 = fma(dq1, t81, t298);
-    let t332 = fma(-t71, t81, p.m3 * t73) + t299;
-    let t333 = fma(-t18, t317, fma(t70, t319, t322));
-    let t334 = fma(t70, t316, t319);
-    let t335 = fma(t18, t316, -t317);
-    let t336 = fma(-t18, t324, fma(t70, t326, t327));
-    let t337 = fma(-t70, t325, t328);
-    let t338 = fma(-t70, t332, t18 * t330);
-    let t339 = fma(t70, t331, -t329);
-    let t28_f = fma(0.5, t337, fma(-t74, t318, fma(t75, t317, t51 * t321)));
-    let t340 = fma(0.5, t339, t28_f);
+    let t326 = fma(-2.0 * p.c3y, t89, fma(2.0, t91, 2.0 * dq1 * t78)) + t293;
+    let t327 = fma(-p.c3y, t90, fma(-t77, t89, fma(-t70, t78, dq1 * t79))) + t294;
+    let t328 = fma(t72, t81, fma(dq1, t85, t70 * t84)) + t295;
+    let t329 = fma(t70, t82, fma(-dq1, t81, p.m3 * t71)) + t296;
+    let t330 = fma(dq1, t80, t297);
+    let t331 = fma(-t70, t80, p.m3 * t72) + t298;
+    let t332 = fma(-t18, t316, fma(t69, t318, t321));
+    let t333 = fma(t69, t315, t318);
+    let t334 = fma(t18, t315, -t316);
+    let t335 = fma(-t18, t323, fma(t69, t325, t326));
+    let t336 = fma(-t69, t324, t327);
+    let t337 = fma(-t69, t331, t18 * t329);
+    let t338 = fma(t69, t330, -t328);
+    let t28_f = fma(0.5, t336, fma(-t73, t317, fma(t74, t316, t50 * t320)));
+    let t339 = fma(0.5, t338, t28_f);
+    let t340 = fma(-0.5, t337, 0.5 * t335);
     let t341 = fma(-0.5, t338, 0.5 * t336);
-    let t342 = fma(-0.5, t339, 0.5 * t337);
-    let t343 = fma(-0.5, t332, 0.5 * t326);
-    let t344 = t59 + t317;
-    let t345 = t61 + t319;
-    let t346 = t68 + t326;
-    let t347 = -dq2 * t59 + t332;
-    let t348 = fma(
-        -t48,
-        t67 + t325,
-        fma(-p.c2y, t68, fma(-t55, t67, fma(-dq2, t57, dq1 * t58))) + t328,
+    let t342 = fma(-0.5, t331, 0.5 * t325);
+    let t343 = t58 + t316;
+    let t344 = t60 + t318;
+    let t345 = t67 + t325;
+    let t346 = -dq2 * t58 + t331;
+    let t347 = fma(
+        -t47,
+        t66 + t324,
+        fma(-p.c2y, t67, fma(-t54, t66, fma(-dq2, t56, dq1 * t57))) + t327,
     );
-    let t349 = fma(t48, fma(dq1, t59, t331), -(fma(dq1, t64, dq2 * t63) + t329));
-    let t350 = fma(0.5, t349, fma(0.5, t348, fma(t52, t344, t51 * (t64 + t321))));
-    let t351 = fma(-0.5, t349, 0.5 * t348);
-    let t352 = fma(
+    let t348 = fma(t47, fma(dq1, t58, t330), -(fma(dq1, t63, dq2 * t62) + t328));
+    let t349 = fma(0.5, t348, fma(0.5, t347, fma(t51, t343, t50 * (t63 + t320))));
+    let t350 = fma(-0.5, t348, 0.5 * t347);
+    let t351 = fma(
         -p.c1z,
         p.m1 * p.c1z,
         fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
     )
         + (fma(
-            -t55,
-            t61,
-            fma(t11, fma(p.i2zz, t11, p.i2xz * t13), t13 * fma(p.i2xx, t13, t56)) + t62,
+            -t54,
+            t60,
+            fma(t11, fma(p.i2zz, t11, p.i2xz * t13), t13 * fma(p.i2xx, t13, t55)) + t61,
         )
             + (fma(
-                -t78,
-                t83,
+                -t77,
+                t82,
                 fma(
                     t20,
                     fma(p.i3zz, t20, p.i3xz * t19),
                     t19 * fma(p.i3xz, t20, p.i3xx * t19),
-                ) + t84,
+                ) + t83,
             )
                 + (fma(
-                    -t101,
-                    t106,
+                    -t100,
+                    t105,
                     fma(
                         t26,
                         fma(p.i4zz, t26, p.i4xz * t25),
                         t25 * fma(p.i4xz, t26, p.i4xx * t25),
-                    ) + t107,
-                ) + t253)));
-    let t353 = 0.5
-        * fma(
+                    ) + t106,
+                ) + t252)));
+    let t29_f = fma(0.5, t335, fma(-t75, t316, fma(t73, t318, t50 * t319)));
+    let t352 = fma(
+        t47,
+        fma(t73, t315, fma(0.5, t331, 0.5 * t325)),
+        fma(0.5, t337, t29_f),
+    );
+    let t353 = fma(t47, t310, t308);
+    let t354 = fma(t47, t276, t274);
+    let t355 = fma(t47, t238, t236);
+    let t356 = t50 * fma(t18, t317, t319);
+    let t357 = fma(t47, t342, fma(t52, t334, t340 + t356));
+    let t358 = fma(
+        t18,
+        fma(0.5, t307, fma(0.5, t304, fma(t50, t284, t98 * t282))),
+        fma(t69, t310, t308),
+    );
+    let t359 = fma(t18, t277, fma(t69, t276, t274));
+    let t360 = fma(t18, t239, fma(t69, t238, t236));
+    let t361 = t50 * fma(t24, t284, t286);
+    let t362 = fma(t47, t313, fma(t52, t301, t311 + t361));
+    let t30_f = fma(t69, t313, fma(t75, t301, fma(t73, t300, t311 + t361)));
+    let t363 = fma(t18, t314, t30_f);
+    let t364 = fma(t24, t277, fma(t92, t276, t274));
+    let t365 = fma(t24, t239, fma(t92, t238, t236));
+    let t366 = t50 * t260;
+    let t367 = fma(t47, t280, fma(t52, t265, fma(t51, t264, t278 + t366)));
+    let t31_f = fma(t75, t265, fma(t74, t264, fma(t73, t263, t278 + t366)));
+    let t368 = fma(t18, t281, fma(t69, t280, t31_f));
+    let t32_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t366)));
+    let t369 = fma(t24, t281, fma(t92, t280, t32_f));
+    let t33_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
+    let t34_f = fma(0.5, t228, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
+    let t370 = fma(
+        t115,
+        fma(0.5, t234, t34_f),
+        fma(t26, t237, t23 * fma(0.5, t230, fma(0.5, t224, fma(-t170, t189, t33_f)))),
+    );
+    let t371 = t50 * t218;
+    let t372 = fma(t47, t242, fma(t52, t223, fma(t51, t222, t240 + t371)));
+    let t35_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t240 + t371)));
+    let t373 = fma(t18, t243, fma(t69, t242, t35_f));
+    let t36_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t371)));
+    let t374 = fma(t24, t243, fma(t92, t242, t36_f));
+    let t37_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
+    let t38_f = fma(
+        t23,
+        fma(-0.5, t230, 0.5 * t224),
+        fma(t124, t223, fma(t123, t222, t37_f)),
+    );
+    let t375 = fma(t115, fma(-0.5, t234, 0.5 * t228), fma(t26, t241, t38_f));
+    let t376 = fma(
+        0.5,
+        fma(
             2.0 * p.m1,
             fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
-            fma(-2.0 * t55, t68, fma(-2.0 * dq2, t58, 2.0 * t69))
-                + (fma(-2.0 * t78, t91, fma(-2.0 * t71, t80, 2.0 * t92))
-                    + (fma(-2.0 * t101, t114, fma(-2.0 * t94, t103, 2.0 * t115)) + t257)),
-        );
-    let t354 = fma(
-        t48,
-        fma(-0.5, t347, 0.5 * t346),
+            fma(-2.0 * t54, t67, fma(-2.0 * dq2, t57, 2.0 * t68))
+                + (fma(-2.0 * t77, t90, fma(-2.0 * t70, t79, 2.0 * t91))
+                    + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
+        ),
+        p.damping1,
+    );
+    let t377 = fma(
+        t47,
+        fma(-0.5, t346, 0.5 * t345),
         fma(
-            t53,
-            -t344,
-            fma(
-                t51,
-                t63 + t320,
-                fma(
+            t52,
+            -t343,
+            fma(t50, t62 + t319, p.damping2)
+                + fma(
                     -0.5,
-                    -t48 * t347,
+                    -t47 * t346,
                     0.5
                         * fma(
-                            t48,
-                            t346,
-                            fma(-2.0 * p.c2y, t67, fma(2.0, t69, 2.0 * dq1 * t57)) + t327,
+                            t47,
+                            t345,
+                            fma(-2.0 * p.c2y, t66, fma(2.0, t68, 2.0 * dq1 * t56)) + t326,
                         ),
                 ),
-            ),
         ),
     );
-    let t29_f = fma(0.5, t336, fma(-t76, t317, fma(t74, t319, t51 * t320)));
-    let t355 = fma(
-        t48,
-        fma(t74, t316, fma(0.5, t332, 0.5 * t326)),
-        fma(0.5, t338, t29_f),
+    let t39_f = fma(t69, t342, fma(t75, t334, fma(t73, t333, p.damping3 + t340 + t356)));
+    let t378 = fma(t18, fma(-0.5, -t329, 0.5 * (-t323)), t39_f);
+    let t40_f = fma(t92, t313, fma(t98, t301, fma(t96, t300, p.damping4 + t311 + t361)));
+    let t379 = fma(t24, t314, t40_f);
+    let t380 = fma(
+        dq6,
+        fma(
+            0.5 * t8,
+            fma(-2.0 * t8, t46, t7 * t45),
+            0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
+        ),
+        p.damping5,
     );
-    let t356 = fma(t48, t311, t309);
-    let t357 = fma(t48, t277, t275);
-    let t358 = fma(t48, t239, t237);
-    let t359 = t51 * fma(t18, t318, t320);
-    let t360 = fma(t48, t343, fma(t53, t335, t341 + t359));
-    let t30_f = fma(t70, t343, fma(t76, t335, fma(t74, t334, t341 + t359)));
-    let t361 = fma(t18, fma(-0.5, -t330, 0.5 * (-t324)), t30_f);
-    let t362 = fma(
-        t18,
-        fma(0.5, t308, fma(0.5, t305, fma(t51, t285, t99 * t283))),
-        fma(t70, t311, t309),
-    );
-    let t363 = fma(t18, t278, fma(t70, t277, t275));
-    let t364 = fma(t18, t240, fma(t70, t239, t237));
-    let t365 = t51 * fma(t24, t285, t287);
-    let t366 = fma(t48, t314, fma(t53, t302, t312 + t365));
-    let t31_f = fma(t70, t314, fma(t76, t302, fma(t74, t301, t312 + t365)));
-    let t367 = fma(t18, t315, t31_f);
-    let t32_f = fma(t93, t314, fma(t99, t302, fma(t97, t301, t312 + t365)));
-    let t368 = fma(t24, t315, t32_f);
-    let t369 = fma(t24, t278, fma(t93, t277, t275));
-    let t370 = fma(t24, t240, fma(t93, t239, t237));
-    let t371 = t51 * t261;
-    let t372 = fma(t48, t281, fma(t53, t266, fma(t52, t265, t279 + t371)));
-    let t33_f = fma(t76, t266, fma(t75, t265, fma(t74, t264, t279 + t371)));
-    let t373 = fma(t18, t282, fma(t70, t281, t33_f));
-    let t34_f = fma(t99, t266, fma(t98, t265, fma(t97, t264, t279 + t371)));
-    let t374 = fma(t24, t282, fma(t93, t281, t34_f));
-    let t35_f = fma(t172, t189, fma(t169, t194, fma(t168, t193, t167 * t192)));
-    let t36_f = fma(0.5, t229, fma(t169, t188, fma(-t167, t190, p.m6 * t171)));
-    let t375 = fma(
-        t116,
-        fma(0.5, t235, t36_f),
-        fma(t26, t238, t23 * fma(0.5, t231, fma(0.5, t225, fma(-t171, t190, t35_f)))),
-    );
-    let t376 = t51 * t219;
-    let t377 = fma(t48, t243, fma(t53, t224, fma(t52, t223, t241 + t376)));
-    let t37_f = fma(t76, t224, fma(t75, t223, fma(t74, t222, t241 + t376)));
-    let t378 = fma(t18, t244, fma(t70, t243, t37_f));
-    let t38_f = fma(t99, t224, fma(t98, t223, fma(t97, t222, t241 + t376)));
-    let t379 = fma(t24, t244, fma(t93, t243, t38_f));
-    let t39_f = fma(t123, t222, fma(t122, t221, fma(t121, t220, t120 * t219)));
-    let t40_f = fma(
-        t23,
-        fma(-0.5, t231, 0.5 * t225),
-        fma(t125, t224, fma(t124, t223, t39_f)),
-    );
-    let t380 = fma(t116, fma(-0.5, t235, 0.5 * t229), fma(t26, t242, t40_f));
-    let t381 = 1.0 / t352;
+    let t381 = 1.0 / t351;
     let t382 = fma(
-        -t48,
-        t60 + t318,
-        fma(-t55, t60, fma(p.i2yz, t11, p.i2xy * t13)) + t323,
+        -t47,
+        t59 + t317,
+        fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t322,
     ) * t381;
-    let t383 = fma(-t70, t318, t323) * t381;
-    let t384 = fma(-t93, t285, t290) * t381;
-    let t385 = t263 * t381;
-    let t386 = t221 * t381;
+    let t383 = fma(-t69, t317, t322) * t381;
+    let t384 = fma(-t92, t284, t289) * t381;
+    let t385 = t262 * t381;
+    let t386 = t220 * t381;
     let t387 = fma(
-        -t352 * t382,
+        -t351 * t382,
         t382,
         fma(
-            t48,
-            fma(t48, p.m2 + t316, t345),
-            fma(t48, t345, fma(-p.c2y, t60, p.i2yy + t62) + t322),
+            t47,
+            fma(t47, p.m2 + t315, t344),
+            fma(t47, t344, fma(-p.c2y, t59, p.i2yy + t61) + t321),
         ),
     );
     let t388 = 1.0 / t387;
-    let t389 = t388 * fma(-t352 * t382, t383, fma(t48, t334, t333));
-    let t390 = t388 * fma(-t352 * t382, t384, fma(t48, t301, t300));
-    let t391 = t388 * fma(-t352 * t382, t385, fma(t48, t264, t262));
-    let t392 = t388 * fma(-t352 * t382, t386, fma(t48, t222, t220));
-    let t41_f = fma(-t352 * t383, t383, fma(t18, t335, fma(t70, t334, t333)));
+    let t389 = t388 * fma(-t351 * t382, t383, fma(t47, t333, t332));
+    let t390 = t388 * fma(-t351 * t382, t384, fma(t47, t300, t299));
+    let t391 = t388 * fma(-t351 * t382, t385, fma(t47, t263, t261));
+    let t392 = t388 * fma(-t351 * t382, t386, fma(t47, t221, t219));
+    let t41_f = fma(-t351 * t383, t383, fma(t18, t334, fma(t69, t333, t332)));
     let t393 = fma(-t387 * t389, t389, t41_f);
     let t394 = 1.0 / t393;
-    let t42_f = fma(-t352 * t383, t384, fma(t18, t302, fma(t70, t301, t300)));
+    let t42_f = fma(-t351 * t383, t384, fma(t18, t301, fma(t69, t300, t299)));
     let t395 = t394 * fma(-t387 * t389, t390, t42_f);
-    let t43_f = fma(-t352 * t383, t385, fma(t18, t266, fma(t70, t264, t262)));
+    let t43_f = fma(-t351 * t383, t385, fma(t18, t265, fma(t69, t263, t261)));
     let t396 = t394 * fma(-t387 * t389, t391, t43_f);
-    let t44_f = fma(-t352 * t383, t386, fma(t18, t224, fma(t70, t222, t220)));
+    let t44_f = fma(-t351 * t383, t386, fma(t18, t223, fma(t69, t221, t219)));
     let t397 = t394 * fma(-t387 * t389, t392, t44_f);
-    let t45_f = fma(-t352 * t384, t384, fma(t24, t302, fma(t93, t301, t300)));
+    let t45_f = fma(-t351 * t384, t384, fma(t24, t301, fma(t92, t300, t299)));
     let t398 = fma(-t393 * t395, t395, fma(-t387 * t390, t390, t45_f));
     let t399 = 1.0 / t398;
-    let t46_f = fma(-t352 * t384, t385, fma(t24, t266, fma(t93, t264, t262)));
+    let t46_f = fma(-t351 * t384, t385, fma(t24, t265, fma(t92, t263, t261)));
     let t400 = t399 * fma(-t393 * t395, t396, fma(-t387 * t390, t391, t46_f));
-    let t47_f = fma(-t352 * t384, t386, fma(t24, t224, fma(t93, t222, t220)));
+    let t47_f = fma(-t351 * t384, t386, fma(t24, t223, fma(t92, t221, t219)));
     let t401 = t399 * fma(-t393 * t395, t397, fma(-t387 * t390, t392, t47_f));
-    let t48_f = fma(-t352 * t385, t385, fma(t116, t265, fma(t26, t263, t23 * t261)));
+    let t48_f = fma(-t351 * t385, t385, fma(t115, t264, fma(t26, t262, t23 * t260)));
     let t402 = fma(
         -t398 * t400,
         t400,
         fma(-t393 * t396, t396, fma(-t387 * t391, t391, t48_f)),
     );
     let t403 = 1.0 / t402;
-    let t49_f = fma(-t352 * t385, t386, fma(t116, t223, fma(t26, t221, t23 * t219)));
+    let t49_f = fma(-t351 * t385, t386, fma(t115, t222, fma(t26, t220, t23 * t218)));
     let t404 = t403
         * fma(
             -t398 * t400,
@@ -4502,7 +4546,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t50_f = fma(
         -t387 * t392,
         t392,
-        fma(-t352 * t386, t386, fma(p.m6, t9 + t10, p.i6xx)),
+        fma(-t351 * t386, t386, fma(p.m6, t9 + t10, p.i6xx)),
     );
     let t405 = 1.0
         / fma(
@@ -4714,47 +4758,47 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t468,
         fma(t408 * t419, t469, fma(t407 * t420, t470, t406 * t421 * t471)),
     );
-    let t105_f = fma(t342, t419, fma(t351, t420, fma(t353, t421, -s1_1)));
-    let t106_f = fma(t242, t416, fma(t280, t417, fma(t313, t418, t105_f)));
+    let t105_f = fma(t341, t419, fma(t350, t420, fma(t376, t421, -s1_1)));
+    let t106_f = fma(t241, t416, fma(t279, t417, fma(t312, t418, t105_f)));
     let t107_f = fma(
         t408 * t419,
         t479,
         fma(t407 * t420, t480, fma(t406 * t421, t481, t106_f)),
     );
-    let t108_f = fma(t360, t419, fma(t354, t420, fma(t350, t421, -s1_2)));
-    let t109_f = fma(t377, t416, fma(t372, t417, fma(t366, t418, t108_f)));
+    let t108_f = fma(t357, t419, fma(t377, t420, fma(t349, t421, -s1_2)));
+    let t109_f = fma(t372, t416, fma(t367, t417, fma(t362, t418, t108_f)));
     let t110_f = fma(
         t408 * t419,
         t489,
         fma(t407 * t420, t490, fma(t406 * t421, t491, t109_f)),
     );
-    let t111_f = fma(t361, t419, fma(t355, t420, fma(t340, t421, -s1_3)));
-    let t112_f = fma(t378, t416, fma(t373, t417, fma(t367, t418, t111_f)));
+    let t111_f = fma(t378, t419, fma(t352, t420, fma(t339, t421, -s1_3)));
+    let t112_f = fma(t373, t416, fma(t368, t417, fma(t363, t418, t111_f)));
     let t113_f = fma(
         t408 * t419,
         t499,
         fma(t407 * t420, t500, fma(t406 * t421, t501, t112_f)),
     );
-    let t114_f = fma(t362, t419, fma(t356, t420, fma(t310, t421, -s1_4)));
-    let t115_f = fma(t379, t416, fma(t374, t417, fma(t368, t418, t114_f)));
+    let t114_f = fma(t358, t419, fma(t353, t420, fma(t309, t421, -s1_4)));
+    let t115_f = fma(t374, t416, fma(t369, t417, fma(t379, t418, t114_f)));
     let t116_f = fma(
         t408 * t419,
         t509,
         fma(t407 * t420, t510, fma(t406 * t421, t511, t115_f)),
     );
-    let t117_f = fma(t363, t419, fma(t357, t420, fma(t276, t421, -s1_5)));
-    let t118_f = fma(t380, t416, fma(dq6 * t47, t417, fma(t369, t418, t117_f)));
+    let t117_f = fma(t359, t419, fma(t354, t420, fma(t275, t421, -s1_5)));
+    let t118_f = fma(t375, t416, fma(t380, t417, fma(t364, t418, t117_f)));
     let t119_f = fma(
         t408 * t419,
         t519,
         fma(t407 * t420, t520, fma(t406 * t421, t521, t118_f)),
     );
-    let t120_f = fma(t364, t419, fma(t358, t420, fma(t238, t421, -s1_6)));
-    let t121_f = fma(t406 * t421, t531, fma(t375, t417, fma(t370, t418, t120_f)));
+    let t120_f = fma(t360, t419, fma(t355, t420, fma(t237, t421, -s1_6)));
+    let t121_f = fma(p.damping6, t416, fma(t370, t417, fma(t365, t418, t120_f)));
     let t122_f = fma(
-        t409 * t418,
-        t528,
-        fma(t408 * t419, t529, fma(t407 * t420, t530, t121_f)),
+        t408 * t419,
+        t529,
+        fma(t407 * t420, t530, fma(t406 * t421, t531, t121_f)),
     );
     let t123_f = fma(
         t408 * t429,
@@ -4781,47 +4825,47 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t468,
         fma(t408 * t429, t469, fma(t407 * t430, t470, t406 * t431 * t471)),
     );
-    let t128_f = fma(t342, t429, fma(t351, t430, fma(t353, t431, -s1_2)));
-    let t129_f = fma(t242, t426, fma(t280, t427, fma(t313, t428, t128_f)));
+    let t128_f = fma(t341, t429, fma(t350, t430, fma(t376, t431, -s1_2)));
+    let t129_f = fma(t241, t426, fma(t279, t427, fma(t312, t428, t128_f)));
     let t130_f = fma(
         t408 * t429,
         t479,
         fma(t407 * t430, t480, fma(t406 * t431, t481, t129_f)),
     );
-    let t131_f = fma(t360, t429, fma(t354, t430, fma(t350, t431, -s2_2)));
-    let t132_f = fma(t377, t426, fma(t372, t427, fma(t366, t428, t131_f)));
+    let t131_f = fma(t357, t429, fma(t377, t430, fma(t349, t431, -s2_2)));
+    let t132_f = fma(t372, t426, fma(t367, t427, fma(t362, t428, t131_f)));
     let t133_f = fma(
         t408 * t429,
         t489,
         fma(t407 * t430, t490, fma(t406 * t431, t491, t132_f)),
     );
-    let t134_f = fma(t361, t429, fma(t355, t430, fma(t340, t431, -s2_3)));
-    let t135_f = fma(t378, t426, fma(t373, t427, fma(t367, t428, t134_f)));
+    let t134_f = fma(t378, t429, fma(t352, t430, fma(t339, t431, -s2_3)));
+    let t135_f = fma(t373, t426, fma(t368, t427, fma(t363, t428, t134_f)));
     let t136_f = fma(
         t408 * t429,
         t499,
         fma(t407 * t430, t500, fma(t406 * t431, t501, t135_f)),
     );
-    let t137_f = fma(t362, t429, fma(t356, t430, fma(t310, t431, -s2_4)));
-    let t138_f = fma(t379, t426, fma(t374, t427, fma(t368, t428, t137_f)));
+    let t137_f = fma(t358, t429, fma(t353, t430, fma(t309, t431, -s2_4)));
+    let t138_f = fma(t374, t426, fma(t369, t427, fma(t379, t428, t137_f)));
     let t139_f = fma(
         t408 * t429,
         t509,
         fma(t407 * t430, t510, fma(t406 * t431, t511, t138_f)),
     );
-    let t140_f = fma(t363, t429, fma(t357, t430, fma(t276, t431, -s2_5)));
-    let t141_f = fma(t380, t426, fma(dq6 * t47, t427, fma(t369, t428, t140_f)));
+    let t140_f = fma(t359, t429, fma(t354, t430, fma(t275, t431, -s2_5)));
+    let t141_f = fma(t375, t426, fma(t380, t427, fma(t364, t428, t140_f)));
     let t142_f = fma(
         t408 * t429,
         t519,
         fma(t407 * t430, t520, fma(t406 * t431, t521, t141_f)),
     );
-    let t143_f = fma(t364, t429, fma(t358, t430, fma(t238, t431, -s2_6)));
-    let t144_f = fma(t406 * t431, t531, fma(t375, t427, fma(t370, t428, t143_f)));
+    let t143_f = fma(t360, t429, fma(t355, t430, fma(t237, t431, -s2_6)));
+    let t144_f = fma(p.damping6, t426, fma(t370, t427, fma(t365, t428, t143_f)));
     let t145_f = fma(
-        t409 * t428,
-        t528,
-        fma(t408 * t429, t529, fma(t407 * t430, t530, t144_f)),
+        t408 * t429,
+        t529,
+        fma(t407 * t430, t530, fma(t406 * t431, t531, t144_f)),
     );
     let t146_f = fma(
         t408 * t439,
@@ -4843,47 +4887,47 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t468,
         fma(t408 * t439, t469, fma(t407 * t440, t470, t406 * t441 * t471)),
     );
-    let t150_f = fma(t342, t439, fma(t351, t440, fma(t353, t441, -s1_3)));
-    let t151_f = fma(t242, t436, fma(t280, t437, fma(t313, t438, t150_f)));
+    let t150_f = fma(t341, t439, fma(t350, t440, fma(t376, t441, -s1_3)));
+    let t151_f = fma(t241, t436, fma(t279, t437, fma(t312, t438, t150_f)));
     let t152_f = fma(
         t408 * t439,
         t479,
         fma(t407 * t440, t480, fma(t406 * t441, t481, t151_f)),
     );
-    let t153_f = fma(t360, t439, fma(t354, t440, fma(t350, t441, -s2_3)));
-    let t154_f = fma(t377, t436, fma(t372, t437, fma(t366, t438, t153_f)));
+    let t153_f = fma(t357, t439, fma(t377, t440, fma(t349, t441, -s2_3)));
+    let t154_f = fma(t372, t436, fma(t367, t437, fma(t362, t438, t153_f)));
     let t155_f = fma(
         t408 * t439,
         t489,
         fma(t407 * t440, t490, fma(t406 * t441, t491, t154_f)),
     );
-    let t156_f = fma(t361, t439, fma(t355, t440, fma(t340, t441, -s3_3)));
-    let t157_f = fma(t378, t436, fma(t373, t437, fma(t367, t438, t156_f)));
+    let t156_f = fma(t378, t439, fma(t352, t440, fma(t339, t441, -s3_3)));
+    let t157_f = fma(t373, t436, fma(t368, t437, fma(t363, t438, t156_f)));
     let t158_f = fma(
         t408 * t439,
         t499,
         fma(t407 * t440, t500, fma(t406 * t441, t501, t157_f)),
     );
-    let t159_f = fma(t362, t439, fma(t356, t440, fma(t310, t441, -s3_4)));
-    let t160_f = fma(t379, t436, fma(t374, t437, fma(t368, t438, t159_f)));
+    let t159_f = fma(t358, t439, fma(t353, t440, fma(t309, t441, -s3_4)));
+    let t160_f = fma(t374, t436, fma(t369, t437, fma(t379, t438, t159_f)));
     let t161_f = fma(
         t408 * t439,
         t509,
         fma(t407 * t440, t510, fma(t406 * t441, t511, t160_f)),
     );
-    let t162_f = fma(t363, t439, fma(t357, t440, fma(t276, t441, -s3_5)));
-    let t163_f = fma(t380, t436, fma(dq6 * t47, t437, fma(t369, t438, t162_f)));
+    let t162_f = fma(t359, t439, fma(t354, t440, fma(t275, t441, -s3_5)));
+    let t163_f = fma(t375, t436, fma(t380, t437, fma(t364, t438, t162_f)));
     let t164_f = fma(
         t408 * t439,
         t519,
         fma(t407 * t440, t520, fma(t406 * t441, t521, t163_f)),
     );
-    let t165_f = fma(t364, t439, fma(t358, t440, fma(t238, t441, -s3_6)));
-    let t166_f = fma(t406 * t441, t531, fma(t375, t437, fma(t370, t438, t165_f)));
+    let t165_f = fma(t360, t439, fma(t355, t440, fma(t237, t441, -s3_6)));
+    let t166_f = fma(p.damping6, t436, fma(t370, t437, fma(t365, t438, t165_f)));
     let t167_f = fma(
-        t409 * t438,
-        t528,
-        fma(t408 * t439, t529, fma(t407 * t440, t530, t166_f)),
+        t408 * t439,
+        t529,
+        fma(t407 * t440, t530, fma(t406 * t441, t531, t166_f)),
     );
     let t168_f = fma(
         t408 * t449,
@@ -4900,47 +4944,47 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t468,
         fma(t408 * t449, t469, fma(t407 * t450, t470, t406 * t451 * t471)),
     );
-    let t171_f = fma(t342, t449, fma(t351, t450, fma(t353, t451, -s1_4)));
-    let t172_f = fma(t242, t446, fma(t280, t447, fma(t313, t448, t171_f)));
+    let t171_f = fma(t341, t449, fma(t350, t450, fma(t376, t451, -s1_4)));
+    let t172_f = fma(t241, t446, fma(t279, t447, fma(t312, t448, t171_f)));
     let t173_f = fma(
         t408 * t449,
         t479,
         fma(t407 * t450, t480, fma(t406 * t451, t481, t172_f)),
     );
-    let t174_f = fma(t360, t449, fma(t354, t450, fma(t350, t451, -s2_4)));
-    let t175_f = fma(t377, t446, fma(t372, t447, fma(t366, t448, t174_f)));
+    let t174_f = fma(t357, t449, fma(t377, t450, fma(t349, t451, -s2_4)));
+    let t175_f = fma(t372, t446, fma(t367, t447, fma(t362, t448, t174_f)));
     let t176_f = fma(
         t408 * t449,
         t489,
         fma(t407 * t450, t490, fma(t406 * t451, t491, t175_f)),
     );
-    let t177_f = fma(t361, t449, fma(t355, t450, fma(t340, t451, -s3_4)));
-    let t178_f = fma(t378, t446, fma(t373, t447, fma(t367, t448, t177_f)));
+    let t177_f = fma(t378, t449, fma(t352, t450, fma(t339, t451, -s3_4)));
+    let t178_f = fma(t373, t446, fma(t368, t447, fma(t363, t448, t177_f)));
     let t179_f = fma(
         t408 * t449,
         t499,
         fma(t407 * t450, t500, fma(t406 * t451, t501, t178_f)),
     );
-    let t180_f = fma(t362, t449, fma(t356, t450, fma(t310, t451, -s4_4)));
-    let t181_f = fma(t379, t446, fma(t374, t447, fma(t368, t448, t180_f)));
+    let t180_f = fma(t358, t449, fma(t353, t450, fma(t309, t451, -s4_4)));
+    let t181_f = fma(t374, t446, fma(t369, t447, fma(t379, t448, t180_f)));
     let t182_f = fma(
         t408 * t449,
         t509,
         fma(t407 * t450, t510, fma(t406 * t451, t511, t181_f)),
     );
-    let t183_f = fma(t363, t449, fma(t357, t450, fma(t276, t451, -s4_5)));
-    let t184_f = fma(t380, t446, fma(dq6 * t47, t447, fma(t369, t448, t183_f)));
+    let t183_f = fma(t359, t449, fma(t354, t450, fma(t275, t451, -s4_5)));
+    let t184_f = fma(t375, t446, fma(t380, t447, fma(t364, t448, t183_f)));
     let t185_f = fma(
         t408 * t449,
         t519,
         fma(t407 * t450, t520, fma(t406 * t451, t521, t184_f)),
     );
-    let t186_f = fma(t364, t449, fma(t358, t450, fma(t238, t451, -s4_6)));
-    let t187_f = fma(t406 * t451, t531, fma(t375, t447, fma(t370, t448, t186_f)));
+    let t186_f = fma(t360, t449, fma(t355, t450, fma(t237, t451, -s4_6)));
+    let t187_f = fma(p.damping6, t446, fma(t370, t447, fma(t365, t448, t186_f)));
     let t188_f = fma(
-        t409 * t448,
-        t528,
-        fma(t408 * t449, t529, fma(t407 * t450, t530, t187_f)),
+        t408 * t449,
+        t529,
+        fma(t407 * t450, t530, fma(t406 * t451, t531, t187_f)),
     );
     let t189_f = fma(
         t408 * t459,
@@ -4952,319 +4996,319 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         t468,
         fma(t408 * t459, t469, fma(t407 * t460, t470, t406 * t461 * t471)),
     );
-    let t191_f = fma(t342, t459, fma(t351, t460, fma(t353, t461, -s1_5)));
-    let t192_f = fma(t242, t456, fma(t280, t457, fma(t313, t458, t191_f)));
+    let t191_f = fma(t341, t459, fma(t350, t460, fma(t376, t461, -s1_5)));
+    let t192_f = fma(t241, t456, fma(t279, t457, fma(t312, t458, t191_f)));
     let t193_f = fma(
         t408 * t459,
         t479,
         fma(t407 * t460, t480, fma(t406 * t461, t481, t192_f)),
     );
-    let t194_f = fma(t360, t459, fma(t354, t460, fma(t350, t461, -s2_5)));
-    let t195_f = fma(t377, t456, fma(t372, t457, fma(t366, t458, t194_f)));
+    let t194_f = fma(t357, t459, fma(t377, t460, fma(t349, t461, -s2_5)));
+    let t195_f = fma(t372, t456, fma(t367, t457, fma(t362, t458, t194_f)));
     let t196_f = fma(
         t408 * t459,
         t489,
         fma(t407 * t460, t490, fma(t406 * t461, t491, t195_f)),
     );
-    let t197_f = fma(t361, t459, fma(t355, t460, fma(t340, t461, -s3_5)));
-    let t198_f = fma(t378, t456, fma(t373, t457, fma(t367, t458, t197_f)));
+    let t197_f = fma(t378, t459, fma(t352, t460, fma(t339, t461, -s3_5)));
+    let t198_f = fma(t373, t456, fma(t368, t457, fma(t363, t458, t197_f)));
     let t199_f = fma(
         t408 * t459,
         t499,
         fma(t407 * t460, t500, fma(t406 * t461, t501, t198_f)),
     );
-    let t200_f = fma(t362, t459, fma(t356, t460, fma(t310, t461, -s4_5)));
-    let t201_f = fma(t379, t456, fma(t374, t457, fma(t368, t458, t200_f)));
+    let t200_f = fma(t358, t459, fma(t353, t460, fma(t309, t461, -s4_5)));
+    let t201_f = fma(t374, t456, fma(t369, t457, fma(t379, t458, t200_f)));
     let t202_f = fma(
         t408 * t459,
         t509,
         fma(t407 * t460, t510, fma(t406 * t461, t511, t201_f)),
     );
-    let t203_f = fma(t363, t459, fma(t357, t460, fma(t276, t461, -s5_5)));
-    let t204_f = fma(t380, t456, fma(dq6 * t47, t457, fma(t369, t458, t203_f)));
+    let t203_f = fma(t359, t459, fma(t354, t460, fma(t275, t461, -s5_5)));
+    let t204_f = fma(t375, t456, fma(t380, t457, fma(t364, t458, t203_f)));
     let t205_f = fma(
         t408 * t459,
         t519,
         fma(t407 * t460, t520, fma(t406 * t461, t521, t204_f)),
     );
-    let t206_f = fma(t364, t459, fma(t358, t460, fma(t238, t461, -s5_6)));
-    let t207_f = fma(t406 * t461, t531, fma(t375, t457, fma(t370, t458, t206_f)));
+    let t206_f = fma(t360, t459, fma(t355, t460, fma(t237, t461, -s5_6)));
+    let t207_f = fma(p.damping6, t456, fma(t370, t457, fma(t365, t458, t206_f)));
     let t208_f = fma(
-        t409 * t458,
-        t528,
-        fma(t408 * t459, t529, fma(t407 * t460, t530, t207_f)),
+        t408 * t459,
+        t529,
+        fma(t407 * t460, t530, fma(t406 * t461, t531, t207_f)),
     );
     let t209_f = fma(
         t408 * t469,
         t469,
         fma(t407 * t470, t470, fma(t406 * t471, t471, -p.q_weight[5])),
     );
-    let t210_f = fma(t342, t469, fma(t351, t470, fma(t353, t471, -s1_6)));
-    let t211_f = fma(t242, t466, fma(t280, t467, fma(t313, t468, t210_f)));
+    let t210_f = fma(t341, t469, fma(t350, t470, fma(t376, t471, -s1_6)));
+    let t211_f = fma(t241, t466, fma(t279, t467, fma(t312, t468, t210_f)));
     let t212_f = fma(
         t408 * t469,
         t479,
         fma(t407 * t470, t480, fma(t406 * t471, t481, t211_f)),
     );
-    let t213_f = fma(t360, t469, fma(t354, t470, fma(t350, t471, -s2_6)));
-    let t214_f = fma(t377, t466, fma(t372, t467, fma(t366, t468, t213_f)));
+    let t213_f = fma(t357, t469, fma(t377, t470, fma(t349, t471, -s2_6)));
+    let t214_f = fma(t372, t466, fma(t367, t467, fma(t362, t468, t213_f)));
     let t215_f = fma(
         t408 * t469,
         t489,
         fma(t407 * t470, t490, fma(t406 * t471, t491, t214_f)),
     );
-    let t216_f = fma(t361, t469, fma(t355, t470, fma(t340, t471, -s3_6)));
-    let t217_f = fma(t378, t466, fma(t373, t467, fma(t367, t468, t216_f)));
+    let t216_f = fma(t378, t469, fma(t352, t470, fma(t339, t471, -s3_6)));
+    let t217_f = fma(t373, t466, fma(t368, t467, fma(t363, t468, t216_f)));
     let t218_f = fma(
         t408 * t469,
         t499,
         fma(t407 * t470, t500, fma(t406 * t471, t501, t217_f)),
     );
-    let t219_f = fma(t362, t469, fma(t356, t470, fma(t310, t471, -s4_6)));
-    let t220_f = fma(t379, t466, fma(t374, t467, fma(t368, t468, t219_f)));
+    let t219_f = fma(t358, t469, fma(t353, t470, fma(t309, t471, -s4_6)));
+    let t220_f = fma(t374, t466, fma(t369, t467, fma(t379, t468, t219_f)));
     let t221_f = fma(
         t408 * t469,
         t509,
         fma(t407 * t470, t510, fma(t406 * t471, t511, t220_f)),
     );
-    let t222_f = fma(t363, t469, fma(t357, t470, fma(t276, t471, -s5_6)));
-    let t223_f = fma(t380, t466, fma(dq6 * t47, t467, fma(t369, t468, t222_f)));
+    let t222_f = fma(t359, t469, fma(t354, t470, fma(t275, t471, -s5_6)));
+    let t223_f = fma(t375, t466, fma(t380, t467, fma(t364, t468, t222_f)));
     let t224_f = fma(
         t408 * t469,
         t519,
         fma(t407 * t470, t520, fma(t406 * t471, t521, t223_f)),
     );
-    let t225_f = fma(t364, t469, fma(t358, t470, fma(t238, t471, -s6_6)));
-    let t226_f = fma(t406 * t471, t531, fma(t375, t467, fma(t370, t468, t225_f)));
+    let t225_f = fma(t360, t469, fma(t355, t470, fma(t237, t471, -s6_6)));
+    let t226_f = fma(p.damping6, t466, fma(t370, t467, fma(t365, t468, t225_f)));
     let t227_f = fma(
-        t409 * t468,
-        t528,
-        fma(t408 * t469, t529, fma(t407 * t470, t530, t226_f)),
+        t408 * t469,
+        t529,
+        fma(t407 * t470, t530, fma(t406 * t471, t531, t226_f)),
     );
     let t228_f = fma(
-        2.0 * t342,
+        2.0 * t341,
         t479,
-        fma(2.0 * t351, t480, fma(-2.0, s1_7, 2.0 * t353 * t481) - p.q_weight[6]),
+        fma(2.0 * t350, t480, fma(-2.0, s1_7, 2.0 * t376 * t481) - p.q_weight[6]),
     );
     let t229_f = fma(
-        2.0 * t242,
+        2.0 * t241,
         t476,
-        fma(2.0 * t280, t477, fma(2.0 * t313, t478, t228_f)),
+        fma(2.0 * t279, t477, fma(2.0 * t312, t478, t228_f)),
     );
     let t230_f = fma(
         t408 * t479,
         t479,
         fma(t407 * t480, t480, fma(t406 * t481, t481, t229_f)),
     );
-    let t231_f = fma(t360, t479, fma(t354, t480, fma(t350, t481, -s1_8) - s2_7));
-    let t232_f = fma(t377, t476, fma(t372, t477, fma(t366, t478, t231_f)));
-    let t233_f = fma(t342, t489, fma(t351, t490, fma(t353, t491, t232_f)));
-    let t234_f = fma(t242, t486, fma(t280, t487, fma(t313, t488, t233_f)));
+    let t231_f = fma(t357, t479, fma(t377, t480, fma(t349, t481, -s1_8) - s2_7));
+    let t232_f = fma(t372, t476, fma(t367, t477, fma(t362, t478, t231_f)));
+    let t233_f = fma(t341, t489, fma(t350, t490, fma(t376, t491, t232_f)));
+    let t234_f = fma(t241, t486, fma(t279, t487, fma(t312, t488, t233_f)));
     let t235_f = fma(
         t408 * t479,
         t489,
         fma(t407 * t480, t490, fma(t406 * t481, t491, t234_f)),
     );
-    let t236_f = fma(t361, t479, fma(t355, t480, fma(t340, t481, -s1_9) - s3_7));
-    let t237_f = fma(t378, t476, fma(t373, t477, fma(t367, t478, t236_f)));
-    let t238_f = fma(t342, t499, fma(t351, t500, fma(t353, t501, t237_f)));
-    let t239_f = fma(t242, t496, fma(t280, t497, fma(t313, t498, t238_f)));
+    let t236_f = fma(t378, t479, fma(t352, t480, fma(t339, t481, -s1_9) - s3_7));
+    let t237_f = fma(t373, t476, fma(t368, t477, fma(t363, t478, t236_f)));
+    let t238_f = fma(t341, t499, fma(t350, t500, fma(t376, t501, t237_f)));
+    let t239_f = fma(t241, t496, fma(t279, t497, fma(t312, t498, t238_f)));
     let t240_f = fma(
         t408 * t479,
         t499,
         fma(t407 * t480, t500, fma(t406 * t481, t501, t239_f)),
     );
-    let t241_f = fma(t362, t479, fma(t356, t480, fma(t310, t481, -s1_10) - s4_7));
-    let t242_f = fma(t379, t476, fma(t374, t477, fma(t368, t478, t241_f)));
-    let t243_f = fma(t342, t509, fma(t351, t510, fma(t353, t511, t242_f)));
-    let t244_f = fma(t242, t506, fma(t280, t507, fma(t313, t508, t243_f)));
+    let t241_f = fma(t358, t479, fma(t353, t480, fma(t309, t481, -s1_10) - s4_7));
+    let t242_f = fma(t374, t476, fma(t369, t477, fma(t379, t478, t241_f)));
+    let t243_f = fma(t341, t509, fma(t350, t510, fma(t376, t511, t242_f)));
+    let t244_f = fma(t241, t506, fma(t279, t507, fma(t312, t508, t243_f)));
     let t245_f = fma(
         t408 * t479,
         t509,
         fma(t407 * t480, t510, fma(t406 * t481, t511, t244_f)),
     );
-    let t246_f = fma(t363, t479, fma(t357, t480, fma(t276, t481, -s1_11) - s5_7));
-    let t247_f = fma(t380, t476, fma(dq6 * t47, t477, fma(t369, t478, t246_f)));
-    let t248_f = fma(t342, t519, fma(t351, t520, fma(t353, t521, t247_f)));
-    let t249_f = fma(t242, t516, fma(t280, t517, fma(t313, t518, t248_f)));
+    let t246_f = fma(t359, t479, fma(t354, t480, fma(t275, t481, -s1_11) - s5_7));
+    let t247_f = fma(t375, t476, fma(t380, t477, fma(t364, t478, t246_f)));
+    let t248_f = fma(t341, t519, fma(t350, t520, fma(t376, t521, t247_f)));
+    let t249_f = fma(t241, t516, fma(t279, t517, fma(t312, t518, t248_f)));
     let t250_f = fma(
         t408 * t479,
         t519,
         fma(t407 * t480, t520, fma(t406 * t481, t521, t249_f)),
     );
-    let t251_f = fma(t364, t479, fma(t358, t480, fma(t238, t481, -s1_12) - s6_7));
-    let t252_f = fma(t353, t531, fma(t375, t477, fma(t370, t478, t251_f)));
-    let t253_f = fma(t313, t528, fma(t342, t529, fma(t351, t530, t252_f)));
-    let t254_f = fma(t406 * t481, t531, fma(t242, t526, fma(t280, t527, t253_f)));
+    let t251_f = fma(t360, t479, fma(t355, t480, fma(t237, t481, -s1_12) - s6_7));
+    let t252_f = fma(p.damping6, t476, fma(t370, t477, fma(t365, t478, t251_f)));
+    let t253_f = fma(t341, t529, fma(t350, t530, fma(t376, t531, t252_f)));
+    let t254_f = fma(t241, t526, fma(t279, t527, fma(t312, t528, t253_f)));
     let t255_f = fma(
-        t409 * t478,
-        t528,
-        fma(t408 * t479, t529, fma(t407 * t480, t530, t254_f)),
+        t408 * t479,
+        t529,
+        fma(t407 * t480, t530, fma(t406 * t481, t531, t254_f)),
     );
     let t256_f = fma(
-        2.0 * t360,
+        2.0 * t357,
         t489,
-        fma(2.0 * t354, t490, fma(-2.0, s2_8, 2.0 * t350 * t491) - p.q_weight[7]),
+        fma(2.0 * t377, t490, fma(-2.0, s2_8, 2.0 * t349 * t491) - p.q_weight[7]),
     );
     let t257_f = fma(
-        2.0 * t377,
+        2.0 * t372,
         t486,
-        fma(2.0 * t372, t487, fma(2.0 * t366, t488, t256_f)),
+        fma(2.0 * t367, t487, fma(2.0 * t362, t488, t256_f)),
     );
     let t258_f = fma(
         t408 * t489,
         t489,
         fma(t407 * t490, t490, fma(t406 * t491, t491, t257_f)),
     );
-    let t259_f = fma(t361, t489, fma(t355, t490, fma(t340, t491, -s2_9) - s3_8));
-    let t260_f = fma(t378, t486, fma(t373, t487, fma(t367, t488, t259_f)));
-    let t261_f = fma(t360, t499, fma(t354, t500, fma(t350, t501, t260_f)));
-    let t262_f = fma(t377, t496, fma(t372, t497, fma(t366, t498, t261_f)));
+    let t259_f = fma(t378, t489, fma(t352, t490, fma(t339, t491, -s2_9) - s3_8));
+    let t260_f = fma(t373, t486, fma(t368, t487, fma(t363, t488, t259_f)));
+    let t261_f = fma(t357, t499, fma(t377, t500, fma(t349, t501, t260_f)));
+    let t262_f = fma(t372, t496, fma(t367, t497, fma(t362, t498, t261_f)));
     let t263_f = fma(
         t408 * t489,
         t499,
         fma(t407 * t490, t500, fma(t406 * t491, t501, t262_f)),
     );
-    let t264_f = fma(t362, t489, fma(t356, t490, fma(t310, t491, -s2_10) - s4_8));
-    let t265_f = fma(t379, t486, fma(t374, t487, fma(t368, t488, t264_f)));
-    let t266_f = fma(t360, t509, fma(t354, t510, fma(t350, t511, t265_f)));
-    let t267_f = fma(t377, t506, fma(t372, t507, fma(t366, t508, t266_f)));
+    let t264_f = fma(t358, t489, fma(t353, t490, fma(t309, t491, -s2_10) - s4_8));
+    let t265_f = fma(t374, t486, fma(t369, t487, fma(t379, t488, t264_f)));
+    let t266_f = fma(t357, t509, fma(t377, t510, fma(t349, t511, t265_f)));
+    let t267_f = fma(t372, t506, fma(t367, t507, fma(t362, t508, t266_f)));
     let t268_f = fma(
         t408 * t489,
         t509,
         fma(t407 * t490, t510, fma(t406 * t491, t511, t267_f)),
     );
-    let t269_f = fma(t363, t489, fma(t357, t490, fma(t276, t491, -s2_11) - s5_8));
-    let t270_f = fma(t380, t486, fma(dq6 * t47, t487, fma(t369, t488, t269_f)));
-    let t271_f = fma(t360, t519, fma(t354, t520, fma(t350, t521, t270_f)));
-    let t272_f = fma(t377, t516, fma(t372, t517, fma(t366, t518, t271_f)));
+    let t269_f = fma(t359, t489, fma(t354, t490, fma(t275, t491, -s2_11) - s5_8));
+    let t270_f = fma(t375, t486, fma(t380, t487, fma(t364, t488, t269_f)));
+    let t271_f = fma(t357, t519, fma(t377, t520, fma(t349, t521, t270_f)));
+    let t272_f = fma(t372, t516, fma(t367, t517, fma(t362, t518, t271_f)));
     let t273_f = fma(
         t408 * t489,
         t519,
         fma(t407 * t490, t520, fma(t406 * t491, t521, t272_f)),
     );
-    let t274_f = fma(t364, t489, fma(t358, t490, fma(t238, t491, -s2_12) - s6_8));
-    let t275_f = fma(t350, t531, fma(t375, t487, fma(t370, t488, t274_f)));
-    let t276_f = fma(t366, t528, fma(t360, t529, fma(t354, t530, t275_f)));
-    let t277_f = fma(t406 * t491, t531, fma(t377, t526, fma(t372, t527, t276_f)));
+    let t274_f = fma(t360, t489, fma(t355, t490, fma(t237, t491, -s2_12) - s6_8));
+    let t275_f = fma(p.damping6, t486, fma(t370, t487, fma(t365, t488, t274_f)));
+    let t276_f = fma(t357, t529, fma(t377, t530, fma(t349, t531, t275_f)));
+    let t277_f = fma(t372, t526, fma(t367, t527, fma(t362, t528, t276_f)));
     let t278_f = fma(
-        t409 * t488,
-        t528,
-        fma(t408 * t489, t529, fma(t407 * t490, t530, t277_f)),
+        t408 * t489,
+        t529,
+        fma(t407 * t490, t530, fma(t406 * t491, t531, t277_f)),
     );
     let t279_f = fma(
-        2.0 * t361,
+        2.0 * t378,
         t499,
-        fma(2.0 * t355, t500, fma(-2.0, s3_9, 2.0 * t340 * t501) - p.q_weight[8]),
+        fma(2.0 * t352, t500, fma(-2.0, s3_9, 2.0 * t339 * t501) - p.q_weight[8]),
     );
     let t280_f = fma(
-        2.0 * t378,
+        2.0 * t373,
         t496,
-        fma(2.0 * t373, t497, fma(2.0 * t367, t498, t279_f)),
+        fma(2.0 * t368, t497, fma(2.0 * t363, t498, t279_f)),
     );
     let t281_f = fma(
         t408 * t499,
         t499,
         fma(t407 * t500, t500, fma(t406 * t501, t501, t280_f)),
     );
-    let t282_f = fma(t362, t499, fma(t356, t500, fma(t310, t501, -s3_10) - s4_9));
-    let t283_f = fma(t379, t496, fma(t374, t497, fma(t368, t498, t282_f)));
-    let t284_f = fma(t361, t509, fma(t355, t510, fma(t340, t511, t283_f)));
-    let t285_f = fma(t378, t506, fma(t373, t507, fma(t367, t508, t284_f)));
+    let t282_f = fma(t358, t499, fma(t353, t500, fma(t309, t501, -s3_10) - s4_9));
+    let t283_f = fma(t374, t496, fma(t369, t497, fma(t379, t498, t282_f)));
+    let t284_f = fma(t378, t509, fma(t352, t510, fma(t339, t511, t283_f)));
+    let t285_f = fma(t373, t506, fma(t368, t507, fma(t363, t508, t284_f)));
     let t286_f = fma(
         t408 * t499,
         t509,
         fma(t407 * t500, t510, fma(t406 * t501, t511, t285_f)),
     );
-    let t287_f = fma(t363, t499, fma(t357, t500, fma(t276, t501, -s3_11) - s5_9));
-    let t288_f = fma(t380, t496, fma(dq6 * t47, t497, fma(t369, t498, t287_f)));
-    let t289_f = fma(t361, t519, fma(t355, t520, fma(t340, t521, t288_f)));
-    let t290_f = fma(t378, t516, fma(t373, t517, fma(t367, t518, t289_f)));
+    let t287_f = fma(t359, t499, fma(t354, t500, fma(t275, t501, -s3_11) - s5_9));
+    let t288_f = fma(t375, t496, fma(t380, t497, fma(t364, t498, t287_f)));
+    let t289_f = fma(t378, t519, fma(t352, t520, fma(t339, t521, t288_f)));
+    let t290_f = fma(t373, t516, fma(t368, t517, fma(t363, t518, t289_f)));
     let t291_f = fma(
         t408 * t499,
         t519,
         fma(t407 * t500, t520, fma(t406 * t501, t521, t290_f)),
     );
-    let t292_f = fma(t364, t499, fma(t358, t500, fma(t238, t501, -s3_12) - s6_9));
-    let t293_f = fma(t340, t531, fma(t375, t497, fma(t370, t498, t292_f)));
-    let t294_f = fma(t367, t528, fma(t361, t529, fma(t355, t530, t293_f)));
-    let t295_f = fma(t406 * t501, t531, fma(t378, t526, fma(t373, t527, t294_f)));
+    let t292_f = fma(t360, t499, fma(t355, t500, fma(t237, t501, -s3_12) - s6_9));
+    let t293_f = fma(p.damping6, t496, fma(t370, t497, fma(t365, t498, t292_f)));
+    let t294_f = fma(t378, t529, fma(t352, t530, fma(t339, t531, t293_f)));
+    let t295_f = fma(t373, t526, fma(t368, t527, fma(t363, t528, t294_f)));
     let t296_f = fma(
-        t409 * t498,
-        t528,
-        fma(t408 * t499, t529, fma(t407 * t500, t530, t295_f)),
+        t408 * t499,
+        t529,
+        fma(t407 * t500, t530, fma(t406 * t501, t531, t295_f)),
     );
     let t297_f = fma(
-        2.0 * t362,
+        2.0 * t358,
         t509,
-        fma(2.0 * t356, t510, fma(-2.0, s4_10, 2.0 * t310 * t511) - p.q_weight[9]),
+        fma(2.0 * t353, t510, fma(-2.0, s4_10, 2.0 * t309 * t511) - p.q_weight[9]),
     );
     let t298_f = fma(
-        2.0 * t379,
+        2.0 * t374,
         t506,
-        fma(2.0 * t374, t507, fma(2.0 * t368, t508, t297_f)),
+        fma(2.0 * t369, t507, fma(2.0 * t379, t508, t297_f)),
     );
     let t299_f = fma(
         t408 * t509,
         t509,
         fma(t407 * t510, t510, fma(t406 * t511, t511, t298_f)),
     );
-    let t300_f = fma(t363, t509, fma(t357, t510, fma(t276, t511, -s4_11) - s5_10));
-    let t301_f = fma(t380, t506, fma(dq6 * t47, t507, fma(t369, t508, t300_f)));
-    let t302_f = fma(t362, t519, fma(t356, t520, fma(t310, t521, t301_f)));
-    let t303_f = fma(t379, t516, fma(t374, t517, fma(t368, t518, t302_f)));
+    let t300_f = fma(t359, t509, fma(t354, t510, fma(t275, t511, -s4_11) - s5_10));
+    let t301_f = fma(t375, t506, fma(t380, t507, fma(t364, t508, t300_f)));
+    let t302_f = fma(t358, t519, fma(t353, t520, fma(t309, t521, t301_f)));
+    let t303_f = fma(t374, t516, fma(t369, t517, fma(t379, t518, t302_f)));
     let t304_f = fma(
         t408 * t509,
         t519,
         fma(t407 * t510, t520, fma(t406 * t511, t521, t303_f)),
     );
-    let t305_f = fma(t364, t509, fma(t358, t510, fma(t238, t511, -s4_12) - s6_10));
-    let t306_f = fma(t310, t531, fma(t375, t507, fma(t370, t508, t305_f)));
-    let t307_f = fma(t368, t528, fma(t362, t529, fma(t356, t530, t306_f)));
-    let t308_f = fma(t406 * t511, t531, fma(t379, t526, fma(t374, t527, t307_f)));
+    let t305_f = fma(t360, t509, fma(t355, t510, fma(t237, t511, -s4_12) - s6_10));
+    let t306_f = fma(p.damping6, t506, fma(t370, t507, fma(t365, t508, t305_f)));
+    let t307_f = fma(t358, t529, fma(t353, t530, fma(t309, t531, t306_f)));
+    let t308_f = fma(t374, t526, fma(t369, t527, fma(t379, t528, t307_f)));
     let t309_f = fma(
-        t409 * t508,
-        t528,
-        fma(t408 * t509, t529, fma(t407 * t510, t530, t308_f)),
+        t408 * t509,
+        t529,
+        fma(t407 * t510, t530, fma(t406 * t511, t531, t308_f)),
     );
     let t310_f = fma(
-        2.0 * t363,
+        2.0 * t359,
         t519,
-        fma(2.0 * t357, t520, fma(-2.0, s5_11, 2.0 * t276 * t521) - p.q_weight[10]),
+        fma(2.0 * t354, t520, fma(-2.0, s5_11, 2.0 * t275 * t521) - p.q_weight[10]),
     );
     let t311_f = fma(
-        2.0 * t380,
+        2.0 * t375,
         t516,
-        fma(2.0 * dq6 * t47, t517, fma(2.0 * t369, t518, t310_f)),
+        fma(2.0 * t380, t517, fma(2.0 * t364, t518, t310_f)),
     );
     let t312_f = fma(
         t408 * t519,
         t519,
         fma(t407 * t520, t520, fma(t406 * t521, t521, t311_f)),
     );
-    let t313_f = fma(t364, t519, fma(t358, t520, fma(t238, t521, -s5_12) - s6_11));
-    let t314_f = fma(t276, t531, fma(t375, t517, fma(t370, t518, t313_f)));
-    let t315_f = fma(t369, t528, fma(t363, t529, fma(t357, t530, t314_f)));
-    let t316_f = fma(t406 * t521, t531, fma(t380, t526, fma(dq6 * t47, t527, t315_f)));
+    let t313_f = fma(t360, t519, fma(t355, t520, fma(t237, t521, -s5_12) - s6_11));
+    let t314_f = fma(p.damping6, t516, fma(t370, t517, fma(t365, t518, t313_f)));
+    let t315_f = fma(t359, t529, fma(t354, t530, fma(t275, t531, t314_f)));
+    let t316_f = fma(t375, t526, fma(t380, t527, fma(t364, t528, t315_f)));
     let t317_f = fma(
-        t409 * t518,
-        t528,
-        fma(t408 * t519, t529, fma(t407 * t520, t530, t316_f)),
+        t408 * t519,
+        t529,
+        fma(t407 * t520, t530, fma(t406 * t521, t531, t316_f)),
     );
     let t318_f = fma(
-        2.0 * t364,
+        2.0 * t360,
         t529,
-        fma(2.0 * t358, t530, fma(-2.0, s6_12, 2.0 * t238 * t531) - p.q_weight[11]),
+        fma(2.0 * t355, t530, fma(-2.0, s6_12, 2.0 * t237 * t531) - p.q_weight[11]),
     );
     let t319_f = fma(
-        t406 * t531,
-        t531,
-        fma(2.0 * t375, t527, fma(2.0 * t370, t528, t318_f)),
+        2.0 * p.damping6,
+        t526,
+        fma(2.0 * t370, t527, fma(2.0 * t365, t528, t318_f)),
     );
     let t320_f = fma(
-        t409 * t528,
-        t528,
-        fma(t408 * t529, t529, fma(t407 * t530, t530, t319_f)),
+        t408 * t529,
+        t529,
+        fma(t407 * t530, t530, fma(t406 * t531, t531, t319_f)),
     );
     [
         fma(t411 * t416, t416, fma(t410 * t417, t417, fma(t409 * t418, t418, t99_f))),
@@ -5278,7 +5322,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t411 * t416, t496, fma(t410 * t417, t497, fma(t409 * t418, t498, t113_f))),
         fma(t411 * t416, t506, fma(t410 * t417, t507, fma(t409 * t418, t508, t116_f))),
         fma(t411 * t416, t516, fma(t410 * t417, t517, fma(t409 * t418, t518, t119_f))),
-        fma(t411 * t416, t526, fma(t410 * t417, t527, t122_f)),
+        fma(t411 * t416, t526, fma(t410 * t417, t527, fma(t409 * t418, t528, t122_f))),
         fma(t411 * t426, t426, fma(t410 * t427, t427, fma(t409 * t428, t428, t123_f))),
         fma(t411 * t426, t436, fma(t410 * t427, t437, t124_f)),
         fma(t411 * t426, t446, fma(t410 * t427, t447, t125_f)),
@@ -5289,7 +5333,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t411 * t426, t496, fma(t410 * t427, t497, fma(t409 * t428, t498, t136_f))),
         fma(t411 * t426, t506, fma(t410 * t427, t507, fma(t409 * t428, t508, t139_f))),
         fma(t411 * t426, t516, fma(t410 * t427, t517, fma(t409 * t428, t518, t142_f))),
-        fma(t411 * t426, t526, fma(t410 * t427, t527, t145_f)),
+        fma(t411 * t426, t526, fma(t410 * t427, t527, fma(t409 * t428, t528, t145_f))),
         fma(t411 * t436, t436, fma(t410 * t437, t437, fma(t409 * t438, t438, t146_f))),
         fma(t411 * t436, t446, fma(t410 * t437, t447, t147_f)),
         fma(t411 * t436, t456, fma(t410 * t437, t457, t148_f)),
@@ -5299,7 +5343,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t411 * t436, t496, fma(t410 * t437, t497, fma(t409 * t438, t498, t158_f))),
         fma(t411 * t436, t506, fma(t410 * t437, t507, fma(t409 * t438, t508, t161_f))),
         fma(t411 * t436, t516, fma(t410 * t437, t517, fma(t409 * t438, t518, t164_f))),
-        fma(t411 * t436, t526, fma(t410 * t437, t527, t167_f)),
+        fma(t411 * t436, t526, fma(t410 * t437, t527, fma(t409 * t438, t528, t167_f))),
         fma(t411 * t446, t446, fma(t410 * t447, t447, fma(t409 * t448, t448, t168_f))),
         fma(t411 * t446, t456, fma(t410 * t447, t457, t169_f)),
         fma(t411 * t446, t466, fma(t410 * t447, t467, t170_f)),
@@ -5308,7 +5352,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t411 * t446, t496, fma(t410 * t447, t497, fma(t409 * t448, t498, t179_f))),
         fma(t411 * t446, t506, fma(t410 * t447, t507, fma(t409 * t448, t508, t182_f))),
         fma(t411 * t446, t516, fma(t410 * t447, t517, fma(t409 * t448, t518, t185_f))),
-        fma(t411 * t446, t526, fma(t410 * t447, t527, t188_f)),
+        fma(t411 * t446, t526, fma(t410 * t447, t527, fma(t409 * t448, t528, t188_f))),
         fma(t411 * t456, t456, fma(t410 * t457, t457, fma(t409 * t458, t458, t189_f))),
         fma(t411 * t456, t466, fma(t410 * t457, t467, t190_f)),
         fma(t411 * t456, t476, fma(t410 * t457, t477, fma(t409 * t458, t478, t193_f))),
@@ -5316,35 +5360,35 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t411 * t456, t496, fma(t410 * t457, t497, fma(t409 * t458, t498, t199_f))),
         fma(t411 * t456, t506, fma(t410 * t457, t507, fma(t409 * t458, t508, t202_f))),
         fma(t411 * t456, t516, fma(t410 * t457, t517, fma(t409 * t458, t518, t205_f))),
-        fma(t411 * t456, t526, fma(t410 * t457, t527, t208_f)),
+        fma(t411 * t456, t526, fma(t410 * t457, t527, fma(t409 * t458, t528, t208_f))),
         fma(t411 * t466, t466, fma(t410 * t467, t467, fma(t409 * t468, t468, t209_f))),
         fma(t411 * t466, t476, fma(t410 * t467, t477, fma(t409 * t468, t478, t212_f))),
         fma(t411 * t466, t486, fma(t410 * t467, t487, fma(t409 * t468, t488, t215_f))),
         fma(t411 * t466, t496, fma(t410 * t467, t497, fma(t409 * t468, t498, t218_f))),
         fma(t411 * t466, t506, fma(t410 * t467, t507, fma(t409 * t468, t508, t221_f))),
         fma(t411 * t466, t516, fma(t410 * t467, t517, fma(t409 * t468, t518, t224_f))),
-        fma(t411 * t466, t526, fma(t410 * t467, t527, t227_f)),
+        fma(t411 * t466, t526, fma(t410 * t467, t527, fma(t409 * t468, t528, t227_f))),
         fma(t411 * t476, t476, fma(t410 * t477, t477, fma(t409 * t478, t478, t230_f))),
         fma(t411 * t476, t486, fma(t410 * t477, t487, fma(t409 * t478, t488, t235_f))),
         fma(t411 * t476, t496, fma(t410 * t477, t497, fma(t409 * t478, t498, t240_f))),
         fma(t411 * t476, t506, fma(t410 * t477, t507, fma(t409 * t478, t508, t245_f))),
         fma(t411 * t476, t516, fma(t410 * t477, t517, fma(t409 * t478, t518, t250_f))),
-        fma(t411 * t476, t526, fma(t410 * t477, t527, t255_f)),
+        fma(t411 * t476, t526, fma(t410 * t477, t527, fma(t409 * t478, t528, t255_f))),
         fma(t411 * t486, t486, fma(t410 * t487, t487, fma(t409 * t488, t488, t258_f))),
         fma(t411 * t486, t496, fma(t410 * t487, t497, fma(t409 * t488, t498, t263_f))),
         fma(t411 * t486, t506, fma(t410 * t487, t507, fma(t409 * t488, t508, t268_f))),
         fma(t411 * t486, t516, fma(t410 * t487, t517, fma(t409 * t488, t518, t273_f))),
-        fma(t411 * t486, t526, fma(t410 * t487, t527, t278_f)),
+        fma(t411 * t486, t526, fma(t410 * t487, t527, fma(t409 * t488, t528, t278_f))),
         fma(t411 * t496, t496, fma(t410 * t497, t497, fma(t409 * t498, t498, t281_f))),
         fma(t411 * t496, t506, fma(t410 * t497, t507, fma(t409 * t498, t508, t286_f))),
         fma(t411 * t496, t516, fma(t410 * t497, t517, fma(t409 * t498, t518, t291_f))),
-        fma(t411 * t496, t526, fma(t410 * t497, t527, t296_f)),
+        fma(t411 * t496, t526, fma(t410 * t497, t527, fma(t409 * t498, t528, t296_f))),
         fma(t411 * t506, t506, fma(t410 * t507, t507, fma(t409 * t508, t508, t299_f))),
         fma(t411 * t506, t516, fma(t410 * t507, t517, fma(t409 * t508, t518, t304_f))),
-        fma(t411 * t506, t526, fma(t410 * t507, t527, t309_f)),
+        fma(t411 * t506, t526, fma(t410 * t507, t527, fma(t409 * t508, t528, t309_f))),
         fma(t411 * t516, t516, fma(t410 * t517, t517, fma(t409 * t518, t518, t312_f))),
-        fma(t411 * t516, t526, fma(t410 * t517, t527, t317_f)),
-        fma(t411 * t526, t526, fma(t410 * t527, t527, t320_f)),
+        fma(t411 * t516, t526, fma(t410 * t517, t527, fma(t409 * t518, t528, t317_f))),
+        fma(t411 * t526, t526, fma(t410 * t527, t527, fma(t409 * t528, t528, t320_f))),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

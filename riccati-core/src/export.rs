@@ -99,7 +99,7 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
             .iter()
             .map(|l| {
                 format!(
-                    "{{\"joint\": {}, \"dh\": {}, \"xyz\": {}, \"rpy\": {}, \"axis\": {}, \"mass\": {}, \"com\": {}, \"inertia\": {}}}",
+                    "{{\"joint\": {}, \"dh\": {}, \"xyz\": {}, \"rpy\": {}, \"axis\": {}, \"mass\": {}, \"com\": {}, \"inertia\": {}, \"armature\": {}, \"damping\": {}}}",
                     string(&l.joint),
                     strings(&l.dh),
                     strings(&l.xyz),
@@ -108,6 +108,8 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
                     string(&l.mass),
                     strings(&l.com),
                     strings(&l.inertia),
+                    string(&l.armature),
+                    string(&l.damping),
                 )
             })
             .collect();

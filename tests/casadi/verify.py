@@ -149,8 +149,9 @@ def build(model, prefix=""):
 
     ns_["pi"] = math.pi
     potential = None
-    if model.get("kinematics") is not None:
-        M, potential = kinematics(model["kinematics"], sx, q)
+    kin = model.get("kinematics")
+    if kin is not None:
+        M, potential = kinematics(kin, sx, q)
     else:
         M = ca.vertcat(*[ca.horzcat(*[sx(e) for e in row]) for row in model["mass"]])
     if model["coriolis"] is not None:
@@ -162,6 +163,12 @@ def build(model, prefix=""):
         for k in range(n):
             for j in range(n):
                 C[k, j] = sum(0.5 * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(n))
+    if kin is not None:
+        # the joints' own terms: armature on M's diagonal (constant, so after
+        # the Christoffel symbols), viscous damping on C's
+        for i, link in enumerate(kin["links"]):
+            M[i, i] = M[i, i] + sx(link.get("armature", "0"))
+            C[i, i] = C[i, i] + sx(link.get("damping", "0"))
     if model["gravity"] is not None:
         G = ca.vertcat(*[sx(e) for e in model["gravity"]])
     elif potential is not None:

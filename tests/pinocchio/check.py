@@ -113,12 +113,17 @@ def urdf_source(models_dir, name):
         return None
     with open(path) as f:
         head = f.read(4000)
-    m = re.search(r"import-urdf (\S+) --tip (\S+)`", head)
+    if "Imported by `cargo xtask import-urdf" not in head:
+        return None
+    m = re.search(r"import-urdf (\S+)((?: --\S+ \S+)*)`", head)
     j = re.search(r"Joints q1\.\.q\d+ are the URDF joints ([^\n]+)\.\n", head)
     if not m or not j:
-        return None
+        # an imported arm whose header cannot be read must not skip its check
+        raise SystemExit(f"{path}: the import header cannot be parsed")
+    flags = m.group(2).split()
+    tip = dict(zip(flags[::2], flags[1::2])).get("--tip")
     urdf = os.path.join(os.path.dirname(models_dir.rstrip("/")), "urdf", m.group(1))
-    return urdf, m.group(2), [s.strip() for s in j.group(1).split(",")]
+    return urdf, tip, [s.strip() for s in j.group(1).split(",")]
 
 
 def model_from_urdf(urdf, joints):
@@ -148,6 +153,15 @@ def compare(pm, model):
             else:
                 raise SystemExit(f"{model['model']}: unsupported Pinocchio joint {j.shortname()}")
         return out
+    # The joints' own terms. Armature: Pinocchio's `armature` (crba and rnea
+    # add it to the diagonal). Viscous damping: not in Pinocchio's rigid-body
+    # algorithms (its `damping` field is descriptive), so D v is added here to
+    # C v and to rnea's torque.
+    env = {name: val for name, val in model["params"]}
+    links = model["kinematics"]["links"]
+    armature = np.array([value(l.get("armature", "0"), env) for l in links])
+    damping = np.array([value(l.get("damping", "0"), env) for l in links])
+    pm.armature = armature
     data = pm.createData()
     worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0}
     failures = []
@@ -158,10 +172,10 @@ def compare(pm, model):
         vals = smp["values"]
         M = pin.crba(pm, data, q).copy()
         M = np.triu(M) + np.triu(M, 1).T
-        C = pin.computeCoriolisMatrix(pm, data, q, v).copy()
+        C = pin.computeCoriolisMatrix(pm, data, q, v).copy() + np.diag(damping)
         G = pin.computeGeneralizedGravity(pm, data, q).copy()
         a = np.array(vals["dynamics"])[n:]
-        tau = pin.rnea(pm, data, q, v, a).copy()
+        tau = pin.rnea(pm, data, q, v, a).copy() + damping * v
         pairs = {
             "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1)),
             "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1)),

@@ -46,8 +46,15 @@ pub struct Oracle {
 impl Oracle {
     /// Prepares the evaluation of a model's M, C, G as written.
     pub fn new(model: &mut Model) -> Oracle {
-        let (c, g) = written_coriolis_gravity(model);
-        let mut outs: Vec<Id> = model.mass.iter().flatten().copied().collect();
+        let (mut c, g) = written_coriolis_gravity(model);
+        // the joints' own terms: armature on M's diagonal, damping on C's
+        let n = model.dof();
+        let mut mass = model.mass.clone();
+        for i in 0..n {
+            mass[i][i] = model.ctx.add2(mass[i][i], model.armature[i]);
+            c[i][i] = model.ctx.add2(c[i][i], model.damping[i]);
+        }
+        let mut outs: Vec<Id> = mass.iter().flatten().copied().collect();
         outs.extend(c.iter().flatten());
         outs.extend(&g);
         Oracle {

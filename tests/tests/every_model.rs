@@ -68,6 +68,15 @@ fn mass_matrix_is_symmetric_positive_definite() {
 fn mdot_minus_2c_is_skew_for_every_model() {
     for arm in ARMS {
         let n = arm.dof;
+        // C includes the joints' viscous damping D on its diagonal: the
+        // rigid-body part C − D has Ṁ − 2(C − D) skew
+        let model = load_model(&format!("{}.rs", arm.name));
+        let params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
+        let mut env = vec![f64::NAN; model.ctx.symbol_count()];
+        for (&id, &v) in model.p.iter().zip(&params) {
+            env[model.ctx.as_sym(id).unwrap().index()] = v;
+        }
+        let damping = Evaluator::new(&model.ctx, &model.damping).eval(&env);
         for (x, u) in states(arm) {
             let h = 1e-5;
             let (q, dq) = x.split_at(n);
@@ -79,7 +88,10 @@ fn mdot_minus_2c_is_skew_for_every_model() {
                 DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &xs, &u))
             };
             let mdot = (shifted(1.0) - shifted(-1.0)) / (2.0 * h);
-            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
+            let mut c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
+            for i in 0..n {
+                c[(i, i)] -= damping[i];
+            }
             let w = &mdot - 2.0 * &c;
             let sym = &w + w.transpose();
             let scale = 1.0 + mdot.amax() + c.amax();
@@ -423,8 +435,13 @@ fn recursive_mass_and_coriolis_equal_the_closed_forms() {
         };
         let n = model.dof();
         let oracle = tests::Oracle::new(&mut model);
-        let (m, c) =
+        let (mut m, mut c) =
             riccati_core::opt::recursive::mass_and_coriolis(&mut model.ctx, &bodies, &model.dq);
+        // the joints' own terms, as opt adds them to either form
+        for i in 0..n {
+            m[i][i] = model.ctx.add2(m[i][i], model.armature[i]);
+            c[i][i] = model.ctx.add2(c[i][i], model.damping[i]);
+        }
         let outs: Vec<_> = m.iter().chain(&c).flatten().copied().collect();
         let ev = Evaluator::new(&model.ctx, &outs);
         let params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();

@@ -303,3 +303,44 @@ fn every_arm_file_in_the_docs_generates() {
     }
     assert!(checked >= 2, "only {checked} arm files found in docs/");
 }
+
+/// `armature` and `damping` of a kinematics link: parameters, finite and
+/// non-negative, never a joint; each refusal located at the value.
+#[test]
+fn joint_terms_are_checked_at_their_value() {
+    let arm = |terms: &str| {
+        format!(
+            "derive_riccati::arm! {{\n    name: one,\n    joints: [q1],\n    params: {{ m: 1.0, r: 0.5, d: 0.2 }},\n    kinematics: {{\n        gravity: [0, 0, -9.81],\n        convention: urdf,\n        links: [\n            {{ joint: revolute, xyz: [0, 0, 0], rpy: [0, 0, 0], axis: [1, 0, 0], mass: m, com: [0, r, 0],\n              inertia: [0.01, 0, 0, 0.01, 0, 0.01], {terms} }},\n        ],\n    }},\n    q_weight: [1, 1],\n    r_weight: [1],\n}}\n"
+        )
+    };
+    assert!(riccati_core::generate_from_file(&arm("armature: 0.1, damping: d")).is_ok());
+    for (terms, col, msg) in [
+        (
+            "armature: -0.1",
+            63,
+            "`armature` must be finite and non-negative",
+        ),
+        (
+            "damping: -d",
+            62,
+            "`damping` must be finite and non-negative",
+        ),
+        (
+            "armature: q1",
+            63,
+            "`armature` may depend on parameters only",
+        ),
+        (
+            "damping: [1, 2]",
+            62,
+            "is one number or parameter expression, not a list",
+        ),
+    ] {
+        let e = riccati_core::generate_from_file(&arm(terms))
+            .err()
+            .unwrap_or_else(|| panic!("{terms}: accepted"))
+            .render("arm.rs");
+        assert!(e.contains(msg), "{terms}: {e}");
+        assert!(e.starts_with(&format!("arm.rs:10:{col}:")), "{terms}: {e}");
+    }
+}

@@ -87,6 +87,10 @@ enum Task {
         /// Angles within this many radians of a multiple of π/2 are written exactly.
         #[arg(long, value_name = "RAD")]
         snap_tol: Option<String>,
+        /// Rotor inertia reflected to each joint (URDF has no field for it):
+        /// one value for all joints, or one per joint, comma-separated.
+        #[arg(long, value_name = "A[,A..]")]
+        armature: Option<String>,
         /// The arm file to write.
         #[arg(long, value_name = "FILE")]
         out: String,
@@ -192,10 +196,16 @@ fn run(task: Task) -> Result<(), TaskError> {
             tip,
             name,
             snap_tol,
+            armature,
             out,
         } => {
             let mut args = vec![file, "--out".into(), out];
-            for (flag, v) in [("--tip", tip), ("--name", name), ("--snap-tol", snap_tol)] {
+            for (flag, v) in [
+                ("--tip", tip),
+                ("--name", name),
+                ("--snap-tol", snap_tol),
+                ("--armature", armature),
+            ] {
                 if let Some(v) = v {
                     args.extend([flag.to_string(), v]);
                 }

@@ -765,20 +765,67 @@ pub struct Imported {
     pub ignored: Vec<String>,
     /// Extension elements skipped, by name, with their number.
     pub extensions: Vec<(String, usize)>,
+    /// Chain joints whose `<dynamics>` has a Coulomb friction, which is not
+    /// modelled (a note on stderr says so).
+    pub friction: Vec<(String, f64)>,
 }
 
 /// Builds the arm file for `file`'s chain (nothing is written).
 pub fn import(urdf_path: &Path, tip: Option<&str>, name: &str) -> Result<Imported, TaskError> {
-    import_with(urdf_path, tip, name, SNAP_TOL)
+    let options = ImportOptions {
+        tip: tip.map(str::to_string),
+        ..ImportOptions::default()
+    };
+    import_with(urdf_path, name, &options)
 }
 
-/// [`import`] with angles within `snap_tol` of a multiple of π/2 written exactly.
+/// The options of an import (the command's flags).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImportOptions {
+    /// `--tip LINK`
+    pub tip: Option<String>,
+    /// `--snap-tol RAD`: angles this near a multiple of π/2 are written exactly
+    pub snap_tol: f64,
+    /// `--armature a1,a2,..` (one value for every joint, or one per joint)
+    pub armature: Option<Vec<f64>>,
+}
+
+impl Default for ImportOptions {
+    fn default() -> Self {
+        ImportOptions {
+            tip: None,
+            snap_tol: SNAP_TOL,
+            armature: None,
+        }
+    }
+}
+
+impl ImportOptions {
+    /// The flags as the arm file's header records them (only those given).
+    fn flags(&self) -> String {
+        let mut out = String::new();
+        if let Some(t) = &self.tip {
+            let _ = write!(out, " --tip {t}");
+        }
+        if self.snap_tol != SNAP_TOL {
+            let _ = write!(out, " --snap-tol {:e}", self.snap_tol);
+        }
+        if let Some(a) = &self.armature {
+            let v: Vec<String> = a.iter().map(|x| format!("{x}")).collect();
+            let _ = write!(out, " --armature {}", v.join(","));
+        }
+        out
+    }
+}
+
+/// [`import`] with every option.
 pub fn import_with(
     urdf_path: &Path,
-    tip: Option<&str>,
     name: &str,
-    snap_tol: f64,
+    options: &ImportOptions,
 ) -> Result<Imported, TaskError> {
+    let tip = options.tip.as_deref();
+    let snap_tol = options.snap_tol;
     let mut snapping = Snapping::default();
     let file = urdf_path.display().to_string();
     let (text, robot) = read_urdf(urdf_path, &file)?;
@@ -795,7 +842,21 @@ pub fn import_with(
         .collect();
     let origins = chain.origins();
     let mut params = Params { list: Vec::new() };
+    let armature = match &options.armature {
+        None => Vec::new(),
+        Some(a) if a.len() == 1 => vec![a[0]; chain.moving.len()],
+        Some(a) if a.len() == chain.moving.len() => a.clone(),
+        Some(a) => {
+            return Err(TaskError::BadInput(format!(
+                "import-urdf: --armature has {} value(s); the chain has {} moving joints ({}): give one value for all or one per joint",
+                a.len(),
+                chain.moving.len(),
+                chain.moving.iter().map(|j| j.name.as_str()).collect::<Vec<_>>().join(", ")
+            )))
+        }
+    };
     let links_text = chain.links_text(
+        &armature,
         &bodies,
         &merged_names,
         &origins,
@@ -814,7 +875,7 @@ pub fn import_with(
         &chain,
         name,
         &source,
-        tip.is_some(),
+        &options.flags(),
         &params,
         &links_text,
         &locked,
@@ -826,6 +887,14 @@ pub fn import_with(
         locked,
         ignored,
         extensions: extension_elements(&text),
+        friction: chain
+            .moving
+            .iter()
+            .filter_map(|j| {
+                let f = j.dynamics.as_ref().map_or(0.0, |d| d.friction);
+                (f != 0.0).then(|| (j.name.clone(), f))
+            })
+            .collect(),
         snapping,
     })
 }
@@ -1166,6 +1235,7 @@ impl<'r> Chain<'r> {
     #[allow(clippy::too_many_arguments)]
     fn links_text(
         &self,
+        armature: &[f64],
         bodies: &[Body],
         merged_names: &[Vec<String>],
         origins: &[(Tf, Option<[f64; 3]>)],
@@ -1243,6 +1313,31 @@ impl<'r> Chain<'r> {
             .iter()
             .map(|(n, r, s)| value(params, format!("i{i}{n}"), clean(b.i[*r][*s])))
             .collect();
+            // the joint's own terms: viscous damping from <dynamics>, the
+            // armature from --armature (URDF has no field for it)
+            let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
+            if !(damping.is_finite() && damping >= 0.0) {
+                return Err(bad(
+                    file,
+                    text,
+                    &format!("name=\"{}\"", j.name),
+                    format!(
+                        "joint `{}`: its <dynamics> damping {damping} is not a finite non-negative number",
+                        j.name
+                    ),
+                ));
+            }
+            let mut joint_terms = String::new();
+            if damping > 0.0 {
+                let d = params.value(format!("damping{i}"), damping);
+                let _ = write!(joint_terms, ",\n              damping: {d}");
+            }
+            if let Some(&a) = armature.get(k) {
+                if a > 0.0 {
+                    let a = params.value(format!("armature{i}"), a);
+                    let _ = write!(joint_terms, ",\n              armature: {a}");
+                }
+            }
             let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
                 "prismatic"
             } else {
@@ -1250,7 +1345,7 @@ impl<'r> Chain<'r> {
             };
             let _ = writeln!(
                 links_text,
-                "            // {i}: joint `{}` moves link `{}`{}\n            {{ joint: {kind}, xyz: [{}], rpy: [{}], axis: [{}],\n              mass: {mass}, com: [{}],\n              inertia: [{}] }},",
+                "            // {i}: joint `{}` moves link `{}`{}\n            {{ joint: {kind}, xyz: [{}], rpy: [{}], axis: [{}],\n              mass: {mass}, com: [{}],\n              inertia: [{}]{} }},",
                 j.name,
                 j.child.link,
                 if merged_names[k].len() > 1 {
@@ -1263,21 +1358,22 @@ impl<'r> Chain<'r> {
                 axis.join(", "),
                 com.join(", "),
                 inertia.join(", "),
+                joint_terms,
             );
         }
         Ok(links_text)
     }
 }
 
-/// The arm file, with placeholder R weights. `tip_given`: whether the tip
-/// came from `--tip` (the header records only the options used).
+/// The arm file, with placeholder R weights. `flags`: the options given,
+/// as the header records them.
 #[allow(clippy::too_many_arguments)]
 fn arm_text(
     robot: &urdf_rs::Robot,
     chain: &Chain<'_>,
     name: &str,
     source: &str,
-    tip_given: bool,
+    flags: &str,
     params: &Params,
     links_text: &str,
     locked: &[String],
@@ -1292,14 +1388,9 @@ fn arm_text(
     let r_placeholder: Vec<&str> = (0..n).map(|_| "1").collect();
     let urdf_names: Vec<String> = chain.moving.iter().map(|j| j.name.clone()).collect();
     let mut out = format!(
-        "// Imported by `cargo xtask import-urdf {source}{}` (do not edit by hand; re-run\n\
+        "// Imported by `cargo xtask import-urdf {source}{flags}` (do not edit by hand; re-run\n\
          // the import instead). URDF robot `{}`, chain `{}` → `{}`.\n\
          // Joints q1..q{n} are the URDF joints {}.\n",
-        if tip_given {
-            format!(" --tip {}", chain.tip)
-        } else {
-            String::new()
-        },
         robot.name,
         chain.root,
         chain.tip,
@@ -1441,10 +1532,31 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     let mut out = None;
     let mut name = None;
     let mut snap_tol = SNAP_TOL;
+    let mut armature = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
             "--tip" => tip = it.next().cloned(),
+            "--armature" => {
+                let v: Option<Vec<f64>> = it.next().and_then(|v| {
+                    v.split(',')
+                        .map(|x| {
+                            x.trim()
+                                .parse::<f64>()
+                                .ok()
+                                .filter(|a| a.is_finite() && *a >= 0.0)
+                        })
+                        .collect()
+                });
+                match v {
+                    Some(v) if !v.is_empty() && v.len() <= 64 => armature = Some(v),
+                    _ => {
+                        return Err(TaskError::BadInput(
+                            "import-urdf: --armature needs finite non-negative rotor inertias (kg m² reflected to the joint), one for all joints or one per joint, comma-separated, e.g. --armature 0.1 or --armature 0.3,0.3,0.2".into(),
+                        ))
+                    }
+                }
+            }
             "--out" => out = it.next().cloned(),
             "--name" => name = it.next().cloned(),
             "--snap-tol" => {
@@ -1468,7 +1580,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     }
     let (Some(file), Some(out)) = (file, out) else {
         return Err(TaskError::Other(
-            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] --out arm-models/src/NAME.rs"
+            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] [--armature A[,A..]] --out arm-models/src/NAME.rs"
                 .into(),
         ));
     };
@@ -1492,7 +1604,12 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             "import-urdf: the arm name `{name}` from {source} is not a snake_case Rust identifier of at most 100 characters (e.g. `left_arm`)"
         )));
     }
-    let imp = import_with(Path::new(&file), tip.as_deref(), &name, snap_tol)?;
+    let options = ImportOptions {
+        tip,
+        snap_tol,
+        armature,
+    };
+    let imp = import_with(Path::new(&file), &name, &options)?;
     if !imp.extensions.is_empty() {
         eprintln!(
             "import-urdf: skipped elements that are not URDF's own (as urdfdom does): {}",
@@ -1514,6 +1631,16 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             } else {
                 String::new()
             }
+        );
+    }
+    if !imp.friction.is_empty() {
+        eprintln!(
+            "import-urdf: the Coulomb friction of <dynamics> ({}) is not modelled: only viscous damping and the armature are; a tracker absorbs it through its disturbance observer",
+            imp.friction
+                .iter()
+                .map(|(j, f)| format!("{j}: {f}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         );
     }
     let sn = imp.snapping;

@@ -376,15 +376,31 @@ fn imported_arm_files_are_fresh() {
         };
         let cmd = cmd.split('`').next().unwrap();
         let parts: Vec<&str> = cmd.split_whitespace().collect();
-        let (urdf, tip) = (parts[0], parts[2]);
+        let urdf = parts[0];
+        let mut options = xtask::urdf::ImportOptions::default();
+        for pair in parts[1..].chunks(2) {
+            match pair {
+                ["--tip", t] => options.tip = Some(t.to_string()),
+                ["--snap-tol", t] => options.snap_tol = t.parse().unwrap(),
+                ["--armature", a] => {
+                    options.armature = Some(a.split(',').map(|v| v.parse().unwrap()).collect())
+                }
+                other => panic!("{}: unknown header flags {other:?}", path.display()),
+            }
+        }
         let name = path.file_stem().unwrap().to_str().unwrap();
         let imp =
-            xtask::urdf::import(&root.join("arm-models/urdf").join(urdf), Some(tip), name).unwrap();
+            xtask::urdf::import_with(&root.join("arm-models/urdf").join(urdf), name, &options)
+                .unwrap();
         assert_eq!(
             imp.text,
             text,
-            "{}: stale; re-run `cargo xtask import-urdf arm-models/urdf/{urdf} --tip {tip} --out {}`",
+            "{}: stale; re-run `cargo xtask import-urdf arm-models/urdf/{urdf}{} --out {}`",
             path.display(),
+            parts[1..]
+                .iter()
+                .map(|p| format!(" {p}"))
+                .collect::<String>(),
             path.display()
         );
         checked += 1;
@@ -716,7 +732,10 @@ fn urdfs_as_they_ship_import_like_the_plain_file() {
     // an unphysical inertia on a link that does move is still refused, at it
     let bad = plain.replacen(
         "</robot>",
-        &extras.replace("<parent link=\"base_link\"/>", "<parent link=\"wrist_3_link\"/>"),
+        &extras.replace(
+            "<parent link=\"base_link\"/>",
+            "<parent link=\"wrist_3_link\"/>",
+        ),
         1,
     );
     let (code, stderr, _) = run(&bad, "moving-antenna", None);

@@ -49,7 +49,7 @@ pub(super) fn reserved_reason(name: &str) -> Option<String> {
 
 /// An evaluation environment with the parameters `p` at `values` and every
 /// other symbol NaN (so a value that depends on anything else is NaN).
-fn defaults_env(ctx: &Ctx, p: &[Id], values: &[f64]) -> Vec<f64> {
+pub(super) fn defaults_env(ctx: &Ctx, p: &[Id], values: &[f64]) -> Vec<f64> {
     let mut env = vec![f64::NAN; ctx.symbol_count()];
     for (&id, &v) in p.iter().zip(values) {
         if let Some(s) = ctx.as_sym(id) {

@@ -101,6 +101,10 @@ pub struct LinkSource {
     pub com: Vec<String>,
     /// `[ixx, ixy, ixz, iyy, iyz, izz]` (zeros when left out)
     pub inertia: Vec<String>,
+    /// `armature` (`"0"` when left out)
+    pub armature: String,
+    /// `damping` (`"0"` when left out)
+    pub damping: String,
 }
 
 fn texts(v: &Option<Value>, default: &[&str]) -> Vec<String> {
@@ -137,6 +141,8 @@ fn kinematics_source(k: &KinDef) -> KinSource {
                 mass: texts(&Some(l.mass.clone()), &[]).concat(),
                 com: texts(&l.com, &["0", "0", "0"]),
                 inertia: texts(&l.inertia, &["0"; 6]),
+                armature: texts(&l.armature, &["0"]).concat(),
+                damping: texts(&l.damping, &["0"]).concat(),
             })
             .collect(),
     }
@@ -177,6 +183,12 @@ pub struct Model {
     /// block (and not overridden by `mass`): what the recursive forms of M
     /// and C are built from.
     pub bodies: Option<Vec<kinematics::Body>>,
+    /// Per joint: the rotor inertia reflected to the joint (`armature:` of a
+    /// kinematics link; zero otherwise), added to M's diagonal by `opt`.
+    pub armature: Vec<Id>,
+    /// Per joint: viscous damping (`damping:` of a kinematics link; zero
+    /// otherwise), added to C's diagonal by `opt`: M q̈ + (C + D) q̇ + G = τ.
+    pub damping: Vec<Id>,
     /// Entries as written.
     pub source: SourceText,
     /// Whether the Jacobian functions are emitted (`jacobians:` field).
@@ -546,6 +558,81 @@ fn lower_mass(
     (mass, potential, None)
 }
 
+/// Each kinematics link's `armature` and `damping` (zeros when absent or
+/// without a kinematics block): parameter expressions only (no joint may
+/// appear: a configuration-dependent armature would need its own Christoffel
+/// terms), finite and non-negative at the defaults.
+fn lower_joint_terms(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    q: &[Id],
+    p: &[Id],
+    defaults: &[f64],
+    errs: &mut Errors,
+) -> (Vec<Id>, Vec<Id>) {
+    let n = q.len();
+    let zero = low.ctx.int(0);
+    let mut armature = vec![zero; n];
+    let mut damping = vec![zero; n];
+    let Some(kin) = &def.kinematics else {
+        return (armature, damping);
+    };
+    let syms: Vec<_> = q.iter().filter_map(|&j| low.ctx.as_sym(j)).collect();
+    for (k, link) in kin.value.links.0.iter().enumerate().take(n) {
+        for (what, value, out) in [
+            ("armature", &link.armature, &mut armature),
+            ("damping", &link.damping, &mut damping),
+        ] {
+            let Some(v) = value else { continue };
+            let (e, span) = match v {
+                Value::Expr(e, _) => (e, v.span()),
+                Value::List(..) => {
+                    errs.push(Error::new(
+                        v.span(),
+                        format!(
+                            "link {}: `{what}` is one number or parameter expression, not a list",
+                            k + 1
+                        ),
+                    ));
+                    continue;
+                }
+            };
+            let id = match low.lower(e, Scope::Positions) {
+                Ok(id) => id,
+                Err(e) => {
+                    errs.push(e);
+                    continue;
+                }
+            };
+            if syms.iter().any(|&s| {
+                let d = low.ctx.diff(id, s);
+                !low.ctx.is_zero(d)
+            }) {
+                errs.push(Error::new(
+                    span,
+                    format!(
+                        "link {}: `{what}` may depend on parameters only, not on the joints",
+                        k + 1
+                    ),
+                ));
+                continue;
+            }
+            let ctx = &*low.ctx;
+            let env = checks::defaults_env(ctx, p, defaults);
+            let at = crate::expr::Evaluator::new(ctx, &[id]).eval(&env)[0];
+            if !(at.is_finite() && at >= 0.0) {
+                errs.push(Error::new(
+                    span,
+                    format!("link {}: `{what}` must be finite and non-negative ({at} at the parameter defaults)", k + 1),
+                ));
+                continue;
+            }
+            out[k] = id;
+        }
+    }
+    (armature, damping)
+}
+
 /// The written C, if given.
 fn lower_coriolis(
     low: &mut Lowerer<'_>,
@@ -683,6 +770,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             errs.push(e);
         }
     }
+    let (armature, damping) = lower_joint_terms(&mut low, def, &q, &p, &defaults, &mut errs);
     let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
     let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
     let state_unit = format!(
@@ -730,6 +818,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         gravity,
         potential,
         bodies,
+        armature,
+        damping,
         source,
         jacobians,
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),

@@ -89,6 +89,13 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
         }
     }
     let gravity = cheaper_form(ctx, &gravity, FACTOR_BUDGET, &p);
+    // The joints' own terms: the armature is constant, so it changes no
+    // Christoffel symbol and is added after them; viscous damping is the
+    // diagonal of the velocity term, M q̈ + (C + D) q̇ + G = τ.
+    for (i, (&a, &d)) in model.armature.iter().zip(&model.damping).enumerate() {
+        mass[i][i] = ctx.add(&[mass[i][i], a]);
+        coriolis[i][i] = ctx.add(&[coriolis[i][i], d]);
+    }
     if let Some(f) = ctx.take_fault() {
         return Err(Errors::one(Error::new(model.span, f)));
     }

@@ -83,6 +83,12 @@ pub struct LinkDef {
     /// positive semi-definite or breaks the triangle inequality is intended
     /// (published data sets sometimes do); an error otherwise.
     pub allow_inconsistent_inertia: Option<Span>,
+    /// `armature: a`: the rotor inertia reflected to the joint (kg m² or
+    /// kg), added to M's diagonal; zero when left out.
+    pub armature: Option<Value>,
+    /// `damping: d`: viscous joint friction (N m s/rad or N s/m), τ = −d q̇;
+    /// zero when left out.
+    pub damping: Option<Value>,
     /// The braces of the link.
     pub span: Span,
 }
@@ -180,7 +186,7 @@ fn link_list(
     errs.or_ok((list, g.span()))
 }
 
-const LINK_FIELDS: [&str; 10] = [
+const LINK_FIELDS: [&str; 12] = [
     "joint",
     "dh",
     "xyz",
@@ -191,6 +197,8 @@ const LINK_FIELDS: [&str; 10] = [
     "inertia",
     "allow_zero_mass",
     "allow_inconsistent_inertia",
+    "armature",
+    "damping",
 ];
 
 fn parse_link(
@@ -225,6 +233,7 @@ fn parse_link(
     let mut value = |k: &str| rec.value(k, false, &mut errs).map(|f| f.value);
     let (dh, xyz, rpy, axis) = (value("dh"), value("xyz"), value("rpy"), value("axis"));
     let (mass, com, inertia) = (value("mass"), value("com"), value("inertia"));
+    let (armature, damping) = (value("armature"), value("damping"));
     let mut flag = |k: &str| {
         rec.flag(k, &mut errs)
             .and_then(|f| f.value.then(|| f.key.span()))
@@ -247,6 +256,8 @@ fn parse_link(
             inertia,
             allow_zero_mass,
             allow_inconsistent_inertia,
+            armature,
+            damping,
             span,
         }),
         _ => Err(errs),
