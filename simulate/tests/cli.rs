@@ -66,6 +66,19 @@ fn bad_arguments_exit_2_with_a_reason() {
             ],
             "--x0",
         ),
+        // the work of a fixed-rate run is bounded, not only its end time
+        (
+            &["--model", "planar2", "--rate", "1e9", "--t-end", "10"],
+            "--rate 1000000000 × --t-end 10 = 1e10 ticks; at most 1e7",
+        ),
+        (
+            &["--model", "planar2", "--rate", "1000", "--t-end", "1e5"],
+            "= 1e8 ticks; at most 1e7",
+        ),
+        (
+            &["--model", "planar2", "--rate", "1e300"],
+            "ticks; at most 1e7",
+        ),
         (
             &[
                 "--model",

@@ -194,3 +194,29 @@ fn line_mistakes_are_located() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Lines that hold only a `//` or `/* */` comment are skipped like `#`
+/// lines (they used to index an empty token list and panic).
+#[test]
+fn comment_only_lines_are_skipped() {
+    let exact = std::fs::read_to_string(fixture("cylindrical_exact.hand")).unwrap();
+    let dir = std::env::temp_dir().join(format!("compare-comments-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("commented.hand");
+    let commented: String = exact
+        .lines()
+        .flat_map(|l| {
+            [
+                l.to_string(),
+                "// a note".into(),
+                "  /* and a block */  ".into(),
+            ]
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&path, commented).unwrap();
+    let cmp = compare_model("cylindrical", Some(&path)).unwrap();
+    assert_eq!(cmp.rows.len(), 9 + 9 + 3 + 36 + 18 + 21 + 3);
+    assert!(cmp.rows.iter().all(|r| r.verdict == Verdict::Exact));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -344,3 +344,83 @@ fn joint_terms_are_checked_at_their_value() {
         assert!(e.starts_with(&format!("arm.rs:10:{col}:")), "{terms}: {e}");
     }
 }
+
+/// Every name the module defines is reserved, and derived names are checked
+/// like written ones: joint `o` would make the velocity `do`, a keyword.
+#[test]
+fn names_rustc_reads_differently_are_refused_at_the_name() {
+    for f in riccati_core::emit::functions::FUNCTIONS {
+        assert!(
+            riccati_core::model::RESERVED.contains(&f.name),
+            "`{}` is generated but not reserved",
+            f.name
+        );
+    }
+    let arm = |joints: &str, params: &str| {
+        format!(
+            "derive_riccati::arm! {{\n    name: a,\n    joints: [{joints}],\n    params: {{ {params} }},\n    mass: [[1]],\n    potential: 0,\n    q_weight: [1, 1],\n    r_weight: [1],\n}}\n"
+        )
+    };
+    for (joints, params, line, msg) in [
+        (
+            "o",
+            "m: 1",
+            3,
+            "its velocity is named `do`, and `do` is a Rust keyword",
+        ),
+        ("yn", "m: 1", 3, "`dyn` is a Rust keyword"),
+        ("None", "m: 1", 3, "`None` is used by the generated code"),
+        (
+            "JOINT_NAMES",
+            "m: 1",
+            3,
+            "`JOINT_NAMES` is used by the generated code",
+        ),
+        ("q1", "Some: 1", 4, "`Some` is used by the generated code"),
+        (
+            "q1",
+            "riccati_rhs: 1",
+            4,
+            "`riccati_rhs` is used by the generated code",
+        ),
+    ] {
+        let e = riccati_core::generate_from_file(&arm(joints, params))
+            .err()
+            .unwrap_or_else(|| panic!("{joints} / {params}: accepted"))
+            .render("a.rs");
+        assert!(e.contains(msg), "{joints} / {params}: {e}");
+        assert!(
+            e.starts_with(&format!("a.rs:{line}:")),
+            "{joints} / {params}: {e}"
+        );
+    }
+    // a velocity name that is fine stays fine
+    assert!(riccati_core::generate_from_file(&arm("o1", "m: 1")).is_ok());
+}
+
+/// A default no expression uses is still rendered into `Params::default()`:
+/// a non-finite one is refused at it (it used to panic while rendering).
+#[test]
+fn an_unused_non_finite_default_is_refused_at_it() {
+    for (default, what) in [
+        ("1e308*10", "inf"),
+        ("-1e308*10", "-inf"),
+        ("1e308*10 - 1e308*10", "NaN"),
+    ] {
+        let text = format!(
+            "derive_riccati::arm! {{\n    name: a,\n    joints: [q1],\n    params: {{ m: 1, z: {default} }},\n    mass: [[m]],\n    potential: 0,\n    q_weight: [1, 1],\n    r_weight: [1],\n}}\n"
+        );
+        let e = std::panic::catch_unwind(|| riccati_core::generate_from_file(&text))
+            .unwrap_or_else(|_| panic!("{default}: panicked"))
+            .err()
+            .unwrap_or_else(|| panic!("{default}: accepted"))
+            .render("a.rs");
+        assert!(e.starts_with("a.rs:4:"), "{default}: {e}");
+        assert!(
+            e.contains(&format!(
+                "parameter `z`: its default {what} is not a finite number"
+            )),
+            "{default}: {e}"
+        );
+    }
+}

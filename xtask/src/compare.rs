@@ -159,6 +159,10 @@ fn parse_hand(text: &str, file: &str) -> Result<Parsed, Vec<String>> {
         match raw.parse::<TokenStream>() {
             Ok(ts) => {
                 let tokens: Vec<TokenTree> = ts.into_iter().collect();
+                if tokens.is_empty() {
+                    // only a `//` or `/* */` comment
+                    continue;
+                }
                 let at =
                     |span: proc_macro2::Span, msg: String| err_at(file, line, span_col(span), msg);
                 errs.extend(hand_line(&tokens, line, &mut out, &at));
@@ -186,7 +190,10 @@ fn hand_line(tokens: &[TokenTree], line: usize, out: &mut Parsed, at: &At<'_>) -
         .last()
         .map(TokenTree::span)
         .unwrap_or_else(proc_macro2::Span::call_site);
-    let first = match &tokens[0] {
+    let Some(head) = tokens.first() else {
+        return vec![];
+    };
+    let first = match head {
         TokenTree::Ident(id) => Some(id.to_string()),
         _ => None,
     };

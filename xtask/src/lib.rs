@@ -538,10 +538,15 @@ pub fn verify(model: Option<&str>) -> Result<(), TaskError> {
         .map(str::to_string)
         .collect();
     let script_dir = root.join("tests/casadi");
+    let Some(first) = files.first() else {
+        return Err(TaskError::Other(
+            "the verify export wrote no model files (nothing to check)".into(),
+        ));
+    };
     run_checked(
         std::process::Command::new(&python)
             .arg(script_dir.join("test_verify.py"))
-            .arg(&files[0])
+            .arg(first)
             .current_dir(&script_dir),
         "running test_verify.py",
         "the CasADi script's self-test failed".to_string(),

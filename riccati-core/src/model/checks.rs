@@ -18,13 +18,65 @@ const RUST_KEYWORDS: &[&str] = &[
     "override", "priv", "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
-/// Names the generated code uses itself.
-const RESERVED: &[&str] = &[
-    "p", "q", "dq", "x", "x_ref", "s", "u", "v", "w", "q_weight", "r_weight", "core", "std", "DOF",
-    "STATE", "RICCATI", "Params", "libm", "fma",
+/// Names the generated code uses itself: its arguments, its items (the
+/// function list's names, `pack`, `unpack`, `weight_matrices`, the
+/// constants), and the prelude's variants, which a `let` would read as a
+/// pattern (a test holds this list against `emit::functions::FUNCTIONS`).
+pub const RESERVED: &[&str] = &[
+    "p",
+    "q",
+    "dq",
+    "x",
+    "x_ref",
+    "s",
+    "u",
+    "v",
+    "w",
+    "q_weight",
+    "r_weight",
+    "core",
+    "std",
+    "DOF",
+    "STATE",
+    "RICCATI",
+    "JOINT_NAMES",
+    "Params",
+    "libm",
+    "fma",
+    "pack",
+    "unpack",
+    "weight_matrices",
+    "mass_matrix",
+    "coriolis_matrix",
+    "gravity",
+    "coriolis_times",
+    "mass_times",
+    "state_matrices",
+    "dynamics",
+    "riccati_rhs",
+    "control",
+    "riccati_jacobian_s",
+    "riccati_jacobian_x",
+    "dynamics_jacobian",
+    "control_jacobian",
+    "None",
+    "Some",
+    "Ok",
+    "Err",
+    "Option",
+    "Result",
+    "Default",
+    "Clone",
+    "Copy",
+    "Debug",
 ];
 
-pub(super) fn reserved_reason(name: &str) -> Option<String> {
+/// Why `name` cannot be an identifier of the generated module (a Rust
+/// keyword of any edition, strict or reserved, a name the module defines or
+/// uses, or a pattern of its generated temporaries), or `None`. Every name
+/// the generator derives from a user's name (velocities `d<joint>`) goes
+/// through this as well.
+pub fn reserved_reason(name: &str) -> Option<String> {
     if name == "_" {
         return Some("`_` is a placeholder in Rust, not a name".into());
     }

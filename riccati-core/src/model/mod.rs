@@ -21,8 +21,8 @@ use crate::error::{Error, Errors};
 use crate::expr::{Ctx, Id, Sym};
 use crate::resolve::{self, ArmNames, Scope};
 use crate::syntax::{ArmDef, Expr, KinDef, Value};
-pub use checks::inertia_problem;
 use checks::{check_links, mass_not_positive, numerically_equal, reserved_reason, weight};
+pub use checks::{inertia_problem, reserved_reason as name_problem, RESERVED};
 use kinematics::Lower;
 
 /// Default `split_above`: the size (in operations) beyond which a
@@ -390,6 +390,17 @@ fn check_names(def: &ArmDef) -> Result<ArmNameLists, Errors> {
         joints.push(n);
     }
     let velocities: Vec<String> = joints.iter().map(|j| format!("d{j}")).collect();
+    for (id, v) in joint_ids.iter().zip(&velocities) {
+        // the derived name must be an identifier too (joint `o` → `do`)
+        if reserved_reason(&id.to_string()).is_none() {
+            if let Some(r) = reserved_reason(v) {
+                errs.push(Error::new(
+                    id.span(),
+                    format!("invalid joint name: its velocity is named `{v}`, and {r}"),
+                ));
+            }
+        }
+    }
     for id in joint_ids {
         let n = id.to_string();
         if let Some(k) = velocities.iter().position(|v| *v == n) {
@@ -746,6 +757,11 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     let mut param_values = Vec::new();
     for (id, e) in def.params.iter().flat_map(|p| &p.value) {
         match low.constant(e) {
+            // every default, used or not, is rendered into the module
+            Ok(v) if !v.is_finite() => errs.push(Error::new(
+                e.span(),
+                format!("parameter `{id}`: its default {v} is not a finite number"),
+            )),
             Ok(v) => param_values.push((id.to_string(), v)),
             Err(e) => errs.push(e),
         }

@@ -43,6 +43,10 @@ impl Names for TimeOnly {
     }
 }
 
+/// Most ticks of one fixed-rate run (`--rate` × `--t-end`): about a minute
+/// for the 3-DOF arm, under an hour for the Panda.
+const MAX_TICKS: f64 = 1e7;
+
 /// A reference from `;`-separated expressions of t.
 fn reference_from(
     text: &str,
@@ -182,6 +186,17 @@ fn real_main() -> Result<(), String> {
             "--t-end {}: needs a finite end time in (0, 1e6] s",
             settings.t_end
         ));
+    }
+    // the work of a fixed-rate run is its number of ticks: bound that, not
+    // only the end time (--rate 1e9 --t-end 10 is 1e10 ticks, half a day)
+    if let Some(r) = rate {
+        let ticks = r * settings.t_end;
+        if !(ticks <= MAX_TICKS) {
+            return Err(format!(
+                "--rate {r} × --t-end {} = {ticks:e} ticks; at most {MAX_TICKS:e} (lower the rate or the end time)",
+                settings.t_end
+            ));
+        }
     }
     if !(settings.rtol.is_finite() && settings.rtol >= 1e-14 && settings.rtol <= 0.1) {
         return Err(format!(
