@@ -745,3 +745,38 @@ fn urdfs_as_they_ship_import_like_the_plain_file() {
         "{stderr}"
     );
 }
+
+/// A `--model` path is user input that reaches the generated file's first
+/// line: a newline in it must not start a line of code there.
+#[test]
+fn a_model_path_cannot_inject_code_into_the_generated_file() {
+    let root = xtask::workspace_root();
+    let base = scratch("path-injection");
+    let dir = base.join("x\n#![doc = include_str!(\"/etc/hostname\")]\n\u{202e}");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("arm.rs");
+    std::fs::copy(root.join("arm-models/src/planar2.rs"), &model).unwrap();
+    let out_dir = base.join("out");
+    let res = xtask()
+        .args(["generate", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let text = std::fs::read_to_string(out_dir.join("planar2.rs")).unwrap();
+    let first = text.lines().next().unwrap();
+    assert!(first.starts_with("// @generated"), "{first}");
+    assert!(first.contains("\\u{a}#![doc = include_str!"), "{first}");
+    assert!(!text.contains("\u{202e}"));
+    assert!(
+        !text.lines().any(|l| l.starts_with("#![doc = include_str!")),
+        "the path became code"
+    );
+    let _ = std::fs::remove_dir_all(&base);
+}

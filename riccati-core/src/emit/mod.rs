@@ -690,8 +690,10 @@ impl Module {
     }
 
     /// The checked-in file: a `@generated` line naming the command and the
-    /// source, then the module body formatted by prettyplease.
+    /// source (through [`line_comment_text`]: a path is user input), then
+    /// the module body formatted by prettyplease.
     pub fn to_file_text(&self, source: &str) -> String {
+        let source = line_comment_text(source);
         let docs = &self.docs;
         let allow: TokenStream = MODULE_ALLOWS.parse().expect("lint path");
         let header: syn::File = syn::parse2(quote! {
@@ -774,5 +776,50 @@ mod tests {
         for def in FUNCTIONS {
             assert!(spec_for(def, &eqs, &vectors).is_ok(), "{}", def.name);
         }
+    }
+}
+
+/// `text` made safe for the inside of a `//` line comment of generated code:
+/// line breaks, every other control character (NUL included) and the
+/// bidirectional-override characters rustc's lints reject are written as
+/// `\u{..}` escapes (and a backslash as `\\`, so the escape is unambiguous),
+/// so no user text (a path, a name) can end the comment and become code or
+/// reorder how it reads.
+pub fn line_comment_text(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        let bidi = matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}' | '\u{200e}' | '\u{200f}' | '\u{061c}');
+        if c == '\\' {
+            out.push_str("\\\\");
+        } else if c.is_control() || bidi || c == '\u{2028}' || c == '\u{2029}' {
+            out.push_str(&format!("\\u{{{:x}}}", c as u32));
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod comment_tests {
+    use super::line_comment_text;
+
+    #[test]
+    fn nothing_leaves_a_line_comment() {
+        let nasty = "a\n#![doc = include_str!(\"/etc/passwd\")]\r\u{0}*/\u{202e}b\u{2028}\\u{a}";
+        let t = line_comment_text(nasty);
+        assert!(
+            !t.chars()
+                .any(|c| c.is_control() || c == '\u{202e}' || c == '\u{2028}'),
+            "{t:?}"
+        );
+        assert_eq!(
+            t,
+            "a\\u{a}#![doc = include_str!(\"/etc/passwd\")]\\u{d}\\u{0}*/\\u{202e}b\\u{2028}\\\\u{a}"
+        );
+        assert_eq!(
+            line_comment_text("arm-models/src/my_arm.rs"),
+            "arm-models/src/my_arm.rs"
+        );
     }
 }
