@@ -82,8 +82,50 @@ impl Scanner {
         }
     }
 
+    /// Skips a raw string (`r"…"`, `r#"…"#`, and the `br`, `cr` forms) at the
+    /// cursor, which has no escapes and ends at `"` and as many `#` as it
+    /// opened with; whether there was one.
+    fn skip_raw_string(&mut self) -> bool {
+        let prev = self
+            .i
+            .checked_sub(1)
+            .and_then(|k| self.chars.get(k))
+            .copied();
+        if prev.is_some_and(|p| p.is_alphanumeric() || p == '_') {
+            return false; // inside an identifier, like `bar"`
+        }
+        let prefix = match (self.peek(0), self.peek(1)) {
+            (Some('r'), _) => 1,
+            (Some('b' | 'c'), Some('r')) => 2,
+            _ => return false,
+        };
+        let mut hashes = 0;
+        while self.peek(prefix + hashes) == Some('#') {
+            hashes += 1;
+        }
+        if self.peek(prefix + hashes) != Some('"') {
+            return false;
+        }
+        for _ in 0..prefix + hashes + 1 {
+            self.bump();
+        }
+        while let Some(c) = self.peek(0) {
+            if c == '"' && (1..=hashes).all(|k| self.peek(k) == Some('#')) {
+                for _ in 0..hashes + 1 {
+                    self.bump();
+                }
+                return true;
+            }
+            self.bump();
+        }
+        true
+    }
+
     /// Skips a comment, string or char literal at the cursor; whether it did.
     fn skip_literal_or_comment(&mut self) -> bool {
+        if self.skip_raw_string() {
+            return true;
+        }
         let (c, next) = (self.peek(0), self.peek(1));
         match (c, next) {
             (Some('/'), Some('/')) => {
@@ -216,5 +258,52 @@ fn collect_blocks(items: &[syn::Item], out: &mut Vec<(TokenStream, Span)>) {
             }
             _ => {}
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scanner and rustc's lexer (proc-macro2's, here) agree on which
+    /// texts balance, for every kind of string literal around delimiters.
+    #[test]
+    fn the_scanner_reads_strings_like_the_lexer() {
+        let snippets = [
+            r###"const A: &str = r"\"; fn f() {}"###,
+            r###"const A: &str = r#"a "quoted" ( [ {"#; fn f() {}"###,
+            r###"const A: &[u8] = br##"}"#"##; fn f() {}"###,
+            r###"const A: &core::ffi::CStr = cr"(("; fn f() {}"###,
+            r###"const A: &str = "\\"; fn f() { let c = '"'; let d = '\''; }"###,
+            r###"fn f<'a>(x: &'a str) -> &'a str { x } const B: u8 = b'('; "###,
+            r###"const A: &str = r"}"; fn f() {"###,
+            r###"fn bar() { let r = 1; let br = r; } const A: &str = "("; "###,
+            r###"/* ( /* nested ) */ { */ fn f() {}"###,
+        ];
+        for s in snippets {
+            let lexer_ok = s.parse::<proc_macro2::TokenStream>().is_ok();
+            let scanner_ok = delimiter_error(s).is_none();
+            assert_eq!(
+                scanner_ok, lexer_ok,
+                "{s}: scanner {scanner_ok}, lexer {lexer_ok}"
+            );
+        }
+    }
+
+    /// A raw string ending in a backslash no longer hides what follows: deep
+    /// nesting after it is refused by the scanner, before syn recurses.
+    #[test]
+    fn deep_nesting_after_a_raw_string_is_refused() {
+        let deep = format!(
+            "const A: &str = r\"\\\";\nfn f() {{ {}{} }}\n",
+            "(".repeat(100_000),
+            ")".repeat(100_000)
+        );
+        let e = find_arm_blocks(&deep).unwrap_err();
+        assert!(
+            e.0[0].message.contains("nested deeper than"),
+            "{:?}",
+            e.0[0].message
+        );
     }
 }
