@@ -424,3 +424,62 @@ fn an_unused_non_finite_default_is_refused_at_it() {
         );
     }
 }
+
+/// G, V and a written C are evaluated at the sampled states of the M check
+/// (q = 0 first): a pole or a NaN at the defaults is refused at the field,
+/// and so is an M too small to invert in f64.
+#[test]
+fn non_finite_dynamics_at_the_sampled_states_are_refused() {
+    let arm = |params: &str, body: &str| {
+        format!(
+            "derive_riccati::arm! {{\n    name: a,\n    joints: [q1],\n    params: {{ {params} }},\n    mass: [[m]],\n{body}\n    q_weight: [1, 1],\n    r_weight: [1],\n}}\n"
+        )
+    };
+    for (params, body, line, msg) in [
+        (
+            "m: 1",
+            "    gravity: [1/q1],",
+            6,
+            "gravity is not finite (inf) at the parameter defaults at q1 = 0.000",
+        ),
+        (
+            "m: 1",
+            "    potential: ln(q1),",
+            6,
+            "the potential V is not finite (-inf)",
+        ),
+        (
+            "m: 1",
+            "    potential: m/q1,",
+            6,
+            "the potential V is not finite",
+        ),
+        (
+            "m: 1",
+            "    coriolis: [[1/dq1]],\n    potential: 0,",
+            6,
+            "coriolis is not finite",
+        ),
+        (
+            "m: 1e-320",
+            "    potential: 0,",
+            5,
+            "below 1e-150 (too small to invert in f64)",
+        ),
+    ] {
+        let e = riccati_core::generate_from_file(&arm(params, body))
+            .err()
+            .unwrap_or_else(|| panic!("{body}: accepted"))
+            .render("a.rs");
+        assert!(e.contains(msg), "{body}: {e}");
+        assert!(e.starts_with(&format!("a.rs:{line}:")), "{body}: {e}");
+    }
+    // a kinematics gravity vector that is NaN at the defaults
+    let kin = "derive_riccati::arm! {\n    name: k,\n    joints: [q1],\n    params: { g: 9.81 },\n    kinematics: {\n        gravity: [sqrt(0 - g), 0, 0],\n        convention: urdf,\n        links: [\n            { joint: revolute, xyz: [0, 0, 0], rpy: [0, 0, 0], axis: [0, 0, 1], mass: 1, com: [0.1, 0, 0],\n              inertia: [0.01, 0, 0, 0.01, 0, 0.01] },\n        ],\n    },\n    q_weight: [1, 1],\n    r_weight: [1],\n}\n";
+    let e = riccati_core::generate_from_file(kin)
+        .err()
+        .expect("accepted")
+        .render("k.rs");
+    assert!(e.contains("the potential V is not finite (NaN)"), "{e}");
+    assert!(e.starts_with("k.rs:5:"), "{e}");
+}

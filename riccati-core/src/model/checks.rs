@@ -320,7 +320,9 @@ pub(super) fn mass_not_positive(
                 l[i * n + j] = v / d;
             }
         }
-        if scale.is_nan() || scale <= 0.0 || !scale.is_finite() {
+        // the generated code inverts M: below ~1e-150 its inverse and the
+        // products with it overflow (a subnormal mass passes the Cholesky)
+        if scale.is_nan() || scale < 1e-150 || !scale.is_finite() {
             ratio = f64::NEG_INFINITY;
         }
         if worst.as_ref().is_none_or(|w| ratio < w.0) {
@@ -342,12 +344,76 @@ pub(super) fn mass_not_positive(
             "M(q) is not positive definite at the parameter defaults: at {} {} (a mass matrix must be symmetric positive definite at every state; check the masses, inertias and parameter defaults)",
             state.join(", "),
             if ratio == f64::NEG_INFINITY {
-                "it is zero or not finite".to_string()
+                "it is zero, not finite, or below 1e-150 (too small to invert in f64)".to_string()
             } else {
                 format!("its Cholesky pivot {} is {ratio:.3e} times its largest diagonal entry", at + 1)
             }
         ),
     ))
+}
+
+/// The first of `parts` (a name, its entries, where to point) that is not
+/// finite at the parameter defaults at one of as many sampled states as the
+/// M check uses (q = 0, q̇ = 0 first, then q and q̇ random in [−1.5, 1.5]): a G with a
+/// pole at q = 0 (`1/q1`, `ln(q1)`), a V or kinematics gravity that is NaN at
+/// the defaults. Sampling cannot prove an expression finite everywhere
+/// (docs/arm-language.md says what the check covers).
+pub(super) fn not_finite_at_samples(
+    ctx: &Ctx,
+    parts: &[(&str, Vec<Id>, Span)],
+    q: &[Id],
+    dq: &[Id],
+    p: &[Id],
+    values: &[f64],
+    joints: &[String],
+) -> Option<Error> {
+    let n = q.len();
+    let mut env = defaults_env(ctx, p, values);
+    let mut rng = Rng::new(0x005e_ed0f_3a55);
+    let evs: Vec<Evaluator> = parts
+        .iter()
+        .map(|(_, ids, _)| Evaluator::new(ctx, ids))
+        .collect();
+    for k in 0..MASS_CHECK_STATES {
+        let qs: Vec<f64> = (0..n)
+            .map(|_| if k == 0 { 0.0 } else { rng.uniform(-1.5, 1.5) })
+            .collect();
+        let vs: Vec<f64> = (0..n)
+            .map(|_| if k == 0 { 0.0 } else { rng.uniform(-1.5, 1.5) })
+            .collect();
+        for ((&id, &v), (&did, &dv)) in q.iter().zip(&qs).zip(dq.iter().zip(&vs)) {
+            for (i, x) in [(id, v), (did, dv)] {
+                if let Some(s) = ctx.as_sym(i) {
+                    env[s.index()] = x;
+                }
+            }
+        }
+        for ((name, _, span), ev) in parts.iter().zip(&evs) {
+            let vals = ev.eval(&env);
+            if let Some(i) = vals.iter().position(|v| !v.is_finite()) {
+                let state: Vec<String> = joints
+                    .iter()
+                    .zip(&qs)
+                    .map(|(j, v)| format!("{j} = {v:.3}"))
+                    .collect();
+                let which = if vals.len() > 1 {
+                    format!("{name}[{i}]")
+                } else {
+                    name.to_string()
+                };
+                return Some(Error::new(
+                    *span,
+                    format!(
+                        "{which} is not finite ({}) at the parameter defaults at {}{}; the generated code would compute it there",
+                        vals[i],
+                        state.join(", "),
+                        if *name == "coriolis" { " (and the sampled velocities)" } else { "" }
+                    ),
+                ));
+            }
+        }
+    }
+    None
 }
 
 /// Whether two expressions agree at a few deterministic points (relative 1e-12).

@@ -21,7 +21,10 @@ use crate::error::{Error, Errors};
 use crate::expr::{Ctx, Id, Sym};
 use crate::resolve::{self, ArmNames, Scope};
 use crate::syntax::{ArmDef, Expr, KinDef, Value};
-use checks::{check_links, mass_not_positive, numerically_equal, reserved_reason, weight};
+use checks::{
+    check_links, mass_not_positive, not_finite_at_samples, numerically_equal, reserved_reason,
+    weight,
+};
 pub use checks::{inertia_problem, reserved_reason as name_problem, RESERVED};
 use kinematics::Lower;
 
@@ -789,6 +792,31 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     let (armature, damping) = lower_joint_terms(&mut low, def, &q, &p, &defaults, &mut errs);
     let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
     let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
+    if errs.is_empty() {
+        let mut parts: Vec<(&str, Vec<Id>, Span)> = Vec::new();
+        if let (Some(g), Some(f)) = (&gravity, &def.gravity) {
+            parts.push(("gravity", g.clone(), f.key.span()));
+        }
+        if let Some(v) = potential {
+            let span = def
+                .potential
+                .as_ref()
+                .map(|f| f.key.span())
+                .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
+                .unwrap_or(def.span);
+            parts.push(("the potential V", vec![v], span));
+        }
+        if let (Some(c), Some(f)) = (&coriolis, &def.coriolis) {
+            parts.push((
+                "coriolis",
+                c.iter().flatten().copied().collect(),
+                f.key.span(),
+            ));
+        }
+        if let Some(e) = not_finite_at_samples(low.ctx, &parts, &q, &dq, &p, &defaults, &joints) {
+            errs.push(e);
+        }
+    }
     let state_unit = format!(
         "one per state of [{}, {}]",
         joints.join(", "),
