@@ -483,3 +483,23 @@ fn non_finite_dynamics_at_the_sampled_states_are_refused() {
     assert!(e.contains("the potential V is not finite (NaN)"), "{e}");
     assert!(e.starts_with("k.rs:5:"), "{e}");
 }
+
+/// Bidirectional controls in an arm's docs or joint names reach no `//!`
+/// line as they are (rustc's deny-by-default lints reject the module
+/// otherwise); they are written as escapes. (A bare carriage return in a
+/// `///` comment is refused by the lexer already, with a location.)
+#[test]
+fn user_text_in_doc_comments_is_escaped() {
+    let text = "derive_riccati::arm! {\n    /// Doc with a bidi \u{202e} and \u{2069} marks.\n    name: a,\n    joints: [q1],\n    joint_names: [\"sh\u{2066}oulder\"],\n    params: { m: 1 },\n    mass: [[m]],\n    potential: 0,\n    q_weight: [1, 1],\n    r_weight: [1],\n}\n";
+    let modules = riccati_core::generate_from_file(text).unwrap();
+    let file = modules[0].to_file_text("a.rs");
+    let bad = |c: char| matches!(c, '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}' | '\r');
+    for (k, line) in file.lines().enumerate() {
+        assert!(!line.chars().any(bad), "line {}: {line:?}", k + 1);
+    }
+    assert!(
+        file.contains("bidi \\u{202e} and \\u{2069} marks"),
+        "{file}"
+    );
+    assert!(file.contains("sh\\u{2066}oulder"));
+}

@@ -658,7 +658,9 @@ fn module_docs(model: &Model) -> Vec<String> {
             " Generated with `math: libm`: elementary functions are calls into the `libm` crate, so the module builds in `#![no_std]` crates (add `libm` as a dependency).".into(),
         );
     }
-    mdocs
+    // user text (the arm's docs, its joint names) reaches `//!` lines:
+    // rustc's deny-by-default lints reject bidi controls and bare `\r` there
+    mdocs.iter().map(|l| line_comment_text(l)).collect()
 }
 
 impl Module {
