@@ -191,7 +191,7 @@ fn real_main() -> Result<(), String> {
     // only the end time (--rate 1e9 --t-end 10 is 1e10 ticks, half a day)
     if let Some(r) = rate {
         let ticks = r * settings.t_end;
-        if !(ticks <= MAX_TICKS) {
+        if ticks.is_nan() || ticks > MAX_TICKS {
             return Err(format!(
                 "--rate {r} × --t-end {} = {ticks:e} ticks; at most {MAX_TICKS:e} (lower the rate or the end time)",
                 settings.t_end
