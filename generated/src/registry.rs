@@ -125,3 +125,12 @@ pub const ARMS: &[crate::arm::ArmInfo] = &[
         jacobians: false,
     },
 ];
+
+/// `$m!(Type = module, ..)` over every generated arm: the tools that handle
+/// any arm build their per-arm code from this list.
+#[macro_export]
+macro_rules! for_each_arm {
+    ($m:ident) => {
+        $m!(Cylindrical = cylindrical, Panda = panda, Planar2 = planar2, Puma560 = puma560, Scara = scara, Tilted2 = tilted2, Ur5 = ur5, Z1 = z1);
+    };
+}

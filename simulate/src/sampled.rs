@@ -371,13 +371,4 @@ macro_rules! trackers {
     };
 }
 
-trackers!(
-    Cylindrical = cylindrical,
-    Planar2 = planar2,
-    Scara = scara,
-    Puma560 = puma560,
-    Ur5 = ur5,
-    Panda = panda,
-    Z1 = z1,
-    Tilted2 = tilted2,
-);
+generated::for_each_arm!(trackers);

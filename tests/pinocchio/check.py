@@ -23,7 +23,7 @@ Two Pinocchio models per arm, where available:
   kinematics block (DH or URDF convention), parameters at their defaults.
   This covers the DH models (PUMA 560, SCARA), which have no URDF.
 
-usage: check.py [--report FILE] [--models DIR] MODEL.json...
+usage: check.py [--report FILE] [--models DIR] [--arm MODEL=ARM_FILE] [--urdf MODEL=URDF] MODEL.json...
 """
 
 import json
@@ -106,14 +106,23 @@ def model_from_kinematics(model):
     return pm
 
 
-def urdf_source(models_dir, name):
-    """(URDF path, tip, URDF joint names) from an imported arm file's header."""
-    path = os.path.join(models_dir, f"{name}.rs")
+def urdf_source(models_dir, name, arm=None, urdf=None):
+    """(URDF path, tip, URDF joint names) from an imported arm file's header.
+
+    `arm` (the arm file) and `urdf` override where they are looked for: by
+    default `models_dir/<name>.rs` and, for its header's file name, the
+    `urdf/` directory beside `models_dir`."""
+    path = arm or os.path.join(models_dir, f"{name}.rs")
     if not os.path.exists(path):
+        if urdf is not None:
+            raise SystemExit(f"{name}: --urdf given but its arm file {path} does not exist")
         return None
     with open(path) as f:
         head = f.read(4000)
     if "Imported by `cargo xtask import-urdf" not in head:
+        if urdf is not None:
+            raise SystemExit(f"{path}: --urdf given but the arm file was not made by `cargo xtask import-urdf` "
+                             "(its header names the URDF joints of q1..qn)")
         return None
     m = re.search(r"import-urdf (\S+)((?: --\S+ \S+)*)`", head)
     j = re.search(r"Joints q1\.\.q\d+ are the URDF joints ([^\n]+)\.\n", head)
@@ -122,7 +131,8 @@ def urdf_source(models_dir, name):
         raise SystemExit(f"{path}: the import header cannot be parsed")
     flags = m.group(2).split()
     tip = dict(zip(flags[::2], flags[1::2])).get("--tip")
-    urdf = os.path.join(os.path.dirname(models_dir.rstrip("/")), "urdf", m.group(1))
+    if urdf is None:
+        urdf = os.path.join(os.path.dirname(models_dir.rstrip("/")), "urdf", m.group(1))
     return urdf, tip, [s.strip() for s in j.group(1).split(",")]
 
 
@@ -195,12 +205,18 @@ def compare(pm, model):
 
 def main(argv):
     report_path, models_dir, files = None, "arm-models/src", []
+    arms, urdfs = {}, {}
     it = iter(argv)
     for a in it:
         if a == "--report":
             report_path = next(it)
         elif a == "--models":
             models_dir = next(it)
+        elif a in ("--arm", "--urdf"):
+            name, sep, path = next(it, "").partition("=")
+            if not sep or not name or not path:
+                raise SystemExit(f"{a} takes MODEL=PATH")
+            (arms if a == "--arm" else urdfs)[name] = path
         else:
             files.append(a)
     if not files:
@@ -220,7 +236,7 @@ def main(argv):
             notes.append(f"- {model['model']}: M, C, G typed in (no kinematic description): not checked here.")
             continue
         variants = [("kinematics", model_from_kinematics(model))]
-        src = urdf_source(models_dir, model["model"])
+        src = urdf_source(models_dir, model["model"], arms.get(model["model"]), urdfs.get(model["model"]))
         if src is not None:
             urdf, tip, joints = src
             pm, locked = model_from_urdf(urdf, joints)

@@ -1,4 +1,6 @@
-//! `verify export [--model NAME] --out DIR`: for every generated arm, writes
+//! `verify export [--model NAME] [--file ARM_FILE].. --out DIR`: for every
+//! generated arm (of arm-models/src, or of the given arm files, which must be
+//! the ones the `generated` crate it is built against was generated from), writes
 //! `DIR/<name>.json` with the model exactly as written (joint names,
 //! parameters and defaults, every entry of M, C or V, G as source text, Q, R)
 //! and the values of every generated function at ≥ 200 sample states, for
@@ -147,15 +149,23 @@ fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut model = None;
     let mut out = None;
+    let mut given: Vec<PathBuf> = Vec::new();
     let mut it = args.iter();
     if it.next().map(String::as_str) != Some("export") {
-        eprintln!("usage: verify export [--model NAME] --out DIR");
+        eprintln!("usage: verify export [--model NAME] [--file ARM_FILE].. --out DIR");
         return ExitCode::from(2);
     }
     while let Some(a) = it.next() {
         match a.as_str() {
             "--model" => model = it.next().cloned(),
             "--out" => out = it.next().map(PathBuf::from),
+            "--file" => match it.next() {
+                Some(f) => given.push(PathBuf::from(f)),
+                None => {
+                    eprintln!("--file needs an arm file");
+                    return ExitCode::from(2);
+                }
+            },
             other => {
                 eprintln!("unknown argument `{other}`");
                 return ExitCode::from(2);
@@ -163,31 +173,47 @@ fn main() -> ExitCode {
         }
     }
     let Some(out) = out else {
-        eprintln!("usage: verify export [--model NAME] --out DIR");
+        eprintln!("usage: verify export [--model NAME] [--file ARM_FILE].. --out DIR");
         return ExitCode::from(2);
     };
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let dir = root.join("arm-models/src");
-    let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
-        Ok(rd) => rd
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| {
-                p.extension().is_some_and(|x| x == "rs")
-                    && p.file_name().is_some_and(|n| n != "lib.rs")
+    let files: Vec<(PathBuf, String)> = if given.is_empty() {
+        let dir = root.join("arm-models/src");
+        let mut files: Vec<PathBuf> = match std::fs::read_dir(&dir) {
+            Ok(rd) => rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.extension().is_some_and(|x| x == "rs")
+                        && p.file_name().is_some_and(|n| n != "lib.rs")
+                })
+                .collect(),
+            Err(e) => {
+                eprintln!("{}: {e}", dir.display());
+                return ExitCode::from(1);
+            }
+        };
+        files.sort();
+        files
+            .into_iter()
+            .map(|f| {
+                let label = format!(
+                    "arm-models/src/{}",
+                    f.file_name().unwrap_or_default().to_string_lossy()
+                );
+                (f, label)
             })
-            .collect(),
-        Err(e) => {
-            eprintln!("{}: {e}", dir.display());
-            return ExitCode::from(1);
-        }
+            .collect()
+    } else {
+        given
+            .into_iter()
+            .map(|f| {
+                let label = f.display().to_string();
+                (f, label)
+            })
+            .collect()
     };
-    files.sort();
     let mut written = Vec::new();
-    for f in files {
-        let label = format!(
-            "arm-models/src/{}",
-            f.file_name().unwrap().to_string_lossy()
-        );
+    for (f, label) in files {
         match export(&f, &label, &out, model.as_deref()) {
             Ok(w) => written.extend(w),
             Err(e) => {

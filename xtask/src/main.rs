@@ -48,12 +48,17 @@ enum Task {
     Test,
     /// CasADi cross-check of the generated code (and the Pinocchio oracle).
     #[command(
-        after_help = "Examples:\n  cargo xtask verify\n  cargo xtask verify --model cylindrical"
+        after_help = "Examples:\n  cargo xtask verify\n  cargo xtask verify --model cylindrical\n  cargo xtask verify --model my_arm.rs --urdf my_arm.urdf"
     )]
     Verify {
-        /// Check one model of arm-models/src only.
-        #[arg(long, value_name = "NAME")]
+        /// One model of arm-models/src (a NAME), or an arm file of your own
+        /// (a path: it has a `/` or ends in `.rs`).
+        #[arg(long, value_name = "NAME|FILE")]
         model: Option<String>,
+        /// With --model FILE: the URDF it was imported from, for the
+        /// Pinocchio check against Pinocchio's own parse of it.
+        #[arg(long, value_name = "FILE", requires = "model")]
+        urdf: Option<PathBuf>,
     },
     /// Generated equations against a hand derivation (`.hand` file).
     #[command(
@@ -282,7 +287,7 @@ fn run(task: Task) -> Result<(), TaskError> {
             println!("\n(written to target/compare/{}.md)", cmp.model);
             Ok(())
         }
-        Task::Verify { model } => xtask::verify(model.as_deref()),
+        Task::Verify { model, urdf } => xtask::verify(model.as_deref(), urdf.as_deref()),
     }
 }
 

@@ -267,6 +267,61 @@ pub fn extension_elements(text: &str) -> Vec<(String, usize)> {
     found
 }
 
+/// `text` with every element named in `names` (start tag to matching end
+/// tag, or a self-closing tag) replaced by spaces, line breaks kept, so
+/// every other byte keeps its offset, line and column.
+fn blank_elements(text: &str, names: &[&str]) -> String {
+    let mut bytes = text.as_bytes().to_vec();
+    let name_of = |tag: &str| -> String {
+        tag.trim_start_matches(['<', '/'])
+            .chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
+            .collect()
+    };
+    // (offset of the start tag, name, nesting depth of that name)
+    let mut open: Option<(usize, String, usize)> = None;
+    for (at, tag) in xml_tags(text, 0) {
+        if tag.starts_with("<?") || tag.starts_with("<!") {
+            continue;
+        }
+        let name = name_of(tag);
+        let closing = tag.starts_with("</");
+        match &mut open {
+            None if !closing && names.contains(&name.as_str()) => {
+                if tag.ends_with("/>") {
+                    blank(&mut bytes, at, at + tag.len());
+                } else {
+                    open = Some((at, name, 1));
+                }
+            }
+            Some((start, n, depth)) if *n == name => {
+                if closing {
+                    *depth -= 1;
+                    if *depth == 0 {
+                        let start = *start;
+                        open = None;
+                        blank(&mut bytes, start, at + tag.len());
+                    }
+                } else if !tag.ends_with("/>") {
+                    *depth += 1;
+                }
+            }
+            _ => {}
+        }
+    }
+    fn blank(bytes: &mut [u8], from: usize, to: usize) {
+        let to = to.min(bytes.len());
+        for b in &mut bytes[from..to] {
+            if *b != b'\n' && *b != b'\r' {
+                *b = b' ';
+            }
+        }
+    }
+    // A blanked range starts at `<` and ends after `>`, so every multi-byte
+    // character is blanked whole or not at all: the bytes stay UTF-8.
+    String::from_utf8(bytes).unwrap_or_else(|e| String::from_utf8_lossy(e.as_bytes()).into_owned())
+}
+
 /// Bad input at the first place `needle` stands in the text.
 fn bad(file: &str, text: &str, needle: &str, msg: String) -> TaskError {
     bad_at(file, locate(text, needle), msg)
@@ -577,15 +632,16 @@ fn joint_tag(text: &str, k: usize) -> (usize, usize) {
     nth_tag(text, "<joint", k, |t| t.contains("type="))
 }
 
-/// Link `k`'s `<inertial>`: finite, a non-negative mass, a rigid body's
-/// inertia. Checked for the links that move with the chain (merged into a
-/// moving body); links fixed to the base never enter the dynamics.
+/// Link `k`'s `<inertial>`: finite and a non-negative mass (else `Err`),
+/// and `Ok(Some(why))` when its inertia tensor is not a rigid body's.
+/// Checked for the links that move with the chain (merged into a moving
+/// body); links fixed to the base never enter the dynamics.
 fn check_inertial(
     robot: &urdf_rs::Robot,
     k: usize,
     file: &str,
     text: &str,
-) -> Result<(), TaskError> {
+) -> Result<Option<String>, TaskError> {
     let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
     let l = &robot.links[k];
@@ -616,10 +672,9 @@ fn check_inertial(
         [i.inertia.ixy, i.inertia.iyy, i.inertia.iyz],
         [i.inertia.ixz, i.inertia.iyz, i.inertia.izz],
     ];
-    if let Some(why) = riccati_core::model::inertia_problem(t) {
-        return Err(at(link_tag(k), format!("link `{}`: {why}", l.name)));
-    }
-    Ok(())
+    // A component's inertia tensor that is not a rigid body's is judged
+    // with the body it is merged into (see `Chain::bodies`).
+    Ok(riccati_core::model::inertia_problem(t).map(|why| format!("link `{}`: {why}", l.name)))
 }
 
 /// Every joint: finite numbers, a non-zero axis when it moves, distinct
@@ -768,6 +823,9 @@ pub struct Imported {
     /// Chain joints whose `<dynamics>` has a Coulomb friction, which is not
     /// modelled (a note on stderr says so).
     pub friction: Vec<(String, f64)>,
+    /// Other notes for stderr (a merged component that is not a rigid body
+    /// on its own).
+    pub notes: Vec<String>,
 }
 
 /// Builds the arm file for `file`'s chain (nothing is written).
@@ -831,7 +889,7 @@ pub fn import_with(
     let (text, robot) = read_urdf(urdf_path, &file)?;
     check_joints(&robot, &file, &text)?;
     let chain = Chain::find(&robot, tip, &file, &text)?;
-    let (bodies, merged_names, locked) = chain.bodies(&robot, &file, &text)?;
+    let (bodies, merged_names, locked, notes) = chain.bodies(&robot, &file, &text)?;
     let moved: BTreeSet<&str> = merged_names.iter().flatten().map(String::as_str).collect();
     let ignored: Vec<String> = robot
         .links
@@ -895,6 +953,7 @@ pub fn import_with(
                 (f != 0.0).then(|| (j.name.clone(), f))
             })
             .collect(),
+        notes,
         snapping,
     })
 }
@@ -922,10 +981,16 @@ fn read_urdf(urdf_path: &Path, file: &str) -> Result<(String, urdf_rs::Robot), T
     if let Some((l, c, msg)) = xml_structure_error(&text) {
         return Err(bad_at(file, (l, c), msg));
     }
-    if let Some((l, c, msg)) = missing_attribute(&text) {
+    // What a link looks like and how it collides does not enter the
+    // dynamics: <visual> and <collision> are blanked (same offsets, so
+    // positions stay right) before the attribute check and the parse, so a
+    // `<texture/>` without a file name (iCub) or an exotic geometry cannot
+    // refuse a file whose dynamics are fine.
+    let parsed = blank_elements(&text, &["visual", "collision"]);
+    if let Some((l, c, msg)) = missing_attribute(&parsed) {
         return Err(bad_at(file, (l, c), msg));
     }
-    let robot = urdf_rs::read_from_string(&text).map_err(|e| {
+    let robot = urdf_rs::read_from_string(&parsed).map_err(|e| {
         let msg = e.to_string();
         // The XML parsers say "Line: L, Column: C" (0- or 1-based by parser); point there.
         let num = |key: &str| -> Option<usize> {
@@ -1147,14 +1212,16 @@ impl<'r> Chain<'r> {
 
     /// The rigid body moved by each moving joint (its child link and
     /// everything fixed to it, merged numerically), the names merged into
-    /// each, and the moving joints off the chain (locked at zero).
+    /// each, the moving joints off the chain (locked at zero), and notes on
+    /// components that are not rigid bodies on their own.
     #[allow(clippy::type_complexity)]
     fn bodies(
         &self,
         robot: &urdf_rs::Robot,
         file: &str,
         text: &str,
-    ) -> Result<(Vec<Body>, Vec<Vec<String>>, Vec<String>), TaskError> {
+    ) -> Result<(Vec<Body>, Vec<Vec<String>>, Vec<String>, Vec<String>), TaskError> {
+        let mut notes = Vec::new();
         let links_by_name: HashMap<&str, &urdf_rs::Link> =
             robot.links.iter().map(|l| (l.name.as_str(), l)).collect();
         let index_of: HashMap<&str, usize> = robot
@@ -1172,8 +1239,12 @@ impl<'r> Chain<'r> {
             let mut body = Body::EMPTY;
             let mut names = Vec::new();
             let mut stack: Vec<(&str, Tf)> = vec![(j.child.link.as_str(), Tf::ID)];
+            // components whose own inertia is not a rigid body's: (link, why)
+            let mut soft: Vec<(usize, String)> = Vec::new();
             while let Some((l, t)) = stack.pop() {
-                check_inertial(robot, index_of[l], file, text)?;
+                if let Some(why) = check_inertial(robot, index_of[l], file, text)? {
+                    soft.push((index_of[l], why));
+                }
                 // a link without <inertial> (a tool or flange frame) adds no mass;
                 // only a moving body whose total mass is zero is refused below
                 body = body.merge(&Body::from_inertial(&links_by_name[l].inertial, &t));
@@ -1204,10 +1275,49 @@ impl<'r> Chain<'r> {
                     ),
                 ));
             }
+            // What moves is the merged body: it must be a rigid body. A
+            // component that is not one on its own (a sensor mount's rounded
+            // inertia, as PR2 and Romeo ship) is named in a note when the
+            // merged body is valid, and refused when it is alone or the
+            // merged body is not valid either.
+            let merged_problem = riccati_core::model::inertia_problem(body.i);
+            match (merged_problem, soft.first()) {
+                (_, Some((k, why))) if names.len() == 1 => {
+                    return Err(bad_at(file, nth_tag(text, "<link", *k, |_| true), why));
+                }
+                (Some(_), Some((k, why))) => {
+                    return Err(bad_at(
+                        file,
+                        nth_tag(text, "<link", *k, |_| true),
+                        format!("{why}, and the body it is merged into (joint `{}`: {}) is not a rigid body either", j.name, names.join(", ")),
+                    ));
+                }
+                (Some(why), None) => {
+                    return Err(bad(
+                        file,
+                        text,
+                        &format!("<link name=\"{}\"", j.child.link),
+                        format!(
+                            "the body moved by joint `{}` (links {}): {why}",
+                            j.name,
+                            names.join(", ")
+                        ),
+                    ));
+                }
+                (None, _) => {
+                    for (_, why) in &soft {
+                        notes.push(format!(
+                            "{why}; it is merged with {} other link(s) into the body moved by joint `{}`, which is a valid rigid body, so the import goes on",
+                            names.len() - 1,
+                            j.name
+                        ));
+                    }
+                }
+            }
             bodies.push(body);
             merged_names.push(names);
         }
-        Ok((bodies, merged_names, locked))
+        Ok((bodies, merged_names, locked, notes))
     }
 
     /// Each moving joint's origin with the fixed joints before it folded
@@ -1632,6 +1742,9 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
                 String::new()
             }
         );
+    }
+    for n in &imp.notes {
+        eprintln!("import-urdf: {n}");
     }
     if !imp.friction.is_empty() {
         eprintln!(

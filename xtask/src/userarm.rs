@@ -1,0 +1,253 @@
+//! Arms outside `arm-models/src` (a user's own arm file, the URDF corpus)
+//! verified and simulated like the shipped ones.
+//!
+//! The tools that handle any arm (`verify`'s exporter, the `simulate`
+//! binary) see the arms through the `generated` crate's registry. For other
+//! arm files this module writes a small workspace under `target/` whose
+//! `generated` crate holds those files' modules (and the shipped crate's
+//! hand-written `arm.rs`, included by path), and whose `verify` and
+//! `simulate` packages compile the workspace's own sources (by path) against
+//! it. Its `[workspace.dependencies]` are the root workspace's, paths made
+//! absolute, and it shares the root's `Cargo.lock` and target directory, so
+//! nothing is resolved or downloaded again and the dependencies built for
+//! the workspace are reused.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use crate::{generate_source, workspace_root, write_atomic, Generated, TaskError};
+
+/// The user workspace's packages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tool {
+    /// `verify export` (the CasADi and Pinocchio checks' input)
+    Verify,
+    /// the `simulate` binary
+    Simulate,
+}
+
+impl Tool {
+    fn package(self) -> &'static str {
+        match self {
+            Tool::Verify => "user-verify",
+            Tool::Simulate => "user-simulate",
+        }
+    }
+    /// The binary's name (distinct from the workspace's, which share the
+    /// target directory).
+    fn bin(self) -> &'static str {
+        match self {
+            Tool::Verify => "user-verify",
+            Tool::Simulate => "user-simulate",
+        }
+    }
+}
+
+/// Writes the user workspace for `sources` (arm files, each with the label
+/// its errors and headers name) into `dir`, builds `tool` in it and returns
+/// the binary and the generated modules. Only files whose text changed are
+/// rewritten, so a second run compiles nothing.
+pub fn build(
+    sources: &[(PathBuf, String)],
+    dir: &Path,
+    tool: Tool,
+) -> Result<(PathBuf, Vec<Generated>), TaskError> {
+    let root = workspace_root();
+    let src = dir.join("generated/src");
+    let mut modules = Vec::new();
+    let mut labels = Vec::new();
+    let mut bad = Vec::new();
+    for (path, label) in sources {
+        match generate_source(path, label, &src) {
+            Ok(g) => {
+                labels.extend(g.iter().map(|_| label.as_str()));
+                modules.extend(g);
+            }
+            Err(TaskError::BadInput(s)) => bad.push(s),
+            Err(e) => return Err(e),
+        }
+    }
+    if !bad.is_empty() {
+        return Err(TaskError::BadInput(bad.join("\n")));
+    }
+    if modules.is_empty() {
+        return Err(TaskError::BadInput(format!(
+            "no `arm! {{ .. }}` block in {}",
+            sources
+                .iter()
+                .map(|(_, l)| l.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let mut seen: Vec<(&str, &str)> = Vec::new();
+    for (g, &label) in modules.iter().zip(&labels) {
+        let name = g.module.name.as_str();
+        if ["arm", "function", "registry"].contains(&name) {
+            return Err(TaskError::BadInput(format!(
+                "{label}: an arm named `{name}` would replace the `{name}` module of the generated crate; rename it"
+            )));
+        }
+        if let Some((_, other)) = seen.iter().find(|(n, _)| *n == name) {
+            return Err(TaskError::BadInput(format!(
+                "two arms are named `{name}` ({other} and {label}); names must differ"
+            )));
+        }
+        seen.push((name, label));
+    }
+    let mut files: Vec<(PathBuf, String)> = modules
+        .iter()
+        .map(|g| (g.path.clone(), g.text.clone()))
+        .collect();
+    let reg = crate::registry(&modules, &src);
+    files.push((reg.path, reg.text));
+    files.push((
+        src.join("function.rs"),
+        riccati_core::emit::functions::view_source(),
+    ));
+    let abs = |p: &str| root.join(p).display().to_string();
+    let mut lib = format!(
+        "//! The generated modules of arm files outside arm-models (written by `cargo xtask`).\n\n\
+         #[path = {:?}]\npub mod arm;\npub mod function;\n#[rustfmt::skip]\npub mod registry;\n",
+        abs("generated/src/arm.rs")
+    );
+    for g in &modules {
+        lib.push_str(&format!("#[rustfmt::skip]\npub mod {};\n", g.module.name));
+    }
+    files.push((src.join("lib.rs"), lib));
+    files.push((
+        dir.join("generated/Cargo.toml"),
+        package_toml("user-generated", "", ""),
+    ));
+    files.push((
+        dir.join("verify/Cargo.toml"),
+        package_toml(
+            "user-verify",
+            &manifest_dependencies(&root.join("verify/Cargo.toml"))?,
+            &format!(
+                "[[bin]]\nname = \"user-verify\"\npath = {:?}\n",
+                abs("verify/src/main.rs")
+            ),
+        ),
+    ));
+    files.push((
+        dir.join("simulate/Cargo.toml"),
+        package_toml(
+            "user-simulate",
+            &manifest_dependencies(&root.join("simulate/Cargo.toml"))?,
+            &format!(
+                "[lib]\nname = \"simulate\"\npath = {:?}\n\n[[bin]]\nname = \"user-simulate\"\npath = {:?}\n",
+                abs("simulate/src/lib.rs"),
+                abs("simulate/src/bin/simulate.rs")
+            ),
+        ),
+    ));
+    files.push((dir.join("Cargo.toml"), workspace_toml(&root)?));
+    let lock = fs::read_to_string(root.join("Cargo.lock")).unwrap_or_default();
+    if !dir.join("Cargo.lock").exists() && !lock.is_empty() {
+        files.push((dir.join("Cargo.lock"), lock));
+    }
+    for (path, text) in files {
+        if fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
+            continue;
+        }
+        if let Some(parent) = path.parent() {
+            fs::create_dir_all(parent)
+                .map_err(|e| TaskError::Other(format!("{}: {e}", parent.display())))?;
+        }
+        write_atomic(&path, &text)?;
+    }
+    // Every module must be declared, and nothing else: remove the modules
+    // of arms no longer asked for.
+    if let Ok(rd) = fs::read_dir(&src) {
+        for e in rd.flatten() {
+            let p = e.path();
+            let stem = p.file_stem().map(|s| s.to_string_lossy().to_string());
+            let keep = stem.as_deref().is_some_and(|s| {
+                ["lib", "arm", "function", "registry"].contains(&s)
+                    || modules.iter().any(|g| g.module.name == s)
+            });
+            if !keep {
+                let _ = fs::remove_file(&p);
+            }
+        }
+    }
+    let target = root.join("target");
+    let status = crate::cargo_command()
+        .current_dir(dir)
+        .args(["build", "--package", tool.package(), "--bin", tool.bin()])
+        .arg("--target-dir")
+        .arg(&target)
+        // rustc's default stack overflows on a crate of many large
+        // generated modules (seen with the 13 arms of the URDF corpus)
+        .env("RUST_MIN_STACK", (256usize << 20).to_string())
+        .status()
+        .map_err(|e| TaskError::Other(format!("running cargo in {}: {e}", dir.display())))?;
+    if !status.success() {
+        return Err(TaskError::Other(format!(
+            "building the generated modules of {} failed (see above)",
+            sources
+                .iter()
+                .map(|(_, l)| l.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    Ok((target.join("debug").join(tool.bin()), modules))
+}
+
+/// A member package's manifest.
+fn package_toml(name: &str, dependencies: &str, targets: &str) -> String {
+    format!(
+        "# @generated by `cargo xtask`: see xtask/src/userarm.rs\n[package]\nname = \"{name}\"\nversion.workspace = true\nedition.workspace = true\nrust-version.workspace = true\npublish = false\nautobins = false\nautoexamples = false\nautotests = false\nautobenches = false\n\n{targets}\n{dependencies}"
+    )
+}
+
+/// The `[dependencies]` table of a workspace package's manifest (its
+/// entries are `x.workspace = true` or plain versions).
+fn manifest_dependencies(path: &Path) -> Result<String, TaskError> {
+    let text = fs::read_to_string(path)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+    let start = text
+        .find("[dependencies]")
+        .ok_or_else(|| TaskError::Other(format!("{}: no [dependencies] table", path.display())))?;
+    let rest = &text[start..];
+    let end = rest[1..].find("\n[").map_or(rest.len(), |k| k + 2);
+    Ok(rest[..end].to_string())
+}
+
+/// The user workspace's root manifest: the root's, with its own members,
+/// absolute paths, and `generated` meaning the user crate.
+fn workspace_toml(root: &Path) -> Result<String, TaskError> {
+    let path = root.join("Cargo.toml");
+    let text = fs::read_to_string(&path)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+    let mut out = String::from("# @generated by `cargo xtask`: see xtask/src/userarm.rs\n");
+    for line in text.lines() {
+        let line = if let Some(pkg) = line
+            .strip_prefix("[profile.dev.package.")
+            .and_then(|r| r.strip_suffix(']'))
+            .filter(|p| ["simulate", "generated", "verify"].contains(p))
+        {
+            format!("[profile.dev.package.user-{pkg}]")
+        } else if line.starts_with("members = ") {
+            "members = [\"generated\", \"verify\", \"simulate\"]".to_string()
+        } else if line.starts_with("generated = ") {
+            "generated = { package = \"user-generated\", path = \"generated\" }".to_string()
+        } else if let Some(k) = line.find("{ path = \"") {
+            let rest = &line[k + 10..];
+            let end = rest.find('"').unwrap_or(rest.len());
+            format!(
+                "{}{{ path = {:?}{}",
+                &line[..k],
+                root.join(&rest[..end]).display().to_string(),
+                &rest[end + 1..]
+            )
+        } else {
+            line.to_string()
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    Ok(out)
+}
