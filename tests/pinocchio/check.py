@@ -12,7 +12,9 @@ CasADi check reads) that has a `kinematics` block, Pinocchio computes
 and compares them with the generated `mass_matrix`, `coriolis_matrix`,
 `gravity` and `dynamics` at every exported sample state (240 per model):
 relative error (entry error / largest entry of that output) <= 1e-9, and
-rnea(q, v, a) must give back the input torque u.
+rnea(q, v, a) must give back the input torque u, relative to the largest of
+|M||a| + |C||v| + |G| and |u| (the size of the terms it sums: with an
+ill-conditioned M, |a| is large and so is the rounding of M a).
 
 Two Pinocchio models per arm, where available:
 - `urdf`: the original URDF file (arm-models/urdf/), loaded by Pinocchio's
@@ -194,6 +196,14 @@ def compare(pm, model):
         }
         for name, (got, want) in pairs.items():
             scale = max(np.max(np.abs(want)), 1e-300)
+            if name.startswith("rnea"):
+                # u = M a + C v + G sums terms much larger than u when M is
+                # ill-conditioned (a light wrist after a heavy torso: |a| is
+                # large): a 1e-13 difference in M is then a 1e-9 one in u.
+                # The residual is measured against the size of those terms
+                # (a backward error), which is what the derivation controls.
+                terms = np.abs(M) @ np.abs(a) + np.abs(C) @ np.abs(v) + np.abs(G)
+                scale = max(scale, float(np.max(terms)))
             rel = np.abs(got - want) / scale
             i = int(np.argmax(rel))
             worst[name] = max(worst[name], float(rel[i]))
@@ -241,7 +251,9 @@ def main(argv):
             urdf, tip, joints = src
             pm, locked = model_from_urdf(urdf, joints)
             label = f"urdf `{os.path.basename(urdf)}`"
-            if locked:
+            if len(locked) > 4:
+                label += f" ({len(locked)} joints off the chain locked: {', '.join(locked[:3])}, …)"
+            elif locked:
                 label += f" (locked: {', '.join(locked)})"
             variants.insert(0, (label, pm))
         for label, pm in variants:

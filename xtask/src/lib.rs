@@ -15,6 +15,7 @@ use riccati_core::Module;
 
 pub mod bench;
 pub mod compare;
+pub mod corpus;
 pub mod urdf;
 pub mod userarm;
 
@@ -446,7 +447,9 @@ pub fn run_tests() -> Result<(), TaskError> {
         &format!("running `{cargo} test -p riccati-runtime --features flops`"),
         "`cargo test -p riccati-runtime --features flops` failed".to_string(),
     )?;
-    verify(None, None)
+    verify(None, None)?;
+    // the real robots' URDFs (arm-models/urdf/corpus) against Pinocchio
+    corpus::corpus(None)
 }
 
 /// The Python virtual environment of the CasADi scripts (`.venv` at the

@@ -60,6 +60,14 @@ enum Task {
         #[arg(long, value_name = "FILE", requires = "model")]
         urdf: Option<PathBuf>,
     },
+    /// The real robots' URDFs of arm-models/urdf/corpus: imported, generated,
+    /// built once and checked against Pinocchio -> target/corpus/pinocchio.md.
+    #[command(after_help = "Examples:\n  cargo xtask corpus\n  cargo xtask corpus --only xarm7")]
+    Corpus {
+        /// Check one arm of the corpus table only.
+        #[arg(long, value_name = "NAME")]
+        only: Option<String>,
+    },
     /// Generated equations against a hand derivation (`.hand` file).
     #[command(
         after_help = "Examples:\n  cargo xtask compare cylindrical\n  cargo xtask compare --model my_arm.rs --hand my_arm.hand"
@@ -196,6 +204,7 @@ fn run(task: Task) -> Result<(), TaskError> {
             Ok(())
         }
         Task::Test => xtask::run_tests(),
+        Task::Corpus { only } => xtask::corpus::corpus(only.as_deref()),
         Task::ImportUrdf {
             file,
             tip,
