@@ -780,3 +780,109 @@ fn a_model_path_cannot_inject_code_into_the_generated_file() {
     );
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// What real files carry that does not touch the dynamics: a `<texture/>`
+/// without a file name in a `<visual>` (iCub), an unknown geometry in a
+/// `<collision>`, and a sensor mount whose own rounded inertia breaks the
+/// triangle inequality but is merged into a valid body (PR2, Romeo). The
+/// arm is the same as without them; a lone link with that inertia is
+/// still refused, at the link.
+#[test]
+fn looks_and_merged_components_do_not_refuse_a_file() {
+    let root = xtask::workspace_root();
+    let plain = std::fs::read_to_string(root.join("arm-models/urdf/ur5_robot.urdf")).unwrap();
+    let run_tip = |text: &str, dir: &str, tip: &str| {
+        let d = scratch(dir);
+        std::fs::create_dir_all(&d).unwrap();
+        let urdf = d.join("ur5_robot.urdf");
+        std::fs::write(&urdf, text).unwrap();
+        let out = d.join("arm.rs");
+        let res = xtask()
+            .args(["import-urdf"])
+            .arg(&urdf)
+            .arg("--out")
+            .arg(&out)
+            .args(["--tip", tip])
+            .output()
+            .unwrap();
+        (
+            res.status.code(),
+            String::from_utf8_lossy(&res.stderr).into_owned(),
+            std::fs::read_to_string(&out).ok(),
+        )
+    };
+    let run = |text: &str, dir: &str| run_tip(text, dir, "wrist_3_link");
+    let (code, _, want) = run(&plain, "looks-plain");
+    assert_eq!(code, Some(0));
+    let looks = plain.replacen(
+        "<link name=\"shoulder_link\">",
+        "<link name=\"shoulder_link\">\n    <visual><geometry><mesh filename=\"x.dae\"/></geometry>\
+         <material name=\"m\"><texture /><color rgba=\"0 0 0 1\"/></material></visual>\n    \
+         <collision><geometry><capsule radius=\"0.1\"/></geometry></collision>",
+        1,
+    );
+    let mount = r#"
+  <link name="sensor_mount_link">
+    <inertial><mass value="0.05"/><origin xyz="0 0 0"/>
+      <inertia ixx="1e-3" ixy="0" ixz="0" iyy="1e-3" iyz="0" izz="1e-2"/></inertial>
+  </link>
+  <joint name="sensor_mount_joint" type="fixed">
+    <parent link="forearm_link"/><child link="sensor_mount_link"/><origin xyz="0 0 0.1"/>
+  </joint>
+</robot>"#;
+    let (code, stderr, got) = run(&looks, "looks");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(got, want, "a <visual> or <collision> changed the arm");
+    let (code, stderr, got) = run(&plain.replacen("</robot>", mount, 1), "mount");
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        stderr.contains("link `sensor_mount_link`")
+            && stderr.contains("triangle inequality")
+            && stderr.contains("which is a valid rigid body"),
+        "{stderr}"
+    );
+    assert_ne!(got, want, "the mount's mass must be merged into the forearm");
+    // the same inertia alone on a moving body is refused, at its link
+    let alone = plain.replacen(
+        "</robot>",
+        &mount
+            .replace("type=\"fixed\"", "type=\"revolute\"")
+            .replace(
+                "<origin xyz=\"0 0 0.1\"/>",
+                "<origin xyz=\"0 0 0.1\"/><axis xyz=\"0 0 1\"/><limit effort=\"1\" velocity=\"1\" lower=\"-1\" upper=\"1\"/>",
+            ),
+        1,
+    );
+    let (code, stderr, got) = run_tip(&alone, "mount-alone", "sensor_mount_link");
+    // (the text before the tag ends in the tag's own line)
+    let line = alone[..alone.find("<link name=\"sensor_mount_link\"").unwrap()]
+        .lines()
+        .count();
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains(&format!("ur5_robot.urdf:{line}:"))
+            && stderr.contains("triangle inequality"),
+        "{stderr}"
+    );
+    assert!(got.is_none());
+}
+
+/// `verify --model` with a path that is not a file, and `--urdf` with a
+/// shipped arm, are bad input (exit 2) before anything is built.
+#[test]
+fn verify_of_a_file_checks_its_arguments_first() {
+    let res = xtask()
+        .args(["verify", "--model", "no/such/arm.rs"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("no/such/arm.rs: no such file"), "{stderr}");
+    let res = xtask()
+        .args(["verify", "--model", "ur5", "--urdf", "x.urdf"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--urdf needs --model FILE"), "{stderr}");
+}
