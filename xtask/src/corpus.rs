@@ -93,7 +93,7 @@ pub fn corpus(only: Option<&str>) -> Result<(), TaskError> {
     }
     let (bin, _) = userarm::build(
         &sources,
-        &root.join("target/user-arms/corpus"),
+        &root.join(".user-arms/corpus"),
         userarm::Tool::Verify,
     )?;
     let mut export = std::process::Command::new(bin);
@@ -110,8 +110,8 @@ mod tests {
 
     #[test]
     fn the_shipped_table_reads() {
-        let readme = fs::read_to_string(workspace_root().join("arm-models/urdf/corpus/README.md"))
-            .unwrap();
+        let readme =
+            fs::read_to_string(workspace_root().join("arm-models/urdf/corpus/README.md")).unwrap();
         let all = entries(&readme).unwrap();
         assert!(all.len() >= 10, "{} chains", all.len());
         for e in &all {

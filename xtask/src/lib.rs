@@ -449,7 +449,40 @@ pub fn run_tests() -> Result<(), TaskError> {
     )?;
     verify(None, None)?;
     // the real robots' URDFs (arm-models/urdf/corpus) against Pinocchio
-    corpus::corpus(None)
+    corpus::corpus(None)?;
+    // a user's own arm file through the simulator (the route of `cargo
+    // xtask simulate --model my_arm.rs`): a shipped arm's file taken as a
+    // user's must give the shipped arm's numbers
+    let run = |model: &str, dir: &str| -> Result<String, TaskError> {
+        let out = workspace_root().join("target").join(dir);
+        simulate(&[
+            "--model".into(),
+            model.into(),
+            "--rate".into(),
+            "500".into(),
+            "--t-end".into(),
+            "1".into(),
+            "--out".into(),
+            out.display().to_string(),
+        ])?;
+        let path = out.join("metrics.json");
+        let text = fs::read_to_string(&path)
+            .map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+        // everything but the wall time
+        Ok(text
+            .split(", ")
+            .filter(|f| !f.starts_with("\"wall_seconds\""))
+            .collect::<Vec<_>>()
+            .join(", "))
+    };
+    let as_file = run("arm-models/src/tilted2.rs", "simulate-user")?;
+    let shipped = run("tilted2", "simulate-shipped")?;
+    if as_file != shipped {
+        return Err(TaskError::Other(format!(
+            "simulate --model arm-models/src/tilted2.rs differs from --model tilted2:\n{as_file}\n{shipped}"
+        )));
+    }
+    Ok(())
 }
 
 /// The Python virtual environment of the CasADi scripts (`.venv` at the
@@ -547,7 +580,7 @@ pub fn verify(model: Option<&str>, urdf: Option<&Path>) -> Result<(), TaskError>
         let out = root.join("target/verify-user");
         let (bin, modules) = userarm::build(
             &[(arm.clone(), file.to_string())],
-            &root.join("target/user-arms/verify"),
+            &root.join(".user-arms/verify"),
             userarm::Tool::Verify,
         )?;
         let mut pin = Vec::new();
@@ -723,5 +756,54 @@ pub fn sweep(args: &[String]) -> Result<(), TaskError> {
 
 /// `cargo xtask simulate ARGS`: one run of any model and controller.
 pub fn simulate(args: &[String]) -> Result<(), TaskError> {
-    cargo_run("simulate", args)
+    let file = args
+        .windows(2)
+        .find(|w| w[0] == "--model" && is_model_file(&w[1]))
+        .map(|w| w[1].clone());
+    let Some(file) = file else {
+        return cargo_run("simulate", args);
+    };
+    // An arm file of the user's: generated and built in a workspace of its
+    // own, then the same simulator runs with the arm's name.
+    let arm = PathBuf::from(&file);
+    if !arm.is_file() {
+        return Err(TaskError::BadInput(format!(
+            "--model {file}: no such file (a name without `/` or `.rs` is a shipped arm)"
+        )));
+    }
+    let root = workspace_root();
+    let (bin, modules) = userarm::build(
+        &[(arm, file.clone())],
+        &root.join(".user-arms/simulate"),
+        userarm::Tool::Simulate,
+    )?;
+    let name = match modules.as_slice() {
+        [one] => one.module.name.clone(),
+        many => {
+            return Err(TaskError::BadInput(format!(
+                "{file} holds {} arms ({}); simulate takes a file with one",
+                many.len(),
+                many.iter()
+                    .map(|g| g.module.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )))
+        }
+    };
+    let args: Vec<String> = args
+        .iter()
+        .map(|a| if *a == file { name.clone() } else { a.clone() })
+        .collect();
+    let status = std::process::Command::new(&bin)
+        .args(&args)
+        .current_dir(&root)
+        .status()
+        .map_err(|e| TaskError::Other(format!("running {}: {e}", bin.display())))?;
+    match status.code() {
+        Some(0) => Ok(()),
+        Some(2) => Err(TaskError::BadInput(
+            "`simulate`: invalid arguments (see above)".into(),
+        )),
+        _ => Err(TaskError::Other("`simulate` failed".into())),
+    }
 }

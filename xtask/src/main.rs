@@ -130,10 +130,10 @@ enum Task {
     },
     /// One closed-loop run of any model (the fixed-rate tracker with --rate).
     #[command(
-        after_help = "Examples:\n  cargo xtask simulate --model cylindrical --controller sdre --t-end 5\n  cargo xtask simulate --model panda --rate 1000 --mode discrete --torque-limit 87,87,87,87,12,12,12"
+        after_help = "Examples:\n  cargo xtask simulate --model cylindrical --controller sdre --t-end 5\n  cargo xtask simulate --model my_arm.rs --rate 1000\n  cargo xtask simulate --model panda --rate 1000 --mode discrete --torque-limit 87,87,87,87,12,12,12"
     )]
     Simulate {
-        /// The model (a registered arm).
+        /// A shipped arm by name, or an arm file of your own (a path: it has a `/` or ends in `.rs`).
         #[arg(long)]
         model: String,
         /// paper, paper-identity, flow, sdre, pid or tracker.

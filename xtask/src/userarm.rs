@@ -3,14 +3,14 @@
 //!
 //! The tools that handle any arm (`verify`'s exporter, the `simulate`
 //! binary) see the arms through the `generated` crate's registry. For other
-//! arm files this module writes a small workspace under `target/` whose
+//! arm files this module writes a small workspace under `.user-arms/` whose
 //! `generated` crate holds those files' modules (and the shipped crate's
 //! hand-written `arm.rs`, included by path), and whose `verify` and
 //! `simulate` packages compile the workspace's own sources (by path) against
 //! it. Its `[workspace.dependencies]` are the root workspace's, paths made
-//! absolute, and it shares the root's `Cargo.lock` and target directory, so
-//! nothing is resolved or downloaded again and the dependencies built for
-//! the workspace are reused.
+//! absolute; it starts from the root's `Cargo.lock` and builds into the
+//! root's target directory, so nothing is resolved or downloaded again and
+//! the dependencies built for the workspace are reused.
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -33,8 +33,7 @@ impl Tool {
             Tool::Simulate => "user-simulate",
         }
     }
-    /// The binary's name (distinct from the workspace's, which share the
-    /// target directory).
+    /// The binary's name.
     fn bin(self) -> &'static str {
         match self {
             Tool::Verify => "user-verify",
@@ -88,6 +87,11 @@ pub fn build(
                 "{label}: an arm named `{name}` would replace the `{name}` module of the generated crate; rename it"
             )));
         }
+        if tool == Tool::Simulate && name == "cylindrical" {
+            return Err(TaskError::BadInput(format!(
+                "{label}: the simulator's robustness study uses the paper's arm as `generated::cylindrical`; give this arm another name"
+            )));
+        }
         if let Some((_, other)) = seen.iter().find(|(n, _)| *n == name) {
             return Err(TaskError::BadInput(format!(
                 "two arms are named `{name}` ({other} and {label}); names must differ"
@@ -113,6 +117,14 @@ pub fn build(
     );
     for g in &modules {
         lib.push_str(&format!("#[rustfmt::skip]\npub mod {};\n", g.module.name));
+    }
+    if tool == Tool::Simulate {
+        // the simulator's model-error study runs on the paper's arm by name
+        // (not registered here: the tools list only the file's arms)
+        lib.push_str(&format!(
+            "#[path = {:?}]\n#[rustfmt::skip]\npub mod cylindrical;\n",
+            abs("generated/src/cylindrical.rs")
+        ));
     }
     files.push((src.join("lib.rs"), lib));
     files.push((
@@ -172,6 +184,11 @@ pub fn build(
             }
         }
     }
+    // The root's target directory, so the dependencies built for the
+    // workspace are reused (the packages are named apart, so nothing
+    // collides). The workspace itself lies outside it, in `.user-arms/`:
+    // cargo does not fingerprint sources inside the target directory it
+    // builds into, so a changed arm there would never be recompiled.
     let target = root.join("target");
     let status = crate::cargo_command()
         .current_dir(dir)
@@ -232,7 +249,8 @@ fn workspace_toml(root: &Path, tool: Tool) -> Result<String, TaskError> {
         if line.starts_with('[') {
             in_generated_profile = line == "[profile.dev.package.generated]";
         }
-        let line = if in_generated_profile && tool == Tool::Verify && line.starts_with("opt-level") {
+        let line = if in_generated_profile && tool == Tool::Verify && line.starts_with("opt-level")
+        {
             "opt-level = 0".to_string()
         } else if let Some(pkg) = line
             .strip_prefix("[profile.dev.package.")

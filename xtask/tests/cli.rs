@@ -841,7 +841,10 @@ fn looks_and_merged_components_do_not_refuse_a_file() {
             && stderr.contains("which is a valid rigid body"),
         "{stderr}"
     );
-    assert_ne!(got, want, "the mount's mass must be merged into the forearm");
+    assert_ne!(
+        got, want,
+        "the mount's mass must be merged into the forearm"
+    );
     // the same inertia alone on a moving body is refused, at its link
     let alone = plain.replacen(
         "</robot>",
