@@ -9,6 +9,9 @@ derive_riccati::arm! {
     name: panda,
     joints: [q1, q2, q3, q4, q5, q6, q7],
     joint_names: ["panda_joint1", "panda_joint2", "panda_joint3", "panda_joint4", "panda_joint5", "panda_joint6", "panda_joint7"],
+    effort_limit: [87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0],
+    velocity_limit: [2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61],
+    position_limit: [[-2.8973, 2.8973], [-1.7628, 1.7628], [-2.8973, 2.8973], [-3.0718, -0.0698], [-2.8973, 2.8973], [-0.0175, 3.7525], [-2.8973, 2.8973]],
     params: {
         g: 9.81,
         o1z: 0.333,

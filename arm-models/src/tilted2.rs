@@ -8,6 +8,9 @@ derive_riccati::arm! {
     name: tilted2,
     joints: [q1, q2],
     joint_names: ["j1", "j2"],
+    effort_limit: [10.0, inf],
+    velocity_limit: [1.0, inf],
+    position_limit: [[-3.0, 3.0], [-inf, inf]],
     params: {
         g: 9.81,
         o1z: 0.3,

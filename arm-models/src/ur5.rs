@@ -8,6 +8,9 @@ derive_riccati::arm! {
     name: ur5,
     joints: [q1, q2, q3, q4, q5, q6],
     joint_names: ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"],
+    effort_limit: [150.0, 150.0, 150.0, 28.0, 28.0, 28.0],
+    velocity_limit: [3.15, 3.15, 3.15, 3.2, 3.2, 3.2],
+    position_limit: [[-6.28318530718, 6.28318530718], [-6.28318530718, 6.28318530718], [-3.14159265359, 3.14159265359], [-6.28318530718, 6.28318530718], [-6.28318530718, 6.28318530718], [-6.28318530718, 6.28318530718]],
     params: {
         g: 9.81,
         o1z: 0.089159,

@@ -17,6 +17,12 @@ pub const STATE: usize = 6;
 pub const RICCATI: usize = 21;
 /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
 pub const JOINT_NAMES: [&str; DOF] = ["q1", "q2", "q3"];
+/// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
+pub const EFFORT_LIMIT: Option<[f64; DOF]> = None;
+/// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
+pub const VELOCITY_LIMIT: Option<[f64; DOF]> = None;
+/// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
+pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = None;
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

@@ -27,6 +27,36 @@ pub const JOINT_NAMES: [&str; DOF] = [
     "panda_joint6",
     "panda_joint7",
 ];
+/// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
+pub const EFFORT_LIMIT: Option<[f64; DOF]> = Some([
+    87.0,
+    87.0,
+    87.0,
+    87.0,
+    12.0,
+    12.0,
+    12.0,
+]);
+/// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
+pub const VELOCITY_LIMIT: Option<[f64; DOF]> = Some([
+    2.175,
+    2.175,
+    2.175,
+    2.175,
+    2.61,
+    2.61,
+    2.61,
+]);
+/// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
+pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = Some([
+    [-2.8973, 2.8973],
+    [-1.7628, 1.7628],
+    [-2.8973, 2.8973],
+    [-3.0718, -0.0698],
+    [-2.8973, 2.8973],
+    [-0.0175, 3.7525],
+    [-2.8973, 2.8973],
+]);
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

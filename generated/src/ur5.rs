@@ -26,6 +26,26 @@ pub const JOINT_NAMES: [&str; DOF] = [
     "wrist_2_joint",
     "wrist_3_joint",
 ];
+/// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
+pub const EFFORT_LIMIT: Option<[f64; DOF]> = Some([
+    150.0,
+    150.0,
+    150.0,
+    28.0,
+    28.0,
+    28.0,
+]);
+/// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
+pub const VELOCITY_LIMIT: Option<[f64; DOF]> = Some([3.15, 3.15, 3.15, 3.2, 3.2, 3.2]);
+/// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
+pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = Some([
+    [-6.28318530718, 6.28318530718],
+    [-6.28318530718, 6.28318530718],
+    [-3.14159265359, 3.14159265359],
+    [-6.28318530718, 6.28318530718],
+    [-6.28318530718, 6.28318530718],
+    [-6.28318530718, 6.28318530718],
+]);
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

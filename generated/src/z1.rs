@@ -26,6 +26,26 @@ pub const JOINT_NAMES: [&str; DOF] = [
     "joint5",
     "joint6",
 ];
+/// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
+pub const EFFORT_LIMIT: Option<[f64; DOF]> = Some([30.0, 60.0, 30.0, 30.0, 30.0, 30.0]);
+/// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
+pub const VELOCITY_LIMIT: Option<[f64; DOF]> = Some([
+    3.1415,
+    3.1415,
+    3.1415,
+    3.1415,
+    3.1415,
+    3.1415,
+]);
+/// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
+pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = Some([
+    [-2.6179938779914944, 2.6179938779914944],
+    [0.0, 2.9670597283903604],
+    [-2.8797932657906435, 0.0],
+    [-1.5184364492350666, 1.5184364492350666],
+    [-1.3439035240356338, 1.3439035240356338],
+    [-2.792526803190927, 2.792526803190927],
+]);
 /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {

@@ -83,7 +83,7 @@ mod tracker;
 pub use linalg::flops;
 pub use linalg::packed_index;
 pub use tracker::{
-    Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH,
+    Limit, Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH,
     MAX_DOUBLINGS, MAX_NEWTON,
 };
 
@@ -94,6 +94,12 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     type Params: Copy;
     /// The module's path, for messages.
     const NAME: &'static str;
+    /// The module's `EFFORT_LIMIT` (see [`Options::with_module_limits`]).
+    const EFFORT_LIMIT: Option<[f64; N]> = None;
+    /// The module's `VELOCITY_LIMIT`.
+    const VELOCITY_LIMIT: Option<[f64; N]> = None;
+    /// The module's `POSITION_LIMIT`.
+    const POSITION_LIMIT: Option<[[f64; 2]; N]> = None;
     /// M(q)·v.
     fn mass_times(p: &Self::Params, q: &[f64; N], v: &[f64; N]) -> [f64; N];
     /// C(q, q̇)·v.
@@ -128,6 +134,9 @@ macro_rules! arm {
         impl $crate::Arm<{ $($m)::+::DOF }, { $($m)::+::STATE }, { $($m)::+::RICCATI }> for $name {
             type Params = $($m)::+::Params;
             const NAME: &'static str = stringify!($($m)::+);
+            const EFFORT_LIMIT: Option<[f64; $($m)::+::DOF]> = $($m)::+::EFFORT_LIMIT;
+            const VELOCITY_LIMIT: Option<[f64; $($m)::+::DOF]> = $($m)::+::VELOCITY_LIMIT;
+            const POSITION_LIMIT: Option<[[f64; 2]; $($m)::+::DOF]> = $($m)::+::POSITION_LIMIT;
             fn mass_times(
                 p: &Self::Params,
                 q: &[f64; $($m)::+::DOF],

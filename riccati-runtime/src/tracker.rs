@@ -70,6 +70,12 @@ pub struct Options<const N: usize> {
     /// Most consecutive degraded ticks (default 20; see [`Step::degraded`]):
     /// the next one is an error instead.
     pub max_degraded: u32,
+    /// Joint ranges `[lower, upper]` (lower < upper; ±∞ for none) that the
+    /// reference is checked against ([`Step::reference_beyond`]), or none.
+    pub position_limit: Option<[[f64; 2]; N]>,
+    /// Joint speed limits |q̇_d,i| ≤ limitᵢ (each > 0; +∞ for none) that
+    /// the reference is checked against, or none.
+    pub velocity_limit: Option<[f64; N]>,
 }
 
 impl<const N: usize> Default for Options<N> {
@@ -82,11 +88,42 @@ impl<const N: usize> Default for Options<N> {
             max_newton: 6,
             observer: Some(DEFAULT_OBSERVER_BANDWIDTH),
             max_degraded: 20,
+            position_limit: None,
+            velocity_limit: None,
         }
     }
 }
 
 impl<const N: usize> Options<N> {
+    /// These options with the module's own limits (its `EFFORT_LIMIT`,
+    /// `VELOCITY_LIMIT` and `POSITION_LIMIT`, from the arm file's
+    /// `effort_limit`, `velocity_limit` and `position_limit`, which the URDF
+    /// importer fills from `<limit>`): the effort limits become
+    /// [`Options::torque_limit`], the others the reference checks. A limit
+    /// the module does not have leaves the option as it was.
+    ///
+    /// Not the default, deliberately: saturating at the actuator's rating
+    /// changes the closed loop that the Riccati gain was designed for, and
+    /// the limits in real URDFs are sometimes placeholders (0, 1000, a
+    /// simulator's); the caller says when they are the hardware's.
+    ///
+    /// `Options::default().with_module_limits(Panda)`, `Panda` the type of
+    /// [`arm!`](crate::arm).
+    pub fn with_module_limits<A, const NS: usize, const NR: usize>(mut self, _arm: A) -> Self
+    where
+        A: Arm<N, NS, NR>,
+    {
+        if let Some(l) = A::EFFORT_LIMIT {
+            self.torque_limit = Some(l);
+        }
+        if let Some(l) = A::VELOCITY_LIMIT {
+            self.velocity_limit = Some(l);
+        }
+        if let Some(l) = A::POSITION_LIMIT {
+            self.position_limit = Some(l);
+        }
+        self
+    }
     /// The doubling bound in use: `max_doublings` capped at [`MAX_DOUBLINGS`].
     pub fn doublings(&self) -> usize {
         self.max_doublings.min(MAX_DOUBLINGS)
@@ -126,6 +163,21 @@ pub struct Step<const N: usize> {
     /// and on the first tick). u includes −τ̂. A norm far above its usual
     /// level is the standard collision signal of the momentum observer.
     pub disturbance: [f64; N],
+    /// `Some((joint, limit))` when this tick's reference leaves a limit of
+    /// [`Options::position_limit`] or [`Options::velocity_limit`]: the first
+    /// such joint, its position checked before its speed. The tracker still
+    /// tracks it; what to do (clamp the reference, slow the trajectory,
+    /// stop) is the caller's decision.
+    pub reference_beyond: Option<(usize, Limit)>,
+}
+
+/// A joint limit that a reference can leave ([`Step::reference_beyond`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Limit {
+    /// q_d outside `[lower, upper]`
+    Position,
+    /// |q̇_d| above the speed limit
+    Velocity,
 }
 
 /// Why the tracker refused an input or could not compute a torque. A
@@ -147,8 +199,14 @@ pub enum TrackerError {
     /// Q is not symmetric positive semi-definite (`"Q"`) or R not symmetric
     /// positive definite (`"R"`), or not finite.
     BadWeight(&'static str),
-    /// A torque limit is not a finite positive number.
+    /// A torque limit is not a positive number (NaN or ≤ 0; +∞ is no limit).
     BadTorqueLimit {
+        /// joint index
+        joint: usize,
+    },
+    /// A position limit has lower ≥ upper (or a NaN), or a velocity limit is
+    /// not a positive number.
+    BadJointLimit {
         /// joint index
         joint: usize,
     },
@@ -181,7 +239,8 @@ impl fmt::Display for TrackerError {
                 f,
                 "{which} is not a valid weight (Q must be symmetric positive semi-definite, R symmetric positive definite, both finite)"
             ),
-            TrackerError::BadTorqueLimit { joint } => write!(f, "torque limit of joint {joint} is not a finite positive number"),
+            TrackerError::BadTorqueLimit { joint } => write!(f, "torque limit of joint {joint} is not a positive number (+inf for none)"),
+            TrackerError::BadJointLimit { joint } => write!(f, "joint {joint}: a position limit has lower >= upper, or a velocity limit is not a positive number"),
             TrackerError::NonFiniteModel => write!(f, "the model is not finite at this state (A(x), B(x), M, C or G)"),
             TrackerError::NotStabilizable => write!(
                 f,
@@ -382,8 +441,18 @@ where
             return Err(TrackerError::NonFiniteModel);
         }
         if let Some(lim) = options.torque_limit {
-            if let Some(joint) = lim.iter().position(|l| !(l.is_finite() && *l > 0.0)) {
+            if let Some(joint) = lim.iter().position(|l| !(*l > 0.0)) {
                 return Err(TrackerError::BadTorqueLimit { joint });
+            }
+        }
+        if let Some(lim) = options.position_limit {
+            if let Some(joint) = lim.iter().position(|[lo, hi]| !(lo < hi)) {
+                return Err(TrackerError::BadJointLimit { joint });
+            }
+        }
+        if let Some(lim) = options.velocity_limit {
+            if let Some(joint) = lim.iter().position(|l| !(*l > 0.0)) {
+                return Err(TrackerError::BadJointLimit { joint });
             }
         }
         if let Some(bw) = options.observer {
@@ -544,12 +613,25 @@ where
             self.disturbance = disturbance;
         }
         self.ticks += 1;
+        let reference_beyond = (0..N).find_map(|i| {
+            let (qd, vd) = (reference.x[i], reference.x[N + i]);
+            if let Some(l) = self.options.position_limit {
+                if !(l[i][0] <= qd && qd <= l[i][1]) {
+                    return Some((i, Limit::Position));
+                }
+            }
+            match self.options.velocity_limit {
+                Some(l) if vd.abs() > l[i] => Some((i, Limit::Velocity)),
+                _ => None,
+            }
+        });
         Ok(Step {
             u,
             saturated: saturated_joints.iter().any(|&s| s),
             saturated_joints,
             degraded,
             disturbance,
+            reference_beyond,
         })
     }
 

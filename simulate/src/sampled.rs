@@ -327,6 +327,9 @@ pub struct TrackerSettings {
     /// the disturbance observer: `None` the runtime's default, `Some(None)`
     /// off, `Some(Some(ω))` at bandwidth ω rad/s
     pub observer: Option<Option<f64>>,
+    /// the module's own limits ([`Options::with_module_limits`]): its
+    /// effort limits as the torque limits (`--torque-limit module`)
+    pub module_limits: bool,
 }
 
 macro_rules! trackers {
@@ -353,6 +356,12 @@ macro_rules! trackers {
                     if let Some(m) = settings.mode { options.mode = m; }
                     if let Some(f) = settings.feedforward { options.feedforward = f; }
                     if let Some(o) = settings.observer { options.observer = o; }
+                    if settings.module_limits {
+                        if generated::$m::EFFORT_LIMIT.is_none() {
+                            return Err(format!("--torque-limit module: `{}` has no effort_limit", stringify!($m)));
+                        }
+                        options = options.with_module_limits($ty);
+                    }
                     if let Some(l) = &settings.torque_limit {
                         options.torque_limit = Some(l.as_slice().try_into()
                             .map_err(|_| format!("torque limits need {N} entries, one per joint"))?);

@@ -23,6 +23,7 @@ fn run(model: &str, mode: &str, ff: bool, rate: f64, t_end: f64) -> simulate::Tr
         feedforward: Some(ff),
         torque_limit: None,
         observer: None,
+        module_limits: false,
     };
     let mut c = tracker_by_name(model, &x0, &settings).unwrap();
     let s = SampledSettings {
@@ -146,6 +147,7 @@ fn converged_sdre_torque_equals_simulates_sdre() {
         // the same state ticked again without the plant moving is, to an
         // observer, a disturbance: off here
         observer: Some(None),
+        module_limits: false,
     };
     let mut c = tracker_by_name("cylindrical", &PAPER_X0, &settings).unwrap();
     let mut reference = Sdre::default();

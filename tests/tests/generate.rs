@@ -503,3 +503,67 @@ fn user_text_in_doc_comments_is_escaped() {
     );
     assert!(file.contains("sh\\u{2066}oulder"));
 }
+
+/// `effort_limit`, `velocity_limit` and `position_limit`: constants, one
+/// per joint, `inf` for none; the module exports exactly what was written;
+/// each refusal is located at the value.
+#[test]
+fn joint_limits_are_exported_as_written_and_checked_at_their_value() {
+    let arm = |limits: &str| {
+        format!(
+            "derive_riccati::arm! {{\n    name: two,\n    joints: [q1, q2],\n    params: {{ m: 1.0 }},\n    mass: [[m, 0], [0, m]],\n    gravity: [0, 0],\n    q_weight: [1, 1, 1, 1],\n    r_weight: [1, 1],\n{limits}\n}}\n"
+        )
+    };
+    let ok = arm("    effort_limit: [87, inf],\n    velocity_limit: [2.175, 2 * 1.5],\n    position_limit: [[-2.8973, 2.8973], [-inf, inf]],");
+    let module = &riccati_core::generate_from_file(&ok).unwrap()[0];
+    let text = module.to_file_text("arm.rs");
+    // (whitespace and trailing commas as the pretty-printer lays them out)
+    let squashed: String = text
+        .split_whitespace()
+        .collect::<String>()
+        .replace(",]", "]");
+    for want in [
+        "pubconstEFFORT_LIMIT:Option<[f64;DOF]>=Some([87.0,f64::INFINITY]);",
+        "pubconstVELOCITY_LIMIT:Option<[f64;DOF]>=Some([2.175,3.0]);",
+        "pubconstPOSITION_LIMIT:Option<[[f64;2];DOF]>=Some([[-2.8973,2.8973],[f64::NEG_INFINITY,f64::INFINITY]]);",
+    ] {
+        assert!(squashed.contains(want), "{want} not in\n{text}");
+    }
+    let none = riccati_core::generate_from_file(&arm("")).unwrap()[0].to_file_text("arm.rs");
+    assert!(none.contains("pub const EFFORT_LIMIT: Option<[f64; DOF]> = None;"));
+    for (limits, col, msg) in [
+        (
+            "    effort_limit: [87],",
+            19,
+            "effort_limit has 1 entries for 2 joints",
+        ),
+        (
+            "    effort_limit: [87, 0],",
+            24,
+            "effort_limit[1]: 0 is not positive",
+        ),
+        (
+            "    velocity_limit: [1, m],",
+            25,
+            "velocity_limit[1]: a limit is a number",
+        ),
+        (
+            "    position_limit: [[1, -1], [0, 1]],",
+            22,
+            "the lower limit 1 is not below the upper -1",
+        ),
+        (
+            "    position_limit: [[0, 1], 2],",
+            30,
+            "position_limit[1]: expected `[lower, upper]`",
+        ),
+        ("    effort_limit: 87,", 19, "effort_limit: expected a list"),
+    ] {
+        let e = riccati_core::generate_from_file(&arm(limits))
+            .err()
+            .unwrap_or_else(|| panic!("{limits}: accepted"))
+            .render("arm.rs");
+        assert!(e.contains(msg), "{limits}: {e}");
+        assert!(e.starts_with(&format!("arm.rs:9:{col}:")), "{limits}: {e}");
+    }
+}

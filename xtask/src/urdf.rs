@@ -1478,6 +1478,80 @@ impl<'r> Chain<'r> {
 /// The arm file, with placeholder R weights. `flags`: the options given,
 /// as the header records them.
 #[allow(clippy::too_many_arguments)]
+/// The chain joints' `<limit>`s as the arm language's `effort_limit`,
+/// `velocity_limit` and `position_limit` lines (each left out when no joint
+/// has that limit; `inf` for a joint without it: a continuous joint's
+/// range, an effort or velocity of 0, which URDF parsers read for a
+/// missing attribute).
+fn limits_text(chain: &Chain<'_>) -> String {
+    let num = |v: f64| {
+        if v.is_finite() {
+            format!("{v:?}")
+        } else {
+            "inf".to_string()
+        }
+    };
+    let mut out = String::new();
+    let effort: Vec<f64> = chain
+        .moving
+        .iter()
+        .map(|j| {
+            if j.limit.effort > 0.0 {
+                j.limit.effort
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    let velocity: Vec<f64> = chain
+        .moving
+        .iter()
+        .map(|j| {
+            if j.limit.velocity > 0.0 {
+                j.limit.velocity
+            } else {
+                f64::INFINITY
+            }
+        })
+        .collect();
+    let position: Vec<[f64; 2]> = chain
+        .moving
+        .iter()
+        .map(|j| {
+            let bounded = !matches!(j.joint_type, urdf_rs::JointType::Continuous)
+                && j.limit.lower < j.limit.upper;
+            if bounded {
+                [j.limit.lower, j.limit.upper]
+            } else {
+                [f64::NEG_INFINITY, f64::INFINITY]
+            }
+        })
+        .collect();
+    if effort.iter().any(|v| v.is_finite()) {
+        let v: Vec<String> = effort.iter().map(|v| num(*v)).collect();
+        let _ = writeln!(out, "    effort_limit: [{}],", v.join(", "));
+    }
+    if velocity.iter().any(|v| v.is_finite()) {
+        let v: Vec<String> = velocity.iter().map(|v| num(*v)).collect();
+        let _ = writeln!(out, "    velocity_limit: [{}],", v.join(", "));
+    }
+    if position.iter().any(|p| p[0].is_finite()) {
+        let v: Vec<String> = position
+            .iter()
+            .map(|[lo, hi]| {
+                let lo = if lo.is_finite() {
+                    num(*lo)
+                } else {
+                    "-inf".into()
+                };
+                format!("[{lo}, {}]", num(*hi))
+            })
+            .collect();
+        let _ = writeln!(out, "    position_limit: [{}],", v.join(", "));
+    }
+    out
+}
+
 fn arm_text(
     robot: &urdf_rs::Robot,
     chain: &Chain<'_>,
@@ -1517,9 +1591,10 @@ fn arm_text(
         "// Gravity is -g along the root frame's z. Lengths, masses, centres of mass and\n\
          // inertias are parameters with the URDF's values as defaults.\n",
     );
+    let limits = limits_text(chain);
     let _ = write!(
         out,
-        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    joint_names: [{}],\n    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
+        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    joint_names: [{}],\n{limits}    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
         robot.name,
         joints.join(", "),
         urdf_names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", "),

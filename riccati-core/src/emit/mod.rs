@@ -564,6 +564,34 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
     let q_full = weight_rows(&model.q_weight, "q_weight", ns);
     let r_full = weight_rows(&model.r_weight, "r_weight", n);
     let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
+    let limit = |v: f64| {
+        if v == f64::INFINITY {
+            quote!(f64::INFINITY)
+        } else if v == f64::NEG_INFINITY {
+            quote!(f64::NEG_INFINITY)
+        } else {
+            signed_lit(v)
+        }
+    };
+    let symmetric_limit = |l: &Option<Vec<f64>>| match l {
+        Some(v) => {
+            let v = v.iter().map(|x| limit(*x));
+            quote!(Some([#(#v),*]))
+        }
+        None => quote!(None),
+    };
+    let effort_limit = symmetric_limit(&model.limits.effort);
+    let velocity_limit = symmetric_limit(&model.limits.velocity);
+    let position_limit = match &model.limits.position {
+        Some(v) => {
+            let v = v.iter().map(|[lo, hi]| {
+                let (lo, hi) = (limit(*lo), limit(*hi));
+                quote!([#lo, #hi])
+            });
+            quote!(Some([#(#v),*]))
+        }
+        None => quote!(None),
+    };
     let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
     let fma = (!model.libm).then(codegen::fma_helper);
@@ -577,6 +605,12 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         pub const RICCATI: usize = #nr_lit;
         /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
         pub const JOINT_NAMES: [&str; DOF] = [#(#joint_name_lits),*];
+        /// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
+        pub const EFFORT_LIMIT: Option<[f64; DOF]> = #effort_limit;
+        /// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
+        pub const VELOCITY_LIMIT: Option<[f64; DOF]> = #velocity_limit;
+        /// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
+        pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = #position_limit;
 
         /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
         #[derive(Clone, Copy, Debug, PartialEq)]

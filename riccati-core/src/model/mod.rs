@@ -20,7 +20,7 @@ use proc_macro2::Span;
 use crate::error::{Error, Errors};
 use crate::expr::{Ctx, Id, Sym};
 use crate::resolve::{self, ArmNames, Scope};
-use crate::syntax::{ArmDef, Expr, KinDef, Value};
+use crate::syntax::{ArmDef, Expr, Field, KinDef, Value};
 use checks::{
     check_links, mass_not_positive, not_finite_at_samples, numerically_equal, reserved_reason,
     weight,
@@ -206,6 +206,22 @@ pub struct Model {
     pub span: Span,
     /// The joints' external names (`joint_names:`), or the joint identifiers.
     pub joint_names: Vec<String>,
+    /// The joints' limits, where the model gives them.
+    pub limits: Limits,
+}
+
+/// The joints' limits (`effort_limit:`, `velocity_limit:`,
+/// `position_limit:`): constants, one per joint, `inf` where a joint has
+/// none. They do not enter the dynamics or the Riccati design; the module
+/// exports them for the tracker and the user.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Limits {
+    /// |τᵢ| ≤ effort[i], each > 0
+    pub effort: Option<Vec<f64>>,
+    /// |q̇ᵢ| ≤ velocity[i], each > 0
+    pub velocity: Option<Vec<f64>>,
+    /// position[i][0] ≤ qᵢ ≤ position[i][1], lower < upper
+    pub position: Option<Vec<[f64; 2]>>,
 }
 
 impl Model {
@@ -790,6 +806,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         }
     }
     let (armature, damping) = lower_joint_terms(&mut low, def, &q, &p, &defaults, &mut errs);
+    let limits = lower_limits(&mut low, def, n, &mut errs);
     let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
     let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
     if errs.is_empty() {
@@ -870,5 +887,116 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         libm: def.math.as_ref().is_some_and(|f| f.value),
         span: def.name.value.span(),
         joint_names,
+        limits,
     })
+}
+
+/// One limit: a constant expression, or `inf` / `-inf` for none.
+fn limit_value(low: &mut Lowerer<'_>, v: &Value, what: &str) -> Result<f64, Error> {
+    match v {
+        Value::Expr(_, text) if text.trim() == "inf" => Ok(f64::INFINITY),
+        Value::Expr(_, text) if text.replace(' ', "") == "-inf" => Ok(f64::NEG_INFINITY),
+        Value::Expr(e, _) => {
+            let x = low.constant(e).map_err(|er| {
+                Error::new(
+                    er.span,
+                    format!("{what}: a limit is a number (or `inf`): {}", er.message),
+                )
+            })?;
+            if x.is_finite() {
+                Ok(x)
+            } else {
+                Err(Error::new(
+                    e.span(),
+                    format!("{what}: {x} is not a finite number (write `inf` for no limit)"),
+                ))
+            }
+        }
+        Value::List(_, span) => Err(Error::new(
+            *span,
+            format!("{what}: expected a number, not a list"),
+        )),
+    }
+}
+
+/// The `effort_limit`, `velocity_limit` and `position_limit` fields, checked.
+fn lower_limits(low: &mut Lowerer<'_>, def: &ArmDef, n: usize, errs: &mut Errors) -> Limits {
+    let mut list = |f: &Option<Field<Value>>, name: &str| -> Option<Vec<Value>> {
+        let f = f.as_ref()?;
+        match &f.value {
+            Value::List(items, _) if items.len() == n => Some(items.clone()),
+            Value::List(items, span) => {
+                errs.push(Error::new(
+                    *span,
+                    format!("{name} has {} entries for {n} joints", items.len()),
+                ));
+                None
+            }
+            other => {
+                errs.push(Error::new(
+                    other.span(),
+                    format!("{name}: expected a list, one entry per joint"),
+                ));
+                None
+            }
+        }
+    };
+    let effort = list(&def.effort_limit, "effort_limit");
+    let velocity = list(&def.velocity_limit, "velocity_limit");
+    let position = list(&def.position_limit, "position_limit");
+    let mut symmetric = |items: Option<Vec<Value>>, name: &str, errs: &mut Errors| {
+        let items = items?;
+        let mut out = Vec::new();
+        for (i, v) in items.iter().enumerate() {
+            let what = format!("{name}[{i}]");
+            match limit_value(low, v, &what) {
+                Ok(x) if x > 0.0 => out.push(x),
+                Ok(x) => errs.push(Error::new(
+                    v.span(),
+                    format!("{what}: {x} is not positive (a limit bounds |value|; write `inf` for none)"),
+                )),
+                Err(e) => errs.push(e),
+            }
+        }
+        (out.len() == n).then_some(out)
+    };
+    let effort = symmetric(effort, "effort_limit", errs);
+    let velocity = symmetric(velocity, "velocity_limit", errs);
+    let position = position.and_then(|items| {
+        let mut out = Vec::new();
+        for (i, v) in items.iter().enumerate() {
+            let what = format!("position_limit[{i}]");
+            let Value::List(pair, span) = v else {
+                errs.push(Error::new(
+                    v.span(),
+                    format!("{what}: expected `[lower, upper]`"),
+                ));
+                continue;
+            };
+            if pair.len() != 2 {
+                errs.push(Error::new(
+                    *span,
+                    format!("{what}: expected `[lower, upper]`"),
+                ));
+                continue;
+            }
+            match (
+                limit_value(low, &pair[0], &what),
+                limit_value(low, &pair[1], &what),
+            ) {
+                (Ok(lo), Ok(hi)) if lo < hi => out.push([lo, hi]),
+                (Ok(lo), Ok(hi)) => errs.push(Error::new(
+                    *span,
+                    format!("{what}: the lower limit {lo} is not below the upper {hi}"),
+                )),
+                (a, b) => errs.extend(Errors(a.err().into_iter().chain(b.err()).collect())),
+            }
+        }
+        (out.len() == n).then_some(out)
+    });
+    Limits {
+        effort,
+        velocity,
+        position,
+    }
 }

@@ -60,11 +60,17 @@ pub struct ArmDef {
     /// `joint_names: ["..", ..]`: the joints' names outside the arm language
     /// (a URDF's), one string per joint, each with its span
     pub joint_names: Option<Field<Vec<(String, Span)>>>,
+    /// `effort_limit: [..]`: symmetric torque (force) limits, one per joint
+    pub effort_limit: Option<Field<Value>>,
+    /// `velocity_limit: [..]`: symmetric joint speed limits, one per joint
+    pub velocity_limit: Option<Field<Value>>,
+    /// `position_limit: [[lo, hi], ..]`: joint ranges, one pair per joint
+    pub position_limit: Option<Field<Value>>,
     /// Span of the whole block (for errors about missing fields).
     pub span: Span,
 }
 
-const FIELDS: [&str; 14] = [
+const FIELDS: [&str; 17] = [
     "name",
     "joints",
     "params",
@@ -79,6 +85,9 @@ const FIELDS: [&str; 14] = [
     "split_above",
     "math",
     "joint_names",
+    "effort_limit",
+    "velocity_limit",
+    "position_limit",
 ];
 
 /// Parses the body of an `arm! { ... }` invocation.
@@ -138,6 +147,9 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
         }
         _ => {}
     }
+    let effort_limit = rec.value("effort_limit", false, &mut errs);
+    let velocity_limit = rec.value("velocity_limit", false, &mut errs);
+    let position_limit = rec.value("position_limit", false, &mut errs);
     let split_above = rec.field("split_above", false, &mut errs, |v, s| {
         Ok(operation_count(v, s)?)
     });
@@ -161,6 +173,9 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             split_above,
             math,
             joint_names,
+            effort_limit,
+            velocity_limit,
+            position_limit,
             span: block_span,
         }),
         _ => Err(Errors::one(Error::new(

@@ -131,6 +131,7 @@ fn real_main() -> Result<(), String> {
             feedforward: Some(ff),
             torque_limit: None,
             observer: None,
+            module_limits: false,
         };
         let mut c = tracker_by_name("cylindrical", &PAPER_X0, &ts)?;
         let ss = SampledSettings {

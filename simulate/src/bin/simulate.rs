@@ -1,7 +1,7 @@
 //! `simulate --model NAME --controller NAME [--t-end T] [--s0 care|identity]
 //! [--x0 v,v,..] [--ref "e1; e2; .."] [--rtol R] [--out DIR]`: one closed-loop
 //! run of any generated arm. With `--rate HZ`, `--mode flow|sdre|discrete`,
-//! `--feedforward on|off` or `--torque-limit a,b,..` (or `--controller
+//! `--feedforward on|off` or `--torque-limit a,b,..|module` (or `--controller
 //! tracker`) the controller is the fixed-rate tracker of `riccati-runtime`,
 //! sampled at HZ (default 1000) with zero-order hold; q̈_d for its
 //! feedforward is exact for the default references and by central
@@ -168,14 +168,17 @@ fn real_main() -> Result<(), String> {
                     .feedforward = Some(f);
             }
             "--torque-limit" => {
-                let v: Result<Vec<f64>, _> =
-                    val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
-                tracker
-                    .get_or_insert(TrackerSettings::default())
-                    .torque_limit =
-                    Some(v.map_err(|_| {
-                        "--torque-limit needs comma-separated numbers, one per joint"
+                let text = val()?;
+                let t = tracker.get_or_insert(TrackerSettings::default());
+                if text == "module" {
+                    t.module_limits = true;
+                } else {
+                    let v: Result<Vec<f64>, _> =
+                        text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                    t.torque_limit = Some(v.map_err(|_| {
+                        "--torque-limit needs comma-separated numbers, one per joint, or `module` (the arm's effort_limit)"
                     })?);
+                }
             }
             "--out" => out = Some(PathBuf::from(val()?)),
             other => return Err(format!("unknown argument `{other}`")),
