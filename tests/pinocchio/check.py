@@ -250,6 +250,9 @@ def main(argv):
         if src is not None:
             urdf, tip, joints = src
             pm, locked = model_from_urdf(urdf, joints)
+            # a URDF has no gravity: the arm's (--gravity of the import) is Pinocchio's
+            env = {name: v for name, v in model["params"]}
+            pm.gravity.linear = np.array([value(t, env) for t in model["kinematics"]["gravity"]])
             label = f"urdf `{os.path.basename(urdf)}`"
             if len(locked) > 4:
                 label += f" ({len(locked)} joints off the chain locked: {', '.join(locked[:3])}, …)"

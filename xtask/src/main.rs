@@ -86,7 +86,7 @@ enum Task {
     /// An arm file (kinematics block) from a URDF's serial chain.
     #[command(
         name = "import-urdf",
-        after_help = "Example:\n  cargo xtask import-urdf panda.urdf --tip panda_link8 --out arm-models/src/panda.rs"
+        after_help = "Examples:\n  cargo xtask import-urdf panda.urdf --tip panda_link8 --out arm-models/src/panda.rs\n  cargo xtask import-urdf ur10_robot.urdf --gravity -9.81,0,0 --out wall_ur10.rs"
     )]
     ImportUrdf {
         /// The URDF file.
@@ -104,6 +104,11 @@ enum Task {
         /// one value for all joints, or one per joint, comma-separated.
         #[arg(long, value_name = "A[,A..]")]
         armature: Option<String>,
+        /// The gravity vector in the root frame, m/s² (default 0,0,-9.81):
+        /// -9.81,0,0 for a wall-mounted arm, 0,0,9.81 for a ceiling. Written as
+        /// the run-time parameters gx, gy, gz.
+        #[arg(long, value_name = "GX,GY,GZ", allow_hyphen_values = true)]
+        gravity: Option<String>,
         /// The arm file to write.
         #[arg(long, value_name = "FILE")]
         out: String,
@@ -211,6 +216,7 @@ fn run(task: Task) -> Result<(), TaskError> {
             name,
             snap_tol,
             armature,
+            gravity,
             out,
         } => {
             let mut args = vec![file, "--out".into(), out];
@@ -219,6 +225,7 @@ fn run(task: Task) -> Result<(), TaskError> {
                 ("--name", name),
                 ("--snap-tol", snap_tol),
                 ("--armature", armature),
+                ("--gravity", gravity),
             ] {
                 if let Some(v) = v {
                     args.extend([flag.to_string(), v]);

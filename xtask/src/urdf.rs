@@ -846,6 +846,10 @@ pub struct ImportOptions {
     pub snap_tol: f64,
     /// `--armature a1,a2,..` (one value for every joint, or one per joint)
     pub armature: Option<Vec<f64>>,
+    /// `--gravity gx,gy,gz`: the gravity vector in the root frame (a wall-
+    /// or ceiling-mounted arm), written as the parameters `gx`, `gy`, `gz`;
+    /// without it gravity is `[0, 0, -g]` with the parameter `g`
+    pub gravity: Option<[f64; 3]>,
 }
 
 impl Default for ImportOptions {
@@ -854,6 +858,7 @@ impl Default for ImportOptions {
             tip: None,
             snap_tol: SNAP_TOL,
             armature: None,
+            gravity: None,
         }
     }
 }
@@ -871,6 +876,10 @@ impl ImportOptions {
         if let Some(a) = &self.armature {
             let v: Vec<String> = a.iter().map(|x| format!("{x}")).collect();
             let _ = write!(out, " --armature {}", v.join(","));
+        }
+        if let Some(g) = &self.gravity {
+            let v: Vec<String> = g.iter().map(|x| format!("{x}")).collect();
+            let _ = write!(out, " --gravity {}", v.join(","));
         }
         out
     }
@@ -937,6 +946,7 @@ pub fn import_with(
         &params,
         &links_text,
         &locked,
+        options.gravity,
     );
     let out = with_bandwidth_r(out, &chain, &file, &text)?;
     Ok(Imported {
@@ -1561,10 +1571,22 @@ fn arm_text(
     params: &Params,
     links_text: &str,
     locked: &[String],
+    gravity: Option<[f64; 3]>,
 ) -> String {
     let n = chain.moving.len();
     let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
-    let mut ptext = String::from("        g: 9.81,\n");
+    let (mut ptext, gravity_vec, gravity_text) = match gravity {
+        None => (
+            String::from("        g: 9.81,\n"),
+            "[0, 0, -g]".to_string(),
+            "Gravity is -g along the root frame's z.".to_string(),
+        ),
+        Some([x, y, z]) => (
+            format!("        gx: {x:?},\n        gy: {y:?},\n        gz: {z:?},\n"),
+            "[gx, gy, gz]".to_string(),
+            "Gravity is the vector (gx, gy, gz) in the root frame (--gravity).".to_string(),
+        ),
+    };
     for (k, v) in &params.list {
         let _ = writeln!(ptext, "        {k}: {v:?},");
     }
@@ -1587,14 +1609,15 @@ fn arm_text(
             locked.join(", ")
         );
     }
-    out.push_str(
-        "// Gravity is -g along the root frame's z. Lengths, masses, centres of mass and\n\
+    let _ = write!(
+        out,
+        "// {gravity_text} Lengths, masses, centres of mass and\n\
          // inertias are parameters with the URDF's values as defaults.\n",
     );
     let limits = limits_text(chain);
     let _ = write!(
         out,
-        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    joint_names: [{}],\n{limits}    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: [0, 0, -g],\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
+        "derive_riccati::arm! {{\n    /// {} ({n}-DOF), imported from the URDF `{source}`.\n    name: {name},\n    joints: [{}],\n    joint_names: [{}],\n{limits}    params: {{\n{ptext}    }},\n    kinematics: {{\n        gravity: {gravity_vec},\n        convention: urdf,\n        links: [\n{links_text}        ],\n    }},\n    q_weight: [{}],\n    r_weight: [{}],\n    jacobians: {},\n}}\n",
         robot.name,
         joints.join(", "),
         urdf_names.iter().map(|n| format!("{n:?}")).collect::<Vec<_>>().join(", "),
@@ -1718,6 +1741,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     let mut name = None;
     let mut snap_tol = SNAP_TOL;
     let mut armature = None;
+    let mut gravity = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -1738,6 +1762,26 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
                     _ => {
                         return Err(TaskError::BadInput(
                             "import-urdf: --armature needs finite non-negative rotor inertias (kg m² reflected to the joint), one for all joints or one per joint, comma-separated, e.g. --armature 0.1 or --armature 0.3,0.3,0.2".into(),
+                        ))
+                    }
+                }
+            }
+            "--gravity" => {
+                let v: Option<Vec<f64>> = it.next().and_then(|v| {
+                    v.split(',')
+                        .map(|x| {
+                            x.trim()
+                                .parse::<f64>()
+                                .ok()
+                                .filter(|g| g.is_finite() && g.abs() <= 1e3)
+                        })
+                        .collect()
+                });
+                match v.as_deref() {
+                    Some(&[x, y, z]) => gravity = Some([x, y, z]),
+                    _ => {
+                        return Err(TaskError::BadInput(
+                            "import-urdf: --gravity needs the gravity vector in the root frame, three finite numbers in m/s² (each within ±1000), e.g. --gravity 0,0,-9.81 (upright), 0,0,9.81 (ceiling), -9.81,0,0 (wall)".into(),
                         ))
                     }
                 }
@@ -1765,7 +1809,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     }
     let (Some(file), Some(out)) = (file, out) else {
         return Err(TaskError::Other(
-            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] [--armature A[,A..]] --out arm-models/src/NAME.rs"
+            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] [--armature A[,A..]] [--gravity GX,GY,GZ] --out arm-models/src/NAME.rs"
                 .into(),
         ));
     };
@@ -1793,6 +1837,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
         tip,
         snap_tol,
         armature,
+        gravity,
     };
     let imp = import_with(Path::new(&file), &name, &options)?;
     if !imp.extensions.is_empty() {

@@ -385,6 +385,10 @@ fn imported_arm_files_are_fresh() {
                 ["--armature", a] => {
                     options.armature = Some(a.split(',').map(|v| v.parse().unwrap()).collect())
                 }
+                ["--gravity", g] => {
+                    let v: Vec<f64> = g.split(',').map(|v| v.parse().unwrap()).collect();
+                    options.gravity = Some([v[0], v[1], v[2]]);
+                }
                 other => panic!("{}: unknown header flags {other:?}", path.display()),
             }
         }
