@@ -250,10 +250,22 @@ def main(argv):
         if src is not None:
             urdf, tip, joints = src
             pm, locked = model_from_urdf(urdf, joints)
+            payload_note = ""
             # a URDF has no gravity: the arm's (--gravity of the import) is Pinocchio's
             env = {name: v for name, v in model["params"]}
             pm.gravity.linear = np.array([value(t, env) for t in model["kinematics"]["gravity"]])
-            label = f"urdf `{os.path.basename(urdf)}`"
+            if "payload" in model:
+                # the payload attached by Pinocchio itself: a point mass at
+                # `offset` in the URDF frame `frame`, on that frame's joint
+                pl = model["payload"]
+                fid = pm.getFrameId(pl["frame"])
+                if fid >= len(pm.frames):
+                    raise SystemExit(f"{model['model']}: no frame `{pl['frame']}` in {urdf}")
+                f = pm.frames[fid]
+                at = f.placement * se3(None, pl["offset"])
+                pm.appendBodyToJoint(f.parentJoint, pin.Inertia(pl["mass"], at.translation, np.zeros((3, 3))), se3())
+                payload_note = f" + {pl['mass']} kg at {pl['offset']} of `{pl['frame']}`"
+            label = f"urdf `{os.path.basename(urdf)}`" + payload_note
             if len(locked) > 4:
                 label += f" ({len(locked)} joints off the chain locked: {', '.join(locked[:3])}, …)"
             elif locked:

@@ -617,6 +617,8 @@ pub fn verify(model: Option<&str>, urdf: Option<&Path>) -> Result<(), TaskError>
         "--quiet",
         "--package",
         "verify",
+        "--bin",
+        "verify",
         "--",
         "export",
         "--out",
@@ -626,10 +628,37 @@ pub fn verify(model: Option<&str>, urdf: Option<&Path>) -> Result<(), TaskError>
     if let Some(m) = model {
         cmd.args(["--model", m]);
     }
-    let pin = vec![
+    let mut pin = vec![
         OsString::from("--models"),
         root.join("arm-models/src").into_os_string(),
     ];
+    if model.is_none_or(|m| m == "ur5") {
+        // a payload set at run time (Params only) against Pinocchio with
+        // the same mass attached to the URDF's flange (verify/src/bin/payload.rs)
+        let payload = crate::cargo_command()
+            .args([
+                "run",
+                "--quiet",
+                "--package",
+                "verify",
+                "--bin",
+                "payload",
+                "--",
+                "--out",
+            ])
+            .arg(out.join("payload"))
+            .output()
+            .map_err(|e| TaskError::Other(format!("running the payload exporter: {e}")))?;
+        if !payload.status.success() {
+            return Err(TaskError::Other(format!(
+                "the payload export failed:\n{}",
+                String::from_utf8_lossy(&payload.stderr)
+            )));
+        }
+        for line in String::from_utf8_lossy(&payload.stdout).lines() {
+            pin.push(OsString::from(line));
+        }
+    }
     check_exports(&mut cmd, &out, &pin, true)
 }
 

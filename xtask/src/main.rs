@@ -109,6 +109,11 @@ enum Task {
         /// the run-time parameters gx, gy, gz.
         #[arg(long, value_name = "GX,GY,GZ", allow_hyphen_values = true)]
         gravity: Option<String>,
+        /// The link whose body carries the payload (default: the tip's): its
+        /// mass, centre of mass and inertia stay parameters, zeros included,
+        /// so a payload is a `Params` change at run time.
+        #[arg(long, value_name = "LINK")]
+        payload: Option<String>,
         /// The arm file to write.
         #[arg(long, value_name = "FILE")]
         out: String,
@@ -217,6 +222,7 @@ fn run(task: Task) -> Result<(), TaskError> {
             snap_tol,
             armature,
             gravity,
+            payload,
             out,
         } => {
             let mut args = vec![file, "--out".into(), out];
@@ -226,6 +232,7 @@ fn run(task: Task) -> Result<(), TaskError> {
                 ("--snap-tol", snap_tol),
                 ("--armature", armature),
                 ("--gravity", gravity),
+                ("--payload", payload),
             ] {
                 if let Some(v) = v {
                     args.extend([flag.to_string(), v]);

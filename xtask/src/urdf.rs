@@ -850,6 +850,10 @@ pub struct ImportOptions {
     /// or ceiling-mounted arm), written as the parameters `gx`, `gy`, `gz`;
     /// without it gravity is `[0, 0, -g]` with the parameter `g`
     pub gravity: Option<[f64; 3]>,
+    /// `--payload LINK`: the body (moved by a chain joint) that LINK is part
+    /// of keeps its mass, centre of mass and inertia as parameters, zeros
+    /// included (default: the last body)
+    pub payload: Option<String>,
 }
 
 impl Default for ImportOptions {
@@ -859,6 +863,7 @@ impl Default for ImportOptions {
             snap_tol: SNAP_TOL,
             armature: None,
             gravity: None,
+            payload: None,
         }
     }
 }
@@ -876,6 +881,9 @@ impl ImportOptions {
         if let Some(a) = &self.armature {
             let v: Vec<String> = a.iter().map(|x| format!("{x}")).collect();
             let _ = write!(out, " --armature {}", v.join(","));
+        }
+        if let Some(p) = &self.payload {
+            let _ = write!(out, " --payload {p}");
         }
         if let Some(g) = &self.gravity {
             let v: Vec<String> = g.iter().map(|x| format!("{x}")).collect();
@@ -922,7 +930,22 @@ pub fn import_with(
             )))
         }
     };
+    // the body that keeps all its inertial data as parameters (the payload's)
+    let payload = match &options.payload {
+        None => chain.moving.len() - 1,
+        Some(link) => merged_names
+            .iter()
+            .position(|names| names.iter().any(|n| n == link))
+            .ok_or_else(|| {
+                let moving: Vec<&str> = merged_names.iter().flatten().map(String::as_str).collect();
+                TaskError::BadInput(format!(
+                    "import-urdf: --payload `{link}` is not a link that moves with the chain of {file}; those are {}",
+                    moving.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ")
+                ))
+            })?,
+    };
     let links_text = chain.links_text(
+        payload,
         &armature,
         &bodies,
         &merged_names,
@@ -1355,6 +1378,7 @@ impl<'r> Chain<'r> {
     #[allow(clippy::too_many_arguments)]
     fn links_text(
         &self,
+        payload_body: usize,
         armature: &[f64],
         bodies: &[Body],
         merged_names: &[Vec<String>],
@@ -1406,9 +1430,9 @@ impl<'r> Chain<'r> {
                 })
                 .collect();
             let b = &bodies[k];
-            // the last body carries the payload: all of its inertial data
-            // stay parameters, zeros included
-            let payload = k + 1 == self.moving.len();
+            // the body that carries the payload (the last, or --payload's):
+            // all of its inertial data stay parameters, zeros included
+            let payload = k == payload_body;
             let value = |params: &mut Params, name: String, v: f64| {
                 if payload {
                     params.kept(name, v)
@@ -1742,6 +1766,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     let mut snap_tol = SNAP_TOL;
     let mut armature = None;
     let mut gravity = None;
+    let mut payload = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -1786,6 +1811,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
                     }
                 }
             }
+            "--payload" => payload = it.next().cloned(),
             "--out" => out = it.next().cloned(),
             "--name" => name = it.next().cloned(),
             "--snap-tol" => {
@@ -1809,7 +1835,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     }
     let (Some(file), Some(out)) = (file, out) else {
         return Err(TaskError::Other(
-            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] [--armature A[,A..]] [--gravity GX,GY,GZ] --out arm-models/src/NAME.rs"
+            "usage: cargo xtask import-urdf FILE [--tip LINK] [--name NAME] [--snap-tol RAD] [--armature A[,A..]] [--gravity GX,GY,GZ] [--payload LINK] --out arm-models/src/NAME.rs"
                 .into(),
         ));
     };
@@ -1838,6 +1864,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
         snap_tol,
         armature,
         gravity,
+        payload,
     };
     let imp = import_with(Path::new(&file), &name, &options)?;
     if !imp.extensions.is_empty() {

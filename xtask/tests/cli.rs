@@ -385,6 +385,7 @@ fn imported_arm_files_are_fresh() {
                 ["--armature", a] => {
                     options.armature = Some(a.split(',').map(|v| v.parse().unwrap()).collect())
                 }
+                ["--payload", l] => options.payload = Some(l.to_string()),
                 ["--gravity", g] => {
                     let v: Vec<f64> = g.split(',').map(|v| v.parse().unwrap()).collect();
                     options.gravity = Some([v[0], v[1], v[2]]);
