@@ -75,6 +75,10 @@ pub struct Params {
     pub i1zz: f64,
     /// `damping1` (model default 1.0).
     pub damping1: f64,
+    /// `fw` (model default 0.5).
+    pub fw: f64,
+    /// `friction1` (model default 1.0).
+    pub friction1: f64,
     /// `o2z` (model default 0.045).
     pub o2z: f64,
     /// `m2` (model default 1.19132258).
@@ -99,6 +103,8 @@ pub struct Params {
     pub i2zz: f64,
     /// `damping2` (model default 2.0).
     pub damping2: f64,
+    /// `friction2` (model default 2.0).
+    pub friction2: f64,
     /// `o3x` (model default -0.35).
     pub o3x: f64,
     /// `m3` (model default 0.83940874).
@@ -123,6 +129,8 @@ pub struct Params {
     pub i3zz: f64,
     /// `damping3` (model default 1.0).
     pub damping3: f64,
+    /// `friction3` (model default 1.0).
+    pub friction3: f64,
     /// `o4x` (model default 0.218).
     pub o4x: f64,
     /// `o4z` (model default 0.057).
@@ -149,6 +157,8 @@ pub struct Params {
     pub i4zz: f64,
     /// `damping4` (model default 1.0).
     pub damping4: f64,
+    /// `friction4` (model default 1.0).
+    pub friction4: f64,
     /// `o5x` (model default 0.07).
     pub o5x: f64,
     /// `m5` (model default 0.38938492).
@@ -171,6 +181,8 @@ pub struct Params {
     pub i5zz: f64,
     /// `damping5` (model default 1.0).
     pub damping5: f64,
+    /// `friction5` (model default 1.0).
+    pub friction5: f64,
     /// `o6x` (model default 0.0492).
     pub o6x: f64,
     /// `m6` (model default 1.09100764).
@@ -195,6 +207,8 @@ pub struct Params {
     pub i6zz: f64,
     /// `damping6` (model default 1.0).
     pub damping6: f64,
+    /// `friction6` (model default 1.0).
+    pub friction6: f64,
     /// diag(Q), the state weight of eq. 13.
     pub q_weight: [f64; STATE],
     /// diag(R), the input weight of eq. 13 (entries > 0).
@@ -217,6 +231,8 @@ impl Default for Params {
             i1yz: 0.0000005,
             i1zz: 0.00083936,
             damping1: 1.0,
+            fw: 0.5,
+            friction1: 1.0,
             o2z: 0.045,
             m2: 1.19132258,
             c2x: -0.11012601,
@@ -229,6 +245,7 @@ impl Default for Params {
             i2yz: -0.0000021,
             i2zz: 0.02466114,
             damping2: 2.0,
+            friction2: 2.0,
             o3x: -0.35,
             m3: 0.83940874,
             c3x: 0.10609208,
@@ -241,6 +258,7 @@ impl Default for Params {
             i3yz: -0.00001332,
             i3zz: 0.00886621,
             damping3: 1.0,
+            friction3: 1.0,
             o4x: 0.218,
             o4z: 0.057,
             m4: 0.56404563,
@@ -254,6 +272,7 @@ impl Default for Params {
             i4yz: -0.00000596,
             i4zz: 0.00097912,
             damping4: 1.0,
+            friction4: 1.0,
             o5x: 0.07,
             m5: 0.38938492,
             c5x: 0.03121533,
@@ -265,6 +284,7 @@ impl Default for Params {
             i5yz: -0.00000013,
             i5zz: 0.0005386,
             damping5: 1.0,
+            friction5: 1.0,
             o6x: 0.0492,
             m6: 1.09100764,
             c6x: 0.0826163358321378,
@@ -277,6 +297,7 @@ impl Default for Params {
             i6yz: -0.0000014293035634933877,
             i6zz: 0.002552731641151962,
             damping6: 1.0,
+            friction6: 1.0,
             q_weight: [
                 100.0,
                 100.0,
@@ -1002,6 +1023,7 @@ pub fn coriolis_matrix(
     let t321 = t48 * fma(t22, t267, t269);
     let t322 = t48 * fma(-t107, t237, fma(t24, t239, t21 * (t135 + t183)));
     let t323 = t48 * t210;
+    let t324 = p.fw * p.fw;
     let t24_f = fma(0.5, t310, fma(-t67, t295, fma(t68, t294, t48 * t298)));
     let t25_f = fma(0.5, t283, fma(-t89, t267, fma(t90, t266, t48 * t270)));
     let t26_f = fma(t115, t235, fma(t113, t140 + t188, fma(t112, t240, t111 * t239)));
@@ -1048,7 +1070,7 @@ pub fn coriolis_matrix(
                                 + t244)),
                 ),
                 p.damping1,
-            ),
+            ) + p.friction1 / fma(dq1, dq1, t324).sqrt(),
             fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
             fma(0.5, t312, t24_f),
             fma(0.5, t286, t25_f),
@@ -1076,7 +1098,7 @@ pub fn coriolis_matrix(
                                 ),
                         ),
                 ),
-            ),
+            ) + p.friction2 / fma(dq2, dq2, t324).sqrt(),
             fma(t45, fma(t67, t293, fma(0.5, t307, 0.5 * t301)), fma(0.5, t311, t27_f)),
             fma(t45, t289, t288),
             fma(t45, t260, t259),
@@ -1085,7 +1107,8 @@ pub fn coriolis_matrix(
         [
             fma(-0.5, t312, 0.5 * t310),
             fma(t45, t314, fma(t50, t308, t313 + t320)),
-            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t28_f),
+            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t28_f)
+                + p.friction3 / fma(dq3, dq3, t324).sqrt(),
             fma(
                 t16,
                 fma(0.5, t287, fma(0.5, t284, fma(t48, t267, t91 * t265))),
@@ -1098,7 +1121,7 @@ pub fn coriolis_matrix(
             fma(-0.5, t286, 0.5 * t283),
             fma(t45, t291, fma(t50, t281, t290 + t321)),
             fma(t16, t292, t29_f),
-            fma(t22, t292, t30_f),
+            fma(t22, t292, t30_f) + p.friction4 / fma(dq4, dq4, t324).sqrt(),
             fma(t22, t261, fma(t85, t260, t259)),
             fma(t22, t229, fma(t85, t228, t226)),
         ],
@@ -1115,7 +1138,7 @@ pub fn coriolis_matrix(
                     0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                 ),
                 p.damping5,
-            ),
+            ) + p.friction5 / fma(dq5, dq5, t324).sqrt(),
             fma(
                 t107,
                 fma(0.5, t224, t34_f),
@@ -1132,7 +1155,7 @@ pub fn coriolis_matrix(
             fma(t16, t233, fma(t63, t232, t35_f)),
             fma(t22, t233, fma(t85, t232, t36_f)),
             fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t40_f)),
-            p.damping6,
+            p.damping6 + p.friction6 / fma(dq6, dq6, t324).sqrt(),
         ],
     ]
 }
@@ -1645,6 +1668,7 @@ pub fn coriolis_times(
     let t321 = t48 * fma(t22, t267, t269);
     let t322 = t48 * fma(-t107, t237, fma(t24, t239, t21 * (t135 + t183)));
     let t323 = t48 * t210;
+    let t324 = p.fw * p.fw;
     let t24_f = fma(0.5, t310, fma(-t67, t295, fma(t68, t294, t48 * t298)));
     let t25_f = fma(0.5, t283, fma(-t89, t267, fma(t90, t266, t48 * t270)));
     let t26_f = fma(t115, t235, fma(t113, t140 + t188, fma(t112, t240, t111 * t239)));
@@ -1657,7 +1681,7 @@ pub fn coriolis_times(
             fma(
                 fma(0.5, t319, fma(0.5, t318, fma(t49, t315, t48 * (t57 + t298)))),
                 v[1],
-                fma(
+                (fma(
                     0.5,
                     fma(
                         2.0 * p.m1,
@@ -1668,7 +1692,7 @@ pub fn coriolis_times(
                                     + t244)),
                     ),
                     p.damping1,
-                ) * v[0],
+                ) + p.friction1 / fma(dq1, dq1, t324).sqrt()) * v[0],
             ),
         ),
     );
@@ -1699,7 +1723,7 @@ pub fn coriolis_times(
                                     ),
                             ),
                     ),
-                ),
+                ) + p.friction2 / fma(dq2, dq2, t324).sqrt(),
                 v[1],
                 fma(-0.5, t319, 0.5 * t318) * v[0],
             ),
@@ -1718,7 +1742,8 @@ pub fn coriolis_times(
         ),
         v[3],
         fma(
-            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t30_f),
+            fma(t16, fma(-0.5, -t305, 0.5 * (-t299)), t30_f)
+                + p.friction3 / fma(dq3, dq3, t324).sqrt(),
             v[2],
             fma(
                 fma(t45, t314, fma(t50, t308, t313 + t320)),
@@ -1730,7 +1755,7 @@ pub fn coriolis_times(
     let t32_f = fma(t63, t291, fma(t69, t281, fma(t67, t280, t290 + t321)));
     let t33_f = fma(t85, t291, fma(t91, t281, fma(t89, t280, p.damping4 + t290 + t321)));
     let t34_f = fma(
-        fma(t22, t292, t33_f),
+        fma(t22, t292, t33_f) + p.friction4 / fma(dq4, dq4, t324).sqrt(),
         v[3],
         fma(
             fma(t16, t292, t32_f),
@@ -1827,13 +1852,13 @@ pub fn coriolis_times(
                         0.5 * t7 * fma(2.0 * t7, t44, t8 * t43),
                     ),
                     p.damping5,
-                ),
+                ) + p.friction5 / fma(dq5, dq5, t324).sqrt(),
                 v[4],
                 t39_f,
             ),
         ),
         fma(
-            p.damping6,
+            p.damping6 + p.friction6 / fma(dq6, dq6, t324).sqrt(),
             v[5],
             fma(
                 fma(t107, fma(-0.5, t224, 0.5 * t218), fma(t24, t231, t45_f)),
@@ -2626,116 +2651,117 @@ pub fn state_matrices(
     let t349 = t50 * fma(t24, t283, t285);
     let t350 = t50 * t260;
     let t351 = t50 * t218;
-    let t352 = 1.0 / t347;
-    let t353 = fma(
+    let t352 = p.fw * p.fw;
+    let t353 = 1.0 / t347;
+    let t354 = fma(
         -t47,
         t59 + t315,
         fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t320,
-    ) * t352;
-    let t354 = fma(-t69, t315, t320) * t352;
-    let t355 = fma(-t92, t283, t288) * t352;
-    let t356 = t262 * t352;
-    let t357 = t220 * t352;
-    let t358 = fma(
-        -t347 * t353,
-        t353,
+    ) * t353;
+    let t355 = fma(-t69, t315, t320) * t353;
+    let t356 = fma(-t92, t283, t288) * t353;
+    let t357 = t262 * t353;
+    let t358 = t220 * t353;
+    let t359 = fma(
+        -t347 * t354,
+        t354,
         fma(
             t47,
             fma(t47, p.m2 + t313, t341),
             fma(t47, t341, fma(-p.c2y, t59, p.i2yy + t61) + t319),
         ),
     );
-    let t359 = 1.0 / t358;
-    let t360 = t359 * fma(-t347 * t353, t354, fma(t47, t331, t330));
-    let t361 = t359 * fma(-t347 * t353, t355, fma(t47, t299, t298));
-    let t362 = t359 * fma(-t347 * t353, t356, fma(t47, t263, t261));
-    let t363 = t359 * fma(-t347 * t353, t357, fma(t47, t221, t219));
-    let t29_f = fma(-t347 * t354, t354, fma(t18, t332, fma(t69, t331, t330)));
-    let t364 = fma(-t358 * t360, t360, t29_f);
-    let t365 = 1.0 / t364;
-    let t30_f = fma(-t347 * t354, t355, fma(t18, t300, fma(t69, t299, t298)));
-    let t366 = t365 * fma(-t358 * t360, t361, t30_f);
-    let t31_f = fma(-t347 * t354, t356, fma(t18, t265, fma(t69, t263, t261)));
-    let t367 = t365 * fma(-t358 * t360, t362, t31_f);
-    let t32_f = fma(-t347 * t354, t357, fma(t18, t223, fma(t69, t221, t219)));
-    let t368 = t365 * fma(-t358 * t360, t363, t32_f);
-    let t33_f = fma(-t347 * t355, t355, fma(t24, t300, fma(t92, t299, t298)));
-    let t369 = fma(-t364 * t366, t366, fma(-t358 * t361, t361, t33_f));
-    let t370 = 1.0 / t369;
-    let t34_f = fma(-t347 * t355, t356, fma(t24, t265, fma(t92, t263, t261)));
-    let t371 = t370 * fma(-t364 * t366, t367, fma(-t358 * t361, t362, t34_f));
-    let t35_f = fma(-t347 * t355, t357, fma(t24, t223, fma(t92, t221, t219)));
-    let t372 = t370 * fma(-t364 * t366, t368, fma(-t358 * t361, t363, t35_f));
-    let t36_f = fma(-t347 * t356, t356, fma(t115, t264, fma(t26, t262, t23 * t260)));
-    let t373 = fma(
-        -t369 * t371,
-        t371,
-        fma(-t364 * t367, t367, fma(-t358 * t362, t362, t36_f)),
+    let t360 = 1.0 / t359;
+    let t361 = t360 * fma(-t347 * t354, t355, fma(t47, t331, t330));
+    let t362 = t360 * fma(-t347 * t354, t356, fma(t47, t299, t298));
+    let t363 = t360 * fma(-t347 * t354, t357, fma(t47, t263, t261));
+    let t364 = t360 * fma(-t347 * t354, t358, fma(t47, t221, t219));
+    let t29_f = fma(-t347 * t355, t355, fma(t18, t332, fma(t69, t331, t330)));
+    let t365 = fma(-t359 * t361, t361, t29_f);
+    let t366 = 1.0 / t365;
+    let t30_f = fma(-t347 * t355, t356, fma(t18, t300, fma(t69, t299, t298)));
+    let t367 = t366 * fma(-t359 * t361, t362, t30_f);
+    let t31_f = fma(-t347 * t355, t357, fma(t18, t265, fma(t69, t263, t261)));
+    let t368 = t366 * fma(-t359 * t361, t363, t31_f);
+    let t32_f = fma(-t347 * t355, t358, fma(t18, t223, fma(t69, t221, t219)));
+    let t369 = t366 * fma(-t359 * t361, t364, t32_f);
+    let t33_f = fma(-t347 * t356, t356, fma(t24, t300, fma(t92, t299, t298)));
+    let t370 = fma(-t365 * t367, t367, fma(-t359 * t362, t362, t33_f));
+    let t371 = 1.0 / t370;
+    let t34_f = fma(-t347 * t356, t357, fma(t24, t265, fma(t92, t263, t261)));
+    let t372 = t371 * fma(-t365 * t367, t368, fma(-t359 * t362, t363, t34_f));
+    let t35_f = fma(-t347 * t356, t358, fma(t24, t223, fma(t92, t221, t219)));
+    let t373 = t371 * fma(-t365 * t367, t369, fma(-t359 * t362, t364, t35_f));
+    let t36_f = fma(-t347 * t357, t357, fma(t115, t264, fma(t26, t262, t23 * t260)));
+    let t374 = fma(
+        -t370 * t372,
+        t372,
+        fma(-t365 * t368, t368, fma(-t359 * t363, t363, t36_f)),
     );
-    let t374 = 1.0 / t373;
-    let t37_f = fma(-t347 * t356, t357, fma(t115, t222, fma(t26, t220, t23 * t218)));
-    let t375 = t374
+    let t375 = 1.0 / t374;
+    let t37_f = fma(-t347 * t357, t358, fma(t115, t222, fma(t26, t220, t23 * t218)));
+    let t376 = t375
         * fma(
-            -t369 * t371,
-            t372,
-            fma(-t364 * t367, t368, fma(-t358 * t362, t363, t37_f)),
+            -t370 * t372,
+            t373,
+            fma(-t365 * t368, t369, fma(-t359 * t363, t364, t37_f)),
         );
     let t38_f = fma(
-        -t358 * t363,
-        t363,
-        fma(-t347 * t357, t357, fma(p.m6, t9 + t10, p.i6xx)),
+        -t359 * t364,
+        t364,
+        fma(-t347 * t358, t358, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t376 = 1.0
+    let t377 = 1.0
         / fma(
-            -t373 * t375,
-            t375,
-            fma(-t369 * t372, t372, fma(-t364 * t368, t368, t38_f)),
+            -t374 * t376,
+            t376,
+            fma(-t370 * t373, t373, fma(-t365 * t369, t369, t38_f)),
         );
-    let t377 = -t353;
-    let t378 = fma(-t360, t377, -t354);
-    let t379 = -t360;
-    let t380 = fma(-t366, t378, fma(-t361, t377, -t355));
-    let t381 = fma(-t366, t379, -t361);
-    let t382 = -t366;
-    let t383 = fma(-t371, t380, fma(-t367, t378, fma(-t362, t377, -t356)));
-    let t384 = fma(-t371, t381, fma(-t367, t379, -t362));
-    let t385 = fma(-t371, t382, -t367);
-    let t386 = -t371;
-    let t39_f = fma(-t372, t380, fma(-t368, t378, fma(-t363, t377, -t357)));
-    let t387 = fma(-t375, t383, t39_f);
-    let t388 = fma(-t375, t384, fma(-t372, t381, fma(-t368, t379, -t363)));
-    let t389 = fma(-t375, t385, fma(-t372, t382, -t368));
-    let t390 = fma(-t375, t386, -t372);
-    let t391 = -t375;
+    let t378 = -t354;
+    let t379 = fma(-t361, t378, -t355);
+    let t380 = -t361;
+    let t381 = fma(-t367, t379, fma(-t362, t378, -t356));
+    let t382 = fma(-t367, t380, -t362);
+    let t383 = -t367;
+    let t384 = fma(-t372, t381, fma(-t368, t379, fma(-t363, t378, -t357)));
+    let t385 = fma(-t372, t382, fma(-t368, t380, -t363));
+    let t386 = fma(-t372, t383, -t368);
+    let t387 = -t372;
+    let t39_f = fma(-t373, t381, fma(-t369, t379, fma(-t364, t378, -t358)));
+    let t388 = fma(-t376, t384, t39_f);
+    let t389 = fma(-t376, t385, fma(-t373, t382, fma(-t369, t380, -t364)));
+    let t390 = fma(-t376, t386, fma(-t373, t383, -t369));
+    let t391 = fma(-t376, t387, -t373);
+    let t392 = -t376;
     let t40_f = fma(
-        t374 * t383,
-        t384,
-        fma(t370 * t380, t381, fma(t365 * t378, t379, t359 * t377)),
+        t375 * t384,
+        t385,
+        fma(t371 * t381, t382, fma(t366 * t379, t380, t360 * t378)),
     );
-    let t392 = fma(t376 * t387, t388, t40_f);
-    let t393 = fma(
-        t376 * t387,
-        t389,
-        fma(t374 * t383, t385, fma(t370 * t380, t382, t365 * t378)),
+    let t393 = fma(t377 * t388, t389, t40_f);
+    let t394 = fma(
+        t377 * t388,
+        t390,
+        fma(t375 * t384, t386, fma(t371 * t381, t383, t366 * t379)),
     );
-    let t394 = fma(t376 * t387, t390, fma(t374 * t383, t386, t370 * t380));
-    let t395 = fma(t376 * t387, t391, t374 * t383);
-    let t396 = t376 * t387;
-    let t397 = fma(
-        t376 * t388,
-        t389,
-        fma(t374 * t384, t385, fma(t370 * t381, t382, t365 * t379)),
+    let t395 = fma(t377 * t388, t391, fma(t375 * t384, t387, t371 * t381));
+    let t396 = fma(t377 * t388, t392, t375 * t384);
+    let t397 = t377 * t388;
+    let t398 = fma(
+        t377 * t389,
+        t390,
+        fma(t375 * t385, t386, fma(t371 * t382, t383, t366 * t380)),
     );
-    let t398 = fma(t376 * t388, t390, fma(t374 * t384, t386, t370 * t381));
-    let t399 = fma(t376 * t388, t391, t374 * t384);
-    let t400 = t376 * t388;
-    let t401 = fma(t376 * t389, t390, fma(t374 * t385, t386, t370 * t382));
-    let t402 = fma(t376 * t389, t391, t374 * t385);
-    let t403 = t376 * t389;
-    let t404 = fma(t376 * t390, t391, t374 * t386);
-    let t405 = t376 * t390;
-    let t406 = t376 * t391;
-    let t407 = fma(
+    let t399 = fma(t377 * t389, t391, fma(t375 * t385, t387, t371 * t382));
+    let t400 = fma(t377 * t389, t392, t375 * t385);
+    let t401 = t377 * t389;
+    let t402 = fma(t377 * t390, t391, fma(t375 * t386, t387, t371 * t383));
+    let t403 = fma(t377 * t390, t392, t375 * t386);
+    let t404 = t377 * t390;
+    let t405 = fma(t377 * t391, t392, t375 * t387);
+    let t406 = t377 * t391;
+    let t407 = t377 * t392;
+    let t408 = fma(
         0.5,
         fma(
             2.0 * p.m1,
@@ -2745,27 +2771,27 @@ pub fn state_matrices(
                     + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
         ),
         p.damping1,
-    );
-    let t408 = fma(-t353, t407, fma(-0.5, t345, 0.5 * t344));
-    let t409 = fma(-t360, t408, fma(-t354, t407, fma(-0.5, t336, 0.5 * t334)));
-    let t410 = fma(
-        -t366,
-        t409,
-        fma(-t361, t408, fma(-t355, t407, fma(-0.5, t305, 0.5 * t302))),
+    ) + p.friction1 / fma(dq1, dq1, t352).sqrt();
+    let t409 = fma(-t354, t408, fma(-0.5, t345, 0.5 * t344));
+    let t410 = fma(-t361, t409, fma(-t355, t408, fma(-0.5, t336, 0.5 * t334)));
+    let t411 = fma(
+        -t367,
+        t410,
+        fma(-t362, t409, fma(-t356, t408, fma(-0.5, t305, 0.5 * t302))),
     );
     let t41_f = fma(
-        -t367,
-        t409,
-        fma(-t362, t408, fma(-t356, t407, fma(-0.5, t271, 0.5 * t267))),
+        -t368,
+        t410,
+        fma(-t363, t409, fma(-t357, t408, fma(-0.5, t271, 0.5 * t267))),
     );
-    let t411 = fma(-t371, t410, t41_f);
-    let t42_f = fma(-t368, t409, fma(-t363, t408, fma(-t357, t407, t241)));
-    let t412 = t376 * fma(-t375, t411, fma(-t372, t410, t42_f));
-    let t413 = fma(-t375, t412, t374 * t411);
-    let t414 = fma(-t372, t412, fma(-t371, t413, t370 * t410));
-    let t415 = fma(-t368, t412, fma(-t367, t413, fma(-t366, t414, t365 * t409)));
-    let t43_f = fma(-t362, t413, fma(-t361, t414, fma(-t360, t415, t359 * t408)));
-    let t416 = fma(-t363, t412, t43_f);
+    let t412 = fma(-t372, t411, t41_f);
+    let t42_f = fma(-t369, t410, fma(-t364, t409, fma(-t358, t408, t241)));
+    let t413 = t377 * fma(-t376, t412, fma(-t373, t411, t42_f));
+    let t414 = fma(-t376, t413, t375 * t412);
+    let t415 = fma(-t373, t413, fma(-t372, t414, t371 * t411));
+    let t416 = fma(-t369, t413, fma(-t368, t414, fma(-t367, t415, t366 * t410)));
+    let t43_f = fma(-t363, t414, fma(-t362, t415, fma(-t361, t416, t360 * t409)));
+    let t417 = fma(-t364, t413, t43_f);
     let t44_f = fma(
         t47,
         fma(-0.5, t343, 0.5 * t342),
@@ -2784,87 +2810,100 @@ pub fn state_matrices(
                         ),
                 ),
         ),
-    );
-    let t417 = fma(-t346, t353, t44_f);
-    let t45_f = fma(-t346, t354, fma(t47, t339, fma(t52, t332, t338 + t348)));
-    let t418 = fma(-t360, t417, t45_f);
-    let t46_f = fma(-t346, t355, fma(t47, t311, fma(t52, t300, t310 + t349)));
-    let t419 = fma(-t366, t418, fma(-t361, t417, t46_f));
+    ) + p.friction2 / fma(dq2, dq2, t352).sqrt();
+    let t418 = fma(-t346, t354, t44_f);
+    let t45_f = fma(-t346, t355, fma(t47, t339, fma(t52, t332, t338 + t348)));
+    let t419 = fma(-t361, t418, t45_f);
+    let t46_f = fma(-t346, t356, fma(t47, t311, fma(t52, t300, t310 + t349)));
+    let t420 = fma(-t367, t419, fma(-t362, t418, t46_f));
     let t47_f = fma(t47, t279, fma(t52, t265, fma(t51, t264, t278 + t350)));
-    let t48_f = fma(-t367, t418, fma(-t362, t417, fma(-t346, t356, t47_f)));
-    let t420 = fma(-t371, t419, t48_f);
+    let t48_f = fma(-t368, t419, fma(-t363, t418, fma(-t346, t357, t47_f)));
+    let t421 = fma(-t372, t420, t48_f);
     let t49_f = fma(t47, t242, fma(t52, t223, fma(t51, t222, t240 + t351)));
-    let t50_f = fma(-t368, t418, fma(-t363, t417, fma(-t346, t357, t49_f)));
-    let t421 = t376 * fma(-t375, t420, fma(-t372, t419, t50_f));
-    let t422 = fma(-t375, t421, t374 * t420);
-    let t423 = fma(-t372, t421, fma(-t371, t422, t370 * t419));
-    let t424 = fma(-t368, t421, fma(-t367, t422, fma(-t366, t423, t365 * t418)));
-    let t51_f = fma(-t362, t422, fma(-t361, t423, fma(-t360, t424, t359 * t417)));
-    let t425 = fma(-t363, t421, t51_f);
+    let t50_f = fma(-t369, t419, fma(-t364, t418, fma(-t346, t358, t49_f)));
+    let t422 = t377 * fma(-t376, t421, fma(-t373, t420, t50_f));
+    let t423 = fma(-t376, t422, t375 * t421);
+    let t424 = fma(-t373, t422, fma(-t372, t423, t371 * t420));
+    let t425 = fma(-t369, t422, fma(-t368, t423, fma(-t367, t424, t366 * t419)));
+    let t51_f = fma(-t363, t423, fma(-t362, t424, fma(-t361, t425, t360 * t418)));
+    let t426 = fma(-t364, t422, t51_f);
     let t52_f = fma(0.5, t333, fma(-t75, t314, fma(t73, t316, t50 * t317)));
-    let t426 = fma(
+    let t427 = fma(
         -t337,
-        t353,
+        t354,
         fma(t47, fma(t73, t313, fma(0.5, t329, 0.5 * t323)), fma(0.5, t335, t52_f)),
     );
     let t53_f = fma(t69, t339, fma(t75, t332, fma(t73, t331, p.damping3 + t338 + t348)));
-    let t427 = fma(
-        -t360,
-        t426,
-        fma(-t337, t354, fma(t18, fma(-0.5, -t327, 0.5 * (-t321)), t53_f)),
+    let t428 = fma(
+        -t361,
+        t427,
+        fma(
+            -t337,
+            t355,
+            fma(t18, fma(-0.5, -t327, 0.5 * (-t321)), t53_f)
+                + p.friction3 / fma(dq3, dq3, t352).sqrt(),
+        ),
     );
     let t54_f = fma(t69, t311, fma(t75, t300, fma(t73, t299, t310 + t349)));
-    let t55_f = fma(-t361, t426, fma(-t337, t355, fma(t18, t312, t54_f)));
-    let t428 = fma(-t366, t427, t55_f);
+    let t55_f = fma(-t362, t427, fma(-t337, t356, fma(t18, t312, t54_f)));
+    let t429 = fma(-t367, t428, t55_f);
     let t56_f = fma(t75, t265, fma(t74, t264, fma(t73, t263, t278 + t350)));
-    let t57_f = fma(-t337, t356, fma(t18, t280, fma(t69, t279, t56_f)));
-    let t429 = fma(-t371, t428, fma(-t367, t427, fma(-t362, t426, t57_f)));
+    let t57_f = fma(-t337, t357, fma(t18, t280, fma(t69, t279, t56_f)));
+    let t430 = fma(-t372, t429, fma(-t368, t428, fma(-t363, t427, t57_f)));
     let t58_f = fma(t75, t223, fma(t74, t222, fma(t73, t221, t240 + t351)));
-    let t59_f = fma(-t337, t357, fma(t18, t243, fma(t69, t242, t58_f)));
-    let t60_f = fma(-t372, t428, fma(-t368, t427, fma(-t363, t426, t59_f)));
-    let t430 = t376 * fma(-t375, t429, t60_f);
-    let t431 = fma(-t375, t430, t374 * t429);
-    let t432 = fma(-t372, t430, fma(-t371, t431, t370 * t428));
-    let t433 = fma(-t368, t430, fma(-t367, t431, fma(-t366, t432, t365 * t427)));
-    let t61_f = fma(-t362, t431, fma(-t361, t432, fma(-t360, t433, t359 * t426)));
-    let t434 = fma(-t363, t430, t61_f);
-    let t435 = fma(-t308, t353, fma(t47, t309, t307));
+    let t59_f = fma(-t337, t358, fma(t18, t243, fma(t69, t242, t58_f)));
+    let t60_f = fma(-t373, t429, fma(-t369, t428, fma(-t364, t427, t59_f)));
+    let t431 = t377 * fma(-t376, t430, t60_f);
+    let t432 = fma(-t376, t431, t375 * t430);
+    let t433 = fma(-t373, t431, fma(-t372, t432, t371 * t429));
+    let t434 = fma(-t369, t431, fma(-t368, t432, fma(-t367, t433, t366 * t428)));
+    let t61_f = fma(-t363, t432, fma(-t362, t433, fma(-t361, t434, t360 * t427)));
+    let t435 = fma(-t364, t431, t61_f);
+    let t436 = fma(-t308, t354, fma(t47, t309, t307));
     let t62_f = fma(
         -t308,
-        t354,
+        t355,
         fma(
             t18,
             fma(0.5, t306, fma(0.5, t303, fma(t50, t283, t98 * t281))),
             fma(t69, t309, t307),
         ),
     );
-    let t436 = fma(-t360, t435, t62_f);
+    let t437 = fma(-t361, t436, t62_f);
     let t63_f = fma(t92, t311, fma(t98, t300, fma(t96, t299, p.damping4 + t310 + t349)));
-    let t64_f = fma(-t361, t435, fma(-t308, t355, fma(t24, t312, t63_f)));
-    let t437 = fma(-t366, t436, t64_f);
-    let t65_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t350)));
-    let t66_f = fma(-t308, t356, fma(t24, t280, fma(t92, t279, t65_f)));
-    let t438 = fma(-t371, t437, fma(-t367, t436, fma(-t362, t435, t66_f)));
-    let t67_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t351)));
-    let t68_f = fma(-t308, t357, fma(t24, t243, fma(t92, t242, t67_f)));
-    let t69_f = fma(-t372, t437, fma(-t368, t436, fma(-t363, t435, t68_f)));
-    let t439 = t376 * fma(-t375, t438, t69_f);
-    let t440 = fma(-t375, t439, t374 * t438);
-    let t441 = fma(-t372, t439, fma(-t371, t440, t370 * t437));
-    let t442 = fma(-t368, t439, fma(-t367, t440, fma(-t366, t441, t365 * t436)));
-    let t70_f = fma(-t362, t440, fma(-t361, t441, fma(-t360, t442, t359 * t435)));
-    let t443 = fma(-t363, t439, t70_f);
-    let t444 = fma(-t275, t353, fma(t47, t276, t274));
-    let t71_f = fma(-t275, t354, fma(t18, t277, fma(t69, t276, t274)));
-    let t445 = fma(-t360, t444, t71_f);
-    let t72_f = fma(-t275, t355, fma(t24, t277, fma(t92, t276, t274)));
-    let t446 = fma(-t366, t445, fma(-t361, t444, t72_f));
-    let t73_f = fma(
+    let t64_f = fma(
         -t362,
-        t444,
+        t436,
+        fma(
+            -t308,
+            t356,
+            fma(t24, t312, t63_f) + p.friction4 / fma(dq4, dq4, t352).sqrt(),
+        ),
+    );
+    let t438 = fma(-t367, t437, t64_f);
+    let t65_f = fma(t98, t265, fma(t97, t264, fma(t96, t263, t278 + t350)));
+    let t66_f = fma(-t308, t357, fma(t24, t280, fma(t92, t279, t65_f)));
+    let t439 = fma(-t372, t438, fma(-t368, t437, fma(-t363, t436, t66_f)));
+    let t67_f = fma(t98, t223, fma(t97, t222, fma(t96, t221, t240 + t351)));
+    let t68_f = fma(-t308, t358, fma(t24, t243, fma(t92, t242, t67_f)));
+    let t69_f = fma(-t373, t438, fma(-t369, t437, fma(-t364, t436, t68_f)));
+    let t440 = t377 * fma(-t376, t439, t69_f);
+    let t441 = fma(-t376, t440, t375 * t439);
+    let t442 = fma(-t373, t440, fma(-t372, t441, t371 * t438));
+    let t443 = fma(-t369, t440, fma(-t368, t441, fma(-t367, t442, t366 * t437)));
+    let t70_f = fma(-t363, t441, fma(-t362, t442, fma(-t361, t443, t360 * t436)));
+    let t444 = fma(-t364, t440, t70_f);
+    let t445 = fma(-t275, t354, fma(t47, t276, t274));
+    let t71_f = fma(-t275, t355, fma(t18, t277, fma(t69, t276, t274)));
+    let t446 = fma(-t361, t445, t71_f);
+    let t72_f = fma(-t275, t356, fma(t24, t277, fma(t92, t276, t274)));
+    let t447 = fma(-t367, t446, fma(-t362, t445, t72_f));
+    let t73_f = fma(
+        -t363,
+        t445,
         fma(
             -t275,
-            t356,
+            t357,
             fma(
                 dq6,
                 fma(
@@ -2873,10 +2912,10 @@ pub fn state_matrices(
                     0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
                 ),
                 p.damping5,
-            ),
+            ) + p.friction5 / fma(dq5, dq5, t352).sqrt(),
         ),
     );
-    let t447 = fma(-t371, t446, fma(-t367, t445, t73_f));
+    let t448 = fma(-t372, t447, fma(-t368, t446, t73_f));
     let t74_f = fma(t122, t221, fma(t121, t220, fma(t120, t219, t119 * t218)));
     let t75_f = fma(
         t23,
@@ -2885,55 +2924,63 @@ pub fn state_matrices(
     );
     let t76_f = fma(
         -t275,
-        t357,
+        t358,
         fma(t115, fma(-0.5, t234, 0.5 * t228), fma(t26, t241, t75_f)),
     );
-    let t77_f = fma(-t372, t446, fma(-t368, t445, fma(-t363, t444, t76_f)));
-    let t448 = t376 * fma(-t375, t447, t77_f);
-    let t449 = fma(-t375, t448, t374 * t447);
-    let t450 = fma(-t372, t448, fma(-t371, t449, t370 * t446));
-    let t451 = fma(-t368, t448, fma(-t367, t449, fma(-t366, t450, t365 * t445)));
-    let t78_f = fma(-t362, t449, fma(-t361, t450, fma(-t360, t451, t359 * t444)));
-    let t452 = fma(-t363, t448, t78_f);
-    let t453 = fma(-t237, t353, fma(t47, t238, t236));
-    let t79_f = fma(-t237, t354, fma(t18, t239, fma(t69, t238, t236)));
-    let t454 = fma(-t360, t453, t79_f);
-    let t80_f = fma(-t237, t355, fma(t24, t239, fma(t92, t238, t236)));
-    let t455 = fma(-t366, t454, fma(-t361, t453, t80_f));
+    let t77_f = fma(-t373, t447, fma(-t369, t446, fma(-t364, t445, t76_f)));
+    let t449 = t377 * fma(-t376, t448, t77_f);
+    let t450 = fma(-t376, t449, t375 * t448);
+    let t451 = fma(-t373, t449, fma(-t372, t450, t371 * t447));
+    let t452 = fma(-t369, t449, fma(-t368, t450, fma(-t367, t451, t366 * t446)));
+    let t78_f = fma(-t363, t450, fma(-t362, t451, fma(-t361, t452, t360 * t445)));
+    let t453 = fma(-t364, t449, t78_f);
+    let t454 = fma(-t237, t354, fma(t47, t238, t236));
+    let t79_f = fma(-t237, t355, fma(t18, t239, fma(t69, t238, t236)));
+    let t455 = fma(-t361, t454, t79_f);
+    let t80_f = fma(-t237, t356, fma(t24, t239, fma(t92, t238, t236)));
+    let t456 = fma(-t367, t455, fma(-t362, t454, t80_f));
     let t81_f = fma(t171, t188, fma(t168, t193, fma(t167, t192, t166 * t191)));
     let t82_f = fma(0.5, t228, fma(t168, t187, fma(-t166, t189, p.m6 * t170)));
     let t83_f = fma(
         -t237,
-        t356,
+        t357,
         fma(
             t115,
             fma(0.5, t234, t82_f),
             fma(t26, t237, t23 * fma(0.5, t230, fma(0.5, t224, fma(-t170, t189, t81_f)))),
         ),
     );
-    let t456 = fma(-t371, t455, fma(-t367, t454, fma(-t362, t453, t83_f)));
-    let t84_f = fma(-t368, t454, fma(-t363, t453, fma(-t237, t357, p.damping6)));
-    let t457 = t376 * fma(-t375, t456, fma(-t372, t455, t84_f));
-    let t458 = fma(-t375, t457, t374 * t456);
-    let t459 = fma(-t372, t457, fma(-t371, t458, t370 * t455));
-    let t460 = fma(-t368, t457, fma(-t367, t458, fma(-t366, t459, t365 * t454)));
-    let t85_f = fma(-t362, t458, fma(-t361, t459, fma(-t360, t460, t359 * t453)));
-    let t461 = fma(-t363, t457, t85_f);
-    let t86_f = fma(-t355, t414, fma(-t354, t415, fma(-t353, t416, t352 * t407)));
-    let t87_f = fma(-t355, t423, fma(-t354, t424, fma(-t353, t425, t346 * t352)));
-    let t88_f = fma(-t355, t432, fma(-t354, t433, fma(-t353, t434, t337 * t352)));
-    let t89_f = fma(-t355, t441, fma(-t354, t442, fma(-t353, t443, t308 * t352)));
-    let t90_f = fma(-t355, t450, fma(-t354, t451, fma(-t353, t452, t275 * t352)));
-    let t91_f = fma(-t355, t459, fma(-t354, t460, fma(-t353, t461, t237 * t352)));
+    let t457 = fma(-t372, t456, fma(-t368, t455, fma(-t363, t454, t83_f)));
+    let t84_f = fma(
+        -t369,
+        t455,
+        fma(
+            -t364,
+            t454,
+            fma(-t237, t358, p.damping6 + p.friction6 / fma(dq6, dq6, t352).sqrt()),
+        ),
+    );
+    let t458 = t377 * fma(-t376, t457, fma(-t373, t456, t84_f));
+    let t459 = fma(-t376, t458, t375 * t457);
+    let t460 = fma(-t373, t458, fma(-t372, t459, t371 * t456));
+    let t461 = fma(-t369, t458, fma(-t368, t459, fma(-t367, t460, t366 * t455)));
+    let t85_f = fma(-t363, t459, fma(-t362, t460, fma(-t361, t461, t360 * t454)));
+    let t462 = fma(-t364, t458, t85_f);
+    let t86_f = fma(-t356, t415, fma(-t355, t416, fma(-t354, t417, t353 * t408)));
+    let t87_f = fma(-t356, t424, fma(-t355, t425, fma(-t354, t426, t346 * t353)));
+    let t88_f = fma(-t356, t433, fma(-t355, t434, fma(-t354, t435, t337 * t353)));
+    let t89_f = fma(-t356, t442, fma(-t355, t443, fma(-t354, t444, t308 * t353)));
+    let t90_f = fma(-t356, t451, fma(-t355, t452, fma(-t354, t453, t275 * t353)));
+    let t91_f = fma(-t356, t460, fma(-t355, t461, fma(-t354, t462, t237 * t353)));
     let t92_f = fma(
-        t370 * t380,
-        t380,
-        fma(t365 * t378, t378, fma(t359 * t377, t377, t352)),
+        t371 * t381,
+        t381,
+        fma(t366 * t379, t379, fma(t360 * t378, t378, t353)),
     );
     let t93_f = fma(
-        t374 * t384,
-        t384,
-        fma(t370 * t381, t381, fma(t365 * t379, t379, t359)),
+        t375 * t385,
+        t385,
+        fma(t371 * t382, t382, fma(t366 * t380, t380, t360)),
     );
     (
         [
@@ -2950,18 +2997,18 @@ pub fn state_matrices(
                 0.0,
                 0.0,
                 0.0,
-                -fma(-t357, t412, fma(-t356, t413, t86_f)),
-                -fma(-t357, t421, fma(-t356, t422, t87_f)),
-                -fma(-t357, t430, fma(-t356, t431, t88_f)),
-                -fma(-t357, t439, fma(-t356, t440, t89_f)),
-                -fma(-t357, t448, fma(-t356, t449, t90_f)),
-                -fma(-t357, t457, fma(-t356, t458, t91_f)),
+                -fma(-t358, t413, fma(-t357, t414, t86_f)),
+                -fma(-t358, t422, fma(-t357, t423, t87_f)),
+                -fma(-t358, t431, fma(-t357, t432, t88_f)),
+                -fma(-t358, t440, fma(-t357, t441, t89_f)),
+                -fma(-t358, t449, fma(-t357, t450, t90_f)),
+                -fma(-t358, t458, fma(-t357, t459, t91_f)),
             ],
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t417, -t426, -t435, -t444, -t453, -t462],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t416, -t425, -t434, -t443, -t452, -t461],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t415, -t424, -t433, -t442, -t451, -t460],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t414, -t423, -t432, -t441, -t450, -t459],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t413, -t422, -t431, -t440, -t449, -t458],
-            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -t412, -t421, -t430, -t439, -t448, -t457],
         ],
         [
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -2971,36 +3018,36 @@ pub fn state_matrices(
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [
-                fma(t376 * t387, t387, fma(t374 * t383, t383, t92_f)),
-                t392,
+                fma(t377 * t388, t388, fma(t375 * t384, t384, t92_f)),
                 t393,
                 t394,
                 t395,
                 t396,
-            ],
-            [t392, fma(t376 * t388, t388, t93_f), t397, t398, t399, t400],
-            [
-                t393,
                 t397,
-                fma(
-                    t376 * t389,
-                    t389,
-                    fma(t374 * t385, t385, fma(t370 * t382, t382, t365)),
-                ),
-                t401,
-                t402,
-                t403,
             ],
+            [t393, fma(t377 * t389, t389, t93_f), t398, t399, t400, t401],
             [
                 t394,
                 t398,
-                t401,
-                fma(t376 * t390, t390, fma(t374 * t386, t386, t370)),
+                fma(
+                    t377 * t390,
+                    t390,
+                    fma(t375 * t386, t386, fma(t371 * t383, t383, t366)),
+                ),
+                t402,
+                t403,
                 t404,
-                t405,
             ],
-            [t395, t399, t402, t404, fma(t376 * t391, t391, t374), t406],
-            [t396, t400, t403, t405, t406, t376],
+            [
+                t395,
+                t399,
+                t402,
+                fma(t377 * t391, t391, fma(t375 * t387, t387, t371)),
+                t405,
+                t406,
+            ],
+            [t396, t400, t403, t405, fma(t377 * t392, t392, t375), t407],
+            [t397, t401, t404, t406, t407, t377],
         ],
     )
 }
@@ -3510,59 +3557,60 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t379 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t61), t377 + t378);
     let t380 = t372 + t373;
     let t381 = fma(p.g * p.m6 * t4 * t7, t52, p.g * p.m6 * t5 * t13);
-    let t382 = 1.0 / t362;
-    let t383 = fma(
+    let t382 = p.fw * p.fw;
+    let t383 = 1.0 / t362;
+    let t384 = fma(
         -t66,
         t78 + t332,
         fma(-t73, t78, fma(p.i2yz, t16, p.i2xy * t18)) + t337,
-    ) * t382;
-    let t384 = fma(-t88, t332, t337) * t382;
-    let t385 = fma(-t111, t301, t306) * t382;
-    let t386 = t281 * t382;
-    let t387 = t239 * t382;
-    let t388 = fma(
-        -t362 * t383,
-        t383,
+    ) * t383;
+    let t385 = fma(-t88, t332, t337) * t383;
+    let t386 = fma(-t111, t301, t306) * t383;
+    let t387 = t281 * t383;
+    let t388 = t239 * t383;
+    let t389 = fma(
+        -t362 * t384,
+        t384,
         fma(
             t66,
             fma(t66, p.m2 + t330, t357),
             fma(t66, t357, fma(-p.c2y, t78, p.i2yy + t80) + t336),
         ),
     );
-    let t389 = 1.0 / t388;
-    let t390 = t389 * fma(-t362 * t383, t384, fma(t66, t348, t347));
-    let t391 = t389 * fma(-t362 * t383, t385, fma(t66, t317, t316));
-    let t392 = t389 * fma(-t362 * t383, t386, fma(t66, t282, t280));
-    let t393 = t389 * fma(-t362 * t383, t387, fma(t66, t240, t238));
-    let t26_f = fma(-t362 * t384, t384, fma(t23, t349, fma(t88, t348, t347)));
-    let t394 = fma(-t388 * t390, t390, t26_f);
-    let t395 = 1.0 / t394;
-    let t27_f = fma(-t362 * t384, t385, fma(t23, t318, fma(t88, t317, t316)));
-    let t396 = t395 * fma(-t388 * t390, t391, t27_f);
-    let t28_f = fma(-t362 * t384, t386, fma(t23, t284, fma(t88, t282, t280)));
-    let t397 = t395 * fma(-t388 * t390, t392, t28_f);
-    let t29_f = fma(-t362 * t384, t387, fma(t23, t242, fma(t88, t240, t238)));
-    let t398 = t395 * fma(-t388 * t390, t393, t29_f);
-    let t30_f = fma(-t362 * t385, t385, fma(t29, t318, fma(t111, t317, t316)));
-    let t399 = fma(-t394 * t396, t396, fma(-t388 * t391, t391, t30_f));
-    let t400 = 1.0 / t399;
-    let t31_f = fma(-t362 * t385, t386, fma(t29, t284, fma(t111, t282, t280)));
-    let t401 = t400 * fma(-t394 * t396, t397, fma(-t388 * t391, t392, t31_f));
-    let t32_f = fma(-t362 * t385, t387, fma(t29, t242, fma(t111, t240, t238)));
-    let t402 = t400 * fma(-t394 * t396, t398, fma(-t388 * t391, t393, t32_f));
-    let t33_f = fma(-t362 * t386, t386, fma(t134, t283, fma(t31, t281, t28 * t279)));
-    let t403 = fma(
-        -t399 * t401,
-        t401,
-        fma(-t394 * t397, t397, fma(-t388 * t392, t392, t33_f)),
+    let t390 = 1.0 / t389;
+    let t391 = t390 * fma(-t362 * t384, t385, fma(t66, t348, t347));
+    let t392 = t390 * fma(-t362 * t384, t386, fma(t66, t317, t316));
+    let t393 = t390 * fma(-t362 * t384, t387, fma(t66, t282, t280));
+    let t394 = t390 * fma(-t362 * t384, t388, fma(t66, t240, t238));
+    let t26_f = fma(-t362 * t385, t385, fma(t23, t349, fma(t88, t348, t347)));
+    let t395 = fma(-t389 * t391, t391, t26_f);
+    let t396 = 1.0 / t395;
+    let t27_f = fma(-t362 * t385, t386, fma(t23, t318, fma(t88, t317, t316)));
+    let t397 = t396 * fma(-t389 * t391, t392, t27_f);
+    let t28_f = fma(-t362 * t385, t387, fma(t23, t284, fma(t88, t282, t280)));
+    let t398 = t396 * fma(-t389 * t391, t393, t28_f);
+    let t29_f = fma(-t362 * t385, t388, fma(t23, t242, fma(t88, t240, t238)));
+    let t399 = t396 * fma(-t389 * t391, t394, t29_f);
+    let t30_f = fma(-t362 * t386, t386, fma(t29, t318, fma(t111, t317, t316)));
+    let t400 = fma(-t395 * t397, t397, fma(-t389 * t392, t392, t30_f));
+    let t401 = 1.0 / t400;
+    let t31_f = fma(-t362 * t386, t387, fma(t29, t284, fma(t111, t282, t280)));
+    let t402 = t401 * fma(-t395 * t397, t398, fma(-t389 * t392, t393, t31_f));
+    let t32_f = fma(-t362 * t386, t388, fma(t29, t242, fma(t111, t240, t238)));
+    let t403 = t401 * fma(-t395 * t397, t399, fma(-t389 * t392, t394, t32_f));
+    let t33_f = fma(-t362 * t387, t387, fma(t134, t283, fma(t31, t281, t28 * t279)));
+    let t404 = fma(
+        -t400 * t402,
+        t402,
+        fma(-t395 * t398, t398, fma(-t389 * t393, t393, t33_f)),
     );
-    let t404 = 1.0 / t403;
-    let t34_f = fma(-t362 * t386, t387, fma(t134, t241, fma(t31, t239, t28 * t237)));
-    let t405 = t404
+    let t405 = 1.0 / t404;
+    let t34_f = fma(-t362 * t387, t388, fma(t134, t241, fma(t31, t239, t28 * t237)));
+    let t406 = t405
         * fma(
-            -t399 * t401,
-            t402,
-            fma(-t394 * t397, t398, fma(-t388 * t392, t393, t34_f)),
+            -t400 * t402,
+            t403,
+            fma(-t395 * t398, t399, fma(-t389 * t393, t394, t34_f)),
         );
     let t35_f = fma(0.5, t351, fma(-t92, t332, fma(t93, t331, t69 * t335)));
     let t36_f = fma(0.5, t320, fma(-t115, t301, fma(t116, t300, t69 * t304)));
@@ -3589,12 +3637,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                                 ) + t275)),
                     ),
                     p.damping1,
-                ),
+                ) + p.friction1 / fma(dq1, dq1, t382).sqrt(),
                 u[0],
             ),
         ),
     );
-    let t406 = fma(
+    let t407 = fma(
         -dq6,
         t256,
         fma(
@@ -3648,14 +3696,14 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                                     ),
                             ),
                     ),
-                ),
+                ) + p.friction2 / fma(dq2, dq2, t382).sqrt(),
                 t40_f,
             ),
         ),
     );
-    let t407 = fma(
-        -t383,
-        t406,
+    let t408 = fma(
+        -t384,
+        t407,
         fma(-dq6, fma(t66, t257, t255), fma(-dq5, fma(t66, t294, t293), t41_f)),
     );
     let t42_f = fma(t88, t355, fma(t94, t349, fma(t92, t348, p.damping3 + t354 + t363)));
@@ -3673,20 +3721,21 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
         fma(
             -dq3,
-            fma(t23, fma(-0.5, -t344, 0.5 * (-t338)), t42_f),
+            fma(t23, fma(-0.5, -t344, 0.5 * (-t338)), t42_f)
+                + p.friction3 / fma(dq3, dq3, t382).sqrt(),
             fma(-dq2, fma(t66, t355, fma(t71, t349, t354 + t363)), t43_f),
         ),
     );
     let t45_f = fma(
-        -t384,
-        t406,
+        -t385,
+        t407,
         fma(
             -dq6,
             fma(t23, t258, fma(t88, t257, t255)),
             fma(-dq5, fma(t23, t295, fma(t88, t294, t293)), t44_f),
         ),
     );
-    let t408 = fma(-t390, t407, t45_f);
+    let t409 = fma(-t391, t408, t45_f);
     let t46_f = fma(t88, t328, fma(t94, t318, fma(t92, t317, t327 + t364)));
     let t47_f = fma(
         t111,
@@ -3704,7 +3753,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     );
     let t49_f = fma(
         -dq4,
-        fma(t29, t329, t47_f),
+        fma(t29, t329, t47_f) + p.friction4 / fma(dq4, dq4, t382).sqrt(),
         fma(
             -dq3,
             fma(t23, t329, t46_f),
@@ -3712,15 +3761,15 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
     );
     let t50_f = fma(
-        -t385,
-        t406,
+        -t386,
+        t407,
         fma(
             -dq6,
             fma(t29, t258, fma(t111, t257, t255)),
             fma(-dq5, fma(t29, t295, fma(t111, t294, t293)), t49_f),
         ),
     );
-    let t409 = fma(-t396, t408, fma(-t391, t407, t50_f));
+    let t410 = fma(-t397, t409, fma(-t392, t408, t50_f));
     let t51_f = fma(t94, t284, fma(t93, t283, fma(t92, t282, t296 + t365)));
     let t52_f = fma(t117, t284, fma(t116, t283, fma(t115, t282, t296 + t365)));
     let t53_f = fma(t190, t207, fma(t187, t212, fma(t186, t211, t185 * t210)));
@@ -3757,7 +3806,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                 0.5 * t8 * fma(2.0 * t8, t63, t9 * t62),
             ),
             p.damping5,
-        ),
+        ) + p.friction5 / fma(dq5, dq5, t382).sqrt(),
         fma(
             -dq4,
             fma(t29, t298, fma(t111, t297, t52_f)),
@@ -3765,11 +3814,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
     );
     let t57_f = fma(
-        -t392,
-        t407,
+        -t393,
+        t408,
         fma(
-            -t386,
-            t406,
+            -t387,
+            t407,
             fma(
                 -dq6,
                 fma(
@@ -3785,11 +3834,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t410 = fma(-t401, t409, fma(-t397, t408, t57_f));
+    let t411 = fma(-t402, t410, fma(-t398, t409, t57_f));
     let t58_f = fma(
-        -t388 * t393,
-        t393,
-        fma(-t362 * t387, t387, fma(p.m6, t14 + t15, p.i6xx)),
+        -t389 * t394,
+        t394,
+        fma(-t362 * t388, t388, fma(p.m6, t14 + t15, p.i6xx)),
     );
     let t59_f = fma(t94, t242, fma(t93, t241, fma(t92, t240, t259 + t366)));
     let t60_f = fma(t117, t242, fma(t116, t241, fma(t115, t240, t259 + t366)));
@@ -3826,11 +3875,11 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         ),
     );
     let t65_f = fma(
-        -t387,
-        t406,
+        -t388,
+        t407,
         fma(
             -dq6,
-            p.damping6,
+            p.damping6 + p.friction6 / fma(dq6, dq6, t382).sqrt(),
             fma(
                 -dq5,
                 fma(t134, fma(-0.5, t253, 0.5 * t247), fma(t31, t260, t62_f)),
@@ -3838,19 +3887,19 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             ),
         ),
     );
-    let t66_f = fma(-t402, t409, fma(-t398, t408, fma(-t393, t407, t65_f)));
-    let t411 = (1.0
+    let t66_f = fma(-t403, t410, fma(-t399, t409, fma(-t394, t408, t65_f)));
+    let t412 = (1.0
         / fma(
-            -t403 * t405,
-            t405,
-            fma(-t399 * t402, t402, fma(-t394 * t398, t398, t58_f)),
-        )) * fma(-t405, t410, t66_f);
-    let t412 = fma(-t405, t411, t404 * t410);
-    let t413 = fma(-t402, t411, fma(-t401, t412, t400 * t409));
-    let t414 = fma(-t398, t411, fma(-t397, t412, fma(-t396, t413, t395 * t408)));
-    let t67_f = fma(-t392, t412, fma(-t391, t413, fma(-t390, t414, t389 * t407)));
-    let t415 = fma(-t393, t411, t67_f);
-    let t68_f = fma(-t385, t413, fma(-t384, t414, fma(-t383, t415, t382 * t406)));
+            -t404 * t406,
+            t406,
+            fma(-t400 * t403, t403, fma(-t395 * t399, t399, t58_f)),
+        )) * fma(-t406, t411, t66_f);
+    let t413 = fma(-t406, t412, t405 * t411);
+    let t414 = fma(-t403, t412, fma(-t402, t413, t401 * t410));
+    let t415 = fma(-t399, t412, fma(-t398, t413, fma(-t397, t414, t396 * t409)));
+    let t67_f = fma(-t393, t413, fma(-t392, t414, fma(-t391, t415, t390 * t408)));
+    let t416 = fma(-t394, t412, t67_f);
+    let t68_f = fma(-t386, t414, fma(-t385, t415, fma(-t384, t416, t383 * t407)));
     [
         dq1,
         dq2,
@@ -3858,12 +3907,12 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
         dq4,
         dq5,
         dq6,
-        fma(-t387, t411, fma(-t386, t412, t68_f)),
+        fma(-t388, t412, fma(-t387, t413, t68_f)),
+        t416,
         t415,
         t414,
         t413,
         t412,
-        t411,
     ]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
@@ -4466,7 +4515,8 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
         fma(t124, t223, fma(t123, t222, t37_f)),
     );
     let t375 = fma(t115, fma(-0.5, t234, 0.5 * t228), fma(t26, t241, t38_f));
-    let t376 = fma(
+    let t376 = p.fw * p.fw;
+    let t377 = fma(
         0.5,
         fma(
             2.0 * p.m1,
@@ -4476,8 +4526,8 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                     + (fma(-2.0 * t100, t113, fma(-2.0 * t93, t102, 2.0 * t114)) + t256)),
         ),
         p.damping1,
-    );
-    let t377 = fma(
+    ) + p.friction1 / fma(dq1, dq1, t376).sqrt();
+    let t378 = fma(
         t47,
         fma(-0.5, t346, 0.5 * t345),
         fma(
@@ -4495,12 +4545,13 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                         ),
                 ),
         ),
-    );
+    ) + p.friction2 / fma(dq2, dq2, t376).sqrt();
     let t39_f = fma(t69, t342, fma(t75, t334, fma(t73, t333, p.damping3 + t340 + t356)));
-    let t378 = fma(t18, fma(-0.5, -t329, 0.5 * (-t323)), t39_f);
+    let t379 = fma(t18, fma(-0.5, -t329, 0.5 * (-t323)), t39_f)
+        + p.friction3 / fma(dq3, dq3, t376).sqrt();
     let t40_f = fma(t92, t313, fma(t98, t301, fma(t96, t300, p.damping4 + t311 + t361)));
-    let t379 = fma(t24, t314, t40_f);
-    let t380 = fma(
+    let t380 = fma(t24, t314, t40_f) + p.friction4 / fma(dq4, dq4, t376).sqrt();
+    let t381 = fma(
         dq6,
         fma(
             0.5 * t8,
@@ -4508,907 +4559,908 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             0.5 * t7 * fma(2.0 * t7, t46, t8 * t45),
         ),
         p.damping5,
-    );
-    let t381 = 1.0 / t351;
-    let t382 = fma(
+    ) + p.friction5 / fma(dq5, dq5, t376).sqrt();
+    let t382 = p.damping6 + p.friction6 / fma(dq6, dq6, t376).sqrt();
+    let t383 = 1.0 / t351;
+    let t384 = fma(
         -t47,
         t59 + t317,
         fma(-t54, t59, fma(p.i2yz, t11, p.i2xy * t13)) + t322,
-    ) * t381;
-    let t383 = fma(-t69, t317, t322) * t381;
-    let t384 = fma(-t92, t284, t289) * t381;
-    let t385 = t262 * t381;
-    let t386 = t220 * t381;
-    let t387 = fma(
-        -t351 * t382,
-        t382,
+    ) * t383;
+    let t385 = fma(-t69, t317, t322) * t383;
+    let t386 = fma(-t92, t284, t289) * t383;
+    let t387 = t262 * t383;
+    let t388 = t220 * t383;
+    let t389 = fma(
+        -t351 * t384,
+        t384,
         fma(
             t47,
             fma(t47, p.m2 + t315, t344),
             fma(t47, t344, fma(-p.c2y, t59, p.i2yy + t61) + t321),
         ),
     );
-    let t388 = 1.0 / t387;
-    let t389 = t388 * fma(-t351 * t382, t383, fma(t47, t333, t332));
-    let t390 = t388 * fma(-t351 * t382, t384, fma(t47, t300, t299));
-    let t391 = t388 * fma(-t351 * t382, t385, fma(t47, t263, t261));
-    let t392 = t388 * fma(-t351 * t382, t386, fma(t47, t221, t219));
-    let t41_f = fma(-t351 * t383, t383, fma(t18, t334, fma(t69, t333, t332)));
-    let t393 = fma(-t387 * t389, t389, t41_f);
-    let t394 = 1.0 / t393;
-    let t42_f = fma(-t351 * t383, t384, fma(t18, t301, fma(t69, t300, t299)));
-    let t395 = t394 * fma(-t387 * t389, t390, t42_f);
-    let t43_f = fma(-t351 * t383, t385, fma(t18, t265, fma(t69, t263, t261)));
-    let t396 = t394 * fma(-t387 * t389, t391, t43_f);
-    let t44_f = fma(-t351 * t383, t386, fma(t18, t223, fma(t69, t221, t219)));
-    let t397 = t394 * fma(-t387 * t389, t392, t44_f);
-    let t45_f = fma(-t351 * t384, t384, fma(t24, t301, fma(t92, t300, t299)));
-    let t398 = fma(-t393 * t395, t395, fma(-t387 * t390, t390, t45_f));
-    let t399 = 1.0 / t398;
-    let t46_f = fma(-t351 * t384, t385, fma(t24, t265, fma(t92, t263, t261)));
-    let t400 = t399 * fma(-t393 * t395, t396, fma(-t387 * t390, t391, t46_f));
-    let t47_f = fma(-t351 * t384, t386, fma(t24, t223, fma(t92, t221, t219)));
-    let t401 = t399 * fma(-t393 * t395, t397, fma(-t387 * t390, t392, t47_f));
-    let t48_f = fma(-t351 * t385, t385, fma(t115, t264, fma(t26, t262, t23 * t260)));
-    let t402 = fma(
-        -t398 * t400,
-        t400,
-        fma(-t393 * t396, t396, fma(-t387 * t391, t391, t48_f)),
+    let t390 = 1.0 / t389;
+    let t391 = t390 * fma(-t351 * t384, t385, fma(t47, t333, t332));
+    let t392 = t390 * fma(-t351 * t384, t386, fma(t47, t300, t299));
+    let t393 = t390 * fma(-t351 * t384, t387, fma(t47, t263, t261));
+    let t394 = t390 * fma(-t351 * t384, t388, fma(t47, t221, t219));
+    let t41_f = fma(-t351 * t385, t385, fma(t18, t334, fma(t69, t333, t332)));
+    let t395 = fma(-t389 * t391, t391, t41_f);
+    let t396 = 1.0 / t395;
+    let t42_f = fma(-t351 * t385, t386, fma(t18, t301, fma(t69, t300, t299)));
+    let t397 = t396 * fma(-t389 * t391, t392, t42_f);
+    let t43_f = fma(-t351 * t385, t387, fma(t18, t265, fma(t69, t263, t261)));
+    let t398 = t396 * fma(-t389 * t391, t393, t43_f);
+    let t44_f = fma(-t351 * t385, t388, fma(t18, t223, fma(t69, t221, t219)));
+    let t399 = t396 * fma(-t389 * t391, t394, t44_f);
+    let t45_f = fma(-t351 * t386, t386, fma(t24, t301, fma(t92, t300, t299)));
+    let t400 = fma(-t395 * t397, t397, fma(-t389 * t392, t392, t45_f));
+    let t401 = 1.0 / t400;
+    let t46_f = fma(-t351 * t386, t387, fma(t24, t265, fma(t92, t263, t261)));
+    let t402 = t401 * fma(-t395 * t397, t398, fma(-t389 * t392, t393, t46_f));
+    let t47_f = fma(-t351 * t386, t388, fma(t24, t223, fma(t92, t221, t219)));
+    let t403 = t401 * fma(-t395 * t397, t399, fma(-t389 * t392, t394, t47_f));
+    let t48_f = fma(-t351 * t387, t387, fma(t115, t264, fma(t26, t262, t23 * t260)));
+    let t404 = fma(
+        -t400 * t402,
+        t402,
+        fma(-t395 * t398, t398, fma(-t389 * t393, t393, t48_f)),
     );
-    let t403 = 1.0 / t402;
-    let t49_f = fma(-t351 * t385, t386, fma(t115, t222, fma(t26, t220, t23 * t218)));
-    let t404 = t403
+    let t405 = 1.0 / t404;
+    let t49_f = fma(-t351 * t387, t388, fma(t115, t222, fma(t26, t220, t23 * t218)));
+    let t406 = t405
         * fma(
-            -t398 * t400,
-            t401,
-            fma(-t393 * t396, t397, fma(-t387 * t391, t392, t49_f)),
+            -t400 * t402,
+            t403,
+            fma(-t395 * t398, t399, fma(-t389 * t393, t394, t49_f)),
         );
     let t50_f = fma(
-        -t387 * t392,
-        t392,
-        fma(-t351 * t386, t386, fma(p.m6, t9 + t10, p.i6xx)),
+        -t389 * t394,
+        t394,
+        fma(-t351 * t388, t388, fma(p.m6, t9 + t10, p.i6xx)),
     );
-    let t405 = 1.0
+    let t407 = 1.0
         / fma(
-            -t402 * t404,
-            t404,
-            fma(-t398 * t401, t401, fma(-t393 * t397, t397, t50_f)),
+            -t404 * t406,
+            t406,
+            fma(-t400 * t403, t403, fma(-t395 * t399, t399, t50_f)),
         );
-    let t406 = 1.0 / p.r_weight[0];
-    let t407 = 1.0 / p.r_weight[1];
-    let t408 = 1.0 / p.r_weight[2];
-    let t409 = 1.0 / p.r_weight[3];
-    let t410 = 1.0 / p.r_weight[4];
-    let t411 = 1.0 / p.r_weight[5];
-    let t412 = fma(-s1_7, t382, s1_8);
-    let t413 = fma(-t389, t412, fma(-s1_7, t383, s1_9));
-    let t414 = fma(-t395, t413, fma(-t390, t412, fma(-s1_7, t384, s1_10)));
-    let t51_f = fma(-t396, t413, fma(-t391, t412, fma(-s1_7, t385, s1_11)));
-    let t415 = fma(-t400, t414, t51_f);
-    let t52_f = fma(-t397, t413, fma(-t392, t412, fma(-s1_7, t386, s1_12)));
-    let t416 = t405 * fma(-t404, t415, fma(-t401, t414, t52_f));
-    let t417 = fma(-t404, t416, t403 * t415);
-    let t418 = fma(-t401, t416, fma(-t400, t417, t399 * t414));
-    let t419 = fma(-t397, t416, fma(-t396, t417, fma(-t395, t418, t394 * t413)));
-    let t53_f = fma(-t391, t417, fma(-t390, t418, fma(-t389, t419, t388 * t412)));
-    let t420 = fma(-t392, t416, t53_f);
-    let t54_f = fma(-t384, t418, fma(-t383, t419, fma(-t382, t420, s1_7 * t381)));
-    let t421 = fma(-t386, t416, fma(-t385, t417, t54_f));
-    let t422 = fma(-s2_7, t382, s2_8);
-    let t423 = fma(-t389, t422, fma(-s2_7, t383, s2_9));
-    let t424 = fma(-t395, t423, fma(-t390, t422, fma(-s2_7, t384, s2_10)));
-    let t55_f = fma(-t396, t423, fma(-t391, t422, fma(-s2_7, t385, s2_11)));
-    let t425 = fma(-t400, t424, t55_f);
-    let t56_f = fma(-t397, t423, fma(-t392, t422, fma(-s2_7, t386, s2_12)));
-    let t426 = t405 * fma(-t404, t425, fma(-t401, t424, t56_f));
-    let t427 = fma(-t404, t426, t403 * t425);
-    let t428 = fma(-t401, t426, fma(-t400, t427, t399 * t424));
-    let t429 = fma(-t397, t426, fma(-t396, t427, fma(-t395, t428, t394 * t423)));
-    let t57_f = fma(-t391, t427, fma(-t390, t428, fma(-t389, t429, t388 * t422)));
-    let t430 = fma(-t392, t426, t57_f);
-    let t58_f = fma(-t384, t428, fma(-t383, t429, fma(-t382, t430, s2_7 * t381)));
-    let t431 = fma(-t386, t426, fma(-t385, t427, t58_f));
-    let t432 = fma(-s3_7, t382, s3_8);
-    let t433 = fma(-t389, t432, fma(-s3_7, t383, s3_9));
-    let t434 = fma(-t395, t433, fma(-t390, t432, fma(-s3_7, t384, s3_10)));
-    let t59_f = fma(-t396, t433, fma(-t391, t432, fma(-s3_7, t385, s3_11)));
-    let t435 = fma(-t400, t434, t59_f);
-    let t60_f = fma(-t397, t433, fma(-t392, t432, fma(-s3_7, t386, s3_12)));
-    let t436 = t405 * fma(-t404, t435, fma(-t401, t434, t60_f));
-    let t437 = fma(-t404, t436, t403 * t435);
-    let t438 = fma(-t401, t436, fma(-t400, t437, t399 * t434));
-    let t439 = fma(-t397, t436, fma(-t396, t437, fma(-t395, t438, t394 * t433)));
-    let t61_f = fma(-t391, t437, fma(-t390, t438, fma(-t389, t439, t388 * t432)));
-    let t440 = fma(-t392, t436, t61_f);
-    let t62_f = fma(-t384, t438, fma(-t383, t439, fma(-t382, t440, s3_7 * t381)));
-    let t441 = fma(-t386, t436, fma(-t385, t437, t62_f));
-    let t442 = fma(-s4_7, t382, s4_8);
-    let t443 = fma(-t389, t442, fma(-s4_7, t383, s4_9));
-    let t444 = fma(-t395, t443, fma(-t390, t442, fma(-s4_7, t384, s4_10)));
-    let t63_f = fma(-t396, t443, fma(-t391, t442, fma(-s4_7, t385, s4_11)));
-    let t445 = fma(-t400, t444, t63_f);
-    let t64_f = fma(-t397, t443, fma(-t392, t442, fma(-s4_7, t386, s4_12)));
-    let t446 = t405 * fma(-t404, t445, fma(-t401, t444, t64_f));
-    let t447 = fma(-t404, t446, t403 * t445);
-    let t448 = fma(-t401, t446, fma(-t400, t447, t399 * t444));
-    let t449 = fma(-t397, t446, fma(-t396, t447, fma(-t395, t448, t394 * t443)));
-    let t65_f = fma(-t391, t447, fma(-t390, t448, fma(-t389, t449, t388 * t442)));
-    let t450 = fma(-t392, t446, t65_f);
-    let t66_f = fma(-t384, t448, fma(-t383, t449, fma(-t382, t450, s4_7 * t381)));
-    let t451 = fma(-t386, t446, fma(-t385, t447, t66_f));
-    let t452 = fma(-s5_7, t382, s5_8);
-    let t453 = fma(-t389, t452, fma(-s5_7, t383, s5_9));
-    let t454 = fma(-t395, t453, fma(-t390, t452, fma(-s5_7, t384, s5_10)));
-    let t67_f = fma(-t396, t453, fma(-t391, t452, fma(-s5_7, t385, s5_11)));
-    let t455 = fma(-t400, t454, t67_f);
-    let t68_f = fma(-t397, t453, fma(-t392, t452, fma(-s5_7, t386, s5_12)));
-    let t456 = t405 * fma(-t404, t455, fma(-t401, t454, t68_f));
-    let t457 = fma(-t404, t456, t403 * t455);
-    let t458 = fma(-t401, t456, fma(-t400, t457, t399 * t454));
-    let t459 = fma(-t397, t456, fma(-t396, t457, fma(-t395, t458, t394 * t453)));
-    let t69_f = fma(-t391, t457, fma(-t390, t458, fma(-t389, t459, t388 * t452)));
-    let t460 = fma(-t392, t456, t69_f);
-    let t70_f = fma(-t384, t458, fma(-t383, t459, fma(-t382, t460, s5_7 * t381)));
-    let t461 = fma(-t386, t456, fma(-t385, t457, t70_f));
-    let t462 = fma(-s6_7, t382, s6_8);
-    let t463 = fma(-t389, t462, fma(-s6_7, t383, s6_9));
-    let t464 = fma(-t395, t463, fma(-t390, t462, fma(-s6_7, t384, s6_10)));
-    let t71_f = fma(-t396, t463, fma(-t391, t462, fma(-s6_7, t385, s6_11)));
-    let t465 = fma(-t400, t464, t71_f);
-    let t72_f = fma(-t397, t463, fma(-t392, t462, fma(-s6_7, t386, s6_12)));
-    let t466 = t405 * fma(-t404, t465, fma(-t401, t464, t72_f));
-    let t467 = fma(-t404, t466, t403 * t465);
-    let t468 = fma(-t401, t466, fma(-t400, t467, t399 * t464));
-    let t469 = fma(-t397, t466, fma(-t396, t467, fma(-t395, t468, t394 * t463)));
-    let t73_f = fma(-t391, t467, fma(-t390, t468, fma(-t389, t469, t388 * t462)));
-    let t470 = fma(-t392, t466, t73_f);
-    let t74_f = fma(-t384, t468, fma(-t383, t469, fma(-t382, t470, s6_7 * t381)));
-    let t471 = fma(-t386, t466, fma(-t385, t467, t74_f));
-    let t472 = fma(-s7_7, t382, s7_8);
-    let t473 = fma(-t389, t472, fma(-s7_7, t383, s7_9));
-    let t474 = fma(-t395, t473, fma(-t390, t472, fma(-s7_7, t384, s7_10)));
-    let t75_f = fma(-t396, t473, fma(-t391, t472, fma(-s7_7, t385, s7_11)));
-    let t475 = fma(-t400, t474, t75_f);
-    let t76_f = fma(-t397, t473, fma(-t392, t472, fma(-s7_7, t386, s7_12)));
-    let t476 = t405 * fma(-t404, t475, fma(-t401, t474, t76_f));
-    let t477 = fma(-t404, t476, t403 * t475);
-    let t478 = fma(-t401, t476, fma(-t400, t477, t399 * t474));
-    let t479 = fma(-t397, t476, fma(-t396, t477, fma(-t395, t478, t394 * t473)));
-    let t77_f = fma(-t391, t477, fma(-t390, t478, fma(-t389, t479, t388 * t472)));
-    let t480 = fma(-t392, t476, t77_f);
-    let t78_f = fma(-t384, t478, fma(-t383, t479, fma(-t382, t480, s7_7 * t381)));
-    let t481 = fma(-t386, t476, fma(-t385, t477, t78_f));
-    let t482 = fma(-s7_8, t382, s8_8);
-    let t483 = fma(-t389, t482, fma(-s7_8, t383, s8_9));
-    let t484 = fma(-t395, t483, fma(-t390, t482, fma(-s7_8, t384, s8_10)));
-    let t79_f = fma(-t396, t483, fma(-t391, t482, fma(-s7_8, t385, s8_11)));
-    let t485 = fma(-t400, t484, t79_f);
-    let t80_f = fma(-t397, t483, fma(-t392, t482, fma(-s7_8, t386, s8_12)));
-    let t486 = t405 * fma(-t404, t485, fma(-t401, t484, t80_f));
-    let t487 = fma(-t404, t486, t403 * t485);
-    let t488 = fma(-t401, t486, fma(-t400, t487, t399 * t484));
-    let t489 = fma(-t397, t486, fma(-t396, t487, fma(-t395, t488, t394 * t483)));
-    let t81_f = fma(-t391, t487, fma(-t390, t488, fma(-t389, t489, t388 * t482)));
-    let t490 = fma(-t392, t486, t81_f);
-    let t82_f = fma(-t384, t488, fma(-t383, t489, fma(-t382, t490, s7_8 * t381)));
-    let t491 = fma(-t386, t486, fma(-t385, t487, t82_f));
-    let t492 = fma(-s7_9, t382, s8_9);
-    let t493 = fma(-t389, t492, fma(-s7_9, t383, s9_9));
-    let t494 = fma(-t395, t493, fma(-t390, t492, fma(-s7_9, t384, s9_10)));
-    let t83_f = fma(-t396, t493, fma(-t391, t492, fma(-s7_9, t385, s9_11)));
-    let t495 = fma(-t400, t494, t83_f);
-    let t84_f = fma(-t397, t493, fma(-t392, t492, fma(-s7_9, t386, s9_12)));
-    let t496 = t405 * fma(-t404, t495, fma(-t401, t494, t84_f));
-    let t497 = fma(-t404, t496, t403 * t495);
-    let t498 = fma(-t401, t496, fma(-t400, t497, t399 * t494));
-    let t499 = fma(-t397, t496, fma(-t396, t497, fma(-t395, t498, t394 * t493)));
-    let t85_f = fma(-t391, t497, fma(-t390, t498, fma(-t389, t499, t388 * t492)));
-    let t500 = fma(-t392, t496, t85_f);
-    let t86_f = fma(-t384, t498, fma(-t383, t499, fma(-t382, t500, s7_9 * t381)));
-    let t501 = fma(-t386, t496, fma(-t385, t497, t86_f));
-    let t502 = fma(-s7_10, t382, s8_10);
-    let t503 = fma(-t389, t502, fma(-s7_10, t383, s9_10));
-    let t504 = fma(-t395, t503, fma(-t390, t502, fma(-s7_10, t384, s10_10)));
-    let t87_f = fma(-t396, t503, fma(-t391, t502, fma(-s7_10, t385, s10_11)));
-    let t505 = fma(-t400, t504, t87_f);
-    let t88_f = fma(-t397, t503, fma(-t392, t502, fma(-s7_10, t386, s10_12)));
-    let t506 = t405 * fma(-t404, t505, fma(-t401, t504, t88_f));
-    let t507 = fma(-t404, t506, t403 * t505);
-    let t508 = fma(-t401, t506, fma(-t400, t507, t399 * t504));
-    let t509 = fma(-t397, t506, fma(-t396, t507, fma(-t395, t508, t394 * t503)));
-    let t89_f = fma(-t391, t507, fma(-t390, t508, fma(-t389, t509, t388 * t502)));
-    let t510 = fma(-t392, t506, t89_f);
-    let t90_f = fma(-t384, t508, fma(-t383, t509, fma(-t382, t510, s7_10 * t381)));
-    let t511 = fma(-t386, t506, fma(-t385, t507, t90_f));
-    let t512 = fma(-s7_11, t382, s8_11);
-    let t513 = fma(-t389, t512, fma(-s7_11, t383, s9_11));
-    let t514 = fma(-t395, t513, fma(-t390, t512, fma(-s7_11, t384, s10_11)));
-    let t91_f = fma(-t396, t513, fma(-t391, t512, fma(-s7_11, t385, s11_11)));
-    let t515 = fma(-t400, t514, t91_f);
-    let t92_f = fma(-t397, t513, fma(-t392, t512, fma(-s7_11, t386, s11_12)));
-    let t516 = t405 * fma(-t404, t515, fma(-t401, t514, t92_f));
-    let t517 = fma(-t404, t516, t403 * t515);
-    let t518 = fma(-t401, t516, fma(-t400, t517, t399 * t514));
-    let t519 = fma(-t397, t516, fma(-t396, t517, fma(-t395, t518, t394 * t513)));
-    let t93_f = fma(-t391, t517, fma(-t390, t518, fma(-t389, t519, t388 * t512)));
-    let t520 = fma(-t392, t516, t93_f);
-    let t94_f = fma(-t384, t518, fma(-t383, t519, fma(-t382, t520, s7_11 * t381)));
-    let t521 = fma(-t386, t516, fma(-t385, t517, t94_f));
-    let t522 = fma(-s7_12, t382, s8_12);
-    let t523 = fma(-t389, t522, fma(-s7_12, t383, s9_12));
-    let t524 = fma(-t395, t523, fma(-t390, t522, fma(-s7_12, t384, s10_12)));
-    let t95_f = fma(-t396, t523, fma(-t391, t522, fma(-s7_12, t385, s11_12)));
-    let t525 = fma(-t400, t524, t95_f);
-    let t96_f = fma(-t397, t523, fma(-t392, t522, fma(-s7_12, t386, s12_12)));
-    let t526 = t405 * fma(-t404, t525, fma(-t401, t524, t96_f));
-    let t527 = fma(-t404, t526, t403 * t525);
-    let t528 = fma(-t401, t526, fma(-t400, t527, t399 * t524));
-    let t529 = fma(-t397, t526, fma(-t396, t527, fma(-t395, t528, t394 * t523)));
-    let t97_f = fma(-t391, t527, fma(-t390, t528, fma(-t389, t529, t388 * t522)));
-    let t530 = fma(-t392, t526, t97_f);
-    let t98_f = fma(-t384, t528, fma(-t383, t529, fma(-t382, t530, s7_12 * t381)));
-    let t531 = fma(-t386, t526, fma(-t385, t527, t98_f));
+    let t408 = 1.0 / p.r_weight[0];
+    let t409 = 1.0 / p.r_weight[1];
+    let t410 = 1.0 / p.r_weight[2];
+    let t411 = 1.0 / p.r_weight[3];
+    let t412 = 1.0 / p.r_weight[4];
+    let t413 = 1.0 / p.r_weight[5];
+    let t414 = fma(-s1_7, t384, s1_8);
+    let t415 = fma(-t391, t414, fma(-s1_7, t385, s1_9));
+    let t416 = fma(-t397, t415, fma(-t392, t414, fma(-s1_7, t386, s1_10)));
+    let t51_f = fma(-t398, t415, fma(-t393, t414, fma(-s1_7, t387, s1_11)));
+    let t417 = fma(-t402, t416, t51_f);
+    let t52_f = fma(-t399, t415, fma(-t394, t414, fma(-s1_7, t388, s1_12)));
+    let t418 = t407 * fma(-t406, t417, fma(-t403, t416, t52_f));
+    let t419 = fma(-t406, t418, t405 * t417);
+    let t420 = fma(-t403, t418, fma(-t402, t419, t401 * t416));
+    let t421 = fma(-t399, t418, fma(-t398, t419, fma(-t397, t420, t396 * t415)));
+    let t53_f = fma(-t393, t419, fma(-t392, t420, fma(-t391, t421, t390 * t414)));
+    let t422 = fma(-t394, t418, t53_f);
+    let t54_f = fma(-t386, t420, fma(-t385, t421, fma(-t384, t422, s1_7 * t383)));
+    let t423 = fma(-t388, t418, fma(-t387, t419, t54_f));
+    let t424 = fma(-s2_7, t384, s2_8);
+    let t425 = fma(-t391, t424, fma(-s2_7, t385, s2_9));
+    let t426 = fma(-t397, t425, fma(-t392, t424, fma(-s2_7, t386, s2_10)));
+    let t55_f = fma(-t398, t425, fma(-t393, t424, fma(-s2_7, t387, s2_11)));
+    let t427 = fma(-t402, t426, t55_f);
+    let t56_f = fma(-t399, t425, fma(-t394, t424, fma(-s2_7, t388, s2_12)));
+    let t428 = t407 * fma(-t406, t427, fma(-t403, t426, t56_f));
+    let t429 = fma(-t406, t428, t405 * t427);
+    let t430 = fma(-t403, t428, fma(-t402, t429, t401 * t426));
+    let t431 = fma(-t399, t428, fma(-t398, t429, fma(-t397, t430, t396 * t425)));
+    let t57_f = fma(-t393, t429, fma(-t392, t430, fma(-t391, t431, t390 * t424)));
+    let t432 = fma(-t394, t428, t57_f);
+    let t58_f = fma(-t386, t430, fma(-t385, t431, fma(-t384, t432, s2_7 * t383)));
+    let t433 = fma(-t388, t428, fma(-t387, t429, t58_f));
+    let t434 = fma(-s3_7, t384, s3_8);
+    let t435 = fma(-t391, t434, fma(-s3_7, t385, s3_9));
+    let t436 = fma(-t397, t435, fma(-t392, t434, fma(-s3_7, t386, s3_10)));
+    let t59_f = fma(-t398, t435, fma(-t393, t434, fma(-s3_7, t387, s3_11)));
+    let t437 = fma(-t402, t436, t59_f);
+    let t60_f = fma(-t399, t435, fma(-t394, t434, fma(-s3_7, t388, s3_12)));
+    let t438 = t407 * fma(-t406, t437, fma(-t403, t436, t60_f));
+    let t439 = fma(-t406, t438, t405 * t437);
+    let t440 = fma(-t403, t438, fma(-t402, t439, t401 * t436));
+    let t441 = fma(-t399, t438, fma(-t398, t439, fma(-t397, t440, t396 * t435)));
+    let t61_f = fma(-t393, t439, fma(-t392, t440, fma(-t391, t441, t390 * t434)));
+    let t442 = fma(-t394, t438, t61_f);
+    let t62_f = fma(-t386, t440, fma(-t385, t441, fma(-t384, t442, s3_7 * t383)));
+    let t443 = fma(-t388, t438, fma(-t387, t439, t62_f));
+    let t444 = fma(-s4_7, t384, s4_8);
+    let t445 = fma(-t391, t444, fma(-s4_7, t385, s4_9));
+    let t446 = fma(-t397, t445, fma(-t392, t444, fma(-s4_7, t386, s4_10)));
+    let t63_f = fma(-t398, t445, fma(-t393, t444, fma(-s4_7, t387, s4_11)));
+    let t447 = fma(-t402, t446, t63_f);
+    let t64_f = fma(-t399, t445, fma(-t394, t444, fma(-s4_7, t388, s4_12)));
+    let t448 = t407 * fma(-t406, t447, fma(-t403, t446, t64_f));
+    let t449 = fma(-t406, t448, t405 * t447);
+    let t450 = fma(-t403, t448, fma(-t402, t449, t401 * t446));
+    let t451 = fma(-t399, t448, fma(-t398, t449, fma(-t397, t450, t396 * t445)));
+    let t65_f = fma(-t393, t449, fma(-t392, t450, fma(-t391, t451, t390 * t444)));
+    let t452 = fma(-t394, t448, t65_f);
+    let t66_f = fma(-t386, t450, fma(-t385, t451, fma(-t384, t452, s4_7 * t383)));
+    let t453 = fma(-t388, t448, fma(-t387, t449, t66_f));
+    let t454 = fma(-s5_7, t384, s5_8);
+    let t455 = fma(-t391, t454, fma(-s5_7, t385, s5_9));
+    let t456 = fma(-t397, t455, fma(-t392, t454, fma(-s5_7, t386, s5_10)));
+    let t67_f = fma(-t398, t455, fma(-t393, t454, fma(-s5_7, t387, s5_11)));
+    let t457 = fma(-t402, t456, t67_f);
+    let t68_f = fma(-t399, t455, fma(-t394, t454, fma(-s5_7, t388, s5_12)));
+    let t458 = t407 * fma(-t406, t457, fma(-t403, t456, t68_f));
+    let t459 = fma(-t406, t458, t405 * t457);
+    let t460 = fma(-t403, t458, fma(-t402, t459, t401 * t456));
+    let t461 = fma(-t399, t458, fma(-t398, t459, fma(-t397, t460, t396 * t455)));
+    let t69_f = fma(-t393, t459, fma(-t392, t460, fma(-t391, t461, t390 * t454)));
+    let t462 = fma(-t394, t458, t69_f);
+    let t70_f = fma(-t386, t460, fma(-t385, t461, fma(-t384, t462, s5_7 * t383)));
+    let t463 = fma(-t388, t458, fma(-t387, t459, t70_f));
+    let t464 = fma(-s6_7, t384, s6_8);
+    let t465 = fma(-t391, t464, fma(-s6_7, t385, s6_9));
+    let t466 = fma(-t397, t465, fma(-t392, t464, fma(-s6_7, t386, s6_10)));
+    let t71_f = fma(-t398, t465, fma(-t393, t464, fma(-s6_7, t387, s6_11)));
+    let t467 = fma(-t402, t466, t71_f);
+    let t72_f = fma(-t399, t465, fma(-t394, t464, fma(-s6_7, t388, s6_12)));
+    let t468 = t407 * fma(-t406, t467, fma(-t403, t466, t72_f));
+    let t469 = fma(-t406, t468, t405 * t467);
+    let t470 = fma(-t403, t468, fma(-t402, t469, t401 * t466));
+    let t471 = fma(-t399, t468, fma(-t398, t469, fma(-t397, t470, t396 * t465)));
+    let t73_f = fma(-t393, t469, fma(-t392, t470, fma(-t391, t471, t390 * t464)));
+    let t472 = fma(-t394, t468, t73_f);
+    let t74_f = fma(-t386, t470, fma(-t385, t471, fma(-t384, t472, s6_7 * t383)));
+    let t473 = fma(-t388, t468, fma(-t387, t469, t74_f));
+    let t474 = fma(-s7_7, t384, s7_8);
+    let t475 = fma(-t391, t474, fma(-s7_7, t385, s7_9));
+    let t476 = fma(-t397, t475, fma(-t392, t474, fma(-s7_7, t386, s7_10)));
+    let t75_f = fma(-t398, t475, fma(-t393, t474, fma(-s7_7, t387, s7_11)));
+    let t477 = fma(-t402, t476, t75_f);
+    let t76_f = fma(-t399, t475, fma(-t394, t474, fma(-s7_7, t388, s7_12)));
+    let t478 = t407 * fma(-t406, t477, fma(-t403, t476, t76_f));
+    let t479 = fma(-t406, t478, t405 * t477);
+    let t480 = fma(-t403, t478, fma(-t402, t479, t401 * t476));
+    let t481 = fma(-t399, t478, fma(-t398, t479, fma(-t397, t480, t396 * t475)));
+    let t77_f = fma(-t393, t479, fma(-t392, t480, fma(-t391, t481, t390 * t474)));
+    let t482 = fma(-t394, t478, t77_f);
+    let t78_f = fma(-t386, t480, fma(-t385, t481, fma(-t384, t482, s7_7 * t383)));
+    let t483 = fma(-t388, t478, fma(-t387, t479, t78_f));
+    let t484 = fma(-s7_8, t384, s8_8);
+    let t485 = fma(-t391, t484, fma(-s7_8, t385, s8_9));
+    let t486 = fma(-t397, t485, fma(-t392, t484, fma(-s7_8, t386, s8_10)));
+    let t79_f = fma(-t398, t485, fma(-t393, t484, fma(-s7_8, t387, s8_11)));
+    let t487 = fma(-t402, t486, t79_f);
+    let t80_f = fma(-t399, t485, fma(-t394, t484, fma(-s7_8, t388, s8_12)));
+    let t488 = t407 * fma(-t406, t487, fma(-t403, t486, t80_f));
+    let t489 = fma(-t406, t488, t405 * t487);
+    let t490 = fma(-t403, t488, fma(-t402, t489, t401 * t486));
+    let t491 = fma(-t399, t488, fma(-t398, t489, fma(-t397, t490, t396 * t485)));
+    let t81_f = fma(-t393, t489, fma(-t392, t490, fma(-t391, t491, t390 * t484)));
+    let t492 = fma(-t394, t488, t81_f);
+    let t82_f = fma(-t386, t490, fma(-t385, t491, fma(-t384, t492, s7_8 * t383)));
+    let t493 = fma(-t388, t488, fma(-t387, t489, t82_f));
+    let t494 = fma(-s7_9, t384, s8_9);
+    let t495 = fma(-t391, t494, fma(-s7_9, t385, s9_9));
+    let t496 = fma(-t397, t495, fma(-t392, t494, fma(-s7_9, t386, s9_10)));
+    let t83_f = fma(-t398, t495, fma(-t393, t494, fma(-s7_9, t387, s9_11)));
+    let t497 = fma(-t402, t496, t83_f);
+    let t84_f = fma(-t399, t495, fma(-t394, t494, fma(-s7_9, t388, s9_12)));
+    let t498 = t407 * fma(-t406, t497, fma(-t403, t496, t84_f));
+    let t499 = fma(-t406, t498, t405 * t497);
+    let t500 = fma(-t403, t498, fma(-t402, t499, t401 * t496));
+    let t501 = fma(-t399, t498, fma(-t398, t499, fma(-t397, t500, t396 * t495)));
+    let t85_f = fma(-t393, t499, fma(-t392, t500, fma(-t391, t501, t390 * t494)));
+    let t502 = fma(-t394, t498, t85_f);
+    let t86_f = fma(-t386, t500, fma(-t385, t501, fma(-t384, t502, s7_9 * t383)));
+    let t503 = fma(-t388, t498, fma(-t387, t499, t86_f));
+    let t504 = fma(-s7_10, t384, s8_10);
+    let t505 = fma(-t391, t504, fma(-s7_10, t385, s9_10));
+    let t506 = fma(-t397, t505, fma(-t392, t504, fma(-s7_10, t386, s10_10)));
+    let t87_f = fma(-t398, t505, fma(-t393, t504, fma(-s7_10, t387, s10_11)));
+    let t507 = fma(-t402, t506, t87_f);
+    let t88_f = fma(-t399, t505, fma(-t394, t504, fma(-s7_10, t388, s10_12)));
+    let t508 = t407 * fma(-t406, t507, fma(-t403, t506, t88_f));
+    let t509 = fma(-t406, t508, t405 * t507);
+    let t510 = fma(-t403, t508, fma(-t402, t509, t401 * t506));
+    let t511 = fma(-t399, t508, fma(-t398, t509, fma(-t397, t510, t396 * t505)));
+    let t89_f = fma(-t393, t509, fma(-t392, t510, fma(-t391, t511, t390 * t504)));
+    let t512 = fma(-t394, t508, t89_f);
+    let t90_f = fma(-t386, t510, fma(-t385, t511, fma(-t384, t512, s7_10 * t383)));
+    let t513 = fma(-t388, t508, fma(-t387, t509, t90_f));
+    let t514 = fma(-s7_11, t384, s8_11);
+    let t515 = fma(-t391, t514, fma(-s7_11, t385, s9_11));
+    let t516 = fma(-t397, t515, fma(-t392, t514, fma(-s7_11, t386, s10_11)));
+    let t91_f = fma(-t398, t515, fma(-t393, t514, fma(-s7_11, t387, s11_11)));
+    let t517 = fma(-t402, t516, t91_f);
+    let t92_f = fma(-t399, t515, fma(-t394, t514, fma(-s7_11, t388, s11_12)));
+    let t518 = t407 * fma(-t406, t517, fma(-t403, t516, t92_f));
+    let t519 = fma(-t406, t518, t405 * t517);
+    let t520 = fma(-t403, t518, fma(-t402, t519, t401 * t516));
+    let t521 = fma(-t399, t518, fma(-t398, t519, fma(-t397, t520, t396 * t515)));
+    let t93_f = fma(-t393, t519, fma(-t392, t520, fma(-t391, t521, t390 * t514)));
+    let t522 = fma(-t394, t518, t93_f);
+    let t94_f = fma(-t386, t520, fma(-t385, t521, fma(-t384, t522, s7_11 * t383)));
+    let t523 = fma(-t388, t518, fma(-t387, t519, t94_f));
+    let t524 = fma(-s7_12, t384, s8_12);
+    let t525 = fma(-t391, t524, fma(-s7_12, t385, s9_12));
+    let t526 = fma(-t397, t525, fma(-t392, t524, fma(-s7_12, t386, s10_12)));
+    let t95_f = fma(-t398, t525, fma(-t393, t524, fma(-s7_12, t387, s11_12)));
+    let t527 = fma(-t402, t526, t95_f);
+    let t96_f = fma(-t399, t525, fma(-t394, t524, fma(-s7_12, t388, s12_12)));
+    let t528 = t407 * fma(-t406, t527, fma(-t403, t526, t96_f));
+    let t529 = fma(-t406, t528, t405 * t527);
+    let t530 = fma(-t403, t528, fma(-t402, t529, t401 * t526));
+    let t531 = fma(-t399, t528, fma(-t398, t529, fma(-t397, t530, t396 * t525)));
+    let t97_f = fma(-t393, t529, fma(-t392, t530, fma(-t391, t531, t390 * t524)));
+    let t532 = fma(-t394, t528, t97_f);
+    let t98_f = fma(-t386, t530, fma(-t385, t531, fma(-t384, t532, s7_12 * t383)));
+    let t533 = fma(-t388, t528, fma(-t387, t529, t98_f));
     let t99_f = fma(
-        t408 * t419,
-        t419,
-        fma(t407 * t420, t420, fma(t406 * t421, t421, -p.q_weight[0])),
+        t410 * t421,
+        t421,
+        fma(t409 * t422, t422, fma(t408 * t423, t423, -p.q_weight[0])),
     );
     let t100_f = fma(
-        t409 * t418,
-        t428,
-        fma(t408 * t419, t429, fma(t407 * t420, t430, t406 * t421 * t431)),
+        t411 * t420,
+        t430,
+        fma(t410 * t421, t431, fma(t409 * t422, t432, t408 * t423 * t433)),
     );
     let t101_f = fma(
-        t409 * t418,
-        t438,
-        fma(t408 * t419, t439, fma(t407 * t420, t440, t406 * t421 * t441)),
+        t411 * t420,
+        t440,
+        fma(t410 * t421, t441, fma(t409 * t422, t442, t408 * t423 * t443)),
     );
     let t102_f = fma(
-        t409 * t418,
-        t448,
-        fma(t408 * t419, t449, fma(t407 * t420, t450, t406 * t421 * t451)),
+        t411 * t420,
+        t450,
+        fma(t410 * t421, t451, fma(t409 * t422, t452, t408 * t423 * t453)),
     );
     let t103_f = fma(
-        t409 * t418,
-        t458,
-        fma(t408 * t419, t459, fma(t407 * t420, t460, t406 * t421 * t461)),
+        t411 * t420,
+        t460,
+        fma(t410 * t421, t461, fma(t409 * t422, t462, t408 * t423 * t463)),
     );
     let t104_f = fma(
-        t409 * t418,
-        t468,
-        fma(t408 * t419, t469, fma(t407 * t420, t470, t406 * t421 * t471)),
+        t411 * t420,
+        t470,
+        fma(t410 * t421, t471, fma(t409 * t422, t472, t408 * t423 * t473)),
     );
-    let t105_f = fma(t341, t419, fma(t350, t420, fma(t376, t421, -s1_1)));
-    let t106_f = fma(t241, t416, fma(t279, t417, fma(t312, t418, t105_f)));
+    let t105_f = fma(t341, t421, fma(t350, t422, fma(t377, t423, -s1_1)));
+    let t106_f = fma(t241, t418, fma(t279, t419, fma(t312, t420, t105_f)));
     let t107_f = fma(
-        t408 * t419,
-        t479,
-        fma(t407 * t420, t480, fma(t406 * t421, t481, t106_f)),
+        t410 * t421,
+        t481,
+        fma(t409 * t422, t482, fma(t408 * t423, t483, t106_f)),
     );
-    let t108_f = fma(t357, t419, fma(t377, t420, fma(t349, t421, -s1_2)));
-    let t109_f = fma(t372, t416, fma(t367, t417, fma(t362, t418, t108_f)));
+    let t108_f = fma(t357, t421, fma(t378, t422, fma(t349, t423, -s1_2)));
+    let t109_f = fma(t372, t418, fma(t367, t419, fma(t362, t420, t108_f)));
     let t110_f = fma(
-        t408 * t419,
-        t489,
-        fma(t407 * t420, t490, fma(t406 * t421, t491, t109_f)),
+        t410 * t421,
+        t491,
+        fma(t409 * t422, t492, fma(t408 * t423, t493, t109_f)),
     );
-    let t111_f = fma(t378, t419, fma(t352, t420, fma(t339, t421, -s1_3)));
-    let t112_f = fma(t373, t416, fma(t368, t417, fma(t363, t418, t111_f)));
+    let t111_f = fma(t379, t421, fma(t352, t422, fma(t339, t423, -s1_3)));
+    let t112_f = fma(t373, t418, fma(t368, t419, fma(t363, t420, t111_f)));
     let t113_f = fma(
-        t408 * t419,
-        t499,
-        fma(t407 * t420, t500, fma(t406 * t421, t501, t112_f)),
+        t410 * t421,
+        t501,
+        fma(t409 * t422, t502, fma(t408 * t423, t503, t112_f)),
     );
-    let t114_f = fma(t358, t419, fma(t353, t420, fma(t309, t421, -s1_4)));
-    let t115_f = fma(t374, t416, fma(t369, t417, fma(t379, t418, t114_f)));
+    let t114_f = fma(t358, t421, fma(t353, t422, fma(t309, t423, -s1_4)));
+    let t115_f = fma(t374, t418, fma(t369, t419, fma(t380, t420, t114_f)));
     let t116_f = fma(
-        t408 * t419,
-        t509,
-        fma(t407 * t420, t510, fma(t406 * t421, t511, t115_f)),
+        t410 * t421,
+        t511,
+        fma(t409 * t422, t512, fma(t408 * t423, t513, t115_f)),
     );
-    let t117_f = fma(t359, t419, fma(t354, t420, fma(t275, t421, -s1_5)));
-    let t118_f = fma(t375, t416, fma(t380, t417, fma(t364, t418, t117_f)));
+    let t117_f = fma(t359, t421, fma(t354, t422, fma(t275, t423, -s1_5)));
+    let t118_f = fma(t375, t418, fma(t381, t419, fma(t364, t420, t117_f)));
     let t119_f = fma(
-        t408 * t419,
-        t519,
-        fma(t407 * t420, t520, fma(t406 * t421, t521, t118_f)),
+        t410 * t421,
+        t521,
+        fma(t409 * t422, t522, fma(t408 * t423, t523, t118_f)),
     );
-    let t120_f = fma(t360, t419, fma(t355, t420, fma(t237, t421, -s1_6)));
-    let t121_f = fma(p.damping6, t416, fma(t370, t417, fma(t365, t418, t120_f)));
+    let t120_f = fma(t360, t421, fma(t355, t422, fma(t237, t423, -s1_6)));
+    let t121_f = fma(t382, t418, fma(t370, t419, fma(t365, t420, t120_f)));
     let t122_f = fma(
-        t408 * t419,
-        t529,
-        fma(t407 * t420, t530, fma(t406 * t421, t531, t121_f)),
+        t410 * t421,
+        t531,
+        fma(t409 * t422, t532, fma(t408 * t423, t533, t121_f)),
     );
     let t123_f = fma(
-        t408 * t429,
-        t429,
-        fma(t407 * t430, t430, fma(t406 * t431, t431, -p.q_weight[1])),
+        t410 * t431,
+        t431,
+        fma(t409 * t432, t432, fma(t408 * t433, t433, -p.q_weight[1])),
     );
     let t124_f = fma(
-        t409 * t428,
-        t438,
-        fma(t408 * t429, t439, fma(t407 * t430, t440, t406 * t431 * t441)),
+        t411 * t430,
+        t440,
+        fma(t410 * t431, t441, fma(t409 * t432, t442, t408 * t433 * t443)),
     );
     let t125_f = fma(
-        t409 * t428,
-        t448,
-        fma(t408 * t429, t449, fma(t407 * t430, t450, t406 * t431 * t451)),
+        t411 * t430,
+        t450,
+        fma(t410 * t431, t451, fma(t409 * t432, t452, t408 * t433 * t453)),
     );
     let t126_f = fma(
-        t409 * t428,
-        t458,
-        fma(t408 * t429, t459, fma(t407 * t430, t460, t406 * t431 * t461)),
+        t411 * t430,
+        t460,
+        fma(t410 * t431, t461, fma(t409 * t432, t462, t408 * t433 * t463)),
     );
     let t127_f = fma(
-        t409 * t428,
-        t468,
-        fma(t408 * t429, t469, fma(t407 * t430, t470, t406 * t431 * t471)),
+        t411 * t430,
+        t470,
+        fma(t410 * t431, t471, fma(t409 * t432, t472, t408 * t433 * t473)),
     );
-    let t128_f = fma(t341, t429, fma(t350, t430, fma(t376, t431, -s1_2)));
-    let t129_f = fma(t241, t426, fma(t279, t427, fma(t312, t428, t128_f)));
+    let t128_f = fma(t341, t431, fma(t350, t432, fma(t377, t433, -s1_2)));
+    let t129_f = fma(t241, t428, fma(t279, t429, fma(t312, t430, t128_f)));
     let t130_f = fma(
-        t408 * t429,
-        t479,
-        fma(t407 * t430, t480, fma(t406 * t431, t481, t129_f)),
+        t410 * t431,
+        t481,
+        fma(t409 * t432, t482, fma(t408 * t433, t483, t129_f)),
     );
-    let t131_f = fma(t357, t429, fma(t377, t430, fma(t349, t431, -s2_2)));
-    let t132_f = fma(t372, t426, fma(t367, t427, fma(t362, t428, t131_f)));
+    let t131_f = fma(t357, t431, fma(t378, t432, fma(t349, t433, -s2_2)));
+    let t132_f = fma(t372, t428, fma(t367, t429, fma(t362, t430, t131_f)));
     let t133_f = fma(
-        t408 * t429,
-        t489,
-        fma(t407 * t430, t490, fma(t406 * t431, t491, t132_f)),
+        t410 * t431,
+        t491,
+        fma(t409 * t432, t492, fma(t408 * t433, t493, t132_f)),
     );
-    let t134_f = fma(t378, t429, fma(t352, t430, fma(t339, t431, -s2_3)));
-    let t135_f = fma(t373, t426, fma(t368, t427, fma(t363, t428, t134_f)));
+    let t134_f = fma(t379, t431, fma(t352, t432, fma(t339, t433, -s2_3)));
+    let t135_f = fma(t373, t428, fma(t368, t429, fma(t363, t430, t134_f)));
     let t136_f = fma(
-        t408 * t429,
-        t499,
-        fma(t407 * t430, t500, fma(t406 * t431, t501, t135_f)),
+        t410 * t431,
+        t501,
+        fma(t409 * t432, t502, fma(t408 * t433, t503, t135_f)),
     );
-    let t137_f = fma(t358, t429, fma(t353, t430, fma(t309, t431, -s2_4)));
-    let t138_f = fma(t374, t426, fma(t369, t427, fma(t379, t428, t137_f)));
+    let t137_f = fma(t358, t431, fma(t353, t432, fma(t309, t433, -s2_4)));
+    let t138_f = fma(t374, t428, fma(t369, t429, fma(t380, t430, t137_f)));
     let t139_f = fma(
-        t408 * t429,
-        t509,
-        fma(t407 * t430, t510, fma(t406 * t431, t511, t138_f)),
+        t410 * t431,
+        t511,
+        fma(t409 * t432, t512, fma(t408 * t433, t513, t138_f)),
     );
-    let t140_f = fma(t359, t429, fma(t354, t430, fma(t275, t431, -s2_5)));
-    let t141_f = fma(t375, t426, fma(t380, t427, fma(t364, t428, t140_f)));
+    let t140_f = fma(t359, t431, fma(t354, t432, fma(t275, t433, -s2_5)));
+    let t141_f = fma(t375, t428, fma(t381, t429, fma(t364, t430, t140_f)));
     let t142_f = fma(
-        t408 * t429,
-        t519,
-        fma(t407 * t430, t520, fma(t406 * t431, t521, t141_f)),
+        t410 * t431,
+        t521,
+        fma(t409 * t432, t522, fma(t408 * t433, t523, t141_f)),
     );
-    let t143_f = fma(t360, t429, fma(t355, t430, fma(t237, t431, -s2_6)));
-    let t144_f = fma(p.damping6, t426, fma(t370, t427, fma(t365, t428, t143_f)));
+    let t143_f = fma(t360, t431, fma(t355, t432, fma(t237, t433, -s2_6)));
+    let t144_f = fma(t382, t428, fma(t370, t429, fma(t365, t430, t143_f)));
     let t145_f = fma(
-        t408 * t429,
-        t529,
-        fma(t407 * t430, t530, fma(t406 * t431, t531, t144_f)),
+        t410 * t431,
+        t531,
+        fma(t409 * t432, t532, fma(t408 * t433, t533, t144_f)),
     );
     let t146_f = fma(
-        t408 * t439,
-        t439,
-        fma(t407 * t440, t440, fma(t406 * t441, t441, -p.q_weight[2])),
+        t410 * t441,
+        t441,
+        fma(t409 * t442, t442, fma(t408 * t443, t443, -p.q_weight[2])),
     );
     let t147_f = fma(
-        t409 * t438,
-        t448,
-        fma(t408 * t439, t449, fma(t407 * t440, t450, t406 * t441 * t451)),
+        t411 * t440,
+        t450,
+        fma(t410 * t441, t451, fma(t409 * t442, t452, t408 * t443 * t453)),
     );
     let t148_f = fma(
-        t409 * t438,
-        t458,
-        fma(t408 * t439, t459, fma(t407 * t440, t460, t406 * t441 * t461)),
+        t411 * t440,
+        t460,
+        fma(t410 * t441, t461, fma(t409 * t442, t462, t408 * t443 * t463)),
     );
     let t149_f = fma(
-        t409 * t438,
-        t468,
-        fma(t408 * t439, t469, fma(t407 * t440, t470, t406 * t441 * t471)),
+        t411 * t440,
+        t470,
+        fma(t410 * t441, t471, fma(t409 * t442, t472, t408 * t443 * t473)),
     );
-    let t150_f = fma(t341, t439, fma(t350, t440, fma(t376, t441, -s1_3)));
-    let t151_f = fma(t241, t436, fma(t279, t437, fma(t312, t438, t150_f)));
+    let t150_f = fma(t341, t441, fma(t350, t442, fma(t377, t443, -s1_3)));
+    let t151_f = fma(t241, t438, fma(t279, t439, fma(t312, t440, t150_f)));
     let t152_f = fma(
-        t408 * t439,
-        t479,
-        fma(t407 * t440, t480, fma(t406 * t441, t481, t151_f)),
+        t410 * t441,
+        t481,
+        fma(t409 * t442, t482, fma(t408 * t443, t483, t151_f)),
     );
-    let t153_f = fma(t357, t439, fma(t377, t440, fma(t349, t441, -s2_3)));
-    let t154_f = fma(t372, t436, fma(t367, t437, fma(t362, t438, t153_f)));
+    let t153_f = fma(t357, t441, fma(t378, t442, fma(t349, t443, -s2_3)));
+    let t154_f = fma(t372, t438, fma(t367, t439, fma(t362, t440, t153_f)));
     let t155_f = fma(
-        t408 * t439,
-        t489,
-        fma(t407 * t440, t490, fma(t406 * t441, t491, t154_f)),
+        t410 * t441,
+        t491,
+        fma(t409 * t442, t492, fma(t408 * t443, t493, t154_f)),
     );
-    let t156_f = fma(t378, t439, fma(t352, t440, fma(t339, t441, -s3_3)));
-    let t157_f = fma(t373, t436, fma(t368, t437, fma(t363, t438, t156_f)));
+    let t156_f = fma(t379, t441, fma(t352, t442, fma(t339, t443, -s3_3)));
+    let t157_f = fma(t373, t438, fma(t368, t439, fma(t363, t440, t156_f)));
     let t158_f = fma(
-        t408 * t439,
-        t499,
-        fma(t407 * t440, t500, fma(t406 * t441, t501, t157_f)),
+        t410 * t441,
+        t501,
+        fma(t409 * t442, t502, fma(t408 * t443, t503, t157_f)),
     );
-    let t159_f = fma(t358, t439, fma(t353, t440, fma(t309, t441, -s3_4)));
-    let t160_f = fma(t374, t436, fma(t369, t437, fma(t379, t438, t159_f)));
+    let t159_f = fma(t358, t441, fma(t353, t442, fma(t309, t443, -s3_4)));
+    let t160_f = fma(t374, t438, fma(t369, t439, fma(t380, t440, t159_f)));
     let t161_f = fma(
-        t408 * t439,
-        t509,
-        fma(t407 * t440, t510, fma(t406 * t441, t511, t160_f)),
+        t410 * t441,
+        t511,
+        fma(t409 * t442, t512, fma(t408 * t443, t513, t160_f)),
     );
-    let t162_f = fma(t359, t439, fma(t354, t440, fma(t275, t441, -s3_5)));
-    let t163_f = fma(t375, t436, fma(t380, t437, fma(t364, t438, t162_f)));
+    let t162_f = fma(t359, t441, fma(t354, t442, fma(t275, t443, -s3_5)));
+    let t163_f = fma(t375, t438, fma(t381, t439, fma(t364, t440, t162_f)));
     let t164_f = fma(
-        t408 * t439,
-        t519,
-        fma(t407 * t440, t520, fma(t406 * t441, t521, t163_f)),
+        t410 * t441,
+        t521,
+        fma(t409 * t442, t522, fma(t408 * t443, t523, t163_f)),
     );
-    let t165_f = fma(t360, t439, fma(t355, t440, fma(t237, t441, -s3_6)));
-    let t166_f = fma(p.damping6, t436, fma(t370, t437, fma(t365, t438, t165_f)));
+    let t165_f = fma(t360, t441, fma(t355, t442, fma(t237, t443, -s3_6)));
+    let t166_f = fma(t382, t438, fma(t370, t439, fma(t365, t440, t165_f)));
     let t167_f = fma(
-        t408 * t439,
-        t529,
-        fma(t407 * t440, t530, fma(t406 * t441, t531, t166_f)),
+        t410 * t441,
+        t531,
+        fma(t409 * t442, t532, fma(t408 * t443, t533, t166_f)),
     );
     let t168_f = fma(
-        t408 * t449,
-        t449,
-        fma(t407 * t450, t450, fma(t406 * t451, t451, -p.q_weight[3])),
+        t410 * t451,
+        t451,
+        fma(t409 * t452, t452, fma(t408 * t453, t453, -p.q_weight[3])),
     );
     let t169_f = fma(
-        t409 * t448,
-        t458,
-        fma(t408 * t449, t459, fma(t407 * t450, t460, t406 * t451 * t461)),
+        t411 * t450,
+        t460,
+        fma(t410 * t451, t461, fma(t409 * t452, t462, t408 * t453 * t463)),
     );
     let t170_f = fma(
-        t409 * t448,
-        t468,
-        fma(t408 * t449, t469, fma(t407 * t450, t470, t406 * t451 * t471)),
+        t411 * t450,
+        t470,
+        fma(t410 * t451, t471, fma(t409 * t452, t472, t408 * t453 * t473)),
     );
-    let t171_f = fma(t341, t449, fma(t350, t450, fma(t376, t451, -s1_4)));
-    let t172_f = fma(t241, t446, fma(t279, t447, fma(t312, t448, t171_f)));
+    let t171_f = fma(t341, t451, fma(t350, t452, fma(t377, t453, -s1_4)));
+    let t172_f = fma(t241, t448, fma(t279, t449, fma(t312, t450, t171_f)));
     let t173_f = fma(
-        t408 * t449,
-        t479,
-        fma(t407 * t450, t480, fma(t406 * t451, t481, t172_f)),
+        t410 * t451,
+        t481,
+        fma(t409 * t452, t482, fma(t408 * t453, t483, t172_f)),
     );
-    let t174_f = fma(t357, t449, fma(t377, t450, fma(t349, t451, -s2_4)));
-    let t175_f = fma(t372, t446, fma(t367, t447, fma(t362, t448, t174_f)));
+    let t174_f = fma(t357, t451, fma(t378, t452, fma(t349, t453, -s2_4)));
+    let t175_f = fma(t372, t448, fma(t367, t449, fma(t362, t450, t174_f)));
     let t176_f = fma(
-        t408 * t449,
-        t489,
-        fma(t407 * t450, t490, fma(t406 * t451, t491, t175_f)),
+        t410 * t451,
+        t491,
+        fma(t409 * t452, t492, fma(t408 * t453, t493, t175_f)),
     );
-    let t177_f = fma(t378, t449, fma(t352, t450, fma(t339, t451, -s3_4)));
-    let t178_f = fma(t373, t446, fma(t368, t447, fma(t363, t448, t177_f)));
+    let t177_f = fma(t379, t451, fma(t352, t452, fma(t339, t453, -s3_4)));
+    let t178_f = fma(t373, t448, fma(t368, t449, fma(t363, t450, t177_f)));
     let t179_f = fma(
-        t408 * t449,
-        t499,
-        fma(t407 * t450, t500, fma(t406 * t451, t501, t178_f)),
+        t410 * t451,
+        t501,
+        fma(t409 * t452, t502, fma(t408 * t453, t503, t178_f)),
     );
-    let t180_f = fma(t358, t449, fma(t353, t450, fma(t309, t451, -s4_4)));
-    let t181_f = fma(t374, t446, fma(t369, t447, fma(t379, t448, t180_f)));
+    let t180_f = fma(t358, t451, fma(t353, t452, fma(t309, t453, -s4_4)));
+    let t181_f = fma(t374, t448, fma(t369, t449, fma(t380, t450, t180_f)));
     let t182_f = fma(
-        t408 * t449,
-        t509,
-        fma(t407 * t450, t510, fma(t406 * t451, t511, t181_f)),
+        t410 * t451,
+        t511,
+        fma(t409 * t452, t512, fma(t408 * t453, t513, t181_f)),
     );
-    let t183_f = fma(t359, t449, fma(t354, t450, fma(t275, t451, -s4_5)));
-    let t184_f = fma(t375, t446, fma(t380, t447, fma(t364, t448, t183_f)));
+    let t183_f = fma(t359, t451, fma(t354, t452, fma(t275, t453, -s4_5)));
+    let t184_f = fma(t375, t448, fma(t381, t449, fma(t364, t450, t183_f)));
     let t185_f = fma(
-        t408 * t449,
-        t519,
-        fma(t407 * t450, t520, fma(t406 * t451, t521, t184_f)),
+        t410 * t451,
+        t521,
+        fma(t409 * t452, t522, fma(t408 * t453, t523, t184_f)),
     );
-    let t186_f = fma(t360, t449, fma(t355, t450, fma(t237, t451, -s4_6)));
-    let t187_f = fma(p.damping6, t446, fma(t370, t447, fma(t365, t448, t186_f)));
+    let t186_f = fma(t360, t451, fma(t355, t452, fma(t237, t453, -s4_6)));
+    let t187_f = fma(t382, t448, fma(t370, t449, fma(t365, t450, t186_f)));
     let t188_f = fma(
-        t408 * t449,
-        t529,
-        fma(t407 * t450, t530, fma(t406 * t451, t531, t187_f)),
+        t410 * t451,
+        t531,
+        fma(t409 * t452, t532, fma(t408 * t453, t533, t187_f)),
     );
     let t189_f = fma(
-        t408 * t459,
-        t459,
-        fma(t407 * t460, t460, fma(t406 * t461, t461, -p.q_weight[4])),
+        t410 * t461,
+        t461,
+        fma(t409 * t462, t462, fma(t408 * t463, t463, -p.q_weight[4])),
     );
     let t190_f = fma(
-        t409 * t458,
-        t468,
-        fma(t408 * t459, t469, fma(t407 * t460, t470, t406 * t461 * t471)),
+        t411 * t460,
+        t470,
+        fma(t410 * t461, t471, fma(t409 * t462, t472, t408 * t463 * t473)),
     );
-    let t191_f = fma(t341, t459, fma(t350, t460, fma(t376, t461, -s1_5)));
-    let t192_f = fma(t241, t456, fma(t279, t457, fma(t312, t458, t191_f)));
+    let t191_f = fma(t341, t461, fma(t350, t462, fma(t377, t463, -s1_5)));
+    let t192_f = fma(t241, t458, fma(t279, t459, fma(t312, t460, t191_f)));
     let t193_f = fma(
-        t408 * t459,
-        t479,
-        fma(t407 * t460, t480, fma(t406 * t461, t481, t192_f)),
+        t410 * t461,
+        t481,
+        fma(t409 * t462, t482, fma(t408 * t463, t483, t192_f)),
     );
-    let t194_f = fma(t357, t459, fma(t377, t460, fma(t349, t461, -s2_5)));
-    let t195_f = fma(t372, t456, fma(t367, t457, fma(t362, t458, t194_f)));
+    let t194_f = fma(t357, t461, fma(t378, t462, fma(t349, t463, -s2_5)));
+    let t195_f = fma(t372, t458, fma(t367, t459, fma(t362, t460, t194_f)));
     let t196_f = fma(
-        t408 * t459,
-        t489,
-        fma(t407 * t460, t490, fma(t406 * t461, t491, t195_f)),
+        t410 * t461,
+        t491,
+        fma(t409 * t462, t492, fma(t408 * t463, t493, t195_f)),
     );
-    let t197_f = fma(t378, t459, fma(t352, t460, fma(t339, t461, -s3_5)));
-    let t198_f = fma(t373, t456, fma(t368, t457, fma(t363, t458, t197_f)));
+    let t197_f = fma(t379, t461, fma(t352, t462, fma(t339, t463, -s3_5)));
+    let t198_f = fma(t373, t458, fma(t368, t459, fma(t363, t460, t197_f)));
     let t199_f = fma(
-        t408 * t459,
-        t499,
-        fma(t407 * t460, t500, fma(t406 * t461, t501, t198_f)),
+        t410 * t461,
+        t501,
+        fma(t409 * t462, t502, fma(t408 * t463, t503, t198_f)),
     );
-    let t200_f = fma(t358, t459, fma(t353, t460, fma(t309, t461, -s4_5)));
-    let t201_f = fma(t374, t456, fma(t369, t457, fma(t379, t458, t200_f)));
+    let t200_f = fma(t358, t461, fma(t353, t462, fma(t309, t463, -s4_5)));
+    let t201_f = fma(t374, t458, fma(t369, t459, fma(t380, t460, t200_f)));
     let t202_f = fma(
-        t408 * t459,
-        t509,
-        fma(t407 * t460, t510, fma(t406 * t461, t511, t201_f)),
+        t410 * t461,
+        t511,
+        fma(t409 * t462, t512, fma(t408 * t463, t513, t201_f)),
     );
-    let t203_f = fma(t359, t459, fma(t354, t460, fma(t275, t461, -s5_5)));
-    let t204_f = fma(t375, t456, fma(t380, t457, fma(t364, t458, t203_f)));
+    let t203_f = fma(t359, t461, fma(t354, t462, fma(t275, t463, -s5_5)));
+    let t204_f = fma(t375, t458, fma(t381, t459, fma(t364, t460, t203_f)));
     let t205_f = fma(
-        t408 * t459,
-        t519,
-        fma(t407 * t460, t520, fma(t406 * t461, t521, t204_f)),
+        t410 * t461,
+        t521,
+        fma(t409 * t462, t522, fma(t408 * t463, t523, t204_f)),
     );
-    let t206_f = fma(t360, t459, fma(t355, t460, fma(t237, t461, -s5_6)));
-    let t207_f = fma(p.damping6, t456, fma(t370, t457, fma(t365, t458, t206_f)));
+    let t206_f = fma(t360, t461, fma(t355, t462, fma(t237, t463, -s5_6)));
+    let t207_f = fma(t382, t458, fma(t370, t459, fma(t365, t460, t206_f)));
     let t208_f = fma(
-        t408 * t459,
-        t529,
-        fma(t407 * t460, t530, fma(t406 * t461, t531, t207_f)),
+        t410 * t461,
+        t531,
+        fma(t409 * t462, t532, fma(t408 * t463, t533, t207_f)),
     );
     let t209_f = fma(
-        t408 * t469,
-        t469,
-        fma(t407 * t470, t470, fma(t406 * t471, t471, -p.q_weight[5])),
+        t410 * t471,
+        t471,
+        fma(t409 * t472, t472, fma(t408 * t473, t473, -p.q_weight[5])),
     );
-    let t210_f = fma(t341, t469, fma(t350, t470, fma(t376, t471, -s1_6)));
-    let t211_f = fma(t241, t466, fma(t279, t467, fma(t312, t468, t210_f)));
+    let t210_f = fma(t341, t471, fma(t350, t472, fma(t377, t473, -s1_6)));
+    let t211_f = fma(t241, t468, fma(t279, t469, fma(t312, t470, t210_f)));
     let t212_f = fma(
-        t408 * t469,
-        t479,
-        fma(t407 * t470, t480, fma(t406 * t471, t481, t211_f)),
+        t410 * t471,
+        t481,
+        fma(t409 * t472, t482, fma(t408 * t473, t483, t211_f)),
     );
-    let t213_f = fma(t357, t469, fma(t377, t470, fma(t349, t471, -s2_6)));
-    let t214_f = fma(t372, t466, fma(t367, t467, fma(t362, t468, t213_f)));
+    let t213_f = fma(t357, t471, fma(t378, t472, fma(t349, t473, -s2_6)));
+    let t214_f = fma(t372, t468, fma(t367, t469, fma(t362, t470, t213_f)));
     let t215_f = fma(
-        t408 * t469,
-        t489,
-        fma(t407 * t470, t490, fma(t406 * t471, t491, t214_f)),
+        t410 * t471,
+        t491,
+        fma(t409 * t472, t492, fma(t408 * t473, t493, t214_f)),
     );
-    let t216_f = fma(t378, t469, fma(t352, t470, fma(t339, t471, -s3_6)));
-    let t217_f = fma(t373, t466, fma(t368, t467, fma(t363, t468, t216_f)));
+    let t216_f = fma(t379, t471, fma(t352, t472, fma(t339, t473, -s3_6)));
+    let t217_f = fma(t373, t468, fma(t368, t469, fma(t363, t470, t216_f)));
     let t218_f = fma(
-        t408 * t469,
-        t499,
-        fma(t407 * t470, t500, fma(t406 * t471, t501, t217_f)),
+        t410 * t471,
+        t501,
+        fma(t409 * t472, t502, fma(t408 * t473, t503, t217_f)),
     );
-    let t219_f = fma(t358, t469, fma(t353, t470, fma(t309, t471, -s4_6)));
-    let t220_f = fma(t374, t466, fma(t369, t467, fma(t379, t468, t219_f)));
+    let t219_f = fma(t358, t471, fma(t353, t472, fma(t309, t473, -s4_6)));
+    let t220_f = fma(t374, t468, fma(t369, t469, fma(t380, t470, t219_f)));
     let t221_f = fma(
-        t408 * t469,
-        t509,
-        fma(t407 * t470, t510, fma(t406 * t471, t511, t220_f)),
+        t410 * t471,
+        t511,
+        fma(t409 * t472, t512, fma(t408 * t473, t513, t220_f)),
     );
-    let t222_f = fma(t359, t469, fma(t354, t470, fma(t275, t471, -s5_6)));
-    let t223_f = fma(t375, t466, fma(t380, t467, fma(t364, t468, t222_f)));
+    let t222_f = fma(t359, t471, fma(t354, t472, fma(t275, t473, -s5_6)));
+    let t223_f = fma(t375, t468, fma(t381, t469, fma(t364, t470, t222_f)));
     let t224_f = fma(
-        t408 * t469,
-        t519,
-        fma(t407 * t470, t520, fma(t406 * t471, t521, t223_f)),
+        t410 * t471,
+        t521,
+        fma(t409 * t472, t522, fma(t408 * t473, t523, t223_f)),
     );
-    let t225_f = fma(t360, t469, fma(t355, t470, fma(t237, t471, -s6_6)));
-    let t226_f = fma(p.damping6, t466, fma(t370, t467, fma(t365, t468, t225_f)));
+    let t225_f = fma(t360, t471, fma(t355, t472, fma(t237, t473, -s6_6)));
+    let t226_f = fma(t382, t468, fma(t370, t469, fma(t365, t470, t225_f)));
     let t227_f = fma(
-        t408 * t469,
-        t529,
-        fma(t407 * t470, t530, fma(t406 * t471, t531, t226_f)),
+        t410 * t471,
+        t531,
+        fma(t409 * t472, t532, fma(t408 * t473, t533, t226_f)),
     );
     let t228_f = fma(
         2.0 * t341,
-        t479,
-        fma(2.0 * t350, t480, fma(-2.0, s1_7, 2.0 * t376 * t481) - p.q_weight[6]),
+        t481,
+        fma(2.0 * t350, t482, fma(-2.0, s1_7, 2.0 * t377 * t483) - p.q_weight[6]),
     );
     let t229_f = fma(
         2.0 * t241,
-        t476,
-        fma(2.0 * t279, t477, fma(2.0 * t312, t478, t228_f)),
+        t478,
+        fma(2.0 * t279, t479, fma(2.0 * t312, t480, t228_f)),
     );
     let t230_f = fma(
-        t408 * t479,
-        t479,
-        fma(t407 * t480, t480, fma(t406 * t481, t481, t229_f)),
+        t410 * t481,
+        t481,
+        fma(t409 * t482, t482, fma(t408 * t483, t483, t229_f)),
     );
-    let t231_f = fma(t357, t479, fma(t377, t480, fma(t349, t481, -s1_8) - s2_7));
-    let t232_f = fma(t372, t476, fma(t367, t477, fma(t362, t478, t231_f)));
-    let t233_f = fma(t341, t489, fma(t350, t490, fma(t376, t491, t232_f)));
-    let t234_f = fma(t241, t486, fma(t279, t487, fma(t312, t488, t233_f)));
+    let t231_f = fma(t357, t481, fma(t378, t482, fma(t349, t483, -s1_8) - s2_7));
+    let t232_f = fma(t372, t478, fma(t367, t479, fma(t362, t480, t231_f)));
+    let t233_f = fma(t341, t491, fma(t350, t492, fma(t377, t493, t232_f)));
+    let t234_f = fma(t241, t488, fma(t279, t489, fma(t312, t490, t233_f)));
     let t235_f = fma(
-        t408 * t479,
-        t489,
-        fma(t407 * t480, t490, fma(t406 * t481, t491, t234_f)),
+        t410 * t481,
+        t491,
+        fma(t409 * t482, t492, fma(t408 * t483, t493, t234_f)),
     );
-    let t236_f = fma(t378, t479, fma(t352, t480, fma(t339, t481, -s1_9) - s3_7));
-    let t237_f = fma(t373, t476, fma(t368, t477, fma(t363, t478, t236_f)));
-    let t238_f = fma(t341, t499, fma(t350, t500, fma(t376, t501, t237_f)));
-    let t239_f = fma(t241, t496, fma(t279, t497, fma(t312, t498, t238_f)));
+    let t236_f = fma(t379, t481, fma(t352, t482, fma(t339, t483, -s1_9) - s3_7));
+    let t237_f = fma(t373, t478, fma(t368, t479, fma(t363, t480, t236_f)));
+    let t238_f = fma(t341, t501, fma(t350, t502, fma(t377, t503, t237_f)));
+    let t239_f = fma(t241, t498, fma(t279, t499, fma(t312, t500, t238_f)));
     let t240_f = fma(
-        t408 * t479,
-        t499,
-        fma(t407 * t480, t500, fma(t406 * t481, t501, t239_f)),
+        t410 * t481,
+        t501,
+        fma(t409 * t482, t502, fma(t408 * t483, t503, t239_f)),
     );
-    let t241_f = fma(t358, t479, fma(t353, t480, fma(t309, t481, -s1_10) - s4_7));
-    let t242_f = fma(t374, t476, fma(t369, t477, fma(t379, t478, t241_f)));
-    let t243_f = fma(t341, t509, fma(t350, t510, fma(t376, t511, t242_f)));
-    let t244_f = fma(t241, t506, fma(t279, t507, fma(t312, t508, t243_f)));
+    let t241_f = fma(t358, t481, fma(t353, t482, fma(t309, t483, -s1_10) - s4_7));
+    let t242_f = fma(t374, t478, fma(t369, t479, fma(t380, t480, t241_f)));
+    let t243_f = fma(t341, t511, fma(t350, t512, fma(t377, t513, t242_f)));
+    let t244_f = fma(t241, t508, fma(t279, t509, fma(t312, t510, t243_f)));
     let t245_f = fma(
-        t408 * t479,
-        t509,
-        fma(t407 * t480, t510, fma(t406 * t481, t511, t244_f)),
+        t410 * t481,
+        t511,
+        fma(t409 * t482, t512, fma(t408 * t483, t513, t244_f)),
     );
-    let t246_f = fma(t359, t479, fma(t354, t480, fma(t275, t481, -s1_11) - s5_7));
-    let t247_f = fma(t375, t476, fma(t380, t477, fma(t364, t478, t246_f)));
-    let t248_f = fma(t341, t519, fma(t350, t520, fma(t376, t521, t247_f)));
-    let t249_f = fma(t241, t516, fma(t279, t517, fma(t312, t518, t248_f)));
+    let t246_f = fma(t359, t481, fma(t354, t482, fma(t275, t483, -s1_11) - s5_7));
+    let t247_f = fma(t375, t478, fma(t381, t479, fma(t364, t480, t246_f)));
+    let t248_f = fma(t341, t521, fma(t350, t522, fma(t377, t523, t247_f)));
+    let t249_f = fma(t241, t518, fma(t279, t519, fma(t312, t520, t248_f)));
     let t250_f = fma(
-        t408 * t479,
-        t519,
-        fma(t407 * t480, t520, fma(t406 * t481, t521, t249_f)),
+        t410 * t481,
+        t521,
+        fma(t409 * t482, t522, fma(t408 * t483, t523, t249_f)),
     );
-    let t251_f = fma(t360, t479, fma(t355, t480, fma(t237, t481, -s1_12) - s6_7));
-    let t252_f = fma(p.damping6, t476, fma(t370, t477, fma(t365, t478, t251_f)));
-    let t253_f = fma(t341, t529, fma(t350, t530, fma(t376, t531, t252_f)));
-    let t254_f = fma(t241, t526, fma(t279, t527, fma(t312, t528, t253_f)));
+    let t251_f = fma(t360, t481, fma(t355, t482, fma(t237, t483, -s1_12) - s6_7));
+    let t252_f = fma(t382, t478, fma(t370, t479, fma(t365, t480, t251_f)));
+    let t253_f = fma(t341, t531, fma(t350, t532, fma(t377, t533, t252_f)));
+    let t254_f = fma(t241, t528, fma(t279, t529, fma(t312, t530, t253_f)));
     let t255_f = fma(
-        t408 * t479,
-        t529,
-        fma(t407 * t480, t530, fma(t406 * t481, t531, t254_f)),
+        t410 * t481,
+        t531,
+        fma(t409 * t482, t532, fma(t408 * t483, t533, t254_f)),
     );
     let t256_f = fma(
         2.0 * t357,
-        t489,
-        fma(2.0 * t377, t490, fma(-2.0, s2_8, 2.0 * t349 * t491) - p.q_weight[7]),
+        t491,
+        fma(2.0 * t378, t492, fma(-2.0, s2_8, 2.0 * t349 * t493) - p.q_weight[7]),
     );
     let t257_f = fma(
         2.0 * t372,
-        t486,
-        fma(2.0 * t367, t487, fma(2.0 * t362, t488, t256_f)),
+        t488,
+        fma(2.0 * t367, t489, fma(2.0 * t362, t490, t256_f)),
     );
     let t258_f = fma(
-        t408 * t489,
-        t489,
-        fma(t407 * t490, t490, fma(t406 * t491, t491, t257_f)),
+        t410 * t491,
+        t491,
+        fma(t409 * t492, t492, fma(t408 * t493, t493, t257_f)),
     );
-    let t259_f = fma(t378, t489, fma(t352, t490, fma(t339, t491, -s2_9) - s3_8));
-    let t260_f = fma(t373, t486, fma(t368, t487, fma(t363, t488, t259_f)));
-    let t261_f = fma(t357, t499, fma(t377, t500, fma(t349, t501, t260_f)));
-    let t262_f = fma(t372, t496, fma(t367, t497, fma(t362, t498, t261_f)));
+    let t259_f = fma(t379, t491, fma(t352, t492, fma(t339, t493, -s2_9) - s3_8));
+    let t260_f = fma(t373, t488, fma(t368, t489, fma(t363, t490, t259_f)));
+    let t261_f = fma(t357, t501, fma(t378, t502, fma(t349, t503, t260_f)));
+    let t262_f = fma(t372, t498, fma(t367, t499, fma(t362, t500, t261_f)));
     let t263_f = fma(
-        t408 * t489,
-        t499,
-        fma(t407 * t490, t500, fma(t406 * t491, t501, t262_f)),
+        t410 * t491,
+        t501,
+        fma(t409 * t492, t502, fma(t408 * t493, t503, t262_f)),
     );
-    let t264_f = fma(t358, t489, fma(t353, t490, fma(t309, t491, -s2_10) - s4_8));
-    let t265_f = fma(t374, t486, fma(t369, t487, fma(t379, t488, t264_f)));
-    let t266_f = fma(t357, t509, fma(t377, t510, fma(t349, t511, t265_f)));
-    let t267_f = fma(t372, t506, fma(t367, t507, fma(t362, t508, t266_f)));
+    let t264_f = fma(t358, t491, fma(t353, t492, fma(t309, t493, -s2_10) - s4_8));
+    let t265_f = fma(t374, t488, fma(t369, t489, fma(t380, t490, t264_f)));
+    let t266_f = fma(t357, t511, fma(t378, t512, fma(t349, t513, t265_f)));
+    let t267_f = fma(t372, t508, fma(t367, t509, fma(t362, t510, t266_f)));
     let t268_f = fma(
-        t408 * t489,
-        t509,
-        fma(t407 * t490, t510, fma(t406 * t491, t511, t267_f)),
+        t410 * t491,
+        t511,
+        fma(t409 * t492, t512, fma(t408 * t493, t513, t267_f)),
     );
-    let t269_f = fma(t359, t489, fma(t354, t490, fma(t275, t491, -s2_11) - s5_8));
-    let t270_f = fma(t375, t486, fma(t380, t487, fma(t364, t488, t269_f)));
-    let t271_f = fma(t357, t519, fma(t377, t520, fma(t349, t521, t270_f)));
-    let t272_f = fma(t372, t516, fma(t367, t517, fma(t362, t518, t271_f)));
+    let t269_f = fma(t359, t491, fma(t354, t492, fma(t275, t493, -s2_11) - s5_8));
+    let t270_f = fma(t375, t488, fma(t381, t489, fma(t364, t490, t269_f)));
+    let t271_f = fma(t357, t521, fma(t378, t522, fma(t349, t523, t270_f)));
+    let t272_f = fma(t372, t518, fma(t367, t519, fma(t362, t520, t271_f)));
     let t273_f = fma(
-        t408 * t489,
-        t519,
-        fma(t407 * t490, t520, fma(t406 * t491, t521, t272_f)),
+        t410 * t491,
+        t521,
+        fma(t409 * t492, t522, fma(t408 * t493, t523, t272_f)),
     );
-    let t274_f = fma(t360, t489, fma(t355, t490, fma(t237, t491, -s2_12) - s6_8));
-    let t275_f = fma(p.damping6, t486, fma(t370, t487, fma(t365, t488, t274_f)));
-    let t276_f = fma(t357, t529, fma(t377, t530, fma(t349, t531, t275_f)));
-    let t277_f = fma(t372, t526, fma(t367, t527, fma(t362, t528, t276_f)));
+    let t274_f = fma(t360, t491, fma(t355, t492, fma(t237, t493, -s2_12) - s6_8));
+    let t275_f = fma(t382, t488, fma(t370, t489, fma(t365, t490, t274_f)));
+    let t276_f = fma(t357, t531, fma(t378, t532, fma(t349, t533, t275_f)));
+    let t277_f = fma(t372, t528, fma(t367, t529, fma(t362, t530, t276_f)));
     let t278_f = fma(
-        t408 * t489,
-        t529,
-        fma(t407 * t490, t530, fma(t406 * t491, t531, t277_f)),
+        t410 * t491,
+        t531,
+        fma(t409 * t492, t532, fma(t408 * t493, t533, t277_f)),
     );
     let t279_f = fma(
-        2.0 * t378,
-        t499,
-        fma(2.0 * t352, t500, fma(-2.0, s3_9, 2.0 * t339 * t501) - p.q_weight[8]),
+        2.0 * t379,
+        t501,
+        fma(2.0 * t352, t502, fma(-2.0, s3_9, 2.0 * t339 * t503) - p.q_weight[8]),
     );
     let t280_f = fma(
         2.0 * t373,
-        t496,
-        fma(2.0 * t368, t497, fma(2.0 * t363, t498, t279_f)),
+        t498,
+        fma(2.0 * t368, t499, fma(2.0 * t363, t500, t279_f)),
     );
     let t281_f = fma(
-        t408 * t499,
-        t499,
-        fma(t407 * t500, t500, fma(t406 * t501, t501, t280_f)),
+        t410 * t501,
+        t501,
+        fma(t409 * t502, t502, fma(t408 * t503, t503, t280_f)),
     );
-    let t282_f = fma(t358, t499, fma(t353, t500, fma(t309, t501, -s3_10) - s4_9));
-    let t283_f = fma(t374, t496, fma(t369, t497, fma(t379, t498, t282_f)));
-    let t284_f = fma(t378, t509, fma(t352, t510, fma(t339, t511, t283_f)));
-    let t285_f = fma(t373, t506, fma(t368, t507, fma(t363, t508, t284_f)));
+    let t282_f = fma(t358, t501, fma(t353, t502, fma(t309, t503, -s3_10) - s4_9));
+    let t283_f = fma(t374, t498, fma(t369, t499, fma(t380, t500, t282_f)));
+    let t284_f = fma(t379, t511, fma(t352, t512, fma(t339, t513, t283_f)));
+    let t285_f = fma(t373, t508, fma(t368, t509, fma(t363, t510, t284_f)));
     let t286_f = fma(
-        t408 * t499,
-        t509,
-        fma(t407 * t500, t510, fma(t406 * t501, t511, t285_f)),
+        t410 * t501,
+        t511,
+        fma(t409 * t502, t512, fma(t408 * t503, t513, t285_f)),
     );
-    let t287_f = fma(t359, t499, fma(t354, t500, fma(t275, t501, -s3_11) - s5_9));
-    let t288_f = fma(t375, t496, fma(t380, t497, fma(t364, t498, t287_f)));
-    let t289_f = fma(t378, t519, fma(t352, t520, fma(t339, t521, t288_f)));
-    let t290_f = fma(t373, t516, fma(t368, t517, fma(t363, t518, t289_f)));
+    let t287_f = fma(t359, t501, fma(t354, t502, fma(t275, t503, -s3_11) - s5_9));
+    let t288_f = fma(t375, t498, fma(t381, t499, fma(t364, t500, t287_f)));
+    let t289_f = fma(t379, t521, fma(t352, t522, fma(t339, t523, t288_f)));
+    let t290_f = fma(t373, t518, fma(t368, t519, fma(t363, t520, t289_f)));
     let t291_f = fma(
-        t408 * t499,
-        t519,
-        fma(t407 * t500, t520, fma(t406 * t501, t521, t290_f)),
+        t410 * t501,
+        t521,
+        fma(t409 * t502, t522, fma(t408 * t503, t523, t290_f)),
     );
-    let t292_f = fma(t360, t499, fma(t355, t500, fma(t237, t501, -s3_12) - s6_9));
-    let t293_f = fma(p.damping6, t496, fma(t370, t497, fma(t365, t498, t292_f)));
-    let t294_f = fma(t378, t529, fma(t352, t530, fma(t339, t531, t293_f)));
-    let t295_f = fma(t373, t526, fma(t368, t527, fma(t363, t528, t294_f)));
+    let t292_f = fma(t360, t501, fma(t355, t502, fma(t237, t503, -s3_12) - s6_9));
+    let t293_f = fma(t382, t498, fma(t370, t499, fma(t365, t500, t292_f)));
+    let t294_f = fma(t379, t531, fma(t352, t532, fma(t339, t533, t293_f)));
+    let t295_f = fma(t373, t528, fma(t368, t529, fma(t363, t530, t294_f)));
     let t296_f = fma(
-        t408 * t499,
-        t529,
-        fma(t407 * t500, t530, fma(t406 * t501, t531, t295_f)),
+        t410 * t501,
+        t531,
+        fma(t409 * t502, t532, fma(t408 * t503, t533, t295_f)),
     );
     let t297_f = fma(
         2.0 * t358,
-        t509,
-        fma(2.0 * t353, t510, fma(-2.0, s4_10, 2.0 * t309 * t511) - p.q_weight[9]),
+        t511,
+        fma(2.0 * t353, t512, fma(-2.0, s4_10, 2.0 * t309 * t513) - p.q_weight[9]),
     );
     let t298_f = fma(
         2.0 * t374,
-        t506,
-        fma(2.0 * t369, t507, fma(2.0 * t379, t508, t297_f)),
+        t508,
+        fma(2.0 * t369, t509, fma(2.0 * t380, t510, t297_f)),
     );
     let t299_f = fma(
-        t408 * t509,
-        t509,
-        fma(t407 * t510, t510, fma(t406 * t511, t511, t298_f)),
+        t410 * t511,
+        t511,
+        fma(t409 * t512, t512, fma(t408 * t513, t513, t298_f)),
     );
-    let t300_f = fma(t359, t509, fma(t354, t510, fma(t275, t511, -s4_11) - s5_10));
-    let t301_f = fma(t375, t506, fma(t380, t507, fma(t364, t508, t300_f)));
-    let t302_f = fma(t358, t519, fma(t353, t520, fma(t309, t521, t301_f)));
-    let t303_f = fma(t374, t516, fma(t369, t517, fma(t379, t518, t302_f)));
+    let t300_f = fma(t359, t511, fma(t354, t512, fma(t275, t513, -s4_11) - s5_10));
+    let t301_f = fma(t375, t508, fma(t381, t509, fma(t364, t510, t300_f)));
+    let t302_f = fma(t358, t521, fma(t353, t522, fma(t309, t523, t301_f)));
+    let t303_f = fma(t374, t518, fma(t369, t519, fma(t380, t520, t302_f)));
     let t304_f = fma(
-        t408 * t509,
-        t519,
-        fma(t407 * t510, t520, fma(t406 * t511, t521, t303_f)),
+        t410 * t511,
+        t521,
+        fma(t409 * t512, t522, fma(t408 * t513, t523, t303_f)),
     );
-    let t305_f = fma(t360, t509, fma(t355, t510, fma(t237, t511, -s4_12) - s6_10));
-    let t306_f = fma(p.damping6, t506, fma(t370, t507, fma(t365, t508, t305_f)));
-    let t307_f = fma(t358, t529, fma(t353, t530, fma(t309, t531, t306_f)));
-    let t308_f = fma(t374, t526, fma(t369, t527, fma(t379, t528, t307_f)));
+    let t305_f = fma(t360, t511, fma(t355, t512, fma(t237, t513, -s4_12) - s6_10));
+    let t306_f = fma(t382, t508, fma(t370, t509, fma(t365, t510, t305_f)));
+    let t307_f = fma(t358, t531, fma(t353, t532, fma(t309, t533, t306_f)));
+    let t308_f = fma(t374, t528, fma(t369, t529, fma(t380, t530, t307_f)));
     let t309_f = fma(
-        t408 * t509,
-        t529,
-        fma(t407 * t510, t530, fma(t406 * t511, t531, t308_f)),
+        t410 * t511,
+        t531,
+        fma(t409 * t512, t532, fma(t408 * t513, t533, t308_f)),
     );
     let t310_f = fma(
         2.0 * t359,
-        t519,
-        fma(2.0 * t354, t520, fma(-2.0, s5_11, 2.0 * t275 * t521) - p.q_weight[10]),
+        t521,
+        fma(2.0 * t354, t522, fma(-2.0, s5_11, 2.0 * t275 * t523) - p.q_weight[10]),
     );
     let t311_f = fma(
         2.0 * t375,
-        t516,
-        fma(2.0 * t380, t517, fma(2.0 * t364, t518, t310_f)),
+        t518,
+        fma(2.0 * t381, t519, fma(2.0 * t364, t520, t310_f)),
     );
     let t312_f = fma(
-        t408 * t519,
-        t519,
-        fma(t407 * t520, t520, fma(t406 * t521, t521, t311_f)),
+        t410 * t521,
+        t521,
+        fma(t409 * t522, t522, fma(t408 * t523, t523, t311_f)),
     );
-    let t313_f = fma(t360, t519, fma(t355, t520, fma(t237, t521, -s5_12) - s6_11));
-    let t314_f = fma(p.damping6, t516, fma(t370, t517, fma(t365, t518, t313_f)));
-    let t315_f = fma(t359, t529, fma(t354, t530, fma(t275, t531, t314_f)));
-    let t316_f = fma(t375, t526, fma(t380, t527, fma(t364, t528, t315_f)));
+    let t313_f = fma(t360, t521, fma(t355, t522, fma(t237, t523, -s5_12) - s6_11));
+    let t314_f = fma(t382, t518, fma(t370, t519, fma(t365, t520, t313_f)));
+    let t315_f = fma(t359, t531, fma(t354, t532, fma(t275, t533, t314_f)));
+    let t316_f = fma(t375, t528, fma(t381, t529, fma(t364, t530, t315_f)));
     let t317_f = fma(
-        t408 * t519,
-        t529,
-        fma(t407 * t520, t530, fma(t406 * t521, t531, t316_f)),
+        t410 * t521,
+        t531,
+        fma(t409 * t522, t532, fma(t408 * t523, t533, t316_f)),
     );
     let t318_f = fma(
         2.0 * t360,
-        t529,
-        fma(2.0 * t355, t530, fma(-2.0, s6_12, 2.0 * t237 * t531) - p.q_weight[11]),
+        t531,
+        fma(2.0 * t355, t532, fma(-2.0, s6_12, 2.0 * t237 * t533) - p.q_weight[11]),
     );
     let t319_f = fma(
-        2.0 * p.damping6,
-        t526,
-        fma(2.0 * t370, t527, fma(2.0 * t365, t528, t318_f)),
+        2.0 * t382,
+        t528,
+        fma(2.0 * t370, t529, fma(2.0 * t365, t530, t318_f)),
     );
     let t320_f = fma(
-        t408 * t529,
-        t529,
-        fma(t407 * t530, t530, fma(t406 * t531, t531, t319_f)),
+        t410 * t531,
+        t531,
+        fma(t409 * t532, t532, fma(t408 * t533, t533, t319_f)),
     );
     [
-        fma(t411 * t416, t416, fma(t410 * t417, t417, fma(t409 * t418, t418, t99_f))),
-        fma(t411 * t416, t426, fma(t410 * t417, t427, t100_f)),
-        fma(t411 * t416, t436, fma(t410 * t417, t437, t101_f)),
-        fma(t411 * t416, t446, fma(t410 * t417, t447, t102_f)),
-        fma(t411 * t416, t456, fma(t410 * t417, t457, t103_f)),
-        fma(t411 * t416, t466, fma(t410 * t417, t467, t104_f)),
-        fma(t411 * t416, t476, fma(t410 * t417, t477, fma(t409 * t418, t478, t107_f))),
-        fma(t411 * t416, t486, fma(t410 * t417, t487, fma(t409 * t418, t488, t110_f))),
-        fma(t411 * t416, t496, fma(t410 * t417, t497, fma(t409 * t418, t498, t113_f))),
-        fma(t411 * t416, t506, fma(t410 * t417, t507, fma(t409 * t418, t508, t116_f))),
-        fma(t411 * t416, t516, fma(t410 * t417, t517, fma(t409 * t418, t518, t119_f))),
-        fma(t411 * t416, t526, fma(t410 * t417, t527, fma(t409 * t418, t528, t122_f))),
-        fma(t411 * t426, t426, fma(t410 * t427, t427, fma(t409 * t428, t428, t123_f))),
-        fma(t411 * t426, t436, fma(t410 * t427, t437, t124_f)),
-        fma(t411 * t426, t446, fma(t410 * t427, t447, t125_f)),
-        fma(t411 * t426, t456, fma(t410 * t427, t457, t126_f)),
-        fma(t411 * t426, t466, fma(t410 * t427, t467, t127_f)),
-        fma(t411 * t426, t476, fma(t410 * t427, t477, fma(t409 * t428, t478, t130_f))),
-        fma(t411 * t426, t486, fma(t410 * t427, t487, fma(t409 * t428, t488, t133_f))),
-        fma(t411 * t426, t496, fma(t410 * t427, t497, fma(t409 * t428, t498, t136_f))),
-        fma(t411 * t426, t506, fma(t410 * t427, t507, fma(t409 * t428, t508, t139_f))),
-        fma(t411 * t426, t516, fma(t410 * t427, t517, fma(t409 * t428, t518, t142_f))),
-        fma(t411 * t426, t526, fma(t410 * t427, t527, fma(t409 * t428, t528, t145_f))),
-        fma(t411 * t436, t436, fma(t410 * t437, t437, fma(t409 * t438, t438, t146_f))),
-        fma(t411 * t436, t446, fma(t410 * t437, t447, t147_f)),
-        fma(t411 * t436, t456, fma(t410 * t437, t457, t148_f)),
-        fma(t411 * t436, t466, fma(t410 * t437, t467, t149_f)),
-        fma(t411 * t436, t476, fma(t410 * t437, t477, fma(t409 * t438, t478, t152_f))),
-        fma(t411 * t436, t486, fma(t410 * t437, t487, fma(t409 * t438, t488, t155_f))),
-        fma(t411 * t436, t496, fma(t410 * t437, t497, fma(t409 * t438, t498, t158_f))),
-        fma(t411 * t436, t506, fma(t410 * t437, t507, fma(t409 * t438, t508, t161_f))),
-        fma(t411 * t436, t516, fma(t410 * t437, t517, fma(t409 * t438, t518, t164_f))),
-        fma(t411 * t436, t526, fma(t410 * t437, t527, fma(t409 * t438, t528, t167_f))),
-        fma(t411 * t446, t446, fma(t410 * t447, t447, fma(t409 * t448, t448, t168_f))),
-        fma(t411 * t446, t456, fma(t410 * t447, t457, t169_f)),
-        fma(t411 * t446, t466, fma(t410 * t447, t467, t170_f)),
-        fma(t411 * t446, t476, fma(t410 * t447, t477, fma(t409 * t448, t478, t173_f))),
-        fma(t411 * t446, t486, fma(t410 * t447, t487, fma(t409 * t448, t488, t176_f))),
-        fma(t411 * t446, t496, fma(t410 * t447, t497, fma(t409 * t448, t498, t179_f))),
-        fma(t411 * t446, t506, fma(t410 * t447, t507, fma(t409 * t448, t508, t182_f))),
-        fma(t411 * t446, t516, fma(t410 * t447, t517, fma(t409 * t448, t518, t185_f))),
-        fma(t411 * t446, t526, fma(t410 * t447, t527, fma(t409 * t448, t528, t188_f))),
-        fma(t411 * t456, t456, fma(t410 * t457, t457, fma(t409 * t458, t458, t189_f))),
-        fma(t411 * t456, t466, fma(t410 * t457, t467, t190_f)),
-        fma(t411 * t456, t476, fma(t410 * t457, t477, fma(t409 * t458, t478, t193_f))),
-        fma(t411 * t456, t486, fma(t410 * t457, t487, fma(t409 * t458, t488, t196_f))),
-        fma(t411 * t456, t496, fma(t410 * t457, t497, fma(t409 * t458, t498, t199_f))),
-        fma(t411 * t456, t506, fma(t410 * t457, t507, fma(t409 * t458, t508, t202_f))),
-        fma(t411 * t456, t516, fma(t410 * t457, t517, fma(t409 * t458, t518, t205_f))),
-        fma(t411 * t456, t526, fma(t410 * t457, t527, fma(t409 * t458, t528, t208_f))),
-        fma(t411 * t466, t466, fma(t410 * t467, t467, fma(t409 * t468, t468, t209_f))),
-        fma(t411 * t466, t476, fma(t410 * t467, t477, fma(t409 * t468, t478, t212_f))),
-        fma(t411 * t466, t486, fma(t410 * t467, t487, fma(t409 * t468, t488, t215_f))),
-        fma(t411 * t466, t496, fma(t410 * t467, t497, fma(t409 * t468, t498, t218_f))),
-        fma(t411 * t466, t506, fma(t410 * t467, t507, fma(t409 * t468, t508, t221_f))),
-        fma(t411 * t466, t516, fma(t410 * t467, t517, fma(t409 * t468, t518, t224_f))),
-        fma(t411 * t466, t526, fma(t410 * t467, t527, fma(t409 * t468, t528, t227_f))),
-        fma(t411 * t476, t476, fma(t410 * t477, t477, fma(t409 * t478, t478, t230_f))),
-        fma(t411 * t476, t486, fma(t410 * t477, t487, fma(t409 * t478, t488, t235_f))),
-        fma(t411 * t476, t496, fma(t410 * t477, t497, fma(t409 * t478, t498, t240_f))),
-        fma(t411 * t476, t506, fma(t410 * t477, t507, fma(t409 * t478, t508, t245_f))),
-        fma(t411 * t476, t516, fma(t410 * t477, t517, fma(t409 * t478, t518, t250_f))),
-        fma(t411 * t476, t526, fma(t410 * t477, t527, fma(t409 * t478, t528, t255_f))),
-        fma(t411 * t486, t486, fma(t410 * t487, t487, fma(t409 * t488, t488, t258_f))),
-        fma(t411 * t486, t496, fma(t410 * t487, t497, fma(t409 * t488, t498, t263_f))),
-        fma(t411 * t486, t506, fma(t410 * t487, t507, fma(t409 * t488, t508, t268_f))),
-        fma(t411 * t486, t516, fma(t410 * t487, t517, fma(t409 * t488, t518, t273_f))),
-        fma(t411 * t486, t526, fma(t410 * t487, t527, fma(t409 * t488, t528, t278_f))),
-        fma(t411 * t496, t496, fma(t410 * t497, t497, fma(t409 * t498, t498, t281_f))),
-        fma(t411 * t496, t506, fma(t410 * t497, t507, fma(t409 * t498, t508, t286_f))),
-        fma(t411 * t496, t516, fma(t410 * t497, t517, fma(t409 * t498, t518, t291_f))),
-        fma(t411 * t496, t526, fma(t410 * t497, t527, fma(t409 * t498, t528, t296_f))),
-        fma(t411 * t506, t506, fma(t410 * t507, t507, fma(t409 * t508, t508, t299_f))),
-        fma(t411 * t506, t516, fma(t410 * t507, t517, fma(t409 * t508, t518, t304_f))),
-        fma(t411 * t506, t526, fma(t410 * t507, t527, fma(t409 * t508, t528, t309_f))),
-        fma(t411 * t516, t516, fma(t410 * t517, t517, fma(t409 * t518, t518, t312_f))),
-        fma(t411 * t516, t526, fma(t410 * t517, t527, fma(t409 * t518, t528, t317_f))),
-        fma(t411 * t526, t526, fma(t410 * t527, t527, fma(t409 * t528, t528, t320_f))),
+        fma(t413 * t418, t418, fma(t412 * t419, t419, fma(t411 * t420, t420, t99_f))),
+        fma(t413 * t418, t428, fma(t412 * t419, t429, t100_f)),
+        fma(t413 * t418, t438, fma(t412 * t419, t439, t101_f)),
+        fma(t413 * t418, t448, fma(t412 * t419, t449, t102_f)),
+        fma(t413 * t418, t458, fma(t412 * t419, t459, t103_f)),
+        fma(t413 * t418, t468, fma(t412 * t419, t469, t104_f)),
+        fma(t413 * t418, t478, fma(t412 * t419, t479, fma(t411 * t420, t480, t107_f))),
+        fma(t413 * t418, t488, fma(t412 * t419, t489, fma(t411 * t420, t490, t110_f))),
+        fma(t413 * t418, t498, fma(t412 * t419, t499, fma(t411 * t420, t500, t113_f))),
+        fma(t413 * t418, t508, fma(t412 * t419, t509, fma(t411 * t420, t510, t116_f))),
+        fma(t413 * t418, t518, fma(t412 * t419, t519, fma(t411 * t420, t520, t119_f))),
+        fma(t413 * t418, t528, fma(t412 * t419, t529, fma(t411 * t420, t530, t122_f))),
+        fma(t413 * t428, t428, fma(t412 * t429, t429, fma(t411 * t430, t430, t123_f))),
+        fma(t413 * t428, t438, fma(t412 * t429, t439, t124_f)),
+        fma(t413 * t428, t448, fma(t412 * t429, t449, t125_f)),
+        fma(t413 * t428, t458, fma(t412 * t429, t459, t126_f)),
+        fma(t413 * t428, t468, fma(t412 * t429, t469, t127_f)),
+        fma(t413 * t428, t478, fma(t412 * t429, t479, fma(t411 * t430, t480, t130_f))),
+        fma(t413 * t428, t488, fma(t412 * t429, t489, fma(t411 * t430, t490, t133_f))),
+        fma(t413 * t428, t498, fma(t412 * t429, t499, fma(t411 * t430, t500, t136_f))),
+        fma(t413 * t428, t508, fma(t412 * t429, t509, fma(t411 * t430, t510, t139_f))),
+        fma(t413 * t428, t518, fma(t412 * t429, t519, fma(t411 * t430, t520, t142_f))),
+        fma(t413 * t428, t528, fma(t412 * t429, t529, fma(t411 * t430, t530, t145_f))),
+        fma(t413 * t438, t438, fma(t412 * t439, t439, fma(t411 * t440, t440, t146_f))),
+        fma(t413 * t438, t448, fma(t412 * t439, t449, t147_f)),
+        fma(t413 * t438, t458, fma(t412 * t439, t459, t148_f)),
+        fma(t413 * t438, t468, fma(t412 * t439, t469, t149_f)),
+        fma(t413 * t438, t478, fma(t412 * t439, t479, fma(t411 * t440, t480, t152_f))),
+        fma(t413 * t438, t488, fma(t412 * t439, t489, fma(t411 * t440, t490, t155_f))),
+        fma(t413 * t438, t498, fma(t412 * t439, t499, fma(t411 * t440, t500, t158_f))),
+        fma(t413 * t438, t508, fma(t412 * t439, t509, fma(t411 * t440, t510, t161_f))),
+        fma(t413 * t438, t518, fma(t412 * t439, t519, fma(t411 * t440, t520, t164_f))),
+        fma(t413 * t438, t528, fma(t412 * t439, t529, fma(t411 * t440, t530, t167_f))),
+        fma(t413 * t448, t448, fma(t412 * t449, t449, fma(t411 * t450, t450, t168_f))),
+        fma(t413 * t448, t458, fma(t412 * t449, t459, t169_f)),
+        fma(t413 * t448, t468, fma(t412 * t449, t469, t170_f)),
+        fma(t413 * t448, t478, fma(t412 * t449, t479, fma(t411 * t450, t480, t173_f))),
+        fma(t413 * t448, t488, fma(t412 * t449, t489, fma(t411 * t450, t490, t176_f))),
+        fma(t413 * t448, t498, fma(t412 * t449, t499, fma(t411 * t450, t500, t179_f))),
+        fma(t413 * t448, t508, fma(t412 * t449, t509, fma(t411 * t450, t510, t182_f))),
+        fma(t413 * t448, t518, fma(t412 * t449, t519, fma(t411 * t450, t520, t185_f))),
+        fma(t413 * t448, t528, fma(t412 * t449, t529, fma(t411 * t450, t530, t188_f))),
+        fma(t413 * t458, t458, fma(t412 * t459, t459, fma(t411 * t460, t460, t189_f))),
+        fma(t413 * t458, t468, fma(t412 * t459, t469, t190_f)),
+        fma(t413 * t458, t478, fma(t412 * t459, t479, fma(t411 * t460, t480, t193_f))),
+        fma(t413 * t458, t488, fma(t412 * t459, t489, fma(t411 * t460, t490, t196_f))),
+        fma(t413 * t458, t498, fma(t412 * t459, t499, fma(t411 * t460, t500, t199_f))),
+        fma(t413 * t458, t508, fma(t412 * t459, t509, fma(t411 * t460, t510, t202_f))),
+        fma(t413 * t458, t518, fma(t412 * t459, t519, fma(t411 * t460, t520, t205_f))),
+        fma(t413 * t458, t528, fma(t412 * t459, t529, fma(t411 * t460, t530, t208_f))),
+        fma(t413 * t468, t468, fma(t412 * t469, t469, fma(t411 * t470, t470, t209_f))),
+        fma(t413 * t468, t478, fma(t412 * t469, t479, fma(t411 * t470, t480, t212_f))),
+        fma(t413 * t468, t488, fma(t412 * t469, t489, fma(t411 * t470, t490, t215_f))),
+        fma(t413 * t468, t498, fma(t412 * t469, t499, fma(t411 * t470, t500, t218_f))),
+        fma(t413 * t468, t508, fma(t412 * t469, t509, fma(t411 * t470, t510, t221_f))),
+        fma(t413 * t468, t518, fma(t412 * t469, t519, fma(t411 * t470, t520, t224_f))),
+        fma(t413 * t468, t528, fma(t412 * t469, t529, fma(t411 * t470, t530, t227_f))),
+        fma(t413 * t478, t478, fma(t412 * t479, t479, fma(t411 * t480, t480, t230_f))),
+        fma(t413 * t478, t488, fma(t412 * t479, t489, fma(t411 * t480, t490, t235_f))),
+        fma(t413 * t478, t498, fma(t412 * t479, t499, fma(t411 * t480, t500, t240_f))),
+        fma(t413 * t478, t508, fma(t412 * t479, t509, fma(t411 * t480, t510, t245_f))),
+        fma(t413 * t478, t518, fma(t412 * t479, t519, fma(t411 * t480, t520, t250_f))),
+        fma(t413 * t478, t528, fma(t412 * t479, t529, fma(t411 * t480, t530, t255_f))),
+        fma(t413 * t488, t488, fma(t412 * t489, t489, fma(t411 * t490, t490, t258_f))),
+        fma(t413 * t488, t498, fma(t412 * t489, t499, fma(t411 * t490, t500, t263_f))),
+        fma(t413 * t488, t508, fma(t412 * t489, t509, fma(t411 * t490, t510, t268_f))),
+        fma(t413 * t488, t518, fma(t412 * t489, t519, fma(t411 * t490, t520, t273_f))),
+        fma(t413 * t488, t528, fma(t412 * t489, t529, fma(t411 * t490, t530, t278_f))),
+        fma(t413 * t498, t498, fma(t412 * t499, t499, fma(t411 * t500, t500, t281_f))),
+        fma(t413 * t498, t508, fma(t412 * t499, t509, fma(t411 * t500, t510, t286_f))),
+        fma(t413 * t498, t518, fma(t412 * t499, t519, fma(t411 * t500, t520, t291_f))),
+        fma(t413 * t498, t528, fma(t412 * t499, t529, fma(t411 * t500, t530, t296_f))),
+        fma(t413 * t508, t508, fma(t412 * t509, t509, fma(t411 * t510, t510, t299_f))),
+        fma(t413 * t508, t518, fma(t412 * t509, t519, fma(t411 * t510, t520, t304_f))),
+        fma(t413 * t508, t528, fma(t412 * t509, t529, fma(t411 * t510, t530, t309_f))),
+        fma(t413 * t518, t518, fma(t412 * t519, t519, fma(t411 * t520, t520, t312_f))),
+        fma(t413 * t518, t528, fma(t412 * t519, t529, fma(t411 * t520, t530, t317_f))),
+        fma(t413 * t528, t528, fma(t412 * t529, t529, fma(t411 * t530, t530, t320_f))),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).

@@ -99,7 +99,7 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
             .iter()
             .map(|l| {
                 format!(
-                    "{{\"joint\": {}, \"dh\": {}, \"xyz\": {}, \"rpy\": {}, \"axis\": {}, \"mass\": {}, \"com\": {}, \"inertia\": {}, \"armature\": {}, \"damping\": {}}}",
+                    "{{\"joint\": {}, \"dh\": {}, \"xyz\": {}, \"rpy\": {}, \"axis\": {}, \"mass\": {}, \"com\": {}, \"inertia\": {}, \"armature\": {}, \"damping\": {}, \"friction\": {}, \"friction_width\": {}}}",
                     string(&l.joint),
                     strings(&l.dh),
                     strings(&l.xyz),
@@ -110,6 +110,8 @@ pub fn model_fields(model: &Model, source_label: &str) -> String {
                     strings(&l.inertia),
                     string(&l.armature),
                     string(&l.damping),
+                    string(&l.friction),
+                    string(&l.friction_width),
                 )
             })
             .collect();

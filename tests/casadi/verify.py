@@ -165,10 +165,14 @@ def build(model, prefix=""):
                 C[k, j] = sum(0.5 * (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * dq[i] for i in range(n))
     if kin is not None:
         # the joints' own terms: armature on M's diagonal (constant, so after
-        # the Christoffel symbols), viscous damping on C's
+        # the Christoffel symbols), viscous damping on C's, and the Coulomb
+        # friction f q̇/√(q̇² + w²) as its coefficient f/√(q̇² + w²) of q̇
         for i, link in enumerate(kin["links"]):
             M[i, i] = M[i, i] + sx(link.get("armature", "0"))
             C[i, i] = C[i, i] + sx(link.get("damping", "0"))
+            f = sx(link.get("friction", "0"))
+            w = sx(link.get("friction_width", "0.5"))
+            C[i, i] = C[i, i] + f / ca.sqrt(dq[i] ** 2 + w ** 2)
     if model["gravity"] is not None:
         G = ca.vertcat(*[sx(e) for e in model["gravity"]])
     elif potential is not None:

@@ -173,6 +173,10 @@ def compare(pm, model):
     links = model["kinematics"]["links"]
     armature = np.array([value(l.get("armature", "0"), env) for l in links])
     damping = np.array([value(l.get("damping", "0"), env) for l in links])
+    # Coulomb friction, smoothed: f v/√(v² + w²) (Pinocchio's `friction`
+    # field is not used by its algorithms either): added to C v and to rnea
+    friction = np.array([value(l.get("friction", "0"), env) for l in links])
+    width = np.array([value(l.get("friction_width", "0.01"), env) for l in links])
     pm.armature = armature
     data = pm.createData()
     worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0}
@@ -184,10 +188,11 @@ def compare(pm, model):
         vals = smp["values"]
         M = pin.crba(pm, data, q).copy()
         M = np.triu(M) + np.triu(M, 1).T
-        C = pin.computeCoriolisMatrix(pm, data, q, v).copy() + np.diag(damping)
+        smooth = friction / np.sqrt(v ** 2 + width ** 2)
+        C = pin.computeCoriolisMatrix(pm, data, q, v).copy() + np.diag(damping) + np.diag(smooth)
         G = pin.computeGeneralizedGravity(pm, data, q).copy()
         a = np.array(vals["dynamics"])[n:]
-        tau = pin.rnea(pm, data, q, v, a).copy() + damping * v
+        tau = pin.rnea(pm, data, q, v, a).copy() + damping * v + smooth * v
         pairs = {
             "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1)),
             "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1)),

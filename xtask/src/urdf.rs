@@ -820,8 +820,8 @@ pub struct Imported {
     pub ignored: Vec<String>,
     /// Extension elements skipped, by name, with their number.
     pub extensions: Vec<(String, usize)>,
-    /// Chain joints whose `<dynamics>` has a Coulomb friction, which is not
-    /// modelled (a note on stderr says so).
+    /// Chain joints whose `<dynamics>` has a Coulomb friction (modelled,
+    /// smoothed; a note on stderr says how).
     pub friction: Vec<(String, f64)>,
     /// Other notes for stderr (a merged component that is not a rigid body
     /// on its own).
@@ -1482,6 +1482,30 @@ impl<'r> Chain<'r> {
                     let _ = write!(joint_terms, ",\n              armature: {a}");
                 }
             }
+            // Coulomb friction from <dynamics>, its sign smoothed over the
+            // speed `fw` (one parameter for all joints)
+            let friction = j.dynamics.as_ref().map_or(0.0, |d| d.friction);
+            if !(friction.is_finite() && friction >= 0.0) {
+                return Err(bad(
+                    file,
+                    text,
+                    &format!("name=\"{}\"", j.name),
+                    format!(
+                        "joint `{}`: its <dynamics> friction {friction} is not a finite non-negative number",
+                        j.name
+                    ),
+                ));
+            }
+            if friction > 0.0 {
+                if !params.list.iter().any(|(n, _)| n == "fw") {
+                    params.kept("fw".into(), FRICTION_WIDTH);
+                }
+                let f = params.value(format!("friction{i}"), friction);
+                let _ = write!(
+                    joint_terms,
+                    ",\n              friction: {f}, friction_width: fw"
+                );
+            }
             let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
                 "prismatic"
             } else {
@@ -1509,9 +1533,14 @@ impl<'r> Chain<'r> {
     }
 }
 
-/// The arm file, with placeholder R weights. `flags`: the options given,
-/// as the header records them.
-#[allow(clippy::too_many_arguments)]
+/// The speed (rad/s or m/s) over which an imported Coulomb friction's sign
+/// is smoothed, the parameter `fw`: f q̇/√(q̇² + fw²) is 89 % of f at 2 fw
+/// and 99.5 % at 10 fw. Wide on purpose: the friction enters A(x) as the
+/// coefficient f/√(q̇² + fw²), up to f/fw at rest, and a sharp model on a
+/// light joint makes the design see a stiff, wrongly linearised joint (see
+/// docs/arm-language.md, "Joint friction").
+const FRICTION_WIDTH: f64 = 0.5;
+
 /// The chain joints' `<limit>`s as the arm language's `effort_limit`,
 /// `velocity_limit` and `position_limit` lines (each left out when no joint
 /// has that limit; `inf` for a joint without it: a continuous joint's
@@ -1586,6 +1615,9 @@ fn limits_text(chain: &Chain<'_>) -> String {
     out
 }
 
+/// The arm file, with placeholder R weights. `flags`: the options given,
+/// as the header records them.
+#[allow(clippy::too_many_arguments)]
 fn arm_text(
     robot: &urdf_rs::Robot,
     chain: &Chain<'_>,
@@ -1895,7 +1927,7 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     }
     if !imp.friction.is_empty() {
         eprintln!(
-            "import-urdf: the Coulomb friction of <dynamics> ({}) is not modelled: only viscous damping and the armature are; a tracker absorbs it through its disturbance observer",
+            "import-urdf: the Coulomb friction of <dynamics> ({}) is modelled as f q̇/√(q̇² + fw²), its sign smoothed over the speed fw = {FRICTION_WIDTH} (a parameter)",
             imp.friction
                 .iter()
                 .map(|(j, f)| format!("{j}: {f}"))

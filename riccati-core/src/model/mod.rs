@@ -108,6 +108,10 @@ pub struct LinkSource {
     pub armature: String,
     /// `damping` (`"0"` when left out)
     pub damping: String,
+    /// `friction` (`"0"` when left out)
+    pub friction: String,
+    /// `friction_width` (the default when left out)
+    pub friction_width: String,
 }
 
 fn texts(v: &Option<Value>, default: &[&str]) -> Vec<String> {
@@ -146,6 +150,12 @@ fn kinematics_source(k: &KinDef) -> KinSource {
                 inertia: texts(&l.inertia, &["0"; 6]),
                 armature: texts(&l.armature, &["0"]).concat(),
                 damping: texts(&l.damping, &["0"]).concat(),
+                friction: texts(&l.friction, &["0"]).concat(),
+                friction_width: texts(
+                    &l.friction_width,
+                    &[crate::syntax::kinematics::DEFAULT_FRICTION_WIDTH],
+                )
+                .concat(),
             })
             .collect(),
     }
@@ -192,6 +202,13 @@ pub struct Model {
     /// Per joint: viscous damping (`damping:` of a kinematics link; zero
     /// otherwise), added to C's diagonal by `opt`: M q̈ + (C + D) q̇ + G = τ.
     pub damping: Vec<Id>,
+    /// Per joint: Coulomb friction f (`friction:`; zero otherwise) and the
+    /// width w over which its sign is smoothed (`friction_width:`). `opt`
+    /// adds f/√(q̇ᵢ² + w²) to C's diagonal: the friction torque
+    /// f q̇ᵢ/√(q̇ᵢ² + w²) written as a (state-dependent) viscous coefficient
+    /// times q̇ᵢ, finite and smooth at q̇ᵢ = 0, so it enters A(x) like the
+    /// damping and the tracker's feedforward C(q, q̇) q̇_d compensates it.
+    pub friction: Vec<(Id, Id)>,
     /// Entries as written.
     pub source: SourceText,
     /// Whether the Jacobian functions are emitted (`jacobians:` field).
@@ -588,10 +605,12 @@ fn lower_mass(
     (mass, potential, None)
 }
 
-/// Each kinematics link's `armature` and `damping` (zeros when absent or
-/// without a kinematics block): parameter expressions only (no joint may
-/// appear: a configuration-dependent armature would need its own Christoffel
-/// terms), finite and non-negative at the defaults.
+/// Each kinematics link's `armature`, `damping`, `friction` and
+/// `friction_width` (zeros, and the default width, when absent or without a
+/// kinematics block): parameter expressions only (no joint may appear: a
+/// configuration-dependent armature would need its own Christoffel terms),
+/// finite and non-negative at the defaults, the width positive.
+#[allow(clippy::type_complexity)]
 fn lower_joint_terms(
     low: &mut Lowerer<'_>,
     def: &ArmDef,
@@ -599,19 +618,31 @@ fn lower_joint_terms(
     p: &[Id],
     defaults: &[f64],
     errs: &mut Errors,
-) -> (Vec<Id>, Vec<Id>) {
+) -> (Vec<Id>, Vec<Id>, Vec<(Id, Id)>) {
     let n = q.len();
     let zero = low.ctx.int(0);
     let mut armature = vec![zero; n];
     let mut damping = vec![zero; n];
+    let mut friction = vec![zero; n];
+    // DEFAULT_FRICTION_WIDTH (0.5)
+    let width = low
+        .ctx
+        .num(crate::rational::Rational::new(1, 2).expect("1/2 is a rational"));
+    let mut friction_width = vec![width; n];
     let Some(kin) = &def.kinematics else {
-        return (armature, damping);
+        return (
+            armature,
+            damping,
+            friction.into_iter().zip(friction_width).collect(),
+        );
     };
     let syms: Vec<_> = q.iter().filter_map(|&j| low.ctx.as_sym(j)).collect();
     for (k, link) in kin.value.links.0.iter().enumerate().take(n) {
         for (what, value, out) in [
             ("armature", &link.armature, &mut armature),
             ("damping", &link.damping, &mut damping),
+            ("friction", &link.friction, &mut friction),
+            ("friction_width", &link.friction_width, &mut friction_width),
         ] {
             let Some(v) = value else { continue };
             let (e, span) = match v {
@@ -650,6 +681,13 @@ fn lower_joint_terms(
             let ctx = &*low.ctx;
             let env = checks::defaults_env(ctx, p, defaults);
             let at = crate::expr::Evaluator::new(ctx, &[id]).eval(&env)[0];
+            if what == "friction_width" && !(at.is_finite() && at > 0.0) {
+                errs.push(Error::new(
+                    span,
+                    format!("link {}: `friction_width` must be finite and positive ({at} at the parameter defaults): the width over which the friction's sign is smoothed", k + 1),
+                ));
+                continue;
+            }
             if !(at.is_finite() && at >= 0.0) {
                 errs.push(Error::new(
                     span,
@@ -660,7 +698,11 @@ fn lower_joint_terms(
             out[k] = id;
         }
     }
-    (armature, damping)
+    (
+        armature,
+        damping,
+        friction.into_iter().zip(friction_width).collect(),
+    )
 }
 
 /// The written C, if given.
@@ -805,7 +847,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             errs.push(e);
         }
     }
-    let (armature, damping) = lower_joint_terms(&mut low, def, &q, &p, &defaults, &mut errs);
+    let (armature, damping, friction) =
+        lower_joint_terms(&mut low, def, &q, &p, &defaults, &mut errs);
     let limits = lower_limits(&mut low, def, n, &mut errs);
     let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
     let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
@@ -881,6 +924,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         bodies,
         armature,
         damping,
+        friction,
         source,
         jacobians,
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),

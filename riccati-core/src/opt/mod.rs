@@ -96,6 +96,20 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
         mass[i][i] = ctx.add(&[mass[i][i], a]);
         coriolis[i][i] = ctx.add(&[coriolis[i][i], d]);
     }
+    // Coulomb friction f q̇/√(q̇² + w²) as the coefficient f/√(q̇² + w²) of
+    // q̇ on C's diagonal (see `Model::friction`).
+    for (i, &(f, w)) in model.friction.iter().enumerate() {
+        if ctx.is_zero(f) {
+            continue;
+        }
+        let v = model.dq[i];
+        let v2 = ctx.pow(v, 2);
+        let w2 = ctx.pow(w, 2);
+        let r = ctx.add(&[v2, w2]);
+        let root = ctx.func(crate::expr::Func::Sqrt, r);
+        let coef = ctx.div(f, root);
+        coriolis[i][i] = ctx.add(&[coriolis[i][i], coef]);
+    }
     if let Some(f) = ctx.take_fault() {
         return Err(Errors::one(Error::new(model.span, f)));
     }

@@ -89,9 +89,19 @@ pub struct LinkDef {
     /// `damping: d`: viscous joint friction (N m s/rad or N s/m), τ = −d q̇;
     /// zero when left out.
     pub damping: Option<Value>,
+    /// `friction: f`: Coulomb joint friction (N m or N), τ = −f q̇/√(q̇² + w²)
+    /// (a sign function smoothed over `friction_width`); zero when left out.
+    pub friction: Option<Value>,
+    /// `friction_width: w`: the speed (rad/s or m/s) over which the Coulomb
+    /// friction's sign is smoothed; [`DEFAULT_FRICTION_WIDTH`] when left out.
+    pub friction_width: Option<Value>,
     /// The braces of the link.
     pub span: Span,
 }
+
+/// The smoothing width of the Coulomb friction's sign when a link gives
+/// `friction` without `friction_width` (rad/s or m/s).
+pub const DEFAULT_FRICTION_WIDTH: &str = "0.5";
 
 /// The whole `kinematics` block, as written.
 #[derive(Clone, Debug)]
@@ -186,7 +196,7 @@ fn link_list(
     errs.or_ok((list, g.span()))
 }
 
-const LINK_FIELDS: [&str; 12] = [
+const LINK_FIELDS: [&str; 14] = [
     "joint",
     "dh",
     "xyz",
@@ -199,6 +209,8 @@ const LINK_FIELDS: [&str; 12] = [
     "allow_inconsistent_inertia",
     "armature",
     "damping",
+    "friction",
+    "friction_width",
 ];
 
 fn parse_link(
@@ -234,6 +246,7 @@ fn parse_link(
     let (dh, xyz, rpy, axis) = (value("dh"), value("xyz"), value("rpy"), value("axis"));
     let (mass, com, inertia) = (value("mass"), value("com"), value("inertia"));
     let (armature, damping) = (value("armature"), value("damping"));
+    let (friction, friction_width) = (value("friction"), value("friction_width"));
     let mut flag = |k: &str| {
         rec.flag(k, &mut errs)
             .and_then(|f| f.value.then(|| f.key.span()))
@@ -258,6 +271,8 @@ fn parse_link(
             allow_inconsistent_inertia,
             armature,
             damping,
+            friction,
+            friction_width,
             span,
         }),
         _ => Err(errs),
