@@ -140,7 +140,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 100, 100, 100, 100, 100, 1, 1, 1, 1, 1, 1, 1],
-    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
-    r_weight: [4.3e-2, 7.7e-5, 8.9e-2, 1.6e-3, 3.9e-1, 2.2e-1, 1.4e1],
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20² Mᵢᵢ(0) + 20 dᵢ)² (dᵢ: damping + friction/width).
+    r_weight: [4.3e-2, 7.7e-5, 8.9e-2, 1.6e-3, 3.8e-1, 2.2e-1, 1.3e1],
     jacobians: false,
 }

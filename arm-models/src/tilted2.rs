@@ -57,7 +57,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 1, 1],
-    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
-    r_weight: [1.4e-1, 2.8e0],
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20² Mᵢᵢ(0) + 20 dᵢ)² (dᵢ: damping + friction/width).
+    r_weight: [1e-1, 5.1e-1],
     jacobians: true,
 }

@@ -84,7 +84,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 100, 100, 100, 100, 1, 1, 1, 1, 1, 1],
-    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20² Mᵢᵢ(0) + 20 dᵢ)² (dᵢ: damping + friction/width).
     r_weight: [3.3e-5, 4e-5, 8.9e-4, 1.1e-2, 9.7e-3, 2.1e0],
     jacobians: false,
 }

@@ -137,7 +137,7 @@ derive_riccati::arm! {
         ],
     },
     q_weight: [100, 100, 100, 100, 100, 100, 1, 1, 1, 1, 1, 1],
-    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20⁴ Mᵢᵢ(0)²).
-    r_weight: [4.9e-2, 4.3e-2, 6.9e-3, 2.2e-1, 1.2e0, 1.1e3],
+    // R: closed-loop bandwidth ≈ 20 rad/s per joint at q = 0, rᵢ = 100 / (20² Mᵢᵢ(0) + 20 dᵢ)² (dᵢ: damping + friction/width).
+    r_weight: [9e-3, 3.5e-3, 3.1e-3, 1.5e-2, 2.1e-2, 2.7e-2],
     jacobians: false,
 }

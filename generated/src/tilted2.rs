@@ -121,7 +121,7 @@ impl Default for Params {
             i2zz: 0.0021,
             armature2: 0.02,
             q_weight: [100.0, 100.0, 1.0, 1.0],
-            r_weight: [0.14, 2.8],
+            r_weight: [0.1, 0.51],
         }
     }
 }

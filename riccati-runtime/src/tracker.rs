@@ -441,17 +441,17 @@ where
             return Err(TrackerError::NonFiniteModel);
         }
         if let Some(lim) = options.torque_limit {
-            if let Some(joint) = lim.iter().position(|l| !(*l > 0.0)) {
+            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= 0.0) {
                 return Err(TrackerError::BadTorqueLimit { joint });
             }
         }
         if let Some(lim) = options.position_limit {
-            if let Some(joint) = lim.iter().position(|[lo, hi]| !(lo < hi)) {
+            if let Some(joint) = lim.iter().position(|[lo, hi]| lo.is_nan() || hi.is_nan() || lo >= hi) {
                 return Err(TrackerError::BadJointLimit { joint });
             }
         }
         if let Some(lim) = options.velocity_limit {
-            if let Some(joint) = lim.iter().position(|l| !(*l > 0.0)) {
+            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= 0.0) {
                 return Err(TrackerError::BadJointLimit { joint });
             }
         }

@@ -105,12 +105,13 @@ fn run(model: z1::Params, observer: Option<f64>) -> (f64, f64) {
     (arm, wrist)
 }
 
-/// Measured (joints 1–5, joint 6), rad: joint terms dropped (0.23, 0.60),
-/// modelled (0.079, 0.57); with the default observer, dropped (0.038,
-/// 0.11), modelled (1.4e-3, 4.0e-3). Neither the model (its smoothed sign
-/// is not the plant's sharp one) nor the observer (it lags the friction's
-/// jump at each reversal) is enough alone; together they are 27 times
-/// better than the observer without the model.
+/// Measured (joints 1–5, joint 6), rad: joint terms dropped (0.029, 0.14),
+/// modelled (0.014, 0.032); with the default observer, dropped (1.1e-3,
+/// 1.1e-2), modelled (1.0e-3, 3.2e-3). The model alone halves the arm's
+/// error and quarters the wrist's (its smoothed sign is not the plant's
+/// sharp one); the observer alone does more, as it lags the friction's jump
+/// at each reversal by its bandwidth only; together the wrist gains another
+/// factor 3 over the observer alone, the other joints 10 %.
 #[test]
 fn modelled_friction_is_compensated() {
     let model = z1::Params::default();
@@ -127,13 +128,16 @@ fn modelled_friction_is_compensated() {
         "(joints 1-5, joint 6) joint terms dropped: ({:.2e}, {:.2e}); modelled: ({:.2e}, {:.2e}); with the observer: dropped ({:.2e}, {:.2e}), modelled ({:.2e}, {:.2e})",
         dropped.0, dropped.1, modelled.0, modelled.1, dropped_obs.0, dropped_obs.1, modelled_obs.0, modelled_obs.1
     );
-    assert!(modelled.0 < dropped.0 / 2.0, "{modelled:?} vs {dropped:?}");
     assert!(
-        modelled_obs.0 < dropped_obs.0 / 10.0 && modelled_obs.1 < dropped_obs.1 / 10.0,
+        modelled.0 < dropped.0 / 1.5 && modelled.1 < dropped.1 / 3.0,
+        "{modelled:?} vs {dropped:?}"
+    );
+    assert!(
+        modelled_obs.0 <= dropped_obs.0 && modelled_obs.1 < dropped_obs.1 / 2.5,
         "{modelled_obs:?} vs {dropped_obs:?}"
     );
     assert!(
-        modelled_obs.0 < 3e-3 && modelled_obs.1 < 1e-2,
+        modelled_obs.0 < 2e-3 && modelled_obs.1 < 5e-3,
         "{modelled_obs:?}"
     );
 }

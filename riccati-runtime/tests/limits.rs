@@ -5,6 +5,10 @@
 //! reference checks; a reference beyond a limit is reported, joint and
 //! kind, and still tracked; a torque limit of +∞ is "none".
 
+// each case changes one field of the default options, which reads clearest
+// as an assignment
+#![allow(clippy::field_reassign_with_default)]
+
 use generated::panda;
 use riccati_runtime::{Limit, Options, Reference, Tracker, TrackerError};
 

@@ -68,8 +68,9 @@ fn mass_matrix_is_symmetric_positive_definite() {
 fn mdot_minus_2c_is_skew_for_every_model() {
     for arm in ARMS {
         let n = arm.dof;
-        // C includes the joints' viscous damping D on its diagonal: the
-        // rigid-body part C − D has Ṁ − 2(C − D) skew
+        // C includes the joints' viscous damping D and the smoothed
+        // friction's coefficient f/√(q̇² + w²) on its diagonal: the
+        // rigid-body part without them has Ṁ − 2C skew
         let model = load_model(&format!("{}.rs", arm.name));
         let params: Vec<f64> = model.params.iter().map(|(_, v)| *v).collect();
         let mut env = vec![f64::NAN; model.ctx.symbol_count()];
@@ -77,6 +78,10 @@ fn mdot_minus_2c_is_skew_for_every_model() {
             env[model.ctx.as_sym(id).unwrap().index()] = v;
         }
         let damping = Evaluator::new(&model.ctx, &model.damping).eval(&env);
+        let fw: Vec<f64> = {
+            let ids: Vec<_> = model.friction.iter().flat_map(|&(f, w)| [f, w]).collect();
+            Evaluator::new(&model.ctx, &ids).eval(&env)
+        };
         for (x, u) in states(arm) {
             let h = 1e-5;
             let (q, dq) = x.split_at(n);
@@ -90,7 +95,8 @@ fn mdot_minus_2c_is_skew_for_every_model() {
             let mdot = (shifted(1.0) - shifted(-1.0)) / (2.0 * h);
             let mut c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
             for i in 0..n {
-                c[(i, i)] -= damping[i];
+                let (f, w, v) = (fw[2 * i], fw[2 * i + 1], x[n + i]);
+                c[(i, i)] -= damping[i] + f / (v * v + w * w).sqrt();
             }
             let w = &mdot - 2.0 * &c;
             let sym = &w + w.transpose();

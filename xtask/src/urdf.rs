@@ -1697,7 +1697,8 @@ fn with_bandwidth_r(
     // Default R: a closed-loop bandwidth of about BANDWIDTH rad/s per joint at
     // q = 0 for the position weight 100 (double-integrator LQR:
     // ω⁴ = q / (r Mᵢᵢ²)), so light wrist links get small gains instead of
-    // a stiff loop.
+    // a stiff loop; a damped joint (viscous, or friction's f/w at rest)
+    // needs the position gain ω d more, or its error creeps back at d/Kp.
     // The chain can be physically invalid as a whole though every element
     // passed (a body with no inertia about its joint's axis makes M
     // singular): report that at the URDF, naming the joint where it shows.
@@ -1730,7 +1731,7 @@ fn with_bandwidth_r(
     let r_text: Vec<String> = r.iter().map(|v| format!("{v:e}")).collect();
     let placeholder = format!("    r_weight: [{}],\n", r_placeholder.join(", "));
     let replaced = format!(
-        "    // R: closed-loop bandwidth ≈ {BANDWIDTH} rad/s per joint at q = 0, rᵢ = 100 / ({BANDWIDTH}⁴ Mᵢᵢ(0)²).\n    r_weight: [{}],\n",
+        "    // R: closed-loop bandwidth ≈ {BANDWIDTH} rad/s per joint at q = 0, rᵢ = 100 / ({BANDWIDTH}² Mᵢᵢ(0) + {BANDWIDTH} dᵢ)² (dᵢ: damping + friction/width).\n    r_weight: [{}],\n",
         r_text.join(", ")
     );
     Ok(out.replacen(&placeholder, &replaced, 1))
@@ -1749,15 +1750,26 @@ fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
     })?;
     let m = models.remove(0);
     let n = m.dof();
-    let diag: Vec<_> = (0..n).map(|i| m.mass[i][i]).collect();
-    let ev = riccati_core::expr::Evaluator::new(&m.ctx, &diag);
+    // Mᵢᵢ(0) with the armature, and the joint's damping at rest: viscous
+    // plus the smoothed friction's f/w
+    let mut outs: Vec<_> = (0..n).map(|i| m.mass[i][i]).collect();
+    outs.extend(m.armature.iter().copied());
+    outs.extend(m.damping.iter().copied());
+    outs.extend(m.friction.iter().flat_map(|&(f, w)| [f, w]));
+    let ev = riccati_core::expr::Evaluator::new(&m.ctx, &outs);
     let mut env = vec![0.0; 2 * n];
     env.extend(m.params.iter().map(|(_, v)| *v));
-    Ok(ev
-        .eval(&env)
-        .iter()
-        .map(|mii| {
-            let r = 100.0 / (BANDWIDTH.powi(4) * mii * mii);
+    let v = ev.eval(&env);
+    Ok((0..n)
+        .map(|i| {
+            let mii = v[i] + v[n + i];
+            let (f, w) = (v[3 * n + 2 * i], v[3 * n + 2 * i + 1]);
+            let d = v[2 * n + i] + f / w;
+            // the position gain √(q/r) that puts the slow closed-loop pole
+            // of Mᵢᵢ ë + d ė = u near the bandwidth: ω² Mᵢᵢ for an undamped
+            // joint, ω d for a heavily damped one
+            let kp = BANDWIDTH * BANDWIDTH * mii + BANDWIDTH * d;
+            let r = 100.0 / (kp * kp);
             format!("{r:.1e}").parse().unwrap_or(r)
         })
         .collect())

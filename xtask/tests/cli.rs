@@ -734,7 +734,9 @@ fn urdfs_as_they_ship_import_like_the_plain_file() {
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("`wrist_3_link`"), "{stderr}");
     assert!(got.is_none());
-    // an unphysical inertia on a link that does move is still refused, at it
+    // an unphysical inertia on a link that moves, merged into a valid body,
+    // is named (see looks_and_merged_components_do_not_refuse_a_file for
+    // the lone link, which is refused)
     let bad = plain.replacen(
         "</robot>",
         &extras.replace(
@@ -744,9 +746,11 @@ fn urdfs_as_they_ship_import_like_the_plain_file() {
         1,
     );
     let (code, stderr, _) = run(&bad, "moving-antenna", None);
-    assert_eq!(code, Some(2), "{stderr}");
+    assert_eq!(code, Some(0), "{stderr}");
     assert!(
-        stderr.contains("link `antenna_link`") && stderr.contains("positive semi-definite"),
+        stderr.contains("link `antenna_link`")
+            && stderr.contains("positive semi-definite")
+            && stderr.contains("which is a valid rigid body"),
         "{stderr}"
     );
 }
