@@ -446,7 +446,10 @@ where
             }
         }
         if let Some(lim) = options.position_limit {
-            if let Some(joint) = lim.iter().position(|[lo, hi]| lo.is_nan() || hi.is_nan() || lo >= hi) {
+            if let Some(joint) = lim
+                .iter()
+                .position(|[lo, hi]| lo.is_nan() || hi.is_nan() || lo >= hi)
+            {
                 return Err(TrackerError::BadJointLimit { joint });
             }
         }
