@@ -343,15 +343,40 @@ const MAX_XML_DEPTH: usize = 64;
 fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
     let pos = |at: usize| line_col(text, at);
     let mut stack: Vec<(String, usize)> = Vec::new();
+    // where the root element ended, once it has
+    let mut root_end: Option<usize> = None;
     for (at, tag) in xml_tags(text, 0) {
         let name: String = tag
             .trim_start_matches(['<', '/'])
             .chars()
             .take_while(|c| !c.is_whitespace() && *c != '>' && *c != '/')
             .collect();
+        if tag.starts_with("<?xml") && !text[..at].trim_start_matches('\u{feff}').trim().is_empty()
+        {
+            let (l, c) = pos(at);
+            return Some((
+                l,
+                c,
+                "an XML declaration after the start of the file (a second one, or text before it)"
+                    .into(),
+            ));
+        }
+        let element = !(tag.starts_with("</") || tag.starts_with("<?") || tag.starts_with("<!"));
+        if element && root_end.is_some() {
+            let (l, c) = pos(at);
+            return Some((
+                l,
+                c,
+                format!("`<{name}>` after the root element ends: a URDF is one `<robot>` element"),
+            ));
+        }
         if tag.starts_with("</") {
             match stack.pop() {
-                Some((open, _)) if open == name => {}
+                Some((open, _)) if open == name => {
+                    if stack.is_empty() {
+                        root_end = Some(at + tag.len());
+                    }
+                }
                 Some((open, o)) => {
                     let (l, c) = pos(at);
                     let (ol, oc) = pos(o);
@@ -362,6 +387,8 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
                     return Some((l, c, format!("`</{name}>` closes no open element")));
                 }
             }
+        } else if element && tag.ends_with("/>") && stack.is_empty() {
+            root_end = Some(at + tag.len());
         } else if !(tag.starts_with("<?") || tag.starts_with("<!") || tag.ends_with("/>")) {
             stack.push((name, at));
             if stack.len() > MAX_XML_DEPTH {
@@ -374,14 +401,42 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
             }
         }
     }
-    stack.pop().map(|(open, o)| {
+    if let Some((open, o)) = stack.pop() {
         let (l, c) = pos(o);
-        (
+        return Some((
             l,
             c,
             format!("`<{open}>` is never closed (is the file truncated?)"),
-        )
-    })
+        ));
+    }
+    // text after the root element (comments and processing instructions
+    // may follow it)
+    let end = root_end?;
+    let mut rest = &text[end..];
+    loop {
+        rest = rest.trim_start();
+        let close = if rest.starts_with("<!--") {
+            "-->"
+        } else if rest.starts_with("<?") {
+            "?>"
+        } else if rest.is_empty() {
+            return None;
+        } else {
+            let (l, c) = pos(text.len() - rest.len());
+            return Some((
+                l,
+                c,
+                "text after the root element ends: a URDF is one `<robot>` element".into(),
+            ));
+        };
+        match rest.find(close) {
+            Some(k) => rest = &rest[k + close.len()..],
+            None => {
+                let (l, c) = pos(text.len() - rest.len());
+                return Some((l, c, format!("this is never closed by `{close}`")));
+            }
+        }
+    }
 }
 
 /// Where a parse error without a position lies: the first top-level element
@@ -906,6 +961,20 @@ pub fn import_with(
     let (text, robot) = read_urdf(urdf_path, &file)?;
     check_joints(&robot, &file, &text)?;
     let chain = Chain::find(&robot, tip, &file, &text)?;
+    // a mimic joint depends on another: on the chain it is not a degree of
+    // freedom of its own (off the chain it is locked like any other)
+    if let Some(j) = chain.moving.iter().find(|j| j.mimic.is_some()) {
+        let m = j.mimic.as_ref().map_or("", |m| m.joint.as_str());
+        return Err(bad(
+            &file,
+            &text,
+            &format!("name=\"{}\"", j.name),
+            format!(
+                "joint `{}` on the chain mimics joint `{m}` (<mimic>): a dependent joint is not a degree of freedom of its own, and dependent joints are not modelled; end the chain before it with --tip",
+                j.name
+            ),
+        ));
+    }
     let (bodies, merged_names, locked, notes) = chain.bodies(&robot, &file, &text)?;
     let moved: BTreeSet<&str> = merged_names.iter().flatten().map(String::as_str).collect();
     let ignored: Vec<String> = robot
@@ -1901,6 +1970,13 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     if !ident {
         return Err(TaskError::BadInput(format!(
             "import-urdf: the arm name `{name}` from {source} is not a snake_case Rust identifier of at most 100 characters (e.g. `left_arm`)"
+        )));
+    }
+    // (else the arm file would be refused later, and the refusal blamed on
+    // the URDF)
+    if let Some(why) = riccati_core::model::name_problem(&name) {
+        return Err(TaskError::BadInput(format!(
+            "import-urdf: the arm name `{name}` from {source} cannot be a module name: {why}"
         )));
     }
     let options = ImportOptions {

@@ -217,6 +217,22 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
         ("floating.urdf", 11, "joint `j2` is floating"),
         ("planar.urdf", 11, "joint `j2` is planar"),
         (
+            "mimic.urdf",
+            11,
+            "joint `j2` on the chain mimics joint `j1` (<mimic>)",
+        ),
+        (
+            "trailing.urdf",
+            15,
+            "`<robot>` after the root element ends: a URDF is one `<robot>` element",
+        ),
+        ("trailing_text.urdf", 14, "text after the root element ends"),
+        (
+            "second_decl.urdf",
+            3,
+            "an XML declaration after the start of the file",
+        ),
+        (
             "massless_body.urdf",
             6,
             "the body moved by joint `j2` (link `l2`) has no mass",
@@ -877,6 +893,28 @@ fn looks_and_merged_components_do_not_refuse_a_file() {
         "{stderr}"
     );
     assert!(got.is_none());
+}
+
+/// An arm name the generated code reserves is refused as a name, not
+/// blamed on the URDF.
+#[test]
+fn a_reserved_arm_name_is_refused_as_a_name() {
+    let root = xtask::workspace_root();
+    let out = scratch("reserved-name").join("arm.rs");
+    let res = xtask()
+        .args(["import-urdf"])
+        .arg(root.join("arm-models/urdf/ur5_robot.urdf"))
+        .args(["--name", "x", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("the arm name `x` from --name cannot be a module name: `x` is used by the generated code"),
+        "{stderr}"
+    );
+    assert!(!out.exists());
 }
 
 /// `verify --model` with a path that is not a file, and `--urdf` with a

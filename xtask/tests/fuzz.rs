@@ -383,6 +383,63 @@ fn generation_does_not_depend_on_the_working_directory() {
     assert_eq!(text(&a), text(&b));
 }
 
+/// What can follow a URDF's root element: comments and processing
+/// instructions may; an element (a second `<robot>`), text or an XML
+/// declaration may not.
+fn after_root() -> impl Strategy<Value = (&'static str, bool)> {
+    prop_oneof![
+        Just(("<!-- a comment -->", true)),
+        Just(("<?pi data?>", true)),
+        Just(("\n  \t", true)),
+        Just(("<robot name=\"second\"/>", false)),
+        Just(("<link name=\"stray\"/>", false)),
+        Just(("stray text", false)),
+        Just(("<?xml version=\"1.0\"?>", false)),
+        Just(("&amp;", false)),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Content after the root element, and a `<mimic>` on a chain joint:
+    /// refused with a location (the file is then never imported), or, for
+    /// comments and processing instructions only, imported as without them.
+    #[test]
+    fn content_after_the_root_and_mimic_joints_are_located_or_harmless(
+        tail in proptest::collection::vec(after_root(), 1..5),
+        mimic in any::<bool>(),
+    ) {
+        let base = std::fs::read_to_string(root().join("arm-models/urdf/tilted2.urdf")).unwrap();
+        let mut text = base.clone();
+        if mimic {
+            let at = text.find("<joint name=\"j2\"").unwrap();
+            let end = at + text[at..].find("</joint>").unwrap();
+            text.insert_str(end, "<mimic joint=\"j1\" multiplier=\"2\"/>");
+        }
+        let harmless = !mimic && tail.iter().all(|(_, ok)| *ok);
+        text.push_str(&tail.iter().map(|(t, _)| *t).collect::<Vec<_>>().join("\n"));
+        if let Err(why) = check_urdf(&text, "tail") {
+            prop_assert!(false, "{why}\n--- input ---\n{text}");
+        }
+        let dir = scratch("tail-import");
+        let input = dir.join("arm.urdf");
+        std::fs::write(&input, &text).unwrap();
+        let got = xtask::urdf::import(&input, None, "fuzzed").map(|i| i.text);
+        let _ = std::fs::remove_dir_all(&dir);
+        if harmless {
+            let dir = scratch("tail-base");
+            let plain = dir.join("arm.urdf");
+            std::fs::write(&plain, &base).unwrap();
+            let want = xtask::urdf::import(&plain, None, "fuzzed").map(|i| i.text).ok();
+            let _ = std::fs::remove_dir_all(&dir);
+            prop_assert_eq!(got.ok(), want);
+        } else {
+            prop_assert!(got.is_err(), "accepted:\n{text}");
+        }
+    }
+}
+
 /// A diagonal-M arm of `n` joints.
 fn big_arm(n: usize, jacobians: bool) -> String {
     let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
