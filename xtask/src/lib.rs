@@ -453,9 +453,12 @@ pub fn run_tests() -> Result<(), TaskError> {
     // a user's own arm file through the simulator (the route of `cargo
     // xtask simulate --model my_arm.rs`): a shipped arm's file taken as a
     // user's must give the shipped arm's numbers
+    // (the shipped arm in the dev profile, whose dependencies the tests
+    // built, rather than `simulate`'s release build: a release build of
+    // them all would add minutes to the test command)
     let run = |model: &str, dir: &str| -> Result<String, TaskError> {
         let out = workspace_root().join("target").join(dir);
-        simulate(&[
+        let args: Vec<String> = vec![
             "--model".into(),
             model.into(),
             "--rate".into(),
@@ -464,7 +467,12 @@ pub fn run_tests() -> Result<(), TaskError> {
             "1".into(),
             "--out".into(),
             out.display().to_string(),
-        ])?;
+        ];
+        if is_model_file(model) {
+            simulate(&args)?;
+        } else {
+            cargo_run_profile("simulate", &args, false)?;
+        }
         let path = out.join("metrics.json");
         let text = fs::read_to_string(&path)
             .map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
@@ -734,17 +742,15 @@ pub(crate) fn check_exports(
 }
 
 fn cargo_run(bin: &str, args: &[String]) -> Result<(), TaskError> {
+    cargo_run_profile(bin, args, true)
+}
+
+/// `cargo run` of a `simulate` binary, `--release` or in the dev profile.
+fn cargo_run_profile(bin: &str, args: &[String], release: bool) -> Result<(), TaskError> {
     let status = crate::cargo_command()
-        .args([
-            "run",
-            "--quiet",
-            "--release",
-            "--package",
-            "simulate",
-            "--bin",
-            bin,
-            "--",
-        ])
+        .args(["run", "--quiet"])
+        .args(release.then_some("--release"))
+        .args(["--package", "simulate", "--bin", bin, "--"])
         .args(args)
         .status()
         .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
