@@ -194,6 +194,15 @@ fn xml_tags(text: &str, from: usize) -> impl Iterator<Item = (usize, &str)> + '_
 /// is an extension, skipped with its whole content as urdfdom skips it.
 const URDF_ELEMENTS: &[&str] = &["link", "joint", "material"];
 
+/// The element name of a start or end tag (`<vendor:ext a="1">` →
+/// `vendor:ext`, `</link>` → `link`).
+fn tag_name(tag: &str) -> String {
+    tag.trim_start_matches(['<', '/'])
+        .chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
+        .collect()
+}
+
 /// The tags of [`xml_tags`], each with whether it lies inside an extension
 /// element of `<robot>` (the extension's own start and end tags included).
 fn urdf_tags(text: &str) -> impl Iterator<Item = (usize, &str, bool)> + '_ {
@@ -204,11 +213,7 @@ fn urdf_tags(text: &str) -> impl Iterator<Item = (usize, &str, bool)> + '_ {
         let closing = tag.starts_with("</");
         let decl = tag.starts_with("<?") || tag.starts_with("<!");
         let self_closing = tag.ends_with("/>");
-        let name: String = tag
-            .trim_start_matches(['<', '/'])
-            .chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
-            .collect();
+        let name = tag_name(tag);
         if decl {
             return (at, tag, extension.is_some());
         }
@@ -249,11 +254,7 @@ pub fn extension_elements(text: &str) -> Vec<(String, usize)> {
             depth = depth.saturating_sub(1);
             continue;
         }
-        let name: String = tag
-            .trim_start_matches('<')
-            .chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
-            .collect();
+        let name = tag_name(tag);
         if depth == 1 && !URDF_ELEMENTS.contains(&name.as_str()) {
             match found.iter_mut().find(|(n, _)| *n == name) {
                 Some((_, k)) => *k += 1,
@@ -272,19 +273,13 @@ pub fn extension_elements(text: &str) -> Vec<(String, usize)> {
 /// every other byte keeps its offset, line and column.
 fn blank_elements(text: &str, names: &[&str]) -> String {
     let mut bytes = text.as_bytes().to_vec();
-    let name_of = |tag: &str| -> String {
-        tag.trim_start_matches(['<', '/'])
-            .chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_' || *c == ':' || *c == '-')
-            .collect()
-    };
     // (offset of the start tag, name, nesting depth of that name)
     let mut open: Option<(usize, String, usize)> = None;
     for (at, tag) in xml_tags(text, 0) {
         if tag.starts_with("<?") || tag.starts_with("<!") {
             continue;
         }
-        let name = name_of(tag);
+        let name = tag_name(tag);
         let closing = tag.starts_with("</");
         match &mut open {
             None if !closing && names.contains(&name.as_str()) => {
