@@ -754,9 +754,14 @@ fn cargo_run_profile(bin: &str, args: &[String], release: bool) -> Result<(), Ta
         .args(args)
         .status()
         .map_err(|e| TaskError::Other(format!("running {bin}: {e}")))?;
+    exit_status(bin, status)
+}
+
+/// A tool binary's exit: 0 is success, 2 bad arguments (it printed its
+/// one-line reason), anything else a failure.
+fn exit_status(bin: &str, status: std::process::ExitStatus) -> Result<(), TaskError> {
     match status.code() {
         Some(0) => Ok(()),
-        // the binary printed its one-line reason for bad arguments
         Some(2) => Err(TaskError::BadInput(format!(
             "`{bin}`: invalid arguments (see above)"
         ))),
@@ -834,11 +839,5 @@ pub fn simulate(args: &[String]) -> Result<(), TaskError> {
         .current_dir(&root)
         .status()
         .map_err(|e| TaskError::Other(format!("running {}: {e}", bin.display())))?;
-    match status.code() {
-        Some(0) => Ok(()),
-        Some(2) => Err(TaskError::BadInput(
-            "`simulate`: invalid arguments (see above)".into(),
-        )),
-        _ => Err(TaskError::Other("`simulate` failed".into())),
-    }
+    exit_status("simulate", status)
 }
