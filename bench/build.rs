@@ -7,7 +7,10 @@ use std::path::PathBuf;
 
 fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
-    let dir = root.join("target/bench");
+    // `cargo xtask bench --model FILE` prepares a user's arm in its own directory
+    println!("cargo:rerun-if-env-changed=BENCH_DIR");
+    let dir =
+        std::env::var_os("BENCH_DIR").map_or_else(|| root.join("target/bench"), PathBuf::from);
     let manifest = dir.join("manifest.txt");
     println!("cargo:rerun-if-changed={}", manifest.display());
     let out = PathBuf::from(std::env::var("OUT_DIR").unwrap()).join("models.rs");

@@ -1,4 +1,4 @@
-//! Cost per tick: `Tracker::step` of every committed arm in every mode
+//! Cost per tick: `Tracker::step` of every arm of `generated` in every mode
 //! with the default options, each of 10 000 ticks timed on its own along a
 //! moving path (so warm starts see realistic changes): median, p99 and max
 //! in µs, beside the tick's stated worst case (`Tracker::flop_bound`, in
@@ -129,14 +129,26 @@ fn mode_name(m: Mode) -> &'static str {
     }
 }
 
-riccati_runtime::arm!(Cylindrical = generated::cylindrical);
-riccati_runtime::arm!(Planar2 = generated::planar2);
-riccati_runtime::arm!(Scara = generated::scara);
-riccati_runtime::arm!(Tilted2 = generated::tilted2);
-riccati_runtime::arm!(Puma560 = generated::puma560);
-riccati_runtime::arm!(Ur5 = generated::ur5);
-riccati_runtime::arm!(Z1 = generated::z1);
-riccati_runtime::arm!(Panda = generated::panda);
+/// Calls per batch of the `riccati_rhs` timing, by the arm's size.
+fn calls_for(dof: usize) -> usize {
+    match dof {
+        0..=4 => 2000,
+        5..=6 => 100,
+        _ => 50,
+    }
+}
+
+/// Every arm of the `generated` crate (the shipped ones here; a user's arm
+/// file in the workspace `cargo xtask bench --model FILE` builds).
+macro_rules! ticks {
+    ($($t:ident = $m:ident),* $(,)?) => {
+        $(riccati_runtime::arm!($t = generated::$m);)*
+        fn bench_all() {
+            $(bench($t, stringify!($m), Default::default(), calls_for(generated::$m::DOF));)*
+        }
+    };
+}
+generated::for_each_arm!(ticks);
 
 fn main() {
     #[cfg(feature = "flops")]
@@ -149,12 +161,5 @@ fn main() {
         println!("| arm | DOF | mode | median (µs) | p99 (µs) | max (µs) | bound (kflop) | degraded ticks | riccati_rhs (ns) |");
         println!("|---|---|---|---|---|---|---|---|---|");
     }
-    bench(Cylindrical, "cylindrical", Default::default(), 2000);
-    bench(Planar2, "planar2", Default::default(), 2000);
-    bench(Scara, "scara", Default::default(), 2000);
-    bench(Tilted2, "tilted2", Default::default(), 2000);
-    bench(Puma560, "puma560", Default::default(), 100);
-    bench(Ur5, "ur5", Default::default(), 100);
-    bench(Z1, "z1", Default::default(), 100);
-    bench(Panda, "panda", Default::default(), 50);
+    bench_all();
 }

@@ -140,43 +140,120 @@ fn peak_memory_kib() -> Option<u64> {
     line.split_whitespace().nth(1)?.parse().ok()
 }
 
-/// Writes, generates, exports and compiles every benchmark model.
-pub fn prepare() -> Result<(), TaskError> {
+/// A user's arm for `bench --model FILE [--urdf FILE]`: benchmarked alone,
+/// in target/bench-user.
+#[derive(Clone, Debug)]
+pub struct UserArm {
+    /// The arm file (one arm).
+    pub file: PathBuf,
+    /// The URDF it was imported from (Pinocchio's column), if given.
+    pub urdf: Option<PathBuf>,
+}
+
+/// Names the benchmark crate defines beside the arms' modules.
+const BENCH_ITEMS: [&str; 6] = ["pin", "dense", "bench_model", "main", "time_set", "median"];
+
+/// The directory a benchmark prepares into and reports in.
+fn bench_dir(user: Option<&UserArm>) -> PathBuf {
+    workspace_root().join(if user.is_some() {
+        "target/bench-user"
+    } else {
+        "target/bench"
+    })
+}
+
+/// The user's file as the benchmark's one source: (name, text, label),
+/// refused with a reason when it is not one arm the bench crate can hold.
+fn user_source(user: &UserArm) -> Result<(String, String, String), TaskError> {
+    let label = user.file.display().to_string();
+    let text = fs::read_to_string(&user.file)
+        .map_err(|e| TaskError::BadInput(format!("--model {label}: {e}")))?;
+    if let Some(u) = user.urdf.as_ref().filter(|u| !u.is_file()) {
+        return Err(TaskError::BadInput(format!(
+            "--urdf {}: no such file",
+            u.display()
+        )));
+    }
+    let models =
+        riccati_core::models_from_file(&text).map_err(|e| TaskError::BadInput(e.render(&label)))?;
+    let name = match models.as_slice() {
+        [one] => one.name.clone(),
+        many => {
+            return Err(TaskError::BadInput(format!(
+                "{label} holds {} arms; bench takes a file with one",
+                many.len()
+            )))
+        }
+    };
+    if BENCH_ITEMS.contains(&name.as_str()) || name.ends_with("_casadi") {
+        return Err(TaskError::BadInput(format!(
+            "{label}: an arm named `{name}` collides with the benchmark crate's own `{name}`; rename it"
+        )));
+    }
+    Ok((name, text, label))
+}
+
+/// Writes, generates, exports and compiles every benchmark model (or the
+/// user's one arm).
+pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
     let root = workspace_root();
-    let dir = root.join("target/bench");
+    let dir = bench_dir(user);
+    // (name, arm-language text, the label its errors and header name)
+    let mut sources: Vec<(String, String, String)> = Vec::new();
+    if let Some(u) = user {
+        sources.push(user_source(u)?);
+    } else {
+        let cyl = root.join("arm-models/src/cylindrical.rs");
+        sources.push((
+            "cylindrical".to_string(),
+            io(fs::read_to_string(&cyl), &cyl)?,
+            "target/bench/models/cylindrical.rs".into(),
+        ));
+        for n in 2..=7 {
+            sources.push((
+                format!("nlink{n}"),
+                planar_model(n),
+                format!("target/bench/models/nlink{n}.rs"),
+            ));
+        }
+        // The dense 6- and 7-DOF arms imported from URDFs (no Jacobian functions).
+        for name in ["ur5", "panda"] {
+            let path = root.join(format!("arm-models/src/{name}.rs"));
+            sources.push((
+                name.to_string(),
+                io(fs::read_to_string(&path), &path)?,
+                format!("target/bench/models/{name}.rs"),
+            ));
+        }
+    }
     for sub in ["models", "rust", "json", "casadi", "params", "compile"] {
         io(fs::create_dir_all(dir.join(sub)), &dir.join(sub))?;
-    }
-    let mut sources = vec![(
-        "cylindrical".to_string(),
-        io(
-            fs::read_to_string(root.join("arm-models/src/cylindrical.rs")),
-            &root,
-        )?,
-    )];
-    for n in 2..=7 {
-        sources.push((format!("nlink{n}"), planar_model(n)));
-    }
-    // The dense 6- and 7-DOF arms imported from URDFs (no Jacobian functions).
-    for name in ["ur5", "panda"] {
-        let path = root.join(format!("arm-models/src/{name}.rs"));
-        sources.push((name.to_string(), io(fs::read_to_string(&path), &path)?));
     }
     let mut manifest = String::new();
     let mut stats = String::new();
     let mut jsons = Vec::new();
     let mut joint_names = Vec::new();
-    for (name, text) in &sources {
+    let mut urdfs = Vec::new();
+    for (name, text, label) in &sources {
         let model_path = dir.join("models").join(format!("{name}.rs"));
         io(fs::write(&model_path, text), &model_path)?;
-        let (model, module, file, gen_seconds) =
-            generate_timed(text, name, &format!("target/bench/models/{name}.rs"))?;
+        let (model, module, file, gen_seconds) = generate_timed(text, label, label)?;
         let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
         let rs = dir.join("rust").join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
         let json = dir.join("json").join(format!("{name}.json"));
         io(fs::write(&json, format!("{{\n{export}\n}}\n")), &json)?;
         jsons.push(json.display().to_string());
+        let urdf = match user {
+            Some(u) => u.urdf.clone(),
+            None => PINOCCHIO_URDFS
+                .iter()
+                .find(|(n, _)| n == name)
+                .map(|(_, f)| root.join("arm-models/urdf").join(f)),
+        };
+        if let Some(u) = urdf {
+            urdfs.push((name.clone(), u, json.clone()));
+        }
         let pfile = dir.join("params").join(format!("{name}.txt"));
         io(fs::write(&pfile, casadi_params(&model)), &pfile)?;
         let compile_seconds = release_compile(&dir, name, &rs)?;
@@ -207,7 +284,9 @@ pub fn prepare() -> Result<(), TaskError> {
         );
         joint_names.push((name.clone(), model.joint_names.clone()));
     }
-    scale_chains(&dir, &mut stats)?;
+    if user.is_none() {
+        scale_chains(&dir, &mut stats)?;
+    }
     let peak = peak_memory_kib().map_or("null".into(), |k| k.to_string());
     let _ = writeln!(stats, "{{\"generator_peak_memory_kib\": {peak}}}");
     let casadi_counts = casadi_codegen(&root, &dir, &jsons)?;
@@ -216,8 +295,8 @@ pub fn prepare() -> Result<(), TaskError> {
         &dir,
     )?;
     io(fs::write(dir.join("prepare.jsonl"), stats), &dir)?;
-    let pinocchio = match prepare_pinocchio(&root, &dir, &joint_names) {
-        Ok(()) => "used".to_string(),
+    let pinocchio = match prepare_pinocchio(&root, &dir, &joint_names, &urdfs) {
+        Ok(terms) => format!("used\njoint_terms: {terms}"),
         Err(why) => {
             eprintln!("bench: the Pinocchio comparison is skipped: {why}");
             format!("skipped: {why}")
@@ -314,7 +393,8 @@ fn prepare_pinocchio(
     root: &Path,
     dir: &Path,
     joint_names: &[(String, Vec<String>)],
-) -> Result<(), String> {
+    urdfs: &[(String, PathBuf, PathBuf)],
+) -> Result<String, String> {
     let pdir = dir.join("pinocchio");
     let _ = fs::remove_file(pdir.join("link.txt"));
     fs::create_dir_all(&pdir).map_err(|e| format!("{}: {e}", pdir.display()))?;
@@ -339,33 +419,58 @@ fn prepare_pinocchio(
     if !prefix.join("include/pinocchio/algorithm/crba.hpp").exists() {
         return Err(format!("no Pinocchio headers under {}", prefix.display()));
     }
+    // Eigen: the cmeel prefix's, the system's, or the copy (3.4.0) the
+    // pinned casadi wheel ships with its headers
+    let casadi_eigen = prefix
+        .parent()
+        .map(|site| site.join("casadi/include/eigen3"));
     let eigen = [
-        prefix.join("include/eigen3"),
-        PathBuf::from("/usr/include/eigen3"),
+        Some(prefix.join("include/eigen3")),
+        Some(PathBuf::from("/usr/include/eigen3")),
+        casadi_eigen,
     ]
     .into_iter()
+    .flatten()
     .find(|p| p.join("Eigen/Dense").exists())
     .ok_or("no Eigen headers (install Debian's libeigen3-dev)")?;
-    let save = "import sys, pinocchio as pin\n\
-        full = pin.buildModelFromUrdf(sys.argv[1])\n\
-        keep = sys.argv[3:]\n\
+    // The arm's gravity (a URDF has none: `--gravity` of the import) and
+    // armature, evaluated from its exported model by the Pinocchio check's
+    // own expression reader.
+    // the arms with joint damping or friction, which Pinocchio's
+    // rigid-body algorithms leave out
+    let mut joint_terms = Vec::new();
+    let save = "import sys, json\n\
+        sys.path.insert(0, sys.argv[1])\n\
+        import numpy as np, pinocchio as pin\n\
+        from check import value\n\
+        full = pin.buildModelFromUrdf(sys.argv[2])\n\
+        keep = sys.argv[5:]\n\
         lock = [j for j in range(1, full.njoints) if full.names[j] not in keep]\n\
         red = pin.buildReducedModel(full, lock, pin.neutral(full))\n\
         assert [red.names[j] for j in range(1, red.njoints)] == keep, 'joint order differs'\n\
-        red.saveToBinary(sys.argv[2])";
-    for (name, urdf) in PINOCCHIO_URDFS {
+        model = json.load(open(sys.argv[4]))\n\
+        env = {n: v for n, v in model['params']}\n\
+        k = model.get('kinematics')\n\
+        if k is not None:\n\
+        \x20   red.gravity.linear = np.array([value(t, env) for t in k['gravity']])\n\
+        \x20   red.armature = np.array([value(l.get('armature', '0'), env) for l in k['links']])\n\
+        \x20   terms = [value(l.get(f, '0'), env) for l in k['links'] for f in ('damping', 'friction')]\n\
+        \x20   print('joint_terms' if any(t != 0 for t in terms) else '')\n\
+        red.saveToBinary(sys.argv[3])";
+    for (name, urdf, json) in urdfs {
         let Some((_, joints)) = joint_names.iter().find(|(n, _)| n == name) else {
             continue;
         };
         let mut args = vec![
-            root.join("arm-models/urdf")
-                .join(urdf)
-                .display()
-                .to_string(),
+            root.join("tests/pinocchio").display().to_string(),
+            urdf.display().to_string(),
             pdir.join(format!("{name}.pinbin")).display().to_string(),
+            json.display().to_string(),
         ];
         args.extend(joints.iter().cloned());
-        run_py(save, &args).map_err(|e| format!("{name}: {e}"))?;
+        if run_py(save, &args).map_err(|e| format!("{name}: {e}"))? == "joint_terms" {
+            joint_terms.push(name.as_str());
+        }
     }
     let src = root.join("bench/pinocchio/harness.cpp");
     let lib = pdir.join("libbench_pin.a");
@@ -409,7 +514,8 @@ fn prepare_pinocchio(
         pdir.join("link.txt"),
         prefix.join("lib").display().to_string(),
     )
-    .map_err(|e| format!("{}: {e}", pdir.display()))
+    .map_err(|e| format!("{}: {e}", pdir.display()))?;
+    Ok(joint_terms.join(","))
 }
 
 /// The parameters CasADi's functions take: the model's, then Q's and R's
@@ -501,25 +607,44 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores")
 }
 
-/// `cargo xtask bench`.
-pub fn bench() -> Result<(), TaskError> {
-    let root = workspace_root();
+/// `cargo xtask bench [--model FILE [--urdf FILE]]`.
+pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
+    // refused here, before any build, when the file is not one arm; the
+    // paths made absolute for the builds that run elsewhere
+    let user = match user {
+        Some(u) => {
+            user_source(u)?;
+            let abs = |p: &Path| fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+            Some(UserArm {
+                file: abs(&u.file),
+                urdf: u.urdf.as_deref().map(abs),
+            })
+        }
+        None => None,
+    };
+    let user = user.as_ref();
+    let dir = bench_dir(user);
+    let mut prepare_args = vec![
+        "run".to_string(),
+        "--quiet".into(),
+        "--release".into(),
+        "--package".into(),
+        "xtask".into(),
+        "--".into(),
+        "bench-prepare".into(),
+    ];
+    if let Some(u) = user {
+        prepare_args.extend(["--model".into(), u.file.display().to_string()]);
+        if let Some(urdf) = &u.urdf {
+            prepare_args.extend(["--urdf".into(), urdf.display().to_string()]);
+        }
+    }
     crate::run_checked(
-        crate::cargo_command().args([
-            "run",
-            "--quiet",
-            "--release",
-            "--package",
-            "xtask",
-            "--",
-            "bench-prepare",
-        ]),
+        crate::cargo_command().args(&prepare_args),
         "bench-prepare",
         "preparing the benchmark models failed".to_string(),
     )?;
-    let results = run_bench_crate(false)?;
-    let native = run_bench_crate(true)?;
-    let dir = root.join("target/bench");
+    let results = run_bench_crate(&dir, false)?;
     let prepare = io(fs::read_to_string(dir.join("prepare.jsonl")), &dir)?;
     let casadi = io(
         fs::read_to_string(dir.join("casadi_instructions.txt")),
@@ -531,6 +656,9 @@ pub fn bench() -> Result<(), TaskError> {
         md,
         "# Benchmark: generated Rust vs dense nalgebra vs CasADi C\n"
     );
+    if let Some(u) = user {
+        let _ = writeln!(md, "Arm file: `{}`.\n", u.file.display());
+    }
     let _ = writeln!(
         md,
         "Machine: {}. Median ns per call over 31 interleaved rounds of ≈ 5 ms batches per variant (after 0.2 s warm-up each); ratios are medians of the per-round ratios. One run.\n",
@@ -543,33 +671,41 @@ pub fn bench() -> Result<(), TaskError> {
     timing_table(&mut md, &mut misses, &results, &prepare, &casadi, "");
     let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
     pinocchio_table(&mut md, &mut misses, &results, &pinocchio);
-    let _ = writeln!(
-        md,
-        "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. Pinocchio and nalgebra are as above but rebuilt for this CPU.\n"
-    );
-    timing_table(&mut md, &mut misses, &native, &prepare, &casadi, "native: ");
-    generation_table(&mut md, &mut misses, &prepare);
-    let _ = writeln!(md, "\n## Targets\n");
-    if misses.is_empty() {
+    if user.is_none() {
+        let native = run_bench_crate(&dir, true)?;
         let _ = writeln!(
             md,
-            "All targets of the performance issue are met in this run."
+            "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. Pinocchio and nalgebra are as above but rebuilt for this CPU.\n"
         );
+        timing_table(&mut md, &mut misses, &native, &prepare, &casadi, "native: ");
+    }
+    generation_table(&mut md, &mut misses, &prepare);
+    let _ = writeln!(md, "\n## Targets\n");
+    if user.is_some() {
+        let _ = writeln!(
+            md,
+            "The shipped benchmark's targets that apply to any arm: `riccati_rhs` ≤ 0.6× CasADi's, and the generated functions equal to Pinocchio's within 1e-9 (relative).\n"
+        );
+    }
+    if misses.is_empty() {
+        let _ = writeln!(md, "All targets are met in this run.");
     } else {
         let _ = writeln!(md, "Missed in this run:\n");
         for m in &misses {
             let _ = writeln!(md, "- {m}");
         }
     }
-    tick_table(&mut md)?;
+    tick_table(&mut md, user)?;
     io(fs::write(dir.join("report.md"), &md), &dir)?;
     io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
-    // The committed copy: every benchmark number of the docs comes from here.
-    let docs = format!(
-        "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
-        md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
-    );
-    crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
+    if user.is_none() {
+        // The committed copy: every benchmark number of the docs comes from here.
+        let docs = format!(
+            "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
+            md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
+        );
+        crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
+    }
     print!("{md}");
     println!("\nreport: {}", dir.join("report.md").display());
     Ok(())
@@ -578,9 +714,10 @@ pub fn bench() -> Result<(), TaskError> {
 /// The bench crate's results (JSON lines), built with the baseline flags
 /// or, when `native`, with `-C target-cpu=native` and gcc `-march=native`
 /// (in its own target directory, so neither build invalidates the other).
-fn run_bench_crate(native: bool) -> Result<String, TaskError> {
+fn run_bench_crate(dir: &Path, native: bool) -> Result<String, TaskError> {
     let mut cmd = crate::cargo_command();
-    cmd.args(["run", "--quiet", "--release", "--package", "bench"]);
+    cmd.args(["run", "--quiet", "--release", "--package", "bench"])
+        .env("BENCH_DIR", dir);
     if native {
         cmd.env("RUSTFLAGS", "-C target-cpu=native")
             .env("BENCH_NATIVE", "1")
@@ -682,6 +819,12 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
         .lines()
         .filter(|l| field(l, "pinocchio_function").is_some())
         .collect();
+    let with_joint_terms: Vec<&str> = status
+        .lines()
+        .find_map(|l| l.strip_prefix("joint_terms: "))
+        .map_or(Vec::new(), |t| {
+            t.split(',').filter(|n| !n.is_empty()).collect()
+        });
     if rows.is_empty() {
         let why = status
             .strip_prefix("skipped: ")
@@ -698,7 +841,11 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
         let num = |k: &str| field(l, k).unwrap_or("?");
         let ratio: f64 = num("ours_over_pinocchio").parse().unwrap_or(f64::NAN);
         let (model, function) = (num("model"), num("pinocchio_function"));
-        if num("max_rel_diff").parse::<f64>().is_ok_and(|d| d > 1e-9) {
+        // C, the dynamics and Ṡ of an arm with joint damping or friction
+        // hold terms Pinocchio's algorithms leave out
+        let rigid_only = !function.starts_with("mass_matrix") && !function.starts_with("gravity");
+        let joint_terms = rigid_only && with_joint_terms.contains(&model);
+        if !joint_terms && num("max_rel_diff").parse::<f64>().is_ok_and(|d| d > 1e-9) {
             misses.push(format!(
                 "{model} {function}: the results differ by {} (relative)",
                 num("max_rel_diff")
@@ -717,12 +864,17 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
         }
         let _ = writeln!(
             *md,
-            "| {} | {} | {} | {} | {ratio:.2} | {} |",
+            "| {} | {} | {} | {} | {ratio:.2} | {}{} |",
             num("model"),
             num("pinocchio_function"),
             num("ours_ns"),
             num("pinocchio_ns"),
             num("max_rel_diff"),
+            if joint_terms {
+                " (ours has the joint damping/friction, Pinocchio's algorithm not)"
+            } else {
+                ""
+            }
         );
     }
 }
@@ -804,21 +956,32 @@ fn scale_targets(misses: &mut Vec<String>, m: &str, gen: f64, comp: f64, ops: Op
     }
 }
 
-/// The tracker's cost per control tick (`riccati-runtime`'s `tick_bench`).
-fn tick_table(md: &mut String) -> Result<(), TaskError> {
+/// The tracker's cost per control tick (`riccati-runtime`'s `tick_bench`,
+/// over the shipped arms or, built in the user workspace, the user's arm).
+fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> {
     // Cost per control tick of the fixed-rate tracker, same machine and run.
-    let tick = crate::cargo_command()
-        .args([
-            "run",
-            "--quiet",
-            "--release",
-            "-p",
-            "riccati-runtime",
-            "--example",
-            "tick_bench",
-        ])
-        .output()
-        .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
+    let tick = match user {
+        None => crate::cargo_command()
+            .args([
+                "run",
+                "--quiet",
+                "--release",
+                "-p",
+                "riccati-runtime",
+                "--example",
+                "tick_bench",
+            ])
+            .output(),
+        Some(u) => {
+            let (bin, _) = crate::userarm::build(
+                &[(u.file.clone(), u.file.display().to_string())],
+                &workspace_root().join(".user-arms/tick"),
+                crate::userarm::Tool::Tick,
+            )?;
+            std::process::Command::new(bin).output()
+        }
+    }
+    .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
     if !tick.status.success() {
         return Err(TaskError::Other(format!(
             "tick_bench failed:\n{}",

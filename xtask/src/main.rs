@@ -185,11 +185,27 @@ enum Task {
     /// Runs the benchmark twice: with the baseline flags, and with
     /// `-C target-cpu=native` against gcc `-march=native` (FMA where the CPU
     /// has it), and times Pinocchio where the venv has it.
-    #[command(after_help = "Example:\n  cargo xtask bench")]
-    Bench,
+    /// With `--model FILE`, benchmarks that arm alone (baseline flags, and
+    /// its tracker's tick) into target/bench-user/report.md, docs untouched.
+    #[command(
+        after_help = "Examples:\n  cargo xtask bench\n  cargo xtask bench --model my_arm.rs --urdf my_arm.urdf"
+    )]
+    Bench {
+        /// An arm file of your own (one arm), benchmarked alone.
+        #[arg(long, value_name = "FILE")]
+        model: Option<PathBuf>,
+        /// The URDF the arm file was imported from: adds Pinocchio's column.
+        #[arg(long, value_name = "FILE", requires = "model")]
+        urdf: Option<PathBuf>,
+    },
     /// Prepare the benchmark's models (run by `bench` in a release build).
     #[command(name = "bench-prepare", hide = true)]
-    BenchPrepare,
+    BenchPrepare {
+        #[arg(long)]
+        model: Option<PathBuf>,
+        #[arg(long)]
+        urdf: Option<PathBuf>,
+    },
 }
 
 fn run(task: Task) -> Result<(), TaskError> {
@@ -260,8 +276,16 @@ fn run(task: Task) -> Result<(), TaskError> {
             }
             xtask::sweep(&args)
         }
-        Task::Bench => xtask::bench::bench(),
-        Task::BenchPrepare => xtask::bench::prepare(),
+        Task::Bench { model, urdf } => xtask::bench::bench(
+            model
+                .map(|file| xtask::bench::UserArm { file, urdf })
+                .as_ref(),
+        ),
+        Task::BenchPrepare { model, urdf } => xtask::bench::prepare(
+            model
+                .map(|file| xtask::bench::UserArm { file, urdf })
+                .as_ref(),
+        ),
         Task::Simulate {
             model,
             controller,

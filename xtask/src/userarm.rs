@@ -24,6 +24,8 @@ pub enum Tool {
     Verify,
     /// the `simulate` binary
     Simulate,
+    /// riccati-runtime's `tick_bench` example (release build)
+    Tick,
 }
 
 impl Tool {
@@ -31,6 +33,7 @@ impl Tool {
         match self {
             Tool::Verify => "user-verify",
             Tool::Simulate => "user-simulate",
+            Tool::Tick => "user-tick",
         }
     }
     /// The binary's name.
@@ -38,7 +41,12 @@ impl Tool {
         match self {
             Tool::Verify => "user-verify",
             Tool::Simulate => "user-simulate",
+            Tool::Tick => "user-tick",
         }
+    }
+    /// Cargo's profile: the tick benchmark times code, so it is optimised.
+    fn release(self) -> bool {
+        self == Tool::Tick
     }
 }
 
@@ -154,6 +162,17 @@ pub fn build(
             ),
         ),
     ));
+    files.push((
+        dir.join("tick/Cargo.toml"),
+        package_toml(
+            "user-tick",
+            "[dependencies]\nriccati-runtime.workspace = true\ngenerated.workspace = true\n\n[features]\nflops = [\"riccati-runtime/flops\"]\n",
+            &format!(
+                "[[bin]]\nname = \"user-tick\"\npath = {:?}\n",
+                abs("riccati-runtime/examples/tick_bench.rs")
+            ),
+        ),
+    ));
     files.push((dir.join("Cargo.toml"), workspace_toml(&root, tool)?));
     let lock = fs::read_to_string(root.join("Cargo.lock")).unwrap_or_default();
     if !dir.join("Cargo.lock").exists() && !lock.is_empty() {
@@ -190,9 +209,13 @@ pub fn build(
     // cargo does not fingerprint sources inside the target directory it
     // builds into, so a changed arm there would never be recompiled.
     let target = root.join("target");
-    let status = crate::cargo_command()
-        .current_dir(dir)
-        .args(["build", "--package", tool.package(), "--bin", tool.bin()])
+    let mut cargo = crate::cargo_command();
+    cargo.current_dir(dir).arg("build");
+    if tool.release() {
+        cargo.arg("--release");
+    }
+    let status = cargo
+        .args(["--package", tool.package(), "--bin", tool.bin()])
         .arg("--target-dir")
         .arg(&target)
         // rustc's default stack overflows on a crate of many large
@@ -210,7 +233,8 @@ pub fn build(
                 .join(", ")
         )));
     }
-    Ok((target.join("debug").join(tool.bin()), modules))
+    let profile = if tool.release() { "release" } else { "debug" };
+    Ok((target.join(profile).join(tool.bin()), modules))
 }
 
 /// A member package's manifest.
@@ -259,7 +283,7 @@ fn workspace_toml(root: &Path, tool: Tool) -> Result<String, TaskError> {
         {
             format!("[profile.dev.package.user-{pkg}]")
         } else if line.starts_with("members = ") {
-            "members = [\"generated\", \"verify\", \"simulate\"]".to_string()
+            "members = [\"generated\", \"verify\", \"simulate\", \"tick\"]".to_string()
         } else if line.starts_with("generated = ") {
             "generated = { package = \"user-generated\", path = \"generated\" }".to_string()
         } else if let Some(k) = line.find("{ path = \"") {

@@ -936,3 +936,64 @@ fn verify_of_a_file_checks_its_arguments_first() {
     assert_eq!(res.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("--urdf needs --model FILE"), "{stderr}");
 }
+
+#[test]
+fn bench_of_a_file_checks_it_before_building() {
+    let dir = scratch("bench-args");
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = |args: &[&str]| {
+        let res = xtask().arg("bench").args(args).output().unwrap();
+        (
+            res.status.code(),
+            String::from_utf8_lossy(&res.stderr).to_string(),
+        )
+    };
+    let (code, stderr) = run(&["--model", "no/such/arm.rs"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--model no/such/arm.rs:"), "{stderr}");
+    // --urdf without --model: clap's usage error
+    let (code, stderr) = run(&["--urdf", "x.urdf"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--model"), "{stderr}");
+    let planar = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../arm-models/src/planar2.rs"),
+    )
+    .unwrap();
+    // two arms in one file
+    let two = dir.join("two.rs");
+    std::fs::write(
+        &two,
+        format!(
+            "{planar}\n{}",
+            planar.replace("name: planar2", "name: other")
+        ),
+    )
+    .unwrap();
+    let (code, stderr) = run(&["--model", two.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("holds 2 arms; bench takes a file with one"),
+        "{stderr}"
+    );
+    // a name the benchmark crate uses itself
+    let pin = dir.join("pin.rs");
+    std::fs::write(&pin, planar.replace("name: planar2", "name: pin")).unwrap();
+    let (code, stderr) = run(&["--model", pin.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(
+        stderr.contains("collides with the benchmark crate's own `pin`"),
+        "{stderr}"
+    );
+    // a missing URDF
+    let one = dir.join("one.rs");
+    std::fs::write(&one, &planar).unwrap();
+    let (code, stderr) = run(&["--model", one.to_str().unwrap(), "--urdf", "no.urdf"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains("--urdf no.urdf: no such file"), "{stderr}");
+    // a bad arm file: its own error with its location
+    let bad = dir.join("bad.rs");
+    std::fs::write(&bad, planar.replace("name: planar2", "name: 2planar")).unwrap();
+    let (code, stderr) = run(&["--model", bad.to_str().unwrap()]);
+    assert_eq!(code, Some(2), "{stderr}");
+    assert!(stderr.contains(&format!("{}:", bad.display())), "{stderr}");
+}
