@@ -300,13 +300,15 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         .map(|g| g.module.name.as_str())
         .filter(|n| !n.is_empty() && !lib.contains(&format!("pub mod {n};")))
         .collect();
-    commit(&all, check)?;
+    // refused before anything is written: a module the crate does not
+    // declare would be a file nothing compiles
     if !missing.is_empty() {
         return Err(TaskError::Other(format!(
             "generated/src/lib.rs does not declare {}; add `#[rustfmt::skip] pub mod NAME;` for each",
             missing.join(", ")
         )));
     }
+    commit(&all, check)?;
     Ok(all)
 }
 

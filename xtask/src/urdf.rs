@@ -159,8 +159,56 @@ impl Body {
 }
 
 /// 1-based line and column of the first occurrence of `needle` in `text`.
+/// A needle `[<tag ]attr="value"` also finds the attribute written with
+/// single quotes or with space around its `=` (both are XML): at the
+/// attribute, or at the tag when the needle names it.
 fn locate(text: &str, needle: &str) -> (usize, usize) {
-    text.find(needle).map_or((1, 1), |off| line_col(text, off))
+    if let Some(off) = text.find(needle) {
+        return line_col(text, off);
+    }
+    let Some((head, value)) = needle.strip_suffix('"').and_then(|n| n.split_once("=\"")) else {
+        return (1, 1);
+    };
+    let (tag, attr) = match head.rsplit_once(' ') {
+        Some((t, a)) => (Some(t.trim_start_matches('<')), a),
+        None => (None, head),
+    };
+    for (at, full) in xml_tags(text, 0) {
+        if tag.is_some_and(|t| tag_name(full) != t) {
+            continue;
+        }
+        if let Some(k) = attribute_offset(full, attr, value) {
+            return line_col(text, if tag.is_some() { at } else { at + k });
+        }
+    }
+    (1, 1)
+}
+
+/// Offset in `tag` of its attribute `attr` with the value `value`, in
+/// either quotes, with or without space around `=`.
+fn attribute_offset(tag: &str, attr: &str, value: &str) -> Option<usize> {
+    tag.match_indices(attr).find_map(|(k, _)| {
+        let before = tag[..k].chars().last()?;
+        if !before.is_whitespace() {
+            return None;
+        }
+        let rest = tag[k + attr.len()..]
+            .trim_start()
+            .strip_prefix('=')?
+            .trim_start();
+        let q = rest.chars().next().filter(|c| *c == '"' || *c == '\'')?;
+        rest[1..].strip_prefix(value)?.starts_with(q).then_some(k)
+    })
+}
+
+/// The Euclidean norm of `a`, scaled so that it neither overflows nor
+/// underflows (an axis of (0, 0, 1e308) has norm 1e308, not inf).
+fn norm3(a: [f64; 3]) -> f64 {
+    let s = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if s == 0.0 || !s.is_finite() {
+        return s;
+    }
+    s * a.iter().map(|v| (v / s) * (v / s)).sum::<f64>().sqrt()
 }
 
 /// 1-based line and column (in bytes) of byte offset `off` of `text`.
@@ -337,6 +385,10 @@ const MAX_XML_DEPTH: usize = 64;
 /// position).
 fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
     let pos = |at: usize| line_col(text, at);
+    if let Some((at, msg)) = xml_lexical_error(text) {
+        let (l, c) = pos(at);
+        return Some((l, c, msg));
+    }
     let mut stack: Vec<(String, usize)> = Vec::new();
     // where the root element ended, once it has
     let mut root_end: Option<usize> = None;
@@ -434,6 +486,61 @@ fn xml_structure_error(text: &str) -> Option<(usize, usize, String)> {
     }
 }
 
+/// The first lexical error of the XML text, at its byte offset: a
+/// character XML does not allow (a control character, raw or as a
+/// character reference like `&#0;`), or a comment, CDATA section or
+/// processing instruction that is never closed. The parsers report these
+/// at a position in urdf-rs's re-serialised text, or as an element never
+/// closed.
+fn xml_lexical_error(text: &str) -> Option<(usize, String)> {
+    let allowed = |c: char| {
+        matches!(c, '\t' | '\n' | '\r') || (c >= ' ' && c != '\u{fffe}' && c != '\u{ffff}')
+    };
+    if let Some((at, c)) = text.char_indices().find(|&(_, c)| !allowed(c)) {
+        return Some((
+            at,
+            format!("the character {} is not allowed in XML", c.escape_unicode()),
+        ));
+    }
+    let mut i = 0;
+    'scan: while let Some(k) = text[i..].find(['<', '&']) {
+        let at = i + k;
+        let rest = &text[at..];
+        i = at + 1;
+        if rest.starts_with('<') {
+            for (open, close, what) in [
+                ("<!--", "-->", "comment"),
+                ("<![CDATA[", "]]>", "CDATA section"),
+                ("<?", "?>", "processing instruction"),
+            ] {
+                if let Some(body) = rest.strip_prefix(open) {
+                    let Some(e) = body.find(close) else {
+                        return Some((at, format!("this {what} is never closed by `{close}`")));
+                    };
+                    i = at + open.len() + e + close.len();
+                    continue 'scan;
+                }
+            }
+        } else if let Some(r) = rest.strip_prefix("&#") {
+            let body = &r[..r.find(';').unwrap_or(0)];
+            let code = match body.strip_prefix('x') {
+                Some(h) => u32::from_str_radix(h, 16).ok(),
+                None => body.parse::<u32>().ok(),
+            };
+            if !code.and_then(char::from_u32).is_some_and(allowed) || body.is_empty() {
+                return Some((
+                    at,
+                    format!(
+                        "`&#{};` is not a character XML allows (a control character, or not a number)",
+                        body.escape_debug()
+                    ),
+                ));
+            }
+        }
+    }
+    None
+}
+
 /// Where a parse error without a position lies: the first top-level element
 /// of `<robot>` that fails to parse on its own (urdf-rs does not check
 /// references between elements, so each parses alone when it is well formed).
@@ -498,22 +605,40 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
             .collect();
         // numeric attributes: urdf-rs reports a bad number without a location
         for key in [
-            "xyz", "rpy", "value", "ixx", "ixy", "ixz", "iyy", "iyz", "izz", "lower", "upper",
-            "effort", "velocity",
+            "xyz",
+            "rpy",
+            "value",
+            "ixx",
+            "ixy",
+            "ixz",
+            "iyy",
+            "iyz",
+            "izz",
+            "lower",
+            "upper",
+            "effort",
+            "velocity",
+            "quat_xyzw",
         ] {
-            let pat = format!(" {key}=");
-            let Some(k) = tag.find(&pat) else { continue };
+            let Some(k) = attribute_start(tag, key) else {
+                continue;
+            };
             if key == "value" && name != "mass" {
                 continue;
             }
-            let v = &tag[k + pat.len()..];
+            let v = tag[k + key.len()..].trim_start();
+            let v = v.strip_prefix('=').unwrap_or(v).trim_start();
             let q = v.chars().next().unwrap_or('"');
             let inner = v
                 .get(q.len_utf8()..)
                 .and_then(|r| r.split(q).next())
                 .unwrap_or("");
             let words: Vec<&str> = inner.split_whitespace().collect();
-            let want = if key == "xyz" || key == "rpy" { 3 } else { 1 };
+            let want = match key {
+                "xyz" | "rpy" => 3,
+                "quat_xyzw" => 4,
+                _ => 1,
+            };
             let (l, c) = pos(at);
             if words.len() != want {
                 return Some((
@@ -536,6 +661,12 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
                 ));
             }
         }
+        if name == "origin" {
+            if let Some(msg) = quaternion_problem(tag) {
+                let (l, c) = pos(at);
+                return Some((l, c, msg));
+            }
+        }
         let children: &[&str] = match name.as_str() {
             "inertial" => &["mass", "inertia"],
             "joint" => &["parent", "child"],
@@ -554,9 +685,7 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         }
         if let Some((_, attrs)) = REQUIRED.iter().find(|(t, _)| *t == name) {
             for a in attrs.iter() {
-                let present = tag
-                    .split(|c: char| c.is_whitespace())
-                    .any(|w| w.starts_with(&format!("{a}=")));
+                let present = attribute_start(tag, a).is_some();
                 if !present {
                     let (l, c) = pos(at);
                     return Some((l, c, format!("<{name}> lacks the attribute `{a}`")));
@@ -573,6 +702,46 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
         return Some((l, c, "the file ends before `</robot>` (truncated?)".into()));
     }
     None
+}
+
+/// What is wrong with an `<origin>`'s URDF 1.1 `quat_xyzw` (its four
+/// numbers already checked): given together with `rpy`, or not a rotation
+/// (zero, or not finite). urdf-rs would turn either silently into the
+/// identity. A non-unit quaternion is normalised, as urdfdom does.
+fn quaternion_problem(tag: &str) -> Option<String> {
+    let value = |key: &str| {
+        let k = attribute_start(tag, key)?;
+        let v = tag[k + key.len()..]
+            .trim_start()
+            .strip_prefix('=')?
+            .trim_start();
+        let q = v.chars().next()?;
+        v.get(1..)?.split(q).next()
+    };
+    let quat = value("quat_xyzw")?;
+    if value("rpy").is_some() {
+        return Some("<origin> has both `rpy` and `quat_xyzw`; give one orientation".into());
+    }
+    let q: Vec<f64> = quat
+        .split_whitespace()
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let s = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !q.iter().all(|v| v.is_finite()) || s == 0.0 {
+        return Some(format!(
+            "<origin> `quat_xyzw=\"{}\"` is not a rotation (a quaternion must be finite and non-zero)",
+            quat.escape_debug()
+        ));
+    }
+    None
+}
+
+/// Offset in `tag` of the attribute `key` (preceded by white space).
+fn attribute_start(tag: &str, key: &str) -> Option<usize> {
+    tag.match_indices(key).map(|(k, _)| k).find(|&k| {
+        tag[..k].ends_with(char::is_whitespace)
+            && tag[k + key.len()..].trim_start().starts_with('=')
+    })
 }
 
 /// Whether a URDF name can appear in the arm file (in comments and docs)
@@ -749,8 +918,7 @@ fn check_joint_tree<'r>(
             return Err(at(joint_tag(k), format!("joint `{}`: its <origin> or <axis> has a number that is not finite (NaN, inf, or beyond ±1.8e308)", j.name)));
         }
         if is_moving(&j.joint_type) {
-            let a = j.axis.xyz.0;
-            let norm = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
+            let norm = norm3(j.axis.xyz.0);
             if norm < 1e-12 {
                 return Err(at(
                     joint_tag(k),
@@ -1472,7 +1640,7 @@ impl<'r> Chain<'r> {
                 })
                 .collect();
             let ax = j.axis.xyz.0;
-            let norm = (ax[0] * ax[0] + ax[1] * ax[1] + ax[2] * ax[2]).sqrt();
+            let norm = norm3(ax);
             if norm.is_nan() || norm <= 0.0 {
                 return Err(bad(
                     file,

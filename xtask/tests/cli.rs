@@ -278,6 +278,39 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
             5,
             "link `l1`: its <inertial> has a number that is not finite",
         ),
+        // located at the attribute, though written in single quotes with
+        // space around `=`
+        (
+            "single_quotes.urdf",
+            11,
+            "joint `j2` refers to the unknown link \"nowhere\"",
+        ),
+        (
+            "rpy_and_quat.urdf",
+            11,
+            "<origin> has both `rpy` and `quat_xyzw`",
+        ),
+        (
+            "quat_zero.urdf",
+            11,
+            "`quat_xyzw=\"0 0 0 0\"` is not a rotation",
+        ),
+        (
+            "quat_nan.urdf",
+            11,
+            "`quat_xyzw=\"NaN 0 0 1\"` is not a rotation",
+        ),
+        (
+            "nul_reference.urdf",
+            12,
+            "`&#0;` is not a character XML allows",
+        ),
+        (
+            "open_comment.urdf",
+            12,
+            "this comment is never closed by `-->`",
+        ),
+        ("open_cdata.urdf", 12, "this CDATA section is never closed"),
     ];
     for (file, line, msg) in cases {
         let out_dir = scratch(file);
@@ -996,4 +1029,28 @@ fn bench_of_a_file_checks_it_before_building() {
     let (code, stderr) = run(&["--model", bad.to_str().unwrap()]);
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains(&format!("{}:", bad.display())), "{stderr}");
+}
+
+#[test]
+fn an_axis_near_the_largest_double_is_a_direction_not_zero() {
+    // (0, 0, 1e308): its squared norm overflows; the direction is z
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf/huge_axis.urdf");
+    let out_dir = scratch("huge-axis");
+    std::fs::create_dir_all(&out_dir).unwrap();
+    let out = out_dir.join("arm.rs");
+    let res = xtask()
+        .arg("import-urdf")
+        .arg(&path)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let text = std::fs::read_to_string(&out).unwrap();
+    let j2 = text.lines().find(|l| l.contains("xyz: [o2x")).unwrap();
+    assert!(j2.contains("axis: [0, 0, 1]"), "{j2}");
 }

@@ -7,6 +7,7 @@
 //! the `kinematics` block and its links; [`expr`] parses expressions.
 
 pub mod expr;
+pub mod idents;
 pub mod kinematics;
 pub mod record;
 
@@ -92,6 +93,7 @@ const FIELDS: [&str; 17] = [
 
 /// Parses the body of an `arm! { ... }` invocation.
 pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors> {
+    idents::check_idents(&input)?;
     let tokens: Vec<TokenTree> = input.into_iter().collect();
     let (docs, rest) = leading_docs(&tokens)?;
     let rec =

@@ -1,0 +1,93 @@
+//! Identifiers as rustc reads them. rustc normalises every identifier to
+//! NFC (so `é` U+00E9 and `e` + U+0301 are one name to it) and lints
+//! identifiers a reader could mistake for others (`confusable_idents`,
+//! `mixed_script_confusables`, `uncommon_codepoints`). The text route of
+//! the generator reads the file with proc-macro2's own lexer, which does
+//! neither, so without this check the two routes could disagree on which
+//! names are the same, and a module could compile and compute with the
+//! wrong symbol. Every identifier of an arm block is checked here, before
+//! parsing: in NFC, made of characters UTS #39 allows in identifiers, of
+//! one script, and not confusable (same UTS #39 skeleton) with another
+//! identifier of the block unless both are ASCII.
+
+use proc_macro2::{TokenStream, TokenTree};
+use unicode_normalization::UnicodeNormalization;
+use unicode_security::{GeneralSecurityProfile, MixedScript};
+
+use crate::error::{Error, Errors};
+
+/// Why `name` is not an identifier rustc reads as the generator does, or
+/// `None`.
+pub fn ident_problem(name: &str) -> Option<String> {
+    if name.is_ascii() {
+        return None;
+    }
+    let nfc: String = name.nfc().collect();
+    if nfc != name {
+        return Some(format!(
+            "`{}` is not in Unicode normal form C: rustc reads it as `{nfc}`, which another spelling of the same name would also be; write it as `{nfc}`",
+            name.escape_unicode()
+        ));
+    }
+    if let Some(c) = name.chars().find(|c| !c.identifier_allowed()) {
+        return Some(format!(
+            "`{name}` contains {} ({}), which Unicode restricts in identifiers (rustc's `uncommon_codepoints`)",
+            c.escape_unicode(),
+            c
+        ));
+    }
+    if !name.is_single_script() {
+        return Some(format!(
+            "`{name}` mixes scripts (rustc's `mixed_script_confusables`: a reader cannot tell it from a look-alike)"
+        ));
+    }
+    None
+}
+
+/// Every identifier of `input` checked by [`ident_problem`], and pairs of
+/// distinct identifiers that look alike (one of them not ASCII) refused at
+/// the second. The walk is iterative (nesting is bounded later, by the
+/// parser, not here).
+pub fn check_idents(input: &TokenStream) -> Result<(), Errors> {
+    let mut errs = Errors::default();
+    // (skeleton, name) of every identifier so far
+    let mut seen: Vec<(String, String)> = Vec::new();
+    let mut stack: Vec<proc_macro2::token_stream::IntoIter> = vec![input.clone().into_iter()];
+    while let Some(top) = stack.last_mut() {
+        let Some(tt) = top.next() else {
+            stack.pop();
+            continue;
+        };
+        match tt {
+            TokenTree::Group(g) => stack.push(g.stream().into_iter()),
+            TokenTree::Ident(id) => {
+                let name = id.to_string();
+                let name = name.strip_prefix("r#").unwrap_or(&name).to_string();
+                if let Some(why) = ident_problem(&name) {
+                    errs.push(Error::new(id.span(), why));
+                    continue;
+                }
+                let skel: String = unicode_security::skeleton(&name).collect();
+                match seen.iter().find(|(s, n)| *s == skel && *n != name) {
+                    Some((_, other)) if !(other.is_ascii() && name.is_ascii()) => {
+                        errs.push(Error::new(
+                            id.span(),
+                            format!(
+                                "`{name}` looks like `{other}`, another name of this arm ({} vs {}; rustc's `confusable_idents`); rename one",
+                                name.escape_unicode(),
+                                other.escape_unicode()
+                            ),
+                        ));
+                    }
+                    _ => {
+                        if !seen.iter().any(|(_, n)| *n == name) {
+                            seen.push((skel, name));
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    errs.or_ok(())
+}
