@@ -127,7 +127,6 @@ pub enum Node {
 pub const MAX_EXPONENT: i32 = 64;
 
 /// The expression arena.
-#[derive(Default)]
 pub struct Ctx {
     nodes: Vec<Node>,
     memo: HashMap<Node, Id>,
@@ -135,12 +134,88 @@ pub struct Ctx {
     sym_ids: HashMap<String, Sym>,
     diff_memo: HashMap<(Id, Sym), Id>,
     fault: Option<String>,
+    /// Per node: the index into `origin_spans` of the written expression it
+    /// comes from ([`NO_ORIGIN`] for none): set while a written expression
+    /// is lowered ([`Ctx::set_origin`]), inherited from the first child
+    /// with one by every node derived later. A fault met while deriving is
+    /// then reported at the written expression its operand came from.
+    origins: Vec<u32>,
+    origin_spans: Vec<proc_macro2::Span>,
+    current_origin: u32,
+    /// The origin of the operand being combined (the last one with an origin)
+    operand_origin: u32,
+    /// While a product is built: the largest exponent an operand's factors
+    /// brought in, and that operand's origin (a product's origin: where
+    /// the powers that could overflow came from)
+    product_origin: (i32, u32),
+    fault_origin: Option<u32>,
+}
+
+/// No written expression (see `Ctx::origins`).
+const NO_ORIGIN: u32 = u32::MAX;
+
+impl Default for Ctx {
+    fn default() -> Ctx {
+        Ctx::new()
+    }
 }
 
 impl Ctx {
     /// An empty arena.
     pub fn new() -> Ctx {
-        Ctx::default()
+        Ctx {
+            nodes: Vec::new(),
+            memo: HashMap::new(),
+            sym_names: Vec::new(),
+            sym_ids: HashMap::new(),
+            diff_memo: HashMap::new(),
+            fault: None,
+            origins: Vec::new(),
+            origin_spans: Vec::new(),
+            current_origin: NO_ORIGIN,
+            operand_origin: NO_ORIGIN,
+            product_origin: (0, NO_ORIGIN),
+            fault_origin: None,
+        }
+    }
+
+    /// Marks the nodes built from now on as coming from the written
+    /// expression at `span` (`None`: derived, inheriting their children's
+    /// origin); returns the previous marking, to restore.
+    pub fn set_origin(&mut self, span: Option<proc_macro2::Span>) -> u32 {
+        let prev = self.current_origin;
+        self.current_origin = match span {
+            Some(sp) => {
+                self.origin_spans.push(sp);
+                u32::try_from(self.origin_spans.len() - 1).unwrap_or(NO_ORIGIN)
+            }
+            None => NO_ORIGIN,
+        };
+        prev
+    }
+
+    /// Restores a marking returned by [`Ctx::set_origin`].
+    pub fn restore_origin(&mut self, prev: u32) {
+        self.current_origin = prev;
+    }
+
+    /// Where the written expression lies that the first fault's operand
+    /// came from, when known.
+    pub fn fault_span(&self) -> Option<proc_macro2::Span> {
+        self.fault_origin
+            .and_then(|o| self.origin_spans.get(o as usize).copied())
+    }
+
+    fn origin_of(&self, id: Id) -> u32 {
+        self.origins.get(id.index()).copied().unwrap_or(NO_ORIGIN)
+    }
+
+    /// Notes `id` as the operand being combined (for a fault's location).
+    fn operand(&mut self, id: Id) {
+        let o = self.origin_of(id);
+        if o != NO_ORIGIN {
+            self.operand_origin = o;
+        }
     }
 
     /// Number of nodes.
@@ -166,12 +241,19 @@ impl Ctx {
 
     /// Clears the fault flag, returning it.
     pub fn take_fault(&mut self) -> Option<String> {
+        self.fault_origin = None;
         self.fault.take()
     }
 
     fn set_fault(&mut self, msg: &str) {
         if self.fault.is_none() {
             self.fault = Some(msg.to_string());
+            let o = if self.current_origin != NO_ORIGIN {
+                self.current_origin
+            } else {
+                self.operand_origin
+            };
+            self.fault_origin = (o != NO_ORIGIN).then_some(o);
         }
     }
 
@@ -180,6 +262,26 @@ impl Ctx {
             return id;
         }
         let id = Id(u32::try_from(self.nodes.len()).expect("expression arena exceeds u32 nodes"));
+        let origin = if matches!(node, Node::Const(_) | Node::Sym(_)) {
+            // shared atoms come from nowhere in particular
+            NO_ORIGIN
+        } else if self.current_origin != NO_ORIGIN {
+            self.current_origin
+        } else {
+            let first = |ids: &mut dyn Iterator<Item = Id>| {
+                ids.map(|c| self.origin_of(c))
+                    .find(|&o| o != NO_ORIGIN)
+                    .unwrap_or(NO_ORIGIN)
+            };
+            match &node {
+                Node::Const(_) | Node::Sym(_) => NO_ORIGIN,
+                Node::Add(_, ts) => first(&mut ts.iter().map(|t| t.0)),
+                Node::Mul(_) if self.product_origin.1 != NO_ORIGIN => self.product_origin.1,
+                Node::Mul(fs) => first(&mut fs.iter().map(|f| f.0)),
+                Node::Func(_, a) | Node::Share(a) => self.origin_of(*a),
+            }
+        };
+        self.origins.push(origin);
         self.nodes.push(node.clone());
         self.memo.insert(node, id);
         id
@@ -270,6 +372,7 @@ impl Ctx {
         id: Id,
         scale: Rational,
     ) {
+        self.operand(id);
         match self.node(id).clone() {
             Node::Const(r) => {
                 let v = self.checked(r.checked_mul(scale));
@@ -281,11 +384,13 @@ impl Ctx {
                 for (t, w) in ts.iter() {
                     let v = self.checked(w.checked_mul(scale));
                     let e = terms.entry(*t).or_insert(Rational::ZERO);
-                    *e = e.checked_add(v).unwrap_or_else(|| {
-                        self.fault
-                            .get_or_insert_with(|| "exact constant arithmetic overflowed".into());
-                        Rational::ZERO
-                    });
+                    match e.checked_add(v) {
+                        Some(v) => *e = v,
+                        None => {
+                            *e = Rational::ZERO;
+                            self.set_fault("exact constant arithmetic overflowed");
+                        }
+                    }
                 }
             }
             _ => {
@@ -353,6 +458,21 @@ impl Ctx {
         id: Id,
         k: i32,
     ) {
+        self.operand(id);
+        let o = self.origin_of(id);
+        if o != NO_ORIGIN {
+            let power = match self.node(id) {
+                Node::Mul(fs) => fs
+                    .iter()
+                    .map(|f| f.1.saturating_mul(k).abs())
+                    .max()
+                    .unwrap_or(0),
+                _ => k.abs(),
+            };
+            if power > self.product_origin.0 || self.product_origin.1 == NO_ORIGIN {
+                self.product_origin = (power, o);
+            }
+        }
         match self.node(id).clone() {
             Node::Const(r) => {
                 if r.is_zero() && k < 0 {
@@ -410,6 +530,7 @@ impl Ctx {
 
     /// The canonical product of `items`.
     pub fn mul(&mut self, items: &[Id]) -> Id {
+        self.product_origin = (0, NO_ORIGIN);
         let mut coef = Rational::ONE;
         let mut facs = BTreeMap::new();
         for &it in items {
@@ -425,6 +546,7 @@ impl Ctx {
 
     /// `a^k` for an integer `k`.
     pub fn pow(&mut self, a: Id, k: i32) -> Id {
+        self.product_origin = (0, NO_ORIGIN);
         if k.abs() > MAX_EXPONENT {
             self.set_fault("an exponent beyond the engine's limit of 64");
             return self.int(0);
@@ -437,6 +559,7 @@ impl Ctx {
 
     /// `a / b`.
     pub fn div(&mut self, a: Id, b: Id) -> Id {
+        self.product_origin = (0, NO_ORIGIN);
         let mut coef = Rational::ONE;
         let mut facs = BTreeMap::new();
         self.mul_accumulate(&mut coef, &mut facs, a, 1);

@@ -69,12 +69,19 @@ pub fn generate_block(body: TokenStream, span: Span) -> Result<Module, Errors> {
 pub fn generate_model(model: &mut Model) -> Result<Module, Errors> {
     let dynamics = opt::optimize(model)?;
     let module = emit::generate(model, &dynamics);
+    // at the written expression the faulting operand came from, when known
+    let at = model.ctx.fault_span();
     match model.ctx.take_fault() {
         Some(f) => Err(Errors::one(Error::new(
-            model.span,
+            at.unwrap_or(model.span),
             format!(
-                "`{}`: building the controller's equations met an exact fault: {f}",
-                model.name
+                "`{}`: building the controller's equations met an exact fault{}: {f}",
+                model.name,
+                if at.is_some() {
+                    " while deriving from this expression"
+                } else {
+                    ""
+                }
             ),
         ))),
         None => Ok(module),

@@ -28,13 +28,31 @@ pub trait Names {
 /// `e` on `ctx`, its names resolved by `names`.
 pub fn lower(ctx: &mut Ctx, e: &Expr, names: &mut impl Names) -> Result<Id, Error> {
     let id = lower_rec(ctx, e, names)?;
+    let at = ctx.fault_span().unwrap_or(e.span());
     if let Some(f) = ctx.take_fault() {
-        return Err(Error::new(e.span(), f));
+        return Err(Error::new(at, f));
     }
     Ok(id)
 }
 
 fn lower_rec(ctx: &mut Ctx, e: &Expr, names: &mut impl Names) -> Result<Id, Error> {
+    // the operands first, each marked with its own origin
+    let operands: Vec<Id> = match e {
+        Expr::Neg(a, _) | Expr::Pow(a, _, _) | Expr::Call(_, a, _) => {
+            vec![lower_rec(ctx, a, names)?]
+        }
+        Expr::Bin(_, a, b, _) => vec![lower_rec(ctx, a, names)?, lower_rec(ctx, b, names)?],
+        _ => Vec::new(),
+    };
+    // the nodes built for `e` itself come from `e`
+    let prev = ctx.set_origin(Some(e.span()));
+    let id = combine(ctx, e, &operands, names);
+    ctx.restore_origin(prev);
+    id
+}
+
+/// The node of `e` from its lowered operands.
+fn combine(ctx: &mut Ctx, e: &Expr, operands: &[Id], names: &mut impl Names) -> Result<Id, Error> {
     Ok(match e {
         Expr::Num(r, _) => ctx.num(*r),
         Expr::Float(_, text, span) => {
@@ -47,13 +65,9 @@ fn lower_rec(ctx: &mut Ctx, e: &Expr, names: &mut impl Names) -> Result<Id, Erro
             ))
         }
         Expr::Ident(id) => names.resolve(ctx, id)?,
-        Expr::Neg(a, _) => {
-            let a = lower_rec(ctx, a, names)?;
-            ctx.neg(a)
-        }
-        Expr::Bin(op, a, b, _) => {
-            let a = lower_rec(ctx, a, names)?;
-            let b = lower_rec(ctx, b, names)?;
+        Expr::Neg(..) => ctx.neg(operands[0]),
+        Expr::Bin(op, ..) => {
+            let (a, b) = (operands[0], operands[1]);
             match op {
                 BinOp::Add => ctx.add2(a, b),
                 BinOp::Sub => ctx.sub(a, b),
@@ -66,17 +80,14 @@ fn lower_rec(ctx: &mut Ctx, e: &Expr, names: &mut impl Names) -> Result<Id, Erro
                 }
             }
         }
-        Expr::Pow(a, k, _) => {
-            let a = lower_rec(ctx, a, names)?;
+        Expr::Pow(_, k, _) => {
+            let a = operands[0];
             if *k < 0 && ctx.is_zero(a) {
                 return Err(Error::new(e.span(), "zero raised to a negative power"));
             }
             ctx.pow(a, *k)
         }
-        Expr::Call(f, a, _) => {
-            let a = lower_rec(ctx, a, names)?;
-            ctx.func(*f, a)
-        }
+        Expr::Call(f, ..) => ctx.func(*f, operands[0]),
     })
 }
 

@@ -359,14 +359,21 @@ impl resolve::Names for Resolver<'_> {
 }
 
 /// The exact rational of a parameter or weight default (its shortest
-/// decimal text, sign included), or an error naming it.
-fn exact_default(v: f64, what: &str) -> Result<Rational, TaskError> {
+/// decimal text, sign included), or an error at where it is written.
+fn exact_default(
+    v: f64,
+    what: &str,
+    at: proc_macro2::Span,
+) -> Result<Rational, riccati_core::Error> {
     let magnitude = Rational::parse_decimal(&format!("{:?}", v.abs()));
     let exact = magnitude.and_then(|r| if v < 0.0 { r.checked_neg() } else { Some(r) });
     exact.ok_or_else(|| {
-        TaskError::BadInput(format!(
-            "{what} = {v:?} has no exact rational form for the comparison (too many digits or out of range); round it in the model"
-        ))
+        riccati_core::Error::new(
+            at,
+            format!(
+                "{what} = {v:?} has no exact rational form for the comparison (too many digits or out of range); round it in the model"
+            ),
+        )
     })
 }
 
@@ -440,6 +447,7 @@ fn coefficients(ctx: &mut Ctx, e: Id, s: &[Id], names: &[String]) -> Vec<(String
 /// Runs the comparison of `hand_path` against `model` (validated model text).
 pub fn compare(
     mut model: Model,
+    model_label: &str,
     hand_text: &str,
     hand_label: &str,
 ) -> Result<Comparison, TaskError> {
@@ -465,9 +473,10 @@ pub fn compare(
         _ => {}
     }
     let dy: Dynamics = riccati_core::opt::optimize(&mut model)
-        .map_err(|e| TaskError::BadInput(e.render(&model.name)))?;
+        .map_err(|e| TaskError::BadInput(e.render(model_label)))?;
     let sys = System::build(&mut model, &dy);
-    let (mut subst, known) = exact_defaults(&mut model, &sys)?;
+    let (mut subst, known) = exact_defaults(&mut model, &sys)
+        .map_err(|e| TaskError::BadInput(riccati_core::Errors::one(e).render(model_label)))?;
     let hand = Hand::read(&mut model, &sys, &parsed, &known, hand_text, hand_label)?;
     // Generated side, numeric; x_ref = reference(t).
     let ctx = &mut model.ctx;
@@ -495,18 +504,19 @@ type Substitution = HashMap<Sym, Id>;
 fn exact_defaults(
     model: &mut Model,
     sys: &System,
-) -> Result<(Substitution, HashMap<String, Id>), TaskError> {
+) -> Result<(Substitution, HashMap<String, Id>), riccati_core::Error> {
     let ctx = &mut model.ctx;
     let mut subst: HashMap<Sym, Id> = HashMap::new();
     for (i, (name, v)) in model.params.iter().enumerate() {
-        let c = ctx.num(exact_default(*v, &format!("parameter `{name}`"))?);
+        let at = model.param_spans.get(i).copied().unwrap_or(model.span);
+        let c = ctx.num(exact_default(*v, &format!("parameter `{name}`"), at)?);
         if let Some(s) = ctx.as_sym(model.p[i]) {
             subst.insert(s, c);
         }
     }
-    for (ids, w) in [
-        (&sys.q_weight, &model.q_weight),
-        (&sys.r_weight, &model.r_weight),
+    for (ids, w, at) in [
+        (&sys.q_weight, &model.q_weight, model.weight_spans[0]),
+        (&sys.r_weight, &model.r_weight, model.weight_spans[1]),
     ] {
         let dense = w.dense();
         for (i, row) in ids.iter().enumerate() {
@@ -515,6 +525,7 @@ fn exact_defaults(
                     let c = ctx.num(exact_default(
                         dense[i][j],
                         &format!("weight entry ({}, {})", i + 1, j + 1),
+                        at,
                     )?);
                     subst.insert(s, c);
                 }
@@ -1020,11 +1031,11 @@ pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, Task
         let models = riccati_core::models_from_file(&text)
             .map_err(|e| TaskError::BadInput(e.render(&label)))?;
         if let Some(m) = models.into_iter().find(|m| m.name == name) {
-            found = Some(m);
+            found = Some((m, label));
             break;
         }
     }
-    let model = found
+    let (model, model_label) = found
         .ok_or_else(|| TaskError::Other(format!("no model named `{name}` in arm-models/src")))?;
     let default_hand = root.join("arm-models/hand").join(format!("{name}.hand"));
     let hand_path = hand.map(Path::to_path_buf).unwrap_or(default_hand);
@@ -1035,7 +1046,7 @@ pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, Task
         .unwrap_or(&hand_path)
         .display()
         .to_string();
-    let cmp = compare(model, &hand_text, &label)?;
+    let cmp = compare(model, &model_label, &hand_text, &label)?;
     let out = root.join("target/compare");
     crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
     Ok(cmp)
@@ -1062,7 +1073,7 @@ pub fn compare_file(model_file: &Path, hand_file: &Path) -> Result<Comparison, T
     };
     let model = models.swap_remove(k);
     let name = model.name.clone();
-    let cmp = compare(model, &hand_text, &hand_label)?;
+    let cmp = compare(model, &label, &hand_text, &hand_label)?;
     let out = crate::workspace_root().join("target/compare");
     crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
     Ok(cmp)

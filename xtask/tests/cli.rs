@@ -1054,3 +1054,45 @@ fn an_axis_near_the_largest_double_is_a_direction_not_zero() {
     let j2 = text.lines().find(|l| l.contains("xyz: [o2x")).unwrap();
     assert!(j2.contains("axis: [0, 0, 1]"), "{j2}");
 }
+
+#[test]
+fn compare_locates_a_default_it_cannot_make_exact() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let cyl = std::fs::read_to_string(root.join("arm-models/src/cylindrical.rs")).unwrap();
+    let hand = root.join("arm-models/hand/cylindrical.hand");
+    let dir = scratch("compare-exact");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (case, from, to, needle) in [
+        (
+            "param",
+            "g: 9.81",
+            "g: 1e30",
+            "parameter `g` = 1e30 has no exact rational form",
+        ),
+        (
+            "weight",
+            "r_weight: [0.0002,",
+            "r_weight: [1e30,",
+            "weight entry (1, 1) = 1e30 has no exact rational form",
+        ),
+    ] {
+        assert!(cyl.contains(from), "{case}");
+        let text = cyl.replace(from, to);
+        let model = dir.join(format!("{case}.rs"));
+        std::fs::write(&model, &text).unwrap();
+        let res = xtask()
+            .args(["compare", "--model"])
+            .arg(&model)
+            .arg("--hand")
+            .arg(&hand)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        assert_eq!(res.status.code(), Some(2), "{case}: {stderr}");
+        // at the line where the value is written
+        let line = text.lines().position(|l| l.contains(to)).unwrap() + 1;
+        let prefix = format!("{}:{line}:", model.display());
+        assert!(stderr.starts_with(&prefix), "{case}: {stderr}");
+        assert!(stderr.contains(needle), "{case}: {stderr}");
+    }
+}

@@ -172,6 +172,10 @@ pub struct Model {
     pub joints: Vec<String>,
     /// Parameters and their default values, in order.
     pub params: Vec<(String, f64)>,
+    /// Where each parameter's default is written (in the order of `params`).
+    pub param_spans: Vec<Span>,
+    /// Where `q_weight` and `r_weight` are written.
+    pub weight_spans: [Span; 2],
     /// Default Q.
     pub q_weight: Weight,
     /// Default R.
@@ -816,6 +820,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     };
     let mut errs = Errors::default();
     let mut param_values = Vec::new();
+    let mut param_spans = Vec::new();
     for (id, e) in def.params.iter().flat_map(|p| &p.value) {
         match low.constant(e) {
             // every default, used or not, is rendered into the module
@@ -823,7 +828,10 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
                 e.span(),
                 format!("parameter `{id}`: its default {v} is not a finite number"),
             )),
-            Ok(v) => param_values.push((id.to_string(), v)),
+            Ok(v) => {
+                param_values.push((id.to_string(), v));
+                param_spans.push(e.span());
+            }
             Err(e) => errs.push(e),
         }
     }
@@ -911,6 +919,8 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         docs: def.docs.clone(),
         joints,
         params: param_values,
+        param_spans,
+        weight_spans: [def.q_weight.value.span(), def.r_weight.value.span()],
         q_weight,
         r_weight,
         ctx,

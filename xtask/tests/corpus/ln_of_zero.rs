@@ -1,4 +1,4 @@
-// expect: 6:15: ln of an exact constant
+// expect: 6:17: ln of an exact constant
 derive_riccati::arm! {
     name: hh,
     joints: [q1, q2],
