@@ -7,8 +7,11 @@
 //! names are the same, and a module could compile and compute with the
 //! wrong symbol. Every identifier of an arm block is checked here, before
 //! parsing: in NFC, made of characters UTS #39 allows in identifiers, of
-//! one script, and not confusable (same UTS #39 skeleton) with another
-//! identifier of the block unless both are ASCII.
+//! one script, not reading as an ASCII name (its UTS #39 skeleton ASCII:
+//! Cyrillic `а`, Greek `ν`), and not confusable (same skeleton) with
+//! another identifier of the block unless both are ASCII. A name of Greek
+//! letters that pass (`θ`, `ω`) can still draw rustc's
+//! `mixed_script_confusables` warning, which does not stop the build.
 
 use proc_macro2::{TokenStream, TokenTree};
 use unicode_normalization::UnicodeNormalization;
@@ -39,6 +42,16 @@ pub fn ident_problem(name: &str) -> Option<String> {
     if !name.is_single_script() {
         return Some(format!(
             "`{name}` mixes scripts (rustc's `mixed_script_confusables`: a reader cannot tell it from a look-alike)"
+        ));
+    }
+    // a name that reads as an ASCII one (Cyrillic `а`, `ӏ1`, Greek `ο`,
+    // `ν`: their UTS #39 skeletons are `a`, `ll`, `o`, `v`): a reader takes
+    // it for that name (rustc's `mixed_script_confusables` warns on these)
+    let skel: String = unicode_security::skeleton(name).collect();
+    if skel.is_ascii() {
+        return Some(format!(
+            "`{name}` ({}) reads as the ASCII name `{skel}` (its letters look like Latin ones; rustc's `mixed_script_confusables`); write `{skel}` or a name a reader cannot mistake",
+            name.escape_unicode()
         ));
     }
     None
@@ -90,4 +103,44 @@ pub fn check_idents(input: &TokenStream) -> Result<(), Errors> {
         }
     }
     errs.or_ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::str::FromStr;
+
+    #[test]
+    fn names_rustc_reads_otherwise_are_refused_and_plain_ones_pass() {
+        for ok in ["q1", "m_2", "θ", "ω1", "é", "Ω", "ж", "μ_2"] {
+            assert_eq!(ident_problem(ok), None, "{ok}");
+        }
+        let cases = [
+            ("e\u{301}", "normal form C"),
+            ("\u{2126}", "normal form C"),
+            ("\u{212b}", "normal form C"),
+            ("m\u{430}ss", "mixes scripts"),
+            ("\u{430}", "reads as the ASCII name `a`"),
+            ("\u{3bd}", "reads as the ASCII name `v`"),
+        ];
+        for (bad, why) in cases {
+            let got = ident_problem(bad).unwrap_or_default();
+            assert!(got.contains(why), "{bad:?}: {got}");
+        }
+    }
+
+    #[test]
+    fn look_alike_pairs_are_refused_at_the_second() {
+        let ts = TokenStream::from_str("a: [κ, x, к]").unwrap();
+        let errs = check_idents(&ts).unwrap_err();
+        assert_eq!(errs.0.len(), 1);
+        assert!(
+            errs.0[0].to_string().contains("`к` looks like `κ`"),
+            "{}",
+            errs.0[0]
+        );
+        // the same name twice is one name, and ASCII pairs are left alone
+        let ts = TokenStream::from_str("a: [κ, κ, l1, ll]").unwrap();
+        assert!(check_idents(&ts).is_ok());
+    }
 }

@@ -1,4 +1,4 @@
-// expect: 5:33: `ӏ1` looks like `l1`, another name of this arm (\u{4cf}\u{3
+// expect: 5:33: `ӏ1` (\u{4cf}\u{31}) reads as the ASCII name `ll` (its letters look l
 derive_riccati::arm! {
     name: hh,
     joints: [q1, q2],
