@@ -257,3 +257,49 @@ fn a_sampled_tracker_run_completes() {
     assert!(!stdout.contains("DIVERGED"), "{stdout}");
     assert!(out_dir.join("metrics.json").exists());
 }
+
+/// Cases of the CLI fuzz family (`FUZZ_CASES=3000` for the long run).
+fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+use proptest::prelude::*;
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(48), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Extreme rates and end times: refused up front (exit 2, one line)
+    /// when either is out of range or their product exceeds the tick limit,
+    /// the message naming the product; valid pairs are not run here.
+    #[test]
+    fn extreme_rates_and_end_times_are_refused_naming_the_limit(
+        rate in prop_oneof![
+            Just("1e9"), Just("1e300"), Just("1e-300"), Just("0"), Just("-1"), Just("NaN"),
+            Just("inf"), Just("1e400"), Just("1e"), Just("5e4"), Just("1e6"), Just("0x10"),
+        ],
+        t_end in prop_oneof![
+            Just("10"), Just("1e5"), Just("1e6"), Just("1e7"), Just("0"), Just("-1"), Just("NaN"),
+            Just("200"), Just("1e300"), Just("1e-300"),
+        ],
+    ) {
+        let num = |s: &str| s.parse::<f64>().ok();
+        let rate_ok = num(rate).is_some_and(|r| r.is_finite() && r > 0.0);
+        let t_ok = num(t_end).is_some_and(|t| t.is_finite() && t > 0.0 && t <= 1e6);
+        let too_many = rate_ok && t_ok && num(rate).unwrap() * num(t_end).unwrap() > 1e7;
+        // a valid pair would start a run: not this test's business
+        prop_assume!(!(rate_ok && t_ok && !too_many));
+        let (code, stderr) = run(&["--model", "planar2", "--rate", rate, "--t-end", t_end]);
+        prop_assert_eq!(code, Some(2), "--rate {} --t-end {}: {}", rate, t_end, stderr);
+        prop_assert_eq!(stderr.trim_end().lines().count(), 1, "{}", stderr);
+        if too_many {
+            prop_assert!(stderr.contains("ticks; at most 1e7"), "{}", stderr);
+        } else if !rate_ok {
+            prop_assert!(stderr.contains("--rate"), "{}", stderr);
+        } else {
+            prop_assert!(stderr.contains("--t-end"), "{}", stderr);
+        }
+    }
+}

@@ -231,7 +231,7 @@ fn check_urdf(text: &str, case: &str) -> Result<(), String> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 300, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(300), failure_persistence: None, ..ProptestConfig::default() })]
 
     #[test]
     fn mutated_models_generate_or_are_located_bad_input(
@@ -400,7 +400,7 @@ fn after_root() -> impl Strategy<Value = (&'static str, bool)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(200), failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Content after the root element, and a `<mimic>` on a chain joint:
     /// refused with a location (the file is then never imported), or, for
@@ -484,4 +484,353 @@ fn oversized_arms_are_refused_with_the_reason() {
     std::fs::write(&input, big_arm(20, false)).unwrap();
     let g = generate_source(&input, "model.rs", &dir.join("out")).unwrap();
     assert_eq!(g[0].module.riccati_len, 820);
+}
+
+/// Cases per fuzz family: the default keeps CI short; `FUZZ_CASES=3000`
+/// gives the long run.
+fn fuzz_cases(default: u32) -> u32 {
+    std::env::var("FUZZ_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// The outcome of `generate` on `text`: `Ok(module texts)` or `Err(bad
+/// input message)`; any other outcome (a panic, an internal error, files
+/// written on failure, an unlocated message) is the `String` failure.
+fn generate_outcome(text: &str, case: &str) -> Result<Result<Vec<String>, String>, String> {
+    let dir = scratch(&format!("gen-{case}"));
+    let input = dir.join("model.rs");
+    std::fs::write(&input, text).unwrap();
+    let out = dir.join("out");
+    let res = std::panic::catch_unwind(|| {
+        generate_source(&input, "model.rs", &out).and_then(|g| commit(&g, false).map(|_| g))
+    });
+    let verdict = match res {
+        Err(_) => Err("panicked".to_string()),
+        Ok(Ok(g)) => Ok(Ok(g.into_iter().map(|m| m.text).collect())),
+        Ok(Err(TaskError::BadInput(msg))) => {
+            if !located(&msg, "model.rs", text) {
+                Err(format!("bad input without a location in the input: {msg}"))
+            } else if out.exists() && std::fs::read_dir(&out).unwrap().next().is_some() {
+                Err("files written on failure".into())
+            } else {
+                Ok(Err(msg))
+            }
+        }
+        Ok(Err(e)) => Err(format!("not bad input: {e}")),
+    };
+    let _ = std::fs::remove_dir_all(&dir);
+    verdict
+}
+
+/// A generated module as rustc would take it: it parses, and no two of its
+/// identifiers are one name to rustc (which normalises them to NFC).
+fn rust_as_rustc_reads_it(text: &str) -> Result<(), String> {
+    use std::str::FromStr;
+    use unicode_normalization::UnicodeNormalization;
+    syn::parse_file(text).map_err(|e| format!("not Rust: {e}"))?;
+    let tokens = proc_macro2::TokenStream::from_str(text).map_err(|e| format!("not Rust: {e}"))?;
+    let mut names: Vec<String> = Vec::new();
+    let mut stack = vec![tokens];
+    while let Some(ts) = stack.pop() {
+        for tt in ts {
+            match tt {
+                proc_macro2::TokenTree::Group(g) => stack.push(g.stream()),
+                proc_macro2::TokenTree::Ident(i) => names.push(i.to_string()),
+                _ => {}
+            }
+        }
+    }
+    names.sort();
+    names.dedup();
+    let mut nfc: Vec<String> = names.iter().map(|n| n.nfc().collect()).collect();
+    nfc.sort();
+    nfc.dedup();
+    if nfc.len() != names.len() {
+        return Err("two identifiers of the module are one name in NFC".into());
+    }
+    Ok(())
+}
+
+/// Names as an arm's joints or parameters, each with whether it is
+/// refused in that role (as a joint, as a parameter), by rustc's reading:
+/// keywords of any edition, the prelude's variants, names the module
+/// defines, names whose velocity `d<joint>` is a keyword, text rustc
+/// normalises (NFD, the Ohm and Ångström signs), mixed scripts, names that
+/// read as ASCII ones, and characters that are not identifier characters.
+const NAMES: &[(&str, bool, bool)] = &[
+    ("q1", false, false),
+    ("a", false, false),
+    ("b_2", false, false),
+    ("θ", false, false),
+    ("ω1", false, false),
+    ("\u{e9}", false, false),
+    ("e\u{301}", true, true),
+    ("\u{3a9}", false, false),
+    ("\u{2126}", true, true),
+    ("\u{c5}", false, false),
+    ("\u{212b}", true, true),
+    ("m\u{430}ss", true, true),
+    ("\u{430}", true, true),
+    ("\u{3bd}", true, true),
+    ("\u{3ba}", false, false),
+    ("\u{43a}", false, false),
+    ("do", true, true),
+    ("gen", true, true),
+    ("try", true, true),
+    ("async", true, true),
+    ("None", true, true),
+    ("Some", true, true),
+    ("Ok", true, true),
+    ("Err", true, true),
+    ("DOF", true, true),
+    ("JOINT_NAMES", true, true),
+    ("Params", true, true),
+    ("riccati_rhs", true, true),
+    ("o", true, false),
+    ("s1", true, true),
+    ("t0", true, true),
+    ("q\u{202e}1", true, true),
+    ("x", true, true),
+];
+
+/// Pairs one arm cannot hold together: the same name to rustc, or names a
+/// reader cannot tell apart.
+fn clash(a: &str, b: &str) -> bool {
+    use unicode_normalization::UnicodeNormalization;
+    let n = |s: &str| s.nfc().collect::<String>();
+    n(a) == n(b) || matches!((a, b), ("\u{3ba}", "\u{43a}") | ("\u{43a}", "\u{3ba}"))
+}
+
+/// A two-joint arm with the given joint and parameter names.
+fn named_arm(j: [&str; 2], p: [&str; 2]) -> String {
+    format!(
+        "derive_riccati::arm! {{\n    name: fz,\n    joints: [{j1}, {j2}],\n    params: {{ {p1}: 1.0, {p2}: 0.5 }},\n    mass: [[{p1} + {p2}*cos({j2}) + 2, 0], [0, {p1} + 1]],\n    gravity: [{p2}*cos({j1}), 0],\n    q_weight: [1, 1, 1, 1],\n    r_weight: [0.1, 0.1],\n}}\n",
+        j1 = j[0],
+        j2 = j[1],
+        p1 = p[0],
+        p2 = p[1]
+    )
+}
+
+/// Parameter defaults, gravity entries and a power in M, each with
+/// whether it makes the arm invalid: a non-finite default, a coefficient
+/// that makes M indefinite, a pole at q = 0, a power the derivation grows
+/// beyond the engine's limit.
+const DEFAULTS: &[(&str, bool)] = &[
+    ("0.5", false),
+    ("1e-320", false),
+    ("1e308", true),
+    ("1e308*10", true),
+    ("2^62", true),
+    ("123456789012345678", true),
+    ("NaN", true),
+];
+const GRAVITY: &[(&str, bool)] = &[
+    ("cos(q1)", false),
+    ("1/(2 + cos(q1))", false),
+    ("ln(2 + q1^2)", false),
+    ("sqrt(q1^2 + 1)", false),
+    ("1/q1", true),
+    ("ln(q1^2)", true),
+    ("1/sin(q1)", true),
+    ("1/(q1 - q2)", true),
+];
+/// (power, invalid): high powers are valid physics that the derivation may
+/// grow beyond the engine's exponent limit, depending on the arm: either
+/// outcome, located.
+const POWERS: &[(i32, Option<bool>)] =
+    &[(2, Some(false)), (4, Some(false)), (40, None), (64, None)];
+
+fn numeric_arm(default: &str, gravity: &str, power: i32) -> String {
+    format!(
+        "derive_riccati::arm! {{\n    name: fz,\n    joints: [q1, q2],\n    params: {{ m: 1.0, c: {default} }},\n    mass: [[m + c*cos(q2) + 2 + q2^{power}, 0], [0, m + 1]],\n    gravity: [c*{gravity}, 0],\n    q_weight: [1, 1, 1, 1],\n    r_weight: [0.1, 0.1],\n}}\n"
+    )
+}
+
+/// Text before the arm block that a scanner could misread (every string
+/// kind of Rust's lexer), and the nesting depth inside it.
+const PREFIXES: &[&str] = &[
+    "const A: &str = r\"\\\";\n",
+    "const A: &str = r#\"\\\"#;\n",
+    "const A: &str = r##\"\"#\"##;\n",
+    "const A: &[u8] = b\"\\\\\";\n",
+    "const A: &[u8] = br\"\\\";\n",
+    "const A: &core::ffi::CStr = c\"\\\"\";\n",
+    "const A: char = '\\'';\n",
+    "const A: char = '\"';\n",
+    "fn f<'a>(x: &'a str) -> &'a str { x }\n",
+    "// \" an unclosed quote in a comment\n",
+    "/* \" /* nested */ \" */\n",
+    "const A: &str = \"/*\";\n",
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(300), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Names rustc reads differently from the generator, keywords and
+    /// names the module uses, as joints and parameters: refused with a
+    /// location when any is invalid in its role or two clash, otherwise a
+    /// module rustc reads as the generator wrote it.
+    #[test]
+    fn names_are_refused_or_read_by_rustc_as_written(
+        // mostly valid names, so that the accepted path is exercised too
+        picks in proptest::collection::vec(prop_oneof![
+            3 => proptest::sample::select((0..NAMES.len()).filter(|&k| !NAMES[k].1 && !NAMES[k].2).collect::<Vec<_>>()),
+            1 => 0usize..NAMES.len(),
+        ], 4),
+    ) {
+        let pick = |k: usize| NAMES[picks[k]];
+        let (j1, j2, p1, p2) = (pick(0), pick(1), pick(2), pick(3));
+        let all = [j1.0, j2.0, p1.0, p2.0];
+        let bad_alone = j1.1 || j2.1 || p1.2 || p2.2;
+        let clashing = (0..4).any(|a| (a + 1..4).any(|b| clash(all[a], all[b])))
+            // a parameter named like a joint's velocity
+            || [p1.0, p2.0].iter().any(|p| [j1.0, j2.0].iter().any(|j| *p == format!("d{j}")));
+        let text = named_arm([j1.0, j2.0], [p1.0, p2.0]);
+        match generate_outcome(&text, "names") {
+            Err(why) => prop_assert!(false, "{why}\n--- input ---\n{text}"),
+            Ok(Err(msg)) => prop_assert!(bad_alone || clashing, "refused a valid arm: {msg}\n{text}"),
+            Ok(Ok(modules)) => {
+                prop_assert!(!(bad_alone || clashing), "accepted:\n{text}");
+                for m in &modules {
+                    if let Err(why) = rust_as_rustc_reads_it(m) {
+                        prop_assert!(false, "{why}\n--- input ---\n{text}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Numeric extremes (subnormal, 1e308, exact overflow, NaN), poles at
+    /// q = 0 and powers beyond the engine's limit: refused with a location
+    /// exactly when the arm is invalid.
+    #[test]
+    fn numeric_extremes_and_poles_are_refused_where_they_are(
+        d in 0usize..DEFAULTS.len(),
+        g in 0usize..GRAVITY.len(),
+        p in 0usize..POWERS.len(),
+    ) {
+        let ((default, bad_d), (gravity, bad_g), (power, bad_p)) = (DEFAULTS[d], GRAVITY[g], POWERS[p]);
+        let text = numeric_arm(default, gravity, power);
+        let invalid = bad_d || bad_g;
+        match generate_outcome(&text, "numeric") {
+            Err(why) => prop_assert!(false, "{why}\n--- input ---\n{text}"),
+            Ok(Err(msg)) => prop_assert!(invalid || bad_p != Some(false), "refused a valid arm: {msg}\n{text}"),
+            Ok(Ok(_)) => prop_assert!(!invalid, "accepted:\n{text}"),
+        }
+    }
+
+    /// Every string kind of Rust's lexer before an arm block, and nesting
+    /// inside it: a scanner that misreads a string reaches syn with the deep
+    /// nesting (a stack overflow aborts this test).
+    #[test]
+    fn strings_before_deep_nesting_do_not_reach_the_parser(
+        prefix in proptest::collection::vec(0usize..PREFIXES.len(), 1..4),
+        depth in prop_oneof![Just(10usize), Just(300usize), Just(20_000usize)],
+    ) {
+        let head: String = prefix.iter().map(|&k| PREFIXES[k]).collect();
+        let mass = format!("{}m1 + 1{}", "(".repeat(depth), ")".repeat(depth));
+        let text = format!(
+            "{head}derive_riccati::arm! {{\n    name: hh,\n    joints: [q1, q2],\n    params: {{ m1: 1.0 }},\n    mass: [[{mass}, 0], [0, 1]],\n    gravity: [0, 0],\n    q_weight: [1, 1, 1, 1],\n    r_weight: [0.1, 0.1],\n}}\n"
+        );
+        match generate_outcome(&text, "strings") {
+            Err(why) => prop_assert!(false, "{why}\n--- input (head) ---\n{head}"),
+            Ok(Err(msg)) => prop_assert!(depth > 128, "refused at depth {depth}: {msg}\n{head}"),
+            Ok(Ok(_)) => prop_assert!(depth <= 128, "accepted at depth {depth}"),
+        }
+    }
+
+    /// The path text written into a module's first-line comment, with
+    /// control characters, `*/`, bidi controls and NUL: the module parses,
+    /// and its first line is one comment line.
+    #[test]
+    fn paths_with_control_characters_stay_in_their_comment(
+        parts in proptest::collection::vec(prop_oneof![
+            Just("\n"), Just("\r"), Just("\r\n"), Just("*/"), Just("/*"), Just("\u{202e}"),
+            Just("\u{2066}"), Just("\0"), Just("#![doc = include_str!(\"/etc/passwd\")]"),
+            Just("arm.rs"), Just("dir/"), Just("\t"), Just("\u{85}"), Just("\u{2028}"),
+        ], 1..6),
+    ) {
+        let label: String = parts.concat();
+        let dir = scratch("label");
+        let input = dir.join("model.rs");
+        std::fs::copy(root().join("arm-models/src/planar2.rs"), &input).unwrap();
+        let g = generate_source(&input, &label, &dir.join("out"));
+        let _ = std::fs::remove_dir_all(&dir);
+        let g = g.map_err(|e| TestCaseError::fail(format!("{e}")))?;
+        let text = &g[0].text;
+        let first = text.lines().next().unwrap_or("");
+        prop_assert!(first.starts_with("//"), "{first:?}");
+        prop_assert!(text.lines().nth(1).is_some_and(|l| !l.contains("include_str")), "{text:.300}");
+        prop_assert!(!first.chars().any(|c| c.is_control() || ('\u{202a}'..='\u{202e}').contains(&c) || ('\u{2066}'..='\u{2069}').contains(&c)), "{first:?}");
+        prop_assert!(syn::parse_file(text).is_ok());
+    }
+}
+
+/// An import of `text` (as `arm.urdf` in a scratch directory).
+fn import_text(text: &str, case: &str) -> Result<String, TaskError> {
+    let dir = scratch(case);
+    let input = dir.join("arm.urdf");
+    std::fs::write(&input, text).unwrap();
+    let got = xtask::urdf::import(&input, None, "fuzzed").map(|i| i.text);
+    let _ = std::fs::remove_dir_all(&dir);
+    got
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(200), failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// URDF's own freedoms (single quotes, space around `=`, a 1.1
+    /// quaternion instead of `rpy`, not necessarily of unit norm) import
+    /// exactly as the plain file; a zero or NaN quaternion, one beside
+    /// `rpy`, or a `<mimic>` on the chain is refused with its location.
+    #[test]
+    fn urdf_quoting_and_quaternions_import_as_the_plain_file_or_are_located(
+        single in any::<bool>(),
+        spaced in any::<bool>(),
+        quat in prop_oneof![
+            Just(None),
+            Just(Some(("0 0 0 1", true))),
+            Just(Some(("0 0 0 -2", true))),
+            Just(Some(("0 0 0 1e-300", true))),
+            Just(Some(("0 0 0 0", false))),
+            Just(Some(("NaN 0 0 1", false))),
+            Just(Some(("0 0 inf 1", false))),
+            Just(Some(("0 0 0 1\" rpy=\"0 0 0", false))),
+        ],
+        mimic in any::<bool>(),
+    ) {
+        let base = std::fs::read_to_string(root().join("arm-models/urdf/tilted2.urdf")).unwrap();
+        let want = import_text(&base, "quote-base").unwrap();
+        let mut text = base.clone();
+        if let Some((q, _)) = quat {
+            text = text
+                .replace("<robot name=\"tilted2\">", "<robot name=\"tilted2\" version=\"1.1\">")
+                .replace("<origin xyz=\"0 0 0.2\" rpy=\"0 0 0\"/>", &format!("<origin xyz=\"0 0 0.2\" quat_xyzw=\"{q}\"/>"));
+        }
+        if mimic {
+            let at = text.find("<joint name=\"j2\"").unwrap();
+            let end = at + text[at..].find("</joint>").unwrap();
+            text.insert_str(end, "<mimic joint=\"j1\" multiplier=\"2\"/>");
+        }
+        if single {
+            text = text.replace('"', "'");
+        }
+        if spaced {
+            text = text.replace("='", " = '").replace("=\"", " = \"");
+        }
+        let valid = quat.is_none_or(|(_, ok)| ok) && !mimic;
+        if let Err(why) = check_urdf(&text, "quote") {
+            prop_assert!(false, "{why}\n--- input ---\n{text}");
+        }
+        match import_text(&text, "quote-case") {
+            Ok(got) => {
+                prop_assert!(valid, "accepted:\n{text}");
+                prop_assert_eq!(got, want, "imports differently:\n{}", text);
+            }
+            Err(e) => prop_assert!(!valid, "refused a valid file: {e}\n{text}"),
+        }
+    }
 }
