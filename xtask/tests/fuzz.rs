@@ -742,6 +742,12 @@ proptest! {
         }
     }
 
+}
+
+proptest! {
+    // each case generates a whole module
+    #![proptest_config(ProptestConfig { cases: fuzz_cases(100), failure_persistence: None, ..ProptestConfig::default() })]
+
     /// The path text written into a module's first-line comment, with
     /// control characters, `*/`, bidi controls and NUL: the module parses,
     /// and its first line is one comment line.
