@@ -567,3 +567,36 @@ fn joint_limits_are_exported_as_written_and_checked_at_their_value() {
         assert!(e.starts_with(&format!("arm.rs:9:{col}:")), "{limits}: {e}");
     }
 }
+
+/// `math: libm` renders the same DAG as `math: std`, only the calls are
+/// spelled `libm::sin(x)` instead of `x.sin()`: every function counts the
+/// same operations (the libm rendering once emitted a call's argument
+/// twice and counted its operations twice).
+#[test]
+fn libm_and_std_count_the_same_operations() {
+    let root = xtask::workspace_root();
+    for arm in ["planar2", "cylindrical", "tilted2"] {
+        let text = std::fs::read_to_string(root.join(format!("arm-models/src/{arm}.rs"))).unwrap();
+        let libm = text.replacen(
+            &format!("name: {arm},"),
+            &format!("name: {arm},\n    math: libm,"),
+            1,
+        );
+        assert_ne!(libm, text, "{arm}");
+        let std_m = riccati_core::generate_from_file(&text).unwrap().remove(0);
+        let libm_m = riccati_core::generate_from_file(&libm).unwrap().remove(0);
+        let calls = std_m.to_file_text("x").contains(".cos()");
+        assert_eq!(
+            libm_m.to_file_text("x").contains("libm::cos("),
+            calls,
+            "{arm}"
+        );
+        let count = |m: &riccati_core::Module| {
+            m.stats
+                .iter()
+                .map(|(f, o)| (f.clone(), o.total()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(count(&std_m), count(&libm_m), "{arm}");
+    }
+}

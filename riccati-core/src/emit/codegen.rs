@@ -235,27 +235,25 @@ impl Emitter<'_> {
             Node::Mul(fs) => self.emit_product(&fs),
             Node::Func(f, a) => {
                 self.ops.call += 1;
-                let recv = match self.ctx.as_const(a) {
+                // the argument, emitted (and its operations counted) once
+                let (arg, recv) = match self.ctx.as_const(a) {
                     Some(r) => {
                         let l = Literal::f64_suffixed(r.to_f64().abs());
-                        if r.is_negative() {
+                        let t = if r.is_negative() {
                             quote!((-#l))
                         } else {
                             quote!(#l)
-                        }
+                        };
+                        (t.clone(), t)
                     }
                     None => {
                         let (t, p) = self.emit(a);
-                        paren(t, p, Prec::Atom)
+                        (t.clone(), paren(t, p, Prec::Atom))
                     }
                 };
                 if self.libm {
                     // libm names ln `log`; the argument needs no parentheses
                     let m = format_ident!("{}", if f.name() == "ln" { "log" } else { f.name() });
-                    let arg = match self.ctx.as_const(a) {
-                        Some(_) => recv,
-                        None => self.emit(a).0,
-                    };
                     return (quote!(libm::#m(#arg)), Prec::Atom);
                 }
                 let m = format_ident!("{}", f.name());
