@@ -62,13 +62,19 @@ pub fn generate_block(body: TokenStream, span: Span) -> Result<Module, Errors> {
     generate_model(&mut model)
 }
 
-/// The passes after validation: [`opt`], [`system`], [`emit`]; refusing the
+/// The passes after validation, in order: [`opt`], [`system`] (every
+/// equation), [`emit`] (rendering only); refusing the
 /// result when exact arithmetic faulted while building the controller's
 /// equations (a division by an exact zero would otherwise have been carried
 /// on as 1).
 pub fn generate_model(model: &mut Model) -> Result<Module, Errors> {
     let dynamics = opt::optimize(model)?;
-    let module = emit::generate(model, &dynamics);
+    progress::stage(
+        &model.name,
+        "the controller's equations (A, B, ẋ, Ṡ, u and their Jacobians)",
+    );
+    let sys = system::System::build(model, &dynamics);
+    let module = emit::generate(model, &sys);
     // at the written expression the faulting operand came from, when known
     let at = model.ctx.fault_span();
     match model.ctx.take_fault() {

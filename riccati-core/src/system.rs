@@ -12,10 +12,71 @@
 //! two equivalent forms and the one with fewer operations is kept
 //! (`riccati_through_n`, `riccati_through_p`); so is each Jacobian.
 
+use crate::emit::functions::Function;
 use crate::expr::{Ctx, Id};
 use crate::model::{Model, Weight};
 use crate::opt::cost::op_estimate;
 use crate::opt::Dynamics;
+
+/// The outputs of one function.
+#[derive(Clone, Debug)]
+pub enum Shape {
+    /// `[f64; N]`
+    Vector(Vec<Id>),
+    /// `[[f64; C]; R]`
+    Matrix(Vec<Vec<Id>>),
+    /// `([[f64; C1]; R1], [[f64; C2]; R2])`
+    Pair(Vec<Vec<Id>>, Vec<Vec<Id>>),
+}
+
+impl Shape {
+    /// Every output, in emission order.
+    pub fn ids(&self) -> Vec<Id> {
+        match self {
+            Shape::Vector(v) => v.clone(),
+            Shape::Matrix(m) => m.iter().flatten().copied().collect(),
+            Shape::Pair(a, b) => a.iter().chain(b).flatten().copied().collect(),
+        }
+    }
+}
+
+/// What a run-time input symbol of the equations stands for (0-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    /// The model's parameter `i`.
+    Param(usize),
+    /// Q's entry (i, j), i ≤ j (only i = j for a diagonal Q).
+    QWeight(usize, usize),
+    /// R's entry (i, j), i ≤ j (only i = j for a diagonal R).
+    RWeight(usize, usize),
+    /// Joint position i.
+    Q(usize),
+    /// Joint velocity i.
+    Dq(usize),
+    /// Entry i of the vector of `mass_times` and `coriolis_times`.
+    V(usize),
+    /// S's packed entry (i, j), i ≤ j.
+    S(usize, usize),
+    /// Entry i of the reference state.
+    XRef(usize),
+    /// Entry i of the input.
+    U(usize),
+}
+
+/// How the model's M, C and G were obtained (for the functions' docs).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Derivation {
+    /// From a kinematics block.
+    pub kinematics: bool,
+    /// G as ∂V/∂q of a written potential.
+    pub potential: bool,
+    /// C by the Christoffel symbols (not written).
+    pub coriolis_derived: bool,
+    /// Some entries of M by the composite-rigid-body recursion.
+    pub mass_recursion: bool,
+    /// Some entries of C by the recursion.
+    pub coriolis_recursion: bool,
+}
 
 /// Symbol names of run-time inputs (the codegen maps them to Rust expressions).
 pub mod names {
@@ -35,6 +96,10 @@ pub mod names {
     pub fn u(i: usize) -> String {
         format!("u[{i}]")
     }
+    /// Entry `i` of the vector of `mass_times` and `coriolis_times`.
+    pub fn v(i: usize) -> String {
+        format!("v[{i}]")
+    }
     /// A diagonal weight entry.
     pub fn w_diag(field: &str, i: usize) -> String {
         format!("{field}[{i}]")
@@ -51,10 +116,28 @@ pub fn packed_index(i: usize, j: usize, n: usize) -> usize {
     i * n - i * (i + 1) / 2 + j
 }
 
-/// The symbolic controller of one model.
+/// The symbolic controller of one model: every equation a generated
+/// function computes ([`System::equations`]), and the role of every
+/// run-time input symbol ([`System::inputs`]).
 pub struct System {
     /// Joints.
     pub dof: usize,
+    /// M(q), as optimised.
+    pub mass: Vec<Vec<Id>>,
+    /// C(q, q̇), as optimised.
+    pub coriolis: Vec<Vec<Id>>,
+    /// G(q).
+    pub gravity: Vec<Id>,
+    /// The vector v of `mass_times` and `coriolis_times`.
+    pub v: Vec<Id>,
+    /// M(q)·v.
+    pub mass_v: Vec<Id>,
+    /// C(q, q̇)·v.
+    pub coriolis_v: Vec<Id>,
+    /// How M, C and G were obtained.
+    pub derivation: Derivation,
+    /// Every run-time input symbol with what it stands for.
+    pub inputs: Vec<(Id, Role)>,
     /// 2·DOF.
     pub state: usize,
     /// STATE·(STATE+1)/2.
@@ -590,8 +673,28 @@ impl System {
             Default::default()
         };
 
+        // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
+        // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
+        let v: Vec<Id> = (0..n).map(|i| ctx.named(&names::v(i))).collect();
+        let coriolis_v = matvec(ctx, &dy.coriolis, &v);
+        let mass_v = matvec(ctx, &dy.mass, &v);
+        let inputs = input_roles(model, [&q_weight, &r_weight], &s_packed, &x_ref, &u, &v);
         System {
             dof: n,
+            mass: dy.mass.clone(),
+            coriolis: dy.coriolis.clone(),
+            gravity: dy.gravity.clone(),
+            v,
+            mass_v,
+            coriolis_v,
+            derivation: Derivation {
+                kinematics: model.source.kinematics.is_some(),
+                potential: model.potential.is_some(),
+                coriolis_derived: dy.coriolis_derived,
+                mass_recursion: dy.recursion.mass,
+                coriolis_recursion: dy.recursion.coriolis,
+            },
+            inputs,
             state: ns,
             riccati_len: ns * (ns + 1) / 2,
             x,
@@ -615,6 +718,92 @@ impl System {
             control_jacobian,
         }
     }
+}
+
+impl System {
+    /// The outputs of `f`. Exhaustive: every listed function has its
+    /// equations here (the Jacobians are empty with `jacobians: false`,
+    /// when they are not emitted).
+    pub fn equations(&self, f: Function) -> Shape {
+        match f {
+            Function::MassMatrix => Shape::Matrix(self.mass.clone()),
+            Function::CoriolisMatrix => Shape::Matrix(self.coriolis.clone()),
+            Function::Gravity => Shape::Vector(self.gravity.clone()),
+            Function::CoriolisTimes => Shape::Vector(self.coriolis_v.clone()),
+            Function::MassTimes => Shape::Vector(self.mass_v.clone()),
+            Function::StateMatrices => Shape::Pair(self.a.clone(), self.b.clone()),
+            Function::Dynamics => Shape::Vector(self.dynamics.clone()),
+            Function::RiccatiRhs => Shape::Vector(self.riccati.clone()),
+            Function::Control => Shape::Vector(self.control.clone()),
+            Function::RiccatiJacobianS => Shape::Matrix(self.riccati_jacobian_s.clone()),
+            Function::RiccatiJacobianX => Shape::Matrix(self.riccati_jacobian_x.clone()),
+            Function::DynamicsJacobian => Shape::Pair(
+                self.dynamics_jacobian_x.clone(),
+                self.dynamics_jacobian_u.clone(),
+            ),
+            Function::ControlJacobian => Shape::Matrix(self.control_jacobian.clone()),
+        }
+    }
+}
+
+/// Every run-time input symbol of the equations with its role: the
+/// parameters, the weights' symbols (a diagonal weight's diagonal, a full
+/// one's upper triangle), joints, velocities, S's packed entries, x_ref, u
+/// and v.
+fn input_roles(
+    model: &Model,
+    [q_weight, r_weight]: [&[Vec<Id>]; 2],
+    s_packed: &[Id],
+    x_ref: &[Id],
+    u: &[Id],
+    v: &[Id],
+) -> Vec<(Id, Role)> {
+    let mut out: Vec<(Id, Role)> = Vec::new();
+    out.extend(
+        model
+            .p
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, Role::Param(i))),
+    );
+    for (ids, w, role) in [
+        (
+            q_weight,
+            &model.q_weight,
+            Role::QWeight as fn(usize, usize) -> Role,
+        ),
+        (r_weight, &model.r_weight, Role::RWeight),
+    ] {
+        for (i, row) in ids.iter().enumerate() {
+            for (j, &id) in row.iter().enumerate() {
+                let symbol = match w {
+                    Weight::Diag(_) => i == j,
+                    Weight::Full(_) => i <= j,
+                };
+                if symbol {
+                    out.push((id, role(i, j)));
+                }
+            }
+        }
+    }
+    out.extend(model.q.iter().enumerate().map(|(i, &id)| (id, Role::Q(i))));
+    out.extend(
+        model
+            .dq
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, Role::Dq(i))),
+    );
+    let ns = 2 * model.dof();
+    for i in 0..ns {
+        for j in i..ns {
+            out.push((s_packed[packed_index(i, j, ns)], Role::S(i, j)));
+        }
+    }
+    out.extend(x_ref.iter().enumerate().map(|(i, &id)| (id, Role::XRef(i))));
+    out.extend(u.iter().enumerate().map(|(i, &id)| (id, Role::U(i))));
+    out.extend(v.iter().enumerate().map(|(i, &id)| (id, Role::V(i))));
+    out
 }
 
 #[cfg(test)]

@@ -131,6 +131,7 @@ u1 = -3*q1 - 5*(S12*(q1 - sin(t)) + S22*(dq1 - cos(t)))
 ";
     let right = xtask::compare::compare(
         model(),
+        "spring.rs",
         &format!("model: spring\n{rest}G = [-3*q1]\n"),
         "right.hand",
     )
@@ -148,6 +149,7 @@ u1 = -3*q1 - 5*(S12*(q1 - sin(t)) + S22*(dq1 - cos(t)))
     );
     let wrong = xtask::compare::compare(
         model(),
+        "spring.rs",
         &format!("model: spring\n{rest}G = [0]\n"),
         "wrong.hand",
     )

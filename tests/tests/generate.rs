@@ -207,8 +207,7 @@ fn operation_estimate_is_the_emitted_count() {
     for file in model_files() {
         for (mut m, dy) in riccati_core::dynamics_from_file(&model_text(&file)).unwrap() {
             let sys = riccati_core::system::System::build(&mut m, &dy);
-            // Building again on the same arena gives the same (hash-consed) nodes.
-            let module = riccati_core::emit::generate(&mut m, &dy);
+            let module = riccati_core::emit::generate(&m, &sys);
             let sets: Vec<(&str, Vec<riccati_core::expr::Id>)> = vec![
                 ("mass_matrix", dy.mass.iter().flatten().copied().collect()),
                 (

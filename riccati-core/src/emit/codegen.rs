@@ -50,26 +50,7 @@ impl Input {
     }
 }
 
-/// The shape of a function's result.
-pub enum Shape {
-    /// `[f64; N]`
-    Vector(Vec<Id>),
-    /// `[[f64; C]; R]`
-    Matrix(Vec<Vec<Id>>),
-    /// `([[f64; C1]; R1], [[f64; C2]; R2])`
-    Pair(Vec<Vec<Id>>, Vec<Vec<Id>>),
-}
-
-impl Shape {
-    /// Every output, in emission order.
-    pub fn ids(&self) -> Vec<Id> {
-        match self {
-            Shape::Vector(v) => v.clone(),
-            Shape::Matrix(m) => m.iter().flatten().copied().collect(),
-            Shape::Pair(a, b) => a.iter().chain(b).flatten().copied().collect(),
-        }
-    }
-}
+pub use crate::system::Shape;
 
 /// One generated function: its item tokens and operation count.
 pub struct EmittedFn {

@@ -6,9 +6,11 @@
 //! generate`), the `functions` field of the JSON export
 //! ([`crate::export::functions`]) that
 //! `tests/casadi/verify.py` and `codegen.py` read, and the benchmark's list.
-//! Adding a function is one entry here plus its equations in
-//! [`super::emission`]; a listed function without them stops generation
-//! with a message naming it.
+//! Adding a function is a [`Function`] variant, its entry here (in the
+//! enum's order, which a test holds), its equations in
+//! `crate::system::System::equations` and its docs in the emitter; both
+//! match on [`Function`] exhaustively, so a function without them does not
+//! compile.
 
 use std::fmt::Write as _;
 
@@ -34,13 +36,75 @@ impl Dim {
     }
 }
 
-/// One argument: its name and length (`p: &Params` is every function's first).
+/// What an argument holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ArgKind {
+    /// The joint positions q.
+    Q,
+    /// The joint velocities q̇.
+    Dq,
+    /// A vector multiplied by M or C.
+    V,
+    /// The state x = [q, q̇].
+    X,
+    /// The input u.
+    U,
+    /// The reference state x_ref.
+    XRef,
+    /// The packed S.
+    S,
+}
+
+/// One argument: its name, what it holds and its length (`p: &Params` is
+/// every function's first).
 #[derive(Clone, Copy, Debug)]
 pub struct Arg {
     /// The argument's name.
     pub name: &'static str,
+    /// What it holds.
+    pub kind: ArgKind,
     /// `&[f64; len]`.
     pub len: Dim,
+}
+
+/// Every generated function, by identity (the order of [`FUNCTIONS`]). Code
+/// that needs a function's equations or docs matches on this, exhaustively:
+/// a function added here without them does not compile.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Function {
+    /// M(q)
+    MassMatrix,
+    /// C(q, q̇)
+    CoriolisMatrix,
+    /// G(q)
+    Gravity,
+    /// C(q, q̇)·v
+    CoriolisTimes,
+    /// M(q)·v
+    MassTimes,
+    /// A(x), B(x)
+    StateMatrices,
+    /// ẋ
+    Dynamics,
+    /// Ṡ, packed
+    RiccatiRhs,
+    /// u
+    Control,
+    /// ∂Ṡ/∂s
+    RiccatiJacobianS,
+    /// ∂Ṡ/∂x
+    RiccatiJacobianX,
+    /// (∂ẋ/∂x, ∂ẋ/∂u)
+    DynamicsJacobian,
+    /// ∂u/∂x
+    ControlJacobian,
+}
+
+impl Function {
+    /// Its entry of [`FUNCTIONS`].
+    pub fn def(self) -> &'static FunctionDef {
+        &FUNCTIONS[self as usize]
+    }
 }
 
 /// One returned array: `[f64; rows]` when `cols` is `None`, else `[[f64; cols]; rows]`.
@@ -57,6 +121,8 @@ pub struct Output {
 /// One generated function.
 #[derive(Clone, Copy, Debug)]
 pub struct FunctionDef {
+    /// Which function this is.
+    pub id: Function,
     /// The function's name.
     pub name: &'static str,
     /// Its arguments after `p: &Params`.
@@ -71,8 +137,8 @@ pub struct FunctionDef {
     pub summary: &'static str,
 }
 
-const fn arg(name: &'static str, len: Dim) -> Arg {
-    Arg { name, len }
+const fn arg(name: &'static str, kind: ArgKind, len: Dim) -> Arg {
+    Arg { name, kind, len }
 }
 
 const fn vector(rows: Dim) -> Output {
@@ -92,6 +158,7 @@ const fn matrix(part: &'static str, rows: Dim, cols: Dim) -> Output {
 }
 
 const fn function(
+    id: Function,
     name: &'static str,
     args: &'static [Arg],
     outputs: &'static [Output],
@@ -99,6 +166,7 @@ const fn function(
     summary: &'static str,
 ) -> FunctionDef {
     FunctionDef {
+        id,
         name,
         args,
         outputs,
@@ -115,42 +183,74 @@ const TIMED_JACOBIAN: [bool; 2] = [true, true];
 
 use Dim::{Dof, Riccati, State};
 
-const Q: Arg = arg("q", Dof);
-const DQ: Arg = arg("dq", Dof);
-const V: Arg = arg("v", Dof);
-const X: Arg = arg("x", State);
-const U: Arg = arg("u", Dof);
-const X_REF: Arg = arg("x_ref", State);
-const S: Arg = arg("s", Riccati);
+const Q: Arg = arg("q", ArgKind::Q, Dof);
+const DQ: Arg = arg("dq", ArgKind::Dq, Dof);
+const V: Arg = arg("v", ArgKind::V, Dof);
+const X: Arg = arg("x", ArgKind::X, State);
+const U: Arg = arg("u", ArgKind::U, Dof);
+const X_REF: Arg = arg("x_ref", ArgKind::XRef, State);
+const S: Arg = arg("s", ArgKind::S, Riccati);
 
 /// Every generated function, in the order of the module.
 pub const FUNCTIONS: &[FunctionDef] = &[
-    function("mass_matrix", &[Q], &[matrix("", Dof, Dof)], PLAIN, "M(q)"),
     function(
+        Function::MassMatrix,
+        "mass_matrix",
+        &[Q],
+        &[matrix("", Dof, Dof)],
+        PLAIN,
+        "M(q)",
+    ),
+    function(
+        Function::CoriolisMatrix,
         "coriolis_matrix",
         &[Q, DQ],
         &[matrix("", Dof, Dof)],
         PLAIN,
         "C(q, q̇)",
     ),
-    function("gravity", &[Q], &[vector(Dof)], PLAIN, "G(q)"),
     function(
+        Function::Gravity,
+        "gravity",
+        &[Q],
+        &[vector(Dof)],
+        PLAIN,
+        "G(q)",
+    ),
+    function(
+        Function::CoriolisTimes,
         "coriolis_times",
         &[Q, DQ, V],
         &[vector(Dof)],
         PLAIN,
         "C(q, q̇)·v",
     ),
-    function("mass_times", &[Q, V], &[vector(Dof)], PLAIN, "M(q)·v"),
     function(
+        Function::MassTimes,
+        "mass_times",
+        &[Q, V],
+        &[vector(Dof)],
+        PLAIN,
+        "M(q)·v",
+    ),
+    function(
+        Function::StateMatrices,
         "state_matrices",
         &[X],
         &[matrix("A", State, State), matrix("B", State, Dof)],
         PLAIN,
         "A(x), B(x) of eq. 7",
     ),
-    function("dynamics", &[X, U], &[vector(State)], TIMED, "ẋ of eq. 6"),
     function(
+        Function::Dynamics,
+        "dynamics",
+        &[X, U],
+        &[vector(State)],
+        TIMED,
+        "ẋ of eq. 6",
+    ),
+    function(
+        Function::RiccatiRhs,
         "riccati_rhs",
         &[X, S],
         &[vector(Riccati)],
@@ -158,6 +258,7 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         "Ṡ of eq. 21, packed",
     ),
     function(
+        Function::Control,
         "control",
         &[X, X_REF, S],
         &[vector(Dof)],
@@ -165,6 +266,7 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         "u of eq. 33",
     ),
     function(
+        Function::RiccatiJacobianS,
         "riccati_jacobian_s",
         &[X, S],
         &[matrix("", Riccati, Riccati)],
@@ -172,6 +274,7 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         "∂Ṡ/∂s (packed s)",
     ),
     function(
+        Function::RiccatiJacobianX,
         "riccati_jacobian_x",
         &[X, S],
         &[matrix("", Riccati, State)],
@@ -179,6 +282,7 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         "∂Ṡ/∂x",
     ),
     function(
+        Function::DynamicsJacobian,
         "dynamics_jacobian",
         &[X, U],
         &[matrix("x", State, State), matrix("u", State, Dof)],
@@ -186,6 +290,7 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         "(∂ẋ/∂x, ∂ẋ/∂u)",
     ),
     function(
+        Function::ControlJacobian,
         "control_jacobian",
         &[X, X_REF, S],
         &[matrix("", Dof, State)],
@@ -195,6 +300,11 @@ pub const FUNCTIONS: &[FunctionDef] = &[
 ];
 
 impl FunctionDef {
+    /// Whether it takes an argument of this kind.
+    pub fn takes(&self, kind: ArgKind) -> bool {
+        self.args.iter().any(|a| a.kind == kind)
+    }
+
     /// The name of one output in reports and exports: the function's name,
     /// or `name.part` for a part of a pair.
     pub fn output_name(&self, o: &Output) -> String {
@@ -374,4 +484,17 @@ macro_rules! impl_arm {{
 "#,
         jac = jac.join("\n                | ")
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_function_is_its_own_entry() {
+        for (k, f) in FUNCTIONS.iter().enumerate() {
+            assert_eq!(f.id as usize, k, "{}", f.name);
+            assert_eq!(f.id.def().name, f.name);
+        }
+    }
 }

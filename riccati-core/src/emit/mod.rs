@@ -11,12 +11,11 @@ use std::collections::HashMap;
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::expr::{Ctx, Id, Sym};
+use crate::expr::Sym;
 use crate::model::{Model, Weight};
-use crate::opt::Dynamics;
-use crate::system::{names, packed_index, System};
-use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount, Shape};
-use functions::{Dim, FunctionDef, Output, FUNCTIONS};
+use crate::system::{names, packed_index, Role, Shape, System};
+use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount};
+use functions::{ArgKind, Dim, Function, FunctionDef, Output, FUNCTIONS};
 
 /// A generated module, before rendering.
 pub struct Module {
@@ -42,139 +41,107 @@ pub struct Module {
 pub const MODULE_ALLOWS: &str =
     "dead_code, clippy::approx_constant, clippy::possible_missing_comma, clippy::too_many_arguments";
 
-fn sym_of(ctx: &Ctx, id: Id) -> Sym {
-    ctx.as_sym(id).expect("inputs are symbols")
+/// The inputs a function of this kind binds: every run-time symbol whose
+/// role it has an argument for, as the token expression (or the local
+/// read from an argument) that holds it.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Binding {
+    /// Functions of q (and q̇).
+    ByQ,
+    /// Functions of q, q̇ and a vector v.
+    ByQv,
+    /// Functions of the state x (with S, x_ref and u).
+    ByX,
 }
 
-struct Inputs<'a> {
-    model: &'a Model,
-    sys: &'a System,
+impl Binding {
+    fn of(def: &FunctionDef) -> Binding {
+        if def.takes(ArgKind::X) {
+            Binding::ByX
+        } else if def.takes(ArgKind::V) {
+            Binding::ByQv
+        } else {
+            Binding::ByQ
+        }
+    }
 }
 
-impl Inputs<'_> {
-    fn params(&self, map: &mut HashMap<Sym, Input>) {
-        let ctx = &self.model.ctx;
-        for (i, (name, _)) in self.model.params.iter().enumerate() {
-            let f = format_ident!("{}", name);
-            map.insert(
-                sym_of(ctx, self.model.p[i]),
-                Input::Inline {
-                    expr: quote!(p.#f),
-                    arg: "p",
-                },
-            );
-        }
-        let weights = [
-            ("q_weight", &self.model.q_weight, &self.sys.q_weight),
-            ("r_weight", &self.model.r_weight, &self.sys.r_weight),
-        ];
-        for (field, w, ids) in weights {
-            let f = format_ident!("{}", field);
-            for (i, row) in ids.iter().enumerate() {
-                for (j, &id) in row.iter().enumerate() {
-                    let expr = match w {
-                        Weight::Diag(_) if i == j => {
-                            let i = idx(i);
-                            quote!(p.#f[#i])
-                        }
-                        Weight::Diag(_) => continue,
-                        Weight::Full(_) if i <= j => {
-                            let (i, j) = (idx(i), idx(j));
-                            quote!(p.#f[#i][#j])
-                        }
-                        Weight::Full(_) => continue,
-                    };
-                    map.insert(sym_of(ctx, id), Input::Inline { expr, arg: "p" });
-                }
+/// The input of a symbol of `role` in a function of `binding`, or `None`
+/// when such a function has no argument holding it.
+fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
+    let n = model.dof();
+    let inline = |expr: TokenStream, arg: &'static str| Some(Input::Inline { expr, arg });
+    let local = |name: String, arg: &'static str, at: usize| {
+        let (a, k) = (format_ident!("{}", arg), idx(at));
+        Some(Input::Local {
+            name,
+            init: quote!(#a[#k]),
+            arg,
+        })
+    };
+    let weight = |field: &str, w: &Weight, i: usize, j: usize| {
+        let f = format_ident!("{}", field);
+        let expr = match w {
+            Weight::Diag(_) => {
+                let i = idx(i);
+                quote!(p.#f[#i])
             }
-        }
-    }
-
-    /// Joints from `q`, velocities from `dq`.
-    fn q_dq(&self, map: &mut HashMap<Sym, Input>) {
-        self.joints_and_velocities(map, ("q", 0), ("dq", 0));
-    }
-
-    /// Joints and velocities from `x`.
-    fn x(&self, map: &mut HashMap<Sym, Input>) {
-        self.joints_and_velocities(map, ("x", 0), ("x", self.model.dof()));
-    }
-
-    /// Joint i as the local `qi = q_arg[q_at + i]`, its velocity as
-    /// `dqi = dq_arg[dq_at + i]`.
-    fn joints_and_velocities(
-        &self,
-        map: &mut HashMap<Sym, Input>,
-        (q_arg, q_at): (&'static str, usize),
-        (dq_arg, dq_at): (&'static str, usize),
-    ) {
-        let ctx = &self.model.ctx;
-        for (i, j) in self.model.joints.iter().enumerate() {
-            for (sym, name, arg, at) in [
-                (self.model.q[i], j.clone(), q_arg, q_at),
-                (self.model.dq[i], format!("d{j}"), dq_arg, dq_at),
-            ] {
-                let (a, k) = (format_ident!("{}", arg), idx(at + i));
-                map.insert(
-                    sym_of(ctx, sym),
-                    Input::Local {
-                        name,
-                        init: quote!(#a[#k]),
-                        arg,
-                    },
-                );
+            Weight::Full(_) => {
+                let (i, j) = (idx(i), idx(j));
+                quote!(p.#f[#i][#j])
             }
+        };
+        inline(expr, "p")
+    };
+    let x_state = binding == Binding::ByX;
+    match role {
+        Role::Param(i) => {
+            let f = format_ident!("{}", model.params[i].0);
+            inline(quote!(p.#f), "p")
         }
+        Role::QWeight(i, j) => weight("q_weight", &model.q_weight, i, j),
+        Role::RWeight(i, j) => weight("r_weight", &model.r_weight, i, j),
+        Role::Q(i) => {
+            let (arg, at) = if x_state { ("x", i) } else { ("q", i) };
+            local(model.joints[i].clone(), arg, at)
+        }
+        Role::Dq(i) => {
+            let (arg, at) = if x_state { ("x", n + i) } else { ("dq", i) };
+            local(format!("d{}", model.joints[i]), arg, at)
+        }
+        Role::V(i) if binding == Binding::ByQv => {
+            let k = idx(i);
+            inline(quote!(v[#k]), "v")
+        }
+        Role::S(i, j) if x_state => {
+            let ns = 2 * n;
+            local(
+                names::s(i, j, ns).to_lowercase(),
+                "s",
+                packed_index(i, j, ns),
+            )
+        }
+        Role::XRef(i) if x_state => {
+            let k = idx(i);
+            inline(quote!(x_ref[#k]), "x_ref")
+        }
+        Role::U(i) if x_state => {
+            let k = idx(i);
+            inline(quote!(u[#k]), "u")
+        }
+        Role::V(_) | Role::S(..) | Role::XRef(_) | Role::U(_) => None,
     }
+}
 
-    fn s(&self, map: &mut HashMap<Sym, Input>) {
-        let ctx = &self.model.ctx;
-        let ns = self.sys.state;
-        for i in 0..ns {
-            for j in i..ns {
-                let k = packed_index(i, j, ns);
-                map.insert(
-                    sym_of(ctx, self.sys.s_packed[k]),
-                    Input::Local {
-                        name: names::s(i, j, ns).to_lowercase(),
-                        init: {
-                            let k = idx(k);
-                            quote!(s[#k])
-                        },
-                        arg: "s",
-                    },
-                );
-            }
-        }
-    }
-
-    fn x_ref_u(&self, map: &mut HashMap<Sym, Input>) {
-        let ctx = &self.model.ctx;
-        for (i, &id) in self.sys.x_ref.iter().enumerate() {
-            map.insert(
-                sym_of(ctx, id),
-                Input::Inline {
-                    expr: {
-                        let i = idx(i);
-                        quote!(x_ref[#i])
-                    },
-                    arg: "x_ref",
-                },
-            );
-        }
-        for (i, &id) in self.sys.u.iter().enumerate() {
-            map.insert(
-                sym_of(ctx, id),
-                Input::Inline {
-                    expr: {
-                        let i = idx(i);
-                        quote!(u[#i])
-                    },
-                    arg: "u",
-                },
-            );
-        }
-    }
+/// The symbol → input map of a function of `binding`.
+fn bindings(model: &Model, sys: &System, binding: Binding) -> HashMap<Sym, Input> {
+    sys.inputs
+        .iter()
+        .filter_map(|&(id, role)| {
+            let sym = model.ctx.as_sym(id)?;
+            Some((sym, input_of(model, binding, role)?))
+        })
+        .collect()
 }
 
 /// An unsuffixed index literal.
@@ -205,21 +172,10 @@ fn weight_value(w: &Weight) -> TokenStream {
     }
 }
 
-/// The input bindings of the three kinds of function: of q (and q̇), of
-/// q, q̇ and a vector v, and of the state x (with S, x_ref and u).
-struct Vectors<'a> {
-    by_q: &'a HashMap<Sym, Input>,
-    by_qv: &'a HashMap<Sym, Input>,
-    by_x: &'a HashMap<Sym, Input>,
-}
-
-/// Everything the functions' equations are taken from.
-struct Equations<'a> {
+/// What the functions' docs are written from.
+struct Docs<'a> {
     model: &'a Model,
-    dy: &'a Dynamics,
     sys: &'a System,
-    coriolis_v: Vec<Id>,
-    mass_v: Vec<Id>,
 }
 
 /// The packed order of S in words: `S11, S12, …, S44` for the 4 × 4 S.
@@ -242,102 +198,62 @@ fn s_order(ns: usize) -> String {
     )
 }
 
-impl Equations<'_> {
-    /// The doc lines and the outputs of the function `name`, or `None` when
-    /// it has no equations here.
-    fn of(&self, name: &str) -> Option<(Vec<String>, Shape)> {
-        let (model, dy, sys) = (self.model, self.dy, self.sys);
-        let kin = model.source.kinematics.is_some();
+impl Docs<'_> {
+    /// The doc lines of `f` (exhaustive: a function without docs does not
+    /// compile).
+    fn of(&self, f: Function) -> Vec<String> {
+        let (model, how) = (self.model, self.sys.derivation);
+        let kin = how.kinematics;
         let doc = |lines: &[&str]| docs(lines);
-        Some(match name {
-            "mass_matrix" => (
-                doc(&with_recursion(
+        match f {
+            Function::MassMatrix => doc(&with_recursion(
                     if kin {
                         "M(q) of eq. 1 (symmetric positive definite, Property 1), derived from the kinematics: Σₖ mₖ Jvₖᵀ Jvₖ + Jωₖᵀ Iₖ Jωₖ with the Jacobians of link k in its own frame."
                     } else {
                         "M(q) of eq. 1 (symmetric positive definite, Property 1)."
                     },
-                    dy.recursion.mass.then_some(
+                    how.mass_recursion.then_some(
                         "Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, M_ij = Sᵢ · Iᶜ_j S_j (joint motions Sᵢ, composite inertias Iᶜ_j), which gives the same M.",
                     ),
                 )),
-                Shape::Matrix(dy.mass.clone()),
-            ),
-            "coriolis_matrix" => (
-                doc(&with_recursion(
-                    if dy.coriolis_derived {
+            Function::CoriolisMatrix => doc(&with_recursion(
+                    if how.coriolis_derived {
                         "C(q, q̇) of eq. 1, derived from M by the Christoffel symbols of the first kind, C_kj = Σᵢ ½(∂M_kj/∂qᵢ + ∂M_ki/∂q_j − ∂M_ij/∂q_k) q̇ᵢ (Ṁ − 2C skew-symmetric, Property 2)."
                     } else {
                         "C(q, q̇) of eq. 1, as written in the model."
                     },
-                    dy.recursion.coriolis.then_some(
+                    how.coriolis_recursion.then_some(
                         "Where that needs fewer operations, an entry is computed by the composite-rigid-body recursion instead, C = Σₖ Jₖᵀ(Iₖ J̇ₖ + Bₖ Jₖ) (Echeandía and Wensing), which gives the same C.",
                     ),
                 )),
-                Shape::Matrix(dy.coriolis.clone()),
-            ),
-            "gravity" => (
-                doc(&[if kin {
+            Function::Gravity => doc(&[if kin {
                     "G(q) of eq. 1, derived from the kinematics: G = ∂V/∂q with V = −Σₖ mₖ gᵀ p_cₖ (world-frame centres of mass)."
-                } else if model.potential.is_some() {
+                } else if how.potential {
                     "G(q) of eq. 1, derived from the model's potential as G = ∂V/∂q."
                 } else {
                     "G(q) of eq. 1, as written in the model."
                 }]),
-                Shape::Vector(dy.gravity.clone()),
-            ),
-            "coriolis_times" => (
-                doc(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
-                Shape::Vector(self.coriolis_v.clone()),
-            ),
-            "mass_times" => (
-                doc(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
-                Shape::Vector(self.mass_v.clone()),
-            ),
-            "state_matrices" => (
-                doc(&["A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇]."]),
-                Shape::Pair(sys.a.clone(), sys.b.clone()),
-            ),
-            "dynamics" => (
-                doc(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
-                Shape::Vector(sys.dynamics.clone()),
-            ),
-            "riccati_rhs" => (
-                docs(&[
+            Function::CoriolisTimes => doc(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
+            Function::MassTimes => doc(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
+            Function::StateMatrices => doc(&["A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇]."]),
+            Function::Dynamics => doc(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
+            Function::RiccatiRhs => docs(&[
                     "Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.",
                     "",
                     &format!("`s` and the result are packed: {}.", s_order(2 * model.dof())),
                 ]),
-                Shape::Vector(sys.riccati.clone()),
-            ),
-            "control" => (
-                doc(&["The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17)."]),
-                Shape::Vector(sys.control.clone()),
-            ),
-            "riccati_jacobian_s" => (
-                doc(&[
+            Function::Control => doc(&["The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17)."]),
+            Function::RiccatiJacobianS => doc(&[
                     "∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.",
                     "",
                     "A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the",
                     "derivative with respect to the packed variable (both occurrences): the Jacobian of the",
                     "map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.",
                 ]),
-                Shape::Matrix(sys.riccati_jacobian_s.clone()),
-            ),
-            "riccati_jacobian_x" => (
-                doc(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
-                Shape::Matrix(sys.riccati_jacobian_x.clone()),
-            ),
-            "dynamics_jacobian" => (
-                doc(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),
-                Shape::Pair(sys.dynamics_jacobian_x.clone(), sys.dynamics_jacobian_u.clone()),
-            ),
-            "control_jacobian" => (
-                doc(&["∂u/∂x of `control` (eq. 33), with x_ref and S held fixed."]),
-                Shape::Matrix(sys.control_jacobian.clone()),
-            ),
-            _ => return None,
-        })
+            Function::RiccatiJacobianX => doc(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
+            Function::DynamicsJacobian => doc(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),
+            Function::ControlJacobian => doc(&["∂u/∂x of `control` (eq. 33), with x_ref and S held fixed."]),
+        }
     }
 }
 
@@ -347,19 +263,11 @@ fn dim(d: Dim) -> TokenStream {
 }
 
 /// The emitter's description of a listed function: its signature from the
-/// list, its docs and outputs from [`Equations::of`]; an error naming the
-/// function when it has no equations.
-fn spec_for<'v>(
-    def: &FunctionDef,
-    eqs: &Equations<'_>,
-    vectors: &Vectors<'v>,
-) -> Result<(FnSpec<'static>, &'v HashMap<Sym, Input>), String> {
-    let (doc, shape) = eqs.of(def.name).ok_or_else(|| {
-        format!(
-            "`{}` is listed in riccati_core::emit::functions::FUNCTIONS but has no equations: add its arm to `Equations::of` in riccati-core/src/emit/mod.rs",
-            def.name
-        )
-    })?;
+/// list, its docs from [`Docs::of`], its outputs from
+/// [`System::equations`] (both exhaustive over [`Function`]).
+fn spec_for(def: &FunctionDef, model: &Model, sys: &System) -> FnSpec<'static> {
+    let doc = Docs { model, sys }.of(def.id);
+    let shape = sys.equations(def.id);
     let mut args = vec![("p", quote!(&Params))];
     for a in def.args {
         let len = dim(a.len);
@@ -382,31 +290,20 @@ fn spec_for<'v>(
             quote!((#(#tys),*))
         }
     };
-    let names: Vec<&str> = def.args.iter().map(|a| a.name).collect();
-    let map = if names.contains(&"x") {
-        vectors.by_x
-    } else if names.contains(&"v") {
-        vectors.by_qv
-    } else {
-        vectors.by_q
-    };
-    Ok((
-        FnSpec {
-            name: def.name,
-            doc,
-            args,
-            ret,
-            shape,
-            libm: eqs.model.libm,
-            // the Jacobians split by columns above split_above instead
-            segment_above: if def.jacobian {
-                usize::MAX
-            } else {
-                2 * eqs.model.split_above
-            },
+    FnSpec {
+        name: def.name,
+        doc,
+        args,
+        ret,
+        shape,
+        libm: model.libm,
+        // the Jacobians split by columns above split_above instead
+        segment_above: if def.jacobian {
+            usize::MAX
+        } else {
+            2 * model.split_above
         },
-        map,
-    ))
+    }
 }
 
 /// A function's doc line, and the line saying the recursion computes some
@@ -419,55 +316,15 @@ fn docs(lines: &[&str]) -> Vec<String> {
     lines.iter().map(|l| format!(" {l}")).collect()
 }
 
-/// Builds the generated module of a model.
-pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
-    crate::progress::stage(
-        &model.name,
-        "the controller's equations (A, B, ẋ, Ṡ, u and their Jacobians)",
-    );
-    let sys = System::build(model, dy);
-    // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
-    // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
-    let v: Vec<Id> = (0..model.dof())
-        .map(|i| model.ctx.named(&format!("v[{i}]")))
-        .collect();
-    let coriolis_v = crate::system::matvec(&mut model.ctx, &dy.coriolis, &v);
-    let mass_v = crate::system::matvec(&mut model.ctx, &dy.mass, &v);
-    let model = &*model;
+/// Builds the generated module of a model from its controller's
+/// equations (`sys`, built from the same model): emission only, no
+/// equation is built here.
+pub fn generate(model: &Model, sys: &System) -> Module {
     let nr = sys.riccati_len;
-    let inputs = Inputs { model, sys: &sys };
-    let mut base = HashMap::new();
-    inputs.params(&mut base);
-    let mut by_q = base.clone();
-    inputs.q_dq(&mut by_q);
-    let mut by_qv = by_q.clone();
-    for (i, &id) in v.iter().enumerate() {
-        let k = idx(i);
-        by_qv.insert(
-            sym_of(&model.ctx, id),
-            Input::Inline {
-                expr: quote!(v[#k]),
-                arg: "v",
-            },
-        );
-    }
-    let mut by_x = base.clone();
-    inputs.x(&mut by_x);
-    inputs.s(&mut by_x);
-    inputs.x_ref_u(&mut by_x);
-
-    let vectors = Vectors {
-        by_q: &by_q,
-        by_qv: &by_qv,
-        by_x: &by_x,
-    };
-    let eqs = Equations {
-        model,
-        dy,
-        sys: &sys,
-        coriolis_v,
-        mass_v,
-    };
+    let maps: Vec<(Binding, HashMap<Sym, Input>)> = [Binding::ByQ, Binding::ByQv, Binding::ByX]
+        .into_iter()
+        .map(|b| (b, bindings(model, sys, b)))
+        .collect();
     let ctx = &model.ctx;
     let mut fns: Vec<EmittedFn> = Vec::new();
     for def in FUNCTIONS {
@@ -475,7 +332,13 @@ pub fn generate(model: &mut Model, dy: &Dynamics) -> Module {
             continue;
         }
         crate::progress::stage(&model.name, &format!("emitting `{}`", def.name));
-        let (spec, map) = spec_for(def, &eqs, &vectors).unwrap_or_else(|e| panic!("{e}"));
+        let spec = spec_for(def, model, sys);
+        let binding = Binding::of(def);
+        let map = &maps
+            .iter()
+            .find(|(b, _)| *b == binding)
+            .expect("every binding")
+            .1;
         let split = def.jacobian
             && matches!(spec.shape, Shape::Matrix(_))
             && codegen::op_estimate(ctx, &spec.shape.ids()) > model.split_above;
@@ -775,43 +638,17 @@ mod tests {
         }
     "#;
 
-    /// Every listed function is emitted, in the list's order, and a listed
-    /// function without equations is refused with a message that names it
-    /// and says where its equations go.
+    /// Every listed function is emitted, in the list's order (a function
+    /// without equations or docs is a compile error: `System::equations`
+    /// and `Docs::of` match on `Function` exhaustively).
     #[test]
-    fn the_list_is_what_is_emitted_and_a_function_without_equations_is_named() {
+    fn the_list_is_what_is_emitted() {
         let (mut model, dy) = crate::dynamics_from_file(PLANAR1).unwrap().remove(0);
-        let module = generate(&mut model, &dy);
+        let sys = System::build(&mut model, &dy);
+        let module = generate(&model, &sys);
         let emitted: Vec<&str> = module.stats.iter().map(|(n, _)| n.as_str()).collect();
         let listed: Vec<&str> = FUNCTIONS.iter().map(|f| f.name).collect();
         assert_eq!(emitted, listed);
-
-        let sys = System::build(&mut model, &dy);
-        let empty = HashMap::new();
-        let vectors = Vectors {
-            by_q: &empty,
-            by_qv: &empty,
-            by_x: &empty,
-        };
-        let eqs = Equations {
-            model: &model,
-            dy: &dy,
-            sys: &sys,
-            coriolis_v: Vec::new(),
-            mass_v: Vec::new(),
-        };
-        let unlisted = FunctionDef {
-            name: "jerk_matrix",
-            ..FUNCTIONS[0]
-        };
-        let err = spec_for(&unlisted, &eqs, &vectors).err().expect("refused");
-        assert!(
-            err.contains("`jerk_matrix`") && err.contains("Equations::of"),
-            "{err}"
-        );
-        for def in FUNCTIONS {
-            assert!(spec_for(def, &eqs, &vectors).is_ok(), "{}", def.name);
-        }
     }
 }
 
