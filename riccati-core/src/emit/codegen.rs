@@ -12,9 +12,10 @@
 
 use std::collections::{HashMap, HashSet};
 
-use proc_macro2::{Delimiter, Ident, Literal, Span, TokenStream, TokenTree};
+use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
+use super::ir::{Expr, Let, Place};
 use crate::expr::{Ctx, Id, Node, Sym};
 use crate::opt::cost::node_cost;
 pub use crate::opt::cost::{op_estimate, shared_nodes, OpCount};
@@ -29,14 +30,14 @@ pub enum Input {
         /// The local's name.
         name: String,
         /// Its initialiser, e.g. `x[1]`.
-        init: TokenStream,
+        init: Place,
         /// The function argument it reads.
         arg: &'static str,
     },
     /// Used in place, e.g. `p.m23`.
     Inline {
-        /// The expression.
-        expr: TokenStream,
+        /// The place.
+        expr: Place,
         /// The function argument it reads.
         arg: &'static str,
     },
@@ -92,15 +93,14 @@ struct Emitter<'a> {
     ctx: &'a Ctx,
     /// `None` when only counting: symbols are emitted as a placeholder.
     inputs: Option<&'a HashMap<Sym, Input>>,
-    bound: HashMap<Id, TokenStream>,
+    bound: HashMap<Id, Expr>,
     ops: OpCount,
-    libm: bool,
     /// Sums fold their products into the module's `fma(a, b, acc)`
     /// (std modules; see [`fma_helper`]).
     fma: bool,
     /// `let`s that the expression being emitted reads (the first links of
     /// long fused chains), to be placed before its own statement.
-    stmts: TokenStream,
+    stmts: Vec<Let>,
     /// Fused chains cut into `let`s so far (names `t{k}_f`).
     chains: usize,
 }
@@ -133,32 +133,6 @@ pub fn fma_helper() -> TokenStream {
     }
 }
 
-/// `ts` (a product at `Prec::Prod`) as `(lhs, rhs)` split at its last
-/// top-level `*`, so that `lhs * rhs` is `ts` with the same evaluation
-/// order; `None` when its last operator is a division or it is no product.
-fn split_product(ts: &TokenStream) -> Option<(TokenStream, TokenStream)> {
-    let toks: Vec<TokenTree> = ts.clone().into_iter().collect();
-    let pos = toks
-        .iter()
-        .rposition(|t| matches!(t, TokenTree::Punct(p) if matches!(p.as_char(), '*' | '/')))?;
-    match &toks[pos] {
-        TokenTree::Punct(p) if p.as_char() == '*' && pos > 0 => Some((
-            unparen(toks[..pos].iter().cloned().collect()),
-            unparen(toks[pos + 1..].iter().cloned().collect()),
-        )),
-        _ => None,
-    }
-}
-
-/// `ts` without the parentheses around all of it (a call's argument needs none).
-fn unparen(ts: TokenStream) -> TokenStream {
-    let mut it = ts.clone().into_iter();
-    match (it.next(), it.next()) {
-        (Some(TokenTree::Group(g)), None) if g.delimiter() == Delimiter::Parenthesis => g.stream(),
-        _ => ts,
-    }
-}
-
 /// A non-negative `f64` literal (unsuffixed; the context types it).
 pub fn lit(v: f64) -> TokenStream {
     let l = Literal::f64_unsuffixed(v);
@@ -175,37 +149,50 @@ pub fn signed_lit(v: f64) -> TokenStream {
     }
 }
 
-fn paren(ts: TokenStream, prec: Prec, need: Prec) -> TokenStream {
+fn paren(e: Expr, prec: Prec, need: Prec) -> Expr {
     if prec < need {
-        quote!((#ts))
+        Expr::Paren(Box::new(e))
     } else {
-        ts
+        e
+    }
+}
+
+/// `a * b` (or `a / b`) as the text's one flat chain: a product on either
+/// side that is not parenthesised continues it.
+fn chain(a: Expr, divide: bool, b: Expr) -> Expr {
+    match b {
+        Expr::Prod(first, rest) => {
+            let mut out = a.times(divide, *first);
+            for (d, f) in rest {
+                out = out.times(d, f);
+            }
+            out
+        }
+        b => a.times(divide, b),
     }
 }
 
 impl Emitter<'_> {
-    fn emit(&mut self, id: Id) -> (TokenStream, Prec) {
-        if let Some(name) = self.bound.get(&id) {
-            return (name.clone(), Prec::Atom);
+    fn emit(&mut self, id: Id) -> (Expr, Prec) {
+        if let Some(e) = self.bound.get(&id) {
+            return (e.clone(), Prec::Atom);
         }
         match self.ctx.node(id).clone() {
             Node::Const(r) => {
                 if r.is_negative() {
                     self.ops.neg += 1;
-                    let l = lit(r.abs().to_f64());
-                    (quote!(-#l), Prec::Prod)
+                    (Expr::Neg(Box::new(Expr::Lit(r.abs().to_f64()))), Prec::Prod)
                 } else {
-                    (lit(r.to_f64()), Prec::Atom)
+                    (Expr::Lit(r.to_f64()), Prec::Atom)
                 }
             }
             Node::Sym(s) => match self.inputs.map(|m| m.get(&s)) {
-                None => (quote!(v), Prec::Atom),
+                None => (Expr::Place(Place::Local("v".into())), Prec::Atom),
                 Some(input) => match input {
                     Some(Input::Local { name, .. }) => {
-                        let n = format_ident!("{}", name);
-                        (quote!(#n), Prec::Atom)
+                        (Expr::Place(Place::Local(name.clone())), Prec::Atom)
                     }
-                    Some(Input::Inline { expr, .. }) => (expr.clone(), Prec::Atom),
+                    Some(Input::Inline { expr, .. }) => (Expr::Place(expr.clone()), Prec::Atom),
                     None => panic!(
                         "internal error: symbol `{}` has no input in this function",
                         self.ctx.symbol_name(s)
@@ -217,36 +204,37 @@ impl Emitter<'_> {
             Node::Func(f, a) => {
                 self.ops.call += 1;
                 // the argument, emitted (and its operations counted) once
-                let (arg, recv) = match self.ctx.as_const(a) {
+                let (arg, paren) = match self.ctx.as_const(a) {
                     Some(r) => {
-                        let l = Literal::f64_suffixed(r.to_f64().abs());
+                        let l = Expr::Typed(r.to_f64().abs());
                         let t = if r.is_negative() {
-                            quote!((-#l))
+                            Expr::Paren(Box::new(Expr::Neg(Box::new(l))))
                         } else {
-                            quote!(#l)
+                            l
                         };
-                        (t.clone(), t)
+                        (t, false)
                     }
                     None => {
                         let (t, p) = self.emit(a);
-                        (t.clone(), paren(t, p, Prec::Atom))
+                        (t, p < Prec::Atom)
                     }
                 };
-                if self.libm {
-                    // libm names ln `log`; the argument needs no parentheses
-                    let m = format_ident!("{}", if f.name() == "ln" { "log" } else { f.name() });
-                    return (quote!(libm::#m(#arg)), Prec::Atom);
-                }
-                let m = format_ident!("{}", f.name());
-                (quote!(#recv.#m()), Prec::Atom)
+                (
+                    Expr::Call {
+                        f,
+                        arg: Box::new(arg),
+                        paren,
+                    },
+                    Prec::Atom,
+                )
             }
             Node::Share(a) => self.emit(a),
         }
     }
 
-    fn emit_sum(&mut self, c: Rational, ts: &[(Id, Rational)]) -> (TokenStream, Prec) {
-        // (negative?, tokens) per term; the first positive term leads.
-        let mut parts: Vec<(bool, TokenStream)> = Vec::new();
+    fn emit_sum(&mut self, c: Rational, ts: &[(Id, Rational)]) -> (Expr, Prec) {
+        // (negative?, expression) per term; the first positive term leads.
+        let mut parts: Vec<(bool, Expr)> = Vec::new();
         for (t, w) in ts {
             let mag = w.abs();
             let body = if mag.is_one() {
@@ -254,15 +242,13 @@ impl Emitter<'_> {
                 paren(e, p, Prec::Prod)
             } else {
                 self.ops.mul += 1;
-                let l = lit(mag.to_f64());
                 let (e, p) = self.emit(*t);
-                let e = paren(e, p, Prec::Prod);
-                quote!(#l * #e)
+                chain(Expr::Lit(mag.to_f64()), false, paren(e, p, Prec::Prod))
             };
             parts.push((w.is_negative(), body));
         }
         if !c.is_zero() {
-            let constant = (c.is_negative(), lit(c.abs().to_f64()));
+            let constant = (c.is_negative(), Expr::Lit(c.abs().to_f64()));
             if c.is_negative() || parts.iter().any(|(neg, _)| !neg) {
                 parts.push(constant);
             } else {
@@ -276,23 +262,19 @@ impl Emitter<'_> {
         if self.fma && parts.len() >= 2 {
             return self.fused_sum(&parts);
         }
-        let mut out = TokenStream::new();
-        for (i, (neg, body)) in parts.iter().enumerate() {
-            if i == 0 {
-                if *neg {
+        let mut out: Option<Expr> = None;
+        for (neg, body) in parts.iter().cloned() {
+            out = Some(match out {
+                None if neg => {
                     self.ops.neg += 1;
-                    out.extend(quote!(-#body));
-                } else {
-                    out.extend(body.clone());
+                    Expr::Neg(Box::new(body))
                 }
-            } else {
-                self.ops.add += 1;
-                if *neg {
-                    out.extend(quote!(- #body));
-                } else {
-                    out.extend(quote!(+ #body));
+                None => body,
+                Some(acc) => {
+                    self.ops.add += 1;
+                    acc.plus(neg, body)
                 }
-            }
+            });
         }
         // A lone positive part is a product; a lone negated one (`-a * b`)
         // binds like a sum, so it is parenthesised as a factor or after
@@ -302,7 +284,7 @@ impl Emitter<'_> {
         } else {
             Prec::Sum
         };
-        (out, prec)
+        (out.unwrap_or(Expr::Lit(0.0)), prec)
     }
 
     /// The sum of `parts` (lead first, as [`Emitter::emit_sum`] orders them)
@@ -311,12 +293,12 @@ impl Emitter<'_> {
     /// plain term as `fma(l, r, ±term)`). Without FMA every call is
     /// `l * r + acc`, bit for bit the plain sum; the operation count is the
     /// plain sum's.
-    fn fused_sum(&mut self, parts: &[(bool, TokenStream)]) -> (TokenStream, Prec) {
+    fn fused_sum(&mut self, parts: &[(bool, Expr)]) -> (Expr, Prec) {
         let (neg0, b0) = &parts[0];
         let mut rest = &parts[1..];
         let mut depth = 0;
         let mut prec = Prec::Sum;
-        let mut acc = match (split_product(b0), split_product(&parts[1].1)) {
+        let mut acc = match (b0.split_product(), parts[1].1.split_product()) {
             (Some((l, r)), None) if !neg0 => {
                 self.ops.add += 1;
                 let (neg1, b1) = &parts[1];
@@ -324,40 +306,39 @@ impl Emitter<'_> {
                 depth = 1;
                 prec = Prec::Atom;
                 let c = if *neg1 {
-                    quote!(-#b1)
+                    Expr::Neg(Box::new(b1.clone()))
                 } else {
-                    unparen(b1.clone())
+                    b1.clone().unparen()
                 };
-                quote!(fma(#l, #r, #c))
+                Expr::Fma(Box::new(l), Box::new(r), Box::new(c))
             }
             _ if *neg0 => {
                 self.ops.neg += 1;
-                quote!(-#b0)
+                Expr::Neg(Box::new(b0.clone()))
             }
-            _ => unparen(b0.clone()),
+            _ => b0.clone().unparen(),
         };
         for (neg, b) in rest {
             self.ops.add += 1;
-            match split_product(b) {
+            match b.split_product() {
                 Some((l, r)) => {
                     if depth == FMA_NESTING {
-                        let name = format_ident!("t{}_f", self.chains);
+                        let name = format!("t{}_f", self.chains);
                         self.chains += 1;
-                        self.stmts.extend(quote!(let #name = #acc;));
-                        acc = quote!(#name);
+                        self.stmts.push(Let {
+                            name: name.clone(),
+                            value: acc,
+                        });
+                        acc = Expr::Place(Place::Local(name));
                         depth = 0;
                     }
-                    let l = if *neg { quote!(-#l) } else { l };
-                    acc = quote!(fma(#l, #r, #acc));
+                    let l = if *neg { Expr::Neg(Box::new(l)) } else { l };
+                    acc = Expr::Fma(Box::new(l), Box::new(r), Box::new(acc));
                     depth += 1;
                     prec = Prec::Atom;
                 }
                 None => {
-                    acc = if *neg {
-                        quote!(#acc - #b)
-                    } else {
-                        quote!(#acc + #b)
-                    };
+                    acc = acc.plus(*neg, b.clone());
                     prec = Prec::Sum;
                 }
             }
@@ -366,7 +347,7 @@ impl Emitter<'_> {
     }
 
     /// `b^k` for `k ≥ 1`, as a product chain (or `powi` beyond 4).
-    fn emit_power(&mut self, b: Id, k: i32) -> (TokenStream, Prec) {
+    fn emit_power(&mut self, b: Id, k: i32) -> (Expr, Prec) {
         let (e, p) = self.emit(b);
         let e = paren(e, p, Prec::Atom);
         if k == 1 {
@@ -374,22 +355,17 @@ impl Emitter<'_> {
         }
         if k > 4 {
             self.ops.call += 1;
-            if self.libm {
-                let kl = Literal::f64_unsuffixed(f64::from(k));
-                return (quote!(libm::pow(#e, #kl)), Prec::Atom);
-            }
-            let kl = Literal::i32_unsuffixed(k);
-            return (quote!(#e.powi(#kl)), Prec::Atom);
+            return (Expr::Powi(Box::new(e), k), Prec::Atom);
         }
         self.ops.mul += (k - 1) as usize;
         let mut out = e.clone();
         for _ in 1..k {
-            out.extend(quote!(* #e));
+            out = out.times(false, e.clone());
         }
         (out, Prec::Prod)
     }
 
-    fn emit_product(&mut self, fs: &[(Id, i32)]) -> (TokenStream, Prec) {
+    fn emit_product(&mut self, fs: &[(Id, i32)]) -> (Expr, Prec) {
         let mut num = Vec::new();
         let mut den = Vec::new();
         for (b, k) in fs {
@@ -400,24 +376,27 @@ impl Emitter<'_> {
                 den.push(part);
             }
         }
-        let join = |this: &mut Self, parts: Vec<(TokenStream, Prec)>| -> (TokenStream, Prec) {
+        let join = |this: &mut Self, parts: Vec<(Expr, Prec)>| -> (Expr, Prec) {
             let single = parts.len() == 1;
-            let mut out = TokenStream::new();
+            let mut out: Option<Expr> = None;
             let mut prec = Prec::Prod;
-            for (i, (e, p)) in parts.into_iter().enumerate() {
+            for (e, p) in parts {
                 if single {
                     prec = p;
                 }
-                if i > 0 {
-                    this.ops.mul += 1;
-                    out.extend(quote!(*));
-                }
-                out.extend(paren(e, p, Prec::Prod));
+                let e = paren(e, p, Prec::Prod);
+                out = Some(match out {
+                    None => e,
+                    Some(acc) => {
+                        this.ops.mul += 1;
+                        chain(acc, false, e)
+                    }
+                });
             }
-            (out, prec)
+            (out.unwrap_or(Expr::Lit(1.0)), prec)
         };
         let (n, np) = if num.is_empty() {
-            (lit(1.0), Prec::Atom)
+            (Expr::Lit(1.0), Prec::Atom)
         } else {
             join(self, num)
         };
@@ -427,7 +406,7 @@ impl Emitter<'_> {
         let (d, dp) = join(self, den);
         self.ops.div += 1;
         let d = paren(d, dp, Prec::Atom);
-        (quote!(#n / #d), Prec::Prod)
+        (chain(n, true, d), Prec::Prod)
     }
 }
 
@@ -439,24 +418,45 @@ pub fn op_count(ctx: &Ctx, roots: &[Id]) -> usize {
         .total()
 }
 
-/// The body of one function: `let`s for its inputs and shared nodes, and
-/// the expressions of its outputs.
-struct Body {
-    lets: TokenStream,
-    outs: Vec<TokenStream>,
-    used_args: Vec<&'static str>,
-    ops: OpCount,
+/// The body of one function in the emission IR: `let`s for its inputs and
+/// shared nodes, and the expressions of its outputs.
+pub struct Body {
+    /// The statements, in order.
+    pub lets: Vec<Let>,
+    /// The outputs, in emission order.
+    pub outs: Vec<Expr>,
+    /// The arguments the body reads (`w`: an earlier part's results).
+    pub used_args: Vec<&'static str>,
+    /// Its operations.
+    pub ops: OpCount,
+    /// Rust statements before `lets`: the calls of a segmented body's
+    /// helpers (segmented bodies have a Rust rendering only).
+    pub prelude: TokenStream,
+}
+
+impl Body {
+    /// The statements as Rust.
+    fn rust_lets(&self, libm: bool) -> TokenStream {
+        let mut out = self.prelude.clone();
+        out.extend(self.lets.iter().map(|l| l.to_rust(libm)));
+        out
+    }
+
+    /// The outputs as Rust.
+    fn rust_outs(&self, libm: bool) -> Vec<TokenStream> {
+        self.outs.iter().map(|e| e.to_rust(libm)).collect()
+    }
 }
 
 /// Emits `outputs` with the nodes of `pre` already available as the given
 /// expressions (not recomputed, not looked into). Without `inputs` symbols
 /// become a placeholder (for counting only).
-fn emit_body(
+pub fn emit_body(
     ctx: &Ctx,
     inputs: Option<&HashMap<Sym, Input>>,
     fname: &str,
     outputs: &[Id],
-    pre: &HashMap<Id, TokenStream>,
+    pre: &HashMap<Id, Expr>,
     libm: bool,
 ) -> Body {
     let stop: HashSet<Id> = pre.keys().copied().collect();
@@ -465,12 +465,11 @@ fn emit_body(
         inputs,
         bound: pre.clone(),
         ops: OpCount::default(),
-        libm,
         fma: !libm,
-        stmts: TokenStream::new(),
+        stmts: Vec::new(),
         chains: 0,
     };
-    let mut lets = TokenStream::new();
+    let mut lets: Vec<Let> = Vec::new();
     // Inputs bound as locals, in symbol order.
     let mut used_args: Vec<&'static str> = Vec::new();
     let reached = reachable_until(ctx, outputs, &stop);
@@ -494,8 +493,10 @@ fn emit_body(
             used_args.push(input.arg());
         }
         if let Input::Local { name, init, .. } = input {
-            let n = format_ident!("{}", name);
-            lets.extend(quote!(let #n = #init;));
+            lets.push(Let {
+                name: name.clone(),
+                value: Expr::Place(init.clone()),
+            });
         }
     }
     for (temps, id) in shared_nodes_until(ctx, outputs, &stop)
@@ -503,13 +504,16 @@ fn emit_body(
         .enumerate()
     {
         let (e, _) = em.emit(id);
-        let name = format_ident!("t{}", temps);
-        lets.extend(std::mem::take(&mut em.stmts));
-        lets.extend(quote!(let #name = #e;));
-        em.bound.insert(id, quote!(#name));
+        let name = format!("t{temps}");
+        lets.append(&mut em.stmts);
+        lets.push(Let {
+            name: name.clone(),
+            value: e,
+        });
+        em.bound.insert(id, Expr::Place(Place::Local(name)));
     }
     let outs = outputs.iter().map(|&o| em.emit(o).0).collect();
-    lets.extend(std::mem::take(&mut em.stmts));
+    lets.append(&mut em.stmts);
     if reads_pre {
         used_args.push("w");
     }
@@ -518,6 +522,7 @@ fn emit_body(
         outs,
         used_args,
         ops: em.ops,
+        prelude: TokenStream::new(),
     }
 }
 
@@ -550,7 +555,7 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
         );
         (TokenStream::new(), body)
     };
-    let mut outs = body.outs.into_iter();
+    let mut outs = body.rust_outs(spec.libm).into_iter();
     let mut take = |k: usize| -> TokenStream {
         let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
         quote!([#(#items),*])
@@ -571,7 +576,7 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
     let fname = Ident::new(spec.name, Span::call_site());
     let ret = spec.ret;
     let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
-    let lets = body.lets;
+    let lets = body.rust_lets(spec.libm);
     let note = (!helpers.is_empty()).then(|| {
         format!(
             " Emitted as a chain of helpers `{}_partK` of about {} operations each (its size is above the model's `2 × split_above`).",
@@ -651,7 +656,7 @@ fn segmented_body(
         v.dedup();
     }
     // where each exported value lives: `pK[i]`, segment K's result
-    let mut at: HashMap<Id, TokenStream> = HashMap::new();
+    let mut at: HashMap<Id, Expr> = HashMap::new();
     let arg_names: Vec<Ident> = spec
         .args
         .iter()
@@ -660,8 +665,7 @@ fn segmented_body(
     let (mut items, mut calls) = (TokenStream::new(), TokenStream::new());
     let mut ops = OpCount::default();
     for k in 0..segments {
-        let pre: HashMap<Id, TokenStream> =
-            live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
+        let pre: HashMap<Id, Expr> = live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
         let b = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
@@ -676,7 +680,7 @@ fn segmented_body(
         }
         let ne = Literal::usize_unsuffixed(exports[k].len());
         let name = format_ident!("{}_part{}", spec.name, k);
-        let (lets, outs) = (b.lets, b.outs);
+        let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
         items.extend(quote! {
             #[inline(never)]
             fn #name(#(#args),*) -> [f64; #ne] {
@@ -687,17 +691,16 @@ fn segmented_body(
         let var = format_ident!("p{}", k);
         calls.extend(quote!(let #var = #name(#(#arg_names,)* #(&#read_vars),*);));
         for (i, &id) in exports[k].iter().enumerate() {
-            let i = Literal::usize_unsuffixed(i);
-            at.insert(id, quote!(#var[#i]));
+            at.insert(id, Expr::Place(Place::Index(var.to_string(), i)));
         }
     }
     // the outputs: read from the segments (leaves emitted in place)
     let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.libm);
     ops += fin.ops;
-    let fin_lets = fin.lets;
     let all: Vec<&'static str> = spec.args.iter().map(|(n, _)| *n).collect();
     let body = Body {
-        lets: quote!(#calls #fin_lets),
+        prelude: calls,
+        lets: fin.lets,
         outs: fin.outs,
         used_args: all,
         ops,
@@ -758,19 +761,16 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         &HashMap::new(),
         spec.libm,
     );
-    let pre: HashMap<Id, TokenStream> = frontier
+    let pre: HashMap<Id, Expr> = frontier
         .iter()
         .enumerate()
-        .map(|(i, &id)| {
-            let i = Literal::usize_unsuffixed(i);
-            (id, quote!(w[#i]))
-        })
+        .map(|(i, &id)| (id, Expr::Place(Place::Index("w".into(), i))))
         .collect();
     let mut ops = shared.ops;
     let mut items = TokenStream::new();
     {
         let args = arg_list(&spec.args, &shared.used_args);
-        let (lets, outs) = (shared.lets, shared.outs);
+        let (lets, outs) = (shared.rust_lets(spec.libm), shared.rust_outs(spec.libm));
         items.extend(quote! {
             #[inline(never)]
             fn #shared_name(#(#args),*) -> [f64; #nw] {
@@ -798,7 +798,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         };
         args.push(quote!(#w_name: &[f64; #nw]));
         let name = format_ident!("{}_col{}", spec.name, k);
-        let (lets, outs) = (b.lets, b.outs);
+        let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
         items.extend(quote! {
             #[inline(never)]
             fn #name(#(#args),*) -> [f64; #nrows] {

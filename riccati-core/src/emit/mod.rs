@@ -5,6 +5,7 @@
 
 pub mod codegen;
 pub mod functions;
+pub mod ir;
 
 use std::collections::HashMap;
 
@@ -16,6 +17,7 @@ use crate::model::{Model, Weight};
 use crate::system::{names, packed_index, Role, Shape, System};
 use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount};
 use functions::{ArgKind, Dim, Function, FunctionDef, Output, FUNCTIONS};
+use ir::Place;
 
 /// A generated module, before rendering.
 pub struct Module {
@@ -70,35 +72,24 @@ impl Binding {
 /// when such a function has no argument holding it.
 fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
     let n = model.dof();
-    let inline = |expr: TokenStream, arg: &'static str| Some(Input::Inline { expr, arg });
+    let inline = |expr: Place, arg: &'static str| Some(Input::Inline { expr, arg });
     let local = |name: String, arg: &'static str, at: usize| {
-        let (a, k) = (format_ident!("{}", arg), idx(at));
         Some(Input::Local {
             name,
-            init: quote!(#a[#k]),
+            init: Place::Index(arg.into(), at),
             arg,
         })
     };
     let weight = |field: &str, w: &Weight, i: usize, j: usize| {
-        let f = format_ident!("{}", field);
-        let expr = match w {
-            Weight::Diag(_) => {
-                let i = idx(i);
-                quote!(p.#f[#i])
-            }
-            Weight::Full(_) => {
-                let (i, j) = (idx(i), idx(j));
-                quote!(p.#f[#i][#j])
-            }
+        let at = match w {
+            Weight::Diag(_) => vec![i],
+            Weight::Full(_) => vec![i, j],
         };
-        inline(expr, "p")
+        inline(Place::Param(field.into(), at), "p")
     };
     let x_state = binding == Binding::ByX;
     match role {
-        Role::Param(i) => {
-            let f = format_ident!("{}", model.params[i].0);
-            inline(quote!(p.#f), "p")
-        }
+        Role::Param(i) => inline(Place::Param(model.params[i].0.clone(), Vec::new()), "p"),
         Role::QWeight(i, j) => weight("q_weight", &model.q_weight, i, j),
         Role::RWeight(i, j) => weight("r_weight", &model.r_weight, i, j),
         Role::Q(i) => {
@@ -109,10 +100,7 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
             let (arg, at) = if x_state { ("x", n + i) } else { ("dq", i) };
             local(format!("d{}", model.joints[i]), arg, at)
         }
-        Role::V(i) if binding == Binding::ByQv => {
-            let k = idx(i);
-            inline(quote!(v[#k]), "v")
-        }
+        Role::V(i) if binding == Binding::ByQv => inline(Place::Index("v".into(), i), "v"),
         Role::S(i, j) if x_state => {
             let ns = 2 * n;
             local(
@@ -121,14 +109,8 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
                 packed_index(i, j, ns),
             )
         }
-        Role::XRef(i) if x_state => {
-            let k = idx(i);
-            inline(quote!(x_ref[#k]), "x_ref")
-        }
-        Role::U(i) if x_state => {
-            let k = idx(i);
-            inline(quote!(u[#k]), "u")
-        }
+        Role::XRef(i) if x_state => inline(Place::Index("x_ref".into(), i), "x_ref"),
+        Role::U(i) if x_state => inline(Place::Index("u".into(), i), "u"),
         Role::V(_) | Role::S(..) | Role::XRef(_) | Role::U(_) => None,
     }
 }
