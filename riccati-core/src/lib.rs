@@ -68,13 +68,28 @@ pub fn generate_block(body: TokenStream, span: Span) -> Result<Module, Errors> {
 /// equations (a division by an exact zero would otherwise have been carried
 /// on as 1).
 pub fn generate_model(model: &mut Model) -> Result<Module, Errors> {
+    let sys = equations(model)?;
+    Ok(emit::generate(model, &sys))
+}
+
+/// The C99 rendering of a model (`NAME.h`, `NAME.c`; see [`emit::c`]),
+/// after the same passes as [`generate_model`]; `source` names the arm file
+/// in the files' first lines.
+pub fn generate_c(model: &mut Model, source: &str) -> Result<(String, String), Errors> {
+    let sys = equations(model)?;
+    emit::c::render(model, &sys, source).map_err(|m| Errors::one(Error::new(model.span, m)))
+}
+
+/// [`opt`] then [`system`]: every equation of the controller, refused when
+/// exact arithmetic faulted while building them (only these passes build
+/// equations; emission reads them).
+fn equations(model: &mut Model) -> Result<system::System, Errors> {
     let dynamics = opt::optimize(model)?;
     progress::stage(
         &model.name,
         "the controller's equations (A, B, ẋ, Ṡ, u and their Jacobians)",
     );
     let sys = system::System::build(model, &dynamics);
-    let module = emit::generate(model, &sys);
     // at the written expression the faulting operand came from, when known
     let at = model.ctx.fault_span();
     match model.ctx.take_fault() {
@@ -90,7 +105,7 @@ pub fn generate_model(model: &mut Model) -> Result<Module, Errors> {
                 }
             ),
         ))),
-        None => Ok(module),
+        None => Ok(sys),
     }
 }
 

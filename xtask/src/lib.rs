@@ -81,7 +81,7 @@ pub struct Generated {
 impl Generated {
     /// A generated file that is not a model's module (the registry, the
     /// function view, the API docs).
-    fn file(path: PathBuf, text: String) -> Generated {
+    pub fn file(path: PathBuf, text: String) -> Generated {
         Generated {
             module: Module::empty(),
             text,
@@ -387,6 +387,33 @@ pub fn generate_model_file(
 ) -> Result<Vec<Generated>, TaskError> {
     let label = model.display().to_string();
     let all = generate_source_with(model, &label, out, libm)?;
+    commit(&all, check)?;
+    Ok(all)
+}
+
+/// `cargo xtask generate --lang c --model FILE --out DIR`: `NAME.h` and
+/// `NAME.c` for every arm of the file (C99, see `riccati_core::emit::c`),
+/// all or nothing.
+pub fn generate_c_file(model: &Path, out: &Path, check: bool) -> Result<Vec<Generated>, TaskError> {
+    let label = model.display().to_string();
+    let text = read_text(model, &label)?;
+    let models =
+        riccati_core::models_from_file(&text).map_err(|e| TaskError::BadInput(e.render(&label)))?;
+    let mut all = Vec::new();
+    let mut bad = Vec::new();
+    for mut m in models {
+        let name = m.name.clone();
+        match riccati_core::generate_c(&mut m, &label) {
+            Ok((h, c)) => {
+                all.push(Generated::file(out.join(format!("{name}.h")), h));
+                all.push(Generated::file(out.join(format!("{name}.c")), c));
+            }
+            Err(e) => bad.push(e.render(&label)),
+        }
+    }
+    if !bad.is_empty() {
+        return Err(TaskError::BadInput(bad.join("\n")));
+    }
     commit(&all, check)?;
     Ok(all)
 }

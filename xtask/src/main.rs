@@ -15,6 +15,14 @@ struct Cli {
     task: Task,
 }
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum Lang {
+    /// The Rust module (`NAME.rs`).
+    Rust,
+    /// C99 (`NAME.h`, `NAME.c`).
+    C,
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum Math {
     /// `x.sin()`: std's methods
@@ -42,6 +50,10 @@ enum Task {
         /// Elementary functions as std methods or libm calls (with --model; overrides `math:`).
         #[arg(long, value_enum, requires = "model")]
         math: Option<Math>,
+        /// The language of the output (with --model): rust (`NAME.rs`) or c
+        /// (C99: `NAME.h` and `NAME.c`).
+        #[arg(long, value_enum, requires = "model", conflicts_with = "math")]
+        lang: Option<Lang>,
     },
     /// Run every test: what CI runs.
     #[command(after_help = "Example:\n  cargo xtask test")]
@@ -215,8 +227,16 @@ fn run(task: Task) -> Result<(), TaskError> {
             model,
             out,
             math,
+            lang,
         } => {
             let libm = math.map(|m| matches!(m, Math::Libm));
+            if let (Some(Lang::C), Some(m), Some(o)) = (lang, &model, &out) {
+                let files = xtask::generate_c_file(m, o, check)?;
+                for f in &files {
+                    println!("-> {}", f.path.display());
+                }
+                return Ok(());
+            }
             let generated = match (model, out) {
                 (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
                 _ => generate_workspace(check)?,

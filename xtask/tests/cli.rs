@@ -1096,3 +1096,40 @@ fn compare_locates_a_default_it_cannot_make_exact() {
         assert!(stderr.contains(needle), "{case}: {stderr}");
     }
 }
+
+#[test]
+fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = scratch("lang-c");
+    let res = xtask()
+        .args(["generate", "--lang", "c", "--model"])
+        .arg(root.join("arm-models/src/planar2.rs"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    let h = std::fs::read_to_string(out.join("planar2.h")).unwrap();
+    let c = std::fs::read_to_string(out.join("planar2.c")).unwrap();
+    assert!(h.contains("void planar2_riccati_rhs(const planar2_params *p"), "{h}");
+    assert!(c.contains("#include \"planar2.h\""));
+    // a joint named like a C keyword: refused for C, nothing written
+    let text = std::fs::read_to_string(root.join("arm-models/src/planar2.rs"))
+        .unwrap()
+        .replace("q1", "int");
+    let dir = scratch("lang-c-bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("arm.rs");
+    std::fs::write(&model, text).unwrap();
+    let res = xtask()
+        .args(["generate", "--lang", "c", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("`int` of `planar2` is a C keyword"), "{stderr}");
+    assert!(!dir.join("out").exists());
+}

@@ -430,8 +430,10 @@ pub struct Body {
     /// Its operations.
     pub ops: OpCount,
     /// Rust statements before `lets`: the calls of a segmented body's
-    /// helpers (segmented bodies have a Rust rendering only).
+    /// helpers.
     pub prelude: TokenStream,
+    /// The same calls in C.
+    pub prelude_c: String,
 }
 
 impl Body {
@@ -523,6 +525,7 @@ pub fn emit_body(
         used_args,
         ops: em.ops,
         prelude: TokenStream::new(),
+        prelude_c: String::new(),
     }
 }
 
@@ -600,6 +603,32 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
     }
 }
 
+/// A helper of a function emitted in parts: its name, its body, the
+/// results of earlier parts it reads (`(variable, length)`), and the
+/// variable its result is bound to in the caller.
+pub struct Part {
+    /// The helper's name (`NAME_part0`, `NAME_shared`, `NAME_col3`).
+    pub name: String,
+    /// What it computes; its outputs are the helper's result array.
+    pub body: Body,
+    /// Earlier results it reads, in order: `(variable, length)`.
+    pub reads: Vec<(String, usize)>,
+    /// The caller's variable holding its result (`p0`, `w`, `c3`).
+    pub var: String,
+}
+
+/// A function emitted as parts: the helpers, in call order, and the final
+/// body computing the outputs from their results.
+pub struct Parts {
+    /// The helpers, in call order.
+    pub parts: Vec<Part>,
+    /// The outputs, read from the parts' results.
+    pub fin: Body,
+    /// Whether the helpers are the columns of a matrix (`emit_split_fn`)
+    /// rather than segments of one body.
+    pub columns: bool,
+}
+
 /// A large function body as a chain of helpers: the nodes the outputs need,
 /// in id order (children first), are cut into segments of about
 /// `spec.segment_above` operations; segment k is `NAME_partK`, which takes
@@ -609,12 +638,12 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
 /// Every node is computed once, as in one body, so the operation count is
 /// the same; rustc's time, superlinear in a function's size, becomes about
 /// linear in the number of segments.
-fn segmented_body(
+pub fn segment_parts(
     ctx: &Ctx,
     inputs: &HashMap<Sym, Input>,
     spec: &FnSpec<'_>,
     outputs: &[Id],
-) -> (TokenStream, Body) {
+) -> Parts {
     let leaf = |id: Id| matches!(ctx.node(id), Node::Const(_) | Node::Sym(_));
     let order: Vec<Id> = reachable_until(ctx, outputs, &HashSet::new())
         .into_iter()
@@ -657,6 +686,46 @@ fn segmented_body(
     }
     // where each exported value lives: `pK[i]`, segment K's result
     let mut at: HashMap<Id, Expr> = HashMap::new();
+    let mut parts = Vec::new();
+    for k in 0..segments {
+        let pre: HashMap<Id, Expr> = live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
+        let body = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
+        // the earlier results this segment reads
+        let mut reads: Vec<usize> = live_in[k].iter().map(|id| seg[id]).collect();
+        reads.sort();
+        reads.dedup();
+        let var = format!("p{k}");
+        for (i, &id) in exports[k].iter().enumerate() {
+            at.insert(id, Expr::Place(Place::Index(var.clone(), i)));
+        }
+        parts.push(Part {
+            name: format!("{}_part{k}", spec.name),
+            body,
+            reads: reads
+                .iter()
+                .map(|j| (format!("p{j}"), exports[*j].len()))
+                .collect(),
+            var,
+        });
+    }
+    // the outputs: read from the segments (leaves emitted in place)
+    let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.libm);
+    Parts {
+        parts,
+        fin,
+        columns: false,
+    }
+}
+
+/// The Rust of [`segment_parts`]: the helper items and the body that
+/// calls them.
+fn segmented_body(
+    ctx: &Ctx,
+    inputs: &HashMap<Sym, Input>,
+    spec: &FnSpec<'_>,
+    outputs: &[Id],
+) -> (TokenStream, Body) {
+    let parts = segment_parts(ctx, inputs, spec, outputs);
     let arg_names: Vec<Ident> = spec
         .args
         .iter()
@@ -664,22 +733,21 @@ fn segmented_body(
         .collect();
     let (mut items, mut calls) = (TokenStream::new(), TokenStream::new());
     let mut ops = OpCount::default();
-    for k in 0..segments {
-        let pre: HashMap<Id, Expr> = live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
-        let b = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
+    for part in &parts.parts {
+        let b = &part.body;
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
-        // the earlier results this segment reads, by reference
-        let mut reads: Vec<usize> = live_in[k].iter().map(|id| seg[id]).collect();
-        reads.sort();
-        reads.dedup();
-        let read_vars: Vec<Ident> = reads.iter().map(|j| format_ident!("p{}", j)).collect();
-        for (j, v) in reads.iter().zip(&read_vars) {
-            let len = Literal::usize_unsuffixed(exports[*j].len());
+        let read_vars: Vec<Ident> = part
+            .reads
+            .iter()
+            .map(|(v, _)| format_ident!("{}", v))
+            .collect();
+        for ((_, len), v) in part.reads.iter().zip(&read_vars) {
+            let len = Literal::usize_unsuffixed(*len);
             args.push(quote!(#v: &[f64; #len]));
         }
-        let ne = Literal::usize_unsuffixed(exports[k].len());
-        let name = format_ident!("{}_part{}", spec.name, k);
+        let ne = Literal::usize_unsuffixed(b.outs.len());
+        let name = format_ident!("{}", part.name);
         let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
         items.extend(quote! {
             #[inline(never)]
@@ -688,14 +756,10 @@ fn segmented_body(
                 [#(#outs),*]
             }
         });
-        let var = format_ident!("p{}", k);
+        let var = format_ident!("{}", part.var);
         calls.extend(quote!(let #var = #name(#(#arg_names,)* #(&#read_vars),*);));
-        for (i, &id) in exports[k].iter().enumerate() {
-            at.insert(id, Expr::Place(Place::Index(var.to_string(), i)));
-        }
     }
-    // the outputs: read from the segments (leaves emitted in place)
-    let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.libm);
+    let fin = parts.fin;
     ops += fin.ops;
     let all: Vec<&'static str> = spec.args.iter().map(|(n, _)| *n).collect();
     let body = Body {
@@ -704,24 +768,17 @@ fn segmented_body(
         outs: fin.outs,
         used_args: all,
         ops,
+        prelude_c: String::new(),
     };
     (items, body)
 }
 
-/// Emits a matrix-valued function as one helper per column plus a helper
-/// for what the columns share, behind the public function that calls them.
-///
-/// The shared helper computes the frontier of the nodes reached by two or
-/// more columns (those a column-private node or a column output uses) and
-/// returns them as an array `w`; each column helper reads them from `w`
-/// instead of recomputing them. The arithmetic is the same as the single
-/// function's up to the cross-column CSE that the split gives up (counted in
-/// the reported operations), and rustc compiles each helper as its own
-/// function — in parallel codegen units and without the superlinear cost of
-/// one huge function.
-pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+/// A matrix-valued function as one helper per column plus a helper for
+/// what the columns share (see [`emit_split_fn`]); `None` for a function
+/// that is not a matrix.
+pub fn split_parts(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: &FnSpec<'_>) -> Option<Parts> {
     let Shape::Matrix(rows) = &spec.shape else {
-        return emit_fn(ctx, inputs, spec);
+        return None;
     };
     let ncols = rows.first().map_or(0, Vec::len);
     let cols: Vec<Vec<Id>> = (0..ncols)
@@ -751,8 +808,6 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     }
     frontier.sort();
     frontier.dedup();
-    let nw = Literal::usize_unsuffixed(frontier.len());
-    let shared_name = format_ident!("{}_shared", spec.name);
     let shared = emit_body(
         ctx,
         Some(inputs),
@@ -766,11 +821,69 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         .enumerate()
         .map(|(i, &id)| (id, Expr::Place(Place::Index("w".into(), i))))
         .collect();
-    let mut ops = shared.ops;
+    let mut parts = vec![Part {
+        name: format!("{}_shared", spec.name),
+        body: shared,
+        reads: Vec::new(),
+        var: "w".into(),
+    }];
+    for (k, col) in cols.iter().enumerate() {
+        let body = emit_body(ctx, Some(inputs), spec.name, col, &pre, spec.libm);
+        parts.push(Part {
+            name: format!("{}_col{k}", spec.name),
+            body,
+            reads: vec![("w".into(), frontier.len())],
+            var: format!("c{k}"),
+        });
+    }
+    // the outputs, row-major: entry (i, k) is column k's i-th result
+    let outs = (0..rows.len())
+        .flat_map(|i| (0..ncols).map(move |k| Expr::Place(Place::Index(format!("c{k}"), i))))
+        .collect();
+    let fin = Body {
+        lets: Vec::new(),
+        outs,
+        used_args: spec.args.iter().map(|(n, _)| *n).collect(),
+        ops: OpCount::default(),
+        prelude: TokenStream::new(),
+        prelude_c: String::new(),
+    };
+    Some(Parts {
+        parts,
+        fin,
+        columns: true,
+    })
+}
+
+/// Emits a matrix-valued function as one helper per column plus a helper
+/// for what the columns share, behind the public function that calls them.
+///
+/// The shared helper computes the frontier of the nodes reached by two or
+/// more columns (those a column-private node or a column output uses) and
+/// returns them as an array `w`; each column helper reads them from `w`
+/// instead of recomputing them. The arithmetic is the same as the single
+/// function's up to the cross-column CSE that the split gives up (counted in
+/// the reported operations), and rustc compiles each helper as its own
+/// function — in parallel codegen units and without the superlinear cost of
+/// one huge function.
+pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
+    let Some(parts) = split_parts(ctx, inputs, &spec) else {
+        return emit_fn(ctx, inputs, spec);
+    };
+    let Shape::Matrix(rows) = &spec.shape else {
+        unreachable!("split_parts splits matrices only")
+    };
+    let (shared, cols) = parts.parts.split_first().expect("the shared part");
+    let nw = Literal::usize_unsuffixed(shared.body.outs.len());
+    let shared_name = format_ident!("{}", shared.name);
+    let mut ops = shared.body.ops;
     let mut items = TokenStream::new();
     {
-        let args = arg_list(&spec.args, &shared.used_args);
-        let (lets, outs) = (shared.rust_lets(spec.libm), shared.rust_outs(spec.libm));
+        let args = arg_list(&spec.args, &shared.body.used_args);
+        let (lets, outs) = (
+            shared.body.rust_lets(spec.libm),
+            shared.body.rust_outs(spec.libm),
+        );
         items.extend(quote! {
             #[inline(never)]
             fn #shared_name(#(#args),*) -> [f64; #nw] {
@@ -787,8 +900,8 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         .collect();
     let mut calls = TokenStream::new();
     let mut col_vars = Vec::new();
-    for (k, col) in cols.iter().enumerate() {
-        let b = emit_body(ctx, Some(inputs), spec.name, col, &pre, spec.libm);
+    for part in cols {
+        let b = &part.body;
         ops += b.ops;
         let mut args = arg_list(&spec.args, &b.used_args);
         let w_name = if b.used_args.contains(&"w") {
@@ -797,7 +910,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
             format_ident!("_w")
         };
         args.push(quote!(#w_name: &[f64; #nw]));
-        let name = format_ident!("{}_col{}", spec.name, k);
+        let name = format_ident!("{}", part.name);
         let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
         items.extend(quote! {
             #[inline(never)]
@@ -806,7 +919,7 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
                 [#(#outs),*]
             }
         });
-        let var = format_ident!("c{}", k);
+        let var = format_ident!("{}", part.var);
         calls.extend(quote!(let #var = #name(#(#arg_names,)* &w);));
         col_vars.push(var);
     }

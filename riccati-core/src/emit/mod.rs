@@ -3,6 +3,7 @@
 //! renderings, macro expansion tokens and the checked-in file text;
 //! [`codegen`] turns DAG outputs into function bodies.
 
+pub mod c;
 pub mod codegen;
 pub mod functions;
 pub mod ir;
