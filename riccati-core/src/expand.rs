@@ -54,20 +54,34 @@ impl<'a> Expander<'a> {
             .iter()
             .position(|&(id, e)| e >= 2 && matches!(self.ctx.node(id), Node::Func(Func::Cos, _)));
         if let Some(k) = cos_sq {
+            // cos^(2h + r) u = cos^r u (1 − sin² u)^h = Σⱼ C(h, j) (−1)ʲ sin^(2j) u cos^r u,
+            // inserted term by term (splitting off one cos² at a time made
+            // 2^h insertions: cos(q)^64 ran for minutes)
             let (cid, e) = m[k];
             let Node::Func(_, u) = *self.ctx.node(cid) else {
                 unreachable!()
             };
             let sin = self.ctx.func(Func::Sin, u);
+            let (h, r) = (e / 2, e % 2);
             let mut rest = m.clone();
-            if e == 2 {
+            if r == 0 {
                 rest.remove(k);
             } else {
-                rest[k].1 = e - 2;
+                rest[k].1 = r;
             }
-            let with_sin = mono_mul(&rest, &vec![(sin, 2)]);
-            self.insert(p, rest, w)?;
-            return self.insert(p, with_sin, w.checked_neg()?);
+            let mut binom: i128 = 1;
+            for j in 0..=h {
+                let c = Rational::new(if j % 2 == 0 { binom } else { -binom }, 1)?;
+                let term = if j == 0 {
+                    rest.clone()
+                } else {
+                    mono_mul(&rest, &vec![(sin, 2 * j)])
+                };
+                self.insert(p, term, w.checked_mul(c)?)?;
+                // C(h, j + 1) = C(h, j) (h − j) / (j + 1), exact
+                binom = binom.checked_mul(i128::from(h - j))? / i128::from(j + 1);
+            }
+            return Some(());
         }
         let entry = p.entry(m).or_insert(Rational::ZERO);
         *entry = entry.checked_add(w)?;
@@ -330,6 +344,39 @@ mod tests {
         let one = ctx.int(1);
         let want = ctx.sub(one, two_s2);
         assert_eq!(e, want);
+    }
+
+    /// cos^k q by the binomial (1 − sin²)^(k/2): k/2 + 1 terms, the same
+    /// value, and no blow-up for the largest power the language allows.
+    #[test]
+    fn high_powers_of_cos_expand_by_the_binomial() {
+        for k in [2, 3, 7, 20, 64] {
+            let mut ctx = Ctx::new();
+            let q = ctx.named("q");
+            let c = ctx.func(Func::Cos, q);
+            let e = ctx.pow(c, k);
+            let x = expand_trig(&mut ctx, e, 1000).expect("within the budget");
+            if let Node::Add(_, ts) = ctx.node(x) {
+                assert!(
+                    ts.len() <= (k / 2 + 1) as usize,
+                    "cos^{k}: {} terms",
+                    ts.len()
+                );
+            }
+            let ev = crate::expr::Evaluator::new(&ctx, &[e, x]);
+            for v in [0.0, 0.3, 1.1, -2.0] {
+                let mut env = vec![0.0; ctx.symbol_count()];
+                env[ctx.as_sym(q).unwrap().index()] = v;
+                let out = ev.eval(&env);
+                // the expansion's terms reach Σ C(k/2, j) = 2^(k/2): rounding
+                // is relative to that, not to the (small) value
+                let scale = 2f64.powi(k / 2);
+                assert!(
+                    (out[0] - out[1]).abs() <= 1e-14 * scale,
+                    "cos^{k} at {v}: {out:?}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -303,3 +303,17 @@ proptest! {
         }
     }
 }
+
+/// A group right after a term, nested 60 000 deep, in `--ref`: one line and
+/// exit 2 (printing the group in the message overflowed the stack).
+#[test]
+fn a_deep_group_after_a_term_in_the_reference_is_an_error() {
+    let deep = format!("1 {}t{}", "(".repeat(60_000), ")".repeat(60_000));
+    let reference = format!("{deep}; 0; 0; 0");
+    let (code, stderr) = run(&[
+        "--model", "planar2", "--rate", "100", "--t-end", "0.01", "--ref", &reference,
+    ]);
+    assert_eq!(code, Some(2), "{stderr:.300}");
+    assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr:.300}");
+    assert!(stderr.len() < 300, "{} bytes", stderr.len());
+}

@@ -161,10 +161,33 @@ pub(crate) fn line_col_after(prefix: &[u8]) -> (usize, usize) {
     (line, col)
 }
 
+/// Largest input file read (an arm file or a URDF is kilobytes to a few
+/// megabytes; `/dev/zero` would otherwise be read until memory runs out).
+pub const MAX_INPUT_BYTES: u64 = 64 << 20;
+
+/// The bytes of an input file, or bad input: it cannot be read (missing, a
+/// directory) or it is larger than [`MAX_INPUT_BYTES`].
+pub fn read_bounded(path: &Path, label: &str) -> Result<Vec<u8>, TaskError> {
+    use std::io::Read as _;
+    let f = fs::File::open(path)
+        .map_err(|e| TaskError::BadInput(format!("{label}: cannot read: {e}")))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| TaskError::BadInput(format!("{label}: cannot read: {e}")))?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(TaskError::BadInput(format!(
+            "{label}: larger than {} MiB; an input file of this tool is far smaller",
+            MAX_INPUT_BYTES >> 20
+        )));
+    }
+    Ok(bytes)
+}
+
 /// A model file as text: a file that is not UTF-8 is bad input, located at
 /// its first invalid byte.
 pub fn read_text(path: &Path, label: &str) -> Result<String, TaskError> {
-    let bytes = fs::read(path).map_err(|e| TaskError::Other(format!("{}: {e}", path.display())))?;
+    let bytes = read_bounded(path, label)?;
     String::from_utf8(bytes).map_err(|e| {
         let (line, col) = line_col_after(&e.as_bytes()[..e.utf8_error().valid_up_to()]);
         TaskError::BadInput(format!(

@@ -639,8 +639,10 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
                 "quat_xyzw" => 4,
                 _ => 1,
             };
-            let (l, c) = pos(at);
+            // the position only for an error: computing it for every tag
+            // made a file of many links quadratic
             if words.len() != want {
+                let (l, c) = pos(at);
                 return Some((
                     l,
                     c,
@@ -651,6 +653,7 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
                 ));
             }
             if let Some(w) = words.iter().find(|w| w.parse::<f64>().is_err()) {
+                let (l, c) = pos(at);
                 return Some((
                     l,
                     c,
@@ -773,6 +776,9 @@ fn nth_tag(text: &str, tag: &str, k: usize, pred: impl Fn(&str) -> bool) -> (usi
     (1, 1)
 }
 
+/// Most links a URDF may have.
+const MAX_LINKS: usize = 2000;
+
 /// Names, uniqueness, numbers and the tree structure of a parsed URDF, each
 /// refused at its element's line: unsafe or repeated names, non-finite
 /// numbers, a joint whose parent is its child, a link that is the child of
@@ -781,6 +787,17 @@ fn check_structure(robot: &urdf_rs::Robot, file: &str, text: &str) -> Result<(),
     let at = |lc: (usize, usize), msg: String| bad_at(file, lc, msg);
     let joint_tag = |k: usize| joint_tag(text, k);
     let link_tag = |k: usize| nth_tag(text, "<link", k, |_| true);
+    // the walks over the tree are not linear in its size; a robot
+    // description has a few hundred links at most
+    if robot.links.len() > MAX_LINKS {
+        return Err(at(
+            link_tag(MAX_LINKS),
+            format!(
+                "the URDF has {} links; at most {MAX_LINKS} are read (a robot's description has a few hundred)",
+                robot.links.len()
+            ),
+        ));
+    }
     if !safe_name(&robot.name) {
         return Err(at(
             nth_tag(text, "<robot", 0, |_| true),
@@ -1226,8 +1243,7 @@ pub fn import_with(
 /// The URDF's text, checked as text (UTF-8, XML structure, required
 /// attributes) before urdf-rs parses it, and the parsed robot.
 fn read_urdf(urdf_path: &Path, file: &str) -> Result<(String, urdf_rs::Robot), TaskError> {
-    let bytes = std::fs::read(urdf_path)
-        .map_err(|e| TaskError::BadInput(format!("{file}: cannot read: {e}")))?;
+    let bytes = crate::read_bounded(urdf_path, file)?;
     let text = match String::from_utf8(bytes) {
         Ok(t) => t,
         Err(e) => {
@@ -1935,6 +1951,17 @@ fn with_bandwidth_r(
     // passed (a body with no inertia about its joint's axis makes M
     // singular): report that at the URDF, naming the joint where it shows.
     let r = bandwidth_r(&out).map_err(|e| {
+        let e = match e {
+            BandwidthError::Joint(k, why) => {
+                let j = &chain.moving[k].name;
+                return bad_at(
+                    file,
+                    locate(text, &format!("name=\"{j}\"")),
+                    format!("joint `{j}`: {why}"),
+                );
+            }
+            BandwidthError::Model(e) => e,
+        };
         let msg = e.to_string();
         let why = msg
             .split_once(": ")
@@ -1972,13 +1999,22 @@ fn with_bandwidth_r(
 /// Target closed-loop bandwidth of the default weights, rad/s.
 const BANDWIDTH: f64 = 20.0;
 
+/// Why the default R cannot be computed.
+enum BandwidthError {
+    /// The imported arm does not build.
+    Model(TaskError),
+    /// Joint k (0-based) of the chain: its rᵢ is not a positive normal
+    /// number (the joint's inertia or damping is beyond any robot's range).
+    Joint(usize, String),
+}
+
 /// rᵢ = 100 / (ω⁴ Mᵢᵢ(0)²) at the parameter defaults, to two significant digits.
-fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
+fn bandwidth_r(text: &str) -> Result<Vec<f64>, BandwidthError> {
     let mut models = riccati_core::models_from_file(text).map_err(|e| {
-        TaskError::Other(format!(
+        BandwidthError::Model(TaskError::Other(format!(
             "the imported arm does not build: {}",
             e.render("import")
-        ))
+        )))
     })?;
     let m = models.remove(0);
     let n = m.dof();
@@ -1992,7 +2028,7 @@ fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
     let mut env = vec![0.0; 2 * n];
     env.extend(m.params.iter().map(|(_, v)| *v));
     let v = ev.eval(&env);
-    Ok((0..n)
+    (0..n)
         .map(|i| {
             let mii = v[i] + v[n + i];
             let (f, w) = (v[3 * n + 2 * i], v[3 * n + 2 * i + 1]);
@@ -2002,9 +2038,17 @@ fn bandwidth_r(text: &str) -> Result<Vec<f64>, TaskError> {
             // joint, ω d for a heavily damped one
             let kp = BANDWIDTH * BANDWIDTH * mii + BANDWIDTH * d;
             let r = 100.0 / (kp * kp);
-            format!("{r:.1e}").parse().unwrap_or(r)
+            if !(r.is_normal() && r > 0.0) {
+                return Err(BandwidthError::Joint(
+                    i,
+                    format!(
+                        "the inertia it moves (Mᵢᵢ(0) = {mii:e}) and its damping ({d:e}) are beyond the range a default weight can be computed for (r = 100/({BANDWIDTH}² Mᵢᵢ + {BANDWIDTH} d)² = {r:e}); check the <inertial> values"
+                    ),
+                ));
+            }
+            Ok(format!("{r:.1e}").parse().unwrap_or(r))
         })
-        .collect())
+        .collect()
 }
 
 /// `v` with the rounding noise of the importer's arithmetic removed: the
@@ -2202,8 +2246,8 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
     // The file must generate: a failure here is the importer's bug, not the user's.
     riccati_core::generate_from_file(&imp.text).map_err(|e| {
         TaskError::Other(format!(
-            "the imported arm does not generate: {}",
-            e.render(&out.display().to_string())
+            "the imported arm does not generate (nothing was written; please report this URDF): {}",
+            e.render("the imported arm")
         ))
     })?;
     write_atomic(&out, &imp.text)

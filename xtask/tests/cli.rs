@@ -203,7 +203,8 @@ fn usage_errors_are_reported() {
         .args(["generate", "--model", "/nonexistent.rs", "--out", "/tmp/x"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
+    // a file that cannot be read is the user's mistake, as for import-urdf
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.rs"));
 }
 
@@ -311,6 +312,13 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
             "this comment is never closed by `-->`",
         ),
         ("open_cdata.urdf", 12, "this CDATA section is never closed"),
+        // its default R underflowed to 0 and the import failed as an
+        // internal error pointing into the arm file it never wrote
+        (
+            "huge_inertia.urdf",
+            4,
+            "joint `j1`: the inertia it moves (Mᵢᵢ(0) = 1e160)",
+        ),
     ];
     for (file, line, msg) in cases {
         let out_dir = scratch(file);
@@ -1108,10 +1116,17 @@ fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
         .arg(&out)
         .output()
         .unwrap();
-    assert!(res.status.success(), "{}", String::from_utf8_lossy(&res.stderr));
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
     let h = std::fs::read_to_string(out.join("planar2.h")).unwrap();
     let c = std::fs::read_to_string(out.join("planar2.c")).unwrap();
-    assert!(h.contains("void planar2_riccati_rhs(const planar2_params *p"), "{h}");
+    assert!(
+        h.contains("void planar2_riccati_rhs(const planar2_params *p"),
+        "{h}"
+    );
     assert!(c.contains("#include \"planar2.h\""));
     // a joint named like a C keyword: refused for C, nothing written
     let text = std::fs::read_to_string(root.join("arm-models/src/planar2.rs"))
@@ -1130,6 +1145,83 @@ fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("`int` of `planar2` is a C keyword"), "{stderr}");
+    assert!(
+        stderr.contains("`int` of `planar2` is a C keyword"),
+        "{stderr}"
+    );
     assert!(!dir.join("out").exists());
+}
+
+/// Sizes that were slow: a URDF of 1200 links fixed to a one-joint chain
+/// imports (its attribute scan was quadratic: 18 s for 800 links), and one
+/// beyond the link limit is refused at the first link past it.
+#[test]
+fn many_links_import_or_are_refused_at_the_limit() {
+    let urdf = |n: usize| {
+        let links: String = (0..n)
+            .map(|i| format!("<link name=\"l{i}\"><inertial><mass value=\"1\"/><inertia ixx=\"0.01\" ixy=\"0\" ixz=\"0\" iyy=\"0.01\" iyz=\"0\" izz=\"0.01\"/></inertial></link>\n"))
+            .collect();
+        let joints: String = (1..n)
+            .map(|i| format!("<joint name=\"f{i}\" type=\"fixed\"><parent link=\"l{}\"/><child link=\"l{i}\"/><origin xyz=\"0 0 0.1\" rpy=\"0 0 0\"/></joint>\n", i - 1))
+            .collect();
+        format!("<?xml version=\"1.0\"?>\n<robot name=\"big\">\n<link name=\"base\"/>\n<joint name=\"j1\" type=\"revolute\"><parent link=\"base\"/><child link=\"l0\"/><axis xyz=\"0 0 1\"/><limit lower=\"-1\" upper=\"1\" effort=\"1\" velocity=\"1\"/></joint>\n{links}{joints}</robot>\n")
+    };
+    let dir = scratch("many-links");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (n, ok) in [(1200, true), (2500, false)] {
+        let path = dir.join(format!("l{n}.urdf"));
+        std::fs::write(&path, urdf(n)).unwrap();
+        let out = dir.join(format!("l{n}.rs"));
+        let res = xtask()
+            .arg("import-urdf")
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&res.stderr);
+        if ok {
+            assert!(res.status.success(), "{n}: {stderr}");
+        } else {
+            assert_eq!(res.status.code(), Some(2), "{n}: {stderr}");
+            // link 2000 (0-based: `base` on line 3, then l0 on line 5, …)
+            assert!(
+                stderr.starts_with(&format!("{}:2004:1:", path.display())),
+                "{stderr}"
+            );
+            assert!(stderr.contains("at most 2000 are read"), "{stderr}");
+            assert!(!out.exists());
+        }
+    }
+}
+
+/// A group written right after a term, nested 50 000 deep, in a hand file
+/// and in simulate's reference: a located error, not a stack overflow
+/// (printing the group in the message recursed as deep as it nests).
+#[test]
+fn a_deep_group_after_a_term_is_an_error_not_a_crash() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let dir = scratch("juxtaposed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let hand = dir.join("deep.hand");
+    let deep = format!("1 {}1{}", "(".repeat(50_000), ")".repeat(50_000));
+    std::fs::write(&hand, format!("model: cylindrical\nM = {deep}\n")).unwrap();
+    let res = xtask()
+        .args(["compare", "--model"])
+        .arg(root.join("arm-models/src/cylindrical.rs"))
+        .arg("--hand")
+        .arg(&hand)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr:.300}");
+    assert!(
+        stderr.starts_with(&format!("{}:2:7:", hand.display())),
+        "{stderr:.300}"
+    );
+    assert!(
+        stderr.len() < 400,
+        "the message echoes the input: {} bytes",
+        stderr.len()
+    );
 }

@@ -349,6 +349,40 @@ fn deep_and_long_inputs_are_errors_or_work() {
         &format!("gravity: {}0{}", "[".repeat(50_000), "]".repeat(50_000)),
     );
     expect_bad(&lists, "lists", "7", "delimiters nested deeper than 256");
+    // cos(q)^64 (the largest power the language takes) generates: its
+    // expansion took 2^32 steps before the binomial form
+    let dir = scratch("cos64");
+    let input = dir.join("model.rs");
+    std::fs::write(
+        &input,
+        base.replace("gravity: [0, 0]", "gravity: [cos(q1)^64, sin(q2)^63]"),
+    )
+    .unwrap();
+    assert_eq!(
+        generate_source(&input, "model.rs", &dir.join("out"))
+            .unwrap()
+            .len(),
+        1
+    );
+    // a sum of 5000 parameters is a valid model
+    let params: Vec<String> = (0..5000).map(|i| format!("p{i}: 1.0")).collect();
+    let sum: Vec<String> = (0..5000).map(|i| format!("p{i}")).collect();
+    let many = base
+        .replace(
+            "params: { m1: 1.0, l1: 1.0 }",
+            &format!("params: {{ m1: 1.0, l1: 1.0, {} }}", params.join(", ")),
+        )
+        .replace(
+            "[[m1*l1^2 + 1, 0], [0, 1]]",
+            &format!("[[{} + 1, 0], [0, 1]]", sum.join(" + ")),
+        );
+    std::fs::write(&input, many).unwrap();
+    assert_eq!(
+        generate_source(&input, "model.rs", &dir.join("out"))
+            .unwrap()
+            .len(),
+        1
+    );
     // a flat sum of 100 000 terms is a valid model: it generates
     let flat = format!("3 + {}", vec!["q1^2"; 100_000].join("+"));
     let dir = scratch("flat");

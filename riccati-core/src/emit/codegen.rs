@@ -110,6 +110,31 @@ struct Emitter<'a> {
 /// source flat (prettyplease indents every nested call) at no cost.
 const FMA_NESTING: usize = 3;
 
+/// Operands of one `+ -` or `* /` chain at most; a longer chain continues
+/// in a `let` (the same `tK_f` names): the parsers and printers of the text
+/// recurse once per operand (a sum of 20 000 parameters overflowed the
+/// generator's stack in prettyplease).
+const MAX_CHAIN: usize = 128;
+
+impl Emitter<'_> {
+    /// `acc` bound to a fresh `let tK_f` when it has grown to [`MAX_CHAIN`]
+    /// operands (`len`, reset), else `acc` itself.
+    fn spill(&mut self, acc: Expr, len: &mut usize) -> Expr {
+        *len += 1;
+        if *len < MAX_CHAIN {
+            return acc;
+        }
+        *len = 0;
+        let name = format!("t{}_f", self.chains);
+        self.chains += 1;
+        self.stmts.push(Let {
+            name: name.clone(),
+            value: acc,
+        });
+        Expr::Place(Place::Local(name))
+    }
+}
+
 /// The helper every std module defines: `a·b + c` in one rounding where the
 /// target has fused multiply-add, else exactly `a * b + c`, the expression
 /// the plain emitter writes (so a build without FMA computes the same bits).
@@ -263,6 +288,7 @@ impl Emitter<'_> {
             return self.fused_sum(&parts);
         }
         let mut out: Option<Expr> = None;
+        let mut len = 0;
         for (neg, body) in parts.iter().cloned() {
             out = Some(match out {
                 None if neg => {
@@ -272,6 +298,7 @@ impl Emitter<'_> {
                 None => body,
                 Some(acc) => {
                     self.ops.add += 1;
+                    let acc = self.spill(acc, &mut len);
                     acc.plus(neg, body)
                 }
             });
@@ -294,6 +321,7 @@ impl Emitter<'_> {
     /// `l * r + acc`, bit for bit the plain sum; the operation count is the
     /// plain sum's.
     fn fused_sum(&mut self, parts: &[(bool, Expr)]) -> (Expr, Prec) {
+        let mut len = 0;
         let (neg0, b0) = &parts[0];
         let mut rest = &parts[1..];
         let mut depth = 0;
@@ -335,10 +363,11 @@ impl Emitter<'_> {
                     let l = if *neg { Expr::Neg(Box::new(l)) } else { l };
                     acc = Expr::Fma(Box::new(l), Box::new(r), Box::new(acc));
                     depth += 1;
+                    len = 0;
                     prec = Prec::Atom;
                 }
                 None => {
-                    acc = acc.plus(*neg, b.clone());
+                    acc = self.spill(acc, &mut len).plus(*neg, b.clone());
                     prec = Prec::Sum;
                 }
             }
@@ -380,6 +409,7 @@ impl Emitter<'_> {
             let single = parts.len() == 1;
             let mut out: Option<Expr> = None;
             let mut prec = Prec::Prod;
+            let mut len = 0;
             for (e, p) in parts {
                 if single {
                     prec = p;
@@ -389,6 +419,7 @@ impl Emitter<'_> {
                     None => e,
                     Some(acc) => {
                         this.ops.mul += 1;
+                        let acc = this.spill(acc, &mut len);
                         chain(acc, false, e)
                     }
                 });

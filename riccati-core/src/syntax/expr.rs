@@ -193,6 +193,27 @@ pub fn tokens_text(tokens: &[TokenTree]) -> String {
         .join(" ")
 }
 
+/// A token as an error message shows it: a group by its delimiters with an
+/// ellipsis (printing its contents would recurse as deep as the input nests
+/// and could run to megabytes), anything else as written, cut at 40
+/// characters.
+pub fn token_summary(t: &TokenTree) -> String {
+    let text = match t {
+        TokenTree::Group(g) => match g.delimiter() {
+            proc_macro2::Delimiter::Parenthesis => "(…)".to_string(),
+            proc_macro2::Delimiter::Bracket => "[…]".to_string(),
+            proc_macro2::Delimiter::Brace => "{…}".to_string(),
+            proc_macro2::Delimiter::None => "…".to_string(),
+        },
+        t => t.to_string(),
+    };
+    if text.chars().count() > 40 {
+        format!("{}…", text.chars().take(40).collect::<String>())
+    } else {
+        text
+    }
+}
+
 /// Parses one expression from a token slice; `end` locates errors about a
 /// missing expression.
 pub fn parse_expr(tokens: &[TokenTree], end: Span) -> Result<Expr, Error> {
@@ -213,7 +234,10 @@ fn parse_expr_at(tokens: &[TokenTree], end: Span, depth: usize) -> Result<Expr, 
     if let Some(t) = p.peek() {
         return Err(Error::new(
             t.span(),
-            format!("expected an operator (`+ - * / ^`) before `{t}`"),
+            format!(
+                "expected an operator (`+ - * / ^`) before `{}`",
+                token_summary(t)
+            ),
         ));
     }
     Ok(e)

@@ -63,8 +63,9 @@ pub fn ident_problem(name: &str) -> Option<String> {
 /// parser, not here).
 pub fn check_idents(input: &TokenStream) -> Result<(), Errors> {
     let mut errs = Errors::default();
-    // (skeleton, name) of every identifier so far
-    let mut seen: Vec<(String, String)> = Vec::new();
+    // the names seen so far, by skeleton (a map: a file of thousands of
+    // names stays linear)
+    let mut seen: std::collections::HashMap<String, Vec<String>> = std::collections::HashMap::new();
     let mut stack: Vec<proc_macro2::token_stream::IntoIter> = vec![input.clone().into_iter()];
     while let Some(top) = stack.last_mut() {
         let Some(tt) = top.next() else {
@@ -81,20 +82,19 @@ pub fn check_idents(input: &TokenStream) -> Result<(), Errors> {
                     continue;
                 }
                 let skel: String = unicode_security::skeleton(&name).collect();
-                match seen.iter().find(|(s, n)| *s == skel && *n != name) {
-                    Some((_, other)) if !(other.is_ascii() && name.is_ascii()) => {
-                        errs.push(Error::new(
-                            id.span(),
-                            format!(
-                                "`{name}` looks like `{other}`, another name of this arm ({} vs {}; rustc's `confusable_idents`); rename one",
-                                name.escape_unicode(),
-                                other.escape_unicode()
-                            ),
-                        ));
-                    }
-                    _ => {
-                        if !seen.iter().any(|(_, n)| *n == name) {
-                            seen.push((skel, name));
+                let names = seen.entry(skel).or_default();
+                match names.iter().find(|n| **n != name && !(n.is_ascii() && name.is_ascii())) {
+                    Some(other) => errs.push(Error::new(
+                        id.span(),
+                        format!(
+                            "`{name}` looks like `{other}`, another name of this arm ({} vs {}; rustc's `confusable_idents`); rename one",
+                            name.escape_unicode(),
+                            other.escape_unicode()
+                        ),
+                    )),
+                    None => {
+                        if !names.contains(&name) {
+                            names.push(name);
                         }
                     }
                 }
