@@ -54,6 +54,28 @@ pub struct ArmInfo {
     pub jacobians: bool,
 }
 
+/// The n² row-major entries of the symmetric n × n matrix whose row-major
+/// upper triangle is `packed` (the layout of every module's `s`).
+pub fn unpack_symmetric(packed: &[f64], n: usize) -> Vec<f64> {
+    let mut s = vec![0.0; n * n];
+    let mut k = 0;
+    for i in 0..n {
+        for j in i..n {
+            s[i * n + j] = packed[k];
+            s[j * n + i] = packed[k];
+            k += 1;
+        }
+    }
+    s
+}
+
+/// The row-major upper triangle of the n × n matrix `dense` (row-major).
+pub fn pack_symmetric(dense: &[f64], n: usize) -> Vec<f64> {
+    (0..n)
+        .flat_map(|i| (i..n).map(move |j| dense[i * n + j]))
+        .collect()
+}
+
 /// A weight field of `Params` (diagonal `[f64; N]` or full `[[f64; N]; N]`) as a dense row-major matrix.
 pub trait DenseWeight {
     /// Row-major N×N entries.

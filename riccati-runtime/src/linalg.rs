@@ -419,8 +419,8 @@ pub(crate) fn sqrt(x: f64) -> f64 {
 }
 
 /// Position of S_ij (i ≤ j) in the row-major packed upper triangle of an
-/// n × n matrix.
-pub const fn packed_index(n: usize, i: usize, j: usize) -> usize {
+/// n × n matrix (arguments in the order of `riccati_core::system::packed_index`).
+pub const fn packed_index(i: usize, j: usize, n: usize) -> usize {
     let (i, j) = if i <= j { (i, j) } else { (j, i) };
     i * n + j - i * (i + 1) / 2
 }
@@ -494,8 +494,8 @@ pub(crate) fn lyapunov<const K: usize, const P: usize>(
         count(2 * K);
         for k in 0..K {
             // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
-            row[packed_index(K, k, j)] += l[k][i];
-            row[packed_index(K, i, k)] += l[k][j];
+            row[packed_index(k, j, K)] += l[k][i];
+            row[packed_index(i, k, K)] += l[k][j];
         }
     })
 }
@@ -569,7 +569,7 @@ pub(crate) fn stein<const K: usize, const P: usize>(
     w: &Mat<K, K>,
 ) -> Option<Mat<K, K>> {
     packed_solve::<K, P>(w, 1.0, |i, j, row| {
-        row[packed_index(K, i, j)] += 1.0;
+        row[packed_index(i, j, K)] += 1.0;
         count(3 * K * K);
         // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
         for k in 0..K {
@@ -583,7 +583,7 @@ pub(crate) fn stein<const K: usize, const P: usize>(
                 } else {
                     lki * l[m][j] + l[m][i] * lkj
                 };
-                row[packed_index(K, k, m)] -= c;
+                row[packed_index(k, m, K)] -= c;
             }
         }
     })
@@ -598,8 +598,8 @@ mod tests {
         let mut k = 0;
         for i in 0..5 {
             for j in i..5 {
-                assert_eq!(packed_index(5, i, j), k);
-                assert_eq!(packed_index(5, j, i), k);
+                assert_eq!(packed_index(i, j, 5), k);
+                assert_eq!(packed_index(j, i, 5), k);
                 k += 1;
             }
         }

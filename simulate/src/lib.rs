@@ -115,26 +115,16 @@ impl Plant {
     }
 }
 
-/// S from its packed upper triangle.
+/// S from its packed upper triangle (the layout of `generated::arm`).
 pub fn unpack(packed: &[f64], n: usize) -> DMatrix<f64> {
-    let mut s = DMatrix::zeros(n, n);
-    let mut k = 0;
-    for i in 0..n {
-        for j in i..n {
-            s[(i, j)] = packed[k];
-            s[(j, i)] = packed[k];
-            k += 1;
-        }
-    }
-    s
+    DMatrix::from_row_slice(n, n, &generated::arm::unpack_symmetric(packed, n))
 }
 
 /// The packed upper triangle of a matrix.
 pub fn pack(s: &DMatrix<f64>) -> Vec<f64> {
     let n = s.nrows();
-    (0..n)
-        .flat_map(|i| (i..n).map(move |j| s[(i, j)]))
-        .collect()
+    // nalgebra stores column-major; the layout is of the row-major entries
+    generated::arm::pack_symmetric(s.transpose().as_slice(), n)
 }
 
 /// A reference trajectory x_d(t).

@@ -175,26 +175,15 @@ impl Reference<'_> {
     }
 }
 
-/// S from its packed row-major upper triangle.
+/// S from its packed row-major upper triangle (the layout of `generated::arm`).
 pub fn unpack(packed: &[f64], n: usize) -> DMatrix<f64> {
-    let mut s = DMatrix::zeros(n, n);
-    let mut k = 0;
-    for i in 0..n {
-        for j in i..n {
-            s[(i, j)] = packed[k];
-            s[(j, i)] = packed[k];
-            k += 1;
-        }
-    }
-    s
+    DMatrix::from_row_slice(n, n, &generated::arm::unpack_symmetric(packed, n))
 }
 
 /// The packed row-major upper triangle of a matrix.
 pub fn pack(s: &DMatrix<f64>) -> Vec<f64> {
-    let n = s.nrows();
-    (0..n)
-        .flat_map(|i| (i..n).map(move |j| s[(i, j)]))
-        .collect()
+    // nalgebra stores column-major; the layout is of the row-major entries
+    generated::arm::pack_symmetric(s.transpose().as_slice(), s.nrows())
 }
 
 /// Normwise relative error ‖a − b‖∞ / ‖b‖∞ (b is the reference).
@@ -260,4 +249,23 @@ pub fn central_difference(f: impl Fn(&[f64]) -> Vec<f64>, x: &[f64], j: usize, h
         .zip(f(&xm))
         .map(|(a, b)| (a - b) / (2.0 * step))
         .collect()
+}
+
+#[cfg(test)]
+mod packing_tests {
+    /// The one packing (`generated::arm`) is riccati-core's `packed_index`,
+    /// and `pack` undoes `unpack`.
+    #[test]
+    fn one_packing_everywhere() {
+        let n = 5;
+        let packed: Vec<f64> = (0..n * (n + 1) / 2).map(|k| k as f64 + 0.5).collect();
+        let dense = generated::arm::unpack_symmetric(&packed, n);
+        for i in 0..n {
+            for j in 0..n {
+                let k = riccati_core::system::packed_index(i, j, n);
+                assert_eq!(dense[i * n + j], packed[k]);
+            }
+        }
+        assert_eq!(super::pack(&super::unpack(&packed, n)), packed);
+    }
 }
