@@ -152,99 +152,113 @@ pub fn render(model: &Model, sys: &System, source: &str) -> Result<(String, Stri
         .map(|b| (b, bindings(model, sys, b)))
         .collect();
     for def in FUNCTIONS.iter().filter(|d| model.jacobians || !d.jacobian) {
-        let spec = spec_for(def, model, sys);
-        let outputs = spec.shape.ids();
         let binding = Binding::of(def);
         let map = &maps
             .iter()
             .find(|(b, _)| *b == binding)
             .expect("every binding")
             .1;
-        // the same cut into parts as the Rust module's
-        let estimate = op_estimate(&model.ctx, &outputs);
-        let split =
-            def.jacobian && matches!(spec.shape, Shape::Matrix(_)) && estimate > model.split_above;
-        let parts = if split {
-            split_parts(&model.ctx, map, &spec)
-        } else if estimate > spec.segment_above {
-            Some(segment_parts(&model.ctx, map, &spec, &outputs))
-        } else {
-            None
-        };
-        let signature = signature(name, def, &size);
-        let _ = writeln!(h, "/**");
-        for d in &spec.doc {
-            let _ = writeln!(h, " *{}", d.replace("*/", "* /"));
-        }
-        let _ = writeln!(h, " */\n{signature};\n");
-        let args: Vec<&str> = std::iter::once("p")
-            .chain(def.args.iter().map(|a| a.name))
-            .collect();
-        let fin = match parts {
-            None => emit_body(
-                &model.ctx,
-                Some(map),
-                def.name,
-                &outputs,
-                &HashMap::new(),
-                false,
-            ),
-            Some(parts) => {
-                let mut calls = String::new();
-                for part in &parts.parts {
-                    c.push('\n');
-                    c.push_str(&helper(name, def, part, &size, &args));
-                    let mut call_args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
-                    call_args.extend(part.reads.iter().map(|(v, _)| v.clone()));
-                    call_args.push(part.var.clone());
-                    let _ = writeln!(
-                        calls,
-                        "    double {}[{}];\n    {name}_{}({});",
-                        part.var,
-                        part.body.outs.len(),
-                        part.name,
-                        call_args.join(", ")
-                    );
-                }
-                let mut fin = parts.fin;
-                fin.prelude_c = calls;
-                fin
-            }
-        };
-        let _ = writeln!(c, "\n{signature} {{");
-        c.push_str(&fin.prelude_c);
-        c.push_str(&void_unused(&args, &fin.used_args));
-        for l in &fin.lets {
-            let _ = writeln!(c, "    const double {} = {};", l.name, l.value.to_c());
-        }
-        let mut outs = fin.outs.iter();
-        let mut put = |target: &str, rows: &[Vec<crate::expr::Id>], matrix: bool| {
-            for (i, row) in rows.iter().enumerate() {
-                for j in 0..row.len() {
-                    let e = outs.next().expect("one expression per output").to_c();
-                    let _ = if matrix {
-                        writeln!(c, "    {target}[{i}][{j}] = {e};")
-                    } else {
-                        writeln!(c, "    {target}[{i}] = {e};")
-                    };
-                }
-            }
-        };
-        match &spec.shape {
-            Shape::Vector(v) => {
-                let rows: Vec<Vec<_>> = v.iter().map(|&id| vec![id]).collect();
-                put("out", &rows, false);
-            }
-            Shape::Matrix(m) => put("out", m, true),
-            Shape::Pair(a, b) => {
-                put(&out_name(&def.outputs[0]), a, true);
-                put(&out_name(&def.outputs[1]), b, true);
-            }
-        }
-        let _ = writeln!(c, "}}");
+        function(model, sys, def, map, &size, (&mut h, &mut c));
     }
     let _ = writeln!(h, "#endif");
     Ok((h, c))
+}
+
+/// One function's prototype (into `h`, with its docs) and definition
+/// (into `c`, after the `static` parts it is emitted in, if any).
+fn function(
+    model: &Model,
+    sys: &System,
+    def: &FunctionDef,
+    map: &HashMap<crate::expr::Sym, super::codegen::Input>,
+    size: &dyn Fn(Dim) -> String,
+    (h, c): (&mut String, &mut String),
+) {
+    let name = &model.name;
+    let spec = spec_for(def, model, sys);
+    let outputs = spec.shape.ids();
+    // the same cut into parts as the Rust module's
+    let estimate = op_estimate(&model.ctx, &outputs);
+    let split =
+        def.jacobian && matches!(spec.shape, Shape::Matrix(_)) && estimate > model.split_above;
+    let parts = if split {
+        split_parts(&model.ctx, map, &spec)
+    } else if estimate > spec.segment_above {
+        Some(segment_parts(&model.ctx, map, &spec, &outputs))
+    } else {
+        None
+    };
+    let signature = signature(name, def, size);
+    let _ = writeln!(h, "/**");
+    for d in &spec.doc {
+        let _ = writeln!(h, " *{}", d.replace("*/", "* /"));
+    }
+    let _ = writeln!(h, " */\n{signature};\n");
+    let args: Vec<&str> = std::iter::once("p")
+        .chain(def.args.iter().map(|a| a.name))
+        .collect();
+    let fin = match parts {
+        None => emit_body(
+            &model.ctx,
+            Some(map),
+            def.name,
+            &outputs,
+            &HashMap::new(),
+            false,
+        ),
+        Some(parts) => {
+            let mut calls = String::new();
+            for part in &parts.parts {
+                c.push('\n');
+                c.push_str(&helper(name, def, part, size, &args));
+                let mut call_args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+                call_args.extend(part.reads.iter().map(|(v, _)| v.clone()));
+                call_args.push(part.var.clone());
+                let _ = writeln!(
+                    calls,
+                    "    double {}[{}];\n    {name}_{}({});",
+                    part.var,
+                    part.body.outs.len(),
+                    part.name,
+                    call_args.join(", ")
+                );
+            }
+            let mut fin = parts.fin;
+            fin.prelude_c = calls;
+            fin
+        }
+    };
+    let _ = writeln!(c, "\n{signature} {{");
+    c.push_str(&fin.prelude_c);
+    c.push_str(&void_unused(&args, &fin.used_args));
+    for l in &fin.lets {
+        let _ = writeln!(c, "    const double {} = {};", l.name, l.value.to_c());
+    }
+    let mut outs = fin.outs.iter();
+    let mut put = |target: &str, rows: &[Vec<crate::expr::Id>], matrix: bool| {
+        for (i, row) in rows.iter().enumerate() {
+            for j in 0..row.len() {
+                let e = outs.next().expect("one expression per output").to_c();
+                let _ = if matrix {
+                    writeln!(c, "    {target}[{i}][{j}] = {e};")
+                } else {
+                    writeln!(c, "    {target}[{i}] = {e};")
+                };
+            }
+        }
+    };
+    match &spec.shape {
+        Shape::Vector(v) => {
+            let rows: Vec<Vec<_>> = v.iter().map(|&id| vec![id]).collect();
+            put("out", &rows, false);
+        }
+        Shape::Matrix(m) => put("out", m, true),
+        Shape::Pair(a, b) => {
+            put(&out_name(&def.outputs[0]), a, true);
+            put(&out_name(&def.outputs[1]), b, true);
+        }
+    }
+    let _ = writeln!(c, "}}");
 }
 
 /// `(void)a;` for each argument the body does not read.

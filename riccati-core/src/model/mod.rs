@@ -574,9 +574,12 @@ fn lower_mass(
             Err(e) => errs.extend(e),
         }
         low.names.pi = None;
+        // the syntax refuses `mass` (and `coriolis`, `gravity`,
+        // `potential`) beside `kinematics`: M is the derivation's
+        return (mass, potential, bodies);
     }
     let Some(def_mass) = &def.mass else {
-        return (mass, potential, bodies);
+        return (mass, potential, None);
     };
     let rows = match matrix(&def_mass.value, n, "mass", &low.joint_unit()) {
         Ok(rows) => rows,

@@ -67,12 +67,10 @@ pub fn optimize(model: &mut Model) -> Result<Dynamics, Errors> {
     };
     let mut recursion = Recursion::default();
     if let Some(bodies) = &model.bodies {
+        // bodies come from a kinematics block, beside which the syntax
+        // refuses a written C: C is the Christoffel one, and the
+        // recursion's is an equal form of it
         let (rm, rc) = recursive::mass_and_coriolis(ctx, bodies, &model.dq);
-        let rc = if coriolis_derived {
-            rc
-        } else {
-            coriolis.clone()
-        };
         recursion = mix_mass_coriolis(ctx, &mut mass, &mut coriolis, (rm, rc));
     }
     let mut gravity = match (&model.gravity, model.potential) {
