@@ -95,9 +95,27 @@ fn main() {
             let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
         }
         let _ = writeln!(code, "    }}\n}}");
+        // our C rendering, when bench-prepare wrote it: compiled with the
+        // same flags as CasADi's C
+        let c_file = dir.join("c").join(format!("{name}.c"));
+        println!("cargo:rerun-if-changed={}", c_file.display());
+        let upper = name.to_uppercase();
+        if c_file.exists() {
+            build.file(&c_file);
+            build.include(dir.join("c"));
+            let _ = writeln!(
+                code,
+                "/// Our C rendering of `{name}`.\npub mod {name}_c {{\n    extern \"C\" {{\n        #[link_name = \"OURS_{upper}_DEFAULT_PARAMS\"]\n        static PARAMS: u8;\n        #[link_name = \"ours_{name}_riccati_rhs\"]\n        /// `{name}_riccati_rhs(p, x, s, out)`.\n        pub fn riccati_rhs(p: *const u8, x: *const f64, s: *const f64, out: *mut f64);\n    }}\n    /// The C module's default parameters.\n    pub fn params() -> Option<*const u8> {{\n        // SAFETY: only the address of the C static is taken.\n        Some(unsafe {{ core::ptr::addr_of!(PARAMS) }})\n    }}\n}}"
+            );
+        } else {
+            let _ = writeln!(
+                code,
+                "/// No C rendering of `{name}` was prepared.\npub mod {name}_c {{\n    /// None.\n    pub fn params() -> Option<*const u8> {{ None }}\n    /// Never called.\n    pub unsafe fn riccati_rhs(_: *const u8, _: *const f64, _: *const f64, _: *mut f64) {{}}\n}}"
+            );
+        }
         let _ = writeln!(
             code,
-            "crate::bench_model!({name}, {name}_casadi, {dof}, {jac});"
+            "crate::bench_model!({name}, {name}_casadi, {name}_c, {dof}, {jac});"
         );
     }
     let list: Vec<String> = names

@@ -64,6 +64,18 @@ impl Report {
 }
 
 impl Report {
+    /// One result line of our C rendering: `[our C, CasADi's C]` per round
+    /// (both compiled by the same `cc` with the same flags), and the largest
+    /// relative difference between our C's result and the Rust module's.
+    fn push_c(&mut self, model: &str, function: &str, rounds: &[Vec<f64>], diff: f64) {
+        let col = |k: usize| rounds.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let (ours, cas) = (median(col(0)), median(col(1)));
+        let ratio = median(rounds.iter().map(|r| r[0] / r[1]).collect());
+        self.lines.push(format!(
+            "{{\"model\": \"{model}\", \"c_function\": \"{function}\", \"ours_c_ns\": {ours:.3}, \"casadi_ns\": {cas:.3}, \"ours_c_over_casadi\": {ratio:.4}, \"c_vs_rust_rel_diff\": {diff:.2e}}}"
+        ));
+    }
+
     /// One result line against Pinocchio: `[ours, pinocchio]` per round,
     /// and the largest relative difference of the two results.
     fn push_pinocchio(&mut self, model: &str, function: &str, rounds: &[Vec<f64>], diff: f64) {
@@ -177,7 +189,7 @@ macro_rules! bench_model {
         $body
     };
     (@jac false, $body:block) => {};
-    ($m:ident, $c:ident, $dof:literal, $jac:tt) => {
+    ($m:ident, $c:ident, $cc:ident, $dof:literal, $jac:tt) => {
         impl $m::Params {
             fn diag_q(&self) -> SVector<f64, { $dof * 2 }> {
                 SVector::from_column_slice(&self.q_weight)
@@ -258,6 +270,34 @@ macro_rules! bench_model {
                 };
                 let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
                 report.push(name, "riccati_rhs", &rounds, true);
+                // our C rendering of riccati_rhs, against CasADi's C
+                if let Some(c_params) = $cc::params() {
+                    let mut c_out = vec![0.0; S * (S + 1) / 2];
+                    // SAFETY: the C function reads the parameter struct, STATE
+                    // and RICCATI doubles and writes RICCATI doubles.
+                    unsafe { $cc::riccati_rhs(c_params, x.as_ptr(), s.as_ptr(), c_out.as_mut_ptr()) };
+                    let rust = g::riccati_rhs(&p, &x, &s);
+                    let scale = rust.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+                    let diff = rust
+                        .iter()
+                        .zip(&c_out)
+                        .map(|(a, b)| (a - b).abs() / scale)
+                        .fold(0.0f64, f64::max);
+                    let mut ours_c = || {
+                        // SAFETY: as above.
+                        unsafe {
+                            $cc::riccati_rhs(
+                                c_params,
+                                black_box(&x).as_ptr(),
+                                black_box(&s).as_ptr(),
+                                c_out.as_mut_ptr(),
+                            )
+                        };
+                        black_box(&c_out);
+                    };
+                    let rounds = time_set(&mut [&mut ours_c, &mut cas]);
+                    report.push_c(name, "riccati_rhs", &rounds, diff);
+                }
                 // control
                 let mut ours = || {
                     black_box(g::control(

@@ -226,7 +226,7 @@ pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
             ));
         }
     }
-    for sub in ["models", "rust", "json", "casadi", "params", "compile"] {
+    for sub in ["models", "rust", "json", "casadi", "params", "compile", "c"] {
         io(fs::create_dir_all(dir.join(sub)), &dir.join(sub))?;
     }
     let mut manifest = String::new();
@@ -241,6 +241,23 @@ pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
         let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
         let rs = dir.join("rust").join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
+        // our C rendering, compiled by the bench crate with CasADi's flags
+        let mut c_model = riccati_core::models_from_file(text)
+            .map_err(|e| TaskError::BadInput(e.render(label)))?
+            .remove(0);
+        let (ch, cc) = riccati_core::generate_c(&mut c_model, label)
+            .map_err(|e| TaskError::BadInput(e.render(label)))?;
+        for (ext, body) in [("h", ch), ("c", cc)] {
+            // CasADi's C of the same model defines `NAME_riccati_rhs` too:
+            // ours is prefixed `ours_` in the benchmark
+            let upper = name.to_uppercase();
+            let body = body
+                .replace(&format!("{name}_"), &format!("ours_{name}_"))
+                .replace(&format!("{upper}_"), &format!("OURS_{upper}_"))
+                .replace(&format!("\"{name}.h\""), &format!("\"{name}.h\""));
+            let path = dir.join("c").join(format!("{name}.{ext}"));
+            io(fs::write(&path, body), &path)?;
+        }
         let json = dir.join("json").join(format!("{name}.json"));
         io(fs::write(&json, format!("{{\n{export}\n}}\n")), &json)?;
         jsons.push(json.display().to_string());
@@ -669,6 +686,7 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
         "Baseline flags (what `cargo build --release` and `cc` give: x86-64 without FMA): rustc opt-level 3, gcc -O3.\n"
     );
     timing_table(&mut md, &mut misses, &results, &prepare, &casadi, "");
+    c_table(&mut md, &mut misses, &results);
     let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
     pinocchio_table(&mut md, &mut misses, &results, &pinocchio);
     if user.is_none() {
@@ -808,6 +826,48 @@ fn timing_table(
                 }
             }
         }
+    }
+}
+
+/// Our C rendering (`generate --lang c`) against CasADi's C, both compiled
+/// by the bench crate's `cc` with the same flags, with the largest relative
+/// difference of our C's result from the Rust module's.
+fn c_table(md: &mut String, misses: &mut Vec<String>, results: &str) {
+    let rows: Vec<&str> = results
+        .lines()
+        .filter(|l| field(l, "c_function").is_some())
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        *md,
+        "\nOur C rendering (`cargo xtask generate --lang c`) against CasADi's C, the same compiler and flags, interleaved rounds:\n\n\
+         | model | function | our C ns | CasADi C ns | our C/CasADi | C vs Rust (rel.) |\n|---|---|---|---|---|---|"
+    );
+    for l in rows {
+        let num = |k: &str| field(l, k).unwrap_or("?");
+        if num("c_vs_rust_rel_diff")
+            .parse::<f64>()
+            .is_ok_and(|d| d > 1e-12)
+        {
+            misses.push(format!(
+                "{} {}: our C differs from the Rust module by {}",
+                num("model"),
+                num("c_function"),
+                num("c_vs_rust_rel_diff")
+            ));
+        }
+        let ratio: f64 = num("ours_c_over_casadi").parse().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            *md,
+            "| {} | {} | {} | {} | {ratio:.2} | {} |",
+            num("model"),
+            num("c_function"),
+            num("ours_c_ns"),
+            num("casadi_ns"),
+            num("c_vs_rust_rel_diff")
+        );
     }
 }
 
