@@ -253,8 +253,7 @@ pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
             let upper = name.to_uppercase();
             let body = body
                 .replace(&format!("{name}_"), &format!("ours_{name}_"))
-                .replace(&format!("{upper}_"), &format!("OURS_{upper}_"))
-                .replace(&format!("\"{name}.h\""), &format!("\"{name}.h\""));
+                .replace(&format!("{upper}_"), &format!("OURS_{upper}_"));
             let path = dir.join("c").join(format!("{name}.{ext}"));
             io(fs::write(&path, body), &path)?;
         }
