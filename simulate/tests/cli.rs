@@ -317,3 +317,16 @@ fn a_deep_group_after_a_term_in_the_reference_is_an_error() {
     assert_eq!(stderr.trim_end().lines().count(), 1, "{stderr:.300}");
     assert!(stderr.len() < 300, "{} bytes", stderr.len());
 }
+
+/// A reference entry of thousands of terms: refused in one line (setting
+/// up 10 000 distinct transcendental terms took half a minute).
+#[test]
+fn a_reference_of_thousands_of_terms_is_refused() {
+    let terms: Vec<String> = (0..3000).map(|k| format!("sin({k}*t)")).collect();
+    let reference = format!("{}; 0; 0; 0", terms.join(" + "));
+    let (code, stderr) = run(&[
+        "--model", "planar2", "--rate", "100", "--t-end", "0.01", "--ref", &reference,
+    ]);
+    assert_eq!(code, Some(2), "{stderr:.300}");
+    assert!(stderr.contains("more than 2000 tokens"), "{stderr:.300}");
+}

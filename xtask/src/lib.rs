@@ -74,8 +74,9 @@ pub struct Generated {
     pub text: String,
     /// Where it goes.
     pub path: PathBuf,
-    /// Generation time in seconds.
-    pub seconds: f64,
+    /// Generation time of its file divided by the file's arms, in seconds
+    /// (the arms of one file are generated together).
+    pub mean_seconds: f64,
 }
 
 impl Generated {
@@ -86,7 +87,7 @@ impl Generated {
             module: Module::empty(),
             text,
             path,
-            seconds: 0.0,
+            mean_seconds: 0.0,
         }
     }
 
@@ -96,7 +97,7 @@ impl Generated {
             "{}: {} Riccati entries, generated in {:.1} ms -> {}\n",
             self.module.name,
             self.module.riccati_len,
-            self.seconds * 1e3,
+            self.mean_seconds * 1e3,
             self.path.display()
         );
         for (name, ops) in &self.module.stats {
@@ -137,7 +138,7 @@ pub fn generate_source_with(
     let start = Instant::now();
     let modules = riccati_core::generate_from_file_with(&text, libm)
         .map_err(|e| TaskError::BadInput(e.render(label)))?;
-    let seconds = start.elapsed().as_secs_f64() / modules.len().max(1) as f64;
+    let mean_seconds = start.elapsed().as_secs_f64() / modules.len().max(1) as f64;
     Ok(modules
         .into_iter()
         .map(|module| {
@@ -147,7 +148,7 @@ pub fn generate_source_with(
                 module,
                 text,
                 path,
-                seconds,
+                mean_seconds,
             }
         })
         .collect())

@@ -342,6 +342,13 @@ fn deep_and_long_inputs_are_errors_or_work() {
         &with_mass(&minus),
         "minus",
         "6",
+        "this arm block has more than 30000 tokens",
+    );
+    let minus = format!("1 + {}q1^2", "-".repeat(5_000));
+    expect_bad(
+        &with_mass(&minus),
+        "minus5000",
+        "6",
         "expression nested deeper than 128",
     );
     let lists = base.replace(
@@ -364,9 +371,9 @@ fn deep_and_long_inputs_are_errors_or_work() {
             .len(),
         1
     );
-    // a sum of 5000 parameters is a valid model
-    let params: Vec<String> = (0..5000).map(|i| format!("p{i}: 1.0")).collect();
-    let sum: Vec<String> = (0..5000).map(|i| format!("p{i}")).collect();
+    // a sum of 3000 parameters is a valid model (5000 are past the token limit)
+    let params: Vec<String> = (0..3000).map(|i| format!("p{i}: 1.0")).collect();
+    let sum: Vec<String> = (0..3000).map(|i| format!("p{i}")).collect();
     let many = base
         .replace(
             "params: { m1: 1.0, l1: 1.0 }",
@@ -383,13 +390,23 @@ fn deep_and_long_inputs_are_errors_or_work() {
             .len(),
         1
     );
-    // a flat sum of 100 000 terms is a valid model: it generates
-    let flat = format!("3 + {}", vec!["q1^2"; 100_000].join("+"));
+    // a flat sum of 7000 terms is a valid model: it generates
+    let flat = format!("3 + {}", vec!["q1^2"; 7_000].join("+"));
     let dir = scratch("flat");
     let input = dir.join("model.rs");
     std::fs::write(&input, with_mass(&flat)).unwrap();
     let g = generate_source(&input, "model.rs", &dir.join("out")).unwrap();
     assert_eq!(g.len(), 1);
+    // one of 100 000 terms is past the block's token limit: refused where
+    // the limit is crossed (the generator's work grows faster than linearly
+    // with the distinct terms; 10 000 of them took most of a minute)
+    let flat = format!("3 + {}", vec!["q1^2"; 100_000].join("+"));
+    expect_bad(
+        &with_mass(&flat),
+        "flat",
+        "6",
+        "this arm block has more than 30000 tokens",
+    );
 }
 
 /// Same input, byte-identical output, whatever the working directory.

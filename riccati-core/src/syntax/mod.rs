@@ -91,8 +91,46 @@ const FIELDS: [&str; 17] = [
     "position_limit",
 ];
 
+/// Most tokens an arm block may have. A robot arm's description has a few
+/// thousand (a 24-joint URDF import about 6 000); the generator's work
+/// grows faster than linearly with the distinct terms of M and G, and a
+/// block of 100 000 tokens ran for most of a minute.
+pub const MAX_TOKENS: usize = 30_000;
+
+/// `Err` at the token past `limit` when `input` holds more (counted
+/// iteratively, groups included), naming `what` and saying `why` the
+/// limit is where it is.
+pub fn check_size(input: &TokenStream, limit: usize, what: &str, why: &str) -> Result<(), Error> {
+    let mut count = 0usize;
+    let mut stack: Vec<proc_macro2::token_stream::IntoIter> = vec![input.clone().into_iter()];
+    while let Some(top) = stack.last_mut() {
+        let Some(tt) = top.next() else {
+            stack.pop();
+            continue;
+        };
+        count += 1;
+        if count > limit {
+            return Err(Error::new(
+                tt.span(),
+                format!("{what} has more than {limit} tokens; {why}"),
+            ));
+        }
+        if let TokenTree::Group(g) = tt {
+            stack.push(g.stream().into_iter());
+        }
+    }
+    Ok(())
+}
+
 /// Parses the body of an `arm! { ... }` invocation.
 pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors> {
+    check_size(
+        &input,
+        MAX_TOKENS,
+        "this arm block",
+        "a robot arm's description has a few thousand",
+    )
+    .map_err(Errors::one)?;
     idents::check_idents(&input)?;
     let tokens: Vec<TokenTree> = input.into_iter().collect();
     let (docs, rest) = leading_docs(&tokens)?;

@@ -47,6 +47,9 @@ impl Names for TimeOnly {
 /// for the 3-DOF arm, under an hour for the Panda.
 const MAX_TICKS: f64 = 1e7;
 
+/// Most tokens of one `--ref` entry.
+const REF_TOKENS: usize = 2_000;
+
 /// A reference from `;`-separated expressions of t.
 fn reference_from(
     text: &str,
@@ -60,6 +63,15 @@ fn reference_from(
         let ts: TokenStream = part
             .parse()
             .map_err(|e| format!("reference entry {}: {e}", k + 1))?;
+        // a reference is a few terms; setting up thousands of distinct
+        // transcendental terms took half a minute
+        riccati_core::syntax::check_size(
+            &ts,
+            REF_TOKENS,
+            "the entry",
+            "a reference is a few terms of t",
+        )
+        .map_err(|e| format!("reference entry {}: {}", k + 1, e.message))?;
         let toks: Vec<TokenTree> = ts.into_iter().collect();
         let e = parse_expr(&toks, Span::call_site())
             .map_err(|e| format!("reference entry {}: {}", k + 1, e.message))?;
