@@ -14,6 +14,10 @@ pub struct Error {
     /// A text location (1-based line and column) for errors found before
     /// tokenising, where there is no span.
     pub location: Option<(usize, usize)>,
+    /// The joint (0-based) the error shows at, when it is one joint's (the
+    /// pivot of M that fails): tools that read the arm from elsewhere (the
+    /// URDF importer) point at that joint's own source.
+    pub joint: Option<usize>,
 }
 
 impl Error {
@@ -23,7 +27,14 @@ impl Error {
             span,
             message: message.into(),
             location: None,
+            joint: None,
         }
+    }
+
+    /// The same error, marked as showing at joint `k` (0-based).
+    pub fn at_joint(mut self, k: usize) -> Error {
+        self.joint = Some(k);
+        self
     }
 
     /// A new error at a 1-based text location.
@@ -32,6 +43,7 @@ impl Error {
             span: Span::call_site(),
             message: message.into(),
             location: Some((line, column)),
+            joint: None,
         }
     }
 

@@ -1962,23 +1962,18 @@ fn with_bandwidth_r(
             }
             BandwidthError::Model(e) => e,
         };
-        let msg = e.to_string();
-        let why = msg
-            .split_once(": ")
-            .map_or(msg.as_str(), |(_, rest)| rest)
-            .split_once(": ")
-            .map_or(msg.as_str(), |(_, rest)| rest)
-            .to_string();
-        let pivot = why
-            .split("pivot ")
-            .nth(1)
-            .and_then(|r| r.split_whitespace().next())
-            .and_then(|k| k.parse::<usize>().ok())
-            .filter(|&k| k >= 1 && k <= chain.moving.len());
+        // the first error's message, and the joint it shows at (typed:
+        // the pivot of M that failed)
+        let why = e.0.first().map_or(String::new(), |e| e.message.clone());
+        let pivot = e
+            .0
+            .first()
+            .and_then(|e| e.joint)
+            .filter(|&k| k < chain.moving.len());
         let (l, c, joint) = match pivot {
             Some(k) => {
-                let (l, c) = locate(text, &format!("name=\"{}\"", chain.moving[k - 1].name));
-                (l, c, format!(" (it shows at joint `{}`: its body may have no mass or inertia that the joint moves)", chain.moving[k - 1].name))
+                let (l, c) = locate(text, &format!("name=\"{}\"", chain.moving[k].name));
+                (l, c, format!(" (it shows at joint `{}`: its body may have no mass or inertia that the joint moves)", chain.moving[k].name))
             }
             None => {
                 let (l, c) = locate(text, "<robot");
@@ -2002,7 +1997,7 @@ const BANDWIDTH: f64 = 20.0;
 /// Why the default R cannot be computed.
 enum BandwidthError {
     /// The imported arm does not build.
-    Model(TaskError),
+    Model(riccati_core::Errors),
     /// Joint k (0-based) of the chain: its rᵢ is not a positive normal
     /// number (the joint's inertia or damping is beyond any robot's range).
     Joint(usize, String),
@@ -2010,12 +2005,7 @@ enum BandwidthError {
 
 /// rᵢ = 100 / (ω⁴ Mᵢᵢ(0)²) at the parameter defaults, to two significant digits.
 fn bandwidth_r(text: &str) -> Result<Vec<f64>, BandwidthError> {
-    let mut models = riccati_core::models_from_file(text).map_err(|e| {
-        BandwidthError::Model(TaskError::Other(format!(
-            "the imported arm does not build: {}",
-            e.render("import")
-        )))
-    })?;
+    let mut models = riccati_core::models_from_file(text).map_err(BandwidthError::Model)?;
     let m = models.remove(0);
     let n = m.dof();
     // Mᵢᵢ(0) with the armature, and the joint's damping at rest: viscous

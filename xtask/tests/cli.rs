@@ -312,6 +312,13 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
             "this comment is never closed by `-->`",
         ),
         ("open_cdata.urdf", 12, "this CDATA section is never closed"),
+        // M singular at the second joint: located at that joint (from the
+        // typed joint of the generator's error, no longer from its text)
+        (
+            "singular_joint.urdf",
+            8,
+            "(it shows at joint `j2`: its body may have no mass or inertia that the joint moves)",
+        ),
         // its default R underflowed to 0 and the import failed as an
         // internal error pointing into the arm file it never wrote
         (

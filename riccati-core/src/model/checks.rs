@@ -338,7 +338,7 @@ pub(super) fn mass_not_positive(
         .zip(&qs)
         .map(|(j, v)| format!("{j} = {v:.3}"))
         .collect();
-    Some(Error::new(
+    let err = Error::new(
         span,
         format!(
             "M(q) is not positive definite at the parameter defaults: at {} {} (a mass matrix must be symmetric positive definite at every state; check the masses, inertias and parameter defaults)",
@@ -349,7 +349,14 @@ pub(super) fn mass_not_positive(
                 format!("its Cholesky pivot {} is {ratio:.3e} times its largest diagonal entry", at + 1)
             }
         ),
-    ))
+    );
+    // the failing pivot is a joint's (a body that joint moves, with no mass
+    // or inertia about its axis)
+    Some(if ratio == f64::NEG_INFINITY {
+        err
+    } else {
+        err.at_joint(at)
+    })
 }
 
 /// The first of `parts` (a name, its entries, where to point) that is not
