@@ -19,10 +19,10 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 
-use super::codegen::{emit_body, op_estimate, segment_parts, split_parts, Part};
+use super::codegen::{emit_body, segment_parts, segmented, split_parts, Part};
 use super::functions::{Dim, FunctionDef, Output, FUNCTIONS};
 use super::ir::c_literal;
-use super::{bindings, spec_for, Binding};
+use super::{spec_for, split_by_columns, Bindings};
 use crate::model::{Model, Weight};
 use crate::system::{Shape, System};
 
@@ -147,18 +147,9 @@ pub fn render(model: &Model, sys: &System, source: &str) -> Result<(String, Stri
     let _ = writeln!(c, "    .q_weight = {},", weight_init(&model.q_weight));
     let _ = writeln!(c, "    .r_weight = {},", weight_init(&model.r_weight));
     let _ = writeln!(c, "}};");
-    let maps: Vec<(Binding, _)> = [Binding::ByQ, Binding::ByQv, Binding::ByX]
-        .into_iter()
-        .map(|b| (b, bindings(model, sys, b)))
-        .collect();
+    let bindings = Bindings::new(model, sys);
     for def in FUNCTIONS.iter().filter(|d| model.jacobians || !d.jacobian) {
-        let binding = Binding::of(def);
-        let map = &maps
-            .iter()
-            .find(|(b, _)| *b == binding)
-            .expect("every binding")
-            .1;
-        function(model, sys, def, map, &size, (&mut h, &mut c));
+        function(model, sys, def, bindings.of(def), &size, (&mut h, &mut c));
     }
     let _ = writeln!(h, "#endif");
     Ok((h, c))
@@ -178,12 +169,9 @@ fn function(
     let spec = spec_for(def, model, sys);
     let outputs = spec.shape.ids();
     // the same cut into parts as the Rust module's
-    let estimate = op_estimate(&model.ctx, &outputs);
-    let split =
-        def.jacobian && matches!(spec.shape, Shape::Matrix(_)) && estimate > model.split_above;
-    let parts = if split {
+    let parts = if split_by_columns(model, def, &spec) {
         split_parts(&model.ctx, map, &spec)
-    } else if estimate > spec.segment_above {
+    } else if segmented(&model.ctx, &spec, &outputs) {
         Some(segment_parts(&model.ctx, map, &spec, &outputs))
     } else {
         None

@@ -573,10 +573,16 @@ fn arg_list(args: &[(&'static str, TokenStream)], used: &[&'static str]) -> Vec<
         .collect()
 }
 
+/// Whether a function with these outputs is emitted as a chain of helpers
+/// ([`segment_parts`]): above `spec.segment_above` operations.
+pub fn segmented(ctx: &Ctx, spec: &FnSpec<'_>, outputs: &[Id]) -> bool {
+    op_estimate(ctx, outputs) > spec.segment_above
+}
+
 /// Emits one unrolled function.
 pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> EmittedFn {
     let outputs = spec.shape.ids();
-    let (helpers, body) = if op_estimate(ctx, &outputs) > spec.segment_above {
+    let (helpers, body) = if segmented(ctx, &spec, &outputs) {
         segmented_body(ctx, inputs, &spec, &outputs)
     } else {
         let body = emit_body(

@@ -116,15 +116,48 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
     }
 }
 
-/// The symbol → input map of a function of `binding`.
-fn bindings(model: &Model, sys: &System, binding: Binding) -> HashMap<Sym, Input> {
-    sys.inputs
-        .iter()
-        .filter_map(|&(id, role)| {
-            let sym = model.ctx.as_sym(id)?;
-            Some((sym, input_of(model, binding, role)?))
-        })
-        .collect()
+/// The symbol → input maps of the three kinds of function, built once per
+/// module and shared by every rendering.
+struct Bindings(Vec<(Binding, HashMap<Sym, Input>)>);
+
+impl Bindings {
+    fn new(model: &Model, sys: &System) -> Bindings {
+        let map = |binding| {
+            sys.inputs
+                .iter()
+                .filter_map(|&(id, role)| {
+                    let sym = model.ctx.as_sym(id)?;
+                    Some((sym, input_of(model, binding, role)?))
+                })
+                .collect()
+        };
+        Bindings(
+            [Binding::ByQ, Binding::ByQv, Binding::ByX]
+                .into_iter()
+                .map(|b| (b, map(b)))
+                .collect(),
+        )
+    }
+
+    /// The map of `def`'s kind of function.
+    fn of(&self, def: &FunctionDef) -> &HashMap<Sym, Input> {
+        let binding = Binding::of(def);
+        &self
+            .0
+            .iter()
+            .find(|(b, _)| *b == binding)
+            .expect("every binding")
+            .1
+    }
+}
+
+/// Whether `def` (with `spec`) is emitted as one helper per column: a
+/// Jacobian matrix above the model's `split_above` operations. Both
+/// renderings cut a function the same way.
+fn split_by_columns(model: &Model, def: &FunctionDef, spec: &FnSpec<'_>) -> bool {
+    def.jacobian
+        && matches!(spec.shape, Shape::Matrix(_))
+        && codegen::op_estimate(&model.ctx, &spec.shape.ids()) > model.split_above
 }
 
 /// An unsuffixed index literal.
@@ -304,10 +337,7 @@ fn docs(lines: &[&str]) -> Vec<String> {
 /// equation is built here.
 pub fn generate(model: &Model, sys: &System) -> Module {
     let nr = sys.riccati_len;
-    let maps: Vec<(Binding, HashMap<Sym, Input>)> = [Binding::ByQ, Binding::ByQv, Binding::ByX]
-        .into_iter()
-        .map(|b| (b, bindings(model, sys, b)))
-        .collect();
+    let bindings = Bindings::new(model, sys);
     let ctx = &model.ctx;
     let mut fns: Vec<EmittedFn> = Vec::new();
     for def in FUNCTIONS {
@@ -316,16 +346,8 @@ pub fn generate(model: &Model, sys: &System) -> Module {
         }
         crate::progress::stage(&model.name, &format!("emitting `{}`", def.name));
         let spec = spec_for(def, model, sys);
-        let binding = Binding::of(def);
-        let map = &maps
-            .iter()
-            .find(|(b, _)| *b == binding)
-            .expect("every binding")
-            .1;
-        let split = def.jacobian
-            && matches!(spec.shape, Shape::Matrix(_))
-            && codegen::op_estimate(ctx, &spec.shape.ids()) > model.split_above;
-        fns.push(if split {
+        let map = bindings.of(def);
+        fns.push(if split_by_columns(model, def, &spec) {
             emit_split_fn(ctx, map, spec)
         } else {
             emit_fn(ctx, map, spec)
