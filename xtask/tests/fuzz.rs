@@ -153,35 +153,13 @@ fn located(msg: &str, label: &str, text: &str) -> bool {
 }
 
 fn check_model(text: &str, case: &str) -> Result<(), String> {
-    let dir = scratch(&format!("model-{case}"));
-    let input = dir.join("model.rs");
-    std::fs::write(&input, text).unwrap();
-    let out = dir.join("out");
-    let res = std::panic::catch_unwind(|| {
-        generate_source(&input, "model.rs", &out).and_then(|g| commit(&g, false).map(|_| g))
-    });
-    let verdict = match res {
-        Err(_) => Err("panicked".to_string()),
-        Ok(Ok(g)) => {
-            for m in &g {
-                syn::parse_file(&m.text)
-                    .map_err(|e| format!("{}: not Rust: {e}", m.module.name))?;
-            }
-            Ok(())
+    // a module that parses, or bad input located in the input, nothing written
+    if let Ok(modules) = generate_outcome(text, case)? {
+        for m in &modules {
+            syn::parse_file(m).map_err(|e| format!("not Rust: {e}"))?;
         }
-        Ok(Err(TaskError::BadInput(msg))) => {
-            if !located(&msg, "model.rs", text) {
-                Err(format!("bad input without a location in the input: {msg}"))
-            } else if out.exists() && std::fs::read_dir(&out).unwrap().next().is_some() {
-                Err("files written on failure".into())
-            } else {
-                Ok(())
-            }
-        }
-        Ok(Err(e)) => Err(format!("not bad input: {e}")),
-    };
-    let _ = std::fs::remove_dir_all(&dir);
-    verdict
+    }
+    Ok(())
 }
 
 fn small_models() -> Vec<(String, String)> {
