@@ -9,7 +9,17 @@
 #![forbid(unsafe_code)]
 
 #[rustfmt::skip]
+pub mod cylindrical;
+#[rustfmt::skip]
 pub mod planar2;
+
+/// The same arms generated with `scalar: f32` (and `math: libm`).
+pub mod single {
+    #[rustfmt::skip]
+    pub mod cylindrical;
+    #[rustfmt::skip]
+    pub mod planar2;
+}
 
 use riccati_runtime::{Options, Reference, Tracker, TrackerError};
 

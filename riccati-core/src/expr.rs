@@ -1006,6 +1006,95 @@ impl Evaluator {
     }
 }
 
+impl Evaluator {
+    /// The outputs' values and, per output, a first-order bound on how far
+    /// a floating-point evaluation with unit roundoff `u` (2⁻²⁴ for `f32`)
+    /// can be from them, whatever the order of its sums and whether its
+    /// products fuse (running error analysis over the DAG): every input
+    /// rounded once (relative `u`), every constant too, a sum of k operands
+    /// adding (k − 1)·u·Σ|operand|, a product of factor powers with
+    /// N = Σ|exponent| multiplications or divisions adding N·u of its
+    /// magnitude, an elementary function adding 2u of its value (an error
+    /// below one ulp, as libm's are) beside the propagated |f′(a)|·e(a).
+    /// Second-order terms (u²) are not bounded.
+    pub fn error_bounds(&self, env: &[f64], u: f64) -> Vec<(f64, f64)> {
+        let n = self.order.len();
+        let (mut val, mut err) = (vec![0.0; n], vec![0.0; n]);
+        for (i, node) in self.nodes.iter().enumerate() {
+            let at = |id: &Id| self.slot[id];
+            let (v, e) = match node {
+                Node::Const(r) => {
+                    let v = r.to_f64();
+                    (v, u * v.abs())
+                }
+                Node::Sym(s) => {
+                    let v = env.get(s.index()).copied().unwrap_or(f64::NAN);
+                    (v, u * v.abs())
+                }
+                Node::Add(c, ts) => {
+                    let c = c.to_f64();
+                    let (mut v, mut e, mut mag) = (c, u * c.abs(), c.abs());
+                    let mut k = usize::from(c != 0.0);
+                    for (t, w) in ts.iter() {
+                        let (w, tv, te) = (w.to_f64(), val[at(t)], err[at(t)]);
+                        let term = w * tv;
+                        v += term;
+                        // a weight other than ±1 is a rounded constant and one product
+                        let own = if w.abs() == 1.0 {
+                            0.0
+                        } else {
+                            2.0 * u * term.abs()
+                        };
+                        e += w.abs() * te + own;
+                        mag += term.abs();
+                        k += 1;
+                    }
+                    (v, e + (k.saturating_sub(1)) as f64 * u * mag)
+                }
+                Node::Mul(fs) => {
+                    let base: Vec<(f64, f64, i32)> = fs
+                        .iter()
+                        .map(|(b, k)| (val[at(b)], err[at(b)], *k))
+                        .collect();
+                    let v = base.iter().fold(1.0, |acc, (b, _, k)| acc * b.powi(*k));
+                    let ops: i32 = base.iter().map(|(_, _, k)| k.abs()).sum();
+                    // |∂v/∂bᵢ|·e(bᵢ), the partial formed without dividing by bᵢ
+                    let mut e = f64::from(ops) * u * v.abs();
+                    for (i, (b, eb, k)) in base.iter().enumerate() {
+                        let others = base
+                            .iter()
+                            .enumerate()
+                            .filter(|(j, _)| *j != i)
+                            .fold(1.0, |acc, (_, (c, _, kc))| acc * c.abs().powi(*kc));
+                        e += f64::from(k.abs()) * b.abs().powi(k - 1) * others * eb;
+                    }
+                    (v, e)
+                }
+                Node::Func(f, a) => {
+                    let (x, ex) = (val[at(a)], err[at(a)]);
+                    let v = f.apply(x);
+                    let slope = match f {
+                        Func::Sin => x.cos(),
+                        Func::Cos => x.sin(),
+                        Func::Tan => 1.0 + v * v,
+                        Func::Exp => v,
+                        Func::Ln => 1.0 / x,
+                        Func::Sqrt => 0.5 / v,
+                    };
+                    (v, slope.abs() * ex + 2.0 * u * v.abs())
+                }
+                Node::Share(a) => (val[at(a)], err[at(a)]),
+            };
+            val[i] = v;
+            err[i] = e;
+        }
+        self.outputs
+            .iter()
+            .map(|o| (val[self.slot[o]], err[self.slot[o]]))
+            .collect()
+    }
+}
+
 impl Ctx {
     /// Evaluates one expression (convenience over [`Evaluator`]).
     pub fn eval(&self, e: Id, env: &[f64]) -> f64 {

@@ -76,6 +76,15 @@ pub fn generate_model(model: &mut Model) -> Result<Module, Errors> {
 /// after the same passes as [`generate_model`]; `source` names the arm file
 /// in the files' first lines.
 pub fn generate_c(model: &mut Model, source: &str) -> Result<(String, String), Errors> {
+    if model.scalar == model::Scalar::F32 {
+        return Err(Errors::one(Error::new(
+            model.span,
+            format!(
+                "`{}`: the C rendering computes in `double` only; `scalar: f32` is for the Rust module",
+                model.name
+            ),
+        )));
+    }
     let sys = equations(model)?;
     emit::c::render(model, &sys, source).map_err(|m| Errors::one(Error::new(model.span, m)))
 }
@@ -105,9 +114,12 @@ fn equations(model: &mut Model) -> Result<system::System, Errors> {
                 }
             ),
         ))),
+        // an exact constant is a fraction of two i64, so between 1e-19
+        // and 1e19 in magnitude: f32 carries every one
         None => Ok(sys),
     }
 }
+
 
 /// Parses and validates one `arm!` block's body into its model, as written.
 pub fn model_from_block(body: TokenStream, span: Span) -> Result<Model, Errors> {
@@ -151,16 +163,30 @@ pub fn models_from_file(text: &str) -> Result<Vec<Model>, Errors> {
 /// Generates every model of a source file; all errors of all blocks are
 /// reported, and nothing is returned unless every block is valid.
 pub fn generate_from_file(text: &str) -> Result<Vec<Module>, Errors> {
-    generate_from_file_with(text, None)
+    generate_from_file_with(text, Overrides::default())
 }
 
-/// [`generate_from_file`], with `libm` (when given) overriding every block's
-/// `math:` field (`cargo xtask generate --math libm|std`).
-pub fn generate_from_file_with(text: &str, libm: Option<bool>) -> Result<Vec<Module>, Errors> {
+/// What the command line sets for every block of a file, over the blocks'
+/// own fields.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Overrides {
+    /// The `math:` field (`cargo xtask generate --math libm|std`).
+    pub libm: Option<bool>,
+    /// The `scalar:` field (`--scalar f32|f64`).
+    pub scalar: Option<model::Scalar>,
+}
+
+/// [`generate_from_file`], with `over` overriding every block's `math:`
+/// and `scalar:` fields where it gives them.
+pub fn generate_from_file_with(text: &str, over: Overrides) -> Result<Vec<Module>, Errors> {
     let mut models = models_from_file(text)?;
-    if let Some(l) = libm {
-        for m in &mut models {
+    for m in &mut models {
+        if let Some(l) = over.libm {
             m.libm = l;
+        }
+        if let Some(s) = over.scalar {
+            m.scalar = s;
+            m.check_scalar()?;
         }
     }
     let mut names: Vec<String> = Vec::new();

@@ -17,6 +17,30 @@ pub struct Rational {
     den: i64,
 }
 
+/// The next `f32` above (`up`) or below a finite `y`.
+fn f32_neighbour(y: f32, up: bool) -> f32 {
+    if y == 0.0 {
+        let tiny = f32::from_bits(1);
+        return if up { tiny } else { -tiny };
+    }
+    let b = y.to_bits();
+    f32::from_bits(if (y > 0.0) == up { b + 1 } else { b - 1 })
+}
+
+/// `x = m · 2^e` exactly, with the integer mantissa `m` (finite `x`).
+fn decompose(x: f64) -> (i128, i32) {
+    let bits = x.to_bits();
+    let sign = if bits >> 63 == 1 { -1 } else { 1 };
+    let exp = ((bits >> 52) & 0x7ff) as i32;
+    let frac = bits & ((1u64 << 52) - 1);
+    let (m, e) = if exp == 0 {
+        (frac, -1074)
+    } else {
+        (frac | (1u64 << 52), exp - 1075)
+    };
+    (sign * i128::from(m), e)
+}
+
 fn gcd(mut a: i128, mut b: i128) -> i128 {
     a = a.abs();
     b = b.abs();
@@ -135,6 +159,56 @@ impl Rational {
         self.num as f64 / self.den as f64
     }
 
+    /// Nearest `f32`: rounded once from the exact fraction when both parts
+    /// are below 2^24 (an IEEE division of exact operands); otherwise
+    /// through [`Rational::to_f64`], whose 29 extra bits make a second
+    /// rounding differ from the first only when the `f64` falls exactly
+    /// on the midpoint of two `f32`s, which is then resolved exactly.
+    pub fn to_f32(self) -> f32 {
+        const EXACT: i64 = 1 << 24;
+        if self.num.abs() < EXACT && self.den < EXACT {
+            return self.num as f32 / self.den as f32;
+        }
+        let x = self.to_f64();
+        let y = x as f32;
+        if !y.is_finite() || f64::from(y) == x {
+            return y;
+        }
+        // the f32 neighbours of x, and whether x is their exact midpoint
+        let (lo, hi) = if f64::from(y) < x {
+            (y, f32_neighbour(y, true))
+        } else {
+            (f32_neighbour(y, false), y)
+        };
+        let mid = (f64::from(lo) + f64::from(hi)) / 2.0;
+        if mid != x {
+            return y;
+        }
+        // x = mid exactly: which side of it is num/den? (num - mid·den in
+        // i128 when mid·den is an integer that fits; else keep y)
+        let (m, e) = decompose(mid);
+        let exact_side = if (0..=60).contains(&e) {
+            (m << e)
+                .checked_mul(i128::from(self.den))
+                .map(|md| i128::from(self.num).cmp(&md))
+        } else if e > 60 {
+            None
+        } else if -e < 100 {
+            // num·2^-e vs m·den
+            i128::from(self.num)
+                .checked_mul(1i128 << (-e).min(126))
+                .zip(m.checked_mul(i128::from(self.den)))
+                .map(|(a, b)| a.cmp(&b))
+        } else {
+            None
+        };
+        match exact_side {
+            Some(Ordering::Less) => lo,
+            Some(Ordering::Greater) => hi,
+            _ => y,
+        }
+    }
+
     /// Parses a decimal number as written in source text: digits with an
     /// optional fraction and exponent (`12`, `0.10785`, `1e-3`, `2.5E2`), and
     /// an optional `_f64`/`f64` suffix. Returns `None` when the text is not
@@ -209,6 +283,33 @@ impl fmt::Display for Rational {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Rounding to f32 is once from the exact value: a fraction just above
+    /// (below) the midpoint of 1 and 1 + 2⁻²³ whose f64 is the midpoint
+    /// itself goes up (down), where f64-then-f32 would tie to 1.
+    #[test]
+    fn rounds_to_f32_once() {
+        let big = 1i128 << 60;
+        let mid = big + (1 << 36);
+        let above = Rational::new(mid + 1, big).unwrap();
+        let below = Rational::new(mid - 1, big).unwrap();
+        assert_eq!(above.to_f64() as f32, 1.0);
+        assert_eq!(above.to_f32(), 1.0 + f32::EPSILON);
+        assert_eq!(below.to_f32(), 1.0);
+        assert_eq!(Rational::new(1, 3).unwrap().to_f32(), 1.0f32 / 3.0);
+        assert_eq!(Rational::new(-981, 100).unwrap().to_f32(), -9.81f32);
+        // away from midpoints the two roundings agree
+        let mut rng = crate::rng::Rng::new(7);
+        for _ in 0..10_000 {
+            let num = rng.uniform(-1.0, 1.0) * 2f64.powi(61);
+            let den = rng.uniform(1.0, 2f64.powi(60));
+            let (num, den) = (num as i128, den as i128);
+            let r = Rational::new(num, den).unwrap();
+            let (x, y) = (r.to_f64(), r.to_f32());
+            let half_ulp = f64::from(f32_neighbour(y.abs(), true) - y.abs()) / 2.0;
+            assert!((f64::from(y) - x).abs() <= half_ulp, "{num}/{den}");
+        }
+    }
 
     #[test]
     fn parses_decimals_exactly() {

@@ -5,6 +5,8 @@
 //! test calls it with `check = true`, so a plain `cargo test` fails when
 //! `generated/` is stale.
 
+use riccati_core::model::Scalar;
+pub use riccati_core::Overrides;
 use std::ffi::OsString;
 use std::fmt;
 use std::fs;
@@ -124,19 +126,20 @@ pub fn generate_source(
     label: &str,
     out_dir: &Path,
 ) -> Result<Vec<Generated>, TaskError> {
-    generate_source_with(source, label, out_dir, None)
+    generate_source_with(source, label, out_dir, Overrides::default())
 }
 
-/// [`generate_source`] with `libm` overriding the blocks' `math:` field.
+/// [`generate_source`] with `over` overriding the blocks' `math:` and
+/// `scalar:` fields.
 pub fn generate_source_with(
     source: &Path,
     label: &str,
     out_dir: &Path,
-    libm: Option<bool>,
+    over: Overrides,
 ) -> Result<Vec<Generated>, TaskError> {
     let text = read_text(source, label)?;
     let start = Instant::now();
-    let modules = riccati_core::generate_from_file_with(&text, libm)
+    let modules = riccati_core::generate_from_file_with(&text, over)
         .map_err(|e| TaskError::BadInput(e.render(label)))?;
     let mean_seconds = start.elapsed().as_secs_f64() / modules.len().max(1) as f64;
     Ok(modules
@@ -310,14 +313,25 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
         riccati_core::emit::functions::view_source(),
     ));
     all.push(api_docs(&root)?);
-    // One module in `math: libm` mode for the crate that CI builds as `#![no_std]`.
-    let planar2 = root.join("arm-models/src/planar2.rs");
-    all.extend(generate_source_with(
-        &planar2,
-        "arm-models/src/planar2.rs",
-        &root.join("no-std-check/src"),
-        Some(true),
-    )?);
+    // The `math: libm` modules of the crate that CI builds as `#![no_std]`
+    // (and for a Cortex-M4F): f64 in src/, f32 in src/single/.
+    for arm in ["cylindrical", "planar2"] {
+        let label = format!("arm-models/src/{arm}.rs");
+        for (scalar, dir) in [
+            (Scalar::F64, "no-std-check/src"),
+            (Scalar::F32, "no-std-check/src/single"),
+        ] {
+            all.extend(generate_source_with(
+                &root.join(&label),
+                &label,
+                &root.join(dir),
+                Overrides {
+                    libm: Some(true),
+                    scalar: Some(scalar),
+                },
+            )?);
+        }
+    }
     let lib = fs::read_to_string(out_dir.join("lib.rs")).unwrap_or_default();
     let missing: Vec<&str> = all
         .iter()
@@ -407,10 +421,10 @@ pub fn generate_model_file(
     model: &Path,
     out: &Path,
     check: bool,
-    libm: Option<bool>,
+    over: Overrides,
 ) -> Result<Vec<Generated>, TaskError> {
     let label = model.display().to_string();
-    let all = generate_source_with(model, &label, out, libm)?;
+    let all = generate_source_with(model, &label, out, over)?;
     commit(&all, check)?;
     Ok(all)
 }

@@ -31,6 +31,14 @@ enum Math {
     Libm,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum ScalarArg {
+    /// `f64`: the default
+    F64,
+    /// `f32`: for a single-precision FPU (Cortex-M4F, M7)
+    F32,
+}
+
 #[derive(Subcommand)]
 enum Task {
     /// Regenerate generated/src from arm-models/src, or one file's arms into a directory.
@@ -50,9 +58,12 @@ enum Task {
         /// Elementary functions as std methods or libm calls (with --model; overrides `math:`).
         #[arg(long, value_enum, requires = "model")]
         math: Option<Math>,
+        /// The module's floating-point type (with --model; overrides `scalar:`).
+        #[arg(long, value_enum, requires = "model")]
+        scalar: Option<ScalarArg>,
         /// The language of the output (with --model): rust (`NAME.rs`) or c
         /// (C99: `NAME.h` and `NAME.c`).
-        #[arg(long, value_enum, requires = "model", conflicts_with = "math")]
+        #[arg(long, value_enum, requires = "model", conflicts_with_all = ["math", "scalar"])]
         lang: Option<Lang>,
     },
     /// Run every test: what CI runs.
@@ -227,9 +238,16 @@ fn run(task: Task) -> Result<(), TaskError> {
             model,
             out,
             math,
+            scalar,
             lang,
         } => {
-            let libm = math.map(|m| matches!(m, Math::Libm));
+            let over = xtask::Overrides {
+                libm: math.map(|m| matches!(m, Math::Libm)),
+                scalar: scalar.map(|s| match s {
+                    ScalarArg::F64 => riccati_core::model::Scalar::F64,
+                    ScalarArg::F32 => riccati_core::model::Scalar::F32,
+                }),
+            };
             if let (Some(Lang::C), Some(m), Some(o)) = (lang, &model, &out) {
                 let files = xtask::generate_c_file(m, o, check)?;
                 for f in &files {
@@ -238,7 +256,7 @@ fn run(task: Task) -> Result<(), TaskError> {
                 return Ok(());
             }
             let generated = match (model, out) {
-                (Some(m), Some(o)) => generate_model_file(&m, &o, check, libm)?,
+                (Some(m), Some(o)) => generate_model_file(&m, &o, check, over)?,
                 _ => generate_workspace(check)?,
             };
             for g in generated.iter().filter(|g| !g.module.name.is_empty()) {

@@ -15,7 +15,7 @@ use std::collections::{HashMap, HashSet};
 use proc_macro2::{Ident, Literal, Span, TokenStream};
 use quote::{format_ident, quote};
 
-use super::ir::{Expr, Let, Place};
+use super::ir::{Expr, Let, Place, Rust};
 use crate::expr::{Ctx, Id, Node, Sym};
 use crate::opt::cost::node_cost;
 pub use crate::opt::cost::{op_estimate, shared_nodes, OpCount};
@@ -75,8 +75,9 @@ pub struct FnSpec<'a> {
     pub ret: TokenStream,
     /// What it returns.
     pub shape: Shape,
-    /// Elementary functions as `libm::f(x)` instead of `x.f()` (`math: libm`).
-    pub libm: bool,
+    /// How the Rust text is spelled: its scalar, and elementary functions
+    /// as `libm::f(x)` instead of `x.f()` (`math: libm`).
+    pub rust: Rust,
     /// Above this many operations the body is emitted as a chain of
     /// helper functions of about this size each ([`segmented_body`]).
     pub segment_above: usize,
@@ -138,14 +139,19 @@ impl Emitter<'_> {
 /// The helper every std module defines: `a·b + c` in one rounding where the
 /// target has fused multiply-add, else exactly `a * b + c`, the expression
 /// the plain emitter writes (so a build without FMA computes the same bits).
-pub fn fma_helper() -> TokenStream {
+pub fn fma_helper(how: Rust) -> TokenStream {
+    let t = how.ty();
+    let doc = format!(
+        " `a·b + c`: one fused multiply-add (`{}::mul_add`) where the target",
+        how.scalar.name()
+    );
     quote! {
-        /// `a·b + c`: one fused multiply-add (`f64::mul_add`) where the target
+        #[doc = #doc]
         /// has FMA (`-C target-cpu=native` on current x86-64; every aarch64),
         /// else `a * b + c` with its two roundings.
         #[inline(always)]
         #[allow(dead_code)]
-        fn fma(a: f64, b: f64, c: f64) -> f64 {
+        fn fma(a: #t, b: #t, c: #t) -> #t {
             #[cfg(any(target_feature = "fma", target_arch = "aarch64"))]
             {
                 a.mul_add(b, c)
@@ -155,22 +161,6 @@ pub fn fma_helper() -> TokenStream {
                 a * b + c
             }
         }
-    }
-}
-
-/// A non-negative `f64` literal (unsuffixed; the context types it).
-pub fn lit(v: f64) -> TokenStream {
-    let l = Literal::f64_unsuffixed(v);
-    quote!(#l)
-}
-
-/// A signed `f64` literal.
-pub fn signed_lit(v: f64) -> TokenStream {
-    if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
-        let l = Literal::f64_unsuffixed(-v);
-        quote!(-#l)
-    } else {
-        lit(v)
     }
 }
 
@@ -206,9 +196,9 @@ impl Emitter<'_> {
             Node::Const(r) => {
                 if r.is_negative() {
                     self.ops.neg += 1;
-                    (Expr::Neg(Box::new(Expr::Lit(r.abs().to_f64()))), Prec::Prod)
+                    (Expr::Neg(Box::new(Expr::Lit(r.abs()))), Prec::Prod)
                 } else {
-                    (Expr::Lit(r.to_f64()), Prec::Atom)
+                    (Expr::Lit(r), Prec::Atom)
                 }
             }
             Node::Sym(s) => match self.inputs.map(|m| m.get(&s)) {
@@ -231,7 +221,7 @@ impl Emitter<'_> {
                 // the argument, emitted (and its operations counted) once
                 let (arg, paren) = match self.ctx.as_const(a) {
                     Some(r) => {
-                        let l = Expr::Typed(r.to_f64().abs());
+                        let l = Expr::Typed(r.abs());
                         let t = if r.is_negative() {
                             Expr::Paren(Box::new(Expr::Neg(Box::new(l))))
                         } else {
@@ -268,12 +258,12 @@ impl Emitter<'_> {
             } else {
                 self.ops.mul += 1;
                 let (e, p) = self.emit(*t);
-                chain(Expr::Lit(mag.to_f64()), false, paren(e, p, Prec::Prod))
+                chain(Expr::Lit(mag), false, paren(e, p, Prec::Prod))
             };
             parts.push((w.is_negative(), body));
         }
         if !c.is_zero() {
-            let constant = (c.is_negative(), Expr::Lit(c.abs().to_f64()));
+            let constant = (c.is_negative(), Expr::Lit(c.abs()));
             if c.is_negative() || parts.iter().any(|(neg, _)| !neg) {
                 parts.push(constant);
             } else {
@@ -311,7 +301,7 @@ impl Emitter<'_> {
         } else {
             Prec::Sum
         };
-        (out.unwrap_or(Expr::Lit(0.0)), prec)
+        (out.unwrap_or(Expr::Lit(Rational::ZERO)), prec)
     }
 
     /// The sum of `parts` (lead first, as [`Emitter::emit_sum`] orders them)
@@ -424,10 +414,10 @@ impl Emitter<'_> {
                     }
                 });
             }
-            (out.unwrap_or(Expr::Lit(1.0)), prec)
+            (out.unwrap_or(Expr::Lit(Rational::ONE)), prec)
         };
         let (n, np) = if num.is_empty() {
-            (Expr::Lit(1.0), Prec::Atom)
+            (Expr::Lit(Rational::ONE), Prec::Atom)
         } else {
             join(self, num)
         };
@@ -469,15 +459,15 @@ pub struct Body {
 
 impl Body {
     /// The statements as Rust.
-    fn rust_lets(&self, libm: bool) -> TokenStream {
+    fn rust_lets(&self, how: Rust) -> TokenStream {
         let mut out = self.prelude.clone();
-        out.extend(self.lets.iter().map(|l| l.to_rust(libm)));
+        out.extend(self.lets.iter().map(|l| l.to_rust(how)));
         out
     }
 
     /// The outputs as Rust.
-    fn rust_outs(&self, libm: bool) -> Vec<TokenStream> {
-        self.outs.iter().map(|e| e.to_rust(libm)).collect()
+    fn rust_outs(&self, how: Rust) -> Vec<TokenStream> {
+        self.outs.iter().map(|e| e.to_rust(how)).collect()
     }
 }
 
@@ -591,11 +581,11 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
             spec.name,
             &outputs,
             &HashMap::new(),
-            spec.libm,
+            spec.rust.libm,
         );
         (TokenStream::new(), body)
     };
-    let mut outs = body.rust_outs(spec.libm).into_iter();
+    let mut outs = body.rust_outs(spec.rust).into_iter();
     let mut take = |k: usize| -> TokenStream {
         let items: Vec<TokenStream> = outs.by_ref().take(k).collect();
         quote!([#(#items),*])
@@ -616,7 +606,7 @@ pub fn emit_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) -> Emi
     let fname = Ident::new(spec.name, Span::call_site());
     let ret = spec.ret;
     let docs = spec.doc.iter().map(|d| quote!(#[doc = #d]));
-    let lets = body.rust_lets(spec.libm);
+    let lets = body.rust_lets(spec.rust);
     let note = (!helpers.is_empty()).then(|| {
         format!(
             " Emitted as a chain of helpers `{}_partK` of about {} operations each (its size is above the model's `2 × split_above`).",
@@ -726,7 +716,14 @@ pub fn segment_parts(
     let mut parts = Vec::new();
     for k in 0..segments {
         let pre: HashMap<Id, Expr> = live_in[k].iter().map(|id| (*id, at[id].clone())).collect();
-        let body = emit_body(ctx, Some(inputs), spec.name, &exports[k], &pre, spec.libm);
+        let body = emit_body(
+            ctx,
+            Some(inputs),
+            spec.name,
+            &exports[k],
+            &pre,
+            spec.rust.libm,
+        );
         // the earlier results this segment reads
         let mut reads: Vec<usize> = live_in[k].iter().map(|id| seg[id]).collect();
         reads.sort();
@@ -746,7 +743,7 @@ pub fn segment_parts(
         });
     }
     // the outputs: read from the segments (leaves emitted in place)
-    let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.libm);
+    let fin = emit_body(ctx, Some(inputs), spec.name, outputs, &at, spec.rust.libm);
     Parts {
         parts,
         fin,
@@ -781,14 +778,16 @@ fn segmented_body(
             .collect();
         for ((_, len), v) in part.reads.iter().zip(&read_vars) {
             let len = Literal::usize_unsuffixed(*len);
-            args.push(quote!(#v: &[f64; #len]));
+            let t = spec.rust.ty();
+            args.push(quote!(#v: &[#t; #len]));
         }
         let ne = Literal::usize_unsuffixed(b.outs.len());
         let name = format_ident!("{}", part.name);
-        let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
+        let (lets, outs) = (b.rust_lets(spec.rust), b.rust_outs(spec.rust));
+        let t = spec.rust.ty();
         items.extend(quote! {
             #[inline(never)]
-            fn #name(#(#args),*) -> [f64; #ne] {
+            fn #name(#(#args),*) -> [#t; #ne] {
                 #lets
                 [#(#outs),*]
             }
@@ -851,7 +850,7 @@ pub fn split_parts(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: &FnSpec<'_>) -
         spec.name,
         &frontier,
         &HashMap::new(),
-        spec.libm,
+        spec.rust.libm,
     );
     let pre: HashMap<Id, Expr> = frontier
         .iter()
@@ -865,7 +864,7 @@ pub fn split_parts(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: &FnSpec<'_>) -
         var: "w".into(),
     }];
     for (k, col) in cols.iter().enumerate() {
-        let body = emit_body(ctx, Some(inputs), spec.name, col, &pre, spec.libm);
+        let body = emit_body(ctx, Some(inputs), spec.name, col, &pre, spec.rust.libm);
         parts.push(Part {
             name: format!("{}_col{k}", spec.name),
             body,
@@ -915,15 +914,16 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
     let shared_name = format_ident!("{}", shared.name);
     let mut ops = shared.body.ops;
     let mut items = TokenStream::new();
+    let t = spec.rust.ty();
     {
         let args = arg_list(&spec.args, &shared.body.used_args);
         let (lets, outs) = (
-            shared.body.rust_lets(spec.libm),
-            shared.body.rust_outs(spec.libm),
+            shared.body.rust_lets(spec.rust),
+            shared.body.rust_outs(spec.rust),
         );
         items.extend(quote! {
             #[inline(never)]
-            fn #shared_name(#(#args),*) -> [f64; #nw] {
+            fn #shared_name(#(#args),*) -> [#t; #nw] {
                 #lets
                 [#(#outs),*]
             }
@@ -946,12 +946,12 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         } else {
             format_ident!("_w")
         };
-        args.push(quote!(#w_name: &[f64; #nw]));
+        args.push(quote!(#w_name: &[#t; #nw]));
         let name = format_ident!("{}", part.name);
-        let (lets, outs) = (b.rust_lets(spec.libm), b.rust_outs(spec.libm));
+        let (lets, outs) = (b.rust_lets(spec.rust), b.rust_outs(spec.rust));
         items.extend(quote! {
             #[inline(never)]
-            fn #name(#(#args),*) -> [f64; #nrows] {
+            fn #name(#(#args),*) -> [#t; #nrows] {
                 #lets
                 [#(#outs),*]
             }

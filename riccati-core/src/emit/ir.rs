@@ -2,7 +2,8 @@
 //! DAG and text. [`super::codegen`] lowers a function's outputs into it
 //! once (CSE `let`s, fused multiply-adds, the evaluation order and every
 //! parenthesis decided there); the renderings only spell it: Rust
-//! ([`Expr::to_rust`], the module's `f64` text) and C99 ([`Expr::to_c`]).
+//! ([`Expr::to_rust`], in the module's scalar, `f64` or `f32`, see
+//! [`Rust`]) and C99 ([`Expr::to_c`]).
 //!
 //! An expression keeps the shape of its text: a [`Expr::Sum`] or
 //! [`Expr::Prod`] is one flat chain of operators (as `a * b / c` is), and a
@@ -13,6 +14,65 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::expr::Func;
+use crate::rational::Rational;
+use crate::syntax::Scalar;
+
+/// How the Rust rendering spells a module: its scalar type and whether
+/// elementary functions are `libm` calls.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Rust {
+    /// `libm::sin(x)` (`libm::sinf` in f32) instead of `x.sin()`.
+    pub libm: bool,
+    /// The floating-point type.
+    pub scalar: Scalar,
+}
+
+impl Rust {
+    /// The scalar type's tokens (`f64`, `f32`).
+    pub fn ty(self) -> TokenStream {
+        let t = format_ident!("{}", self.scalar.name());
+        quote!(#t)
+    }
+
+    /// An exact constant, rounded once to the scalar (`suffixed`: `2f64`).
+    fn constant(self, r: Rational, suffixed: bool) -> Literal {
+        match (self.scalar, suffixed) {
+            (Scalar::F64, false) => Literal::f64_unsuffixed(r.to_f64()),
+            (Scalar::F64, true) => Literal::f64_suffixed(r.to_f64()),
+            (Scalar::F32, false) => Literal::f32_unsuffixed(r.to_f32()),
+            (Scalar::F32, true) => Literal::f32_suffixed(r.to_f32()),
+        }
+    }
+
+    /// A finite non-negative run-time value (a parameter's default, a
+    /// weight), unsuffixed: the `f64` itself, or rounded once to `f32`.
+    pub fn value(self, v: f64) -> TokenStream {
+        let l = match self.scalar {
+            Scalar::F64 => Literal::f64_unsuffixed(v),
+            Scalar::F32 => Literal::f32_unsuffixed(v as f32),
+        };
+        quote!(#l)
+    }
+
+    /// [`Rust::value`] with its sign (`-0.0` keeps it).
+    pub fn signed_value(self, v: f64) -> TokenStream {
+        if v < 0.0 || (v == 0.0 && v.is_sign_negative()) {
+            let l = self.value(-v);
+            quote!(-#l)
+        } else {
+            self.value(v)
+        }
+    }
+
+    /// The `libm` crate's name of an elementary function in this scalar
+    /// (`sin`, `sinf`; ln is `log`).
+    fn libm_fn(self, base: &str) -> proc_macro2::Ident {
+        match self.scalar {
+            Scalar::F64 => format_ident!("{}", base),
+            Scalar::F32 => format_ident!("{}f", base),
+        }
+    }
+}
 
 /// Where a value is read from.
 #[derive(Clone, Debug, PartialEq)]
@@ -30,10 +90,10 @@ pub enum Place {
 /// One expression.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Expr {
-    /// A non-negative literal, typed by its context.
-    Lit(f64),
-    /// A literal of the scalar type itself (a method's receiver: `2f64`).
-    Typed(f64),
+    /// A non-negative exact constant, typed by its context.
+    Lit(Rational),
+    /// A constant of the scalar type itself (a method's receiver: `2f64`).
+    Typed(Rational),
     /// A value read from a place.
     Place(Place),
     /// `-e`.
@@ -112,16 +172,16 @@ impl Expr {
         Some((lhs.unparen(), last.1.clone().unparen()))
     }
 
-    /// The Rust tokens (`libm`: elementary functions as `libm::f(x)`).
-    pub fn to_rust(&self, libm: bool) -> TokenStream {
-        let r = |e: &Expr| e.to_rust(libm);
+    /// The Rust tokens, spelled as `how` says.
+    pub fn to_rust(&self, how: Rust) -> TokenStream {
+        let r = |e: &Expr| e.to_rust(how);
         match self {
             Expr::Lit(v) => {
-                let l = Literal::f64_unsuffixed(*v);
+                let l = how.constant(*v, false);
                 quote!(#l)
             }
             Expr::Typed(v) => {
-                let l = Literal::f64_suffixed(*v);
+                let l = how.constant(*v, true);
                 quote!(#l)
             }
             Expr::Place(p) => p.to_rust(),
@@ -155,9 +215,9 @@ impl Expr {
             }
             Expr::Call { f, arg, paren } => {
                 let a = r(arg);
-                if libm {
+                if how.libm {
                     // libm names ln `log`; the argument needs no parentheses
-                    let m = format_ident!("{}", libm_name(*f));
+                    let m = how.libm_fn(libm_name(*f));
                     quote!(libm::#m(#a))
                 } else {
                     let m = format_ident!("{}", f.name());
@@ -170,9 +230,10 @@ impl Expr {
             }
             Expr::Powi(e, k) => {
                 let e = r(e);
-                if libm {
-                    let kl = Literal::f64_unsuffixed(f64::from(*k));
-                    quote!(libm::pow(#e, #kl))
+                if how.libm {
+                    let kl = how.constant(Rational::int(i64::from(*k)), false);
+                    let pow = how.libm_fn("pow");
+                    quote!(libm::#pow(#e, #kl))
                 } else {
                     let kl = Literal::i32_unsuffixed(*k);
                     quote!(#e.powi(#kl))
@@ -185,7 +246,7 @@ impl Expr {
     /// `<math.h>` functions; parameters through the pointer `p`).
     pub fn to_c(&self) -> String {
         match self {
-            Expr::Lit(v) | Expr::Typed(v) => c_literal(*v),
+            Expr::Lit(v) | Expr::Typed(v) => c_literal(v.to_f64()),
             Expr::Place(p) => p.to_c(),
             Expr::Neg(e) => format!("-{}", e.to_c()),
             Expr::Paren(e) => format!("({})", e.to_c()),
@@ -280,9 +341,9 @@ pub struct Let {
 
 impl Let {
     /// The Rust statement.
-    pub fn to_rust(&self, libm: bool) -> TokenStream {
+    pub fn to_rust(&self, how: Rust) -> TokenStream {
         let n = format_ident!("{}", self.name);
-        let v = self.value.to_rust(libm);
+        let v = self.value.to_rust(how);
         quote!(let #n = #v;)
     }
 }

@@ -16,9 +16,10 @@ use quote::{format_ident, quote};
 use crate::expr::Sym;
 use crate::model::{Model, Weight};
 use crate::system::{names, packed_index, Role, Shape, System};
-use codegen::{emit_fn, emit_split_fn, lit, signed_lit, EmittedFn, FnSpec, Input, OpCount};
+use codegen::{emit_fn, emit_split_fn, EmittedFn, FnSpec, Input, OpCount};
 use functions::{ArgKind, Dim, Function, FunctionDef, Output, FUNCTIONS};
 use ir::Place;
+use ir::Rust;
 
 /// A generated module, before rendering.
 pub struct Module {
@@ -165,22 +166,22 @@ fn idx(i: usize) -> Literal {
     Literal::usize_unsuffixed(i)
 }
 
-fn weight_type(w: &Weight, len: TokenStream) -> TokenStream {
+fn weight_type(w: &Weight, len: TokenStream, t: &TokenStream) -> TokenStream {
     match w {
-        Weight::Diag(_) => quote!([f64; #len]),
-        Weight::Full(_) => quote!([[f64; #len]; #len]),
+        Weight::Diag(_) => quote!([#t; #len]),
+        Weight::Full(_) => quote!([[#t; #len]; #len]),
     }
 }
 
-fn weight_value(w: &Weight) -> TokenStream {
+fn weight_value(w: &Weight, how: Rust) -> TokenStream {
     match w {
         Weight::Diag(d) => {
-            let v = d.iter().map(|x| signed_lit(*x));
+            let v = d.iter().map(|x| how.signed_value(*x));
             quote!([#(#v),*])
         }
         Weight::Full(m) => {
             let rows = m.iter().map(|r| {
-                let v = r.iter().map(|x| signed_lit(*x));
+                let v = r.iter().map(|x| how.signed_value(*x));
                 quote!([#(#v),*])
             });
             quote!([#(#rows),*])
@@ -284,19 +285,21 @@ fn dim(d: Dim) -> TokenStream {
 fn spec_for(def: &FunctionDef, model: &Model, sys: &System) -> FnSpec<'static> {
     let doc = Docs { model, sys }.of(def.id);
     let shape = sys.equations(def.id);
+    let rust = rendering(model);
+    let t = rust.ty();
     let mut args = vec![("p", quote!(&Params))];
     for a in def.args {
         let len = dim(a.len);
-        args.push((a.name, quote!(&[f64; #len])));
+        args.push((a.name, quote!(&[#t; #len])));
     }
     let ty = |o: &Output| {
         let rows = dim(o.rows);
         match o.cols {
             Some(c) => {
                 let cols = dim(c);
-                quote!([[f64; #cols]; #rows])
+                quote!([[#t; #cols]; #rows])
             }
-            None => quote!([f64; #rows]),
+            None => quote!([#t; #rows]),
         }
     };
     let ret = match def.outputs {
@@ -312,7 +315,7 @@ fn spec_for(def: &FunctionDef, model: &Model, sys: &System) -> FnSpec<'static> {
         args,
         ret,
         shape,
-        libm: model.libm,
+        rust,
         // the Jacobians split by columns above split_above instead
         segment_above: if def.jacobian {
             usize::MAX
@@ -326,6 +329,14 @@ fn spec_for(def: &FunctionDef, model: &Model, sys: &System) -> FnSpec<'static> {
 /// of its entries when it does.
 fn with_recursion<'a>(line: &'a str, recursion: Option<&'a str>) -> Vec<&'a str> {
     std::iter::once(line).chain(recursion).collect()
+}
+
+/// How a model's Rust is spelled (`math:`, `scalar:`).
+fn rendering(model: &Model) -> Rust {
+    Rust {
+        libm: model.libm,
+        scalar: model.scalar,
+    }
 }
 
 fn docs(lines: &[&str]) -> Vec<String> {
@@ -371,21 +382,23 @@ pub fn generate(model: &Model, sys: &System) -> Module {
 fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenStream {
     let n = model.dof();
     let ns = 2 * n;
+    let how = rendering(model);
+    let t = how.ty();
     // Params
     let fields: Vec<Ident> = model
         .params
         .iter()
         .map(|(n, _)| format_ident!("{}", n))
         .collect();
-    let values = model.params.iter().map(|(_, v)| signed_lit(*v));
+    let values = model.params.iter().map(|(_, v)| how.signed_value(*v));
     let field_docs = model
         .params
         .iter()
         .map(|(n, v)| format!(" `{n}` (model default {v:?})."));
-    let qw_ty = weight_type(&model.q_weight, quote!(STATE));
-    let rw_ty = weight_type(&model.r_weight, quote!(DOF));
-    let qw_val = weight_value(&model.q_weight);
-    let rw_val = weight_value(&model.r_weight);
+    let qw_ty = weight_type(&model.q_weight, quote!(STATE), &t);
+    let rw_ty = weight_type(&model.r_weight, quote!(DOF), &t);
+    let qw_val = weight_value(&model.q_weight, how);
+    let rw_val = weight_value(&model.r_weight, how);
     let qw_doc = match model.q_weight {
         Weight::Diag(_) => " diag(Q), the state weight of eq. 13.",
         Weight::Full(_) => {
@@ -419,7 +432,7 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
                     let i = idx(i);
                     quote!(p.#f[#i])
                 }
-                Weight::Diag(_) => lit(0.0),
+                Weight::Diag(_) => how.value(0.0),
                 Weight::Full(_) => {
                     let (a, b) = (idx(i.min(j)), idx(i.max(j)));
                     quote!(p.#f[#a][#b])
@@ -434,11 +447,11 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
     let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
     let limit = |v: f64| {
         if v == f64::INFINITY {
-            quote!(f64::INFINITY)
+            quote!(#t::INFINITY)
         } else if v == f64::NEG_INFINITY {
-            quote!(f64::NEG_INFINITY)
+            quote!(#t::NEG_INFINITY)
         } else {
-            signed_lit(v)
+            how.signed_value(v)
         }
     };
     let symmetric_limit = |l: &Option<Vec<f64>>| match l {
@@ -462,7 +475,7 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
     };
     let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
     let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
-    let fma = (!model.libm).then(codegen::fma_helper);
+    let fma = (!model.libm).then(|| codegen::fma_helper(how));
 
     quote! {
         /// Degrees of freedom (joints).
@@ -474,18 +487,18 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
         pub const JOINT_NAMES: [&str; DOF] = [#(#joint_name_lits),*];
         /// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
-        pub const EFFORT_LIMIT: Option<[f64; DOF]> = #effort_limit;
+        pub const EFFORT_LIMIT: Option<[#t; DOF]> = #effort_limit;
         /// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
-        pub const VELOCITY_LIMIT: Option<[f64; DOF]> = #velocity_limit;
+        pub const VELOCITY_LIMIT: Option<[#t; DOF]> = #velocity_limit;
         /// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
-        pub const POSITION_LIMIT: Option<[[f64; 2]; DOF]> = #position_limit;
+        pub const POSITION_LIMIT: Option<[[#t; 2]; DOF]> = #position_limit;
 
         /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct Params {
             #(
                 #[doc = #field_docs]
-                pub #fields: f64,
+                pub #fields: #t,
             )*
             #[doc = #qw_doc]
             pub q_weight: #qw_ty,
@@ -507,17 +520,17 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         #(#fn_tokens)*
 
         /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
-        pub fn weight_matrices(p: &Params) -> ([[f64; STATE]; STATE], [[f64; DOF]; DOF]) {
+        pub fn weight_matrices(p: &Params) -> ([[#t; STATE]; STATE], [[#t; DOF]; DOF]) {
             (#q_full, #r_full)
         }
 
         #[doc = #pack_doc]
-        pub fn pack(s: &[[f64; STATE]; STATE]) -> [f64; RICCATI] {
+        pub fn pack(s: &[[#t; STATE]; STATE]) -> [#t; RICCATI] {
             [#(#pack_items),*]
         }
 
         /// Unpacks a row-major upper triangle into the full symmetric matrix.
-        pub fn unpack(s: &[f64; RICCATI]) -> [[f64; STATE]; STATE] {
+        pub fn unpack(s: &[#t; RICCATI]) -> [[#t; STATE]; STATE] {
             [#(#unpack_rows),*]
         }
 
@@ -558,6 +571,11 @@ fn module_docs(model: &Model) -> Vec<String> {
     if model.libm {
         mdocs.push(
             " Generated with `math: libm`: elementary functions are calls into the `libm` crate, so the module builds in `#![no_std]` crates (add `libm` as a dependency).".into(),
+        );
+    }
+    if model.scalar == crate::model::Scalar::F32 {
+        mdocs.push(
+            " Generated with `scalar: f32`: every value is an `f32`, constants rounded once from their exact value and parameter defaults from their `f64`. Each operation rounds to a relative 2⁻²⁴ ≈ 6e-8, so a result carries about 6e-8 × its operation count × its conditioning, against 1e-16 × the same in f64 (docs/verification.md gives the error measured per function).".into(),
         );
     }
     // user text (the arm's docs, its joint names) reaches `//!` lines:

@@ -20,6 +20,7 @@ use proc_macro2::Span;
 use crate::error::{Error, Errors};
 use crate::expr::{Ctx, Id, Sym};
 use crate::resolve::{self, ArmNames, Scope};
+pub use crate::syntax::Scalar;
 use crate::syntax::{ArmDef, Expr, Field, KinDef, Value};
 use checks::{
     check_links, mass_not_positive, not_finite_at_samples, numerically_equal, reserved_reason,
@@ -223,6 +224,8 @@ pub struct Model {
     /// Elementary functions as `libm::f(x)` calls (`math: libm`) instead of
     /// `x.f()` methods of std.
     pub libm: bool,
+    /// The module's floating-point type (`scalar:` field, default f64).
+    pub scalar: Scalar,
     /// The arm block (for errors found after validation).
     pub span: Span,
     /// The joints' external names (`joint_names:`), or the joint identifiers.
@@ -249,6 +252,55 @@ impl Model {
     /// Degrees of freedom.
     pub fn dof(&self) -> usize {
         self.joints.len()
+    }
+
+    /// Refuses, for an `f32` module, a parameter default, a weight or a
+    /// limit that `f32` cannot carry (overflow to infinity, or a nonzero
+    /// value that underflows to zero), at where it is written.
+    pub fn check_scalar(&self) -> Result<(), Errors> {
+        if self.scalar != Scalar::F32 {
+            return Ok(());
+        }
+        let fits = |v: f64| {
+            let y = v as f32;
+            v.is_infinite() || (y.is_finite() && (y != 0.0 || v == 0.0))
+        };
+        let range = format!(
+            "outside f32's range ({:e} to {:e}) of `scalar: f32`",
+            f32::MIN_POSITIVE,
+            f32::MAX
+        );
+        let mut errs = Errors::default();
+        for ((name, v), span) in self.params.iter().zip(&self.param_spans) {
+            if !fits(*v) {
+                errs.push(Error::new(
+                    *span,
+                    format!("the default of `{name}`, {v:e}, is {range}"),
+                ));
+            }
+        }
+        for (w, (what, span)) in [&self.q_weight, &self.r_weight].into_iter().zip([
+            ("q_weight", self.weight_spans[0]),
+            ("r_weight", self.weight_spans[1]),
+        ]) {
+            let vals: Vec<f64> = match w {
+                Weight::Diag(d) => d.clone(),
+                Weight::Full(m) => m.iter().flatten().copied().collect(),
+            };
+            if let Some(v) = vals.iter().find(|v| !fits(**v)) {
+                errs.push(Error::new(span, format!("`{what}` holds {v:e}, {range}")));
+            }
+        }
+        let l = &self.limits;
+        let limits = l.effort.iter().flatten().chain(l.velocity.iter().flatten());
+        let positions = l.position.iter().flatten().flatten();
+        if let Some(v) = limits.chain(positions).find(|v| !fits(**v)) {
+            errs.push(Error::new(
+                self.span,
+                format!("`{}`: a joint limit, {v:e}, is {range}", self.name),
+            ));
+        }
+        errs.check()
     }
 }
 
@@ -917,7 +969,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
             return Err(errs);
         }
     };
-    Ok(Model {
+    let model = Model {
         name,
         docs: def.docs.clone(),
         joints,
@@ -942,10 +994,13 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         jacobians,
         split_above: def.split_above.as_ref().map_or(SPLIT_ABOVE, |f| f.value),
         libm: def.math.as_ref().is_some_and(|f| f.value),
+        scalar: def.scalar.as_ref().map_or(Scalar::F64, |f| f.value),
         span: def.name.value.span(),
         joint_names,
         limits,
-    })
+    };
+    model.check_scalar()?;
+    Ok(model)
 }
 
 /// One limit: a constant expression, or `inf` / `-inf` for none.

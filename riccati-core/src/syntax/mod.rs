@@ -58,6 +58,9 @@ pub struct ArmDef {
     /// `math: std | libm` (default std): emit `x.sin()` or `libm::sin(x)`
     /// (the latter for `#![no_std]` crates)
     pub math: Option<Field<bool>>,
+    /// `scalar: f64 | f32` (default f64): the floating-point type of the
+    /// module (`f32` for microcontrollers whose FPU is single precision)
+    pub scalar: Option<Field<Scalar>>,
     /// `joint_names: ["..", ..]`: the joints' names outside the arm language
     /// (a URDF's), one string per joint, each with its span
     pub joint_names: Option<Field<Vec<(String, Span)>>>,
@@ -71,7 +74,27 @@ pub struct ArmDef {
     pub span: Span,
 }
 
-const FIELDS: [&str; 17] = [
+/// The floating-point type a module computes in (`scalar:`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Scalar {
+    /// `f64` (`double` in C): the default.
+    #[default]
+    F64,
+    /// `f32` (`float`): for microcontrollers whose FPU is single precision.
+    F32,
+}
+
+impl Scalar {
+    /// The Rust type's name (`f64`, `f32`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Scalar::F64 => "f64",
+            Scalar::F32 => "f32",
+        }
+    }
+}
+
+const FIELDS: [&str; 18] = [
     "name",
     "joints",
     "params",
@@ -85,6 +108,7 @@ const FIELDS: [&str; 17] = [
     "jacobians",
     "split_above",
     "math",
+    "scalar",
     "joint_names",
     "effort_limit",
     "velocity_limit",
@@ -159,6 +183,22 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             key: f.key,
             value: f.value.0 == "libm",
         });
+    let scalar = rec
+        .keyword(
+            "scalar",
+            &["f64", "f32"],
+            "the module's floating-point type (`f64`, or `f32` for a single-precision FPU)",
+            false,
+            &mut errs,
+        )
+        .map(|f| Field {
+            key: f.key,
+            value: if f.value.0 == "f32" {
+                Scalar::F32
+            } else {
+                Scalar::F64
+            },
+        });
     let jacobians = rec.flag("jacobians", &mut errs);
     let has_kin = rec.has("kinematics");
     let mass = rec.value("mass", !has_kin, &mut errs);
@@ -212,6 +252,7 @@ pub fn parse_arm(input: TokenStream, block_span: Span) -> Result<ArmDef, Errors>
             jacobians,
             split_above,
             math,
+            scalar,
             joint_names,
             effort_limit,
             velocity_limit,
