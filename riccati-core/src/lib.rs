@@ -120,7 +120,6 @@ fn equations(model: &mut Model) -> Result<system::System, Errors> {
     }
 }
 
-
 /// Parses and validates one `arm!` block's body into its model, as written.
 pub fn model_from_block(body: TokenStream, span: Span) -> Result<Model, Errors> {
     let def = syntax::parse_arm(body, span)?;
