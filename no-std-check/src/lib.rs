@@ -13,6 +13,8 @@ pub mod cylindrical;
 #[rustfmt::skip]
 pub mod planar2;
 
+pub mod demo;
+
 /// The same arms generated with `scalar: f32` (and `math: libm`).
 pub mod single {
     #[rustfmt::skip]

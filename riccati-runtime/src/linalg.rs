@@ -176,8 +176,11 @@ impl<const K: usize> Lu<K> {
             if best.is_nan() || best <= tiny {
                 return None;
             }
-            a.swap(c, piv);
-            perm.swap(c, piv);
+            // piv < K by construction; the guard lets the compiler see it
+            if piv < K {
+                a.swap(c, piv);
+                perm.swap(c, piv);
+            }
             let inv = 1.0 / a[c][c];
             count(1 + (K - c - 1) * (1 + 2 * (K - c - 1)));
             let pivot_row = a[c];
@@ -198,7 +201,7 @@ impl<const K: usize> Lu<K> {
         count(2 * K * K);
         let mut y = [0.0; K];
         for i in 0..K {
-            let mut s = b[self.perm[i]];
+            let mut s = b.get(self.perm[i]).copied().unwrap_or(0.0);
             for (l, yk) in self.lu[i][..i].iter().zip(&y) {
                 s -= l * yk;
             }
@@ -219,7 +222,7 @@ impl<const K: usize> Lu<K> {
         count(2 * K * K * C);
         let mut x = zeros::<K, C>();
         for (i, xi) in x.iter_mut().enumerate() {
-            *xi = b[self.perm[i]];
+            *xi = b.get(self.perm[i]).copied().unwrap_or([0.0; C]);
         }
         for i in 0..K {
             for k in 0..i {
@@ -425,6 +428,14 @@ pub const fn packed_index(i: usize, j: usize, n: usize) -> usize {
     i * n + j - i * (i + 1) / 2
 }
 
+/// `row[k] += v` (k < P for every packed index of a K × K matrix, so the
+/// check never fails; it keeps the code free of a panic path).
+fn add_at<const P: usize>(row: &mut [f64; P], k: usize, v: f64) {
+    if let Some(e) = row.get_mut(k) {
+        *e += v;
+    }
+}
+
 /// The packed upper triangle of a symmetric matrix.
 pub(crate) fn pack<const K: usize, const P: usize>(s: &Mat<K, K>) -> [f64; P] {
     let mut out = [0.0; P];
@@ -494,8 +505,8 @@ pub(crate) fn lyapunov<const K: usize, const P: usize>(
         count(2 * K);
         for k in 0..K {
             // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
-            row[packed_index(k, j, K)] += l[k][i];
-            row[packed_index(i, k, K)] += l[k][j];
+            add_at(row, packed_index(k, j, K), l[k][i]);
+            add_at(row, packed_index(i, k, K), l[k][j]);
         }
     })
 }
@@ -569,7 +580,7 @@ pub(crate) fn stein<const K: usize, const P: usize>(
     w: &Mat<K, K>,
 ) -> Option<Mat<K, K>> {
     packed_solve::<K, P>(w, 1.0, |i, j, row| {
-        row[packed_index(i, j, K)] += 1.0;
+        add_at(row, packed_index(i, j, K), 1.0);
         count(3 * K * K);
         // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
         for k in 0..K {
@@ -583,7 +594,7 @@ pub(crate) fn stein<const K: usize, const P: usize>(
                 } else {
                     lki * l[m][j] + l[m][i] * lkj
                 };
-                row[packed_index(k, m, K)] -= c;
+                add_at(row, packed_index(k, m, K), -c);
             }
         }
     })

@@ -616,18 +616,21 @@ where
             self.disturbance = disturbance;
         }
         self.ticks += 1;
-        let reference_beyond = (0..N).find_map(|i| {
-            let (qd, vd) = (reference.x[i], reference.x[N + i]);
-            if let Some(l) = self.options.position_limit {
-                if !(l[i][0] <= qd && qd <= l[i][1]) {
-                    return Some((i, Limit::Position));
-                }
+        let mut reference_beyond = None;
+        for i in 0..N {
+            let qd = reference.x.get(i).copied().unwrap_or(0.0);
+            let vd = reference.x.get(N + i).copied().unwrap_or(0.0);
+            let position = self.options.position_limit.map(|l| l[i]);
+            let velocity = self.options.velocity_limit.map(|l| l[i]);
+            if position.is_some_and(|[lo, hi]| !(lo <= qd && qd <= hi)) {
+                reference_beyond = Some((i, Limit::Position));
+            } else if velocity.is_some_and(|l| vd.abs() > l) {
+                reference_beyond = Some((i, Limit::Velocity));
             }
-            match self.options.velocity_limit {
-                Some(l) if vd.abs() > l[i] => Some((i, Limit::Velocity)),
-                _ => None,
+            if reference_beyond.is_some() {
+                break;
             }
-        });
+        }
         Ok(Step {
             u,
             saturated: saturated_joints.iter().any(|&s| s),
@@ -841,7 +844,7 @@ fn split<const N: usize, const NS: usize>(x: &[f64; NS]) -> ([f64; N], [f64; N])
     let mut q = [0.0; N];
     let mut dq = [0.0; N];
     for i in 0..N {
-        q[i] = x[i];
+        q[i] = x.get(i).copied().unwrap_or(0.0);
         dq[i] = x.get(N + i).copied().unwrap_or(0.0);
     }
     (q, dq)

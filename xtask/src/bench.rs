@@ -717,11 +717,13 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
     io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
     if user.is_none() {
         // The committed copy: every benchmark number of the docs comes from here.
+        let path = crate::workspace_root().join("docs/benchmarks.md");
         let docs = format!(
-            "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}",
-            md.replacen("# Benchmark: ", "# Benchmarks: ", 1)
+            "<!-- written by `cargo xtask bench`; do not edit by hand -->\n{}{}",
+            md.replacen("# Benchmark: ", "# Benchmarks: ", 1),
+            firmware_section(&fs::read_to_string(&path).unwrap_or_default())
         );
-        crate::write_atomic(&crate::workspace_root().join("docs/benchmarks.md"), &docs)?;
+        crate::write_atomic(&path, &docs)?;
     }
     print!("{md}");
     println!("\nreport: {}", dir.join("report.md").display());
@@ -1060,4 +1062,23 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
     );
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
     Ok(())
+}
+
+/// The section of docs/benchmarks.md that the firmware test writes (its
+/// table between the markers, carried over from `old`): the bench does not
+/// run the emulator.
+fn firmware_section(old: &str) -> String {
+    const BEGIN: &str = "<!-- firmware-table: begin -->\n";
+    const END: &str = "<!-- firmware-table: end -->";
+    let table = old
+        .find(BEGIN)
+        .and_then(|a| old[a..].find(END).map(|b| &old[a + BEGIN.len()..a + b]))
+        .unwrap_or("");
+    format!(
+        "\n## On a Cortex-M4F (`tests/tests/firmware.rs`)\n\n\
+         The firmware of `firmware/` runs the tracker on QEMU's `mps2-an386` (a Cortex-M4F) with semihosting, its values equal to the host's bit for bit. \
+         Each tick is timed by SysTick under `-icount shift=0` (one instruction per nanosecond of virtual time; the 25 MHz SysTick counts once per 40 instructions, calibrated against a loop of known length), so the counts are deterministic for a given compiler. \
+         The rates are estimates from them, with the cycles per instruction (CPI) assumed: 1.5 on a Cortex-M4F at 168 MHz (flash wait states, loads, and the software double-precision routines' branches), 1.0 on a dual-issue Cortex-M7 at 480 MHz running from its tightly coupled memory; `max rate` is the rate the longest tick allows. \
+         Written by the test with `UPDATE_DOCS=1`; `cargo xtask bench` carries it over.\n\n{BEGIN}{table}{END}\n"
+    )
 }

@@ -481,11 +481,57 @@ pub fn run_checked(
     }
 }
 
+/// What `tests/tests/firmware.rs` needs beside Rust: the Cortex-M4F target
+/// (`rustup target add thumbv7em-none-eabihf`) and QEMU (Debian's
+/// `qemu-system-arm`), each installed when missing.
+fn firmware_tools() -> Result<(), TaskError> {
+    const TARGET: &str = "thumbv7em-none-eabihf";
+    let installed = std::process::Command::new("rustup")
+        .args(["target", "list", "--installed"])
+        .output()
+        .map(|o| {
+            String::from_utf8_lossy(&o.stdout)
+                .lines()
+                .any(|l| l.trim() == TARGET)
+        })
+        .unwrap_or(false);
+    if !installed {
+        run_checked(
+            std::process::Command::new("rustup").args(["target", "add", TARGET]),
+            "running `rustup target add`",
+            format!("`rustup target add {TARGET}` failed: the firmware test needs it"),
+        )?;
+    }
+    let has_qemu = std::process::Command::new("qemu-system-arm")
+        .arg("--version")
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_qemu {
+        eprintln!("installing qemu-system-arm (Debian) for the firmware test");
+        let apt = |args: &[&str]| {
+            std::process::Command::new("apt-get")
+                .args(args)
+                .stdout(std::process::Stdio::null())
+                .status()
+                .is_ok_and(|s| s.success())
+        };
+        let ok = apt(&["install", "-y", "-q", "qemu-system-arm"])
+            || (apt(&["update", "-q"]) && apt(&["install", "-y", "-q", "qemu-system-arm"]));
+        if !ok {
+            return Err(TaskError::Other(
+                "qemu-system-arm is missing and `apt-get install qemu-system-arm` failed: the firmware test runs the tracker under it".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// `cargo xtask test`: the whole test suite (the README's test command).
 /// Runs `cargo test --workspace`; later stages (CasADi verification) are
 /// added here so CI and users run exactly one command.
 pub fn run_tests() -> Result<(), TaskError> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    firmware_tools()?;
     run_checked(
         crate::cargo_command().args(["test", "--workspace", "--all-targets"]),
         &format!("running `{cargo} test`"),

@@ -1,0 +1,249 @@
+//! The tracker on a Cortex-M4F, under QEMU (`mps2-an386`) with
+//! semihosting: the closed loop of `no_std_check::demo` in every mode, and
+//! the f32 and f64 generated modules, each printed as the bits of its
+//! values so that the host test (`xtask/tests/firmware.rs`) compares them
+//! with the host's run of the same code.
+//!
+//! No panic path survives: the panic handler calls a function that does
+//! not exist, so a bounds check or an unwrap left anywhere in what the
+//! firmware reaches fails the link (the `no-panic` technique).
+//!
+//! Each tracker step is timed by SysTick, clocked at the board's 25 MHz
+//! SYSCLK. Under `-icount shift=0` QEMU retires exactly one instruction
+//! per nanosecond of virtual time, so one SysTick count is 40
+//! instructions: the instruction counts are deterministic.
+//!
+//! Output lines (all numbers hexadecimal bits):
+//! `calibrate COUNTS` (SysTick counts of 2 000 002 instructions),
+//! `state MODE K x0..x5 u0..u2`, `final MODE x0..x5`,
+//! `cost MODE median max` (SysTick counts per step), `f32 NAME v..`,
+//! `f64 NAME v..`, then `done`. Exit status 0 when every run completed.
+
+#![no_std]
+#![no_main]
+
+use core::panic::PanicInfo;
+
+use cortex_m::peripheral::syst::SystClkSource;
+use cortex_m::peripheral::SYST;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
+use cortex_m_semihosting::hio;
+use no_std_check::demo::{self, MODES};
+use no_std_check::single;
+use riccati_runtime::Mode;
+
+/// Ticks of each closed loop: 2 s at 1 kHz.
+const TICKS: usize = 2000;
+
+/// The ticks whose state and torque are printed.
+const PRINTED: [usize; 6] = [0, 1, 10, 100, 1000, TICKS - 1];
+
+extern "Rust" {
+    /// Defined nowhere: referencing it from the panic handler makes any
+    /// reachable panic a link error.
+    fn rust_panicked_link_error() -> !;
+}
+
+#[panic_handler]
+fn panic(_: &PanicInfo) -> ! {
+    // SAFETY: never called in a firmware that links (the symbol does not
+    // exist, so one that can reach this handler does not link).
+    unsafe { rust_panicked_link_error() }
+}
+
+/// A line buffer written to the host in one semihosting call.
+struct Line {
+    buf: [u8; 512],
+    len: usize,
+}
+
+impl Line {
+    fn new(tag: &str) -> Line {
+        let mut l = Line {
+            buf: [0; 512],
+            len: 0,
+        };
+        l.text(tag);
+        l
+    }
+
+    fn text(&mut self, s: &str) {
+        for &b in s.as_bytes() {
+            if self.len < self.buf.len() {
+                self.buf[self.len] = b;
+                self.len += 1;
+            }
+        }
+    }
+
+    fn hex(&mut self, v: u64, digits: usize) {
+        self.text(" ");
+        for k in (0..digits).rev() {
+            let d = ((v >> (4 * k)) & 0xf) as u8;
+            let c = if d < 10 { b'0' + d } else { b'a' + d - 10 };
+            if self.len < self.buf.len() {
+                self.buf[self.len] = c;
+                self.len += 1;
+            }
+        }
+    }
+
+    fn f64s(&mut self, v: &[f64]) {
+        for x in v {
+            self.hex(x.to_bits(), 16);
+        }
+    }
+
+    fn f32s(&mut self, v: &[f32]) {
+        for x in v {
+            self.hex(u64::from(x.to_bits()), 8);
+        }
+    }
+
+    fn send(mut self, out: &mut Option<hio::HostStream>) {
+        self.text("\n");
+        if let Some(o) = out {
+            let n = self.len.min(self.buf.len());
+            let _ = o.write_all(self.buf.get(..n).unwrap_or(&[]));
+        }
+    }
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Discrete => "discrete",
+        Mode::Sdre => "sdre",
+        Mode::Flow => "flow",
+    }
+}
+
+/// The SysTick counts elapsed since `start` (it counts down, 24 bits).
+fn elapsed(start: u32) -> u32 {
+    start.wrapping_sub(SYST::get_current()) & 0x00ff_ffff
+}
+
+/// The median (the lower one of an even count) and the largest of `c`,
+/// by bisection on the value (core's sorts keep a panic path).
+fn median_max(c: &[u32]) -> (u32, u32) {
+    let max = c.iter().copied().max().unwrap_or(0);
+    let want = c.len().div_ceil(2);
+    let (mut lo, mut hi) = (0u32, max);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if c.iter().filter(|&&v| v <= mid).count() >= want {
+            hi = mid;
+        } else {
+            lo = mid + 1;
+        }
+    }
+    (lo, max)
+}
+
+/// The generated modules at one state: f32 and f64 cylindrical, planar2.
+fn modules(out: &mut Option<hio::HostStream>) {
+    let x = [0.3f64, 1.9, 0.6, 0.2, -0.4, 0.1];
+    let s: [f64; 21] = core::array::from_fn(|i| 1.0 + 0.05 * i as f64);
+    let p64 = no_std_check::cylindrical::Params::default();
+    let mut l = Line::new("f64 cylindrical_riccati_rhs");
+    l.f64s(&no_std_check::cylindrical::riccati_rhs(&p64, &x, &s));
+    l.send(out);
+    let (x32, s32): ([f32; 6], [f32; 21]) = (
+        core::array::from_fn(|i| x[i] as f32),
+        core::array::from_fn(|i| s[i] as f32),
+    );
+    let p32 = single::cylindrical::Params::default();
+    let mut l = Line::new("f32 cylindrical_riccati_rhs");
+    l.f32s(&single::cylindrical::riccati_rhs(&p32, &x32, &s32));
+    l.send(out);
+    let mut l = Line::new("f32 cylindrical_control");
+    let xr = [0.0f32, 2.0, 1.0, 0.0, 0.0, 0.0];
+    l.f32s(&single::cylindrical::control(&p32, &x32, &xr, &s32));
+    l.send(out);
+    let q2 = [0.4f64, -0.7, 0.1, 0.3];
+    let p2 = no_std_check::planar2::Params::default();
+    let mut l = Line::new("f64 planar2_dynamics");
+    l.f64s(&no_std_check::planar2::dynamics(&p2, &q2, &[1.0, -0.5]));
+    l.send(out);
+    let p2s = single::planar2::Params::default();
+    let mut l = Line::new("f32 planar2_dynamics");
+    l.f32s(&single::planar2::dynamics(
+        &p2s,
+        &[0.4, -0.7, 0.1, 0.3],
+        &[1.0, -0.5],
+    ));
+    l.send(out);
+}
+
+#[entry]
+fn main() -> ! {
+    let mut out = hio::hstdout().ok();
+    let mut ok = false;
+    if let Some(mut cp) = cortex_m::Peripherals::take() {
+        cp.SYST.set_clock_source(SystClkSource::Core);
+        cp.SYST.set_reload(0x00ff_ffff);
+        cp.SYST.clear_current();
+        cp.SYST.enable_counter();
+        ok = true;
+        // 1 000 001 iterations of `subs; bne`: 2 000 002 instructions
+        let start = SYST::get_current();
+        cortex_m::asm::delay(1_000_000);
+        let mut l = Line::new("calibrate");
+        l.hex(u64::from(elapsed(start)), 8);
+        l.send(&mut out);
+        modules(&mut out);
+        for mode in MODES {
+            let name = mode_name(mode);
+            let mut costs = [0u32; TICKS];
+            let mut k_step = 0usize;
+            let result = demo::closed_loop(
+                mode,
+                TICKS,
+                |step| {
+                    let start = SYST::get_current();
+                    let r = step();
+                    if let Some(c) = costs.get_mut(k_step) {
+                        *c = elapsed(start);
+                    }
+                    k_step += 1;
+                    r
+                },
+                |k, x, u| {
+                    if PRINTED.contains(&k) {
+                        let mut l = Line::new("state ");
+                        l.text(name);
+                        l.hex(k as u64, 4);
+                        l.f64s(x);
+                        l.f64s(u);
+                        l.send(&mut out);
+                    }
+                },
+            );
+            match result {
+                Ok(x) => {
+                    let mut l = Line::new("final ");
+                    l.text(name);
+                    l.f64s(&x);
+                    l.send(&mut out);
+                }
+                Err(_) => {
+                    ok = false;
+                    let mut l = Line::new("failed ");
+                    l.text(name);
+                    l.send(&mut out);
+                }
+            }
+            let (median, max) = median_max(&costs);
+            let mut l = Line::new("cost ");
+            l.text(name);
+            l.hex(u64::from(median), 8);
+            l.hex(u64::from(max), 8);
+            l.send(&mut out);
+        }
+    }
+    Line::new("done").send(&mut out);
+    debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}

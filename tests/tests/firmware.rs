@@ -1,0 +1,295 @@
+//! The firmware (`firmware/`) on an emulated Cortex-M4F against the host.
+//!
+//! Builds it for `thumbv7em-none-eabihf` (release, LTO), which proves that
+//! no panic path survives in what it reaches (its panic handler references
+//! an undefined symbol), runs it under `qemu-system-arm -machine
+//! mps2-an386 -icount shift=0` with semihosting, and compares every value
+//! it prints (the bits of the states and torques of the closed loop in
+//! every mode, of the final states, and of the f32 and f64 modules) with
+//! the same code run on the host: IEEE arithmetic in the same order, the
+//! same `libm`, so the values must be bit for bit the same.
+//!
+//! `cargo xtask test` installs the target and QEMU when they are missing.
+//! The instruction counts per tick are written to
+//! `target/firmware/report.md`; `UPDATE_DOCS=1` puts the table into
+//! docs/benchmarks.md, which the test then holds when run with the same
+//! rustc (the counts depend on the compiler).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use no_std_check::demo::{self, MODES};
+use no_std_check::single;
+use riccati_runtime::Mode;
+
+const TICKS: usize = 2000;
+const PRINTED: [usize; 6] = [0, 1, 10, 100, 1000, TICKS - 1];
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Discrete => "discrete",
+        Mode::Sdre => "sdre",
+        Mode::Flow => "flow",
+    }
+}
+
+fn hex64(v: &[f64]) -> String {
+    v.iter().map(|x| format!(" {:016x}", x.to_bits())).collect()
+}
+fn hex32(v: &[f32]) -> String {
+    v.iter().map(|x| format!(" {:08x}", x.to_bits())).collect()
+}
+
+/// The lines the firmware prints, computed on the host (everything but
+/// `calibrate` and `cost`).
+fn host_lines() -> Vec<String> {
+    let mut out = Vec::new();
+    let x = [0.3f64, 1.9, 0.6, 0.2, -0.4, 0.1];
+    let s: [f64; 21] = core::array::from_fn(|i| 1.0 + 0.05 * i as f64);
+    let p64 = no_std_check::cylindrical::Params::default();
+    out.push(format!(
+        "f64 cylindrical_riccati_rhs{}",
+        hex64(&no_std_check::cylindrical::riccati_rhs(&p64, &x, &s))
+    ));
+    let x32: [f32; 6] = core::array::from_fn(|i| x[i] as f32);
+    let s32: [f32; 21] = core::array::from_fn(|i| s[i] as f32);
+    let p32 = single::cylindrical::Params::default();
+    out.push(format!(
+        "f32 cylindrical_riccati_rhs{}",
+        hex32(&single::cylindrical::riccati_rhs(&p32, &x32, &s32))
+    ));
+    let xr = [0.0f32, 2.0, 1.0, 0.0, 0.0, 0.0];
+    out.push(format!(
+        "f32 cylindrical_control{}",
+        hex32(&single::cylindrical::control(&p32, &x32, &xr, &s32))
+    ));
+    let p2 = no_std_check::planar2::Params::default();
+    out.push(format!(
+        "f64 planar2_dynamics{}",
+        hex64(&no_std_check::planar2::dynamics(
+            &p2,
+            &[0.4, -0.7, 0.1, 0.3],
+            &[1.0, -0.5]
+        ))
+    ));
+    let p2s = single::planar2::Params::default();
+    out.push(format!(
+        "f32 planar2_dynamics{}",
+        hex32(&single::planar2::dynamics(
+            &p2s,
+            &[0.4, -0.7, 0.1, 0.3],
+            &[1.0, -0.5]
+        ))
+    ));
+    for mode in MODES {
+        let name = mode_name(mode);
+        let mut lines = Vec::new();
+        let result = demo::closed_loop(
+            mode,
+            TICKS,
+            |step| step(),
+            |k, x, u| {
+                if PRINTED.contains(&k) {
+                    lines.push(format!("state {name} {k:04x}{}{}", hex64(x), hex64(u)));
+                }
+            },
+        );
+        out.extend(lines);
+        match result {
+            Ok(x) => out.push(format!("final {name}{}", hex64(&x))),
+            Err(e) => out.push(format!("failed {name} ({e})")),
+        }
+    }
+    out
+}
+
+/// Builds the firmware and runs it under QEMU; its stdout.
+fn run_firmware() -> String {
+    let dir = root().join("firmware");
+    let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+    build
+        .current_dir(&dir)
+        .args(["build", "--release", "--quiet"]);
+    // the outer test build's settings are not the firmware's
+    for v in [
+        "RUSTFLAGS",
+        "CARGO_ENCODED_RUSTFLAGS",
+        "CARGO_BUILD_TARGET",
+        "CARGO_TARGET_DIR",
+    ] {
+        build.env_remove(v);
+    }
+    let status = build.status().expect("cargo runs");
+    assert!(
+        status.success(),
+        "the firmware did not build for thumbv7em-none-eabihf: an undefined `rust_panicked_link_error` means a panic path is reachable (`rustup target add thumbv7em-none-eabihf` if the target is missing)"
+    );
+    let elf = dir.join("target/thumbv7em-none-eabihf/release/firmware");
+    let start = Instant::now();
+    let mut child = Command::new("qemu-system-arm")
+        .args([
+            "-machine",
+            "mps2-an386",
+            "-nographic",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-icount",
+            "shift=0",
+            "-kernel",
+        ])
+        .arg(&elf)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("qemu-system-arm runs (`cargo xtask test` installs it; or apt-get install qemu-system-arm)");
+    // a firmware that hangs is stopped after 5 minutes
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout).to_string();
+            assert!(
+                status.success(),
+                "the firmware's verdict is failure ({status}):\n{text}"
+            );
+            println!(
+                "QEMU ran the firmware in {:.1} s",
+                start.elapsed().as_secs_f64()
+            );
+            return text;
+        }
+        if start.elapsed() > Duration::from_secs(300) {
+            let _ = child.kill();
+            panic!("the firmware did not finish within 300 s under QEMU");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
+    let text = run_firmware();
+    let lines: Vec<&str> = text.lines().map(str::trim_end).collect();
+    assert_eq!(
+        lines.last(),
+        Some(&"done"),
+        "the firmware stopped early:\n{text}"
+    );
+    let target: Vec<&str> = lines
+        .iter()
+        .copied()
+        .filter(|l| !l.starts_with("calibrate") && !l.starts_with("cost") && *l != "done")
+        .collect();
+    let host = host_lines();
+    assert_eq!(target.len(), host.len(), "lines:\n{text}");
+    for (t, h) in target.iter().zip(&host) {
+        assert_eq!(t, h, "the Cortex-M4F and the host differ");
+    }
+
+    // instructions per tick: SysTick counts × the calibrated instructions per count
+    let calib = lines
+        .iter()
+        .find_map(|l| l.strip_prefix("calibrate "))
+        .map(|h| u64::from_str_radix(h, 16).unwrap())
+        .expect("a calibration line");
+    let per_count = 2_000_002.0 / calib as f64;
+    // the board's SysTick runs at 25 MHz of a 1 GHz (one instruction per
+    // ns) virtual clock: 40 instructions a count
+    assert!(
+        (per_count - 40.0).abs() < 0.1,
+        "{per_count} instructions per SysTick count"
+    );
+    let mut costs = BTreeMap::new();
+    for l in &lines {
+        if let Some(rest) = l.strip_prefix("cost ") {
+            let f: Vec<&str> = rest.split(' ').collect();
+            let c = |h: &str| u64::from_str_radix(h, 16).unwrap() as f64 * per_count;
+            costs.insert(f[0].to_string(), (c(f[1]), c(f[2])));
+        }
+    }
+    assert_eq!(costs.len(), 3);
+    let report = report(&costs);
+    let out = root().join("target/firmware");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("report.md"), &report).unwrap();
+    println!("{report}");
+    docs_table(&report);
+}
+
+/// The estimate's assumptions: cycles per instruction on each core.
+const CORES: [(&str, f64, f64); 2] = [
+    ("Cortex-M4F at 168 MHz", 168e6, 1.5),
+    ("Cortex-M7 at 480 MHz", 480e6, 1.0),
+];
+
+fn report(costs: &BTreeMap<String, (f64, f64)>) -> String {
+    let rustc = rustc_version();
+    let mut t = format!(
+        "Tracker on the cylindrical arm, f64 (software double precision on the M4F's single-precision FPU), 2 000 ticks at 1 kHz under QEMU `-icount shift=0`; {rustc}.\n\n| mode | instructions per tick, median | max |"
+    );
+    for (name, _, cpi) in CORES {
+        t.push_str(&format!(" {name} (CPI {cpi}): tick, median | max rate |"));
+    }
+    t.push_str("\n|---|---|---|");
+    for _ in CORES {
+        t.push_str("---|---|");
+    }
+    t.push('\n');
+    for mode in MODES {
+        let name = mode_name(mode);
+        let (median, max) = costs[name];
+        t.push_str(&format!(
+            "| `{name}` | {:.0} k | {:.0} k |",
+            median / 1e3,
+            max / 1e3
+        ));
+        for (_, hz, cpi) in CORES {
+            let tick = median * cpi / hz;
+            t.push_str(&format!(
+                " {:.2} ms | {:.0} Hz |",
+                tick * 1e3,
+                hz / (max * cpi)
+            ));
+        }
+        t.push('\n');
+    }
+    t
+}
+
+fn rustc_version() -> String {
+    let out = Command::new(std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into()))
+        .arg("--version")
+        .output()
+        .expect("rustc --version");
+    String::from_utf8_lossy(&out.stdout).trim().to_string()
+}
+
+/// The table of docs/benchmarks.md between its markers: rewritten with
+/// `UPDATE_DOCS=1`, else held when it was measured with this rustc.
+fn docs_table(report: &str) {
+    let doc = root().join("docs/benchmarks.md");
+    let text = std::fs::read_to_string(&doc).unwrap();
+    let (begin, end) = (
+        "<!-- firmware-table: begin -->\n",
+        "<!-- firmware-table: end -->",
+    );
+    let a = text
+        .find(begin)
+        .expect("docs/benchmarks.md has the firmware table's markers")
+        + begin.len();
+    let b = text.find(end).expect("the end marker");
+    if std::env::var_os("UPDATE_DOCS").is_some() {
+        let new = format!("{}{report}{}", &text[..a], &text[b..]);
+        xtask::write_atomic(&doc, &new).unwrap();
+    } else if text[a..b].contains(&rustc_version()) {
+        assert_eq!(
+            &text[a..b],
+            report,
+            "docs/benchmarks.md's firmware table is stale: run with UPDATE_DOCS=1"
+        );
+    }
+}
