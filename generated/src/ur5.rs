@@ -11,6 +11,8 @@
     clippy::possible_missing_comma,
     clippy::too_many_arguments
 )]
+/// The scalar of every value of this module (the arm's `scalar:`).
+pub type Real = f64;
 /// Degrees of freedom (joints).
 pub const DOF: usize = 6;
 /// State dimension, 2·DOF: x = [q, q̇].

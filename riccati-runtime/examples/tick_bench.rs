@@ -62,7 +62,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
     params: A::Params,
     calls: usize,
 ) where
-    A: Arm<N, NS, NR> + Copy,
+    A: Arm<N, NS, NR, Real = f64> + Copy,
 {
     let x_at = common::state_at::<N, NS>;
     let r = Reference {

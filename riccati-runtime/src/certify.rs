@@ -15,16 +15,19 @@
 //! - **Squaring**, when the first does not apply (X is only semi-definite
 //!   when a stable mode has no weight; W is when Q is singular): for any
 //!   induced norm, ρ(L)^m ≤ ‖Lᵐ‖, so ‖L^(2^k)‖₁ < ½ for some
-//!   k ≤ [`MAX_SQUARINGS`] proves ρ(L) < 1. A continuous Ac is first mapped
+//!   k ≤ `Tolerances::squarings` proves ρ(L) < 1. A continuous Ac is first mapped
 //!   to L = (γI − Ac)⁻¹(γI + Ac), γ = ‖Ac‖₁, which has ρ(L) < 1 exactly
 //!   when Ac is Hurwitz. Squaring can never certify an unstable or marginal
-//!   loop (then ‖Lᵐ‖ ≥ ρ(L)ᵐ ≥ 1); it certifies ρ(L)^(2^40) < ½, i.e.
-//!   ρ(L) < 1 − 6.3·10⁻¹³, which rounding of an exactly marginal
-//!   eigenvalue (≈ 10⁻¹⁶ relative) cannot reach.
+//!   loop (then ‖Lᵐ‖ ≥ ρ(L)ᵐ ≥ 1); in f64 it certifies ρ(L)^(2^40) < ½,
+//!   i.e. ρ(L) < 1 − 6.3·10⁻¹³, which rounding of an exactly marginal
+//!   eigenvalue (≈ 10⁻¹⁶ relative) cannot reach; in f32, with its 11
+//!   squarings, ρ(L) < 1 − 3.4·10⁻⁴ against a rounding of ≈ 10⁻⁷.
 
 use crate::linalg::{exceeds, identity, mul, norm1, tmul, Lu, Mat};
+use crate::real::Real;
 
-/// Most squarings of the second certificate (2^40 ≈ 1.1·10¹²).
+/// The most squarings of the second certificate in any precision (f64's
+/// 40, 2^40 ≈ 1.1·10¹²; see `Tolerances::squarings`), for the flop bound.
 pub(crate) const MAX_SQUARINGS: usize = 40;
 
 /// Multiple of K · ε · scale that a Lyapunov certificate's matrices must
@@ -32,19 +35,19 @@ pub(crate) const MAX_SQUARINGS: usize = 40;
 const LYAPUNOV_MARGIN: f64 = 64.0;
 
 /// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain.
-pub(crate) fn schur_stable<const K: usize>(l: &Mat<K, K>, x: &Mat<K, K>) -> bool {
-    let eps = f64::EPSILON * K as f64 * LYAPUNOV_MARGIN;
+pub(crate) fn schur_stable<T: Real, const K: usize>(l: &Mat<T, K, K>, x: &Mat<T, K, K>) -> bool {
+    let eps = T::EPSILON * T::of(K as f64 * LYAPUNOV_MARGIN);
     let xs = norm1(x);
     if xs.is_finite() && exceeds(x, eps * xs) {
         let ltxl = mul(&tmul(l, x), l);
         let mut w = *x;
         for (wr, pr) in w.iter_mut().zip(&ltxl) {
             for (a, b) in wr.iter_mut().zip(pr) {
-                *a -= b;
+                *a -= *b;
             }
         }
         let ln = norm1(l);
-        if exceeds(&w, eps * xs * (1.0 + ln) * (1.0 + ln)) {
+        if exceeds(&w, eps * xs * (T::ONE + ln) * (T::ONE + ln)) {
             return true;
         }
     }
@@ -53,8 +56,8 @@ pub(crate) fn schur_stable<const K: usize>(l: &Mat<K, K>, x: &Mat<K, K>) -> bool
 
 /// Whether every eigenvalue of `ac` is proven to have negative real part,
 /// given the Riccati matrix `s` behind the gain.
-pub(crate) fn hurwitz<const K: usize>(ac: &Mat<K, K>, s: &Mat<K, K>) -> bool {
-    let eps = f64::EPSILON * K as f64 * LYAPUNOV_MARGIN;
+pub(crate) fn hurwitz<T: Real, const K: usize>(ac: &Mat<T, K, K>, s: &Mat<T, K, K>) -> bool {
+    let eps = T::EPSILON * T::of(K as f64 * LYAPUNOV_MARGIN);
     let ss = norm1(s);
     let an = norm1(ac);
     if !(an.is_finite() && ss.is_finite()) {
@@ -68,16 +71,16 @@ pub(crate) fn hurwitz<const K: usize>(ac: &Mat<K, K>, s: &Mat<K, K>) -> bool {
                 w[i][j] = -(sa[i][j] + sa[j][i]);
             }
         }
-        if exceeds(&w, 2.0 * eps * ss * an) {
+        if exceeds(&w, T::of(2.0) * eps * ss * an) {
             return true;
         }
     }
-    if an == 0.0 {
+    if an == T::ZERO {
         return false; // Ac = 0: every eigenvalue on the axis
     }
     let gamma = an;
-    let mut minus = identity::<K>();
-    let mut plus = identity::<K>();
+    let mut minus = identity::<T, K>();
+    let mut plus = identity::<T, K>();
     for i in 0..K {
         for j in 0..K {
             minus[i][j] = minus[i][j] * gamma - ac[i][j];
@@ -91,17 +94,18 @@ pub(crate) fn hurwitz<const K: usize>(ac: &Mat<K, K>, s: &Mat<K, K>) -> bool {
     }
 }
 
-/// Whether ‖L^(2^k)‖₁ < ½ for some k ≤ [`MAX_SQUARINGS`].
-fn squares_to_zero<const K: usize>(mut p: Mat<K, K>) -> bool {
-    for k in 0..=MAX_SQUARINGS {
+/// Whether ‖L^(2^k)‖₁ < ½ for some k ≤ `T::TOL.squarings`.
+fn squares_to_zero<T: Real, const K: usize>(mut p: Mat<T, K, K>) -> bool {
+    let squarings = T::TOL.squarings;
+    for k in 0..=squarings {
         let n = norm1(&p);
-        if !n.is_finite() || n > 1e150 {
+        if !n.is_finite() || n > T::TOL.overflow {
             return false;
         }
-        if n < 0.5 {
+        if n < T::of(0.5) {
             return true;
         }
-        if k < MAX_SQUARINGS {
+        if k < squarings {
             p = mul(&p, &p);
         }
     }
@@ -116,7 +120,7 @@ mod tests {
     fn stable_unstable_and_marginal_loops() {
         // continuous: stable, unstable, marginal (a zero eigenvalue), a
         // lightly damped pair, and a Jordan block at 0
-        let s = identity::<2>();
+        let s = identity::<f64, 2>();
         assert!(hurwitz(&[[-1.0, 0.0], [0.0, -2.0]], &s));
         assert!(hurwitz(&[[0.0, 1.0], [-4.0, -0.01]], &[[0.0; 2]; 2]));
         assert!(!hurwitz(&[[0.0, 1.0], [4.0, -0.2]], &s));
@@ -127,7 +131,7 @@ mod tests {
         assert!(!hurwitz(&[[0.0, 1.0], [-4.0, 0.0]], &s));
         assert!(!hurwitz(&[[0.0, 1.0], [0.0, 0.0]], &s));
         // discrete
-        let x = identity::<2>();
+        let x = identity::<f64, 2>();
         assert!(schur_stable(&[[0.5, 0.3], [0.0, 0.9]], &x));
         assert!(schur_stable(
             &[[0.999_999, 1.0], [0.0, 0.999]],

@@ -76,44 +76,68 @@
 mod bound;
 mod certify;
 mod linalg;
+mod real;
 mod riccati;
 mod tracker;
 
 #[cfg(feature = "flops")]
 pub use linalg::flops;
 pub use linalg::packed_index;
+pub use real::{Real, Tolerances};
 pub use tracker::{
     Limit, Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH,
     MAX_DOUBLINGS, MAX_NEWTON,
 };
 
 /// The tracker's view of a generated module (`DOF = N`, `STATE = NS`,
-/// `RICCATI = NR`): implement it with [`arm!`].
+/// `RICCATI = NR`, its scalar `Real`: `f64`, or `f32` for a module
+/// generated with `scalar: f32`): implement it with [`arm!`].
 pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
+    /// The module's scalar (its `Real`).
+    type Real: Real;
     /// The module's `Params`.
     type Params: Copy;
     /// The module's path, for messages.
     const NAME: &'static str;
     /// The module's `EFFORT_LIMIT` (see [`Options::with_module_limits`]).
-    const EFFORT_LIMIT: Option<[f64; N]> = None;
+    const EFFORT_LIMIT: Option<[Self::Real; N]> = None;
     /// The module's `VELOCITY_LIMIT`.
-    const VELOCITY_LIMIT: Option<[f64; N]> = None;
+    const VELOCITY_LIMIT: Option<[Self::Real; N]> = None;
     /// The module's `POSITION_LIMIT`.
-    const POSITION_LIMIT: Option<[[f64; 2]; N]> = None;
+    const POSITION_LIMIT: Option<[[Self::Real; 2]; N]> = None;
     /// M(q)·v.
-    fn mass_times(p: &Self::Params, q: &[f64; N], v: &[f64; N]) -> [f64; N];
+    fn mass_times(p: &Self::Params, q: &[Self::Real; N], v: &[Self::Real; N]) -> [Self::Real; N];
     /// C(q, q̇)·v.
-    fn coriolis_times(p: &Self::Params, q: &[f64; N], dq: &[f64; N], v: &[f64; N]) -> [f64; N];
+    fn coriolis_times(
+        p: &Self::Params,
+        q: &[Self::Real; N],
+        dq: &[Self::Real; N],
+        v: &[Self::Real; N],
+    ) -> [Self::Real; N];
     /// G(q).
-    fn gravity(p: &Self::Params, q: &[f64; N]) -> [f64; N];
+    fn gravity(p: &Self::Params, q: &[Self::Real; N]) -> [Self::Real; N];
     /// A(x), B(x) of eq. 7.
-    fn state_matrices(p: &Self::Params, x: &[f64; NS]) -> ([[f64; NS]; NS], [[f64; N]; NS]);
+    #[allow(clippy::type_complexity)]
+    fn state_matrices(
+        p: &Self::Params,
+        x: &[Self::Real; NS],
+    ) -> ([[Self::Real; NS]; NS], [[Self::Real; N]; NS]);
     /// Ṡ of eq. 21 over the packed S.
-    fn riccati_rhs(p: &Self::Params, x: &[f64; NS], s: &[f64; NR]) -> [f64; NR];
+    fn riccati_rhs(
+        p: &Self::Params,
+        x: &[Self::Real; NS],
+        s: &[Self::Real; NR],
+    ) -> [Self::Real; NR];
     /// u = G − R⁻¹BᵀS(x − x_d), eq. 33.
-    fn control(p: &Self::Params, x: &[f64; NS], x_ref: &[f64; NS], s: &[f64; NR]) -> [f64; N];
+    fn control(
+        p: &Self::Params,
+        x: &[Self::Real; NS],
+        x_ref: &[Self::Real; NS],
+        s: &[Self::Real; NR],
+    ) -> [Self::Real; N];
     /// Q and R of the parameters as full matrices.
-    fn weight_matrices(p: &Self::Params) -> ([[f64; NS]; NS], [[f64; N]; N]);
+    #[allow(clippy::type_complexity)]
+    fn weight_matrices(p: &Self::Params) -> ([[Self::Real; NS]; NS], [[Self::Real; N]; N]);
 }
 
 /// Declares a unit type that implements [`Arm`] for a generated module:
@@ -132,58 +156,59 @@ macro_rules! arm {
         $vis struct $name;
 
         impl $crate::Arm<{ $($m)::+::DOF }, { $($m)::+::STATE }, { $($m)::+::RICCATI }> for $name {
+            type Real = $($m)::+::Real;
             type Params = $($m)::+::Params;
             const NAME: &'static str = stringify!($($m)::+);
-            const EFFORT_LIMIT: Option<[f64; $($m)::+::DOF]> = $($m)::+::EFFORT_LIMIT;
-            const VELOCITY_LIMIT: Option<[f64; $($m)::+::DOF]> = $($m)::+::VELOCITY_LIMIT;
-            const POSITION_LIMIT: Option<[[f64; 2]; $($m)::+::DOF]> = $($m)::+::POSITION_LIMIT;
+            const EFFORT_LIMIT: Option<[$($m)::+::Real; $($m)::+::DOF]> = $($m)::+::EFFORT_LIMIT;
+            const VELOCITY_LIMIT: Option<[$($m)::+::Real; $($m)::+::DOF]> = $($m)::+::VELOCITY_LIMIT;
+            const POSITION_LIMIT: Option<[[$($m)::+::Real; 2]; $($m)::+::DOF]> = $($m)::+::POSITION_LIMIT;
             fn mass_times(
                 p: &Self::Params,
-                q: &[f64; $($m)::+::DOF],
-                v: &[f64; $($m)::+::DOF],
-            ) -> [f64; $($m)::+::DOF] {
+                q: &[$($m)::+::Real; $($m)::+::DOF],
+                v: &[$($m)::+::Real; $($m)::+::DOF],
+            ) -> [$($m)::+::Real; $($m)::+::DOF] {
                 $($m)::+::mass_times(p, q, v)
             }
             fn coriolis_times(
                 p: &Self::Params,
-                q: &[f64; $($m)::+::DOF],
-                dq: &[f64; $($m)::+::DOF],
-                v: &[f64; $($m)::+::DOF],
-            ) -> [f64; $($m)::+::DOF] {
+                q: &[$($m)::+::Real; $($m)::+::DOF],
+                dq: &[$($m)::+::Real; $($m)::+::DOF],
+                v: &[$($m)::+::Real; $($m)::+::DOF],
+            ) -> [$($m)::+::Real; $($m)::+::DOF] {
                 $($m)::+::coriolis_times(p, q, dq, v)
             }
-            fn gravity(p: &Self::Params, q: &[f64; $($m)::+::DOF]) -> [f64; $($m)::+::DOF] {
+            fn gravity(p: &Self::Params, q: &[$($m)::+::Real; $($m)::+::DOF]) -> [$($m)::+::Real; $($m)::+::DOF] {
                 $($m)::+::gravity(p, q)
             }
             fn state_matrices(
                 p: &Self::Params,
-                x: &[f64; $($m)::+::STATE],
+                x: &[$($m)::+::Real; $($m)::+::STATE],
             ) -> (
-                [[f64; $($m)::+::STATE]; $($m)::+::STATE],
-                [[f64; $($m)::+::DOF]; $($m)::+::STATE],
+                [[$($m)::+::Real; $($m)::+::STATE]; $($m)::+::STATE],
+                [[$($m)::+::Real; $($m)::+::DOF]; $($m)::+::STATE],
             ) {
                 $($m)::+::state_matrices(p, x)
             }
             fn riccati_rhs(
                 p: &Self::Params,
-                x: &[f64; $($m)::+::STATE],
-                s: &[f64; $($m)::+::RICCATI],
-            ) -> [f64; $($m)::+::RICCATI] {
+                x: &[$($m)::+::Real; $($m)::+::STATE],
+                s: &[$($m)::+::Real; $($m)::+::RICCATI],
+            ) -> [$($m)::+::Real; $($m)::+::RICCATI] {
                 $($m)::+::riccati_rhs(p, x, s)
             }
             fn control(
                 p: &Self::Params,
-                x: &[f64; $($m)::+::STATE],
-                x_ref: &[f64; $($m)::+::STATE],
-                s: &[f64; $($m)::+::RICCATI],
-            ) -> [f64; $($m)::+::DOF] {
+                x: &[$($m)::+::Real; $($m)::+::STATE],
+                x_ref: &[$($m)::+::Real; $($m)::+::STATE],
+                s: &[$($m)::+::Real; $($m)::+::RICCATI],
+            ) -> [$($m)::+::Real; $($m)::+::DOF] {
                 $($m)::+::control(p, x, x_ref, s)
             }
             fn weight_matrices(
                 p: &Self::Params,
             ) -> (
-                [[f64; $($m)::+::STATE]; $($m)::+::STATE],
-                [[f64; $($m)::+::DOF]; $($m)::+::DOF],
+                [[$($m)::+::Real; $($m)::+::STATE]; $($m)::+::STATE],
+                [[$($m)::+::Real; $($m)::+::DOF]; $($m)::+::DOF],
             ) {
                 $($m)::+::weight_matrices(p)
             }

@@ -2,9 +2,12 @@
 //! solve with partial pivoting, a positive-(semi)definiteness test and the
 //! Lyapunov equation Lᵀ X + X L = −W over the packed entries of a symmetric X.
 //! Every function is total: a singular system is reported as `None`, never a
-//! panic; indices are in range by construction (const sizes).
+//! panic; indices are in range by construction (const sizes). Generic over
+//! the scalar ([`Real`]).
 
-pub(crate) type Mat<const R: usize, const C: usize> = [[f64; C]; R];
+use crate::real::Real;
+
+pub(crate) type Mat<T, const R: usize, const C: usize> = [[T; C]; R];
 
 #[cfg(feature = "flops")]
 static FLOPS: core::sync::atomic::AtomicU64 = core::sync::atomic::AtomicU64::new(0);
@@ -27,27 +30,27 @@ pub fn flops() -> u64 {
     FLOPS.load(core::sync::atomic::Ordering::Relaxed)
 }
 
-pub(crate) fn zeros<const R: usize, const C: usize>() -> Mat<R, C> {
-    [[0.0; C]; R]
+pub(crate) fn zeros<T: Real, const R: usize, const C: usize>() -> Mat<T, R, C> {
+    [[T::ZERO; C]; R]
 }
 
-pub(crate) fn identity<const K: usize>() -> Mat<K, K> {
-    let mut m = zeros::<K, K>();
+pub(crate) fn identity<T: Real, const K: usize>() -> Mat<T, K, K> {
+    let mut m = zeros::<T, K, K>();
     for (i, row) in m.iter_mut().enumerate() {
-        row[i] = 1.0;
+        row[i] = T::ONE;
     }
     m
 }
 
-pub(crate) fn mul<const R: usize, const K: usize, const C: usize>(
-    a: &Mat<R, K>,
-    b: &Mat<K, C>,
-) -> Mat<R, C> {
-    let mut out = zeros::<R, C>();
+pub(crate) fn mul<T: Real, const R: usize, const K: usize, const C: usize>(
+    a: &Mat<T, R, K>,
+    b: &Mat<T, K, C>,
+) -> Mat<T, R, C> {
+    let mut out = zeros::<T, R, C>();
     let mut n = 0;
     for (o, ar) in out.iter_mut().zip(a) {
         for (&aik, br) in ar.iter().zip(b) {
-            if aik != 0.0 {
+            if aik != T::ZERO {
                 n += 2 * C;
                 for (oj, &bkj) in o.iter_mut().zip(br) {
                     *oj += aik * bkj;
@@ -60,15 +63,15 @@ pub(crate) fn mul<const R: usize, const K: usize, const C: usize>(
 }
 
 /// aᵀ b
-pub(crate) fn tmul<const K: usize, const R: usize, const C: usize>(
-    a: &Mat<K, R>,
-    b: &Mat<K, C>,
-) -> Mat<R, C> {
-    let mut out = zeros::<R, C>();
+pub(crate) fn tmul<T: Real, const K: usize, const R: usize, const C: usize>(
+    a: &Mat<T, K, R>,
+    b: &Mat<T, K, C>,
+) -> Mat<T, R, C> {
+    let mut out = zeros::<T, R, C>();
     let mut n = 0;
     for (ar, br) in a.iter().zip(b) {
         for (o, &aki) in out.iter_mut().zip(ar) {
-            if aki != 0.0 {
+            if aki != T::ZERO {
                 n += 2 * C;
                 for (oj, &bkj) in o.iter_mut().zip(br) {
                     *oj += aki * bkj;
@@ -80,8 +83,8 @@ pub(crate) fn tmul<const K: usize, const R: usize, const C: usize>(
     out
 }
 
-pub(crate) fn transpose<const R: usize, const C: usize>(a: &Mat<R, C>) -> Mat<C, R> {
-    let mut out = zeros::<C, R>();
+pub(crate) fn transpose<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> Mat<T, C, R> {
+    let mut out = zeros::<T, C, R>();
     for (i, row) in a.iter().enumerate() {
         for (j, &v) in row.iter().enumerate() {
             out[j][i] = v;
@@ -90,7 +93,10 @@ pub(crate) fn transpose<const R: usize, const C: usize>(a: &Mat<R, C>) -> Mat<C,
     out
 }
 
-pub(crate) fn add<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>) -> Mat<R, C> {
+pub(crate) fn add<T: Real, const R: usize, const C: usize>(
+    a: &Mat<T, R, C>,
+    b: &Mat<T, R, C>,
+) -> Mat<T, R, C> {
     count(R * C);
     let mut out = *a;
     for (o, br) in out.iter_mut().zip(b) {
@@ -101,7 +107,10 @@ pub(crate) fn add<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>) 
     out
 }
 
-pub(crate) fn scale<const R: usize, const C: usize>(a: &Mat<R, C>, k: f64) -> Mat<R, C> {
+pub(crate) fn scale<T: Real, const R: usize, const C: usize>(
+    a: &Mat<T, R, C>,
+    k: T,
+) -> Mat<T, R, C> {
     count(R * C);
     let mut out = *a;
     for v in out.iter_mut().flatten() {
@@ -110,10 +119,10 @@ pub(crate) fn scale<const R: usize, const C: usize>(a: &Mat<R, C>, k: f64) -> Ma
     out
 }
 
-pub(crate) fn symmetrize<const K: usize>(a: &mut Mat<K, K>) {
+pub(crate) fn symmetrize<T: Real, const K: usize>(a: &mut Mat<T, K, K>) {
     for i in 0..K {
         for j in i + 1..K {
-            let m = 0.5 * (a[i][j] + a[j][i]);
+            let m = T::of(0.5) * (a[i][j] + a[j][i]);
             a[i][j] = m;
             a[j][i] = m;
         }
@@ -121,11 +130,11 @@ pub(crate) fn symmetrize<const K: usize>(a: &mut Mat<K, K>) {
 }
 
 /// Largest absolute entry (max norm); NaN propagates as NaN.
-pub(crate) fn max_abs<const R: usize, const C: usize>(a: &Mat<R, C>) -> f64 {
-    let mut m = 0.0f64;
+pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
+    let mut m = T::ZERO;
     for &v in a.iter().flatten() {
         if v.is_nan() {
-            return f64::NAN;
+            return T::NAN;
         }
         m = m.max(v.abs());
     }
@@ -133,33 +142,33 @@ pub(crate) fn max_abs<const R: usize, const C: usize>(a: &Mat<R, C>) -> f64 {
 }
 
 /// Maximum absolute column sum (the 1-norm).
-pub(crate) fn norm1<const R: usize, const C: usize>(a: &Mat<R, C>) -> f64 {
-    let mut best = 0.0f64;
+pub(crate) fn norm1<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
+    let mut best = T::ZERO;
     for j in 0..C {
-        let s: f64 = a.iter().map(|r| r[j].abs()).sum();
+        let s = a.iter().fold(T::ZERO, |acc, r| acc + r[j].abs());
         best = best.max(s);
     }
     best
 }
 
-pub(crate) fn all_finite<const R: usize, const C: usize>(a: &Mat<R, C>) -> bool {
+pub(crate) fn all_finite<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> bool {
     a.iter().flatten().all(|v| v.is_finite())
 }
 
 /// An LU factorization with partial pivoting, P A = L U, in place.
-pub(crate) struct Lu<const K: usize> {
-    lu: Mat<K, K>,
+pub(crate) struct Lu<T, const K: usize> {
+    lu: Mat<T, K, K>,
     perm: [usize; K],
 }
 
-impl<const K: usize> Lu<K> {
+impl<T: Real, const K: usize> Lu<T, K> {
     /// `None` when a pivot is zero or not finite relative to the matrix scale.
-    pub(crate) fn new(mut a: Mat<K, K>) -> Option<Self> {
+    pub(crate) fn new(mut a: Mat<T, K, K>) -> Option<Self> {
         let scale = max_abs(&a);
-        if !scale.is_finite() || scale == 0.0 {
+        if !scale.is_finite() || scale == T::ZERO {
             return None;
         }
-        let tiny = scale * f64::EPSILON * K as f64 * 1e-3;
+        let tiny = scale * T::EPSILON * T::of(K as f64) * T::of(1e-3);
         let mut perm = [0usize; K];
         for (i, p) in perm.iter_mut().enumerate() {
             *p = i;
@@ -181,13 +190,13 @@ impl<const K: usize> Lu<K> {
                 a.swap(c, piv);
                 perm.swap(c, piv);
             }
-            let inv = 1.0 / a[c][c];
+            let inv = T::ONE / a[c][c];
             count(1 + (K - c - 1) * (1 + 2 * (K - c - 1)));
             let pivot_row = a[c];
             for row in a.iter_mut().skip(c + 1) {
                 let f = row[c] * inv;
                 row[c] = f;
-                if f != 0.0 {
+                if f != T::ZERO {
                     for (x, &y) in row.iter_mut().zip(&pivot_row).skip(c + 1) {
                         *x -= f * y;
                     }
@@ -197,20 +206,20 @@ impl<const K: usize> Lu<K> {
         Some(Lu { lu: a, perm })
     }
 
-    pub(crate) fn solve_vec(&self, b: &[f64; K]) -> [f64; K] {
+    pub(crate) fn solve_vec(&self, b: &[T; K]) -> [T; K] {
         count(2 * K * K);
-        let mut y = [0.0; K];
+        let mut y = [T::ZERO; K];
         for i in 0..K {
-            let mut s = b.get(self.perm[i]).copied().unwrap_or(0.0);
+            let mut s = b.get(self.perm[i]).copied().unwrap_or(T::ZERO);
             for (l, yk) in self.lu[i][..i].iter().zip(&y) {
-                s -= l * yk;
+                s -= *l * *yk;
             }
             y[i] = s;
         }
         for i in (0..K).rev() {
             let mut s = y[i];
             for (u, yk) in self.lu[i][i + 1..].iter().zip(&y[i + 1..]) {
-                s -= u * yk;
+                s -= *u * *yk;
             }
             y[i] = s / self.lu[i][i];
         }
@@ -218,19 +227,19 @@ impl<const K: usize> Lu<K> {
     }
 
     /// A⁻¹ B for a K × C right-hand side.
-    pub(crate) fn solve<const C: usize>(&self, b: &Mat<K, C>) -> Mat<K, C> {
+    pub(crate) fn solve<const C: usize>(&self, b: &Mat<T, K, C>) -> Mat<T, K, C> {
         count(2 * K * K * C);
-        let mut x = zeros::<K, C>();
+        let mut x = zeros::<T, K, C>();
         for (i, xi) in x.iter_mut().enumerate() {
-            *xi = b.get(self.perm[i]).copied().unwrap_or([0.0; C]);
+            *xi = b.get(self.perm[i]).copied().unwrap_or([T::ZERO; C]);
         }
         for i in 0..K {
             for k in 0..i {
                 let l = self.lu[i][k];
-                if l != 0.0 {
+                if l != T::ZERO {
                     let xk = x[k];
                     for (a, b) in x[i].iter_mut().zip(&xk) {
-                        *a -= l * b;
+                        *a -= l * *b;
                     }
                 }
             }
@@ -238,14 +247,14 @@ impl<const K: usize> Lu<K> {
         for i in (0..K).rev() {
             for k in i + 1..K {
                 let u = self.lu[i][k];
-                if u != 0.0 {
+                if u != T::ZERO {
                     let xk = x[k];
                     for (a, b) in x[i].iter_mut().zip(&xk) {
-                        *a -= u * b;
+                        *a -= u * *b;
                     }
                 }
             }
-            let inv = 1.0 / self.lu[i][i];
+            let inv = T::ONE / self.lu[i][i];
             for a in x[i].iter_mut() {
                 *a *= inv;
             }
@@ -257,34 +266,44 @@ impl<const K: usize> Lu<K> {
 /// Whether the symmetric `a` is positive semi-definite (`strict = false`,
 /// with a tolerance relative to its scale) or positive definite
 /// (`strict = true`), by a Cholesky factorization.
-pub(crate) fn is_positive<const K: usize>(a: &Mat<K, K>, strict: bool) -> bool {
+pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: bool) -> bool {
     let scale = max_abs(a);
     if !scale.is_finite() {
         return false;
     }
-    if scale == 0.0 {
+    if scale == T::ZERO {
         return !strict;
     }
     for i in 0..K {
         for j in 0..i {
-            if (a[i][j] - a[j][i]).abs() > 1e-12 * scale {
+            if (a[i][j] - a[j][i]).abs() > T::TOL.symmetric * scale {
                 return false;
             }
         }
     }
     // Semi-definite: factor a + δI, δ a rounding-level shift.
-    let shift = if strict { 0.0 } else { 1e-10 * scale };
+    let shift = if strict {
+        T::ZERO
+    } else {
+        T::TOL.semidefinite * scale
+    };
     count(K * K * K / 3 + K * K);
-    let mut l = zeros::<K, K>();
+    let mut l = zeros::<T, K, K>();
     for j in 0..K {
         let mut d = a[j][j] + shift;
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
-        if d.is_nan() || d <= if strict { 1e-14 * scale } else { 0.0 } {
+        if d.is_nan()
+            || d <= if strict {
+                T::TOL.definite * scale
+            } else {
+                T::ZERO
+            }
+        {
             return false;
         }
-        let d = sqrt(d);
+        let d = d.sqrt();
         l[j][j] = d;
         for i in j + 1..K {
             let mut s = a[i][j];
@@ -301,24 +320,24 @@ pub(crate) fn is_positive<const K: usize>(a: &Mat<K, K>, strict: bool) -> bool {
 /// Cholesky factorization (every pivot > 0): then every eigenvalue of `a`
 /// exceeds `floor` (up to the factorization's own rounding, which `floor`
 /// is chosen to dominate).
-pub(crate) fn exceeds<const K: usize>(a: &Mat<K, K>, floor: f64) -> bool {
+pub(crate) fn exceeds<T: Real, const K: usize>(a: &Mat<T, K, K>, floor: T) -> bool {
     if !all_finite(a) || floor.is_nan() {
         return false;
     }
     count(K * K * K / 3 + K * K);
-    let mut l = zeros::<K, K>();
+    let mut l = zeros::<T, K, K>();
     for j in 0..K {
-        let mut d = 0.5 * (a[j][j] + a[j][j]) - floor;
+        let mut d = T::of(0.5) * (a[j][j] + a[j][j]) - floor;
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
-        if d.is_nan() || d <= 0.0 {
+        if d.is_nan() || d <= T::ZERO {
             return false;
         }
-        let d = sqrt(d);
+        let d = d.sqrt();
         l[j][j] = d;
         for i in j + 1..K {
-            let mut s = 0.5 * (a[i][j] + a[j][i]);
+            let mut s = T::of(0.5) * (a[i][j] + a[j][i]);
             for k in 0..j {
                 s -= l[i][k] * l[j][k];
             }
@@ -328,11 +347,6 @@ pub(crate) fn exceeds<const K: usize>(a: &Mat<K, K>, floor: f64) -> bool {
     true
 }
 
-/// Largest entry of a diagonal scaling that [`balance`] may choose, and the
-/// reciprocal of its smallest (2^±64: far beyond any arm's units, and far
-/// inside f64's range, so weights scaled by two of them stay finite).
-const BALANCE_LIMIT: f64 = 18_446_744_073_709_551_616.0;
-
 /// Most sweeps of [`balance`].
 pub(crate) const BALANCE_SWEEPS: usize = 16;
 
@@ -340,8 +354,9 @@ pub(crate) const BALANCE_SWEEPS: usize = 16;
 /// balances the off-diagonal row and column 1-norms of D⁻¹AD, by the
 /// Parlett–Reinsch iteration (LAPACK's `gebal` without permutations), at
 /// most [`BALANCE_SWEEPS`] sweeps. Returns the diagonal of D.
-pub(crate) fn balance<const K: usize>(a: &Mat<K, K>) -> [f64; K] {
-    let mut d = [1.0; K];
+pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
+    let limit = T::TOL.balance_limit;
+    let mut d = [T::ONE; K];
     if !all_finite(a) {
         return d;
     }
@@ -349,7 +364,7 @@ pub(crate) fn balance<const K: usize>(a: &Mat<K, K>) -> [f64; K] {
     for _ in 0..BALANCE_SWEEPS {
         let mut changed = false;
         for i in 0..K {
-            let (mut c, mut r) = (0.0f64, 0.0f64);
+            let (mut c, mut r) = (T::ZERO, T::ZERO);
             for j in 0..K {
                 if j != i {
                     c += m[j][i].abs();
@@ -357,29 +372,29 @@ pub(crate) fn balance<const K: usize>(a: &Mat<K, K>) -> [f64; K] {
                 }
             }
             count(4 * K);
-            if c == 0.0 || r == 0.0 || !(c + r).is_finite() {
+            if c == T::ZERO || r == T::ZERO || !(c + r).is_finite() {
                 continue;
             }
             let total = c + r;
-            let mut f = 1.0f64;
-            // at most 128 halvings or doublings each way (BALANCE_LIMIT)
+            let mut f = T::ONE;
+            // at most 128 halvings or doublings each way (the balance limit)
             for _ in 0..128 {
-                if c >= r * 0.5 || d[i] * f >= BALANCE_LIMIT {
+                if c >= r * T::of(0.5) || d[i] * f >= limit {
                     break;
                 }
-                c *= 2.0;
-                r *= 0.5;
-                f *= 2.0;
+                c *= T::of(2.0);
+                r *= T::of(0.5);
+                f *= T::of(2.0);
             }
             for _ in 0..128 {
-                if c < r * 2.0 || d[i] * f <= 1.0 / BALANCE_LIMIT {
+                if c < r * T::of(2.0) || d[i] * f <= T::ONE / limit {
                     break;
                 }
-                c *= 0.5;
-                r *= 2.0;
-                f *= 0.5;
+                c *= T::of(0.5);
+                r *= T::of(2.0);
+                f *= T::of(0.5);
             }
-            if f != 1.0 && c + r < 0.95 * total {
+            if f != T::ONE && c + r < T::of(0.95) * total {
                 changed = true;
                 d[i] *= f;
                 for j in 0..K {
@@ -393,6 +408,33 @@ pub(crate) fn balance<const K: usize>(a: &Mat<K, K>) -> [f64; K] {
         }
     }
     d
+}
+
+/// √x in f32 by Newton's iteration from a power-of-two estimate (within a
+/// factor √2, so five steps reach the rounding); within one ulp for
+/// positive normal x, NaN for x < 0.
+pub(crate) fn sqrt_f32(x: f32) -> f32 {
+    if x.is_nan() || x < 0.0 {
+        return f32::NAN;
+    }
+    if x == 0.0 || x.is_infinite() {
+        return x;
+    }
+    if x < f32::MIN_POSITIVE {
+        // subnormal: through f64, where it is normal
+        return sqrt(f64::from(x)) as f32;
+    }
+    let bits = x.to_bits();
+    let e = ((bits >> 23) & 0xff) as i32 - 127;
+    let mut y = f32::from_bits((((e / 2) + 127) as u32) << 23);
+    for _ in 0..8 {
+        let next = 0.5 * (y + x / y);
+        if next == y {
+            break;
+        }
+        y = next;
+    }
+    y
 }
 
 /// √x by Newton's iteration from a power-of-two estimate (`core` has no
@@ -430,15 +472,15 @@ pub const fn packed_index(i: usize, j: usize, n: usize) -> usize {
 
 /// `row[k] += v` (k < P for every packed index of a K × K matrix, so the
 /// check never fails; it keeps the code free of a panic path).
-fn add_at<const P: usize>(row: &mut [f64; P], k: usize, v: f64) {
+fn add_at<T: Real, const P: usize>(row: &mut [T; P], k: usize, v: T) {
     if let Some(e) = row.get_mut(k) {
         *e += v;
     }
 }
 
 /// The packed upper triangle of a symmetric matrix.
-pub(crate) fn pack<const K: usize, const P: usize>(s: &Mat<K, K>) -> [f64; P] {
-    let mut out = [0.0; P];
+pub(crate) fn pack<T: Real, const K: usize, const P: usize>(s: &Mat<T, K, K>) -> [T; P] {
+    let mut out = [T::ZERO; P];
     let mut k = 0;
     for i in 0..K {
         for j in i..K {
@@ -452,8 +494,8 @@ pub(crate) fn pack<const K: usize, const P: usize>(s: &Mat<K, K>) -> [f64; P] {
 }
 
 /// The symmetric matrix of a packed upper triangle.
-pub(crate) fn unpack<const K: usize, const P: usize>(s: &[f64; P]) -> Mat<K, K> {
-    let mut out = zeros::<K, K>();
+pub(crate) fn unpack<T: Real, const K: usize, const P: usize>(s: &[T; P]) -> Mat<T, K, K> {
+    let mut out = zeros::<T, K, K>();
     let mut k = 0;
     for i in 0..K {
         for j in i..K {
@@ -471,13 +513,13 @@ pub(crate) fn unpack<const K: usize, const P: usize>(s: &[f64; P]) -> Mat<K, K> 
 /// P = K(K+1)/2 packed unknowns: `fill(i, j, row)` writes the coefficients
 /// of equation (i, j), i ≤ j, whose right-hand side is `rhs_sign`·W_ij.
 /// `None` when the system is singular or the solution not finite.
-fn packed_solve<const K: usize, const P: usize>(
-    w: &Mat<K, K>,
-    rhs_sign: f64,
-    mut fill: impl FnMut(usize, usize, &mut [f64; P]),
-) -> Option<Mat<K, K>> {
-    let mut sys = zeros::<P, P>();
-    let mut rhs = [0.0; P];
+fn packed_solve<T: Real, const K: usize, const P: usize>(
+    w: &Mat<T, K, K>,
+    rhs_sign: T,
+    mut fill: impl FnMut(usize, usize, &mut [T; P]),
+) -> Option<Mat<T, K, K>> {
+    let mut sys = zeros::<T, P, P>();
+    let mut rhs = [T::ZERO; P];
     let mut row = 0;
     for i in 0..K {
         for j in i..K {
@@ -490,18 +532,18 @@ fn packed_solve<const K: usize, const P: usize>(
         }
     }
     let x = Lu::new(sys)?.solve_vec(&rhs);
-    let out = unpack::<K, P>(&x);
+    let out = unpack::<T, K, P>(&x);
     all_finite(&out).then_some(out)
 }
 
 /// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) in the packed
 /// unknowns. `None` when the operator is singular (λᵢ + λⱼ = 0 for
 /// eigenvalues of L).
-pub(crate) fn lyapunov<const K: usize, const P: usize>(
-    l: &Mat<K, K>,
-    w: &Mat<K, K>,
-) -> Option<Mat<K, K>> {
-    packed_solve::<K, P>(w, -1.0, |i, j, row| {
+pub(crate) fn lyapunov<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+) -> Option<Mat<T, K, K>> {
+    packed_solve::<T, K, P>(w, -T::ONE, |i, j, row| {
         count(2 * K);
         for k in 0..K {
             // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
@@ -520,19 +562,19 @@ pub(crate) fn lyapunov<const K: usize, const P: usize>(
 /// real spectrum between them. `None` when L is singular, when Ã does not
 /// contract within `max_steps` doublings (L not Hurwitz, or eigenvalues
 /// too near the imaginary axis), or on a non-finite value.
-pub(crate) fn lyapunov_smith<const K: usize>(
-    l: &Mat<K, K>,
-    w: &Mat<K, K>,
+pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
     max_steps: usize,
-) -> Option<Mat<K, K>> {
-    let eye = identity::<K>();
+) -> Option<Mat<T, K, K>> {
+    let eye = identity::<T, K>();
     let big = norm1(l);
     let l_inv = Lu::new(*l)?.solve(&eye);
-    let small = 1.0 / norm1(&l_inv);
-    if !(big.is_finite() && small.is_finite() && small > 0.0) {
+    let small = T::ONE / norm1(&l_inv);
+    if !(big.is_finite() && small.is_finite() && small > T::ZERO) {
         return None;
     }
-    let p = sqrt(big * small);
+    let p = (big * small).sqrt();
     let mut lm = *l;
     let mut lp = *l;
     for i in 0..K {
@@ -541,7 +583,7 @@ pub(crate) fn lyapunov_smith<const K: usize>(
     }
     let u = Lu::new(lm)?.solve(&eye);
     let a = mul(&u, &lp);
-    let w_tilde = scale(&tmul(&u, &mul(w, &u)), 2.0 * p);
+    let w_tilde = scale(&tmul(&u, &mul(w, &u)), T::of(2.0) * p);
     stein_smith(&a, &w_tilde, max_steps)
 }
 
@@ -549,21 +591,21 @@ pub(crate) fn lyapunov_smith<const K: usize>(
 /// (Xₖ₊₁ = Xₖ + AₖᵀXₖAₖ, Aₖ₊₁ = Aₖ², X₀ = W, A₀ = A): 3 K × K products a
 /// step, each step squaring the contraction. `None` when it has not settled
 /// after `max_steps` steps or meets a non-finite value.
-pub(crate) fn stein_smith<const K: usize>(
-    a: &Mat<K, K>,
-    w: &Mat<K, K>,
+pub(crate) fn stein_smith<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
     max_steps: usize,
-) -> Option<Mat<K, K>> {
+) -> Option<Mat<T, K, K>> {
     let mut a = *a;
     let mut x = *w;
     for _ in 0..max_steps {
         let step = mul(&tmul(&a, &x), &a);
-        let change = max_abs(&step) / max_abs(&x).max(f64::MIN_POSITIVE);
+        let change = max_abs(&step) / max_abs(&x).max(T::MIN_POSITIVE);
         x = add(&x, &step);
         if !change.is_finite() {
             return None;
         }
-        if change < 1e-17 {
+        if change < T::TOL.smith_change {
             symmetrize(&mut x);
             return all_finite(&x).then_some(x);
         }
@@ -575,17 +617,17 @@ pub(crate) fn stein_smith<const K: usize>(
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
 /// the symmetric X in the packed unknowns. `None` when it is singular
 /// (λᵢλⱼ = 1 for eigenvalues of L).
-pub(crate) fn stein<const K: usize, const P: usize>(
-    l: &Mat<K, K>,
-    w: &Mat<K, K>,
-) -> Option<Mat<K, K>> {
-    packed_solve::<K, P>(w, 1.0, |i, j, row| {
-        add_at(row, packed_index(i, j, K), 1.0);
+pub(crate) fn stein<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+) -> Option<Mat<T, K, K>> {
+    packed_solve::<T, K, P>(w, T::ONE, |i, j, row| {
+        add_at(row, packed_index(i, j, K), T::ONE);
         count(3 * K * K);
         // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
         for k in 0..K {
             let (lki, lkj) = (l[k][i], l[k][j]);
-            if lki == 0.0 && lkj == 0.0 {
+            if lki == T::ZERO && lkj == T::ZERO {
                 continue;
             }
             for m in k..K {
@@ -617,6 +659,17 @@ mod tests {
     }
 
     #[test]
+    fn sqrt_f32_is_within_an_ulp() {
+        for &x in &[1e-40f32, 1e-30, 0.3, 1.0, 2.0, 3.0, 1e5, 3e38] {
+            let s = sqrt_f32(x);
+            let exact = f64::from(x).sqrt();
+            let ulp = f64::from(f32::EPSILON) * exact;
+            assert!((f64::from(s) - exact).abs() <= ulp, "{x}: {s}");
+        }
+        assert!(sqrt_f32(-1.0).is_nan());
+    }
+
+    #[test]
     fn sqrt_matches_std() {
         for &x in &[1e-300, 1e-20, 0.3, 1.0, 2.0, 1e5, 1.7e300] {
             let s = sqrt(x);
@@ -642,7 +695,7 @@ mod tests {
     fn lyapunov_residual_vanishes() {
         let l = [[-1.0, 2.0, 0.0], [0.0, -3.0, 1.0], [0.5, 0.0, -2.0]];
         let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
-        let x = lyapunov::<3, 6>(&l, &w).unwrap();
+        let x = lyapunov::<f64, 3, 6>(&l, &w).unwrap();
         let r = add(&add(&tmul(&l, &x), &mul(&x, &l)), &w);
         assert!(max_abs(&r) < 1e-13, "{r:?}");
     }
@@ -651,7 +704,7 @@ mod tests {
     fn smith_matches_the_dense_lyapunov_solve() {
         let l = [[-1.0, 2.0, 0.0], [0.0, -30.0, 1.0], [0.5, 0.0, -200.0]];
         let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
-        let dense = lyapunov::<3, 6>(&l, &w).unwrap();
+        let dense = lyapunov::<f64, 3, 6>(&l, &w).unwrap();
         let smith = lyapunov_smith(&l, &w, 64).unwrap();
         let mut d = 0.0f64;
         for i in 0..3 {
@@ -669,7 +722,7 @@ mod tests {
     fn stein_residual_vanishes() {
         let l = [[0.5, 0.2, 0.0], [0.1, -0.3, 0.4], [0.0, 0.2, 0.8]];
         let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
-        let x = stein::<3, 6>(&l, &w).unwrap();
+        let x = stein::<f64, 3, 6>(&l, &w).unwrap();
         let ltxl = mul(&tmul(&l, &x), &l);
         let mut r = x;
         for i in 0..3 {
@@ -696,7 +749,7 @@ mod flop_tests {
 
     #[test]
     fn an_lu_factorization_counts_two_thirds_k_cubed() {
-        let mut a = identity::<30>();
+        let mut a = identity::<f64, 30>();
         for (i, r) in a.iter_mut().enumerate() {
             for (j, v) in r.iter_mut().enumerate() {
                 *v += 1.0 / (1.0 + i as f64 + 2.0 * j as f64);

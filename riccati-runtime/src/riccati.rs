@@ -13,6 +13,7 @@ use crate::linalg::{
     add, all_finite, identity, is_positive, lyapunov, max_abs, mul, norm1, scale, symmetrize, tmul,
     transpose, Lu, Mat,
 };
+use crate::real::Real;
 
 /// Why a Riccati solve failed.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -29,13 +30,13 @@ pub(crate) enum SolveError {
 }
 
 /// Doubling iteration on (E, G, H) until H settles; returns H (= X).
-fn sda<const K: usize>(
-    mut e: Mat<K, K>,
-    mut g: Mat<K, K>,
-    mut h: Mat<K, K>,
+fn sda<T: Real, const K: usize>(
+    mut e: Mat<T, K, K>,
+    mut g: Mat<T, K, K>,
+    mut h: Mat<T, K, K>,
     max_steps: usize,
-) -> Result<Mat<K, K>, SolveError> {
-    let eye = identity::<K>();
+) -> Result<Mat<T, K, K>, SolveError> {
+    let eye = identity::<T, K>();
     for _ in 0..max_steps {
         let w = add(&eye, &mul(&g, &h));
         let lu = Lu::new(w).ok_or(SolveError::Singular)?;
@@ -49,15 +50,15 @@ fn sda<const K: usize>(
         }
         let mut diff = h_next;
         for (d, o) in diff.iter_mut().flatten().zip(h.iter().flatten()) {
-            *d -= o;
+            *d -= *o;
         }
-        let change = max_abs(&diff) / max_abs(&h_next).max(f64::MIN_POSITIVE);
+        let change = max_abs(&diff) / max_abs(&h_next).max(T::MIN_POSITIVE);
         h = h_next;
         g = g_next;
         e = e_next;
         symmetrize(&mut h);
         symmetrize(&mut g);
-        if change < 1e-14 || max_abs(&e) < 1e-17 * max_abs(&h).max(1.0) {
+        if change < T::TOL.sda_change || max_abs(&e) < T::TOL.sda_tiny * max_abs(&h).max(T::ONE) {
             return Ok(h);
         }
     }
@@ -65,24 +66,24 @@ fn sda<const K: usize>(
 }
 
 /// Relative residual ‖Q − SGS + SA + AᵀS‖ / max(‖Q‖, ‖SGS‖) (max norms).
-pub(crate) fn care_residual<const K: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
-    s: &Mat<K, K>,
-) -> f64 {
+pub(crate) fn care_residual<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> T {
     let sgs = mul(&mul(s, g), s);
     let r = care_rhs(a, g, q, s);
-    max_abs(&r) / max_abs(q).max(max_abs(&sgs)).max(f64::MIN_POSITIVE)
+    max_abs(&r) / max_abs(q).max(max_abs(&sgs)).max(T::MIN_POSITIVE)
 }
 
 /// Q − S G S + S A + Aᵀ S.
-pub(crate) fn care_rhs<const K: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
-    s: &Mat<K, K>,
-) -> Mat<K, K> {
+pub(crate) fn care_rhs<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> Mat<T, K, K> {
     let sa = mul(s, a);
     let sgs = mul(&mul(s, g), s);
     let mut r = *q;
@@ -98,16 +99,16 @@ pub(crate) fn care_rhs<const K: usize>(
 /// convergence factor is max |(λ + γ)/(λ − γ)| over the closed-loop
 /// eigenvalues λ, so γ is taken at the scale of A, and a second shift is
 /// tried when the first meets a singular matrix.
-pub(crate) fn care_bounded<const K: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
+pub(crate) fn care_bounded<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
     max_steps: usize,
-) -> Result<Mat<K, K>, SolveError> {
-    let base = norm1(a).max(norm1(g) * norm1(q)).max(1.0);
+) -> Result<Mat<T, K, K>, SolveError> {
+    let base = norm1(a).max(norm1(g) * norm1(q)).max(T::ONE);
     let mut last = SolveError::Singular;
     for shift in [1.0, 0.37, 2.9] {
-        let gamma = shift * crate::linalg::sqrt(base);
+        let gamma = T::of(shift) * base.sqrt();
         match care_with_shift(a, g, q, gamma, max_steps) {
             Ok(s) => return Ok(s),
             Err(SolveError::NoConvergence) => return Err(SolveError::NoConvergence),
@@ -117,14 +118,14 @@ pub(crate) fn care_bounded<const K: usize>(
     Err(last)
 }
 
-fn care_with_shift<const K: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
-    gamma: f64,
+fn care_with_shift<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    gamma: T,
     max_steps: usize,
-) -> Result<Mat<K, K>, SolveError> {
-    let eye = identity::<K>();
+) -> Result<Mat<T, K, K>, SolveError> {
+    let eye = identity::<T, K>();
     // Aγ = A − γI, V = Aγᵀ + Q Aγ⁻¹ G
     let mut ag = *a;
     for (i, row) in ag.iter_mut().enumerate() {
@@ -137,7 +138,7 @@ fn care_with_shift<const K: usize>(
     v = add(&v, &qaig);
     let v_lu = Lu::new(v).ok_or(SolveError::Singular)?;
     let v_inv = v_lu.solve(&eye);
-    let two_g = 2.0 * gamma;
+    let two_g = T::of(2.0) * gamma;
     // E0 = I + 2γ(Aγ⁻¹ − Aγ⁻¹ G V⁻¹ Q Aγ⁻¹), G0 = 2γ Aγ⁻¹ G V⁻¹, H0 = 2γ V⁻¹ Q Aγ⁻¹
     let aig = mul(&ag_inv, g);
     let g0 = scale(&mul(&aig, &v_inv), two_g);
@@ -159,12 +160,12 @@ fn care_with_shift<const K: usize>(
 
 /// Checks a candidate CARE solution: finite, positive semi-definite (the
 /// stabilizing solution is the only such one) and a small residual.
-fn accept<const K: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
-    s: Mat<K, K>,
-) -> Result<Mat<K, K>, SolveError> {
+fn accept<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: Mat<T, K, K>,
+) -> Result<Mat<T, K, K>, SolveError> {
     if !all_finite(&s) {
         return Err(SolveError::Singular);
     }
@@ -172,8 +173,8 @@ fn accept<const K: usize>(
         return Err(SolveError::NotStabilizing);
     }
     let r = care_residual(a, g, q, &s);
-    if r.is_nan() || r > 1e-8 {
-        return Err(SolveError::Residual(r));
+    if r.is_nan() || r > T::TOL.residual {
+        return Err(SolveError::Residual(r.to_f64()));
     }
     Ok(s)
 }
@@ -182,33 +183,33 @@ fn accept<const K: usize>(
 /// until the relative change is below 1e-7 (convergence is quadratic, so
 /// the error is then about its square; the residual is checked after) or
 /// `steps` steps.
-pub(crate) fn newton_kleinman<const K: usize, const P: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    q: &Mat<K, K>,
-    mut s: Mat<K, K>,
+pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    mut s: Mat<T, K, K>,
     steps: usize,
-) -> Result<Mat<K, K>, SolveError> {
+) -> Result<Mat<T, K, K>, SolveError> {
     for _ in 0..steps {
         let gs = mul(g, &s);
         let mut ac = *a;
         for (r, gr) in ac.iter_mut().zip(&gs) {
             for (x, y) in r.iter_mut().zip(gr) {
-                *x -= y;
+                *x -= *y;
             }
         }
         let w = add(q, &mul(&s, &gs));
-        let next = solve_lyapunov::<K, P>(&ac, &w, SMITH_FROM)?;
+        let next = solve_lyapunov::<T, K, P>(&ac, &w, SMITH_FROM)?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
-            *d -= o;
+            *d -= *o;
         }
-        let change = max_abs(&diff) / max_abs(&next).max(f64::MIN_POSITIVE);
+        let change = max_abs(&diff) / max_abs(&next).max(T::MIN_POSITIVE);
         s = next;
         if !change.is_finite() {
             return Err(SolveError::Singular);
         }
-        if change < 1e-7 {
+        if change < T::TOL.newton_change {
             return accept(a, g, q, s);
         }
     }
@@ -219,17 +220,17 @@ pub(crate) fn newton_kleinman<const K: usize, const P: usize>(
 /// flops a step) from state size `smith_from` on, where it is cheaper than the dense
 /// solve in the K(K+1)/2 packed unknowns (≈ K⁶/12 flops), falling back to
 /// the dense solve when L is not Hurwitz enough for the doubling to settle.
-fn solve_lyapunov<const K: usize, const P: usize>(
-    l: &Mat<K, K>,
-    w: &Mat<K, K>,
+fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
     smith_from: usize,
-) -> Result<Mat<K, K>, SolveError> {
+) -> Result<Mat<T, K, K>, SolveError> {
     if K >= smith_from {
         if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS) {
             return Ok(x);
         }
     }
-    lyapunov::<K, P>(l, w).ok_or(SolveError::Singular)
+    lyapunov::<T, K, P>(l, w).ok_or(SolveError::Singular)
 }
 
 /// X − Lᵀ X L = W, as [`solve_lyapunov`]: from 4 joints on through the
@@ -238,27 +239,27 @@ fn solve_lyapunov<const K: usize, const P: usize>(
 /// with its own shift: a sampled closed loop has ρ(L) = e^{λ dt} near 1,
 /// which plain Smith doubling on L needs ≈ 16 steps to contract; below, and
 /// as the fallback, the dense packed solve.
-fn solve_stein<const K: usize, const P: usize>(
-    l: &Mat<K, K>,
-    w: &Mat<K, K>,
-) -> Result<Mat<K, K>, SolveError> {
+fn solve_stein<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+) -> Result<Mat<T, K, K>, SolveError> {
     if K >= SMITH_FROM {
-        let eye = identity::<K>();
+        let eye = identity::<T, K>();
         let lp = add(l, &eye);
         if let Some(lu) = Lu::new(lp) {
             let v = lu.solve(&eye);
             let mut lm = *l;
             for (i, r) in lm.iter_mut().enumerate() {
-                r[i] -= 1.0;
+                r[i] -= T::ONE;
             }
             let a_hat = mul(&lm, &v);
-            let w_c = scale(&tmul(&v, &mul(w, &v)), 2.0);
+            let w_c = scale(&tmul(&v, &mul(w, &v)), T::of(2.0));
             if let Some(x) = crate::linalg::lyapunov_smith(&a_hat, &w_c, SMITH_STEPS) {
                 return Ok(x);
             }
         }
     }
-    crate::linalg::stein::<K, P>(l, w).ok_or(SolveError::Singular)
+    crate::linalg::stein::<T, K, P>(l, w).ok_or(SolveError::Singular)
 }
 
 /// State size from which the Newton steps solve their Lyapunov and Stein
@@ -277,25 +278,25 @@ pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 /// Ṡ = F(S) = Q − S G S + S A + Aᵀ S: (I − h F'(S)) ΔS = h F(S), with
 /// F'(S)Δ = Δ Ac + Acᵀ Δ, Ac = A − G S, i.e. the Lyapunov equation
 /// (Ac − I/2h)ᵀ Δ + Δ (Ac − I/2h) = −F(S). `f` is F(S).
-pub(crate) fn flow_step<const K: usize, const P: usize>(
-    a: &Mat<K, K>,
-    g: &Mat<K, K>,
-    s: &Mat<K, K>,
-    f: &Mat<K, K>,
-    h: f64,
-) -> Result<Mat<K, K>, SolveError> {
+pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+    f: &Mat<T, K, K>,
+    h: T,
+) -> Result<Mat<T, K, K>, SolveError> {
     let gs = mul(g, s);
     let mut l = *a;
     for (i, (r, gr)) in l.iter_mut().zip(&gs).enumerate() {
         for (x, y) in r.iter_mut().zip(gr) {
-            *x -= y;
+            *x -= *y;
         }
-        r[i] -= 0.5 / h;
+        r[i] -= T::of(0.5) / h;
     }
     // L = Ac − I/2h has its spectrum shifted far left and clustered, so the
     // doubling settles in a few steps and wins from 3 joints on (measured:
     // 7267 → 4828 flops per tick on the cylindrical arm)
-    let delta = solve_lyapunov::<K, P>(&l, f, 6)?;
+    let delta = solve_lyapunov::<T, K, P>(&l, f, 6)?;
     let mut next = add(s, &delta);
     symmetrize(&mut next);
     if all_finite(&next) {
@@ -313,7 +314,10 @@ pub(crate) const ZOH_MAX_HALVINGS: u32 = 64;
 /// on τ = h/2^k with θ = ‖A‖₁ τ ≤ 1/2, of the lowest degree p whose
 /// truncation bound θ^(p+1)/(p+1)! is below 1e-17, then k doublings
 /// (E(2τ) = E(τ)², Γ(2τ) = Γ(τ) + E(τ)Γ(τ)).
-pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, Mat<K, K>)> {
+pub(crate) fn zoh<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    h: T,
+) -> Option<(Mat<T, K, K>, Mat<T, K, K>)> {
     let n = norm1(a) * h;
     if !n.is_finite() {
         return None;
@@ -321,28 +325,28 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
     let mut k = 0u32;
     let mut tau = h;
     let mut nt = n;
-    while nt > 0.5 {
-        nt *= 0.5;
-        tau *= 0.5;
+    while nt > T::of(0.5) {
+        nt *= T::of(0.5);
+        tau *= T::of(0.5);
         k += 1;
         if k > ZOH_MAX_HALVINGS {
             return None;
         }
     }
     let mut degree = 1usize;
-    let mut bound = nt * nt / 2.0;
-    while bound > 1e-17 && degree < ZOH_MAX_DEGREE {
+    let mut bound = nt * nt / T::of(2.0);
+    while bound > T::TOL.truncation && degree < ZOH_MAX_DEGREE {
         degree += 1;
-        bound *= nt / (degree + 1) as f64;
+        bound *= nt / T::of((degree + 1) as f64);
     }
     let at = scale(a, tau);
     // E = Σ X^i / i!, Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner)
-    let eye = identity::<K>();
+    let eye = identity::<T, K>();
     let mut e = eye;
     let mut gm = eye;
     for j in (0..degree).rev() {
-        e = add(&eye, &scale(&mul(&at, &e), 1.0 / (j + 1) as f64));
-        gm = add(&eye, &scale(&mul(&at, &gm), 1.0 / (j + 2) as f64));
+        e = add(&eye, &scale(&mul(&at, &e), T::ONE / T::of((j + 1) as f64)));
+        gm = add(&eye, &scale(&mul(&at, &gm), T::ONE / T::of((j + 2) as f64)));
     }
     let mut gamma = scale(&gm, tau);
     for _ in 0..k {
@@ -361,15 +365,15 @@ pub(crate) fn zoh<const K: usize>(a: &Mat<K, K>, h: f64) -> Option<(Mat<K, K>, M
 /// of about its square; from a far one (the CARE solution, on the first
 /// tick) the first steps are not yet quadratic and the tracker uses 1e-9
 /// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7).
-pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
-    ad: &Mat<K, K>,
-    bd: &Mat<K, M>,
-    qd: &Mat<K, K>,
-    rd: &Mat<M, M>,
-    gd: &Mat<K, K>,
-    mut x: Mat<K, K>,
-    (steps, tol): (usize, f64),
-) -> Result<Mat<K, K>, SolveError> {
+pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usize>(
+    ad: &Mat<T, K, K>,
+    bd: &Mat<T, K, M>,
+    qd: &Mat<T, K, K>,
+    rd: &Mat<T, M, M>,
+    gd: &Mat<T, K, K>,
+    mut x: Mat<T, K, K>,
+    (steps, tol): (usize, T),
+) -> Result<Mat<T, K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {
         let btx = tmul(bd, &x);
@@ -381,16 +385,16 @@ pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
         let bk = mul(bd, &k);
         for (r, br) in ac.iter_mut().zip(&bk) {
             for (v, w) in r.iter_mut().zip(br) {
-                *v -= w;
+                *v -= *w;
             }
         }
         let w = add(qd, &tmul(&k, &mul(rd, &k)));
-        let next = solve_stein::<K, P>(&ac, &w)?;
+        let next = solve_stein::<T, K, P>(&ac, &w)?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
-            *d -= o;
+            *d -= *o;
         }
-        let change = max_abs(&diff) / max_abs(&next).max(f64::MIN_POSITIVE);
+        let change = max_abs(&diff) / max_abs(&next).max(T::MIN_POSITIVE);
         x = next;
         if !change.is_finite() {
             return Err(SolveError::Singular);
@@ -408,37 +412,37 @@ pub(crate) fn dare_newton<const K: usize, const P: usize, const M: usize>(
 }
 
 /// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.
-pub(crate) fn dare_bounded<const K: usize>(
-    ad: &Mat<K, K>,
-    gd: &Mat<K, K>,
-    qd: &Mat<K, K>,
+pub(crate) fn dare_bounded<T: Real, const K: usize>(
+    ad: &Mat<T, K, K>,
+    gd: &Mat<T, K, K>,
+    qd: &Mat<T, K, K>,
     max_steps: usize,
-) -> Result<Mat<K, K>, SolveError> {
+) -> Result<Mat<T, K, K>, SolveError> {
     let x = sda(*ad, *gd, *qd, max_steps)?;
     check_dare(ad, gd, qd, x)
 }
 
 /// Accepts a DARE solution: positive semi-definite, small residual.
-fn check_dare<const K: usize>(
-    ad: &Mat<K, K>,
-    gd: &Mat<K, K>,
-    qd: &Mat<K, K>,
-    x: Mat<K, K>,
-) -> Result<Mat<K, K>, SolveError> {
+fn check_dare<T: Real, const K: usize>(
+    ad: &Mat<T, K, K>,
+    gd: &Mat<T, K, K>,
+    qd: &Mat<T, K, K>,
+    x: Mat<T, K, K>,
+) -> Result<Mat<T, K, K>, SolveError> {
     if !is_positive(&x, false) {
         return Err(SolveError::NotStabilizing);
     }
     // residual of the discrete equation
-    let eye = identity::<K>();
+    let eye = identity::<T, K>();
     let lu = Lu::new(add(&eye, &mul(gd, &x))).ok_or(SolveError::Singular)?;
     let rhs = add(&tmul(ad, &mul(&x, &lu.solve(ad))), qd);
     let mut diff = rhs;
     for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
-        *d -= o;
+        *d -= *o;
     }
-    let r = max_abs(&diff) / max_abs(&x).max(f64::MIN_POSITIVE);
-    if r.is_nan() || r > 1e-8 {
-        return Err(SolveError::Residual(r));
+    let r = max_abs(&diff) / max_abs(&x).max(T::MIN_POSITIVE);
+    if r.is_nan() || r > T::TOL.residual {
+        return Err(SolveError::Residual(r.to_f64()));
     }
     Ok(x)
 }
@@ -447,7 +451,11 @@ fn check_dare<const K: usize>(
 mod tests {
     use super::*;
 
-    fn close<const R: usize, const C: usize>(a: &Mat<R, C>, b: &Mat<R, C>, tol: f64) -> bool {
+    fn close<const R: usize, const C: usize>(
+        a: &Mat<f64, R, C>,
+        b: &Mat<f64, R, C>,
+        tol: f64,
+    ) -> bool {
         let mut d = 0.0f64;
         for (x, y) in a.iter().flatten().zip(b.iter().flatten()) {
             d = d.max((x - y).abs());
@@ -512,12 +520,12 @@ mod tests {
         assert!(care_residual(&a, &g, &q, &s) < 1e-13);
         // from a perturbed (still stabilizing) start
         let start = add(&s, &[[0.5, 0.1], [0.1, 0.2]]);
-        let nk = newton_kleinman::<2, 3>(&a, &g, &q, start, 20).unwrap();
+        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, 20).unwrap();
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {
             let rhs = care_rhs(&a, &g, &q, &f);
-            f = flow_step::<2, 3>(&a, &g, &f, &rhs, 0.05).unwrap();
+            f = flow_step::<f64, 2, 3>(&a, &g, &f, &rhs, 0.05).unwrap();
         }
         assert!(close(&f, &s, 1e-10), "{f:?} vs {s:?}");
     }
@@ -528,14 +536,14 @@ mod tests {
         let r = care_bounded(
             &[[1.0, 0.0], [0.0, -1.0]],
             &[[0.0, 0.0], [0.0, 1.0]],
-            &identity::<2>(),
+            &identity::<f64, 2>(),
             64,
         );
         assert!(r.is_err(), "{r:?}");
         let r = dare_bounded(
             &[[2.0, 0.0], [0.0, 0.5]],
             &[[0.0, 0.0], [0.0, 1.0]],
-            &identity::<2>(),
+            &identity::<f64, 2>(),
             64,
         );
         assert!(r.is_err(), "{r:?}");

@@ -8,6 +8,7 @@ use crate::linalg::{
     all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
     unpack, zeros, Lu, Mat,
 };
+use crate::real::Real;
 use crate::riccati::{self, SolveError};
 use crate::Arm;
 
@@ -45,13 +46,13 @@ pub const DEFAULT_OBSERVER_BANDWIDTH: f64 = 100.0;
 
 /// Tracker settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Options<const N: usize> {
+pub struct Options<const N: usize, T = f64> {
     /// How S is kept (default [`Mode::Discrete`]).
     pub mode: Mode,
     /// Add M(q) q̈_d + C(q, q̇) q̇_d to u (default true). Off: u is eq. 33.
     pub feedforward: bool,
     /// Symmetric torque limits |uᵢ| ≤ limitᵢ (each > 0), or none.
-    pub torque_limit: Option<[f64; N]>,
+    pub torque_limit: Option<[T; N]>,
     /// Most doubling steps per Riccati solve (default and cap
     /// [`MAX_DOUBLINGS`] = 64). Each squares the convergence factor; this
     /// bounds the work of one tick ([`Tracker::flop_bound`]).
@@ -66,19 +67,19 @@ pub struct Options<const N: usize> {
     /// torque the model misses (an unknown payload, friction, a contact;
     /// [`Step::disturbance`]) from the motion and the torque applied over
     /// the previous tick, and u subtracts it. See [`Tracker::step`].
-    pub observer: Option<f64>,
+    pub observer: Option<T>,
     /// Most consecutive degraded ticks (default 20; see [`Step::degraded`]):
     /// the next one is an error instead.
     pub max_degraded: u32,
     /// Joint ranges `[lower, upper]` (lower < upper; ±∞ for none) that the
     /// reference is checked against ([`Step::reference_beyond`]), or none.
-    pub position_limit: Option<[[f64; 2]; N]>,
+    pub position_limit: Option<[[T; 2]; N]>,
     /// Joint speed limits |q̇_d,i| ≤ limitᵢ (each > 0; +∞ for none) that
     /// the reference is checked against, or none.
-    pub velocity_limit: Option<[f64; N]>,
+    pub velocity_limit: Option<[T; N]>,
 }
 
-impl<const N: usize> Default for Options<N> {
+impl<const N: usize, T: Real> Default for Options<N, T> {
     fn default() -> Self {
         Options {
             mode: Mode::Discrete,
@@ -86,7 +87,7 @@ impl<const N: usize> Default for Options<N> {
             torque_limit: None,
             max_doublings: MAX_DOUBLINGS,
             max_newton: 6,
-            observer: Some(DEFAULT_OBSERVER_BANDWIDTH),
+            observer: Some(T::of(DEFAULT_OBSERVER_BANDWIDTH)),
             max_degraded: 20,
             position_limit: None,
             velocity_limit: None,
@@ -94,7 +95,7 @@ impl<const N: usize> Default for Options<N> {
     }
 }
 
-impl<const N: usize> Options<N> {
+impl<const N: usize, T: Real> Options<N, T> {
     /// These options with the module's own limits (its `EFFORT_LIMIT`,
     /// `VELOCITY_LIMIT` and `POSITION_LIMIT`, from the arm file's
     /// `effort_limit`, `velocity_limit` and `position_limit`, which the URDF
@@ -111,7 +112,7 @@ impl<const N: usize> Options<N> {
     /// [`arm!`](crate::arm).
     pub fn with_module_limits<A, const NS: usize, const NR: usize>(mut self, _arm: A) -> Self
     where
-        A: Arm<N, NS, NR>,
+        A: Arm<N, NS, NR, Real = T>,
     {
         if let Some(l) = A::EFFORT_LIMIT {
             self.torque_limit = Some(l);
@@ -136,18 +137,18 @@ impl<const N: usize> Options<N> {
 
 /// The reference at this instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Reference<const N: usize, const NS: usize> {
+pub struct Reference<const N: usize, const NS: usize, T = f64> {
     /// x_d = [q_d, q̇_d].
-    pub x: [f64; NS],
+    pub x: [T; NS],
     /// q̈_d (read only with [`Options::feedforward`]).
-    pub qdd: [f64; N],
+    pub qdd: [T; N],
 }
 
 /// The result of one tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Step<const N: usize> {
+pub struct Step<const N: usize, T = f64> {
     /// The torque to apply until the next tick (after saturation).
-    pub u: [f64; N],
+    pub u: [T; N],
     /// Whether any joint was saturated.
     pub saturated: bool,
     /// Which joints were saturated.
@@ -162,7 +163,7 @@ pub struct Step<const N: usize> {
     /// C q̇ + G − τ over the last tick (zeros without [`Options::observer`]
     /// and on the first tick). u includes −τ̂. A norm far above its usual
     /// level is the standard collision signal of the momentum observer.
-    pub disturbance: [f64; N],
+    pub disturbance: [T; N],
     /// `Some((joint, limit))` when this tick's reference leaves a limit of
     /// [`Options::position_limit`] or [`Options::velocity_limit`]: the first
     /// such joint, its position checked before its speed. The tracker still
@@ -280,28 +281,28 @@ where
     A: Arm<N, NS, NR>,
 {
     params: A::Params,
-    options: Options<N>,
-    q: Mat<NS, NS>,
-    r: Mat<N, N>,
-    r_inv: Mat<N, N>,
+    options: Options<N, A::Real>,
+    q: Mat<A::Real, NS, NS>,
+    r: Mat<A::Real, N, N>,
+    r_inv: Mat<A::Real, N, N>,
     /// the current Riccati matrix (for `Discrete`, the last tick's DARE solution)
-    s: Mat<NS, NS>,
+    s: Mat<A::Real, NS, NS>,
     /// the last gain proven stabilizing (u = G − K x̃ + feedforward)
-    k: Mat<N, NS>,
+    k: Mat<A::Real, N, NS>,
     /// consecutive degraded ticks up to now
     degraded_run: u32,
     /// whether S is not the last tick's solution for these parameters (at
     /// `new`, after `set_params` or a degraded tick): the warm start is far
     fresh: bool,
     /// the observer's last state and applied (saturated) torque
-    observed: Option<([f64; NS], [f64; N])>,
+    observed: Option<([A::Real; NS], [A::Real; N])>,
     /// the observer's disturbance estimate
-    disturbance: [f64; N],
+    disturbance: [A::Real; N],
     ticks: u64,
     arm: PhantomData<A>,
 }
 
-fn check_state<const NS: usize>(x: &[f64; NS]) -> Result<(), TrackerError> {
+fn check_state<T: Real, const NS: usize>(x: &[T; NS]) -> Result<(), TrackerError> {
     match x.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(TrackerError::NonFiniteState { index }),
         None => Ok(()),
@@ -309,13 +310,13 @@ fn check_state<const NS: usize>(x: &[f64; NS]) -> Result<(), TrackerError> {
 }
 
 /// The weights Q, R (validated) and R⁻¹ of `params`.
-type Weights<const N: usize, const NS: usize> = (Mat<NS, NS>, Mat<N, N>, Mat<N, N>);
+type Weights<T, const N: usize, const NS: usize> = (Mat<T, NS, NS>, Mat<T, N, N>, Mat<T, N, N>);
 
-fn weights<A, const N: usize, const NS: usize, const NR: usize>(
+fn weights<A, T: Real, const N: usize, const NS: usize, const NR: usize>(
     params: &A::Params,
-) -> Result<Weights<N, NS>, TrackerError>
+) -> Result<Weights<T, N, NS>, TrackerError>
 where
-    A: Arm<N, NS, NR>,
+    A: Arm<N, NS, NR, Real = T>,
 {
     let (q, r) = A::weight_matrices(params);
     if !is_positive(&q, false) {
@@ -324,13 +325,13 @@ where
     if !is_positive(&r, true)
         || r.iter()
             .flatten()
-            .any(|v| v.abs() < f64::MIN_POSITIVE && *v != 0.0)
+            .any(|v| v.abs() < T::MIN_POSITIVE && *v != T::ZERO)
     {
         return Err(TrackerError::BadWeight("R"));
     }
     let r_inv = Lu::new(r)
         .ok_or(TrackerError::BadWeight("R"))?
-        .solve(&identity::<N>());
+        .solve(&identity::<T, N>());
     if !all_finite(&r_inv) {
         return Err(TrackerError::BadWeight("R"));
     }
@@ -341,16 +342,21 @@ where
 /// D of A ([`balance`]): A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD,
 /// G_b = B_b R⁻¹ B_bᵀ. A Riccati matrix maps as S_b = DSD, a gain as
 /// K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
-struct Balanced<const N: usize, const NS: usize> {
-    d: [f64; NS],
-    a: Mat<NS, NS>,
-    b: Mat<NS, N>,
-    g: Mat<NS, NS>,
-    q: Mat<NS, NS>,
+struct Balanced<T, const N: usize, const NS: usize> {
+    d: [T; NS],
+    a: Mat<T, NS, NS>,
+    b: Mat<T, NS, N>,
+    g: Mat<T, NS, NS>,
+    q: Mat<T, NS, NS>,
 }
 
-impl<const N: usize, const NS: usize> Balanced<N, NS> {
-    fn new(a: &Mat<NS, NS>, b: &Mat<NS, N>, q: &Mat<NS, NS>, r_inv: &Mat<N, N>) -> Self {
+impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
+    fn new(
+        a: &Mat<T, NS, NS>,
+        b: &Mat<T, NS, N>,
+        q: &Mat<T, NS, NS>,
+        r_inv: &Mat<T, N, N>,
+    ) -> Self {
         let d = balance(a);
         let mut ab = *a;
         let mut qb = *q;
@@ -376,7 +382,7 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
     }
 
     /// S_b = D S D.
-    fn to_balanced(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
+    fn to_balanced(&self, s: &Mat<T, NS, NS>) -> Mat<T, NS, NS> {
         let mut out = *s;
         for i in 0..NS {
             for j in 0..NS {
@@ -387,7 +393,7 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
     }
 
     /// S = D⁻¹ S_b D⁻¹.
-    fn to_original(&self, s: &Mat<NS, NS>) -> Mat<NS, NS> {
+    fn to_original(&self, s: &Mat<T, NS, NS>) -> Mat<T, NS, NS> {
         let mut out = *s;
         for i in 0..NS {
             for j in 0..NS {
@@ -401,15 +407,15 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
     /// mapped back, with its gain K = R⁻¹BᵀS.
     fn continuous(
         &self,
-        sb: Mat<NS, NS>,
-        b: &Mat<NS, N>,
-        r_inv: &Mat<N, N>,
-    ) -> Result<(Mat<NS, NS>, Mat<N, NS>), TrackerError> {
+        sb: Mat<T, NS, NS>,
+        b: &Mat<T, NS, N>,
+        r_inv: &Mat<T, N, N>,
+    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>), TrackerError> {
         let gs = mul(&self.g, &sb);
         let mut ac = self.a;
         for (r, gr) in ac.iter_mut().zip(&gs) {
             for (x, y) in r.iter_mut().zip(gr) {
-                *x -= y;
+                *x -= *y;
             }
         }
         if !certify::hurwitz(&ac, &sb) {
@@ -421,9 +427,10 @@ impl<const N: usize, const NS: usize> Balanced<N, NS> {
     }
 }
 
-impl<A, const N: usize, const NS: usize, const NR: usize> Tracker<A, N, NS, NR>
+impl<A, T, const N: usize, const NS: usize, const NR: usize> Tracker<A, N, NS, NR>
 where
-    A: Arm<N, NS, NR>,
+    A: Arm<N, NS, NR, Real = T>,
+    T: Real,
 {
     /// A tracker starting at `x0`, with S(0) the stabilizing solution of the
     /// continuous algebraic Riccati equation of A(x0), B(x0), proven
@@ -433,15 +440,15 @@ where
     pub fn new(
         _arm: A,
         params: A::Params,
-        x0: &[f64; NS],
-        options: Options<N>,
+        x0: &[T; NS],
+        options: Options<N, T>,
     ) -> Result<Self, TrackerError> {
         if N * 2 != NS || NS * (NS + 1) / 2 != NR {
             // sizes that no generated module has; the trait's impls come from `arm!`
             return Err(TrackerError::NonFiniteModel);
         }
         if let Some(lim) = options.torque_limit {
-            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= 0.0) {
+            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= T::ZERO) {
                 return Err(TrackerError::BadTorqueLimit { joint });
             }
         }
@@ -454,17 +461,17 @@ where
             }
         }
         if let Some(lim) = options.velocity_limit {
-            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= 0.0) {
+            if let Some(joint) = lim.iter().position(|l| l.is_nan() || *l <= T::ZERO) {
                 return Err(TrackerError::BadJointLimit { joint });
             }
         }
         if let Some(bw) = options.observer {
-            if !(bw.is_finite() && bw > 0.0) {
+            if !(bw.is_finite() && bw > T::ZERO) {
                 return Err(TrackerError::BadObserver);
             }
         }
         check_state(x0)?;
-        let (q, r, r_inv) = weights::<A, N, NS, NR>(&params)?;
+        let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
         let mut t = Tracker {
             params,
             options,
@@ -476,7 +483,7 @@ where
             degraded_run: 0,
             fresh: true,
             observed: None,
-            disturbance: [0.0; N],
+            disturbance: [T::ZERO; N],
             ticks: 0,
             arm: PhantomData,
         };
@@ -519,12 +526,12 @@ where
     /// Riccati gain alone cannot do.
     pub fn step(
         &mut self,
-        x: &[f64; NS],
-        reference: &Reference<N, NS>,
-        dt: f64,
-    ) -> Result<Step<N>, TrackerError> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(TrackerError::BadTimeStep(dt));
+        x: &[T; NS],
+        reference: &Reference<N, NS, T>,
+        dt: T,
+    ) -> Result<Step<N, T>, TrackerError> {
+        if !(dt.is_finite() && dt > T::ZERO) {
+            return Err(TrackerError::BadTimeStep(dt.to_f64()));
         }
         check_state(x)?;
         if let Some(index) = reference
@@ -537,7 +544,7 @@ where
         }
         let (a, b) = self.model(x)?;
         let p = &self.params;
-        let (q, dq) = split::<N, NS>(x);
+        let (q, dq) = split::<T, N, NS>(x);
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt) {
             Ok((s, k, u)) => (s, k, u, None),
             Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
@@ -554,7 +561,7 @@ where
             Err(e) => return Err(e),
         };
         if self.options.feedforward {
-            let (_, dq_d) = split::<N, NS>(&reference.x);
+            let (_, dq_d) = split::<T, N, NS>(&reference.x);
             let m_a = A::mass_times(p, &q, &reference.qdd);
             let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
             for i in 0..N {
@@ -563,19 +570,19 @@ where
         }
         let disturbance = match (self.options.observer, &self.observed) {
             (Some(bw), Some((x0, tau))) => {
-                let (q0, dq0) = split::<N, NS>(x0);
-                let mut qm = [0.0; N];
-                let mut vm = [0.0; N];
-                let mut acc = [0.0; N];
+                let (q0, dq0) = split::<T, N, NS>(x0);
+                let mut qm = [T::ZERO; N];
+                let mut vm = [T::ZERO; N];
+                let mut acc = [T::ZERO; N];
                 for i in 0..N {
-                    qm[i] = 0.5 * (q0[i] + q[i]);
-                    vm[i] = 0.5 * (dq0[i] + dq[i]);
+                    qm[i] = T::of(0.5) * (q0[i] + q[i]);
+                    vm[i] = T::of(0.5) * (dq0[i] + dq[i]);
                     acc[i] = (dq[i] - dq0[i]) / dt;
                 }
                 let m_a = A::mass_times(p, &qm, &acc);
                 let c_v = A::coriolis_times(p, &qm, &vm, &vm);
                 let g = A::gravity(p, &qm);
-                let alpha = bw * dt / (1.0 + bw * dt);
+                let alpha = bw * dt / (T::ONE + bw * dt);
                 let mut est = self.disturbance;
                 for i in 0..N {
                     let d = m_a[i] + c_v[i] + g[i] - tau[i];
@@ -583,7 +590,7 @@ where
                 }
                 est
             }
-            _ => [0.0; N],
+            _ => [T::ZERO; N],
         };
         for i in 0..N {
             u[i] -= disturbance[i];
@@ -618,8 +625,8 @@ where
         self.ticks += 1;
         let mut reference_beyond = None;
         for i in 0..N {
-            let qd = reference.x.get(i).copied().unwrap_or(0.0);
-            let vd = reference.x.get(N + i).copied().unwrap_or(0.0);
+            let qd = reference.x.get(i).copied().unwrap_or(T::ZERO);
+            let vd = reference.x.get(N + i).copied().unwrap_or(T::ZERO);
             let position = self.options.position_limit.map(|l| l[i]);
             let velocity = self.options.velocity_limit.map(|l| l[i]);
             if position.is_some_and(|[lo, hi]| !(lo <= qd && qd <= hi)) {
@@ -645,30 +652,30 @@ where
     #[allow(clippy::type_complexity)]
     fn solve(
         &self,
-        a: &Mat<NS, NS>,
-        b: &Mat<NS, N>,
-        x: &[f64; NS],
-        reference: &Reference<N, NS>,
-        dt: f64,
-    ) -> Result<(Mat<NS, NS>, Mat<N, NS>, [f64; N]), TrackerError> {
+        a: &Mat<T, NS, NS>,
+        b: &Mat<T, NS, N>,
+        x: &[T; NS],
+        reference: &Reference<N, NS, T>,
+        dt: T,
+    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]), TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(a, b, &self.q, &self.r_inv);
         let warm = bal.to_balanced(&self.s);
         match self.options.mode {
             Mode::Flow => {
-                let sd = A::riccati_rhs(p, x, &pack::<NS, NR>(&self.s));
+                let sd = A::riccati_rhs(p, x, &pack::<T, NS, NR>(&self.s));
                 // riccati_rhs is eq. 21, Ṡ = −F(S); the flow is Ṡ = +F(S)
-                let f = bal.to_balanced(&scale(&unpack::<NS, NR>(&sd), -1.0));
+                let f = bal.to_balanced(&scale(&unpack::<T, NS, NR>(&sd), -T::ONE));
                 if !all_finite(&f) {
                     return Err(TrackerError::NonFiniteModel);
                 }
-                let sb = riccati::flow_step::<NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
+                let sb = riccati::flow_step::<T, NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
                 let (s, k) = bal.continuous(sb, b, &self.r_inv)?;
-                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
+                let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
             Mode::Sdre => {
-                let newton = riccati::newton_kleinman::<NS, NR>(
+                let newton = riccati::newton_kleinman::<T, NS, NR>(
                     &bal.a,
                     &bal.g,
                     &bal.q,
@@ -690,13 +697,13 @@ where
                         bal.continuous(sb, b, &self.r_inv)?
                     }
                 };
-                let u = A::control(p, x, &reference.x, &pack::<NS, NR>(&s));
+                let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
             Mode::Discrete => {
                 let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
                 let bd = mul(&gamma, &bal.b);
-                let rd_inv = scale(&self.r_inv, 1.0 / dt);
+                let rd_inv = scale(&self.r_inv, T::ONE / dt);
                 let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
                 symmetrize(&mut gd);
                 let qd = scale(&bal.q, dt);
@@ -704,14 +711,21 @@ where
                 let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
                 let xb = if self.options.newton() > 0 {
                     // warm start from the last tick's X (or the CARE solution at x0)
-                    riccati::dare_newton::<NS, NR, N>(
+                    riccati::dare_newton::<T, NS, NR, N>(
                         &ad,
                         &bd,
                         &qd,
                         &rd,
                         &gd,
                         warm,
-                        (self.options.newton(), if self.fresh { 1e-9 } else { 1e-5 }),
+                        (
+                            self.options.newton(),
+                            if self.fresh {
+                                T::TOL.dare_fresh
+                            } else {
+                                T::TOL.dare_warm
+                            },
+                        ),
                     )
                     .or_else(|_| doubling())?
                 } else {
@@ -733,7 +747,7 @@ where
                 let bk = mul(&bd, &kb);
                 for (r, br) in closed.iter_mut().zip(&bk) {
                     for (v, w) in r.iter_mut().zip(br) {
-                        *v -= w;
+                        *v -= *w;
                     }
                 }
                 if !certify::schur_stable(&closed, &xb) {
@@ -742,10 +756,10 @@ where
                 let mut k = kb;
                 for row in k.iter_mut() {
                     for (v, d) in row.iter_mut().zip(&bal.d) {
-                        *v /= d;
+                        *v /= *d;
                     }
                 }
-                let mut u = A::gravity(p, &split::<N, NS>(x).0);
+                let mut u = A::gravity(p, &split::<T, N, NS>(x).0);
                 for i in 0..N {
                     for j in 0..NS {
                         u[i] -= k[i][j] * (x[j] - reference.x[j]);
@@ -766,7 +780,7 @@ where
     ///
     /// [`step`]: Tracker::step
     pub fn set_params(&mut self, params: A::Params) -> Result<(), TrackerError> {
-        let (q, r, r_inv) = weights::<A, N, NS, NR>(&params)?;
+        let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
         self.params = params;
         self.q = q;
         self.r = r;
@@ -787,31 +801,31 @@ where
     }
 
     /// [`Tracker::flop_bound`] of a tracker with `options`.
-    pub fn tick_flop_bound(options: &Options<N>) -> u64 {
+    pub fn tick_flop_bound(options: &Options<N, T>) -> u64 {
         crate::bound::tick(N, options.mode, options.doublings(), options.newton())
     }
 
     /// The most floating-point operations of [`Tracker::new`] with `options`.
-    pub fn new_flop_bound(options: &Options<N>) -> u64 {
+    pub fn new_flop_bound(options: &Options<N, T>) -> u64 {
         crate::bound::new(N, options.doublings())
     }
 
     /// The current Riccati matrix, packed as the generated code packs it
     /// (for [`Mode::Discrete`]: the last tick's DARE solution X, which with
     /// the weights Q·dt, R·dt tends to the continuous S as dt → 0).
-    pub fn riccati_packed(&self) -> [f64; NR] {
-        pack::<NS, NR>(&self.s)
+    pub fn riccati_packed(&self) -> [T; NR] {
+        pack::<T, NS, NR>(&self.s)
     }
 
     /// The current Riccati matrix, full.
-    pub fn riccati_matrix(&self) -> [[f64; NS]; NS] {
+    pub fn riccati_matrix(&self) -> [[T; NS]; NS] {
         self.s
     }
 
     /// The last gain proven stabilizing: u = G − K(x − x_d) (+ feedforward
     /// − observer). For [`Mode::Flow`] and [`Mode::Sdre`] K = R⁻¹BᵀS, for
     /// [`Mode::Discrete`] the discrete LQR gain.
-    pub fn gain(&self) -> [[f64; NS]; N] {
+    pub fn gain(&self) -> [[T; NS]; N] {
         self.k
     }
 
@@ -821,7 +835,7 @@ where
     }
 
     /// The options in use.
-    pub fn options(&self) -> &Options<N> {
+    pub fn options(&self) -> &Options<N, T> {
         &self.options
     }
 
@@ -830,7 +844,7 @@ where
         self.ticks
     }
 
-    fn model(&self, x: &[f64; NS]) -> Result<(Mat<NS, NS>, Mat<NS, N>), TrackerError> {
+    fn model(&self, x: &[T; NS]) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError> {
         let (a, b) = A::state_matrices(&self.params, x);
         if all_finite(&a) && all_finite(&b) {
             Ok((a, b))
@@ -840,12 +854,12 @@ where
     }
 }
 
-fn split<const N: usize, const NS: usize>(x: &[f64; NS]) -> ([f64; N], [f64; N]) {
-    let mut q = [0.0; N];
-    let mut dq = [0.0; N];
+fn split<T: Real, const N: usize, const NS: usize>(x: &[T; NS]) -> ([T; N], [T; N]) {
+    let mut q = [T::ZERO; N];
+    let mut dq = [T::ZERO; N];
     for i in 0..N {
-        q[i] = x.get(i).copied().unwrap_or(0.0);
-        dq[i] = x.get(N + i).copied().unwrap_or(0.0);
+        q[i] = x.get(i).copied().unwrap_or(T::ZERO);
+        dq[i] = x.get(N + i).copied().unwrap_or(T::ZERO);
     }
     (q, dq)
 }

@@ -17,7 +17,7 @@ use riccati_runtime::{flops, Arm, Mode, Options, Reference, Tracker, MAX_DOUBLIN
 riccati_runtime::arm!(Cylindrical = generated::cylindrical);
 riccati_runtime::arm!(Panda = generated::panda);
 
-fn per_tick<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize>(
+fn per_tick<A: Arm<N, NS, NR, Real = f64>, const N: usize, const NS: usize, const NR: usize>(
     arm: A,
     params: A::Params,
     mode: Mode,
@@ -70,7 +70,7 @@ fn panda_ticks_cost_less_than_one_dense_lyapunov_solve() {
 
 /// Ticks of `t` at the states `x_at(k)`; panics if one counts more than the
 /// tracker's stated bound. Returns the largest count.
-fn worst_tick<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize>(
+fn worst_tick<A: Arm<N, NS, NR, Real = f64>, const N: usize, const NS: usize, const NR: usize>(
     t: &mut Tracker<A, N, NS, NR>,
     x_at: impl Fn(usize) -> [f64; NS],
     ticks: usize,

@@ -42,6 +42,7 @@ fn r_inv(r: &[[f64; 2]; 2]) -> [[f64; 2]; 2] {
 }
 
 impl Arm<2, 4, 10> for Matrices {
+    type Real = f64;
     type Params = MatParams;
     const NAME: &'static str = "matrices";
     fn mass_times(_: &MatParams, _: &[f64; 2], v: &[f64; 2]) -> [f64; 2] {

@@ -239,12 +239,17 @@ pub fn simulate_sampled(
 }
 
 /// The fixed-rate tracker of one arm as a [`TickController`].
-pub struct RuntimeTracker<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize> {
+pub struct RuntimeTracker<
+    A: Arm<N, NS, NR, Real = f64>,
+    const N: usize,
+    const NS: usize,
+    const NR: usize,
+> {
     tracker: Tracker<A, N, NS, NR>,
     name: String,
 }
 
-impl<A: Arm<N, NS, NR>, const N: usize, const NS: usize, const NR: usize> TickController
+impl<A: Arm<N, NS, NR, Real = f64>, const N: usize, const NS: usize, const NR: usize> TickController
     for RuntimeTracker<A, N, NS, NR>
 {
     fn name(&self) -> String {
@@ -284,7 +289,7 @@ fn make<A, const N: usize, const NS: usize, const NR: usize>(
     label: &str,
 ) -> Result<Box<dyn TickController>, String>
 where
-    A: Arm<N, NS, NR> + 'static,
+    A: Arm<N, NS, NR, Real = f64> + 'static,
 {
     let x0: [f64; NS] = x0
         .try_into()

@@ -478,6 +478,8 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
     let fma = (!model.libm).then(|| codegen::fma_helper(how));
 
     quote! {
+        /// The scalar of every value of this module (the arm's `scalar:`).
+        pub type Real = #t;
         /// Degrees of freedom (joints).
         pub const DOF: usize = #dof;
         /// State dimension, 2·DOF: x = [q, q̇].

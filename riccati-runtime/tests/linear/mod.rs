@@ -38,6 +38,7 @@ fn unpack<const NS: usize, const NR: usize>(s: &[f64; NR]) -> DMatrix<f64> {
 }
 
 impl<const N: usize, const NS: usize, const NR: usize> Arm<N, NS, NR> for Lin<N, NS, NR> {
+    type Real = f64;
     type Params = LinParams<N, NS>;
     const NAME: &'static str = "linear";
     fn mass_times(_: &Self::Params, _: &[f64; N], v: &[f64; N]) -> [f64; N] {
