@@ -295,12 +295,15 @@ where
     /// `new`, after `set_params` or a degraded tick): the warm start is far
     fresh: bool,
     /// the observer's last state and applied (saturated) torque
-    observed: Option<([A::Real; NS], [A::Real; N])>,
+    observed: Option<Observed<A::Real, N, NS>>,
     /// the observer's disturbance estimate
     disturbance: [A::Real; N],
     ticks: u64,
     arm: PhantomData<A>,
 }
+
+/// The observer's last state and applied torque.
+type Observed<T, const N: usize, const NS: usize> = ([T; NS], [T; N]);
 
 fn check_state<T: Real, const NS: usize>(x: &[T; NS]) -> Result<(), TrackerError> {
     match x.iter().position(|v| !v.is_finite()) {
