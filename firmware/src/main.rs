@@ -1,6 +1,7 @@
 //! The tracker on a Cortex-M4F, under QEMU (`mps2-an386`) with
-//! semihosting: the closed loop of `no_std_check::demo` in every mode, and
-//! the f32 and f64 generated modules, each printed as the bits of its
+//! semihosting: the closed loop of `no_std_check::demo` in every mode, in
+//! f32 (the FPU's precision) and in f64 (software double), and the f32 and
+//! f64 generated modules, each printed as the bits of its
 //! values so that the host test (`xtask/tests/firmware.rs`) compares them
 //! with the host's run of the same code.
 //!
@@ -15,9 +16,10 @@
 //!
 //! Output lines (all numbers hexadecimal bits):
 //! `calibrate COUNTS` (SysTick counts of 2 000 002 instructions),
-//! `state MODE K x0..x5 u0..u2`, `final MODE x0..x5`,
-//! `cost MODE median max` (SysTick counts per step), `f32 NAME v..`,
-//! `f64 NAME v..`, then `done`. Exit status 0 when every run completed.
+//! `f32 NAME v..` and `f64 NAME v..` (module values), then per precision
+//! (f32, f64) and mode `state P MODE K x0..x5 u0..u2`, `final P MODE
+//! x0..x5`, `cost P MODE median max` (SysTick counts per step), then
+//! `done`. Exit status 0 when every run completed.
 
 #![no_std]
 #![no_main]
@@ -29,7 +31,7 @@ use cortex_m::peripheral::SYST;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
 use cortex_m_semihosting::hio;
-use no_std_check::demo::{self, MODES};
+use no_std_check::demo::{self, Cylindrical, Cylindrical32, Plant, MODES};
 use no_std_check::single;
 use riccati_runtime::Mode;
 
@@ -175,6 +177,99 @@ fn modules(out: &mut Option<hio::HostStream>) {
     l.send(out);
 }
 
+/// A scalar printed as the bits of its value.
+trait Bits: Copy {
+    /// `(bits, hex digits)`.
+    fn bits(self) -> (u64, usize);
+}
+impl Bits for f64 {
+    fn bits(self) -> (u64, usize) {
+        (self.to_bits(), 16)
+    }
+}
+impl Bits for f32 {
+    fn bits(self) -> (u64, usize) {
+        (u64::from(self.to_bits()), 8)
+    }
+}
+
+impl Line {
+    fn values<T: Bits>(&mut self, v: &[T]) {
+        for x in v {
+            let (b, d) = x.bits();
+            self.hex(b, d);
+        }
+    }
+}
+
+/// The closed loop of `arm` in every mode: the printed ticks, the final
+/// state and the cost per step; false when a run failed.
+fn run_arm<A: Plant>(arm: A, precision: &str, out: &mut Option<hio::HostStream>) -> bool
+where
+    A::Real: Bits,
+{
+    let mut ok = true;
+    for mode in MODES {
+        let name = mode_name(mode);
+        let mut costs = [0u32; TICKS];
+        let mut k_step = 0usize;
+        let result = demo::closed_loop(
+            arm,
+            mode,
+            TICKS,
+            |step| {
+                let start = SYST::get_current();
+                let r = step();
+                if let Some(c) = costs.get_mut(k_step) {
+                    *c = elapsed(start);
+                }
+                k_step += 1;
+                r
+            },
+            |k, x, st| {
+                if PRINTED.contains(&k) {
+                    let mut l = Line::new("state ");
+                    l.text(precision);
+                    l.text(" ");
+                    l.text(name);
+                    l.hex(k as u64, 4);
+                    l.values(x);
+                    l.values(&st.u);
+                    l.send(out);
+                }
+            },
+        );
+        let mut l = match result {
+            Ok(x) => {
+                let mut l = Line::new("final ");
+                l.text(precision);
+                l.text(" ");
+                l.text(name);
+                l.values(&x);
+                l
+            }
+            Err(_) => {
+                ok = false;
+                let mut l = Line::new("failed ");
+                l.text(precision);
+                l.text(" ");
+                l.text(name);
+                l
+            }
+        };
+        l.send(out);
+        let (median, max) = median_max(&costs);
+        l = Line::new("cost ");
+        l.text(precision);
+        l.text(" ");
+        l.text(name);
+        l.hex(u64::from(median), 8);
+        l.hex(u64::from(max), 8);
+        l.send(out);
+    }
+    ok
+}
+
 #[entry]
 fn main() -> ! {
     let mut out = hio::hstdout().ok();
@@ -184,7 +279,6 @@ fn main() -> ! {
         cp.SYST.set_reload(0x00ff_ffff);
         cp.SYST.clear_current();
         cp.SYST.enable_counter();
-        ok = true;
         // 1 000 001 iterations of `subs; bne`: 2 000 002 instructions
         let start = SYST::get_current();
         cortex_m::asm::delay(1_000_000);
@@ -192,54 +286,8 @@ fn main() -> ! {
         l.hex(u64::from(elapsed(start)), 8);
         l.send(&mut out);
         modules(&mut out);
-        for mode in MODES {
-            let name = mode_name(mode);
-            let mut costs = [0u32; TICKS];
-            let mut k_step = 0usize;
-            let result = demo::closed_loop(
-                mode,
-                TICKS,
-                |step| {
-                    let start = SYST::get_current();
-                    let r = step();
-                    if let Some(c) = costs.get_mut(k_step) {
-                        *c = elapsed(start);
-                    }
-                    k_step += 1;
-                    r
-                },
-                |k, x, u| {
-                    if PRINTED.contains(&k) {
-                        let mut l = Line::new("state ");
-                        l.text(name);
-                        l.hex(k as u64, 4);
-                        l.f64s(x);
-                        l.f64s(u);
-                        l.send(&mut out);
-                    }
-                },
-            );
-            match result {
-                Ok(x) => {
-                    let mut l = Line::new("final ");
-                    l.text(name);
-                    l.f64s(&x);
-                    l.send(&mut out);
-                }
-                Err(_) => {
-                    ok = false;
-                    let mut l = Line::new("failed ");
-                    l.text(name);
-                    l.send(&mut out);
-                }
-            }
-            let (median, max) = median_max(&costs);
-            let mut l = Line::new("cost ");
-            l.text(name);
-            l.hex(u64::from(median), 8);
-            l.hex(u64::from(max), 8);
-            l.send(&mut out);
-        }
+        ok = run_arm(Cylindrical32, "f32", &mut out);
+        ok &= run_arm(Cylindrical, "f64", &mut out);
     }
     Line::new("done").send(&mut out);
     debug::exit(if ok { EXIT_SUCCESS } else { EXIT_FAILURE });

@@ -1,21 +1,48 @@
 //! The closed loop that the Cortex-M4F firmware (`firmware/`) runs and the
 //! host test repeats: the tracker in one mode controls the cylindrical arm
-//! (its `math: libm` f64 module) from the paper's x0 along its x_d(t) at
-//! 1 kHz, the plant integrated by one classical Runge–Kutta step of the
-//! generated `dynamics` per tick. The same code on both sides, so the two
-//! runs are compared value for value.
+//! (its `math: libm` module, in f64 or in f32) from the paper's x0 along
+//! its x_d(t) at 1 kHz, the plant integrated by one classical Runge–Kutta
+//! step of the generated `dynamics` per tick, all in the module's scalar.
+//! The same code on both sides, so the two runs are compared value for
+//! value.
 
-use riccati_runtime::{Mode, Options, Reference, Tracker, TrackerError};
-
-use crate::cylindrical as cyl;
+use riccati_runtime::{Arm, Mode, Options, Real, Reference, Step, Tracker, TrackerError};
 
 riccati_runtime::arm!(
-    /// The libm cylindrical arm.
+    /// The libm cylindrical arm, f64.
     pub Cylindrical = crate::cylindrical
 );
 
-/// The tracker of the libm cylindrical arm.
-pub type CylindricalTracker = Tracker<Cylindrical, 3, 6, 21>;
+riccati_runtime::arm!(
+    /// The libm cylindrical arm, f32.
+    pub Cylindrical32 = crate::single::cylindrical
+);
+
+/// An arm of the demo: the tracker's view and the plant.
+pub trait Plant: Arm<3, 6, 21> + Copy {
+    /// The module's default parameters.
+    fn params() -> Self::Params;
+    /// The module's `dynamics`.
+    fn dynamics(p: &Self::Params, x: &[Self::Real; 6], u: &[Self::Real; 3]) -> [Self::Real; 6];
+}
+
+impl Plant for Cylindrical {
+    fn params() -> Self::Params {
+        crate::cylindrical::Params::default()
+    }
+    fn dynamics(p: &Self::Params, x: &[f64; 6], u: &[f64; 3]) -> [f64; 6] {
+        crate::cylindrical::dynamics(p, x, u)
+    }
+}
+
+impl Plant for Cylindrical32 {
+    fn params() -> Self::Params {
+        crate::single::cylindrical::Params::default()
+    }
+    fn dynamics(p: &Self::Params, x: &[f32; 6], u: &[f32; 3]) -> [f32; 6] {
+        crate::single::cylindrical::dynamics(p, x, u)
+    }
+}
 
 /// The paper's x0 (Section 5).
 pub const X0: [f64; 6] = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
@@ -23,54 +50,67 @@ pub const X0: [f64; 6] = [0.5, 2.25, 0.75, 0.0, 0.0, 0.0];
 /// The control period, s.
 pub const DT: f64 = 1e-3;
 
-/// The paper's x_d(t) and its q̈_d.
-pub fn reference(t: f64) -> Reference<3, 6> {
+/// The paper's x_d(t) and its q̈_d (computed in f64, rounded once).
+pub fn reference<T: Real>(t: f64) -> Reference<3, 6, T> {
     let (s, c) = (libm::sin(t), libm::cos(t));
+    let x = [s, 1.0 + c, 1.0 + s, c, -s, c];
+    let qdd = [-s, -c, -s];
     Reference {
-        x: [s, 1.0 + c, 1.0 + s, c, -s, c],
-        qdd: [-s, -c, -s],
+        x: x.map(T::of),
+        qdd: qdd.map(T::of),
     }
 }
 
 /// One RK4 step of the plant over `dt` with `u` held.
-pub fn rk4(p: &cyl::Params, x: &[f64; 6], u: &[f64; 3], dt: f64) -> [f64; 6] {
-    let at = |x: &[f64; 6], k: &[f64; 6], h: f64| -> [f64; 6] {
+pub fn rk4<A: Plant>(
+    p: &A::Params,
+    x: &[A::Real; 6],
+    u: &[A::Real; 3],
+    dt: A::Real,
+) -> [A::Real; 6] {
+    let at = |x: &[A::Real; 6], k: &[A::Real; 6], h: A::Real| -> [A::Real; 6] {
         core::array::from_fn(|i| x[i] + h * k[i])
     };
-    let k1 = cyl::dynamics(p, x, u);
-    let k2 = cyl::dynamics(p, &at(x, &k1, dt / 2.0), u);
-    let k3 = cyl::dynamics(p, &at(x, &k2, dt / 2.0), u);
-    let k4 = cyl::dynamics(p, &at(x, &k3, dt), u);
-    core::array::from_fn(|i| x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    let half = <A::Real as Real>::of(0.5) * dt;
+    let two = <A::Real as Real>::of(2.0);
+    let k1 = A::dynamics(p, x, u);
+    let k2 = A::dynamics(p, &at(x, &k1, half), u);
+    let k3 = A::dynamics(p, &at(x, &k2, half), u);
+    let k4 = A::dynamics(p, &at(x, &k3, dt), u);
+    let sixth = dt / <A::Real as Real>::of(6.0);
+    core::array::from_fn(|i| x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]))
 }
 
 /// The three modes, in a fixed order (the firmware's and the test's).
 pub const MODES: [Mode; 3] = [Mode::Discrete, Mode::Sdre, Mode::Flow];
 
-/// Runs `ticks` ticks in `mode`, calling `tick(k, x, u)` after each tick's
-/// torque is computed and before the plant moves (`x` the state it was
-/// computed from); returns the final state. `measure` wraps each tracker
-/// step (the firmware counts its instructions there).
-pub fn closed_loop(
+/// One tracker step, to be timed by the caller.
+pub type StepFn<'a, T> = dyn FnMut() -> Result<Step<3, T>, TrackerError> + 'a;
+
+/// Runs `ticks` ticks of arm `arm` in `mode`, calling `tick(k, x, step)`
+/// after each tick's torque `step.u` is computed and before the plant
+/// moves (`x` the state it was computed from); returns the final state. `measure`
+/// wraps each tracker step (the firmware counts its instructions there).
+pub fn closed_loop<A: Plant>(
+    arm: A,
     mode: Mode,
     ticks: usize,
-    mut measure: impl FnMut(
-        &mut dyn FnMut() -> Result<[f64; 3], TrackerError>,
-    ) -> Result<[f64; 3], TrackerError>,
-    mut tick: impl FnMut(usize, &[f64; 6], &[f64; 3]),
-) -> Result<[f64; 6], TrackerError> {
-    let p = cyl::Params::default();
+    mut measure: impl FnMut(&mut StepFn<'_, A::Real>) -> Result<Step<3, A::Real>, TrackerError>,
+    mut tick: impl FnMut(usize, &[A::Real; 6], &Step<3, A::Real>),
+) -> Result<[A::Real; 6], TrackerError> {
+    let p = A::params();
     let options = Options {
         mode,
         ..Options::default()
     };
-    let mut x = X0;
-    let mut tracker = CylindricalTracker::new(Cylindrical, p, &x, options)?;
+    let mut x = X0.map(<A::Real as Real>::of);
+    let dt = <A::Real as Real>::of(DT);
+    let mut tracker: Tracker<A, 3, 6, 21> = Tracker::new(arm, p, &x, options)?;
     for k in 0..ticks {
         let r = reference(k as f64 * DT);
-        let u = measure(&mut || tracker.step(&x, &r, DT).map(|s| s.u))?;
-        tick(k, &x, &u);
-        x = rk4(&p, &x, &u, DT);
+        let step = measure(&mut || tracker.step(&x, &r, dt))?;
+        tick(k, &x, &step);
+        x = rk4::<A>(&p, &x, &step.u, dt);
     }
     Ok(x)
 }

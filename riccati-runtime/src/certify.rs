@@ -10,7 +10,7 @@
 //!   gain actually returned, not taken from the equation, so the proof holds
 //!   for the computed gain whatever the solver's error. Each "≻ 0" is a
 //!   Cholesky factorization of the matrix minus a floor that dominates the
-//!   rounding of forming it (`LYAPUNOV_MARGIN` · K · ε · the scale of the
+//!   rounding of forming it (`Tolerances::lyapunov_margin` · K · ε · the scale of the
 //!   products). One or two K × K products and two factorizations.
 //! - **Squaring**, when the first does not apply (X is only semi-definite
 //!   when a stable mode has no weight; W is when Q is singular): for any
@@ -30,13 +30,9 @@ use crate::real::Real;
 /// 40, 2^40 ≈ 1.1·10¹²; see `Tolerances::squarings`), for the flop bound.
 pub(crate) const MAX_SQUARINGS: usize = 40;
 
-/// Multiple of K · ε · scale that a Lyapunov certificate's matrices must
-/// exceed in their smallest eigenvalue.
-const LYAPUNOV_MARGIN: f64 = 64.0;
-
 /// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain.
 pub(crate) fn schur_stable<T: Real, const K: usize>(l: &Mat<T, K, K>, x: &Mat<T, K, K>) -> bool {
-    let eps = T::EPSILON * T::of(K as f64 * LYAPUNOV_MARGIN);
+    let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let xs = norm1(x);
     if xs.is_finite() && exceeds(x, eps * xs) {
         let ltxl = mul(&tmul(l, x), l);
@@ -57,7 +53,7 @@ pub(crate) fn schur_stable<T: Real, const K: usize>(l: &Mat<T, K, K>, x: &Mat<T,
 /// Whether every eigenvalue of `ac` is proven to have negative real part,
 /// given the Riccati matrix `s` behind the gain.
 pub(crate) fn hurwitz<T: Real, const K: usize>(ac: &Mat<T, K, K>, s: &Mat<T, K, K>) -> bool {
-    let eps = T::EPSILON * T::of(K as f64 * LYAPUNOV_MARGIN);
+    let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let ss = norm1(s);
     let an = norm1(ac);
     if !(an.is_finite() && ss.is_finite()) {

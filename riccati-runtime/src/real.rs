@@ -110,10 +110,21 @@ pub struct Tolerances<T> {
     /// 1e150; f32 1e18: both below √MAX).
     pub overflow: T,
     /// Largest entry of a diagonal scaling that the balancing may choose,
-    /// and the reciprocal of its smallest: far beyond any arm's units, and
-    /// far inside the type's range, so weights scaled by two of them stay
-    /// finite (f64 2⁶⁴; f32 2³²).
+    /// and the reciprocal of its smallest: f64 2⁶⁴, far beyond any arm's
+    /// units and far inside f64's range, so weights scaled by two of them
+    /// stay finite; f32 1, which turns the balancing off: it balances A
+    /// alone, which can inflate A − GS in the balanced coordinates (on the
+    /// cylindrical arm once q̇ ≠ 0, ‖A − GS‖₁ from 210 to 10 649), and the
+    /// certificates' rounding floors, relative to those norms, then exceed
+    /// what single precision can prove.
     pub balance_limit: T,
+    /// The multiple of K · ε · scale that a Lyapunov certificate's
+    /// matrices must exceed in their smallest eigenvalue. Forming LᵀXL
+    /// rounds by at most about 2K ε ‖L‖²‖X‖ (first order), which the floor
+    /// K ε ‖X‖ (1 + ‖L‖)² × margin dominates from a margin of 2 on: f64
+    /// 64; f32 4, since in single precision a larger margin exceeds the
+    /// certificate's own W = Q·dt + KᵀRK·dt on a sampled loop.
+    pub lyapunov_margin: T,
 }
 
 impl Real for f64 {
@@ -138,6 +149,7 @@ impl Real for f64 {
         squarings: 40,
         overflow: 1e150,
         balance_limit: 18_446_744_073_709_551_616.0,
+        lyapunov_margin: 64.0,
     };
     #[inline(always)]
     fn of(x: f64) -> f64 {
@@ -197,7 +209,8 @@ impl Real for f32 {
         definite: 5e-6,
         squarings: 11,
         overflow: 1e18,
-        balance_limit: 4_294_967_296.0,
+        balance_limit: 1.0,
+        lyapunov_margin: 4.0,
     };
     #[inline(always)]
     fn of(x: f64) -> f32 {

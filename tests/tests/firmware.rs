@@ -87,26 +87,42 @@ fn host_lines() -> Vec<String> {
             &[1.0, -0.5]
         ))
     ));
+    arm_lines(demo::Cylindrical32, "f32", hex32, &mut out);
+    arm_lines(demo::Cylindrical, "f64", hex64, &mut out);
+    out
+}
+
+/// The closed loop's lines of one arm (precision `tag`) in every mode.
+fn arm_lines<A: demo::Plant>(
+    arm: A,
+    tag: &str,
+    hex: fn(&[A::Real]) -> String,
+    out: &mut Vec<String>,
+) {
     for mode in MODES {
         let name = mode_name(mode);
         let mut lines = Vec::new();
         let result = demo::closed_loop(
+            arm,
             mode,
             TICKS,
             |step| step(),
-            |k, x, u| {
+            |k, x, st| {
                 if PRINTED.contains(&k) {
-                    lines.push(format!("state {name} {k:04x}{}{}", hex64(x), hex64(u)));
+                    lines.push(format!(
+                        "state {tag} {name} {k:04x}{}{}",
+                        hex(x),
+                        hex(&st.u)
+                    ));
                 }
             },
         );
         out.extend(lines);
         match result {
-            Ok(x) => out.push(format!("final {name}{}", hex64(&x))),
-            Err(e) => out.push(format!("failed {name} ({e})")),
+            Ok(x) => out.push(format!("final {tag} {name}{}", hex(&x))),
+            Err(e) => out.push(format!("failed {tag} {name} ({e})")),
         }
     }
-    out
 }
 
 /// Builds the firmware and runs it under QEMU; its stdout.
@@ -208,10 +224,21 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
         if let Some(rest) = l.strip_prefix("cost ") {
             let f: Vec<&str> = rest.split(' ').collect();
             let c = |h: &str| u64::from_str_radix(h, 16).unwrap() as f64 * per_count;
-            costs.insert(f[0].to_string(), (c(f[1]), c(f[2])));
+            costs.insert((f[0].to_string(), f[1].to_string()), (c(f[2]), c(f[3])));
         }
     }
-    assert_eq!(costs.len(), 3);
+    assert_eq!(costs.len(), 6);
+    // the target of the embedded issue: an f32 tick within 1 ms on a
+    // 168 MHz Cortex-M4F (CPI 1.5) in at least one mode
+    let best = MODES
+        .iter()
+        .map(|m| costs[&("f32".to_string(), mode_name(*m).to_string())].0 * CORES[0].2 / CORES[0].1)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        best < 1e-3,
+        "the fastest f32 tick takes {:.2} ms at 168 MHz",
+        best * 1e3
+    );
     let report = report(&costs);
     let out = root().join("target/firmware");
     std::fs::create_dir_all(&out).unwrap();
@@ -226,36 +253,38 @@ const CORES: [(&str, f64, f64); 2] = [
     ("Cortex-M7 at 480 MHz", 480e6, 1.0),
 ];
 
-fn report(costs: &BTreeMap<String, (f64, f64)>) -> String {
+fn report(costs: &BTreeMap<(String, String), (f64, f64)>) -> String {
     let rustc = rustc_version();
     let mut t = format!(
-        "Tracker on the cylindrical arm, f64 (software double precision on the M4F's single-precision FPU), 2 000 ticks at 1 kHz under QEMU `-icount shift=0`; {rustc}.\n\n| mode | instructions per tick, median | max |"
+        "Tracker on the cylindrical arm (the paper's x0 and x_d, default options), 2 000 ticks at 1 kHz under QEMU `-icount shift=0`, in f32 (the FPU's precision) and in f64 (software double precision); {rustc}.\n\n| scalar | mode | instructions per tick, median | max |"
     );
     for (name, _, cpi) in CORES {
         t.push_str(&format!(" {name} (CPI {cpi}): tick, median | max rate |"));
     }
-    t.push_str("\n|---|---|---|");
+    t.push_str("\n|---|---|---|---|");
     for _ in CORES {
         t.push_str("---|---|");
     }
     t.push('\n');
-    for mode in MODES {
-        let name = mode_name(mode);
-        let (median, max) = costs[name];
-        t.push_str(&format!(
-            "| `{name}` | {:.0} k | {:.0} k |",
-            median / 1e3,
-            max / 1e3
-        ));
-        for (_, hz, cpi) in CORES {
-            let tick = median * cpi / hz;
+    for tag in ["f32", "f64"] {
+        for mode in MODES {
+            let name = mode_name(mode);
+            let (median, max) = costs[&(tag.to_string(), name.to_string())];
             t.push_str(&format!(
-                " {:.2} ms | {:.0} Hz |",
-                tick * 1e3,
-                hz / (max * cpi)
+                "| {tag} | `{name}` | {:.0} k | {:.0} k |",
+                median / 1e3,
+                max / 1e3
             ));
+            for (_, hz, cpi) in CORES {
+                let tick = median * cpi / hz;
+                t.push_str(&format!(
+                    " {:.2} ms | {:.0} Hz |",
+                    tick * 1e3,
+                    hz / (max * cpi)
+                ));
+            }
+            t.push('\n');
         }
-        t.push('\n');
     }
     t
 }
