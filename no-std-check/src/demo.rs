@@ -95,10 +95,22 @@ pub fn closed_loop<A: Plant>(
     arm: A,
     mode: Mode,
     ticks: usize,
+    measure: impl FnMut(&mut StepFn<'_, A::Real>) -> Result<Step<3, A::Real>, TrackerError>,
+    tick: impl FnMut(usize, &[A::Real; 6], &Step<3, A::Real>),
+) -> Result<[A::Real; 6], TrackerError> {
+    closed_loop_with(arm, A::params(), mode, ticks, measure, tick)
+}
+
+/// [`closed_loop`] with the parameters `p` (weights included) for the
+/// tracker and the plant.
+pub fn closed_loop_with<A: Plant>(
+    arm: A,
+    p: A::Params,
+    mode: Mode,
+    ticks: usize,
     mut measure: impl FnMut(&mut StepFn<'_, A::Real>) -> Result<Step<3, A::Real>, TrackerError>,
     mut tick: impl FnMut(usize, &[A::Real; 6], &Step<3, A::Real>),
 ) -> Result<[A::Real; 6], TrackerError> {
-    let p = A::params();
     let options = Options {
         mode,
         ..Options::default()

@@ -21,6 +21,9 @@ pub mod single {
     pub mod cylindrical;
     #[rustfmt::skip]
     pub mod planar2;
+    #[cfg(feature = "panda")]
+    #[rustfmt::skip]
+    pub mod panda;
 }
 
 use riccati_runtime::{Options, Reference, Tracker, TrackerError};

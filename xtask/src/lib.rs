@@ -315,12 +315,14 @@ pub fn generate_workspace(check: bool) -> Result<Vec<Generated>, TaskError> {
     all.push(api_docs(&root)?);
     // The `math: libm` modules of the crate that CI builds as `#![no_std]`
     // (and for a Cortex-M4F): f64 in src/, f32 in src/single/.
-    for arm in ["cylindrical", "planar2"] {
+    // (and the Panda in f32 only, behind the crate's `panda` feature)
+    for (arm, both) in [("cylindrical", true), ("planar2", true), ("panda", false)] {
         let label = format!("arm-models/src/{arm}.rs");
-        for (scalar, dir) in [
+        let scalars = [
             (Scalar::F64, "no-std-check/src"),
             (Scalar::F32, "no-std-check/src/single"),
-        ] {
+        ];
+        for (scalar, dir) in scalars.into_iter().skip(usize::from(!both)) {
             all.extend(generate_source_with(
                 &root.join(&label),
                 &label,
