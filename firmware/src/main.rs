@@ -5,6 +5,9 @@
 //! values so that the host test (`xtask/tests/firmware.rs`) compares them
 //! with the host's run of the same code.
 //!
+//! Its `unsafe`: the panic handler below, and the stack painting's
+//! volatile accesses to free RAM.
+//!
 //! No panic path survives: the panic handler calls a function that does
 //! not exist, so a bounds check or an unwrap left anywhere in what the
 //! firmware reaches fails the link (the `no-panic` technique).
@@ -18,7 +21,8 @@
 //! `calibrate COUNTS` (SysTick counts of 2 000 002 instructions),
 //! `f32 NAME v..` and `f64 NAME v..` (module values), then per precision
 //! (f32, f64) and mode `state P MODE K x0..x5 u0..u2`, `final P MODE
-//! x0..x5`, `cost P MODE median max` (SysTick counts per step), then
+//! x0..x5`, `stack P MODE bytes` (the stack's high-water mark, by
+//! painting), `cost P MODE median max` (SysTick counts per step), then
 //! `done`. Exit status 0 when every run completed.
 
 #![no_std]
@@ -34,6 +38,23 @@ use cortex_m_semihosting::hio;
 use no_std_check::demo::{self, Cylindrical, Cylindrical32, Plant, MODES};
 use no_std_check::single;
 use riccati_runtime::Mode;
+
+/// What this build holds (build.rs): `all`, `modules`, or one
+/// `PRECISION-MODE` beside the modules.
+const VARIANT: &str = env!("FIRMWARE_VARIANT");
+
+/// Whether this build runs the tracker of `precision` in `mode`.
+fn selected(precision: &str, mode: &str) -> bool {
+    if VARIANT == "all" {
+        return true;
+    }
+    let v = VARIANT.as_bytes();
+    let (p, m) = (precision.as_bytes(), mode.as_bytes());
+    v.len() == p.len() + 1 + m.len()
+        && v.starts_with(p)
+        && v.ends_with(m)
+        && v.get(p.len()) == Some(&b'-')
+}
 
 /// Ticks of each closed loop: 2 s at 1 kHz.
 const TICKS: usize = 2000;
@@ -52,6 +73,43 @@ fn panic(_: &PanicInfo) -> ! {
     // SAFETY: never called in a firmware that links (the symbol does not
     // exist, so one that can reach this handler does not link).
     unsafe { rust_panicked_link_error() }
+}
+
+/// The word the free stack is painted with.
+const PAINT: u32 = 0x5a5a_c3c3;
+
+/// How far below the stack pointer the painting reaches (the tracker of a
+/// 3-joint arm uses a few KiB; a 7-joint one tens).
+const PAINTED: usize = 256 * 1024;
+
+/// Paints the free stack below the current stack pointer; returns the
+/// painted range's lowest address.
+fn paint_stack() -> usize {
+    let sp = cortex_m::register::msp::read() as usize;
+    // keep clear of this function's own frame
+    let top = (sp - 512) & !3;
+    let bottom = top - PAINTED;
+    let mut p = bottom;
+    while p < top {
+        // SAFETY: [bottom, top) lies in the RAM below the stack pointer
+        // (4 MiB at 0x2000_0000, static data 4 bytes), unused by any live
+        // frame; u32-aligned
+        unsafe { core::ptr::write_volatile(p as *mut u32, PAINT) };
+        p += 4;
+    }
+    bottom
+}
+
+/// The bytes of stack used since [`paint_stack`]: from the top of RAM
+/// down to the lowest word no longer painted.
+fn stack_used(bottom: usize) -> usize {
+    let top_of_ram = 0x2000_0000usize + 4 * 1024 * 1024;
+    let mut p = bottom;
+    // SAFETY: reads of the same painted range, u32-aligned
+    while p < top_of_ram && unsafe { core::ptr::read_volatile(p as *const u32) } == PAINT {
+        p += 4;
+    }
+    top_of_ram - p
 }
 
 /// A line buffer written to the host in one semihosting call.
@@ -211,8 +269,12 @@ where
     let mut ok = true;
     for mode in MODES {
         let name = mode_name(mode);
+        if !selected(precision, name) {
+            continue;
+        }
         let mut costs = [0u32; TICKS];
         let mut k_step = 0usize;
+        let painted = paint_stack();
         let result = demo::closed_loop(
             arm,
             mode,
@@ -258,6 +320,12 @@ where
             }
         };
         l.send(out);
+        let mut s = Line::new("stack ");
+        s.text(precision);
+        s.text(" ");
+        s.text(name);
+        s.hex(stack_used(painted) as u64, 8);
+        s.send(out);
         let (median, max) = median_max(&costs);
         l = Line::new("cost ");
         l.text(precision);

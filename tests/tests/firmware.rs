@@ -125,13 +125,25 @@ fn arm_lines<A: demo::Plant>(
     }
 }
 
-/// Builds the firmware and runs it under QEMU; its stdout.
-fn run_firmware() -> String {
+/// The parts a firmware build can hold alone (`FIRMWARE_VARIANT`).
+const VARIANTS: [&str; 7] = [
+    "modules",
+    "f32-discrete",
+    "f32-sdre",
+    "f32-flow",
+    "f64-discrete",
+    "f64-sdre",
+    "f64-flow",
+];
+
+/// Builds the firmware holding `variant`; the path of its ELF.
+fn build_firmware(variant: &str) -> PathBuf {
     let dir = root().join("firmware");
     let mut build = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
     build
         .current_dir(&dir)
-        .args(["build", "--release", "--quiet"]);
+        .args(["build", "--release", "--quiet"])
+        .env("FIRMWARE_VARIANT", variant);
     // the outer test build's settings are not the firmware's
     for v in [
         "RUSTFLAGS",
@@ -144,9 +156,53 @@ fn run_firmware() -> String {
     let status = build.status().expect("cargo runs");
     assert!(
         status.success(),
-        "the firmware did not build for thumbv7em-none-eabihf: an undefined `rust_panicked_link_error` means a panic path is reachable (`rustup target add thumbv7em-none-eabihf` if the target is missing)"
+        "the firmware ({variant}) did not build for thumbv7em-none-eabihf: an undefined `rust_panicked_link_error` means a panic path is reachable (`rustup target add thumbv7em-none-eabihf` if the target is missing)"
     );
-    let elf = dir.join("target/thumbv7em-none-eabihf/release/firmware");
+    dir.join("target/thumbv7em-none-eabihf/release/firmware")
+}
+
+/// (flash, static RAM) bytes of an ELF32 image: its allocated sections,
+/// read-only and initialized ones in flash, `.data` in both, `.bss` in RAM.
+fn elf_sizes(path: &Path) -> (u64, u64) {
+    let b = std::fs::read(path).unwrap();
+    let u16_at = |o: usize| u64::from(u16::from_le_bytes([b[o], b[o + 1]]));
+    let u32_at = |o: usize| u64::from(u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]));
+    assert_eq!(&b[..5], b"\x7fELF\x01", "a 32-bit ELF");
+    let (shoff, shentsize, shnum) = (
+        u32_at(0x20) as usize,
+        u16_at(0x2e) as usize,
+        u16_at(0x30) as usize,
+    );
+    let (mut flash, mut ram) = (0, 0);
+    const ALLOC: u64 = 2;
+    const WRITE: u64 = 1;
+    const NOBITS: u64 = 8;
+    for i in 0..shnum {
+        let h = shoff + i * shentsize;
+        let (kind, flags, size) = (u32_at(h + 4), u32_at(h + 8), u32_at(h + 20));
+        if flags & ALLOC == 0 {
+            continue;
+        }
+        if kind == NOBITS {
+            ram += size;
+        } else {
+            flash += size;
+            if flags & WRITE != 0 {
+                ram += size;
+            }
+        }
+    }
+    (flash, ram)
+}
+
+/// Builds every variant for its size, then the whole firmware, and runs
+/// that under QEMU: (its stdout, the sizes per variant).
+fn run_firmware() -> (String, Vec<(&'static str, (u64, u64))>) {
+    let sizes = VARIANTS
+        .iter()
+        .map(|v| (*v, elf_sizes(&build_firmware(v))))
+        .collect();
+    let elf = build_firmware("all");
     let start = Instant::now();
     let mut child = Command::new("qemu-system-arm")
         .args([
@@ -176,7 +232,7 @@ fn run_firmware() -> String {
                 "QEMU ran the firmware in {:.1} s",
                 start.elapsed().as_secs_f64()
             );
-            return text;
+            return (text, sizes);
         }
         if start.elapsed() > Duration::from_secs(300) {
             let _ = child.kill();
@@ -188,7 +244,7 @@ fn run_firmware() -> String {
 
 #[test]
 fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
-    let text = run_firmware();
+    let (text, sizes) = run_firmware();
     let lines: Vec<&str> = text.lines().map(str::trim_end).collect();
     assert_eq!(
         lines.last(),
@@ -198,7 +254,12 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
     let target: Vec<&str> = lines
         .iter()
         .copied()
-        .filter(|l| !l.starts_with("calibrate") && !l.starts_with("cost") && *l != "done")
+        .filter(|l| {
+            !l.starts_with("calibrate")
+                && !l.starts_with("cost")
+                && !l.starts_with("stack")
+                && *l != "done"
+        })
         .collect();
     let host = host_lines();
     assert_eq!(target.len(), host.len(), "lines:\n{text}");
@@ -216,7 +277,7 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
     // the board's SysTick runs at 25 MHz of a 1 GHz (one instruction per
     // ns) virtual clock: 40 instructions a count
     assert!(
-        (per_count - 40.0).abs() < 0.1,
+        (per_count - 40.0f64).abs() < 0.1,
         "{per_count} instructions per SysTick count"
     );
     let mut costs = BTreeMap::new();
@@ -228,6 +289,17 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
         }
     }
     assert_eq!(costs.len(), 6);
+    let mut stacks = BTreeMap::new();
+    for l in &lines {
+        if let Some(rest) = l.strip_prefix("stack ") {
+            let f: Vec<&str> = rest.split(' ').collect();
+            stacks.insert(
+                (f[0].to_string(), f[1].to_string()),
+                u64::from_str_radix(f[2], 16).unwrap(),
+            );
+        }
+    }
+    assert_eq!(stacks.len(), 6);
     // the target of the embedded issue: an f32 tick within 1 ms on a
     // 168 MHz Cortex-M4F (CPI 1.5) in at least one mode
     let best = MODES
@@ -239,7 +311,7 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
         "the fastest f32 tick takes {:.2} ms at 168 MHz",
         best * 1e3
     );
-    let report = report(&costs);
+    let report = report(&costs) + &memory(&sizes, &stacks);
     let out = root().join("target/firmware");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("report.md"), &report).unwrap();
@@ -285,6 +357,25 @@ fn report(costs: &BTreeMap<(String, String), (f64, f64)>) -> String {
             }
             t.push('\n');
         }
+    }
+    t
+}
+
+/// The memory table: flash and static RAM of each variant's build, and
+/// the stack's high-water mark in the whole firmware's run.
+fn memory(sizes: &[(&str, (u64, u64))], stacks: &BTreeMap<(String, String), u64>) -> String {
+    let mut t = String::from(
+        "\nMemory: flash and static RAM of a firmware holding only that part (the f32 and f64 modules of the cylindrical and planar arms, and for a tracker row its tracker beside them: the mode is a run-time option, so each build holds the code of all three), and the stack's high-water mark while that tracker ran (by painting; the whole firmware's stack, its own 8 KiB timing buffer included). The tracker allocates nothing: its RAM is its stack.\n\n| part | flash (KiB) | static RAM (B) | stack (KiB) |\n|---|---|---|---|\n",
+    );
+    for (v, (flash, ram)) in sizes {
+        let stack = v
+            .split_once('-')
+            .and_then(|(p, m)| stacks.get(&(p.to_string(), m.to_string())))
+            .map_or("–".to_string(), |s| format!("{:.1}", *s as f64 / 1024.0));
+        t.push_str(&format!(
+            "| {v} | {:.1} | {ram} | {stack} |\n",
+            *flash as f64 / 1024.0
+        ));
     }
     t
 }
