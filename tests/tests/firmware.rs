@@ -195,9 +195,12 @@ fn elf_sizes(path: &Path) -> (u64, u64) {
     (flash, ram)
 }
 
+/// A variant and its (flash, static RAM) bytes.
+type Size = (&'static str, (u64, u64));
+
 /// Builds every variant for its size, then the whole firmware, and runs
 /// that under QEMU: (its stdout, the sizes per variant).
-fn run_firmware() -> (String, Vec<(&'static str, (u64, u64))>) {
+fn run_firmware() -> (String, Vec<Size>) {
     let sizes = VARIANTS
         .iter()
         .map(|v| (*v, elf_sizes(&build_firmware(v))))
@@ -363,7 +366,7 @@ fn report(costs: &BTreeMap<(String, String), (f64, f64)>) -> String {
 
 /// The memory table: flash and static RAM of each variant's build, and
 /// the stack's high-water mark in the whole firmware's run.
-fn memory(sizes: &[(&str, (u64, u64))], stacks: &BTreeMap<(String, String), u64>) -> String {
+fn memory(sizes: &[Size], stacks: &BTreeMap<(String, String), u64>) -> String {
     let mut t = String::from(
         "\nMemory: flash and static RAM of a firmware holding only that part (the f32 and f64 modules of the cylindrical and planar arms, and for a tracker row its tracker beside them: the mode is a run-time option, so each build holds the code of all three), and the stack's high-water mark while that tracker ran (by painting; the whole firmware's stack, its own 8 KiB timing buffer included). The tracker allocates nothing: its RAM is its stack.\n\n| part | flash (KiB) | static RAM (B) | stack (KiB) |\n|---|---|---|---|\n",
     );
