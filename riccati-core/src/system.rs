@@ -100,13 +100,14 @@ pub mod names {
     pub fn v(i: usize) -> String {
         format!("v[{i}]")
     }
-    /// A diagonal weight entry.
-    pub fn w_diag(field: &str, i: usize) -> String {
-        format!("{field}[{i}]")
-    }
-    /// A full weight entry (upper triangle).
-    pub fn w_full(field: &str, i: usize, j: usize) -> String {
-        format!("{field}[{}][{}]", i.min(j), i.max(j))
+    /// A weight entry read from `field` at `at` (`q_weight[2]`,
+    /// `r_weight[0][1]`; see `Weight::field_index`).
+    pub fn weight(field: &str, at: &[usize]) -> String {
+        let mut s = field.to_string();
+        for k in at {
+            s.push_str(&format!("[{k}]"));
+        }
+        s
     }
 }
 
@@ -194,34 +195,20 @@ pub fn jacobian(ctx: &mut Ctx, f: &[Id], vars: &[Id]) -> Vec<Vec<Id>> {
 }
 
 fn weight_symbols(ctx: &mut Ctx, w: &Weight, field: &str) -> Vec<Vec<Id>> {
-    match w {
-        Weight::Diag(d) => {
-            let n = d.len();
+    let n = match w {
+        Weight::Diag(d) => d.len(),
+        Weight::Full(m) => m.len(),
+    };
+    (0..n)
+        .map(|i| {
             (0..n)
-                .map(|i| {
-                    (0..n)
-                        .map(|j| {
-                            if i == j {
-                                ctx.named(&names::w_diag(field, i))
-                            } else {
-                                ctx.int(0)
-                            }
-                        })
-                        .collect()
+                .map(|j| match w.field_index(i, j) {
+                    Some(at) => ctx.named(&names::weight(field, &at)),
+                    None => ctx.int(0),
                 })
                 .collect()
-        }
-        Weight::Full(m) => {
-            let n = m.len();
-            (0..n)
-                .map(|i| {
-                    (0..n)
-                        .map(|j| ctx.named(&names::w_full(field, i, j)))
-                        .collect()
-                })
-                .collect()
-        }
-    }
+        })
+        .collect()
 }
 
 /// `Σₖ a_k b_k`, skipping exact zeros.
@@ -776,11 +763,8 @@ fn input_roles(
     ] {
         for (i, row) in ids.iter().enumerate() {
             for (j, &id) in row.iter().enumerate() {
-                let symbol = match w {
-                    Weight::Diag(_) => i == j,
-                    Weight::Full(_) => i <= j,
-                };
-                if symbol {
+                // one role per field entry: its upper-triangle position
+                if i <= j && w.field_index(i, j).is_some() {
                     out.push((id, role(i, j)));
                 }
             }

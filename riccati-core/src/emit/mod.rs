@@ -83,11 +83,7 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
         })
     };
     let weight = |field: &str, w: &Weight, i: usize, j: usize| {
-        let at = match w {
-            Weight::Diag(_) => vec![i],
-            Weight::Full(_) => vec![i, j],
-        };
-        inline(Place::Param(field.into(), at), "p")
+        inline(Place::Param(field.into(), w.field_index(i, j)?), "p")
     };
     let x_state = binding == Binding::ByX;
     match role {
@@ -425,18 +421,10 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         quote!([#(#row),*])
     });
     let weight_rows = |w: &Weight, field: &str, k: usize| {
-        let f = format_ident!("{}", field);
         let rows = (0..k).map(|i| {
-            let row = (0..k).map(|j| match w {
-                Weight::Diag(_) if i == j => {
-                    let i = idx(i);
-                    quote!(p.#f[#i])
-                }
-                Weight::Diag(_) => how.value(0.0),
-                Weight::Full(_) => {
-                    let (a, b) = (idx(i.min(j)), idx(i.max(j)));
-                    quote!(p.#f[#a][#b])
-                }
+            let row = (0..k).map(|j| match w.field_index(i, j) {
+                Some(at) => Place::Param(field.into(), at).to_rust(),
+                None => how.value(0.0),
             });
             quote!([#(#row),*])
         });

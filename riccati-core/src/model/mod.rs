@@ -45,6 +45,18 @@ pub enum Weight {
 }
 
 impl Weight {
+    /// Where entry (i, j) of the matrix is read from in the weight's field
+    /// of `Params`: `[i]` of a diagonal one (`None` off the diagonal, a
+    /// structural zero), `[min(i, j)][max(i, j)]` of a full one (its upper
+    /// triangle). The one addressing of a weight: the equations' symbols,
+    /// the emitted reads and `weight_matrices` all come from it.
+    pub fn field_index(&self, i: usize, j: usize) -> Option<Vec<usize>> {
+        match self {
+            Weight::Diag(_) => (i == j).then(|| vec![i]),
+            Weight::Full(_) => Some(vec![i.min(j), i.max(j)]),
+        }
+    }
+
     /// The weight as a dense matrix.
     pub fn dense(&self) -> Vec<Vec<f64>> {
         match self {
