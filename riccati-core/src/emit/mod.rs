@@ -377,62 +377,40 @@ pub fn generate(model: &Model, sys: &System) -> Module {
 /// matrices and `pack`/`unpack`.
 fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenStream {
     let n = model.dof();
-    let ns = 2 * n;
     let how = rendering(model);
     let t = how.ty();
-    // Params
-    let fields: Vec<Ident> = model
-        .params
-        .iter()
-        .map(|(n, _)| format_ident!("{}", n))
-        .collect();
-    let values = model.params.iter().map(|(_, v)| how.signed_value(*v));
-    let field_docs = model
-        .params
-        .iter()
-        .map(|(n, v)| format!(" `{n}` (model default {v:?})."));
-    let qw_ty = weight_type(&model.q_weight, quote!(STATE), &t);
-    let rw_ty = weight_type(&model.r_weight, quote!(DOF), &t);
-    let qw_val = weight_value(&model.q_weight, how);
-    let rw_val = weight_value(&model.r_weight, how);
-    let qw_doc = match model.q_weight {
-        Weight::Diag(_) => " diag(Q), the state weight of eq. 13.",
-        Weight::Full(_) => {
-            " Q, the state weight of eq. 13 (symmetric; the upper triangle is read)."
-        }
-    };
-    let rw_doc = match model.r_weight {
-        Weight::Diag(_) => " diag(R), the input weight of eq. 13 (entries > 0).",
-        Weight::Full(_) => " R, the input weight of eq. 13 (symmetric positive definite; the upper triangle is read).",
-    };
-
-    // pack / unpack
-    let pack_items = (0..ns).flat_map(|i| {
-        (i..ns).map(move |j| {
-            let (i, j) = (idx(i), idx(j));
-            quote!(s[#i][#j])
-        })
-    });
-    let unpack_rows = (0..ns).map(|i| {
-        let row = (0..ns).map(move |j| {
-            let k = idx(packed_index(i, j, ns));
-            quote!(s[#k])
-        });
-        quote!([#(#row),*])
-    });
-    let weight_rows = |w: &Weight, field: &str, k: usize| {
-        let rows = (0..k).map(|i| {
-            let row = (0..k).map(|j| match w.field_index(i, j) {
-                Some(at) => Place::Param(field.into(), at).to_rust(),
-                None => how.value(0.0),
-            });
-            quote!([#(#row),*])
-        });
-        quote!([#(#rows),*])
-    };
-    let q_full = weight_rows(&model.q_weight, "q_weight", ns);
-    let r_full = weight_rows(&model.r_weight, "r_weight", n);
     let joint_name_lits = model.joint_names.iter().map(|n| Literal::string(n));
+    let (dof, ns_lit, nr_lit) = (idx(n), idx(2 * n), idx(nr));
+    let limits = limit_items(model, how);
+    let params = params_items(model, how);
+    let matrices = matrix_items(model, how);
+    let fma = (!model.libm).then(|| codegen::fma_helper(how));
+    quote! {
+        /// The scalar of every value of this module (the arm's `scalar:`).
+        pub type Real = #t;
+        /// Degrees of freedom (joints).
+        pub const DOF: usize = #dof;
+        /// State dimension, 2·DOF: x = [q, q̇].
+        pub const STATE: usize = #ns_lit;
+        /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
+        pub const RICCATI: usize = #nr_lit;
+        /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
+        pub const JOINT_NAMES: [&str; DOF] = [#(#joint_name_lits),*];
+        #limits
+
+        #params
+
+        #(#fn_tokens)*
+
+        #matrices
+
+        #fma
+    }
+}
+
+/// `EFFORT_LIMIT`, `VELOCITY_LIMIT` and `POSITION_LIMIT`.
+fn limit_items(model: &Model, how: Rust) -> TokenStream {
+    let t = how.ty();
     let limit = |v: f64| {
         if v == f64::INFINITY {
             quote!(#t::INFINITY)
@@ -461,28 +439,44 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         }
         None => quote!(None),
     };
-    let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
-    let (dof, ns_lit, nr_lit) = (idx(n), idx(ns), idx(nr));
-    let fma = (!model.libm).then(|| codegen::fma_helper(how));
-
     quote! {
-        /// The scalar of every value of this module (the arm's `scalar:`).
-        pub type Real = #t;
-        /// Degrees of freedom (joints).
-        pub const DOF: usize = #dof;
-        /// State dimension, 2·DOF: x = [q, q̇].
-        pub const STATE: usize = #ns_lit;
-        /// Unique entries of the symmetric S, STATE·(STATE+1)/2.
-        pub const RICCATI: usize = #nr_lit;
-        /// The joints' names, in the order of q (the model's `joint_names`, or its joint identifiers).
-        pub const JOINT_NAMES: [&str; DOF] = [#(#joint_name_lits),*];
         /// Symmetric torque (force) limits |τᵢ| ≤ EFFORT_LIMIT\[i\] (the model's `effort_limit`; `None` when it gives none).
         pub const EFFORT_LIMIT: Option<[#t; DOF]> = #effort_limit;
         /// Symmetric joint speed limits |q̇ᵢ| ≤ VELOCITY_LIMIT\[i\] (the model's `velocity_limit`).
         pub const VELOCITY_LIMIT: Option<[#t; DOF]> = #velocity_limit;
         /// Joint ranges POSITION_LIMIT\[i\]\[0\] ≤ qᵢ ≤ POSITION_LIMIT\[i\]\[1\] (the model's `position_limit`).
         pub const POSITION_LIMIT: Option<[[#t; 2]; DOF]> = #position_limit;
+    }
+}
 
+/// `Params` and its `Default` (the model's values).
+fn params_items(model: &Model, how: Rust) -> TokenStream {
+    let t = how.ty();
+    let fields: Vec<Ident> = model
+        .params
+        .iter()
+        .map(|(n, _)| format_ident!("{}", n))
+        .collect();
+    let values = model.params.iter().map(|(_, v)| how.signed_value(*v));
+    let field_docs = model
+        .params
+        .iter()
+        .map(|(n, v)| format!(" `{n}` (model default {v:?})."));
+    let qw_ty = weight_type(&model.q_weight, quote!(STATE), &t);
+    let rw_ty = weight_type(&model.r_weight, quote!(DOF), &t);
+    let qw_val = weight_value(&model.q_weight, how);
+    let rw_val = weight_value(&model.r_weight, how);
+    let qw_doc = match model.q_weight {
+        Weight::Diag(_) => " diag(Q), the state weight of eq. 13.",
+        Weight::Full(_) => {
+            " Q, the state weight of eq. 13 (symmetric; the upper triangle is read)."
+        }
+    };
+    let rw_doc = match model.r_weight {
+        Weight::Diag(_) => " diag(R), the input weight of eq. 13 (entries > 0).",
+        Weight::Full(_) => " R, the input weight of eq. 13 (symmetric positive definite; the upper triangle is read).",
+    };
+    quote! {
         /// Run-time parameters: the model's parameters and the weights Q, R of eq. 13.
         #[derive(Clone, Copy, Debug, PartialEq)]
         pub struct Params {
@@ -506,9 +500,41 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
                 }
             }
         }
+    }
+}
 
-        #(#fn_tokens)*
-
+/// `weight_matrices`, `pack` and `unpack`.
+fn matrix_items(model: &Model, how: Rust) -> TokenStream {
+    let t = how.ty();
+    let n = model.dof();
+    let ns = 2 * n;
+    let pack_items = (0..ns).flat_map(|i| {
+        (i..ns).map(move |j| {
+            let (i, j) = (idx(i), idx(j));
+            quote!(s[#i][#j])
+        })
+    });
+    let unpack_rows = (0..ns).map(|i| {
+        let row = (0..ns).map(move |j| {
+            let k = idx(packed_index(i, j, ns));
+            quote!(s[#k])
+        });
+        quote!([#(#row),*])
+    });
+    let weight_rows = |w: &Weight, field: &str, k: usize| {
+        let rows = (0..k).map(|i| {
+            let row = (0..k).map(|j| match w.field_index(i, j) {
+                Some(at) => Place::Param(field.into(), at).to_rust(),
+                None => how.value(0.0),
+            });
+            quote!([#(#row),*])
+        });
+        quote!([#(#rows),*])
+    };
+    let q_full = weight_rows(&model.q_weight, "q_weight", ns);
+    let r_full = weight_rows(&model.r_weight, "r_weight", n);
+    let pack_doc = format!(" Packs a symmetric matrix: {}.", s_order(ns));
+    quote! {
         /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
         pub fn weight_matrices(p: &Params) -> ([[#t; STATE]; STATE], [[#t; DOF]; DOF]) {
             (#q_full, #r_full)
@@ -523,8 +549,6 @@ fn module_items(model: &Model, nr: usize, fn_tokens: &[&TokenStream]) -> TokenSt
         pub fn unpack(s: &[#t; RICCATI]) -> [[#t; STATE]; STATE] {
             [#(#unpack_rows),*]
         }
-
-        #fma
     }
 }
 

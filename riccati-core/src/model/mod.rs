@@ -886,22 +886,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
         },
     };
     let mut errs = Errors::default();
-    let mut param_values = Vec::new();
-    let mut param_spans = Vec::new();
-    for (id, e) in def.params.iter().flat_map(|p| &p.value) {
-        match low.constant(e) {
-            // every default, used or not, is rendered into the module
-            Ok(v) if !v.is_finite() => errs.push(Error::new(
-                e.span(),
-                format!("parameter `{id}`: its default {v} is not a finite number"),
-            )),
-            Ok(v) => {
-                param_values.push((id.to_string(), v));
-                param_spans.push(e.span());
-            }
-            Err(e) => errs.push(e),
-        }
-    }
+    let (param_values, param_spans) = lower_params(&mut low, def, &mut errs);
     // the parameter defaults, in the order of `p`, for the numerical checks
     let defaults: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
     let mut source = SourceText::default();
@@ -928,52 +913,17 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     let coriolis = lower_coriolis(&mut low, def, n, &mut source, &mut errs);
     let gravity = lower_gravity(&mut low, def, n, &mut potential, &mut source, &mut errs);
     if errs.is_empty() {
-        let mut parts: Vec<(&str, Vec<Id>, Span)> = Vec::new();
-        if let (Some(g), Some(f)) = (&gravity, &def.gravity) {
-            parts.push(("gravity", g.clone(), f.key.span()));
-        }
-        if let Some(v) = potential {
-            let span = def
-                .potential
-                .as_ref()
-                .map(|f| f.key.span())
-                .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
-                .unwrap_or(def.span);
-            parts.push(("the potential V", vec![v], span));
-        }
-        if let (Some(c), Some(f)) = (&coriolis, &def.coriolis) {
-            parts.push((
-                "coriolis",
-                c.iter().flatten().copied().collect(),
-                f.key.span(),
-            ));
-        }
-        if let Some(e) = not_finite_at_samples(low.ctx, &parts, &q, &dq, &p, &defaults, &joints) {
+        let written = Written {
+            gravity: &gravity,
+            potential,
+            coriolis: &coriolis,
+        };
+        if let Some(e) = written_not_finite(low.ctx, def, written, &q, &dq, &p, &defaults, &joints)
+        {
             errs.push(e);
         }
     }
-    let state_unit = format!(
-        "one per state of [{}, {}]",
-        joints.join(", "),
-        velocities.join(", ")
-    );
-    let joint_unit = low.joint_unit();
-    let q_weight = weight(
-        &mut low,
-        &def.q_weight.value,
-        2 * n,
-        "q_weight",
-        &state_unit,
-        false,
-    );
-    let r_weight = weight(
-        &mut low,
-        &def.r_weight.value,
-        n,
-        "r_weight",
-        &joint_unit,
-        true,
-    );
+    let (q_weight, r_weight) = lower_weights(&mut low, def, &velocities);
     let (q_weight, r_weight) = match (q_weight, r_weight) {
         (Ok(a), Ok(b)) if errs.is_empty() => (a, b),
         (a, b) => {
@@ -1013,6 +963,102 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     };
     model.check_scalar()?;
     Ok(model)
+}
+
+/// The parameters' defaults (each a finite constant) with where each is
+/// written; a bad one is reported in `errs` and left out.
+fn lower_params(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    errs: &mut Errors,
+) -> (Vec<(String, f64)>, Vec<Span>) {
+    let mut values = Vec::new();
+    let mut spans = Vec::new();
+    for (id, e) in def.params.iter().flat_map(|p| &p.value) {
+        match low.constant(e) {
+            // every default, used or not, is rendered into the module
+            Ok(v) if !v.is_finite() => errs.push(Error::new(
+                e.span(),
+                format!("parameter `{id}`: its default {v} is not a finite number"),
+            )),
+            Ok(v) => {
+                values.push((id.to_string(), v));
+                spans.push(e.span());
+            }
+            Err(e) => errs.push(e),
+        }
+    }
+    (values, spans)
+}
+
+/// The parts of the model as written that are checked for finiteness at
+/// sample states (M is checked on its own).
+#[derive(Clone, Copy)]
+struct Written<'a> {
+    gravity: &'a Option<Vec<Id>>,
+    potential: Option<Id>,
+    coriolis: &'a Option<Vec<Vec<Id>>>,
+}
+
+/// The first of G, V and C as written that is not finite at a sample state
+/// and the parameter defaults, as an error at its field.
+#[allow(clippy::too_many_arguments)]
+fn written_not_finite(
+    ctx: &Ctx,
+    def: &ArmDef,
+    w: Written<'_>,
+    q: &[Id],
+    dq: &[Id],
+    p: &[Id],
+    defaults: &[f64],
+    joints: &[String],
+) -> Option<Error> {
+    let mut parts: Vec<(&str, Vec<Id>, Span)> = Vec::new();
+    if let (Some(g), Some(f)) = (w.gravity, &def.gravity) {
+        parts.push(("gravity", g.clone(), f.key.span()));
+    }
+    if let Some(v) = w.potential {
+        let span = def
+            .potential
+            .as_ref()
+            .map(|f| f.key.span())
+            .or_else(|| def.kinematics.as_ref().map(|f| f.key.span()))
+            .unwrap_or(def.span);
+        parts.push(("the potential V", vec![v], span));
+    }
+    if let (Some(c), Some(f)) = (w.coriolis, &def.coriolis) {
+        parts.push((
+            "coriolis",
+            c.iter().flatten().copied().collect(),
+            f.key.span(),
+        ));
+    }
+    not_finite_at_samples(ctx, &parts, q, dq, p, defaults, joints)
+}
+
+/// Q and R as written, each checked (size, symmetry, definiteness).
+fn lower_weights(
+    low: &mut Lowerer<'_>,
+    def: &ArmDef,
+    velocities: &[String],
+) -> (Result<Weight, Error>, Result<Weight, Error>) {
+    let n = velocities.len();
+    let state_unit = format!(
+        "one per state of [{}, {}]",
+        low.names.joints.join(", "),
+        velocities.join(", ")
+    );
+    let joint_unit = low.joint_unit();
+    let q_weight = weight(
+        low,
+        &def.q_weight.value,
+        2 * n,
+        "q_weight",
+        &state_unit,
+        false,
+    );
+    let r_weight = weight(low, &def.r_weight.value, n, "r_weight", &joint_unit, true);
+    (q_weight, r_weight)
 }
 
 /// One limit: a constant expression, or `inf` / `-inf` for none.
