@@ -105,10 +105,26 @@ fn rust_loop(mode: Mode) -> Vec<f64> {
     out
 }
 
-/// The directory of this profile's build outputs (the static library).
-fn profile_dir() -> PathBuf {
+/// The crate's static library, as `cargo test` built it beside the rlib
+/// this test links (in the profile's `deps`, named with its hash: the
+/// newest one).
+fn static_lib() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
-    exe.parent().and_then(Path::parent).unwrap().to_path_buf()
+    let deps = exe.parent().unwrap();
+    let newest = std::fs::read_dir(deps)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy().to_string();
+            n.starts_with("libriccati_runtime_c-") && n.ends_with(".a")
+        })
+        .max_by_key(|e| e.metadata().and_then(|m| m.modified()).ok());
+    newest.map(|e| e.path()).unwrap_or_else(|| {
+        panic!(
+            "no libriccati_runtime_c-*.a in {}: the crate's staticlib is built with its tests",
+            deps.display()
+        )
+    })
 }
 
 #[test]
@@ -121,12 +137,7 @@ fn a_c_program_runs_the_tracker_as_rust_does() {
     let (h, c) = riccati_core::generate_c(&mut model, "arm-models/src/cylindrical.rs").unwrap();
     std::fs::write(dir.join("cylindrical.h"), h).unwrap();
     std::fs::write(dir.join("cylindrical.c"), c).unwrap();
-    let lib = profile_dir().join("libriccati_runtime_c.a");
-    assert!(
-        lib.exists(),
-        "{} (the crate's staticlib) is built with its tests",
-        lib.display()
-    );
+    let lib = static_lib();
     let exe = dir.join("loop");
     let out = Command::new("cc")
         .args([
