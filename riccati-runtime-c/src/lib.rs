@@ -170,6 +170,11 @@ macro_rules! trackers {
             }
         }
 
+        /// The arm of a raw enum value (C may pass any int).
+        fn arm_of(v: u32) -> Option<drc_arm> {
+            [$(drc_arm::$variant),*].into_iter().find(|a| *a as u32 == v)
+        }
+
         fn arm_dof(arm: drc_arm) -> usize {
             match arm {
                 $( drc_arm::$variant => generated::$m::DOF, )*
@@ -191,23 +196,6 @@ trackers!(
     DRC_ARM_UR5 => Ur5 = ur5,
     DRC_ARM_Z1 => Z1 = z1,
 );
-
-/// The arm of a raw enum value (C may pass any int).
-fn arm_of(v: u32) -> Option<drc_arm> {
-    use drc_arm::*;
-    [
-        DRC_ARM_CYLINDRICAL,
-        DRC_ARM_PANDA,
-        DRC_ARM_PLANAR2,
-        DRC_ARM_PUMA560,
-        DRC_ARM_SCARA,
-        DRC_ARM_TILTED2,
-        DRC_ARM_UR5,
-        DRC_ARM_Z1,
-    ]
-    .into_iter()
-    .find(|a| *a as u32 == v)
-}
 
 fn mode_of(v: u32) -> Option<Mode> {
     match v {

@@ -96,7 +96,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
             });
             println!(
                 "| {name} | {N} | {} | {median:.1} | {p99:.1} | {max:.1} | {bound:.0} | {degraded} | {rhs:.0} |",
-                mode_name(mode)
+                mode.name()
             );
         }
         #[cfg(feature = "flops")]
@@ -114,18 +114,10 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
             }
             println!(
                 "| {name} | {N} | {} | {:.0} | {worst} | {bound:.0} |",
-                mode_name(mode),
+                mode.name(),
                 total as f64 / ticks as f64
             );
         }
-    }
-}
-
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Discrete => "discrete",
-        Mode::Flow => "flow",
-        Mode::Sdre => "sdre",
     }
 }
 

@@ -34,6 +34,18 @@ pub enum Mode {
     Discrete,
 }
 
+impl Mode {
+    /// The mode's name on command lines and in reports (`discrete`,
+    /// `sdre`, `flow`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Flow => "flow",
+            Mode::Sdre => "sdre",
+            Mode::Discrete => "discrete",
+        }
+    }
+}
+
 /// Largest [`Options::max_doublings`] a tracker uses: larger values are
 /// treated as this, so no tick runs unbounded whatever is passed.
 pub const MAX_DOUBLINGS: usize = 64;

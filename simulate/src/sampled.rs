@@ -301,13 +301,10 @@ where
     }))
 }
 
-/// The name of a mode on the command line and in reports.
+/// The name of a mode on the command line and in reports
+/// ([`Mode::name`]).
 pub fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Flow => "flow",
-        Mode::Sdre => "sdre",
-        Mode::Discrete => "discrete",
-    }
+    m.name()
 }
 
 /// A mode by its name.

@@ -12,6 +12,41 @@ use nalgebra::{DMatrix, DVector};
 use riccati_core::expr::{Evaluator, Id};
 use riccati_core::model::Model;
 
+/// The block of `docs/FILE` between `<!-- NAME: begin -->` and its end
+/// marker, as a test writes a measured table there: rewritten with
+/// `UPDATE_DOCS=1`; otherwise, when `hold`, the test fails unless the block
+/// is `table` (a stale table).
+pub fn docs_block(file: &str, name: &str, table: &str, hold: bool) {
+    // tests of one binary share a file: one read-modify-write at a time
+    static DOC: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = DOC.lock().unwrap_or_else(|e| e.into_inner());
+    let doc = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../docs")
+        .join(file);
+    let text = std::fs::read_to_string(&doc).unwrap_or_else(|e| panic!("{}: {e}", doc.display()));
+    let (begin, end) = (
+        format!("<!-- {name}: begin -->\n"),
+        format!("<!-- {name}: end -->"),
+    );
+    let a = text
+        .find(&begin)
+        .unwrap_or_else(|| panic!("docs/{file} has no {name} markers"))
+        + begin.len();
+    let b = text
+        .find(&end)
+        .unwrap_or_else(|| panic!("docs/{file}: no end marker of {name}"));
+    if std::env::var_os("UPDATE_DOCS").is_some() {
+        let new = format!("{}{table}{}", &text[..a], &text[b..]);
+        xtask::write_atomic(&doc, &new).unwrap();
+    } else if hold {
+        assert_eq!(
+            &text[a..b],
+            table,
+            "docs/{file}'s {name} is stale: run with UPDATE_DOCS=1"
+        );
+    }
+}
+
 /// Every model file of arm-models/src (each holds one arm), sorted.
 pub fn model_files() -> Vec<String> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../arm-models/src");

@@ -75,7 +75,7 @@ fn bounds(
     let n = model.dof();
     let ns = 2 * n;
     let mut env = vec![f64::NAN; model.ctx.symbol_count()];
-    let (q, r) = (weights(&model.q_weight, ns), weights(&model.r_weight, n));
+    let (q, r) = (model.q_weight.dense(), model.r_weight.dense());
     for (id, role) in &sys.inputs {
         let Some(sym) = model.ctx.as_sym(*id) else {
             continue;
@@ -97,21 +97,6 @@ fn bounds(
     b32.iter()
         .zip(&b64)
         .map(|((v, e32), (_, e64))| (*v, *e32, *e64))
-        .collect()
-}
-
-fn weights(w: &riccati_core::model::Weight, k: usize) -> Vec<Vec<f64>> {
-    use riccati_core::model::Weight;
-    (0..k)
-        .map(|i| {
-            (0..k)
-                .map(|j| match w {
-                    Weight::Diag(d) if i == j => d[i],
-                    Weight::Diag(_) => 0.0,
-                    Weight::Full(m) => m[i.min(j)][i.max(j)],
-                })
-                .collect()
-        })
         .collect()
 }
 
@@ -245,23 +230,5 @@ fn f32_modules_are_within_their_derived_bounds() {
     );
     let table = table(&rows);
     println!("{table}");
-    let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/verification.md");
-    let text = std::fs::read_to_string(&doc).unwrap();
-    let (begin, end) = ("<!-- f32-table: begin -->\n", "<!-- f32-table: end -->");
-    let (a, b) = (
-        text.find(begin)
-            .expect("docs/verification.md has the f32 table's markers")
-            + begin.len(),
-        text.find(end).expect("the end marker"),
-    );
-    if std::env::var_os("UPDATE_DOCS").is_some() {
-        let new = format!("{}{table}{}", &text[..a], &text[b..]);
-        xtask::write_atomic(&doc, &new).unwrap();
-    } else {
-        assert_eq!(
-            &text[a..b],
-            table,
-            "docs/verification.md's f32 table is stale: run with UPDATE_DOCS=1"
-        );
-    }
+    tests::docs_block("verification.md", "f32-table", &table, true);
 }

@@ -13,8 +13,6 @@
 //! Both tables are in docs/verification.md ("Single precision"; the test
 //! rewrites them with `UPDATE_DOCS=1` and fails when they are stale).
 
-use std::path::Path;
-
 use no_std_check::demo::{self, Cylindrical, Cylindrical32, MODES};
 use no_std_check::{cylindrical, single};
 use riccati_runtime::Mode;
@@ -83,47 +81,11 @@ fn compare(mode: Mode, r_scale: f64) -> Outcome {
     }
 }
 
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Discrete => "discrete",
-        Mode::Sdre => "sdre",
-        Mode::Flow => "flow",
-    }
-}
-
 fn cell(r: &Result<usize, String>) -> String {
     match r {
         Ok(0) => "ran, no degraded tick".into(),
         Ok(n) => format!("ran, {n} degraded ticks"),
         Err(e) => format!("stopped: {e}"),
-    }
-}
-
-/// The block of docs/verification.md between `<!-- NAME: begin -->` and
-/// its end marker: rewritten with `UPDATE_DOCS=1`, else held.
-fn docs_block(name: &str, table: &str) {
-    // the two tests share the file: one read-modify-write at a time
-    static DOC: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    let _guard = DOC.lock().unwrap_or_else(|e| e.into_inner());
-    let doc = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/verification.md");
-    let text = std::fs::read_to_string(&doc).unwrap();
-    let (begin, end) = (
-        format!("<!-- {name}: begin -->\n"),
-        format!("<!-- {name}: end -->"),
-    );
-    let a = text
-        .find(&begin)
-        .unwrap_or_else(|| panic!("docs/verification.md has no {name} markers"))
-        + begin.len();
-    let b = text.find(&end).expect("the end marker");
-    if std::env::var_os("UPDATE_DOCS").is_some() {
-        std::fs::write(&doc, format!("{}{table}{}", &text[..a], &text[b..])).unwrap();
-    } else {
-        assert_eq!(
-            &text[a..b],
-            table,
-            "docs/verification.md's {name} is stale: run with UPDATE_DOCS=1"
-        );
     }
 }
 
@@ -148,14 +110,14 @@ fn the_f32_tracker_follows_the_f64_one() {
         );
         table.push_str(&format!(
             "| `{}` | {:.1e} | {:.1e} | {} |\n",
-            mode_name(mode),
+            mode.name(),
             o.dx,
             o.du,
             cell(&o.f32_run)
         ));
     }
     println!("{table}");
-    docs_block("f32-tracker-table", &table);
+    tests::docs_block("verification.md", "f32-tracker-table", &table, true);
 }
 
 #[test]
@@ -176,12 +138,12 @@ fn where_single_precision_breaks_down() {
                 "| {:.0e} | {:.0e} | `{}` | {} | {} | {diff} |\n",
                 2e-4 * scale,
                 1.0 / (2e-4 * scale),
-                mode_name(mode),
+                mode.name(),
                 cell(&o.f64_run),
                 cell(&o.f32_run),
             ));
         }
     }
     println!("{table}");
-    docs_block("f32-breakdown-table", &table);
+    tests::docs_block("verification.md", "f32-breakdown-table", &table, true);
 }
