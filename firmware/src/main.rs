@@ -36,8 +36,6 @@ use cortex_m_rt::entry;
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
 use cortex_m_semihosting::hio;
 use no_std_check::demo::{self, Cylindrical, Cylindrical32, Plant, MODES};
-use no_std_check::single;
-use riccati_runtime::Mode;
 
 /// What this build holds (build.rs): `all`, `modules`, or one
 /// `PRECISION-MODE` beside the modules.
@@ -137,6 +135,13 @@ impl Line {
         }
     }
 
+    fn values<T: Bits>(&mut self, v: &[T]) {
+        for x in v {
+            let (b, d) = x.bits();
+            self.hex(b, d);
+        }
+    }
+
     fn hex(&mut self, v: u64, digits: usize) {
         self.text(" ");
         for k in (0..digits).rev() {
@@ -149,32 +154,12 @@ impl Line {
         }
     }
 
-    fn f64s(&mut self, v: &[f64]) {
-        for x in v {
-            self.hex(x.to_bits(), 16);
-        }
-    }
-
-    fn f32s(&mut self, v: &[f32]) {
-        for x in v {
-            self.hex(u64::from(x.to_bits()), 8);
-        }
-    }
-
     fn send(mut self, out: &mut Option<hio::HostStream>) {
         self.text("\n");
         if let Some(o) = out {
             let n = self.len.min(self.buf.len());
             let _ = o.write_all(self.buf.get(..n).unwrap_or(&[]));
         }
-    }
-}
-
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Discrete => "discrete",
-        Mode::Sdre => "sdre",
-        Mode::Flow => "flow",
     }
 }
 
@@ -202,36 +187,18 @@ fn median_max(c: &[u32]) -> (u32, u32) {
 
 /// The generated modules at one state: f32 and f64 cylindrical, planar2.
 fn modules(out: &mut Option<hio::HostStream>) {
-    let x = [0.3f64, 1.9, 0.6, 0.2, -0.4, 0.1];
-    let s: [f64; 21] = core::array::from_fn(|i| 1.0 + 0.05 * i as f64);
-    let p64 = no_std_check::cylindrical::Params::default();
-    let mut l = Line::new("f64 cylindrical_riccati_rhs");
-    l.f64s(&no_std_check::cylindrical::riccati_rhs(&p64, &x, &s));
-    l.send(out);
-    let (x32, s32): ([f32; 6], [f32; 21]) = (
-        core::array::from_fn(|i| x[i] as f32),
-        core::array::from_fn(|i| s[i] as f32),
-    );
-    let p32 = single::cylindrical::Params::default();
-    let mut l = Line::new("f32 cylindrical_riccati_rhs");
-    l.f32s(&single::cylindrical::riccati_rhs(&p32, &x32, &s32));
-    l.send(out);
-    let mut l = Line::new("f32 cylindrical_control");
-    let xr = [0.0f32, 2.0, 1.0, 0.0, 0.0, 0.0];
-    l.f32s(&single::cylindrical::control(&p32, &x32, &xr, &s32));
-    l.send(out);
-    let q2 = [0.4f64, -0.7, 0.1, 0.3];
-    let p2 = no_std_check::planar2::Params::default();
-    let mut l = Line::new("f64 planar2_dynamics");
-    l.f64s(&no_std_check::planar2::dynamics(&p2, &q2, &[1.0, -0.5]));
-    l.send(out);
-    let p2s = single::planar2::Params::default();
-    let mut l = Line::new("f32 planar2_dynamics");
-    l.f32s(&single::planar2::dynamics(
-        &p2s,
-        &[0.4, -0.7, 0.1, 0.3],
-        &[1.0, -0.5],
-    ));
+    let v = demo::module_values();
+    put(out, "f64 cylindrical_riccati_rhs", &v.cylindrical_rhs);
+    put(out, "f32 cylindrical_riccati_rhs", &v.cylindrical_rhs_f32);
+    put(out, "f32 cylindrical_control", &v.cylindrical_control_f32);
+    put(out, "f64 planar2_dynamics", &v.planar2_dynamics);
+    put(out, "f32 planar2_dynamics", &v.planar2_dynamics_f32);
+}
+
+/// One line `TAG v..` of values' bits.
+fn put<T: Bits>(out: &mut Option<hio::HostStream>, tag: &str, values: &[T]) {
+    let mut l = Line::new(tag);
+    l.values(values);
     l.send(out);
 }
 
@@ -251,15 +218,6 @@ impl Bits for f32 {
     }
 }
 
-impl Line {
-    fn values<T: Bits>(&mut self, v: &[T]) {
-        for x in v {
-            let (b, d) = x.bits();
-            self.hex(b, d);
-        }
-    }
-}
-
 /// The closed loop of `arm` in every mode: the printed ticks, the final
 /// state and the cost per step; false when a run failed.
 fn run_arm<A: Plant>(arm: A, precision: &str, out: &mut Option<hio::HostStream>) -> bool
@@ -268,7 +226,7 @@ where
 {
     let mut ok = true;
     for mode in MODES {
-        let name = mode_name(mode);
+        let name = mode.name();
         if !selected(precision, name) {
             continue;
         }

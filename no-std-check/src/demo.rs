@@ -126,3 +126,43 @@ pub fn closed_loop_with<A: Plant>(
     }
     Ok(x)
 }
+
+/// The generated modules evaluated at one sample state: what the firmware
+/// prints beside its closed loops and the host test computes again.
+pub struct ModuleValues {
+    /// f64 cylindrical `riccati_rhs`.
+    pub cylindrical_rhs: [f64; 21],
+    /// f32 cylindrical `riccati_rhs` at the same state, rounded.
+    pub cylindrical_rhs_f32: [f32; 21],
+    /// f32 cylindrical `control`.
+    pub cylindrical_control_f32: [f32; 3],
+    /// f64 planar `dynamics`.
+    pub planar2_dynamics: [f64; 4],
+    /// f32 planar `dynamics`.
+    pub planar2_dynamics_f32: [f32; 4],
+}
+
+/// [`ModuleValues`] at the fixed sample state (opaque to the optimizer, so
+/// that a firmware computes them on the target rather than at compile
+/// time).
+pub fn module_values() -> ModuleValues {
+    let x = core::hint::black_box([0.3f64, 1.9, 0.6, 0.2, -0.4, 0.1]);
+    let s: [f64; 21] = core::hint::black_box(core::array::from_fn(|i| 1.0 + 0.05 * i as f64));
+    let x32 = x.map(|v| v as f32);
+    let s32 = s.map(|v| v as f32);
+    let xr = core::hint::black_box([0.0f32, 2.0, 1.0, 0.0, 0.0, 0.0]);
+    let (q2, u2) = core::hint::black_box(([0.4f64, -0.7, 0.1, 0.3], [1.0f64, -0.5]));
+    let p = crate::cylindrical::Params::default();
+    let p32 = crate::single::cylindrical::Params::default();
+    ModuleValues {
+        cylindrical_rhs: crate::cylindrical::riccati_rhs(&p, &x, &s),
+        cylindrical_rhs_f32: crate::single::cylindrical::riccati_rhs(&p32, &x32, &s32),
+        cylindrical_control_f32: crate::single::cylindrical::control(&p32, &x32, &xr, &s32),
+        planar2_dynamics: crate::planar2::dynamics(&crate::planar2::Params::default(), &q2, &u2),
+        planar2_dynamics_f32: crate::single::planar2::dynamics(
+            &crate::single::planar2::Params::default(),
+            &q2.map(|v| v as f32),
+            &u2.map(|v| v as f32),
+        ),
+    }
+}

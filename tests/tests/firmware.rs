@@ -21,22 +21,12 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use no_std_check::demo::{self, MODES};
-use no_std_check::single;
-use riccati_runtime::Mode;
 
 const TICKS: usize = 2000;
 const PRINTED: [usize; 6] = [0, 1, 10, 100, 1000, TICKS - 1];
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Discrete => "discrete",
-        Mode::Sdre => "sdre",
-        Mode::Flow => "flow",
-    }
 }
 
 fn hex64(v: &[f64]) -> String {
@@ -50,42 +40,26 @@ fn hex32(v: &[f32]) -> String {
 /// `calibrate` and `cost`).
 fn host_lines() -> Vec<String> {
     let mut out = Vec::new();
-    let x = [0.3f64, 1.9, 0.6, 0.2, -0.4, 0.1];
-    let s: [f64; 21] = core::array::from_fn(|i| 1.0 + 0.05 * i as f64);
-    let p64 = no_std_check::cylindrical::Params::default();
+    let v = demo::module_values();
     out.push(format!(
         "f64 cylindrical_riccati_rhs{}",
-        hex64(&no_std_check::cylindrical::riccati_rhs(&p64, &x, &s))
+        hex64(&v.cylindrical_rhs)
     ));
-    let x32: [f32; 6] = core::array::from_fn(|i| x[i] as f32);
-    let s32: [f32; 21] = core::array::from_fn(|i| s[i] as f32);
-    let p32 = single::cylindrical::Params::default();
     out.push(format!(
         "f32 cylindrical_riccati_rhs{}",
-        hex32(&single::cylindrical::riccati_rhs(&p32, &x32, &s32))
+        hex32(&v.cylindrical_rhs_f32)
     ));
-    let xr = [0.0f32, 2.0, 1.0, 0.0, 0.0, 0.0];
     out.push(format!(
         "f32 cylindrical_control{}",
-        hex32(&single::cylindrical::control(&p32, &x32, &xr, &s32))
+        hex32(&v.cylindrical_control_f32)
     ));
-    let p2 = no_std_check::planar2::Params::default();
     out.push(format!(
         "f64 planar2_dynamics{}",
-        hex64(&no_std_check::planar2::dynamics(
-            &p2,
-            &[0.4, -0.7, 0.1, 0.3],
-            &[1.0, -0.5]
-        ))
+        hex64(&v.planar2_dynamics)
     ));
-    let p2s = single::planar2::Params::default();
     out.push(format!(
         "f32 planar2_dynamics{}",
-        hex32(&single::planar2::dynamics(
-            &p2s,
-            &[0.4, -0.7, 0.1, 0.3],
-            &[1.0, -0.5]
-        ))
+        hex32(&v.planar2_dynamics_f32)
     ));
     arm_lines(demo::Cylindrical32, "f32", hex32, &mut out);
     arm_lines(demo::Cylindrical, "f64", hex64, &mut out);
@@ -100,7 +74,7 @@ fn arm_lines<A: demo::Plant>(
     out: &mut Vec<String>,
 ) {
     for mode in MODES {
-        let name = mode_name(mode);
+        let name = mode.name();
         let mut lines = Vec::new();
         let result = demo::closed_loop(
             arm,
@@ -307,7 +281,7 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
     // 168 MHz Cortex-M4F (CPI 1.5) in at least one mode
     let best = MODES
         .iter()
-        .map(|m| costs[&("f32".to_string(), mode_name(*m).to_string())].0 * CORES[0].2 / CORES[0].1)
+        .map(|m| costs[&("f32".to_string(), m.name().to_string())].0 * CORES[0].2 / CORES[0].1)
         .fold(f64::INFINITY, f64::min);
     assert!(
         best < 1e-3,
@@ -319,7 +293,14 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("report.md"), &report).unwrap();
     println!("{report}");
-    docs_table(&report);
+    // the counts depend on the compiler: held when measured with this one
+    let doc = std::fs::read_to_string(root().join("docs/benchmarks.md")).unwrap();
+    tests::docs_block(
+        "benchmarks.md",
+        "firmware-table",
+        &report,
+        doc.contains(&rustc_version()),
+    );
 }
 
 /// The estimate's assumptions: cycles per instruction on each core.
@@ -343,7 +324,7 @@ fn report(costs: &BTreeMap<(String, String), (f64, f64)>) -> String {
     t.push('\n');
     for tag in ["f32", "f64"] {
         for mode in MODES {
-            let name = mode_name(mode);
+            let name = mode.name();
             let (median, max) = costs[&(tag.to_string(), name.to_string())];
             t.push_str(&format!(
                 "| {tag} | `{name}` | {:.0} k | {:.0} k |",
@@ -389,30 +370,4 @@ fn rustc_version() -> String {
         .output()
         .expect("rustc --version");
     String::from_utf8_lossy(&out.stdout).trim().to_string()
-}
-
-/// The table of docs/benchmarks.md between its markers: rewritten with
-/// `UPDATE_DOCS=1`, else held when it was measured with this rustc.
-fn docs_table(report: &str) {
-    let doc = root().join("docs/benchmarks.md");
-    let text = std::fs::read_to_string(&doc).unwrap();
-    let (begin, end) = (
-        "<!-- firmware-table: begin -->\n",
-        "<!-- firmware-table: end -->",
-    );
-    let a = text
-        .find(begin)
-        .expect("docs/benchmarks.md has the firmware table's markers")
-        + begin.len();
-    let b = text.find(end).expect("the end marker");
-    if std::env::var_os("UPDATE_DOCS").is_some() {
-        let new = format!("{}{report}{}", &text[..a], &text[b..]);
-        xtask::write_atomic(&doc, &new).unwrap();
-    } else if text[a..b].contains(&rustc_version()) {
-        assert_eq!(
-            &text[a..b],
-            report,
-            "docs/benchmarks.md's firmware table is stale: run with UPDATE_DOCS=1"
-        );
-    }
 }
