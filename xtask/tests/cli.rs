@@ -1159,6 +1159,68 @@ fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
     assert!(!dir.join("out").exists());
 }
 
+/// `--scalar f32` (the README's line for a Cortex-M4F): the module is in
+/// f32 with libm's f32 functions, byte-identical to the workspace's own
+/// f32 module of the same arm; an arm block's `scalar: f32` is refused for
+/// C, and `--lang c` with `--scalar` is refused by the command line.
+#[test]
+fn generate_scalar_f32_writes_the_single_precision_module() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = scratch("scalar-f32");
+    let res = xtask()
+        .args(["generate", "--math", "libm", "--scalar", "f32", "--model"])
+        .arg(root.join("arm-models/src/planar2.rs"))
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        res.status.success(),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("planar2.rs")).unwrap();
+    assert!(text.contains("pub type Real = f32;"), "{text}");
+    assert!(text.contains("libm::sinf(") || text.contains("libm::cosf("));
+    let shipped = std::fs::read_to_string(root.join("no-std-check/src/single/planar2.rs")).unwrap();
+    // the same but for the source path in the first line
+    assert_eq!(
+        text.split_once('\n').unwrap().1,
+        shipped.split_once('\n').unwrap().1
+    );
+    let res = xtask()
+        .args(["generate", "--lang", "c", "--scalar", "f32", "--model"])
+        .arg(root.join("arm-models/src/cylindrical.rs"))
+        .arg("--out")
+        .arg(scratch("scalar-f32-c"))
+        .output()
+        .unwrap();
+    assert_eq!(
+        res.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&res.stderr)
+    );
+    let dir = scratch("scalar-f32-block");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("arm.rs");
+    let block = std::fs::read_to_string(root.join("arm-models/src/planar2.rs"))
+        .unwrap()
+        .replacen("name: planar2,", "name: planar2,\n    scalar: f32,", 1);
+    std::fs::write(&model, block).unwrap();
+    let res = xtask()
+        .args(["generate", "--lang", "c", "--model"])
+        .arg(&model)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&res.stderr);
+    assert_eq!(res.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("computes in `double` only"), "{stderr}");
+    assert!(!dir.join("out").exists());
+}
+
 /// Sizes that were slow: a URDF of 1200 links fixed to a one-joint chain
 /// imports (its attribute scan was quadratic: 18 s for 800 links), and one
 /// beyond the link limit is refused at the first link past it.
