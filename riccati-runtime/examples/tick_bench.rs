@@ -17,7 +17,7 @@ use std::time::Instant;
 
 mod common;
 
-use riccati_runtime::{Arm, Mode, Options, Reference, Tracker};
+use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, WarmStart};
 
 fn time_ns(mut f: impl FnMut(usize), calls: usize) -> f64 {
     for k in 0..calls / 10 + 1 {
@@ -78,10 +78,24 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
         },
         calls * 20,
     );
-    for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
+    let runs = [
+        (Mode::Discrete, WarmStart::Previous),
+        (Mode::Discrete, WarmStart::Extrapolated),
+        (Mode::Flow, WarmStart::Extrapolated),
+        (Mode::Sdre, WarmStart::Previous),
+        (Mode::Sdre, WarmStart::Extrapolated),
+    ];
+    for (mode, warm_start) in runs {
         let options = Options {
             mode,
+            warm_start,
             ..Options::default()
+        };
+        // Flow has no Newton iteration, so no warm start to name
+        let start = match (mode, warm_start) {
+            (Mode::Flow, _) => "–",
+            (_, WarmStart::Previous) => "previous",
+            (_, WarmStart::Extrapolated) => "extrapolated",
         };
         let mut t = Tracker::new(arm, params, &x_at(0), options).expect("tracker");
         let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(&options) as f64 / 1e3;
@@ -89,13 +103,27 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
         {
             let _ = calls;
             let mut degraded = 0usize;
+            let mut newton = 0u64;
+            let mut one_step = 0usize;
             let (median, p99, max) = tick_percentiles(|k| {
                 let step = t.step(&x_at(k), &r, 1e-3).expect("step");
-                degraded += step.degraded.is_some() as usize;
+                if k >= 500 {
+                    degraded += step.degraded.is_some() as usize;
+                    newton += u64::from(step.newton_steps);
+                    one_step += (step.newton_steps == 1) as usize;
+                }
                 black_box(step);
             });
+            let (steps, single) = if mode == Mode::Flow {
+                ("–".to_string(), "–".to_string())
+            } else {
+                (
+                    format!("{:.2}", newton as f64 / TICKS as f64),
+                    format!("{:.1}", 100.0 * one_step as f64 / TICKS as f64),
+                )
+            };
             println!(
-                "| {name} | {N} | {} | {median:.1} | {p99:.1} | {max:.1} | {bound:.0} | {degraded} | {rhs:.0} |",
+                "| {name} | {N} | {} | {start} | {median:.1} | {p99:.1} | {max:.1} | {bound:.0} | {degraded} | {steps} | {single} | {rhs:.0} |",
                 mode.name()
             );
         }
@@ -113,7 +141,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
                 total += n;
             }
             println!(
-                "| {name} | {N} | {} | {:.0} | {worst} | {bound:.0} |",
+                "| {name} | {N} | {} | {start} | {:.0} | {worst} | {bound:.0} |",
                 mode.name(),
                 total as f64 / ticks as f64
             );
@@ -145,13 +173,13 @@ generated::for_each_arm!(ticks);
 fn main() {
     #[cfg(feature = "flops")]
     {
-        println!("| arm | DOF | mode | flops/tick, mean | flops/tick, max | bound (kflop) |");
-        println!("|---|---|---|---|---|---|");
+        println!("| arm | DOF | mode | warm start | flops/tick, mean | flops/tick, max | bound (kflop) |");
+        println!("|---|---|---|---|---|---|---|");
     }
     #[cfg(not(feature = "flops"))]
     {
-        println!("| arm | DOF | mode | median (µs) | p99 (µs) | max (µs) | bound (kflop) | degraded ticks | riccati_rhs (ns) |");
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("| arm | DOF | mode | warm start | median (µs) | p99 (µs) | max (µs) | bound (kflop) | degraded ticks | Newton steps/tick | one-step ticks (%) | riccati_rhs (ns) |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     }
     bench_all();
 }

@@ -26,6 +26,11 @@ const fn sq(k: usize) -> u64 {
     mul(k, k, k)
 }
 
+/// `linalg::congruence`: aᵀx in full, the upper triangle of (aᵀx)a.
+const fn congruence(k: usize) -> u64 {
+    sq(k) + (k * k * (k + 1)) as u64
+}
+
 const fn add(r: usize, c: usize) -> u64 {
     (r * c) as u64
 }
@@ -59,12 +64,12 @@ const fn balance(k: usize) -> u64 {
 
 /// `linalg::stein_smith`, `steps` steps.
 const fn stein_smith(k: usize, steps: usize) -> u64 {
-    steps as u64 * (3 * sq(k) + add(k, k))
+    steps as u64 * (congruence(k) + sq(k) + add(k, k))
 }
 
 /// `linalg::lyapunov_smith`.
 const fn lyapunov_smith(k: usize, steps: usize) -> u64 {
-    2 * (lu(k) + solve(k, k)) + 3 * sq(k) + add(k, k) + stein_smith(k, steps)
+    2 * (lu(k) + solve(k, k)) + sq(k) + congruence(k) + add(k, k) + stein_smith(k, steps)
 }
 
 /// `linalg::lyapunov`, the dense packed solve.
@@ -92,7 +97,13 @@ const fn solve_lyapunov(k: usize, from: usize) -> u64 {
 /// `riccati::solve_stein`.
 const fn solve_stein(k: usize) -> u64 {
     let smith = if k >= SMITH_FROM {
-        add(k, k) + lu(k) + solve(k, k) + 3 * sq(k) + add(k, k) + lyapunov_smith(k, SMITH_STEPS)
+        add(k, k)
+            + lu(k)
+            + solve(k, k)
+            + sq(k)
+            + congruence(k)
+            + add(k, k)
+            + lyapunov_smith(k, SMITH_STEPS)
     } else {
         0
     };
@@ -156,7 +167,7 @@ const fn hurwitz(k: usize) -> u64 {
 
 /// `certify::schur_stable` (both certificates).
 const fn schur_stable(k: usize) -> u64 {
-    2 * cholesky(k) + 2 * sq(k) + MAX_SQUARINGS as u64 * sq(k)
+    2 * cholesky(k) + congruence(k) + MAX_SQUARINGS as u64 * sq(k)
 }
 
 /// `tracker::Balanced::new`.
@@ -181,15 +192,25 @@ pub(crate) const fn new(n: usize, doublings: usize) -> u64 {
         + continuous(k, n)
 }
 
-/// The most flops of one `Tracker::step` for N joints in `mode`.
-pub(crate) const fn tick(n: usize, mode: Mode, doublings: usize, newton: usize) -> u64 {
+/// The most flops of one `Tracker::step` for N joints in `mode`, with up to
+/// `attempts` Newton runs (two from an extrapolated start: the
+/// extrapolation, then the previous solution).
+pub(crate) const fn tick(
+    n: usize,
+    mode: Mode,
+    doublings: usize,
+    newton: usize,
+    attempts: u64,
+) -> u64 {
     let k = 2 * n;
     let m = n;
     let common = balanced(k, m);
     let solve = match mode {
         Mode::Flow => add(k, k) + sq(k) + solve_lyapunov(k, 6) + add(k, k) + continuous(k, m),
         Mode::Sdre => {
-            newton_kleinman(k, newton) + continuous(k, m) + care(k, doublings) + continuous(k, m)
+            attempts * (newton_kleinman(k, newton) + continuous(k, m))
+                + care(k, doublings)
+                + continuous(k, m)
         }
         Mode::Discrete => {
             let discretize = zoh(k)
@@ -200,7 +221,7 @@ pub(crate) const fn tick(n: usize, mode: Mode, doublings: usize, newton: usize) 
                 + add(k, k)
                 + add(m, m);
             let newton = if newton > 0 {
-                dare_newton(k, m, newton)
+                attempts * dare_newton(k, m, newton)
             } else {
                 0
             };

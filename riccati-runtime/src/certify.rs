@@ -23,7 +23,7 @@
 //!   eigenvalue (≈ 10⁻¹⁶ relative) cannot reach; in f32, with its 11
 //!   squarings, ρ(L) < 1 − 3.4·10⁻⁴ against a rounding of ≈ 10⁻⁷.
 
-use crate::linalg::{exceeds, identity, mul, norm1, tmul, Lu, Mat};
+use crate::linalg::{congruence, exceeds, identity, mul, norm1, Lu, Mat};
 use crate::real::Real;
 
 /// The most squarings of the second certificate in any precision (f64's
@@ -35,7 +35,7 @@ pub(crate) fn schur_stable<T: Real, const K: usize>(l: &Mat<T, K, K>, x: &Mat<T,
     let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let xs = norm1(x);
     if xs.is_finite() && exceeds(x, eps * xs) {
-        let ltxl = mul(&tmul(l, x), l);
+        let ltxl = congruence(l, x);
         let mut w = *x;
         for (wr, pr) in w.iter_mut().zip(&ltxl) {
             for (a, b) in wr.iter_mut().zip(pr) {

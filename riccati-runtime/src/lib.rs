@@ -85,8 +85,8 @@ pub use linalg::flops;
 pub use linalg::packed_index;
 pub use real::{Real, Tolerances};
 pub use tracker::{
-    Limit, Mode, Options, Reference, Step, Tracker, TrackerError, DEFAULT_OBSERVER_BANDWIDTH,
-    MAX_DOUBLINGS, MAX_NEWTON,
+    Limit, Mode, Options, Reference, Step, Tracker, TrackerError, WarmStart,
+    DEFAULT_OBSERVER_BANDWIDTH, MAX_DOUBLINGS, MAX_NEWTON,
 };
 
 /// The tracker's view of a generated module (`DOF = N`, `STATE = NS`,

@@ -83,6 +83,35 @@ pub(crate) fn tmul<T: Real, const K: usize, const R: usize, const C: usize>(
     out
 }
 
+/// aᵀ x a for a symmetric x: the product aᵀx in full, then only the upper
+/// triangle of (aᵀx)a, mirrored (exactly symmetric; K²(K + 1) flops where
+/// the second full product takes 2K³).
+pub(crate) fn congruence<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    x: &Mat<T, K, K>,
+) -> Mat<T, K, K> {
+    let y = tmul(a, x);
+    let mut out = zeros::<T, K, K>();
+    let mut n = 0;
+    for (i, (o, yr)) in out.iter_mut().zip(&y).enumerate() {
+        for (&yik, ar) in yr.iter().zip(a) {
+            if yik != T::ZERO {
+                n += 2 * (K - i);
+                for (oj, &akj) in o[i..].iter_mut().zip(&ar[i..]) {
+                    *oj += yik * akj;
+                }
+            }
+        }
+    }
+    count(n);
+    for i in 0..K {
+        for j in 0..i {
+            out[i][j] = out[j][i];
+        }
+    }
+    out
+}
+
 pub(crate) fn transpose<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> Mat<T, C, R> {
     let mut out = zeros::<T, C, R>();
     for (i, row) in a.iter().enumerate() {
@@ -583,7 +612,7 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
     }
     let u = Lu::new(lm)?.solve(&eye);
     let a = mul(&u, &lp);
-    let w_tilde = scale(&tmul(&u, &mul(w, &u)), T::of(2.0) * p);
+    let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
     stein_smith(&a, &w_tilde, max_steps)
 }
 
@@ -599,7 +628,7 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
     let mut a = *a;
     let mut x = *w;
     for _ in 0..max_steps {
-        let step = mul(&tmul(&a, &x), &a);
+        let step = congruence(&a, &x);
         let change = max_abs(&step) / max_abs(&x).max(T::MIN_POSITIVE);
         x = add(&x, &step);
         if !change.is_finite() {

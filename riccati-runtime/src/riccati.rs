@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, identity, is_positive, lyapunov, max_abs, mul, norm1, scale, symmetrize, tmul,
-    transpose, Lu, Mat,
+    add, all_finite, congruence, identity, is_positive, lyapunov, max_abs, mul, norm1, scale,
+    symmetrize, tmul, transpose, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -182,15 +182,16 @@ fn accept<T: Real, const K: usize>(
 /// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
 /// until the relative change is below 1e-7 (convergence is quadratic, so
 /// the error is then about its square; the residual is checked after) or
-/// `steps` steps.
+/// `steps` steps; adds the steps taken to `taken`.
 pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     mut s: Mat<T, K, K>,
-    steps: usize,
+    (steps, taken): (usize, &mut u32),
 ) -> Result<Mat<T, K, K>, SolveError> {
     for _ in 0..steps {
+        *taken += 1;
         let gs = mul(g, &s);
         let mut ac = *a;
         for (r, gr) in ac.iter_mut().zip(&gs) {
@@ -253,7 +254,7 @@ fn solve_stein<T: Real, const K: usize, const P: usize>(
                 r[i] -= T::ONE;
             }
             let a_hat = mul(&lm, &v);
-            let w_c = scale(&tmul(&v, &mul(w, &v)), T::of(2.0));
+            let w_c = scale(&congruence(&v, w), T::of(2.0));
             if let Some(x) = crate::linalg::lyapunov_smith(&a_hat, &w_c, SMITH_STEPS) {
                 return Ok(x);
             }
@@ -364,7 +365,8 @@ pub(crate) fn zoh<T: Real, const K: usize>(
 /// the iteration is in its quadratic phase and `tol` = 1e-5 leaves an error
 /// of about its square; from a far one (the CARE solution, on the first
 /// tick) the first steps are not yet quadratic and the tracker uses 1e-9
-/// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7).
+/// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7). Adds the
+/// steps taken to `taken`.
 pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usize>(
     ad: &Mat<T, K, K>,
     bd: &Mat<T, K, M>,
@@ -372,10 +374,11 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     rd: &Mat<T, M, M>,
     gd: &Mat<T, K, K>,
     mut x: Mat<T, K, K>,
-    (steps, tol): (usize, T),
+    (steps, tol, taken): (usize, T, &mut u32),
 ) -> Result<Mat<T, K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {
+        *taken += 1;
         let btx = tmul(bd, &x);
         let lhs = add(rd, &mul(&btx, bd));
         let k = Lu::new(lhs)
@@ -520,7 +523,7 @@ mod tests {
         assert!(care_residual(&a, &g, &q, &s) < 1e-13);
         // from a perturbed (still stabilizing) start
         let start = add(&s, &[[0.5, 0.1], [0.1, 0.2]]);
-        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, 20).unwrap();
+        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, (20, &mut 0)).unwrap();
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {

@@ -46,6 +46,28 @@ impl Mode {
     }
 }
 
+/// Where a tick's Newton iteration ([`Mode::Sdre`], [`Mode::Discrete`])
+/// starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WarmStart {
+    /// From the last tick's solution.
+    Previous,
+    /// From the extrapolation of the last ticks' solutions to this tick:
+    /// the parabola 3S_k − 3S_(k−1) + S_(k−2) through the last three, the
+    /// line 2S_k − S_(k−1) when only two are at hand, each only over ticks
+    /// of this tick's dt and parameters, none degraded; else from the
+    /// previous solution. Along a smooth path S(x(t)) is smooth in t, so the
+    /// parabola is off by O(dt³) where the previous solution is off by
+    /// O(dt): on the Panda at 1 kHz the first Newton step changes S by
+    /// about 4e-10 relative instead of 2e-4, and the tick ends after one
+    /// step instead of two or three (`examples/tick_bench.rs` counts them).
+    /// The stopping rule is the same for both; the error left after the
+    /// last step is quadratic in that step's change, so it is smaller too.
+    /// When Newton fails from the extrapolation it is run again from the
+    /// previous solution before the doubling algorithm is tried.
+    Extrapolated,
+}
+
 /// Largest [`Options::max_doublings`] a tracker uses: larger values are
 /// treated as this, so no tick runs unbounded whatever is passed.
 pub const MAX_DOUBLINGS: usize = 64;
@@ -80,6 +102,9 @@ pub struct Options<const N: usize, T = f64> {
     /// [`Step::disturbance`]) from the motion and the torque applied over
     /// the previous tick, and u subtracts it. See [`Tracker::step`].
     pub observer: Option<T>,
+    /// Where each tick's Newton iteration starts (default
+    /// [`WarmStart::Extrapolated`]).
+    pub warm_start: WarmStart,
     /// Most consecutive degraded ticks (default 20; see [`Step::degraded`]):
     /// the next one is an error instead.
     pub max_degraded: u32,
@@ -99,6 +124,7 @@ impl<const N: usize, T: Real> Default for Options<N, T> {
             torque_limit: None,
             max_doublings: MAX_DOUBLINGS,
             max_newton: 6,
+            warm_start: WarmStart::Extrapolated,
             observer: Some(T::of(DEFAULT_OBSERVER_BANDWIDTH)),
             max_degraded: 20,
             position_limit: None,
@@ -182,6 +208,10 @@ pub struct Step<const N: usize, T = f64> {
     /// tracks it; what to do (clamp the reference, slow the trajectory,
     /// stop) is the caller's decision.
     pub reference_beyond: Option<(usize, Limit)>,
+    /// The Newton steps this tick's solve took ([`Mode::Sdre`],
+    /// [`Mode::Discrete`], counting a failed attempt's; 0 in [`Mode::Flow`]
+    /// and with `max_newton` 0).
+    pub newton_steps: u32,
 }
 
 /// A joint limit that a reference can leave ([`Step::reference_beyond`]).
@@ -306,6 +336,11 @@ where
     /// whether S is not the last tick's solution for these parameters (at
     /// `new`, after `set_params` or a degraded tick): the warm start is far
     fresh: bool,
+    /// the solutions of the two ticks before the last one, newest first,
+    /// each with the time from it to the next solution, that
+    /// [`WarmStart::Extrapolated`] extrapolates from (kept only while no
+    /// tick was degraded and the parameters did not change)
+    history: [Past<A::Real, NS>; 2],
     /// the observer's last state and applied (saturated) torque
     observed: Option<Observed<A::Real, N, NS>>,
     /// the observer's disturbance estimate
@@ -313,6 +348,9 @@ where
     ticks: u64,
     arm: PhantomData<A>,
 }
+
+/// A past tick's Riccati solution and the time from it to the next tick.
+type Past<T, const NS: usize> = Option<(Mat<T, NS, NS>, T)>;
 
 /// The observer's last state and applied torque.
 type Observed<T, const N: usize, const NS: usize> = ([T; NS], [T; N]);
@@ -497,6 +535,7 @@ where
             k: zeros(),
             degraded_run: 0,
             fresh: true,
+            history: [None, None],
             observed: None,
             disturbance: [T::ZERO; N],
             ticks: 0,
@@ -560,21 +599,23 @@ where
         let (a, b) = self.model(x)?;
         let p = &self.params;
         let (q, dq) = split::<T, N, NS>(x);
-        let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt) {
-            Ok((s, k, u)) => (s, k, u, None),
-            Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
-                if self.degraded_run < self.options.max_degraded =>
-            {
-                let mut u = A::gravity(p, &q);
-                for i in 0..N {
-                    for j in 0..NS {
-                        u[i] -= self.k[i][j] * (x[j] - reference.x[j]);
+        let mut newton_steps = 0;
+        let (s_next, k, mut u, degraded) =
+            match self.solve(&a, &b, x, reference, dt, &mut newton_steps) {
+                Ok((s, k, u)) => (s, k, u, None),
+                Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
+                    if self.degraded_run < self.options.max_degraded =>
+                {
+                    let mut u = A::gravity(p, &q);
+                    for i in 0..N {
+                        for j in 0..NS {
+                            u[i] -= self.k[i][j] * (x[j] - reference.x[j]);
+                        }
                     }
+                    (self.s, self.k, u, Some(e))
                 }
-                (self.s, self.k, u, Some(e))
-            }
-            Err(e) => return Err(e),
-        };
+                Err(e) => return Err(e),
+            };
         if self.options.feedforward {
             let (_, dq_d) = split::<T, N, NS>(&reference.x);
             let m_a = A::mass_times(p, &q, &reference.qdd);
@@ -625,6 +666,11 @@ where
                 }
             }
         }
+        self.history = if degraded.is_none() && !self.fresh {
+            [Some((self.s, dt)), self.history[0]]
+        } else {
+            [None, None]
+        };
         self.s = s_next;
         self.k = k;
         self.fresh = degraded.is_some();
@@ -660,10 +706,47 @@ where
             degraded,
             disturbance,
             reference_beyond,
+            newton_steps,
         })
     }
 
-    /// This tick's certified S, K and u without feedforward and observer.
+    /// The Newton iteration's starting points in balanced coordinates: the
+    /// extrapolation of [`WarmStart::Extrapolated`] when it applies, then
+    /// the previous solution.
+    fn starts(&self, bal: &Balanced<T, N, NS>, dt: T) -> [Option<Mat<T, NS, NS>>; 2] {
+        let at_dt = |h: &Past<T, NS>| match h {
+            Some((s, h)) if *h == dt => Some(*s),
+            _ => None,
+        };
+        let (s1, s2) = (at_dt(&self.history[0]), at_dt(&self.history[1]));
+        let mut guess = self.s;
+        let extrapolated = match (self.options.warm_start, s1, s2) {
+            (WarmStart::Previous, ..) | (_, None, _) => None,
+            (WarmStart::Extrapolated, Some(s1), Some(s2)) => {
+                // the parabola through the last three: 3S_k − 3S_(k−1) + S_(k−2)
+                for ((g, a), b) in guess
+                    .iter_mut()
+                    .flatten()
+                    .zip(s1.iter().flatten())
+                    .zip(s2.iter().flatten())
+                {
+                    *g = T::of(3.0) * (*g - *a) + *b;
+                }
+                Some(bal.to_balanced(&guess))
+            }
+            (WarmStart::Extrapolated, Some(s1), None) => {
+                // the line through the last two: 2S_k − S_(k−1)
+                for (g, a) in guess.iter_mut().flatten().zip(s1.iter().flatten()) {
+                    *g += *g - *a;
+                }
+                Some(bal.to_balanced(&guess))
+            }
+        };
+        [extrapolated, Some(bal.to_balanced(&self.s))]
+    }
+
+    /// This tick's certified S, K and u without feedforward and observer;
+    /// adds the Newton steps taken to `newton_steps`.
     #[allow(clippy::type_complexity)]
     fn solve(
         &self,
@@ -672,10 +755,10 @@ where
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
+        newton_steps: &mut u32,
     ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]), TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(a, b, &self.q, &self.r_inv);
-        let warm = bal.to_balanced(&self.s);
         match self.options.mode {
             Mode::Flow => {
                 let sd = A::riccati_rhs(p, x, &pack::<T, NS, NR>(&self.s));
@@ -684,22 +767,24 @@ where
                 if !all_finite(&f) {
                     return Err(TrackerError::NonFiniteModel);
                 }
+                let warm = bal.to_balanced(&self.s);
                 let sb = riccati::flow_step::<T, NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
                 let (s, k) = bal.continuous(sb, b, &self.r_inv)?;
                 let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
             Mode::Sdre => {
-                let newton = riccati::newton_kleinman::<T, NS, NR>(
-                    &bal.a,
-                    &bal.g,
-                    &bal.q,
-                    warm,
-                    self.options.newton(),
-                );
-                let certified = newton
-                    .map_err(TrackerError::from)
-                    .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
+                let mut certified = Err(TrackerError::NoConvergence);
+                for start in self.starts(&bal, dt).into_iter().flatten() {
+                    let steps = (self.options.newton(), &mut *newton_steps);
+                    certified =
+                        riccati::newton_kleinman::<T, NS, NR>(&bal.a, &bal.g, &bal.q, start, steps)
+                            .map_err(TrackerError::from)
+                            .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
+                    if certified.is_ok() {
+                        break;
+                    }
+                }
                 let (s, k) = match certified {
                     Ok(sk) => sk,
                     Err(_) => {
@@ -724,27 +809,33 @@ where
                 let qd = scale(&bal.q, dt);
                 let rd = scale(&self.r, dt);
                 let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
-                let xb = if self.options.newton() > 0 {
-                    // warm start from the last tick's X (or the CARE solution at x0)
-                    riccati::dare_newton::<T, NS, NR, N>(
-                        &ad,
-                        &bd,
-                        &qd,
-                        &rd,
-                        &gd,
-                        warm,
-                        (
-                            self.options.newton(),
-                            if self.fresh {
-                                T::TOL.dare_fresh
-                            } else {
-                                T::TOL.dare_warm
-                            },
-                        ),
-                    )
-                    .or_else(|_| doubling())?
+                let tol = if self.fresh {
+                    T::TOL.dare_fresh
                 } else {
-                    doubling()?
+                    T::TOL.dare_warm
+                };
+                let steps = self.options.newton();
+                let mut newton = Err(SolveError::NoConvergence);
+                if steps > 0 {
+                    // warm start from the last ticks' X (or the CARE solution at x0)
+                    for start in self.starts(&bal, dt).into_iter().flatten() {
+                        newton = riccati::dare_newton::<T, NS, NR, N>(
+                            &ad,
+                            &bd,
+                            &qd,
+                            &rd,
+                            &gd,
+                            start,
+                            (steps, tol, &mut *newton_steps),
+                        );
+                        if newton.is_ok() {
+                            break;
+                        }
+                    }
+                }
+                let xb = match newton {
+                    Ok(xb) => xb,
+                    Err(_) => doubling()?,
                 };
                 // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
                 let btx = tmul(&bd, &xb);
@@ -817,7 +908,17 @@ where
 
     /// [`Tracker::flop_bound`] of a tracker with `options`.
     pub fn tick_flop_bound(options: &Options<N, T>) -> u64 {
-        crate::bound::tick(N, options.mode, options.doublings(), options.newton())
+        let attempts = match options.warm_start {
+            WarmStart::Previous => 1,
+            WarmStart::Extrapolated => 2,
+        };
+        crate::bound::tick(
+            N,
+            options.mode,
+            options.doublings(),
+            options.newton(),
+            attempts,
+        )
     }
 
     /// The most floating-point operations of [`Tracker::new`] with `options`.

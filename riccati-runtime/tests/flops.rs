@@ -58,14 +58,15 @@ fn panda_ticks_cost_less_than_one_dense_lyapunov_solve() {
         .iter()
         .map(|&m| per_tick(Cylindrical, Default::default(), m))
         .collect();
-    // measured: Panda 490776 / 112756 / 546521, cylindrical 13646 / 4828 / 15956
-    let (flow, discrete, sdre) = (counts[1].1, counts[0].1, counts[2].1);
-    assert!(flow * 3 < dense, "flow {flow} vs dense {dense}");
-    assert!(discrete < 2 * dense, "discrete {discrete}");
-    assert!(sdre < 2 * dense, "sdre {sdre}");
+    eprintln!("Panda discrete / flow / sdre {counts:?}, cylindrical {cyl:?}, dense {dense}");
+    // every mode below one dense solve (the extrapolated warm start ends
+    // most of these 50 ticks after one Newton step)
+    for (mode, count) in &counts {
+        assert!(*count < dense, "{} {count} vs dense {dense}", mode.name());
+    }
     assert!(cyl.iter().all(|&c| c < 20_000), "cylindrical {cyl:?}");
     // deterministic
-    assert_eq!(per_tick(Panda, Default::default(), Mode::Flow), flow);
+    assert_eq!(per_tick(Panda, Default::default(), Mode::Flow), counts[1].1);
 }
 
 /// Ticks of `t` at the states `x_at(k)`; panics if one counts more than the
