@@ -316,30 +316,41 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
     } else {
         T::TOL.semidefinite * scale
     };
+    let floor = if strict {
+        T::TOL.definite * scale
+    } else {
+        T::ZERO
+    };
+    pivots_exceed::<T, K>(|i, j| if i == j { a[i][i] + shift } else { a[i][j] }, floor)
+}
+
+/// Whether every pivot of the LDLᵀ factorization of the symmetric matrix
+/// with entries `at(i, j)` (i ≥ j read) exceeds `floor`: the pivots of
+/// LDLᵀ are the squares of Cholesky's, so for `floor` = 0 this is
+/// Cholesky's test for positive definiteness, without its square roots
+/// (`core` has none; the software one costs more than the factorization at
+/// small K).
+fn pivots_exceed<T: Real, const K: usize>(at: impl Fn(usize, usize) -> T, floor: T) -> bool {
     count(K * K * K / 3 + K * K);
+    // below the diagonal: u[i][k] = L_ik D_k and l[i][k] = L_ik
+    let mut u = zeros::<T, K, K>();
     let mut l = zeros::<T, K, K>();
     for j in 0..K {
-        let mut d = a[j][j] + shift;
+        let mut dj = at(j, j);
         for k in 0..j {
-            d -= l[j][k] * l[j][k];
+            dj -= u[j][k] * l[j][k];
         }
-        if d.is_nan()
-            || d <= if strict {
-                T::TOL.definite * scale
-            } else {
-                T::ZERO
-            }
-        {
+        if dj.is_nan() || dj <= floor {
             return false;
         }
-        let d = d.sqrt();
-        l[j][j] = d;
         for i in j + 1..K {
-            let mut s = a[i][j];
+            let mut s = at(i, j);
             for k in 0..j {
-                s -= l[i][k] * l[j][k];
+                s -= u[i][k] * l[j][k];
             }
-            l[i][j] = s / d;
+            u[i][j] = s;
+            // a division, not a reciprocal: 1/D overflows for a subnormal D
+            l[i][j] = s / dj;
         }
     }
     true
@@ -353,27 +364,16 @@ pub(crate) fn exceeds<T: Real, const K: usize>(a: &Mat<T, K, K>, floor: T) -> bo
     if !all_finite(a) || floor.is_nan() {
         return false;
     }
-    count(K * K * K / 3 + K * K);
-    let mut l = zeros::<T, K, K>();
-    for j in 0..K {
-        let mut d = T::of(0.5) * (a[j][j] + a[j][j]) - floor;
-        for k in 0..j {
-            d -= l[j][k] * l[j][k];
-        }
-        if d.is_nan() || d <= T::ZERO {
-            return false;
-        }
-        let d = d.sqrt();
-        l[j][j] = d;
-        for i in j + 1..K {
-            let mut s = T::of(0.5) * (a[i][j] + a[j][i]);
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
+    pivots_exceed::<T, K>(
+        |i, j| {
+            if i == j {
+                a[i][i] - floor
+            } else {
+                T::of(0.5) * (a[i][j] + a[j][i])
             }
-            l[i][j] = s / d;
-        }
-    }
-    true
+        },
+        T::ZERO,
+    )
 }
 
 /// Most sweeps of [`balance`].
