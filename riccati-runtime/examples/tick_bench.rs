@@ -1,7 +1,8 @@
 //! Cost per tick: `Tracker::step` of every arm of `generated` in every mode
-//! with the default options, each of 10 000 ticks timed on its own along a
-//! moving path (so warm starts see realistic changes): median, p99 and max
-//! in µs, beside the tick's stated worst case (`Tracker::flop_bound`, in
+//! with the default options and both warm starts, each of 10 000 ticks timed
+//! on its own along a moving path (so warm starts see realistic changes),
+//! sleeping 2 ms every 50 ticks: median, p99 and max in µs, the Newton steps
+//! per tick, beside the tick's stated worst case (`Tracker::flop_bound`, in
 //! kflop), the number of degraded ticks, and the arm's generated
 //! `riccati_rhs` (best of 5 batches, ns). Run by `cargo xtask bench`, or
 //! `cargo run --release -p riccati-runtime --example tick_bench`. Built with
@@ -47,6 +48,11 @@ fn tick_percentiles(mut f: impl FnMut(usize)) -> (f64, f64, f64) {
     }
     let mut times: Vec<f64> = (500..500 + TICKS)
         .map(|k| {
+            if k % 50 == 0 {
+                // as a control loop sleeps between ticks (and under the
+                // kernel's real-time throttling when run at that priority)
+                std::thread::sleep(std::time::Duration::from_millis(2));
+            }
             let start = Instant::now();
             f(k);
             start.elapsed().as_secs_f64() * 1e6

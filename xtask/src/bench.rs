@@ -1018,31 +1018,43 @@ fn scale_targets(misses: &mut Vec<String>, m: &str, gen: f64, comp: f64, ops: Op
 }
 
 /// The tracker's cost per control tick (`riccati-runtime`'s `tick_bench`,
-/// over the shipped arms or, built in the user workspace, the user's arm).
+/// over the shipped arms or, built in the user workspace, the user's arm),
+/// run pinned to one core at real-time priority when this machine allows.
 fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> {
-    // Cost per control tick of the fixed-rate tracker, same machine and run.
-    let tick = match user {
-        None => crate::cargo_command()
-            .args([
-                "run",
-                "--quiet",
-                "--release",
-                "-p",
-                "riccati-runtime",
-                "--example",
-                "tick_bench",
-            ])
-            .output(),
+    let bin = match user {
+        None => {
+            crate::run_checked(
+                crate::cargo_command().args([
+                    "build",
+                    "--quiet",
+                    "--release",
+                    "-p",
+                    "riccati-runtime",
+                    "--example",
+                    "tick_bench",
+                ]),
+                "building tick_bench",
+                "building tick_bench failed".to_string(),
+            )?;
+            workspace_root().join("target/release/examples/tick_bench")
+        }
         Some(u) => {
-            let (bin, _) = crate::userarm::build(
+            crate::userarm::build(
                 &[(u.file.clone(), u.file.display().to_string())],
                 &workspace_root().join(".user-arms/tick"),
                 crate::userarm::Tool::Tick,
-            )?;
-            std::process::Command::new(bin).output()
+            )?
+            .0
         }
-    }
-    .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
+    };
+    let (mut command, how) = realtime_command(&bin);
+    let load = fs::read_to_string("/proc/loadavg")
+        .ok()
+        .and_then(|l| l.split_whitespace().next().map(str::to_string))
+        .unwrap_or_else(|| "unknown".into());
+    let tick = command
+        .output()
+        .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
     if !tick.status.success() {
         return Err(TaskError::Other(format!(
             "tick_bench failed:\n{}",
@@ -1052,16 +1064,60 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
     let _ = writeln!(
         *md,
         "\n## Cost per control tick (`riccati_runtime::Tracker::step`)\n\n\
-         Default options. Each of 10 000 ticks timed on its own, the state moving along a smooth \
-         path (dt = 1 ms), after 500 warm-up ticks: median, p99 and max in µs (the max includes \
-         whatever the operating system did meanwhile; this run is not at real-time priority). \
-         `bound` is the tick's stated worst case, `Tracker::flop_bound` (the tracker's own \
-         arithmetic from its capped iteration bounds, in kflop; the generated functions add their \
-         operation counts), `degraded` the ticks that fell back to the last good gain, and \
+         Default options but the warm start, which is shown both ways: `previous` (each tick's \
+         Newton iteration starts from the last solution, the tracker's only start before \
+         `WarmStart::Extrapolated`) and `extrapolated` (the default, from the parabola through \
+         the last three solutions). Each of 10 000 ticks timed on its own, the state moving along \
+         a smooth path (dt = 1 ms), after 500 warm-up ticks: median, p99 and max in µs. Every 50 \
+         ticks the loop sleeps 2 ms, as a control loop sleeps between ticks, which also keeps a \
+         real-time run under the kernel's real-time throttling (950 ms of every second; a busy \
+         loop at real-time priority is stopped for 50 ms once a second, which would be the max). \
+         Run {how}; 1-minute load average before the run: {load}. `bound` is the tick's stated \
+         worst case, `Tracker::flop_bound` (the tracker's own arithmetic from its capped \
+         iteration bounds, in kflop; the generated functions add their operation counts), \
+         `degraded` the ticks that fell back to the last good gain, `Newton steps/tick` and \
+         `one-step ticks` how much work the warm start left (from `Step::newton_steps`), and \
          `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
     Ok(())
+}
+
+/// `bin` pinned to the last core at real-time priority (`taskset`, `chrt -f
+/// 50`) when both work here, else as it is; and how it is run, for the
+/// report.
+fn realtime_command(bin: &Path) -> (std::process::Command, String) {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let core = (cores - 1).to_string();
+    let works = |program: &str, args: &[&str]| {
+        std::process::Command::new(program)
+            .args(args)
+            .arg("true")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if works("taskset", &["-c", &core]) && works("chrt", &["-f", "50"]) {
+        let mut c = std::process::Command::new("taskset");
+        c.args(["-c", &core, "chrt", "-f", "50"]).arg(bin);
+        (
+            c,
+            format!("pinned to core {core} at real-time priority (`taskset -c {core} chrt -f 50`)"),
+        )
+    } else if works("taskset", &["-c", &core]) {
+        let mut c = std::process::Command::new("taskset");
+        c.args(["-c", &core]).arg(bin);
+        (
+            c,
+            format!(
+                "pinned to core {core} (`taskset`) at normal priority: `chrt -f 50` is not permitted here"
+            ),
+        )
+    } else {
+        (
+            std::process::Command::new(bin),
+            "unpinned at normal priority: neither `taskset` nor `chrt` works here".into(),
+        )
+    }
 }
 
 /// The section of docs/benchmarks.md that the firmware test writes (its
