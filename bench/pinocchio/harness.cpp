@@ -9,7 +9,7 @@
 //   M     pinocchio::crba (upper triangle filled in by symmetry)
 //   C     pinocchio::computeCoriolisMatrix
 //   G     pinocchio::computeGeneralizedGravity
-//   q̈     pinocchio::aba(q, v, u)
+//   q̈     pinocchio::aba(q, v, u), in the LOCAL and the WORLD convention
 //   Ṡ     −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S) with A, B of eq. 7 from crba and
 //         computeCoriolisMatrix, in fixed-size Eigen matrices (N = 6 or 7)
 //
@@ -118,6 +118,15 @@ void bench_pin_aba(void* p, const double* x, const double* u, double* out) {
   const int n = arm.model.nv;
   pinocchio::aba(arm.model, arm.data, Eigen::Map<const Eigen::VectorXd>(x, n),
                  Eigen::Map<const Eigen::VectorXd>(x + n, n), Eigen::Map<const Eigen::VectorXd>(u, n));
+  std::memcpy(out, arm.data.ddq.data(), sizeof(double) * n);
+}
+
+void bench_pin_aba_world(void* p, const double* x, const double* u, double* out) {
+  Arm& arm = *static_cast<Arm*>(p);
+  const int n = arm.model.nv;
+  pinocchio::aba(arm.model, arm.data, Eigen::Map<const Eigen::VectorXd>(x, n),
+                 Eigen::Map<const Eigen::VectorXd>(x + n, n), Eigen::Map<const Eigen::VectorXd>(u, n),
+                 pinocchio::Convention::WORLD);
   std::memcpy(out, arm.data.ddq.data(), sizeof(double) * n);
 }
 

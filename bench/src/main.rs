@@ -76,14 +76,16 @@ impl Report {
         ));
     }
 
-    /// One result line against Pinocchio: `[ours, pinocchio]` per round,
-    /// and the largest relative difference of the two results.
+    /// One result line against Pinocchio: `[ours, pinocchio]` per round at
+    /// varying states, then `[ours, pinocchio]` at one fixed state, and the
+    /// largest relative difference of the two results.
     fn push_pinocchio(&mut self, model: &str, function: &str, rounds: &[Vec<f64>], diff: f64) {
         let col = |k: usize| rounds.iter().map(|r| r[k]).collect::<Vec<f64>>();
         let (ours, pin) = (median(col(0)), median(col(1)));
         let ratio = median(rounds.iter().map(|r| r[0] / r[1]).collect());
+        let fixed = median(rounds.iter().map(|r| r[2] / r[3]).collect());
         self.lines.push(format!(
-            "{{\"model\": \"{model}\", \"pinocchio_function\": \"{function}\", \"ours_ns\": {ours:.3}, \"pinocchio_ns\": {pin:.3}, \"ours_over_pinocchio\": {ratio:.4}, \"max_rel_diff\": {diff:.2e}}}"
+            "{{\"model\": \"{model}\", \"pinocchio_function\": \"{function}\", \"ours_ns\": {ours:.3}, \"pinocchio_ns\": {pin:.3}, \"ours_over_pinocchio\": {ratio:.4}, \"fixed_state_ratio\": {fixed:.4}, \"max_rel_diff\": {diff:.2e}}}"
         ));
     }
 }
@@ -389,30 +391,38 @@ macro_rules! bench_model {
                 if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
                     assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
                     let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
+                    let states = $crate::states::<S>();
+                    let split = |x: &[f64; S]| -> ([f64; N], [f64; N]) {
+                        (x[..N].try_into().unwrap(), x[N..].try_into().unwrap())
+                    };
                     $crate::against_pinocchio(report, name, "mass_matrix / crba",
-                        &flat(&g::mass_matrix(&p, &q_arr)),
-                        || { black_box(g::mass_matrix(black_box(&p), black_box(&q_arr))); },
-                        |out| arm.crba(black_box(&x), out));
+                        (&x, &flat(&g::mass_matrix(&p, &q_arr))), &states,
+                        |x| { black_box(g::mass_matrix(black_box(&p), &split(x).0)); },
+                        |x, out| arm.crba(x, out));
                     $crate::against_pinocchio(report, name, "coriolis_matrix / computeCoriolisMatrix",
-                        &flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr)),
-                        || { black_box(g::coriolis_matrix(black_box(&p), black_box(&q_arr), black_box(&dq_arr))); },
-                        |out| arm.coriolis(black_box(&x), out));
+                        (&x, &flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr))), &states,
+                        |x| { let (q, dq) = split(x); black_box(g::coriolis_matrix(black_box(&p), &q, &dq)); },
+                        |x, out| arm.coriolis(x, out));
                     $crate::against_pinocchio(report, name, "gravity / computeGeneralizedGravity",
-                        &g::gravity(&p, &q_arr),
-                        || { black_box(g::gravity(black_box(&p), black_box(&q_arr))); },
-                        |out| arm.gravity(black_box(&x), out));
+                        (&x, &g::gravity(&p, &q_arr)), &states,
+                        |x| { black_box(g::gravity(black_box(&p), &split(x).0)); },
+                        |x, out| arm.gravity(x, out));
                     $crate::against_pinocchio(report, name, "dynamics / aba",
-                        &g::dynamics(&p, &x, &u)[N..],
-                        || { black_box(g::dynamics(black_box(&p), black_box(&x), black_box(&u))); },
-                        |out| arm.aba(black_box(&x), black_box(&u), out));
+                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
+                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
+                        |x, out| arm.aba(x, black_box(&u), out));
+                    $crate::against_pinocchio(report, name, "dynamics / aba, WORLD convention",
+                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
+                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
+                        |x, out| arm.aba_world(x, black_box(&u), out));
                     // Ṡ against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
                     let (qd, rd) = (p.diag_q(), p.diag_r());
                     let mut probe = vec![0.0; S * (S + 1) / 2];
                     if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut probe) {
                         $crate::against_pinocchio(report, name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix",
-                            &g::riccati_rhs(&p, &x, &s),
-                            || { black_box(g::riccati_rhs(black_box(&p), black_box(&x), black_box(&s))); },
-                            |out| { arm.riccati_rhs(black_box(&x), black_box(&s), qd.as_slice(), rd.as_slice(), out); });
+                        (&x, &g::riccati_rhs(&p, &x, &s)), &states,
+                            |x| { black_box(g::riccati_rhs(black_box(&p), x, black_box(&s))); },
+                            |x, out| { arm.riccati_rhs(x, black_box(&s), qd.as_slice(), rd.as_slice(), out); });
                     }
                 }
             }
@@ -420,29 +430,76 @@ macro_rules! bench_model {
     };
 }
 
-/// Times `ours` against `pin` (which writes its result into a buffer) in
-/// interleaved rounds and records them with the largest relative difference
-/// between `ours_value` and Pinocchio's result.
+/// The varying inputs of the comparison with Pinocchio: 64 states, q in
+/// [−π, π] and q̇ in [−1, 1] from a fixed sequence, cycled through call by
+/// call (a control loop never calls twice at one state; at a fixed state
+/// every data-dependent branch, of the trigonometric functions for one, is
+/// perfectly predicted).
+pub fn states<const S: usize>() -> Vec<[f64; S]> {
+    let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    (0..64)
+        .map(|_| {
+            let mut x = [0.0; S];
+            for (i, v) in x.iter_mut().enumerate() {
+                *v = next() * if i < S / 2 { std::f64::consts::PI } else { 1.0 };
+            }
+            x
+        })
+        .collect()
+}
+
+/// Times `ours` against `pin` (which writes its result into a buffer, as
+/// a C++ user's call does) in interleaved rounds, at states cycled through
+/// `states` and at the fixed state `x0`, and records them with the largest
+/// relative difference between `ours_value` (at `x0`) and Pinocchio's
+/// result. Both sides are called through `&mut dyn FnMut` (no inlining into
+/// the timing loop) with their outputs consumed by `black_box`.
 #[cfg(pinocchio)]
-fn against_pinocchio(
+fn against_pinocchio<const S: usize>(
     report: &mut Report,
     model: &str,
     function: &str,
-    ours_value: &[f64],
-    mut ours: impl FnMut(),
-    mut pin: impl FnMut(&mut [f64]),
+    (x0, ours_value): (&[f64; S], &[f64]),
+    states: &[[f64; S]],
+    mut ours: impl FnMut(&[f64; S]),
+    mut pin: impl FnMut(&[f64; S], &mut [f64]),
 ) {
     let mut buf = vec![0.0; ours_value.len()];
-    pin(&mut buf);
+    pin(x0, &mut buf);
     let diff = pin::max_rel_diff(ours_value, &buf);
-    let mut timed = || {
-        pin(black_box(&mut buf));
+    let mut pin_buf = buf.clone();
+    let (mut k_ours, mut k_pin) = (0usize, 0usize);
+    let pin = std::cell::RefCell::new(pin);
+    let ours = std::cell::RefCell::new(&mut ours);
+    let mut ours_varying = || {
+        k_ours = (k_ours + 1) % states.len();
+        (ours.borrow_mut())(black_box(&states[k_ours]));
+    };
+    let mut pin_varying = || {
+        k_pin = (k_pin + 1) % states.len();
+        (pin.borrow_mut())(black_box(&states[k_pin]), black_box(&mut buf));
         black_box(&buf);
+    };
+    let mut ours_fixed = || (ours.borrow_mut())(black_box(x0));
+    let mut pin_fixed = || {
+        (pin.borrow_mut())(black_box(x0), black_box(&mut pin_buf));
+        black_box(&pin_buf);
     };
     report.push_pinocchio(
         model,
         function,
-        &time_set(&mut [&mut ours, &mut timed]),
+        &time_set(&mut [
+            &mut ours_varying,
+            &mut pin_varying,
+            &mut ours_fixed,
+            &mut pin_fixed,
+        ]),
         diff,
     );
 }

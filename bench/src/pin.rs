@@ -12,6 +12,7 @@ extern "C" {
     fn bench_pin_coriolis(arm: *mut c_void, x: *const f64, out: *mut f64);
     fn bench_pin_gravity(arm: *mut c_void, x: *const f64, out: *mut f64);
     fn bench_pin_aba(arm: *mut c_void, x: *const f64, u: *const f64, out: *mut f64);
+    fn bench_pin_aba_world(arm: *mut c_void, x: *const f64, u: *const f64, out: *mut f64);
     fn bench_pin_riccati_rhs(
         arm: *mut c_void,
         x: *const f64,
@@ -70,6 +71,14 @@ impl Arm {
         assert!(x.len() >= 2 * self.nv && u.len() >= self.nv && out.len() >= self.nv);
         // SAFETY: as above; reads 2 nv and nv, writes nv.
         unsafe { bench_pin_aba(self.ptr, x.as_ptr(), u.as_ptr(), out.as_mut_ptr()) }
+    }
+
+    /// q̈ as [`Arm::aba`], by aba in Pinocchio's WORLD convention (its
+    /// spatial quantities in the world frame rather than each joint's).
+    pub fn aba_world(&self, x: &[f64], u: &[f64], out: &mut [f64]) {
+        assert!(x.len() >= 2 * self.nv && u.len() >= self.nv && out.len() >= self.nv);
+        // SAFETY: as above; reads 2 nv and nv, writes nv.
+        unsafe { bench_pin_aba_world(self.ptr, x.as_ptr(), u.as_ptr(), out.as_mut_ptr()) }
     }
 
     /// Ṡ packed, through crba and computeCoriolisMatrix in fixed-size Eigen;

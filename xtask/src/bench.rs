@@ -895,8 +895,16 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
     }
     let _ = writeln!(
         *md,
-        "\nAgainst Pinocchio (the `pin` wheel's C++ library, `-O3`, same state, interleaved rounds):\n\n\
-         | model | ours / Pinocchio | ours ns | Pinocchio ns | ours/Pinocchio | max rel. difference |\n|---|---|---|---|---|---|"
+        "\nAgainst Pinocchio (the `pin` wheel's headers, its algorithms instantiated in \
+         `bench/pinocchio/harness.cpp` at `-O3`, interleaved rounds). As a user's loop calls \
+         them: the state changes from call to call (64 states cycled through, q in [−π, π], q̇ in \
+         [−1, 1]), each side is called through a function pointer (no inlining into the timing \
+         loop) and its output is consumed. `ns` and `ours/Pinocchio` are at those varying \
+         states; `fixed state` is the ratio when every call is at one state, as this table was \
+         measured before (a fixed state lets every data-dependent branch, the trigonometric \
+         functions' among them, be predicted perfectly, which helps the two sides unequally). \
+         `aba` runs in Pinocchio's default LOCAL convention and in its WORLD convention.\n\n\
+         | model | ours / Pinocchio | ours ns | Pinocchio ns | ours/Pinocchio | fixed state | max rel. difference |\n|---|---|---|---|---|---|---|"
     );
     for l in rows {
         let num = |k: &str| field(l, k).unwrap_or("?");
@@ -923,9 +931,10 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
                 "{model} {function}: ours/Pinocchio = {ratio:.2} > {t}"
             ));
         }
+        let fixed: f64 = num("fixed_state_ratio").parse().unwrap_or(f64::NAN);
         let _ = writeln!(
             *md,
-            "| {} | {} | {} | {} | {ratio:.2} | {}{} |",
+            "| {} | {} | {} | {} | {ratio:.2} | {fixed:.2} | {}{} |",
             num("model"),
             num("pinocchio_function"),
             num("ours_ns"),

@@ -1,0 +1,51 @@
+#![allow(missing_docs)]
+mod common;
+use riccati_runtime::{Mode, Options, Reference, Tracker};
+riccati_runtime::arm!(Panda = generated::panda);
+riccati_runtime::arm!(Cyl = generated::cylindrical);
+fn run<
+    A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
+    const N: usize,
+    const NS: usize,
+    const NR: usize,
+>(
+    arm: A,
+    mode: Mode,
+    ticks: usize,
+) where
+    A::Params: Default,
+{
+    let r = Reference {
+        x: [0.0; NS],
+        qdd: [0.0; N],
+    };
+    let mut t = Tracker::new(
+        arm,
+        Default::default(),
+        &common::state_at::<N, NS>(0),
+        Options {
+            mode,
+            ..Options::default()
+        },
+    )
+    .unwrap();
+    for k in 1..ticks {
+        std::hint::black_box(
+            t.step(&common::state_at::<N, NS>(k % 5000), &r, 1e-3)
+                .unwrap(),
+        );
+    }
+}
+fn main() {
+    let which = std::env::args().nth(1).unwrap();
+    let mode = match std::env::args().nth(2).unwrap().as_str() {
+        "d" => Mode::Discrete,
+        "f" => Mode::Flow,
+        _ => Mode::Sdre,
+    };
+    if which == "cyl" {
+        run(Cyl, mode, 100000)
+    } else {
+        run(Panda, mode, 10000)
+    }
+}
