@@ -411,7 +411,7 @@ macro_rules! bench_model {
                         (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
                         |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
                         |x, out| arm.aba(x, black_box(&u), out));
-                    $crate::against_pinocchio(report, name, "dynamics / aba, WORLD convention",
+                    $crate::against_pinocchio(report, name, "dynamics / aba (WORLD convention)",
                         (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
                         |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
                         |x, out| arm.aba_world(x, black_box(&u), out));

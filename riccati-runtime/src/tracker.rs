@@ -624,30 +624,7 @@ where
                 u[i] += m_a[i] + c_v[i];
             }
         }
-        let disturbance = match (self.options.observer, &self.observed) {
-            (Some(bw), Some((x0, tau))) => {
-                let (q0, dq0) = split::<T, N, NS>(x0);
-                let mut qm = [T::ZERO; N];
-                let mut vm = [T::ZERO; N];
-                let mut acc = [T::ZERO; N];
-                for i in 0..N {
-                    qm[i] = T::of(0.5) * (q0[i] + q[i]);
-                    vm[i] = T::of(0.5) * (dq0[i] + dq[i]);
-                    acc[i] = (dq[i] - dq0[i]) / dt;
-                }
-                let m_a = A::mass_times(p, &qm, &acc);
-                let c_v = A::coriolis_times(p, &qm, &vm, &vm);
-                let g = A::gravity(p, &qm);
-                let alpha = bw * dt / (T::ONE + bw * dt);
-                let mut est = self.disturbance;
-                for i in 0..N {
-                    let d = m_a[i] + c_v[i] + g[i] - tau[i];
-                    est[i] += alpha * (d - est[i]);
-                }
-                est
-            }
-            _ => [T::ZERO; N],
-        };
+        let disturbance = self.observe(&q, &dq, dt);
         for i in 0..N {
             u[i] -= disturbance[i];
         }
@@ -684,21 +661,7 @@ where
             self.disturbance = disturbance;
         }
         self.ticks += 1;
-        let mut reference_beyond = None;
-        for i in 0..N {
-            let qd = reference.x.get(i).copied().unwrap_or(T::ZERO);
-            let vd = reference.x.get(N + i).copied().unwrap_or(T::ZERO);
-            let position = self.options.position_limit.map(|l| l[i]);
-            let velocity = self.options.velocity_limit.map(|l| l[i]);
-            if position.is_some_and(|[lo, hi]| !(lo <= qd && qd <= hi)) {
-                reference_beyond = Some((i, Limit::Position));
-            } else if velocity.is_some_and(|l| vd.abs() > l) {
-                reference_beyond = Some((i, Limit::Velocity));
-            }
-            if reference_beyond.is_some() {
-                break;
-            }
-        }
+        let reference_beyond = self.reference_beyond(reference);
         Ok(Step {
             u,
             saturated: saturated_joints.iter().any(|&s| s),
@@ -708,6 +671,51 @@ where
             reference_beyond,
             newton_steps,
         })
+    }
+
+    /// The observer's new estimate τ̂ at q, q̇ after a tick of dt (zeros
+    /// without the observer and on the first tick; see [`Tracker::step`]).
+    fn observe(&self, q: &[T; N], dq: &[T; N], dt: T) -> [T; N] {
+        let (Some(bw), Some((x0, tau))) = (self.options.observer, &self.observed) else {
+            return [T::ZERO; N];
+        };
+        let p = &self.params;
+        let (q0, dq0) = split::<T, N, NS>(x0);
+        let mut qm = [T::ZERO; N];
+        let mut vm = [T::ZERO; N];
+        let mut acc = [T::ZERO; N];
+        for i in 0..N {
+            qm[i] = T::of(0.5) * (q0[i] + q[i]);
+            vm[i] = T::of(0.5) * (dq0[i] + dq[i]);
+            acc[i] = (dq[i] - dq0[i]) / dt;
+        }
+        let m_a = A::mass_times(p, &qm, &acc);
+        let c_v = A::coriolis_times(p, &qm, &vm, &vm);
+        let g = A::gravity(p, &qm);
+        let alpha = bw * dt / (T::ONE + bw * dt);
+        let mut est = self.disturbance;
+        for i in 0..N {
+            let d = m_a[i] + c_v[i] + g[i] - tau[i];
+            est[i] += alpha * (d - est[i]);
+        }
+        est
+    }
+
+    /// The first joint whose reference leaves a limit of the options, its
+    /// position checked before its speed.
+    fn reference_beyond(&self, reference: &Reference<N, NS, T>) -> Option<(usize, Limit)> {
+        for i in 0..N {
+            let qd = reference.x.get(i).copied().unwrap_or(T::ZERO);
+            let vd = reference.x.get(N + i).copied().unwrap_or(T::ZERO);
+            let position = self.options.position_limit.map(|l| l[i]);
+            let velocity = self.options.velocity_limit.map(|l| l[i]);
+            if position.is_some_and(|[lo, hi]| !(lo <= qd && qd <= hi)) {
+                return Some((i, Limit::Position));
+            } else if velocity.is_some_and(|l| vd.abs() > l) {
+                return Some((i, Limit::Velocity));
+            }
+        }
+        None
     }
 
     /// The Newton iteration's starting points in balanced coordinates: the
@@ -800,80 +808,94 @@ where
                 let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
-            Mode::Discrete => {
-                let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
-                let bd = mul(&gamma, &bal.b);
-                let rd_inv = scale(&self.r_inv, T::ONE / dt);
-                let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
-                symmetrize(&mut gd);
-                let qd = scale(&bal.q, dt);
-                let rd = scale(&self.r, dt);
-                let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
-                let tol = if self.fresh {
-                    T::TOL.dare_fresh
-                } else {
-                    T::TOL.dare_warm
-                };
-                let steps = self.options.newton();
-                let mut newton = Err(SolveError::NoConvergence);
-                if steps > 0 {
-                    // warm start from the last ticks' X (or the CARE solution at x0)
-                    for start in self.starts(&bal, dt).into_iter().flatten() {
-                        newton = riccati::dare_newton::<T, NS, NR, N>(
-                            &ad,
-                            &bd,
-                            &qd,
-                            &rd,
-                            &gd,
-                            start,
-                            (steps, tol, &mut *newton_steps),
-                        );
-                        if newton.is_ok() {
-                            break;
-                        }
-                    }
+            Mode::Discrete => self.solve_discrete(&bal, x, reference, dt, newton_steps),
+        }
+    }
+
+    /// [`Mode::Discrete`]'s solve: the zero-order hold of the balanced
+    /// A, B over dt, the DARE by Newton (else doubling), the discrete gain,
+    /// certified.
+    #[allow(clippy::type_complexity)]
+    fn solve_discrete(
+        &self,
+        bal: &Balanced<T, N, NS>,
+        x: &[T; NS],
+        reference: &Reference<N, NS, T>,
+        dt: T,
+        newton_steps: &mut u32,
+    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]), TrackerError> {
+        let p = &self.params;
+        let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
+        let bd = mul(&gamma, &bal.b);
+        let rd_inv = scale(&self.r_inv, T::ONE / dt);
+        let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
+        symmetrize(&mut gd);
+        let qd = scale(&bal.q, dt);
+        let rd = scale(&self.r, dt);
+        let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
+        let tol = if self.fresh {
+            T::TOL.dare_fresh
+        } else {
+            T::TOL.dare_warm
+        };
+        let steps = self.options.newton();
+        let mut newton = Err(SolveError::NoConvergence);
+        if steps > 0 {
+            // warm start from the last ticks' X (or the CARE solution at x0)
+            for start in self.starts(bal, dt).into_iter().flatten() {
+                newton = riccati::dare_newton::<T, NS, NR, N>(
+                    &ad,
+                    &bd,
+                    &qd,
+                    &rd,
+                    &gd,
+                    start,
+                    (steps, tol, &mut *newton_steps),
+                );
+                if newton.is_ok() {
+                    break;
                 }
-                let xb = match newton {
-                    Ok(xb) => xb,
-                    Err(_) => doubling()?,
-                };
-                // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
-                let btx = tmul(&bd, &xb);
-                let mut lhs = rd;
-                let btxb = mul(&btx, &bd);
-                for i in 0..N {
-                    for j in 0..N {
-                        lhs[i][j] += btxb[i][j];
-                    }
-                }
-                let kb = Lu::new(lhs)
-                    .ok_or(TrackerError::NotStabilizable)?
-                    .solve(&mul(&btx, &ad));
-                let mut closed = ad;
-                let bk = mul(&bd, &kb);
-                for (r, br) in closed.iter_mut().zip(&bk) {
-                    for (v, w) in r.iter_mut().zip(br) {
-                        *v -= *w;
-                    }
-                }
-                if !certify::schur_stable(&closed, &xb) {
-                    return Err(TrackerError::NotStabilizable);
-                }
-                let mut k = kb;
-                for row in k.iter_mut() {
-                    for (v, d) in row.iter_mut().zip(&bal.d) {
-                        *v /= *d;
-                    }
-                }
-                let mut u = A::gravity(p, &split::<T, N, NS>(x).0);
-                for i in 0..N {
-                    for j in 0..NS {
-                        u[i] -= k[i][j] * (x[j] - reference.x[j]);
-                    }
-                }
-                Ok((bal.to_original(&xb), k, u))
             }
         }
+        let xb = match newton {
+            Ok(xb) => xb,
+            Err(_) => doubling()?,
+        };
+        // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
+        let btx = tmul(&bd, &xb);
+        let mut lhs = rd;
+        let btxb = mul(&btx, &bd);
+        for i in 0..N {
+            for j in 0..N {
+                lhs[i][j] += btxb[i][j];
+            }
+        }
+        let kb = Lu::new(lhs)
+            .ok_or(TrackerError::NotStabilizable)?
+            .solve(&mul(&btx, &ad));
+        let mut closed = ad;
+        let bk = mul(&bd, &kb);
+        for (r, br) in closed.iter_mut().zip(&bk) {
+            for (v, w) in r.iter_mut().zip(br) {
+                *v -= *w;
+            }
+        }
+        if !certify::schur_stable(&closed, &xb) {
+            return Err(TrackerError::NotStabilizable);
+        }
+        let mut k = kb;
+        for row in k.iter_mut() {
+            for (v, d) in row.iter_mut().zip(&bal.d) {
+                *v /= *d;
+            }
+        }
+        let mut u = A::gravity(p, &split::<T, N, NS>(x).0);
+        for i in 0..N {
+            for j in 0..NS {
+                u[i] -= k[i][j] * (x[j] - reference.x[j]);
+            }
+        }
+        Ok((bal.to_original(&xb), k, u))
     }
 
     /// Changes the model's parameters (a payload picked up or put down, a

@@ -692,7 +692,7 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
         let native = run_bench_crate(&dir, true)?;
         let _ = writeln!(
             md,
-            "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. Pinocchio and nalgebra are as above but rebuilt for this CPU.\n"
+            "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. nalgebra is as above but rebuilt for this CPU; Pinocchio is compared at the baseline flags only (its harness is compiled once, at `-O3`).\n"
         );
         timing_table(&mut md, &mut misses, &native, &prepare, &casadi, "native: ");
     }

@@ -923,6 +923,36 @@ fn judge(
 }
 
 impl Comparison {
+    /// How many entries got each verdict: exact, rounding, mismatch.
+    pub fn counts(&self) -> [usize; 3] {
+        let count = |v: Verdict| self.rows.iter().filter(|r| r.verdict == v).count();
+        [
+            count(Verdict::Exact),
+            count(Verdict::Rounding),
+            count(Verdict::Mismatch),
+        ]
+    }
+
+    /// The summary other tools read (`target/compare/NAME.json`): the model,
+    /// the hand file and the counts of [`Comparison::counts`].
+    pub fn summary_json(&self) -> String {
+        let [exact, rounding, mismatch] = self.counts();
+        let quoted = riccati_core::export::string;
+        format!(
+            "{{\"model\": {}, \"hand_file\": {}, \"entries\": {}, \"exact\": {exact}, \"rounding\": {rounding}, \"mismatch\": {mismatch}}}\n",
+            quoted(&self.model),
+            quoted(&self.hand_file),
+            self.rows.len()
+        )
+    }
+
+    /// Writes `target/compare/NAME.md` and `NAME.json`.
+    fn write_reports(&self, name: &str) -> Result<(), TaskError> {
+        let out = crate::workspace_root().join("target/compare");
+        crate::write_atomic(&out.join(format!("{name}.md")), &self.render())?;
+        crate::write_atomic(&out.join(format!("{name}.json")), &self.summary_json())
+    }
+
     /// The report: a markdown table, then every mismatch in detail.
     pub fn render(&self) -> String {
         let mut s = String::new();
@@ -1016,7 +1046,8 @@ impl Comparison {
 }
 
 /// Loads model `name` from arm-models and compares it with `hand` (default
-/// `arm-models/hand/<name>.hand`), writing `target/compare/<name>.md`.
+/// `arm-models/hand/<name>.hand`), writing `target/compare/<name>.md` and
+/// its summary `<name>.json`.
 pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, TaskError> {
     let root = crate::workspace_root();
     let mut found = None;
@@ -1047,14 +1078,14 @@ pub fn compare_model(name: &str, hand: Option<&Path>) -> Result<Comparison, Task
         .display()
         .to_string();
     let cmp = compare(model, &model_label, &hand_text, &label)?;
-    let out = root.join("target/compare");
-    crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
+    cmp.write_reports(name)?;
     Ok(cmp)
 }
 
 /// Compares the arm of a model file anywhere (`compare --model FILE --hand
 /// FILE`): the file's one arm, or of several the one the hand file's
-/// `model:` line names. The report goes to target/compare/NAME.md.
+/// `model:` line names. The report goes to target/compare/NAME.md (and
+/// NAME.json).
 pub fn compare_file(model_file: &Path, hand_file: &Path) -> Result<Comparison, TaskError> {
     let label = model_file.display().to_string();
     let text = crate::read_text(model_file, &label)?;
@@ -1074,7 +1105,6 @@ pub fn compare_file(model_file: &Path, hand_file: &Path) -> Result<Comparison, T
     let model = models.swap_remove(k);
     let name = model.name.clone();
     let cmp = compare(model, &label, &hand_text, &hand_label)?;
-    let out = crate::workspace_root().join("target/compare");
-    crate::write_atomic(&out.join(format!("{name}.md")), &cmp.render())?;
+    cmp.write_reports(&name)?;
     Ok(cmp)
 }

@@ -824,7 +824,7 @@ pub(crate) fn check_exports(
             "running test_verify.py",
             "the CasADi script's self-test failed".to_string(),
         )?;
-        run_checked(
+        let checked = run_checked(
             std::process::Command::new(&python)
                 .arg(script_dir.join("verify.py"))
                 .arg("--report")
@@ -836,7 +836,17 @@ pub(crate) fn check_exports(
                 "CasADi verification failed; see {}",
                 out.join("report.md").display()
             ),
+        );
+        // the outcome for other tools (the reproduction's report) to read
+        let verdict = if checked.is_ok() { "agree" } else { "fail" };
+        write_atomic(
+            &out.join("summary.json"),
+            &format!(
+                "{{\"casadi\": \"{verdict}\", \"models\": {}, \"report\": \"report.md\"}}\n",
+                files.len()
+            ),
         )?;
+        checked?;
     }
     let pin_dir = root.join("tests/pinocchio");
     run_checked(
@@ -892,13 +902,11 @@ pub fn reproduce() -> Result<(), TaskError> {
     generate_workspace(true)?;
     println!("generated code is fresh");
     let cmp = compare::compare_model("cylindrical", None)?;
-    let summary = cmp.render();
-    if let Some(line) = summary.lines().find(|l| l.contains(" entries: ")) {
-        println!(
-            "hand-derived comparison (target/compare/cylindrical.md): {}",
-            line.split(". Errors").next().unwrap_or(line)
-        );
-    }
+    let [exact, rounding, mismatch] = cmp.counts();
+    println!(
+        "hand-derived comparison (target/compare/cylindrical.md): {} entries: {exact} exact, {rounding} rounding, {mismatch} MISMATCH",
+        cmp.rows.len()
+    );
     verify(None, None)?;
     let out = root.join("target/reproduce");
     cargo_run("reproduce", &["--out".into(), out.display().to_string()])

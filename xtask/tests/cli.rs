@@ -208,126 +208,128 @@ fn usage_errors_are_reported() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent.rs"));
 }
 
+/// Bad URDFs of tests/urdf: the file, the line the error points at and its message.
+const BAD_URDFS: &[(&str, usize, &str)] = &[
+    ("branching.urdf", 4, "the chain branches at link `base`"),
+    ("floating.urdf", 11, "joint `j2` is floating"),
+    ("planar.urdf", 11, "joint `j2` is planar"),
+    (
+        "mimic.urdf",
+        11,
+        "joint `j2` on the chain mimics joint `j1` (<mimic>)",
+    ),
+    (
+        "trailing.urdf",
+        15,
+        "`<robot>` after the root element ends: a URDF is one `<robot>` element",
+    ),
+    ("trailing_text.urdf", 14, "text after the root element ends"),
+    (
+        "second_decl.urdf",
+        3,
+        "an XML declaration after the start of the file",
+    ),
+    (
+        "massless_body.urdf",
+        6,
+        "the body moved by joint `j2` (link `l2`) has no mass",
+    ),
+    ("malformed.urdf", 10, "the elements are not properly nested"),
+    (
+        "cycle.urdf",
+        11,
+        "the joints form a cycle through joint `ab`",
+    ),
+    (
+        "self_parent.urdf",
+        8,
+        "its parent and child are the same link `l1`",
+    ),
+    (
+        "two_parents.urdf",
+        9,
+        "link `l1` is the child of two joints, `j1` (line 7) and `j3`",
+    ),
+    (
+        "duplicate_joint.urdf",
+        8,
+        "joint `j1` is declared twice (also on line 7)",
+    ),
+    (
+        "injection.urdf",
+        8,
+        "joint name \"j2\\npub fn evil() {}\": names may hold only",
+    ),
+    (
+        "bidi.urdf",
+        6,
+        "link name \"l2\\u{202e}\": names may hold only",
+    ),
+    (
+        "nan_origin.urdf",
+        8,
+        "joint `j2`: its <origin> or <axis> has a number that is not finite",
+    ),
+    (
+        "huge_mass.urdf",
+        5,
+        "link `l1`: its <inertial> has a number that is not finite",
+    ),
+    // located at the attribute, though written in single quotes with
+    // space around `=`
+    (
+        "single_quotes.urdf",
+        11,
+        "joint `j2` refers to the unknown link \"nowhere\"",
+    ),
+    (
+        "rpy_and_quat.urdf",
+        11,
+        "<origin> has both `rpy` and `quat_xyzw`",
+    ),
+    (
+        "quat_zero.urdf",
+        11,
+        "`quat_xyzw=\"0 0 0 0\"` is not a rotation",
+    ),
+    (
+        "quat_nan.urdf",
+        11,
+        "`quat_xyzw=\"NaN 0 0 1\"` is not a rotation",
+    ),
+    (
+        "nul_reference.urdf",
+        12,
+        "`&#0;` is not a character XML allows",
+    ),
+    (
+        "open_comment.urdf",
+        12,
+        "this comment is never closed by `-->`",
+    ),
+    ("open_cdata.urdf", 12, "this CDATA section is never closed"),
+    // M singular at the second joint: located at that joint (from the
+    // typed joint of the generator's error, no longer from its text)
+    (
+        "singular_joint.urdf",
+        8,
+        "(it shows at joint `j2`: its body may have no mass or inertia that the joint moves)",
+    ),
+    // its default R underflowed to 0 and the import failed as an
+    // internal error pointing into the arm file it never wrote
+    (
+        "huge_inertia.urdf",
+        4,
+        "joint `j1`: the inertia it moves (Mᵢᵢ(0) = 1e160)",
+    ),
+];
+
 /// `cargo xtask import-urdf` on bad URDFs: exit 2, `file:line:col: message`
 /// pointing at the offending element, and no output file.
 #[test]
 fn import_urdf_rejects_bad_files_and_writes_nothing() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf");
-    let cases = [
-        ("branching.urdf", 4, "the chain branches at link `base`"),
-        ("floating.urdf", 11, "joint `j2` is floating"),
-        ("planar.urdf", 11, "joint `j2` is planar"),
-        (
-            "mimic.urdf",
-            11,
-            "joint `j2` on the chain mimics joint `j1` (<mimic>)",
-        ),
-        (
-            "trailing.urdf",
-            15,
-            "`<robot>` after the root element ends: a URDF is one `<robot>` element",
-        ),
-        ("trailing_text.urdf", 14, "text after the root element ends"),
-        (
-            "second_decl.urdf",
-            3,
-            "an XML declaration after the start of the file",
-        ),
-        (
-            "massless_body.urdf",
-            6,
-            "the body moved by joint `j2` (link `l2`) has no mass",
-        ),
-        ("malformed.urdf", 10, "the elements are not properly nested"),
-        (
-            "cycle.urdf",
-            11,
-            "the joints form a cycle through joint `ab`",
-        ),
-        (
-            "self_parent.urdf",
-            8,
-            "its parent and child are the same link `l1`",
-        ),
-        (
-            "two_parents.urdf",
-            9,
-            "link `l1` is the child of two joints, `j1` (line 7) and `j3`",
-        ),
-        (
-            "duplicate_joint.urdf",
-            8,
-            "joint `j1` is declared twice (also on line 7)",
-        ),
-        (
-            "injection.urdf",
-            8,
-            "joint name \"j2\\npub fn evil() {}\": names may hold only",
-        ),
-        (
-            "bidi.urdf",
-            6,
-            "link name \"l2\\u{202e}\": names may hold only",
-        ),
-        (
-            "nan_origin.urdf",
-            8,
-            "joint `j2`: its <origin> or <axis> has a number that is not finite",
-        ),
-        (
-            "huge_mass.urdf",
-            5,
-            "link `l1`: its <inertial> has a number that is not finite",
-        ),
-        // located at the attribute, though written in single quotes with
-        // space around `=`
-        (
-            "single_quotes.urdf",
-            11,
-            "joint `j2` refers to the unknown link \"nowhere\"",
-        ),
-        (
-            "rpy_and_quat.urdf",
-            11,
-            "<origin> has both `rpy` and `quat_xyzw`",
-        ),
-        (
-            "quat_zero.urdf",
-            11,
-            "`quat_xyzw=\"0 0 0 0\"` is not a rotation",
-        ),
-        (
-            "quat_nan.urdf",
-            11,
-            "`quat_xyzw=\"NaN 0 0 1\"` is not a rotation",
-        ),
-        (
-            "nul_reference.urdf",
-            12,
-            "`&#0;` is not a character XML allows",
-        ),
-        (
-            "open_comment.urdf",
-            12,
-            "this comment is never closed by `-->`",
-        ),
-        ("open_cdata.urdf", 12, "this CDATA section is never closed"),
-        // M singular at the second joint: located at that joint (from the
-        // typed joint of the generator's error, no longer from its text)
-        (
-            "singular_joint.urdf",
-            8,
-            "(it shows at joint `j2`: its body may have no mass or inertia that the joint moves)",
-        ),
-        // its default R underflowed to 0 and the import failed as an
-        // internal error pointing into the arm file it never wrote
-        (
-            "huge_inertia.urdf",
-            4,
-            "joint `j1`: the inertia it moves (Mᵢᵢ(0) = 1e160)",
-        ),
-    ];
-    for (file, line, msg) in cases {
+    for &(file, line, msg) in BAD_URDFS {
         let out_dir = scratch(file);
         let out = out_dir.join("arm.rs");
         let path = dir.join(file);
@@ -348,7 +350,11 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
         assert!(stderr.contains(msg), "{file}: expected `{msg}` in {stderr}");
         assert!(!out.exists(), "{file}: wrote {}", out.display());
     }
-    // Generated at run time: 100 000 nested elements, and UTF-16 text.
+}
+
+/// URDFs made at run time: 100 000 nested elements, and UTF-16 text.
+#[test]
+fn import_urdf_refuses_deep_and_utf16_files() {
     let gen_dir = scratch("generated-urdf");
     std::fs::create_dir_all(&gen_dir).unwrap();
     let deep = gen_dir.join("deep.urdf");
@@ -392,6 +398,13 @@ fn import_urdf_rejects_bad_files_and_writes_nothing() {
         assert!(stderr.contains(msg), "{stderr}");
         assert!(!out.exists());
     }
+}
+
+/// A link without `<inertial>` is zero mass when its body has mass; a
+/// `--tip` that is not a link is refused.
+#[test]
+fn import_urdf_takes_tool_frames_and_refuses_a_wrong_tip() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/urdf");
     // A link without <inertial> (an empty tool or flange frame) is zero mass,
     // not an error, when the body it belongs to has mass.
     let out = scratch("tool-frame").join("arm.rs");

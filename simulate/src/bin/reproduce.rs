@@ -72,6 +72,79 @@ fn main() {
 }
 
 fn real_main() -> Result<(), String> {
+    let (out, settings) = parse_args()?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let font = register_font()?;
+    let plant = Plant::by_name("cylindrical").ok_or("no generated cylindrical arm")?;
+    let mut runs = continuous_runs(plant, &settings)?;
+    let sampled = sampled_runs(plant, &settings)?;
+    let n_continuous = runs.len();
+    // figures: the continuous runs and the 1 kHz tracker with and without feedforward
+    let mut fig_runs = runs.clone();
+    fig_runs.push(sampled[0].3.clone());
+    fig_runs.push(sampled[1].3.clone());
+    runs.extend(sampled.iter().map(|s| s.3.clone()));
+    let metrics: Vec<Metrics> = runs.iter().map(|r| r.metrics(WINDOW)).collect();
+    let joints: Vec<String> = ["q1", "q2", "q3"].iter().map(|s| s.to_string()).collect();
+    let mut figs = figures(&fig_runs, &out, settings.t_end, &joints)?;
+    // ‖S‖ over the first 0.2 s, sampled densely (same styles as above)
+    let early = |name: &str, dt_out: f64| -> Result<Trajectory, String> {
+        let s = Settings {
+            t_end: 0.2,
+            dt_out,
+            ..settings.clone()
+        };
+        run(plant, name, &s)
+    };
+    let early_runs = [
+        (early("paper", 1e-3)?, 1),
+        (early("paper-identity", 1e-6)?, 2),
+        (early("flow", 1e-3)?, 3),
+    ];
+    let mut s_norm_runs: Vec<(&Trajectory, usize)> =
+        early_runs.iter().map(|(r, k)| (r, *k)).collect();
+    s_norm_runs.push((&sampled[0].3, n_continuous + 1));
+    figs.push(s_norm_figure(&s_norm_runs, &out, 0.2)?);
+    let escapes = escape_times(plant, &settings)?;
+    std::fs::write(out.join("metrics.json"), metrics_json(&metrics, WINDOW))
+        .map_err(|e| e.to_string())?;
+
+    // Evidence for the verdict, all computed here.
+    let by = |n: &str| runs.iter().position(|r| r.controller == n).expect("run");
+    let (paper, paper_i, flow, sdre, pid) = (
+        by("paper"),
+        by("paper (S0 = I)"),
+        by("flow"),
+        by("sdre"),
+        by("pid"),
+    );
+    let mut s = header(&settings, &font, &metrics);
+    let evidence = Evidence {
+        runs: &runs,
+        metrics: &metrics,
+        escapes: &escapes,
+        eigenvalue_range: closed_loop_range(plant)?,
+    };
+    s += &paper_verdict(&evidence, paper, paper_i);
+    s += &flow_verdict(plant, &evidence, flow, sdre, pid);
+    s += &tracker_verdict(&sampled);
+    s.push_str(&simulate::robust::report_section()?);
+    s.push('\n');
+    let root = out
+        .parent()
+        .and_then(|p| p.parent())
+        .map(PathBuf::from)
+        .unwrap_or_default();
+    s += &checks_section(&root);
+    s += &figures_section(&figs);
+    std::fs::write(out.join("report.md"), &s).map_err(|e| e.to_string())?;
+    println!("{}", metrics_table(&metrics, WINDOW));
+    println!("report: {}", out.join("report.md").display());
+    Ok(())
+}
+
+/// `--out DIR` and `--rtol R`.
+fn parse_args() -> Result<(PathBuf, Settings), String> {
     let mut out = PathBuf::from("target/reproduce");
     let mut settings = Settings::default();
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -93,13 +166,16 @@ fn real_main() -> Result<(), String> {
             other => return Err(format!("unknown argument {other}")),
         }
     }
-    std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let font = register_font()?;
-    let plant = Plant::by_name("cylindrical").ok_or("no generated cylindrical arm")?;
-    let names = ["paper", "paper-identity", "flow", "sdre", "pid"];
+    Ok((out, settings))
+}
+
+/// The continuous-time runs: the paper's scheme (from the algebraic
+/// solution and from I), `flow`, `sdre`, `pid`.
+fn continuous_runs(plant: Plant, settings: &Settings) -> Result<Vec<Trajectory>, String> {
     let mut runs: Vec<Trajectory> = Vec::new();
+    let names = ["paper", "paper-identity", "flow", "sdre", "pid"];
     for name in names {
-        let tr = run(plant, name, &settings)?;
+        let tr = run(plant, name, settings)?;
         eprintln!(
             "{:>16}: {} samples, {} solver steps, {:.2} s{}",
             tr.controller,
@@ -114,7 +190,15 @@ fn real_main() -> Result<(), String> {
         );
         runs.push(tr);
     }
-    // The fixed-rate tracker (riccati-runtime), sampled with zero-order hold.
+    Ok(runs)
+}
+
+/// A run of the fixed-rate tracker: its mode, feedforward, rate and trajectory.
+type Sampled = (&'static str, bool, f64, Trajectory);
+
+/// The fixed-rate tracker (riccati-runtime) sampled with zero-order hold,
+/// in every mode at 1 kHz and 100 Hz.
+fn sampled_runs(plant: Plant, settings: &Settings) -> Result<Vec<Sampled>, String> {
     let sampled_cases: [(&str, bool, f64); 7] = [
         ("discrete", true, 1000.0),
         ("discrete", false, 1000.0),
@@ -160,34 +244,11 @@ fn real_main() -> Result<(), String> {
         );
         sampled.push((mode, ff, rate, tr));
     }
-    let n_continuous = runs.len();
-    // figures: the continuous runs and the 1 kHz tracker with and without feedforward
-    let mut fig_runs = runs.clone();
-    fig_runs.push(sampled[0].3.clone());
-    fig_runs.push(sampled[1].3.clone());
-    runs.extend(sampled.iter().map(|s| s.3.clone()));
-    let metrics: Vec<Metrics> = runs.iter().map(|r| r.metrics(WINDOW)).collect();
-    let joints: Vec<String> = ["q1", "q2", "q3"].iter().map(|s| s.to_string()).collect();
-    let mut figs = figures(&fig_runs, &out, settings.t_end, &joints)?;
-    // ‖S‖ over the first 0.2 s, sampled densely (same styles as above)
-    let early = |name: &str, dt_out: f64| -> Result<Trajectory, String> {
-        let s = Settings {
-            t_end: 0.2,
-            dt_out,
-            ..settings.clone()
-        };
-        run(plant, name, &s)
-    };
-    let early_runs = [
-        (early("paper", 1e-3)?, 1),
-        (early("paper-identity", 1e-6)?, 2),
-        (early("flow", 1e-3)?, 3),
-    ];
-    let mut s_norm_runs: Vec<(&Trajectory, usize)> =
-        early_runs.iter().map(|(r, k)| (r, *k)).collect();
-    s_norm_runs.push((&sampled[0].3, n_continuous + 1));
-    figs.push(s_norm_figure(&s_norm_runs, &out, 0.2)?);
-    // the escape time of the paper's scheme over integration tolerances
+    Ok(sampled)
+}
+
+/// The escape time of the paper's scheme over integration tolerances.
+fn escape_times(plant: Plant, settings: &Settings) -> Result<Vec<(f64, Option<f64>)>, String> {
     let mut escapes = Vec::new();
     for rtol in [1e-7, 1e-9, 1e-11] {
         let s = Settings {
@@ -198,18 +259,12 @@ fn real_main() -> Result<(), String> {
         let tr = run(plant, "paper", &s)?;
         escapes.push((rtol, tr.divergence.map(|d| d.0)));
     }
-    std::fs::write(out.join("metrics.json"), metrics_json(&metrics, WINDOW))
-        .map_err(|e| e.to_string())?;
+    Ok(escapes)
+}
 
-    // Evidence for the verdict, all computed here.
-    let by = |n: &str| runs.iter().position(|r| r.controller == n).expect("run");
-    let (paper, paper_i, flow, sdre, pid) = (
-        by("paper"),
-        by("paper (S0 = I)"),
-        by("flow"),
-        by("sdre"),
-        by("pid"),
-    );
+/// min and max Re λ(A_cl) of the LQR closed loop A − BR⁻¹BᵀP at x0, P
+/// the stabilizing algebraic solution there.
+fn closed_loop_range(plant: Plant) -> Result<(f64, f64), String> {
     let p0 = care_at(&plant, &PAPER_X0, None).map_err(|e| e.to_string())?;
     let (a, b) = plant.state_matrices(&PAPER_X0);
     let (_, r) = (plant.arm.weights_default)();
@@ -220,6 +275,20 @@ fn real_main() -> Result<(), String> {
     let eig = acl.complex_eigenvalues();
     let slowest = eig.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max);
     let fastest = eig.iter().map(|l| l.re).fold(f64::INFINITY, f64::min);
+    Ok((fastest, slowest))
+}
+
+/// What the verdicts are computed from.
+struct Evidence<'a> {
+    runs: &'a [Trajectory],
+    metrics: &'a [Metrics],
+    escapes: &'a [(f64, Option<f64>)],
+    /// min and max Re λ(A_cl) at x0
+    eigenvalue_range: (f64, f64),
+}
+
+/// The report's title, setup and metrics table.
+fn header(settings: &Settings, font: &std::path::Path, metrics: &[Metrics]) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Reproduction of Section 5: the cylindrical arm under the paper's optimal controller and PID\n");
     let _ = writeln!(
@@ -243,9 +312,17 @@ fn real_main() -> Result<(), String> {
     let _ = writeln!(s, "- `tracker MODE @ RATE Hz`: the fixed-rate tracker of `riccati-runtime` called once per tick with zero-order hold (the plant integrated between ticks by Tsit5(4), rtol = 1e-9), u = G + M q̈_d + C q̇_d − K(x − x_d) (`no ff`: without the feedforward terms, i.e. eq. 33); `discrete`: K the discrete LQR gain of the zero-order-hold discretization of A(x), B(x) over the tick, with weights Q·dt, R·dt; `flow`: S advanced by one linearly implicit Euler step of the flow per tick; `sdre`: the algebraic equation solved per tick.");
     let _ = writeln!(s, "- `pid`: Kp = 50, Kd = 5, Ki = 0.1 on every joint, e = q_d − q, ė = q̇_d − q̇, no gravity compensation (the paper states only the gains).\n");
     let _ = writeln!(s, "## Metrics\n");
-    s.push_str(&metrics_table(&metrics, WINDOW));
+    s.push_str(&metrics_table(metrics, WINDOW));
     let _ = writeln!(s, "\n(also in `metrics.json`)\n");
 
+    s
+}
+
+/// The verdict on the scheme as printed.
+fn paper_verdict(e: &Evidence, paper: usize, paper_i: usize) -> String {
+    let (runs, escapes) = (e.runs, e.escapes);
+    let (fastest, slowest) = e.eigenvalue_range;
+    let mut s = String::new();
     // Verdict.
     let _ = writeln!(s, "## Verdict on the paper's claims\n");
     let pt = runs[paper].divergence.as_ref();
@@ -305,6 +382,13 @@ fn real_main() -> Result<(), String> {
             );
         }
     }
+    s
+}
+
+/// The verdicts on tracking against PID and on asymptotic stability.
+fn flow_verdict(plant: Plant, e: &Evidence, flow: usize, sdre: usize, pid: usize) -> String {
+    let (runs, metrics) = (e.runs, e.metrics);
+    let mut s = String::new();
     let mf = &metrics[flow];
     let ms = &metrics[sdre];
     let mp = &metrics[pid];
@@ -389,6 +473,12 @@ fn real_main() -> Result<(), String> {
                 .join(", ")
         );
     }
+    s
+}
+
+/// The verdict on the fixed-rate tracker with feedforward.
+fn tracker_verdict(sampled: &[Sampled]) -> String {
+    let mut s = String::new();
     {
         let find = |mode: &str, ff: bool, rate: f64| {
             sampled
@@ -432,29 +522,39 @@ fn real_main() -> Result<(), String> {
             at100.join("; ")
         );
     }
-    s.push_str(&simulate::robust::report_section()?);
-    s.push('\n');
-    let root = out
-        .parent()
-        .and_then(|p| p.parent())
-        .map(PathBuf::from)
-        .unwrap_or_default();
-    let compare = std::fs::read_to_string(root.join("target/compare/cylindrical.md")).ok();
-    let verify = std::fs::read_to_string(root.join("target/verify/report.md")).ok();
+    s
+}
+
+/// The checks run before the simulation, from the summaries `cargo xtask
+/// compare` and `cargo xtask verify` write beside their reports.
+fn checks_section(root: &std::path::Path) -> String {
+    let mut s = String::new();
+    let summary = |file: &str| -> Option<serde_json::Value> {
+        serde_json::from_str(&std::fs::read_to_string(root.join(file)).ok()?).ok()
+    };
     let _ = writeln!(s, "## Checks run before the simulation\n");
-    match compare
-        .as_deref()
-        .and_then(|c| c.lines().find(|l| l.contains(" entries: ")))
-    {
-        Some(line) => {
-            let _ = writeln!(s, "- Hand-derived equations (`cargo xtask compare cylindrical`, `target/compare/cylindrical.md`): {line}");
+    let count = |v: &serde_json::Value, k: &str| v.get(k).and_then(serde_json::Value::as_u64);
+    match summary("target/compare/cylindrical.json") {
+        Some(c) => {
+            let _ = writeln!(
+                s,
+                "- Hand-derived equations (`cargo xtask compare cylindrical`, `target/compare/cylindrical.md`): {} entries: {} exact, {} rounding, {} MISMATCH.",
+                count(&c, "entries").unwrap_or(0),
+                count(&c, "exact").unwrap_or(0),
+                count(&c, "rounding").unwrap_or(0),
+                count(&c, "mismatch").unwrap_or(0)
+            );
         }
         None => {
             let _ = writeln!(s, "- Hand-derived comparison: not run.");
         }
     }
-    match verify {
-        Some(v) if !v.contains("FAIL") => {
+    match summary("target/verify/summary.json")
+        .as_ref()
+        .and_then(|v| v.get("casadi"))
+        .and_then(serde_json::Value::as_str)
+    {
+        Some("agree") => {
             let _ = writeln!(s, "- CasADi verification (`target/verify/report.md`): every generated function agrees (relative error ≤ 1e-10).");
         }
         Some(_) => {
@@ -467,8 +567,14 @@ fn real_main() -> Result<(), String> {
             let _ = writeln!(s, "- CasADi verification: not run.");
         }
     }
+    s
+}
+
+/// The figures, each as PNG with a link to its SVG.
+fn figures_section(figs: &[(String, String)]) -> String {
+    let mut s = String::new();
     let _ = writeln!(s, "\n## Figures\n");
-    for (stem, caption) in &figs {
+    for (stem, caption) in figs {
         let _ = writeln!(
             s,
             "### {caption}\n\n![{caption}]({stem}.png)\n\n([SVG]({stem}.svg))\n"
@@ -479,10 +585,7 @@ fn real_main() -> Result<(), String> {
         "Runs that diverged are drawn until their divergence time; the axes are scaled to the runs that did \
          not diverge, and curves leaving that range are clipped at its edge.\n"
     );
-    std::fs::write(out.join("report.md"), &s).map_err(|e| e.to_string())?;
-    println!("{}", metrics_table(&metrics, WINDOW));
-    println!("report: {}", out.join("report.md").display());
-    Ok(())
+    s
 }
 
 fn fmt_e(v: &[f64]) -> String {

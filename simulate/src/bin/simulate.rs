@@ -118,107 +118,35 @@ fn main() {
     }
 }
 
+/// The command line as given.
+#[derive(Default)]
+struct Args {
+    model: Option<String>,
+    controller: Option<String>,
+    s0: Option<InitialS>,
+    x0: Option<Vec<f64>>,
+    reference: Option<String>,
+    out: Option<PathBuf>,
+    settings: Settings,
+    tracker: Option<TrackerSettings>,
+    rate: Option<f64>,
+}
+
 fn real_main() -> Result<(), String> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let (mut model, mut controller, mut s0, mut x0, mut reference, mut out) =
-        (None, None, None, None, None, None);
-    let mut settings = Settings::default();
-    let (mut tracker, mut rate): (Option<TrackerSettings>, Option<f64>) = (None, None);
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
-        match a.as_str() {
-            "--model" => model = Some(val()?),
-            "--controller" => controller = Some(val()?),
-            "--t-end" => settings.t_end = val()?.parse().map_err(|_| "--t-end needs a number")?,
-            "--rtol" => settings.rtol = val()?.parse().map_err(|_| "--rtol needs a number")?,
-            "--s0" => {
-                s0 = Some(match val()?.as_str() {
-                    "care" => InitialS::Care,
-                    "identity" => InitialS::Identity,
-                    other => {
-                        let v: Result<Vec<f64>, _> =
-                            other.split(',').map(|x| x.trim().parse::<f64>()).collect();
-                        InitialS::Given(
-                            v.map_err(|_| "--s0 is care, identity or packed numbers a,b,..")?,
-                        )
-                    }
-                })
-            }
-            "--x0" => {
-                let v: Result<Vec<f64>, _> =
-                    val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
-                x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
-            }
-            "--ref" => reference = Some(val()?),
-            "--rate" => {
-                let r: f64 = val()?
-                    .parse()
-                    .map_err(|_| "--rate needs a number of ticks per second")?;
-                if !(r.is_finite() && r > 0.0) {
-                    return Err(format!(
-                        "--rate {r}: needs a positive number of ticks per second"
-                    ));
-                }
-                tracker.get_or_insert(TrackerSettings::default());
-                rate = Some(r);
-            }
-            "--mode" => {
-                let v = val()?;
-                let m = mode_by_name(&v)
-                    .ok_or_else(|| format!("--mode `{v}`: expected flow, sdre or discrete"))?;
-                tracker.get_or_insert(TrackerSettings::default()).mode = Some(m);
-            }
-            "--feedforward" => {
-                let f = match val()?.as_str() {
-                    "on" => true,
-                    "off" => false,
-                    other => return Err(format!("--feedforward `{other}`: expected on or off")),
-                };
-                tracker
-                    .get_or_insert(TrackerSettings::default())
-                    .feedforward = Some(f);
-            }
-            "--torque-limit" => {
-                let text = val()?;
-                let t = tracker.get_or_insert(TrackerSettings::default());
-                if text == "module" {
-                    t.module_limits = true;
-                } else {
-                    let v: Result<Vec<f64>, _> =
-                        text.split(',').map(|x| x.trim().parse::<f64>()).collect();
-                    t.torque_limit = Some(v.map_err(|_| {
-                        "--torque-limit needs comma-separated numbers, one per joint, or `module` (the arm's effort_limit)"
-                    })?);
-                }
-            }
-            "--out" => out = Some(PathBuf::from(val()?)),
-            other => return Err(format!("unknown argument `{other}`")),
-        }
-    }
-    if !(settings.t_end.is_finite() && settings.t_end > 0.0 && settings.t_end <= 1e6) {
-        return Err(format!(
-            "--t-end {}: needs a finite end time in (0, 1e6] s",
-            settings.t_end
-        ));
-    }
-    // the work of a fixed-rate run is its number of ticks: bound that, not
-    // only the end time (--rate 1e9 --t-end 10 is 1e10 ticks, half a day)
-    if let Some(r) = rate {
-        let ticks = r * settings.t_end;
-        if ticks.is_nan() || ticks > MAX_TICKS {
-            return Err(format!(
-                "--rate {r} × --t-end {} = {ticks:e} ticks; at most {MAX_TICKS:e} (lower the rate or the end time)",
-                settings.t_end
-            ));
-        }
-    }
-    if !(settings.rtol.is_finite() && settings.rtol >= 1e-14 && settings.rtol <= 0.1) {
-        return Err(format!(
-            "--rtol {}: needs a tolerance in [1e-14, 0.1]",
-            settings.rtol
-        ));
-    }
+    let a = parse(&args)?;
+    check_bounds(&a.settings, a.rate)?;
+    let Args {
+        model,
+        controller,
+        s0,
+        x0,
+        reference,
+        out,
+        settings,
+        tracker,
+        rate,
+    } = a;
     let model = model.ok_or("--model NAME is required")?;
     let controller = match (controller, &tracker) {
         (Some(c), Some(_)) if c != "tracker" => {
@@ -262,21 +190,7 @@ fn real_main() -> Result<(), String> {
             return Err("--s0: every entry must be a finite number".into());
         }
     }
-    let x0 = match x0 {
-        Some(v)
-            if v.iter()
-                .any(|x| !x.is_finite() || x.abs() > simulate::X_BOUND) =>
-        {
-            return Err(format!(
-                "--x0: every entry must be a finite number of magnitude at most {:e}",
-                simulate::X_BOUND
-            ))
-        }
-        Some(v) if v.len() == ns => v,
-        Some(v) => return Err(format!("--x0 needs {ns} numbers, found {}", v.len())),
-        None if model == "cylindrical" => PAPER_X0.to_vec(),
-        None => vec![0.0; ns],
-    };
+    let x0 = initial_state(x0, &model, ns)?;
     let tr = if controller == "tracker" {
         let ts = tracker.unwrap_or_default();
         let mut c = tracker_by_name(&model, &x0, &ts)?;
@@ -306,13 +220,161 @@ fn real_main() -> Result<(), String> {
             |_| {},
         )
     };
+    write_outputs(&tr, &settings, out, &model, &controller, n)
+}
+
+/// The arguments, each checked on its own.
+fn parse(args: &[String]) -> Result<Args, String> {
+    let mut a = Args::default();
+    let Args {
+        model,
+        controller,
+        s0,
+        x0,
+        reference,
+        out,
+        settings,
+        tracker,
+        rate,
+    } = &mut a;
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
+        match a.as_str() {
+            "--model" => *model = Some(val()?),
+            "--controller" => *controller = Some(val()?),
+            "--t-end" => settings.t_end = val()?.parse().map_err(|_| "--t-end needs a number")?,
+            "--rtol" => settings.rtol = val()?.parse().map_err(|_| "--rtol needs a number")?,
+            "--s0" => {
+                *s0 = Some(match val()?.as_str() {
+                    "care" => InitialS::Care,
+                    "identity" => InitialS::Identity,
+                    other => {
+                        let v: Result<Vec<f64>, _> =
+                            other.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                        InitialS::Given(
+                            v.map_err(|_| "--s0 is care, identity or packed numbers a,b,..")?,
+                        )
+                    }
+                })
+            }
+            "--x0" => {
+                let v: Result<Vec<f64>, _> =
+                    val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                *x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
+            }
+            "--ref" => *reference = Some(val()?),
+            "--rate" => {
+                let r: f64 = val()?
+                    .parse()
+                    .map_err(|_| "--rate needs a number of ticks per second")?;
+                if !(r.is_finite() && r > 0.0) {
+                    return Err(format!(
+                        "--rate {r}: needs a positive number of ticks per second"
+                    ));
+                }
+                tracker.get_or_insert(TrackerSettings::default());
+                *rate = Some(r);
+            }
+            "--mode" => {
+                let v = val()?;
+                let m = mode_by_name(&v)
+                    .ok_or_else(|| format!("--mode `{v}`: expected flow, sdre or discrete"))?;
+                tracker.get_or_insert(TrackerSettings::default()).mode = Some(m);
+            }
+            "--feedforward" => {
+                let f = match val()?.as_str() {
+                    "on" => true,
+                    "off" => false,
+                    other => return Err(format!("--feedforward `{other}`: expected on or off")),
+                };
+                tracker
+                    .get_or_insert(TrackerSettings::default())
+                    .feedforward = Some(f);
+            }
+            "--torque-limit" => {
+                let text = val()?;
+                let t = tracker.get_or_insert(TrackerSettings::default());
+                if text == "module" {
+                    t.module_limits = true;
+                } else {
+                    let v: Result<Vec<f64>, _> =
+                        text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+                    t.torque_limit = Some(v.map_err(|_| {
+                        "--torque-limit needs comma-separated numbers, one per joint, or `module` (the arm's effort_limit)"
+                    })?);
+                }
+            }
+            "--out" => *out = Some(PathBuf::from(val()?)),
+            other => return Err(format!("unknown argument `{other}`")),
+        }
+    }
+    Ok(a)
+}
+
+/// The end time, the work of a fixed-rate run and the tolerance, bounded.
+fn check_bounds(settings: &Settings, rate: Option<f64>) -> Result<(), String> {
+    if !(settings.t_end.is_finite() && settings.t_end > 0.0 && settings.t_end <= 1e6) {
+        return Err(format!(
+            "--t-end {}: needs a finite end time in (0, 1e6] s",
+            settings.t_end
+        ));
+    }
+    // the work of a fixed-rate run is its number of ticks: bound that, not
+    // only the end time (--rate 1e9 --t-end 10 is 1e10 ticks, half a day)
+    if let Some(r) = rate {
+        let ticks = r * settings.t_end;
+        if ticks.is_nan() || ticks > MAX_TICKS {
+            return Err(format!(
+                "--rate {r} × --t-end {} = {ticks:e} ticks; at most {MAX_TICKS:e} (lower the rate or the end time)",
+                settings.t_end
+            ));
+        }
+    }
+    if !(settings.rtol.is_finite() && settings.rtol >= 1e-14 && settings.rtol <= 0.1) {
+        return Err(format!(
+            "--rtol {}: needs a tolerance in [1e-14, 0.1]",
+            settings.rtol
+        ));
+    }
+    Ok(())
+}
+
+/// `--x0` checked against the arm, or the default start.
+fn initial_state(x0: Option<Vec<f64>>, model: &str, ns: usize) -> Result<Vec<f64>, String> {
+    Ok(match x0 {
+        Some(v)
+            if v.iter()
+                .any(|x| !x.is_finite() || x.abs() > simulate::X_BOUND) =>
+        {
+            return Err(format!(
+                "--x0: every entry must be a finite number of magnitude at most {:e}",
+                simulate::X_BOUND
+            ))
+        }
+        Some(v) if v.len() == ns => v,
+        Some(v) => return Err(format!("--x0 needs {ns} numbers, found {}", v.len())),
+        None if model == "cylindrical" => PAPER_X0.to_vec(),
+        None => vec![0.0; ns],
+    })
+}
+
+/// The figures and metrics.json of the run, and its metrics on stdout.
+fn write_outputs(
+    tr: &simulate::Trajectory,
+    settings: &Settings,
+    out: Option<PathBuf>,
+    model: &str,
+    controller: &str,
+    n: usize,
+) -> Result<(), String> {
     let from = (settings.t_end / 4.0).min(5.0);
     let m = tr.metrics(from);
     let out = out.unwrap_or_else(|| PathBuf::from(format!("target/simulate/{model}-{controller}")));
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     register_font()?;
     let joints: Vec<String> = (1..=n).map(|i| format!("q{i}")).collect();
-    figures(std::slice::from_ref(&tr), &out, settings.t_end, &joints)?;
+    figures(std::slice::from_ref(tr), &out, settings.t_end, &joints)?;
     std::fs::write(
         out.join("metrics.json"),
         metrics_json(std::slice::from_ref(&m), from),

@@ -9,11 +9,12 @@
 //! converged ones than the previous-solution start's (or within 1e-10);
 //! on a noisy path (where the extrapolation is worse than the previous
 //! solution) every tick still succeeds and the gains stay within the
-//! stopping rule's error.
+//! stopping rule's error. The measured table is docs/generated-api.md's
+//! `warm-start-table`.
 
 use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, WarmStart};
 
-#[path = "../examples/common/mod.rs"]
+#[path = "../../riccati-runtime/examples/common/mod.rs"]
 mod common;
 
 riccati_runtime::arm!(Cylindrical = generated::cylindrical);
@@ -103,20 +104,30 @@ where
     out
 }
 
-fn check<A, const N: usize, const NS: usize, const NR: usize>(arm: A, name: &str)
+/// One table row: arm, mode, path, then per warm start the gain error and
+/// the Newton steps per tick.
+fn row(name: &str, mode: Mode, path: &str, r: &Run) -> String {
+    format!(
+        "| {name} | `{}` | {path} | {:.1e} | {:.2} | {:.1e} | {:.2} |\n",
+        mode.name(),
+        r.error[0],
+        r.steps[0],
+        r.error[1],
+        r.steps[1]
+    )
+}
+
+/// The rows of `arm`, after checking them.
+fn check<A, const N: usize, const NS: usize, const NR: usize>(arm: A, name: &str) -> String
 where
     A: Arm<N, NS, NR, Real = f64> + Copy,
     A::Params: Default,
 {
+    let mut rows = String::new();
     for mode in [Mode::Discrete, Mode::Sdre] {
         let smooth = run(arm, mode, 0.0, 300);
         let [previous, extrapolated] = smooth.error;
-        eprintln!(
-            "{name} {}: gain error previous {previous:.1e} ({:.2} steps/tick), extrapolated {extrapolated:.1e} ({:.2})",
-            mode.name(),
-            smooth.steps[0],
-            smooth.steps[1]
-        );
+        rows += &row(name, mode, "smooth", &smooth);
         assert!(
             extrapolated <= previous.max(1e-10),
             "{name} {}: extrapolated {extrapolated:e} vs previous {previous:e}",
@@ -131,37 +142,26 @@ where
         // 1e-4 of noise on every state component changes K by about 1e-4
         // from tick to tick; the extrapolation amplifies it (by up to 7),
         // so ticks take more steps, and the stopping rule (relative change
-        // below 1e-5 in `discrete`, 1e-7 in `sdre`) leaves up to about 6e-8
-        noisy_check(run(arm, mode, 1e-4, 150), name, mode);
+        // below 1e-5 in `discrete`, 1e-7 in `sdre`) leaves more behind
+        let noisy = run(arm, mode, 1e-4, 150);
+        rows += &row(name, mode, "noise 1e-4", &noisy);
+        assert!(
+            noisy.error[1] <= 1e-6,
+            "{name} {} with noise: {:e}",
+            mode.name(),
+            noisy.error[1]
+        );
     }
+    rows
 }
 
-fn noisy_check(noisy: Run, name: &str, mode: Mode) {
-    let [previous, extrapolated] = noisy.error;
-    eprintln!(
-        "{name} {} with noise: gain error previous {previous:.1e} ({:.2} steps/tick), extrapolated {extrapolated:.1e} ({:.2})",
-        mode.name(),
-        noisy.steps[0],
-        noisy.steps[1]
+#[test]
+fn the_extrapolated_start_saves_steps_without_losing_accuracy() {
+    let mut table = String::from(
+        "| arm | mode | path | previous: gain error | previous: Newton steps/tick | extrapolated: gain error | extrapolated: Newton steps/tick |\n|---|---|---|---|---|---|---|\n",
     );
-    assert!(
-        extrapolated <= 1e-6,
-        "{name} {} with noise: {extrapolated:e}",
-        mode.name()
-    );
-}
-
-#[test]
-fn cylindrical() {
-    check(Cylindrical, "cylindrical");
-}
-
-#[test]
-fn panda() {
-    check(Panda, "panda");
-}
-
-#[test]
-fn ur5() {
-    check(Ur5, "ur5");
+    table += &check(Cylindrical, "cylindrical");
+    table += &check(Panda, "panda");
+    table += &check(Ur5, "ur5");
+    tests::docs_block("generated-api.md", "warm-start-table", &table, true);
 }
