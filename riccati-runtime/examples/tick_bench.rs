@@ -1,8 +1,9 @@
 //! Cost per tick: `Tracker::step` of every arm of `generated` in every mode
 //! with the default options and both warm starts, each of 10 000 ticks timed
-//! on its own along a moving path (so warm starts see realistic changes),
-//! sleeping 2 ms every 50 ticks: median, p99 and max in µs, the Newton steps
-//! per tick, beside the tick's stated worst case (`Tracker::flop_bound`, in
+//! on its own along a moving path (so warm starts see realistic changes)
+//! back to back, then 2 000 more in an emulated 1 kHz loop (sleeping to the
+//! start of each period): median, p99 and max in µs, the Newton steps per
+//! tick, beside the tick's stated worst case (`Tracker::flop_bound`, in
 //! kflop), the number of degraded ticks, and the arm's generated
 //! `riccati_rhs` (best of 5 batches, ns). Run by `cargo xtask bench`, or
 //! `cargo run --release -p riccati-runtime --example tick_bench`. Built with
@@ -35,31 +36,63 @@ fn time_ns(mut f: impl FnMut(usize), calls: usize) -> f64 {
     best
 }
 
-/// Ticks timed one by one along the path.
+/// Ticks timed one by one along the path, back to back.
 #[cfg(not(feature = "flops"))]
 const TICKS: usize = 10_000;
 
-/// (median, p99, max) of each tick's time in µs over [`TICKS`] ticks after
-/// 500 warm-up ticks, the state moving along the path throughout.
+/// Ticks timed in the emulated 1 kHz loop.
 #[cfg(not(feature = "flops"))]
-fn tick_percentiles(mut f: impl FnMut(usize)) -> (f64, f64, f64) {
+const LOOP_TICKS: usize = 2_000;
+
+/// (median, p99, max) of sorted times.
+#[cfg(not(feature = "flops"))]
+fn percentiles(mut times: Vec<f64>) -> (f64, f64, f64) {
+    times.sort_by(f64::total_cmp);
+    let n = times.len();
+    (times[n / 2], times[n * 99 / 100], times[n - 1])
+}
+
+/// Each tick's time in µs: 500 warm-up ticks, then [`TICKS`] ticks back to
+/// back (resting 10 ms after each 100 ms of work, which keeps a run at
+/// real-time priority under the kernel's real-time throttling: 950 ms of
+/// every second, after which a busy loop is stopped for 50 ms), then
+/// [`LOOP_TICKS`] ticks as a 1 kHz control loop runs them, each at the start
+/// of its own 1 ms period after sleeping through the rest of the last one
+/// (so each starts with whatever the sleep left of the caches and the
+/// clock). The state moves along the path throughout. Returns the
+/// back-to-back times and the loop's.
+#[cfg(not(feature = "flops"))]
+fn tick_times(mut f: impl FnMut(usize)) -> (Vec<f64>, Vec<f64>) {
+    use std::time::Duration;
     for k in 0..500 {
         f(k);
     }
-    let mut times: Vec<f64> = (500..500 + TICKS)
+    let mut busy = Instant::now();
+    let hot = (500..500 + TICKS)
         .map(|k| {
-            if k % 50 == 0 {
-                // as a control loop sleeps between ticks (and under the
-                // kernel's real-time throttling when run at that priority)
-                std::thread::sleep(std::time::Duration::from_millis(2));
+            if busy.elapsed() > Duration::from_millis(100) {
+                std::thread::sleep(Duration::from_millis(10));
+                busy = Instant::now();
             }
             let start = Instant::now();
             f(k);
             start.elapsed().as_secs_f64() * 1e6
         })
         .collect();
-    times.sort_by(f64::total_cmp);
-    (times[TICKS / 2], times[TICKS * 99 / 100], times[TICKS - 1])
+    let period = Duration::from_millis(1);
+    let mut next = Instant::now() + period;
+    let looped = (500 + TICKS..500 + TICKS + LOOP_TICKS)
+        .map(|k| {
+            if let Some(rest) = next.checked_duration_since(Instant::now()) {
+                std::thread::sleep(rest);
+            }
+            next += period;
+            let start = Instant::now();
+            f(k);
+            start.elapsed().as_secs_f64() * 1e6
+        })
+        .collect();
+    (hot, looped)
 }
 
 fn bench<A, const N: usize, const NS: usize, const NR: usize>(
@@ -111,7 +144,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
             let mut degraded = 0usize;
             let mut newton = 0u64;
             let mut one_step = 0usize;
-            let (median, p99, max) = tick_percentiles(|k| {
+            let (hot, looped) = tick_times(|k| {
                 let step = t.step(&x_at(k), &r, 1e-3).expect("step");
                 if k >= 500 {
                     degraded += step.degraded.is_some() as usize;
@@ -120,16 +153,19 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
                 }
                 black_box(step);
             });
+            let (median, p99, max) = percentiles(hot);
+            let (loop_median, loop_p99, _) = percentiles(looped);
+            let timed = (TICKS + LOOP_TICKS) as f64;
             let (steps, single) = if mode == Mode::Flow {
                 ("–".to_string(), "–".to_string())
             } else {
                 (
-                    format!("{:.2}", newton as f64 / TICKS as f64),
-                    format!("{:.1}", 100.0 * one_step as f64 / TICKS as f64),
+                    format!("{:.2}", newton as f64 / timed),
+                    format!("{:.1}", 100.0 * one_step as f64 / timed),
                 )
             };
             println!(
-                "| {name} | {N} | {} | {start} | {median:.1} | {p99:.1} | {max:.1} | {bound:.0} | {degraded} | {steps} | {single} | {rhs:.0} |",
+                "| {name} | {N} | {} | {start} | {median:.1} | {p99:.1} | {max:.1} | {loop_median:.1} | {loop_p99:.1} | {bound:.0} | {degraded} | {steps} | {single} | {rhs:.0} |",
                 mode.name()
             );
         }
@@ -184,8 +220,8 @@ fn main() {
     }
     #[cfg(not(feature = "flops"))]
     {
-        println!("| arm | DOF | mode | warm start | median (µs) | p99 (µs) | max (µs) | bound (kflop) | degraded ticks | Newton steps/tick | one-step ticks (%) | riccati_rhs (ns) |");
-        println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+        println!("| arm | DOF | mode | warm start | median (µs) | p99 (µs) | max (µs) | 1 kHz loop: median (µs) | 1 kHz loop: p99 (µs) | bound (kflop) | degraded ticks | Newton steps/tick | one-step ticks (%) | riccati_rhs (ns) |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     }
     bench_all();
 }

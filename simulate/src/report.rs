@@ -226,8 +226,23 @@ pub fn figures(
     t_end: f64,
     joints: &[String],
 ) -> Result<Vec<(String, String)>, String> {
-    let n = joints.len();
     let mut out = Vec::new();
+    link_figures(runs, dir, t_end, joints, &mut out)?;
+    control_figures(runs, dir, t_end, joints, &mut out)?;
+    error_figures(runs, dir, t_end, joints, &mut out)?;
+    error_log_figure(runs, dir, t_end, joints.len(), &mut out)?;
+    Ok(out)
+}
+
+/// Figures 2–4: each link's trajectory against the reference.
+fn link_figures(
+    runs: &[Trajectory],
+    dir: &Path,
+    t_end: f64,
+    joints: &[String],
+    out: &mut Vec<(String, String)>,
+) -> Result<(), String> {
+    let n = joints.len();
     let reference = runs.iter().max_by_key(|r| r.t.len());
     for i in 0..n {
         let mut series = Vec::new();
@@ -263,6 +278,18 @@ pub fn figures(
         save(&chart, dir, &stem, t_end)?;
         out.push((stem, chart.title.clone()));
     }
+    Ok(())
+}
+
+/// Figures 5–7: each link's control function.
+fn control_figures(
+    runs: &[Trajectory],
+    dir: &Path,
+    t_end: f64,
+    joints: &[String],
+    out: &mut Vec<(String, String)>,
+) -> Result<(), String> {
+    let n = joints.len();
     for i in 0..n {
         let series = runs
             .iter()
@@ -288,6 +315,18 @@ pub fn figures(
         save(&chart, dir, &stem, t_end)?;
         out.push((stem, chart.title.clone()));
     }
+    Ok(())
+}
+
+/// Each link's tracking error.
+fn error_figures(
+    runs: &[Trajectory],
+    dir: &Path,
+    t_end: f64,
+    joints: &[String],
+    out: &mut Vec<(String, String)>,
+) -> Result<(), String> {
+    let n = joints.len();
     for i in 0..n {
         let series = runs
             .iter()
@@ -318,7 +357,17 @@ pub fn figures(
         save(&chart, dir, &stem, t_end)?;
         out.push((stem, chart.title.clone()));
     }
-    // The tracking error on a log scale: decay to zero and plateaus show.
+    Ok(())
+}
+
+/// The tracking error on a log scale: decay to zero and plateaus show.
+fn error_log_figure(
+    runs: &[Trajectory],
+    dir: &Path,
+    t_end: f64,
+    n: usize,
+    out: &mut Vec<(String, String)>,
+) -> Result<(), String> {
     let series: Vec<Series> = runs
         .iter()
         .enumerate()
@@ -344,7 +393,7 @@ pub fn figures(
     };
     save(&chart, dir, "error_log", t_end)?;
     out.push(("error_log".into(), chart.title.clone()));
-    Ok(out)
+    Ok(())
 }
 
 fn log_range(series: &[Series]) -> Option<(f64, f64)> {

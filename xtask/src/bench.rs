@@ -1076,12 +1076,15 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          Default options but the warm start, which is shown both ways: `previous` (each tick's \
          Newton iteration starts from the last solution, the tracker's only start before \
          `WarmStart::Extrapolated`) and `extrapolated` (the default, from the parabola through \
-         the last three solutions). Each of 10 000 ticks timed on its own, the state moving along \
-         a smooth path (dt = 1 ms), after 500 warm-up ticks: median, p99 and max in µs. Every 50 \
-         ticks the loop sleeps 2 ms, as a control loop sleeps between ticks, which also keeps a \
-         real-time run under the kernel's real-time throttling (950 ms of every second; a busy \
-         loop at real-time priority is stopped for 50 ms once a second, which would be the max). \
-         Run {how}; 1-minute load average before the run: {load}. `bound` is the tick's stated \
+         the last three solutions). The state moves along a smooth path (dt = 1 ms); after 500 \
+         warm-up ticks, 10 000 ticks are timed one by one back to back (median, p99, max in µs; \
+         resting 10 ms after each 100 ms of work, which keeps a run at real-time priority under \
+         the kernel's real-time throttling, 950 ms of every second, whose 50 ms stop would \
+         otherwise be the max), then 2 000 more as a 1 kHz control loop runs them, each at the \
+         start of its own 1 ms period after sleeping through the rest of the last (`1 kHz loop`: \
+         what the sleep leaves of the caches and the clock shows here; this is a virtual \
+         machine, and such numbers vary from run to run by tens of percent). Run {how}; \
+         1-minute load average before the run: {load}. `bound` is the tick's stated \
          worst case, `Tracker::flop_bound` (the tracker's own arithmetic from its capped \
          iteration bounds, in kflop; the generated functions add their operation counts), \
          `degraded` the ticks that fell back to the last good gain, `Newton steps/tick` and \

@@ -231,6 +231,53 @@ enum Task {
     },
 }
 
+/// `base` followed by `--flag value` for every option that was given.
+fn forward<const K: usize>(
+    mut base: Vec<String>,
+    options: [(&str, Option<String>); K],
+) -> Vec<String> {
+    for (flag, v) in options {
+        if let Some(v) = v {
+            base.extend([flag.to_string(), v]);
+        }
+    }
+    base
+}
+
+/// `cargo xtask generate`: the workspace's modules, or one arm file's
+/// (`--model FILE --out FILE`) in Rust or C.
+fn generate(
+    check: bool,
+    file: Option<(PathBuf, PathBuf)>,
+    (math, scalar, lang): (Option<Math>, Option<ScalarArg>, Option<Lang>),
+) -> Result<(), TaskError> {
+    let over = xtask::Overrides {
+        libm: math.map(|m| matches!(m, Math::Libm)),
+        scalar: scalar.map(|s| match s {
+            ScalarArg::F64 => riccati_core::model::Scalar::F64,
+            ScalarArg::F32 => riccati_core::model::Scalar::F32,
+        }),
+    };
+    if let (Some(Lang::C), Some((m, o))) = (lang, &file) {
+        let files = xtask::generate_c_file(m, o, check)?;
+        for f in &files {
+            println!("-> {}", f.path.display());
+        }
+        return Ok(());
+    }
+    let generated = match file {
+        Some((m, o)) => generate_model_file(&m, &o, check, over)?,
+        None => generate_workspace(check)?,
+    };
+    for g in generated.iter().filter(|g| !g.module.name.is_empty()) {
+        print!("{}", g.summary());
+    }
+    if check {
+        println!("{} generated file(s) up to date", generated.len());
+    }
+    Ok(())
+}
+
 fn run(task: Task) -> Result<(), TaskError> {
     match task {
         Task::Generate {
@@ -240,33 +287,7 @@ fn run(task: Task) -> Result<(), TaskError> {
             math,
             scalar,
             lang,
-        } => {
-            let over = xtask::Overrides {
-                libm: math.map(|m| matches!(m, Math::Libm)),
-                scalar: scalar.map(|s| match s {
-                    ScalarArg::F64 => riccati_core::model::Scalar::F64,
-                    ScalarArg::F32 => riccati_core::model::Scalar::F32,
-                }),
-            };
-            if let (Some(Lang::C), Some(m), Some(o)) = (lang, &model, &out) {
-                let files = xtask::generate_c_file(m, o, check)?;
-                for f in &files {
-                    println!("-> {}", f.path.display());
-                }
-                return Ok(());
-            }
-            let generated = match (model, out) {
-                (Some(m), Some(o)) => generate_model_file(&m, &o, check, over)?,
-                _ => generate_workspace(check)?,
-            };
-            for g in generated.iter().filter(|g| !g.module.name.is_empty()) {
-                print!("{}", g.summary());
-            }
-            if check {
-                println!("{} generated file(s) up to date", generated.len());
-            }
-            Ok(())
-        }
+        } => generate(check, model.zip(out), (math, scalar, lang)),
         Task::Test => xtask::run_tests(),
         Task::Corpus { only } => xtask::corpus::corpus(only.as_deref()),
         Task::ImportUrdf {
@@ -279,19 +300,17 @@ fn run(task: Task) -> Result<(), TaskError> {
             payload,
             out,
         } => {
-            let mut args = vec![file, "--out".into(), out];
-            for (flag, v) in [
-                ("--tip", tip),
-                ("--name", name),
-                ("--snap-tol", snap_tol),
-                ("--armature", armature),
-                ("--gravity", gravity),
-                ("--payload", payload),
-            ] {
-                if let Some(v) = v {
-                    args.extend([flag.to_string(), v]);
-                }
-            }
+            let args = forward(
+                vec![file, "--out".into(), out],
+                [
+                    ("--tip", tip),
+                    ("--name", name),
+                    ("--snap-tol", snap_tol),
+                    ("--armature", armature),
+                    ("--gravity", gravity),
+                    ("--payload", payload),
+                ],
+            );
             xtask::urdf::run(&args)
         }
         Task::Reproduce => xtask::reproduce(),
@@ -301,17 +320,15 @@ fn run(task: Task) -> Result<(), TaskError> {
             t_end,
             out,
         } => {
-            let mut args = Vec::new();
-            for (flag, v) in [
-                ("--cases", cases),
-                ("--seed", seed),
-                ("--t-end", t_end),
-                ("--out", out),
-            ] {
-                if let Some(v) = v {
-                    args.extend([flag.to_string(), v]);
-                }
-            }
+            let args = forward(
+                Vec::new(),
+                [
+                    ("--cases", cases),
+                    ("--seed", seed),
+                    ("--t-end", t_end),
+                    ("--out", out),
+                ],
+            );
             xtask::sweep(&args)
         }
         Task::Bench { model, urdf } => xtask::bench::bench(
@@ -338,25 +355,22 @@ fn run(task: Task) -> Result<(), TaskError> {
             torque_limit,
             out,
         } => {
-            let mut args = vec!["--model".to_string(), model];
-            let options = [
-                ("--controller", controller),
-                ("--t-end", t_end),
-                ("--rtol", rtol),
-                ("--s0", s0),
-                ("--x0", x0),
-                ("--ref", reference),
-                ("--rate", rate),
-                ("--mode", mode),
-                ("--feedforward", feedforward),
-                ("--torque-limit", torque_limit),
-                ("--out", out),
-            ];
-            for (flag, v) in options {
-                if let Some(v) = v {
-                    args.extend([flag.to_string(), v]);
-                }
-            }
+            let args = forward(
+                vec!["--model".to_string(), model],
+                [
+                    ("--controller", controller),
+                    ("--t-end", t_end),
+                    ("--rtol", rtol),
+                    ("--s0", s0),
+                    ("--x0", x0),
+                    ("--ref", reference),
+                    ("--rate", rate),
+                    ("--mode", mode),
+                    ("--feedforward", feedforward),
+                    ("--torque-limit", torque_limit),
+                    ("--out", out),
+                ],
+            );
             xtask::simulate(&args)
         }
         Task::Compare { name, model, hand } => {
