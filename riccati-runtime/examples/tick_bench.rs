@@ -52,47 +52,65 @@ fn percentiles(mut times: Vec<f64>) -> (f64, f64, f64) {
     (times[n / 2], times[n * 99 / 100], times[n - 1])
 }
 
-/// Each tick's time in µs: 500 warm-up ticks, then [`TICKS`] ticks back to
-/// back (resting 10 ms after each 100 ms of work, which keeps a run at
-/// real-time priority under the kernel's real-time throttling: 950 ms of
-/// every second, after which a busy loop is stopped for 50 ms), then
-/// [`LOOP_TICKS`] ticks as a 1 kHz control loop runs them, each at the start
-/// of its own 1 ms period after sleeping through the rest of the last one
-/// (so each starts with whatever the sleep left of the caches and the
-/// clock). The state moves along the path throughout. Returns the
+/// Each tick's time in µs, for every variant in `fs` (a tick `f(k)` at
+/// path index k), the variants interleaved tick by tick so that a change of
+/// the machine's speed during the run reaches them alike: 500 warm-up ticks,
+/// then [`TICKS`] ticks back to back (resting 10 ms after each 100 ms of
+/// work, which keeps a run at real-time priority under the kernel's
+/// real-time throttling: 950 ms of every second, after which a busy loop is
+/// stopped for 50 ms), then [`LOOP_TICKS`] ticks as a 1 kHz control loop
+/// runs them, each at the start of its own 1 ms period after sleeping
+/// through the rest of the last one (so each starts with whatever the sleep
+/// left of the caches and the clock; the variants take turns by period).
+/// The state moves along the path throughout. Returns, per variant, the
 /// back-to-back times and the loop's.
 #[cfg(not(feature = "flops"))]
-fn tick_times(mut f: impl FnMut(usize)) -> (Vec<f64>, Vec<f64>) {
+fn tick_times(fs: &mut [&mut dyn FnMut(usize)]) -> Vec<(Vec<f64>, Vec<f64>)> {
     use std::time::Duration;
+    let v = fs.len();
+    let mut out = vec![(Vec::new(), Vec::new()); v];
     for k in 0..500 {
-        f(k);
+        for f in fs.iter_mut() {
+            f(k);
+        }
     }
     let mut busy = Instant::now();
-    let hot = (500..500 + TICKS)
-        .map(|k| {
-            if busy.elapsed() > Duration::from_millis(100) {
-                std::thread::sleep(Duration::from_millis(10));
-                busy = Instant::now();
-            }
+    for k in 500..500 + TICKS {
+        if busy.elapsed() > Duration::from_millis(100) {
+            std::thread::sleep(Duration::from_millis(10));
+            busy = Instant::now();
+        }
+        for j in 0..v {
+            // the order rotates, so neither variant always runs second
+            let i = (j + k) % v;
             let start = Instant::now();
-            f(k);
-            start.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
+            (fs[i])(k);
+            out[i].0.push(start.elapsed().as_secs_f64() * 1e6);
+        }
+    }
     let period = Duration::from_millis(1);
     let mut next = Instant::now() + period;
-    let looped = (500 + TICKS..500 + TICKS + LOOP_TICKS)
-        .map(|k| {
+    for k in 500 + TICKS..500 + TICKS + LOOP_TICKS {
+        for (i, f) in fs.iter_mut().enumerate() {
             if let Some(rest) = next.checked_duration_since(Instant::now()) {
                 std::thread::sleep(rest);
             }
             next += period;
             let start = Instant::now();
             f(k);
-            start.elapsed().as_secs_f64() * 1e6
-        })
-        .collect();
-    (hot, looped)
+            out[i].1.push(start.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    out
+}
+
+/// What one tracker's ticks did: degraded ticks, Newton steps, one-step ticks.
+#[cfg(not(feature = "flops"))]
+#[derive(Default)]
+struct Work {
+    degraded: usize,
+    newton: u64,
+    one_step: usize,
 }
 
 fn bench<A, const N: usize, const NS: usize, const NR: usize>(
@@ -117,61 +135,83 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
         },
         calls * 20,
     );
-    let runs = [
-        (Mode::Discrete, WarmStart::Previous),
-        (Mode::Discrete, WarmStart::Extrapolated),
-        (Mode::Flow, WarmStart::Extrapolated),
-        (Mode::Sdre, WarmStart::Previous),
-        (Mode::Sdre, WarmStart::Extrapolated),
+    let _ = (calls, rhs);
+    // Flow has no Newton iteration, so no warm start to compare
+    let runs: [(Mode, &[WarmStart]); 3] = [
+        (
+            Mode::Discrete,
+            &[WarmStart::Previous, WarmStart::Extrapolated],
+        ),
+        (Mode::Flow, &[WarmStart::Extrapolated]),
+        (Mode::Sdre, &[WarmStart::Previous, WarmStart::Extrapolated]),
     ];
-    for (mode, warm_start) in runs {
-        let options = Options {
-            mode,
-            warm_start,
-            ..Options::default()
-        };
-        // Flow has no Newton iteration, so no warm start to name
-        let start = match (mode, warm_start) {
+    for (mode, starts) in runs {
+        let options: Vec<Options<N>> = starts
+            .iter()
+            .map(|&warm_start| Options {
+                mode,
+                warm_start,
+                ..Options::default()
+            })
+            .collect();
+        let label = |w: WarmStart| match (mode, w) {
             (Mode::Flow, _) => "–",
             (_, WarmStart::Previous) => "previous",
             (_, WarmStart::Extrapolated) => "extrapolated",
         };
-        let mut t = Tracker::new(arm, params, &x_at(0), options).expect("tracker");
-        let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(&options) as f64 / 1e3;
+        let mut trackers: Vec<Tracker<A, N, NS, NR>> = options
+            .iter()
+            .map(|o| Tracker::new(arm, params, &x_at(0), *o).expect("tracker"))
+            .collect();
         #[cfg(not(feature = "flops"))]
         {
-            let _ = calls;
-            let mut degraded = 0usize;
-            let mut newton = 0u64;
-            let mut one_step = 0usize;
-            let (hot, looped) = tick_times(|k| {
-                let step = t.step(&x_at(k), &r, 1e-3).expect("step");
-                if k >= 500 {
-                    degraded += step.degraded.is_some() as usize;
-                    newton += u64::from(step.newton_steps);
-                    one_step += (step.newton_steps == 1) as usize;
-                }
-                black_box(step);
-            });
-            let (median, p99, max) = percentiles(hot);
-            let (loop_median, loop_p99, _) = percentiles(looped);
+            let mut work: Vec<Work> = trackers.iter().map(|_| Work::default()).collect();
+            let mut closures: Vec<Box<dyn FnMut(usize) + '_>> = trackers
+                .iter_mut()
+                .zip(work.iter_mut())
+                .map(|(t, w)| {
+                    Box::new(move |k: usize| {
+                        let step = t.step(&x_at(k), &r, 1e-3).expect("step");
+                        if k >= 500 {
+                            w.degraded += step.degraded.is_some() as usize;
+                            w.newton += u64::from(step.newton_steps);
+                            w.one_step += (step.newton_steps == 1) as usize;
+                        }
+                        black_box(step);
+                    }) as Box<dyn FnMut(usize)>
+                })
+                .collect();
+            let mut refs: Vec<&mut dyn FnMut(usize)> = closures
+                .iter_mut()
+                .map(|c| c.as_mut() as &mut dyn FnMut(usize))
+                .collect();
+            let times = tick_times(&mut refs);
+            drop(refs);
+            drop(closures);
             let timed = (TICKS + LOOP_TICKS) as f64;
-            let (steps, single) = if mode == Mode::Flow {
-                ("–".to_string(), "–".to_string())
-            } else {
-                (
-                    format!("{:.2}", newton as f64 / timed),
-                    format!("{:.1}", 100.0 * one_step as f64 / timed),
-                )
-            };
-            println!(
-                "| {name} | {N} | {} | {start} | {median:.1} | {p99:.1} | {max:.1} | {loop_median:.1} | {loop_p99:.1} | {bound:.0} | {degraded} | {steps} | {single} | {rhs:.0} |",
-                mode.name()
-            );
+            for (((hot, looped), w), o) in times.into_iter().zip(&work).zip(&options) {
+                let (median, p99, max) = percentiles(hot);
+                let (loop_median, loop_p99, _) = percentiles(looped);
+                let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(o) as f64 / 1e3;
+                let (steps, single) = if mode == Mode::Flow {
+                    ("–".to_string(), "–".to_string())
+                } else {
+                    (
+                        format!("{:.2}", w.newton as f64 / timed),
+                        format!("{:.1}", 100.0 * w.one_step as f64 / timed),
+                    )
+                };
+                println!(
+                    "| {name} | {N} | {} | {} | {median:.1} | {p99:.1} | {max:.1} | {loop_median:.1} | {loop_p99:.1} | {bound:.0} | {} | {steps} | {single} | {rhs:.0} |",
+                    mode.name(),
+                    label(o.warm_start),
+                    w.degraded
+                );
+            }
         }
         #[cfg(feature = "flops")]
-        {
-            let _ = (calls, rhs);
+        for (t, o) in trackers.iter_mut().zip(&options) {
+            let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(o) as f64 / 1e3;
             let mut worst = 0u64;
             let mut total = 0u64;
             let ticks = 200;
@@ -183,8 +223,9 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
                 total += n;
             }
             println!(
-                "| {name} | {N} | {} | {start} | {:.0} | {worst} | {bound:.0} |",
+                "| {name} | {N} | {} | {} | {:.0} | {worst} | {bound:.0} |",
                 mode.name(),
+                label(o.warm_start),
                 total as f64 / ticks as f64
             );
         }

@@ -9,7 +9,7 @@
 //!   every eigenvalue of Ac has negative real part. W is formed from the
 //!   gain actually returned, not taken from the equation, so the proof holds
 //!   for the computed gain whatever the solver's error. Each "≻ 0" is a
-//!   Cholesky factorization of the matrix minus a floor that dominates the
+//!   factorization (LDLᵀ, every pivot > 0) of the matrix minus a floor that dominates the
 //!   rounding of forming it (`Tolerances::lyapunov_margin` · K · ε · the scale of the
 //!   products). One or two K × K products and two factorizations.
 //! - **Squaring**, when the first does not apply (X is only semi-definite

@@ -294,7 +294,7 @@ impl<T: Real, const K: usize> Lu<T, K> {
 
 /// Whether the symmetric `a` is positive semi-definite (`strict = false`,
 /// with a tolerance relative to its scale) or positive definite
-/// (`strict = true`), by a Cholesky factorization.
+/// (`strict = true`), by the pivots of an LDLᵀ factorization.
 pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: bool) -> bool {
     let scale = max_abs(a);
     if !scale.is_finite() {
@@ -357,7 +357,7 @@ fn pivots_exceed<T: Real, const K: usize>(at: impl Fn(usize, usize) -> T, floor:
 }
 
 /// Whether the symmetric `a` − `floor`·I is positive definite, by a
-/// Cholesky factorization (every pivot > 0): then every eigenvalue of `a`
+/// LDLᵀ factorization (every pivot > 0): then every eigenvalue of `a`
 /// exceeds `floor` (up to the factorization's own rounding, which `floor`
 /// is chosen to dominate).
 pub(crate) fn exceeds<T: Real, const K: usize>(a: &Mat<T, K, K>, floor: T) -> bool {

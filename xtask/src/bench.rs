@@ -1076,8 +1076,9 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          Default options but the warm start, which is shown both ways: `previous` (each tick's \
          Newton iteration starts from the last solution, the tracker's only start before \
          `WarmStart::Extrapolated`) and `extrapolated` (the default, from the parabola through \
-         the last three solutions). The state moves along a smooth path (dt = 1 ms); after 500 \
-         warm-up ticks, 10 000 ticks are timed one by one back to back (median, p99, max in µs; \
+         the last three solutions), the two trackers ticking in turn so that the machine's \
+         changes of speed reach both alike. The state moves along a smooth path (dt = 1 ms); \
+         after 500 warm-up ticks, 10 000 ticks are timed one by one back to back (median, p99, max in µs; \
          resting 10 ms after each 100 ms of work, which keeps a run at real-time priority under \
          the kernel's real-time throttling, 950 ms of every second, whose 50 ms stop would \
          otherwise be the max), then 2 000 more as a 1 kHz control loop runs them, each at the \

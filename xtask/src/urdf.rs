@@ -2069,6 +2069,48 @@ fn clean(v: f64) -> f64 {
 
 /// The command: imports, checks the result through the generator, writes atomically.
 pub fn run(args: &[String]) -> Result<(), TaskError> {
+    let (file, out, name, options) = parse_args(args)?;
+    let out = std::path::PathBuf::from(out);
+    let name = arm_name(name, &out)?;
+    let snap_tol = options.snap_tol;
+    let imp = import_with(Path::new(&file), &name, &options)?;
+    report_notes(&imp, snap_tol);
+    // The file must generate: a failure here is the importer's bug, not the user's.
+    riccati_core::generate_from_file(&imp.text).map_err(|e| {
+        TaskError::Other(format!(
+            "the imported arm does not generate (nothing was written; please report this URDF): {}",
+            e.render("the imported arm")
+        ))
+    })?;
+    write_atomic(&out, &imp.text)
+        .map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
+    if imp.joints.len() > 4 {
+        eprintln!(
+            "import-urdf: {} joints, so the arm is written with `jacobians: false`: the four Jacobian functions (needed only by the `paper` and `flow` simulation controllers; the tracker and `sdre` do without) would dominate the module's size and compile time. Set `jacobians: true` in {} to have them.",
+            imp.joints.len(),
+            out.display()
+        );
+    }
+    println!(
+        "{}: {} joints ({}){} -> {}",
+        file,
+        imp.joints.len(),
+        imp.joints.join(", "),
+        if imp.locked.is_empty() {
+            String::new()
+        } else {
+            format!("; locked: {}", imp.locked.join(", "))
+        },
+        out.display()
+    );
+    Ok(())
+}
+
+/// import-urdf's arguments: the URDF, the output file, `--name` and the
+/// import options, each checked.
+fn parse_args(
+    args: &[String],
+) -> Result<(String, String, Option<String>, ImportOptions), TaskError> {
     let mut file = None;
     let mut tip = None;
     let mut out = None;
@@ -2149,7 +2191,23 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
                 .into(),
         ));
     };
-    let out = std::path::PathBuf::from(out);
+    Ok((
+        file,
+        out,
+        name,
+        ImportOptions {
+            tip,
+            snap_tol,
+            armature,
+            gravity,
+            payload,
+        },
+    ))
+}
+
+/// The arm's name: `--name`, else the output file's stem; refused unless a
+/// snake_case identifier that can name a module.
+fn arm_name(name: Option<String>, out: &Path) -> Result<String, TaskError> {
     let (name, source) = match name {
         Some(n) => (n, "--name"),
         None => (
@@ -2176,14 +2234,12 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             "import-urdf: the arm name `{name}` from {source} cannot be a module name: {why}"
         )));
     }
-    let options = ImportOptions {
-        tip,
-        snap_tol,
-        armature,
-        gravity,
-        payload,
-    };
-    let imp = import_with(Path::new(&file), &name, &options)?;
+    Ok(name)
+}
+
+/// What the import did beyond the plain chain, on stderr: skipped
+/// extensions, ignored links, notes, friction, snapped angles.
+fn report_notes(imp: &Imported, snap_tol: f64) {
     if !imp.extensions.is_empty() {
         eprintln!(
             "import-urdf: skipped elements that are not URDF's own (as urdfdom does): {}",
@@ -2233,33 +2289,4 @@ pub fn run(args: &[String]) -> Result<(), TaskError> {
             sn.near_misses
         );
     }
-    // The file must generate: a failure here is the importer's bug, not the user's.
-    riccati_core::generate_from_file(&imp.text).map_err(|e| {
-        TaskError::Other(format!(
-            "the imported arm does not generate (nothing was written; please report this URDF): {}",
-            e.render("the imported arm")
-        ))
-    })?;
-    write_atomic(&out, &imp.text)
-        .map_err(|e| TaskError::Other(format!("{}: {e}", out.display())))?;
-    if imp.joints.len() > 4 {
-        eprintln!(
-            "import-urdf: {} joints, so the arm is written with `jacobians: false`: the four Jacobian functions (needed only by the `paper` and `flow` simulation controllers; the tracker and `sdre` do without) would dominate the module's size and compile time. Set `jacobians: true` in {} to have them.",
-            imp.joints.len(),
-            out.display()
-        );
-    }
-    println!(
-        "{}: {} joints ({}){} -> {}",
-        file,
-        imp.joints.len(),
-        imp.joints.join(", "),
-        if imp.locked.is_empty() {
-            String::new()
-        } else {
-            format!("; locked: {}", imp.locked.join(", "))
-        },
-        out.display()
-    );
-    Ok(())
 }

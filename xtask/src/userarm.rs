@@ -61,11 +61,55 @@ pub fn build(
 ) -> Result<(PathBuf, Vec<Generated>), TaskError> {
     let root = workspace_root();
     let src = dir.join("generated/src");
+    let (modules, labels) = generate_all(sources, &src)?;
+    check_names(&modules, &labels, tool)?;
+    let files = workspace_files(&root, dir, &src, &modules, tool)?;
+    write_changed(files, &src, &modules)?;
+    // The root's target directory, so the dependencies built for the
+    // workspace are reused (the packages are named apart, so nothing
+    // collides). The workspace itself lies outside it, in `.user-arms/`:
+    // cargo does not fingerprint sources inside the target directory it
+    // builds into, so a changed arm there would never be recompiled.
+    let target = root.join("target");
+    let mut cargo = crate::cargo_command();
+    cargo.current_dir(dir).arg("build");
+    if tool.release() {
+        cargo.arg("--release");
+    }
+    let status = cargo
+        .args(["--package", tool.package(), "--bin", tool.bin()])
+        .arg("--target-dir")
+        .arg(&target)
+        // rustc's default stack overflows on a crate of many large
+        // generated modules (seen with the 13 arms of the URDF corpus)
+        .env("RUST_MIN_STACK", (256usize << 20).to_string())
+        .status()
+        .map_err(|e| TaskError::Other(format!("running cargo in {}: {e}", dir.display())))?;
+    if !status.success() {
+        return Err(TaskError::Other(format!(
+            "building the generated modules of {} failed (see above)",
+            sources
+                .iter()
+                .map(|(_, l)| l.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    let profile = if tool.release() { "release" } else { "debug" };
+    Ok((target.join(profile).join(tool.bin()), modules))
+}
+
+/// The modules of every source (each with its source's label), every
+/// source's errors together.
+fn generate_all<'a>(
+    sources: &'a [(PathBuf, String)],
+    src: &Path,
+) -> Result<(Vec<Generated>, Vec<&'a str>), TaskError> {
     let mut modules = Vec::new();
     let mut labels = Vec::new();
     let mut bad = Vec::new();
     for (path, label) in sources {
-        match generate_source(path, label, &src) {
+        match generate_source(path, label, src) {
             Ok(g) => {
                 labels.extend(g.iter().map(|_| label.as_str()));
                 modules.extend(g);
@@ -87,8 +131,14 @@ pub fn build(
                 .join(", ")
         )));
     }
+    Ok((modules, labels))
+}
+
+/// Refuses arm names that would clash with the generated crate's own
+/// modules, with the simulator's paper arm, or with each other.
+fn check_names(modules: &[Generated], labels: &[&str], tool: Tool) -> Result<(), TaskError> {
     let mut seen: Vec<(&str, &str)> = Vec::new();
-    for (g, &label) in modules.iter().zip(&labels) {
+    for (g, &label) in modules.iter().zip(labels) {
         let name = g.module.name.as_str();
         if ["arm", "function", "registry"].contains(&name) {
             return Err(TaskError::BadInput(format!(
@@ -107,11 +157,22 @@ pub fn build(
         }
         seen.push((name, label));
     }
+    Ok(())
+}
+
+/// Every file of the user workspace and its text.
+fn workspace_files(
+    root: &Path,
+    dir: &Path,
+    src: &Path,
+    modules: &[Generated],
+    tool: Tool,
+) -> Result<Vec<(PathBuf, String)>, TaskError> {
     let mut files: Vec<(PathBuf, String)> = modules
         .iter()
         .map(|g| (g.path.clone(), g.text.clone()))
         .collect();
-    let reg = crate::registry(&modules, &src);
+    let reg = crate::registry(modules, src);
     files.push((reg.path, reg.text));
     files.push((
         src.join("function.rs"),
@@ -123,7 +184,7 @@ pub fn build(
          #[path = {:?}]\npub mod arm;\npub mod function;\n#[rustfmt::skip]\npub mod registry;\n",
         abs("generated/src/arm.rs")
     );
-    for g in &modules {
+    for g in modules {
         lib.push_str(&format!("#[rustfmt::skip]\npub mod {};\n", g.module.name));
     }
     if tool == Tool::Simulate {
@@ -173,11 +234,21 @@ pub fn build(
             ),
         ),
     ));
-    files.push((dir.join("Cargo.toml"), workspace_toml(&root, tool)?));
+    files.push((dir.join("Cargo.toml"), workspace_toml(root, tool)?));
     let lock = fs::read_to_string(root.join("Cargo.lock")).unwrap_or_default();
     if !dir.join("Cargo.lock").exists() && !lock.is_empty() {
         files.push((dir.join("Cargo.lock"), lock));
     }
+    Ok(files)
+}
+
+/// Writes the files whose text changed, and removes the modules of arms no
+/// longer asked for.
+fn write_changed(
+    files: Vec<(PathBuf, String)>,
+    src: &Path,
+    modules: &[Generated],
+) -> Result<(), TaskError> {
     for (path, text) in files {
         if fs::read_to_string(&path).ok().as_deref() == Some(text.as_str()) {
             continue;
@@ -190,7 +261,7 @@ pub fn build(
     }
     // Every module must be declared, and nothing else: remove the modules
     // of arms no longer asked for.
-    if let Ok(rd) = fs::read_dir(&src) {
+    if let Ok(rd) = fs::read_dir(src) {
         for e in rd.flatten() {
             let p = e.path();
             let stem = p.file_stem().map(|s| s.to_string_lossy().to_string());
@@ -203,38 +274,7 @@ pub fn build(
             }
         }
     }
-    // The root's target directory, so the dependencies built for the
-    // workspace are reused (the packages are named apart, so nothing
-    // collides). The workspace itself lies outside it, in `.user-arms/`:
-    // cargo does not fingerprint sources inside the target directory it
-    // builds into, so a changed arm there would never be recompiled.
-    let target = root.join("target");
-    let mut cargo = crate::cargo_command();
-    cargo.current_dir(dir).arg("build");
-    if tool.release() {
-        cargo.arg("--release");
-    }
-    let status = cargo
-        .args(["--package", tool.package(), "--bin", tool.bin()])
-        .arg("--target-dir")
-        .arg(&target)
-        // rustc's default stack overflows on a crate of many large
-        // generated modules (seen with the 13 arms of the URDF corpus)
-        .env("RUST_MIN_STACK", (256usize << 20).to_string())
-        .status()
-        .map_err(|e| TaskError::Other(format!("running cargo in {}: {e}", dir.display())))?;
-    if !status.success() {
-        return Err(TaskError::Other(format!(
-            "building the generated modules of {} failed (see above)",
-            sources
-                .iter()
-                .map(|(_, l)| l.as_str())
-                .collect::<Vec<_>>()
-                .join(", ")
-        )));
-    }
-    let profile = if tool.release() { "release" } else { "debug" };
-    Ok((target.join(profile).join(tool.bin()), modules))
+    Ok(())
 }
 
 /// A member package's manifest.
