@@ -604,65 +604,11 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
             .take_while(|c| c.is_alphanumeric() || *c == '_')
             .collect();
         // numeric attributes: urdf-rs reports a bad number without a location
-        for key in [
-            "xyz",
-            "rpy",
-            "value",
-            "ixx",
-            "ixy",
-            "ixz",
-            "iyy",
-            "iyz",
-            "izz",
-            "lower",
-            "upper",
-            "effort",
-            "velocity",
-            "quat_xyzw",
-        ] {
-            let Some(k) = attribute_start(tag, key) else {
-                continue;
-            };
-            if key == "value" && name != "mass" {
-                continue;
-            }
-            let v = tag[k + key.len()..].trim_start();
-            let v = v.strip_prefix('=').unwrap_or(v).trim_start();
-            let q = v.chars().next().unwrap_or('"');
-            let inner = v
-                .get(q.len_utf8()..)
-                .and_then(|r| r.split(q).next())
-                .unwrap_or("");
-            let words: Vec<&str> = inner.split_whitespace().collect();
-            let want = match key {
-                "xyz" | "rpy" => 3,
-                "quat_xyzw" => 4,
-                _ => 1,
-            };
-            // the position only for an error: computing it for every tag
-            // made a file of many links quadratic
-            if words.len() != want {
-                let (l, c) = pos(at);
-                return Some((
-                    l,
-                    c,
-                    format!(
-                        "<{name}> attribute `{key}` needs {want} number(s), found {}",
-                        words.len()
-                    ),
-                ));
-            }
-            if let Some(w) = words.iter().find(|w| w.parse::<f64>().is_err()) {
-                let (l, c) = pos(at);
-                return Some((
-                    l,
-                    c,
-                    format!(
-                        "<{name}> attribute `{key}`: `{}` is not a number",
-                        w.escape_debug()
-                    ),
-                ));
-            }
+        // (the position only for an error: computing it for every tag made
+        // a file of many links quadratic)
+        if let Some(msg) = numeric_attribute_problem(tag, &name) {
+            let (l, c) = pos(at);
+            return Some((l, c, msg));
         }
         if name == "origin" {
             if let Some(msg) = quaternion_problem(tag) {
@@ -703,6 +649,60 @@ fn missing_attribute(text: &str) -> Option<(usize, usize, String)> {
     if !text.contains("</robot>") && !text.trim_end().ends_with("/>") {
         let (l, c) = pos(text.len());
         return Some((l, c, "the file ends before `</robot>` (truncated?)".into()));
+    }
+    None
+}
+
+/// A numeric attribute of the tag `tag` (element `name`) with the wrong
+/// count of numbers or a word that is not one.
+fn numeric_attribute_problem(tag: &str, name: &str) -> Option<String> {
+    for key in [
+        "xyz",
+        "rpy",
+        "value",
+        "ixx",
+        "ixy",
+        "ixz",
+        "iyy",
+        "iyz",
+        "izz",
+        "lower",
+        "upper",
+        "effort",
+        "velocity",
+        "quat_xyzw",
+    ] {
+        let Some(k) = attribute_start(tag, key) else {
+            continue;
+        };
+        if key == "value" && name != "mass" {
+            continue;
+        }
+        let v = tag[k + key.len()..].trim_start();
+        let v = v.strip_prefix('=').unwrap_or(v).trim_start();
+        let q = v.chars().next().unwrap_or('"');
+        let inner = v
+            .get(q.len_utf8()..)
+            .and_then(|r| r.split(q).next())
+            .unwrap_or("");
+        let words: Vec<&str> = inner.split_whitespace().collect();
+        let want = match key {
+            "xyz" | "rpy" => 3,
+            "quat_xyzw" => 4,
+            _ => 1,
+        };
+        if words.len() != want {
+            return Some(format!(
+                "<{name}> attribute `{key}` needs {want} number(s), found {}",
+                words.len()
+            ));
+        }
+        if let Some(w) = words.iter().find(|w| w.parse::<f64>().is_err()) {
+            return Some(format!(
+                "<{name}> attribute `{key}`: `{}` is not a number",
+                w.escape_debug()
+            ));
+        }
     }
     None
 }
