@@ -1705,55 +1705,7 @@ impl<'r> Chain<'r> {
             .iter()
             .map(|(n, r, s)| value(params, format!("i{i}{n}"), clean(b.i[*r][*s])))
             .collect();
-            // the joint's own terms: viscous damping from <dynamics>, the
-            // armature from --armature (URDF has no field for it)
-            let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
-            if !(damping.is_finite() && damping >= 0.0) {
-                return Err(bad(
-                    file,
-                    text,
-                    &format!("name=\"{}\"", j.name),
-                    format!(
-                        "joint `{}`: its <dynamics> damping {damping} is not a finite non-negative number",
-                        j.name
-                    ),
-                ));
-            }
-            let mut joint_terms = String::new();
-            if damping > 0.0 {
-                let d = params.value(format!("damping{i}"), damping);
-                let _ = write!(joint_terms, ",\n              damping: {d}");
-            }
-            if let Some(&a) = armature.get(k) {
-                if a > 0.0 {
-                    let a = params.value(format!("armature{i}"), a);
-                    let _ = write!(joint_terms, ",\n              armature: {a}");
-                }
-            }
-            // Coulomb friction from <dynamics>, its sign smoothed over the
-            // speed `fw` (one parameter for all joints)
-            let friction = j.dynamics.as_ref().map_or(0.0, |d| d.friction);
-            if !(friction.is_finite() && friction >= 0.0) {
-                return Err(bad(
-                    file,
-                    text,
-                    &format!("name=\"{}\"", j.name),
-                    format!(
-                        "joint `{}`: its <dynamics> friction {friction} is not a finite non-negative number",
-                        j.name
-                    ),
-                ));
-            }
-            if friction > 0.0 {
-                if !params.list.iter().any(|(n, _)| n == "fw") {
-                    params.kept("fw".into(), FRICTION_WIDTH);
-                }
-                let f = params.value(format!("friction{i}"), friction);
-                let _ = write!(
-                    joint_terms,
-                    ",\n              friction: {f}, friction_width: fw"
-                );
-            }
+            let joint_terms = joint_terms(j, i, armature.get(k).copied(), params, (file, text))?;
             let kind = if matches!(j.joint_type, urdf_rs::JointType::Prismatic) {
                 "prismatic"
             } else {
@@ -1779,6 +1731,67 @@ impl<'r> Chain<'r> {
         }
         Ok(links_text)
     }
+}
+
+/// The arm file's terms of chain joint `i` (`j`) beyond its geometry:
+/// viscous damping and Coulomb friction from `<dynamics>`, the armature
+/// from `--armature` (URDF has no field for it), each a parameter; refused
+/// when `<dynamics>` is not finite and non-negative (`file`, `text`: where).
+fn joint_terms(
+    j: &urdf_rs::Joint,
+    i: usize,
+    armature: Option<f64>,
+    params: &mut Params,
+    (file, text): (&str, &str),
+) -> Result<String, TaskError> {
+    // the joint's own terms: viscous damping from <dynamics>, the
+    // armature from --armature (URDF has no field for it)
+    let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
+    if !(damping.is_finite() && damping >= 0.0) {
+        return Err(bad(
+            file,
+            text,
+            &format!("name=\"{}\"", j.name),
+            format!(
+                "joint `{}`: its <dynamics> damping {damping} is not a finite non-negative number",
+                j.name
+            ),
+        ));
+    }
+    let mut joint_terms = String::new();
+    if damping > 0.0 {
+        let d = params.value(format!("damping{i}"), damping);
+        let _ = write!(joint_terms, ",\n              damping: {d}");
+    }
+    if let Some(a) = armature.filter(|&a| a > 0.0) {
+        let a = params.value(format!("armature{i}"), a);
+        let _ = write!(joint_terms, ",\n              armature: {a}");
+    }
+    // Coulomb friction from <dynamics>, its sign smoothed over the
+    // speed `fw` (one parameter for all joints)
+    let friction = j.dynamics.as_ref().map_or(0.0, |d| d.friction);
+    if !(friction.is_finite() && friction >= 0.0) {
+        return Err(bad(
+            file,
+            text,
+            &format!("name=\"{}\"", j.name),
+            format!(
+                "joint `{}`: its <dynamics> friction {friction} is not a finite non-negative number",
+                j.name
+            ),
+        ));
+    }
+    if friction > 0.0 {
+        if !params.list.iter().any(|(n, _)| n == "fw") {
+            params.kept("fw".into(), FRICTION_WIDTH);
+        }
+        let f = params.value(format!("friction{i}"), friction);
+        let _ = write!(
+            joint_terms,
+            ",\n              friction: {f}, friction_width: fw"
+        );
+    }
+    Ok(joint_terms)
 }
 
 /// The speed (rad/s or m/s) over which an imported Coulomb friction's sign
