@@ -1394,13 +1394,6 @@ impl<'r> Chain<'r> {
                 )));
             }
         };
-        // Whether a link's subtree (with the joint into it) holds a moving joint.
-        fn moving_below(l: &str, children: &HashMap<&str, Vec<&urdf_rs::Joint>>) -> bool {
-            children.get(l).is_some_and(|cs| {
-                cs.iter()
-                    .any(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
-            })
-        }
         let tip: String = match tip {
             Some(t) => {
                 if !link_names.contains(t) {
@@ -1428,38 +1421,7 @@ impl<'r> Chain<'r> {
                 }
                 t.to_string()
             }
-            None => {
-                let mut at = root;
-                loop {
-                    let next: Vec<&urdf_rs::Joint> = children
-                        .get(at)
-                        .map(|cs| {
-                            cs.iter()
-                                .copied()
-                                .filter(|j| {
-                                    is_moving(&j.joint_type)
-                                        || moving_below(&j.child.link, &children)
-                                })
-                                .collect()
-                        })
-                        .unwrap_or_default();
-                    match next.as_slice() {
-                        [] => break at.to_string(),
-                        [j] => at = j.child.link.as_str(),
-                        [a, b, ..] => {
-                            return Err(bad(
-                                file,
-                                text,
-                                &format!("<link name=\"{at}\""),
-                                format!(
-                                    "the chain branches at link `{at}`: `{}` and `{}` both lead to moving joints; choose the tip with --tip LINK",
-                                    a.child.link, b.child.link
-                                ),
-                            ))
-                        }
-                    }
-                }
-            }
+            None => default_tip(root, &children, file, text)?,
         };
         // The path root → tip.
         let mut path: Vec<&urdf_rs::Joint> = Vec::new();
@@ -1792,6 +1754,54 @@ fn joint_terms(
         );
     }
     Ok(joint_terms)
+}
+
+/// Joints by their parent link.
+type Children<'r> = HashMap<&'r str, Vec<&'r urdf_rs::Joint>>;
+
+/// Whether a link's subtree (with the joint into it) holds a moving joint.
+fn moving_below(l: &str, children: &Children) -> bool {
+    children.get(l).is_some_and(|cs| {
+        cs.iter()
+            .any(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
+    })
+}
+
+/// The tip when none was given: from the root, down the one child that
+/// leads to moving joints, to the last link; refused where two do.
+fn default_tip(
+    root: &str,
+    children: &Children,
+    file: &str,
+    text: &str,
+) -> Result<String, TaskError> {
+    let mut at = root;
+    loop {
+        let next: Vec<&urdf_rs::Joint> = children
+            .get(at)
+            .map(|cs| {
+                cs.iter()
+                    .copied()
+                    .filter(|j| is_moving(&j.joint_type) || moving_below(&j.child.link, children))
+                    .collect()
+            })
+            .unwrap_or_default();
+        match next.as_slice() {
+            [] => break Ok(at.to_string()),
+            [j] => at = j.child.link.as_str(),
+            [a, b, ..] => {
+                return Err(bad(
+                    file,
+                    text,
+                    &format!("<link name=\"{at}\""),
+                    format!(
+                        "the chain branches at link `{at}`: `{}` and `{}` both lead to moving joints; choose the tip with --tip LINK",
+                        a.child.link, b.child.link
+                    ),
+                ))
+            }
+        }
+    }
 }
 
 /// The speed (rad/s or m/s) over which an imported Coulomb friction's sign
