@@ -11,6 +11,19 @@ fn xtask() -> Command {
     Command::new(env!("CARGO_BIN_EXE_xtask"))
 }
 
+/// `cargo xtask generate FLAGS --model MODEL --out OUT`, run to its end.
+fn generate(flags: &[&str], model: &Path, out: &Path) -> std::process::Output {
+    xtask()
+        .arg("generate")
+        .args(flags)
+        .arg("--model")
+        .arg(model)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
 fn ui_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../derive-riccati/tests/ui")
 }
@@ -58,13 +71,7 @@ fn bad_input_points_where_the_compiler_points_and_writes_nothing() {
         let expected = std::fs::read_to_string(&stderr_file).unwrap();
         let (msg, line, col) = compiler_error(&expected);
         let out_dir = scratch(case.file_stem().unwrap().to_str().unwrap());
-        let out = xtask()
-            .args(["generate", "--model"])
-            .arg(&case)
-            .arg("--out")
-            .arg(&out_dir)
-            .output()
-            .unwrap();
+        let out = generate(&[], &case, &out_dir);
         let err = String::from_utf8(out.stderr).unwrap();
         assert_eq!(out.status.code(), Some(2), "{}: {err}", case.display());
         let first = err.lines().next().unwrap_or_default();
@@ -114,13 +121,7 @@ fn one_bad_block_blocks_every_file() {
     )
     .unwrap();
     let out_dir = dir.join("out");
-    let out = xtask()
-        .args(["generate", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let out = generate(&[], &model, &out_dir);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown function `cosh`"));
     assert!(!out_dir.exists());
@@ -139,16 +140,7 @@ fn generates_each_block_deterministically_and_check_detects_staleness() {
     let model = dir.join("arms.rs");
     std::fs::write(&model, two).unwrap();
     let out_dir = dir.join("out");
-    let run = |extra: &[&str]| {
-        xtask()
-            .args(["generate", "--model"])
-            .arg(&model)
-            .arg("--out")
-            .arg(&out_dir)
-            .args(extra)
-            .output()
-            .unwrap()
-    };
+    let run = |extra: &[&str]| generate(extra, &model, &out_dir);
     let first = run(&[]);
     assert!(
         first.status.success(),
@@ -496,13 +488,7 @@ fn a_file_that_is_not_utf8_is_bad_input_at_its_first_invalid_byte() {
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("bad.rs");
     std::fs::write(&model, b"derive_riccati::arm! {\n    name: a\xff\xfe,\n}\n").unwrap();
-    let out = xtask()
-        .args(["generate", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let out = generate(&[], &model, &dir.join("out"));
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("bad.rs:2:12: the file is not UTF-8"), "{err}");
@@ -522,13 +508,7 @@ fn a_target_that_cannot_be_replaced_leaves_every_file_unwritten() {
     );
     let model = dir.join("two.rs");
     std::fs::write(&model, two).unwrap();
-    let out = xtask()
-        .args(["generate", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let out = generate(&[], &model, &out_dir);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(err.contains("is a directory; nothing was written"), "{err}");
@@ -843,13 +823,7 @@ fn a_model_path_cannot_inject_code_into_the_generated_file() {
     let model = dir.join("arm.rs");
     std::fs::copy(root.join("arm-models/src/planar2.rs"), &model).unwrap();
     let out_dir = base.join("out");
-    let res = xtask()
-        .args(["generate", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
+    let res = generate(&[], &model, &out_dir);
     assert!(
         res.status.success(),
         "{}",
@@ -1129,13 +1103,11 @@ fn compare_locates_a_default_it_cannot_make_exact() {
 fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = scratch("lang-c");
-    let res = xtask()
-        .args(["generate", "--lang", "c", "--model"])
-        .arg(root.join("arm-models/src/planar2.rs"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let res = generate(
+        &["--lang", "c"],
+        &root.join("arm-models/src/planar2.rs"),
+        &out,
+    );
     assert!(
         res.status.success(),
         "{}",
@@ -1156,13 +1128,7 @@ fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("arm.rs");
     std::fs::write(&model, text).unwrap();
-    let res = xtask()
-        .args(["generate", "--lang", "c", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let res = generate(&["--lang", "c"], &model, &dir.join("out"));
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(2), "{stderr}");
     assert!(
@@ -1180,13 +1146,11 @@ fn generate_lang_c_writes_a_header_and_a_source_or_refuses_with_the_reason() {
 fn generate_scalar_f32_writes_the_single_precision_module() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let out = scratch("scalar-f32");
-    let res = xtask()
-        .args(["generate", "--math", "libm", "--scalar", "f32", "--model"])
-        .arg(root.join("arm-models/src/planar2.rs"))
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
+    let res = generate(
+        &["--math", "libm", "--scalar", "f32"],
+        &root.join("arm-models/src/planar2.rs"),
+        &out,
+    );
     assert!(
         res.status.success(),
         "{}",
@@ -1201,13 +1165,11 @@ fn generate_scalar_f32_writes_the_single_precision_module() {
         text.split_once('\n').unwrap().1,
         shipped.split_once('\n').unwrap().1
     );
-    let res = xtask()
-        .args(["generate", "--lang", "c", "--scalar", "f32", "--model"])
-        .arg(root.join("arm-models/src/cylindrical.rs"))
-        .arg("--out")
-        .arg(scratch("scalar-f32-c"))
-        .output()
-        .unwrap();
+    let res = generate(
+        &["--lang", "c", "--scalar", "f32"],
+        &root.join("arm-models/src/cylindrical.rs"),
+        &scratch("scalar-f32-c"),
+    );
     assert_eq!(
         res.status.code(),
         Some(2),
@@ -1221,13 +1183,7 @@ fn generate_scalar_f32_writes_the_single_precision_module() {
         .unwrap()
         .replacen("name: planar2,", "name: planar2,\n    scalar: f32,", 1);
     std::fs::write(&model, block).unwrap();
-    let res = xtask()
-        .args(["generate", "--lang", "c", "--model"])
-        .arg(&model)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
+    let res = generate(&["--lang", "c"], &model, &dir.join("out"));
     let stderr = String::from_utf8_lossy(&res.stderr);
     assert_eq!(res.status.code(), Some(2), "{stderr}");
     assert!(stderr.contains("computes in `double` only"), "{stderr}");
