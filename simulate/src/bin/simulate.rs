@@ -225,28 +225,21 @@ fn real_main() -> Result<(), String> {
 
 /// The arguments, each checked on its own.
 fn parse(args: &[String]) -> Result<Args, String> {
-    let mut a = Args::default();
-    let Args {
-        model,
-        controller,
-        s0,
-        x0,
-        reference,
-        out,
-        settings,
-        tracker,
-        rate,
-    } = &mut a;
+    let mut parsed = Args::default();
     let mut it = args.iter();
     while let Some(a) = it.next() {
         let mut val = || it.next().cloned().ok_or(format!("{a} needs a value"));
         match a.as_str() {
-            "--model" => *model = Some(val()?),
-            "--controller" => *controller = Some(val()?),
-            "--t-end" => settings.t_end = val()?.parse().map_err(|_| "--t-end needs a number")?,
-            "--rtol" => settings.rtol = val()?.parse().map_err(|_| "--rtol needs a number")?,
+            "--model" => parsed.model = Some(val()?),
+            "--controller" => parsed.controller = Some(val()?),
+            "--t-end" => {
+                parsed.settings.t_end = val()?.parse().map_err(|_| "--t-end needs a number")?
+            }
+            "--rtol" => {
+                parsed.settings.rtol = val()?.parse().map_err(|_| "--rtol needs a number")?
+            }
             "--s0" => {
-                *s0 = Some(match val()?.as_str() {
+                parsed.s0 = Some(match val()?.as_str() {
                     "care" => InitialS::Care,
                     "identity" => InitialS::Identity,
                     other => {
@@ -261,9 +254,9 @@ fn parse(args: &[String]) -> Result<Args, String> {
             "--x0" => {
                 let v: Result<Vec<f64>, _> =
                     val()?.split(',').map(|x| x.trim().parse::<f64>()).collect();
-                *x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
+                parsed.x0 = Some(v.map_err(|_| "--x0 needs comma-separated numbers")?);
             }
-            "--ref" => *reference = Some(val()?),
+            "--ref" => parsed.reference = Some(val()?),
             "--rate" => {
                 let r: f64 = val()?
                     .parse()
@@ -273,14 +266,17 @@ fn parse(args: &[String]) -> Result<Args, String> {
                         "--rate {r}: needs a positive number of ticks per second"
                     ));
                 }
-                tracker.get_or_insert(TrackerSettings::default());
-                *rate = Some(r);
+                parsed.tracker.get_or_insert(TrackerSettings::default());
+                parsed.rate = Some(r);
             }
             "--mode" => {
                 let v = val()?;
                 let m = mode_by_name(&v)
                     .ok_or_else(|| format!("--mode `{v}`: expected flow, sdre or discrete"))?;
-                tracker.get_or_insert(TrackerSettings::default()).mode = Some(m);
+                parsed
+                    .tracker
+                    .get_or_insert(TrackerSettings::default())
+                    .mode = Some(m);
             }
             "--feedforward" => {
                 let f = match val()?.as_str() {
@@ -288,13 +284,14 @@ fn parse(args: &[String]) -> Result<Args, String> {
                     "off" => false,
                     other => return Err(format!("--feedforward `{other}`: expected on or off")),
                 };
-                tracker
+                parsed
+                    .tracker
                     .get_or_insert(TrackerSettings::default())
                     .feedforward = Some(f);
             }
             "--torque-limit" => {
                 let text = val()?;
-                let t = tracker.get_or_insert(TrackerSettings::default());
+                let t = parsed.tracker.get_or_insert(TrackerSettings::default());
                 if text == "module" {
                     t.module_limits = true;
                 } else {
@@ -305,11 +302,11 @@ fn parse(args: &[String]) -> Result<Args, String> {
                     })?);
                 }
             }
-            "--out" => *out = Some(PathBuf::from(val()?)),
+            "--out" => parsed.out = Some(PathBuf::from(val()?)),
             other => return Err(format!("unknown argument `{other}`")),
         }
     }
-    Ok(a)
+    Ok(parsed)
 }
 
 /// The end time, the work of a fixed-rate run and the tolerance, bounded.
