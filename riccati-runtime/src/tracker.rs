@@ -349,6 +349,10 @@ where
     arm: PhantomData<A>,
 }
 
+/// A tick's certified Riccati matrix, gain and torque (before feedforward
+/// and observer).
+type Solved<T, const N: usize, const NS: usize> = (Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]);
+
 /// A past tick's Riccati solution and the time from it to the next tick.
 type Past<T, const NS: usize> = Option<(Mat<T, NS, NS>, T)>;
 
@@ -606,13 +610,7 @@ where
                 Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
                     if self.degraded_run < self.options.max_degraded =>
                 {
-                    let mut u = A::gravity(p, &q);
-                    for i in 0..N {
-                        for j in 0..NS {
-                            u[i] -= self.k[i][j] * (x[j] - reference.x[j]);
-                        }
-                    }
-                    (self.s, self.k, u, Some(e))
+                    (self.s, self.k, self.law(&self.k, x, reference), Some(e))
                 }
                 Err(e) => return Err(e),
             };
@@ -755,7 +753,6 @@ where
 
     /// This tick's certified S, K and u without feedforward and observer;
     /// adds the Newton steps taken to `newton_steps`.
-    #[allow(clippy::type_complexity)]
     fn solve(
         &self,
         a: &Mat<T, NS, NS>,
@@ -764,7 +761,7 @@ where
         reference: &Reference<N, NS, T>,
         dt: T,
         newton_steps: &mut u32,
-    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]), TrackerError> {
+    ) -> Result<Solved<T, N, NS>, TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(a, b, &self.q, &self.r_inv);
         match self.options.mode {
@@ -815,7 +812,6 @@ where
     /// [`Mode::Discrete`]'s solve: the zero-order hold of the balanced
     /// A, B over dt, the DARE by Newton (else doubling), the discrete gain,
     /// certified.
-    #[allow(clippy::type_complexity)]
     fn solve_discrete(
         &self,
         bal: &Balanced<T, N, NS>,
@@ -823,8 +819,7 @@ where
         reference: &Reference<N, NS, T>,
         dt: T,
         newton_steps: &mut u32,
-    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]), TrackerError> {
-        let p = &self.params;
+    ) -> Result<Solved<T, N, NS>, TrackerError> {
         let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
         let rd_inv = scale(&self.r_inv, T::ONE / dt);
@@ -889,13 +884,20 @@ where
                 *v /= *d;
             }
         }
-        let mut u = A::gravity(p, &split::<T, N, NS>(x).0);
+        let u = self.law(&k, x, reference);
+        Ok((bal.to_original(&xb), k, u))
+    }
+
+    /// u = G(q) − K(x − x_d): the law with the gain `k` (the discrete mode's
+    /// and a degraded tick's; the continuous modes use the emitted `control`).
+    fn law(&self, k: &Mat<T, N, NS>, x: &[T; NS], reference: &Reference<N, NS, T>) -> [T; N] {
+        let mut u = A::gravity(&self.params, &split::<T, N, NS>(x).0);
         for i in 0..N {
             for j in 0..NS {
                 u[i] -= k[i][j] * (x[j] - reference.x[j]);
             }
         }
-        Ok((bal.to_original(&xb), k, u))
+        u
     }
 
     /// Changes the model's parameters (a payload picked up or put down, a
