@@ -1706,20 +1706,26 @@ fn joint_terms(
     params: &mut Params,
     (file, text): (&str, &str),
 ) -> Result<String, TaskError> {
+    // a <dynamics> value (0 when absent), refused unless finite and ≥ 0
+    let dynamics = |field: &str, value: Option<f64>| {
+        let v = value.unwrap_or(0.0);
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(
+                file,
+                text,
+                &format!("name=\"{}\"", j.name),
+                format!(
+                    "joint `{}`: its <dynamics> {field} {v} is not a finite non-negative number",
+                    j.name
+                ),
+            ))
+        }
+    };
     // the joint's own terms: viscous damping from <dynamics>, the
     // armature from --armature (URDF has no field for it)
-    let damping = j.dynamics.as_ref().map_or(0.0, |d| d.damping);
-    if !(damping.is_finite() && damping >= 0.0) {
-        return Err(bad(
-            file,
-            text,
-            &format!("name=\"{}\"", j.name),
-            format!(
-                "joint `{}`: its <dynamics> damping {damping} is not a finite non-negative number",
-                j.name
-            ),
-        ));
-    }
+    let damping = dynamics("damping", j.dynamics.as_ref().map(|d| d.damping))?;
     let mut joint_terms = String::new();
     if damping > 0.0 {
         let d = params.value(format!("damping{i}"), damping);
@@ -1731,18 +1737,7 @@ fn joint_terms(
     }
     // Coulomb friction from <dynamics>, its sign smoothed over the
     // speed `fw` (one parameter for all joints)
-    let friction = j.dynamics.as_ref().map_or(0.0, |d| d.friction);
-    if !(friction.is_finite() && friction >= 0.0) {
-        return Err(bad(
-            file,
-            text,
-            &format!("name=\"{}\"", j.name),
-            format!(
-                "joint `{}`: its <dynamics> friction {friction} is not a finite non-negative number",
-                j.name
-            ),
-        ));
-    }
+    let friction = dynamics("friction", j.dynamics.as_ref().map(|d| d.friction))?;
     if friction > 0.0 {
         if !params.list.iter().any(|(n, _)| n == "fw") {
             params.kept("fw".into(), FRICTION_WIDTH);

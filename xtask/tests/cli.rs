@@ -202,6 +202,16 @@ fn usage_errors_are_reported() {
 
 /// Bad URDFs of tests/urdf: the file, the line the error points at and its message.
 const BAD_URDFS: &[(&str, usize, &str)] = &[
+    (
+        "negative_damping.urdf",
+        10,
+        "joint `j1`: its <dynamics> damping -1 is not a finite non-negative number",
+    ),
+    (
+        "nan_friction.urdf",
+        10,
+        "joint `j1`: its <dynamics> friction NaN is not a finite non-negative number",
+    ),
     ("branching.urdf", 4, "the chain branches at link `base`"),
     ("floating.urdf", 11, "joint `j2` is floating"),
     ("planar.urdf", 11, "joint `j2` is planar"),
