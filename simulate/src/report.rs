@@ -226,174 +226,139 @@ pub fn figures(
     t_end: f64,
     joints: &[String],
 ) -> Result<Vec<(String, String)>, String> {
-    let mut out = Vec::new();
-    link_figures(runs, dir, t_end, joints, &mut out)?;
-    control_figures(runs, dir, t_end, joints, &mut out)?;
-    error_figures(runs, dir, t_end, joints, &mut out)?;
-    error_log_figure(runs, dir, t_end, joints.len(), &mut out)?;
-    Ok(out)
+    let mut f = Figures {
+        runs,
+        dir,
+        t_end,
+        out: Vec::new(),
+    };
+    f.links(joints)?;
+    f.controls(joints.len())?;
+    f.errors(joints)?;
+    f.error_log(joints.len())?;
+    Ok(f.out)
 }
 
-/// Figures 2–4: each link's trajectory against the reference.
-fn link_figures(
-    runs: &[Trajectory],
-    dir: &Path,
+/// The figures of a set of runs as they are drawn and saved.
+struct Figures<'a> {
+    runs: &'a [Trajectory],
+    dir: &'a Path,
     t_end: f64,
-    joints: &[String],
-    out: &mut Vec<(String, String)>,
-) -> Result<(), String> {
-    let n = joints.len();
-    let reference = runs.iter().max_by_key(|r| r.t.len());
-    for i in 0..n {
-        let mut series = Vec::new();
-        if let Some(r) = reference {
-            series.push(Series {
-                label: "desired".into(),
-                points: r.t.iter().zip(&r.x_ref).map(|(t, x)| (*t, x[i])).collect(),
-                style: 0,
-            });
-        }
-        for (k, r) in runs.iter().enumerate() {
-            series.push(Series {
-                label: label(r),
-                points: r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[i])).collect(),
-                style: k + 1,
-            });
-        }
-        let extra: Vec<f64> = reference
-            .map(|r| r.x_ref.iter().map(|x| x[i]).collect())
-            .unwrap_or_default();
-        let chart = Chart {
-            title: format!(
-                "Figure {}: trajectory tracking of link {} ({})",
-                2 + i,
-                i + 1,
-                joints[i]
-            ),
-            y_label: joints[i].clone(),
-            y_range: stable_range(runs, |r, k| r.x[k][i], &extra),
-            series,
-        };
-        let stem = format!("fig{}_link{}", 2 + i, i + 1);
-        save(&chart, dir, &stem, t_end)?;
-        out.push((stem, chart.title.clone()));
-    }
-    Ok(())
+    /// (file stem, caption) of each figure saved so far
+    out: Vec<(String, String)>,
 }
 
-/// Figures 5–7: each link's control function.
-fn control_figures(
-    runs: &[Trajectory],
-    dir: &Path,
-    t_end: f64,
-    joints: &[String],
-    out: &mut Vec<(String, String)>,
-) -> Result<(), String> {
-    let n = joints.len();
-    for i in 0..n {
-        let series = runs
+impl Figures<'_> {
+    /// One series per run (style k + 1 for run k), its points from `points`.
+    fn per_run(&self, points: impl Fn(&Trajectory) -> Vec<(f64, f64)>) -> Vec<Series> {
+        self.runs
             .iter()
             .enumerate()
             .map(|(k, r)| Series {
                 label: label(r),
-                points: r.t.iter().zip(&r.u).map(|(t, u)| (*t, u[i])).collect(),
+                points: points(r),
                 style: k + 1,
             })
-            .collect();
-        let chart = Chart {
-            title: format!(
-                "Figure {}: control function of link {} (u{})",
-                2 + n + i,
-                i + 1,
-                i + 1
-            ),
-            y_label: format!("u{}", i + 1),
-            y_range: stable_range(runs, |r, k| r.u[k][i], &[]),
-            series,
-        };
-        let stem = format!("fig{}_u{}", 2 + n + i, i + 1);
-        save(&chart, dir, &stem, t_end)?;
-        out.push((stem, chart.title.clone()));
+            .collect()
     }
-    Ok(())
-}
 
-/// Each link's tracking error.
-fn error_figures(
-    runs: &[Trajectory],
-    dir: &Path,
-    t_end: f64,
-    joints: &[String],
-    out: &mut Vec<(String, String)>,
-) -> Result<(), String> {
-    let n = joints.len();
-    for i in 0..n {
-        let series = runs
-            .iter()
-            .enumerate()
-            .map(|(k, r)| Series {
-                label: label(r),
-                points: r
-                    .t
-                    .iter()
-                    .zip(r.x.iter().zip(&r.x_ref))
-                    .map(|(t, (x, d))| (*t, x[i] - d[i]))
-                    .collect(),
-                style: k + 1,
-            })
-            .collect();
-        let chart = Chart {
-            title: format!(
-                "Tracking error of link {} ({} − {}_d)",
-                i + 1,
-                joints[i],
-                joints[i]
-            ),
-            y_label: "error".into(),
-            y_range: stable_range(runs, |r, k| r.x[k][i] - r.x_ref[k][i], &[]),
-            series,
-        };
-        let stem = format!("error_link{}", i + 1);
-        save(&chart, dir, &stem, t_end)?;
-        out.push((stem, chart.title.clone()));
+    /// Saves `chart` as `stem` (PNG and SVG) and records it.
+    fn add(&mut self, chart: Chart, stem: String) -> Result<(), String> {
+        save(&chart, self.dir, &stem, self.t_end)?;
+        self.out.push((stem, chart.title));
+        Ok(())
     }
-    Ok(())
-}
 
-/// The tracking error on a log scale: decay to zero and plateaus show.
-fn error_log_figure(
-    runs: &[Trajectory],
-    dir: &Path,
-    t_end: f64,
-    n: usize,
-    out: &mut Vec<(String, String)>,
-) -> Result<(), String> {
-    let series: Vec<Series> = runs
-        .iter()
-        .enumerate()
-        .map(|(k, r)| Series {
-            label: label(r),
-            points: r
-                .t
-                .iter()
+    /// Figures 2–4: each link's trajectory against the reference.
+    fn links(&mut self, joints: &[String]) -> Result<(), String> {
+        let runs = self.runs;
+        let reference = runs.iter().max_by_key(|r| r.t.len());
+        for (i, joint) in joints.iter().enumerate() {
+            let mut series = Vec::new();
+            if let Some(r) = reference {
+                series.push(Series {
+                    label: "desired".into(),
+                    points: r.t.iter().zip(&r.x_ref).map(|(t, x)| (*t, x[i])).collect(),
+                    style: 0,
+                });
+            }
+            series
+                .extend(self.per_run(|r| r.t.iter().zip(&r.x).map(|(t, x)| (*t, x[i])).collect()));
+            let extra: Vec<f64> = reference
+                .map(|r| r.x_ref.iter().map(|x| x[i]).collect())
+                .unwrap_or_default();
+            let chart = Chart {
+                title: format!(
+                    "Figure {}: trajectory tracking of link {} ({joint})",
+                    2 + i,
+                    i + 1
+                ),
+                y_label: joint.clone(),
+                y_range: stable_range(runs, |r, k| r.x[k][i], &extra),
+                series,
+            };
+            self.add(chart, format!("fig{}_link{}", 2 + i, i + 1))?;
+        }
+        Ok(())
+    }
+
+    /// Figures 5–7: each link's control function.
+    fn controls(&mut self, n: usize) -> Result<(), String> {
+        for i in 0..n {
+            let chart = Chart {
+                title: format!(
+                    "Figure {}: control function of link {} (u{})",
+                    2 + n + i,
+                    i + 1,
+                    i + 1
+                ),
+                y_label: format!("u{}", i + 1),
+                y_range: stable_range(self.runs, |r, k| r.u[k][i], &[]),
+                series: self.per_run(|r| r.t.iter().zip(&r.u).map(|(t, u)| (*t, u[i])).collect()),
+            };
+            self.add(chart, format!("fig{}_u{}", 2 + n + i, i + 1))?;
+        }
+        Ok(())
+    }
+
+    /// Each link's tracking error.
+    fn errors(&mut self, joints: &[String]) -> Result<(), String> {
+        for (i, joint) in joints.iter().enumerate() {
+            let chart = Chart {
+                title: format!("Tracking error of link {} ({joint} − {joint}_d)", i + 1),
+                y_label: "error".into(),
+                y_range: stable_range(self.runs, |r, k| r.x[k][i] - r.x_ref[k][i], &[]),
+                series: self.per_run(|r| {
+                    r.t.iter()
+                        .zip(r.x.iter().zip(&r.x_ref))
+                        .map(|(t, (x, d))| (*t, x[i] - d[i]))
+                        .collect()
+                }),
+            };
+            self.add(chart, format!("error_link{}", i + 1))?;
+        }
+        Ok(())
+    }
+
+    /// The tracking error on a log scale: decay to zero and plateaus show.
+    fn error_log(&mut self, n: usize) -> Result<(), String> {
+        let series = self.per_run(|r| {
+            r.t.iter()
                 .zip(r.x.iter().zip(&r.x_ref))
                 .filter_map(|(t, (x, d))| {
                     let e = (0..n).map(|i| (x[i] - d[i]).abs()).fold(0.0, f64::max);
                     (e > 0.0).then(|| (*t, e.log10()))
                 })
-                .collect(),
-            style: k + 1,
-        })
-        .collect();
-    let chart = Chart {
-        title: "Tracking error max_i |q_i − q_d,i| (log scale)".into(),
-        y_label: "log10 error".into(),
-        y_range: log_range(&series),
-        series,
-    };
-    save(&chart, dir, "error_log", t_end)?;
-    out.push(("error_log".into(), chart.title.clone()));
-    Ok(())
+                .collect()
+        });
+        let chart = Chart {
+            title: "Tracking error max_i |q_i − q_d,i| (log scale)".into(),
+            y_label: "log10 error".into(),
+            y_range: log_range(&series),
+            series,
+        };
+        self.add(chart, "error_log".into())
+    }
 }
 
 fn log_range(series: &[Series]) -> Option<(f64, f64)> {
