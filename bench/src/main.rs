@@ -64,6 +64,18 @@ impl Report {
 }
 
 impl Report {
+    /// The line of `riccati_jacobian_s_times` against the dense Jacobian
+    /// CasADi would otherwise form: `[ours, nalgebra, CasADi's jacobian,
+    /// CasADi's jtimes]` per round.
+    fn push_times(&mut self, model: &str, rounds: &[Vec<f64>]) {
+        let col = |k: usize| rounds.iter().map(|r| r[k]).collect::<Vec<f64>>();
+        let (ours, jac) = (median(col(0)), median(col(2)));
+        let ratio = median(rounds.iter().map(|r| r[0] / r[2]).collect());
+        self.lines.push(format!(
+            "{{\"model\": \"{model}\", \"times_function\": \"riccati_jacobian_s_times\", \"ours_ns\": {ours:.3}, \"casadi_jacobian_ns\": {jac:.3}, \"ours_over_casadi_jacobian\": {ratio:.4}}}"
+        ));
+    }
+
     /// One result line of our C rendering: `[our C, CasADi's C]` per round
     /// (both compiled by the same `cc` with the same flags), and the largest
     /// relative difference between our C's result and the Rust module's.
@@ -157,6 +169,21 @@ pub mod dense {
             + s * a
             + a.transpose() * s;
         -f
+    }
+
+    /// (∂Ṡ/∂s)·δs = −(ΔS F + Fᵀ ΔS), F = A − B R⁻¹ Bᵀ S, diagonal R (the
+    /// full symmetric matrices; the caller packs).
+    pub fn riccati_times<const N: usize, const S: usize>(
+        a: &SMatrix<f64, S, S>,
+        b: &SMatrix<f64, S, N>,
+        r: &SVector<f64, N>,
+        s: &SMatrix<f64, S, S>,
+        ds: &SMatrix<f64, S, S>,
+    ) -> SMatrix<f64, S, S> {
+        let rinv = SMatrix::<f64, N, N>::from_diagonal(&r.map(|v| 1.0 / v));
+        let f = a - b * (rinv * (b.transpose() * s));
+        let w = ds * f;
+        -(w + w.transpose())
     }
 
     /// u = G − R⁻¹ Bᵀ S (x − x_ref).
@@ -385,6 +412,58 @@ macro_rules! bench_model {
                 };
                 let rounds = time_set(&mut [&mut ours, &mut cas]);
                 report.push(name, "riccati_jacobian_s", &rounds, false);
+                // riccati_jacobian_s_times against nalgebra, CasADi's
+                // jacobian (the matrix a solver would otherwise form) and
+                // CasADi's jtimes, along a fixed generic direction
+                let ds: [f64; S * (S + 1) / 2] = core::array::from_fn(|k| 0.3 - 0.011 * k as f64);
+                let ds_mat = SMatrix::<f64, S, S>::from_fn(|i, j| g::unpack(&ds)[i][j]);
+                let mut ours = || {
+                    black_box(g::riccati_jacobian_s_times(
+                        black_box(&p),
+                        black_box(&x),
+                        black_box(&s),
+                        black_box(&ds),
+                    ));
+                };
+                let mut nal = || {
+                    let p = black_box(&p);
+                    let x = black_box(&x);
+                    let (m, c) = dense_inputs(p, x);
+                    let (a, b) = dense::state_matrices::<N, S>(&m, &c);
+                    let j = dense::riccati_times::<N, S>(&a, &b, &p.diag_r(), black_box(&s_mat), black_box(&ds_mat));
+                    black_box(g::pack(&core::array::from_fn(|i| core::array::from_fn(|k| j[(i, k)]))));
+                };
+                let mut cas_jac = || {
+                    let args = [params.as_ptr(), black_box(&x).as_ptr(), black_box(&s).as_ptr()];
+                    // SAFETY: as above; at most RICCATI² outputs.
+                    unsafe { $c::riccati_jacobian_s(args.as_ptr(), out.as_mut_ptr()) };
+                    black_box(&out);
+                };
+                let mut out_t = vec![0.0; S * S];
+                // the two sides compute the same product before either is timed
+                {
+                    let args = [params.as_ptr(), x.as_ptr(), s.as_ptr(), ds.as_ptr()];
+                    // SAFETY: as above.
+                    unsafe { $c::riccati_jacobian_s_times(args.as_ptr(), out_t.as_mut_ptr()) };
+                    let want = g::riccati_jacobian_s_times(&p, &x, &s, &ds);
+                    let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                    let diff = want.iter().zip(&out_t).fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                    assert!(diff <= 1e-9 * scale, "{name}: riccati_jacobian_s_times differs from CasADi's jtimes by {diff:e}");
+                }
+                let mut cas = || {
+                    let args = [
+                        params.as_ptr(),
+                        black_box(&x).as_ptr(),
+                        black_box(&s).as_ptr(),
+                        black_box(&ds).as_ptr(),
+                    ];
+                    // SAFETY: as above; four dense inputs, RICCATI outputs.
+                    unsafe { $c::riccati_jacobian_s_times(args.as_ptr(), out_t.as_mut_ptr()) };
+                    black_box(&out_t);
+                };
+                let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas_jac, &mut cas]);
+                report.push(name, "riccati_jacobian_s_times", &rounds, true);
+                report.push_times(name, &rounds);
                 });
                 let _ = &mut out;
                 #[cfg(pinocchio)]

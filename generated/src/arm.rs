@@ -19,6 +19,8 @@ pub struct Inputs<'a> {
     pub u: &'a [f64],
     /// packed S
     pub s: &'a [f64],
+    /// a packed direction in the space of S (of `riccati_jacobian_s_times`)
+    pub ds: &'a [f64],
 }
 
 /// One generated arm behind a uniform interface.

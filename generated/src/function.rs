@@ -28,6 +28,8 @@ pub enum Function {
     Control,
     /// `riccati_jacobian_s`
     RiccatiJacobianS,
+    /// `riccati_jacobian_s_times`
+    RiccatiJacobianSTimes,
     /// `riccati_jacobian_x`
     RiccatiJacobianX,
     /// `dynamics_jacobian.x`
@@ -40,7 +42,7 @@ pub enum Function {
 
 impl Function {
     /// Every output of every function, in the order of the module.
-    pub const ALL: [Function; 15] = [
+    pub const ALL: [Function; 16] = [
         Function::MassMatrix,
         Function::CoriolisMatrix,
         Function::Gravity,
@@ -52,6 +54,7 @@ impl Function {
         Function::RiccatiRhs,
         Function::Control,
         Function::RiccatiJacobianS,
+        Function::RiccatiJacobianSTimes,
         Function::RiccatiJacobianX,
         Function::DynamicsJacobianX,
         Function::DynamicsJacobianU,
@@ -63,6 +66,7 @@ impl Function {
         matches!(
             self,
             Function::RiccatiJacobianS
+                | Function::RiccatiJacobianSTimes
                 | Function::RiccatiJacobianX
                 | Function::DynamicsJacobianX
                 | Function::DynamicsJacobianU
@@ -84,6 +88,7 @@ impl Function {
             Function::RiccatiRhs => "riccati_rhs",
             Function::Control => "control",
             Function::RiccatiJacobianS => "riccati_jacobian_s",
+            Function::RiccatiJacobianSTimes => "riccati_jacobian_s_times",
             Function::RiccatiJacobianX => "riccati_jacobian_x",
             Function::DynamicsJacobianX => "dynamics_jacobian.x",
             Function::DynamicsJacobianU => "dynamics_jacobian.u",
@@ -130,6 +135,9 @@ macro_rules! impl_arm {
                 let x_ref = || -> Option<&[f64; m::STATE]> { i.x_ref.try_into().ok() };
                 let u = || -> Option<&[f64; m::DOF]> { i.u.try_into().ok() };
                 let s = || -> Option<&[f64; m::RICCATI]> { i.s.try_into().ok() };
+                let ds = || -> Option<&[f64; m::RICCATI]> { i.ds.try_into().ok() };
+                // read only by a Jacobian function (absent with `jacobians: false`)
+                let _ = &ds;
                 Some(match f {
                     Function::MassMatrix => flatten(&m::mass_matrix(p, q)),
                     Function::CoriolisMatrix => flatten(&m::coriolis_matrix(p, q, dq)),
@@ -142,6 +150,7 @@ macro_rules! impl_arm {
                     Function::RiccatiRhs => m::riccati_rhs(p, x, s()?).to_vec(),
                     Function::Control => m::control(p, x, x_ref()?, s()?).to_vec(),
                     Function::RiccatiJacobianS => $crate::impl_arm!(@jac $jac, flatten(&m::riccati_jacobian_s(p, x, s()?))),
+                    Function::RiccatiJacobianSTimes => $crate::impl_arm!(@jac $jac, m::riccati_jacobian_s_times(p, x, s()?, ds()?).to_vec()),
                     Function::RiccatiJacobianX => $crate::impl_arm!(@jac $jac, flatten(&m::riccati_jacobian_x(p, x, s()?))),
                     Function::DynamicsJacobianX => $crate::impl_arm!(@jac $jac, flatten(&m::dynamics_jacobian(p, x, u()?).0)),
                     Function::DynamicsJacobianU => $crate::impl_arm!(@jac $jac, flatten(&m::dynamics_jacobian(p, x, u()?).1)),

@@ -435,6 +435,75 @@ pub fn riccati_jacobian_s(
         ],
     ]
 }
+/// (∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:
+/// −(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`
+/// (a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).
+/// About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE
+/// solver's Jacobian-vector products need.
+pub fn riccati_jacobian_s_times(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+    ds: &[f64; RICCATI],
+) -> [f64; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.m2 * p.l2 * p.l2;
+    let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
+    let t2 = q2.sin();
+    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
+    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
+    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t6 = 1.0 / t5;
+    let t7 = (t0 + t1) * t6;
+    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
+    let t9 = -t7;
+    let t10 = fma(t8 * t9, t9, t6);
+    let t11 = t8 * t9;
+    let t12 = 1.0 / p.r_weight[0];
+    let t13 = 1.0 / p.r_weight[1];
+    let t14 = -t3;
+    let t15 = t8 * fma(-t7, t14, t4);
+    let t16 = -t3 - t4;
+    let t17 = t8 * (-t7 * t16);
+    let t18 = fma(t11 * t11, t13, t10 * t10 * t12);
+    let t19 = fma(t8 * t11, t13, t10 * t11 * t12);
+    let t20 = fma(t8 * t8, t13, t11 * t11 * t12);
+    let t21 = s34 * t19;
+    let t22 = fma(-s14, t19, -s13 * t18);
+    let t23 = fma(-s24, t19, -s23 * t18);
+    let t24 = fma(-s33, t18, -fma(-t7, t15, t6 * t14)) - t21;
+    let t25 = fma(-s44, t19, fma(-s34, t18, -fma(-t7, t17, t6 * t16)));
+    let t26 = fma(-s14, t20, -s13 * t19);
+    let t27 = fma(-s24, t20, -s23 * t19);
+    let t28 = fma(-s34, t20, fma(-s33, t19, -t15));
+    let t29 = fma(-s44, t20, -t17 - t21);
+    let t0_f = fma(-ds[7], t22, fma(-ds[3], t28, fma(-ds[2], t24, -ds[0])));
+    let t1_f = fma(-ds[8], t22, fma(-ds[3], t29, fma(-ds[2], t25, -ds[1])));
+    let t2_f = fma(-ds[7], t23, fma(-ds[6], t28, fma(-ds[5], t24, -ds[1])));
+    let t3_f = fma(-ds[8], t23, fma(-ds[6], t29, fma(-ds[5], t25, -ds[4])));
+    let t4_f = fma(-ds[8], t24, fma(-ds[8], t29, fma(-ds[7], t25, -ds[3] - ds[5])));
+    [
+        fma(-2.0 * ds[3], t26, -2.0 * ds[2] * t22),
+        fma(-ds[6], t26, fma(-ds[5], t22, fma(-ds[3], t27, -ds[2] * t23))),
+        fma(-ds[8], t26, t0_f),
+        fma(-ds[9], t26, t1_f),
+        fma(-2.0 * ds[6], t27, -2.0 * ds[5] * t23),
+        fma(-ds[8], t27, t2_f),
+        fma(-ds[9], t27, t3_f),
+        fma(-2.0 * ds[8], t28, fma(-2.0 * ds[7], t24, -2.0 * ds[2])),
+        fma(-ds[9], t28, t4_f),
+        fma(-2.0 * ds[9], t29, fma(-2.0 * ds[8], t25, -2.0 * ds[6])),
+    ]
+}
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
 pub fn riccati_jacobian_x(
     p: &Params,

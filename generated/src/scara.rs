@@ -1772,6 +1772,137 @@ fn riccati_jacobian_s_col20(
         2.0 * w[40],
     ]
 }
+/// (∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:
+/// −(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`
+/// (a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).
+/// About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE
+/// solver's Jacobian-vector products need.
+pub fn riccati_jacobian_s_times(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+    ds: &[f64; RICCATI],
+) -> [f64; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[3];
+    let dq2 = x[4];
+    let s14 = s[3];
+    let s15 = s[4];
+    let s16 = s[5];
+    let s24 = s[8];
+    let s25 = s[9];
+    let s26 = s[10];
+    let s34 = s[12];
+    let s35 = s[13];
+    let s36 = s[14];
+    let s44 = s[15];
+    let s45 = s[16];
+    let s46 = s[17];
+    let s55 = s[18];
+    let s56 = s[19];
+    let s66 = s[20];
+    let t0 = q2.sin();
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = dq2 * p.a1 * p.a2 * t0 * t1;
+    let t5 = dq1 * p.a1 * p.a2 * t0 * t1;
+    let t6 = fma(
+        0.25 * p.a1 * p.a1,
+        fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+        fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+    );
+    let t7 = 1.0 / t6;
+    let t8 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz)) * t7;
+    let t9 = 1.0 / fma(-t6 * t8, t8, fma(0.25, t2, p.i2zz + p.i3zz));
+    let t10 = 1.0 / p.m3;
+    let t11 = -t8;
+    let t12 = fma(t9 * t11, t11, t7);
+    let t13 = t9 * t11;
+    let t14 = 1.0 / p.r_weight[0];
+    let t15 = 1.0 / p.r_weight[1];
+    let t16 = -0.5 * t4;
+    let t17 = t9 * fma(-t8, t16, 0.5 * t5);
+    let t18 = fma(-0.5, t5, -0.5 * t4);
+    let t19 = t9 * (-t8 * t18);
+    let t20 = fma(t13 * t13, t15, t12 * t12 * t14);
+    let t21 = fma(t9 * t13, t15, t12 * t13 * t14);
+    let t22 = fma(t9 * t9, t15, t13 * t13 * t14);
+    let t23 = t10 * t10 * (1.0 / p.r_weight[2]);
+    let t24 = s45 * t21;
+    let t25 = fma(-s15, t21, -s14 * t20);
+    let t26 = fma(-s25, t21, -s24 * t20);
+    let t27 = fma(-s35, t21, -s34 * t20);
+    let t28 = fma(-s44, t20, -fma(-t8, t17, t7 * t16)) - t24;
+    let t29 = fma(-s55, t21, fma(-s45, t20, -fma(-t8, t19, t7 * t18)));
+    let t30 = fma(-s56, t21, -s46 * t20);
+    let t31 = fma(-s15, t22, -s14 * t21);
+    let t32 = fma(-s25, t22, -s24 * t21);
+    let t33 = fma(-s35, t22, -s34 * t21);
+    let t34 = fma(-s45, t22, fma(-s44, t21, -t17));
+    let t35 = fma(-s55, t22, -t19 - t24);
+    let t36 = fma(-s56, t22, -s46 * t21);
+    let t37 = -s16 * t23;
+    let t38 = -s26 * t23;
+    let t39 = -s36 * t23;
+    let t40 = -s46 * t23;
+    let t41 = -s56 * t23;
+    let t42 = -s66 * t23;
+    let t0_f = fma(-ds[8], t25, fma(-ds[5], t38, fma(-ds[4], t32, -ds[3] * t26)));
+    let t1_f = fma(-ds[12], t25, fma(-ds[5], t39, fma(-ds[4], t33, -ds[3] * t27)));
+    let t2_f = fma(-ds[5], t40, fma(-ds[4], t34, fma(-ds[3], t28, -ds[0])));
+    let t3_f = fma(-ds[5], t41, fma(-ds[4], t35, fma(-ds[3], t29, -ds[1])));
+    let t4_f = fma(-ds[5], t42, fma(-ds[4], t36, fma(-ds[3], t30, -ds[2])));
+    let t5_f = fma(-ds[12], t26, fma(-ds[10], t39, fma(-ds[9], t33, -ds[8] * t27)));
+    let t6_f = fma(-ds[10], t40, fma(-ds[9], t34, fma(-ds[8], t28, -ds[1])));
+    let t7_f = fma(-ds[10], t41, fma(-ds[9], t35, fma(-ds[8], t29, -ds[6])));
+    let t8_f = fma(-ds[10], t42, fma(-ds[9], t36, fma(-ds[8], t30, -ds[7])));
+    let t9_f = fma(-ds[14], t40, fma(-ds[13], t34, fma(-ds[12], t28, -ds[2])));
+    let t10_f = fma(-ds[14], t41, fma(-ds[13], t35, fma(-ds[12], t29, -ds[7])));
+    let t11_f = fma(-ds[14], t42, fma(-ds[13], t36, fma(-ds[12], t30, -ds[11])));
+    let t12_f = fma(-ds[17], t41, fma(-ds[16], t35, fma(-ds[15], t29, -ds[4] - ds[8])));
+    let t13_f = fma(-ds[17], t42, fma(-ds[16], t36, fma(-ds[15], t30, -ds[5] - ds[12])));
+    let t14_f = fma(
+        -ds[19],
+        t42,
+        fma(-ds[18], t36, fma(-ds[16], t30, -ds[10] - ds[13])),
+    );
+    [
+        fma(-2.0 * ds[5], t37, fma(-2.0 * ds[4], t31, -2.0 * ds[3] * t25)),
+        fma(-ds[10], t37, fma(-ds[9], t31, t0_f)),
+        fma(-ds[14], t37, fma(-ds[13], t31, t1_f)),
+        fma(-ds[17], t37, fma(-ds[16], t31, fma(-ds[15], t25, t2_f))),
+        fma(-ds[19], t37, fma(-ds[18], t31, fma(-ds[16], t25, t3_f))),
+        fma(-ds[20], t37, fma(-ds[19], t31, fma(-ds[17], t25, t4_f))),
+        fma(-2.0 * ds[10], t38, fma(-2.0 * ds[9], t32, -2.0 * ds[8] * t26)),
+        fma(-ds[14], t38, fma(-ds[13], t32, t5_f)),
+        fma(-ds[17], t38, fma(-ds[16], t32, fma(-ds[15], t26, t6_f))),
+        fma(-ds[19], t38, fma(-ds[18], t32, fma(-ds[16], t26, t7_f))),
+        fma(-ds[20], t38, fma(-ds[19], t32, fma(-ds[17], t26, t8_f))),
+        fma(-2.0 * ds[14], t39, fma(-2.0 * ds[13], t33, -2.0 * ds[12] * t27)),
+        fma(-ds[17], t39, fma(-ds[16], t33, fma(-ds[15], t27, t9_f))),
+        fma(-ds[19], t39, fma(-ds[18], t33, fma(-ds[16], t27, t10_f))),
+        fma(-ds[20], t39, fma(-ds[19], t33, fma(-ds[17], t27, t11_f))),
+        fma(
+            -2.0 * ds[17],
+            t40,
+            fma(-2.0 * ds[16], t34, fma(-2.0 * ds[15], t28, -2.0 * ds[3])),
+        ),
+        fma(-ds[19], t40, fma(-ds[18], t34, fma(-ds[16], t28, t12_f))),
+        fma(-ds[20], t40, fma(-ds[19], t34, fma(-ds[17], t28, t13_f))),
+        fma(
+            -2.0 * ds[19],
+            t41,
+            fma(-2.0 * ds[18], t35, fma(-2.0 * ds[16], t29, -2.0 * ds[9])),
+        ),
+        fma(-ds[20], t41, fma(-ds[19], t35, fma(-ds[17], t29, t14_f))),
+        fma(
+            -2.0 * ds[20],
+            t42,
+            fma(-2.0 * ds[19], t36, fma(-2.0 * ds[17], t30, -2.0 * ds[14])),
+        ),
+    ]
+}
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
 ///
 /// Emitted as `riccati_jacobian_x_shared` and one `riccati_jacobian_x_colK` helper per column (its size is above the model's `split_above`).

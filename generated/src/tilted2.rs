@@ -1924,6 +1924,266 @@ pub fn riccati_jacobian_s(
         ],
     ]
 }
+/// (∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:
+/// −(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`
+/// (a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).
+/// About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE
+/// solver's Jacobian-vector products need.
+pub fn riccati_jacobian_s_times(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+    ds: &[f64; RICCATI],
+) -> [f64; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
+    );
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t8 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t9 = fma(-t5, t7, t4 * t8);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = p.c2x * p.c2x;
+    let t20 = fma(p.a2y * p.a2y, t3, -t3);
+    let t21 = fma(
+        -p.o2z,
+        t3,
+        fma(
+            p.o2z * p.a2y * p.a2y,
+            t3,
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+        ),
+    );
+    let t22 = fma(
+        -t5,
+        t21,
+        fma(
+            -p.a2y * p.a2z * t3,
+            t7,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t8 * t20,
+            ),
+        ),
+    );
+    let t4_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
+    );
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+        ),
+    );
+    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t24 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+    );
+    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
+    let t26 = p.a2z * t2 * t13;
+    let t27 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
+    let t28 = t14 * t20;
+    let t29 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
+    let t30 = p.a2y * p.a2z * t3 * t15;
+    let t31 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
+    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t8_f = fma(
+        p.a2z * t3,
+        t13,
+        fma(
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
+        ),
+    );
+    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t34 = 1.0 / t33;
+    let t35 = fma(
+        t5,
+        t18,
+        fma(
+            t4,
+            t17,
+            fma(
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+            ),
+        ),
+    ) * t34;
+    let t36 = 1.0
+        / fma(
+            -t33 * t35,
+            t35,
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
+                fma(
+                    p.a2y,
+                    fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
+                    ),
+                    p.armature2,
+                ),
+            ),
+        );
+    let t37 = -t35;
+    let t38 = fma(t36 * t37, t37, t34);
+    let t39 = t36 * t37;
+    let t40 = 1.0 / p.r_weight[0];
+    let t41 = 1.0 / p.r_weight[1];
+    let t42 = dq2 * t32;
+    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
+    let t43 = t36
+        * fma(-t35, t42, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
+    let t44 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t20,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                ),
+            ),
+        ),
+        dq1 * t32,
+    );
+    let t45 = t36 * (-t35 * t44);
+    let t46 = fma(t39 * t39, t41, t38 * t38 * t40);
+    let t47 = fma(t36 * t39, t41, t38 * t39 * t40);
+    let t48 = fma(t36 * t36, t41, t39 * t39 * t40);
+    let t49 = s34 * t47;
+    let t50 = fma(-s14, t47, -s13 * t46);
+    let t51 = fma(-s24, t47, -s23 * t46);
+    let t52 = fma(-s33, t46, -fma(-t35, t43, t34 * t42)) - t49;
+    let t53 = fma(-s44, t47, fma(-s34, t46, -fma(-t35, t45, t34 * t44)));
+    let t54 = fma(-s14, t48, -s13 * t47);
+    let t55 = fma(-s24, t48, -s23 * t47);
+    let t56 = fma(-s34, t48, fma(-s33, t47, -t43));
+    let t57 = fma(-s44, t48, -t45 - t49);
+    let t10_f = fma(-ds[7], t50, fma(-ds[3], t56, fma(-ds[2], t52, -ds[0])));
+    let t11_f = fma(-ds[8], t50, fma(-ds[3], t57, fma(-ds[2], t53, -ds[1])));
+    let t12_f = fma(-ds[7], t51, fma(-ds[6], t56, fma(-ds[5], t52, -ds[1])));
+    let t13_f = fma(-ds[8], t51, fma(-ds[6], t57, fma(-ds[5], t53, -ds[4])));
+    let t14_f = fma(-ds[8], t52, fma(-ds[8], t57, fma(-ds[7], t53, -ds[3] - ds[5])));
+    [
+        fma(-2.0 * ds[3], t54, -2.0 * ds[2] * t50),
+        fma(-ds[6], t54, fma(-ds[5], t50, fma(-ds[3], t55, -ds[2] * t51))),
+        fma(-ds[8], t54, t10_f),
+        fma(-ds[9], t54, t11_f),
+        fma(-2.0 * ds[6], t55, -2.0 * ds[5] * t51),
+        fma(-ds[8], t55, t12_f),
+        fma(-ds[9], t55, t13_f),
+        fma(-2.0 * ds[8], t56, fma(-2.0 * ds[7], t52, -2.0 * ds[2])),
+        fma(-ds[9], t56, t14_f),
+        fma(-2.0 * ds[9], t57, fma(-2.0 * ds[8], t53, -2.0 * ds[6])),
+    ]
+}
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
 pub fn riccati_jacobian_x(
     p: &Params,

@@ -408,6 +408,70 @@ pub fn riccati_jacobian_s(
         ],
     ]
 }
+/// (∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:
+/// −(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`
+/// (a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).
+/// About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE
+/// solver's Jacobian-vector products need.
+pub fn riccati_jacobian_s_times(
+    p: &Params,
+    x: &[f64; STATE],
+    s: &[f64; RICCATI],
+    ds: &[f64; RICCATI],
+) -> [f64; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[2];
+    let dq2 = x[3];
+    let s13 = s[2];
+    let s14 = s[3];
+    let s23 = s[5];
+    let s24 = s[6];
+    let s33 = s[7];
+    let s34 = s[8];
+    let s44 = s[9];
+    let t0 = p.m2 * p.l2 * p.l2;
+    let t1 = p.m2 * p.l1 * p.l2 * libm::cos(q2);
+    let t2 = libm::sin(q2);
+    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
+    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
+    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t6 = 1.0 / t5;
+    let t7 = (t0 + t1) * t6;
+    let t8 = 1.0 / (t0 - t5 * t7 * t7);
+    let t9 = -t7;
+    let t10 = t6 + t8 * t9 * t9;
+    let t11 = t8 * t9;
+    let t12 = 1.0 / p.r_weight[0];
+    let t13 = 1.0 / p.r_weight[1];
+    let t14 = -t3;
+    let t15 = t8 * (t4 - t7 * t14);
+    let t16 = -t3 - t4;
+    let t17 = t8 * (-t7 * t16);
+    let t18 = t10 * t10 * t12 + t11 * t11 * t13;
+    let t19 = t10 * t11 * t12 + t8 * t11 * t13;
+    let t20 = t11 * t11 * t12 + t8 * t8 * t13;
+    let t21 = s34 * t19;
+    let t22 = -s13 * t18 - s14 * t19;
+    let t23 = -s23 * t18 - s24 * t19;
+    let t24 = (-(t6 * t14 - t7 * t15)) - s33 * t18 - t21;
+    let t25 = (-(t6 * t16 - t7 * t17)) - s34 * t18 - s44 * t19;
+    let t26 = -s13 * t19 - s14 * t20;
+    let t27 = -s23 * t19 - s24 * t20;
+    let t28 = (-t15) - s33 * t19 - s34 * t20;
+    let t29 = (-t17) - t21 - s44 * t20;
+    [
+        -2.0 * ds[2] * t22 - 2.0 * ds[3] * t26,
+        -ds[2] * t23 - ds[3] * t27 - ds[5] * t22 - ds[6] * t26,
+        -ds[0] - ds[2] * t24 - ds[3] * t28 - ds[7] * t22 - ds[8] * t26,
+        -ds[1] - ds[2] * t25 - ds[3] * t29 - ds[8] * t22 - ds[9] * t26,
+        -2.0 * ds[5] * t23 - 2.0 * ds[6] * t27,
+        -ds[1] - ds[5] * t24 - ds[6] * t28 - ds[7] * t23 - ds[8] * t27,
+        -ds[4] - ds[5] * t25 - ds[6] * t29 - ds[8] * t23 - ds[9] * t27,
+        -2.0 * ds[2] - 2.0 * ds[7] * t24 - 2.0 * ds[8] * t28,
+        -ds[3] - ds[5] - ds[7] * t25 - ds[8] * t29 - ds[8] * t24 - ds[9] * t28,
+        -2.0 * ds[6] - 2.0 * ds[8] * t25 - 2.0 * ds[9] * t29,
+    ]
+}
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
 pub fn riccati_jacobian_x(
     p: &Params,

@@ -57,6 +57,9 @@ pub enum Role {
     V(usize),
     /// S's packed entry (i, j), i ≤ j.
     S(usize, usize),
+    /// The packed entry (i, j), i ≤ j, of the direction δs of
+    /// `riccati_jacobian_s_times`.
+    Ds(usize, usize),
     /// Entry i of the reference state.
     XRef(usize),
     /// Entry i of the input.
@@ -87,6 +90,10 @@ pub mod names {
         } else {
             format!("S{}_{}", i + 1, j + 1)
         }
+    }
+    /// The packed entry of the direction δs for the 0-based `(i, j)`, `i ≤ j`.
+    pub fn ds(i: usize, j: usize, state: usize) -> String {
+        format!("d{}", s(i, j, state))
     }
     /// The reference state entry `i`.
     pub fn x_ref(i: usize) -> String {
@@ -173,6 +180,8 @@ pub struct System {
     pub control: Vec<Id>,
     /// ∂Ṡ/∂s over the packed entries, `[RICCATI][RICCATI]`.
     pub riccati_jacobian_s: Vec<Vec<Id>>,
+    /// (∂Ṡ/∂s)·δs, `[RICCATI]`.
+    pub riccati_jacobian_s_times: Vec<Id>,
     /// ∂Ṡ/∂x, `[RICCATI][STATE]`.
     pub riccati_jacobian_x: Vec<Vec<Id>>,
     /// ∂ẋ/∂x, `[STATE][STATE]`.
@@ -402,6 +411,24 @@ pub fn spd_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
     f.inverse(ctx)
 }
 
+/// N = B R⁻¹ Bᵀ lives in the velocity block: N_vv = M⁻¹ R⁻¹ M⁻¹ (M
+/// symmetric), its entries shared.
+fn n_vv(ctx: &mut Ctx, m_inv: &[Vec<Id>], r_inv: &[Vec<Id>]) -> Vec<Vec<Id>> {
+    let n = m_inv.len();
+    let zero = ctx.int(0);
+    let w = matmul(ctx, m_inv, r_inv);
+    let mut nvv = vec![vec![zero; n]; n];
+    for i in 0..n {
+        for j in i..n {
+            let v = dot(ctx, &w[i], &m_inv[j]);
+            let v = ctx.share(v);
+            nvv[i][j] = v;
+            nvv[j][i] = v;
+        }
+    }
+    nvv
+}
+
 /// Ṡ = −(Q − S N S + S A + Aᵀ S) with N_vv = M⁻¹R⁻¹M⁻¹ formed (its entries
 /// shared) and A's velocity block −M⁻¹C as given; packed upper triangle.
 fn riccati_through_n(
@@ -414,18 +441,7 @@ fn riccati_through_n(
 ) -> Vec<Id> {
     let ns = s.len();
     let n = ns / 2;
-    let zero = ctx.int(0);
-    // N = B R⁻¹ Bᵀ lives in the velocity block: N_vv = M⁻¹ R⁻¹ M⁻¹ (M symmetric).
-    let w = matmul(ctx, m_inv, r_inv);
-    let mut nvv = vec![vec![zero; n]; n];
-    for i in 0..n {
-        for j in i..n {
-            let v = dot(ctx, &w[i], &m_inv[j]);
-            let v = ctx.share(v);
-            nvv[i][j] = v;
-            nvv[j][i] = v;
-        }
-    }
+    let nvv = n_vv(ctx, m_inv, r_inv);
     // Rows of S restricted to the velocity columns, and N_vv times them.
     let sv: Vec<Vec<Id>> = (0..ns)
         .map(|i| (0..n).map(|k| s[i][n + k]).collect())
@@ -445,6 +461,82 @@ fn riccati_through_n(
     riccati
 }
 
+/// P = S_v M⁻¹ (S_v: the velocity columns of S), one solve with the LDLᵀ
+/// factors per row, its entries shared.
+fn p_rows(ctx: &mut Ctx, s: &[Vec<Id>], ldlt: &Ldlt) -> Vec<Vec<Id>> {
+    let ns = s.len();
+    let n = ns / 2;
+    (0..ns)
+        .map(|i| {
+            let sv: Vec<Id> = (0..n).map(|k| s[i][n + k]).collect();
+            let row = ldlt.solve(ctx, &sv);
+            row.into_iter().map(|e| ctx.share(e)).collect()
+        })
+        .collect()
+}
+
+/// (∂Ṡ/∂s)·δs of Ṡ = −(Q − S N S + S A + Aᵀ S): with ΔS the symmetric
+/// matrix of the packed δs (an off-diagonal entry stands for both of its
+/// places, as in `riccati_jacobian_s`), −(ΔS F + Fᵀ ΔS) with the closed
+/// loop F = A − N S, packed. F is formed once (its position rows are A's,
+/// [0, I]; its velocity rows A_v − (N S)_v), so the product costs about
+/// STATE³ multiplications against the RICCATI² entries of ∂Ṡ/∂s; `ns_v`
+/// is (N S)_v, the velocity rows of N S (N is zero elsewhere).
+fn riccati_times(ctx: &mut Ctx, a: &[Vec<Id>], ns_v: &[Vec<Id>], ds: &[Vec<Id>]) -> Vec<Id> {
+    let ns = a.len();
+    let n = ns / 2;
+    let mut f = a.to_vec();
+    for i in 0..n {
+        for j in 0..ns {
+            let v = ctx.sub(a[n + i][j], ns_v[i][j]);
+            f[n + i][j] = ctx.share(v);
+        }
+    }
+    let w = matmul(ctx, ds, &f);
+    let mut out = Vec::with_capacity(ns * (ns + 1) / 2);
+    for i in 0..ns {
+        for j in i..ns {
+            let v = ctx.add(&[w[i][j], w[j][i]]);
+            out.push(ctx.neg(v));
+        }
+    }
+    out
+}
+
+/// (N S)_v in the two forms of Ṡ: N_vv S_v· with N_vv formed, and
+/// M⁻¹ R⁻¹ Pᵀ through the factors; the cheaper product of
+/// [`riccati_times`] is kept.
+fn riccati_times_cheaper(
+    ctx: &mut Ctx,
+    [s, a, ds]: [&[Vec<Id>]; 3],
+    ldlt: &Ldlt,
+    [m_inv, r_inv]: [&[Vec<Id>]; 2],
+) -> Vec<Id> {
+    let ns = s.len();
+    let n = ns / 2;
+    let nvv = n_vv(ctx, m_inv, r_inv);
+    let s_v: Vec<Vec<Id>> = s[n..].to_vec();
+    let by_n = matmul(ctx, &nvv, &s_v);
+    let by_n = riccati_times(ctx, a, &by_n, ds);
+    // (N S)_v = M⁻¹ R⁻¹ (S_v M⁻¹)ᵀ = M⁻¹ R⁻¹ Pᵀ, column by column
+    let p = p_rows(ctx, s, ldlt);
+    let pt: Vec<Vec<Id>> = (0..n)
+        .map(|k| p.iter().map(|row| row[k]).collect())
+        .collect();
+    let w = matmul(ctx, r_inv, &pt);
+    let cols: Vec<Vec<Id>> = (0..ns)
+        .map(|j| {
+            let col: Vec<Id> = w.iter().map(|row| row[j]).collect();
+            ldlt.solve(ctx, &col)
+        })
+        .collect();
+    let by_p: Vec<Vec<Id>> = (0..n)
+        .map(|i| cols.iter().map(|c| c[i]).collect())
+        .collect();
+    let by_p = riccati_times(ctx, a, &by_p, ds);
+    cheaper(ctx, &by_p, &by_n)
+}
+
 /// The same Ṡ through P = S_v M⁻¹ (S_v: the velocity columns of S), shared
 /// by both terms that need M⁻¹: S A has velocity columns S_q − P C and
 /// S N S = P R⁻¹ Pᵀ. Each row of P is one solve with the LDLᵀ factors, so
@@ -460,13 +552,7 @@ fn riccati_through_p(
     let ns = s.len();
     let n = ns / 2;
     let zero = ctx.int(0);
-    let p: Vec<Vec<Id>> = (0..ns)
-        .map(|i| {
-            let sv: Vec<Id> = (0..n).map(|k| s[i][n + k]).collect();
-            let row = ldlt.solve(ctx, &sv);
-            row.into_iter().map(|e| ctx.share(e)).collect()
-        })
-        .collect();
+    let p = p_rows(ctx, s, ldlt);
     // (S A)[i][n + j] = S[i][j] − (P C)[i][j]; its position columns are zero.
     let pc = matmul(ctx, &p, coriolis);
     let mut sa = vec![vec![zero; ns]; ns];
@@ -497,15 +583,19 @@ fn cheaper(ctx: &Ctx, a: &[Id], b: &[Id]) -> Vec<Id> {
     }
 }
 
-/// The symbols of S: packed (row-major upper triangle) and as the full
-/// symmetric matrix.
-fn packed_s(ctx: &mut Ctx, ns: usize) -> (Vec<Id>, Vec<Vec<Id>>) {
+/// The symbols of S (or of δs): packed (row-major upper triangle) and as
+/// the full symmetric matrix.
+fn packed_s(
+    ctx: &mut Ctx,
+    ns: usize,
+    name: fn(usize, usize, usize) -> String,
+) -> (Vec<Id>, Vec<Vec<Id>>) {
     let zero = ctx.int(0);
     let mut s_packed = Vec::new();
     let mut s = vec![vec![zero; ns]; ns];
     for i in 0..ns {
         for j in i..ns {
-            let id = ctx.named(&names::s(i, j, ns));
+            let id = ctx.named(&name(i, j, ns));
             s_packed.push(id);
             s[i][j] = id;
             s[j][i] = id;
@@ -596,7 +686,8 @@ impl System {
         let ns = 2 * n;
         let ctx = &mut model.ctx;
         let x: Vec<Id> = model.q.iter().chain(&model.dq).copied().collect();
-        let (s_packed, s) = packed_s(ctx, ns);
+        let (s_packed, s) = packed_s(ctx, ns, names::s);
+        let (ds_packed, ds) = packed_s(ctx, ns, names::ds);
         let x_ref: Vec<Id> = (0..ns).map(|i| ctx.named(&names::x_ref(i))).collect();
         let u: Vec<Id> = (0..n).map(|i| ctx.named(&names::u(i))).collect();
         let q_weight = weight_symbols(ctx, &model.q_weight, "q_weight");
@@ -659,13 +750,30 @@ impl System {
         } else {
             Default::default()
         };
+        let riccati_jacobian_s_times = if model.jacobians {
+            // The closed-loop form, or the product with the formed ∂Ṡ/∂s,
+            // whose zeros are skipped (cheaper when M is diagonal and
+            // the matrix is mostly zeros).
+            let by_f = riccati_times_cheaper(ctx, [&s, &a, &ds], &ldlt, [&m_inv, &r_inv]);
+            let by_matrix = matvec(ctx, &riccati_jacobian_s, &ds_packed);
+            cheaper(ctx, &by_f, &by_matrix)
+        } else {
+            Vec::new()
+        };
 
         // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
         // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
         let v: Vec<Id> = (0..n).map(|i| ctx.named(&names::v(i))).collect();
         let coriolis_v = matvec(ctx, &dy.coriolis, &v);
         let mass_v = matvec(ctx, &dy.mass, &v);
-        let inputs = input_roles(model, [&q_weight, &r_weight], &s_packed, &x_ref, &u, &v);
+        let inputs = input_roles(
+            model,
+            [&q_weight, &r_weight],
+            [&s_packed, &ds_packed],
+            &x_ref,
+            &u,
+            &v,
+        );
         System {
             dof: n,
             mass: dy.mass.clone(),
@@ -699,6 +807,7 @@ impl System {
             riccati,
             control,
             riccati_jacobian_s,
+            riccati_jacobian_s_times,
             riccati_jacobian_x,
             dynamics_jacobian_x,
             dynamics_jacobian_u,
@@ -723,6 +832,7 @@ impl System {
             Function::RiccatiRhs => Shape::Vector(self.riccati.clone()),
             Function::Control => Shape::Vector(self.control.clone()),
             Function::RiccatiJacobianS => Shape::Matrix(self.riccati_jacobian_s.clone()),
+            Function::RiccatiJacobianSTimes => Shape::Vector(self.riccati_jacobian_s_times.clone()),
             Function::RiccatiJacobianX => Shape::Matrix(self.riccati_jacobian_x.clone()),
             Function::DynamicsJacobian => Shape::Pair(
                 self.dynamics_jacobian_x.clone(),
@@ -735,12 +845,12 @@ impl System {
 
 /// Every run-time input symbol of the equations with its role: the
 /// parameters, the weights' symbols (a diagonal weight's diagonal, a full
-/// one's upper triangle), joints, velocities, S's packed entries, x_ref, u
-/// and v.
+/// one's upper triangle), joints, velocities, S's and δs's packed entries,
+/// x_ref, u and v.
 fn input_roles(
     model: &Model,
     [q_weight, r_weight]: [&[Vec<Id>]; 2],
-    s_packed: &[Id],
+    [s_packed, ds_packed]: [&[Id]; 2],
     x_ref: &[Id],
     u: &[Id],
     v: &[Id],
@@ -782,6 +892,7 @@ fn input_roles(
     for i in 0..ns {
         for j in i..ns {
             out.push((s_packed[packed_index(i, j, ns)], Role::S(i, j)));
+            out.push((ds_packed[packed_index(i, j, ns)], Role::Ds(i, j)));
         }
     }
     out.extend(x_ref.iter().enumerate().map(|(i, &id)| (id, Role::XRef(i))));

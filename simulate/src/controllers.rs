@@ -23,8 +23,8 @@ pub struct Jacobians {
     pub uz_v: Vec<f64>,
     /// ∂ż/∂x, NZ × STATE row-major
     pub zx: Vec<f64>,
-    /// ∂ż/∂z, NZ × NZ row-major
-    pub zz: Vec<f64>,
+    /// (∂ż/∂z)·v_z, NZ
+    pub zz_v: Vec<f64>,
 }
 
 /// A tracking controller with an optional state z of its own.
@@ -101,12 +101,25 @@ pub enum Direction {
     Flow,
 }
 
+/// How the implicit solver's products (∂Ṡ/∂s)·v are formed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum SProduct {
+    /// `riccati_jacobian_s_times`, without forming ∂Ṡ/∂s (the default)
+    #[default]
+    Times,
+    /// `riccati_jacobian_s`, the dense RICCATI × RICCATI matrix, times v
+    /// (kept to time the two side by side)
+    Dense,
+}
+
 /// The `paper` and `flow` controllers: S integrated alongside the plant.
 pub struct RiccatiOde {
     /// direction of integration
     pub direction: Direction,
     /// S(0)
     pub s0: InitialS,
+    /// how (∂Ṡ/∂s)·v is formed
+    pub product: SProduct,
 }
 
 impl RiccatiOde {
@@ -192,12 +205,19 @@ impl Controller for RiccatiOde {
             .into_iter()
             .map(|v| k * v)
             .collect();
-        let zz = plant
-            .eval(Function::RiccatiJacobianS, x, &[], &[], z)
-            .into_iter()
-            .map(|v| k * v)
-            .collect();
-        Jacobians { ux, uz_v, zx, zz }
+        let zz_v = match self.product {
+            SProduct::Times => plant.riccati_jacobian_s_times(x, z, vz),
+            SProduct::Dense => {
+                let j = plant.eval(Function::RiccatiJacobianS, x, &[], &[], z);
+                j.chunks(vz.len())
+                    .map(|row| row.iter().zip(vz).map(|(a, b)| a * b).sum())
+                    .collect()
+            }
+        }
+        .into_iter()
+        .map(|v| k * v)
+        .collect();
+        Jacobians { ux, uz_v, zx, zz_v }
     }
 
     fn riccati_matrix(&self, plant: &Plant, _x: &[f64], z: &[f64]) -> Option<DMatrix<f64>> {
@@ -273,7 +293,7 @@ impl Controller for Sdre {
             ux: vec![0.0; plant.dof() * plant.state()],
             uz_v: vec![0.0; plant.dof()],
             zx: vec![],
-            zz: vec![],
+            zz_v: vec![],
         }
     }
 
@@ -355,7 +375,7 @@ impl Controller for Pid {
             ux,
             uz_v: vz.iter().map(|v| self.ki * v).collect(),
             zx,
-            zz: vec![0.0; n * n],
+            zz_v: vec![0.0; n],
         }
     }
 
@@ -370,14 +390,17 @@ pub fn by_name(name: &str, s0: Option<InitialS>) -> Option<Box<dyn Controller>> 
         "paper" => Box::new(RiccatiOde {
             direction: Direction::Paper,
             s0: s0.unwrap_or(InitialS::Care),
+            product: SProduct::Times,
         }),
         "paper-identity" => Box::new(RiccatiOde {
             direction: Direction::Paper,
             s0: InitialS::Identity,
+            product: SProduct::Times,
         }),
         "flow" => Box::new(RiccatiOde {
             direction: Direction::Flow,
             s0: s0.unwrap_or(InitialS::Care),
+            product: SProduct::Times,
         }),
         "sdre" => Box::new(Sdre::default()),
         "pid" => Box::new(Pid::default()),

@@ -81,6 +81,15 @@ impl Plant {
 
     /// Evaluates a generated function (inputs it does not read may be empty).
     pub fn eval(&self, f: Function, x: &[f64], x_ref: &[f64], u: &[f64], s: &[f64]) -> Vec<f64> {
+        self.eval_inputs(f, x, [x_ref, u, s, &[]])
+    }
+
+    /// (∂Ṡ/∂s)·ds at (x, s), packed (`riccati_jacobian_s_times`).
+    pub fn riccati_jacobian_s_times(&self, x: &[f64], s: &[f64], ds: &[f64]) -> Vec<f64> {
+        self.eval_inputs(Function::RiccatiJacobianSTimes, x, [&[], &[], s, ds])
+    }
+
+    fn eval_inputs(&self, f: Function, x: &[f64], [x_ref, u, s, ds]: [&[f64]; 4]) -> Vec<f64> {
         let ns = self.state();
         let nr = self.riccati();
         let pad = |v: &[f64], n: usize| {
@@ -90,7 +99,7 @@ impl Plant {
                 vec![0.0; n]
             }
         };
-        let (xr, uu, ss) = (pad(x_ref, ns), pad(u, self.dof()), pad(s, nr));
+        let (xr, uu, ss, dss) = (pad(x_ref, ns), pad(u, self.dof()), pad(s, nr), pad(ds, nr));
         (self.arm.eval_default)(
             f,
             &Inputs {
@@ -98,6 +107,7 @@ impl Plant {
                 x_ref: &xr,
                 u: &uu,
                 s: &ss,
+                ds: &dss,
             },
         )
         .expect("inputs sized for the arm")
@@ -263,8 +273,7 @@ impl ClosedLoop<'_> {
         }
         let nz = z.len();
         for r in 0..nz {
-            out[ns + r] = (0..ns).map(|k| j.zx[r * ns + k] * vx[k]).sum::<f64>()
-                + (0..nz).map(|k| j.zz[r * nz + k] * vz[k]).sum::<f64>();
+            out[ns + r] = (0..ns).map(|k| j.zx[r * ns + k] * vx[k]).sum::<f64>() + j.zz_v[r];
         }
     }
 }

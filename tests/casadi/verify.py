@@ -186,6 +186,7 @@ def build(model, prefix=""):
     x_ref = ca.SX.sym("x_ref", ns)
     u = ca.SX.sym("u", n)
     s = ca.SX.sym("s", nr)
+    ds = ca.SX.sym("ds", nr)
     S = symmetric(s, ns)
 
     Minv = ca.solve(M, ca.SX.eye(n))
@@ -221,6 +222,10 @@ def build(model, prefix=""):
     if model.get("jacobians", True):
         funcs |= {
         "riccati_jacobian_s": ca.Function(prefix + "riccati_jacobian_s", [params, x, s], [ca.jacobian(sdot, s)], opts),
+        # CasADi's own Jacobian-times-vector (forward mode) of the same sdot
+        "riccati_jacobian_s_times": ca.Function(
+            prefix + "riccati_jacobian_s_times", [params, x, s, ds], [ca.jtimes(sdot, s, ds)], opts
+        ),
         "riccati_jacobian_x": ca.Function(prefix + "riccati_jacobian_x", [params, x, s], [ca.jacobian(sdot, x)], opts),
         "dynamics_jacobian": ca.Function(prefix + "dynamics_jacobian", [params, x, u], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)], opts
         ),
@@ -240,8 +245,8 @@ def build(model, prefix=""):
 
 # how a generated argument reaches the CasADi functions, which take
 # (params, x, ...): q, dq and x are x; the vector v of coriolis_times and
-# mass_times is u
-ARG_KIND = {"q": "", "dq": "", "x": "", "u": "u", "v": "u", "x_ref": "r", "s": "s"}
+# mass_times is u; the direction ds of riccati_jacobian_s_times is d
+ARG_KIND = {"q": "", "dq": "", "x": "", "u": "u", "v": "u", "x_ref": "r", "s": "s", "ds": "d"}
 
 
 def function_views(functions):
@@ -270,7 +275,7 @@ def check(model):
     failures = []
     for k, smp in enumerate(model["samples"]):
         args = {"x": [smp["x"]], "xu": [smp["x"], smp["u"]], "xs": [smp["x"], smp["s"]],
-                "xrs": [smp["x"], smp["x_ref"], smp["s"]]}
+                "xrs": [smp["x"], smp["x_ref"], smp["s"]], "xsd": [smp["x"], smp["s"], smp.get("ds")]}
         cache = {}
         for name, (fname, out, kind) in views.items():
             if (fname, kind) not in cache:

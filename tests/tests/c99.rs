@@ -47,6 +47,12 @@ fn samples(n: usize) -> Vec<[Vec<f64>; 4]> {
         .collect()
 }
 
+/// The direction ds of `riccati_jacobian_s_times` at a sample: S's packed
+/// entries reversed and shifted (not symmetric in any sense S is).
+fn direction(s: &[f64]) -> Vec<f64> {
+    s.iter().rev().map(|v| v - 0.5).collect()
+}
+
 fn c_array(v: &[f64]) -> String {
     let items: Vec<String> = v.iter().map(|x| format!("{x:?}")).collect();
     format!("{{{}}}", items.join(", "))
@@ -68,6 +74,9 @@ fn driver(name: &str, n: usize, jacobians: bool, samples: &[[Vec<f64>; 4]]) -> S
             c_array(u),
             c_array(s)
         );
+        if jacobians {
+            let _ = writeln!(d, "    const double d{k}[] = {};", c_array(&direction(s)));
+        }
         for def in FUNCTIONS.iter().filter(|f| jacobians || !f.jacobian) {
             let mut args = vec!["p".to_string()];
             for a in def.args {
@@ -77,6 +86,7 @@ fn driver(name: &str, n: usize, jacobians: bool, samples: &[[Vec<f64>; 4]]) -> S
                     ArgKind::V | ArgKind::U => format!("u{k}"),
                     ArgKind::XRef => format!("xr{k}"),
                     ArgKind::S => format!("s{k}"),
+                    ArgKind::Ds => format!("d{k}"),
                 });
             }
             let _ = writeln!(d, "    {{");
@@ -169,7 +179,14 @@ fn the_c_rendering_compiles_cleanly_and_agrees_with_the_rust_module() {
         let mut want = Vec::new();
         let mut spans = Vec::new();
         for [x, xr, u, s] in &samples {
-            let inputs = Inputs { x, x_ref: xr, u, s };
+            let ds = direction(s);
+            let inputs = Inputs {
+                x,
+                x_ref: xr,
+                u,
+                s,
+                ds: &ds,
+            };
             for f in Function::ALL
                 .iter()
                 .filter(|f| arm.jacobians || !f.is_jacobian())

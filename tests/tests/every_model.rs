@@ -22,6 +22,7 @@ fn eval(f: Function, arm: &generated::arm::ArmInfo, x: &[f64], u: &[f64]) -> Vec
         x_ref: x,
         u,
         s: &[],
+        ds: &[],
     };
     (arm.eval_default)(f, &inputs).expect("sizes")
 }

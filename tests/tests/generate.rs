@@ -354,6 +354,14 @@ fn names_rustc_reads_differently_are_refused_at_the_name() {
             "`{}` is generated but not reserved",
             f.name
         );
+        for a in f.args {
+            assert!(
+                riccati_core::model::RESERVED.contains(&a.name),
+                "`{}`, an argument of `{}`, is not reserved",
+                a.name,
+                f.name
+            );
+        }
     }
     let arm = |joints: &str, params: &str| {
         format!(
@@ -368,6 +376,8 @@ fn names_rustc_reads_differently_are_refused_at_the_name() {
             "its velocity is named `do`, and `do` is a Rust keyword",
         ),
         ("yn", "m: 1", 3, "`dyn` is a Rust keyword"),
+        // the direction argument of riccati_jacobian_s_times
+        ("q1", "ds: 1", 4, "`ds` is used by the generated code"),
         ("None", "m: 1", 3, "`None` is used by the generated code"),
         (
             "JOINT_NAMES",

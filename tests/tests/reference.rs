@@ -30,6 +30,7 @@ struct Case {
     x_ref: Vec<f64>,
     u: Vec<f64>,
     s: Vec<f64>,
+    ds: Vec<f64>,
 }
 
 fn case(n_params: usize, dof: usize) -> impl Strategy<Value = Case> {
@@ -42,8 +43,9 @@ fn case(n_params: usize, dof: usize) -> impl Strategy<Value = Case> {
         prop::collection::vec(-3.0..3.0f64, ns),
         prop::collection::vec(-10.0..10.0f64, dof),
         prop::collection::vec(-1.0..1.0f64, ns * (ns + 1) / 2),
+        prop::collection::vec(-1.0..1.0f64, ns * (ns + 1) / 2),
     )
-        .prop_map(|(scale, q_weight, r_weight, x, x_ref, u, s)| Case {
+        .prop_map(|(scale, q_weight, r_weight, x, x_ref, u, s, ds)| Case {
             scale,
             q_weight,
             r_weight,
@@ -51,6 +53,7 @@ fn case(n_params: usize, dof: usize) -> impl Strategy<Value = Case> {
             x_ref,
             u,
             s,
+            ds,
         })
 }
 
@@ -102,6 +105,10 @@ macro_rules! reference_tests {
                         let want = pack(&reference.riccati_directional(&x, &s_full, &packed_direction(l, g::STATE)));
                         check(&format!("riccati_jacobian_s column {l}"), &col, &want)?;
                     }
+                    // (∂Ṡ/∂s)·ds against the same dense directional derivative, along a random ds.
+                    let ds: [f64; g::RICCATI] = c.ds.clone().try_into().unwrap();
+                    let want = pack(&reference.riccati_directional(&x, &s_full, &unpack(&ds, g::STATE)));
+                    check("riccati_jacobian_s_times", &g::riccati_jacobian_s_times(&p, &x, &s, &ds), &want)?;
                     prop_assert_eq!(g::pack(&g::unpack(&s)), s);
                     prop_assert_eq!(flat(&g::unpack(&s)), flat_dense(&s_full));
                 }

@@ -37,10 +37,14 @@ struct Sample {
     u: Vec<f64>,
     x_ref: Vec<f64>,
     s: Vec<f64>,
+    ds: Vec<f64>,
 }
 
 fn samples(n: usize, count: usize) -> Vec<Sample> {
     let mut rng = riccati_core::rng::Rng::new(0x05ee_df32);
+    // the directions of riccati_jacobian_s_times from their own stream, so
+    // the other inputs stay those drawn before it existed
+    let mut rng_ds = riccati_core::rng::Rng::new(0x0d5d_5d5d);
     let ns = 2 * n;
     let nr = ns * (ns + 1) / 2;
     (0..count)
@@ -57,7 +61,15 @@ fn samples(n: usize, count: usize) -> Vec<Sample> {
             for i in 0..ns {
                 s[riccati_core::system::packed_index(i, i, ns)] += 3.0;
             }
-            Sample { x, v, u, x_ref, s }
+            let ds = (0..nr).map(|_| rng_ds.uniform(-1.0, 1.0)).collect();
+            Sample {
+                x,
+                v,
+                u,
+                x_ref,
+                s,
+                ds,
+            }
         })
         .collect()
 }
@@ -88,6 +100,7 @@ fn bounds(
             Role::Dq(i) => smp.x[n + i],
             Role::V(i) => smp.v[i],
             Role::S(i, j) => smp.s[riccati_core::system::packed_index(i, j, ns)],
+            Role::Ds(i, j) => smp.ds[riccati_core::system::packed_index(i, j, ns)],
             Role::XRef(i) => smp.x_ref[i],
             Role::U(i) => smp.u[i],
         };
@@ -193,6 +206,7 @@ macro_rules! compare_arm {
         run(F::RiccatiRhs, "riccati_rhs", &|m| (flat(&s32::riccati_rhs(&p32, &arr32::<NS>(&m.x), &arr32::<NR>(&m.s))), flat(&s64::riccati_rhs(&p64, &arr64::<NS>(&m.x), &arr64::<NR>(&m.s)))));
         run(F::Control, "control", &|m| (flat(&s32::control(&p32, &arr32::<NS>(&m.x), &arr32::<NS>(&m.x_ref), &arr32::<NR>(&m.s))), flat(&s64::control(&p64, &arr64::<NS>(&m.x), &arr64::<NS>(&m.x_ref), &arr64::<NR>(&m.s)))));
         run(F::RiccatiJacobianS, "riccati_jacobian_s", &|m| (flat(&s32::riccati_jacobian_s(&p32, &arr32::<NS>(&m.x), &arr32::<NR>(&m.s))), flat(&s64::riccati_jacobian_s(&p64, &arr64::<NS>(&m.x), &arr64::<NR>(&m.s)))));
+        run(F::RiccatiJacobianSTimes, "riccati_jacobian_s_times", &|m| (flat(&s32::riccati_jacobian_s_times(&p32, &arr32::<NS>(&m.x), &arr32::<NR>(&m.s), &arr32::<NR>(&m.ds))), flat(&s64::riccati_jacobian_s_times(&p64, &arr64::<NS>(&m.x), &arr64::<NR>(&m.s), &arr64::<NR>(&m.ds)))));
         run(F::RiccatiJacobianX, "riccati_jacobian_x", &|m| (flat(&s32::riccati_jacobian_x(&p32, &arr32::<NS>(&m.x), &arr32::<NR>(&m.s))), flat(&s64::riccati_jacobian_x(&p64, &arr64::<NS>(&m.x), &arr64::<NR>(&m.s)))));
         run(F::DynamicsJacobian, "dynamics_jacobian", &|m| (flat(&s32::dynamics_jacobian(&p32, &arr32::<NS>(&m.x), &arr32::<N>(&m.u))), flat(&s64::dynamics_jacobian(&p64, &arr64::<NS>(&m.x), &arr64::<N>(&m.u)))));
         run(F::ControlJacobian, "control_jacobian", &|m| (flat(&s32::control_jacobian(&p32, &arr32::<NS>(&m.x), &arr32::<NS>(&m.x_ref), &arr32::<NR>(&m.s))), flat(&s64::control_jacobian(&p64, &arr64::<NS>(&m.x), &arr64::<NS>(&m.x_ref), &arr64::<NR>(&m.s)))));

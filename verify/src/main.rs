@@ -78,6 +78,9 @@ fn export(
         let (bounds, box_text) = sample_box(&model.name, n);
         let module = riccati_core::generate_model(&mut model).map_err(|e| e.render(label))?;
         let mut rng = Rng::new(model.name.len() as u64);
+        // the directions of riccati_jacobian_s_times, from their own stream
+        // (the other inputs stay those of the earlier exports)
+        let mut rng_ds = Rng::new(0xd5 ^ model.name.len() as u64);
         let mut samples = Vec::new();
         for k in 0..SAMPLES {
             let paper = model.name == "cylindrical";
@@ -101,11 +104,13 @@ fn export(
             };
             let u: Vec<f64> = (0..n).map(|_| rng.uniform(-10.0, 10.0)).collect();
             let s: Vec<f64> = (0..nr).map(|_| rng.uniform(-1.0, 1.0)).collect();
+            let ds: Vec<f64> = (0..nr).map(|_| rng_ds.uniform(-1.0, 1.0)).collect();
             let inputs = Inputs {
                 x: &x,
                 x_ref: &x_ref,
                 u: &u,
                 s: &s,
+                ds: &ds,
             };
             let mut values = Vec::new();
             for f in Function::ALL {
@@ -117,11 +122,12 @@ fn export(
                 values.push(format!("{}: {}", json_str(f.name()), json_nums(&v)));
             }
             samples.push(format!(
-                "{{\"x\": {}, \"x_ref\": {}, \"u\": {}, \"s\": {}, \"values\": {{{}}}}}",
+                "{{\"x\": {}, \"x_ref\": {}, \"u\": {}, \"s\": {}, \"ds\": {}, \"values\": {{{}}}}}",
                 json_nums(&x),
                 json_nums(&x_ref),
                 json_nums(&u),
                 json_nums(&s),
+                json_nums(&ds),
                 values.join(", ")
             ));
         }

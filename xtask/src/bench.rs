@@ -685,6 +685,7 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
         "Baseline flags (what `cargo build --release` and `cc` give: x86-64 without FMA): rustc opt-level 3, gcc -O3.\n"
     );
     timing_table(&mut md, &mut misses, &results, &prepare, &casadi, "");
+    times_table(&mut md, &mut misses, &results, "");
     c_table(&mut md, &mut misses, &results);
     let pinocchio = fs::read_to_string(dir.join("pinocchio.txt")).unwrap_or_default();
     pinocchio_table(&mut md, &mut misses, &results, &pinocchio);
@@ -695,6 +696,7 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
             "\n## Native flags\n\n`RUSTFLAGS=\"-C target-cpu=native\"` against gcc `-O3 -march=native`, which contracts CasADi's a·b + c into FMA; the generated modules' `fma` helper becomes `f64::mul_add`. nalgebra is as above but rebuilt for this CPU; Pinocchio is compared at the baseline flags only (its harness is compiled once, at `-O3`).\n"
         );
         timing_table(&mut md, &mut misses, &native, &prepare, &casadi, "native: ");
+        times_table(&mut md, &mut misses, &native, "native: ");
     }
     generation_table(&mut md, &mut misses, &prepare);
     let _ = writeln!(md, "\n## Targets\n");
@@ -713,6 +715,9 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
         }
     }
     tick_table(&mut md, user)?;
+    if user.is_none() {
+        product_table(&mut md)?;
+    }
     io(fs::write(dir.join("report.md"), &md), &dir)?;
     io(fs::write(dir.join("results.jsonl"), &results), &dir)?;
     if user.is_none() {
@@ -808,6 +813,11 @@ fn timing_table(
             nal.map_or("—".into(), |v| format!("{v:.1}")),
             rn.map_or("—".into(), |v| format!("{v:.3}"))
         );
+        if f == "riccati_jacobian_s_times" && rc > 0.6 {
+            misses.push(format!(
+                "{flags}{m} riccati_jacobian_s_times: ours/CasADi jtimes = {rc:.2} > 0.6"
+            ));
+        }
         if f == "riccati_rhs" {
             if rc > 0.6 {
                 misses.push(format!(
@@ -827,6 +837,43 @@ fn timing_table(
                 }
             }
         }
+    }
+}
+
+/// What the implicit integrators call, `riccati_jacobian_s_times`, against
+/// the dense ∂Ṡ/∂s CasADi's `jacobian` forms (the function the product
+/// replaces), from the same interleaved rounds as its row above.
+fn times_table(md: &mut String, misses: &mut Vec<String>, results: &str, flags: &str) {
+    let rows: Vec<&str> = results
+        .lines()
+        .filter(|l| field(l, "times_function").is_some())
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        *md,
+        "
+The implicit integrators' product (∂Ṡ/∂s)·v, `riccati_jacobian_s_times`, against the \
+         dense ∂Ṡ/∂s of CasADi's `jacobian` that it replaces (the row above compares it with \
+         CasADi's own product, `jtimes`), the same interleaved rounds:\n\n\
+         | model | ours ns | CasADi jacobian ns | ours/CasADi jacobian |\n|---|---|---|---|"
+    );
+    for l in rows {
+        let num = |k: &str| field(l, k).unwrap_or("?");
+        let m = num("model");
+        let ratio: f64 = num("ours_over_casadi_jacobian").parse().unwrap_or(f64::NAN);
+        if ratio.is_nan() || ratio > 0.6 {
+            misses.push(format!(
+                "{flags}{m} riccati_jacobian_s_times: ours/CasADi jacobian = {ratio:.2} > 0.6"
+            ));
+        }
+        let _ = writeln!(
+            *md,
+            "| {m} | {} | {} | {ratio:.2} |",
+            num("ours_ns"),
+            num("casadi_jacobian_ns")
+        );
     }
 }
 
@@ -1093,6 +1140,47 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
     md.push_str(&String::from_utf8_lossy(&tick.stdout));
+    Ok(())
+}
+
+/// The reproduction's `paper` and `flow` runs with the implicit solver's
+/// (∂Ṡ/∂s)·v formed by `riccati_jacobian_s_times` and by the dense
+/// `riccati_jacobian_s` times v, side by side (simulate's `product_bench`).
+fn product_table(md: &mut String) -> Result<(), TaskError> {
+    crate::run_checked(
+        crate::cargo_command().args([
+            "build",
+            "--quiet",
+            "--release",
+            "-p",
+            "simulate",
+            "--bin",
+            "product_bench",
+        ]),
+        "building product_bench",
+        "building product_bench failed".to_string(),
+    )?;
+    let bin = workspace_root().join("target/release/product_bench");
+    let out = std::process::Command::new(&bin)
+        .output()
+        .map_err(|e| TaskError::Other(format!("product_bench: {e}")))?;
+    if !out.status.success() {
+        return Err(TaskError::Other(format!(
+            "product_bench failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )));
+    }
+    let _ = writeln!(
+        *md,
+        "\n## The reproduction's implicit runs: the product (∂Ṡ/∂s)·v\n\n\
+         `cargo xtask reproduce`'s `paper` and `flow` runs (the cylindrical arm, the paper's x0 \
+         and x_d, the implicit solver with the generated Jacobians) with the solver's \
+         products (∂Ṡ/∂s)·v formed by `riccati_jacobian_s_times` (what the runs use) and by \
+         the dense `riccati_jacobian_s` times v, in 31 interleaved rounds; median wall time of \
+         one run, median of the per-round ratios. Where the two runs part shows what the \
+         products' different rounding does (the escape time of `paper` is seeded by rounding).\n"
+    );
+    md.push_str(&String::from_utf8_lossy(&out.stdout));
     Ok(())
 }
 

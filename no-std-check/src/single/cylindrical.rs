@@ -786,6 +786,96 @@ pub fn riccati_jacobian_s(
         ],
     ]
 }
+/// (∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:
+/// −(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`
+/// (a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).
+/// About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE
+/// solver's Jacobian-vector products need.
+pub fn riccati_jacobian_s_times(
+    p: &Params,
+    x: &[f32; STATE],
+    s: &[f32; RICCATI],
+    ds: &[f32; RICCATI],
+) -> [f32; RICCATI] {
+    let q2 = x[1];
+    let dq1 = x[3];
+    let dq2 = x[4];
+    let s14 = s[3];
+    let s15 = s[4];
+    let s16 = s[5];
+    let s24 = s[8];
+    let s25 = s[9];
+    let s26 = s[10];
+    let s34 = s[12];
+    let s35 = s[13];
+    let s36 = s[14];
+    let s44 = s[15];
+    let s45 = s[16];
+    let s46 = s[17];
+    let s55 = s[18];
+    let s56 = s[19];
+    let s66 = s[20];
+    let t0 = p.j13 + q2 * q2 * p.m23;
+    let t1 = 1.0 / (t0 * t0 * p.r_weight[0]);
+    let t2 = 1.0 / (p.m23 * p.m23 * p.r_weight[1]);
+    let t3 = 1.0 / (p.m3 * p.m3 * p.r_weight[2]);
+    let t4 = -s14 * t1;
+    let t5 = -s24 * t1;
+    let t6 = -s34 * t1;
+    let t7 = (-q2 * dq2 * p.m23 / t0) - s44 * t1;
+    let t8 = (-q2 * dq1 * p.m23 / t0) - s45 * t1;
+    let t9 = -s46 * t1;
+    let t10 = -s15 * t2;
+    let t11 = -s25 * t2;
+    let t12 = -s35 * t2;
+    let t13 = q2 * dq1 - s45 * t2;
+    let t14 = -s55 * t2;
+    let t15 = -s56 * t2;
+    let t16 = -s16 * t3;
+    let t17 = -s26 * t3;
+    let t18 = -s36 * t3;
+    let t19 = -s46 * t3;
+    let t20 = -s56 * t3;
+    let t21 = -s66 * t3;
+    [
+        -2.0 * ds[3] * t4 - 2.0 * ds[4] * t10 - 2.0 * ds[5] * t16,
+        -ds[3] * t5 - ds[4] * t11 - ds[5] * t17 - ds[8] * t4 - ds[9] * t10
+            - ds[10] * t16,
+        -ds[3] * t6 - ds[4] * t12 - ds[5] * t18 - ds[12] * t4 - ds[13] * t10
+            - ds[14] * t16,
+        -ds[0] - ds[3] * t7 - ds[4] * t13 - ds[5] * t19 - ds[15] * t4 - ds[16] * t10
+            - ds[17] * t16,
+        -ds[1] - ds[3] * t8 - ds[4] * t14 - ds[5] * t20 - ds[16] * t4 - ds[18] * t10
+            - ds[19] * t16,
+        -ds[2] - ds[3] * t9 - ds[4] * t15 - ds[5] * t21 - ds[17] * t4 - ds[19] * t10
+            - ds[20] * t16,
+        -2.0 * ds[8] * t5 - 2.0 * ds[9] * t11 - 2.0 * ds[10] * t17,
+        -ds[8] * t6 - ds[9] * t12 - ds[10] * t18 - ds[12] * t5 - ds[13] * t11
+            - ds[14] * t17,
+        -ds[1] - ds[8] * t7 - ds[9] * t13 - ds[10] * t19 - ds[15] * t5 - ds[16] * t11
+            - ds[17] * t17,
+        -ds[6] - ds[8] * t8 - ds[9] * t14 - ds[10] * t20 - ds[16] * t5 - ds[18] * t11
+            - ds[19] * t17,
+        -ds[7] - ds[8] * t9 - ds[9] * t15 - ds[10] * t21 - ds[17] * t5 - ds[19] * t11
+            - ds[20] * t17,
+        -2.0 * ds[12] * t6 - 2.0 * ds[13] * t12 - 2.0 * ds[14] * t18,
+        -ds[2] - ds[12] * t7 - ds[13] * t13 - ds[14] * t19 - ds[15] * t6 - ds[16] * t12
+            - ds[17] * t18,
+        -ds[7] - ds[12] * t8 - ds[13] * t14 - ds[14] * t20 - ds[16] * t6 - ds[18] * t12
+            - ds[19] * t18,
+        -ds[11] - ds[12] * t9 - ds[13] * t15 - ds[14] * t21 - ds[17] * t6 - ds[19] * t12
+            - ds[20] * t18,
+        -2.0 * ds[3] - 2.0 * ds[15] * t7 - 2.0 * ds[16] * t13 - 2.0 * ds[17] * t19,
+        -ds[4] - ds[8] - ds[15] * t8 - ds[16] * t14 - ds[17] * t20 - ds[16] * t7
+            - ds[18] * t13 - ds[19] * t19,
+        -ds[5] - ds[12] - ds[15] * t9 - ds[16] * t15 - ds[17] * t21 - ds[17] * t7
+            - ds[19] * t13 - ds[20] * t19,
+        -2.0 * ds[9] - 2.0 * ds[16] * t8 - 2.0 * ds[18] * t14 - 2.0 * ds[19] * t20,
+        -ds[10] - ds[13] - ds[16] * t9 - ds[18] * t15 - ds[19] * t21 - ds[17] * t8
+            - ds[19] * t14 - ds[20] * t20,
+        -2.0 * ds[14] - 2.0 * ds[17] * t9 - 2.0 * ds[19] * t15 - 2.0 * ds[20] * t21,
+    ]
+}
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
 pub fn riccati_jacobian_x(
     p: &Params,

@@ -53,6 +53,8 @@ pub enum ArgKind {
     XRef,
     /// The packed S.
     S,
+    /// A packed direction δs in the space of S.
+    Ds,
 }
 
 /// One argument: its name, what it holds and its length (`p: &Params` is
@@ -92,6 +94,8 @@ pub enum Function {
     Control,
     /// ∂Ṡ/∂s
     RiccatiJacobianS,
+    /// (∂Ṡ/∂s)·δs
+    RiccatiJacobianSTimes,
     /// ∂Ṡ/∂x
     RiccatiJacobianX,
     /// (∂ẋ/∂x, ∂ẋ/∂u)
@@ -190,6 +194,7 @@ const X: Arg = arg("x", ArgKind::X, State);
 const U: Arg = arg("u", ArgKind::U, Dof);
 const X_REF: Arg = arg("x_ref", ArgKind::XRef, State);
 const S: Arg = arg("s", ArgKind::S, Riccati);
+const DS: Arg = arg("ds", ArgKind::Ds, Riccati);
 
 /// Every generated function, in the order of the module.
 pub const FUNCTIONS: &[FunctionDef] = &[
@@ -272,6 +277,14 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         &[matrix("", Riccati, Riccati)],
         TIMED_JACOBIAN,
         "∂Ṡ/∂s (packed s)",
+    ),
+    function(
+        Function::RiccatiJacobianSTimes,
+        "riccati_jacobian_s_times",
+        &[X, S, DS],
+        &[vector(Riccati)],
+        TIMED_JACOBIAN,
+        "(∂Ṡ/∂s)·ds without forming ∂Ṡ/∂s (packed s, ds)",
     ),
     function(
         Function::RiccatiJacobianX,
@@ -475,6 +488,9 @@ macro_rules! impl_arm {{
                 let x_ref = || -> Option<&[f64; m::STATE]> {{ i.x_ref.try_into().ok() }};
                 let u = || -> Option<&[f64; m::DOF]> {{ i.u.try_into().ok() }};
                 let s = || -> Option<&[f64; m::RICCATI]> {{ i.s.try_into().ok() }};
+                let ds = || -> Option<&[f64; m::RICCATI]> {{ i.ds.try_into().ok() }};
+                // read only by a Jacobian function (absent with `jacobians: false`)
+                let _ = &ds;
                 Some(match f {{
 {arms}                }})
             }}

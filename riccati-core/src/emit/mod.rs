@@ -107,9 +107,12 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
                 packed_index(i, j, ns),
             )
         }
+        Role::Ds(i, j) if x_state => {
+            inline(Place::Index("ds".into(), packed_index(i, j, 2 * n)), "ds")
+        }
         Role::XRef(i) if x_state => inline(Place::Index("x_ref".into(), i), "x_ref"),
         Role::U(i) if x_state => inline(Place::Index("u".into(), i), "u"),
-        Role::V(_) | Role::S(..) | Role::XRef(_) | Role::U(_) => None,
+        Role::V(_) | Role::S(..) | Role::Ds(..) | Role::XRef(_) | Role::U(_) => None,
     }
 }
 
@@ -262,6 +265,13 @@ impl Docs<'_> {
                     "A packed off-diagonal entry s_l stands for both S_ij and S_ji, so column l is the",
                     "derivative with respect to the packed variable (both occurrences): the Jacobian of the",
                     "map s ↦ Ṡ that an implicit ODE solver integrates. Structural zeros are literal `0.0`.",
+                ]),
+            Function::RiccatiJacobianSTimes => doc(&[
+                    "(∂Ṡ/∂s)·ds, the product of `riccati_jacobian_s` with a packed direction, without forming the matrix:",
+                    "−(ΔS F + Fᵀ ΔS) with F = A − B R⁻¹ Bᵀ S (the closed loop) and ΔS the symmetric matrix of `ds`",
+                    "(a packed off-diagonal entry stands for both of its places, as in `riccati_jacobian_s`).",
+                    "About STATE³ multiplications against RICCATI² entries for the matrix: what an implicit ODE",
+                    "solver's Jacobian-vector products need.",
                 ]),
             Function::RiccatiJacobianX => doc(&["∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j."]),
             Function::DynamicsJacobian => doc(&["(∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6)."]),

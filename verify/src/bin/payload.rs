@@ -112,6 +112,7 @@ fn run(out: &Path) -> Result<PathBuf, String> {
             x_ref: &x,
             u: &u,
             s: &s,
+            ds: &s,
         };
         let mut values = Vec::new();
         for f in [
