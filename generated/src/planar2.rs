@@ -465,43 +465,40 @@ pub fn riccati_jacobian_s_times(
     let t6 = 1.0 / t5;
     let t7 = (t0 + t1) * t6;
     let t8 = 1.0 / fma(-t5 * t7, t7, t0);
-    let t9 = -t7;
-    let t10 = fma(t8 * t9, t9, t6);
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * fma(-t7, t14, t4);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = fma(t11 * t11, t13, t10 * t10 * t12);
-    let t19 = fma(t8 * t11, t13, t10 * t11 * t12);
-    let t20 = fma(t8 * t8, t13, t11 * t11 * t12);
-    let t21 = s34 * t19;
-    let t22 = fma(-s14, t19, -s13 * t18);
-    let t23 = fma(-s24, t19, -s23 * t18);
-    let t24 = fma(-s33, t18, -fma(-t7, t15, t6 * t14)) - t21;
-    let t25 = fma(-s44, t19, fma(-s34, t18, -fma(-t7, t17, t6 * t16)));
-    let t26 = fma(-s14, t20, -s13 * t19);
-    let t27 = fma(-s24, t20, -s23 * t19);
-    let t28 = fma(-s34, t20, fma(-s33, t19, -t15));
-    let t29 = fma(-s44, t20, -t17 - t21);
-    let t0_f = fma(-ds[7], t22, fma(-ds[3], t28, fma(-ds[2], t24, -ds[0])));
-    let t1_f = fma(-ds[8], t22, fma(-ds[3], t29, fma(-ds[2], t25, -ds[1])));
-    let t2_f = fma(-ds[7], t23, fma(-ds[6], t28, fma(-ds[5], t24, -ds[1])));
-    let t3_f = fma(-ds[8], t23, fma(-ds[6], t29, fma(-ds[5], t25, -ds[4])));
-    let t4_f = fma(-ds[8], t24, fma(-ds[8], t29, fma(-ds[7], t25, -ds[3] - ds[5])));
+    let t9 = 1.0 / p.r_weight[0];
+    let t10 = 1.0 / p.r_weight[1];
+    let t11 = t8 * fma(-s13, t7, s14);
+    let t12 = t8 * fma(-s23, t7, s24);
+    let t13 = t8 * fma(-s33, t7, s34);
+    let t14 = t8 * fma(-s34, t7, s44);
+    let t15 = -t9 * fma(-t7, t11, s13 * t6);
+    let t16 = t8 * fma(-t7, t15, -t10 * t11);
+    let t17 = fma(-t7, t16, t6 * t15);
+    let t18 = -t9 * fma(-t7, t12, s23 * t6);
+    let t19 = t8 * fma(-t7, t18, -t10 * t12);
+    let t20 = fma(-t7, t19, t6 * t18);
+    let t21 = fma(-t9, fma(-t7, t13, s33 * t6), t3);
+    let t22 = t8 * fma(-t7, t21, fma(-t10, t13, -t4));
+    let t23 = fma(-t7, t22, t6 * t21);
+    let t24 = fma(-t9, fma(-t7, t14, s34 * t6), t3 + t4);
+    let t25 = t8 * fma(-t7, t24, -t10 * t14);
+    let t26 = fma(-t7, t25, t6 * t24);
+    let t0_f = fma(-ds[7], t17, fma(-ds[3], t22, fma(-ds[2], t23, -ds[0])));
+    let t1_f = fma(-ds[8], t17, fma(-ds[3], t25, fma(-ds[2], t26, -ds[1])));
+    let t2_f = fma(-ds[7], t20, fma(-ds[6], t22, fma(-ds[5], t23, -ds[1])));
+    let t3_f = fma(-ds[8], t20, fma(-ds[6], t25, fma(-ds[5], t26, -ds[4])));
+    let t4_f = fma(-ds[8], t23, fma(-ds[8], t25, fma(-ds[7], t26, -ds[3] - ds[5])));
     [
-        fma(-2.0 * ds[3], t26, -2.0 * ds[2] * t22),
-        fma(-ds[6], t26, fma(-ds[5], t22, fma(-ds[3], t27, -ds[2] * t23))),
-        fma(-ds[8], t26, t0_f),
-        fma(-ds[9], t26, t1_f),
-        fma(-2.0 * ds[6], t27, -2.0 * ds[5] * t23),
-        fma(-ds[8], t27, t2_f),
-        fma(-ds[9], t27, t3_f),
-        fma(-2.0 * ds[8], t28, fma(-2.0 * ds[7], t24, -2.0 * ds[2])),
-        fma(-ds[9], t28, t4_f),
-        fma(-2.0 * ds[9], t29, fma(-2.0 * ds[8], t25, -2.0 * ds[6])),
+        fma(-2.0 * ds[3], t16, -2.0 * ds[2] * t17),
+        fma(-ds[6], t16, fma(-ds[5], t17, fma(-ds[3], t19, -ds[2] * t20))),
+        fma(-ds[8], t16, t0_f),
+        fma(-ds[9], t16, t1_f),
+        fma(-2.0 * ds[6], t19, -2.0 * ds[5] * t20),
+        fma(-ds[8], t19, t2_f),
+        fma(-ds[9], t19, t3_f),
+        fma(-2.0 * ds[8], t22, fma(-2.0 * ds[7], t23, -2.0 * ds[2])),
+        fma(-ds[9], t22, t4_f),
+        fma(-2.0 * ds[9], t25, fma(-2.0 * ds[8], t26, -2.0 * ds[6])),
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.

@@ -2127,61 +2127,71 @@ pub fn riccati_jacobian_s_times(
                 ),
             ),
         );
-    let t37 = -t35;
-    let t38 = fma(t36 * t37, t37, t34);
-    let t39 = t36 * t37;
-    let t40 = 1.0 / p.r_weight[0];
-    let t41 = 1.0 / p.r_weight[1];
-    let t42 = dq2 * t32;
+    let t37 = 1.0 / p.r_weight[0];
+    let t38 = 1.0 / p.r_weight[1];
+    let t39 = t36 * fma(-s13, t35, s14);
+    let t40 = t36 * fma(-s23, t35, s24);
+    let t41 = t36 * fma(-s33, t35, s34);
+    let t42 = t36 * fma(-s34, t35, s44);
+    let t43 = -t37 * fma(-t35, t39, s13 * t34);
+    let t44 = t36 * fma(-t35, t43, -t38 * t39);
+    let t45 = fma(-t35, t44, t34 * t43);
+    let t46 = -t37 * fma(-t35, t40, s23 * t34);
+    let t47 = t36 * fma(-t35, t46, -t38 * t40);
+    let t48 = fma(-t35, t47, t34 * t46);
+    let t49 = fma(-t37, fma(-t35, t41, s33 * t34), -dq2 * t32);
     let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t43 = t36
-        * fma(-t35, t42, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
-    let t44 = fma(
-        dq2,
+    let t50 = t36
+        * fma(
+            -t35,
+            t49,
+            fma(-t38, t41, -dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f)))),
+        );
+    let t51 = fma(-t35, t50, t34 * t49);
+    let t52 = fma(
+        -t37,
+        fma(-t35, t42, s34 * t34),
         fma(
-            p.a2y * p.a2z * t3,
-            t18,
+            -dq2,
             fma(
-                t17,
-                t20,
+                p.a2y * p.a2z * t3,
+                t18,
                 fma(
-                    p.a2z * t2,
-                    t16,
-                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                    t17,
+                    t20,
+                    fma(
+                        p.a2z * t2,
+                        t16,
+                        p.m2
+                            * fma(
+                                -p.a2y * p.c2x,
+                                t24,
+                                fma(p.a2z * p.c2x, t23, t12 * t22),
+                            ),
+                    ),
                 ),
             ),
+            -dq1 * t32,
         ),
-        dq1 * t32,
     );
-    let t45 = t36 * (-t35 * t44);
-    let t46 = fma(t39 * t39, t41, t38 * t38 * t40);
-    let t47 = fma(t36 * t39, t41, t38 * t39 * t40);
-    let t48 = fma(t36 * t36, t41, t39 * t39 * t40);
-    let t49 = s34 * t47;
-    let t50 = fma(-s14, t47, -s13 * t46);
-    let t51 = fma(-s24, t47, -s23 * t46);
-    let t52 = fma(-s33, t46, -fma(-t35, t43, t34 * t42)) - t49;
-    let t53 = fma(-s44, t47, fma(-s34, t46, -fma(-t35, t45, t34 * t44)));
-    let t54 = fma(-s14, t48, -s13 * t47);
-    let t55 = fma(-s24, t48, -s23 * t47);
-    let t56 = fma(-s34, t48, fma(-s33, t47, -t43));
-    let t57 = fma(-s44, t48, -t45 - t49);
-    let t10_f = fma(-ds[7], t50, fma(-ds[3], t56, fma(-ds[2], t52, -ds[0])));
-    let t11_f = fma(-ds[8], t50, fma(-ds[3], t57, fma(-ds[2], t53, -ds[1])));
-    let t12_f = fma(-ds[7], t51, fma(-ds[6], t56, fma(-ds[5], t52, -ds[1])));
-    let t13_f = fma(-ds[8], t51, fma(-ds[6], t57, fma(-ds[5], t53, -ds[4])));
-    let t14_f = fma(-ds[8], t52, fma(-ds[8], t57, fma(-ds[7], t53, -ds[3] - ds[5])));
+    let t53 = t36 * fma(-t35, t52, -t38 * t42);
+    let t54 = fma(-t35, t53, t34 * t52);
+    let t10_f = fma(-ds[7], t45, fma(-ds[3], t50, fma(-ds[2], t51, -ds[0])));
+    let t11_f = fma(-ds[8], t45, fma(-ds[3], t53, fma(-ds[2], t54, -ds[1])));
+    let t12_f = fma(-ds[7], t48, fma(-ds[6], t50, fma(-ds[5], t51, -ds[1])));
+    let t13_f = fma(-ds[8], t48, fma(-ds[6], t53, fma(-ds[5], t54, -ds[4])));
+    let t14_f = fma(-ds[8], t51, fma(-ds[8], t53, fma(-ds[7], t54, -ds[3] - ds[5])));
     [
-        fma(-2.0 * ds[3], t54, -2.0 * ds[2] * t50),
-        fma(-ds[6], t54, fma(-ds[5], t50, fma(-ds[3], t55, -ds[2] * t51))),
-        fma(-ds[8], t54, t10_f),
-        fma(-ds[9], t54, t11_f),
-        fma(-2.0 * ds[6], t55, -2.0 * ds[5] * t51),
-        fma(-ds[8], t55, t12_f),
-        fma(-ds[9], t55, t13_f),
-        fma(-2.0 * ds[8], t56, fma(-2.0 * ds[7], t52, -2.0 * ds[2])),
-        fma(-ds[9], t56, t14_f),
-        fma(-2.0 * ds[9], t57, fma(-2.0 * ds[8], t53, -2.0 * ds[6])),
+        fma(-2.0 * ds[3], t44, -2.0 * ds[2] * t45),
+        fma(-ds[6], t44, fma(-ds[5], t45, fma(-ds[3], t47, -ds[2] * t48))),
+        fma(-ds[8], t44, t10_f),
+        fma(-ds[9], t44, t11_f),
+        fma(-2.0 * ds[6], t47, -2.0 * ds[5] * t48),
+        fma(-ds[8], t47, t12_f),
+        fma(-ds[9], t47, t13_f),
+        fma(-2.0 * ds[8], t50, fma(-2.0 * ds[7], t51, -2.0 * ds[2])),
+        fma(-ds[9], t50, t14_f),
+        fma(-2.0 * ds[9], t53, fma(-2.0 * ds[8], t54, -2.0 * ds[6])),
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.

@@ -480,16 +480,17 @@ fn p_rows(ctx: &mut Ctx, s: &[Vec<Id>], ldlt: &Ldlt) -> Vec<Vec<Id>> {
 /// places, as in `riccati_jacobian_s`), −(ΔS F + Fᵀ ΔS) with the closed
 /// loop F = A − N S, packed. F is formed once (its position rows are A's,
 /// [0, I]; its velocity rows A_v − (N S)_v), so the product costs about
-/// STATE³ multiplications against the RICCATI² entries of ∂Ṡ/∂s; `ns_v`
-/// is (N S)_v, the velocity rows of N S (N is zero elsewhere).
-fn riccati_times(ctx: &mut Ctx, a: &[Vec<Id>], ns_v: &[Vec<Id>], ds: &[Vec<Id>]) -> Vec<Id> {
-    let ns = a.len();
+/// STATE³ multiplications against the RICCATI² entries of ∂Ṡ/∂s; `f_v`
+/// is F's velocity rows.
+fn riccati_times(ctx: &mut Ctx, f_v: &[Vec<Id>], ds: &[Vec<Id>]) -> Vec<Id> {
+    let ns = ds.len();
     let n = ns / 2;
-    let mut f = a.to_vec();
+    let (zero, one) = (ctx.int(0), ctx.int(1));
+    let mut f = vec![vec![zero; ns]; ns];
     for i in 0..n {
+        f[i][n + i] = one;
         for j in 0..ns {
-            let v = ctx.sub(a[n + i][j], ns_v[i][j]);
-            f[n + i][j] = ctx.share(v);
+            f[n + i][j] = ctx.share(f_v[i][j]);
         }
     }
     let w = matmul(ctx, ds, &f);
@@ -503,38 +504,68 @@ fn riccati_times(ctx: &mut Ctx, a: &[Vec<Id>], ns_v: &[Vec<Id>], ds: &[Vec<Id>])
     out
 }
 
-/// (N S)_v in the two forms of Ṡ: N_vv S_v· with N_vv formed, and
-/// M⁻¹ R⁻¹ Pᵀ through the factors; the cheaper product of
-/// [`riccati_times`] is kept.
+/// F's velocity rows F_v = A_v − (N S)_v in three forms: N_vv S_v· with
+/// N_vv formed; M⁻¹ R⁻¹ Pᵀ through the factors; and fused,
+/// F_v = −M⁻¹([0, C] + R⁻¹ Pᵀ), one solve per column for A_v and (N S)_v
+/// together. The cheapest product of [`riccati_times`] is kept.
 fn riccati_times_cheaper(
     ctx: &mut Ctx,
-    [s, a, ds]: [&[Vec<Id>]; 3],
+    [s, a, ds, coriolis]: [&[Vec<Id>]; 4],
     ldlt: &Ldlt,
     [m_inv, r_inv]: [&[Vec<Id>]; 2],
 ) -> Vec<Id> {
     let ns = s.len();
     let n = ns / 2;
+    let minus = |ctx: &mut Ctx, ns_v: &[Vec<Id>]| -> Vec<Vec<Id>> {
+        (0..n)
+            .map(|i| (0..ns).map(|j| ctx.sub(a[n + i][j], ns_v[i][j])).collect())
+            .collect()
+    };
     let nvv = n_vv(ctx, m_inv, r_inv);
     let s_v: Vec<Vec<Id>> = s[n..].to_vec();
     let by_n = matmul(ctx, &nvv, &s_v);
-    let by_n = riccati_times(ctx, a, &by_n, ds);
+    let by_n = minus(ctx, &by_n);
+    let by_n = riccati_times(ctx, &by_n, ds);
     // (N S)_v = M⁻¹ R⁻¹ (S_v M⁻¹)ᵀ = M⁻¹ R⁻¹ Pᵀ, column by column
     let p = p_rows(ctx, s, ldlt);
     let pt: Vec<Vec<Id>> = (0..n)
         .map(|k| p.iter().map(|row| row[k]).collect())
         .collect();
     let w = matmul(ctx, r_inv, &pt);
-    let cols: Vec<Vec<Id>> = (0..ns)
-        .map(|j| {
-            let col: Vec<Id> = w.iter().map(|row| row[j]).collect();
-            ldlt.solve(ctx, &col)
+    let solve_columns = |ctx: &mut Ctx, z: &[Vec<Id>]| -> Vec<Vec<Id>> {
+        let cols: Vec<Vec<Id>> = (0..ns)
+            .map(|j| {
+                let col: Vec<Id> = z.iter().map(|row| row[j]).collect();
+                ldlt.solve(ctx, &col)
+            })
+            .collect();
+        (0..n)
+            .map(|i| cols.iter().map(|c| c[i]).collect())
+            .collect()
+    };
+    let by_p = solve_columns(ctx, &w);
+    let by_p = minus(ctx, &by_p);
+    let by_p = riccati_times(ctx, &by_p, ds);
+    // F_v = −M⁻¹ ([0, C] + R⁻¹ Pᵀ)
+    let z: Vec<Vec<Id>> = (0..n)
+        .map(|i| {
+            (0..ns)
+                .map(|j| {
+                    let c = if j < n {
+                        ctx.int(0)
+                    } else {
+                        coriolis[i][j - n]
+                    };
+                    let v = ctx.add(&[c, w[i][j]]);
+                    ctx.neg(v)
+                })
+                .collect()
         })
         .collect();
-    let by_p: Vec<Vec<Id>> = (0..n)
-        .map(|i| cols.iter().map(|c| c[i]).collect())
-        .collect();
-    let by_p = riccati_times(ctx, a, &by_p, ds);
-    cheaper(ctx, &by_p, &by_n)
+    let fused = solve_columns(ctx, &z);
+    let fused = riccati_times(ctx, &fused, ds);
+    let best = cheaper(ctx, &by_p, &by_n);
+    cheaper(ctx, &fused, &best)
 }
 
 /// The same Ṡ through P = S_v M⁻¹ (S_v: the velocity columns of S), shared
@@ -635,48 +666,49 @@ fn state_matrices(
     (a, b)
 }
 
-type Jacobians = (
-    Vec<Vec<Id>>,
-    Vec<Vec<Id>>,
-    Vec<Vec<Id>>,
-    Vec<Vec<Id>>,
-    Vec<Vec<Id>>,
-);
-
-/// ∂Ṡ/∂s, ∂Ṡ/∂x, ∂ẋ/∂x, ∂ẋ/∂u and ∂u/∂x. A packed off-diagonal entry s_l
-/// stands for both S_ij and S_ji, so ∂/∂s_l is the derivative of the packed
-/// map s ↦ Ṡ, which counts both occurrences (what an implicit ODE solver
-/// needs).
-fn jacobians(
-    ctx: &mut Ctx,
-    [riccati_by_p, riccati_by_n]: [&[Id]; 2],
-    dynamics: &[Id],
-    control: &[Id],
-    s_packed: &[Id],
-    x: &[Id],
-    u: &[Id],
-) -> Jacobians {
-    // Either form of Ṡ differentiates to the same Jacobians; which
-    // one gives the cheaper code is measured for each, separately
-    // from the choice for Ṡ itself.
-    let mut jac = |vars: &[Id]| {
-        let by_p = jacobian(ctx, riccati_by_p, vars);
-        let by_n = jacobian(ctx, riccati_by_n, vars);
-        let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
-        if op_estimate(ctx, &flat(&by_p)) <= op_estimate(ctx, &flat(&by_n)) {
-            by_p
-        } else {
-            by_n
-        }
-    };
-    let (jac_s, jac_x) = (jac(s_packed), jac(x));
-    (
-        jac_s,
-        jac_x,
-        jacobian(ctx, dynamics, x),
-        jacobian(ctx, dynamics, u),
-        jacobian(ctx, control, x),
-    )
+impl System {
+    /// ∂Ṡ/∂s, (∂Ṡ/∂s)·δs, ∂Ṡ/∂x, ∂ẋ/∂x, ∂ẋ/∂u and ∂u/∂x, from the two
+    /// forms of Ṡ (`riccati_by`: through P, through N), M's factors and
+    /// the symbols of δs. A packed off-diagonal entry s_l stands for both
+    /// S_ij and S_ji, so ∂/∂s_l is the derivative of the packed map s ↦ Ṡ,
+    /// which counts both occurrences (what an implicit ODE solver needs).
+    fn add_jacobians(
+        &mut self,
+        ctx: &mut Ctx,
+        [riccati_by_p, riccati_by_n]: [&[Id]; 2],
+        ldlt: &Ldlt,
+        (ds_packed, ds): (&[Id], &[Vec<Id>]),
+    ) {
+        // Either form of Ṡ differentiates to the same Jacobians; which
+        // one gives the cheaper code is measured for each, separately
+        // from the choice for Ṡ itself.
+        let mut jac = |vars: &[Id]| {
+            let by_p = jacobian(ctx, riccati_by_p, vars);
+            let by_n = jacobian(ctx, riccati_by_n, vars);
+            let flat = |m: &[Vec<Id>]| m.iter().flatten().copied().collect::<Vec<_>>();
+            if op_estimate(ctx, &flat(&by_p)) <= op_estimate(ctx, &flat(&by_n)) {
+                by_p
+            } else {
+                by_n
+            }
+        };
+        self.riccati_jacobian_s = jac(&self.s_packed);
+        self.riccati_jacobian_x = jac(&self.x);
+        self.dynamics_jacobian_x = jacobian(ctx, &self.dynamics, &self.x);
+        self.dynamics_jacobian_u = jacobian(ctx, &self.dynamics, &self.u);
+        self.control_jacobian = jacobian(ctx, &self.control, &self.x);
+        // The closed-loop form, or the product with the formed ∂Ṡ/∂s,
+        // whose zeros are skipped (cheaper when M is diagonal and the
+        // matrix is mostly zeros).
+        let by_f = riccati_times_cheaper(
+            ctx,
+            [&self.s, &self.a, ds, &self.coriolis],
+            ldlt,
+            [&self.m_inv, &self.r_inv],
+        );
+        let by_matrix = matvec(ctx, &self.riccati_jacobian_s, ds_packed);
+        self.riccati_jacobian_s_times = cheaper(ctx, &by_f, &by_matrix);
+    }
 }
 
 impl System {
@@ -731,36 +763,6 @@ impl System {
         let rbse = matvec(ctx, &r_inv, &bse);
         let control: Vec<Id> = (0..n).map(|k| ctx.sub(dy.gravity[k], rbse[k])).collect();
 
-        let (
-            riccati_jacobian_s,
-            riccati_jacobian_x,
-            dynamics_jacobian_x,
-            dynamics_jacobian_u,
-            control_jacobian,
-        ) = if model.jacobians {
-            jacobians(
-                ctx,
-                [&riccati_by_p, &riccati_by_n],
-                &dynamics,
-                &control,
-                &s_packed,
-                &x,
-                &u,
-            )
-        } else {
-            Default::default()
-        };
-        let riccati_jacobian_s_times = if model.jacobians {
-            // The closed-loop form, or the product with the formed ∂Ṡ/∂s,
-            // whose zeros are skipped (cheaper when M is diagonal and
-            // the matrix is mostly zeros).
-            let by_f = riccati_times_cheaper(ctx, [&s, &a, &ds], &ldlt, [&m_inv, &r_inv]);
-            let by_matrix = matvec(ctx, &riccati_jacobian_s, &ds_packed);
-            cheaper(ctx, &by_f, &by_matrix)
-        } else {
-            Vec::new()
-        };
-
         // C(q, q̇)·v and M(q)·v for an input vector v (the feedforward of a
         // tracker: C q̇_d and M q̈_d), from the same M and C as the rest
         let v: Vec<Id> = (0..n).map(|i| ctx.named(&names::v(i))).collect();
@@ -774,7 +776,7 @@ impl System {
             &u,
             &v,
         );
-        System {
+        let mut sys = System {
             dof: n,
             mass: dy.mass.clone(),
             coriolis: dy.coriolis.clone(),
@@ -806,13 +808,22 @@ impl System {
             dynamics,
             riccati,
             control,
-            riccati_jacobian_s,
-            riccati_jacobian_s_times,
-            riccati_jacobian_x,
-            dynamics_jacobian_x,
-            dynamics_jacobian_u,
-            control_jacobian,
+            riccati_jacobian_s: Vec::new(),
+            riccati_jacobian_s_times: Vec::new(),
+            riccati_jacobian_x: Vec::new(),
+            dynamics_jacobian_x: Vec::new(),
+            dynamics_jacobian_u: Vec::new(),
+            control_jacobian: Vec::new(),
+        };
+        if model.jacobians {
+            sys.add_jacobians(
+                &mut model.ctx,
+                [&riccati_by_p, &riccati_by_n],
+                &ldlt,
+                (&ds_packed, &ds),
+            );
         }
+        sys
     }
 }
 

@@ -439,38 +439,35 @@ pub fn riccati_jacobian_s_times(
     let t6 = 1.0 / t5;
     let t7 = (t0 + t1) * t6;
     let t8 = 1.0 / (t0 - t5 * t7 * t7);
-    let t9 = -t7;
-    let t10 = t6 + t8 * t9 * t9;
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * (t4 - t7 * t14);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = t10 * t10 * t12 + t11 * t11 * t13;
-    let t19 = t10 * t11 * t12 + t8 * t11 * t13;
-    let t20 = t11 * t11 * t12 + t8 * t8 * t13;
-    let t21 = s34 * t19;
-    let t22 = -s13 * t18 - s14 * t19;
-    let t23 = -s23 * t18 - s24 * t19;
-    let t24 = (-(t6 * t14 - t7 * t15)) - s33 * t18 - t21;
-    let t25 = (-(t6 * t16 - t7 * t17)) - s34 * t18 - s44 * t19;
-    let t26 = -s13 * t19 - s14 * t20;
-    let t27 = -s23 * t19 - s24 * t20;
-    let t28 = (-t15) - s33 * t19 - s34 * t20;
-    let t29 = (-t17) - t21 - s44 * t20;
+    let t9 = 1.0 / p.r_weight[0];
+    let t10 = 1.0 / p.r_weight[1];
+    let t11 = t8 * (s14 - s13 * t7);
+    let t12 = t8 * (s24 - s23 * t7);
+    let t13 = t8 * (s34 - s33 * t7);
+    let t14 = t8 * (s44 - s34 * t7);
+    let t15 = -t9 * (s13 * t6 - t7 * t11);
+    let t16 = t8 * (-t10 * t11 - t7 * t15);
+    let t17 = t6 * t15 - t7 * t16;
+    let t18 = -t9 * (s23 * t6 - t7 * t12);
+    let t19 = t8 * (-t10 * t12 - t7 * t18);
+    let t20 = t6 * t18 - t7 * t19;
+    let t21 = t3 - t9 * (s33 * t6 - t7 * t13);
+    let t22 = t8 * (-t4 - t10 * t13 - t7 * t21);
+    let t23 = t6 * t21 - t7 * t22;
+    let t24 = t3 + t4 - t9 * (s34 * t6 - t7 * t14);
+    let t25 = t8 * (-t10 * t14 - t7 * t24);
+    let t26 = t6 * t24 - t7 * t25;
     [
-        -2.0 * ds[2] * t22 - 2.0 * ds[3] * t26,
-        -ds[2] * t23 - ds[3] * t27 - ds[5] * t22 - ds[6] * t26,
-        -ds[0] - ds[2] * t24 - ds[3] * t28 - ds[7] * t22 - ds[8] * t26,
-        -ds[1] - ds[2] * t25 - ds[3] * t29 - ds[8] * t22 - ds[9] * t26,
-        -2.0 * ds[5] * t23 - 2.0 * ds[6] * t27,
-        -ds[1] - ds[5] * t24 - ds[6] * t28 - ds[7] * t23 - ds[8] * t27,
-        -ds[4] - ds[5] * t25 - ds[6] * t29 - ds[8] * t23 - ds[9] * t27,
-        -2.0 * ds[2] - 2.0 * ds[7] * t24 - 2.0 * ds[8] * t28,
-        -ds[3] - ds[5] - ds[7] * t25 - ds[8] * t29 - ds[8] * t24 - ds[9] * t28,
-        -2.0 * ds[6] - 2.0 * ds[8] * t25 - 2.0 * ds[9] * t29,
+        -2.0 * ds[2] * t17 - 2.0 * ds[3] * t16,
+        -ds[2] * t20 - ds[3] * t19 - ds[5] * t17 - ds[6] * t16,
+        -ds[0] - ds[2] * t23 - ds[3] * t22 - ds[7] * t17 - ds[8] * t16,
+        -ds[1] - ds[2] * t26 - ds[3] * t25 - ds[8] * t17 - ds[9] * t16,
+        -2.0 * ds[5] * t20 - 2.0 * ds[6] * t19,
+        -ds[1] - ds[5] * t23 - ds[6] * t22 - ds[7] * t20 - ds[8] * t19,
+        -ds[4] - ds[5] * t26 - ds[6] * t25 - ds[8] * t20 - ds[9] * t19,
+        -2.0 * ds[2] - 2.0 * ds[7] * t23 - 2.0 * ds[8] * t22,
+        -ds[3] - ds[5] - ds[7] * t26 - ds[8] * t25 - ds[8] * t23 - ds[9] * t22,
+        -2.0 * ds[6] - 2.0 * ds[8] * t26 - 2.0 * ds[9] * t25,
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
