@@ -5,6 +5,10 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
+/// One line of the manifest: name, DOF, whether it has the Jacobians, the
+/// functions to time against CasADi, where Pinocchio's model of it would be.
+type Line = (String, usize, bool, Vec<String>, String);
+
 fn main() {
     let root = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").unwrap()).join("..");
     // `cargo xtask bench --model FILE` prepares a user's arm in its own directory
@@ -19,7 +23,6 @@ fn main() {
     // functions to time against CasADi (from riccati_core's list of emitted
     // functions, written by `cargo xtask bench-prepare`)
     // and where Pinocchio's model of it would be
-    type Line = (String, usize, bool, Vec<String>, String);
     let names: Vec<Line> = std::fs::read_to_string(&manifest)
         .unwrap_or_default()
         .lines()
@@ -63,60 +66,8 @@ fn main() {
     if std::env::var_os("BENCH_NATIVE").is_some() {
         build.flag("-march=native");
     }
-    for (name, dof, jac, funcs, pinbin) in &names {
-        let rs = dir.join("rust").join(format!("{name}.rs"));
-        println!("cargo:rerun-if-changed={}", rs.display());
-        for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
-            let p = dir.join("casadi").join(c);
-            println!("cargo:rerun-if-changed={}", p.display());
-            build.file(p);
-        }
-        let _ = writeln!(
-            code,
-            "#[path = {:?}]\npub mod {name};",
-            rs.display().to_string()
-        );
-        let params = std::fs::read_to_string(dir.join("params").join(format!("{name}.txt")))
-            .unwrap_or_default();
-        let _ = writeln!(
-            code,
-            "/// CasADi's generated C for `{name}`.\npub mod {name}_casadi {{"
-        );
-        let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
-        let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
-        let pin = if std::path::Path::new(pinbin).exists() {
-            format!("Some({pinbin:?})")
-        } else {
-            "None".into()
-        };
-        let _ = writeln!(code, "    /// Pinocchio's model of the arm (saved by bench-prepare), if any.\n    pub const PINOCCHIO: Option<&str> = {pin};");
-        let _ = writeln!(code, "    extern \"C\" {{");
-        for f in funcs {
-            let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
-        }
-        let _ = writeln!(code, "    }}\n}}");
-        // our C rendering, when bench-prepare wrote it: compiled with the
-        // same flags as CasADi's C
-        let c_file = dir.join("c").join(format!("{name}.c"));
-        println!("cargo:rerun-if-changed={}", c_file.display());
-        let upper = name.to_uppercase();
-        if c_file.exists() {
-            build.file(&c_file);
-            build.include(dir.join("c"));
-            let _ = writeln!(
-                code,
-                "/// Our C rendering of `{name}`.\npub mod {name}_c {{\n    extern \"C\" {{\n        #[link_name = \"OURS_{upper}_DEFAULT_PARAMS\"]\n        static PARAMS: u8;\n        #[link_name = \"ours_{name}_riccati_rhs\"]\n        /// `{name}_riccati_rhs(p, x, s, out)`.\n        pub fn riccati_rhs(p: *const u8, x: *const f64, s: *const f64, out: *mut f64);\n    }}\n    /// The C module's default parameters.\n    pub fn params() -> Option<*const u8> {{\n        // SAFETY: only the address of the C static is taken.\n        Some(unsafe {{ core::ptr::addr_of!(PARAMS) }})\n    }}\n}}"
-            );
-        } else {
-            let _ = writeln!(
-                code,
-                "/// No C rendering of `{name}` was prepared.\npub mod {name}_c {{\n    /// None.\n    pub fn params() -> Option<*const u8> {{ None }}\n    /// Never called.\n    pub unsafe fn riccati_rhs(_: *const u8, _: *const f64, _: *const f64, _: *mut f64) {{}}\n}}"
-            );
-        }
-        let _ = writeln!(
-            code,
-            "crate::bench_model!({name}, {name}_casadi, {name}_c, {dof}, {jac});"
-        );
+    for line in &names {
+        model_code(&mut code, &mut build, &dir, line);
     }
     let list: Vec<String> = names
         .iter()
@@ -127,4 +78,64 @@ fn main() {
         build.compile("casadi_bench");
     }
     std::fs::write(out, code).unwrap();
+}
+
+/// The modules of one prepared model (the generated Rust, CasADi's C and
+/// our C rendering, when prepared) and its `bench_model!` call; its C files
+/// are added to `build`.
+fn model_code(code: &mut String, build: &mut cc::Build, dir: &std::path::Path, line: &Line) {
+    let (name, dof, jac, funcs, pinbin) = line;
+    let rs = dir.join("rust").join(format!("{name}.rs"));
+    println!("cargo:rerun-if-changed={}", rs.display());
+    for c in [format!("{name}_casadi.c"), format!("{name}_wrap.c")] {
+        let p = dir.join("casadi").join(c);
+        println!("cargo:rerun-if-changed={}", p.display());
+        build.file(p);
+    }
+    let _ = writeln!(
+        code,
+        "#[path = {:?}]\npub mod {name};",
+        rs.display().to_string()
+    );
+    let params =
+        std::fs::read_to_string(dir.join("params").join(format!("{name}.txt"))).unwrap_or_default();
+    let _ = writeln!(
+        code,
+        "/// CasADi's generated C for `{name}`.\npub mod {name}_casadi {{"
+    );
+    let _ = writeln!(code, "    /// params = [model parameters, Q weights, R weights], as the CasADi functions take them.");
+    let _ = writeln!(code, "    pub const PARAMS: &[f64] = &[{}];", params.trim());
+    let pin = if std::path::Path::new(pinbin).exists() {
+        format!("Some({pinbin:?})")
+    } else {
+        "None".into()
+    };
+    let _ = writeln!(code, "    /// Pinocchio's model of the arm (saved by bench-prepare), if any.\n    pub const PINOCCHIO: Option<&str> = {pin};");
+    let _ = writeln!(code, "    extern \"C\" {{");
+    for f in funcs {
+        let _ = writeln!(code, "        #[link_name = \"bench_{name}_{f}\"]\n        pub fn {f}(arg: *const *const f64, out: *mut f64);");
+    }
+    let _ = writeln!(code, "    }}\n}}");
+    // our C rendering, when bench-prepare wrote it: compiled with the
+    // same flags as CasADi's C
+    let c_file = dir.join("c").join(format!("{name}.c"));
+    println!("cargo:rerun-if-changed={}", c_file.display());
+    let upper = name.to_uppercase();
+    if c_file.exists() {
+        build.file(&c_file);
+        build.include(dir.join("c"));
+        let _ = writeln!(
+            code,
+            "/// Our C rendering of `{name}`.\npub mod {name}_c {{\n    extern \"C\" {{\n        #[link_name = \"OURS_{upper}_DEFAULT_PARAMS\"]\n        static PARAMS: u8;\n        #[link_name = \"ours_{name}_riccati_rhs\"]\n        /// `{name}_riccati_rhs(p, x, s, out)`.\n        pub fn riccati_rhs(p: *const u8, x: *const f64, s: *const f64, out: *mut f64);\n    }}\n    /// The C module's default parameters.\n    pub fn params() -> Option<*const u8> {{\n        // SAFETY: only the address of the C static is taken.\n        Some(unsafe {{ core::ptr::addr_of!(PARAMS) }})\n    }}\n}}"
+        );
+    } else {
+        let _ = writeln!(
+            code,
+            "/// No C rendering of `{name}` was prepared.\npub mod {name}_c {{\n    /// None.\n    pub fn params() -> Option<*const u8> {{ None }}\n    /// Never called.\n    pub unsafe fn riccati_rhs(_: *const u8, _: *const f64, _: *const f64, _: *mut f64) {{}}\n}}"
+        );
+    }
+    let _ = writeln!(
+        code,
+        "crate::bench_model!({name}, {name}_casadi, {name}_c, {dof}, {jac});"
+    );
 }

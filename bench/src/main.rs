@@ -211,13 +211,18 @@ pub mod dense {
     }
 }
 
-/// Benchmarks one prepared model: `bench_model!(module, casadi_module, DOF)`.
+/// Benchmarks one prepared model: `bench_model!(module, casadi_module,
+/// c_module, DOF, jacobians)`, one method per group of functions.
 #[macro_export]
 macro_rules! bench_model {
     (@jac true, $body:block) => {
         $body
     };
     (@jac false, $body:block) => {};
+    (@items true, $($i:item)*) => {
+        $($i)*
+    };
+    (@items false, $($i:item)*) => {};
     ($m:ident, $c:ident, $cc:ident, $dof:literal, $jac:tt) => {
         impl $m::Params {
             fn diag_q(&self) -> SVector<f64, { $dof * 2 }> {
@@ -226,47 +231,39 @@ macro_rules! bench_model {
             fn diag_r(&self) -> SVector<f64, $dof> {
                 SVector::from_column_slice(&self.r_weight)
             }
+            /// M and C as nalgebra matrices, each generated function once
+            /// (an earlier version called them inside `from_fn`, once per
+            /// entry, which inflated the dense baseline unevenly).
+            fn dense_inputs(&self, x: &[f64; 2 * $dof]) -> (SMatrix<f64, $dof, $dof>, SMatrix<f64, $dof, $dof>) {
+                let q: [f64; $dof] = x[..$dof].try_into().unwrap();
+                let dq: [f64; $dof] = x[$dof..].try_into().unwrap();
+                let mm = $m::mass_matrix(self, &q);
+                let cc = $m::coriolis_matrix(self, &q, &dq);
+                (SMatrix::from_fn(|i, j| mm[i][j]), SMatrix::from_fn(|i, j| cc[i][j]))
+            }
         }
         impl $m::Params {
             /// Runs this model's benchmark.
             pub fn bench(report: &mut Report) {
+                let fx = Fixture::new($m::Params::default(), $m::pack);
+                Self::bench_rhs(report, &fx);
+                Self::bench_control_dynamics(report, &fx);
+                $crate::bench_model!(@jac $jac, { Self::bench_jacobians(report, &fx); });
+                #[cfg(pinocchio)]
+                Self::bench_pinocchio(report, &fx);
+            }
+            /// `riccati_rhs` against nalgebra and CasADi, and our C rendering against CasADi's.
+            fn bench_rhs(report: &mut Report, fx: &Fixture<Self, { $dof }, { 2 * $dof }, { $m::RICCATI }>) {
                 const N: usize = $dof;
                 const S: usize = 2 * $dof;
                 use $m as g;
-                let p = g::Params::default();
-                // a fixed, generic state and a symmetric S
-                let x: [f64; S] = core::array::from_fn(|i| {
-                    0.3 + 0.17 * i as f64 - 0.05 * (i * i) as f64 / S as f64
-                });
-                let x_ref: [f64; S] = core::array::from_fn(|i| 0.1 * i as f64);
-                let u: [f64; N] = core::array::from_fn(|i| 1.0 - 0.2 * i as f64);
-                let mut s_full = [[0.0; S]; S];
-                for i in 0..S {
-                    for j in 0..S {
-                        s_full[i][j] = if i == j {
-                            2.0
-                        } else {
-                            0.1 / (1.0 + (i + j) as f64)
-                        };
-                    }
-                }
-                let s = g::pack(&s_full);
+                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
+                let _ = (x_ref, u, s_full, s_mat);
                 let name = stringify!($m);
                 let q_arr: [f64; N] = x[..N].try_into().unwrap();
                 let dq_arr: [f64; N] = x[N..].try_into().unwrap();
-                let dense_inputs = |p: &g::Params, x: &[f64; S]| {
-                    let q: [f64; N] = x[..N].try_into().unwrap();
-                    let dq: [f64; N] = x[N..].try_into().unwrap();
-                    // Each generated function once (an earlier version called them inside
-                    // `from_fn`, once per entry, which inflated this baseline unevenly).
-                    let mm = g::mass_matrix(p, &q);
-                    let cc = g::coriolis_matrix(p, &q, &dq);
-                    let m = SMatrix::<f64, N, N>::from_fn(|i, j| mm[i][j]);
-                    let c = SMatrix::<f64, N, N>::from_fn(|i, j| cc[i][j]);
-                    (m, c)
-                };
                 let _ = (q_arr, dq_arr);
-                let s_mat = SMatrix::<f64, S, S>::from_fn(|i, j| s_full[i][j]);
+                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
                 let mut out = vec![0.0; S * S * S * S];
                 let params = $c::PARAMS;
                 // riccati_rhs
@@ -327,6 +324,22 @@ macro_rules! bench_model {
                     let rounds = time_set(&mut [&mut ours_c, &mut cas]);
                     report.push_c(name, "riccati_rhs", &rounds, diff);
                 }
+                let _ = &mut out;
+            }
+            /// `control` and `dynamics` against nalgebra and CasADi.
+            fn bench_control_dynamics(report: &mut Report, fx: &Fixture<Self, { $dof }, { 2 * $dof }, { $m::RICCATI }>) {
+                const N: usize = $dof;
+                const S: usize = 2 * $dof;
+                use $m as g;
+                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
+                let _ = (x_ref, u, s_full, s_mat);
+                let name = stringify!($m);
+                let q_arr: [f64; N] = x[..N].try_into().unwrap();
+                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
+                let _ = (q_arr, dq_arr);
+                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
+                let mut out = vec![0.0; S * S * S * S];
+                let params = $c::PARAMS;
                 // control
                 let mut ours = || {
                     black_box(g::control(
@@ -391,8 +404,80 @@ macro_rules! bench_model {
                 };
                 let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
                 report.push(name, "dynamics", &rounds, true);
+                let _ = &mut out;
+            }
+            /// The generated functions against Pinocchio's algorithms.
+            #[cfg(pinocchio)]
+            fn bench_pinocchio(report: &mut Report, fx: &Fixture<Self, { $dof }, { 2 * $dof }, { $m::RICCATI }>) {
+                const N: usize = $dof;
+                const S: usize = 2 * $dof;
+                use $m as g;
+                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
+                let _ = (x_ref, u, s_full, s_mat);
+                let name = stringify!($m);
+                let q_arr: [f64; N] = x[..N].try_into().unwrap();
+                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
+                let _ = (q_arr, dq_arr);
+                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
+                let mut out = vec![0.0; S * S * S * S];
+                let params = $c::PARAMS;
+                if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
+                    assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
+                    let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
+                    let states = $crate::states::<S>();
+                    let split = |x: &[f64; S]| -> ([f64; N], [f64; N]) {
+                        (x[..N].try_into().unwrap(), x[N..].try_into().unwrap())
+                    };
+                    $crate::against_pinocchio(report, name, "mass_matrix / crba",
+                        (&x, &flat(&g::mass_matrix(&p, &q_arr))), &states,
+                        |x| { black_box(g::mass_matrix(black_box(&p), &split(x).0)); },
+                        |x, out| arm.crba(x, out));
+                    $crate::against_pinocchio(report, name, "coriolis_matrix / computeCoriolisMatrix",
+                        (&x, &flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr))), &states,
+                        |x| { let (q, dq) = split(x); black_box(g::coriolis_matrix(black_box(&p), &q, &dq)); },
+                        |x, out| arm.coriolis(x, out));
+                    $crate::against_pinocchio(report, name, "gravity / computeGeneralizedGravity",
+                        (&x, &g::gravity(&p, &q_arr)), &states,
+                        |x| { black_box(g::gravity(black_box(&p), &split(x).0)); },
+                        |x, out| arm.gravity(x, out));
+                    $crate::against_pinocchio(report, name, "dynamics / aba",
+                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
+                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
+                        |x, out| arm.aba(x, black_box(&u), out));
+                    $crate::against_pinocchio(report, name, "dynamics / aba (WORLD convention)",
+                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
+                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
+                        |x, out| arm.aba_world(x, black_box(&u), out));
+                    // Ṡ against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
+                    let (qd, rd) = (p.diag_q(), p.diag_r());
+                    let mut probe = vec![0.0; S * (S + 1) / 2];
+                    if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut probe) {
+                        $crate::against_pinocchio(report, name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix",
+                        (&x, &g::riccati_rhs(&p, &x, &s)), &states,
+                            |x| { black_box(g::riccati_rhs(black_box(&p), x, black_box(&s))); },
+                            |x, out| { arm.riccati_rhs(x, black_box(&s), qd.as_slice(), rd.as_slice(), out); });
+                    }
+                }
+                let _ = &mut out;
+            }
+        }
+        $crate::bench_model!(@items $jac,
+            impl $m::Params {
+            /// `riccati_jacobian_s` and `riccati_jacobian_s_times` against CasADi (and nalgebra for the product).
+            fn bench_jacobians(report: &mut Report, fx: &Fixture<Self, { $dof }, { 2 * $dof }, { $m::RICCATI }>) {
+                const N: usize = $dof;
+                const S: usize = 2 * $dof;
+                use $m as g;
+                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
+                let _ = (x_ref, u, s_full, s_mat);
+                let name = stringify!($m);
+                let q_arr: [f64; N] = x[..N].try_into().unwrap();
+                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
+                let _ = (q_arr, dq_arr);
+                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
+                let mut out = vec![0.0; S * S * S * S];
+                let params = $c::PARAMS;
                 // riccati_jacobian_s (when the module has it)
-                $crate::bench_model!(@jac $jac, {
                 let mut ours = || {
                     black_box(g::riccati_jacobian_s(
                         black_box(&p),
@@ -464,49 +549,54 @@ macro_rules! bench_model {
                 let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas_jac, &mut cas]);
                 report.push(name, "riccati_jacobian_s_times", &rounds, true);
                 report.push_times(name, &rounds);
-                });
+
                 let _ = &mut out;
-                #[cfg(pinocchio)]
-                if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
-                    assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
-                    let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
-                    let states = $crate::states::<S>();
-                    let split = |x: &[f64; S]| -> ([f64; N], [f64; N]) {
-                        (x[..N].try_into().unwrap(), x[N..].try_into().unwrap())
-                    };
-                    $crate::against_pinocchio(report, name, "mass_matrix / crba",
-                        (&x, &flat(&g::mass_matrix(&p, &q_arr))), &states,
-                        |x| { black_box(g::mass_matrix(black_box(&p), &split(x).0)); },
-                        |x, out| arm.crba(x, out));
-                    $crate::against_pinocchio(report, name, "coriolis_matrix / computeCoriolisMatrix",
-                        (&x, &flat(&g::coriolis_matrix(&p, &q_arr, &dq_arr))), &states,
-                        |x| { let (q, dq) = split(x); black_box(g::coriolis_matrix(black_box(&p), &q, &dq)); },
-                        |x, out| arm.coriolis(x, out));
-                    $crate::against_pinocchio(report, name, "gravity / computeGeneralizedGravity",
-                        (&x, &g::gravity(&p, &q_arr)), &states,
-                        |x| { black_box(g::gravity(black_box(&p), &split(x).0)); },
-                        |x, out| arm.gravity(x, out));
-                    $crate::against_pinocchio(report, name, "dynamics / aba",
-                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
-                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
-                        |x, out| arm.aba(x, black_box(&u), out));
-                    $crate::against_pinocchio(report, name, "dynamics / aba (WORLD convention)",
-                        (&x, &g::dynamics(&p, &x, &u)[N..]), &states,
-                        |x| { black_box(g::dynamics(black_box(&p), x, black_box(&u))); },
-                        |x, out| arm.aba_world(x, black_box(&u), out));
-                    // Ṡ against the Eigen fixed-size RHS on crba and computeCoriolisMatrix
-                    let (qd, rd) = (p.diag_q(), p.diag_r());
-                    let mut probe = vec![0.0; S * (S + 1) / 2];
-                    if arm.riccati_rhs(&x, &s, qd.as_slice(), rd.as_slice(), &mut probe) {
-                        $crate::against_pinocchio(report, name, "riccati_rhs / Eigen on crba + computeCoriolisMatrix",
-                        (&x, &g::riccati_rhs(&p, &x, &s)), &states,
-                            |x| { black_box(g::riccati_rhs(black_box(&p), x, black_box(&s))); },
-                            |x, out| { arm.riccati_rhs(x, black_box(&s), qd.as_slice(), rd.as_slice(), out); });
-                    }
-                }
             }
-        }
+            }
+        );
     };
+}
+
+/// The fixed inputs of one model's benchmark: the default parameters, a
+/// generic state, reference and input, and a symmetric S (full, packed and
+/// as a matrix).
+#[derive(Clone, Copy)]
+pub struct Fixture<P, const N: usize, const S: usize, const R: usize> {
+    p: P,
+    x: [f64; S],
+    x_ref: [f64; S],
+    u: [f64; N],
+    s_full: [[f64; S]; S],
+    s: [f64; R],
+    s_mat: SMatrix<f64, S, S>,
+}
+
+impl<P, const N: usize, const S: usize, const R: usize> Fixture<P, N, S, R> {
+    /// The fixture of a module with parameters `p` and its `pack`.
+    pub fn new(p: P, pack: fn(&[[f64; S]; S]) -> [f64; R]) -> Self {
+        let x: [f64; S] =
+            core::array::from_fn(|i| 0.3 + 0.17 * i as f64 - 0.05 * (i * i) as f64 / S as f64);
+        let x_ref: [f64; S] = core::array::from_fn(|i| 0.1 * i as f64);
+        let u: [f64; N] = core::array::from_fn(|i| 1.0 - 0.2 * i as f64);
+        let s_full: [[f64; S]; S] = core::array::from_fn(|i| {
+            core::array::from_fn(|j| {
+                if i == j {
+                    2.0
+                } else {
+                    0.1 / (1.0 + (i + j) as f64)
+                }
+            })
+        });
+        Fixture {
+            p,
+            x,
+            x_ref,
+            u,
+            s_full,
+            s: pack(&s_full),
+            s_mat: SMatrix::from_fn(|i, j| s_full[i][j]),
+        }
+    }
 }
 
 /// The varying inputs of the comparison with Pinocchio: 64 states, q in

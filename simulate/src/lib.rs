@@ -243,6 +243,18 @@ impl ClosedLoop<'_> {
         }
     }
 
+    /// Why the solver stopped: the controller's failure if it had one,
+    /// else the solver's error (`text`), the step limit named.
+    fn step_failure(&self, text: &str) -> String {
+        self.failure.borrow().clone().unwrap_or_else(|| {
+            if text.contains("maximum number of timesteps") {
+                format!("{STEP_LIMIT}: {text}")
+            } else {
+                format!("solver failed: {text}")
+            }
+        })
+    }
+
     /// J v of the closed loop.
     fn jac_vec(&self, t: f64, y: &[f64], v: &[f64], out: &mut [f64]) {
         let ns = self.plant.state();
@@ -293,17 +305,10 @@ pub fn simulate(
     let z0 = match ctl.initial_state(&plant, x0, 0.0) {
         Ok(z) => z,
         Err(e) => {
-            return Trajectory {
-                controller: name,
-                t: vec![],
-                x: vec![],
-                x_ref: vec![],
-                u: vec![],
-                s_eig: vec![],
-                divergence: Some((0.0, format!("initialisation failed: {e}"))),
-                wall_seconds: start.elapsed().as_secs_f64(),
-                steps: 0,
-            }
+            let mut traj = Trajectory::empty(name);
+            traj.divergence = Some((0.0, format!("initialisation failed: {e}")));
+            traj.wall_seconds = start.elapsed().as_secs_f64();
+            return traj;
         }
     };
     let y0: Vec<f64> = x0.iter().chain(&z0).copied().collect();
@@ -315,17 +320,7 @@ pub fn simulate(
         reference,
         failure: RefCell::new(None),
     };
-    let mut traj = Trajectory {
-        controller: name,
-        t: vec![],
-        x: vec![],
-        x_ref: vec![],
-        u: vec![],
-        s_eig: vec![],
-        divergence: None,
-        wall_seconds: 0.0,
-        steps: 0,
-    };
+    let mut traj = Trajectory::empty(name);
     let problem = OdeBuilder::<Mat>::new()
         .rtol(settings.rtol)
         .atol(vec![settings.rtol; dim])
@@ -376,26 +371,15 @@ pub fn simulate(
             match $solver {
                 Ok(mut solver) => loop {
                     let t_now = solver.state().t;
-                    while next_out <= n_out && (next_out as f64) * settings.dt_out <= t_now + 1e-12
-                    {
-                        let t_k = (next_out as f64) * settings.dt_out;
-                        let y = if next_out == 0 {
-                            y0.clone()
-                        } else {
-                            match solver.interpolate(t_k) {
-                                Ok(v) => (0..dim).map(|i| v[i]).collect(),
-                                Err(e) => {
-                                    rec.diverge(t_k, format!("interpolation failed: {e}"));
-                                    break;
-                                }
-                            }
-                        };
-                        if let Some(why) = rec.push(t_k, &y) {
-                            rec.diverge(t_k, why);
-                            break;
+                    rec.sample_until(t_now, (&mut next_out, n_out, settings.dt_out), |t_k| {
+                        if t_k == 0.0 {
+                            return Ok(y0.clone());
                         }
-                        next_out += 1;
-                    }
+                        solver
+                            .interpolate(t_k)
+                            .map(|v| (0..dim).map(|i| v[i]).collect())
+                            .map_err(|e| format!("interpolation failed: {e}"))
+                    });
                     if rec.traj.divergence.is_some() || next_out > n_out {
                         break;
                     }
@@ -403,14 +387,7 @@ pub fn simulate(
                     match solver.step() {
                         Ok(_) => rec.traj.steps += 1,
                         Err(e) => {
-                            let text = e.to_string();
-                            let why = cl.failure.borrow().clone().unwrap_or_else(|| {
-                                if text.contains("maximum number of timesteps") {
-                                    format!("{STEP_LIMIT}: {text}")
-                                } else {
-                                    format!("solver failed: {text}")
-                                }
-                            });
+                            let why = cl.step_failure(&e.to_string());
                             rec.diverge(solver.state().t, why);
                             break;
                         }
@@ -458,6 +435,28 @@ struct Traj<'a, 'b> {
 }
 
 impl Traj<'_, '_> {
+    /// Records the samples due by `t_now` (`next` of `n_out`, every `dt`),
+    /// each state from `at`; stops at the first divergence.
+    fn sample_until(
+        &mut self,
+        t_now: f64,
+        (next, n_out, dt): (&mut usize, usize, f64),
+        mut at: impl FnMut(f64) -> Result<Vec<f64>, String>,
+    ) {
+        while *next <= n_out && (*next as f64) * dt <= t_now + 1e-12 {
+            let t_k = (*next as f64) * dt;
+            let why = match at(t_k) {
+                Ok(y) => self.push(t_k, &y),
+                Err(e) => Some(e),
+            };
+            if let Some(why) = why {
+                self.diverge(t_k, why);
+                return;
+            }
+            *next += 1;
+        }
+    }
+
     fn push(&mut self, t: f64, y: &[f64]) -> Option<String> {
         if let Some(why) = bounds(y, self.ns) {
             return Some(why);
@@ -510,6 +509,21 @@ pub struct Metrics {
 }
 
 impl Trajectory {
+    /// A run of `controller` with no samples yet.
+    pub fn empty(controller: String) -> Trajectory {
+        Trajectory {
+            controller,
+            t: vec![],
+            x: vec![],
+            x_ref: vec![],
+            u: vec![],
+            s_eig: vec![],
+            divergence: None,
+            wall_seconds: 0.0,
+            steps: 0,
+        }
+    }
+
     /// The run's metrics; the error window is t ∈ [`t_from`, end].
     pub fn metrics(&self, t_from: f64) -> Metrics {
         let n = self.u.first().map_or(0, Vec::len);

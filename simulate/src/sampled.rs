@@ -98,6 +98,22 @@ impl Default for SampledSettings {
     }
 }
 
+/// One tick's torque, or why there is none (the controller failed, or the
+/// torque is not finite or beyond `U_BOUND`).
+fn torque(
+    ctl: &mut dyn TickController,
+    (x, xd, qdd): (&[f64], &[f64], &[f64]),
+    dt: f64,
+) -> Result<Vec<f64>, String> {
+    let (u, _) = ctl
+        .tick(x, xd, qdd, dt)
+        .map_err(|e| format!("controller failed: {e}"))?;
+    match u.iter().find(|v| !v.is_finite() || v.abs() > U_BOUND) {
+        Some(v) => Err(format!("|u| = {v:e} exceeds {U_BOUND:e}")),
+        None => Ok(u),
+    }
+}
+
 /// Runs `ctl` at `settings.rate_hz` on `plant` from `x0`. The trajectory is
 /// recorded at ticks (every k-th, k = the ticks per `dt_out`), with u the
 /// torque held from that tick; it ends at `t_end` or at the first tick where
@@ -115,17 +131,7 @@ pub fn simulate_sampled(
     let dt = 1.0 / settings.rate_hz;
     let n_ticks = (settings.t_end * settings.rate_hz).round() as usize;
     let every = ((settings.dt_out * settings.rate_hz).round() as usize).max(1);
-    let mut traj = Trajectory {
-        controller: ctl.name(),
-        t: vec![],
-        x: vec![],
-        x_ref: vec![],
-        u: vec![],
-        s_eig: vec![],
-        divergence: None,
-        wall_seconds: 0.0,
-        steps: 0,
-    };
+    let mut traj = Trajectory::empty(ctl.name());
     let held = RefCell::new(vec![0.0; plant.dof()]);
     let problem = OdeBuilder::<Mat>::new()
         .rtol(settings.rtol)
@@ -170,25 +176,20 @@ pub fn simulate_sampled(
             break;
         }
         let (xd, qdd) = reference(t);
-        let u = match ctl.tick(&x, &xd, &qdd, dt) {
-            Ok((u, _)) => u,
-            Err(e) => {
-                traj.divergence = Some((t, format!("controller failed: {e}")));
+        let u = match torque(ctl, (&x, &xd, &qdd), dt) {
+            Ok(u) => u,
+            Err(why) => {
+                traj.divergence = Some((t, why));
                 break;
             }
         };
-        if let Some(v) = u.iter().find(|v| !v.is_finite() || v.abs() > U_BOUND) {
-            traj.divergence = Some((t, format!("|u| = {v:e} exceeds {U_BOUND:e}")));
-            break;
-        }
         if k % every == 0 {
+            let e = crate::unpack(&ctl.riccati(), ns).symmetric_eigenvalues();
+            traj.s_eig.push((e.min(), e.max()));
             traj.t.push(t);
             traj.x.push(x.clone());
             traj.x_ref.push(xd);
             traj.u.push(u.clone());
-            let s = crate::unpack(&ctl.riccati(), ns);
-            let e = s.symmetric_eigenvalues();
-            traj.s_eig.push((e.min(), e.max()));
         }
         if k == n_ticks {
             break;

@@ -198,34 +198,7 @@ fn user_source(user: &UserArm) -> Result<(String, String, String), TaskError> {
 pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
     let root = workspace_root();
     let dir = bench_dir(user);
-    // (name, arm-language text, the label its errors and header name)
-    let mut sources: Vec<(String, String, String)> = Vec::new();
-    if let Some(u) = user {
-        sources.push(user_source(u)?);
-    } else {
-        let cyl = root.join("arm-models/src/cylindrical.rs");
-        sources.push((
-            "cylindrical".to_string(),
-            io(fs::read_to_string(&cyl), &cyl)?,
-            "target/bench/models/cylindrical.rs".into(),
-        ));
-        for n in 2..=7 {
-            sources.push((
-                format!("nlink{n}"),
-                planar_model(n),
-                format!("target/bench/models/nlink{n}.rs"),
-            ));
-        }
-        // The dense 6- and 7-DOF arms imported from URDFs (no Jacobian functions).
-        for name in ["ur5", "panda"] {
-            let path = root.join(format!("arm-models/src/{name}.rs"));
-            sources.push((
-                name.to_string(),
-                io(fs::read_to_string(&path), &path)?,
-                format!("target/bench/models/{name}.rs"),
-            ));
-        }
-    }
+    let sources = bench_sources(&root, user)?;
     for sub in ["models", "rust", "json", "casadi", "params", "compile", "c"] {
         io(fs::create_dir_all(dir.join(sub)), &dir.join(sub))?;
     }
@@ -241,22 +214,7 @@ pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
         let export = riccati_core::export::model_fields(&model, &model_path.display().to_string());
         let rs = dir.join("rust").join(format!("{name}.rs"));
         io(fs::write(&rs, &file), &rs)?;
-        // our C rendering, compiled by the bench crate with CasADi's flags
-        let mut c_model = riccati_core::models_from_file(text)
-            .map_err(|e| TaskError::BadInput(e.render(label)))?
-            .remove(0);
-        let (ch, cc) = riccati_core::generate_c(&mut c_model, label)
-            .map_err(|e| TaskError::BadInput(e.render(label)))?;
-        for (ext, body) in [("h", ch), ("c", cc)] {
-            // CasADi's C of the same model defines `NAME_riccati_rhs` too:
-            // ours is prefixed `ours_` in the benchmark
-            let upper = name.to_uppercase();
-            let body = body
-                .replace(&format!("{name}_"), &format!("ours_{name}_"))
-                .replace(&format!("{upper}_"), &format!("OURS_{upper}_"));
-            let path = dir.join("c").join(format!("{name}.{ext}"));
-            io(fs::write(&path, body), &path)?;
-        }
+        write_c_rendering(&dir, name, text, label)?;
         let json = dir.join("json").join(format!("{name}.json"));
         io(fs::write(&json, format!("{{\n{export}\n}}\n")), &json)?;
         jsons.push(json.display().to_string());
@@ -320,6 +278,59 @@ pub fn prepare(user: Option<&UserArm>) -> Result<(), TaskError> {
     };
     io(fs::write(dir.join("pinocchio.txt"), pinocchio), &dir)?;
     io(fs::write(dir.join("manifest.txt"), manifest), &dir)?;
+    Ok(())
+}
+
+/// The benchmark's models as (name, arm-language text, the label its errors
+/// and header name): the user's arm, or the cylindrical arm, the planar
+/// n-link arms and the dense 6- and 7-DOF arms imported from URDFs (no
+/// Jacobian functions).
+fn bench_sources(
+    root: &Path,
+    user: Option<&UserArm>,
+) -> Result<Vec<(String, String, String)>, TaskError> {
+    if let Some(u) = user {
+        return Ok(vec![user_source(u)?]);
+    }
+    let shipped = |name: &str| -> Result<(String, String, String), TaskError> {
+        let path = root.join(format!("arm-models/src/{name}.rs"));
+        Ok((
+            name.to_string(),
+            io(fs::read_to_string(&path), &path)?,
+            format!("target/bench/models/{name}.rs"),
+        ))
+    };
+    let mut sources = vec![shipped("cylindrical")?];
+    for n in 2..=7 {
+        sources.push((
+            format!("nlink{n}"),
+            planar_model(n),
+            format!("target/bench/models/nlink{n}.rs"),
+        ));
+    }
+    for name in ["ur5", "panda"] {
+        sources.push(shipped(name)?);
+    }
+    Ok(sources)
+}
+
+/// Our C rendering of a benchmark model, compiled by the bench crate with
+/// CasADi's flags: `dir/c/NAME.{h,c}`, its names prefixed `ours_` (CasADi's
+/// C of the same model defines `NAME_riccati_rhs` too).
+fn write_c_rendering(dir: &Path, name: &str, text: &str, label: &str) -> Result<(), TaskError> {
+    let mut c_model = riccati_core::models_from_file(text)
+        .map_err(|e| TaskError::BadInput(e.render(label)))?
+        .remove(0);
+    let (ch, cc) = riccati_core::generate_c(&mut c_model, label)
+        .map_err(|e| TaskError::BadInput(e.render(label)))?;
+    let upper = name.to_uppercase();
+    for (ext, body) in [("h", ch), ("c", cc)] {
+        let body = body
+            .replace(&format!("{name}_"), &format!("ours_{name}_"))
+            .replace(&format!("{upper}_"), &format!("OURS_{upper}_"));
+        let path = dir.join("c").join(format!("{name}.{ext}"));
+        io(fs::write(&path, body), &path)?;
+    }
     Ok(())
 }
 
@@ -488,6 +499,19 @@ fn prepare_pinocchio(
             joint_terms.push(name.as_str());
         }
     }
+    compile_harness(root, &pdir, &prefix, &eigen)?;
+    fs::write(
+        pdir.join("link.txt"),
+        prefix.join("lib").display().to_string(),
+    )
+    .map_err(|e| format!("{}: {e}", pdir.display()))?;
+    Ok(joint_terms.join(","))
+}
+
+/// Compiles `bench/pinocchio/harness.cpp` against Pinocchio's headers
+/// (under `prefix`) and Eigen's into `pdir/libbench_pin.a`, unless the
+/// library is newer than the source.
+fn compile_harness(root: &Path, pdir: &Path, prefix: &Path, eigen: &Path) -> Result<(), String> {
     let src = root.join("bench/pinocchio/harness.cpp");
     let lib = pdir.join("libbench_pin.a");
     let stale = |a: &Path, b: &Path| {
@@ -526,12 +550,7 @@ fn prepare_pinocchio(
             return Err("ar failed".into());
         }
     }
-    fs::write(
-        pdir.join("link.txt"),
-        prefix.join("lib").display().to_string(),
-    )
-    .map_err(|e| format!("{}: {e}", pdir.display()))?;
-    Ok(joint_terms.join(","))
+    Ok(())
 }
 
 /// The parameters CasADi's functions take: the model's, then Q's and R's

@@ -450,7 +450,17 @@ impl Function {{
     }}
 }}
 
-/// Implements [`Arm`](crate::arm::Arm) for a generated module:
+{impl_arm}"#,
+        jac = jac.join("\n                | "),
+        impl_arm = impl_arm_source(&arms),
+    )
+}
+
+/// The `impl_arm!` macro of `generated/src/function.rs`, with `arms`, the
+/// match arms of its `eval`.
+fn impl_arm_source(arms: &str) -> String {
+    format!(
+        r#"/// Implements [`Arm`](crate::arm::Arm) for a generated module:
 /// `impl_arm!(Cylindrical, cylindrical, true);` (the last argument: whether
 /// it has the Jacobian functions).
 #[macro_export]
@@ -497,8 +507,7 @@ macro_rules! impl_arm {{
         }}
     }};
 }}
-"#,
-        jac = jac.join("\n                | ")
+"#
     )
 }
 
