@@ -14,6 +14,9 @@
 
 use std::fmt::Write as _;
 
+use proc_macro2::TokenStream;
+use quote::{format_ident, quote};
+
 /// A size of the generated module.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Dim {
@@ -329,21 +332,74 @@ impl FunctionDef {
     }
 }
 
-/// The Rust signature of a listed function, as the module declares it.
-pub fn signature(f: &FunctionDef) -> String {
-    let mut args = vec!["p: &Params".to_string()];
+fn dim(d: Dim) -> TokenStream {
+    let id = format_ident!("{}", d.name());
+    quote!(#id)
+}
+
+/// The arguments (`p: &Params` first) and the result type of a listed
+/// function over the scalar `t`: what the emitter declares, and what
+/// [`signature`] writes into the docs.
+pub fn signature_tokens(
+    f: &FunctionDef,
+    t: &TokenStream,
+) -> (Vec<(&'static str, TokenStream)>, TokenStream) {
+    let mut args = vec![("p", quote!(&Params))];
     for a in f.args {
-        args.push(format!("{}: &[f64; {}]", a.name, a.len.name()));
+        let len = dim(a.len);
+        args.push((a.name, quote!(&[#t; #len])));
     }
-    let ty = |o: &Output| match o.cols {
-        Some(c) => format!("[[f64; {}]; {}]", c.name(), o.rows.name()),
-        None => format!("[f64; {}]", o.rows.name()),
+    let ty = |o: &Output| {
+        let rows = dim(o.rows);
+        match o.cols {
+            Some(c) => {
+                let cols = dim(c);
+                quote!([[#t; #cols]; #rows])
+            }
+            None => quote!([#t; #rows]),
+        }
     };
     let ret = match f.outputs {
         [one] => ty(one),
-        many => format!("({})", many.iter().map(ty).collect::<Vec<_>>().join(", ")),
+        many => {
+            let tys = many.iter().map(ty);
+            quote!((#(#tys),*))
+        }
     };
-    format!("pub fn {}({}) -> {ret};", f.name, args.join(", "))
+    (args, ret)
+}
+
+/// The Rust signature of a listed function, as the module declares it in
+/// f64 (rendered from [`signature_tokens`], with rustfmt's spacing).
+pub fn signature(f: &FunctionDef) -> String {
+    let (args, ret) = signature_tokens(f, &quote!(f64));
+    let args: Vec<String> = args
+        .iter()
+        .map(|(name, ty)| format!("{name}: {}", spaced(ty)))
+        .collect();
+    format!(
+        "pub fn {}({}) -> {};",
+        f.name,
+        args.join(", "),
+        spaced(&ret)
+    )
+}
+
+/// A type's tokens as rustfmt spaces them: `&[[f64; N]; M]`, `(A, B)`.
+fn spaced(ty: &TokenStream) -> String {
+    let mut s = ty.to_string();
+    for (from, to) in [
+        (" ;", ";"),
+        (" ,", ","),
+        ("& ", "&"),
+        ("[ ", "["),
+        (" ]", "]"),
+        ("( ", "("),
+        (" )", ")"),
+    ] {
+        s = s.replace(from, to);
+    }
+    s
 }
 
 /// The signature block of docs/generated-api.md: every listed function,

@@ -17,7 +17,7 @@ use crate::expr::Sym;
 use crate::model::{Model, Weight};
 use crate::system::{names, packed_index, Role, Shape, System};
 use codegen::{emit_fn, emit_split_fn, EmittedFn, FnSpec, Input, OpCount};
-use functions::{ArgKind, Dim, Function, FunctionDef, Output, FUNCTIONS};
+use functions::{ArgKind, Function, FunctionDef, FUNCTIONS};
 use ir::Place;
 use ir::Rust;
 
@@ -280,11 +280,6 @@ impl Docs<'_> {
     }
 }
 
-fn dim(d: Dim) -> TokenStream {
-    let id = format_ident!("{}", d.name());
-    quote!(#id)
-}
-
 /// The emitter's description of a listed function: its signature from the
 /// list, its docs from [`Docs::of`], its outputs from
 /// [`System::equations`] (both exhaustive over [`Function`]).
@@ -292,29 +287,7 @@ fn spec_for(def: &FunctionDef, model: &Model, sys: &System) -> FnSpec<'static> {
     let doc = Docs { model, sys }.of(def.id);
     let shape = sys.equations(def.id);
     let rust = rendering(model);
-    let t = rust.ty();
-    let mut args = vec![("p", quote!(&Params))];
-    for a in def.args {
-        let len = dim(a.len);
-        args.push((a.name, quote!(&[#t; #len])));
-    }
-    let ty = |o: &Output| {
-        let rows = dim(o.rows);
-        match o.cols {
-            Some(c) => {
-                let cols = dim(c);
-                quote!([[#t; #cols]; #rows])
-            }
-            None => quote!([#t; #rows]),
-        }
-    };
-    let ret = match def.outputs {
-        [one] => ty(one),
-        many => {
-            let tys = many.iter().map(ty);
-            quote!((#(#tys),*))
-        }
-    };
+    let (args, ret) = functions::signature_tokens(def, &rust.ty());
     FnSpec {
         name: def.name,
         doc,
