@@ -257,13 +257,8 @@ macro_rules! bench_model {
                 const N: usize = $dof;
                 const S: usize = 2 * $dof;
                 use $m as g;
-                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
-                let _ = (x_ref, u, s_full, s_mat);
+                let Fixture { p, x, s, s_mat, .. } = *fx;
                 let name = stringify!($m);
-                let q_arr: [f64; N] = x[..N].try_into().unwrap();
-                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
-                let _ = (q_arr, dq_arr);
-                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
                 let mut out = vec![0.0; S * S * S * S];
                 let params = $c::PARAMS;
                 // riccati_rhs
@@ -273,7 +268,7 @@ macro_rules! bench_model {
                 let mut nal = || {
                     let p = black_box(&p);
                     let x = black_box(&x);
-                    let (m, c) = dense_inputs(p, x);
+                    let (m, c) = p.dense_inputs(x);
                     let (a, b) = dense::state_matrices::<N, S>(&m, &c);
                     black_box(dense::riccati_rhs::<N, S>(
                         &a,
@@ -324,20 +319,14 @@ macro_rules! bench_model {
                     let rounds = time_set(&mut [&mut ours_c, &mut cas]);
                     report.push_c(name, "riccati_rhs", &rounds, diff);
                 }
-                let _ = &mut out;
             }
             /// `control` and `dynamics` against nalgebra and CasADi.
             fn bench_control_dynamics(report: &mut Report, fx: &Fixture<Self, { $dof }, { 2 * $dof }, { $m::RICCATI }>) {
                 const N: usize = $dof;
                 const S: usize = 2 * $dof;
                 use $m as g;
-                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
-                let _ = (x_ref, u, s_full, s_mat);
+                let Fixture { p, x, x_ref, u, s, s_mat, .. } = *fx;
                 let name = stringify!($m);
-                let q_arr: [f64; N] = x[..N].try_into().unwrap();
-                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
-                let _ = (q_arr, dq_arr);
-                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
                 let mut out = vec![0.0; S * S * S * S];
                 let params = $c::PARAMS;
                 // control
@@ -353,7 +342,7 @@ macro_rules! bench_model {
                     let p = black_box(&p);
                     let x = black_box(&x);
                     let q: [f64; N] = x[..N].try_into().unwrap();
-                    let (m, c) = dense_inputs(p, x);
+                    let (m, c) = p.dense_inputs(x);
                     let (_, b) = dense::state_matrices::<N, S>(&m, &c);
                     let gv = SVector::<f64, N>::from_column_slice(&g::gravity(p, &q));
                     let e = SVector::<f64, S>::from_fn(|i, _| x[i] - x_ref[i]);
@@ -386,7 +375,7 @@ macro_rules! bench_model {
                     let p = black_box(&p);
                     let x = black_box(&x);
                     let q: [f64; N] = x[..N].try_into().unwrap();
-                    let (m, c) = dense_inputs(p, x);
+                    let (m, c) = p.dense_inputs(x);
                     let gv = SVector::<f64, N>::from_column_slice(&g::gravity(p, &q));
                     let dq = SVector::<f64, N>::from_column_slice(&x[N..]);
                     let uu = SVector::<f64, N>::from_column_slice(black_box(&u));
@@ -404,7 +393,6 @@ macro_rules! bench_model {
                 };
                 let rounds = time_set(&mut [&mut ours, &mut nal, &mut cas]);
                 report.push(name, "dynamics", &rounds, true);
-                let _ = &mut out;
             }
             /// The generated functions against Pinocchio's algorithms.
             #[cfg(pinocchio)]
@@ -412,15 +400,10 @@ macro_rules! bench_model {
                 const N: usize = $dof;
                 const S: usize = 2 * $dof;
                 use $m as g;
-                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
-                let _ = (x_ref, u, s_full, s_mat);
+                let Fixture { p, x, u, s, .. } = *fx;
                 let name = stringify!($m);
                 let q_arr: [f64; N] = x[..N].try_into().unwrap();
                 let dq_arr: [f64; N] = x[N..].try_into().unwrap();
-                let _ = (q_arr, dq_arr);
-                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
-                let mut out = vec![0.0; S * S * S * S];
-                let params = $c::PARAMS;
                 if let Some(arm) = $c::PINOCCHIO.and_then($crate::pin::Arm::load) {
                     assert_eq!(arm.nv, N, "{name}: Pinocchio's model has {} joints", arm.nv);
                     let flat = |m: &[[f64; N]]| m.iter().flatten().copied().collect::<Vec<f64>>();
@@ -458,7 +441,6 @@ macro_rules! bench_model {
                             |x, out| { arm.riccati_rhs(x, black_box(&s), qd.as_slice(), rd.as_slice(), out); });
                     }
                 }
-                let _ = &mut out;
             }
         }
         $crate::bench_model!(@items $jac,
@@ -468,13 +450,8 @@ macro_rules! bench_model {
                 const N: usize = $dof;
                 const S: usize = 2 * $dof;
                 use $m as g;
-                let Fixture { p, x, x_ref, u, s_full, s, s_mat } = *fx;
-                let _ = (x_ref, u, s_full, s_mat);
+                let Fixture { p, x, s, s_mat, .. } = *fx;
                 let name = stringify!($m);
-                let q_arr: [f64; N] = x[..N].try_into().unwrap();
-                let dq_arr: [f64; N] = x[N..].try_into().unwrap();
-                let _ = (q_arr, dq_arr);
-                let dense_inputs = |p: &g::Params, x: &[f64; S]| p.dense_inputs(x);
                 let mut out = vec![0.0; S * S * S * S];
                 let params = $c::PARAMS;
                 // riccati_jacobian_s (when the module has it)
@@ -501,7 +478,8 @@ macro_rules! bench_model {
                 // jacobian (the matrix a solver would otherwise form) and
                 // CasADi's jtimes, along a fixed generic direction
                 let ds: [f64; S * (S + 1) / 2] = core::array::from_fn(|k| 0.3 - 0.011 * k as f64);
-                let ds_mat = SMatrix::<f64, S, S>::from_fn(|i, j| g::unpack(&ds)[i][j]);
+                let ds_full = g::unpack(&ds);
+                let ds_mat = SMatrix::<f64, S, S>::from_fn(|i, j| ds_full[i][j]);
                 let mut ours = || {
                     black_box(g::riccati_jacobian_s_times(
                         black_box(&p),
@@ -513,7 +491,7 @@ macro_rules! bench_model {
                 let mut nal = || {
                     let p = black_box(&p);
                     let x = black_box(&x);
-                    let (m, c) = dense_inputs(p, x);
+                    let (m, c) = p.dense_inputs(x);
                     let (a, b) = dense::state_matrices::<N, S>(&m, &c);
                     let j = dense::riccati_times::<N, S>(&a, &b, &p.diag_r(), black_box(&s_mat), black_box(&ds_mat));
                     black_box(g::pack(&core::array::from_fn(|i| core::array::from_fn(|k| j[(i, k)]))));
@@ -550,7 +528,6 @@ macro_rules! bench_model {
                 report.push(name, "riccati_jacobian_s_times", &rounds, true);
                 report.push_times(name, &rounds);
 
-                let _ = &mut out;
             }
             }
         );
@@ -558,15 +535,14 @@ macro_rules! bench_model {
 }
 
 /// The fixed inputs of one model's benchmark: the default parameters, a
-/// generic state, reference and input, and a symmetric S (full, packed and
-/// as a matrix).
+/// generic state, reference and input, and a symmetric S (packed and as a
+/// matrix).
 #[derive(Clone, Copy)]
 pub struct Fixture<P, const N: usize, const S: usize, const R: usize> {
     p: P,
     x: [f64; S],
     x_ref: [f64; S],
     u: [f64; N],
-    s_full: [[f64; S]; S],
     s: [f64; R],
     s_mat: SMatrix<f64, S, S>,
 }
@@ -592,7 +568,6 @@ impl<P, const N: usize, const S: usize, const R: usize> Fixture<P, N, S, R> {
             x,
             x_ref,
             u,
-            s_full,
             s: pack(&s_full),
             s_mat: SMatrix::from_fn(|i, j| s_full[i][j]),
         }
