@@ -363,6 +363,20 @@ impl Ldlt {
         x
     }
 
+    /// M⁻¹ Z for an n-row matrix `z`, one [`Ldlt::solve`] per column.
+    pub fn solve_columns(&self, ctx: &mut Ctx, z: &[Vec<Id>]) -> Vec<Vec<Id>> {
+        let cols = z.first().map_or(0, Vec::len);
+        let solved: Vec<Vec<Id>> = (0..cols)
+            .map(|j| {
+                let col: Vec<Id> = z.iter().map(|row| row[j]).collect();
+                self.solve(ctx, &col)
+            })
+            .collect();
+        (0..z.len())
+            .map(|i| solved.iter().map(|c| c[i]).collect())
+            .collect()
+    }
+
     /// M⁻¹ = L⁻ᵀ D⁻¹ L⁻¹, upper triangle computed and mirrored.
     pub fn inverse(&self, ctx: &mut Ctx) -> Vec<Vec<Id>> {
         let n = self.l.len();
@@ -532,18 +546,7 @@ fn riccati_times_cheaper(
         .map(|k| p.iter().map(|row| row[k]).collect())
         .collect();
     let w = matmul(ctx, r_inv, &pt);
-    let solve_columns = |ctx: &mut Ctx, z: &[Vec<Id>]| -> Vec<Vec<Id>> {
-        let cols: Vec<Vec<Id>> = (0..ns)
-            .map(|j| {
-                let col: Vec<Id> = z.iter().map(|row| row[j]).collect();
-                ldlt.solve(ctx, &col)
-            })
-            .collect();
-        (0..n)
-            .map(|i| cols.iter().map(|c| c[i]).collect())
-            .collect()
-    };
-    let by_p = solve_columns(ctx, &w);
+    let by_p = ldlt.solve_columns(ctx, &w);
     let by_p = minus(ctx, &by_p);
     let by_p = riccati_times(ctx, &by_p, ds);
     // F_v = −M⁻¹ ([0, C] + R⁻¹ Pᵀ)
@@ -562,7 +565,7 @@ fn riccati_times_cheaper(
                 .collect()
         })
         .collect();
-    let fused = solve_columns(ctx, &z);
+    let fused = ldlt.solve_columns(ctx, &z);
     let fused = riccati_times(ctx, &fused, ds);
     let best = cheaper(ctx, &by_p, &by_n);
     cheaper(ctx, &fused, &best)
@@ -646,19 +649,14 @@ fn state_matrices(
     let n = m_inv.len();
     let ns = 2 * n;
     let (zero, one) = (ctx.int(0), ctx.int(1));
-    let minv_c_cols: Vec<Vec<Id>> = (0..n)
-        .map(|j| {
-            let col: Vec<Id> = (0..n).map(|k| coriolis[k][j]).collect();
-            ldlt.solve(ctx, &col)
-        })
-        .collect();
+    let minv_c = ldlt.solve_columns(ctx, coriolis);
 
     let mut a = vec![vec![zero; ns]; ns];
     let mut b = vec![vec![zero; n]; ns];
     for i in 0..n {
         a[i][n + i] = one;
         for j in 0..n {
-            let v = ctx.neg(minv_c_cols[j][i]);
+            let v = ctx.neg(minv_c[i][j]);
             a[n + i][n + j] = ctx.share(v);
             b[n + i][j] = m_inv[i][j];
         }
