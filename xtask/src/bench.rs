@@ -1097,22 +1097,7 @@ fn scale_targets(misses: &mut Vec<String>, m: &str, gen: f64, comp: f64, ops: Op
 /// run pinned to one core at real-time priority when this machine allows.
 fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> {
     let bin = match user {
-        None => {
-            crate::run_checked(
-                crate::cargo_command().args([
-                    "build",
-                    "--quiet",
-                    "--release",
-                    "-p",
-                    "riccati-runtime",
-                    "--example",
-                    "tick_bench",
-                ]),
-                "building tick_bench",
-                "building tick_bench failed".to_string(),
-            )?;
-            workspace_root().join("target/release/examples/tick_bench")
-        }
+        None => release_target("riccati-runtime", "--example", "tick_bench")?,
         Some(u) => {
             crate::userarm::build(
                 &[(u.file.clone(), u.file.display().to_string())],
@@ -1127,15 +1112,7 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
         .ok()
         .and_then(|l| l.split_whitespace().next().map(str::to_string))
         .unwrap_or_else(|| "unknown".into());
-    let tick = command
-        .output()
-        .map_err(|e| TaskError::Other(format!("tick_bench: {e}")))?;
-    if !tick.status.success() {
-        return Err(TaskError::Other(format!(
-            "tick_bench failed:\n{}",
-            String::from_utf8_lossy(&tick.stderr)
-        )));
-    }
+    let tick = stdout_of(&mut command, "tick_bench")?;
     let _ = writeln!(
         *md,
         "\n## Cost per control tick (`riccati_runtime::Tracker::step`)\n\n\
@@ -1158,37 +1135,47 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          `one-step ticks` how much work the warm start left (from `Step::newton_steps`), and \
          `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
-    md.push_str(&String::from_utf8_lossy(&tick.stdout));
+    md.push_str(&tick);
     Ok(())
+}
+
+/// Builds `name` (`kind`: `--bin` or `--example`) of `package` in release
+/// and returns its path.
+fn release_target(package: &str, kind: &str, name: &str) -> Result<PathBuf, TaskError> {
+    crate::run_checked(
+        crate::cargo_command().args(["build", "--quiet", "--release", "-p", package, kind, name]),
+        &format!("building {name}"),
+        format!("building {name} failed"),
+    )?;
+    let dir = if kind == "--example" {
+        "target/release/examples"
+    } else {
+        "target/release"
+    };
+    Ok(workspace_root().join(dir).join(name))
+}
+
+/// The standard output of `command` (the program `name`), or its standard
+/// error as the failure.
+fn stdout_of(command: &mut std::process::Command, name: &str) -> Result<String, TaskError> {
+    let out = command
+        .output()
+        .map_err(|e| TaskError::Other(format!("{name}: {e}")))?;
+    if !out.status.success() {
+        return Err(TaskError::Other(format!(
+            "{name} failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        )));
+    }
+    Ok(String::from_utf8_lossy(&out.stdout).to_string())
 }
 
 /// The reproduction's `paper` and `flow` runs with the implicit solver's
 /// (∂Ṡ/∂s)·v formed by `riccati_jacobian_s_times` and by the dense
 /// `riccati_jacobian_s` times v, side by side (simulate's `product_bench`).
 fn product_table(md: &mut String) -> Result<(), TaskError> {
-    crate::run_checked(
-        crate::cargo_command().args([
-            "build",
-            "--quiet",
-            "--release",
-            "-p",
-            "simulate",
-            "--bin",
-            "product_bench",
-        ]),
-        "building product_bench",
-        "building product_bench failed".to_string(),
-    )?;
-    let bin = workspace_root().join("target/release/product_bench");
-    let out = std::process::Command::new(&bin)
-        .output()
-        .map_err(|e| TaskError::Other(format!("product_bench: {e}")))?;
-    if !out.status.success() {
-        return Err(TaskError::Other(format!(
-            "product_bench failed:\n{}",
-            String::from_utf8_lossy(&out.stderr)
-        )));
-    }
+    let bin = release_target("simulate", "--bin", "product_bench")?;
+    let out = stdout_of(&mut std::process::Command::new(&bin), "product_bench")?;
     let _ = writeln!(
         *md,
         "\n## The reproduction's implicit runs: the product (∂Ṡ/∂s)·v\n\n\
@@ -1199,7 +1186,7 @@ fn product_table(md: &mut String) -> Result<(), TaskError> {
          one run, median of the per-round ratios. Where the two runs part shows what the \
          products' different rounding does (the escape time of `paper` is seeded by rounding).\n"
     );
-    md.push_str(&String::from_utf8_lossy(&out.stdout));
+    md.push_str(&out);
     Ok(())
 }
 
