@@ -127,27 +127,26 @@ pub fn state_matrices(
     let dq2 = x[3];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = q2.sin();
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
-    let t9 = -t7;
-    let t10 = t8 * t9;
-    let t11 = -t3;
-    let t12 = t8 * fma(-t7, t11, t4);
-    let t13 = -t3 - t4;
-    let t14 = t8 * (-t7 * t13);
+    let t2 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t3 = q2.sin();
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / fma(t0 + t1, t6, p.m2 * p.l2 * p.l2 * t2);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = -t4;
+    let t12 = t5;
+    let t13 = -t4 - t5;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -fma(-t7, t12, t6 * t11), -fma(-t7, t14, t6 * t13)],
-            [0.0, 0.0, -t12, -t14],
+            [0.0, 0.0, -fma(t9, t12, t8 * t11), -t8 * t13],
+            [0.0, 0.0, -fma(t10, t12, t9 * t11), -t9 * t13],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(t8 * t9, t9, t6), t10], [t10, t8]],
+        [[0.0, 0.0], [0.0, 0.0], [t8, t9], [t9, t10]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -159,23 +158,23 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t3 = q2.sin();
-    let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t5 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
-    let t6 = 1.0 / t5;
-    let t7 = (t1 + t2) * t6;
-    let t8 = fma(
+    let t3 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
+    let t4 = q2.sin();
+    let t5 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
+    let t6 = -t1 - t2;
+    let t7 = 1.0 / fma(t1 + t2, t6, p.m2 * p.l2 * p.l2 * t3);
+    let t8 = t6 * t7;
+    let t9 = fma(
         -dq2,
-        fma(-dq1 * p.m2 * p.l1 * p.l2, t3, -dq2 * p.m2 * p.l1 * p.l2 * t3),
+        fma(-dq1 * p.m2 * p.l1 * p.l2, t4, -dq2 * p.m2 * p.l1 * p.l2 * t4),
         fma(
             dq1 * dq2 * p.m2 * p.l1 * p.l2,
-            t3,
-            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t4,
+            t4,
+            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t5,
         ),
     );
-    let t9 = (1.0 / fma(-t5 * t7, t7, t1))
-        * fma(-t7, t8, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t3, u[1] - t4));
-    [dq1, dq2, fma(-t7, t9, t6 * t8), t9]
+    let t10 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t4, u[1] - t5);
+    [dq1, dq2, fma(t8, t10, (p.m2 * p.l2 * p.l2 * t7) * t9), fma(t3 * t7, t10, t8 * t9)]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -196,66 +195,64 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = q2.sin();
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
-    let t9 = -t7;
-    let t10 = fma(t8 * t9, t9, t6);
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * fma(-t7, t14, t4);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = -fma(-t7, t15, t6 * t14);
-    let t19 = -fma(-t7, t17, t6 * t16);
-    let t20 = -t15;
-    let t21 = -t17;
-    let t22 = fma(t11 * t11, t13, t10 * t10 * t12);
-    let t23 = fma(t8 * t11, t13, t10 * t11 * t12);
-    let t24 = fma(t8 * t8, t13, t11 * t11 * t12);
-    let t25 = fma(s24, t23, s23 * t22);
-    let t26 = fma(s24, t24, s23 * t23);
-    let t27 = s34 * t23;
-    let t28 = fma(s33, t22, t27);
-    let t29 = fma(s34, t24, s33 * t23);
-    let t30 = fma(s44, t23, s34 * t22);
-    let t31 = fma(s44, t24, t27);
-    let t0_f = fma(-s14, t20, fma(-s13, t18, fma(s13, t28, -s11)));
-    let t1_f = fma(-s14, t21, fma(-s13, t19, fma(s13, t30, -s12)));
-    let t2_f = fma(-s24, t20, fma(-s23, t18, fma(s23, t28, -s12)));
-    let t3_f = fma(-s24, t21, fma(-s23, t19, fma(s23, t30, -s22)));
+    let t2 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t3 = q2.sin();
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / fma(t0 + t1, t6, p.m2 * p.l2 * p.l2 * t2);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = -fma(t9, t14, t8 * t13);
+    let t17 = -t8 * t15;
+    let t18 = -fma(t10, t14, t9 * t13);
+    let t19 = -t9 * t15;
+    let t20 = fma(t9 * t9, t12, t8 * t8 * t11);
+    let t21 = fma(t9 * t10, t12, t8 * t9 * t11);
+    let t22 = fma(t10 * t10, t12, t9 * t9 * t11);
+    let t23 = fma(s24, t21, s23 * t20);
+    let t24 = fma(s24, t22, s23 * t21);
+    let t25 = s34 * t21;
+    let t26 = fma(s33, t20, t25);
+    let t27 = fma(s34, t22, s33 * t21);
+    let t28 = fma(s44, t21, s34 * t20);
+    let t29 = fma(s44, t22, t25);
+    let t0_f = fma(-s14, t18, fma(-s13, t16, fma(s13, t26, -s11)));
+    let t1_f = fma(-s14, t19, fma(-s13, t17, fma(s13, t28, -s12)));
+    let t2_f = fma(-s24, t18, fma(-s23, t16, fma(s23, t26, -s12)));
+    let t3_f = fma(-s24, t19, fma(-s23, t17, fma(s23, t28, -s22)));
     let t4_f = fma(
         -2.0 * s34,
-        t20,
-        fma(-2.0 * s33, t18, fma(-2.0, s13, s33 * t28) - p.q_weight[2]),
+        t18,
+        fma(-2.0 * s33, t16, fma(-2.0, s13, s33 * t26) - p.q_weight[2]),
     );
-    let t5_f = fma(-s34, t21, fma(-s33, t19, fma(s33, t30, -s14) - s23));
+    let t5_f = fma(-s34, t19, fma(-s33, t17, fma(s33, t28, -s14) - s23));
     let t6_f = fma(
         -2.0 * s44,
-        t21,
-        fma(-2.0 * s34, t19, fma(-2.0, s24, s34 * t30) - p.q_weight[3]),
+        t19,
+        fma(-2.0 * s34, t17, fma(-2.0, s24, s34 * t28) - p.q_weight[3]),
     );
     [
         fma(
             s14,
-            fma(s14, t24, s13 * t23),
-            fma(s13, fma(s14, t23, s13 * t22), -p.q_weight[0]),
+            fma(s14, t22, s13 * t21),
+            fma(s13, fma(s14, t21, s13 * t20), -p.q_weight[0]),
         ),
-        fma(s14, t26, s13 * t25),
-        fma(s14, t29, t0_f),
-        fma(s14, t31, t1_f),
-        fma(s24, t26, fma(s23, t25, -p.q_weight[1])),
-        fma(s24, t29, t2_f),
-        fma(s24, t31, t3_f),
-        fma(s34, t29, t4_f),
-        fma(s34, t31, fma(-s44, t20, fma(-s34, t18, t5_f))),
-        fma(s44, t31, t6_f),
+        fma(s14, t24, s13 * t23),
+        fma(s14, t27, t0_f),
+        fma(s14, t29, t1_f),
+        fma(s24, t24, fma(s23, t23, -p.q_weight[1])),
+        fma(s24, t27, t2_f),
+        fma(s24, t29, t3_f),
+        fma(s34, t27, t4_f),
+        fma(s34, t29, fma(-s44, t18, fma(-s34, t16, t5_f))),
+        fma(s44, t29, t6_f),
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -279,24 +276,24 @@ pub fn control(
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t3 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
-    let t4 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
-    let t5 = 1.0 / t4;
-    let t6 = (t1 + t2) * t5;
-    let t7 = q1 - x_ref[0];
-    let t8 = q2 - x_ref[1];
-    let t9 = dq1 - x_ref[2];
-    let t10 = dq2 - x_ref[3];
-    let t11 = fma(s34, t10, fma(s33, t9, fma(s23, t8, s13 * t7)));
-    let t0_f = fma(s44, t10, fma(s34, t9, fma(s24, t8, s14 * t7)));
-    let t12 = (1.0 / fma(-t4 * t6, t6, t1)) * fma(-t6, t11, t0_f);
+    let t3 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
+    let t4 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
+    let t5 = -t1 - t2;
+    let t6 = 1.0 / fma(t1 + t2, t5, p.m2 * p.l2 * p.l2 * t3);
+    let t7 = t5 * t6;
+    let t8 = q1 - x_ref[0];
+    let t9 = q2 - x_ref[1];
+    let t10 = dq1 - x_ref[2];
+    let t11 = dq2 - x_ref[3];
+    let t12 = fma(s34, t11, fma(s33, t10, fma(s23, t9, s13 * t8)));
+    let t13 = fma(s44, t11, fma(s34, t10, fma(s24, t9, s14 * t8)));
     [
         fma(
             -1.0 / p.r_weight[0],
-            fma(-t6, t12, t5 * t11),
-            fma(p.l1 * p.g * t0, q1.cos(), t3),
+            fma(t7, t13, (p.m2 * p.l2 * p.l2 * t6) * t12),
+            fma(p.l1 * p.g * t0, q1.cos(), t4),
         ),
-        fma(-1.0 / p.r_weight[1], t12, t3),
+        fma(-1.0 / p.r_weight[1], fma(t3 * t6, t13, t7 * t12), t4),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -321,58 +318,56 @@ pub fn riccati_jacobian_s(
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = q2.sin();
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
-    let t9 = -t7;
-    let t10 = fma(t8 * t9, t9, t6);
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * fma(-t7, t14, t4);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = -fma(-t7, t15, t6 * t14);
-    let t19 = -fma(-t7, t17, t6 * t16);
-    let t20 = -t15;
-    let t21 = -t17;
-    let t22 = fma(t11 * t11, t13, t10 * t10 * t12);
-    let t23 = fma(t8 * t11, t13, t10 * t11 * t12);
-    let t24 = fma(t8 * t8, t13, t11 * t11 * t12);
-    let t25 = s13 * t22;
-    let t26 = s14 * t23;
-    let t27 = t25 + t26;
-    let t28 = s13 * t23;
-    let t29 = s14 * t24;
-    let t30 = t28 + t29;
-    let t31 = s23 * t22;
-    let t32 = s24 * t23;
-    let t33 = t31 + t32;
-    let t34 = s23 * t23;
-    let t35 = s24 * t24;
-    let t36 = t34 + t35;
-    let t37 = s33 * t22;
-    let t38 = s34 * t23;
-    let t39 = s33 * t23;
-    let t40 = s34 * t24;
-    let t41 = s34 * t22;
-    let t42 = s44 * t23;
-    let t43 = s44 * t24;
-    let t44 = t37 - t18 + t38;
-    let t45 = t39 - t20 + t40;
-    let t46 = t41 - t19 + t42;
-    let t47 = t38 - t21 + t43;
+    let t2 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t3 = q2.sin();
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / fma(t0 + t1, t6, p.m2 * p.l2 * p.l2 * t2);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = -fma(t9, t14, t8 * t13);
+    let t17 = -t8 * t15;
+    let t18 = -fma(t10, t14, t9 * t13);
+    let t19 = -t9 * t15;
+    let t20 = fma(t9 * t9, t12, t8 * t8 * t11);
+    let t21 = fma(t9 * t10, t12, t8 * t9 * t11);
+    let t22 = fma(t10 * t10, t12, t9 * t9 * t11);
+    let t23 = s13 * t20;
+    let t24 = s14 * t21;
+    let t25 = t23 + t24;
+    let t26 = s13 * t21;
+    let t27 = s14 * t22;
+    let t28 = t26 + t27;
+    let t29 = s23 * t20;
+    let t30 = s24 * t21;
+    let t31 = t29 + t30;
+    let t32 = s23 * t21;
+    let t33 = s24 * t22;
+    let t34 = t32 + t33;
+    let t35 = s33 * t20;
+    let t36 = s34 * t21;
+    let t37 = s33 * t21;
+    let t38 = s34 * t22;
+    let t39 = s34 * t20;
+    let t40 = s44 * t21;
+    let t41 = s44 * t22;
+    let t42 = t35 - t16 + t36;
+    let t43 = t37 - t18 + t38;
+    let t44 = t39 - t17 + t40;
+    let t45 = t36 - t19 + t41;
     [
         [
             0.0,
             0.0,
-            fma(2.0, t26, 2.0 * t25),
-            fma(2.0, t29, 2.0 * t28),
+            fma(2.0, t24, 2.0 * t23),
+            fma(2.0, t27, 2.0 * t26),
             0.0,
             0.0,
             0.0,
@@ -380,23 +375,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t33, t36, 0.0, t27, t30, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t44, t45, 0.0, 0.0, 0.0, t27, t30, 0.0],
-        [0.0, -1.0, t46, t47, 0.0, 0.0, 0.0, 0.0, t27, t30],
+        [0.0, 0.0, t31, t34, 0.0, t25, t28, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t42, t43, 0.0, 0.0, 0.0, t25, t28, 0.0],
+        [0.0, -1.0, t44, t45, 0.0, 0.0, 0.0, 0.0, t25, t28],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            fma(2.0, t32, 2.0 * t31),
-            fma(2.0, t35, 2.0 * t34),
+            fma(2.0, t30, 2.0 * t29),
+            fma(2.0, t33, 2.0 * t32),
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t44, t45, t33, t36, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t46, t47, 0.0, t33, t36],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t42, t43, t31, t34, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t44, t45, 0.0, t31, t34],
         [
             0.0,
             0.0,
@@ -405,8 +400,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
+            fma(2.0, t36, fma(-2.0, t16, 2.0 * t35)),
             fma(2.0, t38, fma(-2.0, t18, 2.0 * t37)),
-            fma(2.0, t40, fma(-2.0, t20, 2.0 * t39)),
             0.0,
         ],
         [
@@ -417,9 +412,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t46,
-            fma(2.0, t38, t37 - t18 - t21) + t43,
-            t45,
+            t44,
+            fma(2.0, t36, t35 - t16 - t19) + t41,
+            t43,
         ],
         [
             0.0,
@@ -430,8 +425,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            fma(2.0, t42, fma(-2.0, t19, 2.0 * t41)),
-            fma(2.0, t43, fma(-2.0, t21, 2.0 * t38)),
+            fma(2.0, t40, fma(-2.0, t17, 2.0 * t39)),
+            fma(2.0, t41, fma(-2.0, t19, 2.0 * t36)),
         ],
     ]
 }
@@ -458,47 +453,48 @@ pub fn riccati_jacobian_s_times(
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t2 = q2.sin();
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / fma(-t5 * t7, t7, t0);
-    let t9 = 1.0 / p.r_weight[0];
-    let t10 = 1.0 / p.r_weight[1];
-    let t11 = t8 * fma(-s13, t7, s14);
-    let t12 = t8 * fma(-s23, t7, s24);
-    let t13 = t8 * fma(-s33, t7, s34);
-    let t14 = t8 * fma(-s34, t7, s44);
-    let t15 = -t9 * fma(-t7, t11, s13 * t6);
-    let t16 = t8 * fma(-t7, t15, -t10 * t11);
-    let t17 = fma(-t7, t16, t6 * t15);
-    let t18 = -t9 * fma(-t7, t12, s23 * t6);
-    let t19 = t8 * fma(-t7, t18, -t10 * t12);
-    let t20 = fma(-t7, t19, t6 * t18);
-    let t21 = fma(-t9, fma(-t7, t13, s33 * t6), t3);
-    let t22 = t8 * fma(-t7, t21, fma(-t10, t13, -t4));
-    let t23 = fma(-t7, t22, t6 * t21);
-    let t24 = fma(-t9, fma(-t7, t14, s34 * t6), t3 + t4);
-    let t25 = t8 * fma(-t7, t24, -t10 * t14);
-    let t26 = fma(-t7, t25, t6 * t24);
-    let t0_f = fma(-ds[7], t17, fma(-ds[3], t22, fma(-ds[2], t23, -ds[0])));
-    let t1_f = fma(-ds[8], t17, fma(-ds[3], t25, fma(-ds[2], t26, -ds[1])));
-    let t2_f = fma(-ds[7], t20, fma(-ds[6], t22, fma(-ds[5], t23, -ds[1])));
-    let t3_f = fma(-ds[8], t20, fma(-ds[6], t25, fma(-ds[5], t26, -ds[4])));
-    let t4_f = fma(-ds[8], t23, fma(-ds[8], t25, fma(-ds[7], t26, -ds[3] - ds[5])));
+    let t2 = fma(2.0, t1, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t3 = q2.sin();
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / fma(t0 + t1, t6, p.m2 * p.l2 * p.l2 * t2);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = fma(t9 * t9, t12, t8 * t8 * t11);
+    let t17 = fma(t9 * t10, t12, t8 * t9 * t11);
+    let t18 = fma(t10 * t10, t12, t9 * t9 * t11);
+    let t19 = s34 * t17;
+    let t20 = fma(-s14, t17, -s13 * t16);
+    let t21 = fma(-s24, t17, -s23 * t16);
+    let t22 = fma(-s33, t16, -fma(t9, t14, t8 * t13)) - t19;
+    let t23 = fma(-s44, t17, fma(-s34, t16, -t8 * t15));
+    let t24 = fma(-s14, t18, -s13 * t17);
+    let t25 = fma(-s24, t18, -s23 * t17);
+    let t26 = fma(-s34, t18, fma(-s33, t17, -fma(t10, t14, t9 * t13)));
+    let t27 = fma(-s44, t18, -t9 * t15 - t19);
+    let t0_f = fma(-ds[7], t20, fma(-ds[3], t26, fma(-ds[2], t22, -ds[0])));
+    let t1_f = fma(-ds[8], t20, fma(-ds[3], t27, fma(-ds[2], t23, -ds[1])));
+    let t2_f = fma(-ds[7], t21, fma(-ds[6], t26, fma(-ds[5], t22, -ds[1])));
+    let t3_f = fma(-ds[8], t21, fma(-ds[6], t27, fma(-ds[5], t23, -ds[4])));
+    let t4_f = fma(-ds[8], t22, fma(-ds[8], t27, fma(-ds[7], t23, -ds[3] - ds[5])));
     [
-        fma(-2.0 * ds[3], t16, -2.0 * ds[2] * t17),
-        fma(-ds[6], t16, fma(-ds[5], t17, fma(-ds[3], t19, -ds[2] * t20))),
-        fma(-ds[8], t16, t0_f),
-        fma(-ds[9], t16, t1_f),
-        fma(-2.0 * ds[6], t19, -2.0 * ds[5] * t20),
-        fma(-ds[8], t19, t2_f),
-        fma(-ds[9], t19, t3_f),
-        fma(-2.0 * ds[8], t22, fma(-2.0 * ds[7], t23, -2.0 * ds[2])),
-        fma(-ds[9], t22, t4_f),
-        fma(-2.0 * ds[9], t25, fma(-2.0 * ds[8], t26, -2.0 * ds[6])),
+        fma(-2.0 * ds[3], t24, -2.0 * ds[2] * t20),
+        fma(-ds[6], t24, fma(-ds[5], t20, fma(-ds[3], t25, -ds[2] * t21))),
+        fma(-ds[8], t24, t0_f),
+        fma(-ds[9], t24, t1_f),
+        fma(-2.0 * ds[6], t25, -2.0 * ds[5] * t21),
+        fma(-ds[8], t25, t2_f),
+        fma(-ds[9], t25, t3_f),
+        fma(-2.0 * ds[8], t26, fma(-2.0 * ds[7], t22, -2.0 * ds[2])),
+        fma(-ds[9], t26, t4_f),
+        fma(-2.0 * ds[9], t27, fma(-2.0 * ds[8], t23, -2.0 * ds[6])),
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
@@ -520,111 +516,113 @@ pub fn riccati_jacobian_x(
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = q2.cos();
     let t2 = p.m2 * p.l1 * p.l2 * t1;
-    let t3 = t0 + t2;
-    let t4 = q2.sin();
-    let t5 = p.m2 * p.l1 * p.l2 * t4;
-    let t6 = dq2 * p.m2 * p.l1 * p.l2 * t4;
-    let t7 = dq1 * p.m2 * p.l1 * p.l2 * t4;
-    let t8 = fma(2.0, t2, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
-    let t9 = 1.0 / t8;
-    let t10 = t3 * t9;
-    let t11 = fma(-t8 * t10, t10, t0);
-    let t12 = 1.0 / t11;
-    let t13 = -t10;
-    let t14 = fma(t12 * t13, t13, t9);
-    let t15 = t12 * t13;
-    let t16 = 1.0 / p.r_weight[0];
-    let t17 = 1.0 / p.r_weight[1];
-    let t18 = -t6;
-    let t19 = fma(-t10, t18, t7);
-    let t20 = -t6 - t7;
-    let t21 = -t10 * t20;
-    let t22 = -2.0 * t5;
-    let t23 = -t22 / (t8 * t8);
-    let t24 = fma(-p.m2 * p.l1 * p.l2 * t4, t9, t3 * t23);
-    let t25 = -fma(-2.0 * t8 * t10, t24, -t10 * t10 * t22) / (t11 * t11);
-    let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1;
-    let t27 = dq1 * p.m2 * p.l1 * p.l2 * t1;
-    let t28 = -t24;
-    let t29 = fma(2.0 * t12 * t13, t28, fma(t13 * t13, t25, t23));
-    let t30 = fma(t12, t28, t13 * t25);
-    let t31 = fma(2.0 * t15 * t17, t30, 2.0 * t14 * t16 * t29);
-    let t32 = fma(
-        t12 * t17,
-        t30,
-        fma(t15 * t17, t25, fma(t14 * t16, t30, t15 * t16 * t29)),
+    let t3 = fma(2.0, t2, fma(p.l1 * p.l1, p.m1 + p.m2, t0));
+    let t4 = t0 + t2;
+    let t5 = q2.sin();
+    let t6 = p.m2 * p.l1 * p.l2 * t5;
+    let t7 = dq2 * p.m2 * p.l1 * p.l2 * t5;
+    let t8 = dq1 * p.m2 * p.l1 * p.l2 * t5;
+    let t9 = -t0 - t2;
+    let t10 = fma(t4, t9, p.m2 * p.l2 * p.l2 * t3);
+    let t11 = 1.0 / t10;
+    let t12 = p.m2 * p.l2 * p.l2 * t11;
+    let t13 = t9 * t11;
+    let t14 = t3 * t11;
+    let t15 = 1.0 / p.r_weight[0];
+    let t16 = 1.0 / p.r_weight[1];
+    let t17 = -t7;
+    let t18 = t8;
+    let t19 = -t7 - t8;
+    let t20 = -fma(
+        -p.m2 * p.l1 * p.l2 * t5,
+        t9,
+        fma(
+            -2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2,
+            t5,
+            p.m2 * p.l1 * p.l2 * t4 * t5,
+        ),
+    ) / (t10 * t10);
+    let t21 = p.m2 * p.l2 * p.l2 * t20;
+    let t22 = p.m2 * p.l1 * p.l2 * t5 * t11;
+    let t23 = fma(t9, t20, t22);
+    let t24 = fma(-2.0, t22, t3 * t20);
+    let t25 = dq2 * p.m2 * p.l1 * p.l2 * t1;
+    let t26 = dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t27 = fma(2.0 * t13 * t16, t23, 2.0 * t12 * t15 * t21);
+    let t28 = fma(
+        t13 * t16,
+        t24,
+        fma(t14 * t16, t23, fma(t12 * t15, t23, t13 * t15 * t21)),
     );
-    let t33 = fma(2.0 * t12 * t17, t25, 2.0 * t15 * t16 * t30);
-    let t34 = fma(s24, t32, s23 * t31);
-    let t35 = fma(s24, t33, s23 * t32);
-    let t36 = -t26;
-    let t37 = fma(t12, fma(-t10, t36, fma(-t18, t24, t27)), t19 * t25);
-    let t38 = -fma(-t10, t37, fma(-t12 * t19, t24, fma(t9, t36, t18 * t23)));
-    let t39 = -t37;
-    let t40 = s34 * t32;
-    let t41 = fma(s33, t31, t40);
-    let t42 = fma(s34, t33, s33 * t32);
-    let t43 = t12 * t5;
-    let t44 = -(-t10 * t43);
-    let t45 = -t43;
-    let t46 = -t5;
-    let t47 = t12 * (-t10 * t46);
-    let t48 = -fma(-t10, t47, t9 * t46);
-    let t49 = -t47;
-    let t50 = fma(-s14, t49, -s13 * t48);
-    let t51 = -t26 - t27;
-    let t52 = fma(t12, fma(-t10, t51, -t20 * t24), t21 * t25);
-    let t53 = -fma(-t10, t52, fma(-t12 * t21, t24, fma(t9, t51, t20 * t23)));
-    let t54 = -t52;
-    let t55 = fma(s44, t32, s34 * t31);
-    let t56 = fma(s44, t33, t40);
-    let t57 = fma(-s24, t49, -s23 * t48);
-    let t58 = s33 * t48;
-    let t59 = s34 * t49;
-    let t60 = s34 * t48;
-    let t61 = s44 * t49;
-    let t62 = fma(-2.0, t61, -2.0 * t60);
-    let t0_f = fma(-s34, t38, fma(-s34, t54, fma(-s33, t53, s33 * t55)));
+    let t29 = fma(2.0 * t14 * t16, t24, 2.0 * t13 * t15 * t23);
+    let t30 = fma(s24, t28, s23 * t27);
+    let t31 = fma(s24, t29, s23 * t28);
+    let t32 = -t25;
+    let t33 = t26;
+    let t34 = -fma(t13, t33, fma(t18, t23, fma(t12, t32, t17 * t21)));
+    let t35 = -fma(t14, t33, fma(t18, t24, fma(t13, t32, t17 * t23)));
+    let t36 = s34 * t28;
+    let t37 = fma(s33, t27, t36);
+    let t38 = fma(s34, t29, s33 * t28);
+    let t39 = t6;
+    let t40 = -t13 * t39;
+    let t41 = -t14 * t39;
+    let t42 = -t6;
+    let t43 = -t12 * t42;
+    let t44 = -t13 * t42;
+    let t45 = fma(-s14, t44, -s13 * t43);
+    let t46 = -t25 - t26;
+    let t47 = -fma(t12, t46, t19 * t21);
+    let t48 = -fma(t13, t46, t19 * t23);
+    let t49 = fma(s44, t28, s34 * t27);
+    let t50 = fma(s44, t29, t36);
+    let t51 = fma(-s24, t44, -s23 * t43);
+    let t52 = s33 * t43;
+    let t53 = s34 * t44;
+    let t54 = s34 * t43;
+    let t55 = s44 * t44;
+    let t56 = fma(-2.0, t55, -2.0 * t54);
+    let t0_f = fma(-s34, t34, fma(-s34, t48, fma(-s33, t47, s33 * t49)));
     [
         [
             0.0,
-            fma(s14, fma(s14, t33, s13 * t32), s13 * fma(s14, t32, s13 * t31)),
+            fma(s14, fma(s14, t29, s13 * t28), s13 * fma(s14, t28, s13 * t27)),
             0.0,
             0.0,
         ],
-        [0.0, fma(s14, t35, s13 * t34), 0.0, 0.0],
+        [0.0, fma(s14, t31, s13 * t30), 0.0, 0.0],
         [
             0.0,
-            fma(s14, t42, fma(-s14, t39, fma(-s13, t38, s13 * t41))),
-            fma(-s14, t45, -s13 * t44),
-            t50,
+            fma(s14, t38, fma(-s14, t35, fma(-s13, t34, s13 * t37))),
+            fma(-s14, t41, -s13 * t40),
+            t45,
         ],
-        [0.0, fma(s14, t56, fma(-s14, t54, fma(-s13, t53, s13 * t55))), t50, t50],
-        [0.0, fma(s24, t35, s23 * t34), 0.0, 0.0],
+        [0.0, fma(s14, t50, fma(-s14, t48, fma(-s13, t47, s13 * t49))), t45, t45],
+        [0.0, fma(s24, t31, s23 * t30), 0.0, 0.0],
         [
             0.0,
-            fma(s24, t42, fma(-s24, t39, fma(-s23, t38, s23 * t41))),
-            fma(-s24, t45, -s23 * t44),
-            t57,
+            fma(s24, t38, fma(-s24, t35, fma(-s23, t34, s23 * t37))),
+            fma(-s24, t41, -s23 * t40),
+            t51,
         ],
-        [0.0, fma(s24, t56, fma(-s24, t54, fma(-s23, t53, s23 * t55))), t57, t57],
+        [0.0, fma(s24, t50, fma(-s24, t48, fma(-s23, t47, s23 * t49))), t51, t51],
         [
             0.0,
-            fma(s34, t42, fma(-2.0 * s34, t39, fma(-2.0 * s33, t38, s33 * t41))),
-            fma(-2.0 * s34, t45, -2.0 * s33 * t44),
-            fma(-2.0, t59, -2.0 * t58),
-        ],
-        [
-            0.0,
-            fma(s34, t56, fma(-s44, t39, t0_f)),
-            fma(-s44, t45, fma(-s34, t44, -t58 - t59)),
-            -t58 - t59 - t60 - t61,
+            fma(s34, t38, fma(-2.0 * s34, t35, fma(-2.0 * s33, t34, s33 * t37))),
+            fma(-2.0 * s34, t41, -2.0 * s33 * t40),
+            fma(-2.0, t53, -2.0 * t52),
         ],
         [
             0.0,
-            fma(s44, t56, fma(-2.0 * s44, t54, fma(-2.0 * s34, t53, s34 * t55))),
-            t62,
-            t62,
+            fma(s34, t50, fma(-s44, t35, t0_f)),
+            fma(-s44, t41, fma(-s34, t40, -t52 - t53)),
+            -t52 - t53 - t54 - t55,
+        ],
+        [
+            0.0,
+            fma(s44, t50, fma(-2.0 * s44, t48, fma(-2.0 * s34, t47, s34 * t49))),
+            t56,
+            t56,
         ],
     ]
 }
@@ -642,61 +640,78 @@ pub fn dynamics_jacobian(
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = q2.cos();
     let t3 = p.m2 * p.l1 * p.l2 * t2;
-    let t4 = t1 + t3;
-    let t5 = q1 + q2;
-    let t6 = p.m2 * p.l2 * p.g * t5.sin();
-    let t7 = q2.sin();
-    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
-    let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
-    let t10 = p.m2 * p.l2 * p.g * t5.cos();
-    let t11 = fma(2.0, t3, fma(p.l1 * p.l1, t0, t1));
-    let t12 = 1.0 / t11;
-    let t13 = t4 * t12;
-    let t14 = fma(-t11 * t13, t13, t1);
-    let t15 = 1.0 / t14;
-    let t16 = t15 * (-t13);
-    let t17 = fma(
+    let t4 = fma(2.0, t3, fma(p.l1 * p.l1, t0, t1));
+    let t5 = t1 + t3;
+    let t6 = q1 + q2;
+    let t7 = p.m2 * p.l2 * p.g * t6.sin();
+    let t8 = q2.sin();
+    let t9 = dq2 * p.m2 * p.l1 * p.l2 * t8;
+    let t10 = dq1 * p.m2 * p.l1 * p.l2 * t8;
+    let t11 = p.m2 * p.l2 * p.g * t6.cos();
+    let t12 = -t1 - t3;
+    let t13 = fma(t5, t12, p.m2 * p.l2 * p.l2 * t4);
+    let t14 = 1.0 / t13;
+    let t15 = p.m2 * p.l2 * p.l2 * t14;
+    let t16 = t12 * t14;
+    let t17 = t4 * t14;
+    let t18 = fma(
         -dq2,
-        -t8 - t9,
+        -t9 - t10,
         fma(
             dq1 * dq2 * p.m2 * p.l1 * p.l2,
-            t7,
-            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t10,
+            t8,
+            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t11,
         ),
     );
-    let t18 = fma(-t13, t17, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t7, u[1] - t10));
-    let t19 = -2.0 * p.m2 * p.l1 * p.l2 * t7;
-    let t20 = -t19 / (t11 * t11);
-    let t21 = fma(-p.m2 * p.l1 * p.l2 * t7, t12, t4 * t20);
-    let t22 = fma(p.l1 * p.g * t0, q1.sin(), t6);
-    let t23 = t15 * fma(-t13, t22, t6);
-    let t24 = fma(
+    let t19 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t8, u[1] - t11);
+    let t20 = -fma(
+        -p.m2 * p.l1 * p.l2 * t8,
+        t12,
+        fma(
+            -2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2,
+            t8,
+            p.m2 * p.l1 * p.l2 * t5 * t8,
+        ),
+    ) / (t13 * t13);
+    let t21 = p.m2 * p.l1 * p.l2 * t8 * t14;
+    let t22 = fma(t12, t20, t21);
+    let t23 = fma(p.l1 * p.g * t0, q1.sin(), t7);
+    let t24 = t7;
+    let t25 = fma(
         -dq2,
         fma(-dq1 * p.m2 * p.l1 * p.l2, t2, -dq2 * p.m2 * p.l1 * p.l2 * t2),
-        fma(dq1 * dq2 * p.m2 * p.l1 * p.l2, t2, t6),
+        fma(dq1 * dq2 * p.m2 * p.l1 * p.l2, t2, t7),
     );
-    let t25 = fma(
-        t15,
-        fma(-t13, t24, fma(-t17, t21, fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t2, t6))),
-        t18 * (-fma(-2.0 * t11 * t13, t21, -t13 * t13 * t19) / (t14 * t14)),
-    );
-    let t26 = 2.0 * t8;
-    let t27 = t15 * fma(-t13, t26, -2.0 * t9);
-    let t28 = fma(2.0, t9, 2.0 * t8);
-    let t29 = t15 * (-t13 * t28);
+    let t26 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t2, t7);
+    let t27 = 2.0 * t9;
+    let t28 = -2.0 * t10;
+    let t29 = fma(2.0, t10, 2.0 * t9);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                fma(-t13, t23, t12 * t22),
-                fma(-t13, t25, fma(-t15 * t18, t21, fma(t12, t24, t17 * t20))),
-                fma(-t13, t27, t12 * t26),
-                fma(-t13, t29, t12 * t28),
+                fma(t16, t24, t15 * t23),
+                fma(
+                    t16,
+                    t26,
+                    fma(t19, t22, fma(t15, t25, t18 * (p.m2 * p.l2 * p.l2 * t20))),
+                ),
+                fma(t16, t28, t15 * t27),
+                t15 * t29,
             ],
-            [t23, t25, t27, t29],
+            [
+                fma(t17, t24, t16 * t23),
+                fma(
+                    t17,
+                    t26,
+                    fma(t19, fma(-2.0, t21, t4 * t20), fma(t16, t25, t18 * t22)),
+                ),
+                fma(t17, t28, t16 * t27),
+                t16 * t29,
+            ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(-t13, t16, t12), -t13 * t15], [t16, t15]],
+        [[0.0, 0.0], [0.0, 0.0], [t15, t16], [t16, t17]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -720,42 +735,65 @@ pub fn control_jacobian(
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
-    let t3 = t1 + t2;
-    let t4 = p.m2 * p.l2 * p.g * (q1 + q2).sin();
-    let t5 = q2.sin();
-    let t6 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
-    let t7 = 1.0 / t6;
-    let t8 = t3 * t7;
-    let t9 = fma(-t6 * t8, t8, t1);
-    let t10 = 1.0 / t9;
-    let t11 = 1.0 / p.r_weight[0];
-    let t12 = 1.0 / p.r_weight[1];
-    let t13 = t10 * fma(-s13, t8, s14);
-    let t14 = t10 * fma(-s33, t8, s34);
-    let t15 = t10 * fma(-s34, t8, s44);
+    let t3 = fma(2.0, t2, fma(p.l1 * p.l1, t0, t1));
+    let t4 = t1 + t2;
+    let t5 = p.m2 * p.l2 * p.g * (q1 + q2).sin();
+    let t6 = q2.sin();
+    let t7 = -t1 - t2;
+    let t8 = fma(t4, t7, p.m2 * p.l2 * p.l2 * t3);
+    let t9 = 1.0 / t8;
+    let t10 = p.m2 * p.l2 * p.l2 * t9;
+    let t11 = t7 * t9;
+    let t12 = t3 * t9;
+    let t13 = 1.0 / p.r_weight[0];
+    let t14 = 1.0 / p.r_weight[1];
+    let t15 = s34 * t11;
     let t16 = q1 - x_ref[0];
     let t17 = q2 - x_ref[1];
     let t18 = dq1 - x_ref[2];
     let t19 = dq2 - x_ref[3];
     let t20 = fma(s34, t19, fma(s33, t18, fma(s23, t17, s13 * t16)));
-    let t0_f = fma(s44, t19, fma(s34, t18, fma(s24, t17, s14 * t16)));
-    let t21 = fma(-t8, t20, t0_f);
-    let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
-    let t23 = -t22 / (t6 * t6);
-    let t24 = fma(-p.m2 * p.l1 * p.l2 * t5, t7, t3 * t23);
-    let t25 = fma(
-        t10,
-        fma(-t20, t24, fma(-s23, t8, s24)),
-        t21 * (-fma(-2.0 * t6 * t8, t24, -t8 * t8 * t22) / (t9 * t9)),
-    );
+    let t21 = fma(s44, t19, fma(s34, t18, fma(s24, t17, s14 * t16)));
+    let t22 = -fma(
+        -p.m2 * p.l1 * p.l2 * t6,
+        t7,
+        fma(
+            -2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2,
+            t6,
+            p.m2 * p.l1 * p.l2 * t4 * t6,
+        ),
+    ) / (t8 * t8);
+    let t23 = p.m2 * p.l1 * p.l2 * t6 * t9;
+    let t24 = fma(t7, t22, t23);
     [
         [
-            fma(-t11, fma(-t8, t13, s13 * t7), -p.l1 * p.g * t0 * q1.sin() - t4),
-            fma(-t11, fma(-t8, t25, fma(-t10 * t21, t24, fma(t20, t23, s23 * t7))), -t4),
-            -t11 * fma(-t8, t14, s33 * t7),
-            -t11 * fma(-t8, t15, s34 * t7),
+            fma(-t13, fma(s14, t11, s13 * t10), -p.l1 * p.g * t0 * q1.sin() - t5),
+            fma(
+                -t13,
+                fma(
+                    t21,
+                    t24,
+                    fma(t20, p.m2 * p.l2 * p.l2 * t22, fma(s24, t11, s23 * t10)),
+                ),
+                -t5,
+            ),
+            -t13 * fma(s33, t10, t15),
+            -t13 * fma(s44, t11, s34 * t10),
         ],
-        [fma(-t12, t13, -t4), fma(-t12, t25, -t4), -t12 * t14, -t12 * t15],
+        [
+            fma(-t14, fma(s14, t12, s13 * t11), -t5),
+            fma(
+                -t14,
+                fma(
+                    t21,
+                    fma(-2.0, t23, t3 * t22),
+                    fma(t20, t24, fma(s24, t12, s23 * t11)),
+                ),
+                -t5,
+            ),
+            -t14 * fma(s34, t12, s33 * t11),
+            -t14 * fma(s44, t12, t15),
+        ],
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).

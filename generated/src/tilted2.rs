@@ -809,9 +809,13 @@ pub fn state_matrices(
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = p.c2x * p.c2x;
-    let t20 = fma(p.a2y * p.a2y, t3, -t3);
-    let t21 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = p.c2x * p.c2x;
+    let t24 = fma(p.a2y * p.a2y, t3, -t3);
+    let t25 = fma(
         -p.o2z,
         t3,
         fma(
@@ -820,9 +824,9 @@ pub fn state_matrices(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t22 = fma(
+    let t26 = fma(
         -t5,
-        t21,
+        t25,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -837,7 +841,7 @@ pub fn state_matrices(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t20,
+                t8 * t24,
             ),
         ),
     );
@@ -868,24 +872,24 @@ pub fn state_matrices(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t24 = fma(
+    let t27 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t28 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+        fma(-t6, t24, fma(p.a2z * t3, t25, p.a2z * t2 * t7)),
     );
-    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
-    let t26 = p.a2z * t2 * t13;
-    let t27 = p.a2z * t3
-        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
-    let t28 = t14 * t20;
-    let t29 = t4
-        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
-    let t30 = p.a2y * p.a2z * t3 * t15;
-    let t31 = t5
-        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
-    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
-    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t29 = p.m2 * fma(2.0 * t11, t28, fma(2.0 * t10, t27, 2.0 * t9 * t26));
+    let t30 = p.a2z * t2 * t13;
+    let t31 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t24, p.a2z * p.i2xx * t2));
+    let t32 = t14 * t24;
+    let t33 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t24, p.a2z * p.i2xy * t2));
+    let t34 = p.a2y * p.a2z * t3 * t15;
+    let t35 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t24, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, 0.5 * t29)));
+    let t36 = fma(0.5, t35, fma(0.5, t34, fma(0.5, t33, t7_f)));
     let t8_f = fma(
         p.a2z * t3,
         t13,
@@ -895,71 +899,53 @@ pub fn state_matrices(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
-    let t34 = 1.0 / t33;
-    let t35 = fma(
-        t5,
-        t18,
+    let t37 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t38 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t23), p.i2zz),
         fma(
-            t4,
-            t17,
+            p.a2y,
             fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t23), p.i2yy),
             ),
+            p.armature2,
         ),
-    ) * t34;
-    let t36 = 1.0
-        / fma(
-            -t33 * t35,
-            t35,
-            fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
-            ),
-        );
-    let t37 = -t35;
-    let t38 = t36 * t37;
-    let t39 = dq2 * t32;
-    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t40 = t36
-        * fma(-t35, t39, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
-    let t41 = fma(
+    );
+    let t39 = -t19 - t20 - t21 - t22;
+    let t40 = 1.0 / fma(t19 + t20 + t21 + t22, t39, t37 * t38);
+    let t41 = t38 * t40;
+    let t42 = t39 * t40;
+    let t43 = t37 * t40;
+    let t44 = dq2 * t36;
+    let t9_f = fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, -0.5 * t29)));
+    let t45 = dq1 * fma(-0.5, t35, fma(-0.5, t34, fma(-0.5, t33, t9_f)));
+    let t46 = fma(
         dq2,
         fma(
             p.a2y * p.a2z * t3,
             t18,
             fma(
                 t17,
-                t20,
+                t24,
                 fma(
                     p.a2z * t2,
                     t16,
-                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                    p.m2 * fma(-p.a2y * p.c2x, t28, fma(p.a2z * p.c2x, t27, t12 * t26)),
                 ),
             ),
         ),
-        dq1 * t32,
+        dq1 * t36,
     );
-    let t42 = t36 * (-t35 * t41);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -fma(-t35, t40, t34 * t39), -fma(-t35, t42, t34 * t41)],
-            [0.0, 0.0, -t40, -t42],
+            [0.0, 0.0, -fma(t42, t45, t41 * t44), -t41 * t46],
+            [0.0, 0.0, -fma(t43, t45, t42 * t44), -t42 * t46],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(t36 * t37, t37, t34), t38], [t38, t36]],
+        [[0.0, 0.0], [0.0, 0.0], [t41, t42], [t42, t43]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -1030,9 +1016,13 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = p.c2x * p.c2x;
-    let t20 = fma(p.a2y * p.a2y, t3, -t3);
-    let t21 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = p.c2x * p.c2x;
+    let t24 = fma(p.a2y * p.a2y, t3, -t3);
+    let t25 = fma(
         -p.o2z,
         t3,
         fma(
@@ -1041,9 +1031,9 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t22 = fma(
+    let t26 = fma(
         -t5,
-        t21,
+        t25,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -1058,7 +1048,7 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t20,
+                t8 * t24,
             ),
         ),
     );
@@ -1089,24 +1079,24 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t24 = fma(
+    let t27 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t28 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+        fma(-t6, t24, fma(p.a2z * t3, t25, p.a2z * t2 * t7)),
     );
-    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
-    let t26 = p.a2z * t2 * t13;
-    let t27 = p.a2z * t3
-        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
-    let t28 = t14 * t20;
-    let t29 = t4
-        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
-    let t30 = p.a2y * p.a2z * t3 * t15;
-    let t31 = t5
-        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
-    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
-    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t29 = p.m2 * fma(2.0 * t11, t28, fma(2.0 * t10, t27, 2.0 * t9 * t26));
+    let t30 = p.a2z * t2 * t13;
+    let t31 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t24, p.a2z * p.i2xx * t2));
+    let t32 = t14 * t24;
+    let t33 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t24, p.a2z * p.i2xy * t2));
+    let t34 = p.a2y * p.a2z * t3 * t15;
+    let t35 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t24, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, 0.5 * t29)));
+    let t36 = fma(0.5, t35, fma(0.5, t34, fma(0.5, t33, t7_f)));
     let t8_f = fma(
         p.a2z * t3,
         t13,
@@ -1116,22 +1106,24 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
-    let t34 = 1.0 / t33;
-    let t35 = fma(
-        t5,
-        t18,
+    let t37 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t38 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t23), p.i2zz),
         fma(
-            t4,
-            t17,
+            p.a2y,
             fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t23), p.i2yy),
             ),
+            p.armature2,
         ),
-    ) * t34;
-    let t36 = fma(
+    );
+    let t39 = -t19 - t20 - t21 - t22;
+    let t40 = 1.0 / fma(t19 + t20 + t21 + t22, t39, t37 * t38);
+    let t41 = t39 * t40;
+    let t42 = fma(
         -dq2,
         fma(
             dq2,
@@ -1140,60 +1132,38 @@ pub fn dynamics(p: &Params, x: &[f64; STATE], u: &[f64; DOF]) -> [f64; STATE] {
                 t18,
                 fma(
                     t17,
-                    t20,
+                    t24,
                     fma(
                         p.a2z * t2,
                         t16,
                         p.m2
                             * fma(
                                 -p.a2y * p.c2x,
-                                t24,
-                                fma(p.a2z * p.c2x, t23, t12 * t22),
+                                t28,
+                                fma(p.a2z * p.c2x, t27, t12 * t26),
                             ),
                     ),
                 ),
             ),
-            dq1 * t32,
+            dq1 * t36,
         ),
-        fma(-dq1 * dq2, t32, u[0]),
+        fma(-dq1 * dq2, t36, u[0]),
     );
-    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t37 = (1.0
-        / fma(
-            -t33 * t35,
-            t35,
+    let t9_f = fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, -0.5 * t29)));
+    let t43 = fma(
+        -dq1 * dq1,
+        fma(-0.5, t35, fma(-0.5, t34, fma(-0.5, t33, t9_f))),
+        fma(
+            -p.g * p.m2,
             fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
+                p.a2z * p.c2x,
+                t2,
+                t3 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
             ),
-        ))
-        * fma(
-            -t35,
-            t36,
-            fma(
-                -dq1 * dq1,
-                fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))),
-                fma(
-                    -p.g * p.m2,
-                    fma(
-                        p.a2z * p.c2x,
-                        t2,
-                        t3 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
-                    ),
-                    u[1],
-                ),
-            ),
-        );
-    [dq1, dq2, fma(-t35, t37, t34 * t36), t37]
+            u[1],
+        ),
+    );
+    [dq1, dq2, fma(t41, t43, (t38 * t40) * t42), fma(t37 * t40, t43, t41 * t42)]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -1275,9 +1245,13 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = p.c2x * p.c2x;
-    let t20 = fma(p.a2y * p.a2y, t3, -t3);
-    let t21 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = p.c2x * p.c2x;
+    let t24 = fma(p.a2y * p.a2y, t3, -t3);
+    let t25 = fma(
         -p.o2z,
         t3,
         fma(
@@ -1286,9 +1260,9 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t22 = fma(
+    let t26 = fma(
         -t5,
-        t21,
+        t25,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -1303,7 +1277,7 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t20,
+                t8 * t24,
             ),
         ),
     );
@@ -1334,43 +1308,43 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t24 = fma(
+    let t27 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t28 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+        fma(-t6, t24, fma(p.a2z * t3, t25, p.a2z * t2 * t7)),
     );
-    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
-    let t26 = p.a2z * t2 * t13;
-    let t27 = p.a2z * t3
-        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
-    let t28 = t14 * t20;
-    let t29 = t4
-        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
-    let t30 = p.a2y * p.a2z * t3 * t15;
-    let t31 = t5
-        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
-    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
-    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
-    let t33 = fma(
+    let t29 = p.m2 * fma(2.0 * t11, t28, fma(2.0 * t10, t27, 2.0 * t9 * t26));
+    let t30 = p.a2z * t2 * t13;
+    let t31 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t24, p.a2z * p.i2xx * t2));
+    let t32 = t14 * t24;
+    let t33 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t24, p.a2z * p.i2xy * t2));
+    let t34 = p.a2y * p.a2z * t3 * t15;
+    let t35 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t24, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, 0.5 * t29)));
+    let t36 = fma(0.5, t35, fma(0.5, t34, fma(0.5, t33, t7_f)));
+    let t37 = fma(
         dq2,
         fma(
             p.a2y * p.a2z * t3,
             t18,
             fma(
                 t17,
-                t20,
+                t24,
                 fma(
                     p.a2z * t2,
                     t16,
-                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                    p.m2 * fma(-p.a2y * p.c2x, t28, fma(p.a2z * p.c2x, t27, t12 * t26)),
                 ),
             ),
         ),
-        dq1 * t32,
+        dq1 * t36,
     );
-    let t8_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t34 = fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t8_f)));
+    let t8_f = fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, -0.5 * t29)));
+    let t38 = fma(-0.5, t35, fma(-0.5, t34, fma(-0.5, t33, t8_f)));
     let t9_f = fma(
         p.a2z * t3,
         t13,
@@ -1380,71 +1354,58 @@ pub fn riccati_rhs(p: &Params, x: &[f64; STATE], s: &[f64; RICCATI]) -> [f64; RI
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t35 = fma(t5, t15, fma(t4, t14, t9_f));
-    let t36 = 1.0 / t35;
-    let t37 = fma(
-        t5,
-        t18,
+    let t39 = fma(t5, t15, fma(t4, t14, t9_f));
+    let t40 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t23), p.i2zz),
         fma(
-            t4,
-            t17,
+            p.a2y,
             fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t23), p.i2yy),
             ),
+            p.armature2,
         ),
-    ) * t36;
-    let t38 = 1.0
-        / fma(
-            -t35 * t37,
-            t37,
-            fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
-            ),
-        );
-    let t39 = 1.0 / p.r_weight[0];
-    let t40 = 1.0 / p.r_weight[1];
-    let t41 = t38 * fma(-s13, t37, s14);
-    let t42 = fma(-t37, t41, s13 * t36);
-    let t43 = t38 * fma(-s23, t37, s24);
-    let t44 = fma(-t37, t43, s23 * t36);
-    let t45 = t38 * fma(-s33, t37, s34);
-    let t46 = fma(-t37, t45, s33 * t36);
-    let t47 = t38 * fma(-s34, t37, s44);
-    let t48 = fma(-t37, t47, s34 * t36);
-    let t10_f = fma(t39 * t42, t46, fma(dq1 * t34, t41, fma(dq2 * t32, t42, -s11)));
-    let t11_f = fma(t39 * t44, t46, fma(dq1 * t34, t43, fma(dq2 * t32, t44, -s12)));
-    let t12_f = fma(
-        t39 * t46,
-        t46,
-        fma(2.0 * dq1 * t34, t45, fma(-2.0, s13, 2.0 * dq2 * t32 * t46) - p.q_weight[2]),
     );
-    let t13_f = fma(dq1 * t34, t47, fma(dq2 * t32, t48, fma(t33, t46, -s14) - s23));
+    let t41 = -t19 - t20 - t21 - t22;
+    let t42 = 1.0 / fma(t19 + t20 + t21 + t22, t41, t39 * t40);
+    let t43 = t40 * t42;
+    let t44 = t41 * t42;
+    let t45 = t39 * t42;
+    let t46 = 1.0 / p.r_weight[0];
+    let t47 = 1.0 / p.r_weight[1];
+    let t48 = fma(s14, t44, s13 * t43);
+    let t49 = fma(s14, t45, s13 * t44);
+    let t50 = fma(s24, t44, s23 * t43);
+    let t51 = fma(s24, t45, s23 * t44);
+    let t52 = s34 * t44;
+    let t53 = fma(s33, t43, t52);
+    let t54 = fma(s34, t45, s33 * t44);
+    let t55 = fma(s44, t44, s34 * t43);
+    let t56 = fma(s44, t45, t52);
+    let t10_f = fma(t46 * t48, t53, fma(dq1 * t38, t49, fma(dq2 * t36, t48, -s11)));
+    let t11_f = fma(t46 * t50, t53, fma(dq1 * t38, t51, fma(dq2 * t36, t50, -s12)));
+    let t12_f = fma(
+        t46 * t53,
+        t53,
+        fma(2.0 * dq1 * t38, t54, fma(-2.0, s13, 2.0 * dq2 * t36 * t53) - p.q_weight[2]),
+    );
+    let t13_f = fma(dq1 * t38, t56, fma(dq2 * t36, t55, fma(t37, t53, -s14) - s23));
     [
-        fma(t40 * t41, t41, fma(t39 * t42, t42, -p.q_weight[0])),
-        fma(t40 * t41, t43, t39 * t42 * t44),
-        fma(t40 * t41, t45, t10_f),
-        fma(t40 * t41, t47, fma(t39 * t42, t48, fma(t33, t42, -s12))),
-        fma(t40 * t43, t43, fma(t39 * t44, t44, -p.q_weight[1])),
-        fma(t40 * t43, t45, t11_f),
-        fma(t40 * t43, t47, fma(t39 * t44, t48, fma(t33, t44, -s22))),
-        fma(t40 * t45, t45, t12_f),
-        fma(t40 * t45, t47, fma(t39 * t46, t48, t13_f)),
+        fma(t47 * t49, t49, fma(t46 * t48, t48, -p.q_weight[0])),
+        fma(t47 * t49, t51, t46 * t48 * t50),
+        fma(t47 * t49, t54, t10_f),
+        fma(t47 * t49, t56, fma(t46 * t48, t55, fma(t37, t48, -s12))),
+        fma(t47 * t51, t51, fma(t46 * t50, t50, -p.q_weight[1])),
+        fma(t47 * t51, t54, t11_f),
+        fma(t47 * t51, t56, fma(t46 * t50, t55, fma(t37, t50, -s22))),
+        fma(t47 * t54, t54, t12_f),
+        fma(t47 * t54, t56, fma(t46 * t53, t55, t13_f)),
         fma(
-            t40 * t47,
-            t47,
-            fma(t39 * t48, t48, fma(-2.0, s24, 2.0 * t33 * t48) - p.q_weight[3]),
+            t47 * t56,
+            t56,
+            fma(t46 * t55, t55, fma(-2.0, s24, 2.0 * t37 * t55) - p.q_weight[3]),
         ),
     ]
 }
@@ -1525,7 +1486,16 @@ pub fn control(
         fma(p.o2x * t0, t2, fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x))),
         p.a2z * t3 * t6,
     );
-    let t10 = p.c2x * p.c2x;
+    let t10 = p.m2
+        * fma(
+            -p.a2y * p.c2x,
+            t9,
+            fma(p.a2z * p.c2x, t8, t7 * fma(-p.a2z, p.c2y, p.a2y * p.c2z)),
+        );
+    let t11 = p.a2z * t3 * fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t12 = t4 * fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t13 = t5 * fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t14 = p.c2x * p.c2x;
     let t4_f = fma(
         p.a2z * t3,
         fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3)),
@@ -1535,59 +1505,38 @@ pub fn control(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t11 = fma(
+    let t15 = fma(
         t5,
         fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3)),
         fma(t4, fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3)), t4_f),
     );
-    let t12 = 1.0 / t11;
-    let t13 = fma(
-        t5,
-        fma(p.a2z, p.i2zz, p.a2y * p.i2yz),
+    let t16 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t14), p.i2zz),
         fma(
-            t4,
-            fma(p.a2z, p.i2yz, p.a2y * p.i2yy),
+            p.a2y,
             fma(
-                p.a2z * t3,
-                fma(p.a2z, p.i2xz, p.a2y * p.i2xy),
-                p.m2
-                    * fma(
-                        -p.a2y * p.c2x,
-                        t9,
-                        fma(p.a2z * p.c2x, t8, t7 * fma(-p.a2z, p.c2y, p.a2y * p.c2z)),
-                    ),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t14), p.i2yy),
             ),
+            p.armature2,
         ),
-    ) * t12;
-    let t14 = q1 - x_ref[0];
-    let t15 = q2 - x_ref[1];
-    let t16 = dq1 - x_ref[2];
-    let t17 = dq2 - x_ref[3];
-    let t18 = fma(s34, t17, fma(s33, t16, fma(s23, t15, s13 * t14)));
-    let t5_f = fma(s44, t17, fma(s34, t16, fma(s24, t15, s14 * t14)));
-    let t19 = (1.0
-        / fma(
-            -t11 * t13,
-            t13,
-            fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t10), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t10), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
-            ),
-        )) * fma(-t13, t18, t5_f);
+    );
+    let t17 = -t10 - t11 - t12 - t13;
+    let t18 = 1.0 / fma(t10 + t11 + t12 + t13, t17, t15 * t16);
+    let t19 = t17 * t18;
+    let t20 = q1 - x_ref[0];
+    let t21 = q2 - x_ref[1];
+    let t22 = dq1 - x_ref[2];
+    let t23 = dq2 - x_ref[3];
+    let t24 = fma(s34, t23, fma(s33, t22, fma(s23, t21, s13 * t20)));
+    let t25 = fma(s44, t23, fma(s34, t22, fma(s24, t21, s14 * t20)));
     [
-        -(1.0 / p.r_weight[0]) * fma(-t13, t19, t12 * t18),
+        -(1.0 / p.r_weight[0]) * fma(t19, t25, (t16 * t18) * t24),
         fma(
             -1.0 / p.r_weight[1],
-            t19,
+            fma(t15 * t18, t25, t19 * t24),
             p.g * p.m2
                 * fma(
                     p.a2z * p.c2x,
@@ -1680,9 +1629,13 @@ pub fn riccati_jacobian_s(
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = p.c2x * p.c2x;
-    let t20 = fma(p.a2y * p.a2y, t3, -t3);
-    let t21 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = p.c2x * p.c2x;
+    let t24 = fma(p.a2y * p.a2y, t3, -t3);
+    let t25 = fma(
         -p.o2z,
         t3,
         fma(
@@ -1691,9 +1644,9 @@ pub fn riccati_jacobian_s(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t22 = fma(
+    let t26 = fma(
         -t5,
-        t21,
+        t25,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -1708,7 +1661,7 @@ pub fn riccati_jacobian_s(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t20,
+                t8 * t24,
             ),
         ),
     );
@@ -1739,24 +1692,24 @@ pub fn riccati_jacobian_s(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t24 = fma(
+    let t27 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t28 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+        fma(-t6, t24, fma(p.a2z * t3, t25, p.a2z * t2 * t7)),
     );
-    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
-    let t26 = p.a2z * t2 * t13;
-    let t27 = p.a2z * t3
-        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
-    let t28 = t14 * t20;
-    let t29 = t4
-        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
-    let t30 = p.a2y * p.a2z * t3 * t15;
-    let t31 = t5
-        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
-    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
-    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t29 = p.m2 * fma(2.0 * t11, t28, fma(2.0 * t10, t27, 2.0 * t9 * t26));
+    let t30 = p.a2z * t2 * t13;
+    let t31 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t24, p.a2z * p.i2xx * t2));
+    let t32 = t14 * t24;
+    let t33 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t24, p.a2z * p.i2xy * t2));
+    let t34 = p.a2y * p.a2z * t3 * t15;
+    let t35 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t24, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, 0.5 * t29)));
+    let t36 = fma(0.5, t35, fma(0.5, t34, fma(0.5, t33, t7_f)));
     let t8_f = fma(
         p.a2z * t3,
         t13,
@@ -1766,126 +1719,107 @@ pub fn riccati_jacobian_s(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
-    let t34 = 1.0 / t33;
-    let t35 = fma(
-        t5,
-        t18,
+    let t37 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t38 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t23), p.i2zz),
         fma(
-            t4,
-            t17,
+            p.a2y,
             fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t23), p.i2yy),
             ),
+            p.armature2,
         ),
-    ) * t34;
-    let t36 = 1.0
-        / fma(
-            -t33 * t35,
-            t35,
-            fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
-            ),
-        );
-    let t37 = -t35;
-    let t38 = fma(t36 * t37, t37, t34);
-    let t39 = t36 * t37;
-    let t40 = 1.0 / p.r_weight[0];
-    let t41 = 1.0 / p.r_weight[1];
-    let t42 = dq2 * t32;
-    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t43 = t36
-        * fma(-t35, t42, dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f))));
-    let t44 = fma(
+    );
+    let t39 = -t19 - t20 - t21 - t22;
+    let t40 = 1.0 / fma(t19 + t20 + t21 + t22, t39, t37 * t38);
+    let t41 = t38 * t40;
+    let t42 = t39 * t40;
+    let t43 = t37 * t40;
+    let t44 = 1.0 / p.r_weight[0];
+    let t45 = 1.0 / p.r_weight[1];
+    let t46 = dq2 * t36;
+    let t9_f = fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, -0.5 * t29)));
+    let t47 = dq1 * fma(-0.5, t35, fma(-0.5, t34, fma(-0.5, t33, t9_f)));
+    let t48 = fma(
         dq2,
         fma(
             p.a2y * p.a2z * t3,
             t18,
             fma(
                 t17,
-                t20,
+                t24,
                 fma(
                     p.a2z * t2,
                     t16,
-                    p.m2 * fma(-p.a2y * p.c2x, t24, fma(p.a2z * p.c2x, t23, t12 * t22)),
+                    p.m2 * fma(-p.a2y * p.c2x, t28, fma(p.a2z * p.c2x, t27, t12 * t26)),
                 ),
             ),
         ),
-        dq1 * t32,
+        dq1 * t36,
     );
-    let t45 = t36 * (-t35 * t44);
-    let t46 = -fma(-t35, t43, t34 * t42);
-    let t47 = -fma(-t35, t45, t34 * t44);
-    let t48 = -t43;
-    let t49 = -t45;
-    let t50 = fma(t39 * t39, t41, t38 * t38 * t40);
-    let t51 = fma(t36 * t39, t41, t38 * t39 * t40);
-    let t52 = fma(t36 * t36, t41, t39 * t39 * t40);
-    let t53 = s13 * t50;
-    let t54 = s14 * t51;
-    let t55 = t53 + t54;
-    let t56 = s13 * t51;
-    let t57 = s14 * t52;
+    let t49 = -fma(t42, t47, t41 * t46);
+    let t50 = -t41 * t48;
+    let t51 = -fma(t43, t47, t42 * t46);
+    let t52 = -t42 * t48;
+    let t53 = fma(t42 * t42, t45, t41 * t41 * t44);
+    let t54 = fma(t42 * t43, t45, t41 * t42 * t44);
+    let t55 = fma(t43 * t43, t45, t42 * t42 * t44);
+    let t56 = s13 * t53;
+    let t57 = s14 * t54;
     let t58 = t56 + t57;
-    let t59 = s23 * t50;
-    let t60 = s24 * t51;
+    let t59 = s13 * t54;
+    let t60 = s14 * t55;
     let t61 = t59 + t60;
-    let t62 = s23 * t51;
-    let t63 = s24 * t52;
+    let t62 = s23 * t53;
+    let t63 = s24 * t54;
     let t64 = t62 + t63;
-    let t65 = s33 * t50;
-    let t66 = s34 * t51;
-    let t67 = s33 * t51;
-    let t68 = s34 * t52;
-    let t69 = s34 * t50;
-    let t70 = s44 * t51;
-    let t71 = s44 * t52;
-    let t72 = t65 - t46 + t66;
-    let t73 = t67 - t48 + t68;
-    let t74 = t69 - t47 + t70;
-    let t75 = t66 - t49 + t71;
+    let t65 = s23 * t54;
+    let t66 = s24 * t55;
+    let t67 = t65 + t66;
+    let t68 = s33 * t53;
+    let t69 = s34 * t54;
+    let t70 = s33 * t54;
+    let t71 = s34 * t55;
+    let t72 = s34 * t53;
+    let t73 = s44 * t54;
+    let t74 = s44 * t55;
+    let t75 = t68 - t49 + t69;
+    let t76 = t70 - t51 + t71;
+    let t77 = t72 - t50 + t73;
+    let t78 = t69 - t52 + t74;
     [
         [
             0.0,
             0.0,
-            fma(2.0, t54, 2.0 * t53),
             fma(2.0, t57, 2.0 * t56),
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ],
-        [0.0, 0.0, t61, t64, 0.0, t55, t58, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t72, t73, 0.0, 0.0, 0.0, t55, t58, 0.0],
-        [0.0, -1.0, t74, t75, 0.0, 0.0, 0.0, 0.0, t55, t58],
-        [
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
             fma(2.0, t60, 2.0 * t59),
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        ],
+        [0.0, 0.0, t64, t67, 0.0, t58, t61, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t75, t76, 0.0, 0.0, 0.0, t58, t61, 0.0],
+        [0.0, -1.0, t77, t78, 0.0, 0.0, 0.0, 0.0, t58, t61],
+        [
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+            0.0,
             fma(2.0, t63, 2.0 * t62),
+            fma(2.0, t66, 2.0 * t65),
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t72, t73, t61, t64, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t74, t75, 0.0, t61, t64],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t75, t76, t64, t67, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t77, t78, 0.0, t64, t67],
         [
             0.0,
             0.0,
@@ -1894,8 +1828,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
-            fma(2.0, t66, fma(-2.0, t46, 2.0 * t65)),
-            fma(2.0, t68, fma(-2.0, t48, 2.0 * t67)),
+            fma(2.0, t69, fma(-2.0, t49, 2.0 * t68)),
+            fma(2.0, t71, fma(-2.0, t51, 2.0 * t70)),
             0.0,
         ],
         [
@@ -1906,9 +1840,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t74,
-            fma(2.0, t66, t65 - t46 - t49) + t71,
-            t73,
+            t77,
+            fma(2.0, t69, t68 - t49 - t52) + t74,
+            t76,
         ],
         [
             0.0,
@@ -1919,8 +1853,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            fma(2.0, t70, fma(-2.0, t47, 2.0 * t69)),
-            fma(2.0, t71, fma(-2.0, t49, 2.0 * t66)),
+            fma(2.0, t73, fma(-2.0, t50, 2.0 * t72)),
+            fma(2.0, t74, fma(-2.0, t52, 2.0 * t69)),
         ],
     ]
 }
@@ -2008,9 +1942,13 @@ pub fn riccati_jacobian_s_times(
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = p.c2x * p.c2x;
-    let t20 = fma(p.a2y * p.a2y, t3, -t3);
-    let t21 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = p.c2x * p.c2x;
+    let t24 = fma(p.a2y * p.a2y, t3, -t3);
+    let t25 = fma(
         -p.o2z,
         t3,
         fma(
@@ -2019,9 +1957,9 @@ pub fn riccati_jacobian_s_times(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t22 = fma(
+    let t26 = fma(
         -t5,
-        t21,
+        t25,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -2036,7 +1974,7 @@ pub fn riccati_jacobian_s_times(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t20,
+                t8 * t24,
             ),
         ),
     );
@@ -2067,24 +2005,24 @@ pub fn riccati_jacobian_s_times(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t23 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t24 = fma(
+    let t27 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t28 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t20, fma(p.a2z * t3, t21, p.a2z * t2 * t7)),
+        fma(-t6, t24, fma(p.a2z * t3, t25, p.a2z * t2 * t7)),
     );
-    let t25 = p.m2 * fma(2.0 * t11, t24, fma(2.0 * t10, t23, 2.0 * t9 * t22));
-    let t26 = p.a2z * t2 * t13;
-    let t27 = p.a2z * t3
-        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t20, p.a2z * p.i2xx * t2));
-    let t28 = t14 * t20;
-    let t29 = t4
-        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t20, p.a2z * p.i2xy * t2));
-    let t30 = p.a2y * p.a2z * t3 * t15;
-    let t31 = t5
-        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t20, p.a2z * p.i2xz * t2));
-    let t7_f = fma(0.5, t28, fma(0.5, t27, fma(0.5, t26, 0.5 * t25)));
-    let t32 = fma(0.5, t31, fma(0.5, t30, fma(0.5, t29, t7_f)));
+    let t29 = p.m2 * fma(2.0 * t11, t28, fma(2.0 * t10, t27, 2.0 * t9 * t26));
+    let t30 = p.a2z * t2 * t13;
+    let t31 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t24, p.a2z * p.i2xx * t2));
+    let t32 = t14 * t24;
+    let t33 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t24, p.a2z * p.i2xy * t2));
+    let t34 = p.a2y * p.a2z * t3 * t15;
+    let t35 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t24, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, 0.5 * t29)));
+    let t36 = fma(0.5, t35, fma(0.5, t34, fma(0.5, t33, t7_f)));
     let t8_f = fma(
         p.a2z * t3,
         t13,
@@ -2094,104 +2032,75 @@ pub fn riccati_jacobian_s_times(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t33 = fma(t5, t15, fma(t4, t14, t8_f));
-    let t34 = 1.0 / t33;
-    let t35 = fma(
-        t5,
-        t18,
+    let t37 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t38 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t23), p.i2zz),
         fma(
-            t4,
-            t17,
+            p.a2y,
             fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t23), p.i2yy),
             ),
-        ),
-    ) * t34;
-    let t36 = 1.0
-        / fma(
-            -t33 * t35,
-            t35,
-            fma(
-                p.a2z * p.a2z,
-                fma(p.m2, fma(p.c2y, p.c2y, t19), p.i2zz),
-                fma(
-                    p.a2y,
-                    fma(
-                        2.0 * p.a2z,
-                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t19), p.i2yy),
-                    ),
-                    p.armature2,
-                ),
-            ),
-        );
-    let t37 = 1.0 / p.r_weight[0];
-    let t38 = 1.0 / p.r_weight[1];
-    let t39 = t36 * fma(-s13, t35, s14);
-    let t40 = t36 * fma(-s23, t35, s24);
-    let t41 = t36 * fma(-s33, t35, s34);
-    let t42 = t36 * fma(-s34, t35, s44);
-    let t43 = -t37 * fma(-t35, t39, s13 * t34);
-    let t44 = t36 * fma(-t35, t43, -t38 * t39);
-    let t45 = fma(-t35, t44, t34 * t43);
-    let t46 = -t37 * fma(-t35, t40, s23 * t34);
-    let t47 = t36 * fma(-t35, t46, -t38 * t40);
-    let t48 = fma(-t35, t47, t34 * t46);
-    let t49 = fma(-t37, fma(-t35, t41, s33 * t34), -dq2 * t32);
-    let t9_f = fma(-0.5, t28, fma(-0.5, t27, fma(-0.5, t26, -0.5 * t25)));
-    let t50 = t36
-        * fma(
-            -t35,
-            t49,
-            fma(-t38, t41, -dq1 * fma(-0.5, t31, fma(-0.5, t30, fma(-0.5, t29, t9_f)))),
-        );
-    let t51 = fma(-t35, t50, t34 * t49);
-    let t52 = fma(
-        -t37,
-        fma(-t35, t42, s34 * t34),
-        fma(
-            -dq2,
-            fma(
-                p.a2y * p.a2z * t3,
-                t18,
-                fma(
-                    t17,
-                    t20,
-                    fma(
-                        p.a2z * t2,
-                        t16,
-                        p.m2
-                            * fma(
-                                -p.a2y * p.c2x,
-                                t24,
-                                fma(p.a2z * p.c2x, t23, t12 * t22),
-                            ),
-                    ),
-                ),
-            ),
-            -dq1 * t32,
+            p.armature2,
         ),
     );
-    let t53 = t36 * fma(-t35, t52, -t38 * t42);
-    let t54 = fma(-t35, t53, t34 * t52);
-    let t10_f = fma(-ds[7], t45, fma(-ds[3], t50, fma(-ds[2], t51, -ds[0])));
-    let t11_f = fma(-ds[8], t45, fma(-ds[3], t53, fma(-ds[2], t54, -ds[1])));
-    let t12_f = fma(-ds[7], t48, fma(-ds[6], t50, fma(-ds[5], t51, -ds[1])));
-    let t13_f = fma(-ds[8], t48, fma(-ds[6], t53, fma(-ds[5], t54, -ds[4])));
-    let t14_f = fma(-ds[8], t51, fma(-ds[8], t53, fma(-ds[7], t54, -ds[3] - ds[5])));
+    let t39 = -t19 - t20 - t21 - t22;
+    let t40 = 1.0 / fma(t19 + t20 + t21 + t22, t39, t37 * t38);
+    let t41 = t38 * t40;
+    let t42 = t39 * t40;
+    let t43 = t37 * t40;
+    let t44 = 1.0 / p.r_weight[0];
+    let t45 = 1.0 / p.r_weight[1];
+    let t46 = dq2 * t36;
+    let t9_f = fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, -0.5 * t29)));
+    let t47 = dq1 * fma(-0.5, t35, fma(-0.5, t34, fma(-0.5, t33, t9_f)));
+    let t48 = fma(
+        dq2,
+        fma(
+            p.a2y * p.a2z * t3,
+            t18,
+            fma(
+                t17,
+                t24,
+                fma(
+                    p.a2z * t2,
+                    t16,
+                    p.m2 * fma(-p.a2y * p.c2x, t28, fma(p.a2z * p.c2x, t27, t12 * t26)),
+                ),
+            ),
+        ),
+        dq1 * t36,
+    );
+    let t49 = fma(t42 * t42, t45, t41 * t41 * t44);
+    let t50 = fma(t42 * t43, t45, t41 * t42 * t44);
+    let t51 = fma(t43 * t43, t45, t42 * t42 * t44);
+    let t52 = s34 * t50;
+    let t53 = fma(-s14, t50, -s13 * t49);
+    let t54 = fma(-s24, t50, -s23 * t49);
+    let t55 = fma(-s33, t49, -fma(t42, t47, t41 * t46)) - t52;
+    let t56 = fma(-s44, t50, fma(-s34, t49, -t41 * t48));
+    let t57 = fma(-s14, t51, -s13 * t50);
+    let t58 = fma(-s24, t51, -s23 * t50);
+    let t59 = fma(-s34, t51, fma(-s33, t50, -fma(t43, t47, t42 * t46)));
+    let t60 = fma(-s44, t51, -t42 * t48 - t52);
+    let t10_f = fma(-ds[7], t53, fma(-ds[3], t59, fma(-ds[2], t55, -ds[0])));
+    let t11_f = fma(-ds[8], t53, fma(-ds[3], t60, fma(-ds[2], t56, -ds[1])));
+    let t12_f = fma(-ds[7], t54, fma(-ds[6], t59, fma(-ds[5], t55, -ds[1])));
+    let t13_f = fma(-ds[8], t54, fma(-ds[6], t60, fma(-ds[5], t56, -ds[4])));
+    let t14_f = fma(-ds[8], t55, fma(-ds[8], t60, fma(-ds[7], t56, -ds[3] - ds[5])));
     [
-        fma(-2.0 * ds[3], t44, -2.0 * ds[2] * t45),
-        fma(-ds[6], t44, fma(-ds[5], t45, fma(-ds[3], t47, -ds[2] * t48))),
-        fma(-ds[8], t44, t10_f),
-        fma(-ds[9], t44, t11_f),
-        fma(-2.0 * ds[6], t47, -2.0 * ds[5] * t48),
-        fma(-ds[8], t47, t12_f),
-        fma(-ds[9], t47, t13_f),
-        fma(-2.0 * ds[8], t50, fma(-2.0 * ds[7], t51, -2.0 * ds[2])),
-        fma(-ds[9], t50, t14_f),
-        fma(-2.0 * ds[9], t53, fma(-2.0 * ds[8], t54, -2.0 * ds[6])),
+        fma(-2.0 * ds[3], t57, -2.0 * ds[2] * t53),
+        fma(-ds[6], t57, fma(-ds[5], t53, fma(-ds[3], t58, -ds[2] * t54))),
+        fma(-ds[8], t57, t10_f),
+        fma(-ds[9], t57, t11_f),
+        fma(-2.0 * ds[6], t58, -2.0 * ds[5] * t54),
+        fma(-ds[8], t58, t12_f),
+        fma(-ds[9], t58, t13_f),
+        fma(-2.0 * ds[8], t59, fma(-2.0 * ds[7], t55, -2.0 * ds[2])),
+        fma(-ds[9], t59, t14_f),
+        fma(-2.0 * ds[9], t60, fma(-2.0 * ds[8], t56, -2.0 * ds[6])),
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
@@ -2266,19 +2175,14 @@ pub fn riccati_jacobian_x(
     let t41 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t42 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
     let t43 = p.a2z * t3 * t35;
-    let t44 = p.a2z * t3 * t40;
-    let t45 = fma(
-        t6,
-        t42,
-        fma(
-            t5,
-            t41,
-            fma(p.m2, fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33)), t44),
-        ),
-    );
-    let t46 = p.c2x * p.c2x;
-    let t47 = fma(p.a2y * p.a2y, t3, -t3);
-    let t48 = fma(
+    let t44 = p.m2 * fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33));
+    let t45 = p.a2z * t3 * t40;
+    let t46 = t5 * t41;
+    let t47 = t6 * t42;
+    let t48 = t44 + t45 + t46 + t47;
+    let t49 = p.c2x * p.c2x;
+    let t50 = fma(p.a2y * p.a2y, t3, -t3);
+    let t51 = fma(
         p.o2z * p.a2y * p.a2z,
         t3,
         fma(
@@ -2287,7 +2191,7 @@ pub fn riccati_jacobian_x(
             fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
         ),
     );
-    let t49 = fma(
+    let t52 = fma(
         -p.o2z,
         t3,
         fma(
@@ -2296,7 +2200,7 @@ pub fn riccati_jacobian_x(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t50 = fma(-t6, t49, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t48, t20 * t47)));
+    let t53 = fma(-t6, t52, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t51, t20 * t50)));
     let t0_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
@@ -2324,37 +2228,29 @@ pub fn riccati_jacobian_x(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
         ),
     );
-    let t51 = fma(-p.a2z * p.c2z, t2, t2_f);
-    let t52 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
-    let t53 = fma(-t5, t52, fma(-t18, t47, fma(p.a2z * t3, t49, p.a2z * t2 * t19)));
-    let t54 = p.m2 * fma(2.0 * t32, t53, fma(2.0 * t30, t51, 2.0 * t21 * t50));
-    let t55 = p.a2z * t2 * t35;
-    let t56 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t47, p.a2z * p.i2xx * t2));
-    let t57 = p.a2z * t3 * t56;
-    let t58 = t37 * t47;
-    let t59 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t47, p.a2z * p.i2xy * t2));
-    let t60 = t5 * t59;
-    let t61 = p.a2y * p.a2z * t3 * t39;
-    let t62 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t47, p.a2z * p.i2xz * t2));
-    let t63 = t6 * t62;
-    let t64 = fma(
-        p.a2y * p.a2z * t3,
-        t42,
-        fma(
-            t41,
-            t47,
-            fma(
-                p.a2z * t2,
-                t40,
-                p.m2 * fma(-p.a2y * p.c2x, t53, fma(p.a2z * p.c2x, t51, t33 * t50)),
-            ),
-        ),
-    );
-    let t3_f = fma(0.5, t58, fma(0.5, t57, fma(0.5, t55, 0.5 * t54)));
-    let t65 = fma(0.5, t63, fma(0.5, t61, fma(0.5, t60, t3_f)));
-    let t66 = fma(dq2, t64, dq1 * t65);
-    let t4_f = fma(-0.5, t58, fma(-0.5, t57, fma(-0.5, t55, -0.5 * t54)));
-    let t67 = fma(-0.5, t63, fma(-0.5, t61, fma(-0.5, t60, t4_f)));
+    let t54 = fma(-p.a2z * p.c2z, t2, t2_f);
+    let t55 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
+    let t56 = fma(-t5, t55, fma(-t18, t50, fma(p.a2z * t3, t52, p.a2z * t2 * t19)));
+    let t57 = p.m2 * fma(2.0 * t32, t56, fma(2.0 * t30, t54, 2.0 * t21 * t53));
+    let t58 = p.a2z * t2 * t35;
+    let t59 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t50, p.a2z * p.i2xx * t2));
+    let t60 = p.a2z * t3 * t59;
+    let t61 = t37 * t50;
+    let t62 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t50, p.a2z * p.i2xy * t2));
+    let t63 = t5 * t62;
+    let t64 = p.a2y * p.a2z * t3 * t39;
+    let t65 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t50, p.a2z * p.i2xz * t2));
+    let t66 = t6 * t65;
+    let t67 = t57 + t58 + t60 + t61 + t63 + t64 + t66;
+    let t68 = p.m2 * fma(-p.a2y * p.c2x, t56, fma(p.a2z * p.c2x, t54, t33 * t53));
+    let t69 = p.a2z * t2 * t40;
+    let t70 = t41 * t50;
+    let t71 = p.a2y * p.a2z * t3 * t42;
+    let t72 = t68 + t69 + t70 + t71;
+    let t3_f = fma(0.5, t61, fma(0.5, t60, fma(0.5, t58, 0.5 * t57)));
+    let t73 = fma(0.5, t66, fma(0.5, t64, fma(0.5, t63, t3_f)));
+    let t4_f = fma(-0.5, t61, fma(-0.5, t60, fma(-0.5, t58, -0.5 * t57)));
+    let t74 = fma(-0.5, t66, fma(-0.5, t64, fma(-0.5, t63, t4_f)));
     let t5_f = fma(
         t5,
         t37,
@@ -2364,170 +2260,171 @@ pub fn riccati_jacobian_x(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ) + t43,
     );
-    let t68 = fma(t6, t39, t5_f);
-    let t69 = 1.0 / t68;
-    let t70 = t45 * t69;
-    let t71 = fma(
-        -t68 * t70,
-        t70,
+    let t75 = fma(t6, t39, t5_f);
+    let t76 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t49), p.i2zz),
         fma(
-            p.a2z * p.a2z,
-            fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
+            p.a2y,
             fma(
-                p.a2y,
-                fma(
-                    2.0 * p.a2z,
-                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
-                ),
-                p.armature2,
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t49), p.i2yy),
             ),
+            p.armature2,
         ),
     );
-    let t72 = 1.0 / t71;
-    let t73 = 1.0 / p.r_weight[0];
-    let t74 = 1.0 / p.r_weight[1];
-    let t75 = fma(-s13, t70, s14);
-    let t76 = t72 * t75;
-    let t77 = fma(-t70, t76, s13 * t69);
-    let t78 = fma(-s23, t70, s24);
-    let t79 = t72 * t78;
-    let t80 = fma(-t70, t79, s23 * t69);
-    let t81 = fma(-s33, t70, s34);
-    let t82 = t72 * t81;
-    let t83 = fma(-t70, t82, s33 * t69);
-    let t84 = fma(-s34, t70, s44);
-    let t85 = t72 * t84;
-    let t86 = fma(-t70, t85, s34 * t69);
-    let t87 = t54 + t55 + t57 + t58 + t60 + t61 + t63;
-    let t88 = -t87 / (t68 * t68);
-    let t89 = fma(t45, t88, t64 * t69);
-    let t90 = -fma(-2.0 * t68 * t70, t89, -t70 * t70 * t87) / (t71 * t71);
-    let t91 = fma(t72, -s13 * t89, t75 * t90);
-    let t92 = fma(-t70, t91, fma(-t76, t89, s13 * t88));
-    let t93 = fma(t72, -s23 * t89, t78 * t90);
-    let t94 = fma(-t70, t93, fma(-t79, t89, s23 * t88));
-    let t95 = t4 - t2;
-    let t96 = t10 + t11 + t12 - t13;
+    let t77 = -t44 - t45 - t46 - t47;
+    let t78 = fma(t48, t77, t75 * t76);
+    let t79 = 1.0 / t78;
+    let t80 = t76 * t79;
+    let t81 = t77 * t79;
+    let t82 = t75 * t79;
+    let t83 = 1.0 / p.r_weight[0];
+    let t84 = 1.0 / p.r_weight[1];
+    let t85 = dq2 * t73;
+    let t86 = dq1 * t74;
+    let t87 = fma(dq2, t72, dq1 * t73);
+    let t88 = -t68 - t69 - t70 - t71;
+    let t89 = -fma(t48, t88, fma(t72, t77, t67 * t76)) / (t78 * t78);
+    let t90 = t76 * t89;
+    let t91 = fma(t77, t89, t79 * t88);
+    let t92 = fma(t75, t89, t67 * t79);
+    let t93 = t4 - t2;
+    let t94 = t10 + t11 + t12 - t13;
     let t6_f = fma(
         -p.a2y * p.a2z * t2,
         t19,
-        fma(t5, t15 - t14 - t16 + t17, fma(t20, t95, 2.0 * t47 * t48)),
+        fma(t5, t15 - t14 - t16 + t17, fma(t20, t93, 2.0 * t50 * t51)),
     );
-    let t97 = fma(-t6, t96, fma(-2.0 * p.a2y * p.a2z * t3, t49, t6_f));
-    let t98 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
+    let t95 = fma(-t6, t94, fma(-2.0 * p.a2y * p.a2z * t3, t52, t6_f));
+    let t96 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
     let t7_f = fma(
-        -2.0 * t47,
-        t52,
-        fma(p.a2z * t3, t96, fma(2.0 * p.a2z * t2, t49, -t31)),
+        -2.0 * t50,
+        t55,
+        fma(p.a2z * t3, t94, fma(2.0 * p.a2z * t2, t52, -t31)),
     );
-    let t99 = fma(-t5, t8 - t7 - t9, fma(-t18, t95, t7_f));
+    let t97 = fma(-t5, t8 - t7 - t9, fma(-t18, t93, t7_f));
     let t8_f = fma(
         2.0 * t30,
-        t98,
-        fma(2.0 * t51, t51, fma(2.0 * t21, t97, 2.0 * t50 * t50)),
+        t96,
+        fma(2.0 * t54, t54, fma(2.0 * t21, t95, 2.0 * t53 * t53)),
     );
-    let t100 = p.m2 * fma(2.0 * t32, t99, fma(2.0 * t53, t53, t8_f));
-    let t101 = p.a2z * t2 * t56;
-    let t102 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t95, -t34));
-    let t103 = t47 * t59;
-    let t104 = t37 * t95;
-    let t105 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t95, -t36));
-    let t106 = p.a2y * p.a2z * t2 * t39;
-    let t107 = p.a2y * p.a2z * t3 * t62;
-    let t108 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t95, -t38));
-    let t9_f = fma(0.5, t104, fma(0.5, t102, fma(-0.5, t43, 0.5 * t100) + t101) + t103);
-    let t109 = fma(0.5, t108, fma(0.5, t106, fma(0.5, t105, t9_f)) + t107);
-    let t10_f = fma(
-        -0.5,
-        t104,
-        fma(-0.5, t102, fma(-0.5, t100, 0.5 * t43) - t101) - t103,
+    let t98 = p.m2 * fma(2.0 * t32, t97, fma(2.0 * t56, t56, t8_f));
+    let t99 = p.a2z * t2 * t59;
+    let t100 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t93, -t34));
+    let t101 = t50 * t62;
+    let t102 = t37 * t93;
+    let t103 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t93, -t36));
+    let t104 = p.a2y * p.a2z * t2 * t39;
+    let t105 = p.a2y * p.a2z * t3 * t65;
+    let t106 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t93, -t38));
+    let t9_f = fma(0.5, t102, fma(0.5, t100, fma(-0.5, t43, 0.5 * t98) + t99) + t101);
+    let t107 = fma(0.5, t106, fma(0.5, t104, fma(0.5, t103, t9_f)) + t105);
+    let t108 = fma(2.0 * t81 * t84, t91, 2.0 * t80 * t83 * t90);
+    let t109 = fma(
+        t81 * t84,
+        t92,
+        fma(t82 * t84, t91, fma(t80 * t83, t91, t81 * t83 * t90)),
     );
-    let t110 = fma(-0.5, t108, fma(-0.5, t106, fma(-0.5, t105, t10_f)) - t107);
-    let t111 = fma(t72, -s33 * t89, t81 * t90);
-    let t112 = fma(-t70, t111, fma(-t82, t89, s33 * t88));
-    let t113 = t65 * t77;
-    let t114 = fma(
+    let t110 = fma(2.0 * t82 * t84, t92, 2.0 * t81 * t83 * t91);
+    let t111 = fma(s24, t109, s23 * t108);
+    let t112 = fma(s24, t110, s23 * t109);
+    let t113 = dq2 * t107;
+    let t10_f = fma(-0.5, t102, fma(-0.5, t100, fma(-0.5, t98, 0.5 * t43) - t99) - t101);
+    let t114 = dq1 * fma(-0.5, t106, fma(-0.5, t104, fma(-0.5, t103, t10_f)) - t105);
+    let t115 = -fma(t81, t114, fma(t86, t91, fma(t80, t113, t85 * t90)));
+    let t116 = -fma(t82, t114, fma(t86, t92, fma(t81, t113, t85 * t91)));
+    let t117 = s34 * t109;
+    let t118 = fma(s33, t108, t117);
+    let t119 = fma(s34, t110, s33 * t109);
+    let t120 = t74;
+    let t121 = -t81 * t120;
+    let t122 = -t82 * t120;
+    let t123 = t73;
+    let t124 = -t80 * t123;
+    let t125 = -t81 * t123;
+    let t126 = fma(-s14, t125, -s13 * t124);
+    let t127 = fma(
         dq2,
         fma(
             p.a2y * p.a2z * t2,
             t42,
             fma(
                 t41,
-                t95,
+                t93,
                 fma(
                     p.m2,
-                    fma(-p.a2y * p.c2x, t99, fma(p.a2z * p.c2x, t98, t33 * t97)),
-                    -t44,
+                    fma(-p.a2y * p.c2x, t97, fma(p.a2z * p.c2x, t96, t33 * t95)),
+                    -t45,
                 ),
             ),
         ),
-        dq1 * t109,
+        dq1 * t107,
     );
-    let t115 = fma(t72, -s34 * t89, t84 * t90);
-    let t116 = fma(-t70, t115, fma(-t85, t89, s34 * t88));
-    let t117 = t65 * t80;
-    let t118 = t65 * t83;
-    let t119 = t65 * t86;
-    let t11_f = fma(
-        dq1 * t67,
-        t91,
-        fma(dq1 * t76, t110, fma(dq2 * t65, t92, dq2 * t77 * t109)),
-    );
-    let t12_f = fma(t74 * t82, t91, fma(t73 * t77, t112, fma(t73 * t83, t92, t11_f)));
-    let t13_f = fma(t73 * t77, t116, fma(t73 * t86, t92, fma(t66, t92, t77 * t114)));
-    let t14_f = fma(
-        dq1 * t67,
-        t93,
-        fma(dq1 * t79, t110, fma(dq2 * t65, t94, dq2 * t80 * t109)),
-    );
-    let t15_f = fma(t74 * t82, t93, fma(t73 * t80, t112, fma(t73 * t83, t94, t14_f)));
-    let t16_f = fma(t73 * t80, t116, fma(t73 * t86, t94, fma(t66, t94, t80 * t114)));
-    let t17_f = fma(
-        2.0 * dq1 * t67,
-        t111,
-        fma(2.0 * dq1 * t82, t110, fma(2.0 * dq2 * t65, t112, 2.0 * dq2 * t83 * t109)),
-    );
-    let t18_f = fma(dq2 * t65, t116, fma(dq2 * t86, t109, fma(t66, t112, t83 * t114)));
-    let t19_f = fma(t73 * t86, t112, fma(dq1 * t67, t115, fma(dq1 * t85, t110, t18_f)));
+    let t128 = -fma(t80, t127, t87 * t90);
+    let t129 = -fma(t81, t127, t87 * t91);
+    let t130 = fma(s44, t109, s34 * t108);
+    let t131 = fma(s44, t110, t117);
+    let t132 = t72;
+    let t133 = -t80 * t132;
+    let t134 = -t81 * t132;
+    let t135 = fma(-s24, t125, -s23 * t124);
+    let t136 = s33 * t124;
+    let t137 = s34 * t125;
+    let t138 = s34 * t124;
+    let t139 = s44 * t125;
+    let t11_f = fma(-s34, t115, fma(-s34, t129, fma(-s33, t128, s33 * t130)));
     [
-        [0.0, fma(2.0 * t74 * t76, t91, 2.0 * t73 * t77 * t92), 0.0, 0.0],
         [
             0.0,
-            fma(
-                t74 * t76,
-                t93,
-                fma(t74 * t79, t91, fma(t73 * t77, t94, t73 * t80 * t92)),
-            ),
+            fma(s14, fma(s14, t110, s13 * t109), s13 * fma(s14, t109, s13 * t108)),
             0.0,
             0.0,
         ],
-        [0.0, fma(t74 * t76, t111, t12_f), t67 * t76, t113],
-        [0.0, fma(t74 * t76, t115, fma(t74 * t85, t91, t13_f)), t113, t64 * t77],
-        [0.0, fma(2.0 * t74 * t79, t93, 2.0 * t73 * t80 * t94), 0.0, 0.0],
-        [0.0, fma(t74 * t79, t111, t15_f), t67 * t79, t117],
-        [0.0, fma(t74 * t79, t115, fma(t74 * t85, t93, t16_f)), t117, t64 * t80],
+        [0.0, fma(s14, t112, s13 * t111), 0.0, 0.0],
         [
             0.0,
-            fma(2.0 * t74 * t82, t111, fma(2.0 * t73 * t83, t112, t17_f)),
-            2.0 * t67 * t82,
-            2.0 * t118,
+            fma(s14, t119, fma(-s14, t116, fma(-s13, t115, s13 * t118))),
+            fma(-s14, t122, -s13 * t121),
+            t126,
         ],
         [
             0.0,
-            fma(t74 * t82, t115, fma(t74 * t85, t111, fma(t73 * t83, t116, t19_f))),
-            fma(t67, t85, t118),
-            fma(t64, t83, t119),
+            fma(s14, t131, fma(-s14, t129, fma(-s13, t128, s13 * t130))),
+            t126,
+            fma(-s14, t134, -s13 * t133),
+        ],
+        [0.0, fma(s24, t112, s23 * t111), 0.0, 0.0],
+        [
+            0.0,
+            fma(s24, t119, fma(-s24, t116, fma(-s23, t115, s23 * t118))),
+            fma(-s24, t122, -s23 * t121),
+            t135,
         ],
         [
             0.0,
-            fma(
-                2.0 * t74 * t85,
-                t115,
-                fma(2.0 * t73 * t86, t116, fma(2.0 * t66, t116, 2.0 * t86 * t114)),
-            ),
-            2.0 * t119,
-            2.0 * t64 * t86,
+            fma(s24, t131, fma(-s24, t129, fma(-s23, t128, s23 * t130))),
+            t135,
+            fma(-s24, t134, -s23 * t133),
+        ],
+        [
+            0.0,
+            fma(s34, t119, fma(-2.0 * s34, t116, fma(-2.0 * s33, t115, s33 * t118))),
+            fma(-2.0 * s34, t122, -2.0 * s33 * t121),
+            fma(-2.0, t137, -2.0 * t136),
+        ],
+        [
+            0.0,
+            fma(s34, t131, fma(-s44, t116, t11_f)),
+            fma(-s44, t122, fma(-s34, t121, -t136 - t137)),
+            fma(-s34, t134, -s33 * t133) - t138 - t139,
+        ],
+        [
+            0.0,
+            fma(s44, t131, fma(-2.0 * s44, t129, fma(-2.0 * s34, t128, s34 * t130))),
+            fma(-2.0, t139, -2.0 * t138),
+            fma(-2.0 * s44, t134, -2.0 * s34 * t133),
         ],
     ]
 }
@@ -2596,19 +2493,14 @@ pub fn dynamics_jacobian(
     let t41 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t42 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
     let t43 = p.a2z * t3 * t35;
-    let t44 = p.a2z * t3 * t40;
-    let t45 = fma(
-        t6,
-        t42,
-        fma(
-            t5,
-            t41,
-            fma(p.m2, fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33)), t44),
-        ),
-    );
-    let t46 = p.c2x * p.c2x;
-    let t47 = fma(p.a2y * p.a2y, t3, -t3);
-    let t48 = fma(
+    let t44 = p.m2 * fma(-p.a2y * p.c2x, t32, fma(p.a2z * p.c2x, t30, t21 * t33));
+    let t45 = p.a2z * t3 * t40;
+    let t46 = t5 * t41;
+    let t47 = t6 * t42;
+    let t48 = t44 + t45 + t46 + t47;
+    let t49 = p.c2x * p.c2x;
+    let t50 = fma(p.a2y * p.a2y, t3, -t3);
+    let t51 = fma(
         p.o2z * p.a2y * p.a2z,
         t3,
         fma(
@@ -2617,7 +2509,7 @@ pub fn dynamics_jacobian(
             fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
         ),
     );
-    let t49 = fma(
+    let t52 = fma(
         -p.o2z,
         t3,
         fma(
@@ -2626,7 +2518,7 @@ pub fn dynamics_jacobian(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t50 = fma(-t6, t49, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t48, t20 * t47)));
+    let t53 = fma(-t6, t52, fma(-p.a2y * p.a2z * t3, t19, fma(t5, t51, t20 * t50)));
     let t0_f = fma(
         -p.o2x * p.a2y * p.a2y * p.a2z * t1,
         t2,
@@ -2654,39 +2546,32 @@ pub fn dynamics_jacobian(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t1_f),
         ),
     );
-    let t51 = fma(-p.a2z * p.c2z, t2, t2_f);
-    let t52 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
-    let t53 = fma(-t5, t52, fma(-t18, t47, fma(p.a2z * t3, t49, p.a2z * t2 * t19)));
-    let t54 = p.m2 * fma(2.0 * t32, t53, fma(2.0 * t30, t51, 2.0 * t21 * t50));
-    let t55 = p.a2z * t2 * t35;
-    let t56 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t47, p.a2z * p.i2xx * t2));
-    let t57 = p.a2z * t3 * t56;
-    let t58 = t37 * t47;
-    let t59 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t47, p.a2z * p.i2xy * t2));
-    let t60 = t5 * t59;
-    let t61 = p.a2y * p.a2z * t3 * t39;
-    let t62 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t47, p.a2z * p.i2xz * t2));
-    let t63 = t6 * t62;
-    let t64 = fma(
-        p.a2y * p.a2z * t3,
-        t42,
-        fma(
-            t41,
-            t47,
-            fma(
-                p.a2z * t2,
-                t40,
-                p.m2 * fma(-p.a2y * p.c2x, t53, fma(p.a2z * p.c2x, t51, t33 * t50)),
-            ),
-        ),
-    );
-    let t3_f = fma(0.5, t58, fma(0.5, t57, fma(0.5, t55, 0.5 * t54)));
-    let t65 = fma(0.5, t63, fma(0.5, t61, fma(0.5, t60, t3_f)));
-    let t66 = dq1 * t65;
-    let t67 = dq2 * t64;
-    let t4_f = fma(-0.5, t58, fma(-0.5, t57, fma(-0.5, t55, -0.5 * t54)));
-    let t68 = fma(-0.5, t63, fma(-0.5, t61, fma(-0.5, t60, t4_f)));
-    let t69 = fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y);
+    let t54 = fma(-p.a2z * p.c2z, t2, t2_f);
+    let t55 = fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2));
+    let t56 = fma(-t5, t55, fma(-t18, t50, fma(p.a2z * t3, t52, p.a2z * t2 * t19)));
+    let t57 = p.m2 * fma(2.0 * t32, t56, fma(2.0 * t30, t54, 2.0 * t21 * t53));
+    let t58 = p.a2z * t2 * t35;
+    let t59 = fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t50, p.a2z * p.i2xx * t2));
+    let t60 = p.a2z * t3 * t59;
+    let t61 = t37 * t50;
+    let t62 = fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t50, p.a2z * p.i2xy * t2));
+    let t63 = t5 * t62;
+    let t64 = p.a2y * p.a2z * t3 * t39;
+    let t65 = fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t50, p.a2z * p.i2xz * t2));
+    let t66 = t6 * t65;
+    let t67 = t57 + t58 + t60 + t61 + t63 + t64 + t66;
+    let t68 = p.m2 * fma(-p.a2y * p.c2x, t56, fma(p.a2z * p.c2x, t54, t33 * t53));
+    let t69 = p.a2z * t2 * t40;
+    let t70 = t41 * t50;
+    let t71 = p.a2y * p.a2z * t3 * t42;
+    let t72 = t68 + t69 + t70 + t71;
+    let t3_f = fma(0.5, t61, fma(0.5, t60, fma(0.5, t58, 0.5 * t57)));
+    let t73 = fma(0.5, t66, fma(0.5, t64, fma(0.5, t63, t3_f)));
+    let t74 = dq1 * t73;
+    let t75 = dq2 * t72;
+    let t4_f = fma(-0.5, t61, fma(-0.5, t60, fma(-0.5, t58, -0.5 * t57)));
+    let t76 = fma(-0.5, t66, fma(-0.5, t64, fma(-0.5, t63, t4_f)));
+    let t77 = fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y);
     let t5_f = fma(
         t5,
         t37,
@@ -2696,69 +2581,67 @@ pub fn dynamics_jacobian(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ) + t43,
     );
-    let t70 = fma(t6, t39, t5_f);
-    let t71 = 1.0 / t70;
-    let t72 = t45 * t71;
-    let t73 = fma(
-        -t70 * t72,
-        t72,
+    let t78 = fma(t6, t39, t5_f);
+    let t79 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t49), p.i2zz),
         fma(
-            p.a2z * p.a2z,
-            fma(p.m2, fma(p.c2y, p.c2y, t46), p.i2zz),
+            p.a2y,
             fma(
-                p.a2y,
-                fma(
-                    2.0 * p.a2z,
-                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t46), p.i2yy),
-                ),
-                p.armature2,
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t49), p.i2yy),
             ),
+            p.armature2,
         ),
     );
-    let t74 = 1.0 / t73;
-    let t75 = t74 * (-t72);
-    let t76 = fma(-dq2, t66 + t67, fma(-dq1 * dq2, t65, u[0]));
-    let t77 = fma(
-        -t72,
+    let t80 = -t44 - t45 - t46 - t47;
+    let t81 = fma(t48, t80, t78 * t79);
+    let t82 = 1.0 / t81;
+    let t83 = t79 * t82;
+    let t84 = t80 * t82;
+    let t85 = t78 * t82;
+    let t86 = fma(-dq2, t74 + t75, fma(-dq1 * dq2, t73, u[0]));
+    let t87 = fma(
+        -dq1 * dq1,
         t76,
-        fma(-dq1 * dq1, t68, fma(-p.g * p.m2, fma(p.a2z * p.c2x, t2, t3 * t69), u[1])),
+        fma(-p.g * p.m2, fma(p.a2z * p.c2x, t2, t3 * t77), u[1]),
     );
-    let t78 = t54 + t55 + t57 + t58 + t60 + t61 + t63;
-    let t79 = -t78 / (t70 * t70);
-    let t80 = fma(t45, t79, t64 * t71);
-    let t81 = t4 - t2;
-    let t82 = t10 + t11 + t12 - t13;
+    let t88 = -t68 - t69 - t70 - t71;
+    let t89 = -fma(t48, t88, fma(t72, t80, t67 * t79)) / (t81 * t81);
+    let t90 = fma(t80, t89, t82 * t88);
+    let t91 = t4 - t2;
+    let t92 = t10 + t11 + t12 - t13;
     let t6_f = fma(
         -p.a2y * p.a2z * t2,
         t19,
-        fma(t5, t15 - t14 - t16 + t17, fma(t20, t81, 2.0 * t47 * t48)),
+        fma(t5, t15 - t14 - t16 + t17, fma(t20, t91, 2.0 * t50 * t51)),
     );
-    let t83 = fma(-t6, t82, fma(-2.0 * p.a2y * p.a2z * t3, t49, t6_f));
-    let t84 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
+    let t93 = fma(-t6, t92, fma(-2.0 * p.a2y * p.a2z * t3, t52, t6_f));
+    let t94 = fma(-4.0, t26, fma(4.0, t25, fma(-4.0, t23, t24 - t22))) + t27 + t28 + t29;
     let t7_f = fma(
-        -2.0 * t47,
-        t52,
-        fma(p.a2z * t3, t82, fma(2.0 * p.a2z * t2, t49, -t31)),
+        -2.0 * t50,
+        t55,
+        fma(p.a2z * t3, t92, fma(2.0 * p.a2z * t2, t52, -t31)),
     );
-    let t85 = fma(-t5, t8 - t7 - t9, fma(-t18, t81, t7_f));
+    let t95 = fma(-t5, t8 - t7 - t9, fma(-t18, t91, t7_f));
     let t8_f = fma(
         2.0 * t30,
-        t84,
-        fma(2.0 * t51, t51, fma(2.0 * t21, t83, 2.0 * t50 * t50)),
+        t94,
+        fma(2.0 * t54, t54, fma(2.0 * t21, t93, 2.0 * t53 * t53)),
     );
-    let t86 = p.m2 * fma(2.0 * t32, t85, fma(2.0 * t53, t53, t8_f));
-    let t87 = p.a2z * t2 * t56;
-    let t88 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t81, -t34));
-    let t89 = t47 * t59;
-    let t90 = t37 * t81;
-    let t91 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t81, -t36));
-    let t92 = p.a2y * p.a2z * t2 * t39;
-    let t93 = p.a2y * p.a2z * t3 * t62;
-    let t94 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t81, -t38));
-    let t9_f = fma(0.5, t90, fma(0.5, t88, fma(-0.5, t43, 0.5 * t86) + t87) + t89);
-    let t95 = fma(0.5, t94, fma(0.5, t92, fma(0.5, t91, t9_f)) + t93);
-    let t96 = fma(
+    let t96 = p.m2 * fma(2.0 * t32, t95, fma(2.0 * t56, t56, t8_f));
+    let t97 = p.a2z * t2 * t59;
+    let t98 = p.a2z * t3 * fma(p.a2y * p.a2z * p.i2xz, t2, fma(p.i2xy, t91, -t34));
+    let t99 = t50 * t62;
+    let t100 = t37 * t91;
+    let t101 = t5 * fma(p.a2y * p.a2z * p.i2yz, t2, fma(p.i2yy, t91, -t36));
+    let t102 = p.a2y * p.a2z * t2 * t39;
+    let t103 = p.a2y * p.a2z * t3 * t65;
+    let t104 = t6 * fma(p.a2y * p.a2z * p.i2zz, t2, fma(p.i2yz, t91, -t38));
+    let t9_f = fma(0.5, t100, fma(0.5, t98, fma(-0.5, t43, 0.5 * t96) + t97) + t99);
+    let t105 = fma(0.5, t104, fma(0.5, t102, fma(0.5, t101, t9_f)) + t103);
+    let t106 = fma(
         -dq2,
         fma(
             dq2,
@@ -2767,53 +2650,49 @@ pub fn dynamics_jacobian(
                 t42,
                 fma(
                     t41,
-                    t81,
+                    t91,
                     fma(
                         p.m2,
-                        fma(-p.a2y * p.c2x, t85, fma(p.a2z * p.c2x, t84, t33 * t83)),
-                        -t44,
+                        fma(-p.a2y * p.c2x, t95, fma(p.a2z * p.c2x, t94, t33 * t93)),
+                        -t45,
                     ),
                 ),
             ),
-            dq1 * t95,
+            dq1 * t105,
         ),
-        -dq1 * dq2 * t95,
+        -dq1 * dq2 * t105,
     );
-    let t10_f = fma(-0.5, t90, fma(-0.5, t88, fma(-0.5, t86, 0.5 * t43) - t87) - t89);
-    let t97 = fma(
-        t74,
-        fma(
-            -t72,
-            t96,
-            fma(
-                -t76,
-                t80,
-                fma(
-                    -dq1 * dq1,
-                    fma(-0.5, t94, fma(-0.5, t92, fma(-0.5, t91, t10_f)) - t93),
-                    -p.g * p.m2 * fma(-p.a2z * p.c2x, t3, t2 * t69),
-                ),
-            ),
-        ),
-        t77 * (-fma(-2.0 * t70 * t72, t80, -t72 * t72 * t78) / (t73 * t73)),
+    let t10_f = fma(-0.5, t100, fma(-0.5, t98, fma(-0.5, t96, 0.5 * t43) - t97) - t99);
+    let t107 = fma(
+        -dq1 * dq1,
+        fma(-0.5, t104, fma(-0.5, t102, fma(-0.5, t101, t10_f)) - t103),
+        -p.g * p.m2 * fma(-p.a2z * p.c2x, t3, t2 * t77),
     );
-    let t98 = -2.0 * dq2 * t65;
-    let t99 = t74 * fma(-t72, t98, -2.0 * dq1 * t68);
-    let t100 = fma(-2.0, t67, -2.0 * t66);
-    let t101 = t74 * (-t72 * t100);
+    let t108 = -2.0 * dq2 * t73;
+    let t109 = -2.0 * dq1 * t76;
+    let t110 = fma(-2.0, t75, -2.0 * t74);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
                 0.0,
-                fma(-t72, t97, fma(-t74 * t77, t80, fma(t71, t96, t76 * t79))),
-                fma(-t72, t99, t71 * t98),
-                fma(-t72, t101, t71 * t100),
+                fma(t84, t107, fma(t87, t90, fma(t83, t106, t86 * (t79 * t89)))),
+                fma(t84, t109, t83 * t108),
+                t83 * t110,
             ],
-            [0.0, t97, t99, t101],
+            [
+                0.0,
+                fma(
+                    t85,
+                    t107,
+                    fma(t87, fma(t78, t89, t67 * t82), fma(t84, t106, t86 * t90)),
+                ),
+                fma(t85, t109, t84 * t108),
+                t84 * t110,
+            ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [fma(-t72, t75, t71), -t72 * t74], [t75, t74]],
+        [[0.0, 0.0], [0.0, 0.0], [t83, t84], [t84, t85]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -2897,22 +2776,14 @@ pub fn control_jacobian(
     let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
     let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
     let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
-    let t19 = fma(
-        t5,
-        t18,
-        fma(
-            t4,
-            t17,
-            fma(
-                p.a2z * t3,
-                t16,
-                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
-            ),
-        ),
-    );
-    let t20 = p.c2x * p.c2x;
-    let t21 = fma(p.a2y * p.a2y, t3, -t3);
-    let t22 = fma(
+    let t19 = p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12));
+    let t20 = p.a2z * t3 * t16;
+    let t21 = t4 * t17;
+    let t22 = t5 * t18;
+    let t23 = t19 + t20 + t21 + t22;
+    let t24 = p.c2x * p.c2x;
+    let t25 = fma(p.a2y * p.a2y, t3, -t3);
+    let t26 = fma(
         -p.o2z,
         t3,
         fma(
@@ -2921,9 +2792,9 @@ pub fn control_jacobian(
             fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
         ),
     );
-    let t23 = fma(
+    let t27 = fma(
         -t5,
-        t22,
+        t26,
         fma(
             -p.a2y * p.a2z * t3,
             t7,
@@ -2938,7 +2809,7 @@ pub fn control_jacobian(
                         fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
                     ),
                 ),
-                t8 * t21,
+                t8 * t25,
             ),
         ),
     );
@@ -2969,13 +2840,43 @@ pub fn control_jacobian(
             fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
         ),
     );
-    let t24 = fma(-p.a2z * p.c2z, t2, t6_f);
-    let t25 = fma(
+    let t28 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t29 = fma(
         -t4,
         fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
-        fma(-t6, t21, fma(p.a2z * t3, t22, p.a2z * t2 * t7)),
+        fma(-t6, t25, fma(p.a2z * t3, t26, p.a2z * t2 * t7)),
     );
     let t7_f = fma(
+        t14,
+        t25,
+        fma(
+            p.a2z * t3,
+            fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t25, p.a2z * p.i2xx * t2)),
+            fma(
+                p.a2z * t2,
+                t13,
+                p.m2 * fma(2.0 * t11, t29, fma(2.0 * t10, t28, 2.0 * t9 * t27)),
+            ),
+        ),
+    );
+    let t30 = fma(
+        t5,
+        fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t25, p.a2z * p.i2xz * t2)),
+        fma(
+            p.a2y * p.a2z * t3,
+            t15,
+            fma(
+                t4,
+                fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t25, p.a2z * p.i2xy * t2)),
+                t7_f,
+            ),
+        ),
+    );
+    let t31 = p.m2 * fma(-p.a2y * p.c2x, t29, fma(p.a2z * p.c2x, t28, t12 * t27));
+    let t32 = p.a2z * t2 * t16;
+    let t33 = t17 * t25;
+    let t34 = p.a2y * p.a2z * t3 * t18;
+    let t8_f = fma(
         p.a2z * t3,
         t13,
         fma(
@@ -2984,100 +2885,54 @@ pub fn control_jacobian(
             fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
         ),
     );
-    let t26 = fma(t5, t15, fma(t4, t14, t7_f));
-    let t27 = 1.0 / t26;
-    let t28 = t19 * t27;
-    let t29 = fma(
-        -t26 * t28,
-        t28,
+    let t35 = fma(t5, t15, fma(t4, t14, t8_f));
+    let t36 = fma(
+        p.a2z * p.a2z,
+        fma(p.m2, fma(p.c2y, p.c2y, t24), p.i2zz),
         fma(
-            p.a2z * p.a2z,
-            fma(p.m2, fma(p.c2y, p.c2y, t20), p.i2zz),
+            p.a2y,
             fma(
-                p.a2y,
-                fma(
-                    2.0 * p.a2z,
-                    fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
-                    p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t20), p.i2yy),
-                ),
-                p.armature2,
+                2.0 * p.a2z,
+                fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t24), p.i2yy),
             ),
+            p.armature2,
         ),
     );
-    let t30 = 1.0 / t29;
-    let t31 = 1.0 / p.r_weight[0];
-    let t32 = 1.0 / p.r_weight[1];
-    let t33 = t30 * fma(-s13, t28, s14);
-    let t34 = t30 * fma(-s33, t28, s34);
-    let t35 = t30 * fma(-s34, t28, s44);
-    let t36 = q1 - x_ref[0];
-    let t37 = q2 - x_ref[1];
-    let t38 = dq1 - x_ref[2];
-    let t39 = dq2 - x_ref[3];
-    let t40 = fma(s34, t39, fma(s33, t38, fma(s23, t37, s13 * t36)));
-    let t8_f = fma(s44, t39, fma(s34, t38, fma(s24, t37, s14 * t36)));
-    let t41 = fma(-t28, t40, t8_f);
-    let t9_f = fma(
-        t14,
-        t21,
-        fma(
-            p.a2z * t3,
-            fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t21, p.a2z * p.i2xx * t2)),
-            fma(
-                p.a2z * t2,
-                t13,
-                p.m2 * fma(2.0 * t11, t25, fma(2.0 * t10, t24, 2.0 * t9 * t23)),
-            ),
-        ),
-    );
-    let t42 = fma(
-        t5,
-        fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t21, p.a2z * p.i2xz * t2)),
-        fma(
-            p.a2y * p.a2z * t3,
-            t15,
-            fma(
-                t4,
-                fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t21, p.a2z * p.i2xy * t2)),
-                t9_f,
-            ),
-        ),
-    );
-    let t43 = -t42 / (t26 * t26);
-    let t44 = fma(
-        t19,
-        t43,
-        fma(
-            p.a2y * p.a2z * t3,
-            t18,
-            fma(
-                t17,
-                t21,
-                fma(
-                    p.a2z * t2,
-                    t16,
-                    p.m2 * fma(-p.a2y * p.c2x, t25, fma(p.a2z * p.c2x, t24, t12 * t23)),
-                ),
-            ),
-        ) * t27,
-    );
-    let t45 = fma(
-        t30,
-        fma(-t40, t44, fma(-s23, t28, s24)),
-        t41 * (-fma(-2.0 * t26 * t28, t44, -t28 * t28 * t42) / (t29 * t29)),
-    );
+    let t37 = -t19 - t20 - t21 - t22;
+    let t38 = fma(t23, t37, t35 * t36);
+    let t39 = 1.0 / t38;
+    let t40 = t36 * t39;
+    let t41 = t37 * t39;
+    let t42 = t35 * t39;
+    let t43 = 1.0 / p.r_weight[0];
+    let t44 = 1.0 / p.r_weight[1];
+    let t45 = s34 * t41;
+    let t46 = q1 - x_ref[0];
+    let t47 = q2 - x_ref[1];
+    let t48 = dq1 - x_ref[2];
+    let t49 = dq2 - x_ref[3];
+    let t50 = fma(s34, t49, fma(s33, t48, fma(s23, t47, s13 * t46)));
+    let t51 = fma(s44, t49, fma(s34, t48, fma(s24, t47, s14 * t46)));
+    let t52 = -t31 - t32 - t33 - t34;
+    let t53 = -fma(t23, t52, fma(t31 + t32 + t33 + t34, t37, t30 * t36)) / (t38 * t38);
+    let t54 = fma(t37, t53, t39 * t52);
     [
         [
-            -t31 * fma(-t28, t33, s13 * t27),
-            -t31 * fma(-t28, t45, fma(-t30 * t41, t44, fma(t40, t43, s23 * t27))),
-            -t31 * fma(-t28, t34, s33 * t27),
-            -t31 * fma(-t28, t35, s34 * t27),
+            -t43 * fma(s14, t41, s13 * t40),
+            -t43 * fma(t51, t54, fma(t50, t36 * t53, fma(s24, t41, s23 * t40))),
+            -t43 * fma(s33, t40, t45),
+            -t43 * fma(s44, t41, s34 * t40),
         ],
         [
-            -t32 * t33,
+            -t44 * fma(s14, t42, s13 * t41),
             fma(
-                -t32,
-                t45,
+                -t44,
+                fma(
+                    t51,
+                    fma(t35, t53, t30 * t39),
+                    fma(t50, t54, fma(s24, t42, s23 * t41)),
+                ),
                 p.g * p.m2
                     * fma(
                         -p.a2z * p.c2x,
@@ -3085,8 +2940,8 @@ pub fn control_jacobian(
                         t2 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
                     ),
             ),
-            -t32 * t34,
-            -t32 * t35,
+            -t44 * fma(s34, t42, s33 * t41),
+            -t44 * fma(s44, t42, t45),
         ],
     ]
 }

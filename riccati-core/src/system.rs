@@ -261,6 +261,66 @@ fn share_if(ctx: &mut Ctx, dense: bool, e: Id) -> Id {
     }
 }
 
+/// Up to this size an M with no zero entry is inverted explicitly, as adj(M)/det(M)
+/// (cofactors, one division), and its solves are products with that
+/// inverse: the same n² multiplications as the substitutions, but each
+/// entry of M⁻¹v is one dot product deep, where the substitutions chain n
+/// steps and the LDLᵀ pivots chain their n divisions one after the other.
+/// On a small arm that chain, not the operation count, is the functions'
+/// time (a 2-joint M: two divisions in a row and a two-step substitution
+/// become one division and one product). Beyond 3 the cofactors cost more
+/// than they save.
+const ADJUGATE_UP_TO: usize = 3;
+
+/// M⁻¹ = adj(M)/det(M) of a symmetric `m` with 2 ≤ n ≤ 3 (its lower
+/// triangle is read), its entries shared.
+fn adjugate_inverse(ctx: &mut Ctx, m: &[Vec<Id>]) -> Vec<Vec<Id>> {
+    let n = m.len();
+    let e = |i: usize, j: usize| if i >= j { m[i][j] } else { m[j][i] };
+    // the 2 × 2 minor of rows r and columns c
+    let minor = |ctx: &mut Ctx, r: (usize, usize), c: (usize, usize)| {
+        let a = ctx.mul2(e(r.0, c.0), e(r.1, c.1));
+        let b = ctx.mul2(e(r.0, c.1), e(r.1, c.0));
+        let d = ctx.sub(a, b);
+        ctx.share(d)
+    };
+    let zero = ctx.int(0);
+    let mut cof = vec![vec![zero; n]; n];
+    if n == 2 {
+        cof[0][0] = e(1, 1);
+        cof[1][1] = e(0, 0);
+        cof[0][1] = ctx.neg(e(1, 0));
+    } else {
+        cof[0][0] = minor(ctx, (1, 2), (1, 2));
+        cof[1][1] = minor(ctx, (0, 2), (0, 2));
+        cof[2][2] = minor(ctx, (0, 1), (0, 1));
+        // C₀₁ = −(m₁₀m₂₂ − m₁₂m₂₀), C₀₂ = m₁₀m₂₁ − m₁₁m₂₀, C₁₂ = −(m₀₀m₂₁ − m₀₁m₂₀)
+        cof[0][1] = minor(ctx, (2, 1), (0, 2));
+        cof[0][2] = minor(ctx, (1, 2), (0, 1));
+        cof[1][2] = minor(ctx, (2, 0), (0, 1));
+    }
+    for i in 0..n {
+        for j in 0..i {
+            cof[i][j] = cof[j][i];
+        }
+    }
+    let terms: Vec<Id> = (0..n).map(|j| ctx.mul2(e(0, j), cof[0][j])).collect();
+    let det = ctx.add(&terms);
+    let det = ctx.share(det);
+    let r = ctx.pow(det, -1);
+    let r = ctx.share(r);
+    let mut inv = vec![vec![zero; n]; n];
+    for i in 0..n {
+        for j in i..n {
+            let v = ctx.mul2(cof[i][j], r);
+            let v = ctx.share(v);
+            inv[i][j] = v;
+            inv[j][i] = v;
+        }
+    }
+    inv
+}
+
 /// A symbolic LDLᵀ factorisation (no pivoting) of a symmetric positive
 /// definite matrix, M = L D Lᵀ with L unit lower triangular.
 ///
@@ -277,6 +337,9 @@ pub struct Ldlt {
     /// Whether M has a nonzero off the diagonal (then its factors are
     /// sharing barriers).
     pub dense: bool,
+    /// A dense M of at most [`ADJUGATE_UP_TO`] rows: M⁻¹ by cofactors,
+    /// which the solves and [`Ldlt::inverse`] use instead of the factors.
+    explicit: Option<Vec<Vec<Id>>>,
 }
 
 impl Ldlt {
@@ -322,7 +385,18 @@ impl Ldlt {
                 };
             }
         }
-        Ldlt { l, d_inv, dense }
+        // (an exact zero off the diagonal keeps the factors: they skip it,
+        // the cofactors would carry it as common factors of adj(M) and
+        // det(M) that do not cancel)
+        let full = (0..n).all(|i| (0..i).all(|j| !ctx.is_zero(m[i][j])));
+        let explicit =
+            (full && (2..=ADJUGATE_UP_TO).contains(&n)).then(|| adjugate_inverse(ctx, m));
+        Ldlt {
+            l,
+            d_inv,
+            dense,
+            explicit,
+        }
     }
 
     fn share(&self, ctx: &mut Ctx, e: Id) -> Id {
@@ -333,6 +407,14 @@ impl Ldlt {
     /// (n² multiplications for a dense M, as a product with a formed M⁻¹
     /// would cost, without forming it).
     pub fn solve(&self, ctx: &mut Ctx, v: &[Id]) -> Vec<Id> {
+        if let Some(inv) = &self.explicit {
+            // each vᵢ is used n times: once, as the substitutions' yᵢ were
+            let v: Vec<Id> = v.iter().map(|&e| ctx.share(e)).collect();
+            return matvec(ctx, inv, &v)
+                .into_iter()
+                .map(|e| ctx.share(e))
+                .collect();
+        }
         let n = v.len();
         // L y = v
         let mut y: Vec<Id> = Vec::with_capacity(n);
@@ -379,6 +461,9 @@ impl Ldlt {
 
     /// M⁻¹ = L⁻ᵀ D⁻¹ L⁻¹, upper triangle computed and mirrored.
     pub fn inverse(&self, ctx: &mut Ctx) -> Vec<Vec<Id>> {
+        if let Some(inv) = &self.explicit {
+            return inv.clone();
+        }
         let n = self.l.len();
         let zero = ctx.int(0);
         let one = ctx.int(1);

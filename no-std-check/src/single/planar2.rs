@@ -126,27 +126,26 @@ pub fn state_matrices(
     let dq2 = x[3];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t2 = libm::sinf(q2);
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
-    let t9 = -t7;
-    let t10 = t8 * t9;
-    let t11 = -t3;
-    let t12 = t8 * (t4 - t7 * t11);
-    let t13 = -t3 - t4;
-    let t14 = t8 * (-t7 * t13);
+    let t2 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t3 = libm::sinf(q2);
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / (p.m2 * p.l2 * p.l2 * t2 + (t0 + t1) * t6);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = -t4;
+    let t12 = t5;
+    let t13 = -t4 - t5;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
-            [0.0, 0.0, -(t6 * t11 - t7 * t12), -(t6 * t13 - t7 * t14)],
-            [0.0, 0.0, -t12, -t14],
+            [0.0, 0.0, -(t8 * t11 + t9 * t12), -t8 * t13],
+            [0.0, 0.0, -(t9 * t11 + t10 * t12), -t9 * t13],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t6 + t8 * t9 * t9, t10], [t10, t8]],
+        [[0.0, 0.0], [0.0, 0.0], [t8, t9], [t9, t10]],
     )
 }
 /// The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7.
@@ -158,17 +157,17 @@ pub fn dynamics(p: &Params, x: &[f32; STATE], u: &[f32; DOF]) -> [f32; STATE] {
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t3 = libm::sinf(q2);
-    let t4 = p.m2 * p.l2 * p.g * libm::cosf(q1 + q2);
-    let t5 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t6 = 1.0 / t5;
-    let t7 = (t1 + t2) * t6;
-    let t8 = u[0] - p.l1 * p.g * t0 * libm::cosf(q1) - t4
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t3
-        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t3 - dq1 * p.m2 * p.l1 * p.l2 * t3);
-    let t9 = (1.0 / (t1 - t5 * t7 * t7))
-        * (u[1] - t4 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t3 - t7 * t8);
-    [dq1, dq2, t6 * t8 - t7 * t9, t9]
+    let t3 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t4 = libm::sinf(q2);
+    let t5 = p.m2 * p.l2 * p.g * libm::cosf(q1 + q2);
+    let t6 = -t1 - t2;
+    let t7 = 1.0 / (p.m2 * p.l2 * p.l2 * t3 + (t1 + t2) * t6);
+    let t8 = t6 * t7;
+    let t9 = u[0] - p.l1 * p.g * t0 * libm::cosf(q1) - t5
+        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t4
+        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4);
+    let t10 = u[1] - t5 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t4;
+    [dq1, dq2, (p.m2 * p.l2 * p.l2 * t7) * t9 + t8 * t10, t8 * t9 + (t3 * t7) * t10]
 }
 /// Ṡ of eq. 21 as printed: Ṡ = −(Q − S B R⁻¹ Bᵀ S + S A + Aᵀ S), with A, B of eq. 7 at x.
 ///
@@ -189,50 +188,48 @@ pub fn riccati_rhs(p: &Params, x: &[f32; STATE], s: &[f32; RICCATI]) -> [f32; RI
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t2 = libm::sinf(q2);
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
-    let t9 = -t7;
-    let t10 = t6 + t8 * t9 * t9;
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * (t4 - t7 * t14);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = -(t6 * t14 - t7 * t15);
-    let t19 = -(t6 * t16 - t7 * t17);
-    let t20 = -t15;
-    let t21 = -t17;
-    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
-    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
-    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
-    let t25 = s23 * t22 + s24 * t23;
-    let t26 = s23 * t23 + s24 * t24;
-    let t27 = s34 * t23;
-    let t28 = s33 * t22 + t27;
-    let t29 = s33 * t23 + s34 * t24;
-    let t30 = s34 * t22 + s44 * t23;
-    let t31 = t27 + s44 * t24;
+    let t2 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t3 = libm::sinf(q2);
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / (p.m2 * p.l2 * p.l2 * t2 + (t0 + t1) * t6);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = -(t8 * t13 + t9 * t14);
+    let t17 = -t8 * t15;
+    let t18 = -(t9 * t13 + t10 * t14);
+    let t19 = -t9 * t15;
+    let t20 = t8 * t8 * t11 + t9 * t9 * t12;
+    let t21 = t8 * t9 * t11 + t9 * t10 * t12;
+    let t22 = t9 * t9 * t11 + t10 * t10 * t12;
+    let t23 = s23 * t20 + s24 * t21;
+    let t24 = s23 * t21 + s24 * t22;
+    let t25 = s34 * t21;
+    let t26 = s33 * t20 + t25;
+    let t27 = s33 * t21 + s34 * t22;
+    let t28 = s34 * t20 + s44 * t21;
+    let t29 = t25 + s44 * t22;
     [
-        s13 * (s13 * t22 + s14 * t23) - p.q_weight[0] + s14 * (s13 * t23 + s14 * t24),
-        s13 * t25 + s14 * t26,
-        s13 * t28 - s11 - s13 * t18 - s14 * t20 + s14 * t29,
-        s13 * t30 - s12 - s13 * t19 - s14 * t21 + s14 * t31,
-        s23 * t25 - p.q_weight[1] + s24 * t26,
-        s23 * t28 - s12 - s23 * t18 - s24 * t20 + s24 * t29,
-        s23 * t30 - s22 - s23 * t19 - s24 * t21 + s24 * t31,
-        s33 * t28 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t18 - 2.0 * s34 * t20
+        s13 * (s13 * t20 + s14 * t21) - p.q_weight[0] + s14 * (s13 * t21 + s14 * t22),
+        s13 * t23 + s14 * t24,
+        s13 * t26 - s11 - s13 * t16 - s14 * t18 + s14 * t27,
+        s13 * t28 - s12 - s13 * t17 - s14 * t19 + s14 * t29,
+        s23 * t23 - p.q_weight[1] + s24 * t24,
+        s23 * t26 - s12 - s23 * t16 - s24 * t18 + s24 * t27,
+        s23 * t28 - s22 - s23 * t17 - s24 * t19 + s24 * t29,
+        s33 * t26 - 2.0 * s13 - p.q_weight[2] - 2.0 * s33 * t16 - 2.0 * s34 * t18
+            + s34 * t27,
+        s33 * t28 - s14 - s23 - s33 * t17 - s34 * t19 - s34 * t16 - s44 * t18
             + s34 * t29,
-        s33 * t30 - s14 - s23 - s33 * t19 - s34 * t21 - s34 * t18 - s44 * t20
-            + s34 * t31,
-        s34 * t30 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t19 - 2.0 * s44 * t21
-            + s44 * t31,
+        s34 * t28 - 2.0 * s24 - p.q_weight[3] - 2.0 * s34 * t17 - 2.0 * s44 * t19
+            + s44 * t29,
     ]
 }
 /// The control law of eq. 33: u = G(q) − R⁻¹ Bᵀ(x) S (x − x_ref) (eqs. 8 and 17).
@@ -256,21 +253,21 @@ pub fn control(
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t3 = p.m2 * p.l2 * p.g * libm::cosf(q1 + q2);
-    let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t5 = 1.0 / t4;
-    let t6 = (t1 + t2) * t5;
-    let t7 = q1 - x_ref[0];
-    let t8 = q2 - x_ref[1];
-    let t9 = dq1 - x_ref[2];
-    let t10 = dq2 - x_ref[3];
-    let t11 = s13 * t7 + s23 * t8 + s33 * t9 + s34 * t10;
-    let t12 = (1.0 / (t1 - t4 * t6 * t6))
-        * (s14 * t7 + s24 * t8 + s34 * t9 + s44 * t10 - t6 * t11);
+    let t3 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t4 = p.m2 * p.l2 * p.g * libm::cosf(q1 + q2);
+    let t5 = -t1 - t2;
+    let t6 = 1.0 / (p.m2 * p.l2 * p.l2 * t3 + (t1 + t2) * t5);
+    let t7 = t5 * t6;
+    let t8 = q1 - x_ref[0];
+    let t9 = q2 - x_ref[1];
+    let t10 = dq1 - x_ref[2];
+    let t11 = dq2 - x_ref[3];
+    let t12 = s13 * t8 + s23 * t9 + s33 * t10 + s34 * t11;
+    let t13 = s14 * t8 + s24 * t9 + s34 * t10 + s44 * t11;
     [
-        p.l1 * p.g * t0 * libm::cosf(q1) + t3
-            - (1.0 / p.r_weight[0]) * (t5 * t11 - t6 * t12),
-        t3 - (1.0 / p.r_weight[1]) * t12,
+        p.l1 * p.g * t0 * libm::cosf(q1) + t4
+            - (1.0 / p.r_weight[0]) * ((p.m2 * p.l2 * p.l2 * t6) * t12 + t7 * t13),
+        t4 - (1.0 / p.r_weight[1]) * (t7 * t12 + (t3 * t6) * t13),
     ]
 }
 /// ∂Ṡ/∂s of `riccati_rhs`, row k = packed Ṡ entry, column l = packed S entry.
@@ -295,58 +292,56 @@ pub fn riccati_jacobian_s(
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t2 = libm::sinf(q2);
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
-    let t9 = -t7;
-    let t10 = t6 + t8 * t9 * t9;
-    let t11 = t8 * t9;
-    let t12 = 1.0 / p.r_weight[0];
-    let t13 = 1.0 / p.r_weight[1];
-    let t14 = -t3;
-    let t15 = t8 * (t4 - t7 * t14);
-    let t16 = -t3 - t4;
-    let t17 = t8 * (-t7 * t16);
-    let t18 = -(t6 * t14 - t7 * t15);
-    let t19 = -(t6 * t16 - t7 * t17);
-    let t20 = -t15;
-    let t21 = -t17;
-    let t22 = t10 * t10 * t12 + t11 * t11 * t13;
-    let t23 = t10 * t11 * t12 + t8 * t11 * t13;
-    let t24 = t11 * t11 * t12 + t8 * t8 * t13;
-    let t25 = s13 * t22;
-    let t26 = s14 * t23;
-    let t27 = t25 + t26;
-    let t28 = s13 * t23;
-    let t29 = s14 * t24;
-    let t30 = t28 + t29;
-    let t31 = s23 * t22;
-    let t32 = s24 * t23;
-    let t33 = t31 + t32;
-    let t34 = s23 * t23;
-    let t35 = s24 * t24;
-    let t36 = t34 + t35;
-    let t37 = s33 * t22;
-    let t38 = s34 * t23;
-    let t39 = s33 * t23;
-    let t40 = s34 * t24;
-    let t41 = s34 * t22;
-    let t42 = s44 * t23;
-    let t43 = s44 * t24;
-    let t44 = t37 - t18 + t38;
-    let t45 = t39 - t20 + t40;
-    let t46 = t41 - t19 + t42;
-    let t47 = t38 - t21 + t43;
+    let t2 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t3 = libm::sinf(q2);
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / (p.m2 * p.l2 * p.l2 * t2 + (t0 + t1) * t6);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = -(t8 * t13 + t9 * t14);
+    let t17 = -t8 * t15;
+    let t18 = -(t9 * t13 + t10 * t14);
+    let t19 = -t9 * t15;
+    let t20 = t8 * t8 * t11 + t9 * t9 * t12;
+    let t21 = t8 * t9 * t11 + t9 * t10 * t12;
+    let t22 = t9 * t9 * t11 + t10 * t10 * t12;
+    let t23 = s13 * t20;
+    let t24 = s14 * t21;
+    let t25 = t23 + t24;
+    let t26 = s13 * t21;
+    let t27 = s14 * t22;
+    let t28 = t26 + t27;
+    let t29 = s23 * t20;
+    let t30 = s24 * t21;
+    let t31 = t29 + t30;
+    let t32 = s23 * t21;
+    let t33 = s24 * t22;
+    let t34 = t32 + t33;
+    let t35 = s33 * t20;
+    let t36 = s34 * t21;
+    let t37 = s33 * t21;
+    let t38 = s34 * t22;
+    let t39 = s34 * t20;
+    let t40 = s44 * t21;
+    let t41 = s44 * t22;
+    let t42 = t35 - t16 + t36;
+    let t43 = t37 - t18 + t38;
+    let t44 = t39 - t17 + t40;
+    let t45 = t36 - t19 + t41;
     [
         [
             0.0,
             0.0,
-            2.0 * t25 + 2.0 * t26,
-            2.0 * t28 + 2.0 * t29,
+            2.0 * t23 + 2.0 * t24,
+            2.0 * t26 + 2.0 * t27,
             0.0,
             0.0,
             0.0,
@@ -354,23 +349,23 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
         ],
-        [0.0, 0.0, t33, t36, 0.0, t27, t30, 0.0, 0.0, 0.0],
-        [-1.0, 0.0, t44, t45, 0.0, 0.0, 0.0, t27, t30, 0.0],
-        [0.0, -1.0, t46, t47, 0.0, 0.0, 0.0, 0.0, t27, t30],
+        [0.0, 0.0, t31, t34, 0.0, t25, t28, 0.0, 0.0, 0.0],
+        [-1.0, 0.0, t42, t43, 0.0, 0.0, 0.0, t25, t28, 0.0],
+        [0.0, -1.0, t44, t45, 0.0, 0.0, 0.0, 0.0, t25, t28],
         [
             0.0,
             0.0,
             0.0,
             0.0,
             0.0,
-            2.0 * t31 + 2.0 * t32,
-            2.0 * t34 + 2.0 * t35,
+            2.0 * t29 + 2.0 * t30,
+            2.0 * t32 + 2.0 * t33,
             0.0,
             0.0,
             0.0,
         ],
-        [0.0, -1.0, 0.0, 0.0, 0.0, t44, t45, t33, t36, 0.0],
-        [0.0, 0.0, 0.0, 0.0, -1.0, t46, t47, 0.0, t33, t36],
+        [0.0, -1.0, 0.0, 0.0, 0.0, t42, t43, t31, t34, 0.0],
+        [0.0, 0.0, 0.0, 0.0, -1.0, t44, t45, 0.0, t31, t34],
         [
             0.0,
             0.0,
@@ -379,8 +374,8 @@ pub fn riccati_jacobian_s(
             0.0,
             0.0,
             0.0,
+            2.0 * t35 - 2.0 * t16 + 2.0 * t36,
             2.0 * t37 - 2.0 * t18 + 2.0 * t38,
-            2.0 * t39 - 2.0 * t20 + 2.0 * t40,
             0.0,
         ],
         [
@@ -391,9 +386,9 @@ pub fn riccati_jacobian_s(
             0.0,
             -1.0,
             0.0,
-            t46,
-            t37 - t18 - t21 + 2.0 * t38 + t43,
-            t45,
+            t44,
+            t35 - t16 - t19 + 2.0 * t36 + t41,
+            t43,
         ],
         [
             0.0,
@@ -404,8 +399,8 @@ pub fn riccati_jacobian_s(
             0.0,
             -2.0,
             0.0,
-            2.0 * t41 - 2.0 * t19 + 2.0 * t42,
-            2.0 * t38 - 2.0 * t21 + 2.0 * t43,
+            2.0 * t39 - 2.0 * t17 + 2.0 * t40,
+            2.0 * t36 - 2.0 * t19 + 2.0 * t41,
         ],
     ]
 }
@@ -432,42 +427,43 @@ pub fn riccati_jacobian_s_times(
     let s44 = s[9];
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t2 = libm::sinf(q2);
-    let t3 = dq2 * p.m2 * p.l1 * p.l2 * t2;
-    let t4 = dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t5 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
-    let t6 = 1.0 / t5;
-    let t7 = (t0 + t1) * t6;
-    let t8 = 1.0 / (t0 - t5 * t7 * t7);
-    let t9 = 1.0 / p.r_weight[0];
-    let t10 = 1.0 / p.r_weight[1];
-    let t11 = t8 * (s14 - s13 * t7);
-    let t12 = t8 * (s24 - s23 * t7);
-    let t13 = t8 * (s34 - s33 * t7);
-    let t14 = t8 * (s44 - s34 * t7);
-    let t15 = -t9 * (s13 * t6 - t7 * t11);
-    let t16 = t8 * (-t10 * t11 - t7 * t15);
-    let t17 = t6 * t15 - t7 * t16;
-    let t18 = -t9 * (s23 * t6 - t7 * t12);
-    let t19 = t8 * (-t10 * t12 - t7 * t18);
-    let t20 = t6 * t18 - t7 * t19;
-    let t21 = t3 - t9 * (s33 * t6 - t7 * t13);
-    let t22 = t8 * (-t4 - t10 * t13 - t7 * t21);
-    let t23 = t6 * t21 - t7 * t22;
-    let t24 = t3 + t4 - t9 * (s34 * t6 - t7 * t14);
-    let t25 = t8 * (-t10 * t14 - t7 * t24);
-    let t26 = t6 * t24 - t7 * t25;
+    let t2 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t1;
+    let t3 = libm::sinf(q2);
+    let t4 = dq2 * p.m2 * p.l1 * p.l2 * t3;
+    let t5 = dq1 * p.m2 * p.l1 * p.l2 * t3;
+    let t6 = -t0 - t1;
+    let t7 = 1.0 / (p.m2 * p.l2 * p.l2 * t2 + (t0 + t1) * t6);
+    let t8 = p.m2 * p.l2 * p.l2 * t7;
+    let t9 = t6 * t7;
+    let t10 = t2 * t7;
+    let t11 = 1.0 / p.r_weight[0];
+    let t12 = 1.0 / p.r_weight[1];
+    let t13 = -t4;
+    let t14 = t5;
+    let t15 = -t4 - t5;
+    let t16 = t8 * t8 * t11 + t9 * t9 * t12;
+    let t17 = t8 * t9 * t11 + t9 * t10 * t12;
+    let t18 = t9 * t9 * t11 + t10 * t10 * t12;
+    let t19 = s34 * t17;
+    let t20 = -s13 * t16 - s14 * t17;
+    let t21 = -s23 * t16 - s24 * t17;
+    let t22 = (-(t8 * t13 + t9 * t14)) - s33 * t16 - t19;
+    let t23 = (-t8 * t15) - s34 * t16 - s44 * t17;
+    let t24 = -s13 * t17 - s14 * t18;
+    let t25 = -s23 * t17 - s24 * t18;
+    let t26 = (-(t9 * t13 + t10 * t14)) - s33 * t17 - s34 * t18;
+    let t27 = (-t9 * t15) - t19 - s44 * t18;
     [
-        -2.0 * ds[2] * t17 - 2.0 * ds[3] * t16,
-        -ds[2] * t20 - ds[3] * t19 - ds[5] * t17 - ds[6] * t16,
-        -ds[0] - ds[2] * t23 - ds[3] * t22 - ds[7] * t17 - ds[8] * t16,
-        -ds[1] - ds[2] * t26 - ds[3] * t25 - ds[8] * t17 - ds[9] * t16,
-        -2.0 * ds[5] * t20 - 2.0 * ds[6] * t19,
-        -ds[1] - ds[5] * t23 - ds[6] * t22 - ds[7] * t20 - ds[8] * t19,
-        -ds[4] - ds[5] * t26 - ds[6] * t25 - ds[8] * t20 - ds[9] * t19,
-        -2.0 * ds[2] - 2.0 * ds[7] * t23 - 2.0 * ds[8] * t22,
-        -ds[3] - ds[5] - ds[7] * t26 - ds[8] * t25 - ds[8] * t23 - ds[9] * t22,
-        -2.0 * ds[6] - 2.0 * ds[8] * t26 - 2.0 * ds[9] * t25,
+        -2.0 * ds[2] * t20 - 2.0 * ds[3] * t24,
+        -ds[2] * t21 - ds[3] * t25 - ds[5] * t20 - ds[6] * t24,
+        -ds[0] - ds[2] * t22 - ds[3] * t26 - ds[7] * t20 - ds[8] * t24,
+        -ds[1] - ds[2] * t23 - ds[3] * t27 - ds[8] * t20 - ds[9] * t24,
+        -2.0 * ds[5] * t21 - 2.0 * ds[6] * t25,
+        -ds[1] - ds[5] * t22 - ds[6] * t26 - ds[7] * t21 - ds[8] * t25,
+        -ds[4] - ds[5] * t23 - ds[6] * t27 - ds[8] * t21 - ds[9] * t25,
+        -2.0 * ds[2] - 2.0 * ds[7] * t22 - 2.0 * ds[8] * t26,
+        -ds[3] - ds[5] - ds[7] * t23 - ds[8] * t27 - ds[8] * t22 - ds[9] * t26,
+        -2.0 * ds[6] - 2.0 * ds[8] * t23 - 2.0 * ds[9] * t27,
     ]
 }
 /// ∂Ṡ/∂x of `riccati_rhs` (eq. 21), row k = packed Ṡ entry, column j = state x_j.
@@ -489,97 +485,93 @@ pub fn riccati_jacobian_x(
     let t0 = p.m2 * p.l2 * p.l2;
     let t1 = libm::cosf(q2);
     let t2 = p.m2 * p.l1 * p.l2 * t1;
-    let t3 = t0 + t2;
-    let t4 = libm::sinf(q2);
-    let t5 = p.m2 * p.l1 * p.l2 * t4;
-    let t6 = dq2 * p.m2 * p.l1 * p.l2 * t4;
-    let t7 = dq1 * p.m2 * p.l1 * p.l2 * t4;
-    let t8 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
-    let t9 = 1.0 / t8;
-    let t10 = t3 * t9;
-    let t11 = t0 - t8 * t10 * t10;
-    let t12 = 1.0 / t11;
-    let t13 = -t10;
-    let t14 = t9 + t12 * t13 * t13;
-    let t15 = t12 * t13;
-    let t16 = 1.0 / p.r_weight[0];
-    let t17 = 1.0 / p.r_weight[1];
-    let t18 = -t6;
-    let t19 = t7 - t10 * t18;
-    let t20 = -t6 - t7;
-    let t21 = -t10 * t20;
-    let t22 = -2.0 * t5;
-    let t23 = -t22 / (t8 * t8);
-    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t4 * t9;
-    let t25 = -(-t10 * t10 * t22 - 2.0 * t8 * t10 * t24) / (t11 * t11);
-    let t26 = dq2 * p.m2 * p.l1 * p.l2 * t1;
-    let t27 = dq1 * p.m2 * p.l1 * p.l2 * t1;
-    let t28 = -t24;
-    let t29 = t23 + t13 * t13 * t25 + 2.0 * t12 * t13 * t28;
-    let t30 = t13 * t25 + t12 * t28;
-    let t31 = 2.0 * t14 * t16 * t29 + 2.0 * t15 * t17 * t30;
-    let t32 = t15 * t16 * t29 + t14 * t16 * t30 + t15 * t17 * t25 + t12 * t17 * t30;
-    let t33 = 2.0 * t15 * t16 * t30 + 2.0 * t12 * t17 * t25;
-    let t34 = s23 * t31 + s24 * t32;
-    let t35 = s23 * t32 + s24 * t33;
-    let t36 = -t26;
-    let t37 = t19 * t25 + t12 * (t27 - t18 * t24 - t10 * t36);
-    let t38 = -(t18 * t23 + t9 * t36 - (t12 * t19) * t24 - t10 * t37);
-    let t39 = -t37;
-    let t40 = s34 * t32;
-    let t41 = s33 * t31 + t40;
-    let t42 = s33 * t32 + s34 * t33;
-    let t43 = t12 * t5;
-    let t44 = -(-t10 * t43);
-    let t45 = -t43;
-    let t46 = -t5;
-    let t47 = t12 * (-t10 * t46);
-    let t48 = -(t9 * t46 - t10 * t47);
-    let t49 = -t47;
-    let t50 = -s13 * t48 - s14 * t49;
-    let t51 = -t26 - t27;
-    let t52 = t21 * t25 + t12 * (-t20 * t24 - t10 * t51);
-    let t53 = -(t20 * t23 + t9 * t51 - (t12 * t21) * t24 - t10 * t52);
-    let t54 = -t52;
-    let t55 = s34 * t31 + s44 * t32;
-    let t56 = t40 + s44 * t33;
-    let t57 = -s23 * t48 - s24 * t49;
-    let t58 = s33 * t48;
-    let t59 = s34 * t49;
-    let t60 = s34 * t48;
-    let t61 = s44 * t49;
-    let t62 = -2.0 * t60 - 2.0 * t61;
+    let t3 = p.l1 * p.l1 * (p.m1 + p.m2) + t0 + 2.0 * t2;
+    let t4 = t0 + t2;
+    let t5 = libm::sinf(q2);
+    let t6 = p.m2 * p.l1 * p.l2 * t5;
+    let t7 = dq2 * p.m2 * p.l1 * p.l2 * t5;
+    let t8 = dq1 * p.m2 * p.l1 * p.l2 * t5;
+    let t9 = -t0 - t2;
+    let t10 = p.m2 * p.l2 * p.l2 * t3 + t4 * t9;
+    let t11 = 1.0 / t10;
+    let t12 = p.m2 * p.l2 * p.l2 * t11;
+    let t13 = t9 * t11;
+    let t14 = t3 * t11;
+    let t15 = 1.0 / p.r_weight[0];
+    let t16 = 1.0 / p.r_weight[1];
+    let t17 = -t7;
+    let t18 = t8;
+    let t19 = -t7 - t8;
+    let t20 = -(p.m2 * p.l1 * p.l2 * t4 * t5
+        - 2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2 * t5
+        - p.m2 * p.l1 * p.l2 * t5 * t9) / (t10 * t10);
+    let t21 = p.m2 * p.l2 * p.l2 * t20;
+    let t22 = p.m2 * p.l1 * p.l2 * t5 * t11;
+    let t23 = t22 + t9 * t20;
+    let t24 = t3 * t20 - 2.0 * t22;
+    let t25 = dq2 * p.m2 * p.l1 * p.l2 * t1;
+    let t26 = dq1 * p.m2 * p.l1 * p.l2 * t1;
+    let t27 = 2.0 * t12 * t15 * t21 + 2.0 * t13 * t16 * t23;
+    let t28 = t13 * t15 * t21 + t12 * t15 * t23 + t14 * t16 * t23 + t13 * t16 * t24;
+    let t29 = 2.0 * t13 * t15 * t23 + 2.0 * t14 * t16 * t24;
+    let t30 = s23 * t27 + s24 * t28;
+    let t31 = s23 * t28 + s24 * t29;
+    let t32 = -t25;
+    let t33 = t26;
+    let t34 = -(t17 * t21 + t12 * t32 + t18 * t23 + t13 * t33);
+    let t35 = -(t17 * t23 + t13 * t32 + t18 * t24 + t14 * t33);
+    let t36 = s34 * t28;
+    let t37 = s33 * t27 + t36;
+    let t38 = s33 * t28 + s34 * t29;
+    let t39 = t6;
+    let t40 = -t13 * t39;
+    let t41 = -t14 * t39;
+    let t42 = -t6;
+    let t43 = -t12 * t42;
+    let t44 = -t13 * t42;
+    let t45 = -s13 * t43 - s14 * t44;
+    let t46 = -t25 - t26;
+    let t47 = -(t19 * t21 + t12 * t46);
+    let t48 = -(t19 * t23 + t13 * t46);
+    let t49 = s34 * t27 + s44 * t28;
+    let t50 = t36 + s44 * t29;
+    let t51 = -s23 * t43 - s24 * t44;
+    let t52 = s33 * t43;
+    let t53 = s34 * t44;
+    let t54 = s34 * t43;
+    let t55 = s44 * t44;
+    let t56 = -2.0 * t54 - 2.0 * t55;
     [
-        [0.0, s13 * (s13 * t31 + s14 * t32) + s14 * (s13 * t32 + s14 * t33), 0.0, 0.0],
-        [0.0, s13 * t34 + s14 * t35, 0.0, 0.0],
+        [0.0, s13 * (s13 * t27 + s14 * t28) + s14 * (s13 * t28 + s14 * t29), 0.0, 0.0],
+        [0.0, s13 * t30 + s14 * t31, 0.0, 0.0],
         [
             0.0,
-            s13 * t41 - s13 * t38 - s14 * t39 + s14 * t42,
-            -s13 * t44 - s14 * t45,
-            t50,
+            s13 * t37 - s13 * t34 - s14 * t35 + s14 * t38,
+            -s13 * t40 - s14 * t41,
+            t45,
         ],
-        [0.0, s13 * t55 - s13 * t53 - s14 * t54 + s14 * t56, t50, t50],
-        [0.0, s23 * t34 + s24 * t35, 0.0, 0.0],
+        [0.0, s13 * t49 - s13 * t47 - s14 * t48 + s14 * t50, t45, t45],
+        [0.0, s23 * t30 + s24 * t31, 0.0, 0.0],
         [
             0.0,
-            s23 * t41 - s23 * t38 - s24 * t39 + s24 * t42,
-            -s23 * t44 - s24 * t45,
-            t57,
+            s23 * t37 - s23 * t34 - s24 * t35 + s24 * t38,
+            -s23 * t40 - s24 * t41,
+            t51,
         ],
-        [0.0, s23 * t55 - s23 * t53 - s24 * t54 + s24 * t56, t57, t57],
+        [0.0, s23 * t49 - s23 * t47 - s24 * t48 + s24 * t50, t51, t51],
         [
             0.0,
-            s33 * t41 - 2.0 * s33 * t38 - 2.0 * s34 * t39 + s34 * t42,
-            -2.0 * s33 * t44 - 2.0 * s34 * t45,
-            -2.0 * t58 - 2.0 * t59,
+            s33 * t37 - 2.0 * s33 * t34 - 2.0 * s34 * t35 + s34 * t38,
+            -2.0 * s33 * t40 - 2.0 * s34 * t41,
+            -2.0 * t52 - 2.0 * t53,
         ],
         [
             0.0,
-            s33 * t55 - s33 * t53 - s34 * t54 - s34 * t38 - s44 * t39 + s34 * t56,
-            -t58 - t59 - s34 * t44 - s44 * t45,
-            -t58 - t59 - t60 - t61,
+            s33 * t49 - s33 * t47 - s34 * t48 - s34 * t34 - s44 * t35 + s34 * t50,
+            -t52 - t53 - s34 * t40 - s44 * t41,
+            -t52 - t53 - t54 - t55,
         ],
-        [0.0, s34 * t55 - 2.0 * s34 * t53 - 2.0 * s44 * t54 + s44 * t56, t62, t62],
+        [0.0, s34 * t49 - 2.0 * s34 * t47 - 2.0 * s44 * t48 + s44 * t50, t56, t56],
     ]
 }
 /// (∂ẋ/∂x, ∂ẋ/∂u) of `dynamics` (eq. 6).
@@ -596,48 +588,54 @@ pub fn dynamics_jacobian(
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = libm::cosf(q2);
     let t3 = p.m2 * p.l1 * p.l2 * t2;
-    let t4 = t1 + t3;
-    let t5 = q1 + q2;
-    let t6 = p.m2 * p.l2 * p.g * libm::sinf(t5);
-    let t7 = libm::sinf(q2);
-    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
-    let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
-    let t10 = p.m2 * p.l2 * p.g * libm::cosf(t5);
-    let t11 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
-    let t12 = 1.0 / t11;
-    let t13 = t4 * t12;
-    let t14 = t1 - t11 * t13 * t13;
-    let t15 = 1.0 / t14;
-    let t16 = t15 * (-t13);
-    let t17 = u[0] - p.l1 * p.g * t0 * libm::cosf(q1) - t10
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t7 - dq2 * (-t8 - t9);
-    let t18 = u[1] - t10 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t7 - t13 * t17;
-    let t19 = -2.0 * p.m2 * p.l1 * p.l2 * t7;
-    let t20 = -t19 / (t11 * t11);
-    let t21 = t4 * t20 - p.m2 * p.l1 * p.l2 * t7 * t12;
-    let t22 = p.l1 * p.g * t0 * libm::sinf(q1) + t6;
-    let t23 = t15 * (t6 - t13 * t22);
-    let t24 = t6 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
+    let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
+    let t5 = t1 + t3;
+    let t6 = q1 + q2;
+    let t7 = p.m2 * p.l2 * p.g * libm::sinf(t6);
+    let t8 = libm::sinf(q2);
+    let t9 = dq2 * p.m2 * p.l1 * p.l2 * t8;
+    let t10 = dq1 * p.m2 * p.l1 * p.l2 * t8;
+    let t11 = p.m2 * p.l2 * p.g * libm::cosf(t6);
+    let t12 = -t1 - t3;
+    let t13 = p.m2 * p.l2 * p.l2 * t4 + t5 * t12;
+    let t14 = 1.0 / t13;
+    let t15 = p.m2 * p.l2 * p.l2 * t14;
+    let t16 = t12 * t14;
+    let t17 = t4 * t14;
+    let t18 = u[0] - p.l1 * p.g * t0 * libm::cosf(q1) - t11
+        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t8 - dq2 * (-t9 - t10);
+    let t19 = u[1] - t11 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t8;
+    let t20 = -(p.m2 * p.l1 * p.l2 * t5 * t8
+        - 2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2 * t8
+        - p.m2 * p.l1 * p.l2 * t8 * t12) / (t13 * t13);
+    let t21 = p.m2 * p.l1 * p.l2 * t8 * t14;
+    let t22 = t21 + t12 * t20;
+    let t23 = p.l1 * p.g * t0 * libm::sinf(q1) + t7;
+    let t24 = t7;
+    let t25 = t7 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
         - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
-    let t25 = t18 * (-(-t13 * t13 * t19 - 2.0 * t11 * t13 * t21) / (t14 * t14))
-        + t15 * (t6 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2 - t17 * t21 - t13 * t24);
-    let t26 = 2.0 * t8;
-    let t27 = t15 * (-2.0 * t9 - t13 * t26);
-    let t28 = 2.0 * t8 + 2.0 * t9;
-    let t29 = t15 * (-t13 * t28);
+    let t26 = t7 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
+    let t27 = 2.0 * t9;
+    let t28 = -2.0 * t10;
+    let t29 = 2.0 * t9 + 2.0 * t10;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                t12 * t22 - t13 * t23,
-                t17 * t20 + t12 * t24 - (t15 * t18) * t21 - t13 * t25,
-                t12 * t26 - t13 * t27,
-                t12 * t28 - t13 * t29,
+                t15 * t23 + t16 * t24,
+                t18 * (p.m2 * p.l2 * p.l2 * t20) + t15 * t25 + t19 * t22 + t16 * t26,
+                t15 * t27 + t16 * t28,
+                t15 * t29,
             ],
-            [t23, t25, t27, t29],
+            [
+                t16 * t23 + t17 * t24,
+                t18 * t22 + t16 * t25 + t19 * (t4 * t20 - 2.0 * t21) + t17 * t26,
+                t16 * t27 + t17 * t28,
+                t16 * t29,
+            ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t12 - t13 * t16, -t13 * t15], [t16, t15]],
+        [[0.0, 0.0], [0.0, 0.0], [t15, t16], [t16, t17]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
@@ -661,38 +659,48 @@ pub fn control_jacobian(
     let t0 = p.m1 + p.m2;
     let t1 = p.m2 * p.l2 * p.l2;
     let t2 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
-    let t3 = t1 + t2;
-    let t4 = p.m2 * p.l2 * p.g * libm::sinf(q1 + q2);
-    let t5 = libm::sinf(q2);
-    let t6 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
-    let t7 = 1.0 / t6;
-    let t8 = t3 * t7;
-    let t9 = t1 - t6 * t8 * t8;
-    let t10 = 1.0 / t9;
-    let t11 = 1.0 / p.r_weight[0];
-    let t12 = 1.0 / p.r_weight[1];
-    let t13 = t10 * (s14 - s13 * t8);
-    let t14 = t10 * (s34 - s33 * t8);
-    let t15 = t10 * (s44 - s34 * t8);
+    let t3 = p.l1 * p.l1 * t0 + t1 + 2.0 * t2;
+    let t4 = t1 + t2;
+    let t5 = p.m2 * p.l2 * p.g * libm::sinf(q1 + q2);
+    let t6 = libm::sinf(q2);
+    let t7 = -t1 - t2;
+    let t8 = p.m2 * p.l2 * p.l2 * t3 + t4 * t7;
+    let t9 = 1.0 / t8;
+    let t10 = p.m2 * p.l2 * p.l2 * t9;
+    let t11 = t7 * t9;
+    let t12 = t3 * t9;
+    let t13 = 1.0 / p.r_weight[0];
+    let t14 = 1.0 / p.r_weight[1];
+    let t15 = s34 * t11;
     let t16 = q1 - x_ref[0];
     let t17 = q2 - x_ref[1];
     let t18 = dq1 - x_ref[2];
     let t19 = dq2 - x_ref[3];
     let t20 = s13 * t16 + s23 * t17 + s33 * t18 + s34 * t19;
-    let t21 = s14 * t16 + s24 * t17 + s34 * t18 + s44 * t19 - t8 * t20;
-    let t22 = -2.0 * p.m2 * p.l1 * p.l2 * t5;
-    let t23 = -t22 / (t6 * t6);
-    let t24 = t3 * t23 - p.m2 * p.l1 * p.l2 * t5 * t7;
-    let t25 = t21 * (-(-t8 * t8 * t22 - 2.0 * t6 * t8 * t24) / (t9 * t9))
-        + t10 * (s24 - s23 * t8 - t20 * t24);
+    let t21 = s14 * t16 + s24 * t17 + s34 * t18 + s44 * t19;
+    let t22 = -(p.m2 * p.l1 * p.l2 * t4 * t6
+        - 2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2 * t6
+        - p.m2 * p.l1 * p.l2 * t6 * t7) / (t8 * t8);
+    let t23 = p.m2 * p.l1 * p.l2 * t6 * t9;
+    let t24 = t23 + t7 * t22;
     [
         [
-            -p.l1 * p.g * t0 * libm::sinf(q1) - t4 - t11 * (s13 * t7 - t8 * t13),
-            -t4 - t11 * (s23 * t7 + t20 * t23 - (t10 * t21) * t24 - t8 * t25),
-            -t11 * (s33 * t7 - t8 * t14),
-            -t11 * (s34 * t7 - t8 * t15),
+            -p.l1 * p.g * t0 * libm::sinf(q1) - t5 - t13 * (s13 * t10 + s14 * t11),
+            -t5
+                - t13
+                    * (s23 * t10 + s24 * t11 + t20 * (p.m2 * p.l2 * p.l2 * t22)
+                        + t21 * t24),
+            -t13 * (s33 * t10 + t15),
+            -t13 * (s34 * t10 + s44 * t11),
         ],
-        [-t4 - t12 * t13, -t4 - t12 * t25, -t12 * t14, -t12 * t15],
+        [
+            -t5 - t14 * (s13 * t11 + s14 * t12),
+            -t5
+                - t14
+                    * (s23 * t11 + s24 * t12 + t20 * t24 + t21 * (t3 * t22 - 2.0 * t23)),
+            -t14 * (s33 * t11 + s34 * t12),
+            -t14 * (t15 + s44 * t12),
+        ],
     ]
 }
 /// Q and R of the parameters as full symmetric matrices (a full weight's upper triangle mirrored).
