@@ -70,7 +70,7 @@ const fn stein_smith(k: usize, steps: usize) -> u64 {
 
 /// `linalg::lyapunov_smith`.
 const fn lyapunov_smith(k: usize, steps: usize) -> u64 {
-    2 * (lu(k) + solve(k, k)) + sq(k) + congruence(k) + add(k, k) + stein_smith(k, steps)
+    2 * (lu(k) + solve(k, k)) + 2 * add(k, k) + congruence(k) + stein_smith(k, steps)
 }
 
 /// `linalg::lyapunov`, the dense packed solve.

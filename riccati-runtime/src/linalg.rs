@@ -612,13 +612,15 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
     }
     let p = (big * small).sqrt();
     let mut lm = *l;
-    let mut lp = *l;
     for i in 0..K {
         lm[i][i] -= p;
-        lp[i][i] += p;
     }
     let u = Lu::new(lm)?.solve(&eye);
-    let a = mul(&u, &lp);
+    // Ã = U((L − pI) + 2pI) = I + 2pU, without the product
+    let mut a = scale(&u, T::of(2.0) * p);
+    for i in 0..K {
+        a[i][i] += T::ONE;
+    }
     let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
     stein_smith(&a, &w_tilde, max_steps)
 }
@@ -679,6 +681,7 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
 ) -> Option<Mat<T, K, K>> {
     let mut a = *a;
     let mut x = *w;
+    let mut last = None;
     for _ in 0..max_steps {
         let step = congruence(&a, &x);
         let change = max_abs(&step) / max_abs(&x).max(T::MIN_POSITIVE);
@@ -686,13 +689,26 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
         if !change.is_finite() {
             return None;
         }
-        if change < T::TOL.smith_change {
+        if change < T::TOL.smith_change || last.is_some_and(|l| settled(change, l)) {
             symmetrize(&mut x);
             return all_finite(&x).then_some(x);
         }
+        last = Some(change);
         a = mul(&a, &a);
     }
     None
+}
+
+/// Whether a Smith step of relative size `change`, after one of size
+/// `last`, leaves the rest of the sum below `smith_change`: each step
+/// squares the contraction, so the steps fall as c, c², c⁴, … (times the
+/// non-normal transients of Aᵏ) and the next is about c·(c/c₋₁) = c^{3/2}
+/// of a geometric fall, c² of a squaring one; both need the fall to have
+/// begun (c ≤ c₋₁/1000). Saves the last of the usual four or five steps,
+/// whose change is then 10⁻²⁰ or less (tests: the flow's S within 10⁻¹⁴ of
+/// the full iteration's).
+fn settled<T: Real>(change: T, last: T) -> bool {
+    change <= last * T::of(1e-3) && change * (change / last) < T::TOL.smith_change
 }
 
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
@@ -799,6 +815,54 @@ mod tests {
         // not Hurwitz: refused
         let unstable = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -2.0]];
         assert!(lyapunov_smith(&unstable, &w, 64).is_none());
+    }
+
+    #[test]
+    fn smith_stopped_early_matches_the_dense_solve_on_a_flow_step() {
+        // the flow's L = Ac − I/2h at h = 1 ms: a non-normal Ac (strong
+        // upper coupling, eigenvalues −1 … −281 on the diagonal) shifted by
+        // −500, where the steps fall as 2e-2, 4e-4, 2e-7, 3e-14, so the
+        // iteration stops after the fourth, without the fifth (≈ 1e-27)
+        // that `smith_change` alone would take
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut l = [[0.0; 8]; 8];
+        for i in 0..8 {
+            for j in i..8 {
+                l[i][j] = if i == j {
+                    -1.0 - 40.0 * i as f64
+                } else {
+                    60.0 * next()
+                };
+            }
+            l[i][i] -= 500.0;
+        }
+        let mut w = [[0.0; 8]; 8];
+        for i in 0..8 {
+            for j in i..8 {
+                w[i][j] = next();
+                w[j][i] = w[i][j];
+            }
+            w[i][i] += 4.0;
+        }
+        let dense = lyapunov::<f64, 8, 36>(&l, &w).unwrap();
+        let smith = lyapunov_smith(&l, &w, 64).unwrap();
+        let mut d = 0.0f64;
+        for i in 0..8 {
+            for j in 0..8 {
+                d = d.max((dense[i][j] - smith[i][j]).abs());
+            }
+        }
+        assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
+        // a step that has not fallen from its predecessor does not stop it
+        assert!(!settled(1e-9, 1e-9));
+        assert!(settled(1e-14, 1e-7));
+        assert!(!settled(1e-5, 1e-2));
     }
 
     #[test]
