@@ -972,7 +972,7 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
          `aba` runs in Pinocchio's default LOCAL convention and in its WORLD convention.\n\n\
          | model | ours / Pinocchio | ours ns | Pinocchio ns | ours/Pinocchio | fixed state | max rel. difference |\n|---|---|---|---|---|---|---|"
     );
-    for l in rows {
+    for &l in &rows {
         let num = |k: &str| field(l, k).unwrap_or("?");
         let ratio: f64 = num("ours_over_pinocchio").parse().unwrap_or(f64::NAN);
         let (model, function) = (num("model"), num("pinocchio_function"));
@@ -1012,6 +1012,61 @@ fn pinocchio_table(md: &mut String, misses: &mut Vec<String>, results: &str, sta
                 ""
             }
         );
+    }
+    reconciliation(md, &rows);
+}
+
+/// An independent C++ harness's Panda figures (ours/Pinocchio, two runs),
+/// by the function of the table: the generated Rust linked as a static
+/// library, rustc and g++ at `-O3` with the baseline flags, both sides
+/// called from one loop on random states, the median of 31 interleaved
+/// rounds of ≈ 3 ms batches.
+const HARNESS_PANDA: [(&str, [f64; 2]); 4] = [
+    ("mass_matrix / crba", [0.55, 0.62]),
+    ("coriolis_matrix / computeCoriolisMatrix", [0.41, 0.56]),
+    ("dynamics / aba", [0.52, 0.66]),
+    (
+        "riccati_rhs / Eigen on crba + computeCoriolisMatrix",
+        [0.41, 0.48],
+    ),
+];
+
+/// This run's Panda ratios beside the independent harness's, and what
+/// the table measured before it called both sides alike.
+fn reconciliation(md: &mut String, rows: &[&str]) {
+    let panda: Vec<(&str, &str)> = rows
+        .iter()
+        .filter(|l| field(l, "model") == Some("panda"))
+        .filter_map(|l| {
+            Some((
+                field(l, "pinocchio_function")?,
+                field(l, "ours_over_pinocchio")?,
+            ))
+        })
+        .collect();
+    if panda.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        *md,
+        "\nThe Panda rows against an independent measurement: a separate C++ harness (the \
+         generated Rust linked as a static library, rustc and g++ at `-O3` with the baseline \
+         flags, both sides called from one loop on random states, the median of 31 interleaved \
+         rounds of ≈ 3 ms batches), two runs. This table had once given 0.38, 0.20, 0.25 and \
+         0.41 for these four: it called our function inlined into its own timing loop and at \
+         one fixed state, and Pinocchio's through the FFI. Calling both through a function \
+         pointer at varying states, outputs consumed, is what a user's loop sees and what the \
+         rows above measure; the two harness runs show how far one measurement of the same \
+         code moves from run to run on this virtual machine.\n\n\
+         | ours / Pinocchio | this run | the harness, two runs |\n|---|---|---|"
+    );
+    for (function, [a, b]) in HARNESS_PANDA {
+        let here = panda
+            .iter()
+            .find(|(f, _)| *f == function)
+            .and_then(|(_, r)| r.parse::<f64>().ok())
+            .map_or("–".to_string(), |r| format!("{r:.2}"));
+        let _ = writeln!(*md, "| {function} | {here} | {a:.2}, {b:.2} |");
     }
 }
 
