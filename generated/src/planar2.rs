@@ -642,76 +642,73 @@ pub fn dynamics_jacobian(
     let t3 = p.m2 * p.l1 * p.l2 * t2;
     let t4 = fma(2.0, t3, fma(p.l1 * p.l1, t0, t1));
     let t5 = t1 + t3;
-    let t6 = q1 + q2;
-    let t7 = p.m2 * p.l2 * p.g * t6.sin();
-    let t8 = q2.sin();
-    let t9 = dq2 * p.m2 * p.l1 * p.l2 * t8;
-    let t10 = dq1 * p.m2 * p.l1 * p.l2 * t8;
-    let t11 = p.m2 * p.l2 * p.g * t6.cos();
-    let t12 = -t1 - t3;
-    let t13 = fma(t5, t12, p.m2 * p.l2 * p.l2 * t4);
-    let t14 = 1.0 / t13;
-    let t15 = p.m2 * p.l2 * p.l2 * t14;
-    let t16 = t12 * t14;
-    let t17 = t4 * t14;
-    let t18 = fma(
-        -dq2,
-        -t9 - t10,
-        fma(
-            dq1 * dq2 * p.m2 * p.l1 * p.l2,
-            t8,
-            fma(-p.l1 * p.g * t0, q1.cos(), u[0]) - t11,
-        ),
-    );
-    let t19 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t8, u[1] - t11);
-    let t20 = -fma(
-        -p.m2 * p.l1 * p.l2 * t8,
-        t12,
+    let t6 = q1.sin();
+    let t7 = q2.sin();
+    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
+    let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
+    let t10 = q1.cos();
+    let t11 = -t1 - t3;
+    let t12 = fma(t5, t11, p.m2 * p.l2 * p.l2 * t4);
+    let t13 = 1.0 / t12;
+    let t14 = p.m2 * p.l2 * p.l2 * t13;
+    let t15 = t11 * t13;
+    let t16 = t4 * t13;
+    let t17 = -fma(
+        -p.m2 * p.l1 * p.l2 * t7,
+        t11,
         fma(
             -2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2,
-            t8,
-            p.m2 * p.l1 * p.l2 * t5 * t8,
+            t7,
+            p.m2 * p.l1 * p.l2 * t5 * t7,
         ),
-    ) / (t13 * t13);
-    let t21 = p.m2 * p.l1 * p.l2 * t8 * t14;
-    let t22 = fma(t12, t20, t21);
-    let t23 = fma(p.l1 * p.g * t0, q1.sin(), t7);
-    let t24 = t7;
-    let t25 = fma(
+    ) / (t12 * t12);
+    let t18 = p.m2 * p.l1 * p.l2 * t7 * t13;
+    let t19 = fma(t11, t17, t18);
+    let t20 = 2.0 * t8;
+    let t21 = -2.0 * t9;
+    let t22 = fma(2.0, t9, 2.0 * t8);
+    let t23 = p.m2 * p.l2 * p.g * fma(t2, t6, t7 * t10);
+    let t24 = fma(p.l1 * p.g * t0, t6, t23);
+    let t25 = t23;
+    let t26 = p.m2 * p.l2 * p.g * fma(-t6, t7, t2 * t10);
+    let t27 = fma(
+        -dq2,
+        -t8 - t9,
+        fma(dq1 * dq2 * p.m2 * p.l1 * p.l2, t7, fma(-p.l1 * p.g * t0, t10, u[0])),
+    ) - t26;
+    let t28 = fma(
         -dq2,
         fma(-dq1 * p.m2 * p.l1 * p.l2, t2, -dq2 * p.m2 * p.l1 * p.l2 * t2),
-        fma(dq1 * dq2 * p.m2 * p.l1 * p.l2, t2, t7),
-    );
-    let t26 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t2, t7);
-    let t27 = 2.0 * t9;
-    let t28 = -2.0 * t10;
-    let t29 = fma(2.0, t10, 2.0 * t9);
+        dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2,
+    ) + t23;
+    let t29 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t7, u[1]) - t26;
+    let t30 = fma(-dq1 * dq1 * p.m2 * p.l1 * p.l2, t2, t23);
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                fma(t16, t24, t15 * t23),
+                fma(t15, t25, t14 * t24),
                 fma(
-                    t16,
-                    t26,
-                    fma(t19, t22, fma(t15, t25, t18 * (p.m2 * p.l2 * p.l2 * t20))),
+                    t15,
+                    t30,
+                    fma(t19, t29, fma(t14, t28, (p.m2 * p.l2 * p.l2 * t17) * t27)),
                 ),
-                fma(t16, t28, t15 * t27),
-                t15 * t29,
+                fma(t15, t21, t14 * t20),
+                t14 * t22,
             ],
             [
-                fma(t17, t24, t16 * t23),
+                fma(t16, t25, t15 * t24),
                 fma(
-                    t17,
-                    t26,
-                    fma(t19, fma(-2.0, t21, t4 * t20), fma(t16, t25, t18 * t22)),
+                    t16,
+                    t30,
+                    fma(fma(-2.0, t18, t4 * t17), t29, fma(t15, t28, t19 * t27)),
                 ),
-                fma(t17, t28, t16 * t27),
-                t16 * t29,
+                fma(t16, t21, t15 * t20),
+                t15 * t22,
             ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t15, t16], [t16, t17]],
+        [[0.0, 0.0], [0.0, 0.0], [t14, t15], [t15, t16]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.

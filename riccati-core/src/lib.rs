@@ -28,6 +28,7 @@
 #![allow(clippy::needless_range_loop)]
 
 // The engine: the expression DAG and its exact arithmetic.
+pub mod angles;
 pub mod expand;
 pub mod expr;
 pub mod rational;

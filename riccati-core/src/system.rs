@@ -12,6 +12,7 @@
 //! two equivalent forms and the one with fewer operations is kept
 //! (`riccati_through_n`, `riccati_through_p`); so is each Jacobian.
 
+use crate::angles::angle_sums;
 use crate::emit::functions::Function;
 use crate::expr::{Ctx, Id};
 use crate::model::{Model, Weight};
@@ -906,7 +907,48 @@ impl System {
                 (&ds_packed, &ds),
             );
         }
+        sys.angle_sums(&mut model.ctx);
         sys
+    }
+
+    /// Each generated function's equations with the sines and cosines of
+    /// sums of angles by the addition formulas where the function computes
+    /// the parts' anyway ([`crate::angles`]), function by function.
+    fn angle_sums(&mut self, ctx: &mut Ctx) {
+        fn vector(ctx: &mut Ctx, v: &mut Vec<Id>) {
+            *v = angle_sums(ctx, v);
+        }
+        fn matrices(ctx: &mut Ctx, ms: &mut [&mut Vec<Vec<Id>>]) {
+            let flat: Vec<Id> = ms
+                .iter()
+                .flat_map(|m| m.iter().flatten().copied())
+                .collect();
+            let mut out = angle_sums(ctx, &flat).into_iter();
+            for m in ms.iter_mut() {
+                for row in m.iter_mut() {
+                    for e in row.iter_mut() {
+                        *e = out.next().expect("as many entries as went in");
+                    }
+                }
+            }
+        }
+        matrices(ctx, &mut [&mut self.mass]);
+        matrices(ctx, &mut [&mut self.coriolis]);
+        vector(ctx, &mut self.gravity);
+        vector(ctx, &mut self.coriolis_v);
+        vector(ctx, &mut self.mass_v);
+        matrices(ctx, &mut [&mut self.a, &mut self.b]);
+        vector(ctx, &mut self.dynamics);
+        vector(ctx, &mut self.riccati);
+        vector(ctx, &mut self.control);
+        matrices(ctx, &mut [&mut self.riccati_jacobian_s]);
+        vector(ctx, &mut self.riccati_jacobian_s_times);
+        matrices(ctx, &mut [&mut self.riccati_jacobian_x]);
+        matrices(
+            ctx,
+            &mut [&mut self.dynamics_jacobian_x, &mut self.dynamics_jacobian_u],
+        );
+        matrices(ctx, &mut [&mut self.control_jacobian]);
     }
 }
 

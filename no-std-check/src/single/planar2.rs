@@ -590,52 +590,53 @@ pub fn dynamics_jacobian(
     let t3 = p.m2 * p.l1 * p.l2 * t2;
     let t4 = p.l1 * p.l1 * t0 + t1 + 2.0 * t3;
     let t5 = t1 + t3;
-    let t6 = q1 + q2;
-    let t7 = p.m2 * p.l2 * p.g * libm::sinf(t6);
-    let t8 = libm::sinf(q2);
-    let t9 = dq2 * p.m2 * p.l1 * p.l2 * t8;
-    let t10 = dq1 * p.m2 * p.l1 * p.l2 * t8;
-    let t11 = p.m2 * p.l2 * p.g * libm::cosf(t6);
-    let t12 = -t1 - t3;
-    let t13 = p.m2 * p.l2 * p.l2 * t4 + t5 * t12;
-    let t14 = 1.0 / t13;
-    let t15 = p.m2 * p.l2 * p.l2 * t14;
-    let t16 = t12 * t14;
-    let t17 = t4 * t14;
-    let t18 = u[0] - p.l1 * p.g * t0 * libm::cosf(q1) - t11
-        + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t8 - dq2 * (-t9 - t10);
-    let t19 = u[1] - t11 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t8;
-    let t20 = -(p.m2 * p.l1 * p.l2 * t5 * t8
-        - 2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2 * t8
-        - p.m2 * p.l1 * p.l2 * t8 * t12) / (t13 * t13);
-    let t21 = p.m2 * p.l1 * p.l2 * t8 * t14;
-    let t22 = t21 + t12 * t20;
-    let t23 = p.l1 * p.g * t0 * libm::sinf(q1) + t7;
-    let t24 = t7;
-    let t25 = t7 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
-        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2);
-    let t26 = t7 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
-    let t27 = 2.0 * t9;
-    let t28 = -2.0 * t10;
-    let t29 = 2.0 * t9 + 2.0 * t10;
+    let t6 = libm::sinf(q1);
+    let t7 = libm::sinf(q2);
+    let t8 = dq2 * p.m2 * p.l1 * p.l2 * t7;
+    let t9 = dq1 * p.m2 * p.l1 * p.l2 * t7;
+    let t10 = libm::cosf(q1);
+    let t11 = -t1 - t3;
+    let t12 = p.m2 * p.l2 * p.l2 * t4 + t5 * t11;
+    let t13 = 1.0 / t12;
+    let t14 = p.m2 * p.l2 * p.l2 * t13;
+    let t15 = t11 * t13;
+    let t16 = t4 * t13;
+    let t17 = -(p.m2 * p.l1 * p.l2 * t5 * t7
+        - 2.0 * p.m2 * p.m2 * p.l1 * p.l2 * p.l2 * p.l2 * t7
+        - p.m2 * p.l1 * p.l2 * t7 * t11) / (t12 * t12);
+    let t18 = p.m2 * p.l1 * p.l2 * t7 * t13;
+    let t19 = t18 + t11 * t17;
+    let t20 = 2.0 * t8;
+    let t21 = -2.0 * t9;
+    let t22 = 2.0 * t8 + 2.0 * t9;
+    let t23 = p.m2 * p.l2 * p.g * (t7 * t10 + t2 * t6);
+    let t24 = p.l1 * p.g * t0 * t6 + t23;
+    let t25 = t23;
+    let t26 = p.m2 * p.l2 * p.g * (t2 * t10 - t6 * t7);
+    let t27 = u[0] - p.l1 * p.g * t0 * t10 + dq1 * dq2 * p.m2 * p.l1 * p.l2 * t7
+        - dq2 * (-t8 - t9) - t26;
+    let t28 = dq1 * dq2 * p.m2 * p.l1 * p.l2 * t2
+        - dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t2 - dq1 * p.m2 * p.l1 * p.l2 * t2) + t23;
+    let t29 = u[1] - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t7 - t26;
+    let t30 = t23 - dq1 * dq1 * p.m2 * p.l1 * p.l2 * t2;
     (
         [
             [0.0, 0.0, 1.0, 0.0],
             [0.0, 0.0, 0.0, 1.0],
             [
-                t15 * t23 + t16 * t24,
-                t18 * (p.m2 * p.l2 * p.l2 * t20) + t15 * t25 + t19 * t22 + t16 * t26,
-                t15 * t27 + t16 * t28,
-                t15 * t29,
+                t14 * t24 + t15 * t25,
+                (p.m2 * p.l2 * p.l2 * t17) * t27 + t14 * t28 + t19 * t29 + t15 * t30,
+                t14 * t20 + t15 * t21,
+                t14 * t22,
             ],
             [
-                t16 * t23 + t17 * t24,
-                t18 * t22 + t16 * t25 + t19 * (t4 * t20 - 2.0 * t21) + t17 * t26,
-                t16 * t27 + t17 * t28,
-                t16 * t29,
+                t15 * t24 + t16 * t25,
+                t19 * t27 + t15 * t28 + (t4 * t17 - 2.0 * t18) * t29 + t16 * t30,
+                t15 * t20 + t16 * t21,
+                t15 * t22,
             ],
         ],
-        [[0.0, 0.0], [0.0, 0.0], [t15, t16], [t16, t17]],
+        [[0.0, 0.0], [0.0, 0.0], [t14, t15], [t15, t16]],
     )
 }
 /// ∂u/∂x of `control` (eq. 33), with x_ref and S held fixed.
