@@ -293,8 +293,11 @@ def main(argv):
         with open(report_path, "w") as f:
             f.write(text + "\n")
     if checked == 0:
-        print("no model with a kinematics block was given", file=sys.stderr)
-        return 1
+        # typed-in M, C, G only: nothing for Pinocchio to check, which the
+        # report says; the CasADi check covers them
+        print("no model with a kinematics block was given: nothing to check against Pinocchio",
+              file=sys.stderr)
+        return 0
     if failed:
         print("Pinocchio verification FAILED", file=sys.stderr)
         return 1
