@@ -350,7 +350,16 @@ impl Emitter<'_> {
                         acc = Expr::Place(Place::Local(name));
                         depth = 0;
                     }
-                    let l = if *neg { Expr::Neg(Box::new(l)) } else { l };
+                    // `split_product` drops the parentheses around a sum
+                    // factor (an argument needs none); a minus before it
+                    // needs them back: −(a + b)·r, not −a + b
+                    let l = match (*neg, l) {
+                        (true, sum @ Expr::Sum(..)) => {
+                            Expr::Neg(Box::new(Expr::Paren(Box::new(sum))))
+                        }
+                        (true, l) => Expr::Neg(Box::new(l)),
+                        (false, l) => l,
+                    };
                     acc = Expr::Fma(Box::new(l), Box::new(r), Box::new(acc));
                     depth += 1;
                     len = 0;
@@ -989,5 +998,32 @@ pub fn emit_split_fn(ctx: &Ctx, inputs: &HashMap<Sym, Input>, spec: FnSpec<'_>) 
         name: spec.name.to_string(),
         tokens,
         ops,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// x − (y + z)·w, the sum a shared factor: the fused sum negates the
+    /// product's left side, a sum whose parentheses `split_product` drops;
+    /// the minus must take them back.
+    #[test]
+    fn a_negated_sum_factor_keeps_its_parentheses_in_a_fused_sum() {
+        let mut ctx = Ctx::new();
+        let [x, y, z] = ["x", "y", "z"].map(|n| ctx.named(n));
+        let yz = ctx.add2(y, z);
+        let yz = ctx.share(yz);
+        // after the sum: the product's factors go in id order
+        let w = ctx.named("w");
+        let p = ctx.mul2(yz, w);
+        let e = ctx.sub(x, p);
+        let body = emit_body(&ctx, None, "test", &[e], &HashMap::new(), false);
+        let how = Rust {
+            libm: false,
+            scalar: crate::model::Scalar::F64,
+        };
+        let text = body.outs[0].to_rust(how).to_string().replace(' ', "");
+        assert!(text.contains("-(v+v)") && !text.contains("-v+v"), "{text}");
     }
 }
