@@ -69,9 +69,8 @@ pub fn angle_sums(ctx: &mut Ctx, roots: &[Id]) -> Vec<Id> {
         let ss = ctx.mul2(pb.sin, pt.sin);
         let sc = ctx.mul2(pb.sin, pt.cos);
         let cs = ctx.mul2(pb.cos, pt.sin);
-        let w = Rational::int(sign);
         let ss = ctx.scale(ss, Rational::int(-sign));
-        let cs = ctx.scale(cs, w);
+        let cs = ctx.scale(cs, Rational::int(sign));
         let cos = ctx.add2(cc, ss);
         let sin = ctx.add2(sc, cs);
         let pair = Pair {
@@ -90,12 +89,11 @@ pub fn angle_sums(ctx: &mut Ctx, roots: &[Id]) -> Vec<Id> {
     if map.is_empty() {
         return roots.to_vec();
     }
-    roots.iter().map(|&r| ctx.replace(r, &map)).collect()
+    ctx.replace_all(roots, &map)
 }
 
-/// `a` as `b + sign·t` with a term t (weight ±1) whose and whose rest's
-/// sine and cosine are both in `pairs`, the first such term in the sum's
-/// order.
+/// `a` as `b + sign·t` for the first term t (weight ±1) of the sum such
+/// that the sines and cosines of t and of the rest b are both in `pairs`.
 fn split(ctx: &mut Ctx, a: Id, pairs: &HashMap<Id, Pair>) -> Option<(Id, Id, i64)> {
     let Node::Add(_, ts) = ctx.node(a).clone() else {
         return None;

@@ -681,8 +681,17 @@ impl Ctx {
     /// Replaces whole nodes (matched by id) everywhere in `e`, rebuilding the
     /// rest through the canonical builders.
     pub fn replace(&mut self, e: Id, map: &HashMap<Id, Id>) -> Id {
+        self.replace_all(&[e], map)[0]
+    }
+
+    /// [`Ctx::replace`] of several roots, each shared node rebuilt once for
+    /// all of them.
+    pub fn replace_all(&mut self, roots: &[Id], map: &HashMap<Id, Id>) -> Vec<Id> {
         let mut memo = map.clone();
-        self.subst_rec(e, &mut memo)
+        roots
+            .iter()
+            .map(|&e| self.subst_rec(e, &mut memo))
+            .collect()
     }
 
     fn subst_rec(&mut self, e: Id, memo: &mut HashMap<Id, Id>) -> Id {
