@@ -745,6 +745,14 @@ pub(crate) fn stein<T: Real, const K: usize, const P: usize>(
 mod tests {
     use super::*;
 
+    /// The largest |a − b| over the entries.
+    fn max_abs_diff<const K: usize>(a: &Mat<f64, K, K>, b: &Mat<f64, K, K>) -> f64 {
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .fold(0.0, |d, (x, y)| d.max((x - y).abs()))
+    }
+
     #[test]
     fn packed_index_is_row_major_upper_triangle() {
         let mut k = 0;
@@ -805,12 +813,7 @@ mod tests {
         let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
         let dense = lyapunov::<f64, 3, 6>(&l, &w).unwrap();
         let smith = lyapunov_smith(&l, &w, 64).unwrap();
-        let mut d = 0.0f64;
-        for i in 0..3 {
-            for j in 0..3 {
-                d = d.max((dense[i][j] - smith[i][j]).abs());
-            }
-        }
+        let d = max_abs_diff(&dense, &smith);
         assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
         // not Hurwitz: refused
         let unstable = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -2.0]];
@@ -852,12 +855,7 @@ mod tests {
         }
         let dense = lyapunov::<f64, 8, 36>(&l, &w).unwrap();
         let smith = lyapunov_smith(&l, &w, 64).unwrap();
-        let mut d = 0.0f64;
-        for i in 0..8 {
-            for j in 0..8 {
-                d = d.max((dense[i][j] - smith[i][j]).abs());
-            }
-        }
+        let d = max_abs_diff(&dense, &smith);
         assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
         // a step that has not fallen from its predecessor does not stop it
         assert!(!settled(1e-9, 1e-9));
@@ -900,12 +898,7 @@ mod tests {
         ];
         let dense = stein::<f64, 4, 10>(&l, &w).unwrap();
         let smith = stein_mobius(&l, &w, 64).unwrap();
-        let mut d = 0.0f64;
-        for i in 0..4 {
-            for j in 0..4 {
-                d = d.max((dense[i][j] - smith[i][j]).abs());
-            }
-        }
+        let d = max_abs_diff(&dense, &smith);
         assert!(
             d < 1e-11 * max_abs(&dense),
             "{d:e} of {:e}",
