@@ -204,7 +204,7 @@ const fn check_dare(k: usize) -> u64 {
     cholesky(k) + lu(k) + 3 * sq(k) + solve(k, k) + 3 * add(k, k)
 }
 
-/// `riccati::dare_newton`.
+/// `riccati::dare_newton` (the iterate unchecked).
 const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
     let step = mul(m, k, k)
         + mul(m, k, m)
@@ -217,14 +217,30 @@ const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
         + mul(m, k, k)
         + add(k, k)
         + solve_stein(k);
-    steps as u64 * step + check_dare(k)
+    steps as u64 * step
+}
+
+/// `riccati::dare_gain`: the check of a DARE solution through its gain.
+const fn dare_gain(k: usize, m: usize) -> u64 {
+    cholesky(k)
+        + mul(m, k, k)
+        + mul(m, k, m)
+        + add(m, m)
+        + lu(m)
+        + mul(m, k, k)
+        + solve(m, k)
+        + mul(k, m, k)
+        + add(k, k)
+        + 2 * sq(k)
+        + 2 * add(k, k)
 }
 
 /// `riccati::zoh`.
 const fn zoh(k: usize) -> u64 {
     add(k, k)
-        + ZOH_MAX_DEGREE as u64 * 2 * (sq(k) + 2 * add(k, k))
-        + add(k, k)
+        + ZOH_MAX_DEGREE as u64 * (sq(k) + 2 * add(k, k))
+        + sq(k)
+        + 2 * add(k, k)
         + ZOH_MAX_HALVINGS as u64 * (2 * sq(k) + add(k, k))
 }
 
@@ -233,9 +249,9 @@ const fn hurwitz(k: usize) -> u64 {
     2 * cholesky(k) + sq(k) + lu(k) + solve(k, k) + MAX_SQUARINGS as u64 * sq(k)
 }
 
-/// `certify::schur_stable` (both certificates).
+/// `certify::schur_stable` (both certificates; X L given).
 const fn schur_stable(k: usize) -> u64 {
-    2 * cholesky(k) + congruence(k) + MAX_SQUARINGS as u64 * sq(k)
+    2 * cholesky(k) + sq(k) + MAX_SQUARINGS as u64 * sq(k)
 }
 
 /// `tracker::Balanced::new`.
@@ -283,27 +299,15 @@ pub(crate) const fn tick(
                 + continuous(k, m)
         }
         Mode::Discrete => {
-            let discretize = zoh(k)
-                + mul(k, k, m)
-                + add(m, m)
-                + mul(k, m, m)
-                + mul(k, m, k)
-                + add(k, k)
-                + add(m, m);
+            let discretize = zoh(k) + mul(k, k, m) + add(k, k) + add(m, m);
             let newton = if newton > 0 {
-                attempts * dare_newton(k, m, newton)
+                attempts * (dare_newton(k, m, newton) + dare_gain(k, m))
             } else {
                 0
             };
-            let doubling = sda(k, doublings) + check_dare(k);
-            let gain = mul(m, k, k)
-                + mul(m, k, m)
-                + lu(m)
-                + mul(m, k, k)
-                + solve(m, k)
-                + mul(k, m, k)
-                + schur_stable(k);
-            discretize + newton + doubling + gain
+            let gd = add(m, m) + mul(k, m, m) + mul(k, m, k) + add(k, k);
+            let doubling = gd + sda(k, doublings) + check_dare(k) + dare_gain(k, m);
+            discretize + newton + doubling + schur_stable(k)
         }
     };
     common + solve

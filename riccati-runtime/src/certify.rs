@@ -23,19 +23,30 @@
 //!   eigenvalue (≈ 10⁻¹⁶ relative) cannot reach; in f32, with its 11
 //!   squarings, ρ(L) < 1 − 3.4·10⁻⁴ against a rounding of ≈ 10⁻⁷.
 
-use crate::linalg::{congruence, exceeds, identity, mul, norm1, Lu, Mat};
+use crate::linalg::{exceeds, identity, mul, norm1, tmul, Lu, Mat};
 use crate::real::Real;
 
 /// The most squarings of the second certificate in any precision (f64's
 /// 40, 2^40 ≈ 1.1·10¹²; see `Tolerances::squarings`), for the flop bound.
 pub(crate) const MAX_SQUARINGS: usize = 40;
 
-/// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain.
-pub(crate) fn schur_stable<T: Real, const K: usize>(l: &Mat<T, K, K>, x: &Mat<T, K, K>) -> bool {
+/// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain
+/// and the product `xl` = X L (formed by the gain's check already).
+pub(crate) fn schur_stable<T: Real, const K: usize>(
+    l: &Mat<T, K, K>,
+    x: &Mat<T, K, K>,
+    xl: &Mat<T, K, K>,
+) -> bool {
     let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let xs = norm1(x);
     if xs.is_finite() && exceeds(x, eps * xs) {
-        let ltxl = congruence(l, x);
+        // Lᵀ(XL), the upper triangle mirrored (exactly symmetric)
+        let mut ltxl = tmul(l, xl);
+        for i in 0..K {
+            for j in 0..i {
+                ltxl[i][j] = ltxl[j][i];
+            }
+        }
         let mut w = *x;
         for (wr, pr) in w.iter_mut().zip(&ltxl) {
             for (a, b) in wr.iter_mut().zip(pr) {
@@ -112,6 +123,11 @@ fn squares_to_zero<T: Real, const K: usize>(mut p: Mat<T, K, K>) -> bool {
 mod tests {
     use super::*;
 
+    /// [`schur_stable`] with its product formed here.
+    fn stable(l: &Mat<f64, 2, 2>, x: &Mat<f64, 2, 2>) -> bool {
+        schur_stable(l, x, &mul(x, l))
+    }
+
     #[test]
     fn stable_unstable_and_marginal_loops() {
         // continuous: stable, unstable, marginal (a zero eigenvalue), a
@@ -128,13 +144,10 @@ mod tests {
         assert!(!hurwitz(&[[0.0, 1.0], [0.0, 0.0]], &s));
         // discrete
         let x = identity::<f64, 2>();
-        assert!(schur_stable(&[[0.5, 0.3], [0.0, 0.9]], &x));
-        assert!(schur_stable(
-            &[[0.999_999, 1.0], [0.0, 0.999]],
-            &[[0.0; 2]; 2]
-        ));
-        assert!(!schur_stable(&[[1.0, 1e-3], [0.0, 0.999]], &x));
-        assert!(!schur_stable(&[[1.0 + 1e-9, 0.0], [0.0, 0.5]], &x));
-        assert!(!schur_stable(&[[0.0, 1.0], [-1.0, 0.0]], &x));
+        assert!(stable(&[[0.5, 0.3], [0.0, 0.9]], &x));
+        assert!(stable(&[[0.999_999, 1.0], [0.0, 0.999]], &[[0.0; 2]; 2]));
+        assert!(!stable(&[[1.0, 1e-3], [0.0, 0.999]], &x));
+        assert!(!stable(&[[1.0 + 1e-9, 0.0], [0.0, 0.5]], &x));
+        assert!(!stable(&[[0.0, 1.0], [-1.0, 0.0]], &x));
     }
 }

@@ -318,7 +318,8 @@ pub(crate) const ZOH_MAX_HALVINGS: u32 = 64;
 
 /// Zero-order hold over h: (e^{Ah}, ∫₀ʰ e^{As} ds), by a Taylor polynomial
 /// on τ = h/2^k with θ = ‖A‖₁ τ ≤ 1/2, of the lowest degree p whose
-/// truncation bound θ^(p+1)/(p+1)! is below 1e-17, then k doublings
+/// truncation bound θ^(p+1)/(p+1)! is below 1e-17 (for Γ/τ; e^{Aτ} = I + AΓ
+/// gets degree p + 1), then k doublings
 /// (E(2τ) = E(τ)², Γ(2τ) = Γ(τ) + E(τ)Γ(τ)).
 pub(crate) fn zoh<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
@@ -346,14 +347,15 @@ pub(crate) fn zoh<T: Real, const K: usize>(
         bound *= nt / T::of((degree + 1) as f64);
     }
     let at = scale(a, tau);
-    // E = Σ X^i / i!, Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner)
+    // Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner), and from it
+    // E = I + X Γ/τ = Σ X^i / i! to one degree more: one series of
+    // products instead of two
     let eye = identity::<T, K>();
-    let mut e = eye;
     let mut gm = eye;
     for j in (0..degree).rev() {
-        e = add(&eye, &scale(&mul(&at, &e), T::ONE / T::of((j + 1) as f64)));
         gm = add(&eye, &scale(&mul(&at, &gm), T::ONE / T::of((j + 2) as f64)));
     }
+    let mut e = add(&eye, &mul(&at, &gm));
     let mut gamma = scale(&gm, tau);
     for _ in 0..k {
         gamma = add(&gamma, &mul(&e, &gamma));
@@ -365,8 +367,8 @@ pub(crate) fn zoh<T: Real, const K: usize>(
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
 /// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
 /// until the relative change is below `tol` or `steps` steps (the last
-/// argument); checked like
-/// [`dare_bounded`]. From a warm start near X (the last tick's solution)
+/// argument); the iterate is returned unchecked, for [`dare_gain`] to
+/// check while it forms the gain. From a warm start near X (the last tick's solution)
 /// the iteration is in its quadratic phase and `tol` = 1e-5 leaves an error
 /// of about its square; from a far one (the CARE solution, on the first
 /// tick) the first steps are not yet quadratic and the tracker uses 1e-9
@@ -377,7 +379,6 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     bd: &Mat<T, K, M>,
     qd: &Mat<T, K, K>,
     rd: &Mat<T, M, M>,
-    gd: &Mat<T, K, K>,
     mut x: Mat<T, K, K>,
     (steps, tol, taken): (usize, T, &mut u32),
 ) -> Result<Mat<T, K, K>, SolveError> {
@@ -416,7 +417,51 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
         return Err(SolveError::NoConvergence);
     }
     symmetrize(&mut x);
-    check_dare(ad, gd, qd, x)
+    Ok(x)
+}
+
+/// The discrete gain of a DARE solution `x`, and the check that `x` is
+/// one, both at once: X positive semi-definite, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd,
+/// Ac = Ad − Bd K, and the residual Qd + AdᵀX Ac − X (the equation's
+/// AdᵀX(I + Gd X)⁻¹Ad written through K) below tolerance relative to
+/// max|X|, as in [`check_dare`]. Returns K, Ac and X Ac (the certificate's
+/// product). One K × K LU, the inverse applied to Ad and three K × K
+/// products fewer than [`check_dare`] and the gain apart.
+#[allow(clippy::type_complexity)]
+pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
+    ad: &Mat<T, K, K>,
+    bd: &Mat<T, K, M>,
+    qd: &Mat<T, K, K>,
+    rd: &Mat<T, M, M>,
+    x: &Mat<T, K, K>,
+) -> Result<(Mat<T, M, K>, Mat<T, K, K>, Mat<T, K, K>), SolveError> {
+    if !is_positive(x, false) {
+        return Err(SolveError::NotStabilizing);
+    }
+    let btx = tmul(bd, x);
+    let lhs = add(rd, &mul(&btx, bd));
+    let k = Lu::new(lhs)
+        .ok_or(SolveError::Singular)?
+        .solve(&mul(&btx, ad));
+    let mut ac = *ad;
+    let bk = mul(bd, &k);
+    for (r, br) in ac.iter_mut().zip(&bk) {
+        for (v, w) in r.iter_mut().zip(br) {
+            *v -= *w;
+        }
+    }
+    crate::linalg::count(K * K);
+    let xac = mul(x, &ac);
+    let mut diff = add(qd, &tmul(ad, &xac));
+    for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
+        *d -= *o;
+    }
+    crate::linalg::count(K * K);
+    let r = max_abs(&diff) / max_abs(x).max(T::MIN_POSITIVE);
+    if r.is_nan() || r > T::TOL.residual {
+        return Err(SolveError::Residual(r.to_f64()));
+    }
+    Ok((k, ac, xac))
 }
 
 /// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.

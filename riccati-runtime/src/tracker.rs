@@ -822,18 +822,25 @@ where
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
-        let rd_inv = scale(&self.r_inv, T::ONE / dt);
-        let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
-        symmetrize(&mut gd);
         let qd = scale(&bal.q, dt);
         let rd = scale(&self.r, dt);
-        let doubling = || riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings());
+        // the doubling's Gd = Bd (R dt)⁻¹ Bdᵀ, formed only when it runs
+        let doubling = || {
+            let rd_inv = scale(&self.r_inv, T::ONE / dt);
+            let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
+            symmetrize(&mut gd);
+            riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings())
+        };
         let tol = if self.fresh {
             T::TOL.dare_fresh
         } else {
             T::TOL.dare_warm
         };
         let steps = self.options.newton();
+        // the gain of a checked solution: X, then (K, Ac, X Ac)
+        let gain = |xb: Mat<T, NS, NS>| {
+            riccati::dare_gain::<T, NS, N>(&ad, &bd, &qd, &rd, &xb).map(|g| (xb, g))
+        };
         let mut newton = Err(SolveError::NoConvergence);
         if steps > 0 {
             // warm start from the last ticks' X (or the CARE solution at x0)
@@ -843,39 +850,21 @@ where
                     &bd,
                     &qd,
                     &rd,
-                    &gd,
                     start,
                     (steps, tol, &mut *newton_steps),
-                );
+                )
+                .and_then(gain);
                 if newton.is_ok() {
                     break;
                 }
             }
         }
-        let xb = match newton {
-            Ok(xb) => xb,
-            Err(_) => doubling()?,
-        };
         // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
-        let btx = tmul(&bd, &xb);
-        let mut lhs = rd;
-        let btxb = mul(&btx, &bd);
-        for i in 0..N {
-            for j in 0..N {
-                lhs[i][j] += btxb[i][j];
-            }
-        }
-        let kb = Lu::new(lhs)
-            .ok_or(TrackerError::NotStabilizable)?
-            .solve(&mul(&btx, &ad));
-        let mut closed = ad;
-        let bk = mul(&bd, &kb);
-        for (r, br) in closed.iter_mut().zip(&bk) {
-            for (v, w) in r.iter_mut().zip(br) {
-                *v -= *w;
-            }
-        }
-        if !certify::schur_stable(&closed, &xb) {
+        let (xb, (kb, closed, x_closed)) = match newton {
+            Ok(solved) => solved,
+            Err(_) => gain(doubling()?)?,
+        };
+        if !certify::schur_stable(&closed, &xb, &x_closed) {
             return Err(TrackerError::NotStabilizable);
         }
         let mut k = kb;
