@@ -288,7 +288,11 @@ pub(crate) const fn tick(
 ) -> u64 {
     let k = 2 * n;
     let m = n;
-    let common = balanced(k, m);
+    // the discrete mode balances without forming G_b
+    let common = match mode {
+        Mode::Discrete => balance(k),
+        _ => balanced(k, m),
+    };
     let solve = match mode {
         Mode::Flow => {
             add(k, k) + sq(k) + solve_lyapunov(k, (false, 6)) + add(k, k) + continuous(k, m)

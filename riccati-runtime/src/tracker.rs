@@ -397,7 +397,9 @@ where
 
 /// A(x), B(x), Q in the coordinates x_b = D⁻¹x of the balancing similarity
 /// D of A ([`balance`]): A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD,
-/// G_b = B_b R⁻¹ B_bᵀ. A Riccati matrix maps as S_b = DSD, a gain as
+/// G_b = B_b R⁻¹ B_bᵀ (formed for the continuous modes only: the discrete
+/// one forms its Gd from the held B, and only when it runs the doubling;
+/// zero there). A Riccati matrix maps as S_b = DSD, a gain as
 /// K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
 struct Balanced<T, const N: usize, const NS: usize> {
     d: [T; NS],
@@ -413,6 +415,7 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         b: &Mat<T, NS, N>,
         q: &Mat<T, NS, NS>,
         r_inv: &Mat<T, N, N>,
+        with_g: bool,
     ) -> Self {
         let d = balance(a);
         let mut ab = *a;
@@ -427,8 +430,11 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
                 *v /= d[i];
             }
         }
-        let mut g = mul(&mul(&bb, r_inv), &transpose(&bb));
-        symmetrize(&mut g);
+        let mut g = [[T::ZERO; NS]; NS];
+        if with_g {
+            g = mul(&mul(&bb, r_inv), &transpose(&bb));
+            symmetrize(&mut g);
+        }
         Balanced {
             d,
             a: ab,
@@ -546,7 +552,7 @@ where
             arm: PhantomData,
         };
         let (a, b) = t.model(x0)?;
-        let bal = Balanced::new(&a, &b, &q, &r_inv);
+        let bal = Balanced::new(&a, &b, &q, &r_inv, true);
         let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
         let (s, k) = bal.continuous(sb, &b, &r_inv)?;
         t.s = s;
@@ -763,7 +769,13 @@ where
         newton_steps: &mut u32,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let p = &self.params;
-        let bal = Balanced::new(a, b, &self.q, &self.r_inv);
+        let bal = Balanced::new(
+            a,
+            b,
+            &self.q,
+            &self.r_inv,
+            self.options.mode != Mode::Discrete,
+        );
         match self.options.mode {
             Mode::Flow => {
                 let sd = A::riccati_rhs(p, x, &pack::<T, NS, NR>(&self.s));
