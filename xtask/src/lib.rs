@@ -563,6 +563,13 @@ pub fn run_tests() -> Result<(), TaskError> {
         "`cargo test -p riccati-runtime --features flops` failed".to_string(),
     )?;
     verify(None, None)?;
+    // a user's own arm file and its URDF (the route of `cargo xtask verify
+    // --model my_arm.rs --urdf my_arm.urdf`): CasADi and Pinocchio against
+    // the module generated from the file
+    verify(
+        Some("arm-models/src/tilted2.rs"),
+        Some(Path::new("arm-models/urdf/tilted2.urdf")),
+    )?;
     // the real robots' URDFs (arm-models/urdf/corpus) against Pinocchio
     corpus::corpus(None)?;
     // a user's own arm file through the simulator (the route of `cargo
