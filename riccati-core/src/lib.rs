@@ -117,7 +117,10 @@ fn equations(model: &mut Model) -> Result<system::System, Errors> {
         ))),
         // an exact constant is a fraction of two i64, so between 1e-19
         // and 1e19 in magnitude: f32 carries every one
-        None => Ok(sys),
+        None => match sys.not_finite(model) {
+            Some(e) => Err(Errors::one(e)),
+            None => Ok(sys),
+        },
     }
 }
 

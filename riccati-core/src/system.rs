@@ -14,6 +14,7 @@
 
 use crate::angles::angle_sums;
 use crate::emit::functions::Function;
+use crate::error::Error;
 use crate::expr::{Ctx, Id};
 use crate::model::{Model, Weight};
 use crate::opt::cost::op_estimate;
@@ -952,7 +953,15 @@ impl System {
     }
 }
 
+mod finite;
+
 impl System {
+    /// The first emitted function that is not finite at the parameter
+    /// defaults on a sampled state, as a located error (`finite.rs`).
+    pub fn not_finite(&self, model: &Model) -> Option<Error> {
+        finite::not_finite(model, self)
+    }
+
     /// The outputs of `f`. Exhaustive: every listed function has its
     /// equations here (the Jacobians are empty with `jacobians: false`,
     /// when they are not emitted).

@@ -665,6 +665,9 @@ const GRAVITY: &[(&str, bool)] = &[
     ("ln(q1^2)", true),
     ("1/sin(q1)", true),
     ("1/(q1 - q2)", true),
+    // finite, but its derivative (in the Jacobians) is 0/0 at q1 = 0
+    ("sqrt(q1^2)", true),
+    ("sqrt(q1^2 + q2^2)", true),
 ];
 /// (power, invalid): high powers are valid physics that the derivation may
 /// grow beyond the engine's exponent limit, depending on the arm: either
