@@ -7,6 +7,7 @@
 //! Generated with `jacobians: false`: the four Jacobian functions are left out.
 #![allow(
     dead_code,
+    non_snake_case,
     clippy::approx_constant,
     clippy::possible_missing_comma,
     clippy::too_many_arguments

@@ -5,6 +5,7 @@
 //! State x = [q, q̇]; matrices are row-major `[row][col]`; S is packed as its row-major upper triangle.
 #![allow(
     dead_code,
+    non_snake_case,
     clippy::approx_constant,
     clippy::possible_missing_comma,
     clippy::too_many_arguments

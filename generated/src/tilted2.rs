@@ -6,6 +6,7 @@
 //! Joint names (`JOINT_NAMES`): q1 = `j1`, q2 = `j2`.
 #![allow(
     dead_code,
+    non_snake_case,
     clippy::approx_constant,
     clippy::possible_missing_comma,
     clippy::too_many_arguments

@@ -6,6 +6,7 @@
 //! Generated with `math: libm`: elementary functions are calls into the `libm` crate, so the module builds in `#![no_std]` crates (add `libm` as a dependency).
 #![allow(
     dead_code,
+    non_snake_case,
     clippy::approx_constant,
     clippy::possible_missing_comma,
     clippy::too_many_arguments

@@ -643,6 +643,66 @@ fn named_arm(j: [&str; 2], p: [&str; 2]) -> String {
     )
 }
 
+/// The accepted names of [`NAMES`] (Unicode in NFC, Greek, Cyrillic,
+/// upper case) as joints and parameters, compiled by rustc itself with
+/// every warning an error but the crate-level `mixed_script_confusables`,
+/// in the 2021 and 2024 editions: the generated module is Rust as rustc
+/// reads it, not only as syn parses it.
+#[test]
+fn accepted_names_compile_with_rustc_warning_free() {
+    let valid: Vec<&str> = NAMES
+        .iter()
+        .filter(|n| !n.1 && !n.2)
+        .map(|n| n.0)
+        .chain(["Q1", "M"])
+        .collect();
+    let rustc = std::env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let dir = scratch("rustc-names");
+    let mut compiled = 0;
+    // every name in some arm: four at a time, cyclically
+    for start in 0..valid.len() {
+        let pick: Vec<&str> = (0..4).map(|k| valid[(start + k) % valid.len()]).collect();
+        if (0..4).any(|a| (a + 1..4).any(|b| clash(pick[a], pick[b]))) {
+            continue;
+        }
+        let text = named_arm([pick[0], pick[1]], [pick[2], pick[3]]);
+        let modules = match generate_outcome(&text, "rustc-names") {
+            Ok(Ok(m)) => m,
+            other => panic!("{other:?}\n{text}"),
+        };
+        for (k, m) in modules.iter().enumerate() {
+            let file = dir.join(format!("m{compiled}_{k}.rs"));
+            std::fs::write(&file, m).unwrap();
+            for edition in ["2021", "2024"] {
+                let out = std::process::Command::new(&rustc)
+                    .args([
+                        "--edition",
+                        edition,
+                        "--crate-type",
+                        "lib",
+                        "--emit=metadata",
+                        "-D",
+                        "warnings",
+                    ])
+                    // crate-level, so no module can allow it (docs/arm-language.md)
+                    .args(["-A", "mixed_script_confusables", "-o"])
+                    .arg(dir.join("out.rmeta"))
+                    .arg(&file)
+                    .output()
+                    .expect("rustc runs");
+                assert!(
+                    out.status.success(),
+                    "edition {edition}, names {pick:?}:\n{}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+        }
+        compiled += 1;
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(compiled >= 8, "{compiled} arms compiled");
+}
+
 /// Parameter defaults, gravity entries and a power in M, each with
 /// whether it makes the arm invalid: a non-finite default, a coefficient
 /// that makes M indefinite, a pole at q = 0, a power the derivation grows

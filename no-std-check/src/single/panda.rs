@@ -9,6 +9,7 @@
 //! Generated with `scalar: f32`: every value is an `f32`, constants rounded once from their exact value and parameter defaults from their `f64`. Each operation rounds to a relative 2⁻²⁴ ≈ 6e-8, so a result carries about 6e-8 × its operation count × its conditioning, against 1e-16 × the same in f64 (docs/verification.md gives the error measured per function).
 #![allow(
     dead_code,
+    non_snake_case,
     clippy::approx_constant,
     clippy::possible_missing_comma,
     clippy::too_many_arguments

@@ -40,10 +40,11 @@ pub struct Module {
 /// Lints allowed on every generated module: a user who drops the file into a
 /// binary and calls only some functions should not be warned about the rest
 /// (`dead_code`); a model constant near π is the user's, not a typo
-/// (`approx_constant`); and macro-expanded tokens carry one call-site span,
+/// (`approx_constant`); the arm's names are the user's, and a parameter
+/// `Ω` or a joint `Q1` becomes a field and a local as written
+/// (`non_snake_case`); and macro-expanded tokens carry one call-site span,
 /// which `possible_missing_comma` misreads.
-pub const MODULE_ALLOWS: &str =
-    "dead_code, clippy::approx_constant, clippy::possible_missing_comma, clippy::too_many_arguments";
+pub const MODULE_ALLOWS: &str = "dead_code, non_snake_case, clippy::approx_constant, clippy::possible_missing_comma, clippy::too_many_arguments";
 
 /// The inputs a function of this kind binds: every run-time symbol whose
 /// role it has an argument for, as the token expression (or the local
