@@ -13,7 +13,8 @@ use crate::model::Model;
 use crate::rng::Rng;
 
 /// The states sampled: q = q̇ = 0 first, then uniform in [−1.5, 1.5] as
-/// the model pass samples M.
+/// the model pass samples M; then the corners of the position limits
+/// ([`limit_corners`]), at rest.
 const STATES: usize = 8;
 
 /// The outputs of a function's shape, flattened row by row, each with its
@@ -82,11 +83,14 @@ pub(super) fn not_finite(model: &Model, sys: &System) -> Option<Error> {
     let roots: Vec<Id> = outputs.iter().map(|(_, (id, _))| *id).collect();
     let ev = Evaluator::new(ctx, &roots);
     let mut rng = Rng::new(0x00f1_7e5e_ed5a);
-    for k in 0..STATES {
+    let corners = limit_corners(model);
+    for k in 0..STATES + corners.len() {
         let mut state = Vec::new();
         for (i, (jq, jv)) in joints.iter().zip(&velocities).enumerate() {
             let (q, v) = if k == 0 {
                 (0.0, 0.0)
+            } else if k >= STATES {
+                (corners[k - STATES][i], 0.0)
             } else {
                 (rng.uniform(-1.5, 1.5), rng.uniform(-1.5, 1.5))
             };
@@ -107,10 +111,51 @@ pub(super) fn not_finite(model: &Model, sys: &System) -> Option<Error> {
                     model.name,
                     vals[at],
                     state.join(", "),
-                    if k == 0 { " (at rest)" } else { " (and sampled velocities)" },
+                    match k {
+                        0 => " (at rest)",
+                        k if k >= STATES => " (a corner of the position limits, at rest)",
+                        _ => " (and sampled velocities)",
+                    },
                 ),
             ));
         }
     }
     None
+}
+
+/// The corners of the joints' position limits (a joint without a finite
+/// bound on one side takes 0 there): all 2ⁿ of them up to 4 joints, else
+/// the four where every joint, or every other one, is at its lower or its
+/// upper bound. None without `position_limit`.
+fn limit_corners(model: &Model) -> Vec<Vec<f64>> {
+    let Some(limits) = &model.limits.position else {
+        return Vec::new();
+    };
+    let n = limits.len();
+    let at = |i: usize, upper: bool| {
+        let v = limits[i][usize::from(upper)];
+        if v.is_finite() {
+            v
+        } else {
+            0.0
+        }
+    };
+    let patterns: Vec<Vec<bool>> = if n <= 4 {
+        (0..1usize << n)
+            .map(|c| (0..n).map(|i| c >> i & 1 == 1).collect())
+            .collect()
+    } else {
+        [(false, false), (true, true), (false, true), (true, false)]
+            .iter()
+            .map(|&(even, odd)| {
+                (0..n)
+                    .map(|i| if i % 2 == 0 { even } else { odd })
+                    .collect()
+            })
+            .collect()
+    };
+    patterns
+        .iter()
+        .map(|p| p.iter().enumerate().map(|(i, &u)| at(i, u)).collect())
+        .collect()
 }
