@@ -353,6 +353,76 @@ fn cell(v: f64) -> String {
     }
 }
 
+/// The controllers of a sweep, in the order of its table.
+pub const SWEEP_LAWS: [Law; 3] = [Law::Tracker(true), Law::Tracker(false), Law::ComputedTorque];
+
+/// Tail error below which a sweep case counts as converged.
+pub const CONVERGED: f64 = 1e-2;
+
+/// Every case of [`sweep_cases`]`(cases, seed)` under each of
+/// [`SWEEP_LAWS`], 1 kHz, `t_end` s, in parallel (rayon); a run that fails
+/// counts as diverged with an infinite tail error.
+pub fn sweep(cases: usize, seed: u64, t_end: f64) -> Vec<(SweepCase, Vec<Outcome>)> {
+    use rayon::prelude::*;
+    sweep_cases(cases, seed)
+        .par_iter()
+        .map(|c| {
+            let x0 = sweep_x0(c);
+            let outs = SWEEP_LAWS
+                .iter()
+                .map(|&law| {
+                    run(law, c.error, &x0, t_end, 1000.0).unwrap_or(Outcome {
+                        tail_error: f64::INFINITY,
+                        rms_error: f64::INFINITY,
+                        effort: f64::NAN,
+                        diverged: Some(0.0),
+                    })
+                })
+                .collect();
+            (*c, outs)
+        })
+        .collect()
+}
+
+/// A sweep's table: per controller of [`SWEEP_LAWS`] the fraction of
+/// cases that converge (tail error below [`CONVERGED`]), the worst and the
+/// median tail error, and the cases that diverged.
+pub fn sweep_table(results: &[(SweepCase, Vec<Outcome>)]) -> String {
+    use std::fmt::Write as _;
+    let cases = results.len();
+    let mut md = String::from(
+        "| controller | converged | worst tail error | median tail error | diverged |\n|---|---|---|---|---|\n",
+    );
+    if cases == 0 {
+        return md;
+    }
+    for (k, law) in SWEEP_LAWS.iter().enumerate() {
+        let mut tails: Vec<f64> = results.iter().map(|r| r.1[k].tail_error).collect();
+        tails.sort_by(f64::total_cmp);
+        let conv = tails.iter().filter(|&&e| e < CONVERGED).count();
+        let div = results.iter().filter(|r| r.1[k].diverged.is_some()).count();
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} % | {:.2e} | {:.2e} | {div} |",
+            law.name(),
+            100.0 * conv as f64 / cases as f64,
+            tails[cases - 1],
+            tails[cases / 2],
+        );
+    }
+    md
+}
+
+/// What a sweep of `cases` cases is, in words (the reports' lead).
+pub fn sweep_lead(cases: usize, seed: u64, t_end: f64) -> String {
+    format!(
+        "{cases} cases (seed {seed}): every inertial parameter ×[0.7, 1.5], a tip payload of \
+         [0, 0.5] kg, the paper's x0 offset by [−0.3, 0.3] on each joint; the paper's x_d, 1 kHz \
+         zero-order hold, RK4 plant, {t_end} s. Converged: max |qᵢ − q_d,i| over the last quarter \
+         below {CONVERGED:e}."
+    )
+}
+
 /// The report's section on model error and computed torque: the table of
 /// [`comparison`] and a verdict computed from it.
 pub fn report_section() -> Result<String, String> {

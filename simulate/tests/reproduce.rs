@@ -8,7 +8,7 @@ use std::process::Command;
 fn the_reproduction_reports_the_tracker_and_the_escape_range() {
     let dir = std::env::temp_dir().join(format!("reproduce-{}", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_reproduce"))
-        .arg("--out")
+        .args(["--sweep-cases", "6", "--out"])
         .arg(&dir)
         .output()
         .unwrap();
@@ -27,6 +27,16 @@ fn the_reproduction_reports_the_tracker_and_the_escape_range() {
         assert!(report.contains(row), "missing {row}");
     }
     assert!(report.contains("**With reference feedforward the error does decay.**"));
+    assert!(
+        report.contains("## Robustness: a sweep over model errors and initial states\n\n6 cases")
+    );
+    for law in [
+        "tracker + observer",
+        "tracker, no observer",
+        "computed torque, matched",
+    ] {
+        assert!(report.contains(&format!("| {law} | ")), "sweep row {law}");
+    }
     assert!(
         report.contains("over the tolerances tried (0."),
         "escape-time range"

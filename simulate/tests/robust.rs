@@ -76,12 +76,32 @@ fn the_sweep_reports_every_controller_and_refuses_bad_arguments() {
         String::from_utf8_lossy(&out.stderr)
     );
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
-    for law in [
-        "tracker + observer",
-        "tracker, no observer",
-        "computed torque, matched",
-    ] {
-        assert!(md.contains(&format!("| {law} |")), "{md}");
+    // each row against the cases run here one by one: the fraction that
+    // converges and the worst tail error
+    let cases = simulate::robust::sweep_cases(4, 0x5eed);
+    for law in simulate::robust::SWEEP_LAWS {
+        let tails: Vec<f64> = cases
+            .iter()
+            .map(|c| {
+                simulate::robust::run(law, c.error, &simulate::robust::sweep_x0(c), 2.0, 1000.0)
+                    .map_or(f64::INFINITY, |o| o.tail_error)
+            })
+            .collect();
+        let worst = tails.iter().copied().fold(0.0, f64::max);
+        let converged = tails
+            .iter()
+            .filter(|&&e| e < simulate::robust::CONVERGED)
+            .count();
+        let row = format!(
+            "| {} | {:.1} % | {worst:.2e} |",
+            law.name(),
+            100.0 * converged as f64 / 4.0
+        );
+        assert!(md.contains(&row), "{row}\n{md}");
+    }
+    for plot in ["sweep.svg", "sweep.png"] {
+        let len = std::fs::metadata(dir.join(plot)).map_or(0, |m| m.len());
+        assert!(len > 1000, "{plot}: {len} bytes");
     }
     let bad_dir = dir.join("bad");
     for args in [&["--cases", "0"][..], &["--t-end", "nan"], &["--bogus"]] {

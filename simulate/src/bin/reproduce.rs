@@ -72,7 +72,7 @@ fn main() {
 }
 
 fn real_main() -> Result<(), String> {
-    let (out, settings) = parse_args()?;
+    let (out, settings, sweep_cases) = parse_args()?;
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
     let font = register_font()?;
     let plant = Plant::by_name("cylindrical").ok_or("no generated cylindrical arm")?;
@@ -130,6 +130,7 @@ fn real_main() -> Result<(), String> {
     s += &tracker_verdict(&sampled);
     s.push_str(&simulate::robust::report_section()?);
     s.push('\n');
+    s += &sweep_section(sweep_cases);
     let root = out
         .parent()
         .and_then(|p| p.parent())
@@ -143,10 +144,48 @@ fn real_main() -> Result<(), String> {
     Ok(())
 }
 
-/// `--out DIR` and `--rtol R`.
-fn parse_args() -> Result<(PathBuf, Settings), String> {
+/// Cases of the report's robustness sweep (`--sweep-cases N`).
+const SWEEP_CASES: usize = 32;
+
+/// The report's robustness sweep: [`SWEEP_CASES`] random model errors and
+/// initial states under the tracker with and without its observer and
+/// matched computed torque (`simulate::robust::sweep`), 10 s each.
+fn sweep_section(cases: usize) -> String {
+    use simulate::robust::{sweep, sweep_lead, sweep_table, CONVERGED, SWEEP_LAWS};
+    let (seed, t_end) = (0x5eed_u64, 10.0);
+    let results = sweep(cases, seed, t_end);
+    let mut s = format!(
+        "## Robustness: a sweep over model errors and initial states\n\n{} The controllers of \
+         the section above. `cargo xtask sweep --cases 200` runs a larger set and plots each \
+         case's tail error against its payload.\n\n{}\n",
+        sweep_lead(cases, seed, t_end),
+        sweep_table(&results)
+    );
+    let share = |k: usize| {
+        let n = results
+            .iter()
+            .filter(|r| r.1[k].tail_error < CONVERGED)
+            .count();
+        100.0 * n as f64 / cases.max(1) as f64
+    };
+    let _ = writeln!(
+        s,
+        "Converged (tail error below {CONVERGED:e}): {} in {:.0} % of the cases, {} in {:.0} %, {} in {:.0} %.\n",
+        SWEEP_LAWS[0].name(),
+        share(0),
+        SWEEP_LAWS[1].name(),
+        share(1),
+        SWEEP_LAWS[2].name(),
+        share(2),
+    );
+    s
+}
+
+/// `--out DIR`, `--rtol R` and `--sweep-cases N`.
+fn parse_args() -> Result<(PathBuf, Settings, usize), String> {
     let mut out = PathBuf::from("target/reproduce");
     let mut settings = Settings::default();
+    let mut sweep_cases = SWEEP_CASES;
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut it = args.iter();
     while let Some(a) = it.next() {
@@ -163,10 +202,17 @@ fn parse_args() -> Result<(PathBuf, Settings), String> {
                     .and_then(|v| v.parse().ok())
                     .ok_or("--rtol needs a number")?
             }
+            "--sweep-cases" => {
+                sweep_cases = it
+                    .next()
+                    .and_then(|v| v.parse().ok())
+                    .filter(|&n: &usize| n > 0)
+                    .ok_or("--sweep-cases needs a positive integer")?
+            }
             other => return Err(format!("unknown argument {other}")),
         }
     }
-    Ok((out, settings))
+    Ok((out, settings, sweep_cases))
 }
 
 /// The continuous-time runs: the paper's scheme (from the algebraic

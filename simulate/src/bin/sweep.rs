@@ -10,17 +10,10 @@
 //! worst and median tail error, and DIR/sweep.svg/.png, the tail error of
 //! every case against its payload. Run by `cargo xtask sweep`.
 
-use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use plotters::prelude::*;
-use rayon::prelude::*;
-use simulate::robust::{run, sweep_cases, sweep_x0, Law, Outcome, SweepCase};
-
-const LAWS: [Law; 3] = [Law::Tracker(true), Law::Tracker(false), Law::ComputedTorque];
-
-/// Tail error below which a case counts as converged.
-const CONVERGED: f64 = 1e-2;
+use simulate::robust::{sweep, sweep_lead, sweep_table, Outcome, SweepCase, SWEEP_LAWS};
 
 fn main() {
     let settings = match parse_args() {
@@ -99,50 +92,13 @@ fn real_main(s: Settings) -> Result<(), String> {
         t_end,
         out,
     } = s;
-    let drawn = sweep_cases(cases, seed);
-    let results: Vec<(SweepCase, Vec<Outcome>)> = drawn
-        .par_iter()
-        .map(|c| {
-            let x0 = sweep_x0(c);
-            let outs = LAWS
-                .iter()
-                .map(|&law| {
-                    run(law, c.error, &x0, t_end, 1000.0).unwrap_or(Outcome {
-                        tail_error: f64::INFINITY,
-                        rms_error: f64::INFINITY,
-                        effort: f64::NAN,
-                        diverged: Some(0.0),
-                    })
-                })
-                .collect();
-            (*c, outs)
-        })
-        .collect();
+    let results = sweep(cases, seed, t_end);
     std::fs::create_dir_all(&out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let mut md = String::new();
-    let _ = writeln!(
-        md,
-        "# Robustness sweep: the cylindrical arm\n\n\
-         {cases} cases (seed {seed}): every inertial parameter ×[0.7, 1.5], a tip payload of \
-         [0, 0.5] kg, the paper's x0 offset by [−0.3, 0.3] on each joint; the paper's x_d, 1 kHz \
-         zero-order hold, RK4 plant, {t_end} s. Converged: max |qᵢ − q_d,i| over the last quarter \
-         below {CONVERGED:e}. Controllers as in the reproduction report (`simulate::robust`).\n\n\
-         | controller | converged | worst tail error | median tail error | diverged |\n|---|---|---|---|---|"
+    let mut md = format!(
+        "# Robustness sweep: the cylindrical arm\n\n{} Controllers as in the reproduction report (`simulate::robust`).\n\n",
+        sweep_lead(cases, seed, t_end)
     );
-    for (k, law) in LAWS.iter().enumerate() {
-        let mut tails: Vec<f64> = results.iter().map(|r| r.1[k].tail_error).collect();
-        tails.sort_by(f64::total_cmp);
-        let conv = tails.iter().filter(|&&e| e < CONVERGED).count();
-        let div = results.iter().filter(|r| r.1[k].diverged.is_some()).count();
-        let _ = writeln!(
-            md,
-            "| {} | {:.1} % | {:.2e} | {:.2e} | {div} |",
-            law.name(),
-            100.0 * conv as f64 / cases as f64,
-            tails[cases - 1],
-            tails[cases / 2],
-        );
-    }
+    md.push_str(&sweep_table(&results));
     md.push_str("\n![tail error against payload](sweep.svg)\n");
     let report = out.join("report.md");
     let tmp = out.join(".report.md.tmp");
@@ -197,7 +153,7 @@ fn draw<DB: DrawingBackend>(
         RGBColor(220, 120, 0),
         RGBColor(0, 150, 60),
     ];
-    for (k, law) in LAWS.iter().enumerate() {
+    for (k, law) in SWEEP_LAWS.iter().enumerate() {
         let c = colors[k];
         chart
             .draw_series(
