@@ -1273,3 +1273,64 @@ fn a_deep_group_after_a_term_is_an_error_not_a_crash() {
         stderr.len()
     );
 }
+
+/// `--payload LINK`: that link's body keeps every inertial value as a
+/// parameter, its zeros included (so a payload can be set at run time
+/// without regenerating), the last body's zeros fold as any other's, the
+/// arm file records the flag, and a link that does not move with the chain
+/// is refused with the ones that do.
+#[test]
+fn a_payload_link_keeps_its_inertial_data_as_parameters() {
+    use xtask::urdf::{import_with, ImportOptions};
+    let urdf = xtask::workspace_root().join("arm-models/urdf/ur5_robot.urdf");
+    let with = |payload: Option<&str>| {
+        let options = ImportOptions {
+            tip: Some("wrist_3_link".into()),
+            payload: payload.map(str::to_string),
+            ..ImportOptions::default()
+        };
+        import_with(&urdf, "ur5p", &options)
+    };
+    let last = with(None).unwrap().text;
+    assert!(last.contains("mass: m6, com: [c6x, c6y, c6z]"), "{last}");
+    assert!(last.contains("mass: m3, com: [0, 0, c3z]"), "{last}");
+    let third = with(Some("forearm_link")).unwrap().text;
+    assert!(third.contains("--payload forearm_link"), "{third}");
+    assert!(third.contains("mass: m3, com: [c3x, c3y, c3z]"), "{third}");
+    assert!(
+        third.contains("inertia: [i3xx, i3xy, i3xz, i3yy, i3yz, i3zz]"),
+        "{third}"
+    );
+    assert!(third.contains("mass: m6, com: [0, 0, 0]"), "{third}");
+    // the file generates, with the payload's entries in Params
+    let dir = scratch("payload-link");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("ur5p.rs");
+    std::fs::write(&file, &third).unwrap();
+    let out = dir.join("out");
+    let status = Command::new(env!("CARGO_BIN_EXE_xtask"))
+        .args(["generate", "--model"])
+        .arg(&file)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        status.status.success(),
+        "{}",
+        String::from_utf8_lossy(&status.stderr)
+    );
+    let module = std::fs::read_to_string(out.join("ur5p.rs")).unwrap();
+    assert!(module.contains("pub c3x: f64"), "c3x in Params");
+    match with(Some("base_link")) {
+        Err(xtask::TaskError::BadInput(msg)) => {
+            assert!(
+                msg.contains("`base_link` is not a link that moves with the chain"),
+                "{msg}"
+            );
+            assert!(msg.contains("forearm_link"), "{msg}");
+        }
+        other => panic!("{:?}", other.map(|i| i.text)),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
