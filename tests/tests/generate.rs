@@ -489,8 +489,12 @@ fn non_finite_dynamics_at_the_sampled_states_are_refused() {
         .err()
         .expect("accepted")
         .render("k.rs");
-    assert!(e.contains("the potential V is not finite (NaN)"), "{e}");
-    assert!(e.starts_with("k.rs:5:"), "{e}");
+    // located at the entry, not at the `kinematics` key
+    assert!(
+        e.contains("the kinematics gravity vector's x is not finite (NaN)"),
+        "{e}"
+    );
+    assert!(e.starts_with("k.rs:6:19:"), "{e}");
 }
 
 /// Bidirectional controls in an arm's docs or joint names reach no `//!`

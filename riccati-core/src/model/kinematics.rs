@@ -60,6 +60,9 @@ pub struct Derived {
     pub mass: Vec<Vec<Id>>,
     /// V(q)
     pub potential: Id,
+    /// The gravity vector as written, lowered (checked for finiteness at
+    /// the defaults at its own location).
+    pub gravity: Vec3,
     /// The chain as written, lowered: what the recursive forms of M and C
     /// (`crate::opt::recursive`) are built from, in a frame of their choice.
     pub chain: Vec<Link>,
@@ -385,6 +388,7 @@ pub fn derive<L: Lower>(low: &mut L, def: &KinDef) -> Result<Derived, Errors> {
     Ok(Derived {
         mass,
         potential,
+        gravity,
         chain: links,
     })
 }

@@ -602,7 +602,9 @@ fn lower_matrix(
     (out, text, ok)
 }
 
-/// M from the `kinematics` block (with V) or the `mass` field, symmetric.
+/// M from the `kinematics` block (with V and its gravity vector) or the
+/// `mass` field, symmetric.
+#[allow(clippy::type_complexity)]
 fn lower_mass(
     low: &mut Lowerer<'_>,
     def: &ArmDef,
@@ -611,11 +613,17 @@ fn lower_mass(
     defaults: &[f64],
     source: &mut SourceText,
     errs: &mut Errors,
-) -> (Vec<Vec<Id>>, Option<Id>, Option<Vec<kinematics::Link>>) {
+) -> (
+    Vec<Vec<Id>>,
+    Option<Id>,
+    Option<Vec<kinematics::Link>>,
+    Option<Vec<Id>>,
+) {
     let n = q.len();
     let mut mass = Vec::new();
     let mut potential = None;
     let mut chain = None;
+    let mut kin_gravity = None;
     if let Some(kin) = &def.kinematics {
         let pi_sym = low.ctx.symbol("π");
         low.names.pi = Some(low.ctx.var(pi_sym));
@@ -628,6 +636,7 @@ fn lower_mass(
             Ok(d) => {
                 mass = d.mass;
                 potential = Some(d.potential);
+                kin_gravity = Some(d.gravity.to_vec());
                 chain = Some(d.chain);
                 source.kinematics = Some(kinematics_source(&kin.value));
                 for e in check_links(low, &kin.value, p, defaults, pi_sym) {
@@ -639,16 +648,16 @@ fn lower_mass(
         low.names.pi = None;
         // the syntax refuses `mass` (and `coriolis`, `gravity`,
         // `potential`) beside `kinematics`: M is the derivation's
-        return (mass, potential, chain);
+        return (mass, potential, chain, kin_gravity);
     }
     let Some(def_mass) = &def.mass else {
-        return (mass, potential, None);
+        return (mass, potential, None, None);
     };
     let rows = match matrix(&def_mass.value, n, "mass", &low.joint_unit()) {
         Ok(rows) => rows,
         Err(e) => {
             errs.push(e);
-            return (mass, potential, None);
+            return (mass, potential, None, None);
         }
     };
     let (m, text, ok) = lower_matrix(low, &rows, Scope::Positions, errs);
@@ -672,7 +681,7 @@ fn lower_mass(
             }
         }
     }
-    (mass, potential, None)
+    (mass, potential, None, None)
 }
 
 /// Each kinematics link's `armature`, `damping`, `friction` and
@@ -889,7 +898,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     // the parameter defaults, in the order of `p`, for the numerical checks
     let defaults: Vec<f64> = param_values.iter().map(|(_, v)| *v).collect();
     let mut source = SourceText::default();
-    let (mass, mut potential, chain) =
+    let (mass, mut potential, chain, kin_gravity) =
         lower_mass(&mut low, def, &q, &p, &defaults, &mut source, &mut errs);
     // M must be symmetric positive definite where the controller will run:
     // checked numerically at the parameter defaults over a deterministic
@@ -914,6 +923,7 @@ pub fn build_model(def: &ArmDef) -> Result<Model, Errors> {
     if errs.is_empty() {
         let written = Written {
             gravity: &gravity,
+            kin_gravity: kin_gravity.as_deref(),
             potential,
             coriolis: &coriolis,
         };
@@ -995,6 +1005,8 @@ fn lower_params(
 #[derive(Clone, Copy)]
 struct Written<'a> {
     gravity: &'a Option<Vec<Id>>,
+    /// the kinematics block's gravity vector (before V, which it enters)
+    kin_gravity: Option<&'a [Id]>,
     potential: Option<Id>,
     coriolis: &'a Option<Vec<Vec<Id>>>,
 }
@@ -1015,6 +1027,24 @@ fn written_not_finite(
     let mut parts: Vec<(&str, Vec<Id>, Span)> = Vec::new();
     if let (Some(g), Some(f)) = (w.gravity, &def.gravity) {
         parts.push(("gravity", g.clone(), f.key.span()));
+    }
+    if let (Some(g), Some(kin)) = (w.kin_gravity, &def.kinematics) {
+        // each component at its own entry of the written vector
+        let at = |k: usize| match &kin.value.gravity {
+            Value::List(items, _) if items.len() == g.len() => items[k].span(),
+            v => v.span(),
+        };
+        for (k, &id) in g.iter().enumerate() {
+            parts.push((
+                [
+                    "the kinematics gravity vector's x",
+                    "the kinematics gravity vector's y",
+                    "the kinematics gravity vector's z",
+                ][k.min(2)],
+                vec![id],
+                at(k),
+            ));
+        }
     }
     if let Some(v) = w.potential {
         let span = def

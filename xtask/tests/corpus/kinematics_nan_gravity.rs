@@ -1,4 +1,4 @@
-// expect: 6:5: the potential V is not finite (NaN) at the parameter defaults
+// expect: 7:19: the kinematics gravity vector's x is not finite (NaN) at the parameter defaults
 derive_riccati::arm! {
     name: hh,
     joints: [q1, q2],
