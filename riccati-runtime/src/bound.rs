@@ -204,35 +204,20 @@ const fn check_dare(k: usize) -> u64 {
     cholesky(k) + lu(k) + 3 * sq(k) + solve(k, k) + 3 * add(k, k)
 }
 
+/// `riccati::closed_loop`: the gain and Bd K.
+const fn closed_loop(k: usize, m: usize) -> u64 {
+    mul(m, k, k) + mul(m, k, m) + add(m, m) + lu(m) + mul(m, k, k) + solve(m, k) + mul(k, m, k)
+}
+
 /// `riccati::dare_newton` (the iterate unchecked).
 const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
-    let step = mul(m, k, k)
-        + mul(m, k, m)
-        + add(m, m)
-        + lu(m)
-        + mul(m, k, k)
-        + solve(m, k)
-        + mul(k, m, k)
-        + mul(m, m, k)
-        + mul(m, k, k)
-        + add(k, k)
-        + solve_stein(k);
+    let step = closed_loop(k, m) + mul(m, m, k) + mul(m, k, k) + add(k, k) + solve_stein(k);
     steps as u64 * step
 }
 
 /// `riccati::dare_gain`: the check of a DARE solution through its gain.
 const fn dare_gain(k: usize, m: usize) -> u64 {
-    cholesky(k)
-        + mul(m, k, k)
-        + mul(m, k, m)
-        + add(m, m)
-        + lu(m)
-        + mul(m, k, k)
-        + solve(m, k)
-        + mul(k, m, k)
-        + add(k, k)
-        + 2 * sq(k)
-        + 2 * add(k, k)
+    cholesky(k) + closed_loop(k, m) + add(k, k) + 2 * sq(k) + 2 * add(k, k)
 }
 
 /// `riccati::zoh`.

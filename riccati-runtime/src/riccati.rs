@@ -385,18 +385,7 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     let mut converged = false;
     for _ in 0..steps {
         *taken += 1;
-        let btx = tmul(bd, &x);
-        let lhs = add(rd, &mul(&btx, bd));
-        let k = Lu::new(lhs)
-            .ok_or(SolveError::Singular)?
-            .solve(&mul(&btx, ad));
-        let mut ac = *ad;
-        let bk = mul(bd, &k);
-        for (r, br) in ac.iter_mut().zip(&bk) {
-            for (v, w) in r.iter_mut().zip(br) {
-                *v -= *w;
-            }
-        }
+        let (k, ac) = closed_loop(ad, bd, rd, &x)?;
         let w = add(qd, &tmul(&k, &mul(rd, &k)));
         let next = solve_stein::<T, K, P>(&ac, &w)?;
         let mut diff = next;
@@ -420,6 +409,31 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     Ok(x)
 }
 
+/// The discrete gain of `x`, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd, and its closed
+/// loop Ac = Ad − Bd K (the subtraction uncounted: the Newton step's flop
+/// bound has none for it, [`dare_gain`] counts it itself).
+#[allow(clippy::type_complexity)]
+fn closed_loop<T: Real, const K: usize, const M: usize>(
+    ad: &Mat<T, K, K>,
+    bd: &Mat<T, K, M>,
+    rd: &Mat<T, M, M>,
+    x: &Mat<T, K, K>,
+) -> Result<(Mat<T, M, K>, Mat<T, K, K>), SolveError> {
+    let btx = tmul(bd, x);
+    let lhs = add(rd, &mul(&btx, bd));
+    let k = Lu::new(lhs)
+        .ok_or(SolveError::Singular)?
+        .solve(&mul(&btx, ad));
+    let mut ac = *ad;
+    let bk = mul(bd, &k);
+    for (r, br) in ac.iter_mut().zip(&bk) {
+        for (v, w) in r.iter_mut().zip(br) {
+            *v -= *w;
+        }
+    }
+    Ok((k, ac))
+}
+
 /// The discrete gain of a DARE solution `x`, and the check that `x` is
 /// one, both at once: X positive semi-definite, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd,
 /// Ac = Ad − Bd K, and the residual Qd + AdᵀX Ac − X (the equation's
@@ -438,18 +452,7 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     if !is_positive(x, false) {
         return Err(SolveError::NotStabilizing);
     }
-    let btx = tmul(bd, x);
-    let lhs = add(rd, &mul(&btx, bd));
-    let k = Lu::new(lhs)
-        .ok_or(SolveError::Singular)?
-        .solve(&mul(&btx, ad));
-    let mut ac = *ad;
-    let bk = mul(bd, &k);
-    for (r, br) in ac.iter_mut().zip(&bk) {
-        for (v, w) in r.iter_mut().zip(br) {
-            *v -= *w;
-        }
-    }
+    let (k, ac) = closed_loop(ad, bd, rd, x)?;
     crate::linalg::count(K * K);
     let xac = mul(x, &ac);
     let mut diff = add(qd, &tmul(ad, &xac));
