@@ -85,7 +85,7 @@ pub(super) fn not_finite(model: &Model, sys: &System) -> Option<Error> {
     let mut rng = Rng::new(0x00f1_7e5e_ed5a);
     let corners = limit_corners(model);
     for k in 0..STATES + corners.len() {
-        let mut state = Vec::new();
+        let mut qs = Vec::with_capacity(joints.len());
         for (i, (jq, jv)) in joints.iter().zip(&velocities).enumerate() {
             let (q, v) = if k == 0 {
                 (0.0, 0.0)
@@ -99,11 +99,14 @@ pub(super) fn not_finite(model: &Model, sys: &System) -> Option<Error> {
                     env[*s] = x;
                 }
             }
-            state.push(format!("{} = {q:.3}", model.joints[i]));
+            qs.push(q);
         }
         let vals = ev.eval(&env);
         if let Some(at) = vals.iter().position(|v| !v.is_finite()) {
             let (name, (_, index)) = &outputs[at];
+            let state: Vec<String> = (model.joints.iter().zip(&qs))
+                .map(|(j, q)| format!("{j} = {q:.3}"))
+                .collect();
             return Some(Error::new(
                 model.span,
                 format!(
