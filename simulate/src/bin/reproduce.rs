@@ -151,34 +151,16 @@ const SWEEP_CASES: usize = 32;
 /// initial states under the tracker with and without its observer and
 /// matched computed torque (`simulate::robust::sweep`), 10 s each.
 fn sweep_section(cases: usize) -> String {
-    use simulate::robust::{sweep, sweep_lead, sweep_table, CONVERGED, SWEEP_LAWS};
+    use simulate::robust::{sweep, sweep_lead, sweep_table};
     let (seed, t_end) = (0x5eed_u64, 10.0);
     let results = sweep(cases, seed, t_end);
-    let mut s = format!(
+    format!(
         "## Robustness: a sweep over model errors and initial states\n\n{} The controllers of \
          the section above. `cargo xtask sweep --cases 200` runs a larger set and plots each \
          case's tail error against its payload.\n\n{}\n",
         sweep_lead(cases, seed, t_end),
         sweep_table(&results)
-    );
-    let share = |k: usize| {
-        let n = results
-            .iter()
-            .filter(|r| r.1[k].tail_error < CONVERGED)
-            .count();
-        100.0 * n as f64 / cases.max(1) as f64
-    };
-    let _ = writeln!(
-        s,
-        "Converged (tail error below {CONVERGED:e}): {} in {:.0} % of the cases, {} in {:.0} %, {} in {:.0} %.\n",
-        SWEEP_LAWS[0].name(),
-        share(0),
-        SWEEP_LAWS[1].name(),
-        share(1),
-        SWEEP_LAWS[2].name(),
-        share(2),
-    );
-    s
+    )
 }
 
 /// `--out DIR`, `--rtol R` and `--sweep-cases N`.
