@@ -735,6 +735,7 @@ pub fn bench(user: Option<&UserArm>) -> Result<(), TaskError> {
     }
     tick_table(&mut md, user)?;
     if user.is_none() {
+        baseline_table(&mut md)?;
         product_table(&mut md)?;
     }
     io(fs::write(dir.join("report.md"), &md), &dir)?;
@@ -1191,6 +1192,75 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
     md.push_str(&tick);
+    Ok(())
+}
+
+/// The tracker's commit when the tick-cost work began: the last before
+/// the extrapolated warm start, whose tick the tick-cost issue measured
+/// (Panda `discrete` 491 kflop and about 100 µs a tick on this machine
+/// then). `baseline_table` times today's tick against it.
+const BASELINE_COMMIT: &str = "dd283d30b28e875623ff662f7d37de2e72a40c04";
+
+/// Today's tick against the baseline's in one run: riccati-runtime's
+/// sources at [`BASELINE_COMMIT`] extracted from git into
+/// target/bench/baseline (as the package `riccati-runtime-baseline`), and
+/// `bench/tick-baseline` built over both and today's `generated`. Without
+/// git or the commit (a shallow clone) the section says so instead.
+fn baseline_table(md: &mut String) -> Result<(), TaskError> {
+    let root = workspace_root();
+    let _ = writeln!(
+        *md,
+        "\n## Today's tick against the baseline's, one run\n\n\
+         The tracker as it was when the tick-cost work began (`riccati-runtime` at commit \
+         `{}`, extracted from git by the bench) and today's, both over today's generated \
+         modules with default options, ticking in turn on the same path with the timing of the \
+         table above (`bench/tick-baseline`). `today / baseline` is the median of the per-tick \
+         ratios; the gains are compared as the sentence before the table says.\n",
+        &BASELINE_COMMIT[..10]
+    );
+    let dir = root.join("target/bench/baseline");
+    let _ = fs::remove_dir_all(&dir);
+    io(fs::create_dir_all(&dir), &dir)?;
+    let tar = dir.join("src.tar");
+    let extracted = std::process::Command::new("git")
+        .current_dir(&root)
+        .args(["archive", "--output"])
+        .arg(&tar)
+        .args([BASELINE_COMMIT, "riccati-runtime/src"])
+        .status()
+        .is_ok_and(|s| s.success())
+        && std::process::Command::new("tar")
+            .current_dir(&dir)
+            .args(["-xf", "src.tar"])
+            .status()
+            .is_ok_and(|s| s.success());
+    if !extracted {
+        let _ = writeln!(
+            *md,
+            "Not run: `git archive {BASELINE_COMMIT}` failed here (no git, or a clone without that commit).\n"
+        );
+        return Ok(());
+    }
+    let manifest = dir.join("riccati-runtime/Cargo.toml");
+    io(
+        fs::write(
+            &manifest,
+            "[package]\nname = \"riccati-runtime-baseline\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n[lib]\nname = \"baseline\"\n\n[features]\nflops = []\n",
+        ),
+        &manifest,
+    )?;
+    crate::run_checked(
+        crate::cargo_command()
+            .args(["build", "--quiet", "--release", "--manifest-path"])
+            .arg(root.join("bench/tick-baseline/Cargo.toml"))
+            .env("CARGO_TARGET_DIR", root.join("target")),
+        "building tick-baseline",
+        "building tick-baseline failed".into(),
+    )?;
+    let (mut command, how) = realtime_command(&root.join("target/release/tick-baseline"));
+    let table = stdout_of(&mut command, "tick-baseline")?;
+    let _ = writeln!(*md, "Run {how}.\n");
+    md.push_str(&table);
     Ok(())
 }
 

@@ -1,0 +1,160 @@
+//! Today's `Tracker::step` against the baseline tracker, the tracker as it
+//! was when the tick-cost work began (commit `BASELINE` of
+//! `cargo xtask bench`, extracted from git into target/bench/baseline),
+//! in one run: both over the same generated module, the same path, default
+//! options, their ticks interleaved tick by tick by
+//! `riccati-runtime/examples/common/timing.rs` (the tick benchmark's own
+//! timing). Prints one markdown row per arm and mode: each side's median,
+//! p99 and max in µs, the median of the per-tick ratios today/baseline,
+//! and how far the gains are apart along the path: today's from the
+//! baseline's, and each from the converged solution of the same equation.
+
+use std::hint::black_box;
+
+#[path = "../../../riccati-runtime/examples/common/mod.rs"]
+mod common;
+#[path = "../../../riccati-runtime/examples/common/timing.rs"]
+mod timing;
+
+use riccati_runtime::{Mode, Options, Reference, Tracker, WarmStart};
+use timing::{percentiles, tick_times, WARM_UP};
+
+/// Ticks of the untimed pass that compares the gains.
+const GAIN_TICKS: usize = 3_000;
+
+/// max |a − b| / max |b| over the entries of two gains.
+fn rel_diff<const N: usize, const NS: usize>(a: &[[f64; NS]; N], b: &[[f64; NS]; N]) -> f64 {
+    let (mut d, mut m) = (0.0f64, 0.0f64);
+    for (ra, rb) in a.iter().zip(b) {
+        for (x, y) in ra.iter().zip(rb) {
+            d = d.max((x - y).abs());
+            m = m.max(y.abs());
+        }
+    }
+    d / m.max(f64::MIN_POSITIVE)
+}
+
+fn baseline_mode(mode: Mode) -> baseline::Mode {
+    match mode {
+        Mode::Discrete => baseline::Mode::Discrete,
+        Mode::Flow => baseline::Mode::Flow,
+        Mode::Sdre => baseline::Mode::Sdre,
+    }
+}
+
+fn compare<A, B, const N: usize, const NS: usize, const NR: usize>(today: A, before: B, name: &str)
+where
+    A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
+    B: baseline::Arm<N, NS, NR, Real = f64, Params = A::Params> + Copy,
+    A::Params: Default + Copy,
+{
+    let x_at = common::state_at::<N, NS>;
+    let r = Reference {
+        x: [0.0; NS],
+        qdd: [0.0; N],
+    };
+    let rb = baseline::Reference {
+        x: [0.0; NS],
+        qdd: [0.0; N],
+    };
+    let p = A::Params::default();
+    for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
+        let new_tracker = |warm_start| {
+            let o = Options {
+                mode,
+                warm_start,
+                ..Options::default()
+            };
+            Tracker::new(today, p, &x_at(0), o).expect("tracker")
+        };
+        let old_tracker = || {
+            let o = baseline::Options {
+                mode: baseline_mode(mode),
+                ..baseline::Options::default()
+            };
+            baseline::Tracker::new(before, p, &x_at(0), o).expect("baseline tracker")
+        };
+        // the gains, untimed, tick by tick: today's default against the
+        // baseline, and both against the converged solution of the same
+        // equation (today's tracker by doubling alone, `max_newton: 0`;
+        // flow integrates an ODE and has no other solution to compare)
+        let (mut t_default, mut t_old) = (new_tracker(WarmStart::Extrapolated), old_tracker());
+        let mut t_converged = (mode != Mode::Flow).then(|| {
+            let o = Options {
+                mode,
+                max_newton: 0,
+                ..Options::default()
+            };
+            Tracker::new(today, p, &x_at(0), o).expect("doubling tracker")
+        });
+        // [today vs baseline, today vs converged, baseline vs converged]
+        // over the timed window's ticks (from the 500th), and today vs
+        // converged over the first 500 (before the warm start has a history)
+        let (mut d, mut d_early) = ([0.0f64; 3], 0.0f64);
+        for k in 1..=GAIN_TICKS {
+            t_default.step(&x_at(k), &r, 1e-3).expect("step");
+            t_old.step(&x_at(k), &rb, 1e-3).expect("baseline step");
+            let mut here = [rel_diff(&t_default.gain(), &t_old.gain()), 0.0, 0.0];
+            if let Some(t) = t_converged.as_mut() {
+                t.step(&x_at(k), &r, 1e-3).expect("doubling step");
+                here[1] = rel_diff(&t_default.gain(), &t.gain());
+                here[2] = rel_diff(&t_old.gain(), &t.gain());
+            }
+            if k < WARM_UP {
+                d_early = d_early.max(here[1]);
+            } else {
+                for (m, h) in d.iter_mut().zip(here) {
+                    *m = m.max(h);
+                }
+            }
+        }
+        let conv = |d: f64| match t_converged {
+            Some(_) => format!("{d:.1e}"),
+            None => "–".into(),
+        };
+        // the timing: both defaults, interleaved
+        let mut t_new = new_tracker(WarmStart::Extrapolated);
+        let mut t_old = old_tracker();
+        let mut tick_new = |k: usize| {
+            black_box(t_new.step(&x_at(k), &r, 1e-3).expect("step"));
+        };
+        let mut tick_old = |k: usize| {
+            black_box(t_old.step(&x_at(k), &rb, 1e-3).expect("baseline step"));
+        };
+        let times = tick_times(&mut [&mut tick_old, &mut tick_new]);
+        let (old_hot, new_hot) = (&times[0].0, &times[1].0);
+        let ratios: Vec<f64> = new_hot.iter().zip(old_hot).map(|(n, o)| n / o).collect();
+        let (ratio, _, _) = percentiles(ratios);
+        let (om, op, ox) = percentiles(old_hot.clone());
+        let (nm, np, nx) = percentiles(new_hot.clone());
+        let (olm, _, _) = percentiles(times[0].1.clone());
+        let (nlm, _, _) = percentiles(times[1].1.clone());
+        println!(
+            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {olm:.1} | {nlm:.1} | {:.1e} | {} | {} | {} |",
+            mode.name(),
+            d[0],
+            conv(d[1]),
+            conv(d[2]),
+            conv(d_early)
+        );
+    }
+}
+
+riccati_runtime::arm!(Panda = generated::panda);
+riccati_runtime::arm!(Cylindrical = generated::cylindrical);
+baseline::arm!(PandaBaseline = generated::panda);
+baseline::arm!(CylindricalBaseline = generated::cylindrical);
+
+fn main() {
+    println!(
+        "The gains are compared tick by tick over {GAIN_TICKS} untimed ticks (max |ΔK| / max |K|): \
+         today's against the baseline's, and each against the converged solution of the same \
+         equation (today's tracker by doubling alone, `max_newton: 0`; `flow` integrates an ODE \
+         and has none), over the ticks from the {WARM_UP}th and, for today's, over the first {WARM_UP} \
+         (before the extrapolated warm start has its history).\n"
+    );
+    println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | 1 kHz loop: baseline median | 1 kHz loop: today median | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, first 500 ticks |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    compare(Cylindrical, CylindricalBaseline, "cylindrical");
+    compare(Panda, PandaBaseline, "panda");
+}
