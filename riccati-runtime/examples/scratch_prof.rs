@@ -3,6 +3,7 @@ mod common;
 use riccati_runtime::{Mode, Options, Reference, Tracker};
 riccati_runtime::arm!(Panda = generated::panda);
 riccati_runtime::arm!(Cyl = generated::cylindrical);
+riccati_runtime::arm!(Planar2 = generated::planar2);
 fn run<
     A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
     const N: usize,
@@ -45,6 +46,8 @@ fn main() {
     };
     if which == "cyl" {
         run(Cyl, mode, 100000)
+    } else if which == "planar2" {
+        run(Planar2, mode, 100000)
     } else {
         run(Panda, mode, 10000)
     }

@@ -1199,7 +1199,43 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
 /// the extrapolated warm start, whose tick the tick-cost issue measured
 /// (Panda `discrete` 491 kflop and about 100 µs a tick on this machine
 /// then). `baseline_table` times today's tick against it.
-const BASELINE_COMMIT: &str = "dd283d30b28e875623ff662f7d37de2e72a40c04";
+pub const BASELINE_COMMIT: &str = "dd283d30b28e875623ff662f7d37de2e72a40c04";
+
+/// riccati-runtime's sources at [`BASELINE_COMMIT`] into
+/// target/bench/baseline/riccati-runtime with a manifest of their own (the
+/// package `riccati-runtime-baseline`, library `baseline`), which
+/// `bench/tick-baseline` depends on; the reason when git cannot (no git, or
+/// a clone without that commit).
+pub fn extract_baseline() -> Result<(), String> {
+    let root = workspace_root();
+    let dir = root.join("target/bench/baseline");
+    let _ = fs::remove_dir_all(&dir);
+    fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let tar = dir.join("src.tar");
+    let extracted = std::process::Command::new("git")
+        .current_dir(&root)
+        .args(["archive", "--output"])
+        .arg(&tar)
+        .args([BASELINE_COMMIT, "riccati-runtime/src"])
+        .status()
+        .is_ok_and(|s| s.success())
+        && std::process::Command::new("tar")
+            .current_dir(&dir)
+            .args(["-xf", "src.tar"])
+            .status()
+            .is_ok_and(|s| s.success());
+    if !extracted {
+        return Err(format!(
+            "`git archive {BASELINE_COMMIT}` failed here (no git, or a clone without that commit)"
+        ));
+    }
+    let manifest = dir.join("riccati-runtime/Cargo.toml");
+    fs::write(
+        &manifest,
+        "[package]\nname = \"riccati-runtime-baseline\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n[lib]\nname = \"baseline\"\n\n[features]\nflops = []\n",
+    )
+    .map_err(|e| format!("{}: {e}", manifest.display()))
+}
 
 /// Today's tick against the baseline's in one run: riccati-runtime's
 /// sources at [`BASELINE_COMMIT`] extracted from git into
@@ -1218,37 +1254,10 @@ fn baseline_table(md: &mut String) -> Result<(), TaskError> {
          ratios; the gains are compared as the sentence before the table says.\n",
         &BASELINE_COMMIT[..10]
     );
-    let dir = root.join("target/bench/baseline");
-    let _ = fs::remove_dir_all(&dir);
-    io(fs::create_dir_all(&dir), &dir)?;
-    let tar = dir.join("src.tar");
-    let extracted = std::process::Command::new("git")
-        .current_dir(&root)
-        .args(["archive", "--output"])
-        .arg(&tar)
-        .args([BASELINE_COMMIT, "riccati-runtime/src"])
-        .status()
-        .is_ok_and(|s| s.success())
-        && std::process::Command::new("tar")
-            .current_dir(&dir)
-            .args(["-xf", "src.tar"])
-            .status()
-            .is_ok_and(|s| s.success());
-    if !extracted {
-        let _ = writeln!(
-            *md,
-            "Not run: `git archive {BASELINE_COMMIT}` failed here (no git, or a clone without that commit).\n"
-        );
+    if let Err(why) = extract_baseline() {
+        let _ = writeln!(*md, "Not run: {why}.\n");
         return Ok(());
     }
-    let manifest = dir.join("riccati-runtime/Cargo.toml");
-    io(
-        fs::write(
-            &manifest,
-            "[package]\nname = \"riccati-runtime-baseline\"\nversion = \"0.1.0\"\nedition = \"2021\"\npublish = false\n\n[lib]\nname = \"baseline\"\n\n[features]\nflops = []\n",
-        ),
-        &manifest,
-    )?;
     crate::run_checked(
         crate::cargo_command()
             .args(["build", "--quiet", "--release", "--manifest-path"])
