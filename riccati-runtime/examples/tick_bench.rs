@@ -67,9 +67,11 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
     let s = Tracker::new(arm, params, &x_at(0), Options::default())
         .expect("tracker")
         .riccati_packed();
+    // the states are computed before any call is timed
+    let states: Vec<[f64; NS]> = (0..1000).map(x_at).collect();
     let rhs = time_ns(
         |k| {
-            black_box(A::riccati_rhs(&params, &x_at(k % 1000), black_box(&s)));
+            black_box(A::riccati_rhs(&params, &states[k % 1000], black_box(&s)));
         },
         calls * 20,
     );
@@ -103,13 +105,15 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
             .collect();
         #[cfg(not(feature = "flops"))]
         {
+            let path: Vec<[f64; NS]> = (0..WARM_UP + TICKS + LOOP_TICKS).map(x_at).collect();
+            let path = &path;
             let mut work: Vec<Work> = trackers.iter().map(|_| Work::default()).collect();
             let mut closures: Vec<Box<dyn FnMut(usize) + '_>> = trackers
                 .iter_mut()
                 .zip(work.iter_mut())
                 .map(|(t, w)| {
                     Box::new(move |k: usize| {
-                        let step = t.step(&x_at(k), &r, 1e-3).expect("step");
+                        let step = t.step(&path[k], &r, 1e-3).expect("step");
                         if k >= WARM_UP {
                             w.degraded += step.degraded.is_some() as usize;
                             w.newton += u64::from(step.newton_steps);

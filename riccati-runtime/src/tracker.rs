@@ -93,8 +93,8 @@ pub struct Options<const N: usize, T = f64> {
     pub max_doublings: usize,
     /// Most Newton steps per tick (Newton–Kleinman in [`Mode::Sdre`],
     /// Hewer in [`Mode::Discrete`]) before the doubling algorithm is used
-    /// instead (default 6, cap [`MAX_NEWTON`] = 16; 0 in `Discrete` means
-    /// doubling only).
+    /// instead (default 6, cap [`MAX_NEWTON`] = 16; 0 means the doubling
+    /// algorithm alone, in `Discrete` and `Sdre`).
     pub max_newton: usize,
     /// The disturbance observer's bandwidth in rad/s, or none (default
     /// `Some(`[`DEFAULT_OBSERVER_BANDWIDTH`]`)`). The observer estimates the

@@ -1260,7 +1260,13 @@ fn baseline_table(md: &mut String) -> Result<(), TaskError> {
     }
     crate::run_checked(
         crate::cargo_command()
-            .args(["build", "--quiet", "--release", "--manifest-path"])
+            .args([
+                "build",
+                "--quiet",
+                "--release",
+                "--locked",
+                "--manifest-path",
+            ])
             .arg(root.join("bench/tick-baseline/Cargo.toml"))
             .env("CARGO_TARGET_DIR", root.join("target")),
         "building tick-baseline",

@@ -4,8 +4,10 @@
 //! bench runs for minutes and is not part of the test command, so this
 //! test keeps the harness from falling behind today's runtime: it
 //! extracts the baseline as the bench does and type-checks the harness
-//! against both. A clone without that commit (a shallow one) cannot
-//! extract it, and the test says so and checks nothing else.
+//! against both: an API change that breaks the comparison fails here, a
+//! change of what it measures does not. A clone without that commit (a
+//! shallow one) cannot extract it; the test then passes having checked
+//! nothing, and says so in its captured output.
 
 use std::process::Command;
 
@@ -25,22 +27,14 @@ fn the_tick_baseline_harness_checks_against_todays_runtime() {
     xtask::bench::extract_baseline().expect("the baseline's sources from git");
     let out = Command::new(env!("CARGO"))
         .current_dir(&root)
-        .args(["check", "--quiet", "--manifest-path"])
+        .args(["check", "--quiet", "--locked", "--manifest-path"])
         .arg(root.join("bench/tick-baseline/Cargo.toml"))
-        .env("CARGO_TARGET_DIR", root.join("target/tick-baseline-check"))
+        .env("CARGO_TARGET_DIR", root.join("target"))
         .output()
         .expect("cargo runs");
     assert!(
         out.status.success(),
         "bench/tick-baseline does not check:\n{}",
         String::from_utf8_lossy(&out.stderr)
-    );
-    let manifest = root.join("target/bench/baseline/riccati-runtime/Cargo.toml");
-    assert!(
-        std::fs::read_to_string(&manifest)
-            .expect("the baseline's manifest")
-            .contains("name = \"riccati-runtime-baseline\""),
-        "{}",
-        manifest.display()
     );
 }

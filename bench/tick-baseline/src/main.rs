@@ -1,12 +1,12 @@
-//! Today's `Tracker::step` against the baseline tracker, the tracker as it
-//! was when the tick-cost work began (commit `BASELINE` of
-//! `cargo xtask bench`, extracted from git into target/bench/baseline),
-//! in one run: both over the same generated module, the same path, default
+//! Today's `Tracker::step` against the baseline tracker, riccati-runtime's
+//! sources at the last commit before the extrapolated warm start
+//! (`BASELINE_COMMIT` of xtask/src/bench.rs, extracted from git into
+//! target/bench/baseline by `cargo xtask bench`), in one run: both over the same generated module, the same path, default
 //! options, their ticks interleaved tick by tick by
 //! `riccati-runtime/examples/common/timing.rs` (the tick benchmark's own
 //! timing). Prints one markdown row per arm and mode: each side's median,
-//! p99 and max in µs, the median of the per-tick ratios today/baseline,
-//! and how far the gains are apart along the path: today's from the
+//! p99 and max in µs, the median of the per-tick ratios today/baseline
+//! beside the ratio of the medians, the degraded ticks, and how far the gains are apart along the path: today's from the
 //! baseline's, and each from the converged solution of the same equation.
 
 use std::hint::black_box;
@@ -17,10 +17,7 @@ mod common;
 mod timing;
 
 use riccati_runtime::{Mode, Options, Reference, Tracker, WarmStart};
-use timing::{percentiles, tick_times, WARM_UP};
-
-/// Ticks of the untimed pass that compares the gains.
-const GAIN_TICKS: usize = 3_000;
+use timing::{percentiles, tick_times, LOOP_TICKS, TICKS, WARM_UP};
 
 /// max |a − b| / max |b| over the entries of two gains.
 fn rel_diff<const N: usize, const NS: usize>(a: &[[f64; NS]; N], b: &[[f64; NS]; N]) -> f64 {
@@ -58,6 +55,8 @@ where
         qdd: [0.0; N],
     };
     let p = A::Params::default();
+    // the states of every tick, computed before any is timed
+    let path: Vec<[f64; NS]> = (0..WARM_UP + TICKS + LOOP_TICKS).map(x_at).collect();
     for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
         let new_tracker = |warm_start| {
             let o = Options {
@@ -88,15 +87,19 @@ where
             Tracker::new(today, p, &x_at(0), o).expect("doubling tracker")
         });
         // [today vs baseline, today vs converged, baseline vs converged]
-        // over the timed window's ticks (from the 500th), and today vs
-        // converged over the first 500 (before the warm start has a history)
+        // over the ticks the timing times (from the WARM_UP-th on), and
+        // today vs converged over the ticks before (before the warm start
+        // has its history); the degraded ticks of [baseline, today]
         let (mut d, mut d_early) = ([0.0f64; 3], 0.0f64);
-        for k in 1..=GAIN_TICKS {
-            t_default.step(&x_at(k), &r, 1e-3).expect("step");
-            t_old.step(&x_at(k), &rb, 1e-3).expect("baseline step");
+        let mut degraded = [0usize; 2];
+        for (k, x) in path.iter().enumerate().skip(1) {
+            let today_step = t_default.step(x, &r, 1e-3).expect("step");
+            let old_step = t_old.step(x, &rb, 1e-3).expect("baseline step");
+            degraded[0] += old_step.degraded.is_some() as usize;
+            degraded[1] += today_step.degraded.is_some() as usize;
             let mut here = [rel_diff(&t_default.gain(), &t_old.gain()), 0.0, 0.0];
             if let Some(t) = t_converged.as_mut() {
-                t.step(&x_at(k), &r, 1e-3).expect("doubling step");
+                t.step(x, &r, 1e-3).expect("doubling step");
                 here[1] = rel_diff(&t_default.gain(), &t.gain());
                 here[2] = rel_diff(&t_old.gain(), &t.gain());
             }
@@ -116,10 +119,10 @@ where
         let mut t_new = new_tracker(WarmStart::Extrapolated);
         let mut t_old = old_tracker();
         let mut tick_new = |k: usize| {
-            black_box(t_new.step(&x_at(k), &r, 1e-3).expect("step"));
+            black_box(t_new.step(&path[k], &r, 1e-3).expect("step"));
         };
         let mut tick_old = |k: usize| {
-            black_box(t_old.step(&x_at(k), &rb, 1e-3).expect("baseline step"));
+            black_box(t_old.step(&path[k], &rb, 1e-3).expect("baseline step"));
         };
         let times = tick_times(&mut [&mut tick_old, &mut tick_new]);
         let (old_hot, new_hot) = (&times[0].0, &times[1].0);
@@ -127,11 +130,14 @@ where
         let (ratio, _, _) = percentiles(ratios);
         let (om, op, ox) = percentiles(old_hot.clone());
         let (nm, np, nx) = percentiles(new_hot.clone());
+        let of_medians = nm / om;
         let (olm, _, _) = percentiles(times[0].1.clone());
         let (nlm, _, _) = percentiles(times[1].1.clone());
         println!(
-            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {olm:.1} | {nlm:.1} | {:.1e} | {} | {} | {} |",
+            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {of_medians:.2} | {olm:.1} | {nlm:.1} | {} / {} | {:.1e} | {} | {} | {} |",
             mode.name(),
+            degraded[0],
+            degraded[1],
             d[0],
             conv(d[1]),
             conv(d[2]),
@@ -147,14 +153,16 @@ baseline::arm!(CylindricalBaseline = generated::cylindrical);
 
 fn main() {
     println!(
-        "The gains are compared tick by tick over {GAIN_TICKS} untimed ticks (max |ΔK| / max |K|): \
-         today's against the baseline's, and each against the converged solution of the same \
-         equation (today's tracker by doubling alone, `max_newton: 0`; `flow` integrates an ODE \
-         and has none), over the ticks from the {WARM_UP}th and, for today's, over the first {WARM_UP} \
-         (before the extrapolated warm start has its history).\n"
+        "The gains are compared tick by tick in an untimed pass along the same {} ticks \
+         (max |ΔK| / max |K|): today's against the baseline's, and each against the converged \
+         solution of the same equation (today's tracker by doubling alone, `max_newton: 0`; \
+         `flow` integrates an ODE and has none), over the ticks the timing times (from tick \
+         {WARM_UP} on) and, for today's, over the ticks before (before the extrapolated warm \
+         start has its history). `degraded ticks` are counted in that pass.\n",
+        WARM_UP + TICKS + LOOP_TICKS
     );
-    println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | 1 kHz loop: baseline median | 1 kHz loop: today median | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, first 500 ticks |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | today median / baseline median | 1 kHz loop: baseline median | 1 kHz loop: today median | degraded ticks (baseline / today) | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, ticks 1 to {} |", WARM_UP - 1);
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     compare(Cylindrical, CylindricalBaseline, "cylindrical");
     compare(Panda, PandaBaseline, "panda");
 }
