@@ -30,11 +30,19 @@ fn run<
         },
     )
     .unwrap();
+    // how often each (chord steps, Newton steps) ended a tick
+    let mut seen = std::collections::BTreeMap::new();
     for k in 1..ticks {
-        std::hint::black_box(
-            t.step(&common::state_at::<N, NS>(k % 5000), &r, 1e-3)
-                .unwrap(),
-        );
+        let step = t
+            .step(&common::state_at::<N, NS>(k % 5000), &r, 1e-3)
+            .unwrap();
+        *seen
+            .entry((step.chord_steps, step.newton_steps))
+            .or_insert(0u32) += 1;
+        std::hint::black_box(step);
+    }
+    if std::env::var_os("STEPS").is_some() {
+        eprintln!("(chord, newton) steps: ticks {seen:?}");
     }
 }
 fn main() {

@@ -42,13 +42,25 @@ mod timing;
 #[cfg(not(feature = "flops"))]
 use timing::{percentiles, tick_times, LOOP_TICKS, TICKS, WARM_UP};
 
-/// What one tracker's ticks did: degraded ticks, Newton steps, one-step ticks.
+/// What one tracker's ticks did: degraded ticks, Newton steps, one-step
+/// ticks, chord steps.
 #[cfg(not(feature = "flops"))]
 #[derive(Default)]
 struct Work {
     degraded: usize,
     newton: u64,
     one_step: usize,
+    chord: u64,
+}
+
+#[cfg(not(feature = "flops"))]
+impl Work {
+    fn count<const N: usize>(&mut self, step: &riccati_runtime::Step<N>) {
+        self.degraded += step.degraded.is_some() as usize;
+        self.newton += u64::from(step.newton_steps);
+        self.one_step += (step.newton_steps == 1) as usize;
+        self.chord += u64::from(step.chord_steps);
+    }
 }
 
 fn bench<A, const N: usize, const NS: usize, const NR: usize>(
@@ -115,9 +127,7 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
                     Box::new(move |k: usize| {
                         let step = t.step(&path[k], &r, 1e-3).expect("step");
                         if k >= WARM_UP {
-                            w.degraded += step.degraded.is_some() as usize;
-                            w.newton += u64::from(step.newton_steps);
-                            w.one_step += (step.newton_steps == 1) as usize;
+                            w.count(&step);
                         }
                         black_box(step);
                     }) as Box<dyn FnMut(usize)>
@@ -135,16 +145,15 @@ fn bench<A, const N: usize, const NS: usize, const NR: usize>(
                 let (median, p99, max) = percentiles(hot);
                 let (loop_median, loop_p99, _) = percentiles(looped);
                 let bound = Tracker::<A, N, NS, NR>::tick_flop_bound(o) as f64 / 1e3;
-                let (steps, single) = if mode == Mode::Flow {
-                    ("–".to_string(), "–".to_string())
-                } else {
-                    (
-                        format!("{:.2}", w.newton as f64 / timed),
-                        format!("{:.1}", 100.0 * w.one_step as f64 / timed),
-                    )
+                // Flow takes neither Newton nor chord steps
+                let per = |v: f64, d: usize| match mode {
+                    Mode::Flow => "–".to_string(),
+                    _ => format!("{:.d$}", v / timed),
                 };
+                let (steps, chord) = (per(w.newton as f64, 2), per(w.chord as f64, 2));
+                let single = per(100.0 * w.one_step as f64, 1);
                 println!(
-                    "| {name} | {N} | {} | {} | {median:.1} | {p99:.1} | {max:.1} | {loop_median:.1} | {loop_p99:.1} | {bound:.0} | {} | {steps} | {single} | {rhs:.0} |",
+                    "| {name} | {N} | {} | {} | {median:.1} | {p99:.1} | {max:.1} | {loop_median:.1} | {loop_p99:.1} | {bound:.0} | {} | {steps} | {single} | {chord} | {rhs:.0} |",
                     mode.name(),
                     label(o.warm_start),
                     w.degraded
@@ -203,8 +212,8 @@ fn main() {
     }
     #[cfg(not(feature = "flops"))]
     {
-        println!("| arm | DOF | mode | warm start | median (µs) | p99 (µs) | max (µs) | 1 kHz loop: median (µs) | 1 kHz loop: p99 (µs) | bound (kflop) | degraded ticks | Newton steps/tick | one-step ticks (%) | riccati_rhs (ns) |");
-        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+        println!("| arm | DOF | mode | warm start | median (µs) | p99 (µs) | max (µs) | 1 kHz loop: median (µs) | 1 kHz loop: p99 (µs) | bound (kflop) | degraded ticks | Newton steps/tick | one-step ticks (%) | chord steps/tick | riccati_rhs (ns) |");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     }
     bench_all();
 }

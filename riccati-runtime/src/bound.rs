@@ -14,8 +14,8 @@
 //! the counter on ticks driven down their longest paths.
 
 use crate::certify::MAX_SQUARINGS;
-use crate::linalg::BALANCE_SWEEPS;
-use crate::riccati::{SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS};
+use crate::linalg::{BALANCE_SWEEPS, KEPT_MAX};
+use crate::riccati::{CHORD_STEPS, SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS};
 use crate::schur::QR_ITERATIONS_PER_EIGENVALUE;
 use crate::Mode;
 
@@ -215,6 +215,25 @@ const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
     steps as u64 * step
 }
 
+/// `riccati::dare_chord` and the check of its iterate (`dare_gain`), when
+/// a factorization can be kept (P ≤ `KEPT_MAX`; else the tracker never
+/// runs it).
+const fn dare_chord(k: usize, m: usize) -> u64 {
+    let p = packed(k);
+    if p > KEPT_MAX {
+        return 0;
+    }
+    let step = closed_loop(k, m)
+        + mul(m, m, k)
+        + mul(m, k, k)
+        + add(k, k)
+        + congruence(k)
+        + 2 * add(k, k)
+        + 2 * (p * p) as u64
+        + add(k, k);
+    CHORD_STEPS as u64 * step + dare_gain(k, m)
+}
+
 /// `riccati::dare_gain`: the check of a DARE solution through its gain.
 const fn dare_gain(k: usize, m: usize) -> u64 {
     cholesky(k) + closed_loop(k, m) + add(k, k) + 2 * sq(k) + 2 * add(k, k)
@@ -289,8 +308,9 @@ pub(crate) const fn tick(
         }
         Mode::Discrete => {
             let discretize = zoh(k) + mul(k, k, m) + add(k, k) + add(m, m);
+            // the chord steps and their check, then the Newton runs
             let newton = if newton > 0 {
-                attempts * (dare_newton(k, m, newton) + dare_gain(k, m))
+                dare_chord(k, m) + attempts * (dare_newton(k, m, newton) + dare_gain(k, m))
             } else {
                 0
             };

@@ -299,6 +299,78 @@ impl<T: Real, const K: usize> Lu<T, K> {
     }
 }
 
+/// The most packed unknowns whose factorization a tracker keeps between
+/// ticks ([`KeptLu`]): the 21 of a 3-joint arm, the largest that solves its
+/// Stein equations in the packed unknowns (below `riccati::SMITH_FROM`).
+pub(crate) const KEPT_MAX: usize = 21;
+
+/// An [`Lu`] of at most [`KEPT_MAX`] unknowns in storage of a fixed size,
+/// so that a tracker of any arm can hold one (3.5 KiB in f64): the packed
+/// Stein operator of a full Newton step, reused by the chord steps of the
+/// next ticks (`riccati::dare_chord`). `size` 0: nothing kept.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct KeptLu<T> {
+    lu: [[T; KEPT_MAX]; KEPT_MAX],
+    perm: [u8; KEPT_MAX],
+    size: usize,
+}
+
+impl<T: Real> KeptLu<T> {
+    /// Nothing kept.
+    pub(crate) fn none() -> Self {
+        KeptLu {
+            lu: [[T::ZERO; KEPT_MAX]; KEPT_MAX],
+            perm: [0; KEPT_MAX],
+            size: 0,
+        }
+    }
+
+    /// A copy of `lu`, or nothing kept when it has more than [`KEPT_MAX`]
+    /// unknowns.
+    pub(crate) fn keep<const P: usize>(lu: &Lu<T, P>) -> Self {
+        let mut out = Self::none();
+        if P == 0 || P > KEPT_MAX {
+            return out;
+        }
+        for i in 0..P {
+            out.lu[i][..P].copy_from_slice(&lu.lu[i]);
+            out.perm[i] = lu.perm[i] as u8;
+        }
+        out.size = P;
+        out
+    }
+
+    /// Whether a factorization of P unknowns is kept.
+    pub(crate) fn holds(&self, p: usize) -> bool {
+        self.size == p && p > 0
+    }
+
+    /// The kept operator's inverse applied to `b` (as [`Lu::solve_vec`]);
+    /// `None` when no factorization of P unknowns is kept.
+    pub(crate) fn solve_vec<const P: usize>(&self, b: &[T; P]) -> Option<[T; P]> {
+        if P > KEPT_MAX || !self.holds(P) {
+            return None;
+        }
+        count(2 * P * P);
+        let mut y = [T::ZERO; P];
+        for i in 0..P {
+            let mut s = b.get(self.perm[i] as usize).copied().unwrap_or(T::ZERO);
+            for (l, yk) in self.lu[i][..i].iter().zip(&y) {
+                s -= *l * *yk;
+            }
+            y[i] = s;
+        }
+        for i in (0..P).rev() {
+            let mut s = y[i];
+            for (u, yk) in self.lu[i][i + 1..P].iter().zip(&y[i + 1..]) {
+                s -= *u * *yk;
+            }
+            y[i] = s / self.lu[i][i];
+        }
+        Some(y)
+    }
+}
+
 /// Whether the symmetric `a` is positive semi-definite (`strict = false`,
 /// with a tolerance relative to its scale) or positive definite
 /// (`strict = true`), by the pivots of an LDLᵀ factorization.
@@ -552,8 +624,17 @@ pub(crate) fn unpack<T: Real, const K: usize, const P: usize>(s: &[T; P]) -> Mat
 fn packed_solve<T: Real, const K: usize, const P: usize>(
     w: &Mat<T, K, K>,
     rhs_sign: T,
-    mut fill: impl FnMut(usize, usize, &mut [T; P]),
+    fill: impl FnMut(usize, usize, &mut [T; P]),
 ) -> Option<Mat<T, K, K>> {
+    packed_factored::<T, K, P>(w, rhs_sign, fill).map(|(x, _)| x)
+}
+
+/// [`packed_solve`] with the system's factorization.
+fn packed_factored<T: Real, const K: usize, const P: usize>(
+    w: &Mat<T, K, K>,
+    rhs_sign: T,
+    mut fill: impl FnMut(usize, usize, &mut [T; P]),
+) -> Option<(Mat<T, K, K>, Lu<T, P>)> {
     let mut sys = zeros::<T, P, P>();
     let mut rhs = [T::ZERO; P];
     let mut row = 0;
@@ -567,9 +648,9 @@ fn packed_solve<T: Real, const K: usize, const P: usize>(
             row += 1;
         }
     }
-    let x = Lu::new(sys)?.solve_vec(&rhs);
-    let out = unpack::<T, K, P>(&x);
-    all_finite(&out).then_some(out)
+    let lu = Lu::new(sys)?;
+    let out = unpack::<T, K, P>(&lu.solve_vec(&rhs));
+    all_finite(&out).then_some((out, lu))
 }
 
 /// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) in the packed
@@ -714,11 +795,20 @@ fn settled<T: Real>(change: T, last: T) -> bool {
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
 /// the symmetric X in the packed unknowns. `None` when it is singular
 /// (λᵢλⱼ = 1 for eigenvalues of L).
+#[cfg(test)]
 pub(crate) fn stein<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
 ) -> Option<Mat<T, K, K>> {
-    packed_solve::<T, K, P>(w, T::ONE, |i, j, row| {
+    stein_factored::<T, K, P>(l, w).map(|(x, _)| x)
+}
+
+/// [`stein`] with the factorization of its packed system.
+pub(crate) fn stein_factored<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+) -> Option<(Mat<T, K, K>, Lu<T, P>)> {
+    packed_factored::<T, K, P>(w, T::ONE, |i, j, row| {
         add_at(row, packed_index(i, j, K), T::ONE);
         count(3 * K * K);
         // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once

@@ -86,6 +86,15 @@ pub struct Tolerances<T> {
     /// The same from the last tick's solution (f64 1e-5, leaving ≈ 1e-10;
     /// f32 1e-3, leaving ≈ 1e-6).
     pub dare_warm: T,
+    /// The estimated error that ends the chord steps of a warm tick from
+    /// the kept factorization: the change times its fall from the step
+    /// before (f64 1e-13, which keeps the gains within 3e-11 of the full
+    /// Newton step's on the cylindrical arm's bench path). 0 turns the
+    /// chord steps off: f32's, where the change stalls at the rounding
+    /// level before the estimate settles, so that ticks paid for chord
+    /// and Newton steps both (on the Cortex-M4F, the f32 `discrete` tick's
+    /// median went from 81 k to 126 k instructions with them on).
+    pub chord_change: T,
     /// Truncation bound of the zero-order hold's Taylor polynomial (f64
     /// 1e-17; f32 5e-9: both ε/20).
     pub truncation: T,
@@ -141,6 +150,7 @@ impl Real for f64 {
         newton_change: 1e-7,
         dare_fresh: 1e-9,
         dare_warm: 1e-5,
+        chord_change: 1e-13,
         truncation: 1e-17,
         smith_change: 1e-17,
         symmetric: 1e-12,
@@ -202,6 +212,7 @@ impl Real for f32 {
         newton_change: 2e-3,
         dare_fresh: 3e-5,
         dare_warm: 1e-3,
+        chord_change: 0.0,
         truncation: 5e-9,
         smith_change: 5e-9,
         symmetric: 5e-4,

@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, identity, is_positive, lyapunov, max_abs, mul, norm1, scale, symmetrize, tmul,
-    transpose, Lu, Mat,
+    add, all_finite, congruence, identity, is_positive, lyapunov, max_abs, mul, norm1, pack, scale,
+    symmetrize, tmul, transpose, unpack, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -251,9 +251,11 @@ fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
 /// ([`crate::linalg::stein_mobius`]: a sampled closed loop has
 /// ρ(L) = e^{λ dt} near 1, which plain Smith doubling on L needs ≈ 16 steps
 /// to contract); below, and as the last fallback, the dense packed solve.
+/// The dense solve's factorization goes to `kept` (for [`dare_chord`]).
 fn solve_stein<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
+    kept: &mut Option<KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     if K >= SMITH_FROM {
         if let Some(x) = crate::schur::stein_schur(l, w) {
@@ -263,7 +265,11 @@ fn solve_stein<T: Real, const K: usize, const P: usize>(
             return Ok(x);
         }
     }
-    crate::linalg::stein::<T, K, P>(l, w).ok_or(SolveError::Singular)
+    let (x, lu) = crate::linalg::stein_factored::<T, K, P>(l, w).ok_or(SolveError::Singular)?;
+    if T::TOL.chord_change > T::ZERO {
+        *kept = Some(KeptLu::keep(&lu));
+    }
+    Ok(x)
 }
 
 /// State size from which the Newton steps solve their Lyapunov and Stein
@@ -364,6 +370,75 @@ pub(crate) fn zoh<T: Real, const K: usize>(
     (all_finite(&e) && all_finite(&gamma)).then_some((e, gamma))
 }
 
+/// Most chord steps of one [`dare_chord`] run.
+pub(crate) const CHORD_STEPS: usize = 3;
+
+/// Chord steps of Hewer's iteration from `x`: each X ← X + E, where E
+/// solves the Stein equation of an earlier tick's Newton step, E − L̃ᵀEL̃ =
+/// Q + KᵀRK + LᵀXL − X (the DARE's residual at X, with K and L = A − BK
+/// of X), by that step's kept factorization: 2P² flops where the Newton
+/// step fills and factors the P × P system anew (≈ 2P³/3 + 3PK²). Its
+/// fixed points are the DARE's solutions whatever the kept operator; how
+/// fast it gets there is how close the kept operator is to this tick's
+/// (along a smooth path at 1 ms the change falls by 10³ or more a step).
+/// Ends when the relative change is below `Tolerances::chord_change`
+/// (the error then about the change times the step's contraction); fails
+/// (for the full Newton step to take over) when a step shrinks the change
+/// by less than half, or after [`CHORD_STEPS`]. The iterate is returned
+/// unchecked, as [`dare_newton`]'s. Adds the steps taken to `taken`.
+pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize>(
+    ad: &Mat<T, K, K>,
+    bd: &Mat<T, K, M>,
+    qd: &Mat<T, K, K>,
+    rd: &Mat<T, M, M>,
+    mut x: Mat<T, K, K>,
+    kept: &KeptLu<T>,
+    taken: &mut u32,
+) -> Result<Mat<T, K, K>, SolveError> {
+    let mut last: Option<T> = None;
+    for _ in 0..CHORD_STEPS {
+        *taken += 1;
+        let (k, ac) = closed_loop(ad, bd, rd, &x)?;
+        let mut r = add(qd, &tmul(&k, &mul(rd, &k)));
+        let lxl = congruence(&ac, &x);
+        crate::linalg::count(2 * K * K);
+        for ((ri, li), xi) in r
+            .iter_mut()
+            .flatten()
+            .zip(lxl.iter().flatten())
+            .zip(x.iter().flatten())
+        {
+            *ri += *li - *xi;
+        }
+        let e = kept
+            .solve_vec::<P>(&pack::<T, K, P>(&r))
+            .ok_or(SolveError::NoConvergence)?;
+        let e = unpack::<T, K, P>(&e);
+        let next = add(&x, &e);
+        let change = max_abs(&e) / max_abs(&next).max(T::MIN_POSITIVE);
+        if !change.is_finite() {
+            return Err(SolveError::Singular);
+        }
+        x = next;
+        // the error left is about the change times the step's contraction,
+        // change / last; the first step, with no contraction measured,
+        // ends the iteration only at the rounding level
+        let settled = match last {
+            Some(l) => change * (change / l.max(T::MIN_POSITIVE)) < T::TOL.chord_change,
+            None => change < T::EPSILON * T::of(16.0),
+        };
+        if settled {
+            symmetrize(&mut x);
+            return Ok(x);
+        }
+        if last.is_some_and(|l| change > l * T::of(0.5)) {
+            break;
+        }
+        last = Some(change);
+    }
+    Err(SolveError::NoConvergence)
+}
+
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
 /// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
 /// until the relative change is below `tol` or `steps` steps (the last
@@ -373,7 +448,8 @@ pub(crate) fn zoh<T: Real, const K: usize>(
 /// of about its square; from a far one (the CARE solution, on the first
 /// tick) the first steps are not yet quadratic and the tracker uses 1e-9
 /// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7). Adds the
-/// steps taken to `taken`.
+/// steps taken to `taken`; the last step's factorization, when it solved
+/// in the packed unknowns, goes to `kept` (for [`dare_chord`]).
 pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usize>(
     ad: &Mat<T, K, K>,
     bd: &Mat<T, K, M>,
@@ -381,13 +457,14 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     rd: &Mat<T, M, M>,
     mut x: Mat<T, K, K>,
     (steps, tol, taken): (usize, T, &mut u32),
+    kept: &mut Option<KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {
         *taken += 1;
         let (k, ac) = closed_loop(ad, bd, rd, &x)?;
         let w = add(qd, &tmul(&k, &mul(rd, &k)));
-        let next = solve_stein::<T, K, P>(&ac, &w)?;
+        let next = solve_stein::<T, K, P>(&ac, &w, kept)?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
             *d -= *o;
@@ -584,6 +661,55 @@ mod tests {
             f = flow_step::<f64, 2, 3>(&a, &g, &f, &rhs, 0.05).unwrap();
         }
         assert!(close(&f, &s, 1e-10), "{f:?} vs {s:?}");
+    }
+
+    /// The sampled double integrator with a spring of stiffness `k`
+    /// (dt = 1 ms, x = (q, q̇)): Ad, Bd, Qd, Rd.
+    #[allow(clippy::type_complexity)]
+    fn sampled(
+        k: f64,
+    ) -> (
+        Mat<f64, 2, 2>,
+        Mat<f64, 2, 1>,
+        Mat<f64, 2, 2>,
+        Mat<f64, 1, 1>,
+    ) {
+        let h = 1e-3;
+        let (ad, gamma) = zoh(&[[0.0, 1.0], [-k, -0.1]], h).unwrap();
+        let bd = mul(&gamma, &[[0.0], [1.0]]);
+        (ad, bd, [[10.0 * h, 0.0], [0.0, h]], [[0.01 * h]])
+    }
+
+    #[test]
+    fn chord_steps_reach_the_newton_solution_and_refuse_a_stale_operator() {
+        // the factorization of the last Newton step at k = 4, converged
+        let (ad, bd, qd, rd) = sampled(4.0);
+        let mut kept = None;
+        let start = [[1.0, 0.1], [0.1, 0.1]];
+        let x4 =
+            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, start, (40, 1e-15, &mut 0), &mut kept)
+                .unwrap();
+        let kept = kept.expect("a 2-state Stein equation is solved in the packed unknowns");
+        // a nearby tick (k = 4.01): chord steps from the old solution reach
+        // the new one as Newton does, in few steps
+        let (ad, bd, qd, rd) = sampled(4.01);
+        let newton =
+            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, (40, 1e-15, &mut 0), &mut None)
+                .unwrap();
+        let mut taken = 0;
+        let chord = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &kept, &mut taken).unwrap();
+        assert!(close(&chord, &newton, 1e-13), "{chord:?} vs {newton:?}");
+        assert!(!close(&x4, &newton, 1e-9), "the tick moved X");
+        assert!((1..=CHORD_STEPS as u32).contains(&taken), "{taken} steps");
+        // a far one (k = 400): the old operator contracts too little, and
+        // the chord gives up instead of returning an unsettled X
+        let (ad, bd, qd, rd) = sampled(400.0);
+        let far = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &kept, &mut 0);
+        assert_eq!(far, Err(SolveError::NoConvergence));
+        // nothing kept of this size: no chord
+        let none = KeptLu::<f64>::none();
+        let r = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &none, &mut 0);
+        assert_eq!(r, Err(SolveError::NoConvergence));
     }
 
     #[test]

@@ -6,7 +6,7 @@ use core::marker::PhantomData;
 use crate::certify;
 use crate::linalg::{
     all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
-    unpack, zeros, Lu, Mat,
+    unpack, zeros, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 use crate::riccati::{self, SolveError};
@@ -212,6 +212,11 @@ pub struct Step<const N: usize, T = f64> {
     /// [`Mode::Discrete`], counting a failed attempt's; 0 in [`Mode::Flow`]
     /// and with `max_newton` 0).
     pub newton_steps: u32,
+    /// The chord steps this tick's [`Mode::Discrete`] solve took from the
+    /// factorization kept from an earlier tick's Newton step (arms of up
+    /// to 3 joints, whose Stein equations are solved in the packed
+    /// unknowns): a warm tick that settles by them takes no Newton step.
+    pub chord_steps: u32,
 }
 
 /// A joint limit that a reference can leave ([`Step::reference_beyond`]).
@@ -346,12 +351,27 @@ where
     /// the observer's disturbance estimate
     disturbance: [A::Real; N],
     ticks: u64,
+    /// the packed Stein operator's factorization of the last full Newton
+    /// step of [`Mode::Discrete`], for the chord steps of the next ticks,
+    /// with the balancing and dt it was formed in
+    kept: KeptLu<A::Real>,
+    kept_at: ([A::Real; NS], A::Real),
     arm: PhantomData<A>,
 }
 
 /// A tick's certified Riccati matrix, gain and torque (before feedforward
 /// and observer).
 type Solved<T, const N: usize, const NS: usize> = (Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]);
+
+/// What a tick's solve did besides its result: the Newton and chord steps
+/// it took, and the factorization of its last full Newton step in the
+/// packed unknowns with the balancing it was formed in (kept for the next
+/// ticks when the tick succeeds).
+struct Work<T, const NS: usize> {
+    newton: u32,
+    chord: u32,
+    kept: Option<(KeptLu<T>, [T; NS])>,
+}
 
 /// A past tick's Riccati solution and the time from it to the next tick.
 type Past<T, const NS: usize> = Option<(Mat<T, NS, NS>, T)>;
@@ -549,6 +569,8 @@ where
             observed: None,
             disturbance: [T::ZERO; N],
             ticks: 0,
+            kept: KeptLu::none(),
+            kept_at: ([T::ZERO; NS], T::ZERO),
             arm: PhantomData,
         };
         let (a, b) = t.model(x0)?;
@@ -609,17 +631,20 @@ where
         let (a, b) = self.model(x)?;
         let p = &self.params;
         let (q, dq) = split::<T, N, NS>(x);
-        let mut newton_steps = 0;
-        let (s_next, k, mut u, degraded) =
-            match self.solve(&a, &b, x, reference, dt, &mut newton_steps) {
-                Ok((s, k, u)) => (s, k, u, None),
-                Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
-                    if self.degraded_run < self.options.max_degraded =>
-                {
-                    (self.s, self.k, self.law(&self.k, x, reference), Some(e))
-                }
-                Err(e) => return Err(e),
-            };
+        let mut work = Work {
+            newton: 0,
+            chord: 0,
+            kept: None,
+        };
+        let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
+            Ok((s, k, u)) => (s, k, u, None),
+            Err(e @ (TrackerError::NotStabilizable | TrackerError::NoConvergence))
+                if self.degraded_run < self.options.max_degraded =>
+            {
+                (self.s, self.k, self.law(&self.k, x, reference), Some(e))
+            }
+            Err(e) => return Err(e),
+        };
         if self.options.feedforward {
             let (_, dq_d) = split::<T, N, NS>(&reference.x);
             let m_a = A::mass_times(p, &q, &reference.qdd);
@@ -654,6 +679,12 @@ where
         };
         self.s = s_next;
         self.k = k;
+        if degraded.is_none() {
+            if let Some((kept, d)) = &work.kept {
+                self.kept = *kept;
+                self.kept_at = (*d, dt);
+            }
+        }
         self.fresh = degraded.is_some();
         self.degraded_run = if degraded.is_some() {
             self.degraded_run + 1
@@ -673,7 +704,8 @@ where
             degraded,
             disturbance,
             reference_beyond,
-            newton_steps,
+            newton_steps: work.newton,
+            chord_steps: work.chord,
         })
     }
 
@@ -758,7 +790,7 @@ where
     }
 
     /// This tick's certified S, K and u without feedforward and observer;
-    /// adds the Newton steps taken to `newton_steps`.
+    /// adds what it did to `work`.
     fn solve(
         &self,
         a: &Mat<T, NS, NS>,
@@ -766,7 +798,7 @@ where
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        newton_steps: &mut u32,
+        work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(
@@ -793,7 +825,7 @@ where
             Mode::Sdre => {
                 let mut certified = Err(TrackerError::NoConvergence);
                 for start in self.starts(&bal, dt).into_iter().flatten() {
-                    let steps = (self.options.newton(), &mut *newton_steps);
+                    let steps = (self.options.newton(), &mut work.newton);
                     certified =
                         riccati::newton_kleinman::<T, NS, NR>(&bal.a, &bal.g, &bal.q, start, steps)
                             .map_err(TrackerError::from)
@@ -817,7 +849,7 @@ where
                 let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
-            Mode::Discrete => self.solve_discrete(&bal, x, reference, dt, newton_steps),
+            Mode::Discrete => self.solve_discrete(&bal, x, reference, dt, work),
         }
     }
 
@@ -830,7 +862,7 @@ where
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        newton_steps: &mut u32,
+        work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
@@ -854,19 +886,47 @@ where
             riccati::dare_gain::<T, NS, N>(&ad, &bd, &qd, &rd, &xb).map(|g| (xb, g))
         };
         let mut newton = Err(SolveError::NoConvergence);
-        if steps > 0 {
+        let starts = self.starts(bal, dt);
+        // a warm tick in the coordinates and dt of the kept factorization:
+        // chord steps from the first start (the extrapolation, else the
+        // previous solution), before any Newton step
+        if steps > 0
+            && T::TOL.chord_change > T::ZERO
+            && !self.fresh
+            && self.kept.holds(NR)
+            && self.kept_at == (bal.d, dt)
+        {
+            if let Some(start) = starts.iter().flatten().next().copied() {
+                newton = riccati::dare_chord::<T, NS, NR, N>(
+                    &ad,
+                    &bd,
+                    &qd,
+                    &rd,
+                    start,
+                    &self.kept,
+                    &mut work.chord,
+                )
+                .and_then(gain);
+            }
+        }
+        if newton.is_err() && steps > 0 {
             // warm start from the last ticks' X (or the CARE solution at x0)
-            for start in self.starts(bal, dt).into_iter().flatten() {
+            for start in starts.into_iter().flatten() {
+                let mut kept = None;
                 newton = riccati::dare_newton::<T, NS, NR, N>(
                     &ad,
                     &bd,
                     &qd,
                     &rd,
                     start,
-                    (steps, tol, &mut *newton_steps),
+                    (steps, tol, &mut work.newton),
+                    &mut kept,
                 )
                 .and_then(gain);
                 if newton.is_ok() {
+                    if let Some(k) = &kept {
+                        work.kept = Some((*k, bal.d));
+                    }
                     break;
                 }
             }

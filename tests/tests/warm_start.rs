@@ -51,10 +51,11 @@ fn path<const N: usize, const NS: usize>(ticks: usize, noise: f64) -> Vec<[f64; 
 
 /// Per warm start (previous, extrapolated): the largest relative gain
 /// error against the converged solution from tick 4 on, and the mean
-/// Newton steps per tick from tick 4 on.
+/// Newton and chord steps per tick from tick 4 on.
 struct Run {
     error: [f64; 2],
     steps: [f64; 2],
+    chord: [f64; 2],
 }
 
 fn run<A, const N: usize, const NS: usize, const NR: usize>(
@@ -89,6 +90,7 @@ where
     let mut out = Run {
         error: [0.0; 2],
         steps: [0.0; 2],
+        chord: [0.0; 2],
     };
     for (k, x) in xs.iter().enumerate().skip(1) {
         converged.step(x, &r, 1e-3).unwrap();
@@ -98,6 +100,7 @@ where
             if k >= 4 {
                 out.error[i] = out.error[i].max(rel(&t.gain(), &converged.gain()));
                 out.steps[i] += f64::from(step.newton_steps) / (ticks - 3) as f64;
+                out.chord[i] += f64::from(step.chord_steps) / (ticks - 3) as f64;
             }
         }
     }
@@ -105,15 +108,17 @@ where
 }
 
 /// One table row: arm, mode, path, then per warm start the gain error and
-/// the Newton steps per tick.
+/// the Newton and chord steps per tick.
 fn row(name: &str, mode: Mode, path: &str, r: &Run) -> String {
     format!(
-        "| {name} | `{}` | {path} | {:.1e} | {:.2} | {:.1e} | {:.2} |\n",
+        "| {name} | `{}` | {path} | {:.1e} | {:.2} | {:.2} | {:.1e} | {:.2} | {:.2} |\n",
         mode.name(),
         r.error[0],
         r.steps[0],
+        r.chord[0],
         r.error[1],
-        r.steps[1]
+        r.steps[1],
+        r.chord[1]
     )
 }
 
@@ -139,6 +144,17 @@ where
             mode.name(),
             smooth.steps[1]
         );
+        // a 3-joint arm's warm discrete ticks end by chord steps from the
+        // kept factorization, with hardly a Newton step (the first ticks,
+        // and those where the kept operator has aged too far, take one)
+        if mode == Mode::Discrete && N <= 3 {
+            assert!(
+                smooth.chord[1] >= 1.0 && smooth.steps[1] <= 0.2,
+                "{name}: {} chord and {} Newton steps per tick",
+                smooth.chord[1],
+                smooth.steps[1]
+            );
+        }
         // 1e-4 of noise on every state component changes K by about 1e-4
         // from tick to tick; the extrapolation amplifies it (by up to 7),
         // so ticks take more steps, and the stopping rule (relative change
@@ -158,7 +174,7 @@ where
 #[test]
 fn the_extrapolated_start_saves_steps_without_losing_accuracy() {
     let mut table = String::from(
-        "| arm | mode | path | previous: gain error | previous: Newton steps/tick | extrapolated: gain error | extrapolated: Newton steps/tick |\n|---|---|---|---|---|---|---|\n",
+        "| arm | mode | path | previous: gain error | previous: Newton steps/tick | previous: chord steps/tick | extrapolated: gain error | extrapolated: Newton steps/tick | extrapolated: chord steps/tick |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     table += &check(Cylindrical, "cylindrical");
     table += &check(Panda, "panda");

@@ -1188,7 +1188,9 @@ fn tick_table(md: &mut String, user: Option<&UserArm>) -> Result<(), TaskError> 
          worst case, `Tracker::flop_bound` (the tracker's own arithmetic from its capped \
          iteration bounds, in kflop; the generated functions add their operation counts), \
          `degraded` the ticks that fell back to the last good gain, `Newton steps/tick` and \
-         `one-step ticks` how much work the warm start left (from `Step::newton_steps`), and \
+         `one-step ticks` how much work the warm start left (from `Step::newton_steps`), \
+         `chord steps/tick` the steps from the factorization kept from an earlier tick \
+         (`Step::chord_steps`; arms of up to 3 joints in `discrete`), and \
          `riccati_rhs` the arm's generated function (best of 5 batches, ns).\n"
     );
     md.push_str(&tick);

@@ -163,6 +163,13 @@ fn main() {
     );
     println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | today median / baseline median | 1 kHz loop: baseline median | 1 kHz loop: today median | degraded ticks (baseline / today) | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, ticks 1 to {} |", WARM_UP - 1);
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    compare(Cylindrical, CylindricalBaseline, "cylindrical");
-    compare(Panda, PandaBaseline, "panda");
+    // an arm's name as the argument: that arm alone
+    let only = std::env::args().nth(1);
+    let run = |name: &str| only.as_deref().is_none_or(|o| o == name);
+    if run("cylindrical") {
+        compare(Cylindrical, CylindricalBaseline, "cylindrical");
+    }
+    if run("panda") {
+        compare(Panda, PandaBaseline, "panda");
+    }
 }
