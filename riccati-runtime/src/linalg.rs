@@ -325,19 +325,23 @@ impl<T: Real> KeptLu<T> {
         }
     }
 
-    /// A copy of `lu`, or nothing kept when it has more than [`KEPT_MAX`]
-    /// unknowns.
-    pub(crate) fn keep<const P: usize>(lu: &Lu<T, P>) -> Self {
-        let mut out = Self::none();
+    /// Keeps a copy of `lu` in place, or nothing when it has more than
+    /// [`KEPT_MAX`] unknowns.
+    pub(crate) fn set<const P: usize>(&mut self, lu: &Lu<T, P>) {
+        self.size = 0;
         if P == 0 || P > KEPT_MAX {
-            return out;
+            return;
         }
         for i in 0..P {
-            out.lu[i][..P].copy_from_slice(&lu.lu[i]);
-            out.perm[i] = lu.perm[i] as u8;
+            self.lu[i][..P].copy_from_slice(&lu.lu[i]);
+            self.perm[i] = lu.perm[i] as u8;
         }
-        out.size = P;
-        out
+        self.size = P;
+    }
+
+    /// Keeps nothing.
+    pub(crate) fn clear(&mut self) {
+        self.size = 0;
     }
 
     /// Whether a factorization of P unknowns is kept.
@@ -621,20 +625,15 @@ pub(crate) fn unpack<T: Real, const K: usize, const P: usize>(s: &[T; P]) -> Mat
 /// P = K(K+1)/2 packed unknowns: `fill(i, j, row)` writes the coefficients
 /// of equation (i, j), i ≤ j, whose right-hand side is `rhs_sign`·W_ij.
 /// `None` when the system is singular or the solution not finite.
+/// With `keep`, the system's factorization is kept there (in place: a
+/// P × P value returned through the callers would take a stack slot in
+/// each of their frames).
 fn packed_solve<T: Real, const K: usize, const P: usize>(
     w: &Mat<T, K, K>,
     rhs_sign: T,
-    fill: impl FnMut(usize, usize, &mut [T; P]),
-) -> Option<Mat<T, K, K>> {
-    packed_factored::<T, K, P>(w, rhs_sign, fill).map(|(x, _)| x)
-}
-
-/// [`packed_solve`] with the system's factorization.
-fn packed_factored<T: Real, const K: usize, const P: usize>(
-    w: &Mat<T, K, K>,
-    rhs_sign: T,
     mut fill: impl FnMut(usize, usize, &mut [T; P]),
-) -> Option<(Mat<T, K, K>, Lu<T, P>)> {
+    keep: Option<&mut KeptLu<T>>,
+) -> Option<Mat<T, K, K>> {
     let mut sys = zeros::<T, P, P>();
     let mut rhs = [T::ZERO; P];
     let mut row = 0;
@@ -650,7 +649,13 @@ fn packed_factored<T: Real, const K: usize, const P: usize>(
     }
     let lu = Lu::new(sys)?;
     let out = unpack::<T, K, P>(&lu.solve_vec(&rhs));
-    all_finite(&out).then_some((out, lu))
+    if !all_finite(&out) {
+        return None;
+    }
+    if let Some(kept) = keep {
+        kept.set(&lu);
+    }
+    Some(out)
 }
 
 /// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) in the packed
@@ -660,14 +665,19 @@ pub(crate) fn lyapunov<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
 ) -> Option<Mat<T, K, K>> {
-    packed_solve::<T, K, P>(w, -T::ONE, |i, j, row| {
-        count(2 * K);
-        for k in 0..K {
-            // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
-            add_at(row, packed_index(k, j, K), l[k][i]);
-            add_at(row, packed_index(i, k, K), l[k][j]);
-        }
-    })
+    packed_solve::<T, K, P>(
+        w,
+        -T::ONE,
+        |i, j, row| {
+            count(2 * K);
+            for k in 0..K {
+                // (Lᵀ X)_ij = Σ_k L_ki X_kj, (X L)_ij = Σ_k X_ik L_kj
+                add_at(row, packed_index(k, j, K), l[k][i]);
+                add_at(row, packed_index(i, k, K), l[k][j]);
+            }
+        },
+        None,
+    )
 }
 
 /// Solves Lᵀ X + X L = −W for a Hurwitz L by the Cayley transform and the
@@ -800,35 +810,41 @@ pub(crate) fn stein<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
 ) -> Option<Mat<T, K, K>> {
-    stein_factored::<T, K, P>(l, w).map(|(x, _)| x)
+    stein_keeping::<T, K, P>(l, w, None)
 }
 
-/// [`stein`] with the factorization of its packed system.
-pub(crate) fn stein_factored<T: Real, const K: usize, const P: usize>(
+/// [`stein`], its packed system's factorization kept in `keep`.
+pub(crate) fn stein_keeping<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
-) -> Option<(Mat<T, K, K>, Lu<T, P>)> {
-    packed_factored::<T, K, P>(w, T::ONE, |i, j, row| {
-        add_at(row, packed_index(i, j, K), T::ONE);
-        count(3 * K * K);
-        // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
-        for k in 0..K {
-            let (lki, lkj) = (l[k][i], l[k][j]);
-            if lki == T::ZERO && lkj == T::ZERO {
-                continue;
+    keep: Option<&mut KeptLu<T>>,
+) -> Option<Mat<T, K, K>> {
+    packed_solve::<T, K, P>(
+        w,
+        T::ONE,
+        |i, j, row| {
+            add_at(row, packed_index(i, j, K), T::ONE);
+            count(3 * K * K);
+            // (Lᵀ X L)_ij = Σ_kl L_ki X_kl L_lj, X_kl = X_lk packed once
+            for k in 0..K {
+                let (lki, lkj) = (l[k][i], l[k][j]);
+                if lki == T::ZERO && lkj == T::ZERO {
+                    continue;
+                }
+                // the packed indices of (k, k..K) are consecutive
+                let base = packed_index(k, k, K);
+                for m in k..K {
+                    let c = if m == k {
+                        lki * lkj
+                    } else {
+                        lki * l[m][j] + l[m][i] * lkj
+                    };
+                    add_at(row, base + (m - k), -c);
+                }
             }
-            // the packed indices of (k, k..K) are consecutive
-            let base = packed_index(k, k, K);
-            for m in k..K {
-                let c = if m == k {
-                    lki * lkj
-                } else {
-                    lki * l[m][j] + l[m][i] * lkj
-                };
-                add_at(row, base + (m - k), -c);
-            }
-        }
-    })
+        },
+        keep,
+    )
 }
 
 #[cfg(test)]

@@ -251,11 +251,12 @@ fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
 /// ([`crate::linalg::stein_mobius`]: a sampled closed loop has
 /// ρ(L) = e^{λ dt} near 1, which plain Smith doubling on L needs ≈ 16 steps
 /// to contract); below, and as the last fallback, the dense packed solve.
-/// The dense solve's factorization goes to `kept` (for [`dare_chord`]).
+/// With `kept`, the dense solve's factorization is kept there (for
+/// [`dare_chord`]; with `chord_change` 0 nothing is kept).
 fn solve_stein<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
-    kept: &mut Option<KeptLu<T>>,
+    kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     if K >= SMITH_FROM {
         if let Some(x) = crate::schur::stein_schur(l, w) {
@@ -265,11 +266,8 @@ fn solve_stein<T: Real, const K: usize, const P: usize>(
             return Ok(x);
         }
     }
-    let (x, lu) = crate::linalg::stein_factored::<T, K, P>(l, w).ok_or(SolveError::Singular)?;
-    if T::TOL.chord_change > T::ZERO {
-        *kept = Some(KeptLu::keep(&lu));
-    }
-    Ok(x)
+    let kept = kept.filter(|_| T::TOL.chord_change > T::ZERO);
+    crate::linalg::stein_keeping::<T, K, P>(l, w, kept).ok_or(SolveError::Singular)
 }
 
 /// State size from which the Newton steps solve their Lyapunov and Stein
@@ -448,8 +446,9 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
 /// of about its square; from a far one (the CARE solution, on the first
 /// tick) the first steps are not yet quadratic and the tracker uses 1e-9
 /// (measured in tests/gains.rs: 1e-5 there leaves up to 1.1e-7). Adds the
-/// steps taken to `taken`; the last step's factorization, when it solved
-/// in the packed unknowns, goes to `kept` (for [`dare_chord`]).
+/// steps taken to `taken`; each step's factorization, when it solved in
+/// the packed unknowns, is kept in `kept` (for [`dare_chord`]; the last
+/// step's stays).
 pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usize>(
     ad: &Mat<T, K, K>,
     bd: &Mat<T, K, M>,
@@ -457,14 +456,14 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     rd: &Mat<T, M, M>,
     mut x: Mat<T, K, K>,
     (steps, tol, taken): (usize, T, &mut u32),
-    kept: &mut Option<KeptLu<T>>,
+    mut kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let mut converged = false;
     for _ in 0..steps {
         *taken += 1;
         let (k, ac) = closed_loop(ad, bd, rd, &x)?;
         let w = add(qd, &tmul(&k, &mul(rd, &k)));
-        let next = solve_stein::<T, K, P>(&ac, &w, kept)?;
+        let next = solve_stein::<T, K, P>(&ac, &w, kept.as_deref_mut())?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
             *d -= *o;
@@ -684,18 +683,20 @@ mod tests {
     fn chord_steps_reach_the_newton_solution_and_refuse_a_stale_operator() {
         // the factorization of the last Newton step at k = 4, converged
         let (ad, bd, qd, rd) = sampled(4.0);
-        let mut kept = None;
+        let mut kept = KeptLu::none();
         let start = [[1.0, 0.1], [0.1, 0.1]];
+        let steps = (40, 1e-15, &mut 0);
         let x4 =
-            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, start, (40, 1e-15, &mut 0), &mut kept)
-                .unwrap();
-        let kept = kept.expect("a 2-state Stein equation is solved in the packed unknowns");
+            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, start, steps, Some(&mut kept)).unwrap();
+        assert!(
+            kept.holds(3),
+            "a 2-state Stein equation is solved in the packed unknowns"
+        );
         // a nearby tick (k = 4.01): chord steps from the old solution reach
         // the new one as Newton does, in few steps
         let (ad, bd, qd, rd) = sampled(4.01);
         let newton =
-            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, (40, 1e-15, &mut 0), &mut None)
-                .unwrap();
+            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, (40, 1e-15, &mut 0), None).unwrap();
         let mut taken = 0;
         let chord = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &kept, &mut taken).unwrap();
         assert!(close(&chord, &newton, 1e-13), "{chord:?} vs {newton:?}");

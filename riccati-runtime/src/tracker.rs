@@ -6,7 +6,7 @@ use core::marker::PhantomData;
 use crate::certify;
 use crate::linalg::{
     all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
-    unpack, zeros, KeptLu, Lu, Mat,
+    unpack, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 use crate::riccati::{self, SolveError};
@@ -356,6 +356,11 @@ where
     /// with the balancing and dt it was formed in
     kept: KeptLu<A::Real>,
     kept_at: ([A::Real; NS], A::Real),
+    /// where a tick's Newton steps factor (scratch: swapped with `kept`
+    /// when the tick succeeds, so that no factorization is copied or
+    /// passed by value)
+    kept_next: KeptLu<A::Real>,
+    kept_next_at: ([A::Real; NS], A::Real),
     arm: PhantomData<A>,
 }
 
@@ -364,13 +369,13 @@ where
 type Solved<T, const N: usize, const NS: usize> = (Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]);
 
 /// What a tick's solve did besides its result: the Newton and chord steps
-/// it took, and the factorization of its last full Newton step in the
-/// packed unknowns with the balancing it was formed in (kept for the next
-/// ticks when the tick succeeds).
-struct Work<T, const NS: usize> {
+/// it took, and whether its last full Newton step left a factorization in
+/// `Tracker::kept_next` (which the tick makes the kept one when it
+/// succeeds).
+struct Work {
     newton: u32,
     chord: u32,
-    kept: Option<(KeptLu<T>, [T; NS])>,
+    refactored: bool,
 }
 
 /// A past tick's Riccati solution and the time from it to the next tick.
@@ -555,14 +560,20 @@ where
         }
         check_state(x0)?;
         let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
-        let mut t = Tracker {
+        let (a, b) = model::<A, T, N, NS, NR>(&params, x0)?;
+        let bal = Balanced::new(&a, &b, &q, &r_inv, true);
+        let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
+        let (s, k) = bal.continuous(sb, &b, &r_inv)?;
+        // the tracker built last, in place (a local moved into the result
+        // took one more stack slot of its size)
+        Ok(Tracker {
             params,
             options,
             q,
             r,
             r_inv,
-            s: zeros(),
-            k: zeros(),
+            s,
+            k,
             degraded_run: 0,
             fresh: true,
             history: [None, None],
@@ -571,15 +582,10 @@ where
             ticks: 0,
             kept: KeptLu::none(),
             kept_at: ([T::ZERO; NS], T::ZERO),
+            kept_next: KeptLu::none(),
+            kept_next_at: ([T::ZERO; NS], T::ZERO),
             arm: PhantomData,
-        };
-        let (a, b) = t.model(x0)?;
-        let bal = Balanced::new(&a, &b, &q, &r_inv, true);
-        let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
-        let (s, k) = bal.continuous(sb, &b, &r_inv)?;
-        t.s = s;
-        t.k = k;
-        Ok(t)
+        })
     }
 
     /// One control tick at state `x` and reference `reference`, `dt` seconds
@@ -629,12 +635,11 @@ where
             return Err(TrackerError::NonFiniteReference { index });
         }
         let (a, b) = self.model(x)?;
-        let p = &self.params;
         let (q, dq) = split::<T, N, NS>(x);
         let mut work = Work {
             newton: 0,
             chord: 0,
-            kept: None,
+            refactored: false,
         };
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
             Ok((s, k, u)) => (s, k, u, None),
@@ -645,6 +650,7 @@ where
             }
             Err(e) => return Err(e),
         };
+        let p = &self.params;
         if self.options.feedforward {
             let (_, dq_d) = split::<T, N, NS>(&reference.x);
             let m_a = A::mass_times(p, &q, &reference.qdd);
@@ -679,11 +685,9 @@ where
         };
         self.s = s_next;
         self.k = k;
-        if degraded.is_none() {
-            if let Some((kept, d)) = &work.kept {
-                self.kept = *kept;
-                self.kept_at = (*d, dt);
-            }
+        if degraded.is_none() && work.refactored {
+            core::mem::swap(&mut self.kept, &mut self.kept_next);
+            self.kept_at = self.kept_next_at;
         }
         self.fresh = degraded.is_some();
         self.degraded_run = if degraded.is_some() {
@@ -792,13 +796,13 @@ where
     /// This tick's certified S, K and u without feedforward and observer;
     /// adds what it did to `work`.
     fn solve(
-        &self,
+        &mut self,
         a: &Mat<T, NS, NS>,
         b: &Mat<T, NS, N>,
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        work: &mut Work<T, NS>,
+        work: &mut Work,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(
@@ -855,14 +859,16 @@ where
 
     /// [`Mode::Discrete`]'s solve: the zero-order hold of the balanced
     /// A, B over dt, the DARE by Newton (else doubling), the discrete gain,
-    /// certified.
+    /// certified. Not inlined: its frame (the packed system, the hold,
+    /// the gain's products) would otherwise be part of every mode's.
+    #[inline(never)]
     fn solve_discrete(
-        &self,
+        &mut self,
         bal: &Balanced<T, N, NS>,
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        work: &mut Work<T, NS>,
+        work: &mut Work,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
@@ -911,8 +917,8 @@ where
         }
         if newton.is_err() && steps > 0 {
             // warm start from the last ticks' X (or the CARE solution at x0)
+            self.kept_next.clear();
             for start in starts.into_iter().flatten() {
-                let mut kept = None;
                 newton = riccati::dare_newton::<T, NS, NR, N>(
                     &ad,
                     &bd,
@@ -920,13 +926,12 @@ where
                     &rd,
                     start,
                     (steps, tol, &mut work.newton),
-                    &mut kept,
+                    Some(&mut self.kept_next),
                 )
                 .and_then(gain);
                 if newton.is_ok() {
-                    if let Some(k) = &kept {
-                        work.kept = Some((*k, bal.d));
-                    }
+                    work.refactored = self.kept_next.holds(NR);
+                    self.kept_next_at = (bal.d, dt);
                     break;
                 }
             }
@@ -1046,12 +1051,24 @@ where
     }
 
     fn model(&self, x: &[T; NS]) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError> {
-        let (a, b) = A::state_matrices(&self.params, x);
-        if all_finite(&a) && all_finite(&b) {
-            Ok((a, b))
-        } else {
-            Err(TrackerError::NonFiniteModel)
-        }
+        model::<A, T, N, NS, NR>(&self.params, x)
+    }
+}
+
+/// A(x), B(x) of the arm with `params`, refused when not finite.
+#[allow(clippy::type_complexity)]
+fn model<A, T: Real, const N: usize, const NS: usize, const NR: usize>(
+    params: &A::Params,
+    x: &[T; NS],
+) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError>
+where
+    A: Arm<N, NS, NR, Real = T>,
+{
+    let (a, b) = A::state_matrices(params, x);
+    if all_finite(&a) && all_finite(&b) {
+        Ok((a, b))
+    } else {
+        Err(TrackerError::NonFiniteModel)
     }
 }
 
