@@ -234,6 +234,17 @@ const fn dare_chord(k: usize, m: usize) -> u64 {
     CHORD_STEPS as u64 * step + dare_gain(k, m)
 }
 
+/// `riccati::kleinman_chord` with its check (`accept`) and the tracker's
+/// (`continuous`), when a factorization can be kept.
+const fn kleinman_chord(k: usize, m: usize) -> u64 {
+    let p = packed(k);
+    if p > KEPT_MAX {
+        return 0;
+    }
+    let step = 3 * sq(k) + 3 * add(k, k) + 2 * (p * p) as u64 + add(k, k);
+    CHORD_STEPS as u64 * step + accept(k) + continuous(k, m)
+}
+
 /// `riccati::dare_gain`: the check of a DARE solution through its gain.
 const fn dare_gain(k: usize, m: usize) -> u64 {
     cholesky(k) + closed_loop(k, m) + add(k, k) + 2 * sq(k) + 2 * add(k, k)
@@ -302,7 +313,8 @@ pub(crate) const fn tick(
             add(k, k) + sq(k) + solve_lyapunov(k, (false, 6)) + add(k, k) + continuous(k, m)
         }
         Mode::Sdre => {
-            attempts * (newton_kleinman(k, newton) + continuous(k, m))
+            kleinman_chord(k, m)
+                + attempts * (newton_kleinman(k, newton) + continuous(k, m))
                 + care(k, doublings)
                 + continuous(k, m)
         }

@@ -661,9 +661,19 @@ fn packed_solve<T: Real, const K: usize, const P: usize>(
 /// Solves Lᵀ X + X L = −W for the symmetric X (W symmetric) in the packed
 /// unknowns. `None` when the operator is singular (λᵢ + λⱼ = 0 for
 /// eigenvalues of L).
+#[cfg(test)]
 pub(crate) fn lyapunov<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
+) -> Option<Mat<T, K, K>> {
+    lyapunov_keeping::<T, K, P>(l, w, None)
+}
+
+/// [`lyapunov`], its packed system's factorization kept in `keep`.
+pub(crate) fn lyapunov_keeping<T: Real, const K: usize, const P: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+    keep: Option<&mut KeptLu<T>>,
 ) -> Option<Mat<T, K, K>> {
     packed_solve::<T, K, P>(
         w,
@@ -676,7 +686,7 @@ pub(crate) fn lyapunov<T: Real, const K: usize, const P: usize>(
                 add_at(row, packed_index(i, k, K), l[k][j]);
             }
         },
-        None,
+        keep,
     )
 }
 

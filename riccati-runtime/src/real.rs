@@ -88,12 +88,15 @@ pub struct Tolerances<T> {
     pub dare_warm: T,
     /// The estimated error that ends the chord steps of a warm tick from
     /// the kept factorization: the change times its fall from the step
-    /// before (f64 1e-13, which keeps the gains within 3e-11 of the full
-    /// Newton step's on the cylindrical arm's bench path). 0 turns the
-    /// chord steps off: f32's, where the change stalls at the rounding
-    /// level before the estimate settles, so that ticks paid for chord
-    /// and Newton steps both (on the Cortex-M4F, the f32 `discrete` tick's
-    /// median went from 81 k to 126 k instructions with them on).
+    /// before; a change below 100 times this that no longer falls by half
+    /// has stalled at the rounding level and ends them too (f64 1e-14,
+    /// which keeps the cylindrical arm's gains on the bench path within
+    /// 1.5e-12 (`discrete`) and 9e-12 (`sdre`) of the full Newton steps';
+    /// 1e-13 left 3e-11 and 8e-11). 0 turns the chord steps off: f32's,
+    /// where the change stalls at the rounding level before the estimate
+    /// settles, so that ticks paid for chord and Newton steps both (on the
+    /// Cortex-M4F, the f32 `discrete` tick's median went from 81 k to
+    /// 126 k instructions with them on).
     pub chord_change: T,
     /// Truncation bound of the zero-order hold's Taylor polynomial (f64
     /// 1e-17; f32 5e-9: both ε/20).
@@ -150,7 +153,7 @@ impl Real for f64 {
         newton_change: 1e-7,
         dare_fresh: 1e-9,
         dare_warm: 1e-5,
-        chord_change: 1e-13,
+        chord_change: 1e-14,
         truncation: 1e-17,
         smith_change: 1e-17,
         symmetric: 1e-12,

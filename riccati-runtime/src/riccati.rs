@@ -10,7 +10,7 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, congruence, identity, is_positive, lyapunov, max_abs, mul, norm1, pack, scale,
+    add, all_finite, congruence, identity, is_positive, max_abs, mul, norm1, pack, scale,
     symmetrize, tmul, transpose, unpack, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
@@ -179,16 +179,78 @@ fn accept<T: Real, const K: usize>(
     Ok(s)
 }
 
+/// Chord steps of Newton–Kleinman from `s`, as [`dare_chord`] for the
+/// DARE: each S ← S + E, where E solves the Lyapunov equation of an
+/// earlier tick's Newton–Kleinman step, ÃcᵀE + EÃc = −F(S) (F the CARE's
+/// residual Q − SGS + SA + AᵀS, which the step's right-hand side
+/// −(Q + SGS) becomes when written for the correction), by that step's
+/// kept factorization; checked as the Newton iterate is (`accept`).
+pub(crate) fn kleinman_chord<T: Real, const K: usize, const P: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    mut s: Mat<T, K, K>,
+    kept: &KeptLu<T>,
+    taken: &mut u32,
+) -> Result<Mat<T, K, K>, SolveError> {
+    let mut last: Option<T> = None;
+    for _ in 0..CHORD_STEPS {
+        *taken += 1;
+        let f = care_rhs(a, g, q, &s);
+        let mut rhs = pack::<T, K, P>(&f);
+        for v in rhs.iter_mut() {
+            *v = -*v;
+        }
+        let e = kept.solve_vec::<P>(&rhs).ok_or(SolveError::NoConvergence)?;
+        let e = unpack::<T, K, P>(&e);
+        let next = add(&s, &e);
+        let change = max_abs(&e) / max_abs(&next).max(T::MIN_POSITIVE);
+        if !change.is_finite() {
+            return Err(SolveError::Singular);
+        }
+        s = next;
+        if chord_settled(change, last) {
+            symmetrize(&mut s);
+            return accept(a, g, q, s);
+        }
+        if last.is_some_and(|l| change > l * T::of(0.5)) {
+            if change < T::TOL.chord_change * T::of(100.0) {
+                // stalled at the rounding level: as settled as it gets
+                symmetrize(&mut s);
+                return accept(a, g, q, s);
+            }
+            break;
+        }
+        last = Some(change);
+    }
+    Err(SolveError::NoConvergence)
+}
+
+/// Whether a chord step of relative size `change`, after one of size
+/// `last`, leaves an error below `Tolerances::chord_change`: a linear
+/// iteration's error is about the change times its contraction,
+/// change / last; the first step, with no contraction measured, ends the
+/// iteration only at the rounding level.
+fn chord_settled<T: Real>(change: T, last: Option<T>) -> bool {
+    match last {
+        Some(l) => change * (change / l.max(T::MIN_POSITIVE)) < T::TOL.chord_change,
+        None => change < T::EPSILON * T::of(16.0),
+    }
+}
+
 /// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
 /// until the relative change is below 1e-7 (convergence is quadratic, so
 /// the error is then about its square; the residual is checked after) or
-/// `steps` steps; adds the steps taken to `taken`.
+/// `steps` steps; adds the steps taken to `taken`; each step's
+/// factorization, when it solved in the packed unknowns, is kept in
+/// `kept` (for [`kleinman_chord`]).
 pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     mut s: Mat<T, K, K>,
     (steps, taken): (usize, &mut u32),
+    mut kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     for _ in 0..steps {
         *taken += 1;
@@ -200,7 +262,7 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
             }
         }
         let w = add(q, &mul(&s, &gs));
-        let next = solve_lyapunov::<T, K, P>(&ac, &w, (true, SMITH_FROM))?;
+        let next = solve_lyapunov::<T, K, P>(&ac, &w, (true, SMITH_FROM), kept.as_deref_mut())?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
             *d -= *o;
@@ -225,10 +287,12 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
 /// state size `smith_from` on, where it is cheaper than the dense solve in
 /// the K(K+1)/2 packed unknowns (≈ K⁶/12 flops), falling back to the dense
 /// solve when L is not Hurwitz enough for the doubling to settle.
+/// With `kept`, the dense solve's factorization is kept there.
 fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     (schur, smith_from): (bool, usize),
+    kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     // (K ≥ SMITH_FROM is a constant test, so that small arms' builds, the
     // firmware's among them, do not contain the Schur code)
@@ -242,7 +306,8 @@ fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
             return Ok(x);
         }
     }
-    lyapunov::<T, K, P>(l, w).ok_or(SolveError::Singular)
+    let kept = kept.filter(|_| T::TOL.chord_change > T::ZERO);
+    crate::linalg::lyapunov_keeping::<T, K, P>(l, w, kept).ok_or(SolveError::Singular)
 }
 
 /// X − Lᵀ X L = W, as [`solve_lyapunov`]: from [`SMITH_FROM`] states on
@@ -306,7 +371,7 @@ pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
     // 7267 → 4828 flops per tick on the cylindrical arm), and beats the
     // Schur form too (Panda, 10 000 ticks: 3.05 G instructions by doubling,
     // 3.20 G through the Schur form)
-    let delta = solve_lyapunov::<T, K, P>(&l, f, (false, 6))?;
+    let delta = solve_lyapunov::<T, K, P>(&l, f, (false, 6), None)?;
     let mut next = add(s, &delta);
     symmetrize(&mut next);
     if all_finite(&next) {
@@ -379,10 +444,11 @@ pub(crate) const CHORD_STEPS: usize = 3;
 /// fixed points are the DARE's solutions whatever the kept operator; how
 /// fast it gets there is how close the kept operator is to this tick's
 /// (along a smooth path at 1 ms the change falls by 10³ or more a step).
-/// Ends when the relative change is below `Tolerances::chord_change`
-/// (the error then about the change times the step's contraction); fails
-/// (for the full Newton step to take over) when a step shrinks the change
-/// by less than half, or after [`CHORD_STEPS`]. The iterate is returned
+/// Ends when the change times its contraction (the error left) is below
+/// `Tolerances::chord_change`, or when a change below 100 times that has
+/// stalled at the rounding level; fails (for the full Newton step to take
+/// over) when a larger change shrinks by less than half a step, or after
+/// [`CHORD_STEPS`]. The iterate is returned
 /// unchecked, as [`dare_newton`]'s. Adds the steps taken to `taken`.
 pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize>(
     ad: &Mat<T, K, K>,
@@ -418,18 +484,16 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
             return Err(SolveError::Singular);
         }
         x = next;
-        // the error left is about the change times the step's contraction,
-        // change / last; the first step, with no contraction measured,
-        // ends the iteration only at the rounding level
-        let settled = match last {
-            Some(l) => change * (change / l.max(T::MIN_POSITIVE)) < T::TOL.chord_change,
-            None => change < T::EPSILON * T::of(16.0),
-        };
-        if settled {
+        if chord_settled(change, last) {
             symmetrize(&mut x);
             return Ok(x);
         }
         if last.is_some_and(|l| change > l * T::of(0.5)) {
+            if change < T::TOL.chord_change * T::of(100.0) {
+                // stalled at the rounding level: as settled as it gets
+                symmetrize(&mut x);
+                return Ok(x);
+            }
             break;
         }
         last = Some(change);
@@ -652,7 +716,7 @@ mod tests {
         assert!(care_residual(&a, &g, &q, &s) < 1e-13);
         // from a perturbed (still stabilizing) start
         let start = add(&s, &[[0.5, 0.1], [0.1, 0.2]]);
-        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, (20, &mut 0)).unwrap();
+        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, (20, &mut 0), None).unwrap();
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {
@@ -711,6 +775,30 @@ mod tests {
         let none = KeptLu::<f64>::none();
         let r = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &none, &mut 0);
         assert_eq!(r, Err(SolveError::NoConvergence));
+    }
+
+    #[test]
+    fn kleinman_chord_steps_reach_the_newton_solution() {
+        // G = B R⁻¹ Bᵀ of a damped spring, the Lyapunov factorization kept
+        // at stiffness 4, chord steps at 4.01 and at 400
+        let setup = |k: f64| ([[0.0, 1.0], [-k, -0.1]], [[0.0, 0.0], [0.0, 100.0]]);
+        let q = [[10.0, 0.0], [0.0, 1.0]];
+        let (a, g) = setup(4.0);
+        let s0 = care_bounded(&a, &g, &q, 64).unwrap();
+        let mut kept = KeptLu::none();
+        let s4 =
+            newton_kleinman::<f64, 2, 3>(&a, &g, &q, s0, (20, &mut 0), Some(&mut kept)).unwrap();
+        assert!(kept.holds(3));
+        let (a, g) = setup(4.01);
+        let newton = newton_kleinman::<f64, 2, 3>(&a, &g, &q, s4, (20, &mut 0), None).unwrap();
+        let mut taken = 0;
+        let chord = kleinman_chord::<f64, 2, 3>(&a, &g, &q, s4, &kept, &mut taken).unwrap();
+        assert!(close(&chord, &newton, 1e-13), "{chord:?} vs {newton:?}");
+        assert!(!close(&s4, &newton, 1e-9), "the tick moved S");
+        assert!((1..=CHORD_STEPS as u32).contains(&taken), "{taken} steps");
+        let (a, g) = setup(400.0);
+        let far = kleinman_chord::<f64, 2, 3>(&a, &g, &q, s4, &kept, &mut 0);
+        assert!(far.is_err(), "{far:?}");
     }
 
     #[test]

@@ -212,10 +212,11 @@ pub struct Step<const N: usize, T = f64> {
     /// [`Mode::Discrete`], counting a failed attempt's; 0 in [`Mode::Flow`]
     /// and with `max_newton` 0).
     pub newton_steps: u32,
-    /// The chord steps this tick's [`Mode::Discrete`] solve took from the
-    /// factorization kept from an earlier tick's Newton step (arms of up
-    /// to 3 joints, whose Stein equations are solved in the packed
-    /// unknowns): a warm tick that settles by them takes no Newton step.
+    /// The chord steps this tick's [`Mode::Discrete`] or [`Mode::Sdre`]
+    /// solve took from the factorization kept from an earlier tick's
+    /// Newton step (arms of up to 3 joints, whose Stein and Lyapunov
+    /// equations are solved in the packed unknowns; f64 only): a warm tick
+    /// that settles by them takes no Newton step.
     pub chord_steps: u32,
 }
 
@@ -351,9 +352,10 @@ where
     /// the observer's disturbance estimate
     disturbance: [A::Real; N],
     ticks: u64,
-    /// the packed Stein operator's factorization of the last full Newton
-    /// step of [`Mode::Discrete`], for the chord steps of the next ticks,
-    /// with the balancing and dt it was formed in
+
+    /// the packed Stein (or Lyapunov) operator's factorization of the last
+    /// full Newton step, for the chord steps of the next ticks, with the
+    /// balancing and dt it was formed in
     kept: KeptLu<A::Real>,
     kept_at: ([A::Real; NS], A::Real),
     /// where a tick's Newton steps factor (scratch: swapped with `kept`
@@ -688,6 +690,11 @@ where
         if degraded.is_none() && work.refactored {
             core::mem::swap(&mut self.kept, &mut self.kept_next);
             self.kept_at = self.kept_next_at;
+        } else if work.chord as usize >= riccati::CHORD_STEPS {
+            // the kept operator has aged so far that the chord needed all
+            // its steps: the next tick factors anew rather than failing
+            // its chord steps first
+            self.kept.clear();
         }
         self.fresh = degraded.is_some();
         self.degraded_run = if degraded.is_some() {
@@ -828,14 +835,41 @@ where
             }
             Mode::Sdre => {
                 let mut certified = Err(TrackerError::NoConvergence);
-                for start in self.starts(&bal, dt).into_iter().flatten() {
-                    let steps = (self.options.newton(), &mut work.newton);
-                    certified =
-                        riccati::newton_kleinman::<T, NS, NR>(&bal.a, &bal.g, &bal.q, start, steps)
-                            .map_err(TrackerError::from)
-                            .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
-                    if certified.is_ok() {
-                        break;
+                let starts = self.starts(&bal, dt);
+                // chord steps first, as in `solve_discrete`
+                if self.chord_applies(&bal, dt) {
+                    if let Some(start) = starts.iter().flatten().next().copied() {
+                        certified = riccati::kleinman_chord::<T, NS, NR>(
+                            &bal.a,
+                            &bal.g,
+                            &bal.q,
+                            start,
+                            &self.kept,
+                            &mut work.chord,
+                        )
+                        .map_err(TrackerError::from)
+                        .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
+                    }
+                }
+                if certified.is_err() {
+                    self.kept_next.clear();
+                    for start in starts.into_iter().flatten() {
+                        let steps = (self.options.newton(), &mut work.newton);
+                        certified = riccati::newton_kleinman::<T, NS, NR>(
+                            &bal.a,
+                            &bal.g,
+                            &bal.q,
+                            start,
+                            steps,
+                            Some(&mut self.kept_next),
+                        )
+                        .map_err(TrackerError::from)
+                        .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
+                        if certified.is_ok() {
+                            work.refactored = self.kept_next.holds(NR);
+                            self.kept_next_at = (bal.d, dt);
+                            break;
+                        }
                     }
                 }
                 let (s, k) = match certified {
@@ -896,12 +930,7 @@ where
         // a warm tick in the coordinates and dt of the kept factorization:
         // chord steps from the first start (the extrapolation, else the
         // previous solution), before any Newton step
-        if steps > 0
-            && T::TOL.chord_change > T::ZERO
-            && !self.fresh
-            && self.kept.holds(NR)
-            && self.kept_at == (bal.d, dt)
-        {
+        if self.chord_applies(bal, dt) {
             if let Some(start) = starts.iter().flatten().next().copied() {
                 newton = riccati::dare_chord::<T, NS, NR, N>(
                     &ad,
@@ -952,6 +981,17 @@ where
         }
         let u = self.law(&k, x, reference);
         Ok((bal.to_original(&xb), k, u))
+    }
+
+    /// Whether a warm tick starts with chord steps: Newton steps allowed,
+    /// chord steps on in this precision, not fresh, and a factorization
+    /// kept in this tick's balancing and dt.
+    fn chord_applies(&self, bal: &Balanced<T, N, NS>, dt: T) -> bool {
+        self.options.newton() > 0
+            && T::TOL.chord_change > T::ZERO
+            && !self.fresh
+            && self.kept.holds(NR)
+            && self.kept_at == (bal.d, dt)
     }
 
     /// u = G(q) − K(x − x_d): the law with the gain `k` (the discrete mode's

@@ -144,10 +144,10 @@ where
             mode.name(),
             smooth.steps[1]
         );
-        // a 3-joint arm's warm discrete ticks end by chord steps from the
-        // kept factorization, with hardly a Newton step (the first ticks,
-        // and those where the kept operator has aged too far, take one)
-        if mode == Mode::Discrete && N <= 3 {
+        // a 3-joint arm's warm ticks end by chord steps from the kept
+        // factorization, with hardly a Newton step (the first ticks, and
+        // those where the kept operator has aged too far, take one)
+        if N <= 3 {
             assert!(
                 smooth.chord[1] >= 1.0 && smooth.steps[1] <= 0.2,
                 "{name}: {} chord and {} Newton steps per tick",
