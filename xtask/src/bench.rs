@@ -1223,7 +1223,9 @@ pub fn extract_baseline() -> Result<(), String> {
         .is_ok_and(|s| s.success())
         && std::process::Command::new("tar")
             .current_dir(&dir)
-            .args(["-xf", "src.tar"])
+            // -m: the files get the extraction's time, not the commit's, so
+            // that cargo rebuilds a baseline built before from other sources
+            .args(["-xmf", "src.tar"])
             .status()
             .is_ok_and(|s| s.success());
     if !extracted {
