@@ -306,8 +306,9 @@ pub(crate) const KEPT_MAX: usize = 21;
 
 /// An [`Lu`] of at most [`KEPT_MAX`] unknowns in storage of a fixed size,
 /// so that a tracker of any arm can hold one (3.5 KiB in f64): the packed
-/// Stein operator of a full Newton step, reused by the chord steps of the
-/// next ticks (`riccati::dare_chord`). `size` 0: nothing kept.
+/// Stein or Lyapunov operator of a full Newton step, reused by the chord
+/// steps of the next ticks (`riccati::dare_chord`,
+/// `riccati::kleinman_chord`). `size` 0: nothing kept.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct KeptLu<T> {
     lu: [[T; KEPT_MAX]; KEPT_MAX],
@@ -342,6 +343,11 @@ impl<T: Real> KeptLu<T> {
     /// Keeps nothing.
     pub(crate) fn clear(&mut self) {
         self.size = 0;
+    }
+
+    /// The unknowns of the factorization kept (0: none).
+    pub(crate) fn size(&self) -> usize {
+        self.size
     }
 
     /// Whether a factorization of P unknowns is kept.

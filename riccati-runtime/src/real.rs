@@ -87,12 +87,12 @@ pub struct Tolerances<T> {
     /// f32 1e-3, leaving ≈ 1e-6).
     pub dare_warm: T,
     /// The estimated error that ends the chord steps of a warm tick from
-    /// the kept factorization: the change times its fall from the step
-    /// before; a change below 100 times this that no longer falls by half
-    /// has stalled at the rounding level and ends them too (f64 1e-14,
-    /// which keeps the cylindrical arm's gains on the bench path within
-    /// 1.5e-12 (`discrete`) and 9e-12 (`sdre`) of the full Newton steps';
-    /// 1e-13 left 3e-11 and 8e-11). 0 turns the chord steps off: f32's,
+    /// the kept factorization (`riccati::chord_state`: the geometric
+    /// estimate from the change and its fall, or a change below 10 times
+    /// this at the rounding level; f64 1e-14, which keeps the cylindrical
+    /// arm's gains on the bench path within about 1e-11 of the full Newton
+    /// steps'; a plain 1e-13 on the estimate change²/change₋₁ left 3e-11
+    /// and 8e-11 in `discrete` and `sdre`). 0 turns the chord steps off: f32's,
     /// where the change stalls at the rounding level before the estimate
     /// settles, so that ticks paid for chord and Newton steps both (on the
     /// Cortex-M4F, the f32 `discrete` tick's median went from 81 k to

@@ -209,32 +209,58 @@ pub(crate) fn kleinman_chord<T: Real, const K: usize, const P: usize>(
             return Err(SolveError::Singular);
         }
         s = next;
-        if chord_settled(change, last) {
-            symmetrize(&mut s);
-            return accept(a, g, q, s);
-        }
-        if last.is_some_and(|l| change > l * T::of(0.5)) {
-            if change < T::TOL.chord_change * T::of(100.0) {
-                // stalled at the rounding level: as settled as it gets
+        match chord_state(change, last) {
+            Chord::Settled => {
                 symmetrize(&mut s);
                 return accept(a, g, q, s);
             }
-            break;
+            Chord::Failed => break,
+            Chord::Going => last = Some(change),
         }
-        last = Some(change);
     }
     Err(SolveError::NoConvergence)
 }
 
-/// Whether a chord step of relative size `change`, after one of size
-/// `last`, leaves an error below `Tolerances::chord_change`: a linear
-/// iteration's error is about the change times its contraction,
-/// change / last; the first step, with no contraction measured, ends the
-/// iteration only at the rounding level.
-fn chord_settled<T: Real>(change: T, last: Option<T>) -> bool {
-    match last {
-        Some(l) => change * (change / l.max(T::MIN_POSITIVE)) < T::TOL.chord_change,
-        None => change < T::EPSILON * T::of(16.0),
+/// What a chord step of relative size `change` after one of size `last`
+/// says about the iteration.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Chord {
+    /// The error left is below `Tolerances::chord_change`.
+    Settled,
+    /// Contracting; another step may settle it.
+    Going,
+    /// Growing, or not falling above the rounding level.
+    Failed,
+}
+
+/// With ρ = change / last: settled when ρ ≤ ½ and the geometric estimate
+/// of the error left, change·ρ/(1 − ρ), is below `chord_change`; when the
+/// change falls by less than half but does not grow and is below 10 ×
+/// `chord_change`, it has met the rounding level (about 1e-13 in the
+/// discrete mode's X on the cylindrical arm; a slow contraction there
+/// leaves at most change/(1 − ρ)), as settled as the equation allows;
+/// else failed. The first step, with no contraction measured, settles
+/// only at the rounding level of the arithmetic (16ε).
+fn chord_state<T: Real>(change: T, last: Option<T>) -> Chord {
+    let tol = T::TOL.chord_change;
+    let Some(last) = last else {
+        return if change < T::EPSILON * T::of(16.0) {
+            Chord::Settled
+        } else {
+            Chord::Going
+        };
+    };
+    let rho = change / last.max(T::MIN_POSITIVE);
+    if rho <= T::of(0.5) {
+        if change * rho / (T::ONE - rho) < tol {
+            Chord::Settled
+        } else {
+            Chord::Going
+        }
+    } else if rho <= T::ONE && change < tol * T::of(10.0) {
+        Chord::Settled
+    } else {
+        Chord::Failed
     }
 }
 
@@ -444,11 +470,8 @@ pub(crate) const CHORD_STEPS: usize = 3;
 /// fixed points are the DARE's solutions whatever the kept operator; how
 /// fast it gets there is how close the kept operator is to this tick's
 /// (along a smooth path at 1 ms the change falls by 10³ or more a step).
-/// Ends when the change times its contraction (the error left) is below
-/// `Tolerances::chord_change`, or when a change below 100 times that has
-/// stalled at the rounding level; fails (for the full Newton step to take
-/// over) when a larger change shrinks by less than half a step, or after
-/// [`CHORD_STEPS`]. The iterate is returned
+/// Ends, or fails for the full Newton step to take over, as
+/// [`chord_state`] says, or fails after [`CHORD_STEPS`]. The iterate is returned
 /// unchecked, as [`dare_newton`]'s. Adds the steps taken to `taken`.
 pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize>(
     ad: &Mat<T, K, K>,
@@ -484,19 +507,14 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
             return Err(SolveError::Singular);
         }
         x = next;
-        if chord_settled(change, last) {
-            symmetrize(&mut x);
-            return Ok(x);
-        }
-        if last.is_some_and(|l| change > l * T::of(0.5)) {
-            if change < T::TOL.chord_change * T::of(100.0) {
-                // stalled at the rounding level: as settled as it gets
+        match chord_state(change, last) {
+            Chord::Settled => {
                 symmetrize(&mut x);
                 return Ok(x);
             }
-            break;
+            Chord::Failed => break,
+            Chord::Going => last = Some(change),
         }
-        last = Some(change);
     }
     Err(SolveError::NoConvergence)
 }
@@ -775,6 +793,24 @@ mod tests {
         let none = KeptLu::<f64>::none();
         let r = dare_chord::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, x4, &none, &mut 0);
         assert_eq!(r, Err(SolveError::NoConvergence));
+    }
+
+    #[test]
+    fn chord_stopping_rule() {
+        // fast contraction: the geometric estimate decides
+        assert_eq!(chord_state(1e-9, Some(1e-6)), Chord::Going);
+        assert_eq!(chord_state(1e-12, Some(1e-8)), Chord::Settled);
+        // ρ = ½ at 1e-14: estimate 1e-14, not below the tolerance
+        assert_eq!(chord_state(1e-14, Some(2e-14)), Chord::Going);
+        // slow or stalled: settled only at the rounding level, and only
+        // when the change does not grow
+        assert_eq!(chord_state(9e-14, Some(1e-13)), Chord::Settled);
+        assert_eq!(chord_state(5e-13, Some(6e-13)), Chord::Failed);
+        assert_eq!(chord_state(6e-14, Some(4e-14)), Chord::Failed);
+        assert_eq!(chord_state(6e-15, Some(4e-15)), Chord::Failed);
+        // the first step: only at 16ε
+        assert_eq!(chord_state(1e-15, None), Chord::Settled);
+        assert_eq!(chord_state(1e-13, None), Chord::Going);
     }
 
     #[test]

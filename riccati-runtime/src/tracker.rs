@@ -323,7 +323,7 @@ impl From<SolveError> for TrackerError {
 /// An optimal tracking controller for the arm `A` (`N` joints, state size
 /// `NS = 2N`, `NR = NS(NS+1)/2` packed Riccati entries), run at a fixed or
 /// varying rate by calling [`Tracker::step`] once per tick.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct Tracker<A, const N: usize, const NS: usize, const NR: usize>
 where
     A: Arm<N, NS, NR>,
@@ -364,6 +364,35 @@ where
     kept_next: KeptLu<A::Real>,
     kept_next_at: ([A::Real; NS], A::Real),
     arm: PhantomData<A>,
+}
+
+/// Every field but the factorization stores: a cache, one of them scratch
+/// that a failed tick may have written (so that the output would change
+/// where the tracker does not), and 2 × 441 numbers; only the size of the
+/// kept one is shown.
+impl<A, const N: usize, const NS: usize, const NR: usize> fmt::Debug for Tracker<A, N, NS, NR>
+where
+    A: Arm<N, NS, NR> + fmt::Debug,
+    A::Params: fmt::Debug,
+{
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Tracker")
+            .field("params", &self.params)
+            .field("options", &self.options)
+            .field("q", &self.q)
+            .field("r", &self.r)
+            .field("r_inv", &self.r_inv)
+            .field("s", &self.s)
+            .field("k", &self.k)
+            .field("degraded_run", &self.degraded_run)
+            .field("fresh", &self.fresh)
+            .field("history", &self.history)
+            .field("observed", &self.observed)
+            .field("disturbance", &self.disturbance)
+            .field("ticks", &self.ticks)
+            .field("kept_unknowns", &self.kept.size())
+            .finish_non_exhaustive()
+    }
 }
 
 /// A tick's certified Riccati matrix, gain and torque (before feedforward
@@ -690,10 +719,11 @@ where
         if degraded.is_none() && work.refactored {
             core::mem::swap(&mut self.kept, &mut self.kept_next);
             self.kept_at = self.kept_next_at;
-        } else if work.chord as usize >= riccati::CHORD_STEPS {
-            // the kept operator has aged so far that the chord needed all
-            // its steps: the next tick factors anew rather than failing
-            // its chord steps first
+        } else if self.fresh || degraded.is_some() || work.chord as usize >= riccati::CHORD_STEPS {
+            // a fresh or degraded tick that did not factor anew leaves a
+            // factorization from before it; and one whose chord needed all
+            // its steps says the kept operator has aged: the next tick
+            // factors anew rather than failing its chord steps first
             self.kept.clear();
         }
         self.fresh = degraded.is_some();
@@ -1022,6 +1052,8 @@ where
         self.r = r;
         self.r_inv = r_inv;
         self.fresh = true;
+        // the kept factorization is of the old model's equation
+        self.kept.clear();
         Ok(())
     }
 

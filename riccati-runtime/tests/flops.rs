@@ -145,6 +145,33 @@ fn no_tick_exceeds_its_stated_bound() {
         )
         .unwrap();
         let cyl = worst_tick(&mut t, common::state_at::<3, 6>, 30, 1e-3);
+        // chord steps that fail, then Newton: warm ticks with a kept
+        // factorization, then jumps along the path (of 10 ticks: much
+        // longer ones change the balancing, and then no chord is tried)
+        if mode != Mode::Flow {
+            let r = Reference {
+                x: [0.0; 6],
+                qdd: [0.0; 3],
+            };
+            let x_at = |k: usize| common::state_at::<3, 6>(if k < 10 { k } else { 10 * k });
+            let bound = t.flop_bound();
+            let o3 = Options::<3> {
+                mode,
+                max_doublings: usize::MAX,
+                max_newton: usize::MAX,
+                ..Options::default()
+            };
+            let mut t = Tracker::new(Cylindrical, Default::default(), &x_at(0), o3).unwrap();
+            let mut failed_chord = 0;
+            for k in 1..20 {
+                let before = flops();
+                let step = t.step(&x_at(k), &r, 1e-3).unwrap();
+                let n = flops() - before;
+                assert!(n <= bound, "{mode:?}: tick {k} took {n} > {bound} flops");
+                failed_chord += (step.chord_steps > 0 && step.newton_steps > 0) as usize;
+            }
+            assert!(failed_chord > 0, "{mode:?}: no chord failed on the jumps");
+        }
         // down the failing paths: a tracker whose model becomes
         // unstabilizable (every solve runs to its bounds, then the tick
         // degrades), at several rates
