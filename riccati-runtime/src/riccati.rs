@@ -189,30 +189,48 @@ pub(crate) fn kleinman_chord<T: Real, const K: usize, const P: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
-    mut s: Mat<T, K, K>,
+    s: Mat<T, K, K>,
     kept: &KeptLu<T>,
     taken: &mut u32,
+) -> Result<Mat<T, K, K>, SolveError> {
+    let s = chord::<T, K, P>(s, kept, taken, |s| {
+        let mut rhs = pack::<T, K, P>(&care_rhs(a, g, q, s));
+        for v in rhs.iter_mut() {
+            *v = -*v;
+        }
+        Ok(rhs)
+    })?;
+    accept(a, g, q, s)
+}
+
+/// The chord iteration of [`dare_chord`] and [`kleinman_chord`]: X ← X + E
+/// with E the kept factorization's solve of `rhs(X)` (the packed
+/// right-hand side of the correction's equation), at most [`CHORD_STEPS`]
+/// times, until [`chord_state`] says it settled (the iterate, symmetrized)
+/// or failed.
+fn chord<T: Real, const K: usize, const P: usize>(
+    mut x: Mat<T, K, K>,
+    kept: &KeptLu<T>,
+    taken: &mut u32,
+    rhs: impl Fn(&Mat<T, K, K>) -> Result<[T; P], SolveError>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let mut last: Option<T> = None;
     for _ in 0..CHORD_STEPS {
         *taken += 1;
-        let f = care_rhs(a, g, q, &s);
-        let mut rhs = pack::<T, K, P>(&f);
-        for v in rhs.iter_mut() {
-            *v = -*v;
-        }
-        let e = kept.solve_vec::<P>(&rhs).ok_or(SolveError::NoConvergence)?;
+        let e = kept
+            .solve_vec::<P>(&rhs(&x)?)
+            .ok_or(SolveError::NoConvergence)?;
         let e = unpack::<T, K, P>(&e);
-        let next = add(&s, &e);
+        let next = add(&x, &e);
         let change = max_abs(&e) / max_abs(&next).max(T::MIN_POSITIVE);
         if !change.is_finite() {
             return Err(SolveError::Singular);
         }
-        s = next;
+        x = next;
         match chord_state(change, last) {
             Chord::Settled => {
-                symmetrize(&mut s);
-                return accept(a, g, q, s);
+                symmetrize(&mut x);
+                return Ok(x);
             }
             Chord::Failed => break,
             Chord::Going => last = Some(change),
@@ -478,16 +496,14 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
     bd: &Mat<T, K, M>,
     qd: &Mat<T, K, K>,
     rd: &Mat<T, M, M>,
-    mut x: Mat<T, K, K>,
+    x: Mat<T, K, K>,
     kept: &KeptLu<T>,
     taken: &mut u32,
 ) -> Result<Mat<T, K, K>, SolveError> {
-    let mut last: Option<T> = None;
-    for _ in 0..CHORD_STEPS {
-        *taken += 1;
-        let (k, ac) = closed_loop(ad, bd, rd, &x)?;
+    chord::<T, K, P>(x, kept, taken, |x| {
+        let (k, ac) = closed_loop(ad, bd, rd, x)?;
         let mut r = add(qd, &tmul(&k, &mul(rd, &k)));
-        let lxl = congruence(&ac, &x);
+        let lxl = congruence(&ac, x);
         crate::linalg::count(2 * K * K);
         for ((ri, li), xi) in r
             .iter_mut()
@@ -497,26 +513,8 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
         {
             *ri += *li - *xi;
         }
-        let e = kept
-            .solve_vec::<P>(&pack::<T, K, P>(&r))
-            .ok_or(SolveError::NoConvergence)?;
-        let e = unpack::<T, K, P>(&e);
-        let next = add(&x, &e);
-        let change = max_abs(&e) / max_abs(&next).max(T::MIN_POSITIVE);
-        if !change.is_finite() {
-            return Err(SolveError::Singular);
-        }
-        x = next;
-        match chord_state(change, last) {
-            Chord::Settled => {
-                symmetrize(&mut x);
-                return Ok(x);
-            }
-            Chord::Failed => break,
-            Chord::Going => last = Some(change),
-        }
-    }
-    Err(SolveError::NoConvergence)
+        Ok(pack::<T, K, P>(&r))
+    })
 }
 
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
