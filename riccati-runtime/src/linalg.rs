@@ -239,23 +239,7 @@ impl<T: Real, const K: usize> Lu<T, K> {
     }
 
     pub(crate) fn solve_vec(&self, b: &[T; K]) -> [T; K] {
-        count(2 * K * K);
-        let mut y = [T::ZERO; K];
-        for i in 0..K {
-            let mut s = b.get(self.perm[i]).copied().unwrap_or(T::ZERO);
-            for (l, yk) in self.lu[i][..i].iter().zip(&y) {
-                s -= *l * *yk;
-            }
-            y[i] = s;
-        }
-        for i in (0..K).rev() {
-            let mut s = y[i];
-            for (u, yk) in self.lu[i][i + 1..].iter().zip(&y[i + 1..]) {
-                s -= *u * *yk;
-            }
-            y[i] = s / self.lu[i][i];
-        }
-        y
+        substitute(|i| &self.lu[i][..], |i| self.perm[i], b)
     }
 
     /// A⁻¹ B for a K × C right-hand side.
@@ -361,24 +345,42 @@ impl<T: Real> KeptLu<T> {
         if P > KEPT_MAX || !self.holds(P) {
             return None;
         }
-        count(2 * P * P);
-        let mut y = [T::ZERO; P];
-        for i in 0..P {
-            let mut s = b.get(self.perm[i] as usize).copied().unwrap_or(T::ZERO);
-            for (l, yk) in self.lu[i][..i].iter().zip(&y) {
-                s -= *l * *yk;
-            }
-            y[i] = s;
-        }
-        for i in (0..P).rev() {
-            let mut s = y[i];
-            for (u, yk) in self.lu[i][i + 1..P].iter().zip(&y[i + 1..]) {
-                s -= *u * *yk;
-            }
-            y[i] = s / self.lu[i][i];
-        }
-        Some(y)
+        Some(substitute(
+            |i| &self.lu[i][..P],
+            |i| usize::from(self.perm[i]),
+            b,
+        ))
     }
+}
+
+/// The forward and back substitution of an LU factorization with partial
+/// pivoting (P A = L U, L unit lower triangular), solving A x = b: `row(i)`
+/// is row i of the factors (L's part below the diagonal, U's on and above),
+/// `perm(i)` the row of b that went to row i. [`Lu`] and [`KeptLu`] both
+/// solve through it.
+fn substitute<'a, T: Real, const P: usize>(
+    row: impl Fn(usize) -> &'a [T],
+    perm: impl Fn(usize) -> usize,
+    b: &[T; P],
+) -> [T; P] {
+    count(2 * P * P);
+    let mut y = [T::ZERO; P];
+    for i in 0..P {
+        let mut s = b.get(perm(i)).copied().unwrap_or(T::ZERO);
+        for (l, yk) in row(i).iter().take(i).zip(&y) {
+            s -= *l * *yk;
+        }
+        y[i] = s;
+    }
+    for i in (0..P).rev() {
+        let r = row(i);
+        let mut s = y[i];
+        for (u, yk) in r.iter().skip(i + 1).zip(&y[i + 1..]) {
+            s -= *u * *yk;
+        }
+        y[i] = s / r.get(i).copied().unwrap_or(T::NAN);
+    }
+    y
 }
 
 /// Whether the symmetric `a` is positive semi-definite (`strict = false`,

@@ -362,7 +362,6 @@ where
     /// when the tick succeeds, so that no factorization is copied or
     /// passed by value)
     kept_next: KeptLu<A::Real>,
-    kept_next_at: ([A::Real; NS], A::Real),
     arm: PhantomData<A>,
 }
 
@@ -400,13 +399,13 @@ where
 type Solved<T, const N: usize, const NS: usize> = (Mat<T, NS, NS>, Mat<T, N, NS>, [T; N]);
 
 /// What a tick's solve did besides its result: the Newton and chord steps
-/// it took, and whether its last full Newton step left a factorization in
+/// it took, and, when its last full Newton step left a factorization in
 /// `Tracker::kept_next` (which the tick makes the kept one when it
-/// succeeds).
-struct Work {
+/// succeeds), the balancing it was formed in.
+struct Work<T, const NS: usize> {
     newton: u32,
     chord: u32,
-    refactored: bool,
+    refactored: Option<[T; NS]>,
 }
 
 /// A past tick's Riccati solution and the time from it to the next tick.
@@ -614,7 +613,6 @@ where
             kept: KeptLu::none(),
             kept_at: ([T::ZERO; NS], T::ZERO),
             kept_next: KeptLu::none(),
-            kept_next_at: ([T::ZERO; NS], T::ZERO),
             arm: PhantomData,
         })
     }
@@ -670,7 +668,7 @@ where
         let mut work = Work {
             newton: 0,
             chord: 0,
-            refactored: false,
+            refactored: None,
         };
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
             Ok((s, k, u)) => (s, k, u, None),
@@ -716,9 +714,9 @@ where
         };
         self.s = s_next;
         self.k = k;
-        if degraded.is_none() && work.refactored {
+        if let (None, Some(d)) = (&degraded, work.refactored) {
             core::mem::swap(&mut self.kept, &mut self.kept_next);
-            self.kept_at = self.kept_next_at;
+            self.kept_at = (d, dt);
         } else if self.fresh || degraded.is_some() || work.chord as usize >= riccati::CHORD_STEPS {
             // a fresh or degraded tick that did not factor anew leaves a
             // factorization from before it; and one whose chord needed all
@@ -839,7 +837,7 @@ where
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        work: &mut Work,
+        work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let p = &self.params;
         let bal = Balanced::new(
@@ -896,8 +894,7 @@ where
                         .map_err(TrackerError::from)
                         .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
                         if certified.is_ok() {
-                            work.refactored = self.kept_next.holds(NR);
-                            self.kept_next_at = (bal.d, dt);
+                            work.refactored = self.kept_next.holds(NR).then_some(bal.d);
                             break;
                         }
                     }
@@ -932,7 +929,7 @@ where
         x: &[T; NS],
         reference: &Reference<N, NS, T>,
         dt: T,
-        work: &mut Work,
+        work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
@@ -989,8 +986,7 @@ where
                 )
                 .and_then(gain);
                 if newton.is_ok() {
-                    work.refactored = self.kept_next.holds(NR);
-                    self.kept_next_at = (bal.d, dt);
+                    work.refactored = self.kept_next.holds(NR).then_some(bal.d);
                     break;
                 }
             }
