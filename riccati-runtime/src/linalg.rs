@@ -292,10 +292,18 @@ pub(crate) const KEPT_MAX: usize = 21;
 /// so that a tracker of any arm can hold one (3.5 KiB in f64): the packed
 /// Stein or Lyapunov operator of a full Newton step, reused by the chord
 /// steps of the next ticks (`riccati::dare_chord`,
-/// `riccati::kleinman_chord`). `size` 0: nothing kept.
+/// `riccati::kleinman_chord`). `size` 0: nothing kept. The factors are
+/// stored transposed (`lut[j][i]` is the factors' entry (i, j)), so that
+/// [`KeptLu::solve_vec`] substitutes by columns: each solved unknown is
+/// taken out of all the rows below (above) it at once, along a contiguous
+/// row of `lut`, where the row-by-row substitution of [`Lu::solve_vec`]
+/// chains every term of a row's sum one after the other (measured on the
+/// 21 unknowns of the cylindrical arm: the chord tick's substitutions took
+/// a fifth of the tick by rows).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct KeptLu<T> {
-    lu: [[T; KEPT_MAX]; KEPT_MAX],
+    lut: [[T; KEPT_MAX]; KEPT_MAX],
+    inv_pivot: [T; KEPT_MAX],
     perm: [u8; KEPT_MAX],
     size: usize,
 }
@@ -304,7 +312,8 @@ impl<T: Real> KeptLu<T> {
     /// Nothing kept.
     pub(crate) fn none() -> Self {
         KeptLu {
-            lu: [[T::ZERO; KEPT_MAX]; KEPT_MAX],
+            lut: [[T::ZERO; KEPT_MAX]; KEPT_MAX],
+            inv_pivot: [T::ZERO; KEPT_MAX],
             perm: [0; KEPT_MAX],
             size: 0,
         }
@@ -318,7 +327,10 @@ impl<T: Real> KeptLu<T> {
             return;
         }
         for i in 0..P {
-            self.lu[i][..P].copy_from_slice(&lu.lu[i]);
+            for j in 0..P {
+                self.lut[j][i] = lu.lu[i][j];
+            }
+            self.inv_pivot[i] = T::ONE / lu.lu[i][i];
             self.perm[i] = lu.perm[i] as u8;
         }
         self.size = P;
@@ -339,25 +351,45 @@ impl<T: Real> KeptLu<T> {
         self.size == p && p > 0
     }
 
-    /// The kept operator's inverse applied to `b` (as [`Lu::solve_vec`]);
-    /// `None` when no factorization of P unknowns is kept.
+    /// The kept operator's inverse applied to `b` (as [`Lu::solve_vec`],
+    /// the same terms subtracted in the same order on the way down, the
+    /// back substitution's in the opposite order and each pivot's division
+    /// a product with its reciprocal, so the result may differ from
+    /// [`Lu::solve_vec`]'s in the last bits); `None` when no factorization
+    /// of P unknowns is kept.
     pub(crate) fn solve_vec<const P: usize>(&self, b: &[T; P]) -> Option<[T; P]> {
         if P > KEPT_MAX || !self.holds(P) {
             return None;
         }
-        Some(substitute(
-            |i| &self.lu[i][..P],
-            |i| usize::from(self.perm[i]),
-            b,
-        ))
+        count(2 * P * P);
+        let mut y = [T::ZERO; P];
+        for i in 0..P {
+            y[i] = b.get(usize::from(self.perm[i])).copied().unwrap_or(T::NAN);
+        }
+        // L y = P b, L unit lower triangular: column k of L is lut[k][k + 1..]
+        for k in 0..P {
+            let (yk, col) = (y[k], &self.lut[k]);
+            for i in k + 1..P {
+                y[i] -= col[i] * yk;
+            }
+        }
+        // U x = y: column k of U is lut[k][..=k], its pivot's reciprocal kept
+        for k in (0..P).rev() {
+            let col = &self.lut[k];
+            let xk = y[k] * self.inv_pivot[k];
+            y[k] = xk;
+            for i in 0..k {
+                y[i] -= col[i] * xk;
+            }
+        }
+        Some(y)
     }
 }
 
 /// The forward and back substitution of an LU factorization with partial
 /// pivoting (P A = L U, L unit lower triangular), solving A x = b: `row(i)`
 /// is row i of the factors (L's part below the diagonal, U's on and above),
-/// `perm(i)` the row of b that went to row i. [`Lu`] and [`KeptLu`] both
-/// solve through it.
+/// `perm(i)` the row of b that went to row i.
 fn substitute<'a, T: Real, const P: usize>(
     row: impl Fn(usize) -> &'a [T],
     perm: impl Fn(usize) -> usize,
@@ -419,8 +451,8 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
 /// with entries `at(i, j)` (i ≥ j read) exceeds `floor`: the pivots of
 /// LDLᵀ are the squares of Cholesky's, so for `floor` = 0 this is
 /// Cholesky's test for positive definiteness, without its square roots
-/// (`core` has none; the software one costs more than the factorization at
-/// small K).
+/// (a software one, as `libm`'s is on a microcontroller without a
+/// double-precision unit, costs more than the factorization at small K).
 fn pivots_exceed<T: Real, const K: usize>(at: impl Fn(usize, usize) -> T, floor: T) -> bool {
     count(K * K * K / 3 + K * K);
     // below the diagonal: u[i][k] = L_ik D_k and l[i][k] = L_ik
@@ -528,59 +560,6 @@ pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
         }
     }
     d
-}
-
-/// √x in f32 by Newton's iteration from a power-of-two estimate (within a
-/// factor √2, so five steps reach the rounding); within one ulp for
-/// positive normal x, NaN for x < 0.
-pub(crate) fn sqrt_f32(x: f32) -> f32 {
-    if x.is_nan() || x < 0.0 {
-        return f32::NAN;
-    }
-    if x == 0.0 || x.is_infinite() {
-        return x;
-    }
-    if x < f32::MIN_POSITIVE {
-        // subnormal: through f64, where it is normal
-        return sqrt(f64::from(x)) as f32;
-    }
-    let bits = x.to_bits();
-    let e = ((bits >> 23) & 0xff) as i32 - 127;
-    let mut y = f32::from_bits((((e / 2) + 127) as u32) << 23);
-    for _ in 0..8 {
-        let next = 0.5 * (y + x / y);
-        if next == y {
-            break;
-        }
-        y = next;
-    }
-    y
-}
-
-/// √x by Newton's iteration from a power-of-two estimate (`core` has no
-/// `sqrt`); exact to rounding for positive normal x, NaN otherwise.
-pub(crate) fn sqrt(x: f64) -> f64 {
-    if x.is_nan() || x < 0.0 {
-        return f64::NAN;
-    }
-    if x == 0.0 || x.is_infinite() {
-        return x;
-    }
-    // Start at 2^(e/2), e the binary exponent: within a factor √2.
-    let bits = x.to_bits();
-    let e = ((bits >> 52) & 0x7ff) as i64 - 1023;
-    let mut y = f64::from_bits((((e / 2) + 1023) as u64) << 52);
-    if e < -1000 {
-        y = x.max(1e-300);
-    }
-    for _ in 0..60 {
-        let next = 0.5 * (y + x / y);
-        if next == y {
-            break;
-        }
-        y = next;
-    }
-    y
 }
 
 /// Position of S_ij (i ≤ j) in the row-major packed upper triangle of an
@@ -890,23 +869,27 @@ mod tests {
     }
 
     #[test]
-    fn sqrt_f32_is_within_an_ulp() {
-        for &x in &[1e-40f32, 1e-30, 0.3, 1.0, 2.0, 3.0, 1e5, 3e38] {
-            let s = sqrt_f32(x);
-            let exact = f64::from(x).sqrt();
-            let ulp = f64::from(f32::EPSILON) * exact;
-            assert!((f64::from(s) - exact).abs() <= ulp, "{x}: {s}");
+    fn sqrt_is_correctly_rounded() {
+        use crate::Real;
+        let xs = [
+            5e-324,
+            1e-310,
+            1e-300,
+            1e-20,
+            0.3,
+            2.0,
+            3.0,
+            1e5,
+            1.7e300,
+            f64::MAX,
+        ];
+        for &x in &xs {
+            assert_eq!(Real::sqrt(x).to_bits(), x.sqrt().to_bits(), "{x}");
+            let y = x as f32;
+            assert_eq!(Real::sqrt(y).to_bits(), y.sqrt().to_bits(), "{y}");
         }
-        assert!(sqrt_f32(-1.0).is_nan());
-    }
-
-    #[test]
-    fn sqrt_matches_std() {
-        for &x in &[1e-300, 1e-20, 0.3, 1.0, 2.0, 1e5, 1.7e300] {
-            let s = sqrt(x);
-            assert!((s - x.sqrt()).abs() <= 2.0 * f64::EPSILON * x.sqrt(), "{x}");
-        }
-        assert!(sqrt(-1.0).is_nan());
+        assert!(Real::sqrt(-1.0f64).is_nan() && Real::sqrt(-1.0f32).is_nan());
+        assert_eq!(Real::sqrt(f64::INFINITY), f64::INFINITY);
     }
 
     #[test]

@@ -7,8 +7,8 @@
 use core::fmt::Debug;
 use core::ops::{Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// The few operations the tracker needs of its scalar (`core` only, so
-/// `sqrt` is the crate's own).
+/// The few operations the tracker needs of its scalar (`core` only, and
+/// `libm`'s correctly rounded `sqrt`).
 pub trait Real:
     Copy
     + Debug
@@ -57,7 +57,8 @@ pub trait Real:
     fn min(self, other: Self) -> Self;
     /// |self| with the sign of `sign`.
     fn copysign(self, sign: Self) -> Self;
-    /// √x (NaN for x < 0), correctly rounded up to one ulp.
+    /// √x (NaN for x < 0), correctly rounded (`libm::sqrt`: the hardware instruction on
+    /// x86-64 and AArch64, else the same value in software).
     fn sqrt(self) -> Self;
 }
 
@@ -197,7 +198,7 @@ impl Real for f64 {
         f64::copysign(self, sign)
     }
     fn sqrt(self) -> f64 {
-        crate::linalg::sqrt(self)
+        libm::sqrt(self)
     }
 }
 
@@ -259,6 +260,6 @@ impl Real for f32 {
         f32::copysign(self, sign)
     }
     fn sqrt(self) -> f32 {
-        crate::linalg::sqrt_f32(self)
+        libm::sqrtf(self)
     }
 }
