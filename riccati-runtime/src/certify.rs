@@ -71,11 +71,13 @@ pub(crate) fn hurwitz<T: Real, const K: usize>(ac: &Mat<T, K, K>, s: &Mat<T, K, 
         return false;
     }
     if exceeds(s, eps * ss) {
-        let sa = mul(s, ac);
-        let mut w = sa;
+        // S Ac as (Acᵀ S)ᵀ (S symmetric: the same terms in the same order),
+        // so that `tmul` skips the zeros of Ac's rows (an arm's top rows)
+        let ats = tmul(ac, s);
+        let mut w = ats;
         for i in 0..K {
             for j in 0..K {
-                w[i][j] = -(sa[i][j] + sa[j][i]);
+                w[i][j] = -(ats[j][i] + ats[i][j]);
             }
         }
         if exceeds(&w, T::of(2.0) * eps * ss * an) {

@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, congruence, identity, is_positive, max_abs, mul, norm1, pack, scale,
-    symmetrize, tmul, transpose, unpack, KeptLu, Lu, Mat,
+    add, all_finite, identity, is_positive, max_abs, mul, norm1, pack, scale, symmetrize, tmul,
+    transpose, unpack, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -72,9 +72,8 @@ pub(crate) fn care_residual<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> T {
-    let sgs = mul(&mul(s, g), s);
-    let r = care_rhs(a, g, q, s);
-    max_abs(&r) / max_abs(q).max(max_abs(&sgs)).max(T::MIN_POSITIVE)
+    let (r, sgs) = care_terms(a, g, q, s);
+    max_abs(&r) / max_abs(q).max(sgs).max(T::MIN_POSITIVE)
 }
 
 /// Q − S G S + S A + Aᵀ S.
@@ -84,15 +83,32 @@ pub(crate) fn care_rhs<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
-    let sa = mul(s, a);
-    let sgs = mul(&mul(s, g), s);
+    care_terms(a, g, q, s).0
+}
+
+/// Q − S G S + S A + Aᵀ S and max|S G S|, for symmetric S and G. Each
+/// product has the sparse factor on the left, where [`mul`] and [`tmul`]
+/// skip its zero entries: SA as (AᵀS)ᵀ (an arm's A has a zero block and a
+/// diagonal one), S G S as (G S)ᵀ S (its G has only the lower right block).
+/// These are the terms of SA and (SG)S in the same order, so the result
+/// is the same to the bit with fewer flops (the cylindrical arm's `sdre`
+/// tick in `examples/tick_bench.rs`: 5 502 → 3 953 on average; on a
+/// microcontroller, where f64 is software, a sixth of the instructions).
+fn care_terms<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> (Mat<T, K, K>, T) {
+    let ats = tmul(a, s);
+    let sgs = tmul(&mul(g, s), s);
     let mut r = *q;
     for i in 0..K {
         for j in 0..K {
-            r[i][j] += sa[i][j] + sa[j][i] - sgs[i][j];
+            r[i][j] += ats[j][i] + ats[i][j] - sgs[i][j];
         }
     }
-    r
+    (r, max_abs(&sgs))
 }
 
 /// The stabilizing CARE solution by SDA. γ is the Cayley shift; the
@@ -305,7 +321,8 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
                 *x -= *y;
             }
         }
-        let w = add(q, &mul(&s, &gs));
+        // S G S as (G S)ᵀ S: G S has G's zero rows, which `tmul` skips
+        let w = add(q, &tmul(&gs, &s));
         let next = solve_lyapunov::<T, K, P>(&ac, &w, (true, SMITH_FROM), kept.as_deref_mut())?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
@@ -482,8 +499,11 @@ pub(crate) const CHORD_STEPS: usize = 3;
 
 /// Chord steps of Hewer's iteration from `x`: each X ← X + E, where E
 /// solves the Stein equation of an earlier tick's Newton step, E − L̃ᵀEL̃ =
-/// Q + KᵀRK + LᵀXL − X (the DARE's residual at X, with K and L = A − BK
-/// of X), by that step's kept factorization: 2P² flops where the Newton
+/// Q + AᵀXL − X (the DARE's residual at X, with K and L = A − BK of X:
+/// Q + KᵀRK + LᵀXL − X written as [`dare_gain`] checks it, equal for the
+/// gain of X and with the same derivative, the Stein operator of L, one
+/// M × K × K product and a K × M × M one fewer), by that step's kept
+/// factorization (upper triangle): 2P² flops where the Newton
 /// step fills and factors the P × P system anew (≈ 2P³/3 + 3PK²). Its
 /// fixed points are the DARE's solutions whatever the kept operator; how
 /// fast it gets there is how close the kept operator is to this tick's
@@ -501,17 +521,11 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
     taken: &mut u32,
 ) -> Result<Mat<T, K, K>, SolveError> {
     chord::<T, K, P>(x, kept, taken, |x| {
-        let (k, ac) = closed_loop(ad, bd, rd, x)?;
-        let mut r = add(qd, &tmul(&k, &mul(rd, &k)));
-        let lxl = congruence(&ac, x);
-        crate::linalg::count(2 * K * K);
-        for ((ri, li), xi) in r
-            .iter_mut()
-            .flatten()
-            .zip(lxl.iter().flatten())
-            .zip(x.iter().flatten())
-        {
-            *ri += *li - *xi;
+        let (_, ac) = closed_loop(ad, bd, rd, x)?;
+        let mut r = add(qd, &tmul(ad, &mul(x, &ac)));
+        crate::linalg::count(K * K);
+        for (ri, xi) in r.iter_mut().flatten().zip(x.iter().flatten()) {
+            *ri -= *xi;
         }
         Ok(pack::<T, K, P>(&r))
     })
