@@ -368,18 +368,19 @@ impl<T: Real> KeptLu<T> {
         }
         // L y = P b, L unit lower triangular: column k of L is lut[k][k + 1..]
         for k in 0..P {
-            let (yk, col) = (y[k], &self.lut[k]);
-            for i in k + 1..P {
-                y[i] -= col[i] * yk;
+            let (head, tail) = y.split_at_mut(k + 1);
+            let yk = head[k];
+            for (yi, &l) in tail.iter_mut().zip(&self.lut[k][k + 1..P]) {
+                *yi -= l * yk;
             }
         }
         // U x = y: column k of U is lut[k][..=k], its pivot's reciprocal kept
         for k in (0..P).rev() {
-            let col = &self.lut[k];
-            let xk = y[k] * self.inv_pivot[k];
-            y[k] = xk;
-            for i in 0..k {
-                y[i] -= col[i] * xk;
+            let (head, tail) = y.split_at_mut(k);
+            let xk = tail[0] * self.inv_pivot[k];
+            tail[0] = xk;
+            for (yi, &u) in head.iter_mut().zip(&self.lut[k][..k]) {
+                *yi -= u * xk;
             }
         }
         Some(y)
