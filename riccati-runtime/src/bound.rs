@@ -76,13 +76,22 @@ const fn lyapunov_smith(k: usize, steps: usize) -> u64 {
 /// `linalg::lyapunov`, the dense packed solve.
 const fn lyapunov_dense(k: usize) -> u64 {
     let p = packed(k);
-    (p * 2 * k) as u64 + lu(p) + 2 * (p * p) as u64
+    (p * 2 * k) as u64 + lu(p) + 2 * (p * p) as u64 + kept(p)
 }
 
 /// `linalg::stein`, the dense packed solve.
 const fn stein_dense(k: usize) -> u64 {
     let p = packed(k);
-    (p * 3 * k * k) as u64 + lu(p) + 2 * (p * p) as u64
+    (p * 3 * k * k) as u64 + lu(p) + 2 * (p * p) as u64 + kept(p)
+}
+
+/// `linalg::KeptLu::set`: the pivots' reciprocals, when P ≤ `KEPT_MAX`.
+const fn kept(p: usize) -> u64 {
+    if p <= KEPT_MAX {
+        p as u64
+    } else {
+        0
+    }
 }
 
 /// `riccati::solve_lyapunov`, through the Schur form with `schur` (from
@@ -185,7 +194,7 @@ const fn sda(k: usize, steps: usize) -> u64 {
 
 /// `riccati::accept` (CARE check).
 const fn accept(k: usize) -> u64 {
-    cholesky(k) + 5 * sq(k)
+    cholesky(k) + 3 * sq(k)
 }
 
 /// `riccati::care_bounded`: three shifts, each set up, doubled and checked.
@@ -223,14 +232,8 @@ const fn dare_chord(k: usize, m: usize) -> u64 {
     if p > KEPT_MAX {
         return 0;
     }
-    let step = closed_loop(k, m)
-        + mul(m, m, k)
-        + mul(m, k, k)
-        + add(k, k)
-        + congruence(k)
-        + 2 * add(k, k)
-        + 2 * (p * p) as u64
-        + add(k, k);
+    // the residual Qd + Adᵀ(X Ac) − X, the kept solve, X + E
+    let step = closed_loop(k, m) + 2 * sq(k) + 2 * add(k, k) + 2 * (p * p) as u64 + add(k, k);
     CHORD_STEPS as u64 * step + dare_gain(k, m)
 }
 

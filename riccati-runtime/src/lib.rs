@@ -2,8 +2,9 @@
 //! derive-riccati: call [`Tracker::step`] once per control tick.
 //!
 //! `#![no_std]`, no allocation, no panics, no `unsafe`, and one dependency,
-//! `libm`, for a correctly rounded square root (the hardware's where the
-//! target has one; `core` has none). The
+//! `libm`, for a correctly rounded square root (`core` has none; libm's is
+//! the instruction on x86-64 and AArch64, software elsewhere, the
+//! Cortex-M4F's f32 among them). The
 //! generated modules do not depend on this crate; [`arm!`] builds the
 //! tracker's view of one from its fixed function names, so a module copied
 //! into a crate on its own gets a tracker with one dependency and one line:

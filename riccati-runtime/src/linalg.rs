@@ -289,7 +289,7 @@ impl<T: Real, const K: usize> Lu<T, K> {
 pub(crate) const KEPT_MAX: usize = 21;
 
 /// An [`Lu`] of at most [`KEPT_MAX`] unknowns in storage of a fixed size,
-/// so that a tracker of any arm can hold one (3.5 KiB in f64): the packed
+/// so that a tracker of any arm can hold one (3.7 KiB in f64): the packed
 /// Stein or Lyapunov operator of a full Newton step, reused by the chord
 /// steps of the next ticks (`riccati::dare_chord`,
 /// `riccati::kleinman_chord`). `size` 0: nothing kept. The factors are
@@ -326,6 +326,7 @@ impl<T: Real> KeptLu<T> {
         if P == 0 || P > KEPT_MAX {
             return;
         }
+        count(P);
         for i in 0..P {
             for j in 0..P {
                 self.lut[j][i] = lu.lu[i][j];
