@@ -320,7 +320,10 @@ impl<T: Real> KeptLu<T> {
     }
 
     /// Keeps a copy of `lu` in place, or nothing when it has more than
-    /// [`KEPT_MAX`] unknowns.
+    /// [`KEPT_MAX`] unknowns or a pivot's reciprocal is not finite (a
+    /// pivot below about 5.6e-309, where [`KeptLu::solve_vec`]'s product
+    /// with it would give NaN where [`Lu::solve_vec`]'s division does not;
+    /// the chord steps then do not run and the Newton step factors anew).
     pub(crate) fn set<const P: usize>(&mut self, lu: &Lu<T, P>) {
         self.size = 0;
         if P == 0 || P > KEPT_MAX {
@@ -334,7 +337,9 @@ impl<T: Real> KeptLu<T> {
             self.inv_pivot[i] = T::ONE / lu.lu[i][i];
             self.perm[i] = lu.perm[i] as u8;
         }
-        self.size = P;
+        if self.inv_pivot[..P].iter().all(|v| v.is_finite()) {
+            self.size = P;
+        }
     }
 
     /// Keeps nothing.
@@ -856,6 +861,35 @@ mod tests {
             .flatten()
             .zip(b.iter().flatten())
             .fold(0.0, |d, (x, y)| d.max((x - y).abs()))
+    }
+
+    #[test]
+    fn the_kept_solve_matches_the_lu_solve_and_refuses_a_vanishing_pivot() {
+        // a pivoting 4 × 4 system: rows in the wrong order, growth below
+        let a = [
+            [1e-3, 2.0, 0.5, 1.0],
+            [3.0, -1.0, 2.0, 0.25],
+            [0.5, 4.0, -2.0, 1.5],
+            [2.0, 0.1, 1.0, -3.0],
+        ];
+        let b = [1.0, -2.0, 0.5, 3.0];
+        let lu = Lu::new(a).unwrap();
+        let mut kept = KeptLu::none();
+        kept.set(&lu);
+        assert!(kept.holds(4));
+        let (x, want) = (kept.solve_vec(&b).unwrap(), lu.solve_vec(&b));
+        for (u, v) in x.iter().zip(&want) {
+            assert!(
+                (u - v).abs() <= 1e-15 * v.abs().max(1.0),
+                "{x:?} vs {want:?}"
+            );
+        }
+        assert!(kept.solve_vec(&[1.0; 3]).is_none());
+        // a last pivot whose reciprocal overflows: nothing kept
+        let tiny = Lu::new([[1e-300, 0.0], [0.0, 1e-309]]).unwrap();
+        kept.set(&tiny);
+        assert_eq!(kept.size(), 0);
+        assert!(kept.solve_vec(&[1e-300, 0.0]).is_none());
     }
 
     #[test]
