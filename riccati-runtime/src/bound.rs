@@ -194,7 +194,8 @@ const fn sda(k: usize, steps: usize) -> u64 {
 
 /// `riccati::accept` (CARE check).
 const fn accept(k: usize) -> u64 {
-    cholesky(k) + 3 * sq(k)
+    // `certify::definite`, then `is_positive` when it does not hold
+    2 * cholesky(k) + 3 * sq(k)
 }
 
 /// `riccati::care_bounded`: three shifts, each set up, doubled and checked.
@@ -250,7 +251,8 @@ const fn kleinman_chord(k: usize, m: usize) -> u64 {
 
 /// `riccati::dare_gain`: the check of a DARE solution through its gain.
 const fn dare_gain(k: usize, m: usize) -> u64 {
-    cholesky(k) + closed_loop(k, m) + add(k, k) + 2 * sq(k) + 2 * add(k, k)
+    // `certify::definite`, then `is_positive` when it does not hold
+    2 * cholesky(k) + closed_loop(k, m) + add(k, k) + 2 * sq(k) + 2 * add(k, k)
 }
 
 /// `riccati::zoh`.
@@ -262,14 +264,17 @@ const fn zoh(k: usize) -> u64 {
         + ZOH_MAX_HALVINGS as u64 * (2 * sq(k) + add(k, k))
 }
 
-/// `certify::hurwitz` (both certificates).
+/// `certify::hurwitz` (both certificates; S ≻ 0 proven or refuted by the
+/// solution's check, `accept`, or by the flow step's `certify::definite`,
+/// charged here).
 const fn hurwitz(k: usize) -> u64 {
     2 * cholesky(k) + sq(k) + lu(k) + solve(k, k) + MAX_SQUARINGS as u64 * sq(k)
 }
 
-/// `certify::schur_stable` (both certificates; X L given).
+/// `certify::schur_stable` (both certificates; X L given, X ≻ 0 proven or
+/// refuted by `dare_gain`).
 const fn schur_stable(k: usize) -> u64 {
-    2 * cholesky(k) + sq(k) + MAX_SQUARINGS as u64 * sq(k)
+    cholesky(k) + sq(k) + MAX_SQUARINGS as u64 * sq(k)
 }
 
 /// `tracker::Balanced::new`.

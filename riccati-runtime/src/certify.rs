@@ -30,16 +30,27 @@ use crate::real::Real;
 /// 40, 2^40 ≈ 1.1·10¹²; see `Tolerances::squarings`), for the flop bound.
 pub(crate) const MAX_SQUARINGS: usize = 40;
 
-/// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain
-/// and the product `xl` = X L (formed by the gain's check already).
+/// Whether X ≻ 0 is proven with the floor of [`schur_stable`]'s Lyapunov
+/// proof (its first factorization, which the DARE's gain check runs in
+/// its place, `riccati::dare_gain`).
+pub(crate) fn definite<T: Real, const K: usize>(x: &Mat<T, K, K>) -> bool {
+    let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
+    let xs = norm1(x);
+    xs.is_finite() && exceeds(x, eps * xs)
+}
+
+/// Whether ρ(L) < 1 is proven, given the DARE solution `x` behind the gain,
+/// the product `xl` = X L (formed by the gain's check already) and whether
+/// X ≻ 0 is proven ([`definite`], run by the gain's check too).
 pub(crate) fn schur_stable<T: Real, const K: usize>(
     l: &Mat<T, K, K>,
     x: &Mat<T, K, K>,
     xl: &Mat<T, K, K>,
+    x_definite: bool,
 ) -> bool {
     let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let xs = norm1(x);
-    if xs.is_finite() && exceeds(x, eps * xs) {
+    if x_definite && xs.is_finite() {
         // Lᵀ(XL), the upper triangle mirrored (exactly symmetric)
         let mut ltxl = tmul(l, xl);
         for i in 0..K {
@@ -62,15 +73,20 @@ pub(crate) fn schur_stable<T: Real, const K: usize>(
 }
 
 /// Whether every eigenvalue of `ac` is proven to have negative real part,
-/// given the Riccati matrix `s` behind the gain.
-pub(crate) fn hurwitz<T: Real, const K: usize>(ac: &Mat<T, K, K>, s: &Mat<T, K, K>) -> bool {
+/// given the Riccati matrix `s` behind the gain and whether S ≻ 0 is
+/// proven ([`definite`], run by the solution's check, `riccati::accept`).
+pub(crate) fn hurwitz<T: Real, const K: usize>(
+    ac: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+    s_definite: bool,
+) -> bool {
     let eps = T::EPSILON * T::of(K as f64) * T::TOL.lyapunov_margin;
     let ss = norm1(s);
     let an = norm1(ac);
     if !(an.is_finite() && ss.is_finite()) {
         return false;
     }
-    if exceeds(s, eps * ss) {
+    if s_definite {
         // S Ac as (Acᵀ S)ᵀ (S symmetric: the same terms in the same order),
         // so that `tmul` skips the zeros of Ac's rows (an arm's top rows)
         let ats = tmul(ac, s);
@@ -127,7 +143,7 @@ mod tests {
 
     /// [`schur_stable`] with its product formed here.
     fn stable(l: &Mat<f64, 2, 2>, x: &Mat<f64, 2, 2>) -> bool {
-        schur_stable(l, x, &mul(x, l))
+        schur_stable(l, x, &mul(x, l), definite(x))
     }
 
     #[test]
@@ -135,15 +151,17 @@ mod tests {
         // continuous: stable, unstable, marginal (a zero eigenvalue), a
         // lightly damped pair, and a Jordan block at 0
         let s = identity::<f64, 2>();
-        assert!(hurwitz(&[[-1.0, 0.0], [0.0, -2.0]], &s));
-        assert!(hurwitz(&[[0.0, 1.0], [-4.0, -0.01]], &[[0.0; 2]; 2]));
-        assert!(!hurwitz(&[[0.0, 1.0], [4.0, -0.2]], &s));
-        assert!(!hurwitz(
-            &[[0.0, 1.0], [0.0, -1.0]],
-            &[[0.0, 0.0], [0.0, 1.0]]
+        assert!(hurwitz(&[[-1.0, 0.0], [0.0, -2.0]], &s, definite(&s)));
+        assert!(hurwitz(
+            &[[0.0, 1.0], [-4.0, -0.01]],
+            &[[0.0; 2]; 2],
+            definite(&[[0.0; 2]; 2])
         ));
-        assert!(!hurwitz(&[[0.0, 1.0], [-4.0, 0.0]], &s));
-        assert!(!hurwitz(&[[0.0, 1.0], [0.0, 0.0]], &s));
+        assert!(!hurwitz(&[[0.0, 1.0], [4.0, -0.2]], &s, definite(&s)));
+        let semi = [[0.0, 0.0], [0.0, 1.0]];
+        assert!(!hurwitz(&[[0.0, 1.0], [0.0, -1.0]], &semi, definite(&semi)));
+        assert!(!hurwitz(&[[0.0, 1.0], [-4.0, 0.0]], &s, definite(&s)));
+        assert!(!hurwitz(&[[0.0, 1.0], [0.0, 0.0]], &s, definite(&s)));
         // discrete
         let x = identity::<f64, 2>();
         assert!(stable(&[[0.5, 0.3], [0.0, 0.9]], &x));

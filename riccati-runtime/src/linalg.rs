@@ -433,12 +433,8 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
     if scale == T::ZERO {
         return !strict;
     }
-    for i in 0..K {
-        for j in 0..i {
-            if (a[i][j] - a[j][i]).abs() > T::TOL.symmetric * scale {
-                return false;
-            }
-        }
+    if !nearly_symmetric(a, scale) {
+        return false;
     }
     // Semi-definite: factor a + δI, δ a rounding-level shift.
     let shift = if strict {
@@ -452,6 +448,18 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
         T::ZERO
     };
     pivots_exceed::<T, K>(|i, j| if i == j { a[i][i] + shift } else { a[i][j] }, floor)
+}
+
+/// Whether `a` is symmetric up to `Tolerances::symmetric` · `scale`.
+pub(crate) fn nearly_symmetric<T: Real, const K: usize>(a: &Mat<T, K, K>, scale: T) -> bool {
+    for i in 0..K {
+        for j in 0..i {
+            if (a[i][j] - a[j][i]).abs() > T::TOL.symmetric * scale {
+                return false;
+            }
+        }
+    }
+    true
 }
 
 /// Whether every pivot of the LDLᵀ factorization of the symmetric matrix

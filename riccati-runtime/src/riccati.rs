@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, identity, is_positive, max_abs, mul, norm1, pack, scale, symmetrize, tmul,
-    transpose, unpack, KeptLu, Lu, Mat,
+    add, all_finite, identity, is_positive, max_abs, mul, nearly_symmetric, norm1, pack, scale,
+    symmetrize, tmul, transpose, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -120,7 +120,7 @@ pub(crate) fn care_bounded<T: Real, const K: usize>(
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     max_steps: usize,
-) -> Result<Mat<T, K, K>, SolveError> {
+) -> Result<Accepted<T, K>, SolveError> {
     let base = norm1(a).max(norm1(g) * norm1(q)).max(T::ONE);
     let mut last = SolveError::Singular;
     for shift in [1.0, 0.37, 2.9] {
@@ -140,7 +140,7 @@ fn care_with_shift<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     gamma: T,
     max_steps: usize,
-) -> Result<Mat<T, K, K>, SolveError> {
+) -> Result<Accepted<T, K>, SolveError> {
     let eye = identity::<T, K>();
     // Aγ = A − γI, V = Aγᵀ + Q Aγ⁻¹ G
     let mut ag = *a;
@@ -176,24 +176,35 @@ fn care_with_shift<T: Real, const K: usize>(
 
 /// Checks a candidate CARE solution: finite, positive semi-definite (the
 /// stabilizing solution is the only such one) and a small residual.
+/// Returns it with whether S ≻ 0 is proven with the certificate's floor
+/// ([`certify::definite`], the first factorization of `certify::hurwitz`,
+/// which then need not run it again; when it holds, S is positive
+/// semi-definite without the factorization of `is_positive`).
+///
+/// [`certify::definite`]: crate::certify::definite
 fn accept<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     s: Mat<T, K, K>,
-) -> Result<Mat<T, K, K>, SolveError> {
+) -> Result<Accepted<T, K>, SolveError> {
     if !all_finite(&s) {
         return Err(SolveError::Singular);
     }
-    if !is_positive(&s, false) {
+    let definite = crate::certify::definite(&s);
+    let semidefinite = (definite && nearly_symmetric(&s, max_abs(&s))) || is_positive(&s, false);
+    if !semidefinite {
         return Err(SolveError::NotStabilizing);
     }
     let r = care_residual(a, g, q, &s);
     if r.is_nan() || r > T::TOL.residual {
         return Err(SolveError::Residual(r.to_f64()));
     }
-    Ok(s)
+    Ok((s, definite))
 }
+
+/// An accepted CARE solution and whether it is proven ≻ 0 ([`accept`]).
+pub(crate) type Accepted<T, const K: usize> = (Mat<T, K, K>, bool);
 
 /// Chord steps of Newton–Kleinman from `s`, as [`dare_chord`] for the
 /// DARE: each S ← S + E, where E solves the Lyapunov equation of an
@@ -208,7 +219,7 @@ pub(crate) fn kleinman_chord<T: Real, const K: usize, const P: usize>(
     s: Mat<T, K, K>,
     kept: &KeptLu<T>,
     taken: &mut u32,
-) -> Result<Mat<T, K, K>, SolveError> {
+) -> Result<Accepted<T, K>, SolveError> {
     let s = chord::<T, K, P>(s, kept, taken, |s| {
         let mut rhs = pack::<T, K, P>(&care_rhs(a, g, q, s));
         for v in rhs.iter_mut() {
@@ -236,13 +247,30 @@ fn chord<T: Real, const K: usize, const P: usize>(
         let e = kept
             .solve_vec::<P>(&rhs(&x)?)
             .ok_or(SolveError::NoConvergence)?;
-        let e = unpack::<T, K, P>(&e);
-        let next = add(&x, &e);
-        let change = max_abs(&e) / max_abs(&next).max(T::MIN_POSITIVE);
+        // X + E in place, E's entries added to both triangles: the values
+        // of add(X, unpack(E)), without forming either
+        crate::linalg::count(K * K);
+        let mut e_max = T::ZERO;
+        let mut p = 0;
+        for i in 0..K {
+            for j in i..K {
+                let v = e.get(p).copied().unwrap_or(T::NAN);
+                p += 1;
+                e_max = if v.is_nan() || e_max.is_nan() {
+                    T::NAN
+                } else {
+                    e_max.max(v.abs())
+                };
+                x[i][j] += v;
+                if j != i {
+                    x[j][i] += v;
+                }
+            }
+        }
+        let change = e_max / max_abs(&x).max(T::MIN_POSITIVE);
         if !change.is_finite() {
             return Err(SolveError::Singular);
         }
-        x = next;
         match chord_state(change, last) {
             Chord::Settled => {
                 symmetrize(&mut x);
@@ -311,7 +339,7 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
     mut s: Mat<T, K, K>,
     (steps, taken): (usize, &mut u32),
     mut kept: Option<&mut KeptLu<T>>,
-) -> Result<Mat<T, K, K>, SolveError> {
+) -> Result<Accepted<T, K>, SolveError> {
     for _ in 0..steps {
         *taken += 1;
         let gs = mul(g, &s);
@@ -522,13 +550,43 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
 ) -> Result<Mat<T, K, K>, SolveError> {
     chord::<T, K, P>(x, kept, taken, |x| {
         let (_, ac) = closed_loop(ad, bd, rd, x)?;
-        let mut r = add(qd, &tmul(ad, &mul(x, &ac)));
-        crate::linalg::count(K * K);
-        for (ri, xi) in r.iter_mut().flatten().zip(x.iter().flatten()) {
-            *ri -= *xi;
-        }
-        Ok(pack::<T, K, P>(&r))
+        Ok(packed_residual::<T, K, P>(qd, ad, &mul(x, &ac), x))
     })
+}
+
+/// The packed upper triangle of Q + AᵀY − X, each entry formed as
+/// `tmul`, `add` and the subtraction form it (Aᵀ Y's terms in the order of
+/// k, A's zeros skipped; then Q's entry added and X's subtracted): the
+/// values of pack(add(Q, tmul(A, Y)) − X), without the lower triangle.
+fn packed_residual<T: Real, const K: usize, const P: usize>(
+    q: &Mat<T, K, K>,
+    a: &Mat<T, K, K>,
+    y: &Mat<T, K, K>,
+    x: &Mat<T, K, K>,
+) -> [T; P] {
+    let mut out = [T::ZERO; P];
+    let mut n = 0;
+    let mut p = 0;
+    for i in 0..K {
+        let mut acc = [T::ZERO; K];
+        for (ar, yr) in a.iter().zip(y) {
+            let aki = ar[i];
+            if aki != T::ZERO {
+                n += 2 * (K - i);
+                for (oj, &ykj) in acc[i..].iter_mut().zip(&yr[i..]) {
+                    *oj += aki * ykj;
+                }
+            }
+        }
+        for j in i..K {
+            if let Some(o) = out.get_mut(p) {
+                *o = q[i][j] + acc[j] - x[i][j];
+            }
+            p += 1;
+        }
+    }
+    crate::linalg::count(n + 2 * P);
+    out
 }
 
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
@@ -608,9 +666,14 @@ fn closed_loop<T: Real, const K: usize, const M: usize>(
 /// one, both at once: X positive semi-definite, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd,
 /// Ac = Ad − Bd K, and the residual Qd + AdᵀX Ac − X (the equation's
 /// AdᵀX(I + Gd X)⁻¹Ad written through K) below tolerance relative to
-/// max|X|, as in [`check_dare`]. Returns K, Ac and X Ac (the certificate's
-/// product). One K × K LU, the inverse applied to Ad and three K × K
-/// products fewer than [`check_dare`] and the gain apart.
+/// max|X|, as in [`check_dare`]. Returns K, Ac, X Ac (the certificate's
+/// product) and whether X ≻ 0 is proven with the certificate's floor
+/// ([`certify::definite`], its first factorization: when it holds, X is
+/// positive semi-definite without the second one of `is_positive`). One
+/// K × K LU, the inverse applied to Ad and three K × K products fewer
+/// than [`check_dare`] and the gain apart.
+///
+/// [`certify::definite`]: crate::certify::definite
 #[allow(clippy::type_complexity)]
 pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     ad: &Mat<T, K, K>,
@@ -618,8 +681,10 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     qd: &Mat<T, K, K>,
     rd: &Mat<T, M, M>,
     x: &Mat<T, K, K>,
-) -> Result<(Mat<T, M, K>, Mat<T, K, K>, Mat<T, K, K>), SolveError> {
-    if !is_positive(x, false) {
+) -> Result<(Mat<T, M, K>, Mat<T, K, K>, Mat<T, K, K>, bool), SolveError> {
+    let definite = crate::certify::definite(x);
+    let semidefinite = (definite && nearly_symmetric(x, max_abs(x))) || is_positive(x, false);
+    if !semidefinite {
         return Err(SolveError::NotStabilizing);
     }
     let (k, ac) = closed_loop(ad, bd, rd, x)?;
@@ -634,7 +699,7 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     if r.is_nan() || r > T::TOL.residual {
         return Err(SolveError::Residual(r.to_f64()));
     }
-    Ok((k, ac, xac))
+    Ok((k, ac, xac, definite))
 }
 
 /// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.
@@ -718,7 +783,7 @@ mod tests {
     fn scalar_care_and_dare_match_their_closed_forms() {
         // CARE: q − g s² + 2 a s = 0 → s = (a + √(a² + g q)) / g
         let (a, g, q) = (0.7, 2.0, 3.0);
-        let s = care_bounded(&[[a]], &[[g]], &[[q]], 64).unwrap();
+        let s = care_bounded(&[[a]], &[[g]], &[[q]], 64).unwrap().0;
         let want = (a + (a * a + g * q).sqrt()) / g;
         assert!(
             (s[0][0] - want).abs() < 1e-13 * want,
@@ -742,11 +807,13 @@ mod tests {
         let a = [[0.0, 1.0], [2.0, -0.5]];
         let g = [[0.0, 0.0], [0.0, 4.0]];
         let q = [[10.0, 0.0], [0.0, 1.0]];
-        let s = care_bounded(&a, &g, &q, 64).unwrap();
+        let s = care_bounded(&a, &g, &q, 64).unwrap().0;
         assert!(care_residual(&a, &g, &q, &s) < 1e-13);
         // from a perturbed (still stabilizing) start
         let start = add(&s, &[[0.5, 0.1], [0.1, 0.2]]);
-        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, (20, &mut 0), None).unwrap();
+        let nk = newton_kleinman::<f64, 2, 3>(&a, &g, &q, start, (20, &mut 0), None)
+            .unwrap()
+            .0;
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {
@@ -808,6 +875,57 @@ mod tests {
     }
 
     #[test]
+    fn packed_residual_is_the_packed_dense_one_to_the_bit() {
+        // A with zero entries (skipped by both), Y, Q, X without structure
+        let f = |i: usize, j: usize, s: f64| ((i * 7 + j * 3) as f64 * s).sin();
+        let mut a: Mat<f64, 4, 4> =
+            core::array::from_fn(|i| core::array::from_fn(|j| f(i, j, 0.9)));
+        a[0][0] = 0.0;
+        a[2][1] = 0.0;
+        a[3][3] = 0.0;
+        let y: Mat<f64, 4, 4> = core::array::from_fn(|i| core::array::from_fn(|j| f(i, j, 1.7)));
+        let q: Mat<f64, 4, 4> = core::array::from_fn(|i| core::array::from_fn(|j| f(j, i, 0.4)));
+        let x: Mat<f64, 4, 4> = core::array::from_fn(|i| core::array::from_fn(|j| f(i, j, 2.3)));
+        let mut dense = add(&q, &tmul(&a, &y));
+        for (d, o) in dense.iter_mut().flatten().zip(x.iter().flatten()) {
+            *d -= *o;
+        }
+        let want = pack::<f64, 4, 10>(&dense);
+        let got = packed_residual::<f64, 4, 10>(&q, &a, &y, &x);
+        for (g, w) in got.iter().zip(&want) {
+            assert_eq!(g.to_bits(), w.to_bits());
+        }
+    }
+
+    #[test]
+    fn dare_gain_proves_definiteness_or_falls_back_to_semidefiniteness() {
+        let (ad, bd, qd, rd) = sampled(4.0);
+        let steps = (40, 1e-15, &mut 0);
+        let x =
+            dare_newton::<f64, 2, 3, 1>(&ad, &bd, &qd, &rd, [[1.0, 0.1], [0.1, 0.1]], steps, None)
+                .unwrap();
+        // a definite solution: proven, and the certificate takes it
+        let (_, ac, xac, definite) = dare_gain::<f64, 2, 1>(&ad, &bd, &qd, &rd, &x).unwrap();
+        assert!(definite && crate::certify::definite(&x));
+        assert!(crate::certify::schur_stable(&ac, &x, &xac, definite));
+        // an indefinite X is refused before its residual is looked at
+        let mut bad = x;
+        bad[1][1] = -bad[1][1];
+        assert_eq!(
+            dare_gain::<f64, 2, 1>(&ad, &bd, &qd, &rd, &bad),
+            Err(SolveError::NotStabilizing)
+        );
+        // a semi-definite X, diag(1, 0), is not proven definite but
+        // passes the semi-definite check: its residual then refuses it
+        let semi = [[1.0, 0.0], [0.0, 0.0]];
+        assert!(!crate::certify::definite(&semi) && is_positive(&semi, false));
+        assert!(matches!(
+            dare_gain::<f64, 2, 1>(&ad, &bd, &qd, &rd, &semi),
+            Err(SolveError::Residual(_))
+        ));
+    }
+
+    #[test]
     fn chord_stopping_rule() {
         // fast contraction: the geometric estimate decides
         assert_eq!(chord_state(1e-9, Some(1e-6)), Chord::Going);
@@ -832,15 +950,20 @@ mod tests {
         let setup = |k: f64| ([[0.0, 1.0], [-k, -0.1]], [[0.0, 0.0], [0.0, 100.0]]);
         let q = [[10.0, 0.0], [0.0, 1.0]];
         let (a, g) = setup(4.0);
-        let s0 = care_bounded(&a, &g, &q, 64).unwrap();
+        let s0 = care_bounded(&a, &g, &q, 64).unwrap().0;
         let mut kept = KeptLu::none();
-        let s4 =
-            newton_kleinman::<f64, 2, 3>(&a, &g, &q, s0, (20, &mut 0), Some(&mut kept)).unwrap();
+        let s4 = newton_kleinman::<f64, 2, 3>(&a, &g, &q, s0, (20, &mut 0), Some(&mut kept))
+            .unwrap()
+            .0;
         assert!(kept.holds(3));
         let (a, g) = setup(4.01);
-        let newton = newton_kleinman::<f64, 2, 3>(&a, &g, &q, s4, (20, &mut 0), None).unwrap();
+        let newton = newton_kleinman::<f64, 2, 3>(&a, &g, &q, s4, (20, &mut 0), None)
+            .unwrap()
+            .0;
         let mut taken = 0;
-        let chord = kleinman_chord::<f64, 2, 3>(&a, &g, &q, s4, &kept, &mut taken).unwrap();
+        let chord = kleinman_chord::<f64, 2, 3>(&a, &g, &q, s4, &kept, &mut taken)
+            .unwrap()
+            .0;
         assert!(close(&chord, &newton, 1e-13), "{chord:?} vs {newton:?}");
         assert!(!close(&s4, &newton, 1e-9), "the tick moved S");
         assert!((1..=CHORD_STEPS as u32).contains(&taken), "{taken} steps");

@@ -522,10 +522,11 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
     }
 
     /// The continuous solution S_b: certified (A_b − G_b S_b Hurwitz) and
-    /// mapped back, with its gain K = R⁻¹BᵀS.
+    /// mapped back, with its gain K = R⁻¹BᵀS. `s_definite`: S_b ≻ 0 is
+    /// proven already ([`certify::definite`]).
     fn continuous(
         &self,
-        sb: Mat<T, NS, NS>,
+        (sb, s_definite): (Mat<T, NS, NS>, bool),
         b: &Mat<T, NS, N>,
         r_inv: &Mat<T, N, N>,
     ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>), TrackerError> {
@@ -536,7 +537,7 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
                 *x -= *y;
             }
         }
-        if !certify::hurwitz(&ac, &sb) {
+        if !certify::hurwitz(&ac, &sb, s_definite) {
             return Err(TrackerError::NotStabilizable);
         }
         let s = self.to_original(&sb);
@@ -707,11 +708,12 @@ where
                 }
             }
         }
-        self.history = if degraded.is_none() && !self.fresh {
-            [Some((self.s, dt)), self.history[0]]
+        if degraded.is_none() && !self.fresh {
+            self.history[1] = self.history[0];
+            self.history[0] = Some((self.s, dt));
         } else {
-            [None, None]
-        };
+            self.history = [None, None];
+        }
         self.s = s_next;
         self.k = k;
         if let (None, Some(d)) = (&degraded, work.refactored) {
@@ -793,17 +795,17 @@ where
         None
     }
 
-    /// The Newton iteration's starting points in balanced coordinates: the
-    /// extrapolation of [`WarmStart::Extrapolated`] when it applies, then
-    /// the previous solution.
-    fn starts(&self, bal: &Balanced<T, N, NS>, dt: T) -> [Option<Mat<T, NS, NS>>; 2] {
-        let at_dt = |h: &Past<T, NS>| match h {
-            Some((s, h)) if *h == dt => Some(*s),
+    /// The first of the Newton iteration's starting points in balanced
+    /// coordinates: the extrapolation of [`WarmStart::Extrapolated`] when it
+    /// applies. The second is the previous solution (formed only when a
+    /// tick needs it).
+    fn extrapolated(&self, bal: &Balanced<T, N, NS>, dt: T) -> Option<Mat<T, NS, NS>> {
+        let [s1, s2] = self.history.each_ref().map(|h| match h {
+            Some((s, h)) if *h == dt => Some(s),
             _ => None,
-        };
-        let (s1, s2) = (at_dt(&self.history[0]), at_dt(&self.history[1]));
+        });
         let mut guess = self.s;
-        let extrapolated = match (self.options.warm_start, s1, s2) {
+        match (self.options.warm_start, s1, s2) {
             (WarmStart::Previous, ..) | (_, None, _) => None,
             (WarmStart::Extrapolated, Some(s1), Some(s2)) => {
                 // the parabola through the last three: 3S_k − 3S_(k−1) + S_(k−2)
@@ -824,8 +826,7 @@ where
                 }
                 Some(bal.to_balanced(&guess))
             }
-        };
-        [extrapolated, Some(bal.to_balanced(&self.s))]
+        }
     }
 
     /// This tick's certified S, K and u without feedforward and observer;
@@ -857,16 +858,17 @@ where
                 }
                 let warm = bal.to_balanced(&self.s);
                 let sb = riccati::flow_step::<T, NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
-                let (s, k) = bal.continuous(sb, b, &self.r_inv)?;
+                let (s, k) = bal.continuous((sb, certify::definite(&sb)), b, &self.r_inv)?;
                 let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
                 Ok((s, k, u))
             }
             Mode::Sdre => {
                 let mut certified = Err(TrackerError::NoConvergence);
-                let starts = self.starts(&bal, dt);
+                let extrapolated = self.extrapolated(&bal, dt);
                 // chord steps first, as in `solve_discrete`
                 if self.chord_applies(&bal, dt) {
-                    if let Some(start) = starts.iter().flatten().next().copied() {
+                    {
+                        let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
                         certified = riccati::kleinman_chord::<T, NS, NR>(
                             &bal.a,
                             &bal.g,
@@ -881,7 +883,12 @@ where
                 }
                 if certified.is_err() {
                     self.kept_next.clear();
-                    for start in starts.into_iter().flatten() {
+                    for attempt in 0..2 {
+                        let start = match (attempt, extrapolated) {
+                            (0, Some(e)) => e,
+                            (0, None) => continue,
+                            _ => bal.to_balanced(&self.s),
+                        };
                         let steps = (self.options.newton(), &mut work.newton);
                         certified = riccati::newton_kleinman::<T, NS, NR>(
                             &bal.a,
@@ -953,12 +960,13 @@ where
             riccati::dare_gain::<T, NS, N>(&ad, &bd, &qd, &rd, &xb).map(|g| (xb, g))
         };
         let mut newton = Err(SolveError::NoConvergence);
-        let starts = self.starts(bal, dt);
+        let extrapolated = self.extrapolated(bal, dt);
         // a warm tick in the coordinates and dt of the kept factorization:
         // chord steps from the first start (the extrapolation, else the
         // previous solution), before any Newton step
         if self.chord_applies(bal, dt) {
-            if let Some(start) = starts.iter().flatten().next().copied() {
+            {
+                let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
                 newton = riccati::dare_chord::<T, NS, NR, N>(
                     &ad,
                     &bd,
@@ -974,7 +982,12 @@ where
         if newton.is_err() && steps > 0 {
             // warm start from the last ticks' X (or the CARE solution at x0)
             self.kept_next.clear();
-            for start in starts.into_iter().flatten() {
+            for attempt in 0..2 {
+                let start = match (attempt, extrapolated) {
+                    (0, Some(e)) => e,
+                    (0, None) => continue,
+                    _ => bal.to_balanced(&self.s),
+                };
                 newton = riccati::dare_newton::<T, NS, NR, N>(
                     &ad,
                     &bd,
@@ -992,11 +1005,11 @@ where
             }
         }
         // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
-        let (xb, (kb, closed, x_closed)) = match newton {
+        let (xb, (kb, closed, x_closed, x_definite)) = match newton {
             Ok(solved) => solved,
             Err(_) => gain(doubling()?)?,
         };
-        if !certify::schur_stable(&closed, &xb, &x_closed) {
+        if !certify::schur_stable(&closed, &xb, &x_closed, x_definite) {
             return Err(TrackerError::NotStabilizable);
         }
         let mut k = kb;
