@@ -511,7 +511,15 @@ pub(crate) fn zoh<T: Real, const K: usize>(
     let eye = identity::<T, K>();
     let mut gm = eye;
     for j in (0..degree).rev() {
-        gm = add(&eye, &scale(&mul(&at, &gm), T::ONE / T::of((j + 2) as f64)));
+        // I + (X Γ)·c in place: the values of add(I, scale(mul(X, Γ), c))
+        let c = T::ONE / T::of((j + 2) as f64);
+        gm = mul(&at, &gm);
+        crate::linalg::count(2 * K * K);
+        for (row, er) in gm.iter_mut().zip(&eye) {
+            for (v, e) in row.iter_mut().zip(er) {
+                *v = *e + *v * c;
+            }
+        }
     }
     let mut e = add(&eye, &mul(&at, &gm));
     let mut gamma = scale(&gm, tau);
