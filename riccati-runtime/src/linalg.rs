@@ -47,11 +47,23 @@ pub(crate) fn identity<T: Real, const K: usize>() -> Mat<T, K, K> {
 /// costs a load and a store per entry and term, which made this kernel
 /// twice as slow at K = 14), over the terms in the order of k, so the
 /// result is the same to the bit as the textbook loop's.
+#[inline(always)]
 pub(crate) fn mul<T: Real, const R: usize, const K: usize, const C: usize>(
     a: &Mat<T, R, K>,
     b: &Mat<T, K, C>,
 ) -> Mat<T, R, C> {
     let mut out = zeros::<T, R, C>();
+    mul_into(a, b, &mut out);
+    out
+}
+
+/// [`mul`] into `out` (every row written): the product is formed where the
+/// caller keeps it, not in a local that is then copied out.
+fn mul_into<T: Real, const R: usize, const K: usize, const C: usize>(
+    a: &Mat<T, R, K>,
+    b: &Mat<T, K, C>,
+    out: &mut Mat<T, R, C>,
+) {
     let mut n = 0;
     for (o, ar) in out.iter_mut().zip(a) {
         let mut acc = [T::ZERO; C];
@@ -66,15 +78,25 @@ pub(crate) fn mul<T: Real, const R: usize, const K: usize, const C: usize>(
         *o = acc;
     }
     count(n);
-    out
 }
 
 /// aᵀ b, row by row of the output as [`mul`] (terms in the order of k).
+#[inline(always)]
 pub(crate) fn tmul<T: Real, const K: usize, const R: usize, const C: usize>(
     a: &Mat<T, K, R>,
     b: &Mat<T, K, C>,
 ) -> Mat<T, R, C> {
     let mut out = zeros::<T, R, C>();
+    tmul_into(a, b, &mut out);
+    out
+}
+
+/// [`tmul`] into `out` (every row written), as [`mul_into`].
+fn tmul_into<T: Real, const K: usize, const R: usize, const C: usize>(
+    a: &Mat<T, K, R>,
+    b: &Mat<T, K, C>,
+    out: &mut Mat<T, R, C>,
+) {
     let mut n = 0;
     for (i, o) in out.iter_mut().enumerate() {
         let mut acc = [T::ZERO; C];
@@ -90,7 +112,6 @@ pub(crate) fn tmul<T: Real, const K: usize, const R: usize, const C: usize>(
         *o = acc;
     }
     count(n);
-    out
 }
 
 /// aᵀ x a for a symmetric x: aᵀx, then (aᵀx)a row by row as in [`mul`],
