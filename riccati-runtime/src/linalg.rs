@@ -202,8 +202,31 @@ pub(crate) fn norm1<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -
     best
 }
 
+/// Whether every entry is finite. On x86-64 and aarch64, whose floating
+/// point is in hardware: v − v is 0 for a finite v and NaN for an infinite
+/// or NaN one, so a sum of them is 0 exactly when every v is finite; one sum
+/// per column, which the compiler keeps in vector lanes (a branch per entry
+/// took twice the instructions). Elsewhere (the Cortex-M4F's f64 is in
+/// software, where a subtraction and an addition cost more than the
+/// exponent test) entry by entry.
 pub(crate) fn all_finite<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> bool {
-    a.iter().flatten().all(|v| v.is_finite())
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    {
+        let mut acc = [T::ZERO; C];
+        for row in a {
+            for (s, &v) in acc.iter_mut().zip(row) {
+                #[allow(clippy::eq_op)]
+                {
+                    *s += v - v;
+                }
+            }
+        }
+        acc.iter().all(|s| *s == T::ZERO)
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        a.iter().flatten().all(|v| v.is_finite())
+    }
 }
 
 /// An LU factorization with partial pivoting, P A = L U, in place.
@@ -585,8 +608,10 @@ pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
             if f != T::ONE && c + r < T::of(0.95) * total {
                 changed = true;
                 d[i] *= f;
+                // f is a power of two: 1/f is exact, and v·(1/f) is v/f
+                let inv = T::ONE / f;
                 for j in 0..K {
-                    m[i][j] /= f;
+                    m[i][j] *= inv;
                     m[j][i] *= f;
                 }
             }
