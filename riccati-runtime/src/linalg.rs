@@ -746,11 +746,13 @@ pub(crate) fn lyapunov_keeping<T: Real, const K: usize, const P: usize>(
 /// smallest |λ(L)|, which makes ρ(Ã) = max |(λ + p)/(λ − p)| small for a
 /// real spectrum between them. `None` when L is singular, when Ã does not
 /// contract within `max_steps` doublings (L not Hurwitz, or eigenvalues
-/// too near the imaginary axis), or on a non-finite value.
+/// too near the imaginary axis), or on a non-finite value. The doubling's
+/// steps are measured against max(max|X|, `size`) ([`stein_smith`]).
 pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     max_steps: usize,
+    size: T,
 ) -> Option<Mat<T, K, K>> {
     let eye = identity::<T, K>();
     let big = norm1(l);
@@ -771,7 +773,7 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
         a[i][i] += T::ONE;
     }
     let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
-    stein_smith(&a, &w_tilde, max_steps)
+    stein_smith(&a, &w_tilde, max_steps, size)
 }
 
 /// Solves X − Lᵀ X L = W (ρ(L) < 1) by one Möbius transform and Smith
@@ -816,24 +818,28 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
     let v = Lu::new(m)?.solve(&eye);
     let a = mul(&v, &n);
     let w_bar = scale(&congruence(&v, w), T::of(4.0) * p);
-    stein_smith(&a, &w_bar, max_steps)
+    stein_smith(&a, &w_bar, max_steps, T::ZERO)
 }
 
 /// Solves X − Aᵀ X A = W for ρ(A) < 1 by the squared Smith iteration
 /// (Xₖ₊₁ = Xₖ + AₖᵀXₖAₖ, Aₖ₊₁ = Aₖ², X₀ = W, A₀ = A): 3 K × K products a
-/// step, each step squaring the contraction. `None` when it has not settled
-/// after `max_steps` steps or meets a non-finite value.
+/// step, each step squaring the contraction. Each step's size is measured
+/// against max(max|X|, `size`): 0 for X alone; the flow step passes max|S|
+/// for its increment X = ΔS, which only has to be exact to below the
+/// rounding of S + ΔS. `None` when it has not settled after `max_steps`
+/// steps or meets a non-finite value.
 pub(crate) fn stein_smith<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     max_steps: usize,
+    size: T,
 ) -> Option<Mat<T, K, K>> {
     let mut a = *a;
     let mut x = *w;
     let mut last = None;
     for _ in 0..max_steps {
         let step = congruence(&a, &x);
-        let change = max_abs(&step) / max_abs(&x).max(T::MIN_POSITIVE);
+        let change = max_abs(&step) / max_abs(&x).max(size).max(T::MIN_POSITIVE);
         x = add(&x, &step);
         if !change.is_finite() {
             return None;
@@ -849,15 +855,17 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
 }
 
 /// Whether a Smith step of relative size `change`, after one of size
-/// `last`, leaves the rest of the sum below `smith_change`: each step
-/// squares the contraction, so the steps fall as c, c², c⁴, … (times the
-/// non-normal transients of Aᵏ) and the next is about c·(c/c₋₁) = c^{3/2}
-/// of a geometric fall, c² of a squaring one; both need the fall to have
-/// begun (c ≤ c₋₁/1000). Saves the last of the usual four or five steps,
-/// whose change is then 10⁻²⁰ or less (tests: the flow's S within 10⁻¹⁴ of
-/// the full iteration's).
+/// `last`, leaves the rest of the sum below `smith_change`: step k adds
+/// (Aᵏ)ᵀX Aᵏ with A squared at each step, so the steps fall as ρ^(2^k)
+/// (times the non-normal transients of Aᵏ), each fall the square of the
+/// one before, and the next step is about c·(c/c₋₁)²; the fall must have
+/// begun (c ≤ c₋₁/1000), which the transients delay. The flow step's
+/// Lyapunov solves on the Panda along the bench path: the falls
+/// c₂/c₁, c₃/c₂, c₄/c₃ about 1.5e-2, 1.9e-4, 3.7e-8, the last the square of
+/// the one before within 10 %.
 fn settled<T: Real>(change: T, last: T) -> bool {
-    change <= last * T::of(1e-3) && change * (change / last) < T::TOL.smith_change
+    let fall = change / last;
+    change <= last * T::of(1e-3) && change * fall * fall < T::TOL.smith_change
 }
 
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
@@ -1009,12 +1017,12 @@ mod tests {
         let l = [[-1.0, 2.0, 0.0], [0.0, -30.0, 1.0], [0.5, 0.0, -200.0]];
         let w = [[2.0, 0.1, 0.0], [0.1, 1.0, 0.3], [0.0, 0.3, 4.0]];
         let dense = lyapunov::<f64, 3, 6>(&l, &w).unwrap();
-        let smith = lyapunov_smith(&l, &w, 64).unwrap();
+        let smith = lyapunov_smith(&l, &w, 64, 0.0).unwrap();
         let d = max_abs_diff(&dense, &smith);
         assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
         // not Hurwitz: refused
         let unstable = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -2.0]];
-        assert!(lyapunov_smith(&unstable, &w, 64).is_none());
+        assert!(lyapunov_smith(&unstable, &w, 64, 0.0).is_none());
     }
 
     #[test]
@@ -1051,9 +1059,15 @@ mod tests {
             w[i][i] += 4.0;
         }
         let dense = lyapunov::<f64, 8, 36>(&l, &w).unwrap();
-        let smith = lyapunov_smith(&l, &w, 64).unwrap();
+        let smith = lyapunov_smith(&l, &w, 64, 0.0).unwrap();
         let d = max_abs_diff(&dense, &smith);
         assert!(d < 1e-14 * max_abs(&dense), "{d:e}");
+        // measured against a larger size (the flow's S for its increment),
+        // exact to that size's rounding
+        let size = 1e4 * max_abs(&dense);
+        let coarse = lyapunov_smith(&l, &w, 64, size).unwrap();
+        let d = max_abs_diff(&dense, &coarse);
+        assert!(d < 1e-14 * size, "{d:e}");
         // a step that has not fallen from its predecessor does not stop it
         assert!(!settled(1e-9, 1e-9));
         assert!(settled(1e-14, 1e-7));

@@ -351,7 +351,8 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
         }
         // S G S as (G S)ᵀ S: G S has G's zero rows, which `tmul` skips
         let w = add(q, &tmul(&gs, &s));
-        let next = solve_lyapunov::<T, K, P>(&ac, &w, (true, SMITH_FROM), kept.as_deref_mut())?;
+        let steps = (true, SMITH_FROM, T::ZERO);
+        let next = solve_lyapunov::<T, K, P>(&ac, &w, steps, kept.as_deref_mut())?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
             *d -= *o;
@@ -380,7 +381,7 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
 fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
-    (schur, smith_from): (bool, usize),
+    (schur, smith_from, size): (bool, usize, T),
     kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     // (K ≥ SMITH_FROM is a constant test, so that small arms' builds, the
@@ -391,7 +392,7 @@ fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
         }
     }
     if K >= smith_from {
-        if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS) {
+        if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS, size) {
             return Ok(x);
         }
     }
@@ -460,7 +461,9 @@ pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
     // 7267 → 4828 flops per tick on the cylindrical arm), and beats the
     // Schur form too (Panda, 10 000 ticks: 3.05 G instructions by doubling,
     // 3.20 G through the Schur form)
-    let delta = solve_lyapunov::<T, K, P>(&l, f, (false, 6), None)?;
+    // ΔS only has to be exact to below the rounding of S + ΔS: the Smith
+    // steps are measured against max|S|
+    let delta = solve_lyapunov::<T, K, P>(&l, f, (false, 6, max_abs(s)), None)?;
     let mut next = add(s, &delta);
     symmetrize(&mut next);
     if all_finite(&next) {
