@@ -473,16 +473,19 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         with_g: bool,
     ) -> Self {
         let d = balance(a);
+        // D's entries are powers of two: their reciprocals are exact, and a
+        // product with one is the quotient (no division per entry)
+        let d_inv = d.map(|v| T::ONE / v);
         let mut ab = *a;
         let mut qb = *q;
         let mut bb = *b;
         for i in 0..NS {
             for j in 0..NS {
-                ab[i][j] *= d[j] / d[i];
+                ab[i][j] *= d[j] * d_inv[i];
                 qb[i][j] *= d[i] * d[j];
             }
             for v in bb[i].iter_mut() {
-                *v /= d[i];
+                *v *= d_inv[i];
             }
         }
         let mut g = [[T::ZERO; NS]; NS];
@@ -510,12 +513,13 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         out
     }
 
-    /// S = D⁻¹ S_b D⁻¹.
+    /// S = D⁻¹ S_b D⁻¹ (by the exact reciprocals of D's powers of two).
     fn to_original(&self, s: &Mat<T, NS, NS>) -> Mat<T, NS, NS> {
+        let d_inv = self.d.map(|v| T::ONE / v);
         let mut out = *s;
         for i in 0..NS {
             for j in 0..NS {
-                out[i][j] /= self.d[i] * self.d[j];
+                out[i][j] *= d_inv[i] * d_inv[j];
             }
         }
         out
@@ -1013,9 +1017,10 @@ where
             return Err(TrackerError::NotStabilizable);
         }
         let mut k = kb;
+        let d_inv = bal.d.map(|v| T::ONE / v);
         for row in k.iter_mut() {
-            for (v, d) in row.iter_mut().zip(&bal.d) {
-                *v /= *d;
+            for (v, d) in row.iter_mut().zip(&d_inv) {
+                *v *= *d;
             }
         }
         let u = self.law(&k, x, reference);
