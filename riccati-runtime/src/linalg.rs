@@ -836,36 +836,65 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
 ) -> Option<Mat<T, K, K>> {
     let mut a = *a;
     let mut x = *w;
-    let mut last = None;
+    let (mut last, mut before) = (None, None);
     for _ in 0..max_steps {
         let step = congruence(&a, &x);
-        let change = max_abs(&step) / max_abs(&x).max(size).max(T::MIN_POSITIVE);
+        let (step_max, x_max) = (max_abs(&step), max_abs(&x));
+        // against X itself for the test of one step (a first step can come
+        // before the transient growth of a non-normal A's powers), against
+        // max(max|X|, size) for the prediction from the fall of the steps
+        let own = step_max / x_max.max(T::MIN_POSITIVE);
+        let change = step_max / x_max.max(size).max(T::MIN_POSITIVE);
         x = add(&x, &step);
-        if !change.is_finite() {
+        if !own.is_finite() {
             return None;
         }
-        if change < T::TOL.smith_change || last.is_some_and(|l| settled(change, l)) {
+        let settles = last.is_some_and(|l| settled(change, l, before.filter(|_| size > T::ZERO)));
+        if own < T::TOL.smith_change || settles {
             symmetrize(&mut x);
             return all_finite(&x).then_some(x);
         }
+        before = last;
         last = Some(change);
         a = mul(&a, &a);
     }
     None
 }
 
-/// Whether a Smith step of relative size `change`, after one of size
-/// `last`, leaves the rest of the sum below `smith_change`: step k adds
-/// (Aᵏ)ᵀX Aᵏ with A squared at each step, so the steps fall as ρ^(2^k)
-/// (times the non-normal transients of Aᵏ), each fall the square of the
-/// one before, and the next step is about c·(c/c₋₁)²; the fall must have
-/// begun (c ≤ c₋₁/1000), which the transients delay. The flow step's
-/// Lyapunov solves on the Panda along the bench path: the falls
-/// c₂/c₁, c₃/c₂, c₄/c₃ about 1.5e-2, 1.9e-4, 3.7e-8, the last the square of
-/// the one before within 10 %.
-fn settled<T: Real>(change: T, last: T) -> bool {
+/// Whether a Smith step of relative size `change`, after ones of size
+/// `last` and `before`, leaves the rest of the sum below `smith_change`.
+/// Step k adds (Aᵏ)ᵀX Aᵏ with A squared at each step, so the steps fall as
+/// ρ^(2^k) once the non-normal transients of Aᵏ have passed: each fall the
+/// square of the one before, the next step about c·(c/c₋₁)². The fall
+/// must have begun (c ≤ c₋₁/1000); the next step is then taken as
+/// c·(c/c₋₁), a geometric fall's (which holds however the falls go on), or
+/// as 10·c·(c/c₋₁)² when this fall was at least the square of the one
+/// before within 10× (the squaring seen, not assumed: a first fall of
+/// 1e-6 followed by one of 1e-4, which an audit found on non-normal L,
+/// does not count). [`stein_smith`] passes `before` only for a solve
+/// measured against a larger `size`, the flow's increment; every other
+/// solve keeps the geometric rule alone (on unshifted non-normal L the
+/// squaring prediction left up to 1e-7 where that rule left 1.5e-12).
+/// Against the size, over an audit's 30 000 random Hurwitz L shifted by
+/// −1/2h as the flow's (non-normal ones among them, K = 4 to 14, size
+/// 10² to 10⁶ max|X|), the solve stayed within 7.4e-14 of the size, 3 of
+/// them above 1e-14. On the Panda's flow path (one tick's solve) the falls
+/// are 1.5e-2, 1.9e-4, 3.7e-8.
+fn settled<T: Real>(change: T, last: T, before: Option<T>) -> bool {
+    let tol = T::TOL.smith_change;
+    if change > last * T::of(1e-3) {
+        return false;
+    }
     let fall = change / last;
-    change <= last * T::of(1e-3) && change * fall * fall < T::TOL.smith_change
+    if change * fall < tol {
+        return true;
+    }
+    before.is_some_and(|b| {
+        let fall_before = last / b;
+        fall_before < T::ONE
+            && fall <= T::of(10.0) * fall_before * fall_before
+            && T::of(10.0) * change * fall * fall < tol
+    })
 }
 
 /// Solves X − Lᵀ X L = W (the Stein, or discrete Lyapunov, equation) for
@@ -1069,9 +1098,85 @@ mod tests {
         let d = max_abs_diff(&dense, &coarse);
         assert!(d < 1e-14 * size, "{d:e}");
         // a step that has not fallen from its predecessor does not stop it
-        assert!(!settled(1e-9, 1e-9));
-        assert!(settled(1e-14, 1e-7));
-        assert!(!settled(1e-5, 1e-2));
+        assert!(!settled(1e-9, 1e-9, None));
+        assert!(settled(1e-14, 1e-7, None));
+        assert!(!settled(1e-5, 1e-2, None));
+        // the squaring prediction only once a fall was the square of the
+        // one before: the Panda flow's falls 1.5e-2 then 1.9e-4 (at 8e-12
+        // of S), and the audit's non-normal 1.7e-6 then 9.9e-5
+        assert!(settled(
+            8e-12,
+            8e-12 / 1.9e-4,
+            Some(8e-12 / 1.9e-4 / 1.5e-2)
+        ));
+        assert!(!settled(8e-12, 8e-12 / 1.9e-4, None));
+        assert!(!settled(1.667e-10, 1.686e-6, Some(0.99978)));
+    }
+
+    #[test]
+    fn smith_is_not_stopped_by_a_first_fall_before_the_squaring() {
+        // an audit's non-normal L (a 1e6 coupling): the steps fall by
+        // 1.7e-6, then by only 9.9e-5, then by 7.8e-15; extrapolating the
+        // first fall's square stopped after two steps, 1.7e-10 off
+        let lf = [
+            [
+                -557.1844532364929,
+                -44.313920841297744,
+                0.0007907892344238827,
+                -0.3766318421598278,
+            ],
+            [
+                205.11635181408917,
+                -461.02290258504854,
+                0.010770658436224502,
+                -36.68126682484417,
+            ],
+            [
+                1153711.8085420919,
+                68301.85312050593,
+                -484.37135605585314,
+                -293840.4246560678,
+            ],
+            [
+                -136.40758208875687,
+                -155.29857297464375,
+                0.0032336810662396383,
+                -519.3554944086192,
+            ],
+        ];
+        let wf = [
+            [
+                8.00871863310512,
+                1.6344950512078482,
+                1.055835966753336,
+                0.9996120660208407,
+            ],
+            [
+                1.6344950512078482,
+                6.152237938075136,
+                5.354808696325917,
+                5.385012895865328,
+            ],
+            [
+                1.055835966753336,
+                5.354808696325917,
+                5.978825786111306,
+                4.9653177047186565,
+            ],
+            [
+                0.9996120660208407,
+                5.385012895865328,
+                4.9653177047186565,
+                4.936685444886543,
+            ],
+        ];
+        let dense = lyapunov::<f64, 4, 10>(&lf, &wf).unwrap();
+        let xm = max_abs(&dense);
+        for size in [0.0, 1e2 * xm, 1e4 * xm] {
+            let smith = lyapunov_smith(&lf, &wf, 64, size).unwrap();
+            let d = max_abs_diff(&dense, &smith);
+            assert!(d < 1e-14 * xm.max(size), "size {size:e}: {d:e}");
+        }
     }
 
     #[test]
