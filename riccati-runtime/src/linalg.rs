@@ -494,6 +494,18 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
     pivots_exceed::<T, K>(|i, j| if i == j { a[i][i] + shift } else { a[i][j] }, floor)
 }
 
+/// Whether `a` is exactly symmetric (as every solver's result is, once
+/// symmetrized); false with a NaN off the diagonal.
+pub(crate) fn exactly_symmetric<T: Real, const K: usize>(a: &Mat<T, K, K>) -> bool {
+    let mut symmetric = true;
+    for i in 0..K {
+        for j in 0..i {
+            symmetric &= a[i][j] == a[j][i];
+        }
+    }
+    symmetric
+}
+
 /// Whether `a` is symmetric up to `Tolerances::symmetric` · `scale`.
 pub(crate) fn nearly_symmetric<T: Real, const K: usize>(a: &Mat<T, K, K>, scale: T) -> bool {
     for i in 0..K {

@@ -10,7 +10,7 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, identity, is_positive, max_abs, mul, nearly_symmetric, norm1, pack, scale,
+    add, all_finite, exactly_symmetric, identity, is_positive, max_abs, mul, norm1, pack, scale,
     symmetrize, tmul, transpose, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
@@ -178,8 +178,9 @@ fn care_with_shift<T: Real, const K: usize>(
 /// stabilizing solution is the only such one) and a small residual.
 /// Returns it with whether S ≻ 0 is proven with the certificate's floor
 /// ([`certify::definite`], the first factorization of `certify::hurwitz`,
-/// which then need not run it again; when it holds, S is positive
-/// semi-definite without the factorization of `is_positive`).
+/// which then need not run it again; when it holds and S is exactly
+/// symmetric, S is positive semi-definite without the factorization of
+/// `is_positive`, whose lower triangle is then the factored one).
 ///
 /// [`certify::definite`]: crate::certify::definite
 fn accept<T: Real, const K: usize>(
@@ -192,7 +193,7 @@ fn accept<T: Real, const K: usize>(
         return Err(SolveError::Singular);
     }
     let definite = crate::certify::definite(&s);
-    let semidefinite = (definite && nearly_symmetric(&s, max_abs(&s))) || is_positive(&s, false);
+    let semidefinite = (definite && exactly_symmetric(&s)) || is_positive(&s, false);
     if !semidefinite {
         return Err(SolveError::NotStabilizing);
     }
@@ -679,8 +680,9 @@ fn closed_loop<T: Real, const K: usize, const M: usize>(
 /// AdᵀX(I + Gd X)⁻¹Ad written through K) below tolerance relative to
 /// max|X|, as in [`check_dare`]. Returns K, Ac, X Ac (the certificate's
 /// product) and whether X ≻ 0 is proven with the certificate's floor
-/// ([`certify::definite`], its first factorization: when it holds, X is
-/// positive semi-definite without the second one of `is_positive`). One
+/// ([`certify::definite`], its first factorization: when it holds and X
+/// is exactly symmetric, X is positive semi-definite without the second
+/// one of `is_positive`). One
 /// K × K LU, the inverse applied to Ad and three K × K products fewer
 /// than [`check_dare`] and the gain apart.
 ///
@@ -694,7 +696,7 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     x: &Mat<T, K, K>,
 ) -> Result<(Mat<T, M, K>, Mat<T, K, K>, Mat<T, K, K>, bool), SolveError> {
     let definite = crate::certify::definite(x);
-    let semidefinite = (definite && nearly_symmetric(x, max_abs(x))) || is_positive(x, false);
+    let semidefinite = (definite && exactly_symmetric(x)) || is_positive(x, false);
     if !semidefinite {
         return Err(SolveError::NotStabilizing);
     }
@@ -934,6 +936,14 @@ mod tests {
             dare_gain::<f64, 2, 1>(&ad, &bd, &qd, &rd, &semi),
             Err(SolveError::Residual(_))
         ));
+        // an audit's f32 X, definite with its symmetric part but not
+        // symmetric: the semi-definite check (of its lower triangle, within
+        // f32's asymmetry allowance) refuses it, and so does the gain
+        let x32: Mat<f32, 2, 2> = [[1.0, 0.9997], [1.0002, 1.0]];
+        assert!(crate::certify::definite(&x32) && !is_positive(&x32, false));
+        let ad32: Mat<f32, 2, 2> = [[1.0, 1e-3], [0.0, 1.0]];
+        let gained = dare_gain::<f32, 2, 1>(&ad32, &[[0.0], [1e-3]], &identity(), &[[1e-3]], &x32);
+        assert_eq!(gained, Err(SolveError::NotStabilizing));
     }
 
     #[test]
