@@ -11,7 +11,9 @@
 //!   for the computed gain whatever the solver's error. Each "≻ 0" is a
 //!   factorization (LDLᵀ, every pivot > 0) of the matrix minus a floor that dominates the
 //!   rounding of forming it (`Tolerances::lyapunov_margin` · K · ε · the scale of the
-//!   products). One or two K × K products and two factorizations.
+//!   products). One or two K × K products and two factorizations; the
+//!   first, X ≻ 0, is `definite`, which the solution's own check runs and
+//!   hands on, so that a tick factors X once.
 //! - **Squaring**, when the first does not apply (X is only semi-definite
 //!   when a stable mode has no weight; W is when Q is singular): for any
 //!   induced norm, ρ(L)^m ≤ ‖Lᵐ‖, so ‖L^(2^k)‖₁ < ½ for some
