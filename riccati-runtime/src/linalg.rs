@@ -477,8 +477,12 @@ pub(crate) fn is_positive<T: Real, const K: usize>(a: &Mat<T, K, K>, strict: boo
     if scale == T::ZERO {
         return !strict;
     }
-    if !nearly_symmetric(a, scale) {
-        return false;
+    for i in 0..K {
+        for j in 0..i {
+            if (a[i][j] - a[j][i]).abs() > T::TOL.symmetric * scale {
+                return false;
+            }
+        }
     }
     // Semi-definite: factor a + δI, δ a rounding-level shift.
     let shift = if strict {
@@ -504,18 +508,6 @@ pub(crate) fn exactly_symmetric<T: Real, const K: usize>(a: &Mat<T, K, K>) -> bo
         }
     }
     symmetric
-}
-
-/// Whether `a` is symmetric up to `Tolerances::symmetric` · `scale`.
-pub(crate) fn nearly_symmetric<T: Real, const K: usize>(a: &Mat<T, K, K>, scale: T) -> bool {
-    for i in 0..K {
-        for j in 0..i {
-            if (a[i][j] - a[j][i]).abs() > T::TOL.symmetric * scale {
-                return false;
-            }
-        }
-    }
-    true
 }
 
 /// Whether every pivot of the LDLᵀ factorization of the symmetric matrix

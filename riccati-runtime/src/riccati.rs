@@ -192,11 +192,7 @@ fn accept<T: Real, const K: usize>(
     if !all_finite(&s) {
         return Err(SolveError::Singular);
     }
-    let definite = crate::certify::definite(&s);
-    let semidefinite = (definite && exactly_symmetric(&s)) || is_positive(&s, false);
-    if !semidefinite {
-        return Err(SolveError::NotStabilizing);
-    }
+    let definite = semidefinite(&s)?;
     let r = care_residual(a, g, q, &s);
     if r.is_nan() || r > T::TOL.residual {
         return Err(SolveError::Residual(r.to_f64()));
@@ -206,6 +202,22 @@ fn accept<T: Real, const K: usize>(
 
 /// An accepted CARE solution and whether it is proven ≻ 0 ([`accept`]).
 pub(crate) type Accepted<T, const K: usize> = (Mat<T, K, K>, bool);
+
+/// The positivity check of a Riccati solution ([`accept`], [`dare_gain`]):
+/// X positive semi-definite, else `NotStabilizing`; returns whether X ≻ 0
+/// is proven with the certificate's floor ([`certify::definite`]), which
+/// for an exactly symmetric X also proves it semi-definite, so that
+/// `is_positive` factors X only when that proof fails.
+///
+/// [`certify::definite`]: crate::certify::definite
+fn semidefinite<T: Real, const K: usize>(x: &Mat<T, K, K>) -> Result<bool, SolveError> {
+    let definite = crate::certify::definite(x);
+    if (definite && exactly_symmetric(x)) || is_positive(x, false) {
+        Ok(definite)
+    } else {
+        Err(SolveError::NotStabilizing)
+    }
+}
 
 /// Chord steps of Newton–Kleinman from `s`, as [`dare_chord`] for the
 /// DARE: each S ← S + E, where E solves the Lyapunov equation of an
@@ -249,26 +261,21 @@ fn chord<T: Real, const K: usize, const P: usize>(
             .solve_vec::<P>(&rhs(&x)?)
             .ok_or(SolveError::NoConvergence)?;
         // X + E in place, E's entries added to both triangles: the values
-        // of add(X, unpack(E)), without forming either
+        // of add(X, unpack(E)), without forming either (max|E| over the
+        // packed entries, the same as over both triangles)
         crate::linalg::count(K * K);
-        let mut e_max = T::ZERO;
         let mut p = 0;
         for i in 0..K {
             for j in i..K {
                 let v = e.get(p).copied().unwrap_or(T::NAN);
                 p += 1;
-                e_max = if v.is_nan() || e_max.is_nan() {
-                    T::NAN
-                } else {
-                    e_max.max(v.abs())
-                };
                 x[i][j] += v;
                 if j != i {
                     x[j][i] += v;
                 }
             }
         }
-        let change = e_max / max_abs(&x).max(T::MIN_POSITIVE);
+        let change = max_abs(&[e]) / max_abs(&x).max(T::MIN_POSITIVE);
         if !change.is_finite() {
             return Err(SolveError::Singular);
         }
@@ -695,11 +702,7 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     rd: &Mat<T, M, M>,
     x: &Mat<T, K, K>,
 ) -> Result<(Mat<T, M, K>, Mat<T, K, K>, Mat<T, K, K>, bool), SolveError> {
-    let definite = crate::certify::definite(x);
-    let semidefinite = (definite && exactly_symmetric(x)) || is_positive(x, false);
-    if !semidefinite {
-        return Err(SolveError::NotStabilizing);
-    }
+    let definite = semidefinite(x)?;
     let (k, ac) = closed_loop(ad, bd, rd, x)?;
     crate::linalg::count(K * K);
     let xac = mul(x, &ac);
