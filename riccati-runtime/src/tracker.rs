@@ -1,6 +1,7 @@
 //! The tracker: validation, the three modes, feedforward and saturation.
 
 use core::fmt;
+use core::iter;
 use core::marker::PhantomData;
 
 use crate::certify;
@@ -871,28 +872,23 @@ where
                 let extrapolated = self.extrapolated(&bal, dt);
                 // chord steps first, as in `solve_discrete`
                 if self.chord_applies(&bal, dt) {
-                    {
-                        let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
-                        certified = riccati::kleinman_chord::<T, NS, NR>(
-                            &bal.a,
-                            &bal.g,
-                            &bal.q,
-                            start,
-                            &self.kept,
-                            &mut work.chord,
-                        )
-                        .map_err(TrackerError::from)
-                        .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
-                    }
+                    let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
+                    certified = riccati::kleinman_chord::<T, NS, NR>(
+                        &bal.a,
+                        &bal.g,
+                        &bal.q,
+                        start,
+                        &self.kept,
+                        &mut work.chord,
+                    )
+                    .map_err(TrackerError::from)
+                    .and_then(|sb| bal.continuous(sb, b, &self.r_inv));
                 }
                 if certified.is_err() {
                     self.kept_next.clear();
-                    for attempt in 0..2 {
-                        let start = match (attempt, extrapolated) {
-                            (0, Some(e)) => e,
-                            (0, None) => continue,
-                            _ => bal.to_balanced(&self.s),
-                        };
+                    // the extrapolation, then the previous solution
+                    let previous = iter::once_with(|| bal.to_balanced(&self.s));
+                    for start in extrapolated.into_iter().chain(previous) {
                         let steps = (self.options.newton(), &mut work.newton);
                         certified = riccati::newton_kleinman::<T, NS, NR>(
                             &bal.a,
@@ -969,29 +965,24 @@ where
         // chord steps from the first start (the extrapolation, else the
         // previous solution), before any Newton step
         if self.chord_applies(bal, dt) {
-            {
-                let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
-                newton = riccati::dare_chord::<T, NS, NR, N>(
-                    &ad,
-                    &bd,
-                    &qd,
-                    &rd,
-                    start,
-                    &self.kept,
-                    &mut work.chord,
-                )
-                .and_then(gain);
-            }
+            let start = extrapolated.unwrap_or_else(|| bal.to_balanced(&self.s));
+            newton = riccati::dare_chord::<T, NS, NR, N>(
+                &ad,
+                &bd,
+                &qd,
+                &rd,
+                start,
+                &self.kept,
+                &mut work.chord,
+            )
+            .and_then(gain);
         }
         if newton.is_err() && steps > 0 {
             // warm start from the last ticks' X (or the CARE solution at x0)
             self.kept_next.clear();
-            for attempt in 0..2 {
-                let start = match (attempt, extrapolated) {
-                    (0, Some(e)) => e,
-                    (0, None) => continue,
-                    _ => bal.to_balanced(&self.s),
-                };
+            // the extrapolation, then the previous solution
+            let previous = iter::once_with(|| bal.to_balanced(&self.s));
+            for start in extrapolated.into_iter().chain(previous) {
                 newton = riccati::dare_newton::<T, NS, NR, N>(
                     &ad,
                     &bd,
