@@ -66,16 +66,7 @@ fn mul_into<T: Real, const R: usize, const K: usize, const C: usize>(
 ) {
     let mut n = 0;
     for (o, ar) in out.iter_mut().zip(a) {
-        let mut acc = [T::ZERO; C];
-        for (&aik, br) in ar.iter().zip(b) {
-            if aik != T::ZERO {
-                n += 2 * C;
-                for (oj, &bkj) in acc.iter_mut().zip(br) {
-                    *oj += aik * bkj;
-                }
-            }
-        }
-        *o = acc;
+        *o = product_row(ar.iter().copied(), b, &mut n);
     }
     count(n);
 }
@@ -99,19 +90,31 @@ fn tmul_into<T: Real, const K: usize, const R: usize, const C: usize>(
 ) {
     let mut n = 0;
     for (i, o) in out.iter_mut().enumerate() {
-        let mut acc = [T::ZERO; C];
-        for (ar, br) in a.iter().zip(b) {
-            let aki = ar[i];
-            if aki != T::ZERO {
-                n += 2 * C;
-                for (oj, &bkj) in acc.iter_mut().zip(br) {
-                    *oj += aki * bkj;
-                }
-            }
-        }
-        *o = acc;
+        *o = product_row(a.iter().map(|ar| ar[i]), b, &mut n);
     }
     count(n);
+}
+
+/// One output row of [`mul_into`] and [`tmul_into`]: Σₖ cₖ·b[k] over the
+/// coefficients `c` (a row of a, or a column for aᵀ b) in the order of k,
+/// accumulated in a local row, the zero ones skipped and the others' flops
+/// added to `n`.
+#[inline(always)]
+fn product_row<T: Real, const K: usize, const C: usize>(
+    c: impl Iterator<Item = T>,
+    b: &Mat<T, K, C>,
+    n: &mut usize,
+) -> [T; C] {
+    let mut acc = [T::ZERO; C];
+    for (ck, br) in c.zip(b) {
+        if ck != T::ZERO {
+            *n += 2 * C;
+            for (oj, &bkj) in acc.iter_mut().zip(br) {
+                *oj += ck * bkj;
+            }
+        }
+    }
+    acc
 }
 
 /// aᵀ x a for a symmetric x: aᵀx, then (aᵀx)a row by row as in [`mul`],
