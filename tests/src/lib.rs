@@ -17,6 +17,65 @@ use riccati_core::model::Model;
 /// `UPDATE_DOCS=1`; otherwise, when `hold`, the test fails unless the block
 /// is `table` (a stale table).
 pub fn docs_block(file: &str, name: &str, table: &str, hold: bool) {
+    docs_block_with(file, name, table, hold, |doc| doc == table);
+}
+
+/// [`docs_block`] for a table whose figures move a little with the build
+/// rather than with the code: held when its text equals `table` but for
+/// numbers, each within `rel` of the measured one (relative to the larger)
+/// plus one unit of its last printed digit.
+pub fn docs_block_near(file: &str, name: &str, table: &str, hold: bool, rel: f64) {
+    docs_block_with(file, name, table, hold, |doc| near(doc, table, rel));
+}
+
+/// `a` and `b` split into runs of digits (with their decimal points) and
+/// the text between: the same text, and numbers as [`docs_block_near`] says.
+pub fn near(a: &str, b: &str, rel: f64) -> bool {
+    fn split(s: &str) -> Vec<(bool, &str)> {
+        let mut out: Vec<(bool, &str)> = Vec::new();
+        let mut start = 0;
+        let mut num = None;
+        for (i, c) in s.char_indices() {
+            let is_num = c.is_ascii_digit() || (c == '.' && num == Some(true));
+            if num != Some(is_num) {
+                if let Some(n) = num {
+                    out.push((n, &s[start..i]));
+                }
+                start = i;
+                num = Some(is_num);
+            }
+        }
+        if let Some(n) = num {
+            out.push((n, &s[start..]));
+        }
+        out
+    }
+    // a number's last printed digit: 1 for "164", 0.1 for "164.8"
+    fn unit(s: &str) -> f64 {
+        let s = s.trim_end_matches('.');
+        s.find('.')
+            .map_or(1.0, |d| 10f64.powi(-((s.len() - d - 1) as i32)))
+    }
+    let (a, b) = (split(a), split(b));
+    a.len() == b.len()
+        && a.iter().zip(&b).all(|(&(na, x), &(nb, y))| match (na, nb) {
+            (true, true) => match (
+                x.trim_end_matches('.').parse::<f64>(),
+                y.trim_end_matches('.').parse::<f64>(),
+            ) {
+                (Ok(u), Ok(v)) => {
+                    x.ends_with('.') == y.ends_with('.')
+                        && (u - v).abs()
+                            <= rel * u.abs().max(v.abs()) + unit(x).max(unit(y)) * (1.0 + 1e-9)
+                }
+                _ => x == y,
+            },
+            (false, false) => x == y,
+            _ => false,
+        })
+}
+
+fn docs_block_with(file: &str, name: &str, table: &str, hold: bool, held: impl Fn(&str) -> bool) {
     // tests of one binary share a file: one read-modify-write at a time
     static DOC: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _guard = DOC.lock().unwrap_or_else(|e| e.into_inner());
@@ -38,7 +97,7 @@ pub fn docs_block(file: &str, name: &str, table: &str, hold: bool) {
     if std::env::var_os("UPDATE_DOCS").is_some() {
         let new = format!("{}{table}{}", &text[..a], &text[b..]);
         xtask::write_atomic(&doc, &new).unwrap();
-    } else if hold {
+    } else if hold && !held(&text[a..b]) {
         assert_eq!(
             &text[a..b],
             table,
@@ -302,5 +361,45 @@ mod packing_tests {
             }
         }
         assert_eq!(super::pack(&super::unpack(&packed, n)), packed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::near;
+
+    #[test]
+    fn near_holds_numbers_within_the_tolerance_and_text_exactly() {
+        let doc = "| f64-discrete | 164.8 | 4 | 55.9 |\n| f64 | `sdre` | 631 k | 66 Hz |";
+        // the figures of a build at another path
+        assert!(near(
+            doc,
+            "| f64-discrete | 164.4 | 4 | 55.9 |\n| f64 | `sdre` | 630 k | 66 Hz |",
+            0.01
+        ));
+        assert!(near(doc, doc, 0.0));
+        // a figure 3 % off, a changed word, a number become text
+        assert!(!near(
+            doc,
+            "| f64-discrete | 169.7 | 4 | 55.9 |\n| f64 | `sdre` | 631 k | 66 Hz |",
+            0.01
+        ));
+        assert!(!near(
+            doc,
+            "| f64-discrete | 164.8 | 4 | 55.9 |\n| f64 | `flow` | 631 k | 66 Hz |",
+            0.01
+        ));
+        assert!(!near(
+            doc,
+            "| f64-discrete | 164.8 | 4 | 55.9 |\n| f64 | `sdre` | – k | 66 Hz |",
+            0.01
+        ));
+        // one unit of the last printed digit: 0.68 and 0.69 ms, not 0.70
+        assert!(near("0.68 ms", "0.69 ms", 0.0));
+        assert!(!near("0.68 ms", "0.70 ms", 0.0));
+        // a version string is not a number: compared as text
+        assert!(!near("rustc 1.95.0", "rustc 1.95.1", 0.5));
+        // an added row
+        assert!(!near("| a | 1 |", "| a | 1 |\n| b | 2 |", 0.01));
     }
 }

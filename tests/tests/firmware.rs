@@ -293,13 +293,20 @@ fn the_cortex_m4f_run_matches_the_host_bit_for_bit() {
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("report.md"), &report).unwrap();
     println!("{report}");
-    // the counts depend on the compiler: held when measured with this one
+    // The counts depend on the compiler: held when measured with this one.
+    // They also move a little with the checkout's path: cargo hashes a path
+    // dependency outside the firmware's own workspace (riccati-runtime,
+    // no-std-check) by its absolute path into the symbol names, and the
+    // order those give LLVM changes its inlining (docs/benchmarks.md has
+    // the figures at two paths). So the table is held to within 1 % of each
+    // figure.
     let doc = std::fs::read_to_string(root().join("docs/benchmarks.md")).unwrap();
-    tests::docs_block(
+    tests::docs_block_near(
         "benchmarks.md",
         "firmware-table",
         &report,
         doc.contains(&rustc_version()),
+        0.01,
     );
 }
 

@@ -1384,7 +1384,9 @@ fn firmware_section(old: &str) -> String {
     format!(
         "\n## On a Cortex-M4F (`tests/tests/firmware.rs`)\n\n\
          The firmware of `firmware/` runs the tracker on QEMU's `mps2-an386` (a Cortex-M4F) with semihosting, its values equal to the host's bit for bit. \
-         Each tick is timed by SysTick under `-icount shift=0` (one instruction per nanosecond of virtual time; the 25 MHz SysTick counts once per 40 instructions, calibrated against a loop of known length), so the counts are deterministic for a given compiler. \
+         Each tick is timed by SysTick under `-icount shift=0` (one instruction per nanosecond of virtual time; the 25 MHz SysTick counts once per 40 instructions, calibrated against a loop of known length), so the counts are deterministic for a given compiler and checkout path. \
+         The path enters because cargo hashes a path dependency outside the firmware's own workspace (riccati-runtime, no-std-check) by its absolute path into the symbol names, and the order those give LLVM changes its inlining: the f64 `discrete` firmware measured 168 712 bytes and 631 k instructions a tick at one path, 168 312 and 630 k at another. \
+         The test therefore holds this table to within 1 % of each figure. \
          The rates are estimates from them, with the cycles per instruction (CPI) assumed: 1.5 on a Cortex-M4F at 168 MHz (flash wait states, loads, and the software double-precision routines' branches), 1.0 on a dual-issue Cortex-M7 at 480 MHz running from its tightly coupled memory; `max rate` is the rate the longest tick allows. \
          Written by the test with `UPDATE_DOCS=1`; `cargo xtask bench` carries it over.\n\n{BEGIN}{table}{END}\n"
     )
