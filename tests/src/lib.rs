@@ -28,51 +28,94 @@ pub fn docs_block_near(file: &str, name: &str, table: &str, hold: bool, rel: f64
     docs_block_with(file, name, table, hold, |doc| near(doc, table, rel));
 }
 
-/// `a` and `b` split into runs of digits (with their decimal points) and
-/// the text between: the same text, and numbers as [`docs_block_near`] says.
+/// `a` and `b` split into numbers (digits, a fraction, an exponent:
+/// `164.8`, `1.5e-14`) and the text between: the same text, and numbers
+/// as [`docs_block_near`] says. Digits that are part of a word, a dotted
+/// version or a date (`f64`, `mps2`, `1.95.0`, a commit hash, `2026-04-14`)
+/// are text.
 pub fn near(a: &str, b: &str, rel: f64) -> bool {
-    fn split(s: &str) -> Vec<(bool, &str)> {
-        let mut out: Vec<(bool, &str)> = Vec::new();
-        let mut start = 0;
-        let mut num = None;
-        for (i, c) in s.char_indices() {
-            let is_num = c.is_ascii_digit() || (c == '.' && num == Some(true));
-            if num != Some(is_num) {
-                if let Some(n) = num {
-                    out.push((n, &s[start..i]));
-                }
-                start = i;
-                num = Some(is_num);
-            }
-        }
-        if let Some(n) = num {
-            out.push((n, &s[start..]));
-        }
-        out
-    }
-    // a number's last printed digit: 1 for "164", 0.1 for "164.8"
-    fn unit(s: &str) -> f64 {
-        let s = s.trim_end_matches('.');
-        s.find('.')
-            .map_or(1.0, |d| 10f64.powi(-((s.len() - d - 1) as i32)))
-    }
-    let (a, b) = (split(a), split(b));
+    let (a, b) = (split_numbers(a), split_numbers(b));
     a.len() == b.len()
-        && a.iter().zip(&b).all(|(&(na, x), &(nb, y))| match (na, nb) {
-            (true, true) => match (
-                x.trim_end_matches('.').parse::<f64>(),
-                y.trim_end_matches('.').parse::<f64>(),
-            ) {
-                (Ok(u), Ok(v)) => {
-                    x.ends_with('.') == y.ends_with('.')
-                        && (u - v).abs()
-                            <= rel * u.abs().max(v.abs()) + unit(x).max(unit(y)) * (1.0 + 1e-9)
-                }
-                _ => x == y,
-            },
-            (false, false) => x == y,
+        && a.iter().zip(&b).all(|(x, y)| match (x, y) {
+            (Piece::Number(u, ux), Piece::Number(v, uy)) => {
+                (u - v).abs() <= rel * u.abs().max(v.abs()) + ux.max(*uy) * (1.0 + 1e-9)
+            }
+            (Piece::Text(x), Piece::Text(y)) => x == y,
             _ => false,
         })
+}
+
+/// A piece of a table for [`near`]: text, or a number: its value and the
+/// unit of its last printed digit (0.1 for `164.8`, 1e-15 for
+/// `1.5e-14`).
+#[derive(Debug, PartialEq)]
+enum Piece<'a> {
+    Text(&'a str),
+    Number(f64, f64),
+}
+
+fn split_numbers(s: &str) -> Vec<Piece<'_>> {
+    let b = s.as_bytes();
+    let word = |i: usize| {
+        b.get(i)
+            .is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_')
+    };
+    let digit = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
+    let digits_from = |mut i: usize| {
+        while digit(i) {
+            i += 1;
+        }
+        i
+    };
+    let mut out = Vec::new();
+    let (mut text, mut i) = (0, 0);
+    while i < b.len() {
+        let joined = |i: usize| matches!(b.get(i), Some(b'.' | b'-')) && digit(i + 1);
+        if !digit(i)
+            || (i > 0 && (word(i - 1) || b[i - 1] == b'.'))
+            || (i > 1 && joined(i - 1) && digit(i - 2))
+        {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        i = digits_from(i);
+        let mut decimals = 0;
+        if b.get(i) == Some(&b'.') && digit(i + 1) {
+            let end = digits_from(i + 1);
+            decimals = end - i - 1;
+            i = end;
+        }
+        let mut exponent = 0i32;
+        if matches!(b.get(i), Some(b'e' | b'E')) {
+            let sign = usize::from(matches!(b.get(i + 1), Some(b'-' | b'+')));
+            if digit(i + 1 + sign) {
+                let end = digits_from(i + 1 + sign);
+                exponent = s[i + 1..end].parse().unwrap_or(0);
+                i = end;
+            }
+        }
+        if word(i) || joined(i) {
+            // part of a word, a dotted version or a date: text, to its end
+            while word(i) || joined(i) {
+                i += 1;
+            }
+            continue;
+        }
+        let Ok(value) = s[start..i].parse::<f64>() else {
+            continue;
+        };
+        if text < start {
+            out.push(Piece::Text(&s[text..start]));
+        }
+        let unit = 10f64.powi(exponent - decimals as i32);
+        out.push(Piece::Number(value, unit));
+        text = i;
+    }
+    if text < b.len() {
+        out.push(Piece::Text(&s[text..]));
+    }
+    out
 }
 
 fn docs_block_with(file: &str, name: &str, table: &str, hold: bool, held: impl Fn(&str) -> bool) {
@@ -401,5 +444,17 @@ mod tests {
         assert!(!near("rustc 1.95.0", "rustc 1.95.1", 0.5));
         // an added row
         assert!(!near("| a | 1 |", "| a | 1 |\n| b | 2 |", 0.01));
+        // an exponent is part of its number: 1.5e-14 is not near 1.5e-15
+        assert!(!near("1.5e-14", "1.5e-15", 0.01));
+        assert!(near("1.5e-14", "1.6e-14", 0.0));
+        // digits in words and hashes are text
+        assert!(!near("f64 mps2 59807616e", "f32 mps2 59807616e", 0.5));
+        assert!(!near("commit 59807616e", "commit 59807617e", 0.5));
+        assert!(near("f64 | 631 k.", "f64 | 630 k.", 0.01));
+        assert!(!near(
+            "(59807616e 2026-04-14)",
+            "(59807616e 2026-04-15)",
+            0.5
+        ));
     }
 }
