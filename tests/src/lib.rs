@@ -22,43 +22,69 @@ pub fn docs_block(file: &str, name: &str, table: &str, hold: bool) {
 
 /// [`docs_block`] for a table whose figures move a little with the build
 /// rather than with the code: held when its text equals `table` but for
-/// numbers, each within `rel` of the measured one (relative to the larger)
-/// plus one unit of its last printed digit.
+/// numbers, each printed in the same form (decimals, exponent or not) and
+/// within `rel` of the measured one (relative to the larger) plus one unit
+/// of its last printed digit (the two roundings).
 pub fn docs_block_near(file: &str, name: &str, table: &str, hold: bool, rel: f64) {
     docs_block_with(file, name, table, hold, |doc| near(doc, table, rel));
 }
 
-/// `a` and `b` split into numbers (digits, a fraction, an exponent:
-/// `164.8`, `1.5e-14`) and the text between: the same text, and numbers
-/// as [`docs_block_near`] says. Digits that are part of a word, a dotted
-/// version or a date (`f64`, `mps2`, `1.95.0`, a commit hash, `2026-04-14`)
-/// are text.
+/// `a` and `b` split into numbers (digits in groups of three separated by
+/// spaces, a fraction, an exponent: `2 000`, `164.8`, `1.5e-14`) and the
+/// text between: the same text, and numbers as [`docs_block_near`] says.
+/// Digits that are part of a word, a version or a date (`f64`, `mps2`,
+/// `1.95.0`, `59807616e`, `2026-04-14`) are text, and so is a number too
+/// large for a finite f64.
 pub fn near(a: &str, b: &str, rel: f64) -> bool {
     let (a, b) = (split_numbers(a), split_numbers(b));
     a.len() == b.len()
         && a.iter().zip(&b).all(|(x, y)| match (x, y) {
-            (Piece::Number(u, ux), Piece::Number(v, uy)) => {
-                (u - v).abs() <= rel * u.abs().max(v.abs()) + ux.max(*uy) * (1.0 + 1e-9)
+            (Piece::Number(u, fu), Piece::Number(v, fv)) => {
+                fu.decimals == fv.decimals
+                    && fu.exponent.is_some() == fv.exponent.is_some()
+                    && (u - v).abs()
+                        <= rel * u.abs().max(v.abs()) + fu.unit().min(fv.unit()) * (1.0 + 1e-9)
             }
             (Piece::Text(x), Piece::Text(y)) => x == y,
             _ => false,
         })
 }
 
-/// A piece of a table for [`near`]: text, or a number: its value and the
-/// unit of its last printed digit (0.1 for `164.8`, 1e-15 for
-/// `1.5e-14`).
+/// A piece of a table for [`near`]: text, or a number's value and form.
 #[derive(Debug, PartialEq)]
 enum Piece<'a> {
     Text(&'a str),
-    Number(f64, f64),
+    Number(f64, Form),
+}
+
+/// How a number is printed: its decimals, and its exponent if written.
+#[derive(Debug, PartialEq)]
+struct Form {
+    decimals: i32,
+    exponent: Option<i32>,
+}
+
+impl Form {
+    /// The unit of the last printed digit: 0.1 for `164.8`, 1e-15 for
+    /// `1.5e-14`.
+    fn unit(&self) -> f64 {
+        10f64.powi(self.exponent.unwrap_or(0).saturating_sub(self.decimals))
+    }
 }
 
 fn split_numbers(s: &str) -> Vec<Piece<'_>> {
     let b = s.as_bytes();
-    let word = |i: usize| {
-        b.get(i)
-            .is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_')
+    // a letter, digit or `_` (of any script) just before byte i, or at it
+    let word_before = |i: usize| {
+        s[..i]
+            .chars()
+            .next_back()
+            .is_some_and(|c| c.is_alphanumeric() || c == '_')
+    };
+    let word_at = |i: usize| {
+        s.get(i..)
+            .and_then(|t| t.chars().next())
+            .is_some_and(|c| c.is_alphanumeric() || c == '_')
     };
     let digit = |i: usize| b.get(i).is_some_and(u8::is_ascii_digit);
     let digits_from = |mut i: usize| {
@@ -67,49 +93,64 @@ fn split_numbers(s: &str) -> Vec<Piece<'_>> {
         }
         i
     };
+    // `.`, `-` or `/` before a digit: a version or a date goes on
+    let joined = |i: usize| matches!(b.get(i), Some(b'.' | b'-' | b'/')) && digit(i + 1);
     let mut out = Vec::new();
     let (mut text, mut i) = (0, 0);
     while i < b.len() {
-        let joined = |i: usize| matches!(b.get(i), Some(b'.' | b'-')) && digit(i + 1);
-        if !digit(i)
-            || (i > 0 && (word(i - 1) || b[i - 1] == b'.'))
-            || (i > 1 && joined(i - 1) && digit(i - 2))
-        {
+        let after_join = i > 1 && matches!(b[i - 1], b'.' | b'-' | b'/') && digit(i - 2);
+        if !digit(i) || word_before(i) || after_join {
             i += 1;
             continue;
         }
         let start = i;
         i = digits_from(i);
+        let mut digits = s[start..i].to_string();
+        // thousands in groups of three: `2 000`
+        if i - start <= 3 {
+            while b.get(i) == Some(&b' ')
+                && digits_from(i + 1) == i + 4
+                && !joined(i + 4)
+                && !word_at(i + 4)
+            {
+                digits.push_str(&s[i + 1..i + 4]);
+                i += 4;
+            }
+        }
         let mut decimals = 0;
         if b.get(i) == Some(&b'.') && digit(i + 1) {
             let end = digits_from(i + 1);
-            decimals = end - i - 1;
+            decimals = i32::try_from(end - i - 1).unwrap_or(i32::MAX);
+            digits.push_str(&s[i..end]);
             i = end;
         }
-        let mut exponent = 0i32;
+        let mut exponent = None;
         if matches!(b.get(i), Some(b'e' | b'E')) {
             let sign = usize::from(matches!(b.get(i + 1), Some(b'-' | b'+')));
             if digit(i + 1 + sign) {
                 let end = digits_from(i + 1 + sign);
-                exponent = s[i + 1..end].parse().unwrap_or(0);
+                // an exponent beyond i32 is no f64's: text below
+                exponent = Some(s[i + 1..end].parse::<i32>().ok());
+                digits.push_str(&s[i..end]);
                 i = end;
             }
         }
-        if word(i) || joined(i) {
-            // part of a word, a dotted version or a date: text, to its end
-            while word(i) || joined(i) {
-                i += 1;
+        if word_at(i) || joined(i) {
+            // part of a word, a version or a date: text, to its end
+            while word_at(i) || joined(i) {
+                i += s[i..].chars().next().map_or(1, char::len_utf8);
             }
             continue;
         }
-        let Ok(value) = s[start..i].parse::<f64>() else {
+        let value = digits.parse::<f64>().ok().filter(|v| v.is_finite());
+        let (Some(value), Some(exponent)) = (value, exponent.map_or(Some(None), |e| e.map(Some)))
+        else {
             continue;
         };
         if text < start {
             out.push(Piece::Text(&s[text..start]));
         }
-        let unit = 10f64.powi(exponent - decimals as i32);
-        out.push(Piece::Number(value, unit));
+        out.push(Piece::Number(value, Form { decimals, exponent }));
         text = i;
     }
     if text < b.len() {
@@ -456,5 +497,31 @@ mod tests {
             "(59807616e 2026-04-15)",
             0.5
         ));
+        // cases of an independent audit: the same form is required, so
+        // neither an exponent nor a moved decimal point passes
+        for (x, y) in [
+            ("1e-14", "1e-15"),
+            ("1e5", "1e-5"),
+            ("164.8", "1e4"),
+            ("1 ms", "0.1 ms"),
+            ("0.68", "0e68"),
+            ("0.16", "0.1"),
+            ("29.4", "29.04"),
+            ("1690 k", "1E690 k"),
+            ("1e99999999999", "1e1"),
+            ("2 000 ticks", "2 0000 ticks"),
+            ("2 000 ticks", "2 00 ticks"),
+            ("2 000 ticks", "3 000 ticks"),
+            ("2026/04/14", "2026/04/15"),
+            ("é5", "é6"),
+        ] {
+            assert!(!near(x, y, 0.01), "{x} near {y}");
+            assert!(!near(y, x, 0.01), "{y} near {x}");
+        }
+        assert!(near("2 000 ticks", "2 010 ticks", 0.01));
+        assert!(near("1e400", "1e400", 0.01));
+        assert!(near("1.5e-2147483648", "1.5e-2147483648", 0.01));
+        assert!(near("536 Hz | 13114 Hz", "533 Hz | 13000 Hz", 0.01));
+        assert!(near("9.9e-15", "1.0e-14", 0.0));
     }
 }
