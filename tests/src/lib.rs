@@ -51,14 +51,14 @@ pub fn near(a: &str, b: &str, rel: f64) -> bool {
 }
 
 /// A piece of a table for [`near`]: text, or a number's value and form.
-#[derive(Debug, PartialEq)]
+#[derive(Debug)]
 enum Piece<'a> {
     Text(&'a str),
     Number(f64, Form),
 }
 
 /// How a number is printed: its decimals, and its exponent if written.
-#[derive(Debug, PartialEq)]
+#[derive(Debug)]
 struct Form {
     decimals: i32,
     exponent: Option<i32>,
@@ -98,8 +98,7 @@ fn split_numbers(s: &str) -> Vec<Piece<'_>> {
     let mut out = Vec::new();
     let (mut text, mut i) = (0, 0);
     while i < b.len() {
-        let after_join = i > 1 && matches!(b[i - 1], b'.' | b'-' | b'/') && digit(i - 2);
-        if !digit(i) || word_before(i) || after_join {
+        if !digit(i) || word_before(i) || (i > 1 && joined(i - 1) && digit(i - 2)) {
             i += 1;
             continue;
         }
@@ -124,13 +123,14 @@ fn split_numbers(s: &str) -> Vec<Piece<'_>> {
             digits.push_str(&s[i..end]);
             i = end;
         }
-        let mut exponent = None;
+        let (mut exponent, mut representable) = (None, true);
         if matches!(b.get(i), Some(b'e' | b'E')) {
             let sign = usize::from(matches!(b.get(i + 1), Some(b'-' | b'+')));
             if digit(i + 1 + sign) {
                 let end = digits_from(i + 1 + sign);
                 // an exponent beyond i32 is no f64's: text below
-                exponent = Some(s[i + 1..end].parse::<i32>().ok());
+                exponent = s[i + 1..end].parse::<i32>().ok();
+                representable = exponent.is_some();
                 digits.push_str(&s[i..end]);
                 i = end;
             }
@@ -143,8 +143,7 @@ fn split_numbers(s: &str) -> Vec<Piece<'_>> {
             continue;
         }
         let value = digits.parse::<f64>().ok().filter(|v| v.is_finite());
-        let (Some(value), Some(exponent)) = (value, exponent.map_or(Some(None), |e| e.map(Some)))
-        else {
+        let Some(value) = value.filter(|_| representable) else {
             continue;
         };
         if text < start {
@@ -509,6 +508,7 @@ mod tests {
             ("29.4", "29.04"),
             ("1690 k", "1E690 k"),
             ("1e99999999999", "1e1"),
+            ("1e-99999999999", "1e-9"),
             ("2 000 ticks", "2 0000 ticks"),
             ("2 000 ticks", "2 00 ticks"),
             ("2 000 ticks", "3 000 ticks"),
