@@ -32,6 +32,9 @@ fn run<
     .unwrap();
     // how often each (chord steps, Newton steps) ended a tick
     let mut seen = std::collections::BTreeMap::new();
+    // a checksum of every tick's torque bits (HASH=1 prints it): two
+    // builds that compute the same bits print the same sum
+    let mut sum = 0u64;
     for k in 1..ticks {
         let step = t
             .step(&common::state_at::<N, NS>(k % 5000), &r, 1e-3)
@@ -39,7 +42,13 @@ fn run<
         *seen
             .entry((step.chord_steps, step.newton_steps))
             .or_insert(0u32) += 1;
+        for u in step.u {
+            sum = sum.rotate_left(7) ^ u.to_bits();
+        }
         std::hint::black_box(step);
+    }
+    if std::env::var_os("HASH").is_some() {
+        eprintln!("torque checksum {sum:016x}");
     }
     if std::env::var_os("STEPS").is_some() {
         eprintln!("(chord, newton) steps: ticks {seen:?}");

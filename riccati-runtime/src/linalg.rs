@@ -183,26 +183,59 @@ pub(crate) fn symmetrize<T: Real, const K: usize>(a: &mut Mat<T, K, K>) {
     }
 }
 
-/// Largest absolute entry (max norm); NaN propagates as NaN.
+/// Largest absolute entry (max norm); NaN propagates as NaN. On x86-64 and
+/// aarch64 one running maximum per column, by comparison (`x > m`, which a
+/// NaN x fails), and NaN found apart by v ≠ v: no branch and no chain of
+/// dependent `max` through the whole matrix, so the compiler keeps the
+/// columns in vector lanes (the scalar loop, a branch and a NaN-aware `max`
+/// per entry, was the largest single cost of the Panda's `flow` tick after
+/// the products). Elsewhere (the Cortex-M4F's software f64) entry by entry.
+/// Either way the same value: a maximum does not round.
 pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
-    let mut m = T::ZERO;
-    for &v in a.iter().flatten() {
-        if v.is_nan() {
+    #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+    {
+        let mut acc = [T::ZERO; C];
+        let mut nan = [false; C];
+        for row in a {
+            for ((m, bad), &v) in acc.iter_mut().zip(&mut nan).zip(row) {
+                let x = v.abs();
+                *m = if x > *m { x } else { *m };
+                #[allow(clippy::eq_op)]
+                {
+                    *bad |= v != v;
+                }
+            }
+        }
+        if nan.iter().any(|&b| b) {
             return T::NAN;
         }
-        m = m.max(v.abs());
+        acc.iter().fold(T::ZERO, |m, &x| if x > m { x } else { m })
     }
-    m
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        let mut m = T::ZERO;
+        for &v in a.iter().flatten() {
+            if v.is_nan() {
+                return T::NAN;
+            }
+            m = m.max(v.abs());
+        }
+        m
+    }
 }
 
 /// Maximum absolute column sum (the 1-norm).
+/// The column sums are accumulated row by row, all columns at once (each
+/// in the order of the rows, so the same sums as column by column, without
+/// a chain of dependent additions per column).
 pub(crate) fn norm1<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
-    let mut best = T::ZERO;
-    for j in 0..C {
-        let s = a.iter().fold(T::ZERO, |acc, r| acc + r[j].abs());
-        best = best.max(s);
+    let mut sums = [T::ZERO; C];
+    for r in a {
+        for (s, &v) in sums.iter_mut().zip(r) {
+            *s += v.abs();
+        }
     }
-    best
+    sums.iter().fold(T::ZERO, |best, &s| best.max(s))
 }
 
 /// Whether every entry is finite. On x86-64 and aarch64, whose floating
@@ -952,6 +985,54 @@ pub(crate) fn stein_keeping<T: Real, const K: usize, const P: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_lane_max_norm_is_the_entrywise_one_with_nan_and_infinity() {
+        // the entry-by-entry definition: NaN anywhere is NaN, else the
+        // largest |v| (an infinity included)
+        fn reference<const R: usize, const C: usize>(a: &Mat<f64, R, C>) -> f64 {
+            if a.iter().flatten().any(|x| x.is_nan()) {
+                f64::NAN
+            } else {
+                a.iter().flatten().fold(0.0, |m, v| m.max(v.abs()))
+            }
+        }
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for _ in 0..20_000 {
+            let mut a = [[0.0f64; 7]; 5];
+            for v in a.iter_mut().flatten() {
+                let r = next();
+                *v = match r % 16 {
+                    0 => -0.0,
+                    1 if r % 97 == 0 => f64::NAN,
+                    2 if r % 89 == 0 => f64::NEG_INFINITY,
+                    3 if r % 83 == 0 => f64::INFINITY,
+                    _ => {
+                        let m = (r >> 11) as f64 * 2f64.powi((r % 200) as i32 - 150);
+                        if r & 32 == 0 {
+                            m
+                        } else {
+                            -m
+                        }
+                    }
+                };
+            }
+            let (got, want) = (max_abs(&a), reference(&a));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{a:?}: {got} vs {want}"
+            );
+        }
+        assert_eq!(max_abs(&[[0.0f64; 3]; 2]), 0.0);
+        assert!(max_abs(&[[1.0, f64::NAN, f64::INFINITY]]).is_nan());
+        assert_eq!(max_abs(&[[-3.0, f64::NEG_INFINITY]]), f64::INFINITY);
+    }
 
     /// The largest |a − b| over the entries.
     fn max_abs_diff<const K: usize>(a: &Mat<f64, K, K>, b: &Mat<f64, K, K>) -> f64 {
