@@ -59,7 +59,7 @@ pub(crate) fn mul<T: Real, const R: usize, const K: usize, const C: usize>(
 
 /// [`mul`] into `out` (every row written): the product is formed where the
 /// caller keeps it, not in a local that is then copied out.
-fn mul_into<T: Real, const R: usize, const K: usize, const C: usize>(
+pub(crate) fn mul_into<T: Real, const R: usize, const K: usize, const C: usize>(
     a: &Mat<T, R, K>,
     b: &Mat<T, K, C>,
     out: &mut Mat<T, R, C>,
@@ -452,22 +452,38 @@ impl<T: Real> KeptLu<T> {
         for i in 0..P {
             y[i] = b.get(usize::from(self.perm[i])).copied().unwrap_or(T::NAN);
         }
-        // L y = P b, L unit lower triangular: column k of L is lut[k][k + 1..]
-        for k in 0..P {
-            let (head, tail) = y.split_at_mut(k + 1);
-            let yk = head[k];
-            for (yi, &l) in tail.iter_mut().zip(&self.lut[k][k + 1..P]) {
-                *yi -= l * yk;
+        // L y = P b, L unit lower triangular: column k of L is lut[k][k + 1..].
+        // Two columns a pass: each y_i below both takes column k's term
+        // and then column k + 1's, the subtractions of two passes in their
+        // order (the same bits), with y read and written once for both.
+        let mut k = 0;
+        while k + 1 < P {
+            let (c0, c1) = (&self.lut[k], &self.lut[k + 1]);
+            let y0 = y[k];
+            let y1 = y[k + 1] - c0[k + 1] * y0;
+            y[k + 1] = y1;
+            for ((yi, &l0), &l1) in y[k + 2..].iter_mut().zip(&c0[k + 2..P]).zip(&c1[k + 2..P]) {
+                *yi = (*yi - l0 * y0) - l1 * y1;
             }
+            k += 2;
         }
-        // U x = y: column k of U is lut[k][..=k], its pivot's reciprocal kept
-        for k in (0..P).rev() {
-            let (head, tail) = y.split_at_mut(k);
-            let xk = tail[0] * self.inv_pivot[k];
-            tail[0] = xk;
-            for (yi, &u) in head.iter_mut().zip(&self.lut[k][..k]) {
-                *yi -= u * xk;
+        // (an odd P's last column has nothing below it)
+        // U x = y: column k of U is lut[k][..=k], its pivot's reciprocal
+        // kept; two columns a pass as above, from the last
+        let mut k = P;
+        while k >= 2 {
+            let (c1, c0) = (&self.lut[k - 1], &self.lut[k - 2]);
+            let x1 = y[k - 1] * self.inv_pivot[k - 1];
+            y[k - 1] = x1;
+            let x0 = (y[k - 2] - c1[k - 2] * x1) * self.inv_pivot[k - 2];
+            y[k - 2] = x0;
+            for ((yi, &u1), &u0) in y[..k - 2].iter_mut().zip(&c1[..k - 2]).zip(&c0[..k - 2]) {
+                *yi = (*yi - u1 * x1) - u0 * x0;
             }
+            k -= 2;
+        }
+        if k == 1 {
+            y[0] *= self.inv_pivot[0];
         }
         Some(y)
     }
@@ -1069,6 +1085,71 @@ mod tests {
         kept.set(&tiny);
         assert_eq!(kept.size(), 0);
         assert!(kept.solve_vec(&[1e-300, 0.0]).is_none());
+    }
+
+    /// The kept solve one column a pass, as it was before the columns were
+    /// paired: the pairing must give these bits.
+    fn one_column_a_pass<const P: usize>(kept: &KeptLu<f64>, b: &[f64; P]) -> [f64; P] {
+        let mut y = [0.0; P];
+        for i in 0..P {
+            y[i] = b[usize::from(kept.perm[i])];
+        }
+        for k in 0..P {
+            let yk = y[k];
+            for i in k + 1..P {
+                y[i] -= kept.lut[k][i] * yk;
+            }
+        }
+        for k in (0..P).rev() {
+            let xk = y[k] * kept.inv_pivot[k];
+            y[k] = xk;
+            for i in 0..k {
+                y[i] -= kept.lut[k][i] * xk;
+            }
+        }
+        y
+    }
+
+    fn paired_equals_one_column<const P: usize>(next: &mut impl FnMut() -> f64) {
+        for _ in 0..50 {
+            let mut a = [[0.0; P]; P];
+            for (i, row) in a.iter_mut().enumerate() {
+                for v in row.iter_mut() {
+                    *v = next();
+                }
+                row[i] += 0.5 * next();
+            }
+            let b: [f64; P] = core::array::from_fn(|_| next());
+            let Some(lu) = Lu::new(a) else { continue };
+            let mut kept = KeptLu::none();
+            kept.set(&lu);
+            let got = kept.solve_vec(&b).unwrap();
+            let want = one_column_a_pass(&kept, &b);
+            assert_eq!(got.map(f64::to_bits), want.map(f64::to_bits), "P = {P}");
+        }
+    }
+
+    #[test]
+    fn the_paired_kept_solve_gives_the_bits_of_one_column_a_pass() {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        // every size a kept factorization can have, odd and even
+        paired_equals_one_column::<1>(&mut next);
+        paired_equals_one_column::<2>(&mut next);
+        paired_equals_one_column::<3>(&mut next);
+        paired_equals_one_column::<4>(&mut next);
+        paired_equals_one_column::<5>(&mut next);
+        paired_equals_one_column::<6>(&mut next);
+        paired_equals_one_column::<7>(&mut next);
+        paired_equals_one_column::<10>(&mut next);
+        paired_equals_one_column::<15>(&mut next);
+        paired_equals_one_column::<20>(&mut next);
+        paired_equals_one_column::<21>(&mut next);
     }
 
     #[test]

@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, exactly_symmetric, identity, is_positive, max_abs, mul, norm1, pack, scale,
-    symmetrize, tmul, transpose, KeptLu, Lu, Mat,
+    add, all_finite, exactly_symmetric, identity, is_positive, max_abs, mul, mul_into, norm1, pack,
+    scale, symmetrize, tmul, transpose, zeros, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -519,26 +519,53 @@ pub(crate) fn zoh<T: Real, const K: usize>(
     // Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner), and from it
     // E = I + X Γ/τ = Σ X^i / i! to one degree more: one series of
     // products instead of two
+    // every product is formed in a second buffer and the sum written from
+    // it where it is kept, with the values of the expressions in the
+    // comments (no whole matrix moved: at 6 states those moves were a
+    // tenth of the hold's instructions)
     let eye = identity::<T, K>();
     let mut gm = eye;
+    let mut prod = zeros::<T, K, K>();
     for j in (0..degree).rev() {
-        // I + (X Γ)·c in place: the values of add(I, scale(mul(X, Γ), c))
+        // Γ ← add(I, scale(mul(X, Γ), c))
         let c = T::ONE / T::of((j + 2) as f64);
-        gm = mul(&at, &gm);
+        mul_into(&at, &gm, &mut prod);
         crate::linalg::count(2 * K * K);
-        for (row, er) in gm.iter_mut().zip(&eye) {
-            for (v, e) in row.iter_mut().zip(er) {
-                *v = *e + *v * c;
+        for ((row, er), pr) in gm.iter_mut().zip(&eye).zip(&prod) {
+            for ((v, e), p) in row.iter_mut().zip(er).zip(pr) {
+                *v = *e + *p * c;
             }
         }
     }
-    let mut e = add(&eye, &mul(&at, &gm));
-    let mut gamma = scale(&gm, tau);
-    for _ in 0..k {
-        gamma = add(&gamma, &mul(&e, &gamma));
-        e = mul(&e, &e);
+    // E = add(I, mul(X, Γ)), Γ ← scale(Γ, τ)
+    mul_into(&at, &gm, &mut prod);
+    crate::linalg::count(K * K);
+    let mut e = eye;
+    for (row, pr) in e.iter_mut().zip(&prod) {
+        for (v, p) in row.iter_mut().zip(pr) {
+            *v += *p;
+        }
     }
-    (all_finite(&e) && all_finite(&gamma)).then_some((e, gamma))
+    let mut gamma = gm;
+    crate::linalg::count(K * K);
+    for v in gamma.iter_mut().flatten() {
+        *v *= tau;
+    }
+    // Γ ← add(Γ, mul(E, Γ)), E ← mul(E, E): E's square formed in the other
+    // buffer, and the two buffers' roles exchanged (references, not values)
+    let (mut e, mut spare) = (&mut e, &mut prod);
+    for _ in 0..k {
+        mul_into(&*e, &gamma, spare);
+        crate::linalg::count(K * K);
+        for (row, pr) in gamma.iter_mut().zip(spare.iter()) {
+            for (v, p) in row.iter_mut().zip(pr) {
+                *v += *p;
+            }
+        }
+        mul_into(&*e, &*e, spare);
+        core::mem::swap(&mut e, &mut spare);
+    }
+    (all_finite(e) && all_finite(&gamma)).then_some((*e, gamma))
 }
 
 /// Most chord steps of one [`dare_chord`] run.
