@@ -109,6 +109,13 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     const VELOCITY_LIMIT: Option<[Self::Real; N]> = None;
     /// The module's `POSITION_LIMIT`.
     const POSITION_LIMIT: Option<[[Self::Real; 2]; N]> = None;
+    /// Whether `state_matrices`' A(x) has the lower-right block −M⁻¹C with
+    /// the M of `mass_times` and the C of `coriolis_times` (every generated
+    /// module's A, eq. 7: `arm!` sets it). Then the tracker forms its
+    /// feedforward M q̈_d + C q̇_d as M (q̈_d − A₂₂ q̇_d) from the A it
+    /// already has, one `mass_times` and no `coriolis_times`. Default false:
+    /// both are called, and A may be anything.
+    const A22_IS_MINUS_MINV_C: bool = false;
     /// M(q)·v.
     fn mass_times(p: &Self::Params, q: &[Self::Real; N], v: &[Self::Real; N]) -> [Self::Real; N];
     /// C(q, q̇)·v.
@@ -166,6 +173,7 @@ macro_rules! arm {
             const EFFORT_LIMIT: Option<[$($m)::+::Real; $($m)::+::DOF]> = $($m)::+::EFFORT_LIMIT;
             const VELOCITY_LIMIT: Option<[$($m)::+::Real; $($m)::+::DOF]> = $($m)::+::VELOCITY_LIMIT;
             const POSITION_LIMIT: Option<[[$($m)::+::Real; 2]; $($m)::+::DOF]> = $($m)::+::POSITION_LIMIT;
+            const A22_IS_MINUS_MINV_C: bool = true;
             fn mass_times(
                 p: &Self::Params,
                 q: &[$($m)::+::Real; $($m)::+::DOF],

@@ -688,10 +688,28 @@ where
         let p = &self.params;
         if self.options.feedforward {
             let (_, dq_d) = split::<T, N, NS>(&reference.x);
-            let m_a = A::mass_times(p, &q, &reference.qdd);
-            let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
-            for i in 0..N {
-                u[i] += m_a[i] + c_v[i];
+            if A::A22_IS_MINUS_MINV_C {
+                // M q̈_d + C(q, q̇) q̇_d = M (q̈_d − A₂₂ q̇_d), A₂₂ = −M⁻¹C
+                // the lower-right block of this tick's A(x): one product
+                // with M instead of it and `coriolis_times` (on the Panda
+                // C·v is 3009 operations of the generated code; A₂₂ q̇_d is
+                // N² of ours)
+                let mut acc = reference.qdd;
+                for (i, ai) in acc.iter_mut().enumerate() {
+                    for (j, v) in dq_d.iter().enumerate() {
+                        *ai -= a[N + i][N + j] * *v;
+                    }
+                }
+                let m_a = A::mass_times(p, &q, &acc);
+                for i in 0..N {
+                    u[i] += m_a[i];
+                }
+            } else {
+                let m_a = A::mass_times(p, &q, &reference.qdd);
+                let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
+                for i in 0..N {
+                    u[i] += m_a[i] + c_v[i];
+                }
             }
         }
         let disturbance = self.observe(&q, &dq, dt);
@@ -864,8 +882,8 @@ where
                 let warm = bal.to_balanced(&self.s);
                 let sb = riccati::flow_step::<T, NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
                 let (s, k) = bal.continuous((sb, certify::definite(&sb)), b, &self.r_inv)?;
-                let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
-                Ok((s, k, u))
+                // eq. 33's u = G − R⁻¹BᵀS(x − x_d) with this K = R⁻¹BᵀS
+                Ok((s, k, self.law(&k, x, reference)))
             }
             Mode::Sdre => {
                 let mut certified = Err(TrackerError::NoConvergence);
@@ -918,8 +936,7 @@ where
                         bal.continuous(sb, b, &self.r_inv)?
                     }
                 };
-                let u = A::control(p, x, &reference.x, &pack::<T, NS, NR>(&s));
-                Ok((s, k, u))
+                Ok((s, k, self.law(&k, x, reference)))
             }
             Mode::Discrete => self.solve_discrete(&bal, x, reference, dt, work),
         }
@@ -1029,8 +1046,10 @@ where
             && self.kept_at == (bal.d, dt)
     }
 
-    /// u = G(q) − K(x − x_d): the law with the gain `k` (the discrete mode's
-    /// and a degraded tick's; the continuous modes use the emitted `control`).
+    /// u = G(q) − K(x − x_d): the law with the gain `k`, every mode's and a
+    /// degraded tick's (in `Flow` and `Sdre`, K = R⁻¹BᵀS makes it eq. 33,
+    /// the emitted `control`, up to rounding: one `gravity` and N·2N
+    /// products where `control` forms R⁻¹BᵀS(x − x_d) from x again).
     fn law(&self, k: &Mat<T, N, NS>, x: &[T; NS], reference: &Reference<N, NS, T>) -> [T; N] {
         let mut u = A::gravity(&self.params, &split::<T, N, NS>(x).0);
         for i in 0..N {
@@ -1127,6 +1146,7 @@ where
         self.ticks
     }
 
+    #[inline(always)]
     fn model(&self, x: &[T; NS]) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError> {
         model::<A, T, N, NS, NR>(&self.params, x)
     }
@@ -1134,6 +1154,7 @@ where
 
 /// A(x), B(x) of the arm with `params`, refused when not finite.
 #[allow(clippy::type_complexity)]
+#[inline(always)]
 fn model<A, T: Real, const N: usize, const NS: usize, const NR: usize>(
     params: &A::Params,
     x: &[T; NS],

@@ -458,11 +458,94 @@ fn without_feedforward_the_torque_is_eq_33() {
         let x = [0.4, 2.0, 0.9, 0.3, -0.2, 0.1];
         let r = reference(0.3);
         let st = t.step(&x, &r, 1e-3).unwrap();
-        assert_eq!(
-            st.u,
-            cylindrical::control(&p, &x, &r.x, &t.riccati_packed())
-        );
+        // the tracker forms it as G − K(x − x_d) with its K = R⁻¹BᵀS: the
+        // same torque up to the rounding of the two forms
+        let want = cylindrical::control(&p, &x, &r.x, &t.riccati_packed());
+        let scale = want.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+        for (u, w) in st.u.iter().zip(&want) {
+            assert!(
+                (u - w).abs() <= 1e-14 * scale,
+                "{mode:?}: {:?} vs {want:?}",
+                st.u
+            );
+        }
     }
+}
+
+/// Per mode, the largest |u_on − u_off − (M q̈_d + C q̇_d)| of the arm's
+/// generated `mass_times` and `coriolis_times`, relative to the
+/// feedforward's largest entry, over states and references along a path:
+/// the tracker with feedforward against the same tracker without it, both
+/// without the observer (their S and K are then the same; only the
+/// feedforward term differs).
+fn feedforward_error<A, const N: usize, const NS: usize, const NR: usize>(
+    arm: A,
+    p: A::Params,
+    x0: [f64; NS],
+) -> f64
+where
+    A: Arm<N, NS, NR, Real = f64> + Copy,
+{
+    let mut worst = 0.0f64;
+    for mode in [Mode::Discrete, Mode::Flow, Mode::Sdre] {
+        let make = |feedforward| {
+            // no observer: it would see the two torques' difference as a
+            // disturbance, the path here not being driven by them
+            let options = Options {
+                mode,
+                feedforward,
+                observer: None,
+                ..Options::default()
+            };
+            Tracker::new(arm, p, &x0, options).unwrap()
+        };
+        let (mut on, mut off) = (make(true), make(false));
+        for k in 0..50 {
+            let t = k as f64 * 1e-3;
+            let x: [f64; NS] =
+                core::array::from_fn(|i| x0[i] + 0.3 * (t * (i + 1) as f64 * 7.0).sin());
+            let r = Reference {
+                x: core::array::from_fn(|i| x0[i] + 0.5 * (t * 3.0 + i as f64).cos()),
+                qdd: core::array::from_fn(|i| 2.0 * (t * 5.0 + i as f64).sin() - 1.0),
+            };
+            let (u_on, u_off) = (
+                on.step(&x, &r, 1e-3).unwrap().u,
+                off.step(&x, &r, 1e-3).unwrap().u,
+            );
+            let q: [f64; N] = core::array::from_fn(|i| x[i]);
+            let dq: [f64; N] = core::array::from_fn(|i| x[N + i]);
+            let dq_d: [f64; N] = core::array::from_fn(|i| r.x[N + i]);
+            let m_a = A::mass_times(&p, &q, &r.qdd);
+            let c_v = A::coriolis_times(&p, &q, &dq, &dq_d);
+            let ff: [f64; N] = core::array::from_fn(|i| m_a[i] + c_v[i]);
+            let scale = ff.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+            for i in 0..N {
+                worst = worst.max((u_on[i] - u_off[i] - ff[i]).abs() / scale);
+            }
+        }
+    }
+    worst
+}
+
+riccati_runtime::arm!(Panda = generated::panda);
+riccati_runtime::arm!(Z1 = generated::z1);
+
+#[test]
+fn the_feedforward_from_a22_is_m_qdd_plus_c_dq() {
+    // M(q̈_d − A₂₂ q̇_d) against the generated M q̈_d + C(q, q̇) q̇_d; the Z1
+    // has viscous damping and smoothed Coulomb friction in its C
+    let cyl = feedforward_error(Cylindrical, cylindrical::Params::default(), X0);
+    let mut panda_x0 = [0.0; 14];
+    panda_x0[..7].copy_from_slice(&[0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]);
+    let panda = feedforward_error(Panda, generated::panda::Params::default(), panda_x0);
+    let mut z1_x0 = [0.0; 12];
+    z1_x0[..6].copy_from_slice(&[0.2, 1.0, -1.0, 0.3, 0.1, -0.2]);
+    let z1 = feedforward_error(Z1, generated::z1::Params::default(), z1_x0);
+    eprintln!("feedforward error: cylindrical {cyl:e}, panda {panda:e}, z1 {z1:e}");
+    assert!(
+        cyl < 1e-13 && panda < 1e-13 && z1 < 1e-13,
+        "cylindrical {cyl:e}, panda {panda:e}, z1 {z1:e}"
+    );
 }
 
 #[test]
