@@ -490,7 +490,6 @@ pub(crate) const ZOH_MAX_HALVINGS: u32 = 64;
 /// truncation bound θ^(p+1)/(p+1)! is below 1e-17 (for Γ/τ; e^{Aτ} = I + AΓ
 /// gets degree p + 1), then k doublings
 /// (E(2τ) = E(τ)², Γ(2τ) = Γ(τ) + E(τ)Γ(τ)).
-#[inline(always)]
 pub(crate) fn zoh<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     h: T,
@@ -688,7 +687,6 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
 /// loop Ac = Ad − Bd K (the subtraction uncounted: the Newton step's flop
 /// bound has none for it, [`dare_gain`] counts it itself).
 #[allow(clippy::type_complexity)]
-#[inline(always)]
 fn closed_loop<T: Real, const K: usize, const M: usize>(
     ad: &Mat<T, K, K>,
     bd: &Mat<T, K, M>,
@@ -724,7 +722,6 @@ fn closed_loop<T: Real, const K: usize, const M: usize>(
 ///
 /// [`certify::definite`]: crate::certify::definite
 #[allow(clippy::type_complexity)]
-#[inline(always)]
 pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     ad: &Mat<T, K, K>,
     bd: &Mat<T, K, M>,

@@ -1146,7 +1146,6 @@ where
         self.ticks
     }
 
-    #[inline(always)]
     fn model(&self, x: &[T; NS]) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError> {
         model::<A, T, N, NS, NR>(&self.params, x)
     }
@@ -1154,7 +1153,6 @@ where
 
 /// A(x), B(x) of the arm with `params`, refused when not finite.
 #[allow(clippy::type_complexity)]
-#[inline(always)]
 fn model<A, T: Real, const N: usize, const NS: usize, const NR: usize>(
     params: &A::Params,
     x: &[T; NS],
