@@ -281,6 +281,42 @@ fn coriolis_and_mass_products_equal_the_matrices_times_the_vector() {
     }
 }
 
+/// A(x)'s lower-right block is −M⁻¹C with the M of `mass_times` and the C
+/// of `coriolis_times` on every arm (its friction and damping included):
+/// the contract `riccati_runtime::Arm::A22_IS_MINUS_MINV_C`, which `arm!`
+/// states for every generated module and the tracker's feedforward
+/// M(q̈_d − A₂₂q̇_d) relies on. Checked as M·(A₂₂v) = −C·v.
+#[test]
+fn the_lower_right_block_of_a_is_minus_m_inverse_c() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, v) in states(arm) {
+            let a = eval(Function::StateMatricesA, arm, &x, &v);
+            let a22v: Vec<f64> = (0..n)
+                .map(|i| (0..n).map(|j| a[(n + i) * 2 * n + n + j] * v[j]).sum())
+                .collect();
+            let m_a22v = eval(Function::MassTimes, arm, &x, &a22v);
+            let c_v = eval(Function::CoriolisTimes, arm, &x, &v);
+            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &v));
+            let scale = c_v
+                .iter()
+                .fold(
+                    m.amax() * a22v.iter().fold(0.0f64, |s, w| s.max(w.abs())),
+                    |s, w| s.max(w.abs()),
+                )
+                .max(1.0);
+            for i in 0..n {
+                let err = (m_a22v[i] + c_v[i]).abs();
+                assert!(
+                    err <= 1e-11 * scale,
+                    "{}: M·A₂₂v + Cv = {err:e} at {x:?}",
+                    arm.name
+                );
+            }
+        }
+    }
+}
+
 /// The generated `weight_matrices` equals the hand-written densification of
 /// the `Params` weight fields (`generated::arm::DenseWeight`) on every arm.
 #[test]
