@@ -139,7 +139,10 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
         x: &[Self::Real; NS],
         s: &[Self::Real; NR],
     ) -> [Self::Real; NR];
-    /// u = G − R⁻¹BᵀS(x − x_d), eq. 33.
+    /// u = G − R⁻¹BᵀS(x − x_d), eq. 33. The tracker does not call it: each
+    /// mode's torque is G − K(x − x_d) with the tick's gain, which in
+    /// `Flow` and `Sdre` (K = R⁻¹BᵀS) is this law; a `control` that
+    /// computes something else does not change the tracker.
     fn control(
         p: &Self::Params,
         x: &[Self::Real; NS],
@@ -157,7 +160,11 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
 /// The module needs only functions every generated module has
 /// (`state_matrices`, `gravity`, `mass_times`, `coriolis_times`,
 /// `riccati_rhs`, `control`, `weight_matrices`; no Jacobians, so
-/// `jacobians: false` modules work).
+/// `jacobians: false` modules work). It states
+/// [`Arm::A22_IS_MINUS_MINV_C`], which every generated module meets (A's
+/// lower-right block is −M⁻¹C with the module's own M and C): a copied
+/// module edited by hand so that `state_matrices` and `coriolis_times` no
+/// longer agree needs an `Arm` impl of its own, which leaves it false.
 #[macro_export]
 macro_rules! arm {
     ($(#[$meta:meta])* $vis:vis $name:ident = $($m:ident)::+) => {

@@ -1045,6 +1045,16 @@ mod tests {
                 "{a:?}: {got} vs {want}"
             );
         }
+        // other shapes: a row, a column, the Panda's state size
+        let m: Mat<f64, 1, 9> = [core::array::from_fn(|j| (j as f64 - 4.0) * 1.5)];
+        assert_eq!(max_abs(&m), 6.0);
+        let m: Mat<f64, 9, 1> = core::array::from_fn(|i| [-(i as f64)]);
+        assert_eq!(max_abs(&m), 8.0);
+        let mut m: Mat<f64, 14, 14> =
+            core::array::from_fn(|i| core::array::from_fn(|j| ((i * 14 + j) as f64).sin()));
+        assert_eq!(max_abs(&m).to_bits(), reference(&m).to_bits());
+        m[13][0] = f64::NAN;
+        assert!(max_abs(&m).is_nan());
         assert_eq!(max_abs(&[[0.0f64; 3]; 2]), 0.0);
         assert!(max_abs(&[[1.0, f64::NAN, f64::INFINITY]]).is_nan());
         assert_eq!(max_abs(&[[-3.0, f64::NEG_INFINITY]]), f64::INFINITY);
@@ -1085,6 +1095,47 @@ mod tests {
         kept.set(&tiny);
         assert_eq!(kept.size(), 0);
         assert!(kept.solve_vec(&[1e-300, 0.0]).is_none());
+    }
+
+    #[test]
+    fn the_lane_one_norm_is_the_column_by_column_one() {
+        // column by column in the order of the rows, the largest sum by
+        // `max` (which passes over a NaN sum, as the lanes' fold does)
+        fn reference<const R: usize, const C: usize>(a: &Mat<f64, R, C>) -> f64 {
+            let mut best = 0.0f64;
+            for j in 0..C {
+                let s = a.iter().fold(0.0, |acc, r| acc + r[j].abs());
+                best = best.max(s);
+            }
+            best
+        }
+        let mut seed = 0x51f1_5e7b_3c6d_a4e9_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for _ in 0..5_000 {
+            let mut a = [[0.0f64; 6]; 9];
+            for v in a.iter_mut().flatten() {
+                let r = next();
+                *v = match r % 64 {
+                    0 => f64::NAN,
+                    1 => f64::INFINITY,
+                    2 => -0.0,
+                    _ => (r >> 11) as f64 * 2f64.powi((r % 120) as i32 - 110) - 1.0,
+                };
+            }
+            let (got, want) = (norm1(&a), reference(&a));
+            assert!(
+                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                "{a:?}: {got} vs {want}"
+            );
+        }
+        let m: Mat<f64, 14, 14> =
+            core::array::from_fn(|i| core::array::from_fn(|j| ((i * 3 + j * 5) as f64).cos()));
+        assert_eq!(norm1(&m).to_bits(), reference(&m).to_bits());
     }
 
     /// The kept solve one column a pass, as it was before the columns were
@@ -1138,18 +1189,11 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        // every size a kept factorization can have, odd and even
-        paired_equals_one_column::<1>(&mut next);
-        paired_equals_one_column::<2>(&mut next);
-        paired_equals_one_column::<3>(&mut next);
-        paired_equals_one_column::<4>(&mut next);
-        paired_equals_one_column::<5>(&mut next);
-        paired_equals_one_column::<6>(&mut next);
-        paired_equals_one_column::<7>(&mut next);
-        paired_equals_one_column::<10>(&mut next);
-        paired_equals_one_column::<15>(&mut next);
-        paired_equals_one_column::<20>(&mut next);
-        paired_equals_one_column::<21>(&mut next);
+        // every size a kept factorization can have, 1 to KEPT_MAX = 21
+        macro_rules! sizes {
+            ($($p:literal)*) => { $(paired_equals_one_column::<$p>(&mut next);)* };
+        }
+        sizes!(1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20 21);
     }
 
     #[test]

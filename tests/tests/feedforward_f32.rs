@@ -4,7 +4,10 @@
 //! M(q̈ − A₂₂v) against the f64 module's M q̈ + C v, beside the f32
 //! `mass_times` + `coriolis_times` it replaces. A₂₂ = −M⁻¹C carries M's
 //! conditioning, so the product with M could lose what the direct sum does
-//! not; over random states it does not lose more than a factor 2.
+//! not; over random states it does not lose more than a factor 2. This
+//! checks the formula's accuracy in f32, written out as the tracker writes
+//! it; the tracker's own use of it is checked against the generated
+//! functions in riccati-runtime/tests/tracker.rs.
 use generated::panda as p64m;
 use no_std_check::single::panda as p32m;
 
