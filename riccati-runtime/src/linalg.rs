@@ -1002,6 +1002,21 @@ pub(crate) fn stein_keeping<T: Real, const K: usize, const P: usize>(
 mod tests {
     use super::*;
 
+    /// Marsaglia's xorshift64 from `seed`: the tests' reproducible bits.
+    fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
+        move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        }
+    }
+
+    /// Uniform in [lo, lo + width) from xorshift64's top 53 bits.
+    fn uniform(mut bits: impl FnMut() -> u64, lo: f64, width: f64) -> impl FnMut() -> f64 {
+        move || lo + width * ((bits() >> 11) as f64 / (1u64 << 53) as f64)
+    }
+
     #[test]
     fn the_lane_max_norm_is_the_entrywise_one_with_nan_and_infinity() {
         // the entry-by-entry definition: NaN anywhere is NaN, else the
@@ -1013,13 +1028,7 @@ mod tests {
                 a.iter().flatten().fold(0.0, |m, v| m.max(v.abs()))
             }
         }
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
         for _ in 0..20_000 {
             let mut a = [[0.0f64; 7]; 5];
             for v in a.iter_mut().flatten() {
@@ -1109,13 +1118,7 @@ mod tests {
             }
             best
         }
-        let mut seed = 0x51f1_5e7b_3c6d_a4e9_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = xorshift(0x51f1_5e7b_3c6d_a4e9);
         for _ in 0..5_000 {
             let mut a = [[0.0f64; 6]; 9];
             for v in a.iter_mut().flatten() {
@@ -1182,13 +1185,7 @@ mod tests {
 
     #[test]
     fn the_paired_kept_solve_gives_the_bits_of_one_column_a_pass() {
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = uniform(xorshift(0x2545_f491_4f6c_dd1d), -1.0, 2.0);
         // every size a kept factorization can have, 1 to KEPT_MAX = 21
         macro_rules! sizes {
             ($($p:literal)*) => { $(paired_equals_one_column::<$p>(&mut next);)* };
@@ -1274,13 +1271,7 @@ mod tests {
         // −500, where the steps fall as 2e-2, 4e-4, 2e-7, 3e-14, so the
         // iteration stops after the fourth, without the fifth (≈ 1e-27)
         // that `smith_change` alone would take
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = uniform(xorshift(0x2545_f491_4f6c_dd1d), -0.5, 1.0);
         let mut l = [[0.0; 8]; 8];
         for i in 0..8 {
             for j in i..8 {
