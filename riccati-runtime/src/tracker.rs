@@ -685,31 +685,10 @@ where
             }
             Err(e) => return Err(e),
         };
-        let p = &self.params;
         if self.options.feedforward {
-            let (_, dq_d) = split::<T, N, NS>(&reference.x);
-            if A::A22_IS_MINUS_MINV_C {
-                // M q̈_d + C(q, q̇) q̇_d = M (q̈_d − A₂₂ q̇_d), A₂₂ = −M⁻¹C
-                // the lower-right block of this tick's A(x): one product
-                // with M instead of it and `coriolis_times` (on the Panda
-                // C·v is 3009 operations of the generated code; A₂₂ q̇_d is
-                // N² of ours)
-                let mut acc = reference.qdd;
-                for (i, ai) in acc.iter_mut().enumerate() {
-                    for (j, v) in dq_d.iter().enumerate() {
-                        *ai -= a[N + i][N + j] * *v;
-                    }
-                }
-                let m_a = A::mass_times(p, &q, &acc);
-                for i in 0..N {
-                    u[i] += m_a[i];
-                }
-            } else {
-                let m_a = A::mass_times(p, &q, &reference.qdd);
-                let c_v = A::coriolis_times(p, &q, &dq, &dq_d);
-                for i in 0..N {
-                    u[i] += m_a[i] + c_v[i];
-                }
+            let ff = self.feedforward(&a, &q, &dq, reference);
+            for i in 0..N {
+                u[i] += ff[i];
             }
         }
         let disturbance = self.observe(&q, &dq, dt);
@@ -771,6 +750,39 @@ where
             newton_steps: work.newton,
             chord_steps: work.chord,
         })
+    }
+
+    /// M(q) q̈_d + C(q, q̇) q̇_d, the feedforward: with
+    /// [`Arm::A22_IS_MINUS_MINV_C`] as M (q̈_d − A₂₂ q̇_d), A₂₂ = −M⁻¹C the
+    /// lower-right block of this tick's A(x), one product with M instead of
+    /// it and `coriolis_times` (on the Panda C·v is 3009 operations of the
+    /// generated code; A₂₂ q̇_d is N² of ours); else both products.
+    fn feedforward(
+        &self,
+        a: &Mat<T, NS, NS>,
+        q: &[T; N],
+        dq: &[T; N],
+        reference: &Reference<N, NS, T>,
+    ) -> [T; N] {
+        let p = &self.params;
+        let (_, dq_d) = split::<T, N, NS>(&reference.x);
+        if A::A22_IS_MINUS_MINV_C {
+            let mut acc = reference.qdd;
+            for (i, ai) in acc.iter_mut().enumerate() {
+                for (j, v) in dq_d.iter().enumerate() {
+                    *ai -= a[N + i][N + j] * *v;
+                }
+            }
+            A::mass_times(p, q, &acc)
+        } else {
+            let m_a = A::mass_times(p, q, &reference.qdd);
+            let c_v = A::coriolis_times(p, q, dq, &dq_d);
+            let mut ff = m_a;
+            for i in 0..N {
+                ff[i] += c_v[i];
+            }
+            ff
+        }
     }
 
     /// The observer's new estimate τ̂ at q, q̇ after a tick of dt (zeros
