@@ -777,11 +777,7 @@ where
         } else {
             let m_a = A::mass_times(p, q, &reference.qdd);
             let c_v = A::coriolis_times(p, q, dq, &dq_d);
-            let mut ff = m_a;
-            for i in 0..N {
-                ff[i] += c_v[i];
-            }
-            ff
+            core::array::from_fn(|i| m_a[i] + c_v[i])
         }
     }
 

@@ -10,23 +10,19 @@
 //! functions in riccati-runtime/tests/tracker.rs.
 use generated::panda as p64m;
 use no_std_check::single::panda as p32m;
+use riccati_core::rng::Rng;
 
 #[test]
 fn the_f32_feedforward_from_a22_is_as_accurate_as_the_direct_one() {
     let (p32, p64) = (p32m::Params::default(), p64m::Params::default());
-    let mut seed = 0x1234_5678_u64;
-    let mut rnd = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rng = Rng::new(0x1234_5678);
     let (mut via_a22, mut direct) = (0.0f64, 0.0f64);
     for _ in 0..2000 {
         // f32 inputs, so both precisions see the same numbers
-        let x: [f64; 14] = core::array::from_fn(|_| f64::from((2.0 * rnd()) as f32));
-        let qdd: [f64; 7] = core::array::from_fn(|_| f64::from((3.0 * rnd()) as f32));
-        let v: [f64; 7] = core::array::from_fn(|_| f64::from((2.0 * rnd()) as f32));
+        let mut draw = |r: f64| f64::from(rng.uniform(-r, r) as f32);
+        let x: [f64; 14] = core::array::from_fn(|_| draw(2.0));
+        let qdd: [f64; 7] = core::array::from_fn(|_| draw(3.0));
+        let v: [f64; 7] = core::array::from_fn(|_| draw(2.0));
         let q: [f64; 7] = core::array::from_fn(|i| x[i]);
         let dq: [f64; 7] = core::array::from_fn(|i| x[7 + i]);
         let (m, c) = (
