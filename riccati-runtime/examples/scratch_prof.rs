@@ -35,6 +35,10 @@ fn run<
     // a checksum of every tick's torque bits (HASH=1 prints it): two
     // builds that compute the same bits print the same sum
     let mut sum = 0u64;
+    // DUMP=path writes every tick's torque and gain, one line a tick, for
+    // comparing two builds' values (not only their bits)
+    let mut dump = std::env::var_os("DUMP")
+        .map(|p| std::io::BufWriter::new(std::fs::File::create(p).expect("DUMP file")));
     for k in 1..ticks {
         let step = t
             .step(&common::state_at::<N, NS>(k % 5000), &r, 1e-3)
@@ -44,6 +48,17 @@ fn run<
             .or_insert(0u32) += 1;
         for u in step.u {
             sum = sum.rotate_left(7) ^ u.to_bits();
+        }
+        if let Some(w) = dump.as_mut() {
+            use std::io::Write;
+            let k = t.gain();
+            let line: Vec<String> = step
+                .u
+                .iter()
+                .chain(k.iter().flatten())
+                .map(|v| format!("{v:e}"))
+                .collect();
+            writeln!(w, "{}", line.join(" ")).expect("DUMP write");
         }
         std::hint::black_box(step);
     }

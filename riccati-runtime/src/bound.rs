@@ -15,7 +15,9 @@
 
 use crate::certify::MAX_SQUARINGS;
 use crate::linalg::{BALANCE_SWEEPS, KEPT_MAX};
-use crate::riccati::{CHORD_STEPS, SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS};
+use crate::riccati::{
+    CHORD_STEPS, FLOW_SMITH_FROM, SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS,
+};
 use crate::schur::QR_ITERATIONS_PER_EIGENVALUE;
 use crate::Mode;
 
@@ -71,6 +73,17 @@ const fn stein_smith(k: usize, steps: usize) -> u64 {
 /// `linalg::lyapunov_smith`.
 const fn lyapunov_smith(k: usize, steps: usize) -> u64 {
     2 * (lu(k) + solve(k, k)) + 2 * add(k, k) + congruence(k) + stein_smith(k, steps)
+}
+
+/// `riccati::flow_step`'s solve: the doubling with the kept shift (one
+/// inverse fewer), when that fails the doubling with a shift estimated
+/// anew, then the dense packed solve.
+const fn flow_lyapunov(k: usize) -> u64 {
+    if k < FLOW_SMITH_FROM {
+        return lyapunov_dense(k);
+    }
+    let kept = lu(k) + solve(k, k) + 2 * add(k, k) + congruence(k) + stein_smith(k, SMITH_STEPS);
+    kept + lyapunov_smith(k, SMITH_STEPS) + lyapunov_dense(k)
 }
 
 /// `linalg::lyapunov`, the dense packed solve.
@@ -318,7 +331,9 @@ pub(crate) const fn tick(
     };
     let solve = match mode {
         Mode::Flow => {
-            add(k, k) + sq(k) + solve_lyapunov(k, (false, 6)) + add(k, k) + continuous(k, m)
+            // G S, then F(S): Aᵀ S, (G S)ᵀ S and the sum's upper triangle
+            let f = sq(k) + 2 * sq(k) + 3 * packed(k) as u64;
+            f + flow_lyapunov(k) + add(k, k) + continuous(k, m)
         }
         Mode::Sdre => {
             kleinman_chord(k, m)

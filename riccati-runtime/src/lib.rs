@@ -133,7 +133,11 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
         p: &Self::Params,
         x: &[Self::Real; NS],
     ) -> ([[Self::Real; NS]; NS], [[Self::Real; N]; NS]);
-    /// Ṡ of eq. 21 over the packed S.
+    /// Ṡ of eq. 21 over the packed S. The tracker does not call it:
+    /// [`Mode::Flow`] forms Ṡ from the tick's A(x), B(x) and weights, with
+    /// the product G S its step needs anyway (fewer flops than the
+    /// Panda's generated `riccati_rhs`, and already in the balanced
+    /// coordinates of its solve).
     fn riccati_rhs(
         p: &Self::Params,
         x: &[Self::Real; NS],

@@ -810,14 +810,35 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
     max_steps: usize,
     size: T,
 ) -> Option<Mat<T, K, K>> {
+    lyapunov_smith_at(l, w, max_steps, size, None).map(|(x, ..)| x)
+}
+
+/// [`lyapunov_smith`] with the shift p given (`Some`) instead of estimated
+/// (which costs a factorization of L and its inverse: at K = 14 as many
+/// flops as 2.7 products): X, the shift used and the doubling's steps.
+/// Any p > 0 gives the same X up to rounding; p decides how many steps
+/// the doubling takes.
+pub(crate) fn lyapunov_smith_at<T: Real, const K: usize>(
+    l: &Mat<T, K, K>,
+    w: &Mat<T, K, K>,
+    max_steps: usize,
+    size: T,
+    shift: Option<T>,
+) -> Option<(Mat<T, K, K>, T, usize)> {
     let eye = identity::<T, K>();
-    let big = norm1(l);
-    let l_inv = Lu::new(*l)?.solve(&eye);
-    let small = T::ONE / norm1(&l_inv);
-    if !(big.is_finite() && small.is_finite() && small > T::ZERO) {
-        return None;
-    }
-    let p = (big * small).sqrt();
+    let p = match shift {
+        Some(p) if p.is_finite() && p > T::ZERO => p,
+        Some(_) => return None,
+        None => {
+            let big = norm1(l);
+            let l_inv = Lu::new(*l)?.solve(&eye);
+            let small = T::ONE / norm1(&l_inv);
+            if !(big.is_finite() && small.is_finite() && small > T::ZERO) {
+                return None;
+            }
+            (big * small).sqrt()
+        }
+    };
     let mut lm = *l;
     for i in 0..K {
         lm[i][i] -= p;
@@ -829,7 +850,7 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
         a[i][i] += T::ONE;
     }
     let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
-    stein_smith(&a, &w_tilde, max_steps, size)
+    stein_smith(&a, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
 }
 
 /// Solves X − Lᵀ X L = W (ρ(L) < 1) by one Möbius transform and Smith
@@ -874,7 +895,7 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
     let v = Lu::new(m)?.solve(&eye);
     let a = mul(&v, &n);
     let w_bar = scale(&congruence(&v, w), T::of(4.0) * p);
-    stein_smith(&a, &w_bar, max_steps, T::ZERO)
+    stein_smith(&a, &w_bar, max_steps, T::ZERO).map(|(x, _)| x)
 }
 
 /// Solves X − Aᵀ X A = W for ρ(A) < 1 by the squared Smith iteration
@@ -882,18 +903,18 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
 /// step, each step squaring the contraction. Each step's size is measured
 /// against max(max|X|, `size`): 0 for X alone; the flow step passes max|S|
 /// for its increment X = ΔS, which only has to be exact to below the
-/// rounding of S + ΔS. `None` when it has not settled after `max_steps`
-/// steps or meets a non-finite value.
+/// rounding of S + ΔS. X and the steps taken; `None` when it has not
+/// settled after `max_steps` steps or meets a non-finite value.
 pub(crate) fn stein_smith<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     max_steps: usize,
     size: T,
-) -> Option<Mat<T, K, K>> {
+) -> Option<(Mat<T, K, K>, usize)> {
     let mut a = *a;
     let mut x = *w;
     let (mut last, mut before) = (None, None);
-    for _ in 0..max_steps {
+    for steps in 1..=max_steps {
         let step = congruence(&a, &x);
         let (step_max, x_max) = (max_abs(&step), max_abs(&x));
         // against X itself for the test of one step (a first step can come
@@ -908,7 +929,7 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
         let settles = last.is_some_and(|l| settled(change, l, before.filter(|_| size > T::ZERO)));
         if own < T::TOL.smith_change || settles {
             symmetrize(&mut x);
-            return all_finite(&x).then_some(x);
+            return all_finite(&x).then_some((x, steps));
         }
         before = last;
         last = Some(change);

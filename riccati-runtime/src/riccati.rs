@@ -10,8 +10,8 @@
 //!   the stabilizing solution of the discrete algebraic Riccati equation by SDA.
 
 use crate::linalg::{
-    add, all_finite, exactly_symmetric, identity, is_positive, max_abs, mul, mul_into, norm1, pack,
-    scale, symmetrize, tmul, transpose, zeros, KeptLu, Lu, Mat,
+    add, all_finite, count, exactly_symmetric, identity, is_positive, max_abs, mul, mul_into,
+    norm1, pack, scale, symmetrize, tmul, transpose, zeros, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -27,6 +27,8 @@ pub(crate) enum SolveError {
     NotStabilizing,
     /// The residual of the equation stayed above tolerance.
     Residual(f64),
+    /// The equation's own terms are not finite (F(S) of a flow step).
+    NonFinite,
 }
 
 /// Doubling iteration on (E, G, H) until H settles; returns H (= X).
@@ -442,21 +444,66 @@ pub(crate) const SMITH_FROM: usize = 8;
 /// the contraction) before the dense packed solve is used instead.
 pub(crate) const SMITH_STEPS: usize = 40;
 
+/// State size from which [`flow_step`] solves its Lyapunov equation by
+/// doubling (below, the dense packed solve is cheaper).
+pub(crate) const FLOW_SMITH_FROM: usize = 6;
+
+/// The Smith shift of one [`flow_step`] kept for the next. The shift p
+/// that [`crate::linalg::lyapunov_smith`] estimates costs a factorization
+/// of L and its inverse (on the Panda as many flops as 2.7 of its 3.5
+/// doubling steps' 10 products), and moves little from one tick to the
+/// next, as L = Ac − I/2h does. It is kept as `ratio` = p·2h, so that a
+/// new h scales it, with the `steps` the doubling took when it was
+/// estimated: a later step that needs more steps (or fails) with it has
+/// met a changed spectrum, and drops it, so that the next one estimates
+/// anew. Any p > 0 gives the same ΔS up to rounding.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct FlowShift<T> {
+    pub(crate) ratio: T,
+    pub(crate) steps: usize,
+}
+
 /// Highest degree of the Taylor polynomial in [`zoh`].
 pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 
 /// One linearly implicit (Rosenbrock–Euler) step of length h of
 /// Ṡ = F(S) = Q − S G S + S A + Aᵀ S: (I − h F'(S)) ΔS = h F(S), with
 /// F'(S)Δ = Δ Ac + Acᵀ Δ, Ac = A − G S, i.e. the Lyapunov equation
-/// (Ac − I/2h)ᵀ Δ + Δ (Ac − I/2h) = −F(S). `f` is F(S).
+/// (Ac − I/2h)ᵀ Δ + Δ (Ac − I/2h) = −F(S). F(S) is formed here from the
+/// A and G of the step, as [`care_rhs`] does, with the product G S that
+/// Ac needs formed once: on an arm, G S has only its lower rows and Aᵀ S
+/// skips A's zero block, so F costs fewer flops than a generated
+/// `riccati_rhs` (the Panda's: 8 209 operations and 7 sines and cosines
+/// of its own), and needs no map into the balanced coordinates.
+/// `Err(NonFinite)` when F(S) is not finite.
+///
+/// `shift` carries the Smith doubling's shift from one step to the next
+/// (see [`FlowShift`]): `None` estimates it, and a reused one that fails
+/// or needs more steps than the step that estimated it is dropped.
 pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
-    f: &Mat<T, K, K>,
     h: T,
+    shift: &mut Option<FlowShift<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let gs = mul(g, s);
+    // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS, the upper triangle of the last
+    // product mirrored (exactly symmetric)
+    let ats = tmul(a, s);
+    let sgs = tmul(&gs, s);
+    let mut f = *q;
+    for i in 0..K {
+        for j in i..K {
+            f[i][j] += ats[j][i] + ats[i][j] - sgs[i][j];
+            f[j][i] = f[i][j];
+        }
+    }
+    count(3 * K * (K + 1) / 2);
+    if !all_finite(&f) {
+        return Err(SolveError::NonFinite);
+    }
     let mut l = *a;
     for (i, (r, gr)) in l.iter_mut().zip(&gs).enumerate() {
         for (x, y) in r.iter_mut().zip(gr) {
@@ -471,7 +518,40 @@ pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
     // 3.20 G through the Schur form)
     // ΔS only has to be exact to below the rounding of S + ΔS: the Smith
     // steps are measured against max|S|
-    let delta = solve_lyapunov::<T, K, P>(&l, f, (false, 6, max_abs(s)), None)?;
+    let size = max_abs(s);
+    let c = T::of(0.5) / h;
+    let mut delta = None;
+    if K >= FLOW_SMITH_FROM {
+        if let Some(kept) = *shift {
+            match crate::linalg::lyapunov_smith_at(&l, &f, SMITH_STEPS, size, Some(kept.ratio * c))
+            {
+                Some((x, _, steps)) => {
+                    if steps > kept.steps {
+                        *shift = None;
+                    }
+                    delta = Some(x);
+                }
+                None => *shift = None,
+            }
+        }
+        if delta.is_none() {
+            if let Some((x, p, steps)) =
+                crate::linalg::lyapunov_smith_at(&l, &f, SMITH_STEPS, size, None)
+            {
+                *shift = Some(FlowShift {
+                    ratio: p / c,
+                    steps,
+                });
+                delta = Some(x);
+            }
+        }
+    }
+    let delta = match delta {
+        Some(x) => x,
+        None => {
+            crate::linalg::lyapunov_keeping::<T, K, P>(&l, &f, None).ok_or(SolveError::Singular)?
+        }
+    };
     let mut next = add(s, &delta);
     symmetrize(&mut next);
     if all_finite(&next) {
@@ -860,10 +940,86 @@ mod tests {
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {
-            let rhs = care_rhs(&a, &g, &q, &f);
-            f = flow_step::<f64, 2, 3>(&a, &g, &f, &rhs, 0.05).unwrap();
+            f = flow_step::<f64, 2, 3>(&a, &g, &q, &f, 0.05, &mut None).unwrap();
         }
         assert!(close(&f, &s, 1e-10), "{f:?} vs {s:?}");
+    }
+
+    /// An arm-shaped system of 4 joints: A = [[0, I], [0, A₂₂]], G with
+    /// only its lower right block, Q = 10 I, and an S off the CARE
+    /// solution (so that F(S) ≠ 0), as a flow tick meets them.
+    fn arm_shaped() -> ([[f64; 8]; 8], [[f64; 8]; 8], [[f64; 8]; 8], [[f64; 8]; 8]) {
+        let mut a = [[0.0; 8]; 8];
+        let mut g = [[0.0; 8]; 8];
+        let mut q = [[0.0; 8]; 8];
+        for i in 0..4 {
+            a[i][4 + i] = 1.0;
+            for j in 0..4 {
+                a[4 + i][4 + j] = ((8 * i + j) as f64 * 0.7).sin() - if i == j { 2.0 } else { 0.0 };
+                g[4 + i][4 + j] = if i == j {
+                    40.0
+                } else {
+                    3.0 * ((i + j) as f64).cos()
+                };
+            }
+        }
+        for (i, row) in q.iter_mut().enumerate() {
+            row[i] = 10.0;
+        }
+        let mut s = care_bounded(&a, &g, &q, 64).unwrap().0;
+        for i in 0..8 {
+            for j in 0..8 {
+                s[i][j] *= 1.0 + 0.3 * ((i + j) as f64).sin();
+            }
+        }
+        (a, g, q, s)
+    }
+
+    #[test]
+    fn a_flow_step_with_its_kept_shift_matches_the_dense_solve() {
+        let (a, g, q, s) = arm_shaped();
+        let h = 1e-3;
+        // the independent value: S + ΔS, ΔS by the dense packed solve of
+        // (Ac − I/2h)ᵀ ΔS + ΔS (Ac − I/2h) = −F(S) with F from care_rhs
+        let mut l = a;
+        let gs = mul(&g, &s);
+        for i in 0..8 {
+            for j in 0..8 {
+                l[i][j] -= gs[i][j];
+            }
+            l[i][i] -= 0.5 / h;
+        }
+        let delta = crate::linalg::lyapunov::<f64, 8, 36>(&l, &care_rhs(&a, &g, &q, &s)).unwrap();
+        let want = add(&s, &delta);
+        let moved = max_abs(&delta) / max_abs(&s);
+        assert!(moved > 1e-4, "ΔS ≈ 0: nothing tested ({moved:e})");
+        let tol = 1e-14;
+        // estimated: the shift is kept
+        let mut shift = None;
+        let fresh = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut shift).unwrap();
+        assert!(close(&fresh, &want, tol));
+        let kept = shift.expect("an estimated shift is kept");
+        assert!(kept.ratio > 0.0 && kept.steps > 0, "{kept:?}");
+        // reused: kept as it is, the same step
+        let mut again = Some(kept);
+        let reused = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut again).unwrap();
+        assert_eq!(again, Some(kept));
+        assert!(close(&reused, &want, tol));
+        // a shift 50 times too large needs more steps: dropped, the same step
+        let mut far = Some(FlowShift {
+            ratio: 50.0 * kept.ratio,
+            ..kept
+        });
+        let from_far = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut far).unwrap();
+        assert_eq!(far, None);
+        assert!(close(&from_far, &want, tol));
+        // no shift at all (not finite, not positive): estimated anew
+        for ratio in [f64::NAN, -1.0, 0.0, f64::INFINITY] {
+            let mut bad = Some(FlowShift { ratio, steps: 1 });
+            let from_bad = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut bad).unwrap();
+            assert_eq!(bad, Some(kept), "ratio {ratio}");
+            assert!(close(&from_bad, &want, tol));
+        }
     }
 
     /// The sampled double integrator with a spring of stiffness `k`

@@ -7,10 +7,10 @@ use core::marker::PhantomData;
 use crate::certify;
 use crate::linalg::{
     all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
-    unpack, KeptLu, Lu, Mat,
+    KeptLu, Lu, Mat,
 };
 use crate::real::Real;
-use crate::riccati::{self, SolveError};
+use crate::riccati::{self, FlowShift, SolveError};
 use crate::Arm;
 
 /// How the Riccati matrix S(x) behind the gain is kept.
@@ -317,6 +317,7 @@ impl From<SolveError> for TrackerError {
                 TrackerError::NotStabilizable
             }
             SolveError::NoConvergence => TrackerError::NoConvergence,
+            SolveError::NonFinite => TrackerError::NonFiniteModel,
         }
     }
 }
@@ -363,6 +364,9 @@ where
     /// when the tick succeeds, so that no factorization is copied or
     /// passed by value)
     kept_next: KeptLu<A::Real>,
+    /// the flow's Smith shift, kept from tick to tick ([`Mode::Flow`]'s
+    /// `riccati::flow_step`)
+    flow_shift: Option<FlowShift<A::Real>>,
     arm: PhantomData<A>,
 }
 
@@ -391,6 +395,7 @@ where
             .field("disturbance", &self.disturbance)
             .field("ticks", &self.ticks)
             .field("kept_unknowns", &self.kept.size())
+            .field("flow_shift", &self.flow_shift)
             .finish_non_exhaustive()
     }
 }
@@ -407,6 +412,8 @@ struct Work<T, const NS: usize> {
     newton: u32,
     chord: u32,
     refactored: Option<[T; NS]>,
+    /// The flow's Smith shift after this tick (`Tracker::flow_shift`).
+    shift: Option<FlowShift<T>>,
 }
 
 /// A past tick's Riccati solution and the time from it to the next tick.
@@ -619,6 +626,7 @@ where
             kept: KeptLu::none(),
             kept_at: ([T::ZERO; NS], T::ZERO),
             kept_next: KeptLu::none(),
+            flow_shift: None,
             arm: PhantomData,
         })
     }
@@ -675,6 +683,7 @@ where
             newton: 0,
             chord: 0,
             refactored: None,
+            shift: self.flow_shift,
         };
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
             Ok((s, k, u)) => (s, k, u, None),
@@ -729,6 +738,7 @@ where
             self.kept.clear();
         }
         self.fresh = degraded.is_some();
+        self.flow_shift = work.shift;
         self.degraded_run = if degraded.is_some() {
             self.degraded_run + 1
         } else {
@@ -871,7 +881,6 @@ where
         dt: T,
         work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
-        let p = &self.params;
         let bal = Balanced::new(
             a,
             b,
@@ -881,14 +890,17 @@ where
         );
         match self.options.mode {
             Mode::Flow => {
-                let sd = A::riccati_rhs(p, x, &pack::<T, NS, NR>(&self.s));
-                // riccati_rhs is eq. 21, Ṡ = −F(S); the flow is Ṡ = +F(S)
-                let f = bal.to_balanced(&scale(&unpack::<T, NS, NR>(&sd), -T::ONE));
-                if !all_finite(&f) {
-                    return Err(TrackerError::NonFiniteModel);
-                }
+                // F(S) from this tick's balanced A, G and Q (not the
+                // module's riccati_rhs: see `riccati::flow_step`)
                 let warm = bal.to_balanced(&self.s);
-                let sb = riccati::flow_step::<T, NS, NR>(&bal.a, &bal.g, &warm, &f, dt)?;
+                let sb = riccati::flow_step::<T, NS, NR>(
+                    &bal.a,
+                    &bal.g,
+                    &bal.q,
+                    &warm,
+                    dt,
+                    &mut work.shift,
+                )?;
                 let (s, k) = bal.continuous((sb, certify::definite(&sb)), b, &self.r_inv)?;
                 // eq. 33's u = G − R⁻¹BᵀS(x − x_d) with this K = R⁻¹BᵀS
                 Ok((s, k, self.law(&k, x, reference)))
