@@ -184,29 +184,29 @@ pub(crate) fn symmetrize<T: Real, const K: usize>(a: &mut Mat<T, K, K>) {
 }
 
 /// Largest absolute entry (max norm); NaN propagates as NaN. On x86-64 and
-/// aarch64 one running maximum per column, by comparison (`x > m`, which a
-/// NaN x fails), and NaN found apart by v ≠ v: no branch and no chain of
-/// dependent `max` through the whole matrix, so the compiler keeps the
-/// columns in vector lanes (the scalar loop, a branch and a NaN-aware `max`
-/// per entry, was the largest single cost of the Panda's `flow` tick after
-/// the products). Elsewhere (the Cortex-M4F's software f64) entry by entry.
+/// aarch64 one running maximum per column, by comparison: x replaces the
+/// column's maximum when x > m or x is NaN, and a NaN maximum stays (every
+/// comparison with it fails). No branch and no chain of dependent `max`
+/// through the whole matrix, so the compiler keeps the columns in vector
+/// lanes (the scalar loop, a branch and a NaN-aware `max` per entry, was
+/// the largest single cost of the Panda's `flow` tick after the products;
+/// a NaN flag per column beside the maximum, 6 % more instructions). Elsewhere (the Cortex-M4F's software f64) entry by entry.
 /// Either way the same value: a maximum does not round.
 pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
     #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
     {
         let mut acc = [T::ZERO; C];
-        let mut nan = [false; C];
         for row in a {
-            for ((m, bad), &v) in acc.iter_mut().zip(&mut nan).zip(row) {
+            for (m, &v) in acc.iter_mut().zip(row) {
                 let x = v.abs();
-                *m = if x > *m { x } else { *m };
+                // a NaN x is taken (x ≠ x) and then kept: every later
+                // comparison with it fails
                 #[allow(clippy::eq_op)]
-                {
-                    *bad |= v != v;
-                }
+                let take = (x > *m) | (x != x);
+                *m = if take { x } else { *m };
             }
         }
-        if nan.iter().any(|&b| b) {
+        if acc.iter().any(|m| m.is_nan()) {
             return T::NAN;
         }
         acc.iter().fold(T::ZERO, |m, &x| if x > m { x } else { m })
@@ -1088,6 +1088,8 @@ mod tests {
         assert_eq!(max_abs(&[[0.0f64; 3]; 2]), 0.0);
         assert!(max_abs(&[[1.0, f64::NAN, f64::INFINITY]]).is_nan());
         assert_eq!(max_abs(&[[-3.0, f64::NEG_INFINITY]]), f64::INFINITY);
+        // a NaN stays when larger entries follow it in its column
+        assert!(max_abs(&[[f64::NAN, 1.0], [5.0, 2.0], [f64::INFINITY, 0.0]]).is_nan());
     }
 
     /// The largest |a − b| over the entries.
