@@ -10,9 +10,9 @@
 //! `--features flops`, it prints instead the floating-point operations per
 //! tick of the tracker's own numerics, mean and max over 200 ticks, beside
 //! the bound (deterministic; the generated functions it calls add the
-//! operations of `state_matrices`, `gravity`, `mass_times` and, for
-//! `flow`, `riccati_rhs`, which the op-count snapshot lists; with the
-//! observer on, `mass_times`, `coriolis_times` and `gravity` once more).
+//! operations of `state_matrices`, `gravity` and `mass_times`, which the
+//! op-count snapshot lists; with the observer on, `mass_times`,
+//! `coriolis_times` and `gravity` once more).
 
 use std::hint::black_box;
 use std::time::Instant;
