@@ -26,6 +26,12 @@ fn run<
         &common::state_at::<N, NS>(0),
         Options {
             mode,
+            // OBS=0: without the disturbance observer (its cost apart)
+            observer: if std::env::var_os("OBS").is_some_and(|v| v == "0") {
+                None
+            } else {
+                Options::<N, f64>::default().observer
+            },
             ..Options::default()
         },
     )
