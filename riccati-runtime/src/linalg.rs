@@ -810,29 +810,35 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
     max_steps: usize,
     size: T,
 ) -> Option<Mat<T, K, K>> {
-    lyapunov_smith_at(l, w, max_steps, size, None).map(|(x, ..)| x)
+    lyapunov_smith_at::<T, 1, K>(l, w, max_steps, size, (None, None)).map(|(x, ..)| x)
 }
 
 /// [`lyapunov_smith`] with the shift p given (`Some`) instead of estimated
-/// (which costs a factorization of L and its inverse: at K = 14 as many
-/// flops as 2.7 products): X, the shift used and the doubling's steps.
-/// Any p > 0 gives the same X up to rounding; p decides how many steps
-/// the doubling takes.
-pub(crate) fn lyapunov_smith_at<T: Real, const K: usize>(
+/// (which costs an inverse of L): X, the shift used and the doubling's
+/// steps. Any p > 0 gives the same X up to rounding; p decides how many
+/// steps the doubling takes. With `arm` = the diagonal D of an L of an
+/// arm's block form [[−σI, D], [R, T]] (N × N blocks, K = 2N: a flow
+/// step's Ac − I/2h on an arm), the inverses of L and L − pI are formed
+/// by [`arm_inverse`] from the N × N Schur complement instead (at N = 7
+/// 1.6 k flops each against 7.3 k).
+pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     max_steps: usize,
     size: T,
-    shift: Option<T>,
+    (shift, arm): (Option<T>, Option<&[T; N]>),
 ) -> Option<(Mat<T, K, K>, T, usize)> {
     let eye = identity::<T, K>();
+    let inverse = |m: &Mat<T, K, K>| match arm {
+        Some(d) => arm_inverse::<T, N, K>(m, d),
+        None => Lu::new(*m).map(|lu| lu.solve(&eye)),
+    };
     let p = match shift {
         Some(p) if p.is_finite() && p > T::ZERO => p,
         Some(_) => return None,
         None => {
             let big = norm1(l);
-            let l_inv = Lu::new(*l)?.solve(&eye);
-            let small = T::ONE / norm1(&l_inv);
+            let small = T::ONE / norm1(&inverse(l)?);
             if !(big.is_finite() && small.is_finite() && small > T::ZERO) {
                 return None;
             }
@@ -843,7 +849,7 @@ pub(crate) fn lyapunov_smith_at<T: Real, const K: usize>(
     for i in 0..K {
         lm[i][i] -= p;
     }
-    let u = Lu::new(lm)?.solve(&eye);
+    let u = inverse(&lm)?;
     // Ã = U((L − pI) + 2pI) = I + 2pU, without the product
     let mut a = scale(&u, T::of(2.0) * p);
     for i in 0..K {
@@ -851,6 +857,54 @@ pub(crate) fn lyapunov_smith_at<T: Real, const K: usize>(
     }
     let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
     stein_smith(&a, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
+}
+
+/// M⁻¹ for M = [[−σI, D], [R, T]] (N × N blocks, K = 2N, D = diag(`d`),
+/// σ = −M₀₀ ≠ 0; the blocks are read from `m`, whose upper left block and
+/// D the caller has checked), by the Schur complement Sc = T + R D/σ:
+/// M⁻¹ = [[−I/σ + D W/σ, D Sc⁻¹/σ], [W, Sc⁻¹]], W = Sc⁻¹ R/σ. One N × N
+/// factorization and inverse and one N × N product, where the dense
+/// inverse takes a K × K factorization and K right-hand sides. The
+/// elimination's first N pivots are −σ, without the row exchanges of
+/// partial pivoting: a flow step's σ ≥ 1/2h is the largest entry of its
+/// columns unless R is stiffer than 1/2h, and the callers' Smith
+/// doubling, measured against the solution, does not depend on the
+/// inverse beyond its shift. `None` when Sc is singular or a value is not
+/// finite.
+pub(crate) fn arm_inverse<T: Real, const N: usize, const K: usize>(
+    m: &Mat<T, K, K>,
+    d: &[T; N],
+) -> Option<Mat<T, K, K>> {
+    if 2 * N != K {
+        return None;
+    }
+    let inv_s = -T::ONE / m[0][0];
+    let mut sc = zeros::<T, N, N>();
+    let mut r = zeros::<T, N, N>();
+    for i in 0..N {
+        for j in 0..N {
+            r[i][j] = m[N + i][j];
+            sc[i][j] = m[N + i][N + j] + r[i][j] * d[j] * inv_s;
+        }
+    }
+    count(3 * N * N);
+    let sc_inv = Lu::new(sc)?.solve(&identity::<T, N>());
+    let mut w = mul(&sc_inv, &r);
+    for v in w.iter_mut().flatten() {
+        *v *= inv_s;
+    }
+    let mut out = zeros::<T, K, K>();
+    for i in 0..N {
+        for j in 0..N {
+            out[i][j] = d[i] * w[i][j] * inv_s;
+            out[i][N + j] = d[i] * sc_inv[i][j] * inv_s;
+            out[N + i][j] = w[i][j];
+            out[N + i][N + j] = sc_inv[i][j];
+        }
+        out[i][i] -= inv_s;
+    }
+    count(6 * N * N);
+    all_finite(&out).then_some(out)
 }
 
 /// Solves X − Lᵀ X L = W (ρ(L) < 1) by one Möbius transform and Smith
@@ -1272,6 +1326,61 @@ mod tests {
         let x = lyapunov::<f64, 3, 6>(&l, &w).unwrap();
         let r = add(&add(&tmul(&l, &x), &mul(&x, &l)), &w);
         assert!(max_abs(&r) < 1e-13, "{r:?}");
+    }
+
+    #[test]
+    fn the_arm_inverse_is_the_dense_inverse() {
+        // M = [[−σI, D], [R, T]] with random R, T, D (a zero entry among
+        // them) and σ from 1e-2 to 1e4, against the dense LU inverse
+        let mut next = uniform(xorshift(0x6a09_e667_f3bc_c908), -1.0, 2.0);
+        for trial in 0..400 {
+            let sigma = 10f64.powf(-2.0 + 6.0 * (trial % 25) as f64 / 24.0);
+            let mut d = [0.0; 4];
+            for (i, v) in d.iter_mut().enumerate() {
+                *v = if (trial + i) % 7 == 0 {
+                    0.0
+                } else {
+                    2f64.powi(i as i32 - 2)
+                };
+            }
+            let mut m = [[0.0; 8]; 8];
+            for i in 0..4 {
+                m[i][i] = -sigma;
+                m[i][4 + i] = d[i];
+                for j in 0..8 {
+                    m[4 + i][j] = 30.0 * next();
+                }
+            }
+            let want = Lu::new(m).unwrap().solve(&identity::<f64, 8>());
+            let got = arm_inverse::<f64, 4, 8>(&m, &d).unwrap();
+            let err = max_abs_diff(&got, &want);
+            // both within the rounding of an inverse of this conditioning
+            let cond = norm1(&m) * norm1(&want);
+            assert!(
+                err <= 1e-13 * cond * max_abs(&want),
+                "trial {trial}: {err:e} (cond {cond:e})"
+            );
+            // and M M⁻¹ = I
+            let mut r = mul(&m, &got);
+            for i in 0..8 {
+                r[i][i] -= 1.0;
+            }
+            assert!(
+                max_abs(&r) <= 1e-12 * cond,
+                "trial {trial}: {:e}",
+                max_abs(&r)
+            );
+        }
+        // a singular Schur complement (M singular): refused
+        let mut m = [[0.0; 4]; 4];
+        m[0][0] = -1.0;
+        m[1][1] = -1.0;
+        m[0][2] = 1.0;
+        m[1][3] = 1.0;
+        m[2][0] = 1.0; // T = 0, R = [[1, 0], [0, 0]]: Sc = R D/σ has a zero row
+        assert!(arm_inverse::<f64, 2, 4>(&m, &[1.0, 1.0]).is_none());
+        // a size that is not two blocks: refused
+        assert!(arm_inverse::<f64, 2, 5>(&[[0.0; 5]; 5], &[1.0, 1.0]).is_none());
     }
 
     #[test]

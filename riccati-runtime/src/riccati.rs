@@ -463,6 +463,32 @@ pub(crate) struct FlowShift<T> {
     pub(crate) steps: usize,
 }
 
+/// The diagonal D of A = [[0, D], [·, ·]] when G's first N rows are zero
+/// (N × N blocks, K = 2N): an arm's A and G (eq. 7, balanced), whose
+/// flow-step L = A − GS − I/2h is then [[−I/2h, D], [R, T]] exactly, the
+/// form [`crate::linalg::arm_inverse`] inverts by its N × N blocks.
+fn arm_blocks<T: Real, const N: usize, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+) -> Option<[T; N]> {
+    if 2 * N != K {
+        return None;
+    }
+    let mut d = [T::ZERO; N];
+    for i in 0..N {
+        for j in 0..K {
+            if j != N + i && a[i][j] != T::ZERO {
+                return None;
+            }
+            if g[i][j] != T::ZERO {
+                return None;
+            }
+        }
+        d[i] = a[i][N + i];
+    }
+    Some(d)
+}
+
 /// Highest degree of the Taylor polynomial in [`zoh`].
 pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 
@@ -480,7 +506,7 @@ pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 /// `shift` carries the Smith doubling's shift from one step to the next
 /// (see [`FlowShift`]): `None` estimates it, and a reused one that fails
 /// or needs more steps than the step that estimated it is dropped.
-pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
+pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
@@ -520,11 +546,18 @@ pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
     // steps are measured against max|S|
     let size = max_abs(s);
     let c = T::of(0.5) / h;
+    let arm = arm_blocks::<T, N, K>(a, g);
+    let arm = arm.as_ref();
     let mut delta = None;
     if K >= FLOW_SMITH_FROM {
         if let Some(kept) = *shift {
-            match crate::linalg::lyapunov_smith_at(&l, &f, SMITH_STEPS, size, Some(kept.ratio * c))
-            {
+            match crate::linalg::lyapunov_smith_at(
+                &l,
+                &f,
+                SMITH_STEPS,
+                size,
+                (Some(kept.ratio * c), arm),
+            ) {
                 Some((x, _, steps)) => {
                     if steps > kept.steps {
                         *shift = None;
@@ -536,7 +569,7 @@ pub(crate) fn flow_step<T: Real, const K: usize, const P: usize>(
         }
         if delta.is_none() {
             if let Some((x, p, steps)) =
-                crate::linalg::lyapunov_smith_at(&l, &f, SMITH_STEPS, size, None)
+                crate::linalg::lyapunov_smith_at(&l, &f, SMITH_STEPS, size, (None, arm))
             {
                 *shift = Some(FlowShift {
                     ratio: p / c,
@@ -940,7 +973,7 @@ mod tests {
         assert!(close(&nk, &s, 1e-12));
         let mut f = start;
         for _ in 0..400 {
-            f = flow_step::<f64, 2, 3>(&a, &g, &q, &f, 0.05, &mut None).unwrap();
+            f = flow_step::<f64, 1, 2, 3>(&a, &g, &q, &f, 0.05, &mut None).unwrap();
         }
         assert!(close(&f, &s, 1e-10), "{f:?} vs {s:?}");
     }
@@ -996,13 +1029,13 @@ mod tests {
         let tol = 1e-14;
         // estimated: the shift is kept
         let mut shift = None;
-        let fresh = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut shift).unwrap();
+        let fresh = flow_step::<f64, 4, 8, 36>(&a, &g, &q, &s, h, &mut shift).unwrap();
         assert!(close(&fresh, &want, tol));
         let kept = shift.expect("an estimated shift is kept");
         assert!(kept.ratio > 0.0 && kept.steps > 0, "{kept:?}");
         // reused: kept as it is, the same step
         let mut again = Some(kept);
-        let reused = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut again).unwrap();
+        let reused = flow_step::<f64, 4, 8, 36>(&a, &g, &q, &s, h, &mut again).unwrap();
         assert_eq!(again, Some(kept));
         assert!(close(&reused, &want, tol));
         // a shift 50 times too large needs more steps: dropped, the same step
@@ -1010,13 +1043,33 @@ mod tests {
             ratio: 50.0 * kept.ratio,
             ..kept
         });
-        let from_far = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut far).unwrap();
+        let from_far = flow_step::<f64, 4, 8, 36>(&a, &g, &q, &s, h, &mut far).unwrap();
         assert_eq!(far, None);
         assert!(close(&from_far, &want, tol));
+        // an A that is not of an arm's form (a nonzero upper left entry)
+        // takes the dense inverses: the same step to the tolerance
+        let mut dense_a = a;
+        dense_a[0][1] = 0.25;
+        assert!(arm_blocks::<f64, 4, 8>(&dense_a, &g).is_none());
+        assert!(arm_blocks::<f64, 4, 8>(&a, &g).is_some());
+        let mut l_dense = dense_a;
+        for i in 0..8 {
+            for j in 0..8 {
+                l_dense[i][j] -= gs[i][j];
+            }
+            l_dense[i][i] -= 0.5 / h;
+        }
+        let rhs = care_rhs(&dense_a, &g, &q, &s);
+        let want_dense = add(
+            &s,
+            &crate::linalg::lyapunov::<f64, 8, 36>(&l_dense, &rhs).unwrap(),
+        );
+        let got_dense = flow_step::<f64, 4, 8, 36>(&dense_a, &g, &q, &s, h, &mut None).unwrap();
+        assert!(close(&got_dense, &want_dense, tol));
         // no shift at all (not finite, not positive): estimated anew
         for ratio in [f64::NAN, -1.0, 0.0, f64::INFINITY] {
             let mut bad = Some(FlowShift { ratio, steps: 1 });
-            let from_bad = flow_step::<f64, 8, 36>(&a, &g, &q, &s, h, &mut bad).unwrap();
+            let from_bad = flow_step::<f64, 4, 8, 36>(&a, &g, &q, &s, h, &mut bad).unwrap();
             assert_eq!(bad, Some(kept), "ratio {ratio}");
             assert!(close(&from_bad, &want, tol));
         }

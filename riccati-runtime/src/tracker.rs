@@ -893,7 +893,7 @@ where
                 // F(S) from this tick's balanced A, G and Q (not the
                 // module's riccati_rhs: see `riccati::flow_step`)
                 let warm = bal.to_balanced(&self.s);
-                let sb = riccati::flow_step::<T, NS, NR>(
+                let sb = riccati::flow_step::<T, N, NS, NR>(
                     &bal.a,
                     &bal.g,
                     &bal.q,
