@@ -965,18 +965,27 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
     max_steps: usize,
     size: T,
 ) -> Option<(Mat<T, K, K>, usize)> {
-    let mut a = *a;
+    // A and its square in two buffers, each square formed into the other
+    // (a square assigned to A was a move of the whole matrix a step)
+    let mut powers = [*a, zeros::<T, K, K>()];
+    let mut cur = 0;
     let mut x = *w;
     let (mut last, mut before) = (None, None);
     for steps in 1..=max_steps {
-        let step = congruence(&a, &x);
+        let step = congruence(&powers[cur], &x);
         let (step_max, x_max) = (max_abs(&step), max_abs(&x));
         // against X itself for the test of one step (a first step can come
         // before the transient growth of a non-normal A's powers), against
         // max(max|X|, size) for the prediction from the fall of the steps
         let own = step_max / x_max.max(T::MIN_POSITIVE);
         let change = step_max / x_max.max(size).max(T::MIN_POSITIVE);
-        x = add(&x, &step);
+        // X + step in place (the values of `add`)
+        count(K * K);
+        for (xr, sr) in x.iter_mut().zip(&step) {
+            for (v, &d) in xr.iter_mut().zip(sr) {
+                *v += d;
+            }
+        }
         if !own.is_finite() {
             return None;
         }
@@ -987,7 +996,13 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
         }
         before = last;
         last = Some(change);
-        a = mul(&a, &a);
+        let [p0, p1] = &mut powers;
+        if cur == 0 {
+            mul_into(p0, p0, p1);
+        } else {
+            mul_into(p1, p1, p0);
+        }
+        cur = 1 - cur;
     }
     None
 }
