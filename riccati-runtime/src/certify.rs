@@ -91,11 +91,13 @@ pub(crate) fn hurwitz<T: Real, const K: usize>(
     if s_definite {
         // S Ac as (Acᵀ S)ᵀ (S symmetric: the same terms in the same order),
         // so that `tmul` skips the zeros of Ac's rows (an arm's top rows)
-        let ats = tmul(ac, s);
-        let mut w = ats;
+        // W = −(AcᵀS + (AcᵀS)ᵀ), formed in place pair by pair
+        let mut w = tmul(ac, s);
         for i in 0..K {
-            for j in 0..K {
-                w[i][j] = -(ats[j][i] + ats[i][j]);
+            for j in i..K {
+                let v = -(w[j][i] + w[i][j]);
+                w[i][j] = v;
+                w[j][i] = v;
             }
         }
         if exceeds(&w, T::of(2.0) * eps * ss * an) {

@@ -849,14 +849,22 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     for i in 0..K {
         lm[i][i] -= p;
     }
-    let u = inverse(&lm)?;
-    // Ã = U((L − pI) + 2pI) = I + 2pU, without the product
-    let mut a = scale(&u, T::of(2.0) * p);
-    for i in 0..K {
-        a[i][i] += T::ONE;
+    let mut u = inverse(&lm)?;
+    let mut w_tilde = congruence(&u, w);
+    // W̃ = 2p UᵀWU and, U done with, Ã = U((L − pI) + 2pI) = I + 2pU in
+    // its place (the values of `scale`, in place)
+    let two_p = T::of(2.0) * p;
+    count(2 * K * K);
+    for (wr, ur) in w_tilde.iter_mut().zip(u.iter_mut()) {
+        for (v, a) in wr.iter_mut().zip(ur.iter_mut()) {
+            *v *= two_p;
+            *a *= two_p;
+        }
     }
-    let w_tilde = scale(&congruence(&u, w), T::of(2.0) * p);
-    stein_smith(&a, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
+    for (i, r) in u.iter_mut().enumerate() {
+        r[i] += T::ONE;
+    }
+    stein_smith(&u, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
 }
 
 /// M⁻¹ for M = [[−σI, D], [R, T]] (N × N blocks, K = 2N, D = diag(`d`),

@@ -517,13 +517,14 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
     let gs = mul(g, s);
     // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS, the upper triangle of the last
     // product mirrored (exactly symmetric)
-    let ats = tmul(a, s);
+    let mut f = tmul(a, s);
     let sgs = tmul(&gs, s);
-    let mut f = *q;
+    // in place over Aᵀ S, pair by pair
     for i in 0..K {
         for j in i..K {
-            f[i][j] += ats[j][i] + ats[i][j] - sgs[i][j];
-            f[j][i] = f[i][j];
+            let v = q[i][j] + ((f[j][i] + f[i][j]) - sgs[i][j]);
+            f[i][j] = v;
+            f[j][i] = v;
         }
     }
     count(3 * K * (K + 1) / 2);
@@ -579,13 +580,19 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
             }
         }
     }
-    let delta = match delta {
+    let mut next = match delta {
         Some(x) => x,
         None => {
             crate::linalg::lyapunov_keeping::<T, K, P>(&l, &f, None).ok_or(SolveError::Singular)?
         }
     };
-    let mut next = add(s, &delta);
+    // S + ΔS, in ΔS's place (the values of `add`)
+    count(K * K);
+    for (nr, sr) in next.iter_mut().zip(s) {
+        for (v, &x) in nr.iter_mut().zip(sr) {
+            *v = x + *v;
+        }
+    }
     symmetrize(&mut next);
     if all_finite(&next) {
         Ok(next)
