@@ -601,6 +601,145 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
     }
 }
 
+/// The diagonal D of an arm's A = [[0, D], [0, A₂₂]] (N × N blocks,
+/// K = 2N: eq. 7 in balanced coordinates), the form [`zoh_arm`] holds by
+/// its blocks; `None` for any other A.
+pub(crate) fn arm_state_matrix<T: Real, const N: usize, const K: usize>(
+    a: &Mat<T, K, K>,
+) -> Option<[T; N]> {
+    if 2 * N != K {
+        return None;
+    }
+    let mut d = [T::ZERO; N];
+    for i in 0..N {
+        for j in 0..K {
+            let upper = j != N + i && a[i][j] != T::ZERO;
+            if upper || (j < N && a[N + i][j] != T::ZERO) {
+                return None;
+            }
+        }
+        d[i] = a[i][N + i];
+    }
+    Some(d)
+}
+
+/// [`zoh`] of an arm's A = [[0, D], [0, A₂₂]] (D = diag(`d`), N × N
+/// blocks, K = 2N) by its blocks: with Γ₂₂ = ∫₀ʰ e^{A₂₂s} ds and
+/// Ψ = ∫₀ʰ Γ₂₂(s) ds, e^{Ah} = [[I, DΓ₂₂], [0, I + A₂₂Γ₂₂]] and
+/// ∫₀ʰ e^{As} ds = [[hI, DΨ], [0, Γ₂₂]]. The same Taylor polynomial and
+/// doublings as [`zoh`], on A₂₂ alone: Ψ/τ² = Σ Xⁱ/(i+2)! (X = A₂₂τ, to
+/// the degree Γ's bound in `zoh` asks, which bounds Ψ's too), from it
+/// Γ₂₂/τ = I + XΨ/τ² and E₂₂ = I + XΓ₂₂/τ (one series of products, as
+/// `zoh`'s), then Ψ(2τ) = Ψ + τΓ₂₂ + E₂₂Ψ, Γ₂₂(2τ) = Γ₂₂ + E₂₂Γ₂₂,
+/// E₂₂(2τ) = E₂₂²: N × N products, each an eighth of a K × K one's flops,
+/// and ‖A₂₂‖₁ ≤ ‖A‖₁ asks no more halvings. `None` as [`zoh`].
+pub(crate) fn zoh_arm<T: Real, const N: usize, const K: usize>(
+    a: &Mat<T, K, K>,
+    d: &[T; N],
+    h: T,
+) -> Option<(Mat<T, K, K>, Mat<T, K, K>)> {
+    if 2 * N != K {
+        return None;
+    }
+    let mut a22 = zeros::<T, N, N>();
+    for (i, row) in a22.iter_mut().enumerate() {
+        row.copy_from_slice(&a[N + i][N..]);
+    }
+    let n = norm1(&a22) * h;
+    if !n.is_finite() {
+        return None;
+    }
+    let mut k = 0u32;
+    let mut tau = h;
+    let mut nt = n;
+    while nt > T::of(0.5) {
+        nt *= T::of(0.5);
+        tau *= T::of(0.5);
+        k += 1;
+        if k > ZOH_MAX_HALVINGS {
+            return None;
+        }
+    }
+    let mut degree = 1usize;
+    let mut bound = nt * nt / T::of(2.0);
+    while bound > T::TOL.truncation && degree < ZOH_MAX_DEGREE {
+        degree += 1;
+        bound *= nt / T::of((degree + 1) as f64);
+    }
+    let at = scale(&a22, tau);
+    let eye = identity::<T, N>();
+    // 2Ψ/τ² = 2 Σ Xⁱ/(i+2)! by Horner, as Γ/τ in `zoh`; then
+    // Γ₂₂/τ = I + X Ψ/τ² and E₂₂ = I + X Γ₂₂/τ (each one degree more)
+    let mut ps = eye;
+    let mut prod = zeros::<T, N, N>();
+    for j in (0..degree).rev() {
+        let c = T::ONE / T::of((j + 3) as f64);
+        mul_into(&at, &ps, &mut prod);
+        crate::linalg::count(2 * N * N);
+        for ((row, er), pr) in ps.iter_mut().zip(&eye).zip(&prod) {
+            for ((v, e), p) in row.iter_mut().zip(er).zip(pr) {
+                *v = *e + *p * c;
+            }
+        }
+    }
+    mul_into(&at, &ps, &mut prod);
+    let mut gm = eye;
+    for (row, pr) in gm.iter_mut().zip(&prod) {
+        for (v, p) in row.iter_mut().zip(pr) {
+            *v += T::of(0.5) * *p;
+        }
+    }
+    mul_into(&at, &gm, &mut prod);
+    let mut e = eye;
+    for (row, pr) in e.iter_mut().zip(&prod) {
+        for (v, p) in row.iter_mut().zip(pr) {
+            *v += *p;
+        }
+    }
+    crate::linalg::count(3 * N * N);
+    let half_tau2 = T::of(0.5) * tau * tau;
+    for (g, p) in gm.iter_mut().flatten().zip(ps.iter_mut().flatten()) {
+        *g *= tau;
+        *p *= half_tau2;
+    }
+    crate::linalg::count(3 * N * N);
+    let (mut e, mut spare) = (&mut e, &mut prod);
+    for _ in 0..k {
+        // Ψ ← Ψ + τΓ₂₂ + E₂₂Ψ, then Γ₂₂ ← Γ₂₂ + E₂₂Γ₂₂, then E₂₂ ← E₂₂²
+        mul_into(&*e, &ps, spare);
+        for ((v, p), g) in ps
+            .iter_mut()
+            .flatten()
+            .zip(spare.iter().flatten())
+            .zip(gm.iter().flatten())
+        {
+            *v += tau * *g + *p;
+        }
+        mul_into(&*e, &gm, spare);
+        for (v, p) in gm.iter_mut().flatten().zip(spare.iter().flatten()) {
+            *v += *p;
+        }
+        crate::linalg::count(4 * N * N);
+        mul_into(&*e, &*e, spare);
+        core::mem::swap(&mut e, &mut spare);
+        tau *= T::of(2.0);
+    }
+    let mut ad = zeros::<T, K, K>();
+    let mut gamma = zeros::<T, K, K>();
+    for i in 0..N {
+        ad[i][i] = T::ONE;
+        gamma[i][i] = h;
+        for j in 0..N {
+            ad[i][N + j] = d[i] * gm[i][j];
+            ad[N + i][N + j] = e[i][j];
+            gamma[i][N + j] = d[i] * ps[i][j];
+            gamma[N + i][N + j] = gm[i][j];
+        }
+    }
+    crate::linalg::count(2 * N * N);
+    (all_finite(&ad) && all_finite(&gamma)).then_some((ad, gamma))
+}
+
 /// Most halvings of the step in [`zoh`] (‖A‖₁h up to 2⁶³; beyond, the hold
 /// is refused as not finite).
 pub(crate) const ZOH_MAX_HALVINGS: u32 = 64;
@@ -915,6 +1054,72 @@ mod tests {
             d = d.max((x - y).abs());
         }
         d <= tol * max_abs(b).max(1.0)
+    }
+
+    #[test]
+    fn the_hold_of_an_arm_by_its_blocks_is_the_dense_hold() {
+        // A = [[0, D], [0, A₂₂]] with random A₂₂ (norms 1e-2 to 1e3), D
+        // powers of two (a zero among them), h from 1e-4 to 1: against
+        // `zoh` of the same A, relative to the largest entry
+        let mut state = 0x3c6e_f372_fe94_f82bu64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        fn check<const N: usize, const K: usize>(next: &mut impl FnMut() -> f64, trials: usize) {
+            for trial in 0..trials {
+                let scale = 10f64.powf(-2.0 + 5.0 * (trial % 11) as f64 / 10.0);
+                // (‖A‖h at most 20: beyond, e^{Ah} is not finite in f64)
+                let h = 10f64
+                    .powf(-4.0 + 4.0 * (trial % 7) as f64 / 6.0)
+                    .min(20.0 / scale);
+                let mut a = [[0.0; K]; K];
+                let mut d = [0.0; N];
+                for i in 0..N {
+                    d[i] = if trial % 5 == i {
+                        0.0
+                    } else {
+                        2f64.powi((i % 3) as i32 - 1)
+                    };
+                    a[i][N + i] = d[i];
+                    for j in 0..N {
+                        a[N + i][N + j] = scale * next();
+                    }
+                }
+                assert_eq!(arm_state_matrix::<f64, N, K>(&a), Some(d));
+                let (e, g) = zoh(&a, h).unwrap();
+                let (eb, gb) = zoh_arm::<f64, N, K>(&a, &d, h).unwrap();
+                let (de, dg) = (max_abs(&sub(&e, &eb)), max_abs(&sub(&g, &gb)));
+                // e^{Ah} grows as e^{‖A‖h}: the rounding of its doublings with it
+                let growth = (scale * N as f64 * h).exp();
+                assert!(
+                    de <= 1e-13 * growth * max_abs(&e),
+                    "trial {trial}: E {de:e}"
+                );
+                assert!(
+                    dg <= 1e-13 * growth * max_abs(&g),
+                    "trial {trial}: Γ {dg:e}"
+                );
+            }
+        }
+        fn sub<const K: usize>(a: &Mat<f64, K, K>, b: &Mat<f64, K, K>) -> Mat<f64, K, K> {
+            core::array::from_fn(|i| core::array::from_fn(|j| a[i][j] - b[i][j]))
+        }
+        check::<3, 6>(&mut next, 300);
+        check::<7, 14>(&mut next, 100);
+        // any other A is not an arm's: a lower-left or an upper-left entry,
+        // or an upper-right one off the diagonal
+        let mut a = [[0.0; 4]; 4];
+        a[0][2] = 1.0;
+        a[1][3] = 1.0;
+        assert!(arm_state_matrix::<f64, 2, 4>(&a).is_some());
+        for (i, j) in [(2, 0), (0, 1), (0, 3)] {
+            let mut b = a;
+            b[i][j] = 0.5;
+            assert!(arm_state_matrix::<f64, 2, 4>(&b).is_none(), "({i}, {j})");
+        }
     }
 
     #[test]

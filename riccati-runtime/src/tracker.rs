@@ -975,7 +975,12 @@ where
         dt: T,
         work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
-        let (ad, gamma) = riccati::zoh(&bal.a, dt).ok_or(TrackerError::NonFiniteModel)?;
+        // an arm's A by its blocks (`riccati::zoh_arm`), any other densely
+        let held = match riccati::arm_state_matrix::<T, N, NS>(&bal.a) {
+            Some(d) => riccati::zoh_arm::<T, N, NS>(&bal.a, &d, dt),
+            None => riccati::zoh(&bal.a, dt),
+        };
+        let (ad, gamma) = held.ok_or(TrackerError::NonFiniteModel)?;
         let bd = mul(&gamma, &bal.b);
         let qd = scale(&bal.q, dt);
         let rd = scale(&self.r, dt);
