@@ -828,11 +828,7 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     size: T,
     (shift, arm): (Option<T>, Option<&[T; N]>),
 ) -> Option<(Mat<T, K, K>, T, usize)> {
-    let eye = identity::<T, K>();
-    let inverse = |m: &Mat<T, K, K>| match arm {
-        Some(d) => arm_inverse::<T, N, K>(m, d),
-        None => Lu::new(*m).map(|lu| lu.solve(&eye)),
-    };
+    let inverse = |m: &Mat<T, K, K>| inverse_of::<T, N, K>(m, arm);
     let p = match shift {
         Some(p) if p.is_finite() && p > T::ZERO => p,
         Some(_) => return None,
@@ -865,6 +861,20 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
         r[i] += T::ONE;
     }
     stein_smith(&u, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
+}
+
+/// M⁻¹ by [`arm_inverse`] with `arm` = D, else densely. Not inlined: its
+/// two calls in [`lyapunov_smith_at`] share one copy of both (flash on a
+/// microcontroller).
+#[inline(never)]
+fn inverse_of<T: Real, const N: usize, const K: usize>(
+    m: &Mat<T, K, K>,
+    arm: Option<&[T; N]>,
+) -> Option<Mat<T, K, K>> {
+    match arm {
+        Some(d) => arm_inverse::<T, N, K>(m, d),
+        None => Lu::new(*m).map(|lu| lu.solve(&identity::<T, K>())),
+    }
 }
 
 /// M⁻¹ for M = [[−σI, D], [R, T]] (N × N blocks, K = 2N, D = diag(`d`),
