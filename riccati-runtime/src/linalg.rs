@@ -863,32 +863,36 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     stein_smith(&u, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
 }
 
-/// M⁻¹ by [`arm_inverse`] with `arm` = D, else densely. Not inlined: its
-/// two calls in [`lyapunov_smith_at`] share one copy of both (flash on a
-/// microcontroller).
+/// M⁻¹ by [`arm_inverse`] with `arm` = D, else (or when it declines)
+/// densely. Not inlined: its two calls in [`lyapunov_smith_at`] share one
+/// copy of both (flash on a microcontroller).
 #[inline(never)]
 fn inverse_of<T: Real, const N: usize, const K: usize>(
     m: &Mat<T, K, K>,
     arm: Option<&[T; N]>,
 ) -> Option<Mat<T, K, K>> {
-    match arm {
-        Some(d) => arm_inverse::<T, N, K>(m, d),
-        None => Lu::new(*m).map(|lu| lu.solve(&identity::<T, K>())),
-    }
+    arm.and_then(|d| arm_inverse::<T, N, K>(m, d))
+        .or_else(|| Lu::new(*m).map(|lu| lu.solve(&identity::<T, K>())))
 }
 
 /// M⁻¹ for M = [[−σI, D], [R, T]] (N × N blocks, K = 2N, D = diag(`d`),
-/// σ = −M₀₀ ≠ 0; the blocks are read from `m`, whose upper left block and
-/// D the caller has checked), by the Schur complement Sc = T + R D/σ:
-/// M⁻¹ = [[−I/σ + D W/σ, D Sc⁻¹/σ], [W, Sc⁻¹]], W = Sc⁻¹ R/σ. One N × N
-/// factorization and inverse and one N × N product, where the dense
-/// inverse takes a K × K factorization and K right-hand sides. The
-/// elimination's first N pivots are −σ, without the row exchanges of
-/// partial pivoting: a flow step's σ ≥ 1/2h is the largest entry of its
-/// columns unless R is stiffer than 1/2h, and the callers' Smith
-/// doubling, measured against the solution, does not depend on the
-/// inverse beyond its shift. `None` when Sc is singular or a value is not
-/// finite.
+/// σ = −M₀₀ finite and ≠ 0; the blocks are read from `m`, whose upper
+/// left block and D the caller has checked), by the Schur complement
+/// Sc = T + R D/σ: M⁻¹ = [[−I/σ + D W/σ, D Sc⁻¹/σ], [W, Sc⁻¹]],
+/// W = Sc⁻¹ R/σ. One N × N factorization and inverse and one N × N
+/// product, where the dense inverse takes a K × K factorization and K
+/// right-hand sides.
+///
+/// The elimination takes its first N pivots −σ without the row exchanges
+/// of partial pivoting, so its error grows with
+/// γ = max|R|·max|D|/(σ·max|T|), about 1.5 γ ε relative (an independent
+/// audit's measurement against a 60-digit inverse; the dense LU's does not
+/// grow so). The inverse enters the Smith doubling's Ã = I + 2pU and
+/// W̃ = 2pUᵀWU, so it is formed here only for γ ≤ [`ARM_INVERSE_GROWTH`]
+/// (at most about 3e-13 relative): a flow step's σ ≥ 1/2h keeps γ below
+/// 730 on every tick of that audit, stiff weights included. `None` beyond
+/// that, when Sc is singular or a value is not finite; the caller then
+/// forms the dense inverse ([`inverse_of`]).
 pub(crate) fn arm_inverse<T: Real, const N: usize, const K: usize>(
     m: &Mat<T, K, K>,
     d: &[T; N],
@@ -897,15 +901,30 @@ pub(crate) fn arm_inverse<T: Real, const N: usize, const K: usize>(
         return None;
     }
     let inv_s = -T::ONE / m[0][0];
+    if !(inv_s.is_finite() && inv_s != T::ZERO) {
+        return None;
+    }
+    // D/σ first (R·D can underflow where R·(D/σ) does not)
+    let d_s = d.map(|v| v * inv_s);
     let mut sc = zeros::<T, N, N>();
     let mut r = zeros::<T, N, N>();
+    let (mut r_max, mut t_max) = (T::ZERO, T::ZERO);
     for i in 0..N {
         for j in 0..N {
             r[i][j] = m[N + i][j];
-            sc[i][j] = m[N + i][N + j] + r[i][j] * d[j] * inv_s;
+            let t = m[N + i][N + j];
+            r_max = r_max.max(r[i][j].abs());
+            t_max = t_max.max(t.abs());
+            sc[i][j] = t + r[i][j] * d_s[j];
         }
     }
-    count(3 * N * N);
+    count(2 * N * N + N);
+    let d_max = d_s.iter().fold(T::ZERO, |a, v| a.max(v.abs()));
+    // (false for a NaN product too: an infinite R with a zero D)
+    let within = r_max * d_max <= T::of(ARM_INVERSE_GROWTH) * t_max;
+    if !within {
+        return None;
+    }
     let sc_inv = Lu::new(sc)?.solve(&identity::<T, N>());
     let mut w = mul(&sc_inv, &r);
     for v in w.iter_mut().flatten() {
@@ -914,16 +933,20 @@ pub(crate) fn arm_inverse<T: Real, const N: usize, const K: usize>(
     let mut out = zeros::<T, K, K>();
     for i in 0..N {
         for j in 0..N {
-            out[i][j] = d[i] * w[i][j] * inv_s;
-            out[i][N + j] = d[i] * sc_inv[i][j] * inv_s;
+            out[i][j] = d_s[i] * w[i][j];
+            out[i][N + j] = d_s[i] * sc_inv[i][j];
             out[N + i][j] = w[i][j];
             out[N + i][N + j] = sc_inv[i][j];
         }
         out[i][i] -= inv_s;
     }
-    count(6 * N * N);
+    count(3 * N * N + N);
     all_finite(&out).then_some(out)
 }
+
+/// The largest growth γ = max|R|·max|D|/(σ·max|T|) for which
+/// [`arm_inverse`] forms its block inverse.
+pub(crate) const ARM_INVERSE_GROWTH: f64 = 1e3;
 
 /// Solves X − Lᵀ X L = W (ρ(L) < 1) by one Möbius transform and Smith
 /// doubling. Ā = M⁻¹N with M = (1 − p)L − (1 + p)I, N = (1 + p)L − (1 − p)I
@@ -1414,6 +1437,33 @@ mod tests {
         assert!(arm_inverse::<f64, 2, 4>(&m, &[1.0, 1.0]).is_none());
         // a size that is not two blocks: refused
         assert!(arm_inverse::<f64, 2, 5>(&[[0.0; 5]; 5], &[1.0, 1.0]).is_none());
+        // growth γ = |R||D|/(σ|T|) beyond ARM_INVERSE_GROWTH (an audit's
+        // [[−500, 1], [1e12, −500]], 1e-9 off by blocks): declined, and
+        // `inverse_of` forms the dense inverse
+        let stiff = [[-500.0, 1.0], [1e12, -500.0]];
+        assert!(arm_inverse::<f64, 1, 2>(&stiff, &[1.0]).is_none());
+        let dense = inverse_of::<f64, 1, 2>(&stiff, Some(&[1.0])).unwrap();
+        let want = Lu::new(stiff).unwrap().solve(&identity::<f64, 2>());
+        assert_eq!(dense, want);
+        // σ not finite: declined
+        for sigma in [f64::INFINITY, f64::NEG_INFINITY, f64::NAN] {
+            let m = [[-sigma, 0.0], [1.0, 1.0]];
+            assert!(
+                arm_inverse::<f64, 1, 2>(&m, &[0.0]).is_none(),
+                "σ = {sigma}"
+            );
+        }
+        // far from 1 in scale: R·(D/σ), not (R·D)/σ, so no underflow
+        for scale in [1e-160, 1e160] {
+            let m = [[-scale, scale], [scale, scale]];
+            let got = arm_inverse::<f64, 1, 2>(&m, &[scale]);
+            let want = Lu::new(m).unwrap().solve(&identity::<f64, 2>());
+            let got = got.unwrap_or_else(|| panic!("scale {scale:e}: declined"));
+            assert!(
+                max_abs_diff(&got, &want) <= 4.0 * f64::EPSILON * max_abs(&want),
+                "scale {scale:e}"
+            );
+        }
     }
 
     #[test]

@@ -1193,7 +1193,7 @@ mod tests {
     /// An arm-shaped system of 4 joints: A = [[0, I], [0, A₂₂]], G with
     /// only its lower right block, Q = 10 I, and an S off the CARE
     /// solution (so that F(S) ≠ 0), as a flow tick meets them.
-    fn arm_shaped() -> ([[f64; 8]; 8], [[f64; 8]; 8], [[f64; 8]; 8], [[f64; 8]; 8]) {
+    fn arm_shaped() -> [Mat<f64, 8, 8>; 4] {
         let mut a = [[0.0; 8]; 8];
         let mut g = [[0.0; 8]; 8];
         let mut q = [[0.0; 8]; 8];
@@ -1217,12 +1217,12 @@ mod tests {
                 s[i][j] *= 1.0 + 0.3 * ((i + j) as f64).sin();
             }
         }
-        (a, g, q, s)
+        [a, g, q, s]
     }
 
     #[test]
     fn a_flow_step_with_its_kept_shift_matches_the_dense_solve() {
-        let (a, g, q, s) = arm_shaped();
+        let [a, g, q, s] = arm_shaped();
         let h = 1e-3;
         // the independent value: S + ΔS, ΔS by the dense packed solve of
         // (Ac − I/2h)ᵀ ΔS + ΔS (Ac − I/2h) = −F(S) with F from care_rhs
