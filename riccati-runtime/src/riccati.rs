@@ -623,6 +623,35 @@ pub(crate) fn arm_state_matrix<T: Real, const N: usize, const K: usize>(
     Some(d)
 }
 
+/// The scaling and the Taylor degree of [`zoh`] and [`zoh_arm`] for a
+/// matrix of 1-norm times h `n`: the halvings k of τ = h/2^k that bring
+/// θ = nτ/h to ½ or below, and the lowest degree p whose truncation bound
+/// θ^(p+1)/(p+1)! is below `Tolerances::truncation`. `None` for a
+/// non-finite n or more than [`ZOH_MAX_HALVINGS`] halvings.
+fn zoh_plan<T: Real>(n: T, h: T) -> Option<(u32, T, usize)> {
+    if !n.is_finite() {
+        return None;
+    }
+    let mut k = 0u32;
+    let mut tau = h;
+    let mut nt = n;
+    while nt > T::of(0.5) {
+        nt *= T::of(0.5);
+        tau *= T::of(0.5);
+        k += 1;
+        if k > ZOH_MAX_HALVINGS {
+            return None;
+        }
+    }
+    let mut degree = 1usize;
+    let mut bound = nt * nt / T::of(2.0);
+    while bound > T::TOL.truncation && degree < ZOH_MAX_DEGREE {
+        degree += 1;
+        bound *= nt / T::of((degree + 1) as f64);
+    }
+    Some((k, tau, degree))
+}
+
 /// [`zoh`] of an arm's A = [[0, D], [0, A₂₂]] (D = diag(`d`), N × N
 /// blocks, K = 2N) by its blocks: with Γ₂₂ = ∫₀ʰ e^{A₂₂s} ds and
 /// Ψ = ∫₀ʰ Γ₂₂(s) ds, e^{Ah} = [[I, DΓ₂₂], [0, I + A₂₂Γ₂₂]] and
@@ -645,27 +674,7 @@ pub(crate) fn zoh_arm<T: Real, const N: usize, const K: usize>(
     for (i, row) in a22.iter_mut().enumerate() {
         row.copy_from_slice(&a[N + i][N..]);
     }
-    let n = norm1(&a22) * h;
-    if !n.is_finite() {
-        return None;
-    }
-    let mut k = 0u32;
-    let mut tau = h;
-    let mut nt = n;
-    while nt > T::of(0.5) {
-        nt *= T::of(0.5);
-        tau *= T::of(0.5);
-        k += 1;
-        if k > ZOH_MAX_HALVINGS {
-            return None;
-        }
-    }
-    let mut degree = 1usize;
-    let mut bound = nt * nt / T::of(2.0);
-    while bound > T::TOL.truncation && degree < ZOH_MAX_DEGREE {
-        degree += 1;
-        bound *= nt / T::of((degree + 1) as f64);
-    }
+    let (k, mut tau, degree) = zoh_plan(norm1(&a22) * h, h)?;
     let at = scale(&a22, tau);
     let eye = identity::<T, N>();
     // 2Ψ/τ² = 2 Σ Xⁱ/(i+2)! by Horner, as Γ/τ in `zoh`; then
@@ -753,27 +762,7 @@ pub(crate) fn zoh<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     h: T,
 ) -> Option<(Mat<T, K, K>, Mat<T, K, K>)> {
-    let n = norm1(a) * h;
-    if !n.is_finite() {
-        return None;
-    }
-    let mut k = 0u32;
-    let mut tau = h;
-    let mut nt = n;
-    while nt > T::of(0.5) {
-        nt *= T::of(0.5);
-        tau *= T::of(0.5);
-        k += 1;
-        if k > ZOH_MAX_HALVINGS {
-            return None;
-        }
-    }
-    let mut degree = 1usize;
-    let mut bound = nt * nt / T::of(2.0);
-    while bound > T::TOL.truncation && degree < ZOH_MAX_DEGREE {
-        degree += 1;
-        bound *= nt / T::of((degree + 1) as f64);
-    }
+    let (k, tau, degree) = zoh_plan(norm1(a) * h, h)?;
     let at = scale(a, tau);
     // Γ/τ = Σ X^i / (i+1)!, X = Aτ, i ≤ degree (Horner), and from it
     // E = I + X Γ/τ = Σ X^i / i! to one degree more: one series of
