@@ -471,16 +471,25 @@ fn arm_blocks<T: Real, const N: usize, const K: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
 ) -> Option<[T; N]> {
+    let d = upper_rows_diagonal::<T, N, K>(a)?;
+    g[..N]
+        .iter()
+        .all(|r| r.iter().all(|v| *v == T::ZERO))
+        .then_some(d)
+}
+
+/// The diagonal D when A's first N rows are [0, D] (N × N blocks, K = 2N,
+/// D diagonal), else `None`.
+fn upper_rows_diagonal<T: Real, const N: usize, const K: usize>(
+    a: &Mat<T, K, K>,
+) -> Option<[T; N]> {
     if 2 * N != K {
         return None;
     }
     let mut d = [T::ZERO; N];
     for i in 0..N {
-        for j in 0..K {
-            if j != N + i && a[i][j] != T::ZERO {
-                return None;
-            }
-            if g[i][j] != T::ZERO {
+        for (j, v) in a[i].iter().enumerate() {
+            if j != N + i && *v != T::ZERO {
                 return None;
             }
         }
@@ -607,20 +616,11 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
 pub(crate) fn arm_state_matrix<T: Real, const N: usize, const K: usize>(
     a: &Mat<T, K, K>,
 ) -> Option<[T; N]> {
-    if 2 * N != K {
-        return None;
-    }
-    let mut d = [T::ZERO; N];
-    for i in 0..N {
-        for j in 0..K {
-            let upper = j != N + i && a[i][j] != T::ZERO;
-            if upper || (j < N && a[N + i][j] != T::ZERO) {
-                return None;
-            }
-        }
-        d[i] = a[i][N + i];
-    }
-    Some(d)
+    let d = upper_rows_diagonal::<T, N, K>(a)?;
+    a[N..]
+        .iter()
+        .all(|r| r[..N].iter().all(|v| *v == T::ZERO))
+        .then_some(d)
 }
 
 /// The scaling and the Taylor degree of [`zoh`] and [`zoh_arm`] for a
@@ -652,6 +652,31 @@ fn zoh_plan<T: Real>(n: T, h: T) -> Option<(u32, T, usize)> {
     Some((k, tau, degree))
 }
 
+/// Σᵢ Xⁱ·(o − 1)!/(i + o − 1)! for i ≤ `degree` by Horner (o = 2: Γ/τ of
+/// [`zoh`]; o = 3: 2Ψ/τ² of [`zoh_arm`]): G ← I + (X G)/(j + o) for j
+/// from degree − 1 down to 0, each product formed in `prod`.
+fn horner<T: Real, const M: usize>(
+    x: &Mat<T, M, M>,
+    degree: usize,
+    o: usize,
+    prod: &mut Mat<T, M, M>,
+) -> Mat<T, M, M> {
+    let eye = identity::<T, M>();
+    let mut g = eye;
+    for j in (0..degree).rev() {
+        // G ← add(I, scale(mul(X, G), c))
+        let c = T::ONE / T::of((j + o) as f64);
+        mul_into(x, &g, prod);
+        crate::linalg::count(2 * M * M);
+        for ((row, er), pr) in g.iter_mut().zip(&eye).zip(prod.iter()) {
+            for ((v, e), p) in row.iter_mut().zip(er).zip(pr) {
+                *v = *e + *p * c;
+            }
+        }
+    }
+    g
+}
+
 /// [`zoh`] of an arm's A = [[0, D], [0, A₂₂]] (D = diag(`d`), N × N
 /// blocks, K = 2N) by its blocks: with Γ₂₂ = ∫₀ʰ e^{A₂₂s} ds and
 /// Ψ = ∫₀ʰ Γ₂₂(s) ds, e^{Ah} = [[I, DΓ₂₂], [0, I + A₂₂Γ₂₂]] and
@@ -679,18 +704,8 @@ pub(crate) fn zoh_arm<T: Real, const N: usize, const K: usize>(
     let eye = identity::<T, N>();
     // 2Ψ/τ² = 2 Σ Xⁱ/(i+2)! by Horner, as Γ/τ in `zoh`; then
     // Γ₂₂/τ = I + X Ψ/τ² and E₂₂ = I + X Γ₂₂/τ (each one degree more)
-    let mut ps = eye;
     let mut prod = zeros::<T, N, N>();
-    for j in (0..degree).rev() {
-        let c = T::ONE / T::of((j + 3) as f64);
-        mul_into(&at, &ps, &mut prod);
-        crate::linalg::count(2 * N * N);
-        for ((row, er), pr) in ps.iter_mut().zip(&eye).zip(&prod) {
-            for ((v, e), p) in row.iter_mut().zip(er).zip(pr) {
-                *v = *e + *p * c;
-            }
-        }
-    }
+    let mut ps = horner(&at, degree, 3, &mut prod);
     mul_into(&at, &ps, &mut prod);
     let mut gm = eye;
     for (row, pr) in gm.iter_mut().zip(&prod) {
@@ -772,19 +787,8 @@ pub(crate) fn zoh<T: Real, const K: usize>(
     // comments (no whole matrix moved: at 6 states those moves were a
     // tenth of the hold's instructions)
     let eye = identity::<T, K>();
-    let mut gm = eye;
     let mut prod = zeros::<T, K, K>();
-    for j in (0..degree).rev() {
-        // Γ ← add(I, scale(mul(X, Γ), c))
-        let c = T::ONE / T::of((j + 2) as f64);
-        mul_into(&at, &gm, &mut prod);
-        crate::linalg::count(2 * K * K);
-        for ((row, er), pr) in gm.iter_mut().zip(&eye).zip(&prod) {
-            for ((v, e), p) in row.iter_mut().zip(er).zip(pr) {
-                *v = *e + *p * c;
-            }
-        }
-    }
+    let gm = horner(&at, degree, 2, &mut prod);
     // E = add(I, mul(X, Γ)), Γ ← scale(Γ, τ)
     mul_into(&at, &gm, &mut prod);
     crate::linalg::count(K * K);
