@@ -107,20 +107,15 @@ const fn kept(p: usize) -> u64 {
     }
 }
 
-/// `riccati::solve_lyapunov`, through the Schur form with `schur` (from
-/// `SMITH_FROM` states on) and with doubling from state size `from`.
-const fn solve_lyapunov(k: usize, (schur, from): (bool, usize)) -> u64 {
-    let schur = if schur && k >= SMITH_FROM {
-        lyapunov_schur(k)
+/// `riccati::solve_lyapunov`: through the Schur form and by doubling
+/// from `SMITH_FROM` states on, then densely.
+const fn solve_lyapunov(k: usize) -> u64 {
+    let fast = if k >= SMITH_FROM {
+        lyapunov_schur(k) + lyapunov_smith(k, SMITH_STEPS)
     } else {
         0
     };
-    let smith = if k >= from {
-        lyapunov_smith(k, SMITH_STEPS)
-    } else {
-        0
-    };
-    schur + smith + lyapunov_dense(k)
+    fast + lyapunov_dense(k)
 }
 
 /// `linalg::stein_mobius`.
@@ -219,7 +214,7 @@ const fn care(k: usize, doublings: usize) -> u64 {
 
 /// `riccati::newton_kleinman`.
 const fn newton_kleinman(k: usize, steps: usize) -> u64 {
-    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k, (true, SMITH_FROM))) + accept(k)
+    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k)) + accept(k)
 }
 
 /// `riccati::check_dare`.

@@ -190,7 +190,8 @@ pub(crate) fn symmetrize<T: Real, const K: usize>(a: &mut Mat<T, K, K>) {
 /// through the whole matrix, so the compiler keeps the columns in vector
 /// lanes (the scalar loop, a branch and a NaN-aware `max` per entry, was
 /// the largest single cost of the Panda's `flow` tick after the products;
-/// a NaN flag per column beside the maximum, 6 % more instructions). Elsewhere (the Cortex-M4F's software f64) entry by entry.
+/// a NaN flag per column beside the maximum, 6 % more instructions).
+/// Elsewhere (the Cortex-M4F's software f64) entry by entry.
 /// Either way the same value: a maximum does not round.
 pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
     #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
@@ -1130,11 +1131,12 @@ pub(crate) fn stein_keeping<T: Real, const K: usize, const P: usize>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    /// Marsaglia's xorshift64 from `seed`: the tests' reproducible bits.
-    fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
+    /// Marsaglia's xorshift64 from `seed`: the tests' reproducible bits
+    /// (the crate's unit tests share it).
+    pub(crate) fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
         move || {
             seed ^= seed << 13;
             seed ^= seed >> 7;
@@ -1144,7 +1146,11 @@ mod tests {
     }
 
     /// Uniform in [lo, lo + width) from xorshift64's top 53 bits.
-    fn uniform(mut bits: impl FnMut() -> u64, lo: f64, width: f64) -> impl FnMut() -> f64 {
+    pub(crate) fn uniform(
+        mut bits: impl FnMut() -> u64,
+        lo: f64,
+        width: f64,
+    ) -> impl FnMut() -> f64 {
         move || lo + width * ((bits() >> 11) as f64 / (1u64 << 53) as f64)
     }
 

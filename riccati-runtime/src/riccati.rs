@@ -102,15 +102,27 @@ fn care_terms<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> (Mat<T, K, K>, T) {
+    let (r, sgs) = care_terms_with(a, &mul(g, s), q, s);
+    (r, max_abs(&sgs))
+}
+
+/// [`care_terms`]' sum and S G S, with the product G S given (`gs`: the
+/// flow step forms it for its L as well, and needs no max|S G S|).
+fn care_terms_with<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    gs: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> (Mat<T, K, K>, Mat<T, K, K>) {
     let ats = tmul(a, s);
-    let sgs = tmul(&mul(g, s), s);
+    let sgs = tmul(gs, s);
     let mut r = *q;
     for i in 0..K {
         for j in 0..K {
             r[i][j] += ats[j][i] + ats[i][j] - sgs[i][j];
         }
     }
-    (r, max_abs(&sgs))
+    (r, sgs)
 }
 
 /// The stabilizing CARE solution by SDA. γ is the Cayley shift; the
@@ -361,8 +373,7 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
         }
         // S G S as (G S)ᵀ S: G S has G's zero rows, which `tmul` skips
         let w = add(q, &tmul(&gs, &s));
-        let steps = (true, SMITH_FROM, T::ZERO);
-        let next = solve_lyapunov::<T, K, P>(&ac, &w, steps, kept.as_deref_mut())?;
+        let next = solve_lyapunov::<T, K, P>(&ac, &w, kept.as_deref_mut())?;
         let mut diff = next;
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
             *d -= *o;
@@ -379,30 +390,28 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
     Err(SolveError::NoConvergence)
 }
 
-/// Lᵀ X + X L = −W: with `schur` and from [`SMITH_FROM`] states on,
-/// through the real Schur form of L (Bartels–Stewart,
+/// Lᵀ X + X L = −W (a Newton–Kleinman step): from [`SMITH_FROM`] states
+/// on through the real Schur form of L (Bartels–Stewart,
 /// [`crate::schur::lyapunov_schur`]: its cost does not grow with the
-/// spread of L's spectrum), else, or when that fails, by
-/// the Smith doubling iteration (K × K products, ≈ 6K³ flops a step) from
-/// state size `smith_from` on, where it is cheaper than the dense solve in
-/// the K(K+1)/2 packed unknowns (≈ K⁶/12 flops), falling back to the dense
-/// solve when L is not Hurwitz enough for the doubling to settle.
-/// With `kept`, the dense solve's factorization is kept there.
+/// spread of L's spectrum), else, or when that fails, by the Smith
+/// doubling iteration (K × K products, ≈ 6K³ flops a step), where it is
+/// cheaper than the dense solve in the K(K+1)/2 packed unknowns (≈ K⁶/12
+/// flops), falling back to the dense solve when L is not Hurwitz enough
+/// for the doubling to settle. (The flow step chooses its own solver,
+/// [`flow_step`].) With `kept`, the dense solve's factorization is kept
+/// there.
 fn solve_lyapunov<T: Real, const K: usize, const P: usize>(
     l: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
-    (schur, smith_from, size): (bool, usize, T),
     kept: Option<&mut KeptLu<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     // (K ≥ SMITH_FROM is a constant test, so that small arms' builds, the
-    // firmware's among them, do not contain the Schur code)
-    if K >= SMITH_FROM && schur {
+    // firmware's among them, do not contain the Schur or doubling code)
+    if K >= SMITH_FROM {
         if let Some(x) = crate::schur::lyapunov_schur(l, w) {
             return Ok(x);
         }
-    }
-    if K >= smith_from {
-        if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS, size) {
+        if let Some(x) = crate::linalg::lyapunov_smith(l, w, SMITH_STEPS, T::ZERO) {
             return Ok(x);
         }
     }
@@ -449,10 +458,10 @@ pub(crate) const SMITH_STEPS: usize = 40;
 pub(crate) const FLOW_SMITH_FROM: usize = 6;
 
 /// The Smith shift of one [`flow_step`] kept for the next. The shift p
-/// that [`crate::linalg::lyapunov_smith`] estimates costs a factorization
-/// of L and its inverse (on the Panda as many flops as 2.7 of its 3.5
-/// doubling steps' 10 products), and moves little from one tick to the
-/// next, as L = Ac − I/2h does. It is kept as `ratio` = p·2h, so that a
+/// that [`crate::linalg::lyapunov_smith_at`] estimates costs an inverse of
+/// L (on an arm by its N × N blocks, else densely: on the Panda as many
+/// flops as 2.7 of its 3.5 doubling steps' 10 products), and moves little
+/// from one tick to the next, as L = Ac − I/2h does. It is kept as `ratio` = p·2h, so that a
 /// new h scales it, with the `steps` the doubling took when it was
 /// estimated: a later step that needs more steps (or fails) with it has
 /// met a changed spectrum, and drops it, so that the next one estimates
@@ -524,16 +533,12 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
     shift: &mut Option<FlowShift<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let gs = mul(g, s);
-    // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS, the upper triangle of the last
-    // product mirrored (exactly symmetric)
-    let mut f = tmul(a, s);
-    let sgs = tmul(&gs, s);
-    // in place over Aᵀ S, pair by pair
+    // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS by `care_terms`' sum, its upper
+    // triangle mirrored (exactly symmetric)
+    let (mut f, _) = care_terms_with(a, &gs, q, s);
     for i in 0..K {
-        for j in i..K {
-            let v = q[i][j] + ((f[j][i] + f[i][j]) - sgs[i][j]);
-            f[i][j] = v;
-            f[j][i] = v;
+        for j in 0..i {
+            f[i][j] = f[j][i];
         }
     }
     count(3 * K * (K + 1) / 2);
@@ -1054,13 +1059,8 @@ mod tests {
         // A = [[0, D], [0, A₂₂]] with random A₂₂ (norms 1e-2 to 1e3), D
         // powers of two (a zero among them), h from 1e-4 to 1: against
         // `zoh` of the same A, relative to the largest entry
-        let mut state = 0x3c6e_f372_fe94_f82bu64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        use crate::linalg::tests::{uniform, xorshift};
+        let mut next = uniform(xorshift(0x3c6e_f372_fe94_f82b), -1.0, 2.0);
         fn check<const N: usize, const K: usize>(next: &mut impl FnMut() -> f64, trials: usize) {
             for trial in 0..trials {
                 let scale = 10f64.powf(-2.0 + 5.0 * (trial % 11) as f64 / 10.0);
