@@ -65,6 +65,12 @@ const fn balance(k: usize) -> u64 {
     (BALANCE_SWEEPS * k * 4 * k) as u64
 }
 
+/// `linalg::balance_hamiltonian`: the start's scaling of A, G and Q, and
+/// G's and Q's rows and columns in every sweep.
+const fn balance_hamiltonian(k: usize) -> u64 {
+    3 * sq(k) + (BALANCE_SWEEPS * k * 10 * k) as u64
+}
+
 /// `linalg::stein_smith`, `steps` steps.
 const fn stein_smith(k: usize, steps: usize) -> u64 {
     steps as u64 * (congruence(k) + sq(k) + add(k, k))
@@ -287,7 +293,7 @@ const fn schur_stable(k: usize) -> u64 {
 
 /// `tracker::Balanced::new`.
 const fn balanced(k: usize, m: usize) -> u64 {
-    balance(k) + mul(k, m, m) + mul(k, m, k)
+    balance_hamiltonian(k) + mul(k, m, m) + mul(k, m, k)
 }
 
 /// `tracker::Balanced::continuous`.
@@ -319,11 +325,7 @@ pub(crate) const fn tick(
 ) -> u64 {
     let k = 2 * n;
     let m = n;
-    // the discrete mode balances without forming G_b
-    let common = match mode {
-        Mode::Discrete => balance(k),
-        _ => balanced(k, m),
-    };
+    let common = balanced(k, m);
     let solve = match mode {
         Mode::Flow => {
             // G S, then F(S): Aᵀ S, (G S)ᵀ S and the sum's upper triangle

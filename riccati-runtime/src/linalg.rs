@@ -623,16 +623,73 @@ pub(crate) const BALANCE_SWEEPS: usize = 16;
 /// Parlett–Reinsch iteration (LAPACK's `gebal` without permutations), at
 /// most [`BALANCE_SWEEPS`] sweeps. Returns the diagonal of D.
 pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
+    balance_with(a, None)
+}
+
+/// The symplectic balancing of the Hamiltonian [[A, −G], [−Q, −Aᵀ]] by
+/// diag(D, D⁻¹) (G, Q symmetric; D as in [`balance`]): D⁻¹AD, D⁻¹GD⁻¹ and
+/// DQD, the maps the continuous Riccati solves run in. State i's
+/// "column" norm is A's column i and Q's column i (they grow with d_i), its
+/// "row" norm A's row i and G's row i (they shrink with d_i).
+///
+/// A alone does not measure an arm near rest: its lower blocks go to zero
+/// with q̇ (A₂₂ ∝ C(q, q̇)) and, where the factorization of G vanishes, A₂₁
+/// with them, so an A-only balancing scales the velocities by the ratio of
+/// rounding-sized entries to the identity block (D down to 1e-18 at
+/// q̇ = 1e-9 on the Puma 560) and the balanced G grows by 1/D². G's and
+/// Q's entries keep the scaling at the sizes the solve works with.
+pub(crate) fn balance_hamiltonian<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    start: &[T; K],
+) -> [T; K] {
+    balance_with(a, Some((g, q, start)))
+}
+
+fn balance_with<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    gq: Option<(&Mat<T, K, K>, &Mat<T, K, K>, &[T; K])>,
+) -> [T; K] {
     let limit = T::TOL.balance_limit;
     let mut d = [T::ONE; K];
     if !all_finite(a) {
         return d;
     }
     let mut m = *a;
+    // G's and Q's running scalings, when they take part
+    let mut gq = match gq {
+        Some((g, q, start)) if all_finite(g) && all_finite(q) => {
+            let (mut g, mut q) = (*g, *q);
+            if start
+                .iter()
+                .all(|v| v.is_finite() && *v > T::ZERO && *v <= limit && *v >= T::ONE / limit)
+            {
+                d = *start;
+                let inv = start.map(|v| T::ONE / v);
+                count(3 * K * K);
+                for i in 0..K {
+                    for j in 0..K {
+                        m[i][j] *= inv[i] * d[j];
+                        g[i][j] *= inv[i] * inv[j];
+                        q[i][j] *= d[i] * d[j];
+                    }
+                }
+            }
+            Some((g, q))
+        }
+        Some(_) => return d,
+        None => None,
+    };
     for _ in 0..BALANCE_SWEEPS {
         let mut changed = false;
         for i in 0..K {
+            // the sum of the entries state i's scaling f moves, as
+            // c·f + c2·f² + r/f + r2/f²: A's column i and row i, and with
+            // G and Q their rows and columns i (off the diagonal each entry
+            // twice, g_ij and g_ji) and their diagonal entries
             let (mut c, mut r) = (T::ZERO, T::ZERO);
+            let (mut c2, mut r2) = (T::ZERO, T::ZERO);
             for j in 0..K {
                 if j != i {
                     c += m[j][i].abs();
@@ -640,28 +697,49 @@ pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
                 }
             }
             count(4 * K);
-            if c == T::ZERO || r == T::ZERO || !(c + r).is_finite() {
+            if let Some((g, q)) = &gq {
+                for j in 0..K {
+                    if j != i {
+                        c += T::of(2.0) * q[j][i].abs();
+                        r += T::of(2.0) * g[i][j].abs();
+                    }
+                }
+                c2 = q[i][i].abs();
+                r2 = g[i][i].abs();
+                count(6 * K);
+            }
+            if c + c2 == T::ZERO || r + r2 == T::ZERO || !(c + c2 + r + r2).is_finite() {
                 continue;
             }
-            let total = c + r;
+            let total = (c + c2) + (r + r2);
             let mut f = T::ONE;
-            // at most 128 halvings or doublings each way (the balance limit)
+            // doublings while they lower the sum, then halvings while they
+            // do not raise it; at most 128 each way (the balance limit).
+            // Without G and Q (c2 = r2 = 0) these are Parlett–Reinsch's
+            // tests c < r/2 and c ≥ 2r.
             for _ in 0..128 {
-                if c >= r * T::of(0.5) || d[i] * f >= limit {
+                if c + T::of(3.0) * c2 >= r * T::of(0.5) + T::of(0.75) * r2 || d[i] * f >= limit {
                     break;
                 }
                 c *= T::of(2.0);
+                c2 *= T::of(4.0);
                 r *= T::of(0.5);
+                r2 *= T::of(0.25);
                 f *= T::of(2.0);
             }
             for _ in 0..128 {
-                if c < r * T::of(2.0) || d[i] * f <= T::ONE / limit {
+                if c * T::of(0.5) + T::of(0.75) * c2 < r + T::of(3.0) * r2
+                    || d[i] * f <= T::ONE / limit
+                {
                     break;
                 }
                 c *= T::of(0.5);
+                c2 *= T::of(0.25);
                 r *= T::of(2.0);
+                r2 *= T::of(4.0);
                 f *= T::of(0.5);
             }
+            let (c, r) = (c + c2, r + r2);
             if f != T::ONE && c + r < T::of(0.95) * total {
                 changed = true;
                 d[i] *= f;
@@ -670,6 +748,14 @@ pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
                 for j in 0..K {
                     m[i][j] *= inv;
                     m[j][i] *= f;
+                }
+                if let Some((g, q)) = &mut gq {
+                    for j in 0..K {
+                        g[i][j] *= inv;
+                        g[j][i] *= inv;
+                        q[i][j] *= f;
+                        q[j][i] *= f;
+                    }
                 }
             }
         }
@@ -1658,6 +1744,122 @@ pub(crate) mod tests {
         assert!(!is_positive(&[[1.0, 2.0], [2.0, 1.0]], false));
         assert!(!is_positive(&[[1.0, 0.5], [0.0, 1.0]], false));
         assert!(is_positive(&[[2.0, 1.0], [1.0, 2.0]], true));
+    }
+    /// The sum of |entries| that state i's scaling moves in the balanced
+    /// Hamiltonian (A off its diagonal, G and Q: `balance_with`'s measure).
+    fn hamiltonian_sum<const K: usize>(
+        a: &Mat<f64, K, K>,
+        g: &Mat<f64, K, K>,
+        q: &Mat<f64, K, K>,
+        d: &[f64; K],
+    ) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..K {
+            for j in 0..K {
+                if i != j {
+                    sum += (a[i][j] * d[j] / d[i]).abs();
+                }
+                sum += (g[i][j] / (d[i] * d[j])).abs() + (q[i][j] * d[i] * d[j]).abs();
+            }
+        }
+        sum
+    }
+
+    fn random_hamiltonian<const K: usize>(
+        mut u: impl FnMut() -> f64,
+    ) -> (Mat<f64, K, K>, Mat<f64, K, K>, Mat<f64, K, K>) {
+        // entries over 1e±6, a third of them zero, G and Q symmetric
+        let mut e = || {
+            let v = u();
+            if v < -0.33 {
+                0.0
+            } else {
+                v.signum() * 10f64.powf(12.0 * u().abs() - 6.0)
+            }
+        };
+        let a: Mat<f64, K, K> = core::array::from_fn(|_| core::array::from_fn(|_| e()));
+        let (mut g, mut q) = ([[0.0; K]; K], [[0.0; K]; K]);
+        for i in 0..K {
+            for j in i..K {
+                g[i][j] = e().abs();
+                q[i][j] = e().abs();
+                g[j][i] = g[i][j];
+                q[j][i] = q[i][j];
+            }
+        }
+        (a, g, q)
+    }
+
+    #[test]
+    fn the_hamiltonian_balancing_without_g_and_q_is_the_balancing_of_a() {
+        let mut u = uniform(xorshift(0x2545_f491_4f6c_dd1d), -1.0, 2.0);
+        for _ in 0..300 {
+            let (a, _, _) = random_hamiltonian::<6>(&mut u);
+            let zero = [[0.0; 6]; 6];
+            assert_eq!(
+                balance_hamiltonian(&a, &zero, &zero, &[1.0; 6]),
+                balance(&a)
+            );
+        }
+    }
+
+    #[test]
+    fn the_hamiltonian_balancing_lowers_its_sum_to_a_local_minimum() {
+        let mut u = uniform(xorshift(0x9e37_79b9_7f4a_7c15), -1.0, 2.0);
+        let limit = f64::TOL.balance_limit;
+        for case in 0..300 {
+            let (a, g, q) = random_hamiltonian::<7>(&mut u);
+            // from the identity and from a random earlier D
+            let start: [f64; 7] = if case % 2 == 0 {
+                [1.0; 7]
+            } else {
+                core::array::from_fn(|_| 2f64.powi((u() * 20.0) as i32))
+            };
+            let d = balance_hamiltonian(&a, &g, &q, &start);
+            for v in d {
+                assert!(v > 0.0 && v <= limit && v >= 1.0 / limit, "{d:?}");
+                assert_eq!(v, 2f64.powi(v.log2() as i32), "{d:?} not powers of two");
+            }
+            let (before, after) = (
+                hamiltonian_sum(&a, &g, &q, &start),
+                hamiltonian_sum(&a, &g, &q, &d),
+            );
+            assert!(
+                after <= before * (1.0 + 1e-12),
+                "case {case}: {before:e} → {after:e}"
+            );
+            // no single doubling or halving of one state lowers the sum by
+            // 5 % of what that state's entries contribute (the iteration's
+            // acceptance), unless a bound stops it
+            for i in 0..7 {
+                // state i's share of the sum with d_i in place of D's
+                let share = |di: f64| {
+                    let mut dd = d;
+                    dd[i] = di;
+                    let mut sum = (g[i][i] / (di * di)).abs() + (q[i][i] * di * di).abs();
+                    for j in 0..7 {
+                        if j != i {
+                            sum += (a[i][j] * dd[j] / di).abs() + (a[j][i] * di / dd[j]).abs();
+                            sum += 2.0 * (g[i][j] / (di * dd[j])).abs();
+                            sum += 2.0 * (q[i][j] * di * dd[j]).abs();
+                        }
+                    }
+                    sum
+                };
+                let off = share(d[i]);
+                for f in [2.0, 0.5] {
+                    let di = d[i] * f;
+                    if di > limit || di < 1.0 / limit {
+                        continue;
+                    }
+                    assert!(
+                        share(di) >= 0.95 * off * (1.0 - 1e-12),
+                        "case {case}, state {i}: ×{f} lowers {off:e} to {:e}",
+                        share(di)
+                    );
+                }
+            }
+        }
     }
 }
 

@@ -6,8 +6,8 @@ use core::marker::PhantomData;
 
 use crate::certify;
 use crate::linalg::{
-    all_finite, balance, identity, is_positive, mul, pack, scale, symmetrize, tmul, transpose,
-    KeptLu, Lu, Mat,
+    all_finite, balance_hamiltonian, identity, is_positive, mul, pack, scale, symmetrize, tmul,
+    transpose, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 use crate::riccati::{self, FlowShift, SolveError};
@@ -360,6 +360,8 @@ where
     /// balancing and dt it was formed in
     kept: KeptLu<A::Real>,
     kept_at: ([A::Real; NS], A::Real),
+    /// the last tick's balancing D, where the next one's starts
+    balanced_d: [A::Real; NS],
     /// where a tick's Newton steps factor (scratch: swapped with `kept`
     /// when the tick succeeds, so that no factorization is copied or
     /// passed by value)
@@ -458,12 +460,13 @@ where
     Ok((q, r, r_inv))
 }
 
-/// A(x), B(x), Q in the coordinates x_b = D⁻¹x of the balancing similarity
-/// D of A ([`balance`]): A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD,
-/// G_b = B_b R⁻¹ B_bᵀ (formed for the continuous modes only: the discrete
-/// one forms its Gd from the held B, and only when it runs the doubling;
-/// zero there). A Riccati matrix maps as S_b = DSD, a gain as
-/// K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
+/// A(x), B(x), Q in the coordinates x_b = D⁻¹x of a balancing similarity
+/// D of the Hamiltonian ([`balance_hamiltonian`], from the last tick's D):
+/// A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD, G_b = B_b R⁻¹ B_bᵀ. Every mode
+/// balances so; the continuous ones solve with G_b, the discrete one only
+/// measures G (it forms its Gd from the held B, and only when it runs the
+/// doubling), since A alone does not measure an arm near rest. A Riccati
+/// matrix maps as S_b = DSD, a gain as K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
 struct Balanced<T, const N: usize, const NS: usize> {
     d: [T; NS],
     a: Mat<T, NS, NS>,
@@ -478,11 +481,15 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         b: &Mat<T, NS, N>,
         q: &Mat<T, NS, NS>,
         r_inv: &Mat<T, N, N>,
-        with_g: bool,
+        start: &[T; NS],
     ) -> Self {
-        let d = balance(a);
-        // D's entries are powers of two: their reciprocals are exact, and a
-        // product with one is the quotient (no division per entry)
+        // G = B R⁻¹ Bᵀ before the balancing, which measures it; D's entries
+        // are powers of two, so G_b = D⁻¹GD⁻¹ is what B_b R⁻¹ B_bᵀ would give
+        let mut g = mul(&mul(b, r_inv), &transpose(b));
+        symmetrize(&mut g);
+        let d = balance_hamiltonian(a, &g, q, start);
+        // D's reciprocals are exact, and a product with one is the quotient
+        // (no division per entry)
         let d_inv = d.map(|v| T::ONE / v);
         let mut ab = *a;
         let mut qb = *q;
@@ -491,15 +498,11 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
             for j in 0..NS {
                 ab[i][j] *= d[j] * d_inv[i];
                 qb[i][j] *= d[i] * d[j];
+                g[i][j] *= d_inv[i] * d_inv[j];
             }
             for v in bb[i].iter_mut() {
                 *v *= d_inv[i];
             }
-        }
-        let mut g = [[T::ZERO; NS]; NS];
-        if with_g {
-            g = mul(&mul(&bb, r_inv), &transpose(&bb));
-            symmetrize(&mut g);
         }
         Balanced {
             d,
@@ -604,7 +607,7 @@ where
         check_state(x0)?;
         let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
         let (a, b) = model::<A, T, N, NS, NR>(&params, x0)?;
-        let bal = Balanced::new(&a, &b, &q, &r_inv, true);
+        let bal = Balanced::new(&a, &b, &q, &r_inv, &[T::ONE; NS]);
         let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
         let (s, k) = bal.continuous(sb, &b, &r_inv)?;
         // the tracker built last, in place (a local moved into the result
@@ -624,6 +627,7 @@ where
             disturbance: [T::ZERO; N],
             ticks: 0,
             kept: KeptLu::none(),
+            balanced_d: bal.d,
             kept_at: ([T::ZERO; NS], T::ZERO),
             kept_next: KeptLu::none(),
             flow_shift: None,
@@ -881,13 +885,8 @@ where
         dt: T,
         work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
-        let bal = Balanced::new(
-            a,
-            b,
-            &self.q,
-            &self.r_inv,
-            self.options.mode != Mode::Discrete,
-        );
+        let bal = Balanced::new(a, b, &self.q, &self.r_inv, &self.balanced_d);
+        self.balanced_d = bal.d;
         match self.options.mode {
             Mode::Flow => {
                 // F(S) from this tick's balanced A, G and Q (not the

@@ -124,6 +124,11 @@ enum Kind {
     Scaled,
     Undetectable,
     Marginal,
+    /// An arm at rest in the paper's form ẋ = A(x)x + B(u − G): no
+    /// stiffness (G is compensated outside A) and a damping M⁻¹C(q, q̇) of
+    /// the size q̇ leaves near rest (1e-9 to 5e-324), so A is the identity
+    /// block over entries at rounding size: a well-posed double integrator.
+    NearRest,
 }
 
 /// The deterministic xorshift of the workspace's tests.
@@ -196,6 +201,12 @@ fn draw(
             ks[(0, 0)] = 0.0;
             d[(0, 0)] = 0.0; // a free, undamped joint: a double integrator
             qd[0] = 0.0; // weighted in velocity only
+        }
+        Kind::NearRest => {
+            ks.fill(0.0);
+            let tiny = [1e-9, 1e-13, 1e-20, 5e-324][(rng.next() * 4.0) as usize % 4];
+            // not symmetric, as C(q, q̇) is not
+            d = DMatrix::from_fn(n, n, |_, _| rng.range(-1.0, 1.0) * tiny);
         }
         _ => {}
     }
@@ -348,6 +359,7 @@ fn every_ok_gain_is_the_stabilizing_one() {
         Kind::Scaled,
         Kind::Undetectable,
         Kind::Marginal,
+        Kind::NearRest,
     ];
     for round in 0..6 {
         for kind in kinds {
@@ -362,10 +374,11 @@ fn every_ok_gain_is_the_stabilizing_one() {
         }
     }
     eprintln!("{tally:?}");
-    // 6 rounds × 4 kinds × 7 sizes × 3 modes
-    assert_eq!(tally.ok + tally.err, 504);
-    // the well-posed and scaled half is always Ok (asserted per case)
-    assert!(tally.ok >= 252, "{tally:?}");
+    // 6 rounds × 5 kinds × 7 sizes × 3 modes
+    assert_eq!(tally.ok + tally.err, 630);
+    // the well-posed, scaled and near-rest three fifths are always Ok
+    // (asserted per case)
+    assert!(tally.ok >= 378, "{tally:?}");
 }
 
 fn one_dof(q: [[f64; 2]; 2], a: [[f64; 2]; 2]) -> LinParams<1, 2> {
@@ -436,4 +449,101 @@ fn a_double_integrator_weighted_in_velocity_only_has_no_ok_gain() {
             );
         }
     }
+}
+
+riccati_runtime::arm!(Puma560 = generated::puma560);
+riccati_runtime::arm!(Ur5 = generated::ur5);
+
+/// A real arm held near its zero pose, every state entry at `tiny`: every
+/// tick is Ok and not degraded, and the last gain is the reference's for
+/// A(x), B(x) at that state (1e-8 relative). There A's lower blocks are of the size of q̇
+/// (the Puma's A₂₁ is zero: G is compensated outside A), which a balancing
+/// of A alone scaled the velocities by, down to 1e-18.
+fn near_rest<A, const N: usize, const NS: usize, const NR: usize>(arm: A, name: &str)
+where
+    A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
+    A::Params: Default,
+{
+    let p = A::Params::default();
+    let (q, r) = A::weight_matrices(&p);
+    let (q, r) = (dm(&q), dm(&r));
+    let dt = 1e-3;
+    for tiny in [1e-6, 1e-9, 1e-12, 5e-324] {
+        let x = [tiny; NS];
+        // at 5e-324 A is the double integrator to the last bit, where this
+        // file's sign-function DARE reference is off by 2e-3 on the Puma
+        // (against SciPy's solve_discrete_are, which meets the tracker to
+        // 4e-12): the reference there is taken at 1e-12, where it agrees
+        // with SciPy and from which the gain moves by about 1e-12
+        let at = if tiny < 1e-300 { [1e-12; NS] } else { x };
+        let (a, b) = A::state_matrices(&p, &at);
+        let (a, b) = (dm(&a), dm(&b));
+        for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
+            let what = format!("{name}, x = {tiny:e}, {mode:?}");
+            let reference = reference_gain(&a, &b, &q, &r, mode, dt);
+            // the flow integrates Ṡ from the solution at x = 0, where the
+            // tracker starts: it is off the reference by up to the
+            // reference's own change from x = 0
+            let slack = if mode == Mode::Flow {
+                let (a0, b0) = A::state_matrices(&p, &[0.0; NS]);
+                let k0 = reference_gain(&dm(&a0), &dm(&b0), &q, &r, mode, dt);
+                (&k0 - &reference).norm() / reference.norm()
+            } else {
+                0.0
+            };
+            let options = Options {
+                mode,
+                feedforward: false,
+                observer: None,
+                ..Options::default()
+            };
+            let mut tr = Tracker::new(arm, p, &[0.0; NS], options).expect(&what);
+            let rf = Reference {
+                x: [0.0; NS],
+                qdd: [0.0; N],
+            };
+            for tick in 0..30 {
+                let st = tr
+                    .step(&x, &rf, dt)
+                    .unwrap_or_else(|e| panic!("{what}: tick {tick}: {e}"));
+                assert!(
+                    st.degraded.is_none(),
+                    "{what}: tick {tick} degraded: {:?}",
+                    st.degraded
+                );
+            }
+            let k = dm(&tr.gain());
+            let e = (&k - &reference).norm() / reference.norm();
+            assert!(e <= 1e-8 + slack, "{what}: gain off the reference by {e:e}");
+        }
+    }
+}
+
+/// The reference gain of `mode` for (A, B, Q, R) at `dt`.
+fn reference_gain(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    mode: Mode,
+    dt: f64,
+) -> DMatrix<f64> {
+    let r_inv = r.clone().try_inverse().unwrap();
+    if mode == Mode::Discrete {
+        let (ad, bd) = zoh(a, b, dt);
+        let gd = &bd * (&r_inv / dt) * bd.transpose();
+        let xd = dare_reference(&ad, &gd, &(q * dt)).expect("a DARE reference");
+        let lhs = r * dt + bd.transpose() * &xd * &bd;
+        lhs.try_inverse().unwrap() * bd.transpose() * &xd * &ad
+    } else {
+        let g = b * &r_inv * b.transpose();
+        let s = care_reference(a, &g, q).expect("a CARE reference");
+        r_inv * b.transpose() * s
+    }
+}
+
+#[test]
+fn real_arms_near_rest_get_the_reference_gain() {
+    near_rest(Puma560, "puma560");
+    near_rest(Ur5, "ur5");
 }
