@@ -360,7 +360,7 @@ where
     /// balancing and dt it was formed in
     kept: KeptLu<A::Real>,
     kept_at: ([A::Real; NS], A::Real),
-    /// the last tick's balancing D, where the next one's starts
+    /// the last solved tick's balancing D, where the next one's starts
     balanced_d: [A::Real; NS],
     /// where a tick's Newton steps factor (scratch: swapped with `kept`
     /// when the tick succeeds, so that no factorization is copied or
@@ -416,6 +416,8 @@ struct Work<T, const NS: usize> {
     refactored: Option<[T; NS]>,
     /// The flow's Smith shift after this tick (`Tracker::flow_shift`).
     shift: Option<FlowShift<T>>,
+    /// This tick's balancing D (`Tracker::balanced_d` once it succeeds).
+    balanced: Option<[T; NS]>,
 }
 
 /// A past tick's Riccati solution and the time from it to the next tick.
@@ -688,6 +690,7 @@ where
             chord: 0,
             refactored: None,
             shift: self.flow_shift,
+            balanced: None,
         };
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
             Ok((s, k, u)) => (s, k, u, None),
@@ -740,6 +743,11 @@ where
             // its steps says the kept operator has aged: the next tick
             // factors anew rather than failing its chord steps first
             self.kept.clear();
+        }
+        // the balancing of a solved tick starts the next one's (a failed or
+        // degraded tick's D is not kept: `step` changes nothing on an error)
+        if let (None, Some(d)) = (&degraded, work.balanced) {
+            self.balanced_d = d;
         }
         self.fresh = degraded.is_some();
         self.flow_shift = work.shift;
@@ -886,7 +894,7 @@ where
         work: &mut Work<T, NS>,
     ) -> Result<Solved<T, N, NS>, TrackerError> {
         let bal = Balanced::new(a, b, &self.q, &self.r_inv, &self.balanced_d);
-        self.balanced_d = bal.d;
+        work.balanced = Some(bal.d);
         match self.options.mode {
             Mode::Flow => {
                 // F(S) from this tick's balanced A, G and Q (not the

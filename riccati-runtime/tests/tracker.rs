@@ -548,6 +548,78 @@ fn the_feedforward_from_a22_is_m_qdd_plus_c_dq() {
     );
 }
 
+/// An error leaves nothing behind that a later tick sees: a tracker that
+/// met one ticks on bit for bit as a clone taken before it. The erring
+/// tick solves first (its torque overflows only after, from x_d = 1e308) at
+/// a state near rest (another balancing), so whatever a solve keeps for the
+/// next tick (the balancing, the Smith shift, the factorization) must not
+/// be kept from it.
+fn error_changes_no_later_tick<A, const N: usize, const NS: usize, const NR: usize>(
+    arm: A,
+    x0: [f64; NS],
+) where
+    A: Arm<N, NS, NR, Real = f64> + Copy,
+    A::Params: Default,
+{
+    for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
+        let options = Options {
+            mode,
+            feedforward: false,
+            observer: None,
+            ..Options::default()
+        };
+        let rf = Reference {
+            x: [0.0; NS],
+            qdd: [0.0; N],
+        };
+        let mut t = Tracker::new(arm, A::Params::default(), &x0, options).unwrap();
+        for _ in 0..5 {
+            t.step(&x0, &rf, 1e-3).unwrap();
+        }
+        let mut twin = t.clone();
+        let rest: [f64; NS] = core::array::from_fn(|i| if i < N { 3.0 } else { 1e-300 });
+        let far = Reference {
+            x: [1e308; NS],
+            qdd: [0.0; N],
+        };
+        assert_eq!(
+            t.step(&rest, &far, 1e-3),
+            Err(TrackerError::NonFiniteTorque)
+        );
+        for k in 0..20 {
+            let x = if k < 10 { x0 } else { rest };
+            let (a, b) = (t.step(&x, &rf, 1e-3), twin.step(&x, &rf, 1e-3));
+            assert_eq!(a, b, "{mode:?}, tick {k}");
+            assert_eq!(t.gain(), twin.gain(), "{mode:?}, tick {k}");
+        }
+    }
+}
+
+#[test]
+fn an_error_after_the_solve_changes_no_later_tick() {
+    error_changes_no_later_tick(Cylindrical, [0.5, 2.25, 0.75, 0.3, -0.2, 0.1]);
+    // a random state (positions in ±π, velocities in ±2 rad/s)
+    error_changes_no_later_tick(
+        Panda,
+        [
+            -2.4097215500048064,
+            -0.5506591988118825,
+            3.09377786049739,
+            -2.5300093159222996,
+            1.6336771030139898,
+            -1.2138303050374961,
+            3.1043057509880523,
+            0.20745888289365721,
+            1.8557603301419157,
+            -1.6158771705791404,
+            -1.43060759626513,
+            -1.5978719766448148,
+            1.6383922860421256,
+            1.5328685943318763,
+        ],
+    );
+}
+
 #[test]
 fn an_overflowing_torque_is_an_error() {
     let mut t = tracker(Mode::Discrete);
