@@ -220,7 +220,12 @@ const fn care(k: usize, doublings: usize) -> u64 {
 
 /// `riccati::newton_kleinman`.
 const fn newton_kleinman(k: usize, steps: usize) -> u64 {
-    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k)) + accept(k)
+    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k) + change(k)) + accept(k)
+}
+
+/// `riccati::diagonal_change`, a Newton step's measure.
+const fn change(k: usize) -> u64 {
+    (k * k + k) as u64
 }
 
 /// `riccati::check_dare`.
@@ -235,7 +240,8 @@ const fn closed_loop(k: usize, m: usize) -> u64 {
 
 /// `riccati::dare_newton` (the iterate unchecked).
 const fn dare_newton(k: usize, m: usize, steps: usize) -> u64 {
-    let step = closed_loop(k, m) + mul(m, m, k) + mul(m, k, k) + add(k, k) + solve_stein(k);
+    let step =
+        closed_loop(k, m) + mul(m, m, k) + mul(m, k, k) + add(k, k) + solve_stein(k) + change(k);
     steps as u64 * step
 }
 

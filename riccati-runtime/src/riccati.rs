@@ -305,6 +305,34 @@ fn chord<T: Real, const K: usize, const P: usize>(
     Err(SolveError::NoConvergence)
 }
 
+/// max |E_ij| / √(X_ii X_jj): the size of a Newton correction E relative
+/// to the new iterate X in a measure that a diagonal similarity does not
+/// change (S_b = DSD scales E_ij and √(X_ii X_jj) alike), so the
+/// balancing's D does not decide when the iteration stops. Against max|X|
+/// where a diagonal entry of X is not positive.
+fn diagonal_change<T: Real, const K: usize>(e: &Mat<T, K, K>, x: &Mat<T, K, K>) -> T {
+    let mut inv = [T::ZERO; K];
+    for i in 0..K {
+        let v = x[i][i];
+        if !(v > T::ZERO && v.is_finite()) {
+            return max_abs(e) / max_abs(x).max(T::MIN_POSITIVE);
+        }
+        inv[i] = T::ONE / v.sqrt();
+    }
+    crate::linalg::count(K * K + K);
+    let mut worst = T::ZERO;
+    for i in 0..K {
+        for j in 0..K {
+            let v = e[i][j].abs() * inv[i] * inv[j];
+            // a NaN kept (v > worst is false for it)
+            if v > worst || v != v {
+                worst = v;
+            }
+        }
+    }
+    worst
+}
+
 /// What a chord step of relative size `change` after one of size `last`
 /// says about the iteration.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -349,7 +377,7 @@ fn chord_state<T: Real>(change: T, last: Option<T>) -> Chord {
 }
 
 /// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
-/// until the relative change is below 1e-7 (convergence is quadratic, so
+/// until the relative change ([`diagonal_change`]) is below 1e-7 (convergence is quadratic, so
 /// the error is then about its square; the residual is checked after) or
 /// `steps` steps; adds the steps taken to `taken`; each step's
 /// factorization, when it solved in the packed unknowns, is kept in
@@ -378,7 +406,7 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
         for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
             *d -= *o;
         }
-        let change = max_abs(&diff) / max_abs(&next).max(T::MIN_POSITIVE);
+        let change = diagonal_change(&diff, &next);
         s = next;
         if !change.is_finite() {
             return Err(SolveError::Singular);
@@ -894,7 +922,8 @@ fn packed_residual<T: Real, const K: usize, const P: usize>(
 
 /// Hewer's Newton iteration for the DARE X = AᵀXA − AᵀXB(R + BᵀXB)⁻¹BᵀXA + Q
 /// from `x` (each step the Stein equation X = AcᵀXAc + Q + KᵀRK, Ac = A − BK),
-/// until the relative change is below `tol` or `steps` steps (the last
+/// until the relative change ([`diagonal_change`], which the balancing does
+/// not move) is below `tol` or `steps` steps (the last
 /// argument); the iterate is returned unchecked, for [`dare_gain`] to
 /// check while it forms the gain. From a warm start near X (the last tick's solution)
 /// the iteration is in its quadratic phase and `tol` = 1e-5 leaves an error
@@ -923,7 +952,7 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
         for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
             *d -= *o;
         }
-        let change = max_abs(&diff) / max_abs(&next).max(T::MIN_POSITIVE);
+        let change = diagonal_change(&diff, &next);
         x = next;
         if !change.is_finite() {
             return Err(SolveError::Singular);
@@ -1052,6 +1081,43 @@ mod tests {
             d = d.max((x - y).abs());
         }
         d <= tol * max_abs(b).max(1.0)
+    }
+
+    #[test]
+    fn the_newton_stop_does_not_see_the_balancing() {
+        // E and X = F Fᵀ + I random; D random powers of two: the measure of
+        // D E D against D X D is the same, bit for bit (the scalings are
+        // exact), where max|E|/max|X| moves with D
+        use crate::linalg::tests::{uniform, xorshift};
+        let mut u = uniform(xorshift(0x6a09_e667_f3bc_c908), -1.0, 2.0);
+        let mut moved = 0;
+        for _ in 0..200 {
+            let f: Mat<f64, 6, 6> = core::array::from_fn(|_| core::array::from_fn(|_| u()));
+            let mut x = tmul(&transpose(&f), &transpose(&f));
+            for i in 0..6 {
+                x[i][i] += 1.0;
+            }
+            let e: Mat<f64, 6, 6> = core::array::from_fn(|_| core::array::from_fn(|_| 1e-6 * u()));
+            let d: [f64; 6] = core::array::from_fn(|_| 2f64.powi((u() * 30.0) as i32));
+            let (mut eb, mut xb) = (e, x);
+            for i in 0..6 {
+                for j in 0..6 {
+                    eb[i][j] *= d[i] * d[j];
+                    xb[i][j] *= d[i] * d[j];
+                }
+            }
+            assert_eq!(diagonal_change(&eb, &xb), diagonal_change(&e, &x));
+            let plain = |e: &Mat<f64, 6, 6>, x: &Mat<f64, 6, 6>| max_abs(e) / max_abs(x);
+            if plain(&eb, &xb) != plain(&e, &x) {
+                moved += 1;
+            }
+        }
+        assert!(moved > 150, "{moved}");
+        // a non-positive diagonal falls back to max|E|/max|X|
+        let mut x = identity::<f64, 3>();
+        x[1][1] = 0.0;
+        let e = [[0.5; 3]; 3];
+        assert_eq!(diagonal_change(&e, &x), 0.5);
     }
 
     #[test]
