@@ -325,7 +325,7 @@ fn diagonal_change<T: Real, const K: usize>(e: &Mat<T, K, K>, x: &Mat<T, K, K>) 
         for j in 0..K {
             let v = e[i][j].abs() * inv[i] * inv[j];
             // a NaN kept (v > worst is false for it)
-            if v > worst || v != v {
+            if v > worst || v.is_nan() {
                 worst = v;
             }
         }
