@@ -218,6 +218,11 @@ const fn care(k: usize, doublings: usize) -> u64 {
     3 * (setup + sda(k, doublings) + accept(k))
 }
 
+/// `riccati::care_polished`: the doubling, then at most two Newton steps.
+const fn care_polished(k: usize, doublings: usize) -> u64 {
+    care(k, doublings) + newton_kleinman(k, 2)
+}
+
 /// `riccati::newton_kleinman`.
 const fn newton_kleinman(k: usize, steps: usize) -> u64 {
     steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k) + change(k)) + accept(k)
@@ -315,7 +320,7 @@ pub(crate) const fn new(n: usize, doublings: usize) -> u64 {
         + lu(n)
         + solve(n, n)
         + balanced(k, n)
-        + care(k, doublings)
+        + care_polished(k, doublings)
         + continuous(k, n)
 }
 
@@ -341,7 +346,7 @@ pub(crate) const fn tick(
         Mode::Sdre => {
             kleinman_chord(k, m)
                 + attempts * (newton_kleinman(k, newton) + continuous(k, m))
-                + care(k, doublings)
+                + care_polished(k, doublings)
                 + continuous(k, m)
         }
         Mode::Discrete => {

@@ -2,7 +2,8 @@
 //! - [`care_bounded`]: the stabilizing solution of the continuous algebraic Riccati
 //!   equation 0 = Q − S G S + S A + Aᵀ S (G = B R⁻¹ Bᵀ) by the
 //!   structure-preserving doubling algorithm (SDA) after a Cayley transform,
-//!   which needs only K × K solves and products (no eigenvalues);
+//!   which needs only K × K solves and products (no eigenvalues), and
+//!   [`care_polished`], the same with a Newton step after it;
 //! - [`newton_kleinman`]: Newton's method on the same equation from a
 //!   previous solution (each step a Lyapunov equation);
 //! - [`flow_step`]: one linearly implicit Euler step of Ṡ = Q − S G S + S A + Aᵀ S;
@@ -123,6 +124,22 @@ fn care_terms_with<T: Real, const K: usize>(
         }
     }
     (r, sgs)
+}
+
+/// [`care_bounded`], then one Newton–Kleinman step from its solution (two
+/// at most) where that step succeeds: the doubling's error, which grows
+/// with the conditioning of the balanced Hamiltonian (5e-7 relative in the
+/// gain of a double integrator with Q = 1e6 I, R = 2e-12 I), about squared
+/// (2.5e-9 there is the doubling's in the balancing of A alone).
+pub(crate) fn care_polished<T: Real, const K: usize, const P: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    max_steps: usize,
+) -> Result<Accepted<T, K>, SolveError> {
+    let doubled = care_bounded(a, g, q, max_steps)?;
+    let mut taken = 0;
+    Ok(newton_kleinman::<T, K, P>(a, g, q, doubled.0, (2, &mut taken), None).unwrap_or(doubled))
 }
 
 /// The stabilizing CARE solution by SDA. γ is the Cayley shift; the

@@ -610,7 +610,7 @@ where
         let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
         let (a, b) = model::<A, T, N, NS, NR>(&params, x0)?;
         let bal = Balanced::new(&a, &b, &q, &r_inv, &[T::ONE; NS]);
-        let sb = riccati::care_bounded(&bal.a, &bal.g, &bal.q, options.doublings())?;
+        let sb = riccati::care_polished::<T, NS, NR>(&bal.a, &bal.g, &bal.q, options.doublings())?;
         let (s, k) = bal.continuous(sb, &b, &r_inv)?;
         // the tracker built last, in place (a local moved into the result
         // took one more stack slot of its size)
@@ -954,7 +954,7 @@ where
                 let (s, k) = match certified {
                     Ok(sk) => sk,
                     Err(_) => {
-                        let sb = riccati::care_bounded(
+                        let sb = riccati::care_polished::<T, NS, NR>(
                             &bal.a,
                             &bal.g,
                             &bal.q,

@@ -18,7 +18,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use nalgebra::DMatrix;
-use riccati_runtime::{Mode, Options, Reference, Tracker, TrackerError};
+use riccati_runtime::{Arm, Mode, Options, Reference, Tracker, TrackerError};
 
 mod linear;
 
@@ -461,7 +461,7 @@ riccati_runtime::arm!(Ur5 = generated::ur5);
 /// of A alone scaled the velocities by, down to 1e-18.
 fn near_rest<A, const N: usize, const NS: usize, const NR: usize>(arm: A, name: &str)
 where
-    A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
+    A: Arm<N, NS, NR, Real = f64> + Copy,
     A::Params: Default,
 {
     let p = A::Params::default();
@@ -546,4 +546,61 @@ fn reference_gain(
 fn real_arms_near_rest_get_the_reference_gain() {
     near_rest(Puma560, "puma560");
     near_rest(Ur5, "ur5");
+}
+
+riccati_runtime::arm!(Cylindrical = generated::cylindrical);
+
+/// Newton–Kleinman steps on the CARE from `s`, each Lyapunov equation
+/// Acᵀ X + X Ac = −(Q + S G S) solved densely in its Kronecker form.
+fn polished(
+    a: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    mut s: DMatrix<f64>,
+) -> DMatrix<f64> {
+    let k = a.nrows();
+    let eye = DMatrix::<f64>::identity(k, k);
+    for _ in 0..4 {
+        let ac = a - g * &s;
+        let w = q + &s * g * &s;
+        // vec(AcᵀX + XAc) = (I ⊗ Acᵀ + Acᵀ ⊗ I) vec X, column-major vec
+        let op = eye.kronecker(&ac.transpose()) + ac.transpose().kronecker(&eye);
+        let rhs = -DMatrix::from_column_slice(k * k, 1, w.as_slice());
+        let x = op.lu().solve(&rhs).expect("a regular Lyapunov operator");
+        let x = DMatrix::from_column_slice(k, k, x.as_slice());
+        s = (&x + x.transpose()) * 0.5;
+    }
+    s
+}
+
+/// `Tracker::new`'s gain with stiff weights (Q × 1e6, R × 1e-8 on the
+/// cylindrical arm at rest: a double integrator with a closed loop near
+/// 1e4 rad/s), against the reference: the doubling alone was 5e-7 off in
+/// the balancing of the Hamiltonian, the Newton step after it is not.
+#[test]
+fn stiff_weights_get_the_reference_gain_from_new() {
+    for (qs, rs) in [(1e6, 1e-8), (1.0, 1e-8), (1e6, 1.0), (1e-6, 1e4)] {
+        let mut p = generated::cylindrical::Params::default();
+        p.q_weight.iter_mut().for_each(|v| *v *= qs);
+        p.r_weight.iter_mut().for_each(|v| *v *= rs);
+        let (q, r) = Cylindrical::weight_matrices(&p);
+        for x0 in [[0.0; 6], [0.3, 1.2, 0.8, 0.5, -0.4, 0.2]] {
+            let (a, b) = Cylindrical::state_matrices(&p, &x0);
+            let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
+            // the sign function's S is itself 3e-7 off here: polished by
+            // dense Newton–Kleinman steps (Kronecker-form Lyapunov solves)
+            let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
+            let s = polished(&a, &g, &q, care_reference(&a, &g, &q).unwrap());
+            let reference = r.clone().try_inverse().unwrap() * b.transpose() * s;
+            let options = Options {
+                mode: Mode::Sdre,
+                feedforward: false,
+                observer: None,
+                ..Options::default()
+            };
+            let t = Tracker::new(Cylindrical, p, &x0, options).unwrap();
+            let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
+            assert!(e <= 1e-9, "Q × {qs:e}, R × {rs:e}, x0 = {x0:?}: {e:e}");
+        }
+    }
 }
