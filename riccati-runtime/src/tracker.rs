@@ -468,7 +468,8 @@ where
 /// balances so; the continuous ones solve with G_b, the discrete one only
 /// measures G (it forms its Gd from the held B, and only when it runs the
 /// doubling), since A alone does not measure an arm near rest. A Riccati
-/// matrix maps as S_b = DSD, a gain as K = K_b D⁻¹. D is a power of two per state, so the maps are exact.
+/// matrix maps as S_b = DSD, a gain as K = K_b D⁻¹. D is a power of two
+/// per state, so the maps are exact.
 struct Balanced<T, const N: usize, const NS: usize> {
     d: [T; NS],
     a: Mat<T, NS, NS>,

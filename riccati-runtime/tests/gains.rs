@@ -271,22 +271,13 @@ fn case<const N: usize, const NS: usize, const NR: usize>(
         q: fixed(&(&ti * &q * &ti)),
         r: fixed(&r),
     };
-    let g = &b * r.clone().try_inverse().unwrap() * b.transpose();
     for (mi, mode) in [Mode::Flow, Mode::Sdre, Mode::Discrete]
         .into_iter()
         .enumerate()
     {
         let discrete = mode == Mode::Discrete;
         let (ad, bd) = zoh(&a, &b, dt);
-        let reference = if discrete {
-            let gd = &bd * (&r * dt).try_inverse().unwrap() * bd.transpose();
-            dare_reference(&ad, &gd, &(&q * dt)).map(|x| {
-                let lhs = &r * dt + bd.transpose() * &x * &bd;
-                lhs.try_inverse().unwrap() * bd.transpose() * &x * &ad
-            })
-        } else {
-            care_reference(&a, &g, &q).map(|s| r.clone().try_inverse().unwrap() * b.transpose() * s)
-        };
+        let reference = reference_gain(&a, &b, &q, &r, mode, dt);
         let options = Options {
             mode,
             feedforward: false,
@@ -480,13 +471,13 @@ where
         let (a, b) = (dm(&a), dm(&b));
         for mode in [Mode::Flow, Mode::Sdre, Mode::Discrete] {
             let what = format!("{name}, x = {tiny:e}, {mode:?}");
-            let reference = reference_gain(&a, &b, &q, &r, mode, dt);
+            let reference = reference_gain(&a, &b, &q, &r, mode, dt).expect(&what);
             // the flow integrates Ṡ from the solution at x = 0, where the
             // tracker starts: it is off the reference by up to the
             // reference's own change from x = 0
             let slack = if mode == Mode::Flow {
                 let (a0, b0) = A::state_matrices(&p, &[0.0; NS]);
-                let k0 = reference_gain(&dm(&a0), &dm(&b0), &q, &r, mode, dt);
+                let k0 = reference_gain(&dm(&a0), &dm(&b0), &q, &r, mode, dt).expect(&what);
                 (&k0 - &reference).norm() / reference.norm()
             } else {
                 0.0
@@ -519,7 +510,8 @@ where
     }
 }
 
-/// The reference gain of `mode` for (A, B, Q, R) at `dt`.
+/// The reference gain of `mode` for (A, B, Q, R) at `dt` (`None` where
+/// the reference finds no stabilizing solution).
 fn reference_gain(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -527,18 +519,18 @@ fn reference_gain(
     r: &DMatrix<f64>,
     mode: Mode,
     dt: f64,
-) -> DMatrix<f64> {
-    let r_inv = r.clone().try_inverse().unwrap();
+) -> Option<DMatrix<f64>> {
     if mode == Mode::Discrete {
         let (ad, bd) = zoh(a, b, dt);
-        let gd = &bd * (&r_inv / dt) * bd.transpose();
-        let xd = dare_reference(&ad, &gd, &(q * dt)).expect("a DARE reference");
-        let lhs = r * dt + bd.transpose() * &xd * &bd;
-        lhs.try_inverse().unwrap() * bd.transpose() * &xd * &ad
+        let gd = &bd * (r * dt).try_inverse().unwrap() * bd.transpose();
+        dare_reference(&ad, &gd, &(q * dt)).map(|x| {
+            let lhs = r * dt + bd.transpose() * &x * &bd;
+            lhs.try_inverse().unwrap() * bd.transpose() * &x * &ad
+        })
     } else {
+        let r_inv = r.clone().try_inverse().unwrap();
         let g = b * &r_inv * b.transpose();
-        let s = care_reference(a, &g, q).expect("a CARE reference");
-        r_inv * b.transpose() * s
+        care_reference(a, &g, q).map(|s| r_inv * b.transpose() * s)
     }
 }
 
