@@ -119,16 +119,42 @@ fn product_row<T: Real, const K: usize, const C: usize>(
 
 /// aᵀ x a for a symmetric x: aᵀx, then (aᵀx)a row by row as in [`mul`],
 /// with the lower triangle replaced by the upper one (exactly symmetric).
-/// Forming the whole of each row costs 2K³ flops where the upper triangle
-/// alone is K²(K + 1), but a row of fixed length stays in registers, which
-/// a triangle's rows of varying length did not: at K = 14 the full rows
-/// take half the time.
+/// The rows of the first half are formed in full, those of the second
+/// half only in their right half (H = K/2 columns on, all the upper
+/// triangle needs there): 2K²(K − H/2) flops where the full product takes
+/// 2K³, a quarter less of the second product. Rows of one fixed length
+/// each stay in registers, which a triangle's rows of varying length did
+/// not (at K = 14 the full rows took half the time of those); every entry
+/// kept is the sum [`mul`] forms, in the same order, so the result is the
+/// same to the bit.
 pub(crate) fn congruence<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     x: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
     let y = tmul(a, x);
-    let mut out = mul(&y, a);
+    // even, so that the halves' pairs of entries stay aligned
+    let h = K / 2 & !1;
+    let mut out = zeros::<T, K, K>();
+    let mut n = 0;
+    for (i, (o, yr)) in out.iter_mut().zip(&y).enumerate() {
+        if i < h {
+            *o = product_row(yr.iter().copied(), a, &mut n);
+        } else {
+            // accumulated in a local row as `product_row` does (adding
+            // into `out` in memory cost a load and a store a term)
+            let mut acc = [T::ZERO; K];
+            for (ck, br) in yr.iter().zip(a) {
+                if *ck != T::ZERO {
+                    n += 2 * (K - h);
+                    for (oj, &bkj) in acc[h..].iter_mut().zip(&br[h..]) {
+                        *oj += *ck * bkj;
+                    }
+                }
+            }
+            *o = acc;
+        }
+    }
+    count(n);
     for i in 0..K {
         for j in 0..i {
             out[i][j] = out[j][i];
@@ -623,7 +649,20 @@ pub(crate) const BALANCE_SWEEPS: usize = 16;
 /// Parlett–Reinsch iteration (LAPACK's `gebal` without permutations), at
 /// most [`BALANCE_SWEEPS`] sweeps. Returns the diagonal of D.
 pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
-    balance_with(a, None)
+    let mut m = *a;
+    balance_with(&mut m, None)
+}
+
+/// [`balance_hamiltonian_in_place`] on copies: D alone.
+#[cfg(test)]
+pub(crate) fn balance_hamiltonian<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    g: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    start: &[T; K],
+) -> [T; K] {
+    let (mut a, mut g, mut q) = (*a, *g, *q);
+    balance_with(&mut a, Some((&mut g, &mut q, start)))
 }
 
 /// The symplectic balancing of the Hamiltonian [[A, −G], [−Q, −Aᵀ]] by
@@ -638,29 +677,35 @@ pub(crate) fn balance<T: Real, const K: usize>(a: &Mat<T, K, K>) -> [T; K] {
 /// rounding-sized entries to the identity block (D down to 1e-18 at
 /// q̇ = 1e-9 on the Puma 560) and the balanced G grows by 1/D². G's and
 /// Q's entries keep the scaling at the sizes the solve works with.
-pub(crate) fn balance_hamiltonian<T: Real, const K: usize>(
-    a: &Mat<T, K, K>,
-    g: &Mat<T, K, K>,
-    q: &Mat<T, K, K>,
+///
+/// It leaves the balanced D⁻¹AD, D⁻¹GD⁻¹ and DQD in `a`, `g` and `q` (the
+/// products the balancing formed as it went: by powers of two, so the values
+/// of scaling the originals by D, but for entries that pass through the
+/// subnormal range), and returns D. The matrices are left as they were when
+/// D is the identity for want of finite values.
+pub(crate) fn balance_hamiltonian_in_place<T: Real, const K: usize>(
+    a: &mut Mat<T, K, K>,
+    g: &mut Mat<T, K, K>,
+    q: &mut Mat<T, K, K>,
     start: &[T; K],
 ) -> [T; K] {
     balance_with(a, Some((g, q, start)))
 }
 
+/// The balancing of `m` (alone, or with G's and Q's measure), scaling `m`
+/// (and G and Q) in place as it goes.
 fn balance_with<T: Real, const K: usize>(
-    a: &Mat<T, K, K>,
-    gq: Option<(&Mat<T, K, K>, &Mat<T, K, K>, &[T; K])>,
+    m: &mut Mat<T, K, K>,
+    gq: Option<(&mut Mat<T, K, K>, &mut Mat<T, K, K>, &[T; K])>,
 ) -> [T; K] {
     let limit = T::TOL.balance_limit;
     let mut d = [T::ONE; K];
-    if !all_finite(a) {
+    if !all_finite(m) {
         return d;
     }
-    let mut m = *a;
     // G's and Q's running scalings, when they take part
     let mut gq = match gq {
         Some((g, q, start)) if all_finite(g) && all_finite(q) => {
-            let (mut g, mut q) = (*g, *q);
             if start
                 .iter()
                 .all(|v| v.is_finite() && *v > T::ZERO && *v <= limit && *v >= T::ONE / limit)

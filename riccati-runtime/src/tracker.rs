@@ -6,8 +6,8 @@ use core::marker::PhantomData;
 
 use crate::certify;
 use crate::linalg::{
-    all_finite, balance_hamiltonian, identity, is_positive, mul, pack, scale, symmetrize, tmul,
-    transpose, KeptLu, Lu, Mat,
+    all_finite, balance_hamiltonian_in_place, identity, is_positive, mul, pack, scale, symmetrize,
+    tmul, transpose, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 use crate::riccati::{self, FlowShift, SolveError};
@@ -344,11 +344,14 @@ where
     /// whether S is not the last tick's solution for these parameters (at
     /// `new`, after `set_params` or a degraded tick): the warm start is far
     fresh: bool,
-    /// the solutions of the two ticks before the last one, newest first,
-    /// each with the time from it to the next solution, that
+    /// the solutions of the two ticks before the last one (the newer at
+    /// `history[1]` when `newest_second`, else at `history[0]`), each with the time from it to the next solution, that
     /// [`WarmStart::Extrapolated`] extrapolates from (kept only while no
     /// tick was degraded and the parameters did not change)
     history: [Past<A::Real, NS>; 2],
+    /// whether `history[1]` is the newer (a new solution takes the older's
+    /// place, so a tick moves one matrix, not two)
+    newest_second: bool,
     /// the observer's last state and applied (saturated) torque
     observed: Option<Observed<A::Real, N, NS>>,
     /// the observer's disturbance estimate
@@ -393,6 +396,7 @@ where
             .field("degraded_run", &self.degraded_run)
             .field("fresh", &self.fresh)
             .field("history", &self.history)
+            .field("newest_second", &self.newest_second)
             .field("observed", &self.observed)
             .field("disturbance", &self.disturbance)
             .field("ticks", &self.ticks)
@@ -463,7 +467,7 @@ where
 }
 
 /// A(x), B(x), Q in the coordinates x_b = D⁻¹x of a balancing similarity
-/// D of the Hamiltonian ([`balance_hamiltonian`], from the last tick's D):
+/// D of the Hamiltonian ([`balance_hamiltonian_in_place`], from the last tick's D):
 /// A_b = D⁻¹AD, B_b = D⁻¹B, Q_b = DQD, G_b = B_b R⁻¹ B_bᵀ. Every mode
 /// balances so; the continuous ones solve with G_b, the discrete one only
 /// measures G (it forms its Gd from the held B, and only when it runs the
@@ -487,24 +491,19 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         start: &[T; NS],
     ) -> Self {
         // G = B R⁻¹ Bᵀ before the balancing, which measures it; D's entries
-        // are powers of two, so G_b = D⁻¹GD⁻¹ is what B_b R⁻¹ B_bᵀ would give
+        // are powers of two, so G_b = D⁻¹GD⁻¹ is what B_b R⁻¹ B_bᵀ would give.
+        // The balancing leaves A_b, G_b and Q_b formed.
         let mut g = mul(&mul(b, r_inv), &transpose(b));
         symmetrize(&mut g);
-        let d = balance_hamiltonian(a, &g, q, start);
+        let (mut ab, mut qb) = (*a, *q);
+        let d = balance_hamiltonian_in_place(&mut ab, &mut g, &mut qb, start);
         // D's reciprocals are exact, and a product with one is the quotient
         // (no division per entry)
-        let d_inv = d.map(|v| T::ONE / v);
-        let mut ab = *a;
-        let mut qb = *q;
         let mut bb = *b;
-        for i in 0..NS {
-            for j in 0..NS {
-                ab[i][j] *= d[j] * d_inv[i];
-                qb[i][j] *= d[i] * d[j];
-                g[i][j] *= d_inv[i] * d_inv[j];
-            }
-            for v in bb[i].iter_mut() {
-                *v *= d_inv[i];
+        for (r, di) in bb.iter_mut().zip(&d) {
+            let inv = T::ONE / *di;
+            for v in r.iter_mut() {
+                *v *= inv;
             }
         }
         Balanced {
@@ -626,6 +625,7 @@ where
             degraded_run: 0,
             fresh: true,
             history: [None, None],
+            newest_second: false,
             observed: None,
             disturbance: [T::ZERO; N],
             ticks: 0,
@@ -684,7 +684,11 @@ where
         {
             return Err(TrackerError::NonFiniteReference { index });
         }
-        let (a, b) = self.model(x)?;
+        // A(x), B(x) where the tick holds them (not moved out of a Result)
+        let (a, b) = A::state_matrices(&self.params, x);
+        if !(all_finite(&a) && all_finite(&b)) {
+            return Err(TrackerError::NonFiniteModel);
+        }
         let (q, dq) = split::<T, N, NS>(x);
         let mut work = Work {
             newton: 0,
@@ -728,8 +732,10 @@ where
             }
         }
         if degraded.is_none() && !self.fresh {
-            self.history[1] = self.history[0];
-            self.history[0] = Some((self.s, dt));
+            let [first, second] = &mut self.history;
+            let older = if self.newest_second { first } else { second };
+            *older = Some((self.s, dt));
+            self.newest_second = !self.newest_second;
         } else {
             self.history = [None, None];
         }
@@ -854,7 +860,13 @@ where
     /// applies. The second is the previous solution (formed only when a
     /// tick needs it).
     fn extrapolated(&self, bal: &Balanced<T, N, NS>, dt: T) -> Option<Mat<T, NS, NS>> {
-        let [s1, s2] = self.history.each_ref().map(|h| match h {
+        let [first, second] = &self.history;
+        let ordered = if self.newest_second {
+            [second, first]
+        } else {
+            [first, second]
+        };
+        let [s1, s2] = ordered.map(|h| match h {
             Some((s, h)) if *h == dt => Some(s),
             _ => None,
         });
@@ -1177,10 +1189,6 @@ where
     /// Ticks taken so far.
     pub fn ticks(&self) -> u64 {
         self.ticks
-    }
-
-    fn model(&self, x: &[T; NS]) -> Result<(Mat<T, NS, NS>, Mat<T, NS, N>), TrackerError> {
-        model::<A, T, N, NS, NR>(&self.params, x)
     }
 }
 
