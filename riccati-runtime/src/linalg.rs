@@ -133,7 +133,7 @@ pub(crate) fn congruence<T: Real, const K: usize>(
 ) -> Mat<T, K, K> {
     let y = tmul(a, x);
     // even, so that the halves' pairs of entries stay aligned
-    let h = K / 2 & !1;
+    let h = (K / 2) & !1;
     let mut out = zeros::<T, K, K>();
     let mut n = 0;
     for (i, (o, yr)) in out.iter_mut().zip(&y).enumerate() {
