@@ -29,9 +29,11 @@ const fn sq(k: usize) -> u64 {
     mul(k, k, k)
 }
 
-/// `linalg::congruence`: aᵀx and (aᵀx)a in full.
+/// `linalg::congruence`: aᵀx in full, (aᵀx)a in full for the rows above
+/// h = k/2 (rounded down to even) and right of column h for the others.
 const fn congruence(k: usize) -> u64 {
-    2 * sq(k)
+    let h = (k / 2) & !1;
+    sq(k) + 2 * (k * (h * k + (k - h) * (k - h))) as u64
 }
 
 const fn add(r: usize, c: usize) -> u64 {
@@ -340,8 +342,14 @@ pub(crate) const fn tick(
     let solve = match mode {
         Mode::Flow => {
             // G S, then F(S): Aᵀ S, (G S)ᵀ S and the sum's upper triangle
+            // (a step that cannot be certified restarts at the CARE
+            // solution, certified again)
             let f = sq(k) + 2 * sq(k) + 3 * packed(k) as u64;
-            f + flow_lyapunov(k) + add(k, k) + continuous(k, m)
+            f + flow_lyapunov(k)
+                + add(k, k)
+                + continuous(k, m)
+                + care_polished(k, doublings)
+                + continuous(k, m)
         }
         Mode::Sdre => {
             kleinman_chord(k, m)

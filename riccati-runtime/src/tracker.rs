@@ -219,6 +219,17 @@ pub struct Step<const N: usize, T = f64> {
     /// equations are solved in the packed unknowns; f64 only): a warm tick
     /// that settles by them takes no Newton step.
     pub chord_steps: u32,
+    /// [`Mode::Flow`]: whether the flow's step from the last S could not be
+    /// proven stabilizing at this state, so S restarted at this tick's
+    /// stabilizing CARE solution (the S that [`Tracker::new`] takes at this
+    /// state) and the flow goes on from there. A state far from the one S
+    /// was solved at (a tracker made at x0 = 0 and first stepped at the
+    /// arm's real pose, or a jump of the state) can need it; without it such
+    /// a flow kept the S it could not step from and failed for good after
+    /// [`Options::max_degraded`] ticks. Always false in the other modes,
+    /// whose solves start from their CARE or DARE solution when the warm
+    /// start fails.
+    pub flow_restarted: bool,
 }
 
 /// A joint limit that a reference can leave ([`Step::reference_beyond`]).
@@ -422,6 +433,9 @@ struct Work<T, const NS: usize> {
     shift: Option<FlowShift<T>>,
     /// This tick's balancing D (`Tracker::balanced_d` once it succeeds).
     balanced: Option<[T; NS]>,
+    /// Whether the flow restarted at this tick's CARE solution
+    /// (`Step::flow_restarted`).
+    restarted: bool,
 }
 
 /// A past tick's Riccati solution and the time from it to the next tick.
@@ -492,27 +506,26 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
     ) -> Self {
         // G = B R⁻¹ Bᵀ before the balancing, which measures it; D's entries
         // are powers of two, so G_b = D⁻¹GD⁻¹ is what B_b R⁻¹ B_bᵀ would give.
-        // The balancing leaves A_b, G_b and Q_b formed.
-        let mut g = mul(&mul(b, r_inv), &transpose(b));
-        symmetrize(&mut g);
-        let (mut ab, mut qb) = (*a, *q);
-        let d = balance_hamiltonian_in_place(&mut ab, &mut g, &mut qb, start);
+        // The balancing leaves A_b, G_b and Q_b formed, in the fields of
+        // the value returned (locals moved into it were copies a tick)
+        let mut bal = Balanced {
+            d: [T::ONE; NS],
+            a: *a,
+            b: *b,
+            g: mul(&mul(b, r_inv), &transpose(b)),
+            q: *q,
+        };
+        symmetrize(&mut bal.g);
+        bal.d = balance_hamiltonian_in_place(&mut bal.a, &mut bal.g, &mut bal.q, start);
         // D's reciprocals are exact, and a product with one is the quotient
         // (no division per entry)
-        let mut bb = *b;
-        for (r, di) in bb.iter_mut().zip(&d) {
+        for (r, di) in bal.b.iter_mut().zip(&bal.d) {
             let inv = T::ONE / *di;
             for v in r.iter_mut() {
                 *v *= inv;
             }
         }
-        Balanced {
-            d,
-            a: ab,
-            b: bb,
-            g,
-            q: qb,
-        }
+        bal
     }
 
     /// S_b = D S D.
@@ -696,6 +709,7 @@ where
             refactored: None,
             shift: self.flow_shift,
             balanced: None,
+            restarted: false,
         };
         let (s_next, k, mut u, degraded) = match self.solve(&a, &b, x, reference, dt, &mut work) {
             Ok((s, k, u)) => (s, k, u, None),
@@ -778,6 +792,7 @@ where
             reference_beyond,
             newton_steps: work.newton,
             chord_steps: work.chord,
+            flow_restarted: work.restarted,
         })
     }
 
@@ -913,15 +928,34 @@ where
                 // F(S) from this tick's balanced A, G and Q (not the
                 // module's riccati_rhs: see `riccati::flow_step`)
                 let warm = bal.to_balanced(&self.s);
-                let sb = riccati::flow_step::<T, N, NS, NR>(
+                let flowed = riccati::flow_step::<T, N, NS, NR>(
                     &bal.a,
                     &bal.g,
                     &bal.q,
                     &warm,
                     dt,
                     &mut work.shift,
-                )?;
-                let (s, k) = bal.continuous((sb, certify::definite(&sb)), b, &self.r_inv)?;
+                )
+                .map_err(TrackerError::from)
+                .and_then(|sb| bal.continuous((sb, certify::definite(&sb)), b, &self.r_inv));
+                let (s, k) = match flowed {
+                    Ok(sk) => sk,
+                    // a step the flow cannot take from S (a state far from
+                    // the one S was solved at) restarts it at this tick's
+                    // CARE solution, as `Tracker::new` at this state would
+                    Err(TrackerError::NotStabilizable | TrackerError::NoConvergence) => {
+                        let sb = riccati::care_polished::<T, NS, NR>(
+                            &bal.a,
+                            &bal.g,
+                            &bal.q,
+                            self.options.doublings(),
+                        )?;
+                        work.restarted = true;
+                        work.shift = None;
+                        bal.continuous(sb, b, &self.r_inv)?
+                    }
+                    Err(e) => return Err(e),
+                };
                 // eq. 33's u = G − R⁻¹BᵀS(x − x_d) with this K = R⁻¹BᵀS
                 Ok((s, k, self.law(&k, x, reference)))
             }

@@ -620,6 +620,86 @@ fn an_error_after_the_solve_changes_no_later_tick() {
     );
 }
 
+/// A flow made at x0 = 0 and stepped at a distant state, held there: its
+/// first step from S(x0) cannot be proven stabilizing there, so S restarts
+/// at that state's CARE solution (the gain `Tracker::new` at that state
+/// takes) and the flow goes on from it, certified, tick after tick. Before
+/// the restart such a flow kept S(x0), degraded every tick and returned
+/// `NotStabilizable` after `max_degraded` ticks (both states below did).
+fn far_flow_restarts<A, const N: usize, const NS: usize, const NR: usize>(arm: A, x: [f64; NS])
+where
+    A: Arm<N, NS, NR, Real = f64> + Copy,
+    A::Params: Default,
+{
+    let options = Options {
+        mode: Mode::Flow,
+        ..Options::default()
+    };
+    let rf = Reference { x, qdd: [0.0; N] };
+    let mut t = Tracker::new(arm, A::Params::default(), &[0.0; NS], options).unwrap();
+    let there = Tracker::new(arm, A::Params::default(), &x, options).unwrap();
+    let first = t.step(&x, &rf, 1e-3).unwrap();
+    assert!(first.flow_restarted, "{}", A::NAME);
+    assert_eq!(first.degraded, None, "{}", A::NAME);
+    let (k, k_there) = (t.gain(), there.gain());
+    let scale = k_there.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    let diff = k
+        .iter()
+        .flatten()
+        .zip(k_there.iter().flatten())
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(diff <= 1e-10 * scale, "{}: {diff:e} of {scale:e}", A::NAME);
+    for tick in 1..200 {
+        let step = t.step(&x, &rf, 1e-3).unwrap();
+        assert!(!step.flow_restarted, "{} tick {tick}", A::NAME);
+        assert_eq!(step.degraded, None, "{} tick {tick}", A::NAME);
+    }
+    // the other modes never report a restart
+    for mode in [Mode::Sdre, Mode::Discrete] {
+        let options = Options { mode, ..options };
+        let mut t = Tracker::new(arm, A::Params::default(), &[0.0; NS], options).unwrap();
+        for _ in 0..3 {
+            assert!(!t.step(&x, &rf, 1e-3).unwrap().flow_restarted);
+        }
+    }
+}
+
+#[test]
+fn a_flow_far_from_its_start_restarts_at_the_care_solution() {
+    // random states (positions in ±π, velocities in ±2 rad/s) of an audit's
+    // sweep, the ones whose flow from x0 = 0 failed
+    far_flow_restarts(
+        Cylindrical,
+        [
+            0.03202991648387776,
+            2.628024235931492,
+            -2.3900495658683214,
+            -1.1027853763801558,
+            -1.4852128298173688,
+            -0.17325672200202824,
+        ],
+    );
+    far_flow_restarts(
+        Panda,
+        [
+            1.5685875138773282,
+            2.697733671396337,
+            -2.6465637885205364,
+            -1.9120000443034966,
+            1.7497623650355623,
+            1.1580641839956645,
+            -0.07982260897132187,
+            1.6502521491415392,
+            1.72554940364375,
+            0.3336494120686928,
+            -1.3755747474232551,
+            1.367829754705146,
+            -1.1007775497151595,
+            -0.3259144253967019,
+        ],
+    );
+}
+
 #[test]
 fn an_overflowing_torque_is_an_error() {
     let mut t = tracker(Mode::Discrete);
