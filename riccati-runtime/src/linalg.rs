@@ -946,8 +946,9 @@ pub(crate) fn lyapunov_smith<T: Real, const K: usize>(
 }
 
 /// [`lyapunov_smith`] with the shift p given (`Some`) instead of estimated
-/// (which costs an inverse of L): X, the shift used and the doubling's
-/// steps. Any p > 0 gives the same X up to rounding; p decides how many
+/// (which costs an inverse of L): X, the shift used, the doubling's steps
+/// and its estimate of the transformed L's spectral radius
+/// ([`stein_smith`]). Any p > 0 gives the same X up to rounding; p decides how many
 /// steps the doubling takes. With `arm` = the diagonal D of an L of an
 /// arm's block form [[−σI, D], [R, T]] (N × N blocks, K = 2N: a flow
 /// step's Ac − I/2h on an arm), the inverses of L and L − pI are formed
@@ -959,7 +960,7 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     max_steps: usize,
     size: T,
     (shift, arm): (Option<T>, Option<&[T; N]>),
-) -> Option<(Mat<T, K, K>, T, usize)> {
+) -> Option<(Mat<T, K, K>, T, usize, T)> {
     let inverse = |m: &Mat<T, K, K>| inverse_of::<T, N, K>(m, arm);
     let p = match shift {
         Some(p) if p.is_finite() && p > T::ZERO => p,
@@ -992,7 +993,7 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
     for (i, r) in u.iter_mut().enumerate() {
         r[i] += T::ONE;
     }
-    stein_smith(&u, &w_tilde, max_steps, size).map(|(x, steps)| (x, p, steps))
+    stein_smith(&u, &w_tilde, max_steps, size).map(|(x, steps, rho)| (x, p, steps, rho))
 }
 
 /// M⁻¹ by [`arm_inverse`] with `arm` = D, else (or when it declines)
@@ -1122,7 +1123,7 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
     let v = Lu::new(m)?.solve(&eye);
     let a = mul(&v, &n);
     let w_bar = scale(&congruence(&v, w), T::of(4.0) * p);
-    stein_smith(&a, &w_bar, max_steps, T::ZERO).map(|(x, _)| x)
+    stein_smith(&a, &w_bar, max_steps, T::ZERO).map(|(x, ..)| x)
 }
 
 /// Solves X − Aᵀ X A = W for ρ(A) < 1 by the squared Smith iteration
@@ -1130,14 +1131,17 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
 /// step, each step squaring the contraction. Each step's size is measured
 /// against max(max|X|, `size`): 0 for X alone; the flow step passes max|S|
 /// for its increment X = ΔS, which only has to be exact to below the
-/// rounding of S + ΔS. X and the steps taken; `None` when it has not
-/// settled after `max_steps` steps or meets a non-finite value.
+/// rounding of S + ΔS. X, the steps taken and an estimate of ρ(A),
+/// max|A⁴|^(1/4) (from the powers a solve of 3 steps or more forms anyway;
+/// a shorter one gives that of A² or A), which the flow's shift search
+/// lowers; `None` when it has not settled after `max_steps` steps or meets
+/// a non-finite value.
 pub(crate) fn stein_smith<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     w: &Mat<T, K, K>,
     max_steps: usize,
     size: T,
-) -> Option<(Mat<T, K, K>, usize)> {
+) -> Option<(Mat<T, K, K>, usize, T)> {
     // A and its square in two buffers, each square formed into the other
     // (a square assigned to A was a move of the whole matrix a step)
     let mut powers = [*a, zeros::<T, K, K>()];
@@ -1165,7 +1169,22 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
         let settles = last.is_some_and(|l| settled(change, l, before.filter(|_| size > T::ZERO)));
         if own < T::TOL.smith_change || settles {
             symmetrize(&mut x);
-            return all_finite(&x).then_some((x, steps));
+            // ρ(A) by max|A⁴|^(1/4), from the buffer that holds A⁴ after 3
+            // or 4 steps (A⁸ after 5 or more, A² or A after fewer: the
+            // highest power there, by its own root)
+            let (power, roots) = match steps {
+                1 => (&powers[cur], 0),
+                2 => (&powers[cur], 1),
+                3 => (&powers[cur], 2),
+                4 => (&powers[1 - cur], 2),
+                _ => (&powers[1 - cur], 3),
+            };
+            let mut rho = max_abs(power);
+            count(roots);
+            for _ in 0..roots {
+                rho = rho.sqrt();
+            }
+            return all_finite(&x).then_some((x, steps, rho));
         }
         before = last;
         last = Some(change);
