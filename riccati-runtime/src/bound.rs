@@ -16,7 +16,8 @@
 use crate::certify::MAX_SQUARINGS;
 use crate::linalg::{BALANCE_SWEEPS, KEPT_MAX};
 use crate::riccati::{
-    CHORD_STEPS, FLOW_SMITH_FROM, SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE, ZOH_MAX_HALVINGS,
+    CHORD_STEPS, DARE_POLISH_STEPS, FLOW_SMITH_FROM, SMITH_FROM, SMITH_STEPS, ZOH_MAX_DEGREE,
+    ZOH_MAX_HALVINGS,
 };
 use crate::schur::QR_ITERATIONS_PER_EIGENVALUE;
 use crate::Mode;
@@ -228,7 +229,9 @@ const fn care_polished(k: usize, doublings: usize) -> u64 {
 
 /// `riccati::newton_kleinman`.
 const fn newton_kleinman(k: usize, steps: usize) -> u64 {
-    steps as u64 * (2 * sq(k) + add(k, k) + solve_lyapunov(k) + change(k)) + accept(k)
+    // G S, Ac, the residual's Aᵀ S, (G S)ᵀ S and sum, the solve, S + E
+    let step = 3 * sq(k) + add(k, k) + 3 * packed(k) as u64 + solve_lyapunov(k) + add(k, k);
+    steps as u64 * (step + change(k)) + accept(k)
 }
 
 /// `riccati::diagonal_change`, a Newton step's measure.
@@ -367,7 +370,12 @@ pub(crate) const fn tick(
                 0
             };
             let gd = add(m, m) + mul(k, m, m) + mul(k, m, k) + add(k, k);
-            let doubling = gd + sda(k, doublings) + check_dare(k) + dare_gain(k, m);
+            // the doubling, its polish and the checks of both
+            let doubling = gd
+                + sda(k, doublings)
+                + check_dare(k)
+                + dare_newton(k, m, DARE_POLISH_STEPS)
+                + 2 * dare_gain(k, m);
             discretize + newton + doubling + schur_stable(k)
         }
     };

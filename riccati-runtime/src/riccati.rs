@@ -416,14 +416,30 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
                 *x -= *y;
             }
         }
-        // S G S as (G S)ᵀ S: G S has G's zero rows, which `tmul` skips
-        let w = add(q, &tmul(&gs, &s));
-        let next = solve_lyapunov::<T, K, P>(&ac, &w, kept.as_deref_mut())?;
-        let mut diff = next;
-        for (d, o) in diff.iter_mut().flatten().zip(s.iter().flatten()) {
-            *d -= *o;
+        // in correction form: X = S + E, Acᵀ E + E Ac = −F(S) with F(S) =
+        // Q + AᵀS + SA − SGS the CARE residual (`care_terms_with`'s sum, its
+        // upper triangle mirrored; S G S as (G S)ᵀ S, whose G S has G's zero
+        // rows, which `tmul` skips). The same iterate as Acᵀ X + X Ac =
+        // −(Q + SGS), but a solve's error enters only the correction: the
+        // Bartels–Stewart solve of a stiff Ac, accurate in norm but not in
+        // the small entries that set the gain, left z1's gain 9e-8 off at
+        // Q × 1e6, R × 1e-8 when it formed X itself (1e-14 so)
+        let (mut f, _) = care_terms_with(a, &gs, q, &s);
+        count(3 * K * (K + 1) / 2);
+        for i in 0..K {
+            for j in 0..i {
+                f[i][j] = f[j][i];
+            }
         }
-        let change = diagonal_change(&diff, &next);
+        let e = solve_lyapunov::<T, K, P>(&ac, &f, kept.as_deref_mut())?;
+        count(K * K);
+        let mut next = s;
+        for (nr, er) in next.iter_mut().zip(&e) {
+            for (v, d) in nr.iter_mut().zip(er) {
+                *v += *d;
+            }
+        }
+        let change = diagonal_change(&e, &next);
         s = next;
         if !change.is_finite() {
             return Err(SolveError::Singular);
@@ -1021,6 +1037,11 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
     symmetrize(&mut x);
     Ok(x)
 }
+
+/// Most Newton (Hewer) steps that polish the doubling's DARE solution in
+/// [`Mode::Discrete`](crate::Mode::Discrete) (3 took the stiff-weight case
+/// that asked for it from 2e-5 to the converged solution).
+pub(crate) const DARE_POLISH_STEPS: usize = 4;
 
 /// The discrete gain of `x`, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd, and its closed
 /// loop Ac = Ad − Bd K (the subtraction uncounted: the Newton step's flop

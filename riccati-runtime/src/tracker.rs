@@ -1098,7 +1098,32 @@ where
         // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
         let (xb, (kb, closed, x_closed, x_definite)) = match newton {
             Ok(solved) => solved,
-            Err(_) => gain(doubling()?)?,
+            // the doubling's solution polished by Newton (Hewer) steps where
+            // they settle and pass the check, as `care_polished` does for the
+            // CARE: with stiff weights the doubling alone was 2e-5 off
+            // (cylindrical at rest, Q × 1e6, R × 1e-8, on the first tick,
+            // whose Newton steps from the CARE solution did not settle in
+            // `max_newton`), and its polish took 3 steps)
+            Err(_) => {
+                let doubled = doubling()?;
+                let polished = riccati::dare_newton::<T, NS, NR, N>(
+                    &ad,
+                    &bd,
+                    &qd,
+                    &rd,
+                    doubled,
+                    (
+                        riccati::DARE_POLISH_STEPS,
+                        T::TOL.dare_fresh,
+                        &mut work.newton,
+                    ),
+                    None,
+                );
+                match polished.and_then(gain) {
+                    Ok(solved) => solved,
+                    Err(_) => gain(doubled)?,
+                }
+            }
         };
         if !certify::schur_stable(&closed, &xb, &x_closed, x_definite) {
             return Err(TrackerError::NotStabilizable);

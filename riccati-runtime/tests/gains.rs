@@ -596,3 +596,104 @@ fn stiff_weights_get_the_reference_gain_from_new() {
         }
     }
 }
+
+riccati_runtime::arm!(Z1 = generated::z1);
+
+/// Hewer steps on the DARE from `x`, each Stein equation
+/// X = AcᵀXAc + Q + KᵀRK solved densely in its Kronecker form.
+fn polished_dare(
+    ad: &DMatrix<f64>,
+    bd: &DMatrix<f64>,
+    qd: &DMatrix<f64>,
+    rd: &DMatrix<f64>,
+    mut x: DMatrix<f64>,
+) -> DMatrix<f64> {
+    let k = ad.nrows();
+    let eye = DMatrix::<f64>::identity(k * k, k * k);
+    for _ in 0..6 {
+        let gain =
+            (rd + bd.transpose() * &x * bd).try_inverse().unwrap() * bd.transpose() * &x * ad;
+        let ac = ad - bd * &gain;
+        let w = qd + gain.transpose() * rd * &gain;
+        // vec(AcᵀXAc) = (Acᵀ ⊗ Acᵀ) vec X, column-major vec
+        let op = &eye - ac.transpose().kronecker(&ac.transpose());
+        let rhs = DMatrix::from_column_slice(k * k, 1, w.as_slice());
+        let v = op.lu().solve(&rhs).expect("a regular Stein operator");
+        let v = DMatrix::from_column_slice(k, k, v.as_slice());
+        x = (&v + v.transpose()) * 0.5;
+    }
+    x
+}
+
+/// `step`'s gains with stiff weights (Q × 1e6, R × 1e-8), against the
+/// references polished by dense Newton steps:
+/// - z1 held in `Sdre` at a random state: its Newton–Kleinman steps solve
+///   by the Schur form (12 states), accurate in norm but not in the small
+///   entries of S that set the gain; while each step formed S itself the
+///   gain was 9e-8 off, in correction form (the CARE residual's solve) it
+///   is not;
+/// - the cylindrical arm at rest in `Discrete`, first tick: its Newton
+///   steps from the CARE solution do not settle in `max_newton`, and the
+///   doubling alone was 2e-5 off; its polish by Newton steps is not.
+#[test]
+fn stiff_weights_get_the_reference_gain_from_step() {
+    fn options<const N: usize>(mode: Mode) -> Options<N> {
+        Options {
+            mode,
+            feedforward: false,
+            observer: None,
+            ..Options::default()
+        }
+    }
+    // z1, Sdre: a random state (positions in ±π, velocities in ±2 rad/s)
+    let mut p = generated::z1::Params::default();
+    p.q_weight.iter_mut().for_each(|v| *v *= 1e6);
+    p.r_weight.iter_mut().for_each(|v| *v *= 1e-8);
+    let x = [
+        -1.685770075821652,
+        2.9147341740213566,
+        2.114057019752509,
+        1.937253703301736,
+        0.3691379122614955,
+        -2.800470826815843,
+        -0.3078755139698748,
+        0.5132082741463182,
+        0.08943719528183047,
+        -0.8510410245514413,
+        1.780041891304712,
+        -0.12682085390122433,
+    ];
+    let (a, b) = Z1::state_matrices(&p, &x);
+    let (q, r) = Z1::weight_matrices(&p);
+    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
+    let r_inv = r.clone().try_inverse().unwrap();
+    let g = &b * &r_inv * b.transpose();
+    let s = polished(&a, &g, &q, care_reference(&a, &g, &q).unwrap());
+    let reference = &r_inv * b.transpose() * s;
+    let mut t = Tracker::new(Z1, p, &x, options(Mode::Sdre)).unwrap();
+    let held = Reference { x, qdd: [0.0; 6] };
+    for tick in 0..3 {
+        t.step(&x, &held, 1e-3).unwrap();
+        let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
+        assert!(e <= 1e-10, "z1 sdre tick {tick}: {e:e}");
+    }
+    // the cylindrical arm at rest, Discrete, the first tick
+    let mut p = generated::cylindrical::Params::default();
+    p.q_weight.iter_mut().for_each(|v| *v *= 1e6);
+    p.r_weight.iter_mut().for_each(|v| *v *= 1e-8);
+    let x = [0.0; 6];
+    let dt = 1e-3;
+    let (a, b) = Cylindrical::state_matrices(&p, &x);
+    let (q, r) = Cylindrical::weight_matrices(&p);
+    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
+    let (ad, bd) = zoh(&a, &b, dt);
+    let (qd, rd) = (&q * dt, &r * dt);
+    let gd = &bd * rd.clone().try_inverse().unwrap() * bd.transpose();
+    let xd = polished_dare(&ad, &bd, &qd, &rd, dare_reference(&ad, &gd, &qd).unwrap());
+    let reference =
+        (&rd + bd.transpose() * &xd * &bd).try_inverse().unwrap() * bd.transpose() * &xd * &ad;
+    let mut t = Tracker::new(Cylindrical, p, &x, options(Mode::Discrete)).unwrap();
+    t.step(&x, &Reference { x, qdd: [0.0; 3] }, dt).unwrap();
+    let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
+    assert!(e <= 1e-9, "cylindrical discrete, first tick: {e:e}");
+}
