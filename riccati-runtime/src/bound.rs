@@ -74,10 +74,10 @@ const fn balance_hamiltonian(k: usize) -> u64 {
     3 * sq(k) + (BALANCE_SWEEPS * k * 10 * k) as u64
 }
 
-/// `linalg::stein_smith`, `steps` steps (and the at most three square roots
-/// of its estimate of ρ).
+/// `linalg::stein_smith`, `steps` steps (and the square roots of its
+/// estimate of ρ, fewer than `steps`).
 const fn stein_smith(k: usize, steps: usize) -> u64 {
-    steps as u64 * (congruence(k) + sq(k) + add(k, k)) + 3
+    steps as u64 * (congruence(k) + sq(k) + add(k, k) + 1)
 }
 
 /// `linalg::lyapunov_smith`.

@@ -1132,8 +1132,8 @@ pub(crate) fn stein_mobius<T: Real, const K: usize>(
 /// against max(max|X|, `size`): 0 for X alone; the flow step passes max|S|
 /// for its increment X = ΔS, which only has to be exact to below the
 /// rounding of S + ΔS. X, the steps taken and an estimate of ρ(A),
-/// max|A⁴|^(1/4) (from the powers a solve of 3 steps or more forms anyway;
-/// a shorter one gives that of A² or A), which the flow's shift search
+/// max|A⁴|^(1/4) (from the powers a solve of 3 or 4 steps forms anyway; a
+/// shorter or longer one gives that of its own power), which the flow's shift search
 /// lowers; `None` when it has not settled after `max_steps` steps or meets
 /// a non-finite value.
 pub(crate) fn stein_smith<T: Real, const K: usize>(
@@ -1170,14 +1170,13 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
         if own < T::TOL.smith_change || settles {
             symmetrize(&mut x);
             // ρ(A) by max|A⁴|^(1/4), from the buffer that holds A⁴ after 3
-            // or 4 steps (A⁸ after 5 or more, A² or A after fewer: the
-            // highest power there, by its own root)
+            // or 4 steps (after more, the other buffer's A^(2^(steps − 2)),
+            // after fewer A² or A, each by its own root)
             let (power, roots) = match steps {
                 1 => (&powers[cur], 0),
                 2 => (&powers[cur], 1),
                 3 => (&powers[cur], 2),
-                4 => (&powers[1 - cur], 2),
-                _ => (&powers[1 - cur], 3),
+                _ => (&powers[1 - cur], steps - 2),
             };
             let mut rho = max_abs(power);
             count(roots);

@@ -541,8 +541,13 @@ pub(crate) const FLOW_SMITH_FROM: usize = 6;
 /// steps of a grid of p at each tick were 3.41 and 3.04. A step that needs
 /// two steps more than the last (or fails) has met a changed spectrum and
 /// drops the shift, so that the next one estimates anew. Any p > 0 gives
-/// the same ΔS up to rounding (gains moved by at most 5.8e-14 relative to
-/// the kept estimate's along that path).
+/// the same ΔS up to rounding: gains moved by at most 5.8e-14 relative to
+/// the kept estimate's along that path; an independent audit's 72 paths
+/// (8 arms, dt 1e-4 to 1e-2, jumps, weights scaled up to Q × 1e6) found up
+/// to 2.4e-9 with the default weights and 1.4e-7 with scaled ones, where
+/// both versions drift from a long-double chain of the same implicit steps
+/// by as much (worst 2.4e-8 before, 1.3e-7 after, each ahead on some
+/// ticks), and 5.56 Smith steps a tick on the Panda against 6.66.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct FlowShift<T> {
     pub(crate) ratio: T,

@@ -950,9 +950,12 @@ where
                             &bal.q,
                             self.options.doublings(),
                         )?;
-                        work.restarted = true;
                         work.shift = None;
-                        bal.continuous(sb, b, &self.r_inv)?
+                        // reported only once certified (a restart that is
+                        // not degrades the tick as any failed solve does)
+                        let sk = bal.continuous(sb, b, &self.r_inv)?;
+                        work.restarted = true;
+                        sk
                     }
                     Err(e) => return Err(e),
                 };

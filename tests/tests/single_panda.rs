@@ -101,3 +101,42 @@ fn the_f32_tracker_rejects_the_panda_payload_in_every_mode() {
         assert!(e <= 1e-3, "{mode:?}: {e:e} rad with the payload");
     }
 }
+
+/// A flow restart is reported only when its CARE solution is certified: at
+/// this state (an independent audit's case) the f32 CARE solution is found
+/// but not proven stabilizing, so every tick degrades and none may say it
+/// restarted (each said so while the flag was set before the
+/// certification); the 21st fails, as it did before the restart existed.
+#[test]
+fn an_uncertified_flow_restart_degrades_and_is_not_reported() {
+    // the audit's state, printed in f32 (read as f64, rounded once)
+    let x: [f32; 14] = [
+        0.69995105,
+        1.3893573,
+        2.2709498,
+        2.3709173,
+        -2.3692865,
+        2.0915508,
+        -3.0123222,
+        0.74445748,
+        1.072094,
+        -0.32561183,
+        -0.82067394,
+        -1.2513486,
+        1.661958,
+        1.1473426,
+    ]
+    .map(|v: f64| v as f32);
+    let options = Options {
+        mode: Mode::Flow,
+        ..Options::default()
+    };
+    let mut t = Tracker::new(Panda32, panda::Params::default(), &[0.0; 14], options).unwrap();
+    let held = Reference { x, qdd: [0.0; 7] };
+    for tick in 0..20 {
+        let step = t.step(&x, &held, 1e-3).unwrap();
+        assert!(step.degraded.is_some(), "tick {tick}: {step:?}");
+        assert!(!step.flow_restarted, "tick {tick}: {step:?}");
+    }
+    assert!(t.step(&x, &held, 1e-3).is_err());
+}
