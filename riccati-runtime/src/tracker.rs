@@ -551,6 +551,20 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
         out
     }
 
+    /// The CARE solution from scratch (the doubling, then Newton steps:
+    /// [`riccati::care_polished`]), certified and mapped back as
+    /// [`Balanced::continuous`]: the fallback of `Sdre` and the restart of
+    /// `Flow`.
+    fn care_from_scratch<const NR: usize>(
+        &self,
+        b: &Mat<T, NS, N>,
+        r_inv: &Mat<T, N, N>,
+        doublings: usize,
+    ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>), TrackerError> {
+        let sb = riccati::care_polished::<T, NS, NR>(&self.a, &self.g, &self.q, doublings)?;
+        self.continuous(sb, b, r_inv)
+    }
+
     /// The continuous solution S_b: certified (A_b − G_b S_b Hurwitz) and
     /// mapped back, with its gain K = R⁻¹BᵀS. `s_definite`: S_b ≻ 0 is
     /// proven already ([`certify::definite`]).
@@ -944,16 +958,11 @@ where
                     // the one S was solved at) restarts it at this tick's
                     // CARE solution, as `Tracker::new` at this state would
                     Err(TrackerError::NotStabilizable | TrackerError::NoConvergence) => {
-                        let sb = riccati::care_polished::<T, NS, NR>(
-                            &bal.a,
-                            &bal.g,
-                            &bal.q,
-                            self.options.doublings(),
-                        )?;
                         work.shift = None;
                         // reported only once certified (a restart that is
                         // not degrades the tick as any failed solve does)
-                        let sk = bal.continuous(sb, b, &self.r_inv)?;
+                        let sk =
+                            bal.care_from_scratch::<NR>(b, &self.r_inv, self.options.doublings())?;
                         work.restarted = true;
                         sk
                     }
@@ -1004,13 +1013,7 @@ where
                 let (s, k) = match certified {
                     Ok(sk) => sk,
                     Err(_) => {
-                        let sb = riccati::care_polished::<T, NS, NR>(
-                            &bal.a,
-                            &bal.g,
-                            &bal.q,
-                            self.options.doublings(),
-                        )?;
-                        bal.continuous(sb, b, &self.r_inv)?
+                        bal.care_from_scratch::<NR>(b, &self.r_inv, self.options.doublings())?
                     }
                 };
                 Ok((s, k, self.law(&k, x, reference)))
