@@ -1044,8 +1044,9 @@ pub(crate) fn dare_newton<T: Real, const K: usize, const P: usize, const M: usiz
 }
 
 /// Most Newton (Hewer) steps that polish the doubling's DARE solution in
-/// [`Mode::Discrete`](crate::Mode::Discrete) (3 took the stiff-weight case
-/// that asked for it from 2e-5 to the converged solution).
+/// [`Mode::Discrete`](crate::Mode::Discrete), before its check (3 took the
+/// stiff-weight case that asked for it from 2e-5 to the converged
+/// solution).
 pub(crate) const DARE_POLISH_STEPS: usize = 4;
 
 /// The discrete gain of `x`, K = (Rd + BdᵀXBd)⁻¹BdᵀXAd, and its closed
@@ -1110,7 +1111,31 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     Ok((k, ac, xac, definite))
 }
 
-/// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA.
+/// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA, its
+/// iterate unchecked (for a caller that polishes it by Newton steps first
+/// and checks the result).
+pub(crate) fn dare_doubled<T: Real, const K: usize>(
+    ad: &Mat<T, K, K>,
+    gd: &Mat<T, K, K>,
+    qd: &Mat<T, K, K>,
+    max_steps: usize,
+) -> Result<Mat<T, K, K>, SolveError> {
+    sda(*ad, *gd, *qd, max_steps)
+}
+
+/// The check of a DARE solution `x`: positive semi-definite, small
+/// residual ([`dare_doubled`]'s iterate unpolished).
+pub(crate) fn dare_checked<T: Real, const K: usize>(
+    ad: &Mat<T, K, K>,
+    gd: &Mat<T, K, K>,
+    qd: &Mat<T, K, K>,
+    x: Mat<T, K, K>,
+) -> Result<Mat<T, K, K>, SolveError> {
+    check_dare(ad, gd, qd, x)
+}
+
+/// [`dare_doubled`], then [`dare_checked`].
+#[cfg(test)]
 pub(crate) fn dare_bounded<T: Real, const K: usize>(
     ad: &Mat<T, K, K>,
     gd: &Mat<T, K, K>,

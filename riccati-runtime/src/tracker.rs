@@ -1044,12 +1044,13 @@ where
         let bd = mul(&gamma, &bal.b);
         let qd = scale(&bal.q, dt);
         let rd = scale(&self.r, dt);
-        // the doubling's Gd = Bd (R dt)⁻¹ Bdᵀ, formed only when it runs
+        // the doubling's Gd = Bd (R dt)⁻¹ Bdᵀ, formed only when it runs;
+        // its iterate unchecked, and Gd for the check
         let doubling = || {
             let rd_inv = scale(&self.r_inv, T::ONE / dt);
             let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
             symmetrize(&mut gd);
-            riccati::dare_bounded(&ad, &gd, &qd, self.options.doublings())
+            riccati::dare_doubled(&ad, &gd, &qd, self.options.doublings()).map(|x| (x, gd))
         };
         let tol = if self.fresh {
             T::TOL.dare_fresh
@@ -1104,14 +1105,16 @@ where
         // K_b = (R dt + BdᵀXBd)⁻¹ BdᵀXAd, in balanced coordinates
         let (xb, (kb, closed, x_closed, x_definite)) = match newton {
             Ok(solved) => solved,
-            // the doubling's solution polished by Newton (Hewer) steps where
+            // the doubling's iterate polished by Newton (Hewer) steps where
             // they settle and pass the check, as `care_polished` does for the
-            // CARE: with stiff weights the doubling alone was 2e-5 off
-            // (cylindrical at rest, Q × 1e6, R × 1e-8, on the first tick,
-            // whose Newton steps from the CARE solution did not settle in
-            // `max_newton`), and its polish took 3 steps)
+            // CARE, else the doubling's checked alone: with stiff weights the
+            // doubling alone was 2e-5 off (cylindrical at rest, Q × 1e6,
+            // R × 1e-8, on the first tick, whose Newton steps from the CARE
+            // solution did not settle in `max_newton`; its polish took 3
+            // steps), and on the Panda its residual failed the check, so
+            // that every tick degraded
             Err(_) => {
-                let doubled = doubling()?;
+                let (doubled, gd) = doubling()?;
                 let polished = riccati::dare_newton::<T, NS, NR, N>(
                     &ad,
                     &bd,
@@ -1127,7 +1130,7 @@ where
                 );
                 match polished.and_then(gain) {
                     Ok(solved) => solved,
-                    Err(_) => gain(doubled)?,
+                    Err(_) => gain(riccati::dare_checked(&ad, &gd, &qd, doubled)?)?,
                 }
             }
         };

@@ -634,7 +634,10 @@ fn polished_dare(
 ///   is not;
 /// - the cylindrical arm at rest in `Discrete`, first tick: its Newton
 ///   steps from the CARE solution do not settle in `max_newton`, and the
-///   doubling alone was 2e-5 off; its polish by Newton steps is not.
+///   doubling alone was 2e-5 off; its polish by Newton steps is not;
+/// - the Panda held in `Discrete`: the doubling's residual failed its check
+///   there, so that every tick degraded; polished before the check, it
+///   passes.
 #[test]
 fn stiff_weights_get_the_reference_gain_from_step() {
     fn options<const N: usize>(mode: Mode) -> Options<N> {
@@ -696,4 +699,44 @@ fn stiff_weights_get_the_reference_gain_from_step() {
     t.step(&x, &Reference { x, qdd: [0.0; 3] }, dt).unwrap();
     let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
     assert!(e <= 1e-9, "cylindrical discrete, first tick: {e:e}");
+    // the Panda held in Discrete at a random state (the last audit's): the
+    // doubling's own residual failed its check, and every tick degraded,
+    // until its iterate was polished before the check
+    let mut p = generated::panda::Params::default();
+    p.q_weight.iter_mut().for_each(|v| *v *= 1e6);
+    p.r_weight.iter_mut().for_each(|v| *v *= 1e-8);
+    let x = [
+        0.051290235109316296,
+        2.087494795773332,
+        1.0585231022505805,
+        -1.7319689282163484,
+        1.421332335093389,
+        -3.1303795162137815,
+        2.916485548367567,
+        1.6061620271538617,
+        -1.943265216473253,
+        -0.690413154588212,
+        -0.7709335855647037,
+        -1.459571067513397,
+        1.816610758019558,
+        1.019538300673934,
+    ];
+    let (a, b) = PandaArm::state_matrices(&p, &x);
+    let (q, r) = PandaArm::weight_matrices(&p);
+    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
+    let (ad, bd) = zoh(&a, &b, dt);
+    let (qd, rd) = (&q * dt, &r * dt);
+    let gd = &bd * rd.clone().try_inverse().unwrap() * bd.transpose();
+    let xd = polished_dare(&ad, &bd, &qd, &rd, dare_reference(&ad, &gd, &qd).unwrap());
+    let reference =
+        (&rd + bd.transpose() * &xd * &bd).try_inverse().unwrap() * bd.transpose() * &xd * &ad;
+    let mut t = Tracker::new(PandaArm, p, &x, options(Mode::Discrete)).unwrap();
+    for tick in 0..2 {
+        let step = t.step(&x, &Reference { x, qdd: [0.0; 7] }, dt).unwrap();
+        assert_eq!(step.degraded, None, "panda discrete tick {tick}");
+        let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
+        assert!(e <= 1e-9, "panda discrete tick {tick}: {e:e}");
+    }
 }
+
+riccati_runtime::arm!(PandaArm = generated::panda);
