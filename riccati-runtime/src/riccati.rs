@@ -32,8 +32,9 @@ pub(crate) enum SolveError {
     NonFinite,
 }
 
-/// Doubling iteration on (E, G, H) until H settles; returns H (= X).
-fn sda<T: Real, const K: usize>(
+/// Doubling iteration on (E, G, H) until H settles; returns H (= X),
+/// unchecked.
+pub(crate) fn sda<T: Real, const K: usize>(
     mut e: Mat<T, K, K>,
     mut g: Mat<T, K, K>,
     mut h: Mat<T, K, K>,
@@ -124,6 +125,25 @@ fn care_terms_with<T: Real, const K: usize>(
         }
     }
     (r, sgs)
+}
+
+/// F(S) = Q + AᵀS + SA − SGS by [`care_terms_with`]' sum (with G S given),
+/// its upper triangle mirrored (exactly symmetric): the flow step's
+/// right-hand side and the residual of a Newton–Kleinman step.
+fn care_residual_of<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    gs: &Mat<T, K, K>,
+    q: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> Mat<T, K, K> {
+    let (mut f, _) = care_terms_with(a, gs, q, s);
+    for i in 0..K {
+        for j in 0..i {
+            f[i][j] = f[j][i];
+        }
+    }
+    count(3 * K * (K + 1) / 2);
+    f
 }
 
 /// [`care_bounded`], then one Newton–Kleinman step from its solution (two
@@ -393,7 +413,8 @@ fn chord_state<T: Real>(change: T, last: Option<T>) -> Chord {
     }
 }
 
-/// Newton–Kleinman from `s`: Acᵀ X + X Ac = −(Q + S G S), Ac = A − G S,
+/// Newton–Kleinman from `s`: X = S + E with Acᵀ E + E Ac = −F(S), Ac =
+/// A − G S, F the CARE residual (the iterate of Acᵀ X + X Ac = −(Q + SGS)),
 /// until the relative change ([`diagonal_change`]) is below 1e-7 (convergence is quadratic, so
 /// the error is then about its square; the residual is checked after) or
 /// `steps` steps; adds the steps taken to `taken`; each step's
@@ -417,28 +438,15 @@ pub(crate) fn newton_kleinman<T: Real, const K: usize, const P: usize>(
             }
         }
         // in correction form: X = S + E, Acᵀ E + E Ac = −F(S) with F(S) =
-        // Q + AᵀS + SA − SGS the CARE residual (`care_terms_with`'s sum, its
-        // upper triangle mirrored; S G S as (G S)ᵀ S, whose G S has G's zero
-        // rows, which `tmul` skips). The same iterate as Acᵀ X + X Ac =
+        // Q + AᵀS + SA − SGS the CARE residual (`care_residual_of`; S G S as
+        // (G S)ᵀ S, whose G S has G's zero rows, which `tmul` skips). The same iterate as Acᵀ X + X Ac =
         // −(Q + SGS), but a solve's error enters only the correction: the
         // Bartels–Stewart solve of a stiff Ac, accurate in norm but not in
         // the small entries that set the gain, left z1's gain 9e-8 off at
         // Q × 1e6, R × 1e-8 when it formed X itself (1e-14 so)
-        let (mut f, _) = care_terms_with(a, &gs, q, &s);
-        count(3 * K * (K + 1) / 2);
-        for i in 0..K {
-            for j in 0..i {
-                f[i][j] = f[j][i];
-            }
-        }
+        let f = care_residual_of(a, &gs, q, &s);
         let e = solve_lyapunov::<T, K, P>(&ac, &f, kept.as_deref_mut())?;
-        count(K * K);
-        let mut next = s;
-        for (nr, er) in next.iter_mut().zip(&e) {
-            for (v, d) in nr.iter_mut().zip(er) {
-                *v += *d;
-            }
-        }
+        let next = add(&s, &e);
         let change = diagonal_change(&e, &next);
         s = next;
         if !change.is_finite() {
@@ -620,15 +628,8 @@ pub(crate) fn flow_step<T: Real, const N: usize, const K: usize, const P: usize>
     shift: &mut Option<FlowShift<T>>,
 ) -> Result<Mat<T, K, K>, SolveError> {
     let gs = mul(g, s);
-    // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS by `care_terms`' sum, its upper
-    // triangle mirrored (exactly symmetric)
-    let (mut f, _) = care_terms_with(a, &gs, q, s);
-    for i in 0..K {
-        for j in 0..i {
-            f[i][j] = f[j][i];
-        }
-    }
-    count(3 * K * (K + 1) / 2);
+    // F(S) = Q + AᵀS + (AᵀS)ᵀ − (GS)ᵀS, exactly symmetric
+    let f = care_residual_of(a, &gs, q, s);
     if !all_finite(&f) {
         return Err(SolveError::NonFinite);
     }
@@ -1111,30 +1112,8 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     Ok((k, ac, xac, definite))
 }
 
-/// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA, its
-/// iterate unchecked (for a caller that polishes it by Newton steps first
-/// and checks the result).
-pub(crate) fn dare_doubled<T: Real, const K: usize>(
-    ad: &Mat<T, K, K>,
-    gd: &Mat<T, K, K>,
-    qd: &Mat<T, K, K>,
-    max_steps: usize,
-) -> Result<Mat<T, K, K>, SolveError> {
-    sda(*ad, *gd, *qd, max_steps)
-}
-
-/// The check of a DARE solution `x`: positive semi-definite, small
-/// residual ([`dare_doubled`]'s iterate unpolished).
-pub(crate) fn dare_checked<T: Real, const K: usize>(
-    ad: &Mat<T, K, K>,
-    gd: &Mat<T, K, K>,
-    qd: &Mat<T, K, K>,
-    x: Mat<T, K, K>,
-) -> Result<Mat<T, K, K>, SolveError> {
-    check_dare(ad, gd, qd, x)
-}
-
-/// [`dare_doubled`], then [`dare_checked`].
+/// The stabilizing solution of X = Adᵀ X (I + Gd X)⁻¹ Ad + Qd by SDA,
+/// checked (the tracker polishes [`sda`]'s iterate before [`check_dare`]).
 #[cfg(test)]
 pub(crate) fn dare_bounded<T: Real, const K: usize>(
     ad: &Mat<T, K, K>,
@@ -1147,7 +1126,7 @@ pub(crate) fn dare_bounded<T: Real, const K: usize>(
 }
 
 /// Accepts a DARE solution: positive semi-definite, small residual.
-fn check_dare<T: Real, const K: usize>(
+pub(crate) fn check_dare<T: Real, const K: usize>(
     ad: &Mat<T, K, K>,
     gd: &Mat<T, K, K>,
     qd: &Mat<T, K, K>,

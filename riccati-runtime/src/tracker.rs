@@ -553,8 +553,8 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
 
     /// The CARE solution from scratch (the doubling, then Newton steps:
     /// [`riccati::care_polished`]), certified and mapped back as
-    /// [`Balanced::continuous`]: the fallback of `Sdre` and the restart of
-    /// `Flow`.
+    /// [`Balanced::continuous`]: `Tracker::new`'s S(0), the fallback of
+    /// `Sdre` and the restart of `Flow`.
     fn care_from_scratch<const NR: usize>(
         &self,
         b: &Mat<T, NS, N>,
@@ -637,8 +637,7 @@ where
         let (q, r, r_inv) = weights::<A, T, N, NS, NR>(&params)?;
         let (a, b) = model::<A, T, N, NS, NR>(&params, x0)?;
         let bal = Balanced::new(&a, &b, &q, &r_inv, &[T::ONE; NS]);
-        let sb = riccati::care_polished::<T, NS, NR>(&bal.a, &bal.g, &bal.q, options.doublings())?;
-        let (s, k) = bal.continuous(sb, &b, &r_inv)?;
+        let (s, k) = bal.care_from_scratch::<NR>(&b, &r_inv, options.doublings())?;
         // the tracker built last, in place (a local moved into the result
         // took one more stack slot of its size)
         Ok(Tracker {
@@ -1050,7 +1049,7 @@ where
             let rd_inv = scale(&self.r_inv, T::ONE / dt);
             let mut gd = mul(&mul(&bd, &rd_inv), &transpose(&bd));
             symmetrize(&mut gd);
-            riccati::dare_doubled(&ad, &gd, &qd, self.options.doublings()).map(|x| (x, gd))
+            riccati::sda(ad, gd, qd, self.options.doublings()).map(|x| (x, gd))
         };
         let tol = if self.fresh {
             T::TOL.dare_fresh
@@ -1130,7 +1129,7 @@ where
                 );
                 match polished.and_then(gain) {
                     Ok(solved) => solved,
-                    Err(_) => gain(riccati::dare_checked(&ad, &gd, &qd, doubled)?)?,
+                    Err(_) => gain(riccati::check_dare(&ad, &gd, &qd, doubled)?)?,
                 }
             }
         };

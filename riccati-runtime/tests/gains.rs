@@ -625,6 +625,27 @@ fn polished_dare(
     x
 }
 
+/// The reference gain of `Discrete` for the arm `A` at `x` and `dt`: the
+/// symplectic reference's X polished by [`polished_dare`], then
+/// (R dt + BdᵀXBd)⁻¹BdᵀXAd.
+fn discrete_reference_gain<A, const N: usize, const NS: usize, const NR: usize>(
+    p: &A::Params,
+    x: &[f64; NS],
+    dt: f64,
+) -> DMatrix<f64>
+where
+    A: Arm<N, NS, NR, Real = f64>,
+{
+    let (a, b) = A::state_matrices(p, x);
+    let (q, r) = A::weight_matrices(p);
+    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
+    let (ad, bd) = zoh(&a, &b, dt);
+    let (qd, rd) = (&q * dt, &r * dt);
+    let gd = &bd * rd.clone().try_inverse().unwrap() * bd.transpose();
+    let xd = polished_dare(&ad, &bd, &qd, &rd, dare_reference(&ad, &gd, &qd).unwrap());
+    (&rd + bd.transpose() * &xd * &bd).try_inverse().unwrap() * bd.transpose() * &xd * &ad
+}
+
 /// `step`'s gains with stiff weights (Q × 1e6, R × 1e-8), against the
 /// references polished by dense Newton steps:
 /// - z1 held in `Sdre` at a random state: its Newton–Kleinman steps solve
@@ -686,15 +707,7 @@ fn stiff_weights_get_the_reference_gain_from_step() {
     p.r_weight.iter_mut().for_each(|v| *v *= 1e-8);
     let x = [0.0; 6];
     let dt = 1e-3;
-    let (a, b) = Cylindrical::state_matrices(&p, &x);
-    let (q, r) = Cylindrical::weight_matrices(&p);
-    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
-    let (ad, bd) = zoh(&a, &b, dt);
-    let (qd, rd) = (&q * dt, &r * dt);
-    let gd = &bd * rd.clone().try_inverse().unwrap() * bd.transpose();
-    let xd = polished_dare(&ad, &bd, &qd, &rd, dare_reference(&ad, &gd, &qd).unwrap());
-    let reference =
-        (&rd + bd.transpose() * &xd * &bd).try_inverse().unwrap() * bd.transpose() * &xd * &ad;
+    let reference = discrete_reference_gain::<Cylindrical, 3, 6, 21>(&p, &x, dt);
     let mut t = Tracker::new(Cylindrical, p, &x, options(Mode::Discrete)).unwrap();
     t.step(&x, &Reference { x, qdd: [0.0; 3] }, dt).unwrap();
     let e = (dm(&t.gain()) - &reference).norm() / reference.norm();
@@ -721,15 +734,7 @@ fn stiff_weights_get_the_reference_gain_from_step() {
         1.816610758019558,
         1.019538300673934,
     ];
-    let (a, b) = PandaArm::state_matrices(&p, &x);
-    let (q, r) = PandaArm::weight_matrices(&p);
-    let (a, b, q, r) = (dm(&a), dm(&b), dm(&q), dm(&r));
-    let (ad, bd) = zoh(&a, &b, dt);
-    let (qd, rd) = (&q * dt, &r * dt);
-    let gd = &bd * rd.clone().try_inverse().unwrap() * bd.transpose();
-    let xd = polished_dare(&ad, &bd, &qd, &rd, dare_reference(&ad, &gd, &qd).unwrap());
-    let reference =
-        (&rd + bd.transpose() * &xd * &bd).try_inverse().unwrap() * bd.transpose() * &xd * &ad;
+    let reference = discrete_reference_gain::<PandaArm, 7, 14, 105>(&p, &x, dt);
     let mut t = Tracker::new(PandaArm, p, &x, options(Mode::Discrete)).unwrap();
     for tick in 0..2 {
         let step = t.step(&x, &Reference { x, qdd: [0.0; 7] }, dt).unwrap();
