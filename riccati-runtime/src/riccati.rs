@@ -80,14 +80,14 @@ pub(crate) fn care_residual<T: Real, const K: usize>(
     max_abs(&r) / max_abs(q).max(sgs).max(T::MIN_POSITIVE)
 }
 
-/// Q − S G S + S A + Aᵀ S.
+/// Q − S G S + S A + Aᵀ S ([`care_terms`]' sum, without its max|S G S|).
 pub(crate) fn care_rhs<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     g: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
-    care_terms(a, g, q, s).0
+    care_terms_with(a, &mul(g, s), q, s).0
 }
 
 /// Q − S G S + S A + Aᵀ S and max|S G S|, for symmetric S and G. Each
