@@ -93,6 +93,22 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
     let q2 = q[1];
     [fma(q2 * q2, p.m23, p.j13) * v[0], p.m23 * v[1], p.m3 * v[2]]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    [
+        fma(fma(q2 * q2, p.m23, p.j13), qdd[0], 2.0 * q2 * dq1 * dq2 * p.m23),
+        fma(-q2 * dq1 * dq1, p.m23, p.m23 * qdd[1]),
+        fma(-p.m3, p.g, p.m3 * qdd[2]),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -16,6 +16,8 @@ pub enum Function {
     CoriolisTimes,
     /// `mass_times`
     MassTimes,
+    /// `inverse_dynamics`
+    InverseDynamics,
     /// `state_matrices.A`
     StateMatricesA,
     /// `state_matrices.B`
@@ -42,12 +44,13 @@ pub enum Function {
 
 impl Function {
     /// Every output of every function, in the order of the module.
-    pub const ALL: [Function; 16] = [
+    pub const ALL: [Function; 17] = [
         Function::MassMatrix,
         Function::CoriolisMatrix,
         Function::Gravity,
         Function::CoriolisTimes,
         Function::MassTimes,
+        Function::InverseDynamics,
         Function::StateMatricesA,
         Function::StateMatricesB,
         Function::Dynamics,
@@ -82,6 +85,7 @@ impl Function {
             Function::Gravity => "gravity",
             Function::CoriolisTimes => "coriolis_times",
             Function::MassTimes => "mass_times",
+            Function::InverseDynamics => "inverse_dynamics",
             Function::StateMatricesA => "state_matrices.A",
             Function::StateMatricesB => "state_matrices.B",
             Function::Dynamics => "dynamics",
@@ -144,6 +148,7 @@ macro_rules! impl_arm {
                     Function::Gravity => m::gravity(p, q).to_vec(),
                     Function::CoriolisTimes => m::coriolis_times(p, q, dq, u()?).to_vec(),
                     Function::MassTimes => m::mass_times(p, q, u()?).to_vec(),
+                    Function::InverseDynamics => m::inverse_dynamics(p, q, dq, u()?).to_vec(),
                     Function::StateMatricesA => flatten(&m::state_matrices(p, x).0),
                     Function::StateMatricesB => flatten(&m::state_matrices(p, x).1),
                     Function::Dynamics => m::dynamics(p, x, u()?).to_vec(),

@@ -3116,6 +3116,1203 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         ),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let q7 = q[6];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let dq7 = dq[6];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = q7.cos();
+    let t11 = q7.sin();
+    let t12 = p.c7x * t10;
+    let t13 = p.c7y * t11;
+    let t14 = p.c7x * t11;
+    let t15 = p.c7y * t10;
+    let t16 = -t14 - t15;
+    let t17 = p.m5 * p.c5y;
+    let t18 = p.m6 * p.c6z;
+    let t19 = fma(p.m7, t16, t17) - t18;
+    let t20 = p.m6 * p.c6y;
+    let t21 = p.m7 * p.c7z;
+    let t22 = t20 - t21;
+    let t23 = p.m6 * p.c6x;
+    let t24 = fma(p.m7, t13 - p.o7x - t12, -t23);
+    let t25 = t14 + t15;
+    let t26 = -p.m5 - p.m6 - p.m7;
+    let t27 = t21 - t20;
+    let t28 = p.m5 * p.c5z;
+    let t29 = p.m4 * p.c4y;
+    let t30 = fma(p.m7, t25, t18 - t17);
+    let t31 = p.m4 * p.c4x;
+    let t32 = fma(p.m7, p.o7x + t12 - t13, t23);
+    let t33 = p.m5 + p.m6 + p.m7;
+    let t34 = t13 - t12;
+    let t35 = p.m3 * p.c3x;
+    let t36 = fma(
+        t11,
+        fma(-p.m7 * p.c7x, p.c7z, p.i7xz),
+        t10 * fma(-p.m7 * p.c7y, p.c7z, p.i7yz),
+    );
+    let t37 = t0;
+    let t38 = -t1;
+    let t39 = -t0;
+    let t40 = -dq1;
+    let t41 = fma(p.c2y, t38, p.c2x * t37);
+    let t42 = fma(p.c2y, t39, p.c2x * t38);
+    let t43 = p.i2xy * t38;
+    let t44 = fma(p.i2yz, t38, p.i2xz * t37);
+    let t45 = fma(t39, fma(p.i2yy, t38, p.i2xy * t37), t38 * fma(p.i2xx, t37, t43));
+    let t46 = p.m2 * t41;
+    let t47 = p.m2 * p.c2z;
+    let t48 = p.m2 * fma(t42, t42, fma(t41, t41, p.c2z * p.c2z));
+    let t49 = fma(-p.c2z, t46, t44);
+    let t50 = fma(-t42, t46, t45);
+    let t51 = dq1 * t41;
+    let t52 = -dq2 * t41;
+    let t53 = p.m2 * t51;
+    let t54 = p.m2 * t52;
+    let t55 = p.m2 * fma(t42, t52, fma(p.c2z, t51, t41 * fma(-dq1, p.c2z, dq2 * t42)));
+    let t56 = t2 * t37;
+    let t57 = -t3 * t37;
+    let t58 = -t38;
+    let t59 = p.o3y * t38;
+    let t60 = t3;
+    let t61 = t2;
+    let t62 = t2 * t38;
+    let t63 = -t3 * t38;
+    let t64 = -t39;
+    let t65 = p.o3y * t39;
+    let t66 = fma(-t59, t64, t58 * t65);
+    let t67 = dq3 * t58;
+    let t68 = fma(dq3, t64, dq1);
+    let t69 = dq3 * t66;
+    let t70 = dq2 * t64;
+    let t71 = fma(-t64, t67, t58 * t68);
+    let t72 = -dq2 * t58;
+    let t73 = fma(-t66, t68, t64 * t69);
+    let t74 = fma(-t58, t69, t66 * t67);
+    let t75 = fma(p.c3z, t58, fma(p.c3y, t57, fma(p.c3x, t56, t59)));
+    let t76 = fma(p.c3y, t61, p.c3x * t60);
+    let t77 = fma(p.c3z, t64, fma(p.c3y, t63, fma(p.c3x, t62, t65)));
+    let t78 = fma(p.i3xz, t58, fma(p.i3xy, t57, p.i3xx * t56));
+    let t79 = fma(p.i3yz, t58, fma(p.i3yy, t57, p.i3xy * t56));
+    let t80 = fma(p.i3zz, t58, fma(p.i3yz, t57, p.i3xz * t56));
+    let t81 = fma(p.i3xy, t61, p.i3xx * t60);
+    let t82 = fma(p.i3yy, t61, p.i3xy * t60);
+    let t83 = fma(t58, t80, fma(t57, t79, t56 * t78));
+    let t84 = fma(t61, t79, t60 * t78);
+    let t85 = fma(t64, t80, fma(t63, t79, t62 * t78));
+    let t86 = fma(t61, t82, t60 * t81);
+    let t87 = fma(t64, fma(p.i3yz, t61, p.i3xz * t60), fma(t63, t82, t62 * t81));
+    let t88 = fma(
+        t64,
+        fma(p.i3zz, t64, fma(p.i3yz, t63, p.i3xz * t62)),
+        fma(
+            t63,
+            fma(p.i3yz, t64, fma(p.i3yy, t63, p.i3xy * t62)),
+            t62 * fma(p.i3xz, t64, fma(p.i3xy, t63, p.i3xx * t62)),
+        ),
+    );
+    let t89 = p.m3 * t75;
+    let t90 = p.m3 * t76;
+    let t91 = p.m3 * t77;
+    let t92 = p.m3 * fma(t77, t77, fma(t76, t76, t75 * t75));
+    let t93 = fma(-t75, t89, t83) + t92;
+    let t94 = fma(-t76, t89, t84);
+    let t95 = fma(-t77, t89, t85);
+    let t96 = fma(-t76, t90, t86 + t92);
+    let t97 = fma(-t77, t90, t87);
+    let t98 = fma(-t77, t91, t88 + t92);
+    let t99 = fma(-t68, t76, dq2 * t77);
+    let t100 = fma(-t67, t77, fma(t68, t75, t69));
+    let t101 = fma(-dq2, t75, t67 * t76);
+    let t102 = dq2 * t85;
+    let t103 = t68 * t84;
+    let t104 = t67 * t87;
+    let t105 = p.m3 * t99;
+    let t106 = p.m3 * t100;
+    let t107 = p.m3 * t101;
+    let t108 = p.m3 * fma(t77, t101, fma(t76, t100, t75 * t99));
+    let t109 = fma(t5, t58, t4 * t56);
+    let t110 = fma(-t5, t56, t4 * t58);
+    let t111 = -t57;
+    let t112 = fma(p.o4x, t56, t59);
+    let t113 = t4 * t60;
+    let t114 = -t5 * t60;
+    let t115 = -t61;
+    let t116 = p.o4x * t60;
+    let t117 = fma(t5, t64, t4 * t62);
+    let t118 = fma(-t5, t62, t4 * t64);
+    let t119 = -t63;
+    let t120 = fma(p.o4x, t62, t65);
+    let t121 = fma(-t115, t120, t116 * t119);
+    let t122 = fma(-t112, t119, t111 * t120);
+    let t123 = fma(-t111, t116, t112 * t115);
+    let t124 = fma(dq4, t111, t67);
+    let t125 = fma(dq4, t115, dq2);
+    let t126 = fma(dq4, t119, t68);
+    let t127 = dq4 * t121;
+    let t128 = fma(dq4, t122, t69);
+    let t129 = dq4 * t123;
+    let t130 = fma(-t115, t126, t119 * t125);
+    let t131 = fma(-t119, t124, t111 * t126);
+    let t132 = fma(-t111, t125, t115 * t124);
+    let t133 = fma(-t115, t129, fma(t119, t128, fma(-t122, t126, t123 * t125)));
+    let t134 = fma(-t119, t127, fma(t111, t129, fma(-t123, t124, t121 * t126)));
+    let t135 = fma(-t111, t128, fma(t115, t127, fma(-t121, t125, t122 * t124)));
+    let t136 = fma(p.c4z, t111, fma(p.c4y, t110, fma(p.c4x, t109, t112)));
+    let t137 = fma(p.c4z, t115, fma(p.c4y, t114, fma(p.c4x, t113, t116)));
+    let t138 = fma(p.c4z, t119, fma(p.c4y, t118, fma(p.c4x, t117, t120)));
+    let t139 = fma(p.i4xz, t111, fma(p.i4xy, t110, p.i4xx * t109));
+    let t140 = fma(p.i4yz, t111, fma(p.i4yy, t110, p.i4xy * t109));
+    let t141 = fma(p.i4zz, t111, fma(p.i4yz, t110, p.i4xz * t109));
+    let t142 = fma(p.i4xz, t115, fma(p.i4xy, t114, p.i4xx * t113));
+    let t143 = fma(p.i4yz, t115, fma(p.i4yy, t114, p.i4xy * t113));
+    let t144 = fma(p.i4zz, t115, fma(p.i4yz, t114, p.i4xz * t113));
+    let t145 = fma(t111, t141, fma(t110, t140, t109 * t139));
+    let t146 = fma(t115, t141, fma(t114, t140, t113 * t139));
+    let t147 = fma(t119, t141, fma(t118, t140, t117 * t139));
+    let t148 = fma(t115, t144, fma(t114, t143, t113 * t142));
+    let t149 = fma(t119, t144, fma(t118, t143, t117 * t142));
+    let t150 = fma(
+        t119,
+        fma(p.i4zz, t119, fma(p.i4yz, t118, p.i4xz * t117)),
+        fma(
+            t118,
+            fma(p.i4yz, t119, fma(p.i4yy, t118, p.i4xy * t117)),
+            t117 * fma(p.i4xz, t119, fma(p.i4xy, t118, p.i4xx * t117)),
+        ),
+    );
+    let t151 = p.m4 * t136;
+    let t152 = p.m4 * t137;
+    let t153 = p.m4 * t138;
+    let t154 = p.m4 * fma(t138, t138, fma(t137, t137, t136 * t136));
+    let t155 = fma(-t136, t151, t145) + t154;
+    let t156 = fma(-t137, t151, t146);
+    let t157 = fma(-t138, t151, t147);
+    let t158 = fma(-t137, t152, t148 + t154);
+    let t159 = fma(-t138, t152, t149);
+    let t160 = fma(-t138, t153, t150 + t154);
+    let t161 = fma(-t126, t137, fma(t125, t138, t127));
+    let t162 = fma(-t124, t138, fma(t126, t136, t128));
+    let t163 = fma(-t125, t136, fma(t124, t137, t129));
+    let t164 = t125 * t147;
+    let t165 = t126 * t146;
+    let t166 = t124 * t149;
+    let t167 = p.m4 * t161;
+    let t168 = p.m4 * t162;
+    let t169 = p.m4 * t163;
+    let t170 = p.m4 * fma(t138, t163, fma(t137, t162, t136 * t161));
+    let t171 = fma(-t7, t111, t6 * t109);
+    let t172 = fma(-t6, t111, -t7 * t109);
+    let t173 = fma(p.o5y, t110, fma(p.o5x, t109, t112));
+    let t174 = fma(-t7, t115, t6 * t113);
+    let t175 = fma(-t6, t115, -t7 * t113);
+    let t176 = fma(p.o5y, t114, fma(p.o5x, t113, t116));
+    let t177 = fma(-t7, t119, t6 * t117);
+    let t178 = fma(-t6, t119, -t7 * t117);
+    let t179 = fma(p.o5y, t118, fma(p.o5x, t117, t120));
+    let t180 = fma(-t114, t179, t118 * t176);
+    let t181 = fma(-t118, t173, t110 * t179);
+    let t182 = fma(-t110, t176, t114 * t173);
+    let t183 = fma(dq5, t110, t124);
+    let t184 = fma(dq5, t114, t125);
+    let t185 = fma(dq5, t118, t126);
+    let t186 = fma(dq5, t180, t127);
+    let t187 = fma(dq5, t181, t128);
+    let t188 = fma(dq5, t182, t129);
+    let t189 = fma(-t114, t185, t118 * t184);
+    let t190 = fma(-t118, t183, t110 * t185);
+    let t191 = fma(-t110, t184, t114 * t183);
+    let t192 = fma(-t114, t188, fma(t118, t187, fma(-t181, t185, t182 * t184)));
+    let t193 = fma(-t118, t186, fma(t110, t188, fma(-t182, t183, t180 * t185)));
+    let t194 = fma(-t110, t187, fma(t114, t186, fma(-t180, t184, t181 * t183)));
+    let t195 = fma(p.c5z, t110, fma(p.c5y, t172, fma(p.c5x, t171, t173)));
+    let t196 = fma(p.c5z, t114, fma(p.c5y, t175, fma(p.c5x, t174, t176)));
+    let t197 = fma(p.c5z, t118, fma(p.c5y, t178, fma(p.c5x, t177, t179)));
+    let t198 = fma(p.i5xz, t110, fma(p.i5xy, t172, p.i5xx * t171));
+    let t199 = fma(p.i5yz, t110, fma(p.i5yy, t172, p.i5xy * t171));
+    let t200 = fma(p.i5zz, t110, fma(p.i5yz, t172, p.i5xz * t171));
+    let t201 = fma(p.i5xz, t114, fma(p.i5xy, t175, p.i5xx * t174));
+    let t202 = fma(p.i5yz, t114, fma(p.i5yy, t175, p.i5xy * t174));
+    let t203 = fma(p.i5zz, t114, fma(p.i5yz, t175, p.i5xz * t174));
+    let t204 = fma(t110, t200, fma(t172, t199, t171 * t198));
+    let t205 = fma(t114, t200, fma(t175, t199, t174 * t198));
+    let t206 = fma(t118, t200, fma(t178, t199, t177 * t198));
+    let t207 = fma(t114, t203, fma(t175, t202, t174 * t201));
+    let t208 = fma(t118, t203, fma(t178, t202, t177 * t201));
+    let t209 = fma(
+        t118,
+        fma(p.i5zz, t118, fma(p.i5yz, t178, p.i5xz * t177)),
+        fma(
+            t178,
+            fma(p.i5yz, t118, fma(p.i5yy, t178, p.i5xy * t177)),
+            t177 * fma(p.i5xz, t118, fma(p.i5xy, t178, p.i5xx * t177)),
+        ),
+    );
+    let t210 = p.m5 * t195;
+    let t211 = p.m5 * t196;
+    let t212 = p.m5 * t197;
+    let t213 = p.m5 * fma(t197, t197, fma(t196, t196, t195 * t195));
+    let t214 = fma(-t195, t210, t204) + t213;
+    let t215 = fma(-t196, t210, t205);
+    let t216 = fma(-t197, t210, t206);
+    let t217 = fma(-t196, t211, t207 + t213);
+    let t218 = fma(-t197, t211, t208);
+    let t219 = fma(-t197, t212, t209 + t213);
+    let t220 = fma(-t185, t196, fma(t184, t197, t186));
+    let t221 = fma(-t183, t197, fma(t185, t195, t187));
+    let t222 = fma(-t184, t195, fma(t183, t196, t188));
+    let t223 = t184 * t206;
+    let t224 = t185 * t205;
+    let t225 = t183 * t208;
+    let t226 = p.m5 * t220;
+    let t227 = p.m5 * t221;
+    let t228 = p.m5 * t222;
+    let t229 = p.m5 * fma(t197, t222, fma(t196, t221, t195 * t220));
+    let t230 = fma(t9, t110, t8 * t171);
+    let t231 = fma(-t9, t171, t8 * t110);
+    let t232 = -t172;
+    let t233 = fma(t9, t114, t8 * t174);
+    let t234 = fma(-t9, t174, t8 * t114);
+    let t235 = -t175;
+    let t236 = fma(t9, t118, t8 * t177);
+    let t237 = fma(-t9, t177, t8 * t118);
+    let t238 = -t178;
+    let t239 = fma(-t179, t235, t176 * t238);
+    let t240 = fma(-t173, t238, t179 * t232);
+    let t241 = fma(-t176, t232, t173 * t235);
+    let t242 = fma(dq6, t232, t183);
+    let t243 = fma(dq6, t235, t184);
+    let t244 = fma(dq6, t238, t185);
+    let t245 = fma(dq6, t239, t186);
+    let t246 = fma(dq6, t240, t187);
+    let t247 = fma(dq6, t241, t188);
+    let t248 = fma(-t235, t244, t238 * t243);
+    let t249 = fma(-t238, t242, t232 * t244);
+    let t250 = fma(-t232, t243, t235 * t242);
+    let t251 = fma(-t235, t247, fma(t238, t246, fma(-t240, t244, t241 * t243)));
+    let t252 = fma(-t238, t245, fma(t232, t247, fma(-t241, t242, t239 * t244)));
+    let t253 = fma(-t232, t246, fma(t235, t245, fma(-t239, t243, t240 * t242)));
+    let t254 = fma(p.c6z, t232, fma(p.c6y, t231, fma(p.c6x, t230, t173)));
+    let t255 = fma(p.c6z, t235, fma(p.c6y, t234, fma(p.c6x, t233, t176)));
+    let t256 = fma(p.c6z, t238, fma(p.c6y, t237, fma(p.c6x, t236, t179)));
+    let t257 = fma(p.i6xz, t232, fma(p.i6xy, t231, p.i6xx * t230));
+    let t258 = fma(p.i6yz, t232, fma(p.i6yy, t231, p.i6xy * t230));
+    let t259 = fma(p.i6zz, t232, fma(p.i6yz, t231, p.i6xz * t230));
+    let t260 = fma(p.i6xz, t235, fma(p.i6xy, t234, p.i6xx * t233));
+    let t261 = fma(p.i6yz, t235, fma(p.i6yy, t234, p.i6xy * t233));
+    let t262 = fma(p.i6zz, t235, fma(p.i6yz, t234, p.i6xz * t233));
+    let t263 = fma(t232, t259, fma(t231, t258, t230 * t257));
+    let t264 = fma(t235, t259, fma(t234, t258, t233 * t257));
+    let t265 = fma(t238, t259, fma(t237, t258, t236 * t257));
+    let t266 = fma(t235, t262, fma(t234, t261, t233 * t260));
+    let t267 = fma(t238, t262, fma(t237, t261, t236 * t260));
+    let t268 = fma(
+        t238,
+        fma(p.i6zz, t238, fma(p.i6yz, t237, p.i6xz * t236)),
+        fma(
+            t237,
+            fma(p.i6yz, t238, fma(p.i6yy, t237, p.i6xy * t236)),
+            t236 * fma(p.i6xz, t238, fma(p.i6xy, t237, p.i6xx * t236)),
+        ),
+    );
+    let t269 = p.m6 * t254;
+    let t270 = p.m6 * t255;
+    let t271 = p.m6 * t256;
+    let t272 = p.m6 * fma(t256, t256, fma(t255, t255, t254 * t254));
+    let t273 = fma(-t254, t269, t263) + t272;
+    let t274 = fma(-t255, t269, t264);
+    let t275 = fma(-t256, t269, t265);
+    let t276 = fma(-t255, t270, t266 + t272);
+    let t277 = fma(-t256, t270, t267);
+    let t278 = fma(-t256, t271, t268 + t272);
+    let t279 = fma(-t244, t255, fma(t243, t256, t245));
+    let t280 = fma(-t242, t256, fma(t244, t254, t246));
+    let t281 = fma(-t243, t254, fma(t242, t255, t247));
+    let t282 = t243 * t265;
+    let t283 = t244 * t264;
+    let t284 = t242 * t267;
+    let t285 = p.m6 * t279;
+    let t286 = p.m6 * t280;
+    let t287 = p.m6 * t281;
+    let t288 = p.m6 * fma(t256, t281, fma(t255, t280, t254 * t279));
+    let t289 = fma(t11, t232, t10 * t230);
+    let t290 = fma(-t11, t230, t10 * t232);
+    let t291 = -t231;
+    let t292 = fma(p.o7x, t230, t173);
+    let t293 = fma(t11, t235, t10 * t233);
+    let t294 = fma(-t11, t233, t10 * t235);
+    let t295 = -t234;
+    let t296 = fma(p.o7x, t233, t176);
+    let t297 = fma(t11, t238, t10 * t236);
+    let t298 = fma(-t11, t236, t10 * t238);
+    let t299 = -t237;
+    let t300 = fma(p.o7x, t236, t179);
+    let t301 = fma(-t295, t300, t296 * t299);
+    let t302 = fma(-t292, t299, t291 * t300);
+    let t303 = fma(-t291, t296, t292 * t295);
+    let t304 = fma(dq7, t291, t242);
+    let t305 = fma(dq7, t295, t243);
+    let t306 = fma(dq7, t299, t244);
+    let t307 = fma(dq7, t301, t245);
+    let t308 = fma(dq7, t302, t246);
+    let t309 = fma(dq7, t303, t247);
+    let t310 = fma(-t295, t306, t299 * t305);
+    let t311 = fma(-t299, t304, t291 * t306);
+    let t312 = fma(-t291, t305, t295 * t304);
+    let t313 = fma(-t295, t309, fma(t299, t308, fma(-t302, t306, t303 * t305)));
+    let t314 = fma(-t299, t307, fma(t291, t309, fma(-t303, t304, t301 * t306)));
+    let t315 = fma(-t291, t308, fma(t295, t307, fma(-t301, t305, t302 * t304)));
+    let t316 = fma(p.c7z, t291, fma(p.c7y, t290, fma(p.c7x, t289, t292)));
+    let t317 = fma(p.c7z, t295, fma(p.c7y, t294, fma(p.c7x, t293, t296)));
+    let t318 = fma(p.c7z, t299, fma(p.c7y, t298, fma(p.c7x, t297, t300)));
+    let t319 = fma(p.i7xz, t291, fma(p.i7xy, t290, p.i7xx * t289));
+    let t320 = fma(p.i7yz, t291, fma(p.i7yy, t290, p.i7xy * t289));
+    let t321 = fma(p.i7zz, t291, fma(p.i7yz, t290, p.i7xz * t289));
+    let t322 = fma(p.i7xz, t295, fma(p.i7xy, t294, p.i7xx * t293));
+    let t323 = fma(p.i7yz, t295, fma(p.i7yy, t294, p.i7xy * t293));
+    let t324 = fma(p.i7zz, t295, fma(p.i7yz, t294, p.i7xz * t293));
+    let t325 = fma(t291, t321, fma(t290, t320, t289 * t319));
+    let t326 = fma(t295, t321, fma(t294, t320, t293 * t319));
+    let t327 = fma(t299, t321, fma(t298, t320, t297 * t319));
+    let t328 = fma(t295, t324, fma(t294, t323, t293 * t322));
+    let t329 = fma(t299, t324, fma(t298, t323, t297 * t322));
+    let t330 = fma(
+        t299,
+        fma(p.i7zz, t299, fma(p.i7yz, t298, p.i7xz * t297)),
+        fma(
+            t298,
+            fma(p.i7yz, t299, fma(p.i7yy, t298, p.i7xy * t297)),
+            t297 * fma(p.i7xz, t299, fma(p.i7xy, t298, p.i7xx * t297)),
+        ),
+    );
+    let t331 = p.m7 * t316;
+    let t332 = p.m7 * t317;
+    let t333 = p.m7 * t318;
+    let t334 = p.m7 * fma(t318, t318, fma(t317, t317, t316 * t316));
+    let t335 = fma(-t316, t331, t325) + t334;
+    let t336 = fma(-t317, t331, t326);
+    let t337 = fma(-t318, t331, t327);
+    let t338 = fma(-t317, t332, t328 + t334);
+    let t339 = fma(-t318, t332, t329);
+    let t340 = fma(-t318, t333, t330 + t334);
+    let t341 = fma(-t306, t317, fma(t305, t318, t307));
+    let t342 = fma(-t304, t318, fma(t306, t316, t308));
+    let t343 = fma(-t305, t316, fma(t304, t317, t309));
+    let t344 = t305 * t327;
+    let t345 = t306 * t326;
+    let t346 = t304 * t329;
+    let t347 = p.m7 * t341;
+    let t348 = p.m7 * t342;
+    let t349 = p.m7 * t343;
+    let t350 = p.m7 * fma(t318, t343, fma(t317, t342, t316 * t341));
+    let t351 = fma(-2.0 * t316, t347, fma(2.0, t350, fma(-2.0, t345, 2.0 * t344)));
+    let t0_f = fma(-t306, t328, fma(t305, t329, fma(-t304, t327, t306 * t325)));
+    let t352 = fma(-t316, t348, fma(-t317, t347, t0_f));
+    let t1_f = fma(-t306, t329, fma(t305, t330, fma(-t305, t325, t304 * t326)));
+    let t353 = fma(-t316, t349, fma(-t318, t347, t1_f));
+    let t354 = fma(-2.0 * t317, t348, fma(2.0, t350, fma(-2.0, t346, 2.0 * t345)));
+    let t2_f = fma(-t304, t330, fma(t306, t327, fma(-t305, t326, t304 * t328)));
+    let t355 = fma(-t317, t349, fma(-t318, t348, t2_f));
+    let t356 = fma(-2.0 * t318, t349, fma(2.0, t350, fma(-2.0, t344, 2.0 * t346)));
+    let t3_f = fma(t309, t332, fma(t306, t337, fma(t305, t336, t304 * t335)));
+    let t357 = fma(-t308, t333, t3_f);
+    let t4_f = fma(t307, t333, fma(t306, t339, fma(t305, t338, t304 * t336)));
+    let t358 = fma(-t309, t331, t4_f);
+    let t5_f = fma(t308, t331, fma(t306, t340, fma(t305, t339, t304 * t337)));
+    let t359 = fma(-t307, t332, t5_f);
+    let t360 = fma(t305, t333, fma(-t306, t332, p.m7 * t307));
+    let t361 = fma(t306, t331, fma(-t304, t333, p.m7 * t308));
+    let t362 = fma(t304, t332, fma(-t305, t331, p.m7 * t309));
+    let t6_f = fma(t303, t332, fma(t299, t337, fma(t295, t336, t291 * t335)));
+    let t363 = fma(-t302, t333, t6_f);
+    let t7_f = fma(t301, t333, fma(t299, t339, fma(t295, t338, t291 * t336)));
+    let t364 = fma(-t303, t331, t7_f);
+    let t8_f = fma(t302, t331, fma(t299, t340, fma(t295, t339, t291 * t337)));
+    let t365 = fma(-t301, t332, t8_f);
+    let t366 = fma(t295, t333, fma(-t299, t332, p.m7 * t301));
+    let t367 = fma(t299, t331, fma(-t291, t333, p.m7 * t302));
+    let t368 = fma(t291, t332, fma(-t295, t331, p.m7 * t303));
+    let t9_f = fma(t303, t348, fma(t299, t353, fma(t295, t352, t291 * t351)));
+    let t369 = fma(-t302, t349, t9_f);
+    let t10_f = fma(t301, t349, fma(t299, t355, fma(t295, t354, t291 * t352)));
+    let t370 = fma(-t303, t347, t10_f);
+    let t11_f = fma(t302, t347, fma(t299, t356, fma(t295, t355, t291 * t353)));
+    let t371 = fma(-t301, t348, t11_f);
+    let t372 = fma(-t299, t348, t295 * t349);
+    let t373 = fma(-t291, t349, t299 * t347);
+    let t374 = fma(-t295, t347, t291 * t348);
+    let t375 = fma(-t303, t361, fma(t302, t362, fma(-t299, t358, t295 * t359)));
+    let t376 = fma(-t301, t362, fma(t303, t360, fma(-t291, t359, t299 * t357)));
+    let t377 = fma(-t302, t360, fma(t301, t361, fma(-t295, t357, t291 * t358)));
+    let t378 = fma(-t299, t361, t295 * t362);
+    let t379 = fma(-t291, t362, t299 * t360);
+    let t380 = fma(-t295, t360, t291 * t361);
+    let t12_f = fma(t315, t332, fma(t312, t337, fma(t311, t336, t310 * t335)));
+    let t381 = fma(0.5, t375, fma(0.5, t369, fma(-t314, t333, t12_f)));
+    let t13_f = fma(t313, t333, fma(t312, t339, fma(t311, t338, t310 * t336)));
+    let t382 = fma(0.5, t376, fma(0.5, t370, fma(-t315, t331, t13_f)));
+    let t14_f = fma(t314, t331, fma(t312, t340, fma(t311, t339, t310 * t337)));
+    let t383 = fma(0.5, t377, fma(0.5, t371, fma(-t313, t332, t14_f)));
+    let t15_f = fma(0.5, t372, fma(t311, t333, fma(-t312, t332, p.m7 * t313)));
+    let t384 = fma(0.5, t378, t15_f);
+    let t16_f = fma(0.5, t373, fma(t312, t331, fma(-t310, t333, p.m7 * t314)));
+    let t385 = fma(0.5, t379, t16_f);
+    let t17_f = fma(0.5, t374, fma(t310, t332, fma(-t311, t331, p.m7 * t315)));
+    let t386 = fma(0.5, t380, t17_f);
+    let t387 = fma(-0.5, t375, 0.5 * t369);
+    let t388 = fma(-0.5, t376, 0.5 * t370);
+    let t389 = fma(-0.5, t377, 0.5 * t371);
+    let t390 = fma(-0.5, t378, 0.5 * t372);
+    let t391 = fma(-0.5, t379, 0.5 * t373);
+    let t392 = fma(-0.5, t380, 0.5 * t374);
+    let t393 = p.m6 + p.m7;
+    let t394 = t269 + t331;
+    let t395 = t270 + t332;
+    let t396 = t271 + t333;
+    let t397 = t273 + t335;
+    let t398 = t274 + t336;
+    let t399 = t275 + t337;
+    let t400 = t276 + t338;
+    let t401 = t277 + t339;
+    let t402 = t278 + t340;
+    let t403 = t285 + t347;
+    let t404 = t286 + t348;
+    let t405 = t287 + t349;
+    let t406 = fma(-2.0 * t254, t285, fma(2.0, t288, fma(-2.0, t283, 2.0 * t282)))
+        + t351;
+    let t18_f = fma(-t244, t266, fma(t243, t267, fma(-t242, t265, t244 * t263)));
+    let t407 = fma(-t254, t286, fma(-t255, t285, t18_f)) + t352;
+    let t19_f = fma(-t244, t267, fma(t243, t268, fma(-t243, t263, t242 * t264)));
+    let t408 = fma(-t254, t287, fma(-t256, t285, t19_f)) + t353;
+    let t409 = fma(-2.0 * t255, t286, fma(2.0, t288, fma(-2.0, t284, 2.0 * t283)))
+        + t354;
+    let t20_f = fma(-t242, t268, fma(t244, t265, fma(-t243, t264, t242 * t266)));
+    let t410 = fma(-t255, t287, fma(-t256, t286, t20_f)) + t355;
+    let t411 = fma(-2.0 * t256, t287, fma(2.0, t288, fma(-2.0, t282, 2.0 * t284)))
+        + t356;
+    let t21_f = fma(t247, t270, fma(t244, t275, fma(t243, t274, t242 * t273)));
+    let t412 = fma(-t246, t271, t21_f) + t357;
+    let t22_f = fma(t245, t271, fma(t244, t277, fma(t243, t276, t242 * t274)));
+    let t413 = fma(-t247, t269, t22_f) + t358;
+    let t23_f = fma(t246, t269, fma(t244, t278, fma(t243, t277, t242 * t275)));
+    let t414 = fma(-t245, t270, t23_f) + t359;
+    let t415 = fma(t243, t271, fma(-t244, t270, p.m6 * t245)) + t360;
+    let t416 = fma(t244, t269, fma(-t242, t271, p.m6 * t246)) + t361;
+    let t417 = fma(t242, t270, fma(-t243, t269, p.m6 * t247)) + t362;
+    let t24_f = fma(t241, t395, fma(t238, t399, fma(t235, t398, t232 * t397)));
+    let t418 = fma(-t240, t396, t24_f);
+    let t25_f = fma(t239, t396, fma(t238, t401, fma(t235, t400, t232 * t398)));
+    let t419 = fma(-t241, t394, t25_f);
+    let t26_f = fma(t240, t394, fma(t238, t402, fma(t235, t401, t232 * t399)));
+    let t420 = fma(-t239, t395, t26_f);
+    let t421 = fma(t235, t396, fma(-t238, t395, t239 * t393));
+    let t422 = fma(t238, t394, fma(-t232, t396, t240 * t393));
+    let t423 = fma(t232, t395, fma(-t235, t394, t241 * t393));
+    let t27_f = fma(t241, t404, fma(t238, t408, fma(t235, t407, t232 * t406)));
+    let t424 = fma(-t240, t405, t27_f);
+    let t28_f = fma(t239, t405, fma(t238, t410, fma(t235, t409, t232 * t407)));
+    let t425 = fma(-t241, t403, t28_f);
+    let t29_f = fma(t240, t403, fma(t238, t411, fma(t235, t410, t232 * t408)));
+    let t426 = fma(-t239, t404, t29_f);
+    let t427 = fma(-t238, t404, t235 * t405);
+    let t428 = fma(-t232, t405, t238 * t403);
+    let t429 = fma(-t235, t403, t232 * t404);
+    let t430 = fma(-t241, t416, fma(t240, t417, fma(-t238, t413, t235 * t414)));
+    let t431 = fma(-t239, t417, fma(t241, t415, fma(-t232, t414, t238 * t412)));
+    let t432 = fma(-t240, t415, fma(t239, t416, fma(-t235, t412, t232 * t413)));
+    let t433 = fma(-t238, t416, t235 * t417);
+    let t434 = fma(-t232, t417, t238 * t415);
+    let t435 = fma(-t235, t415, t232 * t416);
+    let t30_f = fma(t253, t395, fma(t250, t399, fma(t249, t398, t248 * t397)));
+    let t436 = fma(0.5, t430, fma(0.5, t424, fma(-t252, t396, t30_f)));
+    let t31_f = fma(t251, t396, fma(t250, t401, fma(t249, t400, t248 * t398)));
+    let t437 = fma(0.5, t431, fma(0.5, t425, fma(-t253, t394, t31_f)));
+    let t32_f = fma(t252, t394, fma(t250, t402, fma(t249, t401, t248 * t399)));
+    let t438 = fma(0.5, t432, fma(0.5, t426, fma(-t251, t395, t32_f)));
+    let t33_f = fma(0.5, t427, fma(t249, t396, fma(-t250, t395, t251 * t393)));
+    let t439 = fma(0.5, t433, t33_f);
+    let t34_f = fma(0.5, t428, fma(t250, t394, fma(-t248, t396, t252 * t393)));
+    let t440 = fma(0.5, t434, t34_f);
+    let t35_f = fma(0.5, t429, fma(t248, t395, fma(-t249, t394, t253 * t393)));
+    let t441 = fma(0.5, t435, t35_f);
+    let t442 = fma(-0.5, t430, 0.5 * t424);
+    let t443 = fma(-0.5, t431, 0.5 * t425);
+    let t444 = fma(-0.5, t432, 0.5 * t426);
+    let t445 = fma(-0.5, t433, 0.5 * t427);
+    let t446 = fma(-0.5, t434, 0.5 * t428);
+    let t447 = fma(-0.5, t435, 0.5 * t429);
+    let t448 = p.m5 + t393;
+    let t449 = t210 + t394;
+    let t450 = t211 + t395;
+    let t451 = t212 + t396;
+    let t452 = t214 + t397;
+    let t453 = t215 + t398;
+    let t454 = t216 + t399;
+    let t455 = t217 + t400;
+    let t456 = t218 + t401;
+    let t457 = t219 + t402;
+    let t458 = t226 + t403;
+    let t459 = t227 + t404;
+    let t460 = t228 + t405;
+    let t461 = fma(-2.0 * t195, t226, fma(2.0, t229, fma(-2.0, t224, 2.0 * t223)))
+        + t406;
+    let t36_f = fma(-t185, t207, fma(t184, t208, fma(-t183, t206, t185 * t204)));
+    let t462 = fma(-t195, t227, fma(-t196, t226, t36_f)) + t407;
+    let t37_f = fma(-t185, t208, fma(t184, t209, fma(-t184, t204, t183 * t205)));
+    let t463 = fma(-t195, t228, fma(-t197, t226, t37_f)) + t408;
+    let t464 = fma(-2.0 * t196, t227, fma(2.0, t229, fma(-2.0, t225, 2.0 * t224)))
+        + t409;
+    let t38_f = fma(-t183, t209, fma(t185, t206, fma(-t184, t205, t183 * t207)));
+    let t465 = fma(-t196, t228, fma(-t197, t227, t38_f)) + t410;
+    let t466 = fma(-2.0 * t197, t228, fma(2.0, t229, fma(-2.0, t223, 2.0 * t225)))
+        + t411;
+    let t39_f = fma(t188, t211, fma(t185, t216, fma(t184, t215, t183 * t214)));
+    let t467 = fma(-t187, t212, t39_f) + t412;
+    let t40_f = fma(t186, t212, fma(t185, t218, fma(t184, t217, t183 * t215)));
+    let t468 = fma(-t188, t210, t40_f) + t413;
+    let t41_f = fma(t187, t210, fma(t185, t219, fma(t184, t218, t183 * t216)));
+    let t469 = fma(-t186, t211, t41_f) + t414;
+    let t470 = fma(t184, t212, fma(-t185, t211, p.m5 * t186)) + t415;
+    let t471 = fma(t185, t210, fma(-t183, t212, p.m5 * t187)) + t416;
+    let t472 = fma(t183, t211, fma(-t184, t210, p.m5 * t188)) + t417;
+    let t42_f = fma(t182, t450, fma(t118, t454, fma(t114, t453, t110 * t452)));
+    let t473 = fma(-t181, t451, t42_f);
+    let t43_f = fma(t180, t451, fma(t118, t456, fma(t114, t455, t110 * t453)));
+    let t474 = fma(-t182, t449, t43_f);
+    let t44_f = fma(t181, t449, fma(t118, t457, fma(t114, t456, t110 * t454)));
+    let t475 = fma(-t180, t450, t44_f);
+    let t476 = fma(t114, t451, fma(-t118, t450, t180 * t448));
+    let t477 = fma(t118, t449, fma(-t110, t451, t181 * t448));
+    let t478 = fma(t110, t450, fma(-t114, t449, t182 * t448));
+    let t45_f = fma(t182, t459, fma(t118, t463, fma(t114, t462, t110 * t461)));
+    let t479 = fma(-t181, t460, t45_f);
+    let t46_f = fma(t180, t460, fma(t118, t465, fma(t114, t464, t110 * t462)));
+    let t480 = fma(-t182, t458, t46_f);
+    let t47_f = fma(t181, t458, fma(t118, t466, fma(t114, t465, t110 * t463)));
+    let t481 = fma(-t180, t459, t47_f);
+    let t482 = fma(-t118, t459, t114 * t460);
+    let t483 = fma(-t110, t460, t118 * t458);
+    let t484 = fma(-t114, t458, t110 * t459);
+    let t485 = fma(-t182, t471, fma(t181, t472, fma(-t118, t468, t114 * t469)));
+    let t486 = fma(-t180, t472, fma(t182, t470, fma(-t110, t469, t118 * t467)));
+    let t487 = fma(-t181, t470, fma(t180, t471, fma(-t114, t467, t110 * t468)));
+    let t488 = fma(-t118, t471, t114 * t472);
+    let t489 = fma(-t110, t472, t118 * t470);
+    let t490 = fma(-t114, t470, t110 * t471);
+    let t48_f = fma(t194, t450, fma(t191, t454, fma(t190, t453, t189 * t452)));
+    let t491 = fma(0.5, t485, fma(0.5, t479, fma(-t193, t451, t48_f)));
+    let t49_f = fma(t192, t451, fma(t191, t456, fma(t190, t455, t189 * t453)));
+    let t492 = fma(0.5, t486, fma(0.5, t480, fma(-t194, t449, t49_f)));
+    let t50_f = fma(t193, t449, fma(t191, t457, fma(t190, t456, t189 * t454)));
+    let t493 = fma(0.5, t487, fma(0.5, t481, fma(-t192, t450, t50_f)));
+    let t51_f = fma(0.5, t483, fma(t191, t449, fma(-t189, t451, t193 * t448)));
+    let t494 = fma(0.5, t489, t51_f);
+    let t495 = fma(-0.5, t485, 0.5 * t479);
+    let t496 = fma(-0.5, t486, 0.5 * t480);
+    let t497 = fma(-0.5, t487, 0.5 * t481);
+    let t498 = fma(-0.5, t488, 0.5 * t482);
+    let t499 = fma(-0.5, t489, 0.5 * t483);
+    let t500 = fma(-0.5, t490, 0.5 * t484);
+    let t501 = p.m4 + t448;
+    let t502 = t151 + t449;
+    let t503 = t152 + t450;
+    let t504 = t153 + t451;
+    let t505 = t155 + t452;
+    let t506 = t156 + t453;
+    let t507 = t157 + t454;
+    let t508 = t158 + t455;
+    let t509 = t159 + t456;
+    let t510 = t160 + t457;
+    let t511 = t167 + t458;
+    let t512 = t168 + t459;
+    let t513 = t169 + t460;
+    let t514 = fma(-2.0 * t136, t167, fma(2.0, t170, fma(-2.0, t165, 2.0 * t164)))
+        + t461;
+    let t52_f = fma(-t126, t148, fma(t125, t149, fma(-t124, t147, t126 * t145)));
+    let t515 = fma(-t136, t168, fma(-t137, t167, t52_f)) + t462;
+    let t53_f = fma(-t126, t149, fma(t125, t150, fma(-t125, t145, t124 * t146)));
+    let t516 = fma(-t136, t169, fma(-t138, t167, t53_f)) + t463;
+    let t517 = fma(-2.0 * t137, t168, fma(2.0, t170, fma(-2.0, t166, 2.0 * t165)))
+        + t464;
+    let t54_f = fma(-t124, t150, fma(t126, t147, fma(-t125, t146, t124 * t148)));
+    let t518 = fma(-t137, t169, fma(-t138, t168, t54_f)) + t465;
+    let t519 = fma(-2.0 * t138, t169, fma(2.0, t170, fma(-2.0, t164, 2.0 * t166)))
+        + t466;
+    let t55_f = fma(t129, t152, fma(t126, t157, fma(t125, t156, t124 * t155)));
+    let t520 = fma(-t128, t153, t55_f) + t467;
+    let t56_f = fma(t127, t153, fma(t126, t159, fma(t125, t158, t124 * t156)));
+    let t521 = fma(-t129, t151, t56_f) + t468;
+    let t57_f = fma(t128, t151, fma(t126, t160, fma(t125, t159, t124 * t157)));
+    let t522 = fma(-t127, t152, t57_f) + t469;
+    let t523 = fma(t125, t153, fma(-t126, t152, p.m4 * t127)) + t470;
+    let t524 = fma(t126, t151, fma(-t124, t153, p.m4 * t128)) + t471;
+    let t525 = fma(t124, t152, fma(-t125, t151, p.m4 * t129)) + t472;
+    let t58_f = fma(t123, t503, fma(t119, t507, fma(t115, t506, t111 * t505)));
+    let t526 = fma(-t122, t504, t58_f);
+    let t59_f = fma(t121, t504, fma(t119, t509, fma(t115, t508, t111 * t506)));
+    let t527 = fma(-t123, t502, t59_f);
+    let t60_f = fma(t122, t502, fma(t119, t510, fma(t115, t509, t111 * t507)));
+    let t528 = fma(-t121, t503, t60_f);
+    let t529 = fma(t115, t504, fma(-t119, t503, t121 * t501));
+    let t530 = fma(t119, t502, fma(-t111, t504, t122 * t501));
+    let t531 = fma(t111, t503, fma(-t115, t502, t123 * t501));
+    let t61_f = fma(t123, t512, fma(t119, t516, fma(t115, t515, t111 * t514)));
+    let t532 = fma(-t122, t513, t61_f);
+    let t62_f = fma(t121, t513, fma(t119, t518, fma(t115, t517, t111 * t515)));
+    let t533 = fma(-t123, t511, t62_f);
+    let t63_f = fma(t122, t511, fma(t119, t519, fma(t115, t518, t111 * t516)));
+    let t534 = fma(-t121, t512, t63_f);
+    let t535 = fma(-t111, t513, t119 * t511);
+    let t536 = fma(-t123, t524, fma(t122, t525, fma(-t119, t521, t115 * t522)));
+    let t537 = fma(-t121, t525, fma(t123, t523, fma(-t111, t522, t119 * t520)));
+    let t538 = fma(-t122, t523, fma(t121, t524, fma(-t115, t520, t111 * t521)));
+    let t539 = fma(-t111, t525, t119 * t523);
+    let t64_f = fma(t134, t502, fma(t132, t510, fma(t131, t509, t130 * t507)));
+    let t540 = fma(0.5, t538, fma(0.5, t534, fma(-t133, t503, t64_f)));
+    let t541 = fma(-0.5, t536, 0.5 * t532);
+    let t542 = fma(-0.5, t537, 0.5 * t533);
+    let t543 = fma(-0.5, t538, 0.5 * t534);
+    let t544 = fma(-0.5, t539, 0.5 * t535);
+    let t545 = t89 + t502;
+    let t546 = t90 + t503;
+    let t547 = t91 + t504;
+    let t548 = t94 + t506;
+    let t549 = t95 + t507;
+    let t550 = t96 + t508;
+    let t551 = t97 + t509;
+    let t552 = t98 + t510;
+    let t553 = t105 + t511;
+    let t554 = t107 + t513;
+    let t65_f = fma(-t68, t87, fma(dq2, t88, fma(-dq2, t83, t67 * t84)));
+    let t555 = fma(-t75, t107, fma(-t77, t105, t65_f)) + t516;
+    let t66_f = fma(-t67, t88, fma(t68, t85, fma(-dq2, t84, t67 * t86)));
+    let t556 = fma(-t76, t107, fma(-t77, t106, t66_f)) + t518;
+    let t557 = fma(-2.0 * t77, t107, fma(2.0, t108, fma(-2.0, t102, 2.0 * t104))) + t519;
+    let t558 = fma(-t69, t91, fma(t68, t95, fma(dq2, t94, t67 * t93))) + t520;
+    let t559 = fma(t68, t97, fma(dq2, t96, t67 * t94)) + t521;
+    let t560 = fma(-t68, t90, dq2 * t91) + t523;
+    let t561 = fma(-dq2, t89, t67 * t90) + t525;
+    let t562 = fma(-t66, t547, fma(t64, t549, t58 * (t93 + t505)));
+    let t563 = fma(t64, t551, t58 * t548);
+    let t564 = fma(t66, t545, fma(t64, t552, t58 * t549));
+    let t67_f = fma(-t68, t86, fma(dq2, t87, fma(-t67, t85, t68 * t83)));
+    let t565 = fma(t64, t556, t58 * (fma(-t75, t106, fma(-t76, t105, t67_f)) + t515));
+    let t566 = fma(t66, t553, fma(t64, t557, t58 * t555));
+    let t567 = fma(
+        -t58,
+        fma(t69, t89, fma(t68, t98, fma(dq2, t97, t67 * t95))) + t522,
+        t64 * t558,
+    );
+    let t568 = fma(-t66, t560, t58 * t559);
+    let t569 = fma(-0.5, t568, 0.5 * t566);
+    let t570 = fma(-t42, t47, fma(p.i2yz, t39, p.i2xz * t38)) + t551;
+    let t571 = fma(-p.c2z, t54, fma(-t42, t53, fma(-dq2, t44, dq1 * t45))) + t556;
+    let t572 = -(fma(dq1, t50, dq2 * t49) + t558);
+    let t573 = fma(t66, t530, fma(t64, t528, t58 * t526));
+    let t574 = fma(t66, t477, fma(t64, t475, t58 * t473));
+    let t575 = fma(t66, t422, fma(t64, t420, t58 * t418));
+    let t576 = fma(t66, t367, fma(t64, t365, t58 * t363));
+    let t68_f = fma(t121, t476, fma(t119, t475, fma(t115, t474, t111 * t473)));
+    let t577 = fma(t123, t478, fma(t122, t477, t68_f));
+    let t69_f = fma(t121, t421, fma(t119, t420, fma(t115, t419, t111 * t418)));
+    let t578 = fma(t123, t423, fma(t122, t422, t69_f));
+    let t70_f = fma(t121, t366, fma(t119, t365, fma(t115, t364, t111 * t363)));
+    let t579 = fma(t123, t368, fma(t122, t367, t70_f));
+    let t71_f = fma(t180, t421, fma(t118, t420, fma(t114, t419, t110 * t418)));
+    let t580 = fma(t182, t423, fma(t181, t422, t71_f));
+    let t72_f = fma(t180, t366, fma(t118, t365, fma(t114, t364, t110 * t363)));
+    let t581 = fma(t182, t368, fma(t181, t367, t72_f));
+    let t582 = p.g * p.m5 * p.c5x;
+    let t583 = fma(p.g * t9, t22, p.g * t8 * t24) - t582;
+    let t584 = fma(p.g, fma(p.o5x, t26, -t31), fma(p.g * t7, t19, t6 * t583));
+    let t585 = p.g * t9 * t32;
+    let t586 = p.g * t8 * t22;
+    let t587 = fma(p.g, fma(p.o5y, t33, t28 + t29), t585 + t586);
+    let t588 = p.g * t8 * t32;
+    let t589 = p.g * t9 * t27;
+    let t590 = t582 + t588 + t589;
+    let t591 = t7 * t590;
+    let t592 = p.g * t6 * t19;
+    let t593 = fma(p.g, fma(-p.m4, p.c4z, p.m3 * p.c3y), t591 + t592);
+    let t594 = p.g * t9 * t24;
+    let t595 = p.g * t8 * t27;
+    let t596 = fma(p.g, fma(p.o5y, t26, -t28) - t29, t594 + t595);
+    let t597 = t6 * t590;
+    let t598 = p.g * t7 * t30;
+    let t599 = fma(p.g, fma(p.o5x, t33, t31), t597 + t598);
+    let t600 = t4 * t599;
+    let t601 = t5 * t596;
+    let t602 = t588 + t589;
+    let t603 = t594 + t595;
+    let t73_f = fma(-t73, t546, fma(t72, t552, fma(t71, t551, t70 * t549)));
+    let t74_f = fma(
+        dq4,
+        t540,
+        fma(
+            dq3,
+            fma(0.5, t568, fma(0.5, t566, t73_f)),
+            fma(
+                dq2,
+                fma(0.5, t572, fma(t40, t50 + t549, 0.5 * t571)),
+                dq1
+                    * fma(
+                        0.5,
+                        fma(
+                            2.0 * p.m1,
+                            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                            fma(-2.0 * t42, t54, fma(-2.0 * dq2, t45, 2.0 * t55)) + t557,
+                        ),
+                        p.damping1,
+                    ),
+            ),
+        ),
+    );
+    let t75_f = fma(dq7, t383, fma(dq6, t438, fma(dq5, t493, t74_f)));
+    let t76_f = fma(
+        t564,
+        qdd[2],
+        fma(
+            t570,
+            qdd[1],
+            fma(
+                fma(
+                    -p.c1z,
+                    p.m1 * p.c1z,
+                    fma(
+                        p.m1,
+                        fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)),
+                        p.i1zz,
+                    ),
+                )
+                    + (fma(
+                        -t42,
+                        p.m2 * t42,
+                        fma(
+                            t39,
+                            fma(p.i2yy, t39, t43),
+                            t38 * fma(p.i2xy, t39, p.i2xx * t38),
+                        ) + t48,
+                    ) + t552),
+                qdd[0],
+                t75_f,
+            ),
+        ),
+    );
+    let t77_f = fma(t420, qdd[5], fma(t475, qdd[4], fma(t528, qdd[3], t76_f)));
+    let t78_f = fma(t73, t547, fma(t72, t551, fma(t71, t550, t70 * t548)));
+    let t79_f = fma(t133, t504, fma(t132, t509, fma(t131, t508, t130 * t506)));
+    let t80_f = fma(
+        dq2,
+        fma(
+            0.5,
+            fma(-2.0 * p.c2z, t53, fma(2.0, t55, 2.0 * dq1 * t44))
+                + (fma(-2.0 * t76, t106, fma(2.0, t108, fma(-2.0, t104, 2.0 * t103)))
+                    + t517),
+            fma(t40, t49 + t548, p.damping2),
+        ),
+        fma(
+            dq1,
+            fma(-0.5, t572, 0.5 * t571),
+            fma(
+                t1,
+                fma(
+                    p.g,
+                    fma(
+                        -p.m3,
+                        p.c3z,
+                        fma(p.m2, p.c2y, p.o3y * (p.m3 + p.m4 + p.m5 + p.m6 + p.m7)),
+                    ),
+                    fma(t4, t596, t5 * t584),
+                ),
+                t0
+                    * fma(
+                        -p.g * p.m2,
+                        p.c2x,
+                        fma(
+                            t3,
+                            t593,
+                            t2
+                                * fma(
+                                    p.g,
+                                    fma(p.o4x, -p.m4 - p.m5 - p.m6 - p.m7, -t35),
+                                    fma(t5, t587, t4 * t584),
+                                ),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t81_f = fma(
+        dq5,
+        t492,
+        fma(
+            dq4,
+            fma(0.5, t537, fma(0.5, t533, fma(-t135, t502, t79_f))),
+            fma(dq3, fma(0.5, t567, fma(0.5, t565, fma(-t74, t545, t78_f))), t80_f),
+        ),
+    );
+    let t82_f = fma(t570, qdd[0], fma(dq7, t382, fma(dq6, t437, t81_f)));
+    let t83_f = fma(
+        t527,
+        qdd[3],
+        fma(t563, qdd[2], fma(fma(-p.c2z, t47, p.i2zz + t48) + t550, qdd[1], t82_f)),
+    );
+    let t84_f = fma(t72, t564, fma(t71, t563, fma(t70, t562, p.damping3)));
+    let t85_f = fma(
+        t58,
+        fma(
+            -0.5,
+            fma(-t64, t559, t66 * t561),
+            0.5
+                * fma(
+                    -t66,
+                    t554,
+                    fma(
+                        t64,
+                        t555,
+                        t58
+                            * (fma(
+                                -2.0 * t75,
+                                t105,
+                                fma(2.0, t108, fma(-2.0, t103, 2.0 * t102)),
+                            ) + t514),
+                    ),
+                ),
+        ),
+        fma(t74, t58 * t546, fma(t73, -t64 * t546, t84_f)),
+    );
+    let t86_f = fma(t135, t503, fma(t132, t507, fma(t131, t506, t130 * t505)));
+    let t87_f = fma(0.5, t535, fma(t132, t502, fma(-t130, t504, t134 * t501)));
+    let t88_f = fma(
+        dq3,
+        fma(
+            t66,
+            fma(-0.5, fma(-t58, t561, t64 * t560), 0.5 * fma(-t58, t554, t64 * t553)),
+            fma(t64, t569, t85_f),
+        ),
+        fma(
+            dq2,
+            fma(t40, t562, fma(-0.5, t567, 0.5 * t565)),
+            fma(
+                dq1,
+                t569,
+                t1
+                    * fma(
+                        t2,
+                        t593,
+                        t3
+                            * fma(
+                                p.g,
+                                fma(p.o4x, p.m4 + p.m5 + p.m6 + p.m7, t35),
+                                t600 + t601,
+                            ),
+                    ),
+            ),
+        ),
+    );
+    let t89_f = fma(
+        dq6,
+        fma(t66, t440, fma(t64, t438, t58 * t436)),
+        fma(
+            dq5,
+            fma(t66, t494, fma(t64, t493, t58 * t491)),
+            fma(
+                dq4,
+                fma(
+                    t66,
+                    fma(0.5, t539, t87_f),
+                    fma(
+                        t64,
+                        t540,
+                        t58 * fma(0.5, t536, fma(0.5, t532, fma(-t134, t504, t86_f))),
+                    ),
+                ),
+                t88_f,
+            ),
+        ),
+    );
+    let t90_f = fma(
+        t563,
+        qdd[1],
+        fma(t564, qdd[0], fma(dq7, fma(t66, t385, fma(t64, t383, t58 * t381)), t89_f)),
+    );
+    let t91_f = fma(
+        t574,
+        qdd[4],
+        fma(
+            t573,
+            qdd[3],
+            fma(
+                fma(
+                    t66,
+                    fma(t64, t545, fma(-t58, t547, t66 * (p.m3 + t501))),
+                    fma(t64, t564, t58 * t562),
+                ),
+                qdd[2],
+                t90_f,
+            ),
+        ),
+    );
+    let t92_f = fma(t73, t529, fma(t72, t528, fma(t71, t527, t70 * t526)));
+    let t93_f = fma(t64, t543, fma(t58, t541, fma(t74, t531, t92_f)));
+    let t94_f = fma(t132, t528, fma(t131, t527, fma(t130, t526, p.damping4)));
+    let t95_f = fma(t135, t531, fma(t134, t530, fma(t133, t529, t94_f)));
+    let t96_f = fma(t119, t543, fma(t115, t542, fma(t111, t541, t95_f)));
+    let t97_f = fma(0.5, t482, fma(t190, t451, fma(-t191, t450, t192 * t448)));
+    let t98_f = fma(0.5, t484, fma(t189, t450, fma(-t190, t449, t194 * t448)));
+    let t99_f = fma(
+        t121,
+        fma(0.5, t488, t97_f),
+        fma(t119, t493, fma(t115, t492, t111 * t491)),
+    );
+    let t100_f = fma(t121, t439, fma(t119, t438, fma(t115, t437, t111 * t436)));
+    let t101_f = fma(t121, t384, fma(t119, t383, fma(t115, t382, t111 * t381)));
+    let t102_f = fma(t121, t529, fma(t119, t528, fma(t115, t527, t111 * t526)));
+    let t103_f = fma(
+        dq2,
+        fma(t40, t526, t542),
+        fma(dq1, t543, fma(t1 * t2, fma(t4, t587, t5 * t599), t0 * (t600 + t601))),
+    );
+    let t104_f = fma(
+        dq5,
+        fma(t123, fma(0.5, t490, t98_f), fma(t122, t494, t99_f)),
+        fma(
+            dq4,
+            fma(
+                t123,
+                fma(
+                    -0.5,
+                    fma(-t115, t523, t111 * t524),
+                    0.5 * fma(-t115, t511, t111 * t512),
+                ),
+                fma(
+                    t122,
+                    t544,
+                    fma(
+                        t121,
+                        fma(
+                            -0.5,
+                            fma(-t119, t524, t115 * t525),
+                            0.5 * fma(-t119, t512, t115 * t513),
+                        ),
+                        t96_f,
+                    ),
+                ),
+            ),
+            fma(dq3, fma(t66, t544, t93_f), t103_f),
+        ),
+    );
+    let t105_f = fma(
+        t528,
+        qdd[0],
+        fma(
+            dq7,
+            fma(t123, t386, fma(t122, t385, t101_f)),
+            fma(dq6, fma(t123, t441, fma(t122, t440, t100_f)), t104_f),
+        ),
+    );
+    let t106_f = fma(
+        fma(t123, t531, fma(t122, t530, t102_f)),
+        qdd[3],
+        fma(t573, qdd[2], fma(t527, qdd[1], t105_f)),
+    );
+    let t107_f = fma(t73, t476, fma(t72, t475, fma(t71, t474, t70 * t473)));
+    let t108_f = fma(t64, t497, fma(t58, t495, fma(t74, t478, t107_f)));
+    let t109_f = fma(t133, t476, fma(t132, t475, fma(t131, t474, t130 * t473)));
+    let t110_f = fma(t111, t495, fma(t135, t478, fma(t134, t477, t109_f)));
+    let t111_f = fma(t121, t498, fma(t119, t497, fma(t115, t496, t110_f)));
+    let t112_f = fma(t191, t475, fma(t190, t474, fma(t189, t473, p.damping5)));
+    let t113_f = fma(t194, t478, fma(t193, t477, fma(t192, t476, t112_f)));
+    let t114_f = fma(t118, t497, fma(t114, t496, fma(t110, t495, t113_f)));
+    let t115_f = fma(t180, t439, fma(t118, t438, fma(t114, t437, t110 * t436)));
+    let t116_f = fma(t180, t384, fma(t118, t383, fma(t114, t382, t110 * t381)));
+    let t117_f = fma(t180, t476, fma(t118, t475, fma(t114, t474, t110 * t473)));
+    let t118_f = fma(
+        dq2,
+        fma(t40, t473, t496),
+        fma(
+            dq1,
+            t497,
+            fma(
+                t0 * t5,
+                fma(p.g * t6, t30, t7 * t583),
+                t1 * fma(t3, t597 + t598, t2 * t4 * (t591 + t592)),
+            ),
+        ),
+    );
+    let t119_f = fma(
+        dq5,
+        fma(t182, t500, fma(t181, t499, fma(t180, t498, t114_f))),
+        fma(
+            dq4,
+            fma(t123, t500, fma(t122, t499, t111_f)),
+            fma(dq3, fma(t66, t499, t108_f), t118_f),
+        ),
+    );
+    let t120_f = fma(
+        t475,
+        qdd[0],
+        fma(
+            dq7,
+            fma(t182, t386, fma(t181, t385, t116_f)),
+            fma(dq6, fma(t182, t441, fma(t181, t440, t115_f)), t119_f),
+        ),
+    );
+    let t121_f = fma(t577, qdd[3], fma(t574, qdd[2], fma(t474, qdd[1], t120_f)));
+    let t122_f = fma(t73, t421, fma(t72, t420, fma(t71, t419, t70 * t418)));
+    let t123_f = fma(t64, t444, fma(t58, t442, fma(t74, t423, t122_f)));
+    let t124_f = fma(t133, t421, fma(t132, t420, fma(t131, t419, t130 * t418)));
+    let t125_f = fma(t111, t442, fma(t135, t423, fma(t134, t422, t124_f)));
+    let t126_f = fma(t121, t445, fma(t119, t444, fma(t115, t443, t125_f)));
+    let t127_f = fma(t192, t421, fma(t191, t420, fma(t190, t419, t189 * t418)));
+    let t128_f = fma(t110, t442, fma(t194, t423, fma(t193, t422, t127_f)));
+    let t129_f = fma(t180, t445, fma(t118, t444, fma(t114, t443, t128_f)));
+    let t130_f = fma(t250, t420, fma(t249, t419, fma(t248, t418, p.damping6)));
+    let t131_f = fma(t253, t423, fma(t252, t422, fma(t251, t421, t130_f)));
+    let t132_f = fma(t238, t444, fma(t235, t443, fma(t232, t442, t131_f)));
+    let t133_f = fma(t239, t384, fma(t238, t383, fma(t235, t382, t232 * t381)));
+    let t134_f = fma(t239, t421, fma(t238, t420, fma(t235, t419, t232 * t418)));
+    let t135_f = fma(
+        dq2,
+        fma(t40, t418, t443),
+        fma(
+            dq1,
+            t444,
+            fma(
+                t0,
+                fma(t5 * t6, t603, t4 * t602),
+                t1 * fma(t3 * t7, t603, t2 * fma(t5, t602, t4 * t6 * (t585 + t586))),
+            ),
+        ),
+    );
+    let t136_f = fma(
+        dq5,
+        fma(t182, t447, fma(t181, t446, t129_f)),
+        fma(
+            dq4,
+            fma(t123, t447, fma(t122, t446, t126_f)),
+            fma(dq3, fma(t66, t446, t123_f), t135_f),
+        ),
+    );
+    let t137_f = fma(
+        t420,
+        qdd[0],
+        fma(
+            dq7,
+            fma(t241, t386, fma(t240, t385, t133_f)),
+            fma(dq6, fma(t241, t447, fma(t240, t446, fma(t239, t445, t132_f))), t136_f),
+        ),
+    );
+    let t138_f = fma(t578, qdd[3], fma(t575, qdd[2], fma(t419, qdd[1], t137_f)));
+    let t139_f = fma(t73, t366, fma(t72, t365, fma(t71, t364, t70 * t363)));
+    let t140_f = fma(t64, t389, fma(t58, t387, fma(t74, t368, t139_f)));
+    let t141_f = fma(t133, t366, fma(t132, t365, fma(t131, t364, t130 * t363)));
+    let t142_f = fma(t111, t387, fma(t135, t368, fma(t134, t367, t141_f)));
+    let t143_f = fma(t121, t390, fma(t119, t389, fma(t115, t388, t142_f)));
+    let t144_f = fma(t192, t366, fma(t191, t365, fma(t190, t364, t189 * t363)));
+    let t145_f = fma(t110, t387, fma(t194, t368, fma(t193, t367, t144_f)));
+    let t146_f = fma(t180, t390, fma(t118, t389, fma(t114, t388, t145_f)));
+    let t147_f = fma(t251, t366, fma(t250, t365, fma(t249, t364, t248 * t363)));
+    let t148_f = fma(t232, t387, fma(t253, t368, fma(t252, t367, t147_f)));
+    let t149_f = fma(t239, t390, fma(t238, t389, fma(t235, t388, t148_f)));
+    let t150_f = fma(
+        dq2,
+        fma(t40, t363, t388),
+        fma(
+            dq1,
+            t389,
+            fma(
+                t0,
+                fma(
+                    p.g * p.m7 * t4 * t9,
+                    t16,
+                    t5 * fma(p.g * p.m7 * t7, t12 - t13, p.g * p.m7 * t6 * t8 * t16),
+                ),
+                t1
+                    * fma(
+                        t3,
+                        fma(p.g * p.m7 * t7 * t8, t16, p.g * p.m7 * t6 * t34),
+                        t2
+                            * fma(
+                                p.g * p.m7 * t5 * t9,
+                                t16,
+                                t4 * fma(p.g * p.m7 * t7, t34, p.g * p.m7 * t6 * t8 * t25),
+                            ),
+                    ),
+            ),
+        ),
+    );
+    let t151_f = fma(
+        dq5,
+        fma(t182, t392, fma(t181, t391, t146_f)),
+        fma(
+            dq4,
+            fma(t123, t392, fma(t122, t391, t143_f)),
+            fma(dq3, fma(t66, t391, t140_f), t150_f),
+        ),
+    );
+    let t152_f = fma(
+        t365,
+        qdd[0],
+        fma(dq7, p.damping7, fma(dq6, fma(t241, t392, fma(t240, t391, t149_f)), t151_f)),
+    );
+    let t153_f = fma(t579, qdd[3], fma(t576, qdd[2], fma(t364, qdd[1], t152_f)));
+    [
+        fma(t365, qdd[6], t77_f),
+        fma(t364, qdd[6], fma(t419, qdd[5], fma(t474, qdd[4], t83_f))),
+        fma(t576, qdd[6], fma(t575, qdd[5], t91_f)),
+        fma(t579, qdd[6], fma(t578, qdd[5], fma(t577, qdd[4], t106_f))),
+        fma(
+            t581,
+            qdd[6],
+            fma(
+                t580,
+                qdd[5],
+                fma(fma(t182, t478, fma(t181, t477, t117_f)), qdd[4], t121_f),
+            ),
+        ),
+        fma(
+            t36,
+            qdd[6],
+            fma(
+                fma(t241, t423, fma(t240, t422, t134_f)),
+                qdd[5],
+                fma(t580, qdd[4], t138_f),
+            ),
+        ),
+        fma(
+            fma(p.m7, fma(p.c7x, p.c7x, p.c7y * p.c7y), p.i7zz),
+            qdd[6],
+            fma(t36, qdd[5], fma(t581, qdd[4], t153_f)),
+        ),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -118,6 +118,37 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         fma(p.m2 * p.l2 * p.l2, v[1], t2 * v[0]),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q1 = q[0];
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = p.m1 + p.m2;
+    let t1 = p.m2 * p.l2 * p.l2;
+    let t2 = p.m2 * p.l1 * p.l2 * q2.cos();
+    let t3 = t1 + t2;
+    let t4 = q2.sin();
+    let t5 = p.m2 * p.l2 * p.g * (q1 + q2).cos();
+    let t0_f = fma(
+        dq2,
+        fma(-dq1 * p.m2 * p.l1 * p.l2, t4, -dq2 * p.m2 * p.l1 * p.l2 * t4),
+        fma(-dq1 * dq2 * p.m2 * p.l1 * p.l2, t4, fma(p.l1 * p.g * t0, q1.cos(), t5)),
+    );
+    [
+        fma(t3, qdd[1], fma(fma(2.0, t2, fma(p.l1 * p.l1, t0, t1)), qdd[0], t0_f)),
+        fma(
+            p.m2 * p.l2 * p.l2,
+            qdd[1],
+            fma(t3, qdd[0], fma(dq1 * dq1 * p.m2 * p.l1 * p.l2, t4, t5)),
+        ),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -1987,6 +1987,719 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         fma(p.i6zz, v[5], t10_f),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = p.m6 * p.r6z * p.r6z;
+    let t11 = fma(-t9, t9, 1.0);
+    let t12 = p.i6yy - p.i6xx;
+    let t13 = p.m3 * p.r3x;
+    let t14 = p.m6 * p.r6z * t4 * t7;
+    let t15 = fma(
+        -p.m3,
+        p.r3z,
+        fma(-p.m6 * p.r6z, t6, fma(-p.m4, p.r4y, p.d4 * (-p.m4 - p.m5 - p.m6))),
+    );
+    let t16 = t2 * t15;
+    let t17 = t2 * fma(p.a3, p.m3 + p.m4 + p.m5 + p.m6, t13 - t14);
+    let t18 = t3 * (fma(p.a3, -p.m3 - p.m4 - p.m5 - p.m6, -t13) + t14);
+    let t19 = t3 * t15;
+    let t20 = p.i6yy * t8 * t9;
+    let t21 = p.i6xx * t8 * t9;
+    let t22 = t0;
+    let t23 = -t1;
+    let t24 = p.a2 * t0;
+    let t25 = t1;
+    let t26 = p.a2 * t1;
+    let t27 = fma(p.r2y, t23, fma(p.r2x, t22, t24));
+    let t28 = fma(p.r2y, t22, fma(p.r2x, t25, t26));
+    let t29 = fma(p.i2yy * t22, t23, p.i2xx * t22 * t25);
+    let t30 = p.m2 * t27;
+    let t31 = p.m2 * t28;
+    let t32 = p.m2 * fma(t28, t28, fma(t27, t27, p.r2z * p.r2z));
+    let t33 = fma(-t28, t30, t29);
+    let t34 = -p.r2z * t30;
+    let t35 = dq2 * t27;
+    let t36 = -dq1 * t27;
+    let t37 = p.m2 * t35;
+    let t38 = p.m2 * t36;
+    let t39 = p.m2 * fma(p.r2z, t36, fma(t28, t35, t27 * fma(-dq2, t28, dq1 * p.r2z)));
+    let t40 = t2 * t22;
+    let t41 = t3 * t22;
+    let t42 = fma(t3, t23, t40);
+    let t43 = fma(t2, t23, -t41);
+    let t44 = fma(p.a3 * t3, t23, fma(p.a3 * t2, t22, t24));
+    let t45 = fma(t2, t25, t41);
+    let t46 = fma(-t3, t25, t40);
+    let t47 = fma(p.a3 * t3, t22, fma(p.a3 * t2, t25, t26));
+    let t48 = -t24;
+    let t49 = dq2 + dq3;
+    let t50 = dq3 * t26;
+    let t51 = dq3 * t48;
+    let t52 = fma(-t48, t49, t51);
+    let t53 = fma(t26, t49, -t50);
+    let t54 = -dq1 * t26;
+    let t55 = fma(p.r3z, t43, fma(p.r3x, t42, t44));
+    let t56 = fma(p.r3z, t46, fma(p.r3x, t45, t47));
+    let t57 = p.d3 - p.r3y;
+    let t58 = fma(p.i3zz * t43, t46, p.i3xx * t42 * t45);
+    let t59 = p.m3 * t55;
+    let t60 = p.m3 * t56;
+    let t61 = p.m3 * t57;
+    let t62 = p.m3 * fma(t57, t57, fma(t56, t56, t55 * t55));
+    let t63 = fma(-t56, t59, t58);
+    let t64 = -t57 * t59;
+    let t65 = fma(-t49, t56, fma(dq1, t57, t50));
+    let t66 = fma(t49, t55, t51);
+    let t67 = -dq1 * t55;
+    let t68 = p.m3 * t66;
+    let t69 = p.m3 * t67;
+    let t70 = p.m3 * fma(t57, t67, fma(t56, t66, t55 * t65));
+    let t71 = t4 * t42;
+    let t72 = t5 * t42;
+    let t73 = fma(p.d4, t43, t44);
+    let t74 = t4 * t45;
+    let t75 = t5 * t45;
+    let t76 = fma(p.d4, t46, t47);
+    let t77 = -t5;
+    let t78 = t4;
+    let t79 = -p.d3 * t46;
+    let t80 = p.d3 * t43;
+    let t81 = fma(-t43, t47, t44 * t46);
+    let t82 = dq4 * t43;
+    let t83 = fma(dq4, t46, dq1);
+    let t84 = fma(dq4, t79, t50);
+    let t85 = fma(dq4, t80, t51);
+    let t86 = dq4 * t81;
+    let t87 = -t46 * t49;
+    let t88 = t43 * t49;
+    let t89 = fma(-t43, t83, t46 * t82);
+    let t90 = fma(-t46, t86, fma(-t49, t80, t81 * t83));
+    let t91 = fma(t43, t86, fma(-t81, t82, t49 * t79));
+    let t92 = fma(-t43, t85, fma(t46, t84, fma(-t79, t83, t80 * t82)));
+    let t93 = fma(p.r4y, t43, t73);
+    let t94 = fma(p.r4y, t46, t76);
+    let t95 = fma(p.i4zz * t72, t72, fma(p.i4yy * t43, t43, p.i4xx * t71 * t71));
+    let t96 = fma(p.i4zz * t72, t75, fma(p.i4yy * t43, t46, p.i4xx * t71 * t74));
+    let t97 = fma(p.i4zz * t72, t78, p.i4xx * t71 * t77);
+    let t98 = fma(p.i4zz * t75, t75, fma(p.i4yy * t46, t46, p.i4xx * t74 * t74));
+    let t99 = fma(p.i4zz * t75, t78, p.i4xx * t74 * t77);
+    let t100 = fma(p.i4zz * t78, t78, p.i4xx * t77 * t77);
+    let t101 = p.m4 * t93;
+    let t102 = p.m4 * t94;
+    let t103 = p.d3 * p.m4;
+    let t104 = p.d3 * p.d3;
+    let t105 = p.m4 * (fma(t94, t94, t93 * t93) + t104);
+    let t106 = fma(-t93, t101, t95) + t105;
+    let t107 = fma(-t94, t101, t96);
+    let t108 = fma(-p.d3, t101, t97);
+    let t109 = fma(-t94, t102, t98 + t105);
+    let t110 = fma(-p.d3, t102, t99);
+    let t111 = fma(-p.d3, t103, t100 + t105);
+    let t112 = fma(-t49, t94, fma(p.d3, t83, t84));
+    let t113 = fma(-p.d3, t82, fma(t49, t93, t85));
+    let t114 = fma(-t83, t93, fma(t82, t94, t86));
+    let t115 = t82 * t99;
+    let t116 = p.m4 * t112;
+    let t117 = p.m4 * t113;
+    let t118 = p.m4 * t114;
+    let t119 = p.m4 * fma(p.d3, t114, fma(t94, t113, t93 * t112));
+    let t120 = fma(t7, t43, t6 * t71);
+    let t121 = -t72;
+    let t122 = fma(-t7, t71, t6 * t43);
+    let t123 = fma(t7, t46, t6 * t74);
+    let t124 = -t75;
+    let t125 = fma(-t7, t74, t6 * t46);
+    let t126 = t6 * t77;
+    let t127 = -t78;
+    let t128 = -t7 * t77;
+    let t129 = fma(-p.d3, t75, t76 * t78);
+    let t130 = fma(-t73, t78, p.d3 * t72);
+    let t131 = fma(-t72, t76, t73 * t75);
+    let t132 = fma(dq5, t72, t82);
+    let t133 = fma(dq5, t75, t83);
+    let t134 = fma(dq5, t78, t49);
+    let t135 = fma(dq5, t129, t84);
+    let t136 = fma(dq5, t130, t85);
+    let t137 = fma(dq5, t131, t86);
+    let t138 = fma(-t75, t134, t78 * t133);
+    let t139 = fma(-t78, t132, t72 * t134);
+    let t140 = fma(-t72, t133, t75 * t132);
+    let t141 = fma(-t75, t137, fma(t78, t136, fma(-t130, t134, t131 * t133)));
+    let t142 = fma(-t78, t135, fma(t72, t137, fma(-t131, t132, t129 * t134)));
+    let t143 = fma(-t72, t136, fma(t75, t135, fma(-t129, t133, t130 * t132)));
+    let t144 = fma(p.i5zz * t122, t122, fma(p.i5yy * t121, t121, p.i5xx * t120 * t120));
+    let t145 = fma(p.i5zz * t122, t125, fma(p.i5yy * t121, t124, p.i5xx * t120 * t123));
+    let t146 = fma(p.i5zz * t122, t128, fma(p.i5yy * t121, t127, p.i5xx * t120 * t126));
+    let t147 = fma(p.i5zz * t125, t125, fma(p.i5yy * t124, t124, p.i5xx * t123 * t123));
+    let t148 = fma(p.i5zz * t125, t128, fma(p.i5yy * t124, t127, p.i5xx * t123 * t126));
+    let t149 = fma(p.i5zz * t128, t128, fma(p.i5yy * t127, t127, p.i5xx * t126 * t126));
+    let t150 = p.m5 * t73;
+    let t151 = p.m5 * t76;
+    let t152 = p.d3 * p.m5;
+    let t153 = p.m5 * fma(t76, t76, fma(t73, t73, t104));
+    let t154 = fma(-t73, t150, t144) + t153;
+    let t155 = fma(-t76, t150, t145);
+    let t156 = fma(-p.d3, t150, t146);
+    let t157 = fma(-t76, t151, t147 + t153);
+    let t158 = fma(-p.d3, t151, t148);
+    let t159 = fma(-p.d3, t152, t149 + t153);
+    let t160 = fma(-t76, t134, fma(p.d3, t133, t135));
+    let t161 = fma(-p.d3, t132, fma(t73, t134, t136));
+    let t162 = fma(-t73, t133, fma(t76, t132, t137));
+    let t163 = t133 * t146;
+    let t164 = t134 * t145;
+    let t165 = t132 * t148;
+    let t166 = p.m5 * t160;
+    let t167 = p.m5 * t161;
+    let t168 = p.m5 * t162;
+    let t169 = p.m5 * fma(p.d3, t162, fma(t76, t161, t73 * t160));
+    let t170 = fma(t9, t121, t8 * t120);
+    let t171 = fma(-t9, t120, t8 * t121);
+    let t172 = fma(t9, t124, t8 * t123);
+    let t173 = fma(-t9, t123, t8 * t124);
+    let t174 = fma(t9, t127, t8 * t126);
+    let t175 = fma(-t9, t126, t8 * t127);
+    let t176 = fma(-p.d3, t125, t76 * t128);
+    let t177 = fma(-t73, t128, p.d3 * t122);
+    let t178 = fma(-t76, t122, t73 * t125);
+    let t179 = fma(dq6, t122, t132);
+    let t180 = fma(dq6, t125, t133);
+    let t181 = fma(dq6, t128, t134);
+    let t182 = fma(dq6, t176, t135);
+    let t183 = fma(dq6, t177, t136);
+    let t184 = fma(dq6, t178, t137);
+    let t185 = fma(-t125, t181, t128 * t180);
+    let t186 = fma(-t128, t179, t122 * t181);
+    let t187 = fma(-t122, t180, t125 * t179);
+    let t188 = fma(-t125, t184, fma(t128, t183, fma(-t177, t181, t178 * t180)));
+    let t189 = fma(-t128, t182, fma(t122, t184, fma(-t178, t179, t176 * t181)));
+    let t190 = fma(-t122, t183, fma(t125, t182, fma(-t176, t180, t177 * t179)));
+    let t191 = fma(p.r6z, t122, t73);
+    let t192 = fma(p.r6z, t125, t76);
+    let t193 = fma(p.r6z, t128, p.d3);
+    let t194 = fma(p.i6zz * t122, t122, fma(p.i6yy * t171, t171, p.i6xx * t170 * t170));
+    let t195 = fma(p.i6zz * t122, t125, fma(p.i6yy * t171, t173, p.i6xx * t170 * t172));
+    let t196 = fma(p.i6zz * t122, t128, fma(p.i6yy * t171, t175, p.i6xx * t170 * t174));
+    let t197 = fma(p.i6zz * t125, t125, fma(p.i6yy * t173, t173, p.i6xx * t172 * t172));
+    let t198 = fma(p.i6zz * t125, t128, fma(p.i6yy * t173, t175, p.i6xx * t172 * t174));
+    let t199 = fma(p.i6zz * t128, t128, fma(p.i6yy * t175, t175, p.i6xx * t174 * t174));
+    let t200 = p.m6 * t191;
+    let t201 = p.m6 * t192;
+    let t202 = p.m6 * t193;
+    let t203 = p.m6 * fma(t193, t193, fma(t192, t192, t191 * t191));
+    let t204 = fma(-t191, t200, t194) + t203;
+    let t205 = fma(-t192, t200, t195);
+    let t206 = fma(-t193, t200, t196);
+    let t207 = fma(-t192, t201, t197 + t203);
+    let t208 = fma(-t193, t201, t198);
+    let t209 = fma(-t193, t202, t199 + t203);
+    let t210 = fma(-t181, t192, fma(t180, t193, t182));
+    let t211 = fma(-t179, t193, fma(t181, t191, t183));
+    let t212 = fma(-t180, t191, fma(t179, t192, t184));
+    let t213 = t180 * t196;
+    let t214 = t181 * t195;
+    let t215 = t179 * t198;
+    let t216 = p.m6 * t210;
+    let t217 = p.m6 * t211;
+    let t218 = p.m6 * t212;
+    let t219 = p.m6 * fma(t193, t212, fma(t192, t211, t191 * t210));
+    let t220 = fma(-2.0 * t191, t216, fma(2.0, t219, fma(-2.0, t214, 2.0 * t213)));
+    let t0_f = fma(-t181, t197, fma(t180, t198, fma(-t179, t196, t181 * t194)));
+    let t221 = fma(-t191, t217, fma(-t192, t216, t0_f));
+    let t1_f = fma(-t181, t198, fma(t180, t199, fma(-t180, t194, t179 * t195)));
+    let t222 = fma(-t191, t218, fma(-t193, t216, t1_f));
+    let t223 = fma(-2.0 * t192, t217, fma(2.0, t219, fma(-2.0, t215, 2.0 * t214)));
+    let t2_f = fma(-t179, t199, fma(t181, t196, fma(-t180, t195, t179 * t197)));
+    let t224 = fma(-t192, t218, fma(-t193, t217, t2_f));
+    let t225 = fma(-2.0 * t193, t218, fma(2.0, t219, fma(-2.0, t213, 2.0 * t215)));
+    let t3_f = fma(t184, t201, fma(t181, t206, fma(t180, t205, t179 * t204)));
+    let t226 = fma(-t183, t202, t3_f);
+    let t4_f = fma(t182, t202, fma(t181, t208, fma(t180, t207, t179 * t205)));
+    let t227 = fma(-t184, t200, t4_f);
+    let t5_f = fma(t183, t200, fma(t181, t209, fma(t180, t208, t179 * t206)));
+    let t228 = fma(-t182, t201, t5_f);
+    let t229 = fma(t180, t202, fma(-t181, t201, p.m6 * t182));
+    let t230 = fma(t181, t200, fma(-t179, t202, p.m6 * t183));
+    let t231 = fma(t179, t201, fma(-t180, t200, p.m6 * t184));
+    let t6_f = fma(t178, t201, fma(t128, t206, fma(t125, t205, t122 * t204)));
+    let t232 = fma(-t177, t202, t6_f);
+    let t7_f = fma(t176, t202, fma(t128, t208, fma(t125, t207, t122 * t205)));
+    let t233 = fma(-t178, t200, t7_f);
+    let t8_f = fma(t177, t200, fma(t128, t209, fma(t125, t208, t122 * t206)));
+    let t234 = fma(-t176, t201, t8_f);
+    let t235 = fma(t125, t202, fma(-t128, t201, p.m6 * t176));
+    let t236 = fma(t128, t200, fma(-t122, t202, p.m6 * t177));
+    let t237 = fma(t122, t201, fma(-t125, t200, p.m6 * t178));
+    let t9_f = fma(t178, t217, fma(t128, t222, fma(t125, t221, t122 * t220)));
+    let t238 = fma(-t177, t218, t9_f);
+    let t10_f = fma(t176, t218, fma(t128, t224, fma(t125, t223, t122 * t221)));
+    let t239 = fma(-t178, t216, t10_f);
+    let t11_f = fma(t177, t216, fma(t128, t225, fma(t125, t224, t122 * t222)));
+    let t240 = fma(-t176, t217, t11_f);
+    let t241 = fma(-t128, t217, t125 * t218);
+    let t242 = fma(-t122, t218, t128 * t216);
+    let t243 = fma(-t125, t216, t122 * t217);
+    let t244 = fma(-t178, t230, fma(t177, t231, fma(-t128, t227, t125 * t228)));
+    let t245 = fma(-t176, t231, fma(t178, t229, fma(-t122, t228, t128 * t226)));
+    let t246 = fma(-t177, t229, fma(t176, t230, fma(-t125, t226, t122 * t227)));
+    let t247 = fma(-t128, t230, t125 * t231);
+    let t248 = fma(-t122, t231, t128 * t229);
+    let t249 = fma(-t125, t229, t122 * t230);
+    let t12_f = fma(t190, t201, fma(t187, t206, fma(t186, t205, t185 * t204)));
+    let t250 = fma(0.5, t244, fma(0.5, t238, fma(-t189, t202, t12_f)));
+    let t13_f = fma(t188, t202, fma(t187, t208, fma(t186, t207, t185 * t205)));
+    let t251 = fma(0.5, t245, fma(0.5, t239, fma(-t190, t200, t13_f)));
+    let t14_f = fma(t189, t200, fma(t187, t209, fma(t186, t208, t185 * t206)));
+    let t252 = fma(0.5, t246, fma(0.5, t240, fma(-t188, t201, t14_f)));
+    let t15_f = fma(0.5, t241, fma(t186, t202, fma(-t187, t201, p.m6 * t188)));
+    let t253 = fma(0.5, t247, t15_f);
+    let t16_f = fma(0.5, t242, fma(t187, t200, fma(-t185, t202, p.m6 * t189)));
+    let t254 = fma(0.5, t248, t16_f);
+    let t17_f = fma(0.5, t243, fma(t185, t201, fma(-t186, t200, p.m6 * t190)));
+    let t255 = fma(0.5, t249, t17_f);
+    let t256 = fma(-0.5, t244, 0.5 * t238);
+    let t257 = fma(-0.5, t245, 0.5 * t239);
+    let t258 = fma(-0.5, t246, 0.5 * t240);
+    let t259 = fma(-0.5, t247, 0.5 * t241);
+    let t260 = fma(-0.5, t248, 0.5 * t242);
+    let t261 = fma(-0.5, t249, 0.5 * t243);
+    let t262 = p.m5 + p.m6;
+    let t263 = t150 + t200;
+    let t264 = t151 + t201;
+    let t265 = t152 + t202;
+    let t266 = t154 + t204;
+    let t267 = t155 + t205;
+    let t268 = t156 + t206;
+    let t269 = t157 + t207;
+    let t270 = t158 + t208;
+    let t271 = t159 + t209;
+    let t272 = t166 + t216;
+    let t273 = t167 + t217;
+    let t274 = t168 + t218;
+    let t18_f = fma(-t134, t147, fma(t133, t148, fma(-t132, t146, t134 * t144)));
+    let t275 = fma(-t73, t167, fma(-t76, t166, t18_f)) + t221;
+    let t19_f = fma(-t134, t148, fma(t133, t149, fma(-t133, t144, t132 * t145)));
+    let t276 = fma(-t73, t168, fma(-p.d3, t166, t19_f)) + t222;
+    let t277 = fma(-2.0 * t76, t167, fma(2.0, t169, fma(-2.0, t165, 2.0 * t164))) + t223;
+    let t20_f = fma(-t132, t149, fma(t134, t146, fma(-t133, t145, t132 * t147)));
+    let t278 = fma(-t76, t168, fma(-p.d3, t167, t20_f)) + t224;
+    let t279 = fma(-2.0 * p.d3, t168, fma(2.0, t169, fma(-2.0, t163, 2.0 * t165)))
+        + t225;
+    let t21_f = fma(t137, t151, fma(t134, t156, fma(t133, t155, t132 * t154)));
+    let t280 = fma(-t136, t152, t21_f) + t226;
+    let t22_f = fma(t135, t152, fma(t134, t158, fma(t133, t157, t132 * t155)));
+    let t281 = fma(-t137, t150, t22_f) + t227;
+    let t23_f = fma(t136, t150, fma(t134, t159, fma(t133, t158, t132 * t156)));
+    let t282 = fma(-t135, t151, t23_f) + t228;
+    let t283 = fma(t133, t152, fma(-t134, t151, p.m5 * t135)) + t229;
+    let t284 = fma(t134, t150, fma(-t132, t152, p.m5 * t136)) + t230;
+    let t285 = fma(t132, t151, fma(-t133, t150, p.m5 * t137)) + t231;
+    let t24_f = fma(t131, t264, fma(t78, t268, fma(t75, t267, t72 * t266)));
+    let t286 = fma(-t130, t265, t24_f);
+    let t25_f = fma(t129, t265, fma(t78, t270, fma(t75, t269, t72 * t267)));
+    let t287 = fma(-t131, t263, t25_f);
+    let t26_f = fma(t130, t263, fma(t78, t271, fma(t75, t270, t72 * t268)));
+    let t288 = fma(-t129, t264, t26_f);
+    let t289 = fma(t75, t265, fma(-t78, t264, t129 * t262));
+    let t290 = fma(t78, t263, fma(-t72, t265, t130 * t262));
+    let t291 = fma(t72, t264, fma(-t75, t263, t131 * t262));
+    let t27_f = fma(
+        t131,
+        t273,
+        fma(
+            t78,
+            t276,
+            fma(
+                t75,
+                t275,
+                t72
+                    * (fma(-2.0 * t73, t166, fma(2.0, t169, fma(-2.0, t164, 2.0 * t163)))
+                        + t220),
+            ),
+        ),
+    );
+    let t292 = fma(-t130, t274, t27_f);
+    let t28_f = fma(t129, t274, fma(t78, t278, fma(t75, t277, t72 * t275)));
+    let t293 = fma(-t131, t272, t28_f);
+    let t29_f = fma(t130, t272, fma(t78, t279, fma(t75, t278, t72 * t276)));
+    let t294 = fma(-t129, t273, t29_f);
+    let t295 = fma(-t78, t273, t75 * t274);
+    let t296 = fma(-t72, t274, t78 * t272);
+    let t297 = fma(-t75, t272, t72 * t273);
+    let t298 = fma(-t131, t284, fma(t130, t285, fma(-t78, t281, t75 * t282)));
+    let t299 = fma(-t129, t285, fma(t131, t283, fma(-t72, t282, t78 * t280)));
+    let t300 = fma(-t130, t283, fma(t129, t284, fma(-t75, t280, t72 * t281)));
+    let t301 = fma(-t78, t284, t75 * t285);
+    let t302 = fma(-t72, t285, t78 * t283);
+    let t303 = fma(-t75, t283, t72 * t284);
+    let t30_f = fma(t141, t265, fma(t140, t270, fma(t139, t269, t138 * t267)));
+    let t304 = fma(0.5, t299, fma(0.5, t293, fma(-t143, t263, t30_f)));
+    let t31_f = fma(t142, t263, fma(t140, t271, fma(t139, t270, t138 * t268)));
+    let t305 = fma(0.5, t300, fma(0.5, t294, fma(-t141, t264, t31_f)));
+    let t32_f = fma(0.5, t295, fma(t139, t265, fma(-t140, t264, t141 * t262)));
+    let t306 = fma(0.5, t301, t32_f);
+    let t33_f = fma(0.5, t296, fma(t140, t263, fma(-t138, t265, t142 * t262)));
+    let t307 = fma(0.5, t302, t33_f);
+    let t308 = fma(-0.5, t299, 0.5 * t293);
+    let t309 = fma(-0.5, t300, 0.5 * t294);
+    let t310 = fma(-0.5, t301, 0.5 * t295);
+    let t311 = fma(-0.5, t302, 0.5 * t296);
+    let t312 = p.m4 + t262;
+    let t313 = t101 + t263;
+    let t314 = t102 + t264;
+    let t315 = t103 + t265;
+    let t316 = t107 + t267;
+    let t317 = t108 + t268;
+    let t318 = t109 + t269;
+    let t319 = t110 + t270;
+    let t320 = t111 + t271;
+    let t321 = t116 + t272;
+    let t322 = t117 + t273;
+    let t323 = t118 + t274;
+    let t324 = fma(-2.0 * t94, t117, fma(2.0, t119, fma(-2.0, t115, 2.0 * t49 * t96)))
+        + t277;
+    let t34_f = fma(-t82, t100, fma(t49, t97, fma(-t83, t96, t82 * t98)));
+    let t325 = fma(-t94, t118, fma(-p.d3, t117, t34_f)) + t278;
+    let t35_f = fma(t86, t102, fma(t49, t108, fma(t83, t107, t82 * t106)));
+    let t326 = fma(-t85, t103, t35_f) + t280;
+    let t327 = fma(t83, t103, fma(-t49, t102, p.m4 * t84)) + t283;
+    let t328 = fma(t49, t101, fma(-t82, t103, p.m4 * t85)) + t284;
+    let t329 = fma(t82, t102, fma(-t83, t101, p.m4 * t86)) + t285;
+    let t330 = fma(-t80, t315, fma(t81, t314, fma(t46, t316, t43 * (t106 + t266))));
+    let t331 = fma(-t81, t313, fma(t79, t315, fma(t46, t318, t43 * t316)));
+    let t332 = fma(-t79, t314, fma(t80, t313, fma(t46, t319, t43 * t317)));
+    let t333 = fma(t46, t315, t79 * t312);
+    let t334 = fma(-t43, t315, t80 * t312);
+    let t335 = fma(t43, t314, fma(-t46, t313, t81 * t312));
+    let t36_f = fma(-t49, t98, fma(t83, t99, fma(-t82, t97, t49 * t95)));
+    let t336 = fma(
+        -t81,
+        t321,
+        fma(
+            t79,
+            t323,
+            fma(t46, t324, t43 * (fma(-t93, t117, fma(-t94, t116, t36_f)) + t275)),
+        ),
+    );
+    let t37_f = fma(-t49, t99, fma(t83, t100, fma(-t83, t95, t82 * t96)));
+    let t337 = fma(
+        -t79,
+        t322,
+        fma(
+            t80,
+            t321,
+            fma(t46, t325, t43 * (fma(-t93, t118, fma(-p.d3, t116, t37_f)) + t276)),
+        ),
+    );
+    let t338 = t46 * t323;
+    let t339 = -t43 * t323;
+    let t38_f = fma(t85, t101, fma(t49, t111, fma(t83, t110, t82 * t108)));
+    let t340 = fma(-t79, t329, fma(-t43, fma(-t84, t102, t38_f) + t282, t81 * t327));
+    let t39_f = fma(t84, t103, fma(t49, t110, fma(t83, t109, t82 * t107)));
+    let t341 = fma(
+        -t80,
+        t327,
+        fma(t79, t328, fma(-t46, t326, t43 * (fma(-t86, t101, t39_f) + t281))),
+    );
+    let t342 = t46 * t329;
+    let t343 = -t43 * t329;
+    let t40_f = fma(t91, t313, fma(t89, t320, fma(t88, t319, t87 * t317)));
+    let t344 = fma(0.5, t341, fma(0.5, t337, fma(-t90, t314, t40_f)));
+    let t345 = fma(-0.5, t341, 0.5 * t337);
+    let t346 = p.m3 + t312;
+    let t347 = t59 + t313;
+    let t348 = t60 + t314;
+    let t349 = t61 + t315;
+    let t350 = t63 + t316;
+    let t351 = t64 + t317;
+    let t352 = -t57 * t60 + t319;
+    let t353 = fma(-t57, t61, p.i3yy + t62) + t320;
+    let t354 = fma(p.m3, t65, t321);
+    let t355 = t68 + t322;
+    let t356 = fma(-t56, t69, fma(-t57, t68, -dq1 * t58)) + t325;
+    let t357 = fma(-2.0 * t57, t69, 2.0 * t70)
+        + (fma(-2.0 * p.d3, t118, fma(2.0, t119, fma(-2.0 * t83, t97, 2.0 * t115)))
+            + t279);
+    let t358 = fma(-t51, t61, fma(t49, t64, dq1 * t63)) + t326;
+    let t359 = fma(dq1, t61, fma(-t49, t60, p.m3 * t50)) + t327;
+    let t360 = fma(t49, t59, p.m3 * t51) + t328;
+    let t361 = fma(t26, t349, t352);
+    let t362 = fma(-t26, t348, fma(t48, t347, t353));
+    let t363 = fma(t26, t346, -t348);
+    let t364 = fma(t48, t346, t347);
+    let t365 = fma(t26, t69 + t323, t356);
+    let t366 = fma(-t26, t355, fma(t48, t354, t357));
+    let t367 = fma(-t26, -dq1 * t59 + t329, t358);
+    let t368 = fma(-t48, t359, t26 * t360);
+    let t369 = fma(-0.5, t368, 0.5 * t366);
+    let t370 = -p.r2z * t31 + t352;
+    let t371 = fma(-t28, t38, fma(-p.r2z, t37, -dq1 * t29)) + t356;
+    let t372 = fma(dq2, t34, dq1 * t33) + t358;
+    let t373 = dq1 * fma(-t48, t349, t351);
+    let t374 = fma(t48, t334, fma(t26, t333, t332));
+    let t375 = fma(t48, t290, fma(t26, t289, t288));
+    let t376 = dq1 * t330;
+    let t377 = dq1 * t286;
+    let t378 = dq1 * t232;
+    let t41_f = fma(0.5, t365, fma(-t54, t347, fma(t52, t349, dq1 * t350)));
+    let t42_f = fma(t90, t315, fma(t89, t319, fma(t88, t318, t87 * t316)));
+    let t43_f = fma(
+        dq4,
+        fma(0.5, t340, fma(0.5, t336, fma(-t92, t313, t42_f))),
+        fma(
+            dq3,
+            fma(0.5, t367, t41_f),
+            fma(
+                dq2,
+                fma(dq1, t33 + t350, fma(0.5, t372, 0.5 * t371)),
+                dq1
+                    * (0.5
+                        * (fma(-2.0 * t28, t37, fma(2.0, t39, 2.0 * dq2 * t29))
+                            + (fma(-2.0 * t56, t68, fma(2.0, t70, 2.0 * t49 * t58))
+                                + t324))),
+            ),
+        ),
+    );
+    let t44_f = fma(
+        p.i1yy
+            + (fma(-t28, t31, fma(p.i2yy * t22, t22, p.i2xx * t25 * t25) + t32)
+                + (fma(-t56, t60, fma(p.i3zz * t46, t46, p.i3xx * t45 * t45) + t62)
+                    + t318)),
+        qdd[0],
+        fma(dq6, t251, fma(dq5, t304, t43_f)),
+    );
+    let t45_f = fma(t331, qdd[3], fma(t361, qdd[2], fma(t370, qdd[1], t44_f)));
+    let t46_f = fma(0.5, t366, fma(-t52, t348, fma(t53, t347, dq1 * t351)));
+    let t47_f = fma(
+        dq3,
+        fma(0.5, t368, t46_f),
+        fma(
+            dq2,
+            fma(0.5, fma(-2.0 * p.r2z, t38, 2.0 * t39) + t357, dq1 * (t34 + t351)),
+            fma(
+                dq1,
+                fma(-0.5, t372, 0.5 * t371),
+                p.g
+                    * fma(
+                        t1,
+                        fma(-p.m2, p.r2y, t16) + t18,
+                        t0
+                            * (fma(
+                                p.a2,
+                                p.m2 + p.m3 + p.m4 + p.m5 + p.m6,
+                                fma(p.m2, p.r2x, t17),
+                            ) + t19),
+                    ),
+            ),
+        ),
+    );
+    let t48_f = fma(dq6, t252, fma(dq5, t305, fma(dq4, t344, t47_f)));
+    let t49_f = fma(
+        t362,
+        qdd[2],
+        fma(
+            fma(-p.r2z, p.m2 * p.r2z, p.i2zz + t32) + t353,
+            qdd[1],
+            fma(t370, qdd[0], t48_f),
+        ),
+    );
+    let t50_f = fma(
+        t26,
+        fma(-0.5, -t360, 0.5 * (-t355)),
+        fma(t53, t364, fma(t52, t363, t369 + t373)),
+    );
+    let t51_f = fma(0.5, t338, fma(t88, t315, fma(-t89, t314, t90 * t312)));
+    let t52_f = fma(0.5, t339, fma(t89, t313, fma(-t87, t315, t91 * t312)));
+    let t53_f = fma(
+        dq3,
+        fma(t48, fma(-0.5, t359, 0.5 * t354), t50_f),
+        fma(
+            dq2,
+            t369 + t373,
+            fma(
+                dq1,
+                fma(-0.5, t367, 0.5 * t365),
+                p.g * fma(t0, t17 + t19, t1 * (t16 + t18)),
+            ),
+        ),
+    );
+    let t54_f = fma(
+        dq6,
+        fma(t48, t254, fma(t26, t253, t252)),
+        fma(
+            dq5,
+            fma(t48, t307, fma(t26, t306, t305)),
+            fma(
+                dq4,
+                fma(t48, fma(0.5, t343, t52_f), fma(t26, fma(0.5, t342, t51_f), t344)),
+                t53_f,
+            ),
+        ),
+    );
+    let t55_f = fma(
+        fma(t48, t364, fma(t26, t363, t362)),
+        qdd[2],
+        fma(t362, qdd[1], fma(t361, qdd[0], t54_f)),
+    );
+    let t56_f = fma(t54, t335, fma(t53, t334, fma(t52, t333, t345 + t376)));
+    let t57_f = fma(t143, t264, fma(t140, t268, fma(t139, t267, t138 * t266)));
+    let t58_f = fma(0.5, t297, fma(t138, t264, fma(-t139, t263, t143 * t262)));
+    let t59_f = fma(
+        t80,
+        t307,
+        fma(
+            t79,
+            t306,
+            fma(t46, t304, t43 * fma(0.5, t298, fma(0.5, t292, fma(-t142, t265, t57_f)))),
+        ),
+    );
+    let t60_f = fma(t80, t254, fma(t79, t253, fma(t46, t251, t43 * t250)));
+    let t61_f = fma(t80, t334, fma(t79, t333, fma(t46, t331, t43 * t330)));
+    let t62_f = fma(
+        dq3,
+        fma(
+            t48,
+            fma(-0.5, t343, 0.5 * t339),
+            fma(t26, fma(-0.5, t342, 0.5 * t338), t56_f),
+        ),
+        fma(
+            dq2,
+            t345 + t376,
+            fma(
+                dq1,
+                fma(-0.5, t340, 0.5 * t336),
+                p.g * p.m6 * p.r6z * t5 * t7 * fma(t1, t2, t0 * t3),
+            ),
+        ),
+    );
+    let t63_f = fma(
+        dq6,
+        fma(t81, t255, t60_f),
+        fma(
+            dq5,
+            fma(t81, fma(0.5, t303, t58_f), t59_f),
+            fma(
+                dq4,
+                fma(
+                    0.5 * dq6 * t7 * t7,
+                    fma(-2.0, t21, 2.0 * t20),
+                    dq5 * t6 * t7
+                        * fma(
+                            p.i6xx,
+                            t11,
+                            fma(p.i6yy * t9, t9, p.i5xx - p.i5zz - p.i6zz + t10),
+                        ),
+                ),
+                t62_f,
+            ),
+        ),
+    );
+    let t64_f = fma(t374, qdd[2], fma(t332, qdd[1], fma(t331, qdd[0], t63_f)));
+    let t65_f = fma(t54, t291, fma(t53, t290, fma(t52, t289, t309 + t377)));
+    let t66_f = fma(t90, t289, fma(t89, t288, fma(t88, t287, t87 * t286)));
+    let t67_f = fma(
+        t43,
+        fma(-0.5, t298, 0.5 * t292),
+        fma(t92, t291, fma(t91, t290, t66_f)),
+    );
+    let t68_f = fma(t80, t311, fma(t79, t310, fma(t46, t308, t67_f)));
+    let t69_f = fma(t129, t253, fma(t78, t252, fma(t75, t251, t72 * t250)));
+    let t70_f = fma(
+        dq3,
+        fma(t48, t311, fma(t26, t310, t65_f)),
+        fma(
+            dq2,
+            t309 + t377,
+            fma(
+                dq1,
+                t308,
+                p.g * p.m6 * p.r6z
+                    * fma(
+                        t1,
+                        fma(-t2 * t4, t6, t3 * t7),
+                        t0 * fma(-t2, t7, -t3 * t4 * t6),
+                    ),
+            ),
+        ),
+    );
+    let t71_f = fma(
+        dq6,
+        fma(t131, t255, fma(t130, t254, t69_f)),
+        fma(
+            dq5 * dq6,
+            t21 - t20,
+            fma(dq4, fma(t81, fma(-0.5, t303, 0.5 * t297), t68_f), t70_f),
+        ),
+    );
+    let t72_f = fma(t375, qdd[2], fma(t288, qdd[1], fma(t287, qdd[0], t71_f)));
+    let t73_f = fma(t54, t237, fma(t53, t236, fma(t52, t235, t258 + t378)));
+    let t74_f = fma(t90, t235, fma(t89, t234, fma(t88, t233, t87 * t232)));
+    let t75_f = fma(t43, t256, fma(t92, t237, fma(t91, t236, t74_f)));
+    let t76_f = fma(t80, t260, fma(t79, t259, fma(t46, t257, t75_f)));
+    let t77_f = fma(t141, t235, fma(t140, t234, fma(t139, t233, t138 * t232)));
+    let t78_f = fma(t72, t256, fma(t143, t237, fma(t142, t236, t77_f)));
+    let t79_f = fma(t129, t259, fma(t78, t258, fma(t75, t257, t78_f)));
+    let t80_f = fma(
+        dq4,
+        fma(t81, t261, t76_f),
+        fma(
+            dq3,
+            fma(t48, t260, fma(t26, t259, t73_f)),
+            fma(dq2, t258 + t378, dq1 * t257),
+        ),
+    );
+    let t81_f = fma(
+        t234,
+        qdd[1],
+        fma(t233, qdd[0], fma(dq5, fma(t131, t261, fma(t130, t260, t79_f)), t80_f)),
+    );
+    [
+        fma(t233, qdd[5], fma(t287, qdd[4], t45_f)),
+        fma(t234, qdd[5], fma(t288, qdd[4], fma(t332, qdd[3], t49_f))),
+        fma(p.i6zz * t5 * t7, qdd[5], fma(t375, qdd[4], fma(t374, qdd[3], t55_f))),
+        fma(
+            p.i6zz * t6,
+            qdd[5],
+            fma(t7 * t8 * t9 * t12, qdd[4], fma(fma(t81, t335, t61_f), qdd[3], t64_f)),
+        ),
+        fma(
+            fma(p.i6yy, t11, fma(p.i6xx * t9, t9, p.i5yy) + t10),
+            qdd[4],
+            fma(t7 * t8 * t9 * t12, qdd[3], t72_f),
+        ),
+        fma(
+            p.i6zz,
+            qdd[5],
+            fma(p.i6zz * t6, qdd[3], fma(p.i6zz * t5 * t7, qdd[2], t81_f)),
+        ),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -155,6 +155,52 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         p.m3 * v[2],
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = q2.sin();
+    let t1 = fma(2.0, p.m3, p.m2);
+    let t2 = p.a2 * p.a2 * fma(4.0, p.m3, p.m2);
+    let t3 = p.a1 * p.a2 * q2.cos() * t1;
+    let t4 = fma(0.5, t3, fma(0.25, t2, p.i2zz + p.i3zz));
+    [
+        fma(
+            t4,
+            qdd[1],
+            fma(
+                fma(
+                    0.25 * p.a1 * p.a1,
+                    fma(4.0, p.m3, fma(4.0, p.m2, p.m1)),
+                    fma(0.25, t2, p.i1zz + p.i2zz + p.i3zz) + t3,
+                ),
+                qdd[0],
+                fma(
+                    -0.5 * dq1 * dq2 * p.a1 * p.a2 * t0,
+                    t1,
+                    dq2
+                        * fma(
+                            -0.5 * dq1 * p.a1 * p.a2 * t0,
+                            t1,
+                            -0.5 * dq2 * p.a1 * p.a2 * t0 * t1,
+                        ),
+                ),
+            ),
+        ),
+        fma(
+            fma(0.25, t2, p.i2zz + p.i3zz),
+            qdd[1],
+            fma(t4, qdd[0], 0.5 * dq1 * dq1 * p.a1 * p.a2 * t0 * t1),
+        ),
+        fma(-p.g, p.m3, p.m3 * qdd[2]),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -739,6 +739,246 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         ),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = p.yaw2.cos();
+    let t1 = p.yaw2.sin();
+    let t2 = q2.cos();
+    let t3 = q2.sin();
+    let t4 = fma(-p.a2y * p.a2y, t2, fma(p.a2y, p.a2y, t2));
+    let t5 = fma(-p.a2y * p.a2z, t2, p.a2y * p.a2z);
+    let t6 = fma(
+        p.o2x * t0,
+        t2,
+        fma(-p.o2x * p.a2y * t1, t3, fma(p.o2z * p.a2z, t3, p.c2x)),
+    );
+    let t0_f = fma(
+        -p.o2x * p.a2z * t0,
+        t3,
+        fma(-p.o2x * p.a2y * p.a2z * t1, t2, fma(p.o2x * p.a2y * p.a2z, t1, p.c2y)),
+    );
+    let t7 = fma(
+        p.o2z,
+        t2,
+        fma(-p.o2z * p.a2y * p.a2y, t2, fma(p.o2z * p.a2y, p.a2y, t0_f)),
+    );
+    let t1_f = fma(
+        -p.o2x * p.a2z * p.a2z * t1,
+        t2,
+        fma(p.o2x * p.a2z * p.a2z, t1, fma(p.o2x * p.a2y * t0, t3, p.c2z)),
+    );
+    let t8 = fma(
+        -p.o2z * p.a2y * p.a2z,
+        t2,
+        fma(p.o2z * p.a2y, p.a2z, fma(p.o2x * t1, t2, t1_f)),
+    );
+    let t9 = fma(-t5, t7, t4 * t8);
+    let t2_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2y * p.a2z, t0, p.o2x * p.a2y * p.a2z * t0 * t2),
+        ),
+    );
+    let t3_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+        t3,
+        fma(
+            p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2,
+            t3,
+            fma(-p.o2x * p.a2z * t1 * t2, t3, t2_f),
+        ),
+    );
+    let t10 = fma(
+        -p.a2z * p.c2z,
+        t3,
+        fma(-p.a2y * p.a2z * p.c2x, t2, fma(p.a2y * p.a2z, p.c2x, t3_f)),
+    );
+    let t11 = fma(-t4, t6, p.a2z * t3 * t7);
+    let t12 = fma(-p.a2z, p.c2y, p.a2y * p.c2z);
+    let t13 = fma(p.i2xz, t5, fma(p.i2xy, t4, p.a2z * p.i2xx * t3));
+    let t14 = fma(p.i2yz, t5, fma(p.i2yy, t4, p.a2z * p.i2xy * t3));
+    let t15 = fma(p.i2zz, t5, fma(p.i2yz, t4, p.a2z * p.i2xz * t3));
+    let t16 = fma(p.a2z, p.i2xz, p.a2y * p.i2xy);
+    let t17 = fma(p.a2z, p.i2yz, p.a2y * p.i2yy);
+    let t18 = fma(p.a2z, p.i2zz, p.a2y * p.i2yz);
+    let t19 = fma(
+        t5,
+        t18,
+        fma(
+            t4,
+            t17,
+            fma(
+                p.a2z * t3,
+                t16,
+                p.m2 * fma(-p.a2y * p.c2x, t11, fma(p.a2z * p.c2x, t10, t9 * t12)),
+            ),
+        ),
+    );
+    let t20 = p.c2x * p.c2x;
+    let t21 = fma(p.a2y * p.a2y, t3, -t3);
+    let t22 = fma(
+        -p.o2z,
+        t3,
+        fma(
+            p.o2z * p.a2y * p.a2y,
+            t3,
+            fma(-p.o2x * p.a2z * t0, t2, p.o2x * p.a2y * p.a2z * t1 * t3),
+        ),
+    );
+    let t23 = fma(
+        -t5,
+        t22,
+        fma(
+            -p.a2y * p.a2z * t3,
+            t7,
+            fma(
+                t4,
+                fma(
+                    p.o2z * p.a2y * p.a2z,
+                    t3,
+                    fma(
+                        -p.o2x * t1,
+                        t3,
+                        fma(p.o2x * p.a2z * p.a2z * t1, t3, p.o2x * p.a2y * t0 * t2),
+                    ),
+                ),
+                t8 * t21,
+            ),
+        ),
+    );
+    let t4_f = fma(
+        -p.o2x * p.a2y * p.a2y * p.a2z * t1,
+        t2,
+        fma(
+            -p.o2x * p.a2y * p.a2y * p.a2z * t1 * t3,
+            t3,
+            fma(
+                -p.o2x * p.a2y * p.a2z * t0,
+                t3,
+                p.o2x * p.a2y * p.a2y * p.a2z * t1 * t2 * t2,
+            ),
+        ),
+    );
+    let t5_f = fma(
+        -p.o2x * p.a2z * p.a2z * p.a2z * t1 * t3,
+        t3,
+        fma(-p.o2x * p.a2z * t1 * t2, t2, fma(p.o2x * p.a2z * t1 * t3, t3, t4_f)),
+    );
+    let t6_f = fma(
+        p.a2y * p.a2z * p.c2x,
+        t3,
+        fma(
+            -p.o2x * p.a2z * p.a2z * p.a2z * t1,
+            t2,
+            fma(p.o2x * p.a2z * p.a2z * p.a2z * t1 * t2, t2, t5_f),
+        ),
+    );
+    let t24 = fma(-p.a2z * p.c2z, t2, t6_f);
+    let t25 = fma(
+        -t4,
+        fma(-p.o2x * t0, t3, fma(-p.o2x * p.a2y * t1, t2, p.o2z * p.a2z * t2)),
+        fma(-t6, t21, fma(p.a2z * t3, t22, p.a2z * t2 * t7)),
+    );
+    let t26 = p.m2 * fma(2.0 * t11, t25, fma(2.0 * t10, t24, 2.0 * t9 * t23));
+    let t27 = p.a2z * t2 * t13;
+    let t28 = p.a2z * t3
+        * fma(p.a2y * p.a2z * p.i2xz, t3, fma(p.i2xy, t21, p.a2z * p.i2xx * t2));
+    let t29 = t14 * t21;
+    let t30 = t4
+        * fma(p.a2y * p.a2z * p.i2yz, t3, fma(p.i2yy, t21, p.a2z * p.i2xy * t2));
+    let t31 = p.a2y * p.a2z * t3 * t15;
+    let t32 = t5
+        * fma(p.a2y * p.a2z * p.i2zz, t3, fma(p.i2yz, t21, p.a2z * p.i2xz * t2));
+    let t7_f = fma(0.5, t29, fma(0.5, t28, fma(0.5, t27, 0.5 * t26)));
+    let t33 = fma(0.5, t32, fma(0.5, t31, fma(0.5, t30, t7_f)));
+    let t8_f = fma(
+        p.a2z * t3,
+        t13,
+        fma(
+            p.m2,
+            fma(t11, t11, fma(t10, t10, t9 * t9)),
+            fma(p.m1 * p.c1x, p.c1x, p.i1zz + p.armature1),
+        ),
+    );
+    let t9_f = fma(-0.5, t29, fma(-0.5, t28, fma(-0.5, t27, -0.5 * t26)));
+    [
+        fma(
+            t19,
+            qdd[1],
+            fma(
+                fma(t5, t15, fma(t4, t14, t8_f)),
+                qdd[0],
+                fma(
+                    dq2,
+                    fma(
+                        dq2,
+                        fma(
+                            p.a2y * p.a2z * t3,
+                            t18,
+                            fma(
+                                t17,
+                                t21,
+                                fma(
+                                    p.a2z * t2,
+                                    t16,
+                                    p.m2
+                                        * fma(
+                                            -p.a2y * p.c2x,
+                                            t25,
+                                            fma(p.a2z * p.c2x, t24, t12 * t23),
+                                        ),
+                                ),
+                            ),
+                        ),
+                        dq1 * t33,
+                    ),
+                    dq1 * dq2 * t33,
+                ),
+            ),
+        ),
+        fma(
+            fma(
+                p.a2z * p.a2z,
+                fma(p.m2, fma(p.c2y, p.c2y, t20), p.i2zz),
+                fma(
+                    p.a2y,
+                    fma(
+                        2.0 * p.a2z,
+                        fma(-p.m2 * p.c2y, p.c2z, p.i2yz),
+                        p.a2y * fma(p.m2, fma(p.c2z, p.c2z, t20), p.i2yy),
+                    ),
+                    p.armature2,
+                ),
+            ),
+            qdd[1],
+            fma(
+                t19,
+                qdd[0],
+                fma(
+                    dq1 * dq1,
+                    fma(-0.5, t32, fma(-0.5, t31, fma(-0.5, t30, t9_f))),
+                    p.g * p.m2
+                        * fma(
+                            p.a2z * p.c2x,
+                            t2,
+                            t3 * fma(p.a2y, fma(p.a2z, p.c2z, p.a2y * p.c2y), -p.c2y),
+                        ),
+                ),
+            ),
+        ),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -1837,6 +1837,709 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         ),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = fma(-t0, t2, t1 * t3);
+    let t11 = p.c6x * t8;
+    let t12 = p.c6z * t9;
+    let t13 = t11 + t12;
+    let t14 = p.c6z * p.c6z;
+    let t15 = p.c6x * p.c6x;
+    let t16 = p.c6y * t7;
+    let t17 = p.c6z * t8;
+    let t18 = fma(t1, fma(-t2, t4, t3 * t5), t0 * fma(-t3, t4, -t2 * t5));
+    let t19 = p.c6x * t9;
+    let t20 = t4 * fma(t6, t13, -t16);
+    let t21 = p.o6z + t17 - t19;
+    let t22 = p.m3 * p.c3z;
+    let t23 = fma(p.m6, t14 - t15, p.i6xx - p.i6zz);
+    let t24 = fma(p.m6 * p.c6x, p.c6z, -p.i6xz);
+    let t25 = t5 * t21;
+    let t26 = -t11 - t12;
+    let t27 = fma(t6, t26, t16);
+    let t28 = t4 * t27;
+    let t29 = t5 * (t19 - p.o6z - t17);
+    let t30 = t17 - t19;
+    let t31 = -t1;
+    let t32 = t0;
+    let t33 = -t0;
+    let t34 = -dq1;
+    let t35 = p.c2z * t32;
+    let t36 = p.c2z * t31;
+    let t37 = fma(p.i2zz * t31, t32, p.i2xx * t31 * t33);
+    let t38 = p.m2 * t35;
+    let t39 = p.o2y * p.m2;
+    let t40 = p.m2 * fma(t36, t36, fma(t35, t35, p.o2y * p.o2y));
+    let t41 = -p.o2y * t38;
+    let t42 = fma(-t36, t38, t37);
+    let t43 = dq1 * t35;
+    let t44 = -dq2 * t35;
+    let t45 = p.m2 * t43;
+    let t46 = p.m2 * t44;
+    let t47 = p.m2 * fma(t36, t44, fma(p.o2y, t43, t35 * fma(-dq1, p.o2y, dq2 * t36)));
+    let t48 = t2 * t31;
+    let t49 = t3 * t31;
+    let t50 = fma(-t3, t32, t48);
+    let t51 = fma(t2, t32, t49);
+    let t52 = p.o3z * t32;
+    let t53 = p.o2y + p.o3y;
+    let t54 = fma(t2, t33, -t49);
+    let t55 = fma(t3, t33, t48);
+    let t56 = p.o3z * t31;
+    let t57 = -t56;
+    let t58 = dq2 + dq3;
+    let t59 = dq3 * t57;
+    let t60 = dq3 * t52;
+    let t61 = fma(t52, t58, -t60);
+    let t62 = dq1 * t57;
+    let t63 = fma(-t57, t58, t59);
+    let t64 = fma(p.c3z, t51, t52);
+    let t65 = fma(p.c3z, t55, t56);
+    let t66 = fma(p.i3zz * t51, t55, p.i3xx * t50 * t54);
+    let t67 = p.m3 * t64;
+    let t68 = p.m3 * t53;
+    let t69 = p.m3 * t65;
+    let t70 = t53 * t53;
+    let t71 = p.m3 * fma(t65, t65, fma(t64, t64, t70));
+    let t72 = -t53 * t67;
+    let t73 = fma(-t65, t67, t66);
+    let t74 = dq1 * t53;
+    let t75 = fma(t58, t65, t59) - t74;
+    let t76 = dq1 * t64;
+    let t77 = fma(-t58, t64, t60);
+    let t78 = p.m3 * t76;
+    let t79 = p.m3 * t77;
+    let t80 = p.m3 * fma(t65, t77, fma(t53, t76, t64 * t75));
+    let t81 = fma(-t4, t51, -t5 * t50);
+    let t82 = fma(-t5, t51, t4 * t50);
+    let t83 = fma(p.o4z, t51, t52);
+    let t84 = fma(-t4, t55, -t5 * t54);
+    let t85 = fma(-t5, t55, t4 * t54);
+    let t86 = fma(p.o4z, t55, t56);
+    let t87 = -t86;
+    let t88 = dq4 + t58;
+    let t89 = fma(dq4, t87, t59);
+    let t90 = fma(dq4, t83, t60);
+    let t91 = t83 * t88;
+    let t92 = t91 - t90;
+    let t93 = dq1 * t87;
+    let t94 = fma(-t87, t88, t89);
+    let t95 = fma(p.i4zz * t82, t85, p.i4xx * t81 * t84);
+    let t96 = p.m4 * t83;
+    let t97 = p.m4 * t53;
+    let t98 = p.m4 * t86;
+    let t99 = t83 * t83;
+    let t100 = t86 * t86;
+    let t101 = p.m4 * (t70 + t99 + t100);
+    let t102 = -t53 * t96;
+    let t103 = fma(-t86, t96, t95);
+    let t104 = t86 * t88;
+    let t105 = t89 - t74 + t104;
+    let t106 = dq1 * t83;
+    let t107 = t90 - t91;
+    let t108 = p.m4 * t106;
+    let t109 = p.m4 * t107;
+    let t110 = p.m4 * fma(t86, t107, fma(t53, t106, t83 * t105));
+    let t111 = t6 * t81;
+    let t112 = -t7 * t81;
+    let t113 = t7;
+    let t114 = t6;
+    let t115 = p.o5y + t53;
+    let t116 = t6 * t84;
+    let t117 = -t7 * t84;
+    let t118 = t85 * t115;
+    let t119 = fma(-t83, t85, t82 * t86);
+    let t120 = -t82 * t115;
+    let t121 = dq5 * t82;
+    let t122 = fma(dq5, t85, dq1);
+    let t123 = fma(dq5, t118, t89);
+    let t124 = dq5 * t119;
+    let t125 = fma(dq5, t120, t90);
+    let t126 = t85 * t88;
+    let t127 = fma(-t85, t121, t82 * t122);
+    let t128 = -t82 * t88;
+    let t129 = fma(t85, t124, fma(-t119, t122, t88 * t120));
+    let t130 = fma(-t85, t123, fma(t82, t125, fma(-t120, t121, t118 * t122)));
+    let t131 = fma(-t82, t124, fma(-t88, t118, t119 * t121));
+    let t132 = fma(p.i5zz * t82, t82, fma(p.i5yy * t112, t112, p.i5xx * t111 * t111));
+    let t133 = fma(p.i5yy * t112, t114, p.i5xx * t111 * t113);
+    let t134 = fma(p.i5zz * t82, t85, fma(p.i5yy * t112, t117, p.i5xx * t111 * t116));
+    let t135 = fma(p.i5yy * t114, t114, p.i5xx * t113 * t113);
+    let t136 = fma(p.i5yy * t114, t117, p.i5xx * t113 * t116);
+    let t137 = fma(p.i5zz * t85, t85, fma(p.i5yy * t117, t117, p.i5xx * t116 * t116));
+    let t138 = p.m5 * t83;
+    let t139 = p.m5 * t115;
+    let t140 = p.m5 * t86;
+    let t141 = p.m5 * fma(t115, t115, t99 + t100);
+    let t142 = fma(-t83, t138, t132) + t141;
+    let t143 = fma(-t115, t138, t133);
+    let t144 = fma(-t86, t138, t134);
+    let t145 = fma(-t115, t139, t135 + t141);
+    let t146 = fma(-t86, t139, t136);
+    let t147 = fma(-t86, t140, t137 + t141);
+    let t148 = fma(-t115, t122, t104 + t123);
+    let t149 = fma(-t86, t121, fma(t83, t122, t124));
+    let t150 = fma(t115, t121, t125 - t91);
+    let t151 = t121 * t136;
+    let t152 = p.m5 * t148;
+    let t153 = p.m5 * t149;
+    let t154 = p.m5 * t150;
+    let t155 = p.m5 * fma(t86, t150, fma(t115, t149, t83 * t148));
+    let t156 = fma(-t9, t82, t8 * t111);
+    let t157 = fma(t8, t82, t9 * t111);
+    let t158 = fma(p.o6z, t82, t83);
+    let t159 = t8 * t113;
+    let t160 = t9 * t113;
+    let t161 = fma(-t9, t85, t8 * t116);
+    let t162 = fma(t8, t85, t9 * t116);
+    let t163 = fma(p.o6z, t85, t86);
+    let t164 = fma(-t114, t163, t115 * t117);
+    let t165 = fma(-t117, t158, t112 * t163);
+    let t166 = fma(-t112, t115, t114 * t158);
+    let t167 = fma(dq6, t112, t121);
+    let t168 = fma(dq6, t114, t88);
+    let t169 = fma(dq6, t117, t122);
+    let t170 = fma(dq6, t164, t123);
+    let t171 = fma(dq6, t165, t124);
+    let t172 = fma(dq6, t166, t125);
+    let t173 = fma(-t114, t169, t117 * t168);
+    let t174 = fma(-t117, t167, t112 * t169);
+    let t175 = fma(-t112, t168, t114 * t167);
+    let t176 = fma(-t114, t172, fma(t117, t171, fma(-t165, t169, t166 * t168)));
+    let t177 = fma(-t117, t170, fma(t112, t172, fma(-t166, t167, t164 * t169)));
+    let t178 = fma(-t112, t171, fma(t114, t170, fma(-t164, t168, t165 * t167)));
+    let t179 = fma(p.c6z, t157, fma(p.c6y, t112, fma(p.c6x, t156, t158)));
+    let t180 = fma(p.c6z, t160, fma(p.c6y, t114, fma(p.c6x, t159, t115)));
+    let t181 = fma(p.c6z, t162, fma(p.c6y, t117, fma(p.c6x, t161, t163)));
+    let t182 = fma(p.i6xz, t157, fma(p.i6xy, t112, p.i6xx * t156));
+    let t183 = fma(p.i6yz, t157, fma(p.i6yy, t112, p.i6xy * t156));
+    let t184 = fma(p.i6zz, t157, fma(p.i6yz, t112, p.i6xz * t156));
+    let t185 = fma(p.i6xz, t160, fma(p.i6xy, t114, p.i6xx * t159));
+    let t186 = fma(p.i6yz, t160, fma(p.i6yy, t114, p.i6xy * t159));
+    let t187 = fma(p.i6zz, t160, fma(p.i6yz, t114, p.i6xz * t159));
+    let t188 = fma(t157, t184, fma(t112, t183, t156 * t182));
+    let t189 = fma(t160, t184, fma(t114, t183, t159 * t182));
+    let t190 = fma(t162, t184, fma(t117, t183, t161 * t182));
+    let t191 = fma(t160, t187, fma(t114, t186, t159 * t185));
+    let t192 = fma(t162, t187, fma(t117, t186, t161 * t185));
+    let t193 = fma(
+        t162,
+        fma(p.i6zz, t162, fma(p.i6yz, t117, p.i6xz * t161)),
+        fma(
+            t117,
+            fma(p.i6yz, t162, fma(p.i6yy, t117, p.i6xy * t161)),
+            t161 * fma(p.i6xz, t162, fma(p.i6xy, t117, p.i6xx * t161)),
+        ),
+    );
+    let t194 = p.m6 * t179;
+    let t195 = p.m6 * t180;
+    let t196 = p.m6 * t181;
+    let t197 = p.m6 * fma(t181, t181, fma(t180, t180, t179 * t179));
+    let t198 = fma(-t179, t194, t188) + t197;
+    let t199 = fma(-t180, t194, t189);
+    let t200 = fma(-t181, t194, t190);
+    let t201 = fma(-t180, t195, t191 + t197);
+    let t202 = fma(-t181, t195, t192);
+    let t203 = fma(-t181, t196, t193 + t197);
+    let t204 = fma(-t169, t180, fma(t168, t181, t170));
+    let t205 = fma(-t167, t181, fma(t169, t179, t171));
+    let t206 = fma(-t168, t179, fma(t167, t180, t172));
+    let t207 = t168 * t190;
+    let t208 = t169 * t189;
+    let t209 = t167 * t192;
+    let t210 = p.m6 * t204;
+    let t211 = p.m6 * t205;
+    let t212 = p.m6 * t206;
+    let t213 = p.m6 * fma(t181, t206, fma(t180, t205, t179 * t204));
+    let t0_f = fma(-t169, t191, fma(t168, t192, fma(-t167, t190, t169 * t188)));
+    let t214 = fma(-t179, t211, fma(-t180, t210, t0_f));
+    let t1_f = fma(-t169, t192, fma(t168, t193, fma(-t168, t188, t167 * t189)));
+    let t215 = fma(-t179, t212, fma(-t181, t210, t1_f));
+    let t216 = fma(-2.0 * t180, t211, fma(2.0, t213, fma(-2.0, t209, 2.0 * t208)));
+    let t2_f = fma(-t167, t193, fma(t169, t190, fma(-t168, t189, t167 * t191)));
+    let t217 = fma(-t180, t212, fma(-t181, t211, t2_f));
+    let t218 = fma(-2.0 * t181, t212, fma(2.0, t213, fma(-2.0, t207, 2.0 * t209)));
+    let t3_f = fma(t172, t195, fma(t169, t200, fma(t168, t199, t167 * t198)));
+    let t219 = fma(-t171, t196, t3_f);
+    let t4_f = fma(t170, t196, fma(t169, t202, fma(t168, t201, t167 * t199)));
+    let t220 = fma(-t172, t194, t4_f);
+    let t5_f = fma(t171, t194, fma(t169, t203, fma(t168, t202, t167 * t200)));
+    let t221 = fma(-t170, t195, t5_f);
+    let t222 = fma(t168, t196, fma(-t169, t195, p.m6 * t170));
+    let t223 = fma(t169, t194, fma(-t167, t196, p.m6 * t171));
+    let t224 = fma(t167, t195, fma(-t168, t194, p.m6 * t172));
+    let t6_f = fma(t166, t195, fma(t117, t200, fma(t114, t199, t112 * t198)));
+    let t225 = fma(-t165, t196, t6_f);
+    let t7_f = fma(t164, t196, fma(t117, t202, fma(t114, t201, t112 * t199)));
+    let t226 = fma(-t166, t194, t7_f);
+    let t8_f = fma(t165, t194, fma(t117, t203, fma(t114, t202, t112 * t200)));
+    let t227 = fma(-t164, t195, t8_f);
+    let t228 = fma(t114, t196, fma(-t117, t195, p.m6 * t164));
+    let t229 = fma(t117, t194, fma(-t112, t196, p.m6 * t165));
+    let t230 = fma(t112, t195, fma(-t114, t194, p.m6 * t166));
+    let t9_f = fma(
+        t166,
+        t211,
+        fma(
+            t117,
+            t215,
+            fma(
+                t114,
+                t214,
+                t112
+                    * fma(-2.0 * t179, t210, fma(2.0, t213, fma(-2.0, t208, 2.0 * t207))),
+            ),
+        ),
+    );
+    let t231 = fma(-t165, t212, t9_f);
+    let t10_f = fma(t164, t212, fma(t117, t217, fma(t114, t216, t112 * t214)));
+    let t232 = fma(-t166, t210, t10_f);
+    let t11_f = fma(t165, t210, fma(t117, t218, fma(t114, t217, t112 * t215)));
+    let t233 = fma(-t164, t211, t11_f);
+    let t234 = fma(-t117, t211, t114 * t212);
+    let t235 = fma(-t112, t212, t117 * t210);
+    let t236 = fma(-t114, t210, t112 * t211);
+    let t237 = fma(-t166, t223, fma(t165, t224, fma(-t117, t220, t114 * t221)));
+    let t238 = fma(-t164, t224, fma(t166, t222, fma(-t112, t221, t117 * t219)));
+    let t239 = fma(-t165, t222, fma(t164, t223, fma(-t114, t219, t112 * t220)));
+    let t240 = fma(-t117, t223, t114 * t224);
+    let t241 = fma(-t112, t224, t117 * t222);
+    let t242 = fma(-t114, t222, t112 * t223);
+    let t12_f = fma(t176, t196, fma(t175, t202, fma(t174, t201, t173 * t199)));
+    let t243 = fma(0.5, t238, fma(0.5, t232, fma(-t178, t194, t12_f)));
+    let t13_f = fma(t177, t194, fma(t175, t203, fma(t174, t202, t173 * t200)));
+    let t244 = fma(0.5, t239, fma(0.5, t233, fma(-t176, t195, t13_f)));
+    let t14_f = fma(0.5, t234, fma(t174, t196, fma(-t175, t195, p.m6 * t176)));
+    let t245 = fma(0.5, t240, t14_f);
+    let t15_f = fma(0.5, t236, fma(t173, t195, fma(-t174, t194, p.m6 * t178)));
+    let t246 = fma(0.5, t242, t15_f);
+    let t247 = fma(-0.5, t238, 0.5 * t232);
+    let t248 = fma(-0.5, t239, 0.5 * t233);
+    let t249 = fma(-0.5, t240, 0.5 * t234);
+    let t250 = fma(-0.5, t242, 0.5 * t236);
+    let t251 = p.m5 + p.m6;
+    let t252 = t138 + t194;
+    let t253 = t139 + t195;
+    let t254 = t140 + t196;
+    let t255 = t143 + t199;
+    let t256 = t144 + t200;
+    let t257 = t145 + t201;
+    let t258 = t146 + t202;
+    let t259 = t147 + t203;
+    let t260 = t152 + t210;
+    let t261 = t153 + t211;
+    let t262 = t154 + t212;
+    let t16_f = fma(-t121, t137, fma(t122, t134, fma(-t88, t133, t121 * t135)));
+    let t263 = fma(-t115, t154, fma(-t86, t153, t16_f)) + t217;
+    let t264 = fma(-2.0 * t86, t154, fma(2.0, t155, fma(-2.0 * t88, t134, 2.0 * t151)))
+        + t218;
+    let t17_f = fma(t125, t139, fma(t122, t144, fma(t88, t143, t121 * t142)));
+    let t265 = fma(-t124, t140, t17_f) + t219;
+    let t266 = fma(t88, t140, fma(-t122, t139, p.m5 * t123)) + t222;
+    let t267 = fma(t122, t138, fma(-t121, t140, p.m5 * t124)) + t223;
+    let t268 = fma(t121, t139, fma(-t88, t138, p.m5 * t125)) + t224;
+    let t269 = fma(-t119, t254, fma(t120, t253, fma(t85, t256, t82 * (t142 + t198))));
+    let t270 = fma(-t120, t252, fma(t118, t254, fma(t85, t258, t82 * t255)));
+    let t271 = fma(-t118, t253, fma(t119, t252, fma(t85, t259, t82 * t256)));
+    let t272 = fma(-t85, t253, t118 * t251);
+    let t273 = fma(t85, t252, fma(-t82, t254, t119 * t251));
+    let t274 = fma(t82, t253, t120 * t251);
+    let t18_f = fma(-t122, t135, fma(t88, t136, fma(-t121, t134, t122 * t132)));
+    let t275 = fma(
+        -t120,
+        t260,
+        fma(
+            t118,
+            t262,
+            fma(t85, t263, t82 * (fma(-t83, t153, fma(-t115, t152, t18_f)) + t214)),
+        ),
+    );
+    let t19_f = fma(-t122, t136, fma(t88, t137, fma(-t88, t132, t121 * t133)));
+    let t276 = fma(
+        -t118,
+        t261,
+        fma(
+            t119,
+            t260,
+            fma(t85, t264, t82 * (fma(-t83, t154, fma(-t86, t152, t19_f)) + t215)),
+        ),
+    );
+    let t277 = -t85 * t261;
+    let t278 = t82 * t261;
+    let t20_f = fma(t124, t138, fma(t122, t147, fma(t88, t146, t121 * t144)));
+    let t279 = fma(
+        -t118,
+        t268,
+        fma(t120, t266, fma(-t82, fma(-t123, t139, t20_f) + t221, t85 * t265)),
+    );
+    let t21_f = fma(t123, t140, fma(t122, t146, fma(t88, t145, t121 * t143)));
+    let t280 = fma(-t119, t266, fma(t118, t267, t82 * (fma(-t125, t138, t21_f) + t220)));
+    let t281 = -t85 * t267;
+    let t282 = t82 * t267;
+    let t22_f = fma(t129, t254, fma(t128, t258, fma(t127, t257, t126 * t255)));
+    let t283 = fma(0.5, t279, fma(0.5, t275, fma(-t131, t252, t22_f)));
+    let t23_f = fma(0.5, t277, fma(t127, t254, fma(-t128, t253, t129 * t251)));
+    let t284 = fma(0.5, t281, t23_f);
+    let t24_f = fma(0.5, t278, fma(t126, t253, fma(-t127, t252, t131 * t251)));
+    let t285 = fma(0.5, t282, t24_f);
+    let t286 = fma(-0.5, t279, 0.5 * t275);
+    let t287 = fma(-0.5, t281, 0.5 * t277);
+    let t288 = fma(-0.5, t282, 0.5 * t278);
+    let t289 = p.m4 + t251;
+    let t290 = t96 + t252;
+    let t291 = t97 + t253;
+    let t292 = t98 + t254;
+    let t293 = t102 + t255;
+    let t294 = t103 + t256;
+    let t295 = fma(-t53, t97, p.i4yy + t101) + t257;
+    let t296 = -t86 * t97 + t258;
+    let t297 = fma(p.m4, t105, t260);
+    let t298 = t108 + t261;
+    let t299 = t109 + t262;
+    let t300 = fma(-2.0 * t53, t108, 2.0 * t110)
+        + (fma(-2.0 * t115, t153, fma(2.0, t155, fma(-2.0, t151, 2.0 * t122 * t133)))
+            + t216);
+    let t301 = fma(-t53, t109, fma(-t86, t108, dq1 * t95)) + t263;
+    let t302 = fma(t90, t97, fma(dq1, t103, t88 * t102)) + t265;
+    let t303 = fma(t88, t98, fma(-dq1, t97, p.m4 * t89)) + t266;
+    let t304 = fma(dq1, t96, t267);
+    let t305 = fma(-t88, t96, p.m4 * t90) + t268;
+    let t306 = fma(-t83, t290, fma(t87, t292, t295));
+    let t307 = fma(-t87, t291, t296);
+    let t308 = fma(t87, t289, t292);
+    let t309 = fma(t83, t289, -t290);
+    let t310 = fma(-t83, t297, fma(t87, t299, t300));
+    let t311 = fma(-t87, t298, t301);
+    let t312 = -t297;
+    let t313 = fma(-t87, t305, t83 * t303);
+    let t314 = fma(t87, t304, -t302);
+    let t315 = -t303;
+    let t25_f = fma(0.5, t310, fma(-t94, t290, fma(t92, t292, t34 * t293)));
+    let t316 = fma(0.5, t313, t25_f);
+    let t317 = fma(-0.5, t313, 0.5 * t310);
+    let t318 = fma(-0.5, t305, 0.5 * t299);
+    let t319 = fma(-0.5, t315, 0.5 * t312);
+    let t320 = p.m3 + t289;
+    let t321 = t67 + t290;
+    let t322 = t68 + t291;
+    let t323 = t69 + t292;
+    let t324 = t72 + t293;
+    let t325 = t73 + t294;
+    let t326 = fma(-t53, t68, p.i3yy + t71) + t295;
+    let t327 = -t65 * t68 + t296;
+    let t328 = fma(p.m3, t75, t297);
+    let t329 = t79 + t299;
+    let t330 = fma(-2.0 * t53, t78, 2.0 * t80) + t300;
+    let t331 = fma(-t53, t79, fma(-t65, t78, dq1 * t66)) + t301;
+    let t332 = fma(t60, t68, fma(dq1, t73, t58 * t72)) + t302;
+    let t333 = fma(t58, t69, fma(-dq1, t68, p.m3 * t59)) + t303;
+    let t334 = fma(-t58, t67, p.m3 * t60) + t305;
+    let t335 = fma(-t52, t321, fma(t57, t323, t326));
+    let t336 = fma(-t57, t322, t327);
+    let t337 = fma(t57, t320, t323);
+    let t338 = fma(t52, t320, -t321);
+    let t339 = fma(-t52, t328, fma(t57, t329, t330));
+    let t340 = fma(-t57, t78 + t298, t331);
+    let t341 = fma(-t57, t334, t52 * t333);
+    let t342 = fma(t57, fma(dq1, t67, t304), -t332);
+    let t343 = fma(-0.5, t341, 0.5 * t339);
+    let t344 = -t36 * t39 + t327;
+    let t345 = fma(-p.o2y, t46, fma(-t36, t45, dq1 * t37)) + t331;
+    let t346 = -(fma(dq1, t42, dq2 * t41) + t332);
+    let t347 = t34 * fma(t52, t322, t324);
+    let t348 = fma(t52, t309, fma(t57, t308, t306));
+    let t349 = fma(t52, t274, fma(t57, t272, t270));
+    let t350 = fma(t52, t230, fma(t57, t228, t226));
+    let t351 = t34 * fma(t83, t291, t293);
+    let t352 = fma(t83, t274, fma(t87, t272, t270));
+    let t353 = fma(t83, t230, fma(t87, t228, t226));
+    let t354 = t34 * t269;
+    let t26_f = fma(t119, t229, fma(t118, t228, fma(t85, t227, t82 * t225)));
+    let t355 = fma(t120, t230, t26_f);
+    let t356 = t34 * t225;
+    let t357 = t2 * (t20 - p.o4z + t25);
+    let t358 = fma(t5, t27, t4 * t21);
+    let t359 = t3 * t358;
+    let t360 = t2 * t358;
+    let t361 = t1 * fma(t3, p.o4z + t28 + t29, t360);
+    let t362 = fma(p.g * p.m6 * t4 * t6, t30, p.g * p.m6 * t5 * t26);
+    let t27_f = fma(0.5, t340, fma(-t61, t322, fma(t62, t321, t34 * t325)));
+    let t28_f = fma(0.5, t311, fma(-t92, t291, fma(t93, t290, t34 * t294)));
+    let t29_f = fma(t130, t252, fma(t128, t259, fma(t127, t258, t126 * t256)));
+    let t30_f = fma(
+        dq4,
+        fma(0.5, t314, t28_f),
+        fma(
+            dq3,
+            fma(0.5, t342, t27_f),
+            fma(
+                dq2,
+                fma(0.5, t346, fma(t34, t42 + t325, 0.5 * t345)),
+                dq1
+                    * (0.5
+                        * (fma(-2.0 * t36, t46, fma(-2.0 * dq2, t37, 2.0 * t47))
+                            + (fma(-2.0 * t65, t79, fma(-2.0 * t58, t66, 2.0 * t80))
+                                + (fma(-2.0 * t86, t109, fma(-2.0 * t88, t95, 2.0 * t110))
+                                    + t264)))),
+            ),
+        ),
+    );
+    let t31_f = fma(
+        p.i1zz
+            + (fma(-t36, p.m2 * t36, fma(p.i2zz * t31, t31, p.i2xx * t33 * t33) + t40)
+                + (fma(-t65, t69, fma(p.i3zz * t55, t55, p.i3xx * t54 * t54) + t71)
+                    + (fma(-t86, t98, fma(p.i4zz * t85, t85, p.i4xx * t84 * t84) + t101)
+                        + t259))),
+        qdd[0],
+        fma(
+            dq6,
+            t244,
+            fma(dq5, fma(0.5, t280, fma(0.5, t276, fma(-t129, t253, t29_f))), t30_f),
+        ),
+    );
+    let t32_f = fma(t307, qdd[3], fma(t336, qdd[2], fma(t344, qdd[1], t31_f)));
+    let t33_f = fma(0.5, t339, fma(-t63, t321, fma(t61, t323, t34 * t324)));
+    let t34_f = fma(
+        dq3,
+        fma(0.5, t341, t33_f),
+        fma(
+            dq2,
+            fma(0.5, fma(-2.0 * p.o2y, t45, 2.0 * t47) + t330, t34 * (t41 + t324)),
+            fma(
+                dq1,
+                fma(-0.5, t346, 0.5 * t345),
+                p.g
+                    * fma(
+                        t1 * t3,
+                        fma(p.o4z, p.m4 + p.m5, t22),
+                        fma(
+                            t0,
+                            fma(
+                                -p.m2,
+                                p.c2z,
+                                fma(
+                                    t2,
+                                    fma(p.o4z, -p.m4 - p.m5, -t22),
+                                    p.o3z * (-p.m3 - p.m4 - p.m5),
+                                ),
+                            ),
+                            p.m6 * fma(t0, t357 - p.o3z + t359, t361),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t35_f = fma(dq6, t243, fma(dq5, t283, fma(dq4, t316, t34_f)));
+    let t36_f = fma(
+        t335,
+        qdd[2],
+        fma(fma(-p.o2y, t39, p.i2yy + t40) + t326, qdd[1], fma(t344, qdd[0], t35_f)),
+    );
+    let t37_f = fma(
+        t57,
+        fma(-0.5, t334, 0.5 * t329),
+        fma(t63, t338, fma(t61, t337, t343 + t347)),
+    );
+    let t38_f = fma(
+        dq3,
+        fma(t52, fma(-0.5, -t333, 0.5 * (-t328)), t37_f),
+        fma(
+            dq2,
+            t343 + t347,
+            fma(
+                dq1,
+                fma(-0.5, t342, 0.5 * t340),
+                p.g
+                    * fma(
+                        p.m3 * p.c3z,
+                        t10,
+                        fma(
+                            p.o4z,
+                            fma(p.m5, t10, p.m4 * t10),
+                            p.m6 * fma(t0, t357 + t359, t361),
+                        ),
+                    ),
+            ),
+        ),
+    );
+    let t39_f = fma(
+        dq6,
+        fma(t52, t246, fma(t57, t245, t243)),
+        fma(
+            dq5,
+            fma(t52, t285, fma(t57, t284, t283)),
+            fma(
+                dq4,
+                fma(
+                    t52,
+                    fma(0.5, t315, fma(0.5, t312, fma(t34, t291, t94 * t289))),
+                    fma(t57, fma(t92, t289, fma(0.5, t305, 0.5 * t299)), t316),
+                ),
+                t38_f,
+            ),
+        ),
+    );
+    let t40_f = fma(
+        fma(t52, t338, fma(t57, t337, t335)),
+        qdd[2],
+        fma(t335, qdd[1], fma(t336, qdd[0], t39_f)),
+    );
+    let t41_f = fma(t57, t318, fma(t63, t309, fma(t61, t308, t317 + t351)));
+    let t42_f = fma(t87, t318, fma(t94, t309, fma(t92, t308, t317 + t351)));
+    let t43_f = fma(
+        dq3,
+        fma(t52, t319, t41_f),
+        fma(
+            dq2,
+            t317 + t351,
+            fma(
+                dq1,
+                fma(-0.5, t314, 0.5 * t311),
+                p.g * p.m6
+                    * fma(t1, fma(t3, t28 + t29, t360), t0 * fma(t2, t20 + t25, t359)),
+            ),
+        ),
+    );
+    let t44_f = fma(
+        dq6,
+        fma(t83, t246, fma(t87, t245, t243)),
+        fma(
+            dq5,
+            fma(t83, t285, fma(t87, t284, t283)),
+            fma(dq4, fma(t83, t319, t42_f), t43_f),
+        ),
+    );
+    let t45_f = fma(t348, qdd[2], fma(t306, qdd[1], fma(t307, qdd[0], t44_f)));
+    let t46_f = fma(t63, t274, fma(t62, t273, fma(t61, t272, t286 + t354)));
+    let t47_f = fma(t94, t274, fma(t93, t273, fma(t92, t272, t286 + t354)));
+    let t48_f = fma(t178, t195, fma(t175, t200, fma(t174, t199, t173 * t198)));
+    let t49_f = fma(0.5, t235, fma(t175, t194, fma(-t173, t196, p.m6 * t177)));
+    let t50_f = fma(
+        t119,
+        fma(0.5, t241, t49_f),
+        fma(
+            t118,
+            t245,
+            fma(t85, t244, t82 * fma(0.5, t237, fma(0.5, t231, fma(-t177, t196, t48_f)))),
+        ),
+    );
+    let t51_f = fma(t119, t273, fma(t118, t272, fma(t85, t271, t82 * t269)));
+    let t52_f = fma(
+        dq3,
+        fma(t52, t288, fma(t57, t287, t46_f)),
+        fma(
+            dq2,
+            t286 + t354,
+            fma(
+                dq1,
+                fma(-0.5, t280, 0.5 * t276),
+                p.g * p.m6
+                    * fma(p.c6y * t6, t18, t7 * fma(p.c6z * t9, t18, p.c6x * t8 * t18)),
+            ),
+        ),
+    );
+    let t53_f = fma(
+        dq6,
+        fma(t120, t246, t50_f),
+        fma(
+            dq5 * dq6,
+            fma(
+                0.5 * t9,
+                fma(-2.0 * t9, t24, t8 * t23),
+                0.5 * t8 * fma(2.0 * t8, t24, t9 * t23),
+            ),
+            fma(dq4, fma(t83, t288, fma(t87, t287, t47_f)), t52_f),
+        ),
+    );
+    let t54_f = fma(t349, qdd[2], fma(t270, qdd[1], fma(t271, qdd[0], t53_f)));
+    let t55_f = fma(t63, t230, fma(t62, t229, fma(t61, t228, t247 + t356)));
+    let t56_f = fma(t94, t230, fma(t93, t229, fma(t92, t228, t247 + t356)));
+    let t57_f = fma(t129, t228, fma(t128, t227, fma(t127, t226, t126 * t225)));
+    let t58_f = fma(
+        t82,
+        fma(-0.5, t237, 0.5 * t231),
+        fma(t131, t230, fma(t130, t229, t57_f)),
+    );
+    let t59_f = fma(
+        t119,
+        fma(-0.5, t241, 0.5 * t235),
+        fma(t118, t249, fma(t85, t248, t58_f)),
+    );
+    let t60_f = fma(
+        dq2,
+        t247 + t356,
+        fma(
+            dq1,
+            t248,
+            fma(
+                t1,
+                fma(
+                    t3,
+                    fma(p.g * p.m6 * t5 * t6, t19 - t17, p.g * p.m6 * t4 * t26),
+                    t2 * t362,
+                ),
+                t0
+                    * fma(
+                        t3,
+                        t362,
+                        t2 * fma(p.g * p.m6 * t5 * t6, t30, p.g * p.m6 * t4 * t13),
+                    ),
+            ),
+        ),
+    );
+    let t61_f = fma(
+        dq5,
+        fma(t120, t250, t59_f),
+        fma(
+            dq4,
+            fma(t83, t250, fma(t87, t249, t56_f)),
+            fma(dq3, fma(t52, t250, fma(t57, t249, t55_f)), t60_f),
+        ),
+    );
+    let t62_f = fma(t350, qdd[2], fma(t226, qdd[1], fma(t227, qdd[0], t61_f)));
+    [
+        fma(t227, qdd[5], fma(t271, qdd[4], t32_f)),
+        fma(t226, qdd[5], fma(t270, qdd[4], fma(t306, qdd[3], t36_f))),
+        fma(t350, qdd[5], fma(t349, qdd[4], fma(t348, qdd[3], t40_f))),
+        fma(
+            t353,
+            qdd[5],
+            fma(t352, qdd[4], fma(fma(t83, t309, fma(t87, t308, t306)), qdd[3], t45_f)),
+        ),
+        fma(t355, qdd[5], fma(fma(t120, t274, t51_f), qdd[4], fma(t352, qdd[3], t54_f))),
+        fma(
+            fma(p.m6, t14 + t15, p.i6yy),
+            qdd[5],
+            fma(t355, qdd[4], fma(t353, qdd[3], t62_f)),
+        ),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -2181,6 +2181,826 @@ pub fn mass_times(p: &Params, q: &[f64; DOF], v: &[f64; DOF]) -> [f64; DOF] {
         ),
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f64; DOF],
+    dq: &[f64; DOF],
+    qdd: &[f64; DOF],
+) -> [f64; DOF] {
+    let q2 = q[1];
+    let q3 = q[2];
+    let q4 = q[3];
+    let q5 = q[4];
+    let q6 = q[5];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let dq3 = dq[2];
+    let dq4 = dq[3];
+    let dq5 = dq[4];
+    let dq6 = dq[5];
+    let t0 = q2.cos();
+    let t1 = q2.sin();
+    let t2 = q3.cos();
+    let t3 = q3.sin();
+    let t4 = q4.cos();
+    let t5 = q4.sin();
+    let t6 = q5.cos();
+    let t7 = q5.sin();
+    let t8 = q6.cos();
+    let t9 = q6.sin();
+    let t10 = p.o6x + p.c6x;
+    let t11 = p.c6z * t9;
+    let t12 = p.c6y * t8;
+    let t13 = t11 - t12;
+    let t14 = p.c6z * p.c6z;
+    let t15 = p.c6y * p.c6y;
+    let t16 = p.c6y * t9;
+    let t17 = p.c6z * t8;
+    let t18 = -t16 - t17;
+    let t19 = t12 - t11;
+    let t20 = -p.o6x - p.c6x;
+    let t21 = t16 + t17;
+    let t22 = p.m4 * p.c4x;
+    let t23 = p.m4 * p.c4z;
+    let t24 = p.m5 * p.c5z;
+    let t25 = fma(p.m6, t18, -t23) - t24;
+    let t26 = -p.m4 - p.m5 - p.m6;
+    let t27 = p.m3 * p.c3x;
+    let t28 = fma(p.m6, t14 - t15, p.i6yy - p.i6zz);
+    let t29 = fma(-p.m6 * p.c6y, p.c6z, p.i6yz);
+    let t30 = p.m5 * p.c5x;
+    let t31 = p.m5 + p.m6;
+    let t32 = t0;
+    let t33 = t1;
+    let t34 = -t1;
+    let t35 = -p.o2z;
+    let t36 = dq2 * t35;
+    let t37 = t36;
+    let t38 = -dq1;
+    let t39 = dq1 * t35;
+    let t40 = t37 - t36;
+    let t41 = fma(p.c2z, t33, p.c2x * t32);
+    let t42 = fma(p.c2z, t32, fma(p.c2x, t34, p.o2z));
+    let t43 = p.i2xz * t32;
+    let t44 = fma(p.i2yz, t33, p.i2xy * t32);
+    let t45 = fma(t32, fma(p.i2zz, t33, t43), t34 * fma(p.i2xz, t33, p.i2xx * t32));
+    let t46 = p.m2 * t41;
+    let t47 = p.m2 * p.c2y;
+    let t48 = p.m2 * t42;
+    let t49 = p.m2 * fma(t42, t42, fma(t41, t41, p.c2y * p.c2y));
+    let t50 = fma(-p.c2y, t46, t44);
+    let t51 = fma(-t42, t46, t45);
+    let t52 = dq1 * t41;
+    let t53 = -dq2 * t41;
+    let t54 = p.m2 * t52;
+    let t55 = p.m2 * t53;
+    let t56 = p.m2
+        * fma(t42, t53, fma(p.c2y, t52, t41 * fma(-dq1, p.c2y, fma(dq2, t42, t37))));
+    let t57 = t2 * t32;
+    let t58 = t3 * t32;
+    let t59 = fma(-t3, t33, t57);
+    let t60 = fma(t2, t33, t58);
+    let t61 = p.o3x * t32;
+    let t62 = fma(t2, t34, -t58);
+    let t63 = fma(t3, t34, t57);
+    let t64 = fma(p.o3x, t34, p.o2z);
+    let t65 = -t64;
+    let t66 = dq2 + dq3;
+    let t67 = fma(dq3, t65, t37);
+    let t68 = dq3 * t61;
+    let t69 = fma(t61, t66, -t68);
+    let t70 = dq1 * t65;
+    let t71 = fma(-t65, t66, t67);
+    let t72 = fma(p.c3z, t60, fma(p.c3x, t59, t61));
+    let t73 = fma(p.c3z, t63, fma(p.c3x, t62, t64));
+    let t74 = fma(p.i3yz, t60, p.i3xy * t59);
+    let t75 = fma(
+        t63,
+        fma(p.i3zz, t60, p.i3xz * t59),
+        t62 * fma(p.i3xz, t60, p.i3xx * t59),
+    );
+    let t76 = p.m3 * t72;
+    let t77 = p.m3 * p.c3y;
+    let t78 = p.m3 * t73;
+    let t79 = p.m3 * fma(t73, t73, fma(t72, t72, p.c3y * p.c3y));
+    let t80 = fma(-p.c3y, t76, t74);
+    let t81 = fma(-t73, t76, t75);
+    let t82 = fma(-dq1, p.c3y, fma(t66, t73, t67));
+    let t83 = dq1 * t72;
+    let t84 = fma(-t66, t72, t68);
+    let t85 = p.m3 * t83;
+    let t86 = p.m3 * t84;
+    let t87 = p.m3 * fma(t73, t84, fma(p.c3y, t83, t72 * t82));
+    let t88 = fma(-t5, t60, t4 * t59);
+    let t89 = fma(t4, t60, t5 * t59);
+    let t90 = fma(p.o4z, t60, fma(p.o4x, t59, t61));
+    let t91 = fma(-t5, t63, t4 * t62);
+    let t92 = fma(t4, t63, t5 * t62);
+    let t93 = fma(p.o4z, t63, fma(p.o4x, t62, t64));
+    let t94 = -t93;
+    let t95 = dq4 + t66;
+    let t96 = fma(dq4, t94, t67);
+    let t97 = fma(dq4, t90, t68);
+    let t98 = fma(t90, t95, -t97);
+    let t99 = dq1 * t94;
+    let t100 = fma(-t94, t95, t96);
+    let t101 = fma(p.c4z, t89, fma(p.c4x, t88, t90));
+    let t102 = fma(p.c4z, t92, fma(p.c4x, t91, t93));
+    let t103 = fma(p.i4yz, t89, p.i4xy * t88);
+    let t104 = fma(
+        t92,
+        fma(p.i4zz, t89, p.i4xz * t88),
+        t91 * fma(p.i4xz, t89, p.i4xx * t88),
+    );
+    let t105 = p.m4 * t101;
+    let t106 = p.m4 * p.c4y;
+    let t107 = p.m4 * t102;
+    let t108 = p.m4 * fma(t102, t102, fma(t101, t101, p.c4y * p.c4y));
+    let t109 = fma(-p.c4y, t105, t103);
+    let t110 = fma(-t102, t105, t104);
+    let t111 = fma(-dq1, p.c4y, fma(t95, t102, t96));
+    let t112 = dq1 * t101;
+    let t113 = fma(-t95, t101, t97);
+    let t114 = p.m4 * t112;
+    let t115 = p.m4 * t113;
+    let t116 = p.m4 * fma(t102, t113, fma(p.c4y, t112, t101 * t111));
+    let t117 = t6 * t88;
+    let t118 = -t7 * t88;
+    let t119 = fma(p.o5x, t88, t90);
+    let t120 = t7;
+    let t121 = t6;
+    let t122 = t6 * t91;
+    let t123 = -t7 * t91;
+    let t124 = fma(p.o5x, t91, t93);
+    let t125 = fma(-t92, t119, t89 * t124);
+    let t126 = dq5 * t89;
+    let t127 = fma(dq5, t92, dq1);
+    let t128 = dq5 * t125;
+    let t129 = t92 * t95;
+    let t130 = fma(-t92, t126, t89 * t127);
+    let t131 = -t89 * t95;
+    let t132 = fma(-t125, t127, t92 * t128);
+    let t133 = fma(-t92, t96, t89 * t97);
+    let t134 = fma(-t89, t128, t125 * t126);
+    let t135 = fma(p.c5z, t89, fma(p.c5x, t117, t119));
+    let t136 = p.c5x * t120;
+    let t137 = fma(p.c5z, t92, fma(p.c5x, t122, t124));
+    let t138 = fma(p.i5xz, t89, fma(p.i5xy, t118, p.i5xx * t117));
+    let t139 = fma(p.i5yz, t89, fma(p.i5yy, t118, p.i5xy * t117));
+    let t140 = fma(p.i5zz, t89, fma(p.i5yz, t118, p.i5xz * t117));
+    let t141 = fma(p.i5xy, t121, p.i5xx * t120);
+    let t142 = fma(p.i5yy, t121, p.i5xy * t120);
+    let t143 = fma(t89, t140, fma(t118, t139, t117 * t138));
+    let t144 = fma(t121, t139, t120 * t138);
+    let t145 = fma(t92, t140, fma(t123, t139, t122 * t138));
+    let t146 = fma(t121, t142, t120 * t141);
+    let t147 = fma(t92, fma(p.i5yz, t121, p.i5xz * t120), fma(t123, t142, t122 * t141));
+    let t148 = fma(
+        t92,
+        fma(p.i5zz, t92, fma(p.i5yz, t123, p.i5xz * t122)),
+        fma(
+            t123,
+            fma(p.i5yz, t92, fma(p.i5yy, t123, p.i5xy * t122)),
+            t122 * fma(p.i5xz, t92, fma(p.i5xy, t123, p.i5xx * t122)),
+        ),
+    );
+    let t149 = p.m5 * t135;
+    let t150 = p.m5 * t136;
+    let t151 = p.m5 * t137;
+    let t152 = p.m5 * fma(t137, t137, fma(t136, t136, t135 * t135));
+    let t153 = fma(-t135, t149, t143) + t152;
+    let t154 = fma(-t136, t149, t144);
+    let t155 = fma(-t137, t149, t145);
+    let t156 = fma(-t136, t150, t146 + t152);
+    let t157 = fma(-t137, t150, t147);
+    let t158 = fma(-t137, t151, t148 + t152);
+    let t159 = fma(-t127, t136, fma(t95, t137, t96));
+    let t160 = fma(-t126, t137, fma(t127, t135, t128));
+    let t161 = fma(-t95, t135, fma(t126, t136, t97));
+    let t162 = t126 * t147;
+    let t163 = p.m5 * t159;
+    let t164 = p.m5 * t160;
+    let t165 = p.m5 * t161;
+    let t166 = p.m5 * fma(t137, t161, fma(t136, t160, t135 * t159));
+    let t167 = fma(t9, t89, t8 * t118);
+    let t168 = fma(-t9, t118, t8 * t89);
+    let t169 = fma(p.o6x, t117, t119);
+    let t170 = t8 * t121;
+    let t171 = -t9 * t121;
+    let t172 = p.o6x * t120;
+    let t173 = fma(t9, t92, t8 * t123);
+    let t174 = fma(-t9, t123, t8 * t92);
+    let t175 = fma(p.o6x, t122, t124);
+    let t176 = fma(-t120, t175, t122 * t172);
+    let t177 = fma(-t122, t169, t117 * t175);
+    let t178 = fma(-t117, t172, t120 * t169);
+    let t179 = fma(dq6, t117, t126);
+    let t180 = fma(dq6, t120, t95);
+    let t181 = fma(dq6, t122, t127);
+    let t182 = fma(dq6, t176, t96);
+    let t183 = fma(dq6, t177, t128);
+    let t184 = fma(dq6, t178, t97);
+    let t185 = fma(-t120, t181, t122 * t180);
+    let t186 = fma(-t122, t179, t117 * t181);
+    let t187 = fma(-t117, t180, t120 * t179);
+    let t188 = fma(-t120, t184, fma(t122, t183, fma(-t177, t181, t178 * t180)));
+    let t189 = fma(-t122, t182, fma(t117, t184, fma(-t178, t179, t176 * t181)));
+    let t190 = fma(-t117, t183, fma(t120, t182, fma(-t176, t180, t177 * t179)));
+    let t191 = fma(p.c6z, t168, fma(p.c6y, t167, fma(p.c6x, t117, t169)));
+    let t192 = fma(p.c6z, t171, fma(p.c6y, t170, fma(p.c6x, t120, t172)));
+    let t193 = fma(p.c6z, t174, fma(p.c6y, t173, fma(p.c6x, t122, t175)));
+    let t194 = fma(p.i6xz, t168, fma(p.i6xy, t167, p.i6xx * t117));
+    let t195 = fma(p.i6yz, t168, fma(p.i6yy, t167, p.i6xy * t117));
+    let t196 = fma(p.i6zz, t168, fma(p.i6yz, t167, p.i6xz * t117));
+    let t197 = fma(p.i6xz, t171, fma(p.i6xy, t170, p.i6xx * t120));
+    let t198 = fma(p.i6yz, t171, fma(p.i6yy, t170, p.i6xy * t120));
+    let t199 = fma(p.i6zz, t171, fma(p.i6yz, t170, p.i6xz * t120));
+    let t200 = fma(t168, t196, fma(t167, t195, t117 * t194));
+    let t201 = fma(t171, t196, fma(t170, t195, t120 * t194));
+    let t202 = fma(t174, t196, fma(t173, t195, t122 * t194));
+    let t203 = fma(t171, t199, fma(t170, t198, t120 * t197));
+    let t204 = fma(t174, t199, fma(t173, t198, t122 * t197));
+    let t205 = fma(
+        t174,
+        fma(p.i6zz, t174, fma(p.i6yz, t173, p.i6xz * t122)),
+        fma(
+            t173,
+            fma(p.i6yz, t174, fma(p.i6yy, t173, p.i6xy * t122)),
+            t122 * fma(p.i6xz, t174, fma(p.i6xy, t173, p.i6xx * t122)),
+        ),
+    );
+    let t206 = p.m6 * t191;
+    let t207 = p.m6 * t192;
+    let t208 = p.m6 * t193;
+    let t209 = p.m6 * fma(t193, t193, fma(t192, t192, t191 * t191));
+    let t210 = fma(-t191, t206, t200) + t209;
+    let t211 = fma(-t192, t206, t201);
+    let t212 = fma(-t193, t206, t202);
+    let t213 = fma(-t192, t207, t203 + t209);
+    let t214 = fma(-t193, t207, t204);
+    let t215 = fma(-t193, t208, t205 + t209);
+    let t216 = fma(-t181, t192, fma(t180, t193, t182));
+    let t217 = fma(-t179, t193, fma(t181, t191, t183));
+    let t218 = fma(-t180, t191, fma(t179, t192, t184));
+    let t219 = t180 * t202;
+    let t220 = t181 * t201;
+    let t221 = t179 * t204;
+    let t222 = p.m6 * t216;
+    let t223 = p.m6 * t217;
+    let t224 = p.m6 * t218;
+    let t225 = p.m6 * fma(t193, t218, fma(t192, t217, t191 * t216));
+    let t0_f = fma(-t181, t203, fma(t180, t204, fma(-t179, t202, t181 * t200)));
+    let t226 = fma(-t191, t223, fma(-t192, t222, t0_f));
+    let t1_f = fma(-t181, t204, fma(t180, t205, fma(-t180, t200, t179 * t201)));
+    let t227 = fma(-t191, t224, fma(-t193, t222, t1_f));
+    let t228 = fma(-2.0 * t192, t223, fma(2.0, t225, fma(-2.0, t221, 2.0 * t220)));
+    let t2_f = fma(-t179, t205, fma(t181, t202, fma(-t180, t201, t179 * t203)));
+    let t229 = fma(-t192, t224, fma(-t193, t223, t2_f));
+    let t230 = fma(-2.0 * t193, t224, fma(2.0, t225, fma(-2.0, t219, 2.0 * t221)));
+    let t3_f = fma(t184, t207, fma(t181, t212, fma(t180, t211, t179 * t210)));
+    let t231 = fma(-t183, t208, t3_f);
+    let t4_f = fma(t182, t208, fma(t181, t214, fma(t180, t213, t179 * t211)));
+    let t232 = fma(-t184, t206, t4_f);
+    let t5_f = fma(t183, t206, fma(t181, t215, fma(t180, t214, t179 * t212)));
+    let t233 = fma(-t182, t207, t5_f);
+    let t234 = fma(t180, t208, fma(-t181, t207, p.m6 * t182));
+    let t235 = fma(t181, t206, fma(-t179, t208, p.m6 * t183));
+    let t236 = fma(t179, t207, fma(-t180, t206, p.m6 * t184));
+    let t6_f = fma(t178, t207, fma(t122, t212, fma(t120, t211, t117 * t210)));
+    let t237 = fma(-t177, t208, t6_f);
+    let t7_f = fma(t176, t208, fma(t122, t214, fma(t120, t213, t117 * t211)));
+    let t238 = fma(-t178, t206, t7_f);
+    let t8_f = fma(t177, t206, fma(t122, t215, fma(t120, t214, t117 * t212)));
+    let t239 = fma(-t176, t207, t8_f);
+    let t240 = fma(t120, t208, fma(-t122, t207, p.m6 * t176));
+    let t241 = fma(t122, t206, fma(-t117, t208, p.m6 * t177));
+    let t242 = fma(t117, t207, fma(-t120, t206, p.m6 * t178));
+    let t9_f = fma(
+        t178,
+        t223,
+        fma(
+            t122,
+            t227,
+            fma(
+                t120,
+                t226,
+                t117
+                    * fma(-2.0 * t191, t222, fma(2.0, t225, fma(-2.0, t220, 2.0 * t219))),
+            ),
+        ),
+    );
+    let t243 = fma(-t177, t224, t9_f);
+    let t10_f = fma(t176, t224, fma(t122, t229, fma(t120, t228, t117 * t226)));
+    let t244 = fma(-t178, t222, t10_f);
+    let t11_f = fma(t177, t222, fma(t122, t230, fma(t120, t229, t117 * t227)));
+    let t245 = fma(-t176, t223, t11_f);
+    let t246 = fma(-t122, t223, t120 * t224);
+    let t247 = fma(-t117, t224, t122 * t222);
+    let t248 = fma(-t120, t222, t117 * t223);
+    let t249 = fma(-t178, t235, fma(t177, t236, fma(-t122, t232, t120 * t233)));
+    let t250 = fma(-t176, t236, fma(t178, t234, fma(-t117, t233, t122 * t231)));
+    let t251 = fma(-t177, t234, fma(t176, t235, fma(-t120, t231, t117 * t232)));
+    let t252 = fma(-t122, t235, t120 * t236);
+    let t253 = fma(-t117, t236, t122 * t234);
+    let t254 = fma(-t120, t234, t117 * t235);
+    let t12_f = fma(t188, t208, fma(t187, t214, fma(t186, t213, t185 * t211)));
+    let t255 = fma(0.5, t250, fma(0.5, t244, fma(-t190, t206, t12_f)));
+    let t13_f = fma(t189, t206, fma(t187, t215, fma(t186, t214, t185 * t212)));
+    let t256 = fma(0.5, t251, fma(0.5, t245, fma(-t188, t207, t13_f)));
+    let t14_f = fma(0.5, t246, fma(t186, t208, fma(-t187, t207, p.m6 * t188)));
+    let t257 = fma(0.5, t252, t14_f);
+    let t15_f = fma(0.5, t248, fma(t185, t207, fma(-t186, t206, p.m6 * t190)));
+    let t258 = fma(0.5, t254, t15_f);
+    let t259 = fma(-0.5, t250, 0.5 * t244);
+    let t260 = fma(-0.5, t251, 0.5 * t245);
+    let t261 = fma(-0.5, t252, 0.5 * t246);
+    let t262 = fma(-0.5, t254, 0.5 * t248);
+    let t263 = t31;
+    let t264 = t149 + t206;
+    let t265 = t150 + t207;
+    let t266 = t151 + t208;
+    let t267 = t154 + t211;
+    let t268 = t155 + t212;
+    let t269 = t156 + t213;
+    let t270 = t157 + t214;
+    let t271 = t158 + t215;
+    let t272 = t163 + t222;
+    let t273 = t164 + t223;
+    let t16_f = fma(-t126, t148, fma(t127, t145, fma(-t95, t144, t126 * t146)));
+    let t274 = fma(-t136, t165, fma(-t137, t164, t16_f)) + t229;
+    let t275 = fma(-2.0 * t137, t165, fma(2.0, t166, fma(-2.0 * t95, t145, 2.0 * t162)))
+        + t230;
+    let t17_f = fma(t97, t150, fma(t127, t155, fma(t95, t154, t126 * t153)));
+    let t276 = fma(-t128, t151, t17_f) + t231;
+    let t277 = fma(t95, t151, fma(-t127, t150, p.m5 * t96)) + t234;
+    let t278 = fma(t127, t149, fma(-t126, t151, p.m5 * t128)) + t235;
+    let t279 = fma(-t125, t266, fma(t92, t268, t89 * (t153 + t210)));
+    let t280 = fma(t92, t270, t89 * t267);
+    let t281 = fma(t125, t264, fma(t92, t271, t89 * t268));
+    let t282 = -t92 * t265;
+    let t283 = fma(t92, t264, fma(-t89, t266, t125 * t263));
+    let t284 = t89 * t265;
+    let t18_f = fma(-t127, t146, fma(t95, t147, fma(-t126, t145, t127 * t143)));
+    let t285 = fma(t92, t274, t89 * (fma(-t135, t164, fma(-t136, t163, t18_f)) + t226));
+    let t19_f = fma(-t127, t147, fma(t95, t148, fma(-t95, t143, t126 * t144)));
+    let t286 = fma(
+        t125,
+        t272,
+        fma(t92, t275, t89 * (fma(-t135, t165, fma(-t137, t163, t19_f)) + t227)),
+    );
+    let t287 = -t92 * t273;
+    let t288 = t89 * t273;
+    let t20_f = fma(t128, t149, fma(t127, t158, fma(t95, t157, t126 * t155)));
+    let t289 = fma(-t89, fma(-t96, t150, t20_f) + t233, t92 * t276);
+    let t21_f = fma(t96, t151, fma(t127, t157, fma(t95, t156, t126 * t154)));
+    let t290 = fma(-t125, t277, t89 * (fma(-t97, t149, t21_f) + t232));
+    let t291 = -t92 * t278;
+    let t292 = t89 * t278;
+    let t22_f = fma(t132, t266, fma(t131, t270, fma(t130, t269, t129 * t267)));
+    let t293 = fma(0.5, t289, fma(0.5, t285, fma(-t134, t264, t22_f)));
+    let t23_f = fma(0.5, t287, fma(t130, t266, fma(-t131, t265, t132 * t263)));
+    let t294 = fma(0.5, t291, t23_f);
+    let t24_f = fma(0.5, t288, fma(t129, t265, fma(-t130, t264, t134 * t263)));
+    let t295 = fma(0.5, t292, t24_f);
+    let t296 = fma(-0.5, t289, 0.5 * t285);
+    let t297 = fma(-0.5, t291, 0.5 * t287);
+    let t298 = fma(-0.5, t292, 0.5 * t288);
+    let t299 = p.m4 + t263;
+    let t300 = t105 + t264;
+    let t301 = t106 + t265;
+    let t302 = t107 + t266;
+    let t303 = t109 + t267;
+    let t304 = t110 + t268;
+    let t305 = fma(-p.c4y, t106, p.i4yy + t108) + t269;
+    let t306 = fma(-t102, t106, fma(p.i4yz, t92, p.i4xy * t91)) + t270;
+    let t307 = fma(p.m4, t111, t272);
+    let t308 = t114 + t273;
+    let t309 = t115 + (t165 + t224);
+    let t310 = fma(-2.0 * p.c4y, t114, fma(2.0, t116, 2.0 * dq1 * t103))
+        + (fma(-2.0 * t136, t164, fma(2.0, t166, fma(-2.0, t162, 2.0 * t127 * t144)))
+            + t228);
+    let t311 = fma(-p.c4y, t115, fma(-t102, t114, fma(-t95, t103, dq1 * t104))) + t274;
+    let t312 = fma(t97, t106, fma(dq1, t110, t95 * t109)) + t276;
+    let t313 = fma(t95, t107, fma(-dq1, t106, p.m4 * t96)) + t277;
+    let t314 = fma(dq1, t105, t278);
+    let t315 = fma(-t95, t105, p.m4 * t97)
+        + (fma(t126, t150, fma(-t95, t149, p.m5 * t97)) + t236);
+    let t316 = fma(-t90, t300, fma(t94, t302, t305));
+    let t317 = fma(-t94, t301, t306);
+    let t318 = fma(t94, t299, t302);
+    let t319 = fma(t90, t299, -t300);
+    let t320 = fma(-t90, t307, fma(t94, t309, t310));
+    let t321 = fma(-t94, t308, t311);
+    let t322 = -t307;
+    let t323 = fma(-t94, t315, t90 * t313);
+    let t324 = fma(t94, t314, -t312);
+    let t325 = -t313;
+    let t25_f = fma(0.5, t320, fma(-t100, t300, fma(t98, t302, t38 * t303)));
+    let t326 = fma(0.5, t323, t25_f);
+    let t327 = fma(t98, t299, fma(0.5, t315, 0.5 * t309));
+    let t328 = fma(-0.5, t323, 0.5 * t320);
+    let t329 = fma(-0.5, t315, 0.5 * t309);
+    let t330 = fma(-0.5, t325, 0.5 * t322);
+    let t331 = p.m3 + t299;
+    let t332 = t76 + t300;
+    let t333 = t77 + t301;
+    let t334 = t78 + t302;
+    let t335 = t80 + t303;
+    let t336 = t81 + t304;
+    let t337 = fma(-p.c3y, t77, p.i3yy + t79) + t305;
+    let t338 = fma(-t73, t77, fma(p.i3yz, t63, p.i3xy * t62)) + t306;
+    let t339 = fma(p.m3, t82, t307);
+    let t340 = t85 + t308;
+    let t341 = t86 + t309;
+    let t342 = fma(-2.0 * p.c3y, t85, fma(2.0, t87, 2.0 * dq1 * t74)) + t310;
+    let t343 = fma(-p.c3y, t86, fma(-t73, t85, fma(-t66, t74, dq1 * t75))) + t311;
+    let t344 = fma(t68, t77, fma(dq1, t81, t66 * t80)) + t312;
+    let t345 = fma(t66, t78, fma(-dq1, t77, p.m3 * t67)) + t313;
+    let t346 = fma(dq1, t76, t314);
+    let t347 = fma(-t66, t76, p.m3 * t68) + t315;
+    let t348 = fma(-t61, t332, fma(t65, t334, t337));
+    let t349 = fma(-t65, t333, t338);
+    let t350 = fma(t65, t331, t334);
+    let t351 = fma(t61, t331, -t332);
+    let t352 = fma(-t61, t339, fma(t65, t341, t342));
+    let t353 = fma(-t65, t340, t343);
+    let t354 = fma(-t65, t347, t61 * t345);
+    let t355 = fma(t65, t346, -t344);
+    let t356 = fma(-0.5, t354, 0.5 * t352);
+    let t357 = fma(-0.5, t347, 0.5 * t341);
+    let t358 = t46 + t332;
+    let t359 = t48 + t334;
+    let t360 = t55 + t341;
+    let t361 = -dq2 * t46 + t347;
+    let t362 = fma(
+        -t35,
+        t47 + t333,
+        fma(-t42, t47, fma(p.i2yz, t32, p.i2xy * t34)) + t338,
+    );
+    let t363 = fma(
+        -t35,
+        t54 + t340,
+        fma(-p.c2y, t55, fma(-t42, t54, fma(-dq2, t44, dq1 * t45))) + t343,
+    );
+    let t364 = fma(t35, fma(dq1, t46, t346), -(fma(dq1, t51, dq2 * t50) + t344));
+    let t365 = fma(t35, t350, t348);
+    let t366 = fma(t35, t318, t316);
+    let t367 = fma(t35, t282, t280);
+    let t368 = fma(t35, t240, t238);
+    let t369 = t38 * fma(t61, t333, t335);
+    let t370 = fma(t61, t319, fma(t65, t318, t316));
+    let t371 = fma(t61, t284, fma(t65, t282, t280));
+    let t372 = fma(t61, t242, fma(t65, t240, t238));
+    let t373 = t38 * fma(t90, t301, t303);
+    let t374 = fma(t90, t284, fma(t94, t282, t280));
+    let t375 = fma(t90, t242, fma(t94, t240, t238));
+    let t376 = t38 * t279;
+    let t377 = fma(t125, t241, fma(t92, t239, t89 * t237));
+    let t378 = t38 * t237;
+    let t379 = fma(t7, t10, t6 * t19);
+    let t380 = t4
+        * fma(
+            p.g,
+            fma(p.o5x, -p.m5 - p.m6, -t22),
+            fma(p.g * p.m6 * t7, t19, p.g * t6 * fma(p.m6, t20, -t30)),
+        );
+    let t381 = p.g * t5 * t25;
+    let t382 = t2 * fma(p.g, fma(p.o4x, t26, -t27), t380 + t381);
+    let t383 = fma(
+        p.g,
+        fma(p.o5x, t31, t22),
+        fma(p.g * p.m6 * t7, t13, p.g * t6 * fma(p.m6, t10, t30)),
+    );
+    let t384 = t5 * t383;
+    let t385 = p.g * t4 * t25;
+    let t386 = fma(p.g, fma(-p.m3, p.c3z, p.o4z * t26), t384 + t385);
+    let t387 = t3 * t386;
+    let t388 = t2 * t386;
+    let t389 = t4 * t383;
+    let t390 = p.g * t5 * fma(p.m6, t21, t23 + t24);
+    let t391 = t3 * fma(p.g, fma(p.o4x, p.m4 + p.m5 + p.m6, t27), t389 + t390);
+    let t392 = t384 + t385;
+    let t393 = fma(p.g * p.m6 * t4 * t7, t18, p.g * p.m6 * t5 * t13);
+    let t394 = p.fw * p.fw;
+    let t26_f = fma(0.5, t353, fma(-t69, t333, fma(t70, t332, t38 * t336)));
+    let t27_f = fma(0.5, t321, fma(-t98, t301, fma(t99, t300, t38 * t304)));
+    let t28_f = fma(t133, t264, fma(t131, t271, fma(t130, t270, t129 * t268)));
+    let t29_f = fma(
+        dq4,
+        fma(0.5, t324, t27_f),
+        fma(
+            dq3,
+            fma(0.5, t355, t26_f),
+            fma(
+                dq2,
+                fma(0.5, t364, fma(0.5, t363, fma(t39, t358, t38 * (t51 + t336)))),
+                dq1
+                    * (fma(
+                        0.5,
+                        fma(
+                            2.0 * p.m1,
+                            fma(p.c1y, dq1 * p.c1x, p.c1x * (-dq1 * p.c1y)),
+                            fma(-2.0 * t42, t55, fma(-2.0 * dq2, t45, 2.0 * t56))
+                                + (fma(-2.0 * t73, t86, fma(-2.0 * t66, t75, 2.0 * t87))
+                                    + (fma(-2.0 * t102, t115, fma(-2.0 * t95, t104, 2.0 * t116))
+                                        + t275)),
+                        ),
+                        p.damping1,
+                    ) + p.friction1 / fma(dq1, dq1, t394).sqrt()),
+            ),
+        ),
+    );
+    let t30_f = fma(
+        fma(
+            -p.c1z,
+            p.m1 * p.c1z,
+            fma(p.m1, fma(p.c1z, p.c1z, fma(p.c1x, p.c1x, p.c1y * p.c1y)), p.i1zz),
+        )
+            + (fma(
+                -t42,
+                t48,
+                fma(t32, fma(p.i2zz, t32, p.i2xz * t34), t34 * fma(p.i2xx, t34, t43))
+                    + t49,
+            )
+                + (fma(
+                    -t73,
+                    t78,
+                    fma(
+                        t63,
+                        fma(p.i3zz, t63, p.i3xz * t62),
+                        t62 * fma(p.i3xz, t63, p.i3xx * t62),
+                    ) + t79,
+                )
+                    + (fma(
+                        -t102,
+                        t107,
+                        fma(
+                            t92,
+                            fma(p.i4zz, t92, p.i4xz * t91),
+                            t91 * fma(p.i4xz, t92, p.i4xx * t91),
+                        ) + t108,
+                    ) + t271))),
+        qdd[0],
+        fma(
+            dq6,
+            t256,
+            fma(dq5, fma(0.5, t290, fma(0.5, t286, fma(-t132, t265, t28_f))), t29_f),
+        ),
+    );
+    let t31_f = fma(t317, qdd[3], fma(t349, qdd[2], fma(t362, qdd[1], t30_f)));
+    let t32_f = fma(0.5, t352, fma(-t71, t332, fma(t69, t334, t38 * t335)));
+    let t33_f = fma(
+        dq2,
+        fma(
+            t35,
+            fma(-0.5, t361, 0.5 * t360),
+            fma(
+                t40,
+                -t358,
+                fma(t38, t50 + t335, p.damping2)
+                    + fma(
+                        -0.5,
+                        -t35 * t361,
+                        0.5
+                            * fma(
+                                t35,
+                                t360,
+                                fma(-2.0 * p.c2y, t54, fma(2.0, t56, 2.0 * dq1 * t44))
+                                    + t342,
+                            ),
+                    ),
+            ),
+        ) + p.friction2 / fma(dq2, dq2, t394).sqrt(),
+        fma(
+            dq1,
+            fma(-0.5, t364, 0.5 * t363),
+            fma(
+                t1,
+                fma(-p.g * p.m2, p.c2z, t388 + t391),
+                t0
+                    * fma(
+                        p.g,
+                        fma(-p.m2, p.c2x, p.o3x * (-p.m3 - p.m4 - p.m5 - p.m6)),
+                        t382 + t387,
+                    ),
+            ),
+        ),
+    );
+    let t34_f = fma(
+        dq5,
+        fma(t35, t294, t293),
+        fma(
+            dq4,
+            fma(t35, t327, t326),
+            fma(
+                dq3,
+                fma(
+                    t35,
+                    fma(t69, t331, fma(0.5, t347, 0.5 * t341)),
+                    fma(0.5, t354, t32_f),
+                ),
+                t33_f,
+            ),
+        ),
+    );
+    let t35_f = fma(
+        fma(
+            t35,
+            fma(t35, p.m2 + t331, t359),
+            fma(t35, t359, fma(-p.c2y, t47, p.i2yy + t49) + t337),
+        ),
+        qdd[1],
+        fma(t362, qdd[0], fma(dq6, fma(t35, t257, t255), t34_f)),
+    );
+    let t36_f = fma(t367, qdd[4], fma(t366, qdd[3], fma(t365, qdd[2], t35_f)));
+    let t37_f = fma(t65, t357, fma(t71, t351, fma(t69, t350, p.damping3 + t356 + t369)));
+    let t38_f = fma(
+        dq2,
+        fma(t35, t357, fma(t40, t351, t356 + t369)),
+        fma(dq1, fma(-0.5, t355, 0.5 * t353), fma(t1, t388 + t391, t0 * (t382 + t387))),
+    );
+    let t39_f = fma(
+        dq5,
+        fma(t61, t295, fma(t65, t294, t293)),
+        fma(
+            dq4,
+            fma(
+                t61,
+                fma(0.5, t325, fma(0.5, t322, fma(t38, t301, t100 * t299))),
+                fma(t65, t327, t326),
+            ),
+            fma(
+                dq3,
+                fma(t61, fma(-0.5, -t345, 0.5 * (-t339)), t37_f)
+                    + p.friction3 / fma(dq3, dq3, t394).sqrt(),
+                t38_f,
+            ),
+        ),
+    );
+    let t40_f = fma(
+        t365,
+        qdd[1],
+        fma(t349, qdd[0], fma(dq6, fma(t61, t258, fma(t65, t257, t255)), t39_f)),
+    );
+    let t41_f = fma(
+        t371,
+        qdd[4],
+        fma(t370, qdd[3], fma(fma(t61, t351, fma(t65, t350, t348)), qdd[2], t40_f)),
+    );
+    let t42_f = fma(t65, t329, fma(t71, t319, fma(t69, t318, t328 + t373)));
+    let t43_f = fma(
+        t94,
+        t329,
+        fma(t100, t319, fma(t98, t318, p.damping4 + t328 + t373)),
+    );
+    let t44_f = fma(
+        dq2,
+        fma(t35, t329, fma(t40, t319, t328 + t373)),
+        fma(
+            dq1,
+            fma(-0.5, t324, 0.5 * t321),
+            fma(
+                t1,
+                fma(t3, t389 + t390, t2 * t392),
+                t0 * fma(t3, t392, t2 * (t380 + t381)),
+            ),
+        ),
+    );
+    let t45_f = fma(
+        dq5,
+        fma(t90, t295, fma(t94, t294, t293)),
+        fma(
+            dq4,
+            fma(t90, t330, t43_f) + p.friction4 / fma(dq4, dq4, t394).sqrt(),
+            fma(dq3, fma(t61, t330, t42_f), t44_f),
+        ),
+    );
+    let t46_f = fma(
+        t366,
+        qdd[1],
+        fma(t317, qdd[0], fma(dq6, fma(t90, t258, fma(t94, t257, t255)), t45_f)),
+    );
+    let t47_f = fma(
+        t374,
+        qdd[4],
+        fma(fma(t90, t319, fma(t94, t318, t316)), qdd[3], fma(t370, qdd[2], t46_f)),
+    );
+    let t48_f = fma(t71, t284, fma(t70, t283, fma(t69, t282, t296 + t376)));
+    let t49_f = fma(t100, t284, fma(t99, t283, fma(t98, t282, t296 + t376)));
+    let t50_f = fma(t190, t207, fma(t187, t212, fma(t186, t211, t185 * t210)));
+    let t51_f = fma(0.5, t247, fma(t187, t206, fma(-t185, t208, p.m6 * t189)));
+    let t52_f = fma(
+        dq3,
+        fma(t61, t298, fma(t65, t297, t48_f)),
+        fma(
+            dq2,
+            fma(t35, t297, fma(t40, t284, fma(t39, t283, t296 + t376))),
+            fma(
+                dq1,
+                fma(-0.5, t290, 0.5 * t286),
+                p.g
+                    * fma(
+                        p.m5 * p.c5x * t7,
+                        fma(t1, fma(-t3, t5, t2 * t4), t0 * fma(t3, t4, t2 * t5)),
+                        p.m6
+                            * fma(
+                                t1,
+                                fma(t3 * t5, fma(t7, t20, t6 * t13), t2 * t4 * t379),
+                                t0 * fma(t3 * t4, t379, t2 * t5 * t379),
+                            ),
+                    ),
+            ),
+        ),
+    );
+    let t53_f = fma(
+        dq6,
+        fma(
+            t125,
+            fma(0.5, t253, t51_f),
+            fma(t92, t256, t89 * fma(0.5, t249, fma(0.5, t243, fma(-t189, t208, t50_f)))),
+        ),
+        fma(
+            dq5,
+            fma(
+                dq6,
+                fma(
+                    0.5 * t9,
+                    fma(-2.0 * t9, t29, t8 * t28),
+                    0.5 * t8 * fma(2.0 * t8, t29, t9 * t28),
+                ),
+                p.damping5,
+            ) + p.friction5 / fma(dq5, dq5, t394).sqrt(),
+            fma(dq4, fma(t90, t298, fma(t94, t297, t49_f)), t52_f),
+        ),
+    );
+    let t54_f = fma(t371, qdd[2], fma(t367, qdd[1], fma(t281, qdd[0], t53_f)));
+    let t55_f = fma(t71, t242, fma(t70, t241, fma(t69, t240, t259 + t378)));
+    let t56_f = fma(t100, t242, fma(t99, t241, fma(t98, t240, t259 + t378)));
+    let t57_f = fma(t132, t240, fma(t131, t239, fma(t130, t238, t129 * t237)));
+    let t58_f = fma(
+        t89,
+        fma(-0.5, t249, 0.5 * t243),
+        fma(t134, t242, fma(t133, t241, t57_f)),
+    );
+    let t59_f = fma(
+        dq2,
+        fma(t35, t261, fma(t40, t242, fma(t39, t241, t259 + t378))),
+        fma(
+            dq1,
+            t260,
+            fma(
+                t1,
+                fma(
+                    t3,
+                    fma(p.g * p.m6 * t5 * t7, t21, p.g * p.m6 * t4 * t13),
+                    t2 * t393,
+                ),
+                t0
+                    * fma(
+                        t3,
+                        t393,
+                        t2 * fma(p.g * p.m6 * t5 * t7, t18, p.g * p.m6 * t4 * t19),
+                    ),
+            ),
+        ),
+    );
+    let t60_f = fma(
+        dq5,
+        fma(t125, fma(-0.5, t253, 0.5 * t247), fma(t92, t260, t58_f)),
+        fma(
+            dq4,
+            fma(t90, t262, fma(t94, t261, t56_f)),
+            fma(dq3, fma(t61, t262, fma(t65, t261, t55_f)), t59_f),
+        ),
+    );
+    let t61_f = fma(
+        t368,
+        qdd[1],
+        fma(
+            t239,
+            qdd[0],
+            fma(dq6, p.damping6 + p.friction6 / fma(dq6, dq6, t394).sqrt(), t60_f),
+        ),
+    );
+    let t62_f = fma(t377, qdd[4], fma(t375, qdd[3], fma(t372, qdd[2], t61_f)));
+    [
+        fma(t239, qdd[5], fma(t281, qdd[4], t31_f)),
+        fma(t368, qdd[5], t36_f),
+        fma(t372, qdd[5], t41_f),
+        fma(t375, qdd[5], t47_f),
+        fma(
+            t377,
+            qdd[5],
+            fma(
+                fma(t125, t283, fma(t92, t281, t89 * t279)),
+                qdd[4],
+                fma(t374, qdd[3], t54_f),
+            ),
+        ),
+        fma(fma(p.m6, t14 + t15, p.i6xx), qdd[5], t62_f),
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

@@ -138,12 +138,15 @@ pub struct System {
     pub coriolis: Vec<Vec<Id>>,
     /// G(q).
     pub gravity: Vec<Id>,
-    /// The vector v of `mass_times` and `coriolis_times`.
+    /// The vector v of `mass_times` and `coriolis_times` (q̈ in
+    /// `inverse_dynamics`).
     pub v: Vec<Id>,
     /// M(q)·v.
     pub mass_v: Vec<Id>,
     /// C(q, q̇)·v.
     pub coriolis_v: Vec<Id>,
+    /// M(q)·q̈ + C(q, q̇)·q̇ + G(q), q̈ the symbols of `v`.
+    pub inverse_dynamics: Vec<Id>,
     /// How M, C and G were obtained.
     pub derivation: Derivation,
     /// Every run-time input symbol with what it stands for.
@@ -853,6 +856,11 @@ impl System {
         let v: Vec<Id> = (0..n).map(|i| ctx.named(&names::v(i))).collect();
         let coriolis_v = matvec(ctx, &dy.coriolis, &v);
         let mass_v = matvec(ctx, &dy.mass, &v);
+        // M(q)·q̈ + C(q, q̇)·q̇ + G(q), q̈ the symbols of v (bound to `qdd`)
+        let c_dq = matvec(ctx, &dy.coriolis, &model.dq);
+        let inverse_dynamics: Vec<Id> = (0..n)
+            .map(|i| ctx.add(&[mass_v[i], c_dq[i], dy.gravity[i]]))
+            .collect();
         let inputs = input_roles(
             model,
             [&q_weight, &r_weight],
@@ -869,6 +877,7 @@ impl System {
             v,
             mass_v,
             coriolis_v,
+            inverse_dynamics,
             derivation: Derivation {
                 kinematics: model.source.kinematics.is_some(),
                 potential: model.potential.is_some(),
@@ -938,6 +947,7 @@ impl System {
         vector(ctx, &mut self.gravity);
         vector(ctx, &mut self.coriolis_v);
         vector(ctx, &mut self.mass_v);
+        vector(ctx, &mut self.inverse_dynamics);
         matrices(ctx, &mut [&mut self.a, &mut self.b]);
         vector(ctx, &mut self.dynamics);
         vector(ctx, &mut self.riccati);
@@ -972,6 +982,7 @@ impl System {
             Function::Gravity => Shape::Vector(self.gravity.clone()),
             Function::CoriolisTimes => Shape::Vector(self.coriolis_v.clone()),
             Function::MassTimes => Shape::Vector(self.mass_v.clone()),
+            Function::InverseDynamics => Shape::Vector(self.inverse_dynamics.clone()),
             Function::StateMatrices => Shape::Pair(self.a.clone(), self.b.clone()),
             Function::Dynamics => Shape::Vector(self.dynamics.clone()),
             Function::RiccatiRhs => Shape::Vector(self.riccati.clone()),

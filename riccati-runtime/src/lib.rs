@@ -127,6 +127,23 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     ) -> [Self::Real; N];
     /// G(q).
     fn gravity(p: &Self::Params, q: &[Self::Real; N]) -> [Self::Real; N];
+    /// M(q)·q̈ + C(q, q̇)·q̇ + G(q), the torque that gives the accelerations
+    /// `qdd` (the disturbance observer's model torque). By default from
+    /// `mass_times`, `coriolis_times` and `gravity`; `arm!` calls the
+    /// module's `inverse_dynamics`, which computes their sines, cosines and
+    /// shared terms once (the Panda's: 3 515 operations and 7 sines and
+    /// cosines, against 4 479 and 21 for the three).
+    fn inverse_dynamics(
+        p: &Self::Params,
+        q: &[Self::Real; N],
+        dq: &[Self::Real; N],
+        qdd: &[Self::Real; N],
+    ) -> [Self::Real; N] {
+        let m_a = Self::mass_times(p, q, qdd);
+        let c_v = Self::coriolis_times(p, q, dq, dq);
+        let g = Self::gravity(p, q);
+        core::array::from_fn(|i| m_a[i] + c_v[i] + g[i])
+    }
     /// A(x), B(x) of eq. 7.
     #[allow(clippy::type_complexity)]
     fn state_matrices(
@@ -163,7 +180,7 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
 /// copied into your crate, `riccati_runtime::arm!(Panda = crate::panda);`.
 /// The module needs only functions every generated module has
 /// (`state_matrices`, `gravity`, `mass_times`, `coriolis_times`,
-/// `riccati_rhs`, `control`, `weight_matrices`; no Jacobians, so
+/// `inverse_dynamics`, `riccati_rhs`, `control`, `weight_matrices`; no Jacobians, so
 /// `jacobians: false` modules work). It states
 /// [`Arm::A22_IS_MINUS_MINV_C`], which every generated module meets (A's
 /// lower-right block is −M⁻¹C with the module's own M and C): a copied
@@ -202,6 +219,14 @@ macro_rules! arm {
             }
             fn gravity(p: &Self::Params, q: &[$($m)::+::Real; $($m)::+::DOF]) -> [$($m)::+::Real; $($m)::+::DOF] {
                 $($m)::+::gravity(p, q)
+            }
+            fn inverse_dynamics(
+                p: &Self::Params,
+                q: &[$($m)::+::Real; $($m)::+::DOF],
+                dq: &[$($m)::+::Real; $($m)::+::DOF],
+                qdd: &[$($m)::+::Real; $($m)::+::DOF],
+            ) -> [$($m)::+::Real; $($m)::+::DOF] {
+                $($m)::+::inverse_dynamics(p, q, dq, qdd)
             }
             fn state_matrices(
                 p: &Self::Params,

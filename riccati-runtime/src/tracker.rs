@@ -254,7 +254,7 @@ pub enum TrackerError {
     },
     /// A reference component is NaN or infinite.
     NonFiniteReference {
-        /// index into x_d, then q̈_d (index STATE + j is q̈_d[j])
+        /// index into x_d, then q̈_d (index STATE + j is q̈_d\[j\])
         index: usize,
     },
     /// Q is not symmetric positive semi-definite (`"Q"`) or R not symmetric
@@ -686,8 +686,9 @@ where
     /// generalized-momentum observer of De Luca and Mattone in its sampled
     /// form: over the tick from (q₀, q̇₀) to (q₁, q̇₁) under the held torque
     /// τ, the model's missing torque is d = M(q̄)(q̇₁ − q̇₀)/dt + C(q̄, v̄)v̄ +
-    /// G(q̄) − τ at the midpoint q̄, v̄ (exact to O(dt²); this needs only
-    /// M·v, C·v and G, so every module works), filtered as τ̂ ← τ̂ + α(d − τ̂),
+    /// G(q̄) − τ at the midpoint q̄, v̄ (exact to O(dt²); one
+    /// [`Arm::inverse_dynamics`], which an `Arm` written by hand gets from
+    /// M·v, C·v and G), filtered as τ̂ ← τ̂ + α(d − τ̂),
     /// α = ω_o dt/(1 + ω_o dt), and u = … − τ̂. It assumes the torque of
     /// the previous `Step` (after saturation) was applied. A constant
     /// disturbance is then rejected without steady error, which the
@@ -854,13 +855,12 @@ where
             vm[i] = T::of(0.5) * (dq0[i] + dq[i]);
             acc[i] = (dq[i] - dq0[i]) / dt;
         }
-        let m_a = A::mass_times(p, &qm, &acc);
-        let c_v = A::coriolis_times(p, &qm, &vm, &vm);
-        let g = A::gravity(p, &qm);
+        // M a + C v v + G at the midpoint, in one call (`Arm::inverse_dynamics`)
+        let model = A::inverse_dynamics(p, &qm, &vm, &acc);
         let alpha = bw * dt / (T::ONE + bw * dt);
         let mut est = self.disturbance;
         for i in 0..N {
-            let d = m_a[i] + c_v[i] + g[i] - tau[i];
+            let d = model[i] - tau[i];
             est[i] += alpha * (d - est[i]);
         }
         est

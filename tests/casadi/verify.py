@@ -214,6 +214,8 @@ def build(model, prefix=""):
         "gravity": ca.Function(prefix + "gravity", [params, x], [G], opts),
         "coriolis_times": ca.Function(prefix + "coriolis_times", [params, x, u], [C @ u], opts),
         "mass_times": ca.Function(prefix + "mass_times", [params, x, u], [M @ u], opts),
+        # u is the accelerations q-ddot here
+        "inverse_dynamics": ca.Function(prefix + "inverse_dynamics", [params, x, u], [M @ u + C @ dq + G], opts),
         "state_matrices": ca.Function(prefix + "state_matrices", [params, x], [A, B], opts),
         "dynamics": ca.Function(prefix + "dynamics", [params, x, u], [xdot], opts),
         "riccati_rhs": ca.Function(prefix + "riccati_rhs", [params, x, s], [sdot], opts),
@@ -245,8 +247,9 @@ def build(model, prefix=""):
 
 # how a generated argument reaches the CasADi functions, which take
 # (params, x, ...): q, dq and x are x; the vector v of coriolis_times and
-# mass_times is u; the direction ds of riccati_jacobian_s_times is d
-ARG_KIND = {"q": "", "dq": "", "x": "", "u": "u", "v": "u", "x_ref": "r", "s": "s", "ds": "d"}
+# mass_times, and the accelerations qdd of inverse_dynamics, are u; the
+# direction ds of riccati_jacobian_s_times is d
+ARG_KIND = {"q": "", "dq": "", "x": "", "u": "u", "v": "u", "qdd": "u", "x_ref": "r", "s": "s", "ds": "d"}
 
 
 def function_views(functions):

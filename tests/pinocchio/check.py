@@ -8,12 +8,14 @@ CasADi check reads) that has a `kinematics` block, Pinocchio computes
     C(q, v)   pinocchio.computeCoriolisMatrix
     G(q)      pinocchio.computeGeneralizedGravity
     tau       pinocchio.rnea(q, v, a) with a = the generated dynamics' q-ddot for u
+    tau_u     pinocchio.rnea(q, v, u), the sample's u taken as q-ddot
 
 and compares them with the generated `mass_matrix`, `coriolis_matrix`,
-`gravity` and `dynamics` at every exported sample state (240 per model):
-relative error (entry error / largest entry of that output) <= 1e-9, and
-rnea(q, v, a) must give back the input torque u, relative to the largest of
-|M||a| + |C||v| + |G| and |u| (the size of the terms it sums: with an
+`gravity`, `dynamics` and `inverse_dynamics` at every exported sample state
+(240 per model): relative error (entry error / largest entry of that output)
+<= 1e-9; rnea(q, v, a) must give back the input torque u, and the generated
+inverse_dynamics(q, v, u) must be tau_u, each relative to the largest of
+|M||a| + |C||v| + |G| and the torque (the size of the terms it sums: with an
 ill-conditioned M, |a| is large and so is the rounding of M a).
 
 Two Pinocchio models per arm, where available:
@@ -179,7 +181,8 @@ def compare(pm, model):
     width = np.array([value(l.get("friction_width", "0.01"), env) for l in links])
     pm.armature = armature
     data = pm.createData()
-    worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0}
+    worst = {"mass_matrix": 0.0, "coriolis_matrix": 0.0, "gravity": 0.0, "rnea(q, v, a) = u": 0.0,
+             "inverse_dynamics = rnea": 0.0}
     failures = []
     for k, smp in enumerate(model["samples"]):
         x = np.array(smp["x"])
@@ -193,15 +196,18 @@ def compare(pm, model):
         G = pin.computeGeneralizedGravity(pm, data, q).copy()
         a = np.array(vals["dynamics"])[n:]
         tau = pin.rnea(pm, data, q, v, a).copy() + damping * v + smooth * v
+        # the generated inverse_dynamics at the sample's u as q-ddot
+        tau_u = pin.rnea(pm, data, q, v, u).copy() + damping * v + smooth * v
         pairs = {
             "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1)),
             "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1)),
             "gravity": (np.array(vals["gravity"]), G),
             "rnea(q, v, a) = u": (u, tau),
+            "inverse_dynamics = rnea": (np.array(vals["inverse_dynamics"]), tau_u),
         }
         for name, (got, want) in pairs.items():
             scale = max(np.max(np.abs(want)), 1e-300)
-            if name.startswith("rnea"):
+            if name.startswith("rnea") or name.startswith("inverse_dynamics"):
                 # u = M a + C v + G sums terms much larger than u when M is
                 # ill-conditioned (a light wrist after a heavy torso: |a| is
                 # large): a 1e-13 difference in M is then a 1e-9 one in u.
@@ -239,8 +245,8 @@ def main(argv):
         return 2
     lines = [f"# Pinocchio cross-check (pinocchio {pin.__version__})", "",
              f"Relative error per output and state: |generated - Pinocchio| / max |Pinocchio|; limit {TOL:g}.", "",
-             "| model | Pinocchio model | states | M | C | G | rnea(q, v, a) = u | verdict |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| model | Pinocchio model | states | M | C | G | rnea(q, v, a) = u | inverse_dynamics = rnea | verdict |",
+             "|---|---|---|---|---|---|---|---|---|"]
     failed = False
     checked = 0
     notes = []

@@ -281,6 +281,46 @@ fn coriolis_and_mass_products_equal_the_matrices_times_the_vector() {
     }
 }
 
+/// `inverse_dynamics` is M q̈ + C q̇ + G of the generated matrices on every
+/// arm, and undoes `dynamics`: the torque it gives for the accelerations
+/// that `dynamics` computes from u is u again (relative to the size of the
+/// terms it sums, |M||q̈| + |C||q̇| + |G|: with an ill-conditioned M, |q̈| is
+/// large and so is the rounding of M q̈).
+#[test]
+fn inverse_dynamics_is_m_qdd_plus_c_dq_plus_g_and_undoes_dynamics() {
+    for arm in ARMS {
+        let n = arm.dof;
+        for (x, u) in states(arm) {
+            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &u));
+            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
+            let g = DVector::from_vec(eval(Function::Gravity, arm, &x, &u));
+            let dq = DVector::from_column_slice(&x[n..]);
+            // u as q̈
+            let qdd = DVector::from_column_slice(&u);
+            let want = &m * &qdd + &c * &dq + &g;
+            let got = DVector::from_vec(eval(Function::InverseDynamics, arm, &x, &u));
+            let terms = m.abs() * qdd.abs() + c.abs() * dq.abs() + g.abs();
+            let err = (&got - &want).amax();
+            assert!(
+                err <= 1e-12 * terms.amax().max(1.0),
+                "{}: inverse_dynamics off M q̈ + C q̇ + G by {err:e} at {x:?}",
+                arm.name
+            );
+            // the round trip through `dynamics`
+            let a = eval(Function::Dynamics, arm, &x, &u)[n..].to_vec();
+            let back = DVector::from_vec(eval(Function::InverseDynamics, arm, &x, &a));
+            let acc = DVector::from_column_slice(&a);
+            let terms = m.abs() * acc.abs() + c.abs() * dq.abs() + g.abs();
+            let err = (&back - DVector::from_column_slice(&u)).amax();
+            assert!(
+                err <= 1e-11 * terms.amax().max(1.0),
+                "{}: inverse_dynamics(dynamics(u)) off u by {err:e} at {x:?}",
+                arm.name
+            );
+        }
+    }
+}
+
 /// A(x)'s lower-right block is −M⁻¹C with the M of `mass_times` and the C
 /// of `coriolis_times` on every arm (its friction and damping included):
 /// the contract `riccati_runtime::Arm::A22_IS_MINUS_MINV_C`, which `arm!`

@@ -201,6 +201,7 @@ macro_rules! compare_arm {
         run(F::Gravity, "gravity", &|m| (flat(&s32::gravity(&p32, &arr32::<N>(&m.x))), flat(&s64::gravity(&p64, &arr64::<N>(&m.x)))));
         run(F::CoriolisTimes, "coriolis_times", &|m| (flat(&s32::coriolis_times(&p32, &arr32::<N>(&m.x), &arr32::<N>(&m.x[N..]), &arr32::<N>(&m.v))), flat(&s64::coriolis_times(&p64, &arr64::<N>(&m.x), &arr64::<N>(&m.x[N..]), &arr64::<N>(&m.v)))));
         run(F::MassTimes, "mass_times", &|m| (flat(&s32::mass_times(&p32, &arr32::<N>(&m.x), &arr32::<N>(&m.v))), flat(&s64::mass_times(&p64, &arr64::<N>(&m.x), &arr64::<N>(&m.v)))));
+        run(F::InverseDynamics, "inverse_dynamics", &|m| (flat(&s32::inverse_dynamics(&p32, &arr32::<N>(&m.x), &arr32::<N>(&m.x[N..]), &arr32::<N>(&m.v))), flat(&s64::inverse_dynamics(&p64, &arr64::<N>(&m.x), &arr64::<N>(&m.x[N..]), &arr64::<N>(&m.v)))));
         run(F::StateMatrices, "state_matrices", &|m| (flat(&s32::state_matrices(&p32, &arr32::<NS>(&m.x))), flat(&s64::state_matrices(&p64, &arr64::<NS>(&m.x)))));
         run(F::Dynamics, "dynamics", &|m| (flat(&s32::dynamics(&p32, &arr32::<NS>(&m.x), &arr32::<N>(&m.u))), flat(&s64::dynamics(&p64, &arr64::<NS>(&m.x), &arr64::<N>(&m.u)))));
         run(F::RiccatiRhs, "riccati_rhs", &|m| (flat(&s32::riccati_rhs(&p32, &arr32::<NS>(&m.x), &arr32::<NR>(&m.s))), flat(&s64::riccati_rhs(&p64, &arr64::<NS>(&m.x), &arr64::<NR>(&m.s)))));

@@ -95,6 +95,22 @@ pub fn mass_times(p: &Params, q: &[f32; DOF], v: &[f32; DOF]) -> [f32; DOF] {
     let q2 = q[1];
     [(p.j13 + q2 * q2 * p.m23) * v[0], p.m23 * v[1], p.m3 * v[2]]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f32; DOF],
+    dq: &[f32; DOF],
+    qdd: &[f32; DOF],
+) -> [f32; DOF] {
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    [
+        2.0 * q2 * dq1 * dq2 * p.m23 + (p.j13 + q2 * q2 * p.m23) * qdd[0],
+        p.m23 * qdd[1] - q2 * dq1 * dq1 * p.m23,
+        p.m3 * qdd[2] - p.m3 * p.g,
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

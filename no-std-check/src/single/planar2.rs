@@ -117,6 +117,31 @@ pub fn mass_times(p: &Params, q: &[f32; DOF], v: &[f32; DOF]) -> [f32; DOF] {
         t2 * v[0] + p.m2 * p.l2 * p.l2 * v[1],
     ]
 }
+/// The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control).
+pub fn inverse_dynamics(
+    p: &Params,
+    q: &[f32; DOF],
+    dq: &[f32; DOF],
+    qdd: &[f32; DOF],
+) -> [f32; DOF] {
+    let q1 = q[0];
+    let q2 = q[1];
+    let dq1 = dq[0];
+    let dq2 = dq[1];
+    let t0 = p.m1 + p.m2;
+    let t1 = p.m2 * p.l2 * p.l2;
+    let t2 = p.m2 * p.l1 * p.l2 * libm::cosf(q2);
+    let t3 = t1 + t2;
+    let t4 = libm::sinf(q2);
+    let t5 = p.m2 * p.l2 * p.g * libm::cosf(q1 + q2);
+    [
+        p.l1 * p.g * t0 * libm::cosf(q1) + t5 - dq1 * dq2 * p.m2 * p.l1 * p.l2 * t4
+            + dq2 * (-dq2 * p.m2 * p.l1 * p.l2 * t4 - dq1 * p.m2 * p.l1 * p.l2 * t4)
+            + (p.l1 * p.l1 * t0 + t1 + 2.0 * t2) * qdd[0] + t3 * qdd[1],
+        t5 + dq1 * dq1 * p.m2 * p.l1 * p.l2 * t4 + t3 * qdd[0]
+            + p.m2 * p.l2 * p.l2 * qdd[1],
+    ]
+}
 /// A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇].
 pub fn state_matrices(
     p: &Params,

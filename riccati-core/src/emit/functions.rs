@@ -46,7 +46,8 @@ pub enum ArgKind {
     Q,
     /// The joint velocities q̇.
     Dq,
-    /// A vector multiplied by M or C.
+    /// A vector multiplied by M or C (`v`), or the accelerations q̈ of
+    /// `inverse_dynamics` (`qdd`), multiplied by M.
     V,
     /// The state x = [q, q̇].
     X,
@@ -87,6 +88,8 @@ pub enum Function {
     CoriolisTimes,
     /// M(q)·v
     MassTimes,
+    /// M(q)·q̈ + C(q, q̇)·q̇ + G(q)
+    InverseDynamics,
     /// A(x), B(x)
     StateMatrices,
     /// ẋ
@@ -193,6 +196,7 @@ use Dim::{Dof, Riccati, State};
 const Q: Arg = arg("q", ArgKind::Q, Dof);
 const DQ: Arg = arg("dq", ArgKind::Dq, Dof);
 const V: Arg = arg("v", ArgKind::V, Dof);
+const QDD: Arg = arg("qdd", ArgKind::V, Dof);
 const X: Arg = arg("x", ArgKind::X, State);
 const U: Arg = arg("u", ArgKind::U, Dof);
 const X_REF: Arg = arg("x_ref", ArgKind::XRef, State);
@@ -240,6 +244,14 @@ pub const FUNCTIONS: &[FunctionDef] = &[
         &[vector(Dof)],
         PLAIN,
         "M(q)·v",
+    ),
+    function(
+        Function::InverseDynamics,
+        "inverse_dynamics",
+        &[Q, DQ, QDD],
+        &[vector(Dof)],
+        PLAIN,
+        "M(q)·q̈ + C(q, q̇)·q̇ + G(q), the torque that gives the accelerations q̈",
     ),
     function(
         Function::StateMatrices,
@@ -443,7 +455,7 @@ pub fn view_source() -> String {
             .iter()
             .map(|a| match a.name {
                 "q" | "dq" | "x" => a.name.to_string(),
-                "v" => "u()?".to_string(),
+                "v" | "qdd" => "u()?".to_string(),
                 other => format!("{other}()?"),
             })
             .collect();

@@ -55,6 +55,9 @@ enum Binding {
     ByQ,
     /// Functions of q, q̇ and a vector v.
     ByQv,
+    /// Functions of q, q̇ and the accelerations q̈ (the symbols of v, bound
+    /// to `qdd`).
+    ByQqdd,
     /// Functions of the state x (with S, x_ref and u).
     ByX,
 }
@@ -63,6 +66,12 @@ impl Binding {
     fn of(def: &FunctionDef) -> Binding {
         if def.takes(ArgKind::X) {
             Binding::ByX
+        } else if def
+            .args
+            .iter()
+            .any(|a| a.kind == ArgKind::V && a.name == "qdd")
+        {
+            Binding::ByQqdd
         } else if def.takes(ArgKind::V) {
             Binding::ByQv
         } else {
@@ -100,6 +109,7 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
             local(format!("d{}", model.joints[i]), arg, at)
         }
         Role::V(i) if binding == Binding::ByQv => inline(Place::Index("v".into(), i), "v"),
+        Role::V(i) if binding == Binding::ByQqdd => inline(Place::Index("qdd".into(), i), "qdd"),
         Role::S(i, j) if x_state => {
             let ns = 2 * n;
             local(
@@ -133,7 +143,7 @@ impl Bindings {
                 .collect()
         };
         Bindings(
-            [Binding::ByQ, Binding::ByQv, Binding::ByX]
+            [Binding::ByQ, Binding::ByQv, Binding::ByQqdd, Binding::ByX]
                 .into_iter()
                 .map(|b| (b, map(b)))
                 .collect(),
@@ -252,6 +262,7 @@ impl Docs<'_> {
                 }]),
             Function::CoriolisTimes => doc(&["C(q, q̇)·v, the product of `coriolis_matrix` with a vector (C q̇_d of a tracker's feedforward), without forming C."]),
             Function::MassTimes => doc(&["M(q)·v, the product of `mass_matrix` with a vector (M q̈_d of a tracker's feedforward), without forming M."]),
+            Function::InverseDynamics => doc(&["The inverse dynamics M(q)·q̈ + C(q, q̇)·q̇ + G(q) of eq. 1: the torque that gives the accelerations `qdd` at q, q̇, from the M, C and G of `mass_matrix`, `coriolis_matrix` and `gravity` in one function (their sines, cosines and shared terms computed once; a tracker's disturbance observer, or computed-torque control)."]),
             Function::StateMatrices => doc(&["A(x) and B(x) of eq. 7: A = [[0, I], [0, −M⁻¹C]], B = [[0], [M⁻¹]], x = [q, q̇]."]),
             Function::Dynamics => doc(&["The plant ẋ of eq. 6: q̈ = M⁻¹(q)(u − G(q) − C(q, q̇)q̇), i.e. ẋ = Ax + B(u − G) of eq. 7."]),
             Function::RiccatiRhs => docs(&[

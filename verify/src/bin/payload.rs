@@ -8,7 +8,7 @@
 //! run time: the parallel-axis merge into those parameters, no
 //! regeneration. It writes `DIR/ur5_payload.json` (the model with the
 //! merged parameter values, the payload as attached, and the generated M,
-//! C, G and q̈ at 240 states, in the format of `verify export`), and
+//! C, G, inverse dynamics and q̈ at 240 states, in the format of `verify export`), and
 //! `tests/pinocchio/check.py` attaches the same mass to the `tool0` frame
 //! of Pinocchio's own parse of the URDF.
 
@@ -119,6 +119,7 @@ fn run(out: &Path) -> Result<PathBuf, String> {
             Function::MassMatrix,
             Function::CoriolisMatrix,
             Function::Gravity,
+            Function::InverseDynamics,
             Function::Dynamics,
         ] {
             let v = <Ur5 as Arm>::eval(&p, f, &inputs).ok_or("wrong input sizes")?;
