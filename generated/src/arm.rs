@@ -15,7 +15,8 @@ pub struct Inputs<'a> {
     pub x: &'a [f64],
     /// reference state
     pub x_ref: &'a [f64],
-    /// input u (also the vector v of `coriolis_times` and `mass_times`)
+    /// input u (also the vector v of `coriolis_times` and `mass_times`, and
+    /// the accelerations `qdd` of `inverse_dynamics`)
     pub u: &'a [f64],
     /// packed S
     pub s: &'a [f64],

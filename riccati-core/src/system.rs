@@ -55,7 +55,8 @@ pub enum Role {
     Q(usize),
     /// Joint velocity i.
     Dq(usize),
-    /// Entry i of the vector of `mass_times` and `coriolis_times`.
+    /// Entry i of the vector of `mass_times` and `coriolis_times` (of the
+    /// accelerations `qdd` in `inverse_dynamics`).
     V(usize),
     /// S's packed entry (i, j), i ≤ j.
     S(usize, usize),
@@ -105,7 +106,8 @@ pub mod names {
     pub fn u(i: usize) -> String {
         format!("u[{i}]")
     }
-    /// Entry `i` of the vector of `mass_times` and `coriolis_times`.
+    /// Entry `i` of the vector of `mass_times` and `coriolis_times` (of the
+    /// accelerations `qdd` in `inverse_dynamics`).
     pub fn v(i: usize) -> String {
         format!("v[{i}]")
     }

@@ -11,8 +11,7 @@
 //! tick of the tracker's own numerics, mean and max over 200 ticks, beside
 //! the bound (deterministic; the generated functions it calls add the
 //! operations of `state_matrices`, `gravity` and `mass_times`, which the
-//! op-count snapshot lists; with the observer on, `mass_times`,
-//! `coriolis_times` and `gravity` once more).
+//! op-count snapshot lists; with the observer on, `inverse_dynamics`).
 
 use std::hint::black_box;
 use std::time::Instant;

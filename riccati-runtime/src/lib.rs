@@ -131,8 +131,9 @@ pub trait Arm<const N: usize, const NS: usize, const NR: usize> {
     /// `qdd` (the disturbance observer's model torque). By default from
     /// `mass_times`, `coriolis_times` and `gravity`; `arm!` calls the
     /// module's `inverse_dynamics`, which computes their sines, cosines and
-    /// shared terms once (the Panda's: 3 515 operations and 7 sines and
-    /// cosines, against 4 479 and 21 for the three).
+    /// shared terms once (the Panda's: 3 515 operations and the sines and
+    /// cosines of 6 angles, against 4 479 operations and those of the 6
+    /// angles in each of the three).
     fn inverse_dynamics(
         p: &Self::Params,
         q: &[Self::Real; N],

@@ -612,8 +612,8 @@ pub(crate) const ZOH_MAX_DEGREE: usize = 20;
 /// A and G of the step, as [`care_rhs`] does, with the product G S that
 /// Ac needs formed once: on an arm, G S has only its lower rows and Aᵀ S
 /// skips A's zero block, so F costs fewer flops than a generated
-/// `riccati_rhs` (the Panda's: 8 209 operations and 7 sines and cosines
-/// of its own), and needs no map into the balanced coordinates.
+/// `riccati_rhs` (the Panda's: 8 209 operations and the sines and cosines
+/// of 6 angles of its own), and needs no map into the balanced coordinates.
 /// `Err(NonFinite)` when F(S) is not finite.
 ///
 /// `shift` carries the Smith doubling's shift from one step to the next

@@ -273,10 +273,8 @@ pub fn run(
                     }
                     v
                 });
-                let m = cylindrical::mass_times(&model, &q, &v);
-                let c = cylindrical::coriolis_times(&model, &q, &dq, &dq);
-                let g = cylindrical::gravity(&model, &q);
-                core::array::from_fn(|i| m[i] + c[i] + g[i])
+                // M(q) v + C(q, q̇) q̇ + G(q)
+                cylindrical::inverse_dynamics(&model, &q, &dq, &v)
             }
             Running::Tracker(tr) => tr.step(&x, &r, dt).map_err(|e| e.to_string())?.u,
         };

@@ -18,7 +18,7 @@ def main(path):
     model["samples"] = model["samples"][:5]
     _, _, failures = verify.check(model)
     assert not failures, failures
-    planted = ["riccati_rhs", "control", "coriolis_times", "riccati_jacobian_s", "dynamics_jacobian.x"]
+    planted = ["riccati_rhs", "control", "coriolis_times", "inverse_dynamics", "riccati_jacobian_s", "dynamics_jacobian.x"]
     # models generated with `jacobians: false` export no Jacobians
     for name in [n for n in planted if n in model["samples"][0]["values"]]:
         bad = copy.deepcopy(model)

@@ -198,22 +198,24 @@ def compare(pm, model):
         tau = pin.rnea(pm, data, q, v, a).copy() + damping * v + smooth * v
         # the generated inverse_dynamics at the sample's u as q-ddot
         tau_u = pin.rnea(pm, data, q, v, u).copy() + damping * v + smooth * v
+        # each torque with the accelerations it was formed from (None: an
+        # output compared entry by entry)
         pairs = {
-            "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1)),
-            "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1)),
-            "gravity": (np.array(vals["gravity"]), G),
-            "rnea(q, v, a) = u": (u, tau),
-            "inverse_dynamics = rnea": (np.array(vals["inverse_dynamics"]), tau_u),
+            "mass_matrix": (np.array(vals["mass_matrix"]), M.reshape(-1), None),
+            "coriolis_matrix": (np.array(vals["coriolis_matrix"]), C.reshape(-1), None),
+            "gravity": (np.array(vals["gravity"]), G, None),
+            "rnea(q, v, a) = u": (u, tau, a),
+            "inverse_dynamics = rnea": (np.array(vals["inverse_dynamics"]), tau_u, u),
         }
-        for name, (got, want) in pairs.items():
+        for name, (got, want, acc) in pairs.items():
             scale = max(np.max(np.abs(want)), 1e-300)
-            if name.startswith("rnea") or name.startswith("inverse_dynamics"):
+            if acc is not None:
                 # u = M a + C v + G sums terms much larger than u when M is
                 # ill-conditioned (a light wrist after a heavy torso: |a| is
                 # large): a 1e-13 difference in M is then a 1e-9 one in u.
                 # The residual is measured against the size of those terms
                 # (a backward error), which is what the derivation controls.
-                terms = np.abs(M) @ np.abs(a) + np.abs(C) @ np.abs(v) + np.abs(G)
+                terms = np.abs(M) @ np.abs(acc) + np.abs(C) @ np.abs(v) + np.abs(G)
                 scale = max(scale, float(np.max(terms)))
             rel = np.abs(got - want) / scale
             i = int(np.argmax(rel))
