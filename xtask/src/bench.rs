@@ -1255,7 +1255,10 @@ fn baseline_table(md: &mut String) -> Result<(), TaskError> {
          `{}`, extracted from git by the bench) and today's, both over today's generated \
          modules with default options, ticking in turn on the same path with the timing of the \
          table above (`bench/tick-baseline`). `today / baseline` is the median of the per-tick \
-         ratios; the gains are compared as the sentence before the table says.\n",
+         ratios; the gains are compared as the sentence before the table says. The ticks are also \
+         timed in more back-to-back passes with fresh trackers: the medians' range over the \
+         passes is how much the machine's speed moved during them, which the ratios cancel and \
+         the absolute targets below the table do not.\n",
         &BASELINE_COMMIT[..10]
     );
     if let Err(why) = extract_baseline() {

@@ -6,8 +6,11 @@
 //! `riccati-runtime/examples/common/timing.rs` (the tick benchmark's own
 //! timing). Prints one markdown row per arm and mode: each side's median,
 //! p99 and max in µs, the median of the per-tick ratios today/baseline
-//! beside the ratio of the medians, the degraded ticks, and how far the gains are apart along the path: today's from the
-//! baseline's, and each from the converged solution of the same equation.
+//! beside the ratio of the medians, each side's median over [`PASSES`]
+//! back-to-back passes (as a range), the degraded ticks, and how far the
+//! gains are apart along the path: today's from the baseline's, and each
+//! from the converged solution of the same equation. Then, per target of
+//! the tick-cost issue, in how many of the passes today's median met it.
 
 use std::hint::black_box;
 
@@ -17,7 +20,7 @@ mod common;
 mod timing;
 
 use riccati_runtime::{Mode, Options, Reference, Tracker, WarmStart};
-use timing::{percentiles, tick_times, LOOP_TICKS, TICKS, WARM_UP};
+use timing::{back_to_back_times, percentiles, tick_times, LOOP_TICKS, TICKS, WARM_UP};
 
 /// max |a − b| / max |b| over the entries of two gains.
 fn rel_diff<const N: usize, const NS: usize>(a: &[[f64; NS]; N], b: &[[f64; NS]; N]) -> f64 {
@@ -39,8 +42,26 @@ fn baseline_mode(mode: Mode) -> baseline::Mode {
     }
 }
 
-fn compare<A, B, const N: usize, const NS: usize, const NR: usize>(today: A, before: B, name: &str)
-where
+/// Back-to-back passes timed per arm and mode (the first is the table's).
+const PASSES: usize = 3;
+
+/// The tick-cost issue's target for today's median, µs: the Panda's
+/// `discrete` ≤ 30 and `flow` ≤ 10, the cylindrical arm's ≤ 2 in every mode.
+fn target(name: &str, mode: Mode) -> Option<f64> {
+    match (name, mode) {
+        ("cylindrical", _) => Some(2.0),
+        ("panda", Mode::Discrete) => Some(30.0),
+        ("panda", Mode::Flow) => Some(10.0),
+        _ => None,
+    }
+}
+
+fn compare<A, B, const N: usize, const NS: usize, const NR: usize>(
+    today: A,
+    before: B,
+    name: &str,
+    targets: &mut Vec<String>,
+) where
     A: riccati_runtime::Arm<N, NS, NR, Real = f64> + Copy,
     B: baseline::Arm<N, NS, NR, Real = f64, Params = A::Params> + Copy,
     A::Params: Default + Copy,
@@ -125,6 +146,34 @@ where
             black_box(t_old.step(&path[k], &rb, 1e-3).expect("baseline step"));
         };
         let times = tick_times(&mut [&mut tick_old, &mut tick_new]);
+        // more back-to-back passes, each with fresh trackers: the spread of
+        // the medians from pass to pass is the machine's (a virtual
+        // machine's speed moves between runs by tens of percent)
+        let mut passes = vec![[percentiles(times[0].0.clone()).0, percentiles(times[1].0.clone()).0]];
+        for _ in 1..PASSES {
+            let mut t_new = new_tracker(WarmStart::Extrapolated);
+            let mut t_old = old_tracker();
+            let mut tick_new = |k: usize| {
+                black_box(t_new.step(&path[k], &r, 1e-3).expect("step"));
+            };
+            let mut tick_old = |k: usize| {
+                black_box(t_old.step(&path[k], &rb, 1e-3).expect("baseline step"));
+            };
+            let hot = back_to_back_times(&mut [&mut tick_old, &mut tick_new]);
+            passes.push([percentiles(hot[0].clone()).0, percentiles(hot[1].clone()).0]);
+        }
+        let range = |side: usize| {
+            let (lo, hi) = passes.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p[side]), hi.max(p[side])));
+            (lo, hi)
+        };
+        let ((olo, ohi), (nlo, nhi)) = (range(0), range(1));
+        if let Some(target) = target(name, mode) {
+            let met = passes.iter().filter(|p| p[1] <= target).count();
+            targets.push(format!(
+                "- {name} `{}` ≤ {target} µs: today's median {nlo:.1}–{nhi:.1} µs over {PASSES} passes, met in {met} of them (the baseline's {olo:.1}–{ohi:.1} µs in the same passes)",
+                mode.name()
+            ));
+        }
         let (old_hot, new_hot) = (&times[0].0, &times[1].0);
         let ratios: Vec<f64> = new_hot.iter().zip(old_hot).map(|(n, o)| n / o).collect();
         let (ratio, _, _) = percentiles(ratios);
@@ -134,7 +183,7 @@ where
         let (olm, _, _) = percentiles(times[0].1.clone());
         let (nlm, _, _) = percentiles(times[1].1.clone());
         println!(
-            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {of_medians:.2} | {olm:.1} | {nlm:.1} | {} / {} | {:.1e} | {} | {} | {} |",
+            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {of_medians:.2} | {olo:.1}–{ohi:.1} | {nlo:.1}–{nhi:.1} | {olm:.1} | {nlm:.1} | {} / {} | {:.1e} | {} | {} | {} |",
             mode.name(),
             degraded[0],
             degraded[1],
@@ -161,15 +210,23 @@ fn main() {
          start has its history). `degraded ticks` are counted in that pass.\n",
         WARM_UP + TICKS + LOOP_TICKS
     );
-    println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | today median / baseline median | 1 kHz loop: baseline median | 1 kHz loop: today median | degraded ticks (baseline / today) | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, ticks 1 to {} |", WARM_UP - 1);
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| arm | DOF | mode | baseline median (µs) | baseline p99 | baseline max | today median (µs) | today p99 | today max | today / baseline (median of per-tick ratios) | today median / baseline median | baseline median, {PASSES} passes (µs) | today median, {PASSES} passes (µs) | 1 kHz loop: baseline median | 1 kHz loop: today median | degraded ticks (baseline / today) | gain: today vs baseline | gain: today vs converged | gain: baseline vs converged | gain: today vs converged, ticks 1 to {} |", WARM_UP - 1);
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     // an arm's name as the argument: that arm alone
     let only = std::env::args().nth(1);
     let run = |name: &str| only.as_deref().is_none_or(|o| o == name);
+    let mut targets = Vec::new();
     if run("cylindrical") {
-        compare(Cylindrical, CylindricalBaseline, "cylindrical");
+        compare(Cylindrical, CylindricalBaseline, "cylindrical", &mut targets);
     }
     if run("panda") {
-        compare(Panda, PandaBaseline, "panda");
+        compare(Panda, PandaBaseline, "panda", &mut targets);
+    }
+    println!(
+        "\nThe targets, against today's median in each of the {PASSES} back-to-back passes (fresh trackers each; \
+         the first pass is the table's):\n"
+    );
+    for t in targets {
+        println!("{t}");
     }
 }

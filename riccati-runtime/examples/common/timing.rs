@@ -34,8 +34,33 @@ pub fn percentiles(mut times: Vec<f64>) -> (f64, f64, f64) {
 /// back-to-back times and the loop's.
 pub fn tick_times(fs: &mut [&mut dyn FnMut(usize)]) -> Vec<(Vec<f64>, Vec<f64>)> {
     use std::time::Duration;
+    let mut out: Vec<(Vec<f64>, Vec<f64>)> = back_to_back_times(fs)
+        .into_iter()
+        .map(|hot| (hot, Vec::new()))
+        .collect();
+    let period = Duration::from_millis(1);
+    let mut next = Instant::now() + period;
+    for k in WARM_UP + TICKS..WARM_UP + TICKS + LOOP_TICKS {
+        for (i, f) in fs.iter_mut().enumerate() {
+            if let Some(rest) = next.checked_duration_since(Instant::now()) {
+                std::thread::sleep(rest);
+            }
+            next += period;
+            let start = Instant::now();
+            f(k);
+            out[i].1.push(start.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    out
+}
+
+/// The first two parts of [`tick_times`] alone: [`WARM_UP`] ticks, then
+/// [`TICKS`] timed back to back with its rests, the variants interleaved
+/// tick by tick. Returns each variant's times in µs.
+pub fn back_to_back_times(fs: &mut [&mut dyn FnMut(usize)]) -> Vec<Vec<f64>> {
+    use std::time::Duration;
     let v = fs.len();
-    let mut out = vec![(Vec::new(), Vec::new()); v];
+    let mut out = vec![Vec::new(); v];
     for k in 0..WARM_UP {
         for f in fs.iter_mut() {
             f(k);
@@ -52,20 +77,7 @@ pub fn tick_times(fs: &mut [&mut dyn FnMut(usize)]) -> Vec<(Vec<f64>, Vec<f64>)>
             let i = (j + k) % v;
             let start = Instant::now();
             (fs[i])(k);
-            out[i].0.push(start.elapsed().as_secs_f64() * 1e6);
-        }
-    }
-    let period = Duration::from_millis(1);
-    let mut next = Instant::now() + period;
-    for k in WARM_UP + TICKS..WARM_UP + TICKS + LOOP_TICKS {
-        for (i, f) in fs.iter_mut().enumerate() {
-            if let Some(rest) = next.checked_duration_since(Instant::now()) {
-                std::thread::sleep(rest);
-            }
-            next += period;
-            let start = Instant::now();
-            f(k);
-            out[i].1.push(start.elapsed().as_secs_f64() * 1e6);
+            out[i].push(start.elapsed().as_secs_f64() * 1e6);
         }
     }
     out
