@@ -56,6 +56,24 @@ fn target(name: &str, mode: Mode) -> Option<f64> {
     }
 }
 
+/// The table's cells of the medians' ranges over the passes (`passes`:
+/// [baseline, today] per pass), baseline's then today's; pushes the line
+/// of the target of `name` and `mode`, if it has one, onto `targets`.
+fn pass_ranges(name: &str, mode: Mode, passes: &[[f64; 2]], targets: &mut Vec<String>) -> String {
+    let range = |side: usize| {
+        passes.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p[side]), hi.max(p[side])))
+    };
+    let ((olo, ohi), (nlo, nhi)) = (range(0), range(1));
+    if let Some(target) = target(name, mode) {
+        let met = passes.iter().filter(|p| p[1] <= target).count();
+        targets.push(format!(
+            "- {name} `{}` ≤ {target} µs: today's median {nlo:.1}–{nhi:.1} µs over {PASSES} passes, met in {met} of them (the baseline's {olo:.1}–{ohi:.1} µs in the same passes)",
+            mode.name()
+        ));
+    }
+    format!("{olo:.1}–{ohi:.1} | {nlo:.1}–{nhi:.1}")
+}
+
 fn compare<A, B, const N: usize, const NS: usize, const NR: usize>(
     today: A,
     before: B,
@@ -136,54 +154,36 @@ fn compare<A, B, const N: usize, const NS: usize, const NR: usize>(
             Some(_) => format!("{d:.1e}"),
             None => "–".into(),
         };
-        // the timing: both defaults, interleaved
-        let mut t_new = new_tracker(WarmStart::Extrapolated);
-        let mut t_old = old_tracker();
-        let mut tick_new = |k: usize| {
-            black_box(t_new.step(&path[k], &r, 1e-3).expect("step"));
-        };
-        let mut tick_old = |k: usize| {
-            black_box(t_old.step(&path[k], &rb, 1e-3).expect("baseline step"));
-        };
-        let times = tick_times(&mut [&mut tick_old, &mut tick_new]);
-        // more back-to-back passes, each with fresh trackers: the spread of
-        // the medians from pass to pass is the machine's (a virtual
-        // machine's speed moves between runs by tens of percent)
-        let mut passes = vec![[percentiles(times[0].0.clone()).0, percentiles(times[1].0.clone()).0]];
-        for _ in 1..PASSES {
-            let mut t_new = new_tracker(WarmStart::Extrapolated);
-            let mut t_old = old_tracker();
+        // the timing: both defaults, interleaved, in PASSES passes with
+        // fresh trackers (the first with the 1 kHz loop too, the table's):
+        // the medians' spread from pass to pass is the machine's
+        let (mut times, mut passes) = (Vec::new(), Vec::new());
+        for pass in 0..PASSES {
+            let (mut t_new, mut t_old) = (new_tracker(WarmStart::Extrapolated), old_tracker());
             let mut tick_new = |k: usize| {
                 black_box(t_new.step(&path[k], &r, 1e-3).expect("step"));
             };
             let mut tick_old = |k: usize| {
                 black_box(t_old.step(&path[k], &rb, 1e-3).expect("baseline step"));
             };
-            let hot = back_to_back_times(&mut [&mut tick_old, &mut tick_new]);
+            let fs: &mut [&mut dyn FnMut(usize)] = &mut [&mut tick_old, &mut tick_new];
+            let hot = if pass == 0 {
+                times = tick_times(fs);
+                vec![times[0].0.clone(), times[1].0.clone()]
+            } else {
+                back_to_back_times(fs)
+            };
             passes.push([percentiles(hot[0].clone()).0, percentiles(hot[1].clone()).0]);
         }
-        let range = |side: usize| {
-            let (lo, hi) = passes.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| (lo.min(p[side]), hi.max(p[side])));
-            (lo, hi)
-        };
-        let ((olo, ohi), (nlo, nhi)) = (range(0), range(1));
-        if let Some(target) = target(name, mode) {
-            let met = passes.iter().filter(|p| p[1] <= target).count();
-            targets.push(format!(
-                "- {name} `{}` ≤ {target} µs: today's median {nlo:.1}–{nhi:.1} µs over {PASSES} passes, met in {met} of them (the baseline's {olo:.1}–{ohi:.1} µs in the same passes)",
-                mode.name()
-            ));
-        }
+        let ranges = pass_ranges(name, mode, &passes, targets);
         let (old_hot, new_hot) = (&times[0].0, &times[1].0);
-        let ratios: Vec<f64> = new_hot.iter().zip(old_hot).map(|(n, o)| n / o).collect();
-        let (ratio, _, _) = percentiles(ratios);
+        let ratio = percentiles(new_hot.iter().zip(old_hot).map(|(n, o)| n / o).collect()).0;
         let (om, op, ox) = percentiles(old_hot.clone());
         let (nm, np, nx) = percentiles(new_hot.clone());
         let of_medians = nm / om;
-        let (olm, _, _) = percentiles(times[0].1.clone());
-        let (nlm, _, _) = percentiles(times[1].1.clone());
+        let [olm, nlm] = [0, 1].map(|i| percentiles(times[i].1.clone()).0);
         println!(
-            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {of_medians:.2} | {olo:.1}–{ohi:.1} | {nlo:.1}–{nhi:.1} | {olm:.1} | {nlm:.1} | {} / {} | {:.1e} | {} | {} | {} |",
+            "| {name} | {N} | {} | {om:.1} | {op:.1} | {ox:.1} | {nm:.1} | {np:.1} | {nx:.1} | {ratio:.2} | {of_medians:.2} | {ranges} | {olm:.1} | {nlm:.1} | {} / {} | {:.1e} | {} | {} | {} |",
             mode.name(),
             degraded[0],
             degraded[1],
