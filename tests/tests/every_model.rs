@@ -27,6 +27,18 @@ fn eval(f: Function, arm: &generated::arm::ArmInfo, x: &[f64], u: &[f64]) -> Vec
     (arm.eval_default)(f, &inputs).expect("sizes")
 }
 
+/// The generated M, C and G of `arm` at x (u is the slice view's other input).
+fn mcg(
+    arm: &generated::arm::ArmInfo,
+    x: &[f64],
+    u: &[f64],
+) -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+    let n = arm.dof;
+    let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, x, u));
+    let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, x, u));
+    (m, c, DVector::from_vec(eval(Function::Gravity, arm, x, u)))
+}
+
 fn states(arm: &generated::arm::ArmInfo) -> Vec<(Vec<f64>, Vec<f64>)> {
     let n = arm.dof;
     let mut rng = Rng::new(0x9e37_79b9_7f4a_7c15 ^ arm.name.len() as u64);
@@ -116,9 +128,7 @@ fn dynamics_solve_the_equation_of_motion() {
     for arm in ARMS {
         let n = arm.dof;
         for (x, u) in states(arm) {
-            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &u));
-            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
-            let g = DVector::from_vec(eval(Function::Gravity, arm, &x, &u));
+            let (m, c, g) = mcg(arm, &x, &u);
             let xdot = eval(Function::Dynamics, arm, &x, &u);
             let dq = DVector::from_row_slice(&x[n..]);
             let qdd = DVector::from_row_slice(&xdot[n..]);
@@ -291,9 +301,7 @@ fn inverse_dynamics_is_m_qdd_plus_c_dq_plus_g_and_undoes_dynamics() {
     for arm in ARMS {
         let n = arm.dof;
         for (x, u) in states(arm) {
-            let m = DMatrix::from_row_slice(n, n, &eval(Function::MassMatrix, arm, &x, &u));
-            let c = DMatrix::from_row_slice(n, n, &eval(Function::CoriolisMatrix, arm, &x, &u));
-            let g = DVector::from_vec(eval(Function::Gravity, arm, &x, &u));
+            let (m, c, g) = mcg(arm, &x, &u);
             let dq = DVector::from_column_slice(&x[n..]);
             // u as q̈
             let qdd = DVector::from_column_slice(&u);
