@@ -453,10 +453,11 @@ pub fn view_source() -> String {
         let call_args: Vec<String> = f
             .args
             .iter()
-            .map(|a| match a.name {
-                "q" | "dq" | "x" => a.name.to_string(),
-                "v" | "qdd" => "u()?".to_string(),
-                other => format!("{other}()?"),
+            .map(|a| match (a.kind, a.name) {
+                (_, "q" | "dq" | "x") => a.name.to_string(),
+                // the slice view's u is the vector of either kind
+                (ArgKind::V, _) => "u()?".to_string(),
+                (_, other) => format!("{other}()?"),
             })
             .collect();
         for (k, o) in f.outputs.iter().enumerate() {

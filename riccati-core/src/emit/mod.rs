@@ -53,11 +53,10 @@ pub const MODULE_ALLOWS: &str = "dead_code, non_snake_case, clippy::approx_const
 enum Binding {
     /// Functions of q (and q̇).
     ByQ,
-    /// Functions of q, q̇ and a vector v.
-    ByQv,
-    /// Functions of q, q̇ and the accelerations q̈ (the symbols of v, bound
-    /// to `qdd`).
-    ByQqdd,
+    /// Functions of q, q̇ and a vector: the symbols of v, bound to the
+    /// function's argument of that kind, by its name (`v` of `mass_times`
+    /// and `coriolis_times`, `qdd` of `inverse_dynamics`).
+    ByQv(&'static str),
     /// Functions of the state x (with S, x_ref and u).
     ByX,
 }
@@ -66,14 +65,8 @@ impl Binding {
     fn of(def: &FunctionDef) -> Binding {
         if def.takes(ArgKind::X) {
             Binding::ByX
-        } else if def
-            .args
-            .iter()
-            .any(|a| a.kind == ArgKind::V && a.name == "qdd")
-        {
-            Binding::ByQqdd
-        } else if def.takes(ArgKind::V) {
-            Binding::ByQv
+        } else if let Some(v) = def.args.iter().find(|a| a.kind == ArgKind::V) {
+            Binding::ByQv(v.name)
         } else {
             Binding::ByQ
         }
@@ -108,8 +101,10 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
             let (arg, at) = if x_state { ("x", n + i) } else { ("dq", i) };
             local(format!("d{}", model.joints[i]), arg, at)
         }
-        Role::V(i) if binding == Binding::ByQv => inline(Place::Index("v".into(), i), "v"),
-        Role::V(i) if binding == Binding::ByQqdd => inline(Place::Index("qdd".into(), i), "qdd"),
+        Role::V(i) => match binding {
+            Binding::ByQv(arg) => inline(Place::Index(arg.into(), i), arg),
+            _ => None,
+        },
         Role::S(i, j) if x_state => {
             let ns = 2 * n;
             local(
@@ -123,12 +118,13 @@ fn input_of(model: &Model, binding: Binding, role: Role) -> Option<Input> {
         }
         Role::XRef(i) if x_state => inline(Place::Index("x_ref".into(), i), "x_ref"),
         Role::U(i) if x_state => inline(Place::Index("u".into(), i), "u"),
-        Role::V(_) | Role::S(..) | Role::Ds(..) | Role::XRef(_) | Role::U(_) => None,
+        Role::S(..) | Role::Ds(..) | Role::XRef(_) | Role::U(_) => None,
     }
 }
 
-/// The symbol → input maps of the three kinds of function, built once per
-/// module and shared by every rendering.
+/// The symbol → input maps of the kinds of function (one per [`Binding`]
+/// the function list has), built once per module and shared by every
+/// rendering.
 struct Bindings(Vec<(Binding, HashMap<Sym, Input>)>);
 
 impl Bindings {
@@ -142,12 +138,13 @@ impl Bindings {
                 })
                 .collect()
         };
-        Bindings(
-            [Binding::ByQ, Binding::ByQv, Binding::ByQqdd, Binding::ByX]
-                .into_iter()
-                .map(|b| (b, map(b)))
-                .collect(),
-        )
+        let mut kinds: Vec<Binding> = Vec::new();
+        for b in FUNCTIONS.iter().map(Binding::of) {
+            if !kinds.contains(&b) {
+                kinds.push(b);
+            }
+        }
+        Bindings(kinds.into_iter().map(|b| (b, map(b))).collect())
     }
 
     /// The map of `def`'s kind of function.
