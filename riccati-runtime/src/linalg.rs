@@ -210,18 +210,28 @@ pub(crate) fn symmetrize<T: Real, const K: usize>(a: &mut Mat<T, K, K>) {
 }
 
 /// Largest absolute entry (max norm); NaN propagates as NaN. On x86-64 and
-/// aarch64 one running maximum per column, by comparison: x replaces the
-/// column's maximum when x > m or x is NaN, and a NaN maximum stays (every
-/// comparison with it fails). No branch and no chain of dependent `max`
-/// through the whole matrix, so the compiler keeps the columns in vector
-/// lanes (the scalar loop, a branch and a NaN-aware `max` per entry, was
-/// the largest single cost of the Panda's `flow` tick after the products;
-/// a NaN flag per column beside the maximum, 6 % more instructions).
+/// aarch64 without a branch per entry and without one chain of dependent
+/// `max` through the whole matrix, so that the compiler keeps the running
+/// maxima in vector lanes (the scalar loop, a branch and a NaN-aware `max`
+/// per entry, was the largest single cost of the Panda's `flow` tick after
+/// the products):
+/// - below 64 entries, one running maximum per column, by comparison: x
+///   replaces the column's maximum when x > m or x is NaN, and a NaN
+///   maximum stays (every comparison with it fails);
+/// - from 64 entries, four running maxima over the entries in memory
+///   order, each a plain comparison (`maxpd`), and beside them four sums of
+///   v − v, zero exactly when every entry is finite; only when one is not,
+///   a second pass tells NaN from infinity. The per-column form on the
+///   Panda's 14 × 14 matrices spilled its 14 lanes (and with a NaN flag per
+///   column beside the maximum took 6 % more instructions); this one took
+///   91 % fewer instructions in `max_abs` on the `flow` tick, 2.2 % of the
+///   tick's (callgrind).
+///
 /// Elsewhere (the Cortex-M4F's software f64) entry by entry.
 /// Either way the same value: a maximum does not round.
 pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> T {
     #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
-    {
+    if R * C < 64 {
         let mut acc = [T::ZERO; C];
         for row in a {
             for (m, &v) in acc.iter_mut().zip(row) {
@@ -235,6 +245,40 @@ pub(crate) fn max_abs<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>)
         }
         if acc.iter().any(|m| m.is_nan()) {
             return T::NAN;
+        }
+        acc.iter().fold(T::ZERO, |m, &x| if x > m { x } else { m })
+    } else {
+        // four lanes over the entries in memory order: a running maximum
+        // each, and a sum of v − v (0 while every entry is finite)
+        let flat = a.as_flattened();
+        let mut acc = [T::ZERO; 4];
+        let mut fin = [T::ZERO; 4];
+        let chunks = flat.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for k in 0..4 {
+                let x = c[k].abs();
+                acc[k] = if x > acc[k] { x } else { acc[k] };
+                #[allow(clippy::eq_op)]
+                {
+                    fin[k] += c[k] - c[k];
+                }
+            }
+        }
+        for (k, &v) in rest.iter().enumerate() {
+            let x = v.abs();
+            acc[k] = if x > acc[k] { x } else { acc[k] };
+            #[allow(clippy::eq_op)]
+            {
+                fin[k] += v - v;
+            }
+        }
+        if fin.iter().any(|n| *n != T::ZERO) {
+            // an infinite or NaN entry: NaN when one is NaN
+            if flat.iter().any(|v| v.is_nan()) {
+                return T::NAN;
+            }
+            return T::ONE / T::ZERO;
         }
         acc.iter().fold(T::ZERO, |m, &x| if x > m { x } else { m })
     }
@@ -1314,32 +1358,40 @@ pub(crate) mod tests {
                 a.iter().flatten().fold(0.0, |m, v| m.max(v.abs()))
             }
         }
-        let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
-        for _ in 0..20_000 {
-            let mut a = [[0.0f64; 7]; 5];
-            for v in a.iter_mut().flatten() {
-                let r = next();
-                *v = match r % 16 {
-                    0 => -0.0,
-                    1 if r % 97 == 0 => f64::NAN,
-                    2 if r % 89 == 0 => f64::NEG_INFINITY,
-                    3 if r % 83 == 0 => f64::INFINITY,
-                    _ => {
-                        let m = (r >> 11) as f64 * 2f64.powi((r % 200) as i32 - 150);
-                        if r & 32 == 0 {
-                            m
-                        } else {
-                            -m
+        // random entries: −0, NaN, ±∞ now and then, magnitudes over 2^±150;
+        // 5 × 7 takes the per-column lanes, 9 × 9 (a remainder of one
+        // entry) and 14 × 14 the four lanes in memory order
+        fn random_check<const R: usize, const C: usize>(next: &mut impl FnMut() -> u64, n: usize) {
+            for _ in 0..n {
+                let mut a = [[0.0f64; C]; R];
+                for v in a.iter_mut().flatten() {
+                    let r = next();
+                    *v = match r % 16 {
+                        0 => -0.0,
+                        1 if r % 97 == 0 => f64::NAN,
+                        2 if r % 89 == 0 => f64::NEG_INFINITY,
+                        3 if r % 83 == 0 => f64::INFINITY,
+                        _ => {
+                            let m = (r >> 11) as f64 * 2f64.powi((r % 200) as i32 - 150);
+                            if r & 32 == 0 {
+                                m
+                            } else {
+                                -m
+                            }
                         }
-                    }
-                };
+                    };
+                }
+                let (got, want) = (max_abs(&a), reference(&a));
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
+                    "{a:?}: {got} vs {want}"
+                );
             }
-            let (got, want) = (max_abs(&a), reference(&a));
-            assert!(
-                got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
-                "{a:?}: {got} vs {want}"
-            );
         }
+        let mut next = xorshift(0x9e37_79b9_7f4a_7c15);
+        random_check::<5, 7>(&mut next, 20_000);
+        random_check::<9, 9>(&mut next, 10_000);
+        random_check::<14, 14>(&mut next, 5_000);
         // other shapes: a row, a column, the Panda's state size
         let m: Mat<f64, 1, 9> = [core::array::from_fn(|j| (j as f64 - 4.0) * 1.5)];
         assert_eq!(max_abs(&m), 6.0);
