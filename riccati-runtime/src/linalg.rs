@@ -312,13 +312,14 @@ pub(crate) fn norm1<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -
 /// Whether every entry is finite. On x86-64 and aarch64, whose floating
 /// point is in hardware: v − v is 0 for a finite v and NaN for an infinite
 /// or NaN one, so a sum of them is 0 exactly when every v is finite; one sum
-/// per column, which the compiler keeps in vector lanes (a branch per entry
-/// took twice the instructions). Elsewhere (the Cortex-M4F's f64 is in
+/// per column below 64 entries, four over the entries in memory order from
+/// 64, which the compiler keeps in vector lanes (a branch per entry took
+/// twice the instructions). Elsewhere (the Cortex-M4F's f64 is in
 /// software, where a subtraction and an addition cost more than the
 /// exponent test) entry by entry.
 pub(crate) fn all_finite<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> bool {
     #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
-    {
+    if R * C < 64 {
         let mut acc = [T::ZERO; C];
         for row in a {
             for (s, &v) in acc.iter_mut().zip(row) {
@@ -326,6 +327,28 @@ pub(crate) fn all_finite<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, 
                 {
                     *s += v - v;
                 }
+            }
+        }
+        acc.iter().all(|s| *s == T::ZERO)
+    } else {
+        // four sums over the entries in memory order, as in `max_abs` (one
+        // per column spilled the Panda's 14)
+        let flat = a.as_flattened();
+        let mut acc = [T::ZERO; 4];
+        let chunks = flat.chunks_exact(4);
+        let rest = chunks.remainder();
+        for c in chunks {
+            for k in 0..4 {
+                #[allow(clippy::eq_op)]
+                {
+                    acc[k] += c[k] - c[k];
+                }
+            }
+        }
+        for (s, &v) in acc.iter_mut().zip(rest) {
+            #[allow(clippy::eq_op)]
+            {
+                *s += v - v;
             }
         }
         acc.iter().all(|s| *s == T::ZERO)
@@ -1407,6 +1430,33 @@ pub(crate) mod tests {
         assert_eq!(max_abs(&[[-3.0, f64::NEG_INFINITY]]), f64::INFINITY);
         // a NaN stays when larger entries follow it in its column
         assert!(max_abs(&[[f64::NAN, 1.0], [5.0, 2.0], [f64::INFINITY, 0.0]]).is_nan());
+    }
+
+    #[test]
+    fn finiteness_by_lane_sums_is_the_entrywise_one() {
+        // one entry at a time made NaN, +∞ or −∞ (and the largest finite
+        // value, which v − v keeps at 0), at every position of each shape
+        fn at_every_entry<const R: usize, const C: usize>() {
+            let base: Mat<f64, R, C> = core::array::from_fn(|i| {
+                core::array::from_fn(|j| ((i * C + j) as f64 * 0.37).sin() * 1e300)
+            });
+            assert!(all_finite(&base));
+            for k in 0..R * C {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX] {
+                    let mut a = base;
+                    a[k / C][k % C] = bad;
+                    assert_eq!(
+                        all_finite(&a),
+                        bad.is_finite(),
+                        "{R} × {C}, entry {k}: {bad}"
+                    );
+                }
+            }
+        }
+        at_every_entry::<5, 7>();
+        at_every_entry::<9, 9>();
+        at_every_entry::<14, 14>();
+        at_every_entry::<1, 3>();
     }
 
     /// The largest |a − b| over the entries.
