@@ -83,7 +83,7 @@ pub(crate) fn tmul<T: Real, const K: usize, const R: usize, const C: usize>(
 }
 
 /// [`tmul`] into `out` (every row written), as [`mul_into`].
-fn tmul_into<T: Real, const K: usize, const R: usize, const C: usize>(
+pub(crate) fn tmul_into<T: Real, const K: usize, const R: usize, const C: usize>(
     a: &Mat<T, K, R>,
     b: &Mat<T, K, C>,
     out: &mut Mat<T, R, C>,
@@ -131,10 +131,23 @@ pub(crate) fn congruence<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     x: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
-    let y = tmul(a, x);
+    let mut out = zeros::<T, K, K>();
+    congruence_into(a, x, &mut out);
+    out
+}
+
+/// [`congruence`] into `out` (every entry written): formed where the
+/// caller keeps it, as [`mul_into`] (a matrix returned by value is a copy
+/// of the whole of it, a call to `memcpy` on the Panda's 14 × 14).
+pub(crate) fn congruence_into<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    x: &Mat<T, K, K>,
+    out: &mut Mat<T, K, K>,
+) {
+    let mut y = zeros::<T, K, K>();
+    tmul_into(a, x, &mut y);
     // even, so that the halves' pairs of entries stay aligned
     let h = (K / 2) & !1;
-    let mut out = zeros::<T, K, K>();
     let mut n = 0;
     for (i, (o, yr)) in out.iter_mut().zip(&y).enumerate() {
         if i < h {
@@ -160,7 +173,6 @@ pub(crate) fn congruence<T: Real, const K: usize>(
             out[i][j] = out[j][i];
         }
     }
-    out
 }
 
 pub(crate) fn transpose<T: Real, const R: usize, const C: usize>(a: &Mat<T, R, C>) -> Mat<T, C, R> {
@@ -1046,7 +1058,8 @@ pub(crate) fn lyapunov_smith_at<T: Real, const N: usize, const K: usize>(
         lm[i][i] -= p;
     }
     let mut u = inverse(&lm)?;
-    let mut w_tilde = congruence(&u, w);
+    let mut w_tilde = zeros::<T, K, K>();
+    congruence_into(&u, w, &mut w_tilde);
     // W̃ = 2p UᵀWU and, U done with, Ã = U((L − pI) + 2pI) = I + 2pU in
     // its place (the values of `scale`, in place)
     let two_p = T::of(2.0) * p;
@@ -1215,8 +1228,9 @@ pub(crate) fn stein_smith<T: Real, const K: usize>(
     let mut cur = 0;
     let mut x = *w;
     let (mut last, mut before) = (None, None);
+    let mut step = zeros::<T, K, K>();
     for steps in 1..=max_steps {
-        let step = congruence(&powers[cur], &x);
+        congruence_into(&powers[cur], &x, &mut step);
         let (step_max, x_max) = (max_abs(&step), max_abs(&x));
         // against X itself for the test of one step (a first step can come
         // before the transient growth of a non-normal A's powers), against

@@ -116,30 +116,58 @@ fn care_terms_with<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> (Mat<T, K, K>, Mat<T, K, K>) {
-    let ats = tmul(a, s);
-    let sgs = tmul(gs, s);
-    let mut r = *q;
+    let (r, sgs) = ats_and_sgs(a, gs, s);
+    let mut r = r;
+    // pair by pair in place of AᵀS: Q + ((AᵀS)ᵀ + AᵀS − SGS), entry (i, j)
+    // and (j, i) from one sum (an addition commutes to the bit)
     for i in 0..K {
-        for j in 0..K {
-            r[i][j] += ats[j][i] + ats[i][j] - sgs[i][j];
+        for j in i..K {
+            let p = r[j][i] + r[i][j];
+            r[i][j] = q[i][j] + (p - sgs[i][j]);
+            if j != i {
+                r[j][i] = q[j][i] + (p - sgs[j][i]);
+            }
         }
     }
     (r, sgs)
 }
 
+/// AᵀS and (G S)ᵀS, each formed where it is kept (a `tmul` returned by
+/// value is a copy of the whole matrix here: a call to `memcpy`, which
+/// was 9 % of the Panda's `flow` tick's time with the other copies of its
+/// matrices).
+#[inline(always)]
+fn ats_and_sgs<T: Real, const K: usize>(
+    a: &Mat<T, K, K>,
+    gs: &Mat<T, K, K>,
+    s: &Mat<T, K, K>,
+) -> (Mat<T, K, K>, Mat<T, K, K>) {
+    let mut ats = zeros::<T, K, K>();
+    crate::linalg::tmul_into(a, s, &mut ats);
+    let mut sgs = zeros::<T, K, K>();
+    crate::linalg::tmul_into(gs, s, &mut sgs);
+    (ats, sgs)
+}
+
 /// F(S) = Q + AᵀS + SA − SGS by [`care_terms_with`]' sum (with G S given),
 /// its upper triangle mirrored (exactly symmetric): the flow step's
-/// right-hand side and the residual of a Newton–Kleinman step.
+/// right-hand side and the residual of a Newton–Kleinman step. Formed in
+/// place of AᵀS, the same values as [`care_terms_with`]'s upper triangle.
 fn care_residual_of<T: Real, const K: usize>(
     a: &Mat<T, K, K>,
     gs: &Mat<T, K, K>,
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
-    let (mut f, _) = care_terms_with(a, gs, q, s);
+    let mut f = zeros::<T, K, K>();
+    crate::linalg::tmul_into(a, s, &mut f);
+    let mut sgs = zeros::<T, K, K>();
+    crate::linalg::tmul_into(gs, s, &mut sgs);
     for i in 0..K {
-        for j in 0..i {
-            f[i][j] = f[j][i];
+        for j in i..K {
+            let v = q[i][j] + ((f[j][i] + f[i][j]) - sgs[i][j]);
+            f[i][j] = v;
+            f[j][i] = v;
         }
     }
     count(3 * K * (K + 1) / 2);

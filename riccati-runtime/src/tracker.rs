@@ -6,8 +6,8 @@ use core::marker::PhantomData;
 
 use crate::certify;
 use crate::linalg::{
-    all_finite, balance_hamiltonian_in_place, identity, is_positive, mul, pack, scale, symmetrize,
-    tmul, transpose, KeptLu, Lu, Mat,
+    all_finite, balance_hamiltonian_in_place, identity, is_positive, mul, mul_into, pack, scale,
+    symmetrize, tmul_into, transpose, zeros, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 use crate::riccati::{self, FlowShift, SolveError};
@@ -541,14 +541,19 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
 
     /// S = D⁻¹ S_b D⁻¹ (by the exact reciprocals of D's powers of two).
     fn to_original(&self, s: &Mat<T, NS, NS>) -> Mat<T, NS, NS> {
-        let d_inv = self.d.map(|v| T::ONE / v);
         let mut out = *s;
+        self.to_original_in_place(&mut out);
+        out
+    }
+
+    /// [`Balanced::to_original`] in place of S_b.
+    fn to_original_in_place(&self, s: &mut Mat<T, NS, NS>) {
+        let d_inv = self.d.map(|v| T::ONE / v);
         for i in 0..NS {
             for j in 0..NS {
-                out[i][j] *= d_inv[i] * d_inv[j];
+                s[i][j] *= d_inv[i] * d_inv[j];
             }
         }
-        out
     }
 
     /// The CARE solution from scratch (the doubling, then Newton steps:
@@ -570,23 +575,29 @@ impl<T: Real, const N: usize, const NS: usize> Balanced<T, N, NS> {
     /// proven already ([`certify::definite`]).
     fn continuous(
         &self,
-        (sb, s_definite): (Mat<T, NS, NS>, bool),
+        (mut sb, s_definite): (Mat<T, NS, NS>, bool),
         b: &Mat<T, NS, N>,
         r_inv: &Mat<T, N, N>,
     ) -> Result<(Mat<T, NS, NS>, Mat<T, N, NS>), TrackerError> {
-        let gs = mul(&self.g, &sb);
-        let mut ac = self.a;
-        for (r, gr) in ac.iter_mut().zip(&gs) {
-            for (x, y) in r.iter_mut().zip(gr) {
-                *x -= *y;
+        // Ac = A − G S in place of G S, S mapped back in place of S_b, each
+        // product formed where it is kept: every matrix returned by value
+        // or copied here was a call to `memcpy` (the Panda's 14 × 14)
+        let mut ac = zeros::<T, NS, NS>();
+        mul_into(&self.g, &sb, &mut ac);
+        for (r, ar) in ac.iter_mut().zip(&self.a) {
+            for (x, &a) in r.iter_mut().zip(ar) {
+                *x = a - *x;
             }
         }
         if !certify::hurwitz(&ac, &sb, s_definite) {
             return Err(TrackerError::NotStabilizable);
         }
-        let s = self.to_original(&sb);
-        let k = mul(r_inv, &tmul(b, &s));
-        Ok((s, k))
+        self.to_original_in_place(&mut sb);
+        let mut bts = zeros::<T, N, NS>();
+        tmul_into(b, &sb, &mut bts);
+        let mut k = zeros::<T, N, NS>();
+        mul_into(r_inv, &bts, &mut k);
+        Ok((sb, k))
     }
 }
 
