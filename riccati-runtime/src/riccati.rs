@@ -12,7 +12,7 @@
 
 use crate::linalg::{
     add, all_finite, count, exactly_symmetric, identity, is_positive, max_abs, mul, mul_into,
-    norm1, pack, scale, symmetrize, tmul, transpose, zeros, KeptLu, Lu, Mat,
+    norm1, pack, scale, symmetrize, tmul, tmul_into, transpose, zeros, KeptLu, Lu, Mat,
 };
 use crate::real::Real;
 
@@ -984,7 +984,9 @@ pub(crate) fn dare_chord<T: Real, const K: usize, const P: usize, const M: usize
 ) -> Result<Mat<T, K, K>, SolveError> {
     chord::<T, K, P>(x, kept, taken, |x| {
         let (_, ac) = closed_loop(ad, bd, rd, x)?;
-        Ok(packed_residual::<T, K, P>(qd, ad, &mul(x, &ac), x))
+        let mut xac = zeros::<T, K, K>();
+        mul_into(x, &ac, &mut xac);
+        Ok(packed_residual::<T, K, P>(qd, ad, &xac, x))
     })
 }
 
@@ -1088,16 +1090,20 @@ fn closed_loop<T: Real, const K: usize, const M: usize>(
     rd: &Mat<T, M, M>,
     x: &Mat<T, K, K>,
 ) -> Result<(Mat<T, M, K>, Mat<T, K, K>), SolveError> {
-    let btx = tmul(bd, x);
+    // each product formed where it is kept (a matrix returned by value is
+    // a copy of it, a call to `memcpy` from 128 bytes on)
+    let mut btx = zeros::<T, M, K>();
+    tmul_into(bd, x, &mut btx);
     let lhs = add(rd, &mul(&btx, bd));
-    let k = Lu::new(lhs)
-        .ok_or(SolveError::Singular)?
-        .solve(&mul(&btx, ad));
-    let mut ac = *ad;
-    let bk = mul(bd, &k);
-    for (r, br) in ac.iter_mut().zip(&bk) {
-        for (v, w) in r.iter_mut().zip(br) {
-            *v -= *w;
+    let mut btxa = zeros::<T, M, K>();
+    mul_into(&btx, ad, &mut btxa);
+    let k = Lu::new(lhs).ok_or(SolveError::Singular)?.solve(&btxa);
+    // Ac = Ad − Bd K in place of Bd K
+    let mut ac = zeros::<T, K, K>();
+    mul_into(bd, &k, &mut ac);
+    for (r, ar) in ac.iter_mut().zip(ad) {
+        for (v, &a) in r.iter_mut().zip(ar) {
+            *v = a - *v;
         }
     }
     Ok((k, ac))
@@ -1127,10 +1133,20 @@ pub(crate) fn dare_gain<T: Real, const K: usize, const M: usize>(
     let definite = semidefinite(x)?;
     let (k, ac) = closed_loop(ad, bd, rd, x)?;
     crate::linalg::count(K * K);
-    let xac = mul(x, &ac);
-    let mut diff = add(qd, &tmul(ad, &xac));
-    for (d, o) in diff.iter_mut().flatten().zip(x.iter().flatten()) {
-        *d -= *o;
+    let mut xac = zeros::<T, K, K>();
+    mul_into(x, &ac, &mut xac);
+    // Qd + Adᵀ(X Ac) − X in place of the product (the sum counted as `add`
+    // counts it, the subtraction below)
+    let mut diff = zeros::<T, K, K>();
+    tmul_into(ad, &xac, &mut diff);
+    crate::linalg::count(K * K);
+    for ((d, &q), &o) in diff
+        .iter_mut()
+        .flatten()
+        .zip(qd.iter().flatten())
+        .zip(x.iter().flatten())
+    {
+        *d = (q + *d) - o;
     }
     crate::linalg::count(K * K);
     let r = max_abs(&diff) / max_abs(x).max(T::MIN_POSITIVE);
