@@ -1091,7 +1091,7 @@ fn closed_loop<T: Real, const K: usize, const M: usize>(
     x: &Mat<T, K, K>,
 ) -> Result<(Mat<T, M, K>, Mat<T, K, K>), SolveError> {
     // each product formed where it is kept (a matrix returned by value is
-    // a copy of it, a call to `memcpy` from 128 bytes on)
+    // a copy of it, a call to `memcpy` at these sizes)
     let mut btx = zeros::<T, M, K>();
     tmul_into(bd, x, &mut btx);
     let lhs = add(rd, &mul(&btx, bd));
