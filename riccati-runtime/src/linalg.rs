@@ -401,8 +401,11 @@ impl<T: Real, const K: usize> Lu<T, K> {
             if best.is_nan() || best <= tiny {
                 return None;
             }
-            // piv < K by construction; the guard lets the compiler see it
-            if piv < K {
+            // piv < K by construction; the guard lets the compiler see it.
+            // Rows are exchanged only when they differ (a swap of a row with
+            // itself was three copies of it: `memcpy` calls on the 21
+            // unknowns of the cylindrical arm's packed system)
+            if piv < K && piv != c {
                 a.swap(c, piv);
                 perm.swap(c, piv);
             }
