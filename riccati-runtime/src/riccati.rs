@@ -116,8 +116,7 @@ fn care_terms_with<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> (Mat<T, K, K>, Mat<T, K, K>) {
-    let (r, sgs) = ats_and_sgs(a, gs, s);
-    let mut r = r;
+    let (mut r, sgs) = ats_and_sgs(a, gs, s);
     // pair by pair in place of AᵀS: Q + ((AᵀS)ᵀ + AᵀS − SGS), entry (i, j)
     // and (j, i) from one sum (an addition commutes to the bit)
     for i in 0..K {
@@ -143,9 +142,9 @@ fn ats_and_sgs<T: Real, const K: usize>(
     s: &Mat<T, K, K>,
 ) -> (Mat<T, K, K>, Mat<T, K, K>) {
     let mut ats = zeros::<T, K, K>();
-    crate::linalg::tmul_into(a, s, &mut ats);
+    tmul_into(a, s, &mut ats);
     let mut sgs = zeros::<T, K, K>();
-    crate::linalg::tmul_into(gs, s, &mut sgs);
+    tmul_into(gs, s, &mut sgs);
     (ats, sgs)
 }
 
@@ -159,10 +158,7 @@ fn care_residual_of<T: Real, const K: usize>(
     q: &Mat<T, K, K>,
     s: &Mat<T, K, K>,
 ) -> Mat<T, K, K> {
-    let mut f = zeros::<T, K, K>();
-    crate::linalg::tmul_into(a, s, &mut f);
-    let mut sgs = zeros::<T, K, K>();
-    crate::linalg::tmul_into(gs, s, &mut sgs);
+    let (mut f, sgs) = ats_and_sgs(a, gs, s);
     for i in 0..K {
         for j in i..K {
             let v = q[i][j] + ((f[j][i] + f[i][j]) - sgs[i][j]);
